@@ -1,0 +1,158 @@
+"""CasADi emitter: each lowered function becomes an SX `casadi.Function`, saved with `Function.save`.
+
+Inputs and outputs are named (``q, qd, qdd, tau, p`` in; ``M, C, g, f, h,
+tau, qdd, T, J, Ek, Ep`` out).  ``forward_dynamics`` solves ``M qdd = tau - h``
+with the same unrolled Cholesky factorisation the C emitter writes, so the two
+agree to rounding.
+"""
+from __future__ import annotations
+
+import pathlib
+
+import casadi
+import sympy
+
+from .codegen import Lowered
+
+__all__ = ["to_casadi", "build_function", "emit_casadi", "spd_solve"]
+
+
+def _relational(op):
+    return {
+        sympy.StrictGreaterThan: lambda a, b: a > b,
+        sympy.StrictLessThan: lambda a, b: a < b,
+        sympy.GreaterThan: lambda a, b: a >= b,
+        sympy.LessThan: lambda a, b: a <= b,
+    }[op]
+
+
+def to_casadi(expr, env: dict):
+    """Translate a SymPy expression into CasADi, symbols looked up in ``env``."""
+    if expr in env:
+        return env[expr]
+    if expr.is_Number:
+        return casadi.SX(float(expr))
+    if expr is sympy.true:
+        return casadi.SX(1.0)
+    args = [to_casadi(a, env) for a in expr.args] if not isinstance(expr, sympy.Piecewise) else None
+    if isinstance(expr, sympy.Add):
+        out = args[0]
+        for a in args[1:]:
+            out = out + a
+        return out
+    if isinstance(expr, sympy.Mul):
+        out = args[0]
+        for a in args[1:]:
+            out = out * a
+        return out
+    if isinstance(expr, sympy.Pow):
+        base, exponent = args[0], expr.exp
+        if exponent == sympy.Rational(1, 2):
+            return casadi.sqrt(base)
+        if exponent.is_Integer:
+            k = int(exponent)
+            if k == -1:
+                return 1.0 / base
+            if 1 < k <= 4:
+                out = base
+                for _ in range(k - 1):
+                    out = out * base
+                return out
+            return casadi.constpow(base, float(k))
+        return casadi.power(base, args[1])
+    if isinstance(expr, sympy.sin):
+        return casadi.sin(args[0])
+    if isinstance(expr, sympy.cos):
+        return casadi.cos(args[0])
+    if isinstance(expr, sympy.Abs):
+        return casadi.fabs(args[0])
+    if isinstance(expr, sympy.Piecewise):
+        out = None
+        for value, cond in reversed(expr.args):
+            v = to_casadi(value, env)
+            out = v if out is None else casadi.if_else(to_casadi(cond, env), v, out)
+        return out
+    if isinstance(expr, (sympy.StrictGreaterThan, sympy.StrictLessThan, sympy.GreaterThan, sympy.LessThan)):
+        return _relational(type(expr))(args[0], args[1])
+    raise TypeError(f"no CasADi translation for {type(expr).__name__}: {expr}")
+
+
+def spd_solve(A, b, n: int, sqrt, ops=None):
+    """Solve ``A x = b`` for SPD ``A`` (lists, row-major ``A``) by Cholesky, unrolled.
+
+    ``sqrt`` is the square root of the number type (CasADi's or math's); the
+    operation order is the one the C emitter prints.
+    """
+    L = list(A)
+    for j in range(n):
+        s = L[j * n + j]
+        for k in range(j):
+            s = s - L[j * n + k] * L[j * n + k]
+        s = sqrt(s)
+        L[j * n + j] = s
+        for i in range(j + 1, n):
+            t = L[i * n + j]
+            for k in range(j):
+                t = t - L[i * n + k] * L[j * n + k]
+            L[i * n + j] = t / s
+    y = list(b)
+    for i in range(n):
+        t = y[i]
+        for k in range(i):
+            t = t - L[i * n + k] * y[k]
+        y[i] = t / L[i * n + i]
+    x = list(y)
+    for i in reversed(range(n)):
+        t = x[i]
+        for k in range(i + 1, n):
+            t = t - L[k * n + i] * x[k]
+        x[i] = t / L[i * n + i]
+    return x
+
+
+def build_function(low: Lowered) -> casadi.Function:
+    """The `casadi.Function` of a lowered function."""
+    spec = low.spec
+    env = {}
+    inputs = []
+    for arg, symbols in spec.inputs:
+        sx = casadi.SX.sym(arg.name, arg.size)
+        inputs.append(sx)
+        for k, sym in enumerate(symbols):
+            env[sym] = sx[k]
+    for sym, value in low.prologue + low.assignments:
+        env[sym] = to_casadi(value, env)
+    values = [to_casadi(e, env) for e in low.results]
+    out = spec.output
+    if spec.solve:
+        n = out.size
+        values = spd_solve(values[: n * n], values[n * n :], n, casadi.sqrt)
+    rows, cols = out.shape
+    result = casadi.SX(rows, cols)
+    for i in range(rows):
+        for j in range(cols):
+            result[i, j] = values[i * cols + j]
+    return casadi.Function(
+        spec.name,
+        inputs,
+        [result],
+        [arg.name for arg, _ in spec.inputs],
+        [out.name],
+    )
+
+
+def emit_casadi(lowered: list[Lowered], out_dir: pathlib.Path) -> tuple[list[pathlib.Path], dict]:
+    """Save every function as ``out_dir/casadi/<name>.casadi``.
+
+    Returns the written paths and, per function, its CasADi instruction count.
+    """
+    folder = out_dir / "casadi"
+    folder.mkdir(parents=True, exist_ok=True)
+    paths, counts = [], {}
+    for low in lowered:
+        f = build_function(low)
+        path = folder / f"{low.spec.name}.casadi"
+        f.save(str(path))
+        paths.append(path)
+        counts[low.spec.name] = int(f.n_instructions())
+    return paths, counts

@@ -1,0 +1,206 @@
+"""Closed-form Lagrangian dynamics of a serial chain.
+
+``tau = M(q) qdd + C(q, qd) qd + G(q) + F(qd)``
+
+* ``M`` is built link by link from the Jacobians of each link frame,
+  ``M = sum_i m_i Jv_i^T Jv_i + Jw_i^T L_i Jw_i + Jw_i^T S(l_i) Jv_i + (.)^T``
+  with the barycentric parameters of link i (mass ``m_i``, first moment
+  ``l_i = m_i c_i`` and inertia ``L_i`` about the frame origin, all in frame
+  i), which is ``sum_i m_i Jc_i^T Jc_i + Jw_i^T R_i I_i R_i^T Jw_i`` rewritten
+  about the frame origin; plus the reflected motor inertia ``Jm_i G_i^2`` on
+  the diagonal.
+* ``C`` in Christoffel form,
+  ``C_kj = sum_i 1/2 (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) qd_i``, so that
+  ``dM/dt - 2 C`` is skew-symmetric.
+* ``G = dV/dq`` with ``V = -sum_i g . (m_i o_i + R_i l_i)``.
+* ``F_i = B_i G_i^2 qd_i + |G_i| Tc_i(sign qd_i)``.
+
+Every entry of ``M`` and ``V`` is linear in the barycentric parameters; the
+coefficient of each parameter is a trigonometric polynomial of ``q`` that is
+reduced to a canonical form (`reduce_trig`), which is where the expressions
+become as small as hand-derived ones.  No global ``simplify`` is used and
+``M`` is never inverted symbolically.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy
+
+from .description import Robot
+from .kinematics import Chain, simplify_trig
+from .parameters import ParameterSet, parameter_set
+
+__all__ = ["Dynamics", "derive_dynamics", "reduce_trig", "joint_symbols"]
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    """The symbolic model of a robot.
+
+    All matrices are in terms of the joint symbols ``q, qd`` and of the
+    barycentric symbols of ``params.barycentric`` (``M, C, G, energies``), the
+    friction parameters and ``g_x, g_y, g_z``; ``params.barycentric_values``
+    maps the latter to the runtime vector ``p``.
+    """
+
+    robot: Robot
+    params: ParameterSet
+    q: tuple[sympy.Symbol, ...]
+    qd: tuple[sympy.Symbol, ...]
+    qdd: tuple[sympy.Symbol, ...]
+    tau: tuple[sympy.Symbol, ...]
+    M: sympy.Matrix
+    C: sympy.Matrix
+    G: sympy.Matrix
+    friction: sympy.Matrix
+    kinetic_energy: sympy.Expr
+    potential_energy: sympy.Expr
+    tool_pose: sympy.Matrix
+    jacobian: sympy.Matrix
+
+    @property
+    def n(self) -> int:
+        return self.robot.n
+
+    def h(self) -> sympy.Matrix:
+        """``C qd + G + F``: everything but the inertial term."""
+        return self.C * sympy.Matrix(self.qd) + self.G + self.friction
+
+    def inverse_dynamics(self) -> sympy.Matrix:
+        return self.M * sympy.Matrix(self.qdd) + self.h()
+
+
+def joint_symbols(n: int):
+    """``q, qd, qdd, tau`` as tuples of real symbols ``q1..qn`` etc."""
+    make = lambda stem: tuple(sympy.Symbol(f"{stem}{i}", real=True) for i in range(1, n + 1))
+    return make("q"), make("qd"), make("qdd"), make("tau")
+
+
+def reduce_trig(expr, q):
+    """A canonical, compact form of a trigonometric polynomial in ``q``.
+
+    Sines and cosines of sums are expanded to those of the single angles, the
+    polynomial is reduced modulo ``sin^2 q_i + cos^2 q_i = 1`` (every sine
+    ends up with degree at most one), then products are folded back into
+    compound angles.  Symbols other than ``sin q_i, cos q_i`` are treated as
+    coefficients.
+    """
+    expr = sympy.expand(sympy.expand_trig(expr))
+    if expr == 0:
+        return expr
+    gens = []
+    for qi in q:
+        gens += [sympy.sin(qi), sympy.cos(qi)]
+    poly = sympy.Poly(expr, *gens)
+    terms = []
+    for monom, coeff in poly.terms():
+        # sin^k = sin^(k mod 2) (1 - cos^2)^(k // 2)
+        term = coeff
+        for i in range(len(q)):
+            ks, kc = monom[2 * i], monom[2 * i + 1]
+            s, c = gens[2 * i], gens[2 * i + 1]
+            term = term * s ** (ks % 2) * c**kc * (1 - c**2) ** (ks // 2)
+        terms.append(term)
+    return simplify_trig(sympy.Add(*terms))
+
+
+def _linear_reduce(expr, symbols, q):
+    """Write ``expr`` (linear in ``symbols``) as sum coeff_k symbol_k with each coefficient reduced."""
+    expr = sympy.expand(expr)
+    if expr == 0:
+        return expr
+    poly = sympy.Poly(expr, *symbols)
+    terms = []
+    for monom, coeff in poly.terms():
+        factor = sympy.Mul(*[s**k for s, k in zip(symbols, monom)])
+        terms.append(reduce_trig(coeff, q) * factor)
+    return sympy.Add(*terms)
+
+
+def _skew(v) -> sympy.Matrix:
+    return sympy.Matrix([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def derive_dynamics(robot: Robot, progress=None) -> Dynamics:
+    """Derive the closed-form dynamics of ``robot``.
+
+    Parameters
+    ----------
+    robot : Robot
+        A validated description.
+    progress : callable, optional
+        Called with a short message before each stage.
+    """
+    say = progress or (lambda msg: None)
+    n = robot.n
+    q, qd, qdd, tau = joint_symbols(n)
+    params = parameter_set(robot)
+    chain = Chain(robot, q)
+
+    say("kinematics")
+    pose = chain.tool_pose()
+    jacobian = chain.geometric_jacobian()
+
+    say("mass matrix")
+    inertial = [s for b in params.barycentric for s in b.symbols()]
+    M_raw = sympy.zeros(n, n)
+    for i in range(1, n + 1):
+        bp = params.barycentric[i - 1]
+        Jv, Jw = chain.local_jacobian(i)
+        L = bp.tensor()
+        Sl = _skew(bp.first)
+        cross = Jw.T * Sl * Jv
+        M_raw += bp.mass * (Jv.T * Jv) + Jw.T * L * Jw + cross + cross.T
+    M = sympy.zeros(n, n)
+    for j in range(n):
+        for k in range(j, n):
+            entry = _linear_reduce(M_raw[j, k], inertial, q)
+            if j == k:
+                entry += params.barycentric[j].armature
+            M[j, k] = M[k, j] = entry
+
+    say("Coriolis matrix")
+    dM = [M.diff(qi) for qi in q]
+    C = sympy.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            C[k, j] = sympy.Add(
+                *[sympy.Rational(1, 2) * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * qd[i] for i in range(n)]
+            )
+
+    say("gravity")
+    g = sympy.Matrix(params.gravity)
+    V = sympy.Integer(0)
+    for i in range(1, n + 1):
+        bp = params.barycentric[i - 1]
+        T = chain.transform(0, i)
+        R, o = T[:3, :3], T[:3, 3]
+        V -= (g.T * (bp.mass * o + R * sympy.Matrix(bp.first)))[0, 0]
+    V = _linear_reduce(V, [*params.gravity], q)
+    G = sympy.Matrix([_linear_reduce(V.diff(qi), [*params.gravity], q) for qi in q])
+
+    say("friction")
+    F = []
+    for i, lp in enumerate(params.links):
+        coulomb = sympy.Piecewise((lp.Tcp, qd[i] > 0), (lp.Tcn, qd[i] < 0), (0, True))
+        F.append(lp.B * lp.G**2 * qd[i] + sympy.Abs(lp.G) * coulomb)
+
+    qd_vec = sympy.Matrix(qd)
+    kinetic = sympy.Rational(1, 2) * (qd_vec.T * M * qd_vec)[0, 0]
+    return Dynamics(
+        robot=robot,
+        params=params,
+        q=q,
+        qd=qd,
+        qdd=qdd,
+        tau=tau,
+        M=M,
+        C=C,
+        G=G,
+        friction=sympy.Matrix(F),
+        kinetic_energy=kinetic,
+        potential_energy=V,
+        tool_pose=pose,
+        jacobian=jacobian,
+    )
