@@ -70,7 +70,29 @@ class Lowered:
 
 
 def count_ops(exprs) -> int:
-    return int(sum(sympy.count_ops(e) for e in exprs))
+    """Operations in ``exprs``: a sum or product of n terms counts n - 1 (a
+    leading -1 factor is free), every power, function call, relation or
+    conditional counts 1, and a subtree repeated within one expression counts
+    once.  Linear in the size of the trees, unlike ``sympy.count_ops``.
+    """
+    total = 0
+    for expr in exprs:
+        seen = set()
+        stack = [expr]
+        while stack:
+            node = stack.pop()
+            if node.is_Atom or node in seen:
+                continue
+            seen.add(node)
+            args = node.args
+            if isinstance(node, (sympy.Add, sympy.Mul)):
+                total += len(args) - 1
+                if isinstance(node, sympy.Mul) and args[0] == -1:
+                    total -= 1 if len(args) > 2 else 0
+            else:
+                total += 1
+            stack.extend(args)
+    return total
 
 
 def _flat(matrix: sympy.Matrix) -> tuple[sympy.Expr, ...]:

@@ -187,7 +187,7 @@ def c_header(name: str, n: int, param_names, lowered: list[Lowered], banner: lis
     return "\n".join(lines) + "\n"
 
 
-def c_source(name: str, n: int, defaults, lowered: list[Lowered], banner: list[str]) -> str:
+def c_source(name: str, n: int, param_names, defaults, lowered: list[Lowered], banner: list[str]) -> str:
     NAME = name.upper()
     lines = _comment(banner) + [
         f'#include "{name}.h"',
@@ -196,7 +196,7 @@ def c_source(name: str, n: int, defaults, lowered: list[Lowered], banner: list[s
         "",
         f"const double {name}_default_params[{NAME}_NP] = {{",
     ]
-    lines += [f"    {_double(v)}," for v in defaults]
+    lines += [f"    {_double(v)},  /* {pname} */" for pname, v in zip(param_names, defaults)]
     lines += ["};", ""]
     if any(low.spec.solve for low in lowered):
         lines += _spd_solver(name, n) + [""]
@@ -228,5 +228,5 @@ def emit_c(name: str, n: int, param_names, defaults, lowered: list[Lowered], out
     header = out_dir / f"{name}.h"
     source = out_dir / f"{name}.c"
     header.write_text(c_header(name, n, param_names, lowered, banner), encoding="utf-8", newline="\n")
-    source.write_text(c_source(name, n, defaults, lowered, banner), encoding="utf-8", newline="\n")
+    source.write_text(c_source(name, n, param_names, defaults, lowered, banner), encoding="utf-8", newline="\n")
     return [header, source]

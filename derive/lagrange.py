@@ -82,26 +82,24 @@ def reduce_trig(expr, q):
 
     Sines and cosines of sums are expanded to those of the single angles, the
     polynomial is reduced modulo ``sin^2 q_i + cos^2 q_i = 1`` (every sine
-    ends up with degree at most one), then products are folded back into
-    compound angles.  Symbols other than ``sin q_i, cos q_i`` are treated as
-    coefficients.
+    ends up with degree at most one, which makes the form unique), then
+    products are folded back into compound angles.  Symbols other than
+    ``sin q_i, cos q_i`` are treated as coefficients.
     """
     expr = sympy.expand(sympy.expand_trig(expr))
     if expr == 0:
         return expr
-    gens = []
-    for qi in q:
-        gens += [sympy.sin(qi), sympy.cos(qi)]
-    poly = sympy.Poly(expr, *gens)
+    sines = {sympy.sin(qi): sympy.cos(qi) for qi in q}
     terms = []
-    for monom, coeff in poly.terms():
-        # sin^k = sin^(k mod 2) (1 - cos^2)^(k // 2)
-        term = coeff
-        for i in range(len(q)):
-            ks, kc = monom[2 * i], monom[2 * i + 1]
-            s, c = gens[2 * i], gens[2 * i + 1]
-            term = term * s ** (ks % 2) * c**kc * (1 - c**2) ** (ks // 2)
-        terms.append(term)
+    for term in sympy.Add.make_args(expr):
+        factors = []
+        for base, k in term.as_powers_dict().items():
+            if base in sines and k >= 2:
+                # sin^k = sin^(k mod 2) (1 - cos^2)^(k // 2)
+                factors.append(base ** (k % 2) * (1 - sines[base] ** 2) ** (k // 2))
+            else:
+                factors.append(base**k)
+        terms.append(sympy.Mul(*factors))
     return simplify_trig(sympy.Add(*terms))
 
 
@@ -110,12 +108,19 @@ def _linear_reduce(expr, symbols, q):
     expr = sympy.expand(expr)
     if expr == 0:
         return expr
-    poly = sympy.Poly(expr, *symbols)
-    terms = []
-    for monom, coeff in poly.terms():
-        factor = sympy.Mul(*[s**k for s, k in zip(symbols, monom)])
-        terms.append(reduce_trig(coeff, q) * factor)
-    return sympy.Add(*terms)
+    wanted = set(symbols)
+    groups = {}
+    for term in sympy.Add.make_args(expr):
+        factors = sympy.Mul.make_args(term)
+        hits = [f for f in factors if f in wanted]
+        if len(hits) > 1 or any(isinstance(f, sympy.Pow) and f.base in wanted for f in factors):
+            raise ValueError(f"not linear in the parameters: {term}")
+        key = hits[0] if hits else None
+        groups.setdefault(key, []).append(sympy.Mul(*[f for f in factors if f is not key]))
+    out = [reduce_trig(sympy.Add(*groups[sym]), q) * sym for sym in symbols if sym in groups]
+    if None in groups:
+        out.append(reduce_trig(sympy.Add(*groups[None]), q))
+    return sympy.Add(*out)
 
 
 def _skew(v) -> sympy.Matrix:
@@ -178,7 +183,7 @@ def derive_dynamics(robot: Robot, progress=None) -> Dynamics:
         R, o = T[:3, :3], T[:3, 3]
         V -= (g.T * (bp.mass * o + R * sympy.Matrix(bp.first)))[0, 0]
     V = _linear_reduce(V, [*params.gravity], q)
-    G = sympy.Matrix([_linear_reduce(V.diff(qi), [*params.gravity], q) for qi in q])
+    G = V.diff(sympy.Matrix(q))
 
     say("friction")
     F = []
