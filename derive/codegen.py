@@ -109,7 +109,7 @@ def function_specs(model: Dynamics) -> tuple[FunctionSpec, ...]:
     tau = (Argument("tau", (n, 1), "joint torques (N m or N)"), model.tau)
     p = (Argument("p", (np_, 1), "parameter vector (see the manifest)"), model.params.symbols)
     h = model.h()
-    tau_expr = model.M * sympy.Matrix(model.qdd) + h
+    tau_expr = model.inverse_dynamics()
     return (
         FunctionSpec("mass_matrix", "joint-space inertia matrix M(q), motor inertia included",
                      (q, p), Argument("M", (n, n), "mass matrix, row-major"), _flat(model.M)),

@@ -65,10 +65,10 @@ class Dynamics:
 
     def h(self) -> sympy.Matrix:
         """``C qd + G + F``: everything but the inertial term."""
-        return self.C * sympy.Matrix(self.qd) + self.G + self.friction
+        return _times(self.C, self.qd) + self.G + self.friction
 
     def inverse_dynamics(self) -> sympy.Matrix:
-        return self.M * sympy.Matrix(self.qdd) + self.h()
+        return _times(self.M, self.qdd) + self.h()
 
 
 def joint_symbols(n: int):
@@ -121,6 +121,11 @@ def _linear_reduce(expr, symbols, q):
     if None in groups:
         out.append(reduce_trig(sympy.Add(*groups[None]), q))
     return sympy.Add(*out)
+
+
+def _times(A: sympy.Matrix, x) -> sympy.Matrix:
+    """``A x`` as plain sums (Matrix products of large entries are slow in SymPy)."""
+    return sympy.Matrix([sympy.Add(*[A[i, j] * x[j] for j in range(A.cols)]) for i in range(A.rows)])
 
 
 def _skew(v) -> sympy.Matrix:
@@ -188,11 +193,12 @@ def derive_dynamics(robot: Robot, progress=None) -> Dynamics:
     say("friction")
     F = []
     for i, lp in enumerate(params.links):
+        # the branch follows the joint velocity's sign, the Robotics Toolbox's
+        # convention, also for a negative gear ratio
         coulomb = sympy.Piecewise((lp.Tcp, qd[i] > 0), (lp.Tcn, qd[i] < 0), (0, True))
         F.append(lp.B * lp.G**2 * qd[i] + sympy.Abs(lp.G) * coulomb)
 
-    qd_vec = sympy.Matrix(qd)
-    kinetic = sympy.Rational(1, 2) * (qd_vec.T * M * qd_vec)[0, 0]
+    kinetic = sympy.Rational(1, 2) * sympy.Add(*[qd[j] * v for j, v in enumerate(_times(M, qd))])
     return Dynamics(
         robot=robot,
         params=params,

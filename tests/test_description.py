@@ -187,3 +187,18 @@ def test_exact_angles():
     assert parse_angle("-3*pi/4") == -3 * sympy.pi / 4
     assert parse_angle("0.5") == sympy.Rational(1, 2)
     assert sympy.cos(parse_angle("pi/2")) == 0
+
+
+def test_python_m_derive_reports_bad_file_without_traceback(tmp_path):
+    import subprocess
+    import sys
+
+    from references import ROOT
+
+    bad = write(tmp_path, variant(set_link(1, "alpha", "pi/")), "bad.toml")
+    result = subprocess.run([sys.executable, "-m", "derive", str(bad), "--out", str(tmp_path / "out")],
+                            capture_output=True, text=True, cwd=ROOT)
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    assert "bad.toml: link 1: key 'alpha'" in result.stderr
+    assert not (tmp_path / "out").exists()

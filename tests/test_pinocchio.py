@@ -41,3 +41,97 @@ def test_against_pinocchio(name):
         pin.forwardKinematics(model, pdata, q)
         T = (pdata.oMi[n] * tool).homogeneous
         np.testing.assert_allclose(evaluate(f["tool_pose"], q, p), T, rtol=0, atol=TOL)
+
+
+MODIFIED_RPR = """
+name = "mdh_rpr"
+convention = "modified"
+gravity = [0.3, -0.2, -9.81]
+[[links]]
+joint = "revolute"
+a = 0.0
+alpha = 0.0
+d = 0.25
+theta = 0.1
+mass = 2.0
+com = [0.01, 0.02, -0.1]
+inertia = [0.02, 0.025, 0.01, 0.001, -0.002, 0.0015]
+motor_inertia = 1e-4
+gear_ratio = 50.0
+[[links]]
+joint = "prismatic"
+a = 0.1
+alpha = "-pi/2"
+d = 0.05
+theta = "pi/6"
+mass = 1.2
+com = [0.0, 0.03, -0.15]
+inertia = [0.012, 0.011, 0.003, 0.0, 0.0005, 0.0]
+viscous = 2.0
+coulomb = [1.5, -1.0]
+[[links]]
+joint = "revolute"
+a = 0.05
+alpha = "pi/3"
+d = 0.0
+theta = 0.0
+mass = 0.7
+com = [0.04, 0.0, 0.02]
+inertia = [0.002, 0.003, 0.0025, 0.0002, 0.0, -0.0001]
+[tool]
+xyz = [0.1, 0.02, 0.03]
+rpy = [0.2, -0.1, 0.3]
+payload = 0.4
+"""
+
+
+def test_modified_convention_with_prismatic_joint_against_pinocchio(tmp_path):
+    """Craig's convention, a prismatic joint, offsets, off-diagonal inertias, a payload and a tilted gravity."""
+    import tomllib
+
+    from derive.__main__ import main as derive_main
+    import references
+
+    path = tmp_path / "mdh_rpr.toml"
+    path.write_text(MODIFIED_RPR)
+    assert derive_main([str(path), "--out", str(tmp_path / "gen"), "--quiet"]) == 0
+    data = tomllib.loads(MODIFIED_RPR)
+    model, tool = pinocchio_model(data)
+    pdata = model.createData()
+    folder = tmp_path / "gen" / "mdh_rpr"
+    manifest = json.loads((folder / "manifest.json").read_text())
+    p = np.array([x["default"] for x in manifest["parameters"]])
+    load = lambda k: __import__("casadi").Function.load(str(folder / "casadi" / f"{k}.casadi"))
+    M_f, G_f, ID_f, FD_f, T_f, C_f = (load(k) for k in ("mass_matrix", "gravity", "inverse_dynamics",
+                                                         "forward_dynamics", "tool_pose", "coriolis_matrix"))
+    rng = np.random.default_rng(12)
+    for _ in range(10):
+        q, qd, qdd = rng.uniform(-1.5, 1.5, 3), rng.uniform(-2, 2, 3), rng.uniform(-3, 3, 3)
+        M = pin.crba(model, pdata, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        np.testing.assert_allclose(evaluate(M_f, q, p), M, rtol=0, atol=TOL)
+        G = pin.computeGeneralizedGravity(model, pdata, q)
+        np.testing.assert_allclose(evaluate(G_f, q, p), G, rtol=0, atol=TOL * max(1, abs(G).max()))
+        Cqd = pin.nonLinearEffects(model, pdata, q, qd) - G
+        np.testing.assert_allclose(evaluate(C_f, q, qd, p) @ qd, Cqd, rtol=0, atol=TOL * max(1, abs(Cqd).max()))
+        tau = pin.rnea(model, pdata, q, qd, qdd) + references.friction(data, qd)
+        np.testing.assert_allclose(evaluate(ID_f, q, qd, qdd, p), tau, rtol=0, atol=TOL * max(1, abs(tau).max()))
+        np.testing.assert_allclose(evaluate(FD_f, q, qd, tau, p), qdd, rtol=0, atol=1e-9)
+        pin.forwardKinematics(model, pdata, q)
+        np.testing.assert_allclose(evaluate(T_f, q, p), (pdata.oMi[3] * tool).homogeneous, rtol=0, atol=TOL)
+
+
+def test_payload_parameter_equals_a_point_mass_in_pinocchio():
+    """Changing p's payload entry matches Pinocchio with that point mass added at the tool point."""
+    data = read_robot("rrr")
+    manifest = json.loads((GENERATED / "rrr" / "manifest.json").read_text())
+    names = [x["name"] for x in manifest["parameters"]]
+    p = np.array([x["default"] for x in manifest["parameters"]])
+    p[names.index("payload")] = 0.75
+    model, _ = pinocchio_model(data, payload=0.75)
+    pdata = model.createData()
+    ID = load_casadi("rrr", "inverse_dynamics")
+    rng = np.random.default_rng(13)
+    for _ in range(5):
+        q, qd, qdd = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-2, 2, 3), rng.uniform(-3, 3, 3)
+        np.testing.assert_allclose(evaluate(ID, q, qd, qdd, p), pin.rnea(model, pdata, q, qd, qdd), rtol=0, atol=1e-10)
