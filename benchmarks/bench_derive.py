@@ -251,7 +251,11 @@ def cse_ops(exprs):
 
     temporaries = sympy.numbered_symbols("x", real=True)
     replacements, reduced = sympy.cse(list(exprs), symbols=temporaries, order="canonical")
-    ops = sum(sympy.count_ops(e) for _, e in replacements) + sum(sympy.count_ops(e) for e in reduced)
+    # the same operation count the manifest reports for our functions
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+    from derive.codegen import count_ops
+
+    ops = count_ops([e for _, e in replacements] + list(reduced))
     return int(ops), len(replacements), replacements, reduced
 
 
@@ -543,7 +547,7 @@ def main(argv=None) -> int:
     for r in rows:
         print(line(r))
     print()
-    print("ops = sympy.count_ops of the straight-line code after one sympy.cse(order='canonical'); ours "
+    print("ops = derive.codegen.count_ops (the manifest's measure) of the straight-line code after one sympy.cse(order='canonical'); ours "
           "from the manifest (includes the p -> barycentric prologue and friction). derive time = wall "
           "time of the `python -m derive` subprocess (imports and all emitters included); mechanics time "
           "= LagrangesMethod derivation + both CSEs, in-process (imports and the numerical check excluded).")
