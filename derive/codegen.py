@@ -137,10 +137,23 @@ def function_specs(model: Dynamics) -> tuple[FunctionSpec, ...]:
     )
 
 
+def single_angles(expr):
+    """Rewrite sines and cosines of compound angles (``q2 + q3``, ``2 q1``) by the addition formulas.
+
+    The emitted code then calls ``sin``/``cos`` once per joint and builds the
+    rest from products, which is cheaper than a libm call per compound angle.
+    """
+    return expr.replace(
+        lambda e: isinstance(e, (sympy.sin, sympy.cos)) and not e.args[0].is_Symbol,
+        lambda e: sympy.expand_trig(e),
+    )
+
+
 def lower(model: Dynamics, spec: FunctionSpec) -> Lowered:
     """One canonical CSE over all outputs of ``spec``; the prologue holds only the parameters used."""
     temporaries = sympy.numbered_symbols("x", real=True)
-    assignments, results = sympy.cse(list(spec.exprs), symbols=temporaries, order="canonical")
+    exprs = [single_angles(e) for e in spec.exprs]
+    assignments, results = sympy.cse(exprs, symbols=temporaries, order="canonical")
     used = set()
     for expr in [e for _, e in assignments] + list(results):
         used |= expr.free_symbols

@@ -24,7 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 import casadi
 import numpy as np
 
-from . import _compiled
+from . import _cgen, _compiled
 from ._generated import ModelFolderError, find_model, read_manifest
 
 __all__ = ["Model", "load", "BACKENDS"]
@@ -124,6 +124,7 @@ class Model:
         self.q_limits = np.array([j["q_limits"] for j in joints], dtype=float)
         self._functions = {f["name"]: f for f in manifest["functions"]}
         self._lib = lib
+        self._parametric = lib  # the library with p as an input (specialize() folds it)
         self.backend = "compiled" if lib is not None else "casadi"
         self._bound = {}
         self._casadi = {}
@@ -164,7 +165,7 @@ class Model:
             if not math.isfinite(number):
                 raise ValueError(f"with_params: {key} must be finite, got {value!r}")
             p[self.param_names.index(key)] = number
-        return Model(self.folder, self._manifest, p, self._lib)
+        return Model(self.folder, self._manifest, p, self._parametric)
 
     def param(self, name: str) -> float:
         """The value of one parameter, by name."""
@@ -216,6 +217,34 @@ class Model:
     def potential_energy(self, q):
         """Gravitational potential energy: a float (or shape (N,))."""
         return self._call("potential_energy", q)
+
+    def specialize(self) -> "Model":
+        """A model whose compiled code has this model's parameter values folded in.
+
+        The parameters become constants, so every term that a zero parameter
+        multiplies disappears: for the seed arm that is most of them, and the
+        functions run two to three times faster.  The code is generated with
+        CasADi, compiled once and cached by its hash; `with_params` on the
+        result returns an ordinary (parametric) model.
+
+        Raises
+        ------
+        rrr_sym.CompileError
+            If there is no working C compiler.
+        """
+        p = casadi.DM(self._params)
+        functions = []
+        for fname, spec in self._functions.items():
+            f = self.casadi(fname)
+            inputs = [casadi.SX.sym(a["name"], a["size"]) for a in spec["inputs"]]
+            out = f(*inputs[:-1], p)
+            flat = casadi.densify(casadi.reshape(out.T, out.numel(), 1))  # row-major, as the C API
+            functions.append((spec["c_function"], casadi.Function(f"folded_{fname}", inputs, [flat])))
+        lib = _cgen.compile_functions(functions, f"{self.name}-folded")
+        model = Model(self.folder, self._manifest, self._params, lib)
+        model.backend = "compiled (parameters folded)"
+        model._parametric = self._parametric
+        return model
 
     def casadi(self, name: str) -> casadi.Function:
         """The serialized CasADi function ``name`` (inputs as in the manifest, ``p`` last)."""

@@ -1,0 +1,278 @@
+"""The runtime package: loading, both backends, batches, errors, the cache, Pinocchio as reference."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+import rrr_sym
+from references import GENERATED, ROOT, friction, pinocchio_model, read_robot
+
+pin = pytest.importorskip("pinocchio", reason="Pinocchio (pip install pin) is the independent reference")
+
+METHODS = {  # method -> the state inputs it takes
+    "mass_matrix": ("q",),
+    "coriolis_matrix": ("q", "qd"),
+    "gravity": ("q",),
+    "friction": ("qd",),
+    "nonlinear_effects": ("q", "qd"),
+    "inverse_dynamics": ("q", "qd", "qdd"),
+    "forward_dynamics": ("q", "qd", "tau"),
+    "tool_pose": ("q",),
+    "jacobian": ("q",),
+    "kinetic_energy": ("q", "qd"),
+    "potential_energy": ("q",),
+}
+
+
+@pytest.fixture(scope="module", params=["rrr", "puma560"])
+def models(request):
+    return rrr_sym.load(request.param, backend="compiled"), rrr_sym.load(request.param, backend="casadi")
+
+
+def random_inputs(n, names, rng, N=None):
+    shape = (n,) if N is None else (N, n)
+    return [rng.uniform(-2.5, 2.5, shape) for _ in names]
+
+
+def test_backends_agree_and_batches_equal_single_calls(models):
+    compiled, vm = models
+    assert compiled.backend == "compiled" and vm.backend == "casadi"
+    rng = np.random.default_rng(31)
+    for method, names in METHODS.items():
+        for _ in range(5):
+            args = random_inputs(compiled.n, names, rng)
+            a, b = getattr(compiled, method)(*args), getattr(vm, method)(*args)
+            assert np.shape(a) == np.shape(b)
+            assert np.abs(np.asarray(a) - b).max() <= 1e-12 * max(1.0, np.abs(b).max()), method
+        batch = random_inputs(compiled.n, names, rng, N=6)
+        for model in (compiled, vm):
+            out = getattr(model, method)(*batch)
+            singles = np.array([getattr(model, method)(*(x[k] for x in batch)) for k in range(6)])
+            assert out.shape == singles.shape
+            np.testing.assert_allclose(out, singles, rtol=0, atol=1e-13 * max(1.0, np.abs(singles).max()))
+
+
+def test_output_shapes():
+    model = rrr_sym.load("rrr")
+    q = np.full(3, 0.3)
+    assert model.mass_matrix(q).shape == (3, 3)
+    assert model.jacobian(q).shape == (6, 3)
+    assert model.tool_pose(q).shape == (4, 4)
+    assert model.gravity(q).shape == (3,)
+    assert isinstance(model.kinetic_energy(q, q), float)
+    Q = np.full((5, 3), 0.3)
+    assert model.mass_matrix(Q).shape == (5, 3, 3)
+    assert model.jacobian(Q).shape == (5, 6, 3)
+    assert model.kinetic_energy(Q, Q).shape == (5,)
+    assert model.gravity([0.0, 0.0, 0.0]).tolist() == pytest.approx([0, 4.905, 0.7848], abs=1e-12)
+
+
+def test_large_batch_split_over_threads_equals_single_calls():
+    model = rrr_sym.load("rrr")
+    rng = np.random.default_rng(32)
+    N = rrr_sym.model.PARALLEL_BATCH + 11
+    q, qd, tau = (rng.uniform(-2, 2, (N, 3)) for _ in range(3))
+    out = model.forward_dynamics(q, qd, tau)
+    for k in (0, N // 2 - 1, N // 2, N - 1):
+        np.testing.assert_array_equal(out[k], model.forward_dynamics(q[k], qd[k], tau[k]))
+
+
+def test_against_pinocchio(models):
+    compiled, _ = models
+    data = read_robot(compiled.name)
+    pmodel, tool = pinocchio_model(data)
+    pdata = pmodel.createData()
+    rng = np.random.default_rng(33)
+    n = compiled.n
+    for _ in range(10):
+        q, qd, qdd = rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-3, 3, n)
+        M = pin.crba(pmodel, pdata, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        np.testing.assert_allclose(compiled.mass_matrix(q), M, rtol=0, atol=1e-9)
+        G = pin.computeGeneralizedGravity(pmodel, pdata, q)
+        np.testing.assert_allclose(compiled.gravity(q), G, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(compiled.coriolis_matrix(q, qd) @ qd, pin.nonLinearEffects(pmodel, pdata, q, qd) - G,
+                                   rtol=0, atol=1e-9)
+        tau = pin.rnea(pmodel, pdata, q, qd, qdd) + friction(data, qd)
+        np.testing.assert_allclose(compiled.inverse_dynamics(q, qd, qdd), tau, rtol=0, atol=1e-9)
+        tau = rng.uniform(-5, 5, n)
+        expected = pin.aba(pmodel, pdata, q, qd, tau - friction(data, qd))
+        np.testing.assert_allclose(compiled.forward_dynamics(q, qd, tau), expected, rtol=1e-9, atol=1e-9)
+        pin.forwardKinematics(pmodel, pdata, q)
+        np.testing.assert_allclose(compiled.tool_pose(q), (pdata.oMi[n] * tool).homogeneous, rtol=0, atol=1e-9)
+        # Pinocchio's LOCAL_WORLD_ALIGNED Jacobian of a frame at the tool point: linear rows first, base axes
+        fid = pmodel.addFrame(pin.Frame("tool", n, 0, tool, pin.FrameType.OP_FRAME)) if not pmodel.existFrame("tool") \
+            else pmodel.getFrameId("tool")
+        pdata = pmodel.createData()
+        J = pin.computeFrameJacobian(pmodel, pdata, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(compiled.jacobian(q), J, rtol=0, atol=1e-9)
+
+
+def test_with_params_payload_equals_pinocchio_point_mass():
+    model = rrr_sym.load("rrr").with_params(payload=0.5, m2=1.4)
+    data = read_robot("rrr")
+    data["links"][1]["mass"] = 1.4
+    pmodel, _ = pinocchio_model(data, payload=0.5)
+    pdata = pmodel.createData()
+    rng = np.random.default_rng(34)
+    for _ in range(5):
+        q, qd, qdd = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-2, 2, 3), rng.uniform(-3, 3, 3)
+        np.testing.assert_allclose(model.inverse_dynamics(q, qd, qdd), pin.rnea(pmodel, pdata, q, qd, qdd),
+                                   rtol=0, atol=1e-9)
+    assert model.param("payload") == 0.5 and rrr_sym.load("rrr").param("payload") == 0.0
+
+
+def test_parameter_names_and_defaults():
+    model = rrr_sym.load("rrr")
+    assert model.param_names[:4] == ("m1", "c1x", "c1y", "c1z")
+    assert {"I2xx", "Jm3", "G1", "B2", "Tcp1", "Tcn3", "payload", "g_z"} <= set(model.param_names)
+    assert model.param("g_z") == -9.81 and model.param("m1") == 1.5
+    assert model.tau_max.shape == (3,) and model.q_limits.shape == (3, 2)
+    p = model.params
+    p[0] = 99.0
+    assert model.param("m1") == 1.5, "params must be a copy"
+
+
+@pytest.mark.parametrize("call,match", [
+    (lambda m: m.mass_matrix([0.1, 0.2]), r"mass_matrix: q: expected shape \(3,\) or \(N, 3\), got \(2,\)"),
+    (lambda m: m.mass_matrix(np.zeros((4, 2))), r"got \(4, 2\)"),
+    (lambda m: m.mass_matrix(np.zeros((2, 2, 3))), r"got \(2, 2, 3\)"),
+    (lambda m: m.gravity([0.1, float("nan"), 0.3]), r"gravity: q: expected finite values, got nan at index 1"),
+    (lambda m: m.gravity(np.array([[0, 0, 0], [0, 0, np.inf]])), r"state 1, joint 2"),
+    (lambda m: m.forward_dynamics(np.zeros(3), np.zeros((2, 3)), np.zeros(3)), r"qd has 2 states but q has one"),
+    (lambda m: m.gravity("abc"), r"gravity: q: expected numbers"),
+    (lambda m: m.with_params(pyload=1.0), r"unknown parameter 'pyload' \(did you mean payload\?\)"),
+    (lambda m: m.with_params(m1=float("nan")), r"m1 must be finite"),
+    (lambda m: m.with_params(m1="heavy"), r"m1 must be a number"),
+    (lambda m: m.with_params(np.zeros(3)), r"expected shape \(49,\), got \(3,\)"),
+    (lambda m: m.casadi("mass"), r"unknown function 'mass'"),
+])
+def test_bad_input_raises_value_error_naming_it(call, match):
+    with pytest.raises(ValueError, match=match):
+        call(rrr_sym.load("rrr"))
+
+
+def test_load_errors(tmp_path):
+    with pytest.raises(ValueError, match=r"unknown robot 'nosuch': expected a bundled robot \(planar2r, puma560, rrr\)"):
+        rrr_sym.load("nosuch")
+    with pytest.raises(ValueError, match="backend must be one of auto, compiled, casadi"):
+        rrr_sym.load("rrr", backend="gpu")
+    with pytest.raises(ValueError, match="no manifest.json"):
+        rrr_sym.load(tmp_path)
+
+
+def copy_model(tmp_path, name="rrr"):
+    folder = tmp_path / name
+    shutil.copytree(GENERATED / name, folder)
+    return folder
+
+
+def test_manifest_casadi_version_mismatch_says_run_make_derive(tmp_path):
+    folder = copy_model(tmp_path)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["versions"]["casadi"] = "0.0.1"
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(rrr_sym.ModelFolderError, match=r"generated with CasADi 0.0.1.*run `make derive`"):
+        rrr_sym.load(folder)
+
+
+def test_edited_file_says_run_make_derive(tmp_path):
+    folder = copy_model(tmp_path)
+    with open(folder / "rrr.c", "a") as fh:
+        fh.write("/* edited */\n")
+    with pytest.raises(rrr_sym.ModelFolderError, match=r"rrr.c differs from what derive wrote.*make derive"):
+        rrr_sym.load(folder)
+
+
+def test_runtime_input_hash_matches_derive():
+    from derive.__main__ import input_hash as derive_hash
+    from rrr_sym._generated import input_hash as runtime_hash
+
+    data = (ROOT / "derive" / "robots" / "rrr.toml").read_bytes()
+    assert runtime_hash(data, ROOT / "derive") == derive_hash(data)
+    manifest = json.loads((GENERATED / "rrr" / "manifest.json").read_text())
+    assert manifest["input_sha256"] == derive_hash(data)
+
+
+def test_no_compiler_falls_back_to_casadi_with_a_warning(tmp_path, monkeypatch):
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    monkeypatch.setenv("RRR_SYM_CACHE", str(tmp_path / "cache"))
+    with pytest.warns(RuntimeWarning, match=r"using CasADi's virtual machine.*Install a C compiler"):
+        model = rrr_sym.load("rrr")
+    assert model.backend == "casadi"
+    assert model.gravity([0.0, 0.0, 0.0]) == pytest.approx([0, 4.905, 0.7848])
+    with pytest.raises(rrr_sym.CompileError, match="cannot run the C compiler"):
+        rrr_sym.load("rrr", backend="compiled")
+
+
+def test_concurrent_first_use_builds_one_intact_library(tmp_path):
+    """Two processes compiling into an empty cache at once both load a working library."""
+    script = textwrap.dedent("""
+        import rrr_sym
+        m = rrr_sym.load("rrr", backend="compiled")
+        print(m.gravity([0.0, 0.0, 0.0])[1])
+    """)
+    env = dict(os.environ, RRR_SYM_CACHE=str(tmp_path / "cache"))
+    procs = [subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    for proc in procs:
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err
+        assert float(out) == pytest.approx(4.905)
+    libraries = [p.name for p in (tmp_path / "cache").iterdir()]
+    assert not [name for name in libraries if name.endswith(".tmp")], libraries
+    assert len([name for name in libraries if name.startswith("librrr-")]) == 1
+
+
+def test_modified_prismatic_robot_loads_and_matches_pinocchio(tmp_path):
+    from derive.__main__ import main as derive_main
+    import test_pinocchio
+
+    path = tmp_path / "mdh_rpr.toml"
+    path.write_text(test_pinocchio.MODIFIED_RPR)
+    assert derive_main([str(path), "--out", str(tmp_path), "--quiet"]) == 0
+    model = rrr_sym.load(tmp_path / "mdh_rpr")
+    import tomllib
+    data = tomllib.loads(test_pinocchio.MODIFIED_RPR)
+    pmodel, tool = pinocchio_model(data)
+    pdata = pmodel.createData()
+    rng = np.random.default_rng(35)
+    for _ in range(5):
+        q, qd, tau = rng.uniform(-1.5, 1.5, 3), rng.uniform(-2, 2, 3), rng.uniform(-3, 3, 3)
+        expected = pin.aba(pmodel, pdata, q, qd, tau - friction(data, qd))
+        np.testing.assert_allclose(model.forward_dynamics(q, qd, tau), expected, rtol=1e-9, atol=1e-9)
+        pin.forwardKinematics(pmodel, pdata, q)
+        np.testing.assert_allclose(model.tool_pose(q), (pdata.oMi[3] * tool).homogeneous, atol=1e-9)
+
+
+def test_runtime_does_not_import_sympy():
+    code = "import sys, rrr_sym; m = rrr_sym.load('rrr'); m.mass_matrix([0.1, 0.2, 0.3]); print('sympy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
+
+
+@pytest.mark.parametrize("name", ["rrr", "planar2r"])
+def test_specialized_model_agrees_with_parametric(name):
+    model = rrr_sym.load(name).with_params(payload=0.2)
+    folded = model.specialize()
+    assert folded.backend == "compiled (parameters folded)"
+    rng = np.random.default_rng(36)
+    for method, names in METHODS.items():
+        args = random_inputs(model.n, names, rng)
+        expected = np.asarray(getattr(model, method)(*args))
+        got = np.asarray(getattr(folded, method)(*args))
+        assert got.shape == expected.shape
+        assert np.abs(got - expected).max() <= 1e-12 * max(1.0, np.abs(expected).max()), method
+        batch = random_inputs(model.n, names, rng, N=4)
+        np.testing.assert_allclose(getattr(folded, method)(*batch), getattr(model, method)(*batch),
+                                   rtol=1e-12, atol=1e-12)
+    again = folded.with_params(payload=0.0)
+    assert again.backend == "compiled"
+    assert again.gravity(np.zeros(model.n)) == pytest.approx(rrr_sym.load(name).gravity(np.zeros(model.n)))
