@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import sympy
 
 from .lagrange import Dynamics
+from .newton_euler import newton_euler
 
 __all__ = ["Argument", "FunctionSpec", "Lowered", "function_specs", "lower", "count_ops"]
 
@@ -108,8 +109,10 @@ def function_specs(model: Dynamics) -> tuple[FunctionSpec, ...]:
     qdd = (Argument("qdd", (n, 1), "joint accelerations"), model.qdd)
     tau = (Argument("tau", (n, 1), "joint torques (N m or N)"), model.tau)
     p = (Argument("p", (np_, 1), "parameter vector (see the manifest)"), model.params.symbols)
-    h = model.h()
-    tau_expr = model.inverse_dynamics()
+    # inverse dynamics and h by the recursive Newton-Euler pass: the same model as the
+    # Lagrangian M qdd + C qd + G + F (tests check it), in far smaller code
+    h = newton_euler(model, [sympy.Integer(0)] * n)
+    tau_expr = newton_euler(model, model.qdd)
     return (
         FunctionSpec("mass_matrix", "joint-space inertia matrix M(q), motor inertia included",
                      (q, p), Argument("M", (n, n), "mass matrix, row-major"), _flat(model.M)),
@@ -119,11 +122,11 @@ def function_specs(model: Dynamics) -> tuple[FunctionSpec, ...]:
                      (q, p), Argument("g", (n, 1), "gravity torques"), _flat(model.G)),
         FunctionSpec("friction", "joint friction F(qd): viscous B G^2 qd plus Coulomb |G| Tc",
                      (qd, p), Argument("f", (n, 1), "friction torques"), _flat(model.friction)),
-        FunctionSpec("nonlinear_effects", "h(q, qd) = C(q, qd) qd + G(q) + F(qd)",
+        FunctionSpec("nonlinear_effects", "h(q, qd) = C(q, qd) qd + G(q) + F(qd), by recursive Newton-Euler",
                      (q, qd, p), Argument("h", (n, 1), "torques other than the inertial ones"), _flat(h)),
-        FunctionSpec("inverse_dynamics", "tau = M(q) qdd + C(q, qd) qd + G(q) + F(qd)",
+        FunctionSpec("inverse_dynamics", "tau = M(q) qdd + C(q, qd) qd + G(q) + F(qd), by recursive Newton-Euler",
                      (q, qd, qdd, p), Argument("tau", (n, 1), "joint torques"), _flat(tau_expr)),
-        FunctionSpec("forward_dynamics", "qdd solving M(q) qdd = tau - h(q, qd) (Cholesky)",
+        FunctionSpec("forward_dynamics", "qdd solving M(q) qdd = tau - h(q, qd) by Cholesky",
                      (q, qd, tau, p), Argument("qdd", (n, 1), "joint accelerations"),
                      _flat(model.M) + _flat(sympy.Matrix(model.tau) - h), solve=True),
         FunctionSpec("tool_pose", "4x4 homogeneous pose of the tool frame in the base frame",

@@ -106,3 +106,19 @@ def test_casadi_functions_have_named_inputs_and_outputs(name):
         assert f.name() == entry["name"]
         assert f.name_in() == [arg["name"] for arg in entry["inputs"]]
         assert f.name_out() == [entry["output"]["name"]]
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_newton_euler_functions_equal_the_lagrangian_form(name):
+    """inverse_dynamics and nonlinear_effects (recursive Newton-Euler) equal M qdd + C qd + G + F (Lagrangian)."""
+    p, n = defaults(name)
+    f = {k: load_casadi(name, k) for k in ("inverse_dynamics", "nonlinear_effects", "mass_matrix",
+                                           "coriolis_matrix", "gravity", "friction")}
+    p = p.copy()
+    p[-4] = 0.37  # a payload, so that it is exercised too
+    for q, qd, qdd in states(n, 10, 8):
+        h = evaluate(f["coriolis_matrix"], q, qd, p) @ qd + evaluate(f["gravity"], q, p) + evaluate(f["friction"], qd, p)
+        tau = evaluate(f["mass_matrix"], q, p) @ qdd + h
+        scale = max(1.0, np.abs(tau).max())
+        assert np.abs(evaluate(f["nonlinear_effects"], q, qd, p) - h).max() < 1e-11 * scale
+        assert np.abs(evaluate(f["inverse_dynamics"], q, qd, qdd, p) - tau).max() < 1e-11 * scale
