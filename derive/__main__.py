@@ -94,12 +94,17 @@ def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print) -> pathl
             "joints": [
                 {
                     "type": link.joint,
+                    "a": float(link.a),
+                    "alpha": float(link.alpha),
+                    "d": float(link.d),
+                    "theta": float(link.theta),
                     "q_limits": list(link.q_limits),
                     "qd_max": link.qd_max,
                     "tau_max": link.tau_max,
                 }
                 for link in robot.links
             ],
+            "tool": {"xyz": [float(v) for v in robot.tool.xyz], "rpy": [float(v) for v in robot.tool.rpy]},
             "parameters": [
                 {"name": p.name, "unit": p.unit, "default": p.default, "description": p.description}
                 for p in model.params.parameters

@@ -133,6 +133,8 @@ def function_specs(model: Dynamics) -> tuple[FunctionSpec, ...]:
                      (q, p), Argument("T", (4, 4), "tool pose, row-major"), _flat(model.tool_pose)),
         FunctionSpec("jacobian", "6 x n geometric Jacobian of the tool point, base frame, linear rows first",
                      (q, p), Argument("J", (6, n), "Jacobian, row-major"), _flat(model.jacobian)),
+        FunctionSpec("frame_origins", "origins of the base frame, frames 1..n and the tool point, in the base frame",
+                     (q, p), Argument("O", (n + 2, 3), "one point per row (x, y, z)"), _flat(model.frame_origins)),
         FunctionSpec("kinetic_energy", "kinetic energy qd^T M(q) qd / 2",
                      (q, qd, p), Argument("Ek", (1, 1), "kinetic energy (J)"), (model.kinetic_energy,)),
         FunctionSpec("potential_energy", "gravitational potential energy V(q)",

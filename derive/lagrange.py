@@ -58,6 +58,7 @@ class Dynamics:
     potential_energy: sympy.Expr
     tool_pose: sympy.Matrix
     jacobian: sympy.Matrix
+    frame_origins: sympy.Matrix  # (n + 2) x 3: base, frames 1..n, tool point, in the base frame
 
     @property
     def n(self) -> int:
@@ -214,4 +215,7 @@ def derive_dynamics(robot: Robot, progress=None) -> Dynamics:
         potential_energy=V,
         tool_pose=pose,
         jacobian=jacobian,
+        frame_origins=sympy.Matrix(
+            [list(chain.transform(0, i)[:3, 3]) for i in range(n + 1)] + [list(pose[:3, 3])]
+        ),
     )

@@ -26,6 +26,7 @@ METHODS = {  # method -> the state inputs it takes
     "forward_dynamics": ("q", "qd", "tau"),
     "tool_pose": ("q",),
     "jacobian": ("q",),
+    "frame_origins": ("q",),
     "kinetic_energy": ("q", "qd"),
     "potential_energy": ("q",),
 }
@@ -107,6 +108,9 @@ def test_against_pinocchio(models):
         np.testing.assert_allclose(compiled.forward_dynamics(q, qd, tau), expected, rtol=1e-9, atol=1e-9)
         pin.forwardKinematics(pmodel, pdata, q)
         np.testing.assert_allclose(compiled.tool_pose(q), (pdata.oMi[n] * tool).homogeneous, rtol=0, atol=1e-9)
+        origins = compiled.frame_origins(q)  # DH frames 0..n-1 are the frames of Pinocchio's joints 1..n
+        np.testing.assert_allclose(origins[:n], [pdata.oMi[j].translation for j in range(1, n + 1)], atol=1e-9)
+        np.testing.assert_allclose(origins[n + 1], (pdata.oMi[n] * tool).translation, atol=1e-9)
         # Pinocchio's LOCAL_WORLD_ALIGNED Jacobian of a frame at the tool point: linear rows first, base axes
         fid = pmodel.addFrame(pin.Frame("tool", n, 0, tool, pin.FrameType.OP_FRAME)) if not pmodel.existFrame("tool") \
             else pmodel.getFrameId("tool")

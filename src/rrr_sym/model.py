@@ -24,7 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 import casadi
 import numpy as np
 
-from . import _cgen, _compiled
+from . import _cgen, _compiled, _fold
 from ._generated import ModelFolderError, find_model, read_manifest
 
 __all__ = ["Model", "load", "BACKENDS"]
@@ -210,6 +210,10 @@ class Model:
         """Geometric Jacobian of the tool point, base frame, linear rows first: shape (6, n) (or (N, 6, n))."""
         return self._call("jacobian", q)
 
+    def frame_origins(self, q):
+        """Origins of the base frame, link frames 1..n and the tool point: shape (n + 2, 3) (or (N, n + 2, 3))."""
+        return self._call("frame_origins", q)
+
     def kinetic_energy(self, q, qd):
         """qd^T M qd / 2: a float (or shape (N,))."""
         return self._call("kinetic_energy", q, qd)
@@ -223,7 +227,7 @@ class Model:
 
         The parameters become constants, so every term that a zero parameter
         multiplies disappears: for the seed arm that is most of them, and the
-        functions run two to three times faster.  The code is generated with
+        functions run about twice as fast (see `_fold` for how ``h`` is chosen).  The code is generated with
         CasADi, compiled once and cached by its hash; `with_params` on the
         result returns an ordinary (parametric) model.
 
@@ -232,12 +236,11 @@ class Model:
         rrr_sym.CompileError
             If there is no working C compiler.
         """
-        p = casadi.DM(self._params)
+        folded = _fold.folded_functions(self)
         functions = []
         for fname, spec in self._functions.items():
-            f = self.casadi(fname)
-            inputs = [casadi.SX.sym(a["name"], a["size"]) for a in spec["inputs"]]
-            out = f(*inputs[:-1], p)
+            inputs = [casadi.SX.sym(a["name"], a["size"]) for a in spec["inputs"]]  # p stays, unused
+            out = folded[fname](*inputs[:-1])
             flat = casadi.densify(casadi.reshape(out.T, out.numel(), 1))  # row-major, as the C API
             functions.append((spec["c_function"], casadi.Function(f"folded_{fname}", inputs, [flat])))
         lib = _cgen.compile_functions(functions, f"{self.name}-folded")

@@ -1,0 +1,92 @@
+"""A model's CasADi functions with its parameter values folded in.
+
+Folding turns every parameter into a constant, and CasADi drops each term a
+zero multiplies.  Which form of ``h = C qd + G + F`` folds smaller depends on
+the parameters: the generated ``nonlinear_effects`` (recursive Newton-Euler)
+is the smaller one with parameters as inputs, while the Lagrangian terms
+(``coriolis_matrix``, ``gravity``, ``friction``, reduced per parameter at
+derivation) often fold smaller when most parameters are zero.  So both are
+built and the one with fewer CasADi instructions is kept, for
+``nonlinear_effects`` and for ``forward_dynamics`` (``M qdd = tau - h``,
+solved by the same Cholesky factorisation the generated code uses).
+"""
+from __future__ import annotations
+
+import casadi
+
+__all__ = ["folded_functions", "spd_solve"]
+
+
+def spd_solve(A, b, n: int):
+    """Solve ``A x = b`` (SPD, n x n) by an unrolled Cholesky factorisation on CasADi expressions.
+
+    The operation order is that of the generated C and CasADi code.
+    """
+    L = [[A[i, j] for j in range(n)] for i in range(n)]
+    for j in range(n):
+        s = L[j][j]
+        for k in range(j):
+            s = s - L[j][k] * L[j][k]
+        s = casadi.sqrt(s)
+        L[j][j] = s
+        for i in range(j + 1, n):
+            t = L[i][j]
+            for k in range(j):
+                t = t - L[i][k] * L[j][k]
+            L[i][j] = t / s
+    y = [None] * n
+    for i in range(n):
+        t = b[i]
+        for k in range(i):
+            t = t - L[i][k] * y[k]
+        y[i] = t / L[i][i]
+    x = list(y)
+    for i in reversed(range(n)):
+        t = x[i]
+        for k in range(i + 1, n):
+            t = t - L[k][i] * x[k]
+        x[i] = t / L[i][i]
+    return casadi.vertcat(*x)
+
+
+def _smaller(inputs, candidates):
+    """The candidate expression whose function has the fewest instructions."""
+    best = None
+    for expr in candidates:
+        size = casadi.Function("candidate", inputs, [expr]).n_instructions()
+        if best is None or size < best[0]:
+            best = (size, expr)
+    return best[1]
+
+
+def folded_functions(model, params=None) -> dict:
+    """Every function of ``model`` with ``params`` (default: the model's) folded in.
+
+    Returns
+    -------
+    dict of str to casadi.Function
+        Same names, inputs and outputs as the generated functions, without ``p``.
+    """
+    p = casadi.DM(model.params if params is None else params)
+    specs = {f["name"]: f for f in model.manifest["functions"]}
+    n = model.n
+    q, qd, v = (casadi.SX.sym(s, n) for s in ("q", "qd", "v"))
+    C = model.casadi("coriolis_matrix")(q, qd, p)
+    h_lagrange = casadi.mtimes(C, qd) + model.casadi("gravity")(q, p) + model.casadi("friction")(qd, p)
+    h = _smaller([q, qd], [model.casadi("nonlinear_effects")(q, qd, p), h_lagrange])
+    out = {}
+    for name, spec in specs.items():
+        f = model.casadi(name)
+        args = [casadi.SX.sym(a["name"], a["size"]) for a in spec["inputs"][:-1]]
+        if name == "nonlinear_effects":
+            expr = casadi.substitute(h, casadi.vertcat(q, qd), casadi.vertcat(*args))
+        elif name == "forward_dynamics":
+            M = model.casadi("mass_matrix")(q, p)
+            mine = spd_solve(M, v - h, n)
+            expr = _smaller([q, qd, v], [f(q, qd, v, p), mine])
+            expr = casadi.substitute(expr, casadi.vertcat(q, qd, v), casadi.vertcat(*args))
+        else:
+            expr = f(*args, p)
+        out[name] = casadi.Function(name, args, [expr], [a["name"] for a in spec["inputs"][:-1]],
+                                    [spec["output"]["name"]])
+    return out
