@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import casadi
@@ -331,6 +332,32 @@ class ClosedLoop:
             X, Y = np.array(Xm).T, np.array(Ym).T
         states = np.vstack([x0, X[:-1]])
         return self._result(states, Y, gains)
+
+    def run_many(self, gains: Gains, p_plants, reduce=None, threads: int = 2) -> list:
+        """Run the loop once per plant parameter vector (a loop built with ``fold=False``).
+
+        Parameters
+        ----------
+        gains : Gains
+        p_plants : ndarray, shape (S, n_p)
+            One plant parameter vector per scenario (e.g. payloads).
+        reduce : callable, optional
+            Applied to each `SimulationResult` as soon as it is done (for
+            example ``lambda r: r.max_error``), so that S long runs need not
+            be kept in memory; default keeps the results.
+        threads : int
+            The compiled runs release the GIL and share the cores.
+        """
+        if self.fold:
+            raise ValueError("run_many needs a loop built with fold=False (the plant parameters as inputs)")
+        p_plants = np.atleast_2d(np.asarray(p_plants, dtype=float))
+        if p_plants.shape[1] != len(self.plant.params):
+            raise ValueError(f"p_plants: expected {len(self.plant.params)} parameters per row, "
+                             f"got {p_plants.shape[1]}")
+        reduce = reduce or (lambda result: result)
+        self._compiled()
+        with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
+            return list(pool.map(lambda p: reduce(self.run(gains, p_plant=p)), p_plants))
 
     def _result(self, states, Y, gains) -> SimulationResult:
         n = self.n
