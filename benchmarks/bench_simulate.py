@@ -110,7 +110,7 @@ def main(argv=None) -> int:
     print(f"speed-up over the Pinocchio loop: {ratio:.0f}x   {'PASS' if ratio >= 50 else 'FAIL'} (>= 50x)")
 
     scenarios = 100 if args.quick else 1000
-    sweep = ClosedLoop(model, model, traj, "ctc", duration=3.0, control_rate=rate, fold=False)
+    sweep = ClosedLoop(model, model, traj, "ctc", duration=3.0, control_rate=rate, fold="controller")
     payloads = np.linspace(0.0, 1.0, scenarios)
     index = model.param_names.index("payload")
     p = np.tile(model.params, (scenarios, 1))

@@ -74,6 +74,9 @@ class SimulationResult:
         The reference.
     tau_max : ndarray, shape (n,)
         The limits applied (inf with limits off).
+    tau_feedforward : ndarray, shape (K + 1, n)
+        The controller's torque with zero gains (its feedforward), so that
+        ``tau_demand - tau_feedforward`` is the feedback effort.
     """
 
     t: np.ndarray
@@ -86,6 +89,7 @@ class SimulationResult:
     qd_des: np.ndarray
     qdd_des: np.ndarray
     tau_max: np.ndarray
+    tau_feedforward: np.ndarray = None
     settling_tolerance: float = 1e-3
     info: dict = field(default_factory=dict)
 
@@ -193,10 +197,12 @@ class ClosedLoop:
         Integration step; must divide the controller period (default: one step per period).
     limits : bool
         Saturate the torque at the plant's ``tau_max``.
-    fold : bool
+    fold : bool or "controller"
         Fold the plant's and the controller's parameters into the compiled
-        code (fastest); with ``False`` they are inputs of the loop (`run`'s
-        ``p_plant``, ``p_controller``), for sweeping them without recompiling.
+        code (fastest); with ``False`` both are inputs of the loop (`run`'s
+        ``p_plant``, ``p_controller``), for sweeping them without
+        recompiling; with ``"controller"`` only the controller's are folded
+        (plant variants, one controller).
     """
 
     def __init__(self, plant, controller_model, trajectory, kind="ctc", duration=3.0, control_rate=1000.0,
@@ -207,7 +213,11 @@ class ClosedLoop:
             raise ValueError("the plant and the controller's model must be the same robot")
         self.Ts, self.substeps, self.K = _periods(duration, control_rate, dt)
         self.plant, self.controller_model, self.trajectory = plant, controller_model, trajectory
-        self.kind, self.limits, self.fold = kind, limits, fold
+        if fold not in (True, False, "controller"):
+            raise ValueError(f"fold must be True, False or 'controller', got {fold!r}")
+        self.kind, self.limits = kind, limits
+        self.fold_plant = fold is True
+        self.fold_controller = fold in (True, "controller")
         self.n = n = plant.n
         self.tau_max = plant.tau_max.copy() if limits else np.full(n, np.inf)
         self.period = self._period_function()
@@ -222,20 +232,28 @@ class ClosedLoop:
         w = casadi.SX.sym("noise", 2 * n)
         Kp, Kd, Ki = (casadi.SX.sym(name, n) for name in ("Kp", "Kd", "Ki"))
         inputs = [x, t, w, Kp, Kd, Ki]
-        if self.fold:
+        names = ["x", "t", "noise", "Kp", "Kd", "Ki"]
+        if self.fold_plant:
             fd = folded_functions(self.plant)["forward_dynamics"]
-            functions = controller_terms(self.controller_model, fold=True)
         else:
             p_plant = casadi.SX.sym("p_plant", len(self.plant.params))
-            p_ctrl = casadi.SX.sym("p_controller", len(self.controller_model.params))
-            inputs += [p_plant, p_ctrl]
+            inputs.append(p_plant)
+            names.append("p_plant")
             fd_p = self.plant.casadi("forward_dynamics")
             fd = lambda q_, qd_, tau_: fd_p(q_, qd_, tau_, p_plant)  # noqa: E731
+        if self.fold_controller:
+            functions = controller_terms(self.controller_model, fold=True)
+        else:
+            p_ctrl = casadi.SX.sym("p_controller", len(self.controller_model.params))
+            inputs.append(p_ctrl)
+            names.append("p_controller")
             functions = controller_terms(self.controller_model, fold=False, p=p_ctrl)
         q, qd, z = x[:n], x[n:2 * n], x[2 * n:]
         ref = self.trajectory.casadi(t)
         q_m, qd_m = q + w[:n], qd + w[n:]
         demand = control_law(self.kind, functions, q_m, qd_m, ref, z, (Kp, Kd, Ki))
+        zero = casadi.DM.zeros(n)
+        feedforward = control_law(self.kind, functions, q_m, qd_m, ref, z, (zero, zero, zero))
         if self.limits:
             tau_max = casadi.DM(self.tau_max)
             tau = casadi.fmin(casadi.fmax(demand, -tau_max), tau_max)
@@ -261,8 +279,8 @@ class ClosedLoop:
             qk = qk + h / 6.0 * (qdk + 2 * v2 + 2 * v3 + v4)
             qdk = qdk + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
         qdd0 = fd(q, qd, tau)
-        outputs = [casadi.densify(casadi.vertcat(qk, qdk, z_next)), casadi.densify(casadi.vertcat(tau, qdd0, demand))]
-        names = ["x", "t", "noise", "Kp", "Kd", "Ki"] + ([] if self.fold else ["p_plant", "p_controller"])
+        outputs = [casadi.densify(casadi.vertcat(qk, qdk, z_next)),
+                   casadi.densify(casadi.vertcat(tau, qdd0, demand, feedforward))]
         return casadi.Function("period", inputs, outputs, names, ["x_next", "y"])
 
     def _loop_function(self) -> casadi.Function:
@@ -303,7 +321,7 @@ class ClosedLoop:
         noise : ndarray, shape (K + 1, 2n), optional
             Measurement noise added to (q, qd) at each sample.
         p_plant, p_controller : ndarray, optional
-            Parameter vectors, for a loop built with ``fold=False``.
+            Parameter vectors, for the ones the loop takes as inputs (see ``fold``).
         compiled : bool
             Run the compiled C (default) or CasADi's virtual machine.
         """
@@ -319,12 +337,18 @@ class ClosedLoop:
         if w.shape != (K + 1, 2 * n):
             raise ValueError(f"noise must have shape ({K + 1}, {2 * n}), got {w.shape}")
         args = [x0, self.t, w, gains.Kp, gains.Kd, gains.Ki]
-        if not self.fold:
-            args += [self.plant.params if p_plant is None else np.asarray(p_plant, float),
-                     self.controller_model.params if p_controller is None else np.asarray(p_controller, float)]
+        for name, value, folded in (("p_plant", p_plant, self.fold_plant),
+                                    ("p_controller", p_controller, self.fold_controller)):
+            if value is not None and folded:
+                raise ValueError(f"{name} was given, but this loop has those parameters folded in; "
+                                 "build it with fold=False (or fold='controller' for p_plant)")
+        if not self.fold_plant:
+            args.append(self.plant.params if p_plant is None else np.asarray(p_plant, float))
+        if not self.fold_controller:
+            args.append(self.controller_model.params if p_controller is None else np.asarray(p_controller, float))
         if compiled:
             X = np.empty((K + 1, 3 * n))
-            Y = np.empty((K + 1, 3 * n))
+            Y = np.empty((K + 1, 4 * n))
             arrays = [np.ascontiguousarray(a, dtype=float) for a in args] + [X, Y]
             self._compiled()(*[ctypes.c_void_p(a.ctypes.data) for a in arrays])
         else:
@@ -334,7 +358,7 @@ class ClosedLoop:
         return self._result(states, Y, gains)
 
     def run_many(self, gains: Gains, p_plants, reduce=None, threads: int = 2) -> list:
-        """Run the loop once per plant parameter vector (a loop built with ``fold=False``).
+        """Run the loop once per plant parameter vector (a loop whose plant is not folded).
 
         Parameters
         ----------
@@ -348,8 +372,8 @@ class ClosedLoop:
         threads : int
             The compiled runs release the GIL and share the cores.
         """
-        if self.fold:
-            raise ValueError("run_many needs a loop built with fold=False (the plant parameters as inputs)")
+        if self.fold_plant:
+            raise ValueError("run_many needs a loop built with fold=False or 'controller' (plant parameters as inputs)")
         p_plants = np.atleast_2d(np.asarray(p_plants, dtype=float))
         if p_plants.shape[1] != len(self.plant.params):
             raise ValueError(f"p_plants: expected {len(self.plant.params)} parameters per row, "
@@ -365,22 +389,23 @@ class ClosedLoop:
         _check_divergence(self.t, q, qd)
         q_des, qd_des, qdd_des = self.trajectory.evaluate(self.t)
         return SimulationResult(
-            t=self.t, q=q, qd=qd, qdd=Y[:, n:2 * n], tau=Y[:, :n], tau_demand=Y[:, 2 * n:],
-            q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, tau_max=self.tau_max,
+            t=self.t, q=q, qd=qd, qdd=Y[:, n:2 * n], tau=Y[:, :n], tau_demand=Y[:, 2 * n:3 * n],
+            q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, tau_max=self.tau_max, tau_feedforward=Y[:, 3 * n:],
             info={"controller": self.kind, "Kp": gains.Kp.tolist(), "Kd": gains.Kd.tolist(),
                   "Ki": gains.Ki.tolist(), "control_rate": 1.0 / self.Ts, "dt": self.Ts / self.substeps,
                   "robot": self.plant.name},
         )
 
 
-def _check_divergence(t, q, qd):
+def _check_divergence(t, q, qd, first_step: int = 0):
+    """Raise `SimulationDiverged` at the first bad sample; rows of q, qd are steps from ``first_step``."""
     bad = ~np.isfinite(q) | ~np.isfinite(qd) | (np.abs(q) > DIVERGENCE_BOUND) | (np.abs(qd) > DIVERGENCE_BOUND)
     if bad.any():
         step, joint = np.argwhere(bad)[0]
         value = q[step, joint] if not np.isfinite(q[step, joint]) or abs(q[step, joint]) > DIVERGENCE_BOUND \
             else qd[step, joint]
         what = "not finite" if not np.isfinite(value) else f"|state| = {abs(value):.3g} > {DIVERGENCE_BOUND:g}"
-        raise SimulationDiverged(float(t[step]), int(step), int(joint), what)
+        raise SimulationDiverged(float(t[step]), int(step) + first_step, int(joint), what)
 
 
 def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, duration=None,
@@ -463,17 +488,23 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
         refs = [casadi.SX.sym(s, n) for s in ("q_d", "qd_d", "qdd_d")]
         law = control_law(controller, controller_terms(controller_model, fold=False), qs, qds, refs, zs,
                           tuple(casadi.DM(g) for g in (gains.Kp, gains.Kd, gains.Ki)))
-        law_f = casadi.Function("law", [qs, qds, zs, *refs], [law])
-        demand_of = lambda k, qm, qdm: np.array(law_f(qm, qdm, z, q_des[k], qd_des[k], qdd_des[k])).ravel()
+        zero = tuple(casadi.DM.zeros(n) for _ in range(3))
+        feedforward = control_law(controller, controller_terms(controller_model, fold=False), qs, qds, refs, zs, zero)
+        law_f = casadi.Function("law", [qs, qds, zs, *refs], [law, feedforward])
+
+        def demand_of(k, qm, qdm):
+            tau, ff = law_f(qm, qdm, z, q_des[k], qd_des[k], qdd_des[k])
+            out["ff"][k] = np.array(ff).ravel()
+            return np.array(tau).ravel()
     else:
         demand_of = lambda k, qm, qdm: np.asarray(controller(t[k], qm, qdm, q_des[k], qd_des[k], qdd_des[k]),
                                                   dtype=float).reshape(n)
-    out = {key: np.empty((K + 1, n)) for key in ("q", "qd", "qdd", "tau", "demand")}
+    out = {key: np.zeros((K + 1, n)) for key in ("q", "qd", "qdd", "tau", "demand", "ff")}
     h = Ts / substeps
     fd = plant.forward_dynamics
     for k in range(K + 1):
         out["q"][k], out["qd"][k] = q, qd
-        _check_divergence(t[k:k + 1], q[None], qd[None])
+        _check_divergence(t[k:k + 1], q[None], qd[None], first_step=k)
         qm, qdm = (q, qd) if noise is None else (q + noise[k, :n], qd + noise[k, n:])
         demand = demand_of(k, qm, qdm)
         tau = np.clip(demand, -tau_max, tau_max)
@@ -498,7 +529,7 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
             q, qd = sol.y[:n, -1], sol.y[n:, -1]
     return SimulationResult(
         t=t, q=out["q"], qd=out["qd"], qdd=out["qdd"], tau=out["tau"], tau_demand=out["demand"],
-        q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, tau_max=tau_max,
+        q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, tau_max=tau_max, tau_feedforward=out["ff"],
         info={"controller": controller if isinstance(controller, str) else "custom", "Kp": gains.Kp.tolist(),
               "Kd": gains.Kd.tolist(), "Ki": gains.Ki.tolist(), "control_rate": 1.0 / Ts, "dt": h,
               "robot": plant.name, "integrator": integrator},
