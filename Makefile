@@ -20,6 +20,9 @@ test:
 
 bench:
 	$(PYTHON) benchmarks/bench_derive.py
+	$(PYTHON) benchmarks/bench_dynamics.py
+	$(PYTHON) benchmarks/bench_simulate.py
+	$(PYTHON) benchmarks/bench_tune.py
 
 clean:
 	rm -rf out build dist src/*.egg-info .pytest_cache

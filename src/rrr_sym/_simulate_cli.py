@@ -95,6 +95,11 @@ def parser() -> argparse.ArgumentParser:
 
 
 def read_task(path: pathlib.Path) -> dict:
+    return read_task_with(path, set())
+
+
+def read_task_with(path: pathlib.Path, extra_keys: set) -> dict:
+    """A task file's keys (``-`` read as ``_``); ``extra_keys`` are allowed beside the simulate keys."""
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
@@ -102,9 +107,10 @@ def read_task(path: pathlib.Path) -> dict:
     except tomllib.TOMLDecodeError as exc:
         raise TaskError(f"{path}: not valid TOML: {exc}") from None
     data = {k.replace("-", "_"): v for k, v in data.items()}
-    unknown = sorted(set(data) - TASK_KEYS)
+    allowed = TASK_KEYS | set(extra_keys)
+    unknown = sorted(set(data) - allowed)
     if unknown:
-        raise TaskError(f"{path}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(TASK_KEYS))})")
+        raise TaskError(f"{path}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})")
     return data
 
 

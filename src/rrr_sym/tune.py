@@ -90,7 +90,7 @@ class Weights:
     W: np.ndarray
 
     @classmethod
-    def for_joints(cls, n, Q=1.0, R=0.0, W=1e-3):
+    def for_joints(cls, n, Q=1.0, R=0.0, W=1e-2):
         full = lambda v, name: _nonnegative(np.broadcast_to(np.asarray(v, float).reshape(-1), (n,)), name)
         return cls(full(Q, "Q"), full(R, "R"), full(W, "W"))
 
@@ -154,7 +154,7 @@ def scenario_cost(result: SimulationResult, weights: Weights) -> float:
 class GainProblem:
     """The NLP of the module docstring for one task, with its compiled solver.
 
-    Build once; `solve` may run many times (other initial guesses).
+    Build once; `solver` returns IPOPT on it (compiled, cached) for `tune_gains` to run.
     """
 
     def __init__(self, model, trajectory, kind="ctc", duration=3.0, control_rate=1000.0, dt=None,
