@@ -155,6 +155,18 @@ class SimulationResult:
         }
 
 
+def rk4_step(fd, q, qd, tau, h):
+    """One classical Runge-Kutta step of ``q'' = fd(q, q', tau)`` with ``tau`` held; NumPy or CasADi types."""
+    a1 = fd(q, qd, tau)
+    v2 = qd + 0.5 * h * a1
+    a2 = fd(q + 0.5 * h * qd, v2, tau)
+    v3 = qd + 0.5 * h * a2
+    a3 = fd(q + 0.5 * h * v2, v3, tau)
+    v4 = qd + h * a3
+    a4 = fd(q + h * v3, v4, tau)
+    return q + h / 6.0 * (qd + 2 * v2 + 2 * v3 + v4), qd + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+
+
 def _check_positive(name, value):
     if not np.isfinite(value) or value <= 0:
         raise ValueError(f"{name} must be a positive number, got {value}")
@@ -269,15 +281,7 @@ class ClosedLoop:
         h = Ts / self.substeps
         qk, qdk = q, qd
         for _ in range(self.substeps):
-            a1 = fd(qk, qdk, tau)
-            v2 = qdk + 0.5 * h * a1
-            a2 = fd(qk + 0.5 * h * qdk, v2, tau)
-            v3 = qdk + 0.5 * h * a2
-            a3 = fd(qk + 0.5 * h * v2, v3, tau)
-            v4 = qdk + h * a3
-            a4 = fd(qk + h * v3, v4, tau)
-            qk = qk + h / 6.0 * (qdk + 2 * v2 + 2 * v3 + v4)
-            qdk = qdk + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+            qk, qdk = rk4_step(fd, qk, qdk, tau, h)
         qdd0 = fd(q, qd, tau)
         outputs = [casadi.densify(casadi.vertcat(qk, qdk, z_next)),
                    casadi.densify(casadi.vertcat(tau, qdd0, demand, feedforward))]
@@ -515,14 +519,7 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
             z = z + Ts * e * ((demand == tau) | (np.sign(e) != np.sign(demand)))
         if integrator == "rk4":
             for _ in range(substeps):
-                a1 = fd(q, qd, tau)
-                v2 = qd + 0.5 * h * a1
-                a2 = fd(q + 0.5 * h * qd, v2, tau)
-                v3 = qd + 0.5 * h * a2
-                a3 = fd(q + 0.5 * h * v2, v3, tau)
-                v4 = qd + h * a3
-                a4 = fd(q + h * v3, v4, tau)
-                q, qd = q + h / 6 * (qd + 2 * v2 + 2 * v3 + v4), qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+                q, qd = rk4_step(fd, q, qd, tau, h)
         else:
             sol = solve_ivp(lambda _, y: np.concatenate([y[n:], fd(y[:n], y[n:], tau)]), (0.0, Ts),
                             np.concatenate([q, qd]), method="DOP853", rtol=1e-10, atol=1e-12)

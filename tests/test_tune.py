@@ -1,0 +1,350 @@
+"""PD-gain optimisation (`rrr_sym.tune`) against references computed here.
+
+The references are independent of the NLP: the LQR gain of a double
+integrator (closed form, from the Riccati equation) and SciPy's sampled-data
+LQR for the one-joint pendulum under exact computed torque; central finite
+differences of the plain simulator's cost for the CasADi gradient; the NumPy
+cost of a re-simulation for the NLP's cost; the gravity torque for a request
+that cannot be met.
+
+Every distinct NLP is generated to C and compiled once (cached on disk by the
+hash of its code).  The three-joint ones take about 20 s each to compile and
+the one-joint ones about 3 s, so this file builds only five: the
+pendulum in each parametrization (cheap), and on the rrr arm the default
+task with ``objective="mean"`` and ``"worst"`` and the weak-joint arm.  The
+damping-ratio bound of the natural parametrization is tested on the
+pendulum: there it is a plain bound on the decision variable (it does not
+enter the compiled code), so one compiled problem serves the inactive
+(``zeta_min=0.7``) and the active (``0.9``) bound, and the constrained
+optimum is known too; on the rrr arm it would be a sixth 20 s compile.
+"""
+from __future__ import annotations
+
+import math
+import pathlib
+
+import casadi
+import numpy as np
+import pytest
+import scipy.linalg
+from scipy.optimize import minimize_scalar
+
+import derive
+import rrr_sym
+from rrr_sym.control import Gains
+from rrr_sym.trajectory import Quintic
+from rrr_sym.tune import (DEFAULT_SCENARIOS, GainProblem, OptimizationFailed, Scenario, Weights,
+                          scenario_cost, tune_gains)
+
+SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+# -- the default rrr task --------------------------------------------------------
+Q_START = np.deg2rad([0.0, 20.0, -40.0])
+Q_END = np.deg2rad([90.0, 60.0, -30.0])
+MOVE_T = 3.0
+RUN_T = 3.0
+
+
+@pytest.fixture(scope="module")
+def rrr():
+    return rrr_sym.load("rrr")
+
+
+@pytest.fixture(scope="module")
+def move():
+    return Quintic(Q_START, Q_END, MOVE_T)
+
+
+@pytest.fixture(scope="module")
+def rrr_problem(rrr, move):
+    """The default task's NLP (built, not compiled: its cost function runs in CasADi's virtual machine)."""
+    return GainProblem(rrr, move, duration=RUN_T)
+
+
+@pytest.fixture(scope="module")
+def mean_optimal(rrr, move):
+    return tune_gains(rrr, move, duration=RUN_T, verbose=False)
+
+
+# -- the one-joint pendulum with a known optimum ------------------------------
+PENDULUM = """\
+name = "pendulum"
+convention = "standard"
+gravity = [0.0, -9.81, 0.0]
+description = "one revolute link in the vertical x-y plane"
+
+[[links]]
+joint = "revolute"
+a = 0.5
+alpha = 0.0
+d = 0.0
+theta = 0.0
+mass = 1.0
+com = [-0.25, 0.0, 0.0]
+inertia = [0.001, 0.02, 0.02, 0.0, 0.0, 0.0]
+tau_max = 1000.0
+"""
+
+# Set-point q = 0.3 rad held, the plant starting 0.1 rad off it.
+PEND_Q = 0.3
+PEND_E0 = 0.1
+PEND_RATE = 5000.0     # Hz: the sampled-data optimum is then 0.15 % from the continuous one (checked below)
+PEND_T = 2.0           # s: 15 times the slowest error time constant 1/(zeta w) = 0.13 s, tail e^-30 of the cost
+KP_STAR, KD_STAR = 100.0, 15.0
+PEND_Q_W, PEND_W_U = 1.0, 1.0e-4               # Q and the weight w = W M^2 on v = e'' (see below)
+PEND_R_W = PEND_W_U * (KD_STAR**2 - 2 * KP_STAR)  # = 25 w, so that Kd* = 15
+
+
+def derive(tmp_path_factory, text, name):
+    from derive.__main__ import main as derive_main
+
+    out = tmp_path_factory.mktemp(name)
+    path = out / f"{name}.toml"
+    path.write_text(text)
+    assert derive_main([str(path), "--out", str(out), "--quiet"]) == 0
+    return rrr_sym.load(out / name)
+
+
+@pytest.fixture(scope="module")
+def pendulum(tmp_path_factory):
+    return derive(tmp_path_factory, PENDULUM, "pendulum")
+
+
+def pendulum_inertia(model):
+    M = float(np.ravel(model.mass_matrix([PEND_Q]))[0])
+    assert M == pytest.approx(0.02 + 1.0 * 0.25**2, rel=1e-12)          # I_zz + m lc^2, constant
+    assert float(np.ravel(model.mass_matrix([PEND_Q + 1.0]))[0]) == pytest.approx(M, rel=1e-12)
+    return M
+
+
+def pendulum_task(model, **problem):
+    M = pendulum_inertia(model)
+    weights = Weights.for_joints(1, Q=PEND_Q_W, R=PEND_R_W, W=PEND_W_U / M**2)
+    return dict(kind="ctc", duration=PEND_T, control_rate=PEND_RATE, weights=weights,
+                scenarios=(Scenario("offset", offset=(PEND_E0,)),), **problem)
+
+
+def lqr_gains(Q, R, w):
+    """The LQR gain of the double integrator e'' = v, cost integral (Q e^2 + R e'^2 + w v^2) dt.
+
+    With x = (e, e'), A = [[0, 1], [0, 0]], B = [0, 1]^T and P = [[p11, p12], [p12, p22]],
+    the algebraic Riccati equation A^T P + P A - P B B^T P / w + diag(Q, R) = 0 reads
+    entry (1,1): Q - p12^2 / w = 0,  (2,2): 2 p12 + R - p22^2 / w = 0,  (1,2): p11 - p12 p22 / w = 0,
+    so p12 = sqrt(Q w), p22 = sqrt(w (R + 2 p12)) (P > 0), and v = -K x with
+    K = B^T P / w = (p12 / w, p22 / w):  Kp* = sqrt(Q / w),  Kd* = sqrt(R / w + 2 Kp*).
+    By the LQR theorem (Kalman 1960; Anderson & Moore, "Optimal Control: Linear
+    Quadratic Methods", 1990, ch. 3) this feedback minimises the cost from every
+    initial state over all inputs, so over static gains too: any stabilising K
+    has cost x0^T P_K x0 >= x0^T P x0.
+    """
+    Kp = math.sqrt(Q / w)
+    return Kp, math.sqrt(R / w + 2 * Kp)
+
+
+def zoh_double_integrator(Ts):
+    Phi = np.array([[1.0, Ts], [0.0, 1.0]])
+    Gam = np.array([[Ts**2 / 2], [Ts]])
+    return Phi, Gam
+
+
+def sampled_lqr_gains(Q, R, w, Ts):
+    """The optimum of the NLP's own discretisation: torque held over Ts, cost Ts sum_k (Q e_k^2 + R ed_k^2 + w v_k^2)."""
+    Phi, Gam = zoh_double_integrator(Ts)
+    Rd = np.array([[Ts * w]])
+    P = scipy.linalg.solve_discrete_are(Phi, Gam, Ts * np.diag([Q, R]), Rd)
+    K = np.linalg.solve(Rd + Gam.T @ P @ Gam, Gam.T @ P @ Phi).ravel()
+    return K[0], K[1]
+
+
+def sampled_cost(Kp, Kd, Q, R, w, Ts, x0):
+    """Ts sum_k (x_k^T diag(Q, R) x_k + w v_k^2) over k >= 0 for v_k = -(Kp e_k + Kd ed_k), by a Lyapunov equation."""
+    Phi, Gam = zoh_double_integrator(Ts)
+    K = np.array([[Kp, Kd]])
+    A = Phi - Gam @ K
+    assert np.abs(np.linalg.eigvals(A)).max() < 1
+    P = scipy.linalg.solve_discrete_lyapunov(A.T, np.diag([Q, R]) + w * K.T @ K)
+    return float(Ts * x0 @ P @ x0)
+
+
+def test_lqr_reference_and_its_discretisation():
+    """The closed form solves the Riccati equation, and 5 kHz sampling moves the optimum by under 0.2 %."""
+    Kp, Kd = lqr_gains(PEND_Q_W, PEND_R_W, PEND_W_U)
+    assert (Kp, Kd) == (pytest.approx(KP_STAR, rel=1e-12), pytest.approx(KD_STAR, rel=1e-12))
+    A, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
+    P = scipy.linalg.solve_continuous_are(A, B, np.diag([PEND_Q_W, PEND_R_W]), np.array([[PEND_W_U]]))
+    np.testing.assert_allclose((B.T @ P).ravel() / PEND_W_U, [Kp, Kd], rtol=1e-9)
+    Kp_s, Kd_s = sampled_lqr_gains(PEND_Q_W, PEND_R_W, PEND_W_U, 1.0 / PEND_RATE)
+    assert abs(Kp_s / KP_STAR - 1) < 2e-3 and abs(Kd_s / KD_STAR - 1) < 2e-3
+    # and the sampled-data optimum is a minimum of the sampled cost over static gains
+    x0 = np.array([PEND_E0, 0.0])
+    best = sampled_cost(Kp_s, Kd_s, PEND_Q_W, PEND_R_W, PEND_W_U, 1.0 / PEND_RATE, x0)
+    for dp, dd in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        other = sampled_cost(Kp_s * (1 + 1e-3 * dp), Kd_s * (1 + 1e-3 * dd), PEND_Q_W, PEND_R_W, PEND_W_U,
+                             1.0 / PEND_RATE, x0)
+        assert other > best
+
+
+def test_pendulum_gains_match_the_lqr_optimum(pendulum):
+    """Exact-model CTC on a pendulum is a double integrator under feedback: IPOPT must find the LQR gain."""
+    result = tune_gains(pendulum, Quintic([PEND_Q], [PEND_Q], 1.0), verbose=False, **pendulum_task(pendulum))
+    assert result.status in SUCCESS
+    Kp, Kd = result.gains.Kp[0], result.gains.Kd[0]
+    assert abs(Kp - KP_STAR) / KP_STAR < 0.01, (Kp, KP_STAR)
+    assert abs(Kd - KD_STAR) / KD_STAR < 0.01, (Kd, KD_STAR)
+    # tighter: the optimum of the NLP's own (sampled) problem
+    Kp_s, Kd_s = sampled_lqr_gains(PEND_Q_W, PEND_R_W, PEND_W_U, 1.0 / PEND_RATE)
+    assert abs(Kp / Kp_s - 1) < 5e-4 and abs(Kd / Kd_s - 1) < 5e-4, (Kp, Kd, Kp_s, Kd_s)
+    # and its cost is the sampled-data LQR cost from (e0, 0) (over a horizon long enough to be infinite)
+    lqr = sampled_cost(Kp, Kd, PEND_Q_W, PEND_R_W, PEND_W_U, 1.0 / PEND_RATE, np.array([PEND_E0, 0.0]))
+    assert result.cost == pytest.approx(lqr, rel=1e-3)
+    assert result.cost < result.initial_cost
+
+
+@pytest.fixture(scope="module")
+def natural_pendulum(pendulum):
+    def tune(**problem):
+        return tune_gains(pendulum, Quintic([PEND_Q], [PEND_Q], 1.0), verbose=False,
+                          **pendulum_task(pendulum, parametrization="natural", **problem))
+    return tune
+
+
+def test_natural_parametrization_finds_the_same_optimum(natural_pendulum):
+    """w, z with Kp = w^2, Kd = 2 z w: the LQR optimum (z* = 0.75) is inside zeta_min = 0.7."""
+    result = natural_pendulum(zeta_min=0.7)
+    assert result.status in SUCCESS
+    Kp, Kd = result.gains.Kp, result.gains.Kd
+    assert (Kd >= 2 * 0.7 * np.sqrt(Kp) - 1e-6).all()
+    assert abs(Kp[0] - KP_STAR) / KP_STAR < 0.01 and abs(Kd[0] - KD_STAR) / KD_STAR < 0.01, (Kp, Kd)
+
+
+def test_natural_parametrization_with_an_active_damping_bound(natural_pendulum):
+    """zeta_min = 0.9 above the LQR's 0.75: the optimum lies on Kd = 2 * 0.9 * sqrt(Kp), at the best w there."""
+    zeta = 0.9
+    result = natural_pendulum(zeta_min=zeta)
+    assert result.status in SUCCESS
+    Kp, Kd = result.gains.Kp[0], result.gains.Kd[0]
+    assert Kd >= 2 * zeta * math.sqrt(Kp) - 1e-6
+    assert Kd == pytest.approx(2 * zeta * math.sqrt(Kp), rel=1e-6)      # the bound is active
+    Ts, x0 = 1.0 / PEND_RATE, np.array([PEND_E0, 0.0])
+    best = minimize_scalar(lambda w: sampled_cost(w * w, 2 * zeta * w, PEND_Q_W, PEND_R_W, PEND_W_U, Ts, x0),
+                           bounds=(4.0, 40.0), method="bounded", options={"xatol": 1e-9})
+    assert math.sqrt(Kp) == pytest.approx(best.x, rel=1e-3)
+
+
+@pytest.mark.xfail(strict=True, reason="tune.py bug: parametrization='natural' ignores kd_bounds "
+                                       "(omega, zeta are bounded, Kd = 2 zeta omega is not)")
+def test_natural_parametrization_respects_kd_bounds(natural_pendulum):
+    result = natural_pendulum(kd_bounds=(1.0, 10.0))      # the unconstrained optimum has Kd = 15
+    assert result.gains.Kd[0] <= 10.0 * (1 + 1e-6)
+
+
+# -- the gradient --------------------------------------------------------------
+def test_casadi_gradient_matches_finite_differences_of_the_simulator(rrr, move, rrr_problem):
+    problem = rrr_problem
+    x0 = problem.x_initial()
+    assert x0.shape == (6,)
+    np.testing.assert_allclose(x0, 1.0)
+    x = casadi.MX.sym("x", x0.size)
+    gradient = casadi.Function("gradient", [x], [casadi.jacobian(casadi.sum1(problem.cost_function(x)), x)])
+    g = np.array(gradient(x0)).ravel()
+    q_ref0, qd_ref0, _ = move.evaluate(0.0)
+
+    def total_cost(xv):
+        """sum_s J_s by the plain compiled simulator (no saturation, as in the NLP) and the NumPy cost."""
+        Kp, Kd = (np.array(v, dtype=float).ravel() for v in problem.gains_of(xv))
+        total = 0.0
+        for sc in problem.scenarios:
+            result = problem.loop.run(Gains(Kp, Kd), q0=sc.q0(q_ref0), qd0=qd_ref0, p_plant=sc.plant(rrr).params)
+            total += scenario_cost(result, problem.weights)
+        return total
+
+    assert total_cost(x0) == pytest.approx(problem.costs_at(x0).sum(), rel=1e-12)
+    h = 1e-4          # relative (x is scaled to 1 at the initial gains)
+    fd = np.array([(total_cost(x0 + h * e) - total_cost(x0 - h * e)) / (2 * h) for e in np.eye(x0.size)])
+    assert (g != 0).all()
+    np.testing.assert_array_less(np.abs(fd - g) / np.abs(g), 1e-5)
+
+
+# -- tuning the rrr arm ---------------------------------------------------------
+def test_tuned_gains_lower_the_cost_within_the_torque_limits(rrr, rrr_problem, mean_optimal):
+    result = mean_optimal
+    assert result.status in SUCCESS
+    assert result.iterations > 0
+    assert [s.name for s in result.scenarios] == [s.name for s in DEFAULT_SCENARIOS]
+    assert result.cost == pytest.approx(np.mean(result.scenario_costs), rel=1e-15)
+    assert result.initial_cost == pytest.approx(np.mean(result.initial_scenario_costs), rel=1e-15)
+    assert result.cost < result.initial_cost
+    assert result.cost_history[0] == pytest.approx(1.0, rel=1e-9)       # scaled to 1 at the initial gains
+    assert result.cost_history[-1] == pytest.approx(result.cost / result.initial_cost, rel=1e-6)
+    gains = result.gains
+    assert (gains.Kp >= 10 - 1e-6).all() and (gains.Kp <= 2500 * (1 + 1e-6)).all()
+    assert (gains.Kd >= 1 - 1e-6).all() and (gains.Kd <= 100 * (1 + 1e-6)).all()
+    for sc, after, before in zip(result.scenarios, result.after, result.before):
+        np.testing.assert_array_equal(after.tau_max, rrr.tau_max)    # re-simulated with saturation on
+        assert (np.abs(after.tau_demand) <= after.tau_max).all(), sc.name
+        np.testing.assert_array_equal(after.tau, after.tau_demand)
+        assert after.info["Kp"] == gains.Kp.tolist()
+        assert before.info["Kp"] == result.initial.Kp.tolist()
+    # no saturation, so the NLP's own cost at the solution is the re-simulated one
+    x = np.concatenate([gains.Kp, gains.Kd]) / rrr_problem._scale()
+    np.testing.assert_allclose(rrr_problem.costs_at(x), result.scenario_costs, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(rrr_problem.costs_at(rrr_problem.x_initial()), result.initial_scenario_costs,
+                               rtol=1e-9, atol=0)
+
+
+def test_worst_case_objective(rrr, move, mean_optimal):
+    worst = tune_gains(rrr, move, duration=RUN_T, objective="worst", verbose=False)
+    assert worst.status in SUCCESS
+    assert worst.cost == pytest.approx(max(worst.scenario_costs), rel=1e-15)
+    assert worst.initial_cost == pytest.approx(max(mean_optimal.initial_scenario_costs), rel=1e-12)
+    assert worst.cost < worst.initial_cost
+    assert worst.cost <= max(mean_optimal.scenario_costs) * (1 + 1e-6)
+    # and the other way round: the mean-optimal gains have the lower mean
+    assert mean_optimal.cost <= np.mean(worst.scenario_costs) * (1 + 1e-6)
+    for after in worst.after:
+        assert (np.abs(after.tau_demand) <= after.tau_max).all()
+
+
+# -- a request that cannot be met ---------------------------------------------------
+def test_torque_limit_below_gravity_fails(tmp_path_factory, move):
+    text = (pathlib.Path(derive.__file__).parent / "robots" / "rrr.toml").read_text(encoding="utf-8")
+    assert text.count("tau_max = 25.0") == 1 and text.count('name = "rrr"') == 1
+    weak = derive(tmp_path_factory, text.replace("tau_max = 25.0", "tau_max = 0.5")
+                  .replace('name = "rrr"', 'name = "rrr_weak"'), "rrr_weak")
+    np.testing.assert_array_equal(weak.tau_max, [10.0, 0.5, 10.0])
+    # the shoulder must hold up the arm: its gravity torque is about ten times its limit all along the move
+    q = move.evaluate(np.linspace(0.0, MOVE_T, 31))[0]
+    assert (np.abs(weak.gravity(q)[:, 1]) > 8 * weak.tau_max[1]).all()
+    with pytest.raises(OptimizationFailed) as info:
+        tune_gains(weak, move, duration=1.0, scenarios=(Scenario("nominal"),), verbose=False)
+    exc = info.value
+    assert exc.status not in SUCCESS
+    assert f"IPOPT status {exc.status}" in str(exc)
+    assert isinstance(exc.iterations, int) and exc.iterations > 0
+    assert f"after {exc.iterations} iterations" in str(exc)
+    assert exc.x.shape == (6,) and np.isfinite(exc.x).all()
+
+
+# -- error paths (no compilation: GainProblem checks its arguments first) ---------------
+@pytest.mark.parametrize("change, message", [
+    (dict(objective="median"), r"objective must be 'mean' or 'worst', got 'median'"),
+    (dict(parametrization="polar"), r"parametrization must be 'gains' or 'natural', got 'polar'"),
+    (dict(kp_bounds=(100.0, 100.0)), r"kp-bounds must be 0 <= lower < upper, got \[100.0, 100.0\]"),
+    (dict(kp_bounds=(500.0, 10.0)), r"kp-bounds must be 0 <= lower < upper"),
+    (dict(kd_bounds=(50.0, 5.0)), r"kd-bounds must be 0 <= lower < upper"),
+    (dict(zeta_min=0.0), r"zeta-min must be positive, got 0.0"),
+    (dict(zeta_min=-0.5), r"zeta-min must be positive"),
+    (dict(e_max=0.0), r"max tracking error must be positive"),
+    (dict(scenarios=()), r"at least one scenario is needed"),
+    (dict(kind="lqr"), r"unknown controller 'lqr': expected one of ctc, pdg, pid"),
+])
+def test_bad_requests_raise_value_error(rrr, move, change, message):
+    with pytest.raises(ValueError, match=message):
+        GainProblem(rrr, move, **change)
+    with pytest.raises(ValueError, match=message):
+        tune_gains(rrr, move, verbose=False, **change)
+
+
+def test_negative_weights_raise_value_error():
+    with pytest.raises(ValueError, match=r"weights: W must be finite and >= 0"):
+        Weights.for_joints(3, W=-1.0)
