@@ -29,7 +29,6 @@ import pytest
 import scipy.linalg
 from scipy.optimize import minimize_scalar
 
-import derive
 import rrr_sym
 from rrr_sym.control import Gains
 from rrr_sym.trajectory import Quintic
@@ -307,14 +306,15 @@ def test_worst_case_objective(rrr, move, mean_optimal):
 
 # -- a request that cannot be met ---------------------------------------------------
 def test_torque_limit_below_gravity_fails(tmp_path_factory, move):
-    text = (pathlib.Path(derive.__file__).parent / "robots" / "rrr.toml").read_text(encoding="utf-8")
+    text = (pathlib.Path(__file__).resolve().parents[1] / "derive" / "robots" / "rrr.toml").read_text(encoding="utf-8")
     assert text.count("tau_max = 25.0") == 1 and text.count('name = "rrr"') == 1
     weak = derive(tmp_path_factory, text.replace("tau_max = 25.0", "tau_max = 0.5")
                   .replace('name = "rrr"', 'name = "rrr_weak"'), "rrr_weak")
     np.testing.assert_array_equal(weak.tau_max, [10.0, 0.5, 10.0])
-    # the shoulder must hold up the arm: its gravity torque is about ten times its limit all along the move
+    # the shoulder must hold up the arm: its gravity torque is 4.6 N m at the start, over 5 times its limit
+    # all along the move (and any torque demand follows it, as exact-model CTC tracks the reference)
     q = move.evaluate(np.linspace(0.0, MOVE_T, 31))[0]
-    assert (np.abs(weak.gravity(q)[:, 1]) > 8 * weak.tau_max[1]).all()
+    assert (np.abs(weak.gravity(q)[:, 1]) > 5 * weak.tau_max[1]).all()
     with pytest.raises(OptimizationFailed) as info:
         tune_gains(weak, move, duration=1.0, scenarios=(Scenario("nominal"),), verbose=False)
     exc = info.value
