@@ -230,8 +230,6 @@ def test_natural_parametrization_with_an_active_damping_bound(natural_pendulum):
     assert math.sqrt(Kp) == pytest.approx(best.x, rel=1e-3)
 
 
-@pytest.mark.xfail(strict=True, reason="tune.py bug: parametrization='natural' ignores kd_bounds "
-                                       "(omega, zeta are bounded, Kd = 2 zeta omega is not)")
 def test_natural_parametrization_respects_kd_bounds(natural_pendulum):
     result = natural_pendulum(kd_bounds=(1.0, 10.0))      # the unconstrained optimum has Kd = 15
     assert result.gains.Kd[0] <= 10.0 * (1 + 1e-6)

@@ -254,6 +254,11 @@ class GainProblem:
         if self.e_max is not None:
             g += [_ks(casadi.horzcat(*errors[j])) for j in range(n)]
             names += [f"max tracking error, joint {j + 1}" for j in range(n)]
+        if self.parametrization == "natural":  # Kd = 2 zeta omega is bounded by constraints, not by x's bounds
+            lo_kd, hi_kd = self.kd_bounds
+            g += [(lo_kd - Kd[j]) / hi_kd for j in range(n)] + [(Kd[j] - hi_kd) / hi_kd for j in range(n)]
+            names += [f"Kd >= {lo_kd:g}, joint {j + 1}" for j in range(n)]
+            names += [f"Kd <= {hi_kd:g}, joint {j + 1}" for j in range(n)]
         if self.zeta_min is not None and self.parametrization == "gains":
             g += [2 * self.zeta_min * casadi.sqrt(Kp[j]) - Kd[j] for j in range(n)]
             names += [f"damping ratio >= {self.zeta_min:g}, joint {j + 1}" for j in range(n)]
