@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import pathlib
 import tempfile
 import time
 import warnings
@@ -270,11 +271,9 @@ class GainProblem:
     def solver(self, max_iter=100, verbose=True):
         """IPOPT on the compiled NLP; the objective is scaled by its value at the initial gains."""
         x = self._x
-        base = self.x_initial()[: 2 * self.n]
-        padded = np.append(base, 0.0) if self.objective == "worst" else base
-        f0 = aggregate(self.costs_at(padded), self.objective)
+        f0 = aggregate(self.simulated_costs(self.initial.Kp, self.initial.Kd), self.objective)
         if not np.isfinite(f0) or f0 <= 0:
-            raise OptimizationFailed("Invalid_Number_Detected", 0, padded,
+            raise OptimizationFailed("Invalid_Number_Detected", 0, self.x_initial()[: 2 * self.n],
                                      "the initial gains give a non-finite or zero cost")
         if self.objective == "worst":  # epigraph: minimise s subject to J_s / f0 <= s
             f = x[-1]
@@ -287,21 +286,23 @@ class GainProblem:
         opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
                 "ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-5}
+        # the NLP's derivatives and C depend on its graph only: look its library up by the graph's hash
+        # before building them, which is the slow part of setting up
+        oracle = casadi.Function("nlp_key", [x], [nlp["f"], nlp["g"]]).serialize()
+        key = hashlib.sha256((oracle + "limited-memory " + casadi.__version__).encode()).hexdigest()[:20]
+        folder = _compiled.cache_dir() / "sources"
+        index = folder / f"tune-{key}.library"
+        if index.is_file() and pathlib.Path(index.read_text(encoding="utf-8").strip()).is_file():
+            library = index.read_text(encoding="utf-8").strip()
+            return casadi.nlpsol("tune", "ipopt", casadi.Importer(library, "dll"), opts), f0
         symbolic = casadi.nlpsol("tune", "ipopt", nlp, opts)
         cg = casadi.CodeGenerator("tune_nlp.c", {"with_header": False})
         cg.add(symbolic.oracle())
         for name in symbolic.get_function():
             cg.add(symbolic.get_function(name))
-        code = cg.dump()
-        digest = hashlib.sha256(code.encode()).hexdigest()[:20]
-        folder = _compiled.cache_dir() / "sources"
         folder.mkdir(parents=True, exist_ok=True)
-        source = folder / f"tune-{digest}.c"
-        if not source.is_file():
-            fd, tmp = tempfile.mkstemp(prefix=f".{source.name}.", suffix=".tmp", dir=folder)
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(code)
-            os.replace(tmp, source)
+        source = folder / f"tune-{key}.c"
+        _write_atomically(source, cg.dump())
         start = time.perf_counter()
         try:
             library = _compiled.build_library([source], [], "tune", extra_flags=("-O1",), depends=[])
@@ -310,6 +311,7 @@ class GainProblem:
                           RuntimeWarning, stacklevel=2)
             return symbolic, f0
         self.compile_time = time.perf_counter() - start
+        _write_atomically(index, str(library))
         return casadi.nlpsol("tune", "ipopt", casadi.Importer(str(library), "dll"), opts), f0
 
     def x_initial(self, scale=1.0):
@@ -322,8 +324,16 @@ class GainProblem:
             z = np.concatenate([omega, g.Kd / (2 * omega)])
         x = z / self._scale()
         if self.objective == "worst":
-            x = np.append(x, self.costs_at(np.append(x, 0.0)).max() / scale)
+            x = np.append(x, self.simulated_costs(g.Kp, g.Kd).max() / scale)
         return x
+
+    def simulated_costs(self, Kp, Kd) -> np.ndarray:
+        """The scenario costs ``J_s`` by the compiled loop (no saturation, as in the NLP) and NumPy."""
+        gains = Gains(np.asarray(Kp, float), np.asarray(Kd, float), self.Ki)
+        q_des0, qd_des0, _ = self.trajectory.evaluate(0.0)
+        return np.array([scenario_cost(self.loop.run(gains, q0=sc.q0(q_des0), qd0=qd_des0,
+                                                     p_plant=sc.plant(self.model).params), self.weights)
+                         for sc in self.scenarios])
 
     def costs_at(self, x) -> np.ndarray:
         """The scenario costs ``J_s`` at a decision vector, from the NLP's own graph."""
@@ -345,6 +355,13 @@ class GainProblem:
             results.append(result)
             costs.append(scenario_cost(result, self.weights))
         return results, costs
+
+
+def _write_atomically(path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
 
 
 def aggregate(costs, objective):
