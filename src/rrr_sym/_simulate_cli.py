@@ -98,14 +98,18 @@ def read_task(path: pathlib.Path) -> dict:
     return read_task_with(path, set())
 
 
-def read_task_with(path: pathlib.Path, extra_keys: set) -> dict:
-    """A task file's keys (``-`` read as ``_``); ``extra_keys`` are allowed beside the simulate keys."""
+def _read_toml(path: pathlib.Path, what: str) -> dict:
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
-        raise TaskError(f"{path}: cannot read the task file ({exc.strerror})") from None
+        raise TaskError(f"{path}: cannot read the {what} ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise TaskError(f"{path}: not valid TOML: {exc}") from None
+
+
+def read_task_with(path: pathlib.Path, extra_keys: set) -> dict:
+    """A task file's keys (``-`` read as ``_``); ``extra_keys`` are allowed beside the simulate keys."""
+    data = _read_toml(path, "task file")
     data = {k.replace("-", "_"): v for k, v in data.items()}
     allowed = TASK_KEYS | set(extra_keys)
     unknown = sorted(set(data) - allowed)
@@ -115,12 +119,8 @@ def read_task_with(path: pathlib.Path, extra_keys: set) -> dict:
 
 
 def read_gains(path: pathlib.Path) -> dict:
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise TaskError(f"{path}: cannot read the gains file ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise TaskError(f"{path}: not valid TOML: {exc}") from None
+    """The gains of a file that ``python -m rrr_sym.tune`` wrote (a ``[gains]`` table)."""
+    data = _read_toml(path, "gains file")
     gains = data.get("gains", data)
     out = {}
     for key in ("controller", "Kp", "Kd", "Ki"):

@@ -82,6 +82,8 @@ def control_law(kind: str, functions: dict, q, qd, ref, z, gains):
         The integral of the error (used by ``pid``).
     gains : tuple ``(Kp, Kd, Ki)`` of column vectors.
     """
+    if kind not in CONTROLLERS:
+        raise ValueError(f"unknown controller {kind!r}: expected one of {', '.join(CONTROLLERS)}")
     q_d, qd_d, qdd_d = ref
     Kp, Kd, Ki = gains
     e, ed = q_d - q, qd_d - qd
@@ -90,9 +92,7 @@ def control_law(kind: str, functions: dict, q, qd, ref, z, gains):
         return casadi.mtimes(functions["mass_matrix"](q), v) + functions["nonlinear_effects"](q, qd)
     if kind == "pdg":
         return Kp * e + Kd * ed + functions["gravity"](q)
-    if kind == "pid":
-        return Kp * e + Kd * ed + Ki * z
-    raise ValueError(f"unknown controller {kind!r}: expected one of {', '.join(CONTROLLERS)}")
+    return Kp * e + Kd * ed + Ki * z  # pid
 
 
 def controller_terms(model, fold: bool = True, p=None) -> dict:
