@@ -280,3 +280,18 @@ def test_specialized_model_agrees_with_parametric(name):
     again = folded.with_params(payload=0.0)
     assert again.backend == "compiled"
     assert again.gravity(np.zeros(model.n)) == pytest.approx(rrr_sym.load(name).gravity(np.zeros(model.n)))
+
+
+def test_stale_model_in_a_checkout_says_run_make_derive(tmp_path, monkeypatch):
+    """A checkout whose derive/ changed after generated/ was written refuses the model."""
+    import rrr_sym._generated as folders
+
+    shutil.copytree(ROOT / "derive", tmp_path / "derive", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(GENERATED / "rrr", tmp_path / "generated" / "rrr")
+    monkeypatch.setattr(folders, "_CHECKOUT", tmp_path)
+    monkeypatch.setattr(folders, "_IN_CHECKOUT", True)
+    assert rrr_sym.load(tmp_path / "generated" / "rrr", backend="casadi").n == 3  # fresh: loads
+    with open(tmp_path / "derive" / "lagrange.py", "a") as fh:
+        fh.write("# a change\n")
+    with pytest.raises(rrr_sym.ModelFolderError, match=r"stale, derive/robots/rrr.toml or derive/ changed.*make derive"):
+        rrr_sym.load(tmp_path / "generated" / "rrr")
