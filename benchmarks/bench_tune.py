@@ -12,7 +12,6 @@ each evaluation a run of the same compiled closed loop for every scenario.
 from __future__ import annotations
 
 import os
-import pathlib
 import platform
 import shlex
 import sys

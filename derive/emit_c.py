@@ -160,7 +160,7 @@ def c_header(name: str, n: int, param_names, lowered: list[Lowered], banner: lis
         'extern "C" {',
         "#endif",
         "",
-        f"/* number of joints and length of the parameter vector p */",
+        "/* number of joints and length of the parameter vector p */",
         f"#define {NAME}_NQ {n}",
         f"#define {NAME}_NP {len(param_names)}",
         "",
@@ -169,7 +169,7 @@ def c_header(name: str, n: int, param_names, lowered: list[Lowered], banner: lis
     lines += [f"#define {NAME}_P_{pname} {k}" for k, pname in enumerate(param_names)]
     lines += [
         "",
-        f"/* the parameters of the robot file */",
+        "/* the parameters of the robot file */",
         f"extern const double {name}_default_params[{NAME}_NP];",
         "",
     ]
@@ -180,7 +180,7 @@ def c_header(name: str, n: int, param_names, lowered: list[Lowered], banner: lis
         lines.append(f"/* {spec.doc}.")
         lines.append(f"   in: {ins}; out: {out.name}[{out.size}] ({out.description}) */")
         lines.append(_signature(name, low, batch=False) + ";")
-        lines.append(f"/* the same for N states stored one after another; p is shared */")
+        lines.append("/* the same for N states stored one after another; p is shared */")
         lines.append(_signature(name, low, batch=True) + ";")
         lines.append("")
     lines += ["#ifdef __cplusplus", "}", "#endif", "", f"#endif /* {guard} */"]

@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from references import GENERATED, evaluate, load_casadi
+from references import GENERATED, load_casadi
 
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 ROBOTS = ["planar2r", "rrr", "puma560"]
@@ -57,7 +57,6 @@ def call(lib, cname, inputs, out_size):
 
 def test_c_agrees_with_casadi(clib):
     name, lib, manifest = clib
-    n = manifest["n"]
     p = np.array([x["default"] for x in manifest["parameters"]])
     defaults = np.ctypeslib.as_array((ctypes.c_double * len(p)).in_dll(lib, f"{name}_default_params"))
     assert np.array_equal(defaults, p)

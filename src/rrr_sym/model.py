@@ -25,7 +25,7 @@ import casadi
 import numpy as np
 
 from . import _cgen, _compiled, _fold
-from ._generated import ModelFolderError, find_model, read_manifest
+from ._generated import find_model, read_manifest
 
 __all__ = ["Model", "load", "BACKENDS"]
 
