@@ -77,7 +77,7 @@ def to_casadi(expr, env: dict):
     raise TypeError(f"no CasADi translation for {type(expr).__name__}: {expr}")
 
 
-def spd_solve(A, b, n: int, sqrt, ops=None):
+def spd_solve(A, b, n: int, sqrt):
     """Solve ``A x = b`` for SPD ``A`` (lists, row-major ``A``) by Cholesky, unrolled.
 
     ``sqrt`` is the square root of the number type (CasADi's or math's); the

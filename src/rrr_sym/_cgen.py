@@ -14,24 +14,15 @@ the hash of the code (see `_compiled.build_library`).
 from __future__ import annotations
 
 import hashlib
-import os
-import tempfile
 
 import casadi
 
 from . import _compiled
 
-__all__ = ["compile_functions", "dense"]
+__all__ = ["compile_functions"]
 
 #: Work vectors up to this many doubles live on the stack; larger ones are allocated.
 STACK_WORK = 4096
-
-
-def dense(f: casadi.Function, name: str) -> casadi.Function:
-    """``f`` with every output densified (so that C writes every entry) and renamed."""
-    args = [casadi.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
-    outs = f.call(args)
-    return casadi.Function(name, args, [casadi.densify(o) for o in outs], f.name_in(), f.name_out())
 
 
 def _wrapper(export: str, f: casadi.Function) -> str:
@@ -69,7 +60,7 @@ def compile_functions(functions, stem: str):
     ----------
     functions : list of (str, casadi.Function)
         The exported C name of each function, and the function (its outputs
-        dense, see `dense`; its name a valid C identifier, unique in the list).
+        dense (``casadi.densify``); its name a valid C identifier, unique in the list).
     stem : str
         Names the library in the cache.
 
@@ -87,8 +78,5 @@ def compile_functions(functions, stem: str):
     folder.mkdir(parents=True, exist_ok=True)
     source = folder / f"{stem}-{digest}.c"
     if not source.is_file():
-        fd, tmp = tempfile.mkstemp(prefix=f".{source.name}.", suffix=".tmp", dir=folder)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(code)
-        os.replace(tmp, source)
+        _compiled.write_atomically(source, code)
     return _compiled.load_library(_compiled.build_library([source], [], stem, depends=[]))

@@ -21,7 +21,7 @@ import sys
 import sysconfig
 import tempfile
 
-__all__ = ["CompileError", "compiler", "cache_dir", "build_library", "load_library"]
+__all__ = ["CompileError", "compiler", "cache_dir", "build_library", "load_library", "write_atomically"]
 
 FLAGS = ("-O3", "-std=c99", "-fPIC", "-shared")
 
@@ -92,6 +92,14 @@ def build_library(sources, include_dirs, stem: str, extra_flags=(), depends=None
         raise CompileError(f"compiling {stem} failed: " + " / ".join(message[:5]))
     os.replace(tmp, target)
     return target
+
+
+def write_atomically(path: pathlib.Path, text: str) -> None:
+    """Write ``text`` under a temporary name in the same folder, then rename it into place."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
 
 
 def load_library(path: pathlib.Path) -> ctypes.CDLL:

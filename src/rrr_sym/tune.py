@@ -29,9 +29,7 @@ by the hash of their code.
 from __future__ import annotations
 
 import hashlib
-import os
 import pathlib
-import tempfile
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -302,7 +300,7 @@ class GainProblem:
             cg.add(symbolic.get_function(name))
         folder.mkdir(parents=True, exist_ok=True)
         source = folder / f"tune-{key}.c"
-        _write_atomically(source, cg.dump())
+        _compiled.write_atomically(source, cg.dump())
         start = time.perf_counter()
         try:
             library = _compiled.build_library([source], [], "tune", extra_flags=("-O1",), depends=[])
@@ -311,7 +309,7 @@ class GainProblem:
                           RuntimeWarning, stacklevel=2)
             return symbolic, f0
         self.compile_time = time.perf_counter() - start
-        _write_atomically(index, str(library))
+        _compiled.write_atomically(index, str(library))
         return casadi.nlpsol("tune", "ipopt", casadi.Importer(str(library), "dll"), opts), f0
 
     def x_initial(self, scale=1.0):
@@ -355,13 +353,6 @@ class GainProblem:
             results.append(result)
             costs.append(scenario_cost(result, self.weights))
         return results, costs
-
-
-def _write_atomically(path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 def aggregate(costs, objective):
