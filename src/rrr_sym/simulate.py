@@ -535,7 +535,7 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
 
 def main(argv=None) -> int:
     """``python -m rrr_sym.simulate``: see ``--help``."""
-    from ._simulate_cli import main as cli
+    from .cli.simulate import main as cli
 
     return cli(argv)
 

@@ -28,8 +28,11 @@ by the hash of their code.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import pathlib
+import signal
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -37,7 +40,7 @@ from dataclasses import dataclass, field
 import casadi
 import numpy as np
 
-from . import _compiled
+from . import _compiled, _inputs
 from .control import Gains, scaled_inertia
 from .simulate import ClosedLoop, SimulationResult
 
@@ -60,19 +63,47 @@ class OptimizationFailed(RuntimeError):
 @dataclass(frozen=True)
 class Scenario:
     """A plant variant: a payload (kg) at the tool, link masses and inertias scaled by ``1 + mass_error``,
-    and an initial offset (rad) from the reference."""
+    and an initial offset (rad) from the reference.
+
+    Attributes
+    ----------
+    name : str
+    payload : float
+        Finite, >= 0 (kg).
+    mass_error : float
+        Finite, > -1.
+    offset : tuple of float
+        Empty (none), one value for every joint, or one per joint (rad), finite.
+    """
 
     name: str
     payload: float = 0.0
     mass_error: float = 0.0
     offset: tuple = ()
 
+    def __post_init__(self):
+        if not isinstance(self.name, str):
+            raise ValueError(f"Scenario: name: expected a string, got {_inputs.describe(self.name)}")
+        where = f"Scenario {self.name!r}"
+        object.__setattr__(self, "payload", _inputs.number(self.payload, f"{where}: payload", lo=0, unit="kg"))
+        object.__setattr__(self, "mass_error", _inputs.number(self.mass_error, f"{where}: mass_error", lo=-1,
+                                                              lo_open=True))
+        raw = self.offset
+        if not isinstance(raw, (str, bytes)) and np.ndim(raw) == 0:
+            raw = [raw]
+        size = 1 if isinstance(raw, (str, bytes)) else len(raw)
+        offset = tuple(float(x) for x in _inputs.vector(raw, size, f"{where}: offset", unit="rad")) if size else ()
+        object.__setattr__(self, "offset", offset)
+
     def plant(self, model):
         plant = scaled_inertia(model, 1.0 + self.mass_error) if self.mass_error else model
         return plant.with_params(payload=model.param("payload") + self.payload) if self.payload else plant
 
     def q0(self, q_ref0):
-        offset = np.zeros(len(q_ref0)) if not len(self.offset) else np.broadcast_to(self.offset, len(q_ref0))
+        n = len(q_ref0)
+        if len(self.offset) not in (0, 1, n):
+            raise ValueError(f"Scenario {self.name!r}: offset: expected 1 or {n} values, got {len(self.offset)}")
+        offset = np.zeros(n) if not len(self.offset) else np.broadcast_to(self.offset, n)
         return np.asarray(q_ref0, float) + offset
 
 
@@ -88,16 +119,20 @@ class Weights:
     R: np.ndarray
     W: np.ndarray
 
+    def __post_init__(self):
+        n = np.size(self.Q)
+        for name in ("Q", "R", "W"):
+            object.__setattr__(self, name, _inputs.vector(getattr(self, name), n, f"weights: {name}", lo=0))
+        if not (self.Q.any() or self.R.any() or self.W.any()):
+            raise ValueError("weights: expected at least one weight > 0 in Q, R or W, got all zero "
+                             "(the cost would be zero for every gain)")
+
     @classmethod
     def for_joints(cls, n, Q=1.0, R=0.0, W=1e-2):
-        full = lambda v, name: _nonnegative(np.broadcast_to(np.asarray(v, float).reshape(-1), (n,)), name)
-        return cls(full(Q, "Q"), full(R, "R"), full(W, "W"))
-
-
-def _nonnegative(v, name):
-    if not np.isfinite(v).all() or (v < 0).any():
-        raise ValueError(f"weights: {name} must be finite and >= 0, got {v.tolist()}")
-    return np.array(v)
+        """Weights for n joints; a scalar applies to every joint."""
+        n = _inputs.integer(n, "weights: n", lo=1)
+        return cls(*(_inputs.vector(v, n, f"weights: {name}", broadcast=True, lo=0)
+                     for name, v in (("Q", Q), ("R", R), ("W", W))))
 
 
 @dataclass
@@ -154,40 +189,82 @@ class GainProblem:
     """The NLP of the module docstring for one task, with its compiled solver.
 
     Build once; `solver` returns IPOPT on it (compiled, cached) for `tune_gains` to run.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    controller : {"ctc", "pdg", "pid"}
+    duration, control_rate, dt
+        As `rrr_sym.simulate.ClosedLoop`.
+    scenarios : sequence of Scenario
+        At least one.
+    weights : Weights, optional
+        Default ``Weights.for_joints(n)``; not all zero.
+    objective : {"mean", "worst"}
+    kp_bounds, kd_bounds : (float, float)
+        Finite, ``0 <= lo < hi``.
+    zeta_min : float, optional
+        Finite, > 0 (< 5 with ``parametrization="natural"``, whose upper bound on the damping ratio is 5).
+    e_max : float, optional
+        Finite, > 0 (rad).
+    parametrization : {"gains", "natural"}
+    Ki : float or array of shape (n,), optional
+        Integral gains of ``pid``, held fixed (default zero).
+    initial : Gains, optional
+        The starting point (default Kp = 400, Kd = 40).
     """
 
-    def __init__(self, model, trajectory, kind="ctc", duration=3.0, control_rate=1000.0, dt=None,
+    def __init__(self, model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0, dt=None,
                  scenarios=DEFAULT_SCENARIOS, weights=None, objective="mean", kp_bounds=(10.0, 2500.0),
                  kd_bounds=(1.0, 100.0), zeta_min=None, e_max=None, parametrization="gains", Ki=None,
                  initial=None):
-        if kind not in ("ctc", "pdg", "pid"):
-            raise ValueError(f"unknown controller {kind!r}: expected one of ctc, pdg, pid")
-        if objective not in ("mean", "worst"):
-            raise ValueError(f"objective must be 'mean' or 'worst', got {objective!r}")
-        if parametrization not in ("gains", "natural"):
-            raise ValueError(f"parametrization must be 'gains' or 'natural', got {parametrization!r}")
-        for name, (lo, hi) in (("kp-bounds", kp_bounds), ("kd-bounds", kd_bounds)):
-            if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
-                raise ValueError(f"{name} must be 0 <= lower < upper, got [{lo}, {hi}]")
-        if zeta_min is not None and zeta_min <= 0:
-            raise ValueError(f"zeta-min must be positive, got {zeta_min}")
-        if e_max is not None and e_max <= 0:
-            raise ValueError(f"max tracking error must be positive, got {e_max}")
+        _inputs.choice(controller, ("ctc", "pdg", "pid"), "controller")
+        _inputs.choice(objective, ("mean", "worst"), "objective")
+        _inputs.choice(parametrization, ("gains", "natural"), "parametrization")
+        bounds = {}
+        for name, value in (("kp_bounds", kp_bounds), ("kd_bounds", kd_bounds)):
+            lo, hi = _inputs.vector(value, 2, name, lo=0)
+            if not lo < hi:
+                raise ValueError(f"{name}: expected 0 <= lower < upper, got [{lo:g}, {hi:g}]")
+            bounds[name] = (float(lo), float(hi))
+        if zeta_min is not None:
+            zeta_min = _inputs.number(zeta_min, "zeta_min", lo=0, lo_open=True,
+                                      hi=5.0 if parametrization == "natural" else None, hi_open=True)
+        if e_max is not None:
+            e_max = _inputs.number(e_max, "e_max", lo=0, lo_open=True, unit="rad")
+        scenarios = tuple(scenarios) if not isinstance(scenarios, Scenario) else (scenarios,)
         if not scenarios:
-            raise ValueError("at least one scenario is needed")
-        self.model, self.trajectory, self.kind = model, trajectory, kind
-        self.scenarios = tuple(scenarios)
+            raise ValueError("scenarios: expected at least one Scenario, got none")
+        for k, sc in enumerate(scenarios):
+            if not isinstance(sc, Scenario):
+                raise ValueError(f"scenarios[{k}]: expected a Scenario, got {_inputs.describe(sc)}")
+        if weights is not None and not isinstance(weights, Weights):
+            raise ValueError(f"weights: expected a Weights (see Weights.for_joints), got {_inputs.describe(weights)}")
+        if initial is not None and not isinstance(initial, Gains):
+            raise ValueError(f"initial: expected a Gains, got {_inputs.describe(initial)}")
+        self.model, self.trajectory, self.controller = model, trajectory, controller
+        self.scenarios = scenarios
         n = self.n = model.n
         self.weights = weights or Weights.for_joints(n)
+        if self.weights.Q.shape != (n,):
+            raise ValueError(f"weights: expected weights for {n} joints, got {self.weights.Q.shape[0]}")
+        for sc in scenarios:
+            sc.q0(np.zeros(n))  # checks the offset's length
         self.objective, self.parametrization = objective, parametrization
-        self.kp_bounds, self.kd_bounds, self.zeta_min, self.e_max = kp_bounds, kd_bounds, zeta_min, e_max
-        self.Ki = np.zeros(n) if Ki is None else np.broadcast_to(np.asarray(Ki, float), (n,)).copy()
+        self.kp_bounds, self.kd_bounds = bounds["kp_bounds"], bounds["kd_bounds"]
+        self.zeta_min, self.e_max = zeta_min, e_max
+        self.Ki = np.zeros(n) if Ki is None else _inputs.vector(Ki, n, "Ki", broadcast=True, lo=0)
         self.initial = initial or Gains.for_joints(n, 400.0, 40.0)
-        self.loop = ClosedLoop(model, model, trajectory, kind, duration, control_rate, dt, limits=False,
+        if self.initial.Kp.shape != (n,):
+            raise ValueError(f"initial: expected gains for {n} joints, got {self.initial.Kp.shape[0]}")
+        self.loop = ClosedLoop(model, model, trajectory, controller, duration, control_rate, dt, limits=False,
                                fold="controller")
-        self.check = ClosedLoop(model, model, trajectory, kind, duration, control_rate, dt, limits=True,
+        self.check = ClosedLoop(model, model, trajectory, controller, duration, control_rate, dt, limits=True,
                                 fold="controller")
         self.compile_time = 0.0
+        #: Set (by `tune_gains`' SIGINT handler) to ask IPOPT to stop at the end of its current iteration.
+        self.interrupt = threading.Event()
         self._build()
 
     # the decision vector, scaled to be of order one
@@ -312,6 +389,15 @@ class GainProblem:
         _compiled.write_atomically(index, str(library))
         return casadi.nlpsol("tune", "ipopt", casadi.Importer(str(library), "dll"), opts), f0
 
+    def ipopt_options(self, max_iter=100, verbose=True) -> dict:
+        """The options of `solver`'s ``nlpsol``: IPOPT's settings and the iteration callback that stops it
+        (``User_Requested_Stop``) once `interrupt` has been set, e.g. by Ctrl-C during `tune_gains`."""
+        ng = len(self._g_fixed) + (len(self._costs) if self.objective == "worst" else 0)
+        self._stop = _StopWhenInterrupted(self.interrupt, self._x.numel(), ng)
+        return {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
+                "ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-5, "iteration_callback": self._stop}
+
     def x_initial(self, scale=1.0):
         """The initial gains as a scaled decision vector (with the epigraph variable for ``worst``)."""
         g = self.initial
@@ -359,28 +445,108 @@ def aggregate(costs, objective):
     return float(np.mean(costs) if objective == "mean" else np.max(costs))
 
 
+class _StopWhenInterrupted(casadi.Callback):
+    """IPOPT's iteration callback: returns 1 (stop) once ``event`` is set.
+
+    CasADi runs IPOPT without returning to Python, so a Python SIGINT
+    handler runs only when Python code does: here, once per iteration, which
+    is what makes Ctrl-C stop the optimisation within an iteration.
+    """
+
+    def __init__(self, event: threading.Event, nx: int, ng: int):
+        casadi.Callback.__init__(self)
+        self.event, self.nx, self.ng = event, nx, ng
+        self.construct("stop_when_interrupted", {})
+
+    def get_n_in(self):
+        return casadi.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return casadi.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "stop"
+
+    def get_sparsity_in(self, i):
+        name = casadi.nlpsol_out(i)
+        if name == "f":
+            return casadi.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return casadi.Sparsity.dense(self.nx)
+        if name in ("g", "lam_g"):
+            return casadi.Sparsity.dense(self.ng)
+        return casadi.Sparsity(0, 0)
+
+    def eval(self, arg):
+        return [1 if self.event.is_set() else 0]
+
+
+@contextlib.contextmanager
+def _sigint_sets(event: threading.Event):
+    """Inside the block, the first Ctrl-C sets ``event`` (IPOPT then stops at its next iteration) and a
+    second one raises KeyboardInterrupt at once; outside the main thread, nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        if event.is_set():
+            raise KeyboardInterrupt
+        event.set()
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _clip(values, bounds):
+    """Gains into their bounds: IPOPT's interior point may end a rounding error outside them."""
+    return np.clip(np.asarray(values, float).ravel(), bounds[0], bounds[1])
+
+
 def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> TuneResult:
     """Optimise the gains (see the module docstring); keyword arguments as `GainProblem`.
 
+    The solution is clipped into ``kp_bounds``/``kd_bounds`` (IPOPT may end
+    a rounding error outside them) and re-simulated with the clipped gains.
+
     Raises
     ------
+    ValueError
+        Bad arguments (before anything is built): ``max_iter`` not an integer >= 1, or see `GainProblem`.
     OptimizationFailed
         If IPOPT does not return ``Solve_Succeeded`` (``Solved_To_Acceptable_Level``
         only warns), or the tuned gains violate a torque limit in re-simulation.
+    KeyboardInterrupt
+        Ctrl-C (SIGINT): during IPOPT it stops the optimisation at the end of the current iteration.
+    rrr_sym.simulate.SimulationDiverged
+        A scenario diverges at the initial gains.
     """
+    max_iter = _inputs.integer(max_iter, "max_iter", lo=1, hi=2**31 - 1)
+    if not isinstance(verbose, (bool, np.bool_)):
+        raise ValueError(f"verbose: expected True or False, got {_inputs.describe(verbose)}")
     start = time.perf_counter()
     prob = GainProblem(model, trajectory, **problem)
     solver, f0 = prob.solver(max_iter=max_iter, verbose=verbose)
     lo, hi = prob.bounds()
     x0 = prob.x_initial(prob.scale)
-    sol = solver(x0=x0, lbx=lo, ubx=hi, ubg=0.0)
+    with _sigint_sets(prob.interrupt):
+        sol = solver(x0=x0, lbx=lo, ubx=hi, ubg=0.0)
     stats = solver.stats()
     status = stats.get("return_status", "unknown")
     iterations = int(stats.get("iter_count", 0))
+    if prob.interrupt.is_set():
+        raise KeyboardInterrupt(f"gain optimisation interrupted after {iterations} IPOPT iterations")
     x = np.array(sol["x"]).ravel()
     if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
         raise OptimizationFailed(status, iterations, x)
     Kp, Kd = (np.array(v).ravel() for v in prob.gains_of(x))
+    Kp, Kd = _clip(Kp, prob.kp_bounds), _clip(Kd, prob.kd_bounds)
     after, costs = prob.resimulate(Kp, Kd)
     before, initial_costs = prob.resimulate(prob.initial.Kp, prob.initial.Kd)
     over = [(s.name, float(r.time_over_limit.max())) for s, r in zip(prob.scenarios, after)
@@ -405,7 +571,7 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
 
 def main(argv=None) -> int:
     """``python -m rrr_sym.tune``: see ``--help``."""
-    from ._tune_cli import main as cli
+    from .cli.tune import main as cli
 
     return cli(argv)
 

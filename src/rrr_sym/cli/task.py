@@ -1,0 +1,497 @@
+"""The task layer of the command lines: one schema for every task-file key, gains-file key and flag.
+
+A task is read in three layers, each later one winning: the command's
+defaults, a ``--config`` task file (TOML, keys as the flags with ``_`` for
+``-``), and the flags.  A ``gains`` file (what ``python -m rrr_sym.tune``
+writes) then supplies ``kp``, ``kd``, ``ki`` and ``controller``.
+
+Every value, wherever it came from, is checked against its `Key` (type,
+length — per joint, or one for all —, range, finiteness, choices) before
+any work starts, and a bad one raises `TaskError` with a message naming
+where it came from, what was expected and what was found::
+
+    task.toml: key 'kp': expected 3 numbers >= 0 (or one for all), got 'abc'
+    --noise: expected 2 numbers >= 0, got 'nan 0'
+
+Unknown keys are refused in task files and in gains files.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import pathlib
+import tempfile
+import tomllib
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _inputs
+from .._files import OutputFolderError, check_output_folder
+
+__all__ = ["TaskError", "Key", "KEYS", "SIMULATE", "TUNE", "add_flags", "read_toml", "read_task_file",
+           "read_gains", "format_gains", "resolve", "robot_joints", "parse_scenario", "flag_of",
+           "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX"]
+
+#: A reference beyond this (rad or m) is divergence by `rrr_sym.simulate.DIVERGENCE_BOUND`'s measure.
+DIVERGENCE_ANGLE = 1.0e3
+#: Largest initial offset (deg) a tuning scenario may start from: more than half a turn is not a disturbance.
+SCENARIO_OFFSET_MAX = 180.0
+#: Largest tool point coordinate (m) accepted for --start/--target (IK decides what is reachable).
+POINT_MAX = 1.0e3
+
+
+class TaskError(ValueError):
+    """A task that cannot be run, with a one-line message naming the file and key, or the flag."""
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of a task file (and its flag).
+
+    Attributes
+    ----------
+    name : str
+        The task-file key (``move_time``); the flag is ``--move-time``.
+    kind : str
+        ``number`` (one finite number), ``joints`` (one per joint, or one for
+        all), ``numbers`` (exactly ``size``), ``integer``, ``choice``, ``bool``,
+        ``text`` (a string: a robot name or a path) or ``scenarios`` (a list of
+        ``key=value,...`` strings).
+    default : object
+        None for "not given" (optional keys).
+    lo, hi, lo_open, hi_open : bounds of every number (strict when ``*_open``).
+    size : int
+        Length of a ``numbers`` key.
+    options : tuple of str
+        The choices of a ``choice`` key.
+    unit, help, metavar : for messages and ``--help``.
+    """
+
+    name: str
+    kind: str
+    default: object = None
+    help: str = ""
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    size: int = 0
+    options: tuple = ()
+    unit: str = ""
+    metavar: object = None
+
+    @property
+    def flag(self) -> str:
+        return flag_of(self.name)
+
+    def expected(self, n: int | None) -> str:
+        """What a good value looks like, for messages."""
+        bounds = _range_text(self.lo, self.hi, self.lo_open, self.hi_open)
+        unit = f" ({self.unit})" if self.unit else ""
+        if self.kind == "number":
+            return f"a number{bounds}{unit}"
+        if self.kind == "joints":
+            count = f"{n} numbers" if n else "numbers (one per joint)"
+            return f"{count}{bounds}{unit} (or one for all)"
+        if self.kind == "numbers":
+            return f"{self.size} numbers{bounds}{unit}"
+        if self.kind == "integer":
+            return f"an integer{bounds}"
+        if self.kind == "choice":
+            return f"one of {', '.join(self.options)}"
+        if self.kind == "bool":
+            return "true or false"
+        if self.kind == "scenarios":
+            return "a list of scenario strings such as 'payload=0.25,mass_error=0.1,offset=5'"
+        return "a string"
+
+
+def flag_of(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _range_text(lo, hi, lo_open, hi_open) -> str:
+    if lo is not None and hi is not None:
+        return f" in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+    if lo is not None:
+        return f" {'>' if lo_open else '>='} {lo:g}"
+    if hi is not None:
+        return f" {'<' if hi_open else '<='} {hi:g}"
+    return ""
+
+
+_CONTROLLERS = ("ctc", "pdg", "pid")
+
+#: Every key of a task file, in the order they are checked (``angles`` before ``q0``/``qf``, which it scales).
+KEYS = {k.name: k for k in (
+    Key("robot", "text", "rrr", "a bundled robot (rrr, planar2r, puma560) or a folder written by python -m derive"),
+    Key("angles", "choice", "deg", "units of q0/qf (task file; --rad on the command line)", options=("deg", "rad")),
+    Key("q0", "joints", [0.0, 20.0, -40.0], "start joint positions (deg; rad with --rad)", metavar="Q"),
+    Key("qf", "joints", [90.0, 60.0, -30.0], "final joint positions (deg; rad with --rad)", metavar="Q"),
+    Key("start", "numbers", None, "start tool point (m), by IK", size=3, lo=-POINT_MAX, hi=POINT_MAX, unit="m",
+        metavar=("X", "Y", "Z")),
+    Key("target", "numbers", None, "target tool point (m), by IK", size=3, lo=-POINT_MAX, hi=POINT_MAX, unit="m",
+        metavar=("X", "Y", "Z")),
+    Key("shoulder", "choice", "front", "IK branch for --start/--target", options=("front", "back")),
+    Key("elbow", "choice", "up", "IK branch for --start/--target", options=("up", "down")),
+    Key("trajectory", "choice", "quintic", "the move's profile", options=("quintic", "cubic", "trapezoidal")),
+    Key("move_time", "number", 3.0, "duration of the move (s)", lo=0, lo_open=True, unit="s", metavar="S"),
+    Key("duration", "number", 4.0, "simulated time (s)", lo=0, lo_open=True, unit="s", metavar="S"),
+    Key("dt", "number", 1e-3, "integration step (s); must divide the controller period", lo=0, lo_open=True,
+        unit="s", metavar="S"),
+    Key("control_rate", "number", 1000.0, "controller sample rate (Hz), zero-order hold", lo=0, lo_open=True,
+        unit="Hz", metavar="HZ"),
+    Key("controller", "choice", "ctc", "the control law", options=_CONTROLLERS),
+    Key("kp", "joints", [400.0], "proportional gains: one, or one per joint", lo=0),
+    Key("kd", "joints", [40.0], "derivative gains: one, or one per joint", lo=0),
+    Key("ki", "joints", [0.0], "integral gains (pid): one, or one per joint", lo=0),
+    Key("gains", "text", None, "gains from python -m rrr_sym.tune (a [gains] table); wins over kp/kd/ki",
+        metavar="GAINS.toml"),
+    Key("payload", "number", 0.0, "point mass at the tool, on the plant only", lo=0, unit="kg", metavar="KG"),
+    Key("model_error", "number", 0.0, "the controller's model has every link mass and inertia tensor multiplied "
+        "by (1 + E); centres of mass, motor and friction parameters unchanged", lo=-1, lo_open=True, metavar="E"),
+    Key("noise", "numbers", [0.0, 0.0], "standard deviation of the measurement noise on q (rad) and qd (rad/s)",
+        size=2, lo=0, metavar=("SQ", "SQD")),
+    Key("seed", "integer", 0, "seed of the noise", lo=0),
+    Key("limits", "bool", True, "saturate the torque at tau_max (task file; --no-limits on the command line)"),
+    Key("backend", "choice", "compiled", "how the loop runs", options=("compiled", "casadi", "python")),
+    Key("record_every", "integer", 1, "keep every K-th controller sample in the result (for long runs)", lo=1,
+        metavar="K"),
+    Key("out", "text", "out", "output folder (default ./out)", metavar="DIR"),
+    Key("format", "choice", "png", "figure format", options=("png", "pdf", "svg")),
+    Key("animate", "bool", False, "also write arm.gif"),
+    # the tuner's keys
+    Key("scenarios", "scenarios", ["payload=0", "payload=0.25", "payload=0.5"],
+        "plant variants, each 'payload=KG,mass_error=E,offset=DEG' (any subset of the keys); "
+        "default: payload=0 payload=0.25 payload=0.5", metavar="SPEC"),
+    Key("objective", "choice", "mean", "mean or worst case over the scenarios", options=("mean", "worst")),
+    Key("kp_bounds", "numbers", [10.0, 2500.0], "bounds on Kp (default 10 2500)", size=2, lo=0,
+        metavar=("LO", "HI")),
+    Key("kd_bounds", "numbers", [1.0, 100.0], "bounds on Kd (default 1 100)", size=2, lo=0, metavar=("LO", "HI")),
+    Key("zeta_min", "number", None, "minimum damping ratio Kd / (2 sqrt(Kp))", lo=0, lo_open=True),
+    Key("e_max", "number", None, "maximum tracking error at every sample (rad)", lo=0, lo_open=True, unit="rad",
+        metavar="RAD"),
+    Key("max_iter", "integer", 100, "IPOPT's iteration limit (default 100)", lo=1, hi=100000),
+    Key("weights", "numbers", [1.0, 0.0, 1e-2], "cost weights on e, ed and the feedback torque (default 1 0 0.01)",
+        size=3, lo=0, metavar=("Q", "R", "W")),
+    Key("parametrization", "choice", "gains", "optimise Kp, Kd or natural frequency and damping ratio",
+        options=("gains", "natural")),
+)}
+
+_TUNE_ONLY = ("scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min", "e_max", "max_iter", "weights",
+              "parametrization")
+#: The keys of a simulate task, and their defaults.
+SIMULATE = {name: key.default for name, key in KEYS.items() if name not in _TUNE_ONLY}
+#: The keys of a tune task (a simulate task file is a valid tune task file), and their defaults.
+TUNE = {name: key.default for name, key in KEYS.items()} | {"duration": 3.0}
+
+#: Flags set by a constant (no value) rather than from a key's value.
+_CONST_FLAGS = {"angles": ("--rad", "rad", "q0/qf are in radians"),
+                "limits": ("--no-limits", False, "ignore tau_max"),
+                "animate": ("--animate", True, "also write arm.gif")}
+
+
+def add_flags(parser: argparse.ArgumentParser, names) -> None:
+    """Add the flags of ``names`` to ``parser``; values stay strings, checked later by `resolve`."""
+    for name in names:
+        key = KEYS[name]
+        if name in _CONST_FLAGS:
+            flag, const, text = _CONST_FLAGS[name]
+            parser.add_argument(flag, dest=name, action="store_const", const=const, default=None, help=text)
+            continue
+        kwargs = {"dest": name, "help": key.help, "default": None}
+        if key.kind == "choice":
+            kwargs["choices"] = key.options
+        if key.kind in ("joints", "scenarios"):
+            kwargs["nargs"] = "+"
+        elif key.kind == "numbers":
+            kwargs["nargs"] = key.size
+        if key.metavar is not None:
+            kwargs["metavar"] = key.metavar
+        parser.add_argument(key.flag, **kwargs)
+
+
+# ----------------------------------------------------------------------------- reading files
+
+def read_toml(path, what: str) -> dict:
+    """A TOML file's table; `TaskError` naming the file if it cannot be read or parsed."""
+    path = pathlib.Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise TaskError(f"{path}: the {what} does not exist") from None
+    except IsADirectoryError:
+        raise TaskError(f"{path}: expected a {what}, but it is a folder") from None
+    except OSError as exc:
+        raise TaskError(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise TaskError(f"{path}: the {what} is not UTF-8 text") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise TaskError(f"{path}: not valid TOML: {exc}") from None
+
+
+def read_task_file(path, allowed) -> dict:
+    """A task file's values (keys with ``-`` read as ``_``), each as ``(value, where)``; unknown keys refused."""
+    data = read_toml(path, "task file")
+    values = {}
+    for raw_key, value in data.items():
+        key = raw_key.replace("-", "_")
+        if key not in allowed:
+            raise TaskError(f"{path}: unknown key {raw_key!r} (allowed: {', '.join(sorted(allowed))})")
+        if key in values:
+            raise TaskError(f"{path}: key {key!r} given twice (as {raw_key!r} too)")
+        values[key] = (value, f"{path}: key {raw_key!r}")
+    return values
+
+
+_GAINS_KEYS = ("controller", "Kp", "Kd", "Ki")
+
+
+def read_gains(path, n: int) -> dict:
+    """The gains of a file that ``python -m rrr_sym.tune`` wrote: ``{"Kp", "Kd", "Ki", "controller"?}``.
+
+    The file holds a ``[gains]`` table (or the same keys at the top level)
+    with ``Kp`` and ``Kd`` (required), ``Ki`` and ``controller``; any other key is refused.
+    """
+    data = read_toml(path, "gains file")
+    table, prefix = data, ""
+    if "gains" in data:
+        extra = sorted(set(data) - {"gains"})
+        if extra:
+            raise TaskError(f"{path}: unknown key {extra[0]!r} beside the [gains] table (allowed: gains)")
+        table, prefix = data["gains"], "gains."
+        if not isinstance(table, dict):
+            raise TaskError(f"{path}: key 'gains': expected a table [gains], got {_inputs.describe(table)}")
+    unknown = sorted(set(table) - set(_GAINS_KEYS))
+    if unknown:
+        raise TaskError(f"{path}: unknown key {prefix + unknown[0]!r} (allowed: {', '.join(_GAINS_KEYS)})")
+    for required in ("Kp", "Kd"):
+        if required not in table:
+            raise TaskError(f"{path}: key {prefix + required!r} is missing; expected a [gains] table with Kp "
+                            f"and Kd (and optionally Ki, controller)")
+    out = {}
+    gain_key = Key("K", "joints", lo=0)
+    for name in ("Kp", "Kd", "Ki"):
+        if name in table:
+            out[name] = _check(gain_key, table[name], f"{path}: key {prefix + name!r}", n)
+    if "controller" in table:
+        out["controller"] = _check(KEYS["controller"], table["controller"], f"{path}: key {prefix}controller", n)
+    return out
+
+
+def format_gains(controller: str, gains) -> str:
+    """The text of a gains file; every gain must be a finite number (never ``inf``/``nan`` in the file)."""
+    _inputs.choice(controller, _CONTROLLERS, "controller")
+    lines = ["# written by python -m rrr_sym.tune; read by python -m rrr_sym.simulate --gains", "[gains]",
+             f'controller = "{controller}"']
+    for name in ("Kp", "Kd", "Ki"):
+        values = _inputs.vector(getattr(gains, name), np.size(gains.Kp), f"gains: {name}", lo=0)
+        lines.append(f"{name} = [" + ", ".join(repr(float(x)) for x in values) + "]")
+    return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------- checking values
+
+def _shown(value, from_flag: bool) -> str:
+    """The value as the user wrote it: the words of a flag, or the TOML value."""
+    if from_flag:
+        return repr(" ".join(value) if isinstance(value, list) else value)
+    return _inputs.describe(value)
+
+
+def _contains_bool(value) -> bool:
+    if isinstance(value, bool):
+        return True
+    return isinstance(value, list) and any(_contains_bool(v) for v in value)
+
+
+def _from_words(key: Key, value):
+    """A flag's words as the TOML value they stand for (numbers parsed); ValueError if they are not numbers."""
+    if key.kind in ("number", "joints", "numbers"):
+        return float(value) if isinstance(value, str) else [float(v) for v in value]
+    if key.kind == "integer":
+        return int(value)
+    return value
+
+
+def _check(key: Key, value, where: str, n: int | None, from_flag: bool = False):
+    """``value`` checked and converted by ``key``; `TaskError` naming ``where`` otherwise."""
+    try:
+        if from_flag:
+            value_in = _from_words(key, value)
+        else:
+            value_in = value
+            if key.kind in ("number", "joints", "numbers", "integer") and _contains_bool(value):
+                raise ValueError("booleans")
+        bounds = dict(lo=key.lo, hi=key.hi, lo_open=key.lo_open, hi_open=key.hi_open)
+        if key.kind == "number":
+            return _inputs.number(value_in, where, **bounds)
+        if key.kind == "joints":
+            return _inputs.vector(value_in, n, where, broadcast=True, **bounds)
+        if key.kind == "numbers":
+            return _inputs.vector(value_in, key.size, where, **bounds)
+        if key.kind == "integer":
+            return _inputs.integer(value_in, where, lo=key.lo, hi=key.hi)
+        if key.kind == "choice":
+            return _inputs.choice(value_in, key.options, where)
+        if key.kind == "bool":
+            if not isinstance(value_in, bool):
+                raise ValueError("not a bool")
+            return value_in
+        if key.kind == "scenarios":
+            items = [value_in] if from_flag and isinstance(value_in, str) else value_in
+            if not isinstance(items, list) or not items or not all(isinstance(s, str) for s in items):
+                raise ValueError("not a list of strings")
+            return list(items)
+        if not isinstance(value_in, str) or not value_in:
+            raise ValueError("not a string")
+        return value_in
+    except (ValueError, TypeError, OverflowError):
+        raise TaskError(f"{where}: expected {key.expected(n)}, got {_shown(value, from_flag)}") from None
+
+
+def parse_scenario(spec: str, where: str) -> dict:
+    """``'payload=KG,mass_error=E,offset=DEG'`` (any subset) as a dict of finite numbers in range."""
+    keys = {"payload": Key("payload", "number", lo=0, unit="kg"),
+            "mass_error": Key("mass_error", "number", lo=-1, lo_open=True),
+            "offset": Key("offset", "number", lo=-SCENARIO_OFFSET_MAX, hi=SCENARIO_OFFSET_MAX, unit="deg")}
+    values = {"payload": 0.0, "mass_error": 0.0, "offset": 0.0}
+    items = [item for item in spec.split(",") if item.strip()]
+    if not items:
+        raise TaskError(f"{where}: scenario {spec!r}: expected key=value with keys payload, mass_error, offset")
+    seen = set()
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip().replace("-", "_")
+        if not sep or name not in keys:
+            raise TaskError(f"{where}: scenario {spec!r}: expected key=value with keys payload, mass_error, offset, "
+                            f"got {item.strip()!r}")
+        if name in seen:
+            raise TaskError(f"{where}: scenario {spec!r}: {name} given twice")
+        seen.add(name)
+        values[name] = _check(keys[name], text.strip(), f"{where}: scenario {spec!r}: {name}", None, from_flag=True)
+    return values
+
+
+# ----------------------------------------------------------------------------- the whole task
+
+def robot_joints(robot: str, where: str) -> int:
+    """The number of joints of a robot, from its manifest (no compiling); `TaskError` naming ``where``."""
+    from .._generated import ModelFolderError, find_model, read_manifest
+
+    try:
+        manifest = read_manifest(find_model(robot))
+        n = manifest.get("n")
+        return _inputs.integer(n, "manifest.json: n", lo=1)
+    except (ModelFolderError, ValueError) as exc:
+        raise TaskError(f"{where}: {exc}") from None
+
+
+def resolve(defaults: dict, config, flags: dict) -> tuple[dict, dict]:
+    """Defaults, then the task file ``config`` (or None), then ``flags`` (a dict of strings, None = not given).
+
+    Returns ``(task, where)``: the checked and converted values by key, and
+    where each came from (``"--kp"``, ``"task.toml: key 'kp'"`` or
+    ``"--kp (default)"``), a `Where`, for the messages of later checks.
+    """
+    raw = {name: (value, f"{flag_of(name)} (default)", False) for name, value in defaults.items()}
+    if config is not None:
+        for name, (value, where) in read_task_file(config, set(defaults)).items():
+            raw[name] = (value, where, False)
+    for name, value in flags.items():
+        if value is not None and name in defaults:
+            const = name in _CONST_FLAGS
+            raw[name] = (value, KEYS[name].flag if not const else _CONST_FLAGS[name][0], not const)
+    where = Where((name, w) for name, (_, w, _) in raw.items())
+    task = {}
+    robot_value, robot_where, robot_flag = raw["robot"]
+    task["robot"] = _check(KEYS["robot"], robot_value, robot_where, None, robot_flag)
+    n = robot_joints(task["robot"], robot_where)
+    for name in defaults:
+        if name == "robot":
+            continue
+        value, w, from_flag = raw[name]
+        task[name] = None if value is None else _check(KEYS[name], value, w, n, from_flag)
+    _check_relations(task, where, n)
+    if task.get("gains") is not None:
+        gains = read_gains(task["gains"], n)
+        task.update({"kp": gains["Kp"], "kd": gains["Kd"], "ki": gains.get("Ki", np.zeros(n))})
+        task["controller"] = gains.get("controller", task["controller"])
+        for name in ("kp", "kd", "ki", "controller"):
+            where[name] = f"{task['gains']}: [gains]"
+    try:
+        _probe_writable(check_output_folder(task["out"]))
+    except OutputFolderError as exc:
+        raise TaskError(f"{where['out']}: {exc}") from None
+    task["n"] = n
+    return task, where
+
+
+class Where(dict):
+    """Where each value of a task came from, by key."""
+
+    def blame(self, *names) -> str:
+        """The sources of ``names`` for a message about them together: the ones the user gave, else all."""
+        given = [self[name] for name in names if not self[name].endswith("(default)")]
+        return " / ".join(given or [self[name] for name in names])
+
+
+def _check_relations(task: dict, where: dict, n: int) -> None:
+    """The checks that involve more than one key."""
+    scale = math.pi / 180.0 if task["angles"] == "deg" else 1.0
+    limit = DIVERGENCE_ANGLE / scale
+    for name in ("q0", "qf"):
+        big = np.abs(task[name]) > limit
+        if big.any():
+            raise TaskError(f"{where[name]}: expected {n} numbers with |q| <= {limit:g} {task['angles']} "
+                            f"({DIVERGENCE_ANGLE:g} rad, where a simulation counts as diverged), got "
+                            f"{task[name][np.argmax(big)]:g}")
+    if (task.get("start") is None) != (task.get("target") is None):
+        given = "start" if task.get("start") is not None else "target"
+        raise TaskError(f"{where[given]}: give both --start and --target (tool points in m), or neither")
+    for name in ("kp_bounds", "kd_bounds"):
+        if name in task and not task[name][0] < task[name][1]:
+            raise TaskError(f"{where[name]}: expected lower < upper, got {task[name][0]:g} >= {task[name][1]:g}")
+    if "weights" in task and not np.any(task["weights"]):
+        raise TaskError(f"{where['weights']}: expected at least one weight > 0 (all zero makes every gain optimal), "
+                        f"got {task['weights'].tolist()}")
+    if "scenarios" in task:
+        task["scenarios"] = [(spec, parse_scenario(spec, where["scenarios"])) for spec in task["scenarios"]]
+    if task.get("zeta_min") is not None and task.get("parametrization") == "natural" and task["zeta_min"] >= 5.0:
+        raise TaskError(f"{where['zeta_min']}: expected a damping ratio < 5 with parametrization natural "
+                        f"(its upper bound), got {task['zeta_min']:g}")
+    # the controller period and the integration step: whole steps, at least one period
+    Ts = 1.0 / task["control_rate"]
+    substeps = Ts / task["dt"]
+    if task["dt"] > Ts * (1 + 1e-9) or abs(substeps - round(substeps)) > 1e-6 * substeps:
+        raise TaskError(f"{where.blame('dt', 'control_rate')}: expected an integration step dt that divides the "
+                        f"controller period 1/control_rate = {Ts:g} s into whole steps, got dt = {task['dt']:g}")
+    if task["duration"] * task["control_rate"] < 0.5:
+        raise TaskError(f"{where.blame('duration', 'control_rate')}: expected a duration of at least one "
+                        f"controller period (1/control_rate = {Ts:g} s), got {task['duration']:g} s")
+
+
+def _probe_writable(path: pathlib.Path) -> None:
+    """Create and remove a folder where ``path`` would be written, so that a folder the permission bits
+    allow but the system refuses (a read-only mount, ``/proc``) is found before the run, not after it."""
+    probe = path
+    while not probe.exists() and probe.parent != probe:
+        probe = probe.parent
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".rrr_sym-probe-", dir=probe))
+    except OSError as exc:
+        raise OutputFolderError(f"output folder {path}: cannot write into {probe} ({exc.strerror})") from None
+
+
+def memory_limit() -> int:
+    """Bytes a run may take: 2 GiB or half the machine's memory, whichever is smaller."""
+    limit = 2 << 30
+    try:
+        limit = min(limit, os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2)
+    except (ValueError, OSError, AttributeError):
+        pass
+    return limit
