@@ -8,7 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from rrr_sym import _simulate_cli as cli
+from rrr_sym.cli import simulate as cli
+from rrr_sym.cli import task as tasks
 from rrr_sym.simulate import main
 
 EXPECTED = ["position.png", "velocity.png", "acceleration.png", "torque.png", "error.png", "path3d.png",
@@ -58,7 +59,7 @@ def test_task_file_reproduces_the_python_api(tmp_path):
 
 def test_every_option_has_a_task_file_key():
     dests = {a.dest for a in cli.parser()._actions if a.dest not in ("help", "config", "show", "quiet")}
-    assert dests <= cli.TASK_KEYS, dests - cli.TASK_KEYS
+    assert dests <= set(tasks.SIMULATE), dests - set(tasks.SIMULATE)
 
 
 def test_gains_file(tmp_path):
@@ -72,14 +73,14 @@ def test_gains_file(tmp_path):
 
 @pytest.mark.parametrize("args,message", [
     (["--robot", "nosuch"], "unknown robot 'nosuch'"),
-    (["--q0", "1", "2"], "q0: expected 3 values"),
-    (["--kp", "1", "2"], "kp: expected 3 values"),
+    (["--q0", "1", "2"], "--q0: expected 3 numbers (or one for all), got '1 2'"),
+    (["--kp", "1", "2"], "--kp: expected 3 numbers >= 0 (or one for all), got '1 2'"),
     (["--start", "0.3", "0.1", "0.3", "--target", "2", "0", "0"], "out of reach"),
-    (["--kp", "-5"], "Kp must be finite and >= 0"),
-    (["--dt", "0"], "dt must be a positive number"),
-    (["--dt", "0.0007"], "must divide the controller period"),
-    (["--duration", "-1"], "duration must be a positive number"),
-    (["--payload", "-1"], "payload must be >= 0"),
+    (["--kp", "-5"], "--kp: expected 3 numbers >= 0 (or one for all), got '-5'"),
+    (["--dt", "0"], "--dt: expected a number > 0 (s), got '0'"),
+    (["--dt", "0.0007"], "divides the controller period 1/control_rate = 0.001 s into whole steps"),
+    (["--duration", "-1"], "--duration: expected a number > 0 (s), got '-1'"),
+    (["--payload", "-1"], "--payload: expected a number >= 0 (kg), got '-1'"),
     (["--start", "0.3", "0.1", "0.3"], "give both --start and --target"),
 ])
 def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, args, message):

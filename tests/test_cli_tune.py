@@ -6,7 +6,8 @@ import pathlib
 
 import pytest
 
-from rrr_sym import _simulate_cli
+from rrr_sym.cli import simulate as simulate_cli
+from rrr_sym.cli import task as tasks
 from rrr_sym.tune import main
 
 ROBOT = pathlib.Path(__file__).resolve().parents[1] / "derive" / "robots" / "rrr.toml"
@@ -25,10 +26,10 @@ def test_default_run_writes_gains_summary_and_figures(tmp_path, capsys):
         assert max(scenario["time_over_limit"]) == 0.0
     assert capsys.readouterr().out == ""  # --quiet
     # the gains file is what simulate --gains reads
-    gains = _simulate_cli.read_gains(out / "gains.toml")
+    gains = tasks.read_gains(out / "gains.toml", 3)
     assert gains["Kp"] == pytest.approx(summary["optimal"]["Kp"]) and gains["controller"] == "ctc"
     sim = tmp_path / "sim"
-    assert _simulate_cli.main(["--gains", str(out / "gains.toml"), "--duration", "3", "--out", str(sim),
+    assert simulate_cli.main(["--gains", str(out / "gains.toml"), "--duration", "3", "--out", str(sim),
                                "--quiet"]) == 0
     info = json.loads((sim / "summary.json").read_text())["info"]
     assert info["Kp"] == pytest.approx(summary["optimal"]["Kp"])
@@ -54,13 +55,13 @@ def test_unreachable_limits_exit_1_with_ipopt_status(tmp_path, capsys):
 
 @pytest.mark.parametrize("args,message", [
     (["--scenarios", "payload"], "expected key=value"),
-    (["--scenarios", "payload=-1"], "payload >= 0"),
+    (["--scenarios", "payload=-1"], "--scenarios: scenario 'payload=-1': payload: expected a number >= 0 (kg)"),
     (["--scenarios", "colour=red"], "keys payload, mass_error, offset"),
-    (["--kp-bounds", "100", "10"], "kp-bounds must be 0 <= lower < upper"),
-    (["--zeta-min", "0"], "zeta-min must be positive"),
-    (["--max-iter", "0"], "max-iter must be a positive integer"),
+    (["--kp-bounds", "100", "10"], "--kp-bounds: expected lower < upper, got 100 >= 10"),
+    (["--zeta-min", "0"], "--zeta-min: expected a number > 0, got '0'"),
+    (["--max-iter", "0"], "--max-iter: expected an integer in [1, 100000], got '0'"),
     (["--robot", "nosuch"], "unknown robot"),
-    (["--weights", "1", "0", "-1"], "W must be finite and >= 0"),
+    (["--weights", "1", "0", "-1"], "--weights: expected 3 numbers >= 0, got '1 0 -1'"),
 ])
 def test_bad_input_exit_2(tmp_path, capsys, args, message):
     out = tmp_path / "out"

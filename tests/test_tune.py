@@ -119,7 +119,7 @@ def pendulum_inertia(model):
 def pendulum_task(model, **problem):
     M = pendulum_inertia(model)
     weights = Weights.for_joints(1, Q=PEND_Q_W, R=PEND_R_W, W=PEND_W_U / M**2)
-    return dict(kind="ctc", duration=PEND_T, control_rate=PEND_RATE, weights=weights,
+    return dict(controller="ctc", duration=PEND_T, control_rate=PEND_RATE, weights=weights,
                 scenarios=(Scenario("offset", offset=(PEND_E0,)),), **problem)
 
 
@@ -232,7 +232,8 @@ def test_natural_parametrization_with_an_active_damping_bound(natural_pendulum):
 
 def test_natural_parametrization_respects_kd_bounds(natural_pendulum):
     result = natural_pendulum(kd_bounds=(1.0, 10.0))      # the unconstrained optimum has Kd = 15
-    assert result.gains.Kd[0] <= 10.0 * (1 + 1e-6)
+    assert result.gains.Kd[0] <= 10.0          # clipped into the bound, exactly
+    assert result.gains.Kd[0] == pytest.approx(10.0, rel=1e-6)   # and the bound is active
 
 
 # -- the gradient --------------------------------------------------------------
@@ -274,8 +275,8 @@ def test_tuned_gains_lower_the_cost_within_the_torque_limits(rrr, rrr_problem, m
     assert result.cost_history[0] == pytest.approx(1.0, rel=1e-9)       # scaled to 1 at the initial gains
     assert result.cost_history[-1] == pytest.approx(result.cost / result.initial_cost, rel=1e-6)
     gains = result.gains
-    assert (gains.Kp >= 10 - 1e-6).all() and (gains.Kp <= 2500 * (1 + 1e-6)).all()
-    assert (gains.Kd >= 1 - 1e-6).all() and (gains.Kd <= 100 * (1 + 1e-6)).all()
+    assert (gains.Kp >= 10).all() and (gains.Kp <= 2500).all()       # clipped into the bounds, exactly
+    assert (gains.Kd >= 1).all() and (gains.Kd <= 100).all()
     for sc, after, before in zip(result.scenarios, result.after, result.before):
         np.testing.assert_array_equal(after.tau_max, rrr.tau_max)    # re-simulated with saturation on
         assert (np.abs(after.tau_demand) <= after.tau_max).all(), sc.name
@@ -325,16 +326,29 @@ def test_torque_limit_below_gravity_fails(tmp_path_factory, move):
 
 # -- error paths (no compilation: GainProblem checks its arguments first) ---------------
 @pytest.mark.parametrize("change, message", [
-    (dict(objective="median"), r"objective must be 'mean' or 'worst', got 'median'"),
-    (dict(parametrization="polar"), r"parametrization must be 'gains' or 'natural', got 'polar'"),
-    (dict(kp_bounds=(100.0, 100.0)), r"kp-bounds must be 0 <= lower < upper, got \[100.0, 100.0\]"),
-    (dict(kp_bounds=(500.0, 10.0)), r"kp-bounds must be 0 <= lower < upper"),
-    (dict(kd_bounds=(50.0, 5.0)), r"kd-bounds must be 0 <= lower < upper"),
-    (dict(zeta_min=0.0), r"zeta-min must be positive, got 0.0"),
-    (dict(zeta_min=-0.5), r"zeta-min must be positive"),
-    (dict(e_max=0.0), r"max tracking error must be positive"),
-    (dict(scenarios=()), r"at least one scenario is needed"),
-    (dict(kind="lqr"), r"unknown controller 'lqr': expected one of ctc, pdg, pid"),
+    (dict(objective="median"), r"objective: expected one of mean, worst, got 'median'"),
+    (dict(parametrization="polar"), r"parametrization: expected one of gains, natural, got 'polar'"),
+    (dict(kp_bounds=(100.0, 100.0)), r"kp_bounds: expected 0 <= lower < upper, got \[100, 100\]"),
+    (dict(kp_bounds=(500.0, 10.0)), r"kp_bounds: expected 0 <= lower < upper"),
+    (dict(kp_bounds=(10.0, float("nan"))), r"kp_bounds: expected finite values, got nan"),
+    (dict(kp_bounds=(-1.0, 10.0)), r"kp_bounds\[0\]: expected a value >= 0, got -1"),
+    (dict(kp_bounds=(1.0, 2.0, 3.0)), r"kp_bounds: expected 2 numbers, got 3 values"),
+    (dict(kd_bounds=(50.0, 5.0)), r"kd_bounds: expected 0 <= lower < upper"),
+    (dict(kd_bounds=(1.0, float("inf"))), r"kd_bounds: expected finite values, got inf"),
+    (dict(zeta_min=0.0), r"zeta_min: expected a value > 0, got 0"),
+    (dict(zeta_min=-0.5), r"zeta_min: expected a value > 0"),
+    (dict(zeta_min=float("nan")), r"zeta_min: expected a finite number, got nan"),
+    (dict(zeta_min="0.5"), r"zeta_min: expected a number, got '0.5'"),
+    (dict(zeta_min=5.0, parametrization="natural"), r"zeta_min: expected a value < 5, got 5"),
+    (dict(e_max=0.0), r"e_max: expected a value > 0 rad, got 0"),
+    (dict(e_max=float("inf")), r"e_max: expected a finite number, got inf"),
+    (dict(scenarios=()), r"scenarios: expected at least one Scenario, got none"),
+    (dict(scenarios=("payload=0.5",)), r"scenarios\[0\]: expected a Scenario, got 'payload=0.5'"),
+    (dict(scenarios=(Scenario("two", offset=(0.1, 0.2)),)), r"Scenario 'two': offset: expected 1 or 3 values"),
+    (dict(weights=(1.0, 0.0, 0.01)), r"weights: expected a Weights"),
+    (dict(weights=Weights.for_joints(2)), r"weights: expected weights for 3 joints, got 2"),
+    (dict(Ki=-1.0), r"Ki\[0\]: expected a value >= 0, got -1"),
+    (dict(controller="lqr"), r"controller: expected one of ctc, pdg, pid, got 'lqr'"),
 ])
 def test_bad_requests_raise_value_error(rrr, move, change, message):
     with pytest.raises(ValueError, match=message):
@@ -343,6 +357,43 @@ def test_bad_requests_raise_value_error(rrr, move, change, message):
         tune_gains(rrr, move, verbose=False, **change)
 
 
-def test_negative_weights_raise_value_error():
-    with pytest.raises(ValueError, match=r"weights: W must be finite and >= 0"):
-        Weights.for_joints(3, W=-1.0)
+def test_kind_is_not_an_argument_any_more(rrr, move):
+    """One vocabulary: the controller is `controller=` (as in simulate), never `kind=`."""
+    with pytest.raises(TypeError, match="kind"):
+        GainProblem(rrr, move, kind="ctc")
+
+
+@pytest.mark.parametrize("args, message", [
+    (dict(W=-1.0), r"weights: W\[0\]: expected a value >= 0, got -1"),
+    (dict(Q=float("nan")), r"weights: Q: expected finite values, got nan"),
+    (dict(R="abc"), r"weights: R: expected 3 numbers \(or one for all\), got the string 'abc'"),
+    (dict(Q=[1.0, 2.0]), r"weights: Q: expected 3 numbers \(or one for all\), got 2 values"),
+    (dict(Q=0.0, R=0.0, W=0.0), r"weights: expected at least one weight > 0 in Q, R or W, got all zero"),
+])
+def test_bad_weights_raise_value_error(args, message):
+    with pytest.raises(ValueError, match=message):
+        Weights.for_joints(3, **args)
+
+
+@pytest.mark.parametrize("args, message", [
+    (dict(payload=float("nan")), r"Scenario 's': payload: expected a finite number, got nan"),
+    (dict(payload=-0.5), r"Scenario 's': payload: expected a value >= 0 kg, got -0.5"),
+    (dict(payload=True), r"Scenario 's': payload: expected a number, got True"),
+    (dict(mass_error=-1.0), r"Scenario 's': mass_error: expected a value > -1, got -1"),
+    (dict(mass_error=float("inf")), r"Scenario 's': mass_error: expected a finite number, got inf"),
+    (dict(offset=(0.1, float("nan"))), r"Scenario 's': offset: expected finite values, got nan at index 1"),
+    (dict(offset="abc"), r"Scenario 's': offset: expected 1 numbers, got the string 'abc'"),
+])
+def test_bad_scenarios_raise_value_error(args, message):
+    with pytest.raises(ValueError, match=message):
+        Scenario("s", **args)
+
+
+@pytest.mark.parametrize("args, message", [
+    (dict(max_iter=0), r"max_iter: expected an integer >= 1"),
+    (dict(max_iter=2.5), r"max_iter: expected an integer, got 2.5"),
+    (dict(verbose="no"), r"verbose: expected True or False, got 'no'"),
+])
+def test_bad_tune_arguments_raise_before_any_work(rrr, move, args, message):
+    with pytest.raises(ValueError, match=message):
+        tune_gains(rrr, move, **args)

@@ -220,10 +220,6 @@ def read_toml(path, what: str) -> dict:
     path = pathlib.Path(path)
     try:
         text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise TaskError(f"{path}: the {what} does not exist") from None
-    except IsADirectoryError:
-        raise TaskError(f"{path}: expected a {what}, but it is a folder") from None
     except OSError as exc:
         raise TaskError(f"{path}: cannot read the {what} ({exc.strerror})") from None
     except UnicodeDecodeError:

@@ -1,0 +1,337 @@
+"""The command lines at their edges: bad input refused before any work, nothing half-written, valid JSON,
+Ctrl-C and SIGTERM.
+
+Every bad input is a case of one table: exit 2, one line naming the flag or the
+file and key, no traceback, nothing written, and no model loaded (so no compile):
+`rrr_sym.load` is replaced by a function that fails the test.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import rrr_sym
+from rrr_sym.cli import simulate as simulate_cli
+from rrr_sym.cli import task as tasks
+from rrr_sym.cli import tune as tune_cli
+from rrr_sym.control import Gains
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def strict_json(text: str):
+    """json.loads that refuses NaN and Infinity (which Python's json writes by default, and JSON forbids)."""
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    """Fail the test if a model is loaded (the first step of any work, and of any compile)."""
+    def refuse(*args, **kwargs):
+        raise AssertionError("a model was loaded: the bad input was not refused before the work")
+    monkeypatch.setattr(rrr_sym, "load", refuse)
+
+
+def run_bad(main, args, tmp_path, capsys, message):
+    out = tmp_path / "out"
+    assert main(args + ["--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1, err
+    assert message in err, err
+    assert "Traceback" not in err
+    assert not out.exists()
+    return err
+
+
+# -- bad flags ---------------------------------------------------------------------------------------------
+SIMULATE_FLAGS = [
+    (["--kp", "abc"], "--kp: expected 3 numbers >= 0 (or one for all), got 'abc'"),
+    (["--kp", "1e400"], "--kp: expected 3 numbers >= 0 (or one for all), got '1e400'"),
+    (["--noise", "nan", "0"], "--noise: expected 2 numbers >= 0, got 'nan 0'"),
+    (["--noise", "0", "-1"], "--noise: expected 2 numbers >= 0, got '0 -1'"),
+    (["--qf", "1e300", "0", "0"], "--qf: expected 3 numbers with |q| <= 57295.8 deg"),
+    (["--q0", "2000", "--rad"], "--q0: expected 3 numbers with |q| <= 1000 rad"),
+    (["--q0", "1", "2"], "--q0: expected 3 numbers (or one for all), got '1 2'"),
+    (["--duration", "1e4"], "--duration: the run would take about"),
+    (["--duration", "inf"], "--duration: expected a number > 0 (s), got 'inf'"),
+    (["--dt", "1e-8"], "--dt: duration / dt = 4e+08 integration steps, more than the limit of 1e+08"),
+    (["--dt", "0.0007"], "--dt: expected an integration step dt that divides the controller period"),
+    (["--control-rate", "0"], "--control-rate: expected a number > 0 (Hz), got '0'"),
+    (["--control-rate", "1e-9"], "--control-rate: expected a duration of at least one controller period"),
+    (["--move-time", "nan"], "--move-time: expected a number > 0 (s), got 'nan'"),
+    (["--seed", "1.5"], "--seed: expected an integer >= 0, got '1.5'"),
+    (["--seed", "-1"], "--seed: expected an integer >= 0, got '-1'"),
+    (["--record-every", "0"], "--record-every: expected an integer >= 1, got '0'"),
+    (["--payload", "nan"], "--payload: expected a number >= 0 (kg), got 'nan'"),
+    (["--model-error", "-1"], "--model-error: expected a number > -1, got '-1'"),
+    (["--start", "0.3", "0.1", "nan", "--target", "0.3", "0.2", "0.4"], "--start: expected 3 numbers in [-1000, 1000]"),
+    (["--target", "0.3", "0.2", "0.4"], "--target: give both --start and --target"),
+    (["--robot", "nosuch"], "--robot: unknown robot 'nosuch'"),
+]
+
+TUNE_FLAGS = [
+    (["--zeta-min", "nan"], "--zeta-min: expected a number > 0, got 'nan'"),
+    (["--e-max", "inf"], "--e-max: expected a number > 0 (rad), got 'inf'"),
+    (["--weights", "0", "0", "0"], "--weights: expected at least one weight > 0"),
+    (["--weights", "1", "abc", "0"], "--weights: expected 3 numbers >= 0, got '1 abc 0'"),
+    (["--max-iter", "0"], "--max-iter: expected an integer in [1, 100000], got '0'"),
+    (["--max-iter", "1e9"], "--max-iter: expected an integer in [1, 100000], got '1e9'"),
+    (["--kp-bounds", "10", "nan"], "--kp-bounds: expected 2 numbers >= 0, got '10 nan'"),
+    (["--kd-bounds", "5", "5"], "--kd-bounds: expected lower < upper, got 5 >= 5"),
+    (["--scenarios", "offset=60000"], "--scenarios: scenario 'offset=60000': offset: expected a number in "
+                                      "[-180, 180] (deg), got '60000'"),
+    (["--scenarios", "payload=abc"], "--scenarios: scenario 'payload=abc': payload: expected a number >= 0 (kg), "
+                                     "got 'abc'"),
+    (["--scenarios", "mass_error=nan"], "scenario 'mass_error=nan': mass_error: expected a number > -1"),
+    (["--scenarios", "payload=1,payload=2"], "scenario 'payload=1,payload=2': payload given twice"),
+    (["--scenarios", ","], "scenario ',': expected key=value"),
+    (["--duration", "1e4"], "--duration: the run would take about"),
+    (["--zeta-min", "5", "--parametrization", "natural"], "--zeta-min: expected a damping ratio < 5"),
+]
+
+
+@pytest.mark.parametrize("args, message", SIMULATE_FLAGS, ids=[" ".join(a) for a, _ in SIMULATE_FLAGS])
+def test_simulate_bad_flags(tmp_path, capsys, no_work, args, message):
+    run_bad(simulate_cli.main, args, tmp_path, capsys, message)
+
+
+@pytest.mark.parametrize("args, message", TUNE_FLAGS, ids=[" ".join(a) for a, _ in TUNE_FLAGS])
+def test_tune_bad_flags(tmp_path, capsys, no_work, args, message):
+    run_bad(tune_cli.main, args, tmp_path, capsys, message)
+
+
+# -- bad task-file keys ------------------------------------------------------------------------------------
+SIMULATE_KEYS = [
+    ('kp = "abc"', "key 'kp': expected 3 numbers >= 0 (or one for all), got 'abc'"),
+    ("kp = {a = 1}", "key 'kp': expected 3 numbers >= 0 (or one for all), got {'a': 1}"),
+    ("kp = [1, true, 2]", "key 'kp': expected 3 numbers >= 0 (or one for all), got [1, True, 2]"),
+    ('format = "xyz"', "key 'format': expected one of png, pdf, svg, got 'xyz'"),
+    ("noise = [nan, 0]", "key 'noise': expected 2 numbers >= 0, got [nan, 0]"),
+    ("seed = 1.5", "key 'seed': expected an integer >= 0, got 1.5"),
+    ("seed = true", "key 'seed': expected an integer >= 0, got True"),
+    ("limits = 1", "key 'limits': expected true or false, got 1"),
+    ('animate = "yes"', "key 'animate': expected true or false, got 'yes'"),
+    ("duration = 1e400", "key 'duration': expected a number > 0 (s), got inf"),
+    ("duration = " + "9" * 400, "key 'duration': expected a number > 0 (s), got 99999"),
+    ("qf = [1e300, 0, 0]", "key 'qf': expected 3 numbers with |q| <= 57295.8 deg"),
+    ("q0 = [[1, 2, 3]]", "key 'q0': expected 3 numbers (or one for all), got [[1, 2, 3]]"),
+    ("robot = 5", "key 'robot': expected a string, got 5"),
+    ("out = 5", "key 'out': expected a string, got 5"),
+    ('angles = "grad"', "key 'angles': expected one of deg, rad, got 'grad'"),
+    ("record_every = 0", "key 'record_every': expected an integer >= 1, got 0"),
+    ('start = [0.3, 0.1, "x"]', "key 'start': expected 3 numbers in [-1000, 1000] (m), got [0.3, 0.1, 'x']"),
+    ("colour = 1", "unknown key 'colour' (allowed: angles, animate,"),
+    ("zeta_min = 0.5", "unknown key 'zeta_min'"),  # a tune key is not a simulate key
+    ("move-time = 1\nmove_time = 2", "key 'move_time' given twice"),
+    ("q0 = [", "not valid TOML"),
+]
+
+TUNE_KEYS = [
+    ('scenarios = "payload=0"', "key 'scenarios': expected a list of scenario strings"),
+    ("scenarios = [1]", "key 'scenarios': expected a list of scenario strings"),
+    ("scenarios = []", "key 'scenarios': expected a list of scenario strings"),
+    ('scenarios = ["offset=60000"]', "key 'scenarios': scenario 'offset=60000': offset: expected a number in [-180"),
+    ("max_iter = true", "key 'max_iter': expected an integer in [1, 100000], got True"),
+    ("max_iter = 2.5", "key 'max_iter': expected an integer in [1, 100000], got 2.5"),
+    ("kp_bounds = [10]", "key 'kp_bounds': expected 2 numbers >= 0, got [10]"),
+    ("weights = [0, 0, 0]", "key 'weights': expected at least one weight > 0"),
+    ("zeta_min = nan", "key 'zeta_min': expected a number > 0, got nan"),
+    ('objective = "median"', "key 'objective': expected one of mean, worst, got 'median'"),
+    ("colour = 1", "unknown key 'colour'"),
+]
+
+
+def task_file(tmp_path, text):
+    path = tmp_path / "task.toml"
+    path.write_text(text + "\n")
+    return path
+
+
+@pytest.mark.parametrize("text, message", SIMULATE_KEYS, ids=[t[:30] for t, _ in SIMULATE_KEYS])
+def test_simulate_bad_task_keys(tmp_path, capsys, no_work, text, message):
+    path = task_file(tmp_path, text)
+    err = run_bad(simulate_cli.main, ["--config", str(path)], tmp_path, capsys, message)
+    assert err.startswith(f"error: {path}: "), err
+
+
+@pytest.mark.parametrize("text, message", TUNE_KEYS, ids=[t[:30] for t, _ in TUNE_KEYS])
+def test_tune_bad_task_keys(tmp_path, capsys, no_work, text, message):
+    path = task_file(tmp_path, text)
+    err = run_bad(tune_cli.main, ["--config", str(path)], tmp_path, capsys, message)
+    assert err.startswith(f"error: {path}: "), err
+
+
+def test_flags_win_over_the_task_file_and_are_checked_as_flags(tmp_path, capsys, no_work):
+    path = task_file(tmp_path, "kp = 100.0")
+    run_bad(simulate_cli.main, ["--config", str(path), "--kp", "-1"], tmp_path, capsys, "--kp: expected")
+
+
+# -- gains files -------------------------------------------------------------------------------------------
+GAINS = [
+    ("", "key 'Kp' is missing; expected a [gains] table with Kp and Kd"),
+    ("[gains]\nKp = [1.0, 2.0, 3.0]\n", "key 'gains.Kd' is missing; expected a [gains] table with Kp and Kd"),
+    ("[gains]\nKp = 1.0\nKd = 1.0\nKdd = 3.0\n", "unknown key 'gains.Kdd' (allowed: controller, Kp, Kd, Ki)"),
+    ("[gains]\nKp = 1.0\nKd = 1.0\n[other]\nx = 1\n", "unknown key 'other' beside the [gains] table"),
+    ("gains = 3\n", "key 'gains': expected a table [gains], got 3"),
+    ("[gains]\nKp = [inf, 1, 1]\nKd = 1.0\n", "key 'gains.Kp': expected 3 numbers >= 0 (or one for all), got [inf"),
+    ('[gains]\nKp = "abc"\nKd = 1.0\n', "key 'gains.Kp': expected 3 numbers >= 0 (or one for all), got 'abc'"),
+    ("[gains]\nKp = [1, 2]\nKd = 1.0\n", "key 'gains.Kp': expected 3 numbers >= 0 (or one for all), got [1, 2]"),
+    ('[gains]\nKp = 1.0\nKd = 1.0\ncontroller = "lqr"\n', "key gains.controller: expected one of ctc, pdg, pid"),
+    ("[gains\n", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("text, message", GAINS, ids=[t[:30] for t, _ in GAINS])
+def test_bad_gains_files(tmp_path, capsys, no_work, text, message):
+    path = tmp_path / "gains.toml"
+    path.write_text(text)
+    err = run_bad(simulate_cli.main, ["--gains", str(path)], tmp_path, capsys, message)
+    assert err.startswith(f"error: {path}: "), err
+
+
+def test_missing_gains_file_and_task_file(tmp_path, capsys, no_work):
+    run_bad(simulate_cli.main, ["--gains", str(tmp_path / "none.toml")], tmp_path, capsys,
+            f"{tmp_path / 'none.toml'}: cannot read the gains file (No such file or directory)")
+    run_bad(simulate_cli.main, ["--config", str(tmp_path)], tmp_path, capsys,
+            f"{tmp_path}: cannot read the task file (Is a directory)")
+
+
+def test_gains_writer_round_trip_and_never_non_finite(tmp_path):
+    path = tmp_path / "gains.toml"
+    path.write_text(tasks.format_gains("pdg", Gains([1.5, 2.0, 3.0], [4.0, 5.0, 6.0], [0.1, 0.2, 0.3])))
+    gains = tasks.read_gains(path, 3)
+    assert gains["controller"] == "pdg"
+    np.testing.assert_array_equal(gains["Kp"], [1.5, 2.0, 3.0])
+    np.testing.assert_array_equal(gains["Ki"], [0.1, 0.2, 0.3])
+    # Gains refuses inf itself; the writer does not rely on it
+    bad = SimpleNamespace(Kp=np.array([1.0, np.inf, 1.0]), Kd=np.ones(3), Ki=np.zeros(3))
+    with pytest.raises(ValueError, match=r"gains: Kp: expected finite values, got inf at index 1"):
+        tasks.format_gains("ctc", bad)
+    with pytest.raises(ValueError, match="controller: expected one of ctc, pdg, pid"):
+        tasks.format_gains("lqr", Gains([1.0], [1.0]))
+
+
+# -- the output folder -------------------------------------------------------------------------------------
+def test_out_that_is_a_file(tmp_path, capsys, no_work):
+    out = tmp_path / "file"
+    out.write_text("keep me")
+    for main in (simulate_cli.main, tune_cli.main):
+        assert main(["--out", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert err == f"error: --out: output folder {out}: expected a folder, but it is a file\n"
+        assert out.read_text() == "keep me"
+
+
+def test_out_that_cannot_be_written(tmp_path, capsys, no_work):
+    if os.geteuid() == 0:  # root writes through permission bits: a folder the system refuses instead
+        out, refused = pathlib.Path("/proc/rrr_sym_out"), "/proc"
+    else:
+        locked = tmp_path / "locked"
+        locked.mkdir()
+        locked.chmod(0o500)
+        out, refused = locked / "out", str(locked)
+    for main in (simulate_cli.main, tune_cli.main):
+        assert main(["--out", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: --out: output folder {out}: ") and refused in err, err
+        assert not out.exists()
+
+
+# -- valid JSON, and what a run writes ---------------------------------------------------------------------
+def test_summary_json_is_valid_json_with_nan_as_null(tmp_path):
+    """A controller that never settles has settling time NaN: written as null, never as NaN."""
+    out = tmp_path / "out"
+    assert simulate_cli.main(["--controller", "pdg", "--kp", "1", "--kd", "1", "--duration", "0.3",
+                              "--move-time", "0.2", "--out", str(out), "--quiet"]) == 0
+    summary = strict_json((out / "summary.json").read_text())
+    assert summary["metrics"]["settling_time"] == [None, None, None]
+    assert summary["task"]["kp"] == [1.0, 1.0, 1.0]
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
+
+
+def test_divergence_during_tuning_exits_1(tmp_path, capsys):
+    """Initial gains that make the loop diverge: `SimulationDiverged` from the tuner is a failed run."""
+    path = task_file(tmp_path, "kp = 1e9\nkd = 0.0\n")
+    out = tmp_path / "out"
+    code = tune_cli.main(["--config", str(path), "--duration", "0.2", "--scenarios", "payload=0", "--quiet",
+                          "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert err.startswith("error: the simulation diverged at t =") and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+# -- signals (subprocesses) --------------------------------------------------------------------------------
+def env():
+    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), str(ROOT)]))
+
+
+def test_ctrl_c_during_ipopt_stops_it_exit_130_nothing_written(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "rrr_sym.tune", "--duration", "1.5", "--scenarios", "payload=0",
+                             "payload=0.5", "--max-iter", "500", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(), cwd=tmp_path)
+    lines = []
+    for line in proc.stdout:  # IPOPT's log: interrupt as soon as its iterations start
+        lines.append(line)
+        if line.lstrip().startswith("iter") and "objective" in line:
+            break
+    else:
+        proc.wait()
+        pytest.fail("IPOPT never started:\n" + "".join(lines) + proc.stderr.read())
+    proc.send_signal(signal.SIGINT)
+    sent = time.perf_counter()
+    rest, err = proc.communicate(timeout=120)
+    elapsed = time.perf_counter() - sent
+    assert proc.returncode == 130, err
+    assert err == "interrupted\n"
+    assert "requested by user" in rest and "Optimal Solution Found" not in rest, rest
+    iterations_after = [ln for ln in rest.splitlines() if ln.strip()[:1].isdigit() and len(ln.split()) > 8]
+    assert len(iterations_after) <= 3, rest            # stopped at the end of the iteration under way
+    assert elapsed < 5.0
+    assert not out.exists() or not list(out.iterdir())
+
+
+def test_sigterm_during_animation_leaves_no_staged_folder(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "rrr_sym.simulate", "--duration", "3", "--move-time", "2",
+                             "--animate", "--quiet", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(), cwd=tmp_path)
+    deadline = time.monotonic() + 120
+    staged = []
+    while time.monotonic() < deadline and proc.poll() is None:
+        staged = list(out.glob(".simulate-*/summary.json")) if out.exists() else []
+        if staged:  # the figures and data are written; the animation is under way
+            break
+        time.sleep(0.02)
+    assert staged, "the run ended before the animation: " + proc.communicate()[1]
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "Traceback" not in err
+    assert list(out.iterdir()) == []  # no hidden staging folder, and nothing moved into place
+
+
+def test_tuned_gains_file_within_the_bounds_exactly(tmp_path):
+    """The gains file and the summary hold the clipped gains; a bound may be active, never exceeded."""
+    out = tmp_path / "out"
+    assert tune_cli.main(["--duration", "1", "--scenarios", "payload=0", "--kp-bounds", "10", "900",
+                          "--kd-bounds", "1", "30", "--quiet", "--out", str(out)]) == 0
+    gains = tasks.read_gains(out / "gains.toml", 3)
+    assert (gains["Kp"] >= 10).all() and (gains["Kp"] <= 900).all(), gains
+    assert (gains["Kd"] >= 1).all() and (gains["Kd"] <= 30).all(), gains
+    summary = strict_json((out / "tune_summary.json").read_text())
+    assert summary["optimal"]["Kp"] == gains["Kp"].tolist() and summary["optimal"]["Kd"] == gains["Kd"].tolist()
+    assert math.isfinite(summary["optimal"]["cost"])
