@@ -6,9 +6,9 @@
 
 See `rrr_sym.load` and `rrr_sym.Model`.
 """
-from ._compiled import CompileError
+from ._native import CompileError
 from ._generated import ModelFolderError, bundled_robots
-from .model import Model, load
+from .model import Model, SingularMassMatrix, load
 
-__all__ = ["load", "Model", "CompileError", "ModelFolderError", "bundled_robots"]
+__all__ = ["load", "Model", "CompileError", "ModelFolderError", "SingularMassMatrix", "bundled_robots"]
 __version__ = "0.1.0"

@@ -1,13 +1,16 @@
 /* The per-call fast path of rrr_sym's compiled backend.
  *
- * call(address, p, out, n, *inputs) -> bool
+ * call(address, p, out, n, *inputs) -> True, False or None
  *
  * Calls the generated C function at `address` (void f(const double *in1, ...,
- * const double *p, double *out)) with the buffers of 1 to 3 input arrays of n
- * C-contiguous float64 values each, the parameter vector p and the output
+ * const double *p, double *out)) with the buffers of 1 to 3 input arrays of
+ * shape (n,), C-contiguous float64, the parameter vector p and the output
  * array out.  Returns False, without calling, when an input is not such an
- * array or holds a value that is not finite: the caller then takes the
- * general path, which converts or reports the error.
+ * array (a batch (1, n) is not: its shape differs) or holds a value that is
+ * not finite; None when the output holds a value that is not finite (a
+ * singular mass matrix gives NaN in the Cholesky factorisation); True
+ * otherwise.  On False or None the caller takes the general path, which
+ * converts, evaluates and reports the error.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -25,7 +28,7 @@ static int get_doubles(PyObject *obj, Py_buffer *view, Py_ssize_t count, int wri
         return 0;
     }
     if (view->itemsize != 8 || view->format == NULL || strcmp(view->format, "d") != 0
-        || (count >= 0 && view->len != count * 8)) {
+        || (count >= 0 && (view->ndim != 1 || view->len != count * 8))) {
         PyBuffer_Release(view);
         return 0;
     }
@@ -71,13 +74,21 @@ static PyObject *call(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                            (const double *)views[4].buf, p, out);
         }
     }
+    if (ok) {
+        const double *out = (const double *)views[1].buf;
+        Py_ssize_t size = views[1].len / 8;
+        for (k = 0; k < size; ++k) {
+            if (!isfinite(out[k])) { ok = 2; break; }
+        }
+    }
     for (i = 0; i < got; ++i) PyBuffer_Release(&views[i]);
-    if (ok) Py_RETURN_TRUE;
+    if (ok == 1) Py_RETURN_TRUE;
+    if (ok == 2) Py_RETURN_NONE;
     Py_RETURN_FALSE;
 }
 
 static PyMethodDef methods[] = {
-    {"call", (PyCFunction)(void (*)(void))call, METH_FASTCALL, "call(address, p, out, n, *inputs) -> bool"},
+    {"call", (PyCFunction)(void (*)(void))call, METH_FASTCALL, "call(address, p, out, n, *inputs) -> True, False or None"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -8,34 +8,52 @@ array([...])
 Every method takes one state (arrays of shape ``(n,)``) or a batch (arrays of
 shape ``(N, n)``, all with the same N) and returns float64 arrays: one state
 gives the output's own shape, a batch puts N in front.  Batches are evaluated
-in one call into compiled C (a loop in C, split over two threads for large N)
-or by CasADi's ``map``.
+in one call into compiled C (a loop in C, split over ``threads`` threads for
+large N) or by CasADi's ``map``.  A batch of one, shape ``(1, n)``, keeps its
+leading axis; an empty batch ``(0, n)`` gives empty arrays.  The shapes are
+the same on both backends and for every n (a one-joint robot's mass matrix is
+``(1, 1)``); only the energies are floats.
 """
 from __future__ import annotations
 
-import ctypes
 import difflib
 import math
 import pathlib
 import threading
-import warnings
-from concurrent.futures import ThreadPoolExecutor
 
 import casadi
 import numpy as np
 
-from . import _cgen, _compiled, _fold
+from . import _fold, _inputs, _native
 from ._generated import find_model, read_manifest
 
-__all__ = ["Model", "load", "BACKENDS"]
+__all__ = ["Model", "load", "BACKENDS", "SingularMassMatrix"]
 
 BACKENDS = ("auto", "compiled", "casadi")
 
-#: Batches at least this long are split over two threads in the compiled backend.
-PARALLEL_BATCH = 20_000
+#: Functions whose value is a number (a float for one state, shape (N,) for a batch).
+_SCALARS = frozenset({"kinetic_energy", "potential_energy"})
+#: Functions whose value is a matrix even when a dimension is 1 (a one-joint robot's M is (1, 1)).
+_MATRICES = frozenset({"mass_matrix", "coriolis_matrix", "tool_pose", "jacobian", "frame_origins"})
+#: Relative tolerance of the inertia checks, as in derive/description.py.
+_INERTIA_TOL = 1e-9
 
 
-def load(name_or_path="rrr", backend: str = "auto") -> "Model":
+class SingularMassMatrix(ValueError):
+    """``forward_dynamics`` at a state whose mass matrix M is singular or not positive definite.
+
+    Attributes
+    ----------
+    rows : list of int or None
+        The states of a batch where M is singular (None for one state).
+    """
+
+    def __init__(self, message: str, rows=None):
+        super().__init__(message)
+        self.rows = rows
+
+
+def load(name_or_path="rrr", backend: str = "auto", threads: int = 2) -> "Model":
     """Load a generated robot model.
 
     Parameters
@@ -46,37 +64,44 @@ def load(name_or_path="rrr", backend: str = "auto") -> "Model":
     backend : {"auto", "compiled", "casadi"}
         ``"compiled"`` compiles the generated C once (cached) and calls it;
         ``"casadi"`` evaluates the serialized CasADi functions; ``"auto"``
-        compiles and falls back to CasADi, with a warning, when there is no
-        working C compiler.
+        compiles and falls back to CasADi, with one warning per process,
+        when there is no working C compiler.
+    threads : int
+        Large batches (at least 20 000 states) are split over up to this
+        many threads (an integer >= 1).
 
     Raises
     ------
     ValueError
-        Unknown robot or backend, or a model folder that is incomplete, edited
-        or stale (`ModelFolderError`, which says to run ``make derive``).
+        Unknown robot or backend, a bad ``threads``, or a model folder that
+        is incomplete, edited or stale (`ModelFolderError`, which says to
+        run ``make derive``).
     rrr_sym.CompileError
         ``backend="compiled"`` and the C code cannot be compiled.
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {_inputs.describe(backend)}")
+    threads = _inputs.integer(threads, "threads", lo=1)
     folder = find_model(name_or_path)
     manifest = read_manifest(folder)
-    lib = None
+    library = None
     if backend in ("auto", "compiled"):
+        name = manifest["name"]
         try:
-            lib = _compiled.load_library(
-                _compiled.build_library([folder / f"{manifest['name']}.c"], [folder], manifest["name"])
-            )
-        except _compiled.CompileError as exc:
+            library = _native.load_library([folder / f"{name}.c"], name, include_dirs=[folder])
+        except _native.CompileError as exc:
             if backend == "compiled":
                 raise
-            warnings.warn(
-                f"rrr_sym: using CasADi's virtual machine for {manifest['name']!r}, which is slower, because "
-                f"the C code could not be compiled ({exc}). Install a C compiler (gcc) or set CC for the fast path.",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-    return Model(folder, manifest, np.array([p["default"] for p in manifest["parameters"]]), lib)
+            try:
+                key = tuple(_native.compiler())
+            except _native.CompileError:
+                key = None
+            _native.warn_once(("casadi fallback", key),
+                              f"rrr_sym: using CasADi's virtual machine for {name!r} (and any other model this "
+                              f"process loads), which is slower, because the C code could not be compiled ({exc}). "
+                              "Install a C compiler (gcc) or set CC for the fast path.")
+    params = np.array([p["default"] for p in manifest["parameters"]], dtype=float)
+    return Model(folder, manifest, params, library, threads=threads)
 
 
 class Model:
@@ -96,7 +121,9 @@ class Model:
     q_limits : ndarray, shape (n, 2)
         Joint position limits, lower and upper.
     backend : str
-        ``"compiled"`` or ``"casadi"``.
+        ``"compiled"``, ``"compiled (parameters folded)"`` or ``"casadi"``.
+    threads : int
+        Large batches are split over up to this many threads.
     folder : pathlib.Path
         The model folder.
 
@@ -110,11 +137,12 @@ class Model:
     ``g_x, g_y, g_z`` (m/s^2).  The manifest gives units and descriptions.
     """
 
-    def __init__(self, folder: pathlib.Path, manifest: dict, params: np.ndarray, lib=None):
+    def __init__(self, folder: pathlib.Path, manifest: dict, params: np.ndarray, native=None, threads: int = 2):
         self.folder = pathlib.Path(folder)
         self._manifest = manifest
         self.name = manifest["name"]
         self.n = int(manifest["n"])
+        self.threads = int(threads)
         self.param_names = tuple(p["name"] for p in manifest["parameters"])
         self._params = np.array(params, dtype=float)
         self._params.setflags(write=False)
@@ -123,10 +151,13 @@ class Model:
         self.qd_max = np.array([j["qd_max"] for j in joints], dtype=float)
         self.q_limits = np.array([j["q_limits"] for j in joints], dtype=float)
         self._functions = {f["name"]: f for f in manifest["functions"]}
-        self._lib = lib
-        self._parametric = lib  # the library with p as an input (specialize() folds it)
-        self.backend = "compiled" if lib is not None else "casadi"
-        self._bound = {}
+        self._shapes = {name: _shape(name, *f["output"]["shape"]) for name, f in self._functions.items()}
+        # a _native.Library of the generated C, or a dict of _native.CFunction by C name (specialize)
+        self._native = native
+        self._parametric = native  # the library with p as an input (specialize() folds it)
+        self.backend = "compiled" if native is not None else "casadi"
+        self._cfunctions = {}
+        self._fast = {}  # per-call fast paths, by function name, made on first use
         self._casadi = {}
         self._lock = threading.Lock()
 
@@ -143,13 +174,18 @@ class Model:
         """A new model with some parameters changed, by name (``payload=0.5, m2=1.4``).
 
         ``values``, if given, replaces the whole vector first (shape ``(n_p,)``).
+        The result must satisfy the rules the robot file does (see Raises).
 
         Raises
         ------
         ValueError
-            Unknown names, non-finite values or a vector of the wrong length.
+            Unknown names, values that are not finite numbers, a vector of the
+            wrong length, or parameters a robot cannot have: a negative mass,
+            motor inertia, viscous friction or payload, a zero gear ratio,
+            Coulomb friction ``Tcp < 0`` or ``Tcn > 0``, or a link inertia
+            (about its centre of mass) that is not positive semidefinite.
         """
-        p = self.params if values is None else _vector(values, len(self.param_names), "with_params: values")
+        p = self.params if values is None else _inputs.vector(values, len(self.param_names), "with_params: values")
         for key, value in changes.items():
             if key not in self.param_names:
                 close = difflib.get_close_matches(key, self.param_names, n=3)
@@ -158,14 +194,9 @@ class Model:
                     f"with_params: unknown parameter {key!r}{hint}; expected one of the manifest's names "
                     f"({', '.join(self.param_names[:6])}, ..., payload, g_x, g_y, g_z)"
                 )
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"with_params: {key} must be a number, got {value!r}") from None
-            if not math.isfinite(number):
-                raise ValueError(f"with_params: {key} must be finite, got {value!r}")
-            p[self.param_names.index(key)] = number
-        return Model(self.folder, self._manifest, p, self._parametric)
+            p[self.param_names.index(key)] = _inputs.number(value, f"with_params: {key}")
+        _check_physical(dict(zip(self.param_names, p.tolist())), self.n)
+        return Model(self.folder, self._manifest, p, self._parametric, threads=self.threads)
 
     def param(self, name: str) -> float:
         """The value of one parameter, by name."""
@@ -199,7 +230,18 @@ class Model:
         return self._call("inverse_dynamics", q, qd, qdd)
 
     def forward_dynamics(self, q, qd, tau):
-        """qdd solving M qdd = tau - h, shape (n,) (or (N, n))."""
+        """qdd solving M qdd = tau - h, shape (n,) (or (N, n)).
+
+        Raises
+        ------
+        SingularMassMatrix
+            Where M is singular or not positive definite (e.g. a robot whose
+            links have no mass, or no inertia about a joint axis), which would
+            give NaN or infinity; for a batch, ``rows`` lists the states.
+        ValueError
+            Where the result is not finite for another reason (inputs so large
+            that it overflows).
+        """
         return self._call("forward_dynamics", q, qd, tau)
 
     def tool_pose(self, q):
@@ -242,9 +284,11 @@ class Model:
             inputs = [casadi.SX.sym(a["name"], a["size"]) for a in spec["inputs"]]  # p stays, unused
             out = folded[fname](*inputs[:-1])
             flat = casadi.densify(casadi.reshape(out.T, out.numel(), 1))  # row-major, as the C API
-            functions.append((spec["c_function"], casadi.Function(f"folded_{fname}", inputs, [flat])))
-        lib = _cgen.compile_functions(functions, f"{self.name}-folded")
-        model = Model(self.folder, self._manifest, self._params, lib)
+            # p, the last input, is passed once to a batch, as to the generated C
+            functions.append((spec["c_function"], casadi.Function(f"folded_{fname}", inputs, [flat]),
+                              (len(inputs) - 1,)))
+        cfunctions = _native.compile_casadi(functions, f"{self.name}-folded")
+        model = Model(self.folder, self._manifest, self._params, cfunctions, threads=self.threads)
         model.backend = "compiled (parameters folded)"
         model._parametric = self._parametric
         return model
@@ -262,18 +306,59 @@ class Model:
 
     # -- evaluation -----------------------------------------------------------
     def _call(self, fname: str, *args):
-        if self._lib is not None:
-            bound = self._bound.get(fname)
-            if bound is None:
-                bound = self._bound[fname] = _Bound(self._lib, self._functions[fname], self._params, self.n)
-            out = bound.fast(args)
+        fast = self._fast.get(fname)
+        if fast is not None:
+            out = fast(args)
             if out is not None:
                 return out
+        return self._evaluate(fname, args)
+
+    def _cfunction(self, fname: str) -> "_native.CFunction":
+        cf = self._cfunctions.get(fname)
+        if cf is None:
+            spec = self._functions[fname]
+            if isinstance(self._native, dict):
+                cf = self._native[spec["c_function"]]
+            else:
+                sizes = [a["size"] for a in spec["inputs"]]
+                cf = self._native.function(spec["c_function"], sizes, [math.prod(spec["output"]["shape"])],
+                                           shared=(len(sizes) - 1,))
+            self._cfunctions[fname] = cf
+        return cf
+
+    def _make_fast(self, fname: str):
+        """The per-call path: one state of finite C-contiguous float64 (n,) arrays straight into C.
+
+        It returns None for anything else (a batch, a list, another dtype, a
+        non-finite input or output), and the general path then converts,
+        evaluates and reports.  It is what a call costs from Python, so it
+        does as little as it can.
+        """
+        helper = _native.fastcall()
+        if helper is None:
+            return None
+        call, address, params, n = helper.call, self._cfunction(fname).address, self._params, self.n
+        count, shape, empty = len(self._functions[fname]["inputs"]) - 1, self._shapes[fname], np.empty
+        if shape == ():
+            def fast(args):
+                out = empty(1)
+                if len(args) == count and call(address, params, out, n, *args) is True:
+                    return float(out[0])
+                return None
+        else:
+            def fast(args):
+                out = empty(shape)
+                if len(args) == count and call(address, params, out, n, *args) is True:
+                    return out
+                return None
+        return fast
+
+    def _evaluate(self, fname: str, args):
         spec = self._functions[fname]
         names = [a["name"] for a in spec["inputs"][:-1]]
         arrays, batch = [], None
         for k, (argname, value) in enumerate(zip(names, args)):
-            a, N = _state(value, self.n, f"{fname}: {argname}")
+            a, N = _inputs.states(value, self.n, f"{fname}: {argname}")
             if k == 0:
                 batch = N
             elif N != batch:
@@ -282,133 +367,95 @@ class Model:
                     "give all inputs the same batch size"
                 )
             arrays.append(a)
-        rows, cols = spec["output"]["shape"]
+        shape = self._shapes[fname]
+        size = math.prod(spec["output"]["shape"])
+        compiled = self._native is not None
         if batch is None:
-            if self._lib is not None:
-                return self._bound[fname].fast(arrays)
-            out = np.array(self.casadi(fname)(*arrays, self._params), dtype=float).ravel()
-            if rows == cols == 1:
-                return float(out[0])
-            return out if cols == 1 else out.reshape(rows, cols)
-        out = self._batch(fname, arrays, batch)
-        if rows == cols == 1:
-            return out.reshape(batch)
-        return out if cols == 1 else out.reshape(batch, rows, cols)
-
-    def _batch(self, fname, arrays, N):
-        spec = self._functions[fname]
-        rows, cols = spec["output"]["shape"]
-        if self._lib is None:
-            mapped = self.casadi(fname).map(N, "thread", 2)
-            res = np.array(mapped(*[a.T for a in arrays], self._params), dtype=float)
-            return res.reshape(rows, N, cols).transpose(1, 0, 2).reshape(N, rows * cols)
-        cfunc = getattr(self._lib, spec["c_function"] + "_batch")
-        cfunc.restype = None
-        out = np.empty((N, rows * cols))
-        sizes = [a.shape[1] for a in arrays] + [rows * cols]
-        buffers = arrays + [out]
-
-        def run(start, stop):
-            ptrs = [ctypes.c_void_p(b.ctypes.data + 8 * start * s) for b, s in zip(buffers[:-1], sizes[:-1])]
-            ptrs.insert(len(arrays), ctypes.c_void_p(self._params.ctypes.data))
-            ptrs.append(ctypes.c_void_p(out.ctypes.data + 8 * start * sizes[-1]))
-            cfunc(ctypes.c_long(stop - start), *ptrs)
-
-        if N >= PARALLEL_BATCH:
-            half = N // 2
-            with ThreadPoolExecutor(max_workers=2) as pool:
-                for future in [pool.submit(run, 0, half), pool.submit(run, half, N)]:
-                    future.result()
+            if compiled:
+                out = np.empty(size)
+                self._cfunction(fname)(*arrays, self._params, out)
+                if fname not in self._fast:
+                    self._fast[fname] = self._make_fast(fname)
+            else:
+                out = np.array(self.casadi(fname)(*arrays, self._params), dtype=float).ravel()  # row-major
+        elif batch == 0:
+            out = np.empty((0, size))
+        elif compiled:
+            out = np.empty((batch, size))
+            self._cfunction(fname).batch(batch, [*arrays, self._params], [out], threads=self.threads)
         else:
-            run(0, N)
-        return out
+            rows, cols = spec["output"]["shape"]
+            mapped = self.casadi(fname).map(batch, "thread", self.threads)
+            res = np.array(mapped(*[a.T for a in arrays], self._params), dtype=float)
+            out = res.reshape(rows, batch, cols).transpose(1, 0, 2).reshape(batch, size)
+        if fname == "forward_dynamics" and not math.isfinite(float(out.sum())):
+            self._refuse_forward(out, arrays, batch)
+        if batch is None:
+            return float(out[0]) if shape == () else out.reshape(shape)
+        return out.reshape((batch,) + shape)
+
+    def _refuse_forward(self, out, arrays, batch):
+        """Raise for the states where forward dynamics gave NaN or infinity, saying why."""
+        q = arrays[0] if batch is not None else arrays[0][None, :]
+        bad = np.flatnonzero(~np.isfinite(out.reshape(len(q), -1)).all(axis=1))
+        singular = []
+        for row in bad.tolist():
+            M = self.mass_matrix(q[row])
+            eig = np.linalg.eigvalsh((M + M.T) / 2) if np.isfinite(M).all() else np.array([np.nan])
+            if not (eig.min() > _INERTIA_TOL * max(1.0, float(np.abs(eig).max()))):
+                singular.append((row, float(eig.min())))
+        if singular:
+            row, smallest = singular[0]
+            if batch is None:
+                raise SingularMassMatrix(
+                    f"forward_dynamics: the mass matrix M is singular or not positive definite at "
+                    f"q = {np.round(q[0], 6).tolist()} (smallest eigenvalue {smallest:.3g}), so M qdd = tau - h "
+                    "has no unique solution; check the masses and inertias (with_params, the robot file)")
+            rows = [r for r, _ in singular]
+            listed = ", ".join(map(str, rows[:10])) + (f", ... ({len(rows)} in all)" if len(rows) > 10 else "")
+            raise SingularMassMatrix(
+                f"forward_dynamics: the mass matrix M is singular or not positive definite in {len(rows)} of "
+                f"{batch} states (rows {listed}; at row {row}, q = {np.round(q[row], 6).tolist()}, smallest "
+                f"eigenvalue {smallest:.3g}), so M qdd = tau - h has no unique solution there; check the masses "
+                "and inertias (with_params, the robot file)", rows=rows)
+        where = "" if batch is None else f" in rows {', '.join(map(str, bad[:10].tolist()))}"
+        raise ValueError(f"forward_dynamics: the result is not finite{where} although M is positive definite: "
+                         "the inputs are too large (the computation overflows)")
 
 
-class _Bound:
-    """One C function and its per-call fast path.
-
-    With the compiled helper (`_compiled.fastcall`) a call passes the arrays'
-    buffers straight to C; without it, the inputs go through Python lists into
-    ctypes arrays bound once, which costs a few microseconds more.
-    """
-
-    def __init__(self, lib, spec, params, n):
-        self.cfunc = getattr(lib, spec["c_function"])
-        self.cfunc.restype = None
-        self.address = ctypes.cast(self.cfunc, ctypes.c_void_p).value
-        self.n = n
-        rows, cols = spec["output"]["shape"]
-        self.shape = (rows,) if cols == 1 else (rows, cols)
-        self.scalar = rows == cols == 1
-        self.params = params  # keeps the parameter buffer alive
-        self.helper = _compiled.fastcall()
-        self.inputs = [(ctypes.c_double * a["size"])() for a in spec["inputs"][:-1]]
-        self.out = (ctypes.c_double * (rows * cols))()
-        self.out_np = np.frombuffer(self.out, dtype=float).reshape(self.shape)
-        self.args = [*self.inputs, ctypes.c_void_p(params.ctypes.data), self.out]
-        self.lock = threading.Lock()
-
-    def fast(self, args):
-        """Evaluate one state given as finite float64 arrays of shape (n,); None when ``args`` are anything else.
-
-        The general path then converts and validates, and either evaluates or
-        raises the error that names what is wrong.
-        """
-        if self.helper is not None:
-            out = np.empty(self.shape)
-            if len(args) == len(self.inputs) and self.helper.call(self.address, self.params, out, self.n, *args):
-                return out[0] if self.scalar else out
-            return None
-        try:
-            seqs = [a.tolist() for a in args]
-            total = 0.0
-            for seq in seqs:
-                total += sum(seq)  # TypeError for nested lists (batches) and non-numbers
-        except (AttributeError, TypeError):
-            return None
-        if not math.isfinite(total) or len(seqs) != len(self.inputs):
-            return None
-        with self.lock:
-            try:
-                for buf, seq in zip(self.inputs, seqs):
-                    buf[:] = seq  # ValueError for a wrong length
-            except (TypeError, ValueError):
-                return None
-            self.cfunc(*self.args)
-            out = self.out_np.copy()
-        return out[0] if self.scalar else out
-
-
-def _state(value, n: int, what: str):
-    """``value`` as a float64 array of shape (n,) or (N, n), checked; returns (array, N or None)."""
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what}: expected numbers, shape ({n},) or (N, {n}); got {value!r}") from None
-    if a.ndim == 1 and a.shape[0] == n:
-        N = None
-    elif a.ndim == 2 and a.shape[1] == n:
-        N = a.shape[0]
-        a = np.ascontiguousarray(a)
-    else:
-        raise ValueError(f"{what}: expected shape ({n},) or (N, {n}), got {a.shape}")
-    total = a.sum()  # one reduction catches NaN and inf anywhere
-    if not math.isfinite(total):
-        bad = np.argwhere(~np.isfinite(a))
-        if len(bad):
-            where = f"index {bad[0][0]}" if N is None else f"state {bad[0][0]}, joint {bad[0][1]}"
-            raise ValueError(f"{what}: expected finite values, got {a[tuple(bad[0])]} at {where}")
-    return a, N
+def _shape(fname: str, rows: int, cols: int) -> tuple:
+    """The shape of one state's output, the same on both backends and for every n."""
+    if fname in _SCALARS:
+        return ()
+    if fname in _MATRICES or cols != 1:
+        return (rows, cols)
+    return (rows,)
 
 
 def _count(N) -> str:
     return "one state" if N is None else f"{N} states"
 
 
-def _vector(value, size: int, what: str) -> np.ndarray:
-    a = np.array(value, dtype=float)
-    if a.shape != (size,):
-        raise ValueError(f"{what}: expected shape ({size},), got {a.shape}")
-    if not np.isfinite(a).all():
-        raise ValueError(f"{what}: expected finite values")
-    return a
+def _check_physical(p: dict, n: int) -> None:
+    """The robot file's rules (derive/description.py) on a parameter vector, by name."""
+    def rule(name, ok, expected):
+        if name in p and not ok(p[name]):
+            raise ValueError(f"with_params: {name} = {p[name]:g}: expected {expected}")
+
+    for i in range(1, n + 1):
+        rule(f"m{i}", lambda x: x >= 0, f"a mass >= 0 (kg) for link {i}")
+        rule(f"Jm{i}", lambda x: x >= 0, f"a motor inertia >= 0 (kg m^2) for joint {i}")
+        rule(f"G{i}", lambda x: x != 0, f"a nonzero gear ratio for joint {i}")
+        rule(f"B{i}", lambda x: x >= 0, f"viscous friction >= 0 for joint {i}")
+        rule(f"Tcp{i}", lambda x: x >= 0, f"Coulomb friction Tc+ >= 0 for joint {i} (the robot file's coulomb[0])")
+        rule(f"Tcn{i}", lambda x: x <= 0, f"Coulomb friction Tc- <= 0 for joint {i} (the robot file's coulomb[1])")
+        keys = [f"I{i}{s}" for s in ("xx", "yy", "zz", "xy", "yz", "xz")]
+        if all(k in p for k in keys):
+            ixx, iyy, izz, ixy, iyz, ixz = (p[k] for k in keys)
+            eig = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+            if eig.min() < -_INERTIA_TOL * max(1e-300, float(np.abs(eig).max())):
+                raise ValueError(
+                    f"with_params: {', '.join(f'{k} = {p[k]:g}' for k in keys)}: expected the inertia of link {i} "
+                    "about its centre of mass to be positive semidefinite, got principal moments "
+                    + ", ".join(f"{e:.6g}" for e in eig))
+    rule("payload", lambda x: x >= 0, "a payload mass >= 0 (kg)")

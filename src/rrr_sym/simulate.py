@@ -35,7 +35,7 @@ import casadi
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from . import _cgen
+from . import _native
 from ._fold import folded_functions
 from .control import CONTROLLERS, Gains, control_law, controller_terms
 
@@ -308,9 +308,7 @@ class ClosedLoop:
             f = self.function  # dense already; mapaccum's code is a loop over the periods
             digest = hashlib.sha256(f.serialize().encode()).hexdigest()[:16]
             export = f"{self.plant.name}_closed_loop_{digest}"
-            lib = _cgen.compile_functions([(export, f)], f"{self.plant.name}-loop")
-            self._lib_function = getattr(lib, export)
-            self._lib_function.restype = None
+            self._lib_function = _native.compile_casadi([(export, f)], f"{self.plant.name}-loop")[export]
         return self._lib_function
 
     def run(self, gains: Gains, q0=None, qd0=None, noise=None, p_plant=None, p_controller=None,

@@ -29,7 +29,6 @@ by the hash of their code.
 from __future__ import annotations
 
 import hashlib
-import pathlib
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -37,7 +36,7 @@ from dataclasses import dataclass, field
 import casadi
 import numpy as np
 
-from . import _compiled
+from . import _native
 from .control import Gains, scaled_inertia
 from .simulate import ClosedLoop, SimulationResult
 
@@ -287,30 +286,25 @@ class GainProblem:
         # the NLP's derivatives and C depend on its graph only: look its library up by the graph's hash
         # before building them, which is the slow part of setting up
         oracle = casadi.Function("nlp_key", [x], [nlp["f"], nlp["g"]]).serialize()
-        key = hashlib.sha256((oracle + "limited-memory " + casadi.__version__).encode()).hexdigest()[:20]
-        folder = _compiled.cache_dir() / "sources"
-        index = folder / f"tune-{key}.library"
-        if index.is_file() and pathlib.Path(index.read_text(encoding="utf-8").strip()).is_file():
-            library = index.read_text(encoding="utf-8").strip()
-            return casadi.nlpsol("tune", "ipopt", casadi.Importer(library, "dll"), opts), f0
-        symbolic = casadi.nlpsol("tune", "ipopt", nlp, opts)
-        cg = casadi.CodeGenerator("tune_nlp.c", {"with_header": False})
-        cg.add(symbolic.oracle())
-        for name in symbolic.get_function():
-            cg.add(symbolic.get_function(name))
-        folder.mkdir(parents=True, exist_ok=True)
-        source = folder / f"tune-{key}.c"
-        _compiled.write_atomically(source, cg.dump())
-        start = time.perf_counter()
+        key = hashlib.sha256((oracle + "limited-memory " + casadi.__version__).encode()).hexdigest()
+        symbolic = []
+
+        def code():
+            symbolic.append(casadi.nlpsol("tune", "ipopt", nlp, opts))
+            cg = casadi.CodeGenerator("tune_nlp.c", {"with_header": False})
+            cg.add(symbolic[0].oracle())
+            for name in symbolic[0].get_function():
+                cg.add(symbolic[0].get_function(name))
+            return cg.dump()
+
         try:
-            library = _compiled.build_library([source], [], "tune", extra_flags=("-O1",), depends=[])
-        except _compiled.CompileError as exc:
+            library = _native.load_generated("tune", code, flags=(*_native.SHARED, "-O1"), extra_key=key.encode())
+        except _native.CompileError as exc:
             warnings.warn(f"rrr_sym.tune: evaluating the NLP in CasADi's virtual machine (slow): {exc}",
                           RuntimeWarning, stacklevel=2)
-            return symbolic, f0
-        self.compile_time = time.perf_counter() - start
-        _compiled.write_atomically(index, str(library))
-        return casadi.nlpsol("tune", "ipopt", casadi.Importer(str(library), "dll"), opts), f0
+            return (symbolic[0] if symbolic else casadi.nlpsol("tune", "ipopt", nlp, opts)), f0
+        self.compile_time = library.compile_time
+        return casadi.nlpsol("tune", "ipopt", casadi.Importer(str(library.path), "dll"), opts), f0
 
     def x_initial(self, scale=1.0):
         """The initial gains as a scaled decision vector (with the epigraph variable for ``worst``)."""
