@@ -76,13 +76,17 @@ def test_output_shapes():
 
 
 def test_large_batch_split_over_threads_equals_single_calls():
-    model = rrr_sym.load("rrr")
+    from rrr_sym._native import MIN_PER_THREAD
+
+    model = rrr_sym.load("rrr", threads=3)
+    assert model.threads == 3
     rng = np.random.default_rng(32)
-    N = rrr_sym.model.PARALLEL_BATCH + 11
+    N = 3 * MIN_PER_THREAD + 11  # three chunks, split at N // 3 and 2 N // 3
     q, qd, tau = (rng.uniform(-2, 2, (N, 3)) for _ in range(3))
     out = model.forward_dynamics(q, qd, tau)
-    for k in (0, N // 2 - 1, N // 2, N - 1):
+    for k in (0, N // 3 - 1, N // 3, 2 * N // 3 - 1, 2 * N // 3, N - 1):
         np.testing.assert_array_equal(out[k], model.forward_dynamics(q[k], qd[k], tau[k]))
+    np.testing.assert_array_equal(rrr_sym.load("rrr", threads=1).forward_dynamics(q, qd, tau), out)
 
 
 def test_against_pinocchio(models):
@@ -145,17 +149,17 @@ def test_parameter_names_and_defaults():
 
 
 @pytest.mark.parametrize("call,match", [
-    (lambda m: m.mass_matrix([0.1, 0.2]), r"mass_matrix: q: expected shape \(3,\) or \(N, 3\), got \(2,\)"),
-    (lambda m: m.mass_matrix(np.zeros((4, 2))), r"got \(4, 2\)"),
-    (lambda m: m.mass_matrix(np.zeros((2, 2, 3))), r"got \(2, 2, 3\)"),
+    (lambda m: m.mass_matrix([0.1, 0.2]), r"mass_matrix: q: expected shape \(3,\) or \(N, 3\), got shape \(2,\)"),
+    (lambda m: m.mass_matrix(np.zeros((4, 2))), r"got shape \(4, 2\)"),
+    (lambda m: m.mass_matrix(np.zeros((2, 2, 3))), r"got shape \(2, 2, 3\)"),
     (lambda m: m.gravity([0.1, float("nan"), 0.3]), r"gravity: q: expected finite values, got nan at index 1"),
     (lambda m: m.gravity(np.array([[0, 0, 0], [0, 0, np.inf]])), r"state 1, joint 2"),
     (lambda m: m.forward_dynamics(np.zeros(3), np.zeros((2, 3)), np.zeros(3)), r"qd has 2 states but q has one"),
-    (lambda m: m.gravity("abc"), r"gravity: q: expected numbers"),
+    (lambda m: m.gravity("abc"), r"gravity: q: expected shape \(3,\) or \(N, 3\), got the string 'abc'"),
     (lambda m: m.with_params(pyload=1.0), r"unknown parameter 'pyload' \(did you mean payload\?\)"),
-    (lambda m: m.with_params(m1=float("nan")), r"m1 must be finite"),
-    (lambda m: m.with_params(m1="heavy"), r"m1 must be a number"),
-    (lambda m: m.with_params(np.zeros(3)), r"expected shape \(49,\), got \(3,\)"),
+    (lambda m: m.with_params(m1=float("nan")), r"with_params: m1: expected a finite number, got nan"),
+    (lambda m: m.with_params(m1="heavy"), r"with_params: m1: expected a number, got 'heavy'"),
+    (lambda m: m.with_params(np.zeros(3)), r"with_params: values: expected 49 numbers, got 3 values"),
     (lambda m: m.casadi("mass"), r"unknown function 'mass'"),
 ])
 def test_bad_input_raises_value_error_naming_it(call, match):

@@ -8,12 +8,17 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import pathlib
+import re
 
 import casadi
 
 __all__ = ["ModelFolderError", "find_model", "read_manifest", "bundled_robots"]
+
+REGENERATE = "run `make derive` (or `python -m derive ROBOT.toml --out DIR`) to regenerate it"
+_C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 _PACKAGE = pathlib.Path(__file__).resolve().parent
 _CHECKOUT = _PACKAGE.parents[1]
@@ -72,37 +77,145 @@ def input_hash(robot_bytes: bytes, derive_dir: pathlib.Path) -> str:
 
 
 def read_manifest(folder: pathlib.Path) -> dict:
-    """Read and check a model folder's manifest.
+    """Read a model folder's manifest and check it against the files it describes.
 
     Raises
     ------
     ModelFolderError
-        If the manifest is unreadable, a file is missing or differs from the
-        hash the manifest records, the CasADi version differs from the one
-        that wrote the functions, or (in a source checkout) the robot file or
-        ``derive/`` changed since the folder was generated.
+        If the manifest is unreadable or lacks a key (or has one of the wrong
+        type); a generated file (``<name>.c``, ``<name>.h``, a function's
+        ``casadi/*.casadi``) is not listed in ``files``, is missing or
+        differs from the hash recorded there; ``n``, the parameters or their
+        defaults disagree with the C (``<NAME>_NQ``, ``<NAME>_NP``,
+        ``<name>_default_params``); the CasADi version differs from the one
+        that wrote the functions; or (in a source checkout) the robot file or
+        ``derive/`` changed since the folder was generated.  The message
+        names the folder and the key, and says to run ``make derive``.
     """
-    regenerate = "run `make derive` (or `python -m derive ROBOT.toml --out DIR`) to regenerate it"
+    folder = pathlib.Path(folder)
+
+    def fail(message):
+        raise ModelFolderError(f"{folder}: {message}; {REGENERATE}")
+
     try:
         manifest = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise ModelFolderError(f"{folder}: cannot read manifest.json ({exc}); {regenerate}") from None
-    written = manifest.get("versions", {}).get("casadi")
+        raise ModelFolderError(f"{folder}: cannot read manifest.json ({exc}); {REGENERATE}") from None
+    if not isinstance(manifest, dict):
+        fail("manifest.json: expected a JSON object")
+    versions = manifest.get("versions")
+    written = versions.get("casadi") if isinstance(versions, dict) else None
     if written != casadi.__version__:
-        raise ModelFolderError(
-            f"{folder}: generated with CasADi {written}, but CasADi {casadi.__version__} is installed; {regenerate}"
-        )
-    for rel, digest in sorted(manifest.get("files", {}).items()):
+        fail(f"generated with CasADi {written}, but CasADi {casadi.__version__} is installed")
+    _check_structure(manifest, fail)
+    name, n = manifest["name"], manifest["n"]
+    files = manifest["files"]
+    needed = [f"{name}.c", f"{name}.h", *(f["casadi_file"] for f in manifest["functions"])]
+    for rel in needed:
+        if rel not in files:
+            fail(f"manifest.json: key 'files' does not list {rel}, so it cannot be checked")
+    for rel, digest in sorted(files.items()):
         path = folder / rel
+        if pathlib.PurePosixPath(rel).is_absolute() or ".." in pathlib.PurePosixPath(rel).parts:
+            fail(f"manifest.json: key 'files' lists {rel!r}, outside the folder")
         if not path.is_file():
-            raise ModelFolderError(f"{folder}: {rel} is missing; {regenerate}")
-        if hashlib.sha256(path.read_bytes()).hexdigest() != digest:
-            raise ModelFolderError(f"{folder}: {rel} differs from what derive wrote (edited?); {regenerate}")
-    robot_file = _CHECKOUT / "derive" / "robots" / manifest.get("robot_file", "")
+            fail(f"{rel} is missing")
+        if not isinstance(digest, str) or hashlib.sha256(path.read_bytes()).hexdigest() != digest:
+            fail(f"{rel} differs from what derive wrote (edited?)")
+    _check_against_c(folder, manifest, fail)
+    robot_file = _CHECKOUT / "derive" / "robots" / str(manifest.get("robot_file", ""))
     if _IN_CHECKOUT and folder.parent == _CHECKOUT / "generated" and robot_file.is_file():
         if input_hash(robot_file.read_bytes(), _CHECKOUT / "derive") != manifest.get("input_sha256"):
-            raise ModelFolderError(
-                f"{folder}: stale, derive/robots/{robot_file.name} or derive/ changed since it was generated; "
-                f"{regenerate}"
-            )
+            fail(f"stale, derive/robots/{robot_file.name} or derive/ changed since it was generated")
     return manifest
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _check_structure(m: dict, fail) -> None:
+    """Every key the runtime reads, present with the right type."""
+    def need(key, ok, expected, where="manifest.json: "):
+        value = m.get(key) if isinstance(m, dict) else None
+        if key not in m or not ok(value):
+            found = "nothing" if key not in m else f"{json.dumps(value)[:60]}"
+            fail(f"{where}key {key!r}: expected {expected}, got {found}")
+        return value
+
+    name = need("name", lambda v: isinstance(v, str) and _C_NAME.match(v), "a C identifier (it prefixes C symbols)")
+    n = need("n", lambda v: _is_int(v) and v >= 1, "an integer >= 1 (the number of joints)")
+    need("files", lambda v: isinstance(v, dict) and v, "the generated files and their sha256 (a non-empty object)")
+    params = need("parameters", lambda v: isinstance(v, list) and v, "a non-empty list of parameters")
+    for k, p in enumerate(params):
+        if not (isinstance(p, dict) and isinstance(p.get("name"), str) and _C_NAME.match(p["name"])
+                and _is_number(p.get("default"))):
+            fail(f"manifest.json: key 'parameters', entry {k}: expected a name (a C identifier) and a finite "
+                 f"default, got {json.dumps(p)[:80]}")
+    joints = need("joints", lambda v: isinstance(v, list) and len(v) == n, f"a list of {n} joints (n = {n})")
+    for k, j in enumerate(joints):
+        ok = isinstance(j, dict) and _is_number(j.get("tau_max")) and _is_number(j.get("qd_max")) \
+            and isinstance(j.get("q_limits"), list) and len(j["q_limits"]) == 2 \
+            and all(_is_number(x) for x in j["q_limits"])
+        if not ok:
+            fail(f"manifest.json: key 'joints', joint {k + 1}: expected tau_max, qd_max (numbers) and q_limits "
+                 f"(2 numbers), got {json.dumps(j)[:80]}")
+    functions = need("functions", lambda v: isinstance(v, list) and v, "a non-empty list of functions")
+    seen = set()
+    for k, f in enumerate(functions):
+        where = f"manifest.json: key 'functions', entry {k}"
+        if not isinstance(f, dict):
+            fail(f"{where}: expected an object, got {json.dumps(f)[:60]}")
+        fname = f.get("name")
+        if not (isinstance(fname, str) and _C_NAME.match(fname)) or fname in seen:
+            fail(f"{where}: key 'name': expected a unique C identifier, got {json.dumps(fname)}")
+        seen.add(fname)
+        if f.get("c_function") != f"{name}_{fname}":
+            fail(f"{where} ({fname}): key 'c_function': expected {name}_{fname}, got {json.dumps(f.get('c_function'))}")
+        if f.get("casadi_file") != f"casadi/{fname}.casadi":
+            fail(f"{where} ({fname}): key 'casadi_file': expected casadi/{fname}.casadi, "
+                 f"got {json.dumps(f.get('casadi_file'))}")
+        inputs = f.get("inputs")
+        if not (isinstance(inputs, list) and inputs and all(isinstance(a, dict) and isinstance(a.get("name"), str)
+                                                            and _is_int(a.get("size")) for a in inputs)):
+            fail(f"{where} ({fname}): key 'inputs': expected a list of {{name, size}}, got {json.dumps(inputs)[:80]}")
+        sizes = [a["size"] for a in inputs]
+        if inputs[-1]["name"] != "p" or sizes[-1] != len(params) or any(s != n for s in sizes[:-1]):
+            fail(f"{where} ({fname}): key 'inputs': expected joint inputs of size n = {n} and p of size "
+                 f"{len(params)} (the parameters) last, got {json.dumps(inputs)[:80]}")
+        shape = f.get("output", {}).get("shape") if isinstance(f.get("output"), dict) else None
+        if not (isinstance(shape, list) and len(shape) == 2 and all(_is_int(x) and x >= 1 for x in shape)):
+            fail(f"{where} ({fname}): key 'output': expected a shape [rows, cols], got {json.dumps(shape)}")
+
+
+def _check_against_c(folder: pathlib.Path, m: dict, fail) -> None:
+    """n, the parameter count and the defaults, as the C (which the compiled backend runs) has them."""
+    name, n, params = m["name"], m["n"], m["parameters"]
+    NAME = name.upper()
+    header = (folder / f"{name}.h").read_text(encoding="utf-8", errors="replace")
+    for macro, expected, key in ((f"{NAME}_NQ", n, "n"), (f"{NAME}_NP", len(params), "parameters")):
+        found = re.search(rf"^#define {macro} (\d+)\s*$", header, re.M)
+        if found is None:
+            fail(f"{name}.h does not define {macro}")
+        if int(found.group(1)) != expected:
+            fail(f"manifest.json: key {key!r} says {expected}{'' if key == 'n' else ' parameters'}, "
+                 f"but {name}.h has {macro} {found.group(1)}")
+    source = (folder / f"{name}.c").read_text(encoding="utf-8", errors="replace")
+    block = re.search(rf"{name}_default_params\[{NAME}_NP\] = \{{(.*?)\}};", source, re.S)
+    if block is None:
+        fail(f"{name}.c does not define {name}_default_params")
+    values = re.findall(r"^\s*([-+0-9.eE]+|NAN|INFINITY|-INFINITY),\s*/\* (\w+) \*/", block.group(1), re.M)
+    if [v[1] for v in values] != [p["name"] for p in params]:
+        fail(f"manifest.json: key 'parameters': the names differ from {name}.c's {name}_default_params")
+    for (text, pname), p in zip(values, params):
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if value != float(p["default"]):
+            fail(f"manifest.json: key 'parameters': the default of {pname} is {p['default']!r}, but {name}.c "
+                 f"has {text} (edited?)")
