@@ -53,7 +53,7 @@ def _float_array(value, name: str, expected: str) -> np.ndarray:
         raise ValueError(f"{name}: expected numbers ({expected}), got booleans")
     if a.dtype.kind not in "iuf":
         raise ValueError(f"{name}: expected numbers ({expected}), got {describe(value)}")
-    return np.ascontiguousarray(a, dtype=np.float64)
+    return np.asarray(a, dtype=np.float64, order="C")  # ascontiguousarray would make a scalar (1,)
 
 
 def _check_finite(a: np.ndarray, name: str, batch: bool = False) -> None:
