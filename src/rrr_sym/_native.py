@@ -113,7 +113,7 @@ def _unusable(folder: pathlib.Path):
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        return f"it cannot be created ({exc.strerror or exc})"
+        return f"it cannot be created: {exc.strerror or exc}"
     if not os.access(folder, os.W_OK | os.X_OK):
         return "it is not writable"
     return None
