@@ -30,8 +30,9 @@ Pinocchio.  The exit code is 1 when a check fails or something crashes, else 0
 The Pinocchio model is ``tests/references.py``'s (built from the robot file
 independently of ``derive/``; it includes the motor inertia as armature and has
 no friction).  puma560 has friction, so for puma560 only the timings compare.
-Build outputs go to ``<rrr_sym cache>/bench`` (``~/.cache/rrr_sym/bench``);
-the C++ harness is cached there by the hash of its sources, flags and compiler.
+The harnesses are built by ``rrr_sym._native`` like every compiled artefact
+of the package: cached in the rrr_sym cache (``~/.cache/rrr_sym``) by the hash
+of their sources, headers, flags, compiler and its version.
 """
 from __future__ import annotations
 
@@ -62,8 +63,8 @@ import pinocchio as pin  # noqa: E402
 
 import references  # noqa: E402  (tests/references.py)
 import rrr_sym  # noqa: E402
-from rrr_sym import _compiled  # noqa: E402
-from rrr_sym import model as rrr_model  # noqa: E402
+from rrr_sym import _native  # noqa: E402
+from rrr_sym._files import write_text_atomically  # noqa: E402
 
 TOL = 1e-9
 #: robots whose Pinocchio model goes into the C++ harness (always all of them, so one cached binary serves every --robots)
@@ -227,7 +228,7 @@ def per_call(robots, calls, repeats):
         Q, QD, QDD, TAU = states(r.n, calls, 101, r.pmodel, r.pdata)
         Q, QD, QDD, TAU = list(Q), list(QD), list(QDD), list(TAU)  # row views, C-contiguous float64
         md, pd = r.pmodel, r.pdata
-        helper = _compiled.fastcall()
+        helper = _native.fastcall()
         contenders = {
             "fd_param": lambda: _loop_ours(r.param.forward_dynamics, Q, QD, TAU),
             "fd_folded": lambda: _loop_ours(r.folded.forward_dynamics, Q, QD, TAU),
@@ -242,8 +243,7 @@ def per_call(robots, calls, repeats):
             for tag, m, fname, X in (("raw_fd", r.folded, "forward_dynamics", TAU),
                                      ("raw_id", r.folded, "inverse_dynamics", QDD)):
                 m.forward_dynamics(Q[0], QD[0], TAU[0]), m.inverse_dynamics(Q[0], QD[0], QDD[0])  # bind
-                bound = m._bound[fname]
-                address, params, out, n = bound.address, bound.params, np.empty(r.n), r.n
+                address, params, out, n = m._cfunction(fname).address, m._params, np.empty(r.n), r.n
                 call = helper.call
 
                 def raw(call=call, address=address, params=params, out=out, n=n, X=X):
@@ -298,7 +298,8 @@ def batched(r, N, loop_states, repeats, loop_repeats):
     Ql, QDl, TAUl = list(Q[:loop_states]), list(QD[:loop_states]), list(TAU[:loop_states])
     md, pd = r.pmodel, r.pdata
     print(f"ours: one call m.forward_dynamics(Q, QD, TAU) with ({N}, {r.n}) arrays; rrr_sym splits batches of "
-          f">= {rrr_model.PARALLEL_BATCH} states over 2 threads (the machine has {os.cpu_count()} CPUs).")
+          f">= {2 * _native.MIN_PER_THREAD} states over load(threads=2) threads (the machine has {os.cpu_count()} "
+          "CPUs).")
     print(f"pin.aba loop: a Python for-loop over the first {loop_states:,} of the same states, timed and scaled to "
           f"evaluations/s (min over {loop_repeats} repeats); ours: min over {repeats} repeats.")
 
@@ -308,15 +309,13 @@ def batched(r, N, loop_states, repeats, loop_repeats):
         check_close(f"{r.name} {label} batch forward_dynamics vs pin.aba loop ({loop_states} states)",
                     m.forward_dynamics(Q, QD, TAU)[:loop_states], ref)
 
+    param_1t = rrr_sym.load(r.param.folder, backend="compiled", threads=1)
+    folded_1t = param_1t.specialize()  # cached: the same library as r.folded
+
     def one_thread(m):
-        saved = rrr_model.PARALLEL_BATCH
-        rrr_model.PARALLEL_BATCH = N + 1
-        try:
-            t0 = time.perf_counter()
-            m.forward_dynamics(Q, QD, TAU)
-            return time.perf_counter() - t0
-        finally:
-            rrr_model.PARALLEL_BATCH = saved
+        t0 = time.perf_counter()
+        m.forward_dynamics(Q, QD, TAU)
+        return time.perf_counter() - t0
 
     def batch(m):
         t0 = time.perf_counter()
@@ -326,8 +325,8 @@ def batched(r, N, loop_states, repeats, loop_repeats):
     contenders = {
         "param": (lambda: batch(r.param), N),
         "folded": (lambda: batch(r.folded), N),
-        "param_1t": (lambda: one_thread(r.param), N),
-        "folded_1t": (lambda: one_thread(r.folded), N),
+        "param_1t": (lambda: one_thread(param_1t), N),
+        "folded_1t": (lambda: one_thread(folded_1t), N),
         "loop": (lambda: _loop_pin(pin.aba, md, pd, Ql, QDl, TAUl), loop_states),
     }
     best = {k: float("inf") for k in contenders}
@@ -368,46 +367,21 @@ def batched(r, N, loop_states, repeats, loop_repeats):
 # 3. in C
 # ----------------------------------------------------------------------------
 
-def bench_dir():
-    folder = _compiled.cache_dir() / "bench"
-    folder.mkdir(parents=True, exist_ok=True)
-    return folder
-
-
-def _atomic_build(cmd_before_out, out_path, cmd_after_out=()):
-    fd, tmp = tempfile.mkstemp(prefix=f".{out_path.name}.", suffix=".tmp", dir=out_path.parent)
-    os.close(fd)
-    cmd = [*cmd_before_out, "-o", tmp, *cmd_after_out]
-    t0 = time.perf_counter()
-    try:
-        res = subprocess.run(cmd, capture_output=True, text=True)
-    except OSError as exc:
-        os.unlink(tmp)
-        return False, f"cannot run {cmd[0]}: {exc.strerror}", 0.0
-    elapsed = time.perf_counter() - t0
-    if res.returncode != 0:
-        os.unlink(tmp)
-        return False, (res.stderr or res.stdout).strip(), elapsed
-    os.chmod(tmp, 0o755)
-    os.replace(tmp, out_path)
-    return True, "", elapsed
+def library_path(model):
+    """The shared library a compiled (parametric or folded) model calls."""
+    native = model._native
+    return next(iter(native.values())).library.path if isinstance(native, dict) else native.path
 
 
 def build_c_harness():
-    cc = _compiled.compiler()
+    cc = _native.compiler()
     src = HARNESS / "bench_c.c"
-    key = hashlib.sha256((" ".join(cc + C_FLAGS) + "\0" + compiler_version(cc[0]) + "\0").encode()
-                         + src.read_bytes()).hexdigest()[:16]
-    target = bench_dir() / f"bench_c-{key}"
-    cmd_text = shlex.join([*cc, *C_FLAGS, str(src), "-o", str(target), "-ldl"])
-    if target.is_file():
-        print(f"C harness: cached {target}")
-        return target
-    print(f"C harness: compiling: {cmd_text}")
-    ok, why, _ = _atomic_build([*cc, *C_FLAGS, str(src)], target, ["-ldl"])
-    if not ok:
-        raise RuntimeError(f"compiling the C harness failed: {why}")
-    return target
+    print(f"C harness: {shlex.join([*cc, *C_FLAGS, str(src), '-ldl'])} (cached by content)")
+    try:
+        return _native.build([src], "bench_c", flags=C_FLAGS, libs=["-ldl"], cc=cc, depends=[], executable=True,
+                             extra_key=compiler_version(cc[0]).encode())
+    except _native.CompileError as exc:
+        raise RuntimeError(f"compiling the C harness failed: {exc}") from None
 
 
 def _mat(a):
@@ -470,28 +444,24 @@ def build_cxx_harness(pin_models):
     cxx = shutil.which("g++")
     if cxx is None:
         return None, "g++ not found"
-    src = (HARNESS / "bench_pinocchio.cpp").read_text()
+    src = HARNESS / "bench_pinocchio.cpp"
     header = pin_models_header(pin_models)
-    flags = [*CXX_FLAGS, f"-I{prefix / 'include'}", f"-I{eigen}"]
-    libs = [f"-L{prefix / 'lib'}", "-lpinocchio_default", f"-Wl,-rpath,{prefix / 'lib'}"]
-    key = hashlib.sha256("\0".join([src, header, cxx, compiler_version(cxx), *flags, *libs, pin.__version__])
-                         .encode()).hexdigest()[:16]
-    folder = bench_dir() / f"pinocchio-{key}"
-    binary = folder / "bench_pinocchio"
-    if binary.is_file():
-        print(f"C++ harness: cached {binary}")
-        return binary, None
+    folder = _native.cache_dir() / "bench" / f"pinocchio-{hashlib.sha256(header.encode()).hexdigest()[:16]}"
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "pin_models.hpp").write_text(header)
-    (folder / "bench_pinocchio.cpp").write_text(src)
-    cmd = [cxx, *flags, f"-I{folder}", str(folder / "bench_pinocchio.cpp")]
-    print(f"C++ harness: first run, compiling (about 75 s): {shlex.join([*cmd, '-o', str(binary), *libs])}")
+    write_text_atomically(folder / "pin_models.hpp", header)
+    flags = [*CXX_FLAGS, f"-I{prefix / 'include'}", f"-I{eigen}", f"-I{folder}"]
+    libs = [f"-L{prefix / 'lib'}", "-lpinocchio_default", f"-Wl,-rpath,{prefix / 'lib'}"]
+    print(f"C++ harness: {shlex.join([cxx, *flags, str(src), *libs])} (cached by content; a first build takes "
+          "about 75 s)")
     sys.stdout.flush()
-    ok, why, elapsed = _atomic_build(cmd, binary, libs)
-    if not ok:
-        tail = "\n".join(why.splitlines()[-15:])
-        return None, f"g++ failed after {elapsed:.0f} s:\n{tail}"
-    print(f"C++ harness: compiled in {elapsed:.0f} s, cached at {binary}")
+    t0 = time.perf_counter()
+    try:
+        binary = _native.build([src], "bench_pinocchio", flags=flags, libs=libs, cc=[cxx],
+                               depends=[folder / "pin_models.hpp"], executable=True,
+                               extra_key=(compiler_version(cxx) + "\0" + pin.__version__).encode())
+    except _native.CompileError as exc:
+        return None, f"g++ failed after {time.perf_counter() - t0:.0f} s: {exc}"
+    print(f"C++ harness: {binary} ({time.perf_counter() - t0:.0f} s)")
     return binary, None
 
 
@@ -545,7 +515,7 @@ def in_c(robots, pin_models, rounds, repeats, target_ms):
             sfile, pfile = tmp / f"{r.name}-states.bin", tmp / f"{r.name}-params.bin"
             np.ascontiguousarray(np.hstack([Q, QD, QDD, TAU]), dtype=np.float64).tofile(sfile)
             np.ascontiguousarray(r.param.params, dtype=np.float64).tofile(pfile)
-            libs = {"parametric": r.param._lib._name, "folded": r.folded._lib._name}
+            libs = {"parametric": str(library_path(r.param)), "folded": str(library_path(r.folded))}
             print(f"\n{r.name}: parametric library {libs['parametric']}")
             print(f"{' ' * len(r.name)}  folded library     {libs['folded']}")
 
@@ -648,7 +618,7 @@ def main(argv=None):
     print("platform:", platform.platform(), "| CPU:", cpu)
     print("python", platform.python_version(), "| numpy", np.__version__, "| casadi", casadi.__version__,
           "| pinocchio", pin.__version__, "| rrr_sym", rrr_sym.__version__)
-    print("cc:", compiler_version(_compiled.compiler()[0]), "| g++:", compiler_version("g++"))
+    print("cc:", compiler_version(_native.compiler()[0]), "| g++:", compiler_version("g++"))
     print("mode:", "quick" if args.quick else "full")
     print("load average (1, 5, 15 min) at start: " + ", ".join(f"{x:.2f}" for x in os.getloadavg()))
 
