@@ -253,3 +253,31 @@ def test_fast_path_refuses_a_batch_of_one_and_non_finite_output():
     energy = m._cfunction("kinetic_energy").address  # qd^2 overflows to inf
     assert helper.call(energy, m._params, out[:1], 3, np.zeros(3), np.full(3, 1e200)) is None
     assert m.kinetic_energy(np.zeros(3), np.full(3, 1e200)) == np.inf  # the IEEE answer, not a refusal
+
+
+def test_nlp_falls_back_to_casadi_when_it_cannot_be_compiled(tmp_path, monkeypatch):
+    """GainProblem.solver: CompileError from the NLP's library gives IPOPT on CasADi's VM, same numbers."""
+    from test_inputs import PENDULUM
+    from rrr_sym.trajectory import Quintic
+    from rrr_sym.tune import GainProblem, Scenario
+
+    (tmp_path / "pendulum.toml").write_text(PENDULUM)
+    assert subprocess.run([sys.executable, "-m", "derive", str(tmp_path / "pendulum.toml"), "--out", str(tmp_path),
+                           "--quiet"], capture_output=True).returncode == 0
+    model = rrr_sym.load(tmp_path / "pendulum")
+    prob = GainProblem(model, Quintic([0.3], [0.3], 1.0), duration=0.1, control_rate=200.0,
+                       scenarios=(Scenario("offset", offset=(0.05,)),))
+    compiled, f0 = prob.solver(max_iter=0, verbose=False)
+    x0, (lo, hi) = prob.x_initial(prob.scale), prob.bounds()
+    expected = float(compiled(x0=x0, lbx=lo, ubx=hi, ubg=0.0)["f"])
+
+    def no_compiler(*args, **kwargs):
+        raise rrr_sym.CompileError("compiling tune failed: /bin/false exited with status 1 and no message")
+
+    monkeypatch.setattr(_native, "load_generated", no_compiler)
+    with pytest.warns(RuntimeWarning, match=r"rrr_sym.tune: evaluating the NLP in CasADi's virtual machine \(slow\): "
+                                            r"compiling tune failed"):
+        vm, f0_vm = prob.solver(max_iter=0, verbose=False)
+    assert f0_vm == f0
+    got = float(vm(x0=x0, lbx=lo, ubx=hi, ubg=0.0)["f"])
+    assert got == pytest.approx(expected, rel=1e-12, abs=1e-15)
