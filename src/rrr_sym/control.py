@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 import casadi
 import numpy as np
 
+from . import _inputs
+
 __all__ = ["CONTROLLERS", "Gains", "control_law", "controller_terms", "scaled_inertia", "critically_damped"]
 
 CONTROL_TERMS = ("mass_matrix", "nonlinear_effects", "gravity")
@@ -32,44 +34,98 @@ CONTROLLERS = ("ctc", "pdg", "pid")
 
 @dataclass(frozen=True)
 class Gains:
-    """Per-joint gains, each an ndarray of shape (n,), all >= 0."""
+    """Per-joint gains of a controller.
+
+    Parameters
+    ----------
+    Kp : float or array_like, shape (n,)
+        Proportional gains; their count sets the number of joints n (a
+        single number is one joint: use `for_joints` to give one value for all).
+    Kd : float or array_like, shape (n,)
+        Derivative gains, one per joint or one for all.
+    Ki : float or array_like, shape (n,), optional
+        Integral gains (used by ``pid``), one per joint or one for all; default 0.
+
+    Attributes
+    ----------
+    Kp, Kd, Ki : ndarray, shape (n,)
+        Finite, >= 0, float64, read-only.
+
+    Raises
+    ------
+    ValueError
+        A gain that is not a finite real number >= 0, or counts that do not
+        match; the message names the gain and the joint.
+    """
 
     Kp: np.ndarray
     Kd: np.ndarray
     Ki: np.ndarray = field(default=None)
 
     def __post_init__(self):
-        n = np.size(self.Kp)
+        kp = _inputs._float_array(self.Kp, "Gains: Kp", "one gain per joint, shape (n,)")
+        if kp.ndim > 1 or kp.size == 0:
+            raise ValueError(f"Gains: Kp: expected one gain per joint, shape (n,) with n >= 1, got shape {kp.shape}")
+        n = kp.size
         for name in ("Kp", "Kd", "Ki"):
             value = getattr(self, name)
-            value = np.zeros(n) if value is None else np.array(value, dtype=float).reshape(-1)
-            if value.shape == (1,):
-                value = np.full(n, value[0])
-            if value.shape != (n,):
-                raise ValueError(f"gains: {name} must have {n} values (one per joint) or one, got {value.shape[0]}")
-            if not np.isfinite(value).all() or (value < 0).any():
-                raise ValueError(f"gains: {name} must be finite and >= 0, got {value.tolist()}")
+            value = 0.0 if value is None else value
+            # a copy, so that freezing it never freezes the caller's array
+            value = np.array(_inputs.vector(value, n, f"Gains: {name}", broadcast=True, lo=0.0))
+            value.setflags(write=False)
             object.__setattr__(self, name, value)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.Kp.shape[0]
 
     @classmethod
     def for_joints(cls, n: int, Kp, Kd, Ki=0.0) -> "Gains":
-        """Gains for n joints; scalars apply to every joint."""
-        full = lambda v: np.broadcast_to(np.array(v, dtype=float).reshape(-1), (n,)).copy() \
-            if np.size(v) == 1 else np.array(v, dtype=float)
-        return cls(full(Kp), full(Kd), full(Ki))
+        """Gains for ``n`` joints; a single number applies to every joint.
+
+        Parameters
+        ----------
+        n : int
+            Number of joints, >= 1.
+        Kp, Kd, Ki : float or array_like, shape (n,)
+            Proportional, derivative and integral gains.
+
+        Returns
+        -------
+        Gains
+        """
+        n = _inputs.integer(n, "Gains.for_joints: n", lo=1)
+        return cls(*(_inputs.vector(v, n, f"Gains.for_joints: {name}", broadcast=True, lo=0.0)
+                     for name, v in (("Kp", Kp), ("Kd", Kd), ("Ki", Ki))))
 
 
 def critically_damped(n: int, omega: float) -> Gains:
-    """CTC gains giving every joint's error the dynamics ``e'' + 2 w e' + w^2 e = 0``."""
+    """CTC gains giving every joint's error the dynamics ``e'' + 2 w e' + w^2 e = 0``.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints, >= 1.
+    omega : float
+        Natural frequency w (rad/s), > 0.
+
+    Returns
+    -------
+    Gains
+        ``Kp = w^2``, ``Kd = 2 w``, ``Ki = 0`` for every joint.
+    """
+    omega = _inputs.number(omega, "critically_damped: omega", lo=0.0, lo_open=True, unit="rad/s")
     return Gains.for_joints(n, omega**2, 2.0 * omega)
 
 
-def control_law(kind: str, functions: dict, q, qd, ref, z, gains):
+def control_law(controller: str, functions: dict, q, qd, ref, z, gains):
     """The unsaturated torque of a built-in controller, on CasADi expressions.
 
     Parameters
     ----------
-    kind : {"ctc", "pdg", "pid"}
+    controller : {"ctc", "pdg", "pid"}
+        Which control law.
     functions : dict
         The controller model's terms by name, as callables on CasADi
         expressions: ``mass_matrix(q)``, ``nonlinear_effects(q, qd)``,
@@ -80,17 +136,28 @@ def control_law(kind: str, functions: dict, q, qd, ref, z, gains):
         ``(q_d, qd_d, qdd_d)``.
     z : casadi column vector
         The integral of the error (used by ``pid``).
-    gains : tuple ``(Kp, Kd, Ki)`` of column vectors.
+    gains : tuple ``(Kp, Kd, Ki)`` of column vectors
+        The gains as CasADi expressions (symbols, so one compiled loop serves any gains).
+
+    Returns
+    -------
+    tau : casadi column vector (n x 1)
+
+    Raises
+    ------
+    ValueError
+        An unknown controller.
     """
-    if kind not in CONTROLLERS:
-        raise ValueError(f"unknown controller {kind!r}: expected one of {', '.join(CONTROLLERS)}")
+    if not isinstance(controller, str) or controller not in CONTROLLERS:
+        raise ValueError(f"control_law: controller: unknown controller {_inputs.describe(controller)}: "
+                         f"expected one of {', '.join(CONTROLLERS)}")
     q_d, qd_d, qdd_d = ref
     Kp, Kd, Ki = gains
     e, ed = q_d - q, qd_d - qd
-    if kind == "ctc":
+    if controller == "ctc":
         v = qdd_d + Kd * ed + Kp * e
         return casadi.mtimes(functions["mass_matrix"](q), v) + functions["nonlinear_effects"](q, qd)
-    if kind == "pdg":
+    if controller == "pdg":
         return Kp * e + Kd * ed + functions["gravity"](q)
     return Kp * e + Kd * ed + Ki * z  # pid
 
@@ -98,9 +165,23 @@ def control_law(kind: str, functions: dict, q, qd, ref, z, gains):
 def controller_terms(model, fold: bool = True, p=None) -> dict:
     """The model terms `control_law` uses, as callables on CasADi expressions.
 
-    With ``fold`` the model's parameters are folded in (see `rrr_sym.Model.specialize`);
-    otherwise each term is called with ``p`` (a CasADi expression, default the model's values).
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The controller's model of the arm.
+    fold : bool
+        Fold the model's parameter values into the expressions (see
+        `rrr_sym.Model.specialize`); otherwise each term is called with ``p``.
+    p : casadi expression, shape (P, 1), optional
+        The parameters when not folded; default the model's values.
+
+    Returns
+    -------
+    dict
+        ``{"mass_matrix": f(q), "nonlinear_effects": f(q, qd), "gravity": f(q)}``.
     """
+    if not isinstance(fold, bool):
+        raise ValueError(f"controller_terms: fold: expected True or False, got {_inputs.describe(fold)}")
     if fold:
         from ._fold import folded_functions
 
@@ -114,12 +195,33 @@ def scaled_inertia(model, factor: float):
     """``model`` with every link's mass and inertia tensor multiplied by ``factor``.
 
     Centres of mass, motor inertia, friction, payload and gravity are kept.
-    ``--model-error e`` gives the controller ``scaled_inertia(model, 1 + e)``.
+    A relative model error ``e`` (as the simulate task's ``model_error``) is
+    ``scaled_inertia(model, 1 + e)``.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The model to scale.
+    factor : float
+        The scale, > 0.
+
+    Returns
+    -------
+    rrr_sym.Model
+
+    Raises
+    ------
+    ValueError
+        ``factor`` is not a finite number > 0, or a scaled value is out of
+        the parameters' range (see `rrr_sym.Model.with_params`).
     """
-    if not np.isfinite(factor) or factor <= 0:
-        raise ValueError(f"the inertia scale factor must be positive, got {factor}")
+    factor = _inputs.number(factor, "scaled_inertia: factor", lo=0.0, lo_open=True)
     changes = {}
     for i in range(1, model.n + 1):
         for name in [f"m{i}"] + [f"I{i}{ax}" for ax in ("xx", "yy", "zz", "xy", "yz", "xz")]:
             changes[name] = model.param(name) * factor
+    bad = [name for name, value in changes.items() if not np.isfinite(value)]
+    if bad:
+        raise ValueError(f"scaled_inertia: factor: {factor:g} makes {bad[0]} = {changes[bad[0]]:g}; expected a factor "
+                         "that keeps every mass and inertia finite")
     return model.with_params(**changes)

@@ -1,11 +1,10 @@
-"""Joint-space trajectories and task-space targets.
+"""Joint-space trajectories and task-space moves.
 
 >>> import rrr_sym
->>> from rrr_sym.trajectory import Quintic, rrr_ik, task_space_move
+>>> from rrr_sym.trajectory import Quintic, task_space_move
 >>> model = rrr_sym.load("rrr")
 >>> move = Quintic([0.0, 0.0, 0.0], [0.5, -0.3, 1.0], duration=2.0)
 >>> q, qd, qdd = move.evaluate([0.0, 0.5, 1.0])          # each of shape (3, 3)
->>> q = rrr_ik(model, [0.3, 0.2, 0.4], shoulder="front", elbow="up")
 >>> move = task_space_move(model, [0.55, 0.0, 0.21], [0.3, 0.2, 0.4], 2.0)
 
 Every trajectory is a frozen dataclass with
@@ -16,7 +15,8 @@ Every trajectory is a frozen dataclass with
   with zero velocity and acceleration;
 * ``casadi(t)`` -> ``(q, qd, qdd)``: the same trajectory as CasADi column
   vectors (n x 1) of a symbolic scalar ``t`` (SX or MX), piecewise by
-  ``casadi.if_else``/``fmin``/``fmax``, for optimal-control problems;
+  ``casadi.if_else``/``fmin``/``fmax``, for optimal-control problems.  Both
+  come from one formula per profile, written over a NumPy or CasADi namespace;
 * ``duration`` and ``t0`` (s).
 
 Point-to-point moves (`Quintic`, `Cubic`, `Trapezoidal`) move every joint
@@ -24,16 +24,20 @@ along the straight line from ``q0`` to ``qf`` in joint space with one
 normalised profile ``s(t)`` from 0 to 1, so all joints start and stop together:
 ``q = q0 + (qf - q0) s``.  `ViaPoints` passes through a sequence of poses.
 
-The inverse kinematics (`rrr_ik`, `numeric_ik`) places the tool *point*; the
-tool's orientation is not controlled.
+The inverse kinematics lives in `rrr_sym.ik`; its functions are importable
+from here too, since `task_space_move` builds on them.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import casadi
 import numpy as np
+
+from . import _inputs
+from .ik import ELBOWS, SHOULDERS, IKSolution, is_rrr_arm, numeric_ik, rrr_ik, rrr_ik_all, within_limits
 
 __all__ = [
     "Quintic",
@@ -41,20 +45,20 @@ __all__ = [
     "Trapezoidal",
     "ViaPoints",
     "point_to_point",
-    "KINDS",
+    "PROFILES",
+    "task_space_move",
+    # re-exported from rrr_sym.ik
+    "IKSolution",
     "rrr_ik",
     "rrr_ik_all",
     "numeric_ik",
-    "task_space_move",
     "within_limits",
     "SHOULDERS",
     "ELBOWS",
 ]
 
 #: The point-to-point profiles `point_to_point` knows.
-KINDS = ("quintic", "cubic", "trapezoidal")
-SHOULDERS = ("front", "back")
-ELBOWS = ("up", "down")
+PROFILES = ("quintic", "cubic", "trapezoidal")
 
 # Peak |ds/dtau| and |d2s/dtau2| of each fixed-shape normalised profile on
 # tau in [0, 1]: a joint moving D in T peaks at k_v |D| / T and k_a |D| / T^2.
@@ -68,25 +72,19 @@ _LIMIT_SLACK = 1e-9
 
 
 # -- argument checking ---------------------------------------------------------
-def _joint_vector(value, name: str, n: int | None = None) -> np.ndarray:
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numbers, shape (n,); got {value!r}") from None
-    if a.ndim != 1 or a.size == 0:
-        raise ValueError(f"{name} must be a 1-D array of joint values, shape (n,) with n >= 1; got shape {a.shape}")
-    if n is not None and a.shape[0] != n:
-        raise ValueError(f"{name} must have length {n}, got length {a.shape[0]}")
-    bad = np.flatnonzero(~np.isfinite(a))
-    if bad.size:
-        raise ValueError(f"{name} must be finite, got {_short(name)}[{bad[0]}] = {a[bad[0]]}")
+def _readonly(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a
 
 
-def _short(name: str) -> str:
-    """The argument's own name in a label like "Quintic: q0"."""
-    return name.rsplit(": ", 1)[-1]
+def _joint_vector(value, name: str) -> np.ndarray:
+    """Joint values of shape (n,), n taken from ``value`` itself: finite float64, read-only."""
+    expected = "joint values, shape (n,) with n >= 1"
+    a = _inputs._float_array(value, name, expected)
+    if a.ndim != 1 or a.size == 0:
+        found = "a scalar" if a.ndim == 0 else f"shape {a.shape}"
+        raise ValueError(f"{name}: expected {expected}, got {found}")
+    return _readonly(np.array(_inputs.vector(a, a.shape[0], name)))  # a copy: never freeze the caller's array
 
 
 def _endpoints(q0, qf, who: str):
@@ -96,44 +94,41 @@ def _endpoints(q0, qf, who: str):
         raise ValueError(
             f"{who}: q0 and qf must have the same length (one value per joint), got {q0.shape[0]} and {qf.shape[0]}"
         )
-    return q0, qf
-
-
-def _number(value, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise ValueError(f"{name} must be finite, got {x}")
-    return x
+    delta = qf - q0
+    bad = np.flatnonzero(~np.isfinite(delta))
+    if bad.size:
+        j = int(bad[0])
+        raise ValueError(f"{who}: qf - q0 overflows at joint {j} ({q0[j]:g} to {qf[j]:g}); expected joint values "
+                         "of a physical size")
+    return q0, qf, _readonly(delta)
 
 
 def _duration(value, moves: bool, who: str) -> float:
-    T = _number(value, f"{who}: duration")
-    if T < 0.0 or (moves and T == 0.0):
-        expected = "> 0 when q0 != qf" if moves else ">= 0"
-        raise ValueError(f"{who}: duration must be {expected}, got {T}")
+    T = _inputs.number(value, f"{who}: duration", lo=0.0, unit="s")
+    if moves and T == 0.0:
+        raise ValueError(f"{who}: duration: expected a value > 0 s when q0 != qf, got 0")
     return T
+
+
+def _check_scale(who: str, D, T: float, v: float, a: float) -> None:
+    """Refuse a move whose duration or peak rates are not finite numbers.
+
+    ``v`` and ``a`` are the peaks of ds/dt and d2s/dt2 of the normalised
+    profile; a duration of 1e-200 s gives a = 1e400: inf, and NaN at the ends.
+    """
+    peak = float(np.max(np.abs(D)))
+    if not (math.isfinite(T) and math.isfinite(v * peak) and math.isfinite(a * peak)):
+        raise ValueError(
+            f"{who}: duration: {T:g} s for a move of {peak:g} gives a peak velocity of {v * peak:g} and a peak "
+            f"acceleration of {a * peak:g}; expected a duration for which both are finite numbers"
+        )
 
 
 def _limit(value, n: int, name: str):
     """A per-joint limit given as a scalar or shape (n,): positive, finite; None stays None."""
     if value is None:
         return None
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number or one per joint, shape ({n},); got {value!r}") from None
-    if a.ndim == 0:
-        a = np.full(n, float(a))
-    if a.shape != (n,):
-        raise ValueError(f"{name} must be a scalar or have shape ({n},), got shape {a.shape}")
-    bad = np.flatnonzero(~(np.isfinite(a) & (a > 0)))
-    if bad.size:
-        raise ValueError(f"{name} must be positive and finite, got {_short(name)}[{bad[0]}] = {a[bad[0]]:g}")
-    a.setflags(write=False)
-    return a
+    return _readonly(np.array(_inputs.vector(value, n, name, broadcast=True, lo=0.0, lo_open=True)))
 
 
 def _ceil_sig(x: float, digits: int = 6) -> float:
@@ -164,7 +159,7 @@ def _check_limits(who, D, T, peaks, qd_max, qdd_max, hint=""):
     if qd_max is not None:
         checks.append(("qd_max", "velocity", kv * absD / T, qd_max))
     if qdd_max is not None:
-        checks.append(("qdd_max", "acceleration", ka * absD / T**2, qdd_max))
+        checks.append(("qdd_max", "acceleration", ka * absD / (T * T), qdd_max))
     worst = None
     for limit_name, quantity, peak, limit in checks:
         j = int(np.argmax(peak / limit))
@@ -183,24 +178,27 @@ def _check_limits(who, D, T, peaks, qd_max, qdd_max, hint=""):
 
 
 def _times(t):
-    """``t`` as a float array of shape (N,) and whether it was a scalar."""
-    try:
-        a = np.asarray(t, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"t must be a number or a 1-D array of times, got {t!r}") from None
+    """``t`` as a float array of shape (N,) and whether it was a scalar; +-inf are allowed (the holds)."""
+    expected = "a number or a 1-D array of times, shape (N,)"
+    a = _inputs._float_array(t, "t", expected)
     if a.ndim > 1:
-        raise ValueError(f"t must be a number or a 1-D array of times, shape (N,); got shape {a.shape}")
-    if np.isnan(a).any():
-        raise ValueError("t must not be NaN")
+        raise ValueError(f"t: expected {expected}, got shape {a.shape}")
+    nan = np.flatnonzero(np.isnan(a.reshape(-1)))
+    if nan.size:
+        raise ValueError(f"t: expected times that are not NaN, got NaN at index {nan[0]}")
     return a.reshape(-1), a.ndim == 0
 
 
 def _symbolic_time(t):
-    """``t`` as a 1 x 1 CasADi expression (SX/MX kept, numbers become DM)."""
-    if not isinstance(t, (casadi.SX, casadi.MX, casadi.DM)):
-        t = casadi.DM(_number(t, "t"))
+    """``t`` as a 1 x 1 CasADi expression (SX/MX kept, numbers and DM become a checked DM)."""
+    if isinstance(t, casadi.DM):
+        if t.shape != (1, 1):
+            raise ValueError(f"t: expected a CasADi scalar (1 x 1), got shape {t.shape[0]} x {t.shape[1]}")
+        t = float(t)
+    if not isinstance(t, (casadi.SX, casadi.MX)):
+        return casadi.DM(_inputs.number(t, "t", unit="s"))
     if t.shape != (1, 1):
-        raise ValueError(f"t must be a CasADi scalar (1 x 1), got shape {t.shape[0]} x {t.shape[1]}")
+        raise ValueError(f"t: expected a CasADi scalar (1 x 1), got shape {t.shape[0]} x {t.shape[1]}")
     return t
 
 
@@ -209,21 +207,68 @@ def _column(t, values):
     return type(t)(casadi.DM(np.asarray(values, dtype=float)))
 
 
+# -- one profile, two namespaces -----------------------------------------------
+# Each profile is written once against these few operations, so the NumPy
+# evaluation and the CasADi expression cannot drift apart (the Robotics
+# Toolbox writes quintic_func once in the same spirit).  NumPy works on
+# u of shape (N, 1), CasADi on a 1 x 1 expression.
+_NUMPY = SimpleNamespace(
+    where=np.where,
+    both=np.logical_and,
+    clip=np.clip,
+)
+_CASADI = SimpleNamespace(
+    where=casadi.if_else,
+    both=casadi.logic_and,
+    clip=lambda x, lo, hi: casadi.fmin(casadi.fmax(x, lo), hi),
+)
+
+
+def _quintic_profile(ops, u, T):
+    """s, ds/dt, d2s/dt2 of ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``, tau = u / T clamped to [0, 1]."""
+    tau = ops.clip(u / T, 0.0, 1.0)
+    # At the clamped ends every derivative of this s vanishes: the hold needs no branch.
+    s = tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
+    sd = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
+    sdd = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T)
+    return s, sd, sdd
+
+
+def _cubic_profile(ops, u, T):
+    """s, ds/dt, d2s/dt2 of ``s(tau) = 3 tau^2 - 2 tau^3``; the acceleration is 0 only outside [0, T]."""
+    tau = ops.clip(u / T, 0.0, 1.0)
+    inside = ops.both(u >= 0.0, u <= T)
+    s = tau**2 * (3.0 - 2.0 * tau)
+    sd = 6.0 * tau * (1.0 - tau) / T
+    sdd = ops.where(inside, (6.0 - 12.0 * tau) / (T * T), 0.0)
+    return s, sd, sdd
+
+
+def _lspb_profile(ops, u, T, tb, v, a):
+    """s, ds/dt, d2s/dt2 of the LSPB: +a for tb, cruise at v, -a for tb."""
+    uc = ops.clip(u, 0.0, T)
+    r = T - uc
+    rising, falling = uc < tb, uc > T - tb
+    s = ops.where(rising, 0.5 * a * uc**2, ops.where(falling, 1.0 - 0.5 * a * r**2, v * (uc - 0.5 * tb)))
+    sd = ops.where(rising, a * uc, ops.where(falling, a * r, v))
+    inside = ops.both(u >= 0.0, u <= T)
+    sdd = ops.where(inside, ops.where(rising, a, ops.where(falling, -a, 0.0)), 0.0)
+    return s, sd, sdd
+
+
 # -- point-to-point trajectories ----------------------------------------------
 class _Profiled:
     """Shared evaluation for moves q = q0 + (qf - q0) s(t - t0) with one normalised profile s.
 
-    Subclasses provide ``_profile(u)`` (NumPy, u of shape (N,), returning s,
-    ds/dt, d2s/dt2) and ``_profile_casadi(u)`` for ``u = t - t0``.
+    Subclasses provide ``_profile(ops, u)``: s, ds/dt and d2s/dt2 at
+    ``u = t - t0``, written once over the namespace ``ops`` (`_NUMPY` or `_CASADI`).
     """
 
     def _init_common(self, who):
-        q0, qf = _endpoints(self.q0, self.qf, who)
+        q0, qf, delta = _endpoints(self.q0, self.qf, who)
         object.__setattr__(self, "q0", q0)
         object.__setattr__(self, "qf", qf)
-        object.__setattr__(self, "t0", _number(self.t0, f"{who}: t0"))
-        delta = qf - q0
-        delta.setflags(write=False)
+        object.__setattr__(self, "t0", _inputs.number(self.t0, f"{who}: t0", unit="s"))
         object.__setattr__(self, "_delta", delta)
         object.__setattr__(self, "_moves", bool(np.any(delta != 0.0)))
 
@@ -232,14 +277,20 @@ class _Profiled:
         """Number of joints."""
         return self.q0.shape[0]
 
+    def _lift(self, ops, u, q0, qf, D):
+        """The joints' q, qd, qdd from the profile at ``u``; constants in the namespace's own type."""
+        s, sd, sdd = self._profile(ops, u)
+        # s == 1 gives qf itself: q0 + (qf - q0) can be an ulp off
+        return ops.where(s >= 1.0, qf, q0 + s * D), sd * D, sdd * D
+
     def evaluate(self, t):
         """Position, velocity and acceleration at time(s) ``t``.
 
         Parameters
         ----------
         t : float or array_like, shape (N,)
-            Time(s) in s; any real value (before the start and after the end
-            the trajectory holds still).
+            Time(s) in s; any real value, +-inf included (before the start and
+            after the end the trajectory holds still); not NaN.
 
         Returns
         -------
@@ -247,12 +298,7 @@ class _Profiled:
         """
         ts, scalar = _times(t)
         if self._moves:
-            s, sd, sdd = self._profile(ts - self.t0)
-            D = self._delta
-            # s == 1 gives qf itself: q0 + (qf - q0) can be an ulp off
-            q = np.where(s[:, None] >= 1.0, self.qf, self.q0 + s[:, None] * D)
-            qd = sd[:, None] * D
-            qdd = sdd[:, None] * D
+            q, qd, qdd = self._lift(_NUMPY, (ts - self.t0)[:, None], self.q0, self.qf, self._delta)
         else:
             q = np.broadcast_to(self.q0, (ts.size, self.n)).copy()
             qd = np.zeros_like(q)
@@ -277,10 +323,7 @@ class _Profiled:
         if not self._moves:
             zero = _column(t, np.zeros(self.n))
             return _column(t, self.q0), zero, zero
-        s, sd, sdd = self._profile_casadi(t - self.t0)
-        D = _column(t, self._delta)
-        q = casadi.if_else(s >= 1.0, _column(t, self.qf), _column(t, self.q0) + D * s)
-        return q, D * sd, D * sdd
+        return self._lift(_CASADI, t - self.t0, _column(t, self.q0), _column(t, self.qf), _column(t, self._delta))
 
 
 @dataclass(frozen=True, eq=False)
@@ -304,7 +347,9 @@ class Quintic(_Profiled):
     Raises
     ------
     ValueError
-        Different lengths, non-finite values or a non-positive duration for a move.
+        Different lengths, values that are not finite real numbers, a
+        non-positive duration for a move, or one so short that the peak
+        acceleration is not a finite number.
     """
 
     q0: np.ndarray
@@ -314,24 +359,13 @@ class Quintic(_Profiled):
 
     def __post_init__(self):
         self._init_common("Quintic")
-        object.__setattr__(self, "duration", _duration(self.duration, self._moves, "Quintic"))
+        T = _duration(self.duration, self._moves, "Quintic")
+        object.__setattr__(self, "duration", T)
+        if self._moves:
+            _check_scale("Quintic", self._delta, T, _QUINTIC_PEAKS[0] / T, _QUINTIC_PEAKS[1] / (T * T))
 
-    def _profile(self, u):
-        T = self.duration
-        tau = np.clip(u / T, 0.0, 1.0)
-        # At the clamped ends every derivative of this s vanishes: the hold needs no branch.
-        s = tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
-        sd = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
-        sdd = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
-        return s, sd, sdd
-
-    def _profile_casadi(self, u):
-        T = self.duration
-        tau = casadi.fmin(casadi.fmax(u / T, 0.0), 1.0)
-        s = tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
-        sd = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
-        sdd = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
-        return s, sd, sdd
+    def _profile(self, ops, u):
+        return _quintic_profile(ops, u, self.duration)
 
 
 @dataclass(frozen=True, eq=False)
@@ -346,9 +380,11 @@ class Cubic(_Profiled):
     Parameters
     ----------
     q0, qf : array_like, shape (n,)
+        Start and final joint positions.
     duration : float
-        > 0, or >= 0 when ``q0 == qf``.
+        Time for the move (s); > 0, or >= 0 when ``q0 == qf``.
     t0 : float
+        Start time (s).
 
     Raises
     ------
@@ -363,25 +399,13 @@ class Cubic(_Profiled):
 
     def __post_init__(self):
         self._init_common("Cubic")
-        object.__setattr__(self, "duration", _duration(self.duration, self._moves, "Cubic"))
+        T = _duration(self.duration, self._moves, "Cubic")
+        object.__setattr__(self, "duration", T)
+        if self._moves:
+            _check_scale("Cubic", self._delta, T, _CUBIC_PEAKS[0] / T, _CUBIC_PEAKS[1] / (T * T))
 
-    def _profile(self, u):
-        T = self.duration
-        tau = np.clip(u / T, 0.0, 1.0)
-        inside = (u >= 0.0) & (u <= T)
-        s = tau**2 * (3.0 - 2.0 * tau)
-        sd = 6.0 * tau * (1.0 - tau) / T
-        sdd = np.where(inside, (6.0 - 12.0 * tau) / T**2, 0.0)
-        return s, sd, sdd
-
-    def _profile_casadi(self, u):
-        T = self.duration
-        tau = casadi.fmin(casadi.fmax(u / T, 0.0), 1.0)
-        inside = casadi.logic_and(u >= 0.0, u <= T)
-        s = tau**2 * (3.0 - 2.0 * tau)
-        sd = 6.0 * tau * (1.0 - tau) / T
-        sdd = casadi.if_else(inside, (6.0 - 12.0 * tau) / T**2, 0.0)
-        return s, sd, sdd
+    def _profile(self, ops, u):
+        return _cubic_profile(ops, u, self.duration)
 
 
 @dataclass(frozen=True, eq=False)
@@ -410,12 +434,14 @@ class Trapezoidal(_Profiled):
     Parameters
     ----------
     q0, qf : array_like, shape (n,)
+        Start and final joint positions.
     duration : float, optional
         > 0 (>= 0 when ``q0 == qf``).  Omit it to get the minimum-time move.
     qd_max, qdd_max : float or array_like, shape (n,), optional
         Velocity and acceleration limit magnitudes, per joint or one for all;
         positive.  Both are needed when ``duration`` is omitted.
     t0 : float
+        Start time (s).
 
     Attributes
     ----------
@@ -448,6 +474,7 @@ class Trapezoidal(_Profiled):
     cruise_velocity: np.ndarray = field(init=False)
     acceleration: np.ndarray = field(init=False)
 
+
     def __post_init__(self):
         who = "Trapezoidal"
         self._init_common(who)
@@ -477,39 +504,19 @@ class Trapezoidal(_Profiled):
             T, v, tb = _lspb_min_time(D, vmax, amax)
         else:
             T, v, tb = 0.0, 0.0, 0.0
+        a = v / tb if tb > 0 else 0.0
+        if self._moves:
+            _check_scale(who, D, T, v, a)
         object.__setattr__(self, "duration", T)
         object.__setattr__(self, "blend_time", tb)
-        cruise = v * D
-        accel = (v / tb if tb > 0 else 0.0) * D
-        cruise.setflags(write=False)
-        accel.setflags(write=False)
-        object.__setattr__(self, "cruise_velocity", cruise)
-        object.__setattr__(self, "acceleration", accel)
+        object.__setattr__(self, "cruise_velocity", _readonly(v * D))
+        object.__setattr__(self, "acceleration", _readonly(a * D))
         # The normalised profile: ds/dt = v while cruising, d2s/dt2 = +-a in the blends.
         object.__setattr__(self, "_v", v)
-        object.__setattr__(self, "_a", v / tb if tb > 0 else 0.0)
+        object.__setattr__(self, "_a", a)
 
-    def _profile(self, u):
-        T, tb, v, a = self.duration, self.blend_time, self._v, self._a
-        uc = np.clip(u, 0.0, T)
-        r = T - uc
-        rising, falling = uc < tb, uc > T - tb
-        s = np.where(rising, 0.5 * a * uc**2, np.where(falling, 1.0 - 0.5 * a * r**2, v * (uc - 0.5 * tb)))
-        sd = np.where(rising, a * uc, np.where(falling, a * r, v))
-        inside = (u >= 0.0) & (u <= T)
-        sdd = np.where(inside, np.where(rising, a, np.where(falling, -a, 0.0)), 0.0)
-        return s, sd, sdd
-
-    def _profile_casadi(self, u):
-        T, tb, v, a = self.duration, self.blend_time, self._v, self._a
-        uc = casadi.fmin(casadi.fmax(u, 0.0), T)
-        r = T - uc
-        rising, falling = uc < tb, uc > T - tb
-        s = casadi.if_else(rising, 0.5 * a * uc**2, casadi.if_else(falling, 1.0 - 0.5 * a * r**2, v * (uc - 0.5 * tb)))
-        sd = casadi.if_else(rising, a * uc, casadi.if_else(falling, a * r, v))
-        inside = casadi.logic_and(u >= 0.0, u <= T)
-        sdd = casadi.if_else(inside, casadi.if_else(rising, a, casadi.if_else(falling, -a, 0.0)), 0.0)
-        return s, sd, sdd
+    def _profile(self, ops, u):
+        return _lspb_profile(ops, u, self.duration, self.blend_time, self._v, self._a)
 
 
 def _lspb_min_time(D, vmax, amax):
@@ -573,21 +580,12 @@ class ViaPoints:
 
     def __post_init__(self):
         who = "ViaPoints"
-        try:
-            P = np.array(self.points, dtype=float)
-            ts = np.array(self.times, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"{who}: points (shape (K, n)) and times (shape (K,)) must be numbers") from None
+        expected = "poses, shape (K, n) with K >= 2"
+        P = _inputs._float_array(self.points, f"{who}: points", expected)
         if P.ndim != 2 or P.shape[0] < 2 or P.shape[1] < 1:
-            raise ValueError(f"{who}: points must have shape (K, n) with K >= 2 poses, got shape {P.shape}")
-        if ts.shape != (P.shape[0],):
-            raise ValueError(f"{who}: times must have shape ({P.shape[0]},), one per point, got shape {ts.shape}")
-        if not np.isfinite(P).all():
-            k, j = np.argwhere(~np.isfinite(P))[0]
-            raise ValueError(f"{who}: points must be finite, got points[{k}, {j}] = {P[k, j]}")
-        if not np.isfinite(ts).all():
-            k = np.flatnonzero(~np.isfinite(ts))[0]
-            raise ValueError(f"{who}: times must be finite, got times[{k}] = {ts[k]}")
+            raise ValueError(f"{who}: points: expected {expected}, got shape {P.shape}")
+        P = np.array(_inputs.states(P, P.shape[1], f"{who}: points")[0])
+        ts = np.array(_inputs.vector(self.times, P.shape[0], f"{who}: times", unit="s"))
         steps = np.diff(ts)
         if np.any(steps <= 0):
             k = int(np.flatnonzero(steps <= 0)[0]) + 1
@@ -615,6 +613,15 @@ class ViaPoints:
             ],
             axis=1,
         )  # (K - 1, 6, n)
+        # Segments so short (or poses so far apart) that the accelerations overflow would give inf and NaN.
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            peak = 60.0 * np.abs(coeffs).max(axis=(1, 2)) / (steps * steps)
+        if not np.all(np.isfinite(peak)):
+            k = int(np.flatnonzero(~np.isfinite(peak))[0])
+            raise ValueError(
+                f"{who}: times: the segment from times[{k}] = {ts[k]:g} to times[{k + 1}] = {ts[k + 1]:g} s is too "
+                "short for its poses: its acceleration is not a finite number"
+            )
         for a in (P, ts, V, coeffs):
             a.setflags(write=False)
         object.__setattr__(self, "points", P)
@@ -635,6 +642,7 @@ class ViaPoints:
         Parameters
         ----------
         t : float or array_like, shape (N,)
+            Time(s) in s; any real value, +-inf included; not NaN.
 
         Returns
         -------
@@ -663,6 +671,7 @@ class ViaPoints:
         Parameters
         ----------
         t : casadi.SX or casadi.MX, shape (1, 1)
+            Symbolic time (a number or DM gives numeric DM results).
 
         Returns
         -------
@@ -702,17 +711,20 @@ def _quintic_poly(c0, c1, c3, c4, c5, tau, h):
     return q, qd, qdd
 
 
-def point_to_point(kind: str, q0, qf, duration=None, *, t0: float = 0.0, **limits):
-    """A point-to-point move of the given kind.
+def point_to_point(profile: str, q0, qf, duration=None, *, t0: float = 0.0, **limits):
+    """A point-to-point move with the given profile.
 
     Parameters
     ----------
-    kind : {"quintic", "cubic", "trapezoidal"}
+    profile : {"quintic", "cubic", "trapezoidal"}
+        The normalised profile (`Quintic`, `Cubic` or `Trapezoidal`).
     q0, qf : array_like, shape (n,)
+        Start and final joint positions.
     duration : float, optional
-        Omit it (with both limits given) for the shortest move of that kind
-        within the limits.
+        Time for the move (s).  Omit it (with the limits) for the shortest
+        move of that profile within the limits.
     t0 : float
+        Start time (s).
     **limits
         ``qd_max``, ``qdd_max``: scalars or shape (n,).  Checked against the
         move's peak velocity and acceleration (quintic: ``15/8 D/T`` and
@@ -726,19 +738,17 @@ def point_to_point(kind: str, q0, qf, duration=None, *, t0: float = 0.0, **limit
     Raises
     ------
     ValueError
-        An unknown kind or limit name, exceeded limits, and the errors of the classes.
+        An unknown profile or limit name, exceeded limits, and the errors of the classes.
     """
-    if kind not in KINDS:
-        raise ValueError(f"point_to_point: unknown kind {kind!r}; expected one of {', '.join(KINDS)}")
+    profile = _inputs.choice(profile, PROFILES, "point_to_point: profile")
     unknown = sorted(set(limits) - {"qd_max", "qdd_max"})
     if unknown:
         raise ValueError(f"point_to_point: unknown keyword {unknown[0]!r}; the limits are qd_max and qdd_max")
-    if kind == "trapezoidal":
+    if profile == "trapezoidal":
         return Trapezoidal(q0, qf, duration, limits.get("qd_max"), limits.get("qdd_max"), t0=t0)
-    cls, peaks = (Quintic, _QUINTIC_PEAKS) if kind == "quintic" else (Cubic, _CUBIC_PEAKS)
-    who = f"point_to_point({kind!r})"
-    q0, qf = _endpoints(q0, qf, who)
-    D = qf - q0
+    cls, peaks = (Quintic, _QUINTIC_PEAKS) if profile == "quintic" else (Cubic, _CUBIC_PEAKS)
+    who = f"point_to_point({profile!r})"
+    q0, qf, D = _endpoints(q0, qf, who)
     vmax = _limit(limits.get("qd_max"), len(D), f"{who}: qd_max")
     amax = _limit(limits.get("qdd_max"), len(D), f"{who}: qdd_max")
     if duration is None:
@@ -753,264 +763,12 @@ def point_to_point(kind: str, q0, qf, duration=None, *, t0: float = 0.0, **limit
 
 
 # -- task space ----------------------------------------------------------------
-@dataclass(frozen=True)
-class _RRRGeometry:
-    d1: float
-    sigma: float  # sign of alpha1: y1 = sigma * z0
-    a2: float
-    L: float  # a3 + tool x: the forearm to the tool point
-    theta: tuple  # DH joint-angle offsets
-
-
-def _rrr_geometry(model):
-    """The RRR articulated-arm geometry of ``model``, or (None, what does not match)."""
-    m = model.manifest
-    joints = m.get("joints", [])
-    name = m.get("name", "?")
-    if len(joints) != 3:
-        return None, f"it has {len(joints)} joints, expected 3"
-    if m.get("convention") != "standard":
-        return None, f"its DH convention is {m.get('convention')!r}, expected 'standard'"
-    for i, joint in enumerate(joints, start=1):
-        if joint.get("type") != "revolute":
-            return None, f"joint {i} is {joint.get('type')!r}, expected 'revolute'"
-    missing = [k for k in ("a", "alpha", "d", "theta") if k not in joints[0]]
-    if missing or "tool" not in m:
-        raise ValueError(
-            f"rrr_ik: the manifest of {name!r} has no DH table ({', '.join(missing) or 'tool'} missing); "
-            "regenerate the model folder with `make derive`"
-        )
-    tol = 1e-12
-    (j1, j2, j3), tool = joints, m["tool"]["xyz"]
-    checks = [
-        ("a1", j1["a"], 0.0),
-        ("|alpha1|", abs(j1["alpha"]), math.pi / 2),
-        ("alpha2", j2["alpha"], 0.0),
-        ("d2", j2["d"], 0.0),
-        ("alpha3", j3["alpha"], 0.0),
-        ("d3", j3["d"], 0.0),
-        ("tool y", tool[1], 0.0),
-        ("tool z", tool[2], 0.0),
-    ]
-    for label, value, expected in checks:
-        if abs(value - expected) > tol:
-            return None, f"{label} = {value:.6g}, expected {expected:.6g}"
-    L = j3["a"] + tool[0]
-    if abs(j2["a"]) <= tol:
-        return None, "a2 = 0, expected a non-zero upper arm"
-    if abs(L) <= tol:
-        return None, "a3 + tool x = 0, expected a non-zero forearm"
-    theta = tuple(float(j["theta"]) for j in joints)
-    return _RRRGeometry(float(j1["d"]), math.copysign(1.0, j1["alpha"]), float(j2["a"]), float(L), theta), None
-
-
-def _wrap(angle):
-    """Angle(s) in (-pi, pi]."""
-    return math.pi - np.mod(math.pi - np.asarray(angle, dtype=float), 2 * math.pi)
-
-
-def _xyz(value, who: str) -> np.ndarray:
-    return _joint_vector(value, f"{who}: xyz", 3)
-
-
-def rrr_ik(model, xyz, shoulder: str = "front", elbow: str = "up") -> np.ndarray:
-    """Closed-form inverse kinematics of the tool point of an RRR articulated arm.
-
-    The arm: three revolute joints, standard DH, ``a1 = 0``, ``|alpha1| = pi/2``,
-    ``alpha2 = alpha3 = 0``, ``d2 = d3 = 0``, the tool point on the x axis of
-    frame 3 (tool y = z = 0); the geometry is read from ``model.manifest``.
-    The shoulder (the origin of frame 1) is at height ``d1`` on the base z axis,
-    the upper arm has length ``|a2|`` and the forearm, to the tool point,
-    ``|l3'| = |a3 + tool x|``.
-
-    Parameters
-    ----------
-    model : rrr_sym.Model
-    xyz : array_like, shape (3,)
-        Target of the tool point in the base frame (m).
-    shoulder : {"front", "back"}
-        ``"front"``: frame 1's x axis points towards the target,
-        ``q1 + theta1 = atan2(y, x)``; ``"back"``: half a turn from there, with
-        the upper arm tilted back past the vertical.  With no shoulder offset
-        the two put the elbow and the tool point at the same places in space;
-        the links are turned half a turn about their own lengths.
-    elbow : {"up", "down"}
-        ``"up"``: the elbow (the origin of frame 2, joint 3's axis) lies above
-        the straight line from the shoulder to the tool point, hence higher
-        than in the ``"down"`` solution.  With ``theta3`` the offset and
-        ``sigma = sign(alpha1)``, "up" is ``sign(sin(q3 + theta3)) =
-        -sign(sigma a2 l3' X)``, with X the target's coordinate along frame
-        1's x axis: X > 0 for "front", X < 0 for "back".  For the seed arm ``rrr`` (alpha1 = +pi/2, a2, l3' > 0, no
-        offsets): front/up has ``q3 <= 0``, back/up has ``q3 >= 0``, and the
-        "down" solutions the opposite sign.
-
-    Returns
-    -------
-    q : ndarray, shape (3,)
-        Joint angles in (-pi, pi].  Joint limits are not considered (see
-        `within_limits`).
-
-    Notes
-    -----
-    A target on the base axis (x = y = 0) leaves q1 free: this function picks
-    ``q1 = 0`` for "front" (``q1 = pi`` for "back", up to the offset theta1),
-    and "up"/"down" keep the sign of ``q3`` they have near the axis (the line
-    to the tool is then vertical, so the elbow is beside it, not above).  At
-    the edges of the workspace (``q3 = 0`` or ``pi``) "up" and "down" coincide.
-
-    Raises
-    ------
-    ValueError
-        The robot has another structure (the message names the first mismatch;
-        use `numeric_ik`), unknown branch names, or the target is out of reach.
-    """
-    if shoulder not in SHOULDERS:
-        raise ValueError(f"rrr_ik: shoulder must be one of {', '.join(SHOULDERS)}, got {shoulder!r}")
-    if elbow not in ELBOWS:
-        raise ValueError(f"rrr_ik: elbow must be one of {', '.join(ELBOWS)}, got {elbow!r}")
-    g, mismatch = _rrr_geometry(model)
-    if g is None:
-        raise ValueError(
-            f"rrr_ik: robot {model.manifest.get('name', '?')!r} does not have the RRR articulated-arm structure: "
-            f"{mismatch}; use numeric_ik for this robot"
-        )
-    x, y, z = _xyz(xyz, "rrr_ik")
-    rho = math.hypot(x, y)
-    side = 1.0 if shoulder == "front" else -1.0
-    phi = math.atan2(y, x) if rho > 0.0 else 0.0
-    th1 = phi if side > 0 else phi + math.pi
-    # In frame 1 the arm is a planar 2R chain: tool at (X, Y) = (side * rho, sigma * (z - d1)).
-    X, Y = side * rho, g.sigma * (z - g.d1)
-    R = math.hypot(X, Y)
-    l2, l3 = abs(g.a2), abs(g.L)
-    near, far = abs(l2 - l3), l2 + l3
-    slack = 1e-12 * far
-    if R > far + slack or R < near - slack:
-        raise ValueError(
-            f"rrr_ik: target ({x:.6g}, {y:.6g}, {z:.6g}) is out of reach: its distance from the shoulder is "
-            f"{R:.6g} m, the arm reaches from {near:.6g} to {far:.6g} m"
-        )
-    c3 = (R * R - g.a2 * g.a2 - g.L * g.L) / (2.0 * g.a2 * g.L)
-    # sin from the factored form: better conditioned than sqrt(1 - c3^2) near full stretch.
-    s3 = math.sqrt(max(0.0, (far - R) * (far + R)) * max(0.0, (R - near) * (R + near))) / (2.0 * l2 * l3)
-    up_sign = -math.copysign(1.0, g.sigma * g.a2 * g.L * side)
-    th3 = math.atan2((up_sign if elbow == "up" else -up_sign) * s3, c3)
-    th2 = math.atan2(Y, X) - math.atan2(g.L * math.sin(th3), g.a2 + g.L * math.cos(th3))
-    return _wrap(np.array([th1, th2, th3]) - np.array(g.theta))
-
-
-def rrr_ik_all(model, xyz) -> dict:
-    """All four closed-form solutions of `rrr_ik`.
-
-    Returns
-    -------
-    dict
-        ``{(shoulder, elbow): q}`` for shoulder in ("front", "back") and elbow
-        in ("up", "down"); each ``q`` of shape (3,).
-    """
-    return {(s, e): rrr_ik(model, xyz, s, e) for s in SHOULDERS for e in ELBOWS}
-
-
-def within_limits(model, q):
-    """Whether ``q`` lies within ``model.q_limits`` (bounds included).
-
-    Parameters
-    ----------
-    q : array_like, shape (n,) or (N, n)
-
-    Returns
-    -------
-    bool, or ndarray of bool, shape (N,)
-    """
-    a = np.asarray(q, dtype=float)
-    if a.shape[-1:] != (model.n,) or a.ndim > 2:
-        raise ValueError(f"within_limits: q must have shape ({model.n},) or (N, {model.n}), got {a.shape}")
-    lo, hi = model.q_limits[:, 0], model.q_limits[:, 1]
-    ok = np.all((a >= lo) & (a <= hi), axis=-1)
-    return bool(ok) if a.ndim == 1 else ok
-
-
-def numeric_ik(model, xyz, q0=None, tol: float = 1e-10, max_iter: int = 200, damping: float = 1e-2) -> np.ndarray:
-    """Inverse kinematics of the tool point by damped least squares, for any robot.
-
-    Each step is ``dq = J^T (J J^T + damping^2 I)^-1 e`` with J the position
-    rows of ``model.jacobian(q)`` and e the position error, halved until the
-    error shrinks.  Which solution it finds depends on the start ``q0``.
-
-    Parameters
-    ----------
-    model : rrr_sym.Model
-    xyz : array_like, shape (3,)
-        Target of the tool point in the base frame (m).
-    q0 : array_like, shape (n,), optional
-        Start.  Default: the middle of each joint's range nudged by 0.1 (rad or
-        m) towards its upper limit, because the middle of the ranges is often
-        a singular, stretched-out pose (it is for ``rrr``) from which the
-        iteration cannot move radially.
-    tol : float
-        Accepted distance from the target (m).
-    max_iter : int
-    damping : float
-        Damping (m); larger is more robust near singularities, slower near the solution.
-
-    Returns
-    -------
-    q : ndarray, shape (n,)
-        Joint limits are not enforced (see `within_limits`).
-
-    Raises
-    ------
-    ValueError
-        Bad arguments, or no convergence within ``max_iter`` iterations (the
-        message gives the remaining residual).
-    """
-    target = _xyz(xyz, "numeric_ik")
-    if q0 is None:
-        lo, hi = model.q_limits[:, 0], model.q_limits[:, 1]
-        q = np.minimum(0.5 * (lo + hi) + 0.1, hi)
-    else:
-        q = np.array(_joint_vector(q0, "numeric_ik: q0", model.n))
-    tol = _number(tol, "numeric_ik: tol")
-    damping = _number(damping, "numeric_ik: damping")
-    if tol <= 0:
-        raise ValueError(f"numeric_ik: tol must be > 0, got {tol}")
-    if damping < 0:
-        raise ValueError(f"numeric_ik: damping must be >= 0, got {damping}")
-    if int(max_iter) != max_iter or max_iter < 1:
-        raise ValueError(f"numeric_ik: max_iter must be a positive integer, got {max_iter!r}")
-    lam2 = damping * damping
-    e = target - model.tool_pose(q)[:3, 3]
-    err = float(np.linalg.norm(e))
-    iterations = 0
-    while err > tol and iterations < max_iter:
-        iterations += 1
-        J = model.jacobian(q)[:3]
-        dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(3), e)
-        for _ in range(30):
-            q_new = q + dq
-            e_new = target - model.tool_pose(q_new)[:3, 3]
-            err_new = float(np.linalg.norm(e_new))
-            if err_new < err:
-                break
-            dq = 0.5 * dq
-        else:
-            break  # no step along this direction helps: stuck (out of reach or singular)
-        q, e, err = q_new, e_new, err_new
-    if err > tol:
-        x, y, z = target
-        raise ValueError(
-            f"numeric_ik: did not converge to ({x:.6g}, {y:.6g}, {z:.6g}): residual {err:.3g} m after "
-            f"{iterations} iterations (tol {tol:.3g} m); the target may be out of reach, or try another q0"
-        )
-    return q
-
-
 def task_space_move(
     model,
     start_xyz,
     target_xyz,
     duration=None,
-    kind: str = "quintic",
+    profile: str = "quintic",
     shoulder: str = "front",
     elbow: str = "up",
     *,
@@ -1020,31 +778,37 @@ def task_space_move(
 ):
     """A joint-space move of the tool point from ``start_xyz`` to ``target_xyz``.
 
-    Both points are solved by inverse kinematics and the joints move straight
-    from one solution to the other with a point-to-point profile; the tool
-    point starts and ends where asked, but its path in between is not a
-    straight line.
+    Both points are solved by inverse kinematics (`rrr_sym.ik`) and the
+    joints move straight from one solution to the other with a
+    point-to-point profile; the tool point starts and ends where asked, but
+    its path in between is not a straight line.
 
-    * An RRR articulated arm (see `rrr_ik`) uses the closed form, the same
-      ``shoulder``/``elbow`` branch at both ends.  Each joint moves directly
-      between the two angles in (-pi, pi], never the short way across +-pi
-      (which would cross the seed arm's joint limits).
-    * Any other robot uses `numeric_ik`: the start from ``q_guess`` (its
-      default start when None), the target from the start solution, so that
-      both lie on the same branch when the points are close; ``shoulder`` and
-      ``elbow`` are then ignored.
+    * An RRR articulated arm (see `rrr_sym.ik.rrr_ik`) uses the closed form,
+      the same ``shoulder``/``elbow`` branch at both ends.  Each joint moves
+      directly between the two angles in (-pi, pi], never the short way
+      across +-pi (which would cross the seed arm's joint limits).
+    * Any other robot uses `rrr_sym.ik.numeric_ik`: the start from
+      ``q_guess`` (its default start when None), the target from the start
+      solution, so that both lie on the same branch when the points are
+      close; ``shoulder`` and ``elbow`` are then checked but not used.
 
     Parameters
     ----------
     model : rrr_sym.Model
+        The robot.
     start_xyz, target_xyz : array_like, shape (3,)
         Tool-point positions in the base frame (m).
     duration : float, optional
-        Omit it, with limits, for the shortest move (see `point_to_point`).
-    kind : {"quintic", "cubic", "trapezoidal"}
+        Time for the move (s).  Omit it, with limits, for the shortest move
+        (see `point_to_point`).
+    profile : {"quintic", "cubic", "trapezoidal"}
+        The point-to-point profile.
     shoulder : {"front", "back"}
+        The closed form's shoulder branch.
     elbow : {"up", "down"}
+        The closed form's elbow branch.
     t0 : float
+        Start time (s).
     q_guess : array_like, shape (n,), optional
         Start of the numeric solution for ``start_xyz``.
     **limits
@@ -1057,15 +821,22 @@ def task_space_move(
     Raises
     ------
     ValueError
-        Unreachable points, non-convergence, and the errors of `point_to_point`.
+        Bad arguments; a point that inverse kinematics cannot reach (the
+        message names ``start_xyz`` or ``target_xyz``, the point and the
+        reason); and the errors of `point_to_point`.
     """
-    if kind not in KINDS:
-        raise ValueError(f"task_space_move: unknown kind {kind!r}; expected one of {', '.join(KINDS)}")
-    geometry, _ = _rrr_geometry(model)
-    if geometry is not None:
-        q_a = rrr_ik(model, start_xyz, shoulder, elbow)
-        q_b = rrr_ik(model, target_xyz, shoulder, elbow)
+    who = "task_space_move"
+    profile = _inputs.choice(profile, PROFILES, f"{who}: profile")
+    shoulder = _inputs.choice(shoulder, SHOULDERS, f"{who}: shoulder")
+    elbow = _inputs.choice(elbow, ELBOWS, f"{who}: elbow")
+    start = _inputs.vector(start_xyz, 3, f"{who}: start_xyz", unit="m")
+    target = _inputs.vector(target_xyz, 3, f"{who}: target_xyz", unit="m")
+    if q_guess is not None:
+        q_guess = _inputs.vector(q_guess, model.n, f"{who}: q_guess")
+    if is_rrr_arm(model):
+        q_a = rrr_ik(model, start, shoulder, elbow).q_or_raise(f"{who}: start_xyz")
+        q_b = rrr_ik(model, target, shoulder, elbow).q_or_raise(f"{who}: target_xyz")
     else:
-        q_a = numeric_ik(model, start_xyz, q0=q_guess)
-        q_b = numeric_ik(model, target_xyz, q0=q_a)
-    return point_to_point(kind, q_a, q_b, duration, t0=t0, **limits)
+        q_a = numeric_ik(model, start, q0=q_guess).q_or_raise(f"{who}: start_xyz")
+        q_b = numeric_ik(model, target, q0=q_a).q_or_raise(f"{who}: target_xyz")
+    return point_to_point(profile, q_a, q_b, duration, t0=t0, **limits)
