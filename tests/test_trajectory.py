@@ -1,10 +1,7 @@
-"""Trajectories and inverse kinematics, against textbook formulas and an independent DH forward kinematics."""
+"""Trajectories, against textbook formulas; task-space moves against the model's forward kinematics."""
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
-import types
 
 import casadi
 import numpy as np
@@ -12,30 +9,20 @@ import pytest
 
 import rrr_sym
 from rrr_sym.trajectory import (
+    PROFILES,
     Cubic,
     Quintic,
     Trapezoidal,
     ViaPoints,
-    numeric_ik,
+    _CASADI,
+    _NUMPY,
     point_to_point,
     rrr_ik,
-    rrr_ik_all,
     task_space_move,
-    within_limits,
 )
 
 Q0 = np.array([0.2, -0.5, 1.0])
 QF = np.array([1.4, 0.3, -0.6])
-
-
-@pytest.fixture(scope="module")
-def rrr():
-    return rrr_sym.load("rrr")
-
-
-@pytest.fixture(scope="module")
-def puma():
-    return rrr_sym.load("puma560")
 
 
 def all_moves():
@@ -57,50 +44,6 @@ def switch_times(move):
     if isinstance(move, Trapezoidal):
         ends += [move.t0 + move.blend_time, move.t0 + move.duration - move.blend_time]
     return ends
-
-
-def dh_origins(manifest, q):
-    """Origins of the base, frames 1..n and the tool point from the manifest's DH table (textbook DH)."""
-
-    def rot_z(a):
-        c, s = math.cos(a), math.sin(a)
-        return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
-
-    def rot_x(a):
-        c, s = math.cos(a), math.sin(a)
-        return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
-
-    def trans(x, y, z):
-        T = np.eye(4)
-        T[:3, 3] = x, y, z
-        return T
-
-    T = np.eye(4)
-    out = [T[:3, 3].copy()]
-    for joint, qi in zip(manifest["joints"], q):
-        theta, d = joint["theta"], joint["d"]
-        if joint["type"] == "revolute":
-            theta += qi
-        else:
-            d += qi
-        if manifest["convention"] == "standard":  # Rz(theta) Tz(d) Tx(a) Rx(alpha)
-            A = rot_z(theta) @ trans(0, 0, d) @ trans(joint["a"], 0, 0) @ rot_x(joint["alpha"])
-        else:  # modified (Craig): Rx(alpha) Tx(a) Rz(theta) Tz(d)
-            A = rot_x(joint["alpha"]) @ trans(joint["a"], 0, 0) @ rot_z(theta) @ trans(0, 0, d)
-        T = T @ A
-        out.append(T[:3, 3].copy())
-    out.append((T @ np.append(manifest["tool"]["xyz"], 1.0))[:3])
-    return np.array(out)
-
-
-def origins(model, q):
-    """frame_origins(q) when the model has it (checked against the DH reference), else the DH reference."""
-    ref = dh_origins(model.manifest, q)
-    if any(f["name"] == "frame_origins" for f in model.manifest["functions"]):
-        got = model.frame_origins(q)
-        np.testing.assert_allclose(got, ref, atol=1e-12)
-        return got
-    return ref
 
 
 # -- point-to-point: boundary conditions and textbook formulas ----------------------------------
@@ -316,6 +259,43 @@ def test_casadi_agrees_with_evaluate(move, sym):
         np.testing.assert_allclose(np.array(a).T, b, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("move", all_moves(), ids=lambda m: type(m).__name__)
+def test_numpy_and_casadi_agree_to_1e_14_everywhere(move):
+    # One formula per profile over two namespaces: the two must agree to rounding at every time, including the
+    # holds, the ends and the blend boundaries and their neighbouring floats on both sides.
+    edges = np.array(switch_times(move))
+    times = np.concatenate([
+        np.linspace(move.t0 - 0.5, move.t0 + move.duration + 0.5, 401),
+        edges, np.nextafter(edges, -np.inf), np.nextafter(edges, np.inf), edges - 1e-9, edges + 1e-9,
+        [move.t0 - 1e9, move.t0 + move.duration + 1e9],
+    ])
+    t = casadi.SX.sym("t")
+    f = casadi.Function("trajectory", [t], list(move.casadi(t)))
+    got = f.map(times.size)(times[None, :])
+    expected = move.evaluate(times)
+    for a, b in zip(got, expected):
+        # CasADi folds some constants of ViaPoints' polynomials: 5e-15 relative on an acceleration of 5.7
+        np.testing.assert_allclose(np.array(a).T, b, rtol=1e-14, atol=1e-14)
+
+
+def test_one_profile_formula_serves_both_namespaces():
+    # The profile functions themselves, fed the same u in both namespaces (the lift to joints aside).
+    from rrr_sym.trajectory import _cubic_profile, _lspb_profile, _quintic_profile
+
+    u = np.concatenate([np.linspace(-0.5, 2.5, 301), [0.0, 2.0, 2.0 / 3.0, 4.0 / 3.0]])
+    x = casadi.SX.sym("u")
+    for profile, args in ((_quintic_profile, (2.0,)), (_cubic_profile, (2.0,)),
+                          (_lspb_profile, (2.0, 2.0 / 3.0, 0.75, 1.125))):
+        numeric = profile(_NUMPY, u[:, None], *args)
+        f = casadi.Function("s", [x], list(profile(_CASADI, x, *args)))
+        symbolic = f.map(u.size)(u[None, :])
+        for a, b in zip(numeric, symbolic):
+            np.testing.assert_allclose(np.broadcast_to(a, (u.size, 1)).ravel(), np.array(b).ravel(), atol=1e-15)
+    # the LSPB arguments above are the 1.5x-mean-velocity profile of a 2 s move: s(T) = 1, s(T/2) = 1/2
+    s = _lspb_profile(_NUMPY, np.array([[2.0], [1.0]]), 2.0, 2.0 / 3.0, 0.75, 1.125)[0].ravel()
+    np.testing.assert_allclose(s, [1.0, 0.5], atol=1e-15)
+
+
 def test_casadi_trajectory_is_differentiable_in_t():
     move = Quintic(Q0, QF, 2.0)
     t = casadi.SX.sym("t")
@@ -344,7 +324,7 @@ def test_constant_when_q0_equals_qf(make):
     np.testing.assert_array_equal(np.array(f(0.7)[0]).ravel(), Q0)
 
 
-def test_point_to_point_kinds_and_limits():
+def test_point_to_point_profiles_and_limits():
     assert isinstance(point_to_point("quintic", Q0, QF, 2.0), Quintic)
     assert isinstance(point_to_point("cubic", Q0, QF, 2.0), Cubic)
     assert isinstance(point_to_point("trapezoidal", Q0, QF, 2.0, t0=1.0), Trapezoidal)
@@ -354,8 +334,6 @@ def test_point_to_point_kinds_and_limits():
     quick = point_to_point("quintic", Q0, QF, qd_max=1.0, qdd_max=2.0)
     D = np.abs(QF - Q0).max()
     assert quick.duration == pytest.approx(max(15 / 8 * D, math.sqrt(10 / math.sqrt(3) * D / 2.0)), rel=1e-14)
-    with pytest.raises(ValueError, match=r"unknown kind 'linear'; expected one of quintic, cubic, trapezoidal"):
-        point_to_point("linear", Q0, QF, 1.0)
     with pytest.raises(ValueError, match=r"point_to_point\('cubic'\): q\[2\] exceeds qd_max\[2\] = 0.1"):
         point_to_point("cubic", Q0, QF, 1.0, qd_max=0.1)
     with pytest.raises(ValueError, match=r"unknown keyword 'v_max'"):
@@ -366,33 +344,72 @@ def test_point_to_point_kinds_and_limits():
 
 # -- error paths ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("call, message", [
-    (lambda: Quintic(Q0, QF, 0.0), r"Quintic: duration must be > 0 when q0 != qf, got 0.0"),
-    (lambda: Quintic(Q0, QF, -1.0), r"Quintic: duration must be > 0 when q0 != qf, got -1.0"),
-    (lambda: Quintic(Q0, Q0, -1.0), r"Quintic: duration must be >= 0, got -1.0"),
-    (lambda: Cubic(Q0, QF, math.inf), r"Cubic: duration must be finite"),
-    (lambda: Cubic(Q0, QF[:2], 1.0), r"Cubic: q0 and qf must have the same length .* got 3 and 2"),
-    (lambda: Quintic([0.0, math.nan], [1.0, 1.0], 1.0), r"Quintic: q0 must be finite, got q0\[1\] = nan"),
-    (lambda: Quintic(np.eye(2), np.eye(2), 1.0), r"Quintic: q0 must be a 1-D array .* got shape \(2, 2\)"),
-    (lambda: Quintic(Q0, QF, 1.0, t0=math.nan), r"Quintic: t0 must be finite"),
-    (lambda: Quintic(Q0, QF, "long"), r"Quintic: duration must be a number, got 'long'"),
+    (lambda: Quintic(Q0, QF, 0.0), r"^Quintic: duration: expected a value > 0 s when q0 != qf, got 0$"),
+    (lambda: Quintic(Q0, QF, -1.0), r"^Quintic: duration: expected a value > 0 s when q0 != qf, got -1$"),
+    (lambda: Quintic(Q0, Q0, -1.0), r"^Quintic: duration: expected a value >= 0 s, got -1$"),
+    (lambda: Cubic(Q0, QF, math.inf), r"^Cubic: duration: expected a finite number, got inf$"),
+    (lambda: Cubic(Q0, QF, math.nan), r"^Cubic: duration: expected a finite number, got nan$"),
+    (lambda: Cubic(Q0, QF, 10**400), r"^Cubic: duration: expected a finite number, got an integer of 401 digits$"),
+    (lambda: Cubic(Q0, QF, True), r"^Cubic: duration: expected a number, got True$"),
+    (lambda: Cubic(Q0, QF, 1 + 2j), r"^Cubic: duration: expected a number, got \(1\+2j\)$"),
+    (lambda: Cubic(Q0, QF[:2], 1.0), r"^Cubic: q0 and qf must have the same length .* got 3 and 2$"),
+    (lambda: Quintic([0.0, math.nan], [1.0, 1.0], 1.0), r"^Quintic: q0: expected finite values, got nan at index 1$"),
+    (lambda: Quintic(np.eye(2), np.eye(2), 1.0), r"^Quintic: q0: expected joint values, shape \(n,\) .*shape \(2, 2\)$"),
+    (lambda: Quintic(0.5, 1.0, 1.0), r"^Quintic: q0: expected joint values, shape \(n,\) .*got a scalar 0.5$"),
+    (lambda: Quintic([], [], 1.0), r"^Quintic: q0: expected joint values, shape \(n,\) with n >= 1, got shape \(0,\)$"),
+    (lambda: Quintic(Q0, [1.0, 2.0, 3.0j], 1.0), r"^Quintic: qf: expected real numbers"),
+    (lambda: Quintic(Q0, ["1", "2", "3"], 1.0), r"^Quintic: qf: expected numbers"),
+    (lambda: Quintic(Q0, "1 2 3", 1.0), r"^Quintic: qf: expected .*got the string '1 2 3'$"),
+    (lambda: Quintic(Q0, [[1.0], [2.0, 3.0]], 1.0), r"^Quintic: qf: expected .*ragged"),
+    (lambda: Quintic(Q0, [True, False, True], 1.0), r"^Quintic: qf: expected numbers .*got booleans$"),
+    (lambda: Quintic([1e308, 0.0, 0.0], [-1e308, 0.0, 0.0], 1.0), r"^Quintic: qf - q0 overflows at joint 0"),
+    (lambda: Quintic(Q0, QF, 1e-200),
+     r"^Quintic: duration: 1e-200 s for a move of 1.6 gives a peak velocity of 3e\+200 and a peak acceleration of "
+     r"inf; expected a duration for which both are finite numbers$"),
+    (lambda: Cubic(Q0, QF, 1e-160), r"^Cubic: duration: 1e-160 s .*peak acceleration of inf"),
+    (lambda: Trapezoidal(Q0, QF, 1e-170), r"^Trapezoidal: duration: 1e-170 s .*peak acceleration of inf"),
+    (lambda: Trapezoidal(Q0, QF, qd_max=5e-324, qdd_max=1.0), r"^Trapezoidal: duration: inf s"),
+    (lambda: Quintic(Q0, QF, 1.0, t0=math.nan), r"^Quintic: t0: expected a finite number, got nan$"),
+    (lambda: Quintic(Q0, QF, 1.0, t0="0"), r"^Quintic: t0: expected a number, got '0'$"),
+    (lambda: Quintic(Q0, QF, "long"), r"^Quintic: duration: expected a number, got 'long'$"),
     (lambda: Trapezoidal(Q0, QF), r"give a duration, or both qd_max and qdd_max .*; qd_max and qdd_max missing"),
     (lambda: Trapezoidal(Q0, QF, qd_max=1.0), r"qdd_max missing"),
-    (lambda: Trapezoidal(Q0, QF, 1.0, qd_max=-1.0), r"qd_max must be positive and finite, got qd_max\[0\] = -1"),
-    (lambda: Trapezoidal(Q0, QF, 1.0, qd_max=[1.0, 2.0]), r"qd_max must be a scalar or have shape \(3,\)"),
+    (lambda: Trapezoidal(Q0, QF, 1.0, qd_max=-1.0), r"^Trapezoidal: qd_max\[0\]: expected a value > 0, got -1$"),
+    (lambda: Trapezoidal(Q0, QF, 1.0, qd_max=[1.0, 0.0, 1.0]),
+     r"^Trapezoidal: qd_max\[1\]: expected a value > 0, got 0$"),
+    (lambda: Trapezoidal(Q0, QF, 1.0, qdd_max=math.nan), r"^Trapezoidal: qdd_max: expected finite values, got nan"),
+    (lambda: Trapezoidal(Q0, QF, 1.0, qd_max=[1.0, 2.0]),
+     r"^Trapezoidal: qd_max: expected 3 numbers \(or one for all\), got 2 values$"),
     # every joint exceeds it; the message names the worst, q[2] (distance 1.6: 4.5 * 1.6 / 1^2 = 7.2)
     (lambda: Trapezoidal(Q0, QF, 1.0, qdd_max=0.1),
      r"q\[2\] exceeds qdd_max\[2\] = 0.1: its peak acceleration 7.2 is 7.1 .* 8.48529 s$"),
-    (lambda: ViaPoints([Q0], [0.0]), r"points must have shape \(K, n\) with K >= 2"),
-    (lambda: ViaPoints([Q0, QF], [0.0, 1.0, 2.0]), r"times must have shape \(2,\), one per point"),
+    (lambda: ViaPoints([Q0], [0.0]), r"^ViaPoints: points: expected poses, shape \(K, n\) with K >= 2, got shape \(1, 3\)$"),
+    (lambda: ViaPoints([Q0, QF], [0.0, 1.0, 2.0]), r"^ViaPoints: times: expected 2 numbers, got 3 values$"),
     (lambda: ViaPoints([Q0, QF, Q0], [0.0, 1.0, 1.0]),
      r"strictly increasing; times\[2\] = 1.0 is not after times\[1\]"),
     (lambda: ViaPoints([Q0, QF], [1.0, 0.0]), r"strictly increasing"),
-    (lambda: ViaPoints([Q0, QF], [0.0, math.inf]), r"times must be finite"),
-    (lambda: ViaPoints([Q0, [0, math.inf, 0]], [0.0, 1.0]), r"points must be finite, got points\[1, 1\] = inf"),
-    (lambda: Quintic(Q0, QF, 1.0).evaluate(np.ones((2, 2))), r"t must be a number or a 1-D array"),
-    (lambda: Quintic(Q0, QF, 1.0).evaluate(math.nan), r"t must not be NaN"),
+    (lambda: ViaPoints([Q0, QF], [0.0, math.inf]), r"^ViaPoints: times: expected finite values, got inf at index 1$"),
+    (lambda: ViaPoints([Q0, [0, math.inf, 0]], [0.0, 1.0]),
+     r"^ViaPoints: points: expected finite values, got inf at state 1, joint 1$"),
+    (lambda: ViaPoints([Q0, QF], ["0", "1"]), r"^ViaPoints: times: expected numbers"),
+    (lambda: ViaPoints([[0.0], [1.0, 2.0]], [0.0, 1.0]), r"^ViaPoints: points: expected poses.*ragged"),
+    (lambda: ViaPoints([Q0, QF], [0.0, 1e-170]),
+     r"^ViaPoints: times: the segment from times\[0\] = 0 to times\[1\] = 1e-170 s is too short for its poses"),
+    (lambda: Quintic(Q0, QF, 1.0).evaluate(np.ones((2, 2))),
+     r"^t: expected a number or a 1-D array of times, shape \(N,\), got shape \(2, 2\)$"),
+    (lambda: Quintic(Q0, QF, 1.0).evaluate(math.nan), r"^t: expected times that are not NaN, got NaN at index 0$"),
+    (lambda: Quintic(Q0, QF, 1.0).evaluate([0.0, 1.0, math.nan]), r"NaN at index 2$"),
+    (lambda: Quintic(Q0, QF, 1.0).evaluate("0.5"), r"^t: expected .*got the string '0.5'$"),
+    (lambda: Quintic(Q0, QF, 1.0).evaluate(0.5j), r"^t: expected real numbers"),
+    (lambda: Quintic(Q0, QF, 1.0).evaluate([True]), r"^t: expected numbers .*got booleans$"),
     (lambda: Quintic(Q0, QF, 1.0).casadi(casadi.SX.sym("t", 2)),
-     r"t must be a CasADi scalar \(1 x 1\), got shape 2 x 1"),
+     r"^t: expected a CasADi scalar \(1 x 1\), got shape 2 x 1$"),
+    (lambda: Quintic(Q0, QF, 1.0).casadi(math.nan), r"^t: expected a finite number, got nan$"),
+    (lambda: Quintic(Q0, QF, 1.0).casadi(casadi.DM(math.inf)), r"^t: expected a finite number, got inf$"),
+    (lambda: point_to_point("linear", Q0, QF, 1.0),
+     r"^point_to_point: profile: expected one of quintic, cubic, trapezoidal, got 'linear'$"),
+    (lambda: point_to_point(None, Q0, QF, 1.0), r"^point_to_point: profile: expected one of .*, got None$"),
+    (lambda: point_to_point("cubic", Q0, QF, 1.0, qd_max="fast"), r"^point_to_point\('cubic'\): qd_max: expected"),
 ])
 def test_errors(call, message):
     with pytest.raises(ValueError, match=message):
@@ -407,158 +424,47 @@ def test_frozen():
         move.q0[0] = 5.0  # read-only arrays
 
 
-# -- inverse kinematics -----------------------------------------------------------------------------
-def reachable_targets(model, rng, count):
-    """Tool points of random poses away from the base axis and the workspace edges (sin q3 not tiny)."""
-    out = []
-    while len(out) < count:
-        q = rng.uniform(-3.0, 3.0, 3)
-        p = model.tool_pose(q)[:3, 3]
-        if abs(math.sin(q[2])) > 0.05 and math.hypot(p[0], p[1]) > 0.02:
-            out.append(p)
-    return out
-
-
-def test_ik_all_branches_reach_random_targets(rrr):
-    rng = np.random.default_rng(7)
-    for target in reachable_targets(rrr, rng, 40):
-        solutions = rrr_ik_all(rrr, target)
-        assert set(solutions) == {("front", "up"), ("front", "down"), ("back", "up"), ("back", "down")}
-        for key, q in solutions.items():
-            assert q.shape == (3,) and np.all(np.abs(q) <= math.pi)
-            np.testing.assert_allclose(rrr.tool_pose(q)[:3, 3], target, rtol=0, atol=1e-10, err_msg=str(key))
-            np.testing.assert_allclose(dh_origins(rrr.manifest, q)[-1], target, atol=1e-10)
-            np.testing.assert_array_equal(q, rrr_ik(rrr, target, *key))
-        qs = list(solutions.values())
-        for i in range(4):
-            for j in range(i + 1, 4):
-                gap = np.abs(np.angle(np.exp(1j * (qs[i] - qs[j])))).max()
-                assert gap > 1e-3, "two branches coincide"
-
-
-def test_elbow_up_is_above_the_shoulder_tool_line(rrr):
-    rng = np.random.default_rng(8)
-    for target in reachable_targets(rrr, rng, 40):
-        for shoulder in ("front", "back"):
-            up, down = rrr_ik(rrr, target, shoulder, "up"), rrr_ik(rrr, target, shoulder, "down")
-            o_up, o_down = origins(rrr, up), origins(rrr, down)
-            shoulder_pt, elbow_up, elbow_down = o_up[1], o_up[2], o_down[2]
-            assert elbow_up[2] > elbow_down[2]
-            # above the line: higher than the line's point with the elbow's horizontal distance from the shoulder
-            h = lambda p: math.hypot(*(p - shoulder_pt)[:2]) * np.sign(np.dot((p - shoulder_pt)[:2], target[:2]))
-            h_tool, z_tool = h(target), target[2] - shoulder_pt[2]
-            for elbow, above in ((elbow_up, True), (elbow_down, False)):
-                z_line = z_tool * h(elbow) / h_tool
-                assert (elbow[2] - shoulder_pt[2] > z_line) == above
-            # the docstring's sign rule for the seed arm
-            assert (up[2] <= 0) == (shoulder == "front") and (down[2] >= 0) == (shoulder == "front")
-
-
-def test_seed_arm_home_pose(rrr):
-    np.testing.assert_allclose(rrr.tool_pose(np.zeros(3))[:3, 3], [0.55, 0.0, 0.21], atol=1e-15)
-    for elbow in ("up", "down"):
-        q = rrr_ik(rrr, [0.55, 0.0, 0.21], "front", elbow)
-        np.testing.assert_allclose(q, 0.0, atol=1e-6)  # full stretch: the IK is ill-conditioned only in q3
-        np.testing.assert_allclose(rrr.tool_pose(q)[:3, 3], [0.55, 0.0, 0.21], atol=1e-12)
-
-
-def test_ik_on_the_base_axis_picks_q1_zero(rrr):
-    target = [0.0, 0.0, 0.45]
-    q = rrr_ik(rrr, target, "front", "up")
-    assert q[0] == 0.0
-    assert abs(rrr_ik(rrr, target, "back", "up")[0]) == pytest.approx(math.pi)
-    for q in rrr_ik_all(rrr, target).values():
-        np.testing.assert_allclose(rrr.tool_pose(q)[:3, 3], target, atol=1e-12)
-
-
-@pytest.mark.parametrize("target, distance", [([1.0, 0.0, 0.21], "1"), ([0.01, 0.0, 0.21], "0.01"),
-                                              ([0.0, 0.0, 0.9], "0.69")])
-def test_ik_out_of_reach(rrr, target, distance):
-    with pytest.raises(ValueError, match=rf"target \(.*\) is out of reach: its distance from the shoulder is "
-                                         rf"{distance} m, the arm reaches from 0.05 to 0.55 m"):
-        rrr_ik(rrr, target)
-
-
-def test_ik_rejects_other_structures(rrr, puma):
-    with pytest.raises(ValueError, match=r"'puma560' does not have .*: it has 6 joints, expected 3; use numeric_ik"):
-        rrr_ik(puma, [0.5, 0.0, 0.5])
-    manifest = dict(rrr.manifest)
-    manifest["joints"] = [dict(j) for j in rrr.manifest["joints"]]
-    manifest["joints"][1]["alpha"] = 0.1
-    fake = types.SimpleNamespace(manifest=manifest)
-    with pytest.raises(ValueError, match=r"alpha2 = 0.1, expected 0; use numeric_ik"):
-        rrr_ik(fake, [0.3, 0.0, 0.3])
-    manifest["joints"][1]["alpha"] = 0.0
-    manifest["tool"] = {"xyz": [0.05, 0.02, 0.0]}
-    with pytest.raises(ValueError, match=r"tool y = 0.02, expected 0"):
-        rrr_ik(fake, [0.3, 0.0, 0.3])
-    dh = ("a", "alpha", "d", "theta")
-    manifest["joints"] = [{k: v for k, v in j.items() if k not in dh} for j in manifest["joints"]]  # an old manifest
-    with pytest.raises(ValueError, match=r"no DH table .*regenerate the model folder with `make derive`"):
-        rrr_ik(fake, [0.3, 0.0, 0.3])
-    with pytest.raises(ValueError, match=r"shoulder must be one of front, back, got 'left'"):
-        rrr_ik(rrr, [0.3, 0.0, 0.3], shoulder="left")
-    with pytest.raises(ValueError, match=r"elbow must be one of up, down, got 'high'"):
-        rrr_ik(rrr, [0.3, 0.0, 0.3], elbow="high")
-    with pytest.raises(ValueError, match=r"rrr_ik: xyz must have length 3, got length 2"):
-        rrr_ik(rrr, [0.3, 0.0])
-
-
-def test_numeric_ik_rrr_and_puma(rrr, puma):
-    rng = np.random.default_rng(9)
-    for model in (rrr, puma):
-        for _ in range(5):
-            q_true = rng.uniform(-1.0, 1.0, model.n)
-            target = model.tool_pose(q_true)[:3, 3]
-            q = numeric_ik(model, target, q0=q_true + rng.uniform(-0.2, 0.2, model.n))
-            assert np.linalg.norm(model.tool_pose(q)[:3, 3] - target) < 1e-9
-    target = [0.3, 0.1, 0.4]
-    q = numeric_ik(rrr, target)  # default start
-    assert np.linalg.norm(rrr.tool_pose(q)[:3, 3] - target) < 1e-9
-    with pytest.raises(ValueError, match=r"numeric_ik: did not converge to \(2, 0, 0\): residual 1.4\d m after "
-                                         r"\d+ iterations .*the target may be out of reach"):
-        numeric_ik(rrr, [2.0, 0.0, 0.0])
-    with pytest.raises(ValueError, match=r"numeric_ik: q0 must have length 6, got length 3"):
-        numeric_ik(puma, target, q0=[0.0, 0.0, 0.0])
-    with pytest.raises(ValueError, match=r"numeric_ik: tol must be > 0"):
-        numeric_ik(rrr, target, tol=0.0)
-    with pytest.raises(ValueError, match=r"numeric_ik: damping must be >= 0"):
-        numeric_ik(rrr, target, damping=-1.0)
-    with pytest.raises(ValueError, match=r"numeric_ik: max_iter must be a positive integer, got 0"):
-        numeric_ik(rrr, target, max_iter=0)
-    with pytest.raises(ValueError, match=r"numeric_ik: xyz must be finite"):
-        numeric_ik(rrr, [0.3, math.nan, 0.1])
-
-
-def test_within_limits(rrr, puma):
-    assert within_limits(rrr, [0.0, 0.0, 0.0])
-    assert not within_limits(rrr, [math.pi, 0.0, 0.0])  # the seed arm's limits are +-3.14159
-    np.testing.assert_array_equal(within_limits(puma, [np.zeros(6), np.full(6, 3.0)]), [True, False])
-    with pytest.raises(ValueError, match=r"within_limits: q must have shape \(3,\) or \(N, 3\)"):
-        within_limits(rrr, [0.0, 0.0])
-
-
-def test_task_space_move(rrr, puma):
+def test_task_space_move(rrr, puma560):
     start, target = [0.55, 0.0, 0.21], [0.2, 0.25, 0.35]
-    move = task_space_move(rrr, start, target, 2.0, kind="trapezoidal", shoulder="front", elbow="down")
+    move = task_space_move(rrr, start, target, 2.0, profile="trapezoidal", shoulder="front", elbow="down")
     assert isinstance(move, Trapezoidal)
-    np.testing.assert_allclose(move.qf, rrr_ik(rrr, target, "front", "down"), atol=0)
+    np.testing.assert_allclose(move.qf, rrr_ik(rrr, target, "front", "down").q, atol=0)
     for when, where in ((0.0, start), (2.0, target)):
         np.testing.assert_allclose(rrr.tool_pose(move.evaluate(when)[0])[:3, 3], where, atol=1e-10)
-    quick = task_space_move(rrr, start, target, kind="quintic", qd_max=rrr.qd_max, qdd_max=5.0)
+    quick = task_space_move(rrr, start, target, profile="quintic", qd_max=rrr.qd_max, qdd_max=5.0)
     assert np.abs(quick.evaluate(np.linspace(0, quick.duration, 501))[1]).max() <= rrr.qd_max.max() * (1 + 1e-12)
     q_home = np.array([0.1, 0.8, -1.2, 0.2, 0.4, 0.1])
-    a, b = puma.tool_pose(q_home)[:3, 3], puma.tool_pose(q_home + 0.1)[:3, 3]
-    move = task_space_move(puma, a, b, 1.5, q_guess=q_home + 0.05)
+    a, b = puma560.tool_pose(q_home)[:3, 3], puma560.tool_pose(q_home + 0.1)[:3, 3]
+    move = task_space_move(puma560, a, b, 1.5, q_guess=q_home + 0.05)
     assert isinstance(move, Quintic)
     for when, where in ((0.0, a), (1.5, b)):
-        np.testing.assert_allclose(puma.tool_pose(move.evaluate(when)[0])[:3, 3], where, atol=1e-9)
-    with pytest.raises(ValueError, match=r"task_space_move: unknown kind 'jerk'"):
-        task_space_move(rrr, start, target, 1.0, kind="jerk")
-    with pytest.raises(ValueError, match=r"out of reach"):
-        task_space_move(rrr, start, [1.0, 0.0, 0.0], 1.0)
+        np.testing.assert_allclose(puma560.tool_pose(move.evaluate(when)[0])[:3, 3], where, atol=1e-9)
 
 
-def test_runtime_does_not_import_sympy():
-    code = "import sys, rrr_sym.trajectory; sys.exit('sympy' in sys.modules)"
-    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+@pytest.mark.parametrize("args, kwargs, message", [
+    ((1.0,), dict(profile="jerk"),
+     r"task_space_move: profile: expected one of quintic, cubic, trapezoidal, got 'jerk'"),
+    ((1.0,), dict(shoulder="left"), r"task_space_move: shoulder: expected one of front, back, got 'left'"),
+    ((1.0,), dict(elbow=1), r"task_space_move: elbow: expected one of up, down, got 1"),
+    ((1.0,), dict(target_xyz=[1.0, 0.0, math.nan]), r"task_space_move: target_xyz: expected finite values"),
+    ((1.0,), dict(start_xyz=[0.5, 0.0]), r"task_space_move: start_xyz: expected 3 numbers, got 2 values"),
+    ((1.0,), dict(target_xyz=[1.0, 0.0, 0.0]),
+     r"^task_space_move: target_xyz: no inverse-kinematics solution: target \(1, 0, 0\) is out of reach: "
+     r"its distance from the shoulder is 1.02\d* m, the arm reaches from 0.05 to 0.55 m$"),
+    ((1.0,), dict(start_xyz=[0.0, 0.0, 0.9]), r"^task_space_move: start_xyz: no inverse-kinematics solution: "
+                                              r"target \(0, 0, 0.9\) is out of reach"),
+    ((math.nan,), {}, r"task_space_move: duration|duration: expected a finite number, got nan"),
+])
+def test_task_space_move_errors(rrr, args, kwargs, message):
+    call = dict(start_xyz=[0.55, 0.0, 0.21], target_xyz=[0.2, 0.25, 0.35]) | kwargs
+    with pytest.raises(ValueError, match=message):
+        task_space_move(rrr, call.pop("start_xyz"), call.pop("target_xyz"), *args, **call)
+
+
+def test_task_space_move_numeric_ik_failure_names_the_point(puma560):
+    with pytest.raises(ValueError, match=r"^task_space_move: target_xyz: no inverse-kinematics solution: did not "
+                                         r"converge to \(5, 0, 0\): residual .* m after \d+ iterations"):
+        task_space_move(puma560, puma560.tool_pose(np.full(6, 0.3))[:3, 3], [5.0, 0.0, 0.0], 1.0,
+                        q_guess=np.full(6, 0.3))
+    with pytest.raises(ValueError, match=r"task_space_move: q_guess: expected 6 numbers, got 3 values"):
+        task_space_move(puma560, [0.5, 0.1, 0.4], [0.5, 0.1, 0.3], 1.0, q_guess=[0.0, 0.0, 0.0])

@@ -30,6 +30,7 @@ from here too, since `task_space_move` builds on them.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
@@ -81,8 +82,8 @@ def _joint_vector(value, name: str) -> np.ndarray:
     """Joint values of shape (n,), n taken from ``value`` itself: finite float64, read-only."""
     expected = "joint values, shape (n,) with n >= 1"
     a = _inputs._float_array(value, name, expected)
-    if a.ndim != 1 or a.size == 0:
-        found = "a scalar" if a.ndim == 0 else f"shape {a.shape}"
+    if np.ndim(value) == 0 or a.ndim != 1 or a.size == 0:  # _float_array makes a scalar shape (1,)
+        found = f"a scalar {_inputs.describe(value)}" if np.ndim(value) == 0 else f"shape {a.shape}"
         raise ValueError(f"{name}: expected {expected}, got {found}")
     return _readonly(np.array(_inputs.vector(a, a.shape[0], name)))  # a copy: never freeze the caller's array
 
@@ -94,7 +95,8 @@ def _endpoints(q0, qf, who: str):
         raise ValueError(
             f"{who}: q0 and qf must have the same length (one value per joint), got {q0.shape[0]} and {qf.shape[0]}"
         )
-    delta = qf - q0
+    with np.errstate(over="ignore"):
+        delta = qf - q0
     bad = np.flatnonzero(~np.isfinite(delta))
     if bad.size:
         j = int(bad[0])
@@ -104,9 +106,9 @@ def _endpoints(q0, qf, who: str):
 
 
 def _duration(value, moves: bool, who: str) -> float:
-    T = _inputs.number(value, f"{who}: duration", lo=0.0, unit="s")
-    if moves and T == 0.0:
-        raise ValueError(f"{who}: duration: expected a value > 0 s when q0 != qf, got 0")
+    T = _inputs.number(value, f"{who}: duration", lo=None if moves else 0.0, unit="s")
+    if moves and T <= 0.0:
+        raise ValueError(f"{who}: duration: expected a value > 0 s when q0 != qf, got {T:g}")
     return T
 
 
@@ -115,9 +117,10 @@ def _check_scale(who: str, D, T: float, v: float, a: float) -> None:
 
     ``v`` and ``a`` are the peaks of ds/dt and d2s/dt2 of the normalised
     profile; a duration of 1e-200 s gives a = 1e400: inf, and NaN at the ends.
+    The profiles divide by T * T, which must not be a subnormal number either.
     """
     peak = float(np.max(np.abs(D)))
-    if not (math.isfinite(T) and math.isfinite(v * peak) and math.isfinite(a * peak)):
+    if not (math.isfinite(T) and math.isfinite(v * peak) and math.isfinite(a * peak)) or T * T < sys.float_info.min:
         raise ValueError(
             f"{who}: duration: {T:g} s for a move of {peak:g} gives a peak velocity of {v * peak:g} and a peak "
             f"acceleration of {a * peak:g}; expected a duration for which both are finite numbers"
@@ -183,10 +186,10 @@ def _times(t):
     a = _inputs._float_array(t, "t", expected)
     if a.ndim > 1:
         raise ValueError(f"t: expected {expected}, got shape {a.shape}")
-    nan = np.flatnonzero(np.isnan(a.reshape(-1)))
+    nan = np.flatnonzero(np.isnan(a))
     if nan.size:
         raise ValueError(f"t: expected times that are not NaN, got NaN at index {nan[0]}")
-    return a.reshape(-1), a.ndim == 0
+    return a.reshape(-1), np.ndim(t) == 0  # _float_array makes a scalar shape (1,): ask t itself
 
 
 def _symbolic_time(t):
@@ -362,7 +365,7 @@ class Quintic(_Profiled):
         T = _duration(self.duration, self._moves, "Quintic")
         object.__setattr__(self, "duration", T)
         if self._moves:
-            _check_scale("Quintic", self._delta, T, _QUINTIC_PEAKS[0] / T, _QUINTIC_PEAKS[1] / (T * T))
+            _check_scale("Quintic", self._delta, T, _QUINTIC_PEAKS[0] / T, _QUINTIC_PEAKS[1] / T / T)
 
     def _profile(self, ops, u):
         return _quintic_profile(ops, u, self.duration)
@@ -402,7 +405,7 @@ class Cubic(_Profiled):
         T = _duration(self.duration, self._moves, "Cubic")
         object.__setattr__(self, "duration", T)
         if self._moves:
-            _check_scale("Cubic", self._delta, T, _CUBIC_PEAKS[0] / T, _CUBIC_PEAKS[1] / (T * T))
+            _check_scale("Cubic", self._delta, T, _CUBIC_PEAKS[0] / T, _CUBIC_PEAKS[1] / T / T)
 
     def _profile(self, ops, u):
         return _cubic_profile(ops, u, self.duration)
