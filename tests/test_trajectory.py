@@ -274,8 +274,9 @@ def test_numpy_and_casadi_agree_to_1e_14_everywhere(move):
     got = f.map(times.size)(times[None, :])
     expected = move.evaluate(times)
     for a, b in zip(got, expected):
-        # CasADi folds some constants of ViaPoints' polynomials: 5e-15 relative on an acceleration of 5.7
-        np.testing.assert_allclose(np.array(a).T, b, rtol=1e-14, atol=1e-14)
+        # 1e-14 of the quantity's size: CasADi folds some constants of ViaPoints' polynomials, which moves
+        # their accelerations (up to 6 here) by a few ulps
+        np.testing.assert_allclose(np.array(a).T, b, rtol=0, atol=1e-14 * max(1.0, np.abs(b).max()))
 
 
 def test_one_profile_formula_serves_both_namespaces():
