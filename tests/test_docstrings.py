@@ -1,0 +1,96 @@
+"""Every public function and class of the trajectory, IK and control modules documents each of its parameters.
+
+In the manner of python-control's ``control/tests/docstrings_test.py``: the
+signature is the truth, the numpydoc ``Parameters`` section must name every
+argument (``*args``/``**kwargs`` by their starred names) and nothing else.
+"""
+from __future__ import annotations
+
+import inspect
+import re
+
+import pytest
+
+import rrr_sym.control
+import rrr_sym.ik
+import rrr_sym.trajectory
+
+MODULES = (rrr_sym.trajectory, rrr_sym.ik, rrr_sym.control)
+HEADER = re.compile(r"^(?P<indent> *)(?P<title>[A-Z][A-Za-z ]+)\n(?P=indent)-{3,}\n", re.MULTILINE)
+
+
+def sections(doc: str) -> dict:
+    """numpydoc section title -> its text."""
+    doc = inspect.cleandoc(doc or "")
+    found = list(HEADER.finditer(doc))
+    return {m["title"]: doc[m.end(): found[i + 1].start() if i + 1 < len(found) else len(doc)]
+            for i, m in enumerate(found)}
+
+
+def documented(text: str) -> set:
+    """The names a Parameters (or Attributes) section documents: ``name : type`` or ``a, b : type`` lines."""
+    names = set()
+    for line in text.splitlines():
+        m = re.match(r"^(\*{0,2}\w+(?:, \*{0,2}\w+)*)\s*(?::|$)", line)
+        if m:
+            names.update(m.group(1).split(", "))
+    return names
+
+
+def expected(signature: inspect.Signature) -> set:
+    names = set()
+    for p in signature.parameters.values():
+        if p.name in ("self", "cls"):
+            continue
+        star = {inspect.Parameter.VAR_POSITIONAL: "*", inspect.Parameter.VAR_KEYWORD: "**"}.get(p.kind, "")
+        names.add(star + p.name)
+    return names
+
+
+def public_callables():
+    """(label, callable, docstring sections to read) for every public function, class and method."""
+    out = []
+    for module in MODULES:
+        for name in module.__all__:
+            obj = getattr(module, name)
+            if getattr(obj, "__module__", None) != module.__name__:
+                continue  # a constant, or re-exported from the module that defines it (checked there)
+            if inspect.isclass(obj):
+                out.append((f"{module.__name__}.{name}", obj, ("Parameters", "Attributes")))
+                for meth_name, meth in inspect.getmembers(obj, inspect.isfunction):
+                    if not meth_name.startswith("_"):
+                        out.append((f"{module.__name__}.{name}.{meth_name}", meth, ("Parameters",)))
+                for meth_name, meth in inspect.getmembers(obj, inspect.ismethod):  # classmethods
+                    if not meth_name.startswith("_"):
+                        out.append((f"{module.__name__}.{name}.{meth_name}", meth, ("Parameters",)))
+            elif inspect.isfunction(obj):
+                out.append((f"{module.__name__}.{name}", obj, ("Parameters",)))
+    return out
+
+
+CALLABLES = public_callables()
+
+
+def test_the_walk_finds_the_api():
+    labels = {label for label, _, _ in CALLABLES}
+    for label in ("rrr_sym.trajectory.Quintic", "rrr_sym.trajectory.Quintic.evaluate", "rrr_sym.trajectory.task_space_move",
+                  "rrr_sym.ik.numeric_ik", "rrr_sym.ik.IKSolution.q_or_raise", "rrr_sym.control.Gains.for_joints",
+                  "rrr_sym.control.control_law"):
+        assert label in labels
+    # the parser reads what the project writes
+    doc = "Summary.\n\nParameters\n----------\nq0, qf : array_like\n    Poses.\n**limits\n    Limits.\n\nReturns\n-------\nx : int\n"
+    assert documented(sections(doc)["Parameters"]) == {"q0", "qf", "**limits"}
+
+
+@pytest.mark.parametrize("label, obj, titles", CALLABLES, ids=[c[0] for c in CALLABLES])
+def test_every_parameter_is_documented(label, obj, titles):
+    want = expected(inspect.signature(obj))
+    if not want:
+        return
+    parts = sections(obj.__doc__)
+    have = set().union(*(documented(parts.get(t, "")) for t in titles))
+    missing = sorted(want - have)
+    assert not missing, f"{label}: parameters not documented: {', '.join(missing)}"
+    if "Parameters" in parts:  # and nothing documented that the signature does not take
+        extra = sorted(documented(parts["Parameters"]) - want)
+        assert not extra, f"{label}: documents parameters it does not take: {', '.join(extra)}"
