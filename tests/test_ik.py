@@ -270,3 +270,11 @@ def test_ik_is_importable_from_trajectory():
     # task_space_move and the CLIs import them from there
     for name in ("IKSolution", "rrr_ik", "rrr_ik_all", "numeric_ik", "within_limits"):
         assert getattr(rrr_sym.trajectory, name) is getattr(rrr_sym.ik, name)
+
+
+@pytest.mark.parametrize("target", [[1e300, 0.0, 0.0], [1e308, -1e308, 0.0]])
+def test_absurdly_far_targets_fail_with_their_true_distance(rrr, puma560, target):
+    distance = math.hypot(*target)  # 1.4e308 is still a float; its square is not
+    for solution in (rrr_ik(rrr, target), numeric_ik(rrr, target), numeric_ik(puma560, target)):
+        assert not solution.success and np.isfinite(solution.q).all()
+        assert solution.residual == pytest.approx(distance, rel=1e-12)

@@ -91,8 +91,13 @@ def _solution(model, target, q, success, iterations, reason="", residual=None):
     q = np.array(q, dtype=float)
     q.setflags(write=False)
     if residual is None:
-        residual = float(np.linalg.norm(model.tool_pose(q)[:3, 3] - target))
+        residual = _distance(target - model.tool_pose(q)[:3, 3])
     return IKSolution(q, bool(success), int(iterations), residual, reason)
+
+
+def _distance(e) -> float:
+    """|e| without overflow: math.hypot scales, so a target 1e300 m away is 1e300 m away, not inf."""
+    return math.hypot(*(float(x) for x in e))
 
 
 def _point(target) -> str:
@@ -357,23 +362,25 @@ def numeric_ik(model, xyz, q0=None, tol: float = 1e-10, max_iter: int = 200, dam
     damping = _inputs.number(damping, "numeric_ik: damping", lo=0.0, unit="m")
     lam2 = damping * damping
     e = target - model.tool_pose(q)[:3, 3]
-    err = float(np.linalg.norm(e))
+    err = _distance(e)
     iterations = 0
     stuck = False
     while err > tol and iterations < max_iter:
         iterations += 1
         J = model.jacobian(q)[:3]
         try:
-            dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(3), e)
+            with np.errstate(over="ignore", invalid="ignore"):  # an absurdly far target: caught below
+                dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(3), e)
         except np.linalg.LinAlgError:  # damping = 0 at a singular pose
             stuck = True
             break
         for _ in range(30):
             q_new = q + dq
-            e_new = target - model.tool_pose(q_new)[:3, 3]
-            err_new = float(np.linalg.norm(e_new))
-            if err_new < err:
-                break
+            if np.all(np.isfinite(q_new)):
+                e_new = target - model.tool_pose(q_new)[:3, 3]
+                err_new = _distance(e_new)
+                if err_new < err:
+                    break
             dq = 0.5 * dq
         else:
             stuck = True  # no step along this direction helps: out of reach or singular
