@@ -275,6 +275,14 @@ class _Profiled:
         object.__setattr__(self, "_delta", delta)
         object.__setattr__(self, "_moves", bool(np.any(delta != 0.0)))
 
+    def _init_fixed_shape(self, who, peaks):
+        """`_init_common` and the duration of a profile whose peak rates are ``peaks`` (k_v, k_a) times D / T^k."""
+        self._init_common(who)
+        T = _duration(self.duration, self._moves, who)
+        object.__setattr__(self, "duration", T)
+        if self._moves:
+            _check_scale(who, self._delta, T, peaks[0] / T, peaks[1] / T / T)
+
     @property
     def n(self) -> int:
         """Number of joints."""
@@ -361,11 +369,7 @@ class Quintic(_Profiled):
     t0: float = 0.0
 
     def __post_init__(self):
-        self._init_common("Quintic")
-        T = _duration(self.duration, self._moves, "Quintic")
-        object.__setattr__(self, "duration", T)
-        if self._moves:
-            _check_scale("Quintic", self._delta, T, _QUINTIC_PEAKS[0] / T, _QUINTIC_PEAKS[1] / T / T)
+        self._init_fixed_shape("Quintic", _QUINTIC_PEAKS)
 
     def _profile(self, ops, u):
         return _quintic_profile(ops, u, self.duration)
@@ -401,11 +405,7 @@ class Cubic(_Profiled):
     t0: float = 0.0
 
     def __post_init__(self):
-        self._init_common("Cubic")
-        T = _duration(self.duration, self._moves, "Cubic")
-        object.__setattr__(self, "duration", T)
-        if self._moves:
-            _check_scale("Cubic", self._delta, T, _CUBIC_PEAKS[0] / T, _CUBIC_PEAKS[1] / T / T)
+        self._init_fixed_shape("Cubic", _CUBIC_PEAKS)
 
     def _profile(self, ops, u):
         return _cubic_profile(ops, u, self.duration)
