@@ -112,19 +112,31 @@ def _duration(value, moves: bool, who: str) -> float:
     return T
 
 
-def _check_scale(who: str, D, T: float, v: float, a: float) -> None:
+def _check_scale(who: str, D, T: float, v: float, a: float, from_limits: bool = False) -> None:
     """Refuse a move whose duration or peak rates are not finite numbers.
 
     ``v`` and ``a`` are the peaks of ds/dt and d2s/dt2 of the normalised
     profile; a duration of 1e-200 s gives a = 1e400: inf, and NaN at the ends.
     The profiles divide by T * T, which must not be a subnormal number either.
+    ``from_limits``: the duration was computed from qd_max and qdd_max, so
+    the message blames them.
     """
     peak = float(np.max(np.abs(D)))
-    if not (math.isfinite(T) and math.isfinite(v * peak) and math.isfinite(a * peak)) or T * T < sys.float_info.min:
-        raise ValueError(
-            f"{who}: duration: {T:g} s for a move of {peak:g} gives a peak velocity of {v * peak:g} and a peak "
-            f"acceleration of {a * peak:g}; expected a duration for which both are finite numbers"
-        )
+    if math.isfinite(T) and math.isfinite(v * peak) and math.isfinite(a * peak) and T * T >= sys.float_info.min:
+        return
+    rates = f"a peak velocity of {v * peak:g} and a peak acceleration of {a * peak:g}"
+    if from_limits:
+        raise ValueError(f"{who}: qd_max, qdd_max: the shortest move of {peak:g} within them lasts {T:g} s, with "
+                         f"{rates}; expected limits for which all three are finite numbers")
+    raise ValueError(f"{who}: duration: {T:g} s for a move of {peak:g} gives {rates}; expected a duration for "
+                     "which both are finite numbers")
+
+
+def _fixed_shape_rates(T: float, peaks) -> tuple:
+    """Peak ds/dt and d2s/dt2 of a fixed-shape profile of duration T > 0 (inf when T underflows to 0)."""
+    if T <= 0.0:
+        return math.inf, math.inf
+    return peaks[0] / T, peaks[1] / T / T
 
 
 def _limit(value, n: int, name: str):
@@ -147,10 +159,11 @@ def _shortest_fixed_shape(D, peaks, qd_max, qdd_max) -> float:
     kv, ka = peaks
     absD = np.abs(D)
     T = 0.0
-    if qd_max is not None:
-        T = max(T, float(np.max(kv * absD / qd_max)))
-    if qdd_max is not None:
-        T = max(T, float(np.sqrt(np.max(ka * absD / qdd_max))))
+    with np.errstate(over="ignore"):  # absurd limits give inf, which the callers refuse with a message
+        if qd_max is not None:
+            T = max(T, float(np.max(kv * absD / qd_max)))
+        if qdd_max is not None:
+            T = max(T, float(np.sqrt(np.max(ka * absD / qdd_max))))
     return T
 
 
@@ -281,7 +294,7 @@ class _Profiled:
         T = _duration(self.duration, self._moves, who)
         object.__setattr__(self, "duration", T)
         if self._moves:
-            _check_scale(who, self._delta, T, peaks[0] / T, peaks[1] / T / T)
+            _check_scale(who, self._delta, T, *_fixed_shape_rates(T, peaks))
 
     @property
     def n(self) -> int:
@@ -509,7 +522,7 @@ class Trapezoidal(_Profiled):
             T, v, tb = 0.0, 0.0, 0.0
         a = v / tb if tb > 0 else 0.0
         if self._moves:
-            _check_scale(who, D, T, v, a)
+            _check_scale(who, D, T, v, a, from_limits=self.duration is None)
         object.__setattr__(self, "duration", T)
         object.__setattr__(self, "blend_time", tb)
         object.__setattr__(self, "cruise_velocity", _readonly(v * D))
@@ -758,6 +771,8 @@ def point_to_point(profile: str, q0, qf, duration=None, *, t0: float = 0.0, **li
         if vmax is None and amax is None:
             raise ValueError(f"{who}: give a duration, or qd_max and/or qdd_max for the shortest move within them")
         duration = _shortest_fixed_shape(D, peaks, vmax, amax)
+        if D.any():
+            _check_scale(who, D, duration, *_fixed_shape_rates(duration, peaks), from_limits=True)
         return cls(q0, qf, duration, t0)
     move = cls(q0, qf, duration, t0)
     if move._moves:
