@@ -94,3 +94,11 @@ def test_every_parameter_is_documented(label, obj, titles):
     if "Parameters" in parts:  # and nothing documented that the signature does not take
         extra = sorted(documented(parts["Parameters"]) - want)
         assert not extra, f"{label}: documents parameters it does not take: {', '.join(extra)}"
+
+
+@pytest.mark.parametrize("module", MODULES, ids=lambda m: m.__name__)
+def test_module_examples_run(module):
+    import doctest
+
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0
