@@ -57,7 +57,9 @@ def _float_array(value, name: str, expected: str) -> np.ndarray:
 
 
 def _check_finite(a: np.ndarray, name: str, batch: bool = False) -> None:
-    if a.size and not math.isfinite(float(a.sum())):  # one reduction catches NaN and inf anywhere
+    with np.errstate(over="ignore", invalid="ignore"):  # large finite values may overflow the sum
+        total = float(a.sum())
+    if a.size and not math.isfinite(total):  # one reduction catches NaN and inf anywhere
         bad = np.argwhere(~np.isfinite(a))
         if len(bad):
             index = tuple(int(i) for i in bad[0])
