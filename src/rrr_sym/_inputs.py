@@ -53,11 +53,13 @@ def _float_array(value, name: str, expected: str) -> np.ndarray:
         raise ValueError(f"{name}: expected numbers ({expected}), got booleans")
     if a.dtype.kind not in "iuf":
         raise ValueError(f"{name}: expected numbers ({expected}), got {describe(value)}")
-    return np.ascontiguousarray(a, dtype=np.float64)
+    return np.asarray(a, dtype=np.float64, order="C")  # ascontiguousarray would make a scalar (1,)
 
 
 def _check_finite(a: np.ndarray, name: str, batch: bool = False) -> None:
-    if a.size and not math.isfinite(float(a.sum())):  # one reduction catches NaN and inf anywhere
+    with np.errstate(over="ignore", invalid="ignore"):  # large finite values may overflow the sum
+        total = float(a.sum())
+    if a.size and not math.isfinite(total):  # one reduction catches NaN and inf anywhere
         bad = np.argwhere(~np.isfinite(a))
         if len(bad):
             index = tuple(int(i) for i in bad[0])

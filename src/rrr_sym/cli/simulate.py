@@ -115,7 +115,7 @@ def setup(task: dict):
     gains = Gains(task["kp"], task["kd"], task["ki"])
     if task.get("start") is not None:
         trajectory = task_space_move(model, task["start"], task["target"], task["move_time"],
-                                     kind=task["trajectory"], shoulder=task["shoulder"], elbow=task["elbow"])
+                                     profile=task["trajectory"], shoulder=task["shoulder"], elbow=task["elbow"])
     else:
         scale = math.pi / 180.0 if task["angles"] == "deg" else 1.0
         trajectory = point_to_point(task["trajectory"], task["q0"] * scale, task["qf"] * scale, task["move_time"])
