@@ -128,7 +128,7 @@ SIMULATE_KEYS = [
     ("qf = [1e300, 0, 0]", "key 'qf': expected 3 numbers with |q| <= 57295.8 deg"),
     ("q0 = [[1, 2, 3]]", "key 'q0': expected 3 numbers (or one for all), got [[1, 2, 3]]"),
     ("robot = 5", "key 'robot': expected a string, got 5"),
-    ("out = 5", "key 'out': expected a string, got 5"),
+    ("gains = 5", "key 'gains': expected a string, got 5"),
     ('angles = "grad"', "key 'angles': expected one of deg, rad, got 'grad'"),
     ("record_every = 0", "key 'record_every': expected an integer >= 1, got 0"),
     ('start = [0.3, 0.1, "x"]', "key 'start': expected 3 numbers in [-1000, 1000] (m), got [0.3, 0.1, 'x']"),
@@ -171,6 +171,14 @@ def test_tune_bad_task_keys(tmp_path, capsys, no_work, text, message):
     path = task_file(tmp_path, text)
     err = run_bad(tune_cli.main, ["--config", str(path)], tmp_path, capsys, message)
     assert err.startswith(f"error: {path}: "), err
+
+
+def test_out_key_of_the_task_file(tmp_path, capsys, monkeypatch, no_work):
+    monkeypatch.chdir(tmp_path)
+    path = task_file(tmp_path, "out = 5")
+    assert simulate_cli.main(["--config", str(path), "--quiet"]) == 2
+    assert capsys.readouterr().err == f"error: {path}: key 'out': expected a string, got 5\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["task.toml"]
 
 
 def test_flags_win_over_the_task_file_and_are_checked_as_flags(tmp_path, capsys, no_work):
@@ -302,6 +310,20 @@ def test_ctrl_c_during_ipopt_stops_it_exit_130_nothing_written(tmp_path):
     assert len(iterations_after) <= 3, rest            # stopped at the end of the iteration under way
     assert elapsed < 5.0
     assert not out.exists() or not list(out.iterdir())
+
+
+def test_ctrl_c_during_simulation_exit_130_nothing_written(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-c", "import sys, rrr_sym.simulate as s; print('ready', flush=True); "
+                             "sys.exit(s.main(sys.argv[1:]))", "--backend", "python", "--duration", "60",
+                             "--quiet", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(), cwd=tmp_path)
+    assert proc.stdout.readline() == "ready\n"
+    time.sleep(1.5)  # checking the task and building the loop take well under a second; then it simulates
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and err == "interrupted\n", err
+    assert not out.exists()
 
 
 def test_sigterm_during_animation_leaves_no_staged_folder(tmp_path):

@@ -18,13 +18,15 @@ def test_default_run_writes_gains_summary_and_figures(tmp_path, capsys):
     assert main(["--quiet", "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == sorted(
         ["gains.toml", "tune_summary.json", "tune_error.png", "tune_torque.png", "tune_cost.png"])
-    summary = json.loads((out / "tune_summary.json").read_text())
+    summary = json.loads((out / "tune_summary.json").read_text(), parse_constant=pytest.fail)  # no NaN/Infinity
     assert summary["ipopt_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     assert summary["optimal"]["cost"] < summary["initial"]["cost"]
     assert len(summary["optimal"]["scenarios"]) == 3 and summary["iterations"] > 0
     for scenario in summary["optimal"]["scenarios"]:
         assert max(scenario["time_over_limit"]) == 0.0
     assert capsys.readouterr().out == ""  # --quiet
+    assert all(10 <= k <= 2500 for k in summary["optimal"]["Kp"])      # clipped into the bounds, exactly
+    assert all(1 <= k <= 100 for k in summary["optimal"]["Kd"])
     # the gains file is what simulate --gains reads
     gains = tasks.read_gains(out / "gains.toml", 3)
     assert gains["Kp"] == pytest.approx(summary["optimal"]["Kp"]) and gains["controller"] == "ctc"
