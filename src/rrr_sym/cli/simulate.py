@@ -7,11 +7,9 @@ written to the output folder.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import csv
 import math
 import pathlib
-import sys
 
 import numpy as np
 
@@ -170,7 +168,7 @@ def summary(task: dict, result) -> dict:
             "info": result.info}
 
 
-def write_outputs(task: dict, model, result) -> tuple[pathlib.Path, list[str]]:
+def write_outputs(task: dict, model, result, interrupted=None) -> tuple[pathlib.Path, list[str]]:
     """Write every output into a temporary folder inside ``out``, then move the files into place."""
     from rrr_sym import plots
 
@@ -184,6 +182,8 @@ def write_outputs(task: dict, model, result) -> tuple[pathlib.Path, list[str]]:
         if task.get("animate"):
             plots.animate(result, model, tmp / "arm.gif")
             written.append("arm.gif")
+        if interrupted is not None:
+            tasks.checkpoint(interrupted)  # nothing is moved into place after a Ctrl-C
     return out, written
 
 
@@ -217,53 +217,25 @@ def metrics_table(result) -> str:
     return "\n".join(lines)
 
 
-@contextlib.contextmanager
-def exit_codes():
-    """Turn the ways a run ends into exit codes and one-line messages (no traceback): raises SystemExit."""
-    from rrr_sym import CompileError
-    from rrr_sym.simulate import SimulationDiverged
-    from rrr_sym.tune import OptimizationFailed
-
-    try:
-        yield
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        raise SystemExit(130) from None
-    except (SimulationDiverged, OptimizationFailed, CompileError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        raise SystemExit(1) from None
-    except (TaskError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except OSError as exc:  # the output folder became unwritable during the run (it was checked before)
-        print(f"error: cannot write the outputs: {exc}", file=sys.stderr)
-        raise SystemExit(1) from None
-
-
 def main(argv=None) -> int:
     """Run the command line; returns the exit code (0, 1, 2 or 130; see the module docstring)."""
-    try:
+    def command(interrupted):
         args = parser().parse_args(argv)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
-    if not args.show:
-        import matplotlib
+        if not args.show:
+            import matplotlib
 
-        matplotlib.use("Agg")
-    try:
-        with exit_codes():
-            task, _ = build_task(args)
-            model, result = run(task)
-            out, written = write_outputs(task, model, result)
-            if args.show:
-                show(result, model)
-    except SystemExit as exc:
-        return exc.code
-    if not args.quiet:
-        print(f"{model.name}: {task['controller']} over {result.t[-1]:g} s "
-              f"({int(round(task['duration'] * task['control_rate']))} controller steps at "
-              f"{task['control_rate']:g} Hz)")
-        print(metrics_table(result))
-        print(f"wrote {', '.join(written)} to {out}/")
-    return 0
+            matplotlib.use("Agg")
+        task, _ = build_task(args)
+        model, result = run(task)
+        tasks.checkpoint(interrupted)
+        out, written = write_outputs(task, model, result, interrupted)
+        if args.show:
+            show(result, model)
+        if not args.quiet:
+            print(f"{model.name}: {task['controller']} over {result.t[-1]:g} s "
+                  f"({int(round(task['duration'] * task['control_rate']))} controller steps at "
+                  f"{task['control_rate']:g} Hz)")
+            print(metrics_table(result))
+            print(f"wrote {', '.join(written)} to {out}/")
+
+    return tasks.run_command(command)

@@ -18,10 +18,14 @@ Unknown keys are refused in task files and in gains files.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import pathlib
+import signal
+import sys
 import tempfile
+import threading
 import tomllib
 from dataclasses import dataclass
 
@@ -32,7 +36,7 @@ from .._files import OutputFolderError, check_output_folder
 
 __all__ = ["TaskError", "Key", "KEYS", "SIMULATE", "TUNE", "add_flags", "read_toml", "read_task_file",
            "read_gains", "format_gains", "resolve", "robot_joints", "parse_scenario", "flag_of",
-           "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX"]
+           "run_command", "checkpoint", "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX"]
 
 #: A reference beyond this (rad or m) is divergence by `rrr_sym.simulate.DIVERGENCE_BOUND`'s measure.
 DIVERGENCE_ANGLE = 1.0e3
@@ -491,3 +495,68 @@ def memory_limit() -> int:
     except (ValueError, OSError, AttributeError):
         pass
     return limit
+
+
+@contextlib.contextmanager
+def _ctrl_c_raises(interrupted: threading.Event):
+    """Inside the block, SIGINT sets ``interrupted`` and raises KeyboardInterrupt.
+
+    CasADi's function calls may catch a KeyboardInterrupt raised while they
+    run and drop it, and the run goes on; the event remembers the Ctrl-C so
+    that the command refuses to move its outputs into place (`checkpoint`).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        interrupted.set()
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def checkpoint(interrupted: threading.Event) -> None:
+    """Raise KeyboardInterrupt if Ctrl-C was pressed (and perhaps dropped on the way)."""
+    if interrupted.is_set():
+        raise KeyboardInterrupt
+
+
+def run_command(command) -> int:
+    """Run ``command(interrupted)`` and turn how it ends into an exit code, with a one-line message and no traceback.
+
+    0 done; 1 the run failed (a simulation diverged, the optimisation failed,
+    no C compiler where one was required, the outputs could not be written);
+    2 bad input (`TaskError`, ValueError, argparse's errors); 130 Ctrl-C; a
+    SystemExit (argparse's, or SIGTERM's inside `rrr_sym._files.staged_files`) keeps its code.
+    ``interrupted`` is a `threading.Event` set by Ctrl-C: the command calls
+    ``checkpoint(interrupted)`` as the last step before its outputs are moved into place.
+    """
+    from .. import CompileError
+    from ..simulate import SimulationDiverged
+    from ..tune import OptimizationFailed
+
+    interrupted = threading.Event()
+    try:
+        with _ctrl_c_raises(interrupted):
+            command(interrupted)
+            checkpoint(interrupted)
+    except SystemExit as exc:
+        return 0 if exc.code is None else exc.code
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except (SimulationDiverged, OptimizationFailed, CompileError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    except ValueError as exc:  # TaskError, and the library's own checks of what the task file or flags gave
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the output folder became unwritable during the run (it was checked before)
+        print(f"error: cannot write the outputs: {exc}", file=sys.stderr)
+        return 1
+    return 0

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import math
 import pathlib
-import sys
 
 import numpy as np
 
@@ -137,37 +136,34 @@ def run(task: dict, verbose: bool):
     return model, result
 
 
-def write_outputs(task: dict, result) -> tuple[pathlib.Path, list[str]]:
+def write_outputs(task: dict, result, interrupted=None) -> tuple[pathlib.Path, list[str]]:
     out = pathlib.Path(task["out"])
     with _files.staged_files(out, "tune") as tmp:
         (tmp / "gains.toml").write_text(tasks.format_gains(task["controller"], result.gains), encoding="utf-8")
         (tmp / "tune_summary.json").write_text(_files.to_json(summary(task, result)), encoding="utf-8")
         written = ["gains.toml", "tune_summary.json"] + figures(result, tmp)
+        if interrupted is not None:
+            tasks.checkpoint(interrupted)  # nothing is moved into place after a Ctrl-C
     return out, written
 
 
 def main(argv=None) -> int:
     """Run the command line; returns the exit code (0, 1, 2 or 130; see the module docstring)."""
-    try:
+    def command(interrupted):
         args = parser().parse_args(argv)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
-    import matplotlib
+        import matplotlib
 
-    matplotlib.use("Agg")
-    try:
-        with sim_cli.exit_codes():
-            task, _ = build_task(args)
-            model, result = run(task, verbose=not args.quiet)
-            out, written = write_outputs(task, result)
-    except SystemExit as exc:
-        return exc.code
-    if not args.quiet:
-        print(f"{model.name}: {task['controller']} gains tuned over {len(task['scenarios'])} scenarios "
-              f"({task['objective']} objective): IPOPT {result.status} in {result.iterations} iterations, "
-              f"{result.wall_time:.1f} s (compiling {result.compile_time:.1f} s)")
-        print(f"objective: {result.initial_cost:.6g} (initial) -> {result.cost:.6g} (tuned)")
-        print("Kp:", np.round(result.gains.Kp, 3).tolist(), " Kd:", np.round(result.gains.Kd, 3).tolist())
-        print(f"wrote {', '.join(written)} to {out}/")
-    return 0
+        matplotlib.use("Agg")
+        task, _ = build_task(args)
+        model, result = run(task, verbose=not args.quiet)
+        tasks.checkpoint(interrupted)
+        out, written = write_outputs(task, result, interrupted)
+        if not args.quiet:
+            print(f"{model.name}: {task['controller']} gains tuned over {len(task['scenarios'])} scenarios "
+                  f"({task['objective']} objective): IPOPT {result.status} in {result.iterations} iterations, "
+                  f"{result.wall_time:.1f} s (compiling {result.compile_time:.1f} s)")
+            print(f"objective: {result.initial_cost:.6g} (initial) -> {result.cost:.6g} (tuned)")
+            print("Kp:", np.round(result.gains.Kp, 3).tolist(), " Kd:", np.round(result.gains.Kd, 3).tolist())
+            print(f"wrote {', '.join(written)} to {out}/")
+
+    return tasks.run_command(command)
