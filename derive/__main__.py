@@ -1,24 +1,32 @@
 """``python -m derive ROBOT.toml [ROBOT.toml ...] --out DIR``: derive robots into ``DIR/<name>/``.
 
-Each robot is validated, derived and emitted into a temporary folder beside
-its target, which then replaces ``DIR/<name>/`` in one rename: a failed run
-leaves the previous output as it was.
+Every robot file and ``DIR`` are checked before any derivation starts.  Each
+robot is derived and emitted into a temporary folder beside its target, which
+then replaces ``DIR/<name>/`` in one rename (`rrr_sym._files.staged_folder`):
+a failed or interrupted run leaves the previous output as it was, and robots
+of a batch derived before the interruption are complete.
+
+Exit status: 0 done, 2 bad input (a robot file, ``--out``), 1 a derivation
+that failed, 130 Ctrl-C, 143 SIGTERM; one line on stderr, no traceback.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import pathlib
-import shutil
+import signal
 import sys
-import tempfile
 import time
 
 import casadi
 import sympy
 
+from rrr_sym._files import OutputFolderError, check_output_folder, staged_folder
+
 from . import codegen
+from .checks import mass_matrix_warnings
 from .description import DescriptionError, load_robot
 from .emit_c import emit_c
 from .emit_casadi import emit_casadi
@@ -41,6 +49,29 @@ def _sha256(path: pathlib.Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+class StageLog:
+    """Prints ``<robot>: <stage> (<elapsed> s)`` lines; steps inside a stage at most once per ``interval``.
+
+    Called as ``progress(message, step=None)`` (see `derive_dynamics`): a
+    stage line is always printed, a step line ``mass matrix 7/21`` only when
+    ``interval`` seconds have passed since the last line, so that a long
+    stage shows it is alive without flooding the log.
+    """
+
+    def __init__(self, name: str, log=print, interval: float = 1.0, clock=time.perf_counter):
+        self.name, self.log, self.interval, self.clock = name, log, interval, clock
+        self.start = self.last = clock()
+
+    def __call__(self, message: str, step=None):
+        now = self.clock()
+        if step is not None:
+            if now - self.last < self.interval:
+                return
+            message = f"{message} {step[0]}/{step[1]}"
+        self.last = now
+        self.log(f"{self.name}: {message} ({now - self.start:.1f} s)")
+
+
 def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print) -> pathlib.Path:
     """Derive one robot file into ``out_root/<name>/``; returns that folder.
 
@@ -48,18 +79,24 @@ def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print) -> pathl
     ------
     DescriptionError
         If the robot file is invalid (nothing is written).
+    OutputFolderError
+        If ``out_root`` is a file or cannot be written (nothing is written).
     """
     path = pathlib.Path(path)
     robot = load_robot(path)
+    target = pathlib.Path(out_root) / robot.name
+    check_output_folder(out_root)
     for warning in robot.warnings:
         log(f"warning: {warning}")
     digest = input_hash(path.read_bytes())
-    start = time.perf_counter()
-
-    def stage(message):
-        log(f"{robot.name}: {message} ({time.perf_counter() - start:.1f} s)")
+    stage = StageLog(robot.name, log)
 
     model = derive_dynamics(robot, progress=stage)
+    stage("checking the mass matrix")
+    # warnings about the model, as the robot file's: the full path when printed, the file name in the manifest
+    model_warnings = [f"{path}: {w}" for w in mass_matrix_warnings(model)]
+    for warning in model_warnings:
+        log(f"warning: {warning}")
     stage("common subexpressions")
     lowered = [codegen.lower(model, spec) for spec in codegen.function_specs(model)]
 
@@ -69,10 +106,7 @@ def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print) -> pathl
         f"input sha256: {digest}",
         f"sympy {sympy.__version__}, casadi {casadi.__version__}",
     ]
-    out_root.mkdir(parents=True, exist_ok=True)
-    target = out_root / robot.name
-    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{robot.name}.", dir=out_root))
-    try:
+    with staged_folder(target) as tmp:
         stage("CasADi functions")
         casadi_files, instructions = emit_casadi(lowered, tmp)
         stage("C source")
@@ -125,28 +159,35 @@ def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print) -> pathl
                 }
                 for low in lowered
             ],
-            "warnings": [w.replace(str(path), path.name) for w in robot.warnings],
+            "warnings": [w.replace(str(path), path.name) for w in (*robot.warnings, *model_warnings)],
             "files": {f.relative_to(tmp).as_posix(): _sha256(f) for f in files},
         }
-        text = json.dumps(manifest, sort_keys=True, indent=2) + "\n"
+        # allow_nan=False: the description checks keep every number finite; if one ever is not, fail here
+        # rather than write "Infinity", which is not JSON
+        text = json.dumps(manifest, sort_keys=True, indent=2, allow_nan=False) + "\n"
         (tmp / "manifest.json").write_text(text, encoding="utf-8", newline="\n")
-        if target.exists():
-            old = out_root / f".{robot.name}.old"
-            shutil.rmtree(old, ignore_errors=True)
-            target.rename(old)
-            tmp.rename(target)
-            shutil.rmtree(old)
-        else:
-            tmp.rename(target)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     for low in lowered:
         if low.spec.name in ("inverse_dynamics", "forward_dynamics"):
             stage(f"{low.spec.name}: {low.ops} operations after CSE, "
                   f"{instructions[low.spec.name]} CasADi instructions")
     stage(f"wrote {target}")
     return target
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised where the derivation is, so that the staged output is removed."""
+
+
+@contextlib.contextmanager
+def _sigterm_raises():
+    def handler(signum, frame):
+        raise _Terminated()
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def main(argv=None) -> int:
@@ -165,7 +206,7 @@ def main(argv=None) -> int:
         if not args.quiet or message.startswith("warning:"):
             print(message, file=sys.stderr, flush=True)
 
-    # validate every file before deriving any, so a bad file in a batch writes nothing
+    # validate every file and the output folder before deriving any, so that bad input writes nothing
     robots = []
     for path in args.robots:
         try:
@@ -178,9 +219,43 @@ def main(argv=None) -> int:
     if duplicates:
         print(f"error: two robot files have the name {duplicates[0]!r}; names must be unique", file=sys.stderr)
         return 2
-    for path in args.robots:
-        derive_robot(path, args.out, log=log)
+    try:
+        check_output_folder(args.out, "--out")
+    except OutputFolderError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    created = not args.out.exists()
+    try:
+        with _sigterm_raises():
+            for path in args.robots:
+                derive_robot(path, args.out, log=log)
+    except (KeyboardInterrupt, _Terminated) as exc:
+        _remove_if_empty(args.out, created)
+        print("interrupted", file=sys.stderr)
+        return 143 if isinstance(exc, _Terminated) else 130
+    except SystemExit as exc:  # SIGTERM while staged_folder writes: its own handler raises SystemExit(143)
+        if exc.code != 143:
+            raise
+        _remove_if_empty(args.out, created)
+        print("interrupted", file=sys.stderr)
+        return 143
+    except (DescriptionError, OutputFolderError) as exc:  # a file changed or a folder vanished since the check
+        _remove_if_empty(args.out, created)
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug or a full disk: one line, exit 1, the previous output kept
+        _remove_if_empty(args.out, created)
+        first = (str(exc).splitlines() or [""])[0]
+        print(f"error: derivation failed: {type(exc).__name__}: {first}", file=sys.stderr)
+        return 1
     return 0
+
+
+def _remove_if_empty(folder: pathlib.Path, created: bool) -> None:
+    """Remove ``folder`` if this run created it and left it empty (a run that failed writes nothing)."""
+    if created:
+        with contextlib.suppress(OSError):
+            folder.rmdir()
 
 
 if __name__ == "__main__":

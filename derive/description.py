@@ -10,16 +10,34 @@ exact SymPy numbers: decimal literals are read as the rational number they
 print as (``0.3`` -> ``3/10``) and angle strings such as ``"pi/2"`` stay exact,
 so ``cos(pi/2)`` is exactly zero in the algebra.  The inertial, motor and
 friction values are floats: they are the defaults of runtime parameters.
+
+Limits
+------
+Every number must be finite and of a magnitude a real arm can have
+(`LIMITS`: lengths up to 1 km, angles up to 100 rad, masses, inertias,
+friction and speeds up to 1e6 in SI units, torques up to 1e9, gravity up to
+1000 m/s^2, gear ratios between 1e-6 and 1e6 in magnitude), so that no value
+overflows a double in the generated code.  A robot has at most `MAX_JOINTS`
+joints: the closed form grows steeply with n (a 6-joint arm takes a minute
+or two, each further joint several times that), and beyond 12 joints a
+recursive algorithm is the right tool, not this one.  Angle expressions are
+bounded before SymPy sees them (`MAX_ANGLE_SOURCE` characters,
+`MAX_ANGLE_NODES` syntax nodes, `MAX_ANGLE_DEPTH` levels, literals up to
+``1e12``, exponents up to 16 in magnitude) and every intermediate value is
+checked to be a finite real of magnitude at most ``1e12``.
 """
 from __future__ import annotations
 
 import ast
+import difflib
 import math
 import re
 import tomllib
 from dataclasses import dataclass, field
 
 import sympy
+
+from rrr_sym import _inputs
 
 __all__ = ["DescriptionError", "Link", "Tool", "Robot", "load_robot", "parse_robot", "parse_angle"]
 
@@ -43,6 +61,44 @@ LINK_DEFAULTS = {
     "qd_max": 3.0,
     "tau_max": 20.0,
 }
+
+#: Most joints a robot file may have (see the module docstring).
+MAX_JOINTS = 12
+#: Largest robot file read, in bytes (a 12-joint file is a few kB).
+MAX_FILE_BYTES = 1 << 20
+#: Longest robot name (it prefixes C symbols and names files).
+MAX_NAME = 40
+#: Longest description (it is printed in the equations' heading).
+MAX_DESCRIPTION = 500
+#: Bounds on an angle expression, checked before anything is evaluated.
+MAX_ANGLE_SOURCE = 200
+MAX_ANGLE_NODES = 64
+MAX_ANGLE_DEPTH = 16
+MAX_ANGLE_LITERAL = 1e12
+MAX_ANGLE_EXPONENT = 16
+#: Largest magnitude of an intermediate value of an angle expression.
+MAX_ANGLE_INTERMEDIATE = 1e12
+
+#: ``key: (lowest, highest, unit)`` for every number of a robot file (magnitudes
+#: beyond these are typing errors, and would overflow the generated code).
+LIMITS = {
+    "gravity": (-1e3, 1e3, "m/s^2"),
+    "length": (-1e3, 1e3, "m"),
+    "angle": (-100.0, 100.0, "rad"),
+    "mass": (0.0, 1e6, "kg"),
+    "com": (-1e3, 1e3, "m"),
+    "inertia": (-1e6, 1e6, "kg m^2"),
+    "motor_inertia": (0.0, 1e6, ""),
+    "gear_ratio": (-1e6, 1e6, ""),
+    "viscous": (0.0, 1e6, ""),
+    "coulomb": (-1e6, 1e6, ""),
+    "q_limits": (-1e3, 1e3, ""),
+    "qd_max": (0.0, 1e6, ""),
+    "tau_max": (0.0, 1e9, ""),
+    "payload": (0.0, 1e6, "kg"),
+}
+#: Smallest magnitude of a gear ratio.
+MIN_GEAR_RATIO = 1e-6
 
 #: Relative tolerance used for the symmetry and positive-semidefiniteness checks.
 INERTIA_TOL = 1e-9
@@ -126,9 +182,12 @@ def load_robot(path) -> Robot:
     source = str(path)
     try:
         with open(path, "rb") as fh:
-            data = fh.read()
+            data = fh.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
-        raise DescriptionError(f"{source}: cannot read the robot file ({exc.strerror})") from None
+        raise DescriptionError(f"{source}: cannot read the robot file ({exc.strerror or exc})") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise DescriptionError(f"{source}: expected a robot file of at most {MAX_FILE_BYTES // 1024} kB, "
+                               "got a larger one")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
@@ -142,6 +201,10 @@ def parse_robot(text: str, source: str = "<robot>") -> Robot:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise DescriptionError(f"{source}: not valid TOML: {exc}") from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise DescriptionError(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise DescriptionError(f"{source}: not valid TOML: arrays or tables nested too deeply") from None
     return _Parser(source).robot(data)
 
 
@@ -149,18 +212,44 @@ def parse_angle(text: str) -> sympy.Expr:
     """Parse an exact angle expression such as ``"pi/2"`` or ``"-3*pi/4"``.
 
     Only numbers, ``pi``, ``+ - * / **``, parentheses and ``sqrt(...)`` are
-    accepted; nothing is evaluated by Python.
+    accepted; nothing is evaluated by Python.  The size of the expression is
+    bounded before anything is evaluated, and every intermediate value must be
+    a finite real number of moderate size (see the module docstring), so that
+    ``"9**9**9"`` or ``"1e308*10"`` are refused at once instead of hanging or
+    overflowing.
 
     Raises
     ------
     ValueError
         If the text is not such an expression.
     """
+    if not isinstance(text, str):
+        raise ValueError(f"expected a string, got {_describe(text)}")
+    source = text.strip()
+    if not source:
+        raise ValueError("got an empty string")
+    if len(source) > MAX_ANGLE_SOURCE:
+        raise ValueError(f"got an expression of {len(source)} characters (at most {MAX_ANGLE_SOURCE})")
+    shown = _short(source)
     try:
-        tree = ast.parse(text.strip(), mode="eval")
-    except SyntaxError:
-        raise ValueError(f"cannot parse {text!r}") from None
-    return _angle_node(tree.body, text)
+        tree = ast.parse(source, mode="eval")
+    except (SyntaxError, ValueError, MemoryError, RecursionError):
+        raise ValueError(f"cannot parse {shown}") from None
+    nodes = sum(1 for _ in ast.walk(tree.body))
+    if nodes > MAX_ANGLE_NODES:
+        raise ValueError(f"cannot parse {shown}: {nodes} terms (at most {MAX_ANGLE_NODES})")
+    if _depth(tree.body) > MAX_ANGLE_DEPTH:
+        raise ValueError(f"cannot parse {shown}: nested more than {MAX_ANGLE_DEPTH} levels deep")
+    return _angle_node(tree.body, shown)
+
+
+def _depth(node) -> int:
+    children = list(ast.iter_child_nodes(node))
+    return 1 + max((_depth(c) for c in children), default=0)
+
+
+def _short(text: str, limit: int = 40) -> str:
+    return repr(text if len(text) <= limit else text[: limit - 3] + "...")
 
 
 _BINOPS = {
@@ -171,20 +260,51 @@ _BINOPS = {
     ast.Pow: lambda a, b: a**b,
 }
 
+#: Most bits in the numerator plus denominator of an exact intermediate value.
+_MAX_RATIONAL_BITS = 4096
 
-def _angle_node(node, text):
+
+def _checked(value: sympy.Expr, shown: str) -> sympy.Expr:
+    """``value`` if it is a finite real number of moderate size, else a ValueError."""
+    if value.is_Rational:
+        if value.p.bit_length() + value.q.bit_length() > _MAX_RATIONAL_BITS:
+            raise ValueError(f"cannot use {shown}: an intermediate value has too many digits")
+        x = complex(float(value))
+    else:
+        if value.has(sympy.zoo, sympy.oo, sympy.nan, -sympy.oo) or value.free_symbols:
+            raise ValueError(f"cannot use {shown}: it is not a finite number")
+        x = complex(value.evalf(30))
+    if x.imag != 0:
+        raise ValueError(f"cannot use {shown}: it is not a real number")
+    if not math.isfinite(x.real) or abs(x.real) > MAX_ANGLE_INTERMEDIATE:
+        raise ValueError(f"cannot use {shown}: an intermediate value exceeds {MAX_ANGLE_INTERMEDIATE:g} in "
+                         "magnitude")
+    return value
+
+
+def _angle_node(node, shown):
     if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+        if not math.isfinite(node.value) or abs(node.value) > MAX_ANGLE_LITERAL:
+            raise ValueError(f"cannot use {shown}: the number {_short(str(node.value))[1:-1]} is not finite or "
+                             f"exceeds {MAX_ANGLE_LITERAL:g} in magnitude")
         return exact_number(node.value)
     if isinstance(node, ast.Name) and node.id == "pi":
         return sympy.pi
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
-        inner = _angle_node(node.operand, text)
+        inner = _angle_node(node.operand, shown)
         return -inner if isinstance(node.op, ast.USub) else inner
     if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-        left, right = _angle_node(node.left, text), _angle_node(node.right, text)
+        left, right = _angle_node(node.left, shown), _angle_node(node.right, shown)
         if isinstance(node.op, ast.Div) and right == 0:
-            raise ValueError(f"division by zero in {text!r}")
-        return _BINOPS[type(node.op)](left, right)
+            raise ValueError(f"division by zero in {shown}")
+        if isinstance(node.op, ast.Pow):
+            # the exponent is bounded before the power is formed: 9**9**9 would never finish
+            e = float(right.evalf(30))
+            if abs(e) > MAX_ANGLE_EXPONENT:
+                raise ValueError(f"cannot use {shown}: the exponent {e:g} exceeds {MAX_ANGLE_EXPONENT} in magnitude")
+            if left == 0 and e <= 0:
+                raise ValueError(f"division by zero in {shown}")
+        return _checked(_BINOPS[type(node.op)](left, right), shown)
     if (
         isinstance(node, ast.Call)
         and isinstance(node.func, ast.Name)
@@ -192,8 +312,8 @@ def _angle_node(node, text):
         and len(node.args) == 1
         and not node.keywords
     ):
-        return sympy.sqrt(_angle_node(node.args[0], text))
-    raise ValueError(f"cannot parse {text!r}: only numbers, pi, + - * / ** and sqrt() are allowed")
+        return _checked(sympy.sqrt(_angle_node(node.args[0], shown)), shown)
+    raise ValueError(f"cannot parse {shown}: only numbers, pi, + - * / ** and sqrt() are allowed")
 
 
 def exact_number(value) -> sympy.Expr:
@@ -221,66 +341,86 @@ class _Parser:
     def keys(self, table: dict, required, optional, where: str):
         unknown = sorted(set(table) - set(required) - set(optional))
         if unknown:
-            allowed = ", ".join(list(required) + list(optional))
-            self.fail(where, f"unknown key '{unknown[0]}' (allowed keys: {allowed})")
+            allowed = list(required) + list(optional)
+            close = difflib.get_close_matches(unknown[0], allowed, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            more = f" and {len(unknown) - 1} more" if len(unknown) > 1 else ""
+            self.fail(where, f"unknown key {_short(unknown[0])}{more}{hint}; allowed keys: {', '.join(allowed)}")
         for key in required:
             if key not in table:
                 self.fail(where, f"missing key '{key}'")
 
-    def number(self, value, where: str, key: str, *, minimum=None, positive=False, nonzero=False) -> float:
+    def number(self, value, where: str, key: str, *, kind=None, positive=False, nonzero=False) -> float:
+        """A finite number within ``LIMITS[kind]`` (``kind`` defaults to ``key``)."""
         if not _is_number(value):
             self.fail(where, f"key '{key}': expected a number, got {_describe(value)}")
-        x = float(value)
-        if not math.isfinite(x):
-            self.fail(where, f"key '{key}': expected a finite number, got {value}")
-        if minimum is not None and x < minimum:
-            self.fail(where, f"key '{key}': expected a number >= {minimum:g}, got {value}")
-        if positive and x <= 0:
-            self.fail(where, f"key '{key}': expected a positive number, got {value}")
-        if nonzero and x == 0:
-            self.fail(where, f"key '{key}': expected a non-zero number, got {value}")
+        lo, hi, unit = LIMITS[kind or key]
+        if isinstance(value, int) and abs(value) >= 10**15:
+            # no limit is this large; and str() of a huge integer is itself refused by Python
+            self.fail(where, f"key '{key}': expected a number between {lo:g} and {hi:g}{' ' + unit if unit else ''}, "
+                             f"got {_describe(value)}")
+        try:
+            x = _inputs.number(value, f"key '{key}'", lo=lo, hi=hi, lo_open=positive, unit=unit)
+        except ValueError as exc:
+            self.fail(where, str(exc))
+        if nonzero and abs(x) < MIN_GEAR_RATIO:
+            self.fail(where, f"key '{key}': expected a non-zero number of magnitude >= {MIN_GEAR_RATIO:g}, "
+                             f"got {x:g}")
         return x
 
-    def vector(self, value, length: int, where: str, key: str) -> tuple[float, ...]:
+    def vector(self, value, length: int, where: str, key: str, *, kind=None) -> tuple[float, ...]:
         if not isinstance(value, list):
             self.fail(where, f"key '{key}': expected a list of {length} numbers, got {_describe(value)}")
         if len(value) != length:
             self.fail(where, f"key '{key}': expected a list of {length} numbers, got {len(value)} elements")
-        return tuple(self.number(v, where, f"{key}[{k}]") for k, v in enumerate(value))
+        return tuple(self.number(v, where, f"{key}[{k}]", kind=kind or key) for k, v in enumerate(value))
 
     def exact(self, value, where: str, key: str, *, angle: bool) -> sympy.Expr:
+        kind = "angle" if angle else "length"
         if isinstance(value, str) and angle:
             try:
                 expr = parse_angle(value)
             except ValueError as exc:
                 self.fail(where, f"key '{key}': expected a number or an angle expression like \"pi/2\", {exc}")
-            if expr.free_symbols or not expr.is_real or not expr.is_finite:
-                self.fail(where, f"key '{key}': expected a finite real angle, got {value!r}")
+            lo, hi, unit = LIMITS[kind]
+            x = float(expr)
+            if not lo <= x <= hi:
+                self.fail(where, f"key '{key}': expected an angle between {lo:g} and {hi:g} {unit}, got "
+                                 f"{_short(value.strip())} = {x:g}")
             return expr
         if not _is_number(value):
-            kind = "a number or an angle expression string like \"pi/2\"" if angle else "a number"
-            self.fail(where, f"key '{key}': expected {kind}, got {_describe(value)}")
-        self.number(value, where, key)
+            what = "a number or an angle expression string like \"pi/2\"" if angle else "a number"
+            self.fail(where, f"key '{key}': expected {what}, got {_describe(value)}")
+        self.number(value, where, key, kind=kind)
         return exact_number(value)
 
     # -- the tables -----------------------------------------------------------
     def robot(self, data: dict) -> Robot:
         self.keys(data, TOP_REQUIRED, TOP_OPTIONAL, "")
         name = data["name"]
-        if not isinstance(name, str) or not NAME_RE.match(name):
-            self.fail("", f"key 'name': expected a name matching [a-z][a-z0-9_]* (it prefixes C symbols), got {name!r}")
+        if not isinstance(name, str) or not NAME_RE.match(name) or len(name) > MAX_NAME:
+            self.fail("", f"key 'name': expected a name matching [a-z][a-z0-9_]* of at most {MAX_NAME} characters "
+                          f"(it prefixes C symbols and names files), got {_describe(name)}")
         convention = data["convention"]
         if convention not in CONVENTIONS:
-            self.fail("", f"key 'convention': expected one of {', '.join(CONVENTIONS)}, got {convention!r}")
+            self.fail("", f"key 'convention': expected one of {', '.join(CONVENTIONS)}, got {_describe(convention)}")
         gravity = self.vector(data.get("gravity", [0.0, 0.0, -9.81]), 3, "", "gravity")
         description = data.get("description", "")
         if not isinstance(description, str):
             self.fail("", f"key 'description': expected a string, got {_describe(description)}")
+        if len(description) > MAX_DESCRIPTION:
+            self.fail("", f"key 'description': expected at most {MAX_DESCRIPTION} characters, "
+                          f"got {len(description)}")
+        if any(ord(c) < 32 and c not in "\n\t" or ord(c) == 127 for c in description):
+            self.fail("", "key 'description': expected printable text, got a control character")
         links_data = data["links"]
         if not isinstance(links_data, list) or not all(isinstance(t, dict) for t in links_data):
-            self.fail("", "key 'links': expected an array of tables ([[links]])")
+            self.fail("", f"key 'links': expected an array of tables ([[links]]), got {_describe(links_data)}")
         if not links_data:
             self.fail("", "key 'links': expected at least one [[links]] table, got none")
+        if len(links_data) > MAX_JOINTS:
+            self.fail("", f"key 'links': expected at most {MAX_JOINTS} [[links]] tables (the closed form grows "
+                          f"too large beyond that), got {len(links_data)}")
         links = tuple(self.link(table, i + 1) for i, table in enumerate(links_data))
         tool = self.tool(data.get("tool", {}))
         return Robot(
@@ -298,22 +438,23 @@ class _Parser:
         self.keys(table, LINK_REQUIRED, LINK_OPTIONAL, where)
         joint = table["joint"]
         if joint not in JOINTS:
-            self.fail(where, f"key 'joint': expected one of {', '.join(JOINTS)}, got {joint!r}")
+            self.fail(where, f"key 'joint': expected one of {', '.join(JOINTS)}, got {_describe(joint)}")
         geometry = {
             key: self.exact(table[key], where, key, angle=key in ("alpha", "theta"))
             for key in ("a", "alpha", "d", "theta")
         }
-        mass = self.number(table["mass"], where, "mass", minimum=0.0)
+        mass = self.number(table["mass"], where, "mass")
         com = self.vector(table["com"], 3, where, "com")
         inertia = self.inertia(table["inertia"], where)
         opt = {key: table.get(key, LINK_DEFAULTS[key]) for key in LINK_OPTIONAL}
-        motor_inertia = self.number(opt["motor_inertia"], where, "motor_inertia", minimum=0.0)
+        motor_inertia = self.number(opt["motor_inertia"], where, "motor_inertia")
         gear_ratio = self.number(opt["gear_ratio"], where, "gear_ratio", nonzero=True)
-        viscous = self.number(opt["viscous"], where, "viscous", minimum=0.0)
-        coulomb = self.vector(list(opt["coulomb"]), 2, where, "coulomb")
+        viscous = self.number(opt["viscous"], where, "viscous")
+        # the defaults are tuples, the file's values lists (or anything else, refused by vector)
+        coulomb = self.vector(_as_list(opt["coulomb"]), 2, where, "coulomb")
         if coulomb[0] < 0 or coulomb[1] > 0:
             self.fail(where, f"key 'coulomb': expected [Tc+ >= 0, Tc- <= 0], got {list(coulomb)}")
-        q_limits = self.vector(list(opt["q_limits"]), 2, where, "q_limits")
+        q_limits = self.vector(_as_list(opt["q_limits"]), 2, where, "q_limits")
         if not q_limits[0] < q_limits[1]:
             self.fail(where, f"key 'q_limits': expected [lower, upper] with lower < upper, got {list(q_limits)}")
         qd_max = self.number(opt["qd_max"], where, "qd_max", positive=True)
@@ -336,7 +477,7 @@ class _Parser:
     def inertia(self, value, where: str) -> tuple[float, ...]:
         """Accept [Ixx, Iyy, Izz, Ixy, Iyz, Ixz] or a 3x3 tensor; check symmetry and PSD."""
         if isinstance(value, list) and len(value) == 3 and all(isinstance(r, list) for r in value):
-            rows = [self.vector(r, 3, where, f"inertia[{k}]") for k, r in enumerate(value)]
+            rows = [self.vector(r, 3, where, f"inertia[{k}]", kind="inertia") for k, r in enumerate(value)]
             scale = max(1.0, max(abs(x) for r in rows for x in r))
             for i, j in ((0, 1), (1, 2), (0, 2)):
                 if abs(rows[i][j] - rows[j][i]) > INERTIA_TOL * scale:
@@ -379,7 +520,7 @@ class _Parser:
         self.keys(table, (), TOOL_KEYS, where)
         xyz = self.exact_vector(table.get("xyz", [0, 0, 0]), where, "xyz", angle=False)
         rpy = self.exact_vector(table.get("rpy", [0, 0, 0]), where, "rpy", angle=True)
-        payload = self.number(table.get("payload", 0.0), where, "payload", minimum=0.0)
+        payload = self.number(table.get("payload", 0.0), where, "payload")
         return Tool(xyz=xyz, rpy=rpy, payload=payload)
 
     def exact_vector(self, value, where, key, *, angle):
@@ -389,16 +530,25 @@ class _Parser:
         return tuple(self.exact(v, where, f"{key}[{k}]", angle=angle) for k, v in enumerate(value))
 
 
+def _as_list(value):
+    return list(value) if isinstance(value, tuple) else value
+
+
 def _describe(value) -> str:
+    """What a TOML value is, in the file's words, short enough for one line."""
     if isinstance(value, bool):
         return f"the boolean {str(value).lower()}"
     if isinstance(value, str):
-        return f"the string {value!r}"
+        return f"the string {_short(value)}" if value else "an empty string"
     if isinstance(value, list):
-        return "a list"
+        return f"a list of {len(value)} elements"
     if isinstance(value, dict):
         return "a table"
-    return f"{type(value).__name__} {value!r}"
+    if isinstance(value, int) and abs(value) >= 10**15:
+        return f"an integer of about {int(abs(value).bit_length() * math.log10(2)) + 1} digits"
+    if isinstance(value, (int, float)):
+        return f"the number {value!r}"
+    return f"the TOML {type(value).__name__} {_short(str(value))[1:-1]}"
 
 
 def _symmetric_eigenvalues(tensor) -> list[float]:

@@ -141,9 +141,13 @@ def derive_dynamics(robot: Robot, progress=None) -> Dynamics:
     robot : Robot
         A validated description.
     progress : callable, optional
-        Called with a short message before each stage.
+        ``progress(message, step=None)``: called with a short message before
+        each stage, and with ``step=(k, total)`` after each of the ``total``
+        pieces of the long stages (the entries of the mass matrix, the
+        derivatives of ``M`` for the Coriolis matrix), so that a caller can
+        show that a large robot is still being derived.
     """
-    say = progress or (lambda msg: None)
+    say = progress or (lambda msg, step=None: None)
     n = robot.n
     q, qd, qdd, tau = joint_symbols(n)
     params = parameter_set(robot)
@@ -156,6 +160,8 @@ def derive_dynamics(robot: Robot, progress=None) -> Dynamics:
     say("mass matrix")
     inertial = [s for b in params.barycentric for s in b.symbols()]
     M_raw = sympy.zeros(n, n)
+    entries = [(j, k) for j in range(n) for k in range(j, n)]
+    steps = n + len(entries)  # one per link's contribution, then one per reduced entry
     for i in range(1, n + 1):
         bp = params.barycentric[i - 1]
         Jv, Jw = chain.local_jacobian(i)
@@ -163,16 +169,20 @@ def derive_dynamics(robot: Robot, progress=None) -> Dynamics:
         Sl = _skew(bp.first)
         cross = Jw.T * Sl * Jv
         M_raw += bp.mass * (Jv.T * Jv) + Jw.T * L * Jw + cross + cross.T
+        say("mass matrix", step=(i, steps))
     M = sympy.zeros(n, n)
-    for j in range(n):
-        for k in range(j, n):
-            entry = _linear_reduce(M_raw[j, k], inertial, q)
-            if j == k:
-                entry += params.barycentric[j].armature
-            M[j, k] = M[k, j] = entry
+    for done, (j, k) in enumerate(entries, start=n + 1):
+        entry = _linear_reduce(M_raw[j, k], inertial, q)
+        if j == k:
+            entry += params.barycentric[j].armature
+        M[j, k] = M[k, j] = entry
+        say("mass matrix", step=(done, steps))
 
     say("Coriolis matrix")
-    dM = [M.diff(qi) for qi in q]
+    dM = []
+    for i, qi in enumerate(q, start=1):
+        dM.append(M.diff(qi))
+        say("Coriolis matrix", step=(i, n))
     C = sympy.zeros(n, n)
     for k in range(n):
         for j in range(n):

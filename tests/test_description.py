@@ -24,6 +24,8 @@ def toml_value(v):
         return repr(v)
     if isinstance(v, list):
         return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
     return str(v)
 
 
@@ -96,7 +98,7 @@ BAD = [
     ("unknown-link-key", set_link(2, "colour", "red"), ["link 2", "unknown key 'colour'"]),
     ("missing-link-key", del_link(1, "mass"), ["link 1", "missing key 'mass'"]),
     ("unknown-joint", set_link(2, "joint", "spherical"), ["link 2", "key 'joint'", "revolute, prismatic", "'spherical'"]),
-    ("negative-mass", set_link(2, "mass", -1.0), ["link 2", "key 'mass'", ">= 0", "-1.0"]),
+    ("negative-mass", set_link(2, "mass", -1.0), ["link 2", "key 'mass'", ">= 0", "got -1"]),
     ("mass-string", set_link(1, "mass", "heavy"), ["link 1", "key 'mass'", "expected a number", "'heavy'"]),
     ("mass-bool", set_link(1, "mass", True), ["link 1", "key 'mass'", "expected a number", "boolean"]),
     ("nan-mass", set_link(1, "mass", float("nan")), ["link 1", "key 'mass'", "finite"]),
@@ -116,7 +118,7 @@ BAD = [
     ("gear-ratio-zero", set_link(1, "gear_ratio", 0.0), ["link 1", "key 'gear_ratio'", "non-zero"]),
     ("coulomb-signs", set_link(1, "coulomb", [-0.1, 0.1]), ["link 1", "key 'coulomb'", "Tc+ >= 0"]),
     ("q-limits-order", set_link(2, "q_limits", [1.0, -1.0]), ["link 2", "key 'q_limits'", "lower < upper"]),
-    ("tau-max-zero", set_link(2, "tau_max", 0.0), ["link 2", "key 'tau_max'", "positive"]),
+    ("tau-max-zero", set_link(2, "tau_max", 0.0), ["link 2", "key 'tau_max'", "> 0", "got 0"]),
     ("tool-unknown-key", lambda d: d["tool"].update(mass=1.0), ["tool", "unknown key 'mass'"]),
     ("tool-negative-payload", lambda d: d["tool"].update(payload=-0.5), ["tool", "key 'payload'", ">= 0"]),
 ]
