@@ -237,7 +237,7 @@ def parse_angle(text: str) -> sympy.Expr:
         raise ValueError(f"cannot parse {shown}") from None
     nodes = sum(1 for _ in ast.walk(tree.body))
     if nodes > MAX_ANGLE_NODES:
-        raise ValueError(f"cannot parse {shown}: {nodes} terms (at most {MAX_ANGLE_NODES})")
+        raise ValueError(f"cannot parse {shown}: {nodes} syntax nodes (at most {MAX_ANGLE_NODES})")
     if _depth(tree.body) > MAX_ANGLE_DEPTH:
         raise ValueError(f"cannot parse {shown}: nested more than {MAX_ANGLE_DEPTH} levels deep")
     return _angle_node(tree.body, shown)

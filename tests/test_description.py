@@ -15,7 +15,8 @@ def toml_value(v):
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        text = v.replace("\\", "\\\\").replace('"', '\\"')
+        return '"' + "".join(c if c.isprintable() else f"\\u{ord(c):04x}" for c in text) + '"'
     if isinstance(v, float):
         if math.isnan(v):
             return "nan"
@@ -32,12 +33,12 @@ def toml_value(v):
 def to_toml(data: dict) -> str:
     lines = []
     for key, value in data.items():
-        if key not in ("links", "tool") or value == []:
+        if key not in ("links", "tool") or not isinstance(value, (list, dict)) or value == []:
             lines.append(f"{key} = {toml_value(value)}")
-    for link in data.get("links", []):
+    for link in data["links"] if isinstance(data.get("links"), list) else []:
         lines.append("[[links]]")
         lines += [f"{k} = {toml_value(v)}" for k, v in link.items()]
-    if "tool" in data:
+    if isinstance(data.get("tool"), dict):
         lines.append("[tool]")
         lines += [f"{k} = {toml_value(v)}" for k, v in data["tool"].items()]
     return "\n".join(lines) + "\n"
