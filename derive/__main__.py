@@ -18,6 +18,7 @@ import json
 import pathlib
 import signal
 import sys
+import threading
 import time
 
 import casadi
@@ -85,7 +86,7 @@ def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print) -> pathl
     path = pathlib.Path(path)
     robot = load_robot(path)
     target = pathlib.Path(out_root) / robot.name
-    check_output_folder(out_root)
+    check_output_folder(target)
     for warning in robot.warnings:
         log(f"warning: {warning}")
     digest = input_hash(path.read_bytes())
@@ -183,6 +184,9 @@ def _sigterm_raises():
     def handler(signum, frame):
         raise _Terminated()
 
+    if threading.current_thread() is not threading.main_thread():  # signal handlers belong to the main thread
+        yield
+        return
     previous = signal.signal(signal.SIGTERM, handler)
     try:
         yield
@@ -206,29 +210,10 @@ def main(argv=None) -> int:
         if not args.quiet or message.startswith("warning:"):
             print(message, file=sys.stderr, flush=True)
 
-    # validate every file and the output folder before deriving any, so that bad input writes nothing
-    robots = []
-    for path in args.robots:
-        try:
-            robots.append(load_robot(path))
-        except DescriptionError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-    names = [r.name for r in robots]
-    duplicates = sorted({n for n in names if names.count(n) > 1})
-    if duplicates:
-        print(f"error: two robot files have the name {duplicates[0]!r}; names must be unique", file=sys.stderr)
-        return 2
-    try:
-        check_output_folder(args.out, "--out")
-    except OutputFolderError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
     created = not args.out.exists()
     try:
         with _sigterm_raises():
-            for path in args.robots:
-                derive_robot(path, args.out, log=log)
+            return _run(args, log)
     except (KeyboardInterrupt, _Terminated) as exc:
         _remove_if_empty(args.out, created)
         print("interrupted", file=sys.stderr)
@@ -248,6 +233,31 @@ def main(argv=None) -> int:
         first = (str(exc).splitlines() or [""])[0]
         print(f"error: derivation failed: {type(exc).__name__}: {first}", file=sys.stderr)
         return 1
+
+
+def _run(args, log) -> int:
+    # validate every file and the output folders before deriving any, so that bad input writes nothing
+    robots = []
+    for path in args.robots:
+        try:
+            robots.append(load_robot(path))
+        except DescriptionError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    names = [r.name for r in robots]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        print(f"error: two robot files have the name {duplicates[0]!r}; names must be unique", file=sys.stderr)
+        return 2
+    try:
+        check_output_folder(args.out, "--out")
+        for name in names:  # a file where a robot's folder goes is the user's, not ours to replace
+            check_output_folder(args.out / name, "--out")
+    except OutputFolderError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for path in args.robots:
+        derive_robot(path, args.out, log=log)
     return 0
 
 

@@ -237,16 +237,28 @@ def test_cli_out_under_a_file_exits_2(tmp_path, capsys):
     assert "is a file" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root can write anywhere")
-def test_cli_out_not_writable_exits_2(tmp_path, capsys):
+def test_cli_file_where_the_robot_folder_goes_exits_2_and_is_kept(tmp_path, capsys):
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "arm").write_text("mine")
+    assert derive_main([str(write(tmp_path, BASE)), "--out", str(tmp_path / "out")]) == 2
+    assert f"--out {tmp_path / 'out' / 'arm'}: expected a folder, but it is a file" in capsys.readouterr().err
+    assert (tmp_path / "out" / "arm").read_text() == "mine"
+
+
+def test_cli_out_not_writable_exits_2(tmp_path, capsys, monkeypatch):
     locked = tmp_path / "locked"
     locked.mkdir()
     locked.chmod(0o500)
+    if os.access(locked, os.W_OK):  # root writes anywhere: make the folder read-only as an ordinary user sees it
+        real = os.access
+        monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if os.fspath(p) == os.fspath(locked)
+                            else real(p, mode, **kw))
     try:
         assert derive_main([str(write(tmp_path, BASE)), "--out", str(locked / "out")]) == 2
     finally:
         locked.chmod(0o700)
-    assert "not writable" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err == f"error: --out {locked / 'out'}: {locked} is not writable\n", err
 
 
 @pytest.mark.parametrize("kind", ["missing", "directory"])
