@@ -302,7 +302,7 @@ def _angle_node(node, shown):
             e = float(right.evalf(30))
             if abs(e) > MAX_ANGLE_EXPONENT:
                 raise ValueError(f"cannot use {shown}: the exponent {e:g} exceeds {MAX_ANGLE_EXPONENT} in magnitude")
-            if left == 0 and e <= 0:
+            if left == 0 and e < 0:
                 raise ValueError(f"division by zero in {shown}")
         return _checked(_BINOPS[type(node.op)](left, right), shown)
     if (

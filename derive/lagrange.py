@@ -104,9 +104,15 @@ def reduce_trig(expr, q):
     return simplify_trig(sympy.Add(*terms))
 
 
-def _linear_reduce(expr, symbols, q):
-    """Write ``expr`` (linear in ``symbols``) as sum coeff_k symbol_k with each coefficient reduced."""
+def _linear_reduce(expr, symbols, q, tick=None):
+    """Write ``expr`` (linear in ``symbols``) as sum coeff_k symbol_k with each coefficient reduced.
+
+    ``tick()``, if given, is called after each piece of work (one entry of a
+    large robot's mass matrix takes many seconds).
+    """
+    tick = tick or (lambda: None)
     expr = sympy.expand(expr)
+    tick()
     if expr == 0:
         return expr
     wanted = set(symbols)
@@ -118,7 +124,11 @@ def _linear_reduce(expr, symbols, q):
             raise ValueError(f"not linear in the parameters: {term}")
         key = hits[0] if hits else None
         groups.setdefault(key, []).append(sympy.Mul(*[f for f in factors if f is not key]))
-    out = [reduce_trig(sympy.Add(*groups[sym]), q) * sym for sym in symbols if sym in groups]
+    out = []
+    for sym in symbols:
+        if sym in groups:
+            out.append(reduce_trig(sympy.Add(*groups[sym]), q) * sym)
+            tick()
     if None in groups:
         out.append(reduce_trig(sympy.Add(*groups[None]), q))
     return sympy.Add(*out)
@@ -172,7 +182,8 @@ def derive_dynamics(robot: Robot, progress=None) -> Dynamics:
         say("mass matrix", step=(i, steps))
     M = sympy.zeros(n, n)
     for done, (j, k) in enumerate(entries, start=n + 1):
-        entry = _linear_reduce(M_raw[j, k], inertial, q)
+        # while an entry is reduced, the step shown stays at the entries done so far
+        entry = _linear_reduce(M_raw[j, k], inertial, q, tick=lambda: say("mass matrix", step=(done - 1, steps)))
         if j == k:
             entry += params.barycentric[j].armature
         M[j, k] = M[k, j] = entry

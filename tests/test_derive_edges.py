@@ -359,7 +359,8 @@ def test_derive_dynamics_reports_every_step_of_the_long_stages():
     derive_dynamics(load_robot(ROBOTS / "planar2r.toml"), progress=lambda m, step=None: calls.append((m, step)))
     mass = [s for m, s in calls if m == "mass matrix" and s]
     coriolis = [s for m, s in calls if m == "Coriolis matrix" and s]
-    assert mass == [(k, 5) for k in range(1, 6)]  # 2 links, then the 3 entries of the upper triangle
+    # 2 links, then the 3 entries of the upper triangle; while an entry is reduced its predecessor's step repeats
+    assert sorted(set(mass)) == [(k, 5) for k in range(1, 6)] and mass == sorted(mass) and mass[-1] == (5, 5)
     assert coriolis == [(1, 2), (2, 2)]
     assert [m for m, s in calls if s is None] == ["kinematics", "mass matrix", "Coriolis matrix", "gravity",
                                                   "friction"]
