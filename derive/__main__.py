@@ -16,15 +16,13 @@ import contextlib
 import hashlib
 import json
 import pathlib
-import signal
 import sys
-import threading
 import time
 
 import casadi
 import sympy
 
-from rrr_sym._files import OutputFolderError, check_output_folder, staged_folder
+from rrr_sym._files import OutputFolderError, check_output_folder, sigterm_as_exit, staged_folder
 
 from . import codegen
 from .checks import mass_matrix_warnings
@@ -179,25 +177,6 @@ def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print) -> pathl
     return target
 
 
-class _Terminated(BaseException):
-    """SIGTERM, raised where the derivation is, so that the staged output is removed."""
-
-
-@contextlib.contextmanager
-def _sigterm_raises():
-    def handler(signum, frame):
-        raise _Terminated()
-
-    if threading.current_thread() is not threading.main_thread():  # signal handlers belong to the main thread
-        yield
-        return
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m derive",
@@ -216,10 +195,9 @@ def main(argv=None) -> int:
 
     created = not args.out.exists()
     try:
-        with _sigterm_raises():
+        with sigterm_as_exit():  # SIGTERM raises SystemExit(143) where the derivation is: the staged output goes
             return _run(args, log)
-    except (KeyboardInterrupt, _Terminated, SystemExit) as exc:
-        # SystemExit(143): SIGTERM while staged_folder writes, whose own handler raises it
+    except (KeyboardInterrupt, SystemExit) as exc:
         if isinstance(exc, SystemExit) and exc.code != 143:
             raise
         _remove_if_empty(args.out, created)

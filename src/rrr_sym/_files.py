@@ -10,6 +10,8 @@
   (``python -m derive`` writing ``DIR/<name>/``);
 * `check_output_folder` says before any work starts whether a folder can be
   written (it may not exist yet);
+* `sigterm_as_exit` turns SIGTERM into ``SystemExit(143)`` inside a block,
+  so the ``finally`` clauses that clean up run (the staging helpers use it);
 * `to_json` writes valid JSON: NaN and infinity become ``null``.
 
 Folders and files are created with the permissions the user's umask gives,
@@ -31,7 +33,7 @@ import threading
 import numpy as np
 
 __all__ = ["write_text_atomically", "staged_files", "staged_folder", "check_output_folder", "to_json",
-           "json_safe", "OutputFolderError"]
+           "json_safe", "sigterm_as_exit", "OutputFolderError"]
 
 
 class OutputFolderError(ValueError):
@@ -83,7 +85,7 @@ def check_output_folder(path, what: str = "output folder") -> pathlib.Path:
 
 
 @contextlib.contextmanager
-def _sigterm_as_exit():
+def sigterm_as_exit():
     """Turn SIGTERM into SystemExit(143) inside the block, so ``finally`` clauses clean up."""
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -107,7 +109,7 @@ def staged_files(out, prefix: str = "staged"):
     removed and ``out`` keeps what it held.
     """
     out = check_output_folder(out)
-    with _sigterm_as_exit():
+    with sigterm_as_exit():
         out.mkdir(parents=True, exist_ok=True)
         tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{prefix}-", dir=out))
         try:
@@ -130,7 +132,7 @@ def staged_folder(target):
     """
     target = pathlib.Path(target)
     parent = check_output_folder(target.parent)
-    with _sigterm_as_exit():
+    with sigterm_as_exit():
         parent.mkdir(parents=True, exist_ok=True)
         tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=parent))
         old = parent / f".{target.name}.old"
