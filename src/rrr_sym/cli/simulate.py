@@ -56,11 +56,12 @@ def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
     return task, where
 
 
-def _estimate_memory(n: int, duration: float, control_rate: float, record_every: int = 1) -> int:
+def _estimate_memory(n: int, duration: float, control_rate: float, record_every: int = 1,
+                     noise: bool = True) -> int:
     from .. import simulate as sim
 
     if hasattr(sim, "estimate_memory"):
-        return int(sim.estimate_memory(n, duration, control_rate, record_every=record_every))
+        return int(sim.estimate_memory(n, duration, control_rate, record_every=record_every, noise=noise))
     # until rrr_sym.simulate.estimate_memory lands: the loop's output buffers (3n + 4n per sample), its
     # noise input (2n), and the result's eleven (K + 1, n) arrays of kept samples
     samples = int(round(duration * control_rate)) + 1
@@ -77,13 +78,15 @@ def check_work(task: dict, where: dict, runs: int = 1) -> None:
                         f"more than the limit of {MAX_STEPS:.0e} in all; use a shorter duration or a larger dt")
     n, duration, rate = task["n"], task["duration"], task["control_rate"]
     record_every = task.get("record_every", 1)
-    need = runs * _estimate_memory(n, duration, rate, record_every)
+    noise = bool(np.any(task.get("noise", 0.0)))  # the loop holds a noise input only when there is noise
+    need = runs * _estimate_memory(n, duration, rate, record_every, noise)
     limit = tasks.memory_limit()
     if need > limit:
         samples = duration * rate
         way_out = "use a shorter duration or a lower control rate"
         if "record_every" in task:
-            k = _smallest_record_every(lambda k: runs * _estimate_memory(n, duration, rate, k) <= limit, samples)
+            k = _smallest_record_every(lambda k: runs * _estimate_memory(n, duration, rate, k, noise) <= limit,
+                                       samples)
             if k is not None:
                 way_out = f"keep every K-th sample with --record-every K (K >= {k}), or {way_out}"
         raise TaskError(f"{where.blame('duration', 'control_rate', 'record_every' if 'record_every' in task else 'duration')}: "
