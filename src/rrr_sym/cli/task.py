@@ -299,7 +299,7 @@ def format_gains(controller: str, gains) -> str:
 def _shown(value, from_flag: bool) -> str:
     """The value as the user wrote it: the words of a flag, or the TOML value."""
     if from_flag:
-        return repr(" ".join(value) if isinstance(value, list) else value)
+        return _inputs.describe(" ".join(value) if isinstance(value, list) else value)
     return _inputs.describe(value)
 
 
