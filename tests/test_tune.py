@@ -397,3 +397,46 @@ def test_bad_scenarios_raise_value_error(args, message):
 def test_bad_tune_arguments_raise_before_any_work(rrr, move, args, message):
     with pytest.raises(ValueError, match=message):
         tune_gains(rrr, move, **args)
+
+
+# -- Ctrl-C ----------------------------------------------------------------------------------------
+def test_stop_callback_ends_ipopt_as_user_requested_stop():
+    """The iteration callback `tune_gains` hands IPOPT: once the event is set, IPOPT stops at its next iteration."""
+    import threading
+
+    import casadi
+
+    from rrr_sym.tune import _StopWhenInterrupted
+
+    x = casadi.MX.sym("x", 2)
+    event = threading.Event()
+    stop = _StopWhenInterrupted(event, 2, 1)
+    nlp = {"x": x, "f": (1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2, "g": x[0] + x[1]}
+    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "iteration_callback": stop}
+    solver = casadi.nlpsol("rosenbrock", "ipopt", nlp, opts)
+    solver(x0=[-1.2, 1.0], ubg=10.0)
+    assert solver.stats()["return_status"] == "Solve_Succeeded"      # the event unset: no effect
+    event.set()
+    solver(x0=[-1.2, 1.0], ubg=10.0)
+    assert solver.stats()["return_status"] == "User_Requested_Stop"
+    assert solver.stats()["iter_count"] == 0
+
+
+def test_ctrl_c_during_ipopt_raises_keyboard_interrupt_not_optimization_failed(rrr, move, monkeypatch):
+    """SIGINT while the solver runs: KeyboardInterrupt (whatever status IPOPT returns), the handler restored."""
+    import signal
+
+    class Interrupted:
+        def __call__(self, **kwargs):
+            signal.raise_signal(signal.SIGINT)   # as Ctrl-C in the middle of IPOPT's iterations
+            return {"x": kwargs["x0"]}
+
+        def stats(self):
+            return {"return_status": "User_Requested_Stop", "iter_count": 7}
+
+    monkeypatch.setattr(GainProblem, "solver", lambda self, max_iter=100, verbose=True: (Interrupted(), 1.0))
+    monkeypatch.setattr(GainProblem, "scale", 1.0, raising=False)
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt, match="interrupted after 7 IPOPT iterations"):
+        tune_gains(rrr, move, duration=0.05, scenarios=(Scenario("nominal"),), verbose=False)
+    assert signal.getsignal(signal.SIGINT) is before
