@@ -17,17 +17,30 @@ the plant only, or a controller model whose masses are off, shows how
 computed-torque control degrades when the model is wrong.
 
 The fast path builds this whole loop (trajectory, controller, plant, RK4,
-over all periods) as one CasADi function, ``mapaccum`` over the periods,
-compiles it to C once (cached by the hash of its code) and runs it in one
-call.  ``backend="python"`` runs the same arithmetic as a Python loop (and is
-what a controller of a user's own, a plain callable, runs in);
+over all periods) as one CasADi function, compiles it to C once (cached by
+the hash of its code) and runs it in one call; without a working C compiler
+the same function runs in CasADi's virtual machine (one warning, the same
+numbers).  ``backend="python"`` runs the same arithmetic as a Python loop (and
+is what a controller of a user's own, a plain callable, runs in);
 ``integrator="adaptive"`` integrates each period with SciPy's DOP853 at tight
 tolerances instead of RK4, as a reference.
+
+The graph is built once per period and once per RK4 step, and repeated by
+`_repeat` (nested loops of at most `REPEAT_BASE` calls), so its size and the
+time to build and compile it do not grow with the number of periods or of
+sub-steps; gains and parameters are passed to every period as they are, not
+copied per period.  ``record_every = R`` keeps every R-th sample, so a long
+run holds ``ceil((K + 1) / R)`` rows (see `estimate_memory`).
 """
 from __future__ import annotations
 
 import ctypes
 import hashlib
+import math
+import os
+import pathlib
+import tempfile
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -36,47 +49,76 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from . import _cgen
+from ._compiled import CompileError
+from ._files import json_safe, write_text_atomically
 from ._fold import folded_functions
+from ._inputs import choice, integer, number, states, vector
 from .control import CONTROLLERS, Gains, control_law, controller_terms
 
-__all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "simulate", "DIVERGENCE_BOUND", "main"]
+__all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "simulate", "estimate_memory",
+           "DIVERGENCE_BOUND", "OUTPUTS", "main"]
 
 #: A joint position beyond this (rad or m), or velocity beyond this (rad/s or m/s), means divergence.
 DIVERGENCE_BOUND = 1.0e3
 
+#: The named per-sample outputs of `ClosedLoop.function`, each n x (number of kept samples).
+OUTPUTS = ("q", "qd", "z", "tau", "qdd", "tau_demand", "tau_feedforward")
+
+#: Nested loops of the compiled closed loop call at most this many copies of the level below.
+REPEAT_BASE = 10
+
+#: Rows of the Python loop's arrays and the result's (see `estimate_memory`).
+_RESULT_ARRAYS = ("q", "qd", "qdd", "tau", "tau_demand", "tau_feedforward", "q_des", "qd_des", "qdd_des")
+
 
 class SimulationDiverged(RuntimeError):
-    """The state became non-finite or left `DIVERGENCE_BOUND`; ``time``, ``step`` and ``joint`` say where."""
+    """The state became non-finite or left `DIVERGENCE_BOUND`; ``time``, ``step`` and ``joint`` say where.
 
-    def __init__(self, time: float, step: int, joint: int, what: str):
-        self.time, self.step, self.joint = time, step, joint
+    ``scenario`` is the index of the run of `ClosedLoop.run_many` that diverged (None for one run).
+    """
+
+    def __init__(self, time: float, step: int, joint: int, what: str, scenario=None):
+        self.time, self.step, self.joint, self.what, self.scenario = time, step, joint, what, scenario
+        where = "" if scenario is None else f"scenario {scenario}: "
         super().__init__(
-            f"the simulation diverged at t = {time:.4g} s (controller step {step}, joint {joint + 1}: {what}); "
-            "try a smaller step (--dt), a higher controller rate or lower gains"
+            f"{where}the simulation diverged at t = {time:.4g} s (controller step {step}, joint {joint + 1}: "
+            f"{what}); try a smaller step (dt), a higher controller rate (control_rate) or lower gains"
         )
+
+    def __reduce__(self):  # keep the attributes through pickling (process pools)
+        return type(self), (self.time, self.step, self.joint, self.what, self.scenario)
 
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """The sampled closed-loop response, one row per controller sample ``t_k = k Ts``, k = 0..K.
+    """The sampled closed-loop response, one row per kept controller sample.
+
+    Every sample ``t_k = k Ts``, k = 0..K, is kept by default; a loop with
+    ``record_every = R`` keeps k = 0, R, 2R, ... (``ceil((K + 1) / R)`` rows,
+    M below), and the metrics are then computed on the kept samples (the
+    rectangle rule of `energy` and `time_over_limit` uses their spacing ``R Ts``).
 
     Attributes
     ----------
-    t : ndarray, shape (K + 1,)
-    q, qd, qdd : ndarray, shape (K + 1, n)
+    t : ndarray, shape (M,)
+    q, qd, qdd : ndarray, shape (M, n)
         Plant state at the samples; ``qdd`` is the plant's acceleration right
         after the sample, under the torque then applied.
-    tau : ndarray, shape (K + 1, n)
+    tau : ndarray, shape (M, n)
         Torque applied (saturated) from ``t_k`` to ``t_k + Ts``.
-    tau_demand : ndarray, shape (K + 1, n)
+    tau_demand : ndarray, shape (M, n)
         What the controller asked for before saturation.
-    q_des, qd_des, qdd_des : ndarray, shape (K + 1, n)
+    q_des, qd_des, qdd_des : ndarray, shape (M, n)
         The reference.
     tau_max : ndarray, shape (n,)
         The limits applied (inf with limits off).
-    tau_feedforward : ndarray, shape (K + 1, n)
+    tau_feedforward : ndarray, shape (M, n)
         The controller's torque with zero gains (its feedforward), so that
         ``tau_demand - tau_feedforward`` is the feedback effort.
+    settling_tolerance : float
+        The band of `settling_time` (rad or m).
+    info : dict
+        What was run: controller, gains, rates, robot, ``record_every``, ``joint_types``.
     """
 
     t: np.ndarray
@@ -95,11 +137,12 @@ class SimulationResult:
 
     @property
     def error(self) -> np.ndarray:
-        """Tracking error ``q_des - q``, shape (K + 1, n)."""
+        """Tracking error ``q_des - q``, shape (M, n)."""
         return self.q_des - self.q
 
     @property
     def dt(self) -> float:
+        """Spacing of the kept samples (s): ``Ts``, or ``R Ts`` with ``record_every = R``."""
         return float(self.t[1] - self.t[0]) if len(self.t) > 1 else 0.0
 
     @property
@@ -120,7 +163,7 @@ class SimulationResult:
 
     @property
     def time_over_limit(self) -> np.ndarray:
-        """Time (s) each joint's demanded torque exceeded its limit (and was saturated)."""
+        """Time (s) each joint's demanded torque exceeded its limit (and was saturated), over the kept samples."""
         return (np.abs(self.tau_demand) > self.tau_max).sum(axis=0) * self.dt
 
     @property
@@ -138,21 +181,80 @@ class SimulationResult:
 
     @property
     def energy(self) -> float:
-        """Actuator energy ``integral of sum_i |tau_i qd_i| dt`` (J), by the rectangle rule over the samples."""
+        """Actuator energy ``integral of sum_i |tau_i qd_i| dt`` (J), by the rectangle rule over the kept samples."""
         return float(np.sum(np.abs(self.tau * self.qd)) * self.dt)
 
     def metrics(self) -> dict:
-        """The metrics as plain lists and floats (for JSON)."""
-        return {
-            "rms_error": self.rms_error.tolist(),
-            "max_error": self.max_error.tolist(),
-            "final_error": self.final_error.tolist(),
-            "peak_tau": self.peak_tau.tolist(),
-            "time_over_limit": self.time_over_limit.tolist(),
-            "settling_time": [None if np.isnan(v) else float(v) for v in self.settling_time],
-            "settling_tolerance": self.settling_tolerance,
+        """The metrics as plain lists and floats, valid JSON (a NaN or infinity is None)."""
+        return json_safe({
+            "rms_error": self.rms_error,
+            "max_error": self.max_error,
+            "final_error": self.final_error,
+            "peak_tau": self.peak_tau,
+            "time_over_limit": self.time_over_limit,
+            "settling_time": self.settling_time,
+            "settling_tolerance": float(self.settling_tolerance),
             "energy": self.energy,
-        }
+        })
+
+    # -- export ------------------------------------------------------------------------
+    #: The columns of `to_csv` (one per joint each, after ``t``) and the arrays of `to_npz`.
+    CSV_COLUMNS = ("q", "qd", "qdd", "tau", "q_des", "qd_des", "qdd_des", "error")
+    NPZ_KEYS = ("t", "q", "qd", "qdd", "tau", "tau_demand", "q_des", "qd_des", "qdd_des", "error")
+
+    def to_csv(self, path) -> pathlib.Path:
+        """Write the samples as CSV: a header ``t, q1..qn, qd1.., qdd.., tau.., q_des.., qd_des.., qdd_des..,
+        error..`` and one row per sample (values as ``repr(float)``, exact); written atomically.
+
+        Returns the path.
+        """
+        path = pathlib.Path(path)
+        n = self.q.shape[1]
+        header = ["t"] + [f"{key}{j + 1}" for key in self.CSV_COLUMNS for j in range(n)]
+        table = np.hstack([self.t[:, None]] + [getattr(self, key) for key in self.CSV_COLUMNS])
+        lines = [",".join(header)] + [",".join(repr(x) for x in row) for row in table.tolist()]
+        write_text_atomically(path, "\n".join(lines) + "\n")
+        return path
+
+    def to_npz(self, path) -> pathlib.Path:
+        """Write the arrays of `NPZ_KEYS` to an uncompressed ``.npz`` (``numpy.load``); written atomically.
+
+        Returns the path (as given: NumPy's habit of appending ``.npz`` is not followed).
+        """
+        path = pathlib.Path(path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, **{key: getattr(self, key) for key in self.NPZ_KEYS})
+            os.chmod(tmp, 0o644)
+            os.replace(tmp, path)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+            raise
+        return path
+
+    def plot(self, name=None, model=None):
+        """One figure by name (see `rrr_sym.plots.FIGURES`), or all of them.
+
+        Parameters
+        ----------
+        name : str, optional
+            The figure; default every figure (``path3d`` only when ``model`` is given).
+        model : rrr_sym.Model, optional
+            Needed by ``path3d`` (tool positions).
+
+        Returns
+        -------
+        matplotlib.figure.Figure, or dict of name to Figure for all.
+        """
+        from . import plots
+
+        if name is not None:
+            return plots.figure(name, self, model)
+        return {key: plots.figure(key, self, model) for key in plots.FIGURES if key != "path3d" or model is not None}
 
 
 def rk4_step(fd, q, qd, tau, h):
@@ -167,27 +269,103 @@ def rk4_step(fd, q, qd, tau, h):
     return q + h / 6.0 * (qd + 2 * v2 + 2 * v3 + v4), qd + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
 
 
-def _check_positive(name, value):
-    if not np.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a positive number, got {value}")
-
-
 def _periods(duration, control_rate, dt):
-    _check_positive("duration", duration)
-    _check_positive("control_rate", control_rate)
+    """``(Ts, substeps, K)`` of a run, the arguments checked."""
+    duration = number(duration, "duration", lo=0, lo_open=True, unit="s")
+    control_rate = number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
     Ts = 1.0 / control_rate
-    if dt is None:
-        dt = Ts
-    _check_positive("dt", dt)
+    dt = Ts if dt is None else number(dt, "dt", lo=0, lo_open=True, unit="s")
     substeps = Ts / dt
     if dt > Ts * (1 + 1e-9) or abs(substeps - round(substeps)) > 1e-6 * substeps:
         raise ValueError(
             f"dt = {dt:g} s must divide the controller period 1/control_rate = {Ts:g} s into whole steps"
         )
-    K = int(round(duration / Ts))
+    K = round(duration / Ts)
     if K < 1:
-        raise ValueError(f"duration {duration:g} s is shorter than one controller period ({Ts:g} s)")
-    return Ts, int(round(substeps)), K
+        raise ValueError(f"duration: {duration:g} s is shorter than one controller period ({Ts:g} s)")
+    return Ts, int(round(substeps)), int(K)
+
+
+def _kept(K: int, record_every: int) -> int:
+    """How many of the samples k = 0..K ``record_every`` keeps."""
+    return -(-(K + 1) // record_every)
+
+
+def estimate_memory(n, duration, control_rate, record_every=1) -> int:
+    """Bytes a closed-loop run will hold: the result's arrays and the loop's input and output buffers.
+
+    An estimate to refuse runs that cannot fit before they start (it does
+    not depend on ``dt``: the sub-steps are not stored).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    duration, control_rate : float
+        As for `simulate` (s, Hz).
+    record_every : int
+        Keep every this many samples.
+
+    Returns
+    -------
+    int
+        With M = ceil((K + 1) / R) kept rows of K = duration * control_rate
+        periods: the result (t, 9 arrays of n columns, and the error the
+        metrics form) and the loop's output buffers and work (``2 x 7n``
+        doubles per kept row) plus the noise input (2n per period).
+    """
+    n = integer(n, "n", lo=1)
+    Ts, _, K = _periods(duration, control_rate, None)
+    M = _kept(K, integer(record_every, "record_every", lo=1))
+    per_row = 1 + len(_RESULT_ARRAYS) * n + n + 2 * len(OUTPUTS) * n
+    return 8 * (M * per_row + (K + 1) * 2 * n)
+
+
+def _repeat(step: casadi.Function, count: int, name: str, base: int = REPEAT_BASE) -> casadi.Function:
+    """``step`` applied ``count`` times in a row, as nested loops of at most ``base`` calls.
+
+    ``step`` is ``(a, c[, u]) -> (a_next, y_1, ..., y_m)``: ``a`` is carried
+    from one call to the next, ``c`` is the same in every call (passed as
+    it is, not copied per call, unlike the stacked inputs of CasADi's
+    ``mapaccum``), ``u`` (optional) and the ``y_i`` are one column per call.
+    The result is ``(a_0, c[, U]) -> (a_count, Y_1, ..., Y_m)`` with
+    ``U``, ``Y_i`` of ``count`` columns.  Its graph has O(base log count)
+    calls, so building and compiling it takes the same time for any count.
+    """
+    stacked = step.n_in() == 3
+    n_y = step.n_out() - 1
+    built = {}
+
+    def build(m):
+        if m in built:
+            return built[m]
+        a = casadi.MX.sym("a", step.sparsity_in(0))
+        c = casadi.MX.sym("c", step.sparsity_in(1))
+        inputs = [a, c]
+        if stacked:
+            U = casadi.MX.sym("u", step.size1_in(2), m)
+            inputs.append(U)
+        if m <= base:
+            parts = [(step, 1)] * m
+        else:
+            chunk = base
+            while chunk * base < m:
+                chunk *= base
+            q, r = divmod(m, chunk)
+            parts = [(build(chunk), chunk)] * q + ([(build(r), r)] if r else [])
+        ys, offset, x = [[] for _ in range(n_y)], 0, a
+        for f, size in parts:
+            out = f(x, c, U[:, offset:offset + size]) if stacked else f(x, c)
+            out = out if isinstance(out, (list, tuple)) else [out]
+            x = out[0]
+            for i in range(n_y):
+                ys[i].append(out[1 + i])
+            offset += size
+        f = casadi.Function(f"{name}_{m}", inputs, [x] + [casadi.horzcat(*y) for y in ys])
+        built[m] = f
+        return f
+
+    return build(count)
 
 
 class ClosedLoop:
@@ -200,7 +378,7 @@ class ClosedLoop:
         are the hatted terms of computed torque).
     trajectory : object with ``casadi(t)`` and ``evaluate(t)``
         The reference (see `rrr_sym.trajectory`).
-    kind : {"ctc", "pdg", "pid"}
+    controller : {"ctc", "pdg", "pid"}
     duration : float
         Simulated time (s); the loop runs K = duration * control_rate periods.
     control_rate : float
@@ -215,93 +393,191 @@ class ClosedLoop:
         ``p_plant``, ``p_controller``), for sweeping them without
         recompiling; with ``"controller"`` only the controller's are folded
         (plant variants, one controller).
+    record_every : int
+        Keep every this many samples (k = 0, R, 2R, ...): the results have
+        ``ceil((K + 1) / R)`` rows.  Divergence is still detected at every sample.
+
+    Notes
+    -----
+    `function` is the whole loop as one CasADi function, with named inputs
+    ``q0, qd0`` (n), ``noise`` (2n x (K + 1), a column per sample: q then qd),
+    ``Kp, Kd, Ki`` (n) and, unless folded, ``p_plant``, ``p_controller``; and
+    named outputs `OUTPUTS` (each n x M, a column per kept sample, the first
+    at t = 0), ``diverged_step`` (the first sample whose state is not finite
+    or beyond `DIVERGENCE_BOUND`, -1 if none) and ``diverged_state`` (its
+    q, qd).  `symbolic` calls it on CasADi expressions (for the tuner).
+
+    The state carried from one period to the next is ``s = (q, qd, z, k,
+    diverged_step, diverged_state)``; ``t_k = k Ts`` is computed inside.
     """
 
-    def __init__(self, plant, controller_model, trajectory, kind="ctc", duration=3.0, control_rate=1000.0,
-                 dt=None, limits=True, fold=True):
-        if kind not in CONTROLLERS:
-            raise ValueError(f"unknown controller {kind!r}: expected one of {', '.join(CONTROLLERS)}")
+    def __init__(self, plant, controller_model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0,
+                 dt=None, limits=True, fold=True, record_every=1):
+        controller = choice(controller, CONTROLLERS, "controller")
         if plant.n != controller_model.n or plant.name != controller_model.name:
             raise ValueError("the plant and the controller's model must be the same robot")
         self.Ts, self.substeps, self.K = _periods(duration, control_rate, dt)
+        self.record_every = integer(record_every, "record_every", lo=1)
         self.plant, self.controller_model, self.trajectory = plant, controller_model, trajectory
-        if fold not in (True, False, "controller"):
+        if not (fold is True or fold is False or (isinstance(fold, str) and fold == "controller")):
             raise ValueError(f"fold must be True, False or 'controller', got {fold!r}")
-        self.kind, self.limits = kind, limits
+        if not isinstance(limits, (bool, np.bool_)):
+            raise ValueError(f"limits: expected True or False, got {limits!r}")
+        self.controller, self.limits = controller, bool(limits)
         self.fold_plant = fold is True
         self.fold_controller = fold in (True, "controller")
         self.n = n = plant.n
         self.tau_max = plant.tau_max.copy() if limits else np.full(n, np.inf)
-        self.period = self._period_function()
+        self.rows = _kept(self.K, self.record_every)
+        self.period, self.advance = self._period_functions()
         self.function = self._loop_function()
         self._lib_function = None
-        self.t = np.arange(self.K + 1) * self.Ts
+        self._vm_reason = None
+        self.t = np.arange(self.rows, dtype=float) * self.record_every * self.Ts
 
-    def _period_function(self) -> casadi.Function:
-        n, Ts = self.n, self.Ts
-        x = casadi.SX.sym("x", 3 * n)
-        t = casadi.SX.sym("t")
+    def _parameter_symbols(self):
+        """The constant inputs after the gains: their names and sizes, in `function`'s order."""
+        out = []
+        if not self.fold_plant:
+            out.append(("p_plant", len(self.plant.params)))
+        if not self.fold_controller:
+            out.append(("p_controller", len(self.controller_model.params)))
+        return out
+
+    def _period_functions(self):
+        """One period ``(s, c, noise) -> (s_next, q, qd, z, tau, qdd, tau_demand, tau_feedforward)`` and the
+        same without the samples ``(s, c, noise) -> s_next`` (the periods that are not kept)."""
+        n, Ts, K = self.n, self.Ts, self.K
+        s = casadi.SX.sym("s", 5 * n + 2)
+        q, qd, z, k, bad_step, bad_state = s[:n], s[n:2 * n], s[2 * n:3 * n], s[3 * n], s[3 * n + 1], s[3 * n + 2:]
+        gains = casadi.SX.sym("gains", 3 * n)
+        Kp, Kd, Ki = gains[:n], gains[n:2 * n], gains[2 * n:]
+        params = {name: casadi.SX.sym(name, size) for name, size in self._parameter_symbols()}
+        c = casadi.vertcat(gains, *params.values())
         w = casadi.SX.sym("noise", 2 * n)
-        Kp, Kd, Ki = (casadi.SX.sym(name, n) for name in ("Kp", "Kd", "Ki"))
-        inputs = [x, t, w, Kp, Kd, Ki]
-        names = ["x", "t", "noise", "Kp", "Kd", "Ki"]
         if self.fold_plant:
-            fd = folded_functions(self.plant)["forward_dynamics"]
+            fd_plant = folded_functions(self.plant)["forward_dynamics"]
+            fd = fd_plant
         else:
-            p_plant = casadi.SX.sym("p_plant", len(self.plant.params))
-            inputs.append(p_plant)
-            names.append("p_plant")
             fd_p = self.plant.casadi("forward_dynamics")
-            fd = lambda q_, qd_, tau_: fd_p(q_, qd_, tau_, p_plant)  # noqa: E731
+            fd = lambda q_, qd_, tau_: fd_p(q_, qd_, tau_, params["p_plant"])  # noqa: E731
         if self.fold_controller:
             functions = controller_terms(self.controller_model, fold=True)
         else:
-            p_ctrl = casadi.SX.sym("p_controller", len(self.controller_model.params))
-            inputs.append(p_ctrl)
-            names.append("p_controller")
-            functions = controller_terms(self.controller_model, fold=False, p=p_ctrl)
-        q, qd, z = x[:n], x[n:2 * n], x[2 * n:]
+            functions = controller_terms(self.controller_model, fold=False, p=params["p_controller"])
+        t = k * Ts
         ref = self.trajectory.casadi(t)
         q_m, qd_m = q + w[:n], qd + w[n:]
-        demand = control_law(self.kind, functions, q_m, qd_m, ref, z, (Kp, Kd, Ki))
+        demand = control_law(self.controller, functions, q_m, qd_m, ref, z, (Kp, Kd, Ki))
         zero = casadi.DM.zeros(n)
-        feedforward = control_law(self.kind, functions, q_m, qd_m, ref, z, (zero, zero, zero))
+        feedforward = control_law(self.controller, functions, q_m, qd_m, ref, z, (zero, zero, zero))
         if self.limits:
             tau_max = casadi.DM(self.tau_max)
             tau = casadi.fmin(casadi.fmax(demand, -tau_max), tau_max)
         else:
             tau = demand
-        if self.kind == "pid":
+        if self.controller == "pid":
             e = ref[0] - q_m
             # integrate unless saturated with the error pushing further into saturation
             free = casadi.logic_or(demand == tau, casadi.sign(e) != casadi.sign(demand))
             z_next = z + Ts * e * free
         else:
             z_next = z
+        # the first sample whose state is not finite or out of bounds (a NaN fails every <=), k <= K only:
+        # the last kept block may run periods past K
+        inside = casadi.mmin(casadi.vertcat(casadi.fabs(q) <= DIVERGENCE_BOUND, casadi.fabs(qd) <= DIVERGENCE_BOUND))
+        first = casadi.logic_and(casadi.logic_and(bad_step < 0, inside == 0), k <= K)
+        bad_step_next = casadi.if_else(first, k, bad_step)
+        bad_state_next = casadi.if_else(first, casadi.vertcat(q, qd), bad_state)
         h = Ts / self.substeps
-        qk, qdk = q, qd
-        for _ in range(self.substeps):
-            qk, qdk = rk4_step(fd, qk, qdk, tau, h)
-        qdd0 = fd(q, qd, tau)
-        outputs = [casadi.densify(casadi.vertcat(qk, qdk, z_next)),
-                   casadi.densify(casadi.vertcat(tau, qdd0, demand, feedforward))]
-        return casadi.Function("period", inputs, outputs, names, ["x_next", "y"])
+        if self.substeps == 1:
+            q1, qd1 = rk4_step(fd, q, qd, tau, h)
+        else:
+            # one RK4 step as its own function, repeated: the graph does not grow with the sub-steps
+            x = casadi.SX.sym("x", 2 * n)
+            held = casadi.SX.sym("held", n + (len(self.plant.params) if not self.fold_plant else 0))
+            if self.fold_plant:
+                fd_step = fd_plant
+            else:
+                fd_step = lambda q_, qd_, tau_: fd_p(q_, qd_, tau_, held[n:])  # noqa: E731
+            x1 = casadi.vertcat(*rk4_step(fd_step, x[:n], x[n:], held[:n], h))
+            step = casadi.Function("rk4_step", [x, held], [casadi.densify(x1)], ["x", "held"], ["x_next"])
+            substeps = _repeat(step, self.substeps, "substeps")
+            held_value = tau if self.fold_plant else casadi.vertcat(tau, params["p_plant"])
+            # SX cannot call the repeated (MX) function: the period becomes an MX function around it
+            return self._mx_period(s, c, w, casadi.vertcat(z_next, k + 1, bad_step_next, bad_state_next),
+                                   casadi.vertcat(q, qd), held_value, substeps,
+                                   [q, qd, z, tau, fd(q, qd, tau), demand, feedforward])
+        s_next = casadi.densify(casadi.vertcat(q1, qd1, z_next, k + 1, bad_step_next, bad_state_next))
+        samples = [casadi.densify(v) for v in (q, qd, z, tau, fd(q, qd, tau), demand, feedforward)]
+        period = casadi.Function("period", [s, c, w], [s_next] + samples, ["s", "c", "noise"], ["s_next", *OUTPUTS])
+        advance = casadi.Function("advance", [s, c, w], [s_next], ["s", "c", "noise"], ["s_next"])
+        return period, advance
+
+    @staticmethod
+    def _mx_period(s, c, w, rest, x, held, substeps, samples):
+        """The period with the RK4 sub-steps as a call to the repeated step (``substeps > 1``)."""
+        pieces = casadi.Function("control", [s, c, w], [casadi.densify(v) for v in [rest, x, held] + samples])
+        S, C, W = (casadi.MX.sym(name, v.sparsity()) for name, v in (("s", s), ("c", c), ("noise", w)))
+        out = pieces(S, C, W)
+        rest_v, x_v, held_v, sample_v = out[0], out[1], out[2], out[3:]
+        x_next = substeps(x_v, held_v)
+        s_next = casadi.vertcat(x_next, rest_v)
+        period = casadi.Function("period", [S, C, W], [s_next, *sample_v], ["s", "c", "noise"], ["s_next", *OUTPUTS])
+        advance = casadi.Function("advance", [S, C, W], [s_next], ["s", "c", "noise"], ["s_next"])
+        return period, advance
+
+    def _block(self, length: int) -> casadi.Function:
+        """``length`` periods keeping the first sample: ``(s, c, noise[2n x length]) -> (s_next, samples)``."""
+        if length == 1:
+            return self.period
+        S, C = casadi.MX.sym("s", self.period.sparsity_in(0)), casadi.MX.sym("c", self.period.sparsity_in(1))
+        W = casadi.MX.sym("noise", 2 * self.n, length)
+        first = self.period(S, C, W[:, 0])
+        rest = _repeat(self.advance, length - 1, "advance")(first[0], C, W[:, 1:])
+        return casadi.Function(f"block_{length}", [S, C, W], [rest] + list(first[1:]))
 
     def _loop_function(self) -> casadi.Function:
-        """All K + 1 periods: ``(x0, t, noise, Kp, Kd, Ki[, p_plant, p_controller]) -> (X, Y)``.
+        """All K + 1 periods as one function (see the class Notes for its inputs and outputs)."""
+        n, K, R = self.n, self.K, self.record_every
+        names = ["q0", "qd0", "noise", "Kp", "Kd", "Ki"] + [name for name, _ in self._parameter_symbols()]
+        args = [casadi.MX.sym("q0", n), casadi.MX.sym("qd0", n), casadi.MX.sym("noise", 2 * n, K + 1)]
+        args += [casadi.MX.sym(name, n) for name in ("Kp", "Kd", "Ki")]
+        args += [casadi.MX.sym(name, size) for name, size in self._parameter_symbols()]
+        s = casadi.vertcat(args[0], args[1], casadi.DM.zeros(n), 0, -1, casadi.DM.zeros(2 * n))
+        c = casadi.vertcat(*args[3:])
+        full, partial = divmod(K + 1, R)
+        samples = [[] for _ in OUTPUTS]
+        runs = [(full, R, 0)] + ([(1, partial, full * R)] if partial else [])
+        for count, length, start in runs:
+            if count == 0:
+                continue
+            noise = args[2][:, start:start + count * length] if (start or partial) else args[2]
+            out = _repeat(self._block(length), count, f"blocks{length}")(s, c, noise)
+            s = out[0]
+            for i in range(len(OUTPUTS)):
+                samples[i].append(out[1 + i])
+        outputs = [casadi.horzcat(*pieces) for pieces in samples]
+        outputs += [s[3 * n + 1], s[3 * n + 2:]]
+        return casadi.Function("closed_loop", args, outputs, names, [*OUTPUTS, "diverged_step", "diverged_state"])
 
-        ``X`` (3n x (K+1)) holds the state after each period and ``Y`` the
-        torque, acceleration and demanded torque at each sample.  Gains and
-        parameters are the same in every period (repeated to the map).
+    def symbolic(self, q0, qd0, Kp, Kd, Ki, p_plant=None, p_controller=None, noise=None) -> dict:
+        """The loop on CasADi expressions (or numbers): a dict of the named outputs of `function`.
+
+        ``q, qd, z, tau, qdd, tau_demand, tau_feedforward`` are n x M (a
+        column per kept sample, the first at t = 0); ``noise`` defaults to
+        zero; ``p_plant``/``p_controller`` are needed exactly when not folded.
         """
-        count = self.K + 1
-        period = self.period
-        args = [casadi.MX.sym(period.name_in(i), period.size1_in(i), 1) for i in range(period.n_in())]
-        args[1] = casadi.MX.sym("t", 1, count)
-        args[2] = casadi.MX.sym("noise", period.size1_in(2), count)
-        per_period = args[:3] + [casadi.repmat(a, 1, count) for a in args[3:]]
-        X, Y = period.mapaccum("periods", count)(*per_period)
-        return casadi.Function("closed_loop", args, [X, Y], period.name_in(), ["X", "Y"])
+        values = {"q0": q0, "qd0": qd0, "Kp": Kp, "Kd": Kd, "Ki": Ki,
+                  "noise": casadi.DM.zeros(2 * self.n, self.K + 1) if noise is None else noise}
+        for name, value in (("p_plant", p_plant), ("p_controller", p_controller)):
+            if name in self.function.name_in():
+                if value is None:
+                    raise ValueError(f"{name}: this loop takes it as an input (not folded); pass it")
+                values[name] = value
+            elif value is not None:
+                raise ValueError(f"{name} was given, but this loop has those parameters folded in")
+        return self.function.call(values)
 
     def _compiled(self):
         if self._lib_function is None:
@@ -320,54 +596,72 @@ class ClosedLoop:
         Parameters
         ----------
         gains : Gains
-        q0, qd0 : ndarray, shape (n,), optional
+        q0, qd0 : array-like, shape (n,), optional
             Initial state (default: the reference at t = 0).
-        noise : ndarray, shape (K + 1, 2n), optional
-            Measurement noise added to (q, qd) at each sample.
-        p_plant, p_controller : ndarray, optional
+        noise : array-like, shape (K + 1, 2n), optional
+            Measurement noise added to (q, qd) at each sample (every sample,
+            kept or not).
+        p_plant, p_controller : array-like, optional
             Parameter vectors, for the ones the loop takes as inputs (see ``fold``).
         compiled : bool
-            Run the compiled C (default) or CasADi's virtual machine.
+            Run the compiled C (default) or CasADi's virtual machine.  Where
+            the loop cannot be compiled (no working C compiler), it runs in
+            the virtual machine with one warning.
         """
         n, K = self.n, self.K
+        if not isinstance(gains, Gains):
+            raise ValueError(f"gains: expected a rrr_sym.control.Gains, got {type(gains).__name__}")
+        if gains.Kp.shape != (n,):
+            raise ValueError(f"gains: expected gains for {n} joints, got {gains.Kp.shape[0]}")
         ref0 = self.trajectory.evaluate(0.0)
-        q0 = np.array(ref0[0] if q0 is None else q0, dtype=float)
-        qd0 = np.array(ref0[1] if qd0 is None else qd0, dtype=float)
-        for name, v in (("q0", q0), ("qd0", qd0)):
-            if v.shape != (n,) or not np.isfinite(v).all():
-                raise ValueError(f"{name} must be {n} finite numbers, got {v.tolist()}")
-        x0 = np.concatenate([q0, qd0, np.zeros(n)])
-        w = np.zeros((K + 1, 2 * n)) if noise is None else np.ascontiguousarray(noise, dtype=float)
-        if w.shape != (K + 1, 2 * n):
-            raise ValueError(f"noise must have shape ({K + 1}, {2 * n}), got {w.shape}")
-        args = [x0, self.t, w, gains.Kp, gains.Kd, gains.Ki]
-        for name, value, folded in (("p_plant", p_plant, self.fold_plant),
-                                    ("p_controller", p_controller, self.fold_controller)):
-            if value is not None and folded:
-                raise ValueError(f"{name} was given, but this loop has those parameters folded in; "
-                                 "build it with fold=False (or fold='controller' for p_plant)")
-        if not self.fold_plant:
-            args.append(self.plant.params if p_plant is None else np.asarray(p_plant, float))
-        if not self.fold_controller:
-            args.append(self.controller_model.params if p_controller is None else np.asarray(p_controller, float))
-        if compiled:
-            X = np.empty((K + 1, 3 * n))
-            Y = np.empty((K + 1, 4 * n))
-            arrays = [np.ascontiguousarray(a, dtype=float) for a in args] + [X, Y]
-            self._compiled()(*[ctypes.c_void_p(a.ctypes.data) for a in arrays])
+        q0 = vector(ref0[0] if q0 is None else q0, n, "q0")
+        qd0 = vector(ref0[1] if qd0 is None else qd0, n, "qd0")
+        if noise is None:
+            w = np.zeros((K + 1, 2 * n))
         else:
-            Xm, Ym = self.function(x0, self.t.reshape(1, -1), w.T, *args[3:])
-            X, Y = np.array(Xm).T, np.array(Ym).T
-        states = np.vstack([x0, X[:-1]])
-        return self._result(states, Y, gains)
+            w, rows = states(noise, 2 * n, "noise")
+            if rows != K + 1:
+                raise ValueError(f"noise: expected shape ({K + 1}, {2 * n}) (a row per controller sample, q then "
+                                 f"qd), got shape {w.shape}")
+        args = [q0, qd0, w, gains.Kp, gains.Kd, gains.Ki]
+        for name, value, folded, model in (("p_plant", p_plant, self.fold_plant, self.plant),
+                                           ("p_controller", p_controller, self.fold_controller,
+                                            self.controller_model)):
+            if folded:
+                if value is not None:
+                    raise ValueError(f"{name} was given, but this loop has those parameters folded in; "
+                                     "build it with fold=False (or fold='controller' for p_plant)")
+            else:
+                args.append(model.params if value is None else vector(value, len(model.params), name))
+        if compiled and self._vm_reason is None:
+            try:
+                function = self._compiled()
+            except CompileError as exc:
+                self._vm_reason = str(exc)
+                warnings.warn(f"running the closed loop in CasADi's virtual machine, slower: {exc}",
+                              RuntimeWarning, stacklevel=2)
+        if compiled and self._vm_reason is None:
+            outputs = [np.empty((self.rows, n)) for _ in OUTPUTS] + [np.empty(1), np.empty(2 * n)]
+            arrays = [np.ascontiguousarray(a, dtype=float) for a in args] + outputs
+            function(*[ctypes.c_void_p(a.ctypes.data) for a in arrays])
+        else:
+            # the same function in CasADi's virtual machine: columns are samples there, rows here
+            outputs = [np.array(v).T for v in self.function(*args[:2], w.T, *args[3:])]
+            outputs[-2:] = [outputs[-2].ravel(), outputs[-1].ravel()]
+        named = dict(zip(OUTPUTS, outputs))
+        step = int(outputs[-2][0])
+        if step >= 0:
+            state = outputs[-1]
+            _check_divergence(np.array([step * self.Ts]), state[None, :n], state[None, n:], first_step=step)
+        return self._result(named, gains)
 
-    def run_many(self, gains: Gains, p_plants, reduce=None, threads: int = 2) -> list:
+    def run_many(self, gains: Gains, p_plants, reduce=None, threads: int = 2, diverged: str = "raise") -> list:
         """Run the loop once per plant parameter vector (a loop whose plant is not folded).
 
         Parameters
         ----------
         gains : Gains
-        p_plants : ndarray, shape (S, n_p)
+        p_plants : array-like, shape (S, n_p)
             One plant parameter vector per scenario (e.g. payloads).
         reduce : callable, optional
             Applied to each `SimulationResult` as soon as it is done (for
@@ -375,30 +669,56 @@ class ClosedLoop:
             be kept in memory; default keeps the results.
         threads : int
             The compiled runs release the GIL and share the cores.
+        diverged : {"raise", "return"}
+            A scenario that diverges raises `SimulationDiverged` with its
+            ``scenario`` index (the first in order), or, with ``"return"``,
+            its exception takes its place in the list and the others are kept.
         """
         if self.fold_plant:
             raise ValueError("run_many needs a loop built with fold=False or 'controller' (plant parameters as inputs)")
-        p_plants = np.atleast_2d(np.asarray(p_plants, dtype=float))
-        if p_plants.shape[1] != len(self.plant.params):
-            raise ValueError(f"p_plants: expected {len(self.plant.params)} parameters per row, "
-                             f"got {p_plants.shape[1]}")
+        p_plants, _ = states(np.atleast_2d(p_plants) if np.ndim(p_plants) == 1 else p_plants,
+                             len(self.plant.params), "p_plants")
+        threads = integer(threads, "threads", lo=1)
+        diverged = choice(diverged, ("raise", "return"), "diverged")
         reduce = reduce or (lambda result: result)
-        self._compiled()
-        with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
-            return list(pool.map(lambda p: reduce(self.run(gains, p_plant=p)), p_plants))
+        if self._vm_reason is None:
+            try:
+                self._compiled()
+            except CompileError:
+                pass  # run() warns and falls back
 
-    def _result(self, states, Y, gains) -> SimulationResult:
-        n = self.n
-        q, qd = states[:, :n], states[:, n:2 * n]
-        _check_divergence(self.t, q, qd)
+        def one(index):
+            try:
+                return reduce(self.run(gains, p_plant=p_plants[index]))
+            except SimulationDiverged as exc:
+                return SimulationDiverged(exc.time, exc.step, exc.joint, exc.what, scenario=index)
+
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            results = list(pool.map(one, range(len(p_plants))))
+        if diverged == "raise":
+            for r in results:
+                if isinstance(r, SimulationDiverged):
+                    raise r
+        return results
+
+    def _result(self, named: dict, gains) -> SimulationResult:
         q_des, qd_des, qdd_des = self.trajectory.evaluate(self.t)
         return SimulationResult(
-            t=self.t, q=q, qd=qd, qdd=Y[:, n:2 * n], tau=Y[:, :n], tau_demand=Y[:, 2 * n:3 * n],
-            q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, tau_max=self.tau_max, tau_feedforward=Y[:, 3 * n:],
-            info={"controller": self.kind, "Kp": gains.Kp.tolist(), "Kd": gains.Kd.tolist(),
+            t=self.t, q=named["q"], qd=named["qd"], qdd=named["qdd"], tau=named["tau"],
+            tau_demand=named["tau_demand"], q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, tau_max=self.tau_max,
+            tau_feedforward=named["tau_feedforward"],
+            info={"controller": self.controller, "Kp": gains.Kp.tolist(), "Kd": gains.Kd.tolist(),
                   "Ki": gains.Ki.tolist(), "control_rate": 1.0 / self.Ts, "dt": self.Ts / self.substeps,
-                  "robot": self.plant.name},
+                  "robot": self.plant.name, "record_every": self.record_every,
+                  "joint_types": _joint_types(self.plant),
+                  "backend": "casadi" if self._vm_reason is not None else "compiled"},
         )
+
+
+def _joint_types(model) -> list:
+    """``"revolute"``/``"prismatic"`` per joint, from the model's manifest (revolute if it does not say)."""
+    joints = getattr(model, "manifest", {}).get("joints", [])
+    return [str(j.get("type", "revolute")) for j in joints] if len(joints) == model.n else ["revolute"] * model.n
 
 
 def _check_divergence(t, q, qd, first_step: int = 0):
@@ -414,7 +734,8 @@ def _check_divergence(t, q, qd, first_step: int = 0):
 
 def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, duration=None,
              control_rate=1000.0, dt=None, plant=None, controller_model=None, limits=True,
-             noise_std=(0.0, 0.0), seed=0, q0=None, qd0=None, integrator="rk4", backend="compiled"):
+             noise_std=(0.0, 0.0), seed=0, q0=None, qd0=None, integrator="rk4", backend="compiled",
+             record_every=1):
     """Simulate the closed loop and return a `SimulationResult`.
 
     Parameters
@@ -440,54 +761,60 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     limits : bool
         Saturate at the plant's ``tau_max``.
     noise_std : (float, float)
-        Standard deviation of the measurement noise on q and on qd.
+        Standard deviation of the measurement noise on q and on qd (>= 0).
     seed : int
-        Seed of the noise.
+        Seed of the noise (>= 0).
     q0, qd0 : array, optional
         Initial state (default: the reference at t = 0).
     integrator : {"rk4", "adaptive"}
         Fixed-step RK4, or SciPy's DOP853 per period (rtol 1e-10) as a reference.
     backend : {"compiled", "casadi", "python"}
         Compiled C closed loop, the same graph in CasADi's virtual machine, or a Python loop.
+    record_every : int
+        Keep every this many samples (see `SimulationResult`; the metrics are of the kept samples).
     """
     plant = plant or model
     controller_model = controller_model or model
+    n = model.n
+    if not callable(controller):
+        controller = choice(controller, CONTROLLERS, "controller")
+    backend = choice(backend, ("compiled", "casadi", "python"), "backend")
+    integrator = choice(integrator, ("rk4", "adaptive"), "integrator")
     if duration is None:
         duration = float(trajectory.t0 + trajectory.duration) + 1.0 if hasattr(trajectory, "t0") \
             else float(trajectory.duration) + 1.0
-    gains = Gains.for_joints(model.n, Kp, Kd, Ki)
+    gains = Gains(*(vector(v, n, name, broadcast=True, lo=0) for v, name in ((Kp, "Kp"), (Kd, "Kd"), (Ki, "Ki"))))
     Ts, substeps, K = _periods(duration, control_rate, dt)
-    sigma_q, sigma_qd = noise_std
-    if sigma_q < 0 or sigma_qd < 0:
-        raise ValueError(f"noise standard deviations must be >= 0, got {noise_std}")
+    record_every = integer(record_every, "record_every", lo=1)
+    sigma_q, sigma_qd = vector(noise_std, 2, "noise_std", lo=0)
+    seed = integer(seed, "seed", lo=0)
+    q0 = None if q0 is None else vector(q0, n, "q0")
+    qd0 = None if qd0 is None else vector(qd0, n, "qd0")
     noise = None
     if sigma_q or sigma_qd:
         rng = np.random.default_rng(seed)
-        noise = rng.standard_normal((K + 1, 2 * model.n)) * np.repeat([sigma_q, sigma_qd], model.n)
-    if backend not in ("compiled", "casadi", "python"):
-        raise ValueError(f"backend must be compiled, casadi or python, got {backend!r}")
-    if integrator not in ("rk4", "adaptive"):
-        raise ValueError(f"integrator must be rk4 or adaptive, got {integrator!r}")
+        noise = rng.standard_normal((K + 1, 2 * n)) * np.repeat([sigma_q, sigma_qd], n)
     if callable(controller) or backend == "python" or integrator == "adaptive":
         return _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits,
-                            noise, q0, qd0, integrator)
-    loop = ClosedLoop(plant, controller_model, trajectory, controller, duration, control_rate, dt, limits)
+                            noise, q0, qd0, integrator, record_every)
+    loop = ClosedLoop(plant, controller_model, trajectory, controller, duration, control_rate, dt, limits,
+                      record_every=record_every)
     return loop.run(gains, q0, qd0, noise, compiled=backend == "compiled")
 
 
 def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits, noise,
-                 q0, qd0, integrator):
+                 q0, qd0, integrator, record_every=1):
     """The same loop in Python: for controllers of the user's own and for the adaptive reference."""
     n = plant.n
     tau_max = plant.tau_max if limits else np.full(n, np.inf)
-    t = np.arange(K + 1) * Ts
-    q_des, qd_des, qdd_des = trajectory.evaluate(t)
-    q = np.array(q_des[0] if q0 is None else q0, dtype=float)
-    qd = np.array(qd_des[0] if qd0 is None else qd0, dtype=float)
+    rows = _kept(K, record_every)
+    t_all = np.arange(K + 1) * Ts
+    t = np.arange(rows, dtype=float) * record_every * Ts
+    references = trajectory.evaluate(t_all)
+    q = np.array(references[0][0] if q0 is None else q0, dtype=float)
+    qd = np.array(references[1][0] if qd0 is None else qd0, dtype=float)
     z = np.zeros(n)
     if isinstance(controller, str):
-        if controller not in CONTROLLERS:
-            raise ValueError(f"unknown controller {controller!r}: expected one of {', '.join(CONTROLLERS)}")
         qs, qds, zs = (casadi.SX.sym(s, n) for s in ("q", "qd", "z"))
         refs = [casadi.SX.sym(s, n) for s in ("q_d", "qd_d", "qdd_d")]
         law = control_law(controller, controller_terms(controller_model, fold=False), qs, qds, refs, zs,
@@ -496,27 +823,31 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
         feedforward = control_law(controller, controller_terms(controller_model, fold=False), qs, qds, refs, zs, zero)
         law_f = casadi.Function("law", [qs, qds, zs, *refs], [law, feedforward])
 
-        def demand_of(k, qm, qdm):
-            tau, ff = law_f(qm, qdm, z, q_des[k], qd_des[k], qdd_des[k])
-            out["ff"][k] = np.array(ff).ravel()
-            return np.array(tau).ravel()
+        def demand_of(k, qm, qdm, ref):
+            tau, ff = law_f(qm, qdm, z, *ref)
+            return np.array(tau).ravel(), np.array(ff).ravel()
     else:
-        demand_of = lambda k, qm, qdm: np.asarray(controller(t[k], qm, qdm, q_des[k], qd_des[k], qdd_des[k]),
-                                                  dtype=float).reshape(n)
-    out = {key: np.zeros((K + 1, n)) for key in ("q", "qd", "qdd", "tau", "demand", "ff")}
+        def demand_of(k, qm, qdm, ref):
+            tau = np.asarray(controller(t_all[k], qm, qdm, *ref), dtype=float).reshape(n)
+            return tau, np.zeros(n)
+    out = {key: np.zeros((rows, n)) for key in ("q", "qd", "qdd", "tau", "demand", "ff")}
     h = Ts / substeps
     fd = plant.forward_dynamics
     for k in range(K + 1):
-        out["q"][k], out["qd"][k] = q, qd
-        _check_divergence(t[k:k + 1], q[None], qd[None], first_step=k)
+        _check_divergence(t_all[k:k + 1], q[None], qd[None], first_step=k)
+        ref = [r[k] for r in references]
         qm, qdm = (q, qd) if noise is None else (q + noise[k, :n], qd + noise[k, n:])
-        demand = demand_of(k, qm, qdm)
+        demand, ff = demand_of(k, qm, qdm, ref)
         tau = np.clip(demand, -tau_max, tau_max)
-        out["tau"][k], out["demand"][k] = tau, demand
-        out["qdd"][k] = fd(q, qd, tau)
+        if k % record_every == 0:
+            row = k // record_every
+            out["q"][row], out["qd"][row], out["tau"][row], out["demand"][row] = q, qd, tau, demand
+            out["ff"][row], out["qdd"][row] = ff, fd(q, qd, tau)
         if isinstance(controller, str) and controller == "pid":
-            e = q_des[k] - qm
+            e = ref[0] - qm
             z = z + Ts * e * ((demand == tau) | (np.sign(e) != np.sign(demand)))
+        if k == K:
+            break  # the state after the last sample is not part of the result
         if integrator == "rk4":
             for _ in range(substeps):
                 q, qd = rk4_step(fd, q, qd, tau, h)
@@ -524,12 +855,14 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
             sol = solve_ivp(lambda _, y: np.concatenate([y[n:], fd(y[:n], y[n:], tau)]), (0.0, Ts),
                             np.concatenate([q, qd]), method="DOP853", rtol=1e-10, atol=1e-12)
             q, qd = sol.y[:n, -1], sol.y[n:, -1]
+    q_des, qd_des, qdd_des = (r[::record_every] for r in references)
     return SimulationResult(
         t=t, q=out["q"], qd=out["qd"], qdd=out["qdd"], tau=out["tau"], tau_demand=out["demand"],
         q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, tau_max=tau_max, tau_feedforward=out["ff"],
         info={"controller": controller if isinstance(controller, str) else "custom", "Kp": gains.Kp.tolist(),
               "Kd": gains.Kd.tolist(), "Ki": gains.Ki.tolist(), "control_rate": 1.0 / Ts, "dt": h,
-              "robot": plant.name, "integrator": integrator},
+              "robot": plant.name, "integrator": integrator, "record_every": record_every,
+              "joint_types": _joint_types(plant), "backend": "python"},
     )
 
 
