@@ -34,7 +34,7 @@ def test_closed_loop_arguments(model, move):
         ClosedLoop(model, model, move, fold="plant")
     with pytest.raises(ValueError, match="must be the same robot"):
         ClosedLoop(model, rrr_sym.load("planar2r"), move)
-    with pytest.raises(ValueError, match="shorter than one controller period"):
+    with pytest.raises(ValueError, match="duration: 0.0001 s is shorter than one controller period"):
         ClosedLoop(model, model, move, duration=1e-4)
 
 
@@ -44,18 +44,19 @@ def test_run_arguments(loop):
         loop.run(gains, p_plant=np.zeros(49))
     with pytest.raises(ValueError, match="run_many needs a loop built with fold=False or 'controller'"):
         loop.run_many(gains, np.zeros((2, 49)))
-    with pytest.raises(ValueError, match=r"q0 must be 3 finite numbers"):
+    with pytest.raises(ValueError, match=r"q0: expected 3 numbers, got 2 values"):
         loop.run(gains, q0=[0.0, 1.0])
-    with pytest.raises(ValueError, match=r"noise must have shape \(301, 6\)"):
+    with pytest.raises(ValueError, match=r"noise: expected shape \(301, 6\) \(a row per controller sample, q then "
+                                         r"qd\), got shape \(10, 6\)"):
         loop.run(gains, noise=np.zeros((10, 6)))
 
 
 def test_simulate_arguments(model, move):
-    with pytest.raises(ValueError, match="noise standard deviations must be >= 0"):
+    with pytest.raises(ValueError, match=r"noise_std\[0\]: expected a value >= 0, got -1"):
         simulate(model, move, noise_std=(-1.0, 0.0), duration=0.3)
-    with pytest.raises(ValueError, match="backend must be compiled, casadi or python"):
+    with pytest.raises(ValueError, match="backend: expected one of compiled, casadi, python, got 'gpu'"):
         simulate(model, move, backend="gpu", duration=0.3)
-    with pytest.raises(ValueError, match="integrator must be rk4 or adaptive"):
+    with pytest.raises(ValueError, match="integrator: expected one of rk4, adaptive, got 'euler'"):
         simulate(model, move, integrator="euler", duration=0.3)
 
 

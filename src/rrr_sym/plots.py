@@ -1,8 +1,11 @@
 """Figures of a simulation: what the seed paper plotted (Figs 8-11) and what a control engineer adds.
 
 Each function takes a `SimulationResult` and returns a matplotlib Figure;
-`save_all` writes them one per file.  The command line selects the Agg
-backend unless asked to ``--show`` the figures.
+`save_all` writes them one per file (`SimulationResult.plot` draws them too).
+The command line selects the Agg backend unless asked to ``--show`` the figures.
+Each joint's axis is labelled in its own unit: rad, rad/s, N m for a revolute
+joint, m, m/s, N for a prismatic one (from the model's joint types, or the
+result's ``info["joint_types"]``).
 """
 from __future__ import annotations
 
@@ -10,9 +13,27 @@ import pathlib
 
 import numpy as np
 
-__all__ = ["FIGURES", "figure", "save_all", "animate"]
+__all__ = ["FIGURES", "UNITS", "joint_units", "figure", "save_all", "animate"]
 
 FIGURES = ("position", "velocity", "acceleration", "torque", "error", "path3d")
+
+#: Units of (position, velocity, acceleration, effort) by joint type.
+UNITS = {"revolute": ("rad", "rad/s", "rad/s²", "N m"), "prismatic": ("m", "m/s", "m/s²", "N")}
+
+
+def joint_units(result, model=None) -> list[tuple]:
+    """Per joint, the units of position, velocity, acceleration and effort (see `UNITS`)."""
+    n = result.q.shape[1]
+    if model is not None:
+        types = [j.get("type", "revolute") for j in model.manifest.get("joints", [])]
+    else:
+        types = list((result.info or {}).get("joint_types") or [])
+    if len(types) != n:
+        types = ["revolute"] * n
+    for t in types:
+        if t not in UNITS:
+            raise ValueError(f"joint type: expected one of {', '.join(UNITS)}, got {t!r}")
+    return [UNITS[t] for t in types]
 
 
 def _pyplot():
@@ -29,14 +50,14 @@ def _joint_axes(plt, n, title):
     return fig, axes
 
 
-def _desired_vs_actual(result, actual, desired, title, unit):
+def _desired_vs_actual(result, actual, desired, title, units):
     plt = _pyplot()
     n = actual.shape[1]
     fig, axes = _joint_axes(plt, n, title)
     for j, ax in enumerate(axes):
         ax.plot(result.t, desired[:, j], "--", color="0.4", label="desired")
         ax.plot(result.t, actual[:, j], color=f"C{j}", label="actual")
-        ax.set_ylabel(f"joint {j + 1} ({unit})")
+        ax.set_ylabel(f"joint {j + 1} ({units[j]})")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="best", fontsize="small")
     fig.tight_layout()
@@ -45,12 +66,17 @@ def _desired_vs_actual(result, actual, desired, title, unit):
 
 def figure(name: str, result, model=None):
     """One figure by name (see `FIGURES`); ``path3d`` needs the ``model`` for the tool positions."""
+    if not isinstance(name, str) or name not in FIGURES:
+        raise ValueError(f"unknown figure {name!r}: expected one of {', '.join(FIGURES)}")
+    if name == "path3d" and model is None:
+        raise ValueError("the path3d figure needs the model (for the tool positions)")
+    units = joint_units(result, model)
     if name == "position":
-        return _desired_vs_actual(result, result.q, result.q_des, "Joint position", "rad")
+        return _desired_vs_actual(result, result.q, result.q_des, "Joint position", [u[0] for u in units])
     if name == "velocity":
-        return _desired_vs_actual(result, result.qd, result.qd_des, "Joint velocity", "rad/s")
+        return _desired_vs_actual(result, result.qd, result.qd_des, "Joint velocity", [u[1] for u in units])
     if name == "acceleration":
-        return _desired_vs_actual(result, result.qdd, result.qdd_des, "Joint acceleration", "rad/s²")
+        return _desired_vs_actual(result, result.qdd, result.qdd_des, "Joint acceleration", [u[2] for u in units])
     plt = _pyplot()
     if name == "torque":
         n = result.tau.shape[1]
@@ -63,7 +89,7 @@ def figure(name: str, result, model=None):
                 for sign in (1, -1):
                     ax.axhline(sign * result.tau_max[j], color="r", lw=0.8, ls="--",
                                label="limit" if sign > 0 else None)
-            ax.set_ylabel(f"joint {j + 1} (N m)")
+            ax.set_ylabel(f"joint {j + 1} ({units[j][3]})")
             ax.grid(alpha=0.3)
         axes[0].legend(loc="best", fontsize="small")
         fig.tight_layout()
@@ -73,13 +99,11 @@ def figure(name: str, result, model=None):
         fig, axes = _joint_axes(plt, n, "Tracking error q_des - q")
         for j, ax in enumerate(axes):
             ax.plot(result.t, result.error[:, j], color=f"C{j}")
-            ax.set_ylabel(f"joint {j + 1} (rad)")
+            ax.set_ylabel(f"joint {j + 1} ({units[j][0]})")
             ax.grid(alpha=0.3)
         fig.tight_layout()
         return fig
     if name == "path3d":
-        if model is None:
-            raise ValueError("the path3d figure needs the model (for the tool positions)")
         actual = model.tool_pose(result.q)[:, :3, 3]
         desired = model.tool_pose(result.q_des)[:, :3, 3]
         fig = plt.figure(figsize=(6, 5))

@@ -309,16 +309,20 @@ def estimate_memory(n, duration, control_rate, record_every=1) -> int:
     Returns
     -------
     int
-        With M = ceil((K + 1) / R) kept rows of K = duration * control_rate
-        periods: the result (t, 9 arrays of n columns, and the error the
-        metrics form) and the loop's output buffers and work (``2 x 7n``
-        doubles per kept row) plus the noise input (2n per period).
+        With K = duration * control_rate periods and M = ceil((K + 1) / R)
+        kept rows: per row, the result (t, 9 arrays of n columns, the error
+        the metrics form) and the loop's 7 output arrays with their copies in
+        its work vector (3 x 7n); per period, the noise input (2n) and its
+        copies in the work vector (4.5 x 2n: CasADi copies the input of each
+        nested loop).  The coefficients are measured with
+        ``ClosedLoop.function.sz_w()`` and rounded up.
     """
     n = integer(n, "n", lo=1)
-    Ts, _, K = _periods(duration, control_rate, None)
+    _, _, K = _periods(duration, control_rate, None)
     M = _kept(K, integer(record_every, "record_every", lo=1))
-    per_row = 1 + len(_RESULT_ARRAYS) * n + n + 2 * len(OUTPUTS) * n
-    return 8 * (M * per_row + (K + 1) * 2 * n)
+    per_row = 1 + (len(_RESULT_ARRAYS) + 1) * n + 3 * len(OUTPUTS) * n
+    per_period = 2 * n + 9 * n
+    return 8 * (M * per_row + (K + 1) * per_period)
 
 
 def _repeat(step: casadi.Function, count: int, name: str, base: int = REPEAT_BASE) -> casadi.Function:
@@ -327,12 +331,13 @@ def _repeat(step: casadi.Function, count: int, name: str, base: int = REPEAT_BAS
     ``step`` is ``(a, c[, u]) -> (a_next, y_1, ..., y_m)``: ``a`` is carried
     from one call to the next, ``c`` is the same in every call (passed as
     it is, not copied per call, unlike the stacked inputs of CasADi's
-    ``mapaccum``), ``u`` (optional) and the ``y_i`` are one column per call.
-    The result is ``(a_0, c[, U]) -> (a_count, Y_1, ..., Y_m)`` with
-    ``U``, ``Y_i`` of ``count`` columns.  Its graph has O(base log count)
-    calls, so building and compiling it takes the same time for any count.
+    ``mapaccum``), ``u`` (optional) and the ``y_i`` are stacked: the result
+    is ``(a_0, c[, U]) -> (a_count, Y_1, ..., Y_m)`` with ``U`` and ``Y_i``
+    ``count`` times as wide as ``u`` and ``y_i``.  Its graph has
+    O(base log count) calls: building and compiling it hardly depends on count.
     """
     stacked = step.n_in() == 3
+    width = step.size2_in(2) if stacked else 0
     n_y = step.n_out() - 1
     built = {}
 
@@ -343,19 +348,21 @@ def _repeat(step: casadi.Function, count: int, name: str, base: int = REPEAT_BAS
         c = casadi.MX.sym("c", step.sparsity_in(1))
         inputs = [a, c]
         if stacked:
-            U = casadi.MX.sym("u", step.size1_in(2), m)
+            U = casadi.MX.sym("u", step.size1_in(2), m * width)
             inputs.append(U)
         if m <= base:
             parts = [(step, 1)] * m
         else:
+            # 2 to 2 base - 1 calls of the largest power of base that fits twice, and the rest: with one
+            # call of nearly everything (m = 10001) the level would hold its outputs twice for nothing
             chunk = base
-            while chunk * base < m:
+            while 2 * chunk * base <= m:
                 chunk *= base
             q, r = divmod(m, chunk)
             parts = [(build(chunk), chunk)] * q + ([(build(r), r)] if r else [])
         ys, offset, x = [[] for _ in range(n_y)], 0, a
         for f, size in parts:
-            out = f(x, c, U[:, offset:offset + size]) if stacked else f(x, c)
+            out = f(x, c, U[:, offset * width:(offset + size) * width]) if stacked else f(x, c)
             out = out if isinstance(out, (list, tuple)) else [out]
             x = out[0]
             for i in range(n_y):
@@ -643,6 +650,11 @@ class ClosedLoop:
         if compiled and self._vm_reason is None:
             outputs = [np.empty((self.rows, n)) for _ in OUTPUTS] + [np.empty(1), np.empty(2 * n)]
             arrays = [np.ascontiguousarray(a, dtype=float) for a in args] + outputs
+            sizes = [self.function.nnz_in(i) for i in range(self.function.n_in())]
+            sizes += [self.function.nnz_out(i) for i in range(self.function.n_out())]
+            if [a.size for a in arrays] != sizes:  # the C reads and writes these blindly: never call it wrong
+                raise RuntimeError(f"closed loop: buffers of {[a.size for a in arrays]} doubles for a function "
+                                   f"of {sizes}")
             function(*[ctypes.c_void_p(a.ctypes.data) for a in arrays])
         else:
             # the same function in CasADi's virtual machine: columns are samples there, rows here

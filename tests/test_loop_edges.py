@@ -1,0 +1,346 @@
+"""The closed loop at its edges (issue 8): bounded work, kept samples, the fallback, inputs, exports.
+
+References are independent of the compiled loop: the Python loop
+(``backend="python"``, NumPy RK4 on the model's forward dynamics), the full
+run's own rows for ``record_every`` (every kept row must be the same sample of
+the same arithmetic), the byte size of NumPy arrays for `estimate_memory`,
+and NumPy's readers for the exported files.
+"""
+from __future__ import annotations
+
+import json
+import math
+import warnings
+
+import casadi
+import numpy as np
+import pytest
+
+import rrr_sym
+from rrr_sym.control import Gains, scaled_inertia
+from rrr_sym.simulate import OUTPUTS, ClosedLoop, SimulationDiverged, SimulationResult, estimate_memory, simulate
+from rrr_sym.trajectory import Quintic
+
+RATE = 1000.0
+DURATION = 0.3     # K = 300 periods, 301 samples: 37 blocks of 8 and one of 5
+GAINS = Gains.for_joints(3, 400.0, 40.0)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return rrr_sym.load("rrr")
+
+
+@pytest.fixture(scope="module")
+def move():
+    return Quintic([0.1, 0.3, -0.6], [0.9, 0.7, -0.2], 0.25)
+
+
+@pytest.fixture(scope="module")
+def full(model, move):
+    """PID with limits on (saturation and the anti-windup switch are exercised), every sample kept."""
+    return ClosedLoop(model.with_params(payload=0.4), model, move, "pid", DURATION, RATE)
+
+
+@pytest.fixture(scope="module")
+def every8(model, move):
+    return ClosedLoop(model.with_params(payload=0.4), model, move, "pid", DURATION, RATE, record_every=8)
+
+
+def generated_c(function: casadi.Function) -> int:
+    """Characters of the C that CasADi generates for ``function`` (every nested function included)."""
+    cg = casadi.CodeGenerator("size.c", {"with_header": False})
+    cg.add(function)
+    return len(cg.dump())
+
+
+# -- 1. bounded work ---------------------------------------------------------------------------
+def test_graph_does_not_grow_with_substeps_or_periods(model, move):
+    """The loop's C grows by a nested loop per factor of 10 in sub-steps or periods, not with their number.
+
+    Written out one by one (the first build), 1000 sub-steps were 1000 RK4
+    steps in the graph and 30 000 periods a 30 000-column input.
+    """
+    sizes = {}
+    for substeps, duration in ((2, 0.03), (50, 0.03), (1000, 0.03), (2, 3.0), (2, 30.0)):
+        loop = ClosedLoop(model, model, move, "ctc", duration, RATE, dt=1.0 / RATE / substeps)
+        assert loop.substeps == substeps
+        sizes[substeps, duration] = generated_c(loop.function)
+    base = sizes[2, 0.03]
+    assert sizes[50, 0.03] < 1.3 * base and sizes[1000, 0.03] < 1.5 * base, sizes
+    assert sizes[2, 3.0] < 1.6 * base and sizes[2, 30.0] < 2 * base, sizes
+    # one period written out once: 50 sub-steps take less code than 3 inlined RK4 steps would
+    one = ClosedLoop(model, model, move, "ctc", 0.03, RATE)
+    assert sizes[50, 0.03] < 3 * generated_c(one.function), sizes
+
+
+def test_fine_step_matches_the_python_loop(model, move):
+    """dt = 1e-5 s for 50 ms (100 sub-steps per period), against NumPy RK4 on the model: to 1e-12."""
+    kw = dict(Kp=400.0, Kd=40.0, duration=0.05, dt=1e-5, q0=[0.12, 0.28, -0.55], qd0=[0.1, -0.2, 0.3])
+    compiled = simulate(model, move, "ctc", **kw)
+    python = simulate(model, move, "ctc", **kw, backend="python")
+    assert compiled.info["dt"] == pytest.approx(1e-5) and len(compiled.t) == 51
+    for key in ("q", "qd", "qdd", "tau", "tau_demand", "tau_feedforward"):
+        assert np.abs(getattr(compiled, key) - getattr(python, key)).max() < 1e-12 * (
+            1 + np.abs(getattr(python, key)).max()), key
+
+
+def test_estimate_memory_covers_the_arrays_of_a_run(model, move, full, every8):
+    for loop, R in ((full, 1), (every8, 8)):
+        result = loop.run(GAINS)
+        held = sum(getattr(result, key).nbytes for key in ("t", "q", "qd", "qdd", "tau", "tau_demand",
+                                                           "tau_feedforward", "q_des", "qd_des", "qdd_des"))
+        held += result.error.nbytes + (loop.K + 1) * 6 * 8          # the error and the noise input
+        held += 8 * loop.function.sz_w()                            # what the compiled loop allocates
+        estimate = estimate_memory(3, DURATION, RATE, record_every=R)
+        assert isinstance(estimate, int)
+        assert held <= estimate <= 1.5 * held, (R, held, estimate)
+    # a long run: less with record_every=100 (the noise input and its copies stay whole)
+    assert estimate_memory(6, 1e4, 1000.0) > 3 * estimate_memory(6, 1e4, 1000.0, record_every=100)
+    assert estimate_memory(6, 1e4, 1000.0) > 8 * 1e7 * 6 * 20
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(n=0), "n: expected an integer >= 1, got 0"),
+    (dict(duration=-1.0), "duration: expected a value > 0 s, got -1"),
+    (dict(control_rate=math.nan), "control_rate: expected a finite number, got nan"),
+    (dict(record_every=0), "record_every: expected an integer >= 1, got 0"),
+])
+def test_estimate_memory_arguments(kwargs, message):
+    args = dict(n=3, duration=1.0, control_rate=1000.0) | kwargs
+    with pytest.raises(ValueError, match=message):
+        estimate_memory(**args)
+
+
+# -- 2. record_every ----------------------------------------------------------------------------
+def test_record_every_keeps_every_kth_row_of_the_full_run(model, move, full, every8):
+    rng = np.random.default_rng(3)
+    noise = rng.standard_normal((full.K + 1, 6)) * 1e-3
+    q0 = np.array([0.3, 0.2, -0.4])
+    a = full.run(Gains.for_joints(3, 300.0, 30.0, 100.0), q0=q0, noise=noise)
+    b = every8.run(Gains.for_joints(3, 300.0, 30.0, 100.0), q0=q0, noise=noise)
+    rows = math.ceil((full.K + 1) / 8)
+    assert len(b.t) == rows == 38 and b.q.shape == (rows, 3)
+    assert np.array_equal(b.t, a.t[::8])
+    assert np.any(a.tau != a.tau_demand)          # saturated somewhere: the switch of the integrator is used
+    for key in ("q", "qd", "qdd", "tau", "tau_demand", "tau_feedforward", "q_des", "qd_des", "qdd_des"):
+        assert np.abs(getattr(b, key) - getattr(a, key)[::8]).max() <= 1e-12, key
+    # the metrics are those of the kept samples
+    assert np.array_equal(b.max_error, np.abs(a.error[::8]).max(axis=0))
+    assert b.dt == pytest.approx(8e-3) and b.info["record_every"] == 8
+    # the Python loop keeps the same rows of its own full run (saturated PID is too sensitive to compare the
+    # two loops sample by sample: a 1e-16 difference in the dynamics grows to 1e-4 where a joint switches)
+    kw = dict(Kp=300.0, Kd=30.0, Ki=100.0, duration=DURATION, q0=q0, noise_std=(1e-3, 1e-3), backend="python")
+    py1 = simulate(model.with_params(payload=0.4), move, "pid", **kw, controller_model=model)
+    py8 = simulate(model.with_params(payload=0.4), move, "pid", **kw, controller_model=model, record_every=8)
+    assert len(py8.t) == rows
+    for key in ("q", "qd", "qdd", "tau", "tau_demand", "tau_feedforward", "q_des"):
+        assert np.array_equal(getattr(py8, key), getattr(py1, key)[::8]), key
+
+
+def test_record_every_longer_than_the_run(model, move):
+    result = simulate(model, move, duration=0.01, record_every=50, backend="casadi")
+    assert len(result.t) == 1 and result.t[0] == 0.0
+
+
+def test_divergence_between_kept_samples_is_reported_at_its_step(model, move):
+    q_des0, qd_des0, _ = move.evaluate(0.0)
+    wild = Gains.for_joints(3, 1e9, 0.0)
+    errors = []
+    for R in (1, 7):
+        loop = ClosedLoop(model, model, move, "ctc", 0.05, RATE, limits=False, record_every=R)
+        with pytest.raises(SimulationDiverged) as info:
+            loop.run(wild, q0=q_des0 + 0.01, qd0=qd_des0)
+        errors.append(info.value)
+    a, b = errors
+    assert (a.step, a.joint, a.time) == (b.step, b.joint, b.time)
+    assert b.step % 7 != 0                           # not a kept sample: found all the same
+    assert f"controller step {b.step}" in str(b) and "(dt)" in str(b) and "(control_rate)" in str(b)
+    assert "--" not in str(b)                       # the library speaks of arguments, not flags
+
+
+def test_run_many_names_the_scenario_that_diverged(model, move):
+    loop = ClosedLoop(model, model, move, "pdg", 0.2, RATE, limits=False, fold="controller")
+    p = np.tile(model.params, (3, 1))
+    p[1] = scaled_inertia(model, 0.01).params       # links 100 times lighter: these gains make it diverge
+    gains = Gains.for_joints(3, 100.0, 2.0)
+    with pytest.raises(SimulationDiverged, match="^scenario 1: the simulation diverged") as info:
+        loop.run_many(gains, p)
+    assert info.value.scenario == 1
+    kept = loop.run_many(gains, p, reduce=lambda r: r.max_error, diverged="return")
+    assert isinstance(kept[1], SimulationDiverged) and kept[1].scenario == 1
+    assert np.allclose(kept[0], kept[2]) and kept[0].shape == (3,)
+    with pytest.raises(ValueError, match="diverged: expected one of raise, return, got 'skip'"):
+        loop.run_many(gains, p, diverged="skip")
+    with pytest.raises(ValueError, match=r"p_plants: expected shape \(49,\) or \(N, 49\), got shape \(3, 2\)"):
+        loop.run_many(gains, np.zeros((3, 2)))
+
+
+# -- 3. named outputs -----------------------------------------------------------------------------
+def test_function_has_named_inputs_and_outputs(model, move):
+    loop = ClosedLoop(model, model, move, "ctc", 0.05, RATE, fold="controller", record_every=5)
+    f = loop.function
+    assert f.name_in() == ["q0", "qd0", "noise", "Kp", "Kd", "Ki", "p_plant"]
+    assert f.name_out() == [*OUTPUTS, "diverged_step", "diverged_state"]
+    assert all(f.size_out(i) == (3, 11) for i in range(len(OUTPUTS)))
+    q0, qd0, _ = move.evaluate(0.0)
+    out = loop.symbolic(q0, qd0, GAINS.Kp, GAINS.Kd, GAINS.Ki, p_plant=model.params)
+    result = loop.run(GAINS)
+    for key in OUTPUTS:
+        if key != "z":
+            assert np.abs(np.array(out[key]).T - getattr(result, key)).max() < 1e-12, key
+    assert float(out["diverged_step"]) == -1.0
+    # symbolic, as the tuner uses it: gains as expressions, a derivative through every period
+    Kp = casadi.MX.sym("Kp", 3)
+    sym = loop.symbolic(q0 + 0.01, qd0, Kp, GAINS.Kd, GAINS.Ki, p_plant=model.params)
+    grad = casadi.Function("g", [Kp], [casadi.gradient(casadi.sumsqr(sym["q"] - 1.0), Kp)])
+    assert np.isfinite(np.array(grad(GAINS.Kp))).all()
+    with pytest.raises(ValueError, match="p_plant: this loop takes it as an input"):
+        loop.symbolic(q0, qd0, Kp, GAINS.Kd, GAINS.Ki)
+    with pytest.raises(ValueError, match="p_controller was given, but this loop has those parameters folded in"):
+        loop.symbolic(q0, qd0, Kp, GAINS.Kd, GAINS.Ki, p_plant=model.params, p_controller=model.params)
+
+
+# -- 4. the fallback ---------------------------------------------------------------------------------
+def test_no_compiler_runs_in_the_virtual_machine_with_one_warning(model, move, full, monkeypatch, tmp_path):
+    compiled = full.run(GAINS)
+    monkeypatch.setenv("CC", "/bin/false")
+    monkeypatch.setenv("RRR_SYM_CACHE", str(tmp_path))
+    loop = ClosedLoop(model.with_params(payload=0.4), model, move, "pid", DURATION, RATE)
+    with pytest.warns(RuntimeWarning, match="running the closed loop in CasADi's virtual machine, slower: "):
+        vm = loop.run(GAINS)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        again = loop.run(GAINS)                   # warned once: not again, and not recompiling
+    assert vm.info["backend"] == "casadi"
+    for key in ("q", "qd", "tau", "tau_demand", "qdd"):
+        assert np.abs(getattr(vm, key) - getattr(compiled, key)).max() < 1e-12, key
+    assert np.array_equal(again.q, vm.q)
+    with pytest.warns(RuntimeWarning, match="virtual machine"):
+        short = simulate(model, move, duration=0.05)
+    assert len(short.t) == 51
+
+
+# -- 5. one vocabulary, inputs checked at the door ----------------------------------------------------
+def test_controller_is_the_only_name(model, move):
+    loop = ClosedLoop(model, model, move, controller="pdg", duration=0.05)
+    assert loop.controller == "pdg"
+    with pytest.raises(TypeError, match="kind"):
+        ClosedLoop(model, model, move, kind="pdg", duration=0.05)
+    with pytest.raises(ValueError, match="controller: expected one of ctc, pdg, pid, got 'lqr'"):
+        ClosedLoop(model, model, move, controller="lqr")
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(duration=math.nan), "duration: expected a finite number, got nan"),
+    (dict(duration=math.inf), "duration: expected a finite number, got inf"),
+    (dict(duration="3"), "duration: expected a number, got '3'"),
+    (dict(duration=True), "duration: expected a number, got True"),
+    (dict(control_rate=math.inf), "control_rate: expected a finite number, got inf"),
+    (dict(dt=math.nan), "dt: expected a finite number, got nan"),
+    (dict(noise_std=(math.nan, 0.0)), r"noise_std: expected finite values, got nan at index 0"),
+    (dict(noise_std=(0.1,)), "noise_std: expected 2 numbers, got 1 values"),
+    (dict(seed=1.5), "seed: expected an integer, got 1.5"),
+    (dict(seed="x"), "seed: expected an integer, got 'x'"),
+    (dict(Kp=math.nan), "Kp: expected finite values"),
+    (dict(Kd=[1.0, 2.0]), "Kd: expected 3 numbers"),
+    (dict(Ki=-1.0), r"Ki\[0\]: expected a value >= 0, got -1"),
+    (dict(q0=[0.0, math.inf, 0.0]), "q0: expected finite values, got inf at index 1"),
+    (dict(qd0=[[0.0], [0.0], [0.0]]), r"qd0: expected 3 numbers, got shape \(3, 1\)"),
+    (dict(q0=[0.0, 1j, 0.0]), "q0: expected real numbers"),
+    (dict(record_every=0), "record_every: expected an integer >= 1, got 0"),
+    (dict(record_every=2.5), "record_every: expected an integer, got 2.5"),
+    (dict(controller=3), "controller: expected one of ctc, pdg, pid, got 3"),
+])
+def test_simulate_refuses_bad_arguments(model, move, kwargs, message):
+    args = dict(duration=0.05) | kwargs
+    with pytest.raises(ValueError, match=message):
+        simulate(model, move, **args)
+
+
+def test_run_refuses_bad_arguments(full):
+    with pytest.raises(ValueError, match=r"noise: expected finite values, got nan at state 4, joint 2"):
+        noise = np.zeros((full.K + 1, 6))
+        noise[4, 2] = math.nan
+        full.run(GAINS, noise=noise)
+    with pytest.raises(ValueError, match=r"noise: expected shape \(301, 6\)"):
+        full.run(GAINS, noise=np.zeros(6))
+    with pytest.raises(ValueError, match="gains: expected a rrr_sym.control.Gains, got dict"):
+        full.run({"Kp": 1.0})
+    with pytest.raises(ValueError, match="gains: expected gains for 3 joints, got 2"):
+        full.run(Gains.for_joints(2, 1.0, 1.0))
+    # a non-contiguous q0 (a column of a history) is read right
+    history = np.array([[0.3, 0.1], [0.2, 0.1], [-0.4, 0.1]])
+    a, b = full.run(GAINS, q0=history[:, 0]), full.run(GAINS, q0=[0.3, 0.2, -0.4])
+    assert np.array_equal(a.q, b.q)
+
+
+def test_closed_loop_refuses_bad_arguments(model, move):
+    with pytest.raises(ValueError, match="limits: expected True or False, got 'no'"):
+        ClosedLoop(model, model, move, limits="no")
+    with pytest.raises(ValueError, match="fold must be True, False or 'controller', got 1"):
+        ClosedLoop(model, model, move, fold=1)
+    with pytest.raises(ValueError, match="record_every: expected an integer >= 1, got -3"):
+        ClosedLoop(model, model, move, record_every=-3)
+
+
+# -- 6. results that export and plot themselves --------------------------------------------------------
+def _hand_result(types=None):
+    t = np.array([0.0, 0.5, 1.0])
+    q = np.array([[0.1, 0.2], [0.15, 0.25], [0.2, 0.3]])
+    tau = np.array([[1.0, np.inf], [2.0, 1.0], [3.0, 0.5]])
+    return SimulationResult(t=t, q=q, qd=q * 2, qdd=q * 3, tau=tau, tau_demand=tau, q_des=q + 0.01,
+                            qd_des=q * 2, qdd_des=q * 3, tau_max=np.array([5.0, np.inf]),
+                            tau_feedforward=np.zeros((3, 2)), info={"joint_types": types or ["revolute"] * 2})
+
+
+def test_metrics_are_valid_json():
+    metrics = _hand_result().metrics()
+    text = json.dumps(metrics, allow_nan=False)         # raises on NaN or infinity
+    assert json.loads(text)["peak_tau"] == [3.0, None]  # the infinite torque is null, not Infinity
+    assert metrics["settling_time"] == [None, None]     # never within 1e-3 of the 0.01 offset
+
+
+def test_to_csv_and_to_npz_round_trip(tmp_path, full):
+    result = full.run(GAINS)
+    path = result.to_csv(tmp_path / "results.csv")
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[:5] == ["t", "q1", "q2", "q3", "qd1"] and header[-1] == "error3" and len(header) == 1 + 8 * 3
+    table = np.loadtxt(path, delimiter=",", skiprows=1)
+    assert table.shape == (301, 25)
+    assert np.array_equal(table[:, 0], result.t) and np.array_equal(table[:, 1:4], result.q)
+    assert np.array_equal(table[:, 10:13], result.tau) and np.array_equal(table[:, -3:], result.error)
+    npz = result.to_npz(tmp_path / "results.npz")
+    with np.load(npz) as data:
+        assert sorted(data.files) == sorted(SimulationResult.NPZ_KEYS)
+        assert np.array_equal(data["tau_demand"], result.tau_demand) and np.array_equal(data["t"], result.t)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.csv", "results.npz"]   # no temporary left
+    with pytest.raises(FileNotFoundError):
+        result.to_npz(tmp_path / "missing" / "results.npz")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.csv", "results.npz"]
+
+
+def test_plot_labels_units_by_joint_type(model):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    result = _hand_result(["prismatic", "revolute"])
+    figures = result.plot()
+    assert sorted(figures) == sorted(["position", "velocity", "acceleration", "torque", "error"])
+    labels = {name: [ax.get_ylabel() for ax in fig.axes] for name, fig in figures.items()}
+    assert labels["position"] == ["joint 1 (m)", "joint 2 (rad)"]
+    assert labels["velocity"] == ["joint 1 (m/s)", "joint 2 (rad/s)"]
+    assert labels["torque"] == ["joint 1 (N)", "joint 2 (N m)"]
+    assert labels["error"] == ["joint 1 (m)", "joint 2 (rad)"]
+    plt.close("all")
+    one = simulate(model, Quintic([0, 0.3, -0.6], [0.2, 0.4, -0.5], 0.05), duration=0.05, backend="python")
+    fig = one.plot("torque", model)
+    assert [ax.get_ylabel() for ax in fig.axes] == ["joint 1 (N m)", "joint 2 (N m)", "joint 3 (N m)"]
+    assert "path3d" in one.plot(model=model)
+    plt.close("all")
+    with pytest.raises(ValueError, match="unknown figure 'speed': expected one of position"):
+        result.plot("speed")
+    with pytest.raises(ValueError, match="joint type: expected one of revolute, prismatic, got 'ball'"):
+        _hand_result(["ball", "revolute"]).plot("position")
