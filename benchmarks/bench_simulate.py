@@ -8,6 +8,12 @@ reference is what a Python roboticist would write: a plain loop with
 Pinocchio, ``pin.rnea`` for the computed torque and ``pin.aba`` for the plant,
 the same RK4 and the same zero-order hold.  Both runs are checked to agree
 before their times are compared, in the same process.
+
+Then the edges of issue 8: a fine integration step (``dt = 1e-5`` s for
+50 ms, 100 RK4 sub-steps per period: the first build wrote each sub-step
+into the graph and took 14 s before it ran), and the memory a long run
+needs, by `rrr_sym.simulate.estimate_memory`, with and without
+``record_every``.
 """
 from __future__ import annotations
 
@@ -57,7 +63,7 @@ def main(argv=None) -> int:
 
     import rrr_sym
     from rrr_sym.control import Gains
-    from rrr_sym.simulate import ClosedLoop
+    from rrr_sym.simulate import ClosedLoop, estimate_memory
     from rrr_sym.trajectory import Quintic
     from references import pinocchio_model, read_robot
 
@@ -72,7 +78,7 @@ def main(argv=None) -> int:
     duration, rate = 10.0, 1000.0
 
     t0 = time.perf_counter()
-    loop = ClosedLoop(model, model, traj, "ctc", duration=duration, control_rate=rate)
+    loop = ClosedLoop(model, model, traj, controller="ctc", duration=duration, control_rate=rate)
     t_graph = time.perf_counter() - t0
     t0 = time.perf_counter()
     result = loop.run(gains)
@@ -110,7 +116,7 @@ def main(argv=None) -> int:
     print(f"speed-up over the Pinocchio loop: {ratio:.0f}x   {'PASS' if ratio >= 50 else 'FAIL'} (>= 50x)")
 
     scenarios = 100 if args.quick else 1000
-    sweep = ClosedLoop(model, model, traj, "ctc", duration=3.0, control_rate=rate, fold="controller")
+    sweep = ClosedLoop(model, model, traj, controller="ctc", duration=3.0, control_rate=rate, fold="controller")
     payloads = np.linspace(0.0, 1.0, scenarios)
     index = model.param_names.index("payload")
     p = np.tile(model.params, (scenarios, 1))
@@ -124,6 +130,19 @@ def main(argv=None) -> int:
           f"2 threads")
     print(f"  wall time {t_sweep:.3f} s = {t_sweep / scenarios * 1e3:.2f} ms per scenario; "
           f"max tracking error grows from {errors[0].max():.2e} rad (0 kg) to {errors[-1].max():.2e} rad (1 kg)")
+
+    t0 = time.perf_counter()
+    fine = ClosedLoop(model, model, traj, controller="ctc", duration=0.05, control_rate=rate, dt=1e-5)
+    t_fine_graph = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    fine.run(gains)
+    t_fine_first = time.perf_counter() - t0
+    print()
+    print(f"fine step: dt = 1e-5 s for 50 ms ({fine.substeps} RK4 sub-steps per period): graph "
+          f"{t_fine_graph * 1e3:.1f} ms, first run (codegen + compile, or cache) {t_fine_first:.2f} s")
+    for every in (1, 100):
+        print(f"memory of a 1e4 s run at 1 kHz, record_every={every}: "
+              f"{estimate_memory(3, 1e4, rate, record_every=every) / 1e9:.2f} GB (estimate)")
     return 0
 
 

@@ -212,7 +212,8 @@ def test_no_compiler_runs_in_the_virtual_machine_with_one_warning(model, move, f
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         again = loop.run(GAINS)                   # warned once: not again, and not recompiling
-    assert vm.info["backend"] == "casadi"
+    assert vm.info["backend"] == "casadi" and compiled.info["backend"] == "compiled"
+    assert full.run(GAINS, compiled=False).info["backend"] == "casadi"
     for key in ("q", "qd", "tau", "tau_demand", "qdd"):
         assert np.abs(getattr(vm, key) - getattr(compiled, key)).max() < 1e-12, key
     assert np.array_equal(again.q, vm.q)
@@ -251,6 +252,7 @@ def test_controller_is_the_only_name(model, move):
     (dict(record_every=0), "record_every: expected an integer >= 1, got 0"),
     (dict(record_every=2.5), "record_every: expected an integer, got 2.5"),
     (dict(controller=3), "controller: expected one of ctc, pdg, pid, got 3"),
+    (dict(duration=1e300), "duration: 1e[+]300 s at control_rate = 1000 Hz is 1e[+]303 controller periods, more than"),
 ])
 def test_simulate_refuses_bad_arguments(model, move, kwargs, message):
     args = dict(duration=0.05) | kwargs

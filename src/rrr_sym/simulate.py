@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import math
 import os
 import pathlib
 import tempfile
@@ -66,6 +65,9 @@ OUTPUTS = ("q", "qd", "z", "tau", "qdd", "tau_demand", "tau_feedforward")
 
 #: Nested loops of the compiled closed loop call at most this many copies of the level below.
 REPEAT_BASE = 10
+
+#: Controller periods of one run at most (CasADi and the C index them with 32-bit-safe counts).
+MAX_PERIODS = 2**31 - 1
 
 #: Rows of the Python loop's arrays and the result's (see `estimate_memory`).
 _RESULT_ARRAYS = ("q", "qd", "qdd", "tau", "tau_demand", "tau_feedforward", "q_des", "qd_des", "qdd_des")
@@ -283,6 +285,9 @@ def _periods(duration, control_rate, dt):
     K = round(duration / Ts)
     if K < 1:
         raise ValueError(f"duration: {duration:g} s is shorter than one controller period ({Ts:g} s)")
+    if K >= MAX_PERIODS:
+        raise ValueError(f"duration: {duration:g} s at control_rate = {control_rate:g} Hz is {K:.3g} controller "
+                         f"periods, more than the {MAX_PERIODS:.3g} a run can index; shorten it or lower control_rate")
     return Ts, int(round(substeps)), int(K)
 
 
@@ -647,7 +652,8 @@ class ClosedLoop:
                 self._vm_reason = str(exc)
                 warnings.warn(f"running the closed loop in CasADi's virtual machine, slower: {exc}",
                               RuntimeWarning, stacklevel=2)
-        if compiled and self._vm_reason is None:
+        backend = "compiled" if compiled and self._vm_reason is None else "casadi"
+        if backend == "compiled":
             outputs = [np.empty((self.rows, n)) for _ in OUTPUTS] + [np.empty(1), np.empty(2 * n)]
             arrays = [np.ascontiguousarray(a, dtype=float) for a in args] + outputs
             sizes = [self.function.nnz_in(i) for i in range(self.function.n_in())]
@@ -665,7 +671,7 @@ class ClosedLoop:
         if step >= 0:
             state = outputs[-1]
             _check_divergence(np.array([step * self.Ts]), state[None, :n], state[None, n:], first_step=step)
-        return self._result(named, gains)
+        return self._result(named, gains, backend)
 
     def run_many(self, gains: Gains, p_plants, reduce=None, threads: int = 2, diverged: str = "raise") -> list:
         """Run the loop once per plant parameter vector (a loop whose plant is not folded).
@@ -713,7 +719,7 @@ class ClosedLoop:
                     raise r
         return results
 
-    def _result(self, named: dict, gains) -> SimulationResult:
+    def _result(self, named: dict, gains, backend: str) -> SimulationResult:
         q_des, qd_des, qdd_des = self.trajectory.evaluate(self.t)
         return SimulationResult(
             t=self.t, q=named["q"], qd=named["qd"], qdd=named["qdd"], tau=named["tau"],
@@ -723,7 +729,7 @@ class ClosedLoop:
                   "Ki": gains.Ki.tolist(), "control_rate": 1.0 / self.Ts, "dt": self.Ts / self.substeps,
                   "robot": self.plant.name, "record_every": self.record_every,
                   "joint_types": _joint_types(self.plant),
-                  "backend": "casadi" if self._vm_reason is not None else "compiled"},
+                  "backend": backend},
         )
 
 
