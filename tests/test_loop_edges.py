@@ -85,6 +85,17 @@ def test_fine_step_matches_the_python_loop(model, move):
             1 + np.abs(getattr(python, key)).max()), key
 
 
+def test_substeps_and_kept_samples_together(model, move):
+    """3 sub-steps per period and every 4th sample kept (51 samples: 12 blocks of 4 and one of 3)."""
+    kw = dict(Kp=400.0, Kd=40.0, duration=0.05, dt=1e-3 / 3, q0=[0.12, 0.28, -0.55], record_every=4)
+    compiled = simulate(model, move, "ctc", **kw)
+    python = simulate(model, move, "ctc", **kw, backend="python")
+    assert len(compiled.t) == len(python.t) == 13
+    for key in ("q", "qd", "qdd", "tau", "tau_feedforward"):
+        assert np.abs(getattr(compiled, key) - getattr(python, key)).max() < 1e-12 * (
+            1 + np.abs(getattr(python, key)).max()), key
+
+
 def test_estimate_memory_covers_the_arrays_of_a_run(model, move, full, every8):
     for loop, R in ((full, 1), (every8, 8)):
         result = loop.run(GAINS)

@@ -529,15 +529,16 @@ class ClosedLoop:
     @staticmethod
     def _mx_period(s, c, w, rest, x, held, substeps, samples):
         """The period with the RK4 sub-steps as a call to the repeated step (``substeps > 1``)."""
-        pieces = casadi.Function("control", [s, c, w], [casadi.densify(v) for v in [rest, x, held] + samples])
         S, C, W = (casadi.MX.sym(name, v.sparsity()) for name, v in (("s", s), ("c", c), ("noise", w)))
-        out = pieces(S, C, W)
-        rest_v, x_v, held_v, sample_v = out[0], out[1], out[2], out[3:]
-        x_next = substeps(x_v, held_v)
-        s_next = casadi.vertcat(x_next, rest_v)
-        period = casadi.Function("period", [S, C, W], [s_next, *sample_v], ["s", "c", "noise"], ["s_next", *OUTPUTS])
-        advance = casadi.Function("advance", [S, C, W], [s_next], ["s", "c", "noise"], ["s_next"])
-        return period, advance
+        functions = []
+        for name, extra in (("period", samples), ("advance", [])):
+            # the periods that are not kept need no samples (an SX function computes only what its outputs need)
+            control = casadi.Function(f"{name}_control", [s, c, w], [casadi.densify(v) for v in [rest, x, held] + extra])
+            out = control(S, C, W)
+            s_next = casadi.vertcat(substeps(out[1], out[2]), out[0])
+            functions.append(casadi.Function(name, [S, C, W], [s_next, *out[3:]], ["s", "c", "noise"],
+                                             ["s_next", *OUTPUTS[:len(extra)]]))
+        return tuple(functions)
 
     def _block(self, length: int) -> casadi.Function:
         """``length`` periods keeping the first sample: ``(s, c, noise[2n x length]) -> (s_next, samples)``."""
