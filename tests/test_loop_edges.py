@@ -357,3 +357,25 @@ def test_plot_labels_units_by_joint_type(model):
         result.plot("speed")
     with pytest.raises(ValueError, match="joint type: expected one of revolute, prismatic, got 'ball'"):
         _hand_result(["ball", "revolute"]).plot("position")
+
+
+# -- 7. documented ---------------------------------------------------------------------------------------
+def test_every_parameter_of_simulate_and_plots_is_documented(monkeypatch):
+    """The check of ``test_docstrings.py`` (numpydoc Parameters name the signature) on these two modules."""
+    import inspect
+
+    import test_docstrings
+
+    import rrr_sym.plots
+    import rrr_sym.simulate
+
+    monkeypatch.setattr(test_docstrings, "MODULES", (rrr_sym.simulate, rrr_sym.plots))
+    found = test_docstrings.public_callables()
+    labels = {label for label, _, _ in found}
+    assert {"rrr_sym.simulate.ClosedLoop.symbolic", "rrr_sym.simulate.SimulationResult.to_csv",
+            "rrr_sym.plots.figure"} <= labels
+    for label, obj, titles in found:
+        want = test_docstrings.expected(inspect.signature(obj))
+        parts = test_docstrings.sections(obj.__doc__)
+        have = set().union(*(test_docstrings.documented(parts.get(t, "")) for t in titles))
+        assert not want - have, f"{label}: parameters not documented: {', '.join(sorted(want - have))}"

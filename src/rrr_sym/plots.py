@@ -22,7 +22,15 @@ UNITS = {"revolute": ("rad", "rad/s", "rad/s²", "N m"), "prismatic": ("m", "m/s
 
 
 def joint_units(result, model=None) -> list[tuple]:
-    """Per joint, the units of position, velocity, acceleration and effort (see `UNITS`)."""
+    """Per joint, the units of position, velocity, acceleration and effort (see `UNITS`).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        Its ``info["joint_types"]`` is used without a model.
+    model : rrr_sym.Model, optional
+        Its manifest's joint types come first.
+    """
     n = result.q.shape[1]
     if model is not None:
         types = [j.get("type", "revolute") for j in model.manifest.get("joints", [])]
@@ -65,7 +73,20 @@ def _desired_vs_actual(result, actual, desired, title, units):
 
 
 def figure(name: str, result, model=None):
-    """One figure by name (see `FIGURES`); ``path3d`` needs the ``model`` for the tool positions."""
+    """One figure by name.
+
+    Parameters
+    ----------
+    name : str
+        One of `FIGURES`.
+    result : SimulationResult
+    model : rrr_sym.Model, optional
+        Needed by ``path3d`` (tool positions); gives the joint types of the axis labels.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     if not isinstance(name, str) or name not in FIGURES:
         raise ValueError(f"unknown figure {name!r}: expected one of {', '.join(FIGURES)}")
     if name == "path3d" and model is None:
@@ -125,7 +146,17 @@ def figure(name: str, result, model=None):
 
 
 def save_all(result, model, out_dir: pathlib.Path, fmt: str = "png") -> list[pathlib.Path]:
-    """Write every figure of `FIGURES` as ``out_dir/<name>.<fmt>``; returns the paths."""
+    """Write every figure of `FIGURES` as ``out_dir/<name>.<fmt>``; returns the paths.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    model : rrr_sym.Model
+    out_dir : pathlib.Path
+        An existing folder.
+    fmt : str
+        A matplotlib format ("png", "pdf", "svg").
+    """
     plt = _pyplot()
     paths = []
     for name in FIGURES:
@@ -138,7 +169,18 @@ def save_all(result, model, out_dir: pathlib.Path, fmt: str = "png") -> list[pat
 
 
 def animate(result, model, path: pathlib.Path, fps: int = 25) -> pathlib.Path:
-    """A GIF of the arm following the motion (matplotlib's PillowWriter)."""
+    """A GIF of the arm following the motion (matplotlib's PillowWriter); returns ``path``.
+
+    Parameters
+    ----------
+    result : SimulationResult
+    model : rrr_sym.Model
+        For the arm's frames and tool positions.
+    path : pathlib.Path
+        The GIF to write.
+    fps : int
+        Frames per second (the samples are thinned to match).
+    """
     plt = _pyplot()
     from matplotlib.animation import FuncAnimation, PillowWriter
 

@@ -76,7 +76,18 @@ _RESULT_ARRAYS = ("q", "qd", "qdd", "tau", "tau_demand", "tau_feedforward", "q_d
 class SimulationDiverged(RuntimeError):
     """The state became non-finite or left `DIVERGENCE_BOUND`; ``time``, ``step`` and ``joint`` say where.
 
-    ``scenario`` is the index of the run of `ClosedLoop.run_many` that diverged (None for one run).
+    Attributes
+    ----------
+    time : float
+        The sample's time (s).
+    step : int
+        The controller step k of that sample.
+    joint : int
+        The first joint out of bounds (0-based; messages count from 1).
+    what : str
+        What was wrong ("not finite", or the value against the bound).
+    scenario : int or None
+        The index of the run of `ClosedLoop.run_many` that diverged (None for one run).
     """
 
     def __init__(self, time: float, step: int, joint: int, what: str, scenario=None):
@@ -205,10 +216,20 @@ class SimulationResult:
     NPZ_KEYS = ("t", "q", "qd", "qdd", "tau", "tau_demand", "q_des", "qd_des", "qdd_des", "error")
 
     def to_csv(self, path) -> pathlib.Path:
-        """Write the samples as CSV: a header ``t, q1..qn, qd1.., qdd.., tau.., q_des.., qd_des.., qdd_des..,
-        error..`` and one row per sample (values as ``repr(float)``, exact); written atomically.
+        """Write the samples as CSV, atomically (a temporary file renamed into place).
 
-        Returns the path.
+        A header ``t, q1..qn, qd1.., qdd.., tau.., q_des.., qd_des..,
+        qdd_des.., error..`` (`CSV_COLUMNS`) and one row per sample, values
+        as ``repr(float)`` (they read back exactly).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file; its folder must exist.
+
+        Returns
+        -------
+        pathlib.Path
         """
         path = pathlib.Path(path)
         n = self.q.shape[1]
@@ -219,9 +240,16 @@ class SimulationResult:
         return path
 
     def to_npz(self, path) -> pathlib.Path:
-        """Write the arrays of `NPZ_KEYS` to an uncompressed ``.npz`` (``numpy.load``); written atomically.
+        """Write the arrays of `NPZ_KEYS` to an uncompressed ``.npz`` (``numpy.load``), atomically.
 
-        Returns the path (as given: NumPy's habit of appending ``.npz`` is not followed).
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file, used as given (NumPy's habit of appending ``.npz`` is not followed); its folder must exist.
+
+        Returns
+        -------
+        pathlib.Path
         """
         path = pathlib.Path(path)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -577,9 +605,23 @@ class ClosedLoop:
     def symbolic(self, q0, qd0, Kp, Kd, Ki, p_plant=None, p_controller=None, noise=None) -> dict:
         """The loop on CasADi expressions (or numbers): a dict of the named outputs of `function`.
 
-        ``q, qd, z, tau, qdd, tau_demand, tau_feedforward`` are n x M (a
-        column per kept sample, the first at t = 0); ``noise`` defaults to
-        zero; ``p_plant``/``p_controller`` are needed exactly when not folded.
+        Parameters
+        ----------
+        q0, qd0 : casadi or array-like, n x 1
+            Initial state.
+        Kp, Kd, Ki : casadi or array-like, n x 1
+            Gains (e.g. functions of the decision variables of a tuner).
+        p_plant, p_controller : casadi or array-like, optional
+            The parameter vectors, needed exactly when the loop takes them (not folded).
+        noise : casadi or array-like, 2n x (K + 1), optional
+            Measurement noise, a column per sample (default zero).
+
+        Returns
+        -------
+        dict
+            ``q, qd, z, tau, qdd, tau_demand, tau_feedforward``: n x M, a
+            column per kept sample, the first at t = 0; ``diverged_step``,
+            ``diverged_state`` (see the class Notes).
         """
         values = {"q0": q0, "qd0": qd0, "Kp": Kp, "Kd": Kd, "Ki": Ki,
                   "noise": casadi.DM.zeros(2 * self.n, self.K + 1) if noise is None else noise}
@@ -886,7 +928,13 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
 
 
 def main(argv=None) -> int:
-    """``python -m rrr_sym.simulate``: see ``--help``."""
+    """``python -m rrr_sym.simulate``: see ``--help``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``).
+    """
     from ._simulate_cli import main as cli
 
     return cli(argv)
