@@ -111,6 +111,29 @@ def test_estimate_memory_covers_the_arrays_of_a_run(model, move, full, every8):
     assert estimate_memory(6, 1e4, 1000.0) > 8 * 1e7 * 6 * 20
 
 
+def test_a_loop_without_noise_holds_nothing_per_period(model, move, full):
+    """``noise=False``: the same numbers as a zero noise input, and memory for the kept rows only."""
+    quiet = ClosedLoop(model.with_params(payload=0.4), model, move, "pid", DURATION, RATE, noise=False)
+    assert "noise" not in quiet.function.name_in()
+    a, b = quiet.run(GAINS), full.run(GAINS)
+    for key in ("q", "qd", "tau", "tau_demand", "tau_feedforward"):
+        assert np.array_equal(getattr(a, key), getattr(b, key)), key
+    with pytest.raises(ValueError, match="noise was given, but this loop was built without a noise input"):
+        quiet.run(GAINS, noise=np.zeros((301, 6)))
+    with pytest.raises(ValueError, match="noise was given, but this loop was built without a noise input"):
+        quiet.symbolic(*a.q[:1], *a.qd[:1], GAINS.Kp, GAINS.Kd, GAINS.Ki, noise=np.zeros((6, 301)))
+    with pytest.raises(ValueError, match="noise: expected True or False, got 0"):
+        ClosedLoop(model, model, move, noise=0)
+    # 10 times the periods, every 10th kept: the same work vector, within the few calls of one more nested loop
+    short = ClosedLoop(model, model, move, "ctc", 3.0, RATE, noise=False)
+    long = ClosedLoop(model, model, move, "ctc", 30.0, RATE, noise=False, record_every=10)
+    assert long.function.sz_w() < 1.1 * short.function.sz_w()
+    held = 8 * long.function.sz_w() + 8 * long.rows * (1 + 10 * 3)       # work, and the result's arrays
+    estimate = estimate_memory(3, 30.0, RATE, record_every=10, noise=False)
+    assert held <= estimate <= 1.5 * held, (held, estimate)
+    assert estimate < estimate_memory(3, 30.0, RATE, record_every=10) / 4
+
+
 @pytest.mark.parametrize("kwargs, message", [
     (dict(n=0), "n: expected an integer >= 1, got 0"),
     (dict(duration=-1.0), "duration: expected a value > 0 s, got -1"),

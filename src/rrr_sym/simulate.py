@@ -324,7 +324,7 @@ def _kept(K: int, record_every: int) -> int:
     return -(-(K + 1) // record_every)
 
 
-def estimate_memory(n, duration, control_rate, record_every=1) -> int:
+def estimate_memory(n, duration, control_rate, record_every=1, *, noise=True) -> int:
     """Bytes a closed-loop run will hold: the result's arrays and the loop's input and output buffers.
 
     An estimate to refuse runs that cannot fit before they start (it does
@@ -338,23 +338,26 @@ def estimate_memory(n, duration, control_rate, record_every=1) -> int:
         As for `simulate` (s, Hz).
     record_every : int
         Keep every this many samples.
+    noise : bool
+        Whether the loop takes measurement noise (`simulate` builds it so
+        only when ``noise_std`` is not zero), which it holds for every period.
 
     Returns
     -------
     int
         With K = duration * control_rate periods and M = ceil((K + 1) / R)
         kept rows: per row, the result (t, 9 arrays of n columns, the error
-        the metrics form) and the loop's 7 output arrays with their copies in
-        its work vector (3 x 7n); per period, the noise input (2n) and its
-        copies in the work vector (4.5 x 2n: CasADi copies the input of each
-        nested loop).  The coefficients are measured with
+        the metrics form; the loop writes 7 of the arrays in place) and the
+        loop's work vector (3 x 7n + n); per period, with noise, the noise
+        input (2n) and its copies in the work vector (4.5 x 2n: CasADi copies
+        the input of each nested loop).  The coefficients are measured with
         ``ClosedLoop.function.sz_w()`` and rounded up.
     """
     n = integer(n, "n", lo=1)
     _, _, K = _periods(duration, control_rate, None)
     M = _kept(K, integer(record_every, "record_every", lo=1))
-    per_row = 1 + (len(_RESULT_ARRAYS) + 1) * n + 3 * len(OUTPUTS) * n
-    per_period = 2 * n + 9 * n
+    per_row = 1 + (len(_RESULT_ARRAYS) + 1) * n + (3 * len(OUTPUTS) + 1) * n
+    per_period = 2 * n + 9 * n if noise else 0
     return 8 * (M * per_row + (K + 1) * per_period)
 
 
@@ -393,14 +396,16 @@ def _repeat(step: casadi.Function, count: int, name: str, base: int = REPEAT_BAS
                 chunk *= base
             q, r = divmod(m, chunk)
             parts = [(build(chunk), chunk)] * q + ([(build(r), r)] if r else [])
-        ys, offset, x = [[] for _ in range(n_y)], 0, a
-        for f, size in parts:
-            out = f(x, c, U[:, offset * width:(offset + size) * width]) if stacked else f(x, c)
+        if stacked:  # one split, not a slice per call: a slice of a wide MX costs time and memory of its width
+            edges = np.cumsum([0] + [size * width for _, size in parts]).tolist()
+            columns = casadi.horzsplit(U, edges)
+        ys, x = [[] for _ in range(n_y)], a
+        for j, (f, size) in enumerate(parts):
+            out = f(x, c, columns[j]) if stacked else f(x, c)
             out = out if isinstance(out, (list, tuple)) else [out]
             x = out[0]
             for i in range(n_y):
                 ys[i].append(out[1 + i])
-            offset += size
         f = casadi.Function(f"{name}_{m}", inputs, [x] + [casadi.horzcat(*y) for y in ys])
         built[m] = f
         return f
@@ -436,11 +441,16 @@ class ClosedLoop:
     record_every : int
         Keep every this many samples (k = 0, R, 2R, ...): the results have
         ``ceil((K + 1) / R)`` rows.  Divergence is still detected at every sample.
+    noise : bool
+        Take measurement noise as an input (`run`'s ``noise``); ``False``
+        builds the loop without it, which then holds nothing per period
+        (a long run needs memory for its kept rows only).
 
     Notes
     -----
     `function` is the whole loop as one CasADi function, with named inputs
-    ``q0, qd0`` (n), ``noise`` (2n x (K + 1), a column per sample: q then qd),
+    ``q0, qd0`` (n), ``noise`` (2n x (K + 1), a column per sample: q then
+    qd; only with ``noise=True``),
     ``Kp, Kd, Ki`` (n) and, unless folded, ``p_plant``, ``p_controller``; and
     named outputs `OUTPUTS` (each n x M, a column per kept sample, the first
     at t = 0), ``diverged_step`` (the first sample whose state is not finite
@@ -452,12 +462,15 @@ class ClosedLoop:
     """
 
     def __init__(self, plant, controller_model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0,
-                 dt=None, limits=True, fold=True, record_every=1):
+                 dt=None, limits=True, fold=True, record_every=1, noise=True):
         controller = choice(controller, CONTROLLERS, "controller")
         if plant.n != controller_model.n or plant.name != controller_model.name:
             raise ValueError("the plant and the controller's model must be the same robot")
         self.Ts, self.substeps, self.K = _periods(duration, control_rate, dt)
         self.record_every = integer(record_every, "record_every", lo=1)
+        if not isinstance(noise, (bool, np.bool_)):
+            raise ValueError(f"noise: expected True or False, got {noise!r}")
+        self.noise = bool(noise)
         self.plant, self.controller_model, self.trajectory = plant, controller_model, trajectory
         if not (fold is True or fold is False or (isinstance(fold, str) and fold == "controller")):
             raise ValueError(f"fold must be True, False or 'controller', got {fold!r}")
@@ -494,7 +507,9 @@ class ClosedLoop:
         Kp, Kd, Ki = gains[:n], gains[n:2 * n], gains[2 * n:]
         params = {name: casadi.SX.sym(name, size) for name, size in self._parameter_symbols()}
         c = casadi.vertcat(gains, *params.values())
-        w = casadi.SX.sym("noise", 2 * n)
+        # without noise the measurement is the state (q + 0 is q: the same numbers as a zero noise input)
+        w = casadi.SX.sym("noise", 2 * n) if self.noise else casadi.SX.zeros(2 * n)
+        ins, in_names = ([s, c, w], ["s", "c", "noise"]) if self.noise else ([s, c], ["s", "c"])
         if self.fold_plant:
             fd_plant = folded_functions(self.plant)["forward_dynamics"]
             fd = fd_plant
@@ -545,26 +560,26 @@ class ClosedLoop:
             substeps = _repeat(step, self.substeps, "substeps")
             held_value = tau if self.fold_plant else casadi.vertcat(tau, params["p_plant"])
             # SX cannot call the repeated (MX) function: the period becomes an MX function around it
-            return self._mx_period(s, c, w, casadi.vertcat(z_next, k + 1, bad_step_next, bad_state_next),
+            return self._mx_period(ins, in_names, casadi.vertcat(z_next, k + 1, bad_step_next, bad_state_next),
                                    casadi.vertcat(q, qd), held_value, substeps,
                                    [q, qd, z, tau, fd(q, qd, tau), demand, feedforward])
         s_next = casadi.densify(casadi.vertcat(q1, qd1, z_next, k + 1, bad_step_next, bad_state_next))
         samples = [casadi.densify(v) for v in (q, qd, z, tau, fd(q, qd, tau), demand, feedforward)]
-        period = casadi.Function("period", [s, c, w], [s_next] + samples, ["s", "c", "noise"], ["s_next", *OUTPUTS])
-        advance = casadi.Function("advance", [s, c, w], [s_next], ["s", "c", "noise"], ["s_next"])
+        period = casadi.Function("period", ins, [s_next] + samples, in_names, ["s_next", *OUTPUTS])
+        advance = casadi.Function("advance", ins, [s_next], in_names, ["s_next"])
         return period, advance
 
     @staticmethod
-    def _mx_period(s, c, w, rest, x, held, substeps, samples):
+    def _mx_period(ins, in_names, rest, x, held, substeps, samples):
         """The period with the RK4 sub-steps as a call to the repeated step (``substeps > 1``)."""
-        S, C, W = (casadi.MX.sym(name, v.sparsity()) for name, v in (("s", s), ("c", c), ("noise", w)))
+        symbols = [casadi.MX.sym(name, v.sparsity()) for name, v in zip(in_names, ins)]
         functions = []
         for name, extra in (("period", samples), ("advance", [])):
             # the periods that are not kept need no samples (an SX function computes only what its outputs need)
-            control = casadi.Function(f"{name}_control", [s, c, w], [casadi.densify(v) for v in [rest, x, held] + extra])
-            out = control(S, C, W)
+            control = casadi.Function(f"{name}_control", ins, [casadi.densify(v) for v in [rest, x, held] + extra])
+            out = control(*symbols)
             s_next = casadi.vertcat(substeps(out[1], out[2]), out[0])
-            functions.append(casadi.Function(name, [S, C, W], [s_next, *out[3:]], ["s", "c", "noise"],
+            functions.append(casadi.Function(name, symbols, [s_next, *out[3:]], in_names,
                                              ["s_next", *OUTPUTS[:len(extra)]]))
         return tuple(functions)
 
@@ -573,28 +588,35 @@ class ClosedLoop:
         if length == 1:
             return self.period
         S, C = casadi.MX.sym("s", self.period.sparsity_in(0)), casadi.MX.sym("c", self.period.sparsity_in(1))
+        advance = _repeat(self.advance, length - 1, "advance")
+        if not self.noise:
+            first = self.period(S, C)
+            return casadi.Function(f"block_{length}", [S, C], [advance(first[0], C)] + list(first[1:]))
         W = casadi.MX.sym("noise", 2 * self.n, length)
-        first = self.period(S, C, W[:, 0])
-        rest = _repeat(self.advance, length - 1, "advance")(first[0], C, W[:, 1:])
-        return casadi.Function(f"block_{length}", [S, C, W], [rest] + list(first[1:]))
+        w_first, w_rest = casadi.horzsplit(W, [0, 1, length])
+        first = self.period(S, C, w_first)
+        return casadi.Function(f"block_{length}", [S, C, W], [advance(first[0], C, w_rest)] + list(first[1:]))
 
     def _loop_function(self) -> casadi.Function:
         """All K + 1 periods as one function (see the class Notes for its inputs and outputs)."""
         n, K, R = self.n, self.K, self.record_every
-        names = ["q0", "qd0", "noise", "Kp", "Kd", "Ki"] + [name for name, _ in self._parameter_symbols()]
-        args = [casadi.MX.sym("q0", n), casadi.MX.sym("qd0", n), casadi.MX.sym("noise", 2 * n, K + 1)]
-        args += [casadi.MX.sym(name, n) for name in ("Kp", "Kd", "Ki")]
-        args += [casadi.MX.sym(name, size) for name, size in self._parameter_symbols()]
+        names = ["q0", "qd0"] + (["noise"] if self.noise else []) + ["Kp", "Kd", "Ki"]
+        names += [name for name, _ in self._parameter_symbols()]
+        args = [casadi.MX.sym("q0", n), casadi.MX.sym("qd0", n)]
+        args += [casadi.MX.sym("noise", 2 * n, K + 1)] if self.noise else []
+        constants = [casadi.MX.sym(name, n) for name in ("Kp", "Kd", "Ki")]
+        constants += [casadi.MX.sym(name, size) for name, size in self._parameter_symbols()]
+        args += constants
         s = casadi.vertcat(args[0], args[1], casadi.DM.zeros(n), 0, -1, casadi.DM.zeros(2 * n))
-        c = casadi.vertcat(*args[3:])
+        c = casadi.vertcat(*constants)
         full, partial = divmod(K + 1, R)
         samples = [[] for _ in OUTPUTS]
-        runs = [(full, R, 0)] + ([(1, partial, full * R)] if partial else [])
-        for count, length, start in runs:
-            if count == 0:
-                continue
-            noise = args[2][:, start:start + count * length] if (start or partial) else args[2]
-            out = _repeat(self._block(length), count, f"blocks{length}")(s, c, noise)
+        runs = [(count, length) for count, length in ((full, R), (1 if partial else 0, partial)) if count]
+        edges = np.cumsum([0] + [count * length for count, length in runs]).tolist()
+        noises = casadi.horzsplit(args[2], edges) if self.noise else [None] * len(runs)
+        for (count, length), noise in zip(runs, noises):
+            blocks = _repeat(self._block(length), count, f"blocks{length}")
+            out = blocks(s, c, noise) if self.noise else blocks(s, c)
             s = out[0]
             for i in range(len(OUTPUTS)):
                 samples[i].append(out[1 + i])
@@ -623,8 +645,11 @@ class ClosedLoop:
             column per kept sample, the first at t = 0; ``diverged_step``,
             ``diverged_state`` (see the class Notes).
         """
-        values = {"q0": q0, "qd0": qd0, "Kp": Kp, "Kd": Kd, "Ki": Ki,
-                  "noise": casadi.DM.zeros(2 * self.n, self.K + 1) if noise is None else noise}
+        values = {"q0": q0, "qd0": qd0, "Kp": Kp, "Kd": Kd, "Ki": Ki}
+        if self.noise:
+            values["noise"] = casadi.DM.zeros(2 * self.n, self.K + 1) if noise is None else noise
+        elif noise is not None:
+            raise ValueError("noise was given, but this loop was built without a noise input (noise=False)")
         for name, value in (("p_plant", p_plant), ("p_controller", p_controller)):
             if name in self.function.name_in():
                 if value is None:
@@ -671,14 +696,16 @@ class ClosedLoop:
         ref0 = self.trajectory.evaluate(0.0)
         q0 = vector(ref0[0] if q0 is None else q0, n, "q0")
         qd0 = vector(ref0[1] if qd0 is None else qd0, n, "qd0")
+        if noise is not None and not self.noise:
+            raise ValueError("noise was given, but this loop was built without a noise input (noise=False)")
         if noise is None:
-            w = np.zeros((K + 1, 2 * n))
+            w = np.zeros((K + 1, 2 * n)) if self.noise else None
         else:
             w, rows = states(noise, 2 * n, "noise")
             if rows != K + 1:
                 raise ValueError(f"noise: expected shape ({K + 1}, {2 * n}) (a row per controller sample, q then "
                                  f"qd), got shape {w.shape}")
-        args = [q0, qd0, w, gains.Kp, gains.Kd, gains.Ki]
+        args = [q0, qd0] + ([w] if self.noise else []) + [gains.Kp, gains.Kd, gains.Ki]
         for name, value, folded, model in (("p_plant", p_plant, self.fold_plant, self.plant),
                                            ("p_controller", p_controller, self.fold_controller,
                                             self.controller_model)):
@@ -707,7 +734,7 @@ class ClosedLoop:
             function(*[ctypes.c_void_p(a.ctypes.data) for a in arrays])
         else:
             # the same function in CasADi's virtual machine: columns are samples there, rows here
-            outputs = [np.array(v).T for v in self.function(*args[:2], w.T, *args[3:])]
+            outputs = [np.array(v).T for v in self.function(*[a.T if a is w else a for a in args])]
             outputs[-2:] = [outputs[-2].ravel(), outputs[-1].ravel()]
         named = dict(zip(OUTPUTS, outputs))
         step = int(outputs[-2][0])
@@ -859,7 +886,7 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
         return _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits,
                             noise, q0, qd0, integrator, record_every)
     loop = ClosedLoop(plant, controller_model, trajectory, controller, duration, control_rate, dt, limits,
-                      record_every=record_every)
+                      record_every=record_every, noise=noise is not None)
     return loop.run(gains, q0, qd0, noise, compiled=backend == "compiled")
 
 
