@@ -34,7 +34,6 @@ run holds ``ceil((K + 1) / R)`` rows (see `estimate_memory`).
 """
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import os
 import pathlib
@@ -47,8 +46,7 @@ import casadi
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from . import _cgen
-from ._compiled import CompileError
+from . import _native
 from ._files import json_safe, write_text_atomically
 from ._fold import folded_functions
 from ._inputs import choice, integer, number, states, vector
@@ -664,9 +662,7 @@ class ClosedLoop:
             f = self.function  # dense already; mapaccum's code is a loop over the periods
             digest = hashlib.sha256(f.serialize().encode()).hexdigest()[:16]
             export = f"{self.plant.name}_closed_loop_{digest}"
-            lib = _cgen.compile_functions([(export, f)], f"{self.plant.name}-loop")
-            self._lib_function = getattr(lib, export)
-            self._lib_function.restype = None
+            self._lib_function = _native.compile_casadi([(export, f)], f"{self.plant.name}-loop")[export]
         return self._lib_function
 
     def run(self, gains: Gains, q0=None, qd0=None, noise=None, p_plant=None, p_controller=None,
@@ -718,20 +714,14 @@ class ClosedLoop:
         if compiled and self._vm_reason is None:
             try:
                 function = self._compiled()
-            except CompileError as exc:
+            except _native.CompileError as exc:
                 self._vm_reason = str(exc)
                 warnings.warn(f"running the closed loop in CasADi's virtual machine, slower: {exc}",
                               RuntimeWarning, stacklevel=2)
         backend = "compiled" if compiled and self._vm_reason is None else "casadi"
         if backend == "compiled":
             outputs = [np.empty((self.rows, n)) for _ in OUTPUTS] + [np.empty(1), np.empty(2 * n)]
-            arrays = [np.ascontiguousarray(a, dtype=float) for a in args] + outputs
-            sizes = [self.function.nnz_in(i) for i in range(self.function.n_in())]
-            sizes += [self.function.nnz_out(i) for i in range(self.function.n_out())]
-            if [a.size for a in arrays] != sizes:  # the C reads and writes these blindly: never call it wrong
-                raise RuntimeError(f"closed loop: buffers of {[a.size for a in arrays]} doubles for a function "
-                                   f"of {sizes}")
-            function(*[ctypes.c_void_p(a.ctypes.data) for a in arrays])
+            function(*[np.ascontiguousarray(a, dtype=float) for a in args], *outputs)  # it checks every size
         else:
             # the same function in CasADi's virtual machine: columns are samples there, rows here
             outputs = [np.array(v).T for v in self.function(*[a.T if a is w else a for a in args])]
@@ -772,7 +762,7 @@ class ClosedLoop:
         if self._vm_reason is None:
             try:
                 self._compiled()
-            except CompileError:
+            except _native.CompileError:
                 pass  # run() warns and falls back
 
         def one(index):
