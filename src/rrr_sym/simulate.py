@@ -27,10 +27,12 @@ tolerances instead of RK4, as a reference.
 
 The graph is built once per period and once per RK4 step, and repeated by
 `_repeat` (nested loops of at most `REPEAT_BASE` calls), so its size and the
-time to build and compile it do not grow with the number of periods or of
-sub-steps; gains and parameters are passed to every period as they are, not
-copied per period.  ``record_every = R`` keeps every R-th sample, so a long
-run holds ``ceil((K + 1) / R)`` rows (see `estimate_memory`).
+time to build and compile it grow with the logarithm of the number of
+periods and of sub-steps, not with the number; gains and parameters are
+passed to every period as they are, not copied per period.
+``record_every = R`` keeps every R-th sample, so a long run holds
+``ceil((K + 1) / R)`` rows, and a loop built with ``noise=False`` holds
+nothing per period (see `estimate_memory`).
 """
 from __future__ import annotations
 
