@@ -142,7 +142,8 @@ def main(argv=None) -> int:
           f"{t_fine_graph * 1e3:.1f} ms, first run (codegen + compile, or cache) {t_fine_first:.2f} s")
     for every in (1, 100):
         print(f"memory of a 1e4 s run at 1 kHz, record_every={every}: "
-              f"{estimate_memory(3, 1e4, rate, record_every=every) / 1e9:.2f} GB (estimate)")
+              f"{estimate_memory(3, 1e4, rate, record_every=every, noise=False) / 1e9:.2f} GB without noise, "
+              f"{estimate_memory(3, 1e4, rate, record_every=every) / 1e9:.2f} GB with (estimates)")
     return 0
 
 
