@@ -104,9 +104,15 @@ def reduce_trig(expr, q):
     return simplify_trig(sympy.Add(*terms))
 
 
-def _linear_reduce(expr, symbols, q):
-    """Write ``expr`` (linear in ``symbols``) as sum coeff_k symbol_k with each coefficient reduced."""
+def _linear_reduce(expr, symbols, q, tick=None):
+    """Write ``expr`` (linear in ``symbols``) as sum coeff_k symbol_k with each coefficient reduced.
+
+    ``tick()``, if given, is called after each piece of work (one entry of a
+    large robot's mass matrix takes many seconds).
+    """
+    tick = tick or (lambda: None)
     expr = sympy.expand(expr)
+    tick()
     if expr == 0:
         return expr
     wanted = set(symbols)
@@ -118,7 +124,11 @@ def _linear_reduce(expr, symbols, q):
             raise ValueError(f"not linear in the parameters: {term}")
         key = hits[0] if hits else None
         groups.setdefault(key, []).append(sympy.Mul(*[f for f in factors if f is not key]))
-    out = [reduce_trig(sympy.Add(*groups[sym]), q) * sym for sym in symbols if sym in groups]
+    out = []
+    for sym in symbols:
+        if sym in groups:
+            out.append(reduce_trig(sympy.Add(*groups[sym]), q) * sym)
+            tick()
     if None in groups:
         out.append(reduce_trig(sympy.Add(*groups[None]), q))
     return sympy.Add(*out)
@@ -141,9 +151,13 @@ def derive_dynamics(robot: Robot, progress=None) -> Dynamics:
     robot : Robot
         A validated description.
     progress : callable, optional
-        Called with a short message before each stage.
+        ``progress(message, step=None)``: called with a short message before
+        each stage, and with ``step=(k, total)`` after each of the ``total``
+        pieces of the long stages (the entries of the mass matrix, the
+        derivatives of ``M`` for the Coriolis matrix), so that a caller can
+        show that a large robot is still being derived.
     """
-    say = progress or (lambda msg: None)
+    say = progress or (lambda msg, step=None: None)
     n = robot.n
     q, qd, qdd, tau = joint_symbols(n)
     params = parameter_set(robot)
@@ -156,6 +170,8 @@ def derive_dynamics(robot: Robot, progress=None) -> Dynamics:
     say("mass matrix")
     inertial = [s for b in params.barycentric for s in b.symbols()]
     M_raw = sympy.zeros(n, n)
+    entries = [(j, k) for j in range(n) for k in range(j, n)]
+    steps = n + len(entries)  # one per link's contribution, then one per reduced entry
     for i in range(1, n + 1):
         bp = params.barycentric[i - 1]
         Jv, Jw = chain.local_jacobian(i)
@@ -163,16 +179,21 @@ def derive_dynamics(robot: Robot, progress=None) -> Dynamics:
         Sl = _skew(bp.first)
         cross = Jw.T * Sl * Jv
         M_raw += bp.mass * (Jv.T * Jv) + Jw.T * L * Jw + cross + cross.T
+        say("mass matrix", step=(i, steps))
     M = sympy.zeros(n, n)
-    for j in range(n):
-        for k in range(j, n):
-            entry = _linear_reduce(M_raw[j, k], inertial, q)
-            if j == k:
-                entry += params.barycentric[j].armature
-            M[j, k] = M[k, j] = entry
+    for done, (j, k) in enumerate(entries, start=n + 1):
+        # while an entry is reduced, the step shown stays at the entries done so far
+        entry = _linear_reduce(M_raw[j, k], inertial, q, tick=lambda: say("mass matrix", step=(done - 1, steps)))
+        if j == k:
+            entry += params.barycentric[j].armature
+        M[j, k] = M[k, j] = entry
+        say("mass matrix", step=(done, steps))
 
     say("Coriolis matrix")
-    dM = [M.diff(qi) for qi in q]
+    dM = []
+    for i, qi in enumerate(q, start=1):
+        dM.append(M.diff(qi))
+        say("Coriolis matrix", step=(i, n))
     C = sympy.zeros(n, n)
     for k in range(n):
         for j in range(n):

@@ -15,7 +15,8 @@ def toml_value(v):
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        text = v.replace("\\", "\\\\").replace('"', '\\"')
+        return '"' + "".join(c if c.isprintable() else f"\\u{ord(c):04x}" for c in text) + '"'
     if isinstance(v, float):
         if math.isnan(v):
             return "nan"
@@ -24,18 +25,20 @@ def toml_value(v):
         return repr(v)
     if isinstance(v, list):
         return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
     return str(v)
 
 
 def to_toml(data: dict) -> str:
     lines = []
     for key, value in data.items():
-        if key not in ("links", "tool") or value == []:
+        if key not in ("links", "tool") or not isinstance(value, (list, dict)) or value == []:
             lines.append(f"{key} = {toml_value(value)}")
-    for link in data.get("links", []):
+    for link in data["links"] if isinstance(data.get("links"), list) else []:
         lines.append("[[links]]")
         lines += [f"{k} = {toml_value(v)}" for k, v in link.items()]
-    if "tool" in data:
+    if isinstance(data.get("tool"), dict):
         lines.append("[tool]")
         lines += [f"{k} = {toml_value(v)}" for k, v in data["tool"].items()]
     return "\n".join(lines) + "\n"
@@ -96,7 +99,7 @@ BAD = [
     ("unknown-link-key", set_link(2, "colour", "red"), ["link 2", "unknown key 'colour'"]),
     ("missing-link-key", del_link(1, "mass"), ["link 1", "missing key 'mass'"]),
     ("unknown-joint", set_link(2, "joint", "spherical"), ["link 2", "key 'joint'", "revolute, prismatic", "'spherical'"]),
-    ("negative-mass", set_link(2, "mass", -1.0), ["link 2", "key 'mass'", ">= 0", "-1.0"]),
+    ("negative-mass", set_link(2, "mass", -1.0), ["link 2", "key 'mass'", ">= 0", "got -1"]),
     ("mass-string", set_link(1, "mass", "heavy"), ["link 1", "key 'mass'", "expected a number", "'heavy'"]),
     ("mass-bool", set_link(1, "mass", True), ["link 1", "key 'mass'", "expected a number", "boolean"]),
     ("nan-mass", set_link(1, "mass", float("nan")), ["link 1", "key 'mass'", "finite"]),
@@ -116,7 +119,7 @@ BAD = [
     ("gear-ratio-zero", set_link(1, "gear_ratio", 0.0), ["link 1", "key 'gear_ratio'", "non-zero"]),
     ("coulomb-signs", set_link(1, "coulomb", [-0.1, 0.1]), ["link 1", "key 'coulomb'", "Tc+ >= 0"]),
     ("q-limits-order", set_link(2, "q_limits", [1.0, -1.0]), ["link 2", "key 'q_limits'", "lower < upper"]),
-    ("tau-max-zero", set_link(2, "tau_max", 0.0), ["link 2", "key 'tau_max'", "positive"]),
+    ("tau-max-zero", set_link(2, "tau_max", 0.0), ["link 2", "key 'tau_max'", "> 0", "got 0"]),
     ("tool-unknown-key", lambda d: d["tool"].update(mass=1.0), ["tool", "unknown key 'mass'"]),
     ("tool-negative-payload", lambda d: d["tool"].update(payload=-0.5), ["tool", "key 'payload'", ">= 0"]),
 ]
