@@ -257,8 +257,9 @@ class GainProblem:
         self.initial = initial or Gains.for_joints(n, 400.0, 40.0)
         if self.initial.Kp.shape != (n,):
             raise ValueError(f"initial: expected gains for {n} joints, got {self.initial.Kp.shape[0]}")
+        # the NLP's loop: no saturation (the torque limits are its constraints) and no noise input
         self.loop = ClosedLoop(model, model, trajectory, controller, duration, control_rate, dt, limits=False,
-                               fold="controller")
+                               fold="controller", noise=False)
         self.check = ClosedLoop(model, model, trajectory, controller, duration, control_rate, dt, limits=True,
                                 fold="controller")
         self.compile_time = 0.0
@@ -296,7 +297,6 @@ class GainProblem:
     def _build(self):
         n, loop, model = self.n, self.loop, self.model
         K1 = loop.K + 1
-        t = casadi.DM(loop.t).T
         q_des, qd_des, _ = self.trajectory.evaluate(loop.t)
         ref_q, ref_qd = casadi.DM(q_des.T), casadi.DM(qd_des.T)
         S = len(self.scenarios)
@@ -307,12 +307,10 @@ class GainProblem:
         costs, torque, errors = [], [[] for _ in range(n)], [[] for _ in range(n)]
         for sc in self.scenarios:
             p = sc.plant(model).params
-            x0 = casadi.DM(np.concatenate([sc.q0(q_des[0]), qd_des[0], np.zeros(n)]))
-            X, Y = loop.function(x0, t, casadi.DM.zeros(2 * n, K1), Kp, Kd, casadi.DM(self.Ki), casadi.DM(p))
-            q = casadi.horzcat(x0[:n], X[:n, :-1])
-            qd = casadi.horzcat(x0[n:2 * n], X[n:2 * n, :-1])
-            e, ed = ref_q - q, ref_qd - qd
-            tau, ff = Y[:n, :], Y[3 * n:4 * n, :]
+            run = loop.symbolic(casadi.DM(sc.q0(q_des[0])), casadi.DM(qd_des[0]), Kp, Kd, casadi.DM(self.Ki),
+                                p_plant=casadi.DM(p))
+            e, ed = ref_q - run["q"], ref_qd - run["qd"]
+            tau, ff = run["tau"], run["tau_feedforward"]
             u = tau - ff
             J = loop.Ts * (casadi.sum2(casadi.sum1((e**2) * casadi.repmat(Q, 1, K1)))
                            + casadi.sum2(casadi.sum1((ed**2) * casadi.repmat(R, 1, K1)))

@@ -7,7 +7,6 @@ written to the output folder.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import pathlib
 
@@ -58,15 +57,9 @@ def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
 
 def _estimate_memory(n: int, duration: float, control_rate: float, record_every: int = 1,
                      noise: bool = True) -> int:
-    from .. import simulate as sim
+    from rrr_sym.simulate import estimate_memory
 
-    if hasattr(sim, "estimate_memory"):
-        return int(sim.estimate_memory(n, duration, control_rate, record_every=record_every, noise=noise))
-    # until rrr_sym.simulate.estimate_memory lands: the loop's output buffers (3n + 4n per sample), its
-    # noise input (2n), and the result's eleven (K + 1, n) arrays of kept samples
-    samples = int(round(duration * control_rate)) + 1
-    kept = -(-samples // record_every)
-    return 8 * (samples * 9 * n + kept * (11 * n + 1))
+    return int(estimate_memory(n, duration, control_rate, record_every=record_every, noise=noise))
 
 
 def check_work(task: dict, where: dict, runs: int = 1) -> None:
@@ -131,38 +124,11 @@ def run(task: dict):
     from rrr_sym.simulate import simulate
 
     model, plant, controller_model, trajectory, gains = setup(task)
-    options = {"record_every": task["record_every"]} if task["record_every"] != 1 else {}
     result = simulate(model, trajectory, task["controller"], gains.Kp, gains.Kd, gains.Ki,
                       duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"],
                       plant=plant, controller_model=controller_model, limits=task["limits"],
-                      noise_std=tuple(task["noise"]), seed=task["seed"], backend=task["backend"], **options)
+                      noise_std=tuple(task["noise"]), seed=task["seed"], backend=task["backend"], record_every=task["record_every"])
     return model, result
-
-
-def write_csv(path: pathlib.Path, result) -> None:
-    if hasattr(result, "to_csv"):
-        result.to_csv(path)
-        return
-    n = result.q.shape[1]
-    columns = {"t": result.t[:, None]}
-    for key in ("q", "qd", "qdd", "tau", "q_des", "qd_des", "qdd_des", "error"):
-        columns[key] = getattr(result, key)
-    header = ["t"] + [f"{key}{j + 1}" for key in list(columns)[1:] for j in range(n)]
-    table = np.hstack(list(columns.values()))
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
-        writer.writerow(header)
-        for row in table:
-            writer.writerow([repr(float(x)) for x in row])
-
-
-def write_npz(path: pathlib.Path, result) -> None:
-    if hasattr(result, "to_npz"):
-        result.to_npz(path)
-        return
-    np.savez(path, t=result.t, q=result.q, qd=result.qd, qdd=result.qdd, tau=result.tau,
-             tau_demand=result.tau_demand, q_des=result.q_des, qd_des=result.qd_des, qdd_des=result.qdd_des,
-             error=result.error)
 
 
 def summary(task: dict, result) -> dict:
@@ -178,8 +144,8 @@ def write_outputs(task: dict, model, result, interrupted=None) -> tuple[pathlib.
     out = pathlib.Path(task["out"])
     with _files.staged_files(out, "simulate") as tmp:
         written = [p.name for p in plots.save_all(result, model, tmp, task["format"])]
-        write_csv(tmp / "results.csv", result)
-        write_npz(tmp / "results.npz", result)
+        result.to_csv(tmp / "results.csv")
+        result.to_npz(tmp / "results.npz")
         (tmp / "summary.json").write_text(_files.to_json(summary(task, result)), encoding="utf-8")
         written += ["results.csv", "results.npz", "summary.json"]
         if task.get("animate"):
@@ -193,10 +159,7 @@ def write_outputs(task: dict, model, result, interrupted=None) -> tuple[pathlib.
 def show(result, model) -> None:
     import matplotlib.pyplot as plt
 
-    from rrr_sym import plots
-
-    for name in plots.FIGURES:
-        plots.figure(name, result, model)
+    result.plot(model=model)
     plt.show()
 
 
