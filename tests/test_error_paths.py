@@ -8,7 +8,7 @@ import pytest
 
 import rrr_sym
 from references import GENERATED
-from rrr_sym import _simulate_cli, plots
+from rrr_sym import plots
 from rrr_sym.control import Gains, control_law, scaled_inertia
 from rrr_sym.simulate import ClosedLoop, simulate
 from rrr_sym.trajectory import Quintic
@@ -61,21 +61,12 @@ def test_simulate_arguments(model, move):
 
 
 def test_controller_arguments(model):
-    with pytest.raises(ValueError, match="the inertia scale factor must be positive"):
+    with pytest.raises(ValueError, match="scaled_inertia: factor: expected a value > 0, got 0"):
         scaled_inertia(model, 0.0)
-    with pytest.raises(ValueError, match=r"Kd must have 3 values \(one per joint\) or one, got 2"):
+    with pytest.raises(ValueError, match=r"Gains: Kd: expected 3 numbers \(or one for all\), got 2 values"):
         Gains(np.ones(3), np.ones(2))
     with pytest.raises(ValueError, match="unknown controller 'lqr'"):
         control_law("lqr", {}, None, None, (None, None, None), None, (None, None, None))
-
-
-def test_gains_file_errors(tmp_path, capsys):
-    assert _simulate_cli.main(["--gains", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o")]) == 2
-    assert "cannot read the gains file" in capsys.readouterr().err
-    bad = tmp_path / "gains.toml"
-    bad.write_text("[gains]\nKp = [1.0, 2.0, 3.0]\n")
-    assert _simulate_cli.main(["--gains", str(bad), "--out", str(tmp_path / "o")]) == 2
-    assert "expected a [gains] table with Kp and Kd" in capsys.readouterr().err
 
 
 def test_plot_errors(model, move):

@@ -355,9 +355,7 @@ class GainProblem:
             g = self._g_fixed
         self.scale = f0
         nlp = {"x": x, "f": f, "g": casadi.vertcat(*g)}
-        opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
-                "ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes",
-                "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-5}
+        opts = self.ipopt_options(max_iter, verbose)
         # the NLP's derivatives and C depend on its graph only: look its library up by the graph's hash
         # before building them, which is the slow part of setting up
         oracle = casadi.Function("nlp_key", [x], [nlp["f"], nlp["g"]]).serialize()
