@@ -62,25 +62,32 @@ def write_text_atomically(path, text: str) -> None:
 
 
 def check_output_folder(path, what: str = "output folder") -> pathlib.Path:
-    """``path`` as a folder that exists and is writable, or whose nearest existing parent is.
+    """``path`` as a folder that exists and can be written into, or whose nearest existing parent can.
+
+    A folder is created and removed where ``path`` would be written, so that a
+    folder the permission bits allow but the system refuses (a read-only mount,
+    ``/proc``; root passes every permission check) is found before any work.
 
     Raises
     ------
     OutputFolderError
-        If ``path`` is a file, or neither it nor its nearest existing parent can be written.
+        If ``path`` is empty or a file, or neither it nor its nearest existing parent can be written.
     """
+    if not str(path).strip():
+        raise OutputFolderError(f"{what}: expected a folder path, got an empty string")
     path = pathlib.Path(path)
     if path.exists() and not path.is_dir():
         raise OutputFolderError(f"{what} {path}: expected a folder, but it is a file")
     probe = path
-    while not probe.exists():
-        if probe.parent == probe:
-            break
+    while not probe.exists() and probe.parent != probe:
         probe = probe.parent
-    if probe.exists() and not probe.is_dir():
+    if not probe.is_dir():
         raise OutputFolderError(f"{what} {path}: cannot be created, {probe} is a file")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise OutputFolderError(f"{what} {path}: {probe} is not writable")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".rrr_sym-probe-", dir=probe))
+    except OSError as exc:
+        where = "" if probe == path else f", {probe} cannot be written into"
+        raise OutputFolderError(f"{what} {path}: not writable{where} ({exc.strerror or exc})") from None
     return path
 
 

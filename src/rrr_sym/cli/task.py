@@ -24,7 +24,6 @@ import os
 import pathlib
 import signal
 import sys
-import tempfile
 import threading
 import tomllib
 from dataclasses import dataclass
@@ -424,7 +423,7 @@ def resolve(defaults: dict, config, flags: dict) -> tuple[dict, dict]:
         for name in ("kp", "kd", "ki", "controller"):
             where[name] = f"{task['gains']}: [gains]"
     try:
-        _probe_writable(check_output_folder(task["out"]))
+        check_output_folder(task["out"])
     except OutputFolderError as exc:
         raise TaskError(f"{where['out']}: {exc}") from None
     task["n"] = n
@@ -473,18 +472,6 @@ def _check_relations(task: dict, where: dict, n: int) -> None:
     if task["duration"] * task["control_rate"] < 0.5:
         raise TaskError(f"{where.blame('duration', 'control_rate')}: expected a duration of at least one "
                         f"controller period (1/control_rate = {Ts:g} s), got {task['duration']:g} s")
-
-
-def _probe_writable(path: pathlib.Path) -> None:
-    """Create and remove a folder where ``path`` would be written, so that a folder the permission bits
-    allow but the system refuses (a read-only mount, ``/proc``) is found before the run, not after it."""
-    probe = path
-    while not probe.exists() and probe.parent != probe:
-        probe = probe.parent
-    try:
-        os.rmdir(tempfile.mkdtemp(prefix=".rrr_sym-probe-", dir=probe))
-    except OSError as exc:
-        raise OutputFolderError(f"output folder {path}: cannot write into {probe} ({exc.strerror})") from None
 
 
 def memory_limit() -> int:
