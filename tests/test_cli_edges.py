@@ -79,6 +79,11 @@ SIMULATE_FLAGS = [
     (["--start", "0.3", "0.1", "nan", "--target", "0.3", "0.2", "0.4"], "--start: expected 3 numbers in [-1000, 1000]"),
     (["--target", "0.3", "0.2", "0.4"], "--target: give both --start and --target"),
     (["--robot", "nosuch"], "--robot: unknown robot 'nosuch'"),
+    (["--robot", "puma560"], "--q0 (default): the default move, q0 = (0, 20, -40) to qf = (90, 60, -30) deg, is "
+                             "for a 3-joint arm and puma560 has 6 joints: give --q0 and --qf"),
+    (["--robot", "puma560", "--q0", "0"], "--qf (default): the default move"),
+    (["--qf", "0", "0", "0", "--start", "0.3", "0", "0.3", "--target", "0.4", "0", "0.3"],
+     "--qf: give the move either as joint positions (q0, qf) or as tool points (start, target), not both"),
 ]
 
 TUNE_FLAGS = [
@@ -97,8 +102,18 @@ TUNE_FLAGS = [
     (["--scenarios", "mass_error=nan"], "scenario 'mass_error=nan': mass_error: expected a number > -1"),
     (["--scenarios", "payload=1,payload=2"], "scenario 'payload=1,payload=2': payload given twice"),
     (["--scenarios", ","], "scenario ',': expected key=value"),
-    (["--duration", "1e4"], "--duration: the run would take about"),
+    (["--duration", "1e4"], "--duration: 3 scenario(s) x 1e+07 integration steps (duration / dt) = 3e+07 steps "
+                            "to simulate at every IPOPT iteration, more than the limit of 2e+05; use a shorter"),
+    (["--duration", "0.3", "--scenarios"] + [f"payload={k / 100}" for k in range(2000)],
+     "--scenarios: 2000 scenarios, more than the limit of 50"),
+    (["--duration", "20", "--scenarios"] + [f"payload={k / 10}" for k in range(11)],
+     "--duration / --scenarios: 11 scenario(s) x 2e+04 integration steps (duration / dt) = 2.2e+05 steps"),
     (["--zeta-min", "5", "--parametrization", "natural"], "--zeta-min: expected a damping ratio < 5"),
+    (["--robot", "puma560"], "--q0 (default): the default move, q0 = (0, 20, -40) to qf = (90, 60, -30) deg, is "
+                             "for a 3-joint arm and puma560 has 6 joints: give --q0 and --qf"),
+    (["--q0", "0", "0", "0", "--start", "0.3", "0", "0.3", "--target", "0.4", "0", "0.3"],
+     "--q0: give the move either as joint positions (q0, qf) or as tool points (start, target), not both; "
+     "--start / --target given too"),
 ]
 
 
@@ -133,7 +148,8 @@ SIMULATE_KEYS = [
     ("record_every = 0", "key 'record_every': expected an integer >= 1, got 0"),
     ('start = [0.3, 0.1, "x"]', "key 'start': expected 3 numbers in [-1000, 1000] (m), got [0.3, 0.1, 'x']"),
     ("colour = 1", "unknown key 'colour' (allowed: angles, animate,"),
-    ("zeta_min = 0.5", "unknown key 'zeta_min'"),  # a tune key is not a simulate key
+    ("zeta_min = 0.5", "key 'zeta_min': python -m rrr_sym.simulate does not use this key; the keys it uses: "
+                       "angles, animate, backend,"),  # a tune key is not a simulate key
     ("move-time = 1\nmove_time = 2", "key 'move_time' given twice"),
     ("q0 = [", "not valid TOML"),
 ]
@@ -150,6 +166,17 @@ TUNE_KEYS = [
     ("zeta_min = nan", "key 'zeta_min': expected a number > 0, got nan"),
     ('objective = "median"', "key 'objective': expected one of mean, worst, got 'median'"),
     ("colour = 1", "unknown key 'colour'"),
+    # simulate's keys that the tuner would ignore are refused, not dropped
+    ("record_every = 40\nduration = 1e4", "key 'record_every': python -m rrr_sym.tune does not use this key; "
+                                          "the keys it uses: angles, control_rate, controller, dt, duration, e_max,"),
+    ("noise = [0.01, 0]", "key 'noise': python -m rrr_sym.tune does not use this key"),
+    ("payload = 1.0", "key 'payload': python -m rrr_sym.tune does not use this key"),
+    ("model_error = 0.1", "key 'model_error': python -m rrr_sym.tune does not use this key"),
+    ('format = "pdf"', "key 'format': python -m rrr_sym.tune does not use this key"),
+    ("animate = true", "key 'animate': python -m rrr_sym.tune does not use this key"),
+    ('backend = "python"', "key 'backend': python -m rrr_sym.tune does not use this key"),
+    ("duration = 1e4", "key 'duration': 3 scenario(s) x 1e+07 integration steps"),
+    ('q0 = [0, 0, 0]\nstart = [0.3, 0, 0.3]\ntarget = [0.4, 0, 0.3]', "key 'q0': give the move either"),
 ]
 
 
@@ -206,12 +233,15 @@ def test_bad_gains_files(tmp_path, capsys, no_work, text, message):
     path = tmp_path / "gains.toml"
     path.write_text(text)
     err = run_bad(simulate_cli.main, ["--gains", str(path)], tmp_path, capsys, message)
-    assert err.startswith(f"error: {path}: "), err
+    assert err.startswith(f"error: --gains: {path}: "), err
 
 
 def test_missing_gains_file_and_task_file(tmp_path, capsys, no_work):
     run_bad(simulate_cli.main, ["--gains", str(tmp_path / "none.toml")], tmp_path, capsys,
-            f"{tmp_path / 'none.toml'}: cannot read the gains file (No such file or directory)")
+            f"error: --gains: {tmp_path / 'none.toml'}: cannot read the gains file (No such file or directory)")
+    path = task_file(tmp_path, 'gains = "nosuch.toml"')
+    run_bad(simulate_cli.main, ["--config", str(path)], tmp_path, capsys,
+            f"error: {path}: key 'gains': nosuch.toml: cannot read the gains file (No such file or directory)")
     run_bad(simulate_cli.main, ["--config", str(tmp_path)], tmp_path, capsys,
             f"{tmp_path}: cannot read the task file (Is a directory)")
 
@@ -309,7 +339,7 @@ def test_ctrl_c_during_ipopt_stops_it_exit_130_nothing_written(tmp_path):
     iterations_after = [ln for ln in rest.splitlines() if ln.strip()[:1].isdigit() and len(ln.split()) > 8]
     assert len(iterations_after) <= 3, rest            # stopped at the end of the iteration under way
     assert elapsed < 5.0
-    assert not out.exists() or not list(out.iterdir())
+    assert not out.exists()
 
 
 def test_ctrl_c_during_simulation_exit_130_nothing_written(tmp_path):
@@ -342,8 +372,8 @@ def test_sigterm_during_animation_leaves_no_staged_folder(tmp_path):
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM, err
-    assert "Traceback" not in err
-    assert list(out.iterdir()) == []  # no hidden staging folder, and nothing moved into place
+    assert err == "terminated\n"
+    assert not out.exists()  # no hidden staging folder, nothing moved into place, and the folder it made removed
 
 
 def test_tuned_gains_file_within_the_bounds_exactly(tmp_path):
@@ -357,3 +387,106 @@ def test_tuned_gains_file_within_the_bounds_exactly(tmp_path):
     summary = strict_json((out / "tune_summary.json").read_text())
     assert summary["optimal"]["Kp"] == gains["Kp"].tolist() and summary["optimal"]["Kd"] == gains["Kd"].tolist()
     assert math.isfinite(summary["optimal"]["cost"])
+
+
+# -- round 2: gains files against flags, moves by tool points, messages that name the key -------------------
+def gains_file(tmp_path, text='[gains]\ncontroller = "pdg"\nKp = [100.0, 200.0, 300.0]\nKd = [20.0, 28.0, 35.0]\n'):
+    path = tmp_path / "G.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--controller", "ctc"], "error: --controller: 'ctc' contradicts the gains file {G} (--gains), whose controller "
+                              "is 'pdg': give one of them"),
+    (["--kp", "100"], "error: --kp: [100.0, 100.0, 100.0] contradicts the gains file {G} (--gains), whose Kp is "
+                      "[100.0, 200.0, 300.0]"),
+    (["--kd", "1", "2", "3"], "error: --kd: [1.0, 2.0, 3.0] contradicts the gains file {G} (--gains), whose Kd is"),
+])
+def test_a_flag_that_contradicts_the_gains_file_is_refused(tmp_path, capsys, no_work, args, message):
+    path = gains_file(tmp_path)
+    run_bad(simulate_cli.main, ["--gains", str(path)] + args, tmp_path, capsys, message.format(G=path))
+
+
+def test_gains_file_values_and_agreeing_flags(tmp_path, no_work):
+    """The file's values are used; a flag with the same value is no conflict; a Ki the file lacks comes from --ki."""
+    path = gains_file(tmp_path, '[gains]\ncontroller = "pid"\nKp = [100.0, 200.0, 300.0]\nKd = 20.0\n')
+    args = simulate_cli.parser().parse_args(["--gains", str(path), "--controller", "pid", "--kd", "20", "--ki", "5",
+                                             "--out", str(tmp_path / "out")])
+    task, where = simulate_cli.build_task(args)
+    assert task["controller"] == "pid" and task["kp"].tolist() == [100.0, 200.0, 300.0]
+    assert task["kd"].tolist() == [20.0] * 3 and task["ki"].tolist() == [5.0] * 3
+    assert where["kp"] == f"{path}: Kp" and where["ki"] == "--ki"
+    # a task file's key contradicting the gains file is refused as well
+    config = task_file(tmp_path, f'gains = "{path}"\ncontroller = "ctc"')
+    with pytest.raises(tasks.TaskError, match=r"task.toml: key 'controller': 'ctc' contradicts the gains file"):
+        simulate_cli.build_task(simulate_cli.parser().parse_args(["--config", str(config)]))
+
+
+def test_tool_points_replace_q0_qf_for_any_robot(tmp_path, no_work):
+    """With start/target, the (3-joint) default q0/qf are not used, so not checked against puma560's 6 joints."""
+    for cli in (simulate_cli, tune_cli):
+        args = cli.parser().parse_args(["--robot", "puma560", "--start", "0.3", "0", "0.3", "--target", "0.4", "0",
+                                        "0.3", "--out", str(tmp_path / "out")])
+        task, _ = cli.build_task(args)
+        assert task["n"] == 6 and task["q0"] is None and task["qf"] is None
+        assert task["start"].tolist() == [0.3, 0.0, 0.3]
+
+
+def test_unreachable_tool_point_names_the_key(tmp_path, capsys):
+    path = task_file(tmp_path, "start = [0.3, 0, 0.3]\ntarget = [5, 5, 5]")
+    err = run_bad(simulate_cli.main, ["--config", str(path)], tmp_path, capsys, f"error: {path}: key 'target': ")
+    assert "target_xyz" not in err and "task_space_move" not in err and "(5, 5, 5)" in err.replace(".0", ""), err
+
+
+# -- round 2: signals whatever exception they turn into, folders this run created, one-line warnings --------
+@pytest.mark.parametrize("signum, code, line", [(signal.SIGTERM, 143, "terminated\n"),
+                                                (signal.SIGINT, 130, "interrupted\n")])
+def test_a_signal_replaced_by_another_exception_still_exits_with_its_code(capsys, signum, code, line):
+    """matplotlib's PillowWriter raises IndexError from finish() while SIGTERM's SystemExit unwinds it."""
+    def command(stop):
+        try:
+            os.kill(os.getpid(), signum)
+            time.sleep(5)  # the handler raises here
+        finally:
+            [][0]  # cleanup code that fails, replacing the signal's exception
+    assert tasks.run_command(command) == code
+    assert capsys.readouterr().err == line
+
+
+@pytest.mark.parametrize("how", ["sigterm", "sigint", "error"])
+def test_a_failed_write_removes_the_folders_this_run_created(tmp_path, capsys, how):
+    out = tmp_path / "new" / "out"
+    kept = tmp_path / "kept"
+    kept.mkdir()
+
+    def command(stop):
+        for folder in (out, kept):
+            with tasks.staged_outputs(folder, "simulate", stop) as tmp:
+                (tmp / "summary.json").write_text("{}")
+                if how == "error":
+                    raise OSError(28, "No space left on device")
+                os.kill(os.getpid(), signal.SIGTERM if how == "sigterm" else signal.SIGINT)
+                time.sleep(5)
+
+    assert tasks.run_command(command) == {"sigterm": 143, "sigint": 130, "error": 1}[how]
+    assert capsys.readouterr().err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kept"]  # "new" and "new/out" removed, "kept" kept
+    assert list(kept.iterdir()) == []
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handlers are restored
+
+
+def test_warnings_are_one_line():
+    """Python's default format adds the file, line and source line; the commands print one line."""
+    script = ("import warnings, sys\n"
+              "from rrr_sym.cli import task\n"
+              "before = warnings.formatwarning\n"
+              "code = task.run_command(lambda stop: warnings.warn('no C compiler: running CasADi', RuntimeWarning))\n"
+              "assert warnings.formatwarning is before\n"
+              "warnings.warn('outside', RuntimeWarning)\n"
+              "sys.exit(code)\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env(), timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert lines[0] == "warning: no C compiler: running CasADi", proc.stderr
+    assert "RuntimeWarning: outside" in proc.stderr  # the default format again, after the command

@@ -1,8 +1,9 @@
 """The command line of ``python -m rrr_sym.simulate`` (console script ``rrr-simulate``).
 
 Exit codes: 0 done, 1 the run failed (the simulation diverged), 2 bad input
-(nothing was run), 130 interrupted (Ctrl-C); in every case but 0 nothing is
-written to the output folder.
+(nothing was run), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM); in every
+case but 0 nothing is written to the output folder (and a folder this run
+created is removed again).
 """
 from __future__ import annotations
 
@@ -32,9 +33,11 @@ def parser() -> argparse.ArgumentParser:
         "arguments: the seed RRR arm, a 3 s quintic move from (0, 20, -40) deg to (90, 60, -30) deg, "
         "CTC with Kp = 400, Kd = 40, simulated for 4 s at 1 kHz, into ./out/.",
         epilog="Every option has a key of the same name (with _ for -) in a --config task file; options on the "
-        "command line win. Controller: ctc tau = M^(qdd_d + Kd e' + Kp e) + h^; pdg tau = Kp e + Kd e' + G^; "
+        "command line win over the task file. A --gains file sets Kp, Kd (Ki, controller): --kp, --kd, --ki, "
+        "--controller (or their keys) may be given with it only with the same values. The tuner's keys in a "
+        "task file are refused. The move is q0 -> qf, or start -> target (tool points), not both. Controller: ctc tau = M^(qdd_d + Kd e' + Kp e) + h^; pdg tau = Kp e + Kd e' + G^; "
         "pid tau = Kp e + Kd e' + Ki integral(e), e = q_d - q, ^ = the controller's model. Exit codes: 0 done, "
-        "1 the run failed, 2 bad input, 130 interrupted; nothing is written unless the run succeeds.",
+        "1 the run failed, 2 bad input, 130 interrupted, 143 terminated; nothing is written unless the run succeeds.",
     )
     p.add_argument("--config", type=pathlib.Path, metavar="TASK.toml", help="a task file (keys as the options)")
     tasks.add_flags(p, FLAGS)
@@ -50,7 +53,7 @@ def _flags(args: argparse.Namespace) -> dict:
 def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
     """The checked task (defaults, then the task file, then the flags, then the gains file) and where each
     value came from."""
-    task, where = tasks.resolve(tasks.SIMULATE, args.config, _flags(args))
+    task, where = tasks.resolve(tasks.SIMULATE, args.config, _flags(args), "python -m rrr_sym.simulate")
     check_work(task, where)
     return task, where
 
@@ -99,8 +102,12 @@ def _smallest_record_every(fits, samples: float):
     return hi
 
 
-def setup(task: dict):
-    """The models and the trajectory of a checked task; raises ValueError (e.g. a point out of reach)."""
+def setup(task: dict, where=None):
+    """The models and the trajectory of a checked task.
+
+    Raises `TaskError` naming the key (``where``, from `build_task`) when a
+    tool point ``start``/``target`` has no inverse-kinematics solution.
+    """
     import rrr_sym
     from rrr_sym.control import Gains, scaled_inertia
     from rrr_sym.trajectory import point_to_point, task_space_move
@@ -108,8 +115,11 @@ def setup(task: dict):
     model = rrr_sym.load(task["robot"])
     gains = Gains(task["kp"], task["kd"], task["ki"])
     if task.get("start") is not None:
-        trajectory = task_space_move(model, task["start"], task["target"], task["move_time"],
-                                     profile=task["trajectory"], shoulder=task["shoulder"], elbow=task["elbow"])
+        try:
+            trajectory = task_space_move(model, task["start"], task["target"], task["move_time"],
+                                         profile=task["trajectory"], shoulder=task["shoulder"], elbow=task["elbow"])
+        except ValueError as exc:
+            raise _point_error(exc, where) from None
     else:
         scale = math.pi / 180.0 if task["angles"] == "deg" else 1.0
         trajectory = point_to_point(task["trajectory"], task["q0"] * scale, task["qf"] * scale, task["move_time"])
@@ -120,10 +130,24 @@ def setup(task: dict):
     return model, plant, controller_model, trajectory, gains
 
 
-def run(task: dict):
+def _point_error(exc: ValueError, where) -> ValueError:
+    """`task_space_move`'s message about ``start_xyz``/``target_xyz`` as one about the key that gave the point."""
+    text = str(exc)
+    if where is None:
+        return exc
+    text = text.removeprefix("task_space_move: ")
+    found = {name: text.find(f"{name}_xyz") for name in ("start", "target")}
+    found = {name: at for name, at in found.items() if at >= 0}
+    if not found:
+        return TaskError(f"{where.blame('start', 'target')}: {text}")
+    name = min(found, key=found.get)
+    return TaskError(f"{where[name]}: {text.removeprefix(f'{name}_xyz: ')}")
+
+
+def run(task: dict, where=None):
     from rrr_sym.simulate import simulate
 
-    model, plant, controller_model, trajectory, gains = setup(task)
+    model, plant, controller_model, trajectory, gains = setup(task, where)
     result = simulate(model, trajectory, task["controller"], gains.Kp, gains.Kd, gains.Ki,
                       duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"],
                       plant=plant, controller_model=controller_model, limits=task["limits"],
@@ -137,12 +161,13 @@ def summary(task: dict, result) -> dict:
             "info": result.info}
 
 
-def write_outputs(task: dict, model, result, interrupted=None) -> tuple[pathlib.Path, list[str]]:
-    """Write every output into a temporary folder inside ``out``, then move the files into place."""
+def write_outputs(task: dict, model, result, stop: tasks.Stop) -> tuple[pathlib.Path, list[str]]:
+    """Write every output into a temporary folder inside ``out``, then move the files into place
+    (`tasks.staged_outputs`: nothing is moved after a signal or an error)."""
     from rrr_sym import plots
 
     out = pathlib.Path(task["out"])
-    with _files.staged_files(out, "simulate") as tmp:
+    with tasks.staged_outputs(out, "simulate", stop) as tmp:
         written = [p.name for p in plots.save_all(result, model, tmp, task["format"])]
         result.to_csv(tmp / "results.csv")
         result.to_npz(tmp / "results.npz")
@@ -151,8 +176,6 @@ def write_outputs(task: dict, model, result, interrupted=None) -> tuple[pathlib.
         if task.get("animate"):
             plots.animate(result, model, tmp / "arm.gif")
             written.append("arm.gif")
-        if interrupted is not None:
-            tasks.checkpoint(interrupted)  # nothing is moved into place after a Ctrl-C
     return out, written
 
 
@@ -184,17 +207,17 @@ def metrics_table(result) -> str:
 
 
 def main(argv=None) -> int:
-    """Run the command line; returns the exit code (0, 1, 2 or 130; see the module docstring)."""
-    def command(interrupted):
+    """Run the command line; returns the exit code (0, 1, 2, 130 or 143; see the module docstring)."""
+    def command(stop):
         args = parser().parse_args(argv)
         if not args.show:
             import matplotlib
 
             matplotlib.use("Agg")
-        task, _ = build_task(args)
-        model, result = run(task)
-        tasks.checkpoint(interrupted)
-        out, written = write_outputs(task, model, result, interrupted)
+        task, where = build_task(args)
+        model, result = run(task, where)
+        stop.check()
+        out, written = write_outputs(task, model, result, stop)
         if args.show:
             show(result, model)
         if not args.quiet:

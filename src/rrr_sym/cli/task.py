@@ -3,7 +3,9 @@
 A task is read in three layers, each later one winning: the command's
 defaults, a ``--config`` task file (TOML, keys as the flags with ``_`` for
 ``-``), and the flags.  A ``gains`` file (what ``python -m rrr_sym.tune``
-writes) then supplies ``kp``, ``kd``, ``ki`` and ``controller``.
+writes) then supplies ``kp``, ``kd``, ``ki`` and ``controller``; the task
+file or a flag may give them too only with the same values (a contradiction
+is refused, never silently resolved).
 
 Every value, wherever it came from, is checked against its `Key` (type,
 length — per joint, or one for all —, range, finiteness, choices) before
@@ -13,7 +15,8 @@ where it came from, what was expected and what was found::
     task.toml: key 'kp': expected 3 numbers >= 0 (or one for all), got 'abc'
     --noise: expected 2 numbers >= 0, got 'nan 0'
 
-Unknown keys are refused in task files and in gains files.
+Unknown keys are refused in task files and in gains files, and so is a key
+of the other command (``noise`` in a tune task file): nothing is ignored.
 """
 from __future__ import annotations
 
@@ -26,16 +29,18 @@ import signal
 import sys
 import threading
 import tomllib
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _inputs
+from .. import _files, _inputs
 from .._files import OutputFolderError, check_output_folder
 
 __all__ = ["TaskError", "Key", "KEYS", "SIMULATE", "TUNE", "add_flags", "read_toml", "read_task_file",
            "read_gains", "format_gains", "resolve", "robot_joints", "parse_scenario", "flag_of",
-           "run_command", "checkpoint", "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX"]
+           "run_command", "checkpoint", "Stop", "staged_outputs", "memory_limit", "SIMULATE_ONLY",
+           "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX"]
 
 #: A reference beyond this (rad or m) is divergence by `rrr_sym.simulate.DIVERGENCE_BOUND`'s measure.
 DIVERGENCE_ANGLE = 1.0e3
@@ -150,7 +155,8 @@ KEYS = {k.name: k for k in (
     Key("kp", "joints", [400.0], "proportional gains: one, or one per joint", lo=0),
     Key("kd", "joints", [40.0], "derivative gains: one, or one per joint", lo=0),
     Key("ki", "joints", [0.0], "integral gains (pid): one, or one per joint", lo=0),
-    Key("gains", "text", None, "gains from python -m rrr_sym.tune (a [gains] table); wins over kp/kd/ki",
+    Key("gains", "text", None, "gains from python -m rrr_sym.tune (a [gains] table with Kp, Kd, optionally Ki, "
+        "controller); kp/kd/ki/controller given as well must have the same values",
         metavar="GAINS.toml"),
     Key("payload", "number", 0.0, "point mass at the tool, on the plant only", lo=0, unit="kg", metavar="KG"),
     Key("model_error", "number", 0.0, "the controller's model has every link mass and inertia tensor multiplied "
@@ -185,10 +191,14 @@ KEYS = {k.name: k for k in (
 
 _TUNE_ONLY = ("scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min", "e_max", "max_iter", "weights",
               "parametrization")
+#: Keys of a simulate task that the tuner has no use for: its scenarios set the plant, its NLP has no noise,
+#: saturation, backend or decimation, and it writes fixed figures.
+SIMULATE_ONLY = ("payload", "model_error", "noise", "seed", "limits", "backend", "record_every", "format",
+                 "animate")
 #: The keys of a simulate task, and their defaults.
 SIMULATE = {name: key.default for name, key in KEYS.items() if name not in _TUNE_ONLY}
-#: The keys of a tune task (a simulate task file is a valid tune task file), and their defaults.
-TUNE = {name: key.default for name, key in KEYS.items()} | {"duration": 3.0}
+#: The keys of a tune task, and their defaults (a simulate-only key in a tune task file is refused).
+TUNE = {name: key.default for name, key in KEYS.items() if name not in SIMULATE_ONLY} | {"duration": 3.0}
 
 #: Flags set by a constant (no value) rather than from a key's value.
 _CONST_FLAGS = {"angles": ("--rad", "rad", "q0/qf are in radians"),
@@ -233,12 +243,20 @@ def read_toml(path, what: str) -> dict:
         raise TaskError(f"{path}: not valid TOML: {exc}") from None
 
 
-def read_task_file(path, allowed) -> dict:
-    """A task file's values (keys with ``-`` read as ``_``), each as ``(value, where)``; unknown keys refused."""
+def read_task_file(path, allowed, command: str = "") -> dict:
+    """A task file's values (keys with ``-`` read as ``_``), each as ``(value, where)``.
+
+    Unknown keys are refused, and so are the keys of the other command
+    (a ``noise`` in a tune task file): a key that would be ignored is an error,
+    never silently dropped. ``command`` names this command in that message.
+    """
     data = read_toml(path, "task file")
     values = {}
     for raw_key, value in data.items():
         key = raw_key.replace("-", "_")
+        if key in KEYS and key not in allowed:
+            raise TaskError(f"{path}: key {raw_key!r}: {command or 'this command'} does not use this key; "
+                            f"the keys it uses: {', '.join(sorted(allowed))}")
         if key not in allowed:
             raise TaskError(f"{path}: unknown key {raw_key!r} (allowed: {', '.join(sorted(allowed))})")
         if key in values:
@@ -390,16 +408,21 @@ def robot_joints(robot: str, where: str) -> int:
         raise TaskError(f"{where}: {exc}") from None
 
 
-def resolve(defaults: dict, config, flags: dict) -> tuple[dict, dict]:
+def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dict, dict]:
     """Defaults, then the task file ``config`` (or None), then ``flags`` (a dict of strings, None = not given).
 
     Returns ``(task, where)``: the checked and converted values by key, and
     where each came from (``"--kp"``, ``"task.toml: key 'kp'"`` or
     ``"--kp (default)"``), a `Where`, for the messages of later checks.
+    ``command`` (``python -m rrr_sym.tune``) names the command in messages.
+
+    ``q0``/``qf`` are not used (None) when ``start``/``target`` are given.
+    A ``gains`` file supplies ``kp``, ``kd``, ``ki`` and ``controller``: a
+    value the task file or a flag also gives must agree with it (refused otherwise).
     """
     raw = {name: (value, f"{flag_of(name)} (default)", False) for name, value in defaults.items()}
     if config is not None:
-        for name, (value, where) in read_task_file(config, set(defaults)).items():
+        for name, (value, where) in read_task_file(config, set(defaults), command).items():
             raw[name] = (value, where, False)
     for name, value in flags.items():
         if value is not None and name in defaults:
@@ -411,17 +434,14 @@ def resolve(defaults: dict, config, flags: dict) -> tuple[dict, dict]:
     task["robot"] = _check(KEYS["robot"], robot_value, robot_where, None, robot_flag)
     n = robot_joints(task["robot"], robot_where)
     for name in defaults:
-        if name == "robot":
+        if name in ("robot", "q0", "qf"):
             continue
         value, w, from_flag = raw[name]
         task[name] = None if value is None else _check(KEYS[name], value, w, n, from_flag)
+    _check_moves(task, raw, where, n)
     _check_relations(task, where, n)
     if task.get("gains") is not None:
-        gains = read_gains(task["gains"], n)
-        task.update({"kp": gains["Kp"], "kd": gains["Kd"], "ki": gains.get("Ki", np.zeros(n))})
-        task["controller"] = gains.get("controller", task["controller"])
-        for name in ("kp", "kd", "ki", "controller"):
-            where[name] = f"{task['gains']}: [gains]"
+        _apply_gains(task, where, n)
     try:
         check_output_folder(task["out"])
     except OutputFolderError as exc:
@@ -430,12 +450,62 @@ def resolve(defaults: dict, config, flags: dict) -> tuple[dict, dict]:
     return task, where
 
 
+def _check_moves(task: dict, raw: dict, where: "Where", n: int) -> None:
+    """``q0``/``qf``, unless the move is given by tool points (``start``/``target``), which replace them."""
+    given = [name for name in ("q0", "qf") if not where.is_default(name)]
+    if task.get("start") is not None or task.get("target") is not None:
+        if given:
+            points = where.blame("start", "target")
+            raise TaskError(f"{where[given[0]]}: give the move either as joint positions (q0, qf) or as tool "
+                            f"points (start, target), not both; {points} given too")
+        task["q0"] = task["qf"] = None
+        return
+    for name in ("q0", "qf"):
+        value, w, from_flag = raw[name]
+        default = KEYS[name].default
+        if where.is_default(name) and len(default) not in (1, n):
+            raise TaskError(f"{w}: the default move, q0 = {_numbers(KEYS['q0'].default)} to qf = "
+                            f"{_numbers(KEYS['qf'].default)} deg, is for a 3-joint arm and {task['robot']} has "
+                            f"{n} joints: give --q0 and --qf (keys q0 and qf in a task file), or --start and --target")
+        task[name] = _check(KEYS[name], value, w, n, from_flag)
+
+
+def _numbers(values) -> str:
+    return "(" + ", ".join(f"{v:g}" for v in values) + ")"
+
+
+def _apply_gains(task: dict, where: "Where", n: int) -> None:
+    """Take ``kp``, ``kd``, ``ki`` and ``controller`` from the gains file; refuse a given value that contradicts it."""
+    path = task["gains"]
+    try:
+        gains = read_gains(path, n)
+    except TaskError as exc:
+        raise TaskError(f"{where['gains']}: {exc}") from None
+    for name, file_key in (("kp", "Kp"), ("kd", "Kd"), ("ki", "Ki"), ("controller", "controller")):
+        if file_key not in gains:
+            continue
+        value = gains[file_key]
+        if not where.is_default(name):
+            same = value == task[name] if name == "controller" else np.array_equal(value, task[name])
+            if not same:
+                shown = value if name == "controller" else value.tolist()
+                mine = task[name] if name == "controller" else task[name].tolist()
+                raise TaskError(f"{where[name]}: {mine!r} contradicts the gains file {path} "
+                                f"({where['gains']}), whose {file_key} is {shown!r}: give one of them")
+        task[name] = value
+        where[name] = f"{path}: {file_key}"
+
+
 class Where(dict):
     """Where each value of a task came from, by key."""
 
+    def is_default(self, name) -> bool:
+        """Whether ``name`` kept the command's default (neither the task file nor a flag gave it)."""
+        return self[name].endswith("(default)")
+
     def blame(self, *names) -> str:
         """The sources of ``names`` for a message about them together: the ones the user gave, else all."""
-        given = [self[name] for name in names if not self[name].endswith("(default)")]
+        given = [self[name] for name in names if not self.is_default(name)]
         return " / ".join(given or [self[name] for name in names])
 
 
@@ -444,6 +514,8 @@ def _check_relations(task: dict, where: dict, n: int) -> None:
     scale = math.pi / 180.0 if task["angles"] == "deg" else 1.0
     limit = DIVERGENCE_ANGLE / scale
     for name in ("q0", "qf"):
+        if task[name] is None:  # the move is given by tool points
+            continue
         big = np.abs(task[name]) > limit
         if big.any():
             raise TaskError(f"{where[name]}: expected {n} numbers with |q| <= {limit:g} {task['angles']} "
@@ -484,66 +556,148 @@ def memory_limit() -> int:
     return limit
 
 
-@contextlib.contextmanager
-def _ctrl_c_raises(interrupted: threading.Event):
-    """Inside the block, SIGINT sets ``interrupted`` and raises KeyboardInterrupt.
+class Stop:
+    """How a run was asked to stop: Ctrl-C (``interrupted``) or SIGTERM (``terminated``).
 
-    CasADi's function calls may catch a KeyboardInterrupt raised while they
-    run and drop it, and the run goes on; the event remembers the Ctrl-C so
-    that the command refuses to move its outputs into place (`checkpoint`).
+    `run_command`'s signal handlers set the event before they raise, so that
+    the exit code says what happened whatever exception then unwinds the run:
+    a library may catch the KeyboardInterrupt and drop it (CasADi's function
+    calls do), or replace it while cleaning up (matplotlib's animation writer
+    raises IndexError from its ``finish`` when the SystemExit of SIGTERM
+    arrives before the first frame).
     """
+
+    def __init__(self):
+        self.interrupted = threading.Event()
+        self.terminated = threading.Event()
+
+    def check(self) -> None:
+        """Raise (KeyboardInterrupt, or SystemExit(143)) if a signal arrived, perhaps dropped on the way."""
+        if self.terminated.is_set():
+            raise SystemExit(128 + signal.SIGTERM)
+        if self.interrupted.is_set():
+            raise KeyboardInterrupt
+
+
+def checkpoint(stop: Stop) -> None:
+    """``stop.check()``: the last step before outputs are moved into place."""
+    stop.check()
+
+
+@contextlib.contextmanager
+def _signals_recorded(stop: Stop):
+    """Inside the block, SIGINT sets ``stop.interrupted`` and raises KeyboardInterrupt; SIGTERM sets
+    ``stop.terminated`` and raises SystemExit(143) (so ``finally`` clauses clean up)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
-    def handler(signum, frame):
-        interrupted.set()
+    def on_sigint(signum, frame):
+        stop.interrupted.set()
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGINT, handler)
+    def on_sigterm(signum, frame):
+        stop.terminated.set()
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGINT, on_sigint), signal.signal(signal.SIGTERM, on_sigterm)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGINT, previous[0])
+        signal.signal(signal.SIGTERM, previous[1])
 
 
-def checkpoint(interrupted: threading.Event) -> None:
-    """Raise KeyboardInterrupt if Ctrl-C was pressed (and perhaps dropped on the way)."""
-    if interrupted.is_set():
-        raise KeyboardInterrupt
+def _missing_folders(path: pathlib.Path) -> list[pathlib.Path]:
+    """``path`` and its parents that do not exist yet, deepest first."""
+    missing = []
+    while not path.exists() and path.parent != path:
+        missing.append(path)
+        path = path.parent
+    return missing
+
+
+@contextlib.contextmanager
+def staged_outputs(out, prefix: str, stop: Stop):
+    """`rrr_sym._files.staged_files` for a command: yields the temporary folder inside ``out``.
+
+    Nothing is moved into ``out`` after a signal (``stop.check()`` before the
+    move, and the signals are recorded while writing, in place of
+    ``staged_files``' own SIGTERM handler); on any failure the folders this
+    run created for ``out`` are removed again if they are empty.
+    """
+    out = pathlib.Path(out)
+    created = _missing_folders(out.absolute())
+    try:
+        with _files.staged_files(out, prefix) as tmp:
+            with _signals_recorded(stop):
+                yield tmp
+                stop.check()
+    except BaseException:
+        for folder in created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only if empty: a file someone else wrote there stays
+        raise
+
+
+def _caused_by(exc: BaseException | None, kind, code=None) -> bool:
+    """Whether ``exc`` is, or arose while handling, an exception of ``kind`` (a SystemExit with ``code``)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, kind) and (code is None or getattr(exc, "code", None) == code):
+            return True
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _warning_line(message, category, filename, lineno, line=None) -> str:
+    return f"warning: {message}\n"
 
 
 def run_command(command) -> int:
-    """Run ``command(interrupted)`` and turn how it ends into an exit code, with a one-line message and no traceback.
+    """Run ``command(stop)`` and turn how it ends into an exit code, with a one-line message and no traceback.
 
     0 done; 1 the run failed (a simulation diverged, the optimisation failed,
     no C compiler where one was required, the outputs could not be written);
-    2 bad input (`TaskError`, ValueError, argparse's errors); 130 Ctrl-C; a
-    SystemExit (argparse's, or SIGTERM's inside `rrr_sym._files.staged_files`) keeps its code.
-    ``interrupted`` is a `threading.Event` set by Ctrl-C: the command calls
-    ``checkpoint(interrupted)`` as the last step before its outputs are moved into place.
+    2 bad input (`TaskError`, ValueError, argparse's errors); 130 Ctrl-C
+    (``interrupted``); 143 SIGTERM (``terminated``) — these two whatever
+    exception the signal turned into on its way out; argparse's SystemExit
+    keeps its code. ``stop`` is a `Stop`: the command writes its outputs with
+    `staged_outputs`, which refuses to move them into place after a signal.
+    Warnings are printed as one line ``warning: <message>``.
     """
     from .. import CompileError
     from ..simulate import SimulationDiverged
     from ..tune import OptimizationFailed
 
-    interrupted = threading.Event()
+    stop = Stop()
+    sigterm = 128 + signal.SIGTERM
+    previous_format = warnings.formatwarning
+    warnings.formatwarning = _warning_line
     try:
-        with _ctrl_c_raises(interrupted):
-            command(interrupted)
-            checkpoint(interrupted)
-    except SystemExit as exc:
-        return 0 if exc.code is None else exc.code
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
-    except (SimulationDiverged, OptimizationFailed, CompileError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    except ValueError as exc:  # TaskError, and the library's own checks of what the task file or flags gave
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:  # the output folder became unwritable during the run (it was checked before)
-        print(f"error: cannot write the outputs: {exc}", file=sys.stderr)
-        return 1
+        with _signals_recorded(stop):
+            command(stop)
+            stop.check()
+    except BaseException as exc:
+        if stop.terminated.is_set() or _caused_by(exc, SystemExit, sigterm):
+            print("terminated", file=sys.stderr)
+            return sigterm
+        if stop.interrupted.is_set() or _caused_by(exc, KeyboardInterrupt):
+            print("interrupted", file=sys.stderr)
+            return 130
+        if isinstance(exc, SystemExit):  # argparse: --help (0) or a usage error (2), already printed
+            return 0 if exc.code is None else exc.code
+        if isinstance(exc, (SimulationDiverged, OptimizationFailed, CompileError)):
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        if isinstance(exc, ValueError):  # TaskError, and the library's own checks of the task's values
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        if isinstance(exc, OSError):  # the output folder became unwritable during the run (it was checked before)
+            print(f"error: cannot write the outputs: {exc}", file=sys.stderr)
+            return 1
+        raise  # a bug: its traceback is what a report needs
+    finally:
+        warnings.formatwarning = previous_format
     return 0

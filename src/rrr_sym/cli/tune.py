@@ -2,7 +2,8 @@
 
 Exit codes: 0 done, 1 the optimisation failed (or a simulation diverged),
 2 bad input (nothing was run), 130 interrupted (Ctrl-C stops IPOPT within an
-iteration); in every case but 0 nothing is written to the output folder.
+iteration), 143 terminated (SIGTERM); in every case but 0 nothing is written to the
+output folder (and a folder this run created is removed again).
 """
 from __future__ import annotations
 
@@ -21,8 +22,17 @@ COST = ("J = Ts sum_k [e^T Q e + ed^T R ed + (tau - tau_ff)^T W (tau - tau_ff)],
         "|tau_i| <= tau_max_i at every sample (aggregated per joint), bounds on Kp, Kd, optional Kd >= 2 zeta_min "
         "sqrt(Kp) and |e_i| <= e_max.")
 
-FLAGS = ("robot", "controller", "duration", "scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min",
-         "e_max", "weights", "parametrization", "max_iter", "out")
+FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "controller", "duration", "scenarios", "objective",
+         "kp_bounds", "kd_bounds", "zeta_min", "e_max", "weights", "parametrization", "max_iter", "out")
+
+#: More scenarios than this is refused: the NLP holds one copy of the closed loop per scenario.
+MAX_SCENARIOS = 50
+#: More integration steps over all scenarios than this is refused: IPOPT simulates them all, with their
+#: reverse-mode tape, at every iteration (the default task has 9000).
+MAX_STEPS = 2e5
+#: Bytes the NLP's reverse-mode tape holds per integration step, per joint and scenario (measured on the RRR
+#: arm: about 1.1 kB per step for 3 joints), with a margin.
+TAPE_BYTES_PER_STEP = 500
 
 
 def parser() -> argparse.ArgumentParser:
@@ -32,11 +42,16 @@ def parser() -> argparse.ArgumentParser:
         "gradients, over a set of plant scenarios, under the torque limits. With no arguments: the "
         "simulate command's default task (3 s) over payloads 0, 0.25 and 0.5 kg, writing out/gains.toml "
         "(for simulate --gains), out/tune_summary.json and figures. " + COST,
-        epilog="Exit codes: 0 done, 1 the optimisation failed, 2 bad input, 130 interrupted; nothing is written "
-        "unless the run succeeds.",
+        epilog="A --config task file takes the keys of the options above and the move keys of simulate (q0, qf, "
+        "angles, start, target, shoulder, elbow, trajectory, move_time, dt, control_rate, kp, kd, ki, gains: the "
+        "initial gains); simulate's other keys (payload, model_error, noise, seed, limits, backend, record_every, "
+        "format, animate) are refused, since the tuner would ignore them: its scenarios set the plant. At most "
+        f"{MAX_SCENARIOS} scenarios and {MAX_STEPS:.0e} integration steps (duration / dt) over all scenarios. "
+        "Exit codes: 0 done, 1 the optimisation failed, 2 bad input, 130 interrupted, 143 terminated; nothing is "
+        "written unless the run succeeds.",
     )
     p.add_argument("--config", type=pathlib.Path, metavar="TASK.toml",
-                   help="a task file: the simulate keys plus the options below")
+                   help="a task file: keys as the options (see below)")
     tasks.add_flags(p, FLAGS)
     p.add_argument("--quiet", action="store_true", help="no IPOPT log, print nothing but errors")
     return p
@@ -53,10 +68,40 @@ def scenarios_of(task: dict):
 
 
 def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
-    task, where = tasks.resolve(tasks.TUNE, args.config, {name: getattr(args, name) for name in FLAGS})
-    # the NLP's graph, its reverse-mode tape and the re-simulations hold a few runs per scenario
-    sim_cli.check_work(task, where, runs=3 * len(task["scenarios"]))
+    task, where = tasks.resolve(tasks.TUNE, args.config, {name: getattr(args, name) for name in FLAGS},
+                                "python -m rrr_sym.tune")
+    check_work(task, where)
     return task, where
+
+
+def estimate_memory(n: int, scenarios: int, duration: float, control_rate: float, dt: float) -> int:
+    """Bytes a tuning run holds at its peak: the NLP's tape over every integration step of every scenario,
+    and the results of the two re-simulations (initial and tuned gains) of each scenario."""
+    from rrr_sym.simulate import estimate_memory as result_bytes
+
+    steps = duration / dt
+    per_scenario = steps * TAPE_BYTES_PER_STEP * n + 2 * result_bytes(n, duration, control_rate, noise=False)
+    return int(scenarios * per_scenario)
+
+
+def check_work(task: dict, where) -> None:
+    """Refuse, before anything is built, a tuning task beyond the limits on scenarios, steps and memory."""
+    S = len(task["scenarios"])
+    if S > MAX_SCENARIOS:
+        raise tasks.TaskError(f"{where['scenarios']}: {S} scenarios, more than the limit of {MAX_SCENARIOS} "
+                              f"(the optimisation holds a copy of the closed loop for each); give fewer")
+    steps = task["duration"] / task["dt"]
+    way_out = "use a shorter duration, fewer scenarios, or a larger dt (task-file keys dt and control_rate)"
+    if S * steps > MAX_STEPS:
+        raise tasks.TaskError(f"{where.blame('duration', 'dt', 'scenarios')}: {S} scenario(s) x {steps:.3g} "
+                              f"integration steps (duration / dt) = {S * steps:.3g} steps to simulate at every "
+                              f"IPOPT iteration, more than the limit of {MAX_STEPS:.0e}; {way_out}")
+    need = estimate_memory(task["n"], S, task["duration"], task["control_rate"], task["dt"])
+    limit = tasks.memory_limit()
+    if need > limit:
+        raise tasks.TaskError(f"{where.blame('duration', 'dt', 'scenarios')}: the optimisation would take about "
+                              f"{need / 2**30:.3g} GiB ({S} scenario(s) x {steps:.3g} integration steps), more "
+                              f"than the limit of {limit / 2**30:.3g} GiB; {way_out}")
 
 
 def figures(result, out: pathlib.Path):
@@ -121,10 +166,10 @@ def summary(task, result) -> dict:
     }
 
 
-def run(task: dict, verbose: bool):
+def run(task: dict, verbose: bool, where=None):
     from rrr_sym.tune import Weights, tune_gains
 
-    model, _, _, trajectory, initial = sim_cli.setup(task)
+    model, _, _, trajectory, initial = sim_cli.setup(task, where)
     Q, R, W = task["weights"]
     result = tune_gains(
         model, trajectory, max_iter=task["max_iter"], verbose=verbose, controller=task["controller"],
@@ -136,28 +181,26 @@ def run(task: dict, verbose: bool):
     return model, result
 
 
-def write_outputs(task: dict, result, interrupted=None) -> tuple[pathlib.Path, list[str]]:
+def write_outputs(task: dict, result, stop: tasks.Stop) -> tuple[pathlib.Path, list[str]]:
     out = pathlib.Path(task["out"])
-    with _files.staged_files(out, "tune") as tmp:
+    with tasks.staged_outputs(out, "tune", stop) as tmp:
         (tmp / "gains.toml").write_text(tasks.format_gains(task["controller"], result.gains), encoding="utf-8")
         (tmp / "tune_summary.json").write_text(_files.to_json(summary(task, result)), encoding="utf-8")
         written = ["gains.toml", "tune_summary.json"] + figures(result, tmp)
-        if interrupted is not None:
-            tasks.checkpoint(interrupted)  # nothing is moved into place after a Ctrl-C
     return out, written
 
 
 def main(argv=None) -> int:
-    """Run the command line; returns the exit code (0, 1, 2 or 130; see the module docstring)."""
-    def command(interrupted):
+    """Run the command line; returns the exit code (0, 1, 2, 130 or 143; see the module docstring)."""
+    def command(stop):
         args = parser().parse_args(argv)
         import matplotlib
 
         matplotlib.use("Agg")
-        task, _ = build_task(args)
-        model, result = run(task, verbose=not args.quiet)
-        tasks.checkpoint(interrupted)
-        out, written = write_outputs(task, result, interrupted)
+        task, where = build_task(args)
+        model, result = run(task, verbose=not args.quiet, where=where)
+        stop.check()
+        out, written = write_outputs(task, result, stop)
         if not args.quiet:
             print(f"{model.name}: {task['controller']} gains tuned over {len(task['scenarios'])} scenarios "
                   f"({task['objective']} objective): IPOPT {result.status} in {result.iterations} iterations, "
