@@ -177,6 +177,13 @@ def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print) -> pathl
     return target
 
 
+def _folder_path(text: str) -> pathlib.Path:
+    """An --out value: a path, not an empty string (which pathlib would read as the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a folder path, got an empty string")
+    return pathlib.Path(text)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m derive",
@@ -184,7 +191,7 @@ def main(argv=None) -> int:
         "CasADi functions, C source, LaTeX/Markdown equations and a manifest into DIR/<name>/.",
     )
     parser.add_argument("robots", nargs="+", type=pathlib.Path, metavar="ROBOT.toml", help="robot description files")
-    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("generated"), metavar="DIR",
+    parser.add_argument("--out", type=_folder_path, default=pathlib.Path("generated"), metavar="DIR",
                         help="output folder (default: generated)")
     parser.add_argument("--quiet", action="store_true", help="print warnings and errors only")
     args = parser.parse_args(argv)
@@ -230,8 +237,13 @@ def _run(args, log) -> int:
         return 2
     try:
         check_output_folder(args.out, "--out")
-        for name in names:  # a file where a robot's folder goes is the user's, not ours to replace
-            check_output_folder(args.out / name, "--out")
+        for name in names:  # a file, or a folder derive did not write, where a robot's folder goes is the user's
+            target = args.out / name
+            check_output_folder(target, "--out")
+            if target.is_dir() and any(target.iterdir()) and not (target / "manifest.json").is_file():
+                raise OutputFolderError(
+                    f"--out: {target} exists and was not written by python -m derive (no manifest.json); "
+                    "it would be replaced: move it away or choose another --out")
     except OutputFolderError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

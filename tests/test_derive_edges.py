@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -249,16 +250,24 @@ def test_cli_out_not_writable_exits_2(tmp_path, capsys, monkeypatch):
     locked = tmp_path / "locked"
     locked.mkdir()
     locked.chmod(0o500)
-    if os.access(locked, os.W_OK):  # root writes anywhere: make the folder read-only as an ordinary user sees it
-        real = os.access
-        monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if os.fspath(p) == os.fspath(locked)
-                            else real(p, mode, **kw))
+    if os.access(locked, os.W_OK):  # root writes anywhere: refuse as the system does for an ordinary user
+        import tempfile
+
+        real = tempfile.mkdtemp
+
+        def mkdtemp(*args, dir=None, **kw):
+            if dir is not None and os.fspath(dir) == os.fspath(locked):
+                raise PermissionError(13, "Permission denied")
+            return real(*args, dir=dir, **kw)
+
+        monkeypatch.setattr(tempfile, "mkdtemp", mkdtemp)
     try:
         assert derive_main([str(write(tmp_path, BASE)), "--out", str(locked / "out")]) == 2
     finally:
         locked.chmod(0o700)
     err = capsys.readouterr().err
-    assert err == f"error: --out {locked / 'out'}: {locked} is not writable\n", err
+    assert err == f"error: --out {locked / 'out'}: not writable, {locked} cannot be written into " \
+                  "(Permission denied)\n", err
 
 
 @pytest.mark.parametrize("kind", ["missing", "directory"])
@@ -301,6 +310,7 @@ def test_cli_unexpected_failure_exits_1_in_one_line_and_keeps_the_previous_outpu
     previous = tmp_path / "out" / "pend"
     previous.mkdir(parents=True)
     (previous / "marker").write_text("old")
+    (previous / "manifest.json").write_text("{}")  # an earlier derive output, which derive may replace
 
     def broken(*args, **kwargs):
         raise OSError(28, "No space left on device")
@@ -319,6 +329,7 @@ def test_cli_interrupted_exits_without_traceback_and_leaves_the_previous_output(
     previous = out / "puma560"
     previous.mkdir(parents=True)
     (previous / "marker").write_text("old")
+    (previous / "manifest.json").write_text("{}")  # an earlier derive output, which derive may replace
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "derive", str(ROBOTS / "puma560.toml"), "--out", str(out)],
                             cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
@@ -337,7 +348,7 @@ def test_cli_interrupted_exits_without_traceback_and_leaves_the_previous_output(
     assert rest.strip().splitlines()[-1] == "interrupted", rest
     assert "Traceback" not in rest
     assert sorted(p.name for p in out.iterdir()) == ["puma560"], "no temporary folder left"
-    assert sorted(p.name for p in previous.iterdir()) == ["marker"]
+    assert sorted(p.name for p in previous.iterdir()) == ["manifest.json", "marker"]
 
 
 # -- progress -----------------------------------------------------------------------------------------------------
@@ -443,3 +454,27 @@ def test_singular_robot_derives_with_the_warning_printed_and_in_the_manifest(tmp
     assert f"warning: {robot}: {expected}\n" in err
     manifest = json.loads((tmp_path / "out" / "arm" / "manifest.json").read_text())
     assert manifest["warnings"] == [f"zero.toml: {expected}"]
+
+
+def test_cli_folder_not_written_by_derive_is_not_replaced(tmp_path, capsys):
+    (tmp_path / "out" / "arm").mkdir(parents=True)
+    (tmp_path / "out" / "arm" / "thesis.txt").write_text("mine")
+    assert derive_main([str(write(tmp_path, BASE)), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "was not written by python -m derive (no manifest.json)" in err and err.count("\n") == 1, err
+    assert (tmp_path / "out" / "arm" / "thesis.txt").read_text() == "mine"
+
+
+@pytest.mark.skipif(not pathlib.Path("/proc/self").is_dir(), reason="needs /proc")
+def test_cli_out_the_system_refuses_exits_2_before_deriving(tmp_path, capsys):
+    # /proc passes every permission check for root, but nothing can be created in it
+    assert derive_main([str(write(tmp_path, BASE)), "--out", "/proc/rrr_sym_out"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --out /proc/rrr_sym_out: not writable") and "arm: kinematics" not in err, err
+
+
+def test_cli_empty_out_exits_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:  # argparse refuses it, with the usage
+        derive_main([str(write(tmp_path, BASE)), "--out", ""])
+    assert exit_.value.code == 2
+    assert "--out: expected a folder path, got an empty string" in capsys.readouterr().err
