@@ -109,6 +109,20 @@ def sigterm_as_exit():
 
 
 @contextlib.contextmanager
+def _signals_deferred():
+    """Hold SIGINT and SIGTERM until the block ends (they are delivered then), where the platform allows."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+@contextlib.contextmanager
 def staged_files(out, prefix: str = "staged"):
     """Yield a temporary folder inside ``out``; on success move its files into ``out``.
 
@@ -122,10 +136,11 @@ def staged_files(out, prefix: str = "staged"):
         try:
             yield tmp
             mode = 0o666 & ~_umask()
-            for path in sorted(tmp.iterdir()):
-                if path.is_file():
-                    os.chmod(path, mode)
-                    path.replace(out / path.name)
+            with _signals_deferred():  # all of the files are moved, or none
+                for path in sorted(tmp.iterdir()):
+                    if path.is_file():
+                        os.chmod(path, mode)
+                        path.replace(out / path.name)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
 
@@ -150,13 +165,14 @@ def staged_folder(target):
                 os.chmod(root, dir_mode)
                 for name in files:
                     os.chmod(os.path.join(root, name), file_mode)
-            if target.exists():
-                shutil.rmtree(old, ignore_errors=True)
-                target.rename(old)
-                tmp.rename(target)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                tmp.rename(target)
+            with _signals_deferred():  # the old folder or the new one, never neither
+                if target.exists():
+                    shutil.rmtree(old, ignore_errors=True)
+                    target.rename(old)
+                    tmp.rename(target)
+                    shutil.rmtree(old, ignore_errors=True)
+                else:
+                    tmp.rename(target)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
 
