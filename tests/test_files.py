@@ -29,8 +29,11 @@ def test_signals_are_held_while_files_move_and_delivered_after(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         with _files._signals_deferred():
             os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):  # time for the handler to run, were it not held
+                reached.append(1)
             reached.append("after the signal")  # not interrupted inside the block
-    assert reached == ["after the signal"]
+    assert reached[-1] == "after the signal"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_to_json_is_strict_json():
