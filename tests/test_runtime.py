@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import rrr_sym
+from rrr_sym import _native
 from references import GENERATED, ROOT, friction, pinocchio_model, read_robot
 
 pin = pytest.importorskip("pinocchio", reason="Pinocchio (pip install pin) is the independent reference")
@@ -212,7 +213,9 @@ def test_runtime_input_hash_matches_derive():
 def test_no_compiler_falls_back_to_casadi_with_a_warning(tmp_path, monkeypatch):
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     monkeypatch.setenv("RRR_SYM_CACHE", str(tmp_path / "cache"))
-    with pytest.warns(RuntimeWarning, match=r"using CasADi's virtual machine.*Install a C compiler"):
+    monkeypatch.setattr(_native, "_warned", set())  # a fresh process as far as the once-only warning goes
+    with pytest.warns(RuntimeWarning, match=r"no working C compiler \(cannot run the C compiler .*\): running on "
+                                            r"CasADi's virtual machine, slower; the same numbers"):
         model = rrr_sym.load("rrr")
     assert model.backend == "casadi"
     assert model.gravity([0.0, 0.0, 0.0]) == pytest.approx([0, 4.905, 0.7848])

@@ -6,8 +6,9 @@
  * const double *p, double *out)) with the buffers of 1 to 3 input arrays of
  * shape (n,), C-contiguous float64, the parameter vector p and the output
  * array out.  Returns False, without calling, when an input is not such an
- * array (a batch (1, n) is not: its shape differs) or holds a value that is
- * not finite; None when the output holds a value that is not finite (a
+ * array (a batch (1, n) is not: its shape differs; nor is an object of
+ * another type than out, a plain ndarray, e.g. a masked array, whose buffer
+ * holds the masked values too) or holds a value that is not finite; None when the output holds a value that is not finite (a
  * singular mass matrix gives NaN in the Cholesky factorisation); True
  * otherwise.  On False or None the caller takes the general path, which
  * converts, evaluates and reports the error.
@@ -53,6 +54,7 @@ static PyObject *call(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     ++got;
     if (!get_doubles(args[2], &views[got], -1, 1)) ok = 0; else ++got;
     for (i = 0; ok && i < inputs; ++i) {
+        if (Py_TYPE(args[4 + i]) != Py_TYPE(args[2])) { ok = 0; break; }
         if (!get_doubles(args[4 + i], &views[got], n, 0)) { ok = 0; break; }
         {
             const double *x = (const double *)views[got].buf;

@@ -20,6 +20,31 @@ __all__ = ["ModelFolderError", "find_model", "read_manifest", "bundled_robots"]
 REGENERATE = "run `make derive` (or `python -m derive ROBOT.toml --out DIR`) to regenerate it"
 _C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
+#: The functions ``derive`` generates: their joint inputs (``p`` follows) and the output's shape for n joints.
+#: The runtime sizes its C buffers from these, so a manifest must agree with them exactly.
+FUNCTIONS = {
+    "mass_matrix": (("q",), lambda n: [n, n]),
+    "coriolis_matrix": (("q", "qd"), lambda n: [n, n]),
+    "gravity": (("q",), lambda n: [n, 1]),
+    "friction": (("qd",), lambda n: [n, 1]),
+    "nonlinear_effects": (("q", "qd"), lambda n: [n, 1]),
+    "inverse_dynamics": (("q", "qd", "qdd"), lambda n: [n, 1]),
+    "forward_dynamics": (("q", "qd", "tau"), lambda n: [n, 1]),
+    "tool_pose": (("q",), lambda n: [4, 4]),
+    "jacobian": (("q",), lambda n: [6, n]),
+    "frame_origins": (("q",), lambda n: [n + 2, 3]),
+    "kinetic_energy": (("q", "qd"), lambda n: [1, 1]),
+    "potential_energy": (("q",), lambda n: [1, 1]),
+}
+#: Ranges of the joints' entries, as derive/description.py's LIMITS has them (a test keeps them in step):
+#: (lowest, highest, lowest excluded).
+JOINT_LIMITS = {
+    "a": (-1e3, 1e3, False), "d": (-1e3, 1e3, False),
+    "alpha": (-100.0, 100.0, False), "theta": (-100.0, 100.0, False),
+    "q_limits": (-1e3, 1e3, False), "qd_max": (0.0, 1e6, True), "tau_max": (0.0, 1e9, True),
+}
+JOINT_TYPES = ("revolute", "prismatic")
+
 _PACKAGE = pathlib.Path(__file__).resolve().parent
 _CHECKOUT = _PACKAGE.parents[1]
 #: Running from a source checkout (src layout), where generated/ sits beside derive/.
@@ -158,12 +183,7 @@ def _check_structure(m: dict, fail) -> None:
                  f"default, got {json.dumps(p)[:80]}")
     joints = need("joints", lambda v: isinstance(v, list) and len(v) == n, f"a list of {n} joints (n = {n})")
     for k, j in enumerate(joints):
-        ok = isinstance(j, dict) and _is_number(j.get("tau_max")) and _is_number(j.get("qd_max")) \
-            and isinstance(j.get("q_limits"), list) and len(j["q_limits"]) == 2 \
-            and all(_is_number(x) for x in j["q_limits"])
-        if not ok:
-            fail(f"manifest.json: key 'joints', joint {k + 1}: expected tau_max, qd_max (numbers) and q_limits "
-                 f"(2 numbers), got {json.dumps(j)[:80]}")
+        _check_joint(k, j, fail)
     functions = need("functions", lambda v: isinstance(v, list) and v, "a non-empty list of functions")
     seen = set()
     for k, f in enumerate(functions):
@@ -179,17 +199,47 @@ def _check_structure(m: dict, fail) -> None:
         if f.get("casadi_file") != f"casadi/{fname}.casadi":
             fail(f"{where} ({fname}): key 'casadi_file': expected casadi/{fname}.casadi, "
                  f"got {json.dumps(f.get('casadi_file'))}")
+        if fname not in FUNCTIONS:
+            fail(f"{where}: key 'name': {fname!r} is not a function derive generates (expected one of "
+                 f"{', '.join(FUNCTIONS)})")
+        joint_inputs, shape_of = FUNCTIONS[fname]
+        expected = [{"name": a, "size": n} for a in joint_inputs] + [{"name": "p", "size": len(params)}]
         inputs = f.get("inputs")
-        if not (isinstance(inputs, list) and inputs and all(isinstance(a, dict) and isinstance(a.get("name"), str)
-                                                            and _is_int(a.get("size")) for a in inputs)):
-            fail(f"{where} ({fname}): key 'inputs': expected a list of {{name, size}}, got {json.dumps(inputs)[:80]}")
-        sizes = [a["size"] for a in inputs]
-        if inputs[-1]["name"] != "p" or sizes[-1] != len(params) or any(s != n for s in sizes[:-1]):
-            fail(f"{where} ({fname}): key 'inputs': expected joint inputs of size n = {n} and p of size "
-                 f"{len(params)} (the parameters) last, got {json.dumps(inputs)[:80]}")
+        if not (isinstance(inputs, list) and [
+                {"name": a.get("name"), "size": a.get("size")} if isinstance(a, dict) else a for a in inputs
+        ] == expected and all(_is_int(a["size"]) for a in inputs)):
+            fail(f"{where} ({fname}): key 'inputs': expected {json.dumps(expected)} (n = {n}, "
+                 f"{len(params)} parameters), got {json.dumps(inputs)[:120]}")
         shape = f.get("output", {}).get("shape") if isinstance(f.get("output"), dict) else None
-        if not (isinstance(shape, list) and len(shape) == 2 and all(_is_int(x) and x >= 1 for x in shape)):
-            fail(f"{where} ({fname}): key 'output': expected a shape [rows, cols], got {json.dumps(shape)}")
+        if not (isinstance(shape, list) and all(_is_int(x) for x in shape) and shape == shape_of(n)):
+            fail(f"{where} ({fname}): key 'output': expected the shape {shape_of(n)} (n = {n}), "
+                 f"got {json.dumps(shape)[:60]}")
+    missing = [f for f in FUNCTIONS if f not in seen]
+    if missing:
+        fail(f"manifest.json: key 'functions' lacks {', '.join(missing)} (expected exactly the functions derive "
+             f"generates: {', '.join(FUNCTIONS)})")
+
+
+def _check_joint(k: int, j, fail) -> None:
+    """One entry of ``joints``: the type, the DH constants and the limits, in the robot file's ranges."""
+    where = f"manifest.json: key 'joints', joint {k + 1}"
+    if not isinstance(j, dict):
+        fail(f"{where}: expected an object, got {json.dumps(j)[:60]}")
+    if j.get("type") not in JOINT_TYPES:
+        fail(f"{where}: key 'type': expected one of {', '.join(JOINT_TYPES)}, got "
+             f"{'nothing' if 'type' not in j else json.dumps(j['type'])[:40]}")
+    for key, (lo, hi, lo_open) in JOINT_LIMITS.items():
+        value = j.get(key)
+        values = value if key == "q_limits" else [value]
+        shape_ok = isinstance(value, list) and len(value) == 2 if key == "q_limits" else True
+        ok = shape_ok and all(_is_number(x) and (lo < x if lo_open else lo <= x) and x <= hi for x in values)
+        if not ok:
+            what = "[lower, upper], 2 finite numbers" if key == "q_limits" else "a finite number"
+            bound = f"{'>' if lo_open else '>='} {lo:g} and <= {hi:g}"
+            found = "nothing" if key not in j else json.dumps(value)[:60]
+            fail(f"{where}: key {key!r}: expected {what} {bound}, got {found}")
+    if not j["q_limits"][0] < j["q_limits"][1]:
+        fail(f"{where}: key 'q_limits': expected [lower, upper] with lower < upper, got {j['q_limits']}")
 
 
 def _check_against_c(folder: pathlib.Path, m: dict, fail) -> None:

@@ -38,6 +38,9 @@ def _float_array(value, name: str, expected: str) -> np.ndarray:
     """``value`` as a float64 array (any shape), refusing what is not real numbers."""
     if isinstance(value, (str, bytes)):
         raise ValueError(f"{name}: expected {expected}, got the string {describe(value)}")
+    if isinstance(value, np.ma.MaskedArray):  # converting would use the values under the mask
+        raise ValueError(f"{name}: masked arrays are not accepted: fill them first (a.filled(...)), "
+                         f"expected {expected}")
     if isinstance(value, np.ndarray):
         a = value
     else:
@@ -136,6 +139,9 @@ def number(value, name: str, *, lo=None, hi=None, lo_open: bool = False, hi_open
            unit: str = "") -> float:
     """A finite real number (int or float, not bool, not a string), optionally in a range."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        if isinstance(value, np.ma.MaskedArray):
+            raise ValueError(f"{name}: masked arrays are not accepted: fill them first (a.filled(...)), "
+                             "expected a number")
         if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
             value = value.item()
         else:

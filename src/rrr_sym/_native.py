@@ -40,6 +40,7 @@ import pathlib
 import platform
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import sysconfig
@@ -51,10 +52,10 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ._files import write_text_atomically
+from ._files import sigterm_as_exit, write_text_atomically
 
 __all__ = ["CompileError", "compiler", "cache_dir", "build", "Library", "load_library", "CFunction",
-           "compile_casadi", "fastcall", "warn_once"]
+           "compile_casadi", "fastcall", "warn_once", "warn_fallback"]
 
 #: Flags of every shared library.
 SHARED = ("-O3", "-std=c99", "-fPIC", "-shared")
@@ -80,6 +81,22 @@ def warn_once(key, message: str, stacklevel: int = 2) -> None:
             return
         _warned.add(key)
     warnings.warn(message, RuntimeWarning, stacklevel=stacklevel + 1)
+
+
+def warn_fallback(exc: BaseException, stacklevel: int = 2) -> None:
+    """Warn, once per process and compiler command, that code runs on CasADi's virtual machine.
+
+    Every place that falls back when compiling raises `CompileError` (a
+    model, the closed loop, the NLP) calls this, so a process without a
+    working compiler hears it once, not once per artefact.
+    """
+    try:
+        key = shlex.join(compiler())
+    except CompileError:
+        key = None
+    warn_once(("casadi fallback", key),
+              f"rrr_sym: no working C compiler ({exc}): running on CasADi's virtual machine, slower; the same "
+              "numbers (install a C compiler, e.g. gcc, or set CC, for the fast path)", stacklevel=stacklevel + 1)
 
 
 def compiler() -> list[str]:
@@ -130,17 +147,35 @@ def cache_dir() -> pathlib.Path:
     why = _unusable(folder)
     if why is None:
         return folder
+    return _private(f"cannot use the cache folder {folder} ({why})")
+
+
+def _private(why: str) -> pathlib.Path:
+    """The process's private cache folder (made once, removed at exit), with one warning per ``why``."""
     with _state_lock:
         if not _private_folder:
             private = pathlib.Path(tempfile.mkdtemp(prefix="rrr_sym-cache-"))
             atexit.register(shutil.rmtree, private, ignore_errors=True)
             _private_folder.append(private)
         private = _private_folder[0]
-    warn_once(("cache", str(folder)),
-              f"rrr_sym: cannot use the cache folder {folder} ({why}); compiling into the temporary folder "
-              f"{private} for this process instead (set RRR_SYM_CACHE to a writable folder to keep what is "
-              "compiled)", stacklevel=3)
+    warn_once(("cache", why), f"rrr_sym: {why}; compiling into the temporary folder {private} for this process "
+              "instead (set RRR_SYM_CACHE to a writable folder to keep what is compiled)", stacklevel=4)
     return private
+
+
+def _room(folder: pathlib.Path, *paths: pathlib.Path) -> pathlib.Path:
+    """``folder``, or the private one if something other than a file is where one of ``paths`` must go.
+
+    A folder (or a socket, ...) the user made there is never removed; the
+    build goes elsewhere instead.
+    """
+    if _private_folder and folder == _private_folder[0]:
+        return folder
+    for path in paths:
+        if (path.exists() or path.is_symlink()) and not path.is_file():
+            return _private(f"cannot use the cache folder {folder}: {path.name} there is not a file (a folder?), "
+                            "so nothing can be written in its place; remove it to use the cache again")
+    return folder
 
 
 def _key(cmd, extra: bytes, files) -> str:
@@ -194,31 +229,56 @@ def _build(sources, stem, *, include_dirs, flags, libs, depends, cc, extra_key, 
         depends = sorted(p for d in include_dirs for p in pathlib.Path(d).glob("*.h"))
     args = [*flags, *(f"-I{d}" for d in include_dirs)]
     key = _key([*cmd, *args, "--", *libs], extra_key, [*sources, *depends])
+    name = f"{stem}-{key}" if executable else f"lib{stem}-{key}{suffix}"
     folder = cache_dir()
-    target = folder / (f"{stem}-{key}" if executable else f"lib{stem}-{key}{suffix}")
+    folder = _room(folder, folder / name)
+    target = folder / name
     if target.is_file() and not force:
         return target, 0.0
     start = time.perf_counter()
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
     os.close(fd)
-    try:
-        try:
-            result = subprocess.run([*cmd, *args, *(str(s) for s in sources), "-o", tmp, *libs],
-                                    capture_output=True, text=True, errors="replace")
-        except OSError as exc:
-            raise CompileError(f"cannot run the C compiler {cmd[0]}: {exc.strerror or exc}") from None
-        if result.returncode != 0:
-            lines = (result.stderr or result.stdout).strip().splitlines()
-            why = " / ".join(lines[:5]) if lines else f"{cmd[0]} exited with status {result.returncode} and no message"
+    try:  # the temporary goes on any exit but success, Ctrl-C and SIGTERM included
+        with sigterm_as_exit():
+            returncode, output = _run([*cmd, *args, *(str(s) for s in sources), "-o", tmp, *libs])
+        if returncode != 0:
+            lines = output.strip().splitlines()
+            why = " / ".join(lines[:5]) if lines else f"{cmd[0]} exited with status {returncode} and no message"
             raise CompileError(f"compiling {stem} failed: {why}")
         if executable:
             os.chmod(tmp, 0o755)
-        os.replace(tmp, target)
+        try:
+            os.replace(tmp, target)
+        except OSError as exc:  # e.g. something put there since _room looked
+            raise CompileError(f"cannot put the compiled {stem} at {target}: {exc.strerror or exc}") from None
+        tmp = None
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+    return target, time.perf_counter() - start
+
+
+def _run(cmd) -> tuple[int, str]:
+    """Run the compiler; returns its status and its messages (stderr, else stdout).
+
+    It runs in its own process group, so that on Ctrl-C or SIGTERM the
+    whole of it (the driver, cc1, the assembler, the linker) is stopped
+    before the temporary output is removed, and none writes it afterwards.
+    """
+    try:
+        process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                   errors="replace", start_new_session=True)
+    except OSError as exc:
+        raise CompileError(f"cannot run the C compiler {cmd[0]}: {exc.strerror or exc}") from None
+    try:
+        stdout, stderr = process.communicate()
     except BaseException:
         with contextlib.suppress(OSError):
-            os.unlink(tmp)
+            os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
         raise
-    return target, time.perf_counter() - start
+    return process.returncode, stderr or stdout
 
 
 class Library:
@@ -249,8 +309,9 @@ def _built(make):
     try:
         return ctypes.CDLL(str(path)), path, seconds
     except OSError as first:
-        with contextlib.suppress(OSError):
-            os.unlink(path)
+        if path.is_file():  # a file _build wrote or found (never a folder someone made)
+            with contextlib.suppress(OSError):
+                os.unlink(path)
         path, seconds = make(True)
         try:
             return ctypes.CDLL(str(path)), path, seconds
@@ -289,19 +350,30 @@ def load_generated(stem: str, code, *, flags=SHARED, extra_key: bytes = b"") -> 
     def make(force):
         nonlocal text
         folder = cache_dir()
+        if (folder / "sources").exists() and not (folder / "sources").is_dir():
+            folder = _private(f"cannot use the cache folder {folder}: sources there is not a folder")
+        folder = _room(folder, *(folder / "sources" / f"{stem}-{identity}{ext}" for ext in (".library", ".c")))
         index = folder / "sources" / f"{stem}-{identity}.library"
         if not force and index.is_file():
-            path = pathlib.Path(index.read_text(encoding="utf-8").strip())
-            if path.is_file() and path.parent == folder:
-                return path, 0.0
+            with contextlib.suppress(OSError, ValueError):  # an unreadable index is rebuilt
+                path = pathlib.Path(index.read_text(encoding="utf-8").strip())
+                if path.is_file() and path.parent == folder:
+                    return path, 0.0
         if text is None:
             text = code()
-        (folder / "sources").mkdir(exist_ok=True)
         source = folder / "sources" / f"{stem}-{identity}.c"
-        write_text_atomically(source, text)
+        try:
+            source.parent.mkdir(exist_ok=True)
+            write_text_atomically(source, text)
+        except OSError as exc:  # e.g. a read-only sources/ in a writable cache
+            folder = _private(f"cannot write {source.parent} ({exc.strerror or exc})")
+            index, source = folder / "sources" / index.name, folder / "sources" / source.name
+            source.parent.mkdir(exist_ok=True)
+            write_text_atomically(source, text)
         path, seconds = _build([source], stem, include_dirs=(), flags=flags, libs=("-lm",), depends=[], cc=cmd,
                                extra_key=extra_key, suffix=".so", executable=False, force=force)
-        write_text_atomically(index, str(path))
+        with contextlib.suppress(OSError):  # without the index, the next process generates the code again
+            write_text_atomically(index, str(path))
         return path, seconds
 
     cdll, path, seconds = _built(make)

@@ -25,7 +25,7 @@ import casadi
 import numpy as np
 
 from . import _fold, _inputs, _native
-from ._generated import find_model, read_manifest
+from ._generated import FUNCTIONS, find_model, read_manifest
 
 __all__ = ["Model", "load", "BACKENDS", "SingularMassMatrix"]
 
@@ -92,14 +92,7 @@ def load(name_or_path="rrr", backend: str = "auto", threads: int = 2) -> "Model"
         except _native.CompileError as exc:
             if backend == "compiled":
                 raise
-            try:
-                key = tuple(_native.compiler())
-            except _native.CompileError:
-                key = None
-            _native.warn_once(("casadi fallback", key),
-                              f"rrr_sym: using CasADi's virtual machine for {name!r} (and any other model this "
-                              f"process loads), which is slower, because the C code could not be compiled ({exc}). "
-                              "Install a C compiler (gcc) or set CC for the fast path.")
+            _native.warn_fallback(exc, stacklevel=2)
     params = np.array([p["default"] for p in manifest["parameters"]], dtype=float)
     return Model(folder, manifest, params, library, threads=threads)
 
@@ -151,7 +144,9 @@ class Model:
         self.qd_max = np.array([j["qd_max"] for j in joints], dtype=float)
         self.q_limits = np.array([j["q_limits"] for j in joints], dtype=float)
         self._functions = {f["name"]: f for f in manifest["functions"]}
-        self._shapes = {name: _shape(name, *f["output"]["shape"]) for name, f in self._functions.items()}
+        # the C writes exactly these many values: sized from what derive generates, not from the file
+        self._dims = {name: FUNCTIONS[name][1](self.n) for name in self._functions}
+        self._shapes = {name: _shape(name, *dims) for name, dims in self._dims.items()}
         # a _native.Library of the generated C, or a dict of _native.CFunction by C name (specialize)
         self._native = native
         self._parametric = native  # the library with p as an input (specialize() folds it)
@@ -320,8 +315,8 @@ class Model:
             if isinstance(self._native, dict):
                 cf = self._native[spec["c_function"]]
             else:
-                sizes = [a["size"] for a in spec["inputs"]]
-                cf = self._native.function(spec["c_function"], sizes, [math.prod(spec["output"]["shape"])],
+                sizes = [self.n] * len(FUNCTIONS[fname][0]) + [len(self._params)]
+                cf = self._native.function(spec["c_function"], sizes, [math.prod(self._dims[fname])],
                                            shared=(len(sizes) - 1,))
             self._cfunctions[fname] = cf
         return cf
@@ -338,7 +333,7 @@ class Model:
         if helper is None:
             return None
         call, address, params, n = helper.call, self._cfunction(fname).address, self._params, self.n
-        count, shape, empty = len(self._functions[fname]["inputs"]) - 1, self._shapes[fname], np.empty
+        count, shape, empty = len(FUNCTIONS[fname][0]), self._shapes[fname], np.empty
         if shape == ():
             def fast(args):
                 out = empty(1)
@@ -354,8 +349,9 @@ class Model:
         return fast
 
     def _evaluate(self, fname: str, args):
-        spec = self._functions[fname]
-        names = [a["name"] for a in spec["inputs"][:-1]]
+        names = FUNCTIONS[fname][0]
+        if len(args) != len(names):  # _call's callers are the methods above; a guard, not a user error
+            raise TypeError(f"{fname} takes {len(names)} arrays ({', '.join(names)}), got {len(args)}")
         arrays, batch = [], None
         for k, (argname, value) in enumerate(zip(names, args)):
             a, N = _inputs.states(value, self.n, f"{fname}: {argname}")
@@ -368,7 +364,8 @@ class Model:
                 )
             arrays.append(a)
         shape = self._shapes[fname]
-        size = math.prod(spec["output"]["shape"])
+        rows, cols = self._dims[fname]
+        size = rows * cols
         compiled = self._native is not None
         if batch is None:
             if compiled:
@@ -384,18 +381,31 @@ class Model:
             out = np.empty((batch, size))
             self._cfunction(fname).batch(batch, [*arrays, self._params], [out], threads=self.threads)
         else:
-            rows, cols = spec["output"]["shape"]
             mapped = self.casadi(fname).map(batch, "thread", self.threads)
             res = np.array(mapped(*[a.T for a in arrays], self._params), dtype=float)
             out = res.reshape(rows, batch, cols).transpose(1, 0, 2).reshape(batch, size)
-        if fname == "forward_dynamics" and not math.isfinite(float(out.sum())):
-            self._refuse_forward(out, arrays, batch)
+        with np.errstate(over="ignore", invalid="ignore"):  # large finite values may overflow the sum
+            total = float(out.sum())
+        if not math.isfinite(total) and not np.isfinite(out).all():  # one reduction when all is well
+            if fname == "forward_dynamics":
+                self._refuse_forward(out, arrays, batch)
+            self._refuse_overflow(fname, out, arrays, names, batch)
         if batch is None:
             return float(out[0]) if shape == () else out.reshape(shape)
         return out.reshape((batch,) + shape)
 
+    def _refuse_overflow(self, fname, out, arrays, names, batch):
+        """Raise for a result that is not finite although the inputs are (they checked that)."""
+        bad = np.flatnonzero(~np.isfinite(out.reshape(1 if batch is None else batch, -1)).all(axis=1))
+        where = "" if batch is None else (f" in {len(bad)} of {batch} states (rows "
+                                          + ", ".join(map(str, bad[:10].tolist()))
+                                          + (", ..." if len(bad) > 10 else "") + ")")
+        sizes = ", ".join(f"|{a}| up to {float(np.abs(x).max()):.3g}" for a, x in zip(names, arrays))
+        raise ValueError(f"{fname}: the result overflowed (it is not finite){where} for finite inputs ({sizes}); "
+                         "the inputs are too large for this robot")
+
     def _refuse_forward(self, out, arrays, batch):
-        """Raise for the states where forward dynamics gave NaN or infinity, saying why."""
+        """Raise where forward dynamics gave NaN or infinity because M is singular (else return)."""
         q = arrays[0] if batch is not None else arrays[0][None, :]
         bad = np.flatnonzero(~np.isfinite(out.reshape(len(q), -1)).all(axis=1))
         singular = []
@@ -418,9 +428,7 @@ class Model:
                 f"{batch} states (rows {listed}; at row {row}, q = {np.round(q[row], 6).tolist()}, smallest "
                 f"eigenvalue {smallest:.3g}), so M qdd = tau - h has no unique solution there; check the masses "
                 "and inertias (with_params, the robot file)", rows=rows)
-        where = "" if batch is None else f" in rows {', '.join(map(str, bad[:10].tolist()))}"
-        raise ValueError(f"forward_dynamics: the result is not finite{where} although M is positive definite: "
-                         "the inputs are too large (the computation overflows)")
+        # M is positive definite where it failed: the inputs overflowed, which _refuse_overflow reports
 
 
 def _shape(fname: str, rows: int, cols: int) -> tuple:

@@ -718,8 +718,7 @@ class ClosedLoop:
                 function = self._compiled()
             except _native.CompileError as exc:
                 self._vm_reason = str(exc)
-                warnings.warn(f"running the closed loop in CasADi's virtual machine, slower: {exc}",
-                              RuntimeWarning, stacklevel=2)
+                _native.warn_fallback(exc, stacklevel=2)
         backend = "compiled" if compiled and self._vm_reason is None else "casadi"
         if backend == "compiled":
             outputs = [np.empty((self.rows, n)) for _ in OUTPUTS] + [np.empty(1), np.empty(2 * n)]

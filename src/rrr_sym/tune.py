@@ -373,8 +373,7 @@ class GainProblem:
         try:
             library = _native.load_generated("tune", code, flags=(*_native.SHARED, "-O1"), extra_key=key.encode())
         except _native.CompileError as exc:
-            warnings.warn(f"rrr_sym.tune: evaluating the NLP in CasADi's virtual machine (slow): {exc}",
-                          RuntimeWarning, stacklevel=2)
+            _native.warn_fallback(exc, stacklevel=2)
             return (symbolic[0] if symbolic else casadi.nlpsol("tune", "ipopt", nlp, opts)), f0
         self.compile_time = library.compile_time
         return casadi.nlpsol("tune", "ipopt", casadi.Importer(str(library.path), "dll"), opts), f0
