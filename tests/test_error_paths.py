@@ -32,7 +32,8 @@ def loop(model, move):
 def test_closed_loop_arguments(model, move):
     with pytest.raises(ValueError, match="fold must be True, False or 'controller'"):
         ClosedLoop(model, model, move, fold="plant")
-    with pytest.raises(ValueError, match="must be the same robot"):
+    with pytest.raises(ValueError, match="controller_model: expected a model of the plant's robot 'rrr' "
+                                         r"\(3 joints\), got 'planar2r' \(2 joints\)"):
         ClosedLoop(model, rrr_sym.load("planar2r"), move)
     with pytest.raises(ValueError, match="duration: 0.0001 s is shorter than one controller period"):
         ClosedLoop(model, model, move, duration=1e-4)

@@ -8,6 +8,7 @@ and NumPy's readers for the exported files.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import warnings
@@ -18,7 +19,8 @@ import pytest
 
 import rrr_sym
 from rrr_sym.control import Gains, scaled_inertia
-from rrr_sym.simulate import OUTPUTS, ClosedLoop, SimulationDiverged, SimulationResult, estimate_memory, simulate
+from rrr_sym.simulate import (METRIC_OUTPUTS, OUTPUTS, ClosedLoop, SimulationDiverged, SimulationResult,
+                              estimate_memory, memory_limit, simulate)
 from rrr_sym.trajectory import Quintic
 
 RATE = 1000.0
@@ -86,11 +88,11 @@ def test_fine_step_matches_the_python_loop(model, move):
 
 
 def test_substeps_and_kept_samples_together(model, move):
-    """3 sub-steps per period and every 4th sample kept (51 samples: 12 blocks of 4 and one of 3)."""
+    """3 sub-steps per period and every 4th sample kept (51 samples: 0, 4, ..., 48 and the last, 50)."""
     kw = dict(Kp=400.0, Kd=40.0, duration=0.05, dt=1e-3 / 3, q0=[0.12, 0.28, -0.55], record_every=4)
     compiled = simulate(model, move, "ctc", **kw)
     python = simulate(model, move, "ctc", **kw, backend="python")
-    assert len(compiled.t) == len(python.t) == 13
+    assert len(compiled.t) == len(python.t) == 14 and compiled.t[-2:].tolist() == [0.048, 0.05]
     for key in ("q", "qd", "qdd", "tau", "tau_feedforward"):
         assert np.abs(getattr(compiled, key) - getattr(python, key)).max() < 1e-12 * (
             1 + np.abs(getattr(python, key)).max()), key
@@ -153,14 +155,15 @@ def test_record_every_keeps_every_kth_row_of_the_full_run(model, move, full, eve
     q0 = np.array([0.3, 0.2, -0.4])
     a = full.run(Gains.for_joints(3, 300.0, 30.0, 100.0), q0=q0, noise=noise)
     b = every8.run(Gains.for_joints(3, 300.0, 30.0, 100.0), q0=q0, noise=noise)
-    rows = math.ceil((full.K + 1) / 8)
-    assert len(b.t) == rows == 38 and b.q.shape == (rows, 3)
-    assert np.array_equal(b.t, a.t[::8])
+    kept = list(range(0, full.K, 8)) + [full.K]       # every 8th step and always the last
+    rows = math.ceil(full.K / 8) + 1
+    assert len(b.t) == rows == len(kept) == 39 and b.q.shape == (rows, 3)
+    assert np.array_equal(b.t, a.t[kept])
     assert np.any(a.tau != a.tau_demand)          # saturated somewhere: the switch of the integrator is used
     for key in ("q", "qd", "qdd", "tau", "tau_demand", "tau_feedforward", "q_des", "qd_des", "qdd_des"):
-        assert np.abs(getattr(b, key) - getattr(a, key)[::8]).max() <= 1e-12, key
-    # the metrics are those of the kept samples
-    assert np.array_equal(b.max_error, np.abs(a.error[::8]).max(axis=0))
+        assert np.abs(getattr(b, key) - getattr(a, key)[kept]).max() <= 1e-12, key
+    # the metrics are those of every step, not of the kept rows (test_metrics_of_every_step_* checks them)
+    assert np.abs(b.max_error - np.abs(a.error).max(axis=0)).max() <= 1e-12
     assert b.dt == pytest.approx(8e-3) and b.info["record_every"] == 8
     # the Python loop keeps the same rows of its own full run (saturated PID is too sensitive to compare the
     # two loops sample by sample: a 1e-16 difference in the dynamics grows to 1e-4 where a joint switches)
@@ -169,12 +172,12 @@ def test_record_every_keeps_every_kth_row_of_the_full_run(model, move, full, eve
     py8 = simulate(model.with_params(payload=0.4), move, "pid", **kw, controller_model=model, record_every=8)
     assert len(py8.t) == rows
     for key in ("q", "qd", "qdd", "tau", "tau_demand", "tau_feedforward", "q_des"):
-        assert np.array_equal(getattr(py8, key), getattr(py1, key)[::8]), key
+        assert np.array_equal(getattr(py8, key), getattr(py1, key)[kept]), key
 
 
 def test_record_every_longer_than_the_run(model, move):
     result = simulate(model, move, duration=0.01, record_every=50, backend="casadi")
-    assert len(result.t) == 1 and result.t[0] == 0.0
+    assert result.t.tolist() == [0.0, 0.01]                 # the first step and the last
 
 
 def test_divergence_between_kept_samples_is_reported_at_its_step(model, move):
@@ -215,7 +218,7 @@ def test_function_has_named_inputs_and_outputs(model, move):
     loop = ClosedLoop(model, model, move, "ctc", 0.05, RATE, fold="controller", record_every=5)
     f = loop.function
     assert f.name_in() == ["q0", "qd0", "noise", "Kp", "Kd", "Ki", "p_plant"]
-    assert f.name_out() == [*OUTPUTS, "diverged_step", "diverged_state"]
+    assert f.name_out() == [*OUTPUTS, "diverged_step", "diverged_state", *METRIC_OUTPUTS]
     assert all(f.size_out(i) == (3, 11) for i in range(len(OUTPUTS)))
     q0, qd0, _ = move.evaluate(0.0)
     out = loop.symbolic(q0, qd0, GAINS.Kp, GAINS.Kd, GAINS.Ki, p_plant=model.params)
@@ -402,3 +405,131 @@ def test_every_parameter_of_simulate_and_plots_is_documented(monkeypatch):
         parts = test_docstrings.sections(obj.__doc__)
         have = set().union(*(test_docstrings.documented(parts.get(t, "")) for t in titles))
         assert not want - have, f"{label}: parameters not documented: {', '.join(sorted(want - have))}"
+
+
+# -- round 2: the metrics of every step, the memory bound, singular M, the trajectory -----------------
+METRICS = ("rms_error", "max_error", "final_error", "peak_tau", "time_over_limit", "settling_time", "energy")
+
+
+@pytest.fixture(scope="module")
+def saturated():
+    """A PID run that saturates (time over the limit) and settles on joint 1: every metric is at work."""
+    return dict(Kp=3000.0, Kd=60.0, Ki=50.0, duration=1.5, q0=[0.3, -0.2, 0.2])
+
+
+@pytest.mark.parametrize("backend", ["compiled", "python"])
+def test_metrics_are_of_every_step_whatever_record_every(model, saturated, backend):
+    """The metrics of a run keeping every R-th row equal those the full run's rows give (K = 1500)."""
+    move = Quintic(np.zeros(3), [1.0, 0.5, -0.5], 1.0)
+    full = simulate(model, move, "pid", **saturated, backend=backend)
+    rows_only = dataclasses.replace(full, accumulated=None)      # the metrics from the rows, by NumPy
+    reference = {key: np.asarray(getattr(rows_only, key)) for key in METRICS}
+    assert reference["time_over_limit"].min() > 0.1 and np.isfinite(reference["settling_time"][0])
+    for R in ((1, 7, 100, 4001) if backend == "compiled" else (7, 4001)):
+        kept = simulate(model, move, "pid", **saturated, backend=backend, record_every=R)
+        assert kept.t[-1] == full.t[-1] and np.array_equal(kept.q[-1], full.q[-1])   # the last row: step K
+        for key in METRICS:
+            got = np.asarray(getattr(kept, key))
+            assert np.allclose(got, reference[key], rtol=1e-12, atol=1e-12, equal_nan=True), (R, key, got)
+        summary = kept.metrics()
+        assert summary["settling_time"][1] is None and summary["energy"] == pytest.approx(reference["energy"])
+
+
+def test_rows_without_every_step_refuse_metrics(model, move):
+    kept = simulate(model, move, duration=0.1, record_every=7, backend="casadi")
+    bare = dataclasses.replace(kept, accumulated=None)
+    with pytest.raises(ValueError, match="record_every = 7: the rows kept are not every step and the loop's "
+                                         "accumulated metrics are missing"):
+        bare.metrics()
+    other = dataclasses.replace(kept, settling_tolerance=0.01)
+    with pytest.raises(ValueError, match="accumulated by the loop are for settling_tolerance = 0.001"):
+        other.settling_time
+    assert np.array_equal(other.max_error, kept.max_error)         # the other metrics do not depend on it
+    # every row kept: another tolerance is computed from the rows
+    full = simulate(model, move, duration=0.1, backend="casadi")
+    wide = dataclasses.replace(full, settling_tolerance=0.5)
+    assert np.array_equal(wide.settling_time, np.zeros(3))
+
+
+def test_memory_is_bounded_in_the_library(model):
+    move = Quintic(np.zeros(3), [1.0, 0.5, -0.5], 1.0)
+    limit = memory_limit()
+    assert isinstance(limit, int) and 0 < limit <= 2 << 30
+    with pytest.raises(ValueError, match=r"duration: the run of 1e\+08 controller samples would hold about "
+                                         r"[0-9.]+ GiB \(estimate_memory\), more than max_memory = .*; keep fewer "
+                                         r"samples with record_every >= \d+, or use a shorter duration"):
+        simulate(model, move, "ctc", duration=1e5)
+    with pytest.raises(ValueError, match=r"more than max_memory = 1000 bytes; use a shorter duration or a lower "
+                                         "control_rate, or raise max_memory"):
+        ClosedLoop(model, model, move, "ctc", 1.0, max_memory=1000)
+    with pytest.raises(ValueError, match="max_memory: expected a value > 0 bytes, got -1"):
+        simulate(model, move, max_memory=-1)
+    # the record_every offered fits
+    need = estimate_memory(3, 100.0, 1000.0, noise=False)      # no noise_std: the loop takes no noise
+    with pytest.raises(ValueError, match=r"record_every >= (\d+)") as info:
+        simulate(model, move, duration=100.0, max_memory=need // 3)
+    R = int(info.value.args[0].split("record_every >= ")[1].split(",")[0])
+    assert estimate_memory(3, 100.0, 1000.0, R, noise=False) <= need // 3 < estimate_memory(3, 100.0, 1000.0, R - 1,
+                                                                                            noise=False)
+
+
+@pytest.fixture(scope="module")
+def singular():
+    """planar2r with a massless link 2 (no inertia, no motor): M's second row is zero at every q."""
+    arm = rrr_sym.load("planar2r")
+    return arm, arm.with_params(m2=0, I2xx=0, I2yy=0, I2zz=0, Jm2=0, payload=0)
+
+
+@pytest.mark.parametrize("backend", ["compiled", "python"])
+def test_a_singular_plant_is_refused_before_the_run(singular, backend):
+    arm, bad = singular
+    move = Quintic(np.zeros(2), [10.0, 10.0], 1.0)
+    with pytest.raises(rrr_sym.SingularMassMatrix, match=r"plant: the mass matrix M of 'planar2r' is singular or "
+                                                         r"not positive definite at the initial state, q = \[0.0, "
+                                                         r"0.0\] \(joint 2 with a zero diagonal entry\)"):
+        simulate(bad, move, backend=backend)
+    # computed torque multiplies by the controller's M: a singular one is refused too (PD + gravity does not use it)
+    with pytest.raises(rrr_sym.SingularMassMatrix, match="controller_model: the mass matrix M"):
+        simulate(arm, move, "ctc", controller_model=bad, duration=0.05, backend=backend)
+    simulate(arm, move, "pdg", controller_model=bad, duration=0.05, backend=backend)
+
+
+def test_a_run_many_scenario_with_a_singular_plant_is_named(singular):
+    arm, bad = singular
+    loop = ClosedLoop(arm, arm, Quintic(np.zeros(2), [1.0, 1.0], 1.0), "pdg", 0.05, fold="controller")
+    with pytest.raises(rrr_sym.SingularMassMatrix, match="plant: the mass matrix M"):
+        loop.run(Gains.for_joints(2, 100.0, 10.0), p_plant=bad.params)
+
+
+def test_a_non_finite_state_where_m_is_singular_says_so(singular):
+    """Divergence to NaN checks M at the last finite state rather than blaming the step."""
+    from rrr_sym.simulate import _check_divergence
+
+    arm, bad = singular
+    nan_state = np.array([[np.nan, 0.0]])
+    with pytest.raises(rrr_sym.SingularMassMatrix, match=r"the simulation became non-finite at t = 0.25 s; at the "
+                                                         r"last finite state kept, q = \[0.1, 0.2\]"):
+        _check_divergence(np.array([0.25]), nan_state, nan_state, plant=bad, p_plant=bad.params, last_q=[0.1, 0.2])
+    with pytest.raises(SimulationDiverged, match=r"not finite\); try a smaller step \(dt\)"):
+        _check_divergence(np.array([0.25]), nan_state, nan_state, plant=arm, p_plant=arm.params, last_q=[0.1, 0.2])
+
+
+@pytest.mark.parametrize("trajectory, message", [
+    ("quintic", r"trajectory: expected a trajectory of rrr_sym.trajectory for 3 joints \(with evaluate, casadi and "
+                r"duration\), got 'quintic' \(no evaluate, casadi, duration\)"),
+    (Quintic(np.zeros(2), np.ones(2), 1.0), "trajectory: expected a trajectory for the model's 3 joints, got one for 2"),
+])
+def test_trajectory_is_checked_at_the_door(model, trajectory, message):
+    with pytest.raises(ValueError, match=message):
+        simulate(model, trajectory, "ctc")
+    with pytest.raises(ValueError, match=message):
+        ClosedLoop(model, model, trajectory)
+
+
+def test_models_are_checked_at_the_door(model, move):
+    with pytest.raises(ValueError, match="model: expected a rrr_sym.Model \\(rrr_sym.load\\), got 'rrr'"):
+        simulate("rrr", move)
+    with pytest.raises(ValueError, match="controller_model: expected a rrr_sym.Model"):
+        ClosedLoop(model, 3, move)
+    with pytest.raises(ValueError, match="plant: expected a model of 'rrr' \\(3 joints\\), got 'planar2r'"):
+        simulate(model, move, plant=rrr_sym.load("planar2r"))

@@ -51,17 +51,26 @@ from scipy.integrate import solve_ivp
 from . import _native
 from ._files import json_safe, write_text_atomically
 from ._fold import folded_functions
-from ._inputs import choice, integer, number, states, vector
+from ._inputs import choice, describe, integer, number, states, vector
 from .control import CONTROLLERS, Gains, control_law, controller_terms
+from .model import Model, SingularMassMatrix
 
-__all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "simulate", "estimate_memory",
-           "DIVERGENCE_BOUND", "OUTPUTS", "main"]
+__all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "simulate", "estimate_memory", "memory_limit",
+           "DIVERGENCE_BOUND", "OUTPUTS", "METRIC_OUTPUTS", "SETTLING_TOLERANCE", "main"]
 
 #: A joint position beyond this (rad or m), or velocity beyond this (rad/s or m/s), means divergence.
 DIVERGENCE_BOUND = 1.0e3
 
 #: The named per-sample outputs of `ClosedLoop.function`, each n x (number of kept samples).
 OUTPUTS = ("q", "qd", "z", "tau", "qdd", "tau_demand", "tau_feedforward")
+
+#: The metrics accumulated over every controller step (kept or not), each of n values per joint:
+#: max |e|, sum of e^2, peak |tau|, steps whose demand exceeded tau_max, the last step with
+#: |e| > `SETTLING_TOLERANCE` (-1 if none), sum of |tau qd|; e = q_des - q at the step.
+METRIC_OUTPUTS = ("max_error", "sum_error2", "peak_tau", "steps_over_limit", "last_unsettled_step", "energy_sum")
+
+#: The band of `SimulationResult.settling_time` (rad or m) the loops accumulate against.
+SETTLING_TOLERANCE = 1e-3
 
 #: Nested loops of the compiled closed loop call at most this many copies of the level below.
 REPEAT_BASE = 10
@@ -107,9 +116,12 @@ class SimulationResult:
     """The sampled closed-loop response, one row per kept controller sample.
 
     Every sample ``t_k = k Ts``, k = 0..K, is kept by default; a loop with
-    ``record_every = R`` keeps k = 0, R, 2R, ... (``ceil((K + 1) / R)`` rows,
-    M below), and the metrics are then computed on the kept samples (the
-    rectangle rule of `energy` and `time_over_limit` uses their spacing ``R Ts``).
+    ``record_every = R`` keeps k = 0, R, 2R, ... below K and always the last
+    step K (``ceil(K / R) + 1`` rows, M below).  The metrics (`rms_error`,
+    `max_error`, `peak_tau`, `time_over_limit`, `settling_time`, `energy`)
+    are of every controller step whatever R: the loops accumulate them step
+    by step (``accumulated``); a result with R > 1 and without them refuses
+    to compute them from its rows.
 
     Attributes
     ----------
@@ -132,6 +144,11 @@ class SimulationResult:
         The band of `settling_time` (rad or m).
     info : dict
         What was run: controller, gains, rates, robot, ``record_every``, ``joint_types``.
+    accumulated : dict or None
+        The metrics' sums over every step: the arrays of `METRIC_OUTPUTS`
+        (shape (n,)), ``steps`` (K + 1), ``Ts`` (s) and the
+        ``settling_tolerance`` they were counted against; None to compute
+        the metrics from the rows (a result of every step).
     """
 
     t: np.ndarray
@@ -145,8 +162,27 @@ class SimulationResult:
     qdd_des: np.ndarray
     tau_max: np.ndarray
     tau_feedforward: np.ndarray = None
-    settling_tolerance: float = 1e-3
+    settling_tolerance: float = SETTLING_TOLERANCE
     info: dict = field(default_factory=dict)
+    accumulated: dict = None
+
+    def _of_every_step(self, key):
+        """An accumulated metric of every step (see `accumulated`), or None to compute it from the rows.
+
+        Rows that are not every step (``record_every`` > 1) cannot give the
+        metrics, so without ``accumulated`` they are refused, not computed.
+        """
+        acc = self.accumulated
+        # the settling step was counted against one tolerance: another one needs the rows
+        if acc is not None and (key != "last_unsettled_step"
+                                or float(self.settling_tolerance) == acc["settling_tolerance"]):
+            return acc[key]
+        if int(self.info.get("record_every", 1)) > 1:
+            why = ("the metrics accumulated by the loop are for settling_tolerance = "
+                   f"{acc['settling_tolerance']:g}" if acc is not None else "the loop's accumulated metrics are missing")
+            raise ValueError(f"record_every = {self.info['record_every']}: the rows kept are not every step and "
+                             f"{why}, so this metric cannot be computed from them; run with record_every = 1")
+        return None
 
     @property
     def error(self) -> np.ndarray:
@@ -160,28 +196,44 @@ class SimulationResult:
 
     @property
     def rms_error(self) -> np.ndarray:
+        """RMS of the tracking error over every controller step, per joint."""
+        total = self._of_every_step("sum_error2")
+        if total is not None:
+            return np.sqrt(total / self._of_every_step("steps"))
         return np.sqrt(np.mean(self.error**2, axis=0))
 
     @property
     def max_error(self) -> np.ndarray:
-        return np.abs(self.error).max(axis=0)
+        """Largest ``|error|`` over every controller step, per joint."""
+        value = self._of_every_step("max_error")
+        return value.copy() if value is not None else np.abs(self.error).max(axis=0)
 
     @property
     def final_error(self) -> np.ndarray:
+        """The error at the last step (the last row is always the last step)."""
         return self.error[-1].copy()
 
     @property
     def peak_tau(self) -> np.ndarray:
-        return np.abs(self.tau).max(axis=0)
+        """Largest ``|tau|`` applied over every controller step, per joint."""
+        value = self._of_every_step("peak_tau")
+        return value.copy() if value is not None else np.abs(self.tau).max(axis=0)
 
     @property
     def time_over_limit(self) -> np.ndarray:
-        """Time (s) each joint's demanded torque exceeded its limit (and was saturated), over the kept samples."""
+        """Time (s) each joint's demanded torque exceeded its limit (and was saturated)."""
+        count = self._of_every_step("steps_over_limit")
+        if count is not None:
+            return count * self._of_every_step("Ts")
         return (np.abs(self.tau_demand) > self.tau_max).sum(axis=0) * self.dt
 
     @property
     def settling_time(self) -> np.ndarray:
         """First time after which ``|error|`` stays within ``settling_tolerance`` (rad or m); nan if never."""
+        last = self._of_every_step("last_unsettled_step")
+        if last is not None:
+            steps, Ts = self._of_every_step("steps"), self._of_every_step("Ts")
+            return np.where(last < 0, 0.0, np.where(last + 1 < steps, (last + 1) * Ts, np.nan))
         inside = np.abs(self.error) <= self.settling_tolerance
         out = np.full(self.error.shape[1], np.nan)
         for j in range(out.size):
@@ -194,7 +246,10 @@ class SimulationResult:
 
     @property
     def energy(self) -> float:
-        """Actuator energy ``integral of sum_i |tau_i qd_i| dt`` (J), by the rectangle rule over the kept samples."""
+        """Actuator energy ``integral of sum_i |tau_i qd_i| dt`` (J), by the rectangle rule over every step."""
+        total = self._of_every_step("energy_sum")
+        if total is not None:
+            return float(np.sum(total) * self._of_every_step("Ts"))
         return float(np.sum(np.abs(self.tau * self.qd)) * self.dt)
 
     def metrics(self) -> dict:
@@ -320,8 +375,42 @@ def _periods(duration, control_rate, dt):
 
 
 def _kept(K: int, record_every: int) -> int:
-    """How many of the samples k = 0..K ``record_every`` keeps."""
-    return -(-(K + 1) // record_every)
+    """How many of the samples k = 0..K ``record_every`` keeps (k = 0, R, 2R, ... below K, and K)."""
+    return -(-K // record_every) + 1
+
+
+def _kept_steps(K: int, record_every: int) -> np.ndarray:
+    """The controller steps k of the kept samples, in order (see `_kept`)."""
+    return np.append(np.arange(0, K, record_every), K)
+
+
+def _state_size(n: int) -> int:
+    """Length of the compiled loop's state ``(q, qd, z, k, diverged_step, diverged_state, metrics)``."""
+    return 5 * n + 2 + len(METRIC_OUTPUTS) * n
+
+
+def _metrics_start(n: int) -> np.ndarray:
+    """The accumulators of `METRIC_OUTPUTS` before the first step."""
+    start = np.zeros((len(METRIC_OUTPUTS), n))
+    start[METRIC_OUTPUTS.index("last_unsettled_step")] = -1
+    return start.ravel()
+
+
+class _Metrics:
+    """`METRIC_OUTPUTS` accumulated step by step in NumPy (the Python loop's copy of the compiled loop's)."""
+
+    def __init__(self, n, tau_max):
+        self.values = dict(zip(METRIC_OUTPUTS, _metrics_start(n).reshape(len(METRIC_OUTPUTS), n).copy()))
+        self.tau_max = tau_max
+
+    def add(self, k, e, tau, demand, qd):
+        v = self.values
+        v["max_error"] = np.fmax(v["max_error"], np.abs(e))
+        v["sum_error2"] = v["sum_error2"] + e**2
+        v["peak_tau"] = np.fmax(v["peak_tau"], np.abs(tau))
+        v["steps_over_limit"] = v["steps_over_limit"] + (np.abs(demand) > self.tau_max)
+        v["last_unsettled_step"] = np.where(np.abs(e) <= SETTLING_TOLERANCE, v["last_unsettled_step"], k)
+        v["energy_sum"] = v["energy_sum"] + np.abs(tau * qd)
 
 
 def estimate_memory(n, duration, control_rate, record_every=1, *, noise=True) -> int:
@@ -439,12 +528,16 @@ class ClosedLoop:
         recompiling; with ``"controller"`` only the controller's are folded
         (plant variants, one controller).
     record_every : int
-        Keep every this many samples (k = 0, R, 2R, ...): the results have
-        ``ceil((K + 1) / R)`` rows.  Divergence is still detected at every sample.
+        Keep every this many samples (k = 0, R, 2R, ... and the last, K):
+        the results have ``ceil(K / R) + 1`` rows.  Divergence is still
+        detected, and the metrics accumulated, at every sample.
     noise : bool
         Take measurement noise as an input (`run`'s ``noise``); ``False``
         builds the loop without it, which then holds nothing per period
         (a long run needs memory for its kept rows only).
+    max_memory : float, optional
+        Refuse (ValueError, before building) a run whose `estimate_memory`
+        is more bytes than this; default `memory_limit()`.
 
     Notes
     -----
@@ -462,15 +555,16 @@ class ClosedLoop:
     """
 
     def __init__(self, plant, controller_model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0,
-                 dt=None, limits=True, fold=True, record_every=1, noise=True):
+                 dt=None, limits=True, fold=True, record_every=1, noise=True, max_memory=None):
         controller = choice(controller, CONTROLLERS, "controller")
-        if plant.n != controller_model.n or plant.name != controller_model.name:
-            raise ValueError("the plant and the controller's model must be the same robot")
+        _check_models(plant, controller_model)
+        _check_trajectory(trajectory, plant.n)
         self.Ts, self.substeps, self.K = _periods(duration, control_rate, dt)
         self.record_every = integer(record_every, "record_every", lo=1)
         if not isinstance(noise, (bool, np.bool_)):
             raise ValueError(f"noise: expected True or False, got {noise!r}")
         self.noise = bool(noise)
+        _check_memory(plant.n, duration, control_rate, self.record_every, self.noise, max_memory)
         self.plant, self.controller_model, self.trajectory = plant, controller_model, trajectory
         if not (fold is True or fold is False or (isinstance(fold, str) and fold == "controller")):
             raise ValueError(f"fold must be True, False or 'controller', got {fold!r}")
@@ -486,7 +580,7 @@ class ClosedLoop:
         self.function = self._loop_function()
         self._lib_function = None
         self._vm_reason = None
-        self.t = np.arange(self.rows, dtype=float) * self.record_every * self.Ts
+        self.t = _kept_steps(self.K, self.record_every) * self.Ts
 
     def _parameter_symbols(self):
         """The constant inputs after the gains: their names and sizes, in `function`'s order."""
@@ -501,8 +595,9 @@ class ClosedLoop:
         """One period ``(s, c, noise) -> (s_next, q, qd, z, tau, qdd, tau_demand, tau_feedforward)`` and the
         same without the samples ``(s, c, noise) -> s_next`` (the periods that are not kept)."""
         n, Ts, K = self.n, self.Ts, self.K
-        s = casadi.SX.sym("s", 5 * n + 2)
-        q, qd, z, k, bad_step, bad_state = s[:n], s[n:2 * n], s[2 * n:3 * n], s[3 * n], s[3 * n + 1], s[3 * n + 2:]
+        s = casadi.SX.sym("s", _state_size(n))
+        q, qd, z, k, bad_step = s[:n], s[n:2 * n], s[2 * n:3 * n], s[3 * n], s[3 * n + 1]
+        bad_state, acc = s[3 * n + 2:5 * n + 2], casadi.vertsplit(s[5 * n + 2:], n)
         gains = casadi.SX.sym("gains", 3 * n)
         Kp, Kd, Ki = gains[:n], gains[n:2 * n], gains[2 * n:]
         params = {name: casadi.SX.sym(name, size) for name, size in self._parameter_symbols()}
@@ -544,6 +639,14 @@ class ClosedLoop:
         first = casadi.logic_and(casadi.logic_and(bad_step < 0, inside == 0), k <= K)
         bad_step_next = casadi.if_else(first, k, bad_step)
         bad_state_next = casadi.if_else(first, casadi.vertcat(q, qd), bad_state)
+        # the metrics of every step, kept or not (METRIC_OUTPUTS; the same arithmetic as _Metrics.add)
+        e = ref[0] - q
+        max_e, sum_e2, peak, over, unsettled, energy = acc
+        acc_next = casadi.vertcat(
+            casadi.fmax(max_e, casadi.fabs(e)), sum_e2 + e**2, casadi.fmax(peak, casadi.fabs(tau)),
+            over + (casadi.fabs(demand) > casadi.DM(self.tau_max)),
+            casadi.if_else(casadi.fabs(e) <= SETTLING_TOLERANCE, unsettled, casadi.repmat(k, n, 1)),
+            energy + casadi.fabs(tau * qd))
         h = Ts / self.substeps
         if self.substeps == 1:
             q1, qd1 = rk4_step(fd, q, qd, tau, h)
@@ -560,10 +663,11 @@ class ClosedLoop:
             substeps = _repeat(step, self.substeps, "substeps")
             held_value = tau if self.fold_plant else casadi.vertcat(tau, params["p_plant"])
             # SX cannot call the repeated (MX) function: the period becomes an MX function around it
-            return self._mx_period(ins, in_names, casadi.vertcat(z_next, k + 1, bad_step_next, bad_state_next),
+            return self._mx_period(ins, in_names, casadi.vertcat(z_next, k + 1, bad_step_next, bad_state_next,
+                                                                 acc_next),
                                    casadi.vertcat(q, qd), held_value, substeps,
                                    [q, qd, z, tau, fd(q, qd, tau), demand, feedforward])
-        s_next = casadi.densify(casadi.vertcat(q1, qd1, z_next, k + 1, bad_step_next, bad_state_next))
+        s_next = casadi.densify(casadi.vertcat(q1, qd1, z_next, k + 1, bad_step_next, bad_state_next, acc_next))
         samples = [casadi.densify(v) for v in (q, qd, z, tau, fd(q, qd, tau), demand, feedforward)]
         period = casadi.Function("period", ins, [s_next] + samples, in_names, ["s_next", *OUTPUTS])
         advance = casadi.Function("advance", ins, [s_next], in_names, ["s_next"])
@@ -607,22 +711,29 @@ class ClosedLoop:
         constants = [casadi.MX.sym(name, n) for name in ("Kp", "Kd", "Ki")]
         constants += [casadi.MX.sym(name, size) for name, size in self._parameter_symbols()]
         args += constants
-        s = casadi.vertcat(args[0], args[1], casadi.DM.zeros(n), 0, -1, casadi.DM.zeros(2 * n))
+        s = casadi.vertcat(args[0], args[1], casadi.DM.zeros(n), 0, -1, casadi.DM.zeros(2 * n), _metrics_start(n))
         c = casadi.vertcat(*constants)
-        full, partial = divmod(K + 1, R)
+        # samples 0..K-1 in blocks of R keeping the first of each, then sample K on its own: the last row
+        # is always the last step, whatever R
+        full, partial = divmod(K, R)
         samples = [[] for _ in OUTPUTS]
         runs = [(count, length) for count, length in ((full, R), (1 if partial else 0, partial)) if count]
-        edges = np.cumsum([0] + [count * length for count, length in runs]).tolist()
-        noises = casadi.horzsplit(args[2], edges) if self.noise else [None] * len(runs)
+        edges = np.cumsum([0] + [count * length for count, length in runs] + [1]).tolist()
+        noises = casadi.horzsplit(args[2], edges) if self.noise else [None] * (len(runs) + 1)
         for (count, length), noise in zip(runs, noises):
             blocks = _repeat(self._block(length), count, f"blocks{length}")
             out = blocks(s, c, noise) if self.noise else blocks(s, c)
             s = out[0]
             for i in range(len(OUTPUTS)):
                 samples[i].append(out[1 + i])
+        out = self.period(s, c, noises[-1]) if self.noise else self.period(s, c)
+        s = out[0]
+        for i in range(len(OUTPUTS)):
+            samples[i].append(out[1 + i])
         outputs = [casadi.horzcat(*pieces) for pieces in samples]
-        outputs += [s[3 * n + 1], s[3 * n + 2:]]
-        return casadi.Function("closed_loop", args, outputs, names, [*OUTPUTS, "diverged_step", "diverged_state"])
+        outputs += [s[3 * n + 1], s[3 * n + 2:5 * n + 2]] + casadi.vertsplit(s[5 * n + 2:], n)
+        return casadi.Function("closed_loop", args, outputs, names,
+                               [*OUTPUTS, "diverged_step", "diverged_state", *METRIC_OUTPUTS])
 
     def symbolic(self, q0, qd0, Kp, Kd, Ki, p_plant=None, p_controller=None, noise=None) -> dict:
         """The loop on CasADi expressions (or numbers): a dict of the named outputs of `function`.
@@ -704,6 +815,7 @@ class ClosedLoop:
                 raise ValueError(f"noise: expected shape ({K + 1}, {2 * n}) (a row per controller sample, q then "
                                  f"qd), got shape {w.shape}")
         args = [q0, qd0] + ([w] if self.noise else []) + [gains.Kp, gains.Kd, gains.Ki]
+        values = {}
         for name, value, folded, model in (("p_plant", p_plant, self.fold_plant, self.plant),
                                            ("p_controller", p_controller, self.fold_controller,
                                             self.controller_model)):
@@ -711,8 +823,13 @@ class ClosedLoop:
                 if value is not None:
                     raise ValueError(f"{name} was given, but this loop has those parameters folded in; "
                                      "build it with fold=False (or fold='controller' for p_plant)")
+                values[name] = model.params
             else:
-                args.append(model.params if value is None else vector(value, len(model.params), name))
+                values[name] = model.params if value is None else vector(value, len(model.params), name)
+                args.append(values[name])
+        _check_mass_matrix(self.plant, q0, values["p_plant"], "plant")
+        if self.controller == "ctc":
+            _check_mass_matrix(self.controller_model, q0, values["p_controller"], "controller_model")
         if compiled and self._vm_reason is None:
             try:
                 function = self._compiled()
@@ -723,16 +840,20 @@ class ClosedLoop:
         backend = "compiled" if compiled and self._vm_reason is None else "casadi"
         if backend == "compiled":
             outputs = [np.empty((self.rows, n)) for _ in OUTPUTS] + [np.empty(1), np.empty(2 * n)]
+            outputs += [np.empty(n) for _ in METRIC_OUTPUTS]
             function(*[np.ascontiguousarray(a, dtype=float) for a in args], *outputs)  # it checks every size
         else:
             # the same function in CasADi's virtual machine: columns are samples there, rows here
             outputs = [np.array(v).T for v in self.function(*[a.T if a is w else a for a in args])]
-            outputs[-2:] = [outputs[-2].ravel(), outputs[-1].ravel()]
-        named = dict(zip(OUTPUTS, outputs))
-        step = int(outputs[-2][0])
+            outputs[len(OUTPUTS):] = [v.ravel() for v in outputs[len(OUTPUTS):]]
+        named = dict(zip(OUTPUTS + ("diverged_step", "diverged_state") + METRIC_OUTPUTS, outputs))
+        step = int(named["diverged_step"][0])
         if step >= 0:
-            state = outputs[-1]
-            _check_divergence(np.array([step * self.Ts]), state[None, :n], state[None, n:], first_step=step)
+            state = named["diverged_state"]
+            before = np.flatnonzero(self.t < step * self.Ts - 0.5 * self.Ts)
+            last = named["q"][before[-1]] if before.size else q0
+            _check_divergence(np.array([step * self.Ts]), state[None, :n], state[None, n:], first_step=step,
+                              plant=self.plant, p_plant=values["p_plant"], last_q=last)
         return self._result(named, gains, backend)
 
     def run_many(self, gains: Gains, p_plants, reduce=None, threads: int = 2, diverged: str = "raise") -> list:
@@ -787,6 +908,7 @@ class ClosedLoop:
             t=self.t, q=named["q"], qd=named["qd"], qdd=named["qdd"], tau=named["tau"],
             tau_demand=named["tau_demand"], q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, tau_max=self.tau_max,
             tau_feedforward=named["tau_feedforward"],
+            accumulated=_accumulated({key: named[key] for key in METRIC_OUTPUTS}, self.K, self.Ts),
             info={"controller": self.controller, "Kp": gains.Kp.tolist(), "Kd": gains.Kd.tolist(),
                   "Ki": gains.Ki.tolist(), "control_rate": 1.0 / self.Ts, "dt": self.Ts / self.substeps,
                   "robot": self.plant.name, "record_every": self.record_every,
@@ -795,27 +917,126 @@ class ClosedLoop:
         )
 
 
+def _accumulated(values: dict, K: int, Ts: float) -> dict:
+    """``SimulationResult.accumulated`` from the loop's `METRIC_OUTPUTS`."""
+    out = {key: np.asarray(values[key], dtype=float).ravel().copy() for key in METRIC_OUTPUTS}
+    out.update(steps=K + 1, Ts=float(Ts), settling_tolerance=SETTLING_TOLERANCE)
+    return out
+
+
 def _joint_types(model) -> list:
     """``"revolute"``/``"prismatic"`` per joint, from the model's manifest (revolute if it does not say)."""
     joints = getattr(model, "manifest", {}).get("joints", [])
     return [str(j.get("type", "revolute")) for j in joints] if len(joints) == model.n else ["revolute"] * model.n
 
 
-def _check_divergence(t, q, qd, first_step: int = 0):
-    """Raise `SimulationDiverged` at the first bad sample; rows of q, qd are steps from ``first_step``."""
+def _check_divergence(t, q, qd, first_step: int = 0, plant=None, p_plant=None, last_q=None):
+    """Raise `SimulationDiverged` at the first bad sample; rows of q, qd are steps from ``first_step``.
+
+    A state that is not finite may come from a mass matrix that is singular
+    rather than from a step too large: with ``plant`` (and its ``p_plant``),
+    M is checked at ``last_q``, the last finite state seen, and
+    `SingularMassMatrix` is raised if it is singular there.
+    """
     bad = ~np.isfinite(q) | ~np.isfinite(qd) | (np.abs(q) > DIVERGENCE_BOUND) | (np.abs(qd) > DIVERGENCE_BOUND)
     if bad.any():
         step, joint = np.argwhere(bad)[0]
         value = q[step, joint] if not np.isfinite(q[step, joint]) or abs(q[step, joint]) > DIVERGENCE_BOUND \
             else qd[step, joint]
         what = "not finite" if not np.isfinite(value) else f"|state| = {abs(value):.3g} > {DIVERGENCE_BOUND:g}"
+        if not np.isfinite(value) and plant is not None and last_q is not None:
+            _check_mass_matrix(plant, last_q, p_plant, "plant",
+                               f"the simulation became non-finite at t = {float(t[step]):.4g} s; at the last "
+                               "finite state kept")
         raise SimulationDiverged(float(t[step]), int(step) + first_step, int(joint), what)
+
+
+def _check_mass_matrix(model, q, p, what: str, where: str = "at the initial state") -> None:
+    """Raise `SingularMassMatrix` if ``what``'s M(q) (parameters ``p``) is singular or not positive definite."""
+    q = np.asarray(q, dtype=float)
+    if not np.isfinite(q).all():
+        return
+    M = np.array(model.casadi("mass_matrix")(q, p))
+    M = (M + M.T) / 2
+    eig = np.linalg.eigvalsh(M) if np.isfinite(M).all() else np.array([np.nan])
+    scale = float(np.abs(eig).max()) if np.isfinite(eig).all() else 1.0
+    if eig.min() > 1e-9 * max(1.0, scale):
+        return
+    zero = [j + 1 for j in range(model.n) if not abs(M[j, j]) > 1e-12 * max(1.0, scale)]
+    detail = f"joint{'s' if len(zero) > 1 else ''} {', '.join(map(str, zero))} with a zero diagonal entry" if zero \
+        else f"smallest eigenvalue {eig.min():.3g}"
+    raise SingularMassMatrix(
+        f"{what}: the mass matrix M of {model.name!r} is singular or not positive definite {where}, "
+        f"q = {np.round(q, 6).tolist()} ({detail}), so M qdd = tau - h has no unique solution and the "
+        "loop cannot be simulated; check the masses and inertias (with_params, the robot file)")
+
+
+def _check_models(plant, controller_model) -> None:
+    """The plant and the controller's model: `Model`s of one robot."""
+    for name, value in (("plant", plant), ("controller_model", controller_model)):
+        if not isinstance(value, Model):
+            raise ValueError(f"{name}: expected a rrr_sym.Model (rrr_sym.load), got {describe(value)}")
+    if plant.n != controller_model.n or plant.name != controller_model.name:
+        raise ValueError(f"controller_model: expected a model of the plant's robot {plant.name!r} "
+                         f"({plant.n} joints), got {controller_model.name!r} ({controller_model.n} joints)")
+
+
+def _check_trajectory(trajectory, n: int) -> None:
+    """A trajectory of `rrr_sym.trajectory` (``evaluate``, ``casadi``, ``duration``) for n joints."""
+    missing = [a for a in ("evaluate", "casadi") if not callable(getattr(trajectory, a, None))]
+    missing += [] if hasattr(trajectory, "duration") else ["duration"]
+    if missing:
+        raise ValueError(f"trajectory: expected a trajectory of rrr_sym.trajectory for {n} joints (with evaluate, "
+                         f"casadi and duration), got {describe(trajectory)} (no {', '.join(missing)})")
+    size = getattr(trajectory, "n", None)
+    if size is None:
+        size = np.size(trajectory.evaluate(0.0)[0])
+    if size != n:
+        raise ValueError(f"trajectory: expected a trajectory for the model's {n} joints, got one for {size}")
+
+
+def memory_limit() -> int:
+    """The default ``max_memory`` (bytes): 2 GiB or half the machine's memory, whichever is smaller."""
+    limit = 2 << 30
+    try:
+        limit = min(limit, os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2)
+    except (ValueError, OSError, AttributeError):
+        pass
+    return limit
+
+
+def _check_memory(n, duration, control_rate, record_every, noise, max_memory) -> None:
+    """Refuse a run whose `estimate_memory` exceeds ``max_memory`` (bytes; None: `memory_limit`)."""
+    limit = memory_limit() if max_memory is None else number(max_memory, "max_memory", lo=0, lo_open=True,
+                                                              unit="bytes")
+    need = estimate_memory(n, duration, control_rate, record_every, noise=noise)
+    if need <= limit:
+        return
+    _, _, K = _periods(duration, control_rate, None)
+    ways = []
+    if estimate_memory(n, duration, control_rate, K + 1, noise=noise) <= limit:
+        lo, hi = record_every, K + 1  # the smallest record_every that fits: need falls as it grows
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            lo, hi = (lo, mid) if estimate_memory(n, duration, control_rate, mid, noise=noise) <= limit else (mid, hi)
+        ways.append(f"keep fewer samples with record_every >= {hi}")
+    ways += ["use a shorter duration or a lower control_rate", "raise max_memory"]
+    raise ValueError(f"duration: the run of {K + 1:.4g} controller samples would hold about {_size(need)} "
+                     f"(estimate_memory), more than max_memory = {_size(limit)}; " + ", or ".join(ways))
+
+
+def _size(count: float) -> str:
+    """Bytes for a message: ``1.5 GiB``, ``12 MiB``, ``800 bytes``."""
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if count >= scale:
+            return f"{count / scale:.3g} {unit}"
+    return f"{count:.0f} bytes"
 
 
 def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, duration=None,
              control_rate=1000.0, dt=None, plant=None, controller_model=None, limits=True,
              noise_std=(0.0, 0.0), seed=0, q0=None, qd0=None, integrator="rk4", backend="compiled",
-             record_every=1):
+             record_every=1, max_memory=None):
     """Simulate the closed loop and return a `SimulationResult`.
 
     Parameters
@@ -851,11 +1072,32 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     backend : {"compiled", "casadi", "python"}
         Compiled C closed loop, the same graph in CasADi's virtual machine, or a Python loop.
     record_every : int
-        Keep every this many samples (see `SimulationResult`; the metrics are of the kept samples).
+        Keep every this many samples, and the last (see `SimulationResult`;
+        the metrics are of every step all the same).
+    max_memory : float, optional
+        Refuse (ValueError, before any work) a run whose `estimate_memory`
+        is more bytes than this; default `memory_limit()` (2 GiB or half the
+        machine's memory).
+
+    Raises
+    ------
+    SingularMassMatrix
+        The plant's M (or, for ``"ctc"``, the controller model's) is singular
+        at the initial state, or at the last finite state of a run that
+        became non-finite.
+    SimulationDiverged
+        The state became non-finite or left `DIVERGENCE_BOUND`.
     """
-    plant = plant or model
-    controller_model = controller_model or model
+    if not isinstance(model, Model):
+        raise ValueError(f"model: expected a rrr_sym.Model (rrr_sym.load), got {describe(model)}")
+    plant = model if plant is None else plant
+    controller_model = model if controller_model is None else controller_model
+    if not isinstance(plant, Model) or plant.name != model.name or plant.n != model.n:
+        got = f"{plant.name!r} ({plant.n} joints)" if isinstance(plant, Model) else describe(plant)
+        raise ValueError(f"plant: expected a model of {model.name!r} ({model.n} joints), got {got}")
+    _check_models(plant, controller_model)
     n = model.n
+    _check_trajectory(trajectory, n)
     if not callable(controller):
         controller = choice(controller, CONTROLLERS, "controller")
     backend = choice(backend, ("compiled", "casadi", "python"), "backend")
@@ -870,6 +1112,7 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     seed = integer(seed, "seed", lo=0)
     q0 = None if q0 is None else vector(q0, n, "q0")
     qd0 = None if qd0 is None else vector(qd0, n, "qd0")
+    _check_memory(n, duration, control_rate, record_every, bool(sigma_q or sigma_qd), max_memory)
     noise = None
     if sigma_q or sigma_qd:
         rng = np.random.default_rng(seed)
@@ -878,7 +1121,7 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
         return _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits,
                             noise, q0, qd0, integrator, record_every)
     loop = ClosedLoop(plant, controller_model, trajectory, controller, duration, control_rate, dt, limits,
-                      record_every=record_every, noise=noise is not None)
+                      record_every=record_every, noise=noise is not None, max_memory=max_memory)
     return loop.run(gains, q0, qd0, noise, compiled=backend == "compiled")
 
 
@@ -889,11 +1132,17 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
     tau_max = plant.tau_max if limits else np.full(n, np.inf)
     rows = _kept(K, record_every)
     t_all = np.arange(K + 1) * Ts
-    t = np.arange(rows, dtype=float) * record_every * Ts
+    kept = _kept_steps(K, record_every)
+    t = kept * Ts
     references = trajectory.evaluate(t_all)
     q = np.array(references[0][0] if q0 is None else q0, dtype=float)
     qd = np.array(references[1][0] if qd0 is None else qd0, dtype=float)
+    _check_mass_matrix(plant, q, plant.params, "plant")
+    if isinstance(controller, str) and controller == "ctc":
+        _check_mass_matrix(controller_model, q, controller_model.params, "controller_model")
     z = np.zeros(n)
+    metrics = _Metrics(n, tau_max)
+    last_q = q
     if isinstance(controller, str):
         qs, qds, zs = (casadi.SX.sym(s, n) for s in ("q", "qd", "z"))
         refs = [casadi.SX.sym(s, n) for s in ("q_d", "qd_d", "qdd_d")]
@@ -913,16 +1162,20 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
     out = {key: np.zeros((rows, n)) for key in ("q", "qd", "qdd", "tau", "demand", "ff")}
     h = Ts / substeps
     fd = plant.forward_dynamics
+    row = 0
     for k in range(K + 1):
-        _check_divergence(t_all[k:k + 1], q[None], qd[None], first_step=k)
+        _check_divergence(t_all[k:k + 1], q[None], qd[None], first_step=k, plant=plant, p_plant=plant.params,
+                          last_q=last_q)
+        last_q = q
         ref = [r[k] for r in references]
         qm, qdm = (q, qd) if noise is None else (q + noise[k, :n], qd + noise[k, n:])
         demand, ff = demand_of(k, qm, qdm, ref)
         tau = np.clip(demand, -tau_max, tau_max)
-        if k % record_every == 0:
-            row = k // record_every
+        metrics.add(k, ref[0] - q, tau, demand, qd)
+        if k == kept[row]:
             out["q"][row], out["qd"][row], out["tau"][row], out["demand"][row] = q, qd, tau, demand
             out["ff"][row], out["qdd"][row] = ff, fd(q, qd, tau)
+            row += 1
         if isinstance(controller, str) and controller == "pid":
             e = ref[0] - qm
             z = z + Ts * e * ((demand == tau) | (np.sign(e) != np.sign(demand)))
@@ -935,10 +1188,11 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
             sol = solve_ivp(lambda _, y: np.concatenate([y[n:], fd(y[:n], y[n:], tau)]), (0.0, Ts),
                             np.concatenate([q, qd]), method="DOP853", rtol=1e-10, atol=1e-12)
             q, qd = sol.y[:n, -1], sol.y[n:, -1]
-    q_des, qd_des, qdd_des = (r[::record_every] for r in references)
+    q_des, qd_des, qdd_des = (r[kept] for r in references)
     return SimulationResult(
         t=t, q=out["q"], qd=out["qd"], qdd=out["qdd"], tau=out["tau"], tau_demand=out["demand"],
         q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, tau_max=tau_max, tau_feedforward=out["ff"],
+        accumulated=_accumulated(metrics.values, K, Ts),
         info={"controller": controller if isinstance(controller, str) else "custom", "Kp": gains.Kp.tolist(),
               "Kd": gains.Kd.tolist(), "Ki": gains.Ki.tolist(), "control_rate": 1.0 / Ts, "dt": h,
               "robot": plant.name, "integrator": integrator, "record_every": record_every,
