@@ -219,6 +219,9 @@ def test_function_has_named_inputs_and_outputs(model, move):
     f = loop.function
     assert f.name_in() == ["q0", "qd0", "noise", "Kp", "Kd", "Ki", "p_plant"]
     assert f.name_out() == [*OUTPUTS, "diverged_step", "diverged_state", *METRIC_OUTPUTS]
+    # keeping every sample, the metrics come from the samples: the loop does not accumulate them
+    every = ClosedLoop(model, model, move, "ctc", 0.05, RATE, fold="controller")
+    assert every.function.name_out() == [*OUTPUTS, "diverged_step", "diverged_state"]
     assert all(f.size_out(i) == (3, 11) for i in range(len(OUTPUTS)))
     q0, qd0, _ = move.evaluate(0.0)
     out = loop.symbolic(q0, qd0, GAINS.Kp, GAINS.Kd, GAINS.Ki, p_plant=model.params)
@@ -243,8 +246,10 @@ def test_no_compiler_runs_in_the_virtual_machine_with_one_warning(model, move, f
     compiled = full.run(GAINS)
     monkeypatch.setenv("CC", "/bin/false")
     monkeypatch.setenv("RRR_SYM_CACHE", str(tmp_path))
+    monkeypatch.setattr(rrr_sym._native, "_warned", set())  # a fresh process, as far as warnings go
     loop = ClosedLoop(model.with_params(payload=0.4), model, move, "pid", DURATION, RATE)
-    with pytest.warns(RuntimeWarning, match="running the closed loop in CasADi's virtual machine, slower: "):
+    with pytest.warns(RuntimeWarning, match=r"no working C compiler \(compiling rrr-loop failed.*running on "
+                                            "CasADi's virtual machine, slower; the same numbers"):
         vm = loop.run(GAINS)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -254,9 +259,10 @@ def test_no_compiler_runs_in_the_virtual_machine_with_one_warning(model, move, f
     for key in ("q", "qd", "tau", "tau_demand", "qdd"):
         assert np.abs(getattr(vm, key) - getattr(compiled, key)).max() < 1e-12, key
     assert np.array_equal(again.q, vm.q)
-    with pytest.warns(RuntimeWarning, match="virtual machine"):
+    with warnings.catch_warnings():  # one warning per process and compiler, however many loops fall back
+        warnings.simplefilter("error")
         short = simulate(model, move, duration=0.05)
-    assert len(short.t) == 51
+    assert len(short.t) == 51 and short.info["backend"] == "casadi"
 
 
 # -- 5. one vocabulary, inputs checked at the door ----------------------------------------------------

@@ -40,7 +40,6 @@ import hashlib
 import os
 import pathlib
 import tempfile
-import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -384,9 +383,9 @@ def _kept_steps(K: int, record_every: int) -> np.ndarray:
     return np.append(np.arange(0, K, record_every), K)
 
 
-def _state_size(n: int) -> int:
-    """Length of the compiled loop's state ``(q, qd, z, k, diverged_step, diverged_state, metrics)``."""
-    return 5 * n + 2 + len(METRIC_OUTPUTS) * n
+def _state_size(n: int, accumulate: bool) -> int:
+    """Length of the compiled loop's state ``(q, qd, z, k, diverged_step, diverged_state[, metrics])``."""
+    return 5 * n + 2 + (len(METRIC_OUTPUTS) * n if accumulate else 0)
 
 
 def _metrics_start(n: int) -> np.ndarray:
@@ -576,10 +575,14 @@ class ClosedLoop:
         self.n = n = plant.n
         self.tau_max = plant.tau_max.copy() if limits else np.full(n, np.inf)
         self.rows = _kept(self.K, self.record_every)
+        # keeping every sample, the metrics come from the samples themselves: the loop accumulates them only
+        # when it drops samples, so the common case pays nothing for them
+        self.metric_outputs = METRIC_OUTPUTS if self.record_every > 1 else ()
         self.period, self.advance = self._period_functions()
         self.function = self._loop_function()
         self._lib_function = None
         self._vm_reason = None
+        self._checked = set()  # (model, q0, p) whose mass matrix _check_mass_matrices found regular
         self.t = _kept_steps(self.K, self.record_every) * self.Ts
 
     def _parameter_symbols(self):
@@ -595,9 +598,10 @@ class ClosedLoop:
         """One period ``(s, c, noise) -> (s_next, q, qd, z, tau, qdd, tau_demand, tau_feedforward)`` and the
         same without the samples ``(s, c, noise) -> s_next`` (the periods that are not kept)."""
         n, Ts, K = self.n, self.Ts, self.K
-        s = casadi.SX.sym("s", _state_size(n))
+        accumulate = bool(self.metric_outputs)
+        s = casadi.SX.sym("s", _state_size(n, accumulate))
         q, qd, z, k, bad_step = s[:n], s[n:2 * n], s[2 * n:3 * n], s[3 * n], s[3 * n + 1]
-        bad_state, acc = s[3 * n + 2:5 * n + 2], casadi.vertsplit(s[5 * n + 2:], n)
+        bad_state = s[3 * n + 2:5 * n + 2]
         gains = casadi.SX.sym("gains", 3 * n)
         Kp, Kd, Ki = gains[:n], gains[n:2 * n], gains[2 * n:]
         params = {name: casadi.SX.sym(name, size) for name, size in self._parameter_symbols()}
@@ -640,13 +644,15 @@ class ClosedLoop:
         bad_step_next = casadi.if_else(first, k, bad_step)
         bad_state_next = casadi.if_else(first, casadi.vertcat(q, qd), bad_state)
         # the metrics of every step, kept or not (METRIC_OUTPUTS; the same arithmetic as _Metrics.add)
-        e = ref[0] - q
-        max_e, sum_e2, peak, over, unsettled, energy = acc
-        acc_next = casadi.vertcat(
-            casadi.fmax(max_e, casadi.fabs(e)), sum_e2 + e**2, casadi.fmax(peak, casadi.fabs(tau)),
-            over + (casadi.fabs(demand) > casadi.DM(self.tau_max)),
-            casadi.if_else(casadi.fabs(e) <= SETTLING_TOLERANCE, unsettled, casadi.repmat(k, n, 1)),
-            energy + casadi.fabs(tau * qd))
+        acc_next = casadi.SX(0, 1)
+        if accumulate:
+            e = ref[0] - q
+            max_e, sum_e2, peak, over, unsettled, energy = casadi.vertsplit(s[5 * n + 2:], n)
+            acc_next = casadi.vertcat(
+                casadi.fmax(max_e, casadi.fabs(e)), sum_e2 + e**2, casadi.fmax(peak, casadi.fabs(tau)),
+                over + (casadi.fabs(demand) > casadi.DM(self.tau_max)),
+                casadi.if_else(casadi.fabs(e) <= SETTLING_TOLERANCE, unsettled, casadi.repmat(k, n, 1)),
+                energy + casadi.fabs(tau * qd))
         h = Ts / self.substeps
         if self.substeps == 1:
             q1, qd1 = rk4_step(fd, q, qd, tau, h)
@@ -711,7 +717,8 @@ class ClosedLoop:
         constants = [casadi.MX.sym(name, n) for name in ("Kp", "Kd", "Ki")]
         constants += [casadi.MX.sym(name, size) for name, size in self._parameter_symbols()]
         args += constants
-        s = casadi.vertcat(args[0], args[1], casadi.DM.zeros(n), 0, -1, casadi.DM.zeros(2 * n), _metrics_start(n))
+        start = _metrics_start(n) if self.metric_outputs else casadi.DM(0, 1)
+        s = casadi.vertcat(args[0], args[1], casadi.DM.zeros(n), 0, -1, casadi.DM.zeros(2 * n), start)
         c = casadi.vertcat(*constants)
         # samples 0..K-1 in blocks of R keeping the first of each, then sample K on its own: the last row
         # is always the last step, whatever R
@@ -731,9 +738,10 @@ class ClosedLoop:
         for i in range(len(OUTPUTS)):
             samples[i].append(out[1 + i])
         outputs = [casadi.horzcat(*pieces) for pieces in samples]
-        outputs += [s[3 * n + 1], s[3 * n + 2:5 * n + 2]] + casadi.vertsplit(s[5 * n + 2:], n)
+        outputs += [s[3 * n + 1], s[3 * n + 2:5 * n + 2]]
+        outputs += casadi.vertsplit(s[5 * n + 2:], n) if self.metric_outputs else []
         return casadi.Function("closed_loop", args, outputs, names,
-                               [*OUTPUTS, "diverged_step", "diverged_state", *METRIC_OUTPUTS])
+                               [*OUTPUTS, "diverged_step", "diverged_state", *self.metric_outputs])
 
     def symbolic(self, q0, qd0, Kp, Kd, Ki, p_plant=None, p_controller=None, noise=None) -> dict:
         """The loop on CasADi expressions (or numbers): a dict of the named outputs of `function`.
@@ -827,9 +835,7 @@ class ClosedLoop:
             else:
                 values[name] = model.params if value is None else vector(value, len(model.params), name)
                 args.append(values[name])
-        _check_mass_matrix(self.plant, q0, values["p_plant"], "plant")
-        if self.controller == "ctc":
-            _check_mass_matrix(self.controller_model, q0, values["p_controller"], "controller_model")
+        self._check_mass_matrices(q0, values["p_plant"], values["p_controller"])
         if compiled and self._vm_reason is None:
             try:
                 function = self._compiled()
@@ -839,13 +845,13 @@ class ClosedLoop:
         backend = "compiled" if compiled and self._vm_reason is None else "casadi"
         if backend == "compiled":
             outputs = [np.empty((self.rows, n)) for _ in OUTPUTS] + [np.empty(1), np.empty(2 * n)]
-            outputs += [np.empty(n) for _ in METRIC_OUTPUTS]
+            outputs += [np.empty(n) for _ in self.metric_outputs]
             function(*[np.ascontiguousarray(a, dtype=float) for a in args], *outputs)  # it checks every size
         else:
             # the same function in CasADi's virtual machine: columns are samples there, rows here
             outputs = [np.array(v).T for v in self.function(*[a.T if a is w else a for a in args])]
             outputs[len(OUTPUTS):] = [v.ravel() for v in outputs[len(OUTPUTS):]]
-        named = dict(zip(OUTPUTS + ("diverged_step", "diverged_state") + METRIC_OUTPUTS, outputs))
+        named = dict(zip(OUTPUTS + ("diverged_step", "diverged_state") + self.metric_outputs, outputs))
         step = int(named["diverged_step"][0])
         if step >= 0:
             state = named["diverged_state"]
@@ -854,6 +860,30 @@ class ClosedLoop:
             _check_divergence(np.array([step * self.Ts]), state[None, :n], state[None, n:], first_step=step,
                               plant=self.plant, p_plant=values["p_plant"], last_q=last)
         return self._result(named, gains, backend)
+
+    def _check_mass_matrices(self, q0, p_plant, p_controller) -> None:
+        """`_check_mass_matrix` of the plant (and the controller's model, for ctc) at q0, each state and
+        parameter vector once per loop (runs of one loop mostly repeat them)."""
+        checks = [(self.plant, p_plant, "plant")]
+        if self.controller == "ctc":
+            checks.append((self.controller_model, p_controller, "controller_model"))
+        for model, p, what in checks:
+            key = (what, np.asarray(q0, dtype=float).tobytes(), np.asarray(p, dtype=float).tobytes())
+            if key not in self._checked:
+                _check_mass_matrix(model, q0, p, what)
+                if len(self._checked) > 10_000:  # bounded: a long sweep must not grow it without end
+                    self._checked.clear()
+                self._checked.add(key)
+
+    def _check_plants_at_once(self, p_plants: np.ndarray) -> None:
+        """The plant's M at the start of the reference for every scenario in one mapped call; the regular
+        ones are marked checked, so that `run` checks (and reports) only the others."""
+        q0 = vector(self.trajectory.evaluate(0.0)[0], self.n, "q0")
+        mapped = self.plant.casadi("mass_matrix").map(len(p_plants), "serial")
+        blocks = np.array(mapped(q0, p_plants.T)).reshape(self.n, len(p_plants), self.n)
+        for p, M in zip(p_plants, blocks.transpose(1, 0, 2)):
+            if _regular(M):
+                self._checked.add(("plant", q0.tobytes(), p.tobytes()))
 
     def run_many(self, gains: Gains, p_plants, reduce=None, threads: int = 2, diverged: str = "raise") -> list:
         """Run the loop once per plant parameter vector (a loop whose plant is not folded).
@@ -881,6 +911,7 @@ class ClosedLoop:
         threads = integer(threads, "threads", lo=1)
         diverged = choice(diverged, ("raise", "return"), "diverged")
         reduce = reduce or (lambda result: result)
+        self._check_plants_at_once(p_plants)
         if self._vm_reason is None:
             try:
                 self._compiled()
@@ -907,7 +938,8 @@ class ClosedLoop:
             t=self.t, q=named["q"], qd=named["qd"], qdd=named["qdd"], tau=named["tau"],
             tau_demand=named["tau_demand"], q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, tau_max=self.tau_max,
             tau_feedforward=named["tau_feedforward"],
-            accumulated=_accumulated({key: named[key] for key in METRIC_OUTPUTS}, self.K, self.Ts),
+            accumulated=_accumulated({key: named[key] for key in METRIC_OUTPUTS}, self.K, self.Ts)
+            if self.metric_outputs else None,
             info={"controller": self.controller, "Kp": gains.Kp.tolist(), "Kd": gains.Kd.tolist(),
                   "Ki": gains.Ki.tolist(), "control_rate": 1.0 / self.Ts, "dt": self.Ts / self.substeps,
                   "robot": self.plant.name, "record_every": self.record_every,
@@ -950,17 +982,25 @@ def _check_divergence(t, q, qd, first_step: int = 0, plant=None, p_plant=None, l
         raise SimulationDiverged(float(t[step]), int(step) + first_step, int(joint), what)
 
 
+def _regular(M: np.ndarray) -> bool:
+    """M finite and positive definite, its smallest eigenvalue above 1e-9 of its largest."""
+    if not np.isfinite(M).all():
+        return False
+    eig = np.linalg.eigvalsh((M + M.T) / 2)
+    return bool(eig.min() > 1e-9 * max(1.0, float(np.abs(eig).max())))
+
+
 def _check_mass_matrix(model, q, p, what: str, where: str = "at the initial state") -> None:
     """Raise `SingularMassMatrix` if ``what``'s M(q) (parameters ``p``) is singular or not positive definite."""
     q = np.asarray(q, dtype=float)
     if not np.isfinite(q).all():
         return
     M = np.array(model.casadi("mass_matrix")(q, p))
+    if _regular(M):
+        return
     M = (M + M.T) / 2
     eig = np.linalg.eigvalsh(M) if np.isfinite(M).all() else np.array([np.nan])
     scale = float(np.abs(eig).max()) if np.isfinite(eig).all() else 1.0
-    if eig.min() > 1e-9 * max(1.0, scale):
-        return
     zero = [j + 1 for j in range(model.n) if not abs(M[j, j]) > 1e-12 * max(1.0, scale)]
     detail = f"joint{'s' if len(zero) > 1 else ''} {', '.join(map(str, zero))} with a zero diagonal entry" if zero \
         else f"smallest eigenvalue {eig.min():.3g}"
