@@ -507,7 +507,9 @@ def test_no_compiler_warns_once_in_the_simulate_cli(tmp_path):
     result = subprocess.run([sys.executable, "-m", "rrr_sym.simulate", "--duration", "0.2", "--quiet",
                              "--out", str(tmp_path / "out")], env=env, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
-    assert result.stderr.count("RuntimeWarning") == 1 and FALLBACK in result.stderr, result.stderr
+    # one line, as the CLIs print warnings: "warning: <message>"
+    assert result.stderr == f"warning: rrr_sym: {FALLBACK} (install a C compiler, e.g. gcc, or set CC, " \
+                            "for the fast path)\n", result.stderr
 
 
 def test_no_compiler_warns_once_for_model_loop_and_nlp(tmp_path):
@@ -524,4 +526,6 @@ def test_no_compiler_warns_once_for_model_loop_and_nlp(tmp_path):
     """
     result = run(script, {"CC": "/bin/false", "RRR_SYM_CACHE": str(tmp_path / "cache")})
     assert result.stdout.split() == ["casadi"]
-    assert result.stderr.count("RuntimeWarning") == 1 and FALLBACK in result.stderr, result.stderr
+    # one line, as the CLIs print warnings: "warning: <message>"
+    assert result.stderr == f"warning: rrr_sym: {FALLBACK} (install a C compiler, e.g. gcc, or set CC, " \
+                            "for the fast path)\n", result.stderr

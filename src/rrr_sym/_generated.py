@@ -133,7 +133,7 @@ def read_manifest(folder: pathlib.Path) -> dict:
     if written != casadi.__version__:
         fail(f"generated with CasADi {written}, but CasADi {casadi.__version__} is installed")
     _check_structure(manifest, fail)
-    name, n = manifest["name"], manifest["n"]
+    name = manifest["name"]
     files = manifest["files"]
     needed = [f"{name}.c", f"{name}.h", *(f["casadi_file"] for f in manifest["functions"])]
     for rel in needed:
