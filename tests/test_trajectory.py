@@ -7,9 +7,7 @@ import casadi
 import numpy as np
 import pytest
 
-import rrr_sym
 from rrr_sym.trajectory import (
-    PROFILES,
     Cubic,
     Quintic,
     Trapezoidal,
