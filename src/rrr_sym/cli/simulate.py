@@ -14,6 +14,7 @@ import pathlib
 import numpy as np
 
 from .. import _files
+from ..simulate import memory_limit
 from . import task as tasks
 from .task import TaskError
 
@@ -76,7 +77,7 @@ def check_work(task: dict, where: dict, runs: int = 1) -> None:
     record_every = task.get("record_every", 1)
     noise = bool(np.any(task.get("noise", 0.0)))  # the loop holds a noise input only when there is noise
     need = runs * _estimate_memory(n, duration, rate, record_every, noise)
-    limit = tasks.memory_limit()
+    limit = memory_limit()
     if need > limit:
         samples = duration * rate
         way_out = "use a shorter duration or a lower control rate"

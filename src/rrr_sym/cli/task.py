@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
-import os
 import pathlib
 import signal
 import sys
@@ -39,7 +38,7 @@ from .._files import OutputFolderError, check_output_folder
 
 __all__ = ["TaskError", "Key", "KEYS", "SIMULATE", "TUNE", "add_flags", "read_toml", "read_task_file",
            "read_gains", "format_gains", "resolve", "robot_joints", "parse_scenario", "flag_of",
-           "run_command", "checkpoint", "Stop", "staged_outputs", "memory_limit", "SIMULATE_ONLY",
+           "run_command", "checkpoint", "Stop", "staged_outputs", "SIMULATE_ONLY",
            "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX"]
 
 #: A reference beyond this (rad or m) is divergence by `rrr_sym.simulate.DIVERGENCE_BOUND`'s measure.
@@ -544,16 +543,6 @@ def _check_relations(task: dict, where: dict, n: int) -> None:
     if task["duration"] * task["control_rate"] < 0.5:
         raise TaskError(f"{where.blame('duration', 'control_rate')}: expected a duration of at least one "
                         f"controller period (1/control_rate = {Ts:g} s), got {task['duration']:g} s")
-
-
-def memory_limit() -> int:
-    """Bytes a run may take: 2 GiB or half the machine's memory, whichever is smaller."""
-    limit = 2 << 30
-    try:
-        limit = min(limit, os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2)
-    except (ValueError, OSError, AttributeError):
-        pass
-    return limit
 
 
 class Stop:

@@ -14,6 +14,7 @@ import pathlib
 import numpy as np
 
 from .. import _files
+from ..simulate import memory_limit
 from . import simulate as sim_cli
 from . import task as tasks
 
@@ -97,7 +98,7 @@ def check_work(task: dict, where) -> None:
                               f"integration steps (duration / dt) = {S * steps:.3g} steps to simulate at every "
                               f"IPOPT iteration, more than the limit of {MAX_STEPS:.0e}; {way_out}")
     need = estimate_memory(task["n"], S, task["duration"], task["control_rate"], task["dt"])
-    limit = tasks.memory_limit()
+    limit = memory_limit()
     if need > limit:
         raise tasks.TaskError(f"{where.blame('duration', 'dt', 'scenarios')}: the optimisation would take about "
                               f"{need / 2**30:.3g} GiB ({S} scenario(s) x {steps:.3g} integration steps), more "
