@@ -21,7 +21,7 @@ import numbers
 
 import numpy as np
 
-__all__ = ["states", "vector", "number", "integer", "choice", "describe"]
+__all__ = ["reals", "states", "vector", "number", "integer", "choice", "describe"]
 
 
 def describe(value, limit: int = 60) -> str:
@@ -34,8 +34,10 @@ def describe(value, limit: int = 60) -> str:
     return text
 
 
-def _float_array(value, name: str, expected: str) -> np.ndarray:
-    """``value`` as a float64 array (any shape), refusing what is not real numbers."""
+def reals(value, name: str, expected: str) -> np.ndarray:
+    """``value`` as a C-contiguous float64 array of any shape (a scalar stays 0-d), refusing what is not
+    real numbers: strings, complex, booleans, masked or ragged input (``expected`` says what was wanted).
+    Finiteness and shape are the caller's to check."""
     if isinstance(value, (str, bytes)):
         raise ValueError(f"{name}: expected {expected}, got the string {describe(value)}")
     if isinstance(value, np.ma.MaskedArray):  # converting would use the values under the mask
@@ -90,7 +92,7 @@ def states(value, n: int, name: str):
         None for one state.
     """
     expected = f"shape ({n},) or (N, {n})"
-    a = _float_array(value, name, expected)
+    a = reals(value, name, expected)
     if a.ndim == 1 and a.shape[0] == n:
         N = None
     elif a.ndim == 2 and a.shape[1] == n:
@@ -115,7 +117,7 @@ def vector(value, size: int, name: str, *, broadcast: bool = False, lo=None, hi=
     make the bound strict).
     """
     what = f"{size} numbers" + (" (or one for all)" if broadcast else "")
-    a = _float_array(value, name, what)
+    a = reals(value, name, what)
     if broadcast and a.size == 1:
         a = np.full(size, float(a.reshape(-1)[0]))
     if a.ndim != 1 or a.shape[0] != size:

@@ -63,7 +63,7 @@ class Gains:
     Ki: np.ndarray = field(default=None)
 
     def __post_init__(self):
-        kp = _inputs._float_array(self.Kp, "Gains: Kp", "one gain per joint, shape (n,)")
+        kp = _inputs.reals(self.Kp, "Gains: Kp", "one gain per joint, shape (n,)")
         if kp.ndim > 1 or kp.size == 0:
             raise ValueError(f"Gains: Kp: expected one gain per joint, shape (n,) with n >= 1, got shape {kp.shape}")
         n = kp.size

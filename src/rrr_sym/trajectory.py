@@ -81,8 +81,8 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 def _joint_vector(value, name: str) -> np.ndarray:
     """Joint values of shape (n,), n taken from ``value`` itself: finite float64, read-only."""
     expected = "joint values, shape (n,) with n >= 1"
-    a = _inputs._float_array(value, name, expected)
-    if np.ndim(value) == 0 or a.ndim != 1 or a.size == 0:  # _float_array makes a scalar shape (1,)
+    a = _inputs.reals(value, name, expected)
+    if np.ndim(value) == 0 or a.ndim != 1 or a.size == 0:
         found = f"a scalar {_inputs.describe(value)}" if np.ndim(value) == 0 else f"shape {a.shape}"
         raise ValueError(f"{name}: expected {expected}, got {found}")
     return _readonly(np.array(_inputs.vector(a, a.shape[0], name)))  # a copy: never freeze the caller's array
@@ -196,13 +196,13 @@ def _check_limits(who, D, T, peaks, qd_max, qdd_max, hint=""):
 def _times(t):
     """``t`` as a float array of shape (N,) and whether it was a scalar; +-inf are allowed (the holds)."""
     expected = "a number or a 1-D array of times, shape (N,)"
-    a = _inputs._float_array(t, "t", expected)
+    a = _inputs.reals(t, "t", expected)
     if a.ndim > 1:
         raise ValueError(f"t: expected {expected}, got shape {a.shape}")
     nan = np.flatnonzero(np.isnan(a))
     if nan.size:
         raise ValueError(f"t: expected times that are not NaN, got NaN at index {nan[0]}")
-    return a.reshape(-1), np.ndim(t) == 0  # _float_array makes a scalar shape (1,): ask t itself
+    return a.reshape(-1), np.ndim(t) == 0
 
 
 def _symbolic_time(t):
@@ -597,7 +597,7 @@ class ViaPoints:
     def __post_init__(self):
         who = "ViaPoints"
         expected = "poses, shape (K, n) with K >= 2"
-        P = _inputs._float_array(self.points, f"{who}: points", expected)
+        P = _inputs.reals(self.points, f"{who}: points", expected)
         if P.ndim != 2 or P.shape[0] < 2 or P.shape[1] < 1:
             raise ValueError(f"{who}: points: expected {expected}, got shape {P.shape}")
         P = np.array(_inputs.states(P, P.shape[1], f"{who}: points")[0])
