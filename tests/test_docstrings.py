@@ -14,8 +14,9 @@ import pytest
 import rrr_sym.control
 import rrr_sym.ik
 import rrr_sym.trajectory
+import rrr_sym.units
 
-MODULES = (rrr_sym.trajectory, rrr_sym.ik, rrr_sym.control)
+MODULES = (rrr_sym.trajectory, rrr_sym.ik, rrr_sym.control, rrr_sym.units)
 HEADER = re.compile(r"^(?P<indent> *)(?P<title>[A-Z][A-Za-z ]+)\n(?P=indent)-{3,}\n", re.MULTILINE)
 
 

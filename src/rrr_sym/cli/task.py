@@ -133,7 +133,7 @@ _CONTROLLERS = ("ctc", "pdg", "pid")
 
 #: Every key of a task file, in the order they are checked (``angles`` before ``q0``/``qf``, which it scales).
 KEYS = {k.name: k for k in (
-    Key("robot", "text", "rrr", "a bundled robot (rrr, planar2r, puma560) or a folder written by python -m derive"),
+    Key("robot", "text", "rrr", "a bundled robot (rrr, planar2r, puma560, scara) or a folder written by python -m derive"),
     Key("angles", "choice", "deg", "units of q0/qf (task file; --rad on the command line)", options=("deg", "rad")),
     Key("q0", "joints", [0.0, 20.0, -40.0], "start joint positions (deg; rad with --rad)", metavar="Q"),
     Key("qf", "joints", [90.0, 60.0, -30.0], "final joint positions (deg; rad with --rad)", metavar="Q"),
