@@ -2,7 +2,7 @@
 PYTHON ?= python
 ROBOTS := $(sort $(wildcard derive/robots/*.toml))
 
-.PHONY: derive check-generated test bench clean
+.PHONY: derive check-generated test bench pdf clean
 
 ## regenerate generated/<name>/ for every robot in derive/robots/
 derive:
@@ -17,6 +17,16 @@ check-generated:
 
 test:
 	$(PYTHON) -m pytest -q
+
+## build/pdf/<name>/equations.pdf for every generated model (pdflatex twice: longtable needs two passes)
+pdf:
+	@for tex in generated/*/equations.tex; do \
+		name=$$(basename $$(dirname $$tex)); mkdir -p build/pdf/$$name; \
+		for pass in 1 2; do \
+			pdflatex -interaction=nonstopmode -halt-on-error -output-directory build/pdf/$$name $$tex \
+				> build/pdf/$$name/pdflatex.log 2>&1 || { cat build/pdf/$$name/pdflatex.log; exit 1; }; \
+		done; echo "build/pdf/$$name/equations.pdf"; \
+	done
 
 bench:
 	$(PYTHON) benchmarks/bench_derive.py

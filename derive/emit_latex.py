@@ -903,6 +903,8 @@ def _text_md(text: _Text, cell: bool = False) -> str:
 
 def _render_tex(blocks, banner) -> str:
     out = [f"% {line}".rstrip() for line in banner]
+    # longtable settles its column widths on a second pass: say so where a reader of the file looks
+    out.append("% build: make pdf (pdflatex twice; longtable settles its column widths on the second pass)")
     out += [
         r"\documentclass[10pt]{article}",
         r"\usepackage[margin=2cm]{geometry}",

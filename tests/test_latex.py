@@ -117,7 +117,8 @@ def test_banner_opens_both_files(emitted):
     tex_path, md_path = emitted[1]
     tex = tex_path.read_text(encoding="utf-8").splitlines()
     assert tex[: len(BANNER)] == [f"% {line}" for line in BANNER]
-    assert tex[len(BANNER)].startswith(r"\documentclass")
+    assert "pdflatex twice" in tex[len(BANNER)] and "make pdf" in tex[len(BANNER)]  # how to build it
+    assert tex[len(BANNER) + 1].startswith(r"\documentclass")
     md = md_path.read_text(encoding="utf-8").splitlines()
     assert md[0] == "<!--"
     assert md[1 : 1 + len(BANNER)] == BANNER
@@ -179,3 +180,13 @@ def test_decimal_rationals():
     assert emitter._decimal(sympy.Rational(-3, 20)) == "-0.15"
     assert emitter._decimal(sympy.Rational(7, 1)) == "7"
     assert emitter._decimal(sympy.Rational(1, 3)) is None
+
+
+def test_second_pass_settles_the_tables(tmp_path):
+    """`make pdf` runs pdflatex twice: longtable's widths are settled then (no request for another run)."""
+    shutil.copy(pathlib.Path(__file__).resolve().parents[1] / "generated" / "scara" / "equations.tex", tmp_path / "equations.tex")
+    first = _pdflatex(tmp_path)
+    second = _pdflatex(tmp_path)
+    assert "Rerun" not in second.stdout, second.stdout[-2000:]
+    assert "Rerun" in first.stdout  # the reason for the second pass
+    assert first.returncode == second.returncode == 0
