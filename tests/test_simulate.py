@@ -504,3 +504,106 @@ def test_metrics_by_hand():
     assert m["settling_time"][2] is None and m["settling_time"][0] == pytest.approx(0.2)
     assert m["energy"] == pytest.approx(0.925) and m["settling_tolerance"] == 1e-3
     assert m["peak_tau"] == [1.0, 2.0, 3.0, 0.0]
+
+
+# -- 11. computed torque with integral action ---------------------------------------------------
+DEFAULT_Q0 = np.radians([0.0, 20.0, -40.0])   # the CLI's default move
+DEFAULT_QF = np.radians([90.0, 60.0, -30.0])
+
+
+@pytest.fixture(scope="module")
+def ctc_payload_loop(model):
+    """CTC on the default move (3 s, 5 s simulated) with 0.5 kg the controller's model does not know about."""
+    plant = model.with_params(payload=0.5)
+    move = Quintic(DEFAULT_Q0, DEFAULT_QF, 3.0)
+    return plant, move, ClosedLoop(plant, model, move, "ctc", 5.0, 1000.0)
+
+
+def ctc_offset_closed_form(plant, ctrl, q_d, Kp):
+    """The CTC steady state at rest: M^(q) Kp e + G^(q) = G(q), q = q_d - e, solved by fixed-point iteration."""
+    e = np.zeros(plant.n)
+    for _ in range(200):
+        q = q_d - e
+        e = np.linalg.solve(ctrl.mass_matrix(q), plant.gravity(q) - ctrl.gravity(q)) / Kp
+    return e
+
+
+def test_ctc_integral_removes_the_payload_offset(model, ctc_payload_loop):
+    plant, move, loop = ctc_payload_loop
+    ctc = loop.run(Gains.for_joints(3, 400.0, 40.0))
+    offset = ctc_offset_closed_form(plant, model, DEFAULT_QF, 400.0)
+    assert abs(offset[1]) > 0.02 and abs(offset[2]) > 0.3        # a real offset on joints 2 and 3
+    np.testing.assert_allclose(ctc.final_error, offset, rtol=0, atol=1e-6)
+    ctc_i = loop.run(Gains.for_joints(3, 400.0, 40.0, 1000.0))
+    assert np.abs(ctc_i.final_error).max() < 1e-4, ctc_i.final_error
+    assert np.all(np.abs(ctc_i.final_error[1:]) < 1e-3 * np.abs(offset[1:]))
+    # at rest the integral holds what the model's gravity misses: M^ Ki z = G - G^
+    z = ctc_integral(model, ctc_i, 400.0, 40.0, 1000.0)[-1]
+    q = ctc_i.q[-1]
+    np.testing.assert_allclose(model.mass_matrix(q) @ (1000.0 * z), plant.gravity(q) - model.gravity(q),
+                               rtol=0, atol=1e-4)
+
+
+def ctc_integral(ctrl, result, Kp, Kd, Ki):
+    """z at every sample, recovered from the demand: z = (M^-1 (tau_d - h^) - qdd_d - Kd ed - Kp e) / Ki."""
+    v = np.linalg.solve(ctrl.mass_matrix(result.q),
+                        (result.tau_demand - ctrl.nonlinear_effects(result.q, result.qd))[..., None])[..., 0]
+    return (v - result.qdd_des - Kd * (result.qd_des - result.qd) - Kp * result.error) / Ki
+
+
+def test_ctc_integral_python_loop_matches_compiled_and_ki_zero_is_plain_ctc(model, ctc_payload_loop, move):
+    plant, traj, loop = ctc_payload_loop
+    q0 = DEFAULT_Q0 + np.array([0.8, -0.2, 0.3])             # far enough off to saturate joint 1 at first
+    gains = Gains.for_joints(3, 400.0, 40.0, 1000.0)
+    compiled = loop.run(gains, q0=q0)
+    py = simulate(plant, traj, "ctc", Kp=400.0, Kd=40.0, Ki=1000.0, duration=0.6, q0=q0, controller_model=model,
+                  backend="python")
+    assert np.any(py.tau != py.tau_demand)
+    assert np.abs(py.q - compiled.q[:601]).max() < 1e-9
+    assert np.abs(py.tau_demand - compiled.tau_demand[:601]).max() < 1e-7
+    # Ki = 0: exactly the computed torque of the NumPy reference loop (no integral term)
+    plain = simulate(model, move, "ctc", Kp=400.0, Kd=40.0, Ki=0.0, duration=RUN_T, limits=False)
+    _, q_ref, _, tau_ref = reference_ctc_loop(model, model, move, 400.0, 40.0, 1e-3, 1, len(plain.t) - 1,
+                                              np.full(3, np.inf))
+    assert np.abs(plain.q - q_ref).max() < 1e-12 and np.abs(plain.tau - tau_ref).max() < 1e-10
+
+
+def test_ctc_integral_anti_windup(model, ctc_payload_loop):
+    """Joint 1 starts 0.8 rad off: the demand is far beyond 10 N m, and z must not wind up meanwhile."""
+    plant, traj, loop = ctc_payload_loop
+    Kp, Kd, Ki, Ts = 400.0, 40.0, 1000.0, 1e-3
+    q0 = DEFAULT_Q0 + np.array([0.8, 0.0, 0.0])
+    res = loop.run(Gains.for_joints(3, Kp, Kd, Ki), q0=q0)
+    assert res.time_over_limit[0] > 0.05
+    z = ctc_integral(model, res, Kp, Kd, Ki)
+    pushing = (res.tau != res.tau_demand) & (np.sign(res.error) == np.sign(res.tau_demand))
+    assert pushing[:, 0].sum() > 50
+    steps = np.diff(z, axis=0)
+    assert np.abs(steps[pushing[:-1]]).max() < 1e-9                       # frozen while pushing
+    free = ~pushing[:-1]
+    np.testing.assert_allclose(steps[free], (Ts * res.error[:-1])[free], rtol=0, atol=1e-9)
+
+    # the same law without the conditional integration, in the Python loop: z winds up
+    def naive_ctc_i(t, q, qd, q_d, qd_d, qdd_d, state={"z": np.zeros(3)}):
+        e = q_d - q
+        v = qdd_d + Kd * (qd_d - qd) + Kp * e + Ki * state["z"]
+        state["z"] = state["z"] + Ts * e
+        return model.mass_matrix(q) @ v + model.nonlinear_effects(q, qd)
+
+    naive = simulate(plant, traj, naive_ctc_i, duration=2.0, q0=q0)
+    z_naive = ctc_integral(model, naive, Kp, Kd, Ki)
+    assert np.abs(z_naive[:, 0]).max() > 2 * np.abs(z[:2001, 0]).max(), (np.abs(z_naive[:, 0]).max(), np.abs(z[:, 0]).max())
+    assert overshoot(naive, 0) > 2 * overshoot(res, 0), (overshoot(naive, 0), overshoot(res, 0))
+    assert np.abs(res.final_error).max() < 1e-4
+
+
+@pytest.mark.parametrize("backend", ["compiled", "python"])
+def test_pdg_refuses_an_integral_gain(model, move, backend):
+    with pytest.raises(ValueError, match=r"^Ki: pdg has no integral term, so Ki must be 0 \(got 5 for joint 2\); "
+                                         r"for integral action use pid or ctc$"):
+        simulate(model, move, "pdg", Ki=[0.0, 5.0, 0.0], duration=0.1, backend=backend)
+
+
+def test_closed_loop_pdg_refuses_an_integral_gain(model, pdg_params):
+    with pytest.raises(ValueError, match=r"^gains: Ki: pdg has no integral term, .* use pid or ctc$"):
+        pdg_params.run(Gains.for_joints(3, 100.0, 10.0, 1.0))

@@ -1,16 +1,24 @@
-"""Joint-space controllers: computed torque, PD with gravity compensation, PID with anti-windup.
+"""Joint-space controllers: computed torque (with integral action), PD with gravity compensation, PID.
 
 The built-in control laws are written once, on CasADi expressions, so the
 compiled closed loop (`rrr_sym.simulate`) and the plain Python loop evaluate
 the same arithmetic.  With ``e = q_d - q`` and ``ed = qd_d - qd``:
 
-* ``ctc``: ``tau = M^(q) (qdd_d + Kd ed + Kp e) + h^(q, qd)``, with
+* ``ctc``: ``tau = M^(q) (qdd_d + Kd ed + Kp e + Ki z) + h^(q, qd)``, with
   ``h^ = C^ qd + G^ + F^``, the hatted terms from the controller's own
-  parameter set (its model of the arm);
-* ``pdg``: ``tau = Kp e + Kd ed + G^(q)``;
-* ``pid``: ``tau = Kp e + Kd ed + Ki z``, ``z`` the integral of ``e``, which
-  stops integrating a joint while its torque is saturated in the direction
-  of its error (conditional integration).
+  parameter set (its model of the arm); ``Ki = 0`` (the default) is plain
+  computed torque, and ``Ki > 0`` removes the steady offset a model error
+  leaves (a payload the model does not know about);
+* ``pdg``: ``tau = Kp e + Kd ed + G^(q)``; it has no integral term, and a
+  nonzero ``Ki`` with it is refused (`check_integral`);
+* ``pid``: ``tau = Kp e + Kd ed + Ki z``.
+
+``z`` is the integral of ``e`` (the rectangle rule at the controller rate:
+``z_{k+1} = z_k + Ts e_k``, ``z_0 = 0``), for ``pid`` and ``ctc`` alike, and
+it stops integrating a joint while that joint's torque is saturated in the
+direction of its error (conditional integration, the anti-windup):
+``z_{k+1} = z_k + Ts e_k`` unless ``tau_k != demand_k`` and
+``sign(e_k) = sign(demand_k)`` (`integrate_error`).
 
 Gains are per joint.  A controller of a user's own is any callable
 ``controller(t, q, qd, q_d, qd_d, qdd_d) -> tau`` (see `simulate`, which then
@@ -25,11 +33,15 @@ import numpy as np
 
 from . import _inputs
 
-__all__ = ["CONTROLLERS", "Gains", "control_law", "controller_terms", "scaled_inertia", "critically_damped"]
+__all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "Gains", "control_law", "controller_terms", "check_integral",
+           "integrate_error", "scaled_inertia", "critically_damped"]
 
 CONTROL_TERMS = ("mass_matrix", "nonlinear_effects", "gravity")
 
 CONTROLLERS = ("ctc", "pdg", "pid")
+
+#: The built-in controllers with an integral term (``Ki z``).
+INTEGRAL_CONTROLLERS = ("ctc", "pid")
 
 
 @dataclass(frozen=True)
@@ -44,7 +56,8 @@ class Gains:
     Kd : float or array_like, shape (n,)
         Derivative gains, one per joint or one for all.
     Ki : float or array_like, shape (n,), optional
-        Integral gains (used by ``pid``), one per joint or one for all; default 0.
+        Integral gains (used by ``pid`` and ``ctc``; ``pdg`` refuses a
+        nonzero one), one per joint or one for all; default 0.
 
     Attributes
     ----------
@@ -135,7 +148,7 @@ def control_law(controller: str, functions: dict, q, qd, ref, z, gains):
     ref : tuple of three casadi column vectors
         ``(q_d, qd_d, qdd_d)``.
     z : casadi column vector
-        The integral of the error (used by ``pid``).
+        The integral of the error (used by ``pid`` and ``ctc``; see `integrate_error`).
     gains : tuple ``(Kp, Kd, Ki)`` of column vectors
         The gains as CasADi expressions (symbols, so one compiled loop serves any gains).
 
@@ -155,11 +168,63 @@ def control_law(controller: str, functions: dict, q, qd, ref, z, gains):
     Kp, Kd, Ki = gains
     e, ed = q_d - q, qd_d - qd
     if controller == "ctc":
-        v = qdd_d + Kd * ed + Kp * e
+        v = qdd_d + Kd * ed + Kp * e + Ki * z
         return casadi.mtimes(functions["mass_matrix"](q), v) + functions["nonlinear_effects"](q, qd)
     if controller == "pdg":
         return Kp * e + Kd * ed + functions["gravity"](q)
     return Kp * e + Kd * ed + Ki * z  # pid
+
+
+def integrate_error(z, e, demand, tau, Ts):
+    """The next integral of the error, with conditional integration (anti-windup).
+
+    ``z + Ts e`` for the joints that are not saturated (``tau == demand``)
+    or whose error pulls out of saturation (``sign(e) != sign(demand)``);
+    ``z`` unchanged for the others.  One formula for both loops, on NumPy
+    arrays or CasADi expressions.
+
+    Parameters
+    ----------
+    z, e, demand, tau : ndarray, shape (n,), or casadi column vectors (n x 1)
+        The integral so far, the measured error ``q_d - q_m``, the torque
+        demanded and the torque applied (saturated) at this sample.
+    Ts : float
+        The controller period (s).
+
+    Returns
+    -------
+    ndarray, shape (n,), or casadi column vector
+    """
+    if isinstance(z, (casadi.SX, casadi.MX, casadi.DM)):
+        free = casadi.logic_or(demand == tau, casadi.sign(e) != casadi.sign(demand))
+    else:
+        free = (demand == tau) | (np.sign(e) != np.sign(demand))
+    return z + Ts * e * free
+
+
+def check_integral(controller, Ki, where: str = "Ki") -> None:
+    """Refuse a nonzero integral gain for a controller without an integral term (``pdg``).
+
+    Parameters
+    ----------
+    controller : str or callable
+        The controller (a callable, a controller of the user's own, is not checked).
+    Ki : array_like, shape (n,)
+        The integral gains.
+    where : str
+        What to call ``Ki`` in the message.
+
+    Raises
+    ------
+    ValueError
+        ``controller`` is ``"pdg"`` and some ``Ki`` is not 0.
+    """
+    if isinstance(controller, str) and controller not in INTEGRAL_CONTROLLERS:
+        Ki = np.asarray(Ki, dtype=float)
+        if np.any(Ki != 0):
+            j = int(np.flatnonzero(Ki)[0])
+            raise ValueError(f"{where}: {controller} has no integral term, so Ki must be 0 (got {Ki[j]:g} for joint "
+                             f"{j + 1}); for integral action use {' or '.join(INTEGRAL_CONTROLLERS[::-1])}")
 
 
 def controller_terms(model, fold: bool = True, p=None) -> dict:

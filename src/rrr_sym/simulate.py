@@ -51,7 +51,8 @@ from . import _native
 from ._files import json_safe, write_text_atomically
 from ._fold import folded_functions
 from ._inputs import choice, describe, integer, number, states, vector
-from .control import CONTROLLERS, Gains, control_law, controller_terms
+from .control import CONTROLLERS, INTEGRAL_CONTROLLERS, Gains, check_integral, control_law, controller_terms, \
+    integrate_error
 from .model import Model, SingularMassMatrix
 
 __all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "simulate", "estimate_memory", "memory_limit",
@@ -630,13 +631,9 @@ class ClosedLoop:
             tau = casadi.fmin(casadi.fmax(demand, -tau_max), tau_max)
         else:
             tau = demand
-        if self.controller == "pid":
-            e = ref[0] - q_m
-            # integrate unless saturated with the error pushing further into saturation
-            free = casadi.logic_or(demand == tau, casadi.sign(e) != casadi.sign(demand))
-            z_next = z + Ts * e * free
-        else:
-            z_next = z
+        # integrate unless saturated with the error pushing further into saturation
+        z_next = integrate_error(z, ref[0] - q_m, demand, tau, Ts) if self.controller in INTEGRAL_CONTROLLERS \
+            else z
         # the first sample whose state is not finite or out of bounds (a NaN fails every <=), k <= K only:
         # the last kept block may run periods past K
         inside = casadi.mmin(casadi.vertcat(casadi.fabs(q) <= DIVERGENCE_BOUND, casadi.fabs(qd) <= DIVERGENCE_BOUND))
@@ -810,6 +807,7 @@ class ClosedLoop:
             raise ValueError(f"gains: expected a rrr_sym.control.Gains, got {type(gains).__name__}")
         if gains.Kp.shape != (n,):
             raise ValueError(f"gains: expected gains for {n} joints, got {gains.Kp.shape[0]}")
+        check_integral(self.controller, gains.Ki, "gains: Ki")
         ref0 = self.trajectory.evaluate(0.0)
         q0 = vector(ref0[0] if q0 is None else q0, n, "q0")
         qd0 = vector(ref0[1] if qd0 is None else qd0, n, "qd0")
@@ -1145,6 +1143,7 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
         duration = float(trajectory.t0 + trajectory.duration) + 1.0 if hasattr(trajectory, "t0") \
             else float(trajectory.duration) + 1.0
     gains = Gains(*(vector(v, n, name, broadcast=True, lo=0) for v, name in ((Kp, "Kp"), (Kd, "Kd"), (Ki, "Ki"))))
+    check_integral(controller, gains.Ki)
     Ts, substeps, K = _periods(duration, control_rate, dt)
     record_every = integer(record_every, "record_every", lo=1)
     sigma_q, sigma_qd = vector(noise_std, 2, "noise_std", lo=0)
@@ -1215,9 +1214,8 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
             out["q"][row], out["qd"][row], out["tau"][row], out["demand"][row] = q, qd, tau, demand
             out["ff"][row], out["qdd"][row] = ff, fd(q, qd, tau)
             row += 1
-        if isinstance(controller, str) and controller == "pid":
-            e = ref[0] - qm
-            z = z + Ts * e * ((demand == tau) | (np.sign(e) != np.sign(demand)))
+        if isinstance(controller, str) and controller in INTEGRAL_CONTROLLERS:
+            z = integrate_error(z, ref[0] - qm, demand, tau, Ts)
         if k == K:
             break  # the state after the last sample is not part of the result
         if integrator == "rk4":
