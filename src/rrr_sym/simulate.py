@@ -40,6 +40,7 @@ import hashlib
 import os
 import pathlib
 import tempfile
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -54,9 +55,11 @@ from ._inputs import choice, describe, integer, number, states, vector
 from .control import CONTROLLERS, INTEGRAL_CONTROLLERS, Gains, check_integral, control_law, controller_terms, \
     integrate_error
 from .model import Model, SingularMassMatrix
+from .stability import StabilityWarning, check_gains
 
 __all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "simulate", "estimate_memory", "memory_limit",
-           "DIVERGENCE_BOUND", "OUTPUTS", "METRIC_OUTPUTS", "SETTLING_TOLERANCE", "main"]
+           "DIVERGENCE_BOUND", "OUTPUTS", "METRIC_OUTPUTS", "SETTLING_TOLERANCE", "CHATTER_RUN", "CHATTER_FLOOR",
+           "main"]
 
 #: A joint position beyond this (rad or m), or velocity beyond this (rad/s or m/s), means divergence.
 DIVERGENCE_BOUND = 1.0e3
@@ -71,6 +74,11 @@ METRIC_OUTPUTS = ("max_error", "sum_error2", "peak_tau", "steps_over_limit", "la
 
 #: The band of `SimulationResult.settling_time` (rad or m) the loops accumulate against.
 SETTLING_TOLERANCE = 1e-3
+
+#: `SimulationResult.chattering_onset`: this many consecutive sign changes of the feedback torque are chattering...
+CHATTER_RUN = 20
+#: ... each above this fraction of the joint's largest demanded torque in the run.
+CHATTER_FLOOR = 1e-3
 
 #: Nested loops of the compiled closed loop call at most this many copies of the level below.
 REPEAT_BASE = 10
@@ -252,9 +260,54 @@ class SimulationResult:
             return float(np.sum(total) * self._of_every_step("Ts"))
         return float(np.sum(np.abs(self.tau * self.qd)) * self.dt)
 
+    @property
+    def chattering_onset(self) -> np.ndarray:
+        """Where sample-rate chattering begins (s), per joint, shape (n,); nan where the loop does not chatter.
+
+        Chattering is the feedback torque ``f = tau_demand - tau_feedforward``
+        changing sign at `CHATTER_RUN` (20) or more consecutive controller
+        samples, each ``|f|`` above `CHATTER_FLOOR` (1e-3) times the joint's
+        largest ``|tau_demand|`` in the run (a numerically zero torque is not
+        chattering); the onset is the time of the first sample of the first
+        such run.  A smooth oscillation changes sign a few times per period
+        of many samples, and does not count.
+
+        Raises
+        ------
+        ValueError
+            The rows are not every controller sample (``record_every`` > 1):
+            sign changes between samples that were dropped cannot be seen.
+        """
+        if int(self.info.get("record_every", 1)) > 1:
+            raise ValueError(f"record_every = {self.info['record_every']}: chattering_onset needs every controller "
+                             "sample (sign changes between dropped samples cannot be seen); run with record_every = 1")
+        feedforward = 0.0 if self.tau_feedforward is None else self.tau_feedforward
+        f = self.tau_demand - feedforward
+        scale = np.abs(self.tau_demand).max(axis=0) if len(f) else np.zeros(f.shape[1])
+        big = np.abs(f) > CHATTER_FLOOR * scale
+        flips = (np.sign(f[1:]) * np.sign(f[:-1]) < 0) & big[1:] & big[:-1]   # row k: from sample k to k + 1
+        out = np.full(f.shape[1], np.nan)
+        if len(flips) < CHATTER_RUN:
+            return out
+        counts = np.cumsum(np.vstack([np.zeros((1, f.shape[1])), flips]), axis=0)
+        full = counts[CHATTER_RUN:] - counts[:-CHATTER_RUN] == CHATTER_RUN    # row k: flips k .. k + RUN - 1
+        for j in range(f.shape[1]):
+            hits = np.flatnonzero(full[:, j])
+            if hits.size:
+                out[j] = self.t[hits[0]]
+        return out
+
     def metrics(self) -> dict:
-        """The metrics as plain lists and floats, valid JSON (a NaN or infinity is None)."""
+        """The metrics as plain lists and floats, valid JSON (a NaN or infinity is None).
+
+        ``chattering_onset`` is None for a joint that does not chatter, and
+        for every joint with ``record_every`` > 1 (``chattering_checked``
+        says whether it was looked for: see `chattering_onset`).
+        """
+        checked = int(self.info.get("record_every", 1)) <= 1
         return json_safe({
+            "chattering_onset": self.chattering_onset if checked else [None] * self.q.shape[1],
+            "chattering_checked": checked,
             "rms_error": self.rms_error,
             "max_error": self.max_error,
             "final_error": self.final_error,
@@ -1086,7 +1139,7 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
         A built-in law, or ``f(t, q, qd, q_d, qd_d, qdd_d) -> tau`` of the
         user's own (runs the Python loop).
     Kp, Kd, Ki : float or array of shape (n,)
-        Gains (>= 0).
+        Gains (>= 0); ``Ki`` is for ``"pid"`` and ``"ctc"`` (``"pdg"`` refuses a nonzero one).
     duration : float, optional
         Simulated time (s); default the trajectory's duration plus 1 s.
     control_rate : float
@@ -1116,8 +1169,24 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
         is more bytes than this; default `memory_limit()` (2 GiB or half the
         machine's memory).
 
+    Returns
+    -------
+    SimulationResult
+        ``info["stability"]`` lists the messages of the stability check
+        (empty if none, and for a controller of the user's own).
+
+    Warns
+    -----
+    rrr_sym.stability.StabilityWarning
+        One per joint whose sampled loop, linearised along the reference, is
+        unstable at these gains and this rate (`rrr_sym.stability.check_gains`,
+        run before the loop for the built-in controllers; `ClosedLoop.run`
+        does not run it, so the tuner's many runs do not pay for it).
+
     Raises
     ------
+    ValueError
+        A bad argument (named), or ``"pdg"`` with a nonzero ``Ki``.
     SingularMassMatrix
         The plant's M (or, for ``"ctc"``, the controller model's) is singular
         at the initial state, or at the last finite state of a run that
@@ -1155,12 +1224,19 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     if sigma_q or sigma_qd:
         rng = np.random.default_rng(seed)
         noise = rng.standard_normal((K + 1, 2 * n)) * np.repeat([sigma_q, sigma_qd], n)
+    findings = () if callable(controller) else check_gains(plant, controller_model, trajectory, controller, gains,
+                                                           1.0 / Ts, duration=K * Ts)
+    for finding in findings:
+        warnings.warn(StabilityWarning(finding.message), stacklevel=2)
     if callable(controller) or backend == "python" or integrator == "adaptive":
-        return _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits,
-                            noise, q0, qd0, integrator, record_every)
-    loop = ClosedLoop(plant, controller_model, trajectory, controller, duration, control_rate, dt, limits,
-                      record_every=record_every, noise=noise is not None, max_memory=max_memory)
-    return loop.run(gains, q0, qd0, noise, compiled=backend == "compiled")
+        result = _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits,
+                              noise, q0, qd0, integrator, record_every)
+    else:
+        loop = ClosedLoop(plant, controller_model, trajectory, controller, duration, control_rate, dt, limits,
+                          record_every=record_every, noise=noise is not None, max_memory=max_memory)
+        result = loop.run(gains, q0, qd0, noise, compiled=backend == "compiled")
+    result.info["stability"] = [finding.message for finding in findings]
+    return result
 
 
 def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits, noise,
