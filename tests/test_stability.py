@@ -1,0 +1,186 @@
+"""The discrete-time stability check (`rrr_sym.stability`) against brute force, and chattering after the run.
+
+The reference for the bounds is a brute-force simulation of the linearised
+loop, written here: the double integrator ``x'' = G u`` discretised with the
+matrix exponential (SciPy's ``expm`` of the continuous system, not the
+closed-form ZOH the module uses), iterated for many steps under the sampled
+control; a stable loop decays, an unstable one grows.
+"""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import rrr_sym
+from rrr_sym.control import Gains
+from rrr_sym.simulate import simulate
+from rrr_sym.stability import (StabilityWarning, characteristic_polynomial, check_gains, closed_loop_matrix,
+                               jury_stable, largest_stable_gains, spectral_radius)
+from rrr_sym.trajectory import Quintic
+
+TS = 1e-3
+Q0, QF = np.radians([0.0, 20.0, -40.0]), np.radians([90.0, 60.0, -30.0])   # the CLI's default move
+
+
+def brute_force_growth(G, Ts, Kp, Kd, Ki=None, steps=20000):
+    """|state| after ``steps`` periods of the ZOH loop from a unit start, by the matrix exponential."""
+    G = np.atleast_2d(G)
+    n = G.shape[0]
+    cont = np.zeros((3 * n + n, 3 * n + n))          # (x, v, z, u): x' = v, v' = G u, z' = 0, u' = 0
+    cont[:n, n:2 * n] = np.eye(n)
+    cont[n:2 * n, 3 * n:] = G
+    step = expm(cont * Ts)[:3 * n, :]                 # state after Ts with u held
+    s = np.ones(3 * n)
+    size = 2 * n if Ki is None else 3 * n          # without Ki, z is not part of the loop
+    Ki = np.zeros(n) if Ki is None else np.asarray(Ki, float)
+    for _ in range(steps):
+        x, v, z = s[:n], s[n:2 * n], s[2 * n:]
+        u = -Kp * x - Kd * v - Ki * z
+        s = step @ np.concatenate([s, u])
+        s[2 * n:] = z + Ts * x                        # the rectangle rule of the controller's integral
+        norm = np.abs(s[:size]).max()
+        if norm > 1e12 or norm < 1e-12:
+            break
+    return np.abs(s[:size]).max()
+
+
+@pytest.mark.parametrize("g", [219.67, 1.0, 0.37])
+def test_decoupled_polynomial_is_the_characteristic_polynomial_of_the_zoh_loop(g):
+    Kp, Kd, Ki = 300.0, 6.0, 900.0
+    A2 = closed_loop_matrix(np.array([[g]]), TS, [Kp], [Kd])
+    A3 = closed_loop_matrix(np.array([[g]]), TS, [Kp], [Kd], [Ki])
+    a, b, c = Kp * TS**2 * g, Kd * TS * g, Ki * TS**3 * g
+    np.testing.assert_allclose(characteristic_polynomial(a, b), np.poly(A2), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(characteristic_polynomial(a, b, c), np.poly(A3), rtol=0, atol=1e-12)
+    # and the matrix is the exact ZOH of the double integrator (expm)
+    cont = np.zeros((3, 3))
+    cont[0, 1], cont[1, 2] = 1.0, g
+    E = expm(cont * TS)
+    np.testing.assert_allclose(A2, E[:2, :2] - np.outer(E[:2, 2], [Kp, Kd]), rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("g", [219.67, 14.7, 1.0])
+@pytest.mark.parametrize("which", ["Kd", "Kp"])
+def test_pd_bounds_against_brute_force(g, which):
+    Kp, Kd = 100.0, 2.0 / (TS * g) * 0.6
+    Kd_max, Kp_max = largest_stable_gains(g, TS, Kp, Kd)
+    for factor, stable in ((0.98, True), (1.02, False)):
+        kp, kd = (Kp, factor * Kd_max) if which == "Kd" else (factor * Kp_max, Kd)
+        assert bool(jury_stable(kp * TS**2 * g, kd * TS * g)) is stable
+        growth = brute_force_growth(g, TS, np.array([kp]), np.array([kd]), steps=200000)
+        assert (growth < 1e-3) if stable else (growth > 1e3), (factor, growth)
+
+
+@pytest.mark.parametrize("controller, g", [("pid", 219.67), ("ctc", 1.0), ("ctc", 0.234)])
+def test_integral_bound_against_brute_force(controller, g):
+    """The largest stable Ki of one joint (found by bisection on the Jury conditions) decays at 0.98x, grows at 1.02x."""
+    Kp, Kd = (100.0, 8.0) if controller == "pid" else (400.0, 40.0)
+    lo, hi = 1.0, 1e9
+    while hi / lo > 1 + 1e-9:
+        mid = np.sqrt(lo * hi)
+        lo, hi = (mid, hi) if jury_stable(Kp * TS**2 * g, Kd * TS * g, mid * TS**3 * g) else (lo, mid)
+    for factor, stable in ((0.98, True), (1.02, False)):
+        growth = brute_force_growth(g, TS, np.array([Kp]), np.array([Kd]), np.array([factor * lo]), steps=400000)
+        assert (growth < 1e-2) if stable else (growth > 1e2), (factor, growth)
+    rho, _, _ = spectral_radius(np.array([[[g]]]), TS, [Kp], [Kd], [0.98 * lo])
+    assert rho[0] < 1
+
+
+def test_coupled_largest_gain_against_brute_force(rrr):
+    """The check's largest stable Kd on the real arm (coupled M^-1 at its worst sample), by brute force."""
+    move = Quintic(Q0, QF, 3.0)
+    findings = check_gains(rrr, rrr, move, "pdg", Gains.for_joints(3, 100.0, 10.0), 1000.0, duration=4.0)
+    assert [f.joint for f in findings] == [2] and findings[0].gain == "Kd"
+    largest = findings[0].largest
+    t = np.linspace(0, 4, 4001)
+    G = np.linalg.inv(rrr.mass_matrix(move.evaluate(t)[0]))
+    worst = G[np.argmax(np.linalg.eigvalsh(G)[:, -1])]
+    for factor, stable in ((0.98, True), (1.02, False)):
+        kd = np.array([10.0, 10.0, factor * largest])
+        growth = brute_force_growth(worst, TS, np.full(3, 100.0), kd, steps=100000)
+        assert (growth < 1e-2) if stable else (growth > 1e2), (factor, growth)
+
+
+@pytest.fixture(scope="module")
+def default_move():
+    return Quintic(Q0, QF, 3.0)
+
+
+def test_readme_pdg_example_warns_on_joint_3_and_chatters(rrr, default_move):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = simulate(rrr, default_move, "pdg", Kp=100.0, Kd=10.0, duration=4.0)
+    stability = [w for w in caught if issubclass(w.category, StabilityWarning)]
+    assert len(stability) == 1 and str(stability[0].message) == result.info["stability"][0]
+    message = result.info["stability"][0]
+    assert message.startswith("joint 3: Kd = 10 at 1000 Hz is beyond the discrete-time stability bound from t = ")
+    assert "the largest stable Kd of joint 3 along the move is 8.7" in message
+    onset = result.chattering_onset
+    assert np.isnan(onset[0]) and 1.3 < onset[2] < 1.6, onset
+    # the loop turns unstable before the chattering is visible (it grows from rounding errors)
+    finding = check_gains(rrr, rrr, default_move, "pdg", Gains.for_joints(3, 100.0, 10.0), 1000.0, duration=4.0)[0]
+    assert 0.5 < finding.time < onset[2]
+    # the chattering itself: the feedback torque flips sign at every sample, at an amplitude near the limit
+    fb = (result.tau_demand - result.tau_feedforward)[:, 2]
+    late = slice(int(2.0 / TS), int(2.1 / TS))
+    assert np.all(np.sign(fb[late][1:]) != np.sign(fb[late][:-1])) and np.abs(fb[late]).min() > 1.0
+    assert result.metrics()["chattering_onset"][0] is None and result.metrics()["chattering_onset"][2] == onset[2]
+
+
+@pytest.mark.parametrize("controller, Kp, Kd, Ki", [("pdg", 100.0, 8.0, 0.0), ("ctc", 400.0, 40.0, 0.0),
+                                                    ("pid", 100.0, 8.0, 50.0)])
+def test_stable_choices_give_no_finding_and_no_chattering(rrr, default_move, controller, Kp, Kd, Ki):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", StabilityWarning)
+        result = simulate(rrr, default_move, controller, Kp=Kp, Kd=Kd, Ki=Ki, duration=4.0)
+    assert result.info["stability"] == []
+    assert np.all(np.isnan(result.chattering_onset))
+
+
+def test_smooth_low_frequency_oscillation_is_not_chattering(rrr, default_move):
+    result = simulate(rrr, default_move, "ctc", duration=0.5)
+    t = result.t
+    n = result.q.shape[1]
+    wave = np.sin(2 * np.pi * 40.0 * t)[:, None] * np.ones(n)                # 40 Hz at 1 kHz: 25 samples a period
+    fake = type(result)(**{**result.__dict__, "tau_demand": result.tau_feedforward + wave})
+    assert np.all(np.isnan(fake.chattering_onset))
+    flip = np.where(np.arange(len(t)) % 2 == 0, 1.0, -1.0)[:, None] * np.ones(n)
+    flip[:200] = 0.0                                                           # quiet, then flipping from 0.2 s
+    fake = type(result)(**{**result.__dict__, "tau_demand": result.tau_feedforward + flip})
+    np.testing.assert_allclose(fake.chattering_onset, 0.2, rtol=0, atol=1e-12)
+    tiny = type(result)(**{**result.__dict__, "tau_demand": result.tau_feedforward + 1e-12 * flip})
+    assert np.all(np.isnan(tiny.chattering_onset))                            # numerically zero: not chattering
+
+
+def test_chattering_needs_every_sample(rrr, default_move):
+    result = simulate(rrr, default_move, "ctc", duration=0.5, record_every=5)
+    with pytest.raises(ValueError, match=r"^record_every = 5: chattering_onset needs every controller sample"):
+        result.chattering_onset
+    metrics = result.metrics()
+    assert metrics["chattering_checked"] is False and metrics["chattering_onset"] == [None] * 3
+
+
+def test_ctc_integral_too_high_for_the_payload_is_found(rrr, default_move):
+    """With 0.5 kg unknown to the model, (M^-1 M^)_33 = 0.23: Ki = 4000 is beyond Kp Kd g (the Routh bound)."""
+    plant = rrr.with_params(payload=0.5)
+    findings = check_gains(plant, rrr, default_move, "ctc", Gains.for_joints(3, 400.0, 40.0, 4000.0), 1000.0,
+                           duration=5.0)
+    assert [(f.joint, f.gain) for f in findings] == [(2, "Ki")]
+    assert 3000 < findings[0].largest < 4000
+    assert check_gains(plant, rrr, default_move, "ctc", Gains.for_joints(3, 400.0, 40.0, 1000.0), 1000.0,
+                       duration=5.0) == ()
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(controller="lqr"), r"^controller: "),
+    (dict(gains=(1, 2)), r"^gains: expected a rrr_sym.control.Gains"),
+    (dict(control_rate=0.0), r"^control_rate: expected a value > 0 Hz"),
+    (dict(times=[0.0, np.nan]), r"^times: expected finite times"),
+])
+def test_check_gains_argument_errors(rrr, default_move, kwargs, message):
+    args = dict(controller="pdg", gains=Gains.for_joints(3, 100.0, 8.0), control_rate=1000.0) | kwargs
+    with pytest.raises(ValueError, match=message):
+        check_gains(rrr, rrr, default_move, **args)
