@@ -26,25 +26,35 @@ Q0, QF = np.radians([0.0, 20.0, -40.0]), np.radians([90.0, 60.0, -30.0])   # the
 
 
 def brute_force_growth(G, Ts, Kp, Kd, Ki=None, steps=20000):
-    """|state| after ``steps`` periods of the ZOH loop from a unit start, by the matrix exponential."""
+    """|state| after ``steps`` periods of the ZOH loop from a unit start, the plant stepped by the matrix exponential.
+
+    The period map is built from ``expm`` of the continuous system ``(x, v, u)`` with u held, the sampled control
+    ``u = -Kp x - Kd v - Ki z`` and the rectangle rule ``z+ = z + Ts x``; it is applied ``steps`` times (by
+    a power of the map per 1000 steps, exact up to rounding).
+    """
     G = np.atleast_2d(G)
     n = G.shape[0]
-    cont = np.zeros((3 * n + n, 3 * n + n))          # (x, v, z, u): x' = v, v' = G u, z' = 0, u' = 0
+    cont = np.zeros((3 * n, 3 * n))                   # (x, v, u): x' = v, v' = G u, u' = 0
     cont[:n, n:2 * n] = np.eye(n)
-    cont[n:2 * n, 3 * n:] = G
-    step = expm(cont * Ts)[:3 * n, :]                 # state after Ts with u held
-    s = np.ones(3 * n)
-    size = 2 * n if Ki is None else 3 * n          # without Ki, z is not part of the loop
+    cont[n:2 * n, 2 * n:] = G
+    E = expm(cont * Ts)[:2 * n]                       # (x, v) after Ts from (x, v, u)
     Ki = np.zeros(n) if Ki is None else np.asarray(Ki, float)
-    for _ in range(steps):
-        x, v, z = s[:n], s[n:2 * n], s[2 * n:]
-        u = -Kp * x - Kd * v - Ki * z
-        s = step @ np.concatenate([s, u])
-        s[2 * n:] = z + Ts * x                        # the rectangle rule of the controller's integral
-        norm = np.abs(s[:size]).max()
-        if norm > 1e12 or norm < 1e-12:
-            break
-    return np.abs(s[:size]).max()
+    K = np.hstack([np.diag(Kp), np.diag(Kd), np.diag(Ki)])   # u = -K (x, v, z)
+    step = np.zeros((3 * n, 3 * n))
+    step[:2 * n, :2 * n] = E[:, :2 * n]
+    step[:2 * n] -= E[:, 2 * n:] @ K
+    step[2 * n:, :n] = Ts * np.eye(n)
+    step[2 * n:, 2 * n:] = np.eye(n)
+    size = 3 * n if np.any(Ki) else 2 * n             # without Ki, z is not part of the loop
+    step = step[:size, :size]
+    chunk = np.linalg.matrix_power(step, 1000)
+    state, log_growth = np.ones(size), 0.0
+    for _ in range(steps // 1000):                    # renormalised every 1000 steps: no overflow
+        state = chunk @ state
+        norm = np.abs(state).max()
+        log_growth += np.log10(norm)
+        state = state / norm
+    return 10.0 ** np.clip(log_growth, -300, 300)
 
 
 @pytest.mark.parametrize("g", [219.67, 1.0, 0.37])
