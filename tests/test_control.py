@@ -105,7 +105,7 @@ def test_control_laws_are_their_textbook_formulas():
     q, qd, q_d, qd_d, qdd_d, z = (rng.uniform(-1, 1, n) for _ in range(6))
     Kp, Kd, Ki = np.array([100.0, 50.0]), np.array([20.0, 10.0]), np.array([5.0, 1.0])
     e, ed = q_d - q, qd_d - qd
-    expected = {"ctc": M @ (qdd_d + Kd * ed + Kp * e) + h, "pdg": Kp * e + Kd * ed + G,
+    expected = {"ctc": M @ (qdd_d + Kd * ed + Kp * e + Ki * z) + h, "pdg": Kp * e + Kd * ed + G,
                 "pid": Kp * e + Kd * ed + Ki * z}
     dm = lambda a: casadi.DM(a)
     for controller in CONTROLLERS:

@@ -394,7 +394,7 @@ def test_pid_removes_the_steady_state_error_pdg_leaves(model, setpoint_loops):
     plant, _, pid_loop, pdg_loop = setpoint_loops
     Kp, Kd, Ki = 100.0, 10.0, 200.0
     gains = Gains.for_joints(3, Kp, Kd, Ki)
-    pid, pdg = pid_loop.run(gains), pdg_loop.run(gains)
+    pid, pdg = pid_loop.run(gains), pdg_loop.run(Gains.for_joints(3, Kp, Kd))  # pdg has no integral term
     assert np.abs(pid.final_error).max() < 1e-3
     assert np.abs(pdg.final_error).max() > 1e-2
     # PD + G settles where Kp e balances the gravity it does not compensate (the payload's)

@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-import rrr_sym
 from rrr_sym.control import Gains
 from rrr_sym.simulate import simulate
 from rrr_sym.stability import (StabilityWarning, characteristic_polynomial, check_gains, closed_loop_matrix,

@@ -225,11 +225,23 @@ def loop_gain(plant, controller_model, controller: str, q) -> np.ndarray:
     Returns
     -------
     ndarray, shape (N, n, n)
+        NaN at the samples where a mass matrix is singular or not positive
+        definite (the simulation refuses those on its own, with its message).
     """
     M = plant.mass_matrix(q)
-    if controller == "ctc":
-        return np.linalg.solve(M, controller_model.mass_matrix(q))
-    return np.linalg.inv(M)
+    right = controller_model.mass_matrix(q) if controller == "ctc" else np.broadcast_to(np.eye(M.shape[-1]), M.shape)
+    regular = _regular(M) & (_regular(right) if controller == "ctc" else True)
+    out = np.full(M.shape, np.nan)
+    if regular.any():
+        out[regular] = np.linalg.solve(M[regular], right[regular])
+    return out
+
+
+def _regular(M) -> np.ndarray:
+    """Per matrix of the batch: finite and positive definite, the smallest eigenvalue above 1e-9 of the largest."""
+    finite = np.isfinite(M).all(axis=(1, 2))
+    eig = np.linalg.eigvalsh(np.where(finite[:, None, None], (M + np.swapaxes(M, 1, 2)) / 2, np.eye(M.shape[-1])))
+    return finite & (eig[:, 0] > 1e-9 * np.maximum(1.0, np.abs(eig).max(axis=1)))
 
 
 def closed_loop_matrix(G, Ts, Kp, Kd, Ki=None) -> np.ndarray:
@@ -371,6 +383,10 @@ def check_gains(plant, controller_model, trajectory, controller: str, gains: Gai
             raise ValueError("times: expected finite times (s), shape (N,) with N >= 1")
     integral = controller in INTEGRAL_CONTROLLERS and bool(np.any(gains.Ki))
     G = loop_gain(plant, controller_model, controller, np.asarray(trajectory.evaluate(times)[0], dtype=float))
+    usable = np.isfinite(G).all(axis=(1, 2))
+    times, G = times[usable], G[usable]
+    if not len(times):
+        return ()
     rho, joint, negative = spectral_radius(G, Ts, gains.Kp, gains.Kd, gains.Ki if integral else None)
     bad = rho > 1.0 + _MARGINAL
     if not bad.any():
