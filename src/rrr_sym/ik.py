@@ -396,3 +396,59 @@ def numeric_ik(model, xyz, q0=None, tol: float = 1e-10, max_iter: int = 200, dam
     reason = (f"did not converge to {_point(target)}: residual {err:.3g} m after {iterations} iterations "
               f"(tol {tol:.3g} m); {why}")
     return _solution(model, target, q, False, iterations, reason, residual=err)
+
+
+def _rrr_continuous(model, xyz, q_ref, shoulder: str, elbow: str):
+    """The closed form of `rrr_ik` as a CasADi expression of a symbolic point, continuous around ``q_ref``.
+
+    Every angle of the closed form is the angle of a plane vector (the
+    target's azimuth, its direction from the shoulder in the arm's plane, the
+    elbow angle and the forearm's angle from the upper arm); here each is
+    measured from the same vector at ``q_ref``'s point, so the joints do not
+    wrap at +-pi while the point moves, and ``q_ref + (change of each
+    angle)`` is returned.  That is the solution on the ``shoulder``/``elbow``
+    branch as long as no angle turns by half a turn or more, which holds on
+    a path that stays off the base axis and off the workspace's boundary (the
+    caller checks that).  Out of reach, the elbow angle's sine is clamped at
+    0, as in `rrr_ik` (the caller sees the point missed).
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        An RRR articulated arm (`is_rrr_arm`).
+    xyz : casadi.SX or casadi.MX, shape (3, 1)
+        The point (m).
+    q_ref : ndarray, shape (3,)
+        ``rrr_ik(model, xyz_ref, shoulder, elbow).q`` for some point ``xyz_ref`` on the path.
+    shoulder, elbow : str
+        The branch, as in `rrr_ik`.
+
+    Returns
+    -------
+    q : casadi column vector, shape (3, 1), of the type of ``xyz``
+    """
+    import casadi  # the closed form for symbolic points only; rrr_ik itself works on floats
+
+    g, mismatch = _rrr_geometry(model)
+    if g is None:
+        raise ValueError(f"rrr_ik: robot {model.manifest.get('name', '?')!r} is not an RRR arm: {mismatch}")
+    side = 1.0 if shoulder == "front" else -1.0
+    up_sign = -math.copysign(1.0, g.sigma * g.a2 * g.L * side)
+    e = up_sign if elbow == "up" else -up_sign
+    l2, l3 = abs(g.a2), abs(g.L)
+    near2, far2 = (l2 - l3) ** 2, (l2 + l3) ** 2
+
+    def vectors(x, y, z, sqrt, fmax):
+        """The four plane vectors (u, v) whose angles are theta1, atan2(Y, X), the forearm's and theta3."""
+        rho = sqrt(x * x + y * y)
+        X, Y = side * rho, g.sigma * (z - g.d1)
+        R2 = X * X + Y * Y
+        c3 = (R2 - g.a2 * g.a2 - g.L * g.L) / (2.0 * g.a2 * g.L)
+        s3 = e * sqrt(fmax(0.0, far2 - R2) * fmax(0.0, R2 - near2)) / (2.0 * l2 * l3)
+        return [(side * x, side * y), (X, Y), (g.a2 + g.L * c3, g.L * s3), (c3, s3)]
+
+    x_ref = model.tool_pose(np.asarray(q_ref, dtype=float))[:3, 3]
+    ref = vectors(*(float(c) for c in x_ref), math.sqrt, max)
+    now = vectors(xyz[0], xyz[1], xyz[2], casadi.sqrt, casadi.fmax)
+    turn = [casadi.atan2(u0 * v - v0 * u, u0 * u + v0 * v) for (u0, v0), (u, v) in zip(ref, now)]
+    return casadi.vertcat(q_ref[0] + turn[0], q_ref[1] + turn[1] - turn[2], q_ref[2] + turn[3])

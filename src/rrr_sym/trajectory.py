@@ -38,7 +38,8 @@ import casadi
 import numpy as np
 
 from . import _inputs
-from .ik import ELBOWS, SHOULDERS, IKSolution, is_rrr_arm, numeric_ik, rrr_ik, rrr_ik_all, within_limits
+from .ik import ELBOWS, SHOULDERS, IKSolution, _distance, _rrr_continuous, is_rrr_arm, numeric_ik, rrr_ik, rrr_ik_all
+from .ik import within_limits
 
 __all__ = [
     "Quintic",
@@ -48,6 +49,8 @@ __all__ = [
     "point_to_point",
     "PROFILES",
     "task_space_move",
+    "CartesianLine",
+    "PATHS",
     # re-exported from rrr_sym.ik
     "IKSolution",
     "rrr_ik",
@@ -790,16 +793,18 @@ def task_space_move(
     shoulder: str = "front",
     elbow: str = "up",
     *,
+    path: str = "joint",
+    control_rate=None,
     t0: float = 0.0,
     q_guess=None,
     **limits,
 ):
-    """A joint-space move of the tool point from ``start_xyz`` to ``target_xyz``.
+    """A move of the tool point from ``start_xyz`` to ``target_xyz``: straight in joint space or in task space.
 
-    Both points are solved by inverse kinematics (`rrr_sym.ik`) and the
-    joints move straight from one solution to the other with a
-    point-to-point profile; the tool point starts and ends where asked, but
-    its path in between is not a straight line.
+    ``path="joint"``: both points are solved by inverse kinematics
+    (`rrr_sym.ik`) and the joints move straight from one solution to the
+    other with a point-to-point profile; the tool point starts and ends
+    where asked, but its path in between is not a straight line.
 
     * An RRR articulated arm (see `rrr_sym.ik.rrr_ik`) uses the closed form,
       the same ``shoulder``/``elbow`` branch at both ends.  Each joint moves
@@ -810,6 +815,10 @@ def task_space_move(
       solution, so that both lie on the same branch when the points are
       close; ``shoulder`` and ``elbow`` are then checked but not used.
 
+    ``path="line"``: the tool point moves on the straight segment with the
+    profile as its time scaling (the Robotics Toolbox's ``ctraj``), the joints
+    by inverse kinematics at every controller sample: a `CartesianLine`.
+
     Parameters
     ----------
     model : rrr_sym.Model
@@ -818,39 +827,55 @@ def task_space_move(
         Tool-point positions in the base frame (m).
     duration : float, optional
         Time for the move (s).  Omit it, with limits, for the shortest move
-        (see `point_to_point`).
+        (see `point_to_point`; for a line, the shortest duration at which
+        the sampled joint rates stay within the limits).
     profile : {"quintic", "cubic", "trapezoidal"}
-        The point-to-point profile.
+        The point-to-point profile, or the time scaling along the line.
     shoulder : {"front", "back"}
         The closed form's shoulder branch.
     elbow : {"up", "down"}
         The closed form's elbow branch.
+    path : {"joint", "line"}
+        Straight in joint space (the default) or in task space.
+    control_rate : float, optional
+        Controller samples per second (Hz), for ``path="line"``: the line is
+        solved and checked at these samples (required for numeric IK;
+        1000 Hz for the closed form without it).  Unused by ``path="joint"``
+        (a value is still checked).
     t0 : float
         Start time (s).
     q_guess : array_like, shape (n,), optional
         Start of the numeric solution for ``start_xyz``.
     **limits
-        ``qd_max``, ``qdd_max`` as in `point_to_point`.
+        ``qd_max``, ``qdd_max`` as in `point_to_point` (for a line, checked
+        at every sample).
 
     Returns
     -------
-    Quintic, Cubic or Trapezoidal
+    Quintic, Cubic, Trapezoidal or CartesianLine
 
     Raises
     ------
     ValueError
         Bad arguments; a point that inverse kinematics cannot reach (the
         message names ``start_xyz`` or ``target_xyz``, the point and the
-        reason); and the errors of `point_to_point`.
+        reason; for a line, any point of it, with its time); the errors of
+        `point_to_point` and `CartesianLine`.
     """
     who = "task_space_move"
+    path = _inputs.choice(path, PATHS, f"{who}: path")
     profile = _inputs.choice(profile, PROFILES, f"{who}: profile")
     shoulder = _inputs.choice(shoulder, SHOULDERS, f"{who}: shoulder")
     elbow = _inputs.choice(elbow, ELBOWS, f"{who}: elbow")
     start = _inputs.vector(start_xyz, 3, f"{who}: start_xyz", unit="m")
     target = _inputs.vector(target_xyz, 3, f"{who}: target_xyz", unit="m")
+    if control_rate is not None:
+        control_rate = _inputs.number(control_rate, f"{who}: control_rate", lo=0.0, lo_open=True, unit="Hz")
     if q_guess is not None:
         q_guess = _inputs.vector(q_guess, model.n, f"{who}: q_guess")
+    if path == "line":
+        return _line_move(who, model, start, target, duration, profile, shoulder, elbow, control_rate, t0,
+                          q_guess, limits)
     if is_rrr_arm(model):
         q_a = rrr_ik(model, start, shoulder, elbow).q_or_raise(f"{who}: start_xyz")
         q_b = rrr_ik(model, target, shoulder, elbow).q_or_raise(f"{who}: target_xyz")
@@ -858,3 +883,462 @@ def task_space_move(
         q_a = numeric_ik(model, start, q0=q_guess).q_or_raise(f"{who}: start_xyz")
         q_b = numeric_ik(model, target, q0=q_a).q_or_raise(f"{who}: target_xyz")
     return point_to_point(profile, q_a, q_b, duration, t0=t0, **limits)
+
+
+def _line_move(who, model, start, target, duration, profile, shoulder, elbow, control_rate, t0, q_guess, limits):
+    """`task_space_move` with ``path="line"``: a `CartesianLine`, its duration from the limits when omitted."""
+    unknown = sorted(set(limits) - {"qd_max", "qdd_max"})
+    if unknown:
+        raise ValueError(f"{who}: unknown keyword {unknown[0]!r}; the limits are qd_max and qdd_max")
+    vmax = _limit(limits.get("qd_max"), model.n, f"{who}: qd_max")
+    amax = _limit(limits.get("qdd_max"), model.n, f"{who}: qdd_max")
+
+    def line(T, checked=True):
+        return CartesianLine(model, start, target, T, profile, shoulder, elbow, control_rate, t0, q_guess,
+                             vmax if checked else None, amax if checked else None)
+
+    if duration is not None:
+        return line(duration)
+    if vmax is None and amax is None:
+        raise ValueError(f"{who}: give a duration, or qd_max and/or qdd_max for the shortest line within them")
+    if not np.any(np.asarray(target) != np.asarray(start)):
+        return line(0.0)
+    # Along a fixed path q(t) = Q(s(t / T)): the rates scale exactly as 1/T and 1/T^2, so one probe
+    # of 1 s gives the duration; the samples of the final line fall elsewhere on the path, hence the retries.
+    probe, T = line(1.0, checked=False), 0.0
+    for _ in range(4):
+        ratio_v = np.max(np.abs(probe.qd) / vmax) if vmax is not None else 0.0
+        ratio_a = np.max(np.abs(probe.qdd) / amax) if amax is not None else 0.0
+        T = _ceil_sig(max(T, probe.duration * max(ratio_v, math.sqrt(ratio_a))))
+        try:
+            return line(T)
+        except ValueError as exc:
+            if "exceeds qd" not in str(exc):
+                raise
+            probe = line(T, checked=False)
+    return line(T)
+
+
+# -- task-space straight lines -------------------------------------------------
+#: The paths `task_space_move` knows: a straight line in joint space or in task space.
+PATHS = ("joint", "line")
+
+# A sample whose position Jacobian has sigma_min / sigma_max below this is
+# treated as singular: the joint rates needed there grow as its inverse.
+_SINGULAR_RATIO = 1e-3
+# The tool point must be this close to the line at every sample (m).
+_ON_LINE_TOL = 1e-9
+# Newton corrections of the integrated numeric branch aim this close (m).
+_CORRECT_TOL = 1e-12
+# Between two samples the joints may not move more than this beyond what
+# their velocities account for (rad or m): more is a jump to another branch.
+_JUMP_TOL = 1e-4
+# The closed form is checked at this many samples per second when no control rate is given.
+_CHECK_RATE = 1000.0
+
+
+def _line_profile(ops, u, profile: str, T: float):
+    """s, ds/dt, d2s/dt2 of the named profile over the duration T > 0 (the trapezoid of `Trapezoidal`)."""
+    if profile == "quintic":
+        return _quintic_profile(ops, u, T)
+    if profile == "cubic":
+        return _cubic_profile(ops, u, T)
+    v, tb = 1.5 / T, T / 3.0
+    return _lspb_profile(ops, u, T, tb, v, v / tb)
+
+
+def _pinv_apply(J, b, n: int):
+    """``J^+ b`` for the 3 x n position Jacobian of full rank min(n, 3), and ``w = (J J^T)^-1 b`` (n >= 3)."""
+    if n >= 3:
+        w = casadi.solve(casadi.mtimes(J, J.T), b)
+        return casadi.mtimes(J.T, w), w
+    return casadi.solve(casadi.mtimes(J.T, J), casadi.mtimes(J.T, b)), None
+
+
+def _joint_rates(J, Jd, xd, xdd, n: int):
+    """qd = J^+ xd and its exact time derivative qdd (see `CartesianLine`, Notes)."""
+    qd, w = _pinv_apply(J, xd, n)
+    # Jd depends on qd: the caller passes a function of it
+    Jd = Jd(qd)
+    qdd = _pinv_apply(J, xdd - casadi.mtimes(Jd, qd), n)[0]
+    if n > 3:
+        # d(J^+)/dt xd has a null-space part as well: (I - J^+ J) Jd^T w
+        z = casadi.mtimes(Jd.T, w)
+        qdd = qdd + z - _pinv_apply(J, casadi.mtimes(J, z), n)[0]
+    return qd, qdd
+
+
+@dataclass(frozen=True, eq=False)
+class CartesianLine:
+    """A straight line of the tool point in task space, with inverse kinematics along it (``ctraj``).
+
+    The tool point moves from ``start_xyz`` to ``target_xyz`` on the straight
+    segment, ``x(t) = start + s(t) (target - start)``, with the normalised
+    profile ``s`` of `Quintic` (or `Cubic`, `Trapezoidal`) over ``duration``,
+    as the Robotics Toolbox's ``ctraj`` does with ``tpoly``.  The joints follow
+    by inverse kinematics:
+
+    * an RRR articulated arm (`rrr_sym.ik.is_rrr_arm`) uses the closed form of
+      `rrr_sym.ik.rrr_ik` on one ``shoulder``/``elbow`` branch, as a CasADi
+      expression of t, exact at any time;
+    * any other robot integrates ``qd = J^+ xd`` from the numeric solution
+      of ``start_xyz`` (`rrr_sym.ik.numeric_ik` from ``q_guess``) with one
+      RK4 step per controller sample, each sample corrected onto the line by
+      damped least squares started from the step, so the branch is
+      continuous; for a redundant robot (n > 3) the joints take the
+      minimum-norm rates.  The samples at ``t0 + k / control_rate`` are kept
+      in a table; ``evaluate`` and ``casadi`` at another time take one RK4
+      step from the sample before it.
+
+    Every sample (at ``control_rate``, or 1000 per second for the closed form
+    without one) is checked when the line is built: the tool point on the
+    line within 1e-9 m (else the point is out of reach), a position Jacobian
+    of full rank (``sigma_min / sigma_max >= 1e-3``), no jump between samples
+    (a change of branch), the joint limits of the model, and ``qd_max``,
+    ``qdd_max`` when given.
+
+    Build it with `task_space_move` (``path="line"``) or directly.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The robot; its kinematic parameters are read once, here.
+    start_xyz, target_xyz : array_like, shape (3,)
+        The ends of the segment, tool-point positions in the base frame (m).
+    duration : float
+        Time for the move (s), > 0 (>= 0 when the two points are the same).
+    profile : {"quintic", "cubic", "trapezoidal"}
+        The time scaling along the line.
+    shoulder : {"front", "back"}
+        The closed form's shoulder branch (checked, unused by numeric IK).
+    elbow : {"up", "down"}
+        The closed form's elbow branch (checked, unused by numeric IK).
+    control_rate : float, optional
+        Samples per second (Hz) of the controller that will follow the line;
+        required by numeric IK.
+    t0 : float
+        Start time (s).
+    q_guess : array_like, shape (n,), optional
+        Start of the numeric solution for ``start_xyz``.
+    qd_max, qdd_max : float or array_like, shape (n,), optional
+        Joint velocity and acceleration limits checked at every sample.
+
+    Attributes
+    ----------
+    q0, qf : ndarray, shape (n,)
+        The joints at the start and at the end (rad or m).
+    n : int
+        Number of joints.
+    method : str
+        ``"closed form"`` or ``"numeric"``.
+    times : ndarray, shape (K + 1,)
+        The checked samples, ``t0 + k / rate`` for k = 0..K, the last at or after the end.
+    q, qd, qdd : ndarray, shape (K + 1, n)
+        The joints at ``times``.
+
+    Raises
+    ------
+    ValueError
+        Bad arguments; a point of the line that cannot be reached (the
+        message names the time and the point), a singular pose on the way, a
+        jump of branch, a joint limit or a rate limit exceeded (each names the
+        time, the point and the joint).
+
+    Notes
+    -----
+    With J the 3 x n position rows of ``model.jacobian(q)`` and Jd its time
+    derivative along the motion (exact, by CasADi's forward AD of the
+    generated Jacobian), for n >= 3 and J of rank 3, ``w = (J J^T)^-1 xd``:
+
+    * ``qd = J^T w`` (the minimum-norm rates, ``J^-1 xd`` for n = 3);
+    * ``qdd = J^+ (xdd - Jd qd) + (I - J^+ J) Jd^T w``, the time derivative
+      of ``qd``; the second term vanishes for n = 3.
+
+    For n < 3, ``qd = (J^T J)^-1 J^T xd``, exact when the line lies in the
+    reachable set (the line is refused otherwise), and ``qdd = J^+ (xdd - Jd qd)``.
+    """
+
+    model: object = field(repr=False)
+    start_xyz: np.ndarray
+    target_xyz: np.ndarray
+    duration: float
+    profile: str = "quintic"
+    shoulder: str = "front"
+    elbow: str = "up"
+    control_rate: float | None = None
+    t0: float = 0.0
+    q_guess: np.ndarray | None = field(default=None, repr=False)
+    qd_max: np.ndarray | None = None
+    qdd_max: np.ndarray | None = None
+    q0: np.ndarray = field(init=False)
+    qf: np.ndarray = field(init=False)
+    method: str = field(init=False)
+    times: np.ndarray = field(init=False, repr=False)
+    q: np.ndarray = field(init=False, repr=False)
+    qd: np.ndarray = field(init=False, repr=False)
+    qdd: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        who = "CartesianLine"
+        model = self.model
+        n = model.n
+        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        set_("profile", _inputs.choice(self.profile, PROFILES, f"{who}: profile"))
+        set_("shoulder", _inputs.choice(self.shoulder, SHOULDERS, f"{who}: shoulder"))
+        set_("elbow", _inputs.choice(self.elbow, ELBOWS, f"{who}: elbow"))
+        start = _readonly(np.array(_inputs.vector(self.start_xyz, 3, f"{who}: start_xyz", unit="m")))
+        target = _readonly(np.array(_inputs.vector(self.target_xyz, 3, f"{who}: target_xyz", unit="m")))
+        set_("start_xyz", start)
+        set_("target_xyz", target)
+        with np.errstate(over="ignore"):
+            D = target - start
+        if not np.all(np.isfinite(D)):
+            raise ValueError(f"{who}: target_xyz - start_xyz overflows; expected points of a physical size")
+        moves = bool(np.any(D != 0.0))
+        T = _duration(self.duration, moves, who)
+        set_("duration", T)
+        if moves:
+            peaks = {"quintic": _QUINTIC_PEAKS, "cubic": _CUBIC_PEAKS, "trapezoidal": _LSPB_PEAKS}[self.profile]
+            _check_scale(who, D, T, *_fixed_shape_rates(T, peaks))
+        set_("t0", _inputs.number(self.t0, f"{who}: t0", unit="s"))
+        rrr = is_rrr_arm(model)
+        set_("method", "closed form" if rrr else "numeric")
+        if self.control_rate is None:
+            if not rrr:
+                raise ValueError(
+                    f"{who}: control_rate: required for robot {model.name!r}, whose inverse kinematics is numeric "
+                    "(the line is solved at the controller's samples); expected a rate in Hz, got None")
+            rate = _CHECK_RATE
+        else:
+            rate = _inputs.number(self.control_rate, f"{who}: control_rate", lo=0.0, lo_open=True, unit="Hz")
+            set_("control_rate", rate)
+        if T * rate > 1e7:
+            raise ValueError(f"{who}: control_rate: {rate:g} Hz over {T:g} s is {T * rate:.3g} samples; expected "
+                             "at most 1e7 (a shorter move or a lower rate)")
+        if self.q_guess is not None:
+            set_("q_guess", _readonly(np.array(_inputs.vector(self.q_guess, n, f"{who}: q_guess"))))
+        set_("qd_max", _limit(self.qd_max, n, f"{who}: qd_max"))
+        set_("qdd_max", _limit(self.qdd_max, n, f"{who}: qdd_max"))
+
+        K = max(1, math.ceil(T * rate - 1e-9)) if moves else 1
+        times = _readonly(self.t0 + np.arange(K + 1) / rate)
+        set_("times", times)
+        set_("_rate", rate)
+        set_("_params", casadi.DM(model.params))
+        t = casadi.SX.sym("t")
+        x = self._line(_CASADI, t - self.t0)[0]
+        self._build_kinematics()
+        if rrr:
+            q_start = rrr_ik(model, start, self.shoulder, self.elbow).q_or_raise(f"{who}: start_xyz")
+            q_t = _rrr_continuous(model, x, q_start, self.shoulder, self.elbow)
+            qd_t, qdd_t = self._rates_at(q_t, t)
+            reference = casadi.Function("line_reference", [t], [q_t, qd_t, qdd_t], ["t"], ["q", "qd", "qdd"])
+            Q, Qd, Qdd = (np.array(v).T for v in reference.map(K + 1)(times[None, :]))
+        else:
+            Q = self._integrate(who, times, start)
+            Qd, Qdd = (np.array(v).T for v in self._rates_at.map(K + 1)(Q.T, times[None, :]))
+            reference = self._table_reference(Q, t)
+        set_("_reference", reference)
+        for name, value in (("q", Q), ("qd", Qd), ("qdd", Qdd)):
+            set_(name, _readonly(np.ascontiguousarray(value)))
+        set_("q0", _readonly(Q[0].copy()))
+        set_("qf", _readonly(Q[-1].copy()))
+        self._check(who)
+
+    # -- construction -------------------------------------------------------
+    def _line(self, ops, u):
+        """x, xd, xdd at ``u = t - t0``, the profile written once (`_line_profile`)."""
+        D = self.target_xyz - self.start_xyz
+        if not np.any(D != 0.0):
+            zero = casadi.DM.zeros(3) if ops is _CASADI else np.zeros(3)
+            point = casadi.DM(self.start_xyz) if ops is _CASADI else self.start_xyz
+            return point * 1.0 + 0.0 * u, zero * u, zero * u
+        s, sd, sdd = _line_profile(ops, u, self.profile, self.duration)
+        if ops is _CASADI:
+            start, target, D = (casadi.DM(v) for v in (self.start_xyz, self.target_xyz, D))
+            return casadi.if_else(s >= 1.0, target, start + s * D), sd * D, sdd * D
+        return np.where(s >= 1.0, self.target_xyz, self.start_xyz + s * D), sd * D, sdd * D
+
+    def _position_jacobian(self, q):
+        return self.model.casadi("jacobian")(q, self._params)[:3, :]
+
+    def _rates(self, q, xd, xdd):
+        """qd, qdd (CasADi) at the joints ``q`` for the tool velocity and acceleration xd, xdd."""
+        n = self.n
+        J = self._position_jacobian(q)
+        vecJ = casadi.reshape(J, 3 * n, 1)
+        Jd = lambda qd: casadi.reshape(casadi.jtimes(vecJ, q, qd), 3, n)  # noqa: E731
+        return _joint_rates(J, Jd, xd, xdd, n)
+
+    def _build_kinematics(self):
+        """CasADi functions of (q, t): the rates, the tool point and one RK4 step of qd = J^+ xd."""
+        n = self.n
+        q, t, h = casadi.SX.sym("q", n), casadi.SX.sym("t"), casadi.SX.sym("h")
+        x, xd, xdd = self._line(_CASADI, t - self.t0)
+        qd, qdd = self._rates(q, xd, xdd)
+        object.__setattr__(self, "_rates_at", casadi.Function("line_rates", [q, t], [qd, qdd], ["q", "t"],
+                                                              ["qd", "qdd"]))
+
+        def f(q_, t_):
+            J = self._position_jacobian(q_)
+            return _pinv_apply(J, self._line(_CASADI, t_ - self.t0)[1], n)[0]
+
+        k1 = f(q, t)
+        k2 = f(q + 0.5 * h * k1, t + 0.5 * h)
+        k3 = f(q + 0.5 * h * k2, t + 0.5 * h)
+        k4 = f(q + h * k3, t + h)
+        q_next = q + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        object.__setattr__(self, "_step", casadi.Function("line_step", [q, t, h], [q_next], ["q", "t", "h"],
+                                                          ["q_next"]))
+
+    def _integrate(self, who, times, start):
+        """The numeric branch at ``times``: RK4 steps of qd = J^+ xd, each corrected onto the line."""
+        model = self.model
+        q = numeric_ik(model, start, q0=self.q_guess).q_or_raise(f"{who}: start_xyz")
+        self._check_sample(who, 0, times[0], start, q)
+        out = np.empty((times.size, self.n))
+        out[0] = q
+        for k in range(1, times.size):
+            with np.errstate(all="ignore"):
+                q_next = np.array(self._step(q, times[k - 1], times[k] - times[k - 1])).ravel()
+            x_k = self._line(_NUMPY, times[k] - self.t0)[0]
+            if not np.all(np.isfinite(q_next)):
+                q_next = q  # a singular step: the check below names it
+            if _distance(model.tool_pose(q_next)[:3, 3] - x_k) > _CORRECT_TOL:
+                sol = numeric_ik(model, x_k, q0=q_next, tol=_CORRECT_TOL)
+                q_next = sol.q
+            self._check_sample(who, k, times[k], x_k, q_next)
+            out[k] = q = q_next
+        return out
+
+    def _table_reference(self, Q, t):
+        """``t -> (q, qd, qdd)``: the sample at or before t from the table, then one RK4 step to t."""
+        n, rate, K = self.n, self._rate, Q.shape[0] - 1
+        table = casadi.interpolant("line_table", "linear", [np.arange(K + 1, dtype=float)], Q.ravel())
+        u = (t - self.t0) * rate
+        # at a sample time u is an integer up to rounding: use the sample itself
+        nearest = casadi.floor(u + 0.5)
+        u = casadi.if_else(casadi.fabs(u - nearest) < 1e-6, nearest, u)
+        k = casadi.fmin(casadi.fmax(casadi.floor(u), 0.0), float(K))
+        t_k = self.t0 + k / rate
+        h = casadi.fmax(casadi.if_else(k >= K, 0.0, t - t_k), 0.0)
+        h = casadi.if_else(u <= 0.0, 0.0, h)
+        q = self._step(table(k), t_k, h)
+        qd, qdd = self._rates_at(q, t)
+        return casadi.Function("line_reference", [t], [q, qd, qdd], ["t"], ["q", "qd", "qdd"])
+
+    # -- checks -------------------------------------------------------------
+    def _where(self, t, x) -> str:
+        return f"at t = {t:.6g} s the point ({x[0]:.6g}, {x[1]:.6g}, {x[2]:.6g}) m"
+
+    def _check_sample(self, who, k, t, x, q):
+        """Refuse a sample whose tool point misses the line or whose Jacobian is singular."""
+        model = self.model
+        miss = _distance(model.tool_pose(q)[:3, 3] - x) if np.all(np.isfinite(q)) else math.inf
+        if miss > _ON_LINE_TOL:
+            if self.method == "closed form":
+                why = rrr_ik(model, x, self.shoulder, self.elbow).reason or f"the closed form misses it by {miss:.3g} m"
+            else:
+                why = f"numeric inverse kinematics misses it by {miss:.3g} m"
+            raise ValueError(f"{who}: the line from start_xyz to target_xyz leaves the workspace: "
+                             f"{self._where(t, x)} has no inverse-kinematics solution: {why}")
+        sv = np.linalg.svd(model.jacobian(q)[:3], compute_uv=False)
+        r = min(self.n, 3)
+        ratio = sv[r - 1] / sv[0] if sv[0] > 0 else 0.0
+        if ratio < _SINGULAR_RATIO:
+            raise ValueError(
+                f"{who}: the line from start_xyz to target_xyz passes through a singular pose: {self._where(t, x)} "
+                f"needs joints {_vector_text(q)} where the position Jacobian has sigma_min / sigma_max = {ratio:.3g} "
+                f"(below {_SINGULAR_RATIO:g}): the joint rates would grow without bound; move the line away from "
+                "the arm's singular poses (stretched out, folded, or the tool point over the base axis)")
+
+    def _check(self, who):
+        """Check every sample: on the line and regular (closed form; numeric did it while integrating),
+        no jump between samples, joint limits, rate limits."""
+        model, times, Q, Qd, Qdd = self.model, self.times, self.q, self.qd, self.qdd
+        X = self._line(_NUMPY, (times - self.t0)[:, None])[0]
+        if self.method == "closed form":
+            for k in range(times.size):
+                self._check_sample(who, k, times[k], X[k], Q[k])
+        h = np.diff(times)[:, None]
+        jump = np.abs(np.diff(Q, axis=0) - 0.5 * h * (Qd[1:] + Qd[:-1]))
+        if jump.size and np.max(jump) > _JUMP_TOL:
+            k, j = np.unravel_index(int(np.argmax(jump > _JUMP_TOL)), jump.shape)
+            raise ValueError(
+                f"{who}: the inverse kinematics changes branch on the way: between t = {times[k]:.6g} and "
+                f"{times[k + 1]:.6g} s joint {j + 1} jumps from {Q[k, j]:.6g} to {Q[k + 1, j]:.6g}, more than its "
+                f"velocity accounts for; {self._where(times[k + 1], X[k + 1])} is probably near a singular pose")
+        lo, hi = model.q_limits[:, 0], model.q_limits[:, 1]
+        outside = (Q < lo) | (Q > hi)
+        if np.any(outside):
+            k, j = np.unravel_index(int(np.argmax(outside)), outside.shape)
+            raise ValueError(
+                f"{who}: the line from start_xyz to target_xyz leaves the joint limits: {self._where(times[k], X[k])} "
+                f"needs q[{j}] = {Q[k, j]:.6g}, outside [{lo[j]:.6g}, {hi[j]:.6g}]")
+        for name, quantity, values, limit, power in (("qd_max", "velocity", Qd, self.qd_max, 1),
+                                                     ("qdd_max", "acceleration", Qdd, self.qdd_max, 2)):
+            if limit is None:
+                continue
+            ratio = np.abs(values) / limit
+            k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+            if ratio[k, j] > 1 + _LIMIT_SLACK:
+                longer = _ceil_sig(self.duration * ratio[k, j] ** (1.0 / power))
+                raise ValueError(
+                    f"{who}: q[{j}] exceeds {name}[{j}] = {limit[j]:.6g}: its {quantity} is {values[k, j]:.6g} "
+                    f"{self._where(times[k], X[k])} with duration {self.duration:.6g} s; about {longer:.6g} s "
+                    "keeps it within the limit (the rates along a line scale as 1/duration and 1/duration^2)")
+
+    # -- the trajectory protocol -----------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.model.n
+
+    def evaluate(self, t):
+        """Position, velocity and acceleration at time(s) ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Time(s) in s; any real value, +-inf included (before the start and
+            after the end the trajectory holds still); not NaN.
+
+        Returns
+        -------
+        q, qd, qdd : ndarray, shape (n,) for a scalar ``t``, else (N, n)
+        """
+        ts, scalar = _times(t)
+        # the holds exactly, and finite times for the function (inf - inf is NaN)
+        end = self.times[-1] if self.method == "numeric" else self.t0 + self.duration
+        clipped = np.clip(ts, self.t0, end)
+        if ts.size:
+            q, qd, qdd = (np.array(v).T for v in self._reference.map(ts.size)(clipped[None, :]))
+        else:
+            q, qd, qdd = (np.zeros((0, self.n)) for _ in range(3))
+        before, after = ts <= self.t0, ts >= end
+        q[before], q[after] = self.q0, self.qf
+        qd[before | after] = 0.0
+        qdd[before | after] = 0.0
+        if scalar:
+            return q[0], qd[0], qdd[0]
+        return q, qd, qdd
+
+    def casadi(self, t):
+        """The trajectory as a CasADi expression of the scalar time ``t``.
+
+        Parameters
+        ----------
+        t : casadi.SX or casadi.MX, shape (1, 1)
+            Symbolic time (a number or DM gives numeric DM results).
+
+        Returns
+        -------
+        q, qd, qdd : casadi column vectors, shape (n, 1), of the same type as ``t``
+        """
+        t = _symbolic_time(t)
+        q, qd, qdd = self._reference(t)
+        return q, qd, qdd
+
+
+def _vector_text(v) -> str:
+    return "(" + ", ".join(f"{x:.6g}" for x in v) + ")"
