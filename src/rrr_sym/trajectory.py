@@ -1093,9 +1093,11 @@ class CartesianLine:
         with np.errstate(over="ignore"):
             D = target - start
         if not np.all(np.isfinite(D)):
-            raise ValueError(f"{who}: target_xyz - start_xyz overflows; expected points of a physical size")
+            raise ValueError(f"{who}: target_xyz - start_xyz overflows; expected points of a physical size (m)")
         moves = bool(np.any(D != 0.0))
-        T = _duration(self.duration, moves, who)
+        T = _inputs.number(self.duration, f"{who}: duration", lo=None if moves else 0.0, unit="s")
+        if moves and T <= 0.0:
+            raise ValueError(f"{who}: duration: expected a value > 0 s when start_xyz != target_xyz, got {T:g}")
         set_("duration", T)
         if moves:
             peaks = {"quintic": _QUINTIC_PEAKS, "cubic": _CUBIC_PEAKS, "trapezoidal": _LSPB_PEAKS}[self.profile]
@@ -1229,7 +1231,7 @@ class CartesianLine:
 
     # -- checks -------------------------------------------------------------
     def _where(self, t, x) -> str:
-        return f"at t = {t:.6g} s the point ({x[0]:.6g}, {x[1]:.6g}, {x[2]:.6g}) m"
+        return f"at t = {t:.6g} s (tool point ({x[0]:.6g}, {x[1]:.6g}, {x[2]:.6g}) m)"
 
     def _check_sample(self, who, k, t, x, q):
         """Refuse a sample whose tool point misses the line or whose Jacobian is singular."""
@@ -1239,16 +1241,17 @@ class CartesianLine:
             if self.method == "closed form":
                 why = rrr_ik(model, x, self.shoulder, self.elbow).reason or f"the closed form misses it by {miss:.3g} m"
             else:
-                why = f"numeric inverse kinematics misses it by {miss:.3g} m"
+                why = (f"numeric inverse kinematics misses it by {miss:.3g} m (out of reach, or a branch the "
+                       "integration cannot follow)")
             raise ValueError(f"{who}: the line from start_xyz to target_xyz leaves the workspace: "
-                             f"{self._where(t, x)} has no inverse-kinematics solution: {why}")
+                             f"{self._where(t, x)}: no inverse-kinematics solution: {why}")
         sv = np.linalg.svd(model.jacobian(q)[:3], compute_uv=False)
         r = min(self.n, 3)
         ratio = sv[r - 1] / sv[0] if sv[0] > 0 else 0.0
         if ratio < _SINGULAR_RATIO:
             raise ValueError(
-                f"{who}: the line from start_xyz to target_xyz passes through a singular pose: {self._where(t, x)} "
-                f"needs joints {_vector_text(q)} where the position Jacobian has sigma_min / sigma_max = {ratio:.3g} "
+                f"{who}: the line from start_xyz to target_xyz passes through a singular pose {self._where(t, x)}: "
+                f"at the joints {_vector_text(q)} where the position Jacobian has sigma_min / sigma_max = {ratio:.3g} "
                 f"(below {_SINGULAR_RATIO:g}): the joint rates would grow without bound; move the line away from "
                 "the arm's singular poses (stretched out, folded, or the tool point over the base axis)")
 
@@ -1266,15 +1269,15 @@ class CartesianLine:
             k, j = np.unravel_index(int(np.argmax(jump > _JUMP_TOL)), jump.shape)
             raise ValueError(
                 f"{who}: the inverse kinematics changes branch on the way: between t = {times[k]:.6g} and "
-                f"{times[k + 1]:.6g} s joint {j + 1} jumps from {Q[k, j]:.6g} to {Q[k + 1, j]:.6g}, more than its "
-                f"velocity accounts for; {self._where(times[k + 1], X[k + 1])} is probably near a singular pose")
+                f"{times[k + 1]:.6g} s q[{j}] jumps from {Q[k, j]:.6g} to {Q[k + 1, j]:.6g}, more than its "
+                f"velocity accounts for: the line passes near a singular pose {self._where(times[k + 1], X[k + 1])}")
         lo, hi = model.q_limits[:, 0], model.q_limits[:, 1]
         outside = (Q < lo) | (Q > hi)
         if np.any(outside):
             k, j = np.unravel_index(int(np.argmax(outside)), outside.shape)
             raise ValueError(
-                f"{who}: the line from start_xyz to target_xyz leaves the joint limits: {self._where(times[k], X[k])} "
-                f"needs q[{j}] = {Q[k, j]:.6g}, outside [{lo[j]:.6g}, {hi[j]:.6g}]")
+                f"{who}: the line from start_xyz to target_xyz leaves the joint limits {self._where(times[k], X[k])}: "
+                f"it needs q[{j}] = {Q[k, j]:.6g}, outside [{lo[j]:.6g}, {hi[j]:.6g}]")
         for name, quantity, values, limit, power in (("qd_max", "velocity", Qd, self.qd_max, 1),
                                                      ("qdd_max", "acceleration", Qdd, self.qdd_max, 2)):
             if limit is None:
@@ -1285,7 +1288,7 @@ class CartesianLine:
                 longer = _ceil_sig(self.duration * ratio[k, j] ** (1.0 / power))
                 raise ValueError(
                     f"{who}: q[{j}] exceeds {name}[{j}] = {limit[j]:.6g}: its {quantity} is {values[k, j]:.6g} "
-                    f"{self._where(times[k], X[k])} with duration {self.duration:.6g} s; about {longer:.6g} s "
+                    f"{self._where(times[k], X[k])}, with duration {self.duration:.6g} s; about {longer:.6g} s "
                     "keeps it within the limit (the rates along a line scale as 1/duration and 1/duration^2)")
 
     # -- the trajectory protocol -----------------------------------------------
