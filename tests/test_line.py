@@ -229,3 +229,18 @@ def test_joint_path_is_unchanged():
     assert type(move).__name__ == "Quintic"
     assert np.allclose(model.tool_pose(move.qf)[:3, 3], b, atol=1e-12)
     assert not isinstance(move, CartesianLine)
+
+
+def test_trapezoidal_line_is_ctraj_time_scaling():
+    """The Robotics Toolbox's ``ctraj`` scales the path by ``lspb(0, 1, t)``: cruise at 1.5x the mean speed,
+    blends of a third of the time; written here from that definition."""
+    model = rrr_sym.load("rrr")
+    a, b, _ = LINES["rrr"]
+    L = task_space_move(model, a, b, 1.5, "trapezoidal", path="line", control_rate=RATE)
+    t = np.linspace(0.0, 1.5, 151)
+    V, tb = 1.5 / 1.5, 0.5
+    acc = V / tb
+    s = np.where(t < tb, 0.5 * acc * t**2, np.where(t > 1.5 - tb, 1 - 0.5 * acc * (1.5 - t) ** 2, V * (t - tb / 2)))
+    x = model.tool_pose(L.evaluate(t)[0])[:, :3, 3]
+    a, b = np.array(a), np.array(b)
+    assert np.max(np.linalg.norm(x - (a + s[:, None] * (b - a)), axis=1)) < 1e-9

@@ -23,6 +23,9 @@ Point-to-point moves (`Quintic`, `Cubic`, `Trapezoidal`) move every joint
 along the straight line from ``q0`` to ``qf`` in joint space with one
 normalised profile ``s(t)`` from 0 to 1, so all joints start and stop together:
 ``q = q0 + (qf - q0) s``.  `ViaPoints` passes through a sequence of poses.
+`CartesianLine` (``task_space_move(..., path="line")``) moves the tool point
+on a straight line in task space with such a profile, the joints by inverse
+kinematics at every controller sample.
 
 The inverse kinematics lives in `rrr_sym.ik`; its functions are importable
 from here too, since `task_space_move` builds on them.
@@ -1200,10 +1203,11 @@ class CartesianLine:
         self._check_sample(who, 0, times[0], start, q)
         out = np.empty((times.size, self.n))
         out[0] = q
+        X = self._line(_NUMPY, (times - self.t0)[:, None])[0]
         for k in range(1, times.size):
             with np.errstate(all="ignore"):
                 q_next = np.array(self._step(q, times[k - 1], times[k] - times[k - 1])).ravel()
-            x_k = self._line(_NUMPY, times[k] - self.t0)[0]
+            x_k = X[k]
             if not np.all(np.isfinite(q_next)):
                 q_next = q  # a singular step: the check below names it
             if _distance(model.tool_pose(q_next)[:3, 3] - x_k) > _CORRECT_TOL:
@@ -1215,7 +1219,7 @@ class CartesianLine:
 
     def _table_reference(self, Q, t):
         """``t -> (q, qd, qdd)``: the sample at or before t from the table, then one RK4 step to t."""
-        n, rate, K = self.n, self._rate, Q.shape[0] - 1
+        rate, K = self._rate, Q.shape[0] - 1
         table = casadi.interpolant("line_table", "linear", [np.arange(K + 1, dtype=float)], Q.ravel())
         u = (t - self.t0) * rate
         # at a sample time u is an integer up to rounding: use the sample itself
