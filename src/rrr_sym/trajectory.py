@@ -1118,7 +1118,8 @@ class CartesianLine:
             rate = _inputs.number(self.control_rate, f"{who}: control_rate", lo=0.0, lo_open=True, unit="Hz")
             set_("control_rate", rate)
         if T * rate > 1e7:
-            raise ValueError(f"{who}: control_rate: {rate:g} Hz over {T:g} s is {T * rate:.3g} samples; expected "
+            blame = "control_rate" if self.control_rate is not None else f"duration (checked at {rate:g} Hz)"
+            raise ValueError(f"{who}: {blame}: {rate:g} Hz over {T:g} s is {T * rate:.3g} samples; expected "
                              "at most 1e7 (a shorter move or a lower rate)")
         if self.q_guess is not None:
             set_("q_guess", _readonly(np.array(_inputs.vector(self.q_guess, n, f"{who}: q_guess"))))
