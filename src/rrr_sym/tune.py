@@ -43,10 +43,16 @@ from . import _inputs, _native
 from .control import Gains, scaled_inertia
 from .simulate import ClosedLoop, SimulationResult
 
-__all__ = ["OptimizationFailed", "Scenario", "Weights", "TuneResult", "tune_gains", "DEFAULT_SCENARIOS", "main"]
+__all__ = ["OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "TuneResult", "tune_gains",
+           "cost_terms", "scenario_cost", "aggregate_terms", "torque_floor", "gains_on_bounds", "DEFAULT_SCENARIOS",
+           "BOUND_RTOL", "main"]
 
 #: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints.
 KS_RHO = 50.0
+
+#: A tuned gain within this fraction of a bound (of the bound's magnitude, or of the range for a bound of 0)
+#: ended on it: IPOPT's interior point stops a relative 1e-8 or so inside an active bound.
+BOUND_RTOL = 1e-3
 
 
 class OptimizationFailed(RuntimeError):
@@ -134,6 +140,64 @@ class Weights:
                      for name, v in (("Q", Q), ("R", R), ("W", W))))
 
 
+@dataclass(frozen=True)
+class CostTerms:
+    """The three terms of a cost ``J`` (see the module docstring): ``J = error + rate + torque``.
+
+    Attributes
+    ----------
+    error : float
+        ``Ts sum_k e_k^T Q e_k``, the tracking error term.
+    rate : float
+        ``Ts sum_k ed_k^T R ed_k``, the error-rate term.
+    torque : float
+        ``Ts sum_k u_k^T W u_k``, ``u = tau - tau_ff``, the feedback-torque term.
+    """
+
+    error: float
+    rate: float
+    torque: float
+
+    @property
+    def total(self) -> float:
+        """``error + rate + torque``: the cost."""
+        return self.error + self.rate + self.torque
+
+    def to_dict(self) -> dict:
+        """``{"error", "rate", "torque", "total"}`` as floats."""
+        return {"error": self.error, "rate": self.rate, "torque": self.torque, "total": self.total}
+
+
+@dataclass(frozen=True)
+class GainOnBound:
+    """A tuned gain that ended on one of its bounds (within `BOUND_RTOL`).
+
+    Attributes
+    ----------
+    gain : {"Kp", "Kd", "omega", "zeta"}
+        The gain, or (``omega = sqrt(Kp)``, ``zeta = Kd / (2 sqrt(Kp))``) a
+        variable of the natural parametrization, or the damping ratio of
+        ``zeta_min``.
+    joint : int
+        The joint, counted from 1 (as in messages and ``tune_summary.json``).
+    side : {"lower", "upper"}
+    value : float
+        The tuned value.
+    bound : float
+        The bound it ended on.
+    """
+
+    gain: str
+    joint: int
+    side: str
+    value: float
+    bound: float
+
+    def to_dict(self) -> dict:
+        """The attributes as a dict of plain values."""
+        return {"gain": self.gain, "joint": self.joint, "side": self.side, "value": self.value, "bound": self.bound}
+
+
 @dataclass
 class TuneResult:
     """What `tune_gains` found.
@@ -141,6 +205,8 @@ class TuneResult:
     Attributes
     ----------
     gains, initial : Gains
+        The tuned and the initial gains; ``Ki`` (``pid``, or CTC with
+        integral action) is the initial one, held fixed.
     cost, initial_cost : float
         The objective (mean or worst over the scenarios) of the two, from re-simulation.
     scenario_costs, initial_scenario_costs : list of float
@@ -149,9 +215,28 @@ class TuneResult:
     status : str
         IPOPT's return status; ``iterations`` its iteration count.
     cost_history : list of float
-        The NLP objective (scaled to 1 at the initial gains) per IPOPT iteration.
+        IPOPT's objective per iteration, in the units of ``cost`` (the mean or
+        worst ``J`` of the NLP's loop, without saturation): ``cost_history[0]``
+        is ``initial_cost`` when the initial gains do not saturate.
     wall_time, compile_time : float
         Seconds for the whole tuning, and of it for compiling (0 when cached).
+    scenarios : tuple of Scenario
+    warning : str
+        Empty, or why the result deserves a second look.
+    terms, initial_terms : CostTerms
+        ``cost`` and ``initial_cost`` split into their terms (the mean of
+        each over the scenarios, or the worst scenario's terms).
+    scenario_terms, initial_scenario_terms : list of CostTerms
+        Each scenario's ``J_s`` split.
+    scenario_torque_floors : list of float
+        Per scenario, the torque term perfect tracking would cost (`torque_floor`):
+        the feedback must supply the plant's torque that the controller's
+        model does not (a payload's weight, a mass error), whatever the gains;
+        0 when the plant is the controller's model.
+    torque_floor : float
+        Those aggregated as ``cost`` is (mean, or the worst scenario's).
+    on_bounds : tuple of GainOnBound
+        Every tuned gain that ended on a bound (`gains_on_bounds`); empty if none.
     """
 
     gains: Gains
@@ -169,6 +254,42 @@ class TuneResult:
     compile_time: float = 0.0
     scenarios: tuple = ()
     warning: str = ""
+    terms: CostTerms = None
+    initial_terms: CostTerms = None
+    scenario_terms: list = field(default_factory=list)
+    initial_scenario_terms: list = field(default_factory=list)
+    scenario_torque_floors: list = field(default_factory=list)
+    torque_floor: float = 0.0
+    on_bounds: tuple = ()
+
+    def comparison(self, angles: str = "deg") -> list:
+        """Per scenario, RMS error, max error and peak |tau| per joint, initial and tuned, in shown units.
+
+        Parameters
+        ----------
+        angles : {"deg", "rad"}
+            The unit of revolute joints' errors (prismatic joints in m; torques in N m or N), as
+            `rrr_sym.units.JointUnits`.
+
+        Returns
+        -------
+        list of dict
+            One per scenario: ``{"scenario": name, "units": {"error": [...], "torque": [...]},
+            "rms_error": {"before": [...], "after": [...]}, "max_error": {...}, "peak_tau": {...}}``,
+            lists of one value per joint.
+        """
+        from .units import JointUnits
+
+        units = JointUnits(self.after[0], angles)
+        rows = []
+        for scenario, before, after in zip(self.scenarios, self.before, self.after):
+            row = {"scenario": scenario.name,
+                   "units": {"error": units.labels("position"), "torque": units.labels("effort")}}
+            for key, quantity in (("rms_error", "position"), ("max_error", "position"), ("peak_tau", "effort")):
+                row[key] = {label: units.show(quantity, getattr(run, key)).tolist()
+                            for label, run in (("before", before), ("after", after))}
+            rows.append(row)
+        return rows
 
 
 def _ks(values, rho=KS_RHO):
@@ -177,11 +298,143 @@ def _ks(values, rho=KS_RHO):
     return top + casadi.log(casadi.sum2(casadi.exp(rho * (values - top)))) / rho
 
 
-def scenario_cost(result: SimulationResult, weights: Weights) -> float:
-    """``J_s`` of a simulation, computed in NumPy from its samples (a check on the NLP's cost)."""
+def cost_terms(result: SimulationResult, weights: Weights) -> CostTerms:
+    """``J_s`` of a simulation split into its terms, computed in NumPy from its samples.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run recorded at every controller sample (``record_every = 1``).
+    weights : Weights
+        For the result's joints.
+
+    Returns
+    -------
+    CostTerms
+    """
     e, ed = result.error, result.qd_des - result.qd
     u = result.tau - result.tau_feedforward
-    return float(result.dt * np.sum(e**2 * weights.Q + ed**2 * weights.R + u**2 * weights.W))
+    return CostTerms(error=float(result.dt * np.sum(e**2 * weights.Q)),
+                     rate=float(result.dt * np.sum(ed**2 * weights.R)),
+                     torque=float(result.dt * np.sum(u**2 * weights.W)))
+
+
+def scenario_cost(result: SimulationResult, weights: Weights) -> float:
+    """``J_s`` of a simulation, computed in NumPy from its samples (a check on the NLP's cost).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run recorded at every controller sample.
+    weights : Weights
+        For the result's joints.
+    """
+    return cost_terms(result, weights).total
+
+
+def aggregate_terms(terms, objective) -> CostTerms:
+    """The terms of the aggregated cost: the mean of each over the scenarios, or the worst scenario's.
+
+    Parameters
+    ----------
+    terms : sequence of CostTerms
+        One per scenario, at least one.
+    objective : {"mean", "worst"}
+    """
+    terms = list(terms)
+    if objective == "worst":
+        return max(terms, key=lambda c: c.total)
+    return CostTerms(*(float(np.mean([getattr(c, k) for c in terms])) for k in ("error", "rate", "torque")))
+
+
+def torque_floor(model, plant, trajectory, controller, t, weights) -> float:
+    """The feedback-torque term of ``J_s`` at perfect tracking.
+
+    Tracking the reference exactly, the controller's torque is its zero-gain
+    torque ``tau_ff`` at the reference, and the plant needs its own inverse
+    dynamics there; the feedback ``u`` must supply the difference::
+
+        u_k = ID_plant(q_d, qd_d, qdd_d)(t_k) - tau_ff(q_d, qd_d, qdd_d)(t_k)
+        floor = Ts sum_k u_k^T W u_k
+
+    with ``tau_ff = ID_model`` for ``ctc``, ``G_model(q_d)`` for ``pdg`` and 0
+    for ``pid``.  No gains can remove this torque without giving up the
+    tracking (with a payload: its weight), so the tuned torque term stays
+    near it; it is an estimate, not a bound (a loop that tracks worse feeds
+    back a slightly different torque).
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The controller's model of the arm.
+    plant : rrr_sym.Model
+        The simulated arm (a scenario's `Scenario.plant`).
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    controller : {"ctc", "pdg", "pid"}
+    t : ndarray, shape (K + 1,)
+        The controller's sample times, evenly spaced.
+    weights : Weights
+
+    Returns
+    -------
+    float
+    """
+    _inputs.choice(controller, ("ctc", "pdg", "pid"), "controller")
+    t = np.asarray(t, dtype=float)
+    q, qd, qdd = (np.atleast_2d(a) for a in trajectory.evaluate(t))
+    need = np.atleast_2d(plant.inverse_dynamics(q, qd, qdd))
+    if controller == "ctc":
+        need = need - np.atleast_2d(model.inverse_dynamics(q, qd, qdd))
+    elif controller == "pdg":
+        need = need - np.atleast_2d(model.gravity(q))
+    Ts = float(t[1] - t[0]) if t.size > 1 else 0.0
+    return float(Ts * np.sum(need**2 * weights.W))
+
+
+def gains_on_bounds(Kp, Kd, kp_bounds, kd_bounds, parametrization="gains", zeta_min=None,
+                    rtol=BOUND_RTOL) -> tuple:
+    """Every gain within ``rtol`` of a bound of `GainProblem`'s, in the terms the NLP bounds it.
+
+    Kp and Kd against ``kp_bounds``, ``kd_bounds``; with ``zeta_min`` the
+    damping ratio ``zeta = Kd / (2 sqrt(Kp))`` against it; with the natural
+    parametrization also ``omega = sqrt(Kp)`` against ``sqrt(kp_bounds)`` and
+    ``zeta`` against its bounds ``[zeta_min or 0.05, 5]``.
+
+    Parameters
+    ----------
+    Kp, Kd : array_like, shape (n,)
+        The tuned gains.
+    kp_bounds, kd_bounds : (float, float)
+        ``(lower, upper)``.
+    parametrization : {"gains", "natural"}
+    zeta_min : float, optional
+    rtol : float
+        Tolerance, relative to the bound (to the range for a bound of 0).
+
+    Returns
+    -------
+    tuple of GainOnBound
+        In the order Kp, Kd, omega, zeta, and by joint within each.
+    """
+    Kp, Kd = np.asarray(Kp, dtype=float).ravel(), np.asarray(Kd, dtype=float).ravel()
+    omega = np.sqrt(Kp)
+    zeta = Kd / (2 * np.where(omega > 0, omega, np.inf))
+    checks = [("Kp", Kp, tuple(kp_bounds)), ("Kd", Kd, tuple(kd_bounds))]
+    if parametrization == "natural":
+        checks += [("omega", omega, tuple(np.sqrt(kp_bounds))), ("zeta", zeta, (zeta_min or 0.05, 5.0))]
+    elif zeta_min is not None:
+        checks += [("zeta", zeta, (zeta_min, None))]
+    hits = []
+    for name, values, (lo, hi) in checks:
+        span = (hi - lo) if hi is not None else abs(lo)
+        for j, v in enumerate(values):
+            for side, bound in (("lower", lo), ("upper", hi)):
+                if bound is None:
+                    continue
+                tol = rtol * (abs(bound) if bound else span)
+                if abs(v - bound) <= tol:
+                    hits.append(GainOnBound(name, j + 1, side, float(v), float(bound)))
+    return tuple(hits)
 
 
 class GainProblem:
@@ -341,24 +594,34 @@ class GainProblem:
         self._x, self._costs, self._g_fixed = x, costs, g
 
     def solver(self, max_iter=100, verbose=True):
-        """IPOPT on the compiled NLP; the objective is scaled by its value at the initial gains."""
+        """IPOPT on the compiled NLP, and ``f0``, the objective at the initial gains.
+
+        The NLP's objective is the summary's (the mean or worst ``J``), so
+        IPOPT's log and `TuneResult.cost_history` are in its units; IPOPT
+        works on it scaled by ``1 / f0`` (``obj_scaling_factor``).  ``f0`` is
+        the NLP's parameter ``p`` (it scales the epigraph variable of
+        ``worst``), so call the solver with ``p=f0``; the compiled library does
+        not depend on it.
+        """
         x = self._x
         f0 = aggregate(self.simulated_costs(self.initial.Kp, self.initial.Kd), self.objective)
         if not np.isfinite(f0) or f0 <= 0:
             raise OptimizationFailed("Invalid_Number_Detected", 0, self.x_initial()[: 2 * self.n],
                                      "the initial gains give a non-finite or zero cost")
-        if self.objective == "worst":  # epigraph: minimise s subject to J_s / f0 <= s
-            f = x[-1]
-            g = self._g_fixed + [c / f0 - x[-1] for c in self._costs]
+        scale = casadi.MX.sym("f0")
+        if self.objective == "worst":  # epigraph: minimise f0 s subject to J_s / f0 <= s
+            f = scale * x[-1]
+            g = self._g_fixed + [c / scale - x[-1] for c in self._costs]
         else:
-            f = sum(self._costs) / (len(self._costs) * f0)
+            f = sum(self._costs) / len(self._costs)
             g = self._g_fixed
         self.scale = f0
-        nlp = {"x": x, "f": f, "g": casadi.vertcat(*g)}
+        nlp = {"x": x, "p": scale, "f": f, "g": casadi.vertcat(*g)}
         opts = self.ipopt_options(max_iter, verbose)
+        opts["ipopt.obj_scaling_factor"] = 1.0 / f0
         # the NLP's derivatives and C depend on its graph only: look its library up by the graph's hash
         # before building them, which is the slow part of setting up
-        oracle = casadi.Function("nlp_key", [x], [nlp["f"], nlp["g"]]).serialize()
+        oracle = casadi.Function("nlp_key", [x, scale], [nlp["f"], nlp["g"]]).serialize()
         key = hashlib.sha256((oracle + "limited-memory " + casadi.__version__).encode()).hexdigest()
         symbolic = []
 
@@ -418,6 +681,20 @@ class GainProblem:
             lo, hi = np.append(lo, 0.0), np.append(hi, np.inf)
         return lo, hi
 
+    def torque_floors(self) -> list:
+        """Per scenario, `torque_floor`: the feedback-torque term perfect tracking would cost."""
+        return [torque_floor(self.model, sc.plant(self.model), self.trajectory, self.controller, self.loop.t,
+                             self.weights) for sc in self.scenarios]
+
+    def on_bounds(self, Kp, Kd) -> tuple:
+        """`gains_on_bounds` with this problem's bounds and parametrization.
+
+        Parameters
+        ----------
+        Kp, Kd : array_like, shape (n,)
+        """
+        return gains_on_bounds(Kp, Kd, self.kp_bounds, self.kd_bounds, self.parametrization, self.zeta_min)
+
     def resimulate(self, Kp, Kd):
         """Every scenario re-simulated by the plain compiled simulator, saturation on."""
         gains = Gains(np.asarray(Kp, float), np.asarray(Kd, float), self.Ki)
@@ -442,9 +719,9 @@ class _StopWhenInterrupted(casadi.Callback):
     is what makes Ctrl-C stop the optimisation within an iteration.
     """
 
-    def __init__(self, event: threading.Event, nx: int, ng: int):
+    def __init__(self, event: threading.Event, nx: int, ng: int, np_: int = 1):
         casadi.Callback.__init__(self)
-        self.event, self.nx, self.ng = event, nx, ng
+        self.event, self.nx, self.ng, self.np = event, nx, ng, np_
         self.construct("stop_when_interrupted", {})
 
     def get_n_in(self):
@@ -467,6 +744,8 @@ class _StopWhenInterrupted(casadi.Callback):
             return casadi.Sparsity.dense(self.nx)
         if name in ("g", "lam_g"):
             return casadi.Sparsity.dense(self.ng)
+        if name == "lam_p":
+            return casadi.Sparsity.dense(self.np)
         return casadi.Sparsity(0, 0)
 
     def eval(self, arg):
@@ -525,7 +804,7 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     lo, hi = prob.bounds()
     x0 = prob.x_initial(prob.scale)
     with _sigint_sets(prob.interrupt):
-        sol = solver(x0=x0, lbx=lo, ubx=hi, ubg=0.0)
+        sol = solver(x0=x0, p=f0, lbx=lo, ubx=hi, ubg=0.0)
     stats = solver.stats()
     status = stats.get("return_status", "unknown")
     iterations = int(stats.get("iter_count", 0))
@@ -548,6 +827,10 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
         warning = "IPOPT stopped at an acceptable, not an optimal, point"
         warnings.warn(f"rrr_sym.tune: {warning}", RuntimeWarning, stacklevel=2)
     history = [float(v) for v in stats.get("iterations", {}).get("obj", [])]
+    terms = [cost_terms(r, prob.weights) for r in after]
+    initial_terms = [cost_terms(r, prob.weights) for r in before]
+    floors = prob.torque_floors()
+    worst = int(np.argmax(costs))
     return TuneResult(
         gains=Gains(Kp, Kd, prob.Ki), initial=prob.initial,
         cost=aggregate(costs, prob.objective), initial_cost=aggregate(initial_costs, prob.objective),
@@ -555,6 +838,10 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
         status=status, iterations=iterations, cost_history=history,
         wall_time=time.perf_counter() - start, compile_time=prob.compile_time,
         scenarios=prob.scenarios, warning=warning,
+        terms=aggregate_terms(terms, prob.objective), initial_terms=aggregate_terms(initial_terms, prob.objective),
+        scenario_terms=terms, initial_scenario_terms=initial_terms, scenario_torque_floors=floors,
+        torque_floor=float(np.mean(floors)) if prob.objective == "mean" else floors[worst],
+        on_bounds=prob.on_bounds(Kp, Kd),
     )
 
 
