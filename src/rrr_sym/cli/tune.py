@@ -145,9 +145,94 @@ def figures(result, out: pathlib.Path):
     return paths
 
 
+#: Per gain of `rrr_sym.tune.GainOnBound`, the flag that sets its bounds.
+BOUND_FLAGS = {"Kp": "--kp-bounds", "Kd": "--kd-bounds", "omega": "--kp-bounds", "zeta": "--zeta-min"}
+
+
+def bound_message(hit, task) -> str:
+    """What a gain on its bound means and which flag (task key) moves the bound, in one sentence."""
+    where = "beyond" if hit.side == "upper" else "below"
+    name = {"Kp": "Kp", "Kd": "Kd", "omega": "omega = sqrt(Kp)", "zeta": "the damping ratio Kd / (2 sqrt(Kp))"}
+    head = f"{name[hit.gain]} of joint {hit.joint} ended on its {hit.side} bound {hit.bound:g}"
+    if hit.gain in ("Kp", "Kd", "omega"):
+        flag = BOUND_FLAGS[hit.gain]
+        return f"{head}: the optimum may lie {where}; widen {flag} (task key {flag[2:].replace('-', '_')})"
+    if hit.side == "upper":     # the natural parametrization's fixed upper bound on zeta
+        return f"{head}, fixed in --parametrization natural: the optimum may be more damped; use --parametrization gains"
+    given = "lower --zeta-min" if task.get("zeta_min") is not None else "give a smaller --zeta-min"
+    return f"{head}: the optimum may be less damped; {given} (task key zeta_min)"
+
+
+def _ratio(before: float, after: float) -> str:
+    if before == after:
+        return "unchanged"
+    if after > 0 and before > 0:
+        return f"{before / after:.3g}x lower" if after < before else f"{after / before:.3g}x higher"
+    return ""
+
+
+def _table(rows) -> list:
+    """Rows of cells as aligned lines (first column left, the others right-aligned)."""
+    widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
+    return ["  " + "  ".join(cell.ljust(w) if c == 0 else cell.rjust(w) for c, (cell, w) in
+                             enumerate(zip(r, widths))).rstrip() for r in rows]
+
+
+def report(task, result) -> list:
+    """The lines the command prints after IPOPT's log: what improved, by how much, and what the gains cannot do."""
+    S, objective = len(result.scenarios), task["objective"]
+    over = f"{objective} over {S} scenario{'s' if S > 1 else ''}"
+    change = (result.cost - result.initial_cost) / result.initial_cost * 100
+    lines = [f"objective J ({over}; IPOPT's objective): {result.initial_cost:.6g} (initial) -> {result.cost:.6g} "
+             f"(tuned), {change:+.1f} %"]
+
+    def arrow(a, b):
+        return f"{a:.4g} -> {b:.4g}"
+
+    rows = [["J split into its terms", "error Q e^2", "rate R ed^2", "torque W (tau-tau_ff)^2", "total",
+             "torque floor"]]
+    for sc, b, a, floor in zip(result.scenarios, result.initial_scenario_terms, result.scenario_terms,
+                               result.scenario_torque_floors):
+        rows.append([sc.name, arrow(b.error, a.error), arrow(b.rate, a.rate), arrow(b.torque, a.torque),
+                     arrow(b.total, a.total), f"{floor:.4g}"])
+    if S > 1:
+        b, a = result.initial_terms, result.terms
+        rows.append([objective, arrow(b.error, a.error), arrow(b.rate, a.rate), arrow(b.torque, a.torque),
+                     arrow(b.total, a.total), f"{result.torque_floor:.4g}"])
+    lines += _table(rows)
+    b, a = result.initial_terms, result.terms
+    said = f"the error term fell {_ratio(b.error, a.error)} ({arrow(b.error, a.error)})" \
+        if a.error < b.error else f"the error term went {arrow(b.error, a.error)}"
+    if result.torque_floor > 0:
+        share = result.torque_floor / result.cost * 100 if result.cost > 0 else 0.0
+        lines.append(f"torque floor = the torque term perfect tracking would still cost: the feedback must supply the "
+                     f"torque the controller's model lacks (payload, mass error), whatever the gains. Here "
+                     f"{result.torque_floor:.4g}, {share:.0f} % of the tuned J; {said}.")
+    else:
+        lines.append(f"torque floor 0: the plant is the controller's model in every scenario; {said}.")
+    if result.on_bounds:
+        lines.append("gains on a bound:")
+        lines += [f"  {bound_message(hit, task)}" for hit in result.on_bounds]
+    else:
+        lines.append("no gain ended on a bound")
+    units = task.get("units", "deg")
+    comparison = result.comparison(units)
+    n = len(comparison[0]["units"]["error"])
+    cells = [["initial -> tuned gains"] + [f"joint {j + 1}" for j in range(n)]]
+    for row in comparison:
+        cells.append([row["scenario"]] + [""] * n)
+        for key, label, unit in (("rms_error", "rms error", "error"), ("max_error", "max |error|", "error"),
+                                 ("peak_tau", "peak |tau|", "torque")):
+            cells.append([f"  {label}"] + [f"{arrow(row[key]['before'][j], row[key]['after'][j])} "
+                                            f"{row['units'][unit][j]}" for j in range(n)])
+    lines += _table(cells)
+    return lines
+
+
 def summary(task, result) -> dict:
-    def per_scenario(runs, costs):
-        return [{"scenario": s.name, "cost": c, **r.metrics()} for s, r, c in zip(result.scenarios, runs, costs)]
+    def per_scenario(runs, costs, terms):
+        return [{"scenario": s.name, "cost": c, "terms": t.to_dict(), "torque_floor": floor, **r.metrics()}
+                for s, r, c, t, floor in zip(result.scenarios, runs, costs, terms, result.scenario_torque_floors)]
 
     shown = {k: v for k, v in sorted(task.items()) if k != "n"}
     shown["scenarios"] = [spec for spec, _ in task["scenarios"]]
@@ -158,11 +243,27 @@ def summary(task, result) -> dict:
         "wall_time_s": result.wall_time,
         "compile_time_s": result.compile_time,
         "objective": task["objective"],
-        "initial": {"Kp": result.initial.Kp.tolist(), "Kd": result.initial.Kd.tolist(), "cost": result.initial_cost,
-                    "scenarios": per_scenario(result.before, result.initial_scenario_costs)},
-        "optimal": {"Kp": result.gains.Kp.tolist(), "Kd": result.gains.Kd.tolist(), "cost": result.cost,
-                    "scenarios": per_scenario(result.after, result.scenario_costs)},
+        "initial": {"Kp": result.initial.Kp.tolist(), "Kd": result.initial.Kd.tolist(),
+                    "Ki": result.initial.Ki.tolist(), "cost": result.initial_cost,
+                    "terms": result.initial_terms.to_dict(),
+                    "scenarios": per_scenario(result.before, result.initial_scenario_costs,
+                                              result.initial_scenario_terms)},
+        "optimal": {"Kp": result.gains.Kp.tolist(), "Kd": result.gains.Kd.tolist(), "Ki": result.gains.Ki.tolist(),
+                    "cost": result.cost, "terms": result.terms.to_dict(),
+                    "scenarios": per_scenario(result.after, result.scenario_costs, result.scenario_terms)},
+        "torque_floor": result.torque_floor,
+        "on_bounds": [dict(hit.to_dict(), message=bound_message(hit, task)) for hit in result.on_bounds],
+        "comparison": result.comparison(task.get("units", "deg")),
         "cost_history": result.cost_history,
+        "notes": {
+            "cost": "J = error + rate + torque (terms); mean or worst over the scenarios, from re-simulation with "
+                    "saturation on; metrics per scenario in SI (rad or m, N m or N)",
+            "cost_history": "IPOPT's objective per iteration: the same J, in the NLP's loop without saturation",
+            "torque_floor": "the torque term perfect tracking would cost (plant torque the controller's model "
+                            "lacks); the gains cannot remove it",
+            "comparison": "rms_error, max_error, peak_tau per joint in the units listed (before: initial gains, "
+                          "after: tuned)",
+        },
         "warning": result.warning,
     }
 
@@ -206,8 +307,10 @@ def main(argv=None) -> int:
             print(f"{model.name}: {task['controller']} gains tuned over {len(task['scenarios'])} scenarios "
                   f"({task['objective']} objective): IPOPT {result.status} in {result.iterations} iterations, "
                   f"{result.wall_time:.1f} s (compiling {result.compile_time:.1f} s)")
-            print(f"objective: {result.initial_cost:.6g} (initial) -> {result.cost:.6g} (tuned)")
-            print("Kp:", np.round(result.gains.Kp, 3).tolist(), " Kd:", np.round(result.gains.Kd, 3).tolist())
+            print("\n".join(report(task, result)))
+            gains = result.gains
+            print("tuned Kp:", np.round(gains.Kp, 3).tolist(), " Kd:", np.round(gains.Kd, 3).tolist(),
+                  *(("  Ki (held):", np.round(gains.Ki, 3).tolist()) if gains.Ki.any() else ()))
             print(f"wrote {', '.join(written)} to {out}/")
 
     return tasks.run_command(command)
