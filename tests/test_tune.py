@@ -32,8 +32,8 @@ from scipy.optimize import minimize_scalar
 import rrr_sym
 from rrr_sym.control import Gains
 from rrr_sym.trajectory import Quintic
-from rrr_sym.tune import (DEFAULT_SCENARIOS, GainProblem, OptimizationFailed, Scenario, Weights,
-                          scenario_cost, tune_gains)
+from rrr_sym.tune import (DEFAULT_SCENARIOS, GainOnBound, GainProblem, OptimizationFailed, Scenario, Weights,
+                          gains_on_bounds, scenario_cost, torque_floor, tune_gains)
 
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -197,6 +197,33 @@ def test_pendulum_gains_match_the_lqr_optimum(pendulum):
     lqr = sampled_cost(Kp, Kd, PEND_Q_W, PEND_R_W, PEND_W_U, 1.0 / PEND_RATE, np.array([PEND_E0, 0.0]))
     assert result.cost == pytest.approx(lqr, rel=1e-3)
     assert result.cost < result.initial_cost
+    assert result.on_bounds == ()                       # the optimum lies well inside the bounds
+    assert result.torque_floor == 0.0
+
+
+def test_ipopt_log_prints_the_summary_objective(pendulum, capfd):
+    """IPOPT's iteration 0 line shows the initial cost J (not J / J0), and its last the tuned cost."""
+    import re
+
+    capfd.readouterr()
+    result = tune_gains(pendulum, Quintic([PEND_Q], [PEND_Q], 1.0), verbose=True, **pendulum_task(pendulum))
+    log = capfd.readouterr().out
+    iterations = re.findall(r"^\s*(\d+)r?\s+([-+0-9.eE]+)\s", log, flags=re.M)
+    assert iterations and iterations[0][0] == "0"
+    assert float(iterations[0][1]) == pytest.approx(result.initial_cost, rel=1e-6)
+    assert float(iterations[-1][1]) == pytest.approx(result.cost, rel=1e-6)
+    assert abs(result.initial_cost - 1) > 0.5           # a log of J / J0 (1 at iteration 0) would fail
+    unscaled = re.search(r"^Objective\.+:\s+(\S+)\s+(\S+)", log, flags=re.M)
+    assert float(unscaled.group(2)) == pytest.approx(result.cost, rel=1e-6)
+
+
+def test_tight_bounds_are_reported(pendulum):
+    """kp_bounds 10..50 below the LQR optimum Kp* = 100: Kp ends on 50, and only Kp does."""
+    result = tune_gains(pendulum, Quintic([PEND_Q], [PEND_Q], 1.0), verbose=False,
+                        **pendulum_task(pendulum, kp_bounds=(10.0, 50.0)))
+    assert result.status in SUCCESS
+    assert result.gains.Kp[0] == pytest.approx(50.0, rel=1e-6)
+    assert [(h.gain, h.joint, h.side, h.bound) for h in result.on_bounds] == [("Kp", 1, "upper", 50.0)]
 
 
 @pytest.fixture(scope="module")
@@ -224,6 +251,7 @@ def test_natural_parametrization_with_an_active_damping_bound(natural_pendulum):
     Kp, Kd = result.gains.Kp[0], result.gains.Kd[0]
     assert Kd >= 2 * zeta * math.sqrt(Kp) - 1e-6
     assert Kd == pytest.approx(2 * zeta * math.sqrt(Kp), rel=1e-6)      # the bound is active
+    assert [(h.gain, h.side, h.bound) for h in result.on_bounds] == [("zeta", "lower", zeta)]
     Ts, x0 = 1.0 / PEND_RATE, np.array([PEND_E0, 0.0])
     best = minimize_scalar(lambda w: sampled_cost(w * w, 2 * zeta * w, PEND_Q_W, PEND_R_W, PEND_W_U, Ts, x0),
                            bounds=(4.0, 40.0), method="bounded", options={"xatol": 1e-9})
@@ -234,6 +262,7 @@ def test_natural_parametrization_respects_kd_bounds(natural_pendulum):
     result = natural_pendulum(kd_bounds=(1.0, 10.0))      # the unconstrained optimum has Kd = 15
     assert result.gains.Kd[0] <= 10.0          # clipped into the bound, exactly
     assert result.gains.Kd[0] == pytest.approx(10.0, rel=1e-6)   # and the bound is active
+    assert [(h.gain, h.side, h.bound) for h in result.on_bounds] == [("Kd", "upper", 10.0)]
 
 
 # -- the gradient --------------------------------------------------------------
@@ -272,8 +301,9 @@ def test_tuned_gains_lower_the_cost_within_the_torque_limits(rrr, rrr_problem, m
     assert result.cost == pytest.approx(np.mean(result.scenario_costs), rel=1e-15)
     assert result.initial_cost == pytest.approx(np.mean(result.initial_scenario_costs), rel=1e-15)
     assert result.cost < result.initial_cost
-    assert result.cost_history[0] == pytest.approx(1.0, rel=1e-9)       # scaled to 1 at the initial gains
-    assert result.cost_history[-1] == pytest.approx(result.cost / result.initial_cost, rel=1e-6)
+    # IPOPT's objective is the summary's: no saturation at either end, so they agree
+    assert result.cost_history[0] == pytest.approx(result.initial_cost, rel=1e-9)
+    assert result.cost_history[-1] == pytest.approx(result.cost, rel=1e-6)
     gains = result.gains
     assert (gains.Kp >= 10).all() and (gains.Kp <= 2500).all()       # clipped into the bounds, exactly
     assert (gains.Kd >= 1).all() and (gains.Kd <= 100).all()
@@ -290,10 +320,108 @@ def test_tuned_gains_lower_the_cost_within_the_torque_limits(rrr, rrr_problem, m
                                rtol=1e-9, atol=0)
 
 
+def numpy_terms(run, weights):
+    """Q e^2, R ed^2 and W (tau - tau_ff)^2 summed over the samples, from the run's arrays (not `cost_terms`)."""
+    Ts = run.t[1] - run.t[0]
+    return (Ts * ((run.q_des - run.q) ** 2 @ weights.Q).sum(), Ts * ((run.qd_des - run.qd) ** 2 @ weights.R).sum(),
+            Ts * ((run.tau - run.tau_feedforward) ** 2 @ weights.W).sum())
+
+
+def test_split_terms_sum_to_the_cost(mean_optimal):
+    result = mean_optimal
+    weights = Weights.for_joints(3, Q=1.0, R=0.25, W=1e-2)     # every term nonzero, unlike the default weights
+    from rrr_sym.tune import cost_terms
+
+    for run in result.after + result.before:
+        t = cost_terms(run, weights)
+        np.testing.assert_allclose([t.error, t.rate, t.torque], numpy_terms(run, weights), rtol=1e-12)
+        assert min(t.error, t.rate, t.torque) > 0
+    # the result's own terms, with its (default) weights, re-derived from the re-simulated samples
+    default = Weights.for_joints(3)
+    for terms, runs, costs in ((result.scenario_terms, result.after, result.scenario_costs),
+                               (result.initial_scenario_terms, result.before, result.initial_scenario_costs)):
+        for t, run, cost in zip(terms, runs, costs):
+            np.testing.assert_allclose([t.error, t.rate, t.torque], numpy_terms(run, default), rtol=1e-12)
+            assert t.total == pytest.approx(cost, rel=1e-12)
+    for agg, terms, cost in ((result.terms, result.scenario_terms, result.cost),
+                             (result.initial_terms, result.initial_scenario_terms, result.initial_cost)):
+        assert agg.total == pytest.approx(cost, rel=1e-12)
+        assert agg.torque == pytest.approx(np.mean([t.torque for t in terms]), rel=1e-12)
+    # the default tune: the error term falls many times over while the torque term sits near its floor
+    assert result.terms.error < result.initial_terms.error / 10
+    assert result.scenario_torque_floors[0] == 0.0                       # no payload: the plant is the model
+    for t, floor in zip(result.scenario_terms[1:], result.scenario_torque_floors[1:]):
+        assert floor > 0 and abs(t.torque / floor - 1) < 0.05
+    assert result.torque_floor == pytest.approx(np.mean(result.scenario_torque_floors), rel=1e-12)
+
+
+def test_gains_on_their_bounds_in_the_default_tune(mean_optimal):
+    """The default tune ends with Kp = 2500, the upper bound, on joints 1 and 3: named, with nothing else."""
+    hits = {(h.gain, h.joint, h.side) for h in mean_optimal.on_bounds}
+    assert {("Kp", 1, "upper"), ("Kp", 3, "upper")} <= hits
+    gains = mean_optimal.gains
+    for h in mean_optimal.on_bounds:
+        value = getattr(gains, h.gain)[h.joint - 1]
+        assert h.value == value and abs(value - h.bound) <= 1e-3 * h.bound
+    for name, bounds in (("Kp", (10.0, 2500.0)), ("Kd", (1.0, 100.0))):
+        for j, v in enumerate(getattr(gains, name)):
+            if min(abs(v - b) for b in bounds) > 0.01 * bounds[1]:
+                assert (name, j + 1) not in {(h.gain, h.joint) for h in mean_optimal.on_bounds}
+
+
+def test_gains_on_bounds_tolerance_and_natural_terms():
+    hits = gains_on_bounds([2500 * (1 - 1e-4), 2490.0, 10.0], [1.0, 50.0, 100.0], (10.0, 2500.0), (1.0, 100.0))
+    assert hits == (GainOnBound("Kp", 1, "upper", 2500 * (1 - 1e-4), 2500.0), GainOnBound("Kp", 3, "lower", 10.0, 10.0),
+                    GainOnBound("Kd", 1, "lower", 1.0, 1.0), GainOnBound("Kd", 3, "upper", 100.0, 100.0))
+    assert gains_on_bounds([400.0], [40.0], (10.0, 2500.0), (1.0, 100.0)) == ()
+    assert gains_on_bounds([0.0], [5.0], (0.0, 100.0), (1.0, 100.0)) == (GainOnBound("Kp", 1, "lower", 0.0, 0.0),)
+    # natural: omega = sqrt(Kp) and zeta = Kd / (2 omega) against their own bounds (0.05 and 5 unless zeta_min)
+    hits = gains_on_bounds([100.0, 400.0], [1.0, 200.0], (100.0, 2500.0), (1.0, 250.0), "natural")
+    assert {(h.gain, h.joint, h.side, h.bound) for h in hits} == {
+        ("Kp", 1, "lower", 100.0), ("Kd", 1, "lower", 1.0), ("omega", 1, "lower", 10.0),
+        ("zeta", 1, "lower", 0.05), ("zeta", 2, "upper", 5.0)}
+    # gains with zeta_min: the damping constraint Kd >= 2 zeta_min sqrt(Kp), as a bound on zeta
+    hits = gains_on_bounds([100.0], [14.0], (10.0, 2500.0), (1.0, 100.0), zeta_min=0.7)
+    assert hits == (GainOnBound("zeta", 1, "lower", pytest.approx(0.7), 0.7),)
+
+
+# -- the torque floor against closed forms ----------------------------------------------------------
+@pytest.mark.parametrize("controller, holding", [("ctc", 0.0), ("pdg", 0.0), ("pid", 1.3)])
+def test_torque_floor_of_a_scara_payload_is_its_weight(controller, holding):
+    """SCARA, posture held: joints 1, 2, 4 turn about vertical axes (no gravity torque); the vertical quill
+    (joint 3) carries the payload's weight m g, and with PID (no model) also the 1.3 kg of links 3 and 4."""
+    scara = rrr_sym.load("scara")
+    q = np.array([0.3, -0.7, 0.1, 0.5])
+    weights = Weights.for_joints(4, W=[0.5, 2.0, 1e-2, 3.0])
+    t = np.arange(101) * 1e-3
+    m = 0.5
+    plant = Scenario("m", payload=m).plant(scara)
+    floor = torque_floor(scara, plant, Quintic(q, q, 1.0), controller, t, weights)
+    assert floor == pytest.approx(1e-3 * 101 * 1e-2 * ((m + holding) * 9.81) ** 2, rel=1e-9)
+
+
+def test_torque_floor_of_an_rrr_payload_is_the_jacobian_transpose_of_its_weight(rrr):
+    """Held posture: the payload's weight at the tool point needs tau = J_v(q)^T m (0, 0, 9.81) on each joint."""
+    q = np.array([0.4, 0.7, -0.9])
+    m = 0.25
+    weights = Weights.for_joints(3, W=[1.0, 0.1, 2.0])
+    t = np.arange(51) * 2e-3
+    tau = rrr.jacobian(q)[:3].T @ np.array([0.0, 0.0, m * 9.81])
+    assert abs(tau[0]) < 1e-12 and np.abs(tau[1:]).min() > 0.1   # the base turns about the vertical
+    for controller in ("ctc", "pdg"):
+        floor = torque_floor(rrr, Scenario("m", payload=m).plant(rrr), Quintic(q, q, 1.0), controller, t, weights)
+        assert floor == pytest.approx(2e-3 * 51 * np.sum(weights.W * tau**2), rel=1e-9)
+    assert torque_floor(rrr, rrr, Quintic(q, q + 0.5, 1.0), "ctc", t, weights) == 0.0
+
+
 def test_worst_case_objective(rrr, move, mean_optimal):
     worst = tune_gains(rrr, move, duration=RUN_T, objective="worst", verbose=False)
     assert worst.status in SUCCESS
     assert worst.cost == pytest.approx(max(worst.scenario_costs), rel=1e-15)
+    assert worst.cost_history[0] == pytest.approx(worst.initial_cost, rel=1e-9)     # the summary's objective
+    assert worst.cost_history[-1] == pytest.approx(worst.cost, rel=1e-6)
+    k = int(np.argmax(worst.scenario_costs))
+    assert worst.terms == worst.scenario_terms[k] and worst.torque_floor == worst.scenario_torque_floors[k]
     assert worst.initial_cost == pytest.approx(max(mean_optimal.initial_scenario_costs), rel=1e-12)
     assert worst.cost < worst.initial_cost
     assert worst.cost <= max(mean_optimal.scenario_costs) * (1 + 1e-6)

@@ -645,7 +645,7 @@ class GainProblem:
         """The options of `solver`'s ``nlpsol``: IPOPT's settings and the iteration callback that stops it
         (``User_Requested_Stop``) once `interrupt` has been set, e.g. by Ctrl-C during `tune_gains`."""
         ng = len(self._g_fixed) + (len(self._costs) if self.objective == "worst" else 0)
-        self._stop = _StopWhenInterrupted(self.interrupt, self._x.numel(), ng)
+        self._stop = _StopWhenInterrupted(self.interrupt, self._x.numel(), ng, 1)   # p: f0
         return {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
                 "ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-5, "iteration_callback": self._stop}
@@ -719,7 +719,7 @@ class _StopWhenInterrupted(casadi.Callback):
     is what makes Ctrl-C stop the optimisation within an iteration.
     """
 
-    def __init__(self, event: threading.Event, nx: int, ng: int, np_: int = 1):
+    def __init__(self, event: threading.Event, nx: int, ng: int, np_: int = 0):
         casadi.Callback.__init__(self)
         self.event, self.nx, self.ng, self.np = event, nx, ng, np_
         self.construct("stop_when_interrupted", {})
