@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 import pathlib
 
 import pytest
@@ -15,7 +16,8 @@ ROBOT = pathlib.Path(__file__).resolve().parents[1] / "derive" / "robots" / "rrr
 
 def test_default_run_writes_gains_summary_and_figures(tmp_path, capsys):
     out = tmp_path / "out"
-    assert main(["--quiet", "--out", str(out)]) == 0
+    assert main(["--out", str(out)]) == 0
+    printed = capsys.readouterr().out
     assert sorted(p.name for p in out.iterdir()) == sorted(
         ["gains.toml", "tune_summary.json", "tune_error.png", "tune_torque.png", "tune_cost.png"])
     summary = json.loads((out / "tune_summary.json").read_text(), parse_constant=pytest.fail)  # no NaN/Infinity
@@ -24,7 +26,40 @@ def test_default_run_writes_gains_summary_and_figures(tmp_path, capsys):
     assert len(summary["optimal"]["scenarios"]) == 3 and summary["iterations"] > 0
     for scenario in summary["optimal"]["scenarios"]:
         assert max(scenario["time_over_limit"]) == 0.0
-    assert capsys.readouterr().out == ""  # --quiet
+    # the objective split: each scenario's terms sum to its cost, and the totals to the objective
+    for key in ("initial", "optimal"):
+        part = summary[key]
+        for scenario in part["scenarios"]:
+            t = scenario["terms"]
+            assert t["error"] + t["rate"] + t["torque"] == pytest.approx(scenario["cost"], rel=1e-12)
+            assert t["total"] == pytest.approx(scenario["cost"], rel=1e-12)
+        assert part["terms"]["total"] == pytest.approx(part["cost"], rel=1e-12)
+        assert part["Ki"] == [0.0, 0.0, 0.0]
+    assert summary["cost_history"][0] == pytest.approx(summary["initial"]["cost"], rel=1e-9)
+    assert summary["cost_history"][-1] == pytest.approx(summary["optimal"]["cost"], rel=1e-6)
+    floors = [s["torque_floor"] for s in summary["optimal"]["scenarios"]]
+    assert floors[0] == 0.0 and 0 < floors[1] < floors[2]        # payloads 0, 0.25, 0.5 kg
+    assert summary["torque_floor"] == pytest.approx(sum(floors) / 3, rel=1e-12)
+    # Kp = 2500, the upper bound, on joints 1 and 3: named, with what to do
+    hits = {(h["gain"], h["joint"], h["side"]): h for h in summary["on_bounds"]}
+    assert {("Kp", 1, "upper"), ("Kp", 3, "upper")} <= set(hits)
+    message = ("Kp of joint 1 ended on its upper bound 2500: the optimum may lie beyond; widen --kp-bounds "
+               "(task key kp_bounds)")
+    assert hits[("Kp", 1, "upper")]["message"] == message and hits[("Kp", 1, "upper")]["bound"] == 2500.0
+    assert message in printed
+    # the before/after table, in degrees and N m, the same numbers as the metrics (SI) of each scenario
+    for row, before, after in zip(summary["comparison"], summary["initial"]["scenarios"],
+                                  summary["optimal"]["scenarios"]):
+        assert row["units"] == {"error": ["deg"] * 3, "torque": ["N m"] * 3}
+        assert row["rms_error"]["after"] == pytest.approx([math.degrees(v) for v in after["rms_error"]], rel=1e-12)
+        assert row["max_error"]["before"] == pytest.approx([math.degrees(v) for v in before["max_error"]], rel=1e-12)
+        assert row["peak_tau"]["after"] == pytest.approx(after["peak_tau"], rel=1e-12)
+        line = next(x for x in printed.splitlines() if x.strip().startswith("max |error|")
+                    and f"{row['max_error']['before'][2]:.4g} -> {row['max_error']['after'][2]:.4g} deg" in x)
+        assert line.rstrip().endswith("deg")
+    for text in ("objective J (mean over 3 scenarios; IPOPT's objective): ", "error Q e^2", "torque floor",
+                 "peak |tau|", " N m"):
+        assert text in printed, text
     assert all(10 <= k <= 2500 for k in summary["optimal"]["Kp"])      # clipped into the bounds, exactly
     assert all(1 <= k <= 100 for k in summary["optimal"]["Kd"])
     # the gains file is what simulate --gains reads
@@ -49,7 +84,9 @@ def test_unreachable_limits_exit_1_with_ipopt_status(tmp_path, capsys):
     code = main(["--robot", str(tmp_path / "gen" / "rrr_weak"), "--duration", "1", "--max-iter", "30",
                  "--scenarios", "payload=0", "--quiet", "--out", str(out)])
     assert code == 1
-    err = capsys.readouterr().err
+    captured = capsys.readouterr()
+    assert captured.out == ""  # --quiet
+    err = captured.err
     assert err.startswith("error: gain optimisation failed: IPOPT status ") and "iterations" in err
     assert "Solve_Succeeded" not in err
     assert not out.exists()

@@ -208,6 +208,9 @@ def report(task, result) -> list:
         lines.append(f"torque floor = the torque term perfect tracking would still cost: the feedback must supply the "
                      f"torque the controller's model lacks (payload, mass error), whatever the gains. Here "
                      f"{result.torque_floor:.4g}, {share:.0f} % of the tuned J; {said}.")
+        if share > 50:
+            lines.append("  most of J is out of the gains' reach: to weigh tracking more, lower W (the third value "
+                         "of --weights Q R W, task key weights)")
     else:
         lines.append(f"torque floor 0: the plant is the controller's model in every scenario; {said}.")
     if result.on_bounds:
