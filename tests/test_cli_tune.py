@@ -108,3 +108,22 @@ def test_bad_input_exit_2(tmp_path, capsys, args, message):
     err = capsys.readouterr().err
     assert err.startswith("error: ") and message in err and err.count("\n") == 1, err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("hit, task, message", [
+    (("Kd", 2, "lower", 1.0, 1.0), {}, "Kd of joint 2 ended on its lower bound 1: the optimum may lie below; "
+                                       "widen --kd-bounds (task key kd_bounds)"),
+    (("omega", 1, "upper", 50.0, 50.0), {}, "omega = sqrt(Kp) of joint 1 ended on its upper bound 50: the optimum "
+                                            "may lie beyond; widen --kp-bounds (task key kp_bounds)"),
+    (("zeta", 3, "lower", 0.7, 0.7), {"zeta_min": 0.7}, "the damping ratio Kd / (2 sqrt(Kp)) of joint 3 ended on its "
+                                                        "lower bound 0.7: the optimum may be less damped; lower "
+                                                        "--zeta-min (task key zeta_min)"),
+    (("zeta", 1, "lower", 0.05, 0.05), {"zeta_min": None}, "give a smaller --zeta-min (task key zeta_min)"),
+    (("zeta", 1, "upper", 5.0, 5.0), {}, "ended on its upper bound 5, fixed in --parametrization natural: the "
+                                         "optimum may be more damped; use --parametrization gains"),
+])
+def test_bound_messages_name_the_flag(hit, task, message):
+    from rrr_sym.cli.tune import bound_message
+    from rrr_sym.tune import GainOnBound
+
+    assert message in bound_message(GainOnBound(*hit), task)
