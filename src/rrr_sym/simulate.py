@@ -293,8 +293,23 @@ class SimulationResult:
         write_text_atomically(path, "\n".join(lines) + "\n")
         return path
 
+    #: The format name `to_npz` stores under ``format`` and `from_npz` requires.
+    NPZ_FORMAT = "rrr_sym.SimulationResult"
+    #: The version of that format: `from_npz` refuses others.
+    NPZ_VERSION = 1
+
     def to_npz(self, path) -> pathlib.Path:
-        """Write the arrays of `NPZ_KEYS` to an uncompressed ``.npz`` (``numpy.load``), atomically.
+        """Write the result to an uncompressed ``.npz`` (``numpy.load``), atomically; `from_npz` reads it back.
+
+        The file holds the arrays of `NPZ_KEYS` (one row per sample; ``error``
+        is ``q_des - q``, for readers without this package), and what
+        `from_npz` needs to rebuild the result: ``tau_max`` (n,),
+        ``tau_feedforward`` (M, n; absent if the result has none),
+        ``settling_tolerance`` (a scalar), ``info`` (the dict as a JSON
+        string), ``accumulated_<name>`` for each entry of `accumulated` (absent
+        if None), and ``format`` / ``format_version`` (`NPZ_FORMAT`,
+        `NPZ_VERSION`). Every value is a plain array: the file loads with
+        ``allow_pickle=False``.
 
         Parameters
         ----------
@@ -305,11 +320,23 @@ class SimulationResult:
         -------
         pathlib.Path
         """
+        import json
+
         path = pathlib.Path(path)
+        arrays = {key: np.asarray(getattr(self, key)) for key in self.NPZ_KEYS}
+        arrays["tau_max"] = np.asarray(self.tau_max, dtype=float)
+        if self.tau_feedforward is not None:
+            arrays["tau_feedforward"] = np.asarray(self.tau_feedforward, dtype=float)
+        arrays["settling_tolerance"] = np.asarray(float(self.settling_tolerance))
+        arrays["info"] = np.asarray(json.dumps(json_safe(self.info or {}), sort_keys=True))
+        for key, value in (self.accumulated or {}).items():
+            arrays[f"accumulated_{key}"] = np.asarray(value)
+        arrays["format"] = np.asarray(self.NPZ_FORMAT)
+        arrays["format_version"] = np.asarray(self.NPZ_VERSION)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         try:
             with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **{key: getattr(self, key) for key in self.NPZ_KEYS})
+                np.savez(fh, **arrays)
             os.chmod(tmp, 0o644)
             os.replace(tmp, path)
         except BaseException:
@@ -320,7 +347,75 @@ class SimulationResult:
             raise
         return path
 
-    def plot(self, name=None, model=None):
+    @classmethod
+    def from_npz(cls, path) -> "SimulationResult":
+        """The result `to_npz` wrote to ``path``.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A file written by `to_npz`.
+
+        Returns
+        -------
+        SimulationResult
+            Equal to the one written: the same arrays, limits, info and
+            accumulated metrics (so the same `metrics`).
+
+        Raises
+        ------
+        ValueError
+            The file is missing, not an ``.npz``, not one `to_npz` wrote (no
+            ``format``, or another format or version), or lacks an array.
+        """
+        import json
+        import zipfile
+
+        path = pathlib.Path(path)
+        if not path.is_file():
+            raise ValueError(f"{path}: no such file (expected a results.npz written by SimulationResult.to_npz)")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {key: data[key] for key in data.files}
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+            raise ValueError(f"{path}: not a NumPy .npz file of a simulation result ({exc})") from None
+        fmt = arrays.get("format")
+        if fmt is None or fmt.shape != () or str(fmt) != cls.NPZ_FORMAT:
+            raise ValueError(f"{path}: not a simulation result written by SimulationResult.to_npz (its 'format' "
+                             f"is {'missing' if fmt is None else repr(fmt.tolist())}, expected "
+                             f"{cls.NPZ_FORMAT!r}); write it again with this version of rrr_sym")
+        version = arrays.get("format_version")
+        if version is None or version.shape != () or int(version) != cls.NPZ_VERSION:
+            raise ValueError(f"{path}: format version {None if version is None else version.tolist()}, "
+                             f"expected {cls.NPZ_VERSION}")
+        needed = [k for k in cls.NPZ_KEYS if k != "error"] + ["tau_max", "settling_tolerance", "info"]
+        missing = [k for k in needed if k not in arrays]
+        if missing:
+            raise ValueError(f"{path}: the result is incomplete: no {', '.join(missing)}")
+        try:
+            info = json.loads(str(arrays["info"]))
+        except ValueError as exc:
+            raise ValueError(f"{path}: 'info' is not valid JSON ({exc})") from None
+        if not isinstance(info, dict):
+            raise ValueError(f"{path}: 'info' is not a JSON object")
+        accumulated = {key.removeprefix("accumulated_"): value for key, value in arrays.items()
+                       if key.startswith("accumulated_")}
+        for key, value in accumulated.items():
+            if value.shape == ():
+                accumulated[key] = value.item()
+        fields = {key: arrays[key] for key in cls.NPZ_KEYS if key != "error"}
+        n = fields["q"].shape[1] if fields["q"].ndim == 2 else None
+        bad = [k for k, v in fields.items() if k != "t" and (v.ndim != 2 or v.shape != fields["q"].shape)]
+        if fields["t"].ndim != 1 or n is None or bad or fields["t"].shape[0] != fields["q"].shape[0] \
+                or arrays["tau_max"].shape != (n,):
+            raise ValueError(f"{path}: the arrays' shapes do not agree (t {fields['t'].shape}, q "
+                             f"{fields['q'].shape}, tau_max {arrays['tau_max'].shape}"
+                             + (f", {', '.join(f'{k} {fields[k].shape}' for k in bad)})" if bad else ")"))
+        return cls(**fields, tau_max=arrays["tau_max"], tau_feedforward=arrays.get("tau_feedforward"),
+                   settling_tolerance=float(arrays["settling_tolerance"]), info=info,
+                   accumulated=accumulated or None)
+
+    def plot(self, name=None, model=None, units="deg"):
         """One figure by name (see `rrr_sym.plots.FIGURES`), or all of them.
 
         Parameters
@@ -329,6 +424,8 @@ class SimulationResult:
             The figure; default every figure (``path3d`` only when ``model`` is given).
         model : rrr_sym.Model, optional
             Needed by ``path3d`` (tool positions).
+        units : JointUnits or {"deg", "rad"}
+            How each joint is shown (`rrr_sym.units.JointUnits`; revolute joints in degrees by default).
 
         Returns
         -------
@@ -337,8 +434,9 @@ class SimulationResult:
         from . import plots
 
         if name is not None:
-            return plots.figure(name, self, model)
-        return {key: plots.figure(key, self, model) for key in plots.FIGURES if key != "path3d" or model is not None}
+            return plots.figure(name, self, model, units)
+        return {key: plots.figure(key, self, model, units) for key in plots.FIGURES
+                if key != "path3d" or model is not None}
 
 
 def rk4_step(fd, q, qd, tau, h):
