@@ -135,10 +135,13 @@ def _torque_axis(ax, t, applied, demanded, tau_max, unit, color, label=None, ls=
 
     Returns the arrays drawn, which the axis must show (for `_fit`).
     """
-    ax.step(t, applied, where="post", color=color, lw=1.3, ls=ls, label=label or "applied")
+    ax.step(t, applied, where="post", color=color, lw=1.3, ls=ls, zorder=2, label=label or "applied")
     shown = [applied]
     if demanded is not None and np.isfinite(tau_max) and np.any(np.abs(demanded) > tau_max):
-        ax.plot(t, demanded, ":", color="0.25", lw=1.0, label="demanded" if label is None else f"{label}: demanded")
+        if label is None:
+            ax.plot(t, demanded, ":", color="0.45", lw=1.0, zorder=1, label="demanded")
+        else:  # one of several runs: its own colour, lighter
+            ax.plot(t, demanded, ":", color=color, alpha=0.5, lw=1.0, zorder=1, label=f"{label}: demanded")
         shown.append(demanded)
     return shown
 
@@ -624,7 +627,7 @@ def compare_table(results, labels=None, units="deg") -> str:
     for key, label, _, per_joint in _METRICS:
         for j in range(n if per_joint else 1):
             unit = table["units"][key][j] if per_joint else table["units"][key]
-            name = f"{label} q{j + 1} ({unit})" if per_joint else f"{label} ({unit})"
+            name = f"{label}, joint {j + 1} ({unit})" if per_joint else f"{label} ({unit})"
             cells = []
             for run in table["runs"]:
                 value = run[key][j] if per_joint else run[key]

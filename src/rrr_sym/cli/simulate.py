@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 import pathlib
+import sys
 
 import numpy as np
 
@@ -209,6 +210,11 @@ def metrics_table(result) -> str:
 
 def main(argv=None) -> int:
     """Run the command line; returns the exit code (0, 1, 2, 130 or 143; see the module docstring)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--compare" in argv:  # several runs' folders side by side: cli/compare.py
+        from .compare import main as compare
+        return compare(argv)
+
     def command(stop):
         args = parser().parse_args(argv)
         if not args.show:

@@ -105,44 +105,11 @@ def check_work(task: dict, where) -> None:
                               f"than the limit of {limit / 2**30:.3g} GiB; {way_out}")
 
 
-def figures(result, out: pathlib.Path):
-    import matplotlib.pyplot as plt
+def figures(result, out: pathlib.Path, units="deg"):
+    """`rrr_sym.plots.tune_figures`: the before/after figures and the cost history; returns the file names."""
+    from rrr_sym import plots
 
-    S = len(result.scenarios)
-    paths = []
-    for name, field, unit in (("tune_error", "error", "rad"), ("tune_torque", "tau", "N m")):
-        fig, axes = plt.subplots(S, 2, figsize=(10, 2.4 * S + 0.6), sharex=True, squeeze=False)
-        fig.suptitle(f"{'Tracking error' if field == 'error' else 'Torque'} per scenario: initial vs tuned gains")
-        for s, scenario in enumerate(result.scenarios):
-            for c, (label, runs) in enumerate((("initial", result.before), ("tuned", result.after))):
-                ax = axes[s, c]
-                run = runs[s]
-                values = getattr(run, field)
-                for j in range(values.shape[1]):
-                    ax.plot(run.t, values[:, j], color=f"C{j}", label=f"joint {j + 1}")
-                    if field == "tau":
-                        ax.axhline(run.tau_max[j], color=f"C{j}", ls="--", lw=0.7)
-                        ax.axhline(-run.tau_max[j], color=f"C{j}", ls="--", lw=0.7)
-                ax.set_title(f"{scenario.name}: {label}", fontsize="small")
-                ax.set_ylabel(unit)
-                ax.grid(alpha=0.3)
-        axes[0, 0].legend(fontsize="x-small")
-        for ax in axes[-1]:
-            ax.set_xlabel("time (s)")
-        fig.tight_layout()
-        fig.savefig(out / f"{name}.png", dpi=110)
-        plt.close(fig)
-        paths.append(f"{name}.png")
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.semilogy(result.cost_history, "o-")
-    ax.set_xlabel("IPOPT iteration")
-    ax.set_ylabel("objective (1 = initial gains)")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out / "tune_cost.png", dpi=110)
-    plt.close(fig)
-    paths.append("tune_cost.png")
-    return paths
+    return plots.tune_figures(result, out, units=units)
 
 
 def summary(task, result) -> dict:
