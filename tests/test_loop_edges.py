@@ -357,7 +357,7 @@ def test_to_csv_and_to_npz_round_trip(tmp_path, full):
     assert np.array_equal(table[:, 10:13], result.tau) and np.array_equal(table[:, -3:], result.error)
     npz = result.to_npz(tmp_path / "results.npz")
     with np.load(npz) as data:
-        assert sorted(data.files) == sorted(SimulationResult.NPZ_KEYS)
+        assert set(SimulationResult.NPZ_KEYS) <= set(data.files)  # and what from_npz needs (test_plots.py)
         assert np.array_equal(data["tau_demand"], result.tau_demand) and np.array_equal(data["t"], result.t)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results.csv", "results.npz"]   # no temporary left
     with pytest.raises(FileNotFoundError):
@@ -372,7 +372,8 @@ def test_plot_labels_units_by_joint_type(model):
     import matplotlib.pyplot as plt
 
     result = _hand_result(["prismatic", "revolute"])
-    figures = result.plot()
+    assert [ax.get_ylabel() for ax in result.plot("position").axes] == ["joint 1 (m)", "joint 2 (deg)"]
+    figures = result.plot(units="rad")
     assert sorted(figures) == sorted(["position", "velocity", "acceleration", "torque", "error"])
     labels = {name: [ax.get_ylabel() for ax in fig.axes] for name, fig in figures.items()}
     assert labels["position"] == ["joint 1 (m)", "joint 2 (rad)"]
