@@ -88,7 +88,7 @@ def test_every_figure_labels_each_joint_in_its_unit(runs, robot):
         np.testing.assert_allclose(actual, result.q[:, j] * scale[j], rtol=1e-12)
         np.testing.assert_allclose(ax.get_lines()[0].get_ydata(), result.q_des[:, j] * scale[j], rtol=1e-12)
     title = figures["torque"]._suptitle.get_text()
-    assert title == "Joint torque — ctc (computed torque)"
+    assert title == ("Joint torque and force" if "prismatic" in types else "Joint torque") + " — ctc (computed torque)"
 
 
 def test_radians_on_request_and_bad_units(runs):

@@ -164,7 +164,8 @@ def _limits(ax, tau_max: float, peak: float, unit: str, label: bool = True) -> b
 def _torque(result, units):
     plt = _pyplot()
     n = result.tau.shape[1]
-    fig, axes = _joint_axes(plt, n, f"Joint torque — {_controller(result)}")
+    what = "Joint torque" if "prismatic" not in units.types else "Joint torque and force"
+    fig, axes = _joint_axes(plt, n, f"{what} — {_controller(result)}")
     for j, ax in enumerate(axes):
         unit = units.label("effort", j)
         shown = _torque_axis(ax, result.t, result.tau[:, j], result.tau_demand[:, j], result.tau_max[j], unit,
