@@ -28,7 +28,7 @@ FORMATS = ("png", "pdf", "svg")
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m rrr_sym.simulate --compare",
+        prog="python -m rrr_sym.simulate",
         description="Overlay several runs of python -m rrr_sym.simulate (their output folders) in one set of "
         "figures (tracking error, torque, velocity; one colour per run, one axis per joint) with their metrics "
         "side by side.",
