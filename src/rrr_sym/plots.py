@@ -726,7 +726,7 @@ def tune_figures(result, out, units="deg", fmt: str = "png") -> list[str]:
     history = np.asarray(result.cost_history, dtype=float)
     ax.semilogy(np.arange(len(history)), history, "o-", ms=3)
     ax.set_xlabel("IPOPT iteration")
-    ax.set_ylabel("objective (1 = initial gains)")
+    ax.set_ylabel("objective J (as in the summary)")
     ax.set_title(f"Objective per iteration — {_controller(after[0])}")
     ax.grid(alpha=0.3, which="both")
     path = out / f"tune_cost.{fmt}"
