@@ -53,6 +53,7 @@ from ._fold import folded_functions
 from ._inputs import choice, describe, integer, number, states, vector
 from .control import CONTROLLERS, Gains, control_law, controller_terms
 from .model import Model, SingularMassMatrix
+from .units import JointUnits
 
 __all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "simulate", "estimate_memory", "memory_limit",
            "DIVERGENCE_BOUND", "OUTPUTS", "METRIC_OUTPUTS", "SETTLING_TOLERANCE", "main"]
@@ -265,30 +266,50 @@ class SimulationResult:
         })
 
     # -- export ------------------------------------------------------------------------
-    #: The columns of `to_csv` (one per joint each, after ``t``) and the arrays of `to_npz`.
-    CSV_COLUMNS = ("q", "qd", "qdd", "tau", "q_des", "qd_des", "qdd_des", "error")
+    #: The columns of `to_csv` (one per joint each, after ``t``) and their quantities (`rrr_sym.units.QUANTITIES`),
+    #: and the arrays of `to_npz`.
+    CSV_COLUMNS = {"q": "position", "qd": "velocity", "qdd": "acceleration", "tau": "effort", "tau_demand": "effort",
+                   "q_des": "position", "qd_des": "velocity", "qdd_des": "acceleration", "error": "position"}
     NPZ_KEYS = ("t", "q", "qd", "qdd", "tau", "tau_demand", "q_des", "qd_des", "qdd_des", "error")
 
-    def to_csv(self, path) -> pathlib.Path:
+    def to_csv(self, path, units=None) -> pathlib.Path:
         """Write the samples as CSV, atomically (a temporary file renamed into place).
 
-        A header ``t, q1..qn, qd1.., qdd.., tau.., q_des.., qd_des..,
-        qdd_des.., error..`` (`CSV_COLUMNS`) and one row per sample, values
-        as ``repr(float)`` (they read back exactly).
+        A header ``t [s], q1 [deg], ..., tau3 [N], ...`` (the columns of
+        `CSV_COLUMNS`, one per joint each, with their units) and one row per
+        sample, values as ``repr(float)`` (SI values read back exactly).
 
         Parameters
         ----------
         path : str or os.PathLike
             The file; its folder must exist.
+        units : rrr_sym.units.JointUnits or {"deg", "rad"}, optional
+            The units of the columns: a `JointUnits`, or the unit of the
+            revolute joints (the result's ``info["joint_types"]`` give the
+            types); default SI (rad, rad/s, rad/s², N m for revolute joints;
+            m, m/s, m/s², N for prismatic ones), named in the header too.
 
         Returns
         -------
         pathlib.Path
+
+        Raises
+        ------
+        ValueError
+            ``units`` neither a `JointUnits` nor "deg"/"rad", or one for another number of joints.
         """
         path = pathlib.Path(path)
         n = self.q.shape[1]
-        header = ["t"] + [f"{key}{j + 1}" for key in self.CSV_COLUMNS for j in range(n)]
-        table = np.hstack([self.t[:, None]] + [getattr(self, key) for key in self.CSV_COLUMNS])
+        if units is None or isinstance(units, str):
+            units = JointUnits(self, angles="rad" if units is None else choice(units, ("deg", "rad"), "units"))
+        elif not isinstance(units, JointUnits):
+            raise ValueError(f"units: expected a JointUnits or one of deg, rad, got {describe(units)}")
+        if units.n != n:
+            raise ValueError(f"units: expected units of {n} joints, got {units.n}")
+        header = ["t [s]"] + [units.column(key, quantity, j) for key, quantity in self.CSV_COLUMNS.items()
+                              for j in range(n)]
+        table = np.hstack([self.t[:, None]] + [units.show(quantity, getattr(self, key))
+                                               for key, quantity in self.CSV_COLUMNS.items()])
         lines = [",".join(header)] + [",".join(repr(x) for x in row) for row in table.tolist()]
         write_text_atomically(path, "\n".join(lines) + "\n")
         return path

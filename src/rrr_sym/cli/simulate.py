@@ -8,6 +8,7 @@ created is removed again).
 from __future__ import annotations
 
 import argparse
+import inspect
 import math
 import pathlib
 
@@ -21,9 +22,9 @@ from .task import TaskError
 #: More integration steps than this (duration / dt) is refused before the run.
 MAX_STEPS = 1e8
 
-FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "shoulder", "elbow", "trajectory", "move_time",
+FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "shoulder", "elbow", "path", "trajectory", "move_time",
          "duration", "dt", "control_rate", "controller", "kp", "kd", "ki", "gains", "payload", "model_error",
-         "noise", "seed", "limits", "backend", "record_every", "out", "format", "animate")
+         "noise", "seed", "limits", "backend", "record_every", "units", "out", "format", "animate")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -33,12 +34,22 @@ def parser() -> argparse.ArgumentParser:
         "compensation, or PID), and write the figures of the motion, the samples and the metrics. With no "
         "arguments: the seed RRR arm, a 3 s quintic move from (0, 20, -40) deg to (90, 60, -30) deg, "
         "CTC with Kp = 400, Kd = 40, simulated for 4 s at 1 kHz, into ./out/.",
-        epilog="Every option has a key of the same name (with _ for -) in a --config task file; options on the "
-        "command line win over the task file. A --gains file sets Kp, Kd (Ki, controller): --kp, --kd, --ki, "
-        "--controller (or their keys) may be given with it only with the same values. The tuner's keys in a "
-        "task file are refused. The move is q0 -> qf, or start -> target (tool points), not both. Controller: ctc tau = M^(qdd_d + Kd e' + Kp e) + h^; pdg tau = Kp e + Kd e' + G^; "
-        "pid tau = Kp e + Kd e' + Ki integral(e), e = q_d - q, ^ = the controller's model. Exit codes: 0 done, "
-        "1 the run failed, 2 bad input, 130 interrupted, 143 terminated; nothing is written unless the run succeeds.",
+        epilog="Units: joint positions (--q0, --qf) are in deg for revolute joints (rad with --rad) and in m for "
+        "prismatic joints; the outputs show revolute joints in --units (default: as the input), prismatic joints "
+        "in m and N. Default move: the seed arm rrr, the paper's (0, 20, -40) -> (90, 60, -30) deg; any other "
+        "robot, from its joint limits [lo, hi] (a revolute range clipped to +-180 deg): q0 = mid - r/4, qf = mid "
+        "+ r/4 per joint (mid, r the middle and half-range), in 3 s or longer if a joint's qd_max asks for it. "
+        "Precedence, for every option: the command line > the --gains file > the --config task file (keys of "
+        "the same names, with _ for -) > the defaults. A gains file records the controller it was tuned for: "
+        "asking for another one is refused; --ki (nonzero) needs a controller with an integral term (pid, ctc). "
+        "The tuner's keys in a task file are refused. The move is q0 -> qf, or start -> target (tool points), "
+        "not both; --path line moves the tool point on the straight line between them. Controller: ctc "
+        "tau = M^(qdd_d + Kd e' + Kp e + Ki integral(e)) + h^; pdg tau = Kp e + Kd e' + G^; "
+        "pid tau = Kp e + Kd e' + Ki integral(e), e = q_d - q, ^ = the controller's model. summary.json holds "
+        "the task as run (q0/qf in the input units, also those inverse kinematics chose), where each value came "
+        "from (sources), and the metrics in the shown units, named in its units entry. Exit codes: 0 done, "
+        "1 the run failed, 2 bad input, 130 interrupted, 143 terminated; nothing is written unless the run "
+        "succeeds.",
     )
     p.add_argument("--config", type=pathlib.Path, metavar="TASK.toml", help="a task file (keys as the options)")
     tasks.add_flags(p, FLAGS)
@@ -103,8 +114,32 @@ def _smallest_record_every(fits, samples: float):
     return hi
 
 
+def input_units(task: dict, model):
+    """The units q0/qf are given in: `rrr_sym.units.JointUnits` of the model, revolute joints in ``angles``."""
+    from rrr_sym.units import JointUnits
+
+    return JointUnits(model, angles=task["angles"])
+
+
+def output_units(task: dict, model):
+    """The units of the outputs: revolute joints in ``units``, or in ``angles`` when it is not given."""
+    from rrr_sym.units import JointUnits
+
+    return JointUnits(model, angles=task.get("units") or task["angles"])
+
+
+def _has_path_keyword() -> bool:
+    from rrr_sym.trajectory import task_space_move
+
+    return "path" in inspect.signature(task_space_move).parameters
+
+
 def setup(task: dict, where=None):
     """The models and the trajectory of a checked task.
+
+    ``q0``/``qf`` are converted from the input units (`input_units`) to SI.
+    With ``path = "line"`` the tool point moves on the straight line from
+    ``start`` to ``target``, or between the tool points of q0 and qf.
 
     Raises `TaskError` naming the key (``where``, from `build_task`) when a
     tool point ``start``/``target`` has no inverse-kinematics solution.
@@ -115,20 +150,57 @@ def setup(task: dict, where=None):
 
     model = rrr_sym.load(task["robot"])
     gains = Gains(task["kp"], task["kd"], task["ki"])
+    path = task.get("path", "joint")
+    line = {}
+    if path != "joint":
+        if not _has_path_keyword():
+            raise TaskError(f"{where['path'] if where else '--path'}: path {path!r} needs a trajectory module "
+                            f"with straight-line moves (task_space_move(path=...))")
+        line = {"path": path, "control_rate": task["control_rate"]}
     if task.get("start") is not None:
         try:
             trajectory = task_space_move(model, task["start"], task["target"], task["move_time"],
-                                         profile=task["trajectory"], shoulder=task["shoulder"], elbow=task["elbow"])
+                                         profile=task["trajectory"], shoulder=task["shoulder"], elbow=task["elbow"],
+                                         **line)
         except ValueError as exc:
             raise _point_error(exc, where) from None
     else:
-        scale = math.pi / 180.0 if task["angles"] == "deg" else 1.0
-        trajectory = point_to_point(task["trajectory"], task["q0"] * scale, task["qf"] * scale, task["move_time"])
+        units = input_units(task, model)
+        q0, qf = units.to_si("position", task["q0"]), units.to_si("position", task["qf"])
+        if line:
+            start, target = (model.tool_pose(q)[:3, 3] for q in (q0, qf))
+            trajectory = task_space_move(model, start, target, task["move_time"], profile=task["trajectory"],
+                                         q_guess=q0, **line)
+        else:
+            trajectory = point_to_point(task["trajectory"], q0, qf, task["move_time"])
     payload = task.get("payload", 0.0)
     model_error = task.get("model_error", 0.0)
     plant = model.with_params(payload=model.param("payload") + payload) if payload else model
     controller_model = scaled_inertia(model, 1.0 + model_error) if model_error else model
     return model, plant, controller_model, trajectory, gains
+
+
+def endpoints(trajectory) -> tuple:
+    """The joint positions (SI) a trajectory starts and ends at: ``trajectory.q0``/``qf``, else evaluated."""
+    q0, qf = getattr(trajectory, "q0", None), getattr(trajectory, "qf", None)
+    if q0 is None or qf is None:
+        q0, qf = trajectory.evaluate(-math.inf)[0], trajectory.evaluate(math.inf)[0]
+    return np.asarray(q0, dtype=float), np.asarray(qf, dtype=float)
+
+
+def task_as_run(task: dict, where, model, trajectory) -> tuple[dict, dict]:
+    """The task and its sources with q0/qf as run: after inverse kinematics, the joint positions it chose
+    (in the input units), said to come from it."""
+    task, where = dict(task), tasks.Where(where)
+    if task.get("start") is not None:
+        units = input_units(task, model)
+        q0, qf = endpoints(trajectory)
+        task["q0"], task["qf"] = units.show("position", q0), units.show("position", qf)
+        branch = f"shoulder {task['shoulder']}, elbow {task['elbow']}" if model.n == 3 else "numeric"
+        where["q0"] = f"inverse kinematics of {where['start']} ({branch})"
+        where["qf"] = f"inverse kinematics of {where['target']} ({branch})"
+    task["units"] = task.get("units") or task["angles"]
+    return task, where
 
 
 def _point_error(exc: ValueError, where) -> ValueError:
@@ -146,33 +218,95 @@ def _point_error(exc: ValueError, where) -> ValueError:
 
 
 def run(task: dict, where=None):
+    """Simulate a checked task; returns ``(model, result, trajectory)``."""
     from rrr_sym.simulate import simulate
 
     model, plant, controller_model, trajectory, gains = setup(task, where)
     result = simulate(model, trajectory, task["controller"], gains.Kp, gains.Kd, gains.Ki,
                       duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"],
                       plant=plant, controller_model=controller_model, limits=task["limits"],
-                      noise_std=tuple(task["noise"]), seed=task["seed"], backend=task["backend"], record_every=task["record_every"])
-    return model, result
+                      noise_std=tuple(task["noise"]), seed=task["seed"], backend=task["backend"],
+                      record_every=task["record_every"])
+    return model, result, trajectory
 
 
-def summary(task: dict, result) -> dict:
-    """What summary.json holds: the task as run, the metrics and the result's info (valid JSON by `to_json`)."""
-    return {"task": {k: v for k, v in sorted(task.items()) if k != "n"}, "metrics": result.metrics(),
-            "info": result.info}
+#: The metrics of summary.json and the table, and their quantities (`rrr_sym.units.QUANTITIES`) or units.
+METRIC_UNITS = {"rms_error": "position", "max_error": "position", "final_error": "position", "peak_tau": "effort",
+                "tau_max": "effort", "time_over_limit": "s", "settling_tolerance": "position",
+                "settling_time": "s", "chattering_onset": "s", "energy": "J"}
 
 
-def write_outputs(task: dict, model, result, stop: tasks.Stop) -> tuple[pathlib.Path, list[str]]:
+def shown_metrics(result, units) -> tuple[dict, dict]:
+    """The result's metrics in ``units`` (a `rrr_sym.units.JointUnits`), and the unit of each.
+
+    Returns ``(metrics, metric_units)``: arrays of shape (n,) (``energy`` a
+    float), and per metric a list of units per joint or one unit.
+    ``chattering_onset`` is there when the result has it.
+    """
+    n = units.n
+    values = {"rms_error": result.rms_error, "max_error": result.max_error, "final_error": result.final_error,
+              "peak_tau": result.peak_tau, "tau_max": result.tau_max, "time_over_limit": result.time_over_limit,
+              "settling_tolerance": np.full(n, float(result.settling_tolerance)),
+              "settling_time": result.settling_time}
+    onset = getattr(result, "chattering_onset", None)
+    if onset is not None:
+        values["chattering_onset"] = np.asarray(onset, dtype=float)
+    metrics, named = {}, {}
+    for key, value in values.items():
+        quantity = METRIC_UNITS[key]
+        if quantity in ("s", "J"):
+            metrics[key], named[key] = np.asarray(value, dtype=float), quantity
+        else:
+            metrics[key], named[key] = units.show(quantity, value), units.labels(quantity)
+    metrics["energy"], named["energy"] = float(result.energy), "J"
+    return metrics, named
+
+
+def summary(task: dict, result, where=None, model=None, trajectory=None) -> dict:
+    """What summary.json holds (valid JSON by `to_json`).
+
+    ``task``: the task as run (`task_as_run`: q0/qf in the input units);
+    ``sources``: where each value came from (``--kp``, ``G.toml: Kp``,
+    ``--kp (default)``); ``trajectory``: the move's joint endpoints in SI;
+    ``metrics``: in the shown units (`output_units`), each named in
+    ``units["metrics"]``, with the units of each joint in ``units["joints"]``;
+    ``info``: what the library recorded (SI).
+    """
+    from rrr_sym.units import QUANTITIES, JointUnits
+
+    units = output_units(task, model) if model is not None else JointUnits(result, angles=task.get("units") or "rad")
+    metrics, named = shown_metrics(result, units)
+    out = {"task": {k: v for k, v in sorted(task.items()) if k != "n"}}
+    if where is not None:
+        out["sources"] = dict(sorted(where.items()))
+    if trajectory is not None:
+        q0, qf = endpoints(trajectory)
+        out["trajectory"] = {"type": type(trajectory).__name__, "q0": q0, "qf": qf, "units": "SI (rad, m)"}
+    out["units"] = {"angles": task["angles"], "outputs": units.angles,
+                    "joints": [{"type": kind, **{q: units.label(q, j) for q in QUANTITIES}}
+                               for j, kind in enumerate(units.types)],
+                    "metrics": named}
+    out["metrics"] = metrics
+    out["info"] = result.info
+    return out
+
+
+def write_outputs(task: dict, model, result, stop: tasks.Stop, where=None, trajectory=None
+                  ) -> tuple[pathlib.Path, list[str]]:
     """Write every output into a temporary folder inside ``out``, then move the files into place
     (`tasks.staged_outputs`: nothing is moved after a signal or an error)."""
     from rrr_sym import plots
 
     out = pathlib.Path(task["out"])
+    units = output_units(task, model)
     with tasks.staged_outputs(out, "simulate", stop) as tmp:
-        written = [p.name for p in plots.save_all(result, model, tmp, task["format"])]
-        result.to_csv(tmp / "results.csv")
+        # plots.save_all takes units= once the figures in joint units are merged
+        by_units = {"units": units} if "units" in inspect.signature(plots.save_all).parameters else {}
+        written = [p.name for p in plots.save_all(result, model, tmp, task["format"], **by_units)]
+        result.to_csv(tmp / "results.csv", units=units)
         result.to_npz(tmp / "results.npz")
-        (tmp / "summary.json").write_text(_files.to_json(summary(task, result)), encoding="utf-8")
+        (tmp / "summary.json").write_text(_files.to_json(summary(task, result, where, model, trajectory)),
+                                          encoding="utf-8")
         written += ["results.csv", "results.npz", "summary.json"]
         if task.get("animate"):
             plots.animate(result, model, tmp / "arm.gif")
@@ -187,24 +321,64 @@ def show(result, model) -> None:
     plt.show()
 
 
-def metrics_table(result) -> str:
-    n = result.q.shape[1]
-    rows = [("joint",) + tuple(str(j + 1) for j in range(n))]
-    for label, values, fmt in (
-        ("rms error (rad)", result.rms_error, "{:.3e}"),
-        ("max error (rad)", result.max_error, "{:.3e}"),
-        ("final error (rad)", result.final_error, "{:+.3e}"),
-        ("peak |tau| (N m)", result.peak_tau, "{:.3f}"),
-        ("tau_max (N m)", result.tau_max, "{:.3f}"),
-        ("time over limit (s)", result.time_over_limit, "{:.3f}"),
-        (f"settling time (s, |e| <= {result.settling_tolerance:g})", result.settling_time, "{:.3f}"),
-    ):
-        rows.append((label,) + tuple("never" if isinstance(v, float) and math.isnan(v) else fmt.format(v)
-                                     for v in values))
+def _cell(value, fmt: str, unit: str = "") -> str:
+    return fmt.format(value) + (f" {unit}" if unit else "")
+
+
+def metrics_table(result, units=None) -> str:
+    """The metrics per joint, each cell in its joint's unit (``units``, a `rrr_sym.units.JointUnits`;
+    default SI), then the energy, what the cells' words mean, and the stability warnings the run recorded."""
+    from rrr_sym.units import JointUnits
+
+    units = units if units is not None else JointUnits(result, angles="rad")
+    metrics, named = shown_metrics(result, units)
+    n = units.n
+    rows = [("joint",) + tuple(str(j + 1) for j in range(n)), ("type",) + units.types]
+    notes = []
+
+    def row(label, key, fmt, nan="never"):
+        cells = []
+        for j, v in enumerate(metrics[key]):
+            unit = named[key][j] if isinstance(named[key], list) else ""
+            cells.append(nan if math.isnan(v) else _cell(v, fmt, unit))
+        rows.append((label,) + tuple(cells))
+
+    row("rms error", "rms_error", "{:.3e}")
+    row("max error", "max_error", "{:.3e}")
+    row("final error", "final_error", "{:+.3e}")
+    row("peak |tau|", "peak_tau", "{:.3f}")
+    row("tau_max", "tau_max", "{:.3f}", nan="none")
+    row("time over limit (s)", "time_over_limit", "{:.3f}")
+    row("settling band |e| <=", "settling_tolerance", "{:.3g}")
+    settled = metrics["settling_time"]
+    cells = ["never" if math.isnan(v) else "always" if v == 0.0 else f"{v:.3f}" for v in settled]
+    rows.append(("settling time (s)",) + tuple(cells))
+    if "always" in cells:
+        notes.append("settling time 'always': the error stayed within the band from the start")
+    if "never" in cells:
+        notes.append("settling time 'never': the error was outside the band at the end")
+    if "chattering_onset" in metrics:
+        row("chattering from (s)", "chattering_onset", "{:.3f}", nan="none")
     width = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     lines = ["  ".join(c.ljust(w) if k == 0 else c.rjust(w) for k, (c, w) in enumerate(zip(r, width))) for r in rows]
     lines.append(f"energy used: {result.energy:.3f} J")
+    lines += notes
+    for item in result.info.get("stability", []) or []:
+        message = item.get("message", item) if isinstance(item, dict) else item
+        lines.append(f"warning: {message}")
     return "\n".join(lines)
+
+
+def _gains_line(task: dict, where) -> str:
+    parts = []
+    for name, label in (("kp", "Kp"), ("kd", "Kd"), ("ki", "Ki")):
+        if name == "ki" and task["controller"] not in tasks.INTEGRAL_CONTROLLERS:
+            continue
+        values = np.round(task[name], 6).tolist()
+        shown = f"{values[0]:g}" if len(set(values)) == 1 else "[" + ", ".join(f"{v:g}" for v in values) + "]"
+        source = "" if where is None else " (default)" if where.is_default(name) else f" ({where[name]})"
+        parts.append(f"{label} = {shown}{source}")
+    return "gains: " + ", ".join(parts)
 
 
 def main(argv=None) -> int:
@@ -216,16 +390,18 @@ def main(argv=None) -> int:
 
             matplotlib.use("Agg")
         task, where = build_task(args)
-        model, result = run(task, where)
+        model, result, trajectory = run(task, where)
         stop.check()
-        out, written = write_outputs(task, model, result, stop)
+        task, where = task_as_run(task, where, model, trajectory)
+        out, written = write_outputs(task, model, result, stop, where, trajectory)
         if args.show:
             show(result, model)
         if not args.quiet:
-            print(f"{model.name}: {task['controller']} over {result.t[-1]:g} s "
+            print(f"{model.name}: {tasks.controller_name(task['controller'])} over {result.t[-1]:g} s "
                   f"({int(round(task['duration'] * task['control_rate']))} controller steps at "
                   f"{task['control_rate']:g} Hz)")
-            print(metrics_table(result))
+            print(_gains_line(task, where))
+            print(metrics_table(result, output_units(task, model)))
             print(f"wrote {', '.join(written)} to {out}/")
 
     return tasks.run_command(command)

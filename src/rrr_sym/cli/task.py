@@ -1,11 +1,12 @@
 """The task layer of the command lines: one schema for every task-file key, gains-file key and flag.
 
-A task is read in three layers, each later one winning: the command's
-defaults, a ``--config`` task file (TOML, keys as the flags with ``_`` for
-``-``), and the flags.  A ``gains`` file (what ``python -m rrr_sym.tune``
-writes) then supplies ``kp``, ``kd``, ``ki`` and ``controller``; the task
-file or a flag may give them too only with the same values (a contradiction
-is refused, never silently resolved).
+A task is read in layers, each later one winning: the command's defaults,
+a ``--config`` task file (TOML, keys as the flags with ``_`` for ``-``), a
+``gains`` file (what ``python -m rrr_sym.tune`` writes: ``kp``, ``kd``,
+``ki``), and the flags: command line > gains file > task file > defaults,
+for every key.  The gains file records the controller it was tuned for;
+asking for another one (a flag or the task file) is refused.  `Where`
+records where each value came from.
 
 Every value, wherever it came from, is checked against its `Key` (type,
 length — per joint, or one for all —, range, finiteness, choices) before
@@ -16,7 +17,12 @@ where it came from, what was expected and what was found::
     --noise: expected 2 numbers >= 0, got 'nan 0'
 
 Unknown keys are refused in task files and in gains files, and so is a key
-of the other command (``noise`` in a tune task file): nothing is ignored.
+of the other command (``noise`` in a tune task file), and a gain the
+controller has no use for (``ki`` with ``pdg``): nothing is ignored.
+
+Joint positions (``q0``, ``qf``) are in the units of `rrr_sym.units.JointUnits`:
+revolute joints in degrees (radians with ``angles = "rad"``), prismatic
+joints in metres.  Without them the move is `default_move`'s.
 """
 from __future__ import annotations
 
@@ -30,6 +36,7 @@ import threading
 import tomllib
 import warnings
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -38,8 +45,9 @@ from .._files import OutputFolderError, check_output_folder
 
 __all__ = ["TaskError", "Key", "KEYS", "SIMULATE", "TUNE", "add_flags", "read_toml", "read_task_file",
            "read_gains", "format_gains", "resolve", "robot_joints", "parse_scenario", "flag_of",
-           "run_command", "checkpoint", "Stop", "staged_outputs", "SIMULATE_ONLY",
-           "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX"]
+           "run_command", "checkpoint", "Stop", "staged_outputs", "SIMULATE_ONLY", "robot_manifest",
+           "default_move", "controller_name", "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX", "SEED_MOVE",
+           "DEFAULT_MOVE_TIME", "CONTROLLER_NAMES", "INTEGRAL_CONTROLLERS"]
 
 #: A reference beyond this (rad or m) is divergence by `rrr_sym.simulate.DIVERGENCE_BOUND`'s measure.
 DIVERGENCE_ANGLE = 1.0e3
@@ -130,22 +138,41 @@ def _range_text(lo, hi, lo_open, hi_open) -> str:
 
 
 _CONTROLLERS = ("ctc", "pdg", "pid")
+#: What each controller is, for output lines and messages.
+CONTROLLER_NAMES = {"ctc": "computed torque", "pdg": "PD + gravity", "pid": "PID"}
+#: The controllers with an integral term (``ki``); a nonzero ``ki`` with any other is refused.
+INTEGRAL_CONTROLLERS = ("ctc", "pid")
+
+#: The seed arm's default move (deg): the paper's, (0, 20, -40) -> (90, 60, -30).
+SEED_MOVE = ([0.0, 20.0, -40.0], [90.0, 60.0, -30.0])
+#: The default move time (s); `default_move` lengthens it when a joint's ``qd_max`` asks for it.
+DEFAULT_MOVE_TIME = 3.0
+
+_POSITION = "deg for revolute joints (rad with --rad), m for prismatic joints"
 
 #: Every key of a task file, in the order they are checked (``angles`` before ``q0``/``qf``, which it scales).
 KEYS = {k.name: k for k in (
     Key("robot", "text", "rrr", "a bundled robot (rrr, planar2r, puma560, scara) or a folder written by python -m derive"),
-    Key("angles", "choice", "deg", "units of q0/qf (task file; --rad on the command line)", options=("deg", "rad")),
-    Key("q0", "joints", [0.0, 20.0, -40.0], "start joint positions (deg; rad with --rad)", metavar="Q"),
-    Key("qf", "joints", [90.0, 60.0, -30.0], "final joint positions (deg; rad with --rad)", metavar="Q"),
+    Key("angles", "choice", "deg", "unit of the revolute joints' q0/qf: deg or rad (task file; --rad on the "
+        "command line); prismatic joints are always in m", options=("deg", "rad")),
+    Key("q0", "joints", None, f"start joint positions: {_POSITION}; default: the seed arm rrr, the paper's "
+        "(0, 20, -40) deg; any other robot, from its joint limits (see below)", metavar="Q"),
+    Key("qf", "joints", None, f"final joint positions: {_POSITION}; default: rrr (90, 60, -30) deg; any other "
+        "robot, from its joint limits", metavar="Q"),
     Key("start", "numbers", None, "start tool point (m), by IK", size=3, lo=-POINT_MAX, hi=POINT_MAX, unit="m",
         metavar=("X", "Y", "Z")),
     Key("target", "numbers", None, "target tool point (m), by IK", size=3, lo=-POINT_MAX, hi=POINT_MAX, unit="m",
         metavar=("X", "Y", "Z")),
     Key("shoulder", "choice", "front", "IK branch for --start/--target", options=("front", "back")),
     Key("elbow", "choice", "up", "IK branch for --start/--target", options=("up", "down")),
+    Key("path", "choice", "joint", "the tool's path: joint (each joint moves on its profile) or line (the tool "
+        "point moves on the straight line, IK at every controller sample)", options=("joint", "line")),
     Key("trajectory", "choice", "quintic", "the move's profile", options=("quintic", "cubic", "trapezoidal")),
-    Key("move_time", "number", 3.0, "duration of the move (s)", lo=0, lo_open=True, unit="s", metavar="S"),
-    Key("duration", "number", 4.0, "simulated time (s)", lo=0, lo_open=True, unit="s", metavar="S"),
+    Key("move_time", "number", DEFAULT_MOVE_TIME, "duration of the move (s); default 3, or longer when a "
+        "default move would exceed half a joint's qd_max", lo=0, lo_open=True, unit="s", metavar="S"),
+    Key("duration", "number", 4.0, "simulated time (s); default: the move time + 1 s "
+        "(tune: the move time)", lo=0, lo_open=True,
+        unit="s", metavar="S"),
     Key("dt", "number", 1e-3, "integration step (s); must divide the controller period", lo=0, lo_open=True,
         unit="s", metavar="S"),
     Key("control_rate", "number", 1000.0, "controller sample rate (Hz), zero-order hold", lo=0, lo_open=True,
@@ -153,20 +180,24 @@ KEYS = {k.name: k for k in (
     Key("controller", "choice", "ctc", "the control law", options=_CONTROLLERS),
     Key("kp", "joints", [400.0], "proportional gains: one, or one per joint", lo=0),
     Key("kd", "joints", [40.0], "derivative gains: one, or one per joint", lo=0),
-    Key("ki", "joints", [0.0], "integral gains (pid): one, or one per joint", lo=0),
+    Key("ki", "joints", [0.0], "integral gains (pid and ctc; pdg has none): one, or one per joint", lo=0),
     Key("gains", "text", None, "gains from python -m rrr_sym.tune (a [gains] table with Kp, Kd, optionally Ki, "
-        "controller); kp/kd/ki/controller given as well must have the same values",
-        metavar="GAINS.toml"),
+        "and the controller they were tuned for); --kp/--kd/--ki win over the file, the file wins over the task "
+        "file's kp/kd/ki; another controller than the file's is refused", metavar="GAINS.toml"),
     Key("payload", "number", 0.0, "point mass at the tool, on the plant only", lo=0, unit="kg", metavar="KG"),
     Key("model_error", "number", 0.0, "the controller's model has every link mass and inertia tensor multiplied "
         "by (1 + E); centres of mass, motor and friction parameters unchanged", lo=-1, lo_open=True, metavar="E"),
-    Key("noise", "numbers", [0.0, 0.0], "standard deviation of the measurement noise on q (rad) and qd (rad/s)",
+    Key("noise", "numbers", [0.0, 0.0], "standard deviation of the measurement noise on q and qd, SI (rad and rad/s; m and "
+        "m/s for prismatic joints)",
         size=2, lo=0, metavar=("SQ", "SQD")),
     Key("seed", "integer", 0, "seed of the noise", lo=0),
     Key("limits", "bool", True, "saturate the torque at tau_max (task file; --no-limits on the command line)"),
     Key("backend", "choice", "compiled", "how the loop runs", options=("compiled", "casadi", "python")),
     Key("record_every", "integer", 1, "keep every K-th controller sample in the result (for long runs)", lo=1,
         metavar="K"),
+    Key("units", "choice", None, "unit of the revolute joints in the outputs (table, CSV, figures, summary.json): "
+        "deg or rad; default: as the input (angles); prismatic joints in m, forces in N, torques in N m",
+        options=("deg", "rad")),
     Key("out", "text", "out", "output folder (default ./out)", metavar="DIR"),
     Key("format", "choice", "png", "figure format", options=("png", "pdf", "svg")),
     Key("animate", "bool", False, "also write arm.gif"),
@@ -193,7 +224,7 @@ _TUNE_ONLY = ("scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min", "e
 #: Keys of a simulate task that the tuner has no use for: its scenarios set the plant, its NLP has no noise,
 #: saturation, backend or decimation, and it writes fixed figures.
 SIMULATE_ONLY = ("payload", "model_error", "noise", "seed", "limits", "backend", "record_every", "format",
-                 "animate")
+                 "animate", "units")
 #: The keys of a simulate task, and their defaults.
 SIMULATE = {name: key.default for name, key in KEYS.items() if name not in _TUNE_ONLY}
 #: The keys of a tune task, and their defaults (a simulate-only key in a tune task file is refused).
@@ -395,29 +426,113 @@ def parse_scenario(spec: str, where: str) -> dict:
 
 # ----------------------------------------------------------------------------- the whole task
 
-def robot_joints(robot: str, where: str) -> int:
-    """The number of joints of a robot, from its manifest (no compiling); `TaskError` naming ``where``."""
+def robot_manifest(robot: str, where: str) -> dict:
+    """A robot's manifest (no compiling), its ``n`` checked; `TaskError` naming ``where``."""
     from .._generated import ModelFolderError, find_model, read_manifest
 
     try:
         manifest = read_manifest(find_model(robot))
-        n = manifest.get("n")
-        return _inputs.integer(n, "manifest.json: n", lo=1)
+        _inputs.integer(manifest.get("n"), "manifest.json: n", lo=1)
+        return manifest
     except (ModelFolderError, ValueError) as exc:
         raise TaskError(f"{where}: {exc}") from None
 
 
-def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dict, dict]:
-    """Defaults, then the task file ``config`` (or None), then ``flags`` (a dict of strings, None = not given).
+def robot_joints(robot: str, where: str) -> int:
+    """The number of joints of a robot, from its manifest (no compiling); `TaskError` naming ``where``."""
+    return int(robot_manifest(robot, where)["n"])
 
-    Returns ``(task, where)``: the checked and converted values by key, and
-    where each came from (``"--kp"``, ``"task.toml: key 'kp'"`` or
+
+def _joint_units(manifest: dict, angles: str, where: str):
+    from ..units import JointUnits
+
+    try:
+        return JointUnits(SimpleNamespace(manifest=manifest), angles=angles)
+    except ValueError as exc:
+        raise TaskError(f"{where}: manifest.json: {exc}") from None
+
+
+def default_move(manifest: dict, robot: str, angles: str = "deg") -> tuple:
+    """The default move of a robot: ``(q0, qf, move_time)``, q0/qf in the input units (see `JointUnits`).
+
+    * The seed arm (the bundled ``rrr``): the paper's move `SEED_MOVE`,
+      (0, 20, -40) -> (90, 60, -30) deg, in `DEFAULT_MOVE_TIME`.
+    * Any other robot, from each joint's ``q_limits`` [lo, hi] (SI) in its
+      manifest, a revolute range first clipped to [-180, 180] deg: with the
+      middle ``mid = (lo + hi) / 2`` and the half-range ``r = (hi - lo) / 2``,
+      ``q0 = mid - r / 4`` and ``qf = mid + r / 4`` (a move over a quarter of
+      the range, centred, a quarter of the range away from either limit).
+      The move time is `DEFAULT_MOVE_TIME`, or longer where a quintic's peak
+      speed ``1.875 r / 2 / T`` would exceed half a joint's ``qd_max``.
+
+    Parameters
+    ----------
+    manifest : dict
+        The robot's ``manifest.json``.
+    robot : str
+        The robot as the task names it (``rrr`` is the seed arm).
+    angles : {"deg", "rad"}
+        The unit of revolute positions in the returned q0/qf.
+
+    Returns
+    -------
+    q0, qf : ndarray, shape (n,)
+    move_time : float
+
+    Raises
+    ------
+    ValueError
+        A joint without finite ``q_limits`` lo < hi.
+    """
+    units = _joint_units(manifest, angles, "default move")
+    if robot == "rrr" and units.n == 3:
+        q0, qf = (units.show("position", np.radians(q)) for q in SEED_MOVE)
+        return q0, qf, DEFAULT_MOVE_TIME
+    lo, hi, qd_max = [], [], []
+    for j, (joint, kind) in enumerate(zip(manifest["joints"], units.types)):
+        try:
+            a, b = (float(x) for x in joint["q_limits"])
+        except (KeyError, TypeError, ValueError):
+            raise ValueError(f"joint {j + 1} has no q_limits [lo, hi] in manifest.json to derive a default move "
+                             f"from") from None
+        if kind == "revolute":
+            a, b = max(a, -math.pi), min(b, math.pi)
+        if not (math.isfinite(a) and math.isfinite(b) and a < b):
+            raise ValueError(f"joint {j + 1}: q_limits [{a:g}, {b:g}] in manifest.json: expected finite lo < hi "
+                             f"to derive a default move from")
+        lo.append(a)
+        hi.append(b)
+        qd_max.append(float(joint.get("qd_max") or math.inf))
+    lo, hi, qd_max = np.array(lo), np.array(hi), np.array(qd_max)
+    mid, r = (lo + hi) / 2, (hi - lo) / 2
+    q0, qf = mid - r / 4, mid + r / 4
+    peak = 1.875 * (qf - q0)  # a quintic's peak speed times its duration
+    move_time = max(DEFAULT_MOVE_TIME, float(np.max(peak / (0.5 * qd_max))))
+    move_time = math.ceil(move_time * 10) / 10  # a round number of tenths
+    return units.show("position", q0), units.show("position", qf), move_time
+
+
+def controller_name(controller: str) -> str:
+    """``ctc (computed torque)``, ``pdg (PD + gravity)``, ``pid (PID)``: for output lines and messages."""
+    return f"{controller} ({CONTROLLER_NAMES[controller]})"
+
+
+def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dict, dict]:
+    """Defaults, then the task file ``config`` (or None), then a gains file, then ``flags``.
+
+    ``flags`` is a dict of strings (None = not given).  Returns ``(task,
+    where)``: the checked and converted values by key, and where each came
+    from (``"--kp"``, ``"task.toml: key 'kp'"``, ``"G.toml: Kp"`` or
     ``"--kp (default)"``), a `Where`, for the messages of later checks.
     ``command`` (``python -m rrr_sym.tune``) names the command in messages.
 
-    ``q0``/``qf`` are not used (None) when ``start``/``target`` are given.
-    A ``gains`` file supplies ``kp``, ``kd``, ``ki`` and ``controller``: a
-    value the task file or a flag also gives must agree with it (refused otherwise).
+    ``q0``/``qf`` are not used (None) when ``start``/``target`` are given,
+    and are `default_move`'s when neither is given; they stay in the input
+    units (``angles``; prismatic joints in m).  A ``gains`` file's ``Kp``,
+    ``Kd``, ``Ki`` win over the task file's ``kp``, ``kd``, ``ki`` and lose to
+    the flags; its ``controller`` must be the task's controller if one is
+    given.  A nonzero ``ki`` with a controller without an integral term is
+    refused.
     """
     raw = {name: (value, f"{flag_of(name)} (default)", False) for name, value in defaults.items()}
     if config is not None:
@@ -431,16 +546,19 @@ def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dic
     task = {}
     robot_value, robot_where, robot_flag = raw["robot"]
     task["robot"] = _check(KEYS["robot"], robot_value, robot_where, None, robot_flag)
-    n = robot_joints(task["robot"], robot_where)
+    manifest = robot_manifest(task["robot"], robot_where)
+    n = int(manifest["n"])
     for name in defaults:
         if name in ("robot", "q0", "qf"):
             continue
         value, w, from_flag = raw[name]
         task[name] = None if value is None else _check(KEYS[name], value, w, n, from_flag)
-    _check_moves(task, raw, where, n)
-    _check_relations(task, where, n)
+    units = _joint_units(manifest, task["angles"], robot_where)
+    _check_moves(task, raw, where, n, manifest)
+    _check_relations(task, where, n, units)
     if task.get("gains") is not None:
         _apply_gains(task, where, n)
+    _check_controller_uses(task, where)
     try:
         check_output_folder(task["out"])
     except OutputFolderError as exc:
@@ -449,8 +567,12 @@ def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dic
     return task, where
 
 
-def _check_moves(task: dict, raw: dict, where: "Where", n: int) -> None:
-    """``q0``/``qf``, unless the move is given by tool points (``start``/``target``), which replace them."""
+def _check_moves(task: dict, raw: dict, where: "Where", n: int, manifest: dict) -> None:
+    """``q0``/``qf``, unless the move is given by tool points (``start``/``target``), which replace them.
+
+    Without either, `default_move`: its q0/qf, and its move time (and the
+    duration after it) where the task keeps the default move time.
+    """
     given = [name for name in ("q0", "qf") if not where.is_default(name)]
     if task.get("start") is not None or task.get("target") is not None:
         if given:
@@ -459,13 +581,24 @@ def _check_moves(task: dict, raw: dict, where: "Where", n: int) -> None:
                             f"points (start, target), not both; {points} given too")
         task["q0"] = task["qf"] = None
         return
+    if len(given) == 1:
+        missing = "qf" if given == ["q0"] else "q0"
+        raise TaskError(f"{where[given[0]]}: give {flag_of(missing)} too (key {missing} in a task file): "
+                        f"a move needs both ends, or neither for the default move")
+    if not given:
+        try:
+            q0, qf, move_time = default_move(manifest, task["robot"], task["angles"])
+        except ValueError as exc:
+            raise TaskError(f"{where['q0']}: {task['robot']}: {exc}; give --q0 and --qf (keys q0 and qf in a "
+                            f"task file), or --start and --target") from None
+        task["q0"], task["qf"] = q0, qf
+        if where.is_default("move_time") and move_time != task["move_time"]:
+            if where.is_default("duration"):
+                task["duration"] = move_time + (task["duration"] - task["move_time"])
+            task["move_time"] = move_time
+        return
     for name in ("q0", "qf"):
         value, w, from_flag = raw[name]
-        default = KEYS[name].default
-        if where.is_default(name) and len(default) not in (1, n):
-            raise TaskError(f"{w}: the default move, q0 = {_numbers(KEYS['q0'].default)} to qf = "
-                            f"{_numbers(KEYS['qf'].default)} deg, is for a 3-joint arm and {task['robot']} has "
-                            f"{n} joints: give --q0 and --qf (keys q0 and qf in a task file), or --start and --target")
         task[name] = _check(KEYS[name], value, w, n, from_flag)
 
 
@@ -474,25 +607,37 @@ def _numbers(values) -> str:
 
 
 def _apply_gains(task: dict, where: "Where", n: int) -> None:
-    """Take ``kp``, ``kd``, ``ki`` and ``controller`` from the gains file; refuse a given value that contradicts it."""
+    """The gains file's layer: its Kp, Kd, Ki over the task file's, under the flags; its controller must be the task's."""
     path = task["gains"]
     try:
         gains = read_gains(path, n)
     except TaskError as exc:
         raise TaskError(f"{where['gains']}: {exc}") from None
-    for name, file_key in (("kp", "Kp"), ("kd", "Kd"), ("ki", "Ki"), ("controller", "controller")):
-        if file_key not in gains:
+    if "controller" in gains:
+        tuned_for = gains["controller"]
+        if not where.is_default("controller") and task["controller"] != tuned_for:
+            raise TaskError(f"{where['controller']}: {task['controller']} asked for, but the gains file {path} "
+                            f"({where['gains']}) was tuned for {controller_name(tuned_for)}: drop the controller "
+                            f"or give gains tuned for {task['controller']}")
+        task["controller"] = tuned_for
+        where["controller"] = f"{path}: controller"
+    for name, file_key in (("kp", "Kp"), ("kd", "Kd"), ("ki", "Ki")):
+        if file_key not in gains or where.is_flag(name):
             continue
-        value = gains[file_key]
-        if not where.is_default(name):
-            same = value == task[name] if name == "controller" else np.array_equal(value, task[name])
-            if not same:
-                shown = value if name == "controller" else value.tolist()
-                mine = task[name] if name == "controller" else task[name].tolist()
-                raise TaskError(f"{where[name]}: {mine!r} contradicts the gains file {path} "
-                                f"({where['gains']}), whose {file_key} is {shown!r}: give one of them")
-        task[name] = value
+        task[name] = gains[file_key]
         where[name] = f"{path}: {file_key}"
+
+
+def _check_controller_uses(task: dict, where: "Where") -> None:
+    """A gain the controller has no use for is refused: a nonzero ``ki`` needs an integral term."""
+    if "controller" not in task or task.get("ki") is None:
+        return
+    controller = task["controller"]
+    if controller not in INTEGRAL_CONTROLLERS and np.any(task["ki"] != 0):
+        others = " or ".join(INTEGRAL_CONTROLLERS)
+        raise TaskError(f"{where['ki']}: {controller_name(controller)} has no integral term, so ki "
+                        f"{task['ki'].tolist()} would be ignored; use the controller {others} "
+                        f"({where['controller']}), or ki = 0")
 
 
 class Where(dict):
@@ -502,24 +647,29 @@ class Where(dict):
         """Whether ``name`` kept the command's default (neither the task file nor a flag gave it)."""
         return self[name].endswith("(default)")
 
+    def is_flag(self, name) -> bool:
+        """Whether ``name`` came from the command line."""
+        return self[name].startswith("--") and not self.is_default(name)
+
     def blame(self, *names) -> str:
         """The sources of ``names`` for a message about them together: the ones the user gave, else all."""
         given = [self[name] for name in names if not self.is_default(name)]
         return " / ".join(given or [self[name] for name in names])
 
 
-def _check_relations(task: dict, where: dict, n: int) -> None:
+def _check_relations(task: dict, where: dict, n: int, units) -> None:
     """The checks that involve more than one key."""
-    scale = math.pi / 180.0 if task["angles"] == "deg" else 1.0
-    limit = DIVERGENCE_ANGLE / scale
+    limit = DIVERGENCE_ANGLE * units.scale("position")
     for name in ("q0", "qf"):
         if task[name] is None:  # the move is given by tool points
             continue
         big = np.abs(task[name]) > limit
         if big.any():
-            raise TaskError(f"{where[name]}: expected {n} numbers with |q| <= {limit:g} {task['angles']} "
-                            f"({DIVERGENCE_ANGLE:g} rad, where a simulation counts as diverged), got "
-                            f"{task[name][np.argmax(big)]:g}")
+            j = int(np.argmax(big))
+            unit = units.label("position", j)
+            raise TaskError(f"{where[name]}: expected {n} numbers with |q| <= {limit[j]:g} {unit} "
+                            f"({DIVERGENCE_ANGLE:g} {'rad' if unit in ('deg', 'rad') else 'm'}, where a simulation "
+                            f"counts as diverged), got {task[name][j]:g} for joint {j + 1}")
     if (task.get("start") is None) != (task.get("target") is None):
         given = "start" if task.get("start") is not None else "target"
         raise TaskError(f"{where[given]}: give both --start and --target (tool points in m), or neither")
