@@ -79,9 +79,11 @@ SIMULATE_FLAGS = [
     (["--start", "0.3", "0.1", "nan", "--target", "0.3", "0.2", "0.4"], "--start: expected 3 numbers in [-1000, 1000]"),
     (["--target", "0.3", "0.2", "0.4"], "--target: give both --start and --target"),
     (["--robot", "nosuch"], "--robot: unknown robot 'nosuch'"),
-    (["--robot", "puma560"], "--q0 (default): the default move, q0 = (0, 20, -40) to qf = (90, 60, -30) deg, is "
-                             "for a 3-joint arm and puma560 has 6 joints: give --q0 and --qf"),
-    (["--robot", "puma560", "--q0", "0"], "--qf (default): the default move"),
+    (["--robot", "scara", "--q0", "0", "0", "2000", "0", "--qf", "0"],
+     "--q0: expected 4 numbers with |q| <= 1000 m (1000 m, where a simulation counts as diverged), got 2000 for "
+     "joint 3"),
+    (["--controller", "pdg", "--ki", "5"], "--ki: pdg (PD + gravity) has no integral term, so ki [5.0, 5.0, 5.0] "
+                                           "would be ignored; use the controller ctc or pid (--controller), or ki = 0"),
     (["--qf", "0", "0", "0", "--start", "0.3", "0", "0.3", "--target", "0.4", "0", "0.3"],
      "--qf: give the move either as joint positions (q0, qf) or as tool points (start, target), not both"),
 ]
@@ -109,8 +111,6 @@ TUNE_FLAGS = [
     (["--duration", "20", "--scenarios"] + [f"payload={k / 10}" for k in range(11)],
      "--duration / --scenarios: 11 scenario(s) x 2e+04 integration steps (duration / dt) = 2.2e+05 steps"),
     (["--zeta-min", "5", "--parametrization", "natural"], "--zeta-min: expected a damping ratio < 5"),
-    (["--robot", "puma560"], "--q0 (default): the default move, q0 = (0, 20, -40) to qf = (90, 60, -30) deg, is "
-                             "for a 3-joint arm and puma560 has 6 joints: give --q0 and --qf"),
     (["--q0", "0", "0", "0", "--start", "0.3", "0", "0.3", "--target", "0.4", "0", "0.3"],
      "--q0: give the move either as joint positions (q0, qf) or as tool points (start, target), not both; "
      "--start / --target given too"),
@@ -177,6 +177,7 @@ TUNE_KEYS = [
     ('backend = "python"', "key 'backend': python -m rrr_sym.tune does not use this key"),
     ("duration = 1e4", "key 'duration': 3 scenario(s) x 1e+07 integration steps"),
     ('q0 = [0, 0, 0]\nstart = [0.3, 0, 0.3]\ntarget = [0.4, 0, 0.3]', "key 'q0': give the move either"),
+    ('controller = "pdg"\nki = 1.0', "key 'ki': pdg (PD + gravity) has no integral term"),
 ]
 
 
@@ -389,38 +390,151 @@ def test_tuned_gains_file_within_the_bounds_exactly(tmp_path):
     assert math.isfinite(summary["optimal"]["cost"])
 
 
-# -- round 2: gains files against flags, moves by tool points, messages that name the key -------------------
+# -- precedence: command line > gains file > task file > defaults, key by key ------------------------------
+def build(cli, args, tmp_path):
+    return cli.build_task(cli.parser().parse_args(args + ["--out", str(tmp_path / "out")]))
+
+
+# every key of simulate: a task-file value, and a different flag that must win over it (and its value)
+G1 = '[gains]\ncontroller = "ctc"\nKp = [1.0, 2.0, 3.0]\nKd = [4.0, 5.0, 6.0]\n'
+G2 = '[gains]\ncontroller = "ctc"\nKp = [7.0, 8.0, 9.0]\nKd = [4.0, 5.0, 6.0]\n'
+FLAG_OVER_TASK_FILE = {
+    "robot": ('"planar2r"', ["--robot", "rrr"], "rrr"),
+    "angles": ('"deg"', ["--rad"], "rad"),
+    "q0": ("[1.0, 2.0, 3.0]", ["--q0", "4", "5", "6"], [4.0, 5.0, 6.0]),
+    "qf": ("[1.0, 2.0, 3.0]", ["--qf", "4", "5", "6"], [4.0, 5.0, 6.0]),
+    "start": ("[0.3, 0.0, 0.3]\ntarget = [0.4, 0.0, 0.3]", ["--start", "0.3", "0.1", "0.3"], [0.3, 0.1, 0.3]),
+    "target": ("[0.4, 0.0, 0.3]\nstart = [0.3, 0.0, 0.3]", ["--target", "0.4", "0.1", "0.3"], [0.4, 0.1, 0.3]),
+    "shoulder": ('"front"', ["--shoulder", "back"], "back"),
+    "elbow": ('"up"', ["--elbow", "down"], "down"),
+    "path": ('"joint"', ["--path", "line"], "line"),
+    "trajectory": ('"cubic"', ["--trajectory", "trapezoidal"], "trapezoidal"),
+    "move_time": ("1.0", ["--move-time", "2"], 2.0),
+    "duration": ("1.0", ["--duration", "2"], 2.0),
+    "dt": ("0.001", ["--dt", "0.0005"], 0.0005),
+    "control_rate": ("1000.0", ["--control-rate", "500"], 500.0),
+    "controller": ('"pdg"', ["--controller", "pid"], "pid"),
+    "kp": ("100.0", ["--kp", "1", "2", "3"], [1.0, 2.0, 3.0]),
+    "kd": ("10.0", ["--kd", "1", "2", "3"], [1.0, 2.0, 3.0]),
+    "ki": ("10.0", ["--ki", "1", "2", "3"], [1.0, 2.0, 3.0]),
+    "gains": ('"{G1}"', ["--gains", "{G2}"], "{G2}"),
+    "payload": ("0.1", ["--payload", "0.2"], 0.2),
+    "model_error": ("0.1", ["--model-error", "-0.2"], -0.2),
+    "noise": ("[0.1, 0.2]", ["--noise", "0.3", "0.4"], [0.3, 0.4]),
+    "seed": ("1", ["--seed", "2"], 2),
+    "limits": ("true", ["--no-limits"], False),
+    "backend": ('"casadi"', ["--backend", "python"], "python"),
+    "record_every": ("2", ["--record-every", "3"], 3),
+    "units": ('"deg"', ["--units", "rad"], "rad"),
+    "out": ('"{tmp}/a"', ["--out", "{tmp}/b"], "{tmp}/b"),
+    "format": ('"pdf"', ["--format", "svg"], "svg"),
+    "animate": ("false", ["--animate"], True),
+}
+
+
+def test_the_flag_table_covers_every_simulate_key():
+    assert set(FLAG_OVER_TASK_FILE) == set(tasks.SIMULATE)
+
+
+@pytest.mark.parametrize("name", sorted(FLAG_OVER_TASK_FILE))
+def test_a_flag_wins_over_the_task_file(tmp_path, no_work, name):
+    (tmp_path / "G1.toml").write_text(G1)
+    (tmp_path / "G2.toml").write_text(G2)
+    fill = {"G1": tmp_path / "G1.toml", "G2": tmp_path / "G2.toml", "tmp": tmp_path}
+    text, flag, expected = FLAG_OVER_TASK_FILE[name]
+    config = task_file(tmp_path, f"{name} = {text.format(**fill)}")
+    args = [word.format(**fill) for word in flag]
+    if name != "out":
+        args += ["--out", str(tmp_path / "out")]
+    task, where = simulate_cli.build_task(simulate_cli.parser().parse_args(["--config", str(config)] + args))
+    expected = expected.format(**fill) if isinstance(expected, str) else expected
+    value = task[name].tolist() if isinstance(task[name], np.ndarray) else task[name]
+    if name in ("q0", "qf", "kp", "kd", "ki") and isinstance(expected, list):
+        assert value == expected
+    else:
+        assert value == expected, (value, expected)
+    assert where[name] == args[0] or where[name] == flag[0], where[name]
+    if name == "gains":  # the flag's gains file is the one read
+        assert task["kp"].tolist() == [7.0, 8.0, 9.0] and where["kp"] == f"{fill['G2']}: Kp"
+
+
 def gains_file(tmp_path, text='[gains]\ncontroller = "pdg"\nKp = [100.0, 200.0, 300.0]\nKd = [20.0, 28.0, 35.0]\n'):
     path = tmp_path / "G.toml"
     path.write_text(text)
     return path
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--controller", "ctc"], "error: --controller: 'ctc' contradicts the gains file {G} (--gains), whose controller "
-                              "is 'pdg': give one of them"),
-    (["--kp", "100"], "error: --kp: [100.0, 100.0, 100.0] contradicts the gains file {G} (--gains), whose Kp is "
-                      "[100.0, 200.0, 300.0]"),
-    (["--kd", "1", "2", "3"], "error: --kd: [1.0, 2.0, 3.0] contradicts the gains file {G} (--gains), whose Kd is"),
+@pytest.mark.parametrize("name, file_key", [("kp", "Kp"), ("kd", "Kd"), ("ki", "Ki")])
+def test_gains_file_layer_between_task_file_and_flags(tmp_path, no_work, name, file_key):
+    """task file < gains file < flag, gain by gain; the other gains keep the file's values."""
+    path = gains_file(tmp_path, '[gains]\ncontroller = "pid"\nKp = [100.0, 200.0, 300.0]\nKd = [20.0, 28.0, 35.0]\n'
+                                'Ki = [1.0, 2.0, 3.0]\n')
+    from_file = {"kp": [100.0, 200.0, 300.0], "kd": [20.0, 28.0, 35.0], "ki": [1.0, 2.0, 3.0]}
+    config = task_file(tmp_path, f'gains = "{path}"\n{name} = 7.0')
+    task, where = build(simulate_cli, ["--config", str(config)], tmp_path)
+    assert task[name].tolist() == from_file[name] and where[name] == f"{path}: {file_key}"  # the file over the task file
+    task, where = build(simulate_cli, ["--config", str(config), tasks.flag_of(name), "9"], tmp_path)
+    assert task[name].tolist() == [9.0] * 3 and where[name] == tasks.flag_of(name)  # the flag over the file
+    for other in set(from_file) - {name}:
+        assert task[other].tolist() == from_file[other] and where[other] == f"{path}: {other.capitalize()}"
+    assert task["controller"] == "pid" and where["controller"] == f"{path}: controller"
+
+
+def test_a_gains_file_without_ki_leaves_the_task_files_ki(tmp_path, no_work):
+    path = gains_file(tmp_path, '[gains]\ncontroller = "pid"\nKp = 100.0\nKd = 20.0\n')
+    config = task_file(tmp_path, f'gains = "{path}"\nki = 4.0')
+    task, where = build(simulate_cli, ["--config", str(config)], tmp_path)
+    assert task["ki"].tolist() == [4.0] * 3 and where["ki"] == f"{config}: key 'ki'"
+
+
+@pytest.mark.parametrize("config_text, args, message", [
+    ("", ["--controller", "ctc"], "error: --controller: ctc asked for, but the gains file {G} (--gains) was tuned "
+                                  "for pdg (PD + gravity): drop the controller or give gains tuned for ctc"),
+    ('controller = "pid"', [], "error: {C}: key 'controller': pid asked for, but the gains file {G} (--gains) was "
+                               "tuned for pdg (PD + gravity)"),
+    ("", ["--ki", "3"], "error: --ki: pdg (PD + gravity) has no integral term, so ki [3.0, 3.0, 3.0] would be "
+                        "ignored; use the controller ctc or pid ({G}: controller), or ki = 0"),
 ])
-def test_a_flag_that_contradicts_the_gains_file_is_refused(tmp_path, capsys, no_work, args, message):
+def test_another_controller_than_the_gains_files_is_refused(tmp_path, capsys, no_work, config_text, args, message):
     path = gains_file(tmp_path)
-    run_bad(simulate_cli.main, ["--gains", str(path)] + args, tmp_path, capsys, message.format(G=path))
+    config = task_file(tmp_path, config_text)
+    run_bad(simulate_cli.main, ["--config", str(config), "--gains", str(path)] + args, tmp_path, capsys,
+            message.format(G=path, C=config))
 
 
-def test_gains_file_values_and_agreeing_flags(tmp_path, no_work):
-    """The file's values are used; a flag with the same value is no conflict; a Ki the file lacks comes from --ki."""
-    path = gains_file(tmp_path, '[gains]\ncontroller = "pid"\nKp = [100.0, 200.0, 300.0]\nKd = 20.0\n')
-    args = simulate_cli.parser().parse_args(["--gains", str(path), "--controller", "pid", "--kd", "20", "--ki", "5",
-                                             "--out", str(tmp_path / "out")])
-    task, where = simulate_cli.build_task(args)
-    assert task["controller"] == "pid" and task["kp"].tolist() == [100.0, 200.0, 300.0]
-    assert task["kd"].tolist() == [20.0] * 3 and task["ki"].tolist() == [5.0] * 3
-    assert where["kp"] == f"{path}: Kp" and where["ki"] == "--ki"
-    # a task file's key contradicting the gains file is refused as well
-    config = task_file(tmp_path, f'gains = "{path}"\ncontroller = "ctc"')
-    with pytest.raises(tasks.TaskError, match=r"task.toml: key 'controller': 'ctc' contradicts the gains file"):
-        simulate_cli.build_task(simulate_cli.parser().parse_args(["--config", str(config)]))
+def test_ki_in_a_gains_file_for_pdg_is_refused(tmp_path, capsys, no_work):
+    path = gains_file(tmp_path, '[gains]\ncontroller = "pdg"\nKp = 100.0\nKd = 20.0\nKi = [0.0, 0.5, 0.0]\n')
+    run_bad(simulate_cli.main, ["--gains", str(path)], tmp_path, capsys,
+            f"error: {path}: Ki: pdg (PD + gravity) has no integral term, so ki [0.0, 0.5, 0.0] would be ignored")
+    for controller in ("ctc", "pid"):  # an integral term: Ki is used
+        path.write_text(f'[gains]\ncontroller = "{controller}"\nKp = 100.0\nKd = 20.0\nKi = [0.0, 0.5, 0.0]\n')
+        task, _ = build(simulate_cli, ["--gains", str(path)], tmp_path)
+        assert task["ki"].tolist() == [0.0, 0.5, 0.0] and task["controller"] == controller
+
+
+def test_the_same_controller_as_the_gains_file_and_the_tuner_shares_the_rules(tmp_path, no_work):
+    path = gains_file(tmp_path)
+    task, where = build(simulate_cli, ["--gains", str(path), "--controller", "pdg", "--kd", "9"], tmp_path)
+    assert task["controller"] == "pdg" and task["kp"].tolist() == [100.0, 200.0, 300.0]
+    assert task["kd"].tolist() == [9.0] * 3 and where["kd"] == "--kd" and where["kp"] == f"{path}: Kp"
+    config = task_file(tmp_path, f'gains = "{path}"\nkp = 50.0')
+    task, where = build(tune_cli, ["--config", str(config)], tmp_path)
+    assert task["kp"].tolist() == [100.0, 200.0, 300.0] and task["controller"] == "pdg"  # the file over the task file
+    with pytest.raises(tasks.TaskError, match=r"^--controller: ctc asked for, but the gains file"):
+        build(tune_cli, ["--gains", str(path), "--controller", "ctc"], tmp_path)
+
+
+def test_gains_file_and_flag_as_run_and_recorded(tmp_path):
+    """--gains G --kp 100 runs with Kp 100 (the loop's own record), and summary.json says where each gain came from."""
+    path = gains_file(tmp_path)
+    out = tmp_path / "out"
+    assert simulate_cli.main(["--gains", str(path), "--kp", "100", "--duration", "0.2", "--move-time", "0.2",
+                              "--out", str(out), "--quiet"]) == 0
+    summary = strict_json((out / "summary.json").read_text())
+    assert summary["info"]["Kp"] == [100.0] * 3 and summary["info"]["Kd"] == [20.0, 28.0, 35.0]
+    assert summary["info"]["controller"] == "pdg"
+    assert summary["task"]["kp"] == [100.0] * 3 and summary["sources"]["kp"] == "--kp"
+    assert summary["sources"]["kd"] == f"{path}: Kd" and summary["sources"]["controller"] == f"{path}: controller"
 
 
 def test_tool_points_replace_q0_qf_for_any_robot(tmp_path, no_work):

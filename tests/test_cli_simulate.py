@@ -25,9 +25,15 @@ def test_default_run_writes_every_figure_and_file(tmp_path, capsys):
     assert len(summary["metrics"]["rms_error"]) == 3
     assert max(summary["metrics"]["max_error"]) < 1e-3  # the exact model tracks closely
     header = (tmp_path / "out" / "results.csv").read_text().splitlines()[0].split(",")
-    assert header[:4] == ["t", "q1", "q2", "q3"] and "tau3" in header and "error1" in header
+    assert header[:4] == ["t [s]", "q1 [deg]", "q2 [deg]", "q3 [deg]"] and "tau3 [N m]" in header
+    assert "error1 [deg]" in header and "tau_demand1 [N m]" in header
     out = capsys.readouterr().out
-    assert "rms error (rad)" in out and "wrote" in out
+    assert out.startswith("rrr: ctc (computed torque) over 4 s") and "wrote" in out
+    assert "rms error" in out and " deg " in out and " N m" in out
+    # the seed arm's move is the paper's, in 3 s, whatever else changed
+    assert summary["task"]["q0"] == [0.0, 20.0, -40.0] and summary["task"]["qf"] == [90.0, 60.0, -30.0]
+    np.testing.assert_allclose(summary["trajectory"]["qf"], np.radians([90.0, 60.0, -30.0]), rtol=0, atol=1e-15)
+    assert summary["task"]["move_time"] == 3.0 and summary["task"]["duration"] == 4.0
     for name in EXPECTED[:6]:
         assert (tmp_path / "out" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

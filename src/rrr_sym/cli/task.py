@@ -570,8 +570,8 @@ def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dic
 def _check_moves(task: dict, raw: dict, where: "Where", n: int, manifest: dict) -> None:
     """``q0``/``qf``, unless the move is given by tool points (``start``/``target``), which replace them.
 
-    Without either, `default_move`: its q0/qf, and its move time (and the
-    duration after it) where the task keeps the default move time.
+    Each of q0/qf not given is `default_move`'s; without both, its move time
+    too (and the duration after it) where the task keeps the default move time.
     """
     given = [name for name in ("q0", "qf") if not where.is_default(name)]
     if task.get("start") is not None or task.get("target") is not None:
@@ -581,25 +581,23 @@ def _check_moves(task: dict, raw: dict, where: "Where", n: int, manifest: dict) 
                             f"points (start, target), not both; {points} given too")
         task["q0"] = task["qf"] = None
         return
-    if len(given) == 1:
-        missing = "qf" if given == ["q0"] else "q0"
-        raise TaskError(f"{where[given[0]]}: give {flag_of(missing)} too (key {missing} in a task file): "
-                        f"a move needs both ends, or neither for the default move")
-    if not given:
-        try:
-            q0, qf, move_time = default_move(manifest, task["robot"], task["angles"])
-        except ValueError as exc:
-            raise TaskError(f"{where['q0']}: {task['robot']}: {exc}; give --q0 and --qf (keys q0 and qf in a "
-                            f"task file), or --start and --target") from None
-        task["q0"], task["qf"] = q0, qf
-        if where.is_default("move_time") and move_time != task["move_time"]:
-            if where.is_default("duration"):
-                task["duration"] = move_time + (task["duration"] - task["move_time"])
-            task["move_time"] = move_time
-        return
-    for name in ("q0", "qf"):
+    for name in given:
         value, w, from_flag = raw[name]
         task[name] = _check(KEYS[name], value, w, n, from_flag)
+    if len(given) < 2:
+        try:
+            default = dict(zip(("q0", "qf", "move_time"), default_move(manifest, task["robot"], task["angles"])))
+        except ValueError as exc:
+            missing = [name for name in ("q0", "qf") if name not in given]
+            raise TaskError(f"{where[missing[0]]}: {task['robot']}: {exc}; give --q0 and --qf (keys q0 and qf in "
+                            f"a task file), or --start and --target") from None
+        for name in ("q0", "qf"):
+            if name not in given:
+                task[name] = default[name]
+        if not given and where.is_default("move_time") and default["move_time"] != task["move_time"]:
+            if where.is_default("duration"):
+                task["duration"] = default["move_time"] + (task["duration"] - task["move_time"])
+            task["move_time"] = default["move_time"]
 
 
 def _numbers(values) -> str:
