@@ -521,7 +521,7 @@ def test_the_same_controller_as_the_gains_file_and_the_tuner_shares_the_rules(tm
     task, where = build(tune_cli, ["--config", str(config)], tmp_path)
     assert task["kp"].tolist() == [100.0, 200.0, 300.0] and task["controller"] == "pdg"  # the file over the task file
     with pytest.raises(tasks.TaskError, match=r"^--controller: ctc asked for, but the gains file"):
-        build(tune_cli, ["--gains", str(path), "--controller", "ctc"], tmp_path)
+        build(tune_cli, ["--config", str(config), "--controller", "ctc"], tmp_path)
 
 
 def test_gains_file_and_flag_as_run_and_recorded(tmp_path):

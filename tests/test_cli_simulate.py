@@ -23,7 +23,8 @@ def test_default_run_writes_every_figure_and_file(tmp_path, capsys):
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["task"]["controller"] == "ctc" and summary["task"]["robot"] == "rrr"
     assert len(summary["metrics"]["rms_error"]) == 3
-    assert max(summary["metrics"]["max_error"]) < 1e-3  # the exact model tracks closely
+    assert max(summary["metrics"]["max_error"]) < np.degrees(1e-3)  # the exact model tracks closely (deg shown)
+    assert summary["units"]["metrics"]["max_error"] == ["deg"] * 3
     header = (tmp_path / "out" / "results.csv").read_text().splitlines()[0].split(",")
     assert header[:4] == ["t [s]", "q1 [deg]", "q2 [deg]", "q3 [deg]"] and "tau3 [N m]" in header
     assert "error1 [deg]" in header and "tau_demand1 [N m]" in header

@@ -486,7 +486,7 @@ def default_move(manifest: dict, robot: str, angles: str = "deg") -> tuple:
     """
     units = _joint_units(manifest, angles, "default move")
     if robot == "rrr" and units.n == 3:
-        q0, qf = (units.show("position", np.radians(q)) for q in SEED_MOVE)
+        q0, qf = (np.array(q) if angles == "deg" else np.radians(q) for q in SEED_MOVE)  # all revolute
         return q0, qf, DEFAULT_MOVE_TIME
     lo, hi, qd_max = [], [], []
     for j, (joint, kind) in enumerate(zip(manifest["joints"], units.types)):
