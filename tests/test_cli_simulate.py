@@ -125,3 +125,210 @@ def test_animation(tmp_path):
     out = tmp_path / "out"
     assert main(["--duration", "0.3", "--move-time", "0.2", "--animate", "--out", str(out), "--quiet"]) == 0
     assert (out / "arm.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+
+
+# -- units by joint type -------------------------------------------------------------------------------------
+def test_prismatic_positions_are_metres_and_outputs_name_their_units(tmp_path, capsys):
+    """``--q0 0 30 0.05 0`` on the SCARA: joint 3 (prismatic) starts at 0.05 m, not 0.05 deg."""
+    out = tmp_path / "out"
+    assert main(["--robot", "scara", "--q0", "0", "30", "0.05", "0", "--qf", "10", "40", "0.1", "-10",
+                 "--move-time", "0.2", "--duration", "0.3", "--out", str(out)]) == 0
+    with np.load(out / "results.npz") as data:
+        q_des, error = data["q_des"], data["error"]
+    np.testing.assert_allclose(q_des[0], [0.0, np.radians(30.0), 0.05, 0.0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(q_des[-1], [np.radians(10.0), np.radians(40.0), 0.1, np.radians(-10.0)],
+                               rtol=0, atol=1e-15)
+    lines = (out / "results.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[1:5] == ["q1 [deg]", "q2 [deg]", "q3 [m]", "q4 [deg]"]
+    assert "tau3 [N]" in header and "tau4 [N m]" in header and "tau_demand3 [N]" in header
+    assert "qd3 [m/s]" in header and "qdd2 [deg/s²]" in header
+    last = dict(zip(header, map(float, lines[-1].split(","))))
+    assert last["q_des3 [m]"] == pytest.approx(0.1, abs=1e-15) and last["q_des2 [deg]"] == pytest.approx(40.0)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["units"]["metrics"]["max_error"] == ["deg", "deg", "m", "deg"]
+    assert summary["units"]["metrics"]["peak_tau"] == ["N m", "N m", "N", "N m"]
+    assert summary["units"]["joints"][2] == {"type": "prismatic", "position": "m", "velocity": "m/s",
+                                             "acceleration": "m/s²", "effort": "N"}
+    # the metrics in the shown units, against the samples (every step is kept)
+    scale = np.array([180 / np.pi, 180 / np.pi, 1.0, 180 / np.pi])
+    np.testing.assert_allclose(summary["metrics"]["max_error"], np.abs(error).max(axis=0) * scale, rtol=1e-12)
+    table = capsys.readouterr().out
+    assert "prismatic" in table and " m " in table + " " and " N " in table + " " and "0.001 m" in table
+
+
+def test_units_rad_for_the_outputs(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["--units", "rad", "--move-time", "0.2", "--duration", "0.3", "--out", str(out)]) == 0
+    header = (out / "results.csv").read_text().splitlines()[0].split(",")
+    assert header[1:4] == ["q1 [rad]", "q2 [rad]", "q3 [rad]"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["task"]["q0"] == [0.0, 20.0, -40.0] and summary["task"]["angles"] == "deg"  # input kept as given
+    assert summary["task"]["units"] == "rad" and summary["units"]["metrics"]["rms_error"] == ["rad"] * 3
+    with np.load(out / "results.npz") as data:
+        np.testing.assert_allclose(summary["metrics"]["max_error"], np.abs(data["error"]).max(axis=0), rtol=1e-12)
+    table = capsys.readouterr().out
+    assert " rad" in table and " deg" not in table
+
+
+# -- the default task of any robot ---------------------------------------------------------------------------
+#: The rule q0 = mid - r/4, qf = mid + r/4 worked by hand from derive/robots/*.toml's joint limits.
+DEFAULT_MOVES = {
+    "planar2r": ([-45.0, -45.0], [45.0, 45.0]),                                     # +-180 deg
+    "scara": ([-np.degrees(0.625), -np.degrees(0.625), 0.075, -np.degrees(3.14159 / 4)],  # +-2.5 rad, [0, 0.2] m,
+              [np.degrees(0.625), np.degrees(0.625), 0.125, np.degrees(3.14159 / 4)]),   # +-3.14159 rad
+    "puma560": ([-40.0, 39.375, -95.625, -5.0, -25.0, -45.0],                       # +-160, [-45, 225], [-225, 45],
+                [40.0, 95.625, -39.375, 65.0, 25.0, 45.0]),                         # [-110, 170], +-100, +-266 (clip)
+}
+
+
+@pytest.mark.parametrize("robot", sorted(DEFAULT_MOVES))
+def test_any_robot_alone_runs_its_default_move(tmp_path, robot):
+    out = tmp_path / "out"
+    assert main(["--robot", robot, "--duration", "0.2", "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    q0, qf = DEFAULT_MOVES[robot]
+    np.testing.assert_allclose(summary["task"]["q0"], q0, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(summary["task"]["qf"], qf, rtol=1e-12, atol=1e-12)
+    assert summary["sources"]["q0"] == "--q0 (default)" and summary["task"]["move_time"] == 3.0
+
+
+def test_a_real_default_run_of_another_robot(tmp_path, capsys):
+    """``--robot planar2r`` and nothing else: 3 s move, 4 s simulated, tracked closely by CTC."""
+    out = tmp_path / "out"
+    assert main(["--robot", "planar2r", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["task"]["duration"] == 4.0 and summary["info"]["controller"] == "ctc"
+    with np.load(out / "results.npz") as data:
+        np.testing.assert_allclose(data["q"][-1], np.radians([45.0, 45.0]), atol=np.radians(0.05))
+    assert "planar2r: ctc (computed torque) over 4 s" in capsys.readouterr().out
+
+
+def test_the_move_time_respects_qd_max():
+    """A robot whose joints are slow gets a longer default move: peak quintic speed <= qd_max / 2."""
+    manifest = {"n": 2, "joints": [{"type": "revolute", "q_limits": [-3.0, 3.0], "qd_max": 0.5},
+                                   {"type": "prismatic", "q_limits": [0.0, 0.4], "qd_max": 1.0}]}
+    q0, qf, move_time = tasks.default_move(manifest, "slow", "rad")
+    np.testing.assert_allclose(q0, [-0.75, 0.15]) and np.testing.assert_allclose(qf, [0.75, 0.25])
+    assert 1.875 * 1.5 / move_time <= 0.25 and move_time == pytest.approx(11.3)  # 11.25 s up to tenths
+    manifest["joints"][0]["q_limits"] = [1.0, float("nan")]
+    with pytest.raises(ValueError, match=r"joint 1: q_limits \[1, nan\]"):
+        tasks.default_move(manifest, "slow")
+
+
+# -- the task as run ------------------------------------------------------------------------------------------
+def test_summary_records_the_joints_inverse_kinematics_chose(tmp_path):
+    import rrr_sym
+
+    out = tmp_path / "out"
+    start, target = [0.3, 0.1, 0.35], [0.2, -0.2, 0.3]
+    assert main(["--start", *map(str, start), "--target", *map(str, target), "--move-time", "0.2",
+                 "--duration", "0.3", "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    model = rrr_sym.load("rrr")
+    for key, point in (("q0", start), ("qf", target)):
+        q = np.radians(summary["task"][key])  # recorded in the input units (deg)
+        np.testing.assert_allclose(model.tool_pose(q)[:3, 3], point, atol=1e-9)  # forward kinematics, independent
+        np.testing.assert_allclose(summary["trajectory"][key], q, rtol=1e-12)
+        assert summary["sources"][key].startswith("inverse kinematics of --")
+    assert summary["task"]["q0"] != [0.0, 20.0, -40.0]
+
+
+# -- the table: settling, chattering, stability warnings, the controller's name --------------------------------
+def _result(**extra):
+    from rrr_sym.simulate import SimulationResult
+
+    t = np.arange(5) * 0.5
+    q = np.zeros((5, 2))
+    q_des = np.column_stack([np.full(5, 1e-4), [0.0, 0.0, 0.01, 0.0, 0.01]])  # joint 1 in the band throughout
+    zero = np.zeros((5, 2))
+    return SimulationResult(t=t, q=q, qd=zero, qdd=zero, tau=zero, tau_demand=zero, q_des=q_des, qd_des=zero,
+                            qdd_des=zero, tau_max=np.array([10.0, 20.0]),
+                            info={"joint_types": ["revolute", "prismatic"], **extra})
+
+
+def test_table_says_always_never_and_prints_stability_warnings():
+    from rrr_sym.units import JointUnits
+
+    result = _result(stability=["joint 2: Kd Ts (M^-1)_22 = 2.03 > 2 at t = 1.47 s", {"message": "as a dict"}])
+    table = cli.metrics_table(result, JointUnits(result, angles="deg"))
+    settling = next(line for line in table.splitlines() if line.startswith("settling time"))
+    assert settling.split()[-2:] == ["always", "never"] and "0.000" not in settling
+    assert "the error stayed within the band from the start" in table
+    assert "1.000e-02 m" in table and f"{np.degrees(1e-4):.3e} deg" in table
+    lines = table.splitlines()
+    assert lines[-2] == "warning: joint 2: Kd Ts (M^-1)_22 = 2.03 > 2 at t = 1.47 s"
+    assert lines[-1] == "warning: as a dict"
+
+
+def test_table_has_a_chattering_row_when_the_result_has_onsets():
+    from rrr_sym.simulate import SimulationResult
+    from rrr_sym.units import JointUnits
+
+    class Chattering(SimulationResult):
+        @property
+        def chattering_onset(self):
+            return np.array([np.nan, 1.5])
+
+    base = _result()
+    result = Chattering(**{f: getattr(base, f) for f in SimulationResult.__dataclass_fields__})
+    row = next(line for line in cli.metrics_table(result, JointUnits(result)).splitlines()
+               if line.startswith("chattering from (s)"))
+    assert row.split()[-2:] == ["none", "1.500"]
+    assert "chattering from" not in cli.metrics_table(base, JointUnits(base))
+
+
+def test_the_controller_is_named(tmp_path, capsys):
+    assert main(["--controller", "pdg", "--kp", "100", "--kd", "5", "--move-time", "0.2", "--duration", "0.2",
+                 "--out", str(tmp_path / "out")]) == 0
+    first, gains = capsys.readouterr().out.splitlines()[:2]
+    assert first.startswith("rrr: pdg (PD + gravity) over 0.2 s")
+    assert gains == "gains: Kp = 100 (--kp), Kd = 5 (--kd)"  # pdg has no Ki to show
+
+
+# -- warnings: one line on every path -------------------------------------------------------------------------
+@pytest.mark.parametrize("entry", [["-m", "rrr_sym.simulate"],
+                                   ["-c", "import sys; from rrr_sym.simulate import main; sys.exit(main())"]],
+                         ids=["python -m", "console script"])
+def test_warnings_print_as_one_line(tmp_path, entry):
+    """No C compiler: the fallback warning from rrr_sym.load is one line, without a source path."""
+    import os
+
+    env = dict(os.environ, CC=str(tmp_path / "no-cc"), RRR_SYM_CACHE=str(tmp_path / "cache"))
+    proc = subprocess.run([sys.executable, *entry, "--duration", "0.05", "--move-time", "0.05", "--quiet",
+                           "--out", str(tmp_path / "out")], capture_output=True, text=True, env=env, cwd=tmp_path,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert lines and all(line.startswith("warning: ") for line in lines), proc.stderr
+    assert "no working C compiler" in proc.stderr and ".py:" not in proc.stderr
+
+
+# -- --path line ------------------------------------------------------------------------------------------------
+def _has_line_paths():
+    import inspect
+
+    from rrr_sym.trajectory import task_space_move
+
+    return "path" in inspect.signature(task_space_move).parameters
+
+
+@pytest.mark.skipif(not _has_line_paths(), reason="task_space_move(path=...) is not merged yet")
+@pytest.mark.parametrize("move", [["--start", "0.3", "0.1", "0.35", "--target", "0.2", "-0.2", "0.3"],
+                                  ["--q0", "10", "30", "-60", "--qf", "-20", "40", "-50"]], ids=["points", "joints"])
+def test_path_line_keeps_the_tool_point_on_the_straight_line(tmp_path, move):
+    import rrr_sym
+
+    out = tmp_path / "out"
+    assert main(move + ["--path", "line", "--move-time", "0.3", "--duration", "0.4", "--out", str(out),
+                        "--quiet"]) == 0
+    model = rrr_sym.load("rrr")
+    with np.load(out / "results.npz") as data:
+        q_des = data["q_des"]
+    points = np.array([model.tool_pose(q)[:3, 3] for q in q_des[::10]])
+    a, b = points[0], points[-1]
+    u = (b - a) / np.linalg.norm(b - a)
+    off_line = np.linalg.norm((points - a) - np.outer((points - a) @ u, u), axis=1)
+    assert off_line.max() < 1e-6 and np.linalg.norm(b - a) > 0.05
+    if move[0] == "--start":
+        np.testing.assert_allclose(a, [0.3, 0.1, 0.35], atol=1e-9)
