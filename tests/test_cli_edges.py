@@ -80,8 +80,10 @@ SIMULATE_FLAGS = [
     (["--target", "0.3", "0.2", "0.4"], "--target: give both --start and --target"),
     (["--robot", "nosuch"], "--robot: unknown robot 'nosuch'"),
     (["--robot", "scara", "--q0", "0", "0", "2000", "0", "--qf", "0"],
-     "--q0: expected 4 numbers with |q| <= 1000 m (1000 m, where a simulation counts as diverged), got 2000 for "
-     "joint 3"),
+     "--q0: expected 4 numbers with |q| <= 1000 m (where a simulation counts as diverged), got 2000 for joint 3"),
+    (["--robot", "scara", "--q0", "0", "0", "0.5", "0"], "--q0: joint 3 at 0.5 m is outside its limits [0, 0.2] m "
+                                                         "(q_limits of scara)"),
+    (["--qf", "0", "0", "-181"], "--qf: joint 3 at -181 deg is outside its limits [-180, 180] deg (q_limits of rrr)"),
     (["--controller", "pdg", "--ki", "5"], "--ki: pdg (PD + gravity) has no integral term, so ki [5.0, 5.0, 5.0] "
                                            "would be ignored; use the controller ctc or pid (--controller), or ki = 0"),
     (["--qf", "0", "0", "0", "--start", "0.3", "0", "0.3", "--target", "0.4", "0", "0.3"],
@@ -152,6 +154,9 @@ SIMULATE_KEYS = [
                        "angles, animate, backend,"),  # a tune key is not a simulate key
     ("move-time = 1\nmove_time = 2", "key 'move_time' given twice"),
     ("q0 = [", "not valid TOML"),
+    ("units = 5", "key 'units': expected one of deg, rad, got 5"),
+    ('path = "curve"', "key 'path': expected one of joint, line, got 'curve'"),
+    ('robot = "scara"\nq0 = [0, 0, 0.05, 0]\nqf = [0, 0, 20, 0]', "key 'qf': joint 3 at 20 m is outside its limits"),
 ]
 
 TUNE_KEYS = [

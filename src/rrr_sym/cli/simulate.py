@@ -148,8 +148,6 @@ def setup(task: dict, where=None):
     from rrr_sym.control import Gains, scaled_inertia
     from rrr_sym.trajectory import point_to_point, task_space_move
 
-    model = rrr_sym.load(task["robot"])
-    gains = Gains(task["kp"], task["kd"], task["ki"])
     path = task.get("path", "joint")
     line = {}
     if path != "joint":
@@ -157,6 +155,8 @@ def setup(task: dict, where=None):
             raise TaskError(f"{where['path'] if where else '--path'}: path {path!r} needs a trajectory module "
                             f"with straight-line moves (task_space_move(path=...))")
         line = {"path": path, "control_rate": task["control_rate"]}
+    model = rrr_sym.load(task["robot"])
+    gains = Gains(task["kp"], task["kd"], task["ki"])
     if task.get("start") is not None:
         try:
             trajectory = task_space_move(model, task["start"], task["target"], task["move_time"],

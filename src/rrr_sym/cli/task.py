@@ -556,6 +556,7 @@ def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dic
     units = _joint_units(manifest, task["angles"], robot_where)
     _check_moves(task, raw, where, n, manifest)
     _check_relations(task, where, n, units)
+    _check_joint_limits(task, where, manifest, units)
     if task.get("gains") is not None:
         _apply_gains(task, where, n)
     _check_controller_uses(task, where)
@@ -598,6 +599,27 @@ def _check_moves(task: dict, raw: dict, where: "Where", n: int, manifest: dict) 
             if where.is_default("duration"):
                 task["duration"] = default["move_time"] + (task["duration"] - task["move_time"])
             task["move_time"] = default["move_time"]
+
+
+#: Slack (rad or m) of the joint-limit check of q0/qf: the manifests round pi to 3.14159.
+LIMIT_SLACK = 1e-5
+
+
+def _check_joint_limits(task: dict, where: "Where", manifest: dict, units) -> None:
+    """q0/qf within each joint's ``q_limits`` (SI, in the manifest), where the manifest gives them."""
+    for name in ("q0", "qf"):
+        if task[name] is None:
+            continue
+        q = units.to_si("position", task[name])
+        for j, joint in enumerate(manifest.get("joints", [])):
+            limits = joint.get("q_limits")
+            if not isinstance(limits, (list, tuple)) or len(limits) != 2:
+                continue
+            lo, hi = float(limits[0]), float(limits[1])
+            if not lo - LIMIT_SLACK <= q[j] <= hi + LIMIT_SLACK:
+                scale, unit = units.scale("position")[j], units.label("position", j)
+                raise TaskError(f"{where[name]}: joint {j + 1} at {task[name][j]:g} {unit} is outside its limits "
+                                f"[{lo * scale:.6g}, {hi * scale:.6g}] {unit} (q_limits of {task['robot']})")
 
 
 def _numbers(values) -> str:
@@ -665,9 +687,9 @@ def _check_relations(task: dict, where: dict, n: int, units) -> None:
         if big.any():
             j = int(np.argmax(big))
             unit = units.label("position", j)
+            si = f"{DIVERGENCE_ANGLE:g} rad, " if unit == "deg" else ""
             raise TaskError(f"{where[name]}: expected {n} numbers with |q| <= {limit[j]:g} {unit} "
-                            f"({DIVERGENCE_ANGLE:g} {'rad' if unit in ('deg', 'rad') else 'm'}, where a simulation "
-                            f"counts as diverged), got {task[name][j]:g} for joint {j + 1}")
+                            f"({si}where a simulation counts as diverged), got {task[name][j]:g} for joint {j + 1}")
     if (task.get("start") is None) != (task.get("target") is None):
         given = "start" if task.get("start") is not None else "target"
         raise TaskError(f"{where[given]}: give both --start and --target (tool points in m), or neither")
