@@ -350,11 +350,26 @@ def test_to_csv_and_to_npz_round_trip(tmp_path, full):
     result = full.run(GAINS)
     path = result.to_csv(tmp_path / "results.csv")
     header = path.read_text().splitlines()[0].split(",")
-    assert header[:5] == ["t", "q1", "q2", "q3", "qd1"] and header[-1] == "error3" and len(header) == 1 + 8 * 3
+    assert header[:5] == ["t [s]", "q1 [rad]", "q2 [rad]", "q3 [rad]", "qd1 [rad/s]"]  # SI by default, named
+    assert header[-1] == "error3 [rad]" and len(header) == 1 + 9 * 3
+    assert header[10:16] == ["tau1 [N m]", "tau2 [N m]", "tau3 [N m]"] + [f"tau_demand{j} [N m]" for j in (1, 2, 3)]
     table = np.loadtxt(path, delimiter=",", skiprows=1)
-    assert table.shape == (301, 25)
+    assert table.shape == (301, 28)
     assert np.array_equal(table[:, 0], result.t) and np.array_equal(table[:, 1:4], result.q)
-    assert np.array_equal(table[:, 10:13], result.tau) and np.array_equal(table[:, -3:], result.error)
+    assert np.array_equal(table[:, 10:13], result.tau) and np.array_equal(table[:, 13:16], result.tau_demand)
+    assert np.array_equal(table[:, -3:], result.error)
+    # in degrees: positions, rates and errors times 180/pi, torques unchanged
+    table = np.loadtxt(result.to_csv(tmp_path / "results.csv", units="deg"), delimiter=",", skiprows=1)
+    np.testing.assert_allclose(table[:, 1:4], result.q * 180 / np.pi, rtol=1e-15)
+    np.testing.assert_allclose(table[:, 7:10], result.qdd * 180 / np.pi, rtol=1e-15)
+    assert np.array_equal(table[:, 10:13], result.tau)
+    for bad, message in ((5, "units: expected a JointUnits or one of deg, rad, got 5"),
+                         ("grad", "units: expected one of deg, rad, got 'grad'")):
+        with pytest.raises(ValueError, match=message):
+            result.to_csv(tmp_path / "results.csv", units=bad)
+    from rrr_sym.units import JointUnits
+    with pytest.raises(ValueError, match="units: expected units of 3 joints, got 2"):
+        result.to_csv(tmp_path / "results.csv", units=JointUnits(("revolute", "prismatic")))
     npz = result.to_npz(tmp_path / "results.npz")
     with np.load(npz) as data:
         assert sorted(data.files) == sorted(SimulationResult.NPZ_KEYS)

@@ -336,18 +336,18 @@ def metrics_table(result, units=None) -> str:
     rows = [("joint",) + tuple(str(j + 1) for j in range(n)), ("type",) + units.types]
     notes = []
 
-    def row(label, key, fmt, nan="never"):
+    def row(label, key, fmt, nan="never", inf="inf"):
         cells = []
         for j, v in enumerate(metrics[key]):
             unit = named[key][j] if isinstance(named[key], list) else ""
-            cells.append(nan if math.isnan(v) else _cell(v, fmt, unit))
+            cells.append(nan if math.isnan(v) else inf if math.isinf(v) else _cell(v, fmt, unit))
         rows.append((label,) + tuple(cells))
 
     row("rms error", "rms_error", "{:.3e}")
     row("max error", "max_error", "{:.3e}")
     row("final error", "final_error", "{:+.3e}")
     row("peak |tau|", "peak_tau", "{:.3f}")
-    row("tau_max", "tau_max", "{:.3f}", nan="none")
+    row("tau_max", "tau_max", "{:.3f}", inf="off")
     row("time over limit (s)", "time_over_limit", "{:.3f}")
     row("settling band |e| <=", "settling_tolerance", "{:.3g}")
     settled = metrics["settling_time"]
