@@ -332,3 +332,14 @@ def test_path_line_keeps_the_tool_point_on_the_straight_line(tmp_path, move):
     assert off_line.max() < 1e-6 and np.linalg.norm(b - a) > 0.05
     if move[0] == "--start":
         np.testing.assert_allclose(a, [0.3, 0.1, 0.35], atol=1e-9)
+
+
+def test_an_inverse_kinematics_solution_outside_the_joint_limits_is_refused(tmp_path, capsys):
+    """The numeric solution for this PUMA point has joint 1 beyond its +-160 deg: refused, not run."""
+    out = tmp_path / "out"
+    assert main(["--robot", "puma560", "--start", "0.4", "0.1", "0.3", "--target", "0.4", "-0.1", "0.3",
+                 "--duration", "0.2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --start: inverse kinematics reached the point with joint 1 at ") and \
+        "outside its limits [-160, 160] deg" in err and err.count("\n") == 1, err
+    assert not out.exists()

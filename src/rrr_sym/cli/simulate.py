@@ -164,6 +164,7 @@ def setup(task: dict, where=None):
                                          **line)
         except ValueError as exc:
             raise _point_error(exc, where) from None
+        _check_solution(model, task, where, trajectory)
     else:
         units = input_units(task, model)
         q0, qf = units.to_si("position", task["q0"]), units.to_si("position", task["qf"])
@@ -178,6 +179,21 @@ def setup(task: dict, where=None):
     plant = model.with_params(payload=model.param("payload") + payload) if payload else model
     controller_model = scaled_inertia(model, 1.0 + model_error) if model_error else model
     return model, plant, controller_model, trajectory, gains
+
+
+def _check_solution(model, task: dict, where, trajectory) -> None:
+    """Joint positions inverse kinematics chose for ``start``/``target`` must be within the joint limits."""
+    units = input_units(task, model)
+    for name, q in zip(("start", "target"), endpoints(trajectory)):
+        found = tasks.outside_limits(q, model.manifest)
+        if found is not None:
+            j = found[0]
+            shown = units.show("position", q)
+            source = where[name] if where is not None else tasks.flag_of(name)
+            raise TaskError(f"{source}: inverse kinematics reached the point with joint {j + 1} at "
+                            f"{shown[j]:.6g} {units.label('position', j)}, outside its limits "
+                            f"{tasks.limits_text(*found, units)}; give the move as joint positions (--q0, --qf) "
+                            f"or another point")
 
 
 def endpoints(trajectory) -> tuple:
@@ -196,7 +212,9 @@ def task_as_run(task: dict, where, model, trajectory) -> tuple[dict, dict]:
         units = input_units(task, model)
         q0, qf = endpoints(trajectory)
         task["q0"], task["qf"] = units.show("position", q0), units.show("position", qf)
-        branch = f"shoulder {task['shoulder']}, elbow {task['elbow']}" if model.n == 3 else "numeric"
+        from rrr_sym.ik import is_rrr_arm
+
+        branch = f"shoulder {task['shoulder']}, elbow {task['elbow']}" if is_rrr_arm(model) else "numeric"
         where["q0"] = f"inverse kinematics of {where['start']} ({branch})"
         where["qf"] = f"inverse kinematics of {where['target']} ({branch})"
     task["units"] = task.get("units") or task["angles"]

@@ -47,7 +47,8 @@ __all__ = ["TaskError", "Key", "KEYS", "SIMULATE", "TUNE", "add_flags", "read_to
            "read_gains", "format_gains", "resolve", "robot_joints", "parse_scenario", "flag_of",
            "run_command", "checkpoint", "Stop", "staged_outputs", "SIMULATE_ONLY", "robot_manifest",
            "default_move", "controller_name", "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX", "SEED_MOVE",
-           "DEFAULT_MOVE_TIME", "CONTROLLER_NAMES", "INTEGRAL_CONTROLLERS"]
+           "DEFAULT_MOVE_TIME", "CONTROLLER_NAMES", "INTEGRAL_CONTROLLERS", "outside_limits", "limits_text",
+           "LIMIT_SLACK"]
 
 #: A reference beyond this (rad or m) is divergence by `rrr_sym.simulate.DIVERGENCE_BOUND`'s measure.
 DIVERGENCE_ANGLE = 1.0e3
@@ -605,21 +606,42 @@ def _check_moves(task: dict, raw: dict, where: "Where", n: int, manifest: dict) 
 LIMIT_SLACK = 1e-5
 
 
+def outside_limits(q, manifest: dict):
+    """The first joint of ``q`` (SI, shape (n,)) outside its manifest ``q_limits``: ``(j, lo, hi)``, or None.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n,)
+        Joint positions (rad or m).
+    manifest : dict
+        The robot's ``manifest.json``; a joint without ``q_limits`` is not checked.
+    """
+    for j, joint in enumerate(manifest.get("joints", [])):
+        limits = joint.get("q_limits")
+        if not isinstance(limits, (list, tuple)) or len(limits) != 2:
+            continue
+        lo, hi = float(limits[0]), float(limits[1])
+        if not lo - LIMIT_SLACK <= q[j] <= hi + LIMIT_SLACK:
+            return j, lo, hi
+    return None
+
+
+def limits_text(j: int, lo: float, hi: float, units) -> str:
+    """``[-180, 180] deg``: joint ``j``'s limits (SI) in ``units`` (a `JointUnits`)."""
+    scale, unit = units.scale("position")[j], units.label("position", j)
+    return f"[{lo * scale:.6g}, {hi * scale:.6g}] {unit}"
+
+
 def _check_joint_limits(task: dict, where: "Where", manifest: dict, units) -> None:
     """q0/qf within each joint's ``q_limits`` (SI, in the manifest), where the manifest gives them."""
     for name in ("q0", "qf"):
         if task[name] is None:
             continue
-        q = units.to_si("position", task[name])
-        for j, joint in enumerate(manifest.get("joints", [])):
-            limits = joint.get("q_limits")
-            if not isinstance(limits, (list, tuple)) or len(limits) != 2:
-                continue
-            lo, hi = float(limits[0]), float(limits[1])
-            if not lo - LIMIT_SLACK <= q[j] <= hi + LIMIT_SLACK:
-                scale, unit = units.scale("position")[j], units.label("position", j)
-                raise TaskError(f"{where[name]}: joint {j + 1} at {task[name][j]:g} {unit} is outside its limits "
-                                f"[{lo * scale:.6g}, {hi * scale:.6g}] {unit} (q_limits of {task['robot']})")
+        found = outside_limits(units.to_si("position", task[name]), manifest)
+        if found is not None:
+            j = found[0]
+            raise TaskError(f"{where[name]}: joint {j + 1} at {task[name][j]:g} {units.label('position', j)} is "
+                            f"outside its limits {limits_text(*found, units)} (q_limits of {task['robot']})")
 
 
 def _numbers(values) -> str:
