@@ -609,3 +609,12 @@ def test_warnings_are_one_line():
     lines = proc.stderr.splitlines()
     assert lines[0] == "warning: no C compiler: running CasADi", proc.stderr
     assert "RuntimeWarning: outside" in proc.stderr  # the default format again, after the command
+
+
+def test_the_tuner_takes_the_same_default_move(tmp_path, no_work):
+    """The task layer is shared: tune --robot planar2r moves from its joint limits' rule too, in its units."""
+    task, where = build(tune_cli, ["--robot", "planar2r"], tmp_path)
+    assert task["q0"].tolist() == [-45.0, -45.0] and task["qf"].tolist() == [45.0, 45.0]
+    assert task["duration"] == 3.0 and where.is_default("q0")
+    task, _ = build(tune_cli, ["--robot", "planar2r", "--rad"], tmp_path)
+    np.testing.assert_allclose(task["q0"], [-np.pi / 4] * 2, rtol=1e-15)
