@@ -343,3 +343,32 @@ def test_an_inverse_kinematics_solution_outside_the_joint_limits_is_refused(tmp_
     assert err.startswith("error: --start: inverse kinematics reached the point with joint 1 at ") and \
         "outside its limits [-160, 160] deg" in err and err.count("\n") == 1, err
     assert not out.exists()
+
+
+def test_stability_findings_print_once_after_the_table(tmp_path, monkeypatch, capsys):
+    """What the run records in info["stability"] is printed after the table (stdout), or to stderr with --quiet;
+    the library's own StabilityWarning (where it has one) is not printed a second time."""
+    import warnings
+
+    from rrr_sym import simulate as simulate_module
+
+    real = simulate_module.simulate
+    category = cli._stability_warning() or RuntimeWarning
+
+    def simulate(*args, **kwargs):
+        result = real(*args, **kwargs)
+        if category is not RuntimeWarning:
+            warnings.warn(category("joint 3: unstable at this rate"), stacklevel=2)
+        result.info["stability"] = ["joint 3: unstable at this rate"]
+        return result
+
+    monkeypatch.setattr(simulate_module, "simulate", simulate)
+    args = ["--move-time", "0.1", "--duration", "0.1", "--out", str(tmp_path / "out")]
+    assert main(args) == 0
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
+    assert lines[-2] == "warning: joint 3: unstable at this rate" and lines[-1].startswith("wrote ")
+    assert "unstable" not in captured.err
+    assert main(args + ["--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err == "warning: joint 3: unstable at this rate\n"

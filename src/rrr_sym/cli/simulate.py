@@ -11,6 +11,8 @@ import argparse
 import inspect
 import math
 import pathlib
+import sys
+import warnings
 
 import numpy as np
 
@@ -235,16 +237,34 @@ def _point_error(exc: ValueError, where) -> ValueError:
     return TaskError(f"{where[name]}: {text.removeprefix(f'{name}_xyz: ')}")
 
 
+def _stability_warning():
+    """The category of the library's stability warnings (None without a stability check)."""
+    try:
+        from rrr_sym.stability import StabilityWarning
+    except ImportError:
+        return None
+    return StabilityWarning
+
+
 def run(task: dict, where=None):
-    """Simulate a checked task; returns ``(model, result, trajectory)``."""
+    """Simulate a checked task; returns ``(model, result, trajectory)``.
+
+    The stability check's warnings are not printed during the run: the
+    result records them (``info["stability"]``) and `main` prints them after
+    the metrics table.
+    """
     from rrr_sym.simulate import simulate
 
     model, plant, controller_model, trajectory, gains = setup(task, where)
-    result = simulate(model, trajectory, task["controller"], gains.Kp, gains.Kd, gains.Ki,
-                      duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"],
-                      plant=plant, controller_model=controller_model, limits=task["limits"],
-                      noise_std=tuple(task["noise"]), seed=task["seed"], backend=task["backend"],
-                      record_every=task["record_every"])
+    category = _stability_warning()
+    with warnings.catch_warnings():
+        if category is not None:
+            warnings.simplefilter("ignore", category)
+        result = simulate(model, trajectory, task["controller"], gains.Kp, gains.Kd, gains.Ki,
+                          duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"],
+                          plant=plant, controller_model=controller_model, limits=task["limits"],
+                          noise_std=tuple(task["noise"]), seed=task["seed"], backend=task["backend"],
+                          record_every=task["record_every"])
     return model, result, trajectory
 
 
@@ -259,16 +279,17 @@ def shown_metrics(result, units) -> tuple[dict, dict]:
 
     Returns ``(metrics, metric_units)``: arrays of shape (n,) (``energy`` a
     float), and per metric a list of units per joint or one unit.
-    ``chattering_onset`` is there when the result has it.
+    ``chattering_onset`` (nan: no chattering) is there when the result
+    has it and kept every controller sample (``record_every`` = 1).
     """
     n = units.n
     values = {"rms_error": result.rms_error, "max_error": result.max_error, "final_error": result.final_error,
               "peak_tau": result.peak_tau, "tau_max": result.tau_max, "time_over_limit": result.time_over_limit,
               "settling_tolerance": np.full(n, float(result.settling_tolerance)),
               "settling_time": result.settling_time}
-    onset = getattr(result, "chattering_onset", None)
-    if onset is not None:
-        values["chattering_onset"] = np.asarray(onset, dtype=float)
+    # chattering needs every controller sample: with record_every > 1 it is not looked for
+    if hasattr(type(result), "chattering_onset") and int(result.info.get("record_every", 1)) <= 1:
+        values["chattering_onset"] = np.asarray(result.chattering_onset, dtype=float)
     metrics, named = {}, {}
     for key, value in values.items():
         quantity = METRIC_UNITS[key]
@@ -304,6 +325,8 @@ def summary(task: dict, result, where=None, model=None, trajectory=None) -> dict
                     "joints": [{"type": kind, **{q: units.label(q, j) for q in QUANTITIES}}
                                for j, kind in enumerate(units.types)],
                     "metrics": named}
+    if hasattr(type(result), "chattering_onset"):
+        metrics["chattering_checked"] = "chattering_onset" in metrics
     out["metrics"] = metrics
     out["info"] = result.info
     return out
@@ -377,14 +400,23 @@ def metrics_table(result, units=None) -> str:
         notes.append("settling time 'never': the error was outside the band at the end")
     if "chattering_onset" in metrics:
         row("chattering from (s)", "chattering_onset", "{:.3f}", nan="none")
+    elif hasattr(type(result), "chattering_onset"):
+        notes.append("chattering: not checked (it needs every controller sample; record_every > 1)")
     width = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     lines = ["  ".join(c.ljust(w) if k == 0 else c.rjust(w) for k, (c, w) in enumerate(zip(r, width))) for r in rows]
     lines.append(f"energy used: {result.energy:.3f} J")
     lines += notes
+    lines += stability_lines(result)
+    return "\n".join(lines)
+
+
+def stability_lines(result) -> list[str]:
+    """``warning: <message>`` for each finding of the stability check the run recorded (``info["stability"]``)."""
+    lines = []
     for item in result.info.get("stability", []) or []:
         message = item.get("message", item) if isinstance(item, dict) else item
         lines.append(f"warning: {message}")
-    return "\n".join(lines)
+    return lines
 
 
 def _gains_line(task: dict, where) -> str:
@@ -414,7 +446,10 @@ def main(argv=None) -> int:
         out, written = write_outputs(task, model, result, stop, where, trajectory)
         if args.show:
             show(result, model)
-        if not args.quiet:
+        if args.quiet:
+            for line in stability_lines(result):  # a warning still, without the table
+                print(line, file=sys.stderr)
+        else:
             print(f"{model.name}: {tasks.controller_name(task['controller'])} over {result.t[-1]:g} s "
                   f"({int(round(task['duration'] * task['control_rate']))} controller steps at "
                   f"{task['control_rate']:g} Hz)")

@@ -41,6 +41,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from .. import _files, _inputs
+from .. import control as _control
 from .._files import OutputFolderError, check_output_folder
 
 __all__ = ["TaskError", "Key", "KEYS", "SIMULATE", "TUNE", "add_flags", "read_toml", "read_task_file",
@@ -138,11 +139,13 @@ def _range_text(lo, hi, lo_open, hi_open) -> str:
     return ""
 
 
-_CONTROLLERS = ("ctc", "pdg", "pid")
+_CONTROLLERS = tuple(_control.CONTROLLERS)
 #: What each controller is, for output lines and messages.
 CONTROLLER_NAMES = {"ctc": "computed torque", "pdg": "PD + gravity", "pid": "PID"}
-#: The controllers with an integral term (``ki``); a nonzero ``ki`` with any other is refused.
-INTEGRAL_CONTROLLERS = ("ctc", "pid")
+#: The controllers with an integral term (``ki``); a nonzero ``ki`` with any other is refused. The control
+#: module's own list (`rrr_sym.control.INTEGRAL_CONTROLLERS`, with CTC's integral action); the fallback is
+#: for a control module without it.
+INTEGRAL_CONTROLLERS = tuple(getattr(_control, "INTEGRAL_CONTROLLERS", ("ctc", "pid")))
 
 #: The seed arm's default move (deg): the paper's, (0, 20, -40) -> (90, 60, -30).
 SEED_MOVE = ([0.0, 20.0, -40.0], [90.0, 60.0, -30.0])
