@@ -53,7 +53,6 @@ from ._fold import folded_functions
 from ._inputs import choice, describe, integer, number, states, vector
 from .control import CONTROLLERS, Gains, control_law, controller_terms
 from .model import Model, SingularMassMatrix
-from .units import JointUnits
 
 __all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "simulate", "estimate_memory", "memory_limit",
            "DIVERGENCE_BOUND", "OUTPUTS", "METRIC_OUTPUTS", "SETTLING_TOLERANCE", "main"]
@@ -298,6 +297,8 @@ class SimulationResult:
         ValueError
             ``units`` neither a `JointUnits` nor "deg"/"rad", or one for another number of joints.
         """
+        from .units import JointUnits
+
         path = pathlib.Path(path)
         n = self.q.shape[1]
         if units is None or isinstance(units, str):

@@ -12,7 +12,6 @@ import inspect
 import math
 import pathlib
 import sys
-import warnings
 
 import numpy as np
 
@@ -253,6 +252,8 @@ def run(task: dict, where=None):
     result records them (``info["stability"]``) and `main` prints them after
     the metrics table.
     """
+    import warnings
+
     from rrr_sym.simulate import simulate
 
     model, plant, controller_model, trajectory, gains = setup(task, where)
