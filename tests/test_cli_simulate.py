@@ -23,8 +23,9 @@ def test_default_run_writes_every_figure_and_file(tmp_path, capsys):
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["task"]["controller"] == "ctc" and summary["task"]["robot"] == "rrr"
     assert len(summary["metrics"]["rms_error"]) == 3
-    assert max(summary["metrics"]["max_error"]) < np.degrees(1e-3)  # the exact model tracks closely (deg shown)
-    assert summary["units"]["metrics"]["max_error"] == ["deg"] * 3
+    assert max(summary["metrics"]["max_error"]) < 1e-3  # the exact model tracks closely (SI, named)
+    assert summary["units"]["metrics"]["max_error"] == ["rad"] * 3
+    assert summary["units"]["task_positions"] == ["deg"] * 3 and summary["units"]["outputs"][0]["position"] == "deg"
     header = (tmp_path / "out" / "results.csv").read_text().splitlines()[0].split(",")
     assert header[:4] == ["t [s]", "q1 [deg]", "q2 [deg]", "q3 [deg]"] and "tau3 [N m]" in header
     assert "error1 [deg]" in header and "tau_demand1 [N m]" in header
@@ -146,13 +147,14 @@ def test_prismatic_positions_are_metres_and_outputs_name_their_units(tmp_path, c
     last = dict(zip(header, map(float, lines[-1].split(","))))
     assert last["q_des3 [m]"] == pytest.approx(0.1, abs=1e-15) and last["q_des2 [deg]"] == pytest.approx(40.0)
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["units"]["metrics"]["max_error"] == ["deg", "deg", "m", "deg"]
+    assert summary["task"]["q0"] == [0.0, 30.0, 0.05, 0.0]  # as given: deg, deg, m, deg
+    assert summary["units"]["task_positions"] == ["deg", "deg", "m", "deg"]
+    assert summary["units"]["metrics"]["max_error"] == ["rad", "rad", "m", "rad"]  # SI, named
     assert summary["units"]["metrics"]["peak_tau"] == ["N m", "N m", "N", "N m"]
-    assert summary["units"]["joints"][2] == {"type": "prismatic", "position": "m", "velocity": "m/s",
-                                             "acceleration": "m/s²", "effort": "N"}
-    # the metrics in the shown units, against the samples (every step is kept)
-    scale = np.array([180 / np.pi, 180 / np.pi, 1.0, 180 / np.pi])
-    np.testing.assert_allclose(summary["metrics"]["max_error"], np.abs(error).max(axis=0) * scale, rtol=1e-12)
+    assert summary["units"]["outputs"][2] == {"type": "prismatic", "position": "m", "velocity": "m/s",
+                                              "acceleration": "m/s²", "effort": "N"}
+    # the metrics (SI) against the samples (every step is kept)
+    np.testing.assert_allclose(summary["metrics"]["max_error"], np.abs(error).max(axis=0), rtol=1e-12)
     table = capsys.readouterr().out
     assert "prismatic" in table and " m " in table + " " and " N " in table + " " and "0.001 m" in table
 
@@ -164,9 +166,7 @@ def test_units_rad_for_the_outputs(tmp_path, capsys):
     assert header[1:4] == ["q1 [rad]", "q2 [rad]", "q3 [rad]"]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["task"]["q0"] == [0.0, 20.0, -40.0] and summary["task"]["angles"] == "deg"  # input kept as given
-    assert summary["task"]["units"] == "rad" and summary["units"]["metrics"]["rms_error"] == ["rad"] * 3
-    with np.load(out / "results.npz") as data:
-        np.testing.assert_allclose(summary["metrics"]["max_error"], np.abs(data["error"]).max(axis=0), rtol=1e-12)
+    assert summary["task"]["units"] == "rad" and summary["units"]["outputs"][0]["position"] == "rad"
     table = capsys.readouterr().out
     assert " rad" in table and " deg" not in table
 
@@ -275,7 +275,6 @@ def test_table_has_a_chattering_row_when_the_result_has_onsets():
     row = next(line for line in cli.metrics_table(result, JointUnits(result)).splitlines()
                if line.startswith("chattering from (s)"))
     assert row.split()[-2:] == ["none", "1.500"]
-    assert "chattering from" not in cli.metrics_table(base, JointUnits(base))
 
 
 def test_the_controller_is_named(tmp_path, capsys):

@@ -48,7 +48,8 @@ def parser() -> argparse.ArgumentParser:
         "tau = M^(qdd_d + Kd e' + Kp e + Ki integral(e)) + h^; pdg tau = Kp e + Kd e' + G^; "
         "pid tau = Kp e + Kd e' + Ki integral(e), e = q_d - q, ^ = the controller's model. summary.json holds "
         "the task as run (q0/qf in the input units, also those inverse kinematics chose), where each value came "
-        "from (sources), and the metrics in the shown units, named in its units entry. Exit codes: 0 done, "
+        "from (sources), and the metrics in SI, every unit named in its units entry (results.csv, the table and "
+        "the figures are in the shown units). Exit codes: 0 done, "
         "1 the run failed, 2 bad input, 130 interrupted, 143 terminated; nothing is written unless the run "
         "succeeds.",
     )
@@ -303,31 +304,41 @@ def shown_metrics(result, units) -> tuple[dict, dict]:
 
 
 def summary(task: dict, result, where=None, model=None, trajectory=None) -> dict:
-    """What summary.json holds (valid JSON by `to_json`).
+    """What summary.json holds (valid JSON by `to_json`); every number's unit is named in ``units``.
 
-    ``task``: the task as run (`task_as_run`: q0/qf in the input units);
-    ``sources``: where each value came from (``--kp``, ``G.toml: Kp``,
-    ``--kp (default)``); ``trajectory``: the move's joint endpoints in SI;
-    ``metrics``: in the shown units (`output_units`), each named in
-    ``units["metrics"]``, with the units of each joint in ``units["joints"]``;
-    ``info``: what the library recorded (SI).
+    * ``task``: the task as run (`task_as_run`), q0/qf in the input units
+      (``units["task_positions"]``: revolute joints in ``angles``, prismatic in m);
+    * ``sources``: where each value came from (``--kp``, ``G.toml: Kp``, ``--kp (default)``);
+    * ``trajectory``: the move's joint endpoints, SI;
+    * ``metrics``: `SimulationResult.metrics`, SI (rad or m, N m or N, s, J),
+      each named per joint in ``units["metrics"]``;
+    * ``units["outputs"]``: per joint, the units of results.csv, the table and the figures;
+    * ``info``: what the library recorded (SI).
     """
     from rrr_sym.units import QUANTITIES, JointUnits
 
-    units = output_units(task, model) if model is not None else JointUnits(result, angles=task.get("units") or "rad")
-    metrics, named = shown_metrics(result, units)
+    source = model if model is not None else result
+    shown = output_units(task, model) if model is not None else JointUnits(result, angles=task.get("units") or "rad")
+    given, si = JointUnits(source, angles=task["angles"]), JointUnits(source, angles="rad")
+    metrics = result.metrics()
+    named = {}
+    for key in metrics:
+        quantity = METRIC_UNITS.get(key)
+        if quantity in ("position", "effort"):
+            named[key] = si.labels(quantity)
+        elif quantity is not None:
+            named[key] = quantity
     out = {"task": {k: v for k, v in sorted(task.items()) if k != "n"}}
     if where is not None:
         out["sources"] = dict(sorted(where.items()))
     if trajectory is not None:
         q0, qf = endpoints(trajectory)
-        out["trajectory"] = {"type": type(trajectory).__name__, "q0": q0, "qf": qf, "units": "SI (rad, m)"}
-    out["units"] = {"angles": task["angles"], "outputs": units.angles,
-                    "joints": [{"type": kind, **{q: units.label(q, j) for q in QUANTITIES}}
-                               for j, kind in enumerate(units.types)],
-                    "metrics": named}
-    if hasattr(type(result), "chattering_onset"):
-        metrics["chattering_checked"] = "chattering_onset" in metrics
+        out["trajectory"] = {"type": type(trajectory).__name__, "q0": q0, "qf": qf}
+    out["units"] = {"task_positions": given.labels("position"),
+                    "trajectory": si.labels("position"),
+                    "metrics": named,
+                    "outputs": [{"type": kind, **{q: shown.label(q, j) for q in QUANTITIES}}
+                                for j, kind in enumerate(shown.types)]}
     out["metrics"] = metrics
     out["info"] = result.info
     return out
