@@ -304,15 +304,6 @@ def test_warnings_print_as_one_line(tmp_path, entry):
 
 
 # -- --path line ------------------------------------------------------------------------------------------------
-def _has_line_paths():
-    import inspect
-
-    from rrr_sym.trajectory import task_space_move
-
-    return "path" in inspect.signature(task_space_move).parameters
-
-
-@pytest.mark.skipif(not _has_line_paths(), reason="task_space_move(path=...) is not merged yet")
 @pytest.mark.parametrize("move", [["--start", "0.3", "0.1", "0.35", "--target", "0.2", "-0.2", "0.3"],
                                   ["--q0", "10", "30", "-60", "--qf", "-20", "40", "-50"]], ids=["points", "joints"])
 def test_path_line_keeps_the_tool_point_on_the_straight_line(tmp_path, move):

@@ -8,7 +8,6 @@ created is removed again).
 from __future__ import annotations
 
 import argparse
-import inspect
 import math
 import pathlib
 import sys
@@ -130,12 +129,6 @@ def output_units(task: dict, model):
     return JointUnits(model, angles=task.get("units") or task["angles"])
 
 
-def _has_path_keyword() -> bool:
-    from rrr_sym.trajectory import task_space_move
-
-    return "path" in inspect.signature(task_space_move).parameters
-
-
 def setup(task: dict, where=None):
     """The models and the trajectory of a checked task.
 
@@ -153,9 +146,6 @@ def setup(task: dict, where=None):
     path = task.get("path", "joint")
     line = {}
     if path != "joint":
-        if not _has_path_keyword():
-            raise TaskError(f"{where['path'] if where else '--path'}: path {path!r} needs a trajectory module "
-                            f"with straight-line moves (task_space_move(path=...))")
         line = {"path": path, "control_rate": task["control_rate"]}
     model = rrr_sym.load(task["robot"])
     gains = Gains(task["kp"], task["kd"], task["ki"])
@@ -172,8 +162,14 @@ def setup(task: dict, where=None):
         q0, qf = units.to_si("position", task["q0"]), units.to_si("position", task["qf"])
         if line:
             start, target = (model.tool_pose(q)[:3, 3] for q in (q0, qf))
-            trajectory = task_space_move(model, start, target, task["move_time"], profile=task["trajectory"],
-                                         q_guess=q0, **line)
+            try:
+                trajectory = task_space_move(model, start, target, task["move_time"], profile=task["trajectory"],
+                                             q_guess=q0, **line)
+            except ValueError as exc:
+                blame = where.blame("q0", "qf", "path") if where else "--q0 / --qf / --path"
+                text = str(exc).removeprefix("task_space_move: ")
+                raise TaskError(f"{blame}: the straight line between the tool points of q0 and qf cannot be "
+                                f"followed: {text}") from None
         else:
             trajectory = point_to_point(task["trajectory"], q0, qf, task["move_time"])
     payload = task.get("payload", 0.0)
@@ -290,7 +286,7 @@ def shown_metrics(result, units) -> tuple[dict, dict]:
               "settling_tolerance": np.full(n, float(result.settling_tolerance)),
               "settling_time": result.settling_time}
     # chattering needs every controller sample: with record_every > 1 it is not looked for
-    if hasattr(type(result), "chattering_onset") and int(result.info.get("record_every", 1)) <= 1:
+    if int(result.info.get("record_every", 1)) <= 1:
         values["chattering_onset"] = np.asarray(result.chattering_onset, dtype=float)
     metrics, named = {}, {}
     for key, value in values.items():
@@ -353,9 +349,7 @@ def write_outputs(task: dict, model, result, stop: tasks.Stop, where=None, traje
     out = pathlib.Path(task["out"])
     units = output_units(task, model)
     with tasks.staged_outputs(out, "simulate", stop) as tmp:
-        # plots.save_all takes units= once the figures in joint units are merged
-        by_units = {"units": units} if "units" in inspect.signature(plots.save_all).parameters else {}
-        written = [p.name for p in plots.save_all(result, model, tmp, task["format"], **by_units)]
+        written = [p.name for p in plots.save_all(result, model, tmp, task["format"], units=units)]
         result.to_csv(tmp / "results.csv", units=units)
         result.to_npz(tmp / "results.npz")
         (tmp / "summary.json").write_text(_files.to_json(summary(task, result, where, model, trajectory)),
@@ -412,7 +406,7 @@ def metrics_table(result, units=None) -> str:
         notes.append("settling time 'never': the error was outside the band at the end")
     if "chattering_onset" in metrics:
         row("chattering from (s)", "chattering_onset", "{:.3f}", nan="none")
-    elif hasattr(type(result), "chattering_onset"):
+    else:
         notes.append("chattering: not checked (it needs every controller sample; record_every > 1)")
     width = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     lines = ["  ".join(c.ljust(w) if k == 0 else c.rjust(w) for k, (c, w) in enumerate(zip(r, width))) for r in rows]

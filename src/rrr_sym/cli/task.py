@@ -142,10 +142,9 @@ def _range_text(lo, hi, lo_open, hi_open) -> str:
 _CONTROLLERS = tuple(_control.CONTROLLERS)
 #: What each controller is, for output lines and messages.
 CONTROLLER_NAMES = {"ctc": "computed torque", "pdg": "PD + gravity", "pid": "PID"}
-#: The controllers with an integral term (``ki``); a nonzero ``ki`` with any other is refused. The control
-#: module's own list (`rrr_sym.control.INTEGRAL_CONTROLLERS`, with CTC's integral action); the fallback is
-#: for a control module without it.
-INTEGRAL_CONTROLLERS = tuple(getattr(_control, "INTEGRAL_CONTROLLERS", ("ctc", "pid")))
+#: The controllers with an integral term (``ki``, `rrr_sym.control.INTEGRAL_CONTROLLERS`); a nonzero ``ki``
+#: with any other is refused.
+INTEGRAL_CONTROLLERS = tuple(_control.INTEGRAL_CONTROLLERS)
 
 #: The seed arm's default move (deg): the paper's, (0, 20, -40) -> (90, 60, -30).
 SEED_MOVE = ([0.0, 20.0, -40.0], [90.0, 60.0, -30.0])
