@@ -562,7 +562,7 @@ def compare(results, labels=None, model=None, units="deg") -> dict:
 _METRICS = (("rms_error", "rms error", "position", True), ("max_error", "max error", "position", True),
             ("final_error", "final error", "position", True), ("peak_tau", "peak |tau|", "effort", True),
             ("time_over_limit", "time over limit", "s", True), ("settling_time", "settling time", "s", True),
-            ("energy", "energy", "J", False))
+            ("chattering_onset", "chattering from", "s", True), ("energy", "energy", "J", False))
 
 
 def compare_metrics(results, labels=None, units="deg") -> dict:
@@ -583,7 +583,8 @@ def compare_metrics(results, labels=None, units="deg") -> dict:
         ``labels``, ``units`` (per metric, a list per joint), ``runs``: per
         run its ``label``, ``controller``, ``robot`` and each metric of
         `SimulationResult.metrics` in the shown units (a list per joint;
-        ``energy`` in J; a settling time that never came is None).
+        ``energy`` in J; a settling time that never came is None, and so is
+        ``chattering_onset`` where there was none or it was not looked for).
     """
     from ._files import json_safe
 
@@ -596,7 +597,10 @@ def compare_metrics(results, labels=None, units="deg") -> dict:
         row = {"label": label, "controller": (result.info or {}).get("controller"),
                "robot": (result.info or {}).get("robot")}
         for key, _, quantity, _ in _METRICS:
-            value = getattr(result, key)
+            try:
+                value = getattr(result, key)
+            except ValueError:  # chattering needs every sample: not looked for with record_every > 1
+                value = np.full(units.n, np.nan)
             row[key] = units.show(quantity, value) if quantity in ("position", "effort") else value
         runs.append(row)
     return json_safe({"labels": labels, "units": shown_units,
@@ -618,13 +622,18 @@ def compare_table(results, labels=None, units="deg") -> str:
     Returns
     -------
     str
-        Lines without a final newline; ``never`` for a settling time that never came.
+        Lines without a final newline; a settling time is ``always`` where the
+        error stayed within the band from the start and ``never`` where it
+        was outside it at the end; ``none`` where no chattering was found.
     """
+    results, labels = _check_runs(results, labels)
     table = compare_metrics(results, labels, units)
-    n = len(table["units"]["rms_error"])
+    units = _joint_units(units, results[0])
+    n = units.n
     rows = [("", *table["labels"]), ("controller", *(str(r["controller"]) for r in table["runs"]))]
     formats = {"rms_error": "{:.3e}", "max_error": "{:.3e}", "final_error": "{:+.3e}", "peak_tau": "{:.4g}",
-               "time_over_limit": "{:.3f}", "settling_time": "{:.3f}", "energy": "{:.4g}"}
+               "time_over_limit": "{:.3f}", "settling_time": "{:.3f}", "chattering_onset": "{:.3f}",
+               "energy": "{:.4g}"}
     for key, label, _, per_joint in _METRICS:
         for j in range(n if per_joint else 1):
             unit = table["units"][key][j] if per_joint else table["units"][key]
@@ -632,12 +641,20 @@ def compare_table(results, labels=None, units="deg") -> str:
             cells = []
             for run in table["runs"]:
                 value = run[key][j] if per_joint else run[key]
-                cells.append("never" if value is None else formats[key].format(value))
+                if key == "settling_time":
+                    cells.append("never" if value is None else "always" if value == 0 else formats[key].format(value))
+                elif key == "chattering_onset":
+                    cells.append("none" if value is None else formats[key].format(value))
+                else:
+                    cells.append(formats[key].format(value))
             rows.append((name, *cells))
-    tol = sorted(set(table["settling_tolerance"]))
     width = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
     lines = ["  ".join(c.ljust(w) if k == 0 else c.rjust(w) for k, (c, w) in enumerate(zip(r, width))) for r in rows]
-    lines.append(f"settling: |e| <= {', '.join(f'{t:g}' for t in tol)} (rad or m) to the end")
+    bands = []
+    for tol in sorted(set(table["settling_tolerance"])):
+        shown = units.show("position", np.full(units.n, tol))
+        bands += sorted({f"{v:.3g} {u}" for v, u in zip(shown, units.labels("position"))})
+    lines.append(f"settling: |e| <= {', '.join(bands)} to the end")
     return "\n".join(lines)
 
 
