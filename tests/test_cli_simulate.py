@@ -256,9 +256,8 @@ def test_table_says_always_never_and_prints_stability_warnings():
     assert settling.split()[-2:] == ["always", "never"] and "0.000" not in settling
     assert "the error stayed within the band from the start" in table
     assert "1.000e-02 m" in table and f"{np.degrees(1e-4):.3e} deg" in table
-    lines = table.splitlines()
-    assert lines[-2] == "warning: joint 2: Kd Ts (M^-1)_22 = 2.03 > 2 at t = 1.47 s"
-    assert lines[-1] == "warning: as a dict"
+    last = table.splitlines()[-1]
+    assert last.startswith("stability: 2 warnings before the run (joint 2)") and "info.stability" in last
 
 
 def test_table_has_a_chattering_row_when_the_result_has_onsets():
@@ -335,30 +334,31 @@ def test_an_inverse_kinematics_solution_outside_the_joint_limits_is_refused(tmp_
     assert not out.exists()
 
 
-def test_stability_findings_print_once_after_the_table(tmp_path, monkeypatch, capsys):
-    """What the run records in info["stability"] is printed after the table (stdout), or to stderr with --quiet;
-    the library's own StabilityWarning (where it has one) is not printed a second time."""
-    import warnings
+def test_stability_warning_prints_once_before_the_run(tmp_path):
+    """The README's unstable PD + G gains: the warning is printed once, as one line on stderr (by the stability
+    check, before the simulation), the table ends with a note naming the joint, summary.json records it."""
+    import json
+    import subprocess
+    import sys
 
-    from rrr_sym import simulate as simulate_module
+    def main(args):  # a process of its own: pytest would record the warning instead of letting it print
+        done = subprocess.run([sys.executable, "-m", "rrr_sym.simulate", *args], capture_output=True, text=True)
+        captured.out, captured.err = done.stdout, done.stderr
+        return done.returncode
 
-    real = simulate_module.simulate
-    category = cli._stability_warning() or RuntimeWarning
+    class captured:
+        out = err = ""
 
-    def simulate(*args, **kwargs):
-        result = real(*args, **kwargs)
-        if category is not RuntimeWarning:
-            warnings.warn(category("joint 3: unstable at this rate"), stacklevel=2)
-        result.info["stability"] = ["joint 3: unstable at this rate"]
-        return result
-
-    monkeypatch.setattr(simulate_module, "simulate", simulate)
-    args = ["--move-time", "0.1", "--duration", "0.1", "--out", str(tmp_path / "out")]
+    args = ["--controller", "pdg", "--kp", "100", "--kd", "10", "--duration", "1.0", "--out", str(tmp_path / "out")]
     assert main(args) == 0
-    captured = capsys.readouterr()
-    lines = captured.out.splitlines()
-    assert lines[-2] == "warning: joint 3: unstable at this rate" and lines[-1].startswith("wrote ")
-    assert "unstable" not in captured.err
+    warned = [line for line in captured.err.splitlines() if line.startswith("warning: joint 3: Kd = 10")]
+    assert len(warned) == 1 and "largest stable Kd" in warned[0], captured.err
+    assert "stability.py" not in captured.err and "warnings.warn" not in captured.err  # one line, no source
+    assert "warning: joint 3" not in captured.out
+    note = [line for line in captured.out.splitlines() if line.startswith("stability: ")]
+    assert len(note) == 1 and "(joint 3)" in note[0]
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["info"]["stability"] == [warned[0].removeprefix("warning: ")]
     assert main(args + ["--quiet"]) == 0
-    captured = capsys.readouterr()
-    assert captured.out == "" and captured.err == "warning: joint 3: unstable at this rate\n"
+    assert captured.out == "" and captured.err.count("warning: joint 3: Kd = 10") == 1
+

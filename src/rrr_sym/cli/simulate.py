@@ -233,36 +233,22 @@ def _point_error(exc: ValueError, where) -> ValueError:
     return TaskError(f"{where[name]}: {text.removeprefix(f'{name}_xyz: ')}")
 
 
-def _stability_warning():
-    """The category of the library's stability warnings (None without a stability check)."""
-    try:
-        from rrr_sym.stability import StabilityWarning
-    except ImportError:
-        return None
-    return StabilityWarning
-
-
 def run(task: dict, where=None):
     """Simulate a checked task; returns ``(model, result, trajectory)``.
 
-    The stability check's warnings are not printed during the run: the
-    result records them (``info["stability"]``) and `main` prints them after
-    the metrics table.
+    The stability check runs before the simulation, and its warnings are
+    printed then (one ``warning:`` line each, on stderr), so a long run says
+    at once that its gains are beyond the bound; the result records them
+    (``info["stability"]``) for the table's note and summary.json.
     """
-    import warnings
-
     from rrr_sym.simulate import simulate
 
     model, plant, controller_model, trajectory, gains = setup(task, where)
-    category = _stability_warning()
-    with warnings.catch_warnings():
-        if category is not None:
-            warnings.simplefilter("ignore", category)
-        result = simulate(model, trajectory, task["controller"], gains.Kp, gains.Kd, gains.Ki,
-                          duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"],
-                          plant=plant, controller_model=controller_model, limits=task["limits"],
-                          noise_std=tuple(task["noise"]), seed=task["seed"], backend=task["backend"],
-                          record_every=task["record_every"])
+    result = simulate(model, trajectory, task["controller"], gains.Kp, gains.Kd, gains.Ki,
+                      duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"],
+                      plant=plant, controller_model=controller_model, limits=task["limits"],
+                      noise_std=tuple(task["noise"]), seed=task["seed"], backend=task["backend"],
+                      record_every=task["record_every"])
     return model, result, trajectory
 
 
@@ -393,7 +379,7 @@ def metrics_table(result, units=None) -> str:
     row("rms error", "rms_error", "{:.3e}")
     row("max error", "max_error", "{:.3e}")
     row("final error", "final_error", "{:+.3e}")
-    row("peak |tau|", "peak_tau", "{:.3f}")
+    row("peak |tau|", "peak_tau", "{:.4g}")
     row("tau_max", "tau_max", "{:.3f}", inf="off")
     row("time over limit (s)", "time_over_limit", "{:.3f}")
     row("settling band |e| <=", "settling_tolerance", "{:.3g}")
@@ -417,12 +403,16 @@ def metrics_table(result, units=None) -> str:
 
 
 def stability_lines(result) -> list[str]:
-    """``warning: <message>`` for each finding of the stability check the run recorded (``info["stability"]``)."""
-    lines = []
-    for item in result.info.get("stability", []) or []:
-        message = item.get("message", item) if isinstance(item, dict) else item
-        lines.append(f"warning: {message}")
-    return lines
+    """The table's note on the stability check's findings (``info["stability"]``, printed as warnings before
+    the run): one line naming the joints, or nothing."""
+    findings = [item.get("message", item) if isinstance(item, dict) else item
+                for item in result.info.get("stability", []) or []]
+    if not findings:
+        return []
+    joints = sorted({m.split(":")[0] for m in findings if m.startswith("joint ")})
+    which = f" ({', '.join(joints)})" if joints else ""
+    return [f"stability: {len(findings)} warning{'s' if len(findings) > 1 else ''} before the run{which}: the "
+            "gains are beyond the discrete-time bound at this control rate (summary.json: info.stability)"]
 
 
 def _gains_line(task: dict, where) -> str:
@@ -457,10 +447,7 @@ def main(argv=None) -> int:
         out, written = write_outputs(task, model, result, stop, where, trajectory)
         if args.show:
             show(result, model)
-        if args.quiet:
-            for line in stability_lines(result):  # a warning still, without the table
-                print(line, file=sys.stderr)
-        else:
+        if not args.quiet:
             print(f"{model.name}: {tasks.controller_name(task['controller'])} over {result.t[-1]:g} s "
                   f"({int(round(task['duration'] * task['control_rate']))} controller steps at "
                   f"{task['control_rate']:g} Hz)")
