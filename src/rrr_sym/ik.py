@@ -312,6 +312,24 @@ def within_limits(model, q):
     return bool(ok) if N is None else ok
 
 
+def _whole_turns(model, q, start) -> np.ndarray:
+    """``q`` with each revolute angle moved by whole turns into its joint limits where it fits (nearest
+    ``start``), else nearest ``start``."""
+    from .units import joint_types
+
+    q = np.array(q, dtype=float)
+    for j, kind in enumerate(joint_types(model)):
+        if kind != "revolute":
+            continue
+        lo, hi = model.q_limits[j]
+        turns = np.round((start[j] - q[j]) / (2 * math.pi)) + np.arange(-3, 4)
+        candidates = q[j] + 2 * math.pi * turns
+        inside = candidates[(candidates >= lo - 1e-9) & (candidates <= hi + 1e-9)]
+        pool = inside if inside.size else candidates
+        q[j] = pool[np.argmin(np.abs(pool - start[j]))]
+    return q
+
+
 def numeric_ik(model, xyz, q0=None, tol: float = 1e-10, max_iter: int = 200, damping: float = 1e-2) -> IKSolution:
     """Inverse kinematics of the tool point by damped least squares, for any robot.
 
@@ -341,7 +359,10 @@ def numeric_ik(model, xyz, q0=None, tol: float = 1e-10, max_iter: int = 200, dam
     Returns
     -------
     IKSolution
-        Joint limits are not enforced (see `within_limits`).  Without
+        Joint limits are not enforced (see `within_limits`), but each
+        revolute angle of a solution is shifted by whole turns (which leave
+        the tool point where it is) into its joint's limits where it fits,
+        nearest the start; the iteration itself can wander several turns.  Without
         convergence (the target out of reach, a singular pose, or too few
         iterations) ``success`` is False, ``q`` is the last iterate and
         ``reason`` says which.
@@ -361,6 +382,7 @@ def numeric_ik(model, xyz, q0=None, tol: float = 1e-10, max_iter: int = 200, dam
     max_iter = _inputs.integer(max_iter, "numeric_ik: max_iter", lo=1, hi=_MAX_ITER_LIMIT)
     damping = _inputs.number(damping, "numeric_ik: damping", lo=0.0, unit="m")
     lam2 = damping * damping
+    start = q.copy()
     e = target - model.tool_pose(q)[:3, 3]
     err = _distance(e)
     iterations = 0
@@ -387,7 +409,7 @@ def numeric_ik(model, xyz, q0=None, tol: float = 1e-10, max_iter: int = 200, dam
             break
         q, e, err = q_new, e_new, err_new
     if err <= tol:
-        return _solution(model, target, q, True, iterations, residual=err)
+        return _solution(model, target, _whole_turns(model, q, start), True, iterations, residual=err)
     if stuck:
         why = "no step reduces the distance any more: the target may be out of reach, or try another q0"
     else:

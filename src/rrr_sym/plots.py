@@ -594,8 +594,9 @@ def compare_metrics(results, labels=None, units="deg") -> dict:
                    for key, _, q, per_joint in _METRICS}
     runs = []
     for result, label in zip(results, labels):
+        checked = int((result.info or {}).get("record_every", 1)) <= 1
         row = {"label": label, "controller": (result.info or {}).get("controller"),
-               "robot": (result.info or {}).get("robot")}
+               "robot": (result.info or {}).get("robot"), "chattering_checked": checked}
         for key, _, quantity, _ in _METRICS:
             try:
                 value = getattr(result, key)
@@ -624,7 +625,9 @@ def compare_table(results, labels=None, units="deg") -> str:
     str
         Lines without a final newline; a settling time is ``always`` where the
         error stayed within the band from the start and ``never`` where it
-        was outside it at the end; ``none`` where no chattering was found.
+        was outside it at the end; ``none`` where no chattering was found and
+        ``not checked`` where the run kept every R-th sample only; ``n/a``
+        for a value that is not a number.
     """
     results, labels = _check_runs(results, labels)
     table = compare_metrics(results, labels, units)
@@ -641,10 +644,12 @@ def compare_table(results, labels=None, units="deg") -> str:
             cells = []
             for run in table["runs"]:
                 value = run[key][j] if per_joint else run[key]
-                if key == "settling_time":
-                    cells.append("never" if value is None else "always" if value == 0 else formats[key].format(value))
-                elif key == "chattering_onset":
-                    cells.append("none" if value is None else formats[key].format(value))
+                if key == "chattering_onset" and not run["chattering_checked"]:
+                    cells.append("not checked")  # it needs every controller sample (record_every = 1)
+                elif key == "settling_time" and value is not None:
+                    cells.append("always" if value == 0 else formats[key].format(value))
+                elif value is None:  # not a number: a settling time that never came, no chattering, a NaN
+                    cells.append({"settling_time": "never", "chattering_onset": "none"}.get(key, "n/a"))
                 else:
                     cells.append(formats[key].format(value))
             rows.append((name, *cells))

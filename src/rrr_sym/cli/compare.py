@@ -35,7 +35,7 @@ def parser() -> argparse.ArgumentParser:
         epilog="The runs must be of one robot (the same joint count and types). Exit codes: 0 done, 1 the "
         "outputs could not be written, 2 bad input (nothing is written), 130 interrupted, 143 terminated.",
     )
-    p.add_argument("--compare", nargs="+", required=True, metavar="DIR", type=pathlib.Path,
+    p.add_argument("--compare", nargs="*", required=True, metavar="DIR", type=pathlib.Path,
                    help="output folders of python -m rrr_sym.simulate (each with results.npz), two or more")
     p.add_argument("--labels", nargs="+", metavar="LABEL",
                    help="one label per folder, in order (default: the folders as given)")
@@ -87,9 +87,17 @@ def load_runs(folders, labels):
         raise TaskError(f"--compare: expected two or more folders, got {len(folders)}")
     if labels is not None and len(labels) != len(folders):
         raise TaskError(f"--labels: expected {len(folders)} labels (one per --compare folder), got {len(labels)}")
+    resolved = [pathlib.Path(f).resolve() for f in folders]
+    for k, folder in enumerate(resolved):
+        if folder in resolved[:k]:
+            raise TaskError(f"--compare: {folders[k]} is given twice (as {folders[resolved.index(folder)]}); "
+                            "expected distinct folders")
+    given = labels is not None
     labels = [str(f) for f in folders] if labels is None else list(labels)
     seen = set()
     for label in labels:
+        if given and not label.strip():
+            raise TaskError(f"--labels: expected a non-empty label per folder, got {label!r}")
         if label in seen:
             raise TaskError(f"--labels: expected a distinct label per folder, got {label!r} twice")
         seen.add(label)

@@ -147,8 +147,17 @@ def setup(task: dict, where=None):
     line = {}
     if path != "joint":
         line = {"path": path, "control_rate": task["control_rate"]}
+    from rrr_sym.ik import is_rrr_arm
+
     model = rrr_sym.load(task["robot"])
     gains = Gains(task["kp"], task["kd"], task["ki"])
+    closed_form = is_rrr_arm(model)
+    for name in ("shoulder", "elbow"):
+        if where is not None and not where.is_default(name) and not (closed_form and task.get("start") is not None):
+            why = (f"{model.name} has no closed-form inverse kinematics (its branch follows the numeric solution)"
+                   if not closed_form else "the move is given by joint positions (q0, qf), whose branch it is")
+            raise TaskError(f"{where[name]}: the IK branch is chosen only for the RRR arm's tool points "
+                            f"(--start/--target), and {why}; leave out --{name}")
     if task.get("start") is not None:
         try:
             trajectory = task_space_move(model, task["start"], task["target"], task["move_time"],
@@ -162,14 +171,16 @@ def setup(task: dict, where=None):
         q0, qf = units.to_si("position", task["q0"]), units.to_si("position", task["qf"])
         if line:
             start, target = (model.tool_pose(q)[:3, 3] for q in (q0, qf))
+            branch = _rrr_branch(model, start, q0) if closed_form else {}
             try:
                 trajectory = task_space_move(model, start, target, task["move_time"], profile=task["trajectory"],
-                                             q_guess=q0, **line)
+                                             q_guess=q0, **branch, **line)
             except ValueError as exc:
                 blame = where.blame("q0", "qf", "path") if where else "--q0 / --qf / --path"
                 text = str(exc).removeprefix("task_space_move: ")
                 raise TaskError(f"{blame}: the straight line between the tool points of q0 and qf cannot be "
                                 f"followed: {text}") from None
+            _warn_other_end(model, qf, trajectory, units, where)
         else:
             trajectory = point_to_point(task["trajectory"], q0, qf, task["move_time"])
     payload = task.get("payload", 0.0)
@@ -177,6 +188,33 @@ def setup(task: dict, where=None):
     plant = model.with_params(payload=model.param("payload") + payload) if payload else model
     controller_model = scaled_inertia(model, 1.0 + model_error) if model_error else model
     return model, plant, controller_model, trajectory, gains
+
+
+def _rrr_branch(model, xyz, q) -> dict:
+    """The closed form's ``shoulder``/``elbow`` whose solution at ``xyz`` is ``q`` (up to whole turns)."""
+    from rrr_sym.ik import rrr_ik_all
+
+    for (shoulder, elbow), solution in rrr_ik_all(model, xyz).items():
+        if solution.success and np.allclose(np.angle(np.exp(1j * (solution.q - q))), 0.0, atol=1e-6):
+            return {"shoulder": shoulder, "elbow": elbow}
+    return {}
+
+
+def _warn_other_end(model, qf, trajectory, units, where) -> None:
+    """Warn when a line between the tool points of q0 and qf ends at other joint positions than qf."""
+    import warnings
+
+    end = endpoints(trajectory)[1]
+    turns = np.array([t == "revolute" for t in units.types])
+    gap = np.where(turns, np.angle(np.exp(1j * (end - qf))), end - qf)
+    if np.all(np.abs(gap) <= 1e-6):
+        return
+    shown = ", ".join(f"{v:.6g}" for v in units.show("position", end))
+    source = where["qf"] if where is not None else "--qf"
+    warnings.warn(f"{source}: the straight line reaches the tool point of qf with the joints at ({shown}) "
+                  f"({units.describe()}), not at qf: inverse kinematics along the line keeps the branch of q0 "
+                  "and fixes the tool point only; summary.json records the joints reached", RuntimeWarning,
+                  stacklevel=2)
 
 
 def _check_solution(model, task: dict, where, trajectory) -> None:
@@ -206,6 +244,12 @@ def task_as_run(task: dict, where, model, trajectory) -> tuple[dict, dict]:
     """The task and its sources with q0/qf as run: after inverse kinematics, the joint positions it chose
     (in the input units), said to come from it."""
     task, where = dict(task), tasks.Where(where)
+    if task.get("start") is None and task.get("path") == "line":
+        # the line fixes the tool point: its joints are those inverse kinematics found along it
+        units = input_units(task, model)
+        q0, qf = endpoints(trajectory)
+        task["q0"], task["qf"] = units.show("position", q0), units.show("position", qf)
+        where["qf"] = f"the end of the straight line from q0 to the tool point of {where['qf']}"
     if task.get("start") is not None:
         units = input_units(task, model)
         q0, qf = endpoints(trajectory)

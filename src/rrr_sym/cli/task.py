@@ -537,7 +537,9 @@ def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dic
     given.  A nonzero ``ki`` with a controller without an integral term is
     refused.
     """
-    raw = {name: (value, f"{flag_of(name)} (default)", False) for name, value in defaults.items()}
+    # a key set by a constant flag (--rad, --no-limits) has no flag of its own name to blame
+    raw = {name: (value, f"{_CONST_FLAGS[name][0]} not given (default)" if name in _CONST_FLAGS
+                  else f"{flag_of(name)} (default)", False) for name, value in defaults.items()}
     if config is not None:
         for name, (value, where) in read_task_file(config, set(defaults), command).items():
             raw[name] = (value, where, False)
@@ -558,6 +560,9 @@ def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dic
         task[name] = None if value is None else _check(KEYS[name], value, w, n, from_flag)
     units = _joint_units(manifest, task["angles"], robot_where)
     _check_moves(task, raw, where, n, manifest)
+    if where.is_default("duration") and not where.is_default("move_time"):
+        # "the move time + 1 s" (tune: the move time) follows a move time the user gave, too
+        task["duration"] = task["move_time"] + (defaults["duration"] - DEFAULT_MOVE_TIME)
     _check_relations(task, where, n, units)
     _check_joint_limits(task, where, manifest, units)
     if task.get("gains") is not None:
