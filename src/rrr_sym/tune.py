@@ -6,8 +6,9 @@ frequency ``w`` and damping ratio ``z``, ``Kp = w^2``, ``Kd = 2 z w``)::
     minimise   mean_s J_s     (or max_s J_s, in epigraph form)
     J_s = Ts sum_k [ e_k^T Q e_k + ed_k^T R ed_k + (tau_k - tau_ff,k)^T W (tau_k - tau_ff,k) ]
     subject to |tau_i(t_k)| <= tau_max_i  at every controller sample of every scenario,
-               Kd_i >= 2 zeta_min sqrt(Kp_i)  (optional),  |e_i(t_k)| <= e_max (optional),
-               bounds on Kp and Kd
+               Kd_i >= 2 zeta_min sqrt(Kp_i)  (optional),  |e_i(t_k)| <= e_max_i (optional),
+               bounds on Kp and Kd,
+               Kd_i <= 0.9 * 2 / (Ts max_{s,t} G_ii)  and  Kp_i Ts <= 0.9 * 2 Kd_i  (discrete-time stability)
 
 over scenarios ``s`` (plant variants: payloads, mass errors, initial offsets;
 the controller's model stays nominal), where ``e = q_d - q``, ``ed = qd_d -
@@ -17,6 +18,15 @@ enter the NLP aggregated per joint by a Kreisselmeier-Steinhauser function,
 a smooth upper bound of the maximum over all samples and scenarios, so a
 feasible solution respects every sample; the tuned gains are then
 re-simulated with the plain simulator (with saturation on) and checked.
+
+The last two keep the search inside the stable region of the sampled
+loop (`rrr_sym.stability`: one joint's loop at the rate ``1/Ts`` is stable
+exactly for ``Kp Ts / 2 < Kd < 2 / (Ts g)``, ``g`` its diagonal entry of
+``G = M^-1``, or ``M^-1 M^`` for ``ctc``), with a 10 % margin
+(`STABILITY_MARGIN`) for the coupling between the joints; ``G`` is taken
+along the reference over every scenario's plant.  The initial gains are
+clipped into the bounds (and the stability cap on Kd) first, and refused
+if their sampled loop is unstable (`rrr_sym.stability.check_gains`).
 
 Single shooting: the decision variables are just 2n gains and the closed
 loop is stable over the gain bounds, so the simulation graph itself (the
@@ -41,11 +51,12 @@ import numpy as np
 
 from . import _inputs, _native
 from .control import Gains, scaled_inertia
-from .simulate import ClosedLoop, SimulationResult
+from .simulate import ClosedLoop, SimulationResult, _periods
 
-__all__ = ["OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "TuneResult", "tune_gains",
-           "cost_terms", "scenario_cost", "aggregate_terms", "torque_floor", "gains_on_bounds", "DEFAULT_SCENARIOS",
-           "BOUND_RTOL", "main"]
+__all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain", "TuneResult",
+           "tune_gains", "cost_terms", "scenario_cost", "aggregate_terms", "torque_at_perfect_tracking",
+           "gains_on_bounds", "stability_caps", "unstable_initial_gains", "DEFAULT_SCENARIOS", "INITIAL_GAINS",
+           "BOUND_RTOL", "STABILITY_MARGIN", "GAIN_MAX", "main"]
 
 #: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints.
 KS_RHO = 50.0
@@ -54,21 +65,58 @@ KS_RHO = 50.0
 #: ended on it: IPOPT's interior point stops a relative 1e-8 or so inside an active bound.
 BOUND_RTOL = 1e-3
 
+#: The search keeps Kd and Kp this fraction inside their discrete-time stability bounds (see the module docstring).
+STABILITY_MARGIN = 0.9
+
+#: Gains above this are refused (a gain of 1e308 is no gain a sampled loop can use, and overflows the cost).
+GAIN_MAX = 1e9
+
+#: The default initial gains (Kp, Kd) by controller: 400/40 is stable at 1 kHz for computed torque (a double
+#: integrator), but not for PD + gravity or PID on the seed arm (Kd Ts (M^-1)_33 reaches 8.8 > 2); 100/8 is.
+INITIAL_GAINS = {"ctc": (400.0, 40.0), "pdg": (100.0, 8.0), "pid": (100.0, 8.0)}
+
+
+class UnstableInitialGains(ValueError):
+    """The initial gains make the sampled loop unstable for a plant (`unstable_initial_gains`); nothing was built.
+
+    Attributes
+    ----------
+    gains : Gains
+        The initial gains checked (after clipping into the bounds).
+    findings : list of rrr_sym.stability.StabilityFinding
+    """
+
+    def __init__(self, gains, findings):
+        self.gains, self.findings = gains, list(findings)
+        super().__init__(f"initial: the initial gains Kp {_rounded(gains.Kp)}, Kd {_rounded(gains.Kd)} make the "
+                         f"sampled loop unstable: {self.findings[0].message}; start from smaller gains")
+
 
 class OptimizationFailed(RuntimeError):
     """IPOPT did not solve the problem, or its solution violates a constraint when re-simulated."""
 
-    def __init__(self, status: str, iterations: int, x, detail: str = ""):
+    def __init__(self, status: str, iterations: int, x, detail: str = "", gains=None):
         self.status, self.iterations, self.x = status, iterations, np.asarray(x, dtype=float)
+        #: The gains ``(Kp, Kd)`` of the last iterate (None if unknown); ``x`` is IPOPT's scaled vector.
+        self.gains = None if gains is None else tuple(np.asarray(g, dtype=float).ravel() for g in gains)
         extra = f"; {detail}" if detail else ""
+        if self.gains is not None:
+            last = (f"; gains of the last iterate: Kp {_rounded(self.gains[0])}, Kd {_rounded(self.gains[1])}")
+        else:
+            last = f"; last iterate {np.round(self.x, 6).tolist()}"
         super().__init__(f"gain optimisation failed: IPOPT status {status} after {iterations} iterations"
-                         f"{extra}; last iterate {np.round(self.x, 6).tolist()}")
+                         f"{extra}{last}")
+
+
+def _rounded(values) -> list:
+    """Values to 4 significant digits, for messages."""
+    return [float(f"{v:.4g}") for v in np.asarray(values, dtype=float).ravel()]
 
 
 @dataclass(frozen=True)
 class Scenario:
     """A plant variant: a payload (kg) at the tool, link masses and inertias scaled by ``1 + mass_error``,
-    and an initial offset (rad) from the reference.
+    and an initial offset (SI: rad on revolute joints, m on prismatic ones) from the reference.
 
     Attributes
     ----------
@@ -78,7 +126,9 @@ class Scenario:
     mass_error : float
         Finite, > -1.
     offset : tuple of float
-        Empty (none), one value for every joint, or one per joint (rad), finite.
+        Empty (none), one value for every joint, or one per joint, finite, in SI:
+        rad for a revolute joint, m for a prismatic one (one value for every
+        joint is in both units at once: give one per joint on a robot with both).
     """
 
     name: str
@@ -97,7 +147,7 @@ class Scenario:
         if not isinstance(raw, (str, bytes)) and np.ndim(raw) == 0:
             raw = [raw]
         size = 1 if isinstance(raw, (str, bytes)) else len(raw)
-        offset = tuple(float(x) for x in _inputs.vector(raw, size, f"{where}: offset", unit="rad")) if size else ()
+        offset = tuple(float(x) for x in _inputs.vector(raw, size, f"{where}: offset")) if size else ()
         object.__setattr__(self, "offset", offset)
 
     def plant(self, model):
@@ -185,6 +235,11 @@ class GainOnBound:
         The tuned value.
     bound : float
         The bound it ended on.
+    reason : {"bounds", "stability"}
+        ``bounds``: a bound the task set (``kp_bounds``, ``kd_bounds``,
+        ``zeta_min``); ``stability``: the discrete-time stability cap of
+        `stability_caps` (Kd) or ``Kp Ts <= STABILITY_MARGIN 2 Kd`` (Kp),
+        which widening the bounds does not move (raising the control rate does).
     """
 
     gain: str
@@ -192,10 +247,45 @@ class GainOnBound:
     side: str
     value: float
     bound: float
+    reason: str = "bounds"
 
     def to_dict(self) -> dict:
         """The attributes as a dict of plain values."""
-        return {"gain": self.gain, "joint": self.joint, "side": self.side, "value": self.value, "bound": self.bound}
+        return {"gain": self.gain, "joint": self.joint, "side": self.side, "value": self.value, "bound": self.bound,
+                "reason": self.reason}
+
+
+@dataclass(frozen=True)
+class ClippedGain:
+    """An initial gain moved into the search box before the optimisation started.
+
+    Attributes
+    ----------
+    gain : {"Kp", "Kd"}
+    joint : int
+        Counted from 1.
+    given, clipped : float
+        The initial value asked for, and the start the optimisation used.
+    reason : {"bounds", "stability"}
+        Into ``kp_bounds``/``kd_bounds``, or under the stability cap on Kd (`stability_caps`).
+    """
+
+    gain: str
+    joint: int
+    given: float
+    clipped: float
+    reason: str = "bounds"
+
+    @property
+    def message(self) -> str:
+        """``initial Kp 400 of joint 1 clipped to the bound 300``."""
+        what = "the bound" if self.reason == "bounds" else "the discrete-time stability cap"
+        return f"initial {self.gain} {self.given:g} of joint {self.joint} clipped to {what} {self.clipped:.4g}"
+
+    def to_dict(self) -> dict:
+        """The attributes and the message as a dict of plain values."""
+        return {"gain": self.gain, "joint": self.joint, "given": self.given, "clipped": self.clipped,
+                "reason": self.reason, "message": self.message}
 
 
 @dataclass
@@ -205,8 +295,9 @@ class TuneResult:
     Attributes
     ----------
     gains, initial : Gains
-        The tuned and the initial gains; ``Ki`` (``pid``, or CTC with
-        integral action) is the initial one, held fixed.
+        The tuned and the initial gains (the start of the search: the gains
+        asked for clipped into the bounds, see ``clipped``); ``Ki`` (``pid``,
+        or CTC with integral action) is the initial one, held fixed.
     cost, initial_cost : float
         The objective (mean or worst over the scenarios) of the two, from re-simulation.
     scenario_costs, initial_scenario_costs : list of float
@@ -228,15 +319,21 @@ class TuneResult:
         each over the scenarios, or the worst scenario's terms).
     scenario_terms, initial_scenario_terms : list of CostTerms
         Each scenario's ``J_s`` split.
-    scenario_torque_floors : list of float
-        Per scenario, the torque term perfect tracking would cost (`torque_floor`):
-        the feedback must supply the plant's torque that the controller's
-        model does not (a payload's weight, a mass error), whatever the gains;
-        0 when the plant is the controller's model.
-    torque_floor : float
+    scenario_torque_at_perfect_tracking : list of float
+        Per scenario, the torque term of ``J_s`` if the arm followed the
+        reference exactly (`torque_at_perfect_tracking`): a reference point,
+        not a lower bound (a loop that tracks worse feeds back another torque).
+    torque_at_perfect_tracking : float
         Those aggregated as ``cost`` is (mean, or the worst scenario's).
     on_bounds : tuple of GainOnBound
         Every tuned gain that ended on a bound (`gains_on_bounds`); empty if none.
+    clipped : tuple of ClippedGain
+        The initial gains moved into the search box before the start; empty if none.
+    kd_caps : ndarray, shape (n,)
+        The upper bound the search used for each joint's Kd: the smaller of
+        ``kd_bounds[1]`` and the stability cap (`stability_caps`).
+    control_rate : float
+        The controller rate (Hz) the caps are for.
     """
 
     gains: Gains
@@ -258,9 +355,24 @@ class TuneResult:
     initial_terms: CostTerms = None
     scenario_terms: list = field(default_factory=list)
     initial_scenario_terms: list = field(default_factory=list)
-    scenario_torque_floors: list = field(default_factory=list)
-    torque_floor: float = 0.0
+    scenario_torque_at_perfect_tracking: list = field(default_factory=list)
+    torque_at_perfect_tracking: float = 0.0
     on_bounds: tuple = ()
+    clipped: tuple = ()
+    kd_caps: np.ndarray = None
+    control_rate: float = 0.0
+
+    def stability_capped(self, kd_bounds) -> list:
+        """The joints whose Kd upper bound is the stability cap, not ``kd_bounds[1]``: ``(joint from 1, cap)``.
+
+        Parameters
+        ----------
+        kd_bounds : (float, float)
+            The task's bounds on Kd.
+        """
+        if self.kd_caps is None:
+            return []
+        return [(j + 1, float(c)) for j, c in enumerate(self.kd_caps) if c < kd_bounds[1]]
 
     def comparison(self, angles: str = "deg") -> list:
         """Per scenario, RMS error, max error and peak |tau| per joint, initial and tuned, in shown units.
@@ -347,21 +459,22 @@ def aggregate_terms(terms, objective) -> CostTerms:
     return CostTerms(*(float(np.mean([getattr(c, k) for c in terms])) for k in ("error", "rate", "torque")))
 
 
-def torque_floor(model, plant, trajectory, controller, t, weights) -> float:
-    """The feedback-torque term of ``J_s`` at perfect tracking.
+def torque_at_perfect_tracking(model, plant, trajectory, controller, t, weights) -> float:
+    """The feedback-torque term of ``J_s`` if the arm followed the reference exactly.
 
     Tracking the reference exactly, the controller's torque is its zero-gain
     torque ``tau_ff`` at the reference, and the plant needs its own inverse
     dynamics there; the feedback ``u`` must supply the difference::
 
         u_k = ID_plant(q_d, qd_d, qdd_d)(t_k) - tau_ff(q_d, qd_d, qdd_d)(t_k)
-        floor = Ts sum_k u_k^T W u_k
+        T = Ts sum_k u_k^T W u_k
 
-    with ``tau_ff = ID_model`` for ``ctc``, ``G_model(q_d)`` for ``pdg`` and 0
-    for ``pid``.  No gains can remove this torque without giving up the
-    tracking (with a payload: its weight), so the tuned torque term stays
-    near it; it is an estimate, not a bound (a loop that tracks worse feeds
-    back a slightly different torque).
+    with ``tau_ff = ID_model`` for ``ctc`` (``u`` is what the model lacks:
+    0 for an exact model, a payload's weight otherwise), ``G_model(q_d)`` for
+    ``pdg`` (the inertial and Coriolis torque of the move, nonzero with no
+    payload) and 0 for ``pid`` (the whole inverse dynamics).  It is a
+    reference point, not a lower bound: the tuned torque term can end below
+    it, by tracking a little worse where that costs less in the error term.
 
     Parameters
     ----------
@@ -392,13 +505,17 @@ def torque_floor(model, plant, trajectory, controller, t, weights) -> float:
 
 
 def gains_on_bounds(Kp, Kd, kp_bounds, kd_bounds, parametrization="gains", zeta_min=None,
-                    rtol=BOUND_RTOL) -> tuple:
-    """Every gain within ``rtol`` of a bound of `GainProblem`'s, in the terms the NLP bounds it.
+                    rtol=BOUND_RTOL, kd_caps=None, Ts=None) -> tuple:
+    """Every gain within ``rtol`` of a bound of `GainProblem`'s, once, in the terms the NLP bounds it.
 
-    Kp and Kd against ``kp_bounds``, ``kd_bounds``; with ``zeta_min`` the
-    damping ratio ``zeta = Kd / (2 sqrt(Kp))`` against it; with the natural
-    parametrization also ``omega = sqrt(Kp)`` against ``sqrt(kp_bounds)`` and
-    ``zeta`` against its bounds ``[zeta_min or 0.05, 5]``.
+    ``gains``: Kp against ``kp_bounds``, Kd against ``kd_bounds``, with
+    ``zeta_min`` the damping ratio ``zeta = Kd / (2 sqrt(Kp))`` against it.
+    ``natural``: ``omega = sqrt(Kp)`` against ``sqrt(kp_bounds)`` (Kp is
+    not reported again), ``zeta`` against ``[zeta_min or 0.05, 5]`` and Kd
+    against ``kd_bounds`` (constraints there).  With ``kd_caps``, Kd's upper
+    bound is ``min(kd_bounds[1], kd_caps[j])``, reported with reason
+    ``stability`` where the cap is the smaller; with ``Ts``, Kp on
+    ``STABILITY_MARGIN 2 Kd / Ts`` (below ``kp_bounds[1]``) is too.
 
     Parameters
     ----------
@@ -410,6 +527,10 @@ def gains_on_bounds(Kp, Kd, kp_bounds, kd_bounds, parametrization="gains", zeta_
     zeta_min : float, optional
     rtol : float
         Tolerance, relative to the bound (to the range for a bound of 0).
+    kd_caps : array_like, shape (n,), optional
+        The stability caps on Kd (`stability_caps`).
+    Ts : float, optional
+        The controller period (s), for the stability constraint on Kp.
 
     Returns
     -------
@@ -417,24 +538,109 @@ def gains_on_bounds(Kp, Kd, kp_bounds, kd_bounds, parametrization="gains", zeta_
         In the order Kp, Kd, omega, zeta, and by joint within each.
     """
     Kp, Kd = np.asarray(Kp, dtype=float).ravel(), np.asarray(Kd, dtype=float).ravel()
+    n = Kp.size
     omega = np.sqrt(Kp)
     zeta = Kd / (2 * np.where(omega > 0, omega, np.inf))
-    checks = [("Kp", Kp, tuple(kp_bounds)), ("Kd", Kd, tuple(kd_bounds))]
+    caps = np.full(n, np.inf) if kd_caps is None else np.asarray(kd_caps, dtype=float).ravel()
+
+    def per_joint(lo, hi, reason_hi="bounds"):
+        return [(lo, hi, "bounds", reason_hi)] * n
+
+    kd_upper = [(kd_bounds[0], min(kd_bounds[1], c), "bounds", "stability" if c < kd_bounds[1] else "bounds")
+                for c in caps]
+    kp_upper = per_joint(*kp_bounds)
+    if Ts is not None:
+        stable = STABILITY_MARGIN * 2 * Kd / Ts
+        kp_upper = [(kp_bounds[0], min(kp_bounds[1], c), "bounds", "stability" if c < kp_bounds[1] else "bounds")
+                    for c in stable]
     if parametrization == "natural":
-        checks += [("omega", omega, tuple(np.sqrt(kp_bounds))), ("zeta", zeta, (zeta_min or 0.05, 5.0))]
-    elif zeta_min is not None:
-        checks += [("zeta", zeta, (zeta_min, None))]
+        omega_bounds = [(np.sqrt(lo), np.sqrt(hi), r_lo, r_hi) for lo, hi, r_lo, r_hi in kp_upper]
+        checks = [("Kd", Kd, kd_upper), ("omega", omega, omega_bounds),
+                  ("zeta", zeta, per_joint(zeta_min or 0.05, 5.0))]
+    else:
+        checks = [("Kp", Kp, kp_upper), ("Kd", Kd, kd_upper)]
+        if zeta_min is not None:
+            checks += [("zeta", zeta, per_joint(zeta_min, None))]
+    checks.sort(key=lambda c: ("Kp", "Kd", "omega", "zeta").index(c[0]))
     hits = []
-    for name, values, (lo, hi) in checks:
-        span = (hi - lo) if hi is not None else abs(lo)
-        for j, v in enumerate(values):
-            for side, bound in (("lower", lo), ("upper", hi)):
+    for name, values, bounds in checks:
+        for j, (v, (lo, hi, r_lo, r_hi)) in enumerate(zip(values, bounds)):
+            span = (hi - lo) if hi is not None else abs(lo)
+            for side, bound, reason in (("lower", lo, r_lo), ("upper", hi, r_hi)):
                 if bound is None:
                     continue
                 tol = rtol * (abs(bound) if bound else span)
                 if abs(v - bound) <= tol:
-                    hits.append(GainOnBound(name, j + 1, side, float(v), float(bound)))
+                    hits.append(GainOnBound(name, j + 1, side, float(v), float(bound), reason))
+                    break
     return tuple(hits)
+
+
+def stability_caps(model, trajectory, controller, control_rate, t, plants=None) -> np.ndarray:
+    """Per joint, the largest Kd the search may use: `STABILITY_MARGIN` of the discrete-time bound.
+
+    One joint's sampled loop is stable only for ``Kd Ts g < 2`` (see
+    `rrr_sym.stability`), ``g`` the joint's diagonal entry of the loop gain
+    ``G`` (`rrr_sym.stability.loop_gain`: ``M^-1``, or ``M^-1 M^`` for
+    ``ctc``), so the cap is ``STABILITY_MARGIN * 2 / (Ts max g)``, the
+    maximum over the reference samples ``t`` and every plant.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The controller's model.
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    controller : {"ctc", "pdg", "pid"}
+    control_rate : float
+        The controller rate (Hz).
+    t : ndarray, shape (N,)
+        The reference times to look at (s).
+    plants : sequence of rrr_sym.Model, optional
+        The simulated arms (default: the model itself).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        In the units of Kd; inf for a joint whose ``g`` is never positive.
+    """
+    from .stability import loop_gain
+
+    q = np.atleast_2d(np.asarray(trajectory.evaluate(np.asarray(t, dtype=float))[0], dtype=float))
+    worst = np.zeros(model.n)
+    for plant in plants or (model,):
+        g = np.diagonal(loop_gain(plant, model, controller, q), axis1=1, axis2=2)
+        worst = np.maximum(worst, np.nanmax(np.where(np.isfinite(g), g, 0.0), axis=0))
+    with np.errstate(divide="ignore"):
+        return np.where(worst > 0, STABILITY_MARGIN * 2.0 * control_rate / np.where(worst > 0, worst, 1.0), np.inf)
+
+
+def unstable_initial_gains(model, trajectory, controller, initial, control_rate, duration, plants=None) -> list:
+    """`rrr_sym.stability.check_gains` of the initial gains for every plant: the findings, first plant first.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The controller's model.
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    controller : {"ctc", "pdg", "pid"}
+    initial : rrr_sym.control.Gains
+    control_rate, duration : float
+        Hz and s.
+    plants : sequence of rrr_sym.Model, optional
+        The simulated arms (default: the model itself).
+
+    Returns
+    -------
+    list of rrr_sym.stability.StabilityFinding
+        Empty when the sampled loop is stable along the reference for every plant; one plant's findings otherwise.
+    """
+    from .stability import check_gains
+
+    for plant in plants or (model,):
+        findings = check_gains(plant, model, trajectory, controller, initial, control_rate, duration=duration)
+        if findings:
+            return list(findings)
+    return []
 
 
 class GainProblem:
@@ -455,16 +661,23 @@ class GainProblem:
         Default ``Weights.for_joints(n)``; not all zero.
     objective : {"mean", "worst"}
     kp_bounds, kd_bounds : (float, float)
-        Finite, ``0 <= lo < hi``.
+        Finite, ``0 <= lo < hi <= GAIN_MAX``.  Kd's upper bound is lowered per
+        joint to the stability cap (`stability_caps`, over every scenario's
+        plant) where that is smaller, and ``Kp Ts <= STABILITY_MARGIN 2 Kd``
+        is a constraint.
     zeta_min : float, optional
         Finite, > 0 (< 5 with ``parametrization="natural"``, whose upper bound on the damping ratio is 5).
-    e_max : float, optional
-        Finite, > 0 (rad).
+    e_max : float or array_like of shape (n,), optional
+        The largest tracking error per joint, SI (rad, or m for a prismatic
+        joint), finite, > 0; one value stands for every joint.
     parametrization : {"gains", "natural"}
     Ki : float or array of shape (n,), optional
         Integral gains of ``pid``, held fixed (default zero).
     initial : Gains, optional
-        The starting point (default Kp = 400, Kd = 40).
+        The starting point (default `INITIAL_GAINS` of the controller);
+        clipped into the bounds and the stability cap (``clipped`` lists what
+        moved); refused (ValueError) if its sampled loop is unstable for a
+        scenario's plant (`unstable_initial_gains`).
     """
 
     def __init__(self, model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0, dt=None,
@@ -476,15 +689,13 @@ class GainProblem:
         _inputs.choice(parametrization, ("gains", "natural"), "parametrization")
         bounds = {}
         for name, value in (("kp_bounds", kp_bounds), ("kd_bounds", kd_bounds)):
-            lo, hi = _inputs.vector(value, 2, name, lo=0)
+            lo, hi = _inputs.vector(value, 2, name, lo=0, hi=GAIN_MAX)
             if not lo < hi:
                 raise ValueError(f"{name}: expected 0 <= lower < upper, got [{lo:g}, {hi:g}]")
             bounds[name] = (float(lo), float(hi))
         if zeta_min is not None:
             zeta_min = _inputs.number(zeta_min, "zeta_min", lo=0, lo_open=True,
                                       hi=5.0 if parametrization == "natural" else None, hi_open=True)
-        if e_max is not None:
-            e_max = _inputs.number(e_max, "e_max", lo=0, lo_open=True, unit="rad")
         scenarios = tuple(scenarios) if not isinstance(scenarios, Scenario) else (scenarios,)
         if not scenarios:
             raise ValueError("scenarios: expected at least one Scenario, got none")
@@ -505,11 +716,45 @@ class GainProblem:
             sc.q0(np.zeros(n))  # checks the offset's length
         self.objective, self.parametrization = objective, parametrization
         self.kp_bounds, self.kd_bounds = bounds["kp_bounds"], bounds["kd_bounds"]
+        if e_max is not None:
+            e_max = _inputs.vector(e_max, n, "e_max", broadcast=True, lo=0, lo_open=True)
         self.zeta_min, self.e_max = zeta_min, e_max
-        self.Ki = np.zeros(n) if Ki is None else _inputs.vector(Ki, n, "Ki", broadcast=True, lo=0)
-        self.initial = initial or Gains.for_joints(n, 400.0, 40.0)
-        if self.initial.Kp.shape != (n,):
-            raise ValueError(f"initial: expected gains for {n} joints, got {self.initial.Kp.shape[0]}")
+        self.Ki = np.zeros(n) if Ki is None else _inputs.vector(Ki, n, "Ki", broadcast=True, lo=0, hi=GAIN_MAX)
+        asked = initial or Gains.for_joints(n, *INITIAL_GAINS[controller])
+        if asked.Kp.shape != (n,):
+            raise ValueError(f"initial: expected gains for {n} joints, got {asked.Kp.shape[0]}")
+        for name in ("Kp", "Kd"):
+            _inputs.vector(getattr(asked, name), n, f"initial: {name}", hi=GAIN_MAX)
+        Ts, _, K = _periods(duration, control_rate, dt)
+        self.Ts, self.duration = Ts, K * Ts
+        plants = [sc.plant(model) for sc in scenarios]
+        self.kd_caps = np.minimum(self.kd_bounds[1], stability_caps(model, trajectory, controller, 1.0 / self.Ts,
+                                                                    np.arange(K + 1) * Ts, plants))
+        if np.any(self.kd_caps <= self.kd_bounds[0]):
+            j = int(np.argmax(self.kd_caps <= self.kd_bounds[0]))
+            raise ValueError(f"kd_bounds: the lower bound {self.kd_bounds[0]:g} is at or above the discrete-time "
+                             f"stability cap {self.kd_caps[j]:.4g} of joint {j + 1}'s Kd at {control_rate:g} Hz; "
+                             f"lower it, or raise control_rate")
+        # the start: the gains asked for, clipped into the search box, and stable
+        clipped = []
+        Kp = asked.Kp.copy()
+        Kd = asked.Kd.copy()
+        for name, values, lo, hi in (("Kp", Kp, self.kp_bounds[0], np.full(n, self.kp_bounds[1])),
+                                     ("Kd", Kd, self.kd_bounds[0], self.kd_caps)):
+            for j in range(n):
+                target = min(max(values[j], lo), hi[j])
+                if target != values[j]:
+                    reason = "stability" if name == "Kd" and values[j] > hi[j] and hi[j] < self.kd_bounds[1] \
+                        else "bounds"
+                    clipped.append(ClippedGain(name, j + 1, float(values[j]), float(target), reason))
+                    values[j] = target
+        self.clipped = tuple(sorted(clipped, key=lambda c: (c.gain, c.joint)))
+        self.asked = asked
+        self.initial = Gains(Kp, Kd, asked.Ki)
+        self.initial_findings = unstable_initial_gains(model, trajectory, controller,
+                                                       Gains(Kp, Kd, self.Ki), 1.0 / self.Ts, self.duration, plants)
+        if self.initial_findings:
+            raise UnstableInitialGains(self.initial, self.initial_findings)
         # the NLP's loop: no saturation (the torque limits are its constraints) and no noise input
         self.loop = ClosedLoop(model, model, trajectory, controller, duration, control_rate, dt, limits=False,
                                fold="controller", noise=False)
@@ -541,7 +786,7 @@ class GainProblem:
         n, s = self.n, self._scale()
         if self.parametrization == "gains":
             lo = np.r_[[self.kp_bounds[0]] * n, [self.kd_bounds[0]] * n]
-            hi = np.r_[[self.kp_bounds[1]] * n, [self.kd_bounds[1]] * n]
+            hi = np.r_[[self.kp_bounds[1]] * n, self.kd_caps]
         else:
             lo = np.r_[[np.sqrt(self.kp_bounds[0])] * n, [self.zeta_min or 0.05] * n]
             hi = np.r_[[np.sqrt(self.kp_bounds[1])] * n, [5.0] * n]
@@ -573,7 +818,7 @@ class GainProblem:
             for j in range(n):
                 torque[j].append(ratio[j, :])
                 if self.e_max is not None:
-                    errors[j].append((e[j, :] / self.e_max) ** 2 - 1)
+                    errors[j].append((e[j, :] / float(self.e_max[j])) ** 2 - 1)
         self.cost_function = casadi.Function("scenario_costs", [x], [casadi.vertcat(*costs)])
         g = [_ks(casadi.horzcat(*torque[j])) for j in range(n)]
         names = [f"torque limit, joint {j + 1}" for j in range(n)]
@@ -582,9 +827,14 @@ class GainProblem:
             names += [f"max tracking error, joint {j + 1}" for j in range(n)]
         if self.parametrization == "natural":  # Kd = 2 zeta omega is bounded by constraints, not by x's bounds
             lo_kd, hi_kd = self.kd_bounds
-            g += [(lo_kd - Kd[j]) / hi_kd for j in range(n)] + [(Kd[j] - hi_kd) / hi_kd for j in range(n)]
+            caps = [float(c) for c in self.kd_caps]
+            g += [(lo_kd - Kd[j]) / hi_kd for j in range(n)] + [(Kd[j] - caps[j]) / hi_kd for j in range(n)]
             names += [f"Kd >= {lo_kd:g}, joint {j + 1}" for j in range(n)]
-            names += [f"Kd <= {hi_kd:g}, joint {j + 1}" for j in range(n)]
+            names += [f"Kd <= {caps[j]:g}, joint {j + 1}" for j in range(n)]
+        # discrete-time stability of the proportional loop: Kp Ts < 2 Kd, with the margin
+        if self.kp_bounds[1] * self.Ts > STABILITY_MARGIN * 2 * self.kd_bounds[0]:
+            g += [(Kp[j] * self.Ts - STABILITY_MARGIN * 2 * Kd[j]) / (self.kp_bounds[1] * self.Ts) for j in range(n)]
+            names += [f"Kp Ts <= {STABILITY_MARGIN:g} * 2 Kd, joint {j + 1}" for j in range(n)]
         if self.zeta_min is not None and self.parametrization == "gains":
             g += [2 * self.zeta_min * casadi.sqrt(Kp[j]) - Kd[j] for j in range(n)]
             names += [f"damping ratio >= {self.zeta_min:g}, joint {j + 1}" for j in range(n)]
@@ -607,7 +857,8 @@ class GainProblem:
         f0 = aggregate(self.simulated_costs(self.initial.Kp, self.initial.Kd), self.objective)
         if not np.isfinite(f0) or f0 <= 0:
             raise OptimizationFailed("Invalid_Number_Detected", 0, self.x_initial()[: 2 * self.n],
-                                     "the initial gains give a non-finite or zero cost")
+                                     "the initial gains give a non-finite or zero cost",
+                                     gains=(self.initial.Kp, self.initial.Kd))
         scale = casadi.MX.sym("f0")
         if self.objective == "worst":  # epigraph: minimise f0 s subject to J_s / f0 <= s
             f = scale * x[-1]
@@ -681,9 +932,9 @@ class GainProblem:
             lo, hi = np.append(lo, 0.0), np.append(hi, np.inf)
         return lo, hi
 
-    def torque_floors(self) -> list:
-        """Per scenario, `torque_floor`: the feedback-torque term perfect tracking would cost."""
-        return [torque_floor(self.model, sc.plant(self.model), self.trajectory, self.controller, self.loop.t,
+    def torque_at_perfect_tracking(self) -> list:
+        """Per scenario, `torque_at_perfect_tracking`: the feedback-torque term if the arm followed the reference."""
+        return [torque_at_perfect_tracking(self.model, sc.plant(self.model), self.trajectory, self.controller, self.loop.t,
                              self.weights) for sc in self.scenarios]
 
     def on_bounds(self, Kp, Kd) -> tuple:
@@ -693,7 +944,8 @@ class GainProblem:
         ----------
         Kp, Kd : array_like, shape (n,)
         """
-        return gains_on_bounds(Kp, Kd, self.kp_bounds, self.kd_bounds, self.parametrization, self.zeta_min)
+        return gains_on_bounds(Kp, Kd, self.kp_bounds, self.kd_bounds, self.parametrization, self.zeta_min,
+                               kd_caps=self.kd_caps, Ts=self.Ts)
 
     def resimulate(self, Kp, Kd):
         """Every scenario re-simulated by the plain compiled simulator, saturation on."""
@@ -811,25 +1063,34 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     if prob.interrupt.is_set():
         raise KeyboardInterrupt(f"gain optimisation interrupted after {iterations} IPOPT iterations")
     x = np.array(sol["x"]).ravel()
+    Kp, Kd = (np.array(v, dtype=float).ravel() for v in prob.gains_of(x))
     if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-        raise OptimizationFailed(status, iterations, x)
-    Kp, Kd = (np.array(v).ravel() for v in prob.gains_of(x))
-    Kp, Kd = _clip(Kp, prob.kp_bounds), _clip(Kd, prob.kd_bounds)
+        raise OptimizationFailed(status, iterations, x, gains=(Kp, Kd))
+    Kp, Kd = _clip(Kp, prob.kp_bounds), _clip(Kd, (prob.kd_bounds[0], prob.kd_caps))
     after, costs = prob.resimulate(Kp, Kd)
     before, initial_costs = prob.resimulate(prob.initial.Kp, prob.initial.Kd)
     over = [(s.name, float(r.time_over_limit.max())) for s, r in zip(prob.scenarios, after)
             if (np.abs(r.tau_demand) > r.tau_max * (1 + 1e-9)).any()]
     if over:
         raise OptimizationFailed(status, iterations, x,
-                                 f"the tuned gains exceed a torque limit in re-simulation ({over[0][0]})")
-    warning = ""
+                                 f"the tuned gains exceed a torque limit in re-simulation ({over[0][0]})",
+                                 gains=(Kp, Kd))
+    notes = []
     if status == "Solved_To_Acceptable_Level":
-        warning = "IPOPT stopped at an acceptable, not an optimal, point"
+        notes.append("IPOPT stopped at an acceptable, not an optimal, point")
+    # the caps hold each joint alone inside its stable region; the coupled loop is checked as well
+    unstable = unstable_initial_gains(prob.model, prob.trajectory, prob.controller, Gains(Kp, Kd, prob.Ki),
+                                      1.0 / prob.Ts, prob.duration,
+                                      [sc.plant(prob.model) for sc in prob.scenarios])
+    if unstable:
+        notes.append(f"the tuned gains make the coupled sampled loop unstable: {unstable[0].message}")
+    warning = "; ".join(notes)
+    if warning:
         warnings.warn(f"rrr_sym.tune: {warning}", RuntimeWarning, stacklevel=2)
     history = [float(v) for v in stats.get("iterations", {}).get("obj", [])]
     terms = [cost_terms(r, prob.weights) for r in after]
     initial_terms = [cost_terms(r, prob.weights) for r in before]
-    floors = prob.torque_floors()
+    floors = prob.torque_at_perfect_tracking()
     worst = int(np.argmax(costs))
     return TuneResult(
         gains=Gains(Kp, Kd, prob.Ki), initial=prob.initial,
@@ -839,9 +1100,10 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
         wall_time=time.perf_counter() - start, compile_time=prob.compile_time,
         scenarios=prob.scenarios, warning=warning,
         terms=aggregate_terms(terms, prob.objective), initial_terms=aggregate_terms(initial_terms, prob.objective),
-        scenario_terms=terms, initial_scenario_terms=initial_terms, scenario_torque_floors=floors,
-        torque_floor=float(np.mean(floors)) if prob.objective == "mean" else floors[worst],
-        on_bounds=prob.on_bounds(Kp, Kd),
+        scenario_terms=terms, initial_scenario_terms=initial_terms, scenario_torque_at_perfect_tracking=floors,
+        torque_at_perfect_tracking=float(np.mean(floors)) if prob.objective == "mean" else floors[worst],
+        on_bounds=prob.on_bounds(Kp, Kd), clipped=prob.clipped, kd_caps=prob.kd_caps.copy(),
+        control_rate=1.0 / prob.Ts,
     )
 
 

@@ -44,7 +44,7 @@ from .. import _files, _inputs
 from .. import control as _control
 from .._files import OutputFolderError, check_output_folder
 
-__all__ = ["TaskError", "Key", "KEYS", "SIMULATE", "TUNE", "add_flags", "read_toml", "read_task_file",
+__all__ = ["scenario_offsets", "DEFAULT_GAINS", "GAIN_MAX", "SCENARIO_OFFSET_M_MAX", "TaskError", "Key", "KEYS", "SIMULATE", "TUNE", "add_flags", "read_toml", "read_task_file",
            "read_gains", "format_gains", "resolve", "robot_joints", "parse_scenario", "flag_of",
            "run_command", "checkpoint", "Stop", "staged_outputs", "SIMULATE_ONLY", "robot_manifest",
            "default_move", "controller_name", "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX", "SEED_MOVE",
@@ -55,6 +55,14 @@ __all__ = ["TaskError", "Key", "KEYS", "SIMULATE", "TUNE", "add_flags", "read_to
 DIVERGENCE_ANGLE = 1.0e3
 #: Largest initial offset (deg) a tuning scenario may start from: more than half a turn is not a disturbance.
 SCENARIO_OFFSET_MAX = 180.0
+#: Largest initial offset (m) of a prismatic joint in a tuning scenario.
+SCENARIO_OFFSET_M_MAX = 1.0
+#: Largest gain (and gain bound) a task may give: far beyond any gain a sampled loop can use, and finite in every
+#: product the cost forms.
+GAIN_MAX = 1.0e9
+#: The default gains (Kp, Kd) by controller when a task gives none: 400/40 is stable at 1 kHz for computed torque
+#: (a double integrator) but not for PD + gravity or PID (on the seed arm Kd Ts (M^-1)_33 reaches 8.8 > 2).
+DEFAULT_GAINS = {"ctc": (400.0, 40.0), "pdg": (100.0, 8.0), "pid": (100.0, 8.0)}
 #: Largest tool point coordinate (m) accepted for --start/--target (IK decides what is reachable).
 POINT_MAX = 1.0e3
 
@@ -181,9 +189,12 @@ KEYS = {k.name: k for k in (
     Key("control_rate", "number", 1000.0, "controller sample rate (Hz), zero-order hold", lo=0, lo_open=True,
         unit="Hz", metavar="HZ"),
     Key("controller", "choice", "ctc", "the control law", options=_CONTROLLERS),
-    Key("kp", "joints", [400.0], "proportional gains: one, or one per joint", lo=0),
-    Key("kd", "joints", [40.0], "derivative gains: one, or one per joint", lo=0),
-    Key("ki", "joints", [0.0], "integral gains (pid and ctc; pdg has none): one, or one per joint", lo=0),
+    Key("kp", "joints", [400.0], "proportional gains: one, or one per joint; default 400 for ctc, 100 for pdg "
+        "and pid (stable at 1 kHz on the seed arm)", lo=0, hi=GAIN_MAX),
+    Key("kd", "joints", [40.0], "derivative gains: one, or one per joint; default 40 for ctc, 8 for pdg and pid "
+        "(PD at 1 kHz needs Kd Ts (M^-1)_jj < 2)", lo=0, hi=GAIN_MAX),
+    Key("ki", "joints", [0.0], "integral gains (pid and ctc; pdg has none): one, or one per joint", lo=0,
+        hi=GAIN_MAX),
     Key("gains", "text", None, "gains from python -m rrr_sym.tune (a [gains] table with Kp, Kd, optionally Ki, "
         "and the controller they were tuned for); --kp/--kd/--ki win over the file, the file wins over the task "
         "file's kp/kd/ki; another controller than the file's is refused", metavar="GAINS.toml"),
@@ -206,15 +217,18 @@ KEYS = {k.name: k for k in (
     Key("animate", "bool", False, "also write arm.gif"),
     # the tuner's keys
     Key("scenarios", "scenarios", ["payload=0", "payload=0.25", "payload=0.5"],
-        "plant variants, each 'payload=KG,mass_error=E,offset=DEG' (any subset of the keys); "
-        "default: payload=0 payload=0.25 payload=0.5", metavar="SPEC"),
+        "plant variants, each 'payload=KG,mass_error=E,offset=DEG,offset_m=M' (any subset of the keys): offset "
+        "starts every revolute joint that far from the reference (deg, rad with --rad), offset_m every prismatic "
+        "joint (m; refused on a robot without one); default: payload=0 payload=0.25 payload=0.5", metavar="SPEC"),
     Key("objective", "choice", "mean", "mean or worst case over the scenarios", options=("mean", "worst")),
-    Key("kp_bounds", "numbers", [10.0, 2500.0], "bounds on Kp (default 10 2500)", size=2, lo=0,
-        metavar=("LO", "HI")),
-    Key("kd_bounds", "numbers", [1.0, 100.0], "bounds on Kd (default 1 100)", size=2, lo=0, metavar=("LO", "HI")),
+    Key("kp_bounds", "numbers", [10.0, 2500.0], "bounds on Kp (default 10 2500); initial gains outside are "
+        "clipped into them", size=2, lo=0, hi=GAIN_MAX, metavar=("LO", "HI")),
+    Key("kd_bounds", "numbers", [1.0, 100.0], "bounds on Kd (default 1 100); the upper one is lowered per joint "
+        "to 0.9 times the discrete-time stability bound 2 / (Ts max (M^-1)_jj) where that is smaller", size=2, lo=0,
+        hi=GAIN_MAX, metavar=("LO", "HI")),
     Key("zeta_min", "number", None, "minimum damping ratio Kd / (2 sqrt(Kp))", lo=0, lo_open=True),
-    Key("e_max", "number", None, "maximum tracking error at every sample (rad)", lo=0, lo_open=True, unit="rad",
-        metavar="RAD"),
+    Key("e_max", "joints", None, f"maximum tracking error at every sample, one per joint or one for all: "
+        f"{_POSITION} (one for all is refused on a robot with both kinds)", lo=0, lo_open=True, metavar="E"),
     Key("max_iter", "integer", 100, "IPOPT's iteration limit (default 100)", lo=1, hi=100000),
     Key("weights", "numbers", [1.0, 0.0, 1e-2], "cost weights on e, ed and the feedback torque (default 1 0 0.01)",
         size=3, lo=0, metavar=("Q", "R", "W")),
@@ -324,7 +338,7 @@ def read_gains(path, n: int) -> dict:
             raise TaskError(f"{path}: key {prefix + required!r} is missing; expected a [gains] table with Kp "
                             f"and Kd (and optionally Ki, controller)")
     out = {}
-    gain_key = Key("K", "joints", lo=0)
+    gain_key = Key("K", "joints", lo=0, hi=GAIN_MAX)
     for name in ("Kp", "Kd", "Ki"):
         if name in table:
             out[name] = _check(gain_key, table[name], f"{path}: key {prefix + name!r}", n)
@@ -404,27 +418,54 @@ def _check(key: Key, value, where: str, n: int | None, from_flag: bool = False):
         raise TaskError(f"{where}: expected {key.expected(n)}, got {_shown(value, from_flag)}") from None
 
 
-def parse_scenario(spec: str, where: str) -> dict:
-    """``'payload=KG,mass_error=E,offset=DEG'`` (any subset) as a dict of finite numbers in range."""
+def parse_scenario(spec: str, where: str, angles: str = "deg") -> dict:
+    """``'payload=KG,mass_error=E,offset=DEG,offset_m=M'`` (any subset) as a dict of finite numbers in range.
+
+    ``offset`` is for the revolute joints, in ``angles`` (deg, or rad), at most
+    `SCENARIO_OFFSET_MAX` deg; ``offset_m`` for the prismatic joints, in m, at
+    most `SCENARIO_OFFSET_M_MAX`.  Both default to 0.
+    """
+    limit = SCENARIO_OFFSET_MAX if angles == "deg" else math.radians(SCENARIO_OFFSET_MAX)
     keys = {"payload": Key("payload", "number", lo=0, unit="kg"),
             "mass_error": Key("mass_error", "number", lo=-1, lo_open=True),
-            "offset": Key("offset", "number", lo=-SCENARIO_OFFSET_MAX, hi=SCENARIO_OFFSET_MAX, unit="deg")}
-    values = {"payload": 0.0, "mass_error": 0.0, "offset": 0.0}
+            "offset": Key("offset", "number", lo=-limit, hi=limit, unit=angles),
+            "offset_m": Key("offset_m", "number", lo=-SCENARIO_OFFSET_M_MAX, hi=SCENARIO_OFFSET_M_MAX, unit="m")}
+    names = "payload, mass_error, offset, offset_m"
+    values = {"payload": 0.0, "mass_error": 0.0, "offset": 0.0, "offset_m": 0.0}
     items = [item for item in spec.split(",") if item.strip()]
     if not items:
-        raise TaskError(f"{where}: scenario {spec!r}: expected key=value with keys payload, mass_error, offset")
+        raise TaskError(f"{where}: scenario {spec!r}: expected key=value with keys {names}")
     seen = set()
     for item in items:
         name, sep, text = item.partition("=")
         name = name.strip().replace("-", "_")
         if not sep or name not in keys:
-            raise TaskError(f"{where}: scenario {spec!r}: expected key=value with keys payload, mass_error, offset, "
+            raise TaskError(f"{where}: scenario {spec!r}: expected key=value with keys {names}, "
                             f"got {item.strip()!r}")
         if name in seen:
             raise TaskError(f"{where}: scenario {spec!r}: {name} given twice")
         seen.add(name)
         values[name] = _check(keys[name], text.strip(), f"{where}: scenario {spec!r}: {name}", None, from_flag=True)
     return values
+
+
+def scenario_offsets(values: dict, units) -> np.ndarray:
+    """A parsed scenario's initial offset per joint in SI: ``offset`` on revolute joints, ``offset_m`` on prismatic.
+
+    Parameters
+    ----------
+    values : dict
+        `parse_scenario`'s result.
+    units : rrr_sym.units.JointUnits
+        The robot's joint units (the revolute unit is the task's ``angles``).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        rad or m per joint.
+    """
+    shown = np.array([values["offset_m"] if kind == "prismatic" else values["offset"] for kind in units.types])
+    return units.to_si("position", shown)
 
 
 # ----------------------------------------------------------------------------- the whole task
@@ -562,7 +603,10 @@ def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dic
     _check_joint_limits(task, where, manifest, units)
     if task.get("gains") is not None:
         _apply_gains(task, where, n)
+    _default_gains(task, where, n)
     _check_controller_uses(task, where)
+    if task.get("e_max") is not None:
+        _check_e_max(raw["e_max"], where, units, task["robot"])
     try:
         check_output_folder(task["out"])
     except OutputFolderError as exc:
@@ -672,6 +716,25 @@ def _apply_gains(task: dict, where: "Where", n: int) -> None:
         where[name] = f"{path}: {file_key}"
 
 
+def _default_gains(task: dict, where: "Where", n: int) -> None:
+    """Kp and Kd that no layer gave: `DEFAULT_GAINS` of the task's controller."""
+    if "controller" not in task:
+        return
+    for name, value in zip(("kp", "kd"), DEFAULT_GAINS[task["controller"]]):
+        if where.is_default(name):
+            task[name] = np.full(n, value)
+
+
+def _check_e_max(raw, where: "Where", units, robot: str) -> None:
+    """One ``e_max`` for every joint is refused on a robot with both revolute and prismatic joints (deg and m)."""
+    value, _, from_flag = raw
+    single = np.ndim(value) == 0 or len(value) == 1
+    if single and len(set(units.types)) > 1 and units.n > 1:
+        labels = ", ".join(f"joint {j + 1} in {units.label('position', j)}" for j in range(units.n))
+        raise TaskError(f"{where['e_max']}: {robot} has revolute and prismatic joints, so one e_max cannot be in "
+                        f"both units; give one per joint ({labels}), got {_shown(value, from_flag)}")
+
+
 def _check_controller_uses(task: dict, where: "Where") -> None:
     """A gain the controller has no use for is refused: a nonzero ``ki`` needs an integral term."""
     if "controller" not in task or task.get("ki") is None:
@@ -724,7 +787,14 @@ def _check_relations(task: dict, where: dict, n: int, units) -> None:
         raise TaskError(f"{where['weights']}: expected at least one weight > 0 (all zero makes every gain optimal), "
                         f"got {task['weights'].tolist()}")
     if "scenarios" in task:
-        task["scenarios"] = [(spec, parse_scenario(spec, where["scenarios"])) for spec in task["scenarios"]]
+        task["scenarios"] = [(spec, parse_scenario(spec, where["scenarios"], task["angles"]))
+                             for spec in task["scenarios"]]
+        for spec, values in task["scenarios"]:
+            for name, kind in (("offset", "revolute"), ("offset_m", "prismatic")):
+                if values[name] and kind not in units.types:
+                    other = "offset_m (m)" if name == "offset" else "offset (deg, or rad with --rad)"
+                    raise TaskError(f"{where['scenarios']}: scenario {spec!r}: {name}: {task['robot']} has no "
+                                    f"{kind} joint to offset; use {other}")
     if task.get("zeta_min") is not None and task.get("parametrization") == "natural" and task["zeta_min"] >= 5.0:
         raise TaskError(f"{where['zeta_min']}: expected a damping ratio < 5 with parametrization natural "
                         f"(its upper bound), got {task['zeta_min']:g}")

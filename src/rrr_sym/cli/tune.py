@@ -8,7 +8,6 @@ output folder (and a folder this run created is removed again).
 from __future__ import annotations
 
 import argparse
-import math
 import pathlib
 
 import numpy as np
@@ -21,10 +20,12 @@ from . import task as tasks
 COST = ("J = Ts sum_k [e^T Q e + ed^T R ed + (tau - tau_ff)^T W (tau - tau_ff)], e = q_d - q, ed = qd_d - qd, "
         "tau_ff the controller's torque with zero gains; mean (or worst) over the scenarios; subject to "
         "|tau_i| <= tau_max_i at every sample (aggregated per joint), bounds on Kp, Kd, optional Kd >= 2 zeta_min "
-        "sqrt(Kp) and |e_i| <= e_max.")
+        "sqrt(Kp), |e_i| <= e_max_i, and Kd and Kp inside 0.9 of their discrete-time stability bounds "
+        "(Kd Ts (M^-1)_jj < 2, Kp Ts < 2 Kd).")
 
-FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "controller", "duration", "scenarios", "objective",
-         "kp_bounds", "kd_bounds", "zeta_min", "e_max", "weights", "parametrization", "max_iter", "out")
+FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "controller", "kp", "kd", "ki", "gains", "duration",
+         "scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min", "e_max", "weights", "parametrization",
+         "max_iter", "out")
 
 #: More scenarios than this is refused: the NLP holds one copy of the closed loop per scenario.
 MAX_SCENARIOS = 50
@@ -58,14 +59,20 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def scenarios_of(task: dict):
-    """The checked ``scenarios`` of a task as `rrr_sym.tune.Scenario` objects (offsets in rad, every joint)."""
+def scenarios_of(task: dict, units):
+    """The checked ``scenarios`` of a task as `rrr_sym.tune.Scenario` objects.
+
+    The offsets per joint in SI (`rrr_sym.cli.task.scenario_offsets`): ``offset`` on the revolute joints in
+    the task's ``angles``, ``offset_m`` on the prismatic joints in m; ``units`` is the robot's `JointUnits`.
+    """
     from rrr_sym.tune import Scenario
 
-    n = task["n"]
-    return [Scenario(spec, payload=v["payload"], mass_error=v["mass_error"],
-                     offset=(math.radians(v["offset"]),) * n if v["offset"] else ())
-            for spec, v in task["scenarios"]]
+    out = []
+    for spec, v in task["scenarios"]:
+        offset = tasks.scenario_offsets(v, units)
+        out.append(Scenario(spec, payload=v["payload"], mass_error=v["mass_error"],
+                            offset=tuple(offset) if offset.any() else ()))
+    return out
 
 
 def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
@@ -112,6 +119,11 @@ def figures(result, out: pathlib.Path, units="deg"):
     return plots.tune_figures(result, out, units=units)
 
 
+#: The units of Kp, Kd, Ki by controller: computed torque's outer loop is on accelerations; PD + gravity and
+#: PID feed back torques (N m per rad on revolute joints, N per m on prismatic ones).
+GAIN_UNITS = {"ctc": ("1/s^2", "1/s", "1/s^3"), "pdg": ("N m/rad or N/m", "N m s/rad or N s/m", ""),
+              "pid": ("N m/rad or N/m", "N m s/rad or N s/m", "N m/(rad s) or N/(m s)")}
+
 #: Per gain of `rrr_sym.tune.GainOnBound`, the flag that sets its bounds.
 BOUND_FLAGS = {"Kp": "--kp-bounds", "Kd": "--kd-bounds", "omega": "--kp-bounds", "zeta": "--zeta-min"}
 
@@ -120,6 +132,11 @@ def bound_message(hit, task) -> str:
     """What a gain on its bound means and which flag (task key) moves the bound, in one sentence."""
     where = "beyond" if hit.side == "upper" else "below"
     name = {"Kp": "Kp", "Kd": "Kd", "omega": "omega = sqrt(Kp)", "zeta": "the damping ratio Kd / (2 sqrt(Kp))"}
+    if getattr(hit, "reason", "bounds") == "stability":
+        rule = "Kd Ts (M^-1)_jj <= 0.9 x 2" if hit.gain == "Kd" else "Kp Ts <= 0.9 x 2 Kd"
+        return (f"{name[hit.gain]} of joint {hit.joint} ended on its discrete-time stability cap {hit.bound:.4g} "
+                f"({rule}): widening the bounds does not move it; a higher control rate (task key control_rate) "
+                f"does")
     head = f"{name[hit.gain]} of joint {hit.joint} ended on its {hit.side} bound {hit.bound:g}"
     if hit.gain in ("Kp", "Kd", "omega"):
         flag = BOUND_FLAGS[hit.gain]
@@ -157,29 +174,37 @@ def report(task, result) -> list:
         return f"{a:.4g} -> {b:.4g}"
 
     rows = [["J split into its terms", "error Q e^2", "rate R ed^2", "torque W (tau-tau_ff)^2", "total",
-             "torque floor"]]
+             "torque at perfect tracking"]]
     for sc, b, a, floor in zip(result.scenarios, result.initial_scenario_terms, result.scenario_terms,
-                               result.scenario_torque_floors):
+                               result.scenario_torque_at_perfect_tracking):
         rows.append([sc.name, arrow(b.error, a.error), arrow(b.rate, a.rate), arrow(b.torque, a.torque),
                      arrow(b.total, a.total), f"{floor:.4g}"])
     if S > 1:
         b, a = result.initial_terms, result.terms
         rows.append([objective, arrow(b.error, a.error), arrow(b.rate, a.rate), arrow(b.torque, a.torque),
-                     arrow(b.total, a.total), f"{result.torque_floor:.4g}"])
+                     arrow(b.total, a.total), f"{result.torque_at_perfect_tracking:.4g}"])
     lines += _table(rows)
     b, a = result.initial_terms, result.terms
     said = f"the error term fell {_ratio(b.error, a.error)} ({arrow(b.error, a.error)})" \
         if a.error < b.error else f"the error term went {arrow(b.error, a.error)}"
-    if result.torque_floor > 0:
-        share = result.torque_floor / result.cost * 100 if result.cost > 0 else 0.0
-        lines.append(f"torque floor = the torque term perfect tracking would still cost: the feedback must supply the "
-                     f"torque the controller's model lacks (payload, mass error), whatever the gains. Here "
-                     f"{result.torque_floor:.4g}, {share:.0f} % of the tuned J; {said}.")
+    what = {"ctc": "the torque the controller's model lacks (payload, mass error)",
+            "pdg": "the arm's inertial and Coriolis torque along the move, and what the model's gravity lacks",
+            "pid": "the arm's whole inverse dynamics along the move (PID has no model)"}[task["controller"]]
+    T = result.torque_at_perfect_tracking
+    if T > 0:
+        share = T / result.cost * 100 if result.cost > 0 else 0.0
+        lines.append(f"torque at perfect tracking = the torque term if the arm followed the reference exactly: the "
+                     f"feedback would supply {what}. Here {T:.4g} ({share:.0f} % of the tuned J), a reference "
+                     f"point, not a lower bound: tracking a little worse can cost less torque; {said}.")
         if share > 50:
-            lines.append("  most of J is out of the gains' reach: to weigh tracking more, lower W (the third value "
+            lines.append("  most of J is this torque: to weigh tracking more, lower W (the third value "
                          "of --weights Q R W, task key weights)")
     else:
-        lines.append(f"torque floor 0: the plant is the controller's model in every scenario; {said}.")
+        lines.append(f"torque at perfect tracking 0: the plant is the controller's model in every scenario; {said}.")
+    lines += [f"{c.message} (the search started there)" for c in result.clipped]
+    lines += [f"Kd of joint {j} capped at {cap:.4g} by the discrete-time stability bound at "
+              f"{result.control_rate:.4g} Hz (0.9 x 2 / (Ts max (M^-1)_jj))"
+              for j, cap in result.stability_capped(task["kd_bounds"])]
     if result.on_bounds:
         lines.append("gains on a bound:")
         lines += [f"  {bound_message(hit, task)}" for hit in result.on_bounds]
@@ -201,8 +226,10 @@ def report(task, result) -> list:
 
 def summary(task, result) -> dict:
     def per_scenario(runs, costs, terms):
-        return [{"scenario": s.name, "cost": c, "terms": t.to_dict(), "torque_floor": floor, **r.metrics()}
-                for s, r, c, t, floor in zip(result.scenarios, runs, costs, terms, result.scenario_torque_floors)]
+        return [{"scenario": s.name, "cost": c, "terms": t.to_dict(), "torque_at_perfect_tracking": floor,
+                 **r.metrics()}
+                for s, r, c, t, floor in zip(result.scenarios, runs, costs, terms,
+                                             result.scenario_torque_at_perfect_tracking)]
 
     shown = {k: v for k, v in sorted(task.items()) if k != "n"}
     shown["scenarios"] = [spec for spec, _ in task["scenarios"]]
@@ -221,7 +248,12 @@ def summary(task, result) -> dict:
         "optimal": {"Kp": result.gains.Kp.tolist(), "Kd": result.gains.Kd.tolist(), "Ki": result.gains.Ki.tolist(),
                     "cost": result.cost, "terms": result.terms.to_dict(),
                     "scenarios": per_scenario(result.after, result.scenario_costs, result.scenario_terms)},
-        "torque_floor": result.torque_floor,
+        "torque_at_perfect_tracking": result.torque_at_perfect_tracking,
+        "initial_clipped": [c.to_dict() for c in result.clipped],
+        "kd_stability_caps": [{"joint": j, "Kd_max": cap, "control_rate": result.control_rate,
+                               "message": f"Kd of joint {j} capped at {cap:.4g} by the discrete-time stability "
+                                          f"bound at {result.control_rate:.4g} Hz"}
+                              for j, cap in result.stability_capped(task["kd_bounds"])],
         "on_bounds": [dict(hit.to_dict(), message=bound_message(hit, task)) for hit in result.on_bounds],
         "comparison": result.comparison(task.get("units", "deg")),
         "cost_history": result.cost_history,
@@ -229,8 +261,10 @@ def summary(task, result) -> dict:
             "cost": "J = error + rate + torque (terms); mean or worst over the scenarios, from re-simulation with "
                     "saturation on; metrics per scenario in SI (rad or m, N m or N)",
             "cost_history": "IPOPT's objective per iteration: the same J, in the NLP's loop without saturation",
-            "torque_floor": "the torque term perfect tracking would cost (plant torque the controller's model "
-                            "lacks); the gains cannot remove it",
+            "torque_at_perfect_tracking": "the torque term if the arm followed the reference exactly (ctc: the "
+                                          "torque the model lacks; pdg: inertial and Coriolis torque too; pid: "
+                                          "the whole inverse dynamics); a reference point, not a lower bound",
+            "initial": "the start of the search: the initial gains clipped into the bounds (initial_clipped)",
             "comparison": "rms_error, max_error, peak_tau per joint in the units listed (before: initial gains, "
                           "after: tuned)",
         },
@@ -239,18 +273,41 @@ def summary(task, result) -> dict:
 
 
 def run(task: dict, verbose: bool, where=None):
-    from rrr_sym.tune import Weights, tune_gains
+    from rrr_sym.tune import UnstableInitialGains, Weights, tune_gains
 
     model, _, _, trajectory, initial = sim_cli.setup(task, where)
+    units = sim_cli.input_units(task, model)
     Q, R, W = task["weights"]
-    result = tune_gains(
-        model, trajectory, max_iter=task["max_iter"], verbose=verbose, controller=task["controller"],
-        duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"], scenarios=scenarios_of(task),
-        weights=Weights.for_joints(model.n, Q, R, W), objective=task["objective"],
-        kp_bounds=tuple(task["kp_bounds"]), kd_bounds=tuple(task["kd_bounds"]), zeta_min=task["zeta_min"],
-        e_max=task["e_max"], parametrization=task["parametrization"], initial=initial, Ki=initial.Ki,
-    )
+    e_max = None if task["e_max"] is None else units.to_si("position", task["e_max"])
+    try:
+        result = tune_gains(
+            model, trajectory, max_iter=task["max_iter"], verbose=verbose, controller=task["controller"],
+            duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"],
+            scenarios=scenarios_of(task, units), weights=Weights.for_joints(model.n, Q, R, W),
+            objective=task["objective"], kp_bounds=tuple(task["kp_bounds"]), kd_bounds=tuple(task["kd_bounds"]),
+            zeta_min=task["zeta_min"], e_max=e_max, parametrization=task["parametrization"], initial=initial,
+            Ki=initial.Ki,
+        )
+    except UnstableInitialGains as exc:
+        raise tasks.TaskError(unstable_message(exc, task, where)) from None
     return model, result
+
+
+def unstable_message(exc, task, where=None) -> str:
+    """The refusal of unstable initial gains, naming where they came from and what to give instead."""
+    finding = exc.findings[0]
+    name = finding.gain.lower()
+    source = where[name] if where is not None else tasks.flag_of(name)
+    gains = exc.gains
+    largest = (f"{finding.gain} below {finding.largest:.4g} for joint {finding.joint + 1}"
+               if np.isfinite(finding.largest) else "smaller gains or a higher control rate")
+    return (f"{source}: the initial gains Kp {_values(gains.Kp)}, Kd {_values(gains.Kd)} of {task['controller']} "
+            f"make the sampled loop unstable, so the tuning would start from a chattering loop: "
+            f"{finding.message}; give --kp/--kd (task keys kp, kd) with {largest}")
+
+
+def _values(values) -> str:
+    return "[" + ", ".join(f"{v:.4g}" for v in values) + "]"
 
 
 def write_outputs(task: dict, result, stop: tasks.Stop) -> tuple[pathlib.Path, list[str]]:
@@ -279,8 +336,9 @@ def main(argv=None) -> int:
                   f"{result.wall_time:.1f} s (compiling {result.compile_time:.1f} s)")
             print("\n".join(report(task, result)))
             gains = result.gains
-            print("tuned Kp:", np.round(gains.Kp, 3).tolist(), " Kd:", np.round(gains.Kd, 3).tolist(),
-                  *(("  Ki (held):", np.round(gains.Ki, 3).tolist()) if gains.Ki.any() else ()))
+            kp, kd, ki = GAIN_UNITS[task["controller"]]
+            print(f"tuned Kp [{kp}]:", np.round(gains.Kp, 3).tolist(), f" Kd [{kd}]:", np.round(gains.Kd, 3).tolist(),
+                  *((f"  Ki (held) [{ki}]:", np.round(gains.Ki, 3).tolist()) if gains.Ki.any() else ()))
             print(f"wrote {', '.join(written)} to {out}/")
 
     return tasks.run_command(command)
