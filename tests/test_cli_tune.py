@@ -37,9 +37,9 @@ def test_default_run_writes_gains_summary_and_figures(tmp_path, capsys):
         assert part["Ki"] == [0.0, 0.0, 0.0]
     assert summary["cost_history"][0] == pytest.approx(summary["initial"]["cost"], rel=1e-9)
     assert summary["cost_history"][-1] == pytest.approx(summary["optimal"]["cost"], rel=1e-6)
-    floors = [s["torque_floor"] for s in summary["optimal"]["scenarios"]]
+    floors = [s["torque_at_perfect_tracking"] for s in summary["optimal"]["scenarios"]]
     assert floors[0] == 0.0 and 0 < floors[1] < floors[2]        # payloads 0, 0.25, 0.5 kg
-    assert summary["torque_floor"] == pytest.approx(sum(floors) / 3, rel=1e-12)
+    assert summary["torque_at_perfect_tracking"] == pytest.approx(sum(floors) / 3, rel=1e-12)
     # Kp = 2500, the upper bound, on joints 1 and 3: named, with what to do
     hits = {(h["gain"], h["joint"], h["side"]): h for h in summary["on_bounds"]}
     assert {("Kp", 1, "upper"), ("Kp", 3, "upper")} <= set(hits)
@@ -57,7 +57,7 @@ def test_default_run_writes_gains_summary_and_figures(tmp_path, capsys):
         line = next(x for x in printed.splitlines() if x.strip().startswith("max |error|")
                     and f"{row['max_error']['before'][2]:.4g} -> {row['max_error']['after'][2]:.4g} deg" in x)
         assert line.rstrip().endswith("deg")
-    for text in ("objective J (mean over 3 scenarios; IPOPT's objective): ", "error Q e^2", "torque floor",
+    for text in ("objective J (mean over 3 scenarios; IPOPT's objective): ", "error Q e^2", "torque at perfect tracking",
                  "peak |tau|", " N m"):
         assert text in printed, text
     assert all(10 <= k <= 2500 for k in summary["optimal"]["Kp"])      # clipped into the bounds, exactly
@@ -127,3 +127,75 @@ def test_bound_messages_name_the_flag(hit, task, message):
     from rrr_sym.tune import GainOnBound
 
     assert message in bound_message(GainOnBound(*hit), task)
+
+
+# -- issue 9, the tune review: units by joint type, stable defaults, schema caps ---------------------------
+
+def _resolve(flags):
+    full = {name: None for name in tasks.KEYS}
+    full.update(flags)
+    return tasks.resolve(tasks.TUNE, None, {k: v for k, v in full.items() if k in tasks.TUNE}, "tune")
+
+
+def test_scenario_offsets_are_degrees_on_revolute_and_metres_on_prismatic_joints():
+    from rrr_sym.cli.tune import scenarios_of
+    from rrr_sym.units import JointUnits
+
+    task, _ = _resolve({"robot": "scara", "scenarios": ["offset=5,offset_m=0.01"]})
+    units = JointUnits(("revolute", "revolute", "prismatic", "revolute"))
+    (scenario,) = scenarios_of(task, units)
+    assert scenario.offset == pytest.approx((math.radians(5), math.radians(5), 0.01, math.radians(5)), rel=1e-15)
+    task, _ = _resolve({"robot": "scara", "scenarios": ["offset=0.1"], "angles": "rad"})
+    assert scenarios_of(task, JointUnits(units.types, "rad"))[0].offset == pytest.approx((0.1, 0.1, 0.0, 0.1))
+
+
+@pytest.mark.parametrize("flags, message", [
+    ({"robot": "rrr", "scenarios": ["offset_m=0.01"]}, "rrr has no prismatic joint to offset; use offset"),
+    ({"robot": "scara", "e_max": ["1"]}, "--e-max: scara has revolute and prismatic joints, so one e_max cannot "
+                                         "be in both units; give one per joint (joint 1 in deg, joint 2 in deg, "
+                                         "joint 3 in m, joint 4 in deg), got '1'"),
+    ({"kp": ["1e308"]}, "--kp: expected 3 numbers in [0, 1e+09] (or one for all), got '1e308'"),
+    ({"kd_bounds": ["1", "1e12"]}, "--kd-bounds: expected 2 numbers in [0, 1e+09], got '1 1e12'"),
+    ({"scenarios": ["offset=200"]}, "offset: expected a number in [-180, 180] (deg), got '200'"),
+])
+def test_refused_task_values(flags, message):
+    with pytest.raises(tasks.TaskError) as info:
+        _resolve(flags)
+    assert message in str(info.value)
+
+
+def test_e_max_per_joint_in_the_input_units():
+    task, _ = _resolve({"robot": "scara", "e_max": ["2", "2", "0.005", "3"]})
+    assert task["e_max"].tolist() == [2, 2, 0.005, 3]
+    task, _ = _resolve({"robot": "rrr", "e_max": ["2"]})          # all revolute: one for all is fine
+    assert task["e_max"].tolist() == [2, 2, 2]
+
+
+@pytest.mark.parametrize("controller, kp, kd", [("ctc", 400, 40), ("pdg", 100, 8), ("pid", 100, 8)])
+def test_default_gains_by_controller_and_flags_win(controller, kp, kd):
+    from rrr_sym.tune import INITIAL_GAINS
+
+    for defaults in (tasks.SIMULATE, tasks.TUNE):
+        task, _ = tasks.resolve(defaults, None, {"controller": controller}, "x")
+        assert task["kp"].tolist() == [kp] * 3 and task["kd"].tolist() == [kd] * 3
+    task, _ = tasks.resolve(tasks.SIMULATE, None, {"controller": controller, "kd": ["5"]}, "x")
+    assert task["kd"].tolist() == [5] * 3 and task["kp"].tolist() == [kp] * 3
+    assert INITIAL_GAINS == tasks.DEFAULT_GAINS        # the library's and the command line's defaults agree
+
+
+def test_unstable_initial_gains_exit_2_naming_the_flag(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["--controller", "pdg", "--kp", "400", "--kd", "40", "--duration", "0.5", "--scenarios",
+                 "payload=0", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --kd: the initial gains Kp [400, 400, 400], Kd [40, 40, 40] of pdg make the "
+                          "sampled loop unstable") and "give --kp/--kd" in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_stability_cap_messages_do_not_say_widen():
+    from rrr_sym.cli.tune import bound_message
+    from rrr_sym.tune import GainOnBound
+
+    text = bound_message(GainOnBound("Kd", 3, "upper", 7.8, 7.8, "stability"), {})
+    assert "discrete-time stability cap 7.8" in text and "widen --kd-bounds" not in text and "control_rate" in text

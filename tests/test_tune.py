@@ -33,7 +33,7 @@ import rrr_sym
 from rrr_sym.control import Gains
 from rrr_sym.trajectory import Quintic
 from rrr_sym.tune import (DEFAULT_SCENARIOS, GainOnBound, GainProblem, OptimizationFailed, Scenario, Weights,
-                          gains_on_bounds, scenario_cost, torque_floor, tune_gains)
+                          gains_on_bounds, scenario_cost, torque_at_perfect_tracking, tune_gains)
 
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -198,7 +198,7 @@ def test_pendulum_gains_match_the_lqr_optimum(pendulum):
     assert result.cost == pytest.approx(lqr, rel=1e-3)
     assert result.cost < result.initial_cost
     assert result.on_bounds == ()                       # the optimum lies well inside the bounds
-    assert result.torque_floor == 0.0
+    assert result.torque_at_perfect_tracking == 0.0
 
 
 def test_ipopt_log_prints_the_summary_objective(pendulum, capfd):
@@ -349,10 +349,10 @@ def test_split_terms_sum_to_the_cost(mean_optimal):
         assert agg.torque == pytest.approx(np.mean([t.torque for t in terms]), rel=1e-12)
     # the default tune: the error term falls many times over while the torque term sits near its floor
     assert result.terms.error < result.initial_terms.error / 10
-    assert result.scenario_torque_floors[0] == 0.0                       # no payload: the plant is the model
-    for t, floor in zip(result.scenario_terms[1:], result.scenario_torque_floors[1:]):
+    assert result.scenario_torque_at_perfect_tracking[0] == 0.0                       # no payload: the plant is the model
+    for t, floor in zip(result.scenario_terms[1:], result.scenario_torque_at_perfect_tracking[1:]):
         assert floor > 0 and abs(t.torque / floor - 1) < 0.05
-    assert result.torque_floor == pytest.approx(np.mean(result.scenario_torque_floors), rel=1e-12)
+    assert result.torque_at_perfect_tracking == pytest.approx(np.mean(result.scenario_torque_at_perfect_tracking), rel=1e-12)
 
 
 def test_gains_on_their_bounds_in_the_default_tune(mean_optimal):
@@ -396,7 +396,7 @@ def test_torque_floor_of_a_scara_payload_is_its_weight(controller, holding):
     t = np.arange(101) * 1e-3
     m = 0.5
     plant = Scenario("m", payload=m).plant(scara)
-    floor = torque_floor(scara, plant, Quintic(q, q, 1.0), controller, t, weights)
+    floor = torque_at_perfect_tracking(scara, plant, Quintic(q, q, 1.0), controller, t, weights)
     assert floor == pytest.approx(1e-3 * 101 * 1e-2 * ((m + holding) * 9.81) ** 2, rel=1e-9)
 
 
@@ -409,9 +409,9 @@ def test_torque_floor_of_an_rrr_payload_is_the_jacobian_transpose_of_its_weight(
     tau = rrr.jacobian(q)[:3].T @ np.array([0.0, 0.0, m * 9.81])
     assert abs(tau[0]) < 1e-12 and np.abs(tau[1:]).min() > 0.1   # the base turns about the vertical
     for controller in ("ctc", "pdg"):
-        floor = torque_floor(rrr, Scenario("m", payload=m).plant(rrr), Quintic(q, q, 1.0), controller, t, weights)
+        floor = torque_at_perfect_tracking(rrr, Scenario("m", payload=m).plant(rrr), Quintic(q, q, 1.0), controller, t, weights)
         assert floor == pytest.approx(2e-3 * 51 * np.sum(weights.W * tau**2), rel=1e-9)
-    assert torque_floor(rrr, rrr, Quintic(q, q + 0.5, 1.0), "ctc", t, weights) == 0.0
+    assert torque_at_perfect_tracking(rrr, rrr, Quintic(q, q + 0.5, 1.0), "ctc", t, weights) == 0.0
 
 
 def test_worst_case_objective(rrr, move, mean_optimal):
@@ -421,7 +421,7 @@ def test_worst_case_objective(rrr, move, mean_optimal):
     assert worst.cost_history[0] == pytest.approx(worst.initial_cost, rel=1e-9)     # the summary's objective
     assert worst.cost_history[-1] == pytest.approx(worst.cost, rel=1e-6)
     k = int(np.argmax(worst.scenario_costs))
-    assert worst.terms == worst.scenario_terms[k] and worst.torque_floor == worst.scenario_torque_floors[k]
+    assert worst.terms == worst.scenario_terms[k] and worst.torque_at_perfect_tracking == worst.scenario_torque_at_perfect_tracking[k]
     assert worst.initial_cost == pytest.approx(max(mean_optimal.initial_scenario_costs), rel=1e-12)
     assert worst.cost < worst.initial_cost
     assert worst.cost <= max(mean_optimal.scenario_costs) * (1 + 1e-6)
@@ -568,3 +568,66 @@ def test_ctrl_c_during_ipopt_raises_keyboard_interrupt_not_optimization_failed(r
     with pytest.raises(KeyboardInterrupt, match="interrupted after 7 IPOPT iterations"):
         tune_gains(rrr, move, duration=0.05, scenarios=(Scenario("nominal"),), verbose=False)
     assert signal.getsignal(signal.SIGINT) is before
+
+
+# -- issue 9, the tune review -----------------------------------------------------------------------------
+
+def test_stability_caps_against_the_inverse_mass_matrix(rrr, move):
+    """0.9 * 2 / (Ts max_t (M^-1)_jj), M^-1 by numpy's inverse over the samples and both plants."""
+    from rrr_sym.tune import stability_caps
+
+    t = np.linspace(0.0, 3.0, 301)
+    plants = [rrr, Scenario("p", payload=0.5).plant(rrr)]
+    caps = stability_caps(rrr, move, "pdg", 500.0, t, plants)
+    q = move.evaluate(t)[0]
+    worst = np.max([np.diagonal(np.linalg.inv(p.mass_matrix(q)), axis1=1, axis2=2).max(axis=0) for p in plants],
+                   axis=0)
+    assert caps == pytest.approx(0.9 * 2 * 500.0 / worst, rel=1e-12)
+    # computed torque with an exact model: g = 1, the double integrator's bound 2 / Ts
+    assert stability_caps(rrr, move, "ctc", 1000.0, t) == pytest.approx([1800.0] * 3, rel=1e-9)
+    # the bound is the decoupled loop's: a brute-force run of z'' = -Kd Ts g z' (ZOH) grows just above it
+    g, Ts = worst[2], 1 / 500.0
+    for factor, grows in ((0.99, False), (1.01, True)):
+        Kd = factor * 2 / (Ts * g)
+        x, v = 0.0, 1.0
+        for _ in range(2000):
+            u = -Kd * v - 1e-9 * x
+            x, v = x + Ts * v + Ts**2 / 2 * g * u, v + Ts * g * u
+        assert (abs(v) > 1.0) == grows
+
+
+def test_initial_gains_outside_the_bounds_are_clipped_and_unstable_ones_refused(rrr, move):
+    from rrr_sym.control import Gains
+    from rrr_sym.tune import GainProblem, UnstableInitialGains
+
+    prob = GainProblem(rrr, move, controller="ctc", duration=0.05, scenarios=(Scenario("a"),),
+                       kp_bounds=(10.0, 300.0))
+    assert prob.initial.Kp.tolist() == [300.0] * 3 and prob.initial.Kd.tolist() == [40.0] * 3
+    assert [c.message for c in prob.clipped] == [f"initial Kp 400 of joint {j} clipped to the bound 300"
+                                                 for j in (1, 2, 3)]
+    with pytest.raises(UnstableInitialGains, match=r"initial: the initial gains Kp \[400, 400, 400\], Kd \[40, 40, "
+                                                   r"40\] make the sampled loop unstable: joint 3: Kd = 40"):
+        GainProblem(rrr, move, controller="pdg", duration=0.05, scenarios=(Scenario("a"),),
+                    initial=Gains.for_joints(3, 400.0, 40.0))
+    prob = GainProblem(rrr, move, controller="pdg", duration=0.05, scenarios=(Scenario("a"),))
+    assert prob.initial.Kp.tolist() == [100.0] * 3 and prob.initial.Kd.tolist() == [8.0] * 3  # the pdg default
+    assert prob.kd_caps[2] < 10 and prob.kd_caps[0] == 100.0     # joint 3 capped by stability, 1 by kd_bounds
+
+
+def test_natural_parametrization_reports_a_gain_once():
+    from rrr_sym.tune import gains_on_bounds
+
+    hits = gains_on_bounds([2500.0, 100.0], [50.0, 10.0], (10.0, 2500.0), (1.0, 100.0), "natural")
+    assert [(h.gain, h.joint, h.side) for h in hits] == [("omega", 1, "upper")]
+    hits = gains_on_bounds([100.0], [7.8], (10.0, 2500.0), (1.0, 100.0), kd_caps=[7.8])
+    assert [(h.gain, h.side, h.reason, h.bound) for h in hits] == [("Kd", "upper", "stability", 7.8)]
+    hits = gains_on_bounds([1800.0], [1.0], (10.0, 2500.0), (1.0, 100.0), Ts=1e-3)   # Kp Ts = 0.9 * 2 Kd
+    assert ("Kp", "upper", "stability") in [(h.gain, h.side, h.reason) for h in hits]
+
+
+def test_optimization_failed_shows_the_gains_of_the_last_iterate():
+    from rrr_sym.tune import OptimizationFailed
+
+    exc = OptimizationFailed("Maximum_Iterations_Exceeded", 1, [0.626, 1.003], gains=([250.4, 300.0], [12.0, 8.0]))
+    assert str(exc).endswith("gains of the last iterate: Kp [250.4, 300.0], Kd [12.0, 8.0]")
+    assert "0.626" not in str(exc)

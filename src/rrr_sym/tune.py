@@ -751,10 +751,13 @@ class GainProblem:
         self.clipped = tuple(sorted(clipped, key=lambda c: (c.gain, c.joint)))
         self.asked = asked
         self.initial = Gains(Kp, Kd, asked.Ki)
-        self.initial_findings = unstable_initial_gains(model, trajectory, controller,
-                                                       Gains(Kp, Kd, self.Ki), 1.0 / self.Ts, self.duration, plants)
-        if self.initial_findings:
-            raise UnstableInitialGains(self.initial, self.initial_findings)
+        # the gains asked for (inside the bounds) first, so that a refusal names them; then the start itself
+        in_bounds = Gains(np.clip(asked.Kp, *self.kp_bounds), np.clip(asked.Kd, *self.kd_bounds), self.Ki)
+        for gains in (in_bounds, Gains(Kp, Kd, self.Ki)):
+            self.initial_findings = unstable_initial_gains(model, trajectory, controller, gains, 1.0 / self.Ts,
+                                                           self.duration, plants)
+            if self.initial_findings:
+                raise UnstableInitialGains(gains, self.initial_findings)
         # the NLP's loop: no saturation (the torque limits are its constraints) and no noise input
         self.loop = ClosedLoop(model, model, trajectory, controller, duration, control_rate, dt, limits=False,
                                fold="controller", noise=False)
