@@ -468,8 +468,9 @@ def test_torque_limit_below_gravity_fails(tmp_path_factory, move):
     (dict(zeta_min=float("nan")), r"zeta_min: expected a finite number, got nan"),
     (dict(zeta_min="0.5"), r"zeta_min: expected a number, got '0.5'"),
     (dict(zeta_min=5.0, parametrization="natural"), r"zeta_min: expected a value < 5, got 5"),
-    (dict(e_max=0.0), r"e_max: expected a value > 0 rad, got 0"),
-    (dict(e_max=float("inf")), r"e_max: expected a finite number, got inf"),
+    (dict(e_max=0.0), r"e_max\[0\]: expected a value > 0, got 0"),
+    (dict(e_max=float("inf")), r"e_max: expected finite values, got inf at index 0"),
+    (dict(e_max=[0.1, 0.2]), r"e_max: expected 3 numbers \(or one for all\), got 2 values"),
     (dict(scenarios=()), r"scenarios: expected at least one Scenario, got none"),
     (dict(scenarios=("payload=0.5",)), r"scenarios\[0\]: expected a Scenario, got 'payload=0.5'"),
     (dict(scenarios=(Scenario("two", offset=(0.1, 0.2)),)), r"Scenario 'two': offset: expected 1 or 3 values"),
@@ -605,8 +606,8 @@ def test_initial_gains_outside_the_bounds_are_clipped_and_unstable_ones_refused(
     assert prob.initial.Kp.tolist() == [300.0] * 3 and prob.initial.Kd.tolist() == [40.0] * 3
     assert [c.message for c in prob.clipped] == [f"initial Kp 400 of joint {j} clipped to the bound 300"
                                                  for j in (1, 2, 3)]
-    with pytest.raises(UnstableInitialGains, match=r"initial: the initial gains Kp \[400, 400, 400\], Kd \[40, 40, "
-                                                   r"40\] make the sampled loop unstable: joint 3: Kd = 40"):
+    with pytest.raises(UnstableInitialGains, match=r"initial: the initial gains Kp \[400.0, 400.0, 400.0\], Kd "
+                                                   r"\[40.0, 40.0, 40.0\] make the sampled loop unstable: joint 3: Kd = 40"):
         GainProblem(rrr, move, controller="pdg", duration=0.05, scenarios=(Scenario("a"),),
                     initial=Gains.for_joints(3, 400.0, 40.0))
     prob = GainProblem(rrr, move, controller="pdg", duration=0.05, scenarios=(Scenario("a"),))
