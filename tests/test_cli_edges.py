@@ -57,8 +57,8 @@ def run_bad(main, args, tmp_path, capsys, message):
 
 # -- bad flags ---------------------------------------------------------------------------------------------
 SIMULATE_FLAGS = [
-    (["--kp", "abc"], "--kp: expected 3 numbers >= 0 (or one for all), got 'abc'"),
-    (["--kp", "1e400"], "--kp: expected 3 numbers >= 0 (or one for all), got '1e400'"),
+    (["--kp", "abc"], "--kp: expected 3 numbers in [0, 1e+09] (or one for all), got 'abc'"),
+    (["--kp", "1e400"], "--kp: expected 3 numbers in [0, 1e+09] (or one for all), got '1e400'"),
     (["--noise", "nan", "0"], "--noise: expected 2 numbers >= 0, got 'nan 0'"),
     (["--noise", "0", "-1"], "--noise: expected 2 numbers >= 0, got '0 -1'"),
     (["--qf", "1e300", "0", "0"], "--qf: expected 3 numbers with |q| <= 57295.8 deg"),
@@ -131,9 +131,9 @@ def test_tune_bad_flags(tmp_path, capsys, no_work, args, message):
 
 # -- bad task-file keys ------------------------------------------------------------------------------------
 SIMULATE_KEYS = [
-    ('kp = "abc"', "key 'kp': expected 3 numbers >= 0 (or one for all), got 'abc'"),
-    ("kp = {a = 1}", "key 'kp': expected 3 numbers >= 0 (or one for all), got {'a': 1}"),
-    ("kp = [1, true, 2]", "key 'kp': expected 3 numbers >= 0 (or one for all), got [1, True, 2]"),
+    ('kp = "abc"', "key 'kp': expected 3 numbers in [0, 1e+09] (or one for all), got 'abc'"),
+    ("kp = {a = 1}", "key 'kp': expected 3 numbers in [0, 1e+09] (or one for all), got {'a': 1}"),
+    ("kp = [1, true, 2]", "key 'kp': expected 3 numbers in [0, 1e+09] (or one for all), got [1, True, 2]"),
     ('format = "xyz"', "key 'format': expected one of png, pdf, svg, got 'xyz'"),
     ("noise = [nan, 0]", "key 'noise': expected 2 numbers >= 0, got [nan, 0]"),
     ("seed = 1.5", "key 'seed': expected an integer >= 0, got 1.5"),
@@ -226,9 +226,9 @@ GAINS = [
     ("[gains]\nKp = 1.0\nKd = 1.0\nKdd = 3.0\n", "unknown key 'gains.Kdd' (allowed: controller, Kp, Kd, Ki)"),
     ("[gains]\nKp = 1.0\nKd = 1.0\n[other]\nx = 1\n", "unknown key 'other' beside the [gains] table"),
     ("gains = 3\n", "key 'gains': expected a table [gains], got 3"),
-    ("[gains]\nKp = [inf, 1, 1]\nKd = 1.0\n", "key 'gains.Kp': expected 3 numbers >= 0 (or one for all), got [inf"),
-    ('[gains]\nKp = "abc"\nKd = 1.0\n', "key 'gains.Kp': expected 3 numbers >= 0 (or one for all), got 'abc'"),
-    ("[gains]\nKp = [1, 2]\nKd = 1.0\n", "key 'gains.Kp': expected 3 numbers >= 0 (or one for all), got [1, 2]"),
+    ("[gains]\nKp = [inf, 1, 1]\nKd = 1.0\n", "key 'gains.Kp': expected 3 numbers in [0, 1e+09] (or one for all), got [inf"),
+    ('[gains]\nKp = "abc"\nKd = 1.0\n', "key 'gains.Kp': expected 3 numbers in [0, 1e+09] (or one for all), got 'abc'"),
+    ("[gains]\nKp = [1, 2]\nKd = 1.0\n", "key 'gains.Kp': expected 3 numbers in [0, 1e+09] (or one for all), got [1, 2]"),
     ('[gains]\nKp = 1.0\nKd = 1.0\ncontroller = "lqr"\n', "key gains.controller: expected one of ctc, pdg, pid"),
     ("[gains\n", "not valid TOML"),
 ]

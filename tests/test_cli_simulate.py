@@ -82,9 +82,9 @@ def test_gains_file(tmp_path):
 @pytest.mark.parametrize("args,message", [
     (["--robot", "nosuch"], "unknown robot 'nosuch'"),
     (["--q0", "1", "2"], "--q0: expected 3 numbers (or one for all), got '1 2'"),
-    (["--kp", "1", "2"], "--kp: expected 3 numbers >= 0 (or one for all), got '1 2'"),
+    (["--kp", "1", "2"], "--kp: expected 3 numbers in [0, 1e+09] (or one for all), got '1 2'"),
     (["--start", "0.3", "0.1", "0.3", "--target", "2", "0", "0"], "out of reach"),
-    (["--kp", "-5"], "--kp: expected 3 numbers >= 0 (or one for all), got '-5'"),
+    (["--kp", "-5"], "--kp: expected 3 numbers in [0, 1e+09] (or one for all), got '-5'"),
     (["--dt", "0"], "--dt: expected a number > 0 (s), got '0'"),
     (["--dt", "0.0007"], "divides the controller period 1/control_rate = 0.001 s into whole steps"),
     (["--duration", "-1"], "--duration: expected a number > 0 (s), got '-1'"),

@@ -378,7 +378,7 @@ def test_gains_on_bounds_tolerance_and_natural_terms():
     # natural: omega = sqrt(Kp) and zeta = Kd / (2 omega) against their own bounds (0.05 and 5 unless zeta_min)
     hits = gains_on_bounds([100.0, 400.0], [1.0, 200.0], (100.0, 2500.0), (1.0, 250.0), "natural")
     assert {(h.gain, h.joint, h.side, h.bound) for h in hits} == {
-        ("Kp", 1, "lower", 100.0), ("Kd", 1, "lower", 1.0), ("omega", 1, "lower", 10.0),
+        ("Kd", 1, "lower", 1.0), ("omega", 1, "lower", 10.0),  # Kp's bound is omega's: reported once
         ("zeta", 1, "lower", 0.05), ("zeta", 2, "upper", 5.0)}
     # gains with zeta_min: the damping constraint Kd >= 2 zeta_min sqrt(Kp), as a bound on zeta
     hits = gains_on_bounds([100.0], [14.0], (10.0, 2500.0), (1.0, 100.0), zeta_min=0.7)

@@ -13,7 +13,7 @@ length — per joint, or one for all —, range, finiteness, choices) before
 any work starts, and a bad one raises `TaskError` with a message naming
 where it came from, what was expected and what was found::
 
-    task.toml: key 'kp': expected 3 numbers >= 0 (or one for all), got 'abc'
+    task.toml: key 'kp': expected 3 numbers in [0, 1e+09] (or one for all), got 'abc'
     --noise: expected 2 numbers >= 0, got 'nan 0'
 
 Unknown keys are refused in task files and in gains files, and so is a key
