@@ -72,7 +72,8 @@ from . import _inputs
 from .control import CONTROLLERS, INTEGRAL_CONTROLLERS, Gains
 
 __all__ = ["StabilityWarning", "StabilityFinding", "characteristic_polynomial", "jury_stable",
-           "largest_stable_gains", "loop_gain", "closed_loop_matrix", "spectral_radius", "check_gains",
+           "largest_stable_gains", "loop_gain", "closed_loop_matrix", "continuous_matrix", "spectral_radius",
+           "check_gains",
            "MAX_SAMPLES"]
 
 #: `check_gains` looks at the reference at most at this many evenly spaced times by default.
@@ -91,33 +92,53 @@ class StabilityWarning(UserWarning):
 
 @dataclass(frozen=True)
 class StabilityFinding:
-    """One joint whose linearised sampled loop is unstable somewhere along the reference.
+    """One gain of one joint that makes the linearised sampled loop unstable somewhere along the reference.
 
     Attributes
     ----------
     joint : int
         The joint (0-based; `message` counts from 1).
     time : float
-        The first reference time (s) at which the loop is unstable.
+        The first reference time (s) at which the loop is unstable with this gain to blame.
     gain : {"Kd", "Kp", "Ki"}
         The gain that is too high.
     value : float
         Its value on this joint.
     largest : float
         The largest stable value of that gain on this joint along the whole
-        move: every finding's gain lowered by one common factor, the other
-        gains as given (nan if lowering them cannot make the loop stable).
+        move at this rate, with every other finding's gain at its own
+        ``largest`` (`together`) and every other gain as given; nan if
+        lowering the findings' gains cannot make the loop stable.
     control_rate : float
         The controller rate (Hz).
     spectral_radius : float
-        The largest spectral radius of the coupled loop along the move (> 1).
+        The largest spectral radius of the coupled sampled loop along the move (> 1).
     decoupled : float
-        The joint's decoupled margin at its worst along the move: ``Kd Ts
-        g_jj / 2`` (the loop alone is unstable above 1; for ``Kp``,
-        ``Kp Ts / (2 Kd)``; for ``Ki``, the spectral radius of the joint
-        alone).
+        The joint's own margin at its worst along the move, a ratio that is
+        above 1 where the joint alone (``g = G_jj``) breaks the condition
+        of its gain: ``Kd Ts g / 2`` (Jury: ``Kd Ts g < 2``), ``Kp Ts / (2
+        Kd)`` (``Kp Ts < 2 Kd``), for ``Ki`` in continuous time ``Ki / (Kp
+        Kd g)`` (Hurwitz: ``Ki < Kp Kd g``) and otherwise ``Ki Ts^3 g``
+        over its largest stable value (Jury).  At most 1 when the loop is
+        unstable only through the coupling of the joints.
     controller : str
         The controller.
+    continuous : bool
+        The loop is unstable in continuous time too (the ``Ts -> 0`` loop,
+        `continuous_matrix`, has an eigenvalue with a positive real part):
+        no control rate makes it stable.
+    detail : str
+        The condition that fails, with its numbers (part of `message`).
+    together : tuple of (str, int, float)
+        ``(gain, joint, largest)`` of the other findings, the values
+        `largest` assumes.
+    stable_rate : float
+        The lowest control rate (Hz, up to 10 times `control_rate`) at which
+        the loop is stable with the gains as given; nan if none (always nan
+        when `continuous_loop`).
+    continuous_loop : bool
+        Some finding of the loop is `continuous` (a higher rate alone
+        cannot make it stable).
     """
 
     joint: int
@@ -129,25 +150,41 @@ class StabilityFinding:
     spectral_radius: float
     decoupled: float
     controller: str
+    continuous: bool = False
+    detail: str = ""
+    together: tuple = ()
+    stable_rate: float = math.nan
+    continuous_loop: bool = False
 
     @property
     def message(self) -> str:
-        """One line: the joint (from 1), the gain, the rate, the time, the margin and the largest stable gain."""
+        """One line: the joint (from 1), the gain, the rate, the time, the failing condition, the largest stable
+        gain (with the other findings' gains it assumes) and, when it helps, the control rate that is stable."""
         j = self.joint + 1
-        term = "(M^-1)" if self.controller != "ctc" else "(M^-1 M^)"
-        if self.gain == "Kd":
-            detail = f"Kd Ts {term}_{j}{j} up to {2 * self.decoupled:.3g}, stable below 2; "
-        elif self.gain == "Kp":
-            detail = f"Kp Ts / Kd = {2 * self.decoupled:.3g}, stable below 2; "
+        detail = f"{self.detail}; " if self.detail else ""
+        radius = f"spectral radius of the sampled loop {self.spectral_radius:.5g} > 1"
+        if self.continuous:
+            head = (f"joint {j}: {self.gain} = {self.value:.4g} at {self.control_rate:.4g} Hz makes the loop unstable "
+                    f"from t = {self.time:.3g} s, in continuous time too ({detail}{radius}): a higher control rate "
+                    "does not help; ")
         else:
-            detail = ""
-        largest = (f"the largest stable {self.gain} of joint {j} along the move is {self.largest:.4g}"
-                   if math.isfinite(self.largest) else f"lowering {self.gain} of joint {j} does not make it "
-                   "stable: raise the control rate (rrr_sym.stability describes the stable region)")
-        return (f"joint {j}: {self.gain} = {self.value:.4g} at {self.control_rate:.4g} Hz is beyond the "
-                f"discrete-time stability bound from t = {self.time:.3g} s ({detail}spectral radius of the "
-                f"sampled loop {self.spectral_radius:.4f} > 1); {largest}")
-
+            head = (f"joint {j}: {self.gain} = {self.value:.4g} at {self.control_rate:.4g} Hz is beyond the "
+                    f"discrete-time stability bound from t = {self.time:.3g} s ({detail}{radius}); ")
+        if math.isfinite(self.largest):
+            others = " and ".join(f"{gain} of joint {k + 1} at {v:.4g}" for gain, k, v in self.together)
+            tail = f"the largest stable {self.gain} of joint {j} along the move is {self.largest:.4g}"
+            tail += f", with {others}" if others else ""
+        else:
+            others = ", ".join(f"{gain} of joint {k + 1}" for gain, k, _ in self.together)
+            tail = f"lowering {self.gain} of joint {j}" + (f" (with {others})" if others else "") + \
+                " does not make it stable"
+        if math.isfinite(self.stable_rate):
+            tail += f"; with these gains a control rate of {self.stable_rate:.6g} Hz or more is stable"
+        elif self.continuous_loop and not self.continuous:
+            tail += "; a higher control rate alone does not help (the loop is unstable in continuous time)"
+        elif not self.continuous:
+            tail += f"; a control rate up to {10 * self.control_rate:.6g} Hz does not make it stable either"
+        return head + tail
 
 def characteristic_polynomial(a, b, c=0.0) -> np.ndarray:
     """Coefficients of the decoupled sampled loop's characteristic polynomial, highest power first.
@@ -275,6 +312,44 @@ def closed_loop_matrix(G, Ts, Kp, Kd, Ki=None) -> np.ndarray:
     return Phi - Gamma @ np.concatenate(blocks, axis=1)
 
 
+def continuous_matrix(G, Kp, Kd, Ki=None) -> np.ndarray:
+    """The continuous closed loop's state matrix (the ``Ts -> 0`` limit): ``s' = A s``, ``s = (x, v)`` or ``(x, v, z)``.
+
+    Parameters
+    ----------
+    G : ndarray, shape (N, n, n) or (n, n)
+        The loop gain (`loop_gain`).
+    Kp, Kd : ndarray, shape (n,)
+    Ki : ndarray, shape (n,), optional
+        With it, the integral ``z' = x`` is part of the loop.
+
+    Returns
+    -------
+    ndarray, shape (N, m, m) or (m, m), m = 2n or 3n
+        ``[[0, I], [-G Kp, -G Kd]]``, or with the integral
+        ``[[0, I, 0], [-G Kp, -G Kd, -G Ki], [I, 0, 0]]``.
+    """
+    G = np.asarray(G, dtype=float)
+    n = G.shape[-1]
+    eye, zero = np.eye(n), np.zeros((n, n))
+    blocks = [np.diag(Kp), np.diag(Kd)] + ([] if Ki is None else [np.diag(Ki)])
+    middle = -G @ np.concatenate(blocks, axis=1)
+    rows = [np.broadcast_to(np.hstack([zero, eye] + ([] if Ki is None else [zero])), middle.shape), middle]
+    if Ki is not None:
+        rows.append(np.broadcast_to(np.hstack([eye, zero, zero]), middle.shape))
+    return np.concatenate(rows, axis=-2)
+
+
+def _eig(A):
+    """Eigenvalues and eigenvectors of a batch, inf / nan for the matrices that are not finite (huge gains)."""
+    finite = np.isfinite(A).all(axis=(1, 2))
+    values = np.full(A.shape[:2], np.inf, dtype=complex)
+    vectors = np.full(A.shape, np.nan, dtype=complex)
+    if finite.any():
+        values[finite], vectors[finite] = np.linalg.eig(A[finite])
+    return values, vectors
+
+
 def spectral_radius(G, Ts, Kp, Kd, Ki=None):
     """The spectral radius of `closed_loop_matrix` and the joint that dominates its largest mode.
 
@@ -288,55 +363,151 @@ def spectral_radius(G, Ts, Kp, Kd, Ki=None):
     Returns
     -------
     rho : ndarray, shape (N,)
+        inf where the matrix is not finite (gains too large for float64).
     joint : ndarray of int, shape (N,)
         The joint with the largest entry of the mode's eigenvector
-        (positions and integrals over ``Ts`` and ``Ts^2`` to make them rates).
+        (positions and integrals over ``Ts`` and ``Ts^2`` to make them
+        rates); -1 where ``rho`` is inf.
     negative : ndarray of bool, shape (N,)
         Whether the mode's eigenvalue has a negative real part (it
         alternates at the sample rate: the derivative loop).
     """
-    A = closed_loop_matrix(G, Ts, Kp, Kd, Ki)
-    values, vectors = np.linalg.eig(A)
+    with np.errstate(over="ignore", invalid="ignore"):
+        A = closed_loop_matrix(G, Ts, Kp, Kd, Ki)
+        values, vectors = _eig(A)
     largest = np.argmax(np.abs(values), axis=1)
     rows = np.arange(len(A))
     rho = np.abs(values[rows, largest])
     n = G.shape[-1]
     mode = np.abs(vectors[rows, :, largest]).reshape(len(A), -1, n)
     scale = np.array([1.0 / Ts, 1.0, 1.0 / Ts**2][:mode.shape[1]])
-    weight = (mode * scale[None, :, None]).max(axis=1)
-    return rho, np.argmax(weight, axis=1), values[rows, largest].real < 0
+    weight = np.nan_to_num((mode * scale[None, :, None]).max(axis=1), nan=-1.0)
+    joint = np.where(np.isfinite(rho), np.argmax(weight, axis=1), -1)
+    return rho, joint, np.isfinite(rho) & (values[rows, largest].real < 0)
 
 
-def _worst(G, Ts, gains: Gains, integral: bool) -> float:
-    rho, _, _ = spectral_radius(G, Ts, gains.Kp, gains.Kd, gains.Ki if integral else None)
-    return float(rho.max())
+def _stable(G, Ts, values: dict, integral: bool) -> bool:
+    """Whether the coupled sampled loop is stable at every matrix of G with the gains ``values``."""
+    rho, _, _ = spectral_radius(G, Ts, values["Kp"], values["Kd"], values["Ki"] if integral else None)
+    return bool(rho.max() < 1.0)
 
 
-def _largest_stable_factor(G, Ts, gains: Gains, integral: bool, named: list) -> float:
-    """The largest f <= 1 for which the loop is stable with every ``(gain, joint)`` of ``named`` times f (nan if none)."""
-    def stable(f):
-        values = {key: getattr(gains, key).copy() for key in ("Kp", "Kd", "Ki")}
-        for name, j in named:
-            values[name][j] *= f
-        return _worst(G, Ts, Gains(**values), integral) < 1.0
+def _alone_stable(g, Ts, Kp, Kd, Ki, integral: bool) -> np.ndarray:
+    """Jury for one joint alone at every g (shape (S,)); the gains may be arrays of candidates (K, 1)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return jury_stable(Kp * Ts**2 * g, Kd * Ts * g, (Ki * Ts**3 * g) if integral else 0.0)
 
-    low = 1.0
-    for _ in range(60):  # down by 15 % steps to a stable factor
-        low *= 0.85
-        if stable(low):
-            break
-    else:
-        return math.nan
-    high = low / 0.85
+
+def _bisect(stable, low: float, high: float) -> float:
+    """The boundary between ``low`` (stable) and ``high`` (not), within `_BISECTION_TOLERANCE`; ``low`` side."""
     while high - low > _BISECTION_TOLERANCE * high:
         mid = 0.5 * (low + high)
         low, high = (mid, high) if stable(mid) else (low, mid)
     return low
 
 
+def _decoupled_largest(g, Ts, values: dict, name: str, j: int, integral: bool) -> float:
+    """The largest value <= the given one of gain ``name`` at which joint j alone is stable at every g of the
+    move (the others of its gains from ``values``); nan if none down to 1e-12 of it.  A log grid finds the top
+    of the stable interval (lowering Kd also meets ``Kp Ts < 2 Kd`` from above), a bisection refines it."""
+    given = float(values[name][j])
+    gains = {key: float(values[key][j]) for key in ("Kp", "Kd", "Ki")}
+
+    def stable_at(candidates):
+        gains_k = dict(gains, **{name: np.asarray(candidates, dtype=float)[:, None]})
+        return _alone_stable(g[None, :], Ts, gains_k["Kp"], gains_k["Kd"], gains_k["Ki"], integral).all(axis=1)
+
+    g = g[g > 0]
+    if not g.size:
+        return given
+    grid = given * 0.98 ** np.arange(1400)
+    ok = stable_at(grid)
+    if not ok.any() or given == 0:
+        return math.nan
+    k = int(np.argmax(ok))
+    if k == 0:
+        return given
+    return _bisect(lambda v: bool(stable_at([v])[0]), float(grid[k]), float(grid[k - 1]))
+
+
+def _suggest(G, Ts, gains: Gains, integral: bool, keys: list) -> dict:
+    """The largest stable values of the ``(gain, joint)`` keys together, the other gains as given (nan if none).
+
+    Each key starts at its joint's own largest value (the joint alone, `_decoupled_largest`, Kd before Kp
+    before Ki); if the coupled loop is still unstable, they are lowered by one factor until it is stable (all
+    alike, else Ki alone, else Ki by the cube of the factor); then, twice over, each is raised back as far as the coupled loop stays stable with the others
+    where they are, so that every value is as high as the others allow.
+    """
+    values = {key: np.array(getattr(gains, key), dtype=float) for key in ("Kp", "Kd", "Ki")}
+    g = np.diagonal(G, axis1=1, axis2=2)
+    order = {"Kd": 0, "Kp": 1, "Ki": 2}
+    for name, j in sorted(keys, key=lambda key: (key[1], order[key[0]])):
+        largest = _decoupled_largest(g[:, j], Ts, values, name, j, integral)
+        if not math.isfinite(largest):
+            return {key: math.nan for key in keys}
+        values[name][j] = largest
+    if not _stable(G, Ts, values, integral):
+        start = {key: values[key[0]][key[1]] for key in keys}
+
+        def scaled(f, power):
+            trial = {key: v.copy() for key, v in values.items()}
+            for (name, j), v in start.items():
+                trial[name][j] = f ** power[name] * v
+            return trial
+
+        # one factor on all; or on Ki alone (lowering Kd too keeps Ki / (Kp Kd), the continuous-time bound, where
+        # it is); or f^3 on Ki and f on Kd and Kp (the loop slowed down, which the sampling hurts less)
+        powers = ({"Kp": 1, "Kd": 1, "Ki": 1}, {"Kp": 0, "Kd": 0, "Ki": 1}, {"Kp": 1, "Kd": 1, "Ki": 3})
+
+        for power in powers:
+            f = 1.0
+            for _ in range(60):  # down by 15 % steps to a stable factor
+                f *= 0.85
+                if _stable(G, Ts, scaled(f, power), integral):
+                    break
+            else:
+                continue
+            values = scaled(_bisect(lambda x: _stable(G, Ts, scaled(x, power), integral), f, f / 0.85), power)
+            break
+        else:
+            return {key: math.nan for key in keys}
+    for _ in range(2):
+        for name, j in keys:
+            def raised(v, name=name, j=j):
+                trial = {key: x.copy() for key, x in values.items()}
+                trial[name][j] = v
+                return _stable(G, Ts, trial, integral)
+            given = float(getattr(gains, name)[j])
+            if values[name][j] < given:
+                values[name][j] = given if raised(given) else _bisect(raised, float(values[name][j]), given)
+    return {key: float(values[key[0]][key[1]]) for key in keys}
+
+
+def _stable_rate(G, gains: Gains, integral: bool, control_rate: float) -> float:
+    """The lowest control rate (Hz, 3 significant digits, rounded up) up to 10 x ``control_rate`` at which the
+    loop is stable with the gains as given; nan if 10 x is not."""
+    values = {key: getattr(gains, key) for key in ("Kp", "Kd", "Ki")}
+
+    def stable(rate):
+        return _stable(G, 1.0 / rate, values, integral)
+
+    top = 10.0 * control_rate
+    if not stable(top):
+        return math.nan
+    low, high = control_rate, top
+    while high / low > 1.0 + 1e-4:
+        mid = math.sqrt(low * high)
+        low, high = (low, mid) if stable(mid) else (mid, high)
+    digits = 2 - math.floor(math.log10(high))
+    rate = math.ceil(high * 10.0**digits) / 10.0**digits
+    while not stable(rate) and rate < top:
+        rate = rate * 1.01
+    return float(rate)
+
+
 def check_gains(plant, controller_model, trajectory, controller: str, gains: Gains, control_rate: float,
                 duration=None, times=None) -> tuple:
-    """The joints whose sampled loop is unstable along the reference, one `StabilityFinding` each.
+    """The gains that make the sampled loop unstable along the reference, one `StabilityFinding` each.
 
     Parameters
     ----------
@@ -346,6 +517,7 @@ def check_gains(plant, controller_model, trajectory, controller: str, gains: Gai
         The reference (its positions are where the loop is linearised).
     controller : {"ctc", "pdg", "pid"}
     gains : rrr_sym.control.Gains
+        One gain per joint of ``plant``.
     control_rate : float
         The controller rate (Hz).
     duration : float, optional
@@ -357,18 +529,28 @@ def check_gains(plant, controller_model, trajectory, controller: str, gains: Gai
     Returns
     -------
     tuple of StabilityFinding
-        In joint order; empty when the loop is stable at every time.
+        In joint order (a joint may have two: Kd and Ki); empty when the
+        loop is stable at every time.
+
+    Raises
+    ------
+    ValueError
+        A bad argument, named (gains for another number of joints than the plant's).
 
     Notes
     -----
     See the module Notes for the loop and the rules.  The cost is one batch
-    of mass matrices and one batch of eigenvalues (a few ms for 4000
-    samples of a 3-joint arm), and for each finding a bisection on a
-    tenth of the samples and the worst one.
+    of mass matrices and two of eigenvalues (a few ms for 4000 samples of a
+    3-joint arm), and when the loop is unstable a few hundred batches on a
+    tenth of the samples and the worst one (the largest stable gains and
+    the stable control rate).
     """
     controller = _inputs.choice(controller, CONTROLLERS, "controller")
     if not isinstance(gains, Gains):
         raise ValueError(f"gains: expected a rrr_sym.control.Gains, got {_inputs.describe(gains)}")
+    n = int(getattr(plant, "n", gains.Kp.size))
+    if gains.Kp.size != n:
+        raise ValueError(f"gains: expected gains for the plant's {n} joints, got gains for {gains.Kp.size}")
     control_rate = _inputs.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
     Ts = 1.0 / control_rate
     if times is None:
@@ -382,47 +564,110 @@ def check_gains(plant, controller_model, trajectory, controller: str, gains: Gai
         if times.size == 0 or not np.isfinite(times).all():
             raise ValueError("times: expected finite times (s), shape (N,) with N >= 1")
     integral = controller in INTEGRAL_CONTROLLERS and bool(np.any(gains.Ki))
+    Ki = gains.Ki if integral else None
     G = loop_gain(plant, controller_model, controller, np.asarray(trajectory.evaluate(times)[0], dtype=float))
     usable = np.isfinite(G).all(axis=(1, 2))
     times, G = times[usable], G[usable]
     if not len(times):
         return ()
-    rho, joint, negative = spectral_radius(G, Ts, gains.Kp, gains.Kd, gains.Ki if integral else None)
+    rho, joint, negative = spectral_radius(G, Ts, gains.Kp, gains.Kd, Ki)
     bad = rho > 1.0 + _MARGINAL
     if not bad.any():
         return ()
-    # a joint unstable on its own is named even where another dominates the coupled mode (with equal modes, as
-    # computed torque with an exact model gives, the eigenvectors do not single one out)
     g = np.diagonal(G, axis1=1, axis2=2)
-    alone = ~jury_stable(gains.Kp * Ts**2 * g, gains.Kd * Ts * g, (gains.Ki * Ts**3 * g) if integral else 0.0)
-    blamed = (bad[:, None] & (joint[:, None] == np.arange(g.shape[1]))) | (alone & bad[:, None])
-    findings = []
-    for j in np.flatnonzero(blamed.any(axis=0)):
-        first = int(np.flatnonzero(blamed[:, j])[0])
-        name, decoupled = _culprit(g[:, j], Ts, gains, int(j), integral, bool(negative[first]))
-        findings.append((int(j), first, name, decoupled))
-    # one factor on every named gain, so that the largest stable values hold together; the bisection looks at
-    # a tenth of the samples and the worst one (M changes little between them)
+    joints = np.arange(n)
+    with np.errstate(over="ignore", invalid="ignore"):
+        a, b, c = gains.Kp * Ts**2 * g, gains.Kd * Ts * g, (gains.Ki * Ts**3 * g if integral else 0.0 * g)
+        # the Ts -> 0 loop: unstable there, no control rate helps (only the integral can do that: PD on M^-1 is
+        # stable, a Lyapunov function being the energy)
+        lam, vec = _eig(continuous_matrix(G, gains.Kp, gains.Kd, Ki))
+        growth = lam.real.max(axis=1)
+        scale = np.maximum(1.0, np.abs(lam).max(axis=1))
+        cont = bad & integral & (growth > 1e-9 * scale)
+        rows = np.arange(len(G))
+        right = np.argmax(lam.real, axis=1)
+        cont_joint = np.argmax(np.nan_to_num(np.abs(vec[rows, :n, right]), nan=-1.0), axis=1)
+        # where G_jj <= 0 (a large model error) the joint alone says nothing about its gains: the coupled modes do
+        positive = g > 0
+        hurwitz_alone = positive & (gains.Ki >= gains.Kp * gains.Kd * g) if integral else np.zeros_like(positive)
+        alone = positive & ~jury_stable(a, b, c)
+        kd_fail, kp_fail = positive & (b >= 2), positive & ~(b >= 2) & (a / 2 >= b)
+    dominant = (joint[:, None] == joints) | alone
+    named = {
+        "Ki continuous": cont[:, None] & ((cont_joint[:, None] == joints) | hurwitz_alone),
+        "Kd": bad[:, None] & dominant & kd_fail,
+        "Kp": bad[:, None] & dominant & kp_fail,
+    }
+    rest = bad[:, None] & dominant & ~kd_fail & ~kp_fail & ~cont[:, None]
+    if integral:  # the joint alone fails Jury through its Ki, or the coupling alone makes it unstable
+        named["Kd"] |= rest & ~alone & negative[:, None]
+        named["Ki"] = rest & ~(~alone & negative[:, None])
+    else:
+        named["Kd"] |= rest & negative[:, None]
+        named["Kp"] |= rest & ~negative[:, None]
+    found = {}
+    for label, mask in named.items():
+        name = label.split()[0]
+        for j in np.flatnonzero(mask.any(axis=0)):
+            first = int(np.flatnonzero(mask[:, j])[0])
+            key = (name, int(j))
+            old = found.get(key)
+            found[key] = (min(first, old[0]) if old else first, label.endswith("continuous") or bool(old and old[1]))
     pick = np.unique(np.append(np.arange(0, len(times), 10), np.argmax(rho)))
-    factor = _largest_stable_factor(G[pick], Ts, gains, integral, [(name, j) for j, _, name, _ in findings])
-    return tuple(StabilityFinding(
-        joint=j, time=float(times[first]), gain=name, value=float(getattr(gains, name)[j]),
-        largest=factor * float(getattr(gains, name)[j]), control_rate=float(control_rate),
-        spectral_radius=float(rho.max()), decoupled=decoupled, controller=controller)
-        for j, first, name, decoupled in findings)
+    keys = sorted(found, key=lambda key: (key[1], {"Kd": 0, "Kp": 1, "Ki": 2}[key[0]]))
+    largest = _suggest(G[pick], Ts, gains, integral, keys)
+    continuous = bool(cont.any())
+    rate = math.nan if continuous else _stable_rate(G[pick], gains, integral, control_rate)
+    term = "(M^-1)" if controller != "ctc" else "(M^-1 M^)"
+    findings = []
+    for name, j in keys:
+        first, kind = found[(name, j)]
+        detail, margin = _condition(name, j, kind, g[:, j], G, Ts, gains, integral, growth, term)
+        findings.append(StabilityFinding(
+            joint=j, time=float(times[first]), gain=name, value=float(getattr(gains, name)[j]),
+            largest=largest[(name, j)], control_rate=float(control_rate), spectral_radius=float(rho.max()),
+            decoupled=margin, controller=controller, continuous=kind, detail=detail,
+            together=tuple((other, k, largest[(other, k)]) for other, k in keys if (other, k) != (name, j)),
+            stable_rate=rate, continuous_loop=continuous))
+    return tuple(findings)
 
 
-def _culprit(g, Ts, gains: Gains, j: int, integral: bool, negative: bool) -> tuple:
-    """The gain of joint j to blame and its decoupled margin: the first Jury condition the joint alone fails at
-    its worst ``g`` (``g`` along the move), or, for a loop unstable through the coupling only, the mode's kind
-    (alternating: Kd)."""
-    Kp, Kd, Ki = gains.Kp[j], gains.Kd[j], gains.Ki[j]
-    worst = float(g.max())
-    a, b, c = Kp * Ts**2 * worst, Kd * Ts * worst, (Ki * Ts**3 * worst if integral else 0.0)
-    kd_margin = b / 2
-    kp_margin = Kp * Ts / (2 * Kd) if Kd > 0 else math.inf
-    if b >= 2 or (negative and jury_stable(a, b, c)):
-        return "Kd", float(kd_margin)
-    if a / 2 >= b or not integral:
-        return "Kp", float(kp_margin)
-    return "Ki", float(np.abs(np.roots(characteristic_polynomial(a, b, c))).max())
+def _condition(name: str, j: int, continuous: bool, g, G, Ts, gains: Gains, integral: bool, growth, term: str):
+    """The failing condition of gain ``name`` of joint j as text, and its margin (`StabilityFinding.decoupled`)."""
+    J = j + 1
+    Kp, Kd, Ki = float(gains.Kp[j]), float(gains.Kd[j]), float(gains.Ki[j])
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        if name == "Kd":
+            margin = float(Kd * Ts * g.max() / 2)
+            text = f"Kd Ts {term}_{J}{J} up to {2 * margin:.3g}, stable below 2"
+            below, above = 2.0 / (Ts * g.max()), Kp * Ts / 2
+            if below <= above:  # no Kd at all: the Kp bound needs a higher one
+                text += (f"; Kd alone cannot: Kd Ts g < 2 needs Kd < {below:.3g}, Kp Ts < 2 Kd needs Kd > "
+                         f"{above:.3g}")
+            return text, margin
+        if name == "Kp":
+            margin = Kp * Ts / (2 * Kd) if Kd > 0 else math.inf
+            return f"Kp Ts / Kd = {2 * margin:.3g}, stable below 2", float(margin)
+        if continuous:
+            ratio = Ki / (Kp * Kd) if Kp * Kd > 0 else math.inf
+            smallest = float(np.linalg.eigvals(G).real.min())
+            margin = ratio / float(g.min())
+            return (f"Hurwitz: stable when Ki < Kp Kd g; Ki / (Kp Kd) = {ratio:.3g}, {term}_{J}{J} down to "
+                    f"{g.min():.3g}, the smallest eigenvalue of {term[1:-1]} down to {smallest:.3g}; the continuous "
+                    f"loop has a pole with real part {growth.max():+.3g} 1/s"), float(margin)
+        # the largest stable Ki Ts^3 g of the joint alone at each g, by bisection on the Jury conditions
+        c = Ki * Ts**3 * g
+        low, high = np.zeros_like(g), np.maximum(c, 1e-300) * 1.0
+        while True:  # widen until unstable everywhere
+            grow = _alone_stable(g, Ts, Kp, Kd, high / (Ts**3 * g), True)
+            if not grow.any():
+                break
+            high = np.where(grow, high * 4.0, high)
+        for _ in range(60):
+            mid = 0.5 * (low + high)
+            ok = _alone_stable(g, Ts, Kp, Kd, mid / (Ts**3 * g), True)
+            low, high = np.where(ok, mid, low), np.where(ok, high, mid)
+        worst = int(np.argmax(c / np.maximum(low, 1e-300)))
+        margin = float(c[worst] / low[worst]) if low[worst] > 0 else math.inf
+        return (f"Jury: Ki Ts^3 {term}_{J}{J} = {c[worst]:.3g}, stable below {low[worst]:.3g} for the joint alone"),\
+            margin
