@@ -17,6 +17,7 @@ from scipy.linalg import expm
 from rrr_sym.control import Gains
 from rrr_sym.simulate import simulate
 from rrr_sym.stability import (StabilityWarning, characteristic_polynomial, check_gains, closed_loop_matrix,
+                               continuous_matrix, loop_gain,
                                jury_stable, largest_stable_gains, spectral_radius)
 from rrr_sym.trajectory import Quintic
 
@@ -193,3 +194,124 @@ def test_check_gains_argument_errors(rrr, default_move, kwargs, message):
     args = dict(controller="pdg", gains=Gains.for_joints(3, 100.0, 8.0), control_rate=1000.0) | kwargs
     with pytest.raises(ValueError, match=message):
         check_gains(rrr, rrr, default_move, **args)
+
+
+def _growths(G_batch, Ts, gains, steps=20000):
+    """brute_force_growth at each matrix of a batch."""
+    Ki = gains["Ki"] if np.any(gains["Ki"]) else None
+    return np.array([brute_force_growth(G, Ts, gains["Kp"], gains["Kd"], Ki, steps=steps) for G in G_batch])
+
+
+def test_continuous_time_instability_is_said_and_a_higher_rate_is_not_offered(rrr, default_move):
+    """CTC + I with 3 kg unknown to the model: Ki / (Kp Kd) = 0.125 is above the smallest eigenvalue of M^-1 M^
+    (0.048), so the continuous loop is unstable (Routh-Hurwitz) and 10x the rate is unstable too (brute force)."""
+    plant = rrr.with_params(payload=3.0)
+    gains = Gains.for_joints(3, 400.0, 40.0, 2000.0)
+    findings = check_gains(plant, rrr, default_move, "ctc", gains, 1000.0, duration=4.0)
+    assert findings and all(f.gain == "Ki" and f.continuous for f in findings), findings
+    for f in findings:
+        assert "in continuous time too" in f.message and "a higher control rate does not help" in f.message
+        assert "raise the control rate" not in f.message and np.isnan(f.stable_rate)
+    t = np.linspace(0, 4, 41)
+    G = loop_gain(plant, rrr, "ctc", default_move.evaluate(t)[0])
+    # independent: the continuous loop per eigen-direction of G is s^3 + Kd l s^2 + Kp l s + Ki l (gains equal)
+    lam = np.linalg.eigvals(G).real
+    roots = [np.roots([1, 40 * l, 400 * l, 2000 * l]).real.max() for l in lam.ravel()]
+    assert max(roots) > 0.5
+    np.testing.assert_allclose(max(roots), np.linalg.eigvals(continuous_matrix(G, gains.Kp, gains.Kd, gains.Ki))
+                               .real.max(), rtol=1e-6)
+    worst = G[np.argmin(lam.min(axis=1))]
+    assert brute_force_growth(worst, TS / 10, gains.Kp, gains.Kd, gains.Ki, steps=200000) > 1e2
+    # the suggested values together are stable by brute force; Ki lowered to 500 on all joints too
+    values = {k: np.array(getattr(gains, k)) for k in ("Kp", "Kd", "Ki")}
+    for f in findings:
+        values[f.gain][f.joint] = 0.98 * f.largest
+    # slowly damped (spectral radius about 1 - 2e-5): a long run to see it decay
+    assert np.all(_growths(G, TS, values, steps=1000000) < 1e-2)
+    assert check_gains(plant, rrr, default_move, "ctc", Gains.for_joints(3, 400.0, 40.0, 500.0), 1000.0,
+                       duration=4.0) == ()
+
+
+def test_pid_huge_ki_and_kd_blames_each_and_never_the_rate(rrr, default_move):
+    findings = check_gains(rrr, rrr, default_move, "pid", Gains.for_joints(3, 100.0, 10.0, 1e6), 1000.0, duration=4.0)
+    assert {(f.gain, f.joint) for f in findings} >= {("Ki", 0), ("Ki", 1), ("Ki", 2), ("Kd", 2)}
+    kd = next(f for f in findings if f.gain == "Kd")
+    assert "a higher control rate alone does not help" in kd.message and "raise the control rate" not in kd.message
+    t = np.linspace(0, 4, 41)
+    G = np.linalg.inv(rrr.mass_matrix(default_move.evaluate(t)[0]))
+    values = {k: np.array(getattr(Gains.for_joints(3, 100.0, 10.0, 1e6), k)) for k in ("Kp", "Kd", "Ki")}
+    for f in findings:
+        assert np.isfinite(f.largest)
+        values[f.gain][f.joint] = 0.98 * f.largest
+    assert np.all(_growths(G, TS, values, steps=1000000) < 1e-2)          # slowly damped: a long run
+
+
+def test_each_joint_gets_its_own_largest_gain(rrr, default_move):
+    """pdg at 200 Hz: Kd of joint 1 may stay near 20 (the brief's --kd 20 1.7 1.7 is stable), not the 1.751 of one
+    factor for all; the named values together decay by brute force, and each raised 3 % makes the loop grow."""
+    Ts = 1 / 200
+    findings = check_gains(rrr, rrr, default_move, "pdg", Gains.for_joints(3, 400.0, 40.0), 200.0, duration=4.0)
+    assert [(f.gain, f.joint) for f in findings] == [("Kd", 0), ("Kd", 1), ("Kd", 2)]
+    largest = np.array([f.largest for f in findings])
+    assert largest[0] > 15 and largest[2] < 2
+    assert "with Kd of joint 2 at" in findings[0].message
+    t = np.linspace(0, 4, 801)
+    G = np.linalg.inv(rrr.mass_matrix(default_move.evaluate(t)[0]))[::8]
+    base = {"Kp": np.full(3, 400.0), "Kd": 0.995 * largest, "Ki": np.zeros(3)}
+    assert np.all(_growths(G, Ts, base, steps=4000) < 1e-2)
+    for j in range(3):
+        up = dict(base, Kd=largest * np.where(np.arange(3) == j, 1.03, 1.0))
+        assert _growths(G, Ts, up, steps=4000).max() > 1e2, j
+    assert check_gains(rrr, rrr, default_move, "pdg", Gains([400.0] * 3, [20.0, 1.7, 1.7]), 200.0, duration=4.0) == ()
+
+
+def test_the_stable_rate_is_named_only_when_checked(rrr, default_move):
+    """The README's unstable example: the named rate is stable by brute force, 3 % below it is not."""
+    f, = check_gains(rrr, rrr, default_move, "pdg", Gains.for_joints(3, 100.0, 10.0), 1000.0, duration=4.0)
+    assert np.isfinite(f.stable_rate) and f"a control rate of {f.stable_rate:.6g} Hz or more is stable" in f.message
+    t = np.linspace(0, 4, 4001)
+    G = np.linalg.inv(rrr.mass_matrix(default_move.evaluate(t)[0]))
+    worst = G[np.argmax(np.linalg.eigvalsh(G)[:, -1])]
+    gains = (np.full(3, 100.0), np.full(3, 10.0))
+    assert brute_force_growth(worst, 1 / f.stable_rate, *gains, steps=100000) < 1e-2
+    assert brute_force_growth(worst, 1 / (0.97 * f.stable_rate), *gains, steps=100000) > 1e2
+
+
+def test_discrete_ki_finding_gives_its_jury_condition(rrr, default_move):
+    """Exact CTC at 100 Hz (G = I): Ki = 15000 is inside the continuous bound Kp Kd = 16000 but beyond Jury's."""
+    f, *rest = check_gains(rrr, rrr, default_move, "ctc", Gains.for_joints(3, 400.0, 40.0, 15000.0), 100.0,
+                           duration=4.0)
+    assert f.gain == "Ki" and not f.continuous and "Jury: Ki Ts^3 (M^-1 M^)_11 = " in f.message
+    assert f.decoupled > 1
+    for factor, stable in ((0.98, True), (1.02, False)):
+        ki = np.full(3, 15000.0)
+        ki[f.joint] = factor * f.largest
+        ki[[g.joint for g in rest]] = [0.98 * g.largest for g in rest]
+        growth = brute_force_growth(np.eye(3), 0.01, np.full(3, 400.0), np.full(3, 40.0), ki, steps=100000)
+        assert (growth < 1e-2) if stable else (growth > 1e2), (factor, growth)
+
+
+def test_wrong_joint_count_and_huge_gains(rrr, default_move):
+    with pytest.raises(ValueError, match=r"^gains: expected gains for the plant's 3 joints, got gains for 2"):
+        check_gains(rrr, rrr, default_move, "pdg", Gains.for_joints(2, 100.0, 8.0), 1000.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        findings = check_gains(rrr, rrr, default_move, "pdg", Gains.for_joints(3, 1e308, 1e308), 1000.0,
+                               duration=1.0)
+    assert findings and all(len(f.message) < 600 for f in findings)
+    assert "spectral radius of the sampled loop inf > 1" in findings[0].message or \
+        "e+" in findings[0].message.split("spectral radius of the sampled loop ")[1][:12]
+
+
+def test_chattering_found_far_beyond_the_bound(rrr, default_move):
+    """pdg at 50 Hz (spectral radius 200): the signs alternate with an occasional "++", so 20 consecutive
+    changes never happen on joints 2 and 3; the window rule finds all three."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StabilityWarning)
+        result = simulate(rrr, default_move, "pdg", Kp=400.0, Kd=40.0, control_rate=50.0, dt=1e-3, duration=4.0)
+    f = result.tau_demand - result.tau_feedforward
+    flips = np.sign(f[1:]) * np.sign(f[:-1]) < 0
+    counts = np.cumsum(np.vstack([np.zeros((1, 3)), flips]), axis=0)
+    assert not (counts[20:] - counts[:-20] == 20).any(axis=0)[1:].any()   # the old rule misses joints 2 and 3
+    assert flips.mean(axis=0).min() > 0.75                                   # mostly alternating, all run long
+    assert np.all(np.isfinite(result.chattering_onset)) and np.all(result.chattering_onset < 0.5)

@@ -37,6 +37,7 @@ nothing per period (see `estimate_memory`).
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import pathlib
 import tempfile
@@ -58,7 +59,8 @@ from .model import Model, SingularMassMatrix
 from .stability import StabilityWarning, check_gains
 
 __all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "simulate", "estimate_memory", "memory_limit",
-           "DIVERGENCE_BOUND", "OUTPUTS", "METRIC_OUTPUTS", "SETTLING_TOLERANCE", "CHATTER_RUN", "CHATTER_FLOOR",
+           "DIVERGENCE_BOUND", "OUTPUTS", "METRIC_OUTPUTS", "SETTLING_TOLERANCE", "CHATTER_WINDOW", "CHATTER_SHARE",
+           "CHATTER_FLOOR",
            "main"]
 
 #: A joint position beyond this (rad or m), or velocity beyond this (rad/s or m/s), means divergence.
@@ -75,9 +77,11 @@ METRIC_OUTPUTS = ("max_error", "sum_error2", "peak_tau", "steps_over_limit", "la
 #: The band of `SimulationResult.settling_time` (rad or m) the loops accumulate against.
 SETTLING_TOLERANCE = 1e-3
 
-#: `SimulationResult.chattering_onset`: this many consecutive sign changes of the feedback torque are chattering...
-CHATTER_RUN = 20
-#: ... each above this fraction of the joint's largest demanded torque in the run.
+#: `SimulationResult.chattering_onset`: a window of this many consecutive sample-to-sample steps...
+CHATTER_WINDOW = 40
+#: ... in which at least this share are sign changes of the feedback torque (34 of 40) is chattering...
+CHATTER_SHARE = 0.85
+#: ... each change between two samples above this fraction of the joint's largest demanded torque in the run.
 CHATTER_FLOOR = 1e-3
 
 #: Nested loops of the compiled closed loop call at most this many copies of the level below.
@@ -265,12 +269,18 @@ class SimulationResult:
         """Where sample-rate chattering begins (s), per joint, shape (n,); nan where the loop does not chatter.
 
         Chattering is the feedback torque ``f = tau_demand - tau_feedforward``
-        changing sign at `CHATTER_RUN` (20) or more consecutive controller
-        samples, each ``|f|`` above `CHATTER_FLOOR` (1e-3) times the joint's
-        largest ``|tau_demand|`` in the run (a numerically zero torque is not
-        chattering); the onset is the time of the first sample of the first
-        such run.  A smooth oscillation changes sign a few times per period
-        of many samples, and does not count.
+        changing sign at nearly every controller sample: in a window of
+        `CHATTER_WINDOW` (40) consecutive steps, at least `CHATTER_SHARE`
+        (85 %) are sign changes between two samples whose ``|f|`` is above
+        `CHATTER_FLOOR` (1e-3) times the joint's largest ``|tau_demand|`` in
+        the run (a numerically zero torque is not chattering).  A window, not
+        a run of consecutive changes: an unstable loop far beyond its bound
+        alternates with an occasional ``++`` (a saturated torque, a mode of
+        another joint).  The onset is the time of the sample that starts the
+        first sign change of the first such window.  A smooth oscillation
+        changes sign twice per period of many samples, and white measurement
+        noise about half the time (34 or more of 40 by chance: about 1 in
+        200 000 windows); neither counts.
 
         Raises
         ------
@@ -287,14 +297,16 @@ class SimulationResult:
         big = np.abs(f) > CHATTER_FLOOR * scale
         flips = (np.sign(f[1:]) * np.sign(f[:-1]) < 0) & big[1:] & big[:-1]   # row k: from sample k to k + 1
         out = np.full(f.shape[1], np.nan)
-        if len(flips) < CHATTER_RUN:
+        if len(flips) < CHATTER_WINDOW:
             return out
         counts = np.cumsum(np.vstack([np.zeros((1, f.shape[1])), flips]), axis=0)
-        full = counts[CHATTER_RUN:] - counts[:-CHATTER_RUN] == CHATTER_RUN    # row k: flips k .. k + RUN - 1
+        # row k: steps k .. k + WINDOW - 1
+        full = counts[CHATTER_WINDOW:] - counts[:-CHATTER_WINDOW] >= math.ceil(CHATTER_SHARE * CHATTER_WINDOW - 1e-9)
         for j in range(f.shape[1]):
             hits = np.flatnonzero(full[:, j])
             if hits.size:
-                out[j] = self.t[hits[0]]
+                start = hits[0]
+                out[j] = self.t[start + int(np.argmax(flips[start:start + CHATTER_WINDOW, j]))]
         return out
 
     def metrics(self) -> dict:

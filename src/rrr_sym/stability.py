@@ -442,7 +442,9 @@ def _suggest(G, Ts, gains: Gains, integral: bool, keys: list) -> dict:
     g = np.diagonal(G, axis1=1, axis2=2)
     order = {"Kd": 0, "Kp": 1, "Ki": 2}
     for name, j in sorted(keys, key=lambda key: (key[1], order[key[0]])):
-        largest = _decoupled_largest(g[:, j], Ts, values, name, j, integral)
+        # a joint whose Ki is to be lowered too is first judged without it (its Kd bound must not wait for it)
+        alone_integral = integral and (name == "Ki" or ("Ki", j) not in keys)
+        largest = _decoupled_largest(g[:, j], Ts, values, name, j, alone_integral)
         if not math.isfinite(largest):
             return {key: math.nan for key in keys}
         values[name][j] = largest
@@ -542,7 +544,7 @@ def check_gains(plant, controller_model, trajectory, controller: str, gains: Gai
     See the module Notes for the loop and the rules.  The cost is one batch
     of mass matrices and two of eigenvalues (a few ms for 4000 samples of a
     3-joint arm), and when the loop is unstable a few hundred batches on a
-    tenth of the samples and the worst one (the largest stable gains and
+    200 of the samples and the worst one (the largest stable gains and
     the stable control rate).
     """
     controller = _inputs.choice(controller, CONTROLLERS, "controller")
@@ -613,7 +615,8 @@ def check_gains(plant, controller_model, trajectory, controller: str, gains: Gai
             key = (name, int(j))
             old = found.get(key)
             found[key] = (min(first, old[0]) if old else first, label.endswith("continuous") or bool(old and old[1]))
-    pick = np.unique(np.append(np.arange(0, len(times), 10), np.argmax(rho)))
+    # the searches look at 200 of the samples and the worst one (M changes little between them)
+    pick = np.unique(np.append(np.linspace(0, len(times) - 1, min(len(times), 200)).astype(int), np.argmax(rho)))
     keys = sorted(found, key=lambda key: (key[1], {"Kd": 0, "Kp": 1, "Ki": 2}[key[0]]))
     largest = _suggest(G[pick], Ts, gains, integral, keys)
     continuous = bool(cont.any())
