@@ -52,8 +52,15 @@ an unstable mode somewhere (the largest entry of its eigenvector), blames
 the gain whose decoupled Jury condition fails first (``b >= 2``: Kd;
 ``a/2 >= b``: Kp; otherwise Ki with the integral, and for a loop unstable
 only through the coupling, Kd if the mode alternates), and finds the
-largest stable values: the blamed gains lowered by one common factor,
-the others as given, found by bisection along the move.  There is no
+largest stable values: each joint's own (the joint alone), lowered
+together if the coupling needs it, then each raised as far as the others
+allow (`StabilityFinding.largest` names the others' values).  The loop is
+also judged in continuous time (``Ts -> 0``, `continuous_matrix`): with
+the integral, ``s^3 + Kd g s^2 + Kp g s + Ki g`` is Hurwitz exactly when
+``Ki < Kp Kd g`` (a joint alone; coupled, the eigenvalues decide), and a
+loop unstable there is blamed on Ki, and no control rate is offered.  A
+rate is named only when the loop is stable at it with the gains as given
+(searched up to 10 times the rate).  There is no
 warning close to the bound: a loop with ``rho`` just below 1 is stable, if
 slowly damped.  The loop becomes unstable at ``time``; chattering shows
 later (`rrr_sym.simulate.SimulationResult.chattering_onset`), once the
