@@ -92,12 +92,12 @@ SIMULATE_FLAGS = [
 
 TUNE_FLAGS = [
     (["--zeta-min", "nan"], "--zeta-min: expected a number > 0, got 'nan'"),
-    (["--e-max", "inf"], "--e-max: expected a number > 0 (rad), got 'inf'"),
+    (["--e-max", "inf"], "--e-max: expected 3 numbers > 0 (or one for all), got 'inf'"),
     (["--weights", "0", "0", "0"], "--weights: expected at least one weight > 0"),
     (["--weights", "1", "abc", "0"], "--weights: expected 3 numbers >= 0, got '1 abc 0'"),
     (["--max-iter", "0"], "--max-iter: expected an integer in [1, 100000], got '0'"),
     (["--max-iter", "1e9"], "--max-iter: expected an integer in [1, 100000], got '1e9'"),
-    (["--kp-bounds", "10", "nan"], "--kp-bounds: expected 2 numbers >= 0, got '10 nan'"),
+    (["--kp-bounds", "10", "nan"], "--kp-bounds: expected 2 numbers in [0, 1e+09], got '10 nan'"),
     (["--kd-bounds", "5", "5"], "--kd-bounds: expected lower < upper, got 5 >= 5"),
     (["--scenarios", "offset=60000"], "--scenarios: scenario 'offset=60000': offset: expected a number in "
                                       "[-180, 180] (deg), got '60000'"),
@@ -166,7 +166,7 @@ TUNE_KEYS = [
     ('scenarios = ["offset=60000"]', "key 'scenarios': scenario 'offset=60000': offset: expected a number in [-180"),
     ("max_iter = true", "key 'max_iter': expected an integer in [1, 100000], got True"),
     ("max_iter = 2.5", "key 'max_iter': expected an integer in [1, 100000], got 2.5"),
-    ("kp_bounds = [10]", "key 'kp_bounds': expected 2 numbers >= 0, got [10]"),
+    ("kp_bounds = [10]", "key 'kp_bounds': expected 2 numbers in [0, 1e+09], got [10]"),
     ("weights = [0, 0, 0]", "key 'weights': expected at least one weight > 0"),
     ("zeta_min = nan", "key 'zeta_min': expected a number > 0, got nan"),
     ('objective = "median"', "key 'objective': expected one of mean, worst, got 'median'"),
@@ -305,15 +305,16 @@ def test_summary_json_is_valid_json_with_nan_as_null(tmp_path):
     assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
 
 
-def test_divergence_during_tuning_exits_1(tmp_path, capsys):
-    """Initial gains that make the loop diverge: `SimulationDiverged` from the tuner is a failed run."""
+def test_initial_gains_that_diverge_are_refused_before_tuning(tmp_path, capsys):
+    """Initial gains whose sampled loop is unstable (they would diverge): exit 2 before anything is built, the
+    message naming the key, the finding and the largest stable gain; nothing written."""
     path = task_file(tmp_path, "kp = 1e9\nkd = 0.0\n")
     out = tmp_path / "out"
     code = tune_cli.main(["--config", str(path), "--duration", "0.2", "--scenarios", "payload=0", "--quiet",
                           "--out", str(out)])
     err = capsys.readouterr().err
-    assert code == 1, err
-    assert err.startswith("error: the simulation diverged at t =") and err.count("\n") == 1, err
+    assert code == 2, err
+    assert err.startswith(f"error: {path}: key 'k") and "unstable" in err and err.count("\n") == 1, err
     assert not out.exists()
 
 

@@ -574,8 +574,8 @@ def test_ctrl_c_during_ipopt_raises_keyboard_interrupt_not_optimization_failed(r
 # -- issue 9, the tune review -----------------------------------------------------------------------------
 
 def test_stability_caps_against_the_inverse_mass_matrix(rrr, move):
-    """0.9 * 2 / (Ts max_t (M^-1)_jj), M^-1 by numpy's inverse over the samples and both plants."""
-    from rrr_sym.tune import stability_caps
+    """STABILITY_MARGIN * 2 / (Ts max_t (M^-1)_jj), M^-1 by numpy's inverse over the samples and both plants."""
+    from rrr_sym.tune import STABILITY_MARGIN, stability_caps
 
     t = np.linspace(0.0, 3.0, 301)
     plants = [rrr, Scenario("p", payload=0.5).plant(rrr)]
@@ -583,9 +583,9 @@ def test_stability_caps_against_the_inverse_mass_matrix(rrr, move):
     q = move.evaluate(t)[0]
     worst = np.max([np.diagonal(np.linalg.inv(p.mass_matrix(q)), axis1=1, axis2=2).max(axis=0) for p in plants],
                    axis=0)
-    assert caps == pytest.approx(0.9 * 2 * 500.0 / worst, rel=1e-12)
+    assert caps == pytest.approx(STABILITY_MARGIN * 2 * 500.0 / worst, rel=1e-12)
     # computed torque with an exact model: g = 1, the double integrator's bound 2 / Ts
-    assert stability_caps(rrr, move, "ctc", 1000.0, t) == pytest.approx([1800.0] * 3, rel=1e-9)
+    assert stability_caps(rrr, move, "ctc", 1000.0, t) == pytest.approx([STABILITY_MARGIN * 2000.0] * 3, rel=1e-9)
     # the bound is the decoupled loop's: a brute-force run of z'' = -Kd Ts g z' (ZOH) grows just above it
     g, Ts = worst[2], 1 / 500.0
     for factor, grows in ((0.99, False), (1.01, True)):
@@ -611,8 +611,10 @@ def test_initial_gains_outside_the_bounds_are_clipped_and_unstable_ones_refused(
         GainProblem(rrr, move, controller="pdg", duration=0.05, scenarios=(Scenario("a"),),
                     initial=Gains.for_joints(3, 400.0, 40.0))
     prob = GainProblem(rrr, move, controller="pdg", duration=0.05, scenarios=(Scenario("a"),))
-    assert prob.initial.Kp.tolist() == [100.0] * 3 and prob.initial.Kd.tolist() == [8.0] * 3  # the pdg default
-    assert prob.kd_caps[2] < 10 and prob.kd_caps[0] == 100.0     # joint 3 capped by stability, 1 by kd_bounds
+    # the pdg default, Kd of joint 3 clipped to its stability cap
+    assert prob.initial.Kp.tolist() == [100.0] * 3 and prob.initial.Kd.tolist()[:2] == [8.0] * 2
+    assert prob.initial.Kd[2] == prob.kd_caps[2] and "clipped to the discrete-time stability cap" in prob.clipped[-1].message
+    assert prob.kd_caps[2] < 10 < prob.kd_caps[0] <= 100.0   # joint 3 capped well below joint 1, within kd_bounds
 
 
 def test_natural_parametrization_reports_a_gain_once():
@@ -622,7 +624,7 @@ def test_natural_parametrization_reports_a_gain_once():
     assert [(h.gain, h.joint, h.side) for h in hits] == [("omega", 1, "upper")]
     hits = gains_on_bounds([100.0], [7.8], (10.0, 2500.0), (1.0, 100.0), kd_caps=[7.8])
     assert [(h.gain, h.side, h.reason, h.bound) for h in hits] == [("Kd", "upper", "stability", 7.8)]
-    hits = gains_on_bounds([1800.0], [1.0], (10.0, 2500.0), (1.0, 100.0), Ts=1e-3)   # Kp Ts = 0.9 * 2 Kd
+    hits = gains_on_bounds([1000.0], [1.0], (10.0, 2500.0), (1.0, 100.0), Ts=1e-3)   # Kp Ts = 0.5 * 2 Kd
     assert ("Kp", "upper", "stability") in [(h.gain, h.side, h.reason) for h in hits]
 
 

@@ -8,7 +8,7 @@ frequency ``w`` and damping ratio ``z``, ``Kp = w^2``, ``Kd = 2 z w``)::
     subject to |tau_i(t_k)| <= tau_max_i  at every controller sample of every scenario,
                Kd_i >= 2 zeta_min sqrt(Kp_i)  (optional),  |e_i(t_k)| <= e_max_i (optional),
                bounds on Kp and Kd,
-               Kd_i <= 0.9 * 2 / (Ts max_{s,t} G_ii)  and  Kp_i Ts <= 0.9 * 2 Kd_i  (discrete-time stability)
+               Kd_i <= 0.5 * 2 / (Ts max_{s,t} G_ii)  and  Kp_i Ts <= 0.5 * 2 Kd_i  (discrete-time stability)
 
 over scenarios ``s`` (plant variants: payloads, mass errors, initial offsets;
 the controller's model stays nominal), where ``e = q_d - q``, ``ed = qd_d -
@@ -22,8 +22,10 @@ re-simulated with the plain simulator (with saturation on) and checked.
 The last two keep the search inside the stable region of the sampled
 loop (`rrr_sym.stability`: one joint's loop at the rate ``1/Ts`` is stable
 exactly for ``Kp Ts / 2 < Kd < 2 / (Ts g)``, ``g`` its diagonal entry of
-``G = M^-1``, or ``M^-1 M^`` for ``ctc``), with a 10 % margin
-(`STABILITY_MARGIN`) for the coupling between the joints; ``G`` is taken
+``G = M^-1``, or ``M^-1 M^`` for ``ctc``), halved (`STABILITY_MARGIN`):
+the bound is one joint's, and the coupling between the joints through
+``G`` makes the loop unstable well inside it (a 10 % margin let IPOPT reach
+a coupled unstable loop when tuning PD + G on the seed arm); ``G`` is taken
 along the reference over every scenario's plant.  The initial gains are
 clipped into the bounds (and the stability cap on Kd) first, and refused
 if their sampled loop is unstable (`rrr_sym.stability.check_gains`).
@@ -66,7 +68,7 @@ KS_RHO = 50.0
 BOUND_RTOL = 1e-3
 
 #: The search keeps Kd and Kp this fraction inside their discrete-time stability bounds (see the module docstring).
-STABILITY_MARGIN = 0.9
+STABILITY_MARGIN = 0.5
 
 #: Gains above this are refused (a gain of 1e308 is no gain a sampled loop can use, and overflows the cost).
 GAIN_MAX = 1e9

@@ -456,7 +456,7 @@ def stability_lines(result) -> list[str]:
     joints = sorted({m.split(":")[0] for m in findings if m.startswith("joint ")})
     which = f" ({', '.join(joints)})" if joints else ""
     return [f"stability: {len(findings)} warning{'s' if len(findings) > 1 else ''} before the run{which}: the "
-            "gains are beyond the discrete-time bound at this control rate (summary.json: info.stability)"]
+            "linearised loop is unstable with these gains at this control rate (summary.json: info.stability)"]
 
 
 def _gains_line(task: dict, where) -> str:

@@ -14,13 +14,14 @@ import numpy as np
 
 from .. import _files
 from ..simulate import memory_limit
+from ..tune import STABILITY_MARGIN
 from . import simulate as sim_cli
 from . import task as tasks
 
 COST = ("J = Ts sum_k [e^T Q e + ed^T R ed + (tau - tau_ff)^T W (tau - tau_ff)], e = q_d - q, ed = qd_d - qd, "
         "tau_ff the controller's torque with zero gains; mean (or worst) over the scenarios; subject to "
         "|tau_i| <= tau_max_i at every sample (aggregated per joint), bounds on Kp, Kd, optional Kd >= 2 zeta_min "
-        "sqrt(Kp), |e_i| <= e_max_i, and Kd and Kp inside 0.9 of their discrete-time stability bounds "
+        "sqrt(Kp), |e_i| <= e_max_i, and Kd and Kp inside half their discrete-time stability bounds "
         "(Kd Ts (M^-1)_jj < 2, Kp Ts < 2 Kd).")
 
 FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "controller", "kp", "kd", "ki", "gains", "duration",
@@ -133,7 +134,8 @@ def bound_message(hit, task) -> str:
     where = "beyond" if hit.side == "upper" else "below"
     name = {"Kp": "Kp", "Kd": "Kd", "omega": "omega = sqrt(Kp)", "zeta": "the damping ratio Kd / (2 sqrt(Kp))"}
     if getattr(hit, "reason", "bounds") == "stability":
-        rule = "Kd Ts (M^-1)_jj <= 0.9 x 2" if hit.gain == "Kd" else "Kp Ts <= 0.9 x 2 Kd"
+        m = STABILITY_MARGIN
+        rule = f"Kd Ts (M^-1)_jj <= {m:g} x 2" if hit.gain == "Kd" else f"Kp Ts <= {m:g} x 2 Kd"
         return (f"{name[hit.gain]} of joint {hit.joint} ended on its discrete-time stability cap {hit.bound:.4g} "
                 f"({rule}): widening the bounds does not move it; a higher control rate (task key control_rate) "
                 f"does")
@@ -203,7 +205,7 @@ def report(task, result) -> list:
         lines.append(f"torque at perfect tracking 0: the plant is the controller's model in every scenario; {said}.")
     lines += [f"{c.message} (the search started there)" for c in result.clipped]
     lines += [f"Kd of joint {j} capped at {cap:.4g} by the discrete-time stability bound at "
-              f"{result.control_rate:.4g} Hz (0.9 x 2 / (Ts max (M^-1)_jj))"
+              f"{result.control_rate:.4g} Hz ({STABILITY_MARGIN:g} x 2 / (Ts max (M^-1)_jj))"
               for j, cap in result.stability_capped(task["kd_bounds"])]
     if result.on_bounds:
         lines.append("gains on a bound:")
