@@ -33,7 +33,7 @@ import numpy as np
 
 from . import _inputs
 
-__all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "Gains", "control_law", "controller_terms", "check_integral",
+__all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "GAIN_MAX", "DEFAULT_GAINS", "Gains", "control_law", "controller_terms", "check_integral",
            "integrate_error", "scaled_inertia", "critically_damped"]
 
 CONTROL_TERMS = ("mass_matrix", "nonlinear_effects", "gravity")
@@ -42,6 +42,15 @@ CONTROLLERS = ("ctc", "pdg", "pid")
 
 #: The built-in controllers with an integral term (``Ki z``).
 INTEGRAL_CONTROLLERS = ("ctc", "pid")
+
+#: Largest gain (and gain bound) a task or a tuning may use: far beyond any gain a sampled loop can use, and
+#: finite in every product the tuner's cost forms (a gain of 1e308 overflows it).
+GAIN_MAX = 1.0e9
+
+#: The default gains (Kp, Kd) by controller, for the command lines and the tuner's start: 400/40 is stable at
+#: 1 kHz for computed torque (a double integrator), but not for PD + gravity or PID on the seed arm
+#: (Kd Ts (M^-1)_33 reaches 8.8 > 2); 100/8 is.
+DEFAULT_GAINS = {"ctc": (400.0, 40.0), "pdg": (100.0, 8.0), "pid": (100.0, 8.0)}
 
 
 @dataclass(frozen=True)

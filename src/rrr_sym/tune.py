@@ -52,7 +52,8 @@ import casadi
 import numpy as np
 
 from . import _inputs, _native
-from .control import Gains, scaled_inertia
+from .control import DEFAULT_GAINS, Gains, scaled_inertia
+from .control import GAIN_MAX as DEFAULT_GAIN_MAX
 from .simulate import ClosedLoop, SimulationResult, _periods
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain", "TuneResult",
@@ -70,12 +71,9 @@ BOUND_RTOL = 1e-3
 #: The search keeps Kd and Kp this fraction inside their discrete-time stability bounds (see the module docstring).
 STABILITY_MARGIN = 0.5
 
-#: Gains above this are refused (a gain of 1e308 is no gain a sampled loop can use, and overflows the cost).
-GAIN_MAX = 1e9
-
-#: The default initial gains (Kp, Kd) by controller: 400/40 is stable at 1 kHz for computed torque (a double
-#: integrator), but not for PD + gravity or PID on the seed arm (Kd Ts (M^-1)_33 reaches 8.8 > 2); 100/8 is.
-INITIAL_GAINS = {"ctc": (400.0, 40.0), "pdg": (100.0, 8.0), "pid": (100.0, 8.0)}
+#: Gains above this are refused; the default initial gains (Kp, Kd) by controller (`rrr_sym.control`).
+GAIN_MAX = DEFAULT_GAIN_MAX
+INITIAL_GAINS = DEFAULT_GAINS
 
 
 class UnstableInitialGains(ValueError):

@@ -57,12 +57,9 @@ DIVERGENCE_ANGLE = 1.0e3
 SCENARIO_OFFSET_MAX = 180.0
 #: Largest initial offset (m) of a prismatic joint in a tuning scenario.
 SCENARIO_OFFSET_M_MAX = 1.0
-#: Largest gain (and gain bound) a task may give: far beyond any gain a sampled loop can use, and finite in every
-#: product the cost forms.
-GAIN_MAX = 1.0e9
-#: The default gains (Kp, Kd) by controller when a task gives none: 400/40 is stable at 1 kHz for computed torque
-#: (a double integrator) but not for PD + gravity or PID (on the seed arm Kd Ts (M^-1)_33 reaches 8.8 > 2).
-DEFAULT_GAINS = {"ctc": (400.0, 40.0), "pdg": (100.0, 8.0), "pid": (100.0, 8.0)}
+#: Largest gain and default gains by controller: the control module's (`rrr_sym.control`).
+GAIN_MAX = _control.GAIN_MAX
+DEFAULT_GAINS = _control.DEFAULT_GAINS
 #: Largest tool point coordinate (m) accepted for --start/--target (IK decides what is reachable).
 POINT_MAX = 1.0e3
 
