@@ -331,8 +331,10 @@ def test_cli_interrupted_exits_without_traceback_and_leaves_the_previous_output(
     (previous / "marker").write_text("old")
     (previous / "manifest.json").write_text("{}")  # an earlier derive output, which derive may replace
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # SIGINT as in a terminal: a shell that starts the tests in the background makes children ignore it
     proc = subprocess.Popen([sys.executable, "-m", "derive", str(ROBOTS / "puma560.toml"), "--out", str(out)],
-                            cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen = []
     try:
         for line in proc.stderr:

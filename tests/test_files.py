@@ -24,7 +24,10 @@ def test_staged_files_move_everything_on_success_and_nothing_on_error(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["a.txt", "b.txt"] and (out / "a.txt").read_text() == "a"
 
 
-def test_signals_are_held_while_files_move_and_delivered_after(tmp_path):
+def test_signals_are_held_while_files_move_and_delivered_after(tmp_path, request):
+    # Python's own Ctrl-C handler, as in a terminal (a shell starting the tests in the background ignores SIGINT)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    request.addfinalizer(lambda: signal.signal(signal.SIGINT, previous))
     reached = []
     with pytest.raises(KeyboardInterrupt):
         with _files._signals_deferred():
