@@ -129,7 +129,7 @@ def test_bound_messages_name_the_flag(hit, task, message):
     assert message in bound_message(GainOnBound(*hit), task)
 
 
-# -- issue 9, the tune review: units by joint type, stable defaults, schema caps ---------------------------
+# -- units by joint type, stable default gains, schema caps --------------------------------------------------
 
 def _resolve(flags):
     full = {name: None for name in tasks.KEYS}

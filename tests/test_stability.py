@@ -247,7 +247,7 @@ def test_pid_huge_ki_and_kd_blames_each_and_never_the_rate(rrr, default_move):
 
 
 def test_each_joint_gets_its_own_largest_gain(rrr, default_move):
-    """pdg at 200 Hz: Kd of joint 1 may stay near 20 (the brief's --kd 20 1.7 1.7 is stable), not the 1.751 of one
+    """pdg at 200 Hz: Kd of joint 1 may stay near 20 (--kd 20 1.7 1.7 is stable), not the 1.751 of one
     factor for all; the named values together decay by brute force, and each raised 3 % makes the loop grow."""
     Ts = 1 / 200
     findings = check_gains(rrr, rrr, default_move, "pdg", Gains.for_joints(3, 400.0, 40.0), 200.0, duration=4.0)

@@ -571,7 +571,7 @@ def test_ctrl_c_during_ipopt_raises_keyboard_interrupt_not_optimization_failed(r
     assert signal.getsignal(signal.SIGINT) is before
 
 
-# -- issue 9, the tune review -----------------------------------------------------------------------------
+# -- stability caps, clipped and refused initial gains, bounds reported once ------------------------------
 
 def test_stability_caps_against_the_inverse_mass_matrix(rrr, move):
     """STABILITY_MARGIN * 2 / (Ts max_t (M^-1)_jj), M^-1 by numpy's inverse over the samples and both plants."""
