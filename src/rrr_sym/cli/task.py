@@ -221,7 +221,7 @@ KEYS = {k.name: k for k in (
     Key("kp_bounds", "numbers", [10.0, 2500.0], "bounds on Kp (default 10 2500); initial gains outside are "
         "clipped into them", size=2, lo=0, hi=GAIN_MAX, metavar=("LO", "HI")),
     Key("kd_bounds", "numbers", [1.0, 100.0], "bounds on Kd (default 1 100); the upper one is lowered per joint "
-        "to 0.9 times the discrete-time stability bound 2 / (Ts max (M^-1)_jj) where that is smaller", size=2, lo=0,
+        "to half the discrete-time stability bound 2 / (Ts max (M^-1)_jj) where that is smaller", size=2, lo=0,
         hi=GAIN_MAX, metavar=("LO", "HI")),
     Key("zeta_min", "number", None, "minimum damping ratio Kd / (2 sqrt(Kp))", lo=0, lo_open=True),
     Key("e_max", "joints", None, f"maximum tracking error at every sample, one per joint or one for all: "

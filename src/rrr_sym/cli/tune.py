@@ -212,7 +212,7 @@ def report(task, result) -> list:
         lines += [f"  {bound_message(hit, task)}" for hit in result.on_bounds]
     else:
         lines.append("no gain ended on a bound")
-    units = task.get("units", "deg")
+    units = task.get("units") or task.get("angles", "deg")
     comparison = result.comparison(units)
     n = len(comparison[0]["units"]["error"])
     cells = [["initial -> tuned gains"] + [f"joint {j + 1}" for j in range(n)]]
@@ -257,7 +257,7 @@ def summary(task, result) -> dict:
                                           f"bound at {result.control_rate:.4g} Hz"}
                               for j, cap in result.stability_capped(task["kd_bounds"])],
         "on_bounds": [dict(hit.to_dict(), message=bound_message(hit, task)) for hit in result.on_bounds],
-        "comparison": result.comparison(task.get("units", "deg")),
+        "comparison": result.comparison(task.get("units") or task.get("angles", "deg")),
         "cost_history": result.cost_history,
         "notes": {
             "cost": "J = error + rate + torque (terms); mean or worst over the scenarios, from re-simulation with "
@@ -317,7 +317,8 @@ def write_outputs(task: dict, result, stop: tasks.Stop) -> tuple[pathlib.Path, l
     with tasks.staged_outputs(out, "tune", stop) as tmp:
         (tmp / "gains.toml").write_text(tasks.format_gains(task["controller"], result.gains), encoding="utf-8")
         (tmp / "tune_summary.json").write_text(_files.to_json(summary(task, result)), encoding="utf-8")
-        written = ["gains.toml", "tune_summary.json"] + figures(result, tmp)
+        shown = task.get("units") or task.get("angles", "deg")  # the revolute unit of the input (--rad)
+        written = ["gains.toml", "tune_summary.json"] + figures(result, tmp, shown)
     return out, written
 
 
