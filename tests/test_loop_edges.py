@@ -368,7 +368,7 @@ def test_to_csv_and_to_npz_round_trip(tmp_path, full):
         with pytest.raises(ValueError, match=message):
             result.to_csv(tmp_path / "results.csv", units=bad)
     from rrr_sym.units import JointUnits
-    with pytest.raises(ValueError, match="units: expected units of 3 joints, got 2"):
+    with pytest.raises(ValueError, match="units: expected JointUnits for the result's 3 joints, got one for 2"):
         result.to_csv(tmp_path / "results.csv", units=JointUnits(("revolute", "prismatic")))
     npz = result.to_npz(tmp_path / "results.npz")
     with np.load(npz) as data:

@@ -30,10 +30,10 @@ import pathlib
 
 import numpy as np
 
-from ._inputs import choice, describe
-from .units import ANGLES, JointUnits
+from ._inputs import describe
+from .units import JointUnits, as_joint_units
 
-__all__ = ["FIGURES", "COMPARISONS", "CONTROLLER_NAMES", "LIMIT_REACH", "figure", "save_all", "animate",
+__all__ = ["FIGURES", "COMPARISONS", "CONTROLLER_NAMES", "LIMIT_REACH", "text_table", "figure", "save_all", "animate",
            "motion_plane", "compare", "compare_metrics", "compare_table", "tune_figures"]
 
 FIGURES = ("position", "velocity", "acceleration", "torque", "error", "path3d")
@@ -64,17 +64,8 @@ def _pyplot():
 def _joint_units(units, result, model=None) -> JointUnits:
     """``units`` as a `JointUnits` for the result's joints (types from the model, else the result)."""
     n = np.shape(result.q)[1]
-    if isinstance(units, JointUnits):
-        if units.n != n:
-            raise ValueError(f"units: expected JointUnits for the result's {n} joints, got one for {units.n}")
-        return units
-    if not isinstance(units, str):
-        raise ValueError(f"units: expected a JointUnits or one of {', '.join(ANGLES)}, got {describe(units)}")
-    angles = choice(units, ANGLES, "units")
-    source = result
-    if model is not None and len(model.manifest.get("joints", [])) == n:
-        source = model
-    return JointUnits(source, angles=angles)
+    source = model if model is not None and len(model.manifest.get("joints", [])) == n else result
+    return as_joint_units(units, source, n)
 
 
 def _controller(result) -> str:
@@ -653,14 +644,35 @@ def compare_table(results, labels=None, units="deg") -> str:
                 else:
                     cells.append(formats[key].format(value))
             rows.append((name, *cells))
-    width = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
-    lines = ["  ".join(c.ljust(w) if k == 0 else c.rjust(w) for k, (c, w) in enumerate(zip(r, width))) for r in rows]
+    lines = text_table(rows)
     bands = []
     for tol in sorted(set(table["settling_tolerance"])):
         shown = units.show("position", np.full(units.n, tol))
         bands += sorted({f"{v:.3g} {u}" for v, u in zip(shown, units.labels("position"))})
     lines.append(f"settling: |e| <= {', '.join(bands)} to the end")
     return "\n".join(lines)
+
+
+def text_table(rows, indent: str = "") -> list[str]:
+    """Rows of cells (strings) as aligned lines: the first column left-aligned, the others right-aligned.
+
+    The one layout of the tables the commands print (metrics, comparisons, tuning results).
+
+    Parameters
+    ----------
+    rows : sequence of sequence of str
+        Every row with the same number of cells.
+    indent : str
+        Put before every line.
+
+    Returns
+    -------
+    list of str
+        One line per row, without trailing spaces.
+    """
+    widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
+    return [indent + "  ".join(cell.ljust(w) if c == 0 else cell.rjust(w)
+                               for c, (cell, w) in enumerate(zip(r, widths))).rstrip() for r in rows]
 
 
 # -- tuning ---------------------------------------------------------------------------------------------

@@ -363,16 +363,11 @@ class SimulationResult:
         ValueError
             ``units`` neither a `JointUnits` nor "deg"/"rad", or one for another number of joints.
         """
-        from .units import JointUnits
+        from .units import as_joint_units
 
         path = pathlib.Path(path)
         n = self.q.shape[1]
-        if units is None or isinstance(units, str):
-            units = JointUnits(self, angles="rad" if units is None else choice(units, ("deg", "rad"), "units"))
-        elif not isinstance(units, JointUnits):
-            raise ValueError(f"units: expected a JointUnits or one of deg, rad, got {describe(units)}")
-        if units.n != n:
-            raise ValueError(f"units: expected units of {n} joints, got {units.n}")
+        units = as_joint_units("rad" if units is None else units, self, n)
         header = ["t [s]"] + [units.column(key, quantity, j) for key, quantity in self.CSV_COLUMNS.items()
                               for j in range(n)]
         table = np.hstack([self.t[:, None]] + [units.show(quantity, getattr(self, key))

@@ -21,7 +21,7 @@ import numpy as np
 
 from . import _inputs
 
-__all__ = ["JOINT_TYPES", "QUANTITIES", "ANGLES", "JointUnits", "joint_types"]
+__all__ = ["JOINT_TYPES", "QUANTITIES", "ANGLES", "JointUnits", "joint_types", "as_joint_units"]
 
 JOINT_TYPES = ("revolute", "prismatic")
 
@@ -183,3 +183,33 @@ class JointUnits:
         kinds = [t for t in JOINT_TYPES if t in self.types]
         shown = {"revolute": self.angles, "prismatic": "m"}
         return ", ".join(f"{t} joints in {shown[t]}" for t in kinds)
+
+
+def as_joint_units(units, source, n: int) -> JointUnits:
+    """``units`` as a `JointUnits` for ``n`` joints: given as one, or as ``"deg"``/``"rad"``.
+
+    Parameters
+    ----------
+    units : JointUnits or {"deg", "rad"}
+        The units; a string takes the joint types of ``source``.
+    source : rrr_sym.Model, SimulationResult or sequence of str
+        Where the joint types come from (see `joint_types`).
+    n : int
+        The number of joints the units are for.
+
+    Returns
+    -------
+    JointUnits
+
+    Raises
+    ------
+    ValueError
+        ``units`` neither a `JointUnits` nor "deg"/"rad", or one for another number of joints.
+    """
+    if isinstance(units, str):
+        units = JointUnits(source, angles=_inputs.choice(units, ANGLES, "units"))
+    elif not isinstance(units, JointUnits):
+        raise ValueError(f"units: expected a JointUnits or one of {', '.join(ANGLES)}, got {_inputs.describe(units)}")
+    if units.n != n:
+        raise ValueError(f"units: expected JointUnits for the result's {n} joints, got one for {units.n}")
+    return units

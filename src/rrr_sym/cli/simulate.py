@@ -192,10 +192,10 @@ def setup(task: dict, where=None):
 
 def _rrr_branch(model, xyz, q) -> dict:
     """The closed form's ``shoulder``/``elbow`` whose solution at ``xyz`` is ``q`` (up to whole turns)."""
-    from rrr_sym.ik import rrr_ik_all
+    from rrr_sym.ik import _wrap, rrr_ik_all
 
     for (shoulder, elbow), solution in rrr_ik_all(model, xyz).items():
-        if solution.success and np.allclose(np.angle(np.exp(1j * (solution.q - q))), 0.0, atol=1e-6):
+        if solution.success and np.allclose(_wrap(solution.q - q), 0.0, atol=1e-6):
             return {"shoulder": shoulder, "elbow": elbow}
     return {}
 
@@ -204,9 +204,11 @@ def _warn_other_end(model, qf, trajectory, units, where) -> None:
     """Warn when a line between the tool points of q0 and qf ends at other joint positions than qf."""
     import warnings
 
+    from rrr_sym.ik import _wrap
+
     end = endpoints(trajectory)[1]
     turns = np.array([t == "revolute" for t in units.types])
-    gap = np.where(turns, np.angle(np.exp(1j * (end - qf))), end - qf)
+    gap = np.where(turns, _wrap(end - qf), end - qf)
     if np.all(np.abs(gap) <= 1e-6):
         return
     shown = ", ".join(f"{v:.6g}" for v in units.show("position", end))
@@ -438,8 +440,9 @@ def metrics_table(result, units=None) -> str:
         row("chattering from (s)", "chattering_onset", "{:.3f}", nan="none")
     else:
         notes.append("chattering: not checked (it needs every controller sample; record_every > 1)")
-    width = [max(len(r[k]) for r in rows) for k in range(len(rows[0]))]
-    lines = ["  ".join(c.ljust(w) if k == 0 else c.rjust(w) for k, (c, w) in enumerate(zip(r, width))) for r in rows]
+    from rrr_sym.plots import text_table
+
+    lines = text_table(rows)
     lines.append(f"energy used: {result.energy:.3f} J")
     lines += notes
     lines += stability_lines(result)

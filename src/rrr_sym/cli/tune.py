@@ -157,15 +157,10 @@ def _ratio(before: float, after: float) -> str:
     return ""
 
 
-def _table(rows) -> list:
-    """Rows of cells as aligned lines (first column left, the others right-aligned)."""
-    widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
-    return ["  " + "  ".join(cell.ljust(w) if c == 0 else cell.rjust(w) for c, (cell, w) in
-                             enumerate(zip(r, widths))).rstrip() for r in rows]
-
-
 def report(task, result) -> list:
     """The lines the command prints after IPOPT's log: what improved, by how much, and what the gains cannot do."""
+    from rrr_sym.plots import text_table
+
     S, objective = len(result.scenarios), task["objective"]
     over = f"{objective} over {S} scenario{'s' if S > 1 else ''}"
     change = (result.cost - result.initial_cost) / result.initial_cost * 100
@@ -185,7 +180,7 @@ def report(task, result) -> list:
         b, a = result.initial_terms, result.terms
         rows.append([objective, arrow(b.error, a.error), arrow(b.rate, a.rate), arrow(b.torque, a.torque),
                      arrow(b.total, a.total), f"{result.torque_at_perfect_tracking:.4g}"])
-    lines += _table(rows)
+    lines += text_table(rows, indent="  ")
     b, a = result.initial_terms, result.terms
     said = f"the error term fell {_ratio(b.error, a.error)} ({arrow(b.error, a.error)})" \
         if a.error < b.error else f"the error term went {arrow(b.error, a.error)}"
@@ -222,7 +217,7 @@ def report(task, result) -> list:
                                  ("peak_tau", "peak |tau|", "torque")):
             cells.append([f"  {label}"] + [f"{arrow(row[key]['before'][j], row[key]['after'][j])} "
                                             f"{row['units'][unit][j]}" for j in range(n)])
-    lines += _table(cells)
+    lines += text_table(cells, indent="  ")
     return lines
 
 
