@@ -598,8 +598,8 @@ def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dic
         task[name] = None if value is None else _check(KEYS[name], value, w, n, from_flag)
     units = _joint_units(manifest, task["angles"], robot_where)
     _check_moves(task, raw, where, n, manifest)
-    if where.is_default("duration") and not where.is_default("move_time"):
-        # "the move time + 1 s" (tune: the move time) follows a move time the user gave, too
+    if where.is_default("duration"):
+        # "the move time + 1 s" (tune: the move time), whether the user or the default move set the move time
         task["duration"] = task["move_time"] + (defaults["duration"] - DEFAULT_MOVE_TIME)
     _check_relations(task, where, n, units)
     _check_joint_limits(task, where, manifest, units)
@@ -621,7 +621,7 @@ def _check_moves(task: dict, raw: dict, where: "Where", n: int, manifest: dict) 
     """``q0``/``qf``, unless the move is given by tool points (``start``/``target``), which replace them.
 
     Each of q0/qf not given is `default_move`'s; without both, its move time
-    too (and the duration after it) where the task keeps the default move time.
+    too where the task keeps the default move time (`resolve` sets the default duration after it).
     """
     given = [name for name in ("q0", "qf") if not where.is_default(name)]
     if task.get("start") is not None or task.get("target") is not None:
@@ -644,9 +644,7 @@ def _check_moves(task: dict, raw: dict, where: "Where", n: int, manifest: dict) 
         for name in ("q0", "qf"):
             if name not in given:
                 task[name] = default[name]
-        if not given and where.is_default("move_time") and default["move_time"] != task["move_time"]:
-            if where.is_default("duration"):
-                task["duration"] = default["move_time"] + (task["duration"] - task["move_time"])
+        if not given and where.is_default("move_time"):
             task["move_time"] = default["move_time"]
 
 
