@@ -52,8 +52,7 @@ import casadi
 import numpy as np
 
 from . import _inputs, _native
-from .control import DEFAULT_GAINS, Gains, scaled_inertia
-from .control import GAIN_MAX as DEFAULT_GAIN_MAX
+from .control import DEFAULT_GAINS, GAIN_MAX, Gains, scaled_inertia
 from .simulate import ClosedLoop, SimulationResult, _periods
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain", "TuneResult",
@@ -71,8 +70,8 @@ BOUND_RTOL = 1e-3
 #: The search keeps Kd and Kp this fraction inside their discrete-time stability bounds (see the module docstring).
 STABILITY_MARGIN = 0.5
 
-#: Gains above this are refused; the default initial gains (Kp, Kd) by controller (`rrr_sym.control`).
-GAIN_MAX = DEFAULT_GAIN_MAX
+#: The default initial gains (Kp, Kd) by controller: `rrr_sym.control.DEFAULT_GAINS` (gains above
+#: `rrr_sym.control.GAIN_MAX` are refused).
 INITIAL_GAINS = DEFAULT_GAINS
 
 
