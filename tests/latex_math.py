@@ -78,6 +78,10 @@ _PAIRS = {"(": ")", "[": "]", "|": "|"}
 _RELATIONS = {">": sympy.Gt, "<": sympy.Lt, "=": sympy.Eq}
 _RELATION_COMMANDS = {"geq": sympy.Ge, "ge": sympy.Ge, "leq": sympy.Le, "le": sympy.Le, "neq": sympy.Ne, "ne": sympy.Ne}
 _MATRICES = {"matrix", "pmatrix", "bmatrix"}
+# every command the parser knows, to tell an unsupported one from a misplaced one
+_KNOWN = ({"left", "right", "frac", "dfrac", "tfrac", "sqrt", "operatorname", "begin", "end", "cdot", "times", "text",
+           "wedge", "land", "vee", "lor"}
+          | _GREEK | _ACCENTS | set(_FUNCTIONS) | set(_SIZED) | set(_SIZED.values()) | set(_RELATION_COMMANDS))
 
 
 def _where(text: str, pos: int, width: int = 30) -> str:
@@ -196,6 +200,8 @@ class _Parser:
         tok = tok or self.tok
         if tok.kind == "end":
             return "the end of the text"
+        if tok.kind == "cmd" and tok.value not in _KNOWN:
+            return f"the unsupported command '\\{tok.value}'"
         return f"'{self.text[tok.pos:tok.end]}'"
 
     def raw_group(self, what: str) -> str:
@@ -411,7 +417,7 @@ class _Parser:
             if self.is_char("^"):
                 self.fail("an unbraced function argument with a power is ambiguous")
         else:
-            self.fail(f"expected the argument of '{self.describe(name_tok)}', found {self.describe()}")
+            self.fail(f"expected the argument of {self.describe(name_tok)}, found {self.describe()}")
         if isinstance(arg, sympy.MatrixBase):
             self.fail("a function of a matrix", name_tok)
         value = func(arg)
@@ -766,7 +772,7 @@ def names_for(model) -> dict:
 # comparisons
 # --------------------------------------------------------------------------
 def _sin_cos_polynomial(expr, q):
-    """``expr`` as a polynomial in ``s_i = sin q_i`` and ``c_i = cos q_i``, every ``s_i`` of degree <= 1.
+    """``expr`` as a polynomial in ``sin q_i`` and ``cos q_i``, every ``sin q_i`` of degree <= 1.
 
     Sines and cosines of sums and multiples are expanded; the form is unique
     (modulo ``s_i^2 + c_i^2 = 1``), so two expressions are equal as functions
@@ -793,7 +799,8 @@ def _sin_cos_polynomial(expr, q):
             else:
                 factors.append(base**k)
         terms.append(sympy.Mul(*factors))
-    return sympy.expand(sympy.Add(*terms))
+    back = {v: k for k, v in swap.items()}
+    return sympy.expand(sympy.Add(*terms)).xreplace(back)
 
 
 def trig_equal(a, b, q) -> bool:
@@ -816,8 +823,11 @@ def trig_equal(a, b, q) -> bool:
 
 
 def _coefficients(expr, q) -> dict:
-    """Monomial (the symbolic part of a term) -> its numeric coefficient, after the trigonometric form."""
-    poly = _sin_cos_polynomial(expr, q)
+    """Monomial (the symbolic part of a term) -> its numeric coefficient, in the form of `trig_equal` if ``q``."""
+    expr = sympy.sympify(expr)
+    # the exact value of every float, so that expanding leaves no rounding residue as a spurious term
+    expr = expr.xreplace({f: sympy.Rational(f) for f in expr.atoms(sympy.Float)})
+    poly = _sin_cos_polynomial(expr, q) if q else sympy.expand(expr)
     out: dict = {}
     for term in sympy.Add.make_args(poly):
         if term == 0:
@@ -830,7 +840,8 @@ def _coefficients(expr, q) -> dict:
 def close(a, b, q, rel: float, abs_tol: float = 0.0) -> bool:
     """Whether ``a`` and ``b`` have the same terms with coefficients equal to a tolerance.
 
-    Both are brought to the form of `trig_equal`; then every monomial (the
+    Both are expanded, to the form of `trig_equal` if ``q`` is not empty
+    (without it sines and cosines are compared as printed); then every monomial (the
     symbolic part of a term) must have coefficients with
     ``|ca - cb| <= rel * max(|ca|, |cb|) + abs_tol``, a monomial missing on
     one side having coefficient 0.  This compares a coefficient printed to a
@@ -842,7 +853,7 @@ def close(a, b, q, rel: float, abs_tol: float = 0.0) -> bool:
     a, b : sympy.Expr
         The expressions (see `trig_equal`).
     q : sequence of sympy.Symbol
-        The joint coordinates.
+        The joint coordinates, or empty.
     rel : float
         Relative tolerance of each coefficient.
     abs_tol : float, optional
