@@ -345,9 +345,12 @@ class NumericModel:
         return not any(m.has(sympy.Float) for m in matrices)
 
     def inverse_dynamics(self, qdd) -> sympy.Matrix:
-        """``tau = M qdd + C(q, qd) qd + G + F``, for joint accelerations ``qdd`` (symbols or numbers)."""
-        return sympy.Matrix([sympy.Add(*[self.M[i, j] * qdd[j] for j in range(self.n)], self.Cqd[i], self.G[i],
-                                       self.friction[i]) for i in range(self.n)])
+        """``tau = M qdd + C(q, qd) qd + G + F`` for joint accelerations ``qdd`` (symbols or numbers), expanded."""
+        def row(i):
+            inertial = [t * qdd[j] for j in range(self.n) for t in sympy.Add.make_args(self.M[i, j])]
+            return sympy.Add(*inertial, self.Cqd[i], self.G[i], self.friction[i])
+
+        return sympy.Matrix([row(i) for i in range(self.n)])
 
     def term_counts(self) -> dict:
         """Number of terms per matrix, summed over its entries: ``{"M": .., "C": .., "Cqd": .., ...}``.
