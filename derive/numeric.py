@@ -282,7 +282,13 @@ class _Evaluator:
 
 
 def term_count(expr) -> int:
-    """Number of terms of an expanded expression (0 for 0)."""
+    """Number of terms of an expanded expression (0 for 0).
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+        An entry of a `NumericModel` (a sum of terms).
+    """
     expr = sympy.sympify(expr)
     return 0 if expr == 0 else len(sympy.Add.make_args(expr))
 
@@ -345,7 +351,17 @@ class NumericModel:
         return not any(m.has(sympy.Float) for m in matrices)
 
     def inverse_dynamics(self, qdd) -> sympy.Matrix:
-        """``tau = M qdd + C(q, qd) qd + G + F`` for joint accelerations ``qdd`` (symbols or numbers), expanded."""
+        """``tau = M qdd + C(q, qd) qd + G + F``, expanded.
+
+        Parameters
+        ----------
+        qdd : sequence of sympy.Expr, length n
+            Joint accelerations (symbols or numbers).
+
+        Returns
+        -------
+        sympy.Matrix, shape (n, 1)
+        """
         def row(i):
             inertial = [t * qdd[j] for j in range(self.n) for t in sympy.Add.make_args(self.M[i, j])]
             return sympy.Add(*inertial, self.Cqd[i], self.G[i], self.friction[i])
@@ -453,7 +469,7 @@ def numeric_model(model, progress=None) -> NumericModel:
         friction=_friction(model, runtime),
         tool_position=sympy.Matrix([expr(p) for p in pos]),
         jacobian=sympy.Matrix(6, n, [expr(p) for p in J]),
-        transforms=tuple(A.applyfunc(lambda e: expr(ev.poly(e))) for A in transforms),
+        transforms=tuple(sympy.Matrix(4, 4, [expr(ev.poly(e)) for e in A]) for A in transforms),
         q=tuple(q),
         qd=tuple(qd),
     )

@@ -333,6 +333,14 @@ def test_entries_do_not_depend_on_the_hash_seed():
     assert len(digests) == 1
 
 
+def test_progress_counts_up_to_its_total():
+    model, _ = derived("planar2r")
+    calls = []
+    numeric_model(model, progress=lambda step, total: calls.append((step, total)))
+    totals = {total for _, total in calls}
+    assert len(totals) == 1 and [step for step, _ in calls] == list(range(1, totals.pop() + 1))
+
+
 # -- 5. error paths --------------------------------------------------------------------------------------------
 
 def test_an_expression_outside_the_ring_is_named():
