@@ -1,0 +1,608 @@
+"""The shortest printed form of a trigonometric coefficient of the dynamics.
+
+Every entry of ``M``, ``C`` and ``G`` is a polynomial in the barycentric
+parameters (and ``qd``, ``g``) whose coefficients are trigonometric
+polynomials of the joint angles.  `shortest` writes one such coefficient in
+the form with the fewest operations (``sympy.count_ops``) among
+
+* products of sines and cosines of the chain's absolute angles
+  (`absolute_angles`: ``q2 + q3`` for two parallel axes), each angle's squares
+  reduced either way (``sin^2 -> 1 - cos^2`` or ``cos^2 -> 1 - sin^2``),
+  expanded or factored,
+* the multiple-angle (Fourier) form over the same angles,
+* the canonical form of `derive.lagrange.reduce_trig`,
+* the expression as given, and what ``sympy.fu`` makes of it (for
+  expressions of at most `FU_MAX_OPS` operations),
+
+so that the result is never longer than any of them.  On a tie the product
+form wins: ``sin(q2 + q3)**2`` rather than ``1/2 - cos(2 q2 + 2 q3)/2``.
+
+The multiple-angle form is computed with exact dictionary arithmetic
+(`fourier`): a term ``c * prod_j f_j(k_j . q)`` with ``f`` sine or cosine is
+turned into a sum by the product-to-sum formulas, ``cos a cos b = (cos(a - b)
++ cos(a + b)) / 2`` and so on, so that no ``simplify`` is needed and the form
+is unique for a given expression.
+
+Notes
+-----
+A frequency vector ``k`` (integers, one per angle) stands for the angle
+``k . u = sum_j k_j u_j``; its first non-zero entry is positive (``cos`` is
+even, ``sin`` odd), and the zero vector only goes with ``cos`` (the constant
+term).  Symbols other than the angle variables, prismatic joint variables
+among them, are coefficients; so are numbers (Rational, Float, ``sqrt(3)``)
+and sines and cosines of constants.
+"""
+from __future__ import annotations
+
+import itertools
+from fractions import Fraction
+from functools import lru_cache
+
+import sympy
+
+from .description import Robot
+from .lagrange import reduce_trig
+
+__all__ = ["absolute_angles", "fourier", "shortest", "FU_MAX_OPS"]
+
+#: ``sympy.fu`` is tried on expressions of at most this many operations only: its time grows quickly with the
+#: size (the coefficients of the bundled arms have at most some 40).
+FU_MAX_OPS = 150
+
+_COS, _SIN = 0, 1
+_KIND_NAMES = ("cos", "sin")
+
+
+# --------------------------------------------------------------------------
+# the chain's absolute angles
+# --------------------------------------------------------------------------
+def _rot_x(t) -> sympy.Matrix:
+    c, s = sympy.cos(t), sympy.sin(t)
+    return sympy.Matrix([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _rot_z(t) -> sympy.Matrix:
+    c, s = sympy.cos(t), sympy.sin(t)
+    return sympy.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def _z_rotation(R: sympy.Matrix):
+    """``(beta, flip)`` with ``R = Rz(beta) Rx(pi)**flip``, or None if ``R`` does not keep the z axis."""
+    zz = sympy.nsimplify(sympy.simplify(R[2, 2]))
+    if zz not in (1, -1):
+        return None
+    flip = int(zz == -1)
+    Rz = R * _rot_x(sympy.pi) if flip else R
+    beta = sympy.simplify(sympy.atan2(sympy.simplify(Rz[1, 0]), sympy.simplify(Rz[0, 0])))
+    return beta, flip
+
+
+def _phase(c):
+    """The constant ``c`` less the multiples of pi/2 that SymPy takes out of ``sin(x + c)`` by itself."""
+    c = sympy.sympify(c)
+    k = c.coeff(sympy.pi) if c.has(sympy.pi) else sympy.Integer(0)
+    if not k.is_Rational:
+        return c
+    return sympy.expand(c - (k - k % sympy.Rational(1, 2)) * sympy.pi)
+
+
+def absolute_angles(robot: Robot, q) -> tuple[sympy.Expr | None, ...]:
+    """The absolute angle of each revolute joint about the chain of parallel axes it ends.
+
+    Consecutive revolute joints whose axes are parallel turn their links about
+    one direction; the angle of link i about it is the signed sum of the joint
+    angles (and constant offsets ``theta``) of the chain up to joint i: for the
+    seed arm ``(q1, q2, q2 + q3)``, for an axis that is anti-parallel to the
+    previous one ``q2 - q3``.  A prismatic joint does not turn its link: the
+    chain runs through it when the revolute axes on either side are parallel
+    (its constant rotation ``theta`` is part of the angle).
+
+    Parameters
+    ----------
+    robot : Robot
+        The description (either DH convention).
+    q : sequence of sympy.Symbol, length n
+        The joint variables.
+
+    Returns
+    -------
+    tuple of sympy.Expr or None, length n
+        Entry i is the angle of joint i, or None for a prismatic joint.  The
+        constant part keeps only what the model's expressions contain: SymPy
+        takes multiples of pi/2 out of ``sin(q + theta)`` by itself.
+
+    Notes
+    -----
+    In the standard convention ``A_i = Rz(theta_i + q_i) Tz(d_i) Tx(a_i)
+    Rx(alpha_i)``, so the twist ``alpha_i`` of row i lies between the axes of
+    joints i and i + 1; in the modified convention ``A_i = Rx(alpha_{i-1})
+    Tx(a_{i-1}) Rz(theta_i + q_i) Tz(d_i)`` and row i's twist lies between
+    joints i - 1 and i.  The constant rotation between two revolute joints'
+    ``Rz`` factors is the product of those twists and of the ``Rz(theta)`` of
+    the prismatic joints in between; when it keeps the z axis it is ``Rz(beta)
+    Rx(pi)**f``, and ``Rz(phi) Rx(pi) Rz(psi) = Rz(phi - psi) Rx(pi)`` gives
+    the signs.
+    """
+    links = robot.links
+    q = tuple(q)
+    if len(q) != len(links):
+        raise ValueError(f"absolute_angles: {len(q)} joint variables for a robot of {len(links)} joints")
+    standard = robot.convention == "standard"
+    angles: list[sympy.Expr | None] = []
+    state = None  # (angle, flip) of the last revolute joint's Rz, or None before the first one
+    between = sympy.eye(3)  # the constant rotation since that Rz
+    for i, link in enumerate(links):
+        if not standard:
+            between = between * _rot_x(link.alpha)
+        if link.joint == "revolute":
+            own = link.theta + q[i]
+            z = _z_rotation(between) if state is not None else None
+            if z is None:
+                angle, flip = own, 0
+            else:
+                beta, f = z
+                prev, prev_flip = state
+                flip = (prev_flip + f) % 2
+                angle = prev + (-1) ** prev_flip * beta + (-1) ** flip * own
+            state = (angle, flip)
+            between = sympy.eye(3)
+            angles.append(angle)
+        else:
+            between = between * _rot_z(link.theta)
+            angles.append(None)
+        if standard:
+            between = between * _rot_x(link.alpha)
+    out = []
+    for angle in angles:
+        if angle is None:
+            out.append(None)
+            continue
+        angle = sympy.expand(angle)
+        constant = angle.as_independent(*q, as_Add=True)[0]
+        out.append(sympy.expand(angle - constant + _phase(constant)))
+    return tuple(out)
+
+
+# --------------------------------------------------------------------------
+# Fourier dictionaries: (frequency vector, kind) -> coefficient
+# --------------------------------------------------------------------------
+def _normal(k: tuple, kind: int, w):
+    """``(k, kind, w)`` with the first non-zero entry of ``k`` positive; None for ``sin 0``."""
+    for x in k:
+        if x:
+            if x > 0:
+                return k, kind, w
+            return tuple(-y for y in k), kind, (w if kind == _COS else -w)
+    return (None if kind == _SIN else (k, kind, w))
+
+
+def _times(a: tuple, kind_a: int, b: tuple, kind_b: int):
+    """``f(a) g(b)`` as ``[(k, kind, weight)]`` by the product-to-sum formulas."""
+    plus = tuple(x + y for x, y in zip(a, b))
+    minus = tuple(x - y for x, y in zip(a, b))
+    half = Fraction(1, 2)
+    if kind_a == _COS and kind_b == _COS:
+        pieces = [(minus, _COS, half), (plus, _COS, half)]
+    elif kind_a == _SIN and kind_b == _SIN:
+        pieces = [(minus, _COS, half), (plus, _COS, -half)]
+    elif kind_a == _SIN:
+        pieces = [(plus, _SIN, half), (minus, _SIN, half)]
+    else:
+        pieces = [(plus, _SIN, half), (minus, _SIN, -half)]
+    return [p for p in (_normal(*piece) for piece in pieces) if p is not None]
+
+
+@lru_cache(maxsize=4096)
+def _pure_product(factors: tuple) -> tuple:
+    """The product of ``factors`` (sorted ``(k, kind)`` pairs) as sorted ``((k, kind), Fraction)`` pairs."""
+    k0, kind0 = factors[0]
+    acc = {(k0, kind0): Fraction(1)}
+    for k, kind in factors[1:]:
+        nxt: dict = {}
+        for (a, kind_a), w in acc.items():
+            for kk, kd, v in _times(a, kind_a, k, kind):
+                nxt[(kk, kd)] = nxt.get((kk, kd), 0) + w * v
+        acc = {key: w for key, w in nxt.items() if w}
+    return tuple(sorted(acc.items()))
+
+
+class _Basis:
+    """The angle variables of an expression and the change to the absolute angles ``u = A q + c``."""
+
+    def __init__(self, q, angles):
+        q = tuple(q)
+        if angles is None:
+            angles = q
+        angles = tuple(angles)
+        if len(angles) != len(q):
+            raise ValueError(f"shortest: {len(angles)} angles for {len(q)} joint variables")
+        self.variables = tuple(qi for qi, a in zip(q, angles) if a is not None)
+        self.angles = tuple(sympy.sympify(a) for a in angles if a is not None)
+        self.others = tuple(qi for qi, a in zip(q, angles) if a is None)
+        n = len(self.variables)
+        A = sympy.zeros(n, n)
+        c = []
+        self.rows = []
+        for i, angle in enumerate(self.angles):
+            k, const = self._linear(angle, f"angle {angle}")
+            A[i, :] = sympy.Matrix([k])
+            self.rows.append(k)
+            c.append(const)
+        if n and A.det() not in (1, -1):
+            raise ValueError(f"shortest: the angles {self.angles} are not an integer basis of {self.variables}")
+        inverse = A.inv() if n else A
+        self.inverse = [[int(inverse[i, j]) for j in range(n)] for i in range(n)]
+        self.offsets = c
+        self.zero = (0,) * n
+
+    def relative(self) -> "_Basis":
+        """The basis of the joints' own angles: ``u_i - u_p`` where ``u_i = u_p +- q_i + c`` continues ``u_p``."""
+        own = []
+        for i, (row, angle) in enumerate(zip(self.rows, self.angles)):
+            sign = row[i]
+            rest = tuple(0 if j == i else x for j, x in enumerate(row))
+            before = [p for p in range(i) if self.rows[p] == rest]
+            if before:
+                angle = sign * (angle - self.angles[before[-1]])
+            elif any(rest) or sign not in (1, -1):
+                angle = self.variables[i]
+            else:
+                angle = sign * angle
+            angle = sympy.expand(angle)
+            constant = angle.as_independent(*self.variables, as_Add=True)[0]
+            own.append(sympy.expand(angle - constant + _phase(constant)))
+        return _Basis(self.variables + self.others, own + [None] * len(self.others))
+
+    def _linear(self, arg, what):
+        """``arg`` as ``(k, c)``: integer coefficients of the variables and the constant rest."""
+        index = {v: i for i, v in enumerate(self.variables)}
+        k = [0] * len(self.variables)
+        const = []
+        for term, coeff in sympy.expand(arg).as_coefficients_dict().items():
+            if term in index and coeff.is_Integer:
+                k[index[term]] += int(coeff)
+            elif term.has(*self.variables) or term.has(*self.others):
+                raise ValueError(f"{what} is not an integer combination of {self.variables}")
+            else:
+                const.append(coeff * term)
+        return tuple(k), sympy.Add(*const)
+
+    def factor(self, f):
+        """The trigonometric factor ``f`` (sin or cos) as ``[(k, kind, weight)]`` over the absolute angles."""
+        kq, const = self._linear(f.args[0], f"the argument of {f}")
+        n = len(kq)
+        k = tuple(sum(kq[i] * self.inverse[i][j] for i in range(n)) for j in range(n))
+        rest = sympy.expand(const - sum((k[j] * self.offsets[j] for j in range(n)), sympy.Integer(0)))
+        kind = _COS if isinstance(f, sympy.cos) else _SIN
+        if rest == 0:
+            pieces = [(k, kind, sympy.Integer(1))]
+        elif kind == _COS:  # cos(x + r) = cos r cos x - sin r sin x
+            pieces = [(k, _COS, sympy.cos(rest)), (k, _SIN, -sympy.sin(rest))]
+        else:  # sin(x + r) = cos r sin x + sin r cos x
+            pieces = [(k, _SIN, sympy.cos(rest)), (k, _COS, sympy.sin(rest))]
+        return [p for p in (_normal(*piece) for piece in pieces) if p is not None and p[2] != 0]
+
+
+def _is_angle_trig(f, variables) -> bool:
+    return isinstance(f, (sympy.sin, sympy.cos)) and f.args[0].has(*variables)
+
+
+def _fourier(expr, basis: _Basis) -> dict:
+    """The Fourier dictionary ``{(k, kind): coefficient}`` of ``expr`` over ``basis``'s absolute angles."""
+    expr = sympy.expand(sympy.sympify(expr))
+    variables = basis.variables
+    acc: dict = {}
+    for term in sympy.Add.make_args(expr):
+        if term == 0:
+            continue
+        coeff = []
+        factors = []
+        for f in sympy.Mul.make_args(term):
+            base, e = f.as_base_exp()
+            if _is_angle_trig(base, variables):
+                if not (e.is_Integer and e > 0):
+                    raise ValueError(f"not a trigonometric polynomial: {f} in {term}")
+                factors.extend([base] * int(e))
+            elif f.has(*variables) and not (base.is_Symbol and e.is_Integer and e > 0):
+                # a joint variable outside a sine or cosine is a coefficient only as a polynomial factor
+                raise ValueError(f"not a trigonometric polynomial: {f} in {term}")
+            else:
+                coeff.append(f)
+        c = sympy.Mul(*coeff)
+        # every factor as one or two pure pieces; a constant phase gives two
+        choices = [basis.factor(f) for f in factors]
+        for combo in itertools.product(*choices):
+            weight = c * sympy.Mul(*[w for _, _, w in combo])
+            if not combo:
+                acc.setdefault((basis.zero, _COS), []).append(weight)
+                continue
+            pure = tuple(sorted((k, kind) for k, kind, _ in combo))
+            for key, frac in _pure_product(pure):
+                acc.setdefault(key, []).append(weight * sympy.Rational(frac.numerator, frac.denominator))
+    out = {}
+    for key in sorted(acc):
+        value = sympy.expand(sympy.Add(*acc[key]))
+        if value != 0:
+            out[key] = value
+    return out
+
+
+def fourier(expr, q) -> dict:
+    """The multiple-angle form of a trigonometric polynomial: ``{(k, "cos" | "sin"): coefficient}``.
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+        A polynomial in sines and cosines of integer combinations of ``q``
+        (plus constants); any other symbol, and any ``q`` outside a sine or
+        cosine, is part of the coefficients.
+    q : sequence of sympy.Symbol, length n
+        The angle variables.
+
+    Returns
+    -------
+    dict
+        ``expr == sum(c * f(k . q))`` over the items ``((k, f), c)``, ``k`` a
+        tuple of n integers whose first non-zero entry is positive (the zero
+        vector only with ``"cos"``), ``c`` expanded and non-zero, in sorted
+        key order.  The form is unique: two expressions are equal exactly
+        when their dictionaries are (for coefficients free of sines and
+        cosines of constants, which constant phases such as ``sin(q1 + 1/10)``
+        put there).
+
+    Raises
+    ------
+    ValueError
+        If ``expr`` is not such a polynomial (a negative power of a cosine, an
+        angle ``q1**2`` or ``q1/2``).
+    """
+    return {(k, _KIND_NAMES[kind]): c for (k, kind), c in _fourier(expr, _Basis(q, None)).items()}
+
+
+# --------------------------------------------------------------------------
+# the candidate forms
+# --------------------------------------------------------------------------
+def _trig_of(kind: int, k: tuple, angles: tuple):
+    arg = sympy.Add(*[kj * a for kj, a in zip(k, angles) if kj])
+    return sympy.cos(arg) if kind == _COS else sympy.sin(arg)
+
+
+@lru_cache(maxsize=4096)
+def _as_products(k: tuple, kind: int) -> tuple:
+    """``f(k . u)`` as a polynomial in ``cos u_j, sin u_j``: sorted ``(exponents, int)`` pairs.
+
+    ``exponents`` holds ``(a_j, b_j)`` for ``cos^a_j u_j sin^b_j u_j``; from
+    ``exp(i k . u) = prod_j (cos u_j + i sin u_j)^k_j``.
+    """
+    poly = {tuple((0, 0) for _ in k): (1, 0)}  # exponents -> Gaussian integer (re, im)
+    for j, kj in enumerate(k):
+        sign = 1 if kj >= 0 else -1
+        for _ in range(abs(kj)):
+            nxt: dict = {}
+            for exps, (re, im) in poly.items():
+                a, b = exps[j]
+                # times cos: (re, im); times i sign sin: (-sign im, sign re)
+                e_cos = exps[:j] + ((a + 1, b),) + exps[j + 1:]
+                e_sin = exps[:j] + ((a, b + 1),) + exps[j + 1:]
+                r, m = nxt.get(e_cos, (0, 0))
+                nxt[e_cos] = (r + re, m + im)
+                r, m = nxt.get(e_sin, (0, 0))
+                nxt[e_sin] = (r - sign * im, m + sign * re)
+            poly = nxt
+    part = 0 if kind == _COS else 1
+    return tuple(sorted((e, v[part]) for e, v in poly.items() if v[part]))
+
+
+@lru_cache(maxsize=8192)
+def _reduced(k: tuple, kind: int, modes: tuple) -> tuple:
+    """`_as_products` reduced modulo ``cos^2 + sin^2 = 1``: per angle, mode 0 removes ``sin^2``, mode 1 ``cos^2``."""
+    poly = {e: v for e, v in _as_products(k, kind)}
+    for j, mode in enumerate(modes):
+        nxt: dict = {}
+        for exps, v in poly.items():
+            a, b = exps[j]
+            # sin^b = sin^(b%2) (1 - cos^2)^(b//2), or cos^a likewise
+            high, low = (b, a) if mode == 0 else (a, b)
+            half = high // 2
+            for t in range(half + 1):
+                coeff = v * (-1) ** t * _binomial(half, t)
+                pair = (low + 2 * t, high % 2) if mode == 0 else (high % 2, low + 2 * t)
+                e = exps[:j] + (pair,) + exps[j + 1:]
+                nxt[e] = nxt.get(e, 0) + coeff
+        poly = {e: v for e, v in nxt.items() if v}
+    return tuple(sorted(poly.items()))
+
+
+def _binomial(n: int, k: int) -> int:
+    out = 1
+    for i in range(k):
+        out = out * (n - i) // (i + 1)
+    return out
+
+
+#: The ways one angle can be written: products with ``sin^2`` removed, products with ``cos^2`` removed, or
+#: multiple angles.
+_SIN2, _COS2, _MULTIPLE = 0, 1, 2
+
+
+@lru_cache(maxsize=16384)
+def _mixed(k: tuple, kind: int, modes: tuple) -> tuple:
+    """``f(k . u)`` with each angle written as ``modes`` says: sorted ``((exponents, kf, kind_f), int)`` pairs.
+
+    The angles in product mode give the monomial ``exponents`` (as in
+    `_reduced`, zero for the others), those in multiple-angle mode the factor
+    ``f(kf . u)``; from ``cos(A + B) = cos A cos B - sin A sin B`` and ``sin(A +
+    B) = sin A cos B + cos A sin B`` with ``A`` the product angles' part.
+    """
+    multiple = tuple(m == _MULTIPLE for m in modes)
+    kp = tuple(0 if mj else x for x, mj in zip(k, multiple))
+    kf = tuple(x if mj else 0 for x, mj in zip(k, multiple))
+    product_modes = tuple(_SIN2 if m == _MULTIPLE else m for m in modes)
+    if kind == _COS:
+        pairs = [(_COS, _COS, 1), (_SIN, _SIN, -1)]
+    else:
+        pairs = [(_SIN, _COS, 1), (_COS, _SIN, 1)]
+    out: dict = {}
+    for kind_a, kind_b, sign in pairs:
+        b = _normal(kf, kind_b, sign)
+        if b is None:
+            continue
+        kb, kind_b, sign = b
+        for exps, v in _reduced(kp, kind_a, product_modes):
+            key = (exps, kb, kind_b)
+            out[key] = out.get(key, 0) + sign * v
+    return tuple(sorted((key, v) for key, v in out.items() if v))
+
+
+def _mixed_poly(F: dict, modes: tuple) -> dict:
+    """``F`` written as `_mixed` says, ``{(exponents, kf, kind_f): coefficient}`` in sorted order."""
+    poly: dict = {}
+    for (k, kind), c in F.items():
+        for key, v in _mixed(k, kind, modes):
+            poly.setdefault(key, []).append(c * v)
+    out = {}
+    for key in sorted(poly):
+        value = sympy.expand(sympy.Add(*poly[key]))
+        if value != 0:
+            out[key] = value
+    return out
+
+
+class _Atoms:
+    """The sines and cosines of the absolute angles, as expressions or as stand-in symbols for `sympy.factor`."""
+
+    def __init__(self, angles: tuple):
+        self.angles = angles
+        self.cos = tuple(sympy.cos(a) for a in angles)
+        self.sin = tuple(sympy.sin(a) for a in angles)
+
+    def form(self, poly: dict):
+        return sympy.Add(*[value * self.term(key) for key, value in poly.items()])
+
+    def term(self, key):
+        exps, kf, kind = key
+        out = [c**a * s**b for (a, b), c, s in zip(exps, self.cos, self.sin) if a or b]
+        if any(kf):
+            out.append(_trig_of(kind, kf, self.angles))
+        return sympy.Mul(*out)
+
+    def factored(self, poly: dict):
+        """``poly`` factored over the rationals, every sine and cosine a generator."""
+        stand_in = {}
+        terms = []
+        for key, value in poly.items():
+            atoms = []
+            exps, kf, kind = key
+            for j, (a, b) in enumerate(exps):
+                if a:
+                    atoms.append(stand_in.setdefault(("c", j), sympy.Dummy(f"c{j}")) ** a)
+                if b:
+                    atoms.append(stand_in.setdefault(("s", j), sympy.Dummy(f"s{j}")) ** b)
+            if any(kf):
+                atoms.append(stand_in.setdefault((kf, kind), sympy.Dummy("f")))
+            terms.append(value * sympy.Mul(*atoms))
+        back = {}
+        for name, dummy in stand_in.items():
+            if name[0] == "c":
+                back[dummy] = self.cos[name[1]]
+            elif name[0] == "s":
+                back[dummy] = self.sin[name[1]]
+            else:
+                back[dummy] = _trig_of(name[1], name[0], self.angles)
+        return sympy.factor(sympy.Add(*terms)).xreplace(back)
+
+
+def _ops(expr) -> int:
+    return sympy.count_ops(expr)
+
+
+def _modes(used: list, size: int):
+    """Every way of writing the ``used`` angles, products first (the textbook form wins a tie)."""
+    choices = sorted(itertools.product((_SIN2, _COS2, _MULTIPLE), repeat=len(used)),
+                     key=lambda c: (sum(m == _MULTIPLE for m in c), c))
+    for choice in choices:
+        modes = [_MULTIPLE] * size
+        for j, m in zip(used, choice):
+            modes[j] = m
+        yield sum(m == _MULTIPLE for m in choice), tuple(modes)
+
+
+def shortest(expr, q, angles=None, fu: bool = True) -> sympy.Expr:
+    """The form of a trigonometric polynomial with the fewest operations.
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+        A polynomial in sines and cosines of integer combinations of the
+        revolute joint variables; other symbols (prismatic joint variables,
+        parameters) and numbers (Rational, Float, ``sqrt(3)``) are
+        coefficients.
+    q : sequence of sympy.Symbol, length n
+        The joint variables.
+    angles : sequence of sympy.Expr or None, length n, optional
+        The absolute angle of each joint, None for a joint without one
+        (`absolute_angles`); the product forms are built over these angles
+        and over each joint's own angle.  Default: each ``q_i`` its own angle.
+    fu : bool, optional
+        Also try ``sympy.fu`` (on inputs of at most `FU_MAX_OPS` operations).
+        It takes some 10 ms per call even on small inputs, most of the time
+        `shortest` spends; on the bundled arms it is never shorter than the
+        other forms (the tests check every coefficient), so a caller that
+        reduces thousands of coefficients may leave it out.
+
+    Returns
+    -------
+    sympy.Expr
+        An expression equal to ``expr`` (exactly, for exact coefficients) with
+        the fewest ``sympy.count_ops`` among the candidates of the module
+        docstring; on a tie the earlier one (products before multiple angles).
+
+    Raises
+    ------
+    ValueError
+        If ``expr`` is not a trigonometric polynomial of the angles, or the
+        angles are not an integer basis of the joint variables they contain.
+    """
+    return _shortest(sympy.sympify(expr), tuple(q), None if angles is None else tuple(angles), bool(fu))
+
+
+@lru_cache(maxsize=8192)
+def _shortest(expr, q: tuple, angles: tuple | None, fu: bool):
+    # cached: the entries of C and C qd share most of their coefficients
+    absolute = _Basis(q, angles)
+    bases = [absolute]
+    relative = absolute.relative()
+    if relative.angles != absolute.angles:
+        bases.append(relative)
+    candidates = []  # (ops, rank, form); the lowest rank wins a tie
+    for b, basis in enumerate(bases):
+        F = _fourier(expr, basis)
+        if not F:
+            return sympy.Integer(0)
+        atoms = _Atoms(basis.angles)
+        used = [j for j in range(len(basis.angles)) if any(k[j] for k, _ in F)]
+        seen = set()
+        best = None
+        for multiples, modes in _modes(used, len(basis.angles)):
+            poly = _mixed_poly(F, modes)
+            key = tuple(poly.items())
+            if key in seen:  # an angle without squares reads the same in both product modes
+                continue
+            seen.add(key)
+            form = atoms.form(poly)
+            ops = _ops(form)
+            candidates.append((ops, (multiples, b, len(candidates)), form))
+            if best is None or ops < best[0]:
+                best = (ops, poly)
+        if len(best[1]) > 1:
+            form = atoms.factored(best[1])
+            candidates.append((_ops(form), (len(used) + 1, b, len(candidates)), form))
+    rank = (len(q) + 2, 0)
+    form = reduce_trig(expr, absolute.variables)
+    candidates.append((_ops(form), rank + (0,), form))
+    ops = _ops(expr)
+    candidates.append((ops, rank + (1,), expr))
+    if fu and ops <= FU_MAX_OPS:
+        form = sympy.fu(expr)
+        candidates.append((_ops(form), rank + (2,), form))
+    return min(candidates, key=lambda t: (t[0], t[1]))[2]
