@@ -78,12 +78,17 @@ def _z_rotation(R: sympy.Matrix):
 
 
 def _phase(c):
-    """The constant ``c`` less the multiples of pi/2 that SymPy takes out of ``sin(x + c)`` by itself."""
-    c = sympy.sympify(c)
-    k = c.coeff(sympy.pi) if c.has(sympy.pi) else sympy.Integer(0)
-    if not k.is_Rational:
-        return c
-    return sympy.expand(c - (k - k % sympy.Rational(1, 2)) * sympy.pi)
+    """The part of the constant ``c`` that the model's sines and cosines keep: ``c`` less its multiples of pi.
+
+    The closed form is reduced with ``expand_trig`` (`derive.lagrange.reduce_trig`), which turns
+    ``sin(q + pi/3)`` into ``sin(q)/2 + sqrt(3) cos(q)/2``: an offset that is a rational multiple of pi ends up
+    in the numbers, while ``sin(q + 1/10)`` is folded back as it was.
+    """
+    c = sympy.expand(sympy.sympify(c))
+    k = c.coeff(sympy.pi)
+    if k.is_Rational:
+        c = sympy.expand(c - k * sympy.pi)
+    return c
 
 
 def absolute_angles(robot: Robot, q) -> tuple[sympy.Expr | None, ...]:
@@ -108,8 +113,8 @@ def absolute_angles(robot: Robot, q) -> tuple[sympy.Expr | None, ...]:
     -------
     tuple of sympy.Expr or None, length n
         Entry i is the angle of joint i, or None for a prismatic joint.  The
-        constant part keeps only what the model's expressions contain: SymPy
-        takes multiples of pi/2 out of ``sin(q + theta)`` by itself.
+        constant part keeps only what the model's expressions contain: the
+        offsets other than rational multiples of pi (`_phase`).
 
     Notes
     -----
@@ -321,10 +326,24 @@ def _fourier(expr, basis: _Basis) -> dict:
                 acc.setdefault(key, []).append(weight * sympy.Rational(frac.numerator, frac.denominator))
     out = {}
     for key in sorted(acc):
-        value = sympy.expand(sympy.Add(*acc[key]))
+        value = _constant_squares(sympy.expand(sympy.Add(*acc[key])))
         if value != 0:
             out[key] = value
     return out
+
+
+def _constant_squares(value):
+    """``value`` with ``sin(r)**2`` of constants ``r`` written ``1 - cos(r)**2``.
+
+    The model holds such constants where an angle offset such as ``theta = 0.2`` was not folded back into
+    an angle (``9 sin(1/5)**2/100 + 9 cos(1/5)**2/100``); this makes them cancel.
+    """
+    powers = {p for p in value.atoms(sympy.Pow)
+              if isinstance(p.base, sympy.sin) and p.exp.is_Integer and p.exp >= 2 and not p.base.free_symbols}
+    if not powers:
+        return value
+    rule = {p: p.base ** (p.exp % 2) * (1 - sympy.cos(p.base.args[0]) ** 2) ** (p.exp // 2) for p in powers}
+    return sympy.expand(value.xreplace(rule))
 
 
 def fourier(expr, q) -> dict:
@@ -512,6 +531,12 @@ class _Atoms:
         return sympy.factor(sympy.Add(*terms)).xreplace(back)
 
 
+def _degree(key) -> int:
+    """The degree of a term of `_mixed_poly` in the sines and cosines (a multiple angle counts one)."""
+    exps, kf, _ = key
+    return sum(a + b for a, b in exps) + int(any(kf))
+
+
 def _ops(expr) -> int:
     return sympy.count_ops(expr)
 
@@ -582,7 +607,7 @@ def _shortest(expr, q: tuple, angles: tuple | None, fu: bool):
         atoms = _Atoms(basis.angles)
         used = [j for j in range(len(basis.angles)) if any(k[j] for k, _ in F)]
         seen = set()
-        best = None
+        best = {}  # the shortest expanded form with and without multiple angles, to factor
         for multiples, modes in _modes(used, len(basis.angles)):
             poly = _mixed_poly(F, modes)
             key = tuple(poly.items())
@@ -592,11 +617,15 @@ def _shortest(expr, q: tuple, angles: tuple | None, fu: bool):
             form = atoms.form(poly)
             ops = _ops(form)
             candidates.append((ops, (multiples, b, len(candidates)), form))
-            if best is None or ops < best[0]:
-                best = (ops, poly)
-        if len(best[1]) > 1:
-            form = atoms.factored(best[1])
-            candidates.append((_ops(form), (len(used) + 1, b, len(candidates)), form))
+            kind = multiples > 0
+            if kind not in best or ops < best[kind][0]:
+                best[kind] = (ops, poly)
+        for kind in sorted(best):
+            poly = best[kind][1]
+            # a sum that is linear in the sines and cosines has no factor but a number
+            if len(poly) > 1 and max(_degree(key) for key in poly) > 1:
+                form = atoms.factored(poly)
+                candidates.append((_ops(form), (len(used) + 1, b, len(candidates)), form))
     rank = (len(q) + 2, 0)
     form = reduce_trig(expr, absolute.variables)
     candidates.append((_ops(form), rank + (0,), form))
