@@ -20,14 +20,13 @@ check-generated:
 test:
 	$(PYTHON) -m pytest -q
 
-## build/pdf/<name>/equations.pdf for every generated model (pdflatex twice: longtable needs two passes)
+## build/pdf/<name>/equations.pdf and equations_numeric.pdf for every generated model (one pdflatex pass each)
 pdf:
-	@for tex in generated/*/equations.tex; do \
-		name=$$(basename $$(dirname $$tex)); mkdir -p build/pdf/$$name; \
-		for pass in 1 2; do \
-			pdflatex -interaction=nonstopmode -halt-on-error -output-directory build/pdf/$$name $$tex \
-				> build/pdf/$$name/pdflatex.log 2>&1 || { cat build/pdf/$$name/pdflatex.log; exit 1; }; \
-		done; echo "build/pdf/$$name/equations.pdf"; \
+	@for tex in generated/*/equations.tex generated/*/equations_numeric.tex; do \
+		name=$$(basename $$(dirname $$tex)); stem=$$(basename $$tex .tex); mkdir -p build/pdf/$$name; \
+		pdflatex -interaction=nonstopmode -halt-on-error -output-directory build/pdf/$$name $$tex \
+			> build/pdf/$$name/$$stem.log.txt 2>&1 || { cat build/pdf/$$name/$$stem.log.txt; exit 1; }; \
+		echo "build/pdf/$$name/$$stem.pdf"; \
 	done
 
 bench:

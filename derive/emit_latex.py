@@ -50,12 +50,16 @@ import unicodedata
 import sympy
 from sympy.printing.latex import LatexPrinter
 
-from .lagrange import reduce_trig
+from .trig import absolute_angles, shortest
 
 __all__ = ["emit_latex", "MAX_OPS"]
 
-#: Entries with more operations than this (``sympy.count_ops``) are not printed.
+#: Entries with more operations than this (``sympy.count_ops``) are not printed in symbols.
 MAX_OPS = 3000
+
+#: Entries of the numeric document with more terms than this are not printed (the Coriolis terms of a
+#: 7-joint arm with full inertia tensors have thousands: pages of numbers no one reads).
+NUMERIC_MAX_TERMS = 1000
 
 #: Width budget of one line of a displayed equation, in the units of `_width`.
 LINE_WIDTH = 85
@@ -91,18 +95,30 @@ def _decimal(r: sympy.Rational) -> str | None:
 
 
 class _Printer(LatexPrinter):
-    """LaTeX printer with readable rationals (terminating ones as exact decimals)."""
+    """LaTeX printer with readable numbers.
+
+    With ``digits`` None (the symbolic document) rationals with a terminating
+    decimal expansion print as that decimal, which is exact, others as
+    fractions.  With ``digits`` set (the numeric document) every number that is
+    not an integer prints rounded to that many significant digits.
+    """
+
+    def __init__(self, settings=None, digits: int | None = None):
+        super().__init__(settings)
+        self.digits = digits
 
     def _print_Rational(self, expr):
-        dec = _decimal(expr)
-        if dec is not None:
-            return dec
-        return super()._print_Rational(expr)
+        return _number(expr, self.digits)
+
+    def _print_Float(self, expr):
+        return _number(expr, self.digits)
 
 
-def _number(value) -> str:
-    """LaTeX (math mode) of a SymPy number."""
+def _number(value, digits: int | None = None) -> str:
+    """LaTeX (math mode) of a SymPy number, rounded to ``digits`` significant digits if given."""
     value = sympy.sympify(value)
+    if digits is not None and value.is_number and not value.is_Integer:
+        return _significant(float(value), digits)
     if isinstance(value, sympy.Rational):
         dec = _decimal(value)
         if dec is not None:
@@ -112,6 +128,28 @@ def _number(value) -> str:
     if isinstance(value, sympy.Float):
         return _float(float(value))
     return sympy.latex(value)
+
+
+def _significant(x: float, digits: int) -> str:
+    """LaTeX of ``x`` rounded to ``digits`` significant digits, trailing zeros dropped.
+
+    Magnitudes from 10^-3 to below 10^5 print as decimals, others in
+    scientific notation (``1.2345 \\times 10^{-5}``).
+    """
+    if x == 0:
+        return "0"
+    mantissa, exponent = f"{x:.{digits - 1}e}".split("e")
+    e = int(exponent)
+    if -3 <= e < 5:
+        text = f"{x:.{max(digits - 1 - e, 0)}f}"
+        if "." in text:
+            text = text.rstrip("0").rstrip(".")
+        return text
+    if "." in mantissa:
+        mantissa = mantissa.rstrip("0").rstrip(".")
+    if mantissa in ("1", "-1"):
+        return ("-" if mantissa == "-1" else "") + f"10^{{{e}}}"
+    return rf"{mantissa} \times 10^{{{e}}}"
 
 
 def _float(x: float) -> str:
@@ -166,8 +204,9 @@ def _symbol_names(model) -> dict:
 class _Terms:
     """Prints terms as ``(negative, body)`` pairs with a fixed order of factors."""
 
-    def __init__(self, model):
-        self.printer = _Printer({"symbol_names": _symbol_names(model), "fold_func_brackets": True})
+    def __init__(self, model, digits: int | None = None):
+        self.digits = digits
+        self.printer = _Printer({"symbol_names": _symbol_names(model), "fold_func_brackets": True}, digits)
         params = model.params
         rank = {}
         for k, sym in enumerate(s for b in params.barycentric for s in b.symbols()):
@@ -201,7 +240,7 @@ class _Terms:
         coeff = -coeff if negative else coeff
         parts = []
         if coeff != 1 or rest == 1:
-            parts.append(_number(coeff))
+            parts.append(_number(coeff, self.digits))
         if rest != 1:
             factors = sympy.Mul.make_args(rest)
             keyed = sorted(
@@ -209,9 +248,11 @@ class _Terms:
                 key=lambda t: (t[0], t[1]),
             )
             for _, _, f in keyed:
-                text = self.latex(f)
                 if f.is_Add:
-                    text = rf"\left({text}\right)"
+                    # a sum inside a product: its terms printed as every other term is
+                    text = rf"\left({' '.join(_chunks_of_terms(self.sum(f)))}\right)"
+                else:
+                    text = self.latex(f)
                 parts.append(text)
         return negative, " ".join(parts)
 
@@ -300,29 +341,35 @@ def _break_lines(chunks: list[str], first_budget: float) -> list[str]:
 
 
 # --------------------------------------------------------------------------
-# entries grouped by parameter
+# entries grouped by parameter, each coefficient in its shortest form
 # --------------------------------------------------------------------------
-def _groups(expr, outer, inner, q, reduce: bool) -> list[tuple[sympy.Expr, list[sympy.Expr]]]:
-    """``expr`` as ``sum factor_k * sum(terms_k)``, grouped by the symbols ``outer``.
+def _groups(expr, outer, inner, simplify) -> list[tuple[sympy.Expr, list[sympy.Expr]]]:
+    """``expr`` as ``sum_k outer_k * sum(terms_k)``, grouped by the monomials of ``outer``.
 
-    ``expr`` is a polynomial in ``outer`` and ``inner``; the coefficient of
-    each monomial (a trigonometric polynomial of ``q``) is reduced with
-    `reduce_trig` if ``reduce``.  The groups follow the order of ``outer``;
-    the terms without an ``outer`` symbol (factor 1) come last.
+    ``expr`` is a polynomial in ``outer`` and ``inner``.  The coefficient of
+    each monomial (a trigonometric polynomial of the joint angles) is brought
+    to the form ``simplify`` returns; a group's terms are those coefficients
+    times their ``inner`` monomials.  The groups follow the order of
+    ``outer``; the terms without an ``outer`` symbol (factor 1) come last.
     """
-    expr = sympy.sympify(expr)
+    expr = sympy.expand(expr)
     if expr == 0:
         return []
     poly = sympy.Poly(expr, *outer, *inner)
     nout = len(outer)
     collected: dict[tuple, list] = {}
     for monom, coeff in poly.terms():
-        coeff = reduce_trig(coeff, q) if reduce else coeff
+        coeff = simplify(coeff)
         if coeff == 0:
             continue
         mono = sympy.Mul(*[g**k for g, k in zip(inner, monom[nout:])])
-        value = sympy.expand(coeff * mono) if mono != 1 else coeff
-        collected.setdefault(tuple(monom[:nout]), []).extend(value.as_ordered_terms() if value.is_Add else [value])
+        if mono == 1:
+            parts = list(sympy.Add.make_args(coeff))
+        elif coeff.is_Add:
+            parts = [sympy.Mul(mono, coeff, evaluate=False)]
+        else:
+            parts = [coeff * mono]
+        collected.setdefault(tuple(monom[:nout]), []).extend(parts)
 
     def order(key):
         nz = [k for k, e in enumerate(key) if e]
@@ -334,15 +381,42 @@ def _groups(expr, outer, inner, q, reduce: bool) -> list[tuple[sympy.Expr, list[
     ]
 
 
-def _grouped_chunks(terms: _Terms, expr, outer, inner, q, reduce: bool) -> list[str]:
+def _term_chunks(terms: "_Terms", term, first: bool) -> list[str]:
+    """One term as chunks: a product with a sum in it opens a group that lines may break in."""
+    coeff, rest = term.as_coeff_Mul()
+    sums = [f for f in sympy.Mul.make_args(rest) if f.is_Add]
+    if len(sums) == 1 and len(sympy.Add.make_args(sums[0])) > 2:
+        inner = sums[0]
+        outside = sympy.Mul(coeff, *[f for f in sympy.Mul.make_args(rest) if f is not inner], evaluate=False)
+        negative, factor = terms.term(outside) if outside != 1 else (False, "")
+        parts = [terms.term(t) for t in inner.as_ordered_terms()]
+        if negative:
+            parts = [(not neg, body) for neg, body in parts]
+        if factor in ("", "1"):
+            return _continue(_chunks_of_terms(parts), first)
+        return _group_chunks(factor, parts, first)
+    return _continue(_chunks_of_terms([terms.term(term)]), first)
+
+
+def _expr_chunks(terms: "_Terms", expr) -> list[str]:
+    """Chunks of ``expr``: its terms, a factored term as a group of its own."""
+    expr = sympy.sympify(expr)
+    chunks: list[str] = []
+    for t in expr.as_ordered_terms() if expr.is_Add else [expr]:
+        chunks.extend(_term_chunks(terms, t, not chunks))
+    return chunks or ["0"]
+
+
+def _grouped_chunks(terms: "_Terms", expr, outer, inner, simplify) -> list[str]:
     """Chunks of ``expr`` grouped by ``outer`` (see `_groups`): ``outer_k (inner terms)``."""
     chunks: list[str] = []
-    for factor, parts in _groups(expr, outer, inner, q, reduce):
+    for factor, parts in _groups(expr, outer, inner, simplify):
         first = not chunks
         if factor == 1:
-            chunks.extend(_continue(_chunks_of_terms([terms.term(t) for t in parts]), first))
+            for t in parts:
+                chunks.extend(_term_chunks(terms, t, not chunks))
         elif len(parts) == 1:
-            chunks.extend(_continue(_chunks_of_terms([terms.term(factor * parts[0])]), first))
+            chunks.extend(_term_chunks(terms, factor * parts[0], first))
         else:
             chunks.extend(_group_chunks(terms.latex(factor), [terms.term(t) for t in parts], first))
     return chunks or ["0"]
@@ -462,6 +536,10 @@ class _Heading:
         self.level, self.text = level, text
 
 
+class _Contents:
+    """The table of contents: a linked list of the sections that follow."""
+
+
 class _Para:
     def __init__(self, text: _Text):
         self.text = text
@@ -492,42 +570,108 @@ def _index(n: int, *idx: int) -> str:
     return ("," if n > 9 else "").join(str(i) for i in idx)
 
 
-def _too_large(name: str, ops: int, robot: str, functions: tuple[str, ...]) -> _Para:
-    pieces = [
-        _txt("The entry "),
-        _math(name),
-        _txt(f" has {ops} operations, too many to print (the limit is {MAX_OPS}); see "),
-    ]
+def _too_large(name: str, size: int, robot: str, functions: tuple[str, ...], numeric: bool = False) -> _Para:
+    if numeric:
+        what = (f" has {size} terms with the robot file's numbers, too many to read (the limit is "
+                f"{NUMERIC_MAX_TERMS}); see ")
+    else:
+        what = f" has {size} operations, too many to print (the limit is {MAX_OPS}); see "
+    pieces = [_txt("The entry "), _math(name), _txt(what)]
     for k, fn in enumerate(functions):
         if k:
             pieces.append(_txt(" and "))
         pieces.append(_code(f"{robot}_{fn}"))
-    pieces += [_txt(" in the generated C source "), _code(f"{robot}.c"), _txt(".")]
+    pieces += [_txt(" in the generated C source "), _code(f"{robot}.c")]
+    if not numeric:
+        pieces += [_txt(", or the entry with the robot file's numbers in "), _code("equations_numeric.md")]
+    pieces.append(_txt("."))
     return _Para(_Text(*pieces))
 
 
-def _content(model) -> list:
-    robot = model.robot
-    params = model.params
-    n = model.n
-    terms = _Terms(model)
-    bary = [s for b in params.barycentric for s in b.symbols()]
-    blocks: list = []
-    add = blocks.append
-    standard = robot.convention == "standard"
+class _Context:
+    """What every section needs: the model, its numbers, the printer and the block list."""
 
-    # 1. title and equation of motion -------------------------------------
-    add(_Heading(0, _Text(_txt("Equations of motion of "), _code(robot.name))))
+    def __init__(self, model, numeric, digits: int | None):
+        self.model = model
+        self.numeric = numeric
+        self.is_numeric = digits is not None
+        self.terms = _Terms(model, digits)
+        self.robot = model.robot
+        self.params = model.params
+        self.n = model.n
+        self.bary = [s for b in model.params.barycentric for s in b.symbols()]
+        angles = absolute_angles(model.robot, model.q)
+        # fu is left out: it is slow, and the tests hold every printed coefficient to be no longer than its form
+        self.short = lambda expr: shortest(expr, model.q, angles, fu=False)
+        self.blocks: list = []
+
+    def add(self, block):
+        # consecutive equations share one aligned block, as a hand-written derivation does
+        if isinstance(block, _Equations) and self.blocks and isinstance(self.blocks[-1], _Equations):
+            self.blocks[-1] = _Equations(self.blocks[-1].rows + block.rows)
+        else:
+            self.blocks.append(block)
+
+    def entry(self, name: str, expr, *, outer=(), inner=(), functions=()):
+        """Print ``name = expr``: grouped by ``outer`` with ``inner`` inside (see `_groups`), or whole."""
+        if self.is_numeric:
+            count = len(sympy.Add.make_args(expr))
+            if count > NUMERIC_MAX_TERMS:
+                self.add(_too_large(name, count, self.robot.name, functions, numeric=True))
+                return
+        else:
+            ops = sympy.count_ops(expr)
+            if ops > MAX_OPS:
+                self.add(_too_large(name, ops, self.robot.name, functions))
+                return
+        if outer or inner:
+            chunks = _grouped_chunks(self.terms, expr, list(outer), list(inner), self.short)
+        else:
+            chunks = _expr_chunks(self.terms, self.short(expr))
+        self.add(_Equations([_equation(name, chunks)]))
+
+
+def _title(ctx: _Context):
+    robot, n = ctx.robot, ctx.n
+    if ctx.is_numeric:
+        add_title = _Text(_txt("Equations of motion of "), _code(robot.name), _txt(", with the robot file's numbers"))
+    else:
+        add_title = _Text(_txt("Equations of motion of "), _code(robot.name))
+    ctx.add(_Heading(0, add_title))
     if robot.description:
-        add(_Para(_Text(_txt(robot.description.rstrip(".") + "."))))
-    add(
-        _Para(
-            _Text(
-                _txt(f"The {n} joint torques (forces, for prismatic joints) of the robot satisfy"),
+        ctx.add(_Para(_Text(_txt(robot.description.rstrip(".") + "."))))
+    if ctx.is_numeric:
+        ctx.add(
+            _Para(
+                _Text(
+                    _txt("Every runtime parameter (masses, centres of mass, inertias, motor and friction terms, "
+                         "payload, gravity) has the value of the robot file, listed in the last section; numbers "
+                         f"are printed to {ctx.terms.digits} significant digits and terms that vanish exactly are "
+                         "left out. The same equations in symbols, as functions of the parameters, are in "),
+                    _code("equations.md"),
+                    _txt(" ("),
+                    _code("equations.tex"),
+                    _txt(")."),
+                )
             )
         )
-    )
-    add(_Equations([(r"\tau", [r"M(q)\,\ddot{q} + C(q, \dot{q})\,\dot{q} + G(q) + F(\dot{q})"])]))
+    else:
+        ctx.add(
+            _Para(
+                _Text(
+                    _txt("The equations below keep every inertial, motor and friction parameter and gravity as a "
+                         "symbol, as the generated functions take them at run time; the same equations with the "
+                         "robot file's numbers substituted are in "),
+                    _code("equations_numeric.md"),
+                    _txt(" ("),
+                    _code("equations_numeric.tex"),
+                    _txt(")."),
+                )
+            )
+        )
+    ctx.add(_Para(_Text(_txt(f"The {n} joint torques (forces, for prismatic joints) of the robot satisfy"))))
+    ctx.add(_Equations([(r"\tau", [r"M(q)\,\ddot{q} + C(q, \dot{q})\,\dot{q} + G(q) + F(\dot{q})"])]))
+    standard = robot.convention == "standard"
     if standard:
         conv = (
             r"A_{i} = R_{z}(\theta_{i})\, T_{z}(d_{i})\, T_{x}(a_{i})\, R_{x}(\alpha_{i})",
@@ -540,7 +684,8 @@ def _content(model) -> list:
             "modified (proximal, Craig) Denavit-Hartenberg convention",
             ("joint ", "i", " moves about the z axis of frame ", "i"),
         )
-    add(
+    gravity = r"g = (g_{x}, g_{y}, g_{z})" if not ctx.is_numeric else "g"
+    ctx.add(
         _Para(
             _Text(
                 _txt("with "),
@@ -574,14 +719,19 @@ def _content(model) -> list:
                 _txt(" are given in frame "),
                 _math("i"),
                 _txt(", gravity "),
-                _math(r"g = (g_{x}, g_{y}, g_{z})"),
+                _math(gravity),
                 _txt(" in frame 0. Lengths are in m and angles in rad; the units of the parameters are listed in the table of runtime parameters at the end."),
             )
         )
     )
+    ctx.add(_Contents())
 
-    # 2. DH table -----------------------------------------------------------
-    add(_Heading(1, _Text(_txt("Denavit-Hartenberg parameters"))))
+
+def _dh(ctx: _Context):
+    robot, model, terms = ctx.robot, ctx.model, ctx.terms
+    n = ctx.n
+    standard = robot.convention == "standard"
+    ctx.add(_Heading(1, _Text(_txt("Denavit-Hartenberg parameters"))))
     sub = "i" if standard else "i-1"
     headers = [
         _Text(_math("i")),
@@ -606,11 +756,11 @@ def _content(model) -> list:
                 _Text(_math(terms.latex(theta))),
             ]
         )
-    add(_Table("rlcccc", headers, rows))
+    ctx.add(_Table("rlcccc", headers, rows))
     tool = robot.tool
     xyz = ", ".join(terms.latex(v) for v in tool.xyz)
     rpy = ", ".join(terms.latex(v) for v in tool.rpy)
-    add(
+    ctx.add(
         _Para(
             _Text(
                 _txt("The tool point is "),
@@ -625,10 +775,68 @@ def _content(model) -> list:
             )
         )
     )
+    ctx.add(_Heading(2, _Text(_txt("Link transforms"))))
+    ctx.add(
+        _Para(
+            _Text(
+                _txt("The homogeneous transform from frame "),
+                _math("i-1"),
+                _txt(" to frame "),
+                _math("i"),
+                _txt(", from the table:"),
+            )
+        )
+    )
+    for i, A in enumerate(ctx.numeric.transforms, start=1):
+        ctx.add(_Equations([(f"A_{{{i}}}", [_matrix(terms, A)])]))
 
-    # 3. barycentric parameters ---------------------------------------------
-    add(_Heading(1, _Text(_txt("Barycentric parameters"))))
-    add(
+
+def _matrix(terms: "_Terms", A) -> str:
+    rows = [" & ".join(" ".join(_expr_chunks(terms, A[r, c])) for c in range(A.cols)) for r in range(A.rows)]
+    return r"\begin{pmatrix} " + r" \\ ".join(rows) + r" \end{pmatrix}"
+
+
+def _kinematics(ctx: _Context):
+    num, n = ctx.numeric, ctx.n
+    ctx.add(_Heading(1, _Text(_txt("Kinematics"))))
+    ctx.add(_Heading(2, _Text(_txt("Tool position"))))
+    ctx.add(
+        _Para(
+            _Text(
+                _txt("The tool point "),
+                _math("t"),
+                _txt(" in the base frame, "),
+                _math(rf"A_{{1}} \cdots A_{{{n}}}\, (t, 1)^{{T}}"),
+                _txt(":"),
+            )
+        )
+    )
+    for axis, value in zip("xyz", num.tool_position):
+        ctx.entry(axis, value)
+    ctx.add(_Heading(2, _Text(_txt("Jacobian"))))
+    ctx.add(
+        _Para(
+            _Text(
+                _txt("The geometric Jacobian "),
+                _math("J"),
+                _txt(f" (6 by {n}) of the tool point, in the base frame: rows 1 to 3 give its linear velocity "),
+                _math(r"\dot{x} = J_{1:3}\, \dot{q}"),
+                _txt(", rows 4 to 6 the angular velocity of the tool frame. The entries not listed are 0."),
+            )
+        )
+    )
+    J = num.jacobian
+    for r in range(J.rows):
+        for c in range(J.cols):
+            if J[r, c] != 0:
+                ctx.entry(f"J_{{{_index(max(6, n), r + 1, c + 1)}}}", J[r, c])
+
+
+def _barycentric(ctx: _Context):
+    params, terms, n = ctx.params, ctx.terms, ctx.n
+    tool = ctx.robot.tool
+    ctx.add(_Heading(1, _Text(_txt("Barycentric parameters"))))
+    ctx.add(
         _Para(
             _Text(
                 _txt("The dynamics are linear in the barycentric parameters of each link "),
@@ -665,7 +873,7 @@ def _content(model) -> list:
             )
         )
     )
-    add(
+    ctx.add(
         _Equations(
             [
                 (r"\bar{m}_{i}", ["m_{i}"]),
@@ -675,7 +883,7 @@ def _content(model) -> list:
             ]
         )
     )
-    add(
+    ctx.add(
         _Para(
             _Text(
                 _txt("The payload, a point mass "),
@@ -697,46 +905,54 @@ def _content(model) -> list:
     for i in range(n):
         rows = []
         for sym, value in values[i * per_link : (i + 1) * per_link]:
-            lhs = terms.latex(sym)
-            rows.append(_equation(lhs, _chunks_of_terms(terms.sum(value)) or ["0"]))
-        add(_Equations(rows))
+            rows.append(_equation(terms.latex(sym), _chunks_of_terms(terms.sum(value)) or ["0"]))
+        ctx.add(_Equations(rows))
 
-    # 4. equations ------------------------------------------------------------
-    add(_Heading(1, _Text(_txt("Equations of motion"))))
-    add(
-        _Para(
-            _Text(
-                _txt("Every entry of "),
-                _math("M"),
-                _txt(", "),
-                _math(r"C\,\dot{q}"),
-                _txt(" and "),
-                _math("G"),
-                _txt(" is linear in the barycentric parameters"
-                     + (" and is printed grouped by them." if model.M is not None else ".") + " The joint torques are"),
-            )
-        )
-    )
-    add(
-        _Equations(
-            [
-                (
-                    r"\tau_{i}",
-                    [
-                        r"\sum_{j=1}^{%d} M_{ij}\, \ddot{q}_{j} + \bigl(C(q, \dot{q})\,\dot{q}\bigr)_{i}"
-                        r" + G_{i} + F_{i}, \qquad i = 1, \dots, %d" % (n, n)
-                    ],
-                )
-            ]
-        )
-    )
 
-    if model.M is None:
-        add(
+def _dynamics(ctx: _Context):
+    model, num, n = ctx.model, ctx.numeric, ctx.n
+    params = ctx.params
+    ctx.add(_Heading(1, _Text(_txt("Equations of motion"))))
+    if ctx.is_numeric:
+        intro = _Text(
+            _txt("Each entry is a sum of trigonometric terms of the joint angles, each with its number, in the "
+                 "shortest form found. The joint torques are"),
+        )
+    else:
+        intro = _Text(
+            _txt("Every entry of "),
+            _math("M"),
+            _txt(", "),
+            _math("C"),
+            _txt(" and "),
+            _math("G"),
+            _txt(" is linear in the barycentric parameters"
+                 + (" and is printed grouped by them, each coefficient in the shortest trigonometric form found."
+                    if model.M is not None else ".")
+                 + " The joint torques are"),
+        )
+    ctx.add(_Para(intro))
+    tau_rows = []
+    for i in range(1, n + 1):
+        parts = [f"M_{{{_index(n, i, j)}}}\\, \\ddot{{q}}_{{{j}}}" for j in range(1, n + 1)]
+        if n <= 4:
+            parts += [f"C_{{{_index(n, i, j)}}}\\, \\dot{{q}}_{{{j}}}" for j in range(1, n + 1)]
+        else:
+            parts.append(rf"\bigl(C\,\dot{{q}}\bigr)_{{{i}}}")
+        parts += [f"G_{{{i}}}", f"F_{{{i}}}"]
+        tau_rows.append(_equation(f"\\tau_{{{i}}}", _continue_all(parts)))
+    ctx.add(_Equations(tau_rows))
+    ctx.add(_Para(_Text(_txt("with "), _math(r"M_{kj} = M_{jk}"), _txt("."))))
+
+    symbolic_closed = not ctx.is_numeric and model.M is not None
+    if not ctx.is_numeric and model.M is None:
+        ctx.add(
             _Para(
                 _Text(
-                    _txt(f"For an arm of {n} joints the closed-form entries are too long to read, and they are not "
-                         "built. The generated functions compute "),
+                    _txt(f"For an arm of {n} joints the closed-form entries in symbols are too long to read, and "
+                         "they are not built: the entries with the robot file's numbers are in "),
+                    _code("equations_numeric.md"),
+                    _txt(". The generated functions compute "),
                     _math("M"),
                     _txt(" by the composite-rigid-body algorithm, "),
                     _math("C"),
@@ -749,30 +965,18 @@ def _content(model) -> list:
             )
         )
     else:
-        add(_Heading(2, _Text(_txt("Inertia matrix"))))
-        add(
-            _Para(
-                _Text(
-                    _txt("The upper triangle; "),
-                    _math("M"),
-                    _txt(" is symmetric, "),
-                    _math(r"M_{kj} = M_{jk}"),
-                    _txt("."),
-                )
-            )
-        )
+        M = model.M if symbolic_closed else num.M
+        C = model.C if symbolic_closed else num.C
+        G = model.G if symbolic_closed else num.G
+        outer = ctx.bary if symbolic_closed else ()
+        ctx.add(_Heading(2, _Text(_txt("Inertia matrix"))))
+        ctx.add(_Para(_Text(_txt("The upper triangle; "), _math("M"), _txt(" is symmetric."))))
         for j in range(n):
             for k in range(j, n):
-                name = f"M_{{{_index(n, j + 1, k + 1)}}}"
-                entry = model.M[j, k]
-                ops = sympy.count_ops(entry)
-                if ops > MAX_OPS:
-                    add(_too_large(name, ops, robot.name, ("mass_matrix",)))
-                else:
-                    add(_Equations([_equation(name, _grouped_chunks(terms, entry, bary, [], model.q, False))]))
+                ctx.entry(f"M_{{{_index(n, j + 1, k + 1)}}}", M[j, k], outer=outer, functions=("mass_matrix",))
 
-        add(_Heading(2, _Text(_txt("Coriolis and centrifugal terms"))))
-        add(
+        ctx.add(_Heading(2, _Text(_txt("Coriolis and centrifugal terms"))))
+        ctx.add(
             _Para(
                 _Text(
                     _math("C"),
@@ -784,7 +988,7 @@ def _content(model) -> list:
                 )
             )
         )
-        add(
+        ctx.add(
             _Equations(
                 [
                     (r"C_{kj}", [r"\sum_{i=1}^{%d} c_{ijk}\, \dot{q}_{i}" % n]),
@@ -798,33 +1002,27 @@ def _content(model) -> list:
                 ]
             )
         )
-        add(_Para(_Text(_txt("The entries of the vector "), _math(r"C(q, \dot{q})\,\dot{q}"), _txt(" are"))))
-        for i in range(n):
-            name = rf"\bigl(C\,\dot{{q}}\bigr)_{{{i + 1}}}"
-            # the entry of model.C * Matrix(model.qd), without the (slow) matrix product
-            entry = sympy.Add(*[model.C[i, j] * model.qd[j] for j in range(n)])
-            ops = sympy.count_ops(entry)
-            if ops > MAX_OPS:
-                add(_too_large(name, ops, robot.name, ("coriolis_matrix", "nonlinear_effects")))
-            else:
-                add(_Equations([_equation(name, _grouped_chunks(terms, entry, bary, list(model.qd), model.q, True))]))
+        if C is not None:
+            ctx.add(_Para(_Text(_txt("The entries of "), _math("C"), _txt(", every one:"))))
+            for k in range(n):
+                for j in range(n):
+                    ctx.entry(f"C_{{{_index(n, k + 1, j + 1)}}}", C[k, j], outer=outer, inner=model.qd,
+                              functions=("coriolis_matrix",))
+        else:
+            ctx.add(_Para(_Text(_txt(f"For {n} joints the {n * n} entries of "), _math("C"),
+                                _txt(" are not printed; the entries of the vector "), _math(r"C(q, \dot{q})\,\dot{q}"),
+                                _txt(" are"))))
+            for i in range(n):
+                ctx.entry(rf"\bigl(C\,\dot{{q}}\bigr)_{{{i + 1}}}", num.Cqd[i], inner=model.qd,
+                          functions=("coriolis_matrix", "nonlinear_effects"))
 
-        add(_Heading(2, _Text(_txt("Gravity"))))
+        ctx.add(_Heading(2, _Text(_txt("Gravity"))))
         for i in range(n):
-            name = f"G_{{{i + 1}}}"
-            entry = model.G[i]
-            ops = sympy.count_ops(entry)
-            if ops > MAX_OPS:
-                add(_too_large(name, ops, robot.name, ("gravity",)))
-            else:
-                add(
-                    _Equations(
-                        [_equation(name, _grouped_chunks(terms, entry, bary, list(params.gravity), model.q, False))]
-                    )
-                )
+            ctx.entry(f"G_{{{i + 1}}}", G[i], outer=outer, inner=params.gravity if symbolic_closed else (),
+                      functions=("gravity",))
 
-    add(_Heading(2, _Text(_txt("Friction"))))
-    add(
+    ctx.add(_Heading(2, _Text(_txt("Friction"))))
+    ctx.add(
         _Para(
             _Text(
                 _txt("Viscous and Coulomb friction, given motor side and reflected through the gear ratio "),
@@ -841,26 +1039,25 @@ def _content(model) -> list:
             )
         )
     )
+    F = num.friction if ctx.is_numeric else model.friction
     for i in range(n):
-        name = f"F_{{{i + 1}}}"
-        entry = model.friction[i]
-        ops = sympy.count_ops(entry)
-        if ops > MAX_OPS:
-            add(_too_large(name, ops, robot.name, ("friction",)))
-        else:
-            add(_Equations([_equation(name, _chunks_of_terms(terms.sum(entry)) or ["0"])]))
+        ctx.add(_Equations([_equation(f"F_{{{i + 1}}}", _chunks_of_terms(ctx.terms.sum(F[i])) or ["0"])]))
 
-    # 5. parameters -----------------------------------------------------------
-    add(_Heading(1, _Text(_txt("Runtime parameters"))))
-    add(
-        _Para(
-            _Text(
-                _txt("The entries of the parameter vector "),
-                _math("p"),
-                _txt(f" of the generated functions, in order ({len(params.parameters)} entries), with the defaults of the robot file:"),
-            )
-        )
-    )
+
+def _continue_all(parts: list[str]) -> list[str]:
+    return [parts[0], *("+ " + p for p in parts[1:])]
+
+
+def _parameters(ctx: _Context):
+    params, terms = ctx.params, ctx.terms
+    ctx.add(_Heading(1, _Text(_txt("Runtime parameters"))))
+    if ctx.is_numeric:
+        lead = _txt(f"The values substituted above: the defaults of the robot file, in the order of the parameter "
+                    f"vector p of the generated functions ({len(params.parameters)} entries):")
+    else:
+        lead = _txt(f"The entries of the parameter vector p of the generated functions, in order "
+                    f"({len(params.parameters)} entries), with the defaults of the robot file:")
+    ctx.add(_Para(_Text(lead)))
     headers = [_Text(_txt("name")), _Text(_txt("symbol")), _Text(_txt("unit")), _Text(_txt("default")), _Text(_txt("description"))]
     rows = []
     for prm in params.parameters:
@@ -873,8 +1070,20 @@ def _content(model) -> list:
                 _Text(_txt(prm.description)),
             ]
         )
-    add(_Table(r"lllrp{0.45\textwidth}", headers, rows, long=True))
-    return blocks
+    ctx.add(_Table(r"lllrp{0.45\textwidth}", headers, rows, long=True))
+
+
+def _content(model, numeric, digits: int | None = None) -> list:
+    """The blocks of the symbolic document (``digits`` None) or of the numeric one."""
+    ctx = _Context(model, numeric, digits)
+    _title(ctx)
+    _dh(ctx)
+    _kinematics(ctx)
+    if not ctx.is_numeric:
+        _barycentric(ctx)
+    _dynamics(ctx)
+    _parameters(ctx)
+    return ctx.blocks
 
 
 # --------------------------------------------------------------------------
@@ -920,29 +1129,57 @@ def _text_md(text: _Text, cell: bool = False) -> str:
     return joined.replace("|", r"\|") if cell else joined
 
 
-def _render_tex(blocks, banner) -> str:
+def _sections(blocks) -> list[tuple[int, str, _Text]]:
+    """The numbered sections and subsections: (level, number, title), in order."""
+    out = []
+    section = subsection = 0
+    for block in blocks:
+        if isinstance(block, _Heading) and block.level >= 1:
+            if block.level == 1:
+                section += 1
+                subsection = 0
+                out.append((1, f"{section}", block.text))
+            else:
+                subsection += 1
+                out.append((2, f"{section}.{subsection}", block.text))
+    return out
+
+
+#: Rows per table in the .tex file: a ``tabular`` does not break across pages, and
+#: ``longtable`` would need a second pdflatex pass.
+TABLE_ROWS = 36
+
+
+def _render_tex(blocks, banner, stem: str) -> str:
     out = [f"% {line}".rstrip() for line in banner]
-    # longtable settles its column widths on a second pass: say so where a reader of the file looks
-    out.append("% build: make pdf (pdflatex twice; longtable settles its column widths on the second pass)")
+    out.append(f"% build: pdflatex {stem}.tex (one pass), or make pdf")
     out += [
         r"\documentclass[10pt]{article}",
         r"\usepackage[margin=2cm]{geometry}",
         r"\usepackage{amsmath}",
-        r"\usepackage{longtable}",
+        r"\usepackage[bookmarks=false,hidelinks]{hyperref}",
         r"\allowdisplaybreaks",
         r"\setlength{\parindent}{0pt}",
         r"\setlength{\parskip}{0.6ex}",
         r"\begin{document}",
         "",
     ]
+    sections = iter(_sections(blocks))
+    toc = _sections(blocks)
     for block in blocks:
         if isinstance(block, _Heading):
             if block.level == 0:
                 out += [r"\begin{center}", rf"\Large\bfseries {_text_tex(block.text)}", r"\end{center}", ""]
-            elif block.level == 1:
-                out += [rf"\section{{{_text_tex(block.text)}}}", ""]
             else:
-                out += [rf"\subsection{{{_text_tex(block.text)}}}", ""]
+                _, number, _ = next(sections)
+                command = r"\section" if block.level == 1 else r"\subsection"
+                out += [rf"\hypertarget{{s{number}}}{{}}{command}{{{_text_tex(block.text)}}}", ""]
+        elif isinstance(block, _Contents):
+            out.append(r"\textbf{Contents}\\")
+            for level, number, text in toc:
+                indent = r"\quad " if level == 2 else ""
+                out.append(rf"{indent}\hyperlink{{s{number}}}{{{number}\enspace {_text_tex(text)}}}\\")
+            out.append("")
         elif isinstance(block, _Para):
             out += [_text_tex(block.text), ""]
         elif isinstance(block, _Equations):
@@ -954,18 +1191,12 @@ def _render_tex(blocks, banner) -> str:
             out.append(" \\\\[0.5ex]\n".join(rows))
             out += [r"\end{align*}", ""]
         elif isinstance(block, _Table):
-            env = "longtable" if block.long else "tabular"
             head = " & ".join(_text_tex(h) for h in block.headers) + r" \\"
-            if block.long:
-                out += [rf"\begin{{longtable}}{{{block.spec}}}", r"\hline", head, r"\hline", r"\endhead", r"\hline", r"\endfoot"]
-            else:
+            for start in range(0, max(len(block.rows), 1), TABLE_ROWS):
                 out += [r"\begin{center}", rf"\begin{{tabular}}{{{block.spec}}}", r"\hline", head, r"\hline"]
-            for row in block.rows:
-                out.append(" & ".join(_text_tex(c) for c in row) + r" \\")
-            if block.long:
-                out += [r"\end{longtable}", ""]
-            else:
-                out += [r"\hline", rf"\end{{{env}}}", r"\end{center}", ""]
+                for row in block.rows[start : start + TABLE_ROWS]:
+                    out.append(" & ".join(_text_tex(c) for c in row) + r" \\")
+                out += [r"\hline", r"\end{tabular}", r"\end{center}", ""]
     out.append(r"\end{document}")
     return "\n".join(out) + "\n"
 
@@ -977,20 +1208,33 @@ def _md_comment_line(line: str) -> str:
     return line.rstrip()
 
 
+def _md_anchor(heading: str) -> str:
+    """The anchor GitHub gives a heading: lower case, punctuation dropped, spaces to hyphens."""
+    text = heading.strip().lower()
+    text = re.sub(r"[^\w\- ]", "", text)
+    return text.replace(" ", "-")
+
+
 def _render_md(blocks, banner) -> str:
     out = ["<!--", *(_md_comment_line(line) for line in banner), "-->", ""]
-    section = subsection = 0
+    sections = iter(_sections(blocks))
+    toc = _sections(blocks)
     for block in blocks:
         if isinstance(block, _Heading):
             if block.level == 0:
                 out += [f"# {_text_md(block.text)}", ""]
-            elif block.level == 1:
-                section += 1
-                subsection = 0
-                out += [f"## {section}. {_text_md(block.text)}", ""]
             else:
-                subsection += 1
-                out += [f"### {section}.{subsection} {_text_md(block.text)}", ""]
+                _, number, _ = next(sections)
+                marks = "##" if block.level == 1 else "###"
+                out += [f"{marks} {number}. {_text_md(block.text)}", ""]
+        elif isinstance(block, _Contents):
+            out.append("**Contents**")
+            out.append("")
+            for level, number, text in toc:
+                title = f"{number}. {_text_md(text)}"
+                indent = "  " if level == 2 else ""
+                out.append(f"{indent}- [{title}](#{_md_anchor(title)})")
+            out.append("")
         elif isinstance(block, _Para):
             out += [_text_md(block.text), ""]
         elif isinstance(block, _Equations):
@@ -1021,31 +1265,38 @@ def _banner_lines(banner) -> list[str]:
     return lines
 
 
-def emit_latex(model, out_dir, banner) -> list[pathlib.Path]:
-    """Write ``equations.tex`` and ``equations.md`` of ``model`` into ``out_dir``.
+#: Significant digits of the numbers of the numeric document.
+DIGITS = 5
+
+
+def emit_latex(model, numeric, out_dir, banner) -> list[pathlib.Path]:
+    """Write the symbolic and the numeric equations of ``model`` into ``out_dir``.
 
     Parameters
     ----------
     model : derive.lagrange.Dynamics
         The derived model.
+    numeric : derive.numeric.NumericModel
+        The same model with the robot file's parameters substituted
+        (`derive.numeric.numeric_model`).
     out_dir : pathlib.Path
         An existing directory.
     banner : list of str
-        Plain-text lines that open both files as comments (``% `` lines in
-        the .tex file, one ``<!-- ... -->`` block in the .md file).
+        Plain-text lines that open every file as comments (``% `` lines in
+        the .tex files, one ``<!-- ... -->`` block in the .md files).
 
     Returns
     -------
     list of pathlib.Path
-        The paths of ``equations.tex`` and ``equations.md``, in that order.
+        The paths of ``equations.tex``, ``equations.md``,
+        ``equations_numeric.tex`` and ``equations_numeric.md``, in that order.
     """
     out_dir = pathlib.Path(out_dir)
     lines = _banner_lines(banner)
-    blocks = _content(model)
-    files = [
-        (out_dir / "equations.tex", _render_tex(blocks, lines)),
-        (out_dir / "equations.md", _render_md(blocks, lines)),
-    ]
+    files = []
+    for stem, digits in (("equations", None), ("equations_numeric", DIGITS)):
+        blocks = _content(model, numeric, digits)
+        files += [(out_dir / f"{stem}.tex", _render_tex(blocks, lines, stem)), (out_dir / f"{stem}.md", _render_md(blocks, lines))]
     for path, text in files:
         with open(path, "w", encoding="utf-8", newline="\n") as fh:
             fh.write(text)

@@ -541,15 +541,51 @@ def _ops(expr) -> int:
     return sympy.count_ops(expr)
 
 
-def _modes(used: list, size: int):
-    """Every way of writing the ``used`` angles, products first (the textbook form wins a tie)."""
-    choices = sorted(itertools.product((_SIN2, _COS2, _MULTIPLE), repeat=len(used)),
-                     key=lambda c: (sum(m == _MULTIPLE for m in c), c))
-    for choice in choices:
+#: Up to this many angles every combination of their forms is tried (3^k); beyond, one angle at a time.
+EXHAUSTIVE_ANGLES = 3
+
+
+def _modes(used: list, size: int, cost, quick: bool = False):
+    """The ways of writing the ``used`` angles to try, products first (the textbook form wins a tie).
+
+    Every combination for up to `EXHAUSTIVE_ANGLES` angles; for more (the
+    entries of a 6- or 7-joint arm, 3^6 forms of hundreds of terms each), a
+    descent from the all-products form that changes one angle's form at a
+    time while ``cost(modes)`` drops, twice over the angles.  ``quick``: the
+    two pure product forms alone (``sin^2`` or ``cos^2`` removed everywhere).
+    """
+    def full(choice):
         modes = [_MULTIPLE] * size
         for j, m in zip(used, choice):
             modes[j] = m
-        yield sum(m == _MULTIPLE for m in choice), tuple(modes)
+        return sum(m == _MULTIPLE for m in choice), tuple(modes)
+
+    if quick:
+        yield full([_SIN2] * len(used))
+        yield full([_COS2] * len(used))
+        return
+    if len(used) <= EXHAUSTIVE_ANGLES:
+        choices = sorted(itertools.product((_SIN2, _COS2, _MULTIPLE), repeat=len(used)),
+                         key=lambda c: (sum(m == _MULTIPLE for m in c), c))
+        for choice in choices:
+            yield full(choice)
+        return
+    current = [_SIN2] * len(used)
+    best = cost(full(current)[1])
+    yield full(current)
+    for _ in range(2):
+        changed = False
+        for k in range(len(used)):
+            for m in (_SIN2, _COS2, _MULTIPLE):
+                if m == current[k]:
+                    continue
+                trial = current[:k] + [m] + current[k + 1:]
+                c = cost(full(trial)[1])
+                yield full(trial)
+                if c < best:
+                    best, current, changed = c, trial, True
+        if not changed:
+            break
 
 
 def shortest(expr, q, angles=None, fu: bool = True) -> sympy.Expr:
@@ -591,6 +627,16 @@ def shortest(expr, q, angles=None, fu: bool = True) -> sympy.Expr:
     return _shortest(sympy.sympify(expr), tuple(q), None if angles is None else tuple(angles), bool(fu))
 
 
+#: Entries with more multiple-angle terms than this (the numeric entries of 6- and 7-joint arms) are
+#: written as products over the absolute angles with sin^2 or cos^2 removed, or as given, whichever is
+#: shortest: the search over mixed forms, factoring and the canonical form cost seconds per entry there.
+LARGE_TERMS = 40
+
+#: Entries with more multiple-angle terms than this (a 7-joint arm's inertia matrix has entries of 800) are
+#: written in the product form alone, over the absolute angles: no other form is searched.
+HUGE_TERMS = 160
+
+
 @lru_cache(maxsize=8192)
 def _shortest(expr, q: tuple, angles: tuple | None, fu: bool):
     # cached: the entries of C and C qd share most of their coefficients
@@ -599,27 +645,44 @@ def _shortest(expr, q: tuple, angles: tuple | None, fu: bool):
     relative = absolute.relative()
     if relative.angles != absolute.angles:
         bases.append(relative)
+    if relative.angles == absolute.angles and len(sympy.Add.make_args(expr)) > HUGE_TERMS:
+        # no parallel axes to gather into absolute angles, and too long to search: as given
+        return expr
     candidates = []  # (ops, rank, form); the lowest rank wins a tie
+    large = False
     for b, basis in enumerate(bases):
         F = _fourier(expr, basis)
         if not F:
             return sympy.Integer(0)
+        large = large or len(F) > LARGE_TERMS
         atoms = _Atoms(basis.angles)
         used = [j for j in range(len(basis.angles)) if any(k[j] for k, _ in F)]
+        forms = {}  # modes -> (ops, poly, form), each built once
+
+        def build(modes, F=F, atoms=atoms, forms=forms):
+            if modes not in forms:
+                poly = _mixed_poly(F, modes)
+                form = atoms.form(poly)
+                forms[modes] = (_ops(form), poly, form)
+            return forms[modes][0]
+
         seen = set()
         best = {}  # the shortest expanded form with and without multiple angles, to factor
-        for multiples, modes in _modes(used, len(basis.angles)):
-            poly = _mixed_poly(F, modes)
+        for multiples, modes in _modes(used, len(basis.angles), build, quick=large):
+            if len(F) > HUGE_TERMS and forms:
+                break
+            build(modes)
+            ops, poly, form = forms[modes]
             key = tuple(poly.items())
             if key in seen:  # an angle without squares reads the same in both product modes
                 continue
             seen.add(key)
-            form = atoms.form(poly)
-            ops = _ops(form)
             candidates.append((ops, (multiples, b, len(candidates)), form))
             kind = multiples > 0
             if kind not in best or ops < best[kind][0]:
                 best[kind] = (ops, poly)
+        if large:
+            break  # the joint angles' basis adds little to a long entry, at the cost of its search
         for kind in sorted(best):
             poly = best[kind][1]
             # a sum that is linear in the sines and cosines has no factor but a number
@@ -627,11 +690,52 @@ def _shortest(expr, q: tuple, angles: tuple | None, fu: bool):
                 form = atoms.factored(poly)
                 candidates.append((_ops(form), (len(used) + 1, b, len(candidates)), form))
     rank = (len(q) + 2, 0)
-    form = reduce_trig(expr, absolute.variables)
-    candidates.append((_ops(form), rank + (0,), form))
+    if not large:
+        form = reduce_trig(expr, absolute.variables)
+        candidates.append((_ops(form), rank + (0,), form))
     ops = _ops(expr)
     candidates.append((ops, rank + (1,), expr))
     if fu and ops <= FU_MAX_OPS:
         form = sympy.fu(expr)
         candidates.append((_ops(form), rank + (2,), form))
-    return min(candidates, key=lambda t: (t[0], t[1]))[2]
+    absorbed = []
+    for ops, rank, form in candidates:
+        better = _absorb(form)
+        absorbed.append((ops if better is form else _ops(better), rank, better))
+    return min(absorbed, key=lambda t: (t[0], t[1]))[2]
+
+
+def _absorb(expr):
+    """``expr`` with each term's number moved into the sum it multiplies, where there is one.
+
+    ``0.05 cos q1 (6 cos q2 + 5 cos(q2 + q3))`` reads ``cos q1 (0.3 cos q2 +
+    0.25 cos(q2 + q3))``, the lengths of the links (the sign stays outside), and ``0.01 (3 cos q2 + 2
+    cos(q2 + q3))^2`` reads ``(0.3 cos q2 + 0.2 cos(q2 + q3))^2`` (a positive
+    number with a rational square root goes into a square).  The result is the
+    same expression, returned as ``expr`` itself when nothing moved.
+    """
+    terms = sympy.Add.make_args(expr)
+    out, moved = [], False
+    for term in terms:
+        coeff, rest = term.as_coeff_Mul()
+        factors = list(sympy.Mul.make_args(rest))
+        sums = [k for k, f in enumerate(factors) if f.is_Add]
+        squares = [k for k, f in enumerate(factors) if f.is_Pow and f.exp == 2 and f.base.is_Add]
+        if coeff in (1, -1) or len(sums) + len(squares) != 1:
+            out.append(term)
+            continue
+        if sums:
+            k = sums[0]
+            factors[k] = sympy.Add(*[abs(coeff) * t for t in factors[k].args])
+            coeff = sympy.sign(coeff)
+        else:
+            root = sympy.sqrt(abs(coeff))
+            if not root.is_Rational:
+                out.append(term)
+                continue
+            k = squares[0]
+            factors[k] = sympy.Add(*[root * t for t in factors[k].base.args]) ** 2
+            coeff = sympy.sign(coeff)
+        out.append(sympy.Mul(coeff, *factors))
+        moved = True
+    return sympy.Add(*out) if moved else expr

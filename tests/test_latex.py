@@ -15,6 +15,8 @@ from derive import emit_latex as emitter
 from derive.description import load_robot
 from derive.emit_latex import emit_latex
 from derive.lagrange import derive_dynamics
+from derive.numeric import numeric_model
+from derive.trig import absolute_angles, shortest
 
 ROBOTS = pathlib.Path(__file__).resolve().parents[1] / "derive" / "robots"
 
@@ -31,9 +33,14 @@ def planar2r():
 
 
 @pytest.fixture(scope="module")
-def emitted(planar2r, tmp_path_factory):
+def numeric(planar2r):
+    return numeric_model(planar2r)
+
+
+@pytest.fixture(scope="module")
+def emitted(planar2r, numeric, tmp_path_factory):
     out = tmp_path_factory.mktemp("planar2r")
-    paths = emit_latex(planar2r, out, BANNER)
+    paths = emit_latex(planar2r, numeric, out, BANNER)
     return out, paths
 
 
@@ -56,37 +63,42 @@ def _pdflatex(directory: pathlib.Path, tex: str = "equations.tex"):
     return result
 
 
-def test_returns_the_two_paths_in_order(emitted):
+def test_returns_the_four_paths_in_order(emitted):
     out, paths = emitted
-    assert paths == [out / "equations.tex", out / "equations.md"]
-    assert sorted(p.name for p in out.iterdir()) == ["equations.md", "equations.tex"]
+    names = ["equations.tex", "equations.md", "equations_numeric.tex", "equations_numeric.md"]
+    assert paths == [out / name for name in names]
+    assert sorted(p.name for p in out.iterdir()) == sorted(names)
 
 
-def test_tex_compiles_with_pdflatex(emitted):
+@pytest.mark.parametrize("tex", ["equations.tex", "equations_numeric.tex"])
+def test_tex_compiles_with_pdflatex(emitted, tex):
     out, _ = emitted
-    _pdflatex(out)
+    _pdflatex(out, tex)
 
 
-def test_tex_compiles_with_special_characters_in_the_description(planar2r, tmp_path):
+def test_tex_compiles_with_special_characters_in_the_description(planar2r, numeric, tmp_path):
     robot = dataclasses.replace(planar2r.robot, description="a_b & 50% #1 $x$ {y} ~z^2 <tag> Hélouvry – \\ done")
     model = dataclasses.replace(planar2r, robot=robot)
-    emit_latex(model, tmp_path, ["50% of a_b & {c}", "--> end"])
+    emit_latex(model, numeric, tmp_path, ["50% of a_b & {c}", "--> end"])
     _pdflatex(tmp_path)
+    _pdflatex(tmp_path, "equations_numeric.tex")
     md = (tmp_path / "equations.md").read_text(encoding="utf-8")
     comment = md[: md.index("-->\n") + 4]
     assert comment.count("-->") == 1, "a banner line must not close the HTML comment early"
 
 
-def test_markdown_has_a_math_block_per_entry(emitted, planar2r):
-    _, (_, md_path) = emitted
+def test_markdown_prints_every_entry_once(emitted, planar2r):
+    _, (_, md_path, _, _) = emitted
     md = md_path.read_text(encoding="utf-8")
     blocks = re.findall(r"^\$\$\n(.*?)\n\$\$$", md, flags=re.S | re.M)
     assert blocks, "no $$ blocks"
 
     def block_with(lhs):
-        return [b for b in blocks if re.search(rf"(^|\n){re.escape(lhs)} &= ", b)]
+        return [b for b in blocks for _ in re.finditer(rf"(^|\n){re.escape(lhs)} &= ", b)]
 
-    for lhs in ["M_{11}", "M_{12}", "M_{22}", "G_{1}", "G_{2}", "F_{1}", "F_{2}", r"\bigl(C\,\dot{q}\bigr)_{1}"]:
+    entries = ["M_{11}", "M_{12}", "M_{22}", "G_{1}", "G_{2}", "F_{1}", "F_{2}", "C_{11}", "C_{12}", "C_{21}", "C_{22}",
+               "x", "y", "z", "J_{11}", "A_{1}", "A_{2}", r"\tau_{1}"]
+    for lhs in entries:
         assert len(block_with(lhs)) == 1, lhs
     assert not block_with("M_{21}"), "only the upper triangle of M is printed"
     # the notation: readable joint and parameter symbols
@@ -98,7 +110,7 @@ def test_markdown_has_a_math_block_per_entry(emitted, planar2r):
 
 
 def test_markdown_parameter_table_lists_every_parameter(emitted, planar2r):
-    _, (_, md_path) = emitted
+    _, (_, md_path, _, _) = emitted
     rows = [line for line in md_path.read_text(encoding="utf-8").splitlines() if line.startswith("| `")]
     names = [re.match(r"\| `([^`]+)` \|", row).group(1) for row in rows]
     assert names == list(planar2r.params.names)
@@ -107,17 +119,19 @@ def test_markdown_parameter_table_lists_every_parameter(emitted, planar2r):
 
 
 def test_tex_parameter_table_escapes_names(emitted, planar2r):
-    tex_path, _ = emitted[1]
+    tex_path = emitted[1][0]
     tex = tex_path.read_text(encoding="utf-8")
     for name in planar2r.params.names:
         assert r"\texttt{" + name.replace("_", r"\_") + "}" in tex
 
 
-def test_banner_opens_both_files(emitted):
-    tex_path, md_path = emitted[1]
+@pytest.mark.parametrize("stem", ["equations", "equations_numeric"])
+def test_banner_opens_every_file(emitted, stem):
+    out, _ = emitted
+    tex_path, md_path = out / f"{stem}.tex", out / f"{stem}.md"
     tex = tex_path.read_text(encoding="utf-8").splitlines()
     assert tex[: len(BANNER)] == [f"% {line}" for line in BANNER]
-    assert "pdflatex twice" in tex[len(BANNER)] and "make pdf" in tex[len(BANNER)]  # how to build it
+    assert f"pdflatex {stem}.tex (one pass)" in tex[len(BANNER)] and "make pdf" in tex[len(BANNER)]  # how to build it
     assert tex[len(BANNER) + 1].startswith(r"\documentclass")
     md = md_path.read_text(encoding="utf-8").splitlines()
     assert md[0] == "<!--"
@@ -134,45 +148,45 @@ def test_files_are_lf_terminated_and_free_of_paths(emitted):
         assert str(out).encode() not in data
 
 
-def test_output_is_reproducible(planar2r, emitted, tmp_path):
+def test_output_is_reproducible(planar2r, numeric, emitted, tmp_path):
     _, paths = emitted
-    again = emit_latex(planar2r, tmp_path, BANNER)
+    again = emit_latex(planar2r, numeric, tmp_path, BANNER)
     for a, b in zip(paths, again):
         assert a.read_bytes() == b.read_bytes()
 
 
 def test_printed_groups_add_up_to_the_model(planar2r):
-    """The grouped (and, for C qd, trigonometrically reduced) entries equal the model's."""
+    """The grouped entries, each coefficient in its shortest form, equal the model's."""
     model = planar2r
     bary = [s for b in model.params.barycentric for s in b.symbols()]
-    rng = random.Random(5)
-    symbols = sorted(model.M.free_symbols | model.C.free_symbols | model.G.free_symbols, key=sympy.default_sort_key)
-    point = {s: sympy.Rational(rng.randint(-99, 99), 37) for s in symbols}
-    for s in model.q:
-        point[s] = sympy.Float(rng.uniform(-3, 3), 30)
+    angles = absolute_angles(model.robot, model.q)
+
+    def simplify(coeff):
+        return shortest(coeff, model.q, angles)
 
     def rebuilt(groups):
         return sympy.Add(*[factor * sympy.Add(*parts) for factor, parts in groups])
 
+    def same(a, b):
+        return sympy.expand(sympy.expand_trig(a - b)) == 0
+
     n = model.n
     for j in range(n):
         for k in range(j, n):
-            groups = emitter._groups(model.M[j, k], bary, [], model.q, False)
-            assert sympy.expand(rebuilt(groups) - model.M[j, k]) == 0
-        groups = emitter._groups(model.G[j], bary, list(model.params.gravity), model.q, False)
-        assert sympy.expand(rebuilt(groups) - model.G[j]) == 0
-        cqd = sum((model.C[j, i] * model.qd[i] for i in range(n)), sympy.Integer(0))
-        groups = emitter._groups(cqd, bary, list(model.qd), model.q, True)
-        assert abs(float((rebuilt(groups) - cqd).evalf(30, subs=point))) < 1e-20
+            assert same(rebuilt(emitter._groups(model.M[j, k], bary, [], simplify)), model.M[j, k])
+            assert same(rebuilt(emitter._groups(model.C[j, k], bary, list(model.qd), simplify)), model.C[j, k])
+        assert same(rebuilt(emitter._groups(model.G[j], bary, list(model.params.gravity), simplify)), model.G[j])
 
 
-def test_too_large_entries_refer_to_the_c_source(planar2r, tmp_path, monkeypatch):
+def test_too_large_entries_refer_to_the_c_source(planar2r, numeric, tmp_path, monkeypatch):
     monkeypatch.setattr(emitter, "MAX_OPS", 10)
-    _, md_path = emit_latex(planar2r, tmp_path, BANNER)
+    _, md_path, _, numeric_md = emit_latex(planar2r, numeric, tmp_path, BANNER)
     md = md_path.read_text(encoding="utf-8")
     assert "too many to print" in md and "`planar2r_mass_matrix`" in md and "`planar2r.c`" in md
     assert not re.search(r"^M_\{11\} &= ", md, flags=re.M)
     assert re.search(r"^M_\{22\} &= ", md, flags=re.M), "a small entry is still printed"
+    assert "`equations_numeric.md`" in md
+    assert re.search(r"^M_\{11\} &= ", numeric_md.read_text(encoding="utf-8"), flags=re.M), "the numeric document prints every entry"
 
 
 def test_decimal_rationals():
@@ -182,11 +196,12 @@ def test_decimal_rationals():
     assert emitter._decimal(sympy.Rational(1, 3)) is None
 
 
-def test_second_pass_settles_the_tables(tmp_path):
-    """`make pdf` runs pdflatex twice: longtable's widths are settled then (no request for another run)."""
-    shutil.copy(pathlib.Path(__file__).resolve().parents[1] / "generated" / "scara" / "equations.tex", tmp_path / "equations.tex")
-    first = _pdflatex(tmp_path)
-    second = _pdflatex(tmp_path)
-    assert "Rerun" not in second.stdout, second.stdout[-2000:]
-    assert "Rerun" in first.stdout  # the reason for the second pass
-    assert first.returncode == second.returncode == 0
+@pytest.mark.parametrize("robot", sorted(p.name for p in (ROBOTS.parent.parent / "generated").iterdir() if p.is_dir()))
+@pytest.mark.parametrize("stem", ["equations", "equations_numeric"])
+def test_generated_documents_compile_in_one_pass(tmp_path, robot, stem):
+    """As the README says: one pdflatex pass, with nothing left for a second (no "Rerun", no undefined link)."""
+    shutil.copy(ROBOTS.parent.parent / "generated" / robot / f"{stem}.tex", tmp_path / f"{stem}.tex")
+    first = _pdflatex(tmp_path, f"{stem}.tex")
+    log = (tmp_path / f"{stem}.log").read_text(errors="replace")
+    assert "Rerun" not in first.stdout and "Rerun to" not in log, first.stdout[-2000:]
+    assert "undefined" not in log.lower(), log[-2000:]

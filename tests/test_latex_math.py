@@ -3,8 +3,8 @@
 The reader is the reference the document tests use, so it is held to
 hand-written expectations first; then random expressions built from the
 project's symbols go through the project's printer (`derive.emit_latex`) and
-must come back equal; last, every displayed equation of the committed
-documents of each bundled robot is read back and compared with the model.
+must come back equal.  The committed documents are read back in
+tests/test_equations_documents.py.
 """
 from __future__ import annotations
 
@@ -16,13 +16,11 @@ import sympy
 
 from derive import emit_latex as printer
 from derive.description import load_robot, parse_robot
-from derive.lagrange import derive_dynamics, joint_symbols
+from derive.lagrange import derive_dynamics, joint_symbols, reduce_trig
 from derive.parameters import parameter_set
 from latex_math import close, equations, names_for, parse, trig_equal
 from references import MODIFIED_RPR, ROBOTS
 
-GENERATED = ROBOTS.parents[1] / "generated"
-BUNDLED = ("planar2r", "rrr", "scara", "puma560", "panda")
 
 
 @pytest.fixture(scope="module")
@@ -348,7 +346,7 @@ def _same(parsed, expr, q) -> bool:
 def _through_a_document(lhs, lines):
     """The rows of the Markdown and the LaTeX document holding one printed equation, read back."""
     blocks = [printer._Equations([(lhs, lines)])]
-    return equations(printer._render_md(blocks, ["banner"])), equations(printer._render_tex(blocks, ["banner"]))
+    return equations(printer._render_md(blocks, ["banner"])), equations(printer._render_tex(blocks, ["banner"], "equations"))
 
 
 def test_printed_expressions_read_back(rrr, names):
@@ -401,7 +399,8 @@ def test_grouped_entries_read_back(rrr, names):
                 coeff += mono
             expr += sym * coeff
         reduce = inner is qd and k % 2 == 0  # as C qd is printed
-        chunks = printer._grouped_chunks(terms, expr, bary, inner, q, reduce)
+        simplify = (lambda c: reduce_trig(c, q)) if reduce else (lambda c: c)
+        chunks = printer._grouped_chunks(terms, expr, bary, inner, simplify)
         md, tex = _through_a_document("M_{11}", printer._equation("M_{11}", chunks)[1])
         assert md == tex
         parsed = parse(md[0][1], names)
@@ -420,78 +419,3 @@ def test_comparisons_tell_terms_apart(rrr):
     assert not close(1.0001 * sin(q1) + 2 * q2, sin(q1) + 2 * q2, rrr.q, rel=5e-5)
     assert not close(sin(q1) + 1e-9 * q2, sin(q1), rrr.q, rel=5e-5)
     assert close(sin(q1) + 1e-9 * q2, sin(q1), rrr.q, rel=5e-5, abs_tol=1e-8)
-
-
-# --------------------------------------------------------------------------
-# the committed documents
-# --------------------------------------------------------------------------
-# rows that state the notation rather than an entry of the model
-GENERIC = {r"\tau", r"\bar{m}_{i}", "h_{i}", "L_{i}", r"I_{a,i}", r"\tau_{i}", "C_{kj}", "c_{ijk}"}
-
-
-def _entries(model, names):
-    """The printed left-hand side of every entry of the model -> the entry."""
-    n = model.n
-    out = {}
-    for sym, value in model.params.barycentric_values(model.robot.tool.xyz):
-        out[next(k for k, v in names.items() if v == sym)] = value
-    sep = "," if n > 9 else ""
-    if model.M is not None:
-        for j in range(n):
-            for k in range(j, n):
-                out[f"M_{{{j + 1}{sep}{k + 1}}}"] = model.M[j, k]
-            out[rf"\bigl(C\,\dot{{q}}\bigr)_{{{j + 1}}}"] = sympy.Add(*[model.C[j, i] * model.qd[i] for i in range(n)])
-            out[f"G_{{{j + 1}}}"] = model.G[j]
-    for i in range(n):
-        out[f"F_{{{i + 1}}}"] = model.friction[i]
-    return out
-
-
-def _mismatches(model, names, document: str) -> list[str]:
-    """What in ``document`` is not the model: unknown rows, wrong entries, entries missing or printed twice."""
-    expected = _entries(model, names)
-    problems, seen = [], []
-    for lhs, rhs in equations(document):
-        if lhs in GENERIC:
-            continue
-        if lhs not in expected:
-            problems.append(f"an equation for '{lhs}', which is no entry of the model")
-            continue
-        if not trig_equal(parse(rhs, names), expected[lhs], model.q):
-            problems.append(f"{lhs} is not the model's entry")
-        seen.append(lhs)
-    if sorted(seen) != sorted(expected):
-        problems.append(f"entries missing or printed twice: {sorted(set(expected) ^ set(seen))}")
-    return problems
-
-
-@pytest.fixture(scope="module", params=BUNDLED)
-def bundled(request):
-    model = derive_dynamics(load_robot(ROBOTS / f"{request.param}.toml"))
-    return request.param, model, names_for(model)
-
-
-@pytest.mark.parametrize("suffix", ("md", "tex"))
-def test_documents_read_back_to_the_model(bundled, suffix):
-    """Every displayed equation of generated/<robot>/equations.md and .tex is the model's entry."""
-    robot, model, names = bundled
-    document = (GENERATED / robot / f"equations.{suffix}").read_text(encoding="utf-8")
-    assert _mismatches(model, names, document) == [], f"{robot}.{suffix}"
-
-
-def test_a_changed_document_is_caught(rrr, names):
-    """The comparison above can fail: a coefficient, a sign, a dropped term, a dropped row."""
-    document = (GENERATED / "rrr" / "equations.md").read_text(encoding="utf-8")
-    assert _mismatches(rrr, names, document) == []
-    for old, new, problem in [
-        (r"M_{11} &= L_{1,yy} + I_{a,1} + 0.09", r"M_{11} &= L_{1,yy} + I_{a,1} + 0.08", "M_{11} is not"),
-        (r"G_{3} &= \bar{m}_{3} \Bigl(0.2 g_{x}", r"G_{3} &= \bar{m}_{3} \Bigl(- 0.2 g_{x}", "G_{3} is not"),
-        (r"h_{3,x} &= m_{3} c_{3,x} + 0.05 m_{p}", r"h_{3,x} &= m_{3} c_{3,x}", "h_{3,x} is not"),
-        ("M_{33} &=", "M_{31} &=", "'M_{31}', which is no entry"),
-    ]:
-        assert old in document, old
-        problems = _mismatches(rrr, names, document.replace(old, new, 1))
-        assert any(problem in p for p in problems), (old, problems)
-    # the row of M_33 turned into a row of the notation, which is skipped: M_33 is missing
-    problems = _mismatches(rrr, names, document.replace("M_{33} &=", r"\tau &=", 1))
-    assert problems == ["entries missing or printed twice: ['M_{33}']"]

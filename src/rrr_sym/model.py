@@ -26,6 +26,7 @@ import numpy as np
 
 from . import _fold, _inputs, _native
 from ._generated import FUNCTIONS, find_model, read_manifest
+from .equations import Equations, read_equations
 
 __all__ = ["Model", "load", "BACKENDS", "SingularMassMatrix"]
 
@@ -193,6 +194,41 @@ class Model:
             p[self.param_names.index(key)] = _inputs.number(value, f"with_params: {key}")
         _check_physical(dict(zip(self.param_names, p.tolist())), self.n)
         return Model(self.folder, self._manifest, p, self._parametric, threads=self.threads)
+
+    def equations(self, numeric: bool = False) -> "Equations":
+        """The model's equations as a document (shows itself in Jupyter).
+
+        Parameters
+        ----------
+        numeric : bool
+            False: in symbols, every parameter kept (``equations.md``).  True:
+            with the robot file's numbers substituted (``equations_numeric.md``).
+
+        Returns
+        -------
+        rrr_sym.equations.Equations
+            ``.markdown``, ``.latex``, the paths, and ``_repr_markdown_``.
+
+        Raises
+        ------
+        ValueError
+            ``numeric`` is not a bool, or ``numeric=True`` on a model whose
+            parameters differ from the robot file's (``with_params``): the
+            numeric document holds the robot file's numbers, and the message
+            names the parameters that differ.
+        FileNotFoundError
+            The model folder has no such document.
+        """
+        if numeric is True:
+            defaults = [p["default"] for p in self._manifest["parameters"]]
+            changed = [name for name, a, b in zip(self.param_names, self._params, defaults) if float(a) != float(b)]
+            if changed:
+                raise ValueError(
+                    f"equations: the numeric document holds the robot file's values, and this model's "
+                    f"{', '.join(changed)} differ from them; use equations(numeric=False), or change the robot "
+                    f"file and derive it again"
+                )
+        return read_equations(self.folder, numeric)
 
     def param(self, name: str) -> float:
         """The value of one parameter, by name."""
