@@ -541,8 +541,10 @@ def _ops(expr) -> int:
     return sympy.count_ops(expr)
 
 
-#: Up to this many angles every combination of their forms is tried (3^k); beyond, one angle at a time.
+#: Up to this many angles every combination of their forms is tried (3^k); beyond, one angle at a time,
+#: in this many sweeps over the angles.
 EXHAUSTIVE_ANGLES = 3
+SWEEPS = 1
 
 
 def _modes(used: list, size: int, cost, quick: bool = False):
@@ -551,7 +553,7 @@ def _modes(used: list, size: int, cost, quick: bool = False):
     Every combination for up to `EXHAUSTIVE_ANGLES` angles; for more (the
     entries of a 6- or 7-joint arm, 3^6 forms of hundreds of terms each), a
     descent from the all-products form that changes one angle's form at a
-    time while ``cost(modes)`` drops, twice over the angles.  ``quick``: the
+    time while ``cost(modes)`` drops, `SWEEPS` times over the angles.  ``quick``: the
     two pure product forms alone (``sin^2`` or ``cos^2`` removed everywhere).
     """
     def full(choice):
@@ -573,7 +575,7 @@ def _modes(used: list, size: int, cost, quick: bool = False):
     current = [_SIN2] * len(used)
     best = cost(full(current)[1])
     yield full(current)
-    for _ in range(2):
+    for _ in range(SWEEPS):
         changed = False
         for k in range(len(used)):
             for m in (_SIN2, _COS2, _MULTIPLE):
@@ -632,6 +634,11 @@ def shortest(expr, q, angles=None, fu: bool = True) -> sympy.Expr:
 #: shortest: the search over mixed forms, factoring and the canonical form cost seconds per entry there.
 LARGE_TERMS = 40
 
+#: Forms with more terms than this are not factored (sympy.factor takes a tenth of a second and more on
+#: them, and a long sum rarely has a common polynomial factor); a sine or cosine common to some terms is
+#: still taken out of them.
+FACTOR_TERMS = 8
+
 #: Entries with more multiple-angle terms than this (a 7-joint arm's inertia matrix has entries of 800) are
 #: written in the product form alone, over the absolute angles: no other form is searched.
 HUGE_TERMS = 160
@@ -686,7 +693,7 @@ def _shortest(expr, q: tuple, angles: tuple | None, fu: bool):
         for kind in sorted(best):
             poly = best[kind][1]
             # a sum that is linear in the sines and cosines has no factor but a number
-            if len(poly) > 1 and max(_degree(key) for key in poly) > 1:
+            if 1 < len(poly) <= FACTOR_TERMS and max(_degree(key) for key in poly) > 1:
                 form = atoms.factored(poly)
                 candidates.append((_ops(form), (len(used) + 1, b, len(candidates)), form))
     rank = (len(q) + 2, 0)
@@ -702,7 +709,15 @@ def _shortest(expr, q: tuple, angles: tuple | None, fu: bool):
     for ops, rank, form in candidates:
         better = _absorb(form)
         absorbed.append((ops if better is form else _ops(better), rank, better))
-    return min(absorbed, key=lambda t: (t[0], t[1]))[2]
+    ops, rank, form = min(absorbed, key=lambda t: (t[0], t[1]))
+    if not large and form.is_Add:
+        # a sine or cosine common to some of the terms, taken out of them: x = 0.15 sin q1 + cos q1 (...)
+        for atom in sorted(form.atoms(sympy.sin, sympy.cos), key=sympy.default_sort_key):
+            collected = _absorb(sympy.collect(form, atom, exact=True))
+            count = _ops(collected)
+            if count < ops:
+                ops, form = count, collected
+    return form
 
 
 def _absorb(expr):
