@@ -50,6 +50,7 @@ import unicodedata
 import sympy
 from sympy.printing.latex import LatexPrinter
 
+from .numeric import MAX_TERMS, TOO_LONG
 from .trig import absolute_angles, shortest
 
 __all__ = ["emit_latex", "MAX_OPS"]
@@ -570,8 +571,11 @@ def _index(n: int, *idx: int) -> str:
     return ("," if n > 9 else "").join(str(i) for i in idx)
 
 
-def _too_large(name: str, size: int, robot: str, functions: tuple[str, ...], numeric: bool = False) -> _Para:
-    if numeric:
+def _too_large(name: str, size: int | None, robot: str, functions: tuple[str, ...], numeric: bool = False) -> _Para:
+    if size is None:  # derive.numeric.TOO_LONG
+        what = (f" has more than {MAX_TERMS} terms with the robot file's numbers (or needs more work than the "
+                "derivation spends on the numeric document), too many to compute; see ")
+    elif numeric:
         what = (f" has {size} terms with the robot file's numbers, too many to read (the limit is "
                 f"{NUMERIC_MAX_TERMS}); see ")
     else:
@@ -614,6 +618,9 @@ class _Context:
 
     def entry(self, name: str, expr, *, outer=(), inner=(), functions=()):
         """Print ``name = expr``: grouped by ``outer`` with ``inner`` inside (see `_groups`), or whole."""
+        if expr == TOO_LONG:
+            self.add(_too_large(name, None, self.robot.name, functions, numeric=True))
+            return
         if self.is_numeric:
             count = len(sympy.Add.make_args(expr))
             if count > NUMERIC_MAX_TERMS:
@@ -788,7 +795,10 @@ def _dh(ctx: _Context):
         )
     )
     for i, A in enumerate(ctx.numeric.transforms, start=1):
-        ctx.add(_Equations([(f"A_{{{i}}}", [_matrix(terms, A)])]))
+        if A.has(TOO_LONG):
+            ctx.add(_too_large(f"A_{{{i}}}", None, ctx.robot.name, ("tool_pose",), numeric=True))
+        else:
+            ctx.add(_Equations([(f"A_{{{i}}}", [_matrix(terms, A)])]))
 
 
 def _matrix(terms: "_Terms", A) -> str:
@@ -812,7 +822,7 @@ def _kinematics(ctx: _Context):
         )
     )
     for axis, value in zip("xyz", num.tool_position):
-        ctx.entry(axis, value)
+        ctx.entry(axis, value, functions=("tool_pose",))
     ctx.add(_Heading(2, _Text(_txt("Jacobian"))))
     ctx.add(
         _Para(
@@ -829,7 +839,7 @@ def _kinematics(ctx: _Context):
     for r in range(J.rows):
         for c in range(J.cols):
             if J[r, c] != 0:
-                ctx.entry(f"J_{{{_index(max(6, n), r + 1, c + 1)}}}", J[r, c])
+                ctx.entry(f"J_{{{_index(max(6, n), r + 1, c + 1)}}}", J[r, c], functions=("jacobian",))
 
 
 def _barycentric(ctx: _Context):

@@ -46,7 +46,7 @@ import sympy
 from .kinematics import link_transform
 from .recursive import dependencies
 
-__all__ = ["NumericModel", "numeric_model", "term_count", "RELATIVE_ZERO", "C_MAX_JOINTS"]
+__all__ = ["NumericModel", "numeric_model", "term_count", "RELATIVE_ZERO", "C_MAX_JOINTS", "MAX_TERMS", "TOO_LONG"]
 
 #: A coefficient that is a double (it involves the sine or cosine of a constant angle that is not a multiple of
 #: pi/2) is dropped when it is at most this times the largest coefficient of its entry: what is left of an exact
@@ -55,6 +55,29 @@ RELATIVE_ZERO = 1e-12
 
 #: Most joints for which `numeric_model` builds the Coriolis matrix itself; beyond, only ``C(q, qd) qd``.
 C_MAX_JOINTS = 4
+
+#: A polynomial of more terms than this is not formed: the entries that need it are `TOO_LONG`.  The Panda's
+#: longest intermediate has some 9000; a general 12-joint arm (no twist a multiple of pi/2) would grow to
+#: millions and take hours.
+MAX_TERMS = 20000
+
+#: Nor is a product of two polynomials whose term counts multiply to more than this (a few seconds of work),
+#: nor anything once this many terms have been touched in all (products count the pairs they multiply, sums
+#: the terms they add): the Panda touches 0.6 million, a general 6-joint arm 5, a general 7-joint one 17 in
+#: 25 s and a 12-joint one would take many minutes.  The link transforms are formed first, then the
+#: kinematics, G, M and C, so that what the budget leaves out is the longest.
+MAX_PRODUCTS = 2_000_000
+MAX_WORK = 5_000_000
+
+#: The value of an entry that would have more than `MAX_TERMS` terms (or needs a polynomial that would).
+TOO_LONG = sympy.Symbol("too_long")
+
+
+class _Long:
+    """Stands for a polynomial of more than `MAX_TERMS` terms, which is not formed."""
+
+
+_LONG = _Long()
 
 # A polynomial is a dict {monomial: coefficient}, the coefficients Fractions or floats, no zero stored.  A monomial
 # is one int holding its exponents in bit fields, so that multiplying monomials is adding ints: per revolute joint
@@ -230,6 +253,7 @@ class _Evaluator:
         self.joints = joints
         self.fields = ring.fields(q, qd)
         self.powers = _Powers()
+        self.work = 0  # pairs of terms multiplied so far
 
     def run(self, outputs, tick):
         """Evaluate the assignments ``outputs`` depend on, in tape order; ``tick()`` after each."""
@@ -238,6 +262,11 @@ class _Evaluator:
             if sym in needed and sym not in self.env:
                 self.env[sym] = self.poly(self.definitions[sym])
                 tick()
+
+    def _spend(self, work: int) -> bool:
+        """Count ``work`` (terms touched) against `MAX_WORK`; False once it is spent."""
+        self.work += work
+        return self.work <= MAX_WORK
 
     def steps(self, outputs) -> int:
         """How many assignments `run` evaluates for ``outputs``."""
@@ -254,22 +283,38 @@ class _Evaluator:
         if e.is_Symbol:
             raise ValueError(f"no value for the symbol {e}")
         if e.is_Add:
-            return ring.add([self.poly(a) for a in e.args])
+            terms = [self.poly(a) for a in e.args]
+            if any(t is _LONG for t in terms) or not self._spend(sum(len(t) for t in terms)):
+                return _LONG
+            return _bounded(ring.add(terms))
         if e.is_Mul:
             coeff, rest = e.as_coeff_Mul()
-            factors = sorted((self.poly(a) for a in sympy.Mul.make_args(rest)), key=len)
+            factors = [self.poly(a) for a in sympy.Mul.make_args(rest)]
+            if any(f is _LONG for f in factors):
+                return _LONG
+            factors.sort(key=len)
             out = factors[0]
             for f in factors[1:]:
-                out = ring.mul(out, f)
-            return out if coeff == 1 else ring.scale(out, ring.number(coeff))
+                pairs = len(out) * len(f)
+                if pairs > MAX_PRODUCTS or not self._spend(pairs):  # seconds of work, or minutes in all
+                    return _LONG
+                out = _bounded(ring.mul(out, f))
+                if out is _LONG:
+                    return _LONG
+            if coeff == 1:
+                return out
+            return ring.scale(out, ring.number(coeff)) if self._spend(len(out)) else _LONG
         if e.is_Pow and e.exp.is_Integer and e.exp >= 0:
-            return ring.power(self.poly(e.base), int(e.exp))
+            base = self.poly(e.base)
+            return _LONG if base is _LONG else _bounded(ring.power(base, int(e.exp)))
         if isinstance(e, (sympy.sin, sympy.cos)):
             return ring.trig(type(e), e.args[0], self.joints)
         raise ValueError(f"cannot expand {e}: not a polynomial in the joint variables")
 
     def expr(self, p: dict) -> sympy.Expr:
         """The SymPy expression of polynomial ``p`` (double coefficients next to zero dropped, `_clean`)."""
+        if p is _LONG:
+            return TOO_LONG
         if not p:
             return sympy.Integer(0)
         terms = []
@@ -279,6 +324,11 @@ class _Evaluator:
             coeff = sympy.Rational(c.numerator, c.denominator) if type(c) is Fraction else sympy.Float(c)
             terms.append(self.powers.monomial(coeff, factors))
         return sympy.Add(*terms)
+
+
+def _bounded(p):
+    """``p``, or `_LONG` if it has more than `MAX_TERMS` terms."""
+    return _LONG if p is _LONG or len(p) > MAX_TERMS else p
 
 
 def term_count(expr) -> int:
@@ -452,10 +502,14 @@ def numeric_model(model, progress=None) -> NumericModel:
         if progress is not None:
             progress(done, total)
 
-    ev.run(outputs, tick)
+    # the short entries first, so that a budget spent on C leaves them computed
+    transform_polys = [[ev.poly(e) for e in A] for A in transforms]
+    for group in (position + tuple(rec.jacobian), rec.G, rec.M, rec.C):
+        ev.run([sympy.sympify(e) for e in group], tick)
     polys = iter([ev.poly(e) for e in outputs])
     M, C, G, pos, J = ([next(polys) for _ in range(k)] for k in (n * n, n * n, n, 3, 6 * n))
-    Cqd = [ring.add([ring.mul(C[i * n + j], values[qd[j]]) for j in range(n)]) for i in range(n)]
+    Cqd = [_LONG if any(C[i * n + j] is _LONG for j in range(n))
+           else _bounded(ring.add([ring.mul(C[i * n + j], values[qd[j]]) for j in range(n)])) for i in range(n)]
 
     def expr(p):
         tick()
@@ -469,7 +523,7 @@ def numeric_model(model, progress=None) -> NumericModel:
         friction=_friction(model, runtime),
         tool_position=sympy.Matrix([expr(p) for p in pos]),
         jacobian=sympy.Matrix(6, n, [expr(p) for p in J]),
-        transforms=tuple(sympy.Matrix(4, 4, [expr(ev.poly(e)) for e in A]) for A in transforms),
+        transforms=tuple(sympy.Matrix(4, 4, [expr(p) for p in A]) for A in transform_polys),
         q=tuple(q),
         qd=tuple(qd),
     )
