@@ -35,6 +35,7 @@ bench:
 	$(PYTHON) benchmarks/bench_simulate.py
 	$(PYTHON) benchmarks/bench_tune.py
 	$(PYTHON) benchmarks/bench_scale.py
+	$(PYTHON) benchmarks/bench_equations.py
 
 clean:
 	rm -rf out build dist src/*.egg-info .pytest_cache

@@ -50,6 +50,7 @@ import unicodedata
 import sympy
 from sympy.printing.latex import LatexPrinter
 
+from .lagrange import LAGRANGE_MAX_JOINTS
 from .numeric import MAX_TERMS, TOO_LONG
 from .trig import absolute_angles, shortest
 
@@ -646,7 +647,8 @@ def _title(ctx: _Context):
         add_title = _Text(_txt("Equations of motion of "), _code(robot.name))
     ctx.add(_Heading(0, add_title))
     if robot.description:
-        ctx.add(_Para(_Text(_txt(robot.description.rstrip(".") + "."))))
+        # one paragraph: a line break in the description must not start a heading or a list in Markdown
+        ctx.add(_Para(_Text(_txt(" ".join(robot.description.split()).rstrip(".") + "."))))
     if ctx.is_numeric:
         ctx.add(
             _Para(
@@ -959,8 +961,10 @@ def _dynamics(ctx: _Context):
         ctx.add(
             _Para(
                 _Text(
-                    _txt(f"For an arm of {n} joints the closed-form entries in symbols are too long to read, and "
-                         "they are not built: the entries with the robot file's numbers are in "),
+                    _txt("The closed form in symbols is built for arms of up to "
+                         f"{LAGRANGE_MAX_JOINTS} joints whose twists are multiples of a right angle and whose "
+                         "inertia matrix is short enough to read; it is not built for this arm. The entries "
+                         "with the robot file's numbers are in "),
                     _code("equations_numeric.md"),
                     _txt(". The generated functions compute "),
                     _math("M"),

@@ -65,7 +65,7 @@ MAX_TERMS = 20000
 #: nor anything once this many terms have been touched in all (products count the pairs they multiply, sums
 #: the terms they add): the Panda touches 0.6 million, a general 6-joint arm 5, a general 7-joint one 17 in
 #: 25 s and a 12-joint one would take many minutes.  The link transforms are formed first, then the
-#: kinematics, G, M and C, so that what the budget leaves out is the longest.
+#: kinematics, G, M and C, so that what the budget leaves out is mostly the longest (C first).
 MAX_PRODUCTS = 2_000_000
 MAX_WORK = 5_000_000
 
@@ -200,12 +200,21 @@ class _Ring:
         return out
 
 
-def _clean(p: dict) -> dict:
-    """``p`` without the double coefficients of at most `RELATIVE_ZERO` times its largest coefficient."""
+def _clean(p: dict, scale: float = 0.0) -> dict:
+    """``p`` without the double coefficients of at most `RELATIVE_ZERO` times its largest coefficient or ``scale``.
+
+    ``scale`` is the largest coefficient of the matrix the entry belongs to: an entry that is exactly 0
+    (``G_1`` of an arm whose first axis is vertical) is all rounding, its own largest coefficient too.
+    """
     if all(type(c) is Fraction for c in p.values()):
         return p
-    floor = RELATIVE_ZERO * max(abs(float(c)) for c in p.values())
+    floor = RELATIVE_ZERO * max(scale, max(abs(float(c)) for c in p.values()))
     return {m: c for m, c in p.items() if type(c) is Fraction or abs(c) > floor}
+
+
+def _scale(polys) -> float:
+    """The largest coefficient of the polynomials (those not `_LONG`)."""
+    return max((abs(float(c)) for p in polys if p is not _LONG for c in p.values()), default=0.0)
 
 
 class _Powers:
@@ -311,14 +320,14 @@ class _Evaluator:
             return ring.trig(type(e), e.args[0], self.joints)
         raise ValueError(f"cannot expand {e}: not a polynomial in the joint variables")
 
-    def expr(self, p: dict) -> sympy.Expr:
+    def expr(self, p: dict, scale: float = 0.0) -> sympy.Expr:
         """The SymPy expression of polynomial ``p`` (double coefficients next to zero dropped, `_clean`)."""
         if p is _LONG:
             return TOO_LONG
         if not p:
             return sympy.Integer(0)
         terms = []
-        for m, c in _clean(p).items():
+        for m, c in _clean(p, scale).items():
             factors = [self.powers.get(base, (m // unit) & mask) for unit, mask, base in self.fields
                        if (m // unit) & mask]
             coeff = sympy.Rational(c.numerator, c.denominator) if type(c) is Fraction else sympy.Float(c)
@@ -511,19 +520,23 @@ def numeric_model(model, progress=None) -> NumericModel:
     Cqd = [_LONG if any(C[i * n + j] is _LONG for j in range(n))
            else _bounded(ring.add([ring.mul(C[i * n + j], values[qd[j]]) for j in range(n)])) for i in range(n)]
 
-    def expr(p):
-        tick()
-        return ev.expr(p)
+    def exprs(polys):
+        scale = _scale(polys)
+        out = []
+        for p in polys:
+            tick()
+            out.append(ev.expr(p, scale))
+        return out
 
     return NumericModel(
-        M=sympy.Matrix(n, n, [expr(p) for p in M]),
-        C=sympy.Matrix(n, n, [expr(p) for p in C]) if n <= C_MAX_JOINTS else None,
-        Cqd=sympy.Matrix([expr(p) for p in Cqd]),
-        G=sympy.Matrix([expr(p) for p in G]),
+        M=sympy.Matrix(n, n, exprs(M)),
+        C=sympy.Matrix(n, n, exprs(C)) if n <= C_MAX_JOINTS else None,
+        Cqd=sympy.Matrix(exprs(Cqd)),
+        G=sympy.Matrix(exprs(G)),
         friction=_friction(model, runtime),
-        tool_position=sympy.Matrix([expr(p) for p in pos]),
-        jacobian=sympy.Matrix(6, n, [expr(p) for p in J]),
-        transforms=tuple(sympy.Matrix(4, 4, [expr(p) for p in A]) for A in transform_polys),
+        tool_position=sympy.Matrix(exprs(pos)),
+        jacobian=sympy.Matrix(6, n, exprs(J)),
+        transforms=tuple(sympy.Matrix(4, 4, exprs(A)) for A in transform_polys),
         q=tuple(q),
         qd=tuple(qd),
     )

@@ -713,11 +713,46 @@ def _shortest(expr, q: tuple, angles: tuple | None, fu: bool):
     if not large and form.is_Add:
         # a sine or cosine common to some of the terms, taken out of them: x = 0.15 sin q1 + cos q1 (...)
         for atom in sorted(form.atoms(sympy.sin, sympy.cos), key=sympy.default_sort_key):
-            collected = _absorb(sympy.collect(form, atom, exact=True))
+            collected = _absorb(_collect(form, atom))
             count = _ops(collected)
             if count < ops:
                 ops, form = count, collected
     return form
+
+
+def _collect(expr, atom):
+    """``expr`` with ``atom`` (to the first power) taken out of the terms that have it.
+
+    Written out rather than `sympy.collect`, whose choice of the sign to take
+    out with a group follows the order of the terms, which is not the same in
+    every process.
+    """
+    inside, outside = [], []
+    for term in sympy.Add.make_args(expr):
+        powers = term.as_powers_dict()
+        (inside if powers.get(atom, 0) == 1 else outside).append(term)
+    if len(inside) < 2:
+        return expr
+    return sympy.Add(sympy.Mul(atom, sympy.Add(*[t / atom for t in inside])), *outside)
+
+
+def _canonical_sign(terms) -> tuple[int, list]:
+    """``(sign, terms')`` with ``sign * sum(terms') == sum(terms)`` and the sign fixed by the terms alone.
+
+    More positive than negative terms inside, or as many and the first (in
+    SymPy's sort order) positive.  Which sign ``sympy.factor`` or
+    ``sympy.collect`` take out follows the order of the terms, which is not
+    the same in every process; this choice is.
+    """
+    terms = list(terms)
+    negative = sum(1 for t in terms if t.could_extract_minus_sign())
+    if 2 * negative < len(terms):
+        return 1, terms
+    if 2 * negative == len(terms):
+        first = min(terms, key=lambda t: sympy.default_sort_key(-t if t.could_extract_minus_sign() else t))
+        if not first.could_extract_minus_sign():
+            return 1, terms
+    return -1, [-t for t in terms]
 
 
 def _absorb(expr):
@@ -736,13 +771,23 @@ def _absorb(expr):
         factors = list(sympy.Mul.make_args(rest))
         sums = [k for k, f in enumerate(factors) if f.is_Add]
         squares = [k for k, f in enumerate(factors) if f.is_Pow and f.exp == 2 and f.base.is_Add]
-        if coeff in (1, -1) or len(sums) + len(squares) != 1:
+        if coeff == 1 and len(sums) == 1:
+            sign, inner = _canonical_sign(factors[sums[0]].args)
+            if sign == 1:
+                out.append(term)
+                continue
+            factors[sums[0]] = sympy.Add(*inner)
+            out.append(sympy.Mul(-1, *factors))
+            moved = True
+            continue
+        if coeff == 1 or len(sums) + len(squares) != 1:
             out.append(term)
             continue
         if sums:
             k = sums[0]
-            factors[k] = sympy.Add(*[abs(coeff) * t for t in factors[k].args])
-            coeff = sympy.sign(coeff)
+            sign, inner = _canonical_sign([coeff * t for t in factors[k].args])
+            factors[k] = sympy.Add(*inner)
+            coeff = sympy.Integer(sign)
         else:
             root = sympy.sqrt(abs(coeff))
             if not root.is_Rational:

@@ -51,8 +51,16 @@ def test_numeric_refuses_a_model_with_other_parameters(rrr):
 
 @pytest.mark.parametrize("bad", ["yes", 1, None])
 def test_numeric_must_be_a_bool(rrr, bad):
-    with pytest.raises(ValueError, match="numeric must be True or False"):
+    with pytest.raises(TypeError, match="numeric must be True or False"):
         rrr.equations(numeric=bad)
+
+
+def test_a_numpy_bool_is_a_bool(rrr):
+    import numpy as np
+
+    assert rrr.equations(numeric=np.True_).numeric is True
+    with pytest.raises(ValueError, match=r"m2 differs from them"):
+        rrr.with_params(m2=1.4).equations(numeric=np.True_)
 
 
 def test_a_folder_without_the_documents_says_how_to_make_them(tmp_path):

@@ -176,7 +176,7 @@ def _mismatches(robot: Robot, document: str, numeric: bool) -> list[str]:
 
 def _left_out(robot: Robot, document: str, lhs: str, reference) -> bool:
     """An entry that is rightly not printed: a Jacobian entry that is 0, or one the document says is too long."""
-    if re.search(rf"The entry \${re.escape(lhs)}\$ has \d+ (terms|operations)[^.]*, too many", document):
+    if re.search(rf"The entry \${re.escape(lhs)}\$ has (more than )?\d+ (terms|operations)[^.]*, too many", document):
         return True
     kind, ref = reference
     if lhs.startswith("J_") and kind == "runtime":  # "the entries not listed are 0"

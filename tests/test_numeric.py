@@ -355,3 +355,25 @@ def test_an_expression_outside_the_ring_is_named():
         ev.poly(sympy.cos(q2))
     with pytest.raises(ValueError, match="no value for the symbol qd1"):
         ev.poly(qd1 * q2)
+
+
+# -- 6. the budget ---------------------------------------------------------------------------------------------
+
+def test_a_spent_budget_leaves_the_longest_entries_out_and_the_document_says_so(monkeypatch, tmp_path):
+    """With a tiny budget the kinematics are still computed, C is not, and the document names what it left out."""
+    import derive.numeric as numeric
+    from derive.emit_latex import emit_latex
+
+    model, _ = derived("rrr")
+    full = numeric_model(model)
+    monkeypatch.setattr(numeric, "MAX_WORK", 1000)
+    cut = numeric_model(model)
+    assert cut.tool_position == full.tool_position and cut.transforms == full.transforms
+    assert all(e == numeric.TOO_LONG for e in cut.C) and any(e != numeric.TOO_LONG for e in cut.M)
+    for matrix in ("M", "C", "Cqd", "G", "jacobian"):  # what is there is right
+        for a, b in zip(getattr(cut, matrix), getattr(full, matrix)):
+            assert a == numeric.TOO_LONG or a == b, matrix
+    emit_latex(model, cut, tmp_path, ["banner"])
+    md = (tmp_path / "equations_numeric.md").read_text(encoding="utf-8")
+    assert "too many to compute" in md and r"The entry $C_{11}$ has more than 20000 terms" in md
+    assert "too_long" not in md and "x &= " in md

@@ -64,14 +64,14 @@ def read_equations(folder, numeric: bool = False) -> Equations:
 
     Raises
     ------
-    ValueError
+    TypeError
         ``numeric`` is not a bool.
     FileNotFoundError
         The folder has no such document (a model derived before the numeric
         document existed): the message says how to regenerate it.
     """
     if not isinstance(numeric, bool):
-        raise ValueError(f"equations: numeric must be True or False, got {numeric!r}")
+        raise TypeError(f"equations: numeric must be True or False, got {numeric!r}")
     folder = pathlib.Path(folder)
     stem = "equations_numeric" if numeric else "equations"
     paths = (folder / f"{stem}.md", folder / f"{stem}.tex")

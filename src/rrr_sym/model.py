@@ -211,21 +211,26 @@ class Model:
 
         Raises
         ------
+        TypeError
+            ``numeric`` is not a bool (Python's or NumPy's).
         ValueError
-            ``numeric`` is not a bool, or ``numeric=True`` on a model whose
+            ``numeric=True`` on a model whose
             parameters differ from the robot file's (``with_params``): the
             numeric document holds the robot file's numbers, and the message
             names the parameters that differ.
         FileNotFoundError
             The model folder has no such document.
         """
+        if isinstance(numeric, np.bool_):
+            numeric = bool(numeric)
         if numeric is True:
             defaults = [p["default"] for p in self._manifest["parameters"]]
             changed = [name for name, a, b in zip(self.param_names, self._params, defaults) if float(a) != float(b)]
             if changed:
+                verb = "differs" if len(changed) == 1 else "differ"
                 raise ValueError(
                     f"equations: the numeric document holds the robot file's values, and this model's "
-                    f"{', '.join(changed)} differ from them; use equations(numeric=False), or change the robot "
+                    f"{', '.join(changed)} {verb} from them; use equations(numeric=False), or change the robot "
                     f"file and derive it again"
                 )
         return read_equations(self.folder, numeric)
