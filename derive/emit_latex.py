@@ -253,6 +253,8 @@ class _Terms:
                 if f.is_Add:
                     # a sum inside a product: its terms printed as every other term is
                     text = rf"\left({' '.join(_chunks_of_terms(self.sum(f)))}\right)"
+                elif f.is_Pow and f.base.is_Add and f.exp.is_Integer and f.exp > 0:
+                    text = rf"\left({' '.join(_chunks_of_terms(self.sum(f.base)))}\right)^{{{int(f.exp)}}}"
                 else:
                     text = self.latex(f)
                 parts.append(text)
