@@ -1,17 +1,24 @@
 """Emit the equations of motion of a derived model as LaTeX and Markdown.
 
-`emit_latex` writes ``equations.tex`` (a stand-alone ``article`` that
-compiles with plain ``pdflatex``, using only ``amsmath``, ``geometry`` and
-``longtable`` of texlive-latex-base) and ``equations.md`` (GitHub-flavoured
-Markdown with ``$$`` math blocks and pipe tables).  Both files hold the same
-content:
+`emit_latex` writes two documents, each as ``.tex`` (a stand-alone
+``article`` that compiles with one plain ``pdflatex`` pass, using only
+``amsmath``, ``geometry`` and ``hyperref`` of texlive-latex-base) and as
+``.md`` (GitHub-flavoured Markdown with ``$$`` math blocks and pipe tables):
+``equations`` in symbols, every runtime parameter kept, and
+``equations_numeric`` with the robot file's numbers substituted
+(`derive.numeric.numeric_model`), printed to `DIGITS` significant digits.
+Both hold the same sections:
 
-1. the equation of motion and the Denavit–Hartenberg convention,
-2. the DH table,
-3. the barycentric parameters as expressions of the runtime parameters,
-4. the entries of ``M`` (upper triangle), ``C(q, qd) qd`` (with the
-   Christoffel formula for ``C``), ``G``, the friction ``F`` and ``tau``,
-5. the table of the runtime parameters.
+1. the equation of motion, the Denavit–Hartenberg convention and a linked
+   table of contents,
+2. the DH table and the link transforms ``A_i``,
+3. the tool position and the Jacobian,
+4. (symbolic document) the barycentric parameters as expressions of the
+   runtime parameters,
+5. the rows of ``tau``, the entries of ``M`` (upper triangle), of ``C``
+   (every entry up to 4 joints, ``C qd`` beyond; with the Christoffel
+   formula), of ``G`` and of the friction ``F``,
+6. the table of the runtime parameters.
 
 Notation (the symbol names of the model on the left):
 
@@ -31,12 +38,14 @@ gravity vector ``G``.  Exact rationals with a terminating decimal expansion
 (all the DH values of a robot file) print as that decimal, which is still
 exact; others print as fractions.
 
-Entries are printed grouped by barycentric parameter, in the order of
-``model.params``.  The entries of ``C qd`` are expanded and each coefficient
-is brought to the canonical trigonometric form of `derive.lagrange.reduce_trig`
-(``C`` itself is not reduced by the derivation).  An entry whose expression
-in the model has more than `MAX_OPS` operations (``sympy.count_ops``) is not
-printed; a sentence refers to the generated C source instead.
+In the symbolic document entries are printed grouped by barycentric
+parameter, in the order of ``model.params`` (``C`` by ``qd`` inside, ``G``
+by ``g``), each coefficient in the shortest trigonometric form of
+`derive.trig.shortest`; in the numeric document each entry (each ``qd``
+monomial's coefficient, for ``C``) is in that form.  An entry with more than
+`MAX_OPS` operations (symbolic) or `NUMERIC_MAX_TERMS` terms (numeric) is
+not printed, nor one `derive.numeric` left `TOO_LONG`; a sentence names it
+and refers to the generated C source instead.
 
 The output is a function of the model and the banner only: no dates, no
 paths, no iteration over unordered containers.
@@ -559,8 +568,8 @@ class _Equations:
 class _Table:
     """A table: headers and rows of `_Text` cells; ``spec`` is the LaTeX column spec."""
 
-    def __init__(self, spec: str, headers, rows, long: bool = False):
-        self.spec, self.headers, self.rows, self.long = spec, headers, rows, long
+    def __init__(self, spec: str, headers, rows):
+        self.spec, self.headers, self.rows = spec, headers, rows
 
 
 def _equation(lhs: str, chunks: list[str]):
@@ -954,7 +963,7 @@ def _dynamics(ctx: _Context):
         else:
             parts.append(rf"\bigl(C\,\dot{{q}}\bigr)_{{{i}}}")
         parts += [f"G_{{{i}}}", f"F_{{{i}}}"]
-        tau_rows.append(_equation(f"\\tau_{{{i}}}", _continue_all(parts)))
+        tau_rows.append(_equation(f"\\tau_{{{i}}}", _chunks_of_terms([(False, part) for part in parts])))
     ctx.add(_Equations(tau_rows))
     ctx.add(_Para(_Text(_txt("with "), _math(r"M_{kj} = M_{jk}"), _txt("."))))
 
@@ -1060,10 +1069,6 @@ def _dynamics(ctx: _Context):
         ctx.add(_Equations([_equation(f"F_{{{i + 1}}}", _chunks_of_terms(ctx.terms.sum(F[i])) or ["0"])]))
 
 
-def _continue_all(parts: list[str]) -> list[str]:
-    return [parts[0], *("+ " + p for p in parts[1:])]
-
-
 def _parameters(ctx: _Context):
     params, terms = ctx.params, ctx.terms
     ctx.add(_Heading(1, _Text(_txt("Runtime parameters"))))
@@ -1086,7 +1091,7 @@ def _parameters(ctx: _Context):
                 _Text(_txt(prm.description)),
             ]
         )
-    ctx.add(_Table(r"lllrp{0.45\textwidth}", headers, rows, long=True))
+    ctx.add(_Table(r"lllrp{0.45\textwidth}", headers, rows))
 
 
 def _content(model, numeric, digits: int | None = None) -> list:
