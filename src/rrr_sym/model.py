@@ -20,6 +20,7 @@ import difflib
 import math
 import pathlib
 import threading
+from dataclasses import dataclass
 
 import casadi
 import numpy as np
@@ -28,7 +29,7 @@ from . import _fold, _inputs, _native
 from ._generated import FUNCTIONS, find_model, read_manifest
 from .equations import Equations, read_equations
 
-__all__ = ["Model", "load", "BACKENDS", "SingularMassMatrix"]
+__all__ = ["Model", "load", "BACKENDS", "SingularMassMatrix", "BaseParameters"]
 
 BACKENDS = ("auto", "compiled", "casadi")
 
@@ -38,6 +39,32 @@ _SCALARS = frozenset({"kinetic_energy", "potential_energy"})
 _MATRICES = frozenset({"mass_matrix", "coriolis_matrix", "tool_pose", "jacobian", "frame_origins"})
 #: Relative tolerance of the inertia checks, as in derive/description.py.
 _INERTIA_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class BaseParameters:
+    """The base parameters of a robot: the identifiable combinations of the dynamic parameters.
+
+    Attributes
+    ----------
+    names : tuple of str
+        One per base parameter (n_b); a regrouped one ends in ``R``.
+    columns : ndarray of int, shape (n_b,)
+        The columns of Y (indices into pi) that form Y_b.
+    K : ndarray, shape (n_b, 14 n)
+        ``pi_b = K pi``.
+    expressions : tuple of str
+        ``"name = ..."`` for each base parameter, in the dynamic parameters.
+    """
+
+    names: tuple
+    columns: np.ndarray
+    K: np.ndarray
+    expressions: tuple
+
+    def of(self, pi) -> np.ndarray:
+        """pi_b = K pi, shape (n_b,)."""
+        return self.K @ np.asarray(pi, dtype=float)
 
 
 class SingularMassMatrix(ValueError):
@@ -301,6 +328,55 @@ class Model:
         """Gravitational potential energy: a float (or shape (N,))."""
         return self._call("potential_energy", q)
 
+    # -- the regressor (INTERIM: runtime CasADi, to be replaced by generated functions) ------------
+    @property
+    def dynamic_parameter_names(self) -> tuple:
+        """Names of the dynamic parameters pi (14 per joint), in order."""
+        from . import _interim_regressor
+        return _interim_regressor.names(self.n)
+
+    def dynamic_parameters(self) -> np.ndarray:
+        """pi, shape (14 n,), from this model's p (the payload in the last link)."""
+        return np.array(self.casadi("dynamic_parameters")(self._params), dtype=float).ravel()
+
+    def regressor(self, q, qd, qdd):
+        """Y with tau = Y pi: shape (n, 14 n) (or (N, n, 14 n))."""
+        return self._regressor_call("regressor", q, qd, qdd)
+
+    def regressor_sl(self, q, qd, qr_d, qr_dd):
+        """Y_sl with Y_sl pi = M qr_dd + C(q, qd) qr_d + G + F(qd): shape (n, 14 n) (or (N, n, 14 n))."""
+        return self._regressor_call("regressor_sl", q, qd, qr_d, qr_dd)
+
+    @property
+    def base_parameters(self) -> "BaseParameters":
+        """The base (identifiable) parameters: pi_b = K pi (see `BaseParameters`)."""
+        if getattr(self, "_base", None) is None:
+            from . import _interim_regressor
+            columns, K = _interim_regressor.base_parameters(self)
+            names = self.dynamic_parameter_names
+            base_names = tuple(names[j] + ("R" if np.count_nonzero(K[r]) > 1 else "") for r, j in enumerate(columns))
+            exprs = tuple(f"{b} = " + " + ".join(f"{K[r, j]:.6g} {names[j]}" for j in np.flatnonzero(K[r]))
+                          for r, b in enumerate(base_names))
+            self._base = BaseParameters(base_names, columns, K, exprs)
+        return self._base
+
+    def regressor_base(self, q, qd, qdd):
+        """Y_b with tau = Y_b pi_b: shape (n, n_b) (or (N, n, n_b))."""
+        return self.regressor(q, qd, qdd)[..., self.base_parameters.columns]
+
+    def _regressor_call(self, fname, *args):
+        arrays, batch = [], None
+        for k, value in enumerate(args):
+            a, N = _inputs.states(value, self.n, f"{fname}: argument {k + 1}")
+            batch = N if k == 0 else batch
+            arrays.append(a)
+        f = self.casadi(fname)
+        cols = 14 * self.n
+        if batch is None:
+            return np.array(f(*arrays, self._params), dtype=float)
+        out = np.array(f.map(batch)(*[a.T for a in arrays], self._params), dtype=float)
+        return out.reshape(self.n, batch, cols).transpose(1, 0, 2)
+
     def specialize(self) -> "Model":
         """A model whose compiled code has this model's parameter values folded in.
 
@@ -332,6 +408,11 @@ class Model:
 
     def casadi(self, name: str) -> casadi.Function:
         """The serialized CasADi function ``name`` (inputs as in the manifest, ``p`` last)."""
+        if name in ("regressor", "regressor_sl", "dynamic_parameters"):  # INTERIM
+            if name not in self._casadi:
+                from . import _interim_regressor
+                self._casadi.update(_interim_regressor.functions(self))
+            return self._casadi[name]
         if name not in self._functions:
             raise ValueError(f"unknown function {name!r}; expected one of {', '.join(self._functions)}")
         if name not in self._casadi:
