@@ -20,6 +20,7 @@ import sys
 import time
 
 import casadi
+import numpy as np
 import sympy
 
 from rrr_sym._files import Interrupts, OutputFolderError, check_output_folder, staged_folder
@@ -32,6 +33,7 @@ from .emit_casadi import build_function, emit_casadi, folded_instructions
 from .emit_latex import emit_latex
 from .numeric import numeric_model
 from .lagrange import derive_dynamics
+from .regressor import base_parameters
 
 DERIVE_DIR = pathlib.Path(__file__).resolve().parent
 
@@ -116,6 +118,10 @@ def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print, check=No
 
         lowered.append(codegen.choose(model, forms, size))
         stage("common subexpressions", step=(len(lowered), len(specs)))
+    stage("base parameters")
+    regressor = [low.spec.name for low in lowered].index("regressor")
+    base = base_parameters(robot, model.regressor.names, _evaluator(built[lowered[regressor]], model.params.defaults))
+    lowered.append(codegen.choose(model, codegen.regressor_base_forms(specs[regressor], base.columns), size))
     # the same model with the robot file's numbers, for the numeric equations document
     stage("equations with the robot file's numbers")
     numeric = numeric_model(model, progress=lambda k, total: stage("equations with the robot file's numbers", step=(k, total)))
@@ -130,10 +136,9 @@ def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print, check=No
         stage("CasADi functions")
         casadi_files, instructions = emit_casadi(lowered, tmp, built)
         stage("C source")
-        names = model.params.names
-        c_files = emit_c(robot.name, robot.n, names, model.params.defaults, lowered, tmp, banner)
+        c_files = emit_c(robot.name, robot.n, model.params.names, model.params.defaults, lowered, tmp, banner)
         stage("LaTeX and Markdown")
-        tex_files = emit_latex(model, numeric, tmp, banner)
+        tex_files = emit_latex(model, numeric, tmp, banner, base)
         files = sorted(casadi_files + c_files + tex_files)
         manifest = {
             "generated_by": banner[0],
@@ -181,6 +186,17 @@ def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print, check=No
                 }
                 for low in lowered
             ],
+            "dynamic_parameters": [
+                {"name": d.name, "unit": d.unit, "description": d.description} for d in model.regressor.parameters
+            ],
+            "base_parameters": {
+                "names": list(base.names),
+                "columns": list(base.columns),
+                "K": [[float(x) for x in row] for row in base.K],
+                "expressions": list(base.expressions),
+                "rank_tolerance": base.rank_tolerance,
+                "states": base.states,
+            },
             "warnings": [w.replace(str(path), path.name) for w in (*robot.warnings, *model_warnings)],
             "files": {f.relative_to(tmp).as_posix(): _sha256(f) for f in files},
         }
@@ -195,6 +211,16 @@ def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print, check=No
                   f"{instructions[low.spec.name]} CasADi instructions")
     stage(f"wrote {target}")
     return target
+
+
+def _evaluator(f: casadi.Function, p):
+    """``evaluate(q, qd, qdd)`` -> ``f`` (a regressor: n x m) at N states, shape (N, n, m)."""
+    def evaluate(q, qd, qdd):
+        N = len(q)
+        out = np.array(f.map(N)(q.T, qd.T, qdd.T, casadi.DM(p)), dtype=float)  # n x (N m)
+        n, m = f.size1_out(0), f.size2_out(0)
+        return out.reshape(n, N, m).transpose(1, 0, 2)
+    return evaluate
 
 
 def _folder_path(text: str) -> pathlib.Path:

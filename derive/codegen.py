@@ -18,8 +18,8 @@ import sympy
 from .lagrange import Dynamics
 from .recursive import dependencies
 
-__all__ = ["Argument", "FunctionSpec", "Lowered", "function_specs", "lower", "choose", "count_ops", "by_monomials",
-           "compound_angles"]
+__all__ = ["Argument", "FunctionSpec", "Lowered", "function_specs", "regressor_base_forms", "lower", "choose",
+           "count_ops", "by_monomials", "compound_angles"]
 
 
 @dataclass(frozen=True)
@@ -132,6 +132,9 @@ def by_monomials(expr, variables) -> sympy.Expr:
 def function_specs(model: Dynamics) -> tuple[tuple[FunctionSpec, ...], ...]:
     """The generated functions of a robot, in the order they are emitted, each as its candidate forms.
 
+    ``regressor_base`` follows them (`regressor_base_forms`), once the base
+    parameters are known from the numbers of ``regressor``.
+
     Every function has its recursive form (`recursive`); where the model has
     the Lagrangian closed form (small arms), that form grouped by monomials
     (`by_monomials`) is a second candidate, and the emitter keeps the smaller
@@ -146,6 +149,8 @@ def function_specs(model: Dynamics) -> tuple[tuple[FunctionSpec, ...], ...]:
     p = (Argument("p", (np_, 1), "parameter vector (see the manifest)"), model.params.symbols)
     rec = model.recursive
     tape = tuple(rec.tape.assignments)
+    # the barycentric symbols are computed from p by every function's prologue (`lower`)
+    armature_or_inertial = {s for bp in model.params.barycentric for s in bp.symbols()}
     friction = _flat(model.friction)
     closed = {}
     if model.M is not None:
@@ -168,6 +173,12 @@ def function_specs(model: Dynamics) -> tuple[tuple[FunctionSpec, ...], ...]:
             "kinetic_energy": group([model.kinetic_energy]),
             "potential_energy": group([model.potential_energy]),
         }
+    reg = model.regressor
+    qr_d = (Argument("qr_d", (n, 1), "reference joint velocities"), reg.qr_d)
+    qr_dd = (Argument("qr_dd", (n, 1), "reference joint accelerations"), reg.qr_dd)
+    n_pi = len(reg.parameters)
+    if model.M is not None:
+        closed["regressor"], closed["regressor_sl"] = _closed_regressors(model)
     recursive_fd = tuple(rec.M) + tuple(t - h for t, h in zip(model.tau, rec.h))
     # (name, doc, inputs, output, recursive exprs, solve)
     table = [
@@ -195,6 +206,13 @@ def function_specs(model: Dynamics) -> tuple[tuple[FunctionSpec, ...], ...]:
          Argument("Ek", (1, 1), "kinetic energy (J)"), (rec.kinetic_energy,), False),
         ("potential_energy", "gravitational potential energy V(q)", (q, p),
          Argument("Ep", (1, 1), "potential energy (J)"), (rec.potential_energy,), False),
+        ("regressor", "regressor Y(q, qd, qdd) with tau = Y pi (pi: the manifest's dynamic_parameters)",
+         (q, qd, qdd, p), Argument("Y", (n, n_pi), "regressor, row-major"), reg.Y, False),
+        ("regressor_sl", "Slotine-Li regressor with Y_sl pi = M(q) qr_dd + C(q, qd) qr_d + G(q) + F(qd)",
+         (q, qd, qr_d, qr_dd, p), Argument("Y_sl", (n, n_pi), "Slotine-Li regressor, row-major"), reg.Y_sl, False),
+        ("dynamic_parameters", "the dynamic parameters pi of p (the payload in the last link)", (p,),
+         Argument("pi", (n_pi, 1), "dynamic parameters (see the manifest)"),
+         tuple(d.value if d.symbol not in armature_or_inertial else d.symbol for d in reg.parameters), False),
     ]
     specs = []
     for name, doc, inputs, output, recursive_exprs, solve in table:
@@ -205,6 +223,42 @@ def function_specs(model: Dynamics) -> tuple[tuple[FunctionSpec, ...], ...]:
                                       solve, "closed"))
         specs.append(tuple(forms))
     return tuple(specs)
+
+
+def regressor_base_forms(regressor_forms, columns) -> tuple[FunctionSpec, ...]:
+    """``regressor_base``: the ``columns`` (the base parameters' kept columns) of each form of ``regressor``."""
+    out = []
+    for spec in regressor_forms:
+        rows, cols = spec.output.shape
+        exprs = tuple(spec.exprs[i * cols + j] for i in range(rows) for j in columns)
+        output = Argument("Y_b", (rows, len(columns)), "base regressor, row-major")
+        out.append(FunctionSpec("regressor_base", "base regressor Y_b(q, qd, qdd) with tau = Y_b pi_b (pi_b: the "
+                                "manifest's base_parameters)", spec.inputs, output, exprs, False, spec.form, spec.tape))
+    return tuple(out)
+
+
+def _closed_regressors(model: Dynamics):
+    """``Y`` and ``Y_sl`` from the closed form: each column the coefficient of its parameter, grouped by monomials."""
+    n = model.n
+    reg = model.regressor
+    qr_d, qr_dd = reg.qr_d, reg.qr_dd
+    symbols = [s for bp in model.params.barycentric for s in bp.symbols()]
+    variables = (*model.q, *model.qd, *model.qdd, *qr_d, *qr_dd)
+    group = lambda exprs: tuple(by_monomials(e, variables) for e in exprs)
+    tau = [sympy.Add(*[model.M[i, j] * model.qdd[j] + model.C[i, j] * model.qd[j] for j in range(n)]) + model.G[i]
+           for i in range(n)]
+    sl = [sympy.Add(*[model.M[i, j] * qr_dd[j] + model.C[i, j] * qr_d[j] for j in range(n)]) + model.G[i]
+          for i in range(n)]
+    out = []
+    for rows in (tau, sl):
+        entries = []
+        for i, row in enumerate(rows):
+            row = sympy.expand(row)
+            for j in range(n):
+                entries += [row.coeff(s) for s in symbols[11 * j:11 * (j + 1)]]
+                entries += reg.Y[i * 14 * n + 14 * j + 11:i * 14 * n + 14 * j + 14]  # the friction columns
+        out.append(group(entries))
+    return out
 
 
 def compound_angles(exprs):

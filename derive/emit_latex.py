@@ -1290,7 +1290,7 @@ def _banner_lines(banner) -> list[str]:
 DIGITS = 5
 
 
-def emit_latex(model, numeric, out_dir, banner) -> list[pathlib.Path]:
+def emit_latex(model, numeric, out_dir, banner, base=None) -> list[pathlib.Path]:
     """Write the symbolic and the numeric equations of ``model`` into ``out_dir``.
 
     Parameters

@@ -38,6 +38,7 @@ from .description import Robot
 from .kinematics import Chain, simplify_trig
 from .parameters import ParameterSet, parameter_set
 from .recursive import Recursive, derive_recursive
+from .regressor import Regressor, derive_regressor
 
 __all__ = ["Dynamics", "derive_dynamics", "reduce_trig", "joint_symbols", "friction_torques", "LAGRANGE_MAX_JOINTS",
            "LAGRANGE_MAX_TERMS"]
@@ -56,7 +57,7 @@ class Dynamics:
     """The symbolic model of a robot.
 
     ``recursive`` holds the recursive form of every generated function (the
-    code path).  ``M, C, G``, the energies and the kinematics are the
+    code path), ``regressor`` the regressors on the same tape.  ``M, C, G``, the energies and the kinematics are the
     Lagrangian closed form, reduced per parameter, where it was built (arms of
     up to `LAGRANGE_MAX_JOINTS` joints by default): what the equations
     document prints and what the tests hold the recursive form equal to.
@@ -75,6 +76,7 @@ class Dynamics:
     tau: tuple[sympy.Symbol, ...]
     friction: sympy.Matrix
     recursive: Recursive
+    regressor: Regressor
     # the Lagrangian closed form, or None where it is not built (`derive_dynamics`)
     M: sympy.Matrix | None = None
     C: sympy.Matrix | None = None
@@ -208,7 +210,10 @@ def derive_dynamics(robot: Robot, progress=None, lagrangian: bool | None = None)
     say("recursive algorithms")
     recursive = derive_recursive(robot, params, q, qd, qdd, friction,
                                  progress=lambda k, total: say("recursive algorithms", step=(k, total)))
-    base = dict(robot=robot, params=params, q=q, qd=qd, qdd=qdd, tau=tau, friction=friction, recursive=recursive)
+    say("regressor")
+    regressor = derive_regressor(params, recursive, robot.tool.xyz, qd, qdd)
+    base = dict(robot=robot, params=params, q=q, qd=qd, qdd=qdd, tau=tau, friction=friction, recursive=recursive,
+                regressor=regressor)
     automatic = lagrangian is None
     if automatic:
         # a twist other than a multiple of pi/2 multiplies every term of the transforms by sin and cos of it:

@@ -97,20 +97,32 @@ class Tape:
 
         Returns ``J`` with ``J[k][m] = d outputs[k] / d wrt[m]``, each entry
         an expression over the tape's symbols (new assignments are added).
-        Only assignments that depend on the symbol are differentiated;
+        Only assignments that the outputs need and that depend on the symbol
+        are differentiated;
         ``progress(k, len(wrt))``, if given, is called after each pass.
         """
         columns = []
-        primal = list(self.assignments)  # what the outputs can depend on; not the derivatives added below
+        outputs = [sympy.sympify(out) for out in outputs]
+        needed = dependencies(self.definitions, outputs)
+        # the assignments the outputs need (not the derivatives added below), each with the symbols of
+        # ``wrt`` it depends on: a pass differentiates only those that depend on its symbol
+        wanted = set(wrt)
+        reach = {}
+        primal = []
+        for sym, expr in self.assignments:
+            if sym in needed:
+                free = expr.free_symbols
+                reach[sym] = frozenset(free & wanted).union(*[reach[s] for s in free if s in reach])
+                primal.append((sym, expr))
         for done, x in enumerate(wrt, start=1):
             d = {x: sympy.Integer(1)}
             for sym, expr in primal:
-                if sym in d:
+                if sym in d or x not in reach[sym]:
                     continue
                 value = _forward(expr, d)
                 if value != 0:
                     d[sym] = self.let(value)
-            columns.append([self.let(_forward(sympy.sympify(out), d)) for out in outputs])
+            columns.append([self.let(_forward(out, d)) for out in outputs])
             if progress is not None:
                 progress(done, len(wrt))
         return [[columns[m][k] for m in range(len(wrt))] for k in range(len(outputs))]
