@@ -15,27 +15,35 @@ import re
 
 import casadi
 
-__all__ = ["ModelFolderError", "find_model", "read_manifest", "bundled_robots"]
+__all__ = ["ModelFolderError", "find_model", "read_manifest", "bundled_robots", "dynamic_parameter_names"]
 
 REGENERATE = "run `make derive` (or `python -m derive ROBOT.toml --out DIR`) to regenerate it"
 _C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
-#: The functions ``derive`` generates: their joint inputs (``p`` follows) and the output's shape for n joints.
-#: The runtime sizes its C buffers from these, so a manifest must agree with them exactly.
+#: The functions ``derive`` generates: their joint inputs (``p`` follows) and the output's shape for n joints
+#: and n_b base parameters.  The runtime sizes its C buffers from these, so a manifest must agree with them
+#: exactly.
 FUNCTIONS = {
-    "mass_matrix": (("q",), lambda n: [n, n]),
-    "coriolis_matrix": (("q", "qd"), lambda n: [n, n]),
-    "gravity": (("q",), lambda n: [n, 1]),
-    "friction": (("qd",), lambda n: [n, 1]),
-    "nonlinear_effects": (("q", "qd"), lambda n: [n, 1]),
-    "inverse_dynamics": (("q", "qd", "qdd"), lambda n: [n, 1]),
-    "forward_dynamics": (("q", "qd", "tau"), lambda n: [n, 1]),
-    "tool_pose": (("q",), lambda n: [4, 4]),
-    "jacobian": (("q",), lambda n: [6, n]),
-    "frame_origins": (("q",), lambda n: [n + 2, 3]),
-    "kinetic_energy": (("q", "qd"), lambda n: [1, 1]),
-    "potential_energy": (("q",), lambda n: [1, 1]),
+    "mass_matrix": (("q",), lambda n, nb: [n, n]),
+    "coriolis_matrix": (("q", "qd"), lambda n, nb: [n, n]),
+    "gravity": (("q",), lambda n, nb: [n, 1]),
+    "friction": (("qd",), lambda n, nb: [n, 1]),
+    "nonlinear_effects": (("q", "qd"), lambda n, nb: [n, 1]),
+    "inverse_dynamics": (("q", "qd", "qdd"), lambda n, nb: [n, 1]),
+    "forward_dynamics": (("q", "qd", "tau"), lambda n, nb: [n, 1]),
+    "tool_pose": (("q",), lambda n, nb: [4, 4]),
+    "jacobian": (("q",), lambda n, nb: [6, n]),
+    "frame_origins": (("q",), lambda n, nb: [n + 2, 3]),
+    "kinetic_energy": (("q", "qd"), lambda n, nb: [1, 1]),
+    "potential_energy": (("q",), lambda n, nb: [1, 1]),
+    "regressor": (("q", "qd", "qdd"), lambda n, nb: [n, PER_JOINT * n]),
+    "regressor_sl": (("q", "qd", "qr_d", "qr_dd"), lambda n, nb: [n, PER_JOINT * n]),
+    "dynamic_parameters": ((), lambda n, nb: [PER_JOINT * n, 1]),
+    "regressor_base": (("q", "qd", "qdd"), lambda n, nb: [n, nb]),
 }
+#: Dynamic parameters per joint, in this order (``M_1, MX_1, ..., FCN_1, M_2, ...``).
+DYNAMIC_PARAMETERS = ("M", "MX", "MY", "MZ", "LXX", "LYY", "LZZ", "LXY", "LYZ", "LXZ", "IA", "FV", "FCP", "FCN")
+PER_JOINT = len(DYNAMIC_PARAMETERS)
 #: Ranges of the joints' entries, as derive/description.py's LIMITS has them (a test keeps them in step):
 #: (lowest, highest, lowest excluded).
 JOINT_LIMITS = {
@@ -184,6 +192,8 @@ def _check_structure(m: dict, fail) -> None:
     joints = need("joints", lambda v: isinstance(v, list) and len(v) == n, f"a list of {n} joints (n = {n})")
     for k, j in enumerate(joints):
         _check_joint(k, j, fail)
+    _check_dynamic_parameters(m, n, fail)
+    nb = len(m["base_parameters"]["names"])
     functions = need("functions", lambda v: isinstance(v, list) and v, "a non-empty list of functions")
     seen = set()
     for k, f in enumerate(functions):
@@ -211,13 +221,57 @@ def _check_structure(m: dict, fail) -> None:
             fail(f"{where} ({fname}): key 'inputs': expected {json.dumps(expected)} (n = {n}, "
                  f"{len(params)} parameters), got {json.dumps(inputs)[:120]}")
         shape = f.get("output", {}).get("shape") if isinstance(f.get("output"), dict) else None
-        if not (isinstance(shape, list) and all(_is_int(x) for x in shape) and shape == shape_of(n)):
-            fail(f"{where} ({fname}): key 'output': expected the shape {shape_of(n)} (n = {n}), "
+        if not (isinstance(shape, list) and all(_is_int(x) for x in shape) and shape == shape_of(n, nb)):
+            fail(f"{where} ({fname}): key 'output': expected the shape {shape_of(n, nb)} (n = {n}, {nb} base "
+                 "parameters), "
                  f"got {json.dumps(shape)[:60]}")
     missing = [f for f in FUNCTIONS if f not in seen]
     if missing:
         fail(f"manifest.json: key 'functions' lacks {', '.join(missing)} (expected exactly the functions derive "
              f"generates: {', '.join(FUNCTIONS)})")
+
+
+def dynamic_parameter_names(n: int) -> tuple:
+    """``M_1, MX_1, ..., FCN_1, M_2, ..., FCN_n``: the 14 n dynamic parameters in order."""
+    return tuple(f"{stem}_{i}" for i in range(1, n + 1) for stem in DYNAMIC_PARAMETERS)
+
+
+def _check_dynamic_parameters(m: dict, n: int, fail) -> None:
+    """``dynamic_parameters`` (the 14 n names in order, each with a unit and a description) and
+    ``base_parameters`` (names, kept columns, ``K`` with a 1 at each kept column, expressions)."""
+    names = dynamic_parameter_names(n)
+    entries = m.get("dynamic_parameters")
+    if not (isinstance(entries, list) and [e.get("name") if isinstance(e, dict) else e for e in entries] == list(names)
+            and all(isinstance(e.get("unit"), str) and isinstance(e.get("description"), str) for e in entries)):
+        found = "nothing" if "dynamic_parameters" not in m else json.dumps(entries)[:80]
+        fail(f"manifest.json: key 'dynamic_parameters': expected {len(names)} entries named {names[0]}, "
+             f"{names[1]}, ..., {names[-1]}, each with a unit and a description, got {found}")
+    base = m.get("base_parameters")
+    where = "manifest.json: key 'base_parameters'"
+    if not isinstance(base, dict):
+        fail(f"{where}: expected an object with names, columns, K and expressions, got "
+             f"{'nothing' if 'base_parameters' not in m else json.dumps(base)[:60]}")
+    nb = len(base.get("names")) if isinstance(base.get("names"), list) else 0
+    checks = {
+        "names": lambda v: isinstance(v, list) and v and all(isinstance(x, str) and _C_NAME.match(x) for x in v)
+        and len(set(v)) == len(v),
+        "columns": lambda v: isinstance(v, list) and len(v) == nb and all(_is_int(x) and 0 <= x < len(names) for x in v)
+        and v == sorted(set(v)),
+        "K": lambda v: isinstance(v, list) and len(v) == nb and all(
+            isinstance(row, list) and len(row) == len(names) and all(_is_number(x) for x in row) for row in v),
+        "expressions": lambda v: isinstance(v, list) and len(v) == nb and all(isinstance(x, str) for x in v),
+    }
+    expected = {"names": "a non-empty list of unique identifiers",
+                "columns": f"{nb} increasing column indices in [0, {len(names)})",
+                "K": f"{nb} rows of {len(names)} finite numbers", "expressions": f"{nb} strings"}
+    for key, ok in checks.items():
+        if not ok(base.get(key)):
+            found = "nothing" if key not in base else json.dumps(base.get(key))[:60]
+            fail(f"{where}: key {key!r}: expected {expected[key]}, got {found}")
+    for r, c in enumerate(base["columns"]):
+        if base["K"][r][c] != 1:
+            fail(f"{where}: key 'K': row {r} ({base['names'][r]}) should hold 1 at its column {c}, "
+                 f"got {base['K'][r][c]!r}")
 
 
 def _check_joint(k: int, j, fail) -> None:

@@ -36,7 +36,8 @@ BACKENDS = ("auto", "compiled", "casadi")
 #: Functions whose value is a number (a float for one state, shape (N,) for a batch).
 _SCALARS = frozenset({"kinetic_energy", "potential_energy"})
 #: Functions whose value is a matrix even when a dimension is 1 (a one-joint robot's M is (1, 1)).
-_MATRICES = frozenset({"mass_matrix", "coriolis_matrix", "tool_pose", "jacobian", "frame_origins"})
+_MATRICES = frozenset({"mass_matrix", "coriolis_matrix", "tool_pose", "jacobian", "frame_origins", "regressor",
+                       "regressor_sl", "regressor_base"})
 #: Relative tolerance of the inertia checks, as in derive/description.py.
 _INERTIA_TOL = 1e-9
 
@@ -174,7 +175,8 @@ class Model:
         self.q_limits = np.array([j["q_limits"] for j in joints], dtype=float)
         self._functions = {f["name"]: f for f in manifest["functions"]}
         # the C writes exactly these many values: sized from what derive generates, not from the file
-        self._dims = {name: FUNCTIONS[name][1](self.n) for name in self._functions}
+        nb = len(manifest["base_parameters"]["names"])
+        self._dims = {name: FUNCTIONS[name][1](self.n, nb) for name in self._functions}
         self._shapes = {name: _shape(name, *dims) for name, dims in self._dims.items()}
         # a _native.Library of the generated C, or a dict of _native.CFunction by C name (specialize)
         self._native = native
@@ -184,6 +186,7 @@ class Model:
         self._fast = {}  # per-call fast paths, by function name, made on first use
         self._casadi = {}
         self._lock = threading.Lock()
+        self._base = None
 
     # -- parameters -----------------------------------------------------------
     @property
@@ -328,54 +331,59 @@ class Model:
         """Gravitational potential energy: a float (or shape (N,))."""
         return self._call("potential_energy", q)
 
-    # -- the regressor (INTERIM: runtime CasADi, to be replaced by generated functions) ------------
+    # -- the regressor ----------------------------------------------------------
     @property
     def dynamic_parameter_names(self) -> tuple:
-        """Names of the dynamic parameters pi (14 per joint), in order."""
-        from . import _interim_regressor
-        return _interim_regressor.names(self.n)
+        """Names of the dynamic parameters pi (14 per joint), in order (see `regressor`)."""
+        return tuple(d["name"] for d in self._manifest["dynamic_parameters"])
 
     def dynamic_parameters(self) -> np.ndarray:
-        """pi, shape (14 n,), from this model's p (the payload in the last link)."""
-        return np.array(self.casadi("dynamic_parameters")(self._params), dtype=float).ravel()
+        """pi, shape (14 n,), from this model's p (the payload folded into the last link).
+
+        See `regressor` for the order.
+        """
+        return self._call("dynamic_parameters")
 
     def regressor(self, q, qd, qdd):
-        """Y with tau = Y pi: shape (n, 14 n) (or (N, n, 14 n))."""
-        return self._regressor_call("regressor", q, qd, qdd)
+        """Y with tau = Y pi exactly: shape (n, 14 n) (or (N, n, 14 n)).
+
+        Notes
+        -----
+        ``pi`` (`dynamic_parameters`, names in `dynamic_parameter_names`,
+        units in the manifest) holds for each joint i, in order: ``M_i`` the
+        mass, ``MX_i, MY_i, MZ_i`` the first moment ``m c`` in link frame i,
+        ``LXX_i, LYY_i, LZZ_i, LXY_i, LYZ_i, LXZ_i`` the inertia about the
+        origin of frame i (frame-i axes), ``IA_i = Jm G^2`` the armature,
+        ``FV_i = B G^2`` viscous friction and ``FCP_i = |G| Tcp``,
+        ``FCN_i = |G| Tcn`` Coulomb friction, whose columns are ``qd_i``,
+        ``[qd_i > 0]`` and ``[qd_i < 0]``.  The payload is part of the last
+        link's entries.  ``Y`` depends on the gravity entries of p only.
+        """
+        return self._call("regressor", q, qd, qdd)
 
     def regressor_sl(self, q, qd, qr_d, qr_dd):
-        """Y_sl with Y_sl pi = M qr_dd + C(q, qd) qr_d + G + F(qd): shape (n, 14 n) (or (N, n, 14 n))."""
-        return self._regressor_call("regressor_sl", q, qd, qr_d, qr_dd)
+        """Y_sl with Y_sl pi = M(q) qr_dd + C(q, qd) qr_d + G(q) + F(qd): shape (n, 14 n) (or (N, n, 14 n)).
+
+        The Slotine–Li regressor: ``C`` in Christoffel form, the friction at
+        the real ``qd``; with ``qr_d = qd`` and ``qr_dd = qdd`` it is `regressor`.
+        """
+        return self._call("regressor_sl", q, qd, qr_d, qr_dd)
 
     @property
     def base_parameters(self) -> "BaseParameters":
         """The base (identifiable) parameters: pi_b = K pi (see `BaseParameters`)."""
-        if getattr(self, "_base", None) is None:
-            from . import _interim_regressor
-            columns, K = _interim_regressor.base_parameters(self)
-            names = self.dynamic_parameter_names
-            base_names = tuple(names[j] + ("R" if np.count_nonzero(K[r]) > 1 else "") for r, j in enumerate(columns))
-            exprs = tuple(f"{b} = " + " + ".join(f"{K[r, j]:.6g} {names[j]}" for j in np.flatnonzero(K[r]))
-                          for r, b in enumerate(base_names))
-            self._base = BaseParameters(base_names, columns, K, exprs)
+        if self._base is None:
+            base = self._manifest["base_parameters"]
+            K = np.array(base["K"], dtype=float)
+            K.setflags(write=False)
+            columns = np.array(base["columns"], dtype=int)
+            columns.setflags(write=False)
+            self._base = BaseParameters(tuple(base["names"]), columns, K, tuple(base["expressions"]))
         return self._base
 
     def regressor_base(self, q, qd, qdd):
-        """Y_b with tau = Y_b pi_b: shape (n, n_b) (or (N, n, n_b))."""
-        return self.regressor(q, qd, qdd)[..., self.base_parameters.columns]
-
-    def _regressor_call(self, fname, *args):
-        arrays, batch = [], None
-        for k, value in enumerate(args):
-            a, N = _inputs.states(value, self.n, f"{fname}: argument {k + 1}")
-            batch = N if k == 0 else batch
-            arrays.append(a)
-        f = self.casadi(fname)
-        cols = 14 * self.n
-        if batch is None:
-            return np.array(f(*arrays, self._params), dtype=float)
-        out = np.array(f.map(batch)(*[a.T for a in arrays], self._params), dtype=float)
-        return out.reshape(self.n, batch, cols).transpose(1, 0, 2)
+        """Y_b with tau = Y_b pi_b: shape (n, n_b) (or (N, n, n_b)); the columns ``base_parameters.columns`` of Y."""
+        return self._call("regressor_base", q, qd, qdd)
 
     def specialize(self) -> "Model":
         """A model whose compiled code has this model's parameter values folded in.
@@ -395,7 +403,7 @@ class Model:
         functions = []
         for fname, spec in self._functions.items():
             inputs = [casadi.SX.sym(a["name"], a["size"]) for a in spec["inputs"]]  # p stays, unused
-            out = folded[fname](*inputs[:-1])
+            out = casadi.SX(folded[fname].call(inputs[:-1])[0])  # a list also for dynamic_parameters (p only)
             flat = casadi.densify(casadi.reshape(out.T, out.numel(), 1))  # row-major, as the C API
             # p, the last input, is passed once to a batch, as to the generated C
             functions.append((spec["c_function"], casadi.Function(f"folded_{fname}", inputs, [flat]),
@@ -408,11 +416,6 @@ class Model:
 
     def casadi(self, name: str) -> casadi.Function:
         """The serialized CasADi function ``name`` (inputs as in the manifest, ``p`` last)."""
-        if name in ("regressor", "regressor_sl", "dynamic_parameters"):  # INTERIM
-            if name not in self._casadi:
-                from . import _interim_regressor
-                self._casadi.update(_interim_regressor.functions(self))
-            return self._casadi[name]
         if name not in self._functions:
             raise ValueError(f"unknown function {name!r}; expected one of {', '.join(self._functions)}")
         if name not in self._casadi:
@@ -453,10 +456,11 @@ class Model:
         does as little as it can.
         """
         helper = _native.fastcall()
-        if helper is None:
+        count = len(FUNCTIONS[fname][0])
+        if helper is None or not 1 <= count <= 3:  # the helper takes one to three joint inputs
             return None
         call, address, params, n = helper.call, self._cfunction(fname).address, self._params, self.n
-        count, shape, empty = len(FUNCTIONS[fname][0]), self._shapes[fname], np.empty
+        shape, empty = self._shapes[fname], np.empty
         if shape == ():
             def fast(args):
                 out = empty(1)
