@@ -18,7 +18,11 @@ Both hold the same sections:
 5. the rows of ``tau``, the entries of ``M`` (upper triangle), of ``C``
    (every entry up to 4 joints, ``C qd`` beyond; with the Christoffel
    formula), of ``G`` and of the friction ``F``,
-6. the table of the runtime parameters.
+6. the regressor: the order of the dynamic parameters ``pi`` (a table), the
+   nonzero entries of ``Y`` (symbolic document, arms with the closed form
+   and up to `REGRESSOR_MAX_JOINTS` joints) and the regrouped base
+   parameters,
+7. the table of the runtime parameters.
 
 Notation (the symbol names of the model on the left):
 
@@ -28,6 +32,8 @@ Notation (the symbol names of the model on the left):
 ``MX_1, MY_1, MZ_1``           ``h_{1,x}, h_{1,y}, h_{1,z}`` (first moment)
 ``LXX_1 .. LXZ_1``             ``L_{1,xx} .. L_{1,xz}`` (inertia about origin)
 ``IA_1``                       ``I_{a,1}`` (armature)
+``FV_1, FCP_1, FCN_1``         ``F_{v,1}, F_{c+,1}, F_{c-,1}`` (friction in pi)
+``LZZ_1R``                     ``L_{1,zz}^{R}`` (a regrouped base parameter)
 ``m1, c1x, I1xx, Jm1, G1``     ``m_{1}, c_{1,x}, I_{1,xx}, J_{m,1}, N_{1}``
 ``B1, Tcp1, Tcn1``             ``B_{1}, T_{c+,1}, T_{c-,1}``
 ``payload, g_x``               ``m_{p}, g_{x}``
@@ -175,6 +181,10 @@ def _float(x: float) -> str:
     return text
 
 
+#: The friction entries of the dynamic parameters: ``FV_i -> F_{v,i}``, ``FCP_i -> F_{c+,i}``, ``FCN_i -> F_{c-,i}``.
+_FRICTION_NAMES = {"FV": "v", "FCP": "c+", "FCN": "c-"}
+
+
 def _symbol_names(model) -> dict:
     """The LaTeX name of every symbol of the model, from its structure (not its names)."""
     names = {}
@@ -203,6 +213,10 @@ def _symbol_names(model) -> dict:
         for sym, ax in zip(bp.inertia, axes6):
             names[sym] = f"L_{{{i},{ax}}}"
         names[bp.armature] = f"I_{{a,{i}}}"
+    for d in model.regressor.parameters:
+        stem, i = d.name.split("_")
+        if stem in _FRICTION_NAMES:
+            names[d.symbol] = f"F_{{{_FRICTION_NAMES[stem]},{i}}}"
     names[params.payload] = "m_{p}"
     for sym, ax in zip(params.gravity, axes3):
         names[sym] = f"g_{{{ax}}}"
@@ -1094,7 +1108,76 @@ def _parameters(ctx: _Context):
     ctx.add(_Table(r"lllrp{0.45\textwidth}", headers, rows))
 
 
-def _content(model, numeric, digits: int | None = None) -> list:
+#: The regressor's entries are printed for arms with the closed form and at most this many joints.
+REGRESSOR_MAX_JOINTS = 3
+
+
+def base_name(ctx: _Context, base, r: int) -> str:
+    """The LaTeX name of base parameter r: its kept parameter's, with a superscript R if regrouped."""
+    symbol = ctx.model.regressor.parameters[base.columns[r]].symbol
+    return ctx.terms.latex(symbol) + ("^{R}" if base.names[r].endswith("R") else "")
+
+
+def _regressor(ctx: _Context, base):
+    model, terms, n = ctx.model, ctx.terms, ctx.n
+    reg = model.regressor
+    ctx.add(_Heading(1, _Text(_txt("Regressor and base parameters"))))
+    ctx.add(_Para(_Text(
+        _txt("Every term of the dynamics is linear in the "), _math(f"{len(reg.parameters)}"),
+        _txt(" dynamic parameters "), _math(r"\pi"), _txt(", so that "),
+        _math(r"\tau = Y(q, \dot{q}, \ddot{q})\, \pi"),
+        _txt(" exactly (generated as "), _code(f"{ctx.robot.name}_regressor"), _txt("; the Slotine–Li form "),
+        _math(r"Y_{sl}(q, \dot{q}, \dot{q}_{r}, \ddot{q}_{r})\, \pi = M \ddot{q}_{r} + C \dot{q}_{r} + G + F"),
+        _txt(" as "), _code(f"{ctx.robot.name}_regressor_sl"), _txt("). The entries of "), _math(r"\pi"),
+        _txt(", in order (the payload is part of the last link's):"))))
+    headers = [_Text(_txt("index")), _Text(_txt("name")), _Text(_txt("symbol")), _Text(_txt("unit")),
+               _Text(_txt("meaning"))]
+    rows = [[_Text(_math(str(k + 1))), _Text(_code(d.name)), _Text(_math(terms.latex(d.symbol))), _Text(("u", d.unit)),
+             _Text(_txt(d.description))] for k, d in enumerate(reg.parameters)]
+    ctx.add(_Table(r"rllll", headers, rows))
+    if model.M is not None and n <= REGRESSOR_MAX_JOINTS and not ctx.is_numeric:
+        ctx.add(_Heading(2, _Text(_txt("The regressor"))))
+        ctx.add(_Para(_Text(
+            _txt("The entries of "), _math("Y"), _txt(" that are not zero, "), _math("Y_{i,k}"),
+            _txt(" the coefficient of the k-th entry of "), _math(r"\pi"), _txt(" in "), _math(r"\tau_{i}"),
+            _txt("; the friction columns of joint i are "), _math(r"\dot{q}_{i}"), _txt(", "),
+            _math(r"[\dot{q}_{i} > 0]"), _txt(" and "), _math(r"[\dot{q}_{i} < 0]"), _txt(" in row i:"))))
+        symbols = [d.symbol for d in reg.parameters]
+        for i in range(n):
+            tau = sympy.expand(sympy.Add(*[model.M[i, j] * model.qdd[j] + model.C[i, j] * model.qd[j]
+                                           for j in range(n)]) + model.G[i])
+            for k, sym in enumerate(symbols):
+                if k % 14 < 11:
+                    coefficient = tau.coeff(sym)
+                    if coefficient != 0:
+                        ctx.entry(f"Y_{{{i + 1},{k + 1}}}", coefficient, functions=("regressor",))
+    if base is None:
+        return
+    ctx.add(_Heading(2, _Text(_txt("Base parameters"))))
+    regrouped = [r for r, name in enumerate(base.names) if name.endswith("R")]
+    ctx.add(_Para(_Text(
+        _txt(f"The torques determine {len(base.names)} combinations of "), _math(r"\pi"),
+        _txt(", the base parameters "), _math(r"\pi_{b} = K \pi"),
+        _txt(" with "), _math(r"\tau = Y_{b}\, \pi_{b}"), _txt(" ("), _code(f"{ctx.robot.name}_regressor_base"),
+        _txt(f"; Gautier's method: the numerical rank of Y stacked over {base.states} random states, relative "
+             f"tolerance {base.rank_tolerance:g}, the columns kept link by link in Khalil's order, inertia before "
+             f"first moments, mass, armature and friction). {len(regrouped)} of them are regrouped, marked R:"))))
+    symbols = [d.symbol for d in model.regressor.parameters]
+    for r in regrouped:
+        ordered = [base.K[r][base.columns[r]] * symbols[base.columns[r]]]
+        ordered += [c * sym for k, (c, sym) in enumerate(zip(base.K[r], symbols)) if c != 0 and k != base.columns[r]]
+        chunks = _chunks_of_terms([terms.term(t) for t in ordered])
+        ctx.add(_Equations([_equation(base_name(ctx, base, r), chunks)]))
+    plain = [r for r in range(len(base.names)) if r not in regrouped]
+    if plain:
+        pieces = [_txt("The others are dynamic parameters as they are: ")]
+        for k, r in enumerate(plain):
+            pieces += ([_txt(", ")] if k else []) + [_math(base_name(ctx, base, r))]
+        pieces.append(_txt(". A dynamic parameter in none of them does not act on the torques."))
+        ctx.add(_Para(_Text(*pieces)))
+
+
+def _content(model, numeric, digits: int | None = None, base=None) -> list:
     """The blocks of the symbolic document (``digits`` None) or of the numeric one."""
     ctx = _Context(model, numeric, digits)
     _title(ctx)
@@ -1103,6 +1186,7 @@ def _content(model, numeric, digits: int | None = None) -> list:
     if not ctx.is_numeric:
         _barycentric(ctx)
     _dynamics(ctx)
+    _regressor(ctx, base)
     _parameters(ctx)
     return ctx.blocks
 
@@ -1305,6 +1389,8 @@ def emit_latex(model, numeric, out_dir, banner, base=None) -> list[pathlib.Path]
     banner : list of str
         Plain-text lines that open every file as comments (``% `` lines in
         the .tex files, one ``<!-- ... -->`` block in the .md files).
+    base : derive.regressor.BaseParameters, optional
+        The base parameters, whose regrouping the documents print.
 
     Returns
     -------
@@ -1316,7 +1402,7 @@ def emit_latex(model, numeric, out_dir, banner, base=None) -> list[pathlib.Path]
     lines = _banner_lines(banner)
     files = []
     for stem, digits in (("equations", None), ("equations_numeric", DIGITS)):
-        blocks = _content(model, numeric, digits)
+        blocks = _content(model, numeric, digits, base)
         files += [(out_dir / f"{stem}.tex", _render_tex(blocks, lines, stem)), (out_dir / f"{stem}.md", _render_md(blocks, lines))]
     for path, text in files:
         with open(path, "w", encoding="utf-8", newline="\n") as fh:

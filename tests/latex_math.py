@@ -712,6 +712,9 @@ _NOTATION = [
     (r"M([XYZ])_(\d+)", lambda ax, i: f"h_{{{i},{ax.lower()}}}"),
     (r"L(XX|YY|ZZ|XY|YZ|XZ)_(\d+)", lambda ax, i: f"L_{{{i},{ax.lower()}}}"),
     (r"IA_(\d+)", lambda i: f"I_{{a,{i}}}"),
+    (r"FV_(\d+)", lambda i: f"F_{{v,{i}}}"),
+    (r"FCP_(\d+)", lambda i: f"F_{{c+,{i}}}"),
+    (r"FCN_(\d+)", lambda i: f"F_{{c-,{i}}}"),
     (r"m(\d+)", lambda i: f"m_{{{i}}}"),
     (r"c(\d+)([xyz])", lambda i, ax: f"c_{{{i},{ax}}}"),
     (r"I(\d+)(xx|yy|zz|xy|yz|xz)", lambda i, ax: f"I_{{{i},{ax}}}"),
@@ -758,6 +761,7 @@ def names_for(model) -> dict:
     """
     symbols = [*model.q, *model.qd, *model.qdd, *model.tau]
     symbols += [s for b in model.params.barycentric for s in b.symbols()]
+    symbols += [d.symbol for d in model.regressor.parameters if d.symbol not in symbols]
     symbols += list(model.params.symbols)
     out: dict = {}
     for sym in symbols:

@@ -11,7 +11,10 @@ reader of tests/latex_math.py, then compared with
 * the generated functions (`rrr_sym.load`), at seeded random states, for the
   entries of the arms without it — they are held to Pinocchio elsewhere;
 * the symbolic document with the robot file's defaults substituted, for the
-  numeric one.
+  numeric one;
+* the regressor's entries (closed-form arms of up to 3 joints) against the
+  coefficients of the closed-form ``tau``, and the regrouped base parameters
+  against the rows of the runtime's ``K`` (`rrr_sym.Model.base_parameters`).
 
 The numeric document rounds every number to 5 significant digits, so a printed
 entry may differ from the exact one by a few units in the fifth digit of its
@@ -102,6 +105,21 @@ class Robot:
                 out[f"G_{{{j + 1}}}"] = ("exact", sub(m.G[j])) if closed else ("runtime", lambda q, qd, j=j: rt.gravity(q)[j])
         for i in range(n):
             out[f"F_{{{i + 1}}}"] = ("exact", sub(m.friction[i]))
+        pi = [d.symbol for d in m.regressor.parameters]
+        if closed and not numeric and n <= 3:
+            # the regressor's entries: the coefficient of each inertial parameter in the closed-form tau
+            for i in range(n):
+                tau = sympy.expand(sum((m.M[i, j] * m.qdd[j] + m.C[i, j] * m.qd[j] for j in range(n)), m.G[i]))
+                for k, sym in enumerate(pi):
+                    if k % 14 < 11:
+                        out[f"Y_{{{i + 1},{k + 1}}}"] = ("exact", tau.coeff(sym))
+        # the regrouped base parameters: the rows of the runtime's K
+        base = rt.base_parameters
+        latex = {v: k for k, v in self.names.items()}
+        for r, name in enumerate(base.names):
+            if name.endswith("R"):
+                lhs = latex[pi[base.columns[r]]] + "^{R}"
+                out[lhs] = ("linear", dict(zip(pi, base.K[r])))
         return out
 
 
@@ -130,6 +148,14 @@ def _agrees(robot: Robot, lhs, printed, reference, numeric: bool) -> bool:
     kind, ref = reference
     m = robot.model
     q = m.q
+    if kind == "linear":  # a combination of the dynamic parameters with numeric coefficients
+        if isinstance(printed, sympy.MatrixBase):
+            return False
+        expr = sympy.expand(printed)
+        if expr.free_symbols - set(ref):
+            return False
+        tol = ROUNDING if numeric else 1e-11
+        return all(abs(float(expr.coeff(s)) - c) <= tol * max(1.0, abs(c)) for s, c in ref.items())
     if isinstance(printed, sympy.MatrixBase) or isinstance(ref, sympy.MatrixBase):
         return (isinstance(printed, sympy.MatrixBase) and isinstance(ref, sympy.MatrixBase)
                 and printed.shape == ref.shape
@@ -179,6 +205,8 @@ def _left_out(robot: Robot, document: str, lhs: str, reference) -> bool:
     if re.search(rf"The entry \${re.escape(lhs)}\$ has (more than )?\d+ (terms|operations)[^.]*, too many", document):
         return True
     kind, ref = reference
+    if lhs.startswith("Y_") and kind == "exact" and ref == 0:  # "the entries of Y that are not zero"
+        return True
     if lhs.startswith("J_") and kind == "runtime":  # "the entries not listed are 0"
         return all(abs(ref(q, qd)) < 1e-12 for q, qd in _states(robot.model))
     return False
@@ -198,7 +226,8 @@ def test_numeric_document_is_the_symbolic_one_with_the_defaults(robot):
     """Entry by entry: the symbolic document's entry, defaults substituted, is the numeric document's."""
     symbolic = dict(equations(_document(robot.name, "equations")))
     numeric = dict(equations(_document(robot.name, "equations_numeric")))
-    common = [lhs for lhs in symbolic if lhs in numeric and not _generic(lhs)]
+    # (the regrouped base parameters, numbers times dynamic parameters in both, are read back against K above)
+    common = [lhs for lhs in symbolic if lhs in numeric and not _generic(lhs) and not lhs.endswith("^{R}")]
     assert {"x", "y", "z", "F_{1}"} <= set(common)
     if robot.model.M is not None:
         assert {"M_{11}", "G_{1}", "C_{11}"} <= set(common)
