@@ -242,7 +242,7 @@ def test_numeric_document_is_the_symbolic_one_with_the_defaults(robot):
 
 
 def test_a_changed_document_is_caught():
-    """The comparisons above can fail: a coefficient, a sign, a dropped term, a dropped row."""
+    """The comparisons above can fail: a coefficient, a sign, a dropped term, a dropped row, a regrouping, Y."""
     rrr = Robot("rrr")
     for stem, numeric in (("equations", False), ("equations_numeric", True)):
         document = _document("rrr", stem)
@@ -259,6 +259,13 @@ def test_a_changed_document_is_caught():
             (g2, g2[:-3] + " - ", "G_{2} is not"),
             ("M_{33} &=", "M_{31} &=", "'M_{31}', which is no entry"),
         ]:
+            assert old in document, old
+            problems = _mismatches(rrr, document.replace(old, new, 1), numeric)
+            assert any(problem in p for p in problems), (stem, old, problems)
+        changes = [("h_{2,x}^{R} &= h_{2,x} + 0.3 ", "h_{2,x}^{R} &= h_{2,x} + 0.31 ", "h_{2,x}^{R} is not")]
+        if not numeric:
+            changes.append((r"Y_{2,21} &= \ddot{q}_{2}", r"Y_{2,21} &= 2 \ddot{q}_{2}", "Y_{2,21} is not"))
+        for old, new, problem in changes:
             assert old in document, old
             problems = _mismatches(rrr, document.replace(old, new, 1), numeric)
             assert any(problem in p for p in problems), (stem, old, problems)
