@@ -104,7 +104,8 @@ def test_markdown_prints_every_entry_once(emitted, planar2r):
     m11 = block_with("M_{11}")[0]
     for piece in [r"\cos {q_{2}}", r"\bar{m}_{2}", "h_{2,x}", "L_{2,zz}", "I_{a,1}"]:
         assert piece in m11
-    assert "MX" not in md and "qd1" not in md.replace("`qd1`", "")
+    math = re.sub(r"`[^`]*`", "", md)  # the code names (`MX_1`, `qd1`) are listed in the tables, the math is readable
+    assert "MX" not in math and "qd1" not in math
     assert r"\dot{q}_{1}" in md and r"T_{c+,1}" in md
 
 

@@ -314,6 +314,13 @@ def _set_shape(name, shape):
     (_set_shape("kinetic_energy", [1, 2]), r"\(kinetic_energy\): key 'output': expected the shape \[1, 1\]"),
     (_set_shape("potential_energy", [True, True]), r"\(potential_energy\): key 'output': expected the shape"),
     (_set_shape("friction", [3.0, 1.0]), r"\(friction\): key 'output': expected the shape \[3, 1\]"),
+    (_set_shape("regressor", [3, 41]), r"\(regressor\): key 'output': expected the shape \[3, 42\] \(n = 3\)"),
+    (_set_shape("regressor_base", [3, 24]), r"\(regressor_base\): key 'output': expected the shape \[3, 25\] "
+                                            r"\(n = 3, 25 base parameters\), got \[3, 24\]"),
+    (_set_shape("dynamic_parameters", [42]), r"\(dynamic_parameters\): key 'output': expected the shape \[42, 1\]"),
+    (_set_function("regressor_sl", "inputs", [{"name": "q", "size": 3}, {"name": "qd", "size": 3},
+                                              {"name": "qdd", "size": 3}, {"name": "p", "size": 49}]),
+     r"\(regressor_sl\): key 'inputs': expected .*\"qr_d\""),
     (_set_function("inverse_dynamics", "inputs", [{"name": "q", "size": 3}, {"name": "qd", "size": 3},
                                                   {"name": "qdd", "size": 2}, {"name": "p", "size": 49}]),
      r"\(inverse_dynamics\): key 'inputs': expected .*\"qdd\", \"size\": 3"),
@@ -323,8 +330,9 @@ def _set_shape(name, shape):
     # every function the runtime calls is there, and nothing else
     (lambda m: m["functions"].pop(0), r"key 'functions' lacks mass_matrix \(expected exactly the functions derive "
                                       r"generates: mass_matrix, coriolis_matrix,"),
-    (lambda m: [m["functions"].pop() for _ in range(3)], r"key 'functions' lacks frame_origins, kinetic_energy, "
-                                                         r"potential_energy"),
+    (lambda m: m.update(functions=[f for f in m["functions"] if f["name"] not in
+                                   ("frame_origins", "kinetic_energy", "potential_energy")]),
+     r"key 'functions' lacks frame_origins, kinetic_energy, potential_energy"),
     (lambda m: m["functions"].append(dict(m["functions"][0], name="spare", c_function="rrr_spare",
                                           casadi_file="casadi/spare.casadi")),
      r"key 'name': 'spare' is not a function derive generates"),
@@ -374,7 +382,7 @@ def test_joint_limits_agree_with_the_robot_file_rules():
         for f in manifest["functions"]:
             joint_inputs, shape = _generated.FUNCTIONS[f["name"]]
             assert [a["name"] for a in f["inputs"]] == [*joint_inputs, "p"]
-            assert f["output"]["shape"] == shape(n)
+            assert f["output"]["shape"] == shape(n, len(manifest["base_parameters"]["names"]))
 
 
 def _artefact_name(tmp_path):

@@ -249,7 +249,12 @@ def test_manifest_base_parameters_are_checked(tmp_path):
     (folder / "manifest.json").write_text(json.dumps(good))
     with pytest.raises(ModelFolderError, match=r"key 'base_parameters': key 'K': expected \d+ rows of 42"):
         rrr_sym.load(folder)
-    del good["base_parameters"]
+    missing = json.loads(json.dumps(good))
+    del missing["base_parameters"]
+    (folder / "manifest.json").write_text(json.dumps(missing))
+    with pytest.raises(ModelFolderError, match=r"key 'base_parameters': expected an object with names, columns, K "
+                                               r"and expressions, got nothing"):
+        rrr_sym.load(folder)
     good["dynamic_parameters"] = good["dynamic_parameters"][:5]
     (folder / "manifest.json").write_text(json.dumps(good))
     with pytest.raises(ModelFolderError, match=r"key 'dynamic_parameters': expected 42 entries named M_1"):

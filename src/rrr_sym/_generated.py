@@ -192,8 +192,8 @@ def _check_structure(m: dict, fail) -> None:
     joints = need("joints", lambda v: isinstance(v, list) and len(v) == n, f"a list of {n} joints (n = {n})")
     for k, j in enumerate(joints):
         _check_joint(k, j, fail)
-    _check_dynamic_parameters(m, n, fail)
-    nb = len(m["base_parameters"]["names"])
+    base = m.get("base_parameters")
+    nb = len(base["names"]) if isinstance(base, dict) and isinstance(base.get("names"), list) else None
     functions = need("functions", lambda v: isinstance(v, list) and v, "a non-empty list of functions")
     seen = set()
     for k, f in enumerate(functions):
@@ -221,14 +221,17 @@ def _check_structure(m: dict, fail) -> None:
             fail(f"{where} ({fname}): key 'inputs': expected {json.dumps(expected)} (n = {n}, "
                  f"{len(params)} parameters), got {json.dumps(inputs)[:120]}")
         shape = f.get("output", {}).get("shape") if isinstance(f.get("output"), dict) else None
+        if nb is None and fname == "regressor_base":
+            continue  # its width is the number of base parameters, whose key is reported below
         if not (isinstance(shape, list) and all(_is_int(x) for x in shape) and shape == shape_of(n, nb)):
-            fail(f"{where} ({fname}): key 'output': expected the shape {shape_of(n, nb)} (n = {n}, {nb} base "
-                 "parameters), "
+            sizes = f"n = {n}, {nb} base parameters" if fname == "regressor_base" else f"n = {n}"
+            fail(f"{where} ({fname}): key 'output': expected the shape {shape_of(n, nb)} ({sizes}), "
                  f"got {json.dumps(shape)[:60]}")
     missing = [f for f in FUNCTIONS if f not in seen]
     if missing:
         fail(f"manifest.json: key 'functions' lacks {', '.join(missing)} (expected exactly the functions derive "
              f"generates: {', '.join(FUNCTIONS)})")
+    _check_dynamic_parameters(m, n, fail)
 
 
 def dynamic_parameter_names(n: int) -> tuple:
