@@ -761,7 +761,8 @@ def names_for(model) -> dict:
     """
     symbols = [*model.q, *model.qd, *model.qdd, *model.tau]
     symbols += [s for b in model.params.barycentric for s in b.symbols()]
-    symbols += [d.symbol for d in model.regressor.parameters if d.symbol not in symbols]
+    regressor = getattr(model, "regressor", None)  # the dynamic parameters' friction entries, FV_1 ...
+    symbols += [d.symbol for d in regressor.parameters if d.symbol not in symbols] if regressor else []
     symbols += list(model.params.symbols)
     out: dict = {}
     for sym in symbols:

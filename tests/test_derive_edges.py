@@ -379,8 +379,8 @@ def test_derive_dynamics_reports_every_step_of_the_long_stages():
     # predecessor's step repeats
     assert sorted(set(mass)) == [(k, 5) for k in range(1, 6)] and mass == sorted(mass) and mass[-1] == (5, 5)
     assert coriolis == [(1, 2), (2, 2)]
-    assert [m for m, s in calls if s is None] == ["friction", "recursive algorithms", "kinematics", "mass matrix",
-                                                  "Coriolis matrix", "gravity"]
+    assert [m for m, s in calls if s is None] == ["friction", "recursive algorithms", "regressor", "kinematics",
+                                                  "mass matrix", "Coriolis matrix", "gravity"]
 
 
 def test_quiet_silences_progress(tmp_path, capsys):

@@ -67,10 +67,11 @@ def test_names_follow_the_documented_notation(rrr, names):
 
 
 def test_names_cover_every_symbol_once(rrr, names):
+    friction = [d.symbol for d in rrr.regressor.parameters if d.name.startswith("F")]
     symbols = [*rrr.q, *rrr.qd, *rrr.qdd, *rrr.tau, *(s for b in rrr.params.barycentric for s in b.symbols()),
-               *rrr.params.symbols]
+               *friction, *rrr.params.symbols]
     assert sorted(names.values(), key=sympy.default_sort_key) == sorted(symbols, key=sympy.default_sort_key)
-    assert len(names) == 12 + 3 * 11 + 3 * 15 + 4
+    assert len(names) == 12 + 3 * 11 + 3 * 3 + 3 * 15 + 4
 
 
 def test_names_of_a_modified_dh_arm_with_a_prismatic_joint():
