@@ -165,39 +165,41 @@ def _pinocchio_columns(name):
     return data, pmodel, maps
 
 
-@pytest.mark.parametrize("name", ROBOTS)
-def test_against_pinocchio_regressor(name):
+def _pinocchio_regressors(name, count, seed):
+    """The model, the column maps, ``count`` random states and Pinocchio's regressor at each."""
     _, pmodel, maps = _pinocchio_columns(name)
     pdata = pmodel.createData()
     model = rrr_sym.load(name)
+    q, qd, qdd = states(model, count, seed)
+    return model, maps, (q, qd, qdd), [pin.computeJointTorqueRegressor(pmodel, pdata, *s) for s in zip(q, qd, qdd)]
+
+
+def _armature_and_friction(qd, qdd):
+    """The columns IA_j, FV_j, FCP_j, FCN_j of every joint (n x 4 n): qdd_j, qd_j, [qd_j > 0], [qd_j < 0] in row j."""
+    n = len(qd)
+    out = np.zeros((n, 4 * n))
+    for j in range(n):
+        out[j, 4 * j:4 * j + 4] = [qdd[j], qd[j], qd[j] > 0, qd[j] < 0]
+    return out
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_against_pinocchio_regressor(name):
+    model, maps, (q, qd, qdd), Ypin = _pinocchio_regressors(name, 8, 6)
     n = model.n
-    q, qd, qdd = states(model, 8, 6)
     Y = model.regressor(q, qd, qdd)
     for k in range(len(q)):
-        Ypin = pin.computeJointTorqueRegressor(pmodel, pdata, q[k], qd[k], qdd[k])
+        extra = _armature_and_friction(qd[k], qdd[k])
         for j in range(n):
             ours = Y[k][:, PER_JOINT * j:PER_JOINT * j + 10]
-            np.testing.assert_allclose(ours, Ypin[:, 10 * j:10 * (j + 1)] @ maps[j], rtol=0, atol=1e-10)
-            # armature and friction columns: qdd_j, qd_j, [qd_j > 0], [qd_j < 0] in row j
-            rest = np.zeros((n, 4))
-            rest[j] = [qdd[k, j], qd[k, j], qd[k, j] > 0, qd[k, j] < 0]
-            np.testing.assert_array_equal(Y[k][:, PER_JOINT * j + 10:PER_JOINT * (j + 1)], rest)
+            np.testing.assert_allclose(ours, Ypin[k][:, 10 * j:10 * (j + 1)] @ maps[j], rtol=0, atol=1e-10)
+            np.testing.assert_array_equal(Y[k][:, PER_JOINT * j + 10:PER_JOINT * (j + 1)], extra[:, 4 * j:4 * j + 4])
 
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_base_count_is_the_rank_of_pinocchios_regressor(name):
-    _, pmodel, _ = _pinocchio_columns(name)
-    pdata = pmodel.createData()
-    model = rrr_sym.load(name)
-    n = model.n
-    q, qd, qdd = states(model, 6 * PER_JOINT, 7)
-    rows = []
-    for k in range(len(q)):
-        Ypin = pin.computeJointTorqueRegressor(pmodel, pdata, q[k], qd[k], qdd[k])
-        extra = np.zeros((n, 4 * n))
-        for j in range(n):
-            extra[j, 4 * j:4 * j + 4] = [qdd[k, j], qd[k, j], qd[k, j] > 0, qd[k, j] < 0]
-        rows.append(np.hstack([Ypin, extra]))
+    model, _, (q, qd, qdd), Ypin = _pinocchio_regressors(name, 6 * PER_JOINT, 7)
+    rows = [np.hstack([Ypin[k], _armature_and_friction(qd[k], qdd[k])]) for k in range(len(q))]
     W = np.vstack(rows)
     W = W[:, np.linalg.norm(W, axis=0) > 1e-12]
     W = W / np.linalg.norm(W, axis=0)
