@@ -1,7 +1,7 @@
 """CasADi emitter: each lowered function becomes an SX `casadi.Function`, saved with `Function.save`.
 
-Inputs and outputs are named (``q, qd, qdd, tau, p`` in; ``M, C, g, f, h,
-tau, qdd, T, J, Ek, Ep`` out).  ``forward_dynamics`` solves ``M qdd = tau - h``
+Inputs and outputs are named (``q, qd, qdd, tau, qr_d, qr_dd, p`` in;
+``M, C, g, f, h, tau, qdd, T, J, O, Ek, Ep, Y, Y_sl, pi, Y_b`` out).  ``forward_dynamics`` solves ``M qdd = tau - h``
 with the unrolled LDL^T factorisation of `rrr_sym._fold.spd_solve`, in the
 operation order the C emitter writes, so the two agree to rounding.
 """

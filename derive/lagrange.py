@@ -211,7 +211,7 @@ def derive_dynamics(robot: Robot, progress=None, lagrangian: bool | None = None)
     recursive = derive_recursive(robot, params, q, qd, qdd, friction,
                                  progress=lambda k, total: say("recursive algorithms", step=(k, total)))
     say("regressor")
-    regressor = derive_regressor(params, recursive, robot.tool.xyz, qd, qdd)
+    regressor = derive_regressor(robot, params, recursive, qd)
     base = dict(robot=robot, params=params, q=q, qd=qd, qdd=qdd, tau=tau, friction=friction, recursive=recursive,
                 regressor=regressor)
     automatic = lagrangian is None

@@ -45,7 +45,7 @@ import sympy
 from .parameters import INERTIA_AXES, ParameterSet
 
 __all__ = ["DynamicParameter", "Regressor", "BaseParameters", "dynamic_parameters", "derive_regressor",
-           "base_parameters", "PER_JOINT", "RANK_TOLERANCE"]
+           "base_parameters", "regressor_states", "PER_JOINT", "RANK_TOLERANCE"]
 
 #: Dynamic parameters per joint.
 PER_JOINT = 14
@@ -102,13 +102,12 @@ class BaseParameters:
     states: int
 
 
-def dynamic_parameters(params: ParameterSet, tool_xyz) -> tuple[DynamicParameter, ...]:
-    """The 14 n dynamic parameters of ``params``, each with its value in ``p`` (the payload in the last link)."""
-    values = dict(params.barycentric_values(tool_xyz))
+def dynamic_parameters(robot, params: ParameterSet) -> tuple[DynamicParameter, ...]:
+    """The 14 n dynamic parameters of ``robot``, each with its value in ``p`` (the payload in the last link)."""
+    values = dict(params.barycentric_values(robot.tool.xyz))
     out = []
-    for i, (lp, bp) in enumerate(zip(params.links, params.barycentric), start=1):
-        prismatic = params.parameters[params.symbols.index(lp.Jm)].unit == "kg"
-        force, rot = ("N", "kg") if prismatic else ("N m", "kg m^2")
+    for i, (link, lp, bp) in enumerate(zip(robot.links, params.links, params.barycentric), start=1):
+        force, rot = ("N", "kg") if link.joint == "prismatic" else ("N m", "kg m^2")
         entries = [(bp.mass, "kg", f"mass of link {i}")]
         entries += [(s, "kg m", f"first moment of link {i} (mass times centre of mass), {ax} in frame {i}")
                     for s, ax in zip(bp.first, "xyz")]
@@ -149,7 +148,7 @@ def _assemble(tape, outputs, params: ParameterSet, qd) -> tuple[sympy.Expr, ...]
     return tuple(sympy.sympify(e) for e in rows)
 
 
-def derive_regressor(params: ParameterSet, recursive, tool_xyz, qd, qdd) -> Regressor:
+def derive_regressor(robot, params: ParameterSet, recursive, qd) -> Regressor:
     """``Y`` and ``Y_sl`` on the tape of ``recursive`` (`recursive.derive_recursive`).
 
     ``Y`` differentiates the tape's ``tau``; ``Y_sl`` differentiates
@@ -165,7 +164,7 @@ def derive_regressor(params: ParameterSet, recursive, tool_xyz, qd, qdd) -> Regr
     sl = [tape.let(sympy.Add(*[recursive.M[i * n + j] * qr_dd[j] + recursive.C[i * n + j] * qr_d[j]
                                for j in range(n)], recursive.G[i])) for i in range(n)]
     Y_sl = _assemble(tape, sl, params, qd)
-    return Regressor(dynamic_parameters(params, tool_xyz), qr_d, qr_dd, Y, Y_sl)
+    return Regressor(dynamic_parameters(robot, params), qr_d, qr_dd, Y, Y_sl)
 
 
 #: Within a link, the order in which columns are offered to the base: a column that is a combination of
@@ -224,7 +223,7 @@ def _snap(b: float, candidates) -> sympy.Expr:
     return sympy.Float(float(f"{b:.12g}"), 15)
 
 
-def format_number(c: sympy.Expr) -> str:
+def _format_number(c: sympy.Expr) -> str:
     """A coefficient as a plain decimal (exact for a rational with a terminating expansion)."""
     if c.is_Rational and not c.is_Integer:
         q = c.q
@@ -247,7 +246,7 @@ def _expression(name: str, kept: int, row, names) -> str:
         c, pname = row[j], names[j]
         if c == 0:
             continue
-        text = "" if abs(c) == 1 else format_number(sympy.Abs(c)) + " "
+        text = "" if abs(c) == 1 else _format_number(sympy.Abs(c)) + " "
         sign = "-" if c < 0 else "+"
         terms.append((sign, text + pname))
     body = ("-" if terms[0][0] == "-" else "") + terms[0][1]

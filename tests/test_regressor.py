@@ -238,6 +238,17 @@ def test_bad_inputs_name_the_argument(backend):
         model.regressor_base(np.zeros((4, 3)), np.zeros((3, 3)), np.zeros((4, 3)))
 
 
+def test_base_parameters_refuse_another_gravity():
+    """Which combinations are identifiable depends on the gravity (the SCARA's joint 3 moves along it)."""
+    model = rrr_sym.load("scara").with_params(g_z=-9.0)
+    with pytest.raises(ValueError, match=r"base parameters: they were found for the robot file's gravity "
+                                         r"\(g_x = 0, g_y = 0, g_z = -9.81\), and this model has .*g_z = -9"):
+        model.base_parameters
+    with pytest.raises(ValueError, match="robot file's gravity"):
+        model.regressor_base(np.zeros(4), np.zeros(4), np.zeros(4))
+    model.regressor(np.zeros(4), np.ones(4), np.zeros(4))  # the full regressor holds for any gravity
+
+
 def test_manifest_base_parameters_are_checked(tmp_path):
     folder = tmp_path / "rrr"
     shutil.copytree(GENERATED / "rrr", folder)

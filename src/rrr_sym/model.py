@@ -371,7 +371,19 @@ class Model:
 
     @property
     def base_parameters(self) -> "BaseParameters":
-        """The base (identifiable) parameters: pi_b = K pi (see `BaseParameters`)."""
+        """The base (identifiable) parameters: pi_b = K pi (see `BaseParameters`).
+
+        They are found when the model is derived, with the robot file's
+        gravity: which combinations the torques determine depends on it (a
+        gravity along a joint axis leaves that link's first moments out).
+
+        Raises
+        ------
+        ValueError
+            This model's gravity (``g_x, g_y, g_z``) differs from the robot
+            file's.
+        """
+        self._check_base_gravity()
         if self._base is None:
             base = self._manifest["base_parameters"]
             K = np.array(base["K"], dtype=float)
@@ -382,8 +394,26 @@ class Model:
         return self._base
 
     def regressor_base(self, q, qd, qdd):
-        """Y_b with tau = Y_b pi_b: shape (n, n_b) (or (N, n, n_b)); the columns ``base_parameters.columns`` of Y."""
+        """Y_b with tau = Y_b pi_b: shape (n, n_b) (or (N, n, n_b)); the columns ``base_parameters.columns`` of Y.
+
+        Raises
+        ------
+        ValueError
+            This model's gravity differs from the robot file's (see `base_parameters`).
+        """
+        self._check_base_gravity()
         return self._call("regressor_base", q, qd, qdd)
+
+    def _check_base_gravity(self):
+        defaults = {p["name"]: p["default"] for p in self._manifest["parameters"]}
+        changed = [g for g in ("g_x", "g_y", "g_z") if self.param(g) != float(defaults[g])]
+        if changed:
+            now = ", ".join(f"{g} = {self.param(g):g}" for g in ("g_x", "g_y", "g_z"))
+            file = ", ".join(f"{g} = {float(defaults[g]):g}" for g in ("g_x", "g_y", "g_z"))
+            raise ValueError(
+                f"base parameters: they were found for the robot file's gravity ({file}), and this model has "
+                f"{now}; use regressor (all dynamic parameters), or change the gravity in the robot file and "
+                "derive it again")
 
     def specialize(self) -> "Model":
         """A model whose compiled code has this model's parameter values folded in.
