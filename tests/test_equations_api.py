@@ -1,6 +1,7 @@
 """`Model.equations`: the generated documents, read by the runtime (which never imports SymPy)."""
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -38,7 +39,10 @@ def test_latex_repr_is_the_display_math_alone(rrr):
 
 def test_numeric_document_has_numbers_where_the_symbolic_has_symbols(rrr):
     sym, num = rrr.equations(), rrr.equations(numeric=True)
-    assert r"\bar{m}_{2}" in sym.markdown and r"\bar{m}_{2}" not in num.markdown
+    # the dynamics, before the section on the regressor, which lists the dynamic parameters as symbols
+    dynamics = re.split(r"^## \d+\. Regressor and base parameters$", num.markdown, flags=re.M)
+    assert len(dynamics) == 2 and r"\bar{m}_{2}" in dynamics[1]
+    assert r"\bar{m}_{2}" in sym.markdown and r"\bar{m}_{2}" not in dynamics[0]
     assert "G_{1} &= 0" in num.markdown  # gravity along -z: the base joint carries no gravity torque
 
 
