@@ -13,8 +13,9 @@ reader of tests/latex_math.py, then compared with
 * the symbolic document with the robot file's defaults substituted, for the
   numeric one;
 * the regressor's entries (closed-form arms of up to 3 joints) against the
-  coefficients of the closed-form ``tau``, and the regrouped base parameters
-  against the rows of the runtime's ``K`` (`rrr_sym.Model.base_parameters`).
+  generated regressor at seeded random states, and the regrouped base
+  parameters against the rows of the runtime's ``K``
+  (`rrr_sym.Model.base_parameters`).
 
 The numeric document rounds every number to 5 significant digits, so a printed
 entry may differ from the exact one by a few units in the fifth digit of its
@@ -107,12 +108,11 @@ class Robot:
             out[f"F_{{{i + 1}}}"] = ("exact", sub(m.friction[i]))
         pi = [d.symbol for d in m.regressor.parameters]
         if closed and not numeric and n <= 3:
-            # the regressor's entries: the coefficient of each inertial parameter in the closed-form tau
+            # the regressor's inertial entries, against the generated regressor (held to Pinocchio elsewhere)
             for i in range(n):
-                tau = sympy.expand(sum((m.M[i, j] * m.qdd[j] + m.C[i, j] * m.qd[j] for j in range(n)), m.G[i]))
-                for k, sym in enumerate(pi):
+                for k in range(len(pi)):
                     if k % 14 < 11:
-                        out[f"Y_{{{i + 1},{k + 1}}}"] = ("exact", tau.coeff(sym))
+                        out[f"Y_{{{i + 1},{k + 1}}}"] = ("regressor", (i, k))
         # the regrouped base parameters: the rows of the runtime's K
         base = rt.base_parameters
         latex = {v: k for k, v in self.names.items()}
@@ -148,6 +148,8 @@ def _agrees(robot: Robot, lhs, printed, reference, numeric: bool) -> bool:
     kind, ref = reference
     m = robot.model
     q = m.q
+    if kind == "regressor":  # an entry of Y, at random states with the robot file's gravity
+        return not isinstance(printed, sympy.MatrixBase) and _regressor_entry_agrees(robot, printed, *ref)
     if kind == "linear":  # a combination of the dynamic parameters with numeric coefficients
         if isinstance(printed, sympy.MatrixBase):
             return False
@@ -179,6 +181,22 @@ def _agrees(robot: Robot, lhs, printed, reference, numeric: bool) -> bool:
     return True
 
 
+def _regressor_states(model, count=8, seed=4):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-2.5, 2.5, (count, model.n)), rng.uniform(-2, 2, (count, model.n)), \
+        rng.uniform(-3, 3, (count, model.n))
+
+
+def _regressor_entry_agrees(robot: Robot, printed, i: int, k: int) -> bool:
+    m = robot.model
+    gravity = {g: robot.defaults[g] for g in m.params.gravity}
+    f = sympy.lambdify((*m.q, *m.qd, *m.qdd), sympy.sympify(printed).xreplace(gravity), modules="math")
+    q, qd, qdd = _regressor_states(m)
+    Y = robot.runtime.regressor(q, qd, qdd)
+    return all(math.isclose(f(*a, *b, *c), Y[s, i, k], rel_tol=1e-9, abs_tol=1e-9)
+               for s, (a, b, c) in enumerate(zip(q, qd, qdd)))
+
+
 def _mismatches(robot: Robot, document: str, numeric: bool) -> list[str]:
     """What in ``document`` is not the model: unknown rows, wrong entries, entries missing or printed twice."""
     expected = robot.entries(numeric)
@@ -205,8 +223,10 @@ def _left_out(robot: Robot, document: str, lhs: str, reference) -> bool:
     if re.search(rf"The entry \${re.escape(lhs)}\$ has (more than )?\d+ (terms|operations)[^.]*, too many", document):
         return True
     kind, ref = reference
-    if lhs.startswith("Y_") and kind == "exact" and ref == 0:  # "the entries of Y that are not zero"
-        return True
+    if kind == "regressor":  # "the entries of Y that are not zero"
+        i, k = ref
+        Y = robot.runtime.regressor(*_regressor_states(robot.model))
+        return bool(np.all(np.abs(Y[:, i, k]) <= 1e-12 * np.abs(Y).max()))  # zero up to the recursion's rounding
     if lhs.startswith("J_") and kind == "runtime":  # "the entries not listed are 0"
         return all(abs(ref(q, qd)) < 1e-12 for q, qd in _states(robot.model))
     return False
