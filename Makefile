@@ -36,6 +36,7 @@ bench:
 	$(PYTHON) benchmarks/bench_tune.py
 	$(PYTHON) benchmarks/bench_scale.py
 	$(PYTHON) benchmarks/bench_equations.py
+	$(PYTHON) benchmarks/bench_regressor.py
 
 clean:
 	rm -rf out build dist src/*.egg-info .pytest_cache
