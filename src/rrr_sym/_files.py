@@ -2,6 +2,7 @@
 
 * `write_text_atomically` writes one file under a temporary name in its
   folder and renames it into place (cache entries, generated sources);
+  `write_bytes_atomically` does the same for bytes (NPZ files);
 * `staged_files` yields a temporary folder inside an output folder; on
   success every file written into it is moved into the output folder (other
   files already there are kept), on any error, Ctrl-C or SIGTERM the
@@ -35,7 +36,7 @@ import threading
 
 import numpy as np
 
-__all__ = ["write_text_atomically", "staged_files", "staged_folder", "check_output_folder", "to_json",
+__all__ = ["write_text_atomically", "write_bytes_atomically", "staged_files", "staged_folder", "check_output_folder", "to_json",
            "json_safe", "sigterm_as_exit", "Interrupts", "OutputFolderError"]
 
 
@@ -56,6 +57,21 @@ def write_text_atomically(path, text: str) -> None:
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
             fh.write(text)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def write_bytes_atomically(path, data: bytes) -> None:
+    """Write ``data`` under a temporary name in the same folder, then rename it into place."""
+    path = pathlib.Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:

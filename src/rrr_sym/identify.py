@@ -1,0 +1,982 @@
+"""Identifying a robot's dynamic parameters from measured motion and torque.
+
+>>> import rrr_sym
+>>> from rrr_sym import identify
+>>> nominal = rrr_sym.load("rrr")
+>>> plant = nominal.with_params(payload=0.5)            # the arm as it really is
+>>> result = identify.identify_model(plant, nominal)    # doctest: +SKIP
+>>> result.model                                        # the identified arm, a rrr_sym.Model  # doctest: +SKIP
+
+The pipeline (`identify_model`, and ``python -m rrr_sym.identify``):
+
+1. **Excitation**: a Fourier-series trajectory designed for a well-conditioned
+   regressor (`rrr_sym.excitation.design_excitation`).
+2. **Data**: the closed loop (computed torque on the nominal model) runs the
+   excitation; `record` keeps, at the controller rate, the time, the joint
+   positions with seeded Gaussian noise and the applied torque (optionally
+   with noise): a `Recording`, written and read as CSV or NPZ (the format
+   below).  A real robot's log in that format works the same way.
+3. **Processing** (`process`): a zero-phase Butterworth low-pass filter
+   (``scipy.signal.filtfilt``, order 4, cutoff ``cutoff`` Hz, default 5 Hz)
+   on q and on tau alike; qd and qdd by second-order central differences of
+   the filtered q (``numpy.gradient``); ``2 fs / cutoff`` samples dropped at
+   each end, where the filter's transient spoils them; then every
+   ``decimate``-th sample kept (default: a rate of 10 cutoff).
+4. **Estimation** on the base parameters pi_b (``model.base_parameters``,
+   tau = Y_b pi_b): `least_squares` (OLS, or Gautier's WLS with per-joint
+   weights from the OLS residual), with standard errors and relative standard
+   errors; and `physical_estimate`, a physically consistent full pi (every
+   link's pseudo-inertia positive semidefinite) by IPOPT.
+5. **Output**: `write_parameters` (``identified.toml``: a ``[parameters]``
+   table of overrides that `read_parameters` checks and
+   ``rrr_sym.load(...).with_params(**read_parameters(path, model))`` applies),
+   and `IdentificationResult.report` / `IdentificationResult.plot`, with the
+   torque residual on a separate validation run.
+
+Data format
+-----------
+CSV: a header line, then one row per sample, comma-separated numbers::
+
+    t,q1,q2,q3,tau1,tau2,tau3
+    0.0,-0.9344,0.5635,0.5227,0.0213,4.1120,0.7001
+    ...
+
+``t`` in s, strictly increasing, evenly spaced (a real robot's log may
+jitter by up to 1 % of the step); ``q1..qn`` the joint positions (rad for
+revolute joints, m for prismatic ones); ``tau1..taun`` the applied joint
+torques (N m) or forces (N).  A header may name the units in brackets
+(``q1 [rad]``), as ``SimulationResult.to_csv`` writes; other columns are
+ignored.  NPZ: the arrays ``t`` (N,), ``q`` (N, n) and ``tau`` (N, n) in
+the same units.  `read_recording` refuses, with a one-line message naming
+the file: a missing column or array, a wrong joint count, values that are
+not finite numbers, a time that does not increase, uneven steps, fewer than
+`MIN_SAMPLES` rows.
+
+Where the payload goes
+----------------------
+The dynamic parameters pi hold the payload inside the last link's entries.
+The identified parameters are written back with ``payload = 0`` and the
+last link absorbing it (mass, centre of mass and inertia of link n with the
+payload in it), so a model built from ``identified.toml`` is the arm *with*
+the payload it was identified with.
+"""
+from __future__ import annotations
+
+import io
+import math
+import pathlib
+import tomllib
+from dataclasses import dataclass, field
+
+import casadi
+import numpy as np
+
+from . import _inputs
+from ._files import write_bytes_atomically, write_text_atomically
+from .model import Model
+
+__all__ = ["Recording", "Samples", "Estimate", "PhysicalEstimate", "IdentificationResult", "record",
+           "read_recording", "process", "least_squares", "physical_estimate", "pseudo_inertia",
+           "parameters_of", "write_parameters", "parameters_text", "read_parameters", "torque_residual",
+           "identify_model", "MIN_SAMPLES", "REGULARIZATION_SCALES", "main"]
+
+#: Fewer samples than this in a recording is refused.
+MIN_SAMPLES = 50
+
+#: The scale of each kind of dynamic parameter in the regularisation of `physical_estimate`:
+#: mass (kg), first moment (kg m), inertia (kg m^2), armature (kg m^2), viscous (N m s), Coulomb (N m).
+REGULARIZATION_SCALES = {"M": 1.0, "MX": 0.1, "MY": 0.1, "MZ": 0.1, "LXX": 0.01, "LYY": 0.01, "LZZ": 0.01,
+                         "LXY": 0.01, "LYZ": 0.01, "LXZ": 0.01, "IA": 0.01, "FV": 0.1, "FCP": 0.1, "FCN": 0.1}
+
+#: The entries of pi per joint, in order (`rrr_sym.Model.dynamic_parameter_names`).
+_PER_JOINT = ("M", "MX", "MY", "MZ", "LXX", "LYY", "LZZ", "LXY", "LYZ", "LXZ", "IA", "FV", "FCP", "FCN")
+#: Relative jitter of the time step a recording may have.
+_STEP_JITTER = 0.01
+
+
+# ----------------------------------------------------------------------------- data
+
+@dataclass(frozen=True)
+class Recording:
+    """Measured motion and torque at a fixed sample rate (see the module docstring for the files).
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Times (s), strictly increasing, evenly spaced.
+    q : ndarray, shape (N, n)
+        Joint positions (rad or m).
+    tau : ndarray, shape (N, n)
+        Applied joint torques (N m) or forces (N).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    tau: np.ndarray
+
+    def __post_init__(self):
+        t = _inputs.reals(self.t, "Recording: t", "times, shape (N,)")
+        if t.ndim != 1:
+            raise ValueError(f"Recording: t: expected times of shape (N,), got shape {t.shape}")
+        q = _inputs.reals(self.q, "Recording: q", "positions, shape (N, n)")
+        if q.ndim != 2 or q.shape[0] != t.size or q.shape[1] < 1:
+            raise ValueError(f"Recording: q: expected shape ({t.size}, n), got {q.shape}")
+        n = q.shape[1]
+        tau = _inputs.reals(self.tau, "Recording: tau", f"torques, shape ({t.size}, {n})")
+        if tau.shape != q.shape:
+            raise ValueError(f"Recording: tau: expected shape {q.shape} (as q), got {tau.shape}")
+        _check_samples(t, q, tau, "Recording")
+        for name, value in (("t", t), ("q", q), ("tau", tau)):
+            value = np.array(value)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @property
+    def n(self) -> int:
+        return self.q.shape[1]
+
+    @property
+    def dt(self) -> float:
+        """The sample step (s)."""
+        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+    def columns(self) -> list:
+        """The CSV header's names: ``t, q1..qn, tau1..taun``."""
+        return ["t"] + [f"q{j + 1}" for j in range(self.n)] + [f"tau{j + 1}" for j in range(self.n)]
+
+    def to_csv(self, path) -> pathlib.Path:
+        """Write the CSV format (values as ``repr(float)``, read back exactly), atomically."""
+        path = pathlib.Path(path)
+        table = np.hstack([self.t[:, None], self.q, self.tau])
+        lines = [",".join(self.columns())] + [",".join(repr(x) for x in row) for row in table.tolist()]
+        write_text_atomically(path, "\n".join(lines) + "\n")
+        return path
+
+    def to_npz(self, path) -> pathlib.Path:
+        """Write the NPZ format (arrays ``t``, ``q``, ``tau``), atomically."""
+        path = pathlib.Path(path)
+        buffer = io.BytesIO()
+        np.savez(buffer, t=self.t, q=self.q, tau=self.tau)
+        write_bytes_atomically(path, buffer.getvalue())
+        return path
+
+    def split(self, share: float = 0.75) -> tuple:
+        """The first ``share`` of the samples and the rest, as two recordings."""
+        k = int(round(_inputs.number(share, "share", lo=0, hi=1, lo_open=True, hi_open=True) * self.t.size))
+        return Recording(self.t[:k], self.q[:k], self.tau[:k]), Recording(self.t[k:], self.q[k:], self.tau[k:])
+
+
+def _check_samples(t, q, tau, where: str) -> None:
+    """Finite values, enough rows, strictly increasing and evenly spaced times; ValueError naming ``where``."""
+    for name, value in (("t", t), ("q", q), ("tau", tau)):
+        bad = np.argwhere(~np.isfinite(value))
+        if bad.size:
+            row = int(bad[0][0])
+            col = "" if value.ndim == 1 else f"{name}{int(bad[0][1]) + 1}"
+            raise ValueError(f"{where}: {col or name}: expected finite numbers, got {value[tuple(bad[0])]} at "
+                             f"row {row + 1}")
+    if t.size < MIN_SAMPLES:
+        raise ValueError(f"{where}: expected at least {MIN_SAMPLES} samples, got {t.size}")
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0)) + 1
+        raise ValueError(f"{where}: t: expected strictly increasing times, got t = {t[k]:g} after {t[k - 1]:g} "
+                         f"at row {k + 1}")
+    mean = (t[-1] - t[0]) / (t.size - 1)
+    jitter = np.abs(steps - mean)
+    if np.any(jitter > _STEP_JITTER * mean):
+        k = int(np.argmax(jitter > _STEP_JITTER * mean)) + 1
+        raise ValueError(f"{where}: t: expected evenly spaced times (step {mean:.6g} s), got a step of "
+                         f"{steps[k - 1]:.6g} s at row {k + 1}")
+
+
+def read_recording(path, n: int | None = None) -> Recording:
+    """A `Recording` from a CSV or NPZ file (by its contents: NPZ files are ZIP archives).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    n : int, optional
+        The robot's number of joints: a file for another count is refused.
+
+    Raises
+    ------
+    ValueError
+        The file cannot be read, is empty, misses a column or array, has a
+        wrong joint count, values that are not finite numbers, times that do
+        not increase evenly, or too few rows; the message names the file.
+    """
+    path = pathlib.Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the recording ({exc.strerror})") from None
+    if not data.strip():
+        raise ValueError(f"{path}: the recording is empty; expected a CSV header t,q1..qn,tau1..taun and rows, "
+                         "or an NPZ with t, q, tau")
+    if data[:4] == b"PK\x03\x04":
+        t, q, tau = _read_npz(path, data)
+    else:
+        t, q, tau = _read_csv(path, data)
+    if n is not None and q.shape[1] != n:
+        raise ValueError(f"{path}: expected a recording of {n} joints, got {q.shape[1]} (columns q1..q{q.shape[1]})")
+    _check_samples(t, q, tau, str(path))
+    return Recording(t, q, tau)
+
+
+def _read_npz(path, data):
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except Exception as exc:  # a damaged archive raises zipfile's, zlib's or NumPy's own errors
+        raise ValueError(f"{path}: not a readable NPZ file ({exc})") from None
+    missing = [k for k in ("t", "q", "tau") if k not in arrays]
+    if missing:
+        raise ValueError(f"{path}: array {missing[0]!r} is missing; expected arrays t (N,), q (N, n), tau (N, n)")
+    out = []
+    for name, shape in (("t", "(N,)"), ("q", "(N, n)"), ("tau", "(N, n)")):
+        a = arrays[name]
+        if a.dtype.kind not in "iuf":
+            raise ValueError(f"{path}: {name}: expected numbers of shape {shape}, got dtype {a.dtype}")
+        out.append(np.asarray(a, dtype=float))
+    t, q, tau = out
+    if t.ndim != 1 or q.ndim != 2 or q.shape[0] != t.size or tau.shape != q.shape:
+        raise ValueError(f"{path}: expected t (N,), q (N, n), tau (N, n), got shapes {t.shape}, {q.shape}, "
+                         f"{tau.shape}")
+    return t, q, tau
+
+
+def _read_csv(path, data):
+    try:
+        lines = data.decode("utf-8").splitlines()
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not UTF-8 text (expected CSV) nor an NPZ file") from None
+    lines = [line for line in lines if line.strip()]
+    header = [h.strip().split(" [")[0].strip() for h in lines[0].split(",")]
+    count = 0
+    while f"q{count + 1}" in header:
+        count += 1
+    missing = [c for c in ["t", "q1", "tau1"] if c not in header]
+    missing += [f"tau{j + 1}" for j in range(count) if f"tau{j + 1}" not in header]
+    if missing:
+        raise ValueError(f"{path}: column {missing[0]!r} is missing; expected a header t,q1..qn,tau1..taun "
+                         f"(got {', '.join(header[:8])}{', ...' if len(header) > 8 else ''})")
+    if f"tau{count + 1}" in header:
+        raise ValueError(f"{path}: column tau{count + 1} has no q{count + 1}; expected as many q as tau columns")
+    index = [header.index(c) for c in ["t"] + [f"q{j + 1}" for j in range(count)]
+             + [f"tau{j + 1}" for j in range(count)]]
+    rows = []
+    for k, line in enumerate(lines[1:], start=2):
+        cells = line.split(",")
+        if len(cells) != len(header):
+            raise ValueError(f"{path}: line {k}: expected {len(header)} values, got {len(cells)}")
+        try:
+            rows.append([float(cells[i]) for i in index])
+        except ValueError:
+            bad = next(cells[i] for i in index if not _is_float(cells[i]))
+            raise ValueError(f"{path}: line {k}: expected numbers, got {bad.strip()!r}") from None
+    if not rows:
+        raise ValueError(f"{path}: the recording has a header but no rows")
+    table = np.array(rows, dtype=float)
+    return table[:, 0], table[:, 1:1 + count], table[:, 1 + count:]
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def record(plant, trajectory, controller_model=None, noise_q=1e-4, noise_tau=0.0, seed=0, Kp=400.0, Kd=40.0,
+           control_rate=1000.0, duration=None) -> Recording:
+    """Run the closed loop on ``trajectory`` and keep what a robot's log would hold.
+
+    Computed-torque control on ``controller_model`` (default the plant
+    itself) tracks the trajectory at ``control_rate``; the recording is the
+    time, the plant's joint positions plus Gaussian noise of standard
+    deviation ``noise_q`` and the applied torque plus noise ``noise_tau``,
+    both from ``numpy.random.default_rng(seed)``.
+
+    Parameters
+    ----------
+    plant, controller_model : rrr_sym.Model
+    trajectory : a trajectory of `rrr_sym.trajectory` or `rrr_sym.excitation.FourierTrajectory`
+    noise_q, noise_tau : float
+        Standard deviations (rad or m; N m or N), >= 0.
+    seed : int
+    Kp, Kd : float or array of shape (n,)
+    control_rate : float
+        Hz.
+    duration : float, optional
+        Default the trajectory's duration.
+
+    Returns
+    -------
+    Recording
+    """
+    from .simulate import simulate
+
+    noise_q = _inputs.number(noise_q, "noise_q", lo=0, unit="rad")
+    noise_tau = _inputs.number(noise_tau, "noise_tau", lo=0, unit="N m")
+    seed = _inputs.integer(seed, "seed", lo=0)
+    duration = float(trajectory.duration) if duration is None else duration
+    result = simulate(plant, trajectory, "ctc", Kp=Kp, Kd=Kd, duration=duration, control_rate=control_rate,
+                      controller_model=controller_model)
+    rng = np.random.default_rng(seed)
+    q = result.q + noise_q * rng.standard_normal(result.q.shape)
+    tau = result.tau + noise_tau * rng.standard_normal(result.tau.shape)
+    return Recording(result.t, q, tau)
+
+
+# ----------------------------------------------------------------------------- processing
+
+@dataclass(frozen=True)
+class Samples:
+    """Filtered, differentiated and decimated samples: what the estimators use.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+    q, qd, qdd, tau : ndarray, shape (N, n)
+    filter : str
+        The processing, in words (for reports).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    tau: np.ndarray
+    filter: str = ""
+
+
+def process(recording: Recording, cutoff: float = 5.0, order: int = 4, decimate: int | None = None) -> Samples:
+    """Filter, differentiate and decimate a recording (the module docstring's step 3).
+
+    Parameters
+    ----------
+    recording : Recording
+    cutoff : float
+        The low-pass cutoff (Hz), below half the sample rate.
+    order : int
+        The Butterworth filter's order (1..8); ``filtfilt`` doubles it.
+    decimate : int, optional
+        Keep every this many samples (default: ``fs / (10 cutoff)``, at least 1).
+
+    Returns
+    -------
+    Samples
+
+    Raises
+    ------
+    ValueError
+        A bad argument, or a recording too short for the filter.
+    """
+    from scipy.signal import butter, filtfilt
+
+    if not isinstance(recording, Recording):
+        raise ValueError(f"recording: expected a Recording, got {_inputs.describe(recording)}")
+    fs = 1.0 / recording.dt
+    cutoff = _inputs.number(cutoff, "cutoff", lo=0, lo_open=True, hi=fs / 2, hi_open=True, unit="Hz")
+    order = _inputs.integer(order, "order", lo=1, hi=8)
+    step = max(1, int(fs / (10 * cutoff))) if decimate is None else _inputs.integer(decimate, "decimate", lo=1)
+    drop = int(math.ceil(2 * fs / cutoff))
+    N = recording.t.size
+    if N - 2 * drop < MIN_SAMPLES:
+        raise ValueError(f"recording: {N} samples at {fs:.6g} Hz are too few for a {cutoff:g} Hz filter, which "
+                         f"spoils {drop} samples at each end; expected at least {2 * drop + MIN_SAMPLES}")
+    b, a = butter(order, cutoff / (fs / 2))
+    q = filtfilt(b, a, recording.q, axis=0)
+    tau = filtfilt(b, a, recording.tau, axis=0)
+    h = recording.dt
+    qd = np.gradient(q, h, axis=0)
+    qdd = np.gradient(qd, h, axis=0)
+    keep = slice(drop, N - drop, step)
+    text = (f"zero-phase Butterworth low-pass (scipy.signal.filtfilt), order {order} (forward and back: "
+            f"{2 * order}), cutoff {cutoff:g} Hz at {fs:.6g} Hz, on q and tau; qd, qdd by central differences "
+            f"of the filtered q; {drop} samples dropped at each end; every {step}-th sample kept")
+    return Samples(recording.t[keep], q[keep], qd[keep], qdd[keep], tau[keep], text)
+
+
+# ----------------------------------------------------------------------------- least squares
+
+@dataclass(frozen=True)
+class Estimate:
+    """Base parameters by least squares.
+
+    Attributes
+    ----------
+    method : str
+        ``"ols"`` or ``"wls"``.
+    names : tuple of str
+        The base parameters (``model.base_parameters.names``).
+    values, std_errors : ndarray, shape (n_b,)
+        The estimate and its standard errors ``sqrt(diag(s^2 (W^T W)^-1))``
+        (W the stacked, for WLS weighted, base regressor).
+    relative_std_errors : ndarray, shape (n_b,)
+        ``100 std_errors / |values|`` (%; inf where a value is 0).
+    condition_number : float
+        cond(W) (2-norm).
+    sigma : ndarray, shape (n,)
+        Per joint, the standard deviation of the OLS torque residual (the WLS weights are 1 / sigma).
+    rows : int
+        Rows of W (samples times joints).
+    """
+
+    method: str
+    names: tuple
+    values: np.ndarray
+    std_errors: np.ndarray
+    relative_std_errors: np.ndarray
+    condition_number: float
+    sigma: np.ndarray
+    rows: int
+
+    def table(self) -> list:
+        """Markdown table lines: name, estimate, standard error, relative %."""
+        lines = ["| parameter | estimate | std. error | rel. std. error (%) |", "|---|---:|---:|---:|"]
+        for name, v, s, r in zip(self.names, self.values, self.std_errors, self.relative_std_errors):
+            lines.append(f"| {name} | {v:.6g} | {s:.3g} | {r:.3g} |")
+        return lines
+
+
+def least_squares(Yb, tau, method: str = "wls", names=None) -> Estimate:
+    """OLS or Gautier's WLS on stacked base regressors.
+
+    Parameters
+    ----------
+    Yb : ndarray, shape (N, n, n_b)
+        ``model.regressor_base`` at the samples.
+    tau : ndarray, shape (N, n)
+        The torques.
+    method : {"ols", "wls"}
+        WLS weights joint j's rows by ``1 / sigma_j``, sigma_j^2 the variance
+        of joint j's OLS residual (``|r_j|^2 / (N - n_b / n)``).
+    names : tuple of str, optional
+
+    Returns
+    -------
+    Estimate
+
+    Notes
+    -----
+    With ``W`` the (weighted) stack of N n rows and ``r`` its residual,
+    ``s^2 = |r|^2 / (N n - n_b)`` and the covariance is ``s^2 (W^T W)^-1``.
+    """
+    method = _inputs.choice(method, ("ols", "wls"), "method")
+    Yb = _inputs.reals(Yb, "Yb", "base regressors, shape (N, n, n_b)")
+    tau = _inputs.reals(tau, "tau", "torques, shape (N, n)")
+    if Yb.ndim != 3 or tau.shape != Yb.shape[:2]:
+        raise ValueError(f"Yb, tau: expected shapes (N, n, n_b) and (N, n), got {Yb.shape} and {tau.shape}")
+    N, n, nb = Yb.shape
+    if N * n <= nb:
+        raise ValueError(f"Yb: {N * n} rows cannot determine {nb} base parameters; expected more samples")
+    names = tuple(names) if names is not None else tuple(f"b{k + 1}" for k in range(nb))
+    W, y = Yb.reshape(N * n, nb), tau.reshape(N * n)
+    theta = np.linalg.lstsq(W, y, rcond=None)[0]
+    r = (y - W @ theta).reshape(N, n)
+    sigma = np.sqrt((r ** 2).sum(axis=0) / (N - nb / n))
+    if method == "wls":
+        if np.any(sigma <= 0):
+            j = int(np.argmax(sigma <= 0))
+            raise ValueError(f"tau: joint {j + 1}'s OLS residual is exactly zero, so WLS has no weight for it; "
+                             "use method 'ols'")
+        w = np.tile(1.0 / sigma, N)
+        W, y = W * w[:, None], y * w
+        theta = np.linalg.lstsq(W, y, rcond=None)[0]
+    resid = y - W @ theta
+    s2 = float(resid @ resid) / (N * n - nb)
+    cov = s2 * np.linalg.inv(W.T @ W)
+    std = np.sqrt(np.diag(cov))
+    with np.errstate(divide="ignore"):
+        rel = np.where(theta != 0, 100.0 * std / np.abs(theta), np.inf)
+    return Estimate(method, names, theta, std, rel, float(np.linalg.cond(W)), sigma, N * n)
+
+
+# ----------------------------------------------------------------------------- physical consistency
+
+def pseudo_inertia(pi_link) -> np.ndarray:
+    """J = [[tr(L)/2 I - L, h], [h^T, m]] (4 x 4) of one link's 14 dynamic parameters (or its first 10)."""
+    m, h, L6 = pi_link[0], np.asarray(pi_link[1:4], float), pi_link[4:10]
+    xx, yy, zz, xy, yz, xz = L6
+    L = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]], dtype=float)
+    J = np.zeros((4, 4))
+    J[:3, :3] = np.trace(L) / 2 * np.eye(3) - L
+    J[:3, 3] = J[3, :3] = h
+    J[3, 3] = m
+    return J
+
+
+def _link_of_cholesky(U):
+    """m, h, L (6 entries) of J = U U^T (CasADi or NumPy 4 x 4)."""
+    J = casadi.mtimes(U, U.T)
+    S = J[:3, :3]
+    tr = S[0, 0] + S[1, 1] + S[2, 2]
+    L = tr * casadi.DM.eye(3) - S
+    return [J[3, 3], J[0, 3], J[1, 3], J[2, 3], L[0, 0], L[1, 1], L[2, 2], L[0, 1], L[1, 2], L[0, 2]]
+
+
+def _upper_cholesky(J) -> np.ndarray:
+    """U upper triangular with U U^T = J (J symmetric positive definite)."""
+    P = np.eye(4)[::-1]
+    return P @ np.linalg.cholesky(P @ J @ P) @ P
+
+
+@dataclass(frozen=True)
+class PhysicalEstimate:
+    """A physically consistent estimate of the full dynamic parameters.
+
+    Attributes
+    ----------
+    pi : ndarray, shape (14 n,)
+    params : ndarray, shape (n_p,)
+        ``pi`` written back to the model's parameters (`parameters_of`).
+    pseudo_inertias : ndarray, shape (n, 4, 4)
+    min_eigenvalues : ndarray, shape (n,)
+        The smallest eigenvalue of each pseudo-inertia (kg m^2; >= 0 up to rounding).
+    residual_rms : ndarray, shape (n,)
+        Per joint, the RMS torque residual on the samples it was fitted to.
+    regularization : float
+        The weight rho of the regularisation (see `physical_estimate`).
+    status : str
+        IPOPT's return status.
+    iterations : int
+    """
+
+    pi: np.ndarray
+    params: np.ndarray
+    pseudo_inertias: np.ndarray
+    min_eigenvalues: np.ndarray
+    residual_rms: np.ndarray
+    regularization: float
+    status: str
+    iterations: int
+
+
+def physical_estimate(model, samples: Samples, prior=None, sigma=None, regularization: float = 1e-4,
+                      min_mass: float = 1e-4, max_iter: int = 500) -> PhysicalEstimate:
+    """The full pi with every link's pseudo-inertia positive semidefinite, by IPOPT.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The robot (its regressor; gear ratios and gravity of its parameters are kept).
+    samples : Samples
+    prior : rrr_sym.Model, optional
+        The model the estimate is drawn towards where the data say nothing
+        (default ``model``).
+    sigma : array of shape (n,), optional
+        Per-joint torque noise (default the OLS residual's, as WLS).
+    regularization : float
+        rho >= 0 (see Notes).
+    min_mass : float
+        Every link's mass is at least this (kg), > 0, so that its centre of
+        mass is defined.
+    max_iter : int
+
+    Returns
+    -------
+    PhysicalEstimate
+
+    Raises
+    ------
+    rrr_sym.tune.OptimizationFailed
+        IPOPT did not converge.
+
+    Notes
+    -----
+    Each link's pseudo-inertia ``J_i = [[tr(L_i)/2 I - L_i, h_i], [h_i^T, m_i]]``
+    (Wensing, Kim and Slotine 2017) is ``U_i U_i^T`` with ``U_i`` upper
+    triangular (its diagonal >= 0, ``U_i[3, 3] >= sqrt(min_mass)``), so J_i is
+    positive semidefinite by construction; armature, viscous friction and
+    Tcp are bounded >= 0, Tcn <= 0.  IPOPT minimises
+    ``|W K pi - y|^2 / R + rho sum_j ((pi_j - pi0_j) / s_j)^2`` with W, y the
+    weighted (rows / sigma_j) stacked base regressor and torques, R their rows,
+    pi0 the prior's pi and s_j `REGULARIZATION_SCALES`.
+    """
+    from .tune import OptimizationFailed
+
+    if not isinstance(model, Model):
+        raise ValueError(f"model: expected a rrr_sym.Model, got {_inputs.describe(model)}")
+    prior = model if prior is None else prior
+    n = model.n
+    rho = _inputs.number(regularization, "regularization", lo=0)
+    min_mass = _inputs.number(min_mass, "min_mass", lo=0, lo_open=True, unit="kg")
+    base = model.base_parameters
+    Yb = model.regressor_base(samples.q, samples.qd, samples.qdd)
+    N = Yb.shape[0]
+    if sigma is None:
+        sigma = least_squares(Yb, samples.tau, "ols").sigma
+    sigma = _inputs.vector(sigma, n, "sigma", lo=0, lo_open=True)
+    w = np.tile(1.0 / sigma, N)
+    W = Yb.reshape(N * n, -1) * w[:, None]
+    y = samples.tau.reshape(N * n) * w
+    WK = W @ base.K
+    # the residual's square from its normal equations: cheap whatever the number of rows
+    A, c, y2 = WK.T @ WK / (N * n), WK.T @ y / (N * n), float(y @ y) / (N * n)
+    pi0 = prior.dynamic_parameters()
+    scales = np.tile([REGULARIZATION_SCALES[k] for k in _PER_JOINT], n)
+
+    x, lbx, ubx, x0, pis = [], [], [], [], []
+    tri = [(r, k) for r in range(4) for k in range(r, 4)]
+    for i in range(n):
+        link = pi0[14 * i:14 * i + 14]
+        J0 = pseudo_inertia(link)
+        J0 = J0 + 1e-9 * np.eye(4)  # a point mass or a thin rod is only semidefinite
+        J0[3, 3] = max(J0[3, 3], min_mass)
+        try:
+            U0 = _upper_cholesky(J0)
+        except np.linalg.LinAlgError:
+            U0 = _upper_cholesky(np.diag([1e-3, 1e-3, 1e-3, max(min_mass, 1.0)]))
+        u = casadi.SX.sym(f"U{i + 1}", len(tri))
+        U = casadi.SX.zeros(4, 4)
+        for k, (r, col) in enumerate(tri):
+            U[r, col] = u[k]
+            lo = (math.sqrt(min_mass) if (r, col) == (3, 3) else 0.0) if r == col else -np.inf
+            lbx.append(lo)
+            ubx.append(np.inf)
+            x0.append(max(U0[r, col], lo))
+        rest = casadi.SX.sym(f"f{i + 1}", 4)
+        lbx += [0.0, 0.0, 0.0, -np.inf]
+        ubx += [np.inf, np.inf, np.inf, 0.0]
+        x0 += [max(link[10], 0.0), max(link[11], 0.0), max(link[12], 0.0), min(link[13], 0.0)]
+        x += [u, rest]
+        pis += _link_of_cholesky(U) + [rest[k] for k in range(4)]
+    X = casadi.vertcat(*x)
+    pi = casadi.vertcat(*pis)
+    fit = casadi.bilin(casadi.DM(A), pi, pi) - 2 * casadi.dot(casadi.DM(c), pi) + y2  # K is inside WK
+    reg = casadi.sumsqr((pi - casadi.DM(pi0)) / casadi.DM(scales))
+    solver = casadi.nlpsol("physical", "ipopt", {"x": X, "f": fit + rho * reg}, {
+        "ipopt.max_iter": _inputs.integer(max_iter, "max_iter", lo=1), "ipopt.print_level": 0,
+        "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10})
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx)
+    stats = solver.stats()
+    status, iterations = str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0))
+    # IPOPT relaxes bounds by 1e-8: the signs of the friction terms must hold exactly
+    xs = np.clip(np.array(sol["x"], dtype=float).ravel(), lbx, ubx)
+    if not stats.get("success", False):
+        raise OptimizationFailed(status, iterations, xs, "the physically consistent estimate did not converge")
+    pi_hat = np.array(casadi.Function("pi", [X], [pi])(xs), dtype=float).ravel()
+    Js = np.array([pseudo_inertia(pi_hat[14 * i:14 * i + 14]) for i in range(n)])
+    params = parameters_of(model, pi_hat)
+    tau_fit = Yb @ (base.K @ pi_hat)
+    rms = np.sqrt(((samples.tau - tau_fit) ** 2).mean(axis=0))
+    return PhysicalEstimate(pi_hat, params, Js, np.array([np.linalg.eigvalsh(J).min() for J in Js]), rms, rho,
+                            status, iterations)
+
+
+def parameters_of(model, pi) -> np.ndarray:
+    """The model's parameter vector p with these dynamic parameters pi, payload 0 (the last link holds it).
+
+    Gear ratios and gravity are the model's; ``c = h / m``, the inertia about
+    the centre of mass ``I = L - (|h|^2 I3 - h h^T) / m``, ``Jm = IA / G^2``,
+    ``B = FV / G^2``, ``Tcp = FCP / |G|``, ``Tcn = FCN / |G|``.
+
+    Raises
+    ------
+    ValueError
+        A link mass that is not > 0.
+    """
+    pi = _inputs.vector(pi, 14 * model.n, "pi")
+    p = dict(zip(model.param_names, model.params.tolist()))
+    for i in range(model.n):
+        link = pi[14 * i:14 * i + 14]
+        m, h = link[0], link[1:4]
+        if not m > 0:
+            raise ValueError(f"pi: link {i + 1} has mass {m:g}; expected > 0 to place its centre of mass")
+        J = pseudo_inertia(link)
+        L = np.trace(J[:3, :3]) * np.eye(3) - J[:3, :3]
+        Ic = L - (h @ h * np.eye(3) - np.outer(h, h)) / m
+        G = p[f"G{i + 1}"]
+        k = i + 1
+        p.update({f"m{k}": m, f"c{k}x": h[0] / m, f"c{k}y": h[1] / m, f"c{k}z": h[2] / m,
+                  f"I{k}xx": Ic[0, 0], f"I{k}yy": Ic[1, 1], f"I{k}zz": Ic[2, 2], f"I{k}xy": Ic[0, 1],
+                  f"I{k}yz": Ic[1, 2], f"I{k}xz": Ic[0, 2], f"Jm{k}": link[10] / G ** 2, f"B{k}": link[11] / G ** 2,
+                  f"Tcp{k}": link[12] / abs(G), f"Tcn{k}": link[13] / abs(G)})
+    p["payload"] = 0.0
+    return np.array([p[name] for name in model.param_names])
+
+
+# ----------------------------------------------------------------------------- identified.toml
+
+#: The parameters `parameters_text` writes: every link's, and the payload (not gear ratios, not gravity).
+def _written_names(model) -> list:
+    return [name for name in model.param_names if not (name.startswith("G") or name.startswith("g_"))]
+
+
+def parameters_text(model, params, header=()) -> str:
+    """The text of ``identified.toml``: comment lines ``header``, then ``[parameters]`` name = value."""
+    params = _inputs.vector(params, len(model.param_names), "params")
+    values = dict(zip(model.param_names, params.tolist()))
+    lines = [f"# {line}" for line in header]
+    lines += [f"# read by rrr_sym.identify.read_parameters and python -m rrr_sym.simulate --controller-params",
+              "[parameters]"]
+    lines += [f"{name} = {float(values[name])!r}" for name in _written_names(model)]
+    return "\n".join(lines) + "\n"
+
+
+def write_parameters(path, model, params, header=()) -> pathlib.Path:
+    """Write `parameters_text` to ``path`` atomically; returns the path."""
+    text = parameters_text(model, params, header)
+    path = pathlib.Path(path)
+    write_text_atomically(path, text)
+    return path
+
+
+def read_parameters(path, model) -> dict:
+    """The overrides of an ``identified.toml``, checked against ``model``: ``{name: value}``.
+
+    ``rrr_sym.load(...).with_params(**read_parameters(path, model))`` applies them.
+
+    Raises
+    ------
+    ValueError
+        A file that cannot be read, is not TOML, has no ``[parameters]``
+        table or anything beside it, an unknown parameter name, a value that
+        is not a finite number, or values the robot cannot have (a negative
+        mass, an inertia that is not positive semidefinite, ...); the message
+        names the file and the key.
+    """
+    path = pathlib.Path(path)
+    try:
+        data = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the parameter file ({exc.strerror})") from None
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ValueError(f"{path}: not a TOML parameter file ({exc})") from None
+    table = data.get("parameters")
+    if not isinstance(table, dict):
+        raise ValueError(f"{path}: expected a [parameters] table of name = value, got "
+                         + (f"keys {', '.join(sorted(data))}" if data else "an empty file"))
+    extra = sorted(set(data) - {"parameters"})
+    if extra:
+        raise ValueError(f"{path}: unknown key {extra[0]!r} beside the [parameters] table")
+    if not table:
+        raise ValueError(f"{path}: the [parameters] table is empty; expected name = value lines")
+    out = {}
+    for name, value in table.items():
+        if name not in model.param_names:
+            import difflib
+
+            close = difflib.get_close_matches(name, model.param_names, n=3)
+            hint = f" (did you mean {', '.join(close)}?)" if close else ""
+            raise ValueError(f"{path}: parameters.{name}: unknown parameter of {model.name}{hint}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{path}: parameters.{name}: expected a number, got {_inputs.describe(value)}")
+        out[name] = _inputs.number(value, f"{path}: parameters.{name}")
+    try:
+        model.with_params(**out)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {str(exc).removeprefix('with_params: ')}") from None
+    return out
+
+
+# ----------------------------------------------------------------------------- validation and the pipeline
+
+def torque_residual(model, samples: Samples) -> np.ndarray:
+    """RMS per joint of ``samples.tau - model.inverse_dynamics(q, qd, qdd)``, shape (n,)."""
+    tau = model.inverse_dynamics(samples.q, samples.qd, samples.qdd)
+    return np.sqrt(((samples.tau - tau) ** 2).mean(axis=0))
+
+
+@dataclass
+class IdentificationResult:
+    """What `identify_model` found, with its report and figure.
+
+    Attributes
+    ----------
+    model : rrr_sym.Model
+        The identified model (the estimate of ``method`` written back; for
+        ``"ols"``/``"wls"`` the base estimate is written into the nominal
+        model's pi along K's independent columns, see `identify_model`).
+    nominal : rrr_sym.Model
+    method : str
+    estimate : Estimate
+        The base parameters by ``"wls"`` (or ``"ols"`` when that is the method).
+    physical : PhysicalEstimate or None
+    recording, validation_recording : Recording
+    samples, validation : Samples
+    residual : dict
+        Per model (``"nominal"``, ``"identified"``, ``"base"``), the RMS torque residual per joint on the
+        validation run, shape (n,).
+    design : rrr_sym.excitation.ExcitationDesign or None
+    true_base : ndarray or None
+        The plant's base parameters when it is known (a simulated run).
+    """
+
+    model: Model
+    nominal: Model
+    method: str
+    estimate: Estimate
+    physical: PhysicalEstimate | None
+    recording: Recording
+    validation_recording: Recording
+    samples: Samples
+    validation: Samples
+    residual: dict
+    design: object = None
+    true_base: np.ndarray | None = None
+    source: str = "a simulated excitation run"
+    params: np.ndarray = field(default=None)
+
+    def report(self) -> str:
+        """The report, Markdown."""
+        n = self.model.n
+        e = self.estimate
+        lines = [f"# Identification of {self.model.name}", "",
+                 f"Data: {self.source}; {self.recording.t.size} samples at {1 / self.recording.dt:.6g} Hz, "
+                 f"{self.samples.t.size} used after processing.", "", f"Processing: {self.samples.filter}.", ""]
+        if self.design is not None:
+            d = self.design
+            tr = d.trajectory
+            lines += [f"Excitation: Fourier series, {tr.harmonics} harmonics, period {tr.period:g} s x "
+                      f"{tr.periods}; cond(W) {d.condition_number:.4g} (seeded start {d.start_condition_number:.4g}"
+                      f"; IPOPT {d.status}, {d.iterations} iterations).", ""]
+        lines += [f"## Base parameters ({e.method.upper()})", "",
+                  f"Condition number of the {'weighted ' if e.method == 'wls' else ''}stacked base regressor: "
+                  f"{e.condition_number:.4g} ({e.rows} rows). Per-joint residual sigma (OLS): "
+                  + ", ".join(f"{s:.3g}" for s in e.sigma) + " N m.", ""]
+        table = e.table()
+        if self.true_base is not None:
+            table[0] = table[0] + " true |"
+            table[1] = table[1] + "---:|"
+            table[2:] = [row + f" {v:.6g} |" for row, v in zip(table[2:], self.true_base)]
+        lines += table + [""]
+        if self.physical is not None:
+            ph = self.physical
+            lines += ["## Physically consistent estimate", "",
+                      f"IPOPT {ph.status} in {ph.iterations} iterations; regularisation rho = {ph.regularization:g} "
+                      "towards the nominal model; smallest eigenvalue of each pseudo-inertia: "
+                      + ", ".join(f"{v:.3g}" for v in ph.min_eigenvalues) + " kg m^2; fit residual RMS: "
+                      + ", ".join(f"{v:.3g}" for v in ph.residual_rms) + " N m.", ""]
+        lines += ["## Validation (a separate run)", "", "| model | " + " | ".join(f"joint {j + 1}" for j in range(n))
+                  + " |", "|---|" + "---:|" * n]
+        for key, label in (("nominal", "nominal model"), ("base", f"base parameters ({e.method.upper()})"),
+                           ("identified", f"identified model ({self.method})")):
+            if key in self.residual:
+                lines.append(f"| {label} | " + " | ".join(f"{v:.4g}" for v in self.residual[key]) + " |")
+        lines += ["", "Torque residual RMS (N m or N) on the validation run: measured (filtered) minus predicted.",
+                  ""]
+        return "\n".join(lines)
+
+    def plot(self, path=None):
+        """Measured vs predicted torque on the validation run; saved to ``path`` if given. Returns the figure."""
+        import matplotlib.pyplot as plt
+
+        v = self.validation
+        n = self.model.n
+        fig, axes = plt.subplots(n, 1, figsize=(8, 2.4 * n), sharex=True, squeeze=False)
+        predicted = self.model.inverse_dynamics(v.q, v.qd, v.qdd)
+        nominal = self.nominal.inverse_dynamics(v.q, v.qd, v.qdd)
+        for j, ax in enumerate(axes[:, 0]):
+            ax.plot(v.t, v.tau[:, j], color="k", lw=1.6, label="measured (filtered)")
+            ax.plot(v.t, predicted[:, j], color="tab:red", lw=1.0, ls="--", label=f"identified ({self.method})")
+            ax.plot(v.t, nominal[:, j], color="tab:blue", lw=0.8, ls=":", label="nominal model")
+            ax.set_ylabel(f"tau{j + 1} [N m]")
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend(loc="upper right", fontsize=8)
+        axes[0, 0].set_title(f"{self.model.name}: validation run, measured vs predicted torque")
+        axes[-1, 0].set_xlabel("t [s]")
+        fig.tight_layout()
+        if path is not None:
+            fig.savefig(path, dpi=120)
+            plt.close(fig)
+        return fig
+
+
+def _model_of_base(nominal, theta):
+    """The nominal model with the independent columns of pi set so that K pi = theta (the rest kept)."""
+    base = nominal.base_parameters
+    pi = nominal.dynamic_parameters()
+    # pi_b = K pi, K[:, columns] = I: move the independent entries by the difference
+    pi[base.columns] += theta - base.K @ pi
+    return nominal.with_params(parameters_of(nominal, pi))
+
+
+def identify_recordings(nominal, recording, validation_recording, method="physical", cutoff=5.0,
+                        regularization=1e-4, plant=None, design=None, source="a recording") -> IdentificationResult:
+    """Estimate from ``recording``, validate on ``validation_recording`` (see `identify_model`)."""
+    method = _inputs.choice(method, ("ols", "wls", "physical"), "method")
+    samples = process(recording, cutoff)
+    validation = process(validation_recording, cutoff)
+    Yb = nominal.regressor_base(samples.q, samples.qd, samples.qdd)
+    base = nominal.base_parameters
+    estimate = least_squares(Yb, samples.tau, "ols" if method == "ols" else "wls", base.names)
+    physical = None
+    if method == "physical":
+        physical = physical_estimate(nominal, samples, sigma=estimate.sigma, regularization=regularization)
+        model = nominal.with_params(physical.params)
+    else:
+        model = _model_of_base(nominal, estimate.values)
+    Yv = nominal.regressor_base(validation.q, validation.qd, validation.qdd)
+    residual = {"nominal": torque_residual(nominal, validation), "identified": torque_residual(model, validation),
+                "base": np.sqrt(((validation.tau - Yv @ estimate.values) ** 2).mean(axis=0))}
+    true_base = None if plant is None else base.of(plant.dynamic_parameters())
+    return IdentificationResult(model, nominal, method, estimate, physical, recording, validation_recording,
+                                samples, validation, residual, design, true_base, source, model.params)
+
+
+def identify_model(plant, nominal, method="physical", harmonics=5, period=10.0, periods=1, noise_q=1e-4,
+                   noise_tau=0.02, seed=0, cutoff=5.0, regularization=1e-4, Kp=400.0, Kd=40.0,
+                   control_rate=1000.0, progress=None) -> IdentificationResult:
+    """The whole pipeline on a simulated plant: design, record, estimate, validate.
+
+    Parameters
+    ----------
+    plant : rrr_sym.Model
+        The arm as it is (e.g. ``nominal.with_params(payload=0.5)``).
+    nominal : rrr_sym.Model
+        The model the controller runs and the estimate is drawn towards; also the design model.
+    method : {"physical", "wls", "ols"}
+        ``"physical"``: `physical_estimate` written back; ``"wls"``/``"ols"``:
+        the base estimate, written into the nominal pi along the independent
+        columns of K (the other entries, which the data cannot tell apart,
+        kept), which may not be a physically valid set (then ValueError).
+    harmonics, period, periods : the excitation (`rrr_sym.excitation.design_excitation`).
+    noise_q, noise_tau : float
+        Measurement noise on q (rad or m) and tau (N m or N).
+    seed : int
+        Seeds the design (``seed``), the noise of the identification run
+        (``seed``) and of the validation run (``seed + 1``), whose excitation
+        is designed from ``seed + 1``.
+    cutoff : float
+        The low-pass cutoff (Hz) of `process`.
+    regularization : float
+        rho of `physical_estimate`.
+    Kp, Kd, control_rate : the closed loop of the runs.
+    progress : callable, optional
+        Called with a line of text before each long step.
+
+    Returns
+    -------
+    IdentificationResult
+    """
+    from .excitation import design_excitation
+
+    say = progress or (lambda text: None)
+    seed = _inputs.integer(seed, "seed", lo=0)
+    say(f"designing the excitation ({harmonics} harmonics, period {period:g} s)")
+    design = design_excitation(nominal, harmonics=harmonics, period=period, periods=periods, seed=seed)
+    say(f"  cond(W) {design.condition_number:.4g} (start {design.start_condition_number:.4g})")
+    say("designing the validation run's excitation")
+    other = design_excitation(nominal, harmonics=harmonics, period=period, periods=periods, seed=seed + 1)
+    say("recording the excitation run and the validation run")
+    rec = record(plant, design.trajectory, nominal, noise_q, noise_tau, seed, Kp, Kd, control_rate)
+    val = record(plant, other.trajectory, nominal, noise_q, noise_tau, seed + 1, Kp, Kd, control_rate)
+    say(f"estimating ({method})")
+    return identify_recordings(nominal, rec, val, method, cutoff, regularization, plant, design,
+                               f"a simulated excitation run (noise {noise_q:g} rad on q, {noise_tau:g} N m on tau, "
+                               f"seed {seed})")
+
+
+def main(argv=None) -> int:
+    """``python -m rrr_sym.identify``: see ``--help``."""
+    from .cli.identify import main as cli
+
+    return cli(argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
