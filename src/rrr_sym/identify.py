@@ -14,8 +14,9 @@ The pipeline (`identify_model`, and ``python -m rrr_sym.identify``):
 2. **Data**: the closed loop (computed torque on the nominal model) runs the
    excitation; `record` keeps, at the controller rate, the time, the joint
    positions with seeded Gaussian noise and the applied torque (optionally
-   with noise): a `Recording`, written and read as CSV or NPZ (the format
-   below).  A real robot's log in that format works the same way.
+   with noise): a `rrr_sym.recording.Recording`, written and read as CSV or
+   NPZ (the format is in `rrr_sym.recording`).  A real robot's log in that
+   format works the same way.
 3. **Processing** (`process`): a zero-phase Butterworth low-pass filter
    (``scipy.signal.filtfilt``, order 4, cutoff ``cutoff`` Hz, default 5 Hz)
    on q and on tau alike; qd and qdd by second-order central differences of
@@ -33,25 +34,6 @@ The pipeline (`identify_model`, and ``python -m rrr_sym.identify``):
    and `IdentificationResult.report` / `IdentificationResult.plot`, with the
    torque residual on a separate validation run.
 
-Data format
------------
-CSV: a header line, then one row per sample, comma-separated numbers::
-
-    t,q1,q2,q3,tau1,tau2,tau3
-    0.0,-0.9344,0.5635,0.5227,0.0213,4.1120,0.7001
-    ...
-
-``t`` in s, strictly increasing, evenly spaced (a real robot's log may
-jitter by up to 1 % of the step); ``q1..qn`` the joint positions (rad for
-revolute joints, m for prismatic ones); ``tau1..taun`` the applied joint
-torques (N m) or forces (N).  A header may name the units in brackets
-(``q1 [rad]``), as ``SimulationResult.to_csv`` writes; other columns are
-ignored.  NPZ: the arrays ``t`` (N,), ``q`` (N, n) and ``tau`` (N, n) in
-the same units.  `read_recording` refuses, with a one-line message naming
-the file: a missing column or array, a wrong joint count, values that are
-not finite numbers, a time that does not increase, uneven steps, fewer than
-`MIN_SAMPLES` rows.
-
 Where the payload goes
 ----------------------
 The dynamic parameters pi hold the payload inside the last link's entries.
@@ -62,7 +44,6 @@ the payload it was identified with.
 """
 from __future__ import annotations
 
-import io
 import math
 import pathlib
 import tomllib
@@ -72,16 +53,14 @@ import casadi
 import numpy as np
 
 from . import _inputs
-from ._files import write_bytes_atomically, write_text_atomically
+from ._files import write_text_atomically
 from .model import Model
+from .recording import MIN_SAMPLES, Recording, Samples, process, read_recording, record
 
 __all__ = ["Recording", "Samples", "Estimate", "PhysicalEstimate", "IdentificationResult", "record",
            "read_recording", "process", "least_squares", "physical_estimate", "pseudo_inertia",
            "parameters_of", "write_parameters", "parameters_text", "read_parameters", "torque_residual",
            "identify_model", "MIN_SAMPLES", "REGULARIZATION_SCALES", "main"]
-
-#: Fewer samples than this in a recording is refused.
-MIN_SAMPLES = 50
 
 #: The scale of each kind of dynamic parameter in the regularisation of `physical_estimate`:
 #: mass (kg), first moment (kg m), inertia (kg m^2), armature (kg m^2), viscous (N m s), Coulomb (N m).
@@ -90,314 +69,6 @@ REGULARIZATION_SCALES = {"M": 1.0, "MX": 0.1, "MY": 0.1, "MZ": 0.1, "LXX": 0.01,
 
 #: The entries of pi per joint, in order (`rrr_sym.Model.dynamic_parameter_names`).
 _PER_JOINT = ("M", "MX", "MY", "MZ", "LXX", "LYY", "LZZ", "LXY", "LYZ", "LXZ", "IA", "FV", "FCP", "FCN")
-#: Relative jitter of the time step a recording may have.
-_STEP_JITTER = 0.01
-
-
-# ----------------------------------------------------------------------------- data
-
-@dataclass(frozen=True)
-class Recording:
-    """Measured motion and torque at a fixed sample rate (see the module docstring for the files).
-
-    Attributes
-    ----------
-    t : ndarray, shape (N,)
-        Times (s), strictly increasing, evenly spaced.
-    q : ndarray, shape (N, n)
-        Joint positions (rad or m).
-    tau : ndarray, shape (N, n)
-        Applied joint torques (N m) or forces (N).
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    tau: np.ndarray
-
-    def __post_init__(self):
-        t = _inputs.reals(self.t, "Recording: t", "times, shape (N,)")
-        if t.ndim != 1:
-            raise ValueError(f"Recording: t: expected times of shape (N,), got shape {t.shape}")
-        q = _inputs.reals(self.q, "Recording: q", "positions, shape (N, n)")
-        if q.ndim != 2 or q.shape[0] != t.size or q.shape[1] < 1:
-            raise ValueError(f"Recording: q: expected shape ({t.size}, n), got {q.shape}")
-        n = q.shape[1]
-        tau = _inputs.reals(self.tau, "Recording: tau", f"torques, shape ({t.size}, {n})")
-        if tau.shape != q.shape:
-            raise ValueError(f"Recording: tau: expected shape {q.shape} (as q), got {tau.shape}")
-        _check_samples(t, q, tau, "Recording")
-        for name, value in (("t", t), ("q", q), ("tau", tau)):
-            value = np.array(value)
-            value.setflags(write=False)
-            object.__setattr__(self, name, value)
-
-    @property
-    def n(self) -> int:
-        return self.q.shape[1]
-
-    @property
-    def dt(self) -> float:
-        """The sample step (s)."""
-        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
-
-    def columns(self) -> list:
-        """The CSV header's names: ``t, q1..qn, tau1..taun``."""
-        return ["t"] + [f"q{j + 1}" for j in range(self.n)] + [f"tau{j + 1}" for j in range(self.n)]
-
-    def to_csv(self, path) -> pathlib.Path:
-        """Write the CSV format (values as ``repr(float)``, read back exactly), atomically."""
-        path = pathlib.Path(path)
-        table = np.hstack([self.t[:, None], self.q, self.tau])
-        lines = [",".join(self.columns())] + [",".join(repr(x) for x in row) for row in table.tolist()]
-        write_text_atomically(path, "\n".join(lines) + "\n")
-        return path
-
-    def to_npz(self, path) -> pathlib.Path:
-        """Write the NPZ format (arrays ``t``, ``q``, ``tau``), atomically."""
-        path = pathlib.Path(path)
-        buffer = io.BytesIO()
-        np.savez(buffer, t=self.t, q=self.q, tau=self.tau)
-        write_bytes_atomically(path, buffer.getvalue())
-        return path
-
-    def split(self, share: float = 0.75) -> tuple:
-        """The first ``share`` of the samples and the rest, as two recordings."""
-        k = int(round(_inputs.number(share, "share", lo=0, hi=1, lo_open=True, hi_open=True) * self.t.size))
-        return Recording(self.t[:k], self.q[:k], self.tau[:k]), Recording(self.t[k:], self.q[k:], self.tau[k:])
-
-
-def _check_samples(t, q, tau, where: str) -> None:
-    """Finite values, enough rows, strictly increasing and evenly spaced times; ValueError naming ``where``."""
-    for name, value in (("t", t), ("q", q), ("tau", tau)):
-        bad = np.argwhere(~np.isfinite(value))
-        if bad.size:
-            row = int(bad[0][0])
-            col = "" if value.ndim == 1 else f"{name}{int(bad[0][1]) + 1}"
-            raise ValueError(f"{where}: {col or name}: expected finite numbers, got {value[tuple(bad[0])]} at "
-                             f"row {row + 1}")
-    if t.size < MIN_SAMPLES:
-        raise ValueError(f"{where}: expected at least {MIN_SAMPLES} samples, got {t.size}")
-    steps = np.diff(t)
-    if np.any(steps <= 0):
-        k = int(np.argmax(steps <= 0)) + 1
-        raise ValueError(f"{where}: t: expected strictly increasing times, got t = {t[k]:g} after {t[k - 1]:g} "
-                         f"at row {k + 1}")
-    mean = (t[-1] - t[0]) / (t.size - 1)
-    jitter = np.abs(steps - mean)
-    if np.any(jitter > _STEP_JITTER * mean):
-        k = int(np.argmax(jitter > _STEP_JITTER * mean)) + 1
-        raise ValueError(f"{where}: t: expected evenly spaced times (step {mean:.6g} s), got a step of "
-                         f"{steps[k - 1]:.6g} s at row {k + 1}")
-
-
-def read_recording(path, n: int | None = None) -> Recording:
-    """A `Recording` from a CSV or NPZ file (by its contents: NPZ files are ZIP archives).
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-    n : int, optional
-        The robot's number of joints: a file for another count is refused.
-
-    Raises
-    ------
-    ValueError
-        The file cannot be read, is empty, misses a column or array, has a
-        wrong joint count, values that are not finite numbers, times that do
-        not increase evenly, or too few rows; the message names the file.
-    """
-    path = pathlib.Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read the recording ({exc.strerror})") from None
-    if not data.strip():
-        raise ValueError(f"{path}: the recording is empty; expected a CSV header t,q1..qn,tau1..taun and rows, "
-                         "or an NPZ with t, q, tau")
-    if data[:4] == b"PK\x03\x04":
-        t, q, tau = _read_npz(path, data)
-    else:
-        t, q, tau = _read_csv(path, data)
-    if n is not None and q.shape[1] != n:
-        raise ValueError(f"{path}: expected a recording of {n} joints, got {q.shape[1]} (columns q1..q{q.shape[1]})")
-    _check_samples(t, q, tau, str(path))
-    return Recording(t, q, tau)
-
-
-def _read_npz(path, data):
-    try:
-        with np.load(io.BytesIO(data), allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except Exception as exc:  # a damaged archive raises zipfile's, zlib's or NumPy's own errors
-        raise ValueError(f"{path}: not a readable NPZ file ({exc})") from None
-    missing = [k for k in ("t", "q", "tau") if k not in arrays]
-    if missing:
-        raise ValueError(f"{path}: array {missing[0]!r} is missing; expected arrays t (N,), q (N, n), tau (N, n)")
-    out = []
-    for name, shape in (("t", "(N,)"), ("q", "(N, n)"), ("tau", "(N, n)")):
-        a = arrays[name]
-        if a.dtype.kind not in "iuf":
-            raise ValueError(f"{path}: {name}: expected numbers of shape {shape}, got dtype {a.dtype}")
-        out.append(np.asarray(a, dtype=float))
-    t, q, tau = out
-    if t.ndim != 1 or q.ndim != 2 or q.shape[0] != t.size or tau.shape != q.shape:
-        raise ValueError(f"{path}: expected t (N,), q (N, n), tau (N, n), got shapes {t.shape}, {q.shape}, "
-                         f"{tau.shape}")
-    return t, q, tau
-
-
-def _read_csv(path, data):
-    try:
-        lines = data.decode("utf-8").splitlines()
-    except UnicodeDecodeError:
-        raise ValueError(f"{path}: not UTF-8 text (expected CSV) nor an NPZ file") from None
-    lines = [line for line in lines if line.strip()]
-    header = [h.strip().split(" [")[0].strip() for h in lines[0].split(",")]
-    count = 0
-    while f"q{count + 1}" in header:
-        count += 1
-    missing = [c for c in ["t", "q1", "tau1"] if c not in header]
-    missing += [f"tau{j + 1}" for j in range(count) if f"tau{j + 1}" not in header]
-    if missing:
-        raise ValueError(f"{path}: column {missing[0]!r} is missing; expected a header t,q1..qn,tau1..taun "
-                         f"(got {', '.join(header[:8])}{', ...' if len(header) > 8 else ''})")
-    if f"tau{count + 1}" in header:
-        raise ValueError(f"{path}: column tau{count + 1} has no q{count + 1}; expected as many q as tau columns")
-    index = [header.index(c) for c in ["t"] + [f"q{j + 1}" for j in range(count)]
-             + [f"tau{j + 1}" for j in range(count)]]
-    rows = []
-    for k, line in enumerate(lines[1:], start=2):
-        cells = line.split(",")
-        if len(cells) != len(header):
-            raise ValueError(f"{path}: line {k}: expected {len(header)} values, got {len(cells)}")
-        try:
-            rows.append([float(cells[i]) for i in index])
-        except ValueError:
-            bad = next(cells[i] for i in index if not _is_float(cells[i]))
-            raise ValueError(f"{path}: line {k}: expected numbers, got {bad.strip()!r}") from None
-    if not rows:
-        raise ValueError(f"{path}: the recording has a header but no rows")
-    table = np.array(rows, dtype=float)
-    return table[:, 0], table[:, 1:1 + count], table[:, 1 + count:]
-
-
-def _is_float(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
-def record(plant, trajectory, controller_model=None, noise_q=1e-4, noise_tau=0.0, seed=0, Kp=400.0, Kd=40.0,
-           control_rate=1000.0, duration=None) -> Recording:
-    """Run the closed loop on ``trajectory`` and keep what a robot's log would hold.
-
-    Computed-torque control on ``controller_model`` (default the plant
-    itself) tracks the trajectory at ``control_rate``; the recording is the
-    time, the plant's joint positions plus Gaussian noise of standard
-    deviation ``noise_q`` and the applied torque plus noise ``noise_tau``,
-    both from ``numpy.random.default_rng(seed)``.
-
-    Parameters
-    ----------
-    plant, controller_model : rrr_sym.Model
-    trajectory : a trajectory of `rrr_sym.trajectory` or `rrr_sym.excitation.FourierTrajectory`
-    noise_q, noise_tau : float
-        Standard deviations (rad or m; N m or N), >= 0.
-    seed : int
-    Kp, Kd : float or array of shape (n,)
-    control_rate : float
-        Hz.
-    duration : float, optional
-        Default the trajectory's duration.
-
-    Returns
-    -------
-    Recording
-    """
-    from .simulate import simulate
-
-    noise_q = _inputs.number(noise_q, "noise_q", lo=0, unit="rad")
-    noise_tau = _inputs.number(noise_tau, "noise_tau", lo=0, unit="N m")
-    seed = _inputs.integer(seed, "seed", lo=0)
-    duration = float(trajectory.duration) if duration is None else duration
-    result = simulate(plant, trajectory, "ctc", Kp=Kp, Kd=Kd, duration=duration, control_rate=control_rate,
-                      controller_model=controller_model)
-    rng = np.random.default_rng(seed)
-    q = result.q + noise_q * rng.standard_normal(result.q.shape)
-    tau = result.tau + noise_tau * rng.standard_normal(result.tau.shape)
-    return Recording(result.t, q, tau)
-
-
-# ----------------------------------------------------------------------------- processing
-
-@dataclass(frozen=True)
-class Samples:
-    """Filtered, differentiated and decimated samples: what the estimators use.
-
-    Attributes
-    ----------
-    t : ndarray, shape (N,)
-    q, qd, qdd, tau : ndarray, shape (N, n)
-    filter : str
-        The processing, in words (for reports).
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-    tau: np.ndarray
-    filter: str = ""
-
-
-def process(recording: Recording, cutoff: float = 5.0, order: int = 4, decimate: int | None = None) -> Samples:
-    """Filter, differentiate and decimate a recording (the module docstring's step 3).
-
-    Parameters
-    ----------
-    recording : Recording
-    cutoff : float
-        The low-pass cutoff (Hz), below half the sample rate.
-    order : int
-        The Butterworth filter's order (1..8); ``filtfilt`` doubles it.
-    decimate : int, optional
-        Keep every this many samples (default: ``fs / (10 cutoff)``, at least 1).
-
-    Returns
-    -------
-    Samples
-
-    Raises
-    ------
-    ValueError
-        A bad argument, or a recording too short for the filter.
-    """
-    from scipy.signal import butter, filtfilt
-
-    if not isinstance(recording, Recording):
-        raise ValueError(f"recording: expected a Recording, got {_inputs.describe(recording)}")
-    fs = 1.0 / recording.dt
-    cutoff = _inputs.number(cutoff, "cutoff", lo=0, lo_open=True, hi=fs / 2, hi_open=True, unit="Hz")
-    order = _inputs.integer(order, "order", lo=1, hi=8)
-    step = max(1, int(fs / (10 * cutoff))) if decimate is None else _inputs.integer(decimate, "decimate", lo=1)
-    drop = int(math.ceil(2 * fs / cutoff))
-    N = recording.t.size
-    if N - 2 * drop < MIN_SAMPLES:
-        raise ValueError(f"recording: {N} samples at {fs:.6g} Hz are too few for a {cutoff:g} Hz filter, which "
-                         f"spoils {drop} samples at each end; expected at least {2 * drop + MIN_SAMPLES}")
-    b, a = butter(order, cutoff / (fs / 2))
-    q = filtfilt(b, a, recording.q, axis=0)
-    tau = filtfilt(b, a, recording.tau, axis=0)
-    h = recording.dt
-    qd = np.gradient(q, h, axis=0)
-    qdd = np.gradient(qd, h, axis=0)
-    keep = slice(drop, N - drop, step)
-    text = (f"zero-phase Butterworth low-pass (scipy.signal.filtfilt), order {order} (forward and back: "
-            f"{2 * order}), cutoff {cutoff:g} Hz at {fs:.6g} Hz, on q and tau; qd, qdd by central differences "
-            f"of the filtered q; {drop} samples dropped at each end; every {step}-th sample kept")
-    return Samples(recording.t[keep], q[keep], qd[keep], qdd[keep], tau[keep], text)
 
 
 # ----------------------------------------------------------------------------- least squares
@@ -711,7 +382,7 @@ def parameters_text(model, params, header=()) -> str:
     params = _inputs.vector(params, len(model.param_names), "params")
     values = dict(zip(model.param_names, params.tolist()))
     lines = [f"# {line}" for line in header]
-    lines += [f"# read by rrr_sym.identify.read_parameters and python -m rrr_sym.simulate --controller-params",
+    lines += ["# read by rrr_sym.identify.read_parameters and python -m rrr_sym.simulate --controller-params",
               "[parameters]"]
     lines += [f"{name} = {float(values[name])!r}" for name in _written_names(model)]
     return "\n".join(lines) + "\n"

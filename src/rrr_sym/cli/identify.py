@@ -1,0 +1,186 @@
+"""The command line of ``python -m rrr_sym.identify``.
+
+Exit codes: 0 done, 1 the run failed (an optimisation failed, a simulation
+diverged), 2 bad input (nothing was run), 130 interrupted (Ctrl-C), 143
+terminated (SIGTERM); in every case but 0 nothing is written to the output
+folder (and a folder this run created is removed again).
+"""
+from __future__ import annotations
+
+import argparse
+import pathlib
+
+from . import task as tasks
+from .task import Key, TaskError
+
+#: The flags of this command, checked as the task keys of simulate are (type, range, finiteness).
+KEYS = {k.name: k for k in (
+    tasks.KEYS["robot"],
+    Key("payload", "number", 0.5, "point mass at the tool of the simulated plant (default 0.5)", lo=0, hi=1e3,
+        unit="kg", metavar="KG"),
+    Key("model_error", "number", 0.2, "the nominal model (the controller's and the prior) has every link mass and "
+        "inertia multiplied by (1 + E) (default 0.2)", lo=-1, lo_open=True, hi=10, metavar="E"),
+    Key("noise", "numbers", [1e-4, 0.02], "standard deviation of the measurement noise on q (rad or m) and on tau "
+        "(N m or N) (default 1e-4 0.02)", size=2, lo=0, hi=1e3, metavar=("SQ", "STAU")),
+    Key("seed", "integer", 0, "seed of the excitation design and the noise (the validation run uses seed + 1)",
+        lo=0, hi=2**32 - 1),
+    Key("harmonics", "integer", 5, "harmonics of the Fourier-series excitation (default 5)", lo=1, hi=20),
+    Key("period", "number", 10.0, "period of the excitation (s) (default 10)", lo=0.5, hi=1000, unit="s",
+        metavar="S"),
+    Key("periods", "integer", 1, "periods the excitation runs (default 1)", lo=1, hi=100),
+    Key("method", "choice", "physical", "physical (pseudo-inertias positive semidefinite, by IPOPT), wls or ols "
+        "(base parameters, written into the nominal model)", options=("physical", "wls", "ols")),
+    Key("cutoff", "number", 5.0, "cutoff of the zero-phase Butterworth low-pass on q and tau (Hz) (default 5)",
+        lo=0, lo_open=True, unit="Hz", metavar="HZ"),
+    Key("regularization", "number", 1e-4, "weight of the physical estimate's pull towards the nominal model "
+        "(default 1e-4)", lo=0, hi=1e6, metavar="RHO"),
+    Key("data", "text", None, "identify from this recording (CSV or NPZ: t, q1..qn, tau1..taun, SI) instead of "
+        "designing and simulating an excitation run", metavar="FILE"),
+    Key("validation", "text", None, "with --data: the validation run's recording (default: the last quarter of "
+        "--data is held out)", metavar="FILE"),
+    Key("out", "text", "out", "output folder (default ./out)", metavar="DIR"),
+)}
+
+#: Keys that mean nothing with --data: the plant and the excitation are the recording's.
+_SIMULATED_ONLY = ("payload", "noise", "harmonics", "period", "periods")
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m rrr_sym.identify",
+        description="Identify a robot's dynamic parameters. With no arguments, the whole pipeline on the seed RRR "
+        "arm: design a Fourier-series excitation (IPOPT, minimising the condition number of the stacked base "
+        "regressor under the joint, velocity, acceleration and torque limits), run it in closed loop (computed "
+        "torque on the nominal model, 20 %% mass error) on a plant carrying 0.5 kg, record q and tau with seeded "
+        "noise, filter and differentiate, estimate the base parameters (OLS/WLS with standard errors) and a "
+        "physically consistent parameter set, check it on a separate validation run, and write identified.toml "
+        "(for simulate --controller-params), report.md, validation_torque.png, the excitations and the "
+        "recordings to --out.",
+        epilog="With --data FILE the recording is a robot's (or another simulation's) and the design and the "
+        "simulated runs are skipped: --payload, --noise, --harmonics, --period and --periods are refused then. "
+        "identified.toml holds the parameters of every link with payload = 0: the last link absorbs the payload "
+        "it was identified with. Exit codes: 0 done, 1 the run failed, 2 bad input, 130 interrupted, "
+        "143 terminated; nothing is written unless the run succeeds.")
+    for key in KEYS.values():
+        kwargs = {"dest": key.name, "default": None, "help": key.help}
+        if key.kind == "choice":
+            kwargs["choices"] = key.options
+        if key.kind == "numbers":
+            kwargs["nargs"] = key.size
+        if key.metavar is not None:
+            kwargs["metavar"] = key.metavar
+        p.add_argument(key.flag, **kwargs)
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return p
+
+
+def build_task(args: argparse.Namespace) -> dict:
+    """The checked flags (defaults where not given); `TaskError` naming the flag."""
+    task = {}
+    for name, key in KEYS.items():
+        value = getattr(args, name)
+        task[name] = key.default if value is None else tasks._check(key, value, key.flag, None, from_flag=True)
+    if task["data"] is None:
+        if task["validation"] is not None:
+            raise TaskError("--validation: needs --data (a simulated run makes its own validation run)")
+    else:
+        given = [tasks.flag_of(name) for name in _SIMULATED_ONLY if getattr(args, name) is not None]
+        if given:
+            raise TaskError(f"{given[0]}: the recording of --data sets the plant and the excitation; leave it out")
+    manifest = tasks.robot_manifest(task["robot"], "--robot")
+    task["n"] = int(manifest["n"])
+    from .._files import OutputFolderError, check_output_folder
+
+    try:
+        check_output_folder(task["out"])
+    except OutputFolderError as exc:
+        raise TaskError(f"--out: {exc}") from None
+    return task
+
+
+def _recordings(task: dict):
+    """The recordings of --data (and --validation), read and checked before any work."""
+    from ..recording import read_recording
+
+    data = read_recording(task["data"], task["n"])
+    if task["validation"] is not None:
+        return data, read_recording(task["validation"], task["n"])
+    return data.split(0.75)
+
+
+def run(task: dict, say):
+    """The identification of a checked task: an `rrr_sym.identify.IdentificationResult`."""
+    import rrr_sym
+    from rrr_sym import identify
+    from rrr_sym.control import scaled_inertia
+
+    recordings = _recordings(task) if task["data"] is not None else None
+    model = rrr_sym.load(task["robot"])
+    nominal = scaled_inertia(model, 1.0 + task["model_error"]) if task["model_error"] else model
+    if recordings is not None:
+        say(f"identifying from {task['data']} ({recordings[0].t.size} samples, validation {recordings[1].t.size})")
+        source = f"{task['data']}" + (f", validated on {task['validation']}" if task["validation"] else
+                                      " (its last quarter held out for validation)")
+        return identify.identify_recordings(nominal, *recordings, method=task["method"], cutoff=task["cutoff"],
+                                            regularization=task["regularization"], source=source)
+    plant = model.with_params(payload=model.param("payload") + task["payload"]) if task["payload"] else model
+    return identify.identify_model(plant, nominal, method=task["method"], harmonics=task["harmonics"],
+                                   period=task["period"], periods=task["periods"], noise_q=task["noise"][0],
+                                   noise_tau=task["noise"][1], seed=task["seed"], cutoff=task["cutoff"],
+                                   regularization=task["regularization"], progress=say)
+
+
+def header(task: dict, result) -> list:
+    """The comment lines of identified.toml: robot, data, method (no dates: the file is reproducible)."""
+    lines = [f"identified parameters of {result.model.name} (python -m rrr_sym.identify)",
+             f"data: {result.source}", f"method: {task['method']}; nominal model: the robot file's"
+             + (f" with masses and inertias x {1 + task['model_error']:g}" if task["model_error"] else ""),
+             "payload = 0: the last link's entries hold the payload it was identified with"]
+    if task["data"] is None:
+        lines.insert(2, f"plant: payload {task['payload']:g} kg; excitation: {task['harmonics']} harmonics, "
+                     f"period {task['period']:g} s x {task['periods']}")
+    return lines
+
+
+def write_outputs(task: dict, result, stop) -> tuple[pathlib.Path, list]:
+    """Every output into a temporary folder inside --out, moved into place at the end."""
+    from rrr_sym.identify import write_parameters
+
+    out = pathlib.Path(task["out"])
+    with tasks.staged_outputs(out, "identify", stop) as tmp:
+        write_parameters(tmp / "identified.toml", result.model, result.model.params, header(task, result))
+        (tmp / "report.md").write_text(result.report(), encoding="utf-8")
+        result.plot(tmp / "validation_torque.png")
+        written = ["identified.toml", "report.md", "validation_torque.png"]
+        if result.design is not None:
+            result.design.trajectory.save(tmp / "excitation.toml")
+            result.recording.to_csv(tmp / "recording.csv")
+            result.recording.to_npz(tmp / "recording.npz")
+            result.validation_recording.to_csv(tmp / "validation_recording.csv")
+            written += ["excitation.toml", "recording.csv", "recording.npz", "validation_recording.csv"]
+    return out, written
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit code (0, 1, 2, 130 or 143; see the module docstring)."""
+    def command(stop):
+        args = parser().parse_args(argv)
+        import matplotlib
+
+        matplotlib.use("Agg")
+        task = build_task(args)
+        say = (lambda text: None) if args.quiet else (lambda text: print(text, flush=True))
+        result = run(task, say)
+        stop.check()
+        out, written = write_outputs(task, result, stop)
+        if not args.quiet:
+            names = [f"joint {j + 1}" for j in range(result.model.n)]
+            print("torque residual RMS on the validation run (N m): "
+                  + "; ".join(f"{label}: " + ", ".join(f"{v:.3g}" for v in result.residual[key])
+                              for key, label in (("nominal", "nominal"), ("identified", "identified"))
+                              if key in result.residual) + f" ({', '.join(names)})")
+            print(f"base parameters ({result.estimate.method}): {len(result.estimate.names)}, cond(W) "
+                  f"{result.estimate.condition_number:.4g}; the report has their standard errors")
+            print(f"wrote {', '.join(written)} to {out}/")
+
+    return tasks.run_command(command)
