@@ -57,7 +57,7 @@ from ._files import write_text_atomically
 from .model import Model
 from .recording import MIN_SAMPLES, Recording, Samples, process, read_recording, record
 
-__all__ = ["Recording", "Samples", "Estimate", "PhysicalEstimate", "IdentificationResult", "record",
+__all__ = ["IdentificationFailed", "Recording", "Samples", "Estimate", "PhysicalEstimate", "IdentificationResult", "record",
            "read_recording", "process", "least_squares", "physical_estimate", "pseudo_inertia",
            "parameters_of", "write_parameters", "parameters_text", "read_parameters", "torque_residual",
            "identify_model", "MIN_SAMPLES", "REGULARIZATION_SCALES", "main"]
@@ -557,13 +557,23 @@ class IdentificationResult:
         return fig
 
 
-def _model_of_base(nominal, theta):
+class IdentificationFailed(RuntimeError):
+    """The estimate cannot be written back as the parameters of a robot."""
+
+
+def _model_of_base(nominal, theta, method):
     """The nominal model with the independent columns of pi set so that K pi = theta (the rest kept)."""
     base = nominal.base_parameters
     pi = nominal.dynamic_parameters()
     # pi_b = K pi, K[:, columns] = I: move the independent entries by the difference
     pi[base.columns] += theta - base.K @ pi
-    return nominal.with_params(parameters_of(nominal, pi))
+    try:
+        return nominal.with_params(parameters_of(nominal, pi))
+    except ValueError as exc:
+        raise IdentificationFailed(
+            f"the {method.upper()} base parameters written into the nominal model are not a robot's: "
+            f"{str(exc).removeprefix('with_params: ').removeprefix('pi: ')}; use method 'physical', which keeps "
+            "every link physically valid") from None
 
 
 def identify_recordings(nominal, recording, validation_recording, method="physical", cutoff=5.0,
@@ -580,7 +590,7 @@ def identify_recordings(nominal, recording, validation_recording, method="physic
         physical = physical_estimate(nominal, samples, sigma=estimate.sigma, regularization=regularization)
         model = nominal.with_params(physical.params)
     else:
-        model = _model_of_base(nominal, estimate.values)
+        model = _model_of_base(nominal, estimate.values, method)
     Yv = nominal.regressor_base(validation.q, validation.qd, validation.qdd)
     residual = {"nominal": torque_residual(nominal, validation), "identified": torque_residual(model, validation),
                 "base": np.sqrt(((validation.tau - Yv @ estimate.values) ** 2).mean(axis=0))}
@@ -604,7 +614,8 @@ def identify_model(plant, nominal, method="physical", harmonics=5, period=10.0, 
         ``"physical"``: `physical_estimate` written back; ``"wls"``/``"ols"``:
         the base estimate, written into the nominal pi along the independent
         columns of K (the other entries, which the data cannot tell apart,
-        kept), which may not be a physically valid set (then ValueError).
+        kept), which may not be a physically valid set (then
+        `IdentificationFailed`).
     harmonics, period, periods : the excitation (`rrr_sym.excitation.design_excitation`).
     noise_q, noise_tau : float
         Measurement noise on q (rad or m) and tau (N m or N).

@@ -677,12 +677,16 @@ class GainProblem:
         clipped into the bounds and the stability cap (``clipped`` lists what
         moved); refused (ValueError) if its sampled loop is unstable for a
         scenario's plant (`unstable_initial_gains`).
+    controller_model : rrr_sym.Model, optional
+        The controller's model of the arm (e.g. identified parameters,
+        `rrr_sym.identify`); default ``model``.  The plants are the scenarios
+        of ``model`` either way.
     """
 
     def __init__(self, model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0, dt=None,
                  scenarios=DEFAULT_SCENARIOS, weights=None, objective="mean", kp_bounds=(10.0, 2500.0),
                  kd_bounds=(1.0, 100.0), zeta_min=None, e_max=None, parametrization="gains", Ki=None,
-                 initial=None):
+                 initial=None, controller_model=None):
         _inputs.choice(controller, ("ctc", "pdg", "pid"), "controller")
         _inputs.choice(objective, ("mean", "worst"), "objective")
         _inputs.choice(parametrization, ("gains", "natural"), "parametrization")
@@ -706,6 +710,12 @@ class GainProblem:
         if initial is not None and not isinstance(initial, Gains):
             raise ValueError(f"initial: expected a Gains, got {_inputs.describe(initial)}")
         self.model, self.trajectory, self.controller = model, trajectory, controller
+        if controller_model is not None and (not isinstance(controller_model, type(model))
+                                             or controller_model.name != model.name or controller_model.n != model.n):
+            raise ValueError(f"controller_model: expected a model of {model.name!r} ({model.n} joints), got "
+                             f"{_inputs.describe(controller_model)}")
+        #: The controller's model (default ``model``, whose scenarios are the plants).
+        self.controller_model = model if controller_model is None else controller_model
         self.scenarios = scenarios
         n = self.n = model.n
         self.weights = weights or Weights.for_joints(n)
@@ -727,7 +737,8 @@ class GainProblem:
         Ts, _, K = _periods(duration, control_rate, dt)
         self.Ts, self.duration = Ts, K * Ts
         plants = [sc.plant(model) for sc in scenarios]
-        self.kd_caps = np.minimum(self.kd_bounds[1], stability_caps(model, trajectory, controller, 1.0 / self.Ts,
+        self.kd_caps = np.minimum(self.kd_bounds[1], stability_caps(self.controller_model, trajectory, controller,
+                                                                    1.0 / self.Ts,
                                                                     np.arange(K + 1) * Ts, plants))
         if np.any(self.kd_caps <= self.kd_bounds[0]):
             j = int(np.argmax(self.kd_caps <= self.kd_bounds[0]))
@@ -753,14 +764,17 @@ class GainProblem:
         # the gains asked for (inside the bounds) first, so that a refusal names them; then the start itself
         in_bounds = Gains(np.clip(asked.Kp, *self.kp_bounds), np.clip(asked.Kd, *self.kd_bounds), self.Ki)
         for gains in (in_bounds, Gains(Kp, Kd, self.Ki)):
-            self.initial_findings = unstable_initial_gains(model, trajectory, controller, gains, 1.0 / self.Ts,
+            self.initial_findings = unstable_initial_gains(self.controller_model, trajectory, controller, gains,
+                                                           1.0 / self.Ts,
                                                            self.duration, plants)
             if self.initial_findings:
                 raise UnstableInitialGains(gains, self.initial_findings)
         # the NLP's loop: no saturation (the torque limits are its constraints) and no noise input
-        self.loop = ClosedLoop(model, model, trajectory, controller, duration, control_rate, dt, limits=False,
+        self.loop = ClosedLoop(model, self.controller_model, trajectory, controller, duration, control_rate, dt,
+                               limits=False,
                                fold="controller", noise=False)
-        self.check = ClosedLoop(model, model, trajectory, controller, duration, control_rate, dt, limits=True,
+        self.check = ClosedLoop(model, self.controller_model, trajectory, controller, duration, control_rate, dt,
+                                limits=True,
                                 fold="controller")
         self.compile_time = 0.0
         #: Set (by `tune_gains`' SIGINT handler) to ask IPOPT to stop at the end of its current iteration.
@@ -936,7 +950,8 @@ class GainProblem:
 
     def torque_at_perfect_tracking(self) -> list:
         """Per scenario, `torque_at_perfect_tracking`: the feedback-torque term if the arm followed the reference."""
-        return [torque_at_perfect_tracking(self.model, sc.plant(self.model), self.trajectory, self.controller, self.loop.t,
+        return [torque_at_perfect_tracking(self.controller_model, sc.plant(self.model), self.trajectory,
+                                           self.controller, self.loop.t,
                              self.weights) for sc in self.scenarios]
 
     def on_bounds(self, Kp, Kd) -> tuple:
@@ -1081,7 +1096,7 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     if status == "Solved_To_Acceptable_Level":
         notes.append("IPOPT stopped at an acceptable, not an optimal, point")
     # the caps hold each joint alone inside its stable region; the coupled loop is checked as well
-    unstable = unstable_initial_gains(prob.model, prob.trajectory, prob.controller, Gains(Kp, Kd, prob.Ki),
+    unstable = unstable_initial_gains(prob.controller_model, prob.trajectory, prob.controller, Gains(Kp, Kd, prob.Ki),
                                       1.0 / prob.Ts, prob.duration,
                                       [sc.plant(prob.model) for sc in prob.scenarios])
     if unstable:

@@ -23,7 +23,7 @@ from .task import TaskError
 MAX_STEPS = 1e8
 
 FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "shoulder", "elbow", "path", "trajectory", "move_time",
-         "duration", "dt", "control_rate", "controller", "kp", "kd", "ki", "gains", "payload", "model_error",
+         "duration", "dt", "control_rate", "controller", "kp", "kd", "ki", "gains", "payload", "model_error", "controller_params",
          "noise", "seed", "limits", "backend", "record_every", "units", "out", "format", "animate")
 
 
@@ -42,7 +42,9 @@ def parser() -> argparse.ArgumentParser:
         "Precedence, for every option: the command line > the --gains file > the --config task file (keys of "
         "the same names, with _ for -) > the defaults. A gains file records the controller it was tuned for: "
         "asking for another one is refused; --ki (nonzero) needs a controller with an integral term (pid, ctc). "
-        "The tuner's keys in a task file are refused. The move is q0 -> qf, or start -> target (tool points), "
+        "The tuner's keys in a task file are refused. The controller's model: the robot file's parameters, "
+        "overridden by --controller-params FILE (an identified.toml), then masses and inertias scaled by "
+        "(1 + --model-error); the plant: the robot file's, plus --payload. The move is q0 -> qf, or start -> target (tool points), "
         "not both; --path line moves the tool point on the straight line between them. Controller: ctc "
         "tau = M^(qdd_d + Kd e' + Kp e + Ki integral(e)) + h^; pdg tau = Kp e + Kd e' + G^; "
         "pid tau = Kp e + Kd e' + Ki integral(e), e = q_d - q, ^ = the controller's model. summary.json holds "
@@ -186,8 +188,24 @@ def setup(task: dict, where=None):
     payload = task.get("payload", 0.0)
     model_error = task.get("model_error", 0.0)
     plant = model.with_params(payload=model.param("payload") + payload) if payload else model
-    controller_model = scaled_inertia(model, 1.0 + model_error) if model_error else model
+    controller_base = controller_params_model(model, task, where)
+    controller_model = scaled_inertia(controller_base, 1.0 + model_error) if model_error else controller_base
     return model, plant, controller_model, trajectory, gains
+
+
+def controller_params_model(model, task: dict, where=None):
+    """``model`` with the parameters of the task's ``controller_params`` file (``model`` itself without one);
+    `TaskError` naming the flag or key and the file when the file is not a valid parameter set."""
+    from rrr_sym.identify import read_parameters
+
+    path = task.get("controller_params")
+    if path is None:
+        return model
+    try:
+        return model.with_params(**read_parameters(path, model))
+    except ValueError as exc:
+        source = where["controller_params"] if where is not None else "--controller-params"
+        raise TaskError(f"{source}: {exc}") from None
 
 
 def _rrr_branch(model, xyz, q) -> dict:

@@ -198,6 +198,10 @@ KEYS = {k.name: k for k in (
     Key("payload", "number", 0.0, "point mass at the tool, on the plant only", lo=0, unit="kg", metavar="KG"),
     Key("model_error", "number", 0.0, "the controller's model has every link mass and inertia tensor multiplied "
         "by (1 + E); centres of mass, motor and friction parameters unchanged", lo=-1, lo_open=True, metavar="E"),
+    Key("controller_params", "text", None, "the controller's model takes these parameters (an identified.toml "
+        "from python -m rrr_sym.identify: a [parameters] table of name = value overrides of the robot file); "
+        "simulate's --model-error then scales the masses and inertias of that model; the plant keeps the robot "
+        "file's (and --payload)", metavar="FILE"),
     Key("noise", "numbers", [0.0, 0.0], "standard deviation of the measurement noise on q and qd, SI (rad and rad/s; m and "
         "m/s for prismatic joints)",
         size=2, lo=0, metavar=("SQ", "SQD")),

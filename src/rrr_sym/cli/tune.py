@@ -24,7 +24,8 @@ COST = ("J = Ts sum_k [e^T Q e + ed^T R ed + (tau - tau_ff)^T W (tau - tau_ff)],
         "sqrt(Kp), |e_i| <= e_max_i, and Kd and Kp inside half their discrete-time stability bounds "
         "(Kd Ts (M^-1)_jj < 2, Kp Ts < 2 Kd).")
 
-FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "controller", "kp", "kd", "ki", "gains", "duration",
+FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "controller", "kp", "kd", "ki", "gains", "controller_params",
+         "duration",
          "scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min", "e_max", "weights", "parametrization",
          "max_iter", "out")
 
@@ -272,7 +273,7 @@ def summary(task, result) -> dict:
 def run(task: dict, verbose: bool, where=None):
     from rrr_sym.tune import UnstableInitialGains, Weights, tune_gains
 
-    model, _, _, trajectory, initial = sim_cli.setup(task, where)
+    model, _, controller_model, trajectory, initial = sim_cli.setup(task, where)
     units = sim_cli.input_units(task, model)
     Q, R, W = task["weights"]
     e_max = None if task["e_max"] is None else units.to_si("position", task["e_max"])
@@ -283,7 +284,7 @@ def run(task: dict, verbose: bool, where=None):
             scenarios=scenarios_of(task, units), weights=Weights.for_joints(model.n, Q, R, W),
             objective=task["objective"], kp_bounds=tuple(task["kp_bounds"]), kd_bounds=tuple(task["kd_bounds"]),
             zeta_min=task["zeta_min"], e_max=e_max, parametrization=task["parametrization"], initial=initial,
-            Ki=initial.Ki,
+            Ki=initial.Ki, controller_model=controller_model,
         )
     except UnstableInitialGains as exc:
         raise tasks.TaskError(unstable_message(exc, task, where)) from None
