@@ -91,7 +91,8 @@ class Estimate:
     condition_number : float
         cond(W) (2-norm).
     sigma : ndarray, shape (n,)
-        Per joint, the standard deviation of the OLS torque residual (the WLS weights are 1 / sigma).
+        Per joint, the standard deviation of the torque residual (OLS; for
+        WLS the one its weights 1 / sigma come from).
     rows : int
         Rows of W (samples times joints).
     """
@@ -113,6 +114,12 @@ class Estimate:
         return lines
 
 
+def _joint_sigma(r, nb: int) -> np.ndarray:
+    """Per joint, the residual's standard deviation, ``|r_j|^2 / (N - n_b / n)`` (r of shape (N, n))."""
+    N, n = r.shape
+    return np.sqrt((r ** 2).sum(axis=0) / (N - nb / n))
+
+
 def least_squares(Yb, tau, method: str = "wls", names=None) -> Estimate:
     """OLS or Gautier's WLS on stacked base regressors.
 
@@ -123,8 +130,10 @@ def least_squares(Yb, tau, method: str = "wls", names=None) -> Estimate:
     tau : ndarray, shape (N, n)
         The torques.
     method : {"ols", "wls"}
-        WLS weights joint j's rows by ``1 / sigma_j``, sigma_j^2 the variance
-        of joint j's OLS residual (``|r_j|^2 / (N - n_b / n)``).
+        WLS (Gautier) weights joint j's rows by ``1 / sigma_j``, sigma_j^2 the
+        variance of joint j's OLS residual (``|r_j|^2 / (N - n_b / n)``), then
+        once more by that of the first WLS fit's residual (the OLS residual of
+        one joint holds some of the others' noise).
     names : tuple of str, optional
 
     Returns
@@ -147,16 +156,19 @@ def least_squares(Yb, tau, method: str = "wls", names=None) -> Estimate:
     names = tuple(names) if names is not None else tuple(f"b{k + 1}" for k in range(nb))
     W, y = Yb.reshape(N * n, nb), tau.reshape(N * n)
     theta = np.linalg.lstsq(W, y, rcond=None)[0]
-    r = (y - W @ theta).reshape(N, n)
-    sigma = np.sqrt((r ** 2).sum(axis=0) / (N - nb / n))
+    sigma = _joint_sigma((y - W @ theta).reshape(N, n), nb)
     if method == "wls":
-        if np.any(sigma <= 0):
-            j = int(np.argmax(sigma <= 0))
-            raise ValueError(f"tau: joint {j + 1}'s OLS residual is exactly zero, so WLS has no weight for it; "
-                             "use method 'ols'")
-        w = np.tile(1.0 / sigma, N)
-        W, y = W * w[:, None], y * w
-        theta = np.linalg.lstsq(W, y, rcond=None)[0]
+        W0, y0 = W, y
+        for step in range(2):  # the OLS residual mixes the joints' noise: weigh once more by the WLS residual
+            if np.any(sigma <= 0):
+                k = int(np.argmax(sigma <= 0))
+                raise ValueError(f"tau: joint {k + 1}'s residual is exactly zero, so WLS has no weight for it; "
+                                 "use method 'ols'")
+            w = np.tile(1.0 / sigma, N)
+            W, y = W0 * w[:, None], y0 * w
+            theta = np.linalg.lstsq(W, y, rcond=None)[0]
+            if step == 0:
+                sigma = _joint_sigma((y0 - W0 @ theta).reshape(N, n), nb)
     resid = y - W @ theta
     s2 = float(resid @ resid) / (N * n - nb)
     cov = s2 * np.linalg.inv(W.T @ W)
@@ -187,6 +199,15 @@ def _link_of_cholesky(U):
     tr = S[0, 0] + S[1, 1] + S[2, 2]
     L = tr * casadi.DM.eye(3) - S
     return [J[3, 3], J[0, 3], J[1, 3], J[2, 3], L[0, 0], L[1, 1], L[2, 2], L[0, 1], L[1, 2], L[0, 2]]
+
+
+def _positive_definite(J, min_mass: float) -> np.ndarray:
+    """J with its eigenvalues raised to at least 1e-6 of the largest, and J[3, 3] (the mass) to ``min_mass``."""
+    values, vectors = np.linalg.eigh((J + J.T) / 2)
+    floor = max(1e-6 * abs(values).max(), 1e-12)
+    J = (vectors * np.maximum(values, floor)) @ vectors.T
+    J[3, 3] = max(J[3, 3], min_mass)
+    return J + floor * 1e-3 * np.eye(4)
 
 
 def _upper_cholesky(J) -> np.ndarray:
@@ -227,7 +248,7 @@ class PhysicalEstimate:
 
 
 def physical_estimate(model, samples: Samples, prior=None, sigma=None, regularization: float = 1e-4,
-                      min_mass: float = 1e-4, max_iter: int = 500) -> PhysicalEstimate:
+                      min_mass: float = 1e-4, max_iter: int = 3000) -> PhysicalEstimate:
     """The full pi with every link's pseudo-inertia positive semidefinite, by IPOPT.
 
     Parameters
@@ -253,7 +274,7 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
 
     Raises
     ------
-    rrr_sym.tune.OptimizationFailed
+    IdentificationFailed
         IPOPT did not converge.
 
     Notes
@@ -267,8 +288,6 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
     weighted (rows / sigma_j) stacked base regressor and torques, R their rows,
     pi0 the prior's pi and s_j `REGULARIZATION_SCALES`.
     """
-    from .tune import OptimizationFailed
-
     if not isinstance(model, Model):
         raise ValueError(f"model: expected a rrr_sym.Model, got {_inputs.describe(model)}")
     prior = model if prior is None else prior
@@ -284,23 +303,21 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
     w = np.tile(1.0 / sigma, N)
     W = Yb.reshape(N * n, -1) * w[:, None]
     y = samples.tau.reshape(N * n) * w
-    WK = W @ base.K
-    # the residual's square from its normal equations: cheap whatever the number of rows
-    A, c, y2 = WK.T @ WK / (N * n), WK.T @ y / (N * n), float(y @ y) / (N * n)
+    # |W K pi - y|^2 = |R K pi - Q^T y|^2 + const (W = Q R): no cancellation of large terms, whatever the rows
+    Qw, Rw = np.linalg.qr(W)
+    RK, z, rows = Rw @ base.K, Qw.T @ y, N * n
     pi0 = prior.dynamic_parameters()
     scales = np.tile([REGULARIZATION_SCALES[k] for k in _PER_JOINT], n)
 
+    # IPOPT starts from the unconstrained regularised fit, each pseudo-inertia projected onto the
+    # positive definite matrices: near the optimum when few constraints are active
+    D = rho / scales ** 2
+    start = np.linalg.solve(RK.T @ RK / rows + np.diag(D), RK.T @ z / rows + D * pi0)
     x, lbx, ubx, x0, pis = [], [], [], [], []
     tri = [(r, k) for r in range(4) for k in range(r, 4)]
     for i in range(n):
-        link = pi0[14 * i:14 * i + 14]
-        J0 = pseudo_inertia(link)
-        J0 = J0 + 1e-9 * np.eye(4)  # a point mass or a thin rod is only semidefinite
-        J0[3, 3] = max(J0[3, 3], min_mass)
-        try:
-            U0 = _upper_cholesky(J0)
-        except np.linalg.LinAlgError:
-            U0 = _upper_cholesky(np.diag([1e-3, 1e-3, 1e-3, max(min_mass, 1.0)]))
+        link = start[14 * i:14 * i + 14]
+        U0 = _upper_cholesky(_positive_definite(pseudo_inertia(link), min_mass))
         u = casadi.SX.sym(f"U{i + 1}", len(tri))
         U = casadi.SX.zeros(4, 4)
         for k, (r, col) in enumerate(tri):
@@ -317,18 +334,22 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
         pis += _link_of_cholesky(U) + [rest[k] for k in range(4)]
     X = casadi.vertcat(*x)
     pi = casadi.vertcat(*pis)
-    fit = casadi.bilin(casadi.DM(A), pi, pi) - 2 * casadi.dot(casadi.DM(c), pi) + y2  # K is inside WK
+    fit = casadi.sumsqr(casadi.mtimes(casadi.DM(RK), pi) - casadi.DM(z)) / rows
     reg = casadi.sumsqr((pi - casadi.DM(pi0)) / casadi.DM(scales))
     solver = casadi.nlpsol("physical", "ipopt", {"x": X, "f": fit + rho * reg}, {
         "ipopt.max_iter": _inputs.integer(max_iter, "max_iter", lo=1), "ipopt.print_level": 0,
-        "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10})
+        "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
+        # where the fit wants a pseudo-inertia on the boundary (singular), U U^T converges slowly: stop once the
+        # objective stops changing
+        "ipopt.acceptable_tol": 1e-2, "ipopt.acceptable_obj_change_tol": 1e-10, "ipopt.acceptable_iter": 10})
     sol = solver(x0=x0, lbx=lbx, ubx=ubx)
     stats = solver.stats()
     status, iterations = str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0))
     # IPOPT relaxes bounds by 1e-8: the signs of the friction terms must hold exactly
     xs = np.clip(np.array(sol["x"], dtype=float).ravel(), lbx, ubx)
     if not stats.get("success", False):
-        raise OptimizationFailed(status, iterations, xs, "the physically consistent estimate did not converge")
+        raise IdentificationFailed(f"the physically consistent estimate did not converge: IPOPT status {status} "
+                                   f"after {iterations} iterations; a larger regularization may help")
     pi_hat = np.array(casadi.Function("pi", [X], [pi])(xs), dtype=float).ravel()
     Js = np.array([pseudo_inertia(pi_hat[14 * i:14 * i + 14]) for i in range(n)])
     params = parameters_of(model, pi_hat)
@@ -507,7 +528,7 @@ class IdentificationResult:
                       f"; IPOPT {d.status}, {d.iterations} iterations).", ""]
         lines += [f"## Base parameters ({e.method.upper()})", "",
                   f"Condition number of the {'weighted ' if e.method == 'wls' else ''}stacked base regressor: "
-                  f"{e.condition_number:.4g} ({e.rows} rows). Per-joint residual sigma (OLS): "
+                  f"{e.condition_number:.4g} ({e.rows} rows). Per-joint torque residual sigma: "
                   + ", ".join(f"{s:.3g}" for s in e.sigma) + " N m.", ""]
         table = e.table()
         if self.true_base is not None:

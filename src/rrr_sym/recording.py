@@ -344,12 +344,13 @@ def process(recording: Recording, cutoff: float = 5.0, order: int = 4, decimate:
     step = max(1, int(fs / (10 * cutoff))) if decimate is None else _inputs.integer(decimate, "decimate", lo=1)
     drop = int(math.ceil(2 * fs / cutoff))
     N = recording.t.size
-    if N - 2 * drop < MIN_SAMPLES:
+    if N - 2 * drop < max(MIN_SAMPLES, 1):
         raise ValueError(f"recording: {N} samples at {fs:.6g} Hz are too few for a {cutoff:g} Hz filter, which "
                          f"spoils {drop} samples at each end; expected at least {2 * drop + MIN_SAMPLES}")
     b, a = butter(order, cutoff / (fs / 2))
-    q = filtfilt(b, a, recording.q, axis=0)
-    tau = filtfilt(b, a, recording.tau, axis=0)
+    # padded by the odd extension of as many samples as are dropped, so that the transient is mostly outside
+    q = filtfilt(b, a, recording.q, axis=0, padlen=drop)
+    tau = filtfilt(b, a, recording.tau, axis=0, padlen=drop)
     h = recording.dt
     qd = np.gradient(q, h, axis=0)
     qdd = np.gradient(qd, h, axis=0)
