@@ -12,7 +12,6 @@ import json
 import numpy as np
 import pytest
 
-import rrr_sym
 from rrr_sym import identify
 from rrr_sym.control import scaled_inertia
 from rrr_sym.excitation import FourierTrajectory, design_excitation, read_excitation

@@ -175,7 +175,12 @@ class FourierTrajectory:
         return 2.0 * math.pi / self.period
 
     def evaluate(self, t):
-        """Position, velocity and acceleration at time(s) ``t`` (s; any real, +-inf included; not NaN).
+        """Position, velocity and acceleration at time(s) ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Time(s) in s; any real value, +-inf included; not NaN.
 
         Returns
         -------
@@ -191,7 +196,17 @@ class FourierTrajectory:
         return q, qd, qdd
 
     def casadi(self, t):
-        """The trajectory as CasADi column vectors (n x 1) of the symbolic scalar time ``t``."""
+        """The trajectory as CasADi column vectors of the scalar time ``t``.
+
+        Parameters
+        ----------
+        t : casadi.SX or casadi.MX, shape (1, 1)
+            Symbolic time (a number or DM gives numeric DM results).
+
+        Returns
+        -------
+        q, qd, qdd : casadi column vectors, shape (n, 1)
+        """
         t = _symbolic_time(t)
         u = casadi.fmin(casadi.fmax(t, 0.0), self.duration)
         q, qd, qdd = _series(_CASADI, u, _column(t, self.q0), _column(t, self.a), _column(t, self.b), self.omega)
@@ -213,7 +228,17 @@ class FourierTrajectory:
         return "\n".join(lines) + "\n"
 
     def save(self, path) -> pathlib.Path:
-        """Write `to_toml` to ``path`` (atomically); returns the path."""
+        """Write `to_toml` to a file, atomically.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file; its folder must exist.
+
+        Returns
+        -------
+        pathlib.Path
+        """
         path = pathlib.Path(path)
         write_text_atomically(path, self.to_toml())
         return path
@@ -221,6 +246,16 @@ class FourierTrajectory:
 
 def read_excitation(path, n: int | None = None) -> FourierTrajectory:
     """A `FourierTrajectory` from a file `FourierTrajectory.save` wrote.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    n : int, optional
+        The robot's number of joints: a trajectory for another count is refused.
+
+    Returns
+    -------
+    FourierTrajectory
 
     Raises
     ------
@@ -257,7 +292,18 @@ def read_excitation(path, n: int | None = None) -> FourierTrajectory:
 
 
 class ExcitationFailed(OptimizationFailed):
-    """IPOPT did not find an excitation, or the one it found violates a limit on the fine grid."""
+    """IPOPT did not find an excitation, or the one it found violates a limit on the fine grid.
+
+    Parameters
+    ----------
+    status : str
+        IPOPT's return status.
+    iterations : int
+    x : array_like
+        The last iterate.
+    detail : str
+        What went wrong, and what to change.
+    """
 
     def __init__(self, status: str, iterations: int, x, detail: str = ""):
         super().__init__(status, iterations, x, detail)
@@ -299,7 +345,20 @@ class ExcitationDesign:
 
 
 def condition_number(model, trajectory, samples: int = 200) -> float:
-    """cond(W) of the base regressor stacked at ``samples`` equally spaced times of the first period."""
+    """cond(W) of the base regressor stacked at equally spaced times of the first period.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+    trajectory : FourierTrajectory
+    samples : int
+        How many times (``k period / samples``, k = 0..samples - 1).
+
+    Returns
+    -------
+    float
+        The 2-norm condition number of W, shape (samples n, n_b), unscaled.
+    """
     t = np.arange(samples) * (trajectory.period / samples)
     q, qd, qdd = trajectory.evaluate(t)
     W = model.regressor_base(q, qd, qdd).reshape(-1, len(model.base_parameters.names))

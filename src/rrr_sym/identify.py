@@ -47,7 +47,7 @@ from __future__ import annotations
 import math
 import pathlib
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi
 import numpy as np
@@ -181,7 +181,18 @@ def least_squares(Yb, tau, method: str = "wls", names=None) -> Estimate:
 # ----------------------------------------------------------------------------- physical consistency
 
 def pseudo_inertia(pi_link) -> np.ndarray:
-    """J = [[tr(L)/2 I - L, h], [h^T, m]] (4 x 4) of one link's 14 dynamic parameters (or its first 10)."""
+    """One link's pseudo-inertia ``J = [[tr(L)/2 I - L, h], [h^T, m]]``.
+
+    Parameters
+    ----------
+    pi_link : array_like
+        The link's dynamic parameters: at least the first 10 of its 14
+        (``M, MX, MY, MZ, LXX, LYY, LZZ, LXY, LYZ, LXZ``).
+
+    Returns
+    -------
+    ndarray, shape (4, 4)
+    """
     m, h, L6 = pi_link[0], np.asarray(pi_link[1:4], float), pi_link[4:10]
     xx, yy, zz, xy, yz, xz = L6
     L = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]], dtype=float)
@@ -362,6 +373,18 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
 def parameters_of(model, pi) -> np.ndarray:
     """The model's parameter vector p with these dynamic parameters pi, payload 0 (the last link holds it).
 
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        Its gear ratios and gravity are kept.
+    pi : array_like, shape (14 n,)
+
+    Returns
+    -------
+    ndarray, shape (n_p,)
+
+    Notes
+    -----
     Gear ratios and gravity are the model's; ``c = h / m``, the inertia about
     the centre of mass ``I = L - (|h|^2 I3 - h h^T) / m``, ``Jm = IA / G^2``,
     ``B = FV / G^2``, ``Tcp = FCP / |G|``, ``Tcn = FCN / |G|``.
@@ -399,7 +422,22 @@ def _written_names(model) -> list:
 
 
 def parameters_text(model, params, header=()) -> str:
-    """The text of ``identified.toml``: comment lines ``header``, then ``[parameters]`` name = value."""
+    """The text of ``identified.toml``: comment lines, then a ``[parameters]`` table.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The robot (its parameter names).
+    params : array_like, shape (n_p,)
+        The parameter vector; every link's entries and the payload are
+        written (not the gear ratios and gravity, which identification keeps).
+    header : sequence of str
+        Comment lines (without ``#``).
+
+    Returns
+    -------
+    str
+    """
     params = _inputs.vector(params, len(model.param_names), "params")
     values = dict(zip(model.param_names, params.tolist()))
     lines = [f"# {line}" for line in header]
@@ -410,7 +448,18 @@ def parameters_text(model, params, header=()) -> str:
 
 
 def write_parameters(path, model, params, header=()) -> pathlib.Path:
-    """Write `parameters_text` to ``path`` atomically; returns the path."""
+    """Write `parameters_text` to a file, atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    model, params, header
+        As `parameters_text`.
+
+    Returns
+    -------
+    pathlib.Path
+    """
     text = parameters_text(model, params, header)
     path = pathlib.Path(path)
     write_text_atomically(path, text)
@@ -421,6 +470,17 @@ def read_parameters(path, model) -> dict:
     """The overrides of an ``identified.toml``, checked against ``model``: ``{name: value}``.
 
     ``rrr_sym.load(...).with_params(**read_parameters(path, model))`` applies them.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    model : rrr_sym.Model
+        The robot the file is for.
+
+    Returns
+    -------
+    dict
+        Parameter name -> float.
 
     Raises
     ------
@@ -468,7 +528,18 @@ def read_parameters(path, model) -> dict:
 # ----------------------------------------------------------------------------- validation and the pipeline
 
 def torque_residual(model, samples: Samples) -> np.ndarray:
-    """RMS per joint of ``samples.tau - model.inverse_dynamics(q, qd, qdd)``, shape (n,)."""
+    """The RMS torque residual per joint of a model on samples.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+    samples : Samples
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``sqrt(mean((samples.tau - model.inverse_dynamics(q, qd, qdd))^2))`` per joint.
+    """
     tau = model.inverse_dynamics(samples.q, samples.qd, samples.qdd)
     return np.sqrt(((samples.tau - tau) ** 2).mean(axis=0))
 
@@ -496,6 +567,8 @@ class IdentificationResult:
     design : rrr_sym.excitation.ExcitationDesign or None
     true_base : ndarray or None
         The plant's base parameters when it is known (a simulated run).
+    source : str
+        Where the data came from, in words (for the report and identified.toml).
     """
 
     model: Model
@@ -511,7 +584,6 @@ class IdentificationResult:
     design: object = None
     true_base: np.ndarray | None = None
     source: str = "a simulated excitation run"
-    params: np.ndarray = field(default=None)
 
     def report(self) -> str:
         """The report, Markdown."""
@@ -554,7 +626,17 @@ class IdentificationResult:
         return "\n".join(lines)
 
     def plot(self, path=None):
-        """Measured vs predicted torque on the validation run; saved to ``path`` if given. Returns the figure."""
+        """Measured vs predicted torque on the validation run, one row per joint.
+
+        Parameters
+        ----------
+        path : str or os.PathLike, optional
+            Save the figure there (and close it).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
         import matplotlib.pyplot as plt
 
         v = self.validation
@@ -579,7 +661,16 @@ class IdentificationResult:
 
 
 class IdentificationFailed(RuntimeError):
-    """The estimate cannot be written back as the parameters of a robot."""
+    """The estimate did not converge, or cannot be written back as the parameters of a robot.
+
+    Parameters
+    ----------
+    message : str
+        What failed and what to do instead.
+    """
+
+    def __init__(self, message: str):
+        super().__init__(message)
 
 
 def _model_of_base(nominal, theta, method):
@@ -617,7 +708,7 @@ def identify_recordings(nominal, recording, validation_recording, method="physic
                 "base": np.sqrt(((validation.tau - Yv @ estimate.values) ** 2).mean(axis=0))}
     true_base = None if plant is None else base.of(plant.dynamic_parameters())
     return IdentificationResult(model, nominal, method, estimate, physical, recording, validation_recording,
-                                samples, validation, residual, design, true_base, source, model.params)
+                                samples, validation, residual, design, true_base, source)
 
 
 def identify_model(plant, nominal, method="physical", harmonics=5, period=10.0, periods=1, noise_q=1e-4,
@@ -675,7 +766,13 @@ def identify_model(plant, nominal, method="physical", harmonics=5, period=10.0, 
 
 
 def main(argv=None) -> int:
-    """``python -m rrr_sym.identify``: see ``--help``."""
+    """``python -m rrr_sym.identify``: see ``--help``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``).
+    """
     from .cli.identify import main as cli
 
     return cli(argv)

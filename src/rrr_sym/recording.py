@@ -105,7 +105,17 @@ class Recording:
         return ["t"] + [f"q{j + 1}" for j in range(self.n)] + [f"tau{j + 1}" for j in range(self.n)]
 
     def to_csv(self, path) -> pathlib.Path:
-        """Write the CSV format (values as ``repr(float)``, read back exactly), atomically."""
+        """Write the CSV format (values as ``repr(float)``, read back exactly), atomically.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file; its folder must exist.
+
+        Returns
+        -------
+        pathlib.Path
+        """
         path = pathlib.Path(path)
         table = np.hstack([self.t[:, None], self.q, self.tau])
         lines = [",".join(self.columns())] + [",".join(repr(x) for x in row) for row in table.tolist()]
@@ -113,7 +123,17 @@ class Recording:
         return path
 
     def to_npz(self, path) -> pathlib.Path:
-        """Write the NPZ format (arrays ``t``, ``q``, ``tau``), atomically."""
+        """Write the NPZ format (arrays ``t``, ``q``, ``tau``), atomically.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file, used as given; its folder must exist.
+
+        Returns
+        -------
+        pathlib.Path
+        """
         path = pathlib.Path(path)
         buffer = io.BytesIO()
         np.savez(buffer, t=self.t, q=self.q, tau=self.tau)
@@ -121,7 +141,17 @@ class Recording:
         return path
 
     def split(self, share: float = 0.75) -> tuple:
-        """The first ``share`` of the samples and the rest, as two recordings."""
+        """The first ``share`` of the samples and the rest, as two recordings.
+
+        Parameters
+        ----------
+        share : float
+            In (0, 1).
+
+        Returns
+        -------
+        (Recording, Recording)
+        """
         k = int(round(_inputs.number(share, "share", lo=0, hi=1, lo_open=True, hi_open=True) * self.t.size))
         return Recording(self.t[:k], self.q[:k], self.tau[:k]), Recording(self.t[k:], self.q[k:], self.tau[k:])
 
