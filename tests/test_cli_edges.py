@@ -173,7 +173,7 @@ TUNE_KEYS = [
     ("colour = 1", "unknown key 'colour'"),
     # simulate's keys that the tuner would ignore are refused, not dropped
     ("record_every = 40\nduration = 1e4", "key 'record_every': python -m rrr_sym.tune does not use this key; "
-                                          "the keys it uses: angles, control_rate, controller, dt, duration, e_max,"),
+                                          "the keys it uses: angles, control_rate, controller, controller_params, dt, duration, e_max,"),
     ("noise = [0.01, 0]", "key 'noise': python -m rrr_sym.tune does not use this key"),
     ("payload = 1.0", "key 'payload': python -m rrr_sym.tune does not use this key"),
     ("model_error = 0.1", "key 'model_error': python -m rrr_sym.tune does not use this key"),
@@ -426,6 +426,7 @@ FLAG_OVER_TASK_FILE = {
     "gains": ('"{G1}"', ["--gains", "{G2}"], "{G2}"),
     "payload": ("0.1", ["--payload", "0.2"], 0.2),
     "model_error": ("0.1", ["--model-error", "-0.2"], -0.2),
+    "controller_params": ('"{tmp}/p1.toml"', ["--controller-params", "{tmp}/p2.toml"], "{tmp}/p2.toml"),
     "noise": ("[0.1, 0.2]", ["--noise", "0.3", "0.4"], [0.3, 0.4]),
     "seed": ("1", ["--seed", "2"], 2),
     "limits": ("true", ["--no-limits"], False),

@@ -148,7 +148,7 @@ def test_parameters_written_back_hold_the_payload_in_the_last_link(rrr, plant, s
     ("[parameters]\nm1 = -1.0\n", "m1 = -1: expected a mass >= 0"),
     ("[parameters]\n", "the [parameters] table is empty"),
     ("[parameters]\nm1 = 1.0\n[other]\nx = 1\n", "unknown key 'other'"),
-    ("[parameters\n", "not a TOML parameter file"),
+    ("[parameters\n", "not valid TOML"),
 ])
 def test_bad_parameter_files_are_refused_naming_the_key(rrr, tmp_path, text, expected):
     path = tmp_path / "identified.toml"

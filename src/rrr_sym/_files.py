@@ -3,6 +3,7 @@
 * `write_text_atomically` writes one file under a temporary name in its
   folder and renames it into place (cache entries, generated sources);
   `write_bytes_atomically` does the same for bytes (NPZ files);
+* `read_toml` reads a TOML file, its errors naming the file;
 * `staged_files` yields a temporary folder inside an output folder; on
   success every file written into it is moved into the output folder (other
   files already there are kept), on any error, Ctrl-C or SIGTERM the
@@ -36,7 +37,7 @@ import threading
 
 import numpy as np
 
-__all__ = ["write_text_atomically", "write_bytes_atomically", "staged_files", "staged_folder", "check_output_folder", "to_json",
+__all__ = ["write_text_atomically", "write_bytes_atomically", "read_toml", "staged_files", "staged_folder", "check_output_folder", "to_json",
            "json_safe", "sigterm_as_exit", "Interrupts", "OutputFolderError"]
 
 
@@ -52,17 +53,7 @@ def _umask() -> int:
 
 def write_text_atomically(path, text: str) -> None:
     """Write ``text`` (UTF-8, LF) under a temporary name in the same folder, then rename it into place."""
-    path = pathlib.Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    write_bytes_atomically(path, text.encode("utf-8"))
 
 
 def write_bytes_atomically(path, data: bytes) -> None:
@@ -78,6 +69,24 @@ def write_bytes_atomically(path, data: bytes) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def read_toml(path, what: str) -> dict:
+    """A TOML file's table; ValueError naming the file (and ``what`` it was meant to be) if it cannot be read
+    or parsed."""
+    import tomllib
+
+    path = pathlib.Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: the {what} is not UTF-8 text") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from None
 
 
 def check_output_folder(path, what: str = "output folder") -> pathlib.Path:

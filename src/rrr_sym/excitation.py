@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import math
 import pathlib
-import tomllib
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
@@ -42,7 +41,7 @@ import casadi
 import numpy as np
 
 from . import _inputs
-from ._files import write_text_atomically
+from ._files import read_toml, write_text_atomically
 from .trajectory import _column, _symbolic_time, _times
 from .tune import OptimizationFailed
 
@@ -266,12 +265,7 @@ def read_excitation(path, n: int | None = None) -> FourierTrajectory:
         message names the file and the key.
     """
     path = pathlib.Path(path)
-    try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8"))
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read the excitation file ({exc.strerror})") from None
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise ValueError(f"{path}: not a TOML excitation file ({exc})") from None
+    data = read_toml(path, "excitation file")
     table = data.get("excitation")
     if not isinstance(table, dict) or set(data) != {"excitation"}:
         raise ValueError(f"{path}: expected one [excitation] table (period, periods, q0, a, b), got keys "

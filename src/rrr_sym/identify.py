@@ -46,14 +46,13 @@ from __future__ import annotations
 
 import math
 import pathlib
-import tomllib
 from dataclasses import dataclass
 
 import casadi
 import numpy as np
 
 from . import _inputs
-from ._files import write_text_atomically
+from ._files import read_toml, write_text_atomically
 from .model import Model
 from .recording import MIN_SAMPLES, Recording, Samples, process, read_recording, record
 
@@ -492,12 +491,7 @@ def read_parameters(path, model) -> dict:
         names the file and the key.
     """
     path = pathlib.Path(path)
-    try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8"))
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read the parameter file ({exc.strerror})") from None
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise ValueError(f"{path}: not a TOML parameter file ({exc})") from None
+    data = read_toml(path, "parameter file")
     table = data.get("parameters")
     if not isinstance(table, dict):
         raise ValueError(f"{path}: expected a [parameters] table of name = value, got "

@@ -33,7 +33,6 @@ import pathlib
 import signal
 import sys
 import threading
-import tomllib
 import warnings
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -278,17 +277,10 @@ def add_flags(parser: argparse.ArgumentParser, names) -> None:
 
 def read_toml(path, what: str) -> dict:
     """A TOML file's table; `TaskError` naming the file if it cannot be read or parsed."""
-    path = pathlib.Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise TaskError(f"{path}: cannot read the {what} ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise TaskError(f"{path}: the {what} is not UTF-8 text") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise TaskError(f"{path}: not valid TOML: {exc}") from None
+        return _files.read_toml(path, what)
+    except ValueError as exc:
+        raise TaskError(str(exc)) from None
 
 
 def read_task_file(path, allowed, command: str = "") -> dict:
