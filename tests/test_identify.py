@@ -376,3 +376,37 @@ def test_bad_controller_params_exit_2_before_any_run(tmp_path, capsys, command):
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: --controller-params: ") and "positive semidefinite" in err and "\n" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_identify_model_checks_its_arguments_before_any_work(rrr):
+    for kwargs, expected in (({"noise_q": float("nan")}, "noise_q: expected a finite number"),
+                             ({"method": "lsq"}, "method: expected one of ols, wls, physical"),
+                             ({"cutoff": 600.0}, "cutoff: expected a value < 500 Hz"),
+                             ({"harmonics": 0}, "harmonics: expected an integer >= 1")):
+        with pytest.raises(ValueError, match=expected.replace("(", r"\(")):
+            identify.identify_model(rrr.with_params(payload=0.5), rrr, **kwargs)
+    with pytest.raises(ValueError, match="plant: expected a rrr_sym.Model"):
+        identify.identify_model("rrr", rrr)
+
+
+def test_ctrl_c_leaves_nothing_written(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.Popen([sys.executable, "-m", "rrr_sym.identify", "--out", str(out)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()  # the design has begun
+        assert line.startswith("designing the excitation")
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130 and err.strip().splitlines()[-1] == "interrupted"
+    assert not out.exists()

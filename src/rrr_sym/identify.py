@@ -59,7 +59,7 @@ from .recording import MIN_SAMPLES, Recording, Samples, process, read_recording,
 __all__ = ["IdentificationFailed", "Recording", "Samples", "Estimate", "PhysicalEstimate", "IdentificationResult", "record",
            "read_recording", "process", "least_squares", "physical_estimate", "pseudo_inertia",
            "parameters_of", "write_parameters", "parameters_text", "read_parameters", "torque_residual",
-           "identify_model", "MIN_SAMPLES", "REGULARIZATION_SCALES", "main"]
+           "identify_model", "identify_recordings", "MIN_SAMPLES", "REGULARIZATION_SCALES", "main"]
 
 #: The scale of each kind of dynamic parameter in the regularisation of `physical_estimate`:
 #: mass (kg), first moment (kg m), inertia (kg m^2), armature (kg m^2), viscous (N m s), Coulomb (N m).
@@ -684,8 +684,44 @@ def _model_of_base(nominal, theta, method):
 
 def identify_recordings(nominal, recording, validation_recording, method="physical", cutoff=5.0,
                         regularization=1e-4, plant=None, design=None, source="a recording") -> IdentificationResult:
-    """Estimate from ``recording``, validate on ``validation_recording`` (see `identify_model`)."""
+    """Identify from a recording and validate on another (what `identify_model` does after its runs).
+
+    Parameters
+    ----------
+    nominal : rrr_sym.Model
+        The robot's model: its regressor, and the prior of the physical estimate.
+    recording, validation_recording : Recording
+        The data to estimate from and the data to check the estimate on.
+    method : {"physical", "wls", "ols"}
+        As `identify_model`.
+    cutoff : float
+        The low-pass cutoff (Hz) of `process`.
+    regularization : float
+        rho of `physical_estimate`.
+    plant : rrr_sym.Model, optional
+        The true arm when it is known (a simulation): the report lists its base parameters.
+    design : rrr_sym.excitation.ExcitationDesign, optional
+        The excitation the recording ran, for the report.
+    source : str
+        Where the data came from, in words.
+
+    Returns
+    -------
+    IdentificationResult
+
+    Raises
+    ------
+    ValueError
+        A bad argument, or recordings too short for the filter.
+    IdentificationFailed
+        The physical estimate did not converge, or a base estimate is not a robot's parameter set.
+    """
     method = _inputs.choice(method, ("ols", "wls", "physical"), "method")
+    if not isinstance(nominal, Model):
+        raise ValueError(f"nominal: expected a rrr_sym.Model (rrr_sym.load), got {_inputs.describe(nominal)}")
+    for name, value in (("recording", recording), ("validation_recording", validation_recording)):
+        if not isinstance(value, Recording) or value.n != nominal.n:
+            raise ValueError(f"{name}: expected a Recording of {nominal.n} joints, got {_inputs.describe(value)}")
     samples = process(recording, cutoff)
     validation = process(validation_recording, cutoff)
     Yb = nominal.regressor_base(samples.q, samples.qd, samples.qdd)
@@ -744,7 +780,18 @@ def identify_model(plant, nominal, method="physical", harmonics=5, period=10.0, 
     from .excitation import design_excitation
 
     say = progress or (lambda text: None)
+    for name, value in (("plant", plant), ("nominal", nominal)):
+        if not isinstance(value, Model):
+            raise ValueError(f"{name}: expected a rrr_sym.Model (rrr_sym.load), got {_inputs.describe(value)}")
+    if plant.name != nominal.name or plant.n != nominal.n:
+        raise ValueError(f"nominal: expected a model of the plant's robot {plant.name!r}, got {nominal.name!r}")
+    # every argument checked before the first step, which takes seconds
+    _inputs.choice(method, ("ols", "wls", "physical"), "method")
     seed = _inputs.integer(seed, "seed", lo=0)
+    _inputs.number(noise_q, "noise_q", lo=0)
+    _inputs.number(noise_tau, "noise_tau", lo=0)
+    _inputs.number(cutoff, "cutoff", lo=0, lo_open=True, hi=control_rate / 2, hi_open=True, unit="Hz")
+    _inputs.number(regularization, "regularization", lo=0)
     say(f"designing the excitation ({harmonics} harmonics, period {period:g} s)")
     design = design_excitation(nominal, harmonics=harmonics, period=period, periods=periods, seed=seed)
     say(f"  cond(W) {design.condition_number:.4g} (start {design.start_condition_number:.4g})")

@@ -179,7 +179,11 @@ def main(argv=None) -> int:
 
         matplotlib.use("Agg")
         task = build_task(args)
-        say = (lambda text: None) if args.quiet else (lambda text: print(text, flush=True))
+        def say(text):  # every progress line is a point where Ctrl-C, perhaps swallowed by IPOPT, stops the run
+            stop.check()
+            if not args.quiet:
+                print(text, flush=True)
+
         result = run(task, say)
         stop.check()
         out, written = write_outputs(task, result, stop)
