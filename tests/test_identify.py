@@ -410,3 +410,13 @@ def test_ctrl_c_leaves_nothing_written(tmp_path):
         proc.kill()
     assert proc.returncode == 130 and err.strip().splitlines()[-1] == "interrupted"
     assert not out.exists()
+
+
+def test_data_that_leave_a_parameter_undetermined_are_refused(rrr, plant, states):
+    q, qd, qdd = states
+    qd = np.abs(qd)  # every joint always turning one way: the Coulomb columns of the other way are zero
+    Yb = rrr.regressor_base(q, qd, qdd)
+    with pytest.raises(ValueError, match="the data do not excite FCN_1, FCN_2, FCN_3"):
+        identify.least_squares(Yb, plant.inverse_dynamics(q, qd, qdd), names=rrr.base_parameters.names)
+    with pytest.raises(ValueError, match="regularization: expected a value > 0"):
+        identify.physical_estimate(rrr, _samples(plant, states), regularization=0.0)

@@ -17,15 +17,12 @@ The pipeline (`identify_model`, and ``python -m rrr_sym.identify``):
    with noise): a `rrr_sym.recording.Recording`, written and read as CSV or
    NPZ (the format is in `rrr_sym.recording`).  A real robot's log in that
    format works the same way.
-3. **Processing** (`process`): a zero-phase Butterworth low-pass filter
-   (``scipy.signal.filtfilt``, order 4, cutoff ``cutoff`` Hz, default 5 Hz)
-   on q and on tau alike; qd and qdd by second-order central differences of
-   the filtered q (``numpy.gradient``); ``2 fs / cutoff`` samples dropped at
-   each end, where the filter's transient spoils them; then every
-   ``decimate``-th sample kept (default: a rate of 10 cutoff).
+3. **Processing** (`rrr_sym.recording.process`): a zero-phase Butterworth
+   low-pass filter (order 4, default cutoff 5 Hz) on q and tau, qd and qdd
+   by central differences of the filtered q, the filter's ends dropped.
 4. **Estimation** on the base parameters pi_b (``model.base_parameters``,
    tau = Y_b pi_b): `least_squares` (OLS, or Gautier's WLS with per-joint
-   weights from the OLS residual), with standard errors and relative standard
+   weights from the residual), with standard errors and relative standard
    errors; and `physical_estimate`, a physically consistent full pi (every
    link's pseudo-inertia positive semidefinite) by IPOPT.
 5. **Output**: `write_parameters` (``identified.toml``: a ``[parameters]``
@@ -56,18 +53,16 @@ from ._files import read_toml, write_text_atomically
 from .model import Model
 from .recording import MIN_SAMPLES, Recording, Samples, process, read_recording, record
 
-__all__ = ["IdentificationFailed", "Recording", "Samples", "Estimate", "PhysicalEstimate", "IdentificationResult", "record",
-           "read_recording", "process", "least_squares", "physical_estimate", "pseudo_inertia",
+__all__ = ["IdentificationFailed", "Recording", "Samples", "Estimate", "PhysicalEstimate", "IdentificationResult",
+           "record", "read_recording", "process", "least_squares", "physical_estimate", "pseudo_inertia",
            "parameters_of", "write_parameters", "parameters_text", "read_parameters", "torque_residual",
-           "identify_model", "identify_recordings", "MIN_SAMPLES", "REGULARIZATION_SCALES", "main"]
+           "identify_model", "identify_recordings", "MIN_SAMPLES", "MAX_CONDITION", "REGULARIZATION_SCALES", "main"]
 
-#: The scale of each kind of dynamic parameter in the regularisation of `physical_estimate`:
-#: mass (kg), first moment (kg m), inertia (kg m^2), armature (kg m^2), viscous (N m s), Coulomb (N m).
+#: The scale of each kind of dynamic parameter (`rrr_sym.Model.dynamic_parameter_names` without the joint)
+#: in the regularisation of `physical_estimate`: mass (kg), first moment (kg m), inertia (kg m^2),
+#: armature (kg m^2), viscous (N m s), Coulomb (N m).
 REGULARIZATION_SCALES = {"M": 1.0, "MX": 0.1, "MY": 0.1, "MZ": 0.1, "LXX": 0.01, "LYY": 0.01, "LZZ": 0.01,
                          "LXY": 0.01, "LYZ": 0.01, "LXZ": 0.01, "IA": 0.01, "FV": 0.1, "FCP": 0.1, "FCN": 0.1}
-
-#: The entries of pi per joint, in order (`rrr_sym.Model.dynamic_parameter_names`).
-_PER_JOINT = ("M", "MX", "MY", "MZ", "LXX", "LYY", "LZZ", "LXY", "LYZ", "LXZ", "IA", "FV", "FCP", "FCN")
 
 
 # ----------------------------------------------------------------------------- least squares
@@ -119,6 +114,27 @@ def _joint_sigma(r, nb: int) -> np.ndarray:
     return np.sqrt((r ** 2).sum(axis=0) / (N - nb / n))
 
 
+#: A stacked regressor less well conditioned than this does not determine the base parameters.
+MAX_CONDITION = 1e10
+
+
+def _check_excited(W, names) -> None:
+    """ValueError naming the base parameters the data leave undetermined (cond(W) beyond `MAX_CONDITION`)."""
+    scale = np.linalg.norm(W, axis=0)
+    unused = [name for name, s in zip(names, scale) if not s > 0]
+    if unused:
+        raise ValueError(f"the data do not excite {', '.join(unused)} (their regressor columns are zero: a joint "
+                         "that never moves, or never in one direction); use data in which every joint moves both "
+                         "ways")
+    cond = np.linalg.cond(W / scale)
+    if not cond < MAX_CONDITION:
+        _, _, Vt = np.linalg.svd(W / scale, full_matrices=False)
+        worst = [names[k] for k in np.argsort(-np.abs(Vt[-1]))[:3]]
+        raise ValueError(f"the data do not determine the base parameters (condition number {cond:.3g} of the "
+                         f"column-scaled regressor); the combination least determined involves "
+                         f"{', '.join(worst)}; use a richer excitation")
+
+
 def least_squares(Yb, tau, method: str = "wls", names=None) -> Estimate:
     """OLS or Gautier's WLS on stacked base regressors.
 
@@ -154,6 +170,7 @@ def least_squares(Yb, tau, method: str = "wls", names=None) -> Estimate:
         raise ValueError(f"Yb: {N * n} rows cannot determine {nb} base parameters; expected more samples")
     names = tuple(names) if names is not None else tuple(f"b{k + 1}" for k in range(nb))
     W, y = Yb.reshape(N * n, nb), tau.reshape(N * n)
+    _check_excited(W, names)
     theta = np.linalg.lstsq(W, y, rcond=None)[0]
     sigma = _joint_sigma((y - W @ theta).reshape(N, n), nb)
     if method == "wls":
@@ -203,7 +220,7 @@ def pseudo_inertia(pi_link) -> np.ndarray:
 
 
 def _link_of_cholesky(U):
-    """m, h, L (6 entries) of J = U U^T (CasADi or NumPy 4 x 4)."""
+    """m, h, L (6 entries) of J = U U^T, U a CasADi 4 x 4."""
     J = casadi.mtimes(U, U.T)
     S = J[:3, :3]
     tr = S[0, 0] + S[1, 1] + S[2, 2]
@@ -272,7 +289,7 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
     sigma : array of shape (n,), optional
         Per-joint torque noise (default the OLS residual's, as WLS).
     regularization : float
-        rho >= 0 (see Notes).
+        rho > 0 (see Notes): it also fixes what the data cannot tell apart.
     min_mass : float
         Every link's mass is at least this (kg), > 0, so that its centre of
         mass is defined.
@@ -284,6 +301,8 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
 
     Raises
     ------
+    ValueError
+        A bad argument, or data that do not determine the base parameters.
     IdentificationFailed
         IPOPT did not converge.
 
@@ -300,9 +319,13 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
     """
     if not isinstance(model, Model):
         raise ValueError(f"model: expected a rrr_sym.Model, got {_inputs.describe(model)}")
+    if not isinstance(samples, Samples):
+        raise ValueError(f"samples: expected a rrr_sym.recording.Samples (process), got {_inputs.describe(samples)}")
     prior = model if prior is None else prior
+    if not isinstance(prior, Model) or prior.name != model.name:
+        raise ValueError(f"prior: expected a model of {model.name!r}, got {_inputs.describe(prior)}")
     n = model.n
-    rho = _inputs.number(regularization, "regularization", lo=0)
+    rho = _inputs.number(regularization, "regularization", lo=0, lo_open=True)
     min_mass = _inputs.number(min_mass, "min_mass", lo=0, lo_open=True, unit="kg")
     base = model.base_parameters
     Yb = model.regressor_base(samples.q, samples.qd, samples.qdd)
@@ -312,12 +335,13 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
     sigma = _inputs.vector(sigma, n, "sigma", lo=0, lo_open=True)
     w = np.tile(1.0 / sigma, N)
     W = Yb.reshape(N * n, -1) * w[:, None]
+    _check_excited(W, base.names)
     y = samples.tau.reshape(N * n) * w
     # |W K pi - y|^2 = |R K pi - Q^T y|^2 + const (W = Q R): no cancellation of large terms, whatever the rows
     Qw, Rw = np.linalg.qr(W)
     RK, z, rows = Rw @ base.K, Qw.T @ y, N * n
     pi0 = prior.dynamic_parameters()
-    scales = np.tile([REGULARIZATION_SCALES[k] for k in _PER_JOINT], n)
+    scales = np.array([REGULARIZATION_SCALES[name.rsplit("_", 1)[0]] for name in model.dynamic_parameter_names])
 
     # IPOPT starts from the unconstrained regularised fit, each pseudo-inertia projected onto the
     # positive definite matrices: near the optimum when few constraints are active
@@ -791,7 +815,7 @@ def identify_model(plant, nominal, method="physical", harmonics=5, period=10.0, 
     _inputs.number(noise_q, "noise_q", lo=0)
     _inputs.number(noise_tau, "noise_tau", lo=0)
     _inputs.number(cutoff, "cutoff", lo=0, lo_open=True, hi=control_rate / 2, hi_open=True, unit="Hz")
-    _inputs.number(regularization, "regularization", lo=0)
+    _inputs.number(regularization, "regularization", lo=0, lo_open=True)
     say(f"designing the excitation ({harmonics} harmonics, period {period:g} s)")
     design = design_excitation(nominal, harmonics=harmonics, period=period, periods=periods, seed=seed)
     say(f"  cond(W) {design.condition_number:.4g} (start {design.start_condition_number:.4g})")

@@ -34,7 +34,7 @@ KEYS = {k.name: k for k in (
     Key("cutoff", "number", 5.0, "cutoff of the zero-phase Butterworth low-pass on q and tau (Hz) (default 5)",
         lo=0, lo_open=True, unit="Hz", metavar="HZ"),
     Key("regularization", "number", 1e-4, "weight of the physical estimate's pull towards the nominal model "
-        "(default 1e-4)", lo=0, hi=1e6, metavar="RHO"),
+        "(default 1e-4)", lo=0, lo_open=True, hi=1e6, metavar="RHO"),
     Key("data", "text", None, "identify from this recording (CSV or NPZ: t, q1..qn, tau1..taun, SI) instead of "
         "designing and simulating an excitation run", metavar="FILE"),
     Key("validation", "text", None, "with --data: the validation run's recording (default: the last quarter of "
