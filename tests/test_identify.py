@@ -258,6 +258,7 @@ GOOD = [[k * 0.001, 0.1, 0.2, 0.3, 0.4] for k in range(60)]
     (_csv(GOOD[:10]), "expected at least 50 samples, got 10"),
     (_csv(GOOD[:30] + [[r[0] + 0.01] + r[1:] for r in GOOD[30:]]), "expected evenly spaced times"),
     (_csv(GOOD, "t,q1,q2,q3,tau1,tau2,tau3")[:40], "line 2: expected 7 values"),
+    (_csv(GOOD, "t [s],q1 [deg],q2 [deg],tau1 [N m],tau2 [N m]"), "column 'q1 [deg]': expected SI units (rad or m)"),
 ])
 def test_bad_recordings_are_refused_in_one_line(tmp_path, text, expected):
     path = tmp_path / "bad.csv"

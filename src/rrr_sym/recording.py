@@ -26,8 +26,9 @@ CSV: a header line, then one row per sample, comma-separated numbers::
 jitter by up to 1 % of the step); ``q1..qn`` the joint positions (rad for
 revolute joints, m for prismatic ones); ``tau1..taun`` the applied joint
 torques (N m) or forces (N).  A header may name the units in brackets
-(``q1 [rad]``), as ``SimulationResult.to_csv`` writes; other columns are
-ignored.  NPZ: the arrays ``t`` (N,), ``q`` (N, n) and ``tau`` (N, n) in
+(``q1 [rad]``), as ``SimulationResult.to_csv`` writes, and must name SI
+units then (a column in degrees is refused, never read as radians); other
+columns are ignored.  NPZ: the arrays ``t`` (N,), ``q`` (N, n) and ``tau`` (N, n) in
 the same units.  `read_recording` refuses, with a one-line message naming
 the file: a missing column or array, a wrong joint count, values that are
 not finite numbers, a time that does not increase, uneven steps, fewer than
@@ -52,6 +53,9 @@ MIN_SAMPLES = 50
 
 #: Relative jitter of the time step a recording may have.
 _STEP_JITTER = 0.01
+
+#: The units a CSV header may name per column (``q1 [rad]``).
+_SI_UNITS = {"t": ("s",), "q": ("rad", "m"), "tau": ("N m", "N")}
 
 
 # ----------------------------------------------------------------------------- data
@@ -93,6 +97,7 @@ class Recording:
 
     @property
     def n(self) -> int:
+        """Number of joints."""
         return self.q.shape[1]
 
     @property
@@ -255,6 +260,14 @@ def _read_csv(path, data):
         raise ValueError(f"{path}: column tau{count + 1} has no q{count + 1}; expected as many q as tau columns")
     index = [header.index(c) for c in ["t"] + [f"q{j + 1}" for j in range(count)]
              + [f"tau{j + 1}" for j in range(count)]]
+    cells = [h.strip() for h in lines[0].split(",")]
+    for k in index:  # a unit in the header must be SI: a column in degrees would be read as radians
+        name, _, unit = cells[k].partition(" [")
+        unit = unit.rstrip("]").strip()
+        allowed = _SI_UNITS[name.rstrip("0123456789")]
+        if unit and unit not in allowed:
+            raise ValueError(f"{path}: column {cells[k]!r}: expected SI units ({' or '.join(allowed)}), got {unit!r}; "
+                             "write the file in SI (simulate --units rad)")
     rows = []
     for k, line in enumerate(lines[1:], start=2):
         cells = line.split(",")

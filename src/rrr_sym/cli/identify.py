@@ -20,7 +20,8 @@ KEYS = {k.name: k for k in (
     Key("payload", "number", 0.5, "point mass at the tool of the simulated plant (default 0.5)", lo=0, hi=1e3,
         unit="kg", metavar="KG"),
     Key("model_error", "number", 0.2, "the nominal model (the controller's and the prior) has every link mass and "
-        "inertia multiplied by (1 + E) (default 0.2)", lo=-1, lo_open=True, hi=10, metavar="E"),
+        "inertia multiplied by (1 + E) (default 0.2 for the simulated run; 0 with --data: the robot file's)",
+        lo=-1, lo_open=True, hi=10, metavar="E"),
     Key("noise", "numbers", [1e-4, 0.02], "standard deviation of the measurement noise on q (rad or m) and on tau "
         "(N m or N) (default 1e-4 0.02)", size=2, lo=0, hi=1e3, metavar=("SQ", "STAU")),
     Key("seed", "integer", 0, "seed of the excitation design and the noise (the validation run uses seed + 1)",
@@ -81,6 +82,8 @@ def build_task(args: argparse.Namespace) -> dict:
     for name, key in KEYS.items():
         value = getattr(args, name)
         task[name] = key.default if value is None else tasks._check(key, value, key.flag, None, from_flag=True)
+    if task["data"] is not None and args.model_error is None:
+        task["model_error"] = 0.0  # a robot's data: the prior is the robot file's model
     if task["data"] is None:
         if task["validation"] is not None:
             raise TaskError("--validation: needs --data (a simulated run makes its own validation run)")
