@@ -25,8 +25,8 @@ at ``samples`` times of one period, stacked) well conditioned: it minimises
 the smooth bound ``log tr(A) + log tr(A^-1)``, ``A = W^T W``, of
 ``log cond(A) = 2 log cond(W)`` (``cond(A) <= tr(A) tr(A^-1) <= n_b^2 cond(A)``),
 subject to the joint position limits, ``qd_max``, an acceleration bound and
-``tau_max`` (the inverse dynamics of the design model, without friction
-chosen by the user) at the sample times, each with a margin.  The result is
+``tau_max`` (on the design model's inverse dynamics) at the sample times,
+each within `LIMIT_MARGIN` of its limit.  The result is
 checked on a grid ten times finer against the limits themselves, and refused
 (`ExcitationFailed`) if it violates one.
 """
