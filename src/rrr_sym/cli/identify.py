@@ -1,4 +1,4 @@
-"""The command line of ``python -m rrr_sym.identify``.
+"""The command line of ``python -m rrr_sym.identify`` (console script ``rrr-identify``).
 
 Exit codes: 0 done, 1 the run failed (an optimisation failed, a simulation
 diverged), 2 bad input (nothing was run), 130 interrupted (Ctrl-C), 143
