@@ -53,7 +53,7 @@ def parser() -> argparse.ArgumentParser:
         description="Identify a robot's dynamic parameters. With no arguments, the whole pipeline on the seed RRR "
         "arm: design a Fourier-series excitation (IPOPT, minimising the condition number of the stacked base "
         "regressor under the joint, velocity, acceleration and torque limits), run it in closed loop (computed "
-        "torque on the nominal model, 20 %% mass error) on a plant carrying 0.5 kg, record q and tau with seeded "
+        "torque on the nominal model, 20 % mass error) on a plant carrying 0.5 kg, record q and tau with seeded "
         "noise, filter and differentiate, estimate the base parameters (OLS/WLS with standard errors) and a "
         "physically consistent parameter set, check it on a separate validation run, and write identified.toml "
         "(for simulate --controller-params), report.md, validation_torque.png, the excitations and the "
