@@ -377,7 +377,7 @@ def _start(rng, n, L, omega, centre, half_range, qd_max, qdd_max):
 
 def design_excitation(model, harmonics: int = 5, period: float = 10.0, periods: int = 1, qdd_max=5.0,
                       q_limits=None, samples: int = 200, seed: int = 0, max_iter: int = 100,
-                      verbose: bool = False) -> ExcitationDesign:
+                      inertia_floor: float = 0.1, verbose: bool = False) -> ExcitationDesign:
     """A Fourier-series excitation whose stacked base regressor is well conditioned.
 
     Parameters
@@ -402,6 +402,12 @@ def design_excitation(model, harmonics: int = 5, period: float = 10.0, periods: 
         Seed of the start (>= 0).
     max_iter : int
         IPOPT's iteration limit.
+    inertia_floor : float
+        Each joint's diagonal entry of the mass matrix stays at least this
+        fraction (in [0, 1)) of its value at the centre of the range: away
+        from the poses where a joint's inertia nearly vanishes (the RRR arm
+        pointing up, for joint 1), whose accelerations under a wrong model
+        are too fast for the low-pass filter of `rrr_sym.recording.process`.
     verbose : bool
         Print IPOPT's log.
 
@@ -431,6 +437,7 @@ def design_excitation(model, harmonics: int = 5, period: float = 10.0, periods: 
     N = _inputs.integer(samples, "samples", lo=20, hi=5000)
     seed = _inputs.integer(seed, "seed", lo=0)
     max_iter = _inputs.integer(max_iter, "max_iter", lo=1, hi=100000)
+    inertia_floor = _inputs.number(inertia_floor, "inertia_floor", lo=0, hi=1, hi_open=True)
     if q_limits is None:
         lims = model.q_limits.copy()
         revolute = [j.get("type", "revolute") == "revolute" for j in model.manifest["joints"]]
@@ -469,11 +476,15 @@ def design_excitation(model, harmonics: int = 5, period: float = 10.0, periods: 
     harm = casadi.DM(np.arange(1, L + 1))
     rest = casadi.vertcat(casadi.sum2(a), casadi.mtimes(b, harm))
     m = LIMIT_MARGIN
-    g = casadi.vertcat(rest, casadi.vec(Q), casadi.vec(Qd), casadi.vec(Qdd), casadi.vec(tau))
+    qs = casadi.SX.sym("q", n)
+    diagonal = casadi.Function("diagonal", [qs], [casadi.diag(model.casadi("mass_matrix")(qs, model.params))])
+    inertia = diagonal.map(N)(Q)
+    floor = inertia_floor * model.mass_matrix(centre).diagonal()
+    g = casadi.vertcat(rest, casadi.vec(Q), casadi.vec(Qd), casadi.vec(Qdd), casadi.vec(tau), casadi.vec(inertia))
     lbg = np.concatenate([np.zeros(2 * n), np.tile(centre - m * half, N), np.tile(-m * model.qd_max, N),
-                          np.tile(-m * qdd_max, N), np.tile(-m * model.tau_max, N)])
+                          np.tile(-m * qdd_max, N), np.tile(-m * model.tau_max, N), np.tile(floor, N)])
     ubg = np.concatenate([np.zeros(2 * n), np.tile(centre + m * half, N), np.tile(m * model.qd_max, N),
-                          np.tile(m * qdd_max, N), np.tile(m * model.tau_max, N)])
+                          np.tile(m * qdd_max, N), np.tile(m * model.tau_max, N), np.full(n * N, np.inf)])
     solver = casadi.nlpsol("excitation", "ipopt", {"x": x, "f": objective, "g": g}, {
         "ipopt.max_iter": max_iter, "ipopt.hessian_approximation": "limited-memory", "ipopt.tol": 1e-6,
         "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5,
