@@ -494,11 +494,9 @@ def design_excitation(model, harmonics: int = 5, period: float = 10.0, periods: 
     stats = solver.stats()
     status, iterations = str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0))
     xs = np.array(sol["x"], dtype=float).ravel()
-    g_value = np.array(sol["g"], dtype=float).ravel()
-    violation = float(np.max(np.maximum(lbg - g_value, 0.0) + np.maximum(g_value - ubg, 0.0)))
-    # a limited-memory Hessian converges slowly near the optimum: an iterate that is feasible (and improves on
-    # the start, checked below) is kept when the iterations run out
-    if not (stats.get("success", False) or (status == "Maximum_Iterations_Exceeded" and violation <= 1e-6)):
+    # a limited-memory Hessian converges slowly near the optimum: the last iterate is kept when the iterations
+    # run out if it passes what a solution must (the limits on the fine grid, a better condition number; below)
+    if not (stats.get("success", False) or status == "Maximum_Iterations_Exceeded"):
         raise ExcitationFailed(status, iterations, xs, "no excitation within the limits was found; use fewer "
                                "harmonics, a longer period or wider limits")
     a_s = xs[n:n + n * L].reshape(n, L, order="F")
