@@ -33,7 +33,6 @@ import pathlib
 import signal
 import sys
 import threading
-import tomllib
 import warnings
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -198,6 +197,10 @@ KEYS = {k.name: k for k in (
     Key("payload", "number", 0.0, "point mass at the tool, on the plant only", lo=0, unit="kg", metavar="KG"),
     Key("model_error", "number", 0.0, "the controller's model has every link mass and inertia tensor multiplied "
         "by (1 + E); centres of mass, motor and friction parameters unchanged", lo=-1, lo_open=True, metavar="E"),
+    Key("controller_params", "text", None, "the controller's model takes these parameters (an identified.toml "
+        "from python -m rrr_sym.identify: a [parameters] table of name = value overrides of the robot file); "
+        "simulate's --model-error then scales the masses and inertias of that model; the plant keeps the robot "
+        "file's (and --payload)", metavar="FILE"),
     Key("noise", "numbers", [0.0, 0.0], "standard deviation of the measurement noise on q and qd, SI (rad and rad/s; m and "
         "m/s for prismatic joints)",
         size=2, lo=0, metavar=("SQ", "SQD")),
@@ -274,17 +277,10 @@ def add_flags(parser: argparse.ArgumentParser, names) -> None:
 
 def read_toml(path, what: str) -> dict:
     """A TOML file's table; `TaskError` naming the file if it cannot be read or parsed."""
-    path = pathlib.Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise TaskError(f"{path}: cannot read the {what} ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise TaskError(f"{path}: the {what} is not UTF-8 text") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise TaskError(f"{path}: not valid TOML: {exc}") from None
+        return _files.read_toml(path, what)
+    except ValueError as exc:
+        raise TaskError(str(exc)) from None
 
 
 def read_task_file(path, allowed, command: str = "") -> dict:
