@@ -11,7 +11,23 @@ the same arithmetic.  With ``e = q_d - q`` and ``ed = qd_d - qd``:
   leaves (a payload the model does not know about);
 * ``pdg``: ``tau = Kp e + Kd ed + G^(q)``; it has no integral term, and a
   nonzero ``Ki`` with it is refused (`check_integral`);
-* ``pid``: ``tau = Kp e + Kd ed + Ki z``.
+* ``pid``: ``tau = Kp e + Kd ed + Ki z``;
+* ``adaptive``: adaptive computed torque (Slotine and Li 1987),
+  ``tau = Y_sl(q, qd, qr_d, qr_dd) pi^ - Kd s``, with the adaptation law
+  ``pi^' = -Gamma Y_sl^T s`` on the adapted entries of ``pi^`` (see `Adaptation`);
+* ``smc``: sliding-mode control with a boundary layer,
+  ``tau = Y_sl(q, qd, qr_d, qr_dd) pi^ - Kd s - K sat(s / phi)``, ``pi^`` the
+  controller model's parameters, held (see `SlidingMode`).
+
+For the last two, ``Lambda = Kp / Kd`` per joint (0 where ``Kd = 0``),
+``qr_d = qd_d + Lambda e``, ``qr_dd = qdd_d + Lambda ed`` and
+``s = qd - qr_d = -(ed + Lambda e)`` (the sliding variable of Slotine and Li,
+whose error is ``q - q_d = -e``), so ``-Kd s = Kd ed + Kp e``: the feedback
+is PD with ``Kd`` and ``Kp = Kd Lambda``, and the gain machinery (`Gains`,
+the tuner, the task files' kp/kd) serves them unchanged.  ``Y_sl`` is the
+controller model's Slotine-Li regressor (`rrr_sym.Model.regressor_sl`:
+``Y_sl pi = M qr_dd + C(q, qd) qr_d + G + F(qd)``) and ``pi^`` its
+dynamic parameters (`rrr_sym.Model.dynamic_parameter_names`).
 
 ``z`` is the integral of ``e`` (the rectangle rule at the controller rate:
 ``z_{k+1} = z_k + Ts e_k``, ``z_0 = 0``), for ``pid`` and ``ctc`` alike, and
@@ -33,12 +49,16 @@ import numpy as np
 
 from . import _inputs
 
-__all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "GAIN_MAX", "DEFAULT_GAINS", "Gains", "control_law", "controller_terms", "check_integral",
+__all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "REGRESSOR_CONTROLLERS", "ADAPT_SUBSETS", "Adaptation",
+           "SlidingMode", "sliding_variables", "regressor_law", "subset_columns", "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_GAINS", "Gains", "control_law", "controller_terms", "check_integral",
            "integrate_error", "scaled_inertia", "critically_damped"]
 
 CONTROL_TERMS = ("mass_matrix", "nonlinear_effects", "gravity")
 
-CONTROLLERS = ("ctc", "pdg", "pid")
+CONTROLLERS = ("ctc", "pdg", "pid", "adaptive", "smc")
+
+#: The built-in controllers written on the Slotine-Li regressor (``Lambda = Kp / Kd``, the sliding variable s).
+REGRESSOR_CONTROLLERS = ("adaptive", "smc")
 
 #: The built-in controllers with an integral term (``Ki z``).
 INTEGRAL_CONTROLLERS = ("ctc", "pid")
@@ -49,8 +69,11 @@ GAIN_MAX = 1.0e9
 
 #: The default gains (Kp, Kd) by controller, for the command lines and the tuner's start: 400/40 is stable at
 #: 1 kHz for computed torque (a double integrator), but not for PD + gravity or PID on the seed arm
-#: (Kd Ts (M^-1)_33 reaches 8.8 > 2); 100/8 is.
-DEFAULT_GAINS = {"ctc": (400.0, 40.0), "pdg": (100.0, 8.0), "pid": (100.0, 8.0)}
+#: (Kd Ts (M^-1)_33 reaches 8.8 > 2); 100/8 is.  ``adaptive`` and ``smc``: Kd = 4 N m s/rad acts on s
+#: directly (Kd Ts (M^-1)_33 = 0.88 at 1 kHz), and Lambda = Kp / Kd = 20 rad/s, the rate of the error on s = 0
+#: (computed torque's 400/40 has the same natural frequency).
+DEFAULT_GAINS = {"ctc": (400.0, 40.0), "pdg": (100.0, 8.0), "pid": (100.0, 8.0), "adaptive": (80.0, 4.0),
+                 "smc": (80.0, 4.0)}
 
 
 @dataclass(frozen=True)
@@ -141,17 +164,19 @@ def critically_damped(n: int, omega: float) -> Gains:
     return Gains.for_joints(n, omega**2, 2.0 * omega)
 
 
-def control_law(controller: str, functions: dict, q, qd, ref, z, gains):
+def control_law(controller: str, functions: dict, q, qd, ref, z, gains, pi=None, switching=None):
     """The unsaturated torque of a built-in controller, on CasADi expressions.
 
     Parameters
     ----------
-    controller : {"ctc", "pdg", "pid"}
+    controller : {"ctc", "pdg", "pid", "adaptive", "smc"}
         Which control law.
     functions : dict
         The controller model's terms by name, as callables on CasADi
         expressions: ``mass_matrix(q)``, ``nonlinear_effects(q, qd)``,
-        ``gravity(q)`` (its parameters already bound, or folded in).
+        ``gravity(q)``, and for ``adaptive`` and ``smc``
+        ``regressor_sl(q, qd, qr_d, qr_dd)`` (their parameters already bound,
+        or folded in).
     q, qd : casadi column vectors (n x 1)
         The measured state.
     ref : tuple of three casadi column vectors
@@ -160,6 +185,11 @@ def control_law(controller: str, functions: dict, q, qd, ref, z, gains):
         The integral of the error (used by ``pid`` and ``ctc``; see `integrate_error`).
     gains : tuple ``(Kp, Kd, Ki)`` of column vectors
         The gains as CasADi expressions (symbols, so one compiled loop serves any gains).
+    pi : casadi column vector (14 n x 1), optional
+        The parameter estimate ``pi^`` of ``adaptive`` and ``smc`` (required by them).
+    switching : tuple ``(K, phi)`` of column vectors, optional
+        The reaching gain and the boundary layer of ``smc`` (its
+        ``-K sat(s / phi)``); None leaves that term out (the feedforward).
 
     Returns
     -------
@@ -168,7 +198,7 @@ def control_law(controller: str, functions: dict, q, qd, ref, z, gains):
     Raises
     ------
     ValueError
-        An unknown controller.
+        An unknown controller, or ``adaptive``/``smc`` without ``pi``.
     """
     if not isinstance(controller, str) or controller not in CONTROLLERS:
         raise ValueError(f"control_law: controller: unknown controller {_inputs.describe(controller)}: "
@@ -181,7 +211,133 @@ def control_law(controller: str, functions: dict, q, qd, ref, z, gains):
         return casadi.mtimes(functions["mass_matrix"](q), v) + functions["nonlinear_effects"](q, qd)
     if controller == "pdg":
         return Kp * e + Kd * ed + functions["gravity"](q)
+    if controller in REGRESSOR_CONTROLLERS:
+        if pi is None:
+            raise ValueError(f"control_law: pi: {controller} needs the parameter estimate pi (14 n x 1)")
+        s, qr_d, qr_dd = sliding_variables(q, qd, ref, Kp, Kd)
+        tau = casadi.mtimes(functions["regressor_sl"](q, qd, qr_d, qr_dd), pi) - Kd * s
+        if switching is not None:
+            K, phi = switching
+            tau = tau - K * saturation(s / phi)
+        return tau
     return Kp * e + Kd * ed + Ki * z  # pid
+
+
+def sliding_variables(q, qd, ref, Kp, Kd):
+    """The sliding variable and the reference velocity and acceleration of ``adaptive`` and ``smc``.
+
+    With ``e = q_d - q``, ``ed = qd_d - qd`` and ``Lambda = Kp / Kd`` per
+    joint (0 where ``Kd = 0``): ``qr_d = qd_d + Lambda e``,
+    ``qr_dd = qdd_d + Lambda ed`` and ``s = qd - qr_d``.
+
+    Parameters
+    ----------
+    q, qd : casadi column vectors (n x 1)
+        The measured state.
+    ref : tuple of three casadi column vectors
+        ``(q_d, qd_d, qdd_d)``.
+    Kp, Kd : casadi column vectors (n x 1)
+        The gains.
+
+    Returns
+    -------
+    s, qr_d, qr_dd : casadi column vectors (n x 1)
+    """
+    q_d, qd_d, qdd_d = ref
+    positive = Kd > 0
+    lam = casadi.if_else(positive, Kp / casadi.if_else(positive, Kd, 1), 0)
+    qr_d = qd_d + lam * (q_d - q)
+    qr_dd = qdd_d + lam * (qd_d - qd)
+    return qd - qr_d, qr_d, qr_dd
+
+
+def saturation(x):
+    """``sat(x) = min(max(x, -1), 1)``, elementwise, on CasADi expressions."""
+    return casadi.fmin(casadi.fmax(x, -1), 1)
+
+
+def adapt_parameters(pi_adapted, Y_sl, s, columns, gamma, Ts, lo, hi):
+    """The next estimate of the adapted parameters: the adaptation law by the rectangle rule, projected.
+
+    ``pi_a,k+1 = min(max(pi_a,k - Ts Gamma Y_sl[:, columns]^T s, lo), hi)``,
+    the adaptation law ``pi^' = -Gamma Y_sl^T s`` of Slotine and Li over one
+    controller period, then the projection onto the box ``[lo, hi]`` (the
+    nearest point of the box in the metric of ``Gamma^-1``, for a diagonal
+    ``Gamma``: the projection keeps ``V`` non-increasing).
+
+    Parameters
+    ----------
+    pi_adapted : casadi column vector (m x 1)
+        The adapted entries of ``pi^`` at this sample.
+    Y_sl : casadi matrix (n x 14 n)
+        The Slotine-Li regressor at this sample.
+    s : casadi column vector (n x 1)
+        The sliding variable at this sample (`sliding_variables`).
+    columns : sequence of int
+        The m adapted entries of ``pi`` (indices into it).
+    gamma : casadi column vector (m x 1)
+        The diagonal of ``Gamma``.
+    Ts : float
+        The controller period (s).
+    lo, hi : array_like, shape (m,)
+        The bounds (``-inf``/``inf`` for none).
+
+    Returns
+    -------
+    casadi column vector (m x 1)
+    """
+    step = pi_adapted - Ts * gamma * casadi.mtimes(Y_sl[:, list(columns)].T, s)
+    return casadi.fmin(casadi.fmax(step, casadi.DM(lo)), casadi.DM(hi))
+
+
+def regressor_law(controller: str, functions: dict, q, qd, ref, gains, pi0, adapted=None, switching=None,
+                  Ts=None):
+    """The torque, the feedforward and the next estimate of ``adaptive`` or ``smc``, on CasADi expressions.
+
+    One formula for the compiled loop and the Python loop.
+
+    Parameters
+    ----------
+    controller : {"adaptive", "smc"}
+    functions : dict
+        As `control_law` (``regressor_sl`` is used).
+    q, qd : casadi column vectors (n x 1)
+        The measured state.
+    ref : tuple of three casadi column vectors
+        ``(q_d, qd_d, qdd_d)``.
+    gains : tuple ``(Kp, Kd, Ki)`` of column vectors
+    pi0 : casadi column vector (14 n x 1)
+        The controller model's parameters (the entries not adapted).
+    adapted : dict, optional
+        For ``adaptive``: ``pi`` (the m adapted entries now, a column), and
+        ``columns``, ``gamma``, ``lo``, ``hi`` as `Adaptation.resolve` gives them.
+    switching : tuple ``(K, phi)``, optional
+        For ``smc``.
+    Ts : float, optional
+        The controller period (s), for ``adaptive``.
+
+    Returns
+    -------
+    demand, feedforward : casadi column vectors (n x 1)
+        The torque, and the torque with zero gains (``Y_sl(q, qd, qd_d, qdd_d) pi^``).
+    pi_next : casadi column vector (m x 1) or None
+        The adapted entries at the next sample (`adapt_parameters`); None for ``smc``.
+    """
+    pi = pi0
+    if adapted is not None:
+        where = {k: j for j, k in enumerate(adapted["columns"])}
+        pi = casadi.vertcat(*[adapted["pi"][where[k]] if k in where else pi0[k] for k in range(pi0.shape[0])])
+    n = q.shape[0]
+    zero = casadi.DM.zeros(n)
+    demand = control_law(controller, functions, q, qd, ref, None, gains, pi=pi, switching=switching)
+    feedforward = control_law(controller, functions, q, qd, ref, None, (zero, zero, zero), pi=pi)
+    if adapted is None:
+        return demand, feedforward, None
+    s, qr_d, qr_dd = sliding_variables(q, qd, ref, gains[0], gains[1])
+    Y = functions["regressor_sl"](q, qd, qr_d, qr_dd)
+    pi_next = adapt_parameters(adapted["pi"], Y, s, adapted["columns"], adapted["gamma"], Ts, adapted["lo"],
+                               adapted["hi"])
+    return demand, feedforward, pi_next
 
 
 def integrate_error(z, e, demand, tau, Ts):
@@ -252,17 +408,20 @@ def controller_terms(model, fold: bool = True, p=None) -> dict:
     Returns
     -------
     dict
-        ``{"mass_matrix": f(q), "nonlinear_effects": f(q, qd), "gravity": f(q)}``.
+        ``{"mass_matrix": f(q), "nonlinear_effects": f(q, qd), "gravity": f(q),
+        "regressor_sl": f(q, qd, qr_d, qr_dd)}``.
     """
     if not isinstance(fold, bool):
         raise ValueError(f"controller_terms: fold: expected True or False, got {_inputs.describe(fold)}")
+    bound = casadi.DM(model.params) if fold or p is None else p
+    # the regressor depends on the parameters through gravity only: bound as they are, also when folded
+    regressor = {"regressor_sl": lambda *args: model.casadi("regressor_sl")(*args, bound)}
     if fold:
         from ._fold import folded_functions
 
         folded = folded_functions(model)
-        return {name: folded[name] for name in CONTROL_TERMS}
-    p = casadi.DM(model.params) if p is None else p
-    return {name: (lambda f: lambda *args: f(*args, p))(model.casadi(name)) for name in CONTROL_TERMS}
+        return {name: folded[name] for name in CONTROL_TERMS} | regressor
+    return {name: (lambda f: lambda *args: f(*args, bound))(model.casadi(name)) for name in CONTROL_TERMS} | regressor
 
 
 def scaled_inertia(model, factor: float):
@@ -299,3 +458,309 @@ def scaled_inertia(model, factor: float):
         raise ValueError(f"scaled_inertia: factor: {factor:g} makes {bad[0]} = {changes[bad[0]]:g}; expected a factor "
                          "that keeps every mass and inertia finite")
     return model.with_params(**changes)
+
+
+#: The named subsets of `Adaptation`: every entry, the 10 inertial entries of every link (mass, first
+#: moment, inertia), or those of the last link, where a payload at the tool point goes.
+ADAPT_SUBSETS = ("all", "inertial", "last_link")
+
+#: The entries of every link's 14 (`rrr_sym.Model.dynamic_parameter_names`) that are inertial.
+_INERTIAL = ("M", "MX", "MY", "MZ", "LXX", "LYY", "LZZ", "LXY", "LYZ", "LXZ")
+#: The entries bounded below by 0 by default: a mass, an inertia about an axis, an armature, a viscous friction.
+_NONNEGATIVE = ("M", "LXX", "LYY", "LZZ", "IA", "FV")
+
+
+def _entry(name: str) -> tuple:
+    """``("LXX", 3)`` of ``"LXX_3"``."""
+    kind, _, joint = name.rpartition("_")
+    return kind, int(joint)
+
+
+def subset_columns(subset, names) -> list:
+    """The indices into ``names`` (a model's `dynamic_parameter_names`) of an `Adaptation` subset, in order.
+
+    Parameters
+    ----------
+    subset : str or sequence of str
+        One of `ADAPT_SUBSETS`, or entries of ``names``.
+    names : tuple of str
+        The dynamic parameter names, 14 per joint.
+
+    Returns
+    -------
+    list of int
+
+    Raises
+    ------
+    ValueError
+        An unknown name, a name given twice, or an empty subset.
+    """
+    n = len(names) // 14
+    if isinstance(subset, str) and subset in ADAPT_SUBSETS:
+        if subset == "all":
+            return list(range(len(names)))
+        links = range(1, n + 1) if subset == "inertial" else (n,)
+        return [k for k, name in enumerate(names) if _entry(name)[0] in _INERTIAL and _entry(name)[1] in links]
+    items = [subset] if isinstance(subset, str) else subset
+    try:
+        items = list(items)
+    except TypeError:
+        items = None
+    if not items or not all(isinstance(x, str) for x in items):
+        raise ValueError(f"adaptation: subset: expected one of {', '.join(ADAPT_SUBSETS)} or a list of parameter "
+                         f"names such as M_{n}, MX_{n}, got {_inputs.describe(subset)}")
+    out = []
+    for name in items:
+        if name not in names:
+            raise ValueError(f"adaptation: subset: unknown parameter {name!r}: expected one of "
+                             f"{', '.join(ADAPT_SUBSETS)} or names of the model's dynamic parameters "
+                             f"({names[0]} ... {names[-1]})")
+        if names.index(name) in out:
+            raise ValueError(f"adaptation: subset: {name!r} given twice")
+        out.append(names.index(name))
+    return sorted(out)
+
+
+@dataclass(frozen=True)
+class Adaptation:
+    """The options of the ``adaptive`` controller: what is adapted, how fast, within which bounds.
+
+    Parameters
+    ----------
+    gamma : float or array_like, shape (m,)
+        The diagonal of the adaptation gain ``Gamma`` (> 0, finite), one
+        for every adapted entry or one per entry in the subset's order.  Its
+        unit is that of the entry squared per (N m s rad^-1 ... ): an entry
+        ``pi_j`` moves at ``Gamma_j (Y_sl^T s)_j`` per second.
+    subset : str or sequence of str
+        The adapted entries of ``pi`` (`rrr_sym.Model.dynamic_parameter_names`):
+        ``"all"`` (default), ``"inertial"`` (every link's 10 inertial
+        entries), ``"last_link"`` (the last link's 10, where a payload goes),
+        or a list of names (``["M_3", "MX_3"]``).  The others are held at
+        the controller model's values.
+    bounds : dict, optional
+        ``{name: (lo, hi)}`` box bounds of adapted entries (``lo <= hi``,
+        not NaN; ``-inf``/``inf`` for none).  By default every mass, the
+        diagonal inertias ``LXX, LYY, LZZ``, the armatures ``IA`` and the
+        viscous frictions ``FV`` are bounded below by 0, and nothing else
+        is bounded; a given bound replaces the default of its entry.
+
+    Notes
+    -----
+    Every controller sample ``k`` (period ``Ts``), with the measured state,
+    the adapted entries ``pi_a`` (m of them) move by the rectangle rule and
+    are projected onto their box (`adapt_parameters`):
+    ``pi_a,k+1 = clip(pi_a,k - Ts Gamma Y_sl[:, a]^T s_k, lo, hi)``.  The
+    controller's model gives the start ``pi^_0`` (and the entries not
+    adapted); a start outside the bounds is refused.
+    """
+
+    gamma: object = 1.0
+    subset: object = "all"
+    bounds: object = None
+
+    def __post_init__(self):
+        gamma = _inputs.reals(self.gamma, "adaptation: gamma", "a number > 0 or one per adapted entry")
+        if gamma.ndim > 1 or gamma.size == 0 or not np.all(np.isfinite(gamma)) or np.any(gamma <= 0):
+            raise ValueError(f"adaptation: gamma: expected finite numbers > 0 (one, or one per adapted entry), "
+                             f"got {_inputs.describe(self.gamma)}")
+        gamma = np.array(gamma, dtype=float)
+        gamma.setflags(write=False)
+        object.__setattr__(self, "gamma", gamma)
+        if not (isinstance(self.subset, str) or isinstance(self.subset, (list, tuple))):
+            raise ValueError(f"adaptation: subset: expected one of {', '.join(ADAPT_SUBSETS)} or a list of "
+                             f"parameter names, got {_inputs.describe(self.subset)}")
+        object.__setattr__(self, "subset", self.subset if isinstance(self.subset, str) else tuple(self.subset))
+        bounds = {} if self.bounds is None else self.bounds
+        if not isinstance(bounds, dict):
+            raise ValueError(f"adaptation: bounds: expected a dict of name: (lo, hi), got {_inputs.describe(bounds)}")
+        checked = {}
+        for name, pair in bounds.items():
+            where = f"adaptation: bounds: {name}"
+            if not isinstance(name, str):
+                raise ValueError(f"adaptation: bounds: expected parameter names as keys, got {_inputs.describe(name)}")
+            try:
+                lo, hi = (float(x) for x in pair)
+                if any(isinstance(x, (bool, str)) for x in pair):
+                    raise TypeError
+            except (TypeError, ValueError):
+                raise ValueError(f"{where}: expected two numbers (lo, hi), got {_inputs.describe(pair)}") from None
+            if np.isnan(lo) or np.isnan(hi) or lo > hi or lo == np.inf or hi == -np.inf:
+                raise ValueError(f"{where}: expected lo <= hi, not NaN (inf for none), got ({lo:g}, {hi:g})")
+            checked[name] = (lo, hi)
+        object.__setattr__(self, "bounds", checked)
+
+    def resolve(self, model) -> dict:
+        """The options for ``model`` (the controller's): columns, names, gamma, bounds and the start.
+
+        Returns
+        -------
+        dict
+            ``columns`` (m indices into pi), ``names`` (m), ``gamma``, ``lo``,
+            ``hi`` (m each), ``pi0`` (14 n: the controller model's pi).
+
+        Raises
+        ------
+        ValueError
+            An unknown name, a gamma of another length than the subset, a
+            bound on an entry not adapted, or a start outside its bounds.
+        """
+        names = model.dynamic_parameter_names
+        columns = subset_columns(self.subset, names)
+        m = len(columns)
+        adapted = [names[k] for k in columns]
+        if self.gamma.size not in (1, m):
+            raise ValueError(f"adaptation: gamma: expected one number or {m} (one per adapted entry: "
+                             f"{', '.join(adapted[:4])}{' ...' if m > 4 else ''}), got {self.gamma.size}")
+        gamma = np.broadcast_to(self.gamma.ravel(), (m,)).copy()
+        lo = np.array([0.0 if _entry(name)[0] in _NONNEGATIVE else -np.inf for name in adapted])
+        hi = np.full(m, np.inf)
+        for name, (a, b) in self.bounds.items():
+            if name not in adapted:
+                raise ValueError(f"adaptation: bounds: {name!r} is not an adapted entry (the subset: "
+                                 f"{', '.join(adapted[:6])}{' ...' if m > 6 else ''})")
+            lo[adapted.index(name)], hi[adapted.index(name)] = a, b
+        pi0 = np.asarray(model.dynamic_parameters(), dtype=float)
+        for j, k in enumerate(columns):
+            if not lo[j] <= pi0[k] <= hi[j]:
+                raise ValueError(f"adaptation: bounds: {adapted[j]}: the controller model's value {pi0[k]:g} is "
+                                 f"outside [{lo[j]:g}, {hi[j]:g}]; widen the bounds or correct the model")
+        return {"columns": columns, "names": tuple(adapted), "gamma": gamma, "lo": lo, "hi": hi, "pi0": pi0}
+
+
+@dataclass(frozen=True)
+class SlidingMode:
+    """The options of the ``smc`` controller: the model-error bound its reaching gain is chosen from.
+
+    Parameters
+    ----------
+    error_bound : float
+        The relative error ``epsilon`` (>= 0) bounding every inertial entry
+        of the controller's model: ``|pi_j - pi^_j| <= epsilon |pi^_j|`` for
+        the 10 inertial entries of every link; default 0.2.
+    payload_bound : float
+        The largest payload (kg, >= 0) at the tool point the model does not
+        know of, beyond ``epsilon``: it adds up to ``P |phi_j|`` to entry j,
+        ``phi`` the parameters of 1 kg at the tool point; default 0.
+    eta : float
+        The margin (N m or N, >= 0) of the reaching condition; default 0.1.
+    boundary_layer : float or array_like, shape (n,), optional
+        ``phi`` (rad/s or m/s, > 0), one or per joint; default from the
+        sampled loop (see Notes).
+    gain : float or array_like, shape (n,), optional
+        The reaching gain K (>= 0) itself, instead of the bound's.
+
+    Notes
+    -----
+    With ``d = Y_sl (pi - pi^)`` the model error's torque, and the stated
+    bound ``|pi_j - pi^_j| <= delta_j = epsilon |pi^_j| + P |phi_j|``
+    (inertial entries; the others are taken as known),
+    ``K_i = max_t sum_j |Y_sl,ij| delta_j + eta`` over the reference
+    (``q = q_d``, ``qr_d = qd_d``, ``qr_dd = qdd_d``, at most 2001 times
+    evenly over the run), so ``|d_i| <= K_i - eta`` while the arm tracks
+    and, outside the layer, ``s_i d_i - K_i |s_i| <= -eta |s_i|``: the
+    reaching condition.  Inside the layer the feedback on s is
+    ``(Kd + K / phi) s``; the default ``phi_i = K_i Ts m_i / (1 - Kd_i Ts m_i)``,
+    ``m_i`` the largest ``(M^-1)_ii`` of the controller's model over the
+    reference, makes ``(Kd_i + K_i / phi_i) Ts m_i = 1``, half the bound 2 of
+    the sampled loop (and needs ``Kd_i Ts m_i < 1``).  There the error
+    settles to ``|s_i| ~ phi_i |d_i| / (K_i + Kd_i phi_i) < phi_i``.
+    """
+
+    error_bound: float = 0.2
+    payload_bound: float = 0.0
+    eta: float = 0.1
+    boundary_layer: object = None
+    gain: object = None
+
+    #: Reference samples the reaching gain is computed over, at most.
+    SAMPLES = 2001
+
+    def __post_init__(self):
+        object.__setattr__(self, "error_bound", _inputs.number(self.error_bound, "sliding_mode: error_bound", lo=0))
+        object.__setattr__(self, "payload_bound", _inputs.number(self.payload_bound, "sliding_mode: payload_bound",
+                                                                 lo=0, unit="kg"))
+        object.__setattr__(self, "eta", _inputs.number(self.eta, "sliding_mode: eta", lo=0))
+        for name, lo_open in (("boundary_layer", True), ("gain", False)):
+            value = getattr(self, name)
+            if value is not None:
+                value = _inputs.reals(value, f"sliding_mode: {name}", "a number or one per joint")
+                if value.ndim > 1 or value.size == 0 or not np.all(np.isfinite(value)) \
+                        or np.any(value <= 0 if lo_open else value < 0):
+                    raise ValueError(f"sliding_mode: {name}: expected finite numbers {'>' if lo_open else '>='} 0 "
+                                     f"(one, or one per joint), got {_inputs.describe(getattr(self, name))}")
+                value = np.array(value, dtype=float)
+                value.setflags(write=False)
+                object.__setattr__(self, name, value)
+
+    def _per_joint(self, value, n, name):
+        if value.size not in (1, n):
+            raise ValueError(f"sliding_mode: {name}: expected one number or {n} (one per joint), got {value.size}")
+        return np.broadcast_to(value.ravel(), (n,)).copy()
+
+    def reference_terms(self, model, trajectory, duration: float) -> tuple:
+        """``(bound, m)``: ``max_t sum_j |Y_sl,ij| delta_j`` and the largest ``(M^-1)_ii`` over the reference.
+
+        Parameters
+        ----------
+        model : rrr_sym.Model
+            The controller's model.
+        trajectory : a trajectory of `rrr_sym.trajectory`
+        duration : float
+            The run's length (s): the reference is sampled over ``[0, duration]``.
+
+        Returns
+        -------
+        bound, m : ndarray, shape (n,)
+        """
+        t = np.linspace(0.0, float(duration), self.SAMPLES)
+        q, qd, qdd = (np.atleast_2d(np.asarray(v, dtype=float)) for v in trajectory.evaluate(t))
+        Y = np.asarray(model.regressor_sl(q, qd, qd, qdd))                      # (N, n, 14 n)
+        pi_hat = np.asarray(model.dynamic_parameters(), dtype=float)
+        names = model.dynamic_parameter_names
+        inertial = np.array([_entry(name)[0] in _INERTIAL for name in names])
+        one_kg = model.with_params(payload=model.param("payload") + 1.0).dynamic_parameters() - pi_hat
+        delta = np.where(inertial, self.error_bound * np.abs(pi_hat) + self.payload_bound * np.abs(one_kg), 0.0)
+        bound = (np.abs(Y) @ delta).max(axis=0)
+        M = np.asarray(model.mass_matrix(q))
+        m = np.diagonal(np.linalg.inv(M), axis1=1, axis2=2).max(axis=0)
+        return bound, m
+
+    def resolve(self, model, trajectory, duration: float, Ts: float, Kd, terms=None) -> tuple:
+        """``(K, phi)``, the reaching gain and the boundary layer per joint (see Notes).
+
+        Parameters
+        ----------
+        model : rrr_sym.Model
+            The controller's model.
+        trajectory : a trajectory of `rrr_sym.trajectory`
+        duration, Ts : float
+            The run's length and the controller period (s).
+        Kd : array_like, shape (n,)
+            The derivative gains.
+        terms : tuple, optional
+            `reference_terms`' result, if already computed.
+
+        Returns
+        -------
+        K, phi : ndarray, shape (n,)
+
+        Raises
+        ------
+        ValueError
+            A gain or boundary layer of another length than n, or (the
+            default boundary layer) ``Kd_i Ts m_i >= 1``.
+        """
+        n = model.n
+        bound, m = terms if terms is not None else self.reference_terms(model, trajectory, duration)
+        K = bound + self.eta if self.gain is None else self._per_joint(self.gain, n, "gain")
+        Kd = np.asarray(Kd, dtype=float)
+        if self.boundary_layer is not None:
+            return K, self._per_joint(self.boundary_layer, n, "boundary_layer")
+        room = 1.0 - Kd * Ts * m
+        if np.any(room <= 0):
+            j = int(np.argmax(room <= 0))
+            raise ValueError(f"sliding_mode: boundary_layer: no default for joint {j + 1}: Kd Ts (M^-1)_jj = "
+                             f"{Kd[j] * Ts * m[j]:.3g} >= 1 leaves no room for the switching gain; lower Kd, raise "
+                             "the control rate, or give boundary_layer")
+        return K, np.maximum(K * Ts * m / room, 1e-12)

@@ -53,8 +53,8 @@ from . import _native
 from ._files import json_safe, write_text_atomically
 from ._fold import folded_functions
 from ._inputs import choice, describe, integer, number, states, vector
-from .control import CONTROLLERS, INTEGRAL_CONTROLLERS, Gains, check_integral, control_law, controller_terms, \
-    integrate_error
+from .control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, Adaptation, Gains, SlidingMode, \
+    check_integral, control_law, controller_terms, integrate_error, regressor_law
 from .model import Model, SingularMassMatrix
 from .stability import StabilityWarning, check_gains
 
@@ -66,8 +66,10 @@ __all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "simulate", "
 #: A joint position beyond this (rad or m), or velocity beyond this (rad/s or m/s), means divergence.
 DIVERGENCE_BOUND = 1.0e3
 
-#: The named per-sample outputs of `ClosedLoop.function`, each n x (number of kept samples).
+#: The named per-sample outputs of `ClosedLoop.function`, each n x (number of kept samples); the ``adaptive``
+#: controller's loop has one more, `ADAPTIVE_OUTPUT` (m x kept samples: the adapted entries of pi^).
 OUTPUTS = ("q", "qd", "z", "tau", "qdd", "tau_demand", "tau_feedforward")
+ADAPTIVE_OUTPUT = "pi_hat"
 
 #: The metrics accumulated over every controller step (kept or not), each of n values per joint:
 #: max |e|, sum of e^2, peak |tau|, steps whose demand exceeded tau_max, the last step with
@@ -161,6 +163,12 @@ class SimulationResult:
         (shape (n,)), ``steps`` (K + 1), ``Ts`` (s) and the
         ``settling_tolerance`` they were counted against; None to compute
         the metrics from the rows (a result of every step).
+    pi_hat : ndarray, shape (M, m), or None
+        The ``adaptive`` controller's estimate of its adapted parameters
+        used at each kept sample (the first row: the controller model's);
+        None for the other controllers.
+    pi_hat_names : tuple of str, or None
+        The names of the m columns of ``pi_hat`` (`rrr_sym.Model.dynamic_parameter_names`).
     """
 
     t: np.ndarray
@@ -177,6 +185,8 @@ class SimulationResult:
     settling_tolerance: float = SETTLING_TOLERANCE
     info: dict = field(default_factory=dict)
     accumulated: dict = None
+    pi_hat: np.ndarray = None
+    pi_hat_names: tuple = None
 
     def _of_every_step(self, key):
         """An accumulated metric of every step (see `accumulated`), or None to compute it from the rows.
@@ -200,6 +210,17 @@ class SimulationResult:
     def error(self) -> np.ndarray:
         """Tracking error ``q_des - q``, shape (M, n)."""
         return self.q_des - self.q
+
+    @property
+    def sliding_variable(self) -> np.ndarray:
+        """``s = qd - qd_des - Lambda (q_des - q)``, ``Lambda = Kp / Kd`` (0 where Kd = 0), shape (M, n).
+
+        The sliding variable of the ``adaptive`` and ``smc`` controllers
+        (`rrr_sym.control.sliding_variables`), of the plant's state (not the measured one).
+        """
+        Kp, Kd = (np.asarray(self.info[key], dtype=float) for key in ("Kp", "Kd"))
+        lam = np.divide(Kp, Kd, out=np.zeros_like(Kp), where=Kd > 0)
+        return self.qd - self.qd_des - lam * self.error
 
     @property
     def dt(self) -> float:
@@ -390,7 +411,7 @@ class SimulationResult:
         ``tau_feedforward`` (M, n; absent if the result has none),
         ``settling_tolerance`` (a scalar), ``info`` (the dict as a JSON
         string), ``accumulated_<name>`` for each entry of `accumulated` (absent
-        if None), and ``format`` / ``format_version`` (`NPZ_FORMAT`,
+        if None), ``pi_hat`` and ``pi_hat_names`` (absent if None), and ``format`` / ``format_version`` (`NPZ_FORMAT`,
         `NPZ_VERSION`). Every value is a plain array: the file loads with
         ``allow_pickle=False``.
 
@@ -414,6 +435,9 @@ class SimulationResult:
         arrays["info"] = np.asarray(json.dumps(json_safe(self.info or {}), sort_keys=True))
         for key, value in (self.accumulated or {}).items():
             arrays[f"accumulated_{key}"] = np.asarray(value)
+        if self.pi_hat is not None:
+            arrays["pi_hat"] = np.asarray(self.pi_hat, dtype=float)
+            arrays["pi_hat_names"] = np.asarray(list(self.pi_hat_names), dtype=str)
         arrays["format"] = np.asarray(self.NPZ_FORMAT)
         arrays["format_version"] = np.asarray(self.NPZ_VERSION)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -494,9 +518,15 @@ class SimulationResult:
             raise ValueError(f"{path}: the arrays' shapes do not agree (t {fields['t'].shape}, q "
                              f"{fields['q'].shape}, tau_max {arrays['tau_max'].shape}"
                              + (f", {', '.join(f'{k} {fields[k].shape}' for k in bad)})" if bad else ")"))
+        pi_hat, pi_names = arrays.get("pi_hat"), arrays.get("pi_hat_names")
+        if (pi_hat is None) != (pi_names is None) or (pi_hat is not None and (
+                pi_hat.ndim != 2 or pi_hat.shape[0] != fields["t"].shape[0] or pi_names.shape != (pi_hat.shape[1],))):
+            raise ValueError(f"{path}: pi_hat {None if pi_hat is None else pi_hat.shape} and pi_hat_names "
+                             f"{None if pi_names is None else pi_names.shape} do not agree with t {fields['t'].shape}")
         return cls(**fields, tau_max=arrays["tau_max"], tau_feedforward=arrays.get("tau_feedforward"),
                    settling_tolerance=float(arrays["settling_tolerance"]), info=info,
-                   accumulated=accumulated or None)
+                   accumulated=accumulated or None, pi_hat=pi_hat,
+                   pi_hat_names=None if pi_names is None else tuple(str(x) for x in pi_names))
 
     def plot(self, name=None, model=None, units="deg"):
         """One figure by name (see `rrr_sym.plots.FIGURES`), or all of them.
@@ -564,9 +594,9 @@ def _kept_steps(K: int, record_every: int) -> np.ndarray:
     return np.append(np.arange(0, K, record_every), K)
 
 
-def _state_size(n: int, accumulate: bool) -> int:
-    """Length of the compiled loop's state ``(q, qd, z, k, diverged_step, diverged_state[, metrics])``."""
-    return 5 * n + 2 + (len(METRIC_OUTPUTS) * n if accumulate else 0)
+def _state_size(n: int, accumulate: bool, adapted: int = 0) -> int:
+    """Length of the compiled loop's state ``(q, qd, z, k, diverged_step, diverged_state[, metrics][, pi_hat])``."""
+    return 5 * n + 2 + (len(METRIC_OUTPUTS) * n if accumulate else 0) + adapted
 
 
 def _metrics_start(n: int) -> np.ndarray:
@@ -692,7 +722,7 @@ class ClosedLoop:
         are the hatted terms of computed torque).
     trajectory : object with ``casadi(t)`` and ``evaluate(t)``
         The reference (see `rrr_sym.trajectory`).
-    controller : {"ctc", "pdg", "pid"}
+    controller : {"ctc", "pdg", "pid", "adaptive", "smc"}
     duration : float
         Simulated time (s); the loop runs K = duration * control_rate periods.
     control_rate : float
@@ -718,6 +748,12 @@ class ClosedLoop:
     max_memory : float, optional
         Refuse (ValueError, before building) a run whose `estimate_memory`
         is more bytes than this; default `memory_limit()`.
+    adaptation : rrr_sym.control.Adaptation, optional
+        The ``adaptive`` controller's options (default ``Adaptation()``);
+        refused with another controller.
+    sliding_mode : rrr_sym.control.SlidingMode, optional
+        The ``smc`` controller's options (default ``SlidingMode()``);
+        refused with another controller.
 
     Notes
     -----
@@ -729,17 +765,29 @@ class ClosedLoop:
     at t = 0), ``diverged_step`` (the first sample whose state is not finite
     or beyond `DIVERGENCE_BOUND`, -1 if none) and ``diverged_state`` (its
     q, qd).  `symbolic` calls it on CasADi expressions (for the tuner).
+    The ``adaptive`` loop takes ``gamma`` (m, the diagonal of Gamma) after
+    those, and has one more named output, ``pi_hat`` (m x M: the adapted
+    entries of pi^ used at each kept sample); the ``smc`` loop takes
+    ``smc_gain`` and ``boundary_layer`` (n each, K and phi).  `run` passes
+    them from ``adaptation`` and ``sliding_mode``.
 
     The state carried from one period to the next is ``s = (q, qd, z, k,
-    diverged_step, diverged_state)``; ``t_k = k Ts`` is computed inside.
+    diverged_step, diverged_state[, metrics][, pi_hat])``; ``t_k = k Ts`` is
+    computed inside.  The loops of the other controllers carry no pi_hat.
     """
 
     def __init__(self, plant, controller_model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0,
-                 dt=None, limits=True, fold=True, record_every=1, noise=True, max_memory=None):
+                 dt=None, limits=True, fold=True, record_every=1, noise=True, max_memory=None, adaptation=None,
+                 sliding_mode=None):
         controller = choice(controller, CONTROLLERS, "controller")
         _check_models(plant, controller_model)
         _check_trajectory(trajectory, plant.n)
         self.Ts, self.substeps, self.K = _periods(duration, control_rate, dt)
+        self.adaptation, self.sliding_mode = _law_options(controller, adaptation, sliding_mode)
+        self.adapted = self.adaptation.resolve(controller_model) if self.adaptation is not None else None
+        self._smc_terms = None if self.sliding_mode is None else \
+            self.sliding_mode.reference_terms(controller_model, trajectory, self.K * self.Ts)
+        self.outputs = OUTPUTS + ((ADAPTIVE_OUTPUT,) if self.adapted is not None else ())
         self.record_every = integer(record_every, "record_every", lo=1)
         if not isinstance(noise, (bool, np.bool_)):
             raise ValueError(f"noise: expected True or False, got {noise!r}")
@@ -775,18 +823,47 @@ class ClosedLoop:
             out.append(("p_controller", len(self.controller_model.params)))
         return out
 
+    def _law_symbols(self):
+        """The constant inputs of the adaptive and sliding-mode laws, after the parameters: names and sizes."""
+        if self.adapted is not None:
+            return [("gamma", len(self.adapted["columns"]))]
+        if self.sliding_mode is not None:
+            return [("smc_gain", self.n), ("boundary_layer", self.n)]
+        return []
+
+    def law_values(self, gains: Gains) -> dict:
+        """The values of the law's inputs for ``gains``: ``gamma``, or ``smc_gain`` and ``boundary_layer``.
+
+        Parameters
+        ----------
+        gains : Gains
+
+        Returns
+        -------
+        dict of name to ndarray (empty for ctc, pdg, pid)
+        """
+        if self.adapted is not None:
+            return {"gamma": self.adapted["gamma"]}
+        if self.sliding_mode is not None:
+            K, phi = self.sliding_mode.resolve(self.controller_model, self.trajectory, self.K * self.Ts, self.Ts,
+                                               gains.Kd, terms=self._smc_terms)
+            return {"smc_gain": K, "boundary_layer": phi}
+        return {}
+
     def _period_functions(self):
         """One period ``(s, c, noise) -> (s_next, q, qd, z, tau, qdd, tau_demand, tau_feedforward)`` and the
         same without the samples ``(s, c, noise) -> s_next`` (the periods that are not kept)."""
         n, Ts, K = self.n, self.Ts, self.K
         accumulate = bool(self.metric_outputs)
-        s = casadi.SX.sym("s", _state_size(n, accumulate))
+        m = 0 if self.adapted is None else len(self.adapted["columns"])
+        s = casadi.SX.sym("s", _state_size(n, accumulate, m))
         q, qd, z, k, bad_step = s[:n], s[n:2 * n], s[2 * n:3 * n], s[3 * n], s[3 * n + 1]
         bad_state = s[3 * n + 2:5 * n + 2]
         gains = casadi.SX.sym("gains", 3 * n)
         Kp, Kd, Ki = gains[:n], gains[n:2 * n], gains[2 * n:]
         params = {name: casadi.SX.sym(name, size) for name, size in self._parameter_symbols()}
-        c = casadi.vertcat(gains, *params.values())
+        law = {name: casadi.SX.sym(name, size) for name, size in self._law_symbols()}
+        c = casadi.vertcat(gains, *params.values(), *law.values())
         # without noise the measurement is the state (q + 0 is q: the same numbers as a zero noise input)
         w = casadi.SX.sym("noise", 2 * n) if self.noise else casadi.SX.zeros(2 * n)
         ins, in_names = ([s, c, w], ["s", "c", "noise"]) if self.noise else ([s, c], ["s", "c"])
@@ -803,9 +880,20 @@ class ClosedLoop:
         t = k * Ts
         ref = self.trajectory.casadi(t)
         q_m, qd_m = q + w[:n], qd + w[n:]
-        demand = control_law(self.controller, functions, q_m, qd_m, ref, z, (Kp, Kd, Ki))
-        zero = casadi.DM.zeros(n)
-        feedforward = control_law(self.controller, functions, q_m, qd_m, ref, z, (zero, zero, zero))
+        pi_next = casadi.SX(0, 1)
+        if self.controller in REGRESSOR_CONTROLLERS:
+            p_controller = casadi.DM(self.controller_model.params) if self.fold_controller else params["p_controller"]
+            pi_a = s[s.shape[0] - m:]
+            demand, feedforward, adapted = regressor_law(
+                self.controller, functions, q_m, qd_m, ref, (Kp, Kd, Ki),
+                self.controller_model.casadi("dynamic_parameters")(p_controller),
+                None if self.adapted is None else {**self.adapted, "pi": pi_a, "gamma": law["gamma"]},
+                None if self.sliding_mode is None else (law["smc_gain"], law["boundary_layer"]), Ts)
+            pi_next = casadi.SX(0, 1) if adapted is None else adapted
+        else:
+            demand = control_law(self.controller, functions, q_m, qd_m, ref, z, (Kp, Kd, Ki))
+            zero = casadi.DM.zeros(n)
+            feedforward = control_law(self.controller, functions, q_m, qd_m, ref, z, (zero, zero, zero))
         if self.limits:
             tau_max = casadi.DM(self.tau_max)
             tau = casadi.fmin(casadi.fmax(demand, -tau_max), tau_max)
@@ -824,12 +912,14 @@ class ClosedLoop:
         acc_next = casadi.SX(0, 1)
         if accumulate:
             e = ref[0] - q
-            max_e, sum_e2, peak, over, unsettled, energy = casadi.vertsplit(s[5 * n + 2:], n)
+            max_e, sum_e2, peak, over, unsettled, energy = casadi.vertsplit(
+                s[5 * n + 2:5 * n + 2 + len(METRIC_OUTPUTS) * n], n)
             acc_next = casadi.vertcat(
                 casadi.fmax(max_e, casadi.fabs(e)), sum_e2 + e**2, casadi.fmax(peak, casadi.fabs(tau)),
                 over + (casadi.fabs(demand) > casadi.DM(self.tau_max)),
                 casadi.if_else(casadi.fabs(e) <= SETTLING_TOLERANCE, unsettled, casadi.repmat(k, n, 1)),
                 energy + casadi.fabs(tau * qd))
+        pi_sample = [] if self.adapted is None else [s[s.shape[0] - m:]]
         h = Ts / self.substeps
         if self.substeps == 1:
             q1, qd1 = rk4_step(fd, q, qd, tau, h)
@@ -847,17 +937,18 @@ class ClosedLoop:
             held_value = tau if self.fold_plant else casadi.vertcat(tau, params["p_plant"])
             # SX cannot call the repeated (MX) function: the period becomes an MX function around it
             return self._mx_period(ins, in_names, casadi.vertcat(z_next, k + 1, bad_step_next, bad_state_next,
-                                                                 acc_next),
+                                                                 acc_next, pi_next),
                                    casadi.vertcat(q, qd), held_value, substeps,
-                                   [q, qd, z, tau, fd(q, qd, tau), demand, feedforward])
-        s_next = casadi.densify(casadi.vertcat(q1, qd1, z_next, k + 1, bad_step_next, bad_state_next, acc_next))
-        samples = [casadi.densify(v) for v in (q, qd, z, tau, fd(q, qd, tau), demand, feedforward)]
-        period = casadi.Function("period", ins, [s_next] + samples, in_names, ["s_next", *OUTPUTS])
+                                   [q, qd, z, tau, fd(q, qd, tau), demand, feedforward] + pi_sample, self.outputs)
+        s_next = casadi.densify(casadi.vertcat(q1, qd1, z_next, k + 1, bad_step_next, bad_state_next, acc_next,
+                                               pi_next))
+        samples = [casadi.densify(v) for v in [q, qd, z, tau, fd(q, qd, tau), demand, feedforward] + pi_sample]
+        period = casadi.Function("period", ins, [s_next] + samples, in_names, ["s_next", *self.outputs])
         advance = casadi.Function("advance", ins, [s_next], in_names, ["s_next"])
         return period, advance
 
     @staticmethod
-    def _mx_period(ins, in_names, rest, x, held, substeps, samples):
+    def _mx_period(ins, in_names, rest, x, held, substeps, samples, outputs):
         """The period with the RK4 sub-steps as a call to the repeated step (``substeps > 1``)."""
         symbols = [casadi.MX.sym(name, v.sparsity()) for name, v in zip(in_names, ins)]
         functions = []
@@ -867,7 +958,7 @@ class ClosedLoop:
             out = control(*symbols)
             s_next = casadi.vertcat(substeps(out[1], out[2]), out[0])
             functions.append(casadi.Function(name, symbols, [s_next, *out[3:]], in_names,
-                                             ["s_next", *OUTPUTS[:len(extra)]]))
+                                             ["s_next", *outputs[:len(extra)]]))
         return tuple(functions)
 
     def _block(self, length: int) -> casadi.Function:
@@ -888,19 +979,24 @@ class ClosedLoop:
         """All K + 1 periods as one function (see the class Notes for its inputs and outputs)."""
         n, K, R = self.n, self.K, self.record_every
         names = ["q0", "qd0"] + (["noise"] if self.noise else []) + ["Kp", "Kd", "Ki"]
-        names += [name for name, _ in self._parameter_symbols()]
+        names += [name for name, _ in self._parameter_symbols() + self._law_symbols()]
         args = [casadi.MX.sym("q0", n), casadi.MX.sym("qd0", n)]
         args += [casadi.MX.sym("noise", 2 * n, K + 1)] if self.noise else []
         constants = [casadi.MX.sym(name, n) for name in ("Kp", "Kd", "Ki")]
-        constants += [casadi.MX.sym(name, size) for name, size in self._parameter_symbols()]
+        constants += [casadi.MX.sym(name, size) for name, size in self._parameter_symbols() + self._law_symbols()]
         args += constants
         start = _metrics_start(n) if self.metric_outputs else casadi.DM(0, 1)
-        s = casadi.vertcat(args[0], args[1], casadi.DM.zeros(n), 0, -1, casadi.DM.zeros(2 * n), start)
+        pi_start = casadi.DM(0, 1)
+        if self.adapted is not None:
+            p_controller = constants[3 + [name for name, _ in self._parameter_symbols()].index("p_controller")] \
+                if not self.fold_controller else casadi.DM(self.controller_model.params)
+            pi_start = self.controller_model.casadi("dynamic_parameters")(p_controller)[self.adapted["columns"]]
+        s = casadi.vertcat(args[0], args[1], casadi.DM.zeros(n), 0, -1, casadi.DM.zeros(2 * n), start, pi_start)
         c = casadi.vertcat(*constants)
         # samples 0..K-1 in blocks of R keeping the first of each, then sample K on its own: the last row
         # is always the last step, whatever R
         full, partial = divmod(K, R)
-        samples = [[] for _ in OUTPUTS]
+        samples = [[] for _ in self.outputs]
         runs = [(count, length) for count, length in ((full, R), (1 if partial else 0, partial)) if count]
         edges = np.cumsum([0] + [count * length for count, length in runs] + [1]).tolist()
         noises = casadi.horzsplit(args[2], edges) if self.noise else [None] * (len(runs) + 1)
@@ -908,19 +1004,19 @@ class ClosedLoop:
             blocks = _repeat(self._block(length), count, f"blocks{length}")
             out = blocks(s, c, noise) if self.noise else blocks(s, c)
             s = out[0]
-            for i in range(len(OUTPUTS)):
+            for i in range(len(self.outputs)):
                 samples[i].append(out[1 + i])
         out = self.period(s, c, noises[-1]) if self.noise else self.period(s, c)
         s = out[0]
-        for i in range(len(OUTPUTS)):
+        for i in range(len(self.outputs)):
             samples[i].append(out[1 + i])
         outputs = [casadi.horzcat(*pieces) for pieces in samples]
         outputs += [s[3 * n + 1], s[3 * n + 2:5 * n + 2]]
-        outputs += casadi.vertsplit(s[5 * n + 2:], n) if self.metric_outputs else []
+        outputs += casadi.vertsplit(s[5 * n + 2:5 * n + 2 + len(METRIC_OUTPUTS) * n], n) if self.metric_outputs else []
         return casadi.Function("closed_loop", args, outputs, names,
-                               [*OUTPUTS, "diverged_step", "diverged_state", *self.metric_outputs])
+                               [*self.outputs, "diverged_step", "diverged_state", *self.metric_outputs])
 
-    def symbolic(self, q0, qd0, Kp, Kd, Ki, p_plant=None, p_controller=None, noise=None) -> dict:
+    def symbolic(self, q0, qd0, Kp, Kd, Ki, p_plant=None, p_controller=None, noise=None, law=None) -> dict:
         """The loop on CasADi expressions (or numbers): a dict of the named outputs of `function`.
 
         Parameters
@@ -933,6 +1029,8 @@ class ClosedLoop:
             The parameter vectors, needed exactly when the loop takes them (not folded).
         noise : casadi or array-like, 2n x (K + 1), optional
             Measurement noise, a column per sample (default zero).
+        law : dict, optional
+            The inputs of the adaptive or sliding-mode law (see `law_values`), needed exactly by those loops.
 
         Returns
         -------
@@ -942,6 +1040,11 @@ class ClosedLoop:
             ``diverged_state`` (see the class Notes).
         """
         values = {"q0": q0, "qd0": qd0, "Kp": Kp, "Kd": Kd, "Ki": Ki}
+        names = [name for name, _ in self._law_symbols()]
+        if sorted(law or {}) != sorted(names):
+            raise ValueError(f"law: this loop takes {', '.join(names) or 'no law inputs'}, got "
+                             f"{', '.join(sorted(law or {})) or 'none'}")
+        values.update(law or {})
         if self.noise:
             values["noise"] = casadi.DM.zeros(2 * self.n, self.K + 1) if noise is None else noise
         elif noise is not None:
@@ -1013,6 +1116,10 @@ class ClosedLoop:
             else:
                 values[name] = model.params if value is None else vector(value, len(model.params), name)
                 args.append(values[name])
+        law = self.law_values(gains)
+        args += [law[name] for name, _ in self._law_symbols()]
+        if self.adapted is not None and p_controller is not None:
+            self._check_start(values["p_controller"])
         self._check_mass_matrices(q0, values["p_plant"], values["p_controller"])
         if compiled and self._vm_reason is None:
             try:
@@ -1022,14 +1129,15 @@ class ClosedLoop:
                 _native.warn_fallback(exc, stacklevel=2)
         backend = "compiled" if compiled and self._vm_reason is None else "casadi"
         if backend == "compiled":
-            outputs = [np.empty((self.rows, n)) for _ in OUTPUTS] + [np.empty(1), np.empty(2 * n)]
+            outputs = [np.empty((self.rows, self.function.size1_out(i))) for i in range(len(self.outputs))]
+            outputs += [np.empty(1), np.empty(2 * n)]
             outputs += [np.empty(n) for _ in self.metric_outputs]
             function(*[np.ascontiguousarray(a, dtype=float) for a in args], *outputs)  # it checks every size
         else:
             # the same function in CasADi's virtual machine: columns are samples there, rows here
             outputs = [np.array(v).T for v in self.function(*[a.T if a is w else a for a in args])]
-            outputs[len(OUTPUTS):] = [v.ravel() for v in outputs[len(OUTPUTS):]]
-        named = dict(zip(OUTPUTS + ("diverged_step", "diverged_state") + self.metric_outputs, outputs))
+            outputs[len(self.outputs):] = [v.ravel() for v in outputs[len(self.outputs):]]
+        named = dict(zip(self.outputs + ("diverged_step", "diverged_state") + self.metric_outputs, outputs))
         step = int(named["diverged_step"][0])
         if step >= 0:
             state = named["diverged_state"]
@@ -1037,7 +1145,15 @@ class ClosedLoop:
             last = named["q"][before[-1]] if before.size else q0
             _check_divergence(np.array([step * self.Ts]), state[None, :n], state[None, n:], first_step=step,
                               plant=self.plant, p_plant=values["p_plant"], last_q=last)
-        return self._result(named, gains, backend)
+        return self._result(named, gains, backend, law)
+
+    def _check_start(self, p_controller) -> None:
+        """Refuse a controller parameter vector whose adapted entries start outside their bounds."""
+        pi0 = np.array(self.controller_model.casadi("dynamic_parameters")(p_controller)).ravel()
+        for j, k in enumerate(self.adapted["columns"]):
+            if not self.adapted["lo"][j] <= pi0[k] <= self.adapted["hi"][j]:
+                raise ValueError(f"p_controller: {self.adapted['names'][j]} = {pi0[k]:g} is outside its adaptation "
+                                 f"bounds [{self.adapted['lo'][j]:g}, {self.adapted['hi'][j]:g}]")
 
     def _check_mass_matrices(self, q0, p_plant, p_controller) -> None:
         """`_check_mass_matrix` of the plant (and the controller's model, for ctc) at q0, each state and
@@ -1110,9 +1226,10 @@ class ClosedLoop:
                     raise r
         return results
 
-    def _result(self, named: dict, gains, backend: str) -> SimulationResult:
+    def _result(self, named: dict, gains, backend: str, law: dict) -> SimulationResult:
         q_des, qd_des, qdd_des = self.trajectory.evaluate(self.t)
         return SimulationResult(
+            pi_hat=named.get(ADAPTIVE_OUTPUT), pi_hat_names=None if self.adapted is None else self.adapted["names"],
             t=self.t, q=named["q"], qd=named["qd"], qdd=named["qdd"], tau=named["tau"],
             tau_demand=named["tau_demand"], q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, tau_max=self.tau_max,
             tau_feedforward=named["tau_feedforward"],
@@ -1122,7 +1239,7 @@ class ClosedLoop:
                   "Ki": gains.Ki.tolist(), "control_rate": 1.0 / self.Ts, "dt": self.Ts / self.substeps,
                   "robot": self.plant.name, "record_every": self.record_every,
                   "joint_types": _joint_types(self.plant),
-                  "backend": backend},
+                  "backend": backend} | {name: np.asarray(value).tolist() for name, value in law.items()},
         )
 
 
@@ -1186,6 +1303,21 @@ def _check_mass_matrix(model, q, p, what: str, where: str = "at the initial stat
         f"{what}: the mass matrix M of {model.name!r} is singular or not positive definite {where}, "
         f"q = {np.round(q, 6).tolist()} ({detail}), so M qdd = tau - h has no unique solution and the "
         "loop cannot be simulated; check the masses and inertias (with_params, the robot file)")
+
+
+def _law_options(controller, adaptation, sliding_mode) -> tuple:
+    """``(adaptation, sliding_mode)`` for ``controller``: the default for its own, refused for another's."""
+    for name, value, cls, own in (("adaptation", adaptation, Adaptation, "adaptive"),
+                                  ("sliding_mode", sliding_mode, SlidingMode, "smc")):
+        if value is None:
+            continue
+        if not isinstance(value, cls):
+            raise ValueError(f"{name}: expected a rrr_sym.control.{cls.__name__}, got {describe(value)}")
+        if controller != own:
+            raise ValueError(f"{name}: options of the {own} controller, but the controller is "
+                             f"{controller if isinstance(controller, str) else 'a callable'}")
+    return ((adaptation or Adaptation()) if controller == "adaptive" else None,
+            (sliding_mode or SlidingMode()) if controller == "smc" else None)
 
 
 def _check_models(plant, controller_model) -> None:
@@ -1253,7 +1385,7 @@ def _size(count: float) -> str:
 def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, duration=None,
              control_rate=1000.0, dt=None, plant=None, controller_model=None, limits=True,
              noise_std=(0.0, 0.0), seed=0, q0=None, qd0=None, integrator="rk4", backend="compiled",
-             record_every=1, max_memory=None):
+             record_every=1, max_memory=None, adaptation=None, sliding_mode=None):
     """Simulate the closed loop and return a `SimulationResult`.
 
     Parameters
@@ -1262,9 +1394,10 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
         The nominal arm; it is the plant and the controller's model unless
         ``plant`` or ``controller_model`` replace them.
     trajectory : a trajectory of `rrr_sym.trajectory` (``evaluate``, ``casadi``, ``duration``).
-    controller : {"ctc", "pdg", "pid"} or callable
-        A built-in law, or ``f(t, q, qd, q_d, qd_d, qdd_d) -> tau`` of the
-        user's own (runs the Python loop).
+    controller : {"ctc", "pdg", "pid", "adaptive", "smc"} or callable
+        A built-in law (see `rrr_sym.control`), or
+        ``f(t, q, qd, q_d, qd_d, qdd_d) -> tau`` of the user's own (runs the
+        Python loop).
     Kp, Kd, Ki : float or array of shape (n,)
         Gains (>= 0); ``Ki`` is for ``"pid"`` and ``"ctc"`` (``"pdg"`` refuses a nonzero one).
     duration : float, optional
@@ -1295,12 +1428,17 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
         Refuse (ValueError, before any work) a run whose `estimate_memory`
         is more bytes than this; default `memory_limit()` (2 GiB or half the
         machine's memory).
+    adaptation : rrr_sym.control.Adaptation, optional
+        The options of ``"adaptive"`` (default ``Adaptation()``); refused with another controller.
+    sliding_mode : rrr_sym.control.SlidingMode, optional
+        The options of ``"smc"`` (default ``SlidingMode()``); refused with another controller.
 
     Returns
     -------
     SimulationResult
         ``info["stability"]`` lists the messages of the stability check
-        (empty if none, and for a controller of the user's own).
+        (empty if none, and for a controller of the user's own, or
+        ``adaptive`` and ``smc``, which it does not cover).
 
     Warns
     -----
@@ -1333,6 +1471,7 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     _check_trajectory(trajectory, n)
     if not callable(controller):
         controller = choice(controller, CONTROLLERS, "controller")
+    adaptation, sliding_mode = _law_options(controller, adaptation, sliding_mode)
     backend = choice(backend, ("compiled", "casadi", "python"), "backend")
     integrator = choice(integrator, ("rk4", "adaptive"), "integrator")
     if duration is None:
@@ -1351,24 +1490,25 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     if sigma_q or sigma_qd:
         rng = np.random.default_rng(seed)
         noise = rng.standard_normal((K + 1, 2 * n)) * np.repeat([sigma_q, sigma_qd], n)
-    findings = () if callable(controller) else check_gains(plant, controller_model, trajectory, controller, gains,
+    findings = () if callable(controller) or controller in REGRESSOR_CONTROLLERS else check_gains(plant, controller_model, trajectory, controller, gains,
                                                            1.0 / Ts, duration=K * Ts)
     for finding in findings:
         warnings.warn(StabilityWarning(finding.message), stacklevel=2)
     if callable(controller) or backend == "python" or integrator == "adaptive":
         result = _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits,
-                              noise, q0, qd0, integrator, record_every)
+                              noise, q0, qd0, integrator, record_every, adaptation, sliding_mode)
     else:
         loop = ClosedLoop(plant, controller_model, trajectory, controller, duration, control_rate, dt, limits,
-                          record_every=record_every, noise=noise is not None, max_memory=max_memory)
+                          record_every=record_every, noise=noise is not None, max_memory=max_memory,
+                          adaptation=adaptation, sliding_mode=sliding_mode)
         result = loop.run(gains, q0, qd0, noise, compiled=backend == "compiled")
     result.info["stability"] = [finding.message for finding in findings]
     return result
 
 
 def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits, noise,
-                 q0, qd0, integrator, record_every=1):
-    """The same loop in Python: for controllers of the user's own and for the adaptive reference."""
+                 q0, qd0, integrator, record_every=1, adaptation=None, sliding_mode=None):
+    """The same loop in Python: for controllers of the user's own and for the adaptive-step reference."""
     n = plant.n
     tau_max = plant.tau_max if limits else np.full(n, np.inf)
     rows = _kept(K, record_every)
@@ -1384,7 +1524,37 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
     z = np.zeros(n)
     metrics = _Metrics(n, tau_max)
     last_q = q
-    if isinstance(controller, str):
+    law_info, adapted, pi_a, pi_rows = {}, None, None, None
+    if isinstance(controller, str) and controller in REGRESSOR_CONTROLLERS:
+        qs, qds = (casadi.SX.sym(s, n) for s in ("q", "qd"))
+        refs = [casadi.SX.sym(s, n) for s in ("q_d", "qd_d", "qdd_d")]
+        pi0 = casadi.DM(controller_model.dynamic_parameters())
+        switching = None
+        if adaptation is not None:
+            adapted = adaptation.resolve(controller_model)
+            law_info = {"gamma": adapted["gamma"].tolist()}
+            pis = casadi.SX.sym("pi_a", len(adapted["columns"]))
+            pi_a = adapted["pi0"][adapted["columns"]].copy()
+            pi_rows = np.zeros((rows, len(pi_a)))
+        if sliding_mode is not None:
+            K_s, phi = sliding_mode.resolve(controller_model, trajectory, K * Ts, Ts, gains.Kd)
+            law_info = {"smc_gain": K_s.tolist(), "boundary_layer": phi.tolist()}
+            switching = (casadi.DM(K_s), casadi.DM(phi))
+        demand_x, ff_x, next_x = regressor_law(
+            controller, controller_terms(controller_model, fold=False), qs, qds, refs,
+            tuple(casadi.DM(g) for g in (gains.Kp, gains.Kd, gains.Ki)), pi0,
+            None if adapted is None else {**adapted, "pi": pis, "gamma": casadi.DM(adapted["gamma"])}, switching, Ts)
+        law_in = [qs, qds, *refs] + ([pis] if adapted is not None else [])
+        law_f = casadi.Function("law", law_in, [demand_x, ff_x] + ([next_x] if adapted is not None else []))
+
+        def demand_of(k, qm, qdm, ref):
+            nonlocal pi_a
+            out = law_f(qm, qdm, *ref, *([pi_a] if adapted is not None else []))
+            if adapted is not None:
+                pi_rows[min(row, rows - 1)] = pi_a  # the estimate used at this sample
+                pi_a = np.array(out[2]).ravel()
+            return np.array(out[0]).ravel(), np.array(out[1]).ravel()
+    elif isinstance(controller, str):
         qs, qds, zs = (casadi.SX.sym(s, n) for s in ("q", "qd", "z"))
         refs = [casadi.SX.sym(s, n) for s in ("q_d", "qd_d", "qdd_d")]
         law = control_law(controller, controller_terms(controller_model, fold=False), qs, qds, refs, zs,
@@ -1430,13 +1600,14 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
             q, qd = sol.y[:n, -1], sol.y[n:, -1]
     q_des, qd_des, qdd_des = (r[kept] for r in references)
     return SimulationResult(
+        pi_hat=pi_rows, pi_hat_names=None if adapted is None else adapted["names"],
         t=t, q=out["q"], qd=out["qd"], qdd=out["qdd"], tau=out["tau"], tau_demand=out["demand"],
         q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, tau_max=tau_max, tau_feedforward=out["ff"],
         accumulated=_accumulated(metrics.values, K, Ts),
         info={"controller": controller if isinstance(controller, str) else "custom", "Kp": gains.Kp.tolist(),
               "Kd": gains.Kd.tolist(), "Ki": gains.Ki.tolist(), "control_rate": 1.0 / Ts, "dt": h,
               "robot": plant.name, "integrator": integrator, "record_every": record_every,
-              "joint_types": _joint_types(plant), "backend": "python"},
+              "joint_types": _joint_types(plant), "backend": "python"} | law_info,
     )
 
 
