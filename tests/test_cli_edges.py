@@ -229,7 +229,7 @@ GAINS = [
     ("[gains]\nKp = [inf, 1, 1]\nKd = 1.0\n", "key 'gains.Kp': expected 3 numbers in [0, 1e+09] (or one for all), got [inf"),
     ('[gains]\nKp = "abc"\nKd = 1.0\n', "key 'gains.Kp': expected 3 numbers in [0, 1e+09] (or one for all), got 'abc'"),
     ("[gains]\nKp = [1, 2]\nKd = 1.0\n", "key 'gains.Kp': expected 3 numbers in [0, 1e+09] (or one for all), got [1, 2]"),
-    ('[gains]\nKp = 1.0\nKd = 1.0\ncontroller = "lqr"\n', "key gains.controller: expected one of ctc, pdg, pid"),
+    ('[gains]\nKp = 1.0\nKd = 1.0\ncontroller = "lqr"\n', "key gains.controller: expected one of ctc, pdg, pid, adaptive, smc"),
     ("[gains\n", "not valid TOML"),
 ]
 
@@ -263,7 +263,7 @@ def test_gains_writer_round_trip_and_never_non_finite(tmp_path):
     bad = SimpleNamespace(Kp=np.array([1.0, np.inf, 1.0]), Kd=np.ones(3), Ki=np.zeros(3))
     with pytest.raises(ValueError, match=r"gains: Kp: expected finite values, got inf at index 1"):
         tasks.format_gains("ctc", bad)
-    with pytest.raises(ValueError, match="controller: expected one of ctc, pdg, pid"):
+    with pytest.raises(ValueError, match="controller: expected one of ctc, pdg, pid, adaptive, smc"):
         tasks.format_gains("lqr", Gains([1.0], [1.0]))
 
 

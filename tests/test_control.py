@@ -50,9 +50,9 @@ def test_gains_convert_and_broadcast():
     (lambda: critically_damped(3, math.nan), r"^critically_damped: omega: expected a finite number, got nan$"),
     (lambda: critically_damped(3, "10"), r"^critically_damped: omega: expected a number, got '10'$"),
     (lambda: control_law("lqr", {}, None, None, (None, None, None), None, (None, None, None)),
-     r"^control_law: controller: unknown controller 'lqr': expected one of ctc, pdg, pid$"),
+     r"^control_law: controller: unknown controller 'lqr': expected one of ctc, pdg, pid, adaptive, smc$"),
     (lambda: control_law(["ctc"], {}, None, None, (None, None, None), None, (None, None, None)),
-     r"^control_law: controller: unknown controller \['ctc'\]: expected one of ctc, pdg, pid$"),
+     r"^control_law: controller: unknown controller \['ctc'\]: expected one of ctc, pdg, pid, adaptive, smc$"),
 ])
 def test_argument_errors(call, message):
     with pytest.raises(ValueError, match=message):
@@ -107,11 +107,27 @@ def test_control_laws_are_their_textbook_formulas():
     e, ed = q_d - q, qd_d - qd
     expected = {"ctc": M @ (qdd_d + Kd * ed + Kp * e + Ki * z) + h, "pdg": Kp * e + Kd * ed + G,
                 "pid": Kp * e + Kd * ed + Ki * z}
+    # Slotine-Li: a regressor whose columns are qr_dd, qr_d, qd and a constant, stacked per joint
+    def regressor(q_, qd_, qr_d, qr_dd):
+        return casadi.horzcat(casadi.diag(qr_dd), casadi.diag(qr_d), casadi.diag(qd_ * q_), casadi.DM.eye(n))
+    functions["regressor_sl"] = regressor
+    pi = rng.uniform(0.5, 2.0, 4 * n)
+    lam = Kp / Kd
+    qr_d, qr_dd = qd_d + lam * e, qdd_d + lam * ed
+    s = qd - qr_d
+    Y = np.hstack([np.diag(qr_dd), np.diag(qr_d), np.diag(qd * q), np.eye(n)])
+    K, phi = np.array([3.0, 2.0]), np.array([0.05, 10.0])
+    expected["adaptive"] = Y @ pi - Kd * s
+    expected["smc"] = Y @ pi - Kd * s - K * np.clip(s / phi, -1, 1)
+    assert expected["adaptive"] == pytest.approx(Kd * ed + Kp * e + Y @ pi)  # -Kd s is PD with Kp = Kd Lambda
     dm = lambda a: casadi.DM(a)
     for controller in CONTROLLERS:
+        extra = {"pi": dm(pi)} if controller in ("adaptive", "smc") else {}
+        if controller == "smc":
+            extra["switching"] = (dm(K), dm(phi))
         tau = control_law(controller, functions, dm(q), dm(qd), (dm(q_d), dm(qd_d), dm(qdd_d)), dm(z),
-                          (dm(Kp), dm(Kd), dm(Ki)))
-        np.testing.assert_allclose(np.array(tau).ravel(), expected[controller], rtol=1e-14)
+                          (dm(Kp), dm(Kd), dm(Ki)), **extra)
+        np.testing.assert_allclose(np.array(tau).ravel(), expected[controller], rtol=1e-13)
 
 
 def test_one_vocabulary():

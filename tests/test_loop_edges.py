@@ -271,7 +271,7 @@ def test_controller_is_the_only_name(model, move):
     assert loop.controller == "pdg"
     with pytest.raises(TypeError, match="kind"):
         ClosedLoop(model, model, move, kind="pdg", duration=0.05)
-    with pytest.raises(ValueError, match="controller: expected one of ctc, pdg, pid, got 'lqr'"):
+    with pytest.raises(ValueError, match="controller: expected one of ctc, pdg, pid, adaptive, smc, got 'lqr'"):
         ClosedLoop(model, model, move, controller="lqr")
 
 
@@ -294,7 +294,7 @@ def test_controller_is_the_only_name(model, move):
     (dict(q0=[0.0, 1j, 0.0]), "q0: expected real numbers"),
     (dict(record_every=0), "record_every: expected an integer >= 1, got 0"),
     (dict(record_every=2.5), "record_every: expected an integer, got 2.5"),
-    (dict(controller=3), "controller: expected one of ctc, pdg, pid, got 3"),
+    (dict(controller=3), "controller: expected one of ctc, pdg, pid, adaptive, smc, got 3"),
     (dict(duration=1e300), "duration: 1e[+]300 s at control_rate = 1000 Hz is 1e[+]303 controller periods, more than"),
 ])
 def test_simulate_refuses_bad_arguments(model, move, kwargs, message):
