@@ -50,7 +50,8 @@ import numpy as np
 from . import _inputs
 
 __all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "REGRESSOR_CONTROLLERS", "ADAPT_SUBSETS", "Adaptation",
-           "SlidingMode", "sliding_variables", "regressor_law", "subset_columns", "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_GAINS", "Gains", "control_law", "controller_terms", "check_integral",
+           "SlidingMode", "sliding_variables", "regressor_law", "subset_columns",
+           "check_sliding_gains", "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_GAINS", "Gains", "control_law", "controller_terms", "check_integral",
            "integrate_error", "scaled_inertia", "critically_damped"]
 
 CONTROL_TERMS = ("mass_matrix", "nonlinear_effects", "gravity")
@@ -390,6 +391,30 @@ def check_integral(controller, Ki, where: str = "Ki") -> None:
             j = int(np.flatnonzero(Ki)[0])
             raise ValueError(f"{where}: {controller} has no integral term, so Ki must be 0 (got {Ki[j]:g} for joint "
                              f"{j + 1}); for integral action use {' or '.join(INTEGRAL_CONTROLLERS[::-1])}")
+
+
+def check_sliding_gains(controller, gains, where: str = "gains") -> None:
+    """Refuse ``Kd = 0`` where ``Kp > 0`` for ``adaptive`` and ``smc`` (``Lambda = Kp / Kd``).
+
+    Parameters
+    ----------
+    controller : str or callable
+        The controller (others are not checked).
+    gains : Gains
+    where : str
+        What to call the gains in the message.
+
+    Raises
+    ------
+    ValueError
+        ``Kd_j = 0 < Kp_j`` for some joint j.
+    """
+    if isinstance(controller, str) and controller in REGRESSOR_CONTROLLERS:
+        bad = np.flatnonzero((gains.Kd == 0) & (gains.Kp > 0))
+        if bad.size:
+            j = int(bad[0])
+            raise ValueError(f"{where}: Kd: {controller} uses Lambda = Kp / Kd, so Kd must be > 0 where Kp > 0 "
+                             f"(joint {j + 1}: Kp {gains.Kp[j]:g}, Kd 0)")
 
 
 def controller_terms(model, fold: bool = True, p=None) -> dict:

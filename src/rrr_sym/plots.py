@@ -33,16 +33,23 @@ import numpy as np
 from ._inputs import describe
 from .units import JointUnits, as_joint_units
 
-__all__ = ["FIGURES", "COMPARISONS", "CONTROLLER_NAMES", "LIMIT_REACH", "text_table", "figure", "save_all", "animate",
+__all__ = ["FIGURES", "ADAPTIVE_FIGURES", "COMPARISONS", "CONTROLLER_NAMES", "LIMIT_REACH", "text_table", "figure", "save_all", "animate",
            "motion_plane", "compare", "compare_metrics", "compare_table", "tune_figures"]
 
 FIGURES = ("position", "velocity", "acceleration", "torque", "error", "path3d")
+
+#: The figures of a result of the ``adaptive`` controller only (its ``pi_hat``): the parameter estimates.
+ADAPTIVE_FIGURES = ("parameters",)
+
+#: The parameter figure labels at most this many estimates, those that moved most.
+LABELLED_PARAMETERS = 8
 
 #: The figures of `compare`, each one axis per joint with one colour per run.
 COMPARISONS = ("error", "torque", "velocity")
 
 #: How titles name a controller (``info["controller"]`` of a result).
 CONTROLLER_NAMES = {"ctc": "computed torque", "pdg": "PD + gravity compensation", "pid": "PID",
+                    "adaptive": "adaptive computed torque", "smc": "sliding mode",
                     "custom": "a controller of the user's own"}
 
 #: A torque limit is drawn when it is at most this many times the joint's peak |torque| (else noted as off scale).
@@ -182,6 +189,53 @@ def _error(result, units):
     return fig
 
 
+def _parameters(result):
+    """The adapted parameters' estimates over time, each relative to its start (or, starting at 0, in SI).
+
+    An entry that starts at ``pi0 != 0`` is drawn as ``(pi^ - pi0) / |pi0|``
+    (top), one that starts at 0 as ``pi^`` itself (bottom); the plant's
+    values (``info["pi_plant"]``, where the result has them) are dashed in
+    the same scale.  The `LABELLED_PARAMETERS` estimates that moved most are
+    named in the legend; the others are drawn thin and grey.
+    """
+    plt = _pyplot()
+    pi, names = np.asarray(result.pi_hat, dtype=float), list(result.pi_hat_names)
+    start = pi[0]
+    target = result.info.get("pi_plant")
+    target = None if target is None else np.asarray(target, dtype=float)
+    relative = np.abs(start) > 0
+    fig, axes = plt.subplots(2, 1, figsize=(7.6, 6.4), sharex=True)
+    fig.suptitle(f"Parameter estimates — {_controller(result)}")
+    for ax, group, label in ((axes[0], relative, "(pi^ − pi^(0)) / |pi^(0)|"),
+                             (axes[1], ~relative, "pi^ (entries starting at 0, SI)")):
+        columns = np.flatnonzero(group)
+        scale = np.where(relative, np.abs(start), 1.0)
+        shown = (pi - np.where(relative, start, 0.0)) / scale
+        moved = np.abs(shown[:, columns] - shown[0, columns]).max(axis=0) if columns.size else np.zeros(0)
+        order = np.argsort(-moved)[:LABELLED_PARAMETERS]
+        named = {int(columns[i]) for i in order if moved[i] > 0}
+        colour = 0
+        for k in columns:
+            if k in named:
+                line, = ax.plot(result.t, shown[:, k], color=f"C{colour % 10}", lw=1.4, label=names[k])
+                colour += 1
+                if target is not None:
+                    ax.axhline((target[k] - (start[k] if relative[k] else 0.0)) / scale[k], color=line.get_color(),
+                               ls="--", lw=0.9)
+            else:
+                ax.plot(result.t, shown[:, k], color="0.75", lw=0.7)
+        ax.set_ylabel(label)
+        if not columns.size:
+            ax.text(0.5, 0.5, "none", transform=ax.transAxes, ha="center", va="center", color="0.5")
+        if ax is axes[0] and target is not None:
+            ax.plot([], [], color="0.3", ls="--", lw=0.9, label="the plant's value")
+        if named or (ax is axes[0] and target is not None):
+            _legend(ax)
+    axes[-1].set_xlabel("t (s)")
+    fig.tight_layout()
+    return fig
+
+
 def motion_plane(points, tolerance: float = PLANAR_TOLERANCE):
     """The plane the points stay in, or None: ``(origin, u, v, names)`` for drawing a planar arm in 2D.
 
@@ -293,7 +347,7 @@ def figure(name: str, result, model=None, units="deg"):
     Parameters
     ----------
     name : str
-        One of `FIGURES`.
+        One of `FIGURES`, or of `ADAPTIVE_FIGURES` for a result with ``pi_hat``.
     result : SimulationResult
     model : rrr_sym.Model, optional
         Needed by ``path3d`` (tool positions); gives the joint types of the axis labels.
@@ -304,8 +358,12 @@ def figure(name: str, result, model=None, units="deg"):
     -------
     matplotlib.figure.Figure
     """
+    if isinstance(name, str) and name in ADAPTIVE_FIGURES:
+        if getattr(result, "pi_hat", None) is None:
+            raise ValueError(f"the {name} figure needs a result of the adaptive controller (its pi_hat)")
+        return _parameters(result)
     if not isinstance(name, str) or name not in FIGURES:
-        raise ValueError(f"unknown figure {name!r}: expected one of {', '.join(FIGURES)}")
+        raise ValueError(f"unknown figure {name!r}: expected one of {', '.join(FIGURES + ADAPTIVE_FIGURES)}")
     if name == "path3d" and model is None:
         raise ValueError("the path3d figure needs the model (for the tool positions)")
     if model is not None and getattr(model, "n", None) != np.shape(result.q)[1]:
@@ -326,7 +384,8 @@ def figure(name: str, result, model=None, units="deg"):
 
 
 def save_all(result, model, out_dir: pathlib.Path, fmt: str = "png", units="deg") -> list[pathlib.Path]:
-    """Write every figure of `FIGURES` as ``out_dir/<name>.<fmt>``; returns the paths.
+    """Write every figure of `FIGURES` (and `ADAPTIVE_FIGURES` for a result with ``pi_hat``) as
+    ``out_dir/<name>.<fmt>``; returns the paths.
 
     Parameters
     ----------
@@ -342,7 +401,7 @@ def save_all(result, model, out_dir: pathlib.Path, fmt: str = "png", units="deg"
     plt = _pyplot()
     units = _joint_units(units, result, model)
     paths = []
-    for name in FIGURES:
+    for name in FIGURES + (ADAPTIVE_FIGURES if getattr(result, "pi_hat", None) is not None else ()):
         fig = figure(name, result, model, units)
         path = pathlib.Path(out_dir) / f"{name}.{fmt}"
         fig.savefig(path, dpi=_DPI)

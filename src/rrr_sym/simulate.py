@@ -54,7 +54,7 @@ from ._files import json_safe, write_text_atomically
 from ._fold import folded_functions
 from ._inputs import choice, describe, integer, number, states, vector
 from .control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, Adaptation, Gains, SlidingMode, \
-    check_integral, control_law, controller_terms, integrate_error, regressor_law
+    check_integral, check_sliding_gains, control_law, controller_terms, integrate_error, regressor_law
 from .model import Model, SingularMassMatrix
 from .stability import StabilityWarning, check_gains
 
@@ -548,8 +548,8 @@ class SimulationResult:
 
         if name is not None:
             return plots.figure(name, self, model, units)
-        return {key: plots.figure(key, self, model, units) for key in plots.FIGURES
-                if key != "path3d" or model is not None}
+        names = plots.FIGURES + (plots.ADAPTIVE_FIGURES if self.pi_hat is not None else ())
+        return {key: plots.figure(key, self, model, units) for key in names if key != "path3d" or model is not None}
 
 
 def rk4_step(fd, q, qd, tau, h):
@@ -1091,6 +1091,7 @@ class ClosedLoop:
         if gains.Kp.shape != (n,):
             raise ValueError(f"gains: expected gains for {n} joints, got {gains.Kp.shape[0]}")
         check_integral(self.controller, gains.Ki, "gains: Ki")
+        check_sliding_gains(self.controller, gains)
         ref0 = self.trajectory.evaluate(0.0)
         q0 = vector(ref0[0] if q0 is None else q0, n, "q0")
         qd0 = vector(ref0[1] if qd0 is None else qd0, n, "qd0")
@@ -1145,6 +1146,9 @@ class ClosedLoop:
             last = named["q"][before[-1]] if before.size else q0
             _check_divergence(np.array([step * self.Ts]), state[None, :n], state[None, n:], first_step=step,
                               plant=self.plant, p_plant=values["p_plant"], last_q=last)
+        if self.adapted is not None:  # what the estimates would converge to: the plant's parameters
+            pi_plant = np.array(self.plant.casadi("dynamic_parameters")(values["p_plant"])).ravel()
+            law = law | {"pi_plant": pi_plant[self.adapted["columns"]]}
         return self._result(named, gains, backend, law)
 
     def _check_start(self, p_controller) -> None:
@@ -1479,6 +1483,7 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
             else float(trajectory.duration) + 1.0
     gains = Gains(*(vector(v, n, name, broadcast=True, lo=0) for v, name in ((Kp, "Kp"), (Kd, "Kd"), (Ki, "Ki"))))
     check_integral(controller, gains.Ki)
+    check_sliding_gains(controller, gains)
     Ts, substeps, K = _periods(duration, control_rate, dt)
     record_every = integer(record_every, "record_every", lo=1)
     sigma_q, sigma_qd = vector(noise_std, 2, "noise_std", lo=0)
@@ -1532,7 +1537,8 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
         switching = None
         if adaptation is not None:
             adapted = adaptation.resolve(controller_model)
-            law_info = {"gamma": adapted["gamma"].tolist()}
+            law_info = {"gamma": adapted["gamma"].tolist(),
+                        "pi_plant": plant.dynamic_parameters()[adapted["columns"]].tolist()}
             pis = casadi.SX.sym("pi_a", len(adapted["columns"]))
             pi_a = adapted["pi0"][adapted["columns"]].copy()
             pi_rows = np.zeros((rows, len(pi_a)))

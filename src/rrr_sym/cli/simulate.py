@@ -24,7 +24,8 @@ MAX_STEPS = 1e8
 
 FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "shoulder", "elbow", "path", "trajectory", "move_time",
          "duration", "dt", "control_rate", "controller", "kp", "kd", "ki", "gains", "payload", "model_error",
-         "noise", "seed", "limits", "backend", "record_every", "units", "out", "format", "animate")
+         "noise", "seed", "limits", "backend", "record_every", "units", "out", "format", "animate") \
+    + tasks.LAW_KEYS["adaptive"] + tasks.LAW_KEYS["smc"]
 
 
 def parser() -> argparse.ArgumentParser:
@@ -45,7 +46,9 @@ def parser() -> argparse.ArgumentParser:
         "The tuner's keys in a task file are refused. The move is q0 -> qf, or start -> target (tool points), "
         "not both; --path line moves the tool point on the straight line between them. Controller: ctc "
         "tau = M^(qdd_d + Kd e' + Kp e + Ki integral(e)) + h^; pdg tau = Kp e + Kd e' + G^; "
-        "pid tau = Kp e + Kd e' + Ki integral(e), e = q_d - q, ^ = the controller's model. summary.json holds "
+        "pid tau = Kp e + Kd e' + Ki integral(e); adaptive tau = Y_sl(q, qd, qr_d, qr_dd) pi^ - Kd s with "
+        "pi^' = -Gamma Y_sl^T s (Slotine-Li), smc the same with pi^ held and - K sat(s / phi), where Lambda = "
+        "Kp / Kd, s = qd - qr_d, qr_d = qd_d + Lambda e; e = q_d - q, ^ = the controller's model. summary.json holds "
         "the task as run (q0/qf in the input units, also those inverse kinematics chose), where each value came "
         "from (sources), and the metrics in SI, every unit named in its units entry (results.csv, the table and "
         "the figures are in the shown units). Exit codes: 0 done, "
@@ -290,12 +293,81 @@ def run(task: dict, where=None):
     from rrr_sym.simulate import simulate
 
     model, plant, controller_model, trajectory, gains = setup(task, where)
+    options = law_options(task, where, controller_model, trajectory)
     result = simulate(model, trajectory, task["controller"], gains.Kp, gains.Kd, gains.Ki,
                       duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"],
                       plant=plant, controller_model=controller_model, limits=task["limits"],
                       noise_std=tuple(task["noise"]), seed=task["seed"], backend=task["backend"],
-                      record_every=task["record_every"])
+                      record_every=task["record_every"], **options)
     return model, result, trajectory
+
+
+def _subset(text: str):
+    """``--adapt``'s value: a named subset, or the names it lists (separated by commas)."""
+    from rrr_sym.control import ADAPT_SUBSETS
+
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    return text.strip() if text.strip() in ADAPT_SUBSETS else names
+
+
+def _bounds(text: str, source: str) -> dict:
+    """``--adapt-bounds``' value ``NAME=LO:HI,...`` as ``{name: (lo, hi)}``; `TaskError` naming ``source``."""
+    out = {}
+    for item in (part.strip() for part in text.split(",")):
+        name, sep, pair = item.partition("=")
+        lo, colon, hi = pair.partition(":")
+        try:
+            if not (sep and colon and name.strip()):
+                raise ValueError
+            values = (float(lo), float(hi))
+        except ValueError:
+            raise TaskError(f"{source}: expected NAME=LO:HI separated by commas (M_3=0:2,MX_3=-1:inf), got "
+                            f"{item!r}") from None
+        if name.strip() in out:
+            raise TaskError(f"{source}: {name.strip()} given twice")
+        out[name.strip()] = values
+    return out
+
+
+def law_options(task: dict, where, controller_model, trajectory) -> dict:
+    """The ``adaptation`` or ``sliding_mode`` argument of `simulate` from the task's keys (`tasks.LAW_KEYS`).
+
+    Each is checked against the controller's model before the run (the
+    names of ``adapt``, the bounds, the default boundary layer), and a bad
+    one raises `TaskError` naming its key.
+    """
+    from rrr_sym.control import Adaptation, SlidingMode
+
+    blame = (lambda name: where[name]) if where is not None else tasks.flag_of
+    given = lambda name: task.get(name) is not None  # noqa: E731
+    if task["controller"] == "adaptive":
+        kwargs = {}
+        if given("gamma"):
+            kwargs["gamma"] = task["gamma"]
+        if given("adapt"):
+            kwargs["subset"] = _subset(task["adapt"])
+        if given("adapt_bounds"):
+            kwargs["bounds"] = _bounds(task["adapt_bounds"], blame("adapt_bounds"))
+        try:
+            options = Adaptation(**kwargs)
+            options.resolve(controller_model)
+        except ValueError as exc:
+            text = str(exc).removeprefix("adaptation: ")
+            key = "adapt_bounds" if text.startswith("bounds") else "adapt" if text.startswith("subset") else "gamma"
+            raise TaskError(f"{blame(key)}: {text.partition(': ')[2]}") from None
+        return {"adaptation": options}
+    if task["controller"] == "smc":
+        names = {"boundary_layer": "boundary_layer", "error_bound": "error_bound", "payload_bound": "payload_bound",
+                 "eta": "eta"}
+        options = SlidingMode(**{names[name]: task[name] for name in names if given(name)})
+        Ts = 1.0 / task["control_rate"]
+        try:
+            options.resolve(controller_model, trajectory, task["duration"], Ts, task["kd"])
+        except ValueError as exc:
+            raise TaskError(f"{where.blame('kd', 'control_rate') if where is not None else '--kd'}: "
+                            f"{str(exc).partition('boundary_layer: ')[2].replace('give boundary_layer', 'give --boundary-layer')}") from None
+        return {"sliding_mode": options}
+    return {}
 
 
 #: The metrics of summary.json and the table, and their quantities (`rrr_sym.units.QUANTITIES`) or units.

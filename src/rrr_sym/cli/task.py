@@ -49,7 +49,7 @@ __all__ = ["scenario_offsets", "DEFAULT_GAINS", "GAIN_MAX", "SCENARIO_OFFSET_M_M
            "run_command", "checkpoint", "Stop", "staged_outputs", "SIMULATE_ONLY", "robot_manifest",
            "default_move", "controller_name", "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX", "SEED_MOVE",
            "DEFAULT_MOVE_TIME", "CONTROLLER_NAMES", "INTEGRAL_CONTROLLERS", "outside_limits", "limits_text",
-           "LIMIT_SLACK"]
+           "LIMIT_SLACK", "LAW_KEYS"]
 
 #: A reference beyond this (rad or m) is divergence by `rrr_sym.simulate.DIVERGENCE_BOUND`'s measure.
 DIVERGENCE_ANGLE = 1.0e3
@@ -146,7 +146,8 @@ def _range_text(lo, hi, lo_open, hi_open) -> str:
 
 _CONTROLLERS = tuple(_control.CONTROLLERS)
 #: What each controller is, for output lines and messages.
-CONTROLLER_NAMES = {"ctc": "computed torque", "pdg": "PD + gravity", "pid": "PID"}
+CONTROLLER_NAMES = {"ctc": "computed torque", "pdg": "PD + gravity", "pid": "PID",
+                    "adaptive": "adaptive computed torque", "smc": "sliding mode"}
 #: The controllers with an integral term (``ki``, `rrr_sym.control.INTEGRAL_CONTROLLERS`); a nonzero ``ki``
 #: with any other is refused.
 INTEGRAL_CONTROLLERS = tuple(_control.INTEGRAL_CONTROLLERS)
@@ -187,9 +188,11 @@ KEYS = {k.name: k for k in (
         unit="Hz", metavar="HZ"),
     Key("controller", "choice", "ctc", "the control law", options=_CONTROLLERS),
     Key("kp", "joints", [400.0], "proportional gains: one, or one per joint; default 400 for ctc, 100 for pdg "
-        "and pid (stable at 1 kHz on the seed arm)", lo=0, hi=GAIN_MAX),
-    Key("kd", "joints", [40.0], "derivative gains: one, or one per joint; default 40 for ctc, 8 for pdg and pid "
-        "(PD at 1 kHz needs Kd Ts (M^-1)_jj < 2)", lo=0, hi=GAIN_MAX),
+        "and pid, 80 for adaptive and smc (stable at 1 kHz on the seed arm; for adaptive and smc, Kp = Kd Lambda)",
+        lo=0, hi=GAIN_MAX),
+    Key("kd", "joints", [40.0], "derivative gains: one, or one per joint; default 40 for ctc, 8 for pdg and pid, 4 "
+        "for adaptive and smc (PD at 1 kHz needs Kd Ts (M^-1)_jj < 2; adaptive and smc: the gain K_D on s)", lo=0,
+        hi=GAIN_MAX),
     Key("ki", "joints", [0.0], "integral gains (pid and ctc; pdg has none): one, or one per joint", lo=0,
         hi=GAIN_MAX),
     Key("gains", "text", None, "gains from python -m rrr_sym.tune (a [gains] table with Kp, Kd, optionally Ki, "
@@ -212,6 +215,24 @@ KEYS = {k.name: k for k in (
     Key("out", "text", "out", "output folder (default ./out)", metavar="DIR"),
     Key("format", "choice", "png", "figure format", options=("png", "pdf", "svg")),
     Key("animate", "bool", False, "also write arm.gif"),
+    # the options of the adaptive and sliding-mode controllers (LAW_KEYS)
+    Key("gamma", "number", None, "adaptive: the adaptation gain Gamma, one for every adapted parameter (default 1)",
+        lo=0, lo_open=True, hi=GAIN_MAX),
+    Key("adapt", "text", None, "adaptive: the adapted parameters: all (default), inertial (every link's mass, first "
+        "moment and inertia), last_link (those of the last link, where a payload goes), or names separated by "
+        "commas (M_3,MX_3; see the manifest's dynamic parameters)", metavar="SUBSET"),
+    Key("adapt_bounds", "text", None, "adaptive: box bounds of adapted parameters, NAME=LO:HI separated by commas "
+        "(M_3=0:2,MX_3=-1:inf); default: masses, diagonal inertias, armatures and viscous frictions >= 0",
+        metavar="BOUNDS"),
+    Key("boundary_layer", "joints", None, "smc: the boundary layer phi on s (rad/s; m/s for prismatic joints), one "
+        "or one per joint; default: (Kd + K / phi) Ts max (M^-1)_jj = 1", lo=0, lo_open=True, hi=GAIN_MAX,
+        metavar="PHI"),
+    Key("error_bound", "number", None, "smc: the relative error bound of the controller model's inertial "
+        "parameters the reaching gain K is chosen for (default 0.2)", lo=0, hi=GAIN_MAX, metavar="E"),
+    Key("payload_bound", "number", None, "smc: the largest payload at the tool (kg) the controller's model does "
+        "not know of, added to the bound (default 0)", lo=0, hi=GAIN_MAX, unit="kg", metavar="KG"),
+    Key("eta", "number", None, "smc: the margin of the reaching condition (N m; default 0.1)", lo=0, hi=GAIN_MAX,
+        metavar="ETA"),
     # the tuner's keys
     Key("scenarios", "scenarios", ["payload=0", "payload=0.25", "payload=0.5"],
         "plant variants, each 'payload=KG,mass_error=E,offset=DEG,offset_m=M' (any subset of the keys): offset "
@@ -237,8 +258,11 @@ _TUNE_ONLY = ("scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min", "e
               "parametrization")
 #: Keys of a simulate task that the tuner has no use for: its scenarios set the plant, its NLP has no noise,
 #: saturation, backend or decimation, and it writes fixed figures.
+#: The keys of the adaptive and sliding-mode controllers' options, by controller: refused with another one.
+LAW_KEYS = {"adaptive": ("gamma", "adapt", "adapt_bounds"),
+            "smc": ("boundary_layer", "error_bound", "payload_bound", "eta")}
 SIMULATE_ONLY = ("payload", "model_error", "noise", "seed", "limits", "backend", "record_every", "format",
-                 "animate", "units")
+                 "animate", "units") + LAW_KEYS["adaptive"] + LAW_KEYS["smc"]
 #: The keys of a simulate task, and their defaults.
 SIMULATE = {name: key.default for name, key in KEYS.items() if name not in _TUNE_ONLY}
 #: The keys of a tune task, and their defaults (a simulate-only key in a tune task file is refused).
@@ -736,10 +760,24 @@ def _check_e_max(raw, where: "Where", units, robot: str) -> None:
 
 
 def _check_controller_uses(task: dict, where: "Where") -> None:
-    """A gain the controller has no use for is refused: a nonzero ``ki`` needs an integral term."""
-    if "controller" not in task or task.get("ki") is None:
+    """A gain or option the controller has no use for is refused: a nonzero ``ki`` needs an integral term, the
+    options of adaptive and smc (`LAW_KEYS`) need that controller."""
+    if "controller" not in task:
         return
     controller = task["controller"]
+    for owner, names in LAW_KEYS.items():
+        for name in names:
+            if task.get(name) is not None and controller != owner:
+                raise TaskError(f"{where[name]}: an option of the controller {controller_name(owner)}, but the "
+                                f"controller is {controller_name(controller)} ({where['controller']}); leave it "
+                                f"out or use {owner}")
+    if controller in LAW_KEYS and task.get("kd") is not None:
+        bad = np.flatnonzero((task["kd"] == 0) & (task["kp"] > 0))
+        if bad.size:
+            raise TaskError(f"{where['kd']}: {controller_name(controller)} uses Lambda = kp / kd, so kd must be > 0 "
+                            f"where kp > 0 (joint {bad[0] + 1}: kp {task['kp'][bad[0]]:g}, kd 0)")
+    if task.get("ki") is None:
+        return
     if controller not in INTEGRAL_CONTROLLERS and np.any(task["ki"] != 0):
         others = " or ".join(INTEGRAL_CONTROLLERS)
         raise TaskError(f"{where['ki']}: {controller_name(controller)} has no integral term, so ki "

@@ -1,0 +1,282 @@
+"""Adaptive computed torque (Slotine-Li) and sliding-mode control in the closed loop.
+
+The references are independent of the loop's code: the Lyapunov function
+V = 1/2 s^T M s + 1/2 pi~^T Gamma^-1 pi~ of Slotine and Li (its derivative is
+-s^T Kd s along the continuous loop), the control law recomputed from the
+rows with the model's public regressor, the order of the sampling error, and
+the reaching condition of the sliding mode with its stated bound.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rrr_sym import simulate as sim
+from rrr_sym.cli.simulate import main
+from rrr_sym.control import Adaptation, SlidingMode, scaled_inertia
+from rrr_sym.trajectory import Quintic
+
+Q0, QF = np.radians([0.0, 20.0, -40.0]), np.radians([90.0, 60.0, -30.0])
+
+
+@pytest.fixture(scope="module")
+def move():
+    return Quintic(Q0, QF, duration=1.0)
+
+
+@pytest.fixture(scope="module")
+def wrong(rrr):
+    """The plant with 0.5 kg at the tool, the controller's model with +20 % mass: the issue's model error."""
+    return rrr.with_params(payload=0.5), scaled_inertia(rrr, 1.2)
+
+
+def lyapunov(result, plant, gamma):
+    """V_k = 1/2 s^T M s + 1/2 pi~^T Gamma^-1 pi~ at the rows, and the dissipation integral of s^T Kd s."""
+    s = result.sliding_variable
+    M = plant.mass_matrix(result.q)
+    columns = [plant.dynamic_parameter_names.index(name) for name in result.pi_hat_names]
+    error = result.pi_hat - plant.dynamic_parameters()[columns]
+    V = 0.5 * np.einsum("ki,kij,kj->k", s, M, s) + 0.5 * np.sum(error**2 / gamma, axis=1)
+    Kd = np.asarray(result.info["Kd"])
+    dissipated = np.concatenate([[0.0], np.cumsum(np.sum(Kd * s[:-1]**2, axis=1)) * result.dt])
+    return V, dissipated
+
+
+def test_without_model_error_the_estimate_stays_put_to_the_sampling_error(rrr, move):
+    # the plant is the controller's model: the continuous loop keeps s = 0 and pi^ constant; the sampled one
+    # holds the torque over Ts, so s and the drift of pi^ are of order Ts: halving Ts halves the drift
+    drift = {}
+    for rate in (1000.0, 2000.0):
+        r = sim.simulate(rrr, move, "adaptive", Kp=80, Kd=4, duration=1.5, control_rate=rate, backend="casadi")
+        start = rrr.dynamic_parameters()
+        assert np.array_equal(r.pi_hat[0], start)
+        drift[rate] = np.abs(r.pi_hat - start).max()
+        assert np.abs(r.error).max() < 1e-4
+    assert drift[1000.0] < 1e-4 * np.abs(start).max()
+    assert 1.6 < drift[1000.0] / drift[2000.0] < 2.5
+
+
+def test_lyapunov_function_is_non_increasing_and_balances_the_dissipation(rrr, move, wrong):
+    plant, model = wrong
+    gamma = 1.0
+    balance = {}
+    for rate in (2000.0, 10000.0):
+        r = sim.simulate(rrr, move, "adaptive", Kp=80, Kd=4, duration=1.5, control_rate=rate, plant=plant,
+                         controller_model=model, limits=False, backend="casadi",
+                         adaptation=Adaptation(gamma=gamma, subset="inertial"))
+        V, dissipated = lyapunov(r, plant, gamma)
+        steps = np.diff(V)
+        # V' = -s^T Kd s <= 0: each step's rise (the integration error, O(Ts^2)) is far below the largest fall
+        assert steps.max() <= 0.02 * -steps.min()
+        assert V[-1] < V[0]
+        # V + integral of s^T Kd s is constant along the loop, to first order in Ts
+        balance[rate] = np.abs(V + dissipated - V[0]).max()
+        assert balance[rate] < 2e-3 * V[0]
+        assert np.abs(r.final_error).max() < 1e-5
+    assert 3.5 < balance[2000.0] / balance[10000.0] < 7.0
+
+
+def test_the_tracking_error_converges(rrr, move, wrong):
+    plant, model = wrong
+    ctc = sim.simulate(rrr, move, "ctc", Kp=400, Kd=40, duration=3.0, plant=plant, controller_model=model,
+                       backend="casadi")
+    r = sim.simulate(rrr, move, "adaptive", Kp=80, Kd=4, duration=3.0, plant=plant, controller_model=model,
+                     backend="casadi")
+    late = np.abs(r.error[r.t >= 1.0]).max(axis=0)
+    assert np.all(late < 1e-3)
+    assert np.abs(r.final_error).max() < 1e-5
+    assert np.abs(r.error[r.t >= 2.0]).max() < np.abs(r.error[(r.t >= 1.0) & (r.t < 2.0)]).max()
+    assert np.abs(ctc.final_error)[2] > 0.1  # the same model error leaves computed torque far off
+
+
+def test_the_torque_is_the_slotine_li_law_with_the_others_held(rrr, move, wrong):
+    plant, model = wrong
+    subset = ["M_3", "MX_3", "LZZ_3"]
+    r = sim.simulate(rrr, move, "adaptive", Kp=[80, 60, 40], Kd=[4, 3, 2], duration=1.2, plant=plant,
+                     controller_model=model, backend="casadi", adaptation=Adaptation(gamma=[2.0, 1.0, 0.5],
+                                                                                       subset=subset))
+    assert r.pi_hat_names == tuple(subset) and r.pi_hat.shape == (len(r.t), 3)
+    names = model.dynamic_parameter_names
+    lam = np.array([20.0, 20.0, 20.0])
+    rows = np.arange(0, len(r.t), 97)
+    pi = np.tile(model.dynamic_parameters(), (rows.size, 1))
+    pi[:, [names.index(x) for x in subset]] = r.pi_hat[rows]
+    e, ed = r.error[rows], r.qd_des[rows] - r.qd[rows]
+    qr_d, qr_dd = r.qd_des[rows] + lam * e, r.qdd_des[rows] + lam * ed
+    s = r.qd[rows] - qr_d
+    Y = model.regressor_sl(r.q[rows], r.qd[rows], qr_d, qr_dd)
+    expected = np.einsum("kij,kj->ki", Y, pi) - np.array([4.0, 3.0, 2.0]) * s
+    np.testing.assert_allclose(r.tau_demand[rows], expected, rtol=1e-10, atol=1e-12)
+    # the adaptation law, rectangle rule: pi_a,k+1 - pi_a,k = -Ts Gamma Y_a^T s_k (no bound is reached here)
+    k = rows[3]
+    Yk = model.regressor_sl(r.q[k], r.qd[k], r.qd_des[k] + lam * r.error[k],
+                            r.qdd_des[k] + lam * (r.qd_des[k] - r.qd[k]))
+    step = -1e-3 * np.array([2.0, 1.0, 0.5]) * (Yk[:, [names.index(x) for x in subset]].T @ r.sliding_variable[k])
+    np.testing.assert_allclose(r.pi_hat[k + 1] - r.pi_hat[k], step, rtol=1e-9, atol=1e-15)
+
+
+def test_projection_keeps_the_estimate_in_its_bounds(rrr, move, wrong):
+    plant, model = wrong
+    free = sim.simulate(rrr, move, "adaptive", Kp=80, Kd=4, duration=1.5, plant=plant, controller_model=model,
+                        backend="casadi", adaptation=Adaptation(gamma=50.0, subset="last_link"))
+    column = free.pi_hat_names.index("M_3")
+    assert free.pi_hat[:, column].max() > 1.0  # unbounded, the payload drives M_3 up, beyond 1 kg
+    bounds = {"M_3": (0.9, 1.0), "MX_3": (-0.1, -0.09)}
+    r = sim.simulate(rrr, move, "adaptive", Kp=80, Kd=4, duration=1.5, plant=plant, controller_model=model,
+                     backend="casadi", adaptation=Adaptation(gamma=50.0, subset="last_link", bounds=bounds))
+    for name, (lo, hi) in bounds.items():
+        values = r.pi_hat[:, r.pi_hat_names.index(name)]
+        assert values.min() >= lo and values.max() <= hi
+        assert np.isclose(values, lo).any() or np.isclose(values, hi).any()  # the bound was reached
+    assert r.pi_hat[:, r.pi_hat_names.index("LXX_3")].min() >= 0.0  # a default bound: inertias >= 0
+
+
+def test_compiled_vm_and_python_loops_agree(rrr, move, wrong):
+    plant, model = wrong
+    options = dict(duration=0.6, plant=plant, controller_model=model, noise_std=(1e-4, 1e-3), seed=3,
+                   record_every=7, adaptation=Adaptation(gamma=3.0, subset="inertial"))
+    runs = [sim.simulate(rrr, move, "adaptive", Kp=80, Kd=4, backend=b, **options)
+            for b in ("compiled", "casadi", "python")]
+    for other in runs[1:]:
+        for key in ("q", "qd", "tau", "tau_demand", "tau_feedforward", "pi_hat"):
+            np.testing.assert_allclose(getattr(other, key), getattr(runs[0], key), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(other.rms_error, runs[0].rms_error, rtol=1e-9)
+    # sub-steps of the plant (dt < Ts) build another loop: the same numbers in both of its backends
+    a, b = (sim.simulate(rrr, move, "adaptive", Kp=80, Kd=4, dt=2.5e-4, backend=backend, **options)
+            for backend in ("casadi", "python"))
+    np.testing.assert_allclose(a.pi_hat, b.pi_hat, rtol=1e-9, atol=1e-12)
+
+
+def test_other_controllers_carry_no_estimate(rrr, move):
+    loop = sim.ClosedLoop(rrr, rrr, move, "ctc", duration=0.05, noise=False)
+    assert loop.outputs == sim.OUTPUTS and loop.period.size1_in(0) == sim._state_size(3, False)
+    assert sim.simulate(rrr, move, "pdg", Kp=100, Kd=8, duration=0.05, backend="casadi").pi_hat is None
+
+
+def test_result_round_trips_its_estimate(rrr, move, tmp_path):
+    r = sim.simulate(rrr, move, "adaptive", Kp=80, Kd=4, duration=0.1, backend="casadi",
+                     adaptation=Adaptation(subset=["M_2", "M_3"]))
+    back = sim.SimulationResult.from_npz(r.to_npz(tmp_path / "r.npz"))
+    np.testing.assert_array_equal(back.pi_hat, r.pi_hat)
+    assert back.pi_hat_names == ("M_2", "M_3")
+    figure = r.plot("parameters")
+    assert len(figure.axes) == 2
+    with pytest.raises(ValueError, match="the parameters figure needs a result of the adaptive controller"):
+        sim.simulate(rrr, move, "ctc", duration=0.05, backend="casadi").plot("parameters")
+
+
+def test_sliding_mode_ends_inside_its_boundary_layer(rrr, move):
+    # the model error: 0.3 kg at the tool and masses 10 % high, inside the stated bound (20 %, 0.5 kg)
+    plant, model = rrr.with_params(payload=0.3), scaled_inertia(rrr, 1.1)
+    options = SlidingMode(error_bound=0.2, payload_bound=0.5, eta=0.05)
+    duration = 2.0
+    r = sim.simulate(rrr, move, "smc", Kp=80, Kd=4, duration=duration, plant=plant, controller_model=model,
+                     backend="casadi", sliding_mode=options)
+    K, phi = np.array(r.info["smc_gain"]), np.array(r.info["boundary_layer"])
+    # the stated bound holds: the model error's torque along the reference is within K - eta
+    t = np.linspace(0.0, duration, 401)
+    q, qd, qdd = move.evaluate(t)
+    d = model.regressor_sl(q, qd, qd, qdd) @ (plant.dynamic_parameters() - model.dynamic_parameters())
+    assert np.all(np.abs(d).max(axis=0) <= K - 0.05 + 1e-12)
+    # the sampled loop inside the layer: (Kd + K / phi) Ts max (M^-1)_jj = 1 by default
+    m = np.diagonal(np.linalg.inv(model.mass_matrix(q)), axis1=1, axis2=2).max(axis=0)
+    np.testing.assert_allclose((4.0 + K / phi) * 1e-3 * m, 1.0, rtol=1e-9)
+    s = r.sliding_variable
+    assert np.all(np.abs(s[r.t >= 1.5]) <= phi)
+    assert np.all(np.abs(r.final_error) <= phi / 20.0)  # s = -(ed + Lambda e), Lambda = 20, at rest
+
+
+def test_sliding_mode_with_a_thin_layer_chatters(rrr, move):
+    # the layer is what removes chattering: a hundred times thinner than the default, the sampled loop chatters
+    r = sim.simulate(rrr, move, "smc", Kp=80, Kd=4, duration=1.0, plant=rrr.with_params(payload=0.5),
+                     backend="casadi", sliding_mode=SlidingMode(boundary_layer=1e-4, payload_bound=0.5))
+    assert np.isfinite(r.chattering_onset).any()
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: Adaptation(gamma=float("nan")), r"^adaptation: gamma: expected finite numbers > 0"),
+    (lambda: Adaptation(gamma=-1.0), r"^adaptation: gamma: expected finite numbers > 0"),
+    (lambda: Adaptation(gamma="fast"), r"^adaptation: gamma:"),
+    (lambda: Adaptation(subset=3), r"^adaptation: subset: expected one of all, inertial, last_link"),
+    (lambda: Adaptation(bounds={"M_3": (2.0, 1.0)}), r"^adaptation: bounds: M_3: expected lo <= hi"),
+    (lambda: Adaptation(bounds={"M_3": (float("nan"), 1.0)}), r"^adaptation: bounds: M_3: expected lo <= hi"),
+    (lambda: Adaptation(bounds={"M_3": "wide"}), r"^adaptation: bounds: M_3: expected two numbers"),
+    (lambda: SlidingMode(error_bound=float("inf")), r"^sliding_mode: error_bound: "),
+    (lambda: SlidingMode(eta=-1.0), r"^sliding_mode: eta: "),
+    (lambda: SlidingMode(boundary_layer=0.0), r"^sliding_mode: boundary_layer: expected finite numbers > 0"),
+    (lambda: SlidingMode(gain=[1.0, float("nan"), 1.0]), r"^sliding_mode: gain: expected finite numbers >= 0"),
+])
+def test_bad_options_are_refused(make, message):
+    with pytest.raises(ValueError, match=message):
+        make()
+
+
+@pytest.mark.parametrize("options, message", [
+    (dict(adaptation=Adaptation(subset=["M_9"])), r"adaptation: subset: unknown parameter 'M_9'"),
+    (dict(adaptation=Adaptation(subset=["M_3", "M_3"])), r"adaptation: subset: 'M_3' given twice"),
+    (dict(adaptation=Adaptation(subset="last_link", gamma=[1.0, 2.0])),
+     r"adaptation: gamma: expected one number or 10 \(one per adapted entry"),
+    (dict(adaptation=Adaptation(subset="last_link", bounds={"M_1": (0, 1)})),
+     r"adaptation: bounds: 'M_1' is not an adapted entry"),
+    (dict(adaptation=Adaptation(bounds={"M_3": (1.0, 2.0)})),
+     r"adaptation: bounds: M_3: the controller model's value 0.8 is outside \[1, 2\]"),
+    (dict(controller="ctc", adaptation=Adaptation()), r"adaptation: options of the adaptive controller, but the "
+                                                      r"controller is ctc"),
+    (dict(controller="adaptive", sliding_mode=SlidingMode()), r"sliding_mode: options of the smc controller"),
+    (dict(adaptation={"gamma": 1.0}), r"adaptation: expected a rrr_sym.control.Adaptation"),
+    (dict(Kd=[4.0, 0.0, 4.0]), r"gains: Kd: adaptive uses Lambda = Kp / Kd, so Kd must be > 0 where Kp > 0 "
+                               r"\(joint 2"),
+    (dict(controller="smc", Kd=100.0), r"sliding_mode: boundary_layer: no default for joint 1"),
+    (dict(controller="smc", sliding_mode=SlidingMode(gain=[1.0, 2.0])),
+     r"sliding_mode: gain: expected one number or 3"),
+])
+def test_bad_options_for_the_model_are_refused_before_the_run(rrr, move, options, message):
+    args = dict(controller="adaptive", Kp=80.0, Kd=4.0, duration=0.05, backend="casadi") | options
+    with pytest.raises(ValueError, match=message):
+        sim.simulate(rrr, move, **args)
+
+
+def test_cli_runs_both_and_writes_the_parameter_figure(tmp_path, capsys):
+    out = tmp_path / "a"
+    assert main(["--controller", "adaptive", "--adapt", "last_link", "--gamma", "5", "--payload", "0.5",
+                 "--move-time", "0.4", "--duration", "0.6", "--out", str(out), "--quiet"]) == 0
+    assert (out / "parameters.png").is_file()
+    out = tmp_path / "s"
+    assert main(["--controller", "smc", "--error-bound", "0.3", "--payload-bound", "0.5", "--move-time", "0.4",
+                 "--duration", "0.6", "--out", str(out), "--quiet"]) == 0
+    assert not (out / "parameters.png").exists()
+    import json
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["task"]["controller"] == "smc"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--controller", "adaptive", "--gamma", "nan"], r"^error: --gamma: expected a number in \(0, 1e\+09\], got 'nan'$"),
+    (["--controller", "adaptive", "--gamma", "-2"], r"^error: --gamma: expected a number in \(0, 1e\+09\]"),
+    (["--controller", "adaptive", "--adapt", "M_9"], r"^error: --adapt: unknown parameter 'M_9'"),
+    (["--controller", "adaptive", "--adapt-bounds", "M_3=0"], r"^error: --adapt-bounds: expected NAME=LO:HI"),
+    (["--controller", "adaptive", "--adapt-bounds", "M_3=1:2"],
+     r"^error: --adapt-bounds: M_3: the controller model's value 0.8 is outside \[1, 2\]"),
+    (["--controller", "adaptive", "--kd", "0"], r"^error: --kd: adaptive \(adaptive computed torque\) uses Lambda"),
+    (["--gamma", "2"], r"^error: --gamma: an option of the controller adaptive .* but the controller is ctc"),
+    (["--controller", "adaptive", "--eta", "1"], r"^error: --eta: an option of the controller smc"),
+    (["--controller", "smc", "--boundary-layer", "0"], r"^error: --boundary-layer: expected 3 numbers in \(0"),
+    (["--controller", "smc", "--error-bound", "inf"], r"^error: --error-bound: expected a number in \[0"),
+    (["--controller", "smc", "--kd", "100"], r"^error: --kd .*: no default for joint 1: .* give --boundary-layer$"),
+])
+def test_cli_refuses_bad_options_in_one_line(tmp_path, capsys, argv, message):
+    out = tmp_path / "out"
+    assert main(argv + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert __import__("re").match(message, err), err
+    assert not out.exists()
+
+
+def test_task_file_keys(tmp_path):
+    task = tmp_path / "task.toml"
+    task.write_text('controller = "adaptive"\ngamma = 2.0\nadapt = "M_3,MX_3"\nadapt_bounds = "M_3=0:3"\n'
+                    'move_time = 0.3\nduration = 0.4\n')
+    assert main(["--config", str(task), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    task.write_text('controller = "adaptive"\ngamma = [1.0, 2.0]\n')
+    assert main(["--config", str(task), "--out", str(tmp_path / "out2")]) == 2
