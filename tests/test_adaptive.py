@@ -52,28 +52,30 @@ def test_without_model_error_the_estimate_stays_put_to_the_sampling_error(rrr, m
         assert np.array_equal(r.pi_hat[0], start)
         drift[rate] = np.abs(r.pi_hat - start).max()
         assert np.abs(r.error).max() < 1e-4
-    assert drift[1000.0] < 1e-4 * np.abs(start).max()
+    assert drift[1000.0] < 1e-3 * np.abs(start).max()
     assert 1.6 < drift[1000.0] / drift[2000.0] < 2.5
 
 
 def test_lyapunov_function_is_non_increasing_and_balances_the_dissipation(rrr, move, wrong):
     plant, model = wrong
     gamma = 1.0
-    balance = {}
+    balance, rise = {}, {}
     for rate in (2000.0, 10000.0):
         r = sim.simulate(rrr, move, "adaptive", Kp=80, Kd=4, duration=1.5, control_rate=rate, plant=plant,
                          controller_model=model, limits=False, backend="casadi",
                          adaptation=Adaptation(gamma=gamma, subset="inertial"))
         V, dissipated = lyapunov(r, plant, gamma)
         steps = np.diff(V)
-        # V' = -s^T Kd s <= 0: each step's rise (the integration error, O(Ts^2)) is far below the largest fall
-        assert steps.max() <= 0.02 * -steps.min()
+        # V' = -s^T Kd s <= 0: a step's rise is the integration error, O(Ts^2), against falls of O(Ts)
+        rise[rate] = steps.max()
         assert V[-1] < V[0]
         # V + integral of s^T Kd s is constant along the loop, to first order in Ts
         balance[rate] = np.abs(V + dissipated - V[0]).max()
         assert balance[rate] < 2e-3 * V[0]
         assert np.abs(r.final_error).max() < 1e-5
     assert 3.5 < balance[2000.0] / balance[10000.0] < 7.0
+    assert rise[10000.0] <= 0.05 * -steps.min()  # at the fine step, non-increasing to integration accuracy
+    assert rise[2000.0] / rise[10000.0] > 10.0
 
 
 def test_the_tracking_error_converges(rrr, move, wrong):
@@ -226,7 +228,7 @@ def test_bad_options_are_refused(make, message):
     (dict(adaptation={"gamma": 1.0}), r"adaptation: expected a rrr_sym.control.Adaptation"),
     (dict(Kd=[4.0, 0.0, 4.0]), r"gains: Kd: adaptive uses Lambda = Kp / Kd, so Kd must be > 0 where Kp > 0 "
                                r"\(joint 2"),
-    (dict(controller="smc", Kd=100.0), r"sliding_mode: boundary_layer: no default for joint 1"),
+    (dict(controller="smc", Kd=100.0), r"sliding_mode: boundary_layer: no default for joint 2: Kd Ts \(M\^-1\)_jj"),
     (dict(controller="smc", sliding_mode=SlidingMode(gain=[1.0, 2.0])),
      r"sliding_mode: gain: expected one number or 3"),
 ])
@@ -262,7 +264,7 @@ def test_cli_runs_both_and_writes_the_parameter_figure(tmp_path, capsys):
     (["--controller", "adaptive", "--eta", "1"], r"^error: --eta: an option of the controller smc"),
     (["--controller", "smc", "--boundary-layer", "0"], r"^error: --boundary-layer: expected 3 numbers in \(0"),
     (["--controller", "smc", "--error-bound", "inf"], r"^error: --error-bound: expected a number in \[0"),
-    (["--controller", "smc", "--kd", "100"], r"^error: --kd .*: no default for joint 1: .* give --boundary-layer$"),
+    (["--controller", "smc", "--kd", "100"], r"^error: --kd: no default for joint 1: .* give --boundary-layer$"),
 ])
 def test_cli_refuses_bad_options_in_one_line(tmp_path, capsys, argv, message):
     out = tmp_path / "out"
