@@ -30,6 +30,15 @@ along the reference over every scenario's plant.  The initial gains are
 clipped into the bounds (and the stability cap on Kd) first, and refused
 if their sampled loop is unstable (`rrr_sym.stability.check_gains`).
 
+The ``adaptive`` controller is tuned the same way, its ``Kp = Kd Lambda``
+and ``Kd`` (the gain on s) being the decision variables, with its
+`rrr_sym.control.Adaptation` held (``GainProblem(adaptation=...)``): ``Kd``
+feeds back a torque, so its cap is PD's (``G = M^-1``), and ``Kp Ts <= 2
+STABILITY_MARGIN Kd`` is ``Lambda Ts <= 1``; `rrr_sym.stability.check_gains`
+(whose linearisation is of the other laws) is not run for it.  ``smc`` is
+not tuned: its boundary layer follows Kd and its switching term is not
+smooth.
+
 Single shooting: the decision variables are just 2n gains and the closed
 loop is stable over the gain bounds, so the simulation graph itself (the
 compiled CasADi ``mapaccum`` of `rrr_sym.simulate.ClosedLoop`) is the
@@ -52,7 +61,7 @@ import casadi
 import numpy as np
 
 from . import _inputs, _native
-from .control import DEFAULT_GAINS, GAIN_MAX, Gains, scaled_inertia
+from .control import DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, scaled_inertia
 from .simulate import ClosedLoop, SimulationResult, _periods
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain", "TuneResult",
@@ -69,6 +78,9 @@ BOUND_RTOL = 1e-3
 
 #: The search keeps Kd and Kp this fraction inside their discrete-time stability bounds (see the module docstring).
 STABILITY_MARGIN = 0.5
+
+#: The controllers `GainProblem` tunes.
+TUNED_CONTROLLERS = ("ctc", "pdg", "pid", "adaptive")
 
 #: The default initial gains (Kp, Kd) by controller: `rrr_sym.control.DEFAULT_GAINS` (gains above
 #: `rrr_sym.control.GAIN_MAX` are refused).
@@ -482,7 +494,8 @@ def torque_at_perfect_tracking(model, plant, trajectory, controller, t, weights)
     plant : rrr_sym.Model
         The simulated arm (a scenario's `Scenario.plant`).
     trajectory : a trajectory of `rrr_sym.trajectory`
-    controller : {"ctc", "pdg", "pid"}
+    controller : {"ctc", "pdg", "pid", "adaptive"}
+        (``adaptive``'s torque at the reference, ``Y_sl(q_d, qd_d, qd_d, qdd_d) pi^``, is ``ID_model``, as ``ctc``'s.)
     t : ndarray, shape (K + 1,)
         The controller's sample times, evenly spaced.
     weights : Weights
@@ -491,11 +504,11 @@ def torque_at_perfect_tracking(model, plant, trajectory, controller, t, weights)
     -------
     float
     """
-    _inputs.choice(controller, ("ctc", "pdg", "pid"), "controller")
+    _inputs.choice(controller, TUNED_CONTROLLERS, "controller")
     t = np.asarray(t, dtype=float)
     q, qd, qdd = (np.atleast_2d(a) for a in trajectory.evaluate(t))
     need = np.atleast_2d(plant.inverse_dynamics(q, qd, qdd))
-    if controller == "ctc":
+    if controller in ("ctc", "adaptive"):
         need = need - np.atleast_2d(model.inverse_dynamics(q, qd, qdd))
     elif controller == "pdg":
         need = need - np.atleast_2d(model.gravity(q))
@@ -589,7 +602,7 @@ def stability_caps(model, trajectory, controller, control_rate, t, plants=None) 
     model : rrr_sym.Model
         The controller's model.
     trajectory : a trajectory of `rrr_sym.trajectory`
-    controller : {"ctc", "pdg", "pid"}
+    controller : {"ctc", "pdg", "pid", "adaptive"}
     control_rate : float
         The controller rate (Hz).
     t : ndarray, shape (N,)
@@ -621,7 +634,7 @@ def unstable_initial_gains(model, trajectory, controller, initial, control_rate,
     model : rrr_sym.Model
         The controller's model.
     trajectory : a trajectory of `rrr_sym.trajectory`
-    controller : {"ctc", "pdg", "pid"}
+    controller : {"ctc", "pdg", "pid", "adaptive"}
     initial : rrr_sym.control.Gains
     control_rate, duration : float
         Hz and s.
@@ -635,6 +648,8 @@ def unstable_initial_gains(model, trajectory, controller, initial, control_rate,
     """
     from .stability import check_gains
 
+    if controller in REGRESSOR_CONTROLLERS:  # the check's linearisation is of ctc, pdg and pid
+        return []
     for plant in plants or (model,):
         findings = check_gains(plant, model, trajectory, controller, initial, control_rate, duration=duration)
         if findings:
@@ -651,7 +666,7 @@ class GainProblem:
     ----------
     model : rrr_sym.Model
     trajectory : a trajectory of `rrr_sym.trajectory`
-    controller : {"ctc", "pdg", "pid"}
+    controller : {"ctc", "pdg", "pid", "adaptive"} (``smc`` is refused)
     duration, control_rate, dt
         As `rrr_sym.simulate.ClosedLoop`.
     scenarios : sequence of Scenario
@@ -672,6 +687,8 @@ class GainProblem:
     parametrization : {"gains", "natural"}
     Ki : float or array of shape (n,), optional
         Integral gains of ``pid``, held fixed (default zero).
+    adaptation : rrr_sym.control.Adaptation, optional
+        The ``adaptive`` controller's options, held while its gains are tuned (default ``Adaptation()``).
     initial : Gains, optional
         The starting point (default `INITIAL_GAINS` of the controller);
         clipped into the bounds and the stability cap (``clipped`` lists what
@@ -682,8 +699,11 @@ class GainProblem:
     def __init__(self, model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0, dt=None,
                  scenarios=DEFAULT_SCENARIOS, weights=None, objective="mean", kp_bounds=(10.0, 2500.0),
                  kd_bounds=(1.0, 100.0), zeta_min=None, e_max=None, parametrization="gains", Ki=None,
-                 initial=None):
-        _inputs.choice(controller, ("ctc", "pdg", "pid"), "controller")
+                 initial=None, adaptation=None):
+        if isinstance(controller, str) and controller == "smc":
+            raise ValueError("controller: smc is not tuned (its boundary layer follows Kd and its switching term "
+                             "is not smooth); tune ctc, pdg, pid or adaptive, or set smc's gains by hand")
+        _inputs.choice(controller, TUNED_CONTROLLERS, "controller")
         _inputs.choice(objective, ("mean", "worst"), "objective")
         _inputs.choice(parametrization, ("gains", "natural"), "parametrization")
         bounds = {}
@@ -759,9 +779,9 @@ class GainProblem:
                 raise UnstableInitialGains(gains, self.initial_findings)
         # the NLP's loop: no saturation (the torque limits are its constraints) and no noise input
         self.loop = ClosedLoop(model, model, trajectory, controller, duration, control_rate, dt, limits=False,
-                               fold="controller", noise=False)
+                               fold="controller", noise=False, adaptation=adaptation)
         self.check = ClosedLoop(model, model, trajectory, controller, duration, control_rate, dt, limits=True,
-                                fold="controller")
+                                fold="controller", adaptation=adaptation)
         self.compile_time = 0.0
         #: Set (by `tune_gains`' SIGINT handler) to ask IPOPT to stop at the end of its current iteration.
         self.interrupt = threading.Event()
@@ -808,7 +828,7 @@ class GainProblem:
         for sc in self.scenarios:
             p = sc.plant(model).params
             run = loop.symbolic(casadi.DM(sc.q0(q_des[0])), casadi.DM(qd_des[0]), Kp, Kd, casadi.DM(self.Ki),
-                                p_plant=casadi.DM(p))
+                                p_plant=casadi.DM(p), law=loop.law_values(self.initial))
             e, ed = ref_q - run["q"], ref_qd - run["qd"]
             tau, ff = run["tau"], run["tau_feedforward"]
             u = tau - ff
