@@ -282,3 +282,32 @@ def test_task_file_keys(tmp_path):
     assert main(["--config", str(task), "--out", str(tmp_path / "out"), "--quiet"]) == 0
     task.write_text('controller = "adaptive"\ngamma = [1.0, 2.0]\n')
     assert main(["--config", str(task), "--out", str(tmp_path / "out2")]) == 2
+
+
+def test_tuner_graph_of_adaptive_is_the_simulated_loop(rrr):
+    from rrr_sym.tune import STABILITY_MARGIN, GainProblem, Scenario, Weights, scenario_cost
+
+    move = Quintic(Q0, QF, duration=0.8)
+    scenario = Scenario("payload", payload=0.5)
+    prob = GainProblem(rrr, move, "adaptive", duration=0.8, scenarios=(scenario,),
+                       adaptation=Adaptation(gamma=2.0, subset="last_link"))
+    # the cap on Kd is PD's: Kd feeds back a torque, so Kd Ts (M^-1)_jj < 2, with the margin
+    q = move.evaluate(prob.loop.t)[0]
+    inverse = np.diagonal(np.linalg.inv(scenario.plant(rrr).mass_matrix(q)), axis1=1, axis2=2).max(axis=0)
+    np.testing.assert_allclose(prob.kd_caps, np.minimum(100.0, STABILITY_MARGIN * 2 / (1e-3 * inverse)), rtol=1e-9)
+    # the NLP's cost at the start is the cost of the plain Python loop with those gains
+    nlp = float(np.array(prob.cost_function(prob.x_initial())).ravel()[0])
+    run = sim.simulate(rrr, move, "adaptive", Kp=prob.initial.Kp, Kd=prob.initial.Kd, duration=0.8,
+                       plant=scenario.plant(rrr), limits=False, backend="python",
+                       adaptation=Adaptation(gamma=2.0, subset="last_link"))
+    assert nlp == pytest.approx(scenario_cost(run, Weights.for_joints(3)), rel=1e-9)
+
+
+def test_smc_is_not_tuned(rrr, tmp_path, capsys):
+    from rrr_sym.cli.tune import main as tune_main
+    from rrr_sym.tune import GainProblem
+
+    with pytest.raises(ValueError, match=r"^controller: smc is not tuned \(its boundary layer follows Kd"):
+        GainProblem(rrr, Quintic(Q0, QF, duration=0.3), "smc", duration=0.3)
+    assert tune_main(["--controller", "smc", "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err.strip().startswith("error: --controller: smc is not tuned")

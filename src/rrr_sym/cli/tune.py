@@ -17,6 +17,7 @@ from ..simulate import memory_limit
 from ..tune import STABILITY_MARGIN
 from . import simulate as sim_cli
 from . import task as tasks
+from .task import TaskError
 
 COST = ("J = Ts sum_k [e^T Q e + ed^T R ed + (tau - tau_ff)^T W (tau - tau_ff)], e = q_d - q, ed = qd_d - qd, "
         "tau_ff the controller's torque with zero gains; mean (or worst) over the scenarios; subject to "
