@@ -253,7 +253,16 @@ def sliding_variables(q, qd, ref, Kp, Kd):
 
 
 def saturation(x):
-    """``sat(x) = min(max(x, -1), 1)``, elementwise, on CasADi expressions."""
+    """``sat(x) = min(max(x, -1), 1)``, elementwise, on CasADi expressions.
+
+    Parameters
+    ----------
+    x : casadi expression
+
+    Returns
+    -------
+    casadi expression, the shape of ``x``
+    """
     return casadi.fmin(casadi.fmax(x, -1), 1)
 
 
@@ -617,6 +626,11 @@ class Adaptation:
 
     def resolve(self, model) -> dict:
         """The options for ``model`` (the controller's): columns, names, gamma, bounds and the start.
+
+        Parameters
+        ----------
+        model : rrr_sym.Model
+            The controller's model (its names and its pi, the start).
 
         Returns
         -------
