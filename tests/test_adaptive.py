@@ -13,6 +13,7 @@ import pytest
 
 from rrr_sym import simulate as sim
 from rrr_sym.cli.simulate import main
+from rrr_sym.stability import StabilityWarning
 from rrr_sym.control import Adaptation, SlidingMode, scaled_inertia
 from rrr_sym.trajectory import Quintic
 
@@ -190,8 +191,9 @@ def test_sliding_mode_ends_inside_its_boundary_layer(rrr, move):
 
 def test_sliding_mode_with_a_thin_layer_chatters(rrr, move):
     # the layer is what removes chattering: a hundred times thinner than the default, the sampled loop chatters
-    r = sim.simulate(rrr, move, "smc", Kp=80, Kd=4, duration=1.0, plant=rrr.with_params(payload=0.5),
-                     backend="casadi", sliding_mode=SlidingMode(boundary_layer=1e-4, payload_bound=0.5))
+    with pytest.warns(StabilityWarning, match=r"Kd \+ K / phi .* beyond the sampled loop's bound on s"):
+        r = sim.simulate(rrr, move, "smc", Kp=80, Kd=4, duration=1.0, plant=rrr.with_params(payload=0.5),
+                         backend="casadi", sliding_mode=SlidingMode(boundary_layer=1e-4, payload_bound=0.5))
     assert np.isfinite(r.chattering_onset).any()
 
 
@@ -243,11 +245,16 @@ def test_cli_runs_both_and_writes_the_parameter_figure(tmp_path, capsys):
     assert main(["--controller", "adaptive", "--adapt", "last_link", "--gamma", "5", "--payload", "0.5",
                  "--move-time", "0.4", "--duration", "0.6", "--out", str(out), "--quiet"]) == 0
     assert (out / "parameters.png").is_file()
+    import json
+    parameters = json.loads((out / "summary.json").read_text())["parameters"]
+    assert set(parameters) == {f"{kind}_3" for kind in ("M", "MX", "MY", "MZ", "LXX", "LYY", "LZZ", "LXY", "LYZ",
+                                                         "LXZ")}
+    assert parameters["M_3"]["start"] == 0.8 and parameters["M_3"]["plant"] == pytest.approx(1.3)
+    assert parameters["M_3"]["final"] > parameters["M_3"]["start"]  # the payload's weight is learnt
     out = tmp_path / "s"
     assert main(["--controller", "smc", "--error-bound", "0.3", "--payload-bound", "0.5", "--move-time", "0.4",
                  "--duration", "0.6", "--out", str(out), "--quiet"]) == 0
     assert not (out / "parameters.png").exists()
-    import json
     summary = json.loads((out / "summary.json").read_text())
     assert summary["task"]["controller"] == "smc"
 
@@ -311,3 +318,23 @@ def test_smc_is_not_tuned(rrr, tmp_path, capsys):
         GainProblem(rrr, Quintic(Q0, QF, duration=0.3), "smc", duration=0.3)
     assert tune_main(["--controller", "smc", "--out", str(tmp_path / "out")]) == 2
     assert capsys.readouterr().err.strip().startswith("error: --controller: smc is not tuned")
+
+
+def test_gains_beyond_the_sampled_bounds_are_warned_of(rrr, move):
+    import warnings
+
+    # Kd Ts (M^-1)_33 = 12e-3 * 220 = 2.6 > 2 on the seed arm: the loop on s is unstable sampled, and diverges
+    with pytest.warns(StabilityWarning, match=r"^joint 3: Kd = 12 at 1000 Hz is beyond the sampled loop's bound on s"):
+        with pytest.raises(sim.SimulationDiverged):
+            sim.simulate(rrr, move, "adaptive", Kp=240, Kd=12, duration=1.5, limits=False, backend="casadi")
+    with pytest.warns(StabilityWarning, match=r"Lambda = Kp / Kd = 2500 1/s at 1000 Hz: Lambda Ts = 2.5"):
+        with pytest.raises(sim.SimulationDiverged):
+            sim.simulate(rrr, move, "adaptive", Kp=2500, Kd=1, duration=1.5, limits=False, backend="casadi")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", StabilityWarning)
+        r = sim.simulate(rrr, move, "smc", Kp=80, Kd=4, duration=0.2, backend="casadi")
+    assert r.info["stability"] == []
+    # a boundary layer far thinner than the default puts K / phi beyond the bound
+    with pytest.warns(StabilityWarning, match=r"^joint \d: Kd \+ K / phi = .* widen the boundary layer"):
+        sim.simulate(rrr, move, "smc", Kp=80, Kd=4, duration=0.2, backend="casadi",
+                     sliding_mode=SlidingMode(boundary_layer=1e-4))

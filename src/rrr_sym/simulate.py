@@ -56,7 +56,7 @@ from ._inputs import choice, describe, integer, number, states, vector
 from .control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, Adaptation, Gains, SlidingMode, \
     check_integral, check_sliding_gains, control_law, controller_terms, integrate_error, regressor_law
 from .model import Model, SingularMassMatrix
-from .stability import StabilityWarning, check_gains
+from .stability import StabilityWarning, check_gains, check_sliding_rate
 
 __all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "simulate", "estimate_memory", "memory_limit",
            "DIVERGENCE_BOUND", "OUTPUTS", "METRIC_OUTPUTS", "SETTLING_TOLERANCE", "CHATTER_WINDOW", "CHATTER_SHARE",
@@ -1441,14 +1441,15 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     -------
     SimulationResult
         ``info["stability"]`` lists the messages of the stability check
-        (empty if none, and for a controller of the user's own, or
-        ``adaptive`` and ``smc``, which it does not cover).
+        (empty if none, and for a controller of the user's own; for
+        ``adaptive`` and ``smc``, `rrr_sym.stability.check_sliding_rate`'s).
 
     Warns
     -----
     rrr_sym.stability.StabilityWarning
         One per joint whose sampled loop, linearised along the reference, is
         unstable at these gains and this rate (`rrr_sym.stability.check_gains`,
+        or for ``adaptive`` and ``smc`` `rrr_sym.stability.check_sliding_rate`,
         run before the loop for the built-in controllers; `ClosedLoop.run`
         does not run it, so the tuner's many runs do not pay for it).
 
@@ -1495,10 +1496,17 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     if sigma_q or sigma_qd:
         rng = np.random.default_rng(seed)
         noise = rng.standard_normal((K + 1, 2 * n)) * np.repeat([sigma_q, sigma_qd], n)
-    findings = () if callable(controller) or controller in REGRESSOR_CONTROLLERS else check_gains(plant, controller_model, trajectory, controller, gains,
-                                                           1.0 / Ts, duration=K * Ts)
+    if callable(controller):
+        findings = ()
+    elif controller in REGRESSOR_CONTROLLERS:
+        switching = None if sliding_mode is None else \
+            sliding_mode.resolve(controller_model, trajectory, K * Ts, Ts, gains.Kd)
+        findings = check_sliding_rate(plant, trajectory, gains, 1.0 / Ts, duration=K * Ts, switching=switching)
+    else:
+        findings = tuple(finding.message for finding in check_gains(plant, controller_model, trajectory, controller,
+                                                                     gains, 1.0 / Ts, duration=K * Ts))
     for finding in findings:
-        warnings.warn(StabilityWarning(finding.message), stacklevel=2)
+        warnings.warn(StabilityWarning(finding), stacklevel=2)
     if callable(controller) or backend == "python" or integrator == "adaptive":
         result = _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits,
                               noise, q0, qd0, integrator, record_every, adaptation, sliding_mode)
@@ -1507,7 +1515,7 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
                           record_every=record_every, noise=noise is not None, max_memory=max_memory,
                           adaptation=adaptation, sliding_mode=sliding_mode)
         result = loop.run(gains, q0, qd0, noise, compiled=backend == "compiled")
-    result.info["stability"] = [finding.message for finding in findings]
+    result.info["stability"] = list(findings)
     return result
 
 

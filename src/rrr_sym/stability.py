@@ -80,7 +80,7 @@ from .control import CONTROLLERS, INTEGRAL_CONTROLLERS, Gains
 
 __all__ = ["StabilityWarning", "StabilityFinding", "characteristic_polynomial", "jury_stable",
            "largest_stable_gains", "loop_gain", "closed_loop_matrix", "continuous_matrix", "spectral_radius",
-           "check_gains",
+           "check_gains", "check_sliding_rate",
            "MAX_SAMPLES"]
 
 #: `check_gains` looks at the reference at most at this many evenly spaced times by default.
@@ -681,3 +681,59 @@ def _condition(name: str, j: int, continuous: bool, g, G, Ts, gains: Gains, inte
         margin = float(c[worst] / low[worst]) if low[worst] > 0 else math.inf
         return (f"Jury: Ki Ts^3 {term}_{J}{J} = {c[worst]:.3g}, stable below {low[worst]:.3g} for the joint alone"),\
             margin
+
+
+def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, duration=None, switching=None) -> tuple:
+    """The sampled-loop bounds of ``adaptive`` and ``smc`` that the gains break along the reference, as messages.
+
+    Those laws feed back ``-Kd_eff s`` (``Kd_eff = Kd``, or ``Kd + K / phi``
+    inside the boundary layer of ``smc``) on the sliding variable, and the
+    error follows ``e' = -Lambda e`` on ``s = 0``.  Held over ``Ts``, the
+    first is stable while ``Ts eig(M^-1 Kd_eff) < 2`` (``M`` the plant's, at
+    the reference), the second while ``Lambda Ts < 2``, with ``Lambda = Kp /
+    Kd``.  A first-order check of the loop without the adaptation (the
+    adaptation moves slowly next to them), which `check_gains` does not
+    cover for these laws.
+
+    Parameters
+    ----------
+    plant : rrr_sym.Model
+        The arm simulated.
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    gains : rrr_sym.control.Gains
+    control_rate : float
+        The controller rate (Hz).
+    duration : float, optional
+        The simulated time (s); default the trajectory's end plus 1 s.
+    switching : tuple ``(K, phi)`` of arrays of shape (n,), optional
+        The reaching gain and the boundary layer of ``smc``.
+
+    Returns
+    -------
+    tuple of str
+        One message per joint and bound broken (empty if none).
+    """
+    Ts = 1.0 / _inputs.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
+    if duration is None:
+        duration = float(getattr(trajectory, "t0", 0.0) + trajectory.duration) + 1.0
+    times = np.linspace(0.0, float(duration), min(MAX_SAMPLES, int(round(duration * control_rate)) + 1))
+    Kd = gains.Kd + (0.0 if switching is None else switching[0] / switching[1])
+    inverse = np.linalg.inv(plant.mass_matrix(np.atleast_2d(trajectory.evaluate(times)[0])))
+    scaled = Ts * inverse * Kd[None, None, :]                       # Ts M^-1 Kd_eff, Kd_eff on the columns
+    radius = np.abs(np.linalg.eigvals(scaled)).max(axis=1)
+    diagonal = np.diagonal(scaled, axis1=1, axis2=2)
+    out = []
+    if np.any(radius >= 2.0):
+        k = int(np.argmax(radius >= 2.0))
+        j = int(np.argmax(diagonal[k]))
+        what, term = ("Kd", "Kd") if switching is None else ("Kd + K / phi", "(Kd + K / phi)")
+        out.append(f"joint {j + 1}: {what} = {Kd[j]:.4g} at {control_rate:.4g} Hz is beyond the sampled loop's bound on "
+                   f"s from t = {times[k]:.3g} s (Ts eig(M^-1 {term}) up to {radius.max():.3g}, stable below 2; "
+                   f"Ts (M^-1)_{j + 1}{j + 1} {term} up to {diagonal[:, j].max():.3g}); lower "
+                   f"{'Kd' if switching is None else 'Kd, or widen the boundary layer'}, or raise the control rate")
+    lam = np.divide(gains.Kp, gains.Kd, out=np.zeros(gains.Kp.shape), where=gains.Kd > 0)
+    for j in np.flatnonzero(lam * Ts >= 2.0):
+        out.append(f"joint {j + 1}: Lambda = Kp / Kd = {lam[j]:.4g} 1/s at {control_rate:.4g} Hz: Lambda Ts = "
+                   f"{lam[j] * Ts:.3g}, not below 2, so the error on s = 0 is not stable sampled; lower Kp or raise "
+                   "Kd")
+    return tuple(out)

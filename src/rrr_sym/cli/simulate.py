@@ -413,7 +413,9 @@ def summary(task: dict, result, where=None, model=None, trajectory=None) -> dict
     * ``metrics``: `SimulationResult.metrics`, SI (rad or m, N m or N, s, J),
       each named per joint in ``units["metrics"]``;
     * ``units["outputs"]``: per joint, the units of results.csv, the table and the figures;
-    * ``info``: what the library recorded (SI).
+    * ``info``: what the library recorded (SI);
+    * ``parameters`` (the adaptive controller): per adapted parameter, its
+      estimate at the start and at the end, and the plant's value (SI).
     """
     from rrr_sym.units import QUANTITIES, JointUnits
 
@@ -441,6 +443,11 @@ def summary(task: dict, result, where=None, model=None, trajectory=None) -> dict
                                 for j, kind in enumerate(shown.types)]}
     out["metrics"] = metrics
     out["info"] = result.info
+    if result.pi_hat is not None:
+        plant = result.info.get("pi_plant")
+        out["parameters"] = {name: {"start": float(result.pi_hat[0, k]), "final": float(result.pi_hat[-1, k]),
+                                    **({"plant": float(plant[k])} if plant is not None else {})}
+                             for k, name in enumerate(result.pi_hat_names)}
     return out
 
 
