@@ -260,7 +260,8 @@ def test_cli_runs_both_and_writes_the_parameter_figure(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--controller", "adaptive", "--gamma", "nan"], r"^error: --gamma: expected a number in \(0, 1e\+09\], got 'nan'$"),
+    (["--controller", "adaptive", "--gamma", "nan"],
+     r"^error: --gamma: expected a number in \(0, 1e\+09\], got 'nan'$"),
     (["--controller", "adaptive", "--gamma", "-2"], r"^error: --gamma: expected a number in \(0, 1e\+09\]"),
     (["--controller", "adaptive", "--adapt", "M_9"], r"^error: --adapt: unknown parameter 'M_9'"),
     (["--controller", "adaptive", "--adapt-bounds", "M_3=0"], r"^error: --adapt-bounds: expected NAME=LO:HI"),

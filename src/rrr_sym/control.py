@@ -50,9 +50,9 @@ import numpy as np
 from . import _inputs
 
 __all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "REGRESSOR_CONTROLLERS", "ADAPT_SUBSETS", "Adaptation",
-           "SlidingMode", "sliding_variables", "regressor_law", "subset_columns",
-           "check_sliding_gains", "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_GAINS", "Gains", "control_law", "controller_terms", "check_integral",
-           "integrate_error", "scaled_inertia", "critically_damped"]
+           "SlidingMode", "sliding_variables", "regressor_law", "subset_columns", "check_sliding_gains",
+           "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_GAINS", "Gains", "control_law", "controller_terms",
+           "check_integral", "integrate_error", "scaled_inertia", "critically_damped"]
 
 CONTROL_TERMS = ("mass_matrix", "nonlinear_effects", "gravity")
 

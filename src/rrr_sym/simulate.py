@@ -623,7 +623,7 @@ class _Metrics:
         v["energy_sum"] = v["energy_sum"] + np.abs(tau * qd)
 
 
-def estimate_memory(n, duration, control_rate, record_every=1, *, noise=True) -> int:
+def estimate_memory(n, duration, control_rate, record_every=1, *, noise=True, adapted=0) -> int:
     """Bytes a closed-loop run will hold: the result's arrays and the loop's input and output buffers.
 
     An estimate to refuse runs that cannot fit before they start (it does
@@ -640,14 +640,17 @@ def estimate_memory(n, duration, control_rate, record_every=1, *, noise=True) ->
     noise : bool
         Whether the loop takes measurement noise (`simulate` builds it so
         only when ``noise_std`` is not zero), which it holds for every period.
+    adapted : int
+        The number m of parameters the ``adaptive`` controller adapts (0 for
+        the others): its loop keeps ``pi_hat``, m more values per row.
 
     Returns
     -------
     int
         With K = duration * control_rate periods and M = ceil((K + 1) / R)
         kept rows: per row, the result (t, 9 arrays of n columns, the error
-        the metrics form; the loop writes 7 of the arrays in place) and the
-        loop's work vector (3 x 7n + n); per period, with noise, the noise
+        the metrics form; the loop writes 7 of the arrays in place; and
+        ``pi_hat``'s m) and the loop's work vector (3 x (7n + m) + n); per period, with noise, the noise
         input (2n) and its copies in the work vector (4.5 x 2n: CasADi copies
         the input of each nested loop).  The coefficients are measured with
         ``ClosedLoop.function.sz_w()`` and rounded up.
@@ -655,7 +658,8 @@ def estimate_memory(n, duration, control_rate, record_every=1, *, noise=True) ->
     n = integer(n, "n", lo=1)
     _, _, K = _periods(duration, control_rate, None)
     M = _kept(K, integer(record_every, "record_every", lo=1))
-    per_row = 1 + (len(_RESULT_ARRAYS) + 1) * n + (3 * len(OUTPUTS) + 1) * n
+    adapted = integer(adapted, "adapted", lo=0)
+    per_row = 1 + (len(_RESULT_ARRAYS) + 1) * n + (3 * len(OUTPUTS) + 1) * n + 4 * adapted
     per_period = 2 * n + 9 * n if noise else 0
     return 8 * (M * per_row + (K + 1) * per_period)
 
@@ -788,11 +792,12 @@ class ClosedLoop:
         self._smc_terms = None if self.sliding_mode is None else \
             self.sliding_mode.reference_terms(controller_model, trajectory, self.K * self.Ts)
         self.outputs = OUTPUTS + ((ADAPTIVE_OUTPUT,) if self.adapted is not None else ())
+        _check_memory(plant.n, duration, control_rate, self.record_every, self.noise, max_memory,
+                      0 if self.adapted is None else len(self.adapted["columns"]))
         self.record_every = integer(record_every, "record_every", lo=1)
         if not isinstance(noise, (bool, np.bool_)):
             raise ValueError(f"noise: expected True or False, got {noise!r}")
         self.noise = bool(noise)
-        _check_memory(plant.n, duration, control_rate, self.record_every, self.noise, max_memory)
         self.plant, self.controller_model, self.trajectory = plant, controller_model, trajectory
         if not (fold is True or fold is False or (isinstance(fold, str) and fold == "controller")):
             raise ValueError(f"fold must be True, False or 'controller', got {fold!r}")
@@ -1358,20 +1363,21 @@ def memory_limit() -> int:
     return limit
 
 
-def _check_memory(n, duration, control_rate, record_every, noise, max_memory) -> None:
+def _check_memory(n, duration, control_rate, record_every, noise, max_memory, adapted=0) -> None:
     """Refuse a run whose `estimate_memory` exceeds ``max_memory`` (bytes; None: `memory_limit`)."""
     limit = memory_limit() if max_memory is None else number(max_memory, "max_memory", lo=0, lo_open=True,
                                                               unit="bytes")
-    need = estimate_memory(n, duration, control_rate, record_every, noise=noise)
+    need = estimate_memory(n, duration, control_rate, record_every, noise=noise, adapted=adapted)
     if need <= limit:
         return
     _, _, K = _periods(duration, control_rate, None)
     ways = []
-    if estimate_memory(n, duration, control_rate, K + 1, noise=noise) <= limit:
+    if estimate_memory(n, duration, control_rate, K + 1, noise=noise, adapted=adapted) <= limit:
         lo, hi = record_every, K + 1  # the smallest record_every that fits: need falls as it grows
         while hi - lo > 1:
             mid = (lo + hi) // 2
-            lo, hi = (lo, mid) if estimate_memory(n, duration, control_rate, mid, noise=noise) <= limit else (mid, hi)
+            fits = estimate_memory(n, duration, control_rate, mid, noise=noise, adapted=adapted) <= limit
+            lo, hi = (lo, mid) if fits else (mid, hi)
         ways.append(f"keep fewer samples with record_every >= {hi}")
     ways += ["use a shorter duration or a lower control_rate", "raise max_memory"]
     raise ValueError(f"duration: the run of {K + 1:.4g} controller samples would hold about {_size(need)} "
@@ -1491,7 +1497,8 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     seed = integer(seed, "seed", lo=0)
     q0 = None if q0 is None else vector(q0, n, "q0")
     qd0 = None if qd0 is None else vector(qd0, n, "qd0")
-    _check_memory(n, duration, control_rate, record_every, bool(sigma_q or sigma_qd), max_memory)
+    adapted = 0 if adaptation is None else len(adaptation.resolve(controller_model)["columns"])
+    _check_memory(n, duration, control_rate, record_every, bool(sigma_q or sigma_qd), max_memory, adapted)
     noise = None
     if sigma_q or sigma_qd:
         rng = np.random.default_rng(seed)
@@ -1565,8 +1572,7 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
             nonlocal pi_a
             out = law_f(qm, qdm, *ref, *([pi_a] if adapted is not None else []))
             if adapted is not None:
-                pi_rows[min(row, rows - 1)] = pi_a  # the estimate used at this sample
-                pi_a = np.array(out[2]).ravel()
+                pi_a = np.array(out[2]).ravel()  # the next sample's
             return np.array(out[0]).ravel(), np.array(out[1]).ravel()
     elif isinstance(controller, str):
         qs, qds, zs = (casadi.SX.sym(s, n) for s in ("q", "qd", "z"))
@@ -1594,12 +1600,15 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
         last_q = q
         ref = [r[k] for r in references]
         qm, qdm = (q, qd) if noise is None else (q + noise[k, :n], qd + noise[k, n:])
+        pi_used = pi_a  # the estimate of this sample (adaptive), before demand_of moves it on
         demand, ff = demand_of(k, qm, qdm, ref)
         tau = np.clip(demand, -tau_max, tau_max)
         metrics.add(k, ref[0] - q, tau, demand, qd)
         if k == kept[row]:
             out["q"][row], out["qd"][row], out["tau"][row], out["demand"][row] = q, qd, tau, demand
             out["ff"][row], out["qdd"][row] = ff, fd(q, qd, tau)
+            if pi_rows is not None:
+                pi_rows[row] = pi_used
             row += 1
         if isinstance(controller, str) and controller in INTEGRAL_CONTROLLERS:
             z = integrate_error(z, ref[0] - qm, demand, tau, Ts)

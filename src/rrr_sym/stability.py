@@ -727,8 +727,8 @@ def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, dur
         k = int(np.argmax(radius >= 2.0))
         j = int(np.argmax(diagonal[k]))
         what, term = ("Kd", "Kd") if switching is None else ("Kd + K / phi", "(Kd + K / phi)")
-        out.append(f"joint {j + 1}: {what} = {Kd[j]:.4g} at {control_rate:.4g} Hz is beyond the sampled loop's bound on "
-                   f"s from t = {times[k]:.3g} s (Ts eig(M^-1 {term}) up to {radius.max():.3g}, stable below 2; "
+        out.append(f"joint {j + 1}: {what} = {Kd[j]:.4g} at {control_rate:.4g} Hz is beyond the sampled loop's bound "
+                   f"on s from t = {times[k]:.3g} s (Ts eig(M^-1 {term}) up to {radius.max():.3g}, stable below 2; "
                    f"Ts (M^-1)_{j + 1}{j + 1} {term} up to {diagonal[:, j].max():.3g}); lower "
                    f"{'Kd' if switching is None else 'Kd, or widen the boundary layer'}, or raise the control rate")
     lam = np.divide(gains.Kp, gains.Kd, out=np.zeros(gains.Kp.shape), where=gains.Kd > 0)

@@ -75,10 +75,10 @@ def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
 
 
 def _estimate_memory(n: int, duration: float, control_rate: float, record_every: int = 1,
-                     noise: bool = True) -> int:
+                     noise: bool = True, adapted: int = 0) -> int:
     from rrr_sym.simulate import estimate_memory
 
-    return int(estimate_memory(n, duration, control_rate, record_every=record_every, noise=noise))
+    return int(estimate_memory(n, duration, control_rate, record_every=record_every, noise=noise, adapted=adapted))
 
 
 def check_work(task: dict, where: dict, runs: int = 1) -> None:
@@ -91,13 +91,15 @@ def check_work(task: dict, where: dict, runs: int = 1) -> None:
     n, duration, rate = task["n"], task["duration"], task["control_rate"]
     record_every = task.get("record_every", 1)
     noise = bool(np.any(task.get("noise", 0.0)))  # the loop holds a noise input only when there is noise
-    need = runs * _estimate_memory(n, duration, rate, record_every, noise)
+    # the adaptive controller keeps its estimate per row: at most every parameter (14 per joint)
+    adapted = 14 * n if task.get("controller") == "adaptive" else 0
+    need = runs * _estimate_memory(n, duration, rate, record_every, noise, adapted)
     limit = memory_limit()
     if need > limit:
         samples = duration * rate
         way_out = "use a shorter duration or a lower control rate"
         if "record_every" in task:
-            k = _smallest_record_every(lambda k: runs * _estimate_memory(n, duration, rate, k, noise) <= limit,
+            k = _smallest_record_every(lambda k: runs * _estimate_memory(n, duration, rate, k, noise, adapted) <= limit,
                                        samples)
             if k is not None:
                 way_out = f"keep every K-th sample with --record-every K (K >= {k}), or {way_out}"
@@ -364,8 +366,8 @@ def law_options(task: dict, where, controller_model, trajectory) -> dict:
         try:
             options.resolve(controller_model, trajectory, task["duration"], Ts, task["kd"])
         except ValueError as exc:
-            raise TaskError(f"{where.blame('kd', 'control_rate') if where is not None else '--kd'}: "
-                            f"{str(exc).partition('boundary_layer: ')[2].replace('give boundary_layer', 'give --boundary-layer')}") from None
+            text = str(exc).partition("boundary_layer: ")[2].replace("give boundary_layer", "give --boundary-layer")
+            raise TaskError(f"{where.blame('kd', 'control_rate') if where is not None else '--kd'}: {text}") from None
         return {"sliding_mode": options}
     return {}
 
