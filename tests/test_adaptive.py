@@ -339,3 +339,15 @@ def test_gains_beyond_the_sampled_bounds_are_warned_of(rrr, move):
     with pytest.warns(StabilityWarning, match=r"^joint \d: Kd \+ K / phi = .* widen the boundary layer"):
         sim.simulate(rrr, move, "smc", Kp=80, Kd=4, duration=0.2, backend="casadi",
                      sliding_mode=SlidingMode(boundary_layer=1e-4))
+
+
+def test_memory_estimate_counts_the_estimate(rrr, move):
+    base = sim.estimate_memory(3, 1.0, 1000.0, noise=False)
+    more = sim.estimate_memory(3, 1.0, 1000.0, noise=False, adapted=42)
+    loop = sim.ClosedLoop(rrr, rrr, move, "adaptive", duration=1.0, noise=False)
+    rows = len(loop.t)
+    held = 8 * (loop.function.sz_w() + rows * ((len(sim._RESULT_ARRAYS) + 1) * 3 + 42))  # work vector, result
+    assert more >= held > base
+    with pytest.raises(ValueError, match=r"^duration: the run of 1001 controller samples would hold about"):
+        sim.ClosedLoop(rrr, rrr, move, "adaptive", duration=1.0, noise=False, max_memory=(base + more) / 2)
+    sim.ClosedLoop(rrr, rrr, move, "ctc", duration=1.0, noise=False, max_memory=(base + more) / 2)

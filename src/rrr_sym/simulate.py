@@ -792,12 +792,12 @@ class ClosedLoop:
         self._smc_terms = None if self.sliding_mode is None else \
             self.sliding_mode.reference_terms(controller_model, trajectory, self.K * self.Ts)
         self.outputs = OUTPUTS + ((ADAPTIVE_OUTPUT,) if self.adapted is not None else ())
-        _check_memory(plant.n, duration, control_rate, self.record_every, self.noise, max_memory,
-                      0 if self.adapted is None else len(self.adapted["columns"]))
         self.record_every = integer(record_every, "record_every", lo=1)
         if not isinstance(noise, (bool, np.bool_)):
             raise ValueError(f"noise: expected True or False, got {noise!r}")
         self.noise = bool(noise)
+        _check_memory(plant.n, duration, control_rate, self.record_every, self.noise, max_memory,
+                      0 if self.adapted is None else len(self.adapted["columns"]))
         self.plant, self.controller_model, self.trajectory = plant, controller_model, trajectory
         if not (fold is True or fold is False or (isinstance(fold, str) and fold == "controller")):
             raise ValueError(f"fold must be True, False or 'controller', got {fold!r}")
