@@ -411,8 +411,8 @@ class SimulationResult:
         ``tau_feedforward`` (M, n; absent if the result has none),
         ``settling_tolerance`` (a scalar), ``info`` (the dict as a JSON
         string), ``accumulated_<name>`` for each entry of `accumulated` (absent
-        if None), ``pi_hat`` and ``pi_hat_names`` (absent if None), and ``format`` / ``format_version`` (`NPZ_FORMAT`,
-        `NPZ_VERSION`). Every value is a plain array: the file loads with
+        if None), ``pi_hat`` and ``pi_hat_names`` (absent if None), and
+        ``format`` / ``format_version`` (`NPZ_FORMAT`, `NPZ_VERSION`). Every value is a plain array: the file loads with
         ``allow_pickle=False``.
 
         Parameters
@@ -885,10 +885,10 @@ class ClosedLoop:
         t = k * Ts
         ref = self.trajectory.casadi(t)
         q_m, qd_m = q + w[:n], qd + w[n:]
+        pi_a = s[s.shape[0] - m:]  # the adapted entries of pi^ (none but for adaptive)
         pi_next = casadi.SX(0, 1)
         if self.controller in REGRESSOR_CONTROLLERS:
             p_controller = casadi.DM(self.controller_model.params) if self.fold_controller else params["p_controller"]
-            pi_a = s[s.shape[0] - m:]
             demand, feedforward, adapted = regressor_law(
                 self.controller, functions, q_m, qd_m, ref, (Kp, Kd, Ki),
                 self.controller_model.casadi("dynamic_parameters")(p_controller),
@@ -924,7 +924,7 @@ class ClosedLoop:
                 over + (casadi.fabs(demand) > casadi.DM(self.tau_max)),
                 casadi.if_else(casadi.fabs(e) <= SETTLING_TOLERANCE, unsettled, casadi.repmat(k, n, 1)),
                 energy + casadi.fabs(tau * qd))
-        pi_sample = [] if self.adapted is None else [s[s.shape[0] - m:]]
+        pi_sample = [] if self.adapted is None else [pi_a]
         h = Ts / self.substeps
         if self.substeps == 1:
             q1, qd1 = rk4_step(fd, q, qd, tau, h)
@@ -993,8 +993,8 @@ class ClosedLoop:
         start = _metrics_start(n) if self.metric_outputs else casadi.DM(0, 1)
         pi_start = casadi.DM(0, 1)
         if self.adapted is not None:
-            p_controller = constants[3 + [name for name, _ in self._parameter_symbols()].index("p_controller")] \
-                if not self.fold_controller else casadi.DM(self.controller_model.params)
+            named = dict(zip([name for name, _ in self._parameter_symbols()], constants[3:]))
+            p_controller = named.get("p_controller", casadi.DM(self.controller_model.params))
             pi_start = self.controller_model.casadi("dynamic_parameters")(p_controller)[self.adapted["columns"]]
         s = casadi.vertcat(args[0], args[1], casadi.DM.zeros(n), 0, -1, casadi.DM.zeros(2 * n), start, pi_start)
         c = casadi.vertcat(*constants)
