@@ -149,9 +149,9 @@ SIMULATE_KEYS = [
     ('angles = "grad"', "key 'angles': expected one of deg, rad, got 'grad'"),
     ("record_every = 0", "key 'record_every': expected an integer >= 1, got 0"),
     ('start = [0.3, 0.1, "x"]', "key 'start': expected 3 numbers in [-1000, 1000] (m), got [0.3, 0.1, 'x']"),
-    ("colour = 1", "unknown key 'colour' (allowed: angles, animate,"),
+    ("colour = 1", "unknown key 'colour' (allowed: adapt, adapt_bounds, angles, animate,"),
     ("zeta_min = 0.5", "key 'zeta_min': python -m rrr_sym.simulate does not use this key; the keys it uses: "
-                       "angles, animate, backend,"),  # a tune key is not a simulate key
+                       "adapt, adapt_bounds, angles, animate, backend,"),  # a tune key is not a simulate key
     ("move-time = 1\nmove_time = 2", "key 'move_time' given twice"),
     ("q0 = [", "not valid TOML"),
     ("units = 5", "key 'units': expected one of deg, rad, got 5"),
@@ -435,6 +435,13 @@ FLAG_OVER_TASK_FILE = {
     "out": ('"{tmp}/a"', ["--out", "{tmp}/b"], "{tmp}/b"),
     "format": ('"pdf"', ["--format", "svg"], "svg"),
     "animate": ("false", ["--animate"], True),
+    "gamma": ('1.0\ncontroller = "adaptive"', ["--gamma", "2"], 2.0),
+    "adapt": ('"all"\ncontroller = "adaptive"', ["--adapt", "last_link"], "last_link"),
+    "adapt_bounds": ('"M_3=0:2"\ncontroller = "adaptive"', ["--adapt-bounds", "M_3=0:3"], "M_3=0:3"),
+    "boundary_layer": ('0.1\ncontroller = "smc"', ["--boundary-layer", "0.2"], [0.2, 0.2, 0.2]),
+    "error_bound": ('0.1\ncontroller = "smc"', ["--error-bound", "0.3"], 0.3),
+    "payload_bound": ('0.1\ncontroller = "smc"', ["--payload-bound", "0.3"], 0.3),
+    "eta": ('0.1\ncontroller = "smc"', ["--eta", "0.3"], 0.3),
 }
 
 
