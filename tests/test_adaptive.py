@@ -351,3 +351,52 @@ def test_memory_estimate_counts_the_estimate(rrr, move):
     with pytest.raises(ValueError, match=r"^duration: the run of 1001 controller samples would hold about"):
         sim.ClosedLoop(rrr, rrr, move, "adaptive", duration=1.0, noise=False, max_memory=(base + more) / 2)
     sim.ClosedLoop(rrr, rrr, move, "ctc", duration=1.0, noise=False, max_memory=(base + more) / 2)
+
+
+def test_the_estimate_converges_on_the_payload_first_moments_over_a_repeated_move(rrr, wrong):
+    # one move needs no convergence to track; the move repeated back and forth excites gravity at many poses,
+    # so the base parameters of the first moments the payload changes (MX_2R, MX_3R: the gravity torques of
+    # joints 2 and 3) converge to the plant's, whatever the individual entries do
+    from rrr_sym.trajectory import ViaPoints
+
+    plant, model = wrong
+    points, times = [Q0], [0.0]
+    for k in range(6):
+        target = QF if k % 2 == 0 else Q0
+        points += [target, target]
+        times += [times[-1] + 1.0, times[-1] + 1.5]
+    r = sim.simulate(rrr, ViaPoints(np.array(points), np.array(times)), "adaptive", Kp=80, Kd=4,
+                     duration=times[-1], plant=plant, controller_model=model, backend="casadi", record_every=50,
+                     adaptation=Adaptation(gamma=10.0, subset="last_link"))
+    base = rrr.base_parameters
+    names = rrr.dynamic_parameter_names
+    pi = np.tile(model.dynamic_parameters(), (len(r.t), 1))
+    pi[:, [names.index(x) for x in r.pi_hat_names]] = r.pi_hat
+    true = base.K @ plant.dynamic_parameters()
+    # the base parameters of masses and first moments only (the gravity combinations) that the error changes
+    moments = np.array([name.rpartition("_")[0] in ("M", "MX", "MY", "MZ") for name in names])
+    rows = [i for i in range(len(base.names)) if not np.any(base.K[i, ~moments])
+            and abs(base.K[i] @ (pi[0] - plant.dynamic_parameters())) > 1e-9]
+    assert len(rows) >= 2  # joints 2 and 3 (MX_2R, MX_3R on the seed arm)
+    for i in rows:
+        start, end = (abs(base.K[i] @ pi[k] - true[i]) for k in (0, -1))
+        assert end < 0.05 * start, (base.names[i], start, end)
+
+
+def test_parameters_as_inputs_give_the_folded_numbers(rrr, move, wrong):
+    plant, model = wrong
+    gains = sim.Gains.for_joints(3, 80.0, 4.0)
+    for controller, options in (("adaptive", dict(adaptation=Adaptation(subset="inertial", gamma=2.0))),
+                                ("smc", dict(sliding_mode=SlidingMode(payload_bound=0.5)))):
+        folded = sim.ClosedLoop(plant, model, move, controller, duration=0.5, noise=False, **options)
+        inputs = sim.ClosedLoop(rrr, model, move, controller, duration=0.5, noise=False, fold=False, **options)
+        a = folded.run(gains, compiled=False)
+        b = inputs.run(gains, p_plant=plant.params, p_controller=model.params, compiled=False)
+        np.testing.assert_allclose(b.q, a.q, rtol=1e-12, atol=1e-14)
+        if controller == "adaptive":
+            np.testing.assert_allclose(b.pi_hat, a.pi_hat, rtol=1e-12, atol=1e-15)
+    # a controller parameter vector whose start breaks the bounds is refused before the run
+    with pytest.raises(ValueError, match=r"^p_controller: M_3 = 0.96 is outside its adaptation bounds \[1, 2\]"):
+        loop = sim.ClosedLoop(rrr, rrr.with_params(m3=1.5), move, "adaptive", duration=0.1, fold=False,
+                              adaptation=Adaptation(bounds={"M_3": (1.0, 2.0)}))
+        loop.run(gains, p_controller=model.params, compiled=False)
