@@ -283,13 +283,28 @@ def test_cli_refuses_bad_options_in_one_line(tmp_path, capsys, argv, message):
     assert not out.exists()
 
 
-def test_task_file_keys(tmp_path):
+def test_task_file_keys(tmp_path, capsys):
+    from rrr_sym.cli import simulate as cli
+
     task = tmp_path / "task.toml"
-    task.write_text('controller = "adaptive"\ngamma = 2.0\nadapt = "M_3,MX_3"\nadapt_bounds = "M_3=0:3"\n'
+    task.write_text('controller = "adaptive"\ngamma = 2.0\nadapt = "M_3, MX_3"\nadapt_bounds = "M_3=0:3,MX_3=-1:inf"\n'
                     'move_time = 0.3\nduration = 0.4\n')
-    assert main(["--config", str(task), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    args = cli.parser().parse_args(["--config", str(task), "--out", str(tmp_path / "out")])
+    built, where = cli.build_task(args)
+    model, plant, controller_model, trajectory, _ = cli.setup(built, where)
+    options = cli.law_options(built, where, controller_model, trajectory)["adaptation"]
+    assert options.subset == ("M_3", "MX_3") and options.gamma.tolist() == [2.0]
+    assert options.bounds == {"M_3": (0.0, 3.0), "MX_3": (-1.0, np.inf)}
+    task.write_text('controller = "smc"\nerror_bound = 0.3\npayload_bound = 0.5\neta = 0.2\n'
+                    'boundary_layer = [0.1, 0.2, 0.3]\n')
+    built, where = cli.build_task(cli.parser().parse_args(["--config", str(task), "--out", str(tmp_path / "out")]))
+    model, plant, controller_model, trajectory, _ = cli.setup(built, where)
+    options = cli.law_options(built, where, controller_model, trajectory)["sliding_mode"]
+    assert (options.error_bound, options.payload_bound, options.eta) == (0.3, 0.5, 0.2)
+    assert options.boundary_layer.tolist() == [0.1, 0.2, 0.3]
     task.write_text('controller = "adaptive"\ngamma = [1.0, 2.0]\n')
     assert main(["--config", str(task), "--out", str(tmp_path / "out2")]) == 2
+    assert f"{task}: key 'gamma': expected a number in (0, 1e+09], got [1.0, 2.0]" in capsys.readouterr().err
 
 
 def test_tuner_graph_of_adaptive_is_the_simulated_loop(rrr):

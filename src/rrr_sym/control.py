@@ -568,9 +568,10 @@ class Adaptation:
     ----------
     gamma : float or array_like, shape (m,)
         The diagonal of the adaptation gain ``Gamma`` (> 0, finite), one
-        for every adapted entry or one per entry in the subset's order.  Its
-        unit is that of the entry squared per (N m s rad^-1 ... ): an entry
-        ``pi_j`` moves at ``Gamma_j (Y_sl^T s)_j`` per second.
+        for every adapted entry or one per entry in the subset's order
+        (kept as an array of shape (1,) or (m,)): an entry ``pi_j`` moves
+        at ``-Gamma_j (Y_sl^T s)_j`` per second, so ``Gamma_j`` is in the
+        unit of ``pi_j`` squared per joule.
     subset : str or sequence of str
         The adapted entries of ``pi`` (`rrr_sym.Model.dynamic_parameter_names`):
         ``"all"`` (default), ``"inertial"`` (every link's 10 inertial
@@ -603,7 +604,7 @@ class Adaptation:
         if gamma.ndim > 1 or gamma.size == 0 or not np.all(np.isfinite(gamma)) or np.any(gamma <= 0):
             raise ValueError(f"adaptation: gamma: expected finite numbers > 0 (one, or one per adapted entry), "
                              f"got {_inputs.describe(self.gamma)}")
-        gamma = np.array(gamma, dtype=float)
+        gamma = np.array(gamma, dtype=float).reshape(-1)  # one for all is kept as shape (1,)
         gamma.setflags(write=False)
         object.__setattr__(self, "gamma", gamma)
         if not (isinstance(self.subset, str) or isinstance(self.subset, (list, tuple))):
