@@ -198,8 +198,9 @@ def test_sliding_mode_with_a_thin_layer_chatters(rrr, move):
 
 
 @pytest.mark.parametrize("make, message", [
-    (lambda: Adaptation(gamma=float("nan")), r"^adaptation: gamma: expected finite numbers > 0"),
-    (lambda: Adaptation(gamma=-1.0), r"^adaptation: gamma: expected finite numbers > 0"),
+    (lambda: Adaptation(gamma=float("nan")), r"^adaptation: gamma: expected finite numbers in"),
+    (lambda: Adaptation(gamma=-1.0), r"^adaptation: gamma: expected finite numbers in \(0, 1e\+09\]"),
+    (lambda: Adaptation(gamma=[1.0, 1e300]), r"^adaptation: gamma: expected finite numbers in \(0, 1e\+09\]"),
     (lambda: Adaptation(gamma="fast"), r"^adaptation: gamma:"),
     (lambda: Adaptation(subset=3), r"^adaptation: subset: expected one of all, inertial, last_link"),
     (lambda: Adaptation(bounds={"M_3": (2.0, 1.0)}), r"^adaptation: bounds: M_3: expected lo <= hi"),
@@ -231,6 +232,8 @@ def test_bad_options_are_refused(make, message):
     (dict(Kd=[4.0, 0.0, 4.0]), r"gains: Kd: adaptive uses Lambda = Kp / Kd, so Kd must be > 0 where Kp > 0 "
                                r"\(joint 2"),
     (dict(controller="smc", Kd=100.0), r"sliding_mode: boundary_layer: no default for joint 2: Kd Ts \(M\^-1\)_jj"),
+    (dict(controller="smc", sliding_mode=SlidingMode(error_bound=1e308)),
+     r"sliding_mode: error_bound: the bound makes joint 1's reaching gain K inf; expected a bound whose K is finite"),
     (dict(controller="smc", sliding_mode=SlidingMode(gain=[1.0, 2.0])),
      r"sliding_mode: gain: expected one number or 3"),
 ])

@@ -601,9 +601,10 @@ class Adaptation:
 
     def __post_init__(self):
         gamma = _inputs.reals(self.gamma, "adaptation: gamma", "a number > 0 or one per adapted entry")
-        if gamma.ndim > 1 or gamma.size == 0 or not np.all(np.isfinite(gamma)) or np.any(gamma <= 0):
-            raise ValueError(f"adaptation: gamma: expected finite numbers > 0 (one, or one per adapted entry), "
-                             f"got {_inputs.describe(self.gamma)}")
+        if gamma.ndim > 1 or gamma.size == 0 or not np.all(np.isfinite(gamma)) or np.any(gamma <= 0) \
+                or np.any(gamma > GAIN_MAX):
+            raise ValueError(f"adaptation: gamma: expected finite numbers in (0, {GAIN_MAX:g}] (one, or one per "
+                             f"adapted entry), got {_inputs.describe(self.gamma)}")
         gamma = np.array(gamma, dtype=float).reshape(-1)  # one for all is kept as shape (1,)
         gamma.setflags(write=False)
         object.__setattr__(self, "gamma", gamma)
@@ -766,7 +767,8 @@ class SlidingMode:
         inertial = np.array([_entry(name)[0] in _INERTIAL for name in names])
         one_kg = model.with_params(payload=model.param("payload") + 1.0).dynamic_parameters() - pi_hat
         delta = np.where(inertial, self.error_bound * np.abs(pi_hat) + self.payload_bound * np.abs(one_kg), 0.0)
-        bound = (np.abs(Y) @ delta).max(axis=0)
+        with np.errstate(over="ignore", invalid="ignore"):  # a bound too large for a double: `resolve` says so
+            bound = (np.abs(Y) @ delta).max(axis=0)
         M = np.asarray(model.mass_matrix(q))
         m = np.diagonal(np.linalg.inv(M), axis1=1, axis2=2).max(axis=0)
         return bound, m
@@ -799,6 +801,10 @@ class SlidingMode:
         n = model.n
         bound, m = terms if terms is not None else self.reference_terms(model, trajectory, duration)
         K = bound + self.eta if self.gain is None else self._per_joint(self.gain, n, "gain")
+        if not np.all(np.isfinite(K)):
+            j = int(np.argmax(~np.isfinite(K)))
+            raise ValueError(f"sliding_mode: error_bound: the bound makes joint {j + 1}'s reaching gain K "
+                             f"{K[j]:g}; expected a bound whose K is finite")
         Kd = np.asarray(Kd, dtype=float)
         if self.boundary_layer is not None:
             return K, self._per_joint(self.boundary_layer, n, "boundary_layer")
