@@ -162,6 +162,9 @@ def test_result_round_trips_its_estimate(rrr, move, tmp_path):
     back = sim.SimulationResult.from_npz(r.to_npz(tmp_path / "r.npz"))
     np.testing.assert_array_equal(back.pi_hat, r.pi_hat)
     assert back.pi_hat_names == ("M_2", "M_3")
+    from rrr_sym.cli.simulate import metrics_table
+
+    assert "parameters: 2 adapted (Gamma 1.0); the largest change M_" in metrics_table(r)
     figure = r.plot("parameters")
     assert len(figure.axes) == 2
     with pytest.raises(ValueError, match="the parameters figure needs a result of the adaptive controller"):
@@ -186,6 +189,9 @@ def test_sliding_mode_ends_inside_its_boundary_layer(rrr, move):
     np.testing.assert_allclose((4.0 + K / phi) * 1e-3 * m, 1.0, rtol=1e-9)
     s = r.sliding_variable
     assert np.all(np.abs(s[r.t >= 1.5]) <= phi)
+    from rrr_sym.cli.simulate import metrics_table
+
+    assert f"sliding mode: reaching gain K = {[float(f'{k:.4g}') for k in K]}" in metrics_table(r)
     assert np.all(np.abs(r.final_error) <= phi / 20.0)  # s = -(ed + Lambda e), Lambda = 20, at rest
 
 

@@ -526,8 +526,29 @@ def metrics_table(result, units=None) -> str:
     lines = text_table(rows)
     lines.append(f"energy used: {result.energy:.3f} J")
     lines += notes
+    lines += law_lines(result)
     lines += stability_lines(result)
     return "\n".join(lines)
+
+
+def law_lines(result) -> list[str]:
+    """The table's note on the adaptive controller's estimate or the sliding mode's gains, or nothing."""
+    info = result.info
+    shown = lambda values: [float(f"{v:.4g}") for v in np.atleast_1d(values)]  # noqa: E731 (4 digits)
+    if result.pi_hat is not None:
+        change = np.abs(result.pi_hat[-1] - result.pi_hat[0])
+        k = int(np.argmax(change))
+        name = result.pi_hat_names[k]
+        gamma = list(info.get("gamma", []))
+        gamma = shown(gamma)[0] if len(set(gamma)) == 1 else shown(gamma)
+        plant = f", the plant's {info['pi_plant'][k]:.4g}" if info.get("pi_plant") is not None else ""
+        return [f"parameters: {len(result.pi_hat_names)} adapted (Gamma {gamma}); the "
+                f"largest change {name} {result.pi_hat[0, k]:.4g} -> {result.pi_hat[-1, k]:.4g}{plant} "
+                "(parameters.png; summary.json: parameters)"]
+    if "smc_gain" in info:
+        return [f"sliding mode: reaching gain K = {shown(info['smc_gain'])}, boundary layer phi = "
+                f"{shown(info['boundary_layer'])} (summary.json: info)"]
+    return []
 
 
 def stability_lines(result) -> list[str]:
