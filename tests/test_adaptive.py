@@ -27,7 +27,7 @@ def move():
 
 @pytest.fixture(scope="module")
 def wrong(rrr):
-    """The plant with 0.5 kg at the tool, the controller's model with +20 % mass: the issue's model error."""
+    """The plant with 0.5 kg at the tool, the controller's model with +20 % mass (the README's case)."""
     return rrr.with_params(payload=0.5), scaled_inertia(rrr, 1.2)
 
 
