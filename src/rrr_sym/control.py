@@ -1,4 +1,5 @@
-"""Joint-space controllers: computed torque (with integral action), PD with gravity compensation, PID.
+"""Joint-space controllers: computed torque (with integral action), PD with gravity compensation, PID,
+adaptive computed torque and sliding mode.
 
 The built-in control laws are written once, on CasADi expressions, so the
 compiled closed loop (`rrr_sym.simulate`) and the plain Python loop evaluate
@@ -27,7 +28,12 @@ is PD with ``Kd`` and ``Kp = Kd Lambda``, and the gain machinery (`Gains`,
 the tuner, the task files' kp/kd) serves them unchanged.  ``Y_sl`` is the
 controller model's Slotine-Li regressor (`rrr_sym.Model.regressor_sl`:
 ``Y_sl pi = M qr_dd + C(q, qd) qr_d + G + F(qd)``) and ``pi^`` its
-dynamic parameters (`rrr_sym.Model.dynamic_parameter_names`).
+dynamic parameters (`rrr_sym.Model.dynamic_parameter_names`).  The adapted
+entries move once per controller sample, with the measured state, by the
+rectangle rule, projected onto box bounds (`adapt_parameters`); the estimate
+keeps adapting while the torque is saturated.  Neither law has an integral
+term (``Ki`` must be 0), and ``Kd`` must be > 0 where ``Kp`` is
+(`check_sliding_gains`).
 
 ``z`` is the integral of ``e`` (the rectangle rule at the controller rate:
 ``z_{k+1} = z_k + Ts e_k``, ``z_0 = 0``), for ``pid`` and ``ctc`` alike, and
