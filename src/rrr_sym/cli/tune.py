@@ -201,7 +201,7 @@ def report(task, result) -> list:
         lines.append(f"torque at perfect tracking = the torque term if the arm followed the reference exactly: the "
                      f"feedback would supply {what}. Here {T:.4g} ({share:.0f} % of the tuned J), a reference "
                      f"point, not a lower bound: tracking a little worse can cost less torque; {said}.")
-        if share > 50:
+        if share > 50 and task["controller"] != "adaptive":  # adaptation learns that torque: J ends far below
             lines.append("  most of J is this torque: to weigh tracking more, lower W (the third value "
                          "of --weights Q R W, task key weights)")
     else:
