@@ -477,7 +477,7 @@ def test_torque_limit_below_gravity_fails(tmp_path_factory, move):
     (dict(weights=(1.0, 0.0, 0.01)), r"weights: expected a Weights"),
     (dict(weights=Weights.for_joints(2)), r"weights: expected weights for 3 joints, got 2"),
     (dict(Ki=-1.0), r"Ki\[0\]: expected a value >= 0, got -1"),
-    (dict(controller="lqr"), r"controller: expected one of ctc, pdg, pid, adaptive, smc, got 'lqr'"),
+    (dict(controller="lqr"), r"controller: expected one of ctc, pdg, pid, adaptive, got 'lqr'"),
 ])
 def test_bad_requests_raise_value_error(rrr, move, change, message):
     with pytest.raises(ValueError, match=message):

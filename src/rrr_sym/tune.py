@@ -66,7 +66,7 @@ import casadi
 import numpy as np
 
 from . import _inputs, _native
-from .control import CONTROLLERS, DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, SlidingMode, scaled_inertia
+from .control import DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, SlidingMode, scaled_inertia
 from .simulate import ClosedLoop, SimulationResult, _periods
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain", "TuneResult",
@@ -83,6 +83,9 @@ BOUND_RTOL = 1e-3
 
 #: The search keeps Kd and Kp this fraction inside their discrete-time stability bounds (see the module docstring).
 STABILITY_MARGIN = 0.5
+
+#: The controllers `GainProblem` tunes.
+TUNED_CONTROLLERS = ("ctc", "pdg", "pid", "adaptive", "smc")
 
 #: The default initial gains (Kp, Kd) by controller: `rrr_sym.control.DEFAULT_GAINS` (gains above
 #: `rrr_sym.control.GAIN_MAX` are refused).
@@ -507,7 +510,7 @@ def torque_at_perfect_tracking(model, plant, trajectory, controller, t, weights)
     -------
     float
     """
-    _inputs.choice(controller, CONTROLLERS, "controller")
+    _inputs.choice(controller, TUNED_CONTROLLERS, "controller")
     t = np.asarray(t, dtype=float)
     q, qd, qdd = (np.atleast_2d(a) for a in trajectory.evaluate(t))
     need = np.atleast_2d(plant.inverse_dynamics(q, qd, qdd))
@@ -605,7 +608,7 @@ def stability_caps(model, trajectory, controller, control_rate, t, plants=None) 
     model : rrr_sym.Model
         The controller's model.
     trajectory : a trajectory of `rrr_sym.trajectory`
-    controller : {"ctc", "pdg", "pid", "adaptive", "smc"}
+    controller : {"ctc", "pdg", "pid", "adaptive"}
     control_rate : float
         The controller rate (Hz).
     t : ndarray, shape (N,)
@@ -637,7 +640,7 @@ def unstable_initial_gains(model, trajectory, controller, initial, control_rate,
     model : rrr_sym.Model
         The controller's model.
     trajectory : a trajectory of `rrr_sym.trajectory`
-    controller : {"ctc", "pdg", "pid", "adaptive", "smc"}
+    controller : {"ctc", "pdg", "pid", "adaptive"}
     initial : rrr_sym.control.Gains
     control_rate, duration : float
         Hz and s.
@@ -706,7 +709,7 @@ class GainProblem:
                  scenarios=DEFAULT_SCENARIOS, weights=None, objective="mean", kp_bounds=(10.0, 2500.0),
                  kd_bounds=(1.0, 100.0), zeta_min=None, e_max=None, parametrization="gains", Ki=None,
                  initial=None, adaptation=None, sliding_mode=None):
-        _inputs.choice(controller, CONTROLLERS, "controller")
+        _inputs.choice(controller, TUNED_CONTROLLERS, "controller")
         _inputs.choice(objective, ("mean", "worst"), "objective")
         _inputs.choice(parametrization, ("gains", "natural"), "parametrization")
         bounds = {}
