@@ -335,25 +335,14 @@ def test_tuner_graph_of_adaptive_is_the_simulated_loop(rrr):
     assert nlp == pytest.approx(scenario_cost(run, Weights.for_joints(3)), rel=1e-9)
 
 
-def test_tuner_graph_of_smc_is_the_simulated_loop(rrr):
-    from rrr_sym.tune import STABILITY_MARGIN, GainProblem, Scenario, Weights, scenario_cost
+def test_smc_is_not_tuned(rrr, tmp_path, capsys):
+    from rrr_sym.cli.tune import main as tune_main
+    from rrr_sym.tune import GainProblem
 
-    move = Quintic(Q0, QF, duration=0.8)
-    scenario = Scenario("payload", payload=0.3)
-    options = SlidingMode(payload_bound=0.5)
-    prob = GainProblem(rrr, move, "smc", duration=0.8, scenarios=(scenario,), sliding_mode=options,
-                       initial=sim.Gains.for_joints(3, 60.0, 3.0))
-    # Kd is capped so that the default layer keeps half its room: Kd Ts max (M^-1)_jj <= 0.5 (the model's M)
-    t = np.linspace(0.0, 0.8, 2001)
-    m = np.diagonal(np.linalg.inv(rrr.mass_matrix(move.evaluate(t)[0])), axis1=1, axis2=2).max(axis=0)
-    assert np.all(prob.kd_caps <= STABILITY_MARGIN / (1e-3 * m) * (1 + 1e-9))
-    # the NLP's cost at two points (its boundary layer follows Kd) is the cost of the plain Python loop
-    for x in (prob.x_initial(), prob.x_initial() * np.r_[1.3, 0.8, 1.1, 0.9, 1.2, 0.7]):
-        Kp, Kd = (np.array(v).ravel() for v in prob.gains_of(x))
-        nlp = float(np.array(prob.cost_function(x)).ravel()[0])
-        run = sim.simulate(rrr, move, "smc", Kp=Kp, Kd=Kd, duration=0.8, plant=scenario.plant(rrr), limits=False,
-                           backend="python", sliding_mode=options)
-        assert nlp == pytest.approx(scenario_cost(run, Weights.for_joints(3)), rel=1e-9)
+    with pytest.raises(ValueError, match=r"^controller: smc is not tuned \(its boundary layer follows Kd"):
+        GainProblem(rrr, Quintic(Q0, QF, duration=0.3), "smc", duration=0.3)
+    assert tune_main(["--controller", "smc", "--out", str(tmp_path / "out")]) == 2
+    assert capsys.readouterr().err.strip().startswith("error: --controller: smc is not tuned")
 
 
 def test_gains_beyond_the_sampled_bounds_are_warned_of(rrr, move):

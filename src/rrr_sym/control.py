@@ -820,31 +820,4 @@ class SlidingMode:
             raise ValueError(f"sliding_mode: boundary_layer: no default for joint {j + 1}: Kd Ts (M^-1)_jj = "
                              f"{Kd[j] * Ts * m[j]:.3g} >= 1 leaves no room for the switching gain; lower Kd, raise "
                              "the control rate, or give boundary_layer")
-        return K, self.default_layer(K, Kd, Ts, m)
-
-    @staticmethod
-    def default_layer(K, Kd, Ts: float, m):
-        """The default boundary layer ``phi = K Ts m / (1 - Kd Ts m)`` (see Notes), on NumPy or CasADi ``Kd``.
-
-        ``K`` below 1e-12 counts as 1e-12, so that ``phi > 0`` (``s / phi``
-        stays defined) with a zero reaching gain.
-
-        Parameters
-        ----------
-        K : array_like, shape (n,)
-            The reaching gain.
-        Kd : array_like, shape (n,), or casadi column vector
-            The derivative gains (a CasADi expression in the tuner).
-        Ts : float
-            The controller period (s).
-        m : array_like, shape (n,)
-            The largest ``(M^-1)_ii`` over the reference (`reference_terms`).
-
-        Returns
-        -------
-        ndarray, shape (n,), or casadi column vector
-        """
-        scale = np.maximum(np.asarray(K, dtype=float), 1e-12) * Ts * np.asarray(m, dtype=float)
-        if isinstance(Kd, (casadi.SX, casadi.MX)):
-            return casadi.DM(scale) / (1 - Kd * casadi.DM(Ts * np.asarray(m, dtype=float)))
-        return scale / (1 - np.asarray(Kd, dtype=float) * Ts * m)
+        return K, np.maximum(K * Ts * m / room, 1e-12)

@@ -30,19 +30,14 @@ along the reference over every scenario's plant.  The initial gains are
 clipped into the bounds (and the stability cap on Kd) first, and refused
 if their sampled loop is unstable (`rrr_sym.stability.check_gains`).
 
-The ``adaptive`` and ``smc`` controllers are tuned the same way, their
-``Kp = Kd Lambda`` and ``Kd`` (the gain on s) being the decision variables,
-with `rrr_sym.control.Adaptation` or `rrr_sym.control.SlidingMode` held
-(``GainProblem(adaptation=...)``, ``GainProblem(sliding_mode=...)``): ``Kd``
+The ``adaptive`` controller is tuned the same way, its ``Kp = Kd Lambda``
+and ``Kd`` (the gain on s) being the decision variables, with its
+`rrr_sym.control.Adaptation` held (``GainProblem(adaptation=...)``): ``Kd``
 feeds back a torque, so its cap is PD's (``G = M^-1``), and ``Kp Ts <= 2
 STABILITY_MARGIN Kd`` is ``Lambda Ts <= 1``; `rrr_sym.stability.check_gains`
-(whose linearisation is of the other laws) is not run for them.  For
-``smc`` the reaching gain K is the stated bound's (it does not depend on the
-gains); the default boundary layer follows Kd in the NLP
-(`rrr_sym.control.SlidingMode.default_layer`), and Kd is capped so that
-``Kd Ts max (M^-1)_jj <= STABILITY_MARGIN`` (half of the room the switching
-term needs); a given boundary layer lowers the cap by ``K / phi`` instead
-(``(Kd + K / phi)`` is what the sampled loop feeds back inside the layer).
+(whose linearisation is of the other laws) is not run for it.  ``smc`` is
+not tuned: its boundary layer follows Kd and its switching term is not
+smooth.
 
 Single shooting: the decision variables are just 2n gains and the closed
 loop is stable over the gain bounds, so the simulation graph itself (the
@@ -66,7 +61,7 @@ import casadi
 import numpy as np
 
 from . import _inputs, _native
-from .control import DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, SlidingMode, scaled_inertia
+from .control import DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, scaled_inertia
 from .simulate import ClosedLoop, SimulationResult, _periods
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain", "TuneResult",
@@ -85,7 +80,7 @@ BOUND_RTOL = 1e-3
 STABILITY_MARGIN = 0.5
 
 #: The controllers `GainProblem` tunes.
-TUNED_CONTROLLERS = ("ctc", "pdg", "pid", "adaptive", "smc")
+TUNED_CONTROLLERS = ("ctc", "pdg", "pid", "adaptive")
 
 #: The default initial gains (Kp, Kd) by controller: `rrr_sym.control.DEFAULT_GAINS` (gains above
 #: `rrr_sym.control.GAIN_MAX` are refused).
@@ -499,9 +494,8 @@ def torque_at_perfect_tracking(model, plant, trajectory, controller, t, weights)
     plant : rrr_sym.Model
         The simulated arm (a scenario's `Scenario.plant`).
     trajectory : a trajectory of `rrr_sym.trajectory`
-    controller : {"ctc", "pdg", "pid", "adaptive", "smc"}
-        (``adaptive``'s and ``smc``'s torque at the reference, ``Y_sl(q_d, qd_d, qd_d, qdd_d) pi^``, is
-        ``ID_model``, as ``ctc``'s.)
+    controller : {"ctc", "pdg", "pid", "adaptive"}
+        (``adaptive``'s torque at the reference, ``Y_sl(q_d, qd_d, qd_d, qdd_d) pi^``, is ``ID_model``, as ``ctc``'s.)
     t : ndarray, shape (K + 1,)
         The controller's sample times, evenly spaced.
     weights : Weights
@@ -514,7 +508,7 @@ def torque_at_perfect_tracking(model, plant, trajectory, controller, t, weights)
     t = np.asarray(t, dtype=float)
     q, qd, qdd = (np.atleast_2d(a) for a in trajectory.evaluate(t))
     need = np.atleast_2d(plant.inverse_dynamics(q, qd, qdd))
-    if controller in ("ctc",) + REGRESSOR_CONTROLLERS:
+    if controller in ("ctc", "adaptive"):
         need = need - np.atleast_2d(model.inverse_dynamics(q, qd, qdd))
     elif controller == "pdg":
         need = need - np.atleast_2d(model.gravity(q))
@@ -672,7 +666,7 @@ class GainProblem:
     ----------
     model : rrr_sym.Model
     trajectory : a trajectory of `rrr_sym.trajectory`
-    controller : {"ctc", "pdg", "pid", "adaptive", "smc"}
+    controller : {"ctc", "pdg", "pid", "adaptive"} (``smc`` is refused)
     duration, control_rate, dt
         As `rrr_sym.simulate.ClosedLoop`.
     scenarios : sequence of Scenario
@@ -695,9 +689,6 @@ class GainProblem:
         Integral gains of ``pid``, held fixed (default zero).
     adaptation : rrr_sym.control.Adaptation, optional
         The ``adaptive`` controller's options, held while its gains are tuned (default ``Adaptation()``).
-    sliding_mode : rrr_sym.control.SlidingMode, optional
-        The ``smc`` controller's options (default ``SlidingMode()``): its
-        reaching gain is held, its default boundary layer follows Kd.
     initial : Gains, optional
         The starting point (default `INITIAL_GAINS` of the controller);
         clipped into the bounds and the stability cap (``clipped`` lists what
@@ -708,7 +699,10 @@ class GainProblem:
     def __init__(self, model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0, dt=None,
                  scenarios=DEFAULT_SCENARIOS, weights=None, objective="mean", kp_bounds=(10.0, 2500.0),
                  kd_bounds=(1.0, 100.0), zeta_min=None, e_max=None, parametrization="gains", Ki=None,
-                 initial=None, adaptation=None, sliding_mode=None):
+                 initial=None, adaptation=None):
+        if isinstance(controller, str) and controller == "smc":
+            raise ValueError("controller: smc is not tuned (its boundary layer follows Kd and its switching term "
+                             "is not smooth); tune ctc, pdg, pid or adaptive, or set smc's gains by hand")
         _inputs.choice(controller, TUNED_CONTROLLERS, "controller")
         _inputs.choice(objective, ("mean", "worst"), "objective")
         _inputs.choice(parametrization, ("gains", "natural"), "parametrization")
@@ -755,19 +749,6 @@ class GainProblem:
         plants = [sc.plant(model) for sc in scenarios]
         self.kd_caps = np.minimum(self.kd_bounds[1], stability_caps(model, trajectory, controller, 1.0 / self.Ts,
                                                                     np.arange(K + 1) * Ts, plants))
-        self.sliding_mode, self._layer = None, None
-        if controller == "smc":
-            self.sliding_mode = sliding_mode or SlidingMode()
-            terms = self.sliding_mode.reference_terms(model, trajectory, self.duration)
-            # (K, m): the reaching gain (the bound's, whatever the gains) and the largest (M^-1)_jj
-            self._layer = (self.sliding_mode.resolve(model, trajectory, self.duration, Ts, np.zeros(n), terms)[0],
-                           terms[1])
-            if self.sliding_mode.boundary_layer is None:
-                layer_cap = STABILITY_MARGIN / (Ts * terms[1])
-            else:
-                phi = self.sliding_mode.resolve(model, trajectory, self.duration, Ts, np.zeros(n), terms)[1]
-                layer_cap = self.kd_caps - self._layer[0] / phi
-            self.kd_caps = np.minimum(self.kd_caps, layer_cap)
         if np.any(self.kd_caps <= self.kd_bounds[0]):
             j = int(np.argmax(self.kd_caps <= self.kd_bounds[0]))
             raise ValueError(f"kd_bounds: the lower bound {self.kd_bounds[0]:g} is at or above the discrete-time "
@@ -797,25 +778,14 @@ class GainProblem:
             if self.initial_findings:
                 raise UnstableInitialGains(gains, self.initial_findings)
         # the NLP's loop: no saturation (the torque limits are its constraints) and no noise input
-        options = dict(adaptation=adaptation, sliding_mode=self.sliding_mode)
         self.loop = ClosedLoop(model, model, trajectory, controller, duration, control_rate, dt, limits=False,
-                               fold="controller", noise=False, **options)
+                               fold="controller", noise=False, adaptation=adaptation)
         self.check = ClosedLoop(model, model, trajectory, controller, duration, control_rate, dt, limits=True,
-                                fold="controller", **options)
+                                fold="controller", adaptation=adaptation)
         self.compile_time = 0.0
         #: Set (by `tune_gains`' SIGINT handler) to ask IPOPT to stop at the end of its current iteration.
         self.interrupt = threading.Event()
         self._build()
-
-    def _law(self, Kd) -> dict:
-        """The loop's law inputs for the NLP: adaptive's gamma, or smc's K and its boundary layer (a function of
-        ``Kd`` unless given)."""
-        if self.sliding_mode is None:
-            return self.loop.law_values(self.initial)
-        K, m = self._layer
-        if self.sliding_mode.boundary_layer is not None:
-            return self.loop.law_values(self.initial)
-        return {"smc_gain": casadi.DM(K), "boundary_layer": SlidingMode.default_layer(K, Kd, self.Ts, m)}
 
     # the decision vector, scaled to be of order one
     def _scale(self):
@@ -858,7 +828,7 @@ class GainProblem:
         for sc in self.scenarios:
             p = sc.plant(model).params
             run = loop.symbolic(casadi.DM(sc.q0(q_des[0])), casadi.DM(qd_des[0]), Kp, Kd, casadi.DM(self.Ki),
-                                p_plant=casadi.DM(p), law=self._law(Kd))
+                                p_plant=casadi.DM(p), law=loop.law_values(self.initial))
             e, ed = ref_q - run["q"], ref_qd - run["qd"]
             tau, ff = run["tau"], run["tau_feedforward"]
             u = tau - ff

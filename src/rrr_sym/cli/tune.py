@@ -17,6 +17,7 @@ from ..simulate import memory_limit
 from ..tune import STABILITY_MARGIN
 from . import simulate as sim_cli
 from . import task as tasks
+from .task import TaskError
 
 COST = ("J = Ts sum_k [e^T Q e + ed^T R ed + (tau - tau_ff)^T W (tau - tau_ff)], e = q_d - q, ed = qd_d - qd, "
         "tau_ff the controller's torque with zero gains; mean (or worst) over the scenarios; subject to "
@@ -79,6 +80,10 @@ def scenarios_of(task: dict, units):
 def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
     task, where = tasks.resolve(tasks.TUNE, args.config, {name: getattr(args, name) for name in FLAGS},
                                 "python -m rrr_sym.tune")
+    if task["controller"] == "smc":
+        raise TaskError(f"{where['controller']}: smc is not tuned (its boundary layer follows Kd and its switching "
+                        "term is not smooth); tune ctc, pdg, pid or adaptive, or give smc's --kp/--kd to "
+                        "python -m rrr_sym.simulate")
     check_work(task, where)
     return task, where
 
@@ -124,8 +129,7 @@ def figures(result, out: pathlib.Path, units="deg"):
 #: PID feed back torques (N m per rad on revolute joints, N per m on prismatic ones).
 GAIN_UNITS = {"ctc": ("1/s^2", "1/s", "1/s^3"), "pdg": ("N m/rad or N/m", "N m s/rad or N s/m", ""),
               "pid": ("N m/rad or N/m", "N m s/rad or N s/m", "N m/(rad s) or N/(m s)"),
-              "adaptive": ("N m/rad or N/m", "N m s/rad or N s/m", ""),
-              "smc": ("N m/rad or N/m", "N m s/rad or N s/m", "")}
+              "adaptive": ("N m/rad or N/m", "N m s/rad or N s/m", "")}
 
 #: Per gain of `rrr_sym.tune.GainOnBound`, the flag that sets its bounds.
 BOUND_FLAGS = {"Kp": "--kp-bounds", "Kd": "--kd-bounds", "omega": "--kp-bounds", "zeta": "--zeta-min"}
@@ -190,8 +194,7 @@ def report(task, result) -> list:
             "pdg": "the arm's inertial and Coriolis torque along the move, and what the model's gravity lacks",
             "pid": "the arm's whole inverse dynamics along the move (PID has no model)",
             "adaptive": "the torque the controller's starting model lacks (payload, mass error), until the "
-                        "adaptation has learnt it",
-            "smc": "the torque the controller's model lacks (payload, mass error)"}[task["controller"]]
+                        "adaptation has learnt it"}[task["controller"]]
     T = result.torque_at_perfect_tracking
     if T > 0:
         share = T / result.cost * 100 if result.cost > 0 else 0.0
