@@ -339,7 +339,7 @@ def test_smc_is_not_tuned(rrr, tmp_path, capsys):
     from rrr_sym.cli.tune import main as tune_main
     from rrr_sym.tune import GainProblem
 
-    with pytest.raises(ValueError, match=r"^controller: smc is not tuned \(its boundary layer follows Kd"):
+    with pytest.raises(ValueError, match=r"^controller: smc is not tuned \(its switching term K sat\(s / phi\)"):
         GainProblem(rrr, Quintic(Q0, QF, duration=0.3), "smc", duration=0.3)
     assert tune_main(["--controller", "smc", "--out", str(tmp_path / "out")]) == 2
     assert capsys.readouterr().err.strip().startswith("error: --controller: smc is not tuned")

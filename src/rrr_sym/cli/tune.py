@@ -81,9 +81,9 @@ def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
     task, where = tasks.resolve(tasks.TUNE, args.config, {name: getattr(args, name) for name in FLAGS},
                                 "python -m rrr_sym.tune")
     if task["controller"] == "smc":
-        raise TaskError(f"{where['controller']}: smc is not tuned (its boundary layer follows Kd and its switching "
-                        "term is not smooth); tune ctc, pdg, pid or adaptive, or give smc's --kp/--kd to "
-                        "python -m rrr_sym.simulate")
+        raise TaskError(f"{where['controller']}: smc is not tuned (its switching term K sat(s / phi) makes the cost "
+                        "kinked in the gains, and IPOPT does not converge on it); tune ctc, pdg, pid or adaptive, or "
+                        "give smc's --kp/--kd to python -m rrr_sym.simulate")
     check_work(task, where)
     return task, where
 
