@@ -149,9 +149,9 @@ SIMULATE_KEYS = [
     ('angles = "grad"', "key 'angles': expected one of deg, rad, got 'grad'"),
     ("record_every = 0", "key 'record_every': expected an integer >= 1, got 0"),
     ('start = [0.3, 0.1, "x"]', "key 'start': expected 3 numbers in [-1000, 1000] (m), got [0.3, 0.1, 'x']"),
-    ("colour = 1", "unknown key 'colour' (allowed: angles, animate,"),
+    ("colour = 1", "unknown key 'colour' (allowed: adapt, adapt_bounds, angles, animate,"),
     ("zeta_min = 0.5", "key 'zeta_min': python -m rrr_sym.simulate does not use this key; the keys it uses: "
-                       "angles, animate, backend,"),  # a tune key is not a simulate key
+                       "adapt, adapt_bounds, angles, animate, backend,"),  # a tune key is not a simulate key
     ("move-time = 1\nmove_time = 2", "key 'move_time' given twice"),
     ("q0 = [", "not valid TOML"),
     ("units = 5", "key 'units': expected one of deg, rad, got 5"),
@@ -229,7 +229,7 @@ GAINS = [
     ("[gains]\nKp = [inf, 1, 1]\nKd = 1.0\n", "key 'gains.Kp': expected 3 numbers in [0, 1e+09] (or one for all), got [inf"),
     ('[gains]\nKp = "abc"\nKd = 1.0\n', "key 'gains.Kp': expected 3 numbers in [0, 1e+09] (or one for all), got 'abc'"),
     ("[gains]\nKp = [1, 2]\nKd = 1.0\n", "key 'gains.Kp': expected 3 numbers in [0, 1e+09] (or one for all), got [1, 2]"),
-    ('[gains]\nKp = 1.0\nKd = 1.0\ncontroller = "lqr"\n', "key gains.controller: expected one of ctc, pdg, pid"),
+    ('[gains]\nKp = 1.0\nKd = 1.0\ncontroller = "lqr"\n', "key gains.controller: expected one of ctc, pdg, pid, adaptive, smc"),
     ("[gains\n", "not valid TOML"),
 ]
 
@@ -263,7 +263,7 @@ def test_gains_writer_round_trip_and_never_non_finite(tmp_path):
     bad = SimpleNamespace(Kp=np.array([1.0, np.inf, 1.0]), Kd=np.ones(3), Ki=np.zeros(3))
     with pytest.raises(ValueError, match=r"gains: Kp: expected finite values, got inf at index 1"):
         tasks.format_gains("ctc", bad)
-    with pytest.raises(ValueError, match="controller: expected one of ctc, pdg, pid"):
+    with pytest.raises(ValueError, match="controller: expected one of ctc, pdg, pid, adaptive, smc"):
         tasks.format_gains("lqr", Gains([1.0], [1.0]))
 
 
@@ -436,6 +436,13 @@ FLAG_OVER_TASK_FILE = {
     "out": ('"{tmp}/a"', ["--out", "{tmp}/b"], "{tmp}/b"),
     "format": ('"pdf"', ["--format", "svg"], "svg"),
     "animate": ("false", ["--animate"], True),
+    "gamma": ('1.0\ncontroller = "adaptive"', ["--gamma", "2"], 2.0),
+    "adapt": ('"all"\ncontroller = "adaptive"', ["--adapt", "last_link"], "last_link"),
+    "adapt_bounds": ('"M_3=0:2"\ncontroller = "adaptive"', ["--adapt-bounds", "M_3=0:3"], "M_3=0:3"),
+    "boundary_layer": ('0.1\ncontroller = "smc"', ["--boundary-layer", "0.2"], [0.2, 0.2, 0.2]),
+    "error_bound": ('0.1\ncontroller = "smc"', ["--error-bound", "0.3"], 0.3),
+    "payload_bound": ('0.1\ncontroller = "smc"', ["--payload-bound", "0.3"], 0.3),
+    "eta": ('0.1\ncontroller = "smc"', ["--eta", "0.3"], 0.3),
 }
 
 

@@ -23,8 +23,9 @@ from .task import TaskError
 MAX_STEPS = 1e8
 
 FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "shoulder", "elbow", "path", "trajectory", "move_time",
-         "duration", "dt", "control_rate", "controller", "kp", "kd", "ki", "gains", "payload", "model_error", "controller_params",
-         "noise", "seed", "limits", "backend", "record_every", "units", "out", "format", "animate")
+         "duration", "dt", "control_rate", "controller", "kp", "kd", "ki", "gains", "payload", "model_error",
+         "controller_params", "noise", "seed", "limits", "backend", "record_every", "units", "out", "format",
+         "animate") + tasks.LAW_KEYS["adaptive"] + tasks.LAW_KEYS["smc"]
 
 
 def parser() -> argparse.ArgumentParser:
@@ -47,7 +48,9 @@ def parser() -> argparse.ArgumentParser:
         "(1 + --model-error); the plant: the robot file's, plus --payload. The move is q0 -> qf, or start -> target (tool points), "
         "not both; --path line moves the tool point on the straight line between them. Controller: ctc "
         "tau = M^(qdd_d + Kd e' + Kp e + Ki integral(e)) + h^; pdg tau = Kp e + Kd e' + G^; "
-        "pid tau = Kp e + Kd e' + Ki integral(e), e = q_d - q, ^ = the controller's model. summary.json holds "
+        "pid tau = Kp e + Kd e' + Ki integral(e); adaptive tau = Y_sl(q, qd, qr_d, qr_dd) pi^ - Kd s with "
+        "pi^' = -Gamma Y_sl^T s (Slotine-Li), smc the same with pi^ held and - K sat(s / phi), where Lambda = "
+        "Kp / Kd, s = qd - qr_d, qr_d = qd_d + Lambda e; e = q_d - q, ^ = the controller's model. summary.json holds "
         "the task as run (q0/qf in the input units, also those inverse kinematics chose), where each value came "
         "from (sources), and the metrics in SI, every unit named in its units entry (results.csv, the table and "
         "the figures are in the shown units). Exit codes: 0 done, "
@@ -74,10 +77,10 @@ def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
 
 
 def _estimate_memory(n: int, duration: float, control_rate: float, record_every: int = 1,
-                     noise: bool = True) -> int:
+                     noise: bool = True, adapted: int = 0) -> int:
     from rrr_sym.simulate import estimate_memory
 
-    return int(estimate_memory(n, duration, control_rate, record_every=record_every, noise=noise))
+    return int(estimate_memory(n, duration, control_rate, record_every=record_every, noise=noise, adapted=adapted))
 
 
 def check_work(task: dict, where: dict, runs: int = 1) -> None:
@@ -90,13 +93,15 @@ def check_work(task: dict, where: dict, runs: int = 1) -> None:
     n, duration, rate = task["n"], task["duration"], task["control_rate"]
     record_every = task.get("record_every", 1)
     noise = bool(np.any(task.get("noise", 0.0)))  # the loop holds a noise input only when there is noise
-    need = runs * _estimate_memory(n, duration, rate, record_every, noise)
+    # the adaptive controller keeps its estimate per row: at most every parameter (14 per joint)
+    adapted = 14 * n if task.get("controller") == "adaptive" else 0
+    need = runs * _estimate_memory(n, duration, rate, record_every, noise, adapted)
     limit = memory_limit()
     if need > limit:
         samples = duration * rate
         way_out = "use a shorter duration or a lower control rate"
         if "record_every" in task:
-            k = _smallest_record_every(lambda k: runs * _estimate_memory(n, duration, rate, k, noise) <= limit,
+            k = _smallest_record_every(lambda k: runs * _estimate_memory(n, duration, rate, k, noise, adapted) <= limit,
                                        samples)
             if k is not None:
                 way_out = f"keep every K-th sample with --record-every K (K >= {k}), or {way_out}"
@@ -308,12 +313,81 @@ def run(task: dict, where=None):
     from rrr_sym.simulate import simulate
 
     model, plant, controller_model, trajectory, gains = setup(task, where)
+    options = law_options(task, where, controller_model, trajectory)
     result = simulate(model, trajectory, task["controller"], gains.Kp, gains.Kd, gains.Ki,
                       duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"],
                       plant=plant, controller_model=controller_model, limits=task["limits"],
                       noise_std=tuple(task["noise"]), seed=task["seed"], backend=task["backend"],
-                      record_every=task["record_every"])
+                      record_every=task["record_every"], **options)
     return model, result, trajectory
+
+
+def _subset(text: str):
+    """``--adapt``'s value: a named subset, or the names it lists (separated by commas)."""
+    from rrr_sym.control import ADAPT_SUBSETS
+
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    return text.strip() if text.strip() in ADAPT_SUBSETS else names
+
+
+def _bounds(text: str, source: str) -> dict:
+    """``--adapt-bounds``' value ``NAME=LO:HI,...`` as ``{name: (lo, hi)}``; `TaskError` naming ``source``."""
+    out = {}
+    for item in (part.strip() for part in text.split(",")):
+        name, sep, pair = item.partition("=")
+        lo, colon, hi = pair.partition(":")
+        try:
+            if not (sep and colon and name.strip()):
+                raise ValueError
+            values = (float(lo), float(hi))
+        except ValueError:
+            raise TaskError(f"{source}: expected NAME=LO:HI separated by commas (M_3=0:2,MX_3=-1:inf), got "
+                            f"{item!r}") from None
+        if name.strip() in out:
+            raise TaskError(f"{source}: {name.strip()} given twice")
+        out[name.strip()] = values
+    return out
+
+
+def law_options(task: dict, where, controller_model, trajectory) -> dict:
+    """The ``adaptation`` or ``sliding_mode`` argument of `simulate` from the task's keys (`tasks.LAW_KEYS`).
+
+    Each is checked against the controller's model before the run (the
+    names of ``adapt``, the bounds, the default boundary layer), and a bad
+    one raises `TaskError` naming its key.
+    """
+    from rrr_sym.control import Adaptation, SlidingMode
+
+    blame = (lambda name: where[name]) if where is not None else tasks.flag_of
+    given = lambda name: task.get(name) is not None  # noqa: E731
+    if task["controller"] == "adaptive":
+        kwargs = {}
+        if given("gamma"):
+            kwargs["gamma"] = task["gamma"]
+        if given("adapt"):
+            kwargs["subset"] = _subset(task["adapt"])
+        if given("adapt_bounds"):
+            kwargs["bounds"] = _bounds(task["adapt_bounds"], blame("adapt_bounds"))
+        try:
+            options = Adaptation(**kwargs)
+            options.resolve(controller_model)
+        except ValueError as exc:
+            text = str(exc).removeprefix("adaptation: ")
+            key = "adapt_bounds" if text.startswith("bounds") else "adapt" if text.startswith("subset") else "gamma"
+            raise TaskError(f"{blame(key)}: {text.partition(': ')[2]}") from None
+        return {"adaptation": options}
+    if task["controller"] == "smc":
+        names = {"boundary_layer": "boundary_layer", "error_bound": "error_bound", "payload_bound": "payload_bound",
+                 "eta": "eta"}
+        options = SlidingMode(**{names[name]: task[name] for name in names if given(name)})
+        Ts = 1.0 / task["control_rate"]
+        try:
+            options.resolve(controller_model, trajectory, task["duration"], Ts, task["kd"])
+        except ValueError as exc:
+            text = str(exc).partition("boundary_layer: ")[2].replace("give boundary_layer", "give --boundary-layer")
+            raise TaskError(f"{where.blame('kd', 'control_rate') if where is not None else '--kd'}: {text}") from None
+        return {"sliding_mode": options}
+    return {}
 
 
 #: The metrics of summary.json and the table, and their quantities (`rrr_sym.units.QUANTITIES`) or units.
@@ -359,7 +433,9 @@ def summary(task: dict, result, where=None, model=None, trajectory=None) -> dict
     * ``metrics``: `SimulationResult.metrics`, SI (rad or m, N m or N, s, J),
       each named per joint in ``units["metrics"]``;
     * ``units["outputs"]``: per joint, the units of results.csv, the table and the figures;
-    * ``info``: what the library recorded (SI).
+    * ``info``: what the library recorded (SI);
+    * ``parameters`` (the adaptive controller): per adapted parameter, its
+      estimate at the start and at the end, and the plant's value (SI).
     """
     from rrr_sym.units import QUANTITIES, JointUnits
 
@@ -387,6 +463,11 @@ def summary(task: dict, result, where=None, model=None, trajectory=None) -> dict
                                 for j, kind in enumerate(shown.types)]}
     out["metrics"] = metrics
     out["info"] = result.info
+    if result.pi_hat is not None:
+        plant = result.info.get("pi_plant")
+        out["parameters"] = {name: {"start": float(result.pi_hat[0, k]), "final": float(result.pi_hat[-1, k]),
+                                    **({"plant": float(plant[k])} if plant is not None else {})}
+                             for k, name in enumerate(result.pi_hat_names)}
     return out
 
 
@@ -463,8 +544,29 @@ def metrics_table(result, units=None) -> str:
     lines = text_table(rows)
     lines.append(f"energy used: {result.energy:.3f} J")
     lines += notes
+    lines += law_lines(result)
     lines += stability_lines(result)
     return "\n".join(lines)
+
+
+def law_lines(result) -> list[str]:
+    """The table's note on the adaptive controller's estimate or the sliding mode's gains, or nothing."""
+    info = result.info
+    shown = lambda values: [float(f"{v:.4g}") for v in np.atleast_1d(values)]  # noqa: E731 (4 digits)
+    if result.pi_hat is not None:
+        change = np.abs(result.pi_hat[-1] - result.pi_hat[0])
+        k = int(np.argmax(change))
+        name = result.pi_hat_names[k]
+        gamma = list(info.get("gamma", []))
+        gamma = shown(gamma)[0] if len(set(gamma)) == 1 else shown(gamma)
+        plant = f", the plant's {info['pi_plant'][k]:.4g}" if info.get("pi_plant") is not None else ""
+        return [f"parameters: {len(result.pi_hat_names)} adapted (Gamma {gamma}); the "
+                f"largest change {name} {result.pi_hat[0, k]:.4g} -> {result.pi_hat[-1, k]:.4g}{plant} "
+                "(parameters.png; summary.json: parameters)"]
+    if "smc_gain" in info:
+        return [f"sliding mode: reaching gain K = {shown(info['smc_gain'])}, boundary layer phi = "
+                f"{shown(info['boundary_layer'])} (summary.json: info)"]
+    return []
 
 
 def stability_lines(result) -> list[str]:
