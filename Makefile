@@ -37,6 +37,8 @@ bench:
 	$(PYTHON) benchmarks/bench_scale.py
 	$(PYTHON) benchmarks/bench_equations.py
 	$(PYTHON) benchmarks/bench_regressor.py
+	$(PYTHON) benchmarks/bench_identify.py
+	$(PYTHON) benchmarks/bench_adaptive.py
 
 clean:
 	rm -rf out build dist src/*.egg-info .pytest_cache

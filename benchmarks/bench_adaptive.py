@@ -27,6 +27,9 @@ script prints
 from __future__ import annotations
 
 import argparse
+import os
+import shlex
+import sys
 import time
 
 import numpy as np
@@ -54,6 +57,7 @@ def main(argv=None) -> int:
     parser.add_argument("--moves", type=int, default=10, help="moves of the repeated task (default 10)")
     parser.add_argument("--gamma", type=float, nargs="+", default=[1.0, 10.0], help="Gamma values (default 1 10)")
     args = parser.parse_args(argv)
+    print("command:", shlex.join([sys.executable] + sys.argv), "| cores:", os.cpu_count())
     from rrr_sym.control import Adaptation, SlidingMode
     from rrr_sym.simulate import simulate
     from rrr_sym.trajectory import ViaPoints

@@ -17,6 +17,9 @@ each step took.
 from __future__ import annotations
 
 import argparse
+import os
+import shlex
+import sys
 import time
 
 import numpy as np
@@ -33,6 +36,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--method", choices=("physical", "wls", "ols"), default="physical")
     args = parser.parse_args(argv)
+    print("command:", shlex.join([sys.executable] + sys.argv), "| cores:", os.cpu_count())
     model = rrr_sym.load("rrr")
     plant = model.with_params(payload=0.5)
     nominal = scaled_inertia(model, 1.2)

@@ -16,7 +16,9 @@ Same run, same machine: the two are timed one after the other.
 from __future__ import annotations
 
 import argparse
+import os
 import pathlib
+import shlex
 import sys
 import time
 from types import SimpleNamespace
@@ -65,6 +67,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", nargs="+", default=["rrr", "puma560", "panda"])
     args = parser.parse_args(argv)
+    print("command:", shlex.join([sys.executable] + sys.argv), "| cores:", os.cpu_count())
     print(f"{'robot':10} {'form':16} {'ops':>7} {'CasADi':>7} {'build s':>8} {'lower s':>8}")
     for name in args.robots:
         stages = {}
