@@ -273,6 +273,8 @@ def test_cli_runs_both_and_writes_the_parameter_figure(tmp_path, capsys):
      r"^error: --gamma: expected a number in \(0, 1e\+09\], got 'nan'$"),
     (["--controller", "adaptive", "--gamma", "-2"], r"^error: --gamma: expected a number in \(0, 1e\+09\]"),
     (["--controller", "adaptive", "--adapt", "M_9"], r"^error: --adapt: unknown parameter 'M_9'"),
+    (["--controller", "adaptive", "--adapt", "M_3,"], r"^error: --adapt: 'M_3,' has an empty name"),
+    (["--controller", "adaptive", "--adapt", "last_link,M_1"], r"^error: --adapt: 'last_link' is a subset of its own"),
     (["--controller", "adaptive", "--adapt-bounds", "M_3=0"], r"^error: --adapt-bounds: expected NAME=LO:HI"),
     (["--controller", "adaptive", "--adapt-bounds", "M_3=1:2"],
      r"^error: --adapt-bounds: M_3: the controller model's value 0.8 is outside \[1, 2\]"),

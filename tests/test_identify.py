@@ -7,6 +7,7 @@ limits of the robot file checked on a grid of its own.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -139,15 +140,18 @@ def test_parameters_written_back_hold_the_payload_in_the_last_link(rrr, plant, s
 
 @pytest.mark.parametrize("text, expected", [
     ("", "an empty file"),
-    ("m1 = 1.0\n", "expected a [parameters] table"),
-    ("[parameters]\nmass1 = 1.0\n", "parameters.mass1: unknown parameter of rrr"),
-    ("[parameters]\nm1 = nan\n", "parameters.m1: expected a finite number"),
-    ("[parameters]\nm1 = inf\n", "parameters.m1: expected a finite number"),
-    ("[parameters]\nm1 = true\n", "parameters.m1: expected a number"),
-    ("[parameters]\nm1 = \"1\"\n", "parameters.m1: expected a number"),
-    ("[parameters]\nm1 = -1.0\n", "m1 = -1: expected a mass >= 0"),
-    ("[parameters]\n", "the [parameters] table is empty"),
-    ("[parameters]\nm1 = 1.0\n[other]\nx = 1\n", "unknown key 'other'"),
+    ("m1 = 1.0\n", "expected a key robot = \"rrr\""),
+    ('robot = "planar2r"\n[parameters]\nm1 = 1.0\n', "the parameters are for 'planar2r', not 'rrr'"),
+    ('robot = 3\n[parameters]\nm1 = 1.0\n', "the parameters are for 3, not 'rrr'"),
+    ('robot = "rrr"\nm1 = 1.0\n', "expected a [parameters] table"),
+    ('robot = "rrr"\n' "[parameters]\nmass1 = 1.0\n", "parameters.mass1: unknown parameter of rrr"),
+    ('robot = "rrr"\n' "[parameters]\nm1 = nan\n", "parameters.m1: expected a finite number"),
+    ('robot = "rrr"\n' "[parameters]\nm1 = inf\n", "parameters.m1: expected a finite number"),
+    ('robot = "rrr"\n' "[parameters]\nm1 = true\n", "parameters.m1: expected a number"),
+    ('robot = "rrr"\n' "[parameters]\nm1 = \"1\"\n", "parameters.m1: expected a number"),
+    ('robot = "rrr"\n' "[parameters]\nm1 = -1.0\n", "m1 = -1: expected a mass >= 0"),
+    ('robot = "rrr"\n' "[parameters]\n", "the [parameters] table is empty"),
+    ('robot = "rrr"\n' "[parameters]\nm1 = 1.0\n[other]\nx = 1\n", "unknown key 'other'"),
     ("[parameters\n", "not valid TOML"),
 ])
 def test_bad_parameter_files_are_refused_naming_the_key(rrr, tmp_path, text, expected):
@@ -228,6 +232,17 @@ def test_processing_recovers_the_derivatives_of_a_noisy_sine():
     np.testing.assert_allclose(s.qdd[:, 1], -0.5 * w ** 2 * np.cos(w * s.t), atol=2e-2)
     assert s.t[0] >= 0.4 - 1e-12 and s.t[-1] <= 10 - 0.4  # the filter's ends dropped
     assert "cutoff 5 Hz" in s.filter and "order 4" in s.filter
+
+
+def test_processing_keeps_a_slow_signal_at_a_high_sample_rate():
+    """At 20 kHz with a 0.5 Hz cutoff a Butterworth filter in polynomial form moves a 0.05 Hz sine by 0.6 rad."""
+    fs, f = 20000.0, 0.05
+    t = np.arange(0, 24, 1 / fs)
+    w = 2 * np.pi * f
+    q = np.column_stack([np.sin(w * t)])
+    s = process(Recording(t, q, q.copy()), cutoff=0.5, decimate=100)
+    np.testing.assert_allclose(s.q[:, 0], np.sin(w * s.t), atol=1e-4)
+    np.testing.assert_allclose(s.qdd[:, 0], -w ** 2 * np.sin(w * s.t), atol=1e-3)  # rounding / h^2
 
 
 def test_recording_round_trips_through_csv_and_npz(tmp_path):
@@ -346,7 +361,7 @@ def test_controller_params_combine_with_model_error(rrr, tmp_path):
 
 @pytest.mark.parametrize("argv, expected", [
     (["--harmonics", "2.5"], "--harmonics: expected an integer in [1, 20], got '2.5'"),
-    (["--period", "nan"], "--period: expected a number in [0.5, 1000] (s), got 'nan'"),
+    (["--period", "nan"], "--period: expected a number in [0.5, 500] (s), got 'nan'"),
     (["--noise", "inf", "0"], "--noise: expected 2 numbers in [0, 1000], got 'inf 0'"),
     (["--payload", "abc"], "--payload: expected a number in [0, 1000] (kg), got 'abc'"),
     (["--data", "MISSING"], "missing.csv: cannot read the recording"),
@@ -354,12 +369,18 @@ def test_controller_params_combine_with_model_error(rrr, tmp_path):
     (["--validation", "EMPTY"], "--validation: needs --data"),
     (["--data", "EMPTY", "--harmonics", "3"], "--harmonics: the recording of --data sets the plant"),
     (["--robot", "nobody"], "--robot: "),
+    (["--data", "EMPTY", "--seed", "3"], "--seed: the recording of --data sets the plant"),
+    (["--data", "TWICE"], "column 'q1' appears 2 times in the header"),
+    (["--cutoff", "1e-9"], "--cutoff: 1e-09 Hz for the excitation run: 10001 samples at 1000 Hz are too few"),
+    (["--cutoff", "600"], "--cutoff: 600 Hz for the excitation run: expected a value < 500 Hz"),
 ])
 def test_bad_flags_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, argv, expected):
     from rrr_sym.identify import main
 
     (tmp_path / "empty.csv").write_text("")
-    argv = [{"MISSING": str(tmp_path / "missing.csv"), "EMPTY": str(tmp_path / "empty.csv")}.get(a, a) for a in argv]
+    (tmp_path / "twice.csv").write_text("t,q1,q2,q3,q1,tau1,tau2,tau3\n" + "0,1,2,3,4,5,6,7\n" * 3)
+    files = {"MISSING": "missing.csv", "EMPTY": "empty.csv", "TWICE": "twice.csv"}
+    argv = [str(tmp_path / files[a]) if a in files else a for a in argv]
     out = tmp_path / "out"
     assert main([*argv, "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
@@ -372,7 +393,7 @@ def test_bad_controller_params_exit_2_before_any_run(tmp_path, capsys, command):
     import importlib
 
     main = importlib.import_module(f"rrr_sym.{command}").main
-    (tmp_path / "p.toml").write_text("[parameters]\nI3xx = -1.0\n")
+    (tmp_path / "p.toml").write_text('robot = "rrr"\n[parameters]\nI3xx = -1.0\n')
     assert main(["--controller-params", str(tmp_path / "p.toml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: --controller-params: ") and "positive semidefinite" in err and "\n" not in err
@@ -421,3 +442,24 @@ def test_data_that_leave_a_parameter_undetermined_are_refused(rrr, plant, states
         identify.least_squares(Yb, plant.inverse_dynamics(q, qd, qdd), names=rrr.base_parameters.names)
     with pytest.raises(ValueError, match="regularization: expected a value > 0"):
         identify.physical_estimate(rrr, _samples(plant, states), regularization=0.0)
+
+
+def test_a_joint_the_identification_did_not_improve_is_warned_about():
+    """Each joint's validation residual against the nominal model's: a joint no better is named, with both."""
+    fields = {f.name: None for f in dataclasses.fields(identify.IdentificationResult)}
+    fields["residual"] = {"nominal": np.array([0.5, 0.1, 0.3]), "identified": np.array([0.01, 0.2, 0.3])}
+    warnings = identify.IdentificationResult(**fields).warnings
+    assert len(warnings) == 2
+    assert warnings[0].startswith("joint 2: ") and "0.2 against 0.1" in warnings[0]
+    assert warnings[1].startswith("joint 3: ") and "0.3 against 0.3" in warnings[1]
+    fields["residual"] = {"nominal": np.array([0.5, 0.1, 0.3]), "identified": np.array([0.01, 0.02, 0.03])}
+    assert identify.IdentificationResult(**fields).warnings == []
+
+
+def test_a_csv_with_a_byte_order_mark_reads(tmp_path):
+    rng = np.random.default_rng(2)
+    rec = Recording(np.arange(60) * 1e-3, rng.standard_normal((60, 3)), rng.standard_normal((60, 3)))
+    path = rec.to_csv(tmp_path / "r.csv")
+    (tmp_path / "bom.csv").write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    back = read_recording(tmp_path / "bom.csv", n=3)
+    np.testing.assert_array_equal(back.q, rec.q)

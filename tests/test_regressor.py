@@ -24,9 +24,13 @@ PER_JOINT = 14
 
 
 def states(model, N, seed):
+    """Random states; every third state has its even-numbered joints at rest (no Coulomb friction acts there)."""
     rng = np.random.default_rng(seed)
     lo, hi = np.maximum(model.q_limits[:, 0], -np.pi), np.minimum(model.q_limits[:, 1], np.pi)
-    return rng.uniform(lo, hi, (N, model.n)), rng.uniform(-2, 2, (N, model.n)), rng.uniform(-4, 4, (N, model.n))
+    q, qd, qdd = rng.uniform(lo, hi, (N, model.n)), rng.uniform(-2, 2, (N, model.n)), rng.uniform(-4, 4, (N, model.n))
+    qd[::3, 1::2] = 0.0
+    qd[1::3, 0::2] = 0.0
+    return q, qd, qdd
 
 
 @pytest.fixture(scope="module", params=ROBOTS)
@@ -291,3 +295,11 @@ def test_modified_dh_prismatic_arm(tmp_path):
                                atol=1e-11 * np.abs(tau).max())
     assert [d["unit"] for d in model.manifest["dynamic_parameters"][PER_JOINT + 10:2 * PER_JOINT]] == \
         ["kg", "N s", "N", "N"]
+
+
+def test_base_parameters_of_checks_pi():
+    base = rrr_sym.load("rrr").base_parameters
+    with pytest.raises(ValueError, match="BaseParameters.of: pi"):
+        base.of(np.zeros(41))
+    with pytest.raises(ValueError, match="BaseParameters.of: pi"):
+        base.of(np.full(42, np.nan))

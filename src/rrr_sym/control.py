@@ -556,6 +556,9 @@ def subset_columns(subset, names) -> list:
                          f"names such as M_{n}, MX_{n}, got {_inputs.describe(subset)}")
     out = []
     for name in items:
+        if name in ADAPT_SUBSETS:
+            raise ValueError(f"adaptation: subset: {name!r} is a subset of its own: give it alone, not in a list "
+                             f"with other names")
         if name not in names:
             raise ValueError(f"adaptation: subset: unknown parameter {name!r}: expected one of "
                              f"{', '.join(ADAPT_SUBSETS)} or names of the model's dynamic parameters "

@@ -41,6 +41,7 @@ the payload it was identified with.
 """
 from __future__ import annotations
 
+import json
 import math
 import pathlib
 from dataclasses import dataclass
@@ -465,7 +466,7 @@ def parameters_text(model, params, header=()) -> str:
     values = dict(zip(model.param_names, params.tolist()))
     lines = [f"# {line}" for line in header]
     lines += ["# read by rrr_sym.identify.read_parameters and python -m rrr_sym.simulate --controller-params",
-              "[parameters]"]
+              f"robot = {json.dumps(model.name)}", "[parameters]"]
     lines += [f"{name} = {float(values[name])!r}" for name in _written_names(model)]
     return "\n".join(lines) + "\n"
 
@@ -508,19 +509,29 @@ def read_parameters(path, model) -> dict:
     Raises
     ------
     ValueError
-        A file that cannot be read, is not TOML, has no ``[parameters]``
-        table or anything beside it, an unknown parameter name, a value that
+        A file that cannot be read, is not TOML, has no ``robot`` key naming
+        ``model``'s robot, no ``[parameters]`` table or anything beside them, an unknown parameter name, a value that
         is not a finite number, or values the robot cannot have (a negative
         mass, an inertia that is not positive semidefinite, ...); the message
         names the file and the key.
     """
     path = pathlib.Path(path)
     data = read_toml(path, "parameter file")
+    if not data:
+        raise ValueError(f"{path}: expected robot = \"{model.name}\" and a [parameters] table of name = value, got "
+                         "an empty file")
+    robot = data.get("robot")
+    if "robot" not in data:
+        raise ValueError(f"{path}: expected a key robot = \"{model.name}\" naming the robot the parameters are for "
+                         "(python -m rrr_sym.identify writes it)")
+    if robot != model.name:
+        raise ValueError(f"{path}: robot: the parameters are for {_inputs.describe(robot)}, not {model.name!r}; "
+                         f"expected a file identified on {model.name}")
     table = data.get("parameters")
     if not isinstance(table, dict):
         raise ValueError(f"{path}: expected a [parameters] table of name = value, got "
                          + (f"keys {', '.join(sorted(data))}" if data else "an empty file"))
-    extra = sorted(set(data) - {"parameters"})
+    extra = sorted(set(data) - {"parameters", "robot"})
     if extra:
         raise ValueError(f"{path}: unknown key {extra[0]!r} beside the [parameters] table")
     if not table:
@@ -603,6 +614,19 @@ class IdentificationResult:
     true_base: np.ndarray | None = None
     source: str = "a simulated excitation run"
 
+    @property
+    def warnings(self) -> list:
+        """The joints whose validation torques the identified model predicts no better than the nominal model.
+
+        Such an identification has not helped there (data that do not excite
+        the joint, friction the filter smears, a model structure that does
+        not fit): one line per joint, empty when every joint improved.
+        """
+        nominal, identified = self.residual["nominal"], self.residual["identified"]
+        return [f"joint {j + 1}: the identified model predicts the validation torques no better than the nominal "
+                f"model (residual RMS {identified[j]:.3g} against {nominal[j]:.3g}); check the excitation, the "
+                "filter's cutoff and the friction" for j in range(len(nominal)) if not identified[j] < nominal[j]]
+
     def report(self) -> str:
         """The report, Markdown."""
         n = self.model.n
@@ -641,6 +665,7 @@ class IdentificationResult:
                 lines.append(f"| {label} | " + " | ".join(f"{v:.4g}" for v in self.residual[key]) + " |")
         lines += ["", "Torque residual RMS (N m or N) on the validation run: measured (filtered) minus predicted.",
                   ""]
+        lines += [f"Warning: {w}." for w in self.warnings] + ([""] if self.warnings else [])
         return "\n".join(lines)
 
     def plot(self, path=None):

@@ -64,8 +64,8 @@ class BaseParameters:
     expressions: tuple
 
     def of(self, pi) -> np.ndarray:
-        """pi_b = K pi, shape (n_b,)."""
-        return self.K @ np.asarray(pi, dtype=float)
+        """pi_b = K pi, shape (n_b,), for pi of shape (14 n,) (finite numbers)."""
+        return self.K @ _inputs.vector(pi, self.K.shape[1], "BaseParameters.of: pi")
 
 
 class SingularMassMatrix(ValueError):

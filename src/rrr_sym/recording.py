@@ -8,7 +8,7 @@
 hold; `read_recording` reads the same format from a file, whoever wrote it;
 `process` filters and differentiates it for the estimators of
 `rrr_sym.identify`:  a zero-phase Butterworth low-pass filter
-(``scipy.signal.filtfilt``, order 4, cutoff ``cutoff`` Hz, default 5 Hz) on
+(``scipy.signal.sosfiltfilt``, second-order sections, order 4, cutoff ``cutoff`` Hz, default 5 Hz) on
 q and on tau alike; qd and qdd by second-order central differences of the
 filtered q (``numpy.gradient``); ``2 fs / cutoff`` samples dropped at each
 end, where the filter's transient spoils them; then every ``decimate``-th
@@ -243,11 +243,15 @@ def _read_npz(path, data):
 
 def _read_csv(path, data):
     try:
-        lines = data.decode("utf-8").splitlines()
+        lines = data.decode("utf-8-sig").splitlines()  # a byte-order mark (spreadsheets write one) is not a name
     except UnicodeDecodeError:
         raise ValueError(f"{path}: not UTF-8 text (expected CSV) nor an NPZ file") from None
     lines = [line for line in lines if line.strip()]
     header = [h.strip().split(" [")[0].strip() for h in lines[0].split(",")]
+    twice = sorted({h for h in header if h and header.count(h) > 1})
+    if twice:
+        raise ValueError(f"{path}: column {twice[0]!r} appears {header.count(twice[0])} times in the header; expected "
+                         "each column once")
     count = 0
     while f"q{count + 1}" in header:
         count += 1
@@ -355,6 +359,27 @@ class Samples:
     filter: str = ""
 
 
+def check_filter(fs: float, cutoff, samples: int) -> tuple:
+    """Check that `process` can filter ``samples`` samples at ``fs`` Hz with ``cutoff``: ``(cutoff, drop)``.
+
+    ``drop`` is the number of samples the filter spoils at each end
+    (``ceil(2 fs / cutoff)``).  A command line calls it before any work, with
+    the sample rate and length its runs will have.
+
+    Raises
+    ------
+    ValueError
+        ``cutoff`` is not a number in (0, fs / 2) Hz, or the samples are too
+        few to keep `MIN_SAMPLES` after the ends are dropped.
+    """
+    cutoff = _inputs.number(cutoff, "cutoff", lo=0, lo_open=True, hi=fs / 2, hi_open=True, unit="Hz")
+    drop = int(math.ceil(2 * fs / cutoff))
+    if samples - 2 * drop < max(MIN_SAMPLES, 1):
+        raise ValueError(f"recording: {samples} samples at {fs:.6g} Hz are too few for a {cutoff:g} Hz filter, which "
+                         f"spoils {drop} samples at each end; expected at least {2 * drop + MIN_SAMPLES}")
+    return cutoff, drop
+
+
 def process(recording: Recording, cutoff: float = 5.0, order: int = 4, decimate: int | None = None) -> Samples:
     """Filter, differentiate and decimate a recording (the module docstring's step 3).
 
@@ -364,7 +389,7 @@ def process(recording: Recording, cutoff: float = 5.0, order: int = 4, decimate:
     cutoff : float
         The low-pass cutoff (Hz), below half the sample rate.
     order : int
-        The Butterworth filter's order (1..8); ``filtfilt`` doubles it.
+        The Butterworth filter's order (1..8); filtering forward and back doubles it.
     decimate : int, optional
         Keep every this many samples (default: ``fs / (10 cutoff)``, at least 1).
 
@@ -377,28 +402,26 @@ def process(recording: Recording, cutoff: float = 5.0, order: int = 4, decimate:
     ValueError
         A bad argument, or a recording too short for the filter.
     """
-    from scipy.signal import butter, filtfilt
+    from scipy.signal import butter, sosfiltfilt
 
     if not isinstance(recording, Recording):
         raise ValueError(f"recording: expected a Recording, got {_inputs.describe(recording)}")
     fs = 1.0 / recording.dt
-    cutoff = _inputs.number(cutoff, "cutoff", lo=0, lo_open=True, hi=fs / 2, hi_open=True, unit="Hz")
+    N = recording.t.size
+    cutoff, drop = check_filter(fs, cutoff, N)
     order = _inputs.integer(order, "order", lo=1, hi=8)
     step = max(1, int(fs / (10 * cutoff))) if decimate is None else _inputs.integer(decimate, "decimate", lo=1)
-    drop = int(math.ceil(2 * fs / cutoff))
-    N = recording.t.size
-    if N - 2 * drop < max(MIN_SAMPLES, 1):
-        raise ValueError(f"recording: {N} samples at {fs:.6g} Hz are too few for a {cutoff:g} Hz filter, which "
-                         f"spoils {drop} samples at each end; expected at least {2 * drop + MIN_SAMPLES}")
-    b, a = butter(order, cutoff / (fs / 2))
-    # padded by the odd extension of as many samples as are dropped, so that the transient is mostly outside
-    q = filtfilt(b, a, recording.q, axis=0, padlen=drop)
-    tau = filtfilt(b, a, recording.tau, axis=0, padlen=drop)
+    # second-order sections: the polynomial (b, a) form loses its precision at a cutoff far below the sample
+    # rate (at 20 kHz and 0.5 Hz it moves a slow sine by 0.6 rad); padded by the odd extension of as many
+    # samples as are dropped, so that the transient is mostly outside
+    sos = butter(order, cutoff / (fs / 2), output="sos")
+    q = sosfiltfilt(sos, recording.q, axis=0, padlen=drop)
+    tau = sosfiltfilt(sos, recording.tau, axis=0, padlen=drop)
     h = recording.dt
     qd = np.gradient(q, h, axis=0)
     qdd = np.gradient(qd, h, axis=0)
     keep = slice(drop, N - drop, step)
-    text = (f"zero-phase Butterworth low-pass (scipy.signal.filtfilt), order {order} (forward and back: "
+    text = (f"zero-phase Butterworth low-pass (scipy.signal.sosfiltfilt, second-order sections), order {order} (forward and back: "
             f"{2 * order}), cutoff {cutoff:g} Hz at {fs:.6g} Hz, on q and tau; qd, qdd by central differences "
             f"of the filtered q; {drop} samples dropped at each end; every {step}-th sample kept")
     return Samples(recording.t[keep], q[keep], qd[keep], qdd[keep], tau[keep], text)

@@ -27,7 +27,7 @@ KEYS = {k.name: k for k in (
     Key("seed", "integer", 0, "seed of the excitation design and the noise (the validation run uses seed + 1)",
         lo=0, hi=2**32 - 1),
     Key("harmonics", "integer", 5, "harmonics of the Fourier-series excitation (default 5)", lo=1, hi=20),
-    Key("period", "number", 10.0, "period of the excitation (s) (default 10)", lo=0.5, hi=1000, unit="s",
+    Key("period", "number", 10.0, "period of the excitation (s) (default 10)", lo=0.5, hi=500, unit="s",
         metavar="S"),
     Key("periods", "integer", 1, "periods the excitation runs (default 1)", lo=1, hi=100),
     Key("method", "choice", "physical", "physical (pseudo-inertias positive semidefinite, by IPOPT), wls or ols "
@@ -44,7 +44,10 @@ KEYS = {k.name: k for k in (
 )}
 
 #: Keys that mean nothing with --data: the plant and the excitation are the recording's.
-_SIMULATED_ONLY = ("payload", "noise", "harmonics", "period", "periods")
+_SIMULATED_ONLY = ("payload", "noise", "harmonics", "period", "periods", "seed")
+
+#: The controller rate (Hz) of the simulated excitation and validation runs, and so their sample rate.
+CONTROL_RATE = 1000.0
 
 
 def parser() -> argparse.ArgumentParser:
@@ -112,6 +115,24 @@ def _recordings(task: dict):
     return data.split(0.75)
 
 
+def _check_cutoff(task: dict, recordings) -> None:
+    """--cutoff against the sample rate and length of the data, or of the runs about to be simulated."""
+    from ..recording import check_filter
+
+    if recordings is not None:
+        runs = [(1.0 / r.dt, r.t.size, "the recording" if k == 0 else "the validation recording")
+                for k, r in enumerate(recordings)]
+    else:
+        fs = CONTROL_RATE
+        runs = [(fs, int(round(task["period"] * task["periods"] * fs)) + 1, "the excitation run")]
+    for fs, samples, what in runs:
+        try:
+            check_filter(fs, task["cutoff"], samples)
+        except ValueError as exc:
+            raise TaskError(f"--cutoff: {task['cutoff']:g} Hz for {what}: "
+                            f"{str(exc).removeprefix('cutoff: ').removeprefix('recording: ')}") from None
+
+
 def run(task: dict, say):
     """The identification of a checked task: an `rrr_sym.identify.IdentificationResult`."""
     import rrr_sym
@@ -119,6 +140,7 @@ def run(task: dict, say):
     from rrr_sym.control import scaled_inertia
 
     recordings = _recordings(task) if task["data"] is not None else None
+    _check_cutoff(task, recordings)
     model = rrr_sym.load(task["robot"])
     nominal = scaled_inertia(model, 1.0 + task["model_error"]) if task["model_error"] else model
     if recordings is not None:
@@ -131,7 +153,7 @@ def run(task: dict, say):
     return identify.identify_model(plant, nominal, method=task["method"], harmonics=task["harmonics"],
                                    period=task["period"], periods=task["periods"], noise_q=task["noise"][0],
                                    noise_tau=task["noise"][1], seed=task["seed"], cutoff=task["cutoff"],
-                                   regularization=task["regularization"], progress=say)
+                                   regularization=task["regularization"], control_rate=CONTROL_RATE, progress=say)
 
 
 def header(task: dict, result) -> list:
@@ -199,5 +221,7 @@ def main(argv=None) -> int:
             print(f"base parameters ({result.estimate.method}): {len(result.estimate.names)}, cond(W) "
                   f"{result.estimate.condition_number:.4g}; the report has their standard errors")
             print(f"wrote {', '.join(written)} to {out}/")
+        for warning in result.warnings:
+            print(f"warning: {warning}", file=sys.stderr)
 
     return tasks.run_command(command)

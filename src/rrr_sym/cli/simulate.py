@@ -326,8 +326,13 @@ def _subset(text: str):
     """``--adapt``'s value: a named subset, or the names it lists (separated by commas)."""
     from rrr_sym.control import ADAPT_SUBSETS
 
-    names = [name.strip() for name in text.split(",") if name.strip()]
-    return text.strip() if text.strip() in ADAPT_SUBSETS else names
+    if text.strip() in ADAPT_SUBSETS:
+        return text.strip()
+    names = [name.strip() for name in text.split(",")]
+    if "" in names:
+        raise TaskError(f"--adapt: {text!r} has an empty name; expected one of {', '.join(ADAPT_SUBSETS)} or "
+                        "parameter names separated by commas, such as M_3,MX_3")
+    return names
 
 
 def _bounds(text: str, source: str) -> dict:
