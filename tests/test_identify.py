@@ -463,3 +463,15 @@ def test_a_csv_with_a_byte_order_mark_reads(tmp_path):
     (tmp_path / "bom.csv").write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
     back = read_recording(tmp_path / "bom.csv", n=3)
     np.testing.assert_array_equal(back.q, rec.q)
+
+
+def test_a_massless_link_with_inertia_is_written_back(puma560):
+    """The Puma's first link has no mass, only inertia about its axis: written with c = 0, the torques kept."""
+    puma = puma560
+    assert puma.param("m1") == 0
+    back = puma.with_params(identify.parameters_of(puma, puma.dynamic_parameters()))
+    q, qd, qdd = np.random.default_rng(3).normal(size=(3, 5, 6))
+    tau = puma.inverse_dynamics(q, qd, qdd)
+    np.testing.assert_allclose(back.inverse_dynamics(q, qd, qdd), tau, rtol=0, atol=1e-12 * np.abs(tau).max())
+    with pytest.raises(ValueError, match="link 1 has mass 0 and first moment"):
+        identify.parameters_of(puma, np.r_[0.0, 0.1, np.zeros(14 * 6 - 2)])

@@ -416,21 +416,25 @@ def parameters_of(model, pi) -> np.ndarray:
     Raises
     ------
     ValueError
-        A link mass that is not > 0.
+        A link mass that is not > 0, unless mass and first moment are both
+        0 (a massless link with inertia: its centre of mass is written 0).
     """
     pi = _inputs.vector(pi, 14 * model.n, "pi")
     p = dict(zip(model.param_names, model.params.tolist()))
     for i in range(model.n):
         link = pi[14 * i:14 * i + 14]
         m, h = link[0], link[1:4]
-        if not m > 0:
-            raise ValueError(f"pi: link {i + 1} has mass {m:g}; expected > 0 to place its centre of mass")
+        massless = m == 0 and not np.any(h)  # a body with inertia and no mass (the Puma's first link): c = 0
+        if not (m > 0 or massless):
+            raise ValueError(f"pi: link {i + 1} has mass {m:g} and first moment {h.tolist()}; expected a mass > 0, "
+                             "or a mass and first moment both 0")
         J = pseudo_inertia(link)
         L = np.trace(J[:3, :3]) * np.eye(3) - J[:3, :3]
-        Ic = L - (h @ h * np.eye(3) - np.outer(h, h)) / m
+        c = np.zeros(3) if massless else h / m
+        Ic = L if massless else L - (h @ h * np.eye(3) - np.outer(h, h)) / m
         G = p[f"G{i + 1}"]
         k = i + 1
-        p.update({f"m{k}": m, f"c{k}x": h[0] / m, f"c{k}y": h[1] / m, f"c{k}z": h[2] / m,
+        p.update({f"m{k}": m, f"c{k}x": c[0], f"c{k}y": c[1], f"c{k}z": c[2],
                   f"I{k}xx": Ic[0, 0], f"I{k}yy": Ic[1, 1], f"I{k}zz": Ic[2, 2], f"I{k}xy": Ic[0, 1],
                   f"I{k}yz": Ic[1, 2], f"I{k}xz": Ic[0, 2], f"Jm{k}": link[10] / G ** 2, f"B{k}": link[11] / G ** 2,
                   f"Tcp{k}": link[12] / abs(G), f"Tcn{k}": link[13] / abs(G)})
