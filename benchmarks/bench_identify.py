@@ -11,7 +11,7 @@ record, estimate, validate) and simulates the task with the controller's model
 replaced by the identified one.  It prints, per seed, the final error of
 joint 3 with the nominal model (with the mass error, and with the exact
 link masses but no payload), with the identified model, their ratio (the
-issue asks for at most 1/10), the validation torque residual and the time
+target is at most 1/10), the validation torque residual and the time
 each step took.
 """
 from __future__ import annotations

@@ -178,10 +178,13 @@ def regressor_states(robot, count: int, seed: int = SEED):
 
     ``q`` is uniform within the joint limits (a revolute joint's cut to one
     turn), ``qd`` and ``qdd`` uniform in [-2, 2] and [-5, 5] (both signs, so
-    that both Coulomb columns are excited), and a quarter of the joint
-    velocities exactly 0: at rest neither Coulomb column acts, so their sum
-    is not mistaken for a constant (which on a vertical prismatic joint
-    gravity also is) and the base parameters hold at rest too.
+    that both Coulomb columns are excited).  No velocity is 0: the base
+    parameters are those of an arm in motion, what identification measures
+    (a recording's velocities, differentiated from filtered positions, are
+    never exactly 0).  Where the two Coulomb columns of a joint sum to a
+    column gravity also gives (a vertical prismatic joint, the scara's third),
+    they are regrouped with it, and ``Y_b pi_b`` equals the torque only while
+    that joint moves.
     """
     rng = np.random.default_rng(seed)
     n = robot.n
@@ -191,7 +194,6 @@ def regressor_states(robot, count: int, seed: int = SEED):
     q = rng.uniform(lo, hi, (count, n))
     qd = rng.uniform(-2.0, 2.0, (count, n))
     qdd = rng.uniform(-5.0, 5.0, (count, n))
-    qd[rng.uniform(size=(count, n)) < 0.25] = 0.0
     return q, qd, qdd
 
 

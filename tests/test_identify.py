@@ -61,7 +61,7 @@ def test_true_values_lie_within_three_standard_errors_in_95_percent(rrr, plant, 
     Yb = rrr.regressor_base(q, qd, qdd)
     truth = rrr.base_parameters.of(plant.dynamic_parameters())
     inside = {"ols": [], "wls": []}
-    ratios = []
+    ratios, values, reported = [], [], []
     for run in range(50):
         rng = np.random.default_rng(1000 + run)
         noise = rng.standard_normal(tau.shape)
@@ -70,12 +70,18 @@ def test_true_values_lie_within_three_standard_errors_in_95_percent(rrr, plant, 
             inside[method].append(np.abs(est.values - truth) <= 3 * est.std_errors)
             if method == "wls":
                 ratios.append(est.sigma / SIGMA)
+                values.append(est.values)
+                reported.append(est.std_errors)
                 assert est.condition_number > 1 and np.all(est.relative_std_errors > 0)
     for method, hits in inside.items():
         share = np.mean(hits)
         assert share >= 0.95, f"{method}: {share:.3f} of the estimates within 3 standard errors"
     # the per-joint noise WLS weighs by is the noise that was added
     np.testing.assert_allclose(np.mean(ratios, axis=0), 1.0, atol=0.03)
+    # and the standard errors are the spread of the estimates over the runs, not just an upper bound on it (50
+    # runs estimate a standard deviation to about 10 %): too small by 1.5 would still pass the 95 % above
+    spread = np.std(values, axis=0, ddof=1) / np.mean(reported, axis=0)
+    assert 0.7 < spread.min() and spread.max() < 1.3, spread
 
 
 def test_wls_beats_ols_when_the_joints_are_unequally_noisy(rrr, plant, states):
@@ -371,6 +377,7 @@ def test_controller_params_combine_with_model_error(rrr, tmp_path):
     (["--robot", "nobody"], "--robot: "),
     (["--data", "EMPTY", "--seed", "3"], "--seed: the recording of --data sets the plant"),
     (["--data", "TWICE"], "column 'q1' appears 2 times in the header"),
+    (["--data", "BOM"], "the recording is empty"),
     (["--cutoff", "1e-9"], "--cutoff: 1e-09 Hz for the excitation run: 10001 samples at 1000 Hz are too few"),
     (["--cutoff", "600"], "--cutoff: 600 Hz for the excitation run: expected a value < 500 Hz"),
 ])
@@ -379,7 +386,8 @@ def test_bad_flags_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, argv
 
     (tmp_path / "empty.csv").write_text("")
     (tmp_path / "twice.csv").write_text("t,q1,q2,q3,q1,tau1,tau2,tau3\n" + "0,1,2,3,4,5,6,7\n" * 3)
-    files = {"MISSING": "missing.csv", "EMPTY": "empty.csv", "TWICE": "twice.csv"}
+    (tmp_path / "bom.csv").write_bytes(b"\xef\xbb\xbf\n")
+    files = {"MISSING": "missing.csv", "EMPTY": "empty.csv", "TWICE": "twice.csv", "BOM": "bom.csv"}
     argv = [str(tmp_path / files[a]) if a in files else a for a in argv]
     out = tmp_path / "out"
     assert main([*argv, "--out", str(out)]) == 2

@@ -244,8 +244,8 @@ def _check_dynamic_parameters(m: dict, n: int, fail) -> None:
     ``base_parameters`` (names, kept columns, ``K`` with a 1 at each kept column, expressions)."""
     names = dynamic_parameter_names(n)
     entries = m.get("dynamic_parameters")
-    if not (isinstance(entries, list) and [e.get("name") if isinstance(e, dict) else e for e in entries] == list(names)
-            and all(isinstance(e.get("unit"), str) and isinstance(e.get("description"), str) for e in entries)):
+    if not (isinstance(entries, list) and all(isinstance(e, dict) for e in entries)
+            and [e.get("name") for e in entries] == list(names) and all(isinstance(e.get("unit"), str) and isinstance(e.get("description"), str) for e in entries)):
         found = "nothing" if "dynamic_parameters" not in m else json.dumps(entries)[:80]
         fail(f"manifest.json: key 'dynamic_parameters': expected {len(names)} entries named {names[0]}, "
              f"{names[1]}, ..., {names[-1]}, each with a unit and a description, got {found}")

@@ -354,8 +354,8 @@ def regressor_law(controller: str, functions: dict, q, qd, ref, gains, pi0, adap
         outputs.append(adapt_parameters(adapted["pi"], Y, s, adapted["columns"], adapted["gamma"], Ts,
                                         adapted["lo"], adapted["hi"]))
     if isinstance(demand, casadi.SX):
-        # the regressor is built three times over the same arguments (torque, adaptation): share it, which
-        # changes no operation, only how often it is done (a third fewer instructions per period)
+        # the torque and the adaptation build the regressor over the same arguments: share it, which changes
+        # no operation, only how often it is done (a third fewer instructions per period)
         sizes = np.cumsum([0] + [v.shape[0] for v in outputs]).tolist()
         outputs = casadi.vertsplit(casadi.cse(casadi.vertcat(*outputs)), sizes)
     return outputs[0], outputs[1], outputs[2] if adapted is not None else None

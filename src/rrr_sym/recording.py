@@ -206,7 +206,7 @@ def read_recording(path, n: int | None = None) -> Recording:
         data = path.read_bytes()
     except OSError as exc:
         raise ValueError(f"{path}: cannot read the recording ({exc.strerror})") from None
-    if not data.strip():
+    if not data.removeprefix(b"\xef\xbb\xbf").strip():  # nothing, or a byte-order mark alone
         raise ValueError(f"{path}: the recording is empty; expected a CSV header t,q1..qn,tau1..taun and rows, "
                          "or an NPZ with t, q, tau")
     if data[:4] == b"PK\x03\x04":

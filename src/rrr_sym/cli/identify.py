@@ -62,7 +62,7 @@ def parser() -> argparse.ArgumentParser:
         "(for simulate --controller-params), report.md, validation_torque.png, the excitations and the "
         "recordings to --out.",
         epilog="With --data FILE the recording is a robot's (or another simulation's) and the design and the "
-        "simulated runs are skipped: --payload, --noise, --harmonics, --period and --periods are refused then. "
+        "simulated runs are skipped: --payload, --noise, --harmonics, --period, --periods and --seed are refused then. "
         "identified.toml holds the parameters of every link with payload = 0: the last link absorbs the payload "
         "it was identified with. Exit codes: 0 done, 1 the run failed, 2 bad input, 130 interrupted, "
         "143 terminated; nothing is written unless the run succeeds.")
