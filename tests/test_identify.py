@@ -13,6 +13,7 @@ import json
 import numpy as np
 import pytest
 
+import rrr_sym
 from rrr_sym import identify
 from rrr_sym.control import scaled_inertia
 from rrr_sym.excitation import FourierTrajectory, design_excitation, read_excitation
@@ -483,3 +484,17 @@ def test_a_massless_link_with_inertia_is_written_back(puma560):
     np.testing.assert_allclose(back.inverse_dynamics(q, qd, qdd), tau, rtol=0, atol=1e-12 * np.abs(tau).max())
     with pytest.raises(ValueError, match="link 1 has mass 0 and first moment"):
         identify.parameters_of(puma, np.r_[0.0, 0.1, np.zeros(14 * 6 - 2)])
+
+
+def test_the_scara_in_motion_is_identified_from_noise_free_data():
+    """A prismatic, vertical joint: its Coulomb columns regroup with gravity in motion, and the data determine them."""
+    scara = rrr_sym.load("scara")
+    plant = scara.with_params(payload=0.3, Tcp3=0.4, Tcn3=-0.3, B2=1e-3)
+    rng = np.random.default_rng(11)
+    lo, hi = np.maximum(scara.q_limits[:, 0], -np.pi), np.minimum(scara.q_limits[:, 1], np.pi)
+    q = rng.uniform(lo, hi, (150, 4))
+    qd = rng.uniform(0.1, 1.5, (150, 4)) * rng.choice([-1.0, 1.0], (150, 4))
+    qdd = rng.uniform(-3, 3, (150, 4))
+    tau = plant.inverse_dynamics(q, qd, qdd)
+    est = identify.least_squares(scara.regressor_base(q, qd, qdd), tau, "ols", scara.base_parameters.names)
+    np.testing.assert_allclose(est.values, scara.base_parameters.of(plant.dynamic_parameters()), rtol=1e-8, atol=1e-10)
