@@ -691,11 +691,12 @@ class IdentificationResult:
         fig, axes = plt.subplots(n, 1, figsize=(8, 2.4 * n), sharex=True, squeeze=False)
         predicted = self.model.inverse_dynamics(v.q, v.qd, v.qdd)
         nominal = self.nominal.inverse_dynamics(v.q, v.qd, v.qdd)
+        joints = self.model.manifest["joints"]
         for j, ax in enumerate(axes[:, 0]):
             ax.plot(v.t, v.tau[:, j], color="k", lw=1.6, label="measured (filtered)")
             ax.plot(v.t, predicted[:, j], color="tab:red", lw=1.0, ls="--", label=f"identified ({self.method})")
             ax.plot(v.t, nominal[:, j], color="tab:blue", lw=0.8, ls=":", label="nominal model")
-            ax.set_ylabel(f"tau{j + 1} [N m]")
+            ax.set_ylabel(f"tau{j + 1} [{'N' if joints[j]['type'] == 'prismatic' else 'N m'}]")
             ax.grid(alpha=0.3)
         axes[0, 0].legend(loc="upper right", fontsize=8)
         axes[0, 0].set_title(f"{self.model.name}: validation run, measured vs predicted torque")
