@@ -379,6 +379,7 @@ def test_controller_params_combine_with_model_error(rrr, tmp_path):
     (["--data", "EMPTY", "--seed", "3"], "--seed: the recording of --data sets the plant"),
     (["--data", "TWICE"], "column 'q1' appears 2 times in the header"),
     (["--data", "BOM"], "the recording is empty"),
+    (["--data", "SHORT"], "120 samples are too few to hold out its last quarter for validation"),
     (["--cutoff", "1e-9"], "--cutoff: 1e-09 Hz for the excitation run: 10001 samples at 1000 Hz are too few"),
     (["--cutoff", "600"], "--cutoff: 600 Hz for the excitation run: expected a value < 500 Hz"),
 ])
@@ -388,7 +389,9 @@ def test_bad_flags_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, argv
     (tmp_path / "empty.csv").write_text("")
     (tmp_path / "twice.csv").write_text("t,q1,q2,q3,q1,tau1,tau2,tau3\n" + "0,1,2,3,4,5,6,7\n" * 3)
     (tmp_path / "bom.csv").write_bytes(b"\xef\xbb\xbf\n")
-    files = {"MISSING": "missing.csv", "EMPTY": "empty.csv", "TWICE": "twice.csv", "BOM": "bom.csv"}
+    Recording(np.arange(120) * 1e-3, np.zeros((120, 3)), np.zeros((120, 3))).to_csv(tmp_path / "short.csv")
+    files = {"MISSING": "missing.csv", "EMPTY": "empty.csv", "TWICE": "twice.csv", "BOM": "bom.csv",
+             "SHORT": "short.csv"}
     argv = [str(tmp_path / files[a]) if a in files else a for a in argv]
     out = tmp_path / "out"
     assert main([*argv, "--out", str(out)]) == 2

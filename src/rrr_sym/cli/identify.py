@@ -112,6 +112,12 @@ def _recordings(task: dict):
     data = read_recording(task["data"], task["n"])
     if task["validation"] is not None:
         return data, read_recording(task["validation"], task["n"])
+    from ..recording import MIN_SAMPLES
+
+    if data.t.size - int(round(0.75 * data.t.size)) < MIN_SAMPLES:
+        raise TaskError(f"--data: {task['data']}: {data.t.size} samples are too few to hold out its last quarter for "
+                        f"validation (at least {MIN_SAMPLES} samples each); give --validation FILE, or a longer "
+                        "recording")
     return data.split(0.75)
 
 

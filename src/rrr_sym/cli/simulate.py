@@ -389,8 +389,14 @@ def law_options(task: dict, where, controller_model, trajectory) -> dict:
         try:
             options.resolve(controller_model, trajectory, task["duration"], Ts, task["kd"])
         except ValueError as exc:
-            text = str(exc).partition("boundary_layer: ")[2].replace("give boundary_layer", "give --boundary-layer")
-            raise TaskError(f"{where.blame('kd', 'control_rate') if where is not None else '--kd'}: {text}") from None
+            key, _, text = str(exc).removeprefix("sliding_mode: ").partition(": ")
+            if key == "boundary_layer" and not given("boundary_layer"):  # the default layer, from Kd and the rate
+                text = text.replace("give boundary_layer", "give --boundary-layer")
+                raise TaskError(f"{where.blame('kd', 'control_rate') if where is not None else '--kd'}: {text}") \
+                    from None
+            if key not in names:  # a message without a key of its own: keep all of it
+                key, text = "kd", str(exc)
+            raise TaskError(f"{blame(key)}: {text}") from None
         return {"sliding_mode": options}
     return {}
 
