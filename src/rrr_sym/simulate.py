@@ -1503,6 +1503,7 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     if sigma_q or sigma_qd:
         rng = np.random.default_rng(seed)
         noise = rng.standard_normal((K + 1, 2 * n)) * np.repeat([sigma_q, sigma_qd], n)
+    switching = None  # smc's (K, phi), resolved once for the stability check and the Python loop
     if callable(controller):
         findings = ()
     elif controller in REGRESSOR_CONTROLLERS:
@@ -1516,7 +1517,7 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
         warnings.warn(StabilityWarning(finding), stacklevel=2)
     if callable(controller) or backend == "python" or integrator == "adaptive":
         result = _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits,
-                              noise, q0, qd0, integrator, record_every, adaptation, sliding_mode)
+                              noise, q0, qd0, integrator, record_every, adaptation, switching)
     else:
         loop = ClosedLoop(plant, controller_model, trajectory, controller, duration, control_rate, dt, limits,
                           record_every=record_every, noise=noise is not None, max_memory=max_memory,
@@ -1527,7 +1528,7 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
 
 
 def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits, noise,
-                 q0, qd0, integrator, record_every=1, adaptation=None, sliding_mode=None):
+                 q0, qd0, integrator, record_every=1, adaptation=None, switching=None):
     """The same loop in Python: for controllers of the user's own and for the adaptive-step reference."""
     n = plant.n
     tau_max = plant.tau_max if limits else np.full(n, np.inf)
@@ -1557,8 +1558,8 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
             pis = casadi.SX.sym("pi_a", len(adapted["columns"]))
             pi_a = adapted["pi0"][adapted["columns"]].copy()
             pi_rows = np.zeros((rows, len(pi_a)))
-        if sliding_mode is not None:
-            K_s, phi = sliding_mode.resolve(controller_model, trajectory, K * Ts, Ts, gains.Kd)
+        if switching is not None:  # smc's reaching gain and boundary layer (`SlidingMode.resolve`)
+            K_s, phi = switching
             law_info = {"smc_gain": K_s.tolist(), "boundary_layer": phi.tolist()}
             switching = (casadi.DM(K_s), casadi.DM(phi))
         demand_x, ff_x, next_x = regressor_law(
