@@ -215,8 +215,10 @@ def read_recording(path, n: int | None = None) -> Recording:
         t, q, tau = _read_csv(path, data)
     if n is not None and q.shape[1] != n:
         raise ValueError(f"{path}: expected a recording of {n} joints, got {q.shape[1]} (columns q1..q{q.shape[1]})")
-    _check_samples(t, q, tau, str(path))
-    return Recording(t, q, tau)
+    try:  # the recording's own checks (finite, enough rows, even times), named by the file
+        return Recording(t, q, tau)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {str(exc).removeprefix('Recording: ')}") from None
 
 
 def _read_npz(path, data):
