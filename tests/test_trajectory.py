@@ -473,3 +473,60 @@ def test_task_space_move_numeric_ik_failure_names_the_point(puma560):
                         q_guess=np.full(6, 0.3))
     with pytest.raises(ValueError, match=r"task_space_move: q_guess: expected 6 numbers, got 3 values"):
         task_space_move(puma560, [0.5, 0.1, 0.4], [0.5, 0.1, 0.3], 1.0, q_guess=[0.0, 0.0, 0.0])
+
+
+# -- PiecewisePolynomial -------------------------------------------------------
+def _random_knots(seed=3, n=2):
+    rng = np.random.default_rng(seed)
+    times = np.array([0.2, 0.5, 0.9, 1.6])
+    return times, rng.normal(size=(4, n)), rng.normal(size=(4, n)), rng.normal(size=(4, n))
+
+
+@pytest.mark.parametrize("with_acceleration", [True, False])
+def test_piecewise_hermite_meets_its_knots_and_its_derivatives_are_consistent(with_acceleration):
+    from rrr_sym.trajectory import PiecewisePolynomial
+
+    times, q, qd, qdd = _random_knots()
+    move = PiecewisePolynomial.hermite(times, q, qd, qdd if with_acceleration else None)
+    assert move.degree == (5 if with_acceleration else 3) and move.n == 2
+    assert move.t0 == 0.2 and move.duration == pytest.approx(1.4)
+    for side in (+1e-13, -1e-13):  # both pieces meet the knot values (C2 or C1)
+        inner = times[1:-1] + side
+        Q, QD, QDD = move.evaluate(inner)
+        np.testing.assert_allclose(Q, q[1:-1], atol=1e-11)
+        np.testing.assert_allclose(QD, qd[1:-1], atol=1e-10)
+        if with_acceleration:
+            np.testing.assert_allclose(QDD, qdd[1:-1], atol=1e-9)
+    t, h = np.linspace(0.21, 1.59, 40), 1e-6
+    (q1, qd1, _), (q0, qd0, _) = move.evaluate(t + h), move.evaluate(t - h)
+    _, QD, QDD = move.evaluate(t)
+    np.testing.assert_allclose((q1 - q0) / (2 * h), QD, atol=1e-7)
+    np.testing.assert_allclose((qd1 - qd0) / (2 * h), QDD, atol=1e-5)
+    # holds outside: the end poses at rest
+    Q, QD, QDD = move.evaluate(np.array([-np.inf, 0.0, 2.0, np.inf]))
+    np.testing.assert_allclose(Q, [q[0], q[0], q[-1], q[-1]], atol=1e-12)
+    assert not QD.any() and not QDD.any()
+
+
+def test_piecewise_polynomial_casadi_matches_numpy_and_checks_its_input():
+    from rrr_sym.trajectory import PiecewisePolynomial
+
+    times, q, qd, qdd = _random_knots(seed=5, n=3)
+    move = PiecewisePolynomial.hermite(times, q, qd, qdd)
+    t = casadi.SX.sym("t")
+    f = casadi.Function("f", [t], list(move.casadi(t)))
+    for value in (-1.0, 0.2, 0.37, 0.5, 0.77, 1.3, 1.6, 5.0):
+        for numeric, symbolic in zip(move.evaluate(value), f(value)):
+            np.testing.assert_allclose(np.array(symbolic).ravel(), numeric, atol=1e-12)
+    # a plain quadratic piece: q = 1 + 2 u + 3 u^2 (a double integrator's exact motion)
+    single = PiecewisePolynomial([0.0, 2.0], [[[1.0], [2.0], [3.0]]])
+    q_, qd_, qdd_ = single.evaluate(0.5)
+    assert (q_[0], qd_[0], qdd_[0]) == pytest.approx((1 + 1 + 0.75, 2 + 3, 6))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        PiecewisePolynomial([0.0, 0.0], [[[1.0]]])
+    with pytest.raises(ValueError, match=r"coefficients: expected coefficients of shape \(N, d \+ 1, n\)"):
+        PiecewisePolynomial([0.0, 1.0], [1.0, 2.0])
+    with pytest.raises(ValueError, match="coefficients: expected finite"):
+        PiecewisePolynomial([0.0, 1.0], [[[np.nan]]])
+    with pytest.raises(ValueError, match=r"qd: expected values at the 4 knots"):
+        PiecewisePolynomial.hermite(times, q, qd[:2])

@@ -49,6 +49,7 @@ __all__ = [
     "Cubic",
     "Trapezoidal",
     "ViaPoints",
+    "PiecewisePolynomial",
     "point_to_point",
     "PROFILES",
     "task_space_move",
@@ -722,6 +723,191 @@ class ViaPoints:
                 casadi.if_else(hold, zero, qdd),
             )
         return out
+
+
+@dataclass(frozen=True, eq=False)
+class PiecewisePolynomial:
+    """A trajectory of polynomial pieces in local time, e.g. a planned motion (`rrr_sym.plan`).
+
+    On piece ``k``, ``times[k] <= t <= times[k + 1]``::
+
+        q(t) = sum_j coefficients[k, j] (t - times[k])^j,   j = 0 .. d
+
+    Before ``times[0]`` the trajectory holds its first pose and after
+    ``times[-1]`` its last one, with zero velocity and acceleration (as
+    every trajectory here); inside, q, qd and qdd are the polynomials' own,
+    so the pieces are as continuous as their coefficients make them
+    (`hermite` builds C2 pieces from knot values).
+
+    Parameters
+    ----------
+    times : array_like, shape (N + 1,)
+        Strictly increasing knot times (s), N >= 1; ``times[0]`` is the start time.
+    coefficients : array_like, shape (N, d + 1, n)
+        Per piece, the coefficients of ``(t - times[k])^0 .. ^d`` for each joint (SI units per second^j).
+
+    Attributes
+    ----------
+    t0, duration : float
+        ``times[0]`` and ``times[-1] - times[0]`` (s).
+    """
+
+    times: np.ndarray
+    coefficients: np.ndarray
+    t0: float = field(init=False)
+    duration: float = field(init=False)
+
+    def __post_init__(self):
+        who = "PiecewisePolynomial"
+        expected = "coefficients of shape (N, d + 1, n), N >= 1"
+        C = _inputs.reals(self.coefficients, f"{who}: coefficients", expected)
+        if C.ndim != 3 or min(C.shape) < 1:
+            raise ValueError(f"{who}: coefficients: expected {expected}, got shape {C.shape}")
+        bad = np.argwhere(~np.isfinite(C))
+        if bad.size:
+            raise ValueError(f"{who}: coefficients: expected finite numbers, got {C[tuple(bad[0])]} at index "
+                             f"{tuple(int(i) for i in bad[0])}")
+        ts = np.array(_inputs.vector(self.times, C.shape[0] + 1, f"{who}: times", unit="s"))
+        steps = np.diff(ts)
+        if np.any(steps <= 0):
+            k = int(np.flatnonzero(steps <= 0)[0]) + 1
+            raise ValueError(f"{who}: times must be strictly increasing; times[{k}] = {ts[k]} is not after "
+                             f"times[{k - 1}] = {ts[k - 1]}")
+        C = np.array(C, dtype=float)
+        for a in (ts, C):
+            a.setflags(write=False)
+        object.__setattr__(self, "times", ts)
+        object.__setattr__(self, "coefficients", C)
+        object.__setattr__(self, "t0", float(ts[0]))
+        object.__setattr__(self, "duration", float(ts[-1] - ts[0]))
+
+    @classmethod
+    def hermite(cls, times, q, qd, qdd=None) -> "PiecewisePolynomial":
+        """The pieces through given knot values: quintic with ``qdd`` (C2), cubic without (C1).
+
+        Parameters
+        ----------
+        times : array_like, shape (N + 1,)
+            Strictly increasing knot times (s).
+        q, qd : array_like, shape (N + 1, n)
+            Position and velocity at each knot.
+        qdd : array_like, shape (N + 1, n), optional
+            Acceleration at each knot.
+        """
+        who = "PiecewisePolynomial.hermite"
+        ts = _inputs.reals(times, f"{who}: times", "knot times, shape (N + 1,)")
+        if ts.ndim != 1 or ts.size < 2:
+            raise ValueError(f"{who}: times: expected knot times, shape (N + 1,) with N >= 1, got shape {ts.shape}")
+        values = []
+        for name, v in (("q", q), ("qd", qd)) + ((("qdd", qdd),) if qdd is not None else ()):
+            a = _inputs.reals(v, f"{who}: {name}", f"values at the knots, shape ({ts.size}, n)")
+            if a.ndim != 2 or a.shape[0] != ts.size or (values and a.shape != values[0].shape):
+                raise ValueError(f"{who}: {name}: expected values at the {ts.size} knots, shape ({ts.size}, n), "
+                                 f"got shape {a.shape}")
+            values.append(np.asarray(_inputs.states(a, a.shape[1], f"{who}: {name}")[0], dtype=float))
+        h = np.diff(ts)[:, None]
+        if np.any(h <= 0):
+            k = int(np.flatnonzero(h.ravel() <= 0)[0]) + 1
+            raise ValueError(f"{who}: times must be strictly increasing; times[{k}] = {ts[k]} is not after "
+                             f"times[{k - 1}] = {ts[k - 1]}")
+        p0, p1 = values[0][:-1], values[0][1:]
+        v0, v1 = values[1][:-1] * h, values[1][1:] * h
+        dq = p1 - p0
+        if qdd is None:  # in tau = (t - t_k) / h: p0 + v0 tau + c2 tau^2 + c3 tau^3
+            scaled = [p0, v0, 3 * dq - 2 * v0 - v1, -2 * dq + v0 + v1]
+        else:
+            a0, a1 = values[2][:-1] * h * h, values[2][1:] * h * h
+            scaled = [p0, v0, 0.5 * a0, 10 * dq - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1,
+                      -15 * dq + 8 * v0 + 7 * v1 + 1.5 * a0 - a1, 6 * dq - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1]
+        coefficients = np.stack([c / h**j for j, c in enumerate(scaled)], axis=1)
+        return cls(ts, coefficients)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.coefficients.shape[2]
+
+    @property
+    def degree(self) -> int:
+        """The pieces' polynomial degree d."""
+        return self.coefficients.shape[1] - 1
+
+    @staticmethod
+    def _horner(c, u):
+        """q, dq/du, d2q/du2 of ``sum_j c[j] u^j`` (``c`` a sequence of d + 1 terms of either namespace)."""
+        d = len(c) - 1
+        q, qd, qdd = c[d], d * c[d], d * (d - 1) * c[d]
+        for j in range(d - 1, -1, -1):
+            q = q * u + c[j]
+            if j >= 1:
+                qd = qd * u + j * c[j]
+            if j >= 2:
+                qdd = qdd * u + j * (j - 1) * c[j]
+        if d < 1:
+            qd = 0 * q
+        if d < 2:
+            qdd = 0 * q
+        return q, qd, qdd
+
+    def evaluate(self, t):
+        """Position, velocity and acceleration at time(s) ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Time(s) in s; any real value, +-inf included; not NaN.
+
+        Returns
+        -------
+        q, qd, qdd : ndarray, shape (n,) for a scalar ``t``, else (N, n)
+        """
+        ts, scalar = _times(t)
+        pieces = self.coefficients.shape[0]
+        k = np.clip(np.searchsorted(self.times, ts, side="right") - 1, 0, pieces - 1)
+        u = np.clip(ts - self.times[k], 0.0, (self.times[k + 1] - self.times[k]))[:, None]
+        c = self.coefficients[k]  # (N, d + 1, n)
+        q, qd, qdd = (np.array(a, dtype=float) for a in self._horner([c[:, j] for j in range(c.shape[1])], u))
+        before, after = ts <= self.times[0], ts >= self.times[-1]
+        last = self._horner(list(self.coefficients[-1]), self.times[-1] - self.times[-2])[0]
+        q[before], q[after] = self.coefficients[0, 0], last
+        qd[before | after] = 0.0
+        qdd[before | after] = 0.0
+        if scalar:
+            return q[0], qd[0], qdd[0]
+        return q, qd, qdd
+
+    def casadi(self, t):
+        """The trajectory as a CasADi expression of the scalar time ``t``.
+
+        The piece's coefficients are chosen by ``if_else`` on ``t`` (a graph
+        of O(N (d + 1) n) operations), then evaluated once.
+
+        Parameters
+        ----------
+        t : casadi.SX or casadi.MX, shape (1, 1)
+            Symbolic time (a number or DM gives numeric DM results).
+
+        Returns
+        -------
+        q, qd, qdd : casadi column vectors, shape (n, 1)
+        """
+        t = _symbolic_time(t)
+        pieces, terms, n = self.coefficients.shape
+        chosen = None
+        for k in range(pieces - 1, -1, -1):
+            piece = _column(t, np.r_[self.times[k], self.times[k + 1] - self.times[k],
+                                     self.coefficients[k].ravel()])
+            chosen = piece if chosen is None else casadi.if_else(t < float(self.times[k + 1]), piece, chosen)
+        u = casadi.fmin(casadi.fmax(t - chosen[0], 0.0), chosen[1])
+        c = [chosen[2 + j * n: 2 + (j + 1) * n] for j in range(terms)]
+        q, qd, qdd = self._horner(c, u)
+        zero = _column(t, np.zeros(n))
+        last = self._horner(list(self.coefficients[-1]), self.times[-1] - self.times[-2])[0]
+        for hold, pose in ((t <= float(self.times[0]), self.coefficients[0, 0]), (t >= float(self.times[-1]), last)):
+            q = casadi.if_else(hold, _column(t, pose), q)
+            qd = casadi.if_else(hold, zero, qd)
+            qdd = casadi.if_else(hold, zero, qdd)
+        return q, qd, qdd
 
 
 def _quintic_poly(c0, c1, c3, c4, c5, tau, h):
