@@ -810,17 +810,9 @@ class PiecewisePolynomial:
             k = int(np.flatnonzero(h.ravel() <= 0)[0]) + 1
             raise ValueError(f"{who}: times must be strictly increasing; times[{k}] = {ts[k]} is not after "
                              f"times[{k - 1}] = {ts[k - 1]}")
-        p0, p1 = values[0][:-1], values[0][1:]
-        v0, v1 = values[1][:-1] * h, values[1][1:] * h
-        dq = p1 - p0
-        if qdd is None:  # in tau = (t - t_k) / h: p0 + v0 tau + c2 tau^2 + c3 tau^3
-            scaled = [p0, v0, 3 * dq - 2 * v0 - v1, -2 * dq + v0 + v1]
-        else:
-            a0, a1 = values[2][:-1] * h * h, values[2][1:] * h * h
-            scaled = [p0, v0, 0.5 * a0, 10 * dq - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1,
-                      -15 * dq + 8 * v0 + 7 * v1 + 1.5 * a0 - a1, 6 * dq - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1]
-        coefficients = np.stack([c / h**j for j, c in enumerate(scaled)], axis=1)
-        return cls(ts, coefficients)
+        accelerations = (values[2][:-1], values[2][1:]) if qdd is not None else (None, None)
+        return cls(ts, _hermite_coefficients(h, values[0][:-1], values[0][1:], values[1][:-1], values[1][1:],
+                                             *accelerations))
 
     @property
     def n(self) -> int:
@@ -908,6 +900,25 @@ class PiecewisePolynomial:
             qd = casadi.if_else(hold, zero, qd)
             qdd = casadi.if_else(hold, zero, qdd)
         return q, qd, qdd
+
+
+def _hermite_coefficients(h, q0, q1, qd0, qd1, qdd0=None, qdd1=None):
+    """Coefficients (N, d + 1, n) of the pieces through values at their own two ends.
+
+    ``h`` (N, 1): the pieces' durations; ``q0, qd0, qdd0`` (N, n) at the start
+    of each piece, ``q1, qd1, qdd1`` at its end: a quintic with the
+    accelerations, a cubic without.  The end values of neighbouring pieces
+    need not agree (a motion whose acceleration jumps at a knot).
+    """
+    v0, v1 = qd0 * h, qd1 * h
+    dq = q1 - q0
+    if qdd0 is None:  # in tau = (t - t_k) / h: q0 + v0 tau + c2 tau^2 + c3 tau^3
+        scaled = [q0, v0, 3 * dq - 2 * v0 - v1, -2 * dq + v0 + v1]
+    else:
+        a0, a1 = qdd0 * h * h, qdd1 * h * h
+        scaled = [q0, v0, 0.5 * a0, 10 * dq - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1,
+                  -15 * dq + 8 * v0 + 7 * v1 + 1.5 * a0 - a1, 6 * dq - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1]
+    return np.stack([c / h**j for j, c in enumerate(scaled)], axis=1)
 
 
 def _quintic_poly(c0, c1, c3, c4, c5, tau, h):

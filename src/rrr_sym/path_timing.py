@@ -1,0 +1,664 @@
+"""Time-optimal motion along a fixed geometric path, under torque and velocity limits.
+
+>>> import numpy as np, rrr_sym
+>>> from rrr_sym.path_timing import JointPath, time_optimal_path
+>>> model = rrr_sym.load("rrr")
+>>> path = JointPath(np.radians([0, 20, -40]), np.radians([90, 60, -30]))
+>>> timing = time_optimal_path(model, path, grid=200)
+>>> timing.duration                                   # s, the quintic takes 3 s   # doctest: +SKIP
+>>> q, qd, qdd = timing.trajectory.evaluate(0.1)      # a PiecewisePolynomial
+
+A path is a curve ``q(s)`` in joint space, ``s`` from 0 to 1: `JointPath`
+(the straight line between two poses) or `cartesian_path` (the tool point on
+a straight line in task space, the joints by inverse kinematics).  Every path
+object has ``n`` and ``evaluate(s) -> (q, q_s, q_ss)``.
+
+`time_optimal_path` finds the fastest motion ``s(t)`` along the path from
+rest to rest that keeps every joint's torque within ``tau_max`` and its
+velocity within ``qd_max``, with the model's full inverse dynamics (inertia,
+Coriolis and centrifugal terms, gravity, motor inertia, viscous and Coulomb
+friction), by reachability analysis (TOPP-RA, Pham & Pham 2018) over a grid
+of the path parameter, with the intervals solved exactly (see
+`time_optimal_path`, Notes).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi
+import numpy as np
+
+from . import _inputs
+from .ik import ELBOWS, SHOULDERS, is_rrr_arm, numeric_ik, rrr_ik, _rrr_continuous
+from .trajectory import CartesianLine, PiecewisePolynomial, _hermite_coefficients, _joint_rates
+
+__all__ = ["JointPath", "CartesianPath", "cartesian_path", "time_optimal_path", "PathTiming"]
+
+# Grids coarser than this do not resolve a path; finer ones take seconds per solve for no visible gain.
+_GRID_LIMITS = (2, 100_000)
+# The secant of sqrt(x) that carries viscous friction is re-drawn at the new solution until sd^2
+# changes by less than this fraction of its peak.
+_VISCOUS_TOL = 1e-12
+_VISCOUS_ITERATIONS = 100
+# Torque rows whose slack is within this fraction of their limit count as met (round-off of the
+# interval arithmetic, not a physical margin).
+_SLACK = 1e-9
+
+
+def _planning_failed(message: str) -> Exception:
+    """`rrr_sym.plan.PlanningFailed` with ``message`` (a RuntimeError where the planner is not installed)."""
+    try:
+        from .plan import PlanningFailed
+    except ImportError:
+        PlanningFailed = RuntimeError
+    return PlanningFailed(message)
+
+
+def _path_parameter(s, who: str):
+    """``s`` as a float array of shape (N,) in [0, 1] and whether it was a scalar."""
+    expected = "a number or a 1-D array of path parameters in [0, 1], shape (N,)"
+    a = _inputs.reals(s, f"{who}: s", expected)
+    if a.ndim > 1:
+        raise ValueError(f"{who}: s: expected {expected}, got shape {a.shape}")
+    flat = a.reshape(-1)
+    bad = np.flatnonzero(~(np.isfinite(flat) & (flat >= 0.0) & (flat <= 1.0)))
+    if bad.size:
+        raise ValueError(f"{who}: s: expected {expected}, got {flat[bad[0]]!r} at index {bad[0]}")
+    return np.array(flat, dtype=float), np.ndim(s) == 0
+
+
+def _unpack(values, scalar):
+    return tuple(v[0] for v in values) if scalar else tuple(values)
+
+
+# -- paths ------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class JointPath:
+    """The straight line in joint space, ``q(s) = q0 + s (qf - q0)``, s in [0, 1].
+
+    Parameters
+    ----------
+    q0, qf : array_like, shape (n,)
+        The poses at ``s = 0`` and ``s = 1`` (rad or m).
+
+    Raises
+    ------
+    ValueError
+        Different lengths or values that are not finite real numbers.
+    """
+
+    q0: np.ndarray
+    qf: np.ndarray
+
+    def __post_init__(self):
+        from .trajectory import _endpoints  # the point-to-point moves' own checks of q0, qf
+
+        q0, qf, delta = _endpoints(self.q0, self.qf, "JointPath")
+        object.__setattr__(self, "q0", q0)
+        object.__setattr__(self, "qf", qf)
+        object.__setattr__(self, "_delta", delta)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.q0.shape[0]
+
+    def evaluate(self, s):
+        """The pose and its first two derivatives in ``s``.
+
+        Parameters
+        ----------
+        s : float or array_like, shape (N,)
+            Path parameter(s) in [0, 1].
+
+        Returns
+        -------
+        q, q_s, q_ss : ndarray, shape (n,) for a scalar ``s``, else (N, n)
+        """
+        ss, scalar = _path_parameter(s, "JointPath.evaluate")
+        q = np.where(ss[:, None] >= 1.0, self.qf, self.q0 + ss[:, None] * self._delta)
+        q_s = np.broadcast_to(self._delta, q.shape).copy()
+        return _unpack((q, q_s, np.zeros_like(q)), scalar)
+
+
+@dataclass(frozen=True, eq=False)
+class CartesianPath:
+    """The tool point on the straight segment from ``start`` to ``goal``, the joints by inverse kinematics.
+
+    Build it with `cartesian_path`.  ``x(s) = start + s (goal - start)``; the
+    joints are the closed form of `rrr_sym.ik.rrr_ik` on one branch (an RRR
+    arm), else damped least squares (`rrr_sym.ik.numeric_ik`) from the
+    nearest of a table of poses along the line, so the branch is the one
+    `rrr_sym.trajectory.CartesianLine` follows.
+
+    Attributes
+    ----------
+    model : rrr_sym.Model
+    start, goal : ndarray, shape (3,)
+        The segment's ends (m).
+    q0, qf : ndarray, shape (n,)
+        The joints at the two ends.
+    method : str
+        ``"closed form"`` or ``"numeric"``.
+
+    Notes
+    -----
+    With J the 3 x n position Jacobian and ``x_s = goal - start`` (``x_ss = 0``):
+    ``q_s = J^+ x_s`` and ``q_ss = J^+ (-J_s q_s)`` (plus the null-space term
+    of `CartesianLine` for n > 3), ``J_s = dJ/dq q_s`` by CasADi's forward AD
+    of the generated Jacobian.
+    """
+
+    model: object = field(repr=False)
+    start: np.ndarray
+    goal: np.ndarray
+    shoulder: str = "front"
+    elbow: str = "up"
+    q_guess: np.ndarray | None = field(default=None, repr=False)
+    q0: np.ndarray = field(init=False)
+    qf: np.ndarray = field(init=False)
+    method: str = field(init=False)
+
+    def __post_init__(self):
+        who = "cartesian_path"
+        model = self.model
+        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        # CartesianLine checks the whole line once (reach, singular poses, branch jumps, joint limits)
+        # and, for numeric inverse kinematics, tabulates the branch; its time is our s (duration 1).
+        line = CartesianLine(model, self.start, self.goal, 1.0, "cubic", self.shoulder, self.elbow,
+                             control_rate=None if is_rrr_arm(model) else 1000.0, q_guess=self.q_guess)
+        set_("shoulder", line.shoulder)
+        set_("elbow", line.elbow)
+        set_("start", line.start_xyz)
+        set_("goal", line.target_xyz)
+        set_("method", line.method)
+        set_("_line", line)
+        n = model.n
+        s = casadi.SX.sym("s")
+        q = casadi.SX.sym("q", n)
+        D = casadi.DM(self.goal - self.start)
+        params = casadi.DM(model.params)
+        J = model.casadi("jacobian")(q, params)[:3, :]
+        vecJ = casadi.reshape(J, 3 * n, 1)
+        J_s = lambda q_s: casadi.reshape(casadi.jtimes(vecJ, q, q_s), 3, n)  # noqa: E731
+        q_s, q_ss = _joint_rates(J, J_s, D, casadi.DM.zeros(3), n)
+        rates = casadi.Function("path_rates", [q], [q_s, q_ss], ["q"], ["q_s", "q_ss"])
+        set_("_rates", rates)
+        if self.method == "closed form":
+            q_start = rrr_ik(model, self.start, self.shoulder, self.elbow).q_or_raise(f"{who}: start")
+            q_of_s = _rrr_continuous(model, casadi.DM(self.start) + s * D, q_start, self.shoulder, self.elbow)
+            set_("_pose", casadi.Function("path_pose", [s], [q_of_s], ["s"], ["q"]))
+        else:
+            # the table's samples are at t = k / 1000 of a cubic time scaling: their s
+            tau = line.times - line.t0
+            set_("_table_s", np.clip(tau * tau * (3.0 - 2.0 * tau), 0.0, 1.0))
+        set_("q0", line.q0)
+        set_("qf", line.qf)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.model.n
+
+    def _poses(self, ss):
+        if self.method == "closed form":
+            return np.array(self._pose.map(ss.size)(ss[None, :])).T.reshape(ss.size, self.n)
+        out = np.empty((ss.size, self.n))
+        D = self.goal - self.start
+        for k, sk in enumerate(ss):
+            seed = self._line.q[int(np.argmin(np.abs(self._table_s - sk)))]
+            out[k] = numeric_ik(self.model, self.start + sk * D, q0=seed, tol=1e-12).q_or_raise(
+                f"cartesian_path: the point at s = {sk:.6g}")
+        return out
+
+    def evaluate(self, s):
+        """The pose and its first two derivatives in ``s``.
+
+        Parameters
+        ----------
+        s : float or array_like, shape (N,)
+            Path parameter(s) in [0, 1].
+
+        Returns
+        -------
+        q, q_s, q_ss : ndarray, shape (n,) for a scalar ``s``, else (N, n)
+        """
+        ss, scalar = _path_parameter(s, "CartesianPath.evaluate")
+        if ss.size == 0:
+            return _unpack(tuple(np.zeros((0, self.n)) for _ in range(3)), scalar)
+        q = self._poses(ss)
+        q_s, q_ss = (np.array(v).T.reshape(ss.size, self.n) for v in self._rates.map(ss.size)(q.T))
+        return _unpack((q, q_s, q_ss), scalar)
+
+
+def cartesian_path(model, start, goal, *, shoulder: str = "front", elbow: str = "up", q_guess=None) -> CartesianPath:
+    """The tool point on the straight line from ``start`` to ``goal``, the joints by inverse kinematics.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The robot.
+    start, goal : array_like, shape (3,)
+        Tool-point positions in the base frame (m).
+    shoulder : {"front", "back"}
+        The closed form's shoulder branch (an RRR arm).
+    elbow : {"up", "down"}
+        The closed form's elbow branch (an RRR arm).
+    q_guess : array_like, shape (n,), optional
+        Start of the numeric solution for ``start`` (other robots).
+
+    Returns
+    -------
+    CartesianPath
+
+    Raises
+    ------
+    ValueError
+        Bad arguments, or a line that leaves the workspace or the joint
+        limits, passes a singular pose or changes branch (as
+        `rrr_sym.trajectory.CartesianLine`, which checks it).
+    """
+    return CartesianPath(model, start, goal, _inputs.choice(shoulder, SHOULDERS, "cartesian_path: shoulder"),
+                         _inputs.choice(elbow, ELBOWS, "cartesian_path: elbow"), q_guess)
+
+
+# -- the dynamics along a path ------------------------------------------------------------------------
+def _path_dynamics(model, q, q_s, q_ss):
+    """Per grid point, tau = m sdd + c sd^2 + v sd + r along the path (each (K, n)).
+
+    ``r`` is gravity plus Coulomb friction in the direction of motion
+    (sign q_s: the path moves forward), ``v`` viscous friction per unit sd;
+    all from the model's generated functions.
+    """
+    zero = np.zeros_like(q)
+    g = model.inverse_dynamics(q, zero, zero)  # F(0) = 0
+    m = model.inverse_dynamics(q, zero, q_s) - g
+    F1, F2 = model.friction(q_s), model.friction(2.0 * q_s)
+    v = F2 - F1
+    c = model.inverse_dynamics(q, q_s, q_ss) - g - F1
+    return m, c, v, g + (F1 - v)
+
+
+def _pair_bounds(A, B, C):
+    """The interval of x for which some u satisfies every row ``A u + B x <= C`` (the last axis holds the rows).
+
+    Fourier-Motzkin elimination of u: each row with A > 0 bounds u from
+    above, each with A < 0 from below, and every such pair gives one
+    condition ``p x <= r`` without any division by A (the conditions stay
+    exact at zero-inertia points, where some A vanish).  Returns ``lo, hi``
+    of the leading shape (an empty interval has lo > hi).
+    """
+    up, down, flat = A > 0, A < 0, A == 0
+    # pair (k lower, l upper): x (B_k A_l - B_l A_k) <= C_k A_l - C_l A_k
+    Ak, Al = A[..., :, None], A[..., None, :]
+    p = B[..., :, None] * Al - B[..., None, :] * Ak
+    r = C[..., :, None] * Al - C[..., None, :] * Ak
+    scale = np.abs(C[..., :, None] * Al) + np.abs(C[..., None, :] * Ak)
+    pair = down[..., :, None] & up[..., None, :]
+    p = np.where(pair, p, 0.0).reshape(*A.shape[:-1], -1)
+    r = np.where(pair, r, 1.0).reshape(*A.shape[:-1], -1)
+    scale = np.where(pair, scale, 1.0).reshape(*A.shape[:-1], -1)
+    p = np.concatenate([p, np.where(flat, B, 0.0)], axis=-1)
+    r = np.concatenate([r, np.where(flat, C, 1.0)], axis=-1)
+    scale = np.concatenate([scale, np.where(flat, np.abs(C), 1.0)], axis=-1)
+    return _interval(p, r, scale)
+
+
+def _interval(p, r, scale):
+    """lo, hi of ``{x : p x <= r}`` over the last axis; a condition 0 x <= r < 0 empties it."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = r / p
+    hi = np.min(np.where(p > 0, ratio, np.inf), axis=-1)
+    lo = np.max(np.where(p < 0, ratio, -np.inf), axis=-1)
+    broken = np.any((p == 0) & (r < -_SLACK * scale), axis=-1)
+    return np.where(broken, np.inf, lo), np.where(broken, -np.inf, hi)
+
+
+def _stage_rows(m, c_eff, r, tau_max, delta):
+    """Rows ``A u + B x <= C`` of each interval i in (u_i, x_i): the torque limits at both of its ends.
+
+    At s_i with x_i, at s_{i+1} with x_{i+1} = x_i + 2 delta u_i; upper
+    limits first, then lower ones.  Shapes (K - 1, 4n).
+    """
+    A0, B0, r0 = m[:-1], c_eff[:-1], r[:-1]
+    A1, B1, r1 = m[1:] + 2.0 * delta * c_eff[1:], c_eff[1:], r[1:]
+    A = np.concatenate([A0, A1, -A0, -A1], axis=1)
+    B = np.concatenate([B0, B1, -B0, -B1], axis=1)
+    C = np.concatenate([tau_max - r0, tau_max - r1, tau_max + r0, tau_max + r1], axis=1)
+    return A, B, C
+
+
+def _reachability(m, c_eff, r, tau_max, x_velocity, delta):
+    """sd^2 at the grid points of the fastest motion from rest to rest, or (None, where it fails)."""
+    K = m.shape[0]
+    A, B, C = _stage_rows(m, c_eff, r, tau_max, delta)
+    lo0, hi0 = _pair_bounds(A, B, C)
+    lo0, hi0 = np.maximum(lo0, 0.0), np.minimum(hi0, x_velocity[:-1])
+    # the pairs of each row with the next controllable set's bounds, linear in those bounds
+    lower, upper = A < 0, A > 0
+    p_hi = np.where(lower, 2.0 * delta * B - A, 0.0)  # with x + 2 delta u <= K_hi
+    p_lo = np.where(upper, 2.0 * delta * B - A, 0.0)  # with x + 2 delta u >= K_lo
+    two_dC = 2.0 * delta * C
+    k_lo, k_hi = np.zeros(K), np.zeros(K)  # controllable sets; the last one is rest
+    for i in range(K - 2, -1, -1):
+        r_hi = np.where(lower[i], two_dC[i] - k_hi[i + 1] * A[i], 1.0)
+        r_lo = np.where(upper[i], two_dC[i] - k_lo[i + 1] * A[i], 1.0)
+        scale = np.abs(two_dC[i]) + np.abs(k_hi[i + 1] * A[i])
+        lo, hi = _interval(np.concatenate([p_hi[i], p_lo[i]]), np.concatenate([r_hi, r_lo]),
+                           np.concatenate([scale, scale]))
+        k_lo[i], k_hi[i] = max(lo, lo0[i]), min(hi, hi0[i])
+        if k_lo[i] > k_hi[i] * (1 + _SLACK) + _SLACK * max(k_hi[i + 1], 1e-300):
+            return None, i
+        k_hi[i] = max(k_hi[i], k_lo[i])
+    if k_lo[0] > 0.0:
+        return None, 0
+    x = np.zeros(K)
+    for i in range(K - 1):
+        rows_u = (C[i] - B[i] * x[i])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = rows_u / A[i]
+        u_hi = min(np.min(bound[upper[i]], initial=np.inf), (k_hi[i + 1] - x[i]) / (2.0 * delta))
+        x[i + 1] = min(max(x[i] + 2.0 * delta * u_hi, k_lo[i + 1], 0.0), k_hi[i + 1])
+    return x, None
+
+
+def _check_grid_point_static(model, s, m, r, tau_max):
+    """Name the first grid point where the torque a joint needs at rest with no acceleration to spare exceeds its limit."""
+    ratio = np.abs(r) / tau_max
+    # a joint whose torque does not depend on the acceleration there (m = 0) cannot be helped by it
+    stuck = ratio > 1.0 + _SLACK
+    if not np.any(stuck):
+        return None
+    i, j = np.unravel_index(int(np.argmax(stuck)), stuck.shape)
+    return (f"at s = {s[i]:.6g} holding the path's pose needs {r[i, j]:.6g} on joint {j} (gravity and friction), "
+            f"beyond its tau_max[{j}] = {tau_max[j]:.6g}")
+
+
+# -- the result ---------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class PathTiming:
+    """The time-optimal motion along a path (`time_optimal_path`).
+
+    Attributes
+    ----------
+    trajectory : rrr_sym.trajectory.PiecewisePolynomial
+        The motion q(t), one quintic piece per grid interval (see Notes), from ``t = 0``.
+    duration : float
+        Its length in time (s).
+    s : ndarray, shape (K,)
+        The grid of the path parameter, K = grid + 1 points from 0 to 1.
+    sd : ndarray, shape (K,)
+        ds/dt at the grid points (1/s); 0 at both ends.
+    sdd : ndarray, shape (K - 1,)
+        d2s/dt2 on each interval (1/s^2), constant there.
+    times : ndarray, shape (K,)
+        The times at which the motion passes the grid points (s).
+    tau : ndarray, shape (K, n)
+        The joint torques at the grid points with the interval that starts
+        there (the last point with the last interval).
+    tau_max, qd_max : ndarray, shape (n,)
+        The limits the motion keeps.
+    mvc : ndarray, shape (K,)
+        The maximum velocity curve: the largest sd at each grid point for
+        which some acceleration keeps every limit there (inf where nothing limits it).
+    status : str
+        ``"optimal"``.
+    iterations : int
+        Passes of the reachability analysis (more than one with viscous friction).
+    wall_time : float
+        Seconds the timing took.
+    robot : str
+        The model's name.
+
+    Notes
+    -----
+    ``x = sd^2`` is piecewise linear in s (constant sdd per interval), so the
+    time through interval i is ``2 delta / (sd_i + sd_{i+1})``.  The
+    trajectory's piece on interval i is the quintic with the path's exact
+    q, ``qd = q_s sd`` and ``qdd = q_ss sd^2 + q_s sdd_i`` at both of its
+    ends (the acceleration jumps at a knot where sdd does); on a joint-space
+    line it is q(s(t)) itself.
+    """
+
+    trajectory: PiecewisePolynomial
+    duration: float
+    s: np.ndarray
+    sd: np.ndarray
+    sdd: np.ndarray
+    times: np.ndarray
+    tau: np.ndarray
+    tau_max: np.ndarray
+    qd_max: np.ndarray
+    mvc: np.ndarray
+    status: str
+    iterations: int
+    wall_time: float
+    robot: str
+
+    def plot(self):
+        """The phase plane (sd against s, with the maximum velocity curve) and the torques against their limits.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from .plots import _pyplot
+
+        plt = _pyplot()
+        n = self.tau.shape[1]
+        fig, axes = plt.subplots(n + 1, 1, figsize=(7.6, 2.0 + 1.7 * n), sharex=True, constrained_layout=True)
+        ax = axes[0]
+        finite = np.isfinite(self.mvc)
+        top = 1.15 * max(float(np.max(self.sd)), 1e-12)
+        ax.plot(self.s, np.where(finite, self.mvc, np.nan), color="0.45", lw=1.2, ls="--",
+                label="maximum velocity curve")
+        ax.plot(self.s, self.sd, color="C0", lw=1.6, label=f"time-optimal, {self.duration:.4g} s")
+        ax.set_ylim(0.0, min(top * 1.6, max(top, float(np.max(self.mvc[finite], initial=0.0)) * 1.05)))
+        ax.set_ylabel("ds/dt (1/s)")
+        ax.set_title(f"Time-optimal motion along the path — {self.robot}")
+        ax.legend(loc="upper right", fontsize="small")
+        for j in range(n):
+            ax = axes[j + 1]
+            ax.step(self.s, self.tau[:, j], where="post", color=f"C{j % 10}", lw=1.3, label=f"tau[{j}]")
+            for sign in (1.0, -1.0):
+                ax.axhline(sign * self.tau_max[j], color="0.3", lw=0.9, ls=":",
+                           label=f"limit ±{self.tau_max[j]:.4g}" if sign > 0 else None)
+            ax.set_ylabel(f"joint {j + 1} (N m)")
+            ax.legend(loc="upper right", fontsize="small")
+        axes[-1].set_xlabel("path parameter s")
+        return fig
+
+    def save(self, path):
+        """Write the motion as a plan file (`rrr_sym.plan.save_plan`), objective ``"time (fixed path)"``.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        from .plan import save_plan
+
+        return save_plan(path, self.trajectory, robot=self.robot, objective="time (fixed path)",
+                         tau_max=self.tau_max, qd_max=self.qd_max, duration=self.duration)
+
+
+# -- timing -----------------------------------------------------------------------------------------
+def _limits_of(model, value, default, name):
+    if value is None:
+        return np.array(default, dtype=float)
+    return np.array(_inputs.vector(value, model.n, f"time_optimal_path: {name}", broadcast=True, lo=0.0,
+                                   lo_open=True))
+
+
+def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None, verbose: bool = False) -> PathTiming:
+    """The minimum-time motion along ``path`` from rest to rest within the torque and velocity limits.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The robot; its full inverse dynamics, friction included, is used.
+    path : JointPath, CartesianPath or any object with ``n`` and ``evaluate(s) -> (q, q_s, q_ss)``
+        The geometric path, s from 0 to 1, moving forward (a joint's
+        direction of motion, and so its Coulomb friction, is the sign of its
+        q_s).
+    grid : int
+        Number of intervals of s (the grid has ``grid + 1`` points), 2 to 100 000.
+    tau_max : float or array_like, shape (n,), optional
+        Torque limits, ``|tau_j| <= tau_max[j]``; the model's by default.
+    qd_max : float or array_like, shape (n,), optional
+        Velocity limits, ``|qd_j| <= qd_max[j]``; the model's by default.
+    verbose : bool
+        Print a line per pass of the analysis and the result.
+
+    Returns
+    -------
+    PathTiming
+
+    Raises
+    ------
+    ValueError
+        Bad arguments (before any work): a path of another number of joints,
+        one that does not move (q_s = 0 everywhere), values that are not
+        finite, limits that are not positive.
+    rrr_sym.plan.PlanningFailed
+        The path cannot be followed within the limits: the message names the
+        path parameter s and the joint (e.g. gravity alone needs more than a
+        joint's limit to hold a pose on the path).
+
+    Notes
+    -----
+    With ``x = sd^2`` and ``u = sdd`` the torques along the path are
+    ``tau = m(s) u + c(s) x + v(s) sqrt(x) + r(s)``: ``m = M q_s``,
+    ``c = M q_ss + C(q, q_s) q_s``, ``v`` viscous friction per unit sd, ``r``
+    gravity plus Coulomb friction, each from the generated inverse dynamics
+    at the grid points s_i = i delta (delta = 1 / grid).  On interval i, u_i
+    is constant, ``x_{i+1} = x_i + 2 delta u_i``, and the torque limits are
+    required at both of its ends (at s_i with x_i and at s_{i+1} with
+    x_{i+1}, both with u_i: the motion that is returned keeps them on each
+    side of every knot), the velocity limits ``x_i q_s^2 <= qd_max^2`` at
+    every point.  Reachability analysis: a backward pass computes for each
+    point the interval of x from which rest at s = 1 can still be reached,
+    each from the next by eliminating u exactly (Fourier-Motzkin over the
+    4n torque rows, no LP solver); a forward pass then takes the largest u
+    that stays in them.  This gives the largest x at every grid point at
+    once, hence the minimum time of the discretised problem.  Viscous
+    friction enters through ``sqrt(x) ~ x / sqrt(xbar)`` (exact at xbar),
+    re-drawn at the solution until it no longer changes, so the fixed point
+    keeps the true constraints at every grid point.
+    """
+    started = time.perf_counter()
+    who = "time_optimal_path"
+    grid = _inputs.integer(grid, f"{who}: grid", lo=_GRID_LIMITS[0], hi=_GRID_LIMITS[1])
+    if not isinstance(verbose, (bool, np.bool_)):
+        raise ValueError(f"{who}: verbose: expected True or False, got {_inputs.describe(verbose)}")
+    n = model.n
+    if getattr(path, "n", None) != n or not callable(getattr(path, "evaluate", None)):
+        raise ValueError(f"{who}: path: expected a path of robot {model.name!r}'s {n} joints with evaluate(s), "
+                         f"got {_inputs.describe(path)}")
+    tau_max = _limits_of(model, tau_max, model.tau_max, "tau_max")
+    qd_max = _limits_of(model, qd_max, model.qd_max, "qd_max")
+    s = np.linspace(0.0, 1.0, grid + 1)
+    q, q_s, q_ss = (np.asarray(v, dtype=float) for v in path.evaluate(s))
+    for name, value in (("q", q), ("q_s", q_s), ("q_ss", q_ss)):
+        if value.shape != (grid + 1, n) or not np.all(np.isfinite(value)):
+            raise ValueError(f"{who}: path: evaluate(s) gave {name} that is not a finite array of shape "
+                             f"({grid + 1}, {n})")
+    if not np.any(q_s != 0.0):
+        raise ValueError(f"{who}: path: it does not move (q_s = 0 at every point); expected a path between two "
+                         "different poses")
+    delta = 1.0 / grid
+    m, c, v, r = _path_dynamics(model, q, q_s, q_ss)
+    with np.errstate(divide="ignore"):
+        x_velocity = np.min(np.where(q_s != 0.0, (qd_max / np.abs(q_s)) ** 2, np.inf), axis=1)
+    static = _check_grid_point_static(model, s, m, r, tau_max)
+    if static is not None:
+        raise _planning_failed(f"{who}: the path cannot be followed within the torque limits: {static}")
+
+    viscous = bool(np.any(v != 0.0))
+    x, iterations, x_bar = None, 0, None
+    while True:
+        iterations += 1
+        if x_bar is None:
+            c_eff = c
+        else:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                c_eff = c + np.where(x_bar[:, None] > 0.0, v / np.sqrt(x_bar)[:, None], 0.0)
+        x_new, failed_at = _reachability(m, c_eff, r, tau_max, x_velocity, delta)
+        if x_new is None:
+            raise _planning_failed(f"{who}: the path cannot be followed within the limits: "
+                                   f"{_diagnose(s, failed_at, m, c_eff, r, tau_max)}")
+        change = 0.0 if x is None else float(np.max(np.abs(x_new - x)))
+        x = x_new
+        if verbose:
+            print(f"{who}: pass {iterations}: duration {_duration(x, delta):.9g} s"
+                  + (f" (sd^2 changed by {change:.3g})" if iterations > 1 else ""), flush=True)
+        if not viscous or (iterations > 1 and change <= _VISCOUS_TOL * float(np.max(x))):
+            break
+        if iterations >= _VISCOUS_ITERATIONS:
+            raise _planning_failed(f"{who}: viscous friction: the timing did not settle in {iterations} passes "
+                                   f"(sd^2 still changes by {change:.3g}); expected friction small enough for "
+                                   "the path's torques to be dominated by the dynamics")
+        x_bar = x
+    if np.any((x[:-1] <= 0.0) & (x[1:] <= 0.0)):
+        i = int(np.flatnonzero((x[:-1] <= 0.0) & (x[1:] <= 0.0))[0])
+        raise _planning_failed(f"{who}: the path cannot be followed within the limits: the motion cannot leave "
+                               f"s = {s[i]:.6g} (no torque within the limits moves it forward there)")
+    sd = np.sqrt(x)
+    sdd = np.diff(x) / (2.0 * delta)
+    dt = 2.0 * delta / (sd[:-1] + sd[1:])
+    times = np.concatenate([[0.0], np.cumsum(dt)])
+    h = dt[:, None]
+    coefficients = _hermite_coefficients(h, q[:-1], q[1:], q_s[:-1] * sd[:-1, None], q_s[1:] * sd[1:, None],
+                                         q_ss[:-1] * x[:-1, None] + q_s[:-1] * sdd[:, None],
+                                         q_ss[1:] * x[1:, None] + q_s[1:] * sdd[:, None])
+    trajectory = PiecewisePolynomial(times, coefficients)
+    u_at = np.concatenate([sdd, sdd[-1:]])
+    tau = m * u_at[:, None] + c * x[:, None] + v * sd[:, None] + r
+    mvc = np.sqrt(np.maximum(_maximum_velocity_curve(m, c, v, r, tau_max, x_velocity), 0.0))
+    result = PathTiming(trajectory, float(times[-1]), _frozen(s), _frozen(sd), _frozen(sdd), _frozen(times),
+                        _frozen(tau), _frozen(tau_max), _frozen(qd_max), _frozen(mvc), "optimal", iterations,
+                        time.perf_counter() - started, model.name)
+    if verbose:
+        print(f"{who}: {grid} intervals, duration {result.duration:.9g} s, {iterations} pass(es), "
+              f"{result.wall_time * 1e3:.1f} ms", flush=True)
+    return result
+
+
+def _frozen(a):
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _duration(x, delta):
+    sd = np.sqrt(np.maximum(x, 0.0))
+    with np.errstate(divide="ignore"):
+        return float(np.sum(2.0 * delta / (sd[:-1] + sd[1:])))
+
+
+def _maximum_velocity_curve(m, c, v, r, tau_max, x_velocity):
+    """The largest x = sd^2 at each point for which some u keeps every torque limit there, and qd_max."""
+    A = np.concatenate([m, -m], axis=1)
+    C = np.concatenate([tau_max - r, tau_max + r], axis=1)
+    x = np.full(m.shape[0], np.inf)
+    for _ in range(60 if np.any(v != 0.0) else 1):  # viscous friction by the secant at the last curve
+        secant = np.isfinite(x) & (x > 0.0)
+        c_eff = c + np.where(secant[:, None], v / np.sqrt(np.where(secant, x, 1.0))[:, None], 0.0)
+        B = np.concatenate([c_eff, -c_eff], axis=1)
+        x = np.minimum(_pair_bounds(A, B, C)[1], x_velocity)
+    return x
+
+
+def _diagnose(s, i, m, c, r, tau_max) -> str:
+    """Where and why the backward pass found no way on: the joint nearest its limit at the point."""
+    i = int(min(max(i, 0), s.size - 1))
+    ratio = np.abs(r[i]) / tau_max
+    j = int(np.argmax(ratio))
+    return (f"from s = {s[i]:.6g} no speed keeps every torque within the limits up to rest at s = 1; joint {j} "
+            f"needs {r[i, j]:.6g} to hold its pose there (tau_max[{j}] = {tau_max[j]:.6g}), with inertia term "
+            f"m = {m[i, j]:.6g} per unit sdd")
