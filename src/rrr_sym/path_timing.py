@@ -372,8 +372,8 @@ def _check_grid_point_static(model, s, m, r, tau_max):
     if not np.any(stuck):
         return None
     i, j = np.unravel_index(int(np.argmax(stuck)), stuck.shape)
-    return (f"at s = {s[i]:.6g} holding the path's pose needs {r[i, j]:.6g} on joint {j} (gravity and friction), "
-            f"beyond its tau_max[{j}] = {tau_max[j]:.6g}")
+    return (f"at s = {s[i]:.6g} holding the path's pose needs tau[{j}] = {r[i, j]:.6g} (gravity and friction), "
+            f"beyond tau_max[{j}] = {tau_max[j]:.6g}")
 
 
 # -- the result ---------------------------------------------------------------------------------------
@@ -397,7 +397,9 @@ class PathTiming:
         The times at which the motion passes the grid points (s).
     tau : ndarray, shape (K, n)
         The joint torques at the grid points with the interval that starts
-        there (the last point with the last interval).
+        there (the last point with the last interval); Coulomb friction
+        counts in the direction of motion at the ends too (the torque to
+        break away), where the model's friction at rest is 0.
     tau_max, qd_max : ndarray, shape (n,)
         The limits the motion keeps.
     mvc : ndarray, shape (K,)
@@ -458,14 +460,14 @@ class PathTiming:
         ax.set_ylim(0.0, min(top * 1.6, max(top, float(np.max(self.mvc[finite], initial=0.0)) * 1.05)))
         ax.set_ylabel("ds/dt (1/s)")
         ax.set_title(f"Time-optimal motion along the path — {self.robot}")
-        ax.legend(loc="upper right", fontsize="small")
+        ax.legend(loc="lower center", fontsize="small")
         for j in range(n):
             ax = axes[j + 1]
             ax.step(self.s, self.tau[:, j], where="post", color=f"C{j % 10}", lw=1.3, label=f"tau[{j}]")
             for sign in (1.0, -1.0):
                 ax.axhline(sign * self.tau_max[j], color="0.3", lw=0.9, ls=":",
                            label=f"limit ±{self.tau_max[j]:.4g}" if sign > 0 else None)
-            ax.set_ylabel(f"joint {j + 1} (N m)")
+            ax.set_ylabel(f"tau[{j}] (N m)")
             ax.legend(loc="upper right", fontsize="small")
         axes[-1].set_xlabel("path parameter s")
         return fig
@@ -659,6 +661,6 @@ def _diagnose(s, i, m, c, r, tau_max) -> str:
     i = int(min(max(i, 0), s.size - 1))
     ratio = np.abs(r[i]) / tau_max
     j = int(np.argmax(ratio))
-    return (f"from s = {s[i]:.6g} no speed keeps every torque within the limits up to rest at s = 1; joint {j} "
-            f"needs {r[i, j]:.6g} to hold its pose there (tau_max[{j}] = {tau_max[j]:.6g}), with inertia term "
-            f"m = {m[i, j]:.6g} per unit sdd")
+    return (f"from s = {s[i]:.6g} no speed keeps every torque within the limits up to rest at s = 1; tau[{j}] "
+            f"is {r[i, j]:.6g} to hold the pose there (tau_max[{j}] = {tau_max[j]:.6g}), {m[i, j]:.6g} per unit "
+            "of sdd")

@@ -1,0 +1,190 @@
+"""Time-optimal timing along a fixed path: closed forms, toppra, and the model's own dynamics at 1 kHz."""
+import math
+
+import numpy as np
+import pytest
+
+import rrr_sym
+from rrr_sym.path_timing import JointPath, cartesian_path, time_optimal_path
+
+toppra = pytest.importorskip("toppra")
+import toppra.algorithm  # noqa: E402
+import toppra.constraint  # noqa: E402
+
+Q0, QF = np.radians([0.0, 20.0, -40.0]), np.radians([90.0, 60.0, -30.0])
+
+
+@pytest.fixture(scope="module")
+def rrr():
+    return rrr_sym.load("rrr")
+
+
+@pytest.fixture(scope="module")
+def line(rrr):
+    return cartesian_path(rrr, rrr.tool_pose(Q0)[:3, 3], rrr.tool_pose(QF)[:3, 3])
+
+
+def _planning_failed():
+    try:
+        from rrr_sym.plan import PlanningFailed
+    except ImportError:
+        return RuntimeError
+    return PlanningFailed
+
+
+class _ToppraPath(toppra.interpolator.AbstractGeometricPath):
+    """Our path, as toppra sees a geometric path: the same q, q_s, q_ss at every s."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __call__(self, s, order=0):
+        out = self.path.evaluate(np.atleast_1d(s))[order]
+        return out[0] if np.ndim(s) == 0 else out
+
+    @property
+    def dof(self):
+        return self.path.n
+
+    @property
+    def path_interval(self):
+        return np.array([0.0, 1.0])
+
+
+def _toppra_duration(model, path, grid, qd_max, scheme):
+    torque = toppra.constraint.JointTorqueConstraint(
+        model.inverse_dynamics, np.c_[-model.tau_max, model.tau_max], np.zeros(model.n),
+        discretization_scheme=scheme)
+    velocity = toppra.constraint.JointVelocityConstraint(np.c_[-qd_max, qd_max])
+    solver = toppra.algorithm.TOPPRA([velocity, torque], _ToppraPath(path), gridpoints=np.linspace(0, 1, grid + 1),
+                                     parametrizer="ParametrizeConstAccel")
+    trajectory = solver.compute_trajectory(0.0, 0.0)
+    assert trajectory is not None
+    return trajectory.duration
+
+
+def _worst_ratios(model, timing):
+    t = np.arange(0.0, timing.duration, 1e-3)
+    q, qd, qdd = timing.trajectory.evaluate(t)
+    tau = model.inverse_dynamics(q, qd, qdd)
+    return float(np.max(np.abs(tau) / timing.tau_max)), float(np.max(np.abs(qd) / timing.qd_max))
+
+
+# -- closed forms ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("coulomb", [0.0, 0.4])
+def test_one_joint_bang_bang_matches_the_closed_form(coulomb):
+    """Joint 0 of a planar arm with gravity off and the elbow fixed at 0: constant inertia I, no Coriolis
+    term; with Coulomb friction Tc it accelerates at (tau - Tc) / I and brakes at (tau + Tc) / I."""
+    model = rrr_sym.load("planar2r").with_params(g_y=0.0, Tcp1=coulomb, Tcn1=-coulomb)
+    D, tau = 1.2, 3.0
+    I = model.mass_matrix(np.array([0.3, 0.0]))[0, 0]
+    timing = time_optimal_path(model, JointPath([0.3, 0.0], [0.3 + D, 0.0]), grid=400, tau_max=[tau, 1e6],
+                               qd_max=1e6)
+    a1, a2 = (tau - coulomb) / I, (tau + coulomb) / I
+    v = math.sqrt(2.0 * a1 * a2 * D / (a1 + a2))
+    expected = v / a1 + v / a2  # 2 sqrt(D I / tau) without friction
+    assert timing.duration == pytest.approx(expected, rel=1e-3)
+    assert timing.trajectory.duration == pytest.approx(timing.duration, rel=1e-12)
+
+
+def test_velocity_limit_alone_gives_the_cruise_time():
+    """Torque to spare: the motion cruises at qd_max[0] (D / qd_max), reaching it within the first interval
+    and stopping within the last (at half the speed on average: (grid + 2) / grid times the cruise time)."""
+    model = rrr_sym.load("planar2r").with_params(g_y=0.0)
+    grid = 200
+    timing = time_optimal_path(model, JointPath([0.0, 0.0], [1.5, -0.5]), grid=grid, tau_max=1e6, qd_max=[2.0, 3.0])
+    assert timing.duration == pytest.approx(1.5 / 2.0 * (grid + 2) / grid, rel=1e-9)
+
+
+# -- toppra ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("which", ["joint", "line"])
+def test_duration_agrees_with_toppra(rrr, line, which):
+    path = JointPath(Q0, QF) if which == "joint" else line
+    qd_max = np.full(3, 100.0) if which == "line" else rrr.qd_max  # torque-limited and velocity-limited
+    ours = time_optimal_path(rrr, path, grid=100, qd_max=qd_max).duration
+    # the same discretisation (limits at both ends of each interval): the same discrete optimum
+    same = _toppra_duration(rrr, path, 100, qd_max, toppra.constraint.DiscretizationType.Interpolation)
+    assert ours == pytest.approx(same, rel=1e-6)
+    # toppra's default collocation converges to the same continuous optimum from below
+    fine = time_optimal_path(rrr, path, grid=400, qd_max=qd_max).duration
+    collocation = _toppra_duration(rrr, path, 400, qd_max, toppra.constraint.DiscretizationType.Collocation)
+    assert fine == pytest.approx(collocation, rel=1e-2)
+    assert fine <= ours * (1 + 1e-12)
+
+
+# -- the returned motion against the model --------------------------------------------------------------
+def test_line_motion_keeps_limits_at_1khz_with_friction(rrr, line):
+    model = rrr.with_params(B1=0.5, B2=0.8, B3=0.3, Tcp1=0.5, Tcn1=-0.4, Tcp2=1.0, Tcn2=-0.7, Tcp3=0.2, Tcn3=-0.3)
+    timing = time_optimal_path(model, line, grid=100)
+    assert timing.iterations > 1  # viscous friction re-drawn
+    torque, velocity = _worst_ratios(model, timing)
+    assert torque <= 1.0 + 1e-3 and velocity <= 1.0 + 1e-3
+    assert max(torque, velocity) > 0.999  # a limit is active: the motion could not be faster everywhere
+    # the tool point stays on the line in between the knots
+    t = np.linspace(0.0, timing.duration, 777)
+    x = model.tool_pose(timing.trajectory.evaluate(t)[0])[:, :3, 3]
+    a, b = line.start, line.goal
+    w = np.clip((x - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+    assert np.max(np.linalg.norm(x - a - w[:, None] * (b - a), axis=1)) < 1e-6
+    # the torques the result reports are the model's at the grid points
+    q, q_s, q_ss = line.evaluate(timing.s)
+    u = np.r_[timing.sdd, timing.sdd[-1]][:, None]
+    tau = model.inverse_dynamics(q, q_s * timing.sd[:, None], q_ss * timing.sd[:, None] ** 2 + q_s * u)
+    # (at rest, the ends, the model's Coulomb friction is 0; the timing counts it in the direction of motion)
+    np.testing.assert_allclose(timing.tau[1:-1], tau[1:-1], rtol=1e-9, atol=1e-9)
+
+
+def test_joint_line_motion_is_the_line_itself(rrr):
+    timing = time_optimal_path(rrr, JointPath(Q0, QF), grid=50)
+    q = timing.trajectory.evaluate(np.linspace(0.0, timing.duration, 501))[0]
+    s = (q - Q0) @ (QF - Q0) / ((QF - Q0) @ (QF - Q0))
+    np.testing.assert_allclose(q, Q0 + s[:, None] * (QF - Q0), atol=1e-12)
+    np.testing.assert_allclose(timing.trajectory.evaluate(timing.duration)[0], QF, atol=1e-12)
+    assert timing.duration < 3.0  # faster than the default quintic
+
+
+def test_cartesian_path_derivatives_match_finite_differences(rrr, line):
+    s, h = np.array([0.13, 0.5, 0.87]), 1e-5
+    q, q_s, q_ss = line.evaluate(s)
+    qp, qm = line.evaluate(s + h)[0], line.evaluate(s - h)[0]
+    np.testing.assert_allclose(q_s, (qp - qm) / (2 * h), rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(q_ss, (qp - 2 * q + qm) / h**2, rtol=1e-3, atol=1e-3)
+    x = rrr.tool_pose(q)[:, :3, 3]
+    np.testing.assert_allclose(x, line.start + s[:, None] * (line.goal - line.start), atol=1e-12)
+    np.testing.assert_allclose(line.q0, Q0, atol=1e-12)
+
+
+# -- refusals -------------------------------------------------------------------------------------------
+def test_gravity_beyond_a_limit_names_s_and_the_joint(rrr):
+    with pytest.raises(_planning_failed(), match=r"s = 0 .*tau\[1\] = 4\.609.*tau_max\[1\] = 3"):
+        time_optimal_path(rrr, JointPath(Q0, QF), tau_max=[10.0, 3.0, 10.0])
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"grid": 1}, "grid"), ({"grid": 2.5}, "grid"), ({"grid": True}, "grid"),
+    ({"tau_max": [1.0, np.nan, 1.0]}, "tau_max"), ({"tau_max": -1.0}, "tau_max"), ({"tau_max": np.inf}, "tau_max"),
+    ({"qd_max": [1.0, 2.0]}, "qd_max"), ({"qd_max": 0.0}, "qd_max"), ({"verbose": "yes"}, "verbose"),
+])
+def test_bad_arguments_are_refused_by_name(rrr, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        time_optimal_path(rrr, JointPath(Q0, QF), **kwargs)
+
+
+def test_bad_paths_are_refused(rrr):
+    with pytest.raises(ValueError, match="does not move"):
+        time_optimal_path(rrr, JointPath(Q0, Q0))
+    with pytest.raises(ValueError, match="q0"):
+        JointPath([0.0, np.nan, 0.0], QF)
+    with pytest.raises(ValueError, match="3 joints"):
+        time_optimal_path(rrr, JointPath([0.0, 0.0], [1.0, 1.0]))
+    with pytest.raises(ValueError, match="leaves the workspace"):
+        cartesian_path(rrr, [0.3, 0.0, 0.3], [3.0, 0.0, 0.3])
+    with pytest.raises(ValueError, match="s:"):
+        JointPath(Q0, QF).evaluate([0.5, 1.5])
+
+
+def test_plot_draws_the_phase_plane_and_torques(rrr, line):
+    timing = time_optimal_path(rrr, line, grid=60)
+    fig = timing.plot()
+    assert len(fig.axes) == 4
+    assert np.all(timing.sd <= timing.mvc * (1 + 1e-9) + 1e-12)
