@@ -7,9 +7,9 @@ import pytest
 import rrr_sym
 from rrr_sym.path_timing import JointPath, cartesian_path, time_optimal_path
 
-toppra = pytest.importorskip("toppra")
-import toppra.algorithm  # noqa: E402
-import toppra.constraint  # noqa: E402
+from references import toppra_timing
+
+pytest.importorskip("toppra")
 
 Q0, QF = np.radians([0.0, 20.0, -40.0]), np.radians([90.0, 60.0, -30.0])
 
@@ -30,37 +30,6 @@ def _planning_failed():
     except ImportError:
         return RuntimeError
     return PlanningFailed
-
-
-class _ToppraPath(toppra.interpolator.AbstractGeometricPath):
-    """Our path, as toppra sees a geometric path: the same q, q_s, q_ss at every s."""
-
-    def __init__(self, path):
-        self.path = path
-
-    def __call__(self, s, order=0):
-        out = self.path.evaluate(np.atleast_1d(s))[order]
-        return out[0] if np.ndim(s) == 0 else out
-
-    @property
-    def dof(self):
-        return self.path.n
-
-    @property
-    def path_interval(self):
-        return np.array([0.0, 1.0])
-
-
-def _toppra_duration(model, path, grid, qd_max, scheme):
-    torque = toppra.constraint.JointTorqueConstraint(
-        model.inverse_dynamics, np.c_[-model.tau_max, model.tau_max], np.zeros(model.n),
-        discretization_scheme=scheme)
-    velocity = toppra.constraint.JointVelocityConstraint(np.c_[-qd_max, qd_max])
-    solver = toppra.algorithm.TOPPRA([velocity, torque], _ToppraPath(path), gridpoints=np.linspace(0, 1, grid + 1),
-                                     parametrizer="ParametrizeConstAccel")
-    trajectory = solver.compute_trajectory(0.0, 0.0)
-    assert trajectory is not None
-    return trajectory.duration
 
 
 def _worst_ratios(model, timing):
@@ -103,13 +72,28 @@ def test_duration_agrees_with_toppra(rrr, line, which):
     qd_max = np.full(3, 100.0) if which == "line" else rrr.qd_max  # torque-limited and velocity-limited
     ours = time_optimal_path(rrr, path, grid=100, qd_max=qd_max).duration
     # the same discretisation (limits at both ends of each interval): the same discrete optimum
-    same = _toppra_duration(rrr, path, 100, qd_max, toppra.constraint.DiscretizationType.Interpolation)
+    same = toppra_timing(rrr, path, 100, qd_max=qd_max, scheme="interpolation")[0]
     assert ours == pytest.approx(same, rel=1e-6)
     # toppra's default collocation converges to the same continuous optimum from below
     fine = time_optimal_path(rrr, path, grid=400, qd_max=qd_max).duration
-    collocation = _toppra_duration(rrr, path, 400, qd_max, toppra.constraint.DiscretizationType.Collocation)
+    collocation = toppra_timing(rrr, path, 400, qd_max=qd_max, scheme="collocation")[0]
     assert fine == pytest.approx(collocation, rel=1e-2)
     assert fine <= ours * (1 + 1e-12)
+
+
+def test_zero_inertia_points_and_coulomb_friction_agree_with_toppra(rrr):
+    """A joint-space line on which a joint's inertia term m = (M q_s)_j changes sign, with Coulomb friction."""
+    from rrr_sym.path_timing import _path_dynamics
+
+    coulomb = np.array([0.6, 1.1, 0.3])
+    model = rrr.with_params(Tcp1=0.6, Tcn1=-0.6, Tcp2=1.1, Tcn2=-1.1, Tcp3=0.3, Tcn3=-0.3)
+    path = JointPath([1.0, 0.2, 2.0], [-1.0, 0.7, -1.5])
+    q, q_s, q_ss = path.evaluate(np.linspace(0.0, 1.0, 101))
+    m = _path_dynamics(model, q, q_s, q_ss)[0]
+    assert np.any(np.diff(np.sign(m), axis=0) != 0)  # the case this test is about
+    ours = time_optimal_path(model, path, grid=100, qd_max=100.0).duration
+    reference = toppra_timing(rrr, path, 100, qd_max=100.0, coulomb=coulomb)[0]
+    assert ours == pytest.approx(reference, rel=1e-6)
 
 
 # -- the returned motion against the model --------------------------------------------------------------

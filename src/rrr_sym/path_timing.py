@@ -356,9 +356,12 @@ def _reachability(m, c_eff, r, tau_max, x_velocity, delta):
         return None, 0
     x = np.zeros(K)
     for i in range(K - 1):
-        rows_u = (C[i] - B[i] * x[i])
+        slack = C[i] - B[i] * x[i]
+        # a row met with equality (up to round-off) allows u = 0 and no less: near a zero-inertia point
+        # its tiny A would turn the round-off into a huge bound of either sign
+        slack = np.where(np.abs(slack) <= _SLACK * (np.abs(C[i]) + np.abs(B[i] * x[i])), 0.0, slack)
         with np.errstate(divide="ignore", invalid="ignore"):
-            bound = rows_u / A[i]
+            bound = slack / A[i]
         u_hi = min(np.min(bound[upper[i]], initial=np.inf), (k_hi[i + 1] - x[i]) / (2.0 * delta))
         x[i + 1] = min(max(x[i] + 2.0 * delta * u_hi, k_lo[i + 1], 0.0), k_hi[i + 1])
     return x, None
