@@ -1,4 +1,4 @@
-"""Every public function and class of the trajectory, IK, control and identification modules documents each of its
+"""Every public function and class of the trajectory, IK, control, identification and path-timing modules documents each of its
 parameters.
 
 In the manner of python-control's ``control/tests/docstrings_test.py``: the
@@ -16,12 +16,13 @@ import rrr_sym.control
 import rrr_sym.excitation
 import rrr_sym.identify
 import rrr_sym.ik
+import rrr_sym.path_timing
 import rrr_sym.recording
 import rrr_sym.trajectory
 import rrr_sym.units
 
 MODULES = (rrr_sym.trajectory, rrr_sym.ik, rrr_sym.control, rrr_sym.units, rrr_sym.excitation, rrr_sym.recording,
-           rrr_sym.identify)
+           rrr_sym.identify, rrr_sym.path_timing)
 HEADER = re.compile(r"^(?P<indent> *)(?P<title>[A-Z][A-Za-z ]+)\n(?P=indent)-{3,}\n", re.MULTILINE)
 
 

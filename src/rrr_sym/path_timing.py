@@ -133,11 +133,21 @@ class CartesianPath:
     nearest of a table of poses along the line, so the branch is the one
     `rrr_sym.trajectory.CartesianLine` follows.
 
-    Attributes
+    Parameters
     ----------
     model : rrr_sym.Model
-    start, goal : ndarray, shape (3,)
-        The segment's ends (m).
+        The robot.
+    start, goal : array_like, shape (3,)
+        The segment's ends, tool-point positions in the base frame (m).
+    shoulder : {"front", "back"}
+        The closed form's shoulder branch.
+    elbow : {"up", "down"}
+        The closed form's elbow branch.
+    q_guess : array_like, shape (n,), optional
+        Start of the numeric solution for ``start``.
+
+    Attributes
+    ----------
     q0, qf : ndarray, shape (n,)
         The joints at the two ends.
     method : str
