@@ -23,7 +23,7 @@ of the path parameter, with the intervals solved exactly (see
 """
 from __future__ import annotations
 
-import math
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -177,8 +177,11 @@ class CartesianPath:
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
         # CartesianLine checks the whole line once (reach, singular poses, branch jumps, joint limits)
         # and, for numeric inverse kinematics, tabulates the branch; its time is our s (duration 1).
-        line = CartesianLine(model, self.start, self.goal, 1.0, "cubic", self.shoulder, self.elbow,
-                             control_rate=None if is_rrr_arm(model) else 1000.0, q_guess=self.q_guess)
+        try:
+            line = CartesianLine(model, self.start, self.goal, 1.0, "cubic", self.shoulder, self.elbow,
+                                 control_rate=None if is_rrr_arm(model) else 1000.0, q_guess=self.q_guess)
+        except ValueError as exc:
+            raise ValueError(_in_path_terms(str(exc), who)) from None
         set_("shoulder", line.shoulder)
         set_("elbow", line.elbow)
         set_("start", line.start_xyz)
@@ -241,6 +244,18 @@ class CartesianPath:
         q = self._poses(ss)
         q_s, q_ss = (np.array(v).T.reshape(ss.size, self.n) for v in self._rates.map(ss.size)(q.T))
         return _unpack((q, q_s, q_ss), scalar)
+
+
+def _in_path_terms(message: str, who: str) -> str:
+    """A `CartesianLine` message about the line, in this module's terms: its names, s for its time."""
+    message = re.sub(r"^CartesianLine: ", f"{who}: ", message)
+    message = message.replace("start_xyz", "start").replace("target_xyz", "goal")
+
+    def s_of(match):
+        t = min(max(float(match.group(1)), 0.0), 1.0)
+        return f"at s = {t * t * (3.0 - 2.0 * t):.6g}"  # the cubic time scaling of duration 1 the line was built with
+
+    return re.sub(r"at t = ([-+0-9.eE]+) s", s_of, message)
 
 
 def cartesian_path(model, start, goal, *, shoulder: str = "front", elbow: str = "up", q_guess=None) -> CartesianPath:
