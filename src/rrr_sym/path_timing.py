@@ -69,13 +69,31 @@ def _path_parameter(s, who: str):
     return np.array(flat, dtype=float), np.ndim(s) == 0
 
 
-def _unpack(values, scalar):
-    return tuple(v[0] for v in values) if scalar else tuple(values)
+class _Path:
+    """What every path does with s: check it, evaluate the subclass's ``_evaluate`` on shape (N,)."""
+
+    def evaluate(self, s):
+        """The pose and its first two derivatives in ``s``.
+
+        Parameters
+        ----------
+        s : float or array_like, shape (N,)
+            Path parameter(s) in [0, 1].
+
+        Returns
+        -------
+        q, q_s, q_ss : ndarray, shape (n,) for a scalar ``s``, else (N, n)
+        """
+        ss, scalar = _path_parameter(s, f"{type(self).__name__}.evaluate")
+        if ss.size == 0:
+            return tuple(np.zeros((0, self.n)) for _ in range(3))
+        values = self._evaluate(ss)
+        return tuple(v[0] for v in values) if scalar else tuple(values)
 
 
 # -- paths ------------------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class JointPath:
+class JointPath(_Path):
     """The straight line in joint space, ``q(s) = q0 + s (qf - q0)``, s in [0, 1].
 
     Parameters
@@ -105,26 +123,13 @@ class JointPath:
         """Number of joints."""
         return self.q0.shape[0]
 
-    def evaluate(self, s):
-        """The pose and its first two derivatives in ``s``.
-
-        Parameters
-        ----------
-        s : float or array_like, shape (N,)
-            Path parameter(s) in [0, 1].
-
-        Returns
-        -------
-        q, q_s, q_ss : ndarray, shape (n,) for a scalar ``s``, else (N, n)
-        """
-        ss, scalar = _path_parameter(s, "JointPath.evaluate")
+    def _evaluate(self, ss):
         q = np.where(ss[:, None] >= 1.0, self.qf, self.q0 + ss[:, None] * self._delta)
-        q_s = np.broadcast_to(self._delta, q.shape).copy()
-        return _unpack((q, q_s, np.zeros_like(q)), scalar)
+        return q, np.broadcast_to(self._delta, q.shape).copy(), np.zeros_like(q)
 
 
 @dataclass(frozen=True, eq=False)
-class CartesianPath:
+class CartesianPath(_Path):
     """The tool point on the straight segment from ``start`` to ``goal``, the joints by inverse kinematics.
 
     Build it with `cartesian_path`.  ``x(s) = start + s (goal - start)``; the
@@ -226,24 +231,10 @@ class CartesianPath:
                 f"cartesian_path: the point at s = {sk:.6g}")
         return out
 
-    def evaluate(self, s):
-        """The pose and its first two derivatives in ``s``.
-
-        Parameters
-        ----------
-        s : float or array_like, shape (N,)
-            Path parameter(s) in [0, 1].
-
-        Returns
-        -------
-        q, q_s, q_ss : ndarray, shape (n,) for a scalar ``s``, else (N, n)
-        """
-        ss, scalar = _path_parameter(s, "CartesianPath.evaluate")
-        if ss.size == 0:
-            return _unpack(tuple(np.zeros((0, self.n)) for _ in range(3)), scalar)
+    def _evaluate(self, ss):
         q = self._poses(ss)
         q_s, q_ss = (np.array(v).T.reshape(ss.size, self.n) for v in self._rates.map(ss.size)(q.T))
-        return _unpack((q, q_s, q_ss), scalar)
+        return q, q_s, q_ss
 
 
 def _in_path_terms(message: str, who: str) -> str:
