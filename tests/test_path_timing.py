@@ -172,3 +172,13 @@ def test_plot_draws_the_phase_plane_and_torques(rrr, line):
     fig = timing.plot()
     assert len(fig.axes) == 4
     assert np.all(timing.sd <= timing.mvc * (1 + 1e-9) + 1e-12)
+
+
+def test_save_writes_a_plan_file_that_reads_back(rrr, tmp_path):
+    plan = pytest.importorskip("rrr_sym.plan")
+    timing = time_optimal_path(rrr, JointPath(Q0, QF), grid=40)
+    back = plan.read_plan(timing.save(tmp_path / "timed.npz"), rrr)
+    assert back.duration == timing.duration and back.robot == "rrr"
+    assert back.limits["tau_max"] == rrr.tau_max.tolist()
+    t = np.linspace(0.0, timing.duration, 101)
+    np.testing.assert_array_equal(back.trajectory.evaluate(t)[0], timing.trajectory.evaluate(t)[0])

@@ -47,13 +47,17 @@ _VISCOUS_ITERATIONS = 100
 _SLACK = 1e-9
 
 
-def _planning_failed(message: str) -> Exception:
-    """`rrr_sym.plan.PlanningFailed` with ``message`` (a RuntimeError where the planner is not installed)."""
+def _planning_failed(reason: str) -> Exception:
+    """`rrr_sym.plan.PlanningFailed` (status ``"infeasible"``) for ``reason``.
+
+    plan imports this module, so the class is looked up when it is needed;
+    a RuntimeError stands in where the planner is not installed.
+    """
     try:
         from .plan import PlanningFailed
     except ImportError:
-        PlanningFailed = RuntimeError
-    return PlanningFailed(message)
+        return RuntimeError(reason)
+    return PlanningFailed("infeasible", reason)
 
 
 def _path_parameter(s, who: str):
@@ -492,7 +496,7 @@ class PathTiming:
         return fig
 
     def save(self, path):
-        """Write the motion as a plan file (`rrr_sym.plan.save_plan`), objective ``"time (fixed path)"``.
+        """Write the motion as a plan file (`rrr_sym.plan.save_plan`), objective ``"time along a path"``.
 
         Parameters
         ----------
@@ -504,8 +508,9 @@ class PathTiming:
         """
         from .plan import save_plan
 
-        return save_plan(path, self.trajectory, robot=self.robot, objective="time (fixed path)",
-                         tau_max=self.tau_max, qd_max=self.qd_max, duration=self.duration)
+        return save_plan(path, self.trajectory, robot=self.robot, objective="time along a path",
+                         limits={"tau_max": self.tau_max.tolist(), "qd_max": self.qd_max.tolist()},
+                         duration=self.duration)
 
 
 # -- timing -----------------------------------------------------------------------------------------
