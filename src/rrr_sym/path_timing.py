@@ -336,55 +336,129 @@ def _interval(p, r, scale):
     return np.where(broken, np.inf, lo), np.where(broken, -np.inf, hi)
 
 
-def _stage_rows(m, c_eff, r, tau_max, delta):
-    """Rows ``A u + B x <= C`` of each interval i in (u_i, x_i): the torque limits at both of its ends.
+def _eliminate(rows, k):
+    """Fourier-Motzkin: the rows ``coefficients . z <= rhs`` without variable k (each row: coefficients, rhs, size).
 
-    At s_i with x_i, at s_{i+1} with x_{i+1} = x_i + 2 delta u_i; upper
-    limits first, then lower ones.  Shapes (K - 1, 4n).
+    ``rows`` has shape (R, V + 2): V coefficients, the right-hand side and the
+    size of the terms it was formed from (for the round-off tolerance).  Every
+    pair of a row with a positive and one with a negative coefficient of z_k
+    gives one row free of it, combined with positive weights (no division by a
+    coefficient that may vanish at a zero-inertia point).  Rows are scaled to a
+    largest coefficient of 1.
     """
-    A0, B0, r0 = m[:-1], c_eff[:-1], r[:-1]
-    A1, B1, r1 = m[1:] + 2.0 * delta * c_eff[1:], c_eff[1:], r[1:]
-    A = np.concatenate([A0, A1, -A0, -A1], axis=1)
-    B = np.concatenate([B0, B1, -B0, -B1], axis=1)
-    C = np.concatenate([tau_max - r0, tau_max - r1, tau_max + r0, tau_max + r1], axis=1)
-    return A, B, C
+    a = rows[:, k]
+    up, down = rows[a > 0], rows[a < 0]
+    weight_up, weight_down = -down[None, :, k, None], up[:, None, k, None]  # both positive
+    combined = up[:, None, :] * weight_up + down[None, :, :] * weight_down
+    size = np.abs(up[:, None, :]) * weight_up + np.abs(down[None, :, :]) * weight_down
+    combined[..., -1] = size[..., -1]
+    # a coefficient that cancels to round-off is 0: scaled up, it would bound z by round-off over round-off
+    combined[..., :-2] = np.where(np.abs(combined[..., :-2]) <= 1e-12 * size[..., :-2], 0.0, combined[..., :-2])
+    out = np.concatenate([rows[a == 0], combined.reshape(-1, rows.shape[1])])
+    out = np.delete(out, k, axis=1)
+    peak = np.max(np.abs(out[:, :-2]), axis=1, initial=0.0)
+    peak = np.where(peak > 0.0, peak, np.maximum(np.abs(out[:, -2]), 1e-300))
+    return out / peak[:, None]
+
+
+def _bounds_of(rows):
+    """lo, hi of the one variable left in ``rows`` (shape (R, 3)); lo > hi when a row cannot hold."""
+    return _interval(rows[:, 0], rows[:, 1], rows[:, 2])
+
+
+def _row_block(coefficients, rhs):
+    """Rows (R, V + 2) from coefficient columns (each (R,)) and the right-hand side."""
+    rhs = np.asarray(rhs, dtype=float)
+    return np.column_stack(list(coefficients) + [rhs, np.abs(rhs) + 1e-300])
+
+
+def _interval_rows(m, c_eff, r, tau_max, x_velocity, delta):
+    """Per interval, its torque and velocity rows in z = (x_i, a_i, b_i), and those of its end in (x_{i+1}, b_i).
+
+    Returns ``(stage, end)``: ``stage[i]`` rows (R, 5) of the torque limits at s_i with (x_i, a_i), at the
+    midpoint with x(mid) = x_i + delta (3 a_i + b_i) / 4 and u = (a_i + b_i) / 2, at s_{i+1} with
+    x_{i+1} = x_i + delta (a_i + b_i) and b_i, and 0 <= x(mid) q_s^2 <= qd_max^2 there.  Grid points are
+    the even entries of the inputs (2 grid + 1 points), midpoints the odd ones.
+    """
+    node = slice(0, None, 2)
+    mn, cn, rn = m[node], c_eff[node], r[node]
+    mm, cm, rm = m[1::2], c_eff[1::2], r[1::2]
+    zero = np.zeros_like(mm)
+    stages = []
+    for sign in (1.0, -1.0):
+        upper = tau_max - sign * rn
+        mid = tau_max - sign * rm
+        stages += [
+            (sign * cn[:-1], sign * mn[:-1], zero, upper[:-1]),
+            (sign * cm, sign * (0.75 * delta * cm + 0.5 * mm), sign * (0.25 * delta * cm + 0.5 * mm), mid),
+            (sign * cn[1:], sign * delta * cn[1:], sign * (mn[1:] + delta * cn[1:]), upper[1:]),
+        ]
+    one = np.ones((mm.shape[0], 1))
+    xv = np.where(np.isfinite(x_velocity[1::2]), x_velocity[1::2], 1e300)[:, None]
+    stages += [(one, 0.75 * delta * one, 0.25 * delta * one, xv), (-one, -0.75 * delta * one, -0.25 * delta * one,
+                                                                     0.0 * one)]
+    columns = [np.concatenate([np.broadcast_to(block[k], block[3].shape) for block in stages], axis=1)
+               for k in range(4)]
+    rows = np.stack(columns[:3] + [columns[3], np.abs(columns[3]) + 1e-300], axis=2)  # (N, R, 5)
+    return rows
 
 
 def _reachability(m, c_eff, r, tau_max, x_velocity, delta):
-    """sd^2 at the grid points of the fastest motion from rest to rest, or (None, where it fails)."""
-    K = m.shape[0]
-    A, B, C = _stage_rows(m, c_eff, r, tau_max, delta)
-    lo0, hi0 = _pair_bounds(A, B, C)
-    lo0, hi0 = np.maximum(lo0, 0.0), np.minimum(hi0, x_velocity[:-1])
-    # the pairs of each row with the next controllable set's bounds, linear in those bounds
-    lower, upper = A < 0, A > 0
-    p_hi = np.where(lower, 2.0 * delta * B - A, 0.0)  # with x + 2 delta u <= K_hi
-    p_lo = np.where(upper, 2.0 * delta * B - A, 0.0)  # with x + 2 delta u >= K_lo
-    two_dC = 2.0 * delta * C
-    k_lo, k_hi = np.zeros(K), np.zeros(K)  # controllable sets; the last one is rest
-    for i in range(K - 2, -1, -1):
-        r_hi = np.where(lower[i], two_dC[i] - k_hi[i + 1] * A[i], 1.0)
-        r_lo = np.where(upper[i], two_dC[i] - k_lo[i + 1] * A[i], 1.0)
-        scale = np.abs(two_dC[i]) + np.abs(k_hi[i + 1] * A[i])
-        lo, hi = _interval(np.concatenate([p_hi[i], p_lo[i]]), np.concatenate([r_hi, r_lo]),
-                           np.concatenate([scale, scale]))
-        k_lo[i], k_hi[i] = max(lo, lo0[i]), min(hi, hi0[i])
-        if k_lo[i] > k_hi[i] * (1 + _SLACK) + _SLACK * max(k_hi[i + 1], 1e-300):
-            return None, i
-        k_hi[i] = max(k_hi[i], k_lo[i])
+    """x = sd^2 at the grid points of the fastest motion from rest to rest, and sdd at both ends of each interval.
+
+    Returns ``(x (K,), a (K - 1,), b (K - 1,), None)``, or ``(None, None, None, i)`` where the backward pass
+    finds no way on from grid point i.  The inputs hold the grid points and the midpoints (2 grid + 1 rows).
+    See `time_optimal_path`, Notes.
+    """
+    rows = _interval_rows(m, c_eff, r, tau_max, x_velocity, delta)
+    N = rows.shape[0]
+    xv = x_velocity[::2]
+    k_lo, k_hi = np.zeros(N + 1), np.zeros(N + 1)  # controllable sets; the last one is rest
+    for i in range(N - 1, -1, -1):
+        extra = _row_block([[1.0, -1.0, 1.0, -1.0], [delta, -delta, 0.0, 0.0], [delta, -delta, 0.0, 0.0]],
+                           [k_hi[i + 1], -k_lo[i + 1], min(xv[i], 1e300), 0.0])
+        lo, hi = _bounds_of(_eliminate(_eliminate(np.concatenate([rows[i], extra]), 2), 1))
+        lo, hi = max(float(lo), 0.0), float(hi)
+        if lo > hi * (1 + _SLACK) + _SLACK * max(k_hi[i + 1], 1e-300):
+            return None, None, None, i
+        k_lo[i], k_hi[i] = lo, max(hi, lo)
     if k_lo[0] > 0.0:
-        return None, 0
-    x = np.zeros(K)
-    for i in range(K - 1):
-        slack = C[i] - B[i] * x[i]
-        # a row met with equality (up to round-off) allows u = 0 and no less: near a zero-inertia point
-        # its tiny A would turn the round-off into a huge bound of either sign
-        slack = np.where(np.abs(slack) <= _SLACK * (np.abs(C[i]) + np.abs(B[i] * x[i])), 0.0, slack)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            bound = slack / A[i]
-        u_hi = min(np.min(bound[upper[i]], initial=np.inf), (k_hi[i + 1] - x[i]) / (2.0 * delta))
-        x[i + 1] = min(max(x[i] + 2.0 * delta * u_hi, k_lo[i + 1], 0.0), k_hi[i + 1])
-    return x, None
+        return None, None, None, 0
+    x = np.zeros(N + 1)
+    a, b = np.zeros(N), np.zeros(N)
+    for i in range(N):
+        stage = np.concatenate([rows[i], _row_block([[1.0, -1.0], [delta, -delta], [delta, -delta]],
+                                                    [k_hi[i + 1], -k_lo[i + 1]])])
+        # x_i fixed: rows in (a, t) with t = a + b, then in t alone
+        fixed = stage[:, 1:].copy()
+        fixed[:, -2] -= stage[:, 0] * x[i]
+        fixed[:, -1] += np.abs(stage[:, 0] * x[i])
+        in_t = fixed.copy()
+        in_t[:, 0] = fixed[:, 0] - fixed[:, 1]
+        t = float(_bounds_of(_eliminate(in_t, 0))[1])
+        t = min(max(t, (k_lo[i + 1] - x[i]) / delta, -x[i] / delta), (k_hi[i + 1] - x[i]) / delta)
+        # t fixed: the interval of a, and in it the a nearest to t / 2 (x nearly linear in s)
+        in_a = np.column_stack([in_t[:, 0], in_t[:, 2] - in_t[:, 1] * t, in_t[:, 3] + np.abs(in_t[:, 1] * t)])
+        lo, hi = _bounds_of(in_a)
+        a[i] = float(np.clip(0.5 * t, lo, hi)) if lo <= hi else float(np.clip(0.5 * t, hi, lo))  # round-off
+        b[i] = t - a[i]
+        x[i + 1] = min(max(x[i] + delta * t, k_lo[i + 1], 0.0), k_hi[i + 1])
+    return x, a, b, None
+
+
+# Gauss-Legendre nodes for the time through an interval, in phi with sigma = delta sin^2(phi): the
+# integrand stays smooth where the motion starts or stops at an end (x = 0 there).
+_GAUSS = np.polynomial.legendre.leggauss(16)
+
+
+def _interval_times(x0, u0, u1, delta):
+    """Time through each interval, the integral of ds / sqrt(x(s)) with x quadratic in s (see Notes above)."""
+    phi = 0.25 * np.pi * (_GAUSS[0] + 1.0)
+    weight = 0.25 * np.pi * _GAUSS[1]
+    sigma = delta * np.sin(phi) ** 2
+    x = x0[:, None] + 2.0 * u0[:, None] * sigma + ((u1 - u0) / delta)[:, None] * sigma**2
+    with np.errstate(divide="ignore"):
+        return np.sum(weight * 2.0 * delta * np.sin(phi) * np.cos(phi) / np.sqrt(np.maximum(x, 0.0)), axis=1)
 
 
 def _check_grid_point_static(model, s, m, r, tau_max):
@@ -414,8 +488,9 @@ class PathTiming:
         The grid of the path parameter, K = grid + 1 points from 0 to 1.
     sd : ndarray, shape (K,)
         ds/dt at the grid points (1/s); 0 at both ends.
-    sdd : ndarray, shape (K - 1,)
-        d2s/dt2 on each interval (1/s^2), constant there.
+    sdd : ndarray, shape (K - 1, 2)
+        d2s/dt2 at the start and at the end of each interval (1/s^2),
+        linear in s in between.
     times : ndarray, shape (K,)
         The times at which the motion passes the grid points (s).
     tau : ndarray, shape (K, n)
@@ -439,12 +514,12 @@ class PathTiming:
 
     Notes
     -----
-    ``x = sd^2`` is piecewise linear in s (constant sdd per interval), so the
-    time through interval i is ``2 delta / (sd_i + sd_{i+1})``.  The
-    trajectory's piece on interval i is the quintic with the path's exact
-    q, ``qd = q_s sd`` and ``qdd = q_ss sd^2 + q_s sdd_i`` at both of its
-    ends (the acceleration jumps at a knot where sdd does); on a joint-space
-    line it is q(s(t)) itself.
+    ``x = sd^2`` is piecewise quadratic in s (sdd linear per interval, see
+    `time_optimal_path`).  The trajectory's piece on interval i is the
+    quintic in t with the path's exact q, ``qd = q_s sd`` and
+    ``qdd = q_ss sd^2 + q_s sdd`` at both of its ends (the acceleration may
+    jump at a knot, as sdd does); on a joint-space line every piece stays
+    on the line.
     """
 
     trajectory: PiecewisePolynomial
@@ -562,17 +637,24 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     ``tau = m(s) u + c(s) x + v(s) sqrt(x) + r(s)``: ``m = M q_s``,
     ``c = M q_ss + C(q, q_s) q_s``, ``v`` viscous friction per unit sd, ``r``
     gravity plus Coulomb friction, each from the generated inverse dynamics
-    at the grid points s_i = i delta (delta = 1 / grid).  On interval i, u_i
-    is constant, ``x_{i+1} = x_i + 2 delta u_i``, and the torque limits are
-    required at both of its ends (at s_i with x_i and at s_{i+1} with
-    x_{i+1}, both with u_i: the motion that is returned keeps them on each
-    side of every knot), the velocity limits ``x_i q_s^2 <= qd_max^2`` at
-    every point.  Reachability analysis: a backward pass computes for each
-    point the interval of x from which rest at s = 1 can still be reached,
-    each from the next by eliminating u exactly (Fourier-Motzkin over the
-    4n torque rows, no LP solver); a forward pass then takes the largest u
-    that stays in them.  This gives the largest x at every grid point at
-    once, hence the minimum time of the discretised problem.  Viscous
+    at the grid points s_i = i delta (delta = 1 / grid).  On interval i, u
+    runs linearly from ``a_i`` at s_i to ``b_i`` at s_{i+1} (it may jump at a
+    grid point), so x is quadratic in s there and
+    ``x_{i+1} = x_i + delta (a_i + b_i)``; the torque limits hold at s_i with
+    (x_i, a_i) and at s_{i+1} with (x_{i+1}, b_i), on both sides of every
+    grid point, and the velocity limits ``x_i q_s^2 <= qd_max^2`` at every
+    point.  Along a torque-limited arc u follows the limit at both ends of
+    each interval, so the duration converges as delta^2 (a constant u per
+    interval, limited at both ends, converges as delta).  Reachability
+    analysis (TOPP-RA): a backward pass computes for each point the
+    interval of x from which rest at s = 1 can still be reached, each from
+    the next by eliminating b_i and then a_i exactly (Fourier-Motzkin over
+    the 2n + 2 rows of each step, no LP solver); a forward pass then takes
+    the largest x_{i+1} that stays in them, with the pair (a_i, b_i) nearest
+    to a constant u.  This gives the largest x at every grid point at once,
+    hence the minimum time of the discretised problem; the time through an
+    interval is the integral of ds / sqrt(x) (16-point Gauss-Legendre in
+    ``s - s_i = delta sin^2(phi)``, smooth where x = 0 at an end).  Viscous
     friction enters through ``sqrt(x) ~ x / sqrt(xbar)`` (exact at xbar),
     re-drawn at the solution until it no longer changes, so the fixed point
     keeps the true constraints at every grid point.
@@ -588,20 +670,24 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
                          f"got {_inputs.describe(path)}")
     tau_max = _limits_of(model, tau_max, model.tau_max, "tau_max")
     qd_max = _limits_of(model, qd_max, model.qd_max, "qd_max")
-    s = np.linspace(0.0, 1.0, grid + 1)
-    q, q_s, q_ss = (np.asarray(v, dtype=float) for v in path.evaluate(s))
-    for name, value in (("q", q), ("q_s", q_s), ("q_ss", q_ss)):
-        if value.shape != (grid + 1, n) or not np.all(np.isfinite(value)):
+    fine = np.linspace(0.0, 1.0, 2 * grid + 1)  # the grid points and the intervals' midpoints
+    s = fine[::2]
+    q_all, q_s_all, q_ss_all = (np.asarray(v, dtype=float) for v in path.evaluate(fine))
+    for name, value in (("q", q_all), ("q_s", q_s_all), ("q_ss", q_ss_all)):
+        if value.shape != (fine.size, n) or not np.all(np.isfinite(value)):
             raise ValueError(f"{who}: path: evaluate(s) gave {name} that is not a finite array of shape "
-                             f"({grid + 1}, {n})")
+                             f"({fine.size}, {n})")
+    q, q_s, q_ss = q_all[::2], q_s_all[::2], q_ss_all[::2]
     if not np.any(q_s != 0.0):
         raise ValueError(f"{who}: path: it does not move (q_s = 0 at every point); expected a path between two "
                          "different poses")
     delta = 1.0 / grid
-    m, c, v, r = _path_dynamics(model, q, q_s, q_ss)
+    m_all, c_all, v_all, r_all = _path_dynamics(model, q_all, q_s_all, q_ss_all)
+    m, c, v, r = m_all[::2], c_all[::2], v_all[::2], r_all[::2]
     with np.errstate(divide="ignore"):
-        x_velocity = np.min(np.where(q_s != 0.0, (qd_max / np.abs(q_s)) ** 2, np.inf), axis=1)
-    static = _check_grid_point_static(model, s, m, r, tau_max)
+        x_velocity_all = np.min(np.where(q_s_all != 0.0, (qd_max / np.abs(q_s_all)) ** 2, np.inf), axis=1)
+    x_velocity = x_velocity_all[::2]
+    static = _check_grid_point_static(model, fine, m_all, r_all, tau_max)
     if static is not None:
         raise _planning_failed(f"{who}: the path cannot be followed within the torque limits: {static}")
 
@@ -610,18 +696,18 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     while True:
         iterations += 1
         if x_bar is None:
-            c_eff = c
+            c_eff = c_all
         else:
             with np.errstate(divide="ignore", invalid="ignore"):
-                c_eff = c + np.where(x_bar[:, None] > 0.0, v / np.sqrt(x_bar)[:, None], 0.0)
-        x_new, failed_at = _reachability(m, c_eff, r, tau_max, x_velocity, delta)
+                c_eff = c_all + np.where(x_bar[:, None] > 0.0, v_all / np.sqrt(x_bar)[:, None], 0.0)
+        x_new, u_start, u_end, failed_at = _reachability(m_all, c_eff, r_all, tau_max, x_velocity_all, delta)
         if x_new is None:
             raise _planning_failed(f"{who}: the path cannot be followed within the limits: "
-                                   f"{_diagnose(s, failed_at, m, c_eff, r, tau_max)}")
+                                   f"{_diagnose(s, failed_at, m, c_eff[::2], r, tau_max)}")
         change = 0.0 if x is None else float(np.max(np.abs(x_new - x)))
         x = x_new
         if verbose:
-            print(f"{who}: pass {iterations}: duration {_duration(x, delta):.9g} s"
+            print(f"{who}: pass {iterations}: duration {np.sum(_interval_times(x[:-1], u_start, u_end, delta)):.9g} s"
                   + (f" (sd^2 changed by {change:.3g})" if iterations > 1 else ""), flush=True)
         if not viscous or (iterations > 1 and change <= _VISCOUS_TOL * float(np.max(x))):
             break
@@ -629,21 +715,22 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
             raise _planning_failed(f"{who}: viscous friction: the timing did not settle in {iterations} passes "
                                    f"(sd^2 still changes by {change:.3g}); expected friction small enough for "
                                    "the path's torques to be dominated by the dynamics")
-        x_bar = x
-    if np.any((x[:-1] <= 0.0) & (x[1:] <= 0.0)):
-        i = int(np.flatnonzero((x[:-1] <= 0.0) & (x[1:] <= 0.0))[0])
+        x_bar = np.empty(fine.size)  # the secant at the grid points and at the midpoints
+        x_bar[::2] = x
+        x_bar[1::2] = x[:-1] + delta * (0.75 * u_start + 0.25 * u_end)
+    dt = _interval_times(x[:-1], u_start, u_end, delta)
+    if not np.all(np.isfinite(dt)):
+        i = int(np.flatnonzero(~np.isfinite(dt))[0])
         raise _planning_failed(f"{who}: the path cannot be followed within the limits: the motion cannot leave "
                                f"s = {s[i]:.6g} (no torque within the limits moves it forward there)")
     sd = np.sqrt(x)
-    sdd = np.diff(x) / (2.0 * delta)
-    dt = 2.0 * delta / (sd[:-1] + sd[1:])
+    sdd = np.stack([u_start, u_end], axis=1)
     times = np.concatenate([[0.0], np.cumsum(dt)])
-    h = dt[:, None]
-    coefficients = _hermite_coefficients(h, q[:-1], q[1:], q_s[:-1] * sd[:-1, None], q_s[1:] * sd[1:, None],
-                                         q_ss[:-1] * x[:-1, None] + q_s[:-1] * sdd[:, None],
-                                         q_ss[1:] * x[1:, None] + q_s[1:] * sdd[:, None])
+    coefficients = _hermite_coefficients(dt[:, None], q[:-1], q[1:], q_s[:-1] * sd[:-1, None], q_s[1:] * sd[1:, None],
+                                         q_ss[:-1] * x[:-1, None] + q_s[:-1] * u_start[:, None],
+                                         q_ss[1:] * x[1:, None] + q_s[1:] * u_end[:, None])
     trajectory = PiecewisePolynomial(times, coefficients)
-    u_at = np.concatenate([sdd, sdd[-1:]])
+    u_at = np.concatenate([u_start, u_end[-1:]])
     tau = m * u_at[:, None] + c * x[:, None] + v * sd[:, None] + r
     mvc = np.sqrt(np.maximum(_maximum_velocity_curve(m, c, v, r, tau_max, x_velocity), 0.0))
     result = PathTiming(trajectory, float(times[-1]), _frozen(s), _frozen(sd), _frozen(sdd), _frozen(times),
@@ -659,12 +746,6 @@ def _frozen(a):
     a = np.array(a, dtype=float)
     a.setflags(write=False)
     return a
-
-
-def _duration(x, delta):
-    sd = np.sqrt(np.maximum(x, 0.0))
-    with np.errstate(divide="ignore"):
-        return float(np.sum(2.0 * delta / (sd[:-1] + sd[1:])))
 
 
 def _maximum_velocity_curve(m, c, v, r, tau_max, x_velocity):
