@@ -57,28 +57,24 @@ def test_one_joint_bang_bang_matches_the_closed_form(coulomb):
 
 
 def test_velocity_limit_alone_gives_the_cruise_time():
-    """Torque to spare: the motion cruises at qd_max[0] (D / qd_max), reaching it within the first interval
-    and stopping within the last (at half the speed on average: (grid + 2) / grid times the cruise time)."""
+    """Torque to spare: the motion cruises at qd_max[0], D / qd_max, reaching it within the first, shortest
+    interval of the grid and stopping within the last."""
     model = rrr_sym.load("planar2r").with_params(g_y=0.0)
-    grid = 200
-    timing = time_optimal_path(model, JointPath([0.0, 0.0], [1.5, -0.5]), grid=grid, tau_max=1e6, qd_max=[2.0, 3.0])
-    assert timing.duration == pytest.approx(1.5 / 2.0 * (grid + 2) / grid, rel=1e-9)
+    timing = time_optimal_path(model, JointPath([0.0, 0.0], [1.5, -0.5]), grid=100, tau_max=1e6, qd_max=[2.0, 3.0])
+    assert timing.duration == pytest.approx(1.5 / 2.0, rel=1e-3)
+    assert timing.duration > 1.5 / 2.0
 
 
 # -- toppra ---------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("which", ["joint", "line"])
-def test_duration_agrees_with_toppra(rrr, line, which):
+@pytest.mark.parametrize("qd_max", [None, 100.0])  # velocity and torque limits, and torque limits alone
+def test_duration_agrees_with_toppra(rrr, line, which, qd_max):
     path = JointPath(Q0, QF) if which == "joint" else line
-    qd_max = np.full(3, 100.0) if which == "line" else rrr.qd_max  # torque-limited and velocity-limited
     ours = time_optimal_path(rrr, path, grid=100, qd_max=qd_max).duration
-    # the same discretisation (limits at both ends of each interval): the same discrete optimum
-    same = toppra_timing(rrr, path, 100, qd_max=qd_max, scheme="interpolation")[0]
-    assert ours == pytest.approx(same, rel=1e-6)
-    # toppra's default collocation converges to the same continuous optimum from below
-    fine = time_optimal_path(rrr, path, grid=400, qd_max=qd_max).duration
-    collocation = toppra_timing(rrr, path, 400, qd_max=qd_max, scheme="collocation")[0]
-    assert fine == pytest.approx(collocation, rel=1e-2)
-    assert fine <= ours * (1 + 1e-12)
+    # toppra (its default discretisation) on a grid ten times finer: within 0.3 % of the continuous optimum
+    reference = toppra_timing(rrr, path, 1000, qd_max=qd_max, scheme="collocation")[0]
+    assert ours == pytest.approx(reference, rel=5e-3)
+    assert time_optimal_path(rrr, path, grid=400, qd_max=qd_max).duration == pytest.approx(ours, rel=1e-3)
 
 
 def test_zero_inertia_points_and_coulomb_friction_agree_with_toppra(rrr):
@@ -92,8 +88,8 @@ def test_zero_inertia_points_and_coulomb_friction_agree_with_toppra(rrr):
     m = _path_dynamics(model, q, q_s, q_ss)[0]
     assert np.any(np.diff(np.sign(m), axis=0) != 0)  # the case this test is about
     ours = time_optimal_path(model, path, grid=100, qd_max=100.0).duration
-    reference = toppra_timing(rrr, path, 100, qd_max=100.0, coulomb=coulomb)[0]
-    assert ours == pytest.approx(reference, rel=1e-6)
+    reference = toppra_timing(rrr, path, 1000, qd_max=100.0, coulomb=coulomb)[0]
+    assert ours == pytest.approx(reference, rel=5e-3)
 
 
 # -- the returned motion against the model --------------------------------------------------------------
@@ -112,7 +108,7 @@ def test_line_motion_keeps_limits_at_1khz_with_friction(rrr, line):
     assert np.max(np.linalg.norm(x - a - w[:, None] * (b - a), axis=1)) < 1e-6
     # the torques the result reports are the model's at the grid points
     q, q_s, q_ss = line.evaluate(timing.s)
-    u = np.r_[timing.sdd, timing.sdd[-1]][:, None]
+    u = np.r_[timing.sdd[:, 0], timing.sdd[-1, 1]][:, None]  # the interval that starts at each point
     tau = model.inverse_dynamics(q, q_s * timing.sd[:, None], q_ss * timing.sd[:, None] ** 2 + q_s * u)
     # (at rest, the ends, the model's Coulomb friction is 0; the timing counts it in the direction of motion)
     np.testing.assert_allclose(timing.tau[1:-1], tau[1:-1], rtol=1e-9, atol=1e-9)

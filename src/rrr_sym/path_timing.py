@@ -42,6 +42,8 @@ _GRID_LIMITS = (2, 100_000)
 # changes by less than this fraction of its peak.
 _VISCOUS_TOL = 1e-12
 _VISCOUS_ITERATIONS = 100
+# The first and last of the grid's equal intervals are halved this many times towards the ends (`_grid`).
+_END_HALVINGS = 6
 # Torque rows whose slack is within this fraction of their limit count as met (round-off of the
 # interval arithmetic, not a physical margin).
 _SLACK = 1e-9
@@ -381,6 +383,7 @@ def _interval_rows(m, c_eff, r, tau_max, x_velocity, delta):
     the even entries of the inputs (2 grid + 1 points), midpoints the odd ones.
     """
     node = slice(0, None, 2)
+    delta = delta[:, None]
     mn, cn, rn = m[node], c_eff[node], r[node]
     mm, cm, rm = m[1::2], c_eff[1::2], r[1::2]
     zero = np.zeros_like(mm)
@@ -415,7 +418,8 @@ def _reachability(m, c_eff, r, tau_max, x_velocity, delta):
     xv = x_velocity[::2]
     k_lo, k_hi = np.zeros(N + 1), np.zeros(N + 1)  # controllable sets; the last one is rest
     for i in range(N - 1, -1, -1):
-        extra = _row_block([[1.0, -1.0, 1.0, -1.0], [delta, -delta, 0.0, 0.0], [delta, -delta, 0.0, 0.0]],
+        d = delta[i]
+        extra = _row_block([[1.0, -1.0, 1.0, -1.0], [d, -d, 0.0, 0.0], [d, -d, 0.0, 0.0]],
                            [k_hi[i + 1], -k_lo[i + 1], min(xv[i], 1e300), 0.0])
         lo, hi = _bounds_of(_eliminate(_eliminate(np.concatenate([rows[i], extra]), 2), 1))
         lo, hi = max(float(lo), 0.0), float(hi)
@@ -427,7 +431,8 @@ def _reachability(m, c_eff, r, tau_max, x_velocity, delta):
     x = np.zeros(N + 1)
     a, b = np.zeros(N), np.zeros(N)
     for i in range(N):
-        stage = np.concatenate([rows[i], _row_block([[1.0, -1.0], [delta, -delta], [delta, -delta]],
+        d = delta[i]
+        stage = np.concatenate([rows[i], _row_block([[1.0, -1.0], [d, -d], [d, -d]],
                                                     [k_hi[i + 1], -k_lo[i + 1]])])
         # x_i fixed: rows in (a, t) with t = a + b, then in t alone
         fixed = stage[:, 1:].copy()
@@ -436,13 +441,15 @@ def _reachability(m, c_eff, r, tau_max, x_velocity, delta):
         in_t = fixed.copy()
         in_t[:, 0] = fixed[:, 0] - fixed[:, 1]
         t = float(_bounds_of(_eliminate(in_t, 0))[1])
-        t = min(max(t, (k_lo[i + 1] - x[i]) / delta, -x[i] / delta), (k_hi[i + 1] - x[i]) / delta)
-        # t fixed: the interval of a, and in it the a nearest to t / 2 (x nearly linear in s)
+        t = min(max(t, (k_lo[i + 1] - x[i]) / d, -x[i] / d), (k_hi[i + 1] - x[i]) / d)
+        # t fixed: the interval of a, and in it the a nearest to t / 2.  A larger a would raise x inside
+        # the interval (x = x_i + t sigma^2 / d + 2 a (sigma - sigma^2 / d)) and save a little time, but
+        # push it over the velocity limit between the points where the limit is checked
         in_a = np.column_stack([in_t[:, 0], in_t[:, 2] - in_t[:, 1] * t, in_t[:, 3] + np.abs(in_t[:, 1] * t)])
         lo, hi = _bounds_of(in_a)
-        a[i] = float(np.clip(0.5 * t, lo, hi)) if lo <= hi else float(np.clip(0.5 * t, hi, lo))  # round-off
+        a[i] = float(np.clip(0.5 * t, lo, hi)) if lo <= hi else float(np.clip(0.5 * t, hi, lo))
         b[i] = t - a[i]
-        x[i + 1] = min(max(x[i] + delta * t, k_lo[i + 1], 0.0), k_hi[i + 1])
+        x[i + 1] = min(max(x[i] + d * t, k_lo[i + 1], 0.0), k_hi[i + 1])
     return x, a, b, None
 
 
@@ -455,8 +462,9 @@ def _interval_times(x0, u0, u1, delta):
     """Time through each interval, the integral of ds / sqrt(x(s)) with x quadratic in s (see Notes above)."""
     phi = 0.25 * np.pi * (_GAUSS[0] + 1.0)
     weight = 0.25 * np.pi * _GAUSS[1]
+    delta = delta[:, None]
     sigma = delta * np.sin(phi) ** 2
-    x = x0[:, None] + 2.0 * u0[:, None] * sigma + ((u1 - u0) / delta)[:, None] * sigma**2
+    x = x0[:, None] + 2.0 * u0[:, None] * sigma + (u1 - u0)[:, None] / delta * sigma**2
     with np.errstate(divide="ignore"):
         return np.sum(weight * 2.0 * delta * np.sin(phi) * np.cos(phi) / np.sqrt(np.maximum(x, 0.0)), axis=1)
 
@@ -608,7 +616,9 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
         direction of motion, and so its Coulomb friction, is the sign of its
         q_s).
     grid : int
-        Number of intervals of s (the grid has ``grid + 1`` points), 2 to 100 000.
+        Number of intervals of s (the grid has ``grid + 1`` points), 2 to
+        100 000: equal ones, except that the first and the last equal step
+        are halved towards the ends, up to 6 times (see Notes).
     tau_max : float or array_like, shape (n,), optional
         Torque limits, ``|tau_j| <= tau_max[j]``; the model's by default.
     qd_max : float or array_like, shape (n,), optional
@@ -637,24 +647,30 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     ``tau = m(s) u + c(s) x + v(s) sqrt(x) + r(s)``: ``m = M q_s``,
     ``c = M q_ss + C(q, q_s) q_s``, ``v`` viscous friction per unit sd, ``r``
     gravity plus Coulomb friction, each from the generated inverse dynamics
-    at the grid points s_i = i delta (delta = 1 / grid).  On interval i, u
+    at the grid points s_i and the midpoints, delta_i = s_{i+1} - s_i.  The
+    steps are equal but for the first and last one, which are halved
+    towards the ends (a motion with torque to spare at rest reaches a
+    velocity limit almost at once, and the time lost in an end interval is
+    of the order of its length).  On interval i, u
     runs linearly from ``a_i`` at s_i to ``b_i`` at s_{i+1} (it may jump at a
     grid point), so x is quadratic in s there and
-    ``x_{i+1} = x_i + delta (a_i + b_i)``; the torque limits hold at s_i with
-    (x_i, a_i) and at s_{i+1} with (x_{i+1}, b_i), on both sides of every
-    grid point, and the velocity limits ``x_i q_s^2 <= qd_max^2`` at every
-    point.  Along a torque-limited arc u follows the limit at both ends of
-    each interval, so the duration converges as delta^2 (a constant u per
-    interval, limited at both ends, converges as delta).  Reachability
-    analysis (TOPP-RA): a backward pass computes for each point the
-    interval of x from which rest at s = 1 can still be reached, each from
-    the next by eliminating b_i and then a_i exactly (Fourier-Motzkin over
-    the 2n + 2 rows of each step, no LP solver); a forward pass then takes
-    the largest x_{i+1} that stays in them, with the pair (a_i, b_i) nearest
-    to a constant u.  This gives the largest x at every grid point at once,
-    hence the minimum time of the discretised problem; the time through an
-    interval is the integral of ds / sqrt(x) (16-point Gauss-Legendre in
-    ``s - s_i = delta sin^2(phi)``, smooth where x = 0 at an end).  Viscous
+    ``x_{i+1} = x_i + delta_i (a_i + b_i)``; the torque limits hold at s_i with
+    (x_i, a_i), at the midpoint with ``x_i + delta_i (3 a_i + b_i) / 4`` and
+    ``(a_i + b_i) / 2``, and at s_{i+1} with (x_{i+1}, b_i), on both sides of
+    every grid point; the velocity limits ``x q_s^2 <= qd_max^2`` at the
+    grid points and the midpoints.  Along a torque-limited arc u follows the
+    limit at both ends of each interval, so the duration converges as
+    delta^2 (a constant u per interval, limited at both ends, converges as
+    delta).  Reachability analysis (TOPP-RA): a backward pass computes for
+    each point the interval of x from which rest at s = 1 can still be
+    reached, each from the next by eliminating b_i and then a_i exactly
+    (Fourier-Motzkin over the 6n + 8 rows of each step, no LP solver); a
+    forward pass then takes the largest x_{i+1} that stays in them, with
+    the pair (a_i, b_i) nearest to a constant u.  This gives the largest x
+    at every grid point at once, hence the minimum time of the discretised
+    problem; the time through an interval is the integral of ds / sqrt(x)
+    (16-point Gauss-Legendre in ``s - s_i = delta_i sin^2(phi)``, smooth
+    where x = 0 at an end).  Viscous
     friction enters through ``sqrt(x) ~ x / sqrt(xbar)`` (exact at xbar),
     re-drawn at the solution until it no longer changes, so the fixed point
     keeps the true constraints at every grid point.
@@ -670,8 +686,9 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
                          f"got {_inputs.describe(path)}")
     tau_max = _limits_of(model, tau_max, model.tau_max, "tau_max")
     qd_max = _limits_of(model, qd_max, model.qd_max, "qd_max")
-    fine = np.linspace(0.0, 1.0, 2 * grid + 1)  # the grid points and the intervals' midpoints
-    s = fine[::2]
+    s = _grid(grid)
+    fine = np.empty(2 * s.size - 1)  # the grid points and the intervals' midpoints
+    fine[::2], fine[1::2] = s, 0.5 * (s[:-1] + s[1:])
     q_all, q_s_all, q_ss_all = (np.asarray(v, dtype=float) for v in path.evaluate(fine))
     for name, value in (("q", q_all), ("q_s", q_s_all), ("q_ss", q_ss_all)):
         if value.shape != (fine.size, n) or not np.all(np.isfinite(value)):
@@ -681,7 +698,7 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     if not np.any(q_s != 0.0):
         raise ValueError(f"{who}: path: it does not move (q_s = 0 at every point); expected a path between two "
                          "different poses")
-    delta = 1.0 / grid
+    delta = np.diff(s)
     m_all, c_all, v_all, r_all = _path_dynamics(model, q_all, q_s_all, q_ss_all)
     m, c, v, r = m_all[::2], c_all[::2], v_all[::2], r_all[::2]
     with np.errstate(divide="ignore"):
@@ -740,6 +757,20 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
         print(f"{who}: {grid} intervals, duration {result.duration:.9g} s, {iterations} pass(es), "
               f"{result.wall_time * 1e3:.1f} ms", flush=True)
     return result
+
+
+def _grid(intervals: int) -> np.ndarray:
+    """``intervals + 1`` values of s from 0 to 1: equal steps, the first and the last halved again and again.
+
+    Where the motion reaches a velocity limit almost at once (torque to
+    spare at rest), the time lost in the first and last intervals is of the
+    order of their length; halving them up to `_END_HALVINGS` times (taken
+    from the count of equal steps) makes that loss negligible.
+    """
+    halvings = min(_END_HALVINGS, (intervals - 2) // 2)
+    inner = np.linspace(0.0, 1.0, intervals - 2 * halvings + 1)
+    first = inner[1] * 0.5 ** np.arange(halvings, 0, -1)
+    return np.concatenate([[0.0], first, inner[1:-1], 1.0 - first[::-1], [1.0]])
 
 
 def _frozen(a):
