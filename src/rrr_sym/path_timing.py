@@ -560,16 +560,17 @@ class PathTiming:
         ax = axes[0]
         finite = np.isfinite(self.mvc)
         top = 1.15 * max(float(np.max(self.sd)), 1e-12)
-        ax.plot(self.s, np.where(finite, self.mvc, np.nan), color="0.45", lw=1.2, ls="--",
-                label="maximum velocity curve")
-        ax.plot(self.s, self.sd, color="C0", lw=1.6, label=f"time-optimal, {self.duration:.4g} s")
+        # the limit as a wide light band under the motion: both stay visible where the motion rides it
+        ax.plot(self.s, np.where(finite, self.mvc, np.nan), color="0.55", lw=5.0, alpha=0.4,
+                solid_capstyle="butt", label="maximum velocity curve")
+        ax.plot(self.s, self.sd, color="C0", lw=1.4, label=f"time-optimal, {self.duration:.4g} s")
         ax.set_ylim(0.0, min(top * 1.6, max(top, float(np.max(self.mvc[finite], initial=0.0)) * 1.05)))
         ax.set_ylabel("ds/dt (1/s)")
         ax.set_title(f"Time-optimal motion along the path — {self.robot}")
         ax.legend(loc="lower center", fontsize="small")
         for j in range(n):
             ax = axes[j + 1]
-            ax.step(self.s, self.tau[:, j], where="post", color=f"C{j % 10}", lw=1.3, label=f"tau[{j}]")
+            ax.plot(self.s, self.tau[:, j], color=f"C{j % 10}", lw=1.3, label=f"tau[{j}]")
             for sign in (1.0, -1.0):
                 ax.axhline(sign * self.tau_max[j], color="0.3", lw=0.9, ls=":",
                            label=f"limit ±{self.tau_max[j]:.4g}" if sign > 0 else None)
