@@ -142,12 +142,18 @@ def test_gravity_beyond_a_limit_names_s_and_the_joint(rrr):
 
 @pytest.mark.parametrize("kwargs, match", [
     ({"grid": 1}, "grid"), ({"grid": 2.5}, "grid"), ({"grid": True}, "grid"),
+    ({"grid": 10_001}, "grid"), ({"tau_max": 2e9}, "tau_max"), ({"qd_max": [1.0, 1e10, 1.0]}, r"qd_max\[1\]"),
     ({"tau_max": [1.0, np.nan, 1.0]}, "tau_max"), ({"tau_max": -1.0}, "tau_max"), ({"tau_max": np.inf}, "tau_max"),
     ({"qd_max": [1.0, 2.0]}, "qd_max"), ({"qd_max": 0.0}, "qd_max"), ({"verbose": "yes"}, "verbose"),
 ])
 def test_bad_arguments_are_refused_by_name(rrr, kwargs, match):
     with pytest.raises(ValueError, match=match):
         time_optimal_path(rrr, JointPath(Q0, QF), **kwargs)
+
+
+def test_limits_that_allow_no_speed_name_the_point(rrr):
+    with pytest.raises(_planning_failed(), match=r"cannot leave s = 0: .*no speed"):
+        time_optimal_path(rrr, JointPath(Q0, QF), qd_max=1e-300)
 
 
 def test_bad_paths_are_refused(rrr):

@@ -23,6 +23,7 @@ of the path parameter, with the intervals solved exactly (see
 """
 from __future__ import annotations
 
+import math
 import re
 import time
 from dataclasses import dataclass, field
@@ -36,8 +37,10 @@ from .trajectory import CartesianLine, PiecewisePolynomial, _hermite_coefficient
 
 __all__ = ["JointPath", "CartesianPath", "cartesian_path", "time_optimal_path", "PathTiming"]
 
-# Grids coarser than this do not resolve a path; finer ones take seconds per solve for no visible gain.
-_GRID_LIMITS = (2, 100_000)
+# Grids coarser than this do not resolve a path; finer ones take many seconds for no visible gain.
+_GRID_LIMITS = (2, 10_000)
+# The largest torque or velocity limit accepted (SI): a motion far beyond it would take no time to float precision.
+_LIMIT_MAX = 1e9
 # The secant of sqrt(x) that carries viscous friction is re-drawn at the new solution until sd^2
 # changes by less than this fraction of its peak.
 _VISCOUS_TOL = 1e-12
@@ -601,8 +604,9 @@ class PathTiming:
 def _limits_of(model, value, default, name):
     if value is None:
         return np.array(default, dtype=float)
+    # beyond _LIMIT_MAX the motion's time and rates are no longer numbers of a physical size (they overflow)
     return np.array(_inputs.vector(value, model.n, f"time_optimal_path: {name}", broadcast=True, lo=0.0,
-                                   lo_open=True))
+                                   lo_open=True, hi=_LIMIT_MAX))
 
 
 def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None, verbose: bool = False) -> PathTiming:
@@ -618,12 +622,12 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
         q_s).
     grid : int
         Number of intervals of s (the grid has ``grid + 1`` points), 2 to
-        100 000: equal ones, except that the first and the last equal step
+        10 000 (about 0.6 ms each on the seed arm): equal ones, except that the first and the last equal step
         are halved towards the ends, up to 6 times (see Notes).
     tau_max : float or array_like, shape (n,), optional
-        Torque limits, ``|tau_j| <= tau_max[j]``; the model's by default.
+        Torque limits, ``|tau_j| <= tau_max[j]``, each in (0, 1e9]; the model's by default.
     qd_max : float or array_like, shape (n,), optional
-        Velocity limits, ``|qd_j| <= qd_max[j]``; the model's by default.
+        Velocity limits, ``|qd_j| <= qd_max[j]``, each in (0, 1e9]; the model's by default.
     verbose : bool
         Print a line per pass of the analysis and the result.
 
@@ -740,7 +744,9 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     if not np.all(np.isfinite(dt)):
         i = int(np.flatnonzero(~np.isfinite(dt))[0])
         raise _planning_failed(f"{who}: the path cannot be followed within the limits: the motion cannot leave "
-                               f"s = {s[i]:.6g} (no torque within the limits moves it forward there)")
+                               f"s = {s[i]:.6g}: the torque and velocity limits allow it no speed along the path "
+                               f"there (sd = {math.sqrt(max(x[i], 0.0)):.3g} and {math.sqrt(max(x[i + 1], 0.0)):.3g} "
+                               f"at s = {s[i]:.6g} and {s[i + 1]:.6g})")
     sd = np.sqrt(x)
     sdd = np.stack([u_start, u_end], axis=1)
     times = np.concatenate([[0.0], np.cumsum(dt)])
