@@ -348,27 +348,29 @@ def _eliminate(rows, k):
     size of the terms it was formed from (for the round-off tolerance).  Every
     pair of a row with a positive and one with a negative coefficient of z_k
     gives one row free of it, combined with positive weights (no division by a
-    coefficient that may vanish at a zero-inertia point).  Rows are scaled to a
-    largest coefficient of 1.
+    coefficient that may vanish at a zero-inertia point).  The bounds the rows
+    give are ratios, so the rows need no scaling.
     """
     a = rows[:, k]
-    up, down = rows[a > 0], rows[a < 0]
-    weight_up, weight_down = -down[None, :, k, None], up[:, None, k, None]  # both positive
+    keep = [j for j in range(rows.shape[1]) if j != k]
+    up, down = rows[a > 0][:, keep], rows[a < 0][:, keep]
+    weight_up, weight_down = -a[a < 0][None, :, None], a[a > 0][:, None, None]  # both positive
     combined = up[:, None, :] * weight_up + down[None, :, :] * weight_down
-    size = np.abs(up[:, None, :]) * weight_up + np.abs(down[None, :, :]) * weight_down
-    combined[..., -1] = size[..., -1]
-    # a coefficient that cancels to round-off is 0: scaled up, it would bound z by round-off over round-off
-    combined[..., :-2] = np.where(np.abs(combined[..., :-2]) <= 1e-12 * size[..., :-2], 0.0, combined[..., :-2])
-    out = np.concatenate([rows[a == 0], combined.reshape(-1, rows.shape[1])])
-    out = np.delete(out, k, axis=1)
-    peak = np.max(np.abs(out[:, :-2]), axis=1, initial=0.0)
-    peak = np.where(peak > 0.0, peak, np.maximum(np.abs(out[:, -2]), 1e-300))
-    return out / peak[:, None]
+    coefficients = combined[..., :-2]
+    size = np.abs(up[:, None, :-2]) * weight_up + np.abs(down[None, :, :-2]) * weight_down
+    # a coefficient that cancels to round-off is 0: it would bound z by round-off over round-off
+    coefficients[np.abs(coefficients) <= 1e-12 * size] = 0.0
+    return np.concatenate([rows[a == 0][:, keep], combined.reshape(-1, len(keep))])
 
 
 def _bounds_of(rows):
     """lo, hi of the one variable left in ``rows`` (shape (R, 3)); lo > hi when a row cannot hold."""
-    return _interval(rows[:, 0], rows[:, 1], rows[:, 2])
+    p, r = rows[:, 0], rows[:, 1]
+    flat = p == 0
+    if np.any(r[flat] < -_SLACK * rows[flat, 2]):
+        return math.inf, -math.inf
+    up, down = p > 0, p < 0
+    return (float(np.max(r[down] / p[down], initial=-math.inf)), float(np.min(r[up] / p[up], initial=math.inf)))
 
 
 def _row_block(coefficients, rhs):
