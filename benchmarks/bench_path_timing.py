@@ -13,7 +13,8 @@ on a grid of ``--reference-grid`` intervals (toppra's two discretisations
 there bracket the continuous optimum), toppra's ``Interpolation`` (limits at
 both ends of each interval) on the same grid, the wall times (best of
 ``--repeat``, ours and toppra's one after the other in the same run, toppra
-with its own calls of the model's inverse dynamics) and the worst
+with its own calls of the model's inverse dynamics; ``t/ours`` is toppra's
+time over ours) and the worst
 |tau| / tau_max and |qd| / qd_max of our returned trajectory, evaluated at
 1 kHz with the model's own inverse dynamics.
 """
@@ -77,7 +78,7 @@ def main(argv=None) -> int:
             print(f"\n{name} path, {limit}: toppra on {args.reference_grid} intervals: {fine[0]:.6f} s "
                   f"(collocation), {fine[1]:.6f} s (interpolation); they bracket the continuous optimum")
             print(f"{'grid':>5} {'ours s':>10} {'toppra s':>10} {'gap %':>7} {'vs fine %':>9} {'toppra(int.)':>12} "
-                  f"{'ours ms':>8} {'toppra ms':>9} {'ratio':>6} {'tau/max':>9} {'qd/max':>9}")
+                  f"{'ours ms':>8} {'toppra ms':>9} {'t/ours':>6} {'tau/max':>9} {'qd/max':>9}")
             for grid in args.grids:
                 timing, ours = best(args.repeat, lambda: time_optimal_path(model, path, grid=grid, qd_max=qd_max))
                 runs = [toppra_timing(model, path, grid, qd_max=qd_max, scheme="collocation")

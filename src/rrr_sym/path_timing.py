@@ -532,7 +532,12 @@ class PathTiming:
     quintic in t with the path's exact q, ``qd = q_s sd`` and
     ``qdd = q_ss sd^2 + q_s sdd`` at both of its ends (the acceleration may
     jump at a knot, as sdd does); on a joint-space line every piece stays
-    on the line.
+    on the line.  The limits are kept exactly at the grid points and the
+    midpoints; in between, the torques and velocities of the trajectory may
+    exceed them by a fraction of order delta^2 (on the seed arm's default
+    move with 200 intervals, checked at 1 kHz with the model's inverse
+    dynamics: at most 5e-5 of a limit; with viscous friction, whose
+    sqrt(x) grows fastest from rest, 1.2e-4).
     """
 
     trajectory: PiecewisePolynomial
