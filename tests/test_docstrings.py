@@ -22,8 +22,9 @@ import rrr_sym.trajectory
 import rrr_sym.units
 
 MODULES = (rrr_sym.trajectory, rrr_sym.ik, rrr_sym.control, rrr_sym.units, rrr_sym.excitation, rrr_sym.recording,
-           rrr_sym.identify, rrr_sym.path_timing)
+           rrr_sym.identify)
 HEADER = re.compile(r"^(?P<indent> *)(?P<title>[A-Z][A-Za-z ]+)\n(?P=indent)-{3,}\n", re.MULTILINE)
+MODULES += (rrr_sym.path_timing,)
 
 
 def sections(doc: str) -> dict:
