@@ -146,20 +146,6 @@ def pinocchio_model(data, payload=None):
     return model, tool
 
 
-def load_casadi(name, function):
-    import casadi
-
-    return casadi.Function.load(str(GENERATED / name / "casadi" / f"{function}.casadi"))
-
-
-def evaluate(f, *args):
-    """Call a CasADi function with NumPy arrays; returns a NumPy array (squeezed vectors)."""
-    out = np.array(f(*args))
-    if out.ndim == 2 and 1 in out.shape and f.size2_out(0) == 1:
-        return out.ravel()
-    return out
-
-
 def toppra_timing(model, path, grid, *, qd_max=None, scheme="interpolation", coulomb=None):
     """toppra's time-optimal parametrisation of ``path`` (an object with ``n`` and ``evaluate(s)``).
 
@@ -207,3 +193,18 @@ def toppra_timing(model, path, grid, *, qd_max=None, scheme="interpolation", cou
     if trajectory is None:
         raise RuntimeError("toppra found no parametrisation of the path")
     return float(trajectory.duration), seconds
+
+
+def load_casadi(name, function):
+    import casadi
+
+    return casadi.Function.load(str(GENERATED / name / "casadi" / f"{function}.casadi"))
+
+
+def evaluate(f, *args):
+    """Call a CasADi function with NumPy arrays; returns a NumPy array (squeezed vectors)."""
+    out = np.array(f(*args))
+    if out.ndim == 2 and 1 in out.shape and f.size2_out(0) == 1:
+        return out.ravel()
+    return out
+
