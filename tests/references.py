@@ -207,4 +207,3 @@ def evaluate(f, *args):
     if out.ndim == 2 and 1 in out.shape and f.size2_out(0) == 1:
         return out.ravel()
     return out
-
