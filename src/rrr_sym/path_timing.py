@@ -5,7 +5,8 @@
 >>> model = rrr_sym.load("rrr")
 >>> path = JointPath(np.radians([0, 20, -40]), np.radians([90, 60, -30]))
 >>> timing = time_optimal_path(model, path, grid=200)
->>> timing.duration                                   # s, the quintic takes 3 s   # doctest: +SKIP
+>>> round(timing.duration, 3)                         # s; the default quintic takes 3 s
+0.555
 >>> q, qd, qdd = timing.trajectory.evaluate(0.1)      # a PiecewisePolynomial
 
 A path is a curve ``q(s)`` in joint space, ``s`` from 0 to 1: `JointPath`
