@@ -42,10 +42,10 @@ __all__ = ["JointPath", "CartesianPath", "cartesian_path", "time_optimal_path", 
 _GRID_LIMITS = (2, 10_000)
 # The largest torque or velocity limit accepted (SI): a motion far beyond it would take no time to float precision.
 _LIMIT_MAX = 1e9
-# The secant of sqrt(x) that carries viscous friction is re-drawn at the new solution until sd^2
-# changes by less than this fraction of its peak.
+# The tangent of sqrt(x) that carries viscous friction is re-drawn at the new solution until sd^2
+# changes by less than this fraction of its peak (Newton's iteration: a few passes).
 _VISCOUS_TOL = 1e-12
-_VISCOUS_ITERATIONS = 100
+_VISCOUS_ITERATIONS = 30
 # The first and last of the grid's equal intervals are halved this many times towards the ends (`_grid`).
 _END_HALVINGS = 6
 # Torque rows whose slack is within this fraction of their limit count as met (round-off of the
@@ -538,7 +538,7 @@ class PathTiming:
     exceed them by a fraction of order delta^2 (on the seed arm's default
     move with 200 intervals, checked at 1 kHz with the model's inverse
     dynamics: at most 5e-5 of a limit; with viscous friction, whose
-    sqrt(x) grows fastest from rest, 1.2e-4).
+    sqrt(x) grows fastest from rest, 2.5e-4).
     """
 
     trajectory: PiecewisePolynomial
@@ -684,9 +684,10 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     problem; the time through an interval is the integral of ds / sqrt(x)
     (16-point Gauss-Legendre in ``s - s_i = delta_i sin^2(phi)``, smooth
     where x = 0 at an end).  Viscous
-    friction enters through ``sqrt(x) ~ x / sqrt(xbar)`` (exact at xbar),
-    re-drawn at the solution until it no longer changes, so the fixed point
-    keeps the true constraints at every grid point.
+    friction enters through the tangent of sqrt(x) at xbar (exact at xbar),
+    re-drawn at the solution until it no longer changes (Newton's iteration:
+    a few passes), so the fixed point keeps the true constraints at the grid
+    points and midpoints.
     """
     started = time.perf_counter()
     who = "time_optimal_path"
@@ -726,14 +727,18 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     while True:
         iterations += 1
         if x_bar is None:
-            c_eff = c_all
+            c_eff, r_eff = c_all, r_all
         else:
-            with np.errstate(divide="ignore", invalid="ignore"):
-                c_eff = c_all + np.where(x_bar[:, None] > 0.0, v_all / np.sqrt(x_bar)[:, None], 0.0)
-        x_new, u_start, u_end, failed_at = _reachability(m_all, c_eff, r_all, tau_max, x_velocity_all, delta)
+            # the tangent of sqrt(x) at xbar: sqrt(xbar) / 2 + x / (2 sqrt(xbar)), exact at xbar (Newton's
+            # step for the fixed point); at rest, where the tangent is vertical, the term is 0 at x = 0
+            root = np.sqrt(np.where(x_bar > 0.0, x_bar, 1.0))[:, None]
+            moving = (x_bar > 0.0)[:, None]
+            c_eff = c_all + np.where(moving, 0.5 * v_all / root, 0.0)
+            r_eff = r_all + np.where(moving, 0.5 * v_all * root, 0.0)
+        x_new, u_start, u_end, failed_at = _reachability(m_all, c_eff, r_eff, tau_max, x_velocity_all, delta)
         if x_new is None:
             raise _planning_failed(f"{who}: the path cannot be followed within the limits: "
-                                   f"{_diagnose(s, failed_at, m, c_eff[::2], r, tau_max)}")
+                                   f"{_diagnose(s, failed_at, m, c_eff[::2], r_eff[::2], tau_max)}")
         change = 0.0 if x is None else float(np.max(np.abs(x_new - x)))
         x = x_new
         if verbose:
@@ -745,7 +750,7 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
             raise _planning_failed(f"{who}: viscous friction: the timing did not settle in {iterations} passes "
                                    f"(sd^2 still changes by {change:.3g}); expected friction small enough for "
                                    "the path's torques to be dominated by the dynamics")
-        x_bar = np.empty(fine.size)  # the secant at the grid points and at the midpoints
+        x_bar = np.empty(fine.size)  # the tangent at the grid points and at the midpoints
         x_bar[::2] = x
         x_bar[1::2] = x[:-1] + delta * (0.75 * u_start + 0.25 * u_end)
     dt = _interval_times(x[:-1], u_start, u_end, delta)
