@@ -42,10 +42,10 @@ __all__ = ["JointPath", "CartesianPath", "cartesian_path", "time_optimal_path", 
 _GRID_LIMITS = (2, 10_000)
 # The largest torque or velocity limit accepted (SI): a motion far beyond it would take no time to float precision.
 _LIMIT_MAX = 1e9
-# The tangent of sqrt(x) that carries viscous friction is re-drawn at the new solution until sd^2
-# changes by less than this fraction of its peak (Newton's iteration: a few passes).
+# The line in x that carries viscous friction v sqrt(x) is re-drawn at the new solution until sd^2
+# changes by less than this fraction of its peak (`_viscous_terms`).
 _VISCOUS_TOL = 1e-12
-_VISCOUS_ITERATIONS = 30
+_VISCOUS_ITERATIONS = 60
 # The first and last of the grid's equal intervals are halved this many times towards the ends (`_grid`).
 _END_HALVINGS = 6
 # Torque rows whose slack is within this fraction of their limit count as met (round-off of the
@@ -537,8 +537,13 @@ class PathTiming:
     midpoints; in between, the torques and velocities of the trajectory may
     exceed them by a fraction of order delta^2 (on the seed arm's default
     move with 200 intervals, checked at 1 kHz with the model's inverse
-    dynamics: at most 5e-5 of a limit; with viscous friction, whose
-    sqrt(x) grows fastest from rest, 2.5e-4).
+    dynamics: at most 5e-5 of a limit).  It is larger where sdd swings
+    within one interval (at a switch between braking and accelerating:
+    up to about 1e-3) and with strong viscous friction, whose sqrt(x)
+    changes fastest near rest (2.5e-4 with B = 0.5 N m s/rad on every joint
+    of the seed arm, 2.5 % on its Cartesian line with B = 2, where friction
+    alone would reach the torque limits at 5 rad/s); a finer grid brings it
+    down.
     """
 
     trajectory: PiecewisePolynomial
@@ -684,10 +689,13 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     problem; the time through an interval is the integral of ds / sqrt(x)
     (16-point Gauss-Legendre in ``s - s_i = delta_i sin^2(phi)``, smooth
     where x = 0 at an end).  Viscous
-    friction enters through the tangent of sqrt(x) at xbar (exact at xbar),
-    re-drawn at the solution until it no longer changes (Newton's iteration:
-    a few passes), so the fixed point keeps the true constraints at the grid
-    points and midpoints.
+    friction enters through a line in x for sqrt(x), drawn at the last
+    solution xbar and exact there (the tangent: Newton's iteration; the
+    secant through rest for a pass in which the tangent leaves no motion),
+    re-drawn until the solution no longer changes, so the fixed point keeps
+    the true constraints at the grid points and midpoints.  Strong viscous
+    friction makes the torque change fast near rest, where sqrt(x) does:
+    the excess between grid points grows with it (see `PathTiming`).
     """
     started = time.perf_counter()
     who = "time_optimal_path"
@@ -723,22 +731,19 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
         raise _planning_failed(f"{who}: the path cannot be followed within the torque limits: {static}")
 
     viscous = bool(np.any(v != 0.0))
-    x, iterations, x_bar = None, 0, None
+    x, iterations, x_bar, tangent = None, 0, None, False
     while True:
         iterations += 1
-        if x_bar is None:
-            c_eff, r_eff = c_all, r_all
-        else:
-            # the tangent of sqrt(x) at xbar: sqrt(xbar) / 2 + x / (2 sqrt(xbar)), exact at xbar (Newton's
-            # step for the fixed point); at rest, where the tangent is vertical, the term is 0 at x = 0
-            root = np.sqrt(np.where(x_bar > 0.0, x_bar, 1.0))[:, None]
-            moving = (x_bar > 0.0)[:, None]
-            c_eff = c_all + np.where(moving, 0.5 * v_all / root, 0.0)
-            r_eff = r_all + np.where(moving, 0.5 * v_all * root, 0.0)
+        c_eff, r_eff = _viscous_terms(c_all, r_all, v_all, x_bar, tangent)
         x_new, u_start, u_end, failed_at = _reachability(m_all, c_eff, r_eff, tau_max, x_velocity_all, delta)
+        if x_new is None and tangent:
+            # far from the solution the tangent's constant term can overstate the friction at low speed
+            # so much that no motion is left: this pass with the secant, which is exact at rest
+            tangent = False
+            continue
         if x_new is None:
             raise _planning_failed(f"{who}: the path cannot be followed within the limits: "
-                                   f"{_diagnose(s, failed_at, m, c_eff[::2], r_eff[::2], tau_max)}")
+                                   f"{_diagnose(s, failed_at, m, c_eff[::2], r, tau_max)}")
         change = 0.0 if x is None else float(np.max(np.abs(x_new - x)))
         x = x_new
         if verbose:
@@ -750,7 +755,8 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
             raise _planning_failed(f"{who}: viscous friction: the timing did not settle in {iterations} passes "
                                    f"(sd^2 still changes by {change:.3g}); expected friction small enough for "
                                    "the path's torques to be dominated by the dynamics")
-        x_bar = np.empty(fine.size)  # the tangent at the grid points and at the midpoints
+        tangent = True
+        x_bar = np.empty(fine.size)  # sqrt(x) re-drawn at the grid points and at the midpoints
         x_bar[::2] = x
         x_bar[1::2] = x[:-1] + delta * (0.75 * u_start + 0.25 * u_end)
     dt = _interval_times(x[:-1], u_start, u_end, delta)
@@ -791,6 +797,23 @@ def _grid(intervals: int) -> np.ndarray:
     inner = np.linspace(0.0, 1.0, intervals - 2 * halvings + 1)
     first = inner[1] * 0.5 ** np.arange(halvings, 0, -1)
     return np.concatenate([[0.0], first, inner[1:-1], 1.0 - first[::-1], [1.0]])
+
+
+def _viscous_terms(c, r, v, x_bar, tangent: bool):
+    """c and r with viscous friction v sqrt(x) drawn as a line in x at ``x_bar`` (None: without it).
+
+    The secant through rest, ``x / sqrt(xbar)``, is exact at 0 and at xbar;
+    the tangent, ``sqrt(xbar) / 2 + x / (2 sqrt(xbar))``, exact at xbar with
+    the slope of sqrt(x) there (Newton's step), converges in a few passes
+    once near the solution.  Where xbar = 0 (rest), the term is 0.
+    """
+    if x_bar is None:
+        return c, r
+    moving = (x_bar > 0.0)[:, None]
+    root = np.sqrt(np.where(x_bar > 0.0, x_bar, 1.0))[:, None]
+    if tangent:
+        return c + np.where(moving, 0.5 * v / root, 0.0), r + np.where(moving, 0.5 * v * root, 0.0)
+    return c + np.where(moving, v / root, 0.0), r
 
 
 def _frozen(a):
