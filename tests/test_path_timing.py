@@ -56,6 +56,34 @@ def test_one_joint_bang_bang_matches_the_closed_form(coulomb):
     assert timing.trajectory.duration == pytest.approx(timing.duration, rel=1e-12)
 
 
+def test_one_joint_with_viscous_friction_matches_the_ode_solution():
+    """I qdd = +-tau - B qd: full torque, then full braking, each phase an exponential in closed form; the
+    switch time solves distance(accelerating) + distance(braking) = D."""
+    from scipy.optimize import brentq
+
+    B, D, tau = 0.8, 1.2, 3.0
+    model = rrr_sym.load("planar2r").with_params(g_y=0.0, B1=B)
+    I = model.mass_matrix(np.array([0.3, 0.0]))[0, 0]
+    k, v_inf = B / I, tau / B
+
+    def phases(t1):
+        v1 = v_inf * (1.0 - math.exp(-k * t1))
+        d1 = v_inf * (t1 - (1.0 - math.exp(-k * t1)) / k)
+        t2 = math.log((v1 + v_inf) / v_inf) / k
+        d2 = -v_inf * t2 + (v1 + v_inf) * (1.0 - math.exp(-k * t2)) / k
+        return d1 + d2, t2
+
+    t1 = brentq(lambda t: phases(t)[0] - D, 1e-6, 100.0, xtol=1e-14)
+    expected = t1 + phases(t1)[1]
+    timing = time_optimal_path(model, JointPath([0.3, 0.0], [0.3 + D, 0.0]), grid=400, tau_max=[tau, 1e6],
+                               qd_max=1e6)
+    assert timing.duration == pytest.approx(expected, rel=1e-3)
+    # and the torque the model needs along the returned motion stays at the limit, friction included
+    t = np.linspace(0.0, timing.duration, 2001)
+    q, qd, qdd = timing.trajectory.evaluate(t)
+    assert np.max(np.abs(model.inverse_dynamics(q, qd, qdd)[:, 0])) <= tau * (1 + 1e-3)
+
+
 def test_velocity_limit_alone_gives_the_cruise_time():
     """Torque to spare: the motion cruises at qd_max[0], D / qd_max, reaching it within the first, shortest
     interval of the grid and stopping within the last."""
