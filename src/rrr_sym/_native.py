@@ -55,7 +55,7 @@ import numpy as np
 from ._files import sigterm_as_exit, write_text_atomically
 
 __all__ = ["CompileError", "compiler", "cache_dir", "build", "Library", "load_library", "CFunction",
-           "compile_casadi", "fastcall", "warn_once", "warn_fallback"]
+           "compile_casadi", "compiled_nlpsol", "fastcall", "warn_once", "warn_fallback"]
 
 #: Flags of every shared library.
 SHARED = ("-O3", "-std=c99", "-fPIC", "-shared")
@@ -392,6 +392,64 @@ def load_generated(stem: str, code, *, flags=SHARED, extra_key: bytes = b"") -> 
 
     cdll, path, seconds = _built(make)
     return Library(path, cdll, seconds)
+
+
+def compiled_nlpsol(stem: str, nlp: dict, opts: dict, *, extra: str = "", note: str | None = None,
+                    flags=(*SHARED, "-O1")):
+    """IPOPT on an NLP whose functions (and their derivatives) are generated as C, compiled once and cached.
+
+    The library is looked up by the hash of the NLP's graph (``f`` and ``g``
+    of ``x`` and ``p``), ``extra`` (what else shapes the code, e.g. the
+    Hessian approximation) and the CasADi version, before the derivatives
+    and the C are generated, which is the slow part.  Everything the graph
+    takes as ``p`` or as bounds changes without compiling.
+
+    Parameters
+    ----------
+    stem : str
+        The library's name in the cache (and IPOPT's solver name).
+    nlp : dict
+        ``{"x", "p", "f", "g"}`` of MX or SX.
+    opts : dict
+        `casadi.nlpsol`'s options (``ipopt.hessian_approximation`` decides
+        whether the Hessian is generated).
+    extra : str
+        Mixed into the key.
+    note : str, optional
+        A line printed on stderr when the library is not cached and is being built, saying why.
+
+    Returns
+    -------
+    solver : casadi.Function
+        The nlpsol; CasADi's own (uncompiled) one when there is no working
+        C compiler, with `warn_fallback`'s warning.
+    compile_time : float
+        Seconds spent generating and compiling (0 when cached).
+    """
+    import casadi
+
+    oracle = casadi.Function(f"{stem}_key", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]]).serialize()
+    key = hashlib.sha256((oracle + "\0" + extra + "\0" + casadi.__version__).encode()).hexdigest()
+    symbolic = []
+    started = time.perf_counter()
+
+    def code():
+        if note:
+            print(note, file=sys.stderr, flush=True)
+        symbolic.append(casadi.nlpsol(stem, "ipopt", nlp, opts))
+        cg = casadi.CodeGenerator(f"{stem}_nlp.c", {"with_header": False})
+        cg.add(symbolic[0].oracle())
+        for name in symbolic[0].get_function():
+            cg.add(symbolic[0].get_function(name))
+        return cg.dump()
+
+    try:
+        library = load_generated(stem, code, flags=flags, extra_key=key.encode())
+    except CompileError as exc:
+        warn_fallback(exc, stacklevel=3)
+        return (symbolic[0] if symbolic else casadi.nlpsol(stem, "ipopt", nlp, opts)), 0.0
+    seconds = time.perf_counter() - started if symbolic else 0.0
+    return casadi.nlpsol(stem, "ipopt", casadi.Importer(str(library.path), "dll"), opts), seconds
 
 
 class CFunction:
