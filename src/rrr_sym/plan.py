@@ -58,8 +58,16 @@ PLAN_FORMAT = 1
 #: The fraction of tau_max the NLP keeps free by default: the closed loop's feedback
 #: (ZOH of a bang-bang reference at 1 kHz under CTC with Kp 400, Kd 40) adds a few percent.
 DEFAULT_TORQUE_MARGIN = 0.05
+#: The fraction of qd_max the NLP keeps free by default: a sampled loop overshoots a velocity that an
+#: acceleration step between two samples levels off.
+DEFAULT_VELOCITY_MARGIN = 0.05
+#: The default weight of the effort in a minimum-time plan, relative to the duration (see `plan_motion`).
+DEFAULT_SMOOTHING = 1e-4
 #: The rate (Hz) at which a plan's limits are checked after the solve.
 CHECK_RATE = 1000.0
+#: The compiler flags of the NLP's library: -O0 compiles the seed arm's in a third of -O1's time, and its
+#: solves take about as long (most of a solve is IPOPT's own linear algebra).
+_FLAGS = (*_native.SHARED, "-O0")
 #: Bounds of a leg's duration (s).
 _LEG_TIME = (1e-3, 1e4)
 #: The path-timing part of the package, re-exported here (imported on first use: it imports this module).
@@ -373,7 +381,7 @@ class _Transcription:
         why = (f"rrr_sym.plan: compiling the NLP of {self.robot} with {self.N} intervals in {self.S} "
                f"leg{'s' if self.S > 1 else ''} ({hessian} Hessian): the first plan of this structure (cached "
                "afterwards)...")
-        return _native.compiled_nlpsol("plan", self.nlp, opts, extra=hessian, note=why)
+        return _native.compiled_nlpsol("plan", self.nlp, opts, extra=hessian, note=why, flags=_FLAGS)
 
     def split(self, x):
         n, N = self.n, self.N
@@ -428,7 +436,7 @@ def _holdable(model, poses, names, tau_limit) -> None:
                                  "((1 - torque_margin) tau_max)")
 
 
-def _shortest_quintic(model, a, b, tau_limit, qd_max, samples: int = 101) -> float:
+def _shortest_quintic(model, a, b, tau_limit, qd_limit, samples: int = 101) -> float:
     """The shortest duration of the quintic from ``a`` to ``b`` within the limits at ``samples`` points, with 5 %
     to spare between them (inf if gravity on the way alone is too much; 0 for no move)."""
     if np.allclose(a, b):
@@ -443,7 +451,7 @@ def _shortest_quintic(model, a, b, tau_limit, qd_max, samples: int = 101) -> flo
         room = np.where(K > 0, (tau_limit - G) / K, np.where(K < 0, (tau_limit + G) / -K, np.inf))
     x = float(room.min())
     T_tau = 1.0 / math.sqrt(x) if x > 0 else math.inf
-    T_qd = float((np.abs(qd1).max(axis=0) / qd_max).max())
+    T_qd = float((np.abs(qd1).max(axis=0) / qd_limit).max())
     return 1.05 * max(T_tau, T_qd)
 
 
@@ -471,7 +479,8 @@ def _positive_weights(value, n, name):
 
 def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: int = 100, duration=None,
                 effort_weights=None, time_weight: float = 1.0, tau_max=None, qd_max=None, q_limits=None,
-                torque_margin: float = DEFAULT_TORQUE_MARGIN, max_iter: int = 500, hessian: str = "exact",
+                torque_margin: float = DEFAULT_TORQUE_MARGIN, velocity_margin: float = DEFAULT_VELOCITY_MARGIN,
+                smoothing: float = DEFAULT_SMOOTHING, max_iter: int = 500, hessian: str = "exact",
                 check_rate: float = CHECK_RATE, verbose: bool = False) -> PlanResult:
     """Plan a rest-to-rest motion within the joint limits (see the module docstring).
 
@@ -560,6 +569,8 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
                              f"{q_limits[j, 1]:g}]")
     q_limits = np.asarray(q_limits, dtype=float)
     torque_margin = _inputs.number(torque_margin, "torque_margin", lo=0, hi=0.5)
+    velocity_margin = _inputs.number(velocity_margin, "velocity_margin", lo=0, hi=0.5)
+    smoothing = _inputs.number(smoothing, "smoothing", lo=0, hi=1.0)
     time_weight = _inputs.number(time_weight, "time_weight", lo=0, lo_open=True, hi=1e9)
     check_rate = _inputs.number(check_rate, "check_rate", lo=1, hi=1e6, unit="Hz")
     W = 1.0 / tau_max**2 if effort_weights is None else _positive_weights(effort_weights, n, "effort_weights")
@@ -594,7 +605,8 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     counts = _split(intervals, legs)
 
     # the warm start: each leg's quintic over its shortest feasible duration (scaled to the fixed one for effort)
-    shortest = [_shortest_quintic(model, poses[s], poses[s + 1], tau_limit, qd_max) for s in range(legs)]
+    shortest = [_shortest_quintic(model, poses[s], poses[s + 1], tau_limit, (1.0 - velocity_margin) * qd_max)
+                for s in range(legs)]
     finite = [T for T in shortest if math.isfinite(T) and T > 0]
     fallback = max(finite) if finite else 1.0
     legs_T = np.array([T if math.isfinite(T) and T > 0 else (fallback if not math.isfinite(T) else 0.1 * fallback)
@@ -612,7 +624,7 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     p_probe = np.concatenate([model.params, W, tau_max, a_scale, [0.0, 1.0, 0.0]])
     effort0 = float(np.array(prob.parts(x0, p_probe)[2]).item())
     if objective == "time":
-        w_time, w_effort = 1.0, 0.0
+        w_time, w_effort = 1.0, smoothing * legs_T.sum() / max(effort0, 1e-300)
     elif objective == "effort":
         w_time, w_effort = 0.0, 1.0 / max(effort0, 1e-300)
     else:
@@ -623,7 +635,7 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     lbx, ubx = prob.split(np.full(prob.nx, -np.inf)), prob.split(np.full(prob.nx, np.inf))
     lbx, ubx = [np.array(a) for a in lbx], [np.array(a) for a in ubx]
     lbx[0][:], ubx[0][:] = q_limits[:, 0], q_limits[:, 1]
-    lbx[1][:], ubx[1][:] = -qd_max, qd_max
+    lbx[1][:], ubx[1][:] = -(1.0 - velocity_margin) * qd_max, (1.0 - velocity_margin) * qd_max
     knots = np.concatenate([[0], np.cumsum(counts)])
     for k, q in zip(knots, poses):
         lbx[0][k], ubx[0][k] = q, q

@@ -733,9 +733,10 @@ class PiecewisePolynomial:
 
         q(t) = sum_j coefficients[k, j] (t - times[k])^j,   j = 0 .. d
 
-    Before ``times[0]`` the trajectory holds its first pose and after
-    ``times[-1]`` its last one, with zero velocity and acceleration (as
-    every trajectory here); inside, q, qd and qdd are the polynomials' own,
+    Before ``times[0]`` the trajectory holds its first pose and from
+    ``times[-1]`` on its last one, with zero velocity and acceleration (as
+    every trajectory here); from ``times[0]`` (included: a planned motion may
+    start at full acceleration) q, qd and qdd are the polynomials' own,
     so the pieces are as continuous as their coefficients make them
     (`hermite` builds C2 pieces from knot values).
 
@@ -867,7 +868,8 @@ class PiecewisePolynomial:
         u = np.clip(ts - self.times[k], 0.0, (self.times[k + 1] - self.times[k]))[:, None]
         c = self.coefficients[k]  # (N, d + 1, n)
         q, qd, qdd = (np.array(a, dtype=float) for a in self._horner([c[:, j] for j in range(c.shape[1])], u))
-        before, after = ts <= self.times[0], ts >= self.times[-1]
+        # from times[0] on, the first piece's own rates: a planned motion may start at full acceleration
+        before, after = ts < self.times[0], ts >= self.times[-1]
         last = self._horner(list(self.coefficients[-1]), self.times[-1] - self.times[-2])[0]
         q[before], q[after] = self.coefficients[0, 0], last
         qd[before | after] = 0.0
@@ -903,7 +905,7 @@ class PiecewisePolynomial:
         q, qd, qdd = self._horner(c, u)
         zero = _column(t, np.zeros(n))
         last = self._horner(list(self.coefficients[-1]), self.times[-1] - self.times[-2])[0]
-        for hold, pose in ((t <= float(self.times[0]), self.coefficients[0, 0]), (t >= float(self.times[-1]), last)):
+        for hold, pose in ((t < float(self.times[0]), self.coefficients[0, 0]), (t >= float(self.times[-1]), last)):
             q = casadi.if_else(hold, _column(t, pose), q)
             qd = casadi.if_else(hold, zero, qd)
             qdd = casadi.if_else(hold, zero, qdd)

@@ -1,0 +1,178 @@
+"""Planned motions against closed forms and against the closed loop that follows them.
+
+References: a single joint without gravity (its axis vertical) has the
+bang-bang minimum time ``2 sqrt(D I / tau_max)``, with a binding velocity
+limit the trapezoid's ``D / v + v / a``, and the least ``integral tau^2 dt``
+over T is the cubic's ``12 I^2 D^2 / T^3``; the seed arm's plan is
+re-simulated under computed torque with the exact model.
+"""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import rrr_sym
+from references import ROOT
+from rrr_sym.plan import PlanningFailed, plan_motion, read_plan
+
+#: One revolute joint about the vertical (gravity along its axis, so G = 0), no friction: 2 kg at 0.25 m from
+#: the axis, Izz = 0.05 kg m^2 about its centre of mass, motor inertia 0.01 behind a gear of 3.
+SPINNER = """
+name = "spinner"
+convention = "standard"
+gravity = [0.0, 0.0, -9.81]
+description = "one joint about the vertical for the planner's closed forms"
+
+[[links]]
+joint = "revolute"
+a = 0.5
+alpha = 0.0
+d = 0.0
+theta = 0.0
+mass = 2.0
+com = [-0.25, 0.0, 0.0]
+inertia = [0.01, 0.05, 0.05, 0.0, 0.0, 0.0]
+motor_inertia = 0.01
+gear_ratio = 3.0
+tau_max = 20.0
+qd_max = 100.0
+"""
+#: Its inertia about the axis: Izz + m lc^2 + Jm G^2.
+INERTIA = 0.05 + 2.0 * 0.25**2 + 0.01 * 3.0**2
+SEED = (np.radians([0.0, 20.0, -40.0]), np.radians([90.0, 60.0, -30.0]))
+
+
+@pytest.fixture(scope="module")
+def spinner(tmp_path_factory):
+    out = tmp_path_factory.mktemp("spinner")
+    (out / "spinner.toml").write_text(SPINNER)
+    result = subprocess.run([sys.executable, "-m", "derive", str(out / "spinner.toml"), "--out", str(out), "--quiet"],
+                            cwd=ROOT, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    return rrr_sym.load(out / "spinner")
+
+
+@pytest.fixture(scope="module")
+def seed_plan(rrr):
+    return plan_motion(rrr, *SEED)
+
+
+def test_single_joint_minimum_time_is_the_bang_bang_closed_form(spinner):
+    assert float(spinner.mass_matrix([0.3])[0, 0]) == pytest.approx(INERTIA, rel=1e-12)
+    assert abs(float(spinner.gravity([0.3])[0])) < 1e-12
+    D = 1.2
+    plan = plan_motion(spinner, [-0.2], [-0.2 + D], intervals=40, torque_margin=0.0, smoothing=0.0)
+    assert plan.duration == pytest.approx(2 * math.sqrt(D * INERTIA / 20.0), rel=1e-3)
+    # bang-bang: full torque one way, then the other
+    assert np.abs(plan.tau).max() == pytest.approx(20.0, rel=1e-6)
+    assert plan.tau[0, 0, 0] > 19.9 and plan.tau[-1, 1, 0] < -19.9
+    # the default smoothing costs less than the tolerance
+    smooth = plan_motion(spinner, [-0.2], [-0.2 + D], intervals=40, torque_margin=0.0)
+    assert smooth.duration == pytest.approx(plan.duration, rel=1e-3)
+
+
+def test_single_joint_with_a_binding_velocity_limit_is_the_trapezoid(spinner):
+    D, v = 1.0, 3.0
+    a = 20.0 / INERTIA
+    # the switches fall between knots: the plan is longer by O(h^2) (1e-3 with 40 intervals, 2e-4 with 100)
+    plan = plan_motion(spinner, [0.0], [D], qd_max=v, velocity_margin=0.0, torque_margin=0.0, smoothing=0.0,
+                       intervals=100)
+    assert plan.duration == pytest.approx(D / v + v / a, rel=1e-3)
+    assert np.abs(plan.qd).max() == pytest.approx(v, rel=1e-6)
+
+
+def test_single_joint_minimum_effort_is_the_cubic(spinner):
+    D, T = 0.8, 1.5
+    plan = plan_motion(spinner, [0.1], [0.1 + D], objective="effort", duration=T, effort_weights=1.0, intervals=40)
+    assert plan.duration == pytest.approx(T, rel=1e-9)
+    assert plan.value == pytest.approx(12 * INERTIA**2 * D**2 / T**3, rel=1e-3)
+    # the cubic's acceleration is linear in time: 6 D / T^2 (1 - 2 t / T) at the intervals' middles
+    mid = (plan.t[:-1] + plan.t[1:]) / 2
+    np.testing.assert_allclose(plan.qdd[:, 0], 6 * D / T**2 * (1 - 2 * mid / T), atol=2e-2 * 6 * D / T**2)
+
+
+def test_seed_arm_plan_followed_by_the_closed_loop_respects_every_limit(rrr, seed_plan):
+    from rrr_sym.simulate import simulate
+
+    plan = seed_plan
+    assert plan.status == "Solve_Succeeded"
+    assert plan.duration < 3.0 / 2  # far shorter than the quintic's 3 s
+    assert plan.ratios.worst <= 1.0
+    # the trajectory is the NLP's motion: its knots are the knot values, and its torque the model's
+    q, qd, _ = plan.trajectory.evaluate(plan.t)
+    np.testing.assert_allclose(q, plan.q, atol=1e-9)
+    np.testing.assert_allclose(qd[:-1], plan.qd[:-1], atol=1e-9)
+    tau = rrr.inverse_dynamics(plan.q[:-1], plan.qd[:-1], plan.qdd)
+    np.testing.assert_allclose(tau, plan.tau[:, 0], atol=1e-9)
+    result = simulate(rrr, plan.trajectory, "ctc", 400.0, 40.0, duration=plan.duration + 0.1, limits=True)
+    assert (np.abs(result.tau_demand) <= rrr.tau_max).all()  # the demand, not the saturated torque
+    assert (np.abs(result.qd) <= rrr.qd_max).all()
+    assert ((result.q >= rrr.q_limits[:, 0]) & (result.q <= rrr.q_limits[:, 1])).all()
+    assert np.abs(result.q[-1] - SEED[1]).max() < 1e-2
+
+
+def test_via_poses_are_passed_and_a_new_move_does_not_compile(rrr, seed_plan, capsys):
+    via = np.radians([[45.0, 50.0, 0.0]])
+    plan = plan_motion(rrr, *SEED, via=via, intervals=40)
+    k = plan.via_knots[0]
+    np.testing.assert_allclose(plan.q[k], via[0], atol=1e-9)
+    np.testing.assert_allclose(plan.trajectory.evaluate(plan.t[k])[0], via[0], atol=1e-9)
+    assert plan.duration > seed_plan.duration  # a detour
+    capsys.readouterr()
+    again = plan_motion(rrr, SEED[1], SEED[0], via=np.radians([[30.0, 10.0, -20.0]]), intervals=40,
+                        tau_max=0.9 * rrr.tau_max)
+    assert again.compile_time == 0.0 and "compiling" not in capsys.readouterr().err
+    np.testing.assert_allclose(again.tau_max, 0.9 * rrr.tau_max)  # the ratios are of the limits planned for
+    assert again.ratios.tau.max() <= 1 - again.torque_margin + 1e-3
+
+
+def test_infeasible_motions_raise_planning_failed(rrr, spinner):
+    with pytest.raises(PlanningFailed, match=r"q0: holding the pose against gravity takes 4.9\d* on joint 2"):
+        plan_motion(rrr, [0.0, 0.0, 0.0], SEED[1], tau_max=[10.0, 4.0, 10.0])
+    with pytest.raises(PlanningFailed, match="max_iter") as info:
+        plan_motion(spinner, [0.0], [1.0], max_iter=2)
+    assert info.value.status == "Maximum_Iterations_Exceeded"
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"objective": "speed"}, "objective: expected one of time, effort, mix"),
+    ({"objective": "effort"}, "duration: the effort objective needs"),
+    ({"duration": 2.0}, "duration: only the effort objective"),
+    ({"intervals": 0}, "intervals: expected an integer >= 1"),
+    ({"tau_max": [1.0, np.nan, 1.0]}, "tau_max: expected finite"),
+    ({"qd_max": -1.0}, r"qd_max\[0\]: expected a value > 0"),
+    ({"torque_margin": 0.9}, "torque_margin: expected a value <= 0.5"),
+    ({"via": [[0.0, 0.0]]}, r"via: expected via poses of shape \(m, 3\)"),
+    ({"via": [[0.0, 9.0, 0.0]]}, r"via\[0\]: joint 2 at 9 is outside its limits"),
+    ({"q_limits": [[0, 1]] * 3}, r"q0: joint 3 at -0.698132 is outside its limits \[0, 1\]"),
+    ({"effort_weights": [0, 0, 0], "objective": "mix"}, "effort_weights: expected at least one weight > 0"),
+])
+def test_bad_arguments_are_refused_before_any_work(rrr, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        plan_motion(rrr, *SEED, **kwargs)
+
+
+def test_plan_file_round_trip_and_refusals(rrr, planar2r, seed_plan, tmp_path):
+    path = seed_plan.save(tmp_path / "plan.npz")
+    plan = read_plan(path, rrr)
+    assert plan.robot == "rrr" and plan.objective == "time" and plan.duration == seed_plan.duration
+    np.testing.assert_array_equal(plan.trajectory.coefficients, seed_plan.trajectory.coefficients)
+    np.testing.assert_array_equal(plan.trajectory.times, seed_plan.trajectory.times)
+    assert plan.limits["tau_max"] == rrr.tau_max.tolist()
+    with pytest.raises(ValueError, match=r"plan.npz: plan file: planned for the robot 'rrr', not 'planar2r'"):
+        read_plan(path, planar2r)
+    with pytest.raises(ValueError, match="missing.npz: plan file: no such file"):
+        read_plan(tmp_path / "missing.npz")
+    (tmp_path / "bad.npz").write_bytes(path.read_bytes()[:200])
+    with pytest.raises(ValueError, match="bad.npz: plan file: not a plan file"):
+        read_plan(tmp_path / "bad.npz")
+    (tmp_path / "empty.npz").write_bytes(b"")
+    with pytest.raises(ValueError, match="empty.npz: plan file: not a plan file"):
+        read_plan(tmp_path / "empty.npz")
+    np.savez(tmp_path / "other.npz", times=[0.0, 1.0])
+    with pytest.raises(ValueError, match="other.npz: plan file: key 'format' is missing"):
+        read_plan(tmp_path / "other.npz")
