@@ -53,6 +53,8 @@ __all__ = ["PlanningFailed", "PlanResult", "LimitRatios", "Plan", "plan_motion",
 
 #: The objectives of `plan_motion`.
 OBJECTIVES = ("time", "effort", "mix")
+#: What each objective is, in words.
+_TITLES = {"time": "minimum-time", "effort": "minimum-effort", "mix": "time + effort"}
 #: The version of the plan file `save_plan` writes and `read_plan` reads.
 PLAN_FORMAT = 1
 #: The fraction of tau_max the NLP keeps free by default: the closed loop's feedback
@@ -286,7 +288,7 @@ class PlanResult:
             ax.set_xlabel("t (s)")
             ax.set_ylabel("tau (N m)" if j == 0 else "")
         axes[2, 0].legend(loc="best", fontsize="small")
-        fig.suptitle(f"{self.robot}: {self.objective} plan, {self.duration:.4g} s (worst limit ratio "
+        fig.suptitle(f"{self.robot}: {_TITLES[self.objective]} plan, {self.duration:.4g} s (worst limit ratio "
                      f"{self.ratios.worst:.3f} at {self.ratios.rate:g} Hz)")
         fig.tight_layout()
         return fig

@@ -22,7 +22,7 @@ from .task import TaskError
 #: More integration steps than this (duration / dt) is refused before the run.
 MAX_STEPS = 1e8
 
-FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "shoulder", "elbow", "path", "trajectory", "move_time",
+FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "shoulder", "elbow", "path", "trajectory", "move_time", "plan",
          "duration", "dt", "control_rate", "controller", "kp", "kd", "ki", "gains", "payload", "model_error",
          "controller_params", "noise", "seed", "limits", "backend", "record_every", "units", "out", "format",
          "animate") + tasks.LAW_KEYS["adaptive"] + tasks.LAW_KEYS["smc"]
@@ -46,7 +46,8 @@ def parser() -> argparse.ArgumentParser:
         "The tuner's keys in a task file are refused. The controller's model: the robot file's parameters, "
         "overridden by --controller-params FILE (an identified.toml), then masses and inertias scaled by "
         "(1 + --model-error); the plant: the robot file's, plus --payload. The move is q0 -> qf, or start -> target (tool points), "
-        "not both; --path line moves the tool point on the straight line between them. Controller: ctc "
+        "not both; --path line moves the tool point on the straight line between them; --plan PLAN.npz (from "
+        "python -m rrr_sym.plan) replaces the move, and the duration is then the plan's + 1 s. Controller: ctc "
         "tau = M^(qdd_d + Kd e' + Kp e + Ki integral(e)) + h^; pdg tau = Kp e + Kd e' + G^; "
         "pid tau = Kp e + Kd e' + Ki integral(e); adaptive tau = Y_sl(q, qd, qr_d, qr_dd) pi^ - Kd s with "
         "pi^' = -Gamma Y_sl^T s (Slotine-Li), smc the same with pi^ held and - K sat(s / phi), where Lambda = "
@@ -140,6 +141,7 @@ def setup(task: dict, where=None):
     """The models and the trajectory of a checked task.
 
     ``q0``/``qf`` are converted from the input units (`input_units`) to SI.
+    With ``plan``, the trajectory is the plan file's motion.
     With ``path = "line"`` the tool point moves on the straight line from
     ``start`` to ``target``, or between the tool points of q0 and qf.
 
@@ -165,7 +167,11 @@ def setup(task: dict, where=None):
                    if not closed_form else "the move is given by joint positions (q0, qf), whose branch it is")
             raise TaskError(f"{where[name]}: the IK branch is chosen only for the RRR arm's tool points "
                             f"(--start/--target), and {why}; leave out --{name}")
-    if task.get("start") is not None:
+    if task.get("plan") is not None:  # checked by the task layer: a plan of this robot
+        from rrr_sym.plan import read_plan
+
+        trajectory = read_plan(task["plan"], model).trajectory
+    elif task.get("start") is not None:
         try:
             trajectory = task_space_move(model, task["start"], task["target"], task["move_time"],
                                          profile=task["trajectory"], shoulder=task["shoulder"], elbow=task["elbow"],

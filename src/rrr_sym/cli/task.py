@@ -48,7 +48,7 @@ __all__ = ["scenario_offsets", "DEFAULT_GAINS", "GAIN_MAX", "SCENARIO_OFFSET_M_M
            "run_command", "checkpoint", "Stop", "staged_outputs", "SIMULATE_ONLY", "robot_manifest",
            "default_move", "controller_name", "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX", "SEED_MOVE",
            "DEFAULT_MOVE_TIME", "CONTROLLER_NAMES", "INTEGRAL_CONTROLLERS", "outside_limits", "limits_text",
-           "LIMIT_SLACK", "LAW_KEYS"]
+           "LIMIT_SLACK", "LAW_KEYS", "check_value", "MOVE_KEYS", "PLAN_KEYS"]
 
 #: A reference beyond this (rad or m) is divergence by `rrr_sym.simulate.DIVERGENCE_BOUND`'s measure.
 DIVERGENCE_ANGLE = 1.0e3
@@ -78,8 +78,8 @@ class Key:
     kind : str
         ``number`` (one finite number), ``joints`` (one per joint, or one for
         all), ``numbers`` (exactly ``size``), ``integer``, ``choice``, ``bool``,
-        ``text`` (a string: a robot name or a path) or ``scenarios`` (a list of
-        ``key=value,...`` strings).
+        ``text`` (a string: a robot name or a path), ``scenarios`` (a list of
+        ``key=value,...`` strings) or ``poses`` (a list of poses, each one number per joint).
     default : object
         None for "not given" (optional keys).
     lo, hi, lo_open, hi_open : bounds of every number (strict when ``*_open``).
@@ -126,6 +126,9 @@ class Key:
             return "true or false"
         if self.kind == "scenarios":
             return "a list of scenario strings such as 'payload=0.25,mass_error=0.1,offset=5'"
+        if self.kind == "poses":
+            count = f"{n} numbers" if n else "one number per joint"
+            return f"a list of poses of {count}{bounds}{unit}"
         return "a string"
 
 
@@ -176,6 +179,9 @@ KEYS = {k.name: k for k in (
     Key("path", "choice", "joint", "the tool's path: joint (each joint moves on its profile) or line (the tool "
         "point moves on the straight line, IK at every controller sample)", options=("joint", "line")),
     Key("trajectory", "choice", "quintic", "the move's profile", options=("quintic", "cubic", "trapezoidal")),
+    Key("plan", "text", None, "follow a planned motion: a plan.npz from python -m rrr_sym.plan (of this robot) "
+        "instead of the move (q0, qf, start, target, path, trajectory, move_time); the duration defaults to the "
+        "plan's (simulate: + 1 s)", metavar="PLAN.npz"),
     Key("move_time", "number", DEFAULT_MOVE_TIME, "duration of the move (s); default 3, or longer when a "
         "default move would exceed half a joint's qd_max", lo=0, lo_open=True, unit="s", metavar="S"),
     Key("duration", "number", 4.0, "simulated time (s); default: the move time + 1 s "
@@ -257,6 +263,30 @@ KEYS = {k.name: k for k in (
         options=("gains", "natural")),
 )}
 
+#: The keys of ``python -m rrr_sym.plan`` whose names the other commands use otherwise (``objective``,
+#: ``duration``, ``path``, ``max_iter``), and its own; the others it shares are `KEYS`'.
+PLAN_KEYS = {k.name: k for k in (
+    Key("via", "poses", None, f"a pose the motion passes through ({_POSITION}): one number per joint; repeat the flag "
+        "for more (task file: a list of poses)", metavar="Q"),
+    Key("objective", "choice", "time", "time: the shortest motion; effort: the least integral of tau^T W tau over "
+        "--duration; mix: the least time_weight T + integral tau^T W tau, T free", options=("time", "effort", "mix")),
+    Key("intervals", "integer", 100, "constant-acceleration intervals of the motion (default 100)", lo=1, hi=2000),
+    Key("duration", "number", None, "the motion's duration (s), for --objective effort only", lo=1e-3, hi=1e4,
+        unit="s", metavar="S"),
+    Key("effort_weights", "joints", None, "W of the effort, one or one per joint (default 1 / tau_max^2)", lo=0,
+        hi=1e9, metavar="W"),
+    Key("time_weight", "number", 1.0, "the weight of T in --objective mix (default 1)", lo=0, lo_open=True, hi=1e9),
+    Key("torque_margin", "number", 0.05, "plan within (1 - margin) tau_max, room for the closed loop's feedback "
+        "(default 0.05)", lo=0, hi=0.5, metavar="M"),
+    Key("velocity_margin", "number", 0.05, "plan within (1 - margin) qd_max (default 0.05)", lo=0, hi=0.5,
+        metavar="M"),
+    Key("path", "choice", None, "time the fixed path instead of planning a free motion: joint (the straight line "
+        "in joint space from q0 to qf) or line (the tool point on the straight line from --start to --target, or "
+        "between the tool points of q0 and qf)", options=("joint", "line")),
+    Key("grid", "integer", 200, "grid points of the fixed-path timing (--path; default 200)", lo=2, hi=100000),
+    Key("max_iter", "integer", 500, "IPOPT's iteration limit (default 500)", lo=1, hi=100000),
+)}
+
 _TUNE_ONLY = ("scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min", "e_max", "max_iter", "weights",
               "parametrization")
 #: Keys of a simulate task that the tuner has no use for: its scenarios set the plant, its NLP has no noise,
@@ -277,10 +307,13 @@ _CONST_FLAGS = {"angles": ("--rad", "rad", "q0/qf are in radians"),
                 "animate": ("--animate", True, "also write arm.gif")}
 
 
-def add_flags(parser: argparse.ArgumentParser, names) -> None:
-    """Add the flags of ``names`` to ``parser``; values stay strings, checked later by `resolve`."""
+def add_flags(parser: argparse.ArgumentParser, names, keys=None) -> None:
+    """Add the flags of ``names`` to ``parser``; values stay strings, checked later by `resolve`.
+
+    ``keys`` (e.g. `PLAN_KEYS`) wins over `KEYS` for the names it holds.
+    """
     for name in names:
-        key = KEYS[name]
+        key = (keys or {}).get(name) or KEYS[name]
         if name in _CONST_FLAGS:
             flag, const, text = _CONST_FLAGS[name]
             parser.add_argument(flag, dest=name, action="store_const", const=const, default=None, help=text)
@@ -290,6 +323,8 @@ def add_flags(parser: argparse.ArgumentParser, names) -> None:
             kwargs["choices"] = key.options
         if key.kind in ("joints", "scenarios"):
             kwargs["nargs"] = "+"
+        elif key.kind == "poses":
+            kwargs["nargs"], kwargs["action"] = "+", "append"
         elif key.kind == "numbers":
             kwargs["nargs"] = key.size
         if key.metavar is not None:
@@ -380,6 +415,8 @@ def format_gains(controller: str, gains) -> str:
 def _shown(value, from_flag: bool) -> str:
     """The value as the user wrote it: the words of a flag, or the TOML value."""
     if from_flag:
+        if isinstance(value, list) and value and isinstance(value[0], list):  # a repeated flag (poses)
+            return _inputs.describe(" / ".join(" ".join(v) for v in value))
         return _inputs.describe(" ".join(value) if isinstance(value, list) else value)
     return _inputs.describe(value)
 
@@ -423,6 +460,17 @@ def _check(key: Key, value, where: str, n: int | None, from_flag: bool = False):
             if not isinstance(value_in, bool):
                 raise ValueError("not a bool")
             return value_in
+        if key.kind == "poses":
+            poses = value_in
+            if not isinstance(poses, list) or not poses:
+                raise ValueError("not a list")
+            if not isinstance(poses[0], list):  # one pose written as a flat list
+                poses = [poses]
+            if from_flag:
+                poses = [[float(v) for v in pose] for pose in poses]
+            elif _contains_bool(poses):
+                raise ValueError("booleans")
+            return [_inputs.vector(pose, n, where, **bounds) for pose in poses]
         if key.kind == "scenarios":
             items = [value_in] if from_flag and isinstance(value_in, str) else value_in
             if not isinstance(items, list) or not items or not all(isinstance(s, str) for s in items):
@@ -433,6 +481,11 @@ def _check(key: Key, value, where: str, n: int | None, from_flag: bool = False):
         return value_in
     except (ValueError, TypeError, OverflowError):
         raise TaskError(f"{where}: expected {key.expected(n)}, got {_shown(value, from_flag)}") from None
+
+
+#: `Key`'s check of a value (``check_value(key, value, where, n, from_flag=False)``), for commands with keys of
+#: their own.
+check_value = _check
 
 
 def parse_scenario(spec: str, where: str, angles: str = "deg") -> dict:
@@ -618,6 +671,8 @@ def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dic
         task[name] = None if value is None else _check(KEYS[name], value, w, n, from_flag)
     units = _joint_units(manifest, task["angles"], robot_where)
     _check_moves(task, raw, where, n, manifest)
+    if task.get("plan") is not None:
+        _apply_plan(task, where, manifest, units)
     if where.is_default("duration"):
         # "the move time + 1 s" (tune: the move time), whether the user or the default move set the move time
         task["duration"] = task["move_time"] + (defaults["duration"] - DEFAULT_MOVE_TIME)
@@ -666,6 +721,35 @@ def _check_moves(task: dict, raw: dict, where: "Where", n: int, manifest: dict) 
                 task[name] = default[name]
         if not given and where.is_default("move_time"):
             task["move_time"] = default["move_time"]
+
+
+#: The keys that give the move, which a ``plan`` replaces.
+MOVE_KEYS = ("q0", "qf", "start", "target", "path", "trajectory", "move_time")
+
+
+def _apply_plan(task: dict, where: "Where", manifest: dict, units) -> None:
+    """The ``plan`` file's motion in place of the move: refused beside a move key, or when it is not a plan of
+    this robot; its endpoints become q0/qf (input units) and its duration the move time."""
+    from ..plan import read_plan
+
+    given = [name for name in MOVE_KEYS if name in where and not where.is_default(name)]
+    if given:
+        raise TaskError(f"{where['plan']}: a plan file gives the whole motion, so {where[given[0]]} cannot be given "
+                        f"with it; leave out {', '.join(flag_of(name) for name in given)} (or the plan)")
+    try:
+        plan = read_plan(task["plan"])
+    except ValueError as exc:
+        raise TaskError(f"{where['plan']}: {exc}") from None
+    if plan.robot != manifest["name"] or plan.trajectory.n != int(manifest["n"]):
+        raise TaskError(f"{where['plan']}: {task['plan']} was planned for the robot {plan.robot!r} "
+                        f"({plan.trajectory.n} joints), not {manifest['name']!r} ({where['robot']}); plan the motion "
+                        f"for {manifest['name']}")
+    q0, _, _ = plan.trajectory.evaluate(plan.trajectory.t0)
+    qf, _, _ = plan.trajectory.evaluate(plan.trajectory.t0 + plan.duration)
+    task["q0"], task["qf"] = units.show("position", q0), units.show("position", qf)
+    where["q0"] = where["qf"] = f"the plan {task['plan']} ({where['plan']})"
+    task["move_time"] = plan.duration
+    where["move_time"] = f"the plan {task['plan']}"
 
 
 #: Slack (rad or m) of the joint-limit check of q0/qf: the manifests round pi to 3.14159.
@@ -945,7 +1029,7 @@ def _warning_line(message, category, filename, lineno, line=None) -> str:
 def run_command(command) -> int:
     """Run ``command(stop)`` and turn how it ends into an exit code, with a one-line message and no traceback.
 
-    0 done; 1 the run failed (a simulation diverged, the optimisation failed,
+    0 done; 1 the run failed (a simulation diverged, the optimisation or the planning failed,
     no C compiler where one was required, the outputs could not be written);
     2 bad input (`TaskError`, ValueError, argparse's errors); 130 Ctrl-C
     (``interrupted``); 143 SIGTERM (``terminated``) — these two whatever
@@ -955,6 +1039,7 @@ def run_command(command) -> int:
     Warnings are printed as one line ``warning: <message>``.
     """
     from .. import CompileError
+    from ..plan import PlanningFailed
     from ..simulate import SimulationDiverged
     from ..tune import OptimizationFailed
 
@@ -975,7 +1060,7 @@ def run_command(command) -> int:
             return 130
         if isinstance(exc, SystemExit):  # argparse: --help (0) or a usage error (2), already printed
             return 0 if exc.code is None else exc.code
-        if isinstance(exc, (SimulationDiverged, OptimizationFailed, CompileError)):
+        if isinstance(exc, (SimulationDiverged, OptimizationFailed, PlanningFailed, CompileError)):
             print(f"error: {exc}", file=sys.stderr)
             return 1
         if isinstance(exc, ValueError):  # TaskError, and the library's own checks of the task's values

@@ -25,7 +25,7 @@ COST = ("J = Ts sum_k [e^T Q e + ed^T R ed + (tau - tau_ff)^T W (tau - tau_ff)],
         "sqrt(Kp), |e_i| <= e_max_i, and Kd and Kp inside half their discrete-time stability bounds "
         "(Kd Ts (M^-1)_jj < 2, Kp Ts < 2 Kd).")
 
-FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "controller", "kp", "kd", "ki", "gains", "controller_params",
+FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "plan", "controller", "kp", "kd", "ki", "gains", "controller_params",
          "duration",
          "scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min", "e_max", "weights", "parametrization",
          "max_iter", "out")
