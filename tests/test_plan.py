@@ -176,3 +176,90 @@ def test_plan_file_round_trip_and_refusals(rrr, planar2r, seed_plan, tmp_path):
     np.savez(tmp_path / "other.npz", times=[0.0, 1.0])
     with pytest.raises(ValueError, match="other.npz: plan file: key 'format' is missing"):
         read_plan(tmp_path / "other.npz")
+
+
+# -- the command lines ----------------------------------------------------------------------------------------
+def _cli(main, argv, capsys):
+    code = main(argv)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_plan_cli_writes_the_plan_and_simulate_follows_it(spinner, tmp_path, capsys):
+    import json
+
+    from rrr_sym.cli.plan import main as plan_main
+    from rrr_sym.cli.simulate import main as simulate_main
+
+    robot = str(spinner.folder)
+    out = tmp_path / "plan"
+    code, text, err = _cli(plan_main, ["--robot", robot, "--q0", "-30", "--qf", "40", "--intervals", "40",
+                                       "--quiet", "--out", str(out)], capsys)
+    assert code == 0, err
+    assert sorted(p.name for p in out.iterdir()) == ["plan.npz", "plan.png", "plan_summary.json"]
+    summary = json.loads((out / "plan_summary.json").read_text())
+    T = summary["plan"]["duration"]
+    D = math.radians(70)  # bang-bang within (1 - 0.05) tau_max
+    assert T == pytest.approx(2 * math.sqrt(D * INERTIA / (0.95 * 20.0)), rel=2e-3)
+    assert summary["against_the_quintic"]["speedup"] == pytest.approx(summary["against_the_quintic"]
+                                                                      ["quintic_duration"] / T)
+    assert summary["plan"]["ratios"]["worst"] <= 1.0
+    sim = tmp_path / "sim"
+    code, text, err = _cli(simulate_main, ["--robot", robot, "--plan", str(out / "plan.npz"), "--out", str(sim),
+                                           "--quiet"], capsys)
+    assert code == 0, err
+    run = json.loads((sim / "summary.json").read_text())
+    assert run["task"]["duration"] == pytest.approx(T + 1.0)
+    assert run["task"]["q0"] == pytest.approx([-30.0]) and run["task"]["qf"] == pytest.approx([40.0])
+    assert run["metrics"]["time_over_limit"] == [0.0]
+    # another robot's plan, a plan beside a move key, a corrupt plan: refused before any work
+    code, _, err = _cli(simulate_main, ["--plan", str(out / "plan.npz"), "--out", str(tmp_path / "x")], capsys)
+    assert code == 2 and "--plan: " in err and "planned for the robot 'spinner'" in err
+    code, _, err = _cli(simulate_main, ["--robot", robot, "--plan", str(out / "plan.npz"), "--q0", "0", "--out",
+                                        str(tmp_path / "x")], capsys)
+    assert code == 2 and "--plan: a plan file gives the whole motion, so --q0 cannot be given" in err
+    (tmp_path / "bad.npz").write_text("not a plan")
+    code, _, err = _cli(simulate_main, ["--robot", robot, "--plan", str(tmp_path / "bad.npz"), "--out",
+                                        str(tmp_path / "x")], capsys)
+    assert code == 2 and "bad.npz: plan file: not a plan file" in err
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--objective", "effort"], "--objective: the effort objective needs the motion's duration"),
+    (["--duration", "2"], "--duration: only --objective effort takes a fixed duration"),
+    (["--via", "10", "20"], "--via: expected a list of poses of 3 numbers"),
+    (["--via", "10", "20", "30", "--via", "0", "200", "0"], "--via (pose 2): joint 2 at 200 deg is outside"),
+    (["--intervals", "abc"], "--intervals: expected an integer in [1, 2000], got 'abc'"),
+    (["--torque-margin", "nan"], "--torque-margin: expected a number in [0, 0.5]"),
+    (["--start", "0.3", "0", "0.3", "--target", "0.3", "0.1", "0.3"], "--start: tool points are for --path line"),
+    (["--path", "joint", "--objective", "mix"], "--objective: a fixed path (--path joint) is timed for minimum"),
+    (["--effort-weights", "0", "--objective", "mix"], "--effort-weights: expected at least one weight > 0"),
+])
+def test_plan_cli_refuses_bad_input_naming_the_flag(argv, message, tmp_path, capsys):
+    from rrr_sym.cli.plan import main
+
+    code, _, err = _cli(main, argv + ["--out", str(tmp_path / "out")], capsys)
+    assert code == 2 and message in err, err
+    assert err.count("\n") == 1 and not (tmp_path / "out").exists()
+
+
+def test_plan_cli_task_file_errors_and_a_failed_plan(spinner, tmp_path, capsys):
+    from rrr_sym.cli.plan import main
+
+    task = tmp_path / "plan.toml"
+    task.write_text('intervals = "many"\n')
+    code, _, err = _cli(main, ["--config", str(task)], capsys)
+    assert code == 2 and f"{task}: key 'intervals': expected an integer" in err
+    task.write_text("noise = [0.1, 0.1]\n")
+    code, _, err = _cli(main, ["--task", str(task)], capsys)
+    assert code == 2 and "key 'noise': python -m rrr_sym.plan does not use this key" in err
+    task.write_text("via = [[10, 20, true]]\n")
+    code, _, err = _cli(main, ["--task", str(task)], capsys)
+    assert code == 2 and "key 'via': expected a list of poses" in err
+    code, _, err = _cli(main, ["--task", str(tmp_path / "missing.toml")], capsys)
+    assert code == 2 and "missing.toml: cannot read the task file" in err
+    out = tmp_path / "out"
+    code, _, err = _cli(main, ["--robot", str(spinner.folder), "--q0", "0", "--qf", "60", "--intervals", "40",
+                               "--max-iter", "2", "--quiet", "--out", str(out)], capsys)
+    assert code == 1 and "planning failed (Maximum_Iterations_Exceeded" in err and not out.exists()
