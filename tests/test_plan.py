@@ -115,18 +115,23 @@ def test_seed_arm_plan_followed_by_the_closed_loop_respects_every_limit(rrr, see
     assert np.abs(result.q[-1] - SEED[1]).max() < 1e-2
 
 
-def test_via_poses_are_passed_and_a_new_move_does_not_compile(rrr, seed_plan, capsys):
-    via = np.radians([[45.0, 50.0, 0.0]])
-    plan = plan_motion(rrr, *SEED, via=via, intervals=40)
+def test_via_poses_are_passed_and_a_new_move_does_not_compile(spinner, capsys):
+    direct = plan_motion(spinner, [0.0], [0.5], intervals=40, torque_margin=0.0, smoothing=0.0)
+    plan = plan_motion(spinner, [0.0], [0.5], via=[[1.0]], intervals=40, torque_margin=0.0, smoothing=0.0)
     k = plan.via_knots[0]
-    np.testing.assert_allclose(plan.q[k], via[0], atol=1e-9)
-    np.testing.assert_allclose(plan.trajectory.evaluate(plan.t[k])[0], via[0], atol=1e-9)
-    assert plan.duration > seed_plan.duration  # a detour
+    assert plan.q[k, 0] == pytest.approx(1.0, abs=1e-12)
+    assert plan.trajectory.evaluate(plan.t[k])[0][0] == pytest.approx(1.0, abs=1e-12)
+    # out to the via pose and back: from rest through it, bang-bang on each leg (its speed there is free)
+    a = 20.0 / INERTIA
+    assert plan.duration > direct.duration
+    assert np.abs(plan.tau).max() == pytest.approx(20.0, rel=1e-6)
+    assert plan.q[:, 0].max() == pytest.approx(1.0, abs=1e-9)  # it turns at the via pose, at rest
+    assert plan.qd[k, 0] == pytest.approx(0.0, abs=1e-6)
+    assert plan.duration == pytest.approx(2 * math.sqrt(1.0 / a) + 2 * math.sqrt(0.5 / a), rel=1e-3)
     capsys.readouterr()
-    again = plan_motion(rrr, SEED[1], SEED[0], via=np.radians([[30.0, 10.0, -20.0]]), intervals=40,
-                        tau_max=0.9 * rrr.tau_max)
+    again = plan_motion(spinner, [0.2], [-0.5], via=[[-1.0]], intervals=40, tau_max=15.0, torque_margin=0.1)
     assert again.compile_time == 0.0 and "compiling" not in capsys.readouterr().err
-    np.testing.assert_allclose(again.tau_max, 0.9 * rrr.tau_max)  # the ratios are of the limits planned for
+    assert again.tau_max.tolist() == [15.0]  # the ratios are of the limits planned for
     assert again.ratios.tau.max() <= 1 - again.torque_margin + 1e-3
 
 
