@@ -18,10 +18,11 @@ import rrr_sym.identify
 import rrr_sym.ik
 import rrr_sym.recording
 import rrr_sym.trajectory
+import rrr_sym.plan
 import rrr_sym.units
 
 MODULES = (rrr_sym.trajectory, rrr_sym.ik, rrr_sym.control, rrr_sym.units, rrr_sym.excitation, rrr_sym.recording,
-           rrr_sym.identify)
+           rrr_sym.identify, rrr_sym.plan)
 HEADER = re.compile(r"^(?P<indent> *)(?P<title>[A-Z][A-Za-z ]+)\n(?P=indent)-{3,}\n", re.MULTILINE)
 
 

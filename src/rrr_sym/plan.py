@@ -47,9 +47,10 @@ import numpy as np
 from . import _files, _inputs, _native
 from .trajectory import PiecewisePolynomial, Quintic
 
-__all__ = ["PlanningFailed", "PlanResult", "LimitRatios", "Plan", "plan_motion", "save_plan", "read_plan",
-           "OBJECTIVES", "PLAN_FORMAT", "DEFAULT_TORQUE_MARGIN", "JointPath", "cartesian_path",
-           "time_optimal_path", "PathTiming", "main"]
+# and, from rrr_sym.path_timing on first use, JointPath, cartesian_path, time_optimal_path and PathTiming
+__all__ = ["PlanningFailed", "PlanResult", "LimitRatios", "Plan", "plan_motion", "limit_ratios", "save_plan",
+           "read_plan", "OBJECTIVES", "PLAN_FORMAT", "DEFAULT_TORQUE_MARGIN", "DEFAULT_VELOCITY_MARGIN",
+           "DEFAULT_SMOOTHING", "CHECK_RATE", "main"]
 
 #: The objectives of `plan_motion`.
 OBJECTIVES = ("time", "effort", "mix")
@@ -132,9 +133,20 @@ class LimitRatios:
                 "worst": self.worst}
 
 
-def limit_ratios(model, trajectory, tau_max, qd_max, q_limits, rate: float = CHECK_RATE,
-                 params=None) -> LimitRatios:
-    """`LimitRatios` of a trajectory sampled at ``rate`` (and at its end), torques by the model's inverse dynamics."""
+def limit_ratios(model, trajectory, tau_max, qd_max, q_limits, rate: float = CHECK_RATE) -> LimitRatios:
+    """`LimitRatios` of a trajectory sampled at ``rate``, torques by the model's inverse dynamics.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+    trajectory : rrr_sym.trajectory.PiecewisePolynomial
+        Sampled from ``t0`` to its end, and at its inner knots with the
+        acceleration of the piece that ends there as well.
+    tau_max, qd_max : ndarray, shape (n,)
+    q_limits : ndarray, shape (n, 2)
+    rate : float
+        Samples per second (Hz).
+    """
     count = max(2, int(math.ceil(trajectory.duration * rate)) + 1)
     t = trajectory.t0 + np.linspace(0.0, trajectory.duration, count)
     # the knots too: the sampled trajectory takes the next piece's acceleration there, check the previous one's
@@ -175,12 +187,16 @@ class PlanResult:
     tau : ndarray, shape (N, 2, n)
         The torque at the start ``[:, 0]`` and the end ``[:, 1]`` of each interval.
     objective : str
-        ``"time"``, ``"effort"`` or ``"mix"``; ``value`` the objective's value
-        (s for time; N^2 m^2 s times W for effort).
+        ``"time"``, ``"effort"`` or ``"mix"``.
+    value : float
+        The objective's value: T (s) for time, ``integral tau^T W tau dt``
+        for effort, ``time_weight T + integral tau^T W tau dt`` for mix.
     effort : float
         ``integral tau^T W tau dt`` of the plan (trapezoidal over each interval's ends).
     status : str
-        IPOPT's return status; ``iterations`` its iteration count.
+        IPOPT's return status.
+    iterations : int
+        IPOPT's iteration count.
     wall_time, compile_time : float
         Seconds for the whole planning, and of it for compiling the NLP (0 when cached).
     ratios : LimitRatios
@@ -240,7 +256,13 @@ class PlanResult:
                 "warm_start_duration": self.warm_start}
 
     def save(self, path) -> pathlib.Path:
-        """Write the plan file (`save_plan`) at ``path``; returns the path."""
+        """Write the plan file (`save_plan`); returns its path.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file to write (``plan.npz``), replaced atomically.
+        """
         return save_plan(path, self.trajectory, robot=self.robot, objective=self.objective, limits=self.limits(),
                          duration=self.duration)
 
@@ -294,7 +316,16 @@ class PlanResult:
         return fig
 
     def save_figures(self, out, fmt: str = "png", units="deg") -> list:
-        """Write ``plan.<fmt>`` (`plot`) into the folder ``out``; returns the file names."""
+        """Write ``plan.<fmt>`` (`plot`) into a folder; returns the file names.
+
+        Parameters
+        ----------
+        out : str or os.PathLike
+            An existing folder.
+        fmt : {"png", "pdf", "svg"}
+        units : {"deg", "rad"}
+            As `plot`'s.
+        """
         fig = self.plot(units=units)
         path = pathlib.Path(out) / f"plan.{fmt}"
         fig.savefig(path, dpi=110)
@@ -511,7 +542,17 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     q_limits : array_like, shape (n, 2), optional
         Position limits, lower < upper; default the model's.
     torque_margin : float
-        The NLP keeps ``|tau| <= (1 - torque_margin) tau_max``, in [0, 0.5].
+        The NLP keeps ``|tau| <= (1 - torque_margin) tau_max``, in [0, 0.5]:
+        room for the feedback of the loop that follows the plan.
+    velocity_margin : float
+        The NLP keeps ``|qd| <= (1 - velocity_margin) qd_max``, in [0, 0.5]: a
+        sampled loop overshoots a velocity that the plan reaches with an
+        acceleration step between two controller samples.
+    smoothing : float
+        For ``time``: the objective is ``T + smoothing (T0 / E0) E``, ``E`` the
+        effort and ``T0, E0`` the warm start's, in [0, 1]; without it a joint
+        whose limits do not bind moves in arbitrary bangs, which cost the loop
+        that follows them; the default lengthens the seed arm's default move by 2e-8 relative.
     max_iter : int
         IPOPT's iteration limit.
     hessian : {"exact", "limited-memory"}
@@ -725,7 +766,25 @@ _PLAN_KEYS = ("format", "robot", "objective", "times", "coefficients", "duration
 
 def save_plan(path, trajectory, *, robot: str, objective: str, limits: dict, duration: float) -> pathlib.Path:
     """Write a plan file (npz, atomically): the trajectory's times and coefficients, the robot's name, the
-    objective, the limits (as JSON text), the duration and `PLAN_FORMAT`."""
+    objective, the limits (as JSON text), the duration and `PLAN_FORMAT`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file (``plan.npz``).
+    trajectory : rrr_sym.trajectory.PiecewisePolynomial
+    robot : str
+        The robot's name (`read_plan` refuses the file for another).
+    objective : str
+    limits : dict
+        The limits planned for (plain values: JSON).
+    duration : float
+        The motion's duration (s), the trajectory's.
+
+    Returns
+    -------
+    pathlib.Path
+    """
     import io
 
     path = pathlib.Path(path)
@@ -800,7 +859,13 @@ def read_plan(path, model=None) -> Plan:
 
 
 def main(argv=None) -> int:
-    """``python -m rrr_sym.plan``: see ``--help``."""
+    """``python -m rrr_sym.plan``: see ``--help``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``); returns the exit code.
+    """
     from .cli.plan import main as cli
 
     return cli(argv)
