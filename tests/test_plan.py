@@ -9,6 +9,7 @@ re-simulated under computed torque with the exact model.
 from __future__ import annotations
 
 import math
+import pathlib
 import subprocess
 import sys
 
@@ -268,3 +269,46 @@ def test_plan_cli_task_file_errors_and_a_failed_plan(spinner, tmp_path, capsys):
     code, _, err = _cli(main, ["--robot", str(spinner.folder), "--q0", "0", "--qf", "60", "--intervals", "40",
                                "--max-iter", "2", "--quiet", "--out", str(out)], capsys)
     assert code == 1 and "planning failed (Maximum_Iterations_Exceeded" in err and not out.exists()
+
+
+def test_plan_cli_path_calls_the_fixed_path_timing(tmp_path, capsys, monkeypatch):
+    """The wiring of --path joint|line to rrr_sym.path_timing (contract: JointPath, cartesian_path,
+    time_optimal_path), with a stand-in module that records its calls; the timing itself is tested there."""
+    import json
+    import types
+
+    from rrr_sym.cli.plan import main
+    from rrr_sym.trajectory import PiecewisePolynomial
+
+    calls = []
+
+    class Timing:
+        duration, status, wall_time = 0.75, "Solve_Succeeded", 0.01
+        trajectory = PiecewisePolynomial([0.0, 0.75], np.zeros((1, 1, 3)))
+
+        def save(self, path):
+            calls.append(("save", pathlib.Path(path).name))
+            pathlib.Path(path).write_bytes(b"plan")
+
+        def plot(self):
+            return None
+
+    stand_in = types.ModuleType("rrr_sym.path_timing")
+    stand_in.JointPath = lambda q0, qf: calls.append(("JointPath", np.round(np.degrees(q0), 9).tolist(),
+                                                      np.round(np.degrees(qf), 9).tolist())) or "joint path"
+    stand_in.cartesian_path = lambda model, start, goal, **kw: calls.append(("cartesian_path", list(start),
+                                                                             list(goal), kw)) or "line"
+    stand_in.time_optimal_path = lambda model, path, grid, verbose: calls.append(("time", path, grid)) or Timing()
+    monkeypatch.setitem(sys.modules, "rrr_sym.path_timing", stand_in)
+    code, out, err = _cli(main, ["--path", "joint", "--grid", "50", "--quiet", "--out", str(tmp_path / "a")], capsys)
+    assert code == 0, err
+    assert calls == [("JointPath", [0.0, 20.0, -40.0], [90.0, 60.0, -30.0]), ("time", "joint path", 50),
+                     ("save", "plan.npz")]
+    summary = json.loads((tmp_path / "a" / "plan_summary.json").read_text())
+    assert summary["against_the_quintic"]["speedup"] == pytest.approx(3.0 / 0.75)
+    calls.clear()
+    code, out, err = _cli(main, ["--path", "line", "--start", "0.3", "0.1", "0.3", "--target", "0.2", "0.3", "0.2",
+                                 "--elbow", "down", "--quiet", "--out", str(tmp_path / "b")], capsys)
+    assert code == 0, err
+    assert calls[0] == ("cartesian_path", [0.3, 0.1, 0.3], [0.2, 0.3, 0.2],
+                        {"q_guess": None, "shoulder": "front", "elbow": "down"})
