@@ -158,3 +158,15 @@ def evaluate(f, *args):
     if out.ndim == 2 and 1 in out.shape and f.size2_out(0) == 1:
         return out.ravel()
     return out
+
+
+def derive_robot(tmp_path_factory, text: str, name: str):
+    """The robot file ``text`` derived into a temporary folder (in-process) and loaded."""
+    import rrr_sym
+    from derive.__main__ import main as derive_main
+
+    out = tmp_path_factory.mktemp(name)
+    path = out / f"{name}.toml"
+    path.write_text(text)
+    assert derive_main([str(path), "--out", str(out), "--quiet"]) == 0
+    return rrr_sym.load(out / name)

@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import math
 import pathlib
-import subprocess
 import sys
 
 import numpy as np
 import pytest
 
 import rrr_sym
-from references import ROOT
+from references import derive_robot
 from rrr_sym.plan import PlanningFailed, plan_motion, read_plan
 
 #: One revolute joint about the vertical (gravity along its axis, so G = 0), no friction: 2 kg at 0.25 m from
@@ -49,12 +48,7 @@ SEED = (np.radians([0.0, 20.0, -40.0]), np.radians([90.0, 60.0, -30.0]))
 
 @pytest.fixture(scope="module")
 def spinner(tmp_path_factory):
-    out = tmp_path_factory.mktemp("spinner")
-    (out / "spinner.toml").write_text(SPINNER)
-    result = subprocess.run([sys.executable, "-m", "derive", str(out / "spinner.toml"), "--out", str(out), "--quiet"],
-                            cwd=ROOT, capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
-    return rrr_sym.load(out / "spinner")
+    return derive_robot(tmp_path_factory, SPINNER, "spinner")
 
 
 @pytest.fixture(scope="module")
