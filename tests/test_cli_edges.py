@@ -410,6 +410,7 @@ FLAG_OVER_TASK_FILE = {
     "q0": ("[1.0, 2.0, 3.0]", ["--q0", "4", "5", "6"], [4.0, 5.0, 6.0]),
     "qf": ("[1.0, 2.0, 3.0]", ["--qf", "4", "5", "6"], [4.0, 5.0, 6.0]),
     "start": ("[0.3, 0.0, 0.3]\ntarget = [0.4, 0.0, 0.3]", ["--start", "0.3", "0.1", "0.3"], [0.3, 0.1, 0.3]),
+    "plan": ('"{P1}"', ["--plan", "{P2}"], "{P2}"),
     "target": ("[0.4, 0.0, 0.3]\nstart = [0.3, 0.0, 0.3]", ["--target", "0.4", "0.1", "0.3"], [0.4, 0.1, 0.3]),
     "shoulder": ('"front"', ["--shoulder", "back"], "back"),
     "elbow": ('"up"', ["--elbow", "down"], "down"),
@@ -455,6 +456,14 @@ def test_a_flag_wins_over_the_task_file(tmp_path, no_work, name):
     (tmp_path / "G1.toml").write_text(G1)
     (tmp_path / "G2.toml").write_text(G2)
     fill = {"G1": tmp_path / "G1.toml", "G2": tmp_path / "G2.toml", "tmp": tmp_path}
+    if name == "plan":  # two plan files of the seed arm, written without planning
+        from rrr_sym.plan import save_plan
+        from rrr_sym.trajectory import PiecewisePolynomial
+
+        for k, T in ((1, 1.0), (2, 2.0)):
+            move = PiecewisePolynomial([0.0, T], [[[0.0, 0.1, 0.2], [0.1, 0.1, 0.1], [0.0, 0.0, 0.0]]])
+            fill[f"P{k}"] = save_plan(tmp_path / f"P{k}.npz", move, robot="rrr", objective="time", limits={},
+                                      duration=T)
     text, flag, expected = FLAG_OVER_TASK_FILE[name]
     config = task_file(tmp_path, f"{name} = {text.format(**fill)}")
     args = [word.format(**fill) for word in flag]
