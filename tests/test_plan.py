@@ -90,6 +90,16 @@ def test_single_joint_minimum_effort_is_the_cubic(spinner):
     np.testing.assert_allclose(plan.qdd[:, 0], 6 * D / T**2 * (1 - 2 * mid / T), atol=2e-2 * 6 * D / T**2)
 
 
+def test_single_joint_mix_balances_time_and_the_cubic_effort(spinner):
+    # J(T) = w T + 12 I^2 D^2 / T^3 (the least effort at each T, far from the torque limit) is least at
+    # T* = (36 I^2 D^2 / w)^(1/4)
+    D, w = 1.0, 0.1
+    plan = plan_motion(spinner, [0.0], [D], objective="mix", time_weight=w, effort_weights=1.0, intervals=40)
+    T = (36 * INERTIA**2 * D**2 / w) ** 0.25
+    assert plan.duration == pytest.approx(T, rel=2e-3)
+    assert plan.value == pytest.approx(w * T + 12 * INERTIA**2 * D**2 / T**3, rel=2e-3)
+
+
 def test_seed_arm_plan_followed_by_the_closed_loop_respects_every_limit(rrr, seed_plan):
     from rrr_sym.simulate import simulate
 
