@@ -148,20 +148,15 @@ def limit_ratios(model, trajectory, tau_max, qd_max, q_limits, rate: float = CHE
         Samples per second (Hz).
     """
     count = max(2, int(math.ceil(trajectory.duration * rate)) + 1)
-    t = trajectory.t0 + np.linspace(0.0, trajectory.duration, count)
-    # the knots too: the sampled trajectory takes the next piece's acceleration there, check the previous one's
-    knots = getattr(trajectory, "times", np.empty(0))
-    q, qd, qdd = trajectory.evaluate(t)
-    samples = [(q, qd, qdd)]
-    if len(knots) > 2:
-        inner = knots[1:-1]
-        qk, qdk, _ = trajectory.evaluate(inner)
-        before = trajectory.coefficients[:-1]  # piece k - 1 at its end
-        samples.append((qk, qdk, 2 * before[:, 2] if trajectory.degree == 2 else trajectory.evaluate(inner - 1e-12)[2]))
-    if knots.size:  # the first piece's acceleration at t0, which evaluate holds at 0
-        samples.append((trajectory.coefficients[0, 0][None], np.zeros((1, trajectory.n)),
-                        (2 * trajectory.coefficients[0, 2])[None] if trajectory.degree >= 2 else np.zeros((1, trajectory.n))))
-    tau = np.concatenate([np.atleast_2d(model.inverse_dynamics(*s)) for s in samples])
+    q, qd, qdd = trajectory.evaluate(trajectory.t0 + np.linspace(0.0, trajectory.duration, count))
+    # and both ends of every piece with its own rates (a sample at a knot takes the next piece's acceleration)
+    C = trajectory.coefficients
+    h = np.diff(trajectory.times)[:, None]
+    ends = [np.asarray(a, dtype=float) for a in PiecewisePolynomial._horner([C[:, j] for j in range(C.shape[1])], h)]
+    starts = [np.asarray(a, dtype=float) for a in PiecewisePolynomial._horner([C[:, j] for j in range(C.shape[1])],
+                                                                              0.0 * h)]
+    q, qd, qdd = (np.concatenate([a, b, c]) for a, b, c in zip((q, qd, qdd), starts, ends))
+    tau = model.inverse_dynamics(q, qd, qdd)
     mid, half = q_limits.mean(axis=1), np.diff(q_limits, axis=1).ravel() / 2
     return LimitRatios(tau=np.abs(tau).max(axis=0) / tau_max, qd=np.abs(qd).max(axis=0) / qd_max,
                        q=np.abs(q - mid).max(axis=0) / half, rate=float(rate))
