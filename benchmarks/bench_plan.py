@@ -81,7 +81,8 @@ def main() -> int:
     r = plan.ratios
     print(f"  limit ratios at {r.rate:g} Hz (model inverse dynamics): tau {np.round(r.tau, 4).tolist()}, "
           f"qd {np.round(r.qd, 4).tolist()}, q {np.round(r.q, 4).tolist()}")
-    sim = simulate(model, plan.trajectory, "ctc", 400.0, 40.0, duration=plan.duration + 0.2, limits=True)
+    sim = simulate(model, plan.trajectory, "ctc", 400.0, 40.0, duration=plan.duration + 0.2, limits=True,
+                   backend="casadi")
     print(f"  re-simulated under CTC (Kp 400, Kd 40, 1 kHz): demanded |tau| / tau_max "
           f"{np.round(np.abs(sim.tau_demand).max(axis=0) / model.tau_max, 4).tolist()}, |qd| / qd_max "
           f"{np.round(np.abs(sim.qd).max(axis=0) / model.qd_max, 4).tolist()}, max |e| "

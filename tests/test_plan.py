@@ -113,7 +113,9 @@ def test_seed_arm_plan_followed_by_the_closed_loop_respects_every_limit(rrr, see
     np.testing.assert_allclose(qd[:-1], plan.qd[:-1], atol=1e-9)
     tau = rrr.inverse_dynamics(plan.q[:-1], plan.qd[:-1], plan.qdd)
     np.testing.assert_allclose(tau, plan.tau[:, 0], atol=1e-9)
-    result = simulate(rrr, plan.trajectory, "ctc", 400.0, 40.0, duration=plan.duration + 0.1, limits=True)
+    # CasADi's virtual machine: the compiled loop would compile this trajectory's graph first (6 s)
+    result = simulate(rrr, plan.trajectory, "ctc", 400.0, 40.0, duration=plan.duration + 0.1, limits=True,
+                      backend="casadi")
     assert (np.abs(result.tau_demand) <= rrr.tau_max).all()  # the demand, not the saturated torque
     assert (np.abs(result.qd) <= rrr.qd_max).all()
     assert ((result.q >= rrr.q_limits[:, 0]) & (result.q <= rrr.q_limits[:, 1])).all()
