@@ -318,3 +318,20 @@ def test_plan_cli_path_calls_the_fixed_path_timing(tmp_path, capsys, monkeypatch
     assert code == 0, err
     assert calls[0] == ("cartesian_path", [0.3, 0.1, 0.3], [0.2, 0.3, 0.2],
                         {"q_guess": None, "shoulder": "front", "elbow": "down"})
+
+
+def test_an_interrupt_stops_ipopt_at_its_next_iteration(spinner, monkeypatch):
+    """Ctrl-C's handler (rrr_sym.tune._sigint_sets, tested with the tuner) sets the event the iteration callback
+    reads: here it is set as the solve starts."""
+    import contextlib
+
+    import rrr_sym.tune
+
+    @contextlib.contextmanager
+    def pressed(event):
+        event.set()
+        yield
+
+    monkeypatch.setattr(rrr_sym.tune, "_sigint_sets", pressed)
+    with pytest.raises(KeyboardInterrupt, match="planning interrupted after 0 IPOPT iterations"):
+        plan_motion(spinner, [0.0], [1.0], intervals=40)
