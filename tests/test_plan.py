@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import pathlib
+import re
 import sys
 
 import numpy as np
@@ -113,6 +114,11 @@ def test_seed_arm_plan_followed_by_the_closed_loop_respects_every_limit(rrr, see
     np.testing.assert_allclose(qd[:-1], plan.qd[:-1], atol=1e-9)
     tau = rrr.inverse_dynamics(plan.q[:-1], plan.qd[:-1], plan.qdd)
     np.testing.assert_allclose(tau, plan.tau[:, 0], atol=1e-9)
+    # it starts at full acceleration: the reference's acceleration at t0 is the first interval's, in NumPy and CasADi
+    import casadi
+
+    np.testing.assert_allclose(plan.trajectory.evaluate(0.0)[2], plan.qdd[0], atol=1e-12)
+    np.testing.assert_allclose(np.array(plan.trajectory.casadi(casadi.DM(0.0))[2]).ravel(), plan.qdd[0], atol=1e-12)
     # CasADi's virtual machine: the compiled loop would compile this trajectory's graph first (6 s)
     result = simulate(rrr, plan.trajectory, "ctc", 400.0, 40.0, duration=plan.duration + 0.1, limits=True,
                       backend="casadi")
@@ -318,6 +324,22 @@ def test_plan_cli_path_calls_the_fixed_path_timing(tmp_path, capsys, monkeypatch
     assert code == 0, err
     assert calls[0] == ("cartesian_path", [0.3, 0.1, 0.3], [0.2, 0.3, 0.2],
                         {"q_guess": None, "shoulder": "front", "elbow": "down"})
+
+
+def test_a_plan_over_a_limit_between_its_points_is_warned_about(rrr):
+    # without a margin, the torque between the ends of an interval (q and qd move, gravity changes) passes the
+    # limit a little where the limit binds: joint 2 lifting the arm through the horizontal
+    move = np.radians([0.0, -30.0, 0.0]), np.radians([0.0, 150.0, 0.0])
+    with pytest.warns(RuntimeWarning) as record:
+        plan = plan_motion(rrr, *move, tau_max=[10.0, 8.0, 10.0], qd_max=20.0, torque_margin=0.0,
+                           velocity_margin=0.0, smoothing=0.0)
+    messages = [str(w.message) for w in record]
+    assert any(re.search(r"exceeds the tau limit of joint 2 by [\d.]+ % between the points the NLP checks "
+                         r"\(sampled at 1000 Hz\); plan with a larger torque_margin or more intervals", m)
+               for m in messages), messages
+    assert 1.0 < plan.ratios.tau[1] < 1.01
+    # joint 3 turns inside an interval next to its limit: the parabola's vertex passes it (by 0.03 %)
+    assert any("exceeds the q limit of joint 3" in m for m in messages) and 1.0 < plan.ratios.q[2] < 1.001
 
 
 def test_an_interrupt_stops_ipopt_at_its_next_iteration(spinner, monkeypatch):

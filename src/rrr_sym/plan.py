@@ -713,6 +713,7 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     coefficients = np.stack([Q[:-1], QD[:-1], 0.5 * A], axis=1)
     trajectory = PiecewisePolynomial(times, coefficients)
     ratios = limit_ratios(model, trajectory, tau_max, qd_max, q_limits, check_rate)
+    _warn_over(ratios)
     value = float(sol["f"])
     if objective == "effort":
         value = float(effort)
@@ -728,6 +729,25 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
         q_limits=q_limits.copy(), torque_margin=torque_margin, effort_weights=np.array(W, dtype=float),
         via=np.array(via, dtype=float).reshape(len(via), n), via_knots=tuple(int(k) for k in knots[1:-1]),
         warm_start=float(legs_T.sum()))
+
+
+#: A limit ratio above 1 by more than this is warned about (the NLP's own points hold to IPOPT's tolerance).
+_OVER_TOL = 1e-6
+
+
+def _warn_over(ratios: LimitRatios) -> None:
+    """Warn when the motion exceeds a limit between the points the NLP checks."""
+    import warnings
+
+    for name, values, what in (("tau", ratios.tau, "with a larger torque_margin or more intervals"),
+                               ("qd", ratios.qd, "with a larger velocity_margin"),
+                               ("q", ratios.q, "within narrower q_limits or with more intervals")):
+        j = int(np.argmax(values))
+        if values[j] > 1 + _OVER_TOL:
+            warnings.warn(f"rrr_sym.plan: the plan exceeds the {name} limit of joint {j + 1} by "
+                          f"{100 * (values[j] - 1):.3g} % between the points the NLP checks (sampled at "
+                          f"{ratios.rate:g} Hz); plan {what}", RuntimeWarning,
+                          stacklevel=3)
 
 
 # ----------------------------------------------------------------------------- the plan file
