@@ -384,7 +384,7 @@ class _Transcription:
         q0, q1, v0, v1 = Q[:, :N], Q[:, 1:], QD[:, :N], QD[:, 1:]
         defect_q = q1 - q0 - H * v0 - 0.5 * H * H * A
         defect_qd = v1 - v0 - H * A
-        inverse = model.casadi("inverse_dynamics").map(2 * N)
+        inverse = model.casadi("inverse_dynamics").map("inverse_dynamics_map", "serial", 2 * N, [3], [])  # p shared
         tau = inverse(casadi.horzcat(q0, q1), casadi.horzcat(v0, v1), casadi.horzcat(A, A), pm)
         tau_a, tau_b = tau[:, :N], tau[:, N:]
         scale = casadi.repmat(tau_scale, 1, 2 * N)
