@@ -23,9 +23,8 @@ import rrr_sym.plan
 import rrr_sym.units
 
 MODULES = (rrr_sym.trajectory, rrr_sym.ik, rrr_sym.control, rrr_sym.units, rrr_sym.excitation, rrr_sym.recording,
-           rrr_sym.identify, rrr_sym.plan)
+           rrr_sym.identify, rrr_sym.plan, rrr_sym.path_timing)
 HEADER = re.compile(r"^(?P<indent> *)(?P<title>[A-Z][A-Za-z ]+)\n(?P=indent)-{3,}\n", re.MULTILINE)
-MODULES += (rrr_sym.path_timing,)
 
 
 def sections(doc: str) -> dict:

@@ -283,47 +283,44 @@ def test_plan_cli_task_file_errors_and_a_failed_plan(spinner, tmp_path, capsys):
     assert code == 1 and "planning failed (Maximum_Iterations_Exceeded" in err and not out.exists()
 
 
-def test_plan_cli_path_calls_the_fixed_path_timing(tmp_path, capsys, monkeypatch):
-    """The wiring of --path joint|line to rrr_sym.path_timing (contract: JointPath, cartesian_path,
-    time_optimal_path), with a stand-in module that records its calls; the timing itself is tested there."""
+def test_plan_cli_path_times_the_fixed_path(rrr, tmp_path, capsys):
+    """--path joint|line: the plan file holds time_optimal_path's timing of that very path."""
     import json
-    import types
 
     from rrr_sym.cli.plan import main
-    from rrr_sym.trajectory import PiecewisePolynomial
+    from rrr_sym.plan import JointPath, cartesian_path, time_optimal_path
 
-    calls = []
-
-    class Timing:
-        duration, status, wall_time = 0.75, "Solve_Succeeded", 0.01
-        trajectory = PiecewisePolynomial([0.0, 0.75], np.zeros((1, 1, 3)))
-
-        def save(self, path):
-            calls.append(("save", pathlib.Path(path).name))
-            pathlib.Path(path).write_bytes(b"plan")
-
-        def plot(self):
-            return None
-
-    stand_in = types.ModuleType("rrr_sym.path_timing")
-    stand_in.JointPath = lambda q0, qf: calls.append(("JointPath", np.round(np.degrees(q0), 9).tolist(),
-                                                      np.round(np.degrees(qf), 9).tolist())) or "joint path"
-    stand_in.cartesian_path = lambda model, start, goal, **kw: calls.append(("cartesian_path", list(start),
-                                                                             list(goal), kw)) or "line"
-    stand_in.time_optimal_path = lambda model, path, grid, verbose: calls.append(("time", path, grid)) or Timing()
-    monkeypatch.setitem(sys.modules, "rrr_sym.path_timing", stand_in)
     code, out, err = _cli(main, ["--path", "joint", "--grid", "50", "--quiet", "--out", str(tmp_path / "a")], capsys)
     assert code == 0, err
-    assert calls == [("JointPath", [0.0, 20.0, -40.0], [90.0, 60.0, -30.0]), ("time", "joint path", 50),
-                     ("save", "plan.npz")]
+    direct = time_optimal_path(rrr, JointPath(*SEED), grid=50)
+    plan = read_plan(tmp_path / "a" / "plan.npz", rrr)
+    assert plan.duration == pytest.approx(direct.duration, rel=1e-12)
+    t = np.linspace(0.0, direct.duration, 37)
+    for ours, theirs in zip(plan.trajectory.evaluate(t), direct.trajectory.evaluate(t)):
+        np.testing.assert_allclose(ours, theirs, atol=1e-12)
     summary = json.loads((tmp_path / "a" / "plan_summary.json").read_text())
-    assert summary["against_the_quintic"]["speedup"] == pytest.approx(3.0 / 0.75)
-    calls.clear()
-    code, out, err = _cli(main, ["--path", "line", "--start", "0.3", "0.1", "0.3", "--target", "0.2", "0.3", "0.2",
-                                 "--elbow", "down", "--quiet", "--out", str(tmp_path / "b")], capsys)
+    assert summary["against_the_quintic"]["speedup"] == pytest.approx(3.0 / direct.duration)
+    start, goal = [0.3, 0.1, 0.3], [0.2, 0.3, 0.2]
+    code, out, err = _cli(main, ["--path", "line", "--start", *map(str, start), "--target", *map(str, goal),
+                                 "--elbow", "down", "--grid", "50", "--quiet", "--out", str(tmp_path / "b")], capsys)
     assert code == 0, err
-    assert calls[0] == ("cartesian_path", [0.3, 0.1, 0.3], [0.2, 0.3, 0.2],
-                        {"q_guess": None, "shoulder": "front", "elbow": "down"})
+    line = time_optimal_path(rrr, cartesian_path(rrr, start, goal, elbow="down"), grid=50)
+    plan = read_plan(tmp_path / "b" / "plan.npz", rrr)
+    assert plan.duration == pytest.approx(line.duration, rel=1e-12)
+    tool = [rrr.tool_pose(q)[:3, 3] for q in plan.trajectory.evaluate(np.linspace(0, line.duration, 9))[0]]
+    direction = np.subtract(goal, start) / np.linalg.norm(np.subtract(goal, start))
+    for x in tool:  # on the line from start to goal
+        offset = x - start
+        assert np.linalg.norm(offset - offset.dot(direction) * direction) < 1e-6
+
+
+def test_the_free_motion_is_no_slower_than_the_fixed_path_timing(rrr):
+    """The straight joint line is one motion the free planner may choose: its optimum cannot take longer."""
+    from rrr_sym.plan import JointPath, time_optimal_path
+
+    fixed = time_optimal_path(rrr, JointPath(*SEED), grid=400)
+    free = plan_motion(rrr, *SEED, torque_margin=0.0, velocity_margin=0.0, smoothing=0.0)
+    assert free.duration <= fixed.duration * (1 + 1e-3), (free.duration, fixed.duration)
 
 
 def test_a_plan_over_a_limit_between_its_points_is_warned_about(rrr):

@@ -47,10 +47,11 @@ import numpy as np
 from . import _files, _inputs, _native
 from .trajectory import PiecewisePolynomial, Quintic
 
-# and, from rrr_sym.path_timing on first use, JointPath, cartesian_path, time_optimal_path and PathTiming
+# JointPath, cartesian_path, time_optimal_path and PathTiming come from rrr_sym.path_timing on first use
 __all__ = ["PlanningFailed", "PlanResult", "LimitRatios", "Plan", "plan_motion", "limit_ratios", "save_plan",
            "read_plan", "OBJECTIVES", "PLAN_FORMAT", "DEFAULT_TORQUE_MARGIN", "DEFAULT_VELOCITY_MARGIN",
-           "DEFAULT_SMOOTHING", "CHECK_RATE", "main"]
+           "DEFAULT_SMOOTHING", "CHECK_RATE", "main", "JointPath", "cartesian_path", "time_optimal_path",
+           "PathTiming"]
 
 #: The objectives of `plan_motion`.
 OBJECTIVES = ("time", "effort", "mix")
