@@ -180,7 +180,7 @@ def test_numeric_cartesian_path_of_a_planar_arm(rrr):
 
 # -- refusals -------------------------------------------------------------------------------------------
 def test_gravity_beyond_a_limit_names_s_and_the_joint(rrr):
-    with pytest.raises(_planning_failed(), match=r"s = 0 .*tau\[1\] = 4\.609.*tau_max\[1\] = 3"):
+    with pytest.raises(_planning_failed(), match=r"s = 0 .*torque of 4\.609\d* on joint 2 .*its tau_max 3\b"):
         time_optimal_path(rrr, JointPath(Q0, QF), tau_max=[10.0, 3.0, 10.0])
 
 

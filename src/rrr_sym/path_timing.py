@@ -35,6 +35,7 @@ import numpy as np
 from . import _inputs
 from .ik import ELBOWS, SHOULDERS, is_rrr_arm, numeric_ik, rrr_ik, _rrr_continuous
 from .trajectory import CartesianLine, PiecewisePolynomial, _hermite_coefficients, _joint_rates
+from .units import JointUnits, joint_types
 
 __all__ = ["JointPath", "CartesianPath", "cartesian_path", "time_optimal_path", "PathTiming"]
 
@@ -483,8 +484,8 @@ def _check_grid_point_static(model, s, m, r, tau_max):
     if not np.any(stuck):
         return None
     i, j = np.unravel_index(int(np.argmax(stuck)), stuck.shape)
-    return (f"at s = {s[i]:.6g} holding the path's pose needs tau[{j}] = {r[i, j]:.6g} (gravity and friction), "
-            f"beyond tau_max[{j}] = {tau_max[j]:.6g}")
+    return (f"at s = {s[i]:.6g} holding the path's pose needs a torque of {r[i, j]:.6g} on joint {j + 1} (gravity "
+            f"and friction), beyond its tau_max {tau_max[j]:.6g}")
 
 
 # -- the result ---------------------------------------------------------------------------------------
@@ -525,6 +526,8 @@ class PathTiming:
         Seconds the timing took.
     robot : str
         The model's name.
+    joint_types : tuple of str
+        ``"revolute"`` or ``"prismatic"`` per joint (the figures' units).
 
     Notes
     -----
@@ -560,6 +563,7 @@ class PathTiming:
     iterations: int
     wall_time: float
     robot: str
+    joint_types: tuple = ()
 
     def plot(self):
         """The phase plane (sd against s, with the maximum velocity curve) and the torques against their limits.
@@ -584,13 +588,14 @@ class PathTiming:
         ax.set_ylabel("ds/dt (1/s)")
         ax.set_title(f"Time-optimal motion along the path — {self.robot}")
         ax.legend(loc="lower center", fontsize="small")
+        units = JointUnits(self.joint_types or ("revolute",) * n)
         for j in range(n):
             ax = axes[j + 1]
-            ax.plot(self.s, self.tau[:, j], color=f"C{j % 10}", lw=1.3, label=f"tau[{j}]")
+            ax.plot(self.s, self.tau[:, j], color=f"C{j % 10}", lw=1.3, label=f"joint {j + 1}")
             for sign in (1.0, -1.0):
                 ax.axhline(sign * self.tau_max[j], color="0.3", lw=0.9, ls=":",
                            label=f"limit ±{self.tau_max[j]:.4g}" if sign > 0 else None)
-            ax.set_ylabel(f"tau[{j}] (N m)")
+            ax.set_ylabel(f"tau {j + 1} ({units.label('effort', j)})")
             ax.legend(loc="upper right", fontsize="small")
         axes[-1].set_xlabel("path parameter s")
         return fig
@@ -778,7 +783,7 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     mvc = np.sqrt(np.maximum(_maximum_velocity_curve(m, c, v, r, tau_max, x_velocity), 0.0))
     result = PathTiming(trajectory, float(times[-1]), _frozen(s), _frozen(sd), _frozen(sdd), _frozen(times),
                         _frozen(tau), _frozen(tau_max), _frozen(qd_max), _frozen(mvc), "optimal", iterations,
-                        time.perf_counter() - started, model.name)
+                        time.perf_counter() - started, model.name, joint_types(model))
     if verbose:
         print(f"{who}: {grid} intervals, duration {result.duration:.9g} s, {iterations} pass(es), "
               f"{result.wall_time * 1e3:.1f} ms", flush=True)
@@ -840,6 +845,6 @@ def _diagnose(s, i, m, c, r, tau_max) -> str:
     i = int(min(max(i, 0), s.size - 1))
     ratio = np.abs(r[i]) / tau_max
     j = int(np.argmax(ratio))
-    return (f"from s = {s[i]:.6g} no speed keeps every torque within the limits up to rest at s = 1; tau[{j}] "
-            f"is {r[i, j]:.6g} to hold the pose there (tau_max[{j}] = {tau_max[j]:.6g}), {m[i, j]:.6g} per unit "
-            "of sdd")
+    return (f"from s = {s[i]:.6g} no speed keeps every torque within the limits up to rest at s = 1; joint "
+            f"{j + 1} needs {r[i, j]:.6g} to hold the pose there (its tau_max is {tau_max[j]:.6g}), {m[i, j]:.6g} "
+            "more per unit of sdd")
