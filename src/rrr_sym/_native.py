@@ -347,14 +347,15 @@ def load_library(sources, stem: str, **options) -> Library:
     return Library(path, cdll, seconds)
 
 
-def load_generated(stem: str, code, *, flags=SHARED, extra_key: bytes = b"") -> Library:
+def load_generated(stem: str, code, *, flags=SHARED, extra_key: bytes = b"", note: str | None = None) -> Library:
     """Compile generated C (text, or a callable returning it) into a cached shared library.
 
     ``code`` may be a callable, called only when the library is not cached:
     then ``extra_key`` must identify the code it returns (e.g. the hash of
     the graph it is generated from), because the code itself is not at hand
     to hash.  The source is written (atomically) beside the libraries, in
-    ``sources/``.
+    ``sources/``.  ``note`` is printed on stderr when compiling takes longer
+    than `NOTE_AFTER` seconds (see `load_library`).
     """
     cmd = compiler()
     text = None if callable(code) else code
@@ -385,7 +386,8 @@ def load_generated(stem: str, code, *, flags=SHARED, extra_key: bytes = b"") -> 
             source.parent.mkdir(exist_ok=True)
             write_text_atomically(source, text)
         path, seconds = _build([source], stem, include_dirs=(), flags=flags, libs=("-lm",), depends=[], cc=cmd,
-                               extra_key=extra_key, suffix=".so", executable=False, force=force)
+                               extra_key=extra_key, suffix=".so", executable=False, force=force,
+                               note=note)
         with contextlib.suppress(OSError):  # without the index, the next process generates the code again
             write_text_atomically(index, str(path))
         return path, seconds
@@ -498,7 +500,7 @@ def _wrapper(export: str, f, shared) -> str:
     return "\n".join(lines)
 
 
-def compile_casadi(functions, stem: str, shared=()) -> dict:
+def compile_casadi(functions, stem: str, shared=(), *, flags=SHARED, note: str | None = None) -> dict:
     """Compile CasADi functions to C, with a plain C API, into one cached library.
 
     Parameters
@@ -511,6 +513,10 @@ def compile_casadi(functions, stem: str, shared=()) -> dict:
         Names the library in the cache.
     shared : sequence of int
         Indices of inputs that the batch variants pass once (not per state).
+    flags : sequence of str
+        The compiler flags (default `SHARED`).
+    note : str, optional
+        Printed on stderr if compiling takes longer than `NOTE_AFTER` seconds.
 
     Returns
     -------
@@ -529,7 +535,7 @@ def compile_casadi(functions, stem: str, shared=()) -> dict:
     for _, f, _ in entries:
         cg.add(f)
     code = "#include <stdlib.h>\n" + cg.dump() + "\n" + "\n".join(_wrapper(name, f, sh) for name, f, sh in entries)
-    library = load_generated(stem, code)
+    library = load_generated(stem, code, flags=flags, note=note)
     return {name: library.function(name, [f.nnz_in(k) for k in range(f.n_in())],
                                    [f.nnz_out(k) for k in range(f.n_out())], sh)
             for name, f, sh in entries}

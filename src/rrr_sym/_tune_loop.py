@@ -1,0 +1,285 @@
+"""The tuner's compiled closed loop: one scenario's cost and aggregated constraints, and their derivatives.
+
+`ScenarioLoop` wraps a `rrr_sym.simulate.ClosedLoop` (built without
+saturation or noise, every sample kept) into one compiled function of a
+scenario and the gains::
+
+    (q0, qd0, Kp, Kd, Ki, p_plant[, gamma], Q, R, W, inv_tau_max, inv_e_max) -> (y, dy/d(Kp, Kd), diverged_step)
+    y = (J, L_tau (n), L_e (n))
+
+with ``J = Ts sum_k [e_k^T Q e_k + ed_k^T R ed_k + u_k^T W u_k]`` and the
+running Kreisselmeier-Steinhauser aggregates, per joint,
+``L = log(sum_k exp(rho r_k)) / rho`` of ``r_k = (tau_k / tau_max)^2 - 1`` and
+``r_k = (e_k / e_max)^2 - 1`` (``inv_e_max = 0``: no error limit, ``r = -1``).
+The loop carries ``J`` and ``L`` in its state (``L`` by a running
+log-sum-exp), so it keeps no samples, and every value that is not
+structure (the weights, the limits, the plant, the initial state, the
+integral gains, the adaptation gain) is an input: changing them never
+recompiles.
+
+The derivatives come from one of two forms, measured in
+``benchmarks/bench_tune.py``:
+
+* ``"sensitivity"`` (the default where the period is one RK4 step): the
+  derivative of the differentiable part of the state (q, qd, z, the adapted
+  parameters, J, L) with respect to the gains is carried alongside it, each
+  period advancing it by one forward sweep with 2 n K directions of the
+  period's own expression;
+* ``"forward"``: CasADi's forward mode with 2 n K directions of the whole
+  compiled loop (the only form when a period has RK4 sub-steps).
+
+With a gain schedule of ``segments`` pieces, ``Kp`` and ``Kd`` are n K
+values (segment by segment, each the n joints' gains), sample ``k`` of the
+``N + 1`` using segment ``floor(k K / (N + 1))`` (`segment_starts`).
+"""
+from __future__ import annotations
+
+import hashlib
+
+import casadi
+import numpy as np
+
+from . import _native
+from .simulate import _repeat
+
+#: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints.
+KS_RHO = 50.0
+#: The running aggregates start here, below any ratio (every ratio is >= -1): exp(rho (L0 + 1)) is 1e-196.
+_L_START = -10.0
+#: The derivative forms of `ScenarioLoop`.
+METHODS = ("sensitivity", "forward")
+#: Compiler flags of the loop: -O1 builds it in a third of -O2's time and runs it as fast (measured on the seed arm).
+FLAGS = (*_native.SHARED[1:], "-O1")
+
+
+def segment_starts(samples: int, segments: int) -> np.ndarray:
+    """The first sample of each segment of a schedule: sample ``k`` of ``samples`` is in segment ``floor(k K / samples)``.
+
+    Returns
+    -------
+    ndarray of int, shape (segments + 1,)
+        ``starts[j] = ceil(j samples / K)``; the last is ``samples``.
+    """
+    return np.array([-(-j * samples // segments) for j in range(segments + 1)], dtype=int)
+
+
+def _logaddexp(a, b, rho=KS_RHO):
+    """``log(exp(rho a) + exp(rho b)) / rho``, without overflow, elementwise."""
+    return casadi.fmax(a, b) + casadi.log1p(casadi.exp(-rho * casadi.fabs(a - b))) / rho
+
+
+def aggregate_ks(values, rho=KS_RHO):
+    """The Kreisselmeier-Steinhauser aggregate of running aggregates ``L`` (a CasADi row or column vector)."""
+    top = casadi.mmax(values)
+    return top + casadi.log(casadi.sum1(casadi.vec(casadi.exp(rho * (values - top))))) / rho
+
+
+class ScenarioLoop:
+    """The compiled function of the module docstring for one loop, schedule and derivative form.
+
+    Parameters
+    ----------
+    loop : rrr_sym.simulate.ClosedLoop
+        Built with ``limits=False``, ``noise=False``, ``record_every=1`` and the plant not folded.
+    segments : int
+        Pieces of the gain schedule (1: constant gains).
+    method : {"sensitivity", "forward"}, optional
+        Default ``"sensitivity"`` where a period is one RK4 step, else ``"forward"``.
+
+    Attributes
+    ----------
+    function : casadi.Function
+        Named inputs as in the module docstring, outputs ``y`` (2 n + 1), ``dy`` (2 n + 1 x 2 n K), ``diverged_step``.
+    compile_time : float
+        Seconds spent compiling in `compiled` (0 when it was cached).
+    """
+
+    def __init__(self, loop, segments: int = 1, method=None):
+        if loop.limits or loop.noise or loop.record_every != 1 or loop.fold_plant:
+            raise ValueError("ScenarioLoop: expected a loop without limits or noise, every sample kept, the plant "
+                             "not folded")
+        if method is None:
+            method = "sensitivity" if loop.substeps == 1 else "forward"
+        if method not in METHODS:
+            raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+        if method == "sensitivity" and loop.substeps != 1:
+            raise ValueError("method: 'sensitivity' needs one RK4 step per period (dt = 1 / control_rate)")
+        self.loop, self.segments, self.method = loop, int(segments), method
+        self.n, n = loop.n, loop.n
+        self.starts = segment_starts(loop.K + 1, self.segments)
+        self.law_names = [name for name, _ in loop._law_symbols()]
+        self.law_sizes = [size for _, size in loop._law_symbols()]
+        self.n_plant = len(loop.plant.params)
+        self.function = self._function()
+        self.compile_time = 0.0
+        self._compiled = None
+
+    # -- the period ----------------------------------------------------------------------------------------
+    def _layout(self):
+        """Sizes: ``ns`` of the loop's state, ``m`` adapted parameters, ``nd`` differentiable entries, ``P`` gains."""
+        loop, n = self.loop, self.n
+        ns = loop.period.size1_in(0)
+        m = 0 if loop.adapted is None else len(loop.adapted["columns"])
+        return ns, m, 3 * n + m + 1 + 2 * n, 2 * n * self.segments
+
+    def _law(self, symbolic):
+        """The controller's half of a period and the cost of its sample, on symbols ``(s, c)``.
+
+        Returns the symbols, ``theta`` (the scheduled gains, ``c[:P]``), ``p_plant``, and the expressions
+        ``tau`` (held over the period), ``rest`` (``s_next[2n:]``: z, k, the divergence record, pi_hat) and
+        the cost and aggregates after the sample, ``(J, L_tau, L_e)`` (their previous values are ``a[ns:]``).
+        """
+        loop, n, K = self.loop, self.n, self.segments
+        ns, m, nd, P = self._layout()
+        nc = P + n + self.n_plant + sum(self.law_sizes) + 5 * n
+        a, c = symbolic.sym("a", ns + 1 + 2 * n), symbolic.sym("c", nc)
+        s, J, L_tau, L_e = a[:ns], a[ns], a[ns + 1:ns + 1 + n], a[ns + 1 + n:]
+        theta = c[:P]
+        Kp, Kd = theta[:n * K], theta[n * K:]
+        Ki = c[P:P + n]
+        inner = c[P + n:P + n + self.n_plant + sum(self.law_sizes)]
+        Q, R, W, inv_tau_max, inv_e_max = casadi.vertsplit(c[P + n + self.n_plant + sum(self.law_sizes):], n)
+        k = s[3 * n]
+        if K == 1:
+            Kp_now, Kd_now = Kp, Kd
+        else:  # the segment of sample k, as a one-hot of k
+            hot = [casadi.logic_and(k >= int(self.starts[j]), k < int(self.starts[j + 1])) for j in range(K)]
+            Kp_now = sum(hot[j] * Kp[j * n:(j + 1) * n] for j in range(K))
+            Kd_now = sum(hot[j] * Kd[j * n:(j + 1) * n] for j in range(K))
+        # the loop's own period, of which only the controller's half (tau, s_next[2n:]) is kept here
+        out = loop.period(s, casadi.vertcat(Kp_now, Kd_now, Ki, inner))
+        s_next, q, qd, tau, feedforward = out[0], out[1], out[2], out[4], out[7]
+        ref = loop.trajectory.casadi(k * loop.Ts)
+        e, ed, u = ref[0] - q, ref[1] - qd, tau - feedforward
+        J_next = J + loop.Ts * (casadi.dot(Q, e**2) + casadi.dot(R, ed**2) + casadi.dot(W, u**2))
+        L_tau_next = _logaddexp(L_tau, (tau * inv_tau_max) ** 2 - 1)
+        L_e_next = _logaddexp(L_e, (e * inv_e_max) ** 2 - 1)
+        p_plant = inner[:self.n_plant]
+        return a, c, theta, p_plant, tau, s_next[2 * n:], casadi.vertcat(J_next, L_tau_next, L_e_next), s_next
+
+    def _step(self, with_sensitivity: bool) -> casadi.Function:
+        """One period ``(a, c) -> a_next`` of the extended state (see the module docstring).
+
+        With sensitivities: the controller's half and the cost (one SX function, with one forward sweep of P
+        directions), then RK4 over the plant on the state and its P derivative columns at once (RK4 is
+        linear in its stages, so the columns advance by the same combinations), each stage one call of
+        the forward dynamics and its P directional derivatives: the code holds the dynamics once.
+        """
+        loop, n = self.loop, self.n
+        ns, m, nd, P = self._layout()
+        if not with_sensitivity:
+            symbolic = casadi.SX if loop.period.is_a("SXFunction") else casadi.MX
+            a, c, _, _, _, _, acc, s_next = self._law(symbolic)
+            return casadi.Function("tune_period", [a, c], [casadi.densify(casadi.vertcat(s_next, acc))], ["a", "c"],
+                                   ["a_next"])
+        a, c, theta, p_plant, tau, rest, acc, _ = self._law(casadi.SX)
+        s = a[:ns]
+        diff = list(range(3 * n)) + list(range(ns - m, ns))   # q, qd, z, pi_hat: the state that has derivatives
+        d = casadi.vertcat(*[s[i] for i in diff], a[ns:])
+        S = casadi.SX.sym("S", nd, P)
+        seeds = casadi.vertcat(S, casadi.DM.eye(P))
+        rest_d = casadi.vertcat(rest[:n], rest[rest.numel() - m:], acc)   # z, pi_hat, J, L after the period
+        law = casadi.Function("tune_law", [a, c, S], [casadi.densify(v) for v in (
+            tau, casadi.jtimes(tau, casadi.vertcat(d, theta), seeds), rest, acc, rest_d,
+            casadi.jtimes(rest_d, casadi.vertcat(d, theta), seeds))])
+        # the forward dynamics and its P directional derivatives, one function
+        fd = loop.plant.casadi("forward_dynamics")
+        qs, qds, taus = casadi.SX.sym("q", n), casadi.SX.sym("qd", n), casadi.SX.sym("tau", n)
+        ps = casadi.SX.sym("p", self.n_plant)
+        Sx = casadi.SX.sym("Sx", 3 * n, P)
+        qdd = fd(qs, qds, taus, ps)
+        fd_sens = casadi.Function("tune_fd", [qs, qds, taus, ps, Sx], [casadi.densify(v) for v in (
+            qdd, casadi.jtimes(qdd, casadi.vertcat(qs, qds, taus), Sx))])
+        A, C = casadi.MX.sym("a", a.numel() + nd * P), casadi.MX.sym("c", c.numel())
+        a_mx, S_mx = A[:a.numel()], casadi.reshape(A[a.numel():], nd, P)
+        tau_v, S_tau, rest_v, acc_v, _, S_rest = law(a_mx, C, S_mx)
+        p_v = C[P + n:P + n + self.n_plant]
+
+        def augmented(q_, qd_, tau_):   # columns: the value, then its P derivatives
+            out = fd_sens(q_[:, 0], qd_[:, 0], tau_[:, 0], p_v, casadi.vertcat(q_[:, 1:], qd_[:, 1:], tau_[:, 1:]))
+            return casadi.horzcat(out[0], out[1])
+
+        q_aug = casadi.horzcat(a_mx[:n], S_mx[:n, :])
+        qd_aug = casadi.horzcat(a_mx[n:2 * n], S_mx[n:2 * n, :])
+        tau_aug = casadi.horzcat(tau_v, S_tau)
+        from .simulate import rk4_step
+
+        q1, qd1 = rk4_step(augmented, q_aug, qd_aug, tau_aug, loop.Ts)
+        S_next = casadi.vertcat(q1[:, 1:], qd1[:, 1:], S_rest)
+        a_next = casadi.vertcat(q1[:, 0], qd1[:, 0], rest_v, acc_v, casadi.vec(S_next))
+        return casadi.Function("tune_period_sens", [A, C], [a_next], ["a", "c"], ["a_next"])
+
+    def _function(self) -> casadi.Function:
+        loop, n, K = self.loop, self.n, self.segments
+        P = 2 * n * K
+        names = ["q0", "qd0", "Kp", "Kd", "Ki", "p_plant", *self.law_names, "Q", "R", "W", "inv_tau_max", "inv_e_max"]
+        sizes = [n, n, n * K, n * K, n, self.n_plant, *self.law_sizes, n, n, n, n, n]
+        args = [casadi.MX.sym(name, size) for name, size in zip(names, sizes)]
+        q0, qd0 = args[0], args[1]
+        c = casadi.vertcat(*args[2:])
+        m = 0 if loop.adapted is None else len(loop.adapted["columns"])
+        pi_start = casadi.DM(0, 1)
+        if m:
+            pi_start = loop.controller_model.casadi("dynamic_parameters")(
+                casadi.DM(loop.controller_model.params))[loop.adapted["columns"]]
+        s0 = casadi.vertcat(q0, qd0, casadi.DM.zeros(n), 0, -1, casadi.DM.zeros(2 * n), pi_start)
+        ns = s0.numel()
+        nd = 3 * n + m + 1 + 2 * n
+        periods = loop.K + 1
+        head = casadi.vertcat(s0, 0, casadi.DM.ones(2 * n) * _L_START)
+        if self.method == "sensitivity":
+            step = self._step(True)
+            a = _repeat(step, periods, "tune_periods")(casadi.vertcat(head, casadi.DM.zeros(nd * P)), c)
+            y = a[ns:ns + 1 + 2 * n]
+            S = casadi.reshape(a[ns + 1 + 2 * n:], nd, P)
+            dy = S[nd - 1 - 2 * n:, :]
+        else:
+            step = self._step(False)
+            repeated = _repeat(step, periods, "tune_periods")
+            theta = casadi.MX.sym("theta", P)
+            c_theta = casadi.vertcat(theta, c[P:])
+            nominal = casadi.Function("tune_nominal", [theta, *args], [repeated(head, c_theta)])
+            a = nominal(c[:P], *args)
+            fwd = nominal.forward(P)
+            seeds = [casadi.DM.eye(P)] + [casadi.DM.zeros(v.numel(), P) for v in args]
+            da = fwd(c[:P], *args, a, *seeds)
+            y = a[ns:ns + 1 + 2 * n]
+            dy = da[ns:ns + 1 + 2 * n, :]
+        return casadi.Function("tune_scenario", args, [casadi.densify(y), casadi.densify(dy), a[3 * n + 1]], names,
+                               ["y", "dy", "diverged_step"])
+
+    # -- compiled ------------------------------------------------------------------------------------------
+    def compiled(self, note: str | None = None):
+        """The compiled `function` (a `rrr_sym._native.CFunction`), built once per content and cached.
+
+        Raises
+        ------
+        rrr_sym._native.CompileError
+            Without a working C compiler (callers fall back to `function` in CasADi's virtual machine).
+        """
+        if self._compiled is None:
+            digest = hashlib.sha256(self.function.serialize().encode()).hexdigest()[:16]
+            export = f"{self.loop.plant.name}_tune_scenario_{digest}"
+            functions = _native.compile_casadi([(export, self.function)], f"{self.loop.plant.name}-tune",
+                                               note=note, flags=FLAGS)
+            self._compiled = functions[export]
+            self.compile_time = self._compiled.library.compile_time
+        return self._compiled
+
+    def evaluate(self, values: list, function=None):
+        """``(y, dy, diverged_step)`` as arrays for the inputs ``values`` (in `function`'s order).
+
+        Parameters
+        ----------
+        values : list of ndarray
+        function : CFunction, optional
+            The compiled function (default: CasADi's virtual machine).
+        """
+        f = self.function
+        if function is None:
+            y, dy, step = f(*values)
+            return np.array(y).ravel(), np.array(dy), float(step)
+        outs = [np.empty(f.nnz_out(i)) for i in range(f.n_out())]
+        function(*[np.ascontiguousarray(v, dtype=float).ravel() for v in values], *outs)
+        rows, cols = f.size_out(1)
+        return outs[0], outs[1].reshape(cols, rows).T, float(outs[2][0])
