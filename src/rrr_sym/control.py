@@ -57,7 +57,7 @@ from . import _inputs
 
 __all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "REGRESSOR_CONTROLLERS", "ADAPT_SUBSETS", "Adaptation",
            "SlidingMode", "sliding_variables", "regressor_law", "subset_columns", "check_sliding_gains",
-           "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_GAINS", "Gains", "control_law", "controller_terms",
+           "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_GAINS", "Gains", "GainSchedule", "control_law", "controller_terms",
            "check_integral", "integrate_error", "scaled_inertia", "critically_damped"]
 
 CONTROL_TERMS = ("mass_matrix", "nonlinear_effects", "gravity")
@@ -150,6 +150,104 @@ class Gains:
         n = _inputs.integer(n, "Gains.for_joints: n", lo=1)
         return cls(*(_inputs.vector(v, n, f"Gains.for_joints: {name}", broadcast=True, lo=0.0)
                      for name, v in (("Kp", Kp), ("Kd", Kd), ("Ki", Ki))))
+
+
+@dataclass(frozen=True)
+class GainSchedule:
+    """Per-joint gains that change over a run: piecewise-constant Kp and Kd over K segments.
+
+    Accepted wherever `Gains` is by `rrr_sym.simulate.ClosedLoop` (built with
+    ``segments=K``) and `rrr_sym.simulate.simulate`; a `Gains` is the
+    one-segment schedule.  The controller sample at ``t_k`` uses the last
+    segment whose start is at or before it.
+
+    Parameters
+    ----------
+    Kp, Kd : array_like, shape (K, n)
+        Segment j's gains in row j, finite, >= 0.
+    Ki : float or array_like, shape (n,), optional
+        Integral gains, the same in every segment (default 0).
+    starts : array_like, shape (K,)
+        The time (s) each segment starts, increasing, the first 0.  `equal`
+        makes the equal segments the tuner uses.
+
+    Attributes
+    ----------
+    Kp, Kd : ndarray, shape (K, n)
+    Ki : ndarray, shape (n,)
+    starts : ndarray, shape (K,)
+        Read-only float64 arrays.
+
+    Notes
+    -----
+    K is the number of segments and n of joints.  The equal segments of a
+    run of ``N`` controller periods (samples ``k = 0..N``): sample ``k`` is in
+    segment ``floor(k K / (N + 1))``, so segment j starts at sample
+    ``ceil(j (N + 1) / K)``.
+    """
+
+    Kp: np.ndarray
+    Kd: np.ndarray
+    Ki: np.ndarray = field(default=None)
+    starts: np.ndarray = field(default=None)
+
+    def __post_init__(self):
+        kp = _inputs.reals(self.Kp, "GainSchedule: Kp", "one row of gains per segment, shape (K, n)")
+        if kp.ndim != 2 or kp.size == 0:
+            raise ValueError(f"GainSchedule: Kp: expected one row of gains per segment, shape (K, n), got shape "
+                             f"{kp.shape}")
+        K, n = kp.shape
+        for name in ("Kp", "Kd"):
+            value = _inputs.reals(getattr(self, name), f"GainSchedule: {name}", "shape (K, n)")
+            if value.shape != (K, n):
+                raise ValueError(f"GainSchedule: {name}: expected shape ({K}, {n}) (as Kp), got shape {value.shape}")
+            rows = np.array([_inputs.vector(row, n, f"GainSchedule: {name}[{j}]", lo=0.0) for j, row in
+                             enumerate(value)])
+            rows.setflags(write=False)
+            object.__setattr__(self, name, rows)
+        ki = np.array(_inputs.vector(0.0 if self.Ki is None else self.Ki, n, "GainSchedule: Ki", broadcast=True,
+                                     lo=0.0))
+        ki.setflags(write=False)
+        object.__setattr__(self, "Ki", ki)
+        if self.starts is None:
+            raise ValueError("GainSchedule: starts: expected the start time of each segment (s), got none "
+                             "(GainSchedule.equal makes equal segments)")
+        starts = np.array(_inputs.vector(self.starts, K, "GainSchedule: starts", lo=0.0))
+        if starts[0] != 0.0 or (np.diff(starts) <= 0).any():
+            raise ValueError(f"GainSchedule: starts: expected increasing times from 0, got {starts.tolist()}")
+        starts.setflags(write=False)
+        object.__setattr__(self, "starts", starts)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.Kp.shape[1]
+
+    @property
+    def segments(self) -> int:
+        """Number of segments K."""
+        return self.Kp.shape[0]
+
+    @staticmethod
+    def equal_starts(segments: int, periods: int, Ts: float) -> np.ndarray:
+        """The start times of ``segments`` equal segments of the ``periods + 1`` samples (see the Notes)."""
+        return np.array([-(-j * (periods + 1) // segments) for j in range(segments)], dtype=float) * Ts
+
+    @classmethod
+    def equal(cls, Kp, Kd, Ki=None, *, duration: float, control_rate: float) -> "GainSchedule":
+        """The schedule of equal segments over a run of ``duration`` s at ``control_rate`` Hz (see the Notes)."""
+        Ts = 1.0 / _inputs.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
+        periods = round(_inputs.number(duration, "duration", lo=0, lo_open=True, unit="s") / Ts)
+        K = np.shape(Kp)[0] if np.ndim(Kp) == 2 else 1
+        return cls(Kp, Kd, Ki, cls.equal_starts(K, periods, Ts))
+
+    def at(self, segment: int) -> Gains:
+        """Segment ``segment``'s gains (counted from 0) as `Gains`."""
+        return Gains(self.Kp[segment], self.Kd[segment], self.Ki)
+
+    def to_dict(self) -> dict:
+        """``{"Kp": [[...]], "Kd": [[...]], "Ki": [...], "starts": [...]}`` as plain lists."""
+        return {"Kp": self.Kp.tolist(), "Kd": self.Kd.tolist(), "Ki": self.Ki.tolist(), "starts": self.starts.tolist()}
 
 
 def critically_damped(n: int, omega: float) -> Gains:

@@ -52,18 +52,20 @@ by the hash of their code.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import signal
+import sys
 import threading
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import casadi
 import numpy as np
 
 from . import _inputs, _native
-from .control import DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, scaled_inertia
+from ._tune_loop import KS_RHO, ScenarioLoop, aggregate_ks
+from .control import DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, GainSchedule, scaled_inertia
 from .simulate import ClosedLoop, SimulationResult, _periods
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain", "TuneResult",
@@ -71,8 +73,12 @@ __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", 
            "gains_on_bounds", "stability_caps", "unstable_initial_gains", "DEFAULT_SCENARIOS", "INITIAL_GAINS",
            "BOUND_RTOL", "STABILITY_MARGIN", "GAIN_MAX", "main"]
 
-#: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints.
-KS_RHO = 50.0
+#: The default weight of a gain schedule's smoothness penalty (see `GainProblem`): a step of the initial
+#: gain between two consecutive segments of one joint costs this fraction of the initial objective.
+SMOOTHNESS = 1e-2
+
+#: Segments of a gain schedule at most.
+MAX_SEGMENTS = 1000
 
 #: A tuned gain within this fraction of a bound (of the bound's magnitude, or of the range for a bound of 0)
 #: ended on it: IPOPT's interior point stops a relative 1e-8 or so inside an active bound.
@@ -253,6 +259,8 @@ class GainOnBound:
         ``zeta_min``); ``stability``: the discrete-time stability cap of
         `stability_caps` (Kd) or ``Kp Ts <= STABILITY_MARGIN 2 Kd`` (Kp),
         which widening the bounds does not move (raising the control rate does).
+    segment : int
+        The segment of a gain schedule, counted from 1; 0 for constant gains.
     """
 
     gain: str
@@ -261,11 +269,13 @@ class GainOnBound:
     value: float
     bound: float
     reason: str = "bounds"
+    segment: int = 0
 
     def to_dict(self) -> dict:
-        """The attributes as a dict of plain values."""
-        return {"gain": self.gain, "joint": self.joint, "side": self.side, "value": self.value, "bound": self.bound,
-                "reason": self.reason}
+        """The attributes as a dict of plain values (``segment`` only for a schedule's gain)."""
+        out = {"gain": self.gain, "joint": self.joint, "side": self.side, "value": self.value, "bound": self.bound,
+               "reason": self.reason}
+        return out | ({"segment": self.segment} if self.segment else {})
 
 
 @dataclass(frozen=True)
@@ -415,12 +425,6 @@ class TuneResult:
                             for label, run in (("before", before), ("after", after))}
             rows.append(row)
         return rows
-
-
-def _ks(values, rho=KS_RHO):
-    """Kreisselmeier-Steinhauser aggregate of a row vector: a smooth upper bound of its maximum."""
-    top = casadi.mmax(values)
-    return top + casadi.log(casadi.sum2(casadi.exp(rho * (values - top)))) / rho
 
 
 def cost_terms(result: SimulationResult, weights: Weights) -> CostTerms:
@@ -705,7 +709,7 @@ class GainProblem:
     def __init__(self, model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0, dt=None,
                  scenarios=DEFAULT_SCENARIOS, weights=None, objective="mean", kp_bounds=(10.0, 2500.0),
                  kd_bounds=(1.0, 100.0), zeta_min=None, e_max=None, parametrization="gains", Ki=None,
-                 initial=None, adaptation=None, controller_model=None):
+                 initial=None, adaptation=None, controller_model=None, schedule=1, smoothness=SMOOTHNESS, threads=2):
         if isinstance(controller, str) and controller == "smc":
             raise ValueError("controller: smc is not tuned (its switching term K sat(s / phi) makes the cost kinked "
                              "in the gains, and IPOPT does not converge on it); tune ctc, pdg, pid or adaptive, or "
@@ -732,6 +736,9 @@ class GainProblem:
             raise ValueError(f"weights: expected a Weights (see Weights.for_joints), got {_inputs.describe(weights)}")
         if initial is not None and not isinstance(initial, Gains):
             raise ValueError(f"initial: expected a Gains, got {_inputs.describe(initial)}")
+        self.segments = _inputs.integer(schedule, "schedule", lo=1, hi=MAX_SEGMENTS)
+        self.smoothness = _inputs.number(smoothness, "smoothness", lo=0)
+        self.threads = _inputs.integer(threads, "threads", lo=1, hi=64)
         self.model, self.trajectory, self.controller = model, trajectory, controller
         if controller_model is not None and (not isinstance(controller_model, type(model))
                                              or controller_model.name != model.name or controller_model.n != model.n):
@@ -798,136 +805,140 @@ class GainProblem:
         self.check = ClosedLoop(model, self.controller_model, trajectory, controller, duration, control_rate, dt,
                                 limits=True, fold="controller", adaptation=adaptation)
         self.compile_time = 0.0
+        #: Empty, or the line that said the scenario loop was compiled and why (a first run of its structure).
+        self.compile_note = ""
         #: Set (by `tune_gains`' SIGINT handler) to ask IPOPT to stop at the end of its current iteration.
         self.interrupt = threading.Event()
         self._build()
 
     # the decision vector, scaled to be of order one
     def _scale(self):
-        g = self.initial
+        g, K = self.initial, self.segments
         if self.parametrization == "gains":
-            return np.concatenate([g.Kp, g.Kd])
+            return np.concatenate([np.tile(g.Kp, K), np.tile(g.Kd, K)])
         omega = np.sqrt(g.Kp)
-        return np.concatenate([omega, np.ones(self.n)])
+        return np.concatenate([np.tile(omega, K), np.ones(self.n * K)])
 
     def gains_of(self, x) -> tuple:
-        """(Kp, Kd) as expressions (or arrays) of the scaled decision vector."""
-        n, s = self.n, self._scale()
-        z = [s[k] * x[k] for k in range(2 * n)]
+        """(Kp, Kd) as expressions (or arrays) of the scaled decision vector: n K values each, segment by segment."""
+        nK, s = self.n * self.segments, self._scale()
+        z = [s[k] * x[k] for k in range(2 * nK)]
         if self.parametrization == "gains":
-            return casadi.vertcat(*z[:n]), casadi.vertcat(*z[n:])
-        omega, zeta = casadi.vertcat(*z[:n]), casadi.vertcat(*z[n:])
+            return casadi.vertcat(*z[:nK]), casadi.vertcat(*z[nK:])
+        omega, zeta = casadi.vertcat(*z[:nK]), casadi.vertcat(*z[nK:])
         return omega**2, 2 * zeta * omega
 
     def _bounds(self):
-        n, s = self.n, self._scale()
+        n, K, s = self.n, self.segments, self._scale()
         if self.parametrization == "gains":
-            lo = np.r_[[self.kp_bounds[0]] * n, [self.kd_bounds[0]] * n]
-            hi = np.r_[[self.kp_bounds[1]] * n, self.kd_caps]
+            lo = np.r_[[self.kp_bounds[0]] * n * K, [self.kd_bounds[0]] * n * K]
+            hi = np.r_[[self.kp_bounds[1]] * n * K, np.tile(self.kd_caps, K)]
         else:
-            lo = np.r_[[np.sqrt(self.kp_bounds[0])] * n, [self.zeta_min or 0.05] * n]
-            hi = np.r_[[np.sqrt(self.kp_bounds[1])] * n, [5.0] * n]
+            lo = np.r_[[np.sqrt(self.kp_bounds[0])] * n * K, [self.zeta_min or 0.05] * n * K]
+            hi = np.r_[[np.sqrt(self.kp_bounds[1])] * n * K, [5.0] * n * K]
         return lo / s, hi / s
 
+    def _runtime_inputs(self) -> list:
+        """Per scenario, the inputs of the compiled scenario loop but the gains (`rrr_sym._tune_loop`)."""
+        q_des0, qd_des0, _ = self.trajectory.evaluate(0.0)
+        law = self.loop.law_values(self.initial)
+        common = [law[name] for name in self.scenario_loop.law_names]
+        inv_e_max = np.zeros(self.n) if self.e_max is None else 1.0 / self.e_max
+        common += [self.weights.Q, self.weights.R, self.weights.W, 1.0 / self.model.tau_max, inv_e_max]
+        return [[sc.q0(q_des0), np.asarray(qd_des0, float), sc.plant(self.model).params, common]
+                for sc in self.scenarios]
+
     def _build(self):
-        n, loop, model = self.n, self.loop, self.model
-        K1 = loop.K + 1
-        q_des, qd_des, _ = self.trajectory.evaluate(loop.t)
-        ref_q, ref_qd = casadi.DM(q_des.T), casadi.DM(qd_des.T)
-        S = len(self.scenarios)
-        x = casadi.MX.sym("x", 2 * n + (1 if self.objective == "worst" else 0))
+        n, K, S = self.n, self.segments, len(self.scenarios)
+        self.scenario_loop = ScenarioLoop(self.loop, K)
+        self._evaluator = _ScenarioEvaluator(self, self.threads)
+        self._callback = _ScenarioCallback(self._evaluator)
+        x = casadi.MX.sym("x", 2 * n * K + (1 if self.objective == "worst" else 0))
         Kp, Kd = self.gains_of(x)
-        Q, R, W = (casadi.DM(getattr(self.weights, k)) for k in ("Q", "R", "W"))
-        tau_max = casadi.DM(model.tau_max)
-        costs, torque, errors = [], [[] for _ in range(n)], [[] for _ in range(n)]
-        for sc in self.scenarios:
-            p = sc.plant(model).params
-            run = loop.symbolic(casadi.DM(sc.q0(q_des[0])), casadi.DM(qd_des[0]), Kp, Kd, casadi.DM(self.Ki),
-                                p_plant=casadi.DM(p), law=loop.law_values(self.initial))
-            e, ed = ref_q - run["q"], ref_qd - run["qd"]
-            tau, ff = run["tau"], run["tau_feedforward"]
-            u = tau - ff
-            J = loop.Ts * (casadi.sum2(casadi.sum1((e**2) * casadi.repmat(Q, 1, K1)))
-                           + casadi.sum2(casadi.sum1((ed**2) * casadi.repmat(R, 1, K1)))
-                           + casadi.sum2(casadi.sum1((u**2) * casadi.repmat(W, 1, K1))))
-            costs.append(J)
-            ratio = (tau / casadi.repmat(tau_max, 1, K1)) ** 2 - 1
-            for j in range(n):
-                torque[j].append(ratio[j, :])
-                if self.e_max is not None:
-                    errors[j].append((e[j, :] / float(self.e_max[j])) ** 2 - 1)
+        Y = casadi.reshape(self._callback(casadi.vertcat(Kp, Kd)), 1 + 2 * n, S)
+        costs = [Y[0, k] for k in range(S)]
         self.cost_function = casadi.Function("scenario_costs", [x], [casadi.vertcat(*costs)])
-        g = [_ks(casadi.horzcat(*torque[j])) for j in range(n)]
+        g = [aggregate_ks(Y[1 + j, :]) for j in range(n)]
         names = [f"torque limit, joint {j + 1}" for j in range(n)]
         if self.e_max is not None:
-            g += [_ks(casadi.horzcat(*errors[j])) for j in range(n)]
+            g += [aggregate_ks(Y[1 + n + j, :]) for j in range(n)]
             names += [f"max tracking error, joint {j + 1}" for j in range(n)]
+        where = [f"joint {j + 1}" + (f", segment {s + 1}" if K > 1 else "") for s in range(K) for j in range(n)]
+        caps = [float(c) for c in np.tile(self.kd_caps, K)]
         if self.parametrization == "natural":  # Kd = 2 zeta omega is bounded by constraints, not by x's bounds
             lo_kd, hi_kd = self.kd_bounds
-            caps = [float(c) for c in self.kd_caps]
-            g += [(lo_kd - Kd[j]) / hi_kd for j in range(n)] + [(Kd[j] - caps[j]) / hi_kd for j in range(n)]
-            names += [f"Kd >= {lo_kd:g}, joint {j + 1}" for j in range(n)]
-            names += [f"Kd <= {caps[j]:g}, joint {j + 1}" for j in range(n)]
+            g += [(lo_kd - Kd[i]) / hi_kd for i in range(n * K)] + [(Kd[i] - caps[i]) / hi_kd for i in range(n * K)]
+            names += [f"Kd >= {lo_kd:g}, {w}" for w in where]
+            names += [f"Kd <= {caps[i]:g}, {where[i]}" for i in range(n * K)]
         # discrete-time stability of the proportional loop: Kp Ts < 2 Kd, with the margin
         if self.kp_bounds[1] * self.Ts > STABILITY_MARGIN * 2 * self.kd_bounds[0]:
-            g += [(Kp[j] * self.Ts - STABILITY_MARGIN * 2 * Kd[j]) / (self.kp_bounds[1] * self.Ts) for j in range(n)]
-            names += [f"Kp Ts <= {STABILITY_MARGIN:g} * 2 Kd, joint {j + 1}" for j in range(n)]
+            g += [(Kp[i] * self.Ts - STABILITY_MARGIN * 2 * Kd[i]) / (self.kp_bounds[1] * self.Ts)
+                  for i in range(n * K)]
+            names += [f"Kp Ts <= {STABILITY_MARGIN:g} * 2 Kd, {w}" for w in where]
         if self.zeta_min is not None and self.parametrization == "gains":
-            g += [2 * self.zeta_min * casadi.sqrt(Kp[j]) - Kd[j] for j in range(n)]
-            names += [f"damping ratio >= {self.zeta_min:g}, joint {j + 1}" for j in range(n)]
+            g += [2 * self.zeta_min * casadi.sqrt(Kp[i]) - Kd[i] for i in range(n * K)]
+            names += [f"damping ratio >= {self.zeta_min:g}, {w}" for w in where]
         if self.objective == "worst":
             names += [f"epigraph, scenario {k + 1}" for k in range(S)]
         self.constraint_names = names
+        # the schedule's smoothness: squared steps between consecutive segments, relative to the initial gains
+        steps = [((Kp[(s + 1) * n + j] - Kp[s * n + j]) / self.initial.Kp[j]) ** 2
+                 + ((Kd[(s + 1) * n + j] - Kd[s * n + j]) / self.initial.Kd[j]) ** 2
+                 for s in range(K - 1) for j in range(n)]
+        self._roughness = casadi.Function("roughness", [x], [sum(steps) if steps else casadi.MX(0)])
         self._x, self._costs, self._g_fixed = x, costs, g
 
     def solver(self, max_iter=100, verbose=True):
-        """IPOPT on the compiled NLP, and ``f0``, the objective at the initial gains.
+        """IPOPT on the NLP, and ``f0``, the objective at the initial gains.
 
-        The NLP's objective is the summary's (the mean or worst ``J``), so
-        IPOPT's log and `TuneResult.cost_history` are in its units; IPOPT
-        works on it scaled by ``1 / f0`` (``obj_scaling_factor``).  ``f0`` is
-        the NLP's parameter ``p`` (it scales the epigraph variable of
-        ``worst``), so call the solver with ``p=f0``; the compiled library does
-        not depend on it.
+        The NLP's objective is the summary's (the mean or worst ``J``, plus
+        the schedule's smoothness penalty), so IPOPT's log and
+        `TuneResult.cost_history` are in its units; IPOPT works on it scaled
+        by ``1 / f0`` (``obj_scaling_factor``).  ``f0`` is the NLP's parameter
+        ``p`` (it scales the epigraph variable of ``worst`` and the
+        smoothness penalty), so call the solver with ``p=f0``.  The scenario
+        loop is compiled once per structure (`compile_note`), every other value
+        being an input of it; IPOPT's functions around it are CasADi
+        expressions of a few gains, built here in milliseconds.
         """
         x = self._x
-        f0 = aggregate(self.simulated_costs(self.initial.Kp, self.initial.Kd), self.objective)
+        self._compile(verbose)
+        f0 = aggregate(self.costs_at(self.x_initial_gains()), self.objective)
         if not np.isfinite(f0) or f0 <= 0:
-            raise OptimizationFailed("Invalid_Number_Detected", 0, self.x_initial()[: 2 * self.n],
+            self.simulated_costs(self.initial.Kp, self.initial.Kd)     # raises SimulationDiverged if one diverges
+            raise OptimizationFailed("Invalid_Number_Detected", 0, self.x_initial_gains(),
                                      "the initial gains give a non-finite or zero cost",
                                      gains=(self.initial.Kp, self.initial.Kd))
         scale = casadi.MX.sym("f0")
+        penalty = self.smoothness * scale * self._roughness(x) if self.segments > 1 else 0
         if self.objective == "worst":  # epigraph: minimise f0 s subject to J_s / f0 <= s
-            f = scale * x[-1]
+            f = scale * x[-1] + penalty
             g = self._g_fixed + [c / scale - x[-1] for c in self._costs]
         else:
-            f = sum(self._costs) / len(self._costs)
+            f = sum(self._costs) / len(self._costs) + penalty
             g = self._g_fixed
         self.scale = f0
         nlp = {"x": x, "p": scale, "f": f, "g": casadi.vertcat(*g)}
         opts = self.ipopt_options(max_iter, verbose)
         opts["ipopt.obj_scaling_factor"] = 1.0 / f0
-        # the NLP's derivatives and C depend on its graph only: look its library up by the graph's hash
-        # before building them, which is the slow part of setting up
-        oracle = casadi.Function("nlp_key", [x, scale], [nlp["f"], nlp["g"]]).serialize()
-        key = hashlib.sha256((oracle + "limited-memory " + casadi.__version__).encode()).hexdigest()
-        symbolic = []
+        return casadi.nlpsol("tune", "ipopt", nlp, opts), f0
 
-        def code():
-            symbolic.append(casadi.nlpsol("tune", "ipopt", nlp, opts))
-            cg = casadi.CodeGenerator("tune_nlp.c", {"with_header": False})
-            cg.add(symbolic[0].oracle())
-            for name in symbolic[0].get_function():
-                cg.add(symbolic[0].get_function(name))
-            return cg.dump()
-
+    def _compile(self, verbose):
+        """Compile the scenario loop (or find it cached); ``compile_time`` and `compile_note` say which."""
+        why = (f"compiling the tuning problem (first run for this robot, controller, move, horizon, rate"
+               f"{', schedule' if self.segments > 1 else ''}): {self.model.name}, {self.controller}, "
+               f"{self.duration:g} s at {1 / self.Ts:g} Hz{f', {self.segments} segments' if self.segments > 1 else ''}")
         try:
-            library = _native.load_generated("tune", code, flags=(*_native.SHARED, "-O1"), extra_key=key.encode())
+            self.scenario_loop.compiled(note=why + "...")
         except _native.CompileError as exc:
-            _native.warn_fallback(exc, stacklevel=2)
-            return (symbolic[0] if symbolic else casadi.nlpsol("tune", "ipopt", nlp, opts)), f0
-        self.compile_time = library.compile_time
-        return casadi.nlpsol("tune", "ipopt", casadi.Importer(str(library.path), "dll"), opts), f0
+            _native.warn_fallback(exc, stacklevel=3)
+            self._evaluator.function = None
+            return
+        self._evaluator.function = self.scenario_loop.compiled()
+        self.compile_time = self.scenario_loop.compile_time
+        self.compile_note = f"{why}: {self.compile_time:.1f} s" if self.compile_time > 0 else ""
+        if self.compile_note and verbose:
+            print(f"rrr_sym.tune: {self.compile_note}", file=sys.stderr, flush=True)
 
     def ipopt_options(self, max_iter=100, verbose=True) -> dict:
         """The options of `solver`'s ``nlpsol``: IPOPT's settings and the iteration callback that stops it
@@ -938,30 +949,44 @@ class GainProblem:
                 "ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-5, "iteration_callback": self._stop}
 
-    def x_initial(self, scale=1.0):
-        """The initial gains as a scaled decision vector (with the epigraph variable for ``worst``)."""
+    def x_initial_gains(self):
+        """The initial gains as a scaled decision vector, without the epigraph variable."""
         g = self.initial
         if self.parametrization == "gains":
-            z = np.concatenate([g.Kp, g.Kd])
+            z = np.concatenate([np.tile(g.Kp, self.segments), np.tile(g.Kd, self.segments)])
         else:
             omega = np.sqrt(g.Kp)
-            z = np.concatenate([omega, g.Kd / (2 * omega)])
-        x = z / self._scale()
+            z = np.concatenate([np.tile(omega, self.segments), np.tile(g.Kd / (2 * omega), self.segments)])
+        return z / self._scale()
+
+    def x_initial(self, scale=1.0):
+        """The initial gains as a scaled decision vector (with the epigraph variable for ``worst``)."""
+        x = self.x_initial_gains()
         if self.objective == "worst":
-            x = np.append(x, self.simulated_costs(g.Kp, g.Kd).max() / scale)
+            x = np.append(x, self.costs_at(x).max() / scale)
         return x
 
     def simulated_costs(self, Kp, Kd) -> np.ndarray:
         """The scenario costs ``J_s`` by the compiled loop (no saturation, as in the NLP) and NumPy."""
-        gains = Gains(np.asarray(Kp, float), np.asarray(Kd, float), self.Ki)
+        gains = self.gains(Kp, Kd)
         q_des0, qd_des0, _ = self.trajectory.evaluate(0.0)
         return np.array([scenario_cost(self.loop.run(gains, q0=sc.q0(q_des0), qd0=qd_des0,
                                                      p_plant=sc.plant(self.model).params), self.weights)
                          for sc in self.scenarios])
 
     def costs_at(self, x) -> np.ndarray:
-        """The scenario costs ``J_s`` at a decision vector, from the NLP's own graph."""
-        return np.array(self.cost_function(x)).ravel()
+        """The scenario costs ``J_s`` at a decision vector, from the NLP's own loop."""
+        x = np.asarray(x, dtype=float).ravel()[: 2 * self.n * self.segments]
+        Kp, Kd = (np.array(v, dtype=float).ravel() for v in self.gains_of(x))
+        return self._evaluator.values(np.concatenate([Kp, Kd]))[0, :].copy()
+
+    def gains(self, Kp, Kd):
+        """The loop's gains for NLP gains ``Kp, Kd`` (n K values each): a `Gains`, or with segments a `GainSchedule`."""
+        Kp, Kd = np.asarray(Kp, float).ravel(), np.asarray(Kd, float).ravel()
+        if self.segments == 1:
+            return Gains(Kp, Kd, self.Ki)
+        return GainSchedule(Kp.reshape(self.segments, self.n), Kd.reshape(self.segments, self.n), self.Ki,
+                            self.scenario_loop.starts[:-1] * self.Ts)
 
     def bounds(self):
         lo, hi = self._bounds()
@@ -976,18 +1001,25 @@ class GainProblem:
                              self.weights) for sc in self.scenarios]
 
     def on_bounds(self, Kp, Kd) -> tuple:
-        """`gains_on_bounds` with this problem's bounds and parametrization.
+        """`gains_on_bounds` with this problem's bounds and parametrization (every segment of a schedule).
 
         Parameters
         ----------
-        Kp, Kd : array_like, shape (n,)
+        Kp, Kd : array_like, shape (n,) or (n K,)
         """
-        return gains_on_bounds(Kp, Kd, self.kp_bounds, self.kd_bounds, self.parametrization, self.zeta_min,
-                               kd_caps=self.kd_caps, Ts=self.Ts)
+        Kp, Kd = np.asarray(Kp, float).ravel(), np.asarray(Kd, float).ravel()
+        hits = []
+        for s in range(self.segments):
+            part = slice(s * self.n, (s + 1) * self.n)
+            found = gains_on_bounds(Kp[part], Kd[part], self.kp_bounds, self.kd_bounds, self.parametrization,
+                                    self.zeta_min, kd_caps=self.kd_caps, Ts=self.Ts)
+            hits += [GainOnBound(h.gain, h.joint, h.side, h.value, h.bound, h.reason, segment=s + 1)
+                     if self.segments > 1 else h for h in found]
+        return tuple(hits)
 
     def resimulate(self, Kp, Kd):
         """Every scenario re-simulated by the plain compiled simulator, saturation on."""
-        gains = Gains(np.asarray(Kp, float), np.asarray(Kd, float), self.Ki)
+        gains = self.gains(Kp, Kd)
         q_des0 = self.trajectory.evaluate(0.0)
         results, costs = [], []
         for sc in self.scenarios:
@@ -995,6 +1027,118 @@ class GainProblem:
             results.append(result)
             costs.append(scenario_cost(result, self.weights))
         return results, costs
+
+
+class _ScenarioEvaluator:
+    """The compiled scenario loop of a `GainProblem` at the gains IPOPT asks for, each point once.
+
+    `values` and `jacobian` of the same gains share one evaluation (IPOPT asks for the objective, the
+    constraints and both their derivatives at each point: all four are served from it); the scenarios
+    run on ``threads`` threads (the compiled C releases the GIL).
+    """
+
+    def __init__(self, problem, threads):
+        self.problem, self.threads = problem, threads
+        self.loop = problem.scenario_loop
+        self.function = None   # the compiled loop; None runs it in CasADi's virtual machine
+        self._key, self._values, self._jacobian = None, None, None
+        self.evaluations = 0
+        self._inputs = None
+
+    def _evaluate(self, z):
+        key = z.tobytes()
+        if key == self._key:
+            return
+        if self._inputs is None:
+            self._inputs = self.problem._runtime_inputs()
+        nK = self.loop.n * self.loop.segments
+        Kp, Kd = z[:nK], z[nK:]
+        Ki = self.problem.Ki
+
+        def one(inputs):
+            q0, qd0, p_plant, common = inputs
+            y, dy, step = self.loop.evaluate([q0, qd0, Kp, Kd, Ki, p_plant, *common], self.function)
+            if step >= 0:   # a diverged run: not a number, so that IPOPT steps back
+                y, dy = np.full_like(y, np.nan), np.full_like(dy, np.nan)
+            return y, dy
+
+        if self.threads > 1 and len(self._inputs) > 1 and self.function is not None:
+            with ThreadPoolExecutor(max_workers=self.threads) as pool:
+                out = list(pool.map(one, self._inputs))
+        else:
+            out = [one(inputs) for inputs in self._inputs]
+        self.evaluations += 1
+        self._values = np.stack([y for y, _ in out], axis=1)            # (1 + 2n) x S
+        self._jacobian = np.concatenate([dy for _, dy in out], axis=0)  # S (1 + 2n) x 2nK, scenario by scenario
+        self._key = key
+
+    def values(self, z):
+        self._evaluate(np.ascontiguousarray(z, dtype=float).ravel())
+        return self._values
+
+    def jacobian(self, z):
+        self._evaluate(np.ascontiguousarray(z, dtype=float).ravel())
+        return self._jacobian
+
+
+class _ScenarioCallback(casadi.Callback):
+    """The scenario loops as one CasADi function of the gains: ``z = (Kp, Kd) -> vec(Y)``, Y (1 + 2n) x S
+    with a column ``(J_s, L_tau, L_e)`` per scenario (`rrr_sym._tune_loop`), and its Jacobian from the
+    same evaluation."""
+
+    def __init__(self, evaluator):
+        casadi.Callback.__init__(self)
+        self.evaluator = evaluator
+        loop = evaluator.loop
+        self.nz = 2 * loop.n * loop.segments
+        self.ny = (1 + 2 * loop.n) * len(evaluator.problem.scenarios)
+        self.construct("scenario_loops", {})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return casadi.Sparsity.dense(self.nz)
+
+    def get_sparsity_out(self, i):
+        return casadi.Sparsity.dense(self.ny)
+
+    def eval(self, arg):
+        return [casadi.DM(self.evaluator.values(np.array(arg[0]).ravel()).T.ravel())]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jac = _ScenarioJacobian(name, self.evaluator, self.nz, self.ny, opts)
+        return self._jac
+
+
+class _ScenarioJacobian(casadi.Callback):
+    """The Jacobian of `_ScenarioCallback`: inputs (z, its output), output d vec(Y) / dz."""
+
+    def __init__(self, name, evaluator, nz, ny, opts):
+        casadi.Callback.__init__(self)
+        self.evaluator, self.nz, self.ny = evaluator, nz, ny
+        self.construct(name, opts)
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return casadi.Sparsity.dense(self.nz) if i == 0 else casadi.Sparsity.dense(self.ny)
+
+    def get_sparsity_out(self, i):
+        return casadi.Sparsity.dense(self.ny, self.nz)
+
+    def eval(self, arg):
+        return [casadi.DM(self.evaluator.jacobian(np.array(arg[0]).ravel()))]
 
 
 def aggregate(costs, objective):
