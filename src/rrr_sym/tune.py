@@ -793,7 +793,9 @@ class GainProblem:
         self.initial = Gains(Kp, Kd, asked.Ki)
         # the gains asked for (inside the bounds) first, so that a refusal names them; then the start itself
         in_bounds = Gains(np.clip(asked.Kp, *self.kp_bounds), np.clip(asked.Kd, *self.kd_bounds), self.Ki)
-        for gains in (in_bounds, Gains(Kp, Kd, self.Ki)):
+        start = Gains(Kp, Kd, self.Ki)
+        same = np.array_equal(in_bounds.Kp, Kp) and np.array_equal(in_bounds.Kd, Kd)
+        for gains in (in_bounds,) if same else (in_bounds, start):   # the start checked once when nothing moved
             self.initial_findings = unstable_initial_gains(self.controller_model, trajectory, controller, gains,
                                                            1.0 / self.Ts,
                                                            self.duration, plants)
@@ -928,17 +930,27 @@ class GainProblem:
         why = (f"compiling the tuning problem (first run for this robot, controller, move, horizon, rate"
                f"{', schedule' if self.segments > 1 else ''}): {self.model.name}, {self.controller}, "
                f"{self.duration:g} s at {1 / self.Ts:g} Hz{f', {self.segments} segments' if self.segments > 1 else ''}")
-        try:
-            self.scenario_loop.compiled(note=why + "...")
-        except _native.CompileError as exc:
-            _native.warn_fallback(exc, stacklevel=3)
-            self._evaluator.function = None
-            return
+        def check_loop():   # the re-simulations' loop, built beside it (a compiler on each core)
+            with contextlib.suppress(_native.CompileError):   # its run() falls back and warns
+                self.check._compiled()
+
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            pool.submit(check_loop)
+            try:
+                self.scenario_loop.compiled(note=why + "...")
+            except _native.CompileError as exc:
+                _native.warn_fallback(exc, stacklevel=3)
+                self._evaluator.function = None
+                return
         self._evaluator.function = self.scenario_loop.compiled()
         self.compile_time = self.scenario_loop.compile_time
         self.compile_note = f"{why}: {self.compile_time:.1f} s" if self.compile_time > 0 else ""
         if self.compile_note and verbose:
             print(f"rrr_sym.tune: {self.compile_note}", file=sys.stderr, flush=True)
+
+    def threads_running(self):
+        """A context in which the scenario loops run on ``threads`` threads (`tune_gains` solves inside it)."""
+        return self._evaluator.threads_running()
 
     def ipopt_options(self, max_iter=100, verbose=True) -> dict:
         """The options of `solver`'s ``nlpsol``: IPOPT's settings and the iteration callback that stops it
@@ -1044,6 +1056,20 @@ class _ScenarioEvaluator:
         self._key, self._values, self._jacobian = None, None, None
         self.evaluations = 0
         self._inputs = None
+        self.pool = None
+
+    @contextlib.contextmanager
+    def threads_running(self):
+        """Inside the block, the scenarios run on a pool of ``threads`` threads (one pool for the whole solve)."""
+        if self.threads == 1 or len(self.problem.scenarios) == 1:
+            yield
+            return
+        with ThreadPoolExecutor(max_workers=min(self.threads, len(self.problem.scenarios))) as pool:
+            self.pool = pool
+            try:
+                yield
+            finally:
+                self.pool = None
 
     def _evaluate(self, z):
         key = z.tobytes()
@@ -1062,9 +1088,8 @@ class _ScenarioEvaluator:
                 y, dy = np.full_like(y, np.nan), np.full_like(dy, np.nan)
             return y, dy
 
-        if self.threads > 1 and len(self._inputs) > 1 and self.function is not None:
-            with ThreadPoolExecutor(max_workers=self.threads) as pool:
-                out = list(pool.map(one, self._inputs))
+        if self.pool is not None and self.function is not None:
+            out = list(self.pool.map(one, self._inputs))
         else:
             out = [one(inputs) for inputs in self._inputs]
         self.evaluations += 1
@@ -1237,7 +1262,7 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     solver, f0 = prob.solver(max_iter=max_iter, verbose=verbose)
     lo, hi = prob.bounds()
     x0 = prob.x_initial(prob.scale)
-    with _sigint_sets(prob.interrupt):
+    with _sigint_sets(prob.interrupt), prob.threads_running():
         sol = solver(x0=x0, p=f0, lbx=lo, ubx=hi, ubg=0.0)
     stats = solver.stats()
     status = stats.get("return_status", "unknown")
