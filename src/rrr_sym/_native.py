@@ -500,7 +500,8 @@ def _wrapper(export: str, f, shared) -> str:
     return "\n".join(lines)
 
 
-def compile_casadi(functions, stem: str, shared=(), *, flags=SHARED, note: str | None = None) -> dict:
+def compile_casadi(functions, stem: str, shared=(), *, flags=SHARED, note: str | None = None,
+                   key: bytes | None = None) -> dict:
     """Compile CasADi functions to C, with a plain C API, into one cached library.
 
     Parameters
@@ -517,6 +518,9 @@ def compile_casadi(functions, stem: str, shared=(), *, flags=SHARED, note: str |
         The compiler flags (default `SHARED`).
     note : str, optional
         Printed on stderr if compiling takes longer than `NOTE_AFTER` seconds.
+    key : bytes, optional
+        Identifies the functions (e.g. the hash of their serialization): the
+        C is then generated only when the library is not cached (`load_generated`).
 
     Returns
     -------
@@ -531,11 +535,18 @@ def compile_casadi(functions, stem: str, shared=(), *, flags=SHARED, note: str |
     import casadi  # here, so that importing the module costs nothing when nothing is compiled
 
     entries = [(item[0], item[1], frozenset(item[2] if len(item) > 2 else shared)) for item in functions]
-    cg = casadi.CodeGenerator(stem.replace("-", "_") + ".c", {"with_header": False})
-    for _, f, _ in entries:
-        cg.add(f)
-    code = "#include <stdlib.h>\n" + cg.dump() + "\n" + "\n".join(_wrapper(name, f, sh) for name, f, sh in entries)
-    library = load_generated(stem, code, flags=flags, note=note)
+
+    def code():
+        cg = casadi.CodeGenerator(stem.replace("-", "_") + ".c", {"with_header": False})
+        for _, f, _ in entries:
+            cg.add(f)
+        return "#include <stdlib.h>\n" + cg.dump() + "\n" + "\n".join(_wrapper(name, f, sh) for name, f, sh in entries)
+
+    if key is None:
+        library = load_generated(stem, code(), flags=flags, note=note)
+    else:
+        exports = "\0".join(f"{name}:{sorted(sh)}" for name, _, sh in entries).encode()
+        library = load_generated(stem, code, flags=flags, note=note, extra_key=key + b"\0" + exports)
     return {name: library.function(name, [f.nnz_in(k) for k in range(f.n_in())],
                                    [f.nnz_out(k) for k in range(f.n_out())], sh)
             for name, f, sh in entries}

@@ -258,10 +258,10 @@ class ScenarioLoop:
             Without a working C compiler (callers fall back to `function` in CasADi's virtual machine).
         """
         if self._compiled is None:
-            digest = hashlib.sha256(self.function.serialize().encode()).hexdigest()[:16]
-            export = f"{self.loop.plant.name}_tune_scenario_{digest}"
+            digest = hashlib.sha256(self.function.serialize().encode() + casadi.__version__.encode()).hexdigest()
+            export = f"{self.loop.plant.name}_tune_scenario_{digest[:16]}"
             functions = _native.compile_casadi([(export, self.function)], f"{self.loop.plant.name}-tune",
-                                               note=note, flags=FLAGS)
+                                               note=note, flags=FLAGS, key=digest.encode())
             self._compiled = functions[export]
             self.compile_time = self._compiled.library.compile_time
         return self._compiled
