@@ -40,6 +40,7 @@ import casadi
 import numpy as np
 
 from . import _native
+from .control import scheduled_gains
 from .simulate import _repeat
 
 #: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints.
@@ -140,12 +141,7 @@ class ScenarioLoop:
         inner = c[P + n:P + n + self.n_plant + sum(self.law_sizes)]
         Q, R, W, inv_tau_max, inv_e_max = casadi.vertsplit(c[P + n + self.n_plant + sum(self.law_sizes):], n)
         k = s[3 * n]
-        if K == 1:
-            Kp_now, Kd_now = Kp, Kd
-        else:  # the segment of sample k, as a one-hot of k
-            hot = [casadi.logic_and(k >= int(self.starts[j]), k < int(self.starts[j + 1])) for j in range(K)]
-            Kp_now = sum(hot[j] * Kp[j * n:(j + 1) * n] for j in range(K))
-            Kd_now = sum(hot[j] * Kd[j * n:(j + 1) * n] for j in range(K))
+        Kp_now, Kd_now = (Kp, Kd) if K == 1 else scheduled_gains(Kp, Kd, k, [int(v) for v in self.starts[:-1]], n)
         # the loop's own period, of which only the controller's half (tau, s_next[2n:]) is kept here
         out = loop.period(s, casadi.vertcat(Kp_now, Kd_now, Ki, inner))
         s_next, q, qd, tau, feedforward = out[0], out[1], out[2], out[4], out[7]

@@ -57,7 +57,7 @@ from . import _inputs
 
 __all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "REGRESSOR_CONTROLLERS", "ADAPT_SUBSETS", "Adaptation",
            "SlidingMode", "sliding_variables", "regressor_law", "subset_columns", "check_sliding_gains",
-           "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_GAINS", "Gains", "GainSchedule", "control_law", "controller_terms",
+           "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_GAINS", "Gains", "GainSchedule", "scheduled_gains", "control_law", "controller_terms",
            "check_integral", "integrate_error", "scaled_inertia", "critically_damped"]
 
 CONTROL_TERMS = ("mass_matrix", "nonlinear_effects", "gravity")
@@ -248,6 +248,38 @@ class GainSchedule:
     def to_dict(self) -> dict:
         """``{"Kp": [[...]], "Kd": [[...]], "Ki": [...], "starts": [...]}`` as plain lists."""
         return {"Kp": self.Kp.tolist(), "Kd": self.Kd.tolist(), "Ki": self.Ki.tolist(), "starts": self.starts.tolist()}
+
+
+def scheduled_gains(Kp, Kd, k, starts, n: int):
+    """The gains of sample ``k`` of a schedule, as CasADi expressions: segment j's where ``starts[j] <= k < starts[j + 1]``.
+
+    Parameters
+    ----------
+    Kp, Kd : casadi column vectors, n K x 1
+        Segment by segment (segment 0's n gains first).
+    k : casadi scalar
+        The sample.
+    starts : casadi column vector or sequence of numbers, K
+        The first sample of each segment, increasing, the first 0.
+    n : int
+        Joints.
+
+    Returns
+    -------
+    Kp_k, Kd_k : casadi column vectors, n x 1
+        A sum over the segments weighted by 0 or 1, so exactly the segment's gains.
+    """
+    K = Kp.numel() // n
+    out = []
+    for gains in (Kp, Kd):
+        total = 0
+        for j in range(K):
+            inside = k >= starts[j]
+            if j + 1 < K:
+                inside = casadi.logic_and(inside, k < starts[j + 1])
+            total = total + inside * gains[j * n:(j + 1) * n]
+        out.append(total)
+    return tuple(out)
 
 
 def critically_damped(n: int, omega: float) -> Gains:

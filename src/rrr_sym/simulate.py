@@ -53,8 +53,9 @@ from . import _native
 from ._files import json_safe, write_text_atomically
 from ._fold import folded_functions
 from ._inputs import choice, describe, integer, number, states, vector
-from .control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, Adaptation, Gains, SlidingMode, \
-    check_integral, check_sliding_gains, control_law, controller_terms, integrate_error, regressor_law
+from .control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, Adaptation, Gains, GainSchedule, \
+    SlidingMode, check_integral, check_sliding_gains, control_law, controller_terms, integrate_error, regressor_law, \
+    scheduled_gains
 from .model import Model, SingularMassMatrix
 from .stability import StabilityWarning, check_gains, check_sliding_rate
 
@@ -88,6 +89,9 @@ CHATTER_FLOOR = 1e-3
 
 #: Nested loops of the compiled closed loop call at most this many copies of the level below.
 REPEAT_BASE = 10
+
+#: Segments of a gain schedule at most (`ClosedLoop`'s ``segments``).
+MAX_SEGMENTS = 1000
 
 #: Controller periods of one run at most (CasADi and the C index them with 32-bit-safe counts).
 MAX_PERIODS = 2**31 - 1
@@ -219,6 +223,9 @@ class SimulationResult:
         (`rrr_sym.control.sliding_variables`), of the plant's state (not the measured one).
         """
         Kp, Kd = (np.asarray(self.info[key], dtype=float) for key in ("Kp", "Kd"))
+        if Kp.ndim == 2:   # a gain schedule: each sample's segment
+            segment = np.searchsorted(np.asarray(self.info["gain_starts"]), self.t + 1e-9 * self.dt, side="right") - 1
+            Kp, Kd = Kp[segment], Kd[segment]
         lam = np.divide(Kp, Kd, out=np.zeros_like(Kp), where=Kd > 0)
         return self.qd - self.qd_des - lam * self.error
 
@@ -758,13 +765,19 @@ class ClosedLoop:
     sliding_mode : rrr_sym.control.SlidingMode, optional
         The ``smc`` controller's options (default ``SlidingMode()``);
         refused with another controller.
+    segments : int
+        The number K of segments of the gain schedules `run` takes
+        (`rrr_sym.control.GainSchedule`); 1 (default): constant `Gains`.
+        Not with ``smc``, whose boundary layer follows a constant Kd.
 
     Notes
     -----
     `function` is the whole loop as one CasADi function, with named inputs
     ``q0, qd0`` (n), ``noise`` (2n x (K + 1), a column per sample: q then
     qd; only with ``noise=True``),
-    ``Kp, Kd, Ki`` (n) and, unless folded, ``p_plant``, ``p_controller``; and
+    ``Kp, Kd`` (n K: segment 0's n gains, then segment 1's, ...), ``Ki`` (n) and,
+    unless folded, ``p_plant``, ``p_controller``; with K > 1 segments, last,
+    ``starts`` (K: the sample at which each segment starts); and
     named outputs `OUTPUTS` (each n x M, a column per kept sample, the first
     at t = 0), ``diverged_step`` (the first sample whose state is not finite
     or beyond `DIVERGENCE_BOUND`, -1 if none) and ``diverged_state`` (its
@@ -782,8 +795,12 @@ class ClosedLoop:
 
     def __init__(self, plant, controller_model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0,
                  dt=None, limits=True, fold=True, record_every=1, noise=True, max_memory=None, adaptation=None,
-                 sliding_mode=None):
+                 sliding_mode=None, segments=1):
         controller = choice(controller, CONTROLLERS, "controller")
+        self.segments = integer(segments, "segments", lo=1, hi=MAX_SEGMENTS)
+        if self.segments > 1 and controller == "smc":
+            raise ValueError("segments: smc takes constant gains (its boundary layer follows Kd); got "
+                             f"{self.segments} segments")
         _check_models(plant, controller_model)
         _check_trajectory(trajectory, plant.n)
         self.Ts, self.substeps, self.K = _periods(duration, control_rate, dt)
@@ -864,11 +881,15 @@ class ClosedLoop:
         s = casadi.SX.sym("s", _state_size(n, accumulate, m))
         q, qd, z, k, bad_step = s[:n], s[n:2 * n], s[2 * n:3 * n], s[3 * n], s[3 * n + 1]
         bad_state = s[3 * n + 2:5 * n + 2]
-        gains = casadi.SX.sym("gains", 3 * n)
-        Kp, Kd, Ki = gains[:n], gains[n:2 * n], gains[2 * n:]
+        S = self.segments
+        gains = casadi.SX.sym("gains", (2 * S + 1) * n)
+        Kp, Kd, Ki = gains[:S * n], gains[S * n:2 * S * n], gains[2 * S * n:]
         params = {name: casadi.SX.sym(name, size) for name, size in self._parameter_symbols()}
         law = {name: casadi.SX.sym(name, size) for name, size in self._law_symbols()}
-        c = casadi.vertcat(gains, *params.values(), *law.values())
+        starts = [casadi.SX.sym("starts", S)] if S > 1 else []
+        c = casadi.vertcat(gains, *params.values(), *law.values(), *starts)
+        if S > 1:  # this sample's segment
+            Kp, Kd = scheduled_gains(Kp, Kd, k, starts[0], n)
         # without noise the measurement is the state (q + 0 is q: the same numbers as a zero noise input)
         w = casadi.SX.sym("noise", 2 * n) if self.noise else casadi.SX.zeros(2 * n)
         ins, in_names = ([s, c, w], ["s", "c", "noise"]) if self.noise else ([s, c], ["s", "c"])
@@ -985,10 +1006,13 @@ class ClosedLoop:
         n, K, R = self.n, self.K, self.record_every
         names = ["q0", "qd0"] + (["noise"] if self.noise else []) + ["Kp", "Kd", "Ki"]
         names += [name for name, _ in self._parameter_symbols() + self._law_symbols()]
+        names += ["starts"] if self.segments > 1 else []
         args = [casadi.MX.sym("q0", n), casadi.MX.sym("qd0", n)]
         args += [casadi.MX.sym("noise", 2 * n, K + 1)] if self.noise else []
-        constants = [casadi.MX.sym(name, n) for name in ("Kp", "Kd", "Ki")]
+        constants = [casadi.MX.sym(name, size) for name, size in (("Kp", n * self.segments), ("Kd", n * self.segments),
+                                                                  ("Ki", n))]
         constants += [casadi.MX.sym(name, size) for name, size in self._parameter_symbols() + self._law_symbols()]
+        constants += [casadi.MX.sym("starts", self.segments)] if self.segments > 1 else []
         args += constants
         start = _metrics_start(n) if self.metric_outputs else casadi.DM(0, 1)
         pi_start = casadi.DM(0, 1)
@@ -1021,7 +1045,8 @@ class ClosedLoop:
         return casadi.Function("closed_loop", args, outputs, names,
                                [*self.outputs, "diverged_step", "diverged_state", *self.metric_outputs])
 
-    def symbolic(self, q0, qd0, Kp, Kd, Ki, p_plant=None, p_controller=None, noise=None, law=None) -> dict:
+    def symbolic(self, q0, qd0, Kp, Kd, Ki, p_plant=None, p_controller=None, noise=None, law=None,
+                 starts=None) -> dict:
         """The loop on CasADi expressions (or numbers): a dict of the named outputs of `function`.
 
         Parameters
@@ -1036,6 +1061,8 @@ class ClosedLoop:
             Measurement noise, a column per sample (default zero).
         law : dict, optional
             The inputs of the adaptive or sliding-mode law (see `law_values`), needed exactly by those loops.
+        starts : casadi or array-like, K x 1, optional
+            The first sample of each segment, needed exactly by a loop with ``segments > 1`` (whose Kp, Kd are n K).
 
         Returns
         -------
@@ -1050,6 +1077,11 @@ class ClosedLoop:
             raise ValueError(f"law: this loop takes {', '.join(names) or 'no law inputs'}, got "
                              f"{', '.join(sorted(law or {})) or 'none'}")
         values.update(law or {})
+        if (starts is None) != (self.segments == 1):
+            raise ValueError(f"starts: this loop has {self.segments} segment(s): give starts exactly when it has more "
+                             "than one")
+        if starts is not None:
+            values["starts"] = starts
         if self.noise:
             values["noise"] = casadi.DM.zeros(2 * self.n, self.K + 1) if noise is None else noise
         elif noise is not None:
@@ -1091,12 +1123,10 @@ class ClosedLoop:
             the virtual machine with one warning.
         """
         n, K = self.n, self.K
-        if not isinstance(gains, Gains):
-            raise ValueError(f"gains: expected a rrr_sym.control.Gains, got {type(gains).__name__}")
-        if gains.Kp.shape != (n,):
-            raise ValueError(f"gains: expected gains for {n} joints, got {gains.Kp.shape[0]}")
+        start_samples = self._start_samples(gains)
         check_integral(self.controller, gains.Ki, "gains: Ki")
-        check_sliding_gains(self.controller, gains)
+        if isinstance(gains, Gains):
+            check_sliding_gains(self.controller, gains)
         ref0 = self.trajectory.evaluate(0.0)
         q0 = vector(ref0[0] if q0 is None else q0, n, "q0")
         qd0 = vector(ref0[1] if qd0 is None else qd0, n, "qd0")
@@ -1109,7 +1139,7 @@ class ClosedLoop:
             if rows != K + 1:
                 raise ValueError(f"noise: expected shape ({K + 1}, {2 * n}) (a row per controller sample, q then "
                                  f"qd), got shape {w.shape}")
-        args = [q0, qd0] + ([w] if self.noise else []) + [gains.Kp, gains.Kd, gains.Ki]
+        args = [q0, qd0] + ([w] if self.noise else []) + [gains.Kp.ravel(), gains.Kd.ravel(), gains.Ki]
         values = {}
         for name, value, folded, model in (("p_plant", p_plant, self.fold_plant, self.plant),
                                            ("p_controller", p_controller, self.fold_controller,
@@ -1124,6 +1154,7 @@ class ClosedLoop:
                 args.append(values[name])
         law = self.law_values(gains)
         args += [law[name] for name, _ in self._law_symbols()]
+        args += [start_samples] if self.segments > 1 else []
         if self.adapted is not None and p_controller is not None:
             self._check_start(values["p_controller"])
         self._check_mass_matrices(q0, values["p_plant"], values["p_controller"])
@@ -1155,6 +1186,30 @@ class ClosedLoop:
             pi_plant = np.array(self.plant.casadi("dynamic_parameters")(values["p_plant"])).ravel()
             law = law | {"pi_plant": pi_plant[self.adapted["columns"]]}
         return self._result(named, gains, backend, law)
+
+    def _start_samples(self, gains) -> np.ndarray:
+        """The sample at which each segment of ``gains`` starts, the gains checked against the loop's segments."""
+        n = self.n
+        if self.segments == 1 and isinstance(gains, GainSchedule) and gains.segments == 1:
+            gains = gains.at(0)
+        if self.segments == 1:
+            if not isinstance(gains, Gains):
+                raise ValueError(f"gains: expected a rrr_sym.control.Gains (this loop has constant gains), got "
+                                 f"{describe(gains) if not isinstance(gains, GainSchedule) else f'a GainSchedule of {gains.segments} segments'}")
+        elif not isinstance(gains, GainSchedule) or gains.segments != self.segments:
+            got = f"a GainSchedule of {gains.segments} segments" if isinstance(gains, GainSchedule) else describe(gains)
+            raise ValueError(f"gains: expected a rrr_sym.control.GainSchedule of {self.segments} segments (the "
+                             f"loop's), got {got}")
+        if gains.Kp.shape[-1] != n:
+            raise ValueError(f"gains: expected gains for {n} joints, got {gains.Kp.shape[-1]}")
+        if self.segments == 1:
+            return np.zeros(1)
+        samples = gains.starts / self.Ts
+        whole = np.round(samples)
+        if np.any(np.abs(samples - whole) > 1e-6 * np.maximum(1.0, whole)) or whole[-1] > self.K:
+            raise ValueError(f"gains: starts: expected segment starts on controller samples (multiples of "
+                             f"{self.Ts:g} s) within the run's {self.K * self.Ts:g} s, got {gains.starts.tolist()}")
+        return whole
 
     def _check_start(self, p_controller) -> None:
         """Refuse a controller parameter vector whose adapted entries start outside their bounds."""
@@ -1246,6 +1301,7 @@ class ClosedLoop:
             if self.metric_outputs else None,
             info={"controller": self.controller, "Kp": gains.Kp.tolist(), "Kd": gains.Kd.tolist(),
                   "Ki": gains.Ki.tolist(), "control_rate": 1.0 / self.Ts, "dt": self.Ts / self.substeps,
+                  **({"gain_starts": gains.starts.tolist()} if isinstance(gains, GainSchedule) else {}),
                   "robot": self.plant.name, "record_every": self.record_every,
                   "joint_types": _joint_types(self.plant),
                   "backend": backend} | {name: np.asarray(value).tolist() for name, value in law.items()},
@@ -1395,7 +1451,7 @@ def _size(count: float) -> str:
 def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, duration=None,
              control_rate=1000.0, dt=None, plant=None, controller_model=None, limits=True,
              noise_std=(0.0, 0.0), seed=0, q0=None, qd0=None, integrator="rk4", backend="compiled",
-             record_every=1, max_memory=None, adaptation=None, sliding_mode=None):
+             record_every=1, max_memory=None, adaptation=None, sliding_mode=None, gains=None):
     """Simulate the closed loop and return a `SimulationResult`.
 
     Parameters
@@ -1442,6 +1498,10 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
         The options of ``"adaptive"`` (default ``Adaptation()``); refused with another controller.
     sliding_mode : rrr_sym.control.SlidingMode, optional
         The options of ``"smc"`` (default ``SlidingMode()``); refused with another controller.
+    gains : rrr_sym.control.Gains or rrr_sym.control.GainSchedule, optional
+        The gains, in place of ``Kp, Kd, Ki`` (which must then be left at
+        their defaults): a schedule's segments must start on controller
+        samples; not with ``smc`` or a controller of the user's own.
 
     Returns
     -------
@@ -1488,9 +1548,20 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     if duration is None:
         duration = float(trajectory.t0 + trajectory.duration) + 1.0 if hasattr(trajectory, "t0") \
             else float(trajectory.duration) + 1.0
-    gains = Gains(*(vector(v, n, name, broadcast=True, lo=0) for v, name in ((Kp, "Kp"), (Kd, "Kd"), (Ki, "Ki"))))
+    if gains is None:
+        gains = Gains(*(vector(v, n, name, broadcast=True, lo=0) for v, name in ((Kp, "Kp"), (Kd, "Kd"), (Ki, "Ki"))))
+    elif not isinstance(gains, (Gains, GainSchedule)):
+        raise ValueError(f"gains: expected a rrr_sym.control.Gains or GainSchedule, got {describe(gains)}")
+    elif not all(isinstance(v, float) and v == d for v, d in ((Kp, 400.0), (Kd, 40.0), (Ki, 0.0))):
+        raise ValueError("gains: given together with Kp, Kd or Ki; give the gains one way")
+    elif gains.Kp.shape[-1] != n:
+        raise ValueError(f"gains: expected gains for {n} joints, got {gains.Kp.shape[-1]}")
+    if isinstance(gains, GainSchedule) and (callable(controller) or controller == "smc"):
+        raise ValueError("gains: a GainSchedule is for the built-in ctc, pdg, pid and adaptive controllers, got "
+                         f"{'a controller of your own' if callable(controller) else 'smc'}")
     check_integral(controller, gains.Ki)
-    check_sliding_gains(controller, gains)
+    if isinstance(gains, Gains):
+        check_sliding_gains(controller, gains)
     Ts, substeps, K = _periods(duration, control_rate, dt)
     record_every = integer(record_every, "record_every", lo=1)
     sigma_q, sigma_qd = vector(noise_std, 2, "noise_std", lo=0)
@@ -1509,10 +1580,11 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     elif controller in REGRESSOR_CONTROLLERS:
         switching = None if sliding_mode is None else \
             sliding_mode.resolve(controller_model, trajectory, K * Ts, Ts, gains.Kd)
-        findings = check_sliding_rate(plant, trajectory, gains, 1.0 / Ts, duration=K * Ts, switching=switching)
+        findings = tuple(check_sliding_rate(plant, trajectory, g, 1.0 / Ts, duration=K * Ts, switching=switching)
+                         for g in _segments(gains))
+        findings = tuple(dict.fromkeys(f for group in findings for f in group))
     else:
-        findings = tuple(finding.message for finding in check_gains(plant, controller_model, trajectory, controller,
-                                                                     gains, 1.0 / Ts, duration=K * Ts))
+        findings = tuple(_check_schedule(plant, controller_model, trajectory, controller, gains, 1.0 / Ts, K * Ts))
     for finding in findings:
         warnings.warn(StabilityWarning(finding), stacklevel=2)
     if callable(controller) or backend == "python" or integrator == "adaptive":
@@ -1521,10 +1593,26 @@ def simulate(model, trajectory, controller="ctc", Kp=400.0, Kd=40.0, Ki=0.0, dur
     else:
         loop = ClosedLoop(plant, controller_model, trajectory, controller, duration, control_rate, dt, limits,
                           record_every=record_every, noise=noise is not None, max_memory=max_memory,
-                          adaptation=adaptation, sliding_mode=sliding_mode)
+                          adaptation=adaptation, sliding_mode=sliding_mode,
+                          segments=gains.segments if isinstance(gains, GainSchedule) else 1)
         result = loop.run(gains, q0, qd0, noise, compiled=backend == "compiled")
     result.info["stability"] = list(findings)
     return result
+
+
+def _segments(gains) -> list:
+    """The segments of a `GainSchedule` as `Gains` (a `Gains` is its own one segment)."""
+    return [gains.at(j) for j in range(gains.segments)] if isinstance(gains, GainSchedule) else [gains]
+
+
+def _check_schedule(plant, controller_model, trajectory, controller, gains, control_rate, duration) -> list:
+    """The messages of `check_gains` of every segment of the gains along the whole reference, the segment
+    named where there are several."""
+    segments = _segments(gains)
+    return [f"segment {j + 1}: {finding.message}" if len(segments) > 1 else finding.message
+            for j, g in enumerate(segments)
+            for finding in check_gains(plant, controller_model, trajectory, controller, g, control_rate,
+                                       duration=duration)]
 
 
 def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits, noise,
@@ -1546,6 +1634,10 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
     metrics = _Metrics(n, tau_max)
     last_q = q
     law_info, adapted, pi_a, pi_rows = {}, None, None, None
+    segments = _segments(gains)
+    # each sample's segment of a gain schedule (0 throughout for constant gains)
+    starts = np.round(gains.starts / Ts) if isinstance(gains, GainSchedule) else np.zeros(1)
+    segment_of = np.searchsorted(starts, np.arange(K + 1), side="right") - 1
     if isinstance(controller, str) and controller in REGRESSOR_CONTROLLERS:
         qs, qds = (casadi.SX.sym(s, n) for s in ("q", "qd"))
         refs = [casadi.SX.sym(s, n) for s in ("q_d", "qd_d", "qdd_d")]
@@ -1562,30 +1654,34 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
             K_s, phi = switching
             law_info = {"smc_gain": K_s.tolist(), "boundary_layer": phi.tolist()}
             switching = (casadi.DM(K_s), casadi.DM(phi))
-        demand_x, ff_x, next_x = regressor_law(
-            controller, controller_terms(controller_model, fold=False), qs, qds, refs,
-            tuple(casadi.DM(g) for g in (gains.Kp, gains.Kd, gains.Ki)), pi0,
-            None if adapted is None else {**adapted, "pi": pis, "gamma": casadi.DM(adapted["gamma"])}, switching, Ts)
         law_in = [qs, qds, *refs] + ([pis] if adapted is not None else [])
-        law_f = casadi.Function("law", law_in, [demand_x, ff_x] + ([next_x] if adapted is not None else []))
+        law_fs = []
+        for segment in segments:
+            demand_x, ff_x, next_x = regressor_law(
+                controller, controller_terms(controller_model, fold=False), qs, qds, refs,
+                tuple(casadi.DM(g) for g in (segment.Kp, segment.Kd, segment.Ki)), pi0,
+                None if adapted is None else {**adapted, "pi": pis, "gamma": casadi.DM(adapted["gamma"])}, switching,
+                Ts)
+            law_fs.append(casadi.Function("law", law_in, [demand_x, ff_x] + ([next_x] if adapted is not None else [])))
 
         def demand_of(k, qm, qdm, ref):
             nonlocal pi_a
-            out = law_f(qm, qdm, *ref, *([pi_a] if adapted is not None else []))
+            out = law_fs[segment_of[k]](qm, qdm, *ref, *([pi_a] if adapted is not None else []))
             if adapted is not None:
                 pi_a = np.array(out[2]).ravel()  # the next sample's
             return np.array(out[0]).ravel(), np.array(out[1]).ravel()
     elif isinstance(controller, str):
         qs, qds, zs = (casadi.SX.sym(s, n) for s in ("q", "qd", "z"))
         refs = [casadi.SX.sym(s, n) for s in ("q_d", "qd_d", "qdd_d")]
-        law = control_law(controller, controller_terms(controller_model, fold=False), qs, qds, refs, zs,
-                          tuple(casadi.DM(g) for g in (gains.Kp, gains.Kd, gains.Ki)))
         zero = tuple(casadi.DM.zeros(n) for _ in range(3))
         feedforward = control_law(controller, controller_terms(controller_model, fold=False), qs, qds, refs, zs, zero)
-        law_f = casadi.Function("law", [qs, qds, zs, *refs], [law, feedforward])
+        law_fs = [casadi.Function("law", [qs, qds, zs, *refs], [
+            control_law(controller, controller_terms(controller_model, fold=False), qs, qds, refs, zs,
+                        tuple(casadi.DM(g) for g in (segment.Kp, segment.Kd, segment.Ki))), feedforward])
+            for segment in segments]
 
         def demand_of(k, qm, qdm, ref):
-            tau, ff = law_f(qm, qdm, z, *ref)
+            tau, ff = law_fs[segment_of[k]](qm, qdm, z, *ref)
             return np.array(tau).ravel(), np.array(ff).ravel()
     else:
         def demand_of(k, qm, qdm, ref):
@@ -1630,6 +1726,7 @@ def _python_loop(plant, controller_model, trajectory, controller, gains, Ts, sub
         accumulated=_accumulated(metrics.values, K, Ts),
         info={"controller": controller if isinstance(controller, str) else "custom", "Kp": gains.Kp.tolist(),
               "Kd": gains.Kd.tolist(), "Ki": gains.Ki.tolist(), "control_rate": 1.0 / Ts, "dt": h,
+              **({"gain_starts": gains.starts.tolist()} if isinstance(gains, GainSchedule) else {}),
               "robot": plant.name, "integrator": integrator, "record_every": record_every,
               "joint_types": _joint_types(plant), "backend": "python"} | law_info,
     )
