@@ -17,16 +17,20 @@ structure (the weights, the limits, the plant, the initial state, the
 integral gains, the adaptation gain) is an input: changing them never
 recompiles.
 
-The derivatives come from one of two forms, measured in
-``benchmarks/bench_tune.py``:
+The derivatives come from one of three forms, measured in
+``benchmarks/bench_tune.py`` and ``benchmarks/bench_schedule.py``:
 
-* ``"sensitivity"`` (the default where the period is one RK4 step): the
-  derivative of the differentiable part of the state (q, qd, z, the adapted
-  parameters, J, L) with respect to the gains is carried alongside it, each
-  period advancing it by one forward sweep with 2 n K directions of the
-  period's own expression;
+* ``"sensitivity"`` (the default for up to 2 (2 n + 1) gains where the
+  period is one RK4 step): the derivative of the differentiable part of
+  the state (q, qd, z, the adapted parameters, J, L) with respect to the
+  gains is carried alongside it, each period advancing it by one forward
+  sweep with 2 n K directions of the period's own expression;
 * ``"forward"``: CasADi's forward mode with 2 n K directions of the whole
-  compiled loop (the only form when a period has RK4 sub-steps).
+  compiled loop (the default when a period has RK4 sub-steps);
+* ``"reverse"`` (the default for more gains: schedules): CasADi's reverse
+  mode of the whole loop, one adjoint sweep per output (2 n + 1), so its
+  cost does not grow with the number of gains;
+* ``"values"``: no derivatives (zeros), for derivative-free methods.
 
 With a gain schedule of ``segments`` pieces, ``Kp`` and ``Kd`` are n K
 values (segment by segment, each the n joints' gains), sample ``k`` of the
@@ -48,7 +52,7 @@ KS_RHO = 50.0
 #: The running aggregates start here, below any ratio (every ratio is >= -1): exp(rho (L0 + 1)) is 1e-196.
 _L_START = -10.0
 #: The derivative forms of `ScenarioLoop`.
-METHODS = ("sensitivity", "forward")
+METHODS = ("sensitivity", "forward", "reverse", "values")
 #: Compiler flags of the loop: -O1 builds it in a third of -O2's time and runs it as fast (measured on the seed arm).
 FLAGS = (*_native.SHARED[1:], "-O1")
 
@@ -99,8 +103,9 @@ class ScenarioLoop:
         if loop.limits or loop.noise or loop.record_every != 1 or loop.fold_plant:
             raise ValueError("ScenarioLoop: expected a loop without limits or noise, every sample kept, the plant "
                              "not folded")
-        if method is None:
-            method = "sensitivity" if loop.substeps == 1 else "forward"
+        P = 2 * loop.n * int(segments)
+        if method is None:   # measured on the seed arm: 17 ms a run for 6 gains, 65 ms for reverse whatever the count
+            method = "reverse" if P > 2 * (1 + 2 * loop.n) else "sensitivity" if loop.substeps == 1 else "forward"
         if method not in METHODS:
             raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
         if method == "sensitivity" and loop.substeps != 1:
@@ -236,11 +241,18 @@ class ScenarioLoop:
             c_theta = casadi.vertcat(theta, c[P:])
             nominal = casadi.Function("tune_nominal", [theta, *args], [repeated(head, c_theta)])
             a = nominal(c[:P], *args)
-            fwd = nominal.forward(P)
-            seeds = [casadi.DM.eye(P)] + [casadi.DM.zeros(v.numel(), P) for v in args]
-            da = fwd(c[:P], *args, a, *seeds)
             y = a[ns:ns + 1 + 2 * n]
-            dy = da[ns:ns + 1 + 2 * n, :]
+            if self.method == "values":   # for methods without derivatives (the benchmarks' Nelder-Mead)
+                dy = casadi.DM.zeros(1 + 2 * n, P)
+            elif self.method == "forward":
+                fwd = nominal.forward(P)
+                seeds = [casadi.DM.eye(P)] + [casadi.DM.zeros(v.numel(), P) for v in args]
+                dy = fwd(c[:P], *args, a, *seeds)[ns:ns + 1 + 2 * n, :]
+            else:   # one adjoint sweep per output (2 n + 1 of them), whatever the number of gains
+                rev = nominal.reverse(1 + 2 * n)
+                seeds = casadi.DM.zeros(a.numel(), 1 + 2 * n)
+                seeds[ns:ns + 1 + 2 * n, :] = casadi.DM.eye(1 + 2 * n)
+                dy = rev(c[:P], *args, a, seeds)[0].T
         return casadi.Function("tune_scenario", args, [casadi.densify(y), casadi.densify(dy), a[3 * n + 1]], names,
                                ["y", "dy", "diverged_step"])
 

@@ -66,7 +66,7 @@ import numpy as np
 from . import _inputs, _native
 from ._tune_loop import KS_RHO, ScenarioLoop, aggregate_ks
 from .control import DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, GainSchedule, scaled_inertia
-from .simulate import ClosedLoop, SimulationResult, _periods
+from .simulate import ClosedLoop, SimulationResult, _periods, _segments
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain", "TuneResult",
            "tune_gains", "cost_terms", "scenario_cost", "aggregate_terms", "torque_at_perfect_tracking",
@@ -317,10 +317,14 @@ class TuneResult:
 
     Attributes
     ----------
-    gains, initial : Gains
-        The tuned and the initial gains (the start of the search: the gains
-        asked for clipped into the bounds, see ``clipped``); ``Ki`` (``pid``,
-        or CTC with integral action) is the initial one, held fixed.
+    gains : Gains or GainSchedule
+        The tuned gains: a `rrr_sym.control.GainSchedule` when tuned with
+        ``schedule`` > 1 (its equal segments, see `GainProblem`).
+    initial : Gains
+        The initial gains (the start of the search: the gains asked for
+        clipped into the bounds, see ``clipped``; every segment of a schedule
+        starts there); ``Ki`` (``pid``, or CTC with integral action) is the
+        initial one, held fixed.
     cost, initial_cost : float
         The objective (mean or worst over the scenarios) of the two, from re-simulation.
     scenario_costs, initial_scenario_costs : list of float
@@ -357,6 +361,16 @@ class TuneResult:
         ``kd_bounds[1]`` and the stability cap (`stability_caps`).
     control_rate : float
         The controller rate (Hz) the caps are for.
+    compile_note : str
+        Empty when the tuning problem was cached; else the line that said it
+        was compiled, why (the first run of its structure: robot,
+        controller, move, horizon, rate, schedule) and how long it took.
+    evaluations : int
+        Runs of the compiled scenario loops (each scenario's cost,
+        constraints and their derivatives at one point of IPOPT's).
+    smoothness : float
+        The schedule's smoothness weight (0 for constant gains); IPOPT's
+        objective (`cost_history`) includes its penalty, ``cost`` does not.
     """
 
     gains: Gains
@@ -384,6 +398,9 @@ class TuneResult:
     clipped: tuple = ()
     kd_caps: np.ndarray = None
     control_rate: float = 0.0
+    compile_note: str = ""
+    evaluations: int = 0
+    smoothness: float = 0.0
 
     def stability_capped(self, kd_bounds) -> list:
         """The joints whose Kd upper bound is the stability cap, not ``kd_bounds[1]``: ``(joint from 1, cap)``.
@@ -704,12 +721,48 @@ class GainProblem:
         The controller's model of the arm (e.g. identified parameters,
         `rrr_sym.identify`); default ``model``.  The plants are the scenarios
         of ``model`` either way.
+    schedule : int
+        K >= 1 (at most `MAX_SEGMENTS`): tune per joint piecewise-constant
+        Kp and Kd over K equal segments of the run (sample ``k`` of the
+        ``N + 1`` is in segment ``floor(k K / (N + 1))``; see
+        `rrr_sym.control.GainSchedule`).  Every segment has the bounds, caps
+        and constraints of constant gains, and starts at the initial gains.
+        1 (default): constant gains.  The structure of the compiled loop:
+        another K compiles it anew.
+    smoothness : float
+        Finite, >= 0: the weight of the schedule's smoothness penalty
+        ``smoothness * f0 * sum_{j, s} [((Kp_j,s+1 - Kp_j,s) / Kp0_j)^2 +
+        ((Kd_j,s+1 - Kd_j,s) / Kd0_j)^2]`` added to the objective, ``f0`` the
+        objective at the initial gains ``Kp0, Kd0``: a step of the initial gain
+        between two segments costs this fraction of ``f0`` (default
+        `SMOOTHNESS`).  Unused with one segment.
+    threads : int
+        The scenarios' loops run on this many threads (>= 1, default 2).
+    derivatives : {"sensitivity", "forward", "reverse"}, optional
+        How the compiled loop computes its derivatives (`rrr_sym._tune_loop`);
+        default: the fastest measured for the number of gains.
+
+    Notes
+    -----
+    n joints, S scenarios, K segments.  The decision vector ``x`` is the n K
+    values of Kp (or of ``omega``), segment by segment, then the n K of Kd
+    (or ``zeta``), each divided by its initial value (``omega``'s; ``zeta``
+    is not scaled), and for ``worst`` the epigraph variable.  What is
+    compiled (`rrr_sym._tune_loop.ScenarioLoop`, cached by its content):
+    the loop of one scenario, returning its ``J_s``, its running
+    Kreisselmeier-Steinhauser aggregates of the torque and error ratios and
+    their derivatives in the 2 n K gains.  Everything else is an input of
+    it or an expression of the few decision variables built in
+    milliseconds: the weights, the scenarios' plants and initial states, the
+    torque limits, ``e_max``, ``zeta_min``, the bounds, the initial gains;
+    changing them never compiles.
     """
 
     def __init__(self, model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0, dt=None,
                  scenarios=DEFAULT_SCENARIOS, weights=None, objective="mean", kp_bounds=(10.0, 2500.0),
                  kd_bounds=(1.0, 100.0), zeta_min=None, e_max=None, parametrization="gains", Ki=None,
-                 initial=None, adaptation=None, controller_model=None, schedule=1, smoothness=SMOOTHNESS, threads=2):
+                 initial=None, adaptation=None, controller_model=None, schedule=1, smoothness=SMOOTHNESS, threads=2,
+                 derivatives=None):
         if isinstance(controller, str) and controller == "smc":
             raise ValueError("controller: smc is not tuned (its switching term K sat(s / phi) makes the cost kinked "
                              "in the gains, and IPOPT does not converge on it); tune ctc, pdg, pid or adaptive, or "
@@ -739,6 +792,9 @@ class GainProblem:
         self.segments = _inputs.integer(schedule, "schedule", lo=1, hi=MAX_SEGMENTS)
         self.smoothness = _inputs.number(smoothness, "smoothness", lo=0)
         self.threads = _inputs.integer(threads, "threads", lo=1, hi=64)
+        if derivatives is not None:
+            _inputs.choice(derivatives, ("sensitivity", "forward", "reverse"), "derivatives")
+        self.derivatives = derivatives
         self.model, self.trajectory, self.controller = model, trajectory, controller
         if controller_model is not None and (not isinstance(controller_model, type(model))
                                              or controller_model.name != model.name or controller_model.n != model.n):
@@ -806,6 +862,10 @@ class GainProblem:
                                limits=False, fold="controller", noise=False, adaptation=adaptation)
         self.check = ClosedLoop(model, self.controller_model, trajectory, controller, duration, control_rate, dt,
                                 limits=True, fold="controller", adaptation=adaptation)
+        # a schedule's re-simulations (the start, constant gains, runs on `check`)
+        self.check_schedule = self.check if self.segments == 1 else ClosedLoop(
+            model, self.controller_model, trajectory, controller, duration, control_rate, dt, limits=True,
+            fold="controller", adaptation=adaptation, segments=self.segments)
         self.compile_time = 0.0
         #: Empty, or the line that said the scenario loop was compiled and why (a first run of its structure).
         self.compile_note = ""
@@ -851,15 +911,19 @@ class GainProblem:
                 for sc in self.scenarios]
 
     def _build(self):
-        n, K, S = self.n, self.segments, len(self.scenarios)
-        self.scenario_loop = ScenarioLoop(self.loop, K)
-        self._evaluator = _ScenarioEvaluator(self, self.threads)
+        self.scenario_loop = ScenarioLoop(self.loop, self.segments, self.derivatives)
+        self._evaluator = _ScenarioEvaluator(self, self.scenario_loop, self.threads)
         self._callback = _ScenarioCallback(self._evaluator)
+        self._x, self._costs, self._g_fixed = self._graph(self._callback, keep_names=True)
+        self.cost_function = casadi.Function("scenario_costs", [self._x], [casadi.vertcat(*self._costs)])
+
+    def _graph(self, callback, keep_names=False):
+        """The decision vector, the scenario costs and the constraints but the epigraph's, over ``callback``."""
+        n, K, S = self.n, self.segments, len(self.scenarios)
         x = casadi.MX.sym("x", 2 * n * K + (1 if self.objective == "worst" else 0))
         Kp, Kd = self.gains_of(x)
-        Y = casadi.reshape(self._callback(casadi.vertcat(Kp, Kd)), 1 + 2 * n, S)
+        Y = casadi.reshape(callback(casadi.vertcat(Kp, Kd)), 1 + 2 * n, S)
         costs = [Y[0, k] for k in range(S)]
-        self.cost_function = casadi.Function("scenario_costs", [x], [casadi.vertcat(*costs)])
         g = [aggregate_ks(Y[1 + j, :]) for j in range(n)]
         names = [f"torque limit, joint {j + 1}" for j in range(n)]
         if self.e_max is not None:
@@ -882,13 +946,36 @@ class GainProblem:
             names += [f"damping ratio >= {self.zeta_min:g}, {w}" for w in where]
         if self.objective == "worst":
             names += [f"epigraph, scenario {k + 1}" for k in range(S)]
-        self.constraint_names = names
+        if keep_names:
+            self.constraint_names = names
         # the schedule's smoothness: squared steps between consecutive segments, relative to the initial gains
         steps = [((Kp[(s + 1) * n + j] - Kp[s * n + j]) / self.initial.Kp[j]) ** 2
                  + ((Kd[(s + 1) * n + j] - Kd[s * n + j]) / self.initial.Kd[j]) ** 2
                  for s in range(K - 1) for j in range(n)]
         self._roughness = casadi.Function("roughness", [x], [sum(steps) if steps else casadi.MX(0)])
-        self._x, self._costs, self._g_fixed = x, costs, g
+        return x, costs, g
+
+    def _objective(self, x, costs, g, scale):
+        """The NLP's objective and all its constraints (the epigraph's too) for the objective scale ``f0``."""
+        penalty = self.smoothness * scale * self._roughness(x) if self.segments > 1 else 0
+        if self.objective == "worst":  # epigraph: minimise f0 s subject to J_s / f0 <= s
+            return scale * x[-1] + penalty, list(g) + [c / scale - x[-1] for c in costs]
+        return sum(costs) / len(costs) + penalty, list(g)
+
+    def derivative_free(self):
+        """The NLP's ``(x, f0) -> (f, g)`` on the compiled scenario loops without derivatives (``g <= 0``
+        feasible), for a derivative-free method on the same simulation: Nelder-Mead in the benchmarks."""
+        if getattr(self, "_values_function", None) is None:
+            loop = ScenarioLoop(self.loop, self.segments, "values")
+            evaluator = _ScenarioEvaluator(self, loop, self.threads)
+            evaluator.function = loop.compiled()
+            callback = _ScenarioCallback(evaluator)
+            x, costs, g = self._graph(callback)
+            scale = casadi.MX.sym("f0")
+            f, g = self._objective(x, costs, g, scale)
+            self._values_parts = (loop, evaluator, callback)   # the callback must outlive the function
+            self._values_function = casadi.Function("nlp_values", [x, scale], [f, casadi.vertcat(*g)])
+        return self._values_function
 
     def solver(self, max_iter=100, verbose=True):
         """IPOPT on the NLP, and ``f0``, the objective at the initial gains.
@@ -912,13 +999,7 @@ class GainProblem:
                                      "the initial gains give a non-finite or zero cost",
                                      gains=(self.initial.Kp, self.initial.Kd))
         scale = casadi.MX.sym("f0")
-        penalty = self.smoothness * scale * self._roughness(x) if self.segments > 1 else 0
-        if self.objective == "worst":  # epigraph: minimise f0 s subject to J_s / f0 <= s
-            f = scale * x[-1] + penalty
-            g = self._g_fixed + [c / scale - x[-1] for c in self._costs]
-        else:
-            f = sum(self._costs) / len(self._costs) + penalty
-            g = self._g_fixed
+        f, g = self._objective(x, self._costs, self._g_fixed, scale)
         self.scale = f0
         nlp = {"x": x, "p": scale, "f": f, "g": casadi.vertcat(*g)}
         opts = self.ipopt_options(max_iter, verbose)
@@ -933,6 +1014,8 @@ class GainProblem:
         def check_loop():   # the re-simulations' loop, built beside it (a compiler on each core)
             with contextlib.suppress(_native.CompileError):   # its run() falls back and warns
                 self.check._compiled()
+                if self.check_schedule is not self.check:
+                    self.check_schedule._compiled()
 
         with ThreadPoolExecutor(max_workers=1) as pool:
             pool.submit(check_loop)
@@ -948,9 +1031,10 @@ class GainProblem:
         if self.compile_note and verbose:
             print(f"rrr_sym.tune: {self.compile_note}", file=sys.stderr, flush=True)
 
-    def threads_running(self):
-        """A context in which the scenario loops run on ``threads`` threads (`tune_gains` solves inside it)."""
-        return self._evaluator.threads_running()
+    @property
+    def evaluations(self) -> int:
+        """Runs of the compiled scenario loops so far (one per point IPOPT asked about)."""
+        return self._evaluator.evaluations
 
     def ipopt_options(self, max_iter=100, verbose=True) -> dict:
         """The options of `solver`'s ``nlpsol``: IPOPT's settings and the iteration callback that stops it
@@ -995,7 +1079,7 @@ class GainProblem:
     def gains(self, Kp, Kd):
         """The loop's gains for NLP gains ``Kp, Kd`` (n K values each): a `Gains`, or with segments a `GainSchedule`."""
         Kp, Kd = np.asarray(Kp, float).ravel(), np.asarray(Kd, float).ravel()
-        if self.segments == 1:
+        if Kp.size == self.n:
             return Gains(Kp, Kd, self.Ki)
         return GainSchedule(Kp.reshape(self.segments, self.n), Kd.reshape(self.segments, self.n), self.Ki,
                             self.scenario_loop.starts[:-1] * self.Ts)
@@ -1032,10 +1116,11 @@ class GainProblem:
     def resimulate(self, Kp, Kd):
         """Every scenario re-simulated by the plain compiled simulator, saturation on."""
         gains = self.gains(Kp, Kd)
+        loop = self.check_schedule if isinstance(gains, GainSchedule) else self.check
         q_des0 = self.trajectory.evaluate(0.0)
         results, costs = [], []
         for sc in self.scenarios:
-            result = self.check.run(gains, q0=sc.q0(q_des0[0]), qd0=q_des0[1], p_plant=sc.plant(self.model).params)
+            result = loop.run(gains, q0=sc.q0(q_des0[0]), qd0=q_des0[1], p_plant=sc.plant(self.model).params)
             results.append(result)
             costs.append(scenario_cost(result, self.weights))
         return results, costs
@@ -1049,27 +1134,14 @@ class _ScenarioEvaluator:
     run on ``threads`` threads (the compiled C releases the GIL).
     """
 
-    def __init__(self, problem, threads):
+    def __init__(self, problem, loop, threads):
         self.problem, self.threads = problem, threads
-        self.loop = problem.scenario_loop
+        self.loop = loop
         self.function = None   # the compiled loop; None runs it in CasADi's virtual machine
         self._key, self._values, self._jacobian = None, None, None
         self.evaluations = 0
         self._inputs = None
-        self.pool = None
-
-    @contextlib.contextmanager
-    def threads_running(self):
-        """Inside the block, the scenarios run on a pool of ``threads`` threads (one pool for the whole solve)."""
-        if self.threads == 1 or len(self.problem.scenarios) == 1:
-            yield
-            return
-        with ThreadPoolExecutor(max_workers=min(self.threads, len(self.problem.scenarios))) as pool:
-            self.pool = pool
-            try:
-                yield
-            finally:
-                self.pool = None
+        self._pool = None
 
     def _evaluate(self, z):
         key = z.tobytes()
@@ -1088,8 +1160,11 @@ class _ScenarioEvaluator:
                 y, dy = np.full_like(y, np.nan), np.full_like(dy, np.nan)
             return y, dy
 
-        if self.pool is not None and self.function is not None:
-            out = list(self.pool.map(one, self._inputs))
+        if self.threads > 1 and len(self._inputs) > 1 and self.function is not None:
+            if self._pool is None:   # one pool for the problem's life: a pool per point costs a few ms
+                self._pool = ThreadPoolExecutor(max_workers=min(self.threads, len(self._inputs)),
+                                                thread_name_prefix="rrr_sym-tune")
+            out = list(self._pool.map(one, self._inputs))
         else:
             out = [one(inputs) for inputs in self._inputs]
         self.evaluations += 1
@@ -1262,7 +1337,7 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     solver, f0 = prob.solver(max_iter=max_iter, verbose=verbose)
     lo, hi = prob.bounds()
     x0 = prob.x_initial(prob.scale)
-    with _sigint_sets(prob.interrupt), prob.threads_running():
+    with _sigint_sets(prob.interrupt):
         sol = solver(x0=x0, p=f0, lbx=lo, ubx=hi, ubg=0.0)
     stats = solver.stats()
     status = stats.get("return_status", "unknown")
@@ -1273,7 +1348,8 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     Kp, Kd = (np.array(v, dtype=float).ravel() for v in prob.gains_of(x))
     if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
         raise OptimizationFailed(status, iterations, x, gains=(Kp, Kd))
-    Kp, Kd = _clip(Kp, prob.kp_bounds), _clip(Kd, (prob.kd_bounds[0], prob.kd_caps))
+    Kp, Kd = _clip(Kp, prob.kp_bounds), _clip(Kd, (prob.kd_bounds[0], np.tile(prob.kd_caps, prob.segments)))
+    tuned = prob.gains(Kp, Kd)
     after, costs = prob.resimulate(Kp, Kd)
     before, initial_costs = prob.resimulate(prob.initial.Kp, prob.initial.Kd)
     over = [(s.name, float(r.time_over_limit.max())) for s, r in zip(prob.scenarios, after)
@@ -1286,11 +1362,13 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     if status == "Solved_To_Acceptable_Level":
         notes.append("IPOPT stopped at an acceptable, not an optimal, point")
     # the caps hold each joint alone inside its stable region; the coupled loop is checked as well
-    unstable = unstable_initial_gains(prob.controller_model, prob.trajectory, prob.controller, Gains(Kp, Kd, prob.Ki),
-                                      1.0 / prob.Ts, prob.duration,
-                                      [sc.plant(prob.model) for sc in prob.scenarios])
-    if unstable:
-        notes.append(f"the tuned gains make the coupled sampled loop unstable: {unstable[0].message}")
+    for j, segment in enumerate(_segments(tuned)):
+        unstable = unstable_initial_gains(prob.controller_model, prob.trajectory, prob.controller, segment,
+                                          1.0 / prob.Ts, prob.duration, [sc.plant(prob.model) for sc in prob.scenarios])
+        if unstable:
+            where = f" (segment {j + 1})" if prob.segments > 1 else ""
+            notes.append(f"the tuned gains{where} make the coupled sampled loop unstable: {unstable[0].message}")
+            break
     warning = "; ".join(notes)
     if warning:
         warnings.warn(f"rrr_sym.tune: {warning}", RuntimeWarning, stacklevel=2)
@@ -1300,7 +1378,7 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     floors = prob.torque_at_perfect_tracking()
     worst = int(np.argmax(costs))
     return TuneResult(
-        gains=Gains(Kp, Kd, prob.Ki), initial=prob.initial,
+        gains=tuned, initial=prob.initial,
         cost=aggregate(costs, prob.objective), initial_cost=aggregate(initial_costs, prob.objective),
         scenario_costs=costs, initial_scenario_costs=initial_costs, after=after, before=before,
         status=status, iterations=iterations, cost_history=history,
@@ -1310,7 +1388,8 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
         scenario_terms=terms, initial_scenario_terms=initial_terms, scenario_torque_at_perfect_tracking=floors,
         torque_at_perfect_tracking=float(np.mean(floors)) if prob.objective == "mean" else floors[worst],
         on_bounds=prob.on_bounds(Kp, Kd), clipped=prob.clipped, kd_caps=prob.kd_caps.copy(),
-        control_rate=1.0 / prob.Ts,
+        control_rate=1.0 / prob.Ts, compile_note=prob.compile_note, evaluations=prob.evaluations,
+        smoothness=prob.smoothness if prob.segments > 1 else 0.0,
     )
 
 
