@@ -634,3 +634,149 @@ def test_optimization_failed_shows_the_gains_of_the_last_iterate():
     exc = OptimizationFailed("Maximum_Iterations_Exceeded", 1, [0.626, 1.003], gains=([250.4, 300.0], [12.0, 8.0]))
     assert str(exc).endswith("gains of the last iterate: Kp [250.4, 300.0], Kd [12.0, 8.0]")
     assert "0.626" not in str(exc)
+
+
+# -- the compiled tuning problem: runtime values never recompile ----------------------------------------
+def cache_files(folder):
+    return {p.name: p.stat().st_mtime_ns for p in pathlib.Path(folder).rglob("*") if p.is_file()}
+
+
+def test_other_weights_scenarios_and_limits_reuse_the_compiled_loop(pendulum, tmp_path, monkeypatch):
+    """A fresh cache: the first tuning compiles (and says so); then other weights, scenarios, bounds, limits
+    and initial gains compile nothing (no note, no compile time, the cache's files untouched), and each
+    result is the optimum of its own values (the sampled LQR of the new weights)."""
+    monkeypatch.setenv("RRR_SYM_CACHE", str(tmp_path / "cache"))
+    move = Quintic([PEND_Q], [PEND_Q], 1.0)
+    first = tune_gains(pendulum, move, verbose=False, **pendulum_task(pendulum))
+    assert first.compile_time > 0 and first.compile_note.startswith("compiling the tuning problem (first run")
+    assert "pendulum, ctc, 2 s at 5000 Hz" in first.compile_note
+    files = cache_files(tmp_path / "cache")
+    assert any("pendulum-tune" in name for name in files)
+    M = pendulum_inertia(pendulum)
+    Q, R, w = 4.0, 2.0e-4 * (20.0**2 - 2 * 200.0), 1.0e-4     # the LQR of these: Kp* = 200, Kd* = 20
+    assert lqr_gains(Q, R, w) == (pytest.approx(200.0), pytest.approx(20.0))
+    changes = [dict(weights=Weights.for_joints(1, Q=Q, R=R, W=w / M**2)),
+               dict(scenarios=(Scenario("other offset", offset=(-0.05,), payload=0.1),)),
+               dict(e_max=0.2, zeta_min=0.5, kp_bounds=(5.0, 3000.0), initial=Gains([150.0], [12.0]))]
+    results = []
+    for change in changes:
+        task = pendulum_task(pendulum)
+        task.update(change)
+        result = tune_gains(pendulum, move, verbose=False, **task)
+        assert result.compile_time == 0.0 and result.compile_note == "", change
+        assert cache_files(tmp_path / "cache") == files, change
+        results.append(result)
+    Kp_s, Kd_s = sampled_lqr_gains(Q, R, w, 1.0 / PEND_RATE)
+    assert abs(results[0].gains.Kp[0] / Kp_s - 1) < 5e-4 and abs(results[0].gains.Kd[0] / Kd_s - 1) < 5e-4
+    # a payload on the pendulum: its cost is no longer the double integrator's, and the gains move
+    assert results[1].cost != pytest.approx(first.cost, rel=1e-3)
+    assert results[2].initial.Kp[0] == 150.0 and results[2].status in SUCCESS
+
+
+def test_scenario_loop_values_and_derivatives_against_the_simulator(rrr):
+    """The compiled scenario loop's J and aggregates against NumPy of the plain simulator's samples, and its
+    derivatives in the six gains against central differences of those (a short move with torques near the limits)."""
+    from scipy.special import logsumexp
+
+    from rrr_sym._tune_loop import KS_RHO, ScenarioLoop
+    from rrr_sym.simulate import ClosedLoop
+
+    move = Quintic(Q_START, Q_END, 0.4)
+    loop = ClosedLoop(rrr, rrr, move, "ctc", 0.4, 1000.0, limits=False, fold="controller", noise=False)
+    scenario = ScenarioLoop(loop)
+    assert scenario.method == "sensitivity"
+    compiled = scenario.compiled()
+    weights = Weights.for_joints(3, Q=[1.0, 2.0, 0.5], R=0.1, W=[1e-2, 2e-2, 5e-3])
+    p = Scenario("p", payload=0.3).plant(rrr).params
+    q0 = move.evaluate(0.0)[0] + [0.02, -0.01, 0.03]
+    e_max = np.array([0.05, 0.04, 0.06])
+    Kp, Kd = np.array([300.0, 500.0, 200.0]), np.array([30.0, 45.0, 25.0])
+
+    def inputs(kp, kd):
+        return [q0, np.zeros(3), kp, kd, np.zeros(3), p, weights.Q, weights.R, weights.W, 1 / rrr.tau_max, 1 / e_max]
+
+    def reference(kp, kd):
+        run = loop.run(Gains(kp, kd), q0=q0, qd0=np.zeros(3), p_plant=p)
+        ratios = [(run.tau / rrr.tau_max) ** 2 - 1, (run.error / e_max) ** 2 - 1]
+        return np.concatenate([[scenario_cost(run, weights)], *(logsumexp(KS_RHO * r, axis=0) / KS_RHO for r in ratios)])
+
+    y, dy, step = scenario.evaluate(inputs(Kp, Kd), compiled)
+    assert step == -1
+    np.testing.assert_allclose(y, reference(Kp, Kd), rtol=1e-12, atol=1e-13)
+    assert np.ptp(y[1:4]) > 0.05 and y[1:4].max() > -0.9       # the torque aggregates differ and are not idle
+    h = 1e-5
+    for i in range(6):
+        step_kp, step_kd = np.zeros(3), np.zeros(3)
+        (step_kp if i < 3 else step_kd)[i % 3] = h * (Kp if i < 3 else Kd)[i % 3]
+        fd = (reference(Kp + step_kp, Kd + step_kd) - reference(Kp - step_kp, Kd - step_kd)) / (2 * h * (Kp if i < 3 else Kd)[i % 3])
+        np.testing.assert_allclose(dy[:, i], fd, rtol=2e-5, atol=1e-7 * np.abs(fd).max())
+
+
+# -- gain schedules -------------------------------------------------------------------------------------
+def test_schedule_of_one_segment_and_strong_smoothing_reproduce_constant_gains(pendulum):
+    """K = 1 is the constant tuning; K = 2 with a smoothness weight of 1e4 forces the segments together onto
+    the constant optimum (the sampled LQR), at its cost."""
+    from rrr_sym.control import GainSchedule
+
+    move = Quintic([PEND_Q], [PEND_Q], 1.0)
+    constant = tune_gains(pendulum, move, verbose=False, **pendulum_task(pendulum))
+    one = tune_gains(pendulum, move, verbose=False, **pendulum_task(pendulum, schedule=1))
+    assert isinstance(one.gains, Gains) and one.gains == constant.gains and one.cost == constant.cost
+    two = tune_gains(pendulum, move, verbose=False, **pendulum_task(pendulum, schedule=2, smoothness=1e4))
+    assert two.status in SUCCESS
+    assert isinstance(two.gains, GainSchedule) and two.gains.Kp.shape == (2, 1)
+    np.testing.assert_allclose(two.gains.starts, [0.0, 5001 / PEND_RATE])   # ceil(10001 / 2) samples
+    Kp_s, Kd_s = sampled_lqr_gains(PEND_Q_W, PEND_R_W, PEND_W_U, 1.0 / PEND_RATE)
+    np.testing.assert_allclose(two.gains.Kp[:, 0], Kp_s, rtol=2e-3)
+    np.testing.assert_allclose(two.gains.Kd[:, 0], Kd_s, rtol=2e-3)
+    assert two.cost == pytest.approx(constant.cost, rel=1e-5)
+    assert two.after[0].info["gain_starts"] == two.gains.starts.tolist()   # re-simulated with the schedule
+
+
+def test_schedule_without_smoothing_is_no_worse_and_reverse_derivatives_hold(pendulum):
+    """A pendulum moved with a payload its model lacks: K = 4 (8 gains, the loop's derivatives by reverse
+    mode) with no smoothing penalty ends below the constant gains' cost, and the derivative of J in every
+    segment's gains matches central differences of the plain scheduled simulator's cost."""
+    from rrr_sym._tune_loop import ScenarioLoop
+    from rrr_sym.control import GainSchedule
+    from rrr_sym.simulate import ClosedLoop
+
+    move = Quintic([PEND_Q], [PEND_Q + 0.8], 0.5)
+    scenario = Scenario("payload", payload=0.3)
+    task = dict(controller="ctc", duration=0.5, control_rate=1000.0, scenarios=(scenario,),
+                weights=Weights.for_joints(1, Q=1.0, R=0.0, W=1e-4))
+    constant = tune_gains(pendulum, move, verbose=False, **task)
+    four = tune_gains(pendulum, move, verbose=False, schedule=4, smoothness=0.0, **task)
+    assert four.status in SUCCESS and four.cost < constant.cost * (1 - 1e-3)
+    problem = GainProblem(pendulum, move, schedule=4, smoothness=0.0, **task)
+    assert problem.scenario_loop.method == "reverse"
+    plain = ClosedLoop(pendulum, pendulum, move, "ctc", 0.5, 1000.0, limits=False, fold="controller", noise=False,
+                       segments=4)
+    z = np.array([900.0, 1200.0, 600.0, 1500.0, 54.0, 61.0, 46.0, 79.0])
+    starts = GainSchedule.equal_starts(4, plain.K, plain.Ts)
+
+    def cost(zv):
+        run = plain.run(GainSchedule(zv[:4, None], zv[4:, None], 0.0, starts), p_plant=scenario.plant(pendulum).params)
+        return scenario_cost(run, problem.weights)
+
+    problem._compile(False)
+    assert problem._evaluator.values(z)[0, 0] == pytest.approx(cost(z), rel=1e-12)
+    gradient = problem._evaluator.jacobian(z)[0]
+    h = 1e-5
+    fd = np.array([(cost(z + h * z[i] * e) - cost(z - h * z[i] * e)) / (2 * h * z[i]) for i, e in enumerate(np.eye(8))])
+    np.testing.assert_allclose(gradient, fd, rtol=1e-5)
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(schedule=0), r"schedule: expected an integer >= 1 and <= 1000, got 0"),
+    (dict(schedule=2.5), r"schedule: expected an integer, got 2.5"),
+    (dict(schedule=10**6), r"schedule: expected an integer >= 1 and <= 1000, got 1000000"),
+    (dict(smoothness=float("nan")), r"smoothness: expected a finite number, got nan"),
+    (dict(smoothness=-1.0), r"smoothness: expected a value >= 0, got -1"),
+    (dict(smoothness="a"), r"smoothness: expected a number, got 'a'"),
+    (dict(threads=0), r"threads: expected an integer >= 1 and <= 64, got 0"),
+    (dict(derivatives="adjoint"), r"derivatives: expected one of sensitivity, forward, reverse, got 'adjoint'"),
+])
+def test_bad_schedule_options_raise_value_error(rrr, move, change, message):
+    with pytest.raises(ValueError, match=message):
+        GainProblem(rrr, move, **change)
