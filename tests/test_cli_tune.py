@@ -101,6 +101,10 @@ def test_unreachable_limits_exit_1_with_ipopt_status(tmp_path, capsys):
     (["--max-iter", "0"], "--max-iter: expected an integer in [1, 100000], got '0'"),
     (["--robot", "nosuch"], "unknown robot"),
     (["--weights", "1", "0", "-1"], "--weights: expected 3 numbers >= 0, got '1 0 -1'"),
+    (["--schedule", "0"], "--schedule: expected an integer in [1, 1000], got '0'"),
+    (["--schedule", "2.5"], "--schedule: expected an integer in [1, 1000], got '2.5'"),
+    (["--smoothness", "-1"], "--smoothness: expected a number >= 0, got '-1'"),
+    (["--smoothness", "nan"], "--smoothness: expected a number >= 0, got 'nan'"),
 ])
 def test_bad_input_exit_2(tmp_path, capsys, args, message):
     out = tmp_path / "out"
@@ -199,3 +203,26 @@ def test_stability_cap_messages_do_not_say_widen():
 
     text = bound_message(GainOnBound("Kd", 3, "upper", 7.8, 7.8, "stability"), {})
     assert "discrete-time stability cap 7.8" in text and "widen --kd-bounds" not in text and "control_rate" in text
+
+
+def test_schedule_run_writes_a_schedule_that_simulate_refuses_by_name(tmp_path, capsys):
+    """--schedule 2 on a short move: gains.toml holds two rows of Kp and Kd and their starts, the summary
+    too; simulate --gains, which takes constant gains, refuses the file naming it, instead of using a row."""
+    task = tmp_path / "task.toml"
+    task.write_text('move_time = 0.4\nduration = 0.4\nscenarios = ["mass_error=0.2"]\nschedule = 2\n'
+                    'smoothness = 0.1\nq0 = [0.0, 20.0, -40.0]\nqf = [30.0, 40.0, -30.0]\n')
+    out = tmp_path / "out"
+    assert main(["--config", str(task), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "a schedule of 2 segments" in printed
+    summary = json.loads((out / "tune_summary.json").read_text())
+    assert len(summary["optimal"]["Kp"]) == 2 and len(summary["optimal"]["Kp"][0]) == 3
+    assert summary["optimal"]["starts"] == [0.0, 0.201]          # ceil(401 / 2) samples at 1 kHz
+    assert summary["task"]["schedule"] == 2 and summary["task"]["smoothness"] == 0.1
+    text = (out / "gains.toml").read_text()
+    assert "starts = [0.0, 0.201]" in text and text.count("], [") == 2
+    with pytest.raises(tasks.TaskError, match=r"holds a gain schedule \(2 rows of Kp, one per segment, and their "
+                                              r"starts\); python -m rrr_sym.simulate --gains takes constant gains"):
+        tasks.read_gains(out / "gains.toml", 3)
+    assert simulate_cli.main(["--gains", str(out / "gains.toml"), "--out", str(tmp_path / "sim"), "--quiet"]) == 2
+    assert "holds a gain schedule" in capsys.readouterr().err

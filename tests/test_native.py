@@ -281,6 +281,9 @@ def test_nlp_falls_back_to_casadi_when_it_cannot_be_compiled(tmp_path, monkeypat
 
     monkeypatch.setattr(_native, "load_generated", no_compiler)
     monkeypatch.setattr(_native, "_warned", set())  # a fresh process as far as the once-only warning goes
+    # a problem of its own: a problem's compiled loop, once loaded, is not compiled again
+    prob = GainProblem(model, Quintic([0.3], [0.3], 1.0), duration=0.1, control_rate=200.0,
+                       scenarios=(Scenario("offset", offset=(0.05,)),))
     with pytest.warns(RuntimeWarning, match=r"no working C compiler \(compiling tune failed: /bin/false exited "
                                             r"with status 1 and no message\): running on CasADi's virtual machine"):
         vm, f0_vm = prob.solver(max_iter=0, verbose=False)

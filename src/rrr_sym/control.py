@@ -230,19 +230,58 @@ class GainSchedule:
 
     @staticmethod
     def equal_starts(segments: int, periods: int, Ts: float) -> np.ndarray:
-        """The start times of ``segments`` equal segments of the ``periods + 1`` samples (see the Notes)."""
+        """The start times of ``segments`` equal segments of the ``periods + 1`` samples (see the Notes).
+
+        Parameters
+        ----------
+        segments : int
+            K, >= 1.
+        periods : int
+            N, the controller periods of the run.
+        Ts : float
+            The controller period (s).
+
+        Returns
+        -------
+        ndarray, shape (K,)
+            ``ceil(j (N + 1) / K) Ts`` for ``j = 0..K-1``.
+        """
         return np.array([-(-j * (periods + 1) // segments) for j in range(segments)], dtype=float) * Ts
 
     @classmethod
     def equal(cls, Kp, Kd, Ki=None, *, duration: float, control_rate: float) -> "GainSchedule":
-        """The schedule of equal segments over a run of ``duration`` s at ``control_rate`` Hz (see the Notes)."""
+        """The schedule of equal segments over a run of ``duration`` s at ``control_rate`` Hz (see the Notes).
+
+        Parameters
+        ----------
+        Kp, Kd : array_like, shape (K, n)
+        Ki : float or array_like, shape (n,), optional
+        duration : float
+            The run (s), > 0.
+        control_rate : float
+            Hz, > 0.
+
+        Returns
+        -------
+        GainSchedule
+        """
         Ts = 1.0 / _inputs.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
         periods = round(_inputs.number(duration, "duration", lo=0, lo_open=True, unit="s") / Ts)
         K = np.shape(Kp)[0] if np.ndim(Kp) == 2 else 1
         return cls(Kp, Kd, Ki, cls.equal_starts(K, periods, Ts))
 
     def at(self, segment: int) -> Gains:
-        """Segment ``segment``'s gains (counted from 0) as `Gains`."""
+        """One segment's gains as `Gains`.
+
+        Parameters
+        ----------
+        segment : int
+            Counted from 0.
+
+        Returns
+        -------
+        Gains
+        """
         return Gains(self.Kp[segment], self.Kd[segment], self.Ki)
 
     def to_dict(self) -> dict:

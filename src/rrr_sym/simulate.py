@@ -1193,11 +1193,14 @@ class ClosedLoop:
         if self.segments == 1 and isinstance(gains, GainSchedule) and gains.segments == 1:
             gains = gains.at(0)
         if self.segments == 1:
+            if isinstance(gains, GainSchedule):
+                raise ValueError(f"gains: expected a rrr_sym.control.Gains (this loop has constant gains), got a "
+                                 f"GainSchedule of {gains.segments} segments")
             if not isinstance(gains, Gains):
-                raise ValueError(f"gains: expected a rrr_sym.control.Gains (this loop has constant gains), got "
-                                 f"{describe(gains) if not isinstance(gains, GainSchedule) else f'a GainSchedule of {gains.segments} segments'}")
+                raise ValueError(f"gains: expected a rrr_sym.control.Gains, got {type(gains).__name__}")
         elif not isinstance(gains, GainSchedule) or gains.segments != self.segments:
-            got = f"a GainSchedule of {gains.segments} segments" if isinstance(gains, GainSchedule) else describe(gains)
+            got = f"a GainSchedule of {gains.segments} segments" if isinstance(gains, GainSchedule) \
+                else type(gains).__name__
             raise ValueError(f"gains: expected a rrr_sym.control.GainSchedule of {self.segments} segments (the "
                              f"loop's), got {got}")
         if gains.Kp.shape[-1] != n:

@@ -255,10 +255,15 @@ KEYS = {k.name: k for k in (
         size=3, lo=0, metavar=("Q", "R", "W")),
     Key("parametrization", "choice", "gains", "optimise Kp, Kd or natural frequency and damping ratio",
         options=("gains", "natural")),
+    Key("schedule", "integer", 1, "tune per-joint piecewise-constant Kp, Kd over this many equal segments of the "
+        "run, written to gains.toml as a schedule (default 1: constant gains)", lo=1, hi=1000, metavar="K"),
+    Key("smoothness", "number", 1e-2, "weight of a schedule's smoothness penalty: a step of the initial gain "
+        "between two consecutive segments costs this fraction of the initial objective (default 0.01)", lo=0,
+        metavar="W"),
 )}
 
 _TUNE_ONLY = ("scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min", "e_max", "max_iter", "weights",
-              "parametrization")
+              "parametrization", "schedule", "smoothness")
 #: Keys of a simulate task that the tuner has no use for: its scenarios set the plant, its NLP has no noise,
 #: saturation, backend or decimation, and it writes fixed figures.
 #: The keys of the adaptive and sliding-mode controllers' options, by controller: refused with another one.
@@ -330,6 +335,8 @@ def read_task_file(path, allowed, command: str = "") -> dict:
 
 
 _GAINS_KEYS = ("controller", "Kp", "Kd", "Ki")
+#: The command that reads gains files (constant gains only; a schedule's file is refused by name).
+_GAIN_READER = "python -m rrr_sym.simulate --gains"
 
 
 def read_gains(path, n: int) -> dict:
@@ -347,6 +354,12 @@ def read_gains(path, n: int) -> dict:
         table, prefix = data["gains"], "gains."
         if not isinstance(table, dict):
             raise TaskError(f"{path}: key 'gains': expected a table [gains], got {_inputs.describe(table)}")
+    if "starts" in table or any(isinstance(table.get(k), list) and any(isinstance(v, list) for v in table[k])
+                                for k in ("Kp", "Kd")):
+        rows = len(table["Kp"]) if isinstance(table.get("Kp"), list) else "several"
+        raise TaskError(f"{path}: holds a gain schedule ({rows} rows of Kp, one per segment, and their starts); "
+                        f"{_GAIN_READER} takes constant gains: give --kp/--kd, or run the schedule from Python with "
+                        f"rrr_sym.simulate.simulate(..., gains=rrr_sym.control.GainSchedule(Kp, Kd, Ki, starts))")
     unknown = sorted(set(table) - set(_GAINS_KEYS))
     if unknown:
         raise TaskError(f"{path}: unknown key {prefix + unknown[0]!r} (allowed: {', '.join(_GAINS_KEYS)})")
@@ -365,8 +378,26 @@ def read_gains(path, n: int) -> dict:
 
 
 def format_gains(controller: str, gains) -> str:
-    """The text of a gains file; every gain must be a finite number (never ``inf``/``nan`` in the file)."""
+    """The text of a gains file; every gain must be a finite number (never ``inf``/``nan`` in the file).
+
+    A `rrr_sym.control.GainSchedule` is written with ``Kp`` and ``Kd`` as one
+    row per segment and ``starts`` (s), which `read_gains` refuses by name.
+    """
+    from rrr_sym.control import GainSchedule
+
     _inputs.choice(controller, _CONTROLLERS, "controller")
+    if isinstance(gains, GainSchedule):
+        def row(values):
+            return "[" + ", ".join(repr(float(x)) for x in _inputs.vector(values, gains.n, "gains", lo=0)) + "]"
+
+        lines = [f"# written by python -m rrr_sym.tune: a gain schedule of {gains.segments} segments (row j of Kp "
+                 f"and Kd from starts[j] s on);", "# run it with rrr_sym.simulate.simulate(..., gains="
+                 "rrr_sym.control.GainSchedule(Kp, Kd, Ki, starts))", "[gains]", f'controller = "{controller}"']
+        for name in ("Kp", "Kd"):
+            lines.append(f"{name} = [" + ", ".join(row(r) for r in getattr(gains, name)) + "]")
+        lines.append(f"Ki = {row(gains.Ki)}")
+        lines.append("starts = [" + ", ".join(repr(float(x)) for x in gains.starts) + "]")
+        return "\n".join(lines) + "\n"
     lines = ["# written by python -m rrr_sym.tune; read by python -m rrr_sym.simulate --gains", "[gains]",
              f'controller = "{controller}"']
     for name in ("Kp", "Kd", "Ki"):

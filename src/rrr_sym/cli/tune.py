@@ -28,7 +28,7 @@ COST = ("J = Ts sum_k [e^T Q e + ed^T R ed + (tau - tau_ff)^T W (tau - tau_ff)],
 FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "controller", "kp", "kd", "ki", "gains", "controller_params",
          "duration",
          "scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min", "e_max", "weights", "parametrization",
-         "max_iter", "out")
+         "schedule", "smoothness", "max_iter", "out")
 
 #: More scenarios than this is refused: the NLP holds one copy of the closed loop per scenario.
 MAX_SCENARIOS = 50
@@ -139,14 +139,15 @@ BOUND_FLAGS = {"Kp": "--kp-bounds", "Kd": "--kd-bounds", "omega": "--kp-bounds",
 def bound_message(hit, task) -> str:
     """What a gain on its bound means and which flag (task key) moves the bound, in one sentence."""
     where = "beyond" if hit.side == "upper" else "below"
+    segment = f" (segment {hit.segment})" if getattr(hit, "segment", 0) else ""
     name = {"Kp": "Kp", "Kd": "Kd", "omega": "omega = sqrt(Kp)", "zeta": "the damping ratio Kd / (2 sqrt(Kp))"}
     if getattr(hit, "reason", "bounds") == "stability":
         m = STABILITY_MARGIN
         rule = f"Kd Ts (M^-1)_jj <= {m:g} x 2" if hit.gain == "Kd" else f"Kp Ts <= {m:g} x 2 Kd"
-        return (f"{name[hit.gain]} of joint {hit.joint} ended on its discrete-time stability cap {hit.bound:.4g} "
+        return (f"{name[hit.gain]} of joint {hit.joint}{segment} ended on its discrete-time stability cap {hit.bound:.4g} "
                 f"({rule}): widening the bounds does not move it; a higher control rate (task key control_rate) "
                 f"does")
-    head = f"{name[hit.gain]} of joint {hit.joint} ended on its {hit.side} bound {hit.bound:g}"
+    head = f"{name[hit.gain]} of joint {hit.joint}{segment} ended on its {hit.side} bound {hit.bound:g}"
     if hit.gain in ("Kp", "Kd", "omega"):
         flag = BOUND_FLAGS[hit.gain]
         return f"{head}: the optimum may lie {where}; widen {flag} (task key {flag[2:].replace('-', '_')})"
@@ -245,6 +246,8 @@ def summary(task, result) -> dict:
         "iterations": result.iterations,
         "wall_time_s": result.wall_time,
         "compile_time_s": result.compile_time,
+        "compile_note": result.compile_note,
+        "loop_runs": result.evaluations,
         "objective": task["objective"],
         "initial": {"Kp": result.initial.Kp.tolist(), "Kd": result.initial.Kd.tolist(),
                     "Ki": result.initial.Ki.tolist(), "cost": result.initial_cost,
@@ -252,6 +255,7 @@ def summary(task, result) -> dict:
                     "scenarios": per_scenario(result.before, result.initial_scenario_costs,
                                               result.initial_scenario_terms)},
         "optimal": {"Kp": result.gains.Kp.tolist(), "Kd": result.gains.Kd.tolist(), "Ki": result.gains.Ki.tolist(),
+                    **({"starts": result.gains.starts.tolist()} if hasattr(result.gains, "starts") else {}),
                     "cost": result.cost, "terms": result.terms.to_dict(),
                     "scenarios": per_scenario(result.after, result.scenario_costs, result.scenario_terms)},
         "torque_at_perfect_tracking": result.torque_at_perfect_tracking,
@@ -292,7 +296,8 @@ def run(task: dict, verbose: bool, where=None):
             scenarios=scenarios_of(task, units), weights=Weights.for_joints(model.n, Q, R, W),
             objective=task["objective"], kp_bounds=tuple(task["kp_bounds"]), kd_bounds=tuple(task["kd_bounds"]),
             zeta_min=task["zeta_min"], e_max=e_max, parametrization=task["parametrization"], initial=initial,
-            Ki=initial.Ki, controller_model=controller_model,
+            Ki=initial.Ki, controller_model=controller_model, schedule=task["schedule"],
+            smoothness=task["smoothness"],
         )
     except UnstableInitialGains as exc:
         raise tasks.TaskError(unstable_message(exc, task, where)) from None
@@ -340,12 +345,17 @@ def main(argv=None) -> int:
         if not args.quiet:
             print(f"{model.name}: {task['controller']} gains tuned over {len(task['scenarios'])} scenarios "
                   f"({task['objective']} objective): IPOPT {result.status} in {result.iterations} iterations, "
-                  f"{result.wall_time:.1f} s (compiling {result.compile_time:.1f} s)")
+                  f"{result.wall_time:.1f} s ("
+                  + (f"of which {result.compile_note}" if result.compile_note else "the tuning problem was compiled "
+                     "before: nothing compiled") + ")")
             print("\n".join(report(task, result)))
             gains = result.gains
             kp, kd, ki = GAIN_UNITS[task["controller"]]
             print(f"tuned Kp [{kp}]:", np.round(gains.Kp, 3).tolist(), f" Kd [{kd}]:", np.round(gains.Kd, 3).tolist(),
                   *((f"  Ki (held) [{ki}]:", np.round(gains.Ki, 3).tolist()) if gains.Ki.any() else ()))
+            if hasattr(gains, "starts"):
+                print(f"a schedule of {len(gains.starts)} segments (a row of Kp and Kd each) starting at",
+                      np.round(gains.starts, 4).tolist(), "s; smoothness weight", result.smoothness)
             print(f"wrote {', '.join(written)} to {out}/")
 
     return tasks.run_command(command)
