@@ -34,6 +34,7 @@ bench:
 	$(PYTHON) benchmarks/bench_dynamics.py
 	$(PYTHON) benchmarks/bench_simulate.py
 	$(PYTHON) benchmarks/bench_tune.py
+	$(PYTHON) benchmarks/bench_schedule.py
 	$(PYTHON) benchmarks/bench_scale.py
 	$(PYTHON) benchmarks/bench_equations.py
 	$(PYTHON) benchmarks/bench_regressor.py

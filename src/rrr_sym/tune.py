@@ -5,6 +5,7 @@ frequency ``w`` and damping ratio ``z``, ``Kp = w^2``, ``Kd = 2 z w``)::
 
     minimise   mean_s J_s     (or max_s J_s, in epigraph form)
     J_s = Ts sum_k [ e_k^T Q e_k + ed_k^T R ed_k + (tau_k - tau_ff,k)^T W (tau_k - tau_ff,k) ]
+    (plus, with a gain schedule, its smoothness penalty: see `GainProblem`)
     subject to |tau_i(t_k)| <= tau_max_i  at every controller sample of every scenario,
                Kd_i >= 2 zeta_min sqrt(Kp_i)  (optional),  |e_i(t_k)| <= e_max_i (optional),
                bounds on Kp and Kd,
@@ -41,13 +42,23 @@ the gains wherever a sample crosses the layer's edge, and IPOPT does not
 converge on it (on the default task, with the layer following Kd, it stalls
 after a few hundred iterations with the cost within 0.4 % of its start).
 
-Single shooting: the decision variables are just 2n gains and the closed
-loop is stable over the gain bounds, so the simulation graph itself (the
-compiled CasADi ``mapaccum`` of `rrr_sym.simulate.ClosedLoop`) is the
-constraint-free forward map; IPOPT gets exact first derivatives from
-CasADi's algorithmic differentiation of that graph and a limited-memory
-Hessian.  The NLP's functions are generated as C and compiled once, cached
-by the hash of their code.
+Single shooting: the decision variables are just 2n gains (2 n K with a
+gain schedule of K segments, ``schedule=K``) and the closed loop is stable
+over the gain bounds, so the simulation itself is the constraint-free
+forward map.  What is compiled is one scenario's loop
+(`rrr_sym._tune_loop.ScenarioLoop`): it returns ``J_s`` and the running
+Kreisselmeier-Steinhauser aggregates of the torque and error ratios, with
+their exact derivatives in the gains (sensitivities carried alongside the
+RK4 step, or reverse mode for a schedule's many gains), every value that is
+not structure (weights, plants, initial states, limits, ``e_max``) being an
+input, so that changing them never recompiles; it is compiled once per
+robot, controller, move, horizon, rate and schedule, cached by the hash of
+its graph, and the run that compiles says so (`TuneResult.compile_note`).
+IPOPT sees it through a CasADi callback that runs each scenario once per
+point (on two threads) and serves the objective, the constraints and both
+their derivatives from that run; the aggregation over the scenarios, the
+stability and damping constraints and the epigraph are CasADi expressions of
+the few decision variables, with a limited-memory Hessian.
 """
 from __future__ import annotations
 
