@@ -23,6 +23,8 @@ import time
 
 import numpy as np
 
+from bench_tune import nelder_mead   # the same Nelder-Mead as the constant-gain benchmark
+
 IPOPT_CAP = 400
 NM_CAP = 20000
 
@@ -30,7 +32,6 @@ NM_CAP = 20000
 def main(argv=None) -> int:
     import casadi
     import scipy
-    from scipy.optimize import minimize
 
     import rrr_sym
     from rrr_sym.trajectory import Quintic
@@ -68,22 +69,10 @@ def main(argv=None) -> int:
         J_ip = float(np.mean(problem.resimulate(Kp, Kd)[1]))
         f_ip = objective(Kp, Kd)
 
-        evaluations = [0]
-
-        def penalised(x):
-            evaluations[0] += 1
-            f, g = nlp(x, f0)
-            return float(f) / f0 + 10.0 * max(0.0, float(np.max(np.array(g))))
-
-        lo, hi = problem.bounds()
-        t0 = time.perf_counter()
-        nm = minimize(penalised, problem.x_initial(), method="Nelder-Mead", bounds=list(zip(lo, hi)),
-                      options={"maxfev": NM_CAP, "xatol": 1e-6, "fatol": 1e-9})
-        t_nm = time.perf_counter() - t0
-        Kp_nm, Kd_nm = (np.array(v).ravel() for v in problem.gains_of(nm.x))
+        Kp_nm, Kd_nm, t_nm, evaluations, _ = nelder_mead(problem, NM_CAP)
         J_nm = float(np.mean(problem.resimulate(Kp_nm, Kd_nm)[1]))
-        rows.append((K, problem.scenario_loop.method, t_ip, iterations, status, J_ip, f_ip, t_nm, evaluations[0],
-                     evaluations[0] >= NM_CAP, J_nm, objective(Kp_nm, Kd_nm)))
+        rows.append((K, problem.scenario_loop.method, t_ip, iterations, status, J_ip, f_ip, t_nm, evaluations,
+                     evaluations >= NM_CAP, J_nm, objective(Kp_nm, Kd_nm)))
         print(f"K = {K}: done (IPOPT {t_ip:.1f} s, Nelder-Mead {t_nm:.1f} s)", flush=True)
 
     print()

@@ -51,6 +51,34 @@ FIRST_RUN = textwrap.dedent("""
 """)
 
 
+def nelder_mead(problem, max_evaluations):
+    """SciPy's Nelder-Mead on ``problem``'s NLP through its compiled loops without derivatives
+    (`GainProblem.derivative_free`), the constraints as an exact penalty, from the same start as IPOPT.
+
+    Returns ``(Kp, Kd, seconds, evaluations, message)``.
+    """
+    from scipy.optimize import minimize
+
+    from rrr_sym.tune import aggregate
+
+    nlp = problem.derivative_free()
+    f0 = aggregate(problem.costs_at(problem.x_initial()), problem.objective)
+    evaluations = [0]
+
+    def penalised(x):
+        evaluations[0] += 1
+        f, g = nlp(x, f0)
+        return float(f) / f0 + 10.0 * max(0.0, float(np.max(np.array(g))))
+
+    lo, hi = problem.bounds()
+    t0 = time.perf_counter()
+    nm = minimize(penalised, problem.x_initial(), method="Nelder-Mead", bounds=list(zip(lo, hi)),
+                  options={"maxfev": max_evaluations, "xatol": 1e-6, "fatol": 1e-9})
+    seconds = time.perf_counter() - t0
+    Kp, Kd = (np.array(v).ravel() for v in problem.gains_of(nm.x))
+    return Kp, Kd, seconds, evaluations[0], nm.message
+
+
 def best_of(count, run):
     times, result = [], None
     for _ in range(count):
@@ -63,11 +91,10 @@ def best_of(count, run):
 def main() -> int:
     import casadi
     import scipy
-    from scipy.optimize import minimize
 
     import rrr_sym
     from rrr_sym.trajectory import Quintic
-    from rrr_sym.tune import DEFAULT_SCENARIOS, GainProblem, Weights, aggregate, tune_gains
+    from rrr_sym.tune import DEFAULT_SCENARIOS, GainProblem, Weights, tune_gains
 
     print("command:", shlex.join([sys.executable] + sys.argv))
     print("cores:", os.cpu_count(), "| python", platform.python_version(), "| casadi", casadi.__version__,
@@ -109,21 +136,7 @@ def main() -> int:
 
     # Nelder-Mead on the same NLP and compiled loops (without their derivatives)
     problem = GainProblem(model, traj, **options)
-    nlp = problem.derivative_free()
-    f0 = aggregate(problem.costs_at(problem.x_initial()), "mean")
-    evaluations = [0]
-
-    def penalised(x):
-        evaluations[0] += 1
-        f, g = nlp(x, f0)
-        return float(f) / f0 + 10.0 * max(0.0, float(np.max(np.array(g))))
-
-    lo, hi = problem.bounds()
-    t0 = time.perf_counter()
-    nm = minimize(penalised, problem.x_initial(), method="Nelder-Mead", bounds=list(zip(lo, hi)),
-                  options={"maxfev": 20000, "xatol": 1e-6, "fatol": 1e-9})
-    t_nm = time.perf_counter() - t0
-    Kp_nm, Kd_nm = (np.array(v).ravel() for v in problem.gains_of(nm.x))
+    Kp_nm, Kd_nm, t_nm, evaluations, message = nelder_mead(problem, 20000)
     runs_nm, costs_nm = problem.resimulate(Kp_nm, Kd_nm)
     cost_nm = float(np.mean(costs_nm))
     viol_nm = max(float(np.max(np.abs(r.tau_demand) / r.tau_max)) - 1.0 for r in runs_nm)
@@ -149,7 +162,7 @@ def main() -> int:
               f"{r.iterations:>6d} it.; compile {r.compile_time:.2f} s; "
               f"{verdict(seconds <= 2 and r.compile_time == 0 and not r.compile_note)} (<= 2 s, no compile)")
     print(f"{'Nelder-Mead, exact penalty, same loops':44s} {t_nm:8.2f} {cost_nm:12.6g} {viol_nm:24.3e} "
-          f"{evaluations[0]:>6d} f ({nm.message})")
+          f"{evaluations:>6d} f ({message})")
     ratio = t_nm / t_cached
     no_worse = cached.cost <= cost_nm * (1 + 1e-6)
     print(f"IPOPT cached is {ratio:.1f}x faster than Nelder-Mead, at a cost {'no worse' if no_worse else 'WORSE'} "
