@@ -15,38 +15,23 @@ Compiling happens before the clocks start.
 """
 from __future__ import annotations
 
-import os
-import platform
-import shlex
 import sys
 import time
 
 import numpy as np
 
-from bench_tune import nelder_mead   # the same Nelder-Mead as the constant-gain benchmark
+from bench_tune import default_task, nelder_mead   # the same task and Nelder-Mead as the constant-gain benchmark
 
 IPOPT_CAP = 400
 NM_CAP = 20000
 
 
 def main(argv=None) -> int:
-    import casadi
-    import scipy
-
-    import rrr_sym
-    from rrr_sym.trajectory import Quintic
-    from rrr_sym.tune import DEFAULT_SCENARIOS, SMOOTHNESS, GainProblem, OptimizationFailed, Weights, aggregate, \
-        tune_gains
+    from rrr_sym.tune import SMOOTHNESS, GainProblem, OptimizationFailed, aggregate, tune_gains
 
     argv = sys.argv[1:] if argv is None else argv
     segments = [int(k) for k in argv] or [1, 4, 16]
-    print("command:", shlex.join([sys.executable, sys.argv[0], *argv]))
-    print("cores:", os.cpu_count(), "| python", platform.python_version(), "| casadi", casadi.__version__,
-          "| scipy", scipy.__version__)
-    model = rrr_sym.load("rrr")
-    deg = np.pi / 180
-    traj = Quintic(np.array([0.0, 20.0, -40.0]) * deg, np.array([90.0, 60.0, -30.0]) * deg, 3.0)
-    options = dict(duration=3.0, scenarios=DEFAULT_SCENARIOS, weights=Weights.for_joints(3))
+    model, traj, options = default_task([sys.argv[0], *argv])
     rows = []
     for K in segments:
         problem = GainProblem(model, traj, schedule=K, **options)

@@ -51,6 +51,24 @@ FIRST_RUN = textwrap.dedent("""
 """)
 
 
+def default_task(argv):
+    """Print the command and the machine; returns the seed arm, the default move and the tuner's options
+    of the default tuning (3 s, payloads 0 / 0.25 / 0.5 kg, the default weights)."""
+    import casadi
+    import scipy
+
+    import rrr_sym
+    from rrr_sym.trajectory import Quintic
+    from rrr_sym.tune import DEFAULT_SCENARIOS, Weights
+
+    print("command:", shlex.join([sys.executable, *argv]))
+    print("cores:", os.cpu_count(), "| python", platform.python_version(), "| casadi", casadi.__version__,
+          "| scipy", scipy.__version__)
+    deg = np.pi / 180
+    traj = Quintic(np.array([0.0, 20.0, -40.0]) * deg, np.array([90.0, 60.0, -30.0]) * deg, 3.0)
+    return rrr_sym.load("rrr"), traj, dict(duration=3.0, scenarios=DEFAULT_SCENARIOS, weights=Weights.for_joints(3))
+
+
 def nelder_mead(problem, max_evaluations):
     """SciPy's Nelder-Mead on ``problem``'s NLP through its compiled loops without derivatives
     (`GainProblem.derivative_free`), the constraints as an exact penalty, from the same start as IPOPT.
@@ -89,20 +107,9 @@ def best_of(count, run):
 
 
 def main() -> int:
-    import casadi
-    import scipy
+    from rrr_sym.tune import GainProblem, Weights, tune_gains
 
-    import rrr_sym
-    from rrr_sym.trajectory import Quintic
-    from rrr_sym.tune import DEFAULT_SCENARIOS, GainProblem, Weights, tune_gains
-
-    print("command:", shlex.join([sys.executable] + sys.argv))
-    print("cores:", os.cpu_count(), "| python", platform.python_version(), "| casadi", casadi.__version__,
-          "| scipy", scipy.__version__)
-    model = rrr_sym.load("rrr")
-    deg = np.pi / 180
-    traj = Quintic(np.array([0.0, 20.0, -40.0]) * deg, np.array([90.0, 60.0, -30.0]) * deg, 3.0)
-    options = dict(duration=3.0, scenarios=DEFAULT_SCENARIOS, weights=Weights.for_joints(3))
+    model, traj, options = default_task(sys.argv)
 
     # the first run: a fresh process and an empty cache
     with tempfile.TemporaryDirectory(prefix="rrr_sym_bench_tune_") as fresh:

@@ -737,7 +737,6 @@ def test_schedule_without_smoothing_is_no_worse_and_reverse_derivatives_hold(pen
     """A pendulum moved with a payload its model lacks: K = 4 (8 gains, the loop's derivatives by reverse
     mode) with no smoothing penalty ends below the constant gains' cost, and the derivative of J in every
     segment's gains matches central differences of the plain scheduled simulator's cost."""
-    from rrr_sym._tune_loop import ScenarioLoop
     from rrr_sym.control import GainSchedule
     from rrr_sym.simulate import ClosedLoop
 

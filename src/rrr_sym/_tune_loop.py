@@ -111,7 +111,7 @@ class ScenarioLoop:
         if method == "sensitivity" and loop.substeps != 1:
             raise ValueError("method: 'sensitivity' needs one RK4 step per period (dt = 1 / control_rate)")
         self.loop, self.segments, self.method = loop, int(segments), method
-        self.n, n = loop.n, loop.n
+        self.n = loop.n
         self.starts = segment_starts(loop.K + 1, self.segments)
         self.law_names = [name for name, _ in loop._law_symbols()]
         self.law_sizes = [size for _, size in loop._law_symbols()]

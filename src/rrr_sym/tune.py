@@ -75,7 +75,7 @@ import casadi
 import numpy as np
 
 from . import _inputs, _native
-from ._tune_loop import KS_RHO, ScenarioLoop, aggregate_ks
+from ._tune_loop import KS_RHO as _KS_RHO, ScenarioLoop, aggregate_ks
 from .control import DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, GainSchedule, scaled_inertia
 from .simulate import ClosedLoop, SimulationResult, _periods, _segments
 
@@ -83,6 +83,9 @@ __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", 
            "tune_gains", "cost_terms", "scenario_cost", "aggregate_terms", "torque_at_perfect_tracking",
            "gains_on_bounds", "stability_caps", "unstable_initial_gains", "DEFAULT_SCENARIOS", "INITIAL_GAINS",
            "BOUND_RTOL", "STABILITY_MARGIN", "GAIN_MAX", "main"]
+
+#: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints (the compiled loop's, `rrr_sym._tune_loop`).
+KS_RHO = _KS_RHO
 
 #: The default weight of a gain schedule's smoothness penalty (see `GainProblem`): a step of the initial
 #: gain between two consecutive segments of one joint costs this fraction of the initial objective.
