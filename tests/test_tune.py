@@ -7,16 +7,12 @@ differences of the plain simulator's cost for the CasADi gradient; the NumPy
 cost of a re-simulation for the NLP's cost; the gravity torque for a request
 that cannot be met.
 
-Every distinct NLP is generated to C and compiled once (cached on disk by the
-hash of its code).  The three-joint ones take about 20 s each to compile and
-the one-joint ones about 3 s, so this file builds only five: the
-pendulum in each parametrization (cheap), and on the rrr arm the default
-task with ``objective="mean"`` and ``"worst"`` and the weak-joint arm.  The
+Every distinct structure (robot, controller, move, horizon, rate, schedule)
+compiles one scenario loop, cached on disk by the hash of its graph (about
+1 s for the rrr arm, less for the pendulum); weights, scenarios, limits and
+initial gains are its inputs, so the tests below share few compiles.  The
 damping-ratio bound of the natural parametrization is tested on the
-pendulum: there it is a plain bound on the decision variable (it does not
-enter the compiled code), so one compiled problem serves the inactive
-(``zeta_min=0.7``) and the active (``0.9``) bound, and the constrained
-optimum is known too; on the rrr arm it would be a sixth 20 s compile.
+pendulum, where the constrained optimum is known too.
 """
 from __future__ import annotations
 
