@@ -5,6 +5,7 @@ frequency ``w`` and damping ratio ``z``, ``Kp = w^2``, ``Kd = 2 z w``)::
 
     minimise   mean_s J_s     (or max_s J_s, in epigraph form)
     J_s = Ts sum_k [ e_k^T Q e_k + ed_k^T R ed_k + (tau_k - tau_ff,k)^T W (tau_k - tau_ff,k) ]
+    (plus, with a gain schedule, its smoothness penalty: see `GainProblem`)
     subject to |tau_i(t_k)| <= tau_max_i  at every controller sample of every scenario,
                Kd_i >= 2 zeta_min sqrt(Kp_i)  (optional),  |e_i(t_k)| <= e_max_i (optional),
                bounds on Kp and Kd,
@@ -41,38 +42,57 @@ the gains wherever a sample crosses the layer's edge, and IPOPT does not
 converge on it (on the default task, with the layer following Kd, it stalls
 after a few hundred iterations with the cost within 0.4 % of its start).
 
-Single shooting: the decision variables are just 2n gains and the closed
-loop is stable over the gain bounds, so the simulation graph itself (the
-compiled CasADi ``mapaccum`` of `rrr_sym.simulate.ClosedLoop`) is the
-constraint-free forward map; IPOPT gets exact first derivatives from
-CasADi's algorithmic differentiation of that graph and a limited-memory
-Hessian.  The NLP's functions are generated as C and compiled once, cached
-by the hash of their code.
+Single shooting: the decision variables are just 2n gains (2 n K with a
+gain schedule of K segments, ``schedule=K``) and the closed loop is stable
+over the gain bounds, so the simulation itself is the constraint-free
+forward map.  What is compiled is one scenario's loop
+(`rrr_sym._tune_loop.ScenarioLoop`): it returns ``J_s`` and the running
+Kreisselmeier-Steinhauser aggregates of the torque and error ratios, with
+their exact derivatives in the gains (sensitivities carried alongside the
+RK4 step, or reverse mode for a schedule's many gains), every value that is
+not structure (weights, plants, initial states, limits, ``e_max``) being an
+input, so that changing them never recompiles; it is compiled once per
+robot, controller, move, horizon, rate and schedule, cached by the hash of
+its graph, and the run that compiles says so (`TuneResult.compile_note`).
+IPOPT sees it through a CasADi callback that runs each scenario once per
+point (on two threads) and serves the objective, the constraints and both
+their derivatives from that run; the aggregation over the scenarios, the
+stability and damping constraints and the epigraph are CasADi expressions of
+the few decision variables, with a limited-memory Hessian.
 """
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import signal
+import sys
 import threading
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import casadi
 import numpy as np
 
 from . import _inputs, _native
-from .control import DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, scaled_inertia
-from .simulate import ClosedLoop, SimulationResult, _periods
+from ._tune_loop import KS_RHO as _KS_RHO, ScenarioLoop, aggregate_ks
+from .control import DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, GainSchedule, scaled_inertia
+from .simulate import ClosedLoop, SimulationResult, _periods, _segments
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain", "TuneResult",
            "tune_gains", "cost_terms", "scenario_cost", "aggregate_terms", "torque_at_perfect_tracking",
            "gains_on_bounds", "stability_caps", "unstable_initial_gains", "DEFAULT_SCENARIOS", "INITIAL_GAINS",
            "BOUND_RTOL", "STABILITY_MARGIN", "GAIN_MAX", "main"]
 
-#: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints.
-KS_RHO = 50.0
+#: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints (the compiled loop's, `rrr_sym._tune_loop`).
+KS_RHO = _KS_RHO
+
+#: The default weight of a gain schedule's smoothness penalty (see `GainProblem`): a step of the initial
+#: gain between two consecutive segments of one joint costs this fraction of the initial objective.
+SMOOTHNESS = 1e-2
+
+#: Segments of a gain schedule at most.
+MAX_SEGMENTS = 1000
 
 #: A tuned gain within this fraction of a bound (of the bound's magnitude, or of the range for a bound of 0)
 #: ended on it: IPOPT's interior point stops a relative 1e-8 or so inside an active bound.
@@ -253,6 +273,8 @@ class GainOnBound:
         ``zeta_min``); ``stability``: the discrete-time stability cap of
         `stability_caps` (Kd) or ``Kp Ts <= STABILITY_MARGIN 2 Kd`` (Kp),
         which widening the bounds does not move (raising the control rate does).
+    segment : int
+        The segment of a gain schedule, counted from 1; 0 for constant gains.
     """
 
     gain: str
@@ -261,11 +283,13 @@ class GainOnBound:
     value: float
     bound: float
     reason: str = "bounds"
+    segment: int = 0
 
     def to_dict(self) -> dict:
-        """The attributes as a dict of plain values."""
-        return {"gain": self.gain, "joint": self.joint, "side": self.side, "value": self.value, "bound": self.bound,
-                "reason": self.reason}
+        """The attributes as a dict of plain values (``segment`` only for a schedule's gain)."""
+        out = {"gain": self.gain, "joint": self.joint, "side": self.side, "value": self.value, "bound": self.bound,
+               "reason": self.reason}
+        return out | ({"segment": self.segment} if self.segment else {})
 
 
 @dataclass(frozen=True)
@@ -307,10 +331,14 @@ class TuneResult:
 
     Attributes
     ----------
-    gains, initial : Gains
-        The tuned and the initial gains (the start of the search: the gains
-        asked for clipped into the bounds, see ``clipped``); ``Ki`` (``pid``,
-        or CTC with integral action) is the initial one, held fixed.
+    gains : Gains or GainSchedule
+        The tuned gains: a `rrr_sym.control.GainSchedule` when tuned with
+        ``schedule`` > 1 (its equal segments, see `GainProblem`).
+    initial : Gains
+        The initial gains (the start of the search: the gains asked for
+        clipped into the bounds, see ``clipped``; every segment of a schedule
+        starts there); ``Ki`` (``pid``, or CTC with integral action) is the
+        initial one, held fixed.
     cost, initial_cost : float
         The objective (mean or worst over the scenarios) of the two, from re-simulation.
     scenario_costs, initial_scenario_costs : list of float
@@ -347,6 +375,16 @@ class TuneResult:
         ``kd_bounds[1]`` and the stability cap (`stability_caps`).
     control_rate : float
         The controller rate (Hz) the caps are for.
+    compile_note : str
+        Empty when the tuning problem was cached; else the line that said it
+        was compiled, why (the first run of its structure: robot,
+        controller, move, horizon, rate, schedule) and how long it took.
+    evaluations : int
+        Runs of the compiled scenario loops (each scenario's cost,
+        constraints and their derivatives at one point of IPOPT's).
+    smoothness : float
+        The schedule's smoothness weight (0 for constant gains); IPOPT's
+        objective (`cost_history`) includes its penalty, ``cost`` does not.
     """
 
     gains: Gains
@@ -374,6 +412,9 @@ class TuneResult:
     clipped: tuple = ()
     kd_caps: np.ndarray = None
     control_rate: float = 0.0
+    compile_note: str = ""
+    evaluations: int = 0
+    smoothness: float = 0.0
 
     def stability_capped(self, kd_bounds) -> list:
         """The joints whose Kd upper bound is the stability cap, not ``kd_bounds[1]``: ``(joint from 1, cap)``.
@@ -415,12 +456,6 @@ class TuneResult:
                             for label, run in (("before", before), ("after", after))}
             rows.append(row)
         return rows
-
-
-def _ks(values, rho=KS_RHO):
-    """Kreisselmeier-Steinhauser aggregate of a row vector: a smooth upper bound of its maximum."""
-    top = casadi.mmax(values)
-    return top + casadi.log(casadi.sum2(casadi.exp(rho * (values - top)))) / rho
 
 
 def cost_terms(result: SimulationResult, weights: Weights) -> CostTerms:
@@ -700,12 +735,48 @@ class GainProblem:
         The controller's model of the arm (e.g. identified parameters,
         `rrr_sym.identify`); default ``model``.  The plants are the scenarios
         of ``model`` either way.
+    schedule : int
+        K >= 1 (at most `MAX_SEGMENTS`): tune per joint piecewise-constant
+        Kp and Kd over K equal segments of the run (sample ``k`` of the
+        ``N + 1`` is in segment ``floor(k K / (N + 1))``; see
+        `rrr_sym.control.GainSchedule`).  Every segment has the bounds, caps
+        and constraints of constant gains, and starts at the initial gains.
+        1 (default): constant gains.  The structure of the compiled loop:
+        another K compiles it anew.
+    smoothness : float
+        Finite, >= 0: the weight of the schedule's smoothness penalty
+        ``smoothness * f0 * sum_{j, s} [((Kp_j,s+1 - Kp_j,s) / Kp0_j)^2 +
+        ((Kd_j,s+1 - Kd_j,s) / Kd0_j)^2]`` added to the objective, ``f0`` the
+        objective at the initial gains ``Kp0, Kd0``: a step of the initial gain
+        between two segments costs this fraction of ``f0`` (default
+        `SMOOTHNESS`).  Unused with one segment.
+    threads : int
+        The scenarios' loops run on this many threads (>= 1, default 2).
+    derivatives : {"sensitivity", "forward", "reverse"}, optional
+        How the compiled loop computes its derivatives (`rrr_sym._tune_loop`);
+        default: the fastest measured for the number of gains.
+
+    Notes
+    -----
+    n joints, S scenarios, K segments.  The decision vector ``x`` is the n K
+    values of Kp (or of ``omega``), segment by segment, then the n K of Kd
+    (or ``zeta``), each divided by its initial value (``omega``'s; ``zeta``
+    is not scaled), and for ``worst`` the epigraph variable.  What is
+    compiled (`rrr_sym._tune_loop.ScenarioLoop`, cached by its content):
+    the loop of one scenario, returning its ``J_s``, its running
+    Kreisselmeier-Steinhauser aggregates of the torque and error ratios and
+    their derivatives in the 2 n K gains.  Everything else is an input of
+    it or an expression of the few decision variables built in
+    milliseconds: the weights, the scenarios' plants and initial states, the
+    torque limits, ``e_max``, ``zeta_min``, the bounds, the initial gains;
+    changing them never compiles.
     """
 
     def __init__(self, model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0, dt=None,
                  scenarios=DEFAULT_SCENARIOS, weights=None, objective="mean", kp_bounds=(10.0, 2500.0),
                  kd_bounds=(1.0, 100.0), zeta_min=None, e_max=None, parametrization="gains", Ki=None,
-                 initial=None, adaptation=None, controller_model=None):
+                 initial=None, adaptation=None, controller_model=None, schedule=1, smoothness=SMOOTHNESS, threads=2,
+                 derivatives=None):
         if isinstance(controller, str) and controller == "smc":
             raise ValueError("controller: smc is not tuned (its switching term K sat(s / phi) makes the cost kinked "
                              "in the gains, and IPOPT does not converge on it); tune ctc, pdg, pid or adaptive, or "
@@ -732,6 +803,12 @@ class GainProblem:
             raise ValueError(f"weights: expected a Weights (see Weights.for_joints), got {_inputs.describe(weights)}")
         if initial is not None and not isinstance(initial, Gains):
             raise ValueError(f"initial: expected a Gains, got {_inputs.describe(initial)}")
+        self.segments = _inputs.integer(schedule, "schedule", lo=1, hi=MAX_SEGMENTS)
+        self.smoothness = _inputs.number(smoothness, "smoothness", lo=0)
+        self.threads = _inputs.integer(threads, "threads", lo=1, hi=64)
+        if derivatives is not None:
+            _inputs.choice(derivatives, ("sensitivity", "forward", "reverse"), "derivatives")
+        self.derivatives = derivatives
         self.model, self.trajectory, self.controller = model, trajectory, controller
         if controller_model is not None and (not isinstance(controller_model, type(model))
                                              or controller_model.name != model.name or controller_model.n != model.n):
@@ -786,7 +863,9 @@ class GainProblem:
         self.initial = Gains(Kp, Kd, asked.Ki)
         # the gains asked for (inside the bounds) first, so that a refusal names them; then the start itself
         in_bounds = Gains(np.clip(asked.Kp, *self.kp_bounds), np.clip(asked.Kd, *self.kd_bounds), self.Ki)
-        for gains in (in_bounds, Gains(Kp, Kd, self.Ki)):
+        start = Gains(Kp, Kd, self.Ki)
+        same = np.array_equal(in_bounds.Kp, Kp) and np.array_equal(in_bounds.Kd, Kd)
+        for gains in (in_bounds,) if same else (in_bounds, start):   # the start checked once when nothing moved
             self.initial_findings = unstable_initial_gains(self.controller_model, trajectory, controller, gains,
                                                            1.0 / self.Ts,
                                                            self.duration, plants)
@@ -797,137 +876,179 @@ class GainProblem:
                                limits=False, fold="controller", noise=False, adaptation=adaptation)
         self.check = ClosedLoop(model, self.controller_model, trajectory, controller, duration, control_rate, dt,
                                 limits=True, fold="controller", adaptation=adaptation)
+        # a schedule's re-simulations (the start, constant gains, runs on `check`)
+        self.check_schedule = self.check if self.segments == 1 else ClosedLoop(
+            model, self.controller_model, trajectory, controller, duration, control_rate, dt, limits=True,
+            fold="controller", adaptation=adaptation, segments=self.segments)
         self.compile_time = 0.0
+        #: Empty, or the line that said the scenario loop was compiled and why (a first run of its structure).
+        self.compile_note = ""
         #: Set (by `tune_gains`' SIGINT handler) to ask IPOPT to stop at the end of its current iteration.
         self.interrupt = threading.Event()
         self._build()
 
     # the decision vector, scaled to be of order one
     def _scale(self):
-        g = self.initial
+        g, K = self.initial, self.segments
         if self.parametrization == "gains":
-            return np.concatenate([g.Kp, g.Kd])
+            return np.concatenate([np.tile(g.Kp, K), np.tile(g.Kd, K)])
         omega = np.sqrt(g.Kp)
-        return np.concatenate([omega, np.ones(self.n)])
+        return np.concatenate([np.tile(omega, K), np.ones(self.n * K)])
 
     def gains_of(self, x) -> tuple:
-        """(Kp, Kd) as expressions (or arrays) of the scaled decision vector."""
-        n, s = self.n, self._scale()
-        z = [s[k] * x[k] for k in range(2 * n)]
+        """(Kp, Kd) as expressions (or arrays) of the scaled decision vector: n K values each, segment by segment."""
+        nK, s = self.n * self.segments, self._scale()
+        z = [s[k] * x[k] for k in range(2 * nK)]
         if self.parametrization == "gains":
-            return casadi.vertcat(*z[:n]), casadi.vertcat(*z[n:])
-        omega, zeta = casadi.vertcat(*z[:n]), casadi.vertcat(*z[n:])
+            return casadi.vertcat(*z[:nK]), casadi.vertcat(*z[nK:])
+        omega, zeta = casadi.vertcat(*z[:nK]), casadi.vertcat(*z[nK:])
         return omega**2, 2 * zeta * omega
 
     def _bounds(self):
-        n, s = self.n, self._scale()
+        n, K, s = self.n, self.segments, self._scale()
         if self.parametrization == "gains":
-            lo = np.r_[[self.kp_bounds[0]] * n, [self.kd_bounds[0]] * n]
-            hi = np.r_[[self.kp_bounds[1]] * n, self.kd_caps]
+            lo = np.r_[[self.kp_bounds[0]] * n * K, [self.kd_bounds[0]] * n * K]
+            hi = np.r_[[self.kp_bounds[1]] * n * K, np.tile(self.kd_caps, K)]
         else:
-            lo = np.r_[[np.sqrt(self.kp_bounds[0])] * n, [self.zeta_min or 0.05] * n]
-            hi = np.r_[[np.sqrt(self.kp_bounds[1])] * n, [5.0] * n]
+            lo = np.r_[[np.sqrt(self.kp_bounds[0])] * n * K, [self.zeta_min or 0.05] * n * K]
+            hi = np.r_[[np.sqrt(self.kp_bounds[1])] * n * K, [5.0] * n * K]
         return lo / s, hi / s
 
+    def _runtime_inputs(self) -> list:
+        """Per scenario, the inputs of the compiled scenario loop but the gains (`rrr_sym._tune_loop`)."""
+        q_des0, qd_des0, _ = self.trajectory.evaluate(0.0)
+        law = self.loop.law_values(self.initial)
+        common = [law[name] for name in self.scenario_loop.law_names]
+        inv_e_max = np.zeros(self.n) if self.e_max is None else 1.0 / self.e_max
+        common += [self.weights.Q, self.weights.R, self.weights.W, 1.0 / self.model.tau_max, inv_e_max]
+        return [[sc.q0(q_des0), np.asarray(qd_des0, float), sc.plant(self.model).params, common]
+                for sc in self.scenarios]
+
     def _build(self):
-        n, loop, model = self.n, self.loop, self.model
-        K1 = loop.K + 1
-        q_des, qd_des, _ = self.trajectory.evaluate(loop.t)
-        ref_q, ref_qd = casadi.DM(q_des.T), casadi.DM(qd_des.T)
-        S = len(self.scenarios)
-        x = casadi.MX.sym("x", 2 * n + (1 if self.objective == "worst" else 0))
+        self.scenario_loop = ScenarioLoop(self.loop, self.segments, self.derivatives)
+        self._evaluator = _ScenarioEvaluator(self, self.scenario_loop, self.threads)
+        self._callback = _ScenarioCallback(self._evaluator)
+        self._x, self._costs, self._g_fixed = self._graph(self._callback, keep_names=True)
+        self.cost_function = casadi.Function("scenario_costs", [self._x], [casadi.vertcat(*self._costs)])
+
+    def _graph(self, callback, keep_names=False):
+        """The decision vector, the scenario costs and the constraints but the epigraph's, over ``callback``."""
+        n, K, S = self.n, self.segments, len(self.scenarios)
+        x = casadi.MX.sym("x", 2 * n * K + (1 if self.objective == "worst" else 0))
         Kp, Kd = self.gains_of(x)
-        Q, R, W = (casadi.DM(getattr(self.weights, k)) for k in ("Q", "R", "W"))
-        tau_max = casadi.DM(model.tau_max)
-        costs, torque, errors = [], [[] for _ in range(n)], [[] for _ in range(n)]
-        for sc in self.scenarios:
-            p = sc.plant(model).params
-            run = loop.symbolic(casadi.DM(sc.q0(q_des[0])), casadi.DM(qd_des[0]), Kp, Kd, casadi.DM(self.Ki),
-                                p_plant=casadi.DM(p), law=loop.law_values(self.initial))
-            e, ed = ref_q - run["q"], ref_qd - run["qd"]
-            tau, ff = run["tau"], run["tau_feedforward"]
-            u = tau - ff
-            J = loop.Ts * (casadi.sum2(casadi.sum1((e**2) * casadi.repmat(Q, 1, K1)))
-                           + casadi.sum2(casadi.sum1((ed**2) * casadi.repmat(R, 1, K1)))
-                           + casadi.sum2(casadi.sum1((u**2) * casadi.repmat(W, 1, K1))))
-            costs.append(J)
-            ratio = (tau / casadi.repmat(tau_max, 1, K1)) ** 2 - 1
-            for j in range(n):
-                torque[j].append(ratio[j, :])
-                if self.e_max is not None:
-                    errors[j].append((e[j, :] / float(self.e_max[j])) ** 2 - 1)
-        self.cost_function = casadi.Function("scenario_costs", [x], [casadi.vertcat(*costs)])
-        g = [_ks(casadi.horzcat(*torque[j])) for j in range(n)]
+        Y = casadi.reshape(callback(casadi.vertcat(Kp, Kd)), 1 + 2 * n, S)
+        costs = [Y[0, k] for k in range(S)]
+        g = [aggregate_ks(Y[1 + j, :]) for j in range(n)]
         names = [f"torque limit, joint {j + 1}" for j in range(n)]
         if self.e_max is not None:
-            g += [_ks(casadi.horzcat(*errors[j])) for j in range(n)]
+            g += [aggregate_ks(Y[1 + n + j, :]) for j in range(n)]
             names += [f"max tracking error, joint {j + 1}" for j in range(n)]
+        where = [f"joint {j + 1}" + (f", segment {s + 1}" if K > 1 else "") for s in range(K) for j in range(n)]
+        caps = [float(c) for c in np.tile(self.kd_caps, K)]
         if self.parametrization == "natural":  # Kd = 2 zeta omega is bounded by constraints, not by x's bounds
             lo_kd, hi_kd = self.kd_bounds
-            caps = [float(c) for c in self.kd_caps]
-            g += [(lo_kd - Kd[j]) / hi_kd for j in range(n)] + [(Kd[j] - caps[j]) / hi_kd for j in range(n)]
-            names += [f"Kd >= {lo_kd:g}, joint {j + 1}" for j in range(n)]
-            names += [f"Kd <= {caps[j]:g}, joint {j + 1}" for j in range(n)]
+            g += [(lo_kd - Kd[i]) / hi_kd for i in range(n * K)] + [(Kd[i] - caps[i]) / hi_kd for i in range(n * K)]
+            names += [f"Kd >= {lo_kd:g}, {w}" for w in where]
+            names += [f"Kd <= {caps[i]:g}, {where[i]}" for i in range(n * K)]
         # discrete-time stability of the proportional loop: Kp Ts < 2 Kd, with the margin
         if self.kp_bounds[1] * self.Ts > STABILITY_MARGIN * 2 * self.kd_bounds[0]:
-            g += [(Kp[j] * self.Ts - STABILITY_MARGIN * 2 * Kd[j]) / (self.kp_bounds[1] * self.Ts) for j in range(n)]
-            names += [f"Kp Ts <= {STABILITY_MARGIN:g} * 2 Kd, joint {j + 1}" for j in range(n)]
+            g += [(Kp[i] * self.Ts - STABILITY_MARGIN * 2 * Kd[i]) / (self.kp_bounds[1] * self.Ts)
+                  for i in range(n * K)]
+            names += [f"Kp Ts <= {STABILITY_MARGIN:g} * 2 Kd, {w}" for w in where]
         if self.zeta_min is not None and self.parametrization == "gains":
-            g += [2 * self.zeta_min * casadi.sqrt(Kp[j]) - Kd[j] for j in range(n)]
-            names += [f"damping ratio >= {self.zeta_min:g}, joint {j + 1}" for j in range(n)]
+            g += [2 * self.zeta_min * casadi.sqrt(Kp[i]) - Kd[i] for i in range(n * K)]
+            names += [f"damping ratio >= {self.zeta_min:g}, {w}" for w in where]
         if self.objective == "worst":
             names += [f"epigraph, scenario {k + 1}" for k in range(S)]
-        self.constraint_names = names
-        self._x, self._costs, self._g_fixed = x, costs, g
+        if keep_names:
+            self.constraint_names = names
+        # the schedule's smoothness: squared steps between consecutive segments, relative to the initial gains
+        steps = [((Kp[(s + 1) * n + j] - Kp[s * n + j]) / self.initial.Kp[j]) ** 2
+                 + ((Kd[(s + 1) * n + j] - Kd[s * n + j]) / self.initial.Kd[j]) ** 2
+                 for s in range(K - 1) for j in range(n)]
+        self._roughness = casadi.Function("roughness", [x], [sum(steps) if steps else casadi.MX(0)])
+        return x, costs, g
+
+    def _objective(self, x, costs, g, scale):
+        """The NLP's objective and all its constraints (the epigraph's too) for the objective scale ``f0``."""
+        penalty = self.smoothness * scale * self._roughness(x) if self.segments > 1 else 0
+        if self.objective == "worst":  # epigraph: minimise f0 s subject to J_s / f0 <= s
+            return scale * x[-1] + penalty, list(g) + [c / scale - x[-1] for c in costs]
+        return sum(costs) / len(costs) + penalty, list(g)
+
+    def derivative_free(self):
+        """The NLP's ``(x, f0) -> (f, g)`` on the compiled scenario loops without derivatives (``g <= 0``
+        feasible), for a derivative-free method on the same simulation: Nelder-Mead in the benchmarks."""
+        if getattr(self, "_values_function", None) is None:
+            loop = ScenarioLoop(self.loop, self.segments, "values")
+            evaluator = _ScenarioEvaluator(self, loop, self.threads)
+            evaluator.function = loop.compiled()
+            callback = _ScenarioCallback(evaluator)
+            x, costs, g = self._graph(callback)
+            scale = casadi.MX.sym("f0")
+            f, g = self._objective(x, costs, g, scale)
+            self._values_parts = (loop, evaluator, callback)   # the callback must outlive the function
+            self._values_function = casadi.Function("nlp_values", [x, scale], [f, casadi.vertcat(*g)])
+        return self._values_function
 
     def solver(self, max_iter=100, verbose=True):
-        """IPOPT on the compiled NLP, and ``f0``, the objective at the initial gains.
+        """IPOPT on the NLP, and ``f0``, the objective at the initial gains.
 
-        The NLP's objective is the summary's (the mean or worst ``J``), so
-        IPOPT's log and `TuneResult.cost_history` are in its units; IPOPT
-        works on it scaled by ``1 / f0`` (``obj_scaling_factor``).  ``f0`` is
-        the NLP's parameter ``p`` (it scales the epigraph variable of
-        ``worst``), so call the solver with ``p=f0``; the compiled library does
-        not depend on it.
+        The NLP's objective is the summary's (the mean or worst ``J``, plus
+        the schedule's smoothness penalty), so IPOPT's log and
+        `TuneResult.cost_history` are in its units; IPOPT works on it scaled
+        by ``1 / f0`` (``obj_scaling_factor``).  ``f0`` is the NLP's parameter
+        ``p`` (it scales the epigraph variable of ``worst`` and the
+        smoothness penalty), so call the solver with ``p=f0``.  The scenario
+        loop is compiled once per structure (`compile_note`), every other value
+        being an input of it; IPOPT's functions around it are CasADi
+        expressions of a few gains, built here in milliseconds.
         """
         x = self._x
-        f0 = aggregate(self.simulated_costs(self.initial.Kp, self.initial.Kd), self.objective)
+        self._compile(verbose)
+        f0 = aggregate(self.costs_at(self.x_initial_gains()), self.objective)
         if not np.isfinite(f0) or f0 <= 0:
-            raise OptimizationFailed("Invalid_Number_Detected", 0, self.x_initial()[: 2 * self.n],
+            self.simulated_costs(self.initial.Kp, self.initial.Kd)     # raises SimulationDiverged if one diverges
+            raise OptimizationFailed("Invalid_Number_Detected", 0, self.x_initial_gains(),
                                      "the initial gains give a non-finite or zero cost",
                                      gains=(self.initial.Kp, self.initial.Kd))
         scale = casadi.MX.sym("f0")
-        if self.objective == "worst":  # epigraph: minimise f0 s subject to J_s / f0 <= s
-            f = scale * x[-1]
-            g = self._g_fixed + [c / scale - x[-1] for c in self._costs]
-        else:
-            f = sum(self._costs) / len(self._costs)
-            g = self._g_fixed
+        f, g = self._objective(x, self._costs, self._g_fixed, scale)
         self.scale = f0
         nlp = {"x": x, "p": scale, "f": f, "g": casadi.vertcat(*g)}
         opts = self.ipopt_options(max_iter, verbose)
         opts["ipopt.obj_scaling_factor"] = 1.0 / f0
-        # the NLP's derivatives and C depend on its graph only: look its library up by the graph's hash
-        # before building them, which is the slow part of setting up
-        oracle = casadi.Function("nlp_key", [x, scale], [nlp["f"], nlp["g"]]).serialize()
-        key = hashlib.sha256((oracle + "limited-memory " + casadi.__version__).encode()).hexdigest()
-        symbolic = []
+        return casadi.nlpsol("tune", "ipopt", nlp, opts), f0
 
-        def code():
-            symbolic.append(casadi.nlpsol("tune", "ipopt", nlp, opts))
-            cg = casadi.CodeGenerator("tune_nlp.c", {"with_header": False})
-            cg.add(symbolic[0].oracle())
-            for name in symbolic[0].get_function():
-                cg.add(symbolic[0].get_function(name))
-            return cg.dump()
+    def _compile(self, verbose):
+        """Compile the scenario loop (or find it cached); ``compile_time`` and `compile_note` say which."""
+        why = (f"compiling the tuning problem (first run for this robot, controller, move, horizon, rate"
+               f"{', schedule' if self.segments > 1 else ''}): {self.model.name}, {self.controller}, "
+               f"{self.duration:g} s at {1 / self.Ts:g} Hz{f', {self.segments} segments' if self.segments > 1 else ''}")
+        def check_loop():   # the re-simulations' loop, built beside it (a compiler on each core)
+            with contextlib.suppress(_native.CompileError):   # its run() falls back and warns
+                self.check._compiled()
+                if self.check_schedule is not self.check:
+                    self.check_schedule._compiled()
 
-        try:
-            library = _native.load_generated("tune", code, flags=(*_native.SHARED, "-O1"), extra_key=key.encode())
-        except _native.CompileError as exc:
-            _native.warn_fallback(exc, stacklevel=2)
-            return (symbolic[0] if symbolic else casadi.nlpsol("tune", "ipopt", nlp, opts)), f0
-        self.compile_time = library.compile_time
-        return casadi.nlpsol("tune", "ipopt", casadi.Importer(str(library.path), "dll"), opts), f0
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            pool.submit(check_loop)
+            try:
+                self.scenario_loop.compiled(note=why + "...")
+            except _native.CompileError as exc:
+                _native.warn_fallback(exc, stacklevel=3)
+                self._evaluator.function = None
+                return
+        self._evaluator.function = self.scenario_loop.compiled()
+        self.compile_time = self.scenario_loop.compile_time
+        self.compile_note = f"{why}: {self.compile_time:.1f} s" if self.compile_time > 0 else ""
+        if self.compile_note and verbose:
+            print(f"rrr_sym.tune: {self.compile_note}", file=sys.stderr, flush=True)
+
+    @property
+    def evaluations(self) -> int:
+        """Runs of the compiled scenario loops so far (one per point IPOPT asked about)."""
+        return self._evaluator.evaluations
 
     def ipopt_options(self, max_iter=100, verbose=True) -> dict:
         """The options of `solver`'s ``nlpsol``: IPOPT's settings and the iteration callback that stops it
@@ -938,30 +1059,44 @@ class GainProblem:
                 "ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-5, "iteration_callback": self._stop}
 
-    def x_initial(self, scale=1.0):
-        """The initial gains as a scaled decision vector (with the epigraph variable for ``worst``)."""
+    def x_initial_gains(self):
+        """The initial gains as a scaled decision vector, without the epigraph variable."""
         g = self.initial
         if self.parametrization == "gains":
-            z = np.concatenate([g.Kp, g.Kd])
+            z = np.concatenate([np.tile(g.Kp, self.segments), np.tile(g.Kd, self.segments)])
         else:
             omega = np.sqrt(g.Kp)
-            z = np.concatenate([omega, g.Kd / (2 * omega)])
-        x = z / self._scale()
+            z = np.concatenate([np.tile(omega, self.segments), np.tile(g.Kd / (2 * omega), self.segments)])
+        return z / self._scale()
+
+    def x_initial(self, scale=1.0):
+        """The initial gains as a scaled decision vector (with the epigraph variable for ``worst``)."""
+        x = self.x_initial_gains()
         if self.objective == "worst":
-            x = np.append(x, self.simulated_costs(g.Kp, g.Kd).max() / scale)
+            x = np.append(x, self.costs_at(x).max() / scale)
         return x
 
     def simulated_costs(self, Kp, Kd) -> np.ndarray:
         """The scenario costs ``J_s`` by the compiled loop (no saturation, as in the NLP) and NumPy."""
-        gains = Gains(np.asarray(Kp, float), np.asarray(Kd, float), self.Ki)
+        gains = self.gains(Kp, Kd)
         q_des0, qd_des0, _ = self.trajectory.evaluate(0.0)
         return np.array([scenario_cost(self.loop.run(gains, q0=sc.q0(q_des0), qd0=qd_des0,
                                                      p_plant=sc.plant(self.model).params), self.weights)
                          for sc in self.scenarios])
 
     def costs_at(self, x) -> np.ndarray:
-        """The scenario costs ``J_s`` at a decision vector, from the NLP's own graph."""
-        return np.array(self.cost_function(x)).ravel()
+        """The scenario costs ``J_s`` at a decision vector, from the NLP's own loop."""
+        x = np.asarray(x, dtype=float).ravel()[: 2 * self.n * self.segments]
+        Kp, Kd = (np.array(v, dtype=float).ravel() for v in self.gains_of(x))
+        return self._evaluator.values(np.concatenate([Kp, Kd]))[0, :].copy()
+
+    def gains(self, Kp, Kd):
+        """The loop's gains for NLP gains ``Kp, Kd`` (n K values each): a `Gains`, or with segments a `GainSchedule`."""
+        Kp, Kd = np.asarray(Kp, float).ravel(), np.asarray(Kd, float).ravel()
+        if Kp.size == self.n:
+            return Gains(Kp, Kd, self.Ki)
+        return GainSchedule(Kp.reshape(self.segments, self.n), Kd.reshape(self.segments, self.n), self.Ki,
+                            self.scenario_loop.starts[:-1] * self.Ts)
 
     def bounds(self):
         lo, hi = self._bounds()
@@ -976,25 +1111,148 @@ class GainProblem:
                              self.weights) for sc in self.scenarios]
 
     def on_bounds(self, Kp, Kd) -> tuple:
-        """`gains_on_bounds` with this problem's bounds and parametrization.
+        """`gains_on_bounds` with this problem's bounds and parametrization (every segment of a schedule).
 
         Parameters
         ----------
-        Kp, Kd : array_like, shape (n,)
+        Kp, Kd : array_like, shape (n,) or (n K,)
         """
-        return gains_on_bounds(Kp, Kd, self.kp_bounds, self.kd_bounds, self.parametrization, self.zeta_min,
-                               kd_caps=self.kd_caps, Ts=self.Ts)
+        Kp, Kd = np.asarray(Kp, float).ravel(), np.asarray(Kd, float).ravel()
+        hits = []
+        for s in range(self.segments):
+            part = slice(s * self.n, (s + 1) * self.n)
+            found = gains_on_bounds(Kp[part], Kd[part], self.kp_bounds, self.kd_bounds, self.parametrization,
+                                    self.zeta_min, kd_caps=self.kd_caps, Ts=self.Ts)
+            hits += [GainOnBound(h.gain, h.joint, h.side, h.value, h.bound, h.reason, segment=s + 1)
+                     if self.segments > 1 else h for h in found]
+        return tuple(hits)
 
     def resimulate(self, Kp, Kd):
         """Every scenario re-simulated by the plain compiled simulator, saturation on."""
-        gains = Gains(np.asarray(Kp, float), np.asarray(Kd, float), self.Ki)
+        gains = self.gains(Kp, Kd)
+        loop = self.check_schedule if isinstance(gains, GainSchedule) else self.check
         q_des0 = self.trajectory.evaluate(0.0)
         results, costs = [], []
         for sc in self.scenarios:
-            result = self.check.run(gains, q0=sc.q0(q_des0[0]), qd0=q_des0[1], p_plant=sc.plant(self.model).params)
+            result = loop.run(gains, q0=sc.q0(q_des0[0]), qd0=q_des0[1], p_plant=sc.plant(self.model).params)
             results.append(result)
             costs.append(scenario_cost(result, self.weights))
         return results, costs
+
+
+class _ScenarioEvaluator:
+    """The compiled scenario loop of a `GainProblem` at the gains IPOPT asks for, each point once.
+
+    `values` and `jacobian` of the same gains share one evaluation (IPOPT asks for the objective, the
+    constraints and both their derivatives at each point: all four are served from it); the scenarios
+    run on ``threads`` threads (the compiled C releases the GIL).
+    """
+
+    def __init__(self, problem, loop, threads):
+        self.problem, self.threads = problem, threads
+        self.loop = loop
+        self.function = None   # the compiled loop; None runs it in CasADi's virtual machine
+        self._key, self._values, self._jacobian = None, None, None
+        self.evaluations = 0
+        self._inputs = None
+        self._pool = None
+
+    def _evaluate(self, z):
+        key = z.tobytes()
+        if key == self._key:
+            return
+        if self._inputs is None:
+            self._inputs = self.problem._runtime_inputs()
+        nK = self.loop.n * self.loop.segments
+        Kp, Kd = z[:nK], z[nK:]
+        Ki = self.problem.Ki
+
+        def one(inputs):
+            q0, qd0, p_plant, common = inputs
+            y, dy, step = self.loop.evaluate([q0, qd0, Kp, Kd, Ki, p_plant, *common], self.function)
+            if step >= 0:   # a diverged run: not a number, so that IPOPT steps back
+                y, dy = np.full_like(y, np.nan), np.full_like(dy, np.nan)
+            return y, dy
+
+        if self.threads > 1 and len(self._inputs) > 1 and self.function is not None:
+            if self._pool is None:   # one pool for the problem's life: a pool per point costs a few ms
+                self._pool = ThreadPoolExecutor(max_workers=min(self.threads, len(self._inputs)),
+                                                thread_name_prefix="rrr_sym-tune")
+            out = list(self._pool.map(one, self._inputs))
+        else:
+            out = [one(inputs) for inputs in self._inputs]
+        self.evaluations += 1
+        self._values = np.stack([y for y, _ in out], axis=1)            # (1 + 2n) x S
+        self._jacobian = np.concatenate([dy for _, dy in out], axis=0)  # S (1 + 2n) x 2nK, scenario by scenario
+        self._key = key
+
+    def values(self, z):
+        self._evaluate(np.ascontiguousarray(z, dtype=float).ravel())
+        return self._values
+
+    def jacobian(self, z):
+        self._evaluate(np.ascontiguousarray(z, dtype=float).ravel())
+        return self._jacobian
+
+
+class _ScenarioCallback(casadi.Callback):
+    """The scenario loops as one CasADi function of the gains: ``z = (Kp, Kd) -> vec(Y)``, Y (1 + 2n) x S
+    with a column ``(J_s, L_tau, L_e)`` per scenario (`rrr_sym._tune_loop`), and its Jacobian from the
+    same evaluation."""
+
+    def __init__(self, evaluator):
+        casadi.Callback.__init__(self)
+        self.evaluator = evaluator
+        loop = evaluator.loop
+        self.nz = 2 * loop.n * loop.segments
+        self.ny = (1 + 2 * loop.n) * len(evaluator.problem.scenarios)
+        self.construct("scenario_loops", {})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return casadi.Sparsity.dense(self.nz)
+
+    def get_sparsity_out(self, i):
+        return casadi.Sparsity.dense(self.ny)
+
+    def eval(self, arg):
+        return [casadi.DM(self.evaluator.values(np.array(arg[0]).ravel()).T.ravel())]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jac = _ScenarioJacobian(name, self.evaluator, self.nz, self.ny, opts)
+        return self._jac
+
+
+class _ScenarioJacobian(casadi.Callback):
+    """The Jacobian of `_ScenarioCallback`: inputs (z, its output), output d vec(Y) / dz."""
+
+    def __init__(self, name, evaluator, nz, ny, opts):
+        casadi.Callback.__init__(self)
+        self.evaluator, self.nz, self.ny = evaluator, nz, ny
+        self.construct(name, opts)
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return casadi.Sparsity.dense(self.nz) if i == 0 else casadi.Sparsity.dense(self.ny)
+
+    def get_sparsity_out(self, i):
+        return casadi.Sparsity.dense(self.ny, self.nz)
+
+    def eval(self, arg):
+        return [casadi.DM(self.evaluator.jacobian(np.array(arg[0]).ravel()))]
 
 
 def aggregate(costs, objective):
@@ -1104,7 +1362,8 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     Kp, Kd = (np.array(v, dtype=float).ravel() for v in prob.gains_of(x))
     if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
         raise OptimizationFailed(status, iterations, x, gains=(Kp, Kd))
-    Kp, Kd = _clip(Kp, prob.kp_bounds), _clip(Kd, (prob.kd_bounds[0], prob.kd_caps))
+    Kp, Kd = _clip(Kp, prob.kp_bounds), _clip(Kd, (prob.kd_bounds[0], np.tile(prob.kd_caps, prob.segments)))
+    tuned = prob.gains(Kp, Kd)
     after, costs = prob.resimulate(Kp, Kd)
     before, initial_costs = prob.resimulate(prob.initial.Kp, prob.initial.Kd)
     over = [(s.name, float(r.time_over_limit.max())) for s, r in zip(prob.scenarios, after)
@@ -1117,11 +1376,13 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     if status == "Solved_To_Acceptable_Level":
         notes.append("IPOPT stopped at an acceptable, not an optimal, point")
     # the caps hold each joint alone inside its stable region; the coupled loop is checked as well
-    unstable = unstable_initial_gains(prob.controller_model, prob.trajectory, prob.controller, Gains(Kp, Kd, prob.Ki),
-                                      1.0 / prob.Ts, prob.duration,
-                                      [sc.plant(prob.model) for sc in prob.scenarios])
-    if unstable:
-        notes.append(f"the tuned gains make the coupled sampled loop unstable: {unstable[0].message}")
+    for j, segment in enumerate(_segments(tuned)):
+        unstable = unstable_initial_gains(prob.controller_model, prob.trajectory, prob.controller, segment,
+                                          1.0 / prob.Ts, prob.duration, [sc.plant(prob.model) for sc in prob.scenarios])
+        if unstable:
+            where = f" (segment {j + 1})" if prob.segments > 1 else ""
+            notes.append(f"the tuned gains{where} make the coupled sampled loop unstable: {unstable[0].message}")
+            break
     warning = "; ".join(notes)
     if warning:
         warnings.warn(f"rrr_sym.tune: {warning}", RuntimeWarning, stacklevel=2)
@@ -1131,7 +1392,7 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     floors = prob.torque_at_perfect_tracking()
     worst = int(np.argmax(costs))
     return TuneResult(
-        gains=Gains(Kp, Kd, prob.Ki), initial=prob.initial,
+        gains=tuned, initial=prob.initial,
         cost=aggregate(costs, prob.objective), initial_cost=aggregate(initial_costs, prob.objective),
         scenario_costs=costs, initial_scenario_costs=initial_costs, after=after, before=before,
         status=status, iterations=iterations, cost_history=history,
@@ -1141,7 +1402,8 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
         scenario_terms=terms, initial_scenario_terms=initial_terms, scenario_torque_at_perfect_tracking=floors,
         torque_at_perfect_tracking=float(np.mean(floors)) if prob.objective == "mean" else floors[worst],
         on_bounds=prob.on_bounds(Kp, Kd), clipped=prob.clipped, kd_caps=prob.kd_caps.copy(),
-        control_rate=1.0 / prob.Ts,
+        control_rate=1.0 / prob.Ts, compile_note=prob.compile_note, evaluations=prob.evaluations,
+        smoothness=prob.smoothness if prob.segments > 1 else 0.0,
     )
 
 
