@@ -86,8 +86,10 @@ def test_unreachable_limits_exit_1_with_ipopt_status(tmp_path, capsys):
     assert code == 1
     captured = capsys.readouterr()
     assert captured.out == ""  # --quiet
-    err = captured.err
-    assert err.startswith("error: gain optimisation failed: IPOPT status ") and "iterations" in err
+    # a first run of this structure says it compiles; then the one-line error
+    lines = [line for line in captured.err.splitlines() if "compiling the tuning problem" not in line]
+    err = "\n".join(lines)
+    assert len(lines) == 1 and err.startswith("error: gain optimisation failed: IPOPT status ") and "iterations" in err
     assert "Solve_Succeeded" not in err
     assert not out.exists()
 
