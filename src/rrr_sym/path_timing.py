@@ -43,6 +43,8 @@ __all__ = ["JointPath", "CartesianPath", "cartesian_path", "time_optimal_path", 
 _GRID_LIMITS = (2, 10_000)
 # The largest torque or velocity limit accepted (SI): a motion far beyond it would take no time to float precision.
 _LIMIT_MAX = 1e9
+# The longest motion timed (s), as plan_motion's longest leg: beyond it limits are too small for the path.
+_DURATION_MAX = 1e4
 # The line in x that carries viscous friction v sqrt(x) is re-drawn at the new solution until sd^2
 # changes by less than this fraction of its peak (`_viscous_terms`).
 _VISCOUS_TOL = 1e-12
@@ -771,6 +773,11 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
                                f"s = {s[i]:.6g}: the torque and velocity limits allow it no speed along the path "
                                f"there (sd = {math.sqrt(max(x[i], 0.0)):.3g} and {math.sqrt(max(x[i + 1], 0.0)):.3g} "
                                f"at s = {s[i]:.6g} and {s[i + 1]:.6g})")
+    total = float(np.sum(dt))
+    if total > _DURATION_MAX:
+        raise _planning_failed(f"{who}: the limits allow the path no motion of a physical duration: it would take "
+                               f"{total:.4g} s, more than {_DURATION_MAX:g} s (expected tau_max and qd_max of the "
+                               "path's scale)")
     sd = np.sqrt(x)
     sdd = np.stack([u_start, u_end], axis=1)
     times = np.concatenate([[0.0], np.cumsum(dt)])

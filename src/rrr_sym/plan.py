@@ -46,11 +46,12 @@ import numpy as np
 
 from . import _files, _inputs, _native
 from .trajectory import PiecewisePolynomial, Quintic
+from .units import as_joint_units, joint_types
 
 # JointPath, cartesian_path, time_optimal_path and PathTiming come from rrr_sym.path_timing on first use
 __all__ = ["PlanningFailed", "PlanResult", "LimitRatios", "Plan", "plan_motion", "limit_ratios", "save_plan",
            "read_plan", "OBJECTIVES", "PLAN_FORMAT", "DEFAULT_TORQUE_MARGIN", "DEFAULT_VELOCITY_MARGIN",
-           "DEFAULT_SMOOTHING", "CHECK_RATE", "main", "JointPath", "cartesian_path", "time_optimal_path",
+           "DEFAULT_SMOOTHING", "CHECK_RATE", "CONTROL_RATE", "main", "JointPath", "cartesian_path", "time_optimal_path",
            "PathTiming"]
 
 #: The objectives of `plan_motion`.
@@ -69,6 +70,8 @@ DEFAULT_VELOCITY_MARGIN = 0.05
 DEFAULT_SMOOTHING = 1e-4
 #: The rate (Hz) at which a plan's limits are checked after the solve.
 CHECK_RATE = 1000.0
+#: The sample rate (Hz) of the loop a plan is made for by default (simulate's default control_rate).
+CONTROL_RATE = 1000.0
 #: The compiler flags of the NLP's library: -O0 compiles the seed arm's in a third of -O1's time, and its
 #: solves take about as long (most of a solve is IPOPT's own linear algebra).
 _FLAGS = (*_native.SHARED, "-O0")
@@ -209,6 +212,12 @@ class PlanResult:
     via_knots : tuple of int
     warm_start : float
         The duration of the quintic warm start (s).
+    velocity_margin : float
+        The NLP's velocity limit is ``(1 - velocity_margin) qd_max``.
+    control_rate : float
+        The sample rate (Hz) of the loop the plan was made for.
+    joint_types : tuple of str
+        ``"revolute"`` or ``"prismatic"`` per joint (how `plot` shows them).
     """
 
     trajectory: PiecewisePolynomial
@@ -235,11 +244,15 @@ class PlanResult:
     via: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     via_knots: tuple = ()
     warm_start: float = math.nan
+    velocity_margin: float = DEFAULT_VELOCITY_MARGIN
+    control_rate: float = CONTROL_RATE
+    joint_types: tuple = ()
 
     def limits(self) -> dict:
         """The limits planned for, as plain lists."""
         return {"tau_max": self.tau_max.tolist(), "qd_max": self.qd_max.tolist(),
                 "q_limits": self.q_limits.tolist(), "torque_margin": self.torque_margin,
+                "velocity_margin": self.velocity_margin, "control_rate": self.control_rate,
                 "effort_weights": self.effort_weights.tolist()}
 
     def summary(self) -> dict:
@@ -268,14 +281,16 @@ class PlanResult:
 
         Parameters
         ----------
-        units : {"deg", "rad"}
-            Unit of the revolute joints' positions and velocities.
+        units : rrr_sym.units.JointUnits or {"deg", "rad"}
+            Unit of the revolute joints' positions and velocities (prismatic
+            joints in m, their forces in N).
         """
+        n = self.q.shape[1]
+        units = as_joint_units(units, self.joint_types or ("revolute",) * n, n)
         from .plots import _pyplot
 
         plt = _pyplot()
-        n = self.q.shape[1]
-        scale = 180.0 / math.pi if units == "deg" else 1.0
+        scales = units.scale("position")
         t = np.linspace(0.0, self.duration, max(2, int(math.ceil(self.duration * CHECK_RATE)) + 1))
         q, qd, _ = self.trajectory.evaluate(self.trajectory.t0 + t)
         fig, axes = plt.subplots(3, n, figsize=(3.6 * n, 7.2), sharex=True, squeeze=False)
@@ -283,18 +298,19 @@ class PlanResult:
         taus = self.tau.reshape(-1, n)
         tk = np.stack([knots[:-1], knots[1:]], axis=1).ravel()
         for j in range(n):
+            scale = scales[j]
             ax = axes[0, j]
             ax.plot(t, q[:, j] * scale, color="C0")
             for bound in self.q_limits[j]:
                 if abs(bound * scale) < 2 * np.abs(q[:, j] * scale).max() + 1:
                     ax.axhline(bound * scale, color="k", ls="--", lw=0.8)
-            ax.set_title(f"joint {j + 1}")
-            ax.set_ylabel(f"q ({units})" if j == 0 else "")
+            ax.set_title(f"joint {j + 1} ({units.types[j]})")
+            ax.set_ylabel(f"q ({units.label('position', j)})")
             ax = axes[1, j]
             ax.plot(t, qd[:, j] * scale, color="C1")
             for sign in (-1, 1):
                 ax.axhline(sign * self.qd_max[j] * scale, color="k", ls="--", lw=0.8)
-            ax.set_ylabel(f"qd ({units}/s)" if j == 0 else "")
+            ax.set_ylabel(f"qd ({units.label('velocity', j)})")
             ax = axes[2, j]
             ax.plot(tk, taus[:, j], color="C2", lw=1.0, label="tau")
             for sign in (-1, 1):
@@ -304,7 +320,7 @@ class PlanResult:
                     ax.axhline(sign * self.tau_max[j] * (1 - self.torque_margin), color="0.6", ls=":", lw=0.8,
                                label="planned limit" if sign > 0 else None)
             ax.set_xlabel("t (s)")
-            ax.set_ylabel("tau (N m)" if j == 0 else "")
+            ax.set_ylabel(f"{'tau' if units.types[j] == 'revolute' else 'force'} ({units.label('effort', j)})")
         axes[2, 0].legend(loc="best", fontsize="small")
         fig.suptitle(f"{self.robot}: {_TITLES[self.objective]} plan, {self.duration:.4g} s (worst limit ratio "
                      f"{self.ratios.worst:.3f} at {self.ratios.rate:g} Hz)")
@@ -319,7 +335,7 @@ class PlanResult:
         out : str or os.PathLike
             An existing folder.
         fmt : {"png", "pdf", "svg"}
-        units : {"deg", "rad"}
+        units : rrr_sym.units.JointUnits or {"deg", "rad"}
             As `plot`'s.
         """
         fig = self.plot(units=units)
@@ -353,11 +369,14 @@ class _Transcription:
     divided by ``a_scale``, T the legs' durations; an interval of leg s lasts
     ``h = T[s] / counts[s]``.  The parameter vector is::
 
-        p = [p_model (n_p), W (n), tau_scale (n), a_scale (n), w_time, w_effort, T_fixed]
+        p = [p_model (n_p), W (n), tau_scale (n), a_scale (n), w_time, w_effort, T_fixed, Ts]
 
     and the constraints, in order: the position and velocity defects
     (n N each), the torques at the start and at the end of each interval
-    divided by ``tau_scale`` (n N each), and ``sum T - T_fixed`` (one).  The
+    divided by ``tau_scale`` (n N each), the velocity one controller period
+    ``Ts`` past the end of each interval with that interval's acceleration,
+    ``qd_{k+1} + a_k Ts``, and as far before its start, ``qd_k - a_k Ts``
+    (n N each), and ``sum T - T_fixed`` (one).  The
     objective is ``w_time sum T + w_effort E``, ``E = sum h (tau_a^T W tau_a
     + tau_b^T W tau_b) / 2``.
     """
@@ -366,14 +385,14 @@ class _Transcription:
         n, N, S = model.n, int(sum(counts)), len(counts)
         self.n, self.N, self.S, self.counts, self.n_p = n, N, S, tuple(counts), len(model.params)
         x = casadi.MX.sym("x", 2 * n * (N + 1) + n * N + S)
-        p = casadi.MX.sym("p", self.n_p + 3 * n + 3)
+        p = casadi.MX.sym("p", self.n_p + 3 * n + 4)
         Q = casadi.reshape(x[: n * (N + 1)], n, N + 1)
         QD = casadi.reshape(x[n * (N + 1): 2 * n * (N + 1)], n, N + 1)
         offset = 2 * n * (N + 1)
         T = x[offset + n * N:]
         pm = p[: self.n_p]
         W, tau_scale, a_scale = (p[self.n_p + k * n: self.n_p + (k + 1) * n] for k in range(3))
-        w_time, w_effort, T_fixed = p[-3], p[-2], p[-1]
+        w_time, w_effort, T_fixed, Ts = p[-4], p[-3], p[-2], p[-1]
         A = casadi.reshape(x[offset: offset + n * N], n, N) * casadi.repmat(a_scale, 1, N)
         select = np.zeros((S, N))
         start = 0
@@ -391,7 +410,9 @@ class _Transcription:
         scale = casadi.repmat(tau_scale, 1, 2 * N)
         effort = 0.5 * casadi.sum2(h * casadi.mtimes(W.T, tau_a * tau_a + tau_b * tau_b))
         f = w_time * casadi.sum1(T) + w_effort * effort
-        g = casadi.vertcat(casadi.vec(defect_q), casadi.vec(defect_qd), casadi.vec(tau / scale),
+        # a sampled loop holds a period's torque: the acceleration carries on up to Ts past a knot
+        held = casadi.vertcat(casadi.vec(v1 + Ts * A), casadi.vec(v0 - Ts * A))
+        g = casadi.vertcat(casadi.vec(defect_q), casadi.vec(defect_qd), casadi.vec(tau / scale), held,
                            casadi.sum1(T) - T_fixed)
         self.nlp = {"x": x, "p": p, "f": f, "g": g}
         self.nx, self.ng, self.np = x.numel(), g.numel(), p.numel()
@@ -455,13 +476,15 @@ def _inside(q, q_limits, name: str) -> None:
 
 def _holdable(model, poses, names, tau_limit) -> None:
     """Gravity alone at a pose the motion must rest at or pass through, within the planned torque limit."""
+    units = as_joint_units("rad", model, model.n)
     for q, name in zip(poses, names):
         G = np.atleast_1d(model.gravity(q))
         over = np.flatnonzero(np.abs(G) > tau_limit)
         if over.size:
             j = int(over[0])
-            raise PlanningFailed("infeasible", f"{name}: holding the pose against gravity takes {abs(G[j]):.4g} on "
-                                 f"joint {j + 1}, more than its planned torque limit {tau_limit[j]:.4g} "
+            unit = units.label("effort", j)
+            raise PlanningFailed("infeasible", f"{name}: holding the pose against gravity takes {abs(G[j]):.4g} "
+                                 f"{unit} on joint {j + 1}, more than its planned limit {tau_limit[j]:.4g} {unit} "
                                  "((1 - torque_margin) tau_max)")
 
 
@@ -510,7 +533,8 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
                 effort_weights=None, time_weight: float = 1.0, tau_max=None, qd_max=None, q_limits=None,
                 torque_margin: float = DEFAULT_TORQUE_MARGIN, velocity_margin: float = DEFAULT_VELOCITY_MARGIN,
                 smoothing: float = DEFAULT_SMOOTHING, max_iter: int = 500, hessian: str = "exact",
-                check_rate: float = CHECK_RATE, verbose: bool = False) -> PlanResult:
+                check_rate: float = CHECK_RATE, control_rate: float = CONTROL_RATE,
+                verbose: bool = False) -> PlanResult:
     """Plan a rest-to-rest motion within the joint limits (see the module docstring).
 
     Parameters
@@ -526,7 +550,7 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
         tau^T W tau dt`` over ``duration``; ``mix``: the least ``time_weight T +
         integral tau^T W tau dt``, T free.
     intervals : int
-        N, the number of constant-acceleration intervals (at least one per leg, at most 2000).
+        N, the number of constant-acceleration intervals (at least two per leg, at most 2000).
     duration : float, optional
         The motion's duration (s) for ``effort`` (required there; refused with the others).
     effort_weights : float or array_like, shape (n,), optional
@@ -555,6 +579,13 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
         The Hessian IPOPT uses.
     check_rate : float
         The rate (Hz) at which the solution is checked (`PlanResult.ratios`).
+    control_rate : float
+        The sample rate (Hz) of the loop that will follow the plan, in [1,
+        1e6]: a loop holding its torque over a period ``Ts = 1 / control_rate``
+        carries an interval's acceleration up to ``Ts`` past its end, so the
+        NLP keeps ``|qd_{k+1} + a_k Ts|`` and ``|qd_k - a_k Ts|`` within
+        ``(1 - velocity_margin) qd_max`` as well.  A parameter of the compiled
+        NLP: a new rate does not compile.
     verbose : bool
         Print IPOPT's log.
 
@@ -582,6 +613,10 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     from .tune import _sigint_sets, _StopWhenInterrupted
 
     start = time.perf_counter()
+    from .model import Model
+
+    if not isinstance(model, Model):
+        raise ValueError(f"model: expected a loaded robot (rrr_sym.load(name)), got {_inputs.describe(model)}")
     n = model.n
     objective = _inputs.choice(objective, OBJECTIVES, "objective")
     intervals = _inputs.integer(intervals, "intervals", lo=1, hi=2000)
@@ -612,6 +647,7 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     smoothing = _inputs.number(smoothing, "smoothing", lo=0, hi=1.0)
     time_weight = _inputs.number(time_weight, "time_weight", lo=0, lo_open=True, hi=1e9)
     check_rate = _inputs.number(check_rate, "check_rate", lo=1, hi=1e6, unit="Hz")
+    Ts = 1.0 / _inputs.number(control_rate, "control_rate", lo=1, hi=1e6, unit="Hz")
     W = 1.0 / tau_max**2 if effort_weights is None else _positive_weights(effort_weights, n, "effort_weights")
     if objective != "time" and not np.any(W):
         raise ValueError("effort_weights: expected at least one weight > 0 for the effort objective, got all zero")
@@ -636,9 +672,15 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     for q, name in zip(poses, names):
         _inside(q, q_limits, name)
     legs = len(poses) - 1
-    if intervals < legs:
-        raise ValueError(f"intervals: expected at least one per leg ({legs} with {len(via)} via poses), got "
-                         f"{intervals}")
+    for s in range(legs):
+        if np.array_equal(poses[s], poses[s + 1]):
+            what = (f"{names[s + 1]} is the same pose as {names[s]}" if legs > 1 else
+                    "q0 and qf are the same pose")
+            raise ValueError(f"{names[s + 1]}: the motion does not move ({what}); give poses that differ")
+    if intervals < 2 * legs:
+        raise ValueError(f"intervals: expected at least two per leg ({2 * legs} for {legs} leg"
+                         f"{'s' if legs > 1 else ''}: a leg from or to rest needs an interval to speed up and one "
+                         f"to slow down), got {intervals}")
     tau_limit = (1.0 - torque_margin) * tau_max
     _holdable(model, poses, names, tau_limit)
     counts = _split(intervals, legs)
@@ -660,7 +702,7 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     # the effort of the warm start scales the objective to about one
     prob = _transcription(model, counts)
     x0 = prob.join(Q, QD, A / a_scale, legs_T)
-    p_probe = np.concatenate([model.params, W, tau_max, a_scale, [0.0, 1.0, 0.0]])
+    p_probe = np.concatenate([model.params, W, tau_max, a_scale, [0.0, 1.0, 0.0, Ts]])
     effort0 = float(np.array(prob.parts(x0, p_probe)[2]).item())
     if objective == "time":
         w_time, w_effort = 1.0, smoothing * legs_T.sum() / max(effort0, 1e-300)
@@ -669,7 +711,7 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     else:
         scale = time_weight * legs_T.sum() + effort0
         w_time, w_effort = time_weight / scale, 1.0 / scale
-    p = np.concatenate([model.params, W, tau_max, a_scale, [w_time, w_effort, duration or 0.0]])
+    p = np.concatenate([model.params, W, tau_max, a_scale, [w_time, w_effort, duration or 0.0, Ts]])
 
     lbx, ubx = prob.split(np.full(prob.nx, -np.inf)), prob.split(np.full(prob.nx, np.inf))
     lbx, ubx = [np.array(a) for a in lbx], [np.array(a) for a in ubx]
@@ -684,9 +726,10 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     lbx, ubx = prob.join(*lbx), prob.join(*ubx)
     x0 = np.clip(x0, lbx, ubx)
     limit = (1.0 - torque_margin)
-    lbg = np.concatenate([np.zeros(2 * n * intervals), np.full(2 * n * intervals, -limit),
+    held = np.tile((1.0 - velocity_margin) * qd_max, 2 * intervals)
+    lbg = np.concatenate([np.zeros(2 * n * intervals), np.full(2 * n * intervals, -limit), -held,
                           [0.0 if objective == "effort" else -np.inf]])
-    ubg = np.concatenate([np.zeros(2 * n * intervals), np.full(2 * n * intervals, limit),
+    ubg = np.concatenate([np.zeros(2 * n * intervals), np.full(2 * n * intervals, limit), held,
                           [0.0 if objective == "effort" else np.inf]])
 
     interrupt = threading.Event()
@@ -707,7 +750,7 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     x = np.array(sol["x"]).ravel()
     Q, QD, As, T = prob.split(x)
     A = As * a_scale
-    tau_a, tau_b, effort = (np.array(v) for v in prob.parts(x, np.concatenate([p[:-3], [0.0, 1.0, 0.0]])))
+    tau_a, tau_b, effort = (np.array(v) for v in prob.parts(x, np.concatenate([p[:-4], [0.0, 1.0, 0.0, Ts]])))
     effort = float(effort.item())
     h = np.concatenate([np.full(c, T[s] / c) for s, c in enumerate(counts)])
     times = np.concatenate([[0.0], np.cumsum(h)])
@@ -729,7 +772,8 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
         ratios=ratios, robot=model.name, tau_max=np.array(tau_max, dtype=float), qd_max=np.array(qd_max, dtype=float),
         q_limits=q_limits.copy(), torque_margin=torque_margin, effort_weights=np.array(W, dtype=float),
         via=np.array(via, dtype=float).reshape(len(via), n), via_knots=tuple(int(k) for k in knots[1:-1]),
-        warm_start=float(legs_T.sum()))
+        warm_start=float(legs_T.sum()), velocity_margin=velocity_margin, control_rate=1.0 / Ts,
+        joint_types=joint_types(model))
 
 
 #: A limit ratio above 1 by more than this is warned about (the NLP's own points hold to IPOPT's tolerance).
@@ -778,6 +822,30 @@ class Plan:
 
 
 _PLAN_KEYS = ("format", "robot", "objective", "times", "coefficients", "duration", "limits")
+
+
+#: How far q and qd may jump at a plan's knot (relative to their largest value, plus this absolute) and still join.
+_JOIN_TOL = 1e-5
+
+
+def _broken_knot(trajectory) -> str | None:
+    """Where the pieces of a trajectory do not join (q or qd jumps at an inner knot), in words; None if they do."""
+    C = trajectory.coefficients
+    if C.shape[0] < 2:
+        return None
+    h = np.diff(trajectory.times)[:, None]
+    columns = [C[:, j] for j in range(C.shape[1])]
+    ends = PiecewisePolynomial._horner(columns, h)
+    starts = PiecewisePolynomial._horner(columns, 0.0 * h)
+    for name, end, begin in zip(("q", "qd"), ends[:2], starts[:2]):
+        end, begin = np.asarray(end, dtype=float)[:-1], np.asarray(begin, dtype=float)[1:]
+        tol = _JOIN_TOL * (1.0 + max(np.abs(end).max(), np.abs(begin).max()))
+        jump = np.abs(end - begin)
+        if jump.max() > tol:
+            k, j = np.unravel_index(int(np.argmax(jump)), jump.shape)
+            return (f"its pieces do not join: {name} of joint {j + 1} jumps by {jump[k, j]:.4g} (SI) at knot {k + 1} "
+                    f"(t = {trajectory.times[k + 1]:.6g} s); expected a continuous motion")
+    return None
 
 
 def save_plan(path, trajectory, *, robot: str, objective: str, limits: dict, duration: float) -> pathlib.Path:
@@ -864,6 +932,9 @@ def read_plan(path, model=None) -> Plan:
     if not math.isclose(duration, trajectory.duration, rel_tol=1e-9, abs_tol=1e-12):
         raise ValueError(f"{where}: corrupt: its duration {duration:g} s is not its trajectory's "
                          f"{trajectory.duration:g} s")
+    broken = _broken_knot(trajectory)
+    if broken is not None:
+        raise ValueError(f"{where}: corrupt: {broken}")
     if model is not None:
         if robot != model.name:
             raise ValueError(f"{where}: planned for the robot {robot!r}, not {model.name!r}; plan the motion for "
