@@ -51,7 +51,7 @@ from .units import as_joint_units, joint_types
 # JointPath, cartesian_path, time_optimal_path and PathTiming come from rrr_sym.path_timing on first use
 __all__ = ["PlanningFailed", "PlanResult", "LimitRatios", "Plan", "plan_motion", "limit_ratios", "save_plan",
            "read_plan", "OBJECTIVES", "PLAN_FORMAT", "DEFAULT_TORQUE_MARGIN", "DEFAULT_VELOCITY_MARGIN",
-           "DEFAULT_SMOOTHING", "CHECK_RATE", "CONTROL_RATE", "main", "JointPath", "cartesian_path", "time_optimal_path",
+           "DEFAULT_SMOOTHING", "CHECK_RATE", "held_velocity", "CONTROL_RATE", "main", "JointPath", "cartesian_path", "time_optimal_path",
            "PathTiming"]
 
 #: The objectives of `plan_motion`.
@@ -75,6 +75,9 @@ CONTROL_RATE = 1000.0
 #: The compiler flags of the NLP's library: -O0 compiles the seed arm's in a third of -O1's time, and its
 #: solves take about as long (most of a solve is IPOPT's own linear algebra).
 _FLAGS = (*_native.SHARED, "-O0")
+#: How far (relative) a loop holding each sample's acceleration may pass the planned velocity limit before the
+#: plan is solved again with that joint's limit lowered, and how many solves at most.
+_HELD_TOL, _HELD_SOLVES = 1e-3, 6
 #: Bounds of a leg's duration (s).
 _LEG_TIME = (1e-3, 1e4)
 #: The path-timing part of the package, re-exported here (imported on first use: it imports this module).
@@ -120,24 +123,68 @@ class LimitRatios:
         of ``q_limits`` (1 on a limit).
     rate : float
         The sample rate (Hz) they were measured at.
+    qd_held : ndarray, shape (n,)
+        ``max |qd| / qd_max`` of a loop at ``control_rate`` that holds each
+        sample's acceleration for a period (`held_velocity`); NaN when not measured.
+    control_rate : float
+        The rate (Hz) of that loop (NaN when not measured).
     """
 
     tau: np.ndarray
     qd: np.ndarray
     q: np.ndarray
     rate: float
+    qd_held: np.ndarray = None
+    control_rate: float = math.nan
 
     @property
     def worst(self) -> float:
         """The largest ratio of all."""
-        return float(max(self.tau.max(), self.qd.max(), self.q.max()))
+        held = self.qd_held.max() if self.qd_held is not None else -math.inf
+        return float(max(self.tau.max(), self.qd.max(), self.q.max(), held))
 
     def to_dict(self) -> dict:
-        return {"tau": self.tau.tolist(), "qd": self.qd.tolist(), "q": self.q.tolist(), "rate": self.rate,
-                "worst": self.worst}
+        out = {"tau": self.tau.tolist(), "qd": self.qd.tolist(), "q": self.q.tolist(), "rate": self.rate,
+               "worst": self.worst}
+        if self.qd_held is not None:
+            out.update(qd_held=self.qd_held.tolist(), control_rate=self.control_rate)
+        return out
 
 
-def limit_ratios(model, trajectory, tau_max, qd_max, q_limits, rate: float = CHECK_RATE) -> LimitRatios:
+def held_velocity(trajectory, control_rate: float = 1000.0) -> np.ndarray:
+    """The largest |qd| of a loop that applies, over each period ``1 / control_rate`` from ``t0``, the
+    trajectory's acceleration at the period's start (a zero-order hold, feedforward alone), per joint.
+
+    Parameters
+    ----------
+    trajectory : rrr_sym.trajectory.PiecewisePolynomial
+        Starting at rest.
+    control_rate : float
+        Samples per second (Hz).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Notes
+    -----
+    Between samples the held velocity is linear, so its largest value is at
+    a sample.  Where the acceleration drops at a knot inside a period, the
+    held acceleration carries on to the period's end: the drops add up, so a
+    reference that levels off at a limit in many small steps is passed by
+    up to ``Ts`` times the whole drop (a closed loop's feedback removes the
+    excess only over its own time constant, tens of ms for Kp 400, Kd 40).
+    """
+    Ts = 1.0 / control_rate
+    count = int(math.ceil(trajectory.duration / Ts))
+    t = trajectory.t0 + np.minimum(np.arange(count) * Ts, trajectory.duration)
+    _, _, qdd = trajectory.evaluate(t)
+    steps = qdd * np.minimum(Ts, trajectory.duration - np.arange(count) * Ts)[:, None]
+    return np.abs(np.cumsum(steps, axis=0)).max(axis=0) if count else np.zeros(trajectory.n)
+
+
+def limit_ratios(model, trajectory, tau_max, qd_max, q_limits, rate: float = CHECK_RATE,
+                 control_rate: float | None = None) -> LimitRatios:
     """`LimitRatios` of a trajectory sampled at ``rate``, torques by the model's inverse dynamics.
 
     Parameters
@@ -150,6 +197,8 @@ def limit_ratios(model, trajectory, tau_max, qd_max, q_limits, rate: float = CHE
     q_limits : ndarray, shape (n, 2)
     rate : float
         Samples per second (Hz).
+    control_rate : float, optional
+        If given, ``qd_held`` as well: `held_velocity` at this rate (Hz).
     """
     count = max(2, int(math.ceil(trajectory.duration * rate)) + 1)
     q, qd, qdd = trajectory.evaluate(trajectory.t0 + np.linspace(0.0, trajectory.duration, count))
@@ -163,7 +212,9 @@ def limit_ratios(model, trajectory, tau_max, qd_max, q_limits, rate: float = CHE
     tau = model.inverse_dynamics(q, qd, qdd)
     mid, half = q_limits.mean(axis=1), np.diff(q_limits, axis=1).ravel() / 2
     return LimitRatios(tau=np.abs(tau).max(axis=0) / tau_max, qd=np.abs(qd).max(axis=0) / qd_max,
-                       q=np.abs(q - mid).max(axis=0) / half, rate=float(rate))
+                       q=np.abs(q - mid).max(axis=0) / half, rate=float(rate),
+                       qd_held=None if control_rate is None else held_velocity(trajectory, control_rate) / qd_max,
+                       control_rate=math.nan if control_rate is None else float(control_rate))
 
 
 @dataclass
@@ -713,50 +764,67 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
         w_time, w_effort = time_weight / scale, 1.0 / scale
     p = np.concatenate([model.params, W, tau_max, a_scale, [w_time, w_effort, duration or 0.0, Ts]])
 
-    lbx, ubx = prob.split(np.full(prob.nx, -np.inf)), prob.split(np.full(prob.nx, np.inf))
-    lbx, ubx = [np.array(a) for a in lbx], [np.array(a) for a in ubx]
-    lbx[0][:], ubx[0][:] = q_limits[:, 0], q_limits[:, 1]
-    lbx[1][:], ubx[1][:] = -(1.0 - velocity_margin) * qd_max, (1.0 - velocity_margin) * qd_max
     knots = np.concatenate([[0], np.cumsum(counts)])
-    for k, q in zip(knots, poses):
-        lbx[0][k], ubx[0][k] = q, q
-    for k in (0, intervals):
-        lbx[1][k], ubx[1][k] = 0.0, 0.0
-    lbx[3][:], ubx[3][:] = _LEG_TIME
-    lbx, ubx = prob.join(*lbx), prob.join(*ubx)
-    x0 = np.clip(x0, lbx, ubx)
-    limit = (1.0 - torque_margin)
-    held = np.tile((1.0 - velocity_margin) * qd_max, 2 * intervals)
-    lbg = np.concatenate([np.zeros(2 * n * intervals), np.full(2 * n * intervals, -limit), -held,
-                          [0.0 if objective == "effort" else -np.inf]])
-    ubg = np.concatenate([np.zeros(2 * n * intervals), np.full(2 * n * intervals, limit), held,
-                          [0.0 if objective == "effort" else np.inf]])
+
+    def bounds(qd_limit):
+        """lbx, ubx, lbg, ubg with the velocity limits ``qd_limit`` (n,) at the knots and one period past them."""
+        lbx, ubx = prob.split(np.full(prob.nx, -np.inf)), prob.split(np.full(prob.nx, np.inf))
+        lbx, ubx = [np.array(a) for a in lbx], [np.array(a) for a in ubx]
+        lbx[0][:], ubx[0][:] = q_limits[:, 0], q_limits[:, 1]
+        lbx[1][:], ubx[1][:] = -qd_limit, qd_limit
+        for k, q in zip(knots, poses):
+            lbx[0][k], ubx[0][k] = q, q
+        for k in (0, intervals):
+            lbx[1][k], ubx[1][k] = 0.0, 0.0
+        lbx[3][:], ubx[3][:] = _LEG_TIME
+        held = np.tile(qd_limit, 2 * intervals)
+        limit = 1.0 - torque_margin
+        lbg = np.concatenate([np.zeros(2 * n * intervals), np.full(2 * n * intervals, -limit), -held,
+                              [0.0 if objective == "effort" else -np.inf]])
+        ubg = np.concatenate([np.zeros(2 * n * intervals), np.full(2 * n * intervals, limit), held,
+                              [0.0 if objective == "effort" else np.inf]])
+        return prob.join(*lbx), prob.join(*ubx), lbg, ubg
 
     interrupt = threading.Event()
     stop = _StopWhenInterrupted(interrupt, prob.nx, prob.ng, prob.np)
     solver, compile_time = prob.solver(prob.options(max_iter, verbose, stop, hessian), hessian, verbose)
-    with _sigint_sets(interrupt):
-        sol = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    stats = solver.stats()
-    status = stats.get("return_status", "unknown")
-    iterations = int(stats.get("iter_count", 0))
-    if interrupt.is_set():
-        raise KeyboardInterrupt(f"planning interrupted after {iterations} IPOPT iterations")
-    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-        reasons = {"Infeasible_Problem_Detected": "the limits cannot all hold on this motion (IPOPT found the "
-                   "constraints locally infeasible): widen the limits, lower torque_margin, or move the via poses",
-                   "Maximum_Iterations_Exceeded": "IPOPT reached max_iter before converging: raise max_iter"}
-        raise PlanningFailed(status, reasons.get(status, "IPOPT did not converge"), iterations)
-    x = np.array(sol["x"]).ravel()
-    Q, QD, As, T = prob.split(x)
-    A = As * a_scale
+    qd_limit, iterations, solves = (1.0 - velocity_margin) * qd_max, 0, 0
+    while True:
+        lbx, ubx, lbg, ubg = bounds(qd_limit)
+        with _sigint_sets(interrupt):
+            sol = solver(x0=np.clip(x0, lbx, ubx), p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        solves += 1
+        stats = solver.stats()
+        status = stats.get("return_status", "unknown")
+        iterations += int(stats.get("iter_count", 0))
+        if interrupt.is_set():
+            raise KeyboardInterrupt(f"planning interrupted after {iterations} IPOPT iterations")
+        if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+            reasons = {"Infeasible_Problem_Detected": "the limits cannot all hold on this motion (IPOPT found the "
+                       "constraints locally infeasible): widen the limits, lower torque_margin, or move the via "
+                       "poses", "Maximum_Iterations_Exceeded": "IPOPT reached max_iter before converging: raise "
+                       "max_iter"}
+            raise PlanningFailed(status, reasons.get(status, "IPOPT did not converge"), iterations)
+        x = np.array(sol["x"]).ravel()
+        Q, QD, As, T = prob.split(x)
+        A = As * a_scale
+        h = np.concatenate([np.full(c, T[s] / c) for s, c in enumerate(counts)])
+        times = np.concatenate([[0.0], np.cumsum(h)])
+        trajectory = PiecewisePolynomial(times, np.stack([Q[:-1], QD[:-1], 0.5 * A], axis=1))
+        # a loop holding each sample's acceleration for Ts sums the drops of the acceleration at the knots that
+        # fall inside a period (up to Ts each): where that takes it over qd_max, plan that joint slower
+        over = held_velocity(trajectory, 1.0 / Ts) / qd_max
+        if over.max() <= 1.0 + _HELD_TOL or solves >= _HELD_SOLVES:
+            break
+        qd_limit = qd_limit * np.where(over > 1.0 + _HELD_TOL, (1.0 - _HELD_TOL) / over, 1.0)
+        x0 = x
+        if verbose:
+            print(f"rrr_sym.plan: a loop sampled at {1.0 / Ts:g} Hz would pass the velocity limit by "
+                  f"{100 * (over.max() - 1):.3g} % on joint {int(np.argmax(over)) + 1}: planning it slower "
+                  f"(solve {solves + 1})", flush=True)
     tau_a, tau_b, effort = (np.array(v) for v in prob.parts(x, np.concatenate([p[:-4], [0.0, 1.0, 0.0, Ts]])))
     effort = float(effort.item())
-    h = np.concatenate([np.full(c, T[s] / c) for s, c in enumerate(counts)])
-    times = np.concatenate([[0.0], np.cumsum(h)])
-    coefficients = np.stack([Q[:-1], QD[:-1], 0.5 * A], axis=1)
-    trajectory = PiecewisePolynomial(times, coefficients)
-    ratios = limit_ratios(model, trajectory, tau_max, qd_max, q_limits, check_rate)
+    ratios = limit_ratios(model, trajectory, tau_max, qd_max, q_limits, check_rate, control_rate=1.0 / Ts)
     _warn_over(ratios)
     value = float(sol["f"])
     if objective == "effort":
@@ -793,6 +861,13 @@ def _warn_over(ratios: LimitRatios) -> None:
                           f"{100 * (values[j] - 1):.3g} % between the points the NLP checks (sampled at "
                           f"{ratios.rate:g} Hz); plan {what}", RuntimeWarning,
                           stacklevel=3)
+    if ratios.qd_held is not None:
+        j = int(np.argmax(ratios.qd_held))
+        if ratios.qd_held[j] > 1 + _OVER_TOL:
+            warnings.warn(f"rrr_sym.plan: a loop at {ratios.control_rate:g} Hz holding each sample's acceleration "
+                          f"for a period would pass the velocity limit of joint {j + 1} by "
+                          f"{100 * (ratios.qd_held[j] - 1):.3g} %; plan with a larger velocity_margin",
+                          RuntimeWarning, stacklevel=3)
 
 
 # ----------------------------------------------------------------------------- the plan file
