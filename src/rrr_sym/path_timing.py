@@ -486,8 +486,9 @@ def _check_grid_point_static(model, s, m, r, tau_max):
     if not np.any(stuck):
         return None
     i, j = np.unravel_index(int(np.argmax(stuck)), stuck.shape)
-    return (f"at s = {s[i]:.6g} holding the path's pose needs a torque of {r[i, j]:.6g} on joint {j + 1} (gravity "
-            f"and friction), beyond its tau_max {tau_max[j]:.6g}")
+    unit = JointUnits(model, angles="rad").label("effort", j)
+    return (f"at s = {s[i]:.6g} holding the path's pose needs {r[i, j]:.6g} {unit} on joint {j + 1} (gravity "
+            f"and friction), beyond its tau_max {tau_max[j]:.6g} {unit}")
 
 
 # -- the result ---------------------------------------------------------------------------------------
@@ -750,7 +751,7 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
             continue
         if x_new is None:
             raise _planning_failed(f"{who}: the path cannot be followed within the limits: "
-                                   f"{_diagnose(s, failed_at, m, c_eff[::2], r, tau_max)}")
+                                   f"{_diagnose(s, failed_at, m, c_eff[::2], r, tau_max, JointUnits(model, angles='rad'))}")
         change = 0.0 if x is None else float(np.max(np.abs(x_new - x)))
         x = x_new
         if verbose:
@@ -847,11 +848,12 @@ def _maximum_velocity_curve(m, c, v, r, tau_max, x_velocity):
     return x
 
 
-def _diagnose(s, i, m, c, r, tau_max) -> str:
+def _diagnose(s, i, m, c, r, tau_max, units) -> str:
     """Where and why the backward pass found no way on: the joint nearest its limit at the point."""
     i = int(min(max(i, 0), s.size - 1))
     ratio = np.abs(r[i]) / tau_max
     j = int(np.argmax(ratio))
+    unit = units.label("effort", j)
     return (f"from s = {s[i]:.6g} no speed keeps every torque within the limits up to rest at s = 1; joint "
-            f"{j + 1} needs {r[i, j]:.6g} to hold the pose there (its tau_max is {tau_max[j]:.6g}), {m[i, j]:.6g} "
-            "more per unit of sdd")
+            f"{j + 1} needs {r[i, j]:.6g} {unit} to hold the pose there (its tau_max is {tau_max[j]:.6g} {unit}), "
+            f"{m[i, j]:.6g} {unit} more per unit of sdd")

@@ -17,8 +17,11 @@ from . import task as tasks
 from .task import KEYS, PLAN_KEYS, TaskError, Where
 
 FLAGS = ("robot", "q0", "qf", "angles", "via", "start", "target", "shoulder", "elbow", "objective", "intervals",
-         "duration", "effort_weights", "time_weight", "torque_margin", "velocity_margin", "path", "grid", "max_iter",
-         "out", "format")
+         "duration", "effort_weights", "time_weight", "torque_margin", "velocity_margin", "control_rate", "path", "grid",
+         "max_iter", "out", "format")
+#: The keys only the free motion uses, and those only the fixed-path timing (--path) uses.
+FREE_ONLY = ("objective", "intervals", "duration", "effort_weights", "time_weight", "control_rate", "max_iter", "via")
+PATH_ONLY = ("grid", "start", "target", "shoulder", "elbow")
 #: The keys of a plan task, and their defaults.
 PLAN = {name: (PLAN_KEYS.get(name) or KEYS[name]).default for name in FLAGS}
 COMMAND = "python -m rrr_sym.plan"
@@ -128,16 +131,40 @@ def build_task(args: argparse.Namespace) -> tuple[dict, Where]:
         raise TaskError(f"{where['duration']}: only --objective effort takes a fixed duration; the objective "
                         f"{task['objective']} ({where['objective']}) chooses it")
     if task["path"] is not None:
-        if task["objective"] != "time":
+        if not where.is_default("objective"):
             raise TaskError(f"{where['objective']}: a fixed path (--path {task['path']}) is timed for minimum time "
-                            f"only, got {task['objective']}")
+                            f"only; leave out --objective (got {task['objective']})")
         if task["via"]:
             raise TaskError(f"{where['via']}: via poses are for the free motion; a fixed path (--path "
                             f"{task['path']}) runs from q0 to qf")
+        for name in FREE_ONLY:
+            if not where.is_default(name):
+                raise TaskError(f"{where[name]}: only the free motion (without --path) uses "
+                                f"{tasks.flag_of(name)}; the fixed-path timing (--path {task['path']}) does not: "
+                                "leave it out")
+    else:
+        if not where.is_default("grid"):
+            raise TaskError(f"{where['grid']}: the grid is the fixed-path timing's (with --path joint|line); the "
+                            "free motion has --intervals")
+        if task["objective"] == "time" and not where.is_default("effort_weights"):
+            raise TaskError(f"{where['effort_weights']}: the weights of the effort are for --objective effort or "
+                            "mix; a minimum-time plan does not use them")
+        if task["objective"] != "mix" and not where.is_default("time_weight"):
+            raise TaskError(f"{where['time_weight']}: the weight of T is for --objective mix; "
+                            f"{task['objective']} does not use it")
+    if not points:
+        poses = [task["q0"], *task["via"], task["qf"]]
+        names = ["q0", *(["via"] * len(task["via"])), "qf"]
+        for k in range(len(poses) - 1):
+            if np.array_equal(poses[k], poses[k + 1]):
+                what = "a pose and the next" if task["via"] else "q0 and qf"
+                raise TaskError(f"{where.blame(names[k], names[k + 1])}: the motion does not move ({what} are the "
+                                f"same: {_pose_text(poses[k], units)}); give poses that differ")
     legs = len(task["via"]) + 1
-    if task["path"] is None and task["intervals"] < legs:
-        raise TaskError(f"{where['intervals']}: expected at least one interval per leg ({legs} with "
-                        f"{len(task['via'])} via poses), got {task['intervals']}")
+    if task["path"] is None and task["intervals"] < 2 * legs:
+        raise TaskError(f"{where['intervals']}: expected at least two intervals per leg ({2 * legs} for {legs} "
+                        f"leg{'s' if legs > 1 else ''}: a leg from or to rest needs one to speed up and one to slow "
+                        f"down), got {task['intervals']}")
     if task["effort_weights"] is not None and task["objective"] != "time" and not np.any(task["effort_weights"]):
         raise TaskError(f"{where['effort_weights']}: expected at least one weight > 0 for the effort, got all zero")
     try:
@@ -148,11 +175,68 @@ def build_task(args: argparse.Namespace) -> tuple[dict, Where]:
     return task, where
 
 
-def run(task: dict, verbose: bool):
-    """Plan (or time the path of) a checked task; returns ``(model, result)``."""
+#: The library's argument names in its messages, and the flags that set them.
+_ARGUMENTS = {name: tasks.flag_of(name) for name in ("max_iter", "torque_margin", "velocity_margin",
+                                                     "effort_weights", "time_weight", "control_rate")}
+
+
+def in_flags(text: str) -> str:
+    """A library message with its argument names (``max_iter``) as the flags that set them (``--max-iter``)."""
+    import re
+
+    return re.sub(r"\b(" + "|".join(_ARGUMENTS) + r")\b", lambda m: _ARGUMENTS[m.group(1)], text)
+
+
+def _path_error(exc: ValueError, task: dict, where: Where) -> TaskError:
+    """A refusal of `cartesian_path` or `time_optimal_path`, naming the flags its argument came from."""
+    text = str(exc)
+    for who in ("cartesian_path: ", "time_optimal_path: "):
+        text = text.removeprefix(who)
+    key, _, rest = text.partition(": ")
+    given_as_points = task["start"] is not None
+    keys = {"start": "start" if given_as_points else "q0", "goal": "target" if given_as_points else "qf"}
+    if key in keys:
+        return TaskError(f"{where[keys[key]]}: {in_flags(rest)}")
+    blame = where.blame("start", "target") if given_as_points else where.blame("q0", "qf", "path")
+    return TaskError(f"{blame}: {in_flags(text)}")
+
+
+def _pose_text(pose, units) -> str:
+    return "(" + ", ".join(f"{v:g} {units.label('position', j)}" for j, v in enumerate(pose)) + ")"
+
+
+def run(task: dict, verbose: bool, where: Where | None = None):
+    """Plan (or time the path of) a checked task; returns ``(model, result)``.
+
+    Library messages (errors, warnings) speak of the flags: ``max_iter`` is ``--max-iter``.
+    """
+    import warnings
+
+    from rrr_sym.plan import PlanningFailed
+
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            return _run(task, verbose, where)
+    except PlanningFailed as exc:
+        reason = in_flags(exc.reason.removeprefix("time_optimal_path: "))
+        raise PlanningFailed(exc.status, reason, exc.iterations) from None
+    except TaskError:
+        raise
+    except ValueError as exc:
+        raise TaskError(in_flags(str(exc))) from None
+    finally:
+        for w in caught:
+            warnings.warn_explicit(in_flags(str(w.message)), w.category, w.filename, w.lineno)
+
+
+def _run(task: dict, verbose: bool, where: Where | None):
     import rrr_sym
     from rrr_sym import plan as planning
     from rrr_sym.units import JointUnits
+
+    if where is None:
+        where = Where((name, tasks.flag_of(name)) for name in task)
 
     model = rrr_sym.load(task["robot"])
     units = JointUnits(model, angles=task["angles"])
@@ -164,7 +248,7 @@ def run(task: dict, verbose: bool):
                                       intervals=task["intervals"], duration=task["duration"],
                                       effort_weights=task["effort_weights"], time_weight=task["time_weight"],
                                       torque_margin=task["torque_margin"], velocity_margin=task["velocity_margin"],
-                                      max_iter=task["max_iter"], verbose=verbose)
+                                      control_rate=task["control_rate"], max_iter=task["max_iter"], verbose=verbose)
         return model, result
     if task["path"] == "joint":
         path = planning.JointPath(q0, qf)
@@ -174,20 +258,48 @@ def run(task: dict, verbose: bool):
                                                                                "elbow": task["elbow"]}
         else:
             start, goal, guess, branch = model.tool_pose(q0)[:3, 3], model.tool_pose(qf)[:3, 3], q0, {}
-        path = planning.cartesian_path(model, start, goal, q_guess=guess, **branch)
-    result = planning.time_optimal_path(model, path, grid=task["grid"], verbose=verbose)
+        try:
+            path = planning.cartesian_path(model, start, goal, q_guess=guess, **branch)
+        except ValueError as exc:
+            raise _path_error(exc, task, where) from None
+    # the margins leave the loop that follows the timing the same room as a free motion's
+    tau_max = (1.0 - task["torque_margin"]) * model.tau_max
+    qd_max = (1.0 - task["velocity_margin"]) * model.qd_max
+    try:
+        result = planning.time_optimal_path(model, path, grid=task["grid"], tau_max=tau_max, qd_max=qd_max,
+                                            verbose=verbose)
+    except ValueError as exc:
+        raise _path_error(exc, task, where) from None
     return model, result
+
+
+def unused_keys(task: dict) -> tuple:
+    """The keys the task's mode does not use (the free motion, or the fixed-path timing with --path)."""
+    if task["path"] is not None:
+        return FREE_ONLY if task["start"] is not None else (*FREE_ONLY, *PATH_ONLY[1:])
+    unused = [*PATH_ONLY, "path"]
+    if task["objective"] != "effort":
+        unused.append("duration")
+    if task["objective"] != "mix":
+        unused.append("time_weight")
+    if task["objective"] == "time":
+        unused.append("effort_weights")
+    return tuple(unused)
 
 
 def summary(task: dict, where: Where, result) -> dict:
     """What plan_summary.json holds: the task, where each value came from, and the plan's numbers (SI)."""
-    shown = {k: v for k, v in sorted(task.items()) if k not in ("n", "quintic_time")}
-    out = {"task": shown, "sources": dict(sorted(where.items()))}
+    unused = set(unused_keys(task)) | {"n", "quintic_time"}
+    shown = {k: v for k, v in sorted(task.items()) if k not in unused}
+    out = {"task": shown, "sources": {k: v for k, v in sorted(where.items()) if k not in unused}}
     if hasattr(result, "summary"):
         out["plan"] = result.summary()
     else:  # a fixed path's timing
         out["plan"] = {"duration": result.duration, "status": result.status, "wall_time": result.wall_time,
-                       "path": task["path"], "grid": task["grid"]}
+                       "path": task["path"], "grid": task["grid"],
+                       "limits": {"tau_max": result.tau_max.tolist(), "qd_max": result.qd_max.tolist(),
+                                  "torque_margin": task["torque_margin"],
+                                  "velocity_margin": task["velocity_margin"]}}
     T = task["quintic_time"]
     out["against_the_quintic"] = {"quintic_duration": T, "planned_duration": result.duration,
                                   "speedup": T / result.duration}
@@ -221,7 +333,7 @@ def main(argv=None) -> int:
 
         matplotlib.use("Agg")
         task, where = build_task(args)
-        model, result = run(task, verbose=not args.quiet)
+        model, result = run(task, verbose=not args.quiet, where=where)
         stop.check()
         out, written = write_outputs(task, where, result, stop)
         if not args.quiet:
@@ -238,7 +350,9 @@ def main(argv=None) -> int:
                       "the NLP was compiled before (cached)")
                 print(f"limits used at {ratios.rate:g} Hz (|tau| / tau_max, |qd| / qd_max, q from the middle of "
                       f"its range / half the range): tau {np.round(ratios.tau, 3).tolist()}, qd "
-                      f"{np.round(ratios.qd, 3).tolist()}, q {np.round(ratios.q, 3).tolist()}")
+                      f"{np.round(ratios.qd, 3).tolist()}, q {np.round(ratios.q, 3).tolist()}; a loop at "
+                      f"{ratios.control_rate:g} Hz holding each sample's acceleration: qd "
+                      f"{np.round(ratios.qd_held, 3).tolist()}")
             print(f"wrote {', '.join(written)} to {out}/")
 
     return tasks.run_command(command)

@@ -264,13 +264,14 @@ KEYS = {k.name: k for k in (
 )}
 
 #: The keys of ``python -m rrr_sym.plan`` whose names the other commands use otherwise (``objective``,
-#: ``duration``, ``path``, ``max_iter``), and its own; the others it shares are `KEYS`'.
+#: ``duration``, ``path``, ``max_iter``, ``control_rate``), and its own; the others it shares are `KEYS`'.
 PLAN_KEYS = {k.name: k for k in (
     Key("via", "poses", None, f"a pose the motion passes through ({_POSITION}): one number per joint; repeat the flag "
         "for more (task file: a list of poses)", metavar="Q"),
     Key("objective", "choice", "time", "time: the shortest motion; effort: the least integral of tau^T W tau over "
         "--duration; mix: the least time_weight T + integral tau^T W tau, T free", options=("time", "effort", "mix")),
-    Key("intervals", "integer", 100, "constant-acceleration intervals of the motion (default 100)", lo=1, hi=2000),
+    Key("intervals", "integer", 100, "constant-acceleration intervals of the motion, at least two per leg (default "
+        "100)", lo=2, hi=2000),
     Key("duration", "number", None, "the motion's duration (s), for --objective effort only", lo=1e-3, hi=1e4,
         unit="s", metavar="S"),
     Key("effort_weights", "joints", None, "W of the effort, one or one per joint (default 1 / tau_max^2)", lo=0,
@@ -283,7 +284,10 @@ PLAN_KEYS = {k.name: k for k in (
     Key("path", "choice", None, "time the fixed path instead of planning a free motion: joint (the straight line "
         "in joint space from q0 to qf) or line (the tool point on the straight line from --start to --target, or "
         "between the tool points of q0 and qf)", options=("joint", "line")),
-    Key("grid", "integer", 200, "grid points of the fixed-path timing (--path; default 200)", lo=2, hi=100000),
+    Key("grid", "integer", 200, "grid points of the fixed-path timing (--path; default 200)", lo=2, hi=10000),
+    Key("control_rate", "number", 1000.0, "the sample rate (Hz) of the loop that will follow the plan: the velocity "
+        "a loop holding each sample's acceleration for a period reaches stays within qd_max (default 1000)", lo=1,
+        hi=1e6, unit="Hz", metavar="HZ"),
     Key("max_iter", "integer", 500, "IPOPT's iteration limit (default 500)", lo=1, hi=100000),
 )}
 
