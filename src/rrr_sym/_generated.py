@@ -81,16 +81,23 @@ def bundled_robots() -> list[str]:
 
 
 def find_model(name_or_path) -> pathlib.Path:
-    """The folder of a bundled robot name, or the given folder itself."""
+    """The folder of a bundled robot name, or the given folder itself.
+
+    A model folder (one with a manifest.json) of that name wins over a
+    bundled robot; a folder without a manifest (an output folder named like
+    a robot) does not hide the bundled robot of its name.
+    """
     text = os.fspath(name_or_path)
     path = pathlib.Path(text)
     if (path / "manifest.json").is_file():
         return path
+    bundled = [root / text for root in _bundled_roots() if (root / text / "manifest.json").is_file()]
+    bare = not any(sep and sep in text for sep in (os.sep, os.altsep))
+    if bundled and bare:
+        return bundled[0]
     if path.is_dir():
-        raise ModelFolderError(f"{path}: no manifest.json; expected a folder written by `python -m derive`")
-    for root in _bundled_roots():
-        if (root / text / "manifest.json").is_file():
-            return root / text
+        hidden = f" (for the bundled robot {path.name!r}, give its bare name)" if bundled else ""
+        raise ModelFolderError(f"{path}: no manifest.json; expected a folder written by `python -m derive`{hidden}")
     known = ", ".join(bundled_robots()) or "none"
     raise ModelFolderError(
         f"unknown robot {text!r}: expected a bundled robot ({known}) or a folder written by `python -m derive`"

@@ -1042,17 +1042,17 @@ def run_command(command) -> int:
     `staged_outputs`, which refuses to move them into place after a signal.
     Warnings are printed as one line ``warning: <message>``.
     """
-    from .. import CompileError
-    from ..plan import PlanningFailed
-    from ..simulate import SimulationDiverged
-    from ..tune import OptimizationFailed
-
     stop = Stop()
     sigterm = 128 + signal.SIGTERM
     previous_format = warnings.formatwarning
     warnings.formatwarning = _warning_line
     try:
-        with _signals_recorded(stop):
+        with _signals_recorded(stop):  # before the imports below: they take a second, and Ctrl-C may come then
+            from .. import CompileError
+            from ..plan import PlanningFailed
+            from ..simulate import SimulationDiverged
+            from ..tune import OptimizationFailed
+
             command(stop)
             stop.check()
     except BaseException as exc:
@@ -1064,6 +1064,11 @@ def run_command(command) -> int:
             return 130
         if isinstance(exc, SystemExit):  # argparse: --help (0) or a usage error (2), already printed
             return 0 if exc.code is None else exc.code
+        from .. import CompileError
+        from ..plan import PlanningFailed
+        from ..simulate import SimulationDiverged
+        from ..tune import OptimizationFailed
+
         if isinstance(exc, (SimulationDiverged, OptimizationFailed, PlanningFailed, CompileError)):
             print(f"error: {exc}", file=sys.stderr)
             return 1
