@@ -110,17 +110,27 @@ def _fit(ax, *arrays, floor=0.0):
     ax.set_ylim(lo - pad, hi + pad)
 
 
-def _desired_vs_actual(result, actual, desired, what, quantity, units):
+def _desired_vs_actual(result, actual, desired, what, quantity, units, limit=None):
+    """Actual against desired per joint; with ``limit`` (SI, shape (n,)) its ±lines as `_limits` draws them."""
     plt = _pyplot()
     n = actual.shape[1]
     fig, axes = _joint_axes(plt, n, f"{what} — {_controller(result)}")
     actual, desired = units.show(quantity, actual), units.show(quantity, desired)
+    shown_limit = None if limit is None else units.show(quantity, limit)
     for j, ax in enumerate(axes):
         ax.plot(result.t, desired[:, j], label="desired", **_DESIRED)
         ax.plot(result.t, actual[:, j], color=f"C{j}", lw=1.3, zorder=2, label="actual")
-        ax.set_ylabel(f"joint {j + 1} ({units.label(quantity, j)})")
-        _fit(ax, actual[:, j], desired[:, j])
-    _legend(axes[0])
+        unit = units.label(quantity, j)
+        ax.set_ylabel(f"joint {j + 1} ({unit})")
+        bound = []
+        if shown_limit is not None:
+            peak = float(np.nanmax(np.abs(np.concatenate([actual[:, j], desired[:, j]]))))
+            if _limits(ax, float(shown_limit[j]), peak, unit):
+                bound = [[-shown_limit[j], shown_limit[j]]]
+            _legend(ax)
+        _fit(ax, actual[:, j], desired[:, j], *bound)
+    if shown_limit is None:
+        _legend(axes[0])
     return fig
 
 
@@ -350,7 +360,8 @@ def figure(name: str, result, model=None, units="deg"):
         One of `FIGURES`, or of `ADAPTIVE_FIGURES` for a result with ``pi_hat``.
     result : SimulationResult
     model : rrr_sym.Model, optional
-        Needed by ``path3d`` (tool positions); gives the joint types of the axis labels.
+        Needed by ``path3d`` (tool positions); gives the joint types of the axis labels, and the velocity
+        figure's ±qd_max lines.
     units : JointUnits or {"deg", "rad"}
         How each joint is shown (see the module docstring).
 
@@ -372,8 +383,9 @@ def figure(name: str, result, model=None, units="deg"):
     units = _joint_units(units, result, model)
     if name == "position":
         return _desired_vs_actual(result, result.q, result.q_des, "Joint position", "position", units)
-    if name == "velocity":
-        return _desired_vs_actual(result, result.qd, result.qd_des, "Joint velocity", "velocity", units)
+    if name == "velocity":  # against the model's qd_max
+        limit = None if model is None else np.asarray(model.qd_max, dtype=float)
+        return _desired_vs_actual(result, result.qd, result.qd_des, "Joint velocity", "velocity", units, limit)
     if name == "acceleration":
         return _desired_vs_actual(result, result.qdd, result.qdd_des, "Joint acceleration", "acceleration", units)
     if name == "torque":

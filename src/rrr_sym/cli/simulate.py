@@ -410,22 +410,27 @@ def law_options(task: dict, where, controller_model, trajectory) -> dict:
 #: The metrics of summary.json and the table, and their quantities (`rrr_sym.units.QUANTITIES`) or units.
 METRIC_UNITS = {"rms_error": "position", "max_error": "position", "final_error": "position", "peak_tau": "effort",
                 "tau_max": "effort", "time_over_limit": "s", "settling_tolerance": "position",
-                "settling_time": "s", "chattering_onset": "s", "energy": "J"}
+                "settling_time": "s", "chattering_onset": "s", "energy": "J", "peak_qd": "velocity",
+                "qd_max": "velocity"}
 
 
-def shown_metrics(result, units) -> tuple[dict, dict]:
+def shown_metrics(result, units, qd_max=None) -> tuple[dict, dict]:
     """The result's metrics in ``units`` (a `rrr_sym.units.JointUnits`), and the unit of each.
 
     Returns ``(metrics, metric_units)``: arrays of shape (n,) (``energy`` a
     float), and per metric a list of units per joint or one unit.
     ``chattering_onset`` (nan: no chattering) is there when the result
-    has it and kept every controller sample (``record_every`` = 1).
+    has it and kept every controller sample (``record_every`` = 1);
+    ``peak_qd`` (the largest |qd|) and ``qd_max`` when ``qd_max`` (SI, shape (n,)) is given.
     """
     n = units.n
     values = {"rms_error": result.rms_error, "max_error": result.max_error, "final_error": result.final_error,
               "peak_tau": result.peak_tau, "tau_max": result.tau_max, "time_over_limit": result.time_over_limit,
               "settling_tolerance": np.full(n, float(result.settling_tolerance)),
               "settling_time": result.settling_time}
+    if qd_max is not None:
+        values["peak_qd"] = np.abs(result.qd).max(axis=0)
+        values["qd_max"] = np.asarray(qd_max, dtype=float)
     # chattering needs every controller sample: with record_every > 1 it is not looked for
     if int(result.info.get("record_every", 1)) <= 1:
         values["chattering_onset"] = np.asarray(result.chattering_onset, dtype=float)
@@ -520,13 +525,14 @@ def _cell(value, fmt: str, unit: str = "") -> str:
     return fmt.format(value) + (f" {unit}" if unit else "")
 
 
-def metrics_table(result, units=None) -> str:
+def metrics_table(result, units=None, qd_max=None) -> str:
     """The metrics per joint, each cell in its joint's unit (``units``, a `rrr_sym.units.JointUnits`;
-    default SI), then the energy, what the cells' words mean, and the stability warnings the run recorded."""
+    default SI), then the energy, what the cells' words mean, and the stability warnings the run recorded;
+    with ``qd_max`` (SI, shape (n,): the model's velocity limits) the peak |qd| against it as well."""
     from rrr_sym.units import JointUnits
 
     units = units if units is not None else JointUnits(result, angles="rad")
-    metrics, named = shown_metrics(result, units)
+    metrics, named = shown_metrics(result, units, qd_max)
     n = units.n
     rows = [("joint",) + tuple(str(j + 1) for j in range(n)), ("type",) + units.types]
     notes = []
@@ -544,6 +550,9 @@ def metrics_table(result, units=None) -> str:
     row("peak |tau|", "peak_tau", "{:.4g}")
     row("tau_max", "tau_max", "{:.3f}", inf="off")
     row("time over limit (s)", "time_over_limit", "{:.3f}")
+    if qd_max is not None:
+        row("peak |qd|", "peak_qd", "{:.4g}")
+        row("qd_max", "qd_max", "{:.4g}", inf="off")
     row("settling band |e| <=", "settling_tolerance", "{:.3g}")
     settled = metrics["settling_time"]
     cells = ["never" if math.isnan(v) else "always" if v == 0.0 else f"{v:.3f}" for v in settled]
@@ -636,7 +645,7 @@ def main(argv=None) -> int:
                   f"({int(round(task['duration'] * task['control_rate']))} controller steps at "
                   f"{task['control_rate']:g} Hz)")
             print(_gains_line(task, where))
-            print(metrics_table(result, output_units(task, model)))
+            print(metrics_table(result, output_units(task, model), qd_max=model.qd_max))
             print(f"wrote {', '.join(written)} to {out}/")
 
     return tasks.run_command(command)
