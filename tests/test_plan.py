@@ -74,11 +74,12 @@ def test_single_joint_minimum_time_is_the_bang_bang_closed_form(spinner):
 def test_single_joint_with_a_binding_velocity_limit_is_the_trapezoid(spinner):
     D, v = 1.0, 3.0
     a = 20.0 / INERTIA
-    # the switches fall between knots: the plan is longer by O(h^2) (1e-3 with 40 intervals, 2e-4 with 100)
+    # the switches fall between knots: the plan is longer by O(h^2) (1e-3 with 40 intervals, 2e-4 with 100);
+    # the closed form is of a continuous loop (a sampled one holds the acceleration up to a period past the switch)
     plan = plan_motion(spinner, [0.0], [D], qd_max=v, velocity_margin=0.0, torque_margin=0.0, smoothing=0.0,
-                       intervals=100)
+                       intervals=100, control_rate=1e6)
     assert plan.duration == pytest.approx(D / v + v / a, rel=1e-3)
-    assert np.abs(plan.qd).max() == pytest.approx(v, rel=1e-6)
+    assert np.abs(plan.qd).max() == pytest.approx(v, abs=1.01 * a * 1e-6)  # within a Ts of the limit, Ts = 1 us
 
 
 def test_single_joint_minimum_effort_is_the_cubic(spinner):
@@ -149,7 +150,7 @@ def test_via_poses_are_passed_and_a_new_move_does_not_compile(spinner, capsys):
 
 
 def test_infeasible_motions_raise_planning_failed(rrr, spinner):
-    with pytest.raises(PlanningFailed, match=r"q0: holding the pose against gravity takes 4.9\d* on joint 2"):
+    with pytest.raises(PlanningFailed, match=r"q0: holding the pose against gravity takes 4.9\d* N m on joint 2"):
         plan_motion(rrr, [0.0, 0.0, 0.0], SEED[1], tau_max=[10.0, 4.0, 10.0])
     with pytest.raises(PlanningFailed, match="max_iter") as info:
         plan_motion(spinner, [0.0], [1.0], max_iter=2)
@@ -161,6 +162,10 @@ def test_infeasible_motions_raise_planning_failed(rrr, spinner):
     ({"objective": "effort"}, "duration: the effort objective needs"),
     ({"duration": 2.0}, "duration: only the effort objective"),
     ({"intervals": 0}, "intervals: expected an integer >= 1"),
+    ({"intervals": 1}, r"intervals: expected at least two per leg \(2 for 1 leg"),
+    ({"intervals": 3, "via": [[0.1, 0.2, 0.3]]}, r"intervals: expected at least two per leg \(4 for 2 legs"),
+    ({"control_rate": 0.0}, r"control_rate: expected a value >= 1"),
+    ({"control_rate": np.inf}, "control_rate: expected a finite number, got inf"),
     ({"tau_max": [1.0, np.nan, 1.0]}, "tau_max: expected finite"),
     ({"qd_max": -1.0}, r"qd_max\[0\]: expected a value > 0"),
     ({"torque_margin": 0.9}, "torque_margin: expected a value <= 0.5"),
@@ -222,6 +227,8 @@ def test_plan_cli_writes_the_plan_and_simulate_follows_it(spinner, tmp_path, cap
     assert summary["against_the_quintic"]["speedup"] == pytest.approx(summary["against_the_quintic"]
                                                                       ["quintic_duration"] / T)
     assert summary["plan"]["ratios"]["worst"] <= 1.0
+    assert not {"grid", "path", "duration", "time_weight", "effort_weights", "start"} & set(summary["task"])
+    assert summary["task"]["control_rate"] == 1000.0 and summary["plan"]["limits"]["control_rate"] == 1000.0
     sim = tmp_path / "sim"
     code, text, err = _cli(simulate_main, ["--robot", robot, "--plan", str(out / "plan.npz"), "--out", str(sim),
                                            "--quiet"], capsys)
@@ -248,7 +255,27 @@ def test_plan_cli_writes_the_plan_and_simulate_follows_it(spinner, tmp_path, cap
     (["--duration", "2"], "--duration: only --objective effort takes a fixed duration"),
     (["--via", "10", "20"], "--via: expected a list of poses of 3 numbers"),
     (["--via", "10", "20", "30", "--via", "0", "200", "0"], "--via (pose 2): joint 2 at 200 deg is outside"),
-    (["--intervals", "abc"], "--intervals: expected an integer in [1, 2000], got 'abc'"),
+    (["--intervals", "abc"], "--intervals: expected an integer in [2, 2000], got 'abc'"),
+    (["--intervals", "1"], "--intervals: expected an integer in [2, 2000], got '1'"),
+    (["--intervals", "3", "--via", "45", "40", "-35"], "--intervals: expected at least two intervals per leg (4 for 2 "
+                                                       "legs"),
+    (["--q0", "0", "20", "-40", "--qf", "0", "20", "-40"], "--q0 / --qf: the motion does not move (q0 and qf are "
+                                                           "the same: (0 deg, 20 deg, -40 deg))"),
+    (["--path", "joint", "--q0", "1", "2", "3", "--qf", "1", "2", "3"], "--q0 / --qf: the motion does not move"),
+    (["--grid", "50"], "--grid: the grid is the fixed-path timing's (with --path joint|line)"),
+    (["--path", "joint", "--grid", "10001"], "--grid: expected an integer in [2, 10000], got '10001'"),
+    (["--path", "joint", "--intervals", "50"], "--intervals: only the free motion (without --path) uses --intervals"),
+    (["--path", "line", "--max-iter", "5"], "--max-iter: only the free motion (without --path) uses --max-iter"),
+    (["--path", "joint", "--effort-weights", "1"], "--effort-weights: only the free motion (without --path) uses"),
+    (["--path", "joint", "--control-rate", "500"], "--control-rate: only the free motion (without --path) uses"),
+    (["--path", "joint", "--objective", "time"], "--objective: a fixed path (--path joint) is timed for minimum time "
+                                                 "only; leave out --objective"),
+    (["--effort-weights", "1"], "--effort-weights: the weights of the effort are for --objective effort or mix"),
+    (["--time-weight", "2", "--objective", "effort", "--duration", "2"], "--time-weight: the weight of T is for "
+                                                                         "--objective mix; effort does not use it"),
+    (["--control-rate", "0"], "--control-rate: expected a number in [1, 1e+06] (Hz), got '0'"),
+    (["--path", "line", "--start", "3", "0.1", "0.3", "--target", "0.3", "0.1", "0.3"],
+     "--start: no inverse-kinematics solution"),
     (["--torque-margin", "nan"], "--torque-margin: expected a number in [0, 0.5]"),
     (["--start", "0.3", "0", "0.3", "--target", "0.3", "0.1", "0.3"], "--start: tool points are for --path line"),
     (["--path", "joint", "--objective", "mix"], "--objective: a fixed path (--path joint) is timed for minimum"),
@@ -281,6 +308,7 @@ def test_plan_cli_task_file_errors_and_a_failed_plan(spinner, tmp_path, capsys):
     code, _, err = _cli(main, ["--robot", str(spinner.folder), "--q0", "0", "--qf", "60", "--intervals", "40",
                                "--max-iter", "2", "--quiet", "--out", str(out)], capsys)
     assert code == 1 and "planning failed (Maximum_Iterations_Exceeded" in err and not out.exists()
+    assert err.endswith("IPOPT reached --max-iter before converging: raise --max-iter\n"), err
 
 
 def test_plan_cli_path_times_the_fixed_path(rrr, tmp_path, capsys):
@@ -292,7 +320,9 @@ def test_plan_cli_path_times_the_fixed_path(rrr, tmp_path, capsys):
 
     code, out, err = _cli(main, ["--path", "joint", "--grid", "50", "--quiet", "--out", str(tmp_path / "a")], capsys)
     assert code == 0, err
-    direct = time_optimal_path(rrr, JointPath(*SEED), grid=50)
+    # within the default margins, as a free motion
+    limits = {"tau_max": 0.95 * rrr.tau_max, "qd_max": 0.95 * rrr.qd_max}
+    direct = time_optimal_path(rrr, JointPath(*SEED), grid=50, **limits)
     plan = read_plan(tmp_path / "a" / "plan.npz", rrr)
     assert plan.duration == pytest.approx(direct.duration, rel=1e-12)
     t = np.linspace(0.0, direct.duration, 37)
@@ -300,11 +330,21 @@ def test_plan_cli_path_times_the_fixed_path(rrr, tmp_path, capsys):
         np.testing.assert_allclose(ours, theirs, atol=1e-12)
     summary = json.loads((tmp_path / "a" / "plan_summary.json").read_text())
     assert summary["against_the_quintic"]["speedup"] == pytest.approx(3.0 / direct.duration)
+    # only what the timing used is recorded
+    assert not {"intervals", "max_iter", "objective", "via", "control_rate", "start"} & set(summary["task"])
+    assert summary["task"]["grid"] == 50 and summary["task"]["torque_margin"] == 0.05
+    assert summary["plan"]["limits"]["tau_max"] == pytest.approx(limits["tau_max"].tolist())
+    code, out, err = _cli(main, ["--path", "joint", "--grid", "50", "--torque-margin", "0.3", "--velocity-margin", "0",
+                                 "--quiet", "--out", str(tmp_path / "m")], capsys)
+    assert code == 0, err
+    margins = time_optimal_path(rrr, JointPath(*SEED), grid=50, tau_max=0.7 * rrr.tau_max)
+    assert read_plan(tmp_path / "m" / "plan.npz", rrr).duration == pytest.approx(margins.duration, rel=1e-12)
+    assert margins.duration != pytest.approx(direct.duration, rel=1e-3)
     start, goal = [0.3, 0.1, 0.3], [0.2, 0.3, 0.2]
     code, out, err = _cli(main, ["--path", "line", "--start", *map(str, start), "--target", *map(str, goal),
                                  "--elbow", "down", "--grid", "50", "--quiet", "--out", str(tmp_path / "b")], capsys)
     assert code == 0, err
-    line = time_optimal_path(rrr, cartesian_path(rrr, start, goal, elbow="down"), grid=50)
+    line = time_optimal_path(rrr, cartesian_path(rrr, start, goal, elbow="down"), grid=50, **limits)
     plan = read_plan(tmp_path / "b" / "plan.npz", rrr)
     assert plan.duration == pytest.approx(line.duration, rel=1e-12)
     tool = [rrr.tool_pose(q)[:3, 3] for q in plan.trajectory.evaluate(np.linspace(0, line.duration, 9))[0]]
@@ -319,7 +359,8 @@ def test_the_free_motion_is_no_slower_than_the_fixed_path_timing(rrr):
     from rrr_sym.plan import JointPath, time_optimal_path
 
     fixed = time_optimal_path(rrr, JointPath(*SEED), grid=400)
-    free = plan_motion(rrr, *SEED, torque_margin=0.0, velocity_margin=0.0, smoothing=0.0)
+    # both continuous: a loop sampled at 1 MHz
+    free = plan_motion(rrr, *SEED, torque_margin=0.0, velocity_margin=0.0, smoothing=0.0, control_rate=1e6)
     assert free.duration <= fixed.duration * (1 + 1e-3), (free.duration, fixed.duration)
 
 
@@ -329,7 +370,7 @@ def test_a_plan_over_a_limit_between_its_points_is_warned_about(rrr):
     move = np.radians([0.0, -30.0, 0.0]), np.radians([0.0, 150.0, 0.0])
     with pytest.warns(RuntimeWarning) as record:
         plan = plan_motion(rrr, *move, tau_max=[10.0, 8.0, 10.0], qd_max=20.0, torque_margin=0.0,
-                           velocity_margin=0.0, smoothing=0.0)
+                           velocity_margin=0.0, smoothing=0.0, control_rate=1e6)  # a continuous loop: one solve
     messages = [str(w.message) for w in record]
     assert any(re.search(r"exceeds the tau limit of joint 2 by [\d.]+ % between the points the NLP checks "
                          r"\(sampled at 1000 Hz\); plan with a larger torque_margin or more intervals", m)
@@ -354,3 +395,83 @@ def test_an_interrupt_stops_ipopt_at_its_next_iteration(spinner, monkeypatch):
     monkeypatch.setattr(rrr_sym.tune, "_sigint_sets", pressed)
     with pytest.raises(KeyboardInterrupt, match="planning interrupted after 0 IPOPT iterations"):
         plan_motion(spinner, [0.0], [1.0], intervals=40)
+
+
+# -- a sampled loop, the figure's units, the file's knots -----------------------------------------------------
+def test_held_velocity_is_the_sum_of_the_held_accelerations():
+    """A zero-order hold at 1 kHz of a = 100 on [0, 10.5 ms), then rest: the sample at 10 ms still sees a, so the
+    held velocity reaches 11 a Ts, past the reference's 10.5 a Ts."""
+    from rrr_sym.plan import held_velocity
+    from rrr_sym.trajectory import PiecewisePolynomial
+
+    a, T1 = 100.0, 0.0105
+    v1 = a * T1
+    trajectory = PiecewisePolynomial([0.0, T1, 0.05], [[[0.0], [0.0], [a / 2]], [[a * T1**2 / 2], [v1], [0.0]]])
+    assert held_velocity(trajectory, 1000.0)[0] == pytest.approx(11 * a * 1e-3, rel=1e-12)
+    assert held_velocity(trajectory, 1e6)[0] == pytest.approx(v1, abs=1.01 * a * 1e-6)  # within one sample's a Ts
+
+
+@pytest.mark.parametrize("intervals", [100, 400])
+def test_a_plan_followed_at_the_control_rate_stays_within_qd_max(rrr, seed_plan, intervals):
+    """Finer plans reach the velocity limit in many small drops of the acceleration, which a loop holding each
+    sample's acceleration for 1 ms adds up: re-simulated with the exact model, |qd| stays within qd_max."""
+    from rrr_sym.simulate import simulate
+
+    plan = seed_plan if intervals == 100 else plan_motion(rrr, *SEED, intervals=intervals)
+    assert plan.status == "Solve_Succeeded" and plan.control_rate == 1000.0
+    assert plan.ratios.qd_held.max() <= 1.0 + 1e-3
+    assert plan.duration < 0.5815 * 1.002  # the plan without the hold took 0.5815 s (100) and 0.5811 s (400)
+    result = simulate(rrr, plan.trajectory, "ctc", 400.0, 40.0, duration=plan.duration + 0.1, limits=True,
+                      control_rate=1000.0, backend="casadi")
+    assert (np.abs(result.qd) / rrr.qd_max).max() <= 1.0, (np.abs(result.qd) / rrr.qd_max).max(axis=0)
+
+
+def test_the_plan_figure_shows_each_joint_in_its_unit(seed_plan):
+    from rrr_sym.units import JointUnits
+
+    fig = seed_plan.plot()
+    assert [ax.get_ylabel() for ax in fig.axes[:3]] == ["q (deg)"] * 3
+    assert fig.axes[3].get_ylabel() == "qd (deg/s)" and fig.axes[6].get_ylabel() == "tau (N m)"
+    # a middle joint shown as prismatic: metres, its force in N
+    fig = seed_plan.plot(units=JointUnits(("revolute", "prismatic", "revolute")))
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    assert labels[1] == "q (m)" and labels[4] == "qd (m/s)" and labels[7] == "force (N)" and labels[6] == "tau (N m)"
+    line = fig.axes[0].get_lines()[0].get_ydata()
+    np.testing.assert_allclose(line[0], np.degrees(SEED[0][0]), atol=1e-9)
+    assert fig.axes[1].get_lines()[0].get_ydata()[-1] == pytest.approx(SEED[1][1], abs=1e-9)  # rad as m: unscaled
+    with pytest.raises(ValueError, match="units: expected one of deg, rad, got 'furlongs'"):
+        seed_plan.plot(units="furlongs")
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
+def test_moves_that_do_not_move_and_models_that_are_not_are_refused(rrr):
+    with pytest.raises(ValueError, match=r"qf: the motion does not move \(q0 and qf are the same pose\)"):
+        plan_motion(rrr, SEED[0], SEED[0])
+    with pytest.raises(ValueError, match=r"via\[0\]: the motion does not move \(via\[0\] is the same pose as q0\)"):
+        plan_motion(rrr, SEED[0], SEED[1], via=[SEED[0]])
+    with pytest.raises(ValueError, match=r"model: expected a loaded robot \(rrr_sym.load\(name\)\), got 'rrr'"):
+        plan_motion("rrr", *SEED)
+
+
+def test_a_plan_file_whose_pieces_do_not_join_is_refused(rrr, seed_plan, tmp_path):
+    from rrr_sym.plan import save_plan
+    from rrr_sym.trajectory import PiecewisePolynomial
+
+    C = seed_plan.trajectory.coefficients.copy()
+    C[37, 0, 1] += 0.01  # joint 2's position on piece 38 moved by 0.01 rad
+    broken = PiecewisePolynomial(seed_plan.trajectory.times, C)
+    path = save_plan(tmp_path / "plan.npz", broken, robot="rrr", objective="time", limits=seed_plan.limits(),
+                     duration=seed_plan.duration)
+    with pytest.raises(ValueError, match=r"plan.npz: plan file: corrupt: its pieces do not join: q of joint 2 jumps "
+                                         r"by 0.01 \(SI\) at knot 37 "):
+        read_plan(path, rrr)
+    C = seed_plan.trajectory.coefficients.copy()
+    h = np.diff(seed_plan.trajectory.times)[5]
+    C[5, 1, 0] -= 0.5  # piece 6 starts 0.5 rad/s slower, and reaches the same end pose
+    C[5, 2, 0] += 0.5 / h
+    save_plan(path, PiecewisePolynomial(seed_plan.trajectory.times, C), robot="rrr", objective="time",
+              limits=seed_plan.limits(), duration=seed_plan.duration)
+    with pytest.raises(ValueError, match=r"qd of joint 1 jumps by 0.5 \(SI\) at knot 5 "):
+        read_plan(path, rrr)

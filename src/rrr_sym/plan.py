@@ -426,8 +426,7 @@ class _Transcription:
     (n N each), the torques at the start and at the end of each interval
     divided by ``tau_scale`` (n N each), the velocity one controller period
     ``Ts`` past the end of each interval with that interval's acceleration,
-    ``qd_{k+1} + a_k Ts``, and as far before its start, ``qd_k - a_k Ts``
-    (n N each), and ``sum T - T_fixed`` (one).  The
+    ``qd_{k+1} + a_k Ts`` (n N), and ``sum T - T_fixed`` (one).  The
     objective is ``w_time sum T + w_effort E``, ``E = sum h (tau_a^T W tau_a
     + tau_b^T W tau_b) / 2``.
     """
@@ -461,8 +460,8 @@ class _Transcription:
         scale = casadi.repmat(tau_scale, 1, 2 * N)
         effort = 0.5 * casadi.sum2(h * casadi.mtimes(W.T, tau_a * tau_a + tau_b * tau_b))
         f = w_time * casadi.sum1(T) + w_effort * effort
-        # a sampled loop holds a period's torque: the acceleration carries on up to Ts past a knot
-        held = casadi.vertcat(casadi.vec(v1 + Ts * A), casadi.vec(v0 - Ts * A))
+        # a sampled loop holds a period's torque: an interval's acceleration carries on up to Ts past its end
+        held = casadi.vec(v1 + Ts * A)
         g = casadi.vertcat(casadi.vec(defect_q), casadi.vec(defect_qd), casadi.vec(tau / scale), held,
                            casadi.sum1(T) - T_fixed)
         self.nlp = {"x": x, "p": p, "f": f, "g": g}
@@ -471,10 +470,15 @@ class _Transcription:
                                      ["tau_a", "tau_b", "effort"])
         self.robot = model.name
 
-    def options(self, max_iter: int, verbose: bool, stop, hessian: str) -> dict:
-        return {"ipopt.hessian_approximation": hessian, "ipopt.max_iter": int(max_iter),
+    def options(self, max_iter: int, verbose: bool, stop, hessian: str, warm: bool = False) -> dict:
+        """IPOPT's options; ``warm``: start from the given x and multipliers, near the solution."""
+        opts = {"ipopt.hessian_approximation": hessian, "ipopt.max_iter": int(max_iter),
                 "ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6, "iteration_callback": stop}
+        if warm:
+            opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
+                         "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6})
+        return opts
 
     def solver(self, opts: dict, hessian: str, verbose: bool):
         """IPOPT on the compiled NLP (compiled on first use of this structure, then cached by its graph's hash),
@@ -634,8 +638,11 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
         The sample rate (Hz) of the loop that will follow the plan, in [1,
         1e6]: a loop holding its torque over a period ``Ts = 1 / control_rate``
         carries an interval's acceleration up to ``Ts`` past its end, so the
-        NLP keeps ``|qd_{k+1} + a_k Ts|`` and ``|qd_k - a_k Ts|`` within
-        ``(1 - velocity_margin) qd_max`` as well.  A parameter of the compiled
+        NLP keeps ``|qd_{k+1} + a_k Ts|`` within ``(1 - velocity_margin)
+        qd_max`` as well; and where the drops of the acceleration at several
+        knots add up (`held_velocity`) to more than qd_max, that joint's
+        velocity limit is lowered and the NLP solved again (at most
+        `_HELD_SOLVES` times, warm-started).  A parameter of the compiled
         NLP: a new rate does not compile.
     verbose : bool
         Print IPOPT's log.
@@ -777,7 +784,7 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
         for k in (0, intervals):
             lbx[1][k], ubx[1][k] = 0.0, 0.0
         lbx[3][:], ubx[3][:] = _LEG_TIME
-        held = np.tile(qd_limit, 2 * intervals)
+        held = np.tile(qd_limit, intervals)
         limit = 1.0 - torque_margin
         lbg = np.concatenate([np.zeros(2 * n * intervals), np.full(2 * n * intervals, -limit), -held,
                               [0.0 if objective == "effort" else -np.inf]])
@@ -788,11 +795,11 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     interrupt = threading.Event()
     stop = _StopWhenInterrupted(interrupt, prob.nx, prob.ng, prob.np)
     solver, compile_time = prob.solver(prob.options(max_iter, verbose, stop, hessian), hessian, verbose)
-    qd_limit, iterations, solves = (1.0 - velocity_margin) * qd_max, 0, 0
+    qd_limit, iterations, solves, duals = (1.0 - velocity_margin) * qd_max, 0, 0, {}
     while True:
         lbx, ubx, lbg, ubg = bounds(qd_limit)
         with _sigint_sets(interrupt):
-            sol = solver(x0=np.clip(x0, lbx, ubx), p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            sol = solver(x0=np.clip(x0, lbx, ubx), p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **duals)
         solves += 1
         stats = solver.stats()
         status = stats.get("return_status", "unknown")
@@ -816,8 +823,11 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
         over = held_velocity(trajectory, 1.0 / Ts) / qd_max
         if over.max() <= 1.0 + _HELD_TOL or solves >= _HELD_SOLVES:
             break
-        qd_limit = qd_limit * np.where(over > 1.0 + _HELD_TOL, (1.0 - _HELD_TOL) / over, 1.0)
+        qd_limit = qd_limit * np.where(over > 1.0 + _HELD_TOL, (1.0 - _HELD_TOL) / np.maximum(over, 1.0), 1.0)
         x0 = x
+        if not duals:  # the solves again start from the last solution and its multipliers
+            solver, _ = prob.solver(prob.options(max_iter, verbose, stop, hessian, warm=True), hessian, verbose)
+        duals = {"lam_x0": sol["lam_x"], "lam_g0": sol["lam_g"]}
         if verbose:
             print(f"rrr_sym.plan: a loop sampled at {1.0 / Ts:g} Hz would pass the velocity limit by "
                   f"{100 * (over.max() - 1):.3g} % on joint {int(np.argmax(over)) + 1}: planning it slower "
@@ -863,7 +873,7 @@ def _warn_over(ratios: LimitRatios) -> None:
                           stacklevel=3)
     if ratios.qd_held is not None:
         j = int(np.argmax(ratios.qd_held))
-        if ratios.qd_held[j] > 1 + _OVER_TOL:
+        if ratios.qd_held[j] > 1 + _HELD_TOL:  # the tolerance of the solves again
             warnings.warn(f"rrr_sym.plan: a loop at {ratios.control_rate:g} Hz holding each sample's acceleration "
                           f"for a period would pass the velocity limit of joint {j + 1} by "
                           f"{100 * (ratios.qd_held[j] - 1):.3g} %; plan with a larger velocity_margin",
