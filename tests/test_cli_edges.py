@@ -636,3 +636,16 @@ def test_the_tuner_takes_the_same_default_move(tmp_path, no_work):
     assert task["duration"] == 3.0 and where.is_default("q0")
     task, _ = build(tune_cli, ["--robot", "planar2r", "--rad"], tmp_path)
     np.testing.assert_allclose(task["q0"], [-np.pi / 4] * 2, rtol=1e-15)
+
+
+@pytest.mark.parametrize("delay", [0.25, 0.7])
+def test_ctrl_c_while_a_command_imports_exits_130_without_a_traceback(tmp_path, delay):
+    """Ctrl-C in the first second, while the package, NumPy, CasADi and SciPy are imported."""
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "rrr_sym.plan", "--quiet", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(), cwd=tmp_path)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and err == "interrupted\n", err
+    assert not out.exists()

@@ -260,6 +260,20 @@ def test_table_says_always_never_and_prints_stability_warnings():
     assert last.startswith("stability: 2 warnings before the run (joint 2)") and "info.stability" in last
 
 
+def test_table_has_the_peak_velocity_against_qd_max_when_given():
+    from rrr_sym.units import JointUnits
+
+    import dataclasses
+
+    result = dataclasses.replace(_result(), qd=np.tile([0.5, -0.2], (5, 1)))  # rad/s and m/s
+    table = cli.metrics_table(result, JointUnits(result, angles="deg"), qd_max=[2.0, 0.25]).splitlines()
+    peak = next(line for line in table if line.startswith("peak |qd|"))
+    limit = next(line for line in table if line.startswith("qd_max"))
+    assert f"{np.degrees(0.5):.4g} deg/s" in peak and "0.2 m/s" in peak
+    assert f"{np.degrees(2.0):.4g} deg/s" in limit and "0.25 m/s" in limit
+    assert not any(line.startswith("peak |qd|") for line in cli.metrics_table(result).splitlines())
+
+
 def test_table_has_a_chattering_row_when_the_result_has_onsets():
     from rrr_sym.simulate import SimulationResult
     from rrr_sym.units import JointUnits

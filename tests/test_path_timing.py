@@ -180,7 +180,7 @@ def test_numeric_cartesian_path_of_a_planar_arm(rrr):
 
 # -- refusals -------------------------------------------------------------------------------------------
 def test_gravity_beyond_a_limit_names_s_and_the_joint(rrr):
-    with pytest.raises(_planning_failed(), match=r"s = 0 .*torque of 4\.609\d* on joint 2 .*its tau_max 3\b"):
+    with pytest.raises(_planning_failed(), match=r"s = 0 .*needs 4\.609\d* N m on joint 2 .*its tau_max 3 N m\b"):
         time_optimal_path(rrr, JointPath(Q0, QF), tau_max=[10.0, 3.0, 10.0])
 
 
@@ -198,6 +198,10 @@ def test_bad_arguments_are_refused_by_name(rrr, kwargs, match):
 def test_limits_that_allow_no_speed_name_the_point(rrr):
     with pytest.raises(_planning_failed(), match=r"cannot leave s = 0: .*no speed"):
         time_optimal_path(rrr, JointPath(Q0, QF), qd_max=1e-300)
+    # a speed too small for a physical motion: 1e-9 rad/s over the 1.6 rad of joint 1 would take 1.6e9 s
+    with pytest.raises(_planning_failed(), match=r"it would take 1.5\d*e\+09 s, more than 10000 s"):
+        time_optimal_path(rrr, JointPath(Q0, QF), qd_max=1e-9)
+    assert time_optimal_path(rrr, JointPath(Q0, QF), grid=20, qd_max=1e-3).duration < 1e4
 
 
 def test_bad_paths_are_refused(rrr):

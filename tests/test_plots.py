@@ -306,3 +306,24 @@ def test_tune_figures_overlay_before_and_after(tmp_path, runs, saturated):
     # the saturated initial run reaches the limits: they are drawn, with a legend entry
     assert "limit" in legend_texts(axes[0, 2])
     assert [ax.get_ylabel() for ax in axes[:, 0]] == ["nominal\n(N m)", "payload 0.5 kg\n(N m)"]
+
+
+def test_the_velocity_figure_draws_qd_max_or_says_where_it_is(runs):
+    for name in ("rrr", "scara"):
+        model, result = runs[name]
+        fig = plots.figure("velocity", result, model)
+        units = JointUnits(model)
+        for j, ax in enumerate(fig.axes):
+            limit = model.qd_max[j] * units.scale("velocity")[j]
+            peak = max(np.abs(units.show("velocity", result.qd)[:, j]).max(),
+                       np.abs(units.show("velocity", result.qd_des)[:, j]).max())
+            flat = sorted(float(line.get_ydata()[0]) for line in ax.get_lines()[2:] if len(line.get_ydata()))
+            if limit <= plots.LIMIT_REACH * peak:
+                assert flat == pytest.approx([-limit, limit], rel=1e-12) and "limit" in legend_texts(ax)
+                lo, hi = ax.get_ylim()
+                assert lo < -limit and limit < hi
+            else:
+                assert flat == [] and f"limit ±{limit:.3g} {units.label('velocity', j)}, off scale" in legend_texts(ax)
+    # without the model there is no limit to draw
+    fig = plots.figure("velocity", runs["rrr"][1])
+    assert all(len(ax.get_lines()) == 2 and not legend_texts(ax)[2:] for ax in fig.axes)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
 import shutil
 import subprocess
 import sys
@@ -175,6 +176,21 @@ def test_load_errors(tmp_path):
         rrr_sym.load("rrr", backend="gpu")
     with pytest.raises(ValueError, match="no manifest.json"):
         rrr_sym.load(tmp_path)
+
+
+def test_a_folder_named_like_a_bundled_robot_does_not_hide_it(tmp_path, monkeypatch):
+    """An output folder ``scara/`` (say, of ``plan --out scara``) in the working folder, without a manifest."""
+    from rrr_sym._generated import bundled_robots, find_model
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "scara").mkdir()
+    (tmp_path / "scara" / "plan.npz").write_bytes(b"")
+    assert "scara" in bundled_robots()
+    found = find_model("scara")
+    assert found != pathlib.Path("scara") and (found / "manifest.json").is_file()
+    with pytest.raises(ValueError, match=r"scara: no manifest.json; .* \(for the bundled robot 'scara', give its bare "
+                                         r"name\)"):
+        find_model("./scara")
 
 
 def copy_model(tmp_path, name="rrr"):
