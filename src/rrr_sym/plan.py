@@ -33,8 +33,11 @@ Lagrangian (CasADi's), which needs a fraction of L-BFGS's iterations here.
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import pathlib
+import signal
 import sys
 import threading
 import time
@@ -798,7 +801,7 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     qd_limit, iterations, solves, duals = (1.0 - velocity_margin) * qd_max, 0, 0, {}
     while True:
         lbx, ubx, lbg, ubg = bounds(qd_limit)
-        with _sigint_sets(interrupt):
+        with _sigint_sets(interrupt), _sigterm_after_the_iteration(interrupt):
             sol = solver(x0=np.clip(x0, lbx, ubx), p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **duals)
         solves += 1
         stats = solver.stats()
@@ -852,6 +855,35 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
         via=np.array(via, dtype=float).reshape(len(via), n), via_knots=tuple(int(k) for k in knots[1:-1]),
         warm_start=float(legs_T.sum()), velocity_margin=velocity_margin, control_rate=1.0 / Ts,
         joint_types=joint_types(model))
+
+
+@contextlib.contextmanager
+def _sigterm_after_the_iteration(event: threading.Event):
+    """Inside the block, SIGTERM sets ``event`` (IPOPT stops at the end of its iteration) and is handled as it
+    would have been (the previous handler, or the default: the process ends) once the block is left.
+
+    A handler that raised inside IPOPT's iteration callback would be caught by CasADi, which prints
+    "Unknown Exception caught in Ipopt" and carries on; outside the main thread nothing changes.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received = []
+
+    def handler(signum, frame):
+        received.append(signum)
+        event.set()
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if received:
+            if callable(previous):
+                previous(signal.SIGTERM, None)
+            elif previous != signal.SIG_IGN:
+                os.kill(os.getpid(), signal.SIGTERM)  # the default action, now restored
 
 
 #: A limit ratio above 1 by more than this is warned about (the NLP's own points hold to IPOPT's tolerance).
