@@ -120,20 +120,28 @@ def check_output_folder(path, what: str = "output folder") -> pathlib.Path:
 
 
 @contextlib.contextmanager
+def signal_handled(signum, handler):
+    """Inside the block, ``handler`` handles the signal ``signum``, and the previous handler is restored after it;
+    yields the previous handler.  Outside the main thread (where Python cannot set one) nothing changes and it
+    yields None."""
+    if threading.current_thread() is not threading.main_thread():
+        yield None
+        return
+    previous = signal.signal(signum, handler)
+    try:
+        yield previous
+    finally:
+        signal.signal(signum, previous)
+
+
+@contextlib.contextmanager
 def sigterm_as_exit():
     """Turn SIGTERM into SystemExit(143) inside the block, so ``finally`` clauses clean up."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
     def handler(signum, frame):
         raise SystemExit(128 + signum)
 
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
+    with signal_handled(signal.SIGTERM, handler):
         yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 class Interrupts:

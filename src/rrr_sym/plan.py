@@ -18,7 +18,11 @@ points the NLP checks, |qd| is at most its value at an end (it is linear),
 and q and the torque are checked afterwards at the controller rate with the
 model's own inverse dynamics (`PlanResult.ratios`); the torque limits of the
 NLP are ``(1 - torque_margin) tau_max``, room for what a closed loop adds
-to the planned torque.
+to the planned torque.  A loop sampled at ``control_rate`` holds each
+sample's acceleration for a period, past the knots where the plan's
+acceleration drops: the NLP keeps the velocity one period past every
+interval within the limit, and where the held accelerations of a finer
+plan add up past qd_max (`held_velocity`) that joint is planned slower.
 
 With via poses the motion has one segment per leg, each with its own
 duration (its share of the intervals is fixed, its length is free), so a
@@ -865,20 +869,16 @@ def _sigterm_after_the_iteration(event: threading.Event):
     A handler that raised inside IPOPT's iteration callback would be caught by CasADi, which prints
     "Unknown Exception caught in Ipopt" and carries on; outside the main thread nothing changes.
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
     received = []
 
     def handler(signum, frame):
         received.append(signum)
         event.set()
 
-    previous = signal.signal(signal.SIGTERM, handler)
     try:
-        yield
+        with _files.signal_handled(signal.SIGTERM, handler) as previous:
+            yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
         if received:
             if callable(previous):
                 previous(signal.SIGTERM, None)

@@ -38,8 +38,11 @@ def parser() -> argparse.ArgumentParser:
         "--plan), out/plan.png and out/plan_summary.json.",
         epilog="Units: joint positions (--q0, --qf, --via) are in deg for revolute joints (rad with --rad) and in m "
         "for prismatic joints; --start/--target (tool points, m) only with --path line. The plan keeps "
-        "(1 - --torque-margin) tau_max and (1 - --velocity-margin) qd_max, room for the closed loop that follows it, "
-        "and checks its limits at 1 kHz afterwards with the model's inverse dynamics (plan_summary.json: ratios). "
+        "(1 - --torque-margin) tau_max and (1 - --velocity-margin) qd_max, room for the closed loop that follows it "
+        "(--path: the timing too), keeps the velocity of a loop at --control-rate that holds each sample's "
+        "acceleration within qd_max, and checks its limits at 1 kHz afterwards with the model's inverse dynamics "
+        "(plan_summary.json: ratios). --grid is for --path only; --intervals, --max-iter, --objective, --via, "
+        "--effort-weights, --time-weight, --control-rate for the free motion only. "
         "A --config task file takes the keys of the options (with _ for -; via as a list of poses). Exit codes: 0 "
         "done, 1 the planning failed, 2 bad input, 130 interrupted, 143 terminated; nothing is written unless the "
         "run succeeds.",
