@@ -647,5 +647,6 @@ def test_ctrl_c_while_a_command_imports_exits_130_without_a_traceback(tmp_path, 
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and err == "interrupted\n", err
+    # after main's SystemExit(130) CPython sometimes ends a `-m` run by SIGINT itself: a shell sees 130 either way
+    assert proc.returncode in (130, -signal.SIGINT) and err == "interrupted\n", (proc.returncode, err)
     assert not out.exists()

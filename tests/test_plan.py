@@ -475,3 +475,27 @@ def test_a_plan_file_whose_pieces_do_not_join_is_refused(rrr, seed_plan, tmp_pat
               limits=seed_plan.limits(), duration=seed_plan.duration)
     with pytest.raises(ValueError, match=r"qd of joint 1 jumps by 0.5 \(SI\) at knot 5 "):
         read_plan(path, rrr)
+
+
+def test_sigterm_during_a_solve_waits_for_the_iteration_then_is_handled_as_before():
+    """Inside the solve SIGTERM only sets the event IPOPT's callback reads (an exception raised there would be
+    caught by CasADi); once the solve returns the handler in place before gets it."""
+    import os
+    import signal
+    import threading
+
+    from rrr_sym.plan import _sigterm_after_the_iteration
+
+    seen = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(signum))
+    try:
+        event = threading.Event()
+        with _sigterm_after_the_iteration(event):
+            os.kill(os.getpid(), signal.SIGTERM)
+            assert event.is_set() and seen == []
+        assert seen == [signal.SIGTERM]
+        with _sigterm_after_the_iteration(threading.Event()):
+            pass
+        assert seen == [signal.SIGTERM]  # nothing received, nothing passed on
+    finally:
+        signal.signal(signal.SIGTERM, previous)
