@@ -35,6 +35,7 @@ bench:
 	$(PYTHON) benchmarks/bench_simulate.py
 	$(PYTHON) benchmarks/bench_tune.py
 	$(PYTHON) benchmarks/bench_plan.py
+	$(PYTHON) benchmarks/bench_plan_hold.py
 	$(PYTHON) benchmarks/bench_scale.py
 	$(PYTHON) benchmarks/bench_equations.py
 	$(PYTHON) benchmarks/bench_regressor.py
