@@ -43,6 +43,8 @@ __all__ = ["JointPath", "CartesianPath", "cartesian_path", "time_optimal_path", 
 _GRID_LIMITS = (2, 10_000)
 # The largest torque or velocity limit accepted (SI): a motion far beyond it would take no time to float precision.
 _LIMIT_MAX = 1e9
+# The longest motion timed (s), as plan_motion's longest leg: beyond it limits are too small for the path.
+_DURATION_MAX = 1e4
 # The line in x that carries viscous friction v sqrt(x) is re-drawn at the new solution until sd^2
 # changes by less than this fraction of its peak (`_viscous_terms`).
 _VISCOUS_TOL = 1e-12
@@ -484,8 +486,9 @@ def _check_grid_point_static(model, s, m, r, tau_max):
     if not np.any(stuck):
         return None
     i, j = np.unravel_index(int(np.argmax(stuck)), stuck.shape)
-    return (f"at s = {s[i]:.6g} holding the path's pose needs a torque of {r[i, j]:.6g} on joint {j + 1} (gravity "
-            f"and friction), beyond its tau_max {tau_max[j]:.6g}")
+    unit = JointUnits(model, angles="rad").label("effort", j)
+    return (f"at s = {s[i]:.6g} holding the path's pose needs {r[i, j]:.6g} {unit} on joint {j + 1} (gravity "
+            f"and friction), beyond its tau_max {tau_max[j]:.6g} {unit}")
 
 
 # -- the result ---------------------------------------------------------------------------------------
@@ -748,7 +751,7 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
             continue
         if x_new is None:
             raise _planning_failed(f"{who}: the path cannot be followed within the limits: "
-                                   f"{_diagnose(s, failed_at, m, c_eff[::2], r, tau_max)}")
+                                   f"{_diagnose(s, failed_at, m, c_eff[::2], r, tau_max, JointUnits(model, angles='rad'))}")
         change = 0.0 if x is None else float(np.max(np.abs(x_new - x)))
         x = x_new
         if verbose:
@@ -771,6 +774,11 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
                                f"s = {s[i]:.6g}: the torque and velocity limits allow it no speed along the path "
                                f"there (sd = {math.sqrt(max(x[i], 0.0)):.3g} and {math.sqrt(max(x[i + 1], 0.0)):.3g} "
                                f"at s = {s[i]:.6g} and {s[i + 1]:.6g})")
+    total = float(np.sum(dt))
+    if total > _DURATION_MAX:
+        raise _planning_failed(f"{who}: the limits allow the path no motion of a physical duration: it would take "
+                               f"{total:.4g} s, more than {_DURATION_MAX:g} s (expected tau_max and qd_max of the "
+                               "path's scale)")
     sd = np.sqrt(x)
     sdd = np.stack([u_start, u_end], axis=1)
     times = np.concatenate([[0.0], np.cumsum(dt)])
@@ -840,11 +848,12 @@ def _maximum_velocity_curve(m, c, v, r, tau_max, x_velocity):
     return x
 
 
-def _diagnose(s, i, m, c, r, tau_max) -> str:
+def _diagnose(s, i, m, c, r, tau_max, units) -> str:
     """Where and why the backward pass found no way on: the joint nearest its limit at the point."""
     i = int(min(max(i, 0), s.size - 1))
     ratio = np.abs(r[i]) / tau_max
     j = int(np.argmax(ratio))
+    unit = units.label("effort", j)
     return (f"from s = {s[i]:.6g} no speed keeps every torque within the limits up to rest at s = 1; joint "
-            f"{j + 1} needs {r[i, j]:.6g} to hold the pose there (its tau_max is {tau_max[j]:.6g}), {m[i, j]:.6g} "
-            "more per unit of sdd")
+            f"{j + 1} needs {r[i, j]:.6g} {unit} to hold the pose there (its tau_max is {tau_max[j]:.6g} {unit}), "
+            f"{m[i, j]:.6g} {unit} more per unit of sdd")

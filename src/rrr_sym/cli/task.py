@@ -269,13 +269,14 @@ KEYS = {k.name: k for k in (
 )}
 
 #: The keys of ``python -m rrr_sym.plan`` whose names the other commands use otherwise (``objective``,
-#: ``duration``, ``path``, ``max_iter``), and its own; the others it shares are `KEYS`'.
+#: ``duration``, ``path``, ``max_iter``, ``control_rate``), and its own; the others it shares are `KEYS`'.
 PLAN_KEYS = {k.name: k for k in (
     Key("via", "poses", None, f"a pose the motion passes through ({_POSITION}): one number per joint; repeat the flag "
         "for more (task file: a list of poses)", metavar="Q"),
     Key("objective", "choice", "time", "time: the shortest motion; effort: the least integral of tau^T W tau over "
         "--duration; mix: the least time_weight T + integral tau^T W tau, T free", options=("time", "effort", "mix")),
-    Key("intervals", "integer", 100, "constant-acceleration intervals of the motion (default 100)", lo=1, hi=2000),
+    Key("intervals", "integer", 100, "constant-acceleration intervals of the motion, at least two per leg (default "
+        "100)", lo=2, hi=2000),
     Key("duration", "number", None, "the motion's duration (s), for --objective effort only", lo=1e-3, hi=1e4,
         unit="s", metavar="S"),
     Key("effort_weights", "joints", None, "W of the effort, one or one per joint (default 1 / tau_max^2)", lo=0,
@@ -288,7 +289,10 @@ PLAN_KEYS = {k.name: k for k in (
     Key("path", "choice", None, "time the fixed path instead of planning a free motion: joint (the straight line "
         "in joint space from q0 to qf) or line (the tool point on the straight line from --start to --target, or "
         "between the tool points of q0 and qf)", options=("joint", "line")),
-    Key("grid", "integer", 200, "grid points of the fixed-path timing (--path; default 200)", lo=2, hi=100000),
+    Key("grid", "integer", 200, "grid points of the fixed-path timing (--path; default 200)", lo=2, hi=10000),
+    Key("control_rate", "number", 1000.0, "the sample rate (Hz) of the loop that will follow the plan: the velocity "
+        "a loop holding each sample's acceleration for a period reaches stays within qd_max (default 1000)", lo=1,
+        hi=1e6, unit="Hz", metavar="HZ"),
     Key("max_iter", "integer", 500, "IPOPT's iteration limit (default 500)", lo=1, hi=100000),
 )}
 
@@ -1069,17 +1073,17 @@ def run_command(command) -> int:
     `staged_outputs`, which refuses to move them into place after a signal.
     Warnings are printed as one line ``warning: <message>``.
     """
-    from .. import CompileError
-    from ..plan import PlanningFailed
-    from ..simulate import SimulationDiverged
-    from ..tune import OptimizationFailed
-
     stop = Stop()
     sigterm = 128 + signal.SIGTERM
     previous_format = warnings.formatwarning
     warnings.formatwarning = _warning_line
     try:
-        with _signals_recorded(stop):
+        with _signals_recorded(stop):  # before the imports below: they take a second, and Ctrl-C may come then
+            from .. import CompileError
+            from ..plan import PlanningFailed
+            from ..simulate import SimulationDiverged
+            from ..tune import OptimizationFailed
+
             command(stop)
             stop.check()
     except BaseException as exc:
@@ -1091,6 +1095,11 @@ def run_command(command) -> int:
             return 130
         if isinstance(exc, SystemExit):  # argparse: --help (0) or a usage error (2), already printed
             return 0 if exc.code is None else exc.code
+        from .. import CompileError
+        from ..plan import PlanningFailed
+        from ..simulate import SimulationDiverged
+        from ..tune import OptimizationFailed
+
         if isinstance(exc, (SimulationDiverged, OptimizationFailed, PlanningFailed, CompileError)):
             print(f"error: {exc}", file=sys.stderr)
             return 1
