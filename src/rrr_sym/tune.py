@@ -91,8 +91,16 @@ KS_RHO = _KS_RHO
 #: gain between two consecutive segments of one joint costs this fraction of the initial objective.
 SMOOTHNESS = 1e-2
 
-#: Segments of a gain schedule at most.
-MAX_SEGMENTS = 1000
+#: Segments of a gain schedule at most (each segment must also hold at least one controller sample).
+MAX_SEGMENTS = 64
+
+#: The schedule's smoothness weight at most: beyond it the penalty swamps the objective (IPOPT's line
+#: searches fail on its scale) and the schedule is the constant optimum anyway.
+MAX_SMOOTHNESS = 1e6
+
+#: A schedule's IPOPT stops at an acceptable point once the objective changes by less than this fraction
+#: over 5 iterations (``acceptable_obj_change_tol``): the optimum is flat along a schedule's many gains.
+SCHEDULE_OBJ_CHANGE = 1e-6
 
 #: A tuned gain within this fraction of a bound (of the bound's magnitude, or of the range for a bound of 0)
 #: ended on it: IPOPT's interior point stops a relative 1e-8 or so inside an active bound.
@@ -128,12 +136,16 @@ class UnstableInitialGains(ValueError):
 class OptimizationFailed(RuntimeError):
     """IPOPT did not solve the problem, or its solution violates a constraint when re-simulated."""
 
-    def __init__(self, status: str, iterations: int, x, detail: str = "", gains=None):
+    def __init__(self, status: str, iterations: int, x, detail: str = "", gains=None, segments: int = 1):
         self.status, self.iterations, self.x = status, iterations, np.asarray(x, dtype=float)
         #: The gains ``(Kp, Kd)`` of the last iterate (None if unknown); ``x`` is IPOPT's scaled vector.
         self.gains = None if gains is None else tuple(np.asarray(g, dtype=float).ravel() for g in gains)
         extra = f"; {detail}" if detail else ""
-        if self.gains is not None:
+        if self.gains is not None and segments > 1:   # a schedule: one row of Kp and Kd per segment
+            rows = "; ".join(f"segment {k + 1}: Kp {_rounded(kp)}, Kd {_rounded(kd)}" for k, (kp, kd) in
+                             enumerate(zip(self.gains[0].reshape(segments, -1), self.gains[1].reshape(segments, -1))))
+            last = f"; gains of the last iterate: {rows}"
+        elif self.gains is not None:
             last = (f"; gains of the last iterate: Kp {_rounded(self.gains[0])}, Kd {_rounded(self.gains[1])}")
         else:
             last = f"; last iterate {np.round(self.x, 6).tolist()}"
@@ -736,7 +748,7 @@ class GainProblem:
         `rrr_sym.identify`); default ``model``.  The plants are the scenarios
         of ``model`` either way.
     schedule : int
-        K >= 1 (at most `MAX_SEGMENTS`): tune per joint piecewise-constant
+        K >= 1 (at most `MAX_SEGMENTS`, and at most the run's controller samples): tune per joint piecewise-constant
         Kp and Kd over K equal segments of the run (sample ``k`` of the
         ``N + 1`` is in segment ``floor(k K / (N + 1))``; see
         `rrr_sym.control.GainSchedule`).  Every segment has the bounds, caps
@@ -744,7 +756,7 @@ class GainProblem:
         1 (default): constant gains.  The structure of the compiled loop:
         another K compiles it anew.
     smoothness : float
-        Finite, >= 0: the weight of the schedule's smoothness penalty
+        In [0, `MAX_SMOOTHNESS`]: the weight of the schedule's smoothness penalty
         ``smoothness * f0 * sum_{j, s} [((Kp_j,s+1 - Kp_j,s) / Kp0_j)^2 +
         ((Kd_j,s+1 - Kd_j,s) / Kd0_j)^2]`` added to the objective, ``f0`` the
         objective at the initial gains ``Kp0, Kd0``: a step of the initial gain
@@ -804,7 +816,7 @@ class GainProblem:
         if initial is not None and not isinstance(initial, Gains):
             raise ValueError(f"initial: expected a Gains, got {_inputs.describe(initial)}")
         self.segments = _inputs.integer(schedule, "schedule", lo=1, hi=MAX_SEGMENTS)
-        self.smoothness = _inputs.number(smoothness, "smoothness", lo=0)
+        self.smoothness = _inputs.number(smoothness, "smoothness", lo=0, hi=MAX_SMOOTHNESS)
         self.threads = _inputs.integer(threads, "threads", lo=1, hi=64)
         if derivatives is not None:
             _inputs.choice(derivatives, ("sensitivity", "forward", "reverse"), "derivatives")
@@ -836,6 +848,10 @@ class GainProblem:
             _inputs.vector(getattr(asked, name), n, f"initial: {name}", hi=GAIN_MAX)
         Ts, _, K = _periods(duration, control_rate, dt)
         self.Ts, self.duration = Ts, K * Ts
+        if self.segments > K + 1:
+            raise ValueError(f"schedule: {self.segments} segments over the {K + 1} controller samples of "
+                             f"{self.duration:g} s at {1 / Ts:g} Hz leave segments without a sample; expected at "
+                             f"most {K + 1} segments")
         plants = [sc.plant(model) for sc in scenarios]
         self.kd_caps = np.minimum(self.kd_bounds[1], stability_caps(self.controller_model, trajectory, controller,
                                                                     1.0 / self.Ts,
@@ -874,6 +890,8 @@ class GainProblem:
         # the NLP's loop: no saturation (the torque limits are its constraints) and no noise input
         self.loop = ClosedLoop(model, self.controller_model, trajectory, controller, duration, control_rate, dt,
                                limits=False, fold="controller", noise=False, adaptation=adaptation)
+        self._loop_options = (duration, control_rate, dt, adaptation)   # `simulated_costs`' schedule loop
+        self._loop_schedule = None
         self.check = ClosedLoop(model, self.controller_model, trajectory, controller, duration, control_rate, dt,
                                 limits=True, fold="controller", adaptation=adaptation)
         # a schedule's re-simulations (the start, constant gains, runs on `check`)
@@ -1042,6 +1060,13 @@ class GainProblem:
         self._evaluator.function = self.scenario_loop.compiled()
         self.compile_time = self.scenario_loop.compile_time
         self.compile_note = f"{why}: {self.compile_time:.1f} s" if self.compile_time > 0 else ""
+        # the re-simulations' loops may be rebuilt when the scenario loop is cached (e.g. a deleted library)
+        rebuilt = sum(_library_seconds(loop) for loop in {id(self.check): self.check,
+                                                         id(self.check_schedule): self.check_schedule}.values())
+        if rebuilt > 0:
+            self.compile_time += rebuilt
+            self.compile_note = "; ".join(n for n in (self.compile_note, f"compiling the re-simulation loop (not "
+                                                      f"cached): {rebuilt:.1f} s") if n)
         if self.compile_note and verbose:
             print(f"rrr_sym.tune: {self.compile_note}", file=sys.stderr, flush=True)
 
@@ -1057,21 +1082,30 @@ class GainProblem:
         self._stop = _StopWhenInterrupted(self.interrupt, self._x.numel(), ng, 1)   # p: f0
         return {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
                 "ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes",
-                "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-5, "iteration_callback": self._stop}
+                "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-5, "iteration_callback": self._stop,
+                # a schedule's optimum is flat along its many gains: stop once the objective has stalled
+                **({"ipopt.acceptable_iter": 5, "ipopt.acceptable_obj_change_tol": SCHEDULE_OBJ_CHANGE}
+                   if self.segments > 1 else {})}
 
     def x_initial_gains(self):
         """The initial gains as a scaled decision vector, without the epigraph variable."""
-        g = self.initial
+        return self.x_of(self.initial.Kp, self.initial.Kd)
+
+    def x_of(self, Kp, Kd):
+        """Constant gains ``Kp, Kd`` (n values each) in every segment, as a scaled decision vector without
+        the epigraph variable (a schedule's start from the constant optimum)."""
+        Kp, Kd = np.asarray(Kp, float).ravel(), np.asarray(Kd, float).ravel()
         if self.parametrization == "gains":
-            z = np.concatenate([np.tile(g.Kp, self.segments), np.tile(g.Kd, self.segments)])
+            z = np.concatenate([np.tile(Kp, self.segments), np.tile(Kd, self.segments)])
         else:
-            omega = np.sqrt(g.Kp)
-            z = np.concatenate([np.tile(omega, self.segments), np.tile(g.Kd / (2 * omega), self.segments)])
+            omega = np.sqrt(Kp)
+            z = np.concatenate([np.tile(omega, self.segments), np.tile(Kd / (2 * omega), self.segments)])
         return z / self._scale()
 
-    def x_initial(self, scale=1.0):
-        """The initial gains as a scaled decision vector (with the epigraph variable for ``worst``)."""
-        x = self.x_initial_gains()
+    def x_initial(self, scale=1.0, start=None):
+        """The initial gains (or constant gains ``start = (Kp, Kd)`` in every segment) as a scaled decision
+        vector (with the epigraph variable for ``worst``)."""
+        x = self.x_initial_gains() if start is None else self.x_of(*start)
         if self.objective == "worst":
             x = np.append(x, self.costs_at(x).max() / scale)
         return x
@@ -1079,8 +1113,16 @@ class GainProblem:
     def simulated_costs(self, Kp, Kd) -> np.ndarray:
         """The scenario costs ``J_s`` by the compiled loop (no saturation, as in the NLP) and NumPy."""
         gains = self.gains(Kp, Kd)
+        loop = self.loop
+        if isinstance(gains, GainSchedule):    # the loop of K segments, built (and compiled) on first use
+            if self._loop_schedule is None:
+                duration, control_rate, dt, adaptation = self._loop_options
+                self._loop_schedule = ClosedLoop(self.model, self.controller_model, self.trajectory, self.controller,
+                                                 duration, control_rate, dt, limits=False, fold="controller",
+                                                 noise=False, adaptation=adaptation, segments=self.segments)
+            loop = self._loop_schedule
         q_des0, qd_des0, _ = self.trajectory.evaluate(0.0)
-        return np.array([scenario_cost(self.loop.run(gains, q0=sc.q0(q_des0), qd0=qd_des0,
+        return np.array([scenario_cost(loop.run(gains, q0=sc.q0(q_des0), qd0=qd_des0,
                                                      p_plant=sc.plant(self.model).params), self.weights)
                          for sc in self.scenarios])
 
@@ -1320,6 +1362,13 @@ def _sigint_sets(event: threading.Event):
         signal.signal(signal.SIGINT, previous)
 
 
+def _library_seconds(loop) -> float:
+    """Seconds a `ClosedLoop`'s compiled library took to build in this process (0 if cached or not built)."""
+    function = getattr(loop, "_lib_function", None)
+    library = getattr(function, "library", None)
+    return float(getattr(library, "compile_time", 0.0) or 0.0)
+
+
 def _clip(values, bounds):
     """Gains into their bounds: IPOPT's interior point may end a rounding error outside them."""
     return np.clip(np.asarray(values, float).ravel(), bounds[0], bounds[1])
@@ -1348,31 +1397,47 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
         raise ValueError(f"verbose: expected True or False, got {_inputs.describe(verbose)}")
     start = time.perf_counter()
     prob = GainProblem(model, trajectory, **problem)
+    constant = None
+    if prob.segments > 1:
+        # a continuation: the constant-gain problem (fast) first, the schedule started from its optimum in
+        # every segment, which is a feasible schedule; the schedule is never worse than it
+        constant = tune_gains(model, trajectory, max_iter=max_iter, verbose=verbose,
+                              **dict(problem, schedule=1))
     solver, f0 = prob.solver(max_iter=max_iter, verbose=verbose)
     lo, hi = prob.bounds()
-    x0 = prob.x_initial(prob.scale)
+    x0 = prob.x_initial(prob.scale, None if constant is None else (constant.gains.Kp, constant.gains.Kd))
     with _sigint_sets(prob.interrupt):
         sol = solver(x0=x0, p=f0, lbx=lo, ubx=hi, ubg=0.0)
     stats = solver.stats()
     status = stats.get("return_status", "unknown")
-    iterations = int(stats.get("iter_count", 0))
+    iterations = int(stats.get("iter_count", 0)) + (constant.iterations if constant is not None else 0)
     if prob.interrupt.is_set():
         raise KeyboardInterrupt(f"gain optimisation interrupted after {iterations} IPOPT iterations")
     x = np.array(sol["x"]).ravel()
     Kp, Kd = (np.array(v, dtype=float).ravel() for v in prob.gains_of(x))
-    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-        raise OptimizationFailed(status, iterations, x, gains=(Kp, Kd))
+    notes = []
+    stalled = constant is not None and status == "Maximum_Iterations_Exceeded"
+    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and not stalled:
+        raise OptimizationFailed(status, iterations, x, gains=(Kp, Kd), segments=prob.segments)
     Kp, Kd = _clip(Kp, prob.kp_bounds), _clip(Kd, (prob.kd_bounds[0], np.tile(prob.kd_caps, prob.segments)))
-    tuned = prob.gains(Kp, Kd)
     after, costs = prob.resimulate(Kp, Kd)
-    before, initial_costs = prob.resimulate(prob.initial.Kp, prob.initial.Kd)
     over = [(s.name, float(r.time_over_limit.max())) for s, r in zip(prob.scenarios, after)
             if (np.abs(r.tau_demand) > r.tau_max * (1 + 1e-9)).any()]
+    if constant is not None and (over or aggregate(costs, prob.objective) > constant.cost):
+        why = (f"exceeds a torque limit in re-simulation ({over[0][0]})" if over else
+               f"costs {aggregate(costs, prob.objective):.6g}, more than the constant gains' {constant.cost:.6g}")
+        notes.append(f"the schedule IPOPT ended at ({status}) {why}: the constant optimum is kept in every segment")
+        Kp, Kd = np.tile(constant.gains.Kp, prob.segments), np.tile(constant.gains.Kd, prob.segments)
+        after, costs, over = constant.after, list(constant.scenario_costs), []
+    elif stalled:
+        notes.append(f"IPOPT stopped at its iteration limit ({max_iter}) on the schedule, at a point better "
+                     f"than the constant gains")
+    tuned = prob.gains(Kp, Kd)
+    before, initial_costs = prob.resimulate(prob.initial.Kp, prob.initial.Kd)
     if over:
         raise OptimizationFailed(status, iterations, x,
                                  f"the tuned gains exceed a torque limit in re-simulation ({over[0][0]})",
-                                 gains=(Kp, Kd))
-    notes = []
+                                 gains=(Kp, Kd), segments=prob.segments)
     if status == "Solved_To_Acceptable_Level":
         notes.append("IPOPT stopped at an acceptable, not an optimal, point")
     # the caps hold each joint alone inside its stable region; the coupled loop is checked as well
@@ -1386,7 +1451,8 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     warning = "; ".join(notes)
     if warning:
         warnings.warn(f"rrr_sym.tune: {warning}", RuntimeWarning, stacklevel=2)
-    history = [float(v) for v in stats.get("iterations", {}).get("obj", [])]
+    history = (constant.cost_history if constant is not None else []) + \
+        [float(v) for v in stats.get("iterations", {}).get("obj", [])]
     terms = [cost_terms(r, prob.weights) for r in after]
     initial_terms = [cost_terms(r, prob.weights) for r in before]
     floors = prob.torque_at_perfect_tracking()
@@ -1396,13 +1462,17 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
         cost=aggregate(costs, prob.objective), initial_cost=aggregate(initial_costs, prob.objective),
         scenario_costs=costs, initial_scenario_costs=initial_costs, after=after, before=before,
         status=status, iterations=iterations, cost_history=history,
-        wall_time=time.perf_counter() - start, compile_time=prob.compile_time,
+        wall_time=time.perf_counter() - start,
+        compile_time=prob.compile_time + (constant.compile_time if constant is not None else 0.0),
         scenarios=prob.scenarios, warning=warning,
         terms=aggregate_terms(terms, prob.objective), initial_terms=aggregate_terms(initial_terms, prob.objective),
         scenario_terms=terms, initial_scenario_terms=initial_terms, scenario_torque_at_perfect_tracking=floors,
         torque_at_perfect_tracking=float(np.mean(floors)) if prob.objective == "mean" else floors[worst],
         on_bounds=prob.on_bounds(Kp, Kd), clipped=prob.clipped, kd_caps=prob.kd_caps.copy(),
-        control_rate=1.0 / prob.Ts, compile_note=prob.compile_note, evaluations=prob.evaluations,
+        control_rate=1.0 / prob.Ts,
+        compile_note="; ".join(n for n in (constant.compile_note if constant is not None else "", prob.compile_note)
+                               if n),
+        evaluations=prob.evaluations + (constant.evaluations if constant is not None else 0),
         smoothness=prob.smoothness if prob.segments > 1 else 0.0,
     )
 

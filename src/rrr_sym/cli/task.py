@@ -262,9 +262,10 @@ KEYS = {k.name: k for k in (
     Key("parametrization", "choice", "gains", "optimise Kp, Kd or natural frequency and damping ratio",
         options=("gains", "natural")),
     Key("schedule", "integer", 1, "tune per-joint piecewise-constant Kp, Kd over this many equal segments of the "
-        "run, written to gains.toml as a schedule (default 1: constant gains)", lo=1, hi=1000, metavar="K"),
+        "run, written to gains.toml as a schedule (default 1: constant gains; at most 64)", lo=1, hi=64, metavar="K"),
     Key("smoothness", "number", 1e-2, "weight of a schedule's smoothness penalty: a step of the initial gain "
-        "between two consecutive segments costs this fraction of the initial objective (default 0.01)", lo=0,
+        "between two consecutive segments costs this fraction of the initial objective (default 0.01, at most 1e6; "
+        "only with --schedule K > 1)", lo=0, hi=1e6,
         metavar="W"),
 )}
 
@@ -370,15 +371,12 @@ def read_task_file(path, allowed, command: str = "") -> dict:
 
 
 _GAINS_KEYS = ("controller", "Kp", "Kd", "Ki")
-#: The command that reads gains files (constant gains only; a schedule's file is refused by name).
-_GAIN_READER = "python -m rrr_sym.simulate --gains"
-
-
-def read_gains(path, n: int) -> dict:
+def read_gains(path, n: int, command: str = "python -m rrr_sym.simulate") -> dict:
     """The gains of a file that ``python -m rrr_sym.tune`` wrote: ``{"Kp", "Kd", "Ki", "controller"?}``.
 
     The file holds a ``[gains]`` table (or the same keys at the top level)
-    with ``Kp`` and ``Kd`` (required), ``Ki`` and ``controller``; any other key is refused.
+    with ``Kp`` and ``Kd`` (required), ``Ki`` and ``controller``; any other key is refused.  ``command`` is
+    the command that reads it, named when a schedule's file is refused (it takes constant gains).
     """
     data = read_toml(path, "gains file")
     table, prefix = data, ""
@@ -389,12 +387,16 @@ def read_gains(path, n: int) -> dict:
         table, prefix = data["gains"], "gains."
         if not isinstance(table, dict):
             raise TaskError(f"{path}: key 'gains': expected a table [gains], got {_inputs.describe(table)}")
-    if "starts" in table or any(isinstance(table.get(k), list) and any(isinstance(v, list) for v in table[k])
-                                for k in ("Kp", "Kd")):
+    nested = any(isinstance(table.get(k), list) and any(isinstance(v, list) for v in table[k]) for k in ("Kp", "Kd"))
+    if nested:
         rows = len(table["Kp"]) if isinstance(table.get("Kp"), list) else "several"
-        raise TaskError(f"{path}: holds a gain schedule ({rows} rows of Kp, one per segment, and their starts); "
-                        f"{_GAIN_READER} takes constant gains: give --kp/--kd, or run the schedule from Python with "
-                        f"rrr_sym.simulate.simulate(..., gains=rrr_sym.control.GainSchedule(Kp, Kd, Ki, starts))")
+        rows = f"{rows} row{'' if rows == 1 else 's'}"
+        raise TaskError(f"{path}: holds a gain schedule ({rows} of Kp, one per segment, and their starts); "
+                        f"{command} --gains takes constant gains: give --kp/--kd, or run the schedule from Python "
+                        f"with rrr_sym.simulate.simulate(..., gains=rrr_sym.control.GainSchedule(Kp, Kd, Ki, starts))")
+    if "starts" in table:
+        raise TaskError(f"{path}: key {prefix + 'starts'!r} belongs to a gain schedule, but Kp and Kd are constant "
+                        f"gains (one row); drop starts (allowed: {', '.join(_GAINS_KEYS)})")
     unknown = sorted(set(table) - set(_GAINS_KEYS))
     if unknown:
         raise TaskError(f"{path}: unknown key {prefix + unknown[0]!r} (allowed: {', '.join(_GAINS_KEYS)})")
@@ -484,6 +486,8 @@ def _check(key: Key, value, where: str, n: int | None, from_flag: bool = False):
         if key.kind == "numbers":
             return _inputs.vector(value_in, key.size, where, **bounds)
         if key.kind == "integer":
+            if isinstance(value_in, float):   # a task file's 4.0, refused as the flag's "4.0" is
+                raise ValueError("a float")
             return _inputs.integer(value_in, where, lo=key.lo, hi=key.hi)
         if key.kind == "choice":
             return _inputs.choice(value_in, key.options, where)
@@ -710,7 +714,7 @@ def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dic
     _check_relations(task, where, n, units)
     _check_joint_limits(task, where, manifest, units)
     if task.get("gains") is not None:
-        _apply_gains(task, where, n)
+        _apply_gains(task, where, n, command or "python -m rrr_sym.simulate")
     _default_gains(task, where, n)
     _check_controller_uses(task, where)
     if task.get("e_max") is not None:
@@ -829,11 +833,11 @@ def _numbers(values) -> str:
     return "(" + ", ".join(f"{v:g}" for v in values) + ")"
 
 
-def _apply_gains(task: dict, where: "Where", n: int) -> None:
+def _apply_gains(task: dict, where: "Where", n: int, command: str = "python -m rrr_sym.simulate") -> None:
     """The gains file's layer: its Kp, Kd, Ki over the task file's, under the flags; its controller must be the task's."""
     path = task["gains"]
     try:
-        gains = read_gains(path, n)
+        gains = read_gains(path, n, command)
     except TaskError as exc:
         raise TaskError(f"{where['gains']}: {exc}") from None
     if "controller" in gains:

@@ -100,7 +100,19 @@ def estimate_memory(n: int, scenarios: int, duration: float, control_rate: float
 
 
 def check_work(task: dict, where) -> None:
-    """Refuse, before anything is built, a tuning task beyond the limits on scenarios, steps and memory."""
+    """Refuse, before anything is built, a tuning task beyond the limits on scenarios, steps and memory, or a
+    schedule with segments that hold no controller sample, or a smoothness without a schedule."""
+    K = task["schedule"]
+    samples = int(round(task["duration"] * task["control_rate"])) + 1
+    if K > samples:
+        raise tasks.TaskError(f"{where.blame('schedule', 'duration')}: a schedule of {K} segments over "
+                              f"{samples} controller samples ({task['duration']:g} s at {task['control_rate']:g} Hz) "
+                              f"leaves segments without a sample; give at most {samples} segments, or a longer "
+                              f"duration")
+    if K == 1 and not where.is_default("smoothness"):
+        raise tasks.TaskError(f"{where['smoothness']}: a smoothness weight penalises steps between the segments of "
+                              f"a schedule, and {where['schedule']} gives constant gains (one segment); give "
+                              f"--schedule K with K > 1 (task key schedule), or drop the smoothness")
     S = len(task["scenarios"])
     if S > MAX_SCENARIOS:
         raise tasks.TaskError(f"{where['scenarios']}: {S} scenarios, more than the limit of {MAX_SCENARIOS} "
@@ -172,8 +184,12 @@ def report(task, result) -> list:
     S, objective = len(result.scenarios), task["objective"]
     over = f"{objective} over {S} scenario{'s' if S > 1 else ''}"
     change = (result.cost - result.initial_cost) / result.initial_cost * 100
-    lines = [f"objective J ({over}; IPOPT's objective): {result.initial_cost:.6g} (initial) -> {result.cost:.6g} "
-             f"(tuned), {change:+.1f} %"]
+    # enough digits that a small change does not read as 0 (-0.02 %, not -0.0 %)
+    shown = f"{change:+.1f}" if abs(change) >= 1 or change == 0 else f"{change:+.2g}"
+    ipopt = ("IPOPT's objective is J plus the schedule's smoothness penalty" if result.smoothness > 0
+             else "IPOPT's objective")
+    lines = [f"objective J ({over}; {ipopt}): {result.initial_cost:.6g} (initial) -> {result.cost:.6g} "
+             f"(tuned), {shown} %"]
 
     def arrow(a, b):
         return f"{a:.4g} -> {b:.4g}"
