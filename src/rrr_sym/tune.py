@@ -99,8 +99,12 @@ MAX_SEGMENTS = 64
 MAX_SMOOTHNESS = 1e6
 
 #: A schedule's IPOPT stops at an acceptable point once the objective changes by less than this fraction
-#: over 5 iterations (``acceptable_obj_change_tol``): the optimum is flat along a schedule's many gains.
-SCHEDULE_OBJ_CHANGE = 1e-6
+#: in each of 5 iterations (``acceptable_obj_change_tol``): the optimum is flat along a schedule's many gains.
+SCHEDULE_OBJ_CHANGE = 1e-5
+
+#: A schedule's IPOPT takes a point as acceptable at this scaled NLP error (``acceptable_tol``; constant
+#: gains: 1e-5), together with `SCHEDULE_OBJ_CHANGE`.
+SCHEDULE_ACCEPTABLE_TOL = 1e-3
 
 #: A tuned gain within this fraction of a bound (of the bound's magnitude, or of the range for a bound of 0)
 #: ended on it: IPOPT's interior point stops a relative 1e-8 or so inside an active bound.
@@ -1083,9 +1087,10 @@ class GainProblem:
         return {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iter),
                 "ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-5, "iteration_callback": self._stop,
-                # a schedule's optimum is flat along its many gains: stop once the objective has stalled
-                **({"ipopt.acceptable_iter": 5, "ipopt.acceptable_obj_change_tol": SCHEDULE_OBJ_CHANGE}
-                   if self.segments > 1 else {})}
+                # a schedule's optimum is flat along its many gains (and it starts at the constant optimum,
+                # `tune_gains`): stop once the objective has stalled near a stationary point
+                **({"ipopt.acceptable_iter": 5, "ipopt.acceptable_obj_change_tol": SCHEDULE_OBJ_CHANGE,
+                    "ipopt.acceptable_tol": SCHEDULE_ACCEPTABLE_TOL} if self.segments > 1 else {})}
 
     def x_initial_gains(self):
         """The initial gains as a scaled decision vector, without the epigraph variable."""
