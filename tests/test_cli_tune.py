@@ -103,10 +103,17 @@ def test_unreachable_limits_exit_1_with_ipopt_status(tmp_path, capsys):
     (["--max-iter", "0"], "--max-iter: expected an integer in [1, 100000], got '0'"),
     (["--robot", "nosuch"], "unknown robot"),
     (["--weights", "1", "0", "-1"], "--weights: expected 3 numbers >= 0, got '1 0 -1'"),
-    (["--schedule", "0"], "--schedule: expected an integer in [1, 1000], got '0'"),
-    (["--schedule", "2.5"], "--schedule: expected an integer in [1, 1000], got '2.5'"),
-    (["--smoothness", "-1"], "--smoothness: expected a number >= 0, got '-1'"),
-    (["--smoothness", "nan"], "--smoothness: expected a number >= 0, got 'nan'"),
+    (["--schedule", "0"], "--schedule: expected an integer in [1, 64], got '0'"),
+    (["--schedule", "2.5"], "--schedule: expected an integer in [1, 64], got '2.5'"),
+    (["--schedule", "1000"], "--schedule: expected an integer in [1, 64], got '1000'"),
+    (["--schedule", "20", "--duration", "0.01"], "--schedule / --duration: a schedule of 20 segments over 11 "
+                                                 "controller samples (0.01 s at 1000 Hz) leaves segments without "
+                                                 "a sample; give at most 11 segments"),
+    (["--smoothness", "-1"], "--smoothness: expected a number in [0, 1e+06], got '-1'"),
+    (["--smoothness", "nan"], "--smoothness: expected a number in [0, 1e+06], got 'nan'"),
+    (["--schedule", "4", "--smoothness", "1e300"], "--smoothness: expected a number in [0, 1e+06], got '1e300'"),
+    (["--smoothness", "0.1"], "--smoothness: a smoothness weight penalises steps between the segments of a "
+                              "schedule, and --schedule (default) gives constant gains"),
 ])
 def test_bad_input_exit_2(tmp_path, capsys, args, message):
     out = tmp_path / "out"
@@ -228,3 +235,26 @@ def test_schedule_run_writes_a_schedule_that_simulate_refuses_by_name(tmp_path, 
         tasks.read_gains(out / "gains.toml", 3)
     assert simulate_cli.main(["--gains", str(out / "gains.toml"), "--out", str(tmp_path / "sim"), "--quiet"]) == 2
     assert "holds a gain schedule" in capsys.readouterr().err
+    # the tuner refusing it as its initial gains names itself, not simulate
+    assert main(["--gains", str(out / "gains.toml"), "--out", str(tmp_path / "again"), "--quiet"]) == 2
+    assert "python -m rrr_sym.tune --gains takes constant gains" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("text, message", [
+    ('Kp = [[100.0, 100.0, 100.0]]\nKd = [[20.0, 20.0, 20.0]]\nstarts = [0.0]\n', r"\(1 row of Kp, one per segment"),
+    ('Kp = [100.0, 100.0, 100.0]\nKd = [20.0, 20.0, 20.0]\nstarts = [0.0]\n',
+     r"key 'starts' belongs to a gain schedule, but Kp and Kd are constant gains \(one row\); drop starts"),
+])
+def test_gains_files_of_one_row_or_a_stray_starts(tmp_path, text, message):
+    path = tmp_path / "gains.toml"
+    path.write_text(text)
+    with pytest.raises(tasks.TaskError, match=message):
+        tasks.read_gains(path, 3)
+
+
+def test_a_task_file_schedule_of_4_point_0_is_refused_as_the_flag_is(tmp_path, capsys):
+    task = tmp_path / "task.toml"
+    task.write_text("schedule = 4.0\n")
+    assert main(["--config", str(task), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "key 'schedule': expected an integer in [1, 64], got 4.0" in err and err.count("\n") == 1, err

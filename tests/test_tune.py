@@ -630,6 +630,11 @@ def test_optimization_failed_shows_the_gains_of_the_last_iterate():
     exc = OptimizationFailed("Maximum_Iterations_Exceeded", 1, [0.626, 1.003], gains=([250.4, 300.0], [12.0, 8.0]))
     assert str(exc).endswith("gains of the last iterate: Kp [250.4, 300.0], Kd [12.0, 8.0]")
     assert "0.626" not in str(exc)
+    # a schedule's last iterate: one row of Kp and Kd per segment, not 2 n K flat numbers
+    exc = OptimizationFailed("Maximum_Iterations_Exceeded", 3, np.ones(8), segments=2,
+                             gains=([250.4, 300.0, 260.0, 310.0], [12.0, 8.0, 13.0, 9.0]))
+    assert str(exc).endswith("gains of the last iterate: segment 1: Kp [250.4, 300.0], Kd [12.0, 8.0]; "
+                             "segment 2: Kp [260.0, 310.0], Kd [13.0, 9.0]")
 
 
 # -- the compiled tuning problem: runtime values never recompile ----------------------------------------
@@ -756,6 +761,11 @@ def test_schedule_without_smoothing_is_no_worse_and_reverse_derivatives_hold(pen
 
     problem._compile(False)
     assert problem._evaluator.values(z)[0, 0] == pytest.approx(cost(z), rel=1e-12)
+    # the plain simulator's cost of a schedule row, as the NLP's loop has it
+    assert problem.simulated_costs(z[:4], z[4:])[0] == pytest.approx(cost(z), rel=1e-12)
+    # started from the constant optimum, the schedule's IPOPT counts both solves' iterations
+    assert four.iterations > constant.iterations and four.cost_history[:len(constant.cost_history)] == \
+        constant.cost_history
     gradient = problem._evaluator.jacobian(z)[0]
     h = 1e-5
     fd = np.array([(cost(z + h * z[i] * e) - cost(z - h * z[i] * e)) / (2 * h * z[i]) for i, e in enumerate(np.eye(8))])
@@ -763,10 +773,13 @@ def test_schedule_without_smoothing_is_no_worse_and_reverse_derivatives_hold(pen
 
 
 @pytest.mark.parametrize("change, message", [
-    (dict(schedule=0), r"schedule: expected an integer >= 1 and <= 1000, got 0"),
+    (dict(schedule=0), r"schedule: expected an integer >= 1 and <= 64, got 0"),
     (dict(schedule=2.5), r"schedule: expected an integer, got 2.5"),
-    (dict(schedule=10**6), r"schedule: expected an integer >= 1 and <= 1000, got 1000000"),
+    (dict(schedule=10**6), r"schedule: expected an integer >= 1 and <= 64, got 1000000"),
+    (dict(schedule=12, duration=0.01), r"schedule: 12 segments over the 11 controller samples of 0.01 s at 1000 Hz "
+                                       r"leave segments without a sample; expected at most 11 segments"),
     (dict(smoothness=float("nan")), r"smoothness: expected a finite number, got nan"),
+    (dict(smoothness=1e300), r"smoothness: expected a value <= 1e\+06, got 1e\+300"),
     (dict(smoothness=-1.0), r"smoothness: expected a value >= 0, got -1"),
     (dict(smoothness="a"), r"smoothness: expected a number, got 'a'"),
     (dict(threads=0), r"threads: expected an integer >= 1 and <= 64, got 0"),
