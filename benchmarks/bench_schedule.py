@@ -5,8 +5,9 @@ Run: python benchmarks/bench_schedule.py [K ...]   (default K = 1 4 16)
 The default tuning of ``python -m rrr_sym.tune`` (the seed arm, the default
 3 s quintic move, CTC, payloads 0, 0.25 and 0.5 kg, 1 kHz, mean objective),
 with ``schedule=K`` and the default smoothness weight.  For each K, in this
-run: IPOPT (exact derivatives of the compiled loop; at most `IPOPT_CAP`
-iterations) and SciPy's Nelder-Mead on the same NLP and the same compiled
+run: IPOPT (exact derivatives of the compiled loop; for K > 1 started from
+the constant optimum, itself tuned first and counted in its time and
+iterations; at most `IPOPT_CAP` iterations per solve) and SciPy's Nelder-Mead on the same NLP and the same compiled
 loops without their derivatives (`GainProblem.derivative_free`, the
 constraints as an exact penalty; at most `NM_CAP` evaluations).  Both
 results are re-simulated with saturation on; J is the mean cost of the
@@ -15,6 +16,7 @@ Compiling happens before the clocks start.
 """
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -22,7 +24,7 @@ import numpy as np
 
 from bench_tune import default_task, nelder_mead   # the same task and Nelder-Mead as the constant-gain benchmark
 
-IPOPT_CAP = 400
+IPOPT_CAP = 100   # the command's default max_iter
 NM_CAP = 20000
 
 
@@ -32,6 +34,8 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     segments = [int(k) for k in argv] or [1, 4, 16]
     model, traj, options = default_task([sys.argv[0], *argv])
+    print(f"command: python {' '.join(sys.argv)}; os.cpu_count() = {os.cpu_count()}", flush=True)
+    GainProblem(model, traj, schedule=1, **options)._compile(False)   # the constant start of every K > 1
     rows = []
     for K in segments:
         problem = GainProblem(model, traj, schedule=K, **options)

@@ -1429,9 +1429,10 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     over = [(s.name, float(r.time_over_limit.max())) for s, r in zip(prob.scenarios, after)
             if (np.abs(r.tau_demand) > r.tau_max * (1 + 1e-9)).any()]
     if constant is not None and (over or aggregate(costs, prob.objective) > constant.cost):
-        why = (f"exceeds a torque limit in re-simulation ({over[0][0]})" if over else
+        why = (f"exceeds a torque limit ({over[0][0]})" if over else
                f"costs {aggregate(costs, prob.objective):.6g}, more than the constant gains' {constant.cost:.6g}")
-        notes.append(f"the schedule IPOPT ended at ({status}) {why}: the constant optimum is kept in every segment")
+        notes.append(f"the schedule IPOPT ended at ({status}) {why} in re-simulation: the constant optimum is "
+                     f"kept in every segment")
         Kp, Kd = np.tile(constant.gains.Kp, prob.segments), np.tile(constant.gains.Kd, prob.segments)
         after, costs, over = constant.after, list(constant.scenario_costs), []
     elif stalled:
