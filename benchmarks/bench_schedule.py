@@ -16,7 +16,6 @@ Compiling happens before the clocks start.
 """
 from __future__ import annotations
 
-import os
 import sys
 import time
 
@@ -34,7 +33,6 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     segments = [int(k) for k in argv] or [1, 4, 16]
     model, traj, options = default_task([sys.argv[0], *argv])
-    print(f"command: python {' '.join(sys.argv)}; os.cpu_count() = {os.cpu_count()}", flush=True)
     GainProblem(model, traj, schedule=1, **options)._compile(False)   # the constant start of every K > 1
     rows = []
     for K in segments:
