@@ -756,7 +756,8 @@ class GainProblem:
         Kp and Kd over K equal segments of the run (sample ``k`` of the
         ``N + 1`` is in segment ``floor(k K / (N + 1))``; see
         `rrr_sym.control.GainSchedule`).  Every segment has the bounds, caps
-        and constraints of constant gains, and starts at the initial gains.
+        and constraints of constant gains; `tune_gains` starts every segment
+        at the constant optimum, which it tunes first (`x_initial`'s ``start``).
         1 (default): constant gains.  The structure of the compiled loop:
         another K compiles it anew.
     smoothness : float
@@ -1384,6 +1385,17 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
 
     The solution is clipped into ``kp_bounds``/``kd_bounds`` (IPOPT may end
     a rounding error outside them) and re-simulated with the clipped gains.
+
+    A schedule (``schedule`` K > 1) is a continuation: the constant gains are
+    tuned first, and the K-segment problem starts from their optimum in every
+    segment (a feasible schedule), IPOPT stopping once its objective stalls
+    (`SCHEDULE_OBJ_CHANGE`, `SCHEDULE_ACCEPTABLE_TOL`); ``max_iter`` holds for
+    each of the two solves, and ``iterations``, ``cost_history``,
+    ``compile_time`` and ``evaluations`` of the result count both.  The
+    schedule is never worse than the constant optimum: if its re-simulated
+    cost is higher, or it exceeds a torque limit, the constant optimum is
+    returned in every segment, with a warning; the schedule's iteration
+    limit only warns.
 
     Raises
     ------

@@ -256,7 +256,8 @@ KEYS = {k.name: k for k in (
     Key("zeta_min", "number", None, "minimum damping ratio Kd / (2 sqrt(Kp))", lo=0, lo_open=True),
     Key("e_max", "joints", None, f"maximum tracking error at every sample, one per joint or one for all: "
         f"{_POSITION} (one for all is refused on a robot with both kinds)", lo=0, lo_open=True, metavar="E"),
-    Key("max_iter", "integer", 100, "IPOPT's iteration limit (default 100)", lo=1, hi=100000),
+    Key("max_iter", "integer", 100, "IPOPT's iteration limit (default 100; with --schedule K > 1, of each of the "
+        "two solves: constant gains, then the schedule from their optimum)", lo=1, hi=100000),
     Key("weights", "numbers", [1.0, 0.0, 1e-2], "cost weights on e, ed and the feedback torque (default 1 0 0.01)",
         size=3, lo=0, metavar=("Q", "R", "W")),
     Key("parametrization", "choice", "gains", "optimise Kp, Kd or natural frequency and damping ratio",
