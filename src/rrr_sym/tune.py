@@ -1446,7 +1446,7 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
         notes.append(f"the schedule IPOPT ended at ({status}) {why} in re-simulation: the constant optimum is "
                      f"kept in every segment")
         Kp, Kd = np.tile(constant.gains.Kp, prob.segments), np.tile(constant.gains.Kd, prob.segments)
-        after, costs, over = constant.after, list(constant.scenario_costs), []
+        (after, costs), over = prob.resimulate(Kp, Kd), []   # as a schedule: the constant loop's runs, bit for bit
     elif stalled:
         notes.append(f"IPOPT stopped at its iteration limit ({max_iter}) on the schedule, at a point better "
                      f"than the constant gains")
