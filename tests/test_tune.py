@@ -26,6 +26,7 @@ import scipy.linalg
 from scipy.optimize import minimize_scalar
 
 import rrr_sym
+from references import derive_robot
 from rrr_sym.control import Gains
 from rrr_sym.trajectory import Quintic
 from rrr_sym.tune import (DEFAULT_SCENARIOS, GainOnBound, GainProblem, OptimizationFailed, Scenario, Weights,
@@ -90,19 +91,9 @@ PEND_Q_W, PEND_W_U = 1.0, 1.0e-4               # Q and the weight w = W M^2 on v
 PEND_R_W = PEND_W_U * (KD_STAR**2 - 2 * KP_STAR)  # = 25 w, so that Kd* = 15
 
 
-def derive(tmp_path_factory, text, name):
-    from derive.__main__ import main as derive_main
-
-    out = tmp_path_factory.mktemp(name)
-    path = out / f"{name}.toml"
-    path.write_text(text)
-    assert derive_main([str(path), "--out", str(out), "--quiet"]) == 0
-    return rrr_sym.load(out / name)
-
-
 @pytest.fixture(scope="module")
 def pendulum(tmp_path_factory):
-    return derive(tmp_path_factory, PENDULUM, "pendulum")
+    return derive_robot(tmp_path_factory, PENDULUM, "pendulum")
 
 
 def pendulum_inertia(model):
@@ -431,7 +422,7 @@ def test_worst_case_objective(rrr, move, mean_optimal):
 def test_torque_limit_below_gravity_fails(tmp_path_factory, move):
     text = (pathlib.Path(__file__).resolve().parents[1] / "derive" / "robots" / "rrr.toml").read_text(encoding="utf-8")
     assert text.count("tau_max = 25.0") == 1 and text.count('name = "rrr"') == 1
-    weak = derive(tmp_path_factory, text.replace("tau_max = 25.0", "tau_max = 0.5")
+    weak = derive_robot(tmp_path_factory, text.replace("tau_max = 25.0", "tau_max = 0.5")
                   .replace('name = "rrr"', 'name = "rrr_weak"'), "rrr_weak")
     np.testing.assert_array_equal(weak.tau_max, [10.0, 0.5, 10.0])
     # the shoulder must hold up the arm: its gravity torque is 4.6 N m at the start, over 5 times its limit
