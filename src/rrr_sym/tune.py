@@ -74,7 +74,7 @@ from dataclasses import dataclass, field
 import casadi
 import numpy as np
 
-from . import _inputs, _native
+from . import _files, _inputs, _native
 from ._tune_loop import KS_RHO as _KS_RHO, ScenarioLoop, aggregate_ks
 from .control import DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, GainSchedule, scaled_inertia
 from .simulate import ClosedLoop, SimulationResult, _periods, _segments
@@ -1352,20 +1352,13 @@ class _StopWhenInterrupted(casadi.Callback):
 def _sigint_sets(event: threading.Event):
     """Inside the block, the first Ctrl-C sets ``event`` (IPOPT then stops at its next iteration) and a
     second one raises KeyboardInterrupt at once; outside the main thread, nothing changes."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
     def handler(signum, frame):
         if event.is_set():
             raise KeyboardInterrupt
         event.set()
 
-    previous = signal.signal(signal.SIGINT, handler)
-    try:
+    with _files.signal_handled(signal.SIGINT, handler):
         yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 def _library_seconds(loop) -> float:
