@@ -555,3 +555,41 @@ def test_models_are_checked_at_the_door(model, move):
         ClosedLoop(model, 3, move)
     with pytest.raises(ValueError, match="plant: expected a model of 'rrr' \\(3 joints\\), got 'planar2r'"):
         simulate(model, move, plant=rrr_sym.load("planar2r"))
+
+
+def test_parameter_maps_take_the_place_of_the_parameter_vectors(rrr):
+    """A loop whose plant and controller parameters are affine in a few inputs (`ParameterMap`) gives the
+    loop with the whole vectors as inputs at every value, to rounding; wrong uses are refused by name."""
+    from rrr_sym.control import Gains, scaled_inertia
+    from rrr_sym.simulate import ClosedLoop, ParameterMap
+    from rrr_sym.trajectory import point_to_point
+
+    names = rrr.param_names
+    traj = point_to_point("quintic", np.radians([0, 20, -40]), np.radians([90, 60, -30]), 0.3)
+    payload = ParameterMap(rrr.params, np.eye(len(names))[:, [names.index("payload")]], ("payload",))
+    scale = np.zeros(len(names))
+    for i in range(1, 4):
+        for name in [f"m{i}"] + [f"I{i}{a}" for a in ("xx", "yy", "zz", "xy", "yz", "xz")]:
+            scale[names.index(name)] = rrr.param(name)
+    error = ParameterMap(rrr.params, scale[:, None], ("model_error",))
+    mapped = ClosedLoop(rrr, rrr, traj, "ctc", duration=0.4, plant_map=payload, controller_map=error)
+    whole = ClosedLoop(rrr, rrr, traj, "ctc", duration=0.4, fold=False)
+    gains = Gains([400.0] * 3, [40.0] * 3, [0.0] * 3)
+    for kg, e in ((0.0, 0.0), (0.7, -0.25), (0.2, 0.4)):
+        a = mapped.run(gains, u_plant=[kg], u_controller=[e])
+        b = whole.run(gains, p_plant=rrr.with_params(payload=kg).params, p_controller=scaled_inertia(rrr, 1 + e).params)
+        assert np.allclose(a.q, b.q, rtol=0, atol=1e-12) and np.allclose(a.tau, b.tau, rtol=1e-12, atol=1e-10)
+    with pytest.raises(ValueError, match="maps those parameters"):
+        mapped.run(gains, p_plant=rrr.params)
+    with pytest.raises(ValueError, match="u_plant .payload=-1.: payload = -1: expected a payload mass >= 0"):
+        mapped.run(gains, u_plant=[-1.0])
+    with pytest.raises(ValueError, match="no ParameterMap"):
+        whole.run(gains, u_plant=[0.1])
+    with pytest.raises(ValueError, match="call run.u_plant"):
+        mapped.run_many(gains, [rrr.params])
+    with pytest.raises(ValueError, match="a column per name"):
+        ParameterMap(rrr.params, np.ones((len(names), 2)), ("a",))
+    with pytest.raises(ValueError, match="finite"):
+        ParameterMap(rrr.params, np.full((len(names), 1), np.nan), ("a",))
+    with pytest.raises(ValueError, match="expected a map of the"):
+        ClosedLoop(rrr, rrr, traj, "ctc", duration=0.4, plant_map=ParameterMap(np.ones(3), np.ones((3, 1)), ("a",)))

@@ -59,7 +59,7 @@ from .control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, A
 from .model import Model, SingularMassMatrix
 from .stability import StabilityWarning, check_gains, check_sliding_rate
 
-__all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "simulate", "estimate_memory", "memory_limit",
+__all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "ParameterMap", "simulate", "estimate_memory", "memory_limit",
            "DIVERGENCE_BOUND", "OUTPUTS", "METRIC_OUTPUTS", "SETTLING_TOLERANCE", "CHATTER_WINDOW", "CHATTER_SHARE",
            "CHATTER_FLOOR",
            "main"]
@@ -723,6 +723,60 @@ def _repeat(step: casadi.Function, count: int, name: str, base: int = REPEAT_BAS
     return build(count)
 
 
+@dataclass(frozen=True)
+class ParameterMap:
+    """A model's parameter vector as an affine function of a few loop inputs: ``p = base + matrix @ u``.
+
+    A `ClosedLoop` given a map for its plant or its controller's model takes
+    ``u`` as an input (``u_plant``, ``u_controller``) instead of the whole
+    vector ``p``, and folds every constant of the map into its code: a study
+    that varies the payload and a mass scale runs nearly as fast as a loop
+    with every parameter folded, without a compile per value.
+
+    Parameters
+    ----------
+    base : array-like, shape (P,)
+        The parameters at ``u = 0``.
+    matrix : array-like, shape (P, m)
+        How each parameter moves with each input.
+    names : sequence of str, length m
+        The inputs' names (for messages).
+
+    Notes
+    -----
+    A payload ``u_0`` added to the tool's point mass is a column with a 1
+    in the ``payload`` row; a relative mass error ``u_1`` of the links is a
+    column holding the base values of every link mass and inertia; setting
+    a parameter ``k`` to ``u_2`` is ``base[k] = 0`` and a 1 in row ``k``.
+    """
+
+    base: np.ndarray
+    matrix: np.ndarray
+    names: tuple
+
+    def __post_init__(self):
+        base = np.array(vector(self.base, np.size(self.base), "ParameterMap: base"), dtype=float)
+        names = tuple(self.names) if not isinstance(self.names, str) else (self.names,)
+        if not all(isinstance(name, str) and name for name in names):
+            raise ValueError(f"ParameterMap: names: expected non-empty strings, got {describe(self.names)}")
+        matrix = np.array(self.matrix, dtype=float).reshape(len(base), -1) if np.size(self.matrix) or not names \
+            else np.zeros((len(base), 0))
+        if matrix.shape != (len(base), len(names)) or not np.all(np.isfinite(matrix)):
+            raise ValueError(f"ParameterMap: matrix: expected finite numbers of shape ({len(base)}, {len(names)}) "
+                             f"(a column per name), got shape {np.shape(self.matrix)}")
+        for attribute, value in (("base", base), ("matrix", matrix), ("names", names)):
+            object.__setattr__(self, attribute, value)
+        base.flags.writeable = matrix.flags.writeable = False
+
+    def __call__(self, u) -> np.ndarray:
+        """The parameter vector at ``u`` (shape (m,)), shape (P,)."""
+        return self.base + self.matrix @ vector(u, len(self.names), "u")
+
+    def expression(self, u):
+        """The parameter vector at a CasADi ``u`` (SX or MX), the map's constants folded in."""
+        return casadi.DM(self.base) + casadi.mtimes(casadi.DM(self.matrix), u)
+
+
 class ClosedLoop:
     """The compiled closed loop of one task: build once, run many times (other gains, states, noise).
 
@@ -769,6 +823,10 @@ class ClosedLoop:
         The number K of segments of the gain schedules `run` takes
         (`rrr_sym.control.GainSchedule`); 1 (default): constant `Gains`.
         Not with ``smc``, whose boundary layer follows a constant Kd.
+    plant_map, controller_map : ParameterMap, optional
+        That model's parameters as an affine function of a few inputs
+        (``u_plant``, ``u_controller`` of `run`), the rest of the map folded
+        in; a map takes the place of ``fold`` for its model.
 
     Notes
     -----
@@ -795,7 +853,7 @@ class ClosedLoop:
 
     def __init__(self, plant, controller_model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0,
                  dt=None, limits=True, fold=True, record_every=1, noise=True, max_memory=None, adaptation=None,
-                 sliding_mode=None, segments=1):
+                 sliding_mode=None, segments=1, plant_map=None, controller_map=None):
         controller = choice(controller, CONTROLLERS, "controller")
         self.segments = integer(segments, "segments", lo=1, hi=MAX_SEGMENTS)
         if self.segments > 1 and controller == "smc":
@@ -821,8 +879,18 @@ class ClosedLoop:
         if not isinstance(limits, (bool, np.bool_)):
             raise ValueError(f"limits: expected True or False, got {limits!r}")
         self.controller, self.limits = controller, bool(limits)
-        self.fold_plant = fold is True
-        self.fold_controller = fold in (True, "controller")
+        self.maps = {}
+        for name, mapped, model in (("plant", plant_map, plant), ("controller", controller_map, controller_model)):
+            if mapped is None:
+                continue
+            if not isinstance(mapped, ParameterMap):
+                raise ValueError(f"{name}_map: expected a rrr_sym.simulate.ParameterMap, got {describe(mapped)}")
+            if len(mapped.base) != len(model.params):
+                raise ValueError(f"{name}_map: expected a map of the {len(model.params)} parameters of "
+                                 f"{model.name}, got one of {len(mapped.base)}")
+            self.maps[name] = mapped
+        self.fold_plant = fold is True and "plant" not in self.maps
+        self.fold_controller = fold in (True, "controller") and "controller" not in self.maps
         self.n = n = plant.n
         self.tau_max = plant.tau_max.copy() if limits else np.full(n, np.inf)
         self.rows = _kept(self.K, self.record_every)
@@ -839,10 +907,23 @@ class ClosedLoop:
     def _parameter_symbols(self):
         """The constant inputs after the gains: their names and sizes, in `function`'s order."""
         out = []
-        if not self.fold_plant:
-            out.append(("p_plant", len(self.plant.params)))
-        if not self.fold_controller:
-            out.append(("p_controller", len(self.controller_model.params)))
+        for name, folded, model in (("plant", self.fold_plant, self.plant),
+                                    ("controller", self.fold_controller, self.controller_model)):
+            if name in self.maps:
+                out.append((f"u_{name}", len(self.maps[name].names)))
+            elif not folded:
+                out.append((f"p_{name}", len(model.params)))
+        return out
+
+    def _parameter_values(self, symbols: dict) -> dict:
+        """``p_plant``, ``p_controller`` on the loop's symbols (``symbols`` by `_parameter_symbols`' names):
+        the symbol itself, the map's expression of its ``u``, or None when folded."""
+        out = {}
+        for name in ("plant", "controller"):
+            if name in self.maps:
+                out[f"p_{name}"] = self.maps[name].expression(symbols[f"u_{name}"])
+            else:
+                out[f"p_{name}"] = symbols.get(f"p_{name}")
         return out
 
     def _law_symbols(self):
@@ -885,6 +966,7 @@ class ClosedLoop:
         gains = casadi.SX.sym("gains", (2 * S + 1) * n)
         Kp, Kd, Ki = gains[:S * n], gains[S * n:2 * S * n], gains[2 * S * n:]
         params = {name: casadi.SX.sym(name, size) for name, size in self._parameter_symbols()}
+        p_values = self._parameter_values(params)
         law = {name: casadi.SX.sym(name, size) for name, size in self._law_symbols()}
         starts = [casadi.SX.sym("starts", S)] if S > 1 else []
         c = casadi.vertcat(gains, *params.values(), *law.values(), *starts)
@@ -898,18 +980,19 @@ class ClosedLoop:
             fd = fd_plant
         else:
             fd_p = self.plant.casadi("forward_dynamics")
-            fd = lambda q_, qd_, tau_: fd_p(q_, qd_, tau_, params["p_plant"])  # noqa: E731
+            fd = lambda q_, qd_, tau_: fd_p(q_, qd_, tau_, p_values["p_plant"])  # noqa: E731
         if self.fold_controller:
             functions = controller_terms(self.controller_model, fold=True)
         else:
-            functions = controller_terms(self.controller_model, fold=False, p=params["p_controller"])
+            functions = controller_terms(self.controller_model, fold=False, p=p_values["p_controller"])
         t = k * Ts
         ref = self.trajectory.casadi(t)
         q_m, qd_m = q + w[:n], qd + w[n:]
         pi_a = s[s.shape[0] - m:]  # the adapted entries of pi^ (none but for adaptive)
         pi_next = casadi.SX(0, 1)
         if self.controller in REGRESSOR_CONTROLLERS:
-            p_controller = casadi.DM(self.controller_model.params) if self.fold_controller else params["p_controller"]
+            p_controller = casadi.DM(self.controller_model.params) if self.fold_controller \
+                else p_values["p_controller"]
             demand, feedforward, adapted = regressor_law(
                 self.controller, functions, q_m, qd_m, ref, (Kp, Kd, Ki),
                 self.controller_model.casadi("dynamic_parameters")(p_controller),
@@ -952,15 +1035,18 @@ class ClosedLoop:
         else:
             # one RK4 step as its own function, repeated: the graph does not grow with the sub-steps
             x = casadi.SX.sym("x", 2 * n)
-            held = casadi.SX.sym("held", n + (len(self.plant.params) if not self.fold_plant else 0))
+            plant_inputs = dict(self._parameter_symbols()).get("u_plant" if "plant" in self.maps else "p_plant", 0)
+            held = casadi.SX.sym("held", n + plant_inputs)
             if self.fold_plant:
                 fd_step = fd_plant
             else:
-                fd_step = lambda q_, qd_, tau_: fd_p(q_, qd_, tau_, held[n:])  # noqa: E731
+                p_held = self.maps["plant"].expression(held[n:]) if "plant" in self.maps else held[n:]
+                fd_step = lambda q_, qd_, tau_: fd_p(q_, qd_, tau_, p_held)  # noqa: E731
             x1 = casadi.vertcat(*rk4_step(fd_step, x[:n], x[n:], held[:n], h))
             step = casadi.Function("rk4_step", [x, held], [casadi.densify(x1)], ["x", "held"], ["x_next"])
             substeps = _repeat(step, self.substeps, "substeps")
-            held_value = tau if self.fold_plant else casadi.vertcat(tau, params["p_plant"])
+            held_value = tau if self.fold_plant else \
+                casadi.vertcat(tau, params["u_plant" if "plant" in self.maps else "p_plant"])
             # SX cannot call the repeated (MX) function: the period becomes an MX function around it
             return self._mx_period(ins, in_names, casadi.vertcat(z_next, k + 1, bad_step_next, bad_state_next,
                                                                  acc_next, pi_next),
@@ -1017,8 +1103,9 @@ class ClosedLoop:
         start = _metrics_start(n) if self.metric_outputs else casadi.DM(0, 1)
         pi_start = casadi.DM(0, 1)
         if self.adapted is not None:
-            named = dict(zip([name for name, _ in self._parameter_symbols()], constants[3:]))
-            p_controller = named.get("p_controller", casadi.DM(self.controller_model.params))
+            named = self._parameter_values(dict(zip([name for name, _ in self._parameter_symbols()], constants[3:])))
+            p_controller = casadi.DM(self.controller_model.params) if named["p_controller"] is None \
+                else named["p_controller"]
             pi_start = self.controller_model.casadi("dynamic_parameters")(p_controller)[self.adapted["columns"]]
         s = casadi.vertcat(args[0], args[1], casadi.DM.zeros(n), 0, -1, casadi.DM.zeros(2 * n), start, pi_start)
         c = casadi.vertcat(*constants)
@@ -1046,7 +1133,7 @@ class ClosedLoop:
                                [*self.outputs, "diverged_step", "diverged_state", *self.metric_outputs])
 
     def symbolic(self, q0, qd0, Kp, Kd, Ki, p_plant=None, p_controller=None, noise=None, law=None,
-                 starts=None) -> dict:
+                 starts=None, u_plant=None, u_controller=None) -> dict:
         """The loop on CasADi expressions (or numbers): a dict of the named outputs of `function`.
 
         Parameters
@@ -1063,6 +1150,8 @@ class ClosedLoop:
             The inputs of the adaptive or sliding-mode law (see `law_values`), needed exactly by those loops.
         starts : casadi or array-like, K x 1, optional
             The first sample of each segment, needed exactly by a loop with ``segments > 1`` (whose Kp, Kd are n K).
+        u_plant, u_controller : casadi or array-like, optional
+            The inputs of the loop's `ParameterMap` s, needed exactly when it has them.
 
         Returns
         -------
@@ -1086,13 +1175,16 @@ class ClosedLoop:
             values["noise"] = casadi.DM.zeros(2 * self.n, self.K + 1) if noise is None else noise
         elif noise is not None:
             raise ValueError("noise was given, but this loop was built without a noise input (noise=False)")
-        for name, value in (("p_plant", p_plant), ("p_controller", p_controller)):
+        for name, value in (("p_plant", p_plant), ("p_controller", p_controller), ("u_plant", u_plant),
+                            ("u_controller", u_controller)):
             if name in self.function.name_in():
                 if value is None:
                     raise ValueError(f"{name}: this loop takes it as an input (not folded); pass it")
                 values[name] = value
             elif value is not None:
-                raise ValueError(f"{name} was given, but this loop has those parameters folded in")
+                why = "maps" if f"u_{name[2:]}" in self.function.name_in() else "has"
+                raise ValueError(f"{name} was given, but this loop {why} those parameters "
+                                 f"{'folded in' if why == 'has' else 'by a ParameterMap (give u_' + name[2:] + ')'}")
         return self.function.call(values)
 
     def _compiled(self):
@@ -1104,7 +1196,7 @@ class ClosedLoop:
         return self._lib_function
 
     def run(self, gains: Gains, q0=None, qd0=None, noise=None, p_plant=None, p_controller=None,
-            compiled: bool = True) -> SimulationResult:
+            compiled: bool = True, u_plant=None, u_controller=None) -> SimulationResult:
         """Simulate; returns a `SimulationResult` (raises `SimulationDiverged`).
 
         Parameters
@@ -1121,6 +1213,8 @@ class ClosedLoop:
             Run the compiled C (default) or CasADi's virtual machine.  Where
             the loop cannot be compiled (no working C compiler), it runs in
             the virtual machine with one warning.
+        u_plant, u_controller : array-like, optional
+            The inputs of the loop's `ParameterMap` s (default zeros: the maps' bases).
         """
         n, K = self.n, self.K
         start_samples = self._start_samples(gains)
@@ -1141,10 +1235,21 @@ class ClosedLoop:
                                  f"qd), got shape {w.shape}")
         args = [q0, qd0] + ([w] if self.noise else []) + [gains.Kp.ravel(), gains.Kd.ravel(), gains.Ki]
         values = {}
-        for name, value, folded, model in (("p_plant", p_plant, self.fold_plant, self.plant),
-                                           ("p_controller", p_controller, self.fold_controller,
-                                            self.controller_model)):
-            if folded:
+        for name, value, folded, model, u in (("p_plant", p_plant, self.fold_plant, self.plant, u_plant),
+                                              ("p_controller", p_controller, self.fold_controller,
+                                               self.controller_model, u_controller)):
+            mapped = self.maps.get(name[2:])
+            if mapped is None and u is not None:
+                raise ValueError(f"u_{name[2:]} was given, but this loop has no ParameterMap for those parameters")
+            if mapped is not None:
+                if value is not None:
+                    raise ValueError(f"{name} was given, but this loop maps those parameters (a ParameterMap): "
+                                     f"give u_{name[2:]}")
+                u = np.zeros(len(mapped.names)) if u is None else vector(u, len(mapped.names), f"u_{name[2:]}")
+                values[name] = mapped(u)
+                _check_parameters(model, values[name], f"u_{name[2:]}", mapped.names, u)
+                args.append(u)
+            elif folded:
                 if value is not None:
                     raise ValueError(f"{name} was given, but this loop has those parameters folded in; "
                                      "build it with fold=False (or fold='controller' for p_plant)")
@@ -1265,8 +1370,10 @@ class ClosedLoop:
             ``scenario`` index (the first in order), or, with ``"return"``,
             its exception takes its place in the list and the others are kept.
         """
-        if self.fold_plant:
-            raise ValueError("run_many needs a loop built with fold=False or 'controller' (plant parameters as inputs)")
+        if self.fold_plant or "plant" in self.maps:
+            raise ValueError("run_many needs a loop built with fold=False or 'controller' (plant parameters as inputs)"
+                             + ("; this one maps them (plant_map): call run(u_plant=...)" if self.maps.get("plant")
+                                else ""))
         p_plants, _ = states(np.atleast_2d(p_plants) if np.ndim(p_plants) == 1 else p_plants,
                              len(self.plant.params), "p_plants")
         threads = integer(threads, "threads", lo=1)
@@ -1309,6 +1416,17 @@ class ClosedLoop:
                   "joint_types": _joint_types(self.plant),
                   "backend": backend} | {name: np.asarray(value).tolist() for name, value in law.items()},
         )
+
+
+def _check_parameters(model, p: np.ndarray, what: str, names, u: np.ndarray) -> None:
+    """Refuse a mapped parameter vector a robot cannot have (`rrr_sym.model`'s rules), naming the inputs."""
+    from .model import _check_physical
+
+    try:
+        _check_physical(dict(zip(model.param_names, p.tolist())), model.n)
+    except ValueError as exc:
+        shown = ", ".join(f"{name}={value:g}" for name, value in zip(names, u))
+        raise ValueError(f"{what} ({shown}): {str(exc).removeprefix('with_params: ')}") from None
 
 
 def _accumulated(values: dict, K: int, Ts: float) -> dict:

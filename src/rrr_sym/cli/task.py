@@ -674,6 +674,9 @@ def controller_name(controller: str) -> str:
 def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dict, dict]:
     """Defaults, then the task file ``config`` (or None), then a gains file, then ``flags``.
 
+    ``config`` is a task file's path, or its entries already read (a dict of
+    ``name: (value, where)``, as `read_task_file` returns: a study's base task).
+
     ``flags`` is a dict of strings (None = not given).  Returns ``(task,
     where)``: the checked and converted values by key, and where each came
     from (``"--kp"``, ``"task.toml: key 'kp'"``, ``"G.toml: Kp"`` or
@@ -692,7 +695,8 @@ def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[dic
     raw = {name: (value, f"{_CONST_FLAGS[name][0]} not given (default)" if name in _CONST_FLAGS
                   else f"{flag_of(name)} (default)", False) for name, value in defaults.items()}
     if config is not None:
-        for name, (value, where) in read_task_file(config, set(defaults), command).items():
+        entries = config if isinstance(config, dict) else read_task_file(config, set(defaults), command)
+        for name, (value, where) in entries.items():
             raw[name] = (value, where, False)
     for name, value in flags.items():
         if value is not None and name in defaults:
@@ -1087,6 +1091,7 @@ def run_command(command) -> int:
             from .. import CompileError
             from ..plan import PlanningFailed
             from ..simulate import SimulationDiverged
+            from ..sweep import StudyFailed
             from ..tune import OptimizationFailed
 
             command(stop)
@@ -1103,9 +1108,10 @@ def run_command(command) -> int:
         from .. import CompileError
         from ..plan import PlanningFailed
         from ..simulate import SimulationDiverged
+        from ..sweep import StudyFailed
         from ..tune import OptimizationFailed
 
-        if isinstance(exc, (SimulationDiverged, OptimizationFailed, PlanningFailed, CompileError)):
+        if isinstance(exc, (SimulationDiverged, OptimizationFailed, PlanningFailed, CompileError, StudyFailed)):
             print(f"error: {exc}", file=sys.stderr)
             return 1
         if isinstance(exc, ValueError):  # TaskError, and the library's own checks of the task's values

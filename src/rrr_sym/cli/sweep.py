@@ -1,0 +1,149 @@
+"""The command line of ``python -m rrr_sym.sweep`` (console script ``rrr-sweep``).
+
+Exit codes: 0 done, 1 the study stopped on a fault (the chunks written stay:
+rerun to finish), 2 bad input (nothing was run), 130 interrupted (Ctrl-C;
+the chunks done stay, a rerun skips them), 143 terminated (SIGTERM, likewise).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import pathlib
+import sys
+import time
+
+COMMAND = "python -m rrr_sym.sweep"
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=COMMAND,
+        description="Run a robustness study: a simulate task over grids and random draws of payloads, model "
+        "errors, parameters, initial offsets, noise, move times, controllers and gains, on this machine or a Dask "
+        "cluster. Writes DIR/table.parquet and table.csv (a row per run: its axis values, status and metrics), "
+        "summary.json, the figures, and DIR/chunks/ as it goes: an interrupted study resumes where it stopped.",
+        epilog="A study file (TOML) has: task = \"TASK.toml\" and/or a [base] table (the keys of a simulate task "
+        "file), an [axes] table (payload = {from = 0, to = 1, num = 11}; controller = {values = [\"ctc\", \"pdg\"]}; "
+        "\"plant.m2\" = {distribution = \"normal\", mean = 1.2, std = 0.1}), samples = N (random draws), seed, "
+        "metrics, tolerance = {metric = \"max_error\", value = V}, [record] (runs = [...], every = K), [[figure]] "
+        "tables and out. See the README. Exit codes: 0 done, 1 the study stopped on a fault, 2 bad input, 130 "
+        "interrupted, 143 terminated (the chunks done stay in DIR/chunks; rerun the command to finish).",
+    )
+    p.add_argument("study", type=pathlib.Path, metavar="STUDY.toml", help="the study file")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: the study file's out, else the study "
+                   "file's name in the working directory)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on Dask: local:N (a LocalCluster of N worker "
+                   "processes on this machine) or the address of a running scheduler, such as tcp://HOST:8786 "
+                   "(needs pip install \"rrr_sym[cluster]\"; rrr_sym on every worker)")
+    p.add_argument("--workers", metavar="N", help="threads of a local run (default: the machine's cores)")
+    p.add_argument("--chunk-size", metavar="RUNS", help="runs per chunk (default: the study file's chunk_size, "
+                   "else about 1/64 of the runs, 16 to 1000)")
+    p.add_argument("--restart", action="store_true", help="discard the results in DIR of another study (or of "
+                   "this one with other settings) instead of refusing")
+    p.add_argument("--format", choices=("png", "pdf", "svg"), default="png", help="figure format (default png)")
+    p.add_argument("--dry-run", action="store_true", help="check the study and say what it would run, then stop")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return p
+
+
+def _integer(text, flag: str, lo: int, hi: int):
+    from .task import TaskError
+
+    if text is None:
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        raise TaskError(f"{flag}: expected an integer from {lo} to {hi}, got {text!r}") from None
+    if not lo <= value <= hi:
+        raise TaskError(f"{flag}: expected an integer from {lo} to {hi}, got {value}")
+    return value
+
+
+class _Progress:
+    """One line on stderr, rewritten in place on a terminal (every 5 s otherwise): runs done, rate, ETA."""
+
+    def __init__(self, quiet: bool):
+        self.quiet, self.tty = quiet, sys.stderr.isatty()
+        self.last, self.first = -math.inf, None
+
+    def __call__(self, done: int, total: int, elapsed: float) -> None:
+        if self.quiet:
+            return
+        if self.first is None:
+            self.first = done  # runs already in the folder: not part of this run's rate
+            if done:
+                print(f"resuming: {done} of {total} runs are done", file=sys.stderr)
+            return
+        now = time.monotonic()
+        if not self.tty and now - self.last < 5.0 and done < total:
+            return
+        self.last = now
+        rate = (done - self.first) / elapsed if elapsed > 0 else 0.0
+        eta = f"{(total - done) / rate:.0f} s" if rate > 0 else "?"
+        width = 30
+        bar = "#" * int(width * done / total) + "." * (width - int(width * done / total))
+        line = f"[{bar}] {done}/{total} runs, {rate:.0f} runs/s, {elapsed:.1f} s, ETA {eta}"
+        print(("\r" + line) if self.tty else line, end="" if self.tty and done < total else "\n",
+              file=sys.stderr, flush=True)
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit code (0, 1, 2, 130 or 143; see the module docstring)."""
+    from . import task as tasks
+
+    def command(stop):
+        args = parser().parse_args(argv)
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from rrr_sym import sweep
+
+        workers = _integer(args.workers, "--workers", 1, 1024)
+        chunk_size = _integer(args.chunk_size, "--chunk-size", 1, sweep.MAX_VALUES)
+        if args.scheduler is not None and workers is not None:
+            raise tasks.TaskError("--workers is for a local run; with --scheduler the cluster's workers run the "
+                                  "chunks")
+        if args.scheduler is not None:
+            from rrr_sym import _cluster
+
+            _cluster.check_scheduler(args.scheduler)
+        study = sweep.read_study(args.study, out=args.out, chunk_size=chunk_size)
+        groups = len(study.groups)
+        say = (lambda *a: None) if args.quiet else print
+        say(f"{study.path}: {study.runs} runs of {study.robot} ({' x '.join(str(s) for s in study.shape)}), "
+            f"{study.chunks} chunks of {study.chunk_size} runs, {groups} loop{'s' if groups > 1 else ''} to build; "
+            f"writing to {study.out}/")
+        if args.dry_run:
+            return
+        progress = _Progress(args.quiet)
+        try:
+            result = sweep.run(study, scheduler=args.scheduler, workers=workers, progress=progress,
+                               restart=args.restart, fmt=args.format)
+        except KeyboardInterrupt:
+            if not args.quiet:
+                print(f"\nthe chunks done are in {study.out}/chunks; rerun the same command to finish the study",
+                      file=sys.stderr)
+            raise
+        stop.check()
+        if args.quiet:
+            return
+        from rrr_sym import _study_report as report
+
+        print(report.summary_text(result.summary, result.meta))
+        if result.computed:
+            per_run = result.seconds_per_chunk / study.chunk_size
+            print(f"{result.computed} chunks of {study.chunk_size} runs: {result.seconds_per_chunk:.3g} s per chunk "
+                  f"on one worker ({per_run * 1e3:.3g} ms per run); {result.workers} worker"
+                  f"{'s' if result.workers > 1 else ''}, {result.wall:.1f} s in all")
+        else:
+            print("every chunk was in the folder already: nothing computed")
+        shown = [p.name for p in result.figures]
+        print(f"wrote table.parquet, table.csv, summary.json{', ' + ', '.join(shown) if shown else ''} to "
+              f"{result.folder}/")
+
+    return tasks.run_command(command)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
