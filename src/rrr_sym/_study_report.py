@@ -531,7 +531,9 @@ def summary_text(summary, meta) -> str:
         for name, s in summary["metrics"].items():
             note = f"{s['missing']} never settled" if s["missing"] and name == "settling_time" else \
                 (f"{s['missing']} without a value" if s["missing"] else "")
-            rows.append((metric_label(name, meta) + (" (max over joints)" if _PER_JOINT[name] else ""),
+            unit = metric_unit(name, meta)
+            rows.append((metric_label(name, meta, unit=False) + (", max over joints" if _PER_JOINT[name] else "")
+                         + (f" ({unit})" if unit else ""),
                          *(_number(s[k]) for k in ("min", "median", "p95", "max")), note))
         lines += [""] + text_table(rows)
     worst = summary.get("worst")

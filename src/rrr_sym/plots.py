@@ -971,8 +971,7 @@ class _Coordinate:
         if self.ticks is not None:
             rotate = which == "x" and max(len(t) for t in self.ticks) * len(self.ticks) > 40
             (ax.set_xticks if which == "x" else ax.set_yticks)(self.centres, self.ticks,
-                                                             rotation=30 if rotate else 0,
-                                                             ha="right" if rotate else None)
+                                                             **(dict(rotation=30, ha="right") if rotate else {}))
 
 
 def _cell_grid(value, status, codes, shape, aggregate):
@@ -1027,7 +1026,8 @@ def _aggregated_over(meta, spec, part) -> str:
     samples = int(meta.get("samples", 1))
     if random and samples > 1:
         over.append(f"{samples} random draws of {', '.join(random)}")
-    text = f"{spec['aggregate']} over " + " and ".join(over) if over else "one run per cell"
+    listed = ", ".join(over[:-1]) + " and " + over[-1] if len(over) > 1 else "".join(over)
+    text = f"{spec['aggregate']} over {listed}" if over else "one run per cell"
     fixed = [_shown_value(_study_axis(meta, name), value) for name, value in spec["at"].items()]
     return text + (f"; at {', '.join(fixed)}" if fixed else "")
 
@@ -1036,6 +1036,13 @@ def _tolerance_of(meta, spec):
     """The study's tolerance value when the figure draws its metric, else None."""
     tolerance = meta.get("tolerance") or {}
     return float(tolerance["value"]) if tolerance.get("metric") == spec["metric"] else None
+
+
+def _wrapped(fig, text: str) -> str:
+    """``text`` broken into lines that fit the figure's width (a title's second line)."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, width=max(40, int(fig.get_figwidth() * 12))))
 
 
 def _legend_below(fig, handles):
@@ -1091,16 +1098,16 @@ def _study_heatmap(table, meta, spec):
         if np.any(empty):
             ax.pcolormesh(xs.edges, ys.edges, np.ma.masked_where(~empty, np.ones(shape)),
                           cmap=ListedColormap(["white"]), vmin=0, vmax=1, shading="flat", hatch="//")
-        if tolerance is not None and min(shape) >= 2 and z.count() and z.min() < tolerance < z.max():
+        numeric = xs.ticks is None and ys.ticks is None  # a contour between text values would mean nothing
+        if tolerance is not None and numeric and min(shape) >= 2 and z.count() and z.min() < tolerance < z.max():
             ax.contour(xs.centres, ys.centres, z, levels=[tolerance], colors="white", linewidths=1.6,
                        linestyles="--").set(path_effects=halo)
             contoured = True
-        if z.size <= CELL_LABELS:
-            for (i, j), v in np.ndenumerate(z):
-                if not np.ma.is_masked(v):
-                    shade = norm(float(v))
-                    ax.text(xs.centres[j], ys.centres[i], f"{float(v):.3g}", ha="center", va="center",
-                            fontsize="x-small", color="black" if shade > 0.6 else "white")
+        if z.size <= CELL_LABELS and xs.note is None and ys.note is None:  # binned cells can be too narrow
+            for (i, j), v in np.ndenumerate(z.filled(np.nan)):
+                if np.isfinite(v):
+                    ax.text(xs.centres[j], ys.centres[i], f"{v:.3g}", ha="center", va="center",
+                            fontsize="x-small", color="black" if norm(v) > 0.6 else "white")
         if title:
             ax.set_title(title, fontsize="medium")
         xs.style(ax, "x")
@@ -1124,8 +1131,9 @@ def _study_heatmap(table, meta, spec):
         fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize="small", frameon=False)
     notes = [n for n in (xs.note, ys.note) if n]
     fig.suptitle(f"{metric_label(spec['metric'], meta, unit=False)} over {spec['x']} and {spec['y']}\n"
-                 f"{_aggregated_over(meta, spec, part)}" + (f"; {'; '.join(notes)}" if notes else "")
-                 + ("; a cell with a failed run is drawn as failed" if present else ""), fontsize="medium")
+                 + _wrapped(fig, _aggregated_over(meta, spec, part) + (f"; {'; '.join(notes)}" if notes else "")
+                            + ("; a cell with a failed run is drawn as failed" if present else "")),
+                 fontsize="medium")
     fig.study_arrays = {title: z for title, z, _, _ in grids}
     return fig
 
@@ -1169,7 +1177,8 @@ def _study_line(table, meta, spec):
     _fit(ax, *[a.compressed() for a in arrays.values()], *([[tolerance]] if tolerance is not None else []))
     ax.grid(alpha=0.3)
     ax.set_title(f"{metric_label(spec['metric'], meta, unit=False)} against {spec['x']}\n"
-                 f"{_aggregated_over(meta, spec, part)}" + (f"; {xs.note}" if xs.note else ""), fontsize="medium")
+                 + _wrapped(fig, _aggregated_over(meta, spec, part) + (f"; {xs.note}" if xs.note else "")),
+                 fontsize="medium")
     fig.study_arrays = arrays
     return fig
 
