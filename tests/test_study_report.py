@@ -1,0 +1,365 @@
+"""A study's summary, figure specs and figures (`rrr_sym._study_report`, `rrr_sym.plots.plot_study`).
+
+The run table is built here from a closed form on a grid, so that every
+expected number comes from NumPy on the formula, never from the code under
+test: max_error_j = payload (1 + model_error) gain(controller) j + |offset| / 10
+on a payload × model_error × controller grid with three random offsets per
+grid point; a few runs diverged or were invalid.
+"""
+from __future__ import annotations
+
+import io
+import itertools
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.collections import QuadMesh  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from rrr_sym import plots  # noqa: E402
+from rrr_sym._study_report import check_figures, summarize, summary_text  # noqa: E402
+
+PAYLOAD = [0.0, 0.5, 1.0, 2.5]            # uneven: the cells' edges are half way between the values
+MODEL_ERROR = [-0.1, 0.0, 0.2]
+CONTROLLER = ["ctc", "pdg"]
+GAIN = {"ctc": 1.0, "pdg": 3.0}
+SAMPLES = 3
+N = 3                                      # joints
+TOLERANCE = 2.0                            # deg, on max_error
+UNITS = {"rms_error": "deg", "max_error": "deg", "final_error": "deg", "peak_tau": "N m", "time_over_limit": "s",
+         "settling_time": "s"}
+
+
+def offsets():
+    """The random axis' draws, shape (payload, model_error, controller, sample): seeded, general values."""
+    return np.random.default_rng(7).normal(0.0, 1.0, (len(PAYLOAD), len(MODEL_ERROR), len(CONTROLLER), SAMPLES))
+
+
+def formula():
+    """max over the joints of max_error_j (joint 3 is the largest): the same 4-D layout as `offsets`."""
+    p = np.asarray(PAYLOAD)[:, None, None, None]
+    e = np.asarray(MODEL_ERROR)[None, :, None, None]
+    g = np.asarray([GAIN[c] for c in CONTROLLER])[None, None, :, None]
+    return p * (1 + e) * g * N + np.abs(offsets()) / 10
+
+
+def failures():
+    """status in the 4-D layout: payload 2.5 with pdg diverges at model errors 0 and 0.2; one run is invalid."""
+    status = np.full(formula().shape, "ok", dtype=object)
+    status[3, 1:, 1, :] = "diverged"
+    status[0, 0, 0, 1] = "invalid"
+    return status
+
+
+def divergence_times():
+    """A distinct time per diverged run, the earliest at the largest model error and last sample."""
+    t = np.full(formula().shape, np.nan)
+    t[3, 1:, 1, :] = 2.0 - np.arange(6).reshape(2, 3) * 0.1
+    return t
+
+
+def build_table():
+    rows = []
+    off = offsets()
+    for i, j, k, s in itertools.product(*(range(d) for d in off.shape)):
+        rows.append((PAYLOAD[i], MODEL_ERROR[j], CONTROLLER[k], off[i, j, k, s]))
+    table = pd.DataFrame(rows, columns=["payload", "model_error", "controller", "offset"])
+    table.insert(0, "run", np.arange(len(table), dtype=np.int64))
+    status = failures().ravel()
+    table["status"] = status
+    table["diverged_time"] = divergence_times().ravel()
+    table["diverged_joint"] = np.where(status == "diverged", 2.0, np.nan)
+    p, e = table["payload"].to_numpy(), table["model_error"].to_numpy()
+    g = table["controller"].map(GAIN).to_numpy()
+    failed = status != "ok"
+    for joint in range(1, N + 1):
+        value = p * (1 + e) * g * joint + np.abs(table["offset"].to_numpy()) / 10
+        for metric in UNITS:
+            scale = {"max_error": 1.0, "rms_error": 0.4, "final_error": 0.01, "peak_tau": 20.0,
+                     "time_over_limit": 0.05, "settling_time": 0.3}[metric]
+            table[f"{metric}_{joint}"] = np.where(failed, np.nan, scale * value)
+    table["energy"] = np.where(failed, np.nan, 10.0 + p * g)
+    # one ok run whose joint 2 never settled: its settling time (max over joints) is missing
+    table.loc[5, "settling_time_2"] = np.nan
+    return table
+
+
+AXES = [{"name": "payload", "kind": "grid", "unit": "kg", "values": PAYLOAD},
+        {"name": "model_error", "kind": "grid", "unit": "", "values": MODEL_ERROR},
+        {"name": "controller", "kind": "values", "unit": "", "values": CONTROLLER},
+        {"name": "offset", "kind": "random", "unit": "deg", "distribution": "normal",
+         "parameters": {"mean": 0.0, "std": 1.0}}]
+METRICS = [{"column": f"{m}_{j}", "metric": m, "joint": j, "unit": u} for m, u in UNITS.items()
+           for j in range(1, N + 1)] + [{"column": "energy", "metric": "energy", "joint": None, "unit": "J"}]
+COLUMNS = [m["column"] for m in METRICS]
+
+
+def make_meta(figures=None):
+    tolerance = {"metric": "max_error", "value": TOLERANCE, "unit": "deg"}
+    return {"format": 1, "robot": "rrr", "n": N, "runs": int(np.prod(formula().shape)), "units": "deg",
+            "axes": AXES, "samples": SAMPLES, "metrics": METRICS, "tolerance": tolerance,
+            "figures": check_figures(figures, AXES, METRICS, N, tolerance=tolerance)}
+
+
+@pytest.fixture(scope="module")
+def table():
+    return build_table()
+
+
+@pytest.fixture(autouse=True)
+def close_figures():
+    yield
+    plt.close("all")
+
+
+# -- summary --------------------------------------------------------------------------------------------
+
+
+def test_summary_counts_spreads_and_shares_match_the_formula(table):
+    summary = summarize(table, make_meta())
+    value, status = formula(), failures()
+    ok = status == "ok"
+    assert summary["runs"] == value.size
+    assert summary["status"] == {"ok": int(ok.sum()), "diverged": int((status == "diverged").sum()),
+                                 "invalid": int((status == "invalid").sum())}
+    stats = summary["metrics"]["max_error"]
+    assert stats["unit"] == "deg" and stats["count"] == ok.sum() and stats["missing"] == 0
+    for key, q in (("min", 0), ("median", 50), ("p95", 95), ("max", 100)):
+        assert stats[key] == pytest.approx(np.percentile(value[ok], q), rel=1e-12)
+    assert summary["metrics"]["peak_tau"]["median"] == pytest.approx(20 * np.median(value[ok]), rel=1e-12)
+    assert summary["metrics"]["peak_tau"]["unit"] == "N m"
+    # energy is one column: 10 + payload gain
+    energy = 10 + np.asarray(PAYLOAD)[:, None, None, None] * np.asarray([1.0, 3.0])[None, None, :, None] \
+        + 0 * value
+    assert summary["metrics"]["energy"]["max"] == pytest.approx(energy[ok].max())
+    # the run whose joint 2 never settled is missing from the settling time's spread
+    assert summary["metrics"]["settling_time"]["missing"] == 1
+    assert summary["metrics"]["settling_time"]["count"] == ok.sum() - 1
+
+    inside = ok & (value <= TOLERANCE)
+    tol = summary["tolerance"]
+    assert (tol["within"], tol["runs"]) == (inside.sum(), value.size)
+    assert tol["share"] == pytest.approx(inside.sum() / value.size)
+    for k, name in enumerate(CONTROLLER):
+        entry = tol["by_axis"]["controller"][k]
+        assert entry["value"] == name
+        assert (entry["within"], entry["runs"]) == (inside[:, :, k].sum(), inside[:, :, k].size)
+    for i, p in enumerate(PAYLOAD):
+        entry = tol["by_axis"]["payload"][i]
+        assert entry["value"] == p and entry["share"] == pytest.approx(inside[i].mean())
+    assert "offset" not in tol["by_axis"]          # a random axis has no values to count by
+
+
+def test_worst_runs_list_diverged_first_then_invalid_then_the_largest(table):
+    summary = summarize(table, make_meta(), worst=9)
+    value, status, times = formula().ravel(), failures().ravel(), divergence_times().ravel()
+    diverged = np.flatnonzero(status == "diverged")
+    diverged = diverged[np.argsort(times[diverged], kind="stable")]       # earliest divergence first
+    invalid = np.flatnonzero(status == "invalid")
+    ok = np.flatnonzero(status == "ok")
+    largest = ok[np.argsort(-value[ok], kind="stable")]
+    expected = np.concatenate([diverged, invalid, largest])[:9]
+    listed = summary["worst"]["runs"]
+    assert [r["run"] for r in listed] == expected.tolist()
+    assert summary["worst"]["metric"] == "max_error" and summary["worst"]["unit"] == "deg"
+    first = listed[0]
+    assert first["status"] == "diverged" and first["value"] is None
+    assert first["diverged_time"] == pytest.approx(times[expected[0]]) and first["diverged_joint"] == 2.0
+    assert first["axes"] == {"payload": 2.5, "model_error": 0.2, "controller": "pdg",
+                             "offset": pytest.approx(offsets().ravel()[expected[0]])}
+    assert listed[6]["status"] == "invalid"
+    assert listed[7]["value"] == pytest.approx(value[expected[7]])
+    text = summary_text(summary, make_meta())
+    assert "diverged at 1.5 s, joint 2" in text
+    assert "payload (kg)" in text and "max error (deg)" in text
+    assert f"{inside_share():.1f} %" in text
+    assert "per controller: ctc:" in text
+
+
+def inside_share():
+    return 100 * np.mean((failures() == "ok") & (formula() <= TOLERANCE))
+
+
+def test_summary_without_tolerance_ranks_by_max_error_and_has_no_share(table):
+    meta = make_meta()
+    meta["tolerance"] = None
+    summary = summarize(table, meta, worst=2)
+    assert summary["tolerance"] is None and summary["worst"]["metric"] == "max_error"
+    assert "within tolerance" not in summary_text(summary, meta)
+
+
+# -- figure specs ---------------------------------------------------------------------------------------
+
+
+def test_default_figures_heatmap_over_two_grid_axes_and_distributions_for_random_axes():
+    specs = check_figures(None, AXES, COLUMNS, N, tolerance={"metric": "max_error_3", "value": 1.0})
+    assert [(s["kind"], s["x"], s["y"], s["metric"], s["facet"]) for s in specs] == [
+        ("heatmap", "payload", "model_error", "max_error_3", "controller"),
+        ("histogram", None, None, "max_error_3", "controller"),
+        ("ecdf", None, None, "max_error_3", "controller")]
+    one = check_figures([], AXES[:1], COLUMNS, N)
+    assert [(s["kind"], s["x"], s["metric"], s["aggregate"]) for s in one] == [("line", "payload", "max_error", "max")]
+    assert check_figures(specs, AXES, COLUMNS, N) == specs          # checking again changes nothing
+
+
+def test_a_figure_spec_is_normalised():
+    [spec] = check_figures([{"kind": "heatmap", "metric": "energy", "x": "payload", "y": "controller",
+                             "at": {"model_error": 0.2 * (1 + 1e-12)}}], AXES, METRICS, N)
+    assert spec == {"kind": "heatmap", "metric": "energy", "x": "payload", "y": "controller", "aggregate": "max",
+                    "at": {"model_error": 0.2}, "facet": None, "bins": None}
+    [spec] = check_figures([{"kind": "line", "metric": "max_error", "x": "offset", "bins": 5, "facet": False}],
+                           AXES, METRICS, N)
+    assert spec["bins"] == 5 and spec["facet"] is None
+
+
+@pytest.mark.parametrize("spec, message", [
+    ({"kind": "contour", "metric": "max_error", "x": "payload"}, "figure 1: kind: expected one of heatmap"),
+    ({"kind": "heatmap", "x": "payload", "y": "model_error"}, "figure 1: metric: missing"),
+    ({"kind": "heatmap", "metric": "max_err", "x": "payload", "y": "model_error"}, "metric: expected one of"),
+    ({"kind": "line", "metric": "max_error_4", "x": "payload"}, "expected a joint 1..3"),
+    ({"kind": "line", "metric": "max_error", "x": "speed"}, "x: expected an axis of the study (payload, "
+                                                            "model_error, controller, offset), got 'speed'"),
+    ({"kind": "heatmap", "metric": "max_error", "x": "payload"}, "y: missing, a heatmap needs"),
+    ({"kind": "heatmap", "metric": "max_error", "x": "payload", "y": "payload"}, "y: expected an axis other than x"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "y": "model_error"}, "y: only a heatmap"),
+    ({"kind": "line", "metric": "max_error"}, "x: missing, a line needs"),
+    ({"kind": "histogram", "metric": "max_error", "x": "payload"}, "x: a histogram shows the metric"),
+    ({"kind": "heatmap", "metric": "max_error", "x": "payload", "y": "model_error", "aggregate": "sum"},
+     "aggregate: expected one of max, mean, min, median, got 'sum'"),
+    ({"kind": "ecdf", "metric": "max_error", "aggregate": "max"}, "aggregate: a ecdf shows every run"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "at": {"payload": 0.5}},
+     "at: payload is shown on the figure's x axis"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "at": {"speed": 1}}, "at: expected an axis of the study"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "at": {"model_error": 0.3}},
+     "at: model_error: expected one of the values of axis model_error (-0.1, 0, 0.2), got 0.3"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "at": {"model_error": "0.2"}},
+     "at: model_error: expected one of the values"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "at": {"controller": "pid"}},
+     "at: controller: expected one of the values of axis controller (ctc, pdg), got 'pid'"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "at": {"offset": 0.0}}, "at: offset is a random axis"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "at": 3}, "at: expected a table of axis = value"),
+    ({"kind": "line", "metric": "max_error", "x": "model_error", "facet": "payload", "at": {"payload": 0.5}},
+     "facet: payload is already fixed by at"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "facet": "offset"}, "facet: offset is a random axis"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "facet": "payload"}, "facet: payload is already shown"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "facet": 3}, "facet: expected an axis of the study"),
+    ({"kind": "heatmap", "metric": "max_error", "x": "offset", "y": "payload"},
+     "x: offset is a random axis (no grid values): show it in a histogram or ecdf, or set bins = K"),
+    ({"kind": "heatmap", "metric": "max_error", "x": "payload", "y": "offset"}, "y: offset is a random axis"),
+    ({"kind": "line", "metric": "max_error", "x": "offset", "bins": 1}, "bins: expected an integer 2..100, got 1"),
+    ({"kind": "line", "metric": "max_error", "x": "offset", "bins": 2.5}, "bins: expected an integer"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "bins": 4}, "bins: only for a random axis"),
+    ({"kind": "line", "metric": "max_error", "x": "payload", "colour": "red"}, "figure 1: unknown key 'colour'"),
+    ("heatmap", "figure 1: expected a table of figure keys"),
+])
+def test_every_bad_figure_spec_names_the_figure_and_the_key(spec, message):
+    with pytest.raises(ValueError) as caught:
+        check_figures([spec], AXES, COLUMNS, N)
+    assert message in str(caught.value)
+    assert "\n" not in str(caught.value)
+
+
+def test_the_message_names_the_right_figure_and_refuses_more_than_twelve_facets():
+    axes = AXES + [{"name": "kp", "kind": "grid", "unit": "", "values": list(range(13))}]
+    good = {"kind": "line", "metric": "max_error", "x": "payload"}
+    with pytest.raises(ValueError, match=r"^figure 2: facet: expected an axis of at most 12 values, got kp with 13$"):
+        check_figures([good, {**good, "facet": "kp"}], axes, COLUMNS, N)
+    with pytest.raises(ValueError, match="figure 1: metric: expected a metric the study keeps"):
+        check_figures([{"kind": "line", "metric": "energy", "x": "payload"}], AXES, COLUMNS[:-1], N)
+    with pytest.raises(ValueError, match="figure 1: metric: expected a metric the study keeps"):
+        check_figures([{"kind": "line", "metric": "peak_tau_2", "x": "payload"}], AXES,
+                      [c for c in COLUMNS if not c.startswith("peak_tau")], N)
+
+
+# -- figures --------------------------------------------------------------------------------------------
+
+
+def meshes(ax):
+    return [c for c in ax.collections if isinstance(c, QuadMesh)]
+
+
+def panels_of(fig):
+    """The heat map's panels: axes with a mesh that are not a colour bar."""
+    return [ax for ax in fig.axes if meshes(ax) and not hasattr(ax, "_colorbar")]
+
+
+def test_heatmap_cells_are_the_formula_maximised_over_the_draws(table):
+    meta = make_meta()
+    fig = plots.study_figure(table, meta, meta["figures"][0])
+    expected = formula().max(axis=3)                      # (payload, model_error, controller)
+    failed = (failures() != "ok").any(axis=3)
+    panels = panels_of(fig)
+    assert [ax.get_title() for ax in panels] == ["controller = ctc", "controller = pdg"]
+    for k, ax in enumerate(panels):
+        drawn = meshes(ax)[0]
+        z = np.ma.masked_invalid(drawn.get_array()).reshape(len(MODEL_ERROR), len(PAYLOAD))
+        np.testing.assert_array_equal(np.ma.getmaskarray(z), failed[:, :, k].T)
+        np.testing.assert_allclose(z.filled(0), np.where(failed[:, :, k], 0, expected[:, :, k]).T, rtol=1e-12)
+        edges = drawn.get_coordinates()[0, :, 0]
+        np.testing.assert_allclose(edges, [-0.25, 0.25, 0.75, 1.75, 3.25])     # centred on uneven payloads
+        assert ax.get_xlabel() == "payload (kg)"
+    # the colour scale is shared by the panels, over every drawn cell
+    limits = {(m.norm.vmin, m.norm.vmax) for ax in panels for m in meshes(ax)[:1]}
+    assert limits == {(expected[~failed].min(), expected[~failed].max())}
+    assert [ax.get_ylabel() for ax in fig.axes if hasattr(ax, "_colorbar")] == ["max error (deg)"]
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "diverged" in legend and "invalid" in legend and "tolerance 2 deg" in legend
+    assert "max over 3 random draws of offset" in fig._suptitle.get_text()
+
+
+def test_heatmap_at_a_value_with_the_mean_and_a_text_axis(table):
+    meta = make_meta([{"kind": "heatmap", "metric": "max_error", "x": "payload", "y": "controller",
+                       "aggregate": "mean", "at": {"model_error": -0.1}}])
+    fig = plots.study_figure(table, meta, meta["figures"][0])
+    [ax] = panels_of(fig)
+    z = np.ma.masked_invalid(meshes(ax)[0].get_array()).reshape(len(CONTROLLER), len(PAYLOAD))
+    expected = formula()[:, 0].mean(axis=2).T
+    failed = (failures()[:, 0] != "ok").any(axis=2).T
+    np.testing.assert_array_equal(np.ma.getmaskarray(z), failed)
+    np.testing.assert_allclose(z.compressed(), expected[~failed], rtol=1e-12)
+    assert [t.get_text() for t in ax.get_yticklabels()] == CONTROLLER
+    assert "at model_error = -0.1" in fig._suptitle.get_text()
+
+
+def test_line_points_and_the_ecdf_height_at_the_tolerance(table):
+    meta = make_meta([{"kind": "line", "metric": "max_error_2", "x": "model_error", "at": {"payload": 1.0},
+                       "aggregate": "min"}, {"kind": "ecdf", "metric": "max_error"}])
+    fig = plots.study_figure(table, meta, meta["figures"][0])
+    lines = [line for line in fig.axes[0].get_lines() if line.get_label().startswith("controller")]
+    value2 = formula() - np.abs(offsets()) / 10
+    value2 = value2 * 2 / 3 + np.abs(offsets()) / 10                  # joint 2 of the closed form
+    for k, line in enumerate(lines):
+        np.testing.assert_allclose(line.get_xdata(), MODEL_ERROR)
+        np.testing.assert_allclose(line.get_ydata(), value2[2, :, k].min(axis=1), rtol=1e-12)
+    fig = plots.study_figure(table, meta, meta["figures"][1])
+    value, ok = formula(), failures() == "ok"
+    for k, line in enumerate(line for line in fig.axes[0].get_lines() if line.get_label().startswith("controller")):
+        x, y = line.get_xdata(), line.get_ydata()
+        inside = ok[:, :, k] & (value[:, :, k] <= TOLERANCE)
+        assert y[np.searchsorted(x, TOLERANCE, side="right") - 1] == pytest.approx(inside.sum() / inside.size)
+        assert y[-1] == pytest.approx(ok[:, :, k].mean())                 # failed runs never count
+        assert f"{100 * inside.mean():.1f} % within" in line.get_label()
+    assert f"{(failures() == 'diverged').sum()} diverged, 1 invalid" in fig.axes[0].get_title()
+
+
+def test_plot_study_writes_every_figure_under_its_name(table, tmp_path):
+    meta = make_meta()
+    meta["figures"] += check_figures([{"kind": "line", "metric": "max_error", "x": "payload", "facet": False},
+                                      {"kind": "line", "metric": "max_error", "x": "payload"},
+                                      {"kind": "heatmap", "metric": "energy", "x": "offset", "y": "payload",
+                                       "bins": 4}], AXES, METRICS, N)
+    paths = plots.plot_study(table, meta, tmp_path)
+    assert [p.name for p in paths] == ["heatmap-max_error-payload-model_error.png", "histogram-max_error.png",
+                                       "ecdf-max_error.png", "line-max_error-payload.png",
+                                       "line-max_error-payload-2.png", "heatmap-energy-offset-payload.png"]
+    for path in paths:
+        with Image.open(io.BytesIO(path.read_bytes())) as image:
+            image.load()
+            assert image.format == "PNG" and image.size[0] >= 600 and image.size[1] >= 400
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths)   # nothing half-written
