@@ -857,6 +857,9 @@ def _halo():
     return [patheffects.withStroke(linewidth=3.2, foreground="black")]
 
 
+#: A heat map's colour scale is logarithmic when its largest value is more than this many times its smallest (> 0).
+STUDY_DECADES = 100.0
+
 #: The histogram of a study has at most this many bins.
 STUDY_BINS = 60
 
@@ -1027,7 +1030,8 @@ def _aggregated_over(meta, spec, part) -> str:
     if random and samples > 1:
         over.append(f"{samples} random draws of {', '.join(random)}")
     listed = ", ".join(over[:-1]) + " and " + over[-1] if len(over) > 1 else "".join(over)
-    text = f"{spec['aggregate']} over {listed}" if over else "one run per cell"
+    text = f"{spec['aggregate']} over {listed}" if over else \
+        f"one run per {'cell' if spec['kind'] == 'heatmap' else 'point'}"
     fixed = [_shown_value(_study_axis(meta, name), value) for name, value in spec["at"].items()]
     return text + (f"; at {', '.join(fixed)}" if fixed else "")
 
@@ -1059,7 +1063,7 @@ def _failure_handles(present):
 
 
 def _study_heatmap(table, meta, spec):
-    from matplotlib.colors import ListedColormap, Normalize
+    from matplotlib.colors import ListedColormap, LogNorm, Normalize
     from matplotlib.lines import Line2D
 
     from ._study_report import metric_label
@@ -1076,7 +1080,10 @@ def _study_heatmap(table, meta, spec):
              for title, rows in panels]
     finite = np.concatenate([g[1].compressed() for g in grids])
     lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-    norm = Normalize(lo, hi if hi > lo else lo + max(abs(lo), 1.0) * 1e-6)
+    if lo > 0 and hi > STUDY_DECADES * lo:  # values over decades: a linear scale would hide all but the largest
+        norm = LogNorm(lo, hi)
+    else:
+        norm = Normalize(lo, hi if hi > lo else lo + max(abs(lo), 1.0) * 1e-6)
     count = len(panels)
     cols = min(count, 3)
     rows_ = -(-count // cols)
@@ -1118,7 +1125,12 @@ def _study_heatmap(table, meta, spec):
             ax.set_ylabel("")
     for ax in axes.flat[count:]:
         ax.set_visible(False)
-    fig.colorbar(mesh, ax=list(axes.flat[:count]), label=unit, shrink=0.9)
+    if finite.size:
+        fig.colorbar(mesh, ax=list(axes.flat[:count]), label=unit + (", log scale" if isinstance(norm, LogNorm) else ""),
+                     shrink=0.9)
+    else:
+        axes.flat[0].text(0.5, 0.5, "no run finished", transform=axes.flat[0].transAxes, ha="center", va="center",
+                          bbox=dict(facecolor="white", edgecolor="0.3"))
     handles = _failure_handles(present)
     if contoured:
         handles.append(Line2D([], [], color="white", lw=1.6, ls="--", path_effects=halo,
