@@ -307,7 +307,9 @@ def test_heatmap_cells_are_the_formula_maximised_over_the_draws(table):
     # the colour scale is shared by the panels, over every drawn cell
     limits = {(m.norm.vmin, m.norm.vmax) for ax in panels for m in meshes(ax)[:1]}
     assert limits == {(expected[~failed].min(), expected[~failed].max())}
-    assert [ax.get_ylabel() for ax in fig.axes if hasattr(ax, "_colorbar")] == ["max error (deg)"]
+    lo, hi = expected[~failed].min(), expected[~failed].max()
+    scale = ", log scale" if hi > 100 * lo else ""                     # the draws put |offset| / 10 near 0
+    assert [ax.get_ylabel() for ax in fig.axes if hasattr(ax, "_colorbar")] == [f"max error (deg){scale}"]
     legend = [t.get_text() for t in fig.legends[0].get_texts()]
     assert "diverged" in legend and "invalid" in legend and "tolerance 2 deg" in legend
     assert "max over 3 random draws of offset" in fig._suptitle.get_text()
@@ -363,3 +365,27 @@ def test_plot_study_writes_every_figure_under_its_name(table, tmp_path):
             image.load()
             assert image.format == "PNG" and image.size[0] >= 600 and image.size[1] >= 400
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in paths)   # nothing half-written
+
+
+def test_a_heatmap_over_decades_has_a_log_colour_scale_and_one_without_finished_runs_says_so(table):
+    from matplotlib.colors import LogNorm
+
+    spread = table.copy()
+    spread["energy"] = np.where(spread["status"] == "ok", 10.0 ** (1.6 * spread["payload"]), np.nan)
+    meta = make_meta([{"kind": "heatmap", "metric": "energy", "x": "payload", "y": "model_error", "facet": False}])
+    fig = plots.study_figure(spread, meta, meta["figures"][0])
+    [ax] = panels_of(fig)
+    norm = meshes(ax)[0].norm
+    assert isinstance(norm, LogNorm) and norm.vmax == pytest.approx(10.0 ** (1.6 * 2.5))
+    assert [a.get_ylabel() for a in fig.axes if hasattr(a, "_colorbar")] == ["energy (J), log scale"]
+    # every cell of payload 2.5 holds a diverged pdg run: max over controllers and draws is drawn as diverged
+    z = np.ma.masked_invalid(meshes(ax)[0].get_array()).reshape(len(MODEL_ERROR), len(PAYLOAD))
+    np.testing.assert_array_equal(np.ma.getmaskarray(z)[:, 3], [False, True, True])
+    np.testing.assert_allclose(z[0, :3], 10.0 ** (1.6 * np.asarray(PAYLOAD[:3])), rtol=1e-12)
+    assert "max over controller (2 values) and 3 random draws of offset" in fig._suptitle.get_text()
+
+    failed = table.copy()
+    failed["status"] = "diverged"
+    fig = plots.study_figure(failed, meta, meta["figures"][0])
+    assert not [a for a in fig.axes if hasattr(a, "_colorbar")]
+    assert "no run finished" in [t.get_text() for t in fig.axes[0].texts]
