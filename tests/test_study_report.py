@@ -389,3 +389,22 @@ def test_a_heatmap_over_decades_has_a_log_colour_scale_and_one_without_finished_
     fig = plots.study_figure(failed, meta, meta["figures"][0])
     assert not [a for a in fig.axes if hasattr(a, "_colorbar")]
     assert "no run finished" in [t.get_text() for t in fig.axes[0].texts]
+
+
+def test_the_summary_is_json_and_bad_tables_and_formats_are_refused(table, tmp_path):
+    import json
+
+    meta = make_meta()
+    json.dumps(summarize(table, meta), allow_nan=False)
+    with pytest.raises(ValueError, match="^table: expected a column 'controller'"):
+        summarize(table.drop(columns=["controller"]), meta)
+    with pytest.raises(ValueError, match="^table: expected a column 'status'"):
+        plots.plot_study(table.drop(columns=["status"]), meta, tmp_path)
+    with pytest.raises(ValueError, match="^fmt: expected one of .*png.*, got 'bmpx'"):
+        plots.plot_study(table, meta, tmp_path, fmt="bmpx")
+    with pytest.raises(ValueError, match="^worst: expected an integer >= 0"):
+        summarize(table, meta, worst=-1)
+    meta["tolerance"] = {"metric": "peak_tau", "value": 1.0, "unit": "N m"}
+    with pytest.raises(ValueError, match="metric peak_tau: the run table has no column peak_tau_1"):
+        summarize(table.drop(columns=[f"peak_tau_{j}" for j in range(1, N + 1)]), meta)
+    assert list(tmp_path.iterdir()) == []                     # refused before anything was written

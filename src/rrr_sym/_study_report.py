@@ -38,8 +38,8 @@ import numpy as np
 from ._files import json_safe
 from ._inputs import describe
 
-__all__ = ["FIGURE_KINDS", "AGGREGATES", "METRICS", "MAX_FACETS", "check_figures", "metric_values", "metric_label",
-           "metric_unit", "summarize", "summary_text"]
+__all__ = ["FIGURE_KINDS", "AGGREGATES", "METRICS", "MAX_FACETS", "check_figures", "default_figures", "check_table",
+           "metric_values", "metric_label", "metric_unit", "summarize", "summary_text"]
 
 FIGURE_KINDS = ("heatmap", "line", "histogram", "ecdf")
 
@@ -119,8 +119,9 @@ def metric_values(table, metric: str) -> np.ndarray:
     columns = _metric_columns(metric, list(table.columns))
     missing = [c for c in columns if c not in table.columns]
     if not columns or missing:
+        kept = sorted({_split(c)[0] for c in table.columns if isinstance(c, str) and _split(c)})
         raise ValueError(f"metric {metric}: the run table has no column {(missing or [metric + '_1'])[0]} "
-                         f"(its metric columns: {', '.join(c for c in table.columns if _split(c)) or 'none'})")
+                         f"(its metrics: {', '.join(kept) or 'none'})")
     values = np.column_stack([np.asarray(table[c], dtype=float) for c in columns])
     with np.errstate(invalid="ignore"):
         # np.max propagates NaN: a joint that never settled is a run that never settled
@@ -386,6 +387,18 @@ def _value(v):
     return str(v)
 
 
+def check_table(table, meta) -> None:
+    """ValueError naming what is missing unless ``table`` is a run table with a status column and a column per
+    axis of ``meta``."""
+    columns = getattr(table, "columns", None)
+    if columns is None:
+        raise ValueError(f"table: expected a run table (a pandas DataFrame), got {describe(table)}")
+    missing = [name for name in ["status"] + [a["name"] for a in meta.get("axes", [])] if name not in columns]
+    if missing:
+        raise ValueError(f"table: expected a column {missing[0]!r} (the status and one column per axis), got "
+                         f"columns {', '.join(map(str, list(columns)[:12]))}" + (", ..." if len(columns) > 12 else ""))
+
+
 def summarize(table, meta, worst: int = 5) -> dict:
     """The summary of a study: counts by status, the metrics' spread, the worst runs, the share within tolerance.
 
@@ -424,10 +437,8 @@ def summarize(table, meta, worst: int = 5) -> dict:
     from ._inputs import integer
 
     worst = integer(worst, "worst", lo=0)
+    check_table(table, meta)
     columns = list(table.columns)
-    if "status" not in table.columns:
-        raise ValueError("table: expected a run table with a status column, got columns "
-                         f"{', '.join(map(str, columns[:12]))}")
     status = np.asarray(table["status"], dtype=object).astype(str)
     runs_index = np.asarray(table["run"], dtype=np.int64) if "run" in table.columns else np.arange(len(table))
     ok = status == "ok"

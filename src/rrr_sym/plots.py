@@ -1316,7 +1316,7 @@ def plot_study(table, meta, out, fmt: str = "png") -> list[pathlib.Path]:
         The study's meta; its ``figures`` (checked specs), else the default
         figures (`rrr_sym._study_report.check_figures`).
     out : str or os.PathLike
-        An existing folder.
+        A folder (created if it does not exist).
     fmt : str
         A matplotlib format ("png", "pdf", "svg").
 
@@ -1332,13 +1332,20 @@ def plot_study(table, meta, out, fmt: str = "png") -> list[pathlib.Path]:
     """
     import io
 
-    from ._files import write_bytes_atomically
-    from ._study_report import check_figures
+    from ._files import check_output_folder, write_bytes_atomically
+    from ._study_report import check_figures, check_table
 
     plt = _pyplot()
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if not isinstance(fmt, str) or fmt not in formats:
+        raise ValueError(f"fmt: expected one of {', '.join(sorted(formats))}, got {describe(fmt)}")
+    check_table(table, meta)
     specs = check_figures(meta.get("figures") or None, meta["axes"], meta["metrics"], int(meta["n"]),
                           tolerance=meta.get("tolerance"))
-    out = pathlib.Path(out)
+    out = check_output_folder(out)
+    out.mkdir(parents=True, exist_ok=True)
     paths, used = [], {}
     for spec in specs:
         stem = _study_file_name(spec)
