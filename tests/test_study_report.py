@@ -408,3 +408,25 @@ def test_the_summary_is_json_and_bad_tables_and_formats_are_refused(table, tmp_p
     with pytest.raises(ValueError, match="metric peak_tau: the run table has no column peak_tau_1"):
         summarize(table.drop(columns=[f"peak_tau_{j}" for j in range(1, N + 1)]), meta)
     assert list(tmp_path.iterdir()) == []                     # refused before anything was written
+
+
+def test_a_log_spaced_grid_is_drawn_on_a_log_axis_with_geometric_cells():
+    kp = [10.0, 31.6227766016838, 100.0, 316.227766016838, 1000.0]
+    payload = [0.0, 1.0]
+    grid = pd.DataFrame(list(itertools.product(kp, payload)), columns=["kp", "payload"])
+    grid.insert(0, "run", np.arange(len(grid)))
+    grid["status"] = "ok"
+    grid["max_error_1"] = 50.0 / grid["kp"] * (1 + grid["payload"])
+    axes = [{"name": "kp", "kind": "grid", "unit": "", "values": kp},
+            {"name": "payload", "kind": "grid", "unit": "kg", "values": payload}]
+    meta = {"n": 1, "axes": axes, "samples": 1, "tolerance": None,
+            "metrics": [{"column": "max_error_1", "metric": "max_error", "joint": 1, "unit": "deg"}]}
+    [spec] = check_figures(None, axes, meta["metrics"], 1)
+    fig = plots.study_figure(grid, meta, spec)
+    [ax] = panels_of(fig)
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "linear"
+    edges = meshes(ax)[0].get_coordinates()[0, :, 0]
+    np.testing.assert_allclose(edges[1:-1], np.sqrt(np.multiply(kp[1:], kp[:-1])))
+    np.testing.assert_allclose(edges[[0, -1]], [10.0 / np.sqrt(10 ** 0.5), 1000.0 * np.sqrt(10 ** 0.5)])
+    z = np.asarray(meshes(ax)[0].get_array()).reshape(2, 5)
+    np.testing.assert_allclose(z, 50.0 / np.asarray(kp)[None, :] * (1 + np.asarray(payload)[:, None]))

@@ -896,8 +896,7 @@ def _geometric(values) -> bool:
     if v.size < 3 or np.any(v <= 0):
         return False
     ratios = v[1:] / v[:-1]
-    return bool(np.allclose(ratios, ratios[0], rtol=1e-6) and abs(ratios[0] - 1) > 0.2
-                and not np.allclose(np.diff(v), v[1] - v[0], rtol=1e-6))
+    return bool(np.allclose(ratios, ratios[0], rtol=1e-6) and not np.allclose(np.diff(v), v[1] - v[0], rtol=1e-6))
 
 
 class _Coordinate:
@@ -1118,6 +1117,8 @@ def _study_heatmap(table, meta, spec):
         if title:
             ax.set_title(title, fontsize="medium")
         xs.style(ax, "x")
+        if k + cols < count:  # a panel below shows the x axis' ticks and label
+            ax.set_xlabel("")
         if k % cols == 0:
             ys.style(ax, "y")
         elif ys.ticks is not None:
