@@ -443,8 +443,8 @@ def summarize(table, meta, worst: int = 5) -> dict:
     runs_index = np.asarray(table["run"], dtype=np.int64) if "run" in table.columns else np.arange(len(table))
     ok = status == "ok"
     counts = {"ok": 0, "diverged": 0, "invalid": 0}
-    for s in status:
-        counts[s] = counts.get(s, 0) + 1
+    for name, count in zip(*np.unique(status, return_counts=True)):
+        counts[str(name)] = int(count)
     metrics = {}
     for name in _base_metrics(columns):
         v = metric_values(table, name)[ok]
@@ -484,13 +484,14 @@ def summarize(table, meta, worst: int = 5) -> dict:
         for axis in axes:
             if not _discrete(axis):
                 continue
-            column = table[axis["name"]].to_numpy()
+            numeric = _is_numeric(_axis_values(axis))
+            column = table[axis["name"]].to_numpy().astype(float if numeric else str)
             entries = []
             for v in _axis_values(axis):
-                if _is_numeric([v]):
-                    rows = np.abs(column.astype(float) - float(v)) <= VALUE_TOLERANCE * max(abs(float(v)), 1e-300)
+                if numeric:
+                    rows = np.abs(column - float(v)) <= VALUE_TOLERANCE * max(abs(float(v)), 1e-300)
                 else:
-                    rows = column.astype(str) == str(v)
+                    rows = column == str(v)
                 total = int(rows.sum())
                 entries.append({"value": _value(v), "within": int(inside[rows].sum()), "runs": total,
                                 "share": inside[rows].sum() / total if total else None})

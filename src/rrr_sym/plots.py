@@ -860,6 +860,9 @@ def _halo():
 #: A heat map's colour scale is logarithmic when its largest value is more than this many times its smallest (> 0).
 STUDY_DECADES = 100.0
 
+#: An ECDF is drawn through at most this many of its runs' values (evenly spaced in rank, the last included).
+ECDF_POINTS = 5000
+
 #: The histogram of a study has at most this many bins.
 STUDY_BINS = 60
 
@@ -1237,9 +1240,11 @@ def _study_distribution(table, meta, spec):
             else:
                 ax.plot([], [], color=colour, label=label)
         elif v.size:
-            # the share of all of the panel's runs at or below x: failed runs never count, so the curve ends below 1
-            ax.step(np.concatenate([[v[0]], v]), np.arange(v.size + 1) / max(total, 1), where="post", lw=1.5,
-                    color=colour, label=label)
+            # the share of all of the panel's runs at or below x: failed runs never count, so the curve ends below 1;
+            # a million runs are drawn through `ECDF_POINTS` of them (every step is shorter than a pixel)
+            keep = np.unique(np.linspace(0, v.size - 1, min(v.size, ECDF_POINTS)).round().astype(np.int64))
+            ax.step(np.concatenate([[v[0]], v[keep]]), np.concatenate([[0.0], (keep + 1) / max(total, 1)]),
+                    where="post", lw=1.5, color=colour, label=label)
         else:
             ax.plot([], [], color=colour, label=label)
     if tolerance is not None:
