@@ -1223,7 +1223,7 @@ def _study_distribution(table, meta, spec):
         v = np.sort(value[rows & good])
         total = int(rows.sum())
         arrays[title] = v
-        label = title or "runs"
+        label = title or "all runs"
         if tolerance is not None:
             within = int(np.sum(v <= tolerance))
             label += f": {100 * within / total:.1f} % within ({within}/{total})" if total else ": no runs"
