@@ -3,7 +3,8 @@
 Each function takes a `SimulationResult` and returns a matplotlib Figure;
 `save_all` writes them one per file (`SimulationResult.plot` draws them too),
 `compare` overlays several runs, `tune_figures` draws a tuning's before and
-after. The command line selects the Agg backend unless asked to ``--show``
+after, `plot_study` a study's run table (heat maps, lines, histograms and
+empirical CDFs of a metric over the study's axes). The command line selects the Agg backend unless asked to ``--show``
 the figures.
 
 Every figure shows each joint in its own unit (`rrr_sym.units.JointUnits`):
