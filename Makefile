@@ -43,6 +43,7 @@ bench:
 	$(PYTHON) benchmarks/bench_identify.py
 	$(PYTHON) benchmarks/bench_adaptive.py
 	$(PYTHON) benchmarks/bench_path_timing.py
+	$(PYTHON) benchmarks/bench_sweep.py
 
 clean:
 	rm -rf out build dist src/*.egg-info .pytest_cache

@@ -4,7 +4,8 @@ A ``sh`` block is a list of commands, each of which must succeed, or a
 transcript: ``$ command`` followed by the lines it prints (each of which must
 appear in its output; a transcript that prints ``error: ...`` must exit
 non-zero).  A ``python`` block runs in one namespace shared by every Python
-block, as a reader pasting them into one session would.  Blocks whose info
+block, as a reader pasting them into one session would.  A ``toml`` block whose info string says ``file=NAME`` is written to
+the scratch folder as ``NAME`` (a study or task file the next commands read).  Blocks whose info
 string says ``notest`` (installing the package, running this test suite,
 regenerating every model) are not run here: CI runs the first two, and the
 freshness test derives every model.
@@ -35,8 +36,10 @@ def blocks():
     text = README.read_text(encoding="utf-8")
     found = []
     for m in FENCE.finditer(text):
-        if m["lang"] in ("sh", "python") and "notest" not in m["info"]:
-            found.append((text.count("\n", 0, m.start()) + 1, m["lang"], m["body"]))
+        runs = m["lang"] in ("sh", "python") or (m["lang"] == "toml" and "file=" in m["info"])
+        if runs and "notest" not in m["info"]:
+            found.append((text.count("\n", 0, m.start()) + 1, m["lang"] + m["info"].strip().replace(" ", ""),
+                          m["body"]))
     return found
 
 
@@ -95,6 +98,9 @@ def test_readme_has_runnable_blocks():
 @pytest.mark.parametrize("line, lang, body", blocks(), ids=[f"line{b[0]}-{b[1]}" for b in blocks()])
 def test_readme_block_runs(workspace, monkeypatch, line, lang, body):
     folder = workspace["folder"]
+    if lang.startswith("toml"):
+        (folder / lang.split("file=", 1)[1]).write_text(body)
+        return
     if lang == "python":
         import matplotlib
 

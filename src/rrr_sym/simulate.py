@@ -889,6 +889,8 @@ class ClosedLoop:
                 raise ValueError(f"{name}_map: expected a map of the {len(model.params)} parameters of "
                                  f"{model.name}, got one of {len(mapped.base)}")
             self.maps[name] = mapped
+        self._moved = {name: _moved_parameters(model, self.maps[name]) for name, model in
+                       (("plant", plant), ("controller", controller_model)) if name in self.maps}
         self.fold_plant = fold is True and "plant" not in self.maps
         self.fold_controller = fold in (True, "controller") and "controller" not in self.maps
         self.n = n = plant.n
@@ -1247,7 +1249,7 @@ class ClosedLoop:
                                      f"give u_{name[2:]}")
                 u = np.zeros(len(mapped.names)) if u is None else vector(u, len(mapped.names), f"u_{name[2:]}")
                 values[name] = mapped(u)
-                _check_parameters(model, values[name], f"u_{name[2:]}", mapped.names, u)
+                _check_parameters(model, values[name], f"u_{name[2:]}", mapped.names, u, self._moved[name[2:]])
                 args.append(u)
             elif folded:
                 if value is not None:
@@ -1418,12 +1420,25 @@ class ClosedLoop:
         )
 
 
-def _check_parameters(model, p: np.ndarray, what: str, names, u: np.ndarray) -> None:
-    """Refuse a mapped parameter vector a robot cannot have (`rrr_sym.model`'s rules), naming the inputs."""
+def _moved_parameters(model, mapped: ParameterMap) -> list:
+    """The indices of the parameters a map moves, with every inertia component of a link one of them moves (the
+    rule on a link's inertia is on its whole tensor)."""
+    moved = set(np.flatnonzero(np.any(mapped.matrix != 0, axis=1)).tolist())
+    names = model.param_names
+    for i in range(1, model.n + 1):
+        tensor = [names.index(f"I{i}{ax}") for ax in ("xx", "yy", "zz", "xy", "yz", "xz") if f"I{i}{ax}" in names]
+        if moved & set(tensor):
+            moved |= set(tensor)
+    return sorted(moved)
+
+
+def _check_parameters(model, p: np.ndarray, what: str, names, u: np.ndarray, moved) -> None:
+    """Refuse a mapped parameter vector a robot cannot have (`rrr_sym.model`'s rules on the parameters the map
+    moves, ``moved``), naming the inputs."""
     from .model import _check_physical
 
     try:
-        _check_physical(dict(zip(model.param_names, p.tolist())), model.n)
+        _check_physical({model.param_names[k]: float(p[k]) for k in moved}, model.n)
     except ValueError as exc:
         shown = ", ".join(f"{name}={value:g}" for name, value in zip(names, u))
         raise ValueError(f"{what} ({shown}): {str(exc).removeprefix('with_params: ')}") from None

@@ -42,12 +42,13 @@ import math
 import os
 import pathlib
 import shutil
+import threading
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import _files
+from . import _files, _native
 from ._inputs import choice, describe
 from .units import JointUnits, joint_types
 
@@ -304,8 +305,11 @@ class StudyResult:
     figures : list of pathlib.Path
     computed : int
         Chunks computed in this call (the others were in the folder already).
-    seconds_per_chunk : float
-        The mean time of one chunk on one worker, for sizing a cluster.
+    timing : dict
+        ``chunks_computed``, ``runs_computed``, ``wall_s`` (this call), ``workers``, ``seconds_per_chunk`` and
+        ``seconds_per_run`` (on one worker, building the loops not counted: for sizing a cluster),
+        ``build_seconds`` (building and compiling the loops, summed over the workers), ``runs_per_chunk``,
+        ``scheduler``.
     """
 
     table: object
@@ -314,9 +318,7 @@ class StudyResult:
     folder: pathlib.Path
     figures: list
     computed: int
-    seconds_per_chunk: float
-    wall: float = 0.0
-    workers: int = 1
+    timing: dict
 
     def to_csv(self, path) -> pathlib.Path:
         """The table as CSV, atomically."""
@@ -400,8 +402,10 @@ def _target(name: str, where: str, model, angles: str) -> dict:
         return {"target": head, "unit": "", "lo": 0.0, "hi": tasks.GAIN_MAX, "joint": joint - 1}
     if name in ("kp", "kd", "ki"):
         return {"target": name, "unit": "", "lo": 0.0, "hi": tasks.GAIN_MAX}
-    if name in ("noise_q", "noise_qd"):
-        return {"target": name, "unit": "SI", "lo": 0.0}
+    if name in ("noise_q", "noise_qd"):  # SI, as the simulate task's noise
+        rate = "/s" if name == "noise_qd" else ""
+        unit = " or ".join(u + rate for u, kind in (("rad", "revolute"), ("m", "prismatic")) if kind in kinds)
+        return {"target": name, "unit": unit, "lo": 0.0}
     if name == "move_time":
         return {"target": "move_time", "unit": "s", "lo": 0.0, "lo_open": True, "structural": True}
     if name in ("controller", "gains"):
@@ -752,9 +756,8 @@ def read_study(path, out=None, chunk_size=None) -> Study:
                   chunk_size=size, metrics=metrics, record_every=record_every, recorded=recorded, tolerance=None,
                   figures=(), out=pathlib.Path(out_path), groups={k: _files.json_safe(v) for k, v in groups.items()},
                   base_units={"angles": angles, "units": units}, noise=noise)
-    tolerance = _read_tolerance(data.get("tolerance"), path, study)
-    figures = _read_figures(data.get("figure"), path, study)
-    study = dataclasses.replace(study, tolerance=tolerance, figures=figures)
+    study = dataclasses.replace(study, tolerance=_read_tolerance(data.get("tolerance"), path, study))
+    study = dataclasses.replace(study, figures=_read_figures(data.get("figure"), path, study))
     return dataclasses.replace(study, digest=_digest(study, model))
 
 
@@ -850,7 +853,7 @@ def _read_figures(value, path, study: Study) -> tuple:
         raise StudyError(f"{path}: key 'figure': expected [[figure]] tables, got {describe(value)}")
     meta = study.meta()
     try:
-        return tuple(check_figures(value, meta["axes"], meta["metrics"], study.n))
+        return tuple(check_figures(value, meta["axes"], meta["metrics"], study.n, tolerance=study.tolerance))
     except ValueError as exc:
         raise StudyError(f"{path}: {exc}") from None
 
@@ -928,19 +931,30 @@ class _Group:
 
 
 _GROUPS: dict = {}
-_GROUPS_LOCK = __import__("threading").Lock()
+_GROUPS_LOCK = threading.Lock()
 
 
-def _group(study: Study, key: tuple, recorded: bool) -> _Group:
-    """This process' loop of a group (built once per process and study; the compiled code is cached on disk)."""
+def _group(study: Study, key: tuple, recorded: bool) -> tuple:
+    """This process' loop of a group (built once per process and study; the compiled code is cached on disk),
+    and the seconds this call spent building it or waiting for another thread to (0 when it was ready)."""
     cache_key = (study.digest, key, recorded)
+    entry = _GROUPS.get(cache_key)
+    if entry is not None and entry["group"] is not None:
+        return entry["group"], 0.0
+    start = time.perf_counter()
     with _GROUPS_LOCK:
-        group = _GROUPS.get(cache_key)
-        if group is None:
-            if len(_GROUPS) > 64:
-                _GROUPS.clear()
-            group = _GROUPS[cache_key] = _Group(study, key, study.record_every if recorded else None)
-    return group
+        if len(_GROUPS) > 64:
+            _GROUPS.clear()
+        entry = _GROUPS.setdefault(cache_key, {"lock": threading.Lock(), "group": None})
+    with entry["lock"]:  # one thread builds a group; the others wait for it, not for every other group
+        if entry["group"] is None:
+            group = _Group(study, key, study.record_every if recorded else None)
+            try:  # compile now, so that the time is the build's, not the first run's
+                group.loop._compiled()
+            except _native.CompileError:
+                pass  # the loop runs in CasADi's virtual machine, and its first run says so
+            entry["group"] = group
+    return entry["group"], time.perf_counter() - start
 
 
 def _axis_values(study: Study, runs: np.ndarray) -> list:
@@ -984,10 +998,12 @@ class _ChunkJob:
         structural = [k for k, axis in enumerate(study.axes) if axis.target in _STRUCTURAL]
         sample = np.unravel_index(runs, study.shape)[-1]
         recorded = {}
+        building = 0.0
         for row, r in enumerate(runs):
             key = tuple(_plain(values[k][row]) for k in structural)
             keep = int(r) in study.recorded
-            group = _group(study, key, keep)
+            group, built = _group(study, key, keep)
+            building += built
             kwargs = _run_inputs(study, group, [v[row] for v in values], int(sample[row]))
             try:
                 result = group.loop.run(group.Gains(kwargs.pop("Kp"), kwargs.pop("Kd"), kwargs.pop("Ki")), **kwargs)
@@ -1007,7 +1023,8 @@ class _ChunkJob:
         for c, spec in enumerate(metric_columns):
             columns[spec["column"]] = metrics[:, c]
         table = pd.DataFrame(columns)
-        return {"table": table, "seconds": time.perf_counter() - start, "samples": recorded}
+        return {"table": table, "seconds": time.perf_counter() - start - building, "build_seconds": building,
+                "samples": recorded}
 
 
 def _plain(value):
@@ -1165,7 +1182,7 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
     done_runs = study.runs - sum(min(study.runs, (i + 1) * study.chunk_size) - i * study.chunk_size for i in pending)
     total = study.runs
     started = time.perf_counter()
-    seconds = []
+    seconds, building, computed_runs = [], [], [0]
 
     def on_result(i, result):
         nonlocal done_runs
@@ -1174,6 +1191,8 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
         _files.write_bytes_atomically(_chunk_path(study.out, i), _parquet_bytes(result["table"], {
             "rrr_sym.digest": study.digest, "rrr_sym.chunk": i}))
         seconds.append(result["seconds"])
+        building.append(result.get("build_seconds", 0.0))
+        computed_runs[0] += len(result["table"])
         done_runs += len(result["table"])
         if progress is not None:
             progress(done_runs, total, time.perf_counter() - started)
@@ -1188,8 +1207,13 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
     except Exception as exc:  # noqa: BLE001  (a fault in a chunk: the chunks written stay for a rerun)
         raise StudyFailed(f"the study stopped: {exc}") from exc
     wall = time.perf_counter() - started
-    return _finish(study, computed=len(pending), seconds=seconds, wall=wall, fmt=fmt,
-                   workers=getattr(stats, "workers", workers) if stats is not None else workers)
+    timing = {"chunks_computed": len(pending), "runs_computed": computed_runs[0], "wall_s": wall,
+              "workers": getattr(stats, "workers", workers) if stats is not None else workers,
+              "seconds_per_chunk": float(np.mean(seconds)) if seconds else None,
+              "seconds_per_run": float(np.sum(seconds) / computed_runs[0]) if computed_runs[0] else None,
+              "build_seconds": float(np.sum(building)), "runs_per_chunk": study.chunk_size,
+              "scheduler": scheduler or "local"}
+    return _finish(study, timing, fmt=fmt)
 
 
 def read_table(study: Study):
@@ -1208,22 +1232,20 @@ def read_table(study: Study):
     return table
 
 
-def _finish(study: Study, computed: int, seconds: list, wall: float, workers: int, fmt: str) -> StudyResult:
+def _finish(study: Study, timing: dict, fmt: str) -> StudyResult:
     from . import _study_report as report
+    from .plots import plot_study
 
     table = read_table(study)
     meta = study.meta()
     _files.write_bytes_atomically(study.out / "table.parquet", _parquet_bytes(table, {"rrr_sym.digest": study.digest}))
     _files.write_text_atomically(study.out / "table.csv", table.to_csv(index=False))
     summary = report.summarize(table, meta)
-    summary["timing"] = {"chunks_computed": computed, "wall_s": wall, "workers": workers,
-                         "seconds_per_chunk": float(np.mean(seconds)) if seconds else None,
-                         "runs_per_chunk": study.chunk_size}
+    summary["timing"] = timing
     _files.write_text_atomically(study.out / "summary.json", _files.to_json(summary))
-    figures = report.plot_study(table, meta, study.out, fmt=fmt)
+    figures = plot_study(table, meta, study.out, fmt=fmt)
     return StudyResult(table=table, meta=meta, summary=summary, folder=study.out, figures=list(figures),
-                       computed=computed, seconds_per_chunk=float(np.mean(seconds)) if seconds else math.nan,
-                       wall=wall, workers=workers)
+                       computed=timing["chunks_computed"], timing=timing)
 
 
 def main(argv=None) -> int:

@@ -112,7 +112,7 @@ def main(argv=None) -> int:
         groups = len(study.groups)
         say = (lambda *a: None) if args.quiet else print
         say(f"{study.path}: {study.runs} runs of {study.robot} ({' x '.join(str(s) for s in study.shape)}), "
-            f"{study.chunks} chunks of {study.chunk_size} runs, {groups} loop{'s' if groups > 1 else ''} to build; "
+            f"{study.chunks} chunk{'s' if study.chunks > 1 else ''} of {min(study.chunk_size, study.runs)} runs, {groups} loop{'s' if groups > 1 else ''} to build; "
             f"writing to {study.out}/")
         if args.dry_run:
             return
@@ -131,11 +131,13 @@ def main(argv=None) -> int:
         from rrr_sym import _study_report as report
 
         print(report.summary_text(result.summary, result.meta))
+        timing = result.timing
         if result.computed:
-            per_run = result.seconds_per_chunk / study.chunk_size
-            print(f"{result.computed} chunks of {study.chunk_size} runs: {result.seconds_per_chunk:.3g} s per chunk "
-                  f"on one worker ({per_run * 1e3:.3g} ms per run); {result.workers} worker"
-                  f"{'s' if result.workers > 1 else ''}, {result.wall:.1f} s in all")
+            print(f"{timing['chunks_computed']} chunks of up to {study.chunk_size} runs: "
+                  f"{timing['seconds_per_chunk']:.3g} s per chunk on one worker "
+                  f"({timing['seconds_per_run'] * 1e3:.3g} ms per run), {timing['build_seconds']:.3g} s building "
+                  f"the loops; {timing['workers']} worker{'s' if timing['workers'] > 1 else ''} "
+                  f"({timing['scheduler']}), {timing['wall_s']:.1f} s in all")
         else:
             print("every chunk was in the folder already: nothing computed")
         shown = [p.name for p in result.figures]

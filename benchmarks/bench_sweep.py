@@ -1,0 +1,147 @@
+"""Robustness studies at scale: a 100 x 100 payload x model-error grid of the default task, locally and on Dask.
+
+Run: python benchmarks/bench_sweep.py [--quick]
+
+The study is the simulate command's default task (the seed arm's 3 s quintic
+move under CTC, Kp = 400, Kd = 40, RK4 at 1 kHz) simulated for 3 s, over a
+grid of 100 payloads (0 to 1 kg, on the plant only) and 100 model errors
+(-30 % to +30 % of every link mass and inertia in the controller's model):
+10 000 runs.  In the same process:
+
+1. the study through `rrr_sym.sweep.run` on this machine (two threads), from
+   an empty output folder to the written table, summary and figures (the
+   compiled loop is built once before, by a two-run study of the same
+   structure, so that the figure is the runs' and not the C compiler's);
+2. the reference: `ClosedLoop.run_many` over the same number of payloads, the
+   way to sweep a plant without this module (a loop with the plant's
+   parameters as inputs and the controller's folded); and the same loop the
+   study builds (its parameters as `ParameterMap` inputs), called bare from
+   two threads with no table, chunk files or summary;
+3. the same study on a Dask `LocalCluster` of two worker processes
+   (``scheduler="local:2"``): its table must be identical to the local one,
+   and its throughput (runs per second once the cluster is up) is compared
+   with the local path's.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import shlex
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+STUDY = """
+[base]
+duration = 3.0
+move_time = 3.0
+[axes]
+payload = {{from = 0, to = 1, num = {payloads}}}
+model_error = {{from = -0.3, to = 0.3, num = {errors}}}
+"""
+
+
+def _load() -> str:
+    try:
+        return f"{os.getloadavg()[0]:.2f}"
+    except OSError:
+        return "?"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a 30 x 30 grid")
+    args = ap.parse_args(argv)
+    import pandas as pd
+
+    from rrr_sym import sweep
+    from rrr_sym.control import Gains
+    from rrr_sym.simulate import ClosedLoop
+
+    side = 30 if args.quick else 100
+    print(f"command: python {shlex.join(sys.argv)}")
+    print(f"cores: {os.cpu_count()}, load average at the start: {_load()}")
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix="bench-sweep-"))
+    path = tmp / "study.toml"
+    path.write_text(STUDY.format(payloads=side, errors=side))
+    warm = tmp / "warm.toml"
+    warm.write_text("[base]\nduration = 3.0\nmove_time = 3.0\n[axes]\npayload = [0.0, 1.0]\nmodel_error = [-0.3]\n")
+    sweep.run(sweep.read_study(warm, out=tmp / "warm"), workers=2)  # builds and compiles the loop once
+
+    study = sweep.read_study(path, out=tmp / "local")
+    runs = study.runs
+    start = time.perf_counter()
+    local = sweep.run(study, workers=2)
+    local_wall = time.perf_counter() - start
+    t = local.timing
+    print(f"\n1. {runs} runs locally, 2 threads: {local_wall:.2f} s from the empty folder to the written table, "
+          f"summary and figures ({t['wall_s']:.2f} s running the chunks: {runs / t['wall_s']:.0f} runs/s); "
+          f"{t['chunks_computed']} chunks of {study.chunk_size} runs, {t['seconds_per_chunk']:.3f} s per chunk on "
+          f"one worker ({t['seconds_per_run'] * 1e3:.3f} ms per run)")
+    print(f"   target: <= 20 s: {'met' if local_wall <= 20 else 'NOT met'}")
+
+    # 2. the references, on the same machine now
+    task = next(iter(study.groups.values()))
+    from rrr_sym.cli import simulate as sim
+
+    model, plant, controller_model, trajectory, gains = sim.setup(task)
+    bare = ClosedLoop(plant, controller_model, trajectory, "ctc", duration=3.0, fold="controller")
+    count = min(runs, 2000)
+    p = np.tile(model.params, (count, 1))
+    p[:, model.param_names.index("payload")] = np.linspace(0.0, 1.0, count)
+    bare.run_many(gains, p[:20], reduce=lambda r: r.max_error)
+    start = time.perf_counter()
+    bare.run_many(gains, p, reduce=lambda r: r.max_error, threads=2)
+    per_many = (time.perf_counter() - start) / count
+    group, _ = sweep._group(study, (), False)
+    G = Gains(group.gains["kp"], group.gains["kd"], group.gains["ki"])
+    values = np.column_stack([np.linspace(0, 1, count), np.linspace(-0.3, 0.3, count)])
+
+    def one(i):
+        return group.loop.run(G, u_plant=values[i, :1], u_controller=values[i, 1:]).max_error
+
+    with ThreadPoolExecutor(2) as pool:
+        start = time.perf_counter()
+        list(pool.map(one, range(count)))
+        per_loop = (time.perf_counter() - start) / count
+    per_study = local_wall / runs
+    print(f"\n2. per run, wall time on 2 threads ({count} runs each):")
+    print(f"   ClosedLoop.run_many (plant parameters as inputs, controller folded): {per_many * 1e3:.3f} ms")
+    print(f"   the study's loop (ParameterMap inputs), called bare:               {per_loop * 1e3:.3f} ms")
+    print(f"   the study, everything included:                                     {per_study * 1e3:.3f} ms "
+          f"= {per_study / per_many:.2f} x run_many, {per_study / per_loop:.2f} x its bare loop")
+    print(f"   target: within 20 % of run_many: {'met' if per_study <= 1.2 * per_many else 'NOT met'}")
+
+    # 3. Dask
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        print("\n3. Dask is not installed (pip install \"rrr_sym[cluster]\"): skipped")
+        return 0
+    study_dask = sweep.read_study(path, out=tmp / "dask")
+    start = time.perf_counter()
+    dask = sweep.run(study_dask, scheduler="local:2")
+    dask_wall = time.perf_counter() - start
+    td = dask.timing
+    same = dask.table.equals(local.table)
+    print(f"\n3. the same study on a LocalCluster of 2 worker processes: {dask_wall:.2f} s in all, "
+          f"{td['wall_s']:.2f} s running the chunks ({runs / td['wall_s']:.0f} runs/s), "
+          f"{td.get('startup_s', float('nan')):.2f} s starting the cluster; "
+          f"{td['seconds_per_chunk']:.3f} s per chunk of {study.chunk_size} runs on one worker "
+          f"({td['seconds_per_run'] * 1e3:.3f} ms per run), {td['build_seconds']:.2f} s building the loops "
+          f"(summed over the workers)")
+    print(f"   tables identical to the local run: {same}")
+    ratio = t["wall_s"] / td["wall_s"]
+    print(f"   throughput against the local path: {ratio:.2f} (target >= 0.80: {'met' if ratio >= 0.8 else 'NOT met'})")
+    print(f"   sizing a cluster: {runs} runs of this task take {td['seconds_per_run'] * runs:.1f} worker-seconds; "
+          f"W workers need about {td['seconds_per_run'] * runs:.0f} / W s plus the scheduling")
+    pd.testing.assert_frame_equal(dask.table, local.table)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
