@@ -390,7 +390,10 @@ def _dask_client(distributed, where: tuple, timeout: float):
         n = where[1]
         try:
             cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                               dashboard_address=None, silence_logs=logging.CRITICAL)
+                                               dashboard_address=None, silence_logs=logging.CRITICAL,
+                                               # its HTTP server (health, metrics) on any free port of this
+                                               # machine only: no "port 8787 is in use" warning
+                                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
         except (OSError, RuntimeError, TimeoutError) as exc:
             raise ClusterUnavailable(f"scheduler 'local:{n}': could not start a LocalCluster of {n} worker "
                                      f"processes: {exc}") from None

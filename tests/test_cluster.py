@@ -1,0 +1,307 @@
+"""The executors of a study (`rrr_sym._cluster.run_chunks`): a local thread pool and Dask distributed.
+
+Every test checks deliveries against what chunk i must hold, drawn here from
+its own seeded generator, and counts them: each chunk exactly once, whatever
+ran it, however it was interrupted.  One LocalCluster of 2 worker processes
+serves every test that needs a running cluster (it is reached by its
+``tcp://`` address, as a real cluster would be).
+"""
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from rrr_sym import _cluster
+from rrr_sym._cluster import ChunkFailed, ClusterUnavailable, run_chunks
+
+from cluster_jobs import ToyJob
+
+HINT = 'pip install "rrr_sym[cluster]"'
+
+
+def values(i, size=5):
+    return np.random.default_rng([2026, i]).standard_normal(size)
+
+
+class Recorder:
+    """on_result and progress for run_chunks: what was delivered, in which thread, and the progress calls."""
+
+    def __init__(self, interrupt_at=None, on_delivery=None):
+        self.results, self.order, self.threads, self.progress_calls = {}, [], set(), []
+        self.interrupt_at = interrupt_at
+        self.on_delivery = on_delivery
+        self.duplicates = []
+
+    def on_result(self, i, result):
+        self.threads.add(threading.get_ident())
+        if i in self.results:
+            self.duplicates.append(i)
+        self.results[i] = result
+        self.order.append(i)
+        if self.on_delivery is not None:
+            self.on_delivery(i, result)
+        if self.interrupt_at is not None and len(self.order) == self.interrupt_at:
+            raise KeyboardInterrupt
+
+    def progress(self, done, total, elapsed):
+        self.progress_calls.append((done, total, elapsed))
+
+    def check_complete(self, chunks, size=5):
+        assert self.duplicates == []
+        assert sorted(self.order) == sorted(chunks)
+        for i in chunks:
+            np.testing.assert_array_equal(self.results[i]["values"], values(i, size))
+        assert [c[:2] for c in self.progress_calls] == [(k, len(chunks)) for k in range(1, len(chunks) + 1)]
+        elapsed = [c[2] for c in self.progress_calls]
+        assert elapsed == sorted(elapsed) and elapsed[0] >= 0
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=logging.ERROR) as cluster:
+        yield cluster
+
+
+def test_local_threads_deliver_every_chunk_once_in_the_calling_thread():
+    chunks = [5, 0, 7, 2, 9, 1, 3]
+    rec = Recorder()
+    stats = run_chunks(ToyJob(sleep=0.01), chunks, workers=3, on_result=rec.on_result, progress=rec.progress)
+    rec.check_complete(chunks)
+    assert rec.threads == {threading.get_ident()}
+    assert {r["pid"] for r in rec.results.values()} == {os.getpid()}
+    assert stats.chunks == 7 and stats.workers == 3 and stats.scheduler == "threads"
+    assert list(stats.indices) == rec.order
+    # the result's own "seconds" is the chunk's time where it has one
+    assert list(stats.chunk_seconds) == [0.25 + i for i in rec.order]
+    assert stats.seconds_per_chunk == pytest.approx(0.25 + np.mean(chunks))
+
+
+def test_local_threads_measure_a_chunk_without_seconds():
+    def job(i):
+        time.sleep(0.05)
+        return {"values": values(i)}
+
+    stats = run_chunks(job, range(3), workers=1, on_result=lambda i, r: None)
+    assert all(0.05 <= s < 1.0 for s in stats.chunk_seconds)
+    assert stats.wall_seconds >= 0.15
+    assert stats.overhead_per_chunk == pytest.approx(stats.wall_seconds / 3 - np.mean(stats.chunk_seconds))
+
+
+def test_local_threads_keep_at_most_two_chunks_per_worker_in_flight():
+    # fast chunks, a slow consumer: the results that wait for it are bounded by the window, not by the study
+    lock, started, peak = threading.Lock(), [], [0]
+    rec = Recorder(on_delivery=lambda i, result: time.sleep(0.01))
+
+    def job(i):
+        with lock:
+            started.append(i)
+            peak[0] = max(peak[0], len(started) - len(rec.order))
+        return {"values": values(i)}
+
+    run_chunks(job, range(40), workers=2, on_result=rec.on_result, progress=rec.progress)
+    rec.check_complete(list(range(40)))
+    assert 3 <= peak[0] <= 4, f"{peak[0]} chunks were started and not delivered, expected 2 per worker"
+
+
+def test_a_failing_chunk_is_named_and_stops_the_local_study():
+    rec = Recorder()
+    with pytest.raises(ChunkFailed, match=r"^chunk 3 failed: ValueError: a toy failure in chunk 3$") as info:
+        run_chunks(ToyJob(sleep=0.02, fail_on=3), range(40), workers=2, on_result=rec.on_result)
+    assert info.value.chunk == 3 and isinstance(info.value.__cause__, ValueError)
+    assert 3 not in rec.results
+    assert len(rec.order) <= 3 + 4   # the chunks before it, and at most the window of chunks around it
+    n = len(rec.order)
+    time.sleep(0.1)
+    assert len(rec.order) == n       # nothing delivered after the error
+
+
+def test_ctrl_c_in_local_mode_delivers_the_chunks_in_flight_and_starts_no_more():
+    lock, started = threading.Lock(), []
+
+    def job(i):
+        with lock:
+            started.append(i)
+        time.sleep(0.1)
+        return {"values": values(i)}
+
+    rec = Recorder(interrupt_at=1)
+    with pytest.raises(KeyboardInterrupt):
+        run_chunks(job, range(20), workers=2, on_result=rec.on_result, progress=rec.progress)
+    # every chunk that started was delivered (the first one's delivery was the interrupt), none twice, and no
+    # chunk beyond the first window started
+    assert rec.duplicates == []
+    assert sorted(rec.order) == sorted(started)
+    assert 2 <= len(started) <= 4 and max(started) <= 3
+    for i in rec.order:
+        np.testing.assert_array_equal(rec.results[i]["values"], values(i))
+
+
+def test_dask_at_an_address_gives_the_local_results(cluster):
+    chunks = list(range(12))
+    local, remote = Recorder(), Recorder()
+    run_chunks(ToyJob(sleep=0.01), chunks, workers=2, on_result=local.on_result, progress=local.progress)
+    stats = run_chunks(ToyJob(sleep=0.01), chunks, scheduler=cluster.scheduler_address, on_result=remote.on_result,
+                       progress=remote.progress, key_prefix="test-address")
+    remote.check_complete(chunks)
+    assert remote.threads == {threading.get_ident()}
+    for i in chunks:
+        assert remote.results[i]["values"].tobytes() == local.results[i]["values"].tobytes()
+    pids = {r["pid"] for r in remote.results.values()}
+    assert os.getpid() not in pids and 1 <= len(pids) <= 2
+    assert stats.scheduler == cluster.scheduler_address and stats.workers == 2 and stats.chunks == 12
+    assert stats.startup_seconds < 10
+
+
+def test_a_killed_worker_process_loses_no_chunk_and_repeats_none(cluster, capfd):
+    import distributed
+
+    with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
+        pids = set(client.run(os.getpid).values())
+        assert len(pids) == 2
+        killed = []
+
+        def kill_one(i, result):
+            if not killed:   # the worker that finished this chunk has already started its next ones
+                killed.append(result["pid"])
+                os.kill(result["pid"], signal.SIGKILL)
+
+        rec = Recorder(on_delivery=kill_one)
+        chunks = list(range(16))
+        run_chunks(ToyJob(sleep=0.15), chunks, scheduler=cluster.scheduler_address, on_result=rec.on_result,
+                   progress=rec.progress)
+        rec.check_complete(chunks)
+        assert killed and killed[0] in pids
+        after_kill = [r["pid"] for i, r in rec.results.items() if rec.order.index(i) > 0]
+        assert killed[0] not in after_kill[3:]   # the rest ran on the survivor or the restarted worker
+        client.wait_for_workers(2, timeout=20)   # the nanny restarts it: the next tests have two workers again
+    err = capfd.readouterr().err
+    assert f"Worker process {killed[0]} was killed by signal 9" in err
+    assert "Traceback" not in err and "distributed.scheduler - WARNING" not in err
+
+
+def test_a_failing_chunk_is_named_and_stops_the_dask_study(cluster):
+    rec = Recorder()
+    with pytest.raises(ChunkFailed, match=r"^chunk 3 failed: ValueError: a toy failure in chunk 3$") as info:
+        run_chunks(ToyJob(sleep=0.02, fail_on=3), range(40), scheduler=cluster.scheduler_address,
+                   on_result=rec.on_result)
+    assert info.value.chunk == 3 and isinstance(info.value.__cause__, ValueError)
+    assert 3 not in rec.results and len(rec.order) <= 3 + 4
+    n = len(rec.order)
+    time.sleep(0.1)
+    assert len(rec.order) == n
+
+
+def test_local_n_starts_a_cluster_and_closes_it_on_ctrl_c():
+    pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
+    before = set(multiprocessing.active_children())
+    rec = Recorder(interrupt_at=2)
+    with pytest.raises(KeyboardInterrupt):
+        run_chunks(ToyJob(sleep=0.1), range(30), scheduler="local:1", on_result=rec.on_result)
+    assert rec.duplicates == [] and 2 <= len(rec.order) <= 4
+    for i in rec.order:
+        np.testing.assert_array_equal(rec.results[i]["values"], values(i))
+    assert len({r["pid"] for r in rec.results.values()}) == 1
+    leftover = [p for p in multiprocessing.active_children() if p not in before]
+    assert leftover == [], f"worker processes still running after the interrupt: {leftover}"
+
+
+@pytest.mark.parametrize("scheduler, expected", [
+    ("local:0", r"'local:0': expected 'local:N' with N an integer from 1 to 256"),
+    ("local:300", r"'local:300': expected 'local:N'"),
+    ("local:two", r"'local:two': expected 'local:N'"),
+    ("local", r"'local': expected 'local:N'"),
+    ("", r"'': expected None \(this machine\), 'local:N'"),
+    ("tcp://my host:8786", r"'tcp://my host:8786': expected None"),
+    ("tcp://127.0.0.1", r"'tcp://127.0.0.1': expected tcp://HOST:PORT \(missing port"),
+    ("tcp://127.0.0.1:0", r"'tcp://127.0.0.1:0': expected tcp://HOST:PORT with a host and a port from 1 to 65535"),
+    ("gopher://host:70", r"'gopher://host:70': unknown protocol 'gopher', expected one of .*tcp"),
+    (8786, r"scheduler: expected None \(this machine\).*got 8786"),
+])
+def test_a_bad_scheduler_is_refused_before_anything_runs(scheduler, expected):
+    if isinstance(scheduler, str) and "://" in scheduler:
+        pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
+    ran = []
+    start = time.perf_counter()
+    with pytest.raises(ClusterUnavailable, match=expected):
+        run_chunks(ToyJob(), range(3), scheduler=scheduler, on_result=lambda i, r: ran.append(i))
+    assert ran == [] and time.perf_counter() - start < 2
+
+
+def test_an_unreachable_scheduler_fails_in_seconds_naming_it():
+    pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
+    start = time.perf_counter()
+    with pytest.raises(ClusterUnavailable, match=r"^scheduler 'tcp://127.0.0.1:1': no Dask scheduler answered "
+                                                 r"within 2 s .*expected the address of a running scheduler"):
+        run_chunks(ToyJob(), range(3), scheduler="tcp://127.0.0.1:1", on_result=print, timeout=2)
+    assert time.perf_counter() - start < 6
+
+
+def test_without_dask_a_scheduler_names_the_extra_and_the_local_path_works(monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)   # `import distributed` raises ImportError
+    for scheduler in ("local:2", "tcp://127.0.0.1:8786"):
+        with pytest.raises(ClusterUnavailable, match=rf"scheduler '{scheduler}': .*needs dask.distributed.*"
+                                                     r"install it with: pip install \"rrr_sym\[cluster\]\""):
+            run_chunks(ToyJob(), range(3), scheduler=scheduler, on_result=print)
+    rec = Recorder()
+    run_chunks(ToyJob(), range(4), on_result=rec.on_result, progress=rec.progress)
+    rec.check_complete(list(range(4)))
+    assert _cluster.INSTALL_HINT == HINT
+
+
+def test_the_module_imports_without_dask():
+    code = ("import sys; sys.modules['distributed'] = None; sys.modules['dask'] = None\n"
+            "import rrr_sym._cluster as c\n"
+            "got = []\n"
+            "c.run_chunks(lambda i: i * i, range(5), on_result=lambda i, r: got.append((i, r)))\n"
+            "print(sorted(got))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == str([(i, i * i) for i in range(5)])
+
+
+@pytest.mark.parametrize("kwargs, expected", [
+    (dict(job=None), r"^job: expected a callable job\(i\) -> result, got None"),
+    (dict(chunks=[0, 1, 1]), r"^chunks: expected distinct chunk indices, chunk 1 appears twice"),
+    (dict(chunks=[0, -1]), r"^chunks\[1\]: expected an integer >= 0, got -1"),
+    (dict(chunks=[0, 1.5]), r"^chunks\[1\]: expected an integer, got 1.5"),
+    (dict(chunks="012"), r"^chunks: expected an iterable of chunk indices"),
+    (dict(chunks=3), r"^chunks: expected an iterable of chunk indices"),
+    (dict(workers=0), r"^workers: expected an integer >= 1 and <= 256, got 0"),
+    (dict(workers=True), r"^workers: expected an integer, got True"),
+    (dict(workers=float("nan")), r"^workers: expected an integer, got nan"),
+    (dict(on_result=None), r"^on_result: expected a callable"),
+    (dict(progress="yes"), r"^progress: expected None or a callable"),
+    (dict(key_prefix=""), r"^key_prefix: expected None or a non-empty string"),
+    (dict(timeout=float("inf")), r"^timeout: expected a finite number, got inf"),
+    (dict(timeout=0), r"^timeout: .*> 0"),
+])
+def test_bad_arguments_are_refused_naming_them(kwargs, expected):
+    args = dict(job=ToyJob(), chunks=range(3), on_result=lambda i, r: None)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=expected):
+        run_chunks(args.pop("job"), args.pop("chunks"), **args)
+
+
+def test_no_chunks_run_nothing():
+    stats = run_chunks(ToyJob(), [], on_result=pytest.fail)
+    assert stats.chunks == 0 and stats.indices == () and np.isnan(stats.seconds_per_chunk)
+
+
+def test_a_second_result_for_a_chunk_is_not_delivered_again():
+    rec = Recorder()
+    deliver = _cluster._Delivery(rec.on_result, rec.progress, 2)
+    deliver(0, 0.1, {"values": values(0)})
+    deliver(0, 0.1, {"values": values(0) + 1})    # a rerun's copy arriving late
+    deliver(1, 0.1, {"values": values(1)})
+    rec.check_complete([0, 1])
