@@ -15,17 +15,21 @@ class ToyJob:
     them, and a "seconds" figure.
 
     ``sleep`` seconds are spent in every chunk (in ``time.sleep``, which releases the GIL like the compiled
-    loop); chunk ``fail_on`` raises.
+    loop); chunk ``fail_on`` raises; ``ballast`` (an array of ones, or None) makes the job large, and every
+    chunk checks that it arrived whole.
     """
 
     size: int = 5
     sleep: float = 0.0
     fail_on: int = -1
     seconds: float = 0.25
+    ballast: object = None
 
     def __call__(self, i: int) -> dict:
         if i == self.fail_on:
             raise ValueError(f"a toy failure in chunk {i}")
+        if self.ballast is not None:
+            assert self.ballast.sum() == self.ballast.size   # the ballast arrived whole
         if self.sleep:
             time.sleep(self.sleep)
         return {"values": np.random.default_rng([2026, i]).standard_normal(self.size), "pid": os.getpid(), "seconds": self.seconds + i}

@@ -150,17 +150,32 @@ def test_ctrl_c_in_local_mode_delivers_the_chunks_in_flight_and_starts_no_more()
 def test_dask_at_an_address_gives_the_local_results(cluster):
     chunks = list(range(12))
     local, remote = Recorder(), Recorder()
-    run_chunks(ToyJob(sleep=0.01), chunks, workers=2, on_result=local.on_result, progress=local.progress)
-    stats = run_chunks(ToyJob(sleep=0.01), chunks, scheduler=cluster.scheduler_address, on_result=remote.on_result,
+    run_chunks(ToyJob(sleep=0.05), chunks, workers=2, on_result=local.on_result, progress=local.progress)
+    stats = run_chunks(ToyJob(sleep=0.05), chunks, scheduler=cluster.scheduler_address, on_result=remote.on_result,
                        progress=remote.progress, key_prefix="test-address")
     remote.check_complete(chunks)
     assert remote.threads == {threading.get_ident()}
     for i in chunks:
         assert remote.results[i]["values"].tobytes() == local.results[i]["values"].tobytes()
     pids = {r["pid"] for r in remote.results.values()}
-    assert os.getpid() not in pids and 1 <= len(pids) <= 2
+    assert os.getpid() not in pids and len(pids) == 2   # both workers ran chunks from the start
     assert stats.scheduler == cluster.scheduler_address and stats.workers == 2 and stats.chunks == 12
     assert stats.startup_seconds < 10
+
+
+def test_a_large_job_is_sent_to_every_worker_once(cluster):
+    ballast = np.ones(2 * _cluster.EMBED_JOB_BYTES // 8)
+    rec = Recorder()
+    run_chunks(ToyJob(sleep=0.05, ballast=ballast), range(8), scheduler=cluster.scheduler_address,
+               on_result=rec.on_result, progress=rec.progress)
+    rec.check_complete(list(range(8)))
+    assert len({r["pid"] for r in rec.results.values()}) == 2
+
+
+def test_a_job_that_cannot_be_pickled_is_refused_for_dask(cluster):
+    lock = threading.Lock()
+    with pytest.raises(ValueError, match=r"^job: cannot be pickled for the Dask workers \(TypeError: .*lock"):
+        run_chunks(lambda i: lock, range(3), scheduler=cluster.scheduler_address, on_result=pytest.fail)
 
 
 def test_a_killed_worker_process_loses_no_chunk_and_repeats_none(cluster, capfd):

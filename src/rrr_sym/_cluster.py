@@ -41,6 +41,9 @@ MAX_LOCAL_WORKERS = 256
 #: Chunks submitted per worker thread at a time: enough to keep every worker busy while results travel back,
 #: few enough that a million-run study never holds more than a handful of results in memory.
 WINDOW_PER_WORKER = 2
+#: A job that pickles to more bytes than this is sent to every Dask worker once (scattered) instead of with
+#: every chunk.
+EMBED_JOB_BYTES = 1 << 20
 #: How often (s) the Dask path asks the scheduler how many worker threads it has (a cluster can grow or shrink).
 WINDOW_REFRESH_SECONDS = 5.0
 
@@ -249,11 +252,6 @@ def _timed_call(job, i):
     return time.perf_counter() - start, result
 
 
-def _job_itself(job):
-    """The job, as a Dask task of its own: shipped once per worker instead of once per chunk."""
-    return job
-
-
 def _result_seconds(result, measured: float) -> float:
     seconds = result.get("seconds") if isinstance(result, dict) else None
     if isinstance(seconds, numbers.Real) and not isinstance(seconds, bool) and math.isfinite(seconds) and seconds >= 0:
@@ -418,9 +416,26 @@ def _dask_client(distributed, where: tuple, timeout: float):
         client.close()
 
 
+def _shipped_job(distributed, client, job):
+    """The job as the chunks' tasks take it: itself when it is small, else a future of a copy on every worker.
+
+    A small job travels inside every chunk's task, so the scheduler places
+    each chunk on any free worker; a large one is scattered to every worker
+    once (a single copy held by one worker would draw every chunk to it).
+    """
+    try:
+        size = len(distributed.protocol.pickle.dumps(job))
+    except Exception as exc:   # pickle raises many types (PicklingError, TypeError, AttributeError ...)
+        raise ValueError(f"job: cannot be pickled for the Dask workers ({type(exc).__name__}: {exc}); expected an "
+                         "instance of a class defined at the top level of an importable module") from None
+    if size <= EMBED_JOB_BYTES:
+        return job
+    return client.scatter(job, broadcast=True, hash=False)
+
+
 def _run_dask(distributed, client, job, chunks: list, deliver: _Delivery, prefix: str, where: str,
               startup: float) -> ChunkStats:
-    job_future = client.submit(_job_itself, job, key=f"{prefix}-job", pure=False)
+    job_future = _shipped_job(distributed, client, job)
     live = {}      # key -> future, submitted and not yet delivered
     index = {}     # key -> chunk index
     todo = iter(chunks)
@@ -469,7 +484,8 @@ def _run_dask(distributed, client, job, chunks: list, deliver: _Delivery, prefix
     finally:
         if live:
             client.cancel(list(live.values()))
-        job_future.release()
+        if job_future is not job:
+            job_future.release()
     return deliver.stats(most_threads, where, startup)
 
 
