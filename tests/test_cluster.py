@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from rrr_sym import _cluster
-from rrr_sym._cluster import ChunkFailed, ClusterUnavailable, run_chunks
+from rrr_sym._cluster import ChunkFailed, ClusterUnavailable, check_scheduler, run_chunks
 
 from cluster_jobs import ToyJob
 
@@ -251,6 +251,16 @@ def test_a_bad_scheduler_is_refused_before_anything_runs(scheduler, expected):
     with pytest.raises(ClusterUnavailable, match=expected):
         run_chunks(ToyJob(), range(3), scheduler=scheduler, on_result=lambda i, r: ran.append(i))
     assert ran == [] and time.perf_counter() - start < 2
+    with pytest.raises(ClusterUnavailable, match=expected):
+        check_scheduler(scheduler)
+
+
+def test_check_scheduler_accepts_what_run_chunks_takes_without_connecting():
+    pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
+    start = time.perf_counter()
+    for scheduler in (None, "local:1", "local:256", "tcp://127.0.0.1:1", "127.0.0.1:8786", "tls://host.example:8786"):
+        check_scheduler(scheduler)
+    assert time.perf_counter() - start < 1
 
 
 def test_an_unreachable_scheduler_fails_in_seconds_naming_it():
@@ -268,6 +278,9 @@ def test_without_dask_a_scheduler_names_the_extra_and_the_local_path_works(monke
         with pytest.raises(ClusterUnavailable, match=rf"scheduler '{scheduler}': .*needs dask.distributed.*"
                                                      r"install it with: pip install \"rrr_sym\[cluster\]\""):
             run_chunks(ToyJob(), range(3), scheduler=scheduler, on_result=print)
+        with pytest.raises(ClusterUnavailable, match=r"install it with: pip install \"rrr_sym\[cluster\]\""):
+            check_scheduler(scheduler)
+    check_scheduler(None)
     rec = Recorder()
     run_chunks(ToyJob(), range(4), on_result=rec.on_result, progress=rec.progress)
     rec.check_complete(list(range(4)))
@@ -292,7 +305,8 @@ def test_the_module_imports_without_dask():
     (dict(chunks=[0, 1.5]), r"^chunks\[1\]: expected an integer, got 1.5"),
     (dict(chunks="012"), r"^chunks: expected an iterable of chunk indices"),
     (dict(chunks=3), r"^chunks: expected an iterable of chunk indices"),
-    (dict(workers=0), r"^workers: expected an integer >= 1 and <= 256, got 0"),
+    (dict(workers=0), r"^workers: expected an integer >= 1 and <= 1024, got 0"),
+    (dict(workers=1025), r"^workers: expected an integer >= 1 and <= 1024, got 1025"),
     (dict(workers=True), r"^workers: expected an integer, got True"),
     (dict(workers=float("nan")), r"^workers: expected an integer, got nan"),
     (dict(on_result=None), r"^on_result: expected a callable"),

@@ -32,12 +32,14 @@ import uuid
 
 from . import _inputs
 
-__all__ = ["run_chunks", "ChunkStats", "ClusterUnavailable", "ChunkFailed", "INSTALL_HINT"]
+__all__ = ["run_chunks", "check_scheduler", "ChunkStats", "ClusterUnavailable", "ChunkFailed", "INSTALL_HINT"]
 
 #: What a user runs to get the Dask executors.
 INSTALL_HINT = 'pip install "rrr_sym[cluster]"'
-#: The largest N of ``local:N`` (and of ``workers``): more processes than that on one machine is a typing slip.
+#: The largest N of ``local:N``: more processes than that on one machine is a typing slip.
 MAX_LOCAL_WORKERS = 256
+#: The most threads of the local pool.
+MAX_THREADS = 1024
 #: Chunks submitted per worker thread at a time: enough to keep every worker busy while results travel back,
 #: few enough that a million-run study never holds more than a handful of results in memory.
 WINDOW_PER_WORKER = 2
@@ -143,7 +145,7 @@ def run_chunks(job, chunks, *, scheduler=None, workers: int = 2, on_result, prog
         worker processes (1 thread each, no dashboard), closed before returning.  Any other string: the
         address of a running Dask scheduler, e.g. ``"tcp://HOST:8786"``.
     workers : int, optional
-        Threads of the local pool (1 to 256); a Dask scheduler uses its own workers instead.
+        Threads of the local pool (1 to 1024); a Dask scheduler uses its own workers instead.
     on_result : callable
         ``on_result(i, result)``, called in the calling thread once for every finished chunk, in
         completion order.
@@ -206,7 +208,7 @@ def run_chunks(job, chunks, *, scheduler=None, workers: int = 2, on_result, prog
         raise ValueError(f"job: expected a callable job(i) -> result, got {_inputs.describe(job)}")
     chunks = _chunk_indices(chunks)
     if scheduler is None:
-        workers = _inputs.integer(workers, "workers", lo=1, hi=MAX_LOCAL_WORKERS)
+        workers = _inputs.integer(workers, "workers", lo=1, hi=MAX_THREADS)
     if not callable(on_result):
         raise ValueError(f"on_result: expected a callable on_result(i, result), got {_inputs.describe(on_result)}")
     if progress is not None and not callable(progress):
@@ -218,10 +220,7 @@ def run_chunks(job, chunks, *, scheduler=None, workers: int = 2, on_result, prog
     delivery = _Delivery(on_result, progress, len(chunks))
     if scheduler is None:
         return _run_threads(job, chunks, workers, delivery)
-    where = _parse_scheduler(scheduler)
-    distributed = _import_distributed(scheduler)
-    if where[0] == "address":
-        _check_address(distributed, where[1])
+    where, distributed = _checked_scheduler(scheduler)
     if not chunks:
         return delivery.stats(0, _describe_where(where), 0.0)
     prefix = key_prefix or f"rrr_sym-chunk-{uuid.uuid4().hex}"
@@ -230,6 +229,38 @@ def run_chunks(job, chunks, *, scheduler=None, workers: int = 2, on_result, prog
         with _dask_client(distributed, where, timeout) as client:
             return _run_dask(distributed, client, job, chunks, delivery, prefix, _describe_where(where),
                              time.perf_counter() - started)
+
+
+def check_scheduler(scheduler) -> None:
+    """Check a ``scheduler`` for `run_chunks` without connecting to it: its form, and that Dask can be imported.
+
+    Parameters
+    ----------
+    scheduler : None or str
+        None, ``"local:N"`` or a Dask scheduler address, as `run_chunks` takes it.
+
+    Raises
+    ------
+    ClusterUnavailable
+        The string is neither ``local:N`` (N from 1 to 256) nor an address of a protocol Dask knows with a host
+        and a port, or Dask is not installed (the message says ``pip install "rrr_sym[cluster]"``).
+
+    Notes
+    -----
+    Whether a scheduler answers at the address is only known when
+    `run_chunks` connects to it (within its ``timeout``).
+    """
+    if scheduler is not None:
+        _checked_scheduler(scheduler)
+
+
+def _checked_scheduler(scheduler) -> tuple:
+    """``(("local", N) or ("address", text), the distributed module)``, or ClusterUnavailable."""
+    where = _parse_scheduler(scheduler)
+    distributed = _import_distributed(scheduler)
+    if where[0] == "address":
+        _check_address(distributed, where[1])
+    return where, distributed
 
 
 def _chunk_indices(chunks) -> list:
