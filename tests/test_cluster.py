@@ -334,3 +334,73 @@ def test_a_second_result_for_a_chunk_is_not_delivered_again():
     deliver(0, 0.1, {"values": values(0) + 1})    # a rerun's copy arriving late
     deliver(1, 0.1, {"values": values(1)})
     rec.check_complete([0, 1])
+
+
+# ----------------------------------------------------------------------------- a real study's chunks
+
+#: 80 runs of the seed arm's default 3 s move: payload x model error x controller, 10 chunks of 8 runs.
+STUDY = """
+[axes]
+payload = {from = 0, to = 1.5, num = 10}
+model_error = {values = [-0.3, -0.1, 0.1, 0.3]}
+controller = {values = ["ctc", "pdg"]}
+"""
+
+
+@pytest.fixture(scope="module")
+def study_chunks(tmp_path_factory):
+    """A real study's chunk job and its chunks' tables computed in this process by the thread pool."""
+    pytest.importorskip("pandas", reason="pandas is not installed (the sweep extra)")
+    from rrr_sym import sweep
+
+    tmp = tmp_path_factory.mktemp("study")
+    (tmp / "study.toml").write_text(STUDY)
+    study = sweep.read_study(tmp / "study.toml", out=tmp / "out", chunk_size=8)
+    tables = {}
+    run_chunks(sweep._ChunkJob(study), range(study.chunks), workers=2,
+               on_result=lambda i, result: tables.__setitem__(i, result["table"]))
+    return study, sweep._ChunkJob(study), tables
+
+
+def assert_same_tables(got: dict, reference: dict):
+    import pandas.testing
+
+    assert sorted(got) == sorted(reference)
+    for i in reference:
+        pandas.testing.assert_frame_equal(got[i], reference[i], check_exact=True)
+
+
+def test_a_study_on_the_cluster_gives_the_tables_of_the_local_run(cluster, study_chunks):
+    study, job, reference = study_chunks
+    assert study.chunks == 10 and set(pd_concat(reference)["status"]) == {"ok"}
+    tables = {}
+    run_chunks(job, range(study.chunks), scheduler=cluster.scheduler_address,
+               on_result=lambda i, result: tables.__setitem__(i, result["table"]))
+    assert_same_tables(tables, reference)
+
+
+def test_a_study_survives_a_killed_worker_with_every_row_once(cluster, study_chunks):
+    import distributed
+
+    study, job, reference = study_chunks
+    tables = {}
+    with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
+        pids = list(client.run(os.getpid).values())
+
+        def on_result(i, result):
+            assert i not in tables
+            tables[i] = result["table"]
+            if len(tables) == 1:   # both workers hold chunks of the window: one of them dies with its share
+                os.kill(pids[0], signal.SIGKILL)
+
+        run_chunks(job, range(study.chunks), scheduler=cluster.scheduler_address, on_result=on_result)
+        client.wait_for_workers(2, timeout=20)
+        assert pids[0] not in client.run(os.getpid).values()   # the worker really died (and was restarted)
+    assert sorted(pd_concat(tables)["run"]) == list(range(study.runs))
+    assert_same_tables(tables, reference)
+
+
+def pd_concat(tables: dict):
+    import pandas
+
+    return pandas.concat([tables[i] for i in sorted(tables)], ignore_index=True)
