@@ -8,9 +8,11 @@ serves every test that needs a running cluster (it is reached by its
 """
 from __future__ import annotations
 
+import json
 import logging
 import multiprocessing
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -26,6 +28,7 @@ from rrr_sym._cluster import ChunkFailed, ClusterUnavailable, check_scheduler, r
 from cluster_jobs import ToyJob
 
 HINT = 'pip install "rrr_sym[cluster]"'
+HERE = pathlib.Path(__file__).resolve().parent
 
 
 def values(i, size=5):
@@ -147,6 +150,27 @@ def test_ctrl_c_in_local_mode_delivers_the_chunks_in_flight_and_starts_no_more()
         np.testing.assert_array_equal(rec.results[i]["values"], values(i))
 
 
+def interrupt_after(seconds: float):
+    """SIGINT to this process after ``seconds``, as Ctrl-C sends it (Python raises it in the main thread)."""
+    timer = threading.Timer(seconds, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    return timer
+
+
+@pytest.mark.parametrize("where", ["threads", "cluster"])
+def test_a_real_ctrl_c_while_waiting_stops_the_study_and_keeps_what_finished(where, request):
+    scheduler = None if where == "threads" else request.getfixturevalue("cluster").scheduler_address
+    rec = Recorder()
+    with pytest.raises(KeyboardInterrupt):
+        timer = interrupt_after(0.5)
+        run_chunks(ToyJob(sleep=0.1), range(40), scheduler=scheduler, workers=2, on_result=rec.on_result)
+        time.sleep(5)   # not reached if the interrupt came during the run
+    timer.join()
+    assert rec.duplicates == [] and 2 <= len(rec.order) < 20
+    for i in rec.order:
+        np.testing.assert_array_equal(rec.results[i]["values"], values(i))
+
+
 def test_dask_at_an_address_gives_the_local_results(cluster):
     chunks = list(range(12))
     local, remote = Recorder(), Recorder()
@@ -203,6 +227,41 @@ def test_a_killed_worker_process_loses_no_chunk_and_repeats_none(cluster, capfd)
     err = capfd.readouterr().err
     assert f"Worker process {killed[0]} was killed by signal 9" in err
     assert "Traceback" not in err and "distributed.scheduler - WARNING" not in err
+
+
+def test_a_lost_scheduler_stops_the_study_naming_it(tmp_path):
+    """A scheduler and a worker in processes of their own (as on a real cluster); the scheduler is killed mid-study."""
+    pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE)] + sys.path))
+    quiet = dict(env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    file = tmp_path / "scheduler.json"
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                                  "--port", "0", "--no-dashboard", "--scheduler-file", str(file)], **quiet)
+    worker = None
+    try:
+        for _ in range(200):
+            if file.is_file() and file.stat().st_size:
+                break
+            time.sleep(0.1)
+        address = json.loads(file.read_text())["address"]
+        worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                                   "--no-nanny", "--no-dashboard"], **quiet)
+        def kill_the_scheduler(i, result):
+            if len(rec.order) == 2:
+                scheduler.kill()
+
+        rec = Recorder(on_delivery=kill_the_scheduler)
+        start = time.perf_counter()
+        with pytest.raises(ClusterUnavailable, match=rf"^scheduler '{address}': chunk \d+ was cancelled on the "
+                                                     r"cluster \(the scheduler restarted or the connection to it was lost\)"):
+            run_chunks(ToyJob(sleep=0.1), range(40), scheduler=address, on_result=rec.on_result, timeout=20)
+        assert time.perf_counter() - start < 30
+        assert rec.duplicates == [] and len(rec.order) < 40
+    finally:
+        for process in (worker, scheduler):
+            if process is not None:
+                process.kill()
+                process.wait()
 
 
 def test_a_failing_chunk_is_named_and_stops_the_dask_study(cluster):
