@@ -15,7 +15,8 @@ order.  Where the chunks run is the only thing the ``scheduler`` changes:
 Dask is an optional dependency (``pip install "rrr_sym[cluster]"``): it is
 imported only when a scheduler is given, so this module and the local path
 work without it.  Scheduler problems raise `ClusterUnavailable` (a
-ValueError), a chunk that raises is reported as `ChunkFailed` naming it.
+ValueError), a chunk that raises is reported as `ChunkFailed` naming it;
+`check_scheduler` checks a scheduler string before any work starts.
 """
 from __future__ import annotations
 
@@ -475,13 +476,13 @@ def _run_dask(distributed, client, job, chunks: list, deliver: _Delivery, prefix
     most_threads, asked = threads, time.perf_counter()
 
     def submit(n: int) -> None:
-        for i in todo:
+        for _ in range(n):
+            i = next(todo, None)
+            if i is None:
+                return
             future = client.submit(_timed_call, job_future, i, key=f"{prefix}-{i}", pure=False)
             live[future.key], index[future.key] = future, i
             completed.add(future)
-            n -= 1
-            if n <= 0:
-                break
 
     def outcome(future):
         i = index[future.key]
