@@ -26,10 +26,12 @@ class ToyJob:
     ballast: object = None
 
     def __call__(self, i: int) -> dict:
+        started = time.time()   # the machine's clock: comparable across the processes of one machine
         if i == self.fail_on:
             raise ValueError(f"a toy failure in chunk {i}")
         if self.ballast is not None:
             assert self.ballast.sum() == self.ballast.size   # the ballast arrived whole
         if self.sleep:
             time.sleep(self.sleep)
-        return {"values": np.random.default_rng([2026, i]).standard_normal(self.size), "pid": os.getpid(), "seconds": self.seconds + i}
+        return {"values": np.random.default_rng([2026, i]).standard_normal(self.size), "pid": os.getpid(),
+                "seconds": self.seconds + i, "started": started}

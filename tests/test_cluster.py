@@ -187,6 +187,22 @@ def test_dask_at_an_address_gives_the_local_results(cluster):
     assert stats.startup_seconds < 10
 
 
+def test_dask_keeps_at_most_two_chunks_per_worker_in_flight(cluster):
+    delivered = {}
+
+    def slow_consumer(i, result):
+        delivered[i] = time.time()
+        time.sleep(0.04)
+
+    rec = Recorder(on_delivery=slow_consumer)
+    run_chunks(ToyJob(), range(24), scheduler=cluster.scheduler_address, on_result=rec.on_result,
+               progress=rec.progress)
+    rec.check_complete(list(range(24)))
+    started = {i: r["started"] for i, r in rec.results.items()}
+    in_flight = [sum(started[j] <= started[k] < delivered[j] for j in started) for k in started]
+    assert 3 <= max(in_flight) <= 4, f"{max(in_flight)} chunks started and not delivered, expected 2 per worker"
+
+
 def test_a_large_job_is_sent_to_every_worker_once(cluster):
     ballast = np.ones(2 * _cluster.EMBED_JOB_BYTES // 8)
     rec = Recorder()
