@@ -17,10 +17,13 @@ grid of 100 payloads (0 to 1 kg, on the plant only) and 100 model errors
    parameters as inputs and the controller's folded); and the same loop the
    study builds (its parameters as `ParameterMap` inputs), called bare from
    two threads with no table, chunk files or summary;
-3. the same study on a Dask `LocalCluster` of two worker processes
-   (``scheduler="local:2"``): its table must be identical to the local one,
-   and its throughput (runs per second once the cluster is up) is compared
-   with the local path's.
+3. the same study on a Dask cluster of two single-thread worker processes on
+   this machine (``dask scheduler`` and ``dask worker`` in processes of their
+   own), reached by its address as a real cluster would be: its table must be identical to
+   the local one, and its throughput (runs per second once the cluster is
+   up) is compared with the local path's.  Steps 1 and 3 are repeated three
+   times, alternately, and the best of each kept: the machine is shared, and
+   its speed changes from one minute to the next.
 """
 from __future__ import annotations
 
@@ -43,6 +46,28 @@ move_time = 3.0
 payload = {{from = 0, to = 1, num = {payloads}}}
 model_error = {{from = -0.3, to = 0.3, num = {errors}}}
 """
+
+
+def _start_cluster(tmp: pathlib.Path) -> dict:
+    """``dask scheduler`` and ``dask worker --nworkers 2 --nthreads 1`` as subprocesses; their address."""
+    import socket
+    import subprocess
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                                  "--port", str(port), "--no-dashboard"], **quiet)
+    workers = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nworkers", "2",
+                                "--nthreads", "1", "--no-dashboard", "--local-directory", str(tmp / "dask")],
+                               **quiet)
+    import distributed
+
+    with distributed.Client(address, timeout=60) as client:
+        client.wait_for_workers(2, timeout=60)
+    return {"address": address, "processes": [workers, scheduler]}
 
 
 def _load() -> str:
@@ -72,17 +97,40 @@ def main(argv=None) -> int:
     warm.write_text("[base]\nduration = 3.0\nmove_time = 3.0\n[axes]\npayload = [0.0, 1.0]\nmodel_error = [-0.3]\n")
     sweep.run(sweep.read_study(warm, out=tmp / "warm"), workers=2)  # builds and compiles the loop once
 
-    study = sweep.read_study(path, out=tmp / "local")
+    study = sweep.read_study(path, out=tmp / "local-0")
     runs = study.runs
-    start = time.perf_counter()
-    local = sweep.run(study, workers=2)
-    local_wall = time.perf_counter() - start
-    t = local.timing
-    print(f"\n1. {runs} runs locally, 2 threads: {local_wall:.2f} s from the empty folder to the written table, "
-          f"summary and figures ({t['wall_s']:.2f} s running the chunks: {runs / t['wall_s']:.0f} runs/s); "
-          f"{t['chunks_computed']} chunks of {study.chunk_size} runs, {t['seconds_per_chunk']:.3f} s per chunk on "
-          f"one worker ({t['seconds_per_run'] * 1e3:.3f} ms per run)")
-    print(f"   target: <= 20 s: {'met' if local_wall <= 20 else 'NOT met'}")
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        distributed = None
+        print("Dask is not installed (pip install \"rrr_sym[cluster]\"): the cluster's figures are skipped")
+    cluster = None
+    if distributed is not None:
+        # a cluster in processes of its own (a scheduler and two single-thread workers), reached by its address
+        # as a real one would be: no Dask client lives in this process while the local path runs. Its first
+        # study warms its workers up (imports, the loop), as a long study does in its first chunks.
+        start = time.perf_counter()
+        cluster = _start_cluster(tmp)
+        startup = time.perf_counter() - start
+        sweep.run(sweep.read_study(warm, out=tmp / "warm-dask"), scheduler=cluster["address"])
+    repeats = 1 if args.quick else 3
+    local, dask = [], []
+    for k in range(repeats):  # alternately, so that a change in the machine's speed hits both
+        start = time.perf_counter()
+        result = sweep.run(sweep.read_study(path, out=tmp / f"local-{k}"), workers=2)
+        local.append((time.perf_counter() - start, result))
+        if cluster is not None:
+            start = time.perf_counter()
+            result = sweep.run(sweep.read_study(path, out=tmp / f"dask-{k}"), scheduler=cluster["address"])
+            dask.append((time.perf_counter() - start, result))
+    best_wall, best = min(local, key=lambda item: item[1].timing["chunks_wall_s"])
+    t = best.timing
+    print(f"\n1. {runs} runs locally, 2 threads (best of {repeats}: "
+          f"{', '.join(f'{w:.2f}' for w, _ in local)} s): {best_wall:.2f} s from the empty folder to the written "
+          f"table, summary and figures ({t['chunks_wall_s']:.2f} s running the chunks: "
+          f"{runs / t['chunks_wall_s']:.0f} runs/s); {t['chunks_computed']} chunks of {study.chunk_size} runs, "
+          f"{t['seconds_per_chunk']:.3f} s per chunk on one worker ({t['seconds_per_run'] * 1e3:.3f} ms per run)")
+    print(f"   target: <= 20 s: {'met' if best_wall <= 20 else 'NOT met'}")
 
     # 2. the references, on the same machine now
     task = next(iter(study.groups.values()))
@@ -108,38 +156,40 @@ def main(argv=None) -> int:
         start = time.perf_counter()
         list(pool.map(one, range(count)))
         per_loop = (time.perf_counter() - start) / count
-    per_study = local_wall / runs
-    print(f"\n2. per run, wall time on 2 threads ({count} runs each):")
+    per_study = best_wall / runs
+    print(f"\n2. per run, wall time on 2 threads ({count} runs each, measured after the study):")
     print(f"   ClosedLoop.run_many (plant parameters as inputs, controller folded): {per_many * 1e3:.3f} ms")
     print(f"   the study's loop (ParameterMap inputs), called bare:               {per_loop * 1e3:.3f} ms")
     print(f"   the study, everything included:                                     {per_study * 1e3:.3f} ms "
           f"= {per_study / per_many:.2f} x run_many, {per_study / per_loop:.2f} x its bare loop")
     print(f"   target: within 20 % of run_many: {'met' if per_study <= 1.2 * per_many else 'NOT met'}")
 
-    # 3. Dask
-    try:
-        import distributed  # noqa: F401
-    except ImportError:
-        print("\n3. Dask is not installed (pip install \"rrr_sym[cluster]\"): skipped")
+    if cluster is None:
         return 0
-    study_dask = sweep.read_study(path, out=tmp / "dask")
-    start = time.perf_counter()
-    dask = sweep.run(study_dask, scheduler="local:2")
-    dask_wall = time.perf_counter() - start
-    td = dask.timing
-    same = dask.table.equals(local.table)
-    print(f"\n3. the same study on a LocalCluster of 2 worker processes: {dask_wall:.2f} s in all, "
-          f"{td['wall_s']:.2f} s running the chunks ({runs / td['wall_s']:.0f} runs/s), "
-          f"{td.get('startup_s', float('nan')):.2f} s starting the cluster; "
-          f"{td['seconds_per_chunk']:.3f} s per chunk of {study.chunk_size} runs on one worker "
-          f"({td['seconds_per_run'] * 1e3:.3f} ms per run), {td['build_seconds']:.2f} s building the loops "
-          f"(summed over the workers)")
-    print(f"   tables identical to the local run: {same}")
-    ratio = t["wall_s"] / td["wall_s"]
+    # 3. Dask
+    best_dask_wall, best_dask = min(dask, key=lambda item: item[1].timing["chunks_wall_s"])
+    td = best_dask.timing
+    same = all(result.table.equals(local[0][1].table) for _, result in local + dask)
+    print(f"\n3. the same study on a Dask cluster of 2 worker processes, 1 thread each ({startup:.2f} s to start "
+          f"it), by its address (best of {repeats}: {', '.join(f'{w:.2f}' for w, _ in dask)} s): "
+          f"{best_dask_wall:.2f} s in all, {td['chunks_wall_s']:.2f} s running the chunks "
+          f"({runs / td['chunks_wall_s']:.0f} runs/s); {td['seconds_per_chunk']:.3f} s per chunk of "
+          f"{study.chunk_size} runs on one worker ({td['seconds_per_run'] * 1e3:.3f} ms per run)")
+    print(f"   tables identical to the local run's (every repeat, both paths): {same}")
+    ratio = t["chunks_wall_s"] / td["chunks_wall_s"]
     print(f"   throughput against the local path: {ratio:.2f} (target >= 0.80: {'met' if ratio >= 0.8 else 'NOT met'})")
     print(f"   sizing a cluster: {runs} runs of this task take {td['seconds_per_run'] * runs:.1f} worker-seconds; "
           f"W workers need about {td['seconds_per_run'] * runs:.0f} / W s plus the scheduling")
-    pd.testing.assert_frame_equal(dask.table, local.table)
+    for process in cluster["processes"]:
+        process.terminate()
+        process.wait(timeout=30)
+    pd.testing.assert_frame_equal(best_dask.table, best.table)
+    start = time.perf_counter()
+    once = sweep.run(sweep.read_study(path, out=tmp / "once"), scheduler="local:2")
+    wall = time.perf_counter() - start
+    print(f"\n4. --scheduler local:2 (a LocalCluster started and closed by the study, its workers cold): {wall:.2f} s "
+          f"in all, {once.timing['startup_s']:.2f} s of it starting the cluster; tables identical: "
+          f"{once.table.equals(best.table)}")
     return 0
 
 

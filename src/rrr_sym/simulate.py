@@ -905,6 +905,7 @@ class ClosedLoop:
         self._vm_reason = None
         self._checked = set()  # (model, q0, p) whose mass matrix _check_mass_matrices found regular
         self.t = _kept_steps(self.K, self.record_every) * self.Ts
+        self._reference = None  # the reference at the kept samples (t), evaluated once: every run has the same
 
     def _parameter_symbols(self):
         """The constant inputs after the gains: their names and sizes, in `function`'s order."""
@@ -1223,7 +1224,7 @@ class ClosedLoop:
         check_integral(self.controller, gains.Ki, "gains: Ki")
         if isinstance(gains, Gains):
             check_sliding_gains(self.controller, gains)
-        ref0 = self.trajectory.evaluate(0.0)
+        ref0 = self.trajectory.evaluate(0.0) if q0 is None or qd0 is None else (None, None)
         q0 = vector(ref0[0] if q0 is None else q0, n, "q0")
         qd0 = vector(ref0[1] if qd0 is None else qd0, n, "qd0")
         if noise is not None and not self.noise:
@@ -1403,7 +1404,9 @@ class ClosedLoop:
         return results
 
     def _result(self, named: dict, gains, backend: str, law: dict) -> SimulationResult:
-        q_des, qd_des, qdd_des = self.trajectory.evaluate(self.t)
+        if self._reference is None:
+            self._reference = tuple(np.asarray(a, dtype=float) for a in self.trajectory.evaluate(self.t))
+        q_des, qd_des, qdd_des = (a.copy() for a in self._reference)
         return SimulationResult(
             pi_hat=named.get(ADAPTIVE_OUTPUT), pi_hat_names=None if self.adapted is None else self.adapted["names"],
             t=self.t, q=named["q"], qd=named["qd"], qdd=named["qdd"], tau=named["tau"],

@@ -228,6 +228,10 @@ class Study:
         ``controller``, ``move_time`` and ``gains`` axes present), JSON-safe.
     base_units : dict
         ``angles`` (the unit of the offsets) and ``units`` (of the metrics).
+    noise : bool
+        Whether any run has measurement noise (the loops then take it as an input).
+    types : tuple of str
+        The joint types (``revolute``/``prismatic``).
     digest : str
         The hash of everything that decides the rows (not the figures, the tolerance or out).
     """
@@ -249,6 +253,7 @@ class Study:
     groups: dict
     base_units: dict
     noise: bool
+    types: tuple = ()
     digest: str = ""
 
     @property
@@ -276,7 +281,7 @@ class Study:
 
     def metric_columns(self) -> list:
         """The metric columns of the table, with their metric, joint (1-based, None for energy) and unit."""
-        units = _joint_units(self.groups, self.base_units["units"])
+        units = JointUnits(self.types, angles=self.base_units["units"])
         out = []
         for metric in self.metrics:
             quantity = _METRIC_QUANTITY[metric]
@@ -634,13 +639,6 @@ def _inertial_names(model) -> list:
             for name in [f"m{i}"] + [f"I{i}{ax}" for ax in ("xx", "yy", "zz", "xy", "yz", "xz")]]
 
 
-def _joint_units(groups: dict, units: str):
-    task = next(iter(groups.values()))
-    from . import load
-
-    return JointUnits(load(task["robot"]), angles=units)
-
-
 def _chunk_size(runs: int) -> int:
     """Chunks of about a second or two of work on one core: a few per worker for a small study."""
     return int(min(1000, max(16, math.ceil(runs / 64))))
@@ -755,7 +753,7 @@ def read_study(path, out=None, chunk_size=None) -> Study:
     study = Study(path=path, robot=base["robot"], n=model.n, axes=tuple(axes), samples=samples, seed=seed, runs=runs,
                   chunk_size=size, metrics=metrics, record_every=record_every, recorded=recorded, tolerance=None,
                   figures=(), out=pathlib.Path(out_path), groups={k: _files.json_safe(v) for k, v in groups.items()},
-                  base_units={"angles": angles, "units": units}, noise=noise)
+                  base_units={"angles": angles, "units": units}, noise=noise, types=joint_types(model))
     study = dataclasses.replace(study, tolerance=_read_tolerance(data.get("tolerance"), path, study))
     study = dataclasses.replace(study, figures=_read_figures(data.get("figure"), path, study))
     return dataclasses.replace(study, digest=_digest(study, model))
@@ -1199,16 +1197,18 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
 
     if progress is not None:
         progress(done_runs, total, 0.0)
-    try:
-        stats = _cluster.run_chunks(_ChunkJob(study), pending, scheduler=scheduler, workers=workers,
-                                    on_result=on_result, key_prefix=f"rrr-sym-{study.digest}")
-    except (KeyboardInterrupt, SystemExit, _cluster.ClusterUnavailable):
-        raise
-    except Exception as exc:  # noqa: BLE001  (a fault in a chunk: the chunks written stay for a rerun)
-        raise StudyFailed(f"the study stopped: {exc}") from exc
+    stats = None
+    if pending:
+        try:
+            stats = _cluster.run_chunks(_ChunkJob(study), pending, scheduler=scheduler, workers=workers,
+                                        on_result=on_result, key_prefix=f"rrr-sym-{study.digest}")
+        except _cluster.ChunkFailed as exc:  # a fault in a chunk: the chunks written stay for a rerun
+            raise StudyFailed(f"the study stopped: {exc}") from exc
     wall = time.perf_counter() - started
     timing = {"chunks_computed": len(pending), "runs_computed": computed_runs[0], "wall_s": wall,
-              "workers": getattr(stats, "workers", workers) if stats is not None else workers,
+              "chunks_wall_s": stats.wall_seconds if stats else 0.0,
+              "startup_s": stats.startup_seconds if stats else 0.0,
+              "workers": stats.workers if stats else workers,
               "seconds_per_chunk": float(np.mean(seconds)) if seconds else None,
               "seconds_per_run": float(np.sum(seconds) / computed_runs[0]) if computed_runs[0] else None,
               "build_seconds": float(np.sum(building)), "runs_per_chunk": study.chunk_size,

@@ -137,7 +137,7 @@ def main(argv=None) -> int:
                   f"{timing['seconds_per_chunk']:.3g} s per chunk on one worker "
                   f"({timing['seconds_per_run'] * 1e3:.3g} ms per run), {timing['build_seconds']:.3g} s building "
                   f"the loops; {timing['workers']} worker{'s' if timing['workers'] > 1 else ''} "
-                  f"({timing['scheduler']}), {timing['wall_s']:.1f} s in all")
+                  f"({timing['scheduler']}){', ' + format(timing['startup_s'], '.2g') + ' s starting it' if timing['startup_s'] else ''}, {timing['wall_s']:.1f} s in all")
         else:
             print("every chunk was in the folder already: nothing computed")
         shown = [p.name for p in result.figures]
