@@ -239,7 +239,7 @@ def test_a_killed_worker_process_loses_no_chunk_and_repeats_none(cluster, capfd)
         assert killed and killed[0] in pids
         after_kill = [r["pid"] for i, r in rec.results.items() if rec.order.index(i) > 0]
         assert killed[0] not in after_kill[3:]   # the rest ran on the survivor or the restarted worker
-        client.wait_for_workers(2, timeout=20)   # the nanny restarts it: the next tests have two workers again
+        client.wait_for_workers(2, timeout=60)   # the nanny restarts it: the next tests have two workers again
     err = capfd.readouterr().err
     assert f"Worker process {killed[0]} was killed by signal 9" in err
     assert "Traceback" not in err and "distributed.scheduler - WARNING" not in err
@@ -423,59 +423,51 @@ controller = {values = ["ctc", "pdg"]}
 
 
 @pytest.fixture(scope="module")
-def study_chunks(tmp_path_factory):
-    """A real study's chunk job and its chunks' tables computed in this process by the thread pool."""
+def local_study(tmp_path_factory):
+    """A real study of the seed arm run through `rrr_sym.sweep.run` on this process' threads, and its file."""
     pytest.importorskip("pandas", reason="pandas is not installed (the sweep extra)")
     from rrr_sym import sweep
 
     tmp = tmp_path_factory.mktemp("study")
     (tmp / "study.toml").write_text(STUDY)
-    study = sweep.read_study(tmp / "study.toml", out=tmp / "out", chunk_size=8)
-    tables = {}
-    run_chunks(sweep._ChunkJob(study), range(study.chunks), workers=2,
-               on_result=lambda i, result: tables.__setitem__(i, result["table"]))
-    return study, sweep._ChunkJob(study), tables
+    study = sweep.read_study(tmp / "study.toml", out=tmp / "local", chunk_size=8)
+    return tmp, sweep.run(study, workers=2)
 
 
-def assert_same_tables(got: dict, reference: dict):
+def test_a_study_on_the_cluster_gives_the_table_of_the_local_run(cluster, local_study):
     import pandas.testing
 
-    assert sorted(got) == sorted(reference)
-    for i in reference:
-        pandas.testing.assert_frame_equal(got[i], reference[i], check_exact=True)
+    from rrr_sym import sweep
+
+    tmp, local = local_study
+    study = sweep.read_study(tmp / "study.toml", out=tmp / "dask", chunk_size=8)
+    assert study.chunks == 10 and set(local.table["status"]) == {"ok"}
+    result = sweep.run(study, scheduler=cluster.scheduler_address)
+    assert result.computed == study.chunks
+    pandas.testing.assert_frame_equal(result.table, local.table, check_exact=True)
 
 
-def test_a_study_on_the_cluster_gives_the_tables_of_the_local_run(cluster, study_chunks):
-    study, job, reference = study_chunks
-    assert study.chunks == 10 and set(pd_concat(reference)["status"]) == {"ok"}
-    tables = {}
-    run_chunks(job, range(study.chunks), scheduler=cluster.scheduler_address,
-               on_result=lambda i, result: tables.__setitem__(i, result["table"]))
-    assert_same_tables(tables, reference)
-
-
-def test_a_study_survives_a_killed_worker_with_every_row_once(cluster, study_chunks):
+def test_a_study_survives_a_killed_worker_with_every_row_once(cluster, local_study):
     import distributed
+    import pandas.testing
 
-    study, job, reference = study_chunks
-    tables = {}
+    from rrr_sym import sweep
+
+    tmp, local = local_study
+    study = sweep.read_study(tmp / "study.toml", out=tmp / "killed", chunk_size=8)
     with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
         pids = list(client.run(os.getpid).values())
+        calls = []
 
-        def on_result(i, result):
-            assert i not in tables
-            tables[i] = result["table"]
-            if len(tables) == 1:   # both workers hold chunks of the window: one of them dies with its share
+        def progress(done, total, elapsed):
+            calls.append(done)
+            if len(calls) == 2:   # after the first chunk: both workers hold chunks of the window, one dies
                 os.kill(pids[0], signal.SIGKILL)
 
-        run_chunks(job, range(study.chunks), scheduler=cluster.scheduler_address, on_result=on_result)
-        client.wait_for_workers(2, timeout=20)
+        result = sweep.run(study, scheduler=cluster.scheduler_address, progress=progress)
+        client.wait_for_workers(2, timeout=60)
         assert pids[0] not in client.run(os.getpid).values()   # the worker really died (and was restarted)
-    assert sorted(pd_concat(tables)["run"]) == list(range(study.runs))
-    assert_same_tables(tables, reference)
-
-
-def pd_concat(tables: dict):
-    import pandas
-
-    return pandas.concat([tables[i] for i in sorted(tables)], ignore_index=True)
+    assert result.table["run"].tolist() == list(range(study.runs))
+    assert sorted(p.name for p in (study.out / "chunks").iterdir()) == \
+        [f"chunk-{i:06d}.parquet" for i in range(study.chunks)]
+    pandas.testing.assert_frame_equal(result.table, local.table, check_exact=True)

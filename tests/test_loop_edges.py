@@ -593,3 +593,34 @@ def test_parameter_maps_take_the_place_of_the_parameter_vectors(rrr):
         ParameterMap(rrr.params, np.full((len(names), 1), np.nan), ("a",))
     with pytest.raises(ValueError, match="expected a map of the"):
         ClosedLoop(rrr, rrr, traj, "ctc", duration=0.4, plant_map=ParameterMap(np.ones(3), np.ones((3, 1)), ("a",)))
+
+
+def test_check_many_finds_the_runs_run_would_refuse(rrr):
+    """`ClosedLoop.check_many` flags exactly the runs whose mapped parameters break the robot file's rules or
+    whose mass matrix at the start is singular, with `run`'s own messages; the others then run unchecked."""
+    from rrr_sym.control import Gains
+    from rrr_sym.simulate import ClosedLoop, ParameterMap
+    from rrr_sym.trajectory import point_to_point
+
+    names = rrr.param_names
+    traj = point_to_point("quintic", np.radians([0, 20, -40]), np.radians([90, 60, -30]), 0.2)
+    columns = [names.index(name) for name in ("m3", "I3xx", "payload")]
+    base = rrr.params.copy()
+    base[columns] = 0.0
+    mapped = ParameterMap(base, np.eye(len(names))[:, columns], ("m3", "I3xx", "payload"))
+    loop = ClosedLoop(rrr, rrr, traj, "ctc", duration=0.2, plant_map=mapped)
+    good = [rrr.param(n) for n in ("m3", "I3xx", "payload")]
+    u = np.array([good, [-0.5, good[1], 0.0], [good[0], -1.0, 0.0], [good[0], good[1], 0.3]])
+    q0 = np.tile(traj.evaluate(0.0)[0], (4, 1))
+    messages = loop.check_many(q0, u_plants=u)
+    assert messages[0] is None and messages[3] is None
+    assert "m3 = -0.5: expected a mass >= 0" in messages[1]
+    assert "positive semidefinite" in messages[2]
+    gains = Gains([400.0] * 3, [40.0] * 3, [0.0] * 3)
+    for k in (1, 2):
+        with pytest.raises(ValueError) as error:
+            loop.run(gains, q0=q0[k], u_plant=u[k])
+        assert str(error.value) == messages[k]
+    loop.run(gains, q0=q0[3], u_plant=u[3])
+    with pytest.raises(ValueError, match="expected 4 rows"):
+        loop.check_many(q0, u_plants=u[:2])

@@ -227,12 +227,13 @@ def test_folder_of_another_study_is_refused(tmp_path):
 
 BAD = [
     ("[axes]\npayload = {from = 0, to = 1}\n", "a grid takes from, to, num"),
-    ("[axes]\npayload = {from = -1, to = 1, num = 3}\n", "expected a number >= 0, got -1"),
+    ("[axes]\npayload = {from = -1, to = 1, num = 3}\n", "expected a value >= 0, got -1"),
     ("[axes]\npayload = {from = 0, to = nan, num = 3}\n", "finite"),
     ("[axes]\npayload = {from = 0, to = 1, num = 2.5}\n", "num: expected an integer"),
-    ("[axes]\npayload = {from = 0, to = 1, num = 0}\n", "num: expected a number >= 1"),
-    ("[axes]\npayload = {from = 0, to = 1, num = 1e12}\n", "num: expected an integer"),
-    ("[axes]\npayload = {from = 0, to = 1, num = 100000000}\n", "num: expected a number >= 1 and <= 1e+06"),
+    ("[axes]\npayload = {from = 0, to = 1, num = 0}\n", "num: expected an integer >= 1 and <= 1000000, got 0"),
+    ("[axes]\npayload = {from = 0, to = 1, num = 1e12}\n", "expected an integer >= 1 and <= 1000000"),
+    ("[axes]\npayload = {from = 0, to = 1, num = true}\n", "num: expected an integer, got True"),
+    ("[axes]\npayload = {from = 0, to = 1, num = 100000000}\n", "<= 1000000, got 100000000"),
     ("[axes]\npayload = {values = []}\n", "non-empty list"),
     ("[axes]\npayload = {values = [0.1, 0.1]}\n", "given twice"),
     ("[axes]\npayload = {values = [\"a\"]}\n", "expected a number, got 'a'"),
@@ -256,9 +257,9 @@ BAD = [
     ("samples = 4\n[axes]\npayload = {values = [0.0]}\n", "would repeat the same runs"),
     ("metrics = [\"max_eror\"]\n[axes]\npayload = {values = [0.0]}\n", "unknown metric 'max_eror'"),
     ("tolerance = {metric = \"max_error\"}\n[axes]\npayload = {values = [0.0]}\n", "expected {metric"),
-    ("tolerance = {metric = \"max_error\", value = -1}\n[axes]\npayload = {values = [0.0]}\n", ">= 0"),
-    ("record = {runs = [5]}\n[axes]\npayload = {values = [0.0]}\n", "<= 0, got 5"),
-    ("seed = -1\n[axes]\npayload = {values = [0.0]}\n", "seed': expected a number >= 0"),
+    ("tolerance = {metric = \"max_error\", value = -1}\n[axes]\npayload = {values = [0.0]}\n", "value: expected a value >= 0"),
+    ("record = {runs = [5]}\n[axes]\npayload = {values = [0.0]}\n", "expected an integer >= 0 and <= 0, got 5"),
+    ("seed = -1\n[axes]\npayload = {values = [0.0]}\n", "seed': expected an integer >= 0"),
     ("sampels = 3\n[axes]\npayload = {values = [0.0]}\n", "did you mean samples"),
     ("[axes]\n", "expected a table of axes"),
     ("[axes]\npayload = {values = [0.0]}\nsamples = 3\n", "put it above the [axes] table"),
@@ -298,3 +299,43 @@ def test_command_line(tmp_path, capsys):
     assert main([str(tmp_path / "missing.toml")]) == 2
     err = capsys.readouterr().err
     assert "--workers: expected an integer from 1 to 1024, got 0" in err and "Traceback" not in err
+
+
+def test_ctrl_c_stops_the_command_and_a_rerun_finishes_the_study(tmp_path):
+    """Ctrl-C (SIGINT) during a study: exit 130, the chunks done stay and are not recomputed by the rerun, whose
+    table equals the one of a run that was not interrupted."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    text = """
+[axes]
+payload = {from = 0, to = 1, num = 40}
+model_error = {from = -0.2, to = 0.2, num = 30}
+[base]
+duration = 2.0
+move_time = 1.5
+"""
+    path = tmp_path / "study.toml"
+    path.write_text(text)
+    command = [sys.executable, "-m", "rrr_sym.sweep", str(path), "--workers", "1", "--chunk-size", "20", "--quiet"]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    out = tmp_path / "stopped"
+    process = subprocess.Popen(command + ["--out", str(out)], env=env, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((out / "chunks").glob("chunk-*.parquet"))) < 2:
+        time.sleep(0.02)
+    os.kill(process.pid, signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    done = {p.name: p.stat().st_mtime_ns for p in (out / "chunks").glob("chunk-*.parquet")}
+    assert 2 <= len(done) < 60 and not (out / "table.parquet").exists()
+    again = subprocess.run(command + ["--out", str(out)], env=env, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert {name: (out / "chunks" / name).stat().st_mtime_ns for name in done} == done
+    whole = sweep.run(sweep.read_study(path, out=tmp_path / "whole", chunk_size=20), workers=2).table
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "table.parquet"), whole)

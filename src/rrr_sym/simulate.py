@@ -769,11 +769,21 @@ class ParameterMap:
         base.flags.writeable = matrix.flags.writeable = False
 
     def __call__(self, u) -> np.ndarray:
-        """The parameter vector at ``u`` (shape (m,)), shape (P,)."""
+        """The parameter vector at ``u``, shape (P,).
+
+        Parameters
+        ----------
+        u : array-like, shape (m,)
+        """
         return self.base + self.matrix @ vector(u, len(self.names), "u")
 
     def expression(self, u):
-        """The parameter vector at a CasADi ``u`` (SX or MX), the map's constants folded in."""
+        """The parameter vector at a CasADi ``u``, the map's constants folded in.
+
+        Parameters
+        ----------
+        u : casadi.SX or casadi.MX, shape (m, 1)
+        """
         return casadi.DM(self.base) + casadi.mtimes(casadi.DM(self.matrix), u)
 
 
@@ -906,6 +916,7 @@ class ClosedLoop:
         self._checked = set()  # (model, q0, p) whose mass matrix _check_mass_matrices found regular
         self.t = _kept_steps(self.K, self.record_every) * self.Ts
         self._reference = None  # the reference at the kept samples (t), evaluated once: every run has the same
+        self._sizes = None  # the rows of each sampled output
 
     def _parameter_symbols(self):
         """The constant inputs after the gains: their names and sizes, in `function`'s order."""
@@ -1250,7 +1261,10 @@ class ClosedLoop:
                                      f"give u_{name[2:]}")
                 u = np.zeros(len(mapped.names)) if u is None else vector(u, len(mapped.names), f"u_{name[2:]}")
                 values[name] = mapped(u)
-                _check_parameters(model, values[name], f"u_{name[2:]}", mapped.names, u, self._moved[name[2:]])
+                key = (name, u.tobytes())
+                if key not in self._checked:
+                    _check_parameters(model, values[name], f"u_{name[2:]}", mapped.names, u, self._moved[name[2:]])
+                    self._remember(key)
                 args.append(u)
             elif folded:
                 if value is not None:
@@ -1274,7 +1288,9 @@ class ClosedLoop:
                 _native.warn_fallback(exc, stacklevel=2)
         backend = "compiled" if compiled and self._vm_reason is None else "casadi"
         if backend == "compiled":
-            outputs = [np.empty((self.rows, self.function.size1_out(i))) for i in range(len(self.outputs))]
+            if self._sizes is None:
+                self._sizes = [self.function.size1_out(i) for i in range(len(self.outputs))]
+            outputs = [np.empty((self.rows, size)) for size in self._sizes]
             outputs += [np.empty(1), np.empty(2 * n)]
             outputs += [np.empty(n) for _ in self.metric_outputs]
             function(*[np.ascontiguousarray(a, dtype=float) for a in args], *outputs)  # it checks every size
@@ -1340,9 +1356,79 @@ class ClosedLoop:
             key = (what, np.asarray(q0, dtype=float).tobytes(), np.asarray(p, dtype=float).tobytes())
             if key not in self._checked:
                 _check_mass_matrix(model, q0, p, what)
-                if len(self._checked) > 10_000:  # bounded: a long sweep must not grow it without end
-                    self._checked.clear()
-                self._checked.add(key)
+                self._remember(key)
+
+    def _remember(self, key) -> None:
+        """Mark a check passed (bounded: a long sweep must not grow the set without end)."""
+        if len(self._checked) > 100_000:
+            self._checked.clear()
+        self._checked.add(key)
+
+    def check_many(self, q0s, u_plants=None, u_controllers=None) -> list:
+        """Check many runs' inputs at once, before running them: a message for each run that cannot start.
+
+        The mapped parameters (`ParameterMap`) against the robot file's rules,
+        and the plant's (and, for ``ctc``, the controller's) mass matrix at
+        the initial state, for every run in one vectorised pass; `run` then
+        skips the checks of the runs that passed.
+
+        Parameters
+        ----------
+        q0s : array-like, shape (N, n)
+            The runs' initial positions.
+        u_plants, u_controllers : array-like, shape (N, m), optional
+            The inputs of the loop's maps (default zeros, for a loop that has them).
+
+        Returns
+        -------
+        list of str or None
+            Per run: None if it can start, else what `run` would raise (its message).
+        """
+        from .model import physical_rows
+
+        q0s, N = states(q0s, self.n, "q0s")
+        messages = [None] * N
+        values = {}
+        for name, u_rows, folded, model in (("plant", u_plants, self.fold_plant, self.plant),
+                                            ("controller", u_controllers, self.fold_controller,
+                                             self.controller_model)):
+            mapped = self.maps.get(name)
+            if mapped is None:
+                if u_rows is not None:
+                    raise ValueError(f"u_{name}s was given, but this loop has no ParameterMap for those parameters")
+                values[name] = np.tile(model.params, (N, 1))
+                continue
+            u_rows = np.zeros((N, len(mapped.names))) if u_rows is None else \
+                states(u_rows, len(mapped.names), f"u_{name}s")[0]
+            if len(u_rows) != N:
+                raise ValueError(f"u_{name}s: expected {N} rows (one per run), got {len(u_rows)}")
+            P = np.array([mapped(u) for u in u_rows]).reshape(N, len(model.params))  # as run computes each
+            ok = physical_rows(P, model.param_names, model.n, self._moved[name])
+            for k in range(N):
+                if ok[k]:
+                    self._remember((f"p_{name}", u_rows[k].tobytes()))
+                elif messages[k] is None:
+                    try:
+                        _check_parameters(model, P[k], f"u_{name}", mapped.names, u_rows[k], self._moved[name])
+                    except ValueError as exc:
+                        messages[k] = str(exc)
+            values[name] = P
+        checks = [("plant", self.plant)] + ([("controller", self.controller_model)] if self.controller == "ctc" else [])
+        for what, model in checks:
+            P = values[what]
+            mapped = model.casadi("mass_matrix").map(N, "serial")
+            M = np.array(mapped(q0s.T, P.T)).reshape(self.n, N, self.n).transpose(1, 0, 2)
+            regular = _regular(M)
+            label = "plant" if what == "plant" else "controller_model"
+            for k in range(N):
+                if regular[k]:
+                    self._remember((label, q0s[k].tobytes(), P[k].tobytes()))
+                elif messages[k] is None:
+                    try:
+                        _check_mass_matrix(model, q0s[k], P[k], label)
+                    except ValueError as exc:
+                        messages[k] = str(exc)
+        return messages
 
     def _check_plants_at_once(self, p_plants: np.ndarray) -> None:
         """The plant's M at the start of the reference for every scenario in one mapped call; the regular
@@ -1481,12 +1567,15 @@ def _check_divergence(t, q, qd, first_step: int = 0, plant=None, p_plant=None, l
         raise SimulationDiverged(float(t[step]), int(step) + first_step, int(joint), what)
 
 
-def _regular(M: np.ndarray) -> bool:
-    """M finite and positive definite, its smallest eigenvalue above 1e-9 of its largest."""
-    if not np.isfinite(M).all():
-        return False
-    eig = np.linalg.eigvalsh((M + M.T) / 2)
-    return bool(eig.min() > 1e-9 * max(1.0, float(np.abs(eig).max())))
+def _regular(M: np.ndarray):
+    """M finite and positive definite, its smallest eigenvalue above 1e-9 of its largest; for a stack of
+    matrices (shape (N, n, n)), an array of N of those."""
+    M = np.asarray(M, dtype=float)
+    finite = np.isfinite(M).all(axis=(-2, -1))
+    safe = np.where(finite[..., None, None], M, 0.0)
+    eig = np.linalg.eigvalsh((safe + np.swapaxes(safe, -1, -2)) / 2)
+    ok = finite & (eig.min(axis=-1) > 1e-9 * np.maximum(1.0, np.abs(eig).max(axis=-1)))
+    return bool(ok) if M.ndim == 2 else ok
 
 
 def _check_mass_matrix(model, q, p, what: str, where: str = "at the initial state") -> None:

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _files, _native
+from . import _files, _inputs, _native
 from ._inputs import choice, describe
 from .units import JointUnits, joint_types
 
@@ -344,19 +344,13 @@ def _need_pandas(what: str = "a study"):
 
 
 def _number(value, where: str, lo=None, hi=None, lo_open=False, hi_open=False, integer=False):
-    """One finite number (bool refused), in range; StudyError naming ``where``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-        raise StudyError(f"{where}: expected {'an integer' if integer else 'a number'}, got {describe(value)}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise StudyError(f"{where}: expected a finite number, got {value!r}")
-    low_bad = lo is not None and (x <= lo if lo_open else x < lo)
-    high_bad = hi is not None and (x >= hi if hi_open else x > hi)
-    if low_bad or high_bad:
-        lo_text = "" if lo is None else f"{'>' if lo_open else '>='} {lo:g}"
-        hi_text = "" if hi is None else f"{'<' if hi_open else '<='} {hi:g}"
-        raise StudyError(f"{where}: expected a number {' and '.join(t for t in (lo_text, hi_text) if t)}, got {x:g}")
-    return int(value) if integer else x
+    """One finite number (bool refused), in range: `rrr_sym._inputs`' checks, as a StudyError naming ``where``."""
+    try:
+        if integer:
+            return _inputs.integer(value, where, lo=lo, hi=hi)
+        return _inputs.number(value, where, lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open)
+    except ValueError as exc:
+        raise StudyError(str(exc)) from None
 
 
 _AXIS_HELP = ("payload, mass_error, model_error, plant.NAME, model.NAME, offset, offset_m, offset.J, noise_q, "
@@ -454,10 +448,9 @@ def _read_axis(name: str, spec, where: str, model, angles: str, folder: pathlib.
                         raise StudyError(f"{where}: values: unknown controller {v!r}; expected "
                                          f"{', '.join(CONTROLLERS)}")
             else:
-                values = [str((folder / v).resolve()) if not pathlib.Path(v).is_absolute() else v for v in values]
                 for v in values:
-                    if not pathlib.Path(v).is_file():
-                        raise StudyError(f"{where}: values: gains file {v} does not exist")
+                    if not (folder / v).is_file():
+                        raise StudyError(f"{where}: values: gains file {folder / v} does not exist")
             checked = tuple(values)
         else:
             checked = tuple(value(v, f"values[{i}]") for i, v in enumerate(values))
@@ -732,7 +725,8 @@ def read_study(path, out=None, chunk_size=None) -> Study:
     structural = [axis for axis in axes if axis.target in _STRUCTURAL]
     groups = {}
     for combination in itertools.product(*[axis.values for axis in structural]):
-        overrides = {axis.target: (v, f"{path}: axis {axis.name!r} value {v!r}")
+        overrides = {axis.target: (str(path.parent / v) if axis.target == "gains" else v,
+                                   f"{path}: axis {axis.name!r} value {v!r}")
                      for axis, v in zip(structural, combination)}
         task, group_where = _resolve(entries, overrides)
         _check_group(task, group_where, path, axes)
@@ -997,14 +991,34 @@ class _ChunkJob:
         sample = np.unravel_index(runs, study.shape)[-1]
         recorded = {}
         building = 0.0
+        inputs, groups = [], []
         for row, r in enumerate(runs):
             key = tuple(_plain(values[k][row]) for k in structural)
-            keep = int(r) in study.recorded
-            group, built = _group(study, key, keep)
+            group, built = _group(study, key, int(r) in study.recorded)
             building += built
-            kwargs = _run_inputs(study, group, [v[row] for v in values], int(sample[row]))
+            groups.append(group)
+            inputs.append(_run_inputs(study, group, [v[row] for v in values], int(sample[row])))
+        # the runs' starts checked at once per loop (parameters, mass matrices): run() then skips them
+        for group in {id(g): g for g in groups}.values():
+            rows = [k for k, g in enumerate(groups) if g is group]
+            messages = group.loop.check_many(
+                [inputs[k]["q0"] for k in rows],
+                [inputs[k]["u_plant"] for k in rows] if "plant" in group.maps else None,
+                [inputs[k]["u_controller"] for k in rows] if "model" in group.maps else None)
+            for k, message in zip(rows, messages):
+                if message is not None:
+                    status[k], reason[k] = "invalid", message
+        gains_of = {}
+        for row, r in enumerate(runs):
+            if status[row] == "invalid":
+                continue
+            group, kwargs = groups[row], inputs[row]
+            values_of = (kwargs.pop("Kp"), kwargs.pop("Kd"), kwargs.pop("Ki"))
+            key = (id(group),) + tuple(v.tobytes() for v in values_of)
+            if key not in gains_of:
+                gains_of[key] = group.Gains(*values_of)
             try:
-                result = group.loop.run(group.Gains(kwargs.pop("Kp"), kwargs.pop("Kd"), kwargs.pop("Ki")), **kwargs)
+                result = group.loop.run(gains_of[key], **kwargs)
             except SimulationDiverged as exc:
                 status[row], reason[row] = "diverged", str(exc)
                 diverged_time[row], diverged_joint[row] = exc.time, exc.joint + 1
@@ -1014,7 +1028,7 @@ class _ChunkJob:
                 continue
             status[row] = "ok"
             metrics[row] = _metrics_of(result, group, metric_columns)
-            if keep:
+            if int(r) in study.recorded:
                 recorded[int(r)] = result
         columns |= {"status": status, "reason": reason, "diverged_time": diverged_time,
                     "diverged_joint": diverged_joint}
