@@ -578,8 +578,8 @@ def _base_entries(data: dict, path: pathlib.Path) -> dict:
             close = difflib.get_close_matches(name, sorted(allowed), n=2)
             hint = f" (did you mean {', '.join(close)}?)" if close else ""
             raise StudyError(f"{where}: unknown key{hint}; the base task takes the keys of a simulate task file")
-        if name in _PATH_KEYS and isinstance(v, str) and v.strip() and not pathlib.Path(v).is_absolute():
-            v = str(folder / v)
+        if name in _PATH_KEYS and isinstance(v, str) and v.strip():
+            v = str((folder / v).resolve())
         entries[name] = (v, where)
     return entries
 
@@ -723,20 +723,24 @@ def read_study(path, out=None, chunk_size=None) -> Study:
                          "samples)")
     # the loops: one per value of the structural axes
     structural = [axis for axis in axes if axis.target in _STRUCTURAL]
-    groups = {}
+    groups, group_wheres = {}, {}
     for combination in itertools.product(*[axis.values for axis in structural]):
-        overrides = {axis.target: (str(path.parent / v) if axis.target == "gains" else v,
+        overrides = {axis.target: (str((path.parent / v).resolve()) if axis.target == "gains" else v,
                                    f"{path}: axis {axis.name!r} value {v!r}")
                      for axis, v in zip(structural, combination)}
         task, group_where = _resolve(entries, overrides)
-        _check_group(task, group_where, path, axes)
         groups[tuple(combination)] = task
-    # chunks, metrics, record, tolerance, figures
+        group_wheres[tuple(combination)] = group_where
+    record_every, recorded = _read_record(data.get("record"), path, runs)
+    for key, task in groups.items():  # the memory of one run as the study runs it: its kept rows, its noise
+        steps = max(1, round(task["duration"] * task["control_rate"]))
+        kept = dict(task, record_every=record_every if recorded else steps, noise=[1.0, 1.0] if noise else [0.0, 0.0])
+        _check_group(kept, tasks.Where(group_wheres[key]), path, axes)
+    # chunks, metrics, tolerance, figures
     size = chunk_size if chunk_size is not None else data.get("chunk_size")
     size = _chunk_size(runs) if size is None else _number(size, f"{path}: key 'chunk_size'" if chunk_size is None
                                                           else "--chunk-size", lo=1, hi=MAX_VALUES, integer=True)
     metrics = _read_metrics(data.get("metrics"), path)
-    record_every, recorded = _read_record(data.get("record"), path, runs)
     out_value = out if out is not None else data.get("out", path.stem)
     if not isinstance(out_value, (str, os.PathLike)) or not str(out_value).strip():
         raise StudyError(f"{path}: key 'out': expected a folder path, got {describe(out_value)}")
