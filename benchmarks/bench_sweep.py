@@ -145,7 +145,7 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     bare.run_many(gains, p, reduce=lambda r: r.max_error, threads=2)
     per_many = (time.perf_counter() - start) / count
-    group, _ = sweep._group(study, (), False)
+    group = sweep._group(study, (), False)[0]
     G = Gains(group.gains["kp"], group.gains["kd"], group.gains["ki"])
     values = np.column_stack([np.linspace(0, 1, count), np.linspace(-0.3, 0.3, count)])
 

@@ -270,6 +270,9 @@ BAD = [
     ("[base]\nduraton = 1\n[axes]\npayload = {values = [0.0]}\n", "did you mean duration"),
     ("task = \"nowhere.toml\"\n[axes]\npayload = {values = [0.0]}\n", "does not exist"),
     ("[axes\n", "not valid TOML"),
+    ("[base]\ncontroller = \"smc\"\n[axes]\nmodel_error = [0.0, 0.2]\n", "cannot vary that model under smc"),
+    ("[base]\nmove_time = 1e6\n[axes]\npayload = [0.0]\n", "base.duration (default)"),
+    ("[axes]\nplant.m2 = 1.5\n", "axis 'plant.m2': expected a grid"),
     ("[base]\nmove_time = 0.3\nsamples = 3\n[axes]\npayload = {values = [0.0]}\n", "put it above the [base]"),
 ]
 
@@ -339,3 +342,31 @@ move_time = 1.5
     assert {name: (out / "chunks" / name).stat().st_mtime_ns for name in done} == done
     whole = sweep.run(sweep.read_study(path, out=tmp_path / "whole", chunk_size=20), workers=2).table
     pd.testing.assert_frame_equal(pd.read_parquet(out / "table.parquet"), whole)
+
+
+def test_starts_outside_the_joint_limits_are_invalid_rows(tmp_path):
+    """An offset that puts a joint beyond its limits is refused as simulate refuses such a q0, run by run."""
+    result = sweep.run(study_of(tmp_path, "[axes]\n\"offset.2\" = [0.0, 170.0]\n"))
+    table = result.table
+    assert table["status"].tolist() == ["ok", "invalid"]
+    assert "joint 2 at 190 deg, outside its limits" in table["reason"][1]
+
+
+def test_a_chunk_file_of_another_index_is_recomputed_and_restart_recomputes_all(tmp_path, capsys):
+    import shutil
+
+    from rrr_sym.cli.sweep import main
+
+    study = study_of(tmp_path, "[axes]\npayload = {from = 0, to = 1, num = 6}\n", chunk_size=2)
+    first = sweep.run(study).table
+    chunks = study.out / "chunks"
+    shutil.copyfile(chunks / "chunk-000001.parquet", chunks / "chunk-000002.parquet")
+    again = sweep.run(study)
+    assert again.computed == 1
+    pd.testing.assert_frame_equal(again.table, first)
+    assert sweep.run(study, restart=True).computed == study.chunks
+    path = study.path
+    assert main([str(path), "--out", str(study.out), "--dry-run"]) == 0
+    assert f"holds this study: {study.chunks} of {study.chunks} chunks done" in capsys.readouterr().out
+    assert main([str(path), "--out", str(study.out), "--chunk-size", "3", "--dry-run"]) == 0  # with another size
+    assert "another chunk size (2 there, 3 now; --chunk-size 2 resumes it)" in capsys.readouterr().out

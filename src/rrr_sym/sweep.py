@@ -566,6 +566,9 @@ def _base_entries(data: dict, path: pathlib.Path) -> dict:
     base = data.get("base", {})
     if not isinstance(base, dict):
         raise StudyError(f"{path}: key 'base': expected a table of simulate task keys, got {describe(base)}")
+    for name, value in _base_defaults().items():  # messages about a default name the study's base task
+        if name not in _NOT_IN_BASE and name not in base and name.replace("_", "-") not in base:
+            entries.setdefault(name, (value, f"{path}: base.{name} (default)"))
     for raw, v in base.items():
         name = raw.replace("-", "_")
         where = f"{path}: key 'base.{raw}'"
@@ -685,7 +688,7 @@ def read_study(path, out=None, chunk_size=None) -> Study:
                              "[axes] table (in TOML a key after a table's header belongs to that table)")
         # `plant.m2 = {...}` (unquoted) is a nested table in TOML: read it as the axis "plant.m2"
         if name in ("plant", "model", "offset", "kp", "kd", "ki") and isinstance(spec, dict) and spec and \
-                not set(spec) & _SPEC_KEYS and all(isinstance(v, (dict, list)) for v in spec.values()):
+                not set(spec) & _SPEC_KEYS:
             for sub, inner in spec.items():
                 flat[f"{name}.{sub}"] = inner
         else:
@@ -736,18 +739,23 @@ def read_study(path, out=None, chunk_size=None) -> Study:
         steps = max(1, round(task["duration"] * task["control_rate"]))
         kept = dict(task, record_every=record_every if recorded else steps, noise=[1.0, 1.0] if noise else [0.0, 0.0])
         _check_group(kept, tasks.Where(group_wheres[key]), path, axes)
-    # chunks, metrics, tolerance, figures
-    size = chunk_size if chunk_size is not None else data.get("chunk_size")
-    size = _chunk_size(runs) if size is None else _number(size, f"{path}: key 'chunk_size'" if chunk_size is None
-                                                          else "--chunk-size", lo=1, hi=MAX_VALUES, integer=True)
-    metrics = _read_metrics(data.get("metrics"), path)
-    out_value = out if out is not None else data.get("out", path.stem)
+    default_out = path.stem if path.stem != path.name else f"{path.name}-results"
+    out_value = out if out is not None else data.get("out", default_out)
+    blame = "out" if out is not None else f"{path}: key 'out'" if "out" in data else \
+        f"the default output folder {default_out} (the study file's name; give out or --out)"
     if not isinstance(out_value, (str, os.PathLike)) or not str(out_value).strip():
-        raise StudyError(f"{path}: key 'out': expected a folder path, got {describe(out_value)}")
+        raise StudyError(f"{blame}: expected a folder path, got {describe(out_value)}")
     try:
         out_path = _files.check_output_folder(out_value)
     except _files.OutputFolderError as exc:
-        raise StudyError(f"{'--out' if out is not None else f'{path}: key out'}: {exc}") from None
+        raise StudyError(f"{blame}: {exc}") from None
+    # chunks, metrics, tolerance, figures
+    size = chunk_size if chunk_size is not None else data.get("chunk_size")
+    if size is None:  # resuming a folder: its chunks' size, whatever the default would be
+        size = _folder_chunk_size(pathlib.Path(out_path))
+    size = _chunk_size(runs) if size is None else _number(size, f"{path}: key 'chunk_size'" if chunk_size is None
+                                                          else "chunk_size", lo=1, hi=MAX_VALUES, integer=True)
+    metrics = _read_metrics(data.get("metrics"), path)
     study = Study(path=path, robot=base["robot"], n=model.n, axes=tuple(axes), samples=samples, seed=seed, runs=runs,
                   chunk_size=size, metrics=metrics, record_every=record_every, recorded=recorded, tolerance=None,
                   figures=(), out=pathlib.Path(out_path), groups={k: _files.json_safe(v) for k, v in groups.items()},
@@ -755,6 +763,15 @@ def read_study(path, out=None, chunk_size=None) -> Study:
     study = dataclasses.replace(study, tolerance=_read_tolerance(data.get("tolerance"), path, study))
     study = dataclasses.replace(study, figures=_read_figures(data.get("figure"), path, study))
     return dataclasses.replace(study, digest=_digest(study, model))
+
+
+def _folder_chunk_size(out: pathlib.Path):
+    """The chunk size of the study already in ``out`` (its study.json), or None."""
+    try:
+        size = json.loads((out / "study.json").read_text()).get("chunk_size")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return size if isinstance(size, int) and not isinstance(size, bool) and 1 <= size <= MAX_VALUES else None
 
 
 def _check_group(task: dict, where, path: pathlib.Path, axes: list) -> None:
@@ -767,6 +784,10 @@ def _check_group(task: dict, where, path: pathlib.Path, axes: list) -> None:
     except tasks.TaskError as exc:
         raise StudyError(str(exc)) from None
     for axis in axes:
+        if axis.target in ("model_error", "model") and task["controller"] == "smc":
+            raise StudyError(f"{path}: axis {axis.name!r}: the smc controller's reaching gain and boundary layer "
+                             "follow its model of the arm, set once per loop; a study cannot vary that model under "
+                             "smc (give model_error in [base], one value per study, or study another controller)")
         if axis.target == "ki" and task["controller"] not in tasks.INTEGRAL_CONTROLLERS:
             raise StudyError(f"{path}: axis {axis.name!r}: the {task['controller']} controller has no integral "
                              f"term (ki is for {', '.join(tasks.INTEGRAL_CONTROLLERS)})")
@@ -921,6 +942,7 @@ class _Group:
         ref = trajectory.evaluate(0.0)
         self.q0, self.qd0 = np.asarray(ref[0], dtype=float), np.asarray(ref[1], dtype=float)
         self.input_units = sim.input_units(task, model)
+        self.manifest = model.manifest
         self.output_units = JointUnits(model, angles=study.base_units["units"])
         self.types = joint_types(model)
         self.noise_std = np.asarray(task["noise"], dtype=float)
@@ -932,12 +954,14 @@ _GROUPS_LOCK = threading.Lock()
 
 def _group(study: Study, key: tuple, recorded: bool) -> tuple:
     """This process' loop of a group (built once per process and study; the compiled code is cached on disk),
-    and the seconds this call spent building it or waiting for another thread to (0 when it was ready)."""
+    the seconds this call spent building it (0 when it was ready or another thread built it) and the seconds
+    it spent waiting for another thread to."""
     cache_key = (study.digest, key, recorded)
     entry = _GROUPS.get(cache_key)
     if entry is not None and entry["group"] is not None:
-        return entry["group"], 0.0
+        return entry["group"], 0.0, 0.0
     start = time.perf_counter()
+    built = False
     with _GROUPS_LOCK:
         if len(_GROUPS) > 64:
             _GROUPS.clear()
@@ -950,7 +974,9 @@ def _group(study: Study, key: tuple, recorded: bool) -> tuple:
             except _native.CompileError:
                 pass  # the loop runs in CasADi's virtual machine, and its first run says so
             entry["group"] = group
-    return entry["group"], time.perf_counter() - start
+            built = True
+    elapsed = time.perf_counter() - start
+    return entry["group"], (elapsed if built else 0.0), (0.0 if built else elapsed)
 
 
 def _axis_values(study: Study, runs: np.ndarray) -> list:
@@ -994,14 +1020,19 @@ class _ChunkJob:
         structural = [k for k, axis in enumerate(study.axes) if axis.target in _STRUCTURAL]
         sample = np.unravel_index(runs, study.shape)[-1]
         recorded = {}
-        building = 0.0
+        building = waiting = 0.0
         inputs, groups = [], []
         for row, r in enumerate(runs):
             key = tuple(_plain(values[k][row]) for k in structural)
-            group, built = _group(study, key, int(r) in study.recorded)
+            group, built, waited = _group(study, key, int(r) in study.recorded)
             building += built
+            waiting += waited
             groups.append(group)
             inputs.append(_run_inputs(study, group, [v[row] for v in values], int(sample[row])))
+        for row, (group, kwargs) in enumerate(zip(groups, inputs)):  # as simulate refuses such a q0
+            outside = _outside_limits(kwargs["q0"], group)
+            if outside is not None:
+                status[row], reason[row] = "invalid", outside
         # the runs' starts checked at once per loop (parameters, mass matrices): run() then skips them
         for group in {id(g): g for g in groups}.values():
             rows = [k for k, g in enumerate(groups) if g is group]
@@ -1010,7 +1041,7 @@ class _ChunkJob:
                 [inputs[k]["u_plant"] for k in rows] if "plant" in group.maps else None,
                 [inputs[k]["u_controller"] for k in rows] if "model" in group.maps else None)
             for k, message in zip(rows, messages):
-                if message is not None:
+                if message is not None and status[k] != "invalid":
                     status[k], reason[k] = "invalid", message
         gains_of = {}
         for row, r in enumerate(runs):
@@ -1039,8 +1070,22 @@ class _ChunkJob:
         for c, spec in enumerate(metric_columns):
             columns[spec["column"]] = metrics[:, c]
         table = pd.DataFrame(columns)
-        return {"table": table, "seconds": time.perf_counter() - start - building, "build_seconds": building,
-                "samples": recorded}
+        return {"table": table, "seconds": time.perf_counter() - start - building - waiting,
+                "build_seconds": building, "samples": recorded}
+
+
+def _outside_limits(q0: np.ndarray, group: "_Group"):
+    """Why a run's start is outside the robot's joint limits (as ``simulate`` says for a q0), or None."""
+    from .cli import task as tasks
+
+    found = tasks.outside_limits(q0, group.manifest)
+    if found is None:
+        return None
+    j, lo, hi = found
+    units = group.input_units
+    shown = units.show("position", q0)
+    return (f"the start (the reference's plus the offset) has joint {j + 1} at {shown[j]:.6g} "
+            f"{units.label('position', j)}, outside its limits {tasks.limits_text(j, lo, hi, units)}")
 
 
 def _plain(value):
@@ -1117,7 +1162,8 @@ def _chunk_done(study: Study, i: int) -> bool:
         meta = pq.read_metadata(path)
         tags = meta.metadata or {}
         rows = min(study.runs, (i + 1) * study.chunk_size) - i * study.chunk_size
-        return tags.get(b"rrr_sym.digest") == study.digest.encode() and meta.num_rows == rows
+        return tags.get(b"rrr_sym.digest") == study.digest.encode() and tags.get(b"rrr_sym.chunk") == str(i).encode() \
+            and meta.num_rows == rows
     except Exception:  # noqa: BLE001  (any unreadable file is recomputed, never trusted)
         return False
 
@@ -1145,9 +1191,10 @@ def _prepare_folder(study: Study, restart: bool) -> None:
         except (OSError, ValueError):
             same = False
         if not same and not restart:
-            raise StudyError(f"{folder}: holds the results of another study (or of this one with other settings: "
-                             f"study.json differs); rerun with --restart to discard them, or give another --out")
-        if not same:
+            raise StudyError(f"{folder}: holds the results of another study, or of this one with settings that "
+                             f"change its rows{_what_differs(old, study)} (study.json); rerun with --restart to "
+                             "discard them, or give another --out")
+        if restart:
             shutil.rmtree(folder / "chunks", ignore_errors=True)
             shutil.rmtree(folder / "samples", ignore_errors=True)
     elif folder.exists() and any(folder.iterdir()):
@@ -1159,6 +1206,40 @@ def _prepare_folder(study: Study, restart: bool) -> None:
     if study.recorded:
         (folder / "samples").mkdir(exist_ok=True)
     _files.write_text_atomically(marker, _files.to_json(study.meta()))
+
+
+def _what_differs(old: dict, study: Study) -> str:
+    """A hint at what changed since the folder's study.json (the keys a user edits most), or ''."""
+    new = study.meta()
+    if not isinstance(old, dict):
+        return ""
+    for key, text in (("study", "another study file"), ("chunk_size", "another chunk size"),
+                      ("axes", "other axes"), ("samples", "another number of samples"), ("seed", "another seed"),
+                      ("groups", "another base task"), ("metrics", "other metrics"), ("recorded", "other [record] runs")):
+        if old.get(key) != new.get(key):
+            if key == "chunk_size":
+                return f": {text} ({old.get(key)} there, {new.get(key)} now; --chunk-size {old.get(key)} resumes it)"
+            return f": {text}"
+    return ""
+
+
+def folder_state(study: Study) -> str:
+    """What the output folder holds for this study: a line for ``--dry-run``."""
+    marker = study.out / "study.json"
+    if not study.out.exists() or (not marker.is_file() and not any(study.out.iterdir())):
+        return f"{study.out}/ is new"
+    if not marker.is_file():
+        return f"{study.out}/ exists and is not a study's: the run would refuse it"
+    try:
+        old = json.loads(marker.read_text())
+        same = old.get("format") == STUDY_FORMAT and old.get("digest") == study.digest
+    except (OSError, ValueError):
+        old, same = None, False
+    if not same:
+        return (f"{study.out}/ holds another study{_what_differs(old, study)}: the run would refuse it "
+                "(--restart discards it)")
+    done = sum(_chunk_done(study, i) for i in range(study.chunks))
+    return f"{study.out}/ holds this study: {done} of {study.chunks} chunks done"
 
 
 def run(study, scheduler=None, workers=None, progress=None, restart: bool = False, fmt: str = "png") -> StudyResult:
@@ -1176,7 +1257,8 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
     progress : callable, optional
         ``progress(done_runs, total_runs, elapsed_s)`` after every chunk.
     restart : bool
-        Discard the results of another study (or of other settings) in the folder instead of refusing.
+        Discard what the folder holds (chunks, samples) and start again, also the results of another study (or
+        of other settings), which are otherwise refused.
     fmt : {"png", "pdf", "svg"}
         The figures' format.
 
@@ -1186,13 +1268,24 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
     """
     from . import _cluster
 
-    if not isinstance(study, Study):
+    if isinstance(study, (str, os.PathLike)):
         study = read_study(study)
+    if not isinstance(study, Study):
+        raise StudyError(f"study: expected a rrr_sym.sweep.Study (read_study) or a study file's path, got "
+                         f"{describe(study)}")
+    if progress is not None and not callable(progress):
+        raise StudyError(f"progress: expected a callable progress(done_runs, total_runs, elapsed_s), got "
+                         f"{describe(progress)}")
+    if scheduler is not None and workers is not None:
+        raise StudyError("workers: for a run on this machine; with a scheduler, the cluster's workers run the chunks")
     _need_pandas()
     fmt = choice(fmt, ("png", "pdf", "svg"), "fmt")
     workers = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 1024:
         raise StudyError(f"workers: expected an integer from 1 to 1024, got {describe(workers)}")
+    if scheduler is not None:
+        _cluster.check_scheduler(scheduler)
+    created = not study.out.exists()
     _prepare_folder(study, restart)
     pending = [i for i in range(study.chunks) if not _chunk_done(study, i)]
     done_runs = study.runs - sum(min(study.runs, (i + 1) * study.chunk_size) - i * study.chunk_size for i in pending)
@@ -1222,6 +1315,13 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
                                         on_result=on_result, key_prefix=f"rrr-sym-{study.digest}")
         except _cluster.ChunkFailed as exc:  # a fault in a chunk: the chunks written stay for a rerun
             raise StudyFailed(f"the study stopped: {exc}") from exc
+        except _cluster.ClusterUnavailable as exc:
+            if computed_runs[0]:  # the cluster was lost on the way: the chunks written stay for a rerun
+                raise StudyFailed(f"the study stopped: {exc}; the chunks done are in {study.out / 'chunks'}, "
+                                  "rerun to finish") from exc
+            if created:  # nothing ran: leave nothing behind for an address that did not answer
+                shutil.rmtree(study.out, ignore_errors=True)
+            raise
     wall = time.perf_counter() - started
     timing = {"chunks_computed": len(pending), "runs_computed": computed_runs[0], "wall_s": wall,
               "chunks_wall_s": stats.wall_seconds if stats else 0.0,
@@ -1261,7 +1361,19 @@ def _finish(study: Study, timing: dict, fmt: str) -> StudyResult:
     summary = report.summarize(table, meta)
     summary["timing"] = timing
     _files.write_text_atomically(study.out / "summary.json", _files.to_json(summary))
+    previous = study.out / "summary.json"
+    try:
+        earlier = json.loads(previous.read_text()).get("figures", []) if previous.is_file() else []
+    except (OSError, ValueError):
+        earlier = []
     figures = plot_study(table, meta, study.out, fmt=fmt)
+    drawn = {path.name for path in figures}
+    for name in earlier if isinstance(earlier, list) else []:
+        stale = study.out / str(name)
+        if isinstance(name, str) and name not in drawn and stale.parent == study.out and stale.is_file():
+            stale.unlink()  # a figure of other specs or another format: it no longer shows this table
+    summary["figures"] = sorted(drawn)
+    _files.write_text_atomically(study.out / "summary.json", _files.to_json(summary))
     return StudyResult(table=table, meta=meta, summary=summary, folder=study.out, figures=list(figures),
                        computed=timing["chunks_computed"], timing=timing)
 

@@ -108,19 +108,22 @@ def main(argv=None) -> int:
             from rrr_sym import _cluster
 
             _cluster.check_scheduler(args.scheduler)
+        if args.out is not None and not args.out.strip():
+            raise tasks.TaskError(f"--out: expected a folder path, got {args.out!r}")
         study = sweep.read_study(args.study, out=args.out, chunk_size=chunk_size)
         groups = len(study.groups)
         say = (lambda *a: None) if args.quiet else print
-        say(f"{study.path}: {study.runs} runs of {study.robot} ({' x '.join(str(s) for s in study.shape)}), "
+        say(f"{study.path}: {study.runs} run{'s' if study.runs > 1 else ''} of {study.robot} ({' x '.join(str(s) for s in study.shape)}), "
             f"{study.chunks} chunk{'s' if study.chunks > 1 else ''} of {min(study.chunk_size, study.runs)} runs, {groups} loop{'s' if groups > 1 else ''} to build; "
             f"writing to {study.out}/")
         if args.dry_run:
+            say(sweep.folder_state(study))
             return
         progress = _Progress(args.quiet)
         try:
             result = sweep.run(study, scheduler=args.scheduler, workers=workers, progress=progress,
                                restart=args.restart, fmt=args.format)
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, SystemExit):  # Ctrl-C, SIGTERM
             if not args.quiet:
                 print(f"\nthe chunks done are in {study.out}/chunks; rerun the same command to finish the study",
                       file=sys.stderr)
@@ -133,7 +136,8 @@ def main(argv=None) -> int:
         print(report.summary_text(result.summary, result.meta))
         timing = result.timing
         if result.computed:
-            print(f"{timing['chunks_computed']} chunks of up to {study.chunk_size} runs: "
+            print(f"{timing['chunks_computed']} chunk{'s' if timing['chunks_computed'] > 1 else ''} of up to "
+                  f"{study.chunk_size} runs: "
                   f"{timing['seconds_per_chunk']:.3g} s per chunk on one worker "
                   f"({timing['seconds_per_run'] * 1e3:.3g} ms per run), {timing['build_seconds']:.3g} s building "
                   f"the loops; {timing['workers']} worker{'s' if timing['workers'] > 1 else ''} "
