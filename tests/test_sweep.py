@@ -370,3 +370,22 @@ def test_a_chunk_file_of_another_index_is_recomputed_and_restart_recomputes_all(
     assert f"holds this study: {study.chunks} of {study.chunks} chunks done" in capsys.readouterr().out
     assert main([str(path), "--out", str(study.out), "--chunk-size", "3", "--dry-run"]) == 0  # with another size
     assert "another chunk size (2 there, 3 now; --chunk-size 2 resumes it)" in capsys.readouterr().out
+
+
+def test_an_unreachable_scheduler_leaves_nothing_behind(tmp_path, monkeypatch):
+    pytest.importorskip("distributed")
+    import functools
+
+    from rrr_sym import _cluster
+
+    monkeypatch.setattr(_cluster, "run_chunks", functools.partial(_cluster.run_chunks, timeout=2.0))
+    study = study_of(tmp_path, "[axes]\npayload = [0.0, 0.5]\n")
+    with pytest.raises(_cluster.ClusterUnavailable, match="tcp://127.0.0.1:1"):
+        sweep.run(study, scheduler="tcp://127.0.0.1:1")
+    assert not study.out.exists()
+    with pytest.raises(sweep.StudyError, match="workers: for a run on this machine"):
+        sweep.run(study, scheduler="local:2", workers=2)
+    with pytest.raises(sweep.StudyError, match="expected a callable"):
+        sweep.run(study, progress=3)
+    with pytest.raises(sweep.StudyError, match="expected a rrr_sym.sweep.Study"):
+        sweep.run(3)

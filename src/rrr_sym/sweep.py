@@ -66,6 +66,8 @@ _METRIC_QUANTITY = {"rms_error": "position", "max_error": "position", "final_err
 MAX_RUNS = 100_000_000
 #: Largest number of values of one axis.
 MAX_VALUES = 1_000_000
+#: The largest table also written as CSV (a row is about 300 bytes of text): Parquet only beyond.
+MAX_CSV_RUNS = 1_000_000
 #: Runs whose samples a study may keep.
 MAX_RECORDED = 1000
 #: Random draws are made in blocks of this many samples, each from its own seeded generator, so that a
@@ -1357,7 +1359,8 @@ def _finish(study: Study, timing: dict, fmt: str) -> StudyResult:
     table = read_table(study)
     meta = study.meta()
     _files.write_bytes_atomically(study.out / "table.parquet", _parquet_bytes(table, {"rrr_sym.digest": study.digest}))
-    _files.write_text_atomically(study.out / "table.csv", table.to_csv(index=False))
+    if len(table) <= MAX_CSV_RUNS:
+        _files.write_text_atomically(study.out / "table.csv", table.to_csv(index=False))
     summary = report.summarize(table, meta)
     summary["timing"] = timing
     _files.write_text_atomically(study.out / "summary.json", _files.to_json(summary))

@@ -145,8 +145,10 @@ def main(argv=None) -> int:
         else:
             print("every chunk was in the folder already: nothing computed")
         shown = [p.name for p in result.figures]
-        print(f"wrote table.parquet, table.csv, summary.json{', ' + ', '.join(shown) if shown else ''} to "
-              f"{result.folder}/")
+        csv = "table.csv, " if len(result.table) <= sweep.MAX_CSV_RUNS else ""
+        print(f"wrote table.parquet, {csv}summary.json{', ' + ', '.join(shown) if shown else ''} to "
+              f"{result.folder}/" + ("" if csv else f" (no CSV beyond {sweep.MAX_CSV_RUNS} runs: "
+                                      "pandas.read_parquet reads the table)"))
 
     return tasks.run_command(command)
 
