@@ -26,10 +26,14 @@ import dataclasses
 import logging
 import math
 import numbers
+import pickle
 import re
+import signal
 import sys
 import time
 import uuid
+
+import numpy as np
 
 from . import _inputs
 
@@ -130,7 +134,7 @@ class ChunkStats:
 
 
 def run_chunks(job, chunks, *, scheduler=None, workers: int = 2, on_result, progress=None, key_prefix=None,
-               timeout: float = 10.0) -> ChunkStats:
+               timeout: float = 10.0, processes: bool = False) -> ChunkStats:
     """Run ``job(i)`` for every ``i`` in ``chunks`` and hand each result to ``on_result``.
 
     Parameters
@@ -157,6 +161,11 @@ def run_chunks(job, chunks, *, scheduler=None, workers: int = 2, on_result, prog
         a scheduler never share a key.
     timeout : float, optional
         Seconds to wait for a scheduler address to answer.
+    processes : bool, optional
+        Without a scheduler: a pool of ``workers`` processes (spawned; they ignore Ctrl-C, which the calling
+        process handles) instead of threads.  The compiled loop releases the GIL, but the Python around each
+        run holds it, so processes scale better over the cores when the chunks are long; each process
+        imports the package and builds its loops once.  ``job`` and its results must then pickle.
 
     Returns
     -------
@@ -219,8 +228,12 @@ def run_chunks(job, chunks, *, scheduler=None, workers: int = 2, on_result, prog
         raise ValueError(f"key_prefix: expected None or a non-empty string, got {_inputs.describe(key_prefix)}")
     timeout = _inputs.number(timeout, "timeout", lo=0, lo_open=True, unit=" s")
     delivery = _Delivery(on_result, progress, len(chunks))
+    if not isinstance(processes, (bool, np.bool_)):
+        raise ValueError(f"processes: expected True or False, got {_inputs.describe(processes)}")
     if scheduler is None:
-        return _run_threads(job, chunks, workers, delivery)
+        return _run_local(job, chunks, workers, delivery, bool(processes))
+    if processes:
+        raise ValueError("processes: for a run on this machine (scheduler None); a Dask cluster has its own workers")
     where, distributed = _checked_scheduler(scheduler)
     if not chunks:
         return delivery.stats(0, _describe_where(where), 0.0)
@@ -321,9 +334,24 @@ class _Delivery:
                           scheduler=scheduler, startup_seconds=startup)
 
 
-def _run_threads(job, chunks: list, workers: int, deliver: _Delivery) -> ChunkStats:
+def _ignore_interrupts() -> None:
+    """A local worker process leaves Ctrl-C to the process that runs the study (it finishes its chunk)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _run_local(job, chunks: list, workers: int, deliver: _Delivery, processes: bool) -> ChunkStats:
     window = WINDOW_PER_WORKER * workers
-    pool = concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="rrr_sym-chunk")
+    if processes:
+        import multiprocessing
+
+        try:
+            pickle.dumps(job)
+        except Exception as exc:  # noqa: BLE001  (whatever pickling raises: the job cannot travel)
+            raise ValueError(f"job: cannot be pickled for worker processes ({type(exc).__name__}: {exc})") from None
+        pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts,
+                                                      mp_context=multiprocessing.get_context("spawn"))
+    else:
+        pool = concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="rrr_sym-chunk")
     pending = {}   # future -> chunk index, at most `window` of them
     todo = iter(chunks)
 
@@ -358,7 +386,7 @@ def _run_threads(job, chunks: list, workers: int, deliver: _Delivery) -> ChunkSt
         for future in pending:
             future.cancel()
         pool.shutdown(wait=True)
-    return deliver.stats(workers, "threads", 0.0)
+    return deliver.stats(workers, "processes" if processes else "threads", 0.0)
 
 
 def _parse_scheduler(scheduler) -> tuple:

@@ -66,6 +66,8 @@ _METRIC_QUANTITY = {"rms_error": "position", "max_error": "position", "final_err
 MAX_RUNS = 100_000_000
 #: Largest number of values of one axis.
 MAX_VALUES = 1_000_000
+#: A local study of more integration steps than this (all its runs together) runs on processes, not threads.
+PROCESS_STEPS = 2e7
 #: The largest table also written as CSV (a row is about 300 bytes of text): Parquet only beyond.
 MAX_CSV_RUNS = 1_000_000
 #: Runs whose samples a study may keep.
@@ -1244,7 +1246,8 @@ def folder_state(study: Study) -> str:
     return f"{study.out}/ holds this study: {done} of {study.chunks} chunks done"
 
 
-def run(study, scheduler=None, workers=None, progress=None, restart: bool = False, fmt: str = "png") -> StudyResult:
+def run(study, scheduler=None, workers=None, progress=None, restart: bool = False, fmt: str = "png",
+        processes=None) -> StudyResult:
     """Run a study (the chunks not yet in its folder), then write its table, summary and figures.
 
     Parameters
@@ -1263,6 +1266,10 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
         of other settings), which are otherwise refused.
     fmt : {"png", "pdf", "svg"}
         The figures' format.
+    processes : bool, optional
+        A local run on worker processes instead of threads; default: processes when the chunks left are more
+        than `PROCESS_STEPS` integration steps in all (some ten seconds of work: the processes' start, a
+        second or two, pays), threads otherwise.
 
     Returns
     -------
@@ -1311,10 +1318,16 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
     if progress is not None:
         progress(done_runs, total, 0.0)
     stats = None
+    if processes is None:
+        steps = max(task["duration"] / task["dt"] for task in study.groups.values())
+        processes = scheduler is None and workers > 1 and (study.runs - done_runs) * steps >= PROCESS_STEPS
+    elif not isinstance(processes, (bool, np.bool_)):
+        raise StudyError(f"processes: expected True, False or None, got {describe(processes)}")
     if pending:
         try:
             stats = _cluster.run_chunks(_ChunkJob(study), pending, scheduler=scheduler, workers=workers,
-                                        on_result=on_result, key_prefix=f"rrr-sym-{study.digest}")
+                                        on_result=on_result, key_prefix=f"rrr-sym-{study.digest}",
+                                        processes=bool(processes) and scheduler is None)
         except _cluster.ChunkFailed as exc:  # a fault in a chunk: the chunks written stay for a rerun
             raise StudyFailed(f"the study stopped: {exc}") from exc
         except _cluster.ClusterUnavailable as exc:
@@ -1332,7 +1345,7 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
               "seconds_per_chunk": float(np.mean(seconds)) if seconds else None,
               "seconds_per_run": float(np.sum(seconds) / computed_runs[0]) if computed_runs[0] else None,
               "build_seconds": float(np.sum(building)), "runs_per_chunk": study.chunk_size,
-              "scheduler": scheduler or "local"}
+              "scheduler": scheduler or ("local processes" if processes else "local threads")}
     return _finish(study, timing, fmt=fmt)
 
 
