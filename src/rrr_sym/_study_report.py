@@ -20,9 +20,13 @@ table, never runs anything:
 Notes
 -----
 A metric is named by its base name (``max_error``: the largest over the
-joints; ``energy``: one column) or by a joint's column (``max_error_2``,
-joint 2, 1-based).  Over the joints a run's value is the largest of its
-joints' values; a settling time is NaN where a joint never settled, and so
+joints; ``energy``: one column), by a joint's column (``max_error_2``,
+joint 2, 1-based) or by a kind of joint (``max_error_revolute``,
+``max_error_prismatic``: the largest over the joints of that kind).  An
+aggregate never mixes units: on a robot with revolute and prismatic joints
+``max_error`` (deg with m) and ``peak_tau`` (N m with N) name no metric, and
+their kinds' do; ``settling_time`` (s) still spans every joint.  Over the
+joints a run's value is the largest of its joints' values; a settling time is NaN where a joint never settled, and so
 is the run's (it never settled as a whole).  A run within tolerance is an
 ``ok`` run whose metric is at most the tolerance's value; diverged and
 invalid runs never are, and every share is over all runs.
@@ -38,7 +42,7 @@ import numpy as np
 from ._files import json_safe
 from ._inputs import describe
 
-__all__ = ["FIGURE_KINDS", "AGGREGATES", "METRICS", "MAX_FACETS", "check_figures", "default_figures", "check_table",
+__all__ = ["FIGURE_KINDS", "AGGREGATES", "METRICS", "JOINT_KINDS", "MAX_FACETS", "check_figures", "default_figures", "check_table",
            "metric_values", "metric_label", "metric_unit", "summarize", "summary_text"]
 
 FIGURE_KINDS = ("heatmap", "line", "histogram", "ecdf")
@@ -62,6 +66,10 @@ MAX_BINS = 100
 #: Two numbers are one axis value within this relative distance.
 VALUE_TOLERANCE = 1e-9
 
+#: The kinds of joint a metric may be taken over, and the kind a position or effort unit belongs to.
+JOINT_KINDS = ("revolute", "prismatic")
+_KIND_OF_UNIT = {"deg": "revolute", "rad": "revolute", "N m": "revolute", "m": "prismatic", "N": "prismatic"}
+
 _KEYS = ("kind", "metric", "x", "y", "aggregate", "at", "facet", "bins")
 _PER_JOINT = {name: per_joint for name, per_joint in METRICS}
 _LABELS = {"rms_error": "rms error", "max_error": "max error", "final_error": "final |error|",
@@ -77,26 +85,82 @@ def _columns(metric_columns) -> list:
     return [m["column"] if isinstance(m, dict) else m for m in metric_columns]
 
 
+def _units(metric_columns) -> dict:
+    """Column -> unit from meta's metric dicts (names without a unit are left out)."""
+    return {m["column"]: str(m.get("unit") or "") for m in metric_columns or [] if isinstance(m, dict) and "column" in m}
+
+
 def _split(metric: str):
-    """``(base, joint)``: ``("max_error", None)``, ``("max_error", 2)``, ``("energy", None)``; None if unknown."""
+    """``(base, which)``: which is None (every joint), a joint (int, 1-based) or a kind (``"revolute"``); None if
+    unknown.  ``("max_error", None)``, ``("max_error", 2)``, ``("max_error", "prismatic")``, ``("energy", None)``."""
     if metric in _PER_JOINT:
         return metric, None
-    match = re.fullmatch(r"([a-z_]+?)_([0-9]+)", metric)
+    match = re.fullmatch(r"([a-z_]+?)_([0-9]+|revolute|prismatic)", metric)
     if match and _PER_JOINT.get(match.group(1)):
-        return match.group(1), int(match.group(2))
+        which = match.group(2)
+        return match.group(1), int(which) if which.isdigit() else which
     return None
 
 
-def _metric_columns(metric: str, columns) -> list:
-    """The columns a metric reads: one joint's, every joint's of a base name, or ``energy``."""
-    base, joint = _split(metric)
-    if joint is not None or not _PER_JOINT[base]:
+def _metric_columns(metric: str, columns, units=None) -> list:
+    """The columns a metric reads: one joint's, every joint's of a base name, those of a kind, or ``energy``.
+
+    A kind's columns are known from their units (``units``: column -> unit); without them a kind reads none.
+    """
+    base, which = _split(metric)
+    if isinstance(which, int) or not _PER_JOINT[base]:
         return [metric]
-    return sorted((c for c in columns if (_split(c) or (None, None))[0] == base and _split(c)[1] is not None),
-                  key=lambda c: _split(c)[1])
+    joints = sorted((c for c in columns if isinstance(c, str) and (_split(c) or (None, None))[0] == base
+                     and isinstance(_split(c)[1], int)), key=lambda c: _split(c)[1])
+    if which is None:
+        return joints
+    return [c for c in joints if _KIND_OF_UNIT.get((units or {}).get(c)) == which]
 
 
-def metric_values(table, metric: str) -> np.ndarray:
+def _mixed(metric: str, columns, units) -> str | None:
+    """None if the columns of ``metric`` share a unit, else the one-line reason naming the metrics that do not mix."""
+    read = _metric_columns(metric, columns, units)
+    found = {}
+    for c in read:
+        found.setdefault(units.get(c, ""), []).append(_split(c)[1])
+    if len(found) < 2:
+        return None
+    base = _split(metric)[0]
+    parts = "; ".join(f"{u or 'no unit'} for joint{'s' if len(j) > 1 else ''} {', '.join(map(str, j))}"
+                      for u, j in found.items())
+    kinds = [k for k in JOINT_KINDS if _metric_columns(f"{base}_{k}", columns, units)]
+    single = {u: j for u, j in found.items() if len(j) == 1}
+    example = f"{base}_{next(iter(single.values()))[0] if single else read[0].rsplit('_', 1)[1]}"
+    options = ", ".join(f"{base}_{k} ({metric_unit_of(f'{base}_{k}', columns, units)})" for k in kinds)
+    return (f"{metric} would mix units ({parts}): expected "
+            + (f"{options} or one joint's column such as {example}" if kinds else f"one joint's column such as {example}")
+            + f" ({metric} spans every joint only when they share a unit)")
+
+
+def metric_unit_of(metric: str, columns, units) -> str:
+    """The one unit of a metric's columns ("" if not known); ValueError if they mix units."""
+    reason = _mixed(metric, columns, units)
+    if reason:
+        raise ValueError(f"metric: {reason}")
+    read = _metric_columns(metric, columns, units)
+    return units.get(read[0], "") if read else ""
+
+
+def metric_groups(base: str, metric_columns) -> list:
+    """The metrics that cover a base metric's joints without mixing units: ``[base]`` when the joints share one
+    (or the units are not known), else one per kind (``max_error_revolute``, ``max_error_prismatic``, in the order
+    of their first joint), else one per joint."""
+    columns, units = _columns(metric_columns), _units(metric_columns)
+    if not _PER_JOINT.get(base) or not _mixed(base, columns, units):
+        return [base]
+    read = _metric_columns(base, columns, units)
+    kinds = [_KIND_OF_UNIT.get(units.get(c)) for c in read]
+    if None in kinds:
+        return read
+    return list(dict.fromkeys(f"{base}_{k}" for k in kinds))
+
+
+def metric_values(table, metric: str, meta=None) -> np.ndarray:
     """One metric of every run of ``table``: shape (N,), float64, NaN for a run without a value.
 
     Parameters
@@ -105,8 +169,12 @@ def metric_values(table, metric: str) -> np.ndarray:
         The run table.
     metric : str
         A base name (``"max_error"``: the largest over the joints' columns,
-        NaN if one of them is NaN), a joint's column (``"max_error_2"``) or
-        ``"energy"``.
+        NaN if one of them is NaN), a joint's column (``"max_error_2"``), a
+        kind's (``"max_error_prismatic"``) or ``"energy"``.
+    meta : dict, optional
+        The study's meta: its ``metrics`` give the columns' units, which a
+        kind needs and which an aggregate over joints must share (else
+        ValueError naming the metrics that do not mix).
 
     Returns
     -------
@@ -116,12 +184,16 @@ def metric_values(table, metric: str) -> np.ndarray:
     if found is None:
         raise ValueError(f"metric: expected one of {', '.join(_PER_JOINT)} or a joint's column such as "
                          f"max_error_2, got {describe(metric)}")
-    columns = _metric_columns(metric, list(table.columns))
+    units = _units((meta or {}).get("metrics", []))
+    columns = _metric_columns(metric, list(table.columns), units)
     missing = [c for c in columns if c not in table.columns]
     if not columns or missing:
         kept = sorted({_split(c)[0] for c in table.columns if isinstance(c, str) and _split(c)})
         raise ValueError(f"metric {metric}: the run table has no column {(missing or [metric + '_1'])[0]} "
                          f"(its metrics: {', '.join(kept) or 'none'})")
+    reason = _mixed(metric, columns, units)
+    if reason:
+        raise ValueError(f"metric: {reason}")
     values = np.column_stack([np.asarray(table[c], dtype=float) for c in columns])
     with np.errstate(invalid="ignore"):
         # np.max propagates NaN: a joint that never settled is a run that never settled
@@ -129,18 +201,21 @@ def metric_values(table, metric: str) -> np.ndarray:
 
 
 def metric_unit(metric: str, meta) -> str:
-    """The unit of a metric from meta's ``metrics`` (its first column's), "" if meta does not say."""
-    columns = _metric_columns(metric, _columns(meta.get("metrics", [])))
-    for m in meta.get("metrics", []):
-        if isinstance(m, dict) and columns and m.get("column") == columns[0]:
-            return str(m.get("unit") or "")
-    return ""
+    """The unit of a metric from meta's ``metrics``, "" if meta does not say; ValueError if its columns mix units."""
+    metrics = meta.get("metrics", [])
+    return metric_unit_of(metric, _columns(metrics), _units(metrics))
 
 
 def metric_label(metric: str, meta=None, unit: bool = True) -> str:
-    """``max error (deg)``, ``max error, joint 2 (deg)``, ``energy (J)``: a metric as a reader sees it."""
-    base, joint = _split(metric)
-    label = _LABELS[base] + (f", joint {joint}" if joint is not None else "")
+    """``max error (deg)``, ``max error, joint 2 (deg)``, ``max error, max over prismatic joints (m)``,
+    ``energy (J)``: a metric as a reader sees it."""
+    base, which = _split(metric)
+    label = _LABELS[base]
+    if isinstance(which, int):
+        label += f", joint {which}"
+    elif which is not None:
+        read = _metric_columns(metric, _columns((meta or {}).get("metrics", [])), _units((meta or {}).get("metrics", [])))
+        label += f", {which} joint {_split(read[0])[1]}" if len(read) == 1 else f", max over {which} joints"
     shown = metric_unit(metric, meta) if unit and meta is not None else ""
     return f"{label} ({shown})" if shown else label
 
@@ -177,28 +252,35 @@ def _match_value(axis, value, where: str):
     raise ValueError(f"{where}: expected one of the values of axis {axis['name']} ({shown}), got {describe(value)}")
 
 
-def _resolve_metric(metric, columns, n, where: str) -> str:
+def _resolve_metric(metric, columns, n, where: str, units=None) -> str:
     found = _split(metric) if isinstance(metric, str) else None
     if found is None:
-        raise ValueError(f"{where}: expected one of {', '.join(_PER_JOINT)} or a joint's column such as "
-                         f"max_error_2, got {describe(metric)}")
-    base, joint = found
-    if joint is not None and not 1 <= joint <= n:
-        raise ValueError(f"{where}: expected a joint 1..{n} of the study's robot, got {metric} (joint {joint})")
-    if not _metric_columns(metric, columns) or not set(_metric_columns(metric, columns)) <= set(columns):
+        raise ValueError(f"{where}: expected one of {', '.join(_PER_JOINT)}, a joint's column such as "
+                         f"max_error_2 or a kind's such as max_error_revolute, got {describe(metric)}")
+    base, which = found
+    units = units or {}
+    if isinstance(which, int) and not 1 <= which <= n:
+        raise ValueError(f"{where}: expected a joint 1..{n} of the study's robot, got {metric} (joint {which})")
+    read = _metric_columns(metric, columns, units)
+    if isinstance(which, str) and not read and _metric_columns(base, columns, units):
+        raise ValueError(f"{where}: the study's robot has no {which} joint (by its metrics' units), got {metric}")
+    if not read or not set(read) <= set(columns):
         kept = sorted({(_split(c) or (c, None))[0] for c in columns})
         raise ValueError(f"{where}: expected a metric the study keeps ({', '.join(kept) or 'none'}), got {metric}")
+    reason = _mixed(metric, columns, units)
+    if reason:
+        raise ValueError(f"{where}: {reason}")
     return metric
 
 
-def _default_metric(tolerance, columns, n) -> str:
+def _default_metric(tolerance, columns, n, units=None) -> str:
+    """The tolerance's metric, else the largest error (of the first joint's kind where the kinds' units differ)."""
     if tolerance and tolerance.get("metric"):
-        return _resolve_metric(tolerance["metric"], columns, n, "tolerance: metric")
-    if _metric_columns("max_error", columns):
-        return "max_error"
-    for name, _ in METRICS:
+        return _resolve_metric(tolerance["metric"], columns, n, "tolerance: metric", units)
+    with_units = [{"column": c, "unit": (units or {}).get(c, "")} for c in columns]
+    for name in ["max_error"] + [name for name, _ in METRICS]:
         if _metric_columns(name, columns) and set(_metric_columns(name, columns)) <= set(columns):
-            return name
+            return metric_groups(name, with_units)[0]
     raise ValueError("metrics: the study keeps no metric to draw")
 
 
@@ -223,12 +305,16 @@ def check_figures(specs, axes, metric_columns, n, *, tolerance=None) -> list:
         The ``[[figure]]`` tables as read from TOML; None or an empty list
         draws the default figures: a heat map over the first two numeric
         grid or values axes (a line over one), and a histogram and an ECDF
-        when the study has random axes.
+        when the study has random axes, of the tolerance's metric, else of
+        ``max_error`` (``max_error_revolute`` or the kind of joint 1 where
+        the joints' units differ).
     axes : list of dict
         The study's axes as in its meta: ``name``, ``kind`` (``"grid"``,
         ``"values"``, ``"random"``), ``unit``, ``values`` (grid and values axes).
     metric_columns : list of str or list of dict
-        The metric columns of the run table (or meta's ``metrics``).
+        The metric columns of the run table, or meta's ``metrics`` (with
+        their units: needed to refuse an aggregate that mixes units and to
+        name a kind of joint).
     n : int
         The robot's joints.
     tolerance : dict, optional
@@ -248,7 +334,9 @@ def check_figures(specs, axes, metric_columns, n, *, tolerance=None) -> list:
     ------
     ValueError
         One line naming the figure (``figure 2``), the key, what was
-        expected and what was found.
+        expected and what was found; for a metric over joints whose units
+        differ (``max_error`` on a robot with revolute and prismatic
+        joints), the kinds' metrics and a joint's to use instead.
 
     Notes
     -----
@@ -260,11 +348,11 @@ def check_figures(specs, axes, metric_columns, n, *, tolerance=None) -> list:
     shown.  A random axis has no values: a histogram or ECDF shows it, or
     a heat map or line bins it into ``bins`` bins of equal counts.
     """
-    columns = _columns(metric_columns)
+    columns, units = _columns(metric_columns), _units(metric_columns)
     axes = list(axes)
     by_name = {a["name"]: a for a in axes}
     if specs is None or (isinstance(specs, (list, tuple)) and len(specs) == 0):
-        metric = _default_metric(tolerance, columns, n)
+        metric = _default_metric(tolerance, columns, n, units)
         numeric = [a["name"] for a in axes if _discrete(a) and _is_numeric(_axis_values(a))
                    and len(_axis_values(a)) > 1]
         specs = []
@@ -278,11 +366,11 @@ def check_figures(specs, axes, metric_columns, n, *, tolerance=None) -> list:
         raise ValueError(f"figure: expected a list of [[figure]] tables, got {describe(specs)}")
     checked = []
     for k, spec in enumerate(specs, start=1):
-        checked.append(_check_figure(spec, f"figure {k}", by_name, columns, n))
+        checked.append(_check_figure(spec, f"figure {k}", by_name, columns, n, units))
     return checked
 
 
-def _check_figure(spec, where, by_name, columns, n) -> dict:
+def _check_figure(spec, where, by_name, columns, n, units) -> dict:
     if not isinstance(spec, dict):
         raise ValueError(f"{where}: expected a table of figure keys ({', '.join(_KEYS)}), got {describe(spec)}")
     unknown = [key for key in spec if key not in _KEYS]
@@ -293,7 +381,7 @@ def _check_figure(spec, where, by_name, columns, n) -> dict:
         raise ValueError(f"{where}: kind: expected one of {', '.join(FIGURE_KINDS)}, got {describe(kind)}")
     if "metric" not in spec:
         raise ValueError(f"{where}: metric: missing, expected one of {', '.join(_PER_JOINT)} or a joint's column")
-    metric = _resolve_metric(spec["metric"], columns, n, f"{where}: metric")
+    metric = _resolve_metric(spec["metric"], columns, n, f"{where}: metric", units)
     names = ", ".join(by_name) or "none"
 
     def axis_key(key):
@@ -417,21 +505,25 @@ def summarize(table, meta, worst: int = 5) -> dict:
     dict
         JSON-safe: ``runs``; ``status`` (count per status, ``ok``,
         ``diverged`` and ``invalid`` always present); ``metrics``: per base
-        metric (the largest over the joints) its ``unit``, ``count`` (ok runs
-        with a value), ``missing`` (ok runs without: never settled), ``min``,
+        metric (the largest over the joints; where the joints' units differ,
+        one entry per kind instead: ``max_error_revolute``,
+        ``max_error_prismatic``) its ``unit``, ``count`` (ok runs with a
+        value), ``missing`` (ok runs without: never settled), ``min``,
         ``median``, ``p95``, ``max`` over the ok runs (None without any);
         ``worst``: ``metric``, ``unit`` and ``runs`` (diverged runs first,
-        earliest divergence first, then invalid ones, then ok runs by the
-        metric, largest first; each with ``run``, ``status``, ``value``,
-        ``axes``, ``diverged_time``, ``diverged_joint``); ``tolerance``: None
+        earliest divergence first, then ok runs by the metric, largest
+        first; each with ``run``, ``status``, ``value``, ``axes``,
+        ``diverged_time``, ``diverged_joint``); ``invalid``: ``count`` and
+        ``runs`` (the first ``worst`` invalid runs, which never started, with
+        ``run``, ``reason``, ``axes``); ``tolerance``: None
         or ``metric``, ``value``, ``unit``, ``within``, ``runs``, ``share``
         and ``by_axis`` (per grid or values axis, a list per value of
         ``value``, ``within``, ``runs``, ``share``).
 
     Notes
     -----
-    The ranking metric is the tolerance's, else ``max_error``, else the first
-    kept metric.  Ties keep run order.  A share is within / runs, where runs
+    The ranking metric is the tolerance's, else ``max_error`` (of the kind of
+    joint 1 where the kinds' units differ), else the first kept metric.  Ties keep run order.  A share is within / runs, where runs
     counts every status.
     """
     from ._inputs import integer
@@ -446,27 +538,37 @@ def summarize(table, meta, worst: int = 5) -> dict:
     for name, count in zip(*np.unique(status, return_counts=True)):
         counts[str(name)] = int(count)
     metrics = {}
-    for name in _base_metrics(columns):
-        v = metric_values(table, name)[ok]
+    groups = [g for name in _base_metrics(columns) for g in metric_groups(name, meta.get("metrics") or columns)]
+    for name in groups:
+        v = metric_values(table, name, meta)[ok]
         finite = v[np.isfinite(v)]
         stats = {"unit": metric_unit(name, meta), "count": int(finite.size), "missing": int(v.size - finite.size)}
         for key, q in (("min", 0), ("median", 50), ("p95", 95), ("max", 100)):
             stats[key] = float(np.percentile(finite, q)) if finite.size else None
         metrics[name] = stats
     tolerance = meta.get("tolerance") or None
-    rank = (tolerance or {}).get("metric") or ("max_error" if "max_error" in metrics else
-                                               (next(iter(metrics)) if metrics else None))
+    rank = (tolerance or {}).get("metric") or next(
+        (g for g in metric_groups("max_error", meta.get("metrics") or columns) if g in metrics),
+        next(iter(metrics)) if metrics else None)
     axes = [a for a in meta.get("axes", []) if a["name"] in table.columns]
-    out = {"runs": int(len(table)), "status": counts, "metrics": metrics, "worst": None, "tolerance": None}
+    out = {"runs": int(len(table)), "status": counts, "metrics": metrics, "worst": None, "invalid": None,
+           "tolerance": None}
+    invalid = np.flatnonzero(status == "invalid")
+    reasons = table["reason"].to_numpy() if "reason" in table.columns else np.full(len(table), None)
+    out["invalid"] = {"count": int(invalid.size), "runs": [
+        {"run": int(runs_index[i]), "reason": None if reasons[i] is None or reasons[i] != reasons[i] else str(reasons[i]),
+         "axes": {a["name"]: _value(table.iloc[int(i)][a["name"]]) for a in axes}} for i in invalid[:worst]]}
     if rank is not None:
-        value = metric_values(table, rank)
+        value = metric_values(table, rank, meta)
         diverged_time = np.asarray(table["diverged_time"], dtype=float) if "diverged_time" in table.columns \
             else np.full(len(table), np.nan)
-        # diverged (earliest first), invalid, then ok by the metric (largest first; no value = never settled first)
-        group = np.where(status == "diverged", 0, np.where(status == "ok", 2, 1))
+        # diverged (earliest first), then ok by the metric (largest first; no value = never settled first); an
+        # invalid run never started, so it is no measure of the controller: listed apart (out["invalid"])
+        group = np.where(status == "diverged", 0, np.where(status == "ok", 1, 2))
         within_group = np.where(group == 0, np.nan_to_num(diverged_time, nan=np.inf),
-                                np.where(group == 2, -np.nan_to_num(value, nan=np.inf), 0.0))
-        order = np.lexsort((runs_index, within_group, group))[:worst]
+                                np.where(group == 1, -np.nan_to_num(value, nan=np.inf), 0.0))
+        order = np.lexsort((runs_index, within_group, group))
+        order = order[group[order] < 2][:worst]
         listed = []
         for i in order:
             row = table.iloc[int(i)]
@@ -501,6 +603,11 @@ def summarize(table, meta, worst: int = 5) -> dict:
                             "within": int(inside.sum()), "runs": int(len(table)),
                             "share": inside.sum() / len(table) if len(table) else None, "by_axis": by_axis}
     return json_safe(out)
+
+
+def _short(text: str, width: int = 90) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= width else text[:width - 3] + "..."
 
 
 def _number(x, digits: int = 4) -> str:
@@ -544,7 +651,8 @@ def summary_text(summary, meta) -> str:
             note = f"{s['missing']} never settled" if s["missing"] and name == "settling_time" else \
                 (f"{s['missing']} without a value" if s["missing"] else "")
             unit = metric_unit(name, meta)
-            rows.append((metric_label(name, meta, unit=False) + (", max over joints" if _PER_JOINT[name] else "")
+            rows.append((metric_label(name, meta, unit=False) + (", max over joints" if name in _PER_JOINT and
+                                                                   _PER_JOINT[name] else "")
                          + (f" ({unit})" if unit else ""),
                          *(_number(s[k]) for k in ("min", "median", "p95", "max")), note))
         lines += [""] + text_table(rows)
@@ -566,6 +674,14 @@ def summary_text(summary, meta) -> str:
                            else str(r["axes"][a["name"]]) for a in axes), cell))
         lines += ["", f"the {len(worst['runs'])} worst runs by {metric_label(worst['metric'], meta, unit=False)}:"]
         lines += text_table(rows, indent="  ")
+    invalid = summary.get("invalid") or {}
+    if invalid.get("count"):
+        more = invalid["count"] - len(invalid["runs"])
+        lines += ["", f"{invalid['count']} invalid run{'s' if invalid['count'] > 1 else ''} (never started, not "
+                      f"ranked with the worst)" + (":" if invalid["runs"] else "")]
+        lines += [f"  run {r['run']}: {_short(r['reason']) if r.get('reason') else 'invalid'}" for r in invalid["runs"]]
+        if more > 0:
+            lines.append(f"  and {more} more (status and reason in the table)")
     tol = summary.get("tolerance")
     if tol:
         unit = f" {tol['unit']}" if tol.get("unit") else ""

@@ -1014,7 +1014,7 @@ def _study_selection(table, meta, spec):
     for name, value in spec["at"].items():
         rows &= _rows_at(table[name].to_numpy(), value)
     part = table[rows]
-    value = metric_values(part, spec["metric"])
+    value = metric_values(part, spec["metric"], meta)
     status = np.asarray(part["status"], dtype=object).astype(str)
     panels = [(None, np.ones(len(part), dtype=bool))]
     if spec["facet"] is not None:
