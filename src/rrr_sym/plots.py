@@ -864,6 +864,9 @@ STUDY_DECADES = 100.0
 #: An ECDF is drawn through at most this many of its runs' values (evenly spaced in rank, the last included).
 ECDF_POINTS = 5000
 
+#: A numeric axis of a study's figure has at most this many ticks (on grid values).
+MAX_TICKS = 12
+
 #: The histogram of a study has at most this many bins.
 STUDY_BINS = 60
 
@@ -969,15 +972,29 @@ class _Coordinate:
     def size(self) -> int:
         return self.edges.size - 1
 
-    def style(self, ax, which: str):
-        """Label the axis, its scale and its ticks."""
+    def style(self, ax, which: str, cells: bool = True):
+        """Label the axis, its scale and its ticks.
+
+        ``cells``: the axis shows cells (a heat map): its limits are the outer cells' edges and its ticks the
+        grid values only, so no tick names a value beyond the grid (a half-cell margin below a payload of 0).
+        """
         (ax.set_xlabel if which == "x" else ax.set_ylabel)(self.label)
         if self.log:
             (ax.set_xscale if which == "x" else ax.set_yscale)("log")
-        if self.ticks is not None:
-            rotate = which == "x" and max(len(t) for t in self.ticks) * len(self.ticks) > 40
-            (ax.set_xticks if which == "x" else ax.set_yticks)(self.centres, self.ticks,
+        ticks = self.ticks
+        if ticks is None and self.note is None:  # a numeric grid: its values, at most MAX_TICKS of them
+            keep = np.unique(np.linspace(0, self.centres.size - 1, min(self.centres.size, MAX_TICKS)).round()
+                             .astype(np.int64))
+            positions, ticks = self.centres[keep], [f"{v:g}" for v in self.centres[keep]]
+        else:
+            positions = self.centres
+        if ticks is not None:
+            rotate = max(len(t) for t in ticks) * len(ticks) > (40 if which == "x" else 10**9)
+            (ax.set_xticks if which == "x" else ax.set_yticks)(positions, ticks,
                                                              **(dict(rotation=30, ha="right") if rotate else {}))
+            (ax.set_xticks if which == "x" else ax.set_yticks)([], minor=True)
+        if cells:
+            (ax.set_xlim if which == "x" else ax.set_ylim)(self.edges[0], self.edges[-1])
 
 
 def _cell_grid(value, status, codes, shape, aggregate):
@@ -1065,6 +1082,26 @@ def _failure_handles(present):
             for k, (name, colour) in enumerate(STUDY_FAILURES, start=1) if k in present]
 
 
+def _nothing_to_show(status, value) -> str:
+    """Why a figure has no value to draw: no run finished, or the ok runs have none (never settled)."""
+    ok = int(np.sum(status == "ok"))
+    counts = ", ".join(f"{int(np.sum(status == name))} {name}" for name in ("diverged", "invalid")
+                       if np.any(status == name))
+    if ok:
+        return f"the {ok} ok run{'s' if ok > 1 else ''} never settled" + (f"\n({counts})" if counts else "")
+    return "no finished run to show" + (f"\n({counts})" if counts else "")
+
+
+def _no_data_panel(ax, status, value):
+    """An axes that says there is nothing to draw, without ticks that would read as data."""
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.text(0.5, 0.5, _nothing_to_show(status, value), transform=ax.transAxes, ha="center", va="center",
+            fontsize="large", bbox=dict(facecolor="white", edgecolor="0.3"))
+
+
 def _study_heatmap(table, meta, spec):
     from matplotlib.colors import ListedColormap, LogNorm, Normalize
     from matplotlib.lines import Line2D
@@ -1134,8 +1171,8 @@ def _study_heatmap(table, meta, spec):
         fig.colorbar(mesh, ax=list(axes.flat[:count]), label=unit + (", log scale" if isinstance(norm, LogNorm) else ""),
                      shrink=0.9)
     else:
-        axes.flat[0].text(0.5, 0.5, "no run finished", transform=axes.flat[0].transAxes, ha="center", va="center",
-                          bbox=dict(facecolor="white", edgecolor="0.3"))
+        axes.flat[0].text(0.5, 0.5, _nothing_to_show(status, value), transform=axes.flat[0].transAxes, ha="center",
+                          va="center", bbox=dict(facecolor="white", edgecolor="0.3"))
     handles = _failure_handles(present)
     if contoured:
         handles.append(Line2D([], [], color="white", lw=1.6, ls="--", path_effects=halo,
@@ -1176,7 +1213,7 @@ def _study_line(table, meta, spec):
             where = failure == code
             if np.any(where):
                 present.add(code)
-                ax.plot(xs.centres[where], np.full(where.sum(), 0.97), "X", ms=8, color=failed, mec=colour,
+                ax.plot(xs.centres[where], np.full(where.sum(), 0.97), "X", ms=8, color=failed, mec="0.3",
                         transform=top, clip_on=False, zorder=4)
     tolerance = _tolerance_of(meta, spec)
     if tolerance is not None:
@@ -1185,13 +1222,18 @@ def _study_line(table, meta, spec):
     from matplotlib.lines import Line2D
 
     handles, _ = ax.get_legend_handles_labels()
-    handles += [Line2D([], [], ls="none", marker="X", ms=8, color=STUDY_FAILURES[c - 1][1],
+    handles += [Line2D([], [], ls="none", marker="X", ms=8, color=STUDY_FAILURES[c - 1][1], mec="0.3",
                        label=f"{STUDY_FAILURES[c - 1][0]} (at the top)") for c in sorted(present)]
     if handles:
         _legend_below(fig, handles)
-    xs.style(ax, "x")
+    xs.style(ax, "x", cells=False)
     ax.set_ylabel(metric_label(spec["metric"], meta))
-    _fit(ax, *[a.compressed() for a in arrays.values()], *([[tolerance]] if tolerance is not None else []))
+    if any(a.count() for a in arrays.values()):
+        _fit(ax, *[a.compressed() for a in arrays.values()], *([[tolerance]] if tolerance is not None else []))
+    else:  # the failure marks alone: no y scale to read them against
+        ax.set_yticks([])
+        ax.text(0.5, 0.5, _nothing_to_show(status, value), transform=ax.transAxes, ha="center", va="center",
+                fontsize="large", bbox=dict(facecolor="white", edgecolor="0.3"))
     ax.grid(alpha=0.3)
     ax.set_title(f"{metric_label(spec['metric'], meta, unit=False)} against {spec['x']}\n"
                  + _wrapped(fig, _aggregated_over(meta, spec, part) + (f"; {xs.note}" if xs.note else "")),
@@ -1216,10 +1258,10 @@ def _study_distribution(table, meta, spec):
         edges = np.histogram_bin_edges(finite, bins="auto")
         if edges.size - 1 > STUDY_BINS:
             edges = np.linspace(finite.min(), finite.max(), STUDY_BINS + 1)
-        if edges[-1] <= edges[0]:
-            edges = np.array([edges[0] - 0.5, edges[0] + 0.5]) if edges[0] == 0 else \
-                np.array([edges[0] * 0.99, edges[0] * 1.01]) if edges[0] > 0 else np.array([edges[0] * 1.01, edges[0] * 0.99])
-    arrays = {}
+        if edges[-1] <= edges[0]:  # one value: a narrow bar around it
+            half = 0.01 * abs(edges[0]) if edges[0] != 0 else 0.01
+            edges = np.array([edges[0] - half, edges[0] + half])
+    arrays, curves = {}, []
     for k, (title, rows) in enumerate(panels):
         v = np.sort(value[rows & good])
         total = int(rows.sum())
@@ -1229,7 +1271,7 @@ def _study_distribution(table, meta, spec):
             within = int(np.sum(v <= tolerance))
             label += f": {100 * within / total:.1f} % within ({within}/{total})" if total else ": no runs"
         else:
-            label += f": {v.size} ok of {total}"
+            label += f": {v.size} of {total} runs"
         failed = int(np.sum(rows & (status != "ok")))
         if failed:
             label += f", {failed} diverged or invalid"
@@ -1244,27 +1286,42 @@ def _study_distribution(table, meta, spec):
             # the share of all of the panel's runs at or below x: failed runs never count, so the curve ends below 1;
             # a million runs are drawn through `ECDF_POINTS` of them (every step is shorter than a pixel)
             keep = np.unique(np.linspace(0, v.size - 1, min(v.size, ECDF_POINTS)).round().astype(np.int64))
-            ax.step(np.concatenate([[v[0]], v[keep]]), np.concatenate([[0.0], (keep + 1) / max(total, 1)]),
-                    where="post", lw=1.5, color=colour, label=label)
+            curves += ax.step(np.concatenate([[v[0]], v[keep]]), np.concatenate([[0.0], (keep + 1) / max(total, 1)]),
+                              where="post", lw=1.5, color=colour, label=label)
         else:
             ax.plot([], [], color=colour, label=label)
-    if tolerance is not None:
+    if tolerance is not None and finite.size:
         ax.axvline(tolerance, color="r", lw=1.0, ls="--", label=f"tolerance {tolerance:g} {unit}".rstrip())
     ax.set_xlabel(metric_label(spec["metric"], meta))
-    if spec["kind"] == "histogram":
-        ax.set_ylabel("runs")
+    if not finite.size:
+        _no_data_panel(ax, status, value)
     else:
-        ax.set_ylabel("share of runs at or below\n(of all runs: failed ones never count)")
-        ax.set_ylim(0.0, 1.02)
+        if spec["kind"] == "histogram":
+            ax.set_ylabel("runs")
+            ax.set_ylim(bottom=0.0)
+        else:
+            ax.set_ylabel("share of runs at or below\n(of all runs: failed ones never count)")
+            ax.set_ylim(0.0, 1.02)
+        lo, hi = float(finite.min()), float(finite.max())
+        if hi <= lo:  # one value: ticks at it only, and no negative values around a value that cannot be
+            half = 0.05 * abs(lo) if lo != 0 else 1.0
+            ax.set_xlim(lo - half, max([lo + half] + ([tolerance * 1.05] if tolerance is not None else [])))
+            ax.set_xticks([lo] + ([tolerance] if tolerance is not None and tolerance != lo else []))
+        elif lo >= 0 and ax.get_xlim()[0] < 0:  # the metrics are magnitudes and times: none is negative
+            ax.set_xlim(left=0.0)
+        right = ax.get_xlim()[1]
+        for line in curves:  # an ECDF runs on at its last height to the right edge
+            x, y = line.get_data()
+            line.set_data(np.append(x, max(right, x[-1])), np.append(y, y[-1]))
     ax.grid(alpha=0.3)
     _legend_below(fig, ax.get_legend_handles_labels()[0])
     counts = {name: int(np.sum(status == name)) for name in ("diverged", "invalid")}
     unsettled = int(np.sum((status == "ok") & ~np.isfinite(value)))
     what = "Histogram" if spec["kind"] == "histogram" else "Empirical CDF"
     fixed = [_shown_value(_study_axis(meta, name), v) for name, v in spec["at"].items()]
-    ax.set_title(f"{what} of {metric_label(spec['metric'], meta, unit=False)}, {int(good.sum())} ok runs of "
-                 f"{len(part)}\n{counts['diverged']} diverged, {counts['invalid']} invalid"
-                 + (f", {unsettled} never settled" if unsettled else "")
+    ax.set_title(f"{what} of {metric_label(spec['metric'], meta, unit=False)}, {int(good.sum())} of {len(part)} "
+                 f"runs shown\n{int(np.sum(status == 'ok'))} ok" + (f" ({unsettled} never settled)" if unsettled else "")
+                 + f", {counts['diverged']} diverged, {counts['invalid']} invalid"
                  + (f"; at {', '.join(fixed)}" if fixed else ""), fontsize="medium")
     fig.study_arrays = arrays
     return fig
