@@ -156,7 +156,7 @@ def test_summary_counts_spreads_and_shares_match_the_formula(table):
     assert "offset" not in tol["by_axis"]          # a random axis has no values to count by
 
 
-def test_worst_runs_list_diverged_first_then_invalid_then_the_largest(table):
+def test_worst_runs_list_diverged_first_then_the_largest_and_invalid_runs_apart(table):
     summary = summarize(table, make_meta(), worst=9)
     value, status, times = formula().ravel(), failures().ravel(), divergence_times().ravel()
     diverged = np.flatnonzero(status == "diverged")
@@ -164,7 +164,7 @@ def test_worst_runs_list_diverged_first_then_invalid_then_the_largest(table):
     invalid = np.flatnonzero(status == "invalid")
     ok = np.flatnonzero(status == "ok")
     largest = ok[np.argsort(-value[ok], kind="stable")]
-    expected = np.concatenate([diverged, invalid, largest])[:9]
+    expected = np.concatenate([diverged, largest])[:9]          # an invalid run never started: not ranked
     listed = summary["worst"]["runs"]
     assert [r["run"] for r in listed] == expected.tolist()
     assert summary["worst"]["metric"] == "max_error" and summary["worst"]["unit"] == "deg"
@@ -173,8 +173,9 @@ def test_worst_runs_list_diverged_first_then_invalid_then_the_largest(table):
     assert first["diverged_time"] == pytest.approx(times[expected[0]]) and first["diverged_joint"] == 2.0
     assert first["axes"] == {"payload": 2.5, "model_error": 0.2, "controller": "pdg",
                              "offset": pytest.approx(offsets().ravel()[expected[0]])}
-    assert listed[6]["status"] == "invalid"
-    assert listed[7]["value"] == pytest.approx(value[expected[7]])
+    assert listed[6]["status"] == "ok" and listed[6]["value"] == pytest.approx(value[expected[6]])
+    assert summary["invalid"]["count"] == invalid.size
+    assert [r["run"] for r in summary["invalid"]["runs"]] == invalid.tolist()
     text = summary_text(summary, make_meta())
     assert "diverged at 1.5 s, joint 2" in text
     assert "payload (kg)" in text and "max error (deg)" in text
@@ -388,7 +389,7 @@ def test_a_heatmap_over_decades_has_a_log_colour_scale_and_one_without_finished_
     failed["status"] = "diverged"
     fig = plots.study_figure(failed, meta, meta["figures"][0])
     assert not [a for a in fig.axes if hasattr(a, "_colorbar")]
-    assert "no run finished" in [t.get_text() for t in fig.axes[0].texts]
+    assert "no finished run to show" in fig.axes[0].texts[0].get_text()
 
 
 def test_the_summary_is_json_and_bad_tables_and_formats_are_refused(table, tmp_path):
@@ -430,3 +431,108 @@ def test_a_log_spaced_grid_is_drawn_on_a_log_axis_with_geometric_cells():
     np.testing.assert_allclose(edges[[0, -1]], [10.0 / np.sqrt(10 ** 0.5), 1000.0 * np.sqrt(10 ** 0.5)])
     z = np.asarray(meshes(ax)[0].get_array()).reshape(2, 5)
     np.testing.assert_allclose(z, 50.0 / np.asarray(kp)[None, :] * (1 + np.asarray(payload)[:, None]))
+
+
+# -- units, invalid runs and figures without data ----------------------------------------------------------
+
+SCARA_UNITS = ["deg", "deg", "m", "deg"]           # joint 3 prismatic
+
+
+def scara_table_and_meta():
+    """A 4-joint robot whose joint 3 is prismatic (m, N): its metres are larger numbers than its degrees."""
+    rng = np.random.default_rng(3)
+    runs = 12
+    table = pd.DataFrame({"run": np.arange(runs, dtype=np.int64),
+                          "payload": np.repeat([0.0, 0.5, 1.0], 4), "offset_m": np.tile([0.0, 0.01, 0.02, 0.03], 3),
+                          "status": ["ok"] * runs})
+    metrics = []
+    for m in ("max_error", "peak_tau", "settling_time"):
+        for j in range(1, 5):
+            unit = {"max_error": SCARA_UNITS[j - 1], "peak_tau": "N" if j == 3 else "N m", "settling_time": "s"}[m]
+            scale = 50.0 if j == 3 else 0.1        # joint 3's values are the largest: a mix would pick them
+            table[f"{m}_{j}"] = scale * rng.uniform(0.5, 1.5, runs)
+            metrics.append({"column": f"{m}_{j}", "metric": m, "joint": j, "unit": unit})
+    axes = [{"name": "payload", "kind": "values", "unit": "kg", "values": [0.0, 0.5, 1.0]},
+            {"name": "offset_m", "kind": "values", "unit": "m", "values": [0.0, 0.01, 0.02, 0.03]}]
+    meta = {"robot": "scara", "n": 4, "axes": axes, "samples": 1, "metrics": metrics, "tolerance": None}
+    meta["figures"] = check_figures(None, axes, metrics, 4)
+    return table, meta
+
+
+def test_no_aggregate_over_joints_mixes_units():
+    table, meta = scara_table_and_meta()
+    summary = summarize(table, meta)
+    revolute = table[["max_error_1", "max_error_2", "max_error_4"]].to_numpy().max(axis=1)
+    assert "max_error" not in summary["metrics"] and "peak_tau" not in summary["metrics"]
+    assert summary["metrics"]["max_error_revolute"]["unit"] == "deg"
+    assert summary["metrics"]["max_error_revolute"]["max"] == pytest.approx(revolute.max(), rel=1e-12)
+    assert summary["metrics"]["max_error_prismatic"]["unit"] == "m"
+    assert summary["metrics"]["max_error_prismatic"]["median"] == pytest.approx(np.median(table["max_error_3"]))
+    assert summary["metrics"]["peak_tau_prismatic"]["unit"] == "N"
+    # seconds on every joint: one metric over all of them
+    settle = table[[f"settling_time_{j}" for j in range(1, 5)]].to_numpy().max(axis=1)
+    assert summary["metrics"]["settling_time"]["max"] == pytest.approx(settle.max())
+    # the worst runs and the default figure by the revolute joints' degrees
+    assert summary["worst"]["metric"] == "max_error_revolute" and summary["worst"]["unit"] == "deg"
+    assert [r["run"] for r in summary["worst"]["runs"]] == np.argsort(-revolute, kind="stable")[:5].tolist()
+    assert meta["figures"][0]["metric"] == "max_error_revolute"
+    text = summary_text(summary, meta)
+    assert "max error, max over revolute joints (deg)" in text and "max error, prismatic joint 3 (m)" in text
+    assert "max over joints (deg)" not in text
+    fig = plots.study_figure(table, meta, meta["figures"][0])
+    assert (meta["figures"][0]["x"], meta["figures"][0]["y"]) == ("payload", "offset_m")
+    # rows of the table: payload slowest, offset_m fastest; the heat map's cells: (offset_m, payload)
+    np.testing.assert_allclose(fig.study_arrays[None].filled(np.nan), revolute.reshape(3, 4).T, rtol=1e-12)
+    with pytest.raises(ValueError, match=r"figure 1: metric: peak_tau would mix units .*peak_tau_revolute \(N m\), "
+                                         r"peak_tau_prismatic \(N\) or one joint's column such as peak_tau_3"):
+        check_figures([{"kind": "heatmap", "metric": "peak_tau", "x": "payload", "y": "offset_m"}],
+                      meta["axes"], meta["metrics"], 4)
+    with pytest.raises(ValueError, match="no prismatic joint"):
+        check_figures([{"kind": "line", "metric": "max_error_prismatic", "x": "payload"}],
+                      meta["axes"], [m for m in meta["metrics"] if m["column"] != "max_error_3"], 4)
+
+
+def test_invalid_runs_are_listed_apart_and_the_worst_are_finished_runs():
+    table, meta = scara_table_and_meta()
+    invalid = np.array([0, 2, 3, 5, 7, 8, 11])        # more invalid runs than the list is long
+    table.loc[invalid, "status"] = "invalid"
+    table["reason"] = np.where(table["status"] == "invalid", "m3 = -0.2: expected a mass >= 0", None)
+    table.loc[invalid, [c for c in table.columns if c.startswith(("max_", "peak_", "settling_"))]] = np.nan
+    summary = summarize(table, meta, worst=5)
+    revolute = table[["max_error_1", "max_error_2", "max_error_4"]].to_numpy().max(axis=1)
+    ok = np.flatnonzero(table["status"].to_numpy() == "ok")
+    assert [r["run"] for r in summary["worst"]["runs"]] == ok[np.argsort(-revolute[ok], kind="stable")].tolist()
+    assert summary["invalid"]["count"] == invalid.size
+    assert [r["run"] for r in summary["invalid"]["runs"]] == invalid[:5].tolist()
+    text = summary_text(summary, meta)
+    assert "7 invalid runs (never started" in text and "run 3: m3 = -0.2" in text and "and 2 more" in text
+
+
+def test_figures_without_data_are_written_and_say_why(tmp_path):
+    table, meta = scara_table_and_meta()
+    meta["axes"].append({"name": "plant.m3", "kind": "random", "unit": "kg", "distribution": "uniform",
+                         "parameters": {"low": -2, "high": -1}})
+    table["plant.m3"] = np.linspace(-2, -1, len(table))
+    meta["figures"] = check_figures([{"kind": "line", "metric": "max_error_revolute", "x": "payload"},
+                                     {"kind": "histogram", "metric": "max_error_1"},
+                                     {"kind": "ecdf", "metric": "settling_time"}], meta["axes"], meta["metrics"], 4)
+    never = table.copy()
+    never[[f"settling_time_{j}" for j in range(1, 5)]] = np.nan      # finished, never settled
+    fig = plots.study_figure(never, meta, meta["figures"][2])
+    assert "the 12 ok runs never settled" in [t.get_text() for t in fig.axes[0].texts][0]
+    assert "12 ok (12 never settled)" in fig.axes[0].get_title()
+    invalid = table.copy()
+    invalid["status"] = "invalid"
+    for spec in meta["figures"]:
+        fig = plots.study_figure(invalid, meta, spec)
+        ax = fig.axes[0]
+        assert "no finished run to show" in " ".join(t.get_text() for t in ax.texts)
+        assert len(ax.get_yticks()) == 0                  # no scale that the failure marks could be read on
+    paths = plots.plot_study(invalid, meta, tmp_path)
+    assert [p.name for p in paths] == ["line-max_error_revolute-payload.png", "histogram-max_error_1.png",
+                                       "ecdf-settling_time.png"] and all(p.stat().st_size > 0 for p in paths)
+    # one value for every run (no time over the limit): its tick only, none negative
+    zero = table.copy()
+    zero["settling_time_1"] = zero["settling_time_2"] = zero["settling_time_3"] = zero["settling_time_4"] = 0.0
+    fig = plots.study_figure(zero, meta, meta["figures"][2])
+    assert list(fig.axes[0].get_xticks()) == [0.0]
