@@ -389,3 +389,28 @@ def test_an_unreachable_scheduler_leaves_nothing_behind(tmp_path, monkeypatch):
         sweep.run(study, progress=3)
     with pytest.raises(sweep.StudyError, match="expected a rrr_sym.sweep.Study"):
         sweep.run(3)
+
+
+def test_worker_processes_give_the_threads_table_and_stop_on_ctrl_c(tmp_path):
+    """A local run on spawned worker processes: the same table as on threads; Ctrl-C (here from the progress
+    callback) keeps the chunks done, and the rerun on threads finishes the same table."""
+    text = "[axes]\npayload = {from = 0, to = 1, num = 8}\nmodel_error = [-0.1, 0.1]\n"
+    threads = sweep.run(study_of(tmp_path, text, chunk_size=2, out=tmp_path / "threads"), workers=2).table
+    study = study_of(tmp_path, text, chunk_size=2, out=tmp_path / "processes")
+    assert sweep.run(study, workers=2, processes=True).timing["scheduler"] == "local processes"
+    pd.testing.assert_frame_equal(sweep.read_table(study), threads)
+
+    stopped = study_of(tmp_path, text, chunk_size=2, out=tmp_path / "stopped")
+
+    def stop(done, total, elapsed):
+        if done >= 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run(stopped, workers=2, processes=True, progress=stop)
+    kept = len(list((stopped.out / "chunks").glob("chunk-*.parquet")))
+    assert 2 <= kept < stopped.chunks
+    again = sweep.run(stopped, workers=2)
+    assert again.computed == stopped.chunks - kept
+    pd.testing.assert_frame_equal(again.table, threads)
+    assert sweep.wants_processes(study, workers=2) is False   # 16 short runs: threads

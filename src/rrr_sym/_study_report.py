@@ -578,7 +578,7 @@ def summarize(table, meta, worst: int = 5) -> dict:
                            "diverged_joint": row.get("diverged_joint", np.nan)})
         out["worst"] = {"metric": rank, "unit": metric_unit(rank, meta), "runs": listed}
     if tolerance:
-        value = metric_values(table, tolerance["metric"])
+        value = metric_values(table, tolerance["metric"], meta)
         limit = float(tolerance["value"])
         with np.errstate(invalid="ignore"):
             inside = ok & np.isfinite(value) & (value <= limit)

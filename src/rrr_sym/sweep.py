@@ -52,8 +52,9 @@ from . import _files, _inputs, _native
 from ._inputs import choice, describe
 from .units import JointUnits, joint_types
 
-__all__ = ["Axis", "Study", "StudyResult", "StudyError", "StudyFailed", "read_study", "run", "METRICS",
-           "MAX_RUNS", "STUDY_FORMAT", "main"]
+__all__ = ["Axis", "Study", "StudyResult", "StudyError", "StudyFailed", "read_study", "run", "read_table",
+           "folder_state", "wants_processes", "METRICS", "MAX_RUNS", "MAX_CSV_RUNS", "PROCESS_STEPS", "STUDY_FORMAT",
+           "main"]
 
 #: The format of ``study.json`` and of the chunk files; a folder of another format is not resumed.
 STUDY_FORMAT = 1
@@ -66,7 +67,7 @@ _METRIC_QUANTITY = {"rms_error": "position", "max_error": "position", "final_err
 MAX_RUNS = 100_000_000
 #: Largest number of values of one axis.
 MAX_VALUES = 1_000_000
-#: A local study of more integration steps than this (all its runs together) runs on processes, not threads.
+#: A local study of more integration steps than this (all its runs together) is worth worker processes (`wants_processes`).
 PROCESS_STEPS = 2e7
 #: The largest table also written as CSV (a row is about 300 bytes of text): Parquet only beyond.
 MAX_CSV_RUNS = 1_000_000
@@ -837,16 +838,24 @@ def _read_record(value, path, runs: int) -> tuple:
 
 
 def _metric_column(name: str, study: Study, where: str) -> dict:
-    """``max_error`` (over the joints), ``max_error_2`` (joint 2) or ``energy``: its metric, joint and unit."""
+    """``max_error`` (over the joints, when they share a unit), ``max_error_2`` (joint 2),
+    ``max_error_revolute`` (one kind of joint) or ``energy``: its metric, joint and unit (the report's names)."""
+    from . import _study_report as report
+
     columns = study.metric_columns()
-    for c in columns:
-        if c["column"] == name:
-            return {"metric": c["metric"], "joint": c["joint"], "unit": c["unit"]}
-    units = {c["unit"] for c in columns if c["metric"] == name}
-    if units:
-        return {"metric": name, "joint": None, "unit": units.pop() if len(units) == 1 else "mixed"}
-    raise StudyError(f"{where}: unknown metric {name!r}; expected one the study keeps ({', '.join(study.metrics)}), "
-                     f"or one joint's, such as {study.metrics[0]}_1")
+    names, units = report._columns(columns), report._units(columns)
+    split = report._split(name) if isinstance(name, str) else None
+    read = report._metric_columns(name, names, units) if split else []
+    if not read or not set(read) <= set(names) or split[0] not in study.metrics:
+        raise StudyError(f"{where}: unknown metric {name!r}; expected one the study keeps ({', '.join(study.metrics)}), "
+                         f"a joint's, such as {study.metrics[0]}_1, or a kind of joint's, such as "
+                         f"{study.metrics[0]}_revolute")
+    try:
+        unit = report.metric_unit_of(name, names, units)
+    except ValueError as exc:
+        raise StudyError(f"{where}: {str(exc).removeprefix('metric: ')}") from None
+    joint = split[1] if isinstance(split[1], int) else None
+    return {"metric": split[0], "joint": joint, "unit": unit}
 
 
 def _read_tolerance(value, path, study: Study):
@@ -858,9 +867,6 @@ def _read_tolerance(value, path, study: Study):
     if not isinstance(value["metric"], str):
         raise StudyError(f"{where}: metric: expected a metric name, got {describe(value['metric'])}")
     column = _metric_column(value["metric"], study, where)
-    if column["unit"] == "mixed":
-        raise StudyError(f"{where}: {value['metric']} is in different units on this robot's joints; give one "
-                         f"joint's, such as {value['metric']}_1")
     limit = _number(value["value"], f"{where}: value", lo=0.0)
     return {"metric": value["metric"], "value": limit, "unit": column["unit"]}
 
@@ -1246,8 +1252,16 @@ def folder_state(study: Study) -> str:
     return f"{study.out}/ holds this study: {done} of {study.chunks} chunks done"
 
 
+def wants_processes(study: Study, workers=None) -> bool:
+    """Whether a local run of ``study`` on ``workers`` (default: the cores) is long enough for worker processes
+    to pay: more than `PROCESS_STEPS` integration steps in all, and more than one worker."""
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    steps = max(task["duration"] / task["dt"] for task in study.groups.values())
+    return workers > 1 and study.runs * steps >= PROCESS_STEPS
+
+
 def run(study, scheduler=None, workers=None, progress=None, restart: bool = False, fmt: str = "png",
-        processes=None) -> StudyResult:
+        processes: bool = False) -> StudyResult:
     """Run a study (the chunks not yet in its folder), then write its table, summary and figures.
 
     Parameters
@@ -1266,10 +1280,11 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
         of other settings), which are otherwise refused.
     fmt : {"png", "pdf", "svg"}
         The figures' format.
-    processes : bool, optional
-        A local run on worker processes instead of threads; default: processes when the chunks left are more
-        than `PROCESS_STEPS` integration steps in all (some ten seconds of work: the processes' start, a
-        second or two, pays), threads otherwise.
+    processes : bool
+        A local run on worker processes instead of threads (default False): they scale better over the
+        cores, the Python around each run holding the GIL, and their start (a second or two) pays for a
+        long study (`wants_processes`; the command decides by it). A script that asks for them needs the
+        ``if __name__ == "__main__":`` guard every program that spawns processes needs.
 
     Returns
     -------
@@ -1318,11 +1333,8 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
     if progress is not None:
         progress(done_runs, total, 0.0)
     stats = None
-    if processes is None:
-        steps = max(task["duration"] / task["dt"] for task in study.groups.values())
-        processes = scheduler is None and workers > 1 and (study.runs - done_runs) * steps >= PROCESS_STEPS
-    elif not isinstance(processes, (bool, np.bool_)):
-        raise StudyError(f"processes: expected True, False or None, got {describe(processes)}")
+    if not isinstance(processes, (bool, np.bool_)):
+        raise StudyError(f"processes: expected True or False, got {describe(processes)}")
     if pending:
         try:
             stats = _cluster.run_chunks(_ChunkJob(study), pending, scheduler=scheduler, workers=workers,

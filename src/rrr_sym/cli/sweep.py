@@ -35,7 +35,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on Dask: local:N (a LocalCluster of N worker "
                    "processes on this machine) or the address of a running scheduler, such as tcp://HOST:8786 "
                    "(needs pip install \"rrr_sym[cluster]\"; rrr_sym on every worker)")
-    p.add_argument("--workers", metavar="N", help="threads of a local run (default: the machine's cores)")
+    p.add_argument("--workers", metavar="N", help="threads of a local run, or processes for a long study "
+                   "(default: the machine's cores)")
     p.add_argument("--chunk-size", metavar="RUNS", help="runs per chunk (default: the study file's chunk_size, "
                    "else about 1/64 of the runs, 16 to 1000)")
     p.add_argument("--restart", action="store_true", help="discard the results in DIR of another study (or of "
@@ -122,7 +123,8 @@ def main(argv=None) -> int:
         progress = _Progress(args.quiet)
         try:
             result = sweep.run(study, scheduler=args.scheduler, workers=workers, progress=progress,
-                               restart=args.restart, fmt=args.format)
+                               restart=args.restart, fmt=args.format,
+                               processes=args.scheduler is None and sweep.wants_processes(study, workers))
         except (KeyboardInterrupt, SystemExit):  # Ctrl-C, SIGTERM
             if not args.quiet:
                 print(f"\nthe chunks done are in {study.out}/chunks; rerun the same command to finish the study",
