@@ -8,7 +8,8 @@ grid of 100 payloads (0 to 1 kg, on the plant only) and 100 model errors
 (-30 % to +30 % of every link mass and inertia in the controller's model):
 10 000 runs.  In the same process:
 
-1. the study through `rrr_sym.sweep.run` on this machine (two threads), from
+1. the study through `rrr_sym.sweep.run` on this machine (two threads, as
+   the command runs a study of this size; and two worker processes), from
    an empty output folder to the written table, summary and figures (the
    compiled loop is built once before, by a two-run study of the same
    structure, so that the figure is the runs' and not the C compiler's);
@@ -114,23 +115,34 @@ def main(argv=None) -> int:
         startup = time.perf_counter() - start
         sweep.run(sweep.read_study(warm, out=tmp / "warm-dask"), scheduler=cluster["address"])
     repeats = 1 if args.quick else 3
-    local, dask = [], []
-    for k in range(repeats):  # alternately, so that a change in the machine's speed hits both
+    local, threads, dask = [], [], []
+    uses_processes = sweep.wants_processes(study, 2)
+    for k in range(repeats):  # alternately, so that a change in the machine's speed hits every path
         start = time.perf_counter()
-        result = sweep.run(sweep.read_study(path, out=tmp / f"local-{k}"), workers=2)
+        result = sweep.run(sweep.read_study(path, out=tmp / f"local-{k}"), workers=2, processes=uses_processes)
         local.append((time.perf_counter() - start, result))
+        start = time.perf_counter()
+        result = sweep.run(sweep.read_study(path, out=tmp / f"other-{k}"), workers=2, processes=not uses_processes)
+        threads.append((time.perf_counter() - start, result))
         if cluster is not None:
             start = time.perf_counter()
             result = sweep.run(sweep.read_study(path, out=tmp / f"dask-{k}"), scheduler=cluster["address"])
             dask.append((time.perf_counter() - start, result))
     best_wall, best = min(local, key=lambda item: item[1].timing["chunks_wall_s"])
     t = best.timing
-    print(f"\n1. {runs} runs locally, 2 threads (best of {repeats}: "
+    thread_wall, thread_best = min(threads, key=lambda item: item[1].timing["chunks_wall_s"])
+    how = ("2 worker processes" if uses_processes else "2 threads") + ", as the command runs a study of this size"
+    other = "2 threads" if uses_processes else "2 worker processes"
+    print(f"\n1. {runs} runs locally, {how} (best of {repeats}: "
           f"{', '.join(f'{w:.2f}' for w, _ in local)} s): {best_wall:.2f} s from the empty folder to the written "
           f"table, summary and figures ({t['chunks_wall_s']:.2f} s running the chunks: "
           f"{runs / t['chunks_wall_s']:.0f} runs/s); {t['chunks_computed']} chunks of {study.chunk_size} runs, "
           f"{t['seconds_per_chunk']:.3f} s per chunk on one worker ({t['seconds_per_run'] * 1e3:.3f} ms per run)")
     print(f"   target: <= 20 s: {'met' if best_wall <= 20 else 'NOT met'}")
+    tt = thread_best.timing
+    print(f"   on {other} instead (best of {repeats}: {', '.join(f'{w:.2f}' for w, _ in threads)} s): "
+          f"{thread_wall:.2f} s, {tt['chunks_wall_s']:.2f} s running the chunks, {tt['seconds_per_run'] * 1e3:.3f} ms "
+          f"per run on one worker")
 
     # 2. the references, on the same machine now
     task = next(iter(study.groups.values()))
@@ -169,15 +181,16 @@ def main(argv=None) -> int:
     # 3. Dask
     best_dask_wall, best_dask = min(dask, key=lambda item: item[1].timing["chunks_wall_s"])
     td = best_dask.timing
-    same = all(result.table.equals(local[0][1].table) for _, result in local + dask)
+    same = all(result.table.equals(local[0][1].table) for _, result in local + threads + dask)
     print(f"\n3. the same study on a Dask cluster of 2 worker processes, 1 thread each ({startup:.2f} s to start "
           f"it), by its address (best of {repeats}: {', '.join(f'{w:.2f}' for w, _ in dask)} s): "
           f"{best_dask_wall:.2f} s in all, {td['chunks_wall_s']:.2f} s running the chunks "
           f"({runs / td['chunks_wall_s']:.0f} runs/s); {td['seconds_per_chunk']:.3f} s per chunk of "
           f"{study.chunk_size} runs on one worker ({td['seconds_per_run'] * 1e3:.3f} ms per run)")
-    print(f"   tables identical to the local run's (every repeat, both paths): {same}")
+    print(f"   tables identical to the local runs' (every repeat, every path): {same}")
     ratio = t["chunks_wall_s"] / td["chunks_wall_s"]
-    print(f"   throughput against the local path: {ratio:.2f} (target >= 0.80: {'met' if ratio >= 0.8 else 'NOT met'})")
+    print(f"   throughput against the local path: {ratio:.2f} (target >= 0.80: {'met' if ratio >= 0.8 else 'NOT met'}); "
+          f"against {other}: {tt['chunks_wall_s'] / td['chunks_wall_s']:.2f}")
     print(f"   sizing a cluster: {runs} runs of this task take {td['seconds_per_run'] * runs:.1f} worker-seconds; "
           f"W workers need about {td['seconds_per_run'] * runs:.0f} / W s plus the scheduling")
     for process in cluster["processes"]:

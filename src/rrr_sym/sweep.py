@@ -68,7 +68,7 @@ MAX_RUNS = 100_000_000
 #: Largest number of values of one axis.
 MAX_VALUES = 1_000_000
 #: A local study of more integration steps than this (all its runs together) is worth worker processes (`wants_processes`).
-PROCESS_STEPS = 2e7
+PROCESS_STEPS = 1e8
 #: The largest table also written as CSV (a row is about 300 bytes of text): Parquet only beyond.
 MAX_CSV_RUNS = 1_000_000
 #: Runs whose samples a study may keep.
