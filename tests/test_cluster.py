@@ -71,8 +71,11 @@ class Recorder:
 @pytest.fixture(scope="module")
 def cluster():
     distributed = pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  silence_logs=logging.ERROR) as cluster:
+    from rrr_sym._cluster import environment_kept
+
+    # the nannies set OMP_NUM_THREADS=1 and the like in this process: not for the commands later tests start
+    with environment_kept(), distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                                      dashboard_address=None, silence_logs=logging.ERROR) as cluster:
         yield cluster
 
 
@@ -471,3 +474,15 @@ def test_a_study_survives_a_killed_worker_with_every_row_once(cluster, local_stu
     assert sorted(p.name for p in (study.out / "chunks").iterdir()) == \
         [f"chunk-{i:06d}.parquet" for i in range(study.chunks)]
     pandas.testing.assert_frame_equal(result.table, local.table, check_exact=True)
+
+
+def test_a_local_cluster_leaves_the_environment_as_it_was():
+    """A LocalCluster's nannies set OMP_NUM_THREADS=1 and the like in the calling process for their workers; a
+    study run on one must not leave them to the programs started afterwards (a single-thread BLAS sums in
+    another order, and an ill-conditioned estimate then changes)."""
+    pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
+    before = dict(os.environ)
+    delivered = []
+    run_chunks(ToyJob(), [0, 1], scheduler="local:1", on_result=lambda i, result: delivered.append(i))
+    assert sorted(delivered) == [0, 1]
+    assert dict(os.environ) == before

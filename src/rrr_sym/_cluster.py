@@ -26,6 +26,7 @@ import dataclasses
 import logging
 import math
 import numbers
+import os
 import pickle
 import re
 import signal
@@ -442,27 +443,46 @@ def _check_address(distributed, address: str) -> None:
 
 
 @contextlib.contextmanager
+def environment_kept():
+    """Inside the block a LocalCluster may set variables for its workers in this process' environment
+    (``OMP_NUM_THREADS=1``, ``MKL_NUM_THREADS``, ``OPENBLAS_NUM_THREADS``, ``PYTHONHASHSEED``, ...); on the way
+    out the environment is as it was, so that the programs this process starts later (and their numbers: a
+    single-thread BLAS sums in another order) are not changed by a study that ran on a LocalCluster."""
+    before = dict(os.environ)
+    try:
+        yield
+    finally:
+        for key in [k for k in os.environ if k not in before]:
+            del os.environ[key]
+        for key, value in before.items():
+            if os.environ.get(key) != value:
+                os.environ[key] = value
+
+
+@contextlib.contextmanager
 def _dask_client(distributed, where: tuple, timeout: float):
-    """A Client on a fresh LocalCluster (closed at the end) or on the scheduler at an address."""
+    """A Client on a fresh LocalCluster (closed at the end, this process' environment restored) or on the
+    scheduler at an address."""
     if where[0] == "local":
         n = where[1]
-        try:
-            cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                               dashboard_address=None, silence_logs=logging.CRITICAL,
-                                               # its HTTP server (health, metrics) on any free port of this
-                                               # machine only: no "port 8787 is in use" warning
-                                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
-        except (OSError, RuntimeError, TimeoutError) as exc:
-            raise ClusterUnavailable(f"scheduler 'local:{n}': could not start a LocalCluster of {n} worker "
-                                     f"processes: {exc}") from None
-        try:
-            client = distributed.Client(cluster, set_as_default=False, timeout=timeout)
+        with environment_kept():
             try:
-                yield client
+                cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                   dashboard_address=None, silence_logs=logging.CRITICAL,
+                                                   # its HTTP server (health, metrics) on any free port of this
+                                                   # machine only: no "port 8787 is in use" warning
+                                                   scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+            except (OSError, RuntimeError, TimeoutError) as exc:
+                raise ClusterUnavailable(f"scheduler 'local:{n}': could not start a LocalCluster of {n} worker "
+                                         f"processes: {exc}") from None
+            try:
+                client = distributed.Client(cluster, set_as_default=False, timeout=timeout)
+                try:
+                    yield client
+                finally:
+                    client.close()
             finally:
-                client.close()
-        finally:
-            cluster.close()
+                cluster.close()
         return
     address = where[1]
     try:
