@@ -647,6 +647,8 @@ def test_ctrl_c_while_a_command_imports_exits_130_without_a_traceback(tmp_path, 
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    # after main's SystemExit(130) CPython sometimes ends a `-m` run by SIGINT itself: a shell sees 130 either way
-    assert proc.returncode in (130, -signal.SIGINT) and err == "interrupted\n", (proc.returncode, err)
+    # after main's SystemExit(130) CPython sometimes ends a `-m` run by SIGINT itself: a shell sees 130 either way;
+    # on a fast machine the imports are over by 0.7 s and the run has said it compiles: the word still ends it
+    assert proc.returncode in (130, -signal.SIGINT) and err.endswith("interrupted\n"), (proc.returncode, err)
+    assert "Traceback" not in err and err.count("\n") <= 2, err
     assert not out.exists()

@@ -1277,7 +1277,7 @@ class ClosedLoop:
         law = self.law_values(gains)
         args += [law[name] for name, _ in self._law_symbols()]
         args += [start_samples] if self.segments > 1 else []
-        if self.adapted is not None and p_controller is not None:
+        if self.adapted is not None and (p_controller is not None or u_controller is not None):
             self._check_start(values["p_controller"])
         self._check_mass_matrices(q0, values["p_plant"], values["p_controller"])
         if compiled and self._vm_reason is None:
