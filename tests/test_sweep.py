@@ -414,3 +414,12 @@ def test_worker_processes_give_the_threads_table_and_stop_on_ctrl_c(tmp_path):
     assert again.computed == stopped.chunks - kept
     pd.testing.assert_frame_equal(again.table, threads)
     assert sweep.wants_processes(study, workers=2) is False   # 16 short runs: threads
+
+
+def test_grid_values_are_the_decimals_a_user_types(tmp_path):
+    study = study_of(tmp_path, "[axes]\npayload = {from = 0, to = 1, num = 11}\nmodel_error = {from = -0.3, to = 0.3, "
+                               "num = 13}\nkp = {from = 10, to = 1000, num = 3, scale = \"log\"}\n")
+    payload, error, kp = (axis.values for axis in study.axes)
+    assert payload == tuple(k / 10 for k in range(11))
+    assert error == tuple(round(-0.3 + 0.05 * k, 12) for k in range(13)) and error[6] == 0.0
+    assert kp == (10.0, 100.0, 1000.0)

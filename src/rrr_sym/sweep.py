@@ -487,6 +487,9 @@ def _read_axis(name: str, spec, where: str, model, angles: str, folder: pathlib.
             grid = np.geomspace(a, b, num)
         else:
             grid = np.linspace(a, b, num)
+        # the values a user would type: 0.05, not 0.04999999999999999; 0 in a grid through zero, not 5.6e-17
+        grid[np.abs(grid) <= 1e-12 * max(abs(a), abs(b))] = 0.0
+        grid = np.array([float(f"{v:.12g}") for v in grid])
         grid[0], grid[-1] = a, b
         return Axis(name, "grid", values=tuple(float(v) for v in grid), unit=info["unit"], target=info["target"],
                     joint=info.get("joint"), parameter=info.get("parameter"))
