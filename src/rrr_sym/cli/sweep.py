@@ -38,9 +38,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", metavar="N", help="threads of a local run, or processes for a long study "
                    "(default: the machine's cores)")
     p.add_argument("--chunk-size", metavar="RUNS", help="runs per chunk (default: the study file's chunk_size, "
-                   "else about 1/64 of the runs, 16 to 1000)")
-    p.add_argument("--restart", action="store_true", help="discard the results in DIR of another study (or of "
-                   "this one with other settings) instead of refusing")
+                   "else the output folder's when resuming, else about 1/64 of the runs, 16 to 1000)")
+    p.add_argument("--restart", action="store_true", help="discard what DIR holds (chunks, samples) and start "
+                   "again; without it a folder of another study, or of this one with settings that change its rows, "
+                   "is refused")
     p.add_argument("--format", choices=("png", "pdf", "svg"), default="png", help="figure format (default png)")
     p.add_argument("--dry-run", action="store_true", help="check the study and say what it would run, then stop")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
