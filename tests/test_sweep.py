@@ -270,6 +270,8 @@ BAD = [
     ("[base]\nduraton = 1\n[axes]\npayload = {values = [0.0]}\n", "did you mean duration"),
     ("task = \"nowhere.toml\"\n[axes]\npayload = {values = [0.0]}\n", "does not exist"),
     ("[axes\n", "not valid TOML"),
+    ("samples = 3\n[axes]\nplant.m3 = {distribution = \"uniform\", low = -2, high = -1}\n", "every run would be invalid"),
+    ("task = \".\"\n[axes]\npayload = [0.0]\n", "is a folder; expected a simulate task file"),
     ("[base]\ncontroller = \"smc\"\n[axes]\nmodel_error = [0.0, 0.2]\n", "cannot vary that model under smc"),
     ("[base]\nmove_time = 1e6\n[axes]\npayload = [0.0]\n", "base.duration (default)"),
     ("[axes]\nplant.m2 = 1.5\n", "axis 'plant.m2': expected a grid"),
@@ -423,3 +425,9 @@ def test_grid_values_are_the_decimals_a_user_types(tmp_path):
     assert payload == tuple(k / 10 for k in range(11))
     assert error == tuple(round(-0.3 + 0.05 * k, 12) for k in range(13)) and error[6] == 0.0
     assert kp == (10.0, 100.0, 1000.0)
+
+
+def test_a_study_file_with_a_byte_order_mark_reads(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes("\ufeff[axes]\npayload = [0.0, 0.5]\n[base]\nmove_time = 0.3\nduration = 0.4\n".encode("utf-8"))
+    assert sweep.read_study(path, out=tmp_path / "out").runs == 2

@@ -78,7 +78,7 @@ def read_toml(path, what: str) -> dict:
 
     path = pathlib.Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
+        text = path.read_bytes().decode("utf-8-sig")  # a byte-order mark (some Windows editors write one) is not TOML
     except OSError as exc:
         raise ValueError(f"{path}: cannot read the {what} ({exc.strerror})") from None
     except UnicodeDecodeError:

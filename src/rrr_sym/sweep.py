@@ -565,6 +565,8 @@ def _base_entries(data: dict, path: pathlib.Path) -> dict:
         if not isinstance(value, str) or not value.strip():
             raise StudyError(f"{path}: key 'task': expected the path of a simulate task file, got {describe(value)}")
         task_path = folder / value
+        if task_path.is_dir():
+            raise StudyError(f"{path}: key 'task': {task_path} is a folder; expected a simulate task file")
         if not task_path.is_file():
             raise StudyError(f"{path}: key 'task': the task file {task_path} does not exist")
         for name, (v, where) in tasks.read_task_file(task_path, allowed, "python -m rrr_sym.sweep").items():
@@ -713,6 +715,17 @@ def read_study(path, out=None, chunk_size=None) -> Study:
                 except ValueError as exc:
                     raise StudyError(f"{path}: axis {axis.name!r}: {str(exc).removeprefix('with_params: ')}") \
                         from None
+        elif axis.target in ("plant", "model"):  # a distribution none of whose values the robot can have
+            ends = [end for end in axis.bounds() if math.isfinite(end)]
+            refused = []
+            for end in ends:
+                try:
+                    model.with_params(**{axis.parameter: end})
+                except ValueError as exc:
+                    refused.append(str(exc).removeprefix("with_params: "))
+            if len(ends) == 2 and len(refused) == 2 and axis.distribution != "normal":
+                raise StudyError(f"{path}: axis {axis.name!r}: every value from {ends[0]:g} to {ends[1]:g} is one "
+                                 f"the robot cannot have ({refused[0]}); every run would be invalid")
     random = [axis for axis in axes if axis.kind == "random"]
     noise = bool(np.any(np.asarray(base["noise"]) > 0)) or any(a.target in ("noise_q", "noise_qd") for a in axes)
     if "samples" in data:
