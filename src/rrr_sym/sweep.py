@@ -1005,8 +1005,9 @@ def _group(study: Study, key: tuple, recorded: bool) -> tuple:
     return entry["group"], (elapsed if built else 0.0), (0.0 if built else elapsed)
 
 
-def _axis_values(study: Study, runs: np.ndarray) -> list:
-    """Every axis' value for the runs ``runs`` (indices): numbers, or strings for text axes."""
+def _axis_values(study: Study, runs: np.ndarray) -> tuple:
+    """Every axis' value for the runs ``runs`` (indices): numbers, or strings for text axes; and each run's
+    sample (the index of its random draws)."""
     index = np.unravel_index(runs, study.shape)
     sample = index[-1]
     out, g = [], 0
@@ -1016,7 +1017,7 @@ def _axis_values(study: Study, runs: np.ndarray) -> list:
         else:
             out.append(np.asarray(axis.values, dtype=object if isinstance(axis.values[0], str) else float)[index[g]])
             g += 1
-    return out
+    return out, sample
 
 
 @dataclass(frozen=True)
@@ -1033,7 +1034,7 @@ class _ChunkJob:
         study = self.study
         start = time.perf_counter()
         runs = np.arange(i * study.chunk_size, min(study.runs, (i + 1) * study.chunk_size))
-        values = _axis_values(study, runs)
+        values, sample = _axis_values(study, runs)
         columns = {"run": runs.astype(np.int64)}
         for axis, v in zip(study.axes, values):
             columns[axis.name] = v if v.dtype == object else v.astype(float)
@@ -1044,7 +1045,6 @@ class _ChunkJob:
         diverged_time = np.full(len(runs), np.nan)
         diverged_joint = np.full(len(runs), np.nan)
         structural = [k for k, axis in enumerate(study.axes) if axis.target in _STRUCTURAL]
-        sample = np.unravel_index(runs, study.shape)[-1]
         recorded = {}
         building = waiting = 0.0
         inputs, groups = [], []
@@ -1226,8 +1226,6 @@ def _prepare_folder(study: Study, restart: bool) -> None:
     elif folder.exists() and any(folder.iterdir()):
         raise StudyError(f"{folder}: the folder exists and is not a study's (no study.json); give another --out "
                          "or an empty folder")
-    elif restart:
-        pass
     (folder / "chunks").mkdir(parents=True, exist_ok=True)
     if study.recorded:
         (folder / "samples").mkdir(exist_ok=True)
