@@ -15,14 +15,14 @@ import pytest
 import rrr_sym.control
 import rrr_sym.excitation
 import rrr_sym.identify
-import rrr_sym.ik
 import rrr_sym.path_timing
 import rrr_sym.recording
 import rrr_sym.trajectory
+import rrr_sym.trajectory.ik
 import rrr_sym.plan
 import rrr_sym.units
 
-MODULES = (rrr_sym.trajectory, rrr_sym.ik, rrr_sym.control, rrr_sym.units, rrr_sym.excitation, rrr_sym.recording,
+MODULES = (rrr_sym.trajectory, rrr_sym.trajectory.ik, rrr_sym.control, rrr_sym.units, rrr_sym.excitation, rrr_sym.recording,
            rrr_sym.identify, rrr_sym.plan, rrr_sym.path_timing)
 HEADER = re.compile(r"^(?P<indent> *)(?P<title>[A-Z][A-Za-z ]+)\n(?P=indent)-{3,}\n", re.MULTILINE)
 
@@ -61,10 +61,13 @@ def public_callables():
     for module in MODULES:
         for name in module.__all__:
             obj = getattr(module, name)
-            if getattr(obj, "__module__", None) != module.__name__:
-                continue  # a constant, or re-exported from the module that defines it (checked there)
+            home = getattr(obj, "__module__", None) or ""
+            if home != module.__name__ and not (hasattr(module, "__path__") and home.startswith(module.__name__ + ".")):
+                continue  # a constant, or re-exported from the module that defines it (checked there); a package
+                # answers for what its own submodules define
             if inspect.isclass(obj):
-                out.append((f"{module.__name__}.{name}", obj, ("Parameters", "Attributes")))
+                if not getattr(obj, "_is_protocol", False):  # a typing.Protocol is never built: no parameters
+                    out.append((f"{module.__name__}.{name}", obj, ("Parameters", "Attributes")))
                 for meth_name, meth in inspect.getmembers(obj, inspect.isfunction):
                     if not meth_name.startswith("_"):
                         out.append((f"{module.__name__}.{name}.{meth_name}", meth, ("Parameters",)))
@@ -82,7 +85,7 @@ CALLABLES = public_callables()
 def test_the_walk_finds_the_api():
     labels = {label for label, _, _ in CALLABLES}
     for label in ("rrr_sym.trajectory.Quintic", "rrr_sym.trajectory.Quintic.evaluate", "rrr_sym.trajectory.task_space_move",
-                  "rrr_sym.ik.numeric_ik", "rrr_sym.ik.IKSolution.q_or_raise", "rrr_sym.control.Gains.for_joints",
+                  "rrr_sym.trajectory.ik.numeric_ik", "rrr_sym.trajectory.ik.IKSolution.q_or_raise", "rrr_sym.control.Gains.for_joints",
                   "rrr_sym.control.control_law"):
         assert label in labels
     # the parser reads what the project writes

@@ -9,9 +9,9 @@ import types
 import numpy as np
 import pytest
 
-import rrr_sym.ik
 import rrr_sym.trajectory
-from rrr_sym.ik import IKSolution, is_rrr_arm, numeric_ik, rrr_ik, rrr_ik_all, within_limits
+import rrr_sym.trajectory.ik
+from rrr_sym.trajectory.ik import IKSolution, is_rrr_arm, numeric_ik, rrr_ik, rrr_ik_all, within_limits
 
 
 def dh_origins(manifest, q):
@@ -269,7 +269,7 @@ def test_within_limits(rrr, puma560):
 def test_ik_is_importable_from_trajectory():
     # task_space_move and the CLIs import them from there
     for name in ("IKSolution", "rrr_ik", "rrr_ik_all", "numeric_ik", "within_limits"):
-        assert getattr(rrr_sym.trajectory, name) is getattr(rrr_sym.ik, name)
+        assert getattr(rrr_sym.trajectory, name) is getattr(rrr_sym.trajectory.ik, name)
 
 
 @pytest.mark.parametrize("target", [[1e300, 0.0, 0.0], [1e308, -1e308, 0.0]])

@@ -21,7 +21,7 @@ def test_every_runtime_module_imports_without_sympy():
     assert run.returncode == 0, run.stderr
     found = json.loads(run.stdout.strip().splitlines()[-1])
     # The walk really saw the runtime (a walk over nothing would pass the SymPy check trivially).
-    for module in ("rrr_sym.model", "rrr_sym.trajectory", "rrr_sym.ik", "rrr_sym.control", "rrr_sym.simulate",
+    for module in ("rrr_sym.model", "rrr_sym.trajectory", "rrr_sym.trajectory.ik", "rrr_sym.control", "rrr_sym.simulate",
                    "rrr_sym.tune", "rrr_sym.plots"):
         assert module in found["modules"]
     assert found["sympy"] == [], f"importing the runtime imported SymPy: {found['sympy']}"

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import rrr_sym
-from rrr_sym.ik import rrr_ik
 from rrr_sym.simulate import simulate
 from rrr_sym.trajectory import CartesianLine, task_space_move
+from rrr_sym.trajectory.ik import rrr_ik
 
 # Points reached at general poses (no zeros): rrr at q = (0.2, 0.4, -0.9) and (0.9, 0.8, -1.3),
 # puma560 at (0.3, 0.5, -0.6, 0.1, 0.4, 0.2) and (0.8, 0.9, -1.1, ...), scara at (0.3, 0.9, 0.05, 0.2)

@@ -12,12 +12,11 @@ from rrr_sym.trajectory import (
     Quintic,
     Trapezoidal,
     ViaPoints,
-    _CASADI,
-    _NUMPY,
     point_to_point,
     rrr_ik,
     task_space_move,
 )
+from rrr_sym.trajectory.profiles import CASADI, NUMPY
 
 Q0 = np.array([0.2, -0.5, 1.0])
 QF = np.array([1.4, 0.3, -0.6])
@@ -279,19 +278,19 @@ def test_numpy_and_casadi_agree_to_1e_14_everywhere(move):
 
 def test_one_profile_formula_serves_both_namespaces():
     # The profile functions themselves, fed the same u in both namespaces (the lift to joints aside).
-    from rrr_sym.trajectory import _cubic_profile, _lspb_profile, _quintic_profile
+    from rrr_sym.trajectory.profiles import cubic_profile, lspb_profile, quintic_profile
 
     u = np.concatenate([np.linspace(-0.5, 2.5, 301), [0.0, 2.0, 2.0 / 3.0, 4.0 / 3.0]])
     x = casadi.SX.sym("u")
-    for profile, args in ((_quintic_profile, (2.0,)), (_cubic_profile, (2.0,)),
-                          (_lspb_profile, (2.0, 2.0 / 3.0, 0.75, 1.125))):
-        numeric = profile(_NUMPY, u[:, None], *args)
-        f = casadi.Function("s", [x], list(profile(_CASADI, x, *args)))
+    for profile, args in ((quintic_profile, (2.0,)), (cubic_profile, (2.0,)),
+                          (lspb_profile, (2.0, 2.0 / 3.0, 0.75, 1.125))):
+        numeric = profile(NUMPY, u[:, None], *args)
+        f = casadi.Function("s", [x], list(profile(CASADI, x, *args)))
         symbolic = f.map(u.size)(u[None, :])
         for a, b in zip(numeric, symbolic):
             np.testing.assert_allclose(np.broadcast_to(a, (u.size, 1)).ravel(), np.array(b).ravel(), atol=1e-15)
     # the LSPB arguments above are the 1.5x-mean-velocity profile of a 2 s move: s(T) = 1, s(T/2) = 1/2
-    s = _lspb_profile(_NUMPY, np.array([[2.0], [1.0]]), 2.0, 2.0 / 3.0, 0.75, 1.125)[0].ravel()
+    s = lspb_profile(NUMPY, np.array([[2.0], [1.0]]), 2.0, 2.0 / 3.0, 0.75, 1.125)[0].ravel()
     np.testing.assert_allclose(s, [1.0, 0.5], atol=1e-15)
 
 
@@ -530,3 +529,30 @@ def test_piecewise_polynomial_casadi_matches_numpy_and_checks_its_input():
         PiecewisePolynomial([0.0, 1.0], [[[np.nan]]])
     with pytest.raises(ValueError, match=r"qd: expected values at the 4 knots"):
         PiecewisePolynomial.hermite(times, q, qd[:2])
+
+
+# -- the trajectory protocol ----------------------------------------------------------------------
+def test_every_trajectory_is_a_trajectory_and_check_trajectory_names_what_is_missing(rrr):
+    from rrr_sym.excitation import FourierTrajectory
+    from rrr_sym.trajectory import BaseTrajectory, PiecewisePolynomial, Trajectory, check_trajectory
+
+    a = np.array([[0.2, -0.2], [0.1, -0.1], [0.3, -0.3]])
+    b = np.array([[0.2, -0.1], [0.4, -0.2], [0.1, -0.05]])
+    moves = all_moves() + [PiecewisePolynomial([0.0, 1.0], np.ones((1, 2, 3))),
+                           task_space_move(rrr, [0.4858, 0.0985, 0.207], [0.2663, 0.3356, 0.3054], 1.0, path="line",
+                                           control_rate=200.0),
+                           FourierTrajectory([0.1, -0.2, 0.3], a, b, period=3.0)]
+    for move in moves:
+        assert isinstance(move, Trajectory) and isinstance(move, BaseTrajectory)
+        check_trajectory(move, 3)
+        with pytest.raises(ValueError, match=r"^t: expected times that are not NaN, got NaN at index 1$"):
+            move.evaluate([0.0, math.nan])
+        with pytest.raises(ValueError, match=r"^t: expected a CasADi scalar \(1 x 1\), got shape 2 x 1$"):
+            move.casadi(casadi.SX.sym("t", 2))
+    assert not isinstance(object(), Trajectory)
+    with pytest.raises(ValueError, match=r"^trajectory: expected a trajectory of rrr_sym.trajectory for 3 joints "
+                                         r"\(with evaluate, casadi and duration\), got 'quintic' \(no evaluate, "
+                                         r"casadi, duration\)$"):
+        check_trajectory("quintic", 3)
+    with pytest.raises(ValueError, match=r"^trajectory: expected a trajectory for the model's 2 joints, got one for 3$"):
+        check_trajectory(moves[0], 2)

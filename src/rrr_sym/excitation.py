@@ -42,7 +42,7 @@ import numpy as np
 
 from . import _inputs
 from ._files import read_toml, write_text_atomically
-from .trajectory import _column, _symbolic_time, _times
+from .trajectory.base import BaseTrajectory, column_like
 from .tune import OptimizationFailed
 
 __all__ = ["FourierTrajectory", "ExcitationDesign", "ExcitationFailed", "design_excitation", "condition_number",
@@ -82,7 +82,7 @@ def _series(ops, u, q0, a, b, omega):
 
 
 @dataclass(frozen=True, eq=False)
-class FourierTrajectory:
+class FourierTrajectory(BaseTrajectory):
     """A finite Fourier series per joint, started and ended at rest (see the module docstring).
 
     Parameters
@@ -173,45 +173,20 @@ class FourierTrajectory:
         """w_f = 2 pi / period (rad/s)."""
         return 2.0 * math.pi / self.period
 
-    def evaluate(self, t):
-        """Position, velocity and acceleration at time(s) ``t``.
-
-        Parameters
-        ----------
-        t : float or array_like, shape (N,)
-            Time(s) in s; any real value, +-inf included; not NaN.
-
-        Returns
-        -------
-        q, qd, qdd : ndarray, shape (n,) for a scalar ``t``, else (N, n)
-        """
-        ts, scalar = _times(t)
+    def _evaluate(self, ts):
         u = np.clip(ts, 0.0, self.duration)[None, :]
         q, qd, qdd = (x.T.copy() for x in _series(_NUMPY, u, self.q0[:, None], self.a, self.b, self.omega))
         held = (ts <= 0.0) | (ts >= self.duration)  # exactly at rest, not to rounding
         q[held], qd[held], qdd[held] = self.start, 0.0, 0.0
-        if scalar:
-            return q[0], qd[0], qdd[0]
         return q, qd, qdd
 
-    def casadi(self, t):
-        """The trajectory as CasADi column vectors of the scalar time ``t``.
-
-        Parameters
-        ----------
-        t : casadi.SX or casadi.MX, shape (1, 1)
-            Symbolic time (a number or DM gives numeric DM results).
-
-        Returns
-        -------
-        q, qd, qdd : casadi column vectors, shape (n, 1)
-        """
-        t = _symbolic_time(t)
+    def _casadi(self, t):
         u = casadi.fmin(casadi.fmax(t, 0.0), self.duration)
-        q, qd, qdd = _series(_CASADI, u, _column(t, self.q0), _column(t, self.a), _column(t, self.b), self.omega)
+        q, qd, qdd = _series(_CASADI, u, column_like(t, self.q0), column_like(t, self.a), column_like(t, self.b),
+                             self.omega)
         held = casadi.logic_or(t <= 0.0, t >= self.duration)
-        zero = _column(t, np.zeros(self.n))
-        return (casadi.if_else(held, _column(t, self.start), q), casadi.if_else(held, zero, qd),
+        zero = column_like(t, np.zeros(self.n))
+        return (casadi.if_else(held, column_like(t, self.start), q), casadi.if_else(held, zero, qd),
                 casadi.if_else(held, zero, qdd))
 
     def to_toml(self) -> str:

@@ -33,8 +33,10 @@ import casadi
 import numpy as np
 
 from . import _inputs
-from .ik import ELBOWS, SHOULDERS, is_rrr_arm, numeric_ik, rrr_ik, _rrr_continuous
-from .trajectory import CartesianLine, PiecewisePolynomial, _hermite_coefficients, _joint_rates
+from .trajectory.cartesian import CartesianLine, joint_rates
+from .trajectory.ik import ELBOWS, SHOULDERS, is_rrr_arm, numeric_ik, rrr_ik, rrr_ik_continuous
+from .trajectory.limits import joint_endpoints
+from .trajectory.piecewise import PiecewisePolynomial, hermite_coefficients
 from .units import JointUnits, joint_types
 
 __all__ = ["JointPath", "CartesianPath", "cartesian_path", "time_optimal_path", "PathTiming"]
@@ -124,9 +126,7 @@ class JointPath(_Path):
     qf: np.ndarray
 
     def __post_init__(self):
-        from .trajectory import _endpoints  # the point-to-point moves' own checks of q0, qf
-
-        q0, qf, delta = _endpoints(self.q0, self.qf, "JointPath")
+        q0, qf, delta = joint_endpoints(self.q0, self.qf, "JointPath")
         object.__setattr__(self, "q0", q0)
         object.__setattr__(self, "qf", qf)
         object.__setattr__(self, "_delta", delta)
@@ -214,12 +214,12 @@ class CartesianPath(_Path):
         J = model.casadi("jacobian")(q, params)[:3, :]
         vecJ = casadi.reshape(J, 3 * n, 1)
         J_s = lambda q_s: casadi.reshape(casadi.jtimes(vecJ, q, q_s), 3, n)  # noqa: E731
-        q_s, q_ss = _joint_rates(J, J_s, D, casadi.DM.zeros(3), n)
+        q_s, q_ss = joint_rates(J, J_s, D, casadi.DM.zeros(3), n)
         rates = casadi.Function("path_rates", [q], [q_s, q_ss], ["q"], ["q_s", "q_ss"])
         set_("_rates", rates)
         if self.method == "closed form":
             q_start = rrr_ik(model, self.start, self.shoulder, self.elbow).q_or_raise(f"{who}: start")
-            q_of_s = _rrr_continuous(model, casadi.DM(self.start) + s * D, q_start, self.shoulder, self.elbow)
+            q_of_s = rrr_ik_continuous(model, casadi.DM(self.start) + s * D, q_start, self.shoulder, self.elbow)
             set_("_pose", casadi.Function("path_pose", [s], [q_of_s], ["s"], ["q"]))
         else:
             # the table's samples are at t = k / 1000 of a cubic time scaling: their s
@@ -782,7 +782,7 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     sd = np.sqrt(x)
     sdd = np.stack([u_start, u_end], axis=1)
     times = np.concatenate([[0.0], np.cumsum(dt)])
-    coefficients = _hermite_coefficients(dt[:, None], q[:-1], q[1:], q_s[:-1] * sd[:-1, None], q_s[1:] * sd[1:, None],
+    coefficients = hermite_coefficients(dt[:, None], q[:-1], q[1:], q_s[:-1] * sd[:-1, None], q_s[1:] * sd[1:, None],
                                          q_ss[:-1] * x[:-1, None] + q_s[:-1] * u_start[:, None],
                                          q_ss[1:] * x[1:, None] + q_s[1:] * u_end[:, None])
     trajectory = PiecewisePolynomial(times, coefficients)

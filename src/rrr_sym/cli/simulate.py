@@ -156,7 +156,7 @@ def setup(task: dict, where=None):
     line = {}
     if path != "joint":
         line = {"path": path, "control_rate": task["control_rate"]}
-    from rrr_sym.ik import is_rrr_arm
+    from rrr_sym.trajectory.ik import is_rrr_arm
 
     model = rrr_sym.load(task["robot"])
     gains = Gains(task["kp"], task["kd"], task["ki"])
@@ -221,10 +221,10 @@ def controller_params_model(model, task: dict, where=None):
 
 def _rrr_branch(model, xyz, q) -> dict:
     """The closed form's ``shoulder``/``elbow`` whose solution at ``xyz`` is ``q`` (up to whole turns)."""
-    from rrr_sym.ik import _wrap, rrr_ik_all
+    from rrr_sym.trajectory.ik import rrr_ik_all, wrap_angle
 
     for (shoulder, elbow), solution in rrr_ik_all(model, xyz).items():
-        if solution.success and np.allclose(_wrap(solution.q - q), 0.0, atol=1e-6):
+        if solution.success and np.allclose(wrap_angle(solution.q - q), 0.0, atol=1e-6):
             return {"shoulder": shoulder, "elbow": elbow}
     return {}
 
@@ -233,11 +233,11 @@ def _warn_other_end(model, qf, trajectory, units, where) -> None:
     """Warn when a line between the tool points of q0 and qf ends at other joint positions than qf."""
     import warnings
 
-    from rrr_sym.ik import _wrap
+    from rrr_sym.trajectory.ik import wrap_angle
 
     end = endpoints(trajectory)[1]
     turns = np.array([t == "revolute" for t in units.types])
-    gap = np.where(turns, _wrap(end - qf), end - qf)
+    gap = np.where(turns, wrap_angle(end - qf), end - qf)
     if np.all(np.abs(gap) <= 1e-6):
         return
     shown = ", ".join(f"{v:.6g}" for v in units.show("position", end))
@@ -285,7 +285,7 @@ def task_as_run(task: dict, where, model, trajectory) -> tuple[dict, dict]:
         units = input_units(task, model)
         q0, qf = endpoints(trajectory)
         task["q0"], task["qf"] = units.show("position", q0), units.show("position", qf)
-        from rrr_sym.ik import is_rrr_arm
+        from rrr_sym.trajectory.ik import is_rrr_arm
 
         branch = f"shoulder {task['shoulder']}, elbow {task['elbow']}" if is_rrr_arm(model) else "numeric"
         where["q0"] = f"inverse kinematics of {where['start']} ({branch})"

@@ -1,7 +1,7 @@
 """Inverse kinematics of the tool point: a closed form for RRR arms, damped least squares for any robot.
 
 >>> import rrr_sym
->>> from rrr_sym.ik import rrr_ik, numeric_ik
+>>> from rrr_sym.trajectory.ik import rrr_ik, numeric_ik
 >>> model = rrr_sym.load("rrr")
 >>> sol = rrr_ik(model, [0.3, 0.2, 0.4], shoulder="front", elbow="up")
 >>> sol.success, sol.q.shape
@@ -23,11 +23,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import casadi
 import numpy as np
 
-from . import _inputs
+from .. import _inputs
+from ..units import joint_types
 
-__all__ = ["IKSolution", "rrr_ik", "rrr_ik_all", "numeric_ik", "within_limits", "is_rrr_arm", "SHOULDERS", "ELBOWS"]
+__all__ = ["IKSolution", "rrr_ik", "rrr_ik_all", "numeric_ik", "within_limits", "is_rrr_arm", "SHOULDERS", "ELBOWS",
+           "rrr_ik_continuous", "wrap_angle", "euclidean_norm"]
 
 SHOULDERS = ("front", "back")
 ELBOWS = ("up", "down")
@@ -91,12 +94,25 @@ def _solution(model, target, q, success, iterations, reason="", residual=None):
     q = np.array(q, dtype=float)
     q.setflags(write=False)
     if residual is None:
-        residual = _distance(target - model.tool_pose(q)[:3, 3])
+        residual = euclidean_norm(target - model.tool_pose(q)[:3, 3])
     return IKSolution(q, bool(success), int(iterations), residual, reason)
 
 
-def _distance(e) -> float:
-    """|e| without overflow: math.hypot scales, so a target 1e300 m away is 1e300 m away, not inf."""
+def euclidean_norm(e) -> float:
+    """The length of a vector without overflow.
+
+    ``math.hypot`` scales, so a target 1e300 m away is 1e300 m away, not inf.
+
+    Parameters
+    ----------
+    e : array_like, shape (m,)
+        The vector, e.g. a position error (m).
+
+    Returns
+    -------
+    float
+        ``|e|``.
+    """
     return math.hypot(*(float(x) for x in e))
 
 
@@ -171,8 +187,19 @@ def is_rrr_arm(model) -> bool:
     return _rrr_geometry(model)[0] is not None
 
 
-def _wrap(angle):
-    """Angle(s) in (-pi, pi]."""
+def wrap_angle(angle):
+    """Angle(s) moved by whole turns into (-pi, pi].
+
+    Parameters
+    ----------
+    angle : float or array_like
+        Angle(s) (rad).
+
+    Returns
+    -------
+    ndarray
+        Of the shape of ``angle`` (a NumPy float for a scalar).
+    """
     return math.pi - np.mod(math.pi - np.asarray(angle, dtype=float), 2 * math.pi)
 
 
@@ -268,7 +295,7 @@ def rrr_ik(model, xyz, shoulder: str = "front", elbow: str = "up") -> IKSolution
     up_sign = -math.copysign(1.0, g.sigma * g.a2 * g.L * side)
     th3 = math.atan2((up_sign if elbow == "up" else -up_sign) * s3, c3)
     th2 = math.atan2(Y, X) - math.atan2(g.L * math.sin(th3), g.a2 + g.L * math.cos(th3))
-    q = _wrap(np.array([th1, th2, th3]) - np.array(g.theta))
+    q = wrap_angle(np.array([th1, th2, th3]) - np.array(g.theta))
     return _solution(model, target, q, not reason, 0, reason)
 
 
@@ -315,8 +342,6 @@ def within_limits(model, q):
 def _whole_turns(model, q, start) -> np.ndarray:
     """``q`` with each revolute angle moved by whole turns into its joint limits where it fits (nearest
     ``start``), else nearest ``start``."""
-    from .units import joint_types
-
     q = np.array(q, dtype=float)
     for j, kind in enumerate(joint_types(model)):
         if kind != "revolute":
@@ -384,7 +409,7 @@ def numeric_ik(model, xyz, q0=None, tol: float = 1e-10, max_iter: int = 200, dam
     lam2 = damping * damping
     start = q.copy()
     e = target - model.tool_pose(q)[:3, 3]
-    err = _distance(e)
+    err = euclidean_norm(e)
     iterations = 0
     stuck = False
     while err > tol and iterations < max_iter:
@@ -400,7 +425,7 @@ def numeric_ik(model, xyz, q0=None, tol: float = 1e-10, max_iter: int = 200, dam
             q_new = q + dq
             if np.all(np.isfinite(q_new)):
                 e_new = target - model.tool_pose(q_new)[:3, 3]
-                err_new = _distance(e_new)
+                err_new = euclidean_norm(e_new)
                 if err_new < err:
                     break
             dq = 0.5 * dq
@@ -420,7 +445,7 @@ def numeric_ik(model, xyz, q0=None, tol: float = 1e-10, max_iter: int = 200, dam
     return _solution(model, target, q, False, iterations, reason, residual=err)
 
 
-def _rrr_continuous(model, xyz, q_ref, shoulder: str, elbow: str):
+def rrr_ik_continuous(model, xyz, q_ref, shoulder: str, elbow: str):
     """The closed form of `rrr_ik` as a CasADi expression of a symbolic point, continuous around ``q_ref``.
 
     Every angle of the closed form is the angle of a plane vector (the
@@ -449,8 +474,6 @@ def _rrr_continuous(model, xyz, q_ref, shoulder: str, elbow: str):
     -------
     q : casadi column vector, shape (3, 1), of the type of ``xyz``
     """
-    import casadi  # the closed form for symbolic points only; rrr_ik itself works on floats
-
     g, mismatch = _rrr_geometry(model)
     if g is None:
         raise ValueError(f"rrr_ik: robot {model.manifest.get('name', '?')!r} is not an RRR arm: {mismatch}")
