@@ -3,12 +3,29 @@
 A loaded `rrr_sym.Model` is not changed by its methods (``with_params`` and
 ``specialize`` return new models), so one instance per robot can serve every
 test; loading compiles the C once per session instead of once per module.
+
+Tests marked ``slow`` (derivations and documents of the large arms, whole
+command-line processes with signals, cluster runs, long optimisations) are
+left out of the quick tier, ``python -m pytest -m "not slow"``; the full
+suite runs them all.
 """
 from __future__ import annotations
 
 import pytest
 
 import rrr_sym
+
+#: Robots whose derivation, documents or first compile take tens of seconds: every test parametrised over one is slow.
+LARGE_ARMS = ("panda", "puma560")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark ``slow`` every test parametrised over a large arm (its id names the arm)."""
+    for item in items:
+        callspec = getattr(item, "callspec", None)
+        if callspec is not None and any(arm in str(value) for arm in LARGE_ARMS
+                                        for value in (*callspec.params.values(), callspec.id)):
+            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture(scope="session")

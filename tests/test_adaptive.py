@@ -249,6 +249,7 @@ def test_bad_options_for_the_model_are_refused_before_the_run(rrr, move, options
         sim.simulate(rrr, move, **args)
 
 
+@pytest.mark.slow
 def test_cli_runs_both_and_writes_the_parameter_figure(tmp_path, capsys):
     out = tmp_path / "a"
     assert main(["--controller", "adaptive", "--adapt", "last_link", "--gamma", "5", "--payload", "0.5",

@@ -363,6 +363,7 @@ def test_ctrl_c_during_simulation_exit_130_nothing_written(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_sigterm_during_animation_leaves_no_staged_folder(tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "rrr_sym.simulate", "--duration", "3", "--move-time", "2",

@@ -40,6 +40,7 @@ def test_default_run_writes_every_figure_and_file(tmp_path, capsys):
         assert (tmp_path / "out" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_task_file_reproduces_the_python_api(tmp_path):
     task = tmp_path / "task.toml"
     task.write_text(
@@ -299,6 +300,7 @@ def test_the_controller_is_named(tmp_path, capsys):
 
 
 # -- warnings: one line on every path -------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("entry", [["-m", "rrr_sym.simulate"],
                                    ["-c", "import sys; from rrr_sym.simulate import main; sys.exit(main())"]],
                          ids=["python -m", "console script"])
@@ -348,6 +350,7 @@ def test_an_inverse_kinematics_solution_outside_the_joint_limits_is_refused(tmp_
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_stability_warning_prints_once_before_the_run(tmp_path):
     """The README's unstable PD + G gains: the warning is printed once, as one line on stderr (by the stability
     check, before the simulation), the table ends with a note naming the joint, summary.json records it."""

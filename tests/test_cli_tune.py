@@ -14,6 +14,7 @@ from rrr_sym.tune import main
 ROBOT = pathlib.Path(__file__).resolve().parents[1] / "derive" / "robots" / "rrr.toml"
 
 
+@pytest.mark.slow
 def test_default_run_writes_gains_summary_and_figures(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["--out", str(out)]) == 0
@@ -72,6 +73,7 @@ def test_default_run_writes_gains_summary_and_figures(tmp_path, capsys):
     assert info["Kp"] == pytest.approx(summary["optimal"]["Kp"])
 
 
+@pytest.mark.slow
 def test_unreachable_limits_exit_1_with_ipopt_status(tmp_path, capsys):
     """tau_max on the shoulder far below its gravity torque (about 4.9 N m): no gains can meet it."""
     from derive.__main__ import main as derive
@@ -214,6 +216,7 @@ def test_stability_cap_messages_do_not_say_widen():
     assert "discrete-time stability cap 7.8" in text and "widen --kd-bounds" not in text and "control_rate" in text
 
 
+@pytest.mark.slow
 def test_schedule_run_writes_a_schedule_that_simulate_refuses_by_name(tmp_path, capsys):
     """--schedule 2 on a short move: gains.toml holds two rows of Kp and Kd and their starts, the summary
     too; simulate --gains, which takes constant gains, refuses the file naming it, instead of using a row."""

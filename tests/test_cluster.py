@@ -27,6 +27,9 @@ from rrr_sym._cluster import ChunkFailed, ClusterUnavailable, check_scheduler, r
 
 from cluster_jobs import ToyJob
 
+#: Whole processes and cluster runs: left out of the quick tier (`-m "not slow"`).
+pytestmark = pytest.mark.slow
+
 HINT = 'pip install "rrr_sym[cluster]"'
 HERE = pathlib.Path(__file__).resolve().parent
 

@@ -27,6 +27,7 @@ def folders(tmp_path_factory):
     return root
 
 
+@pytest.mark.slow
 def test_compare_writes_figures_and_the_metrics_side_by_side(folders, tmp_path, capsys):
     out = tmp_path / "cmp"
     a, b = folders / "ctc", folders / "pdg"

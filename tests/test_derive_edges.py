@@ -500,6 +500,7 @@ def general_arm(n):
     return parse_robot(to_toml({"name": f"general{n}", "convention": "standard", "links": links}), "general.toml")
 
 
+@pytest.mark.slow
 def test_the_closed_form_is_built_where_it_is_cheap_and_left_out_where_reducing_it_would_take_minutes():
     from derive.lagrange import LAGRANGE_MAX_JOINTS
 

@@ -261,6 +261,7 @@ def test_numeric_document_is_the_symbolic_one_with_the_defaults(robot):
         assert _agrees(robot, lhs, num, ("exact", exact), numeric=True), lhs
 
 
+@pytest.mark.slow
 def test_a_changed_document_is_caught():
     """The comparisons above can fail: a coefficient, a sign, a dropped term, a dropped row, a regrouping, Y."""
     rrr = Robot("rrr")

@@ -34,6 +34,7 @@ def files(folder):
     return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file())
 
 
+@pytest.mark.slow
 def test_generated_is_fresh(fresh):
     assert sorted(p.name for p in fresh.iterdir()) == sorted(p.name for p in GENERATED.iterdir() if p.is_dir()), \
         "generated/ and derive/robots/ list different robots: run `make derive`"

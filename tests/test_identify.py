@@ -327,6 +327,7 @@ def _excitation_recording(plant, seed, path):
     return Recording(t, q + 1e-5 * rng.standard_normal(q.shape), tau).to_csv(path)
 
 
+@pytest.mark.slow
 def test_identify_from_data_and_simulate_with_the_identified_parameters(rrr, tmp_path, capsys):
     from rrr_sym.identify import main
     from rrr_sym.simulate import main as simulate

@@ -379,6 +379,7 @@ def test_printed_lines_read_back(rrr, names):
     assert broken > 50, "too few expressions long enough to break"
 
 
+@pytest.mark.slow
 def test_grouped_entries_read_back(rrr, names):
     """Entries grouped by barycentric parameter (`_grouped_chunks`, `_group_chunks`), reduced or not, read back."""
     rng = random.Random(13)

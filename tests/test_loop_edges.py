@@ -439,6 +439,7 @@ def saturated():
     return dict(Kp=3000.0, Kd=60.0, Ki=50.0, duration=1.5, q0=[0.3, -0.2, 0.2])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["compiled", "python"])
 def test_metrics_are_of_every_step_whatever_record_every(model, saturated, backend):
     """The metrics of a run keeping every R-th row equal those the full run's rows give (K = 1500)."""

@@ -82,6 +82,7 @@ def test_compiled_backend_without_a_compiler_raises_compile_error(tmp_path, monk
         rrr_sym.load("rrr", backend="casadi").specialize()
 
 
+@pytest.mark.slow
 def test_unusable_cache_folders_fall_back_to_a_private_one(tmp_path):
     afile = tmp_path / "a-file"
     afile.write_text("not a folder")

@@ -78,6 +78,7 @@ inertia = [0.002, 0.0025, 0.0015, 0.0001, 0.0, -0.0002]
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text", [MODIFIED_RPR, SEVENTHS], ids=["mdh_rpr", "sevenths"])
 def test_derived_arm_against_pinocchio(tmp_path, text):
     """Craig's convention, a prismatic joint, offsets, off-diagonal inertias, a payload and a tilted gravity;

@@ -102,6 +102,7 @@ def test_single_joint_mix_balances_time_and_the_cubic_effort(spinner):
     assert plan.value == pytest.approx(w * T + 12 * INERTIA**2 * D**2 / T**3, rel=2e-3)
 
 
+@pytest.mark.slow
 def test_seed_arm_plan_followed_by_the_closed_loop_respects_every_limit(rrr, seed_plan):
     from rrr_sym.simulate import simulate
 
@@ -364,6 +365,7 @@ def test_the_free_motion_is_no_slower_than_the_fixed_path_timing(rrr):
     assert free.duration <= fixed.duration * (1 + 1e-3), (free.duration, fixed.duration)
 
 
+@pytest.mark.slow
 def test_a_plan_over_a_limit_between_its_points_is_warned_about(rrr):
     # without a margin, the torque between the ends of an interval (q and qd move, gravity changes) passes the
     # limit a little where the limit binds: joint 2 lifting the arm through the horizontal
@@ -411,6 +413,7 @@ def test_held_velocity_is_the_sum_of_the_held_accelerations():
     assert held_velocity(trajectory, 1e6)[0] == pytest.approx(v1, abs=1.01 * a * 1e-6)  # within one sample's a Ts
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("intervals", [100, 400])
 def test_a_plan_followed_at_the_control_rate_stays_within_qd_max(rrr, seed_plan, intervals):
     """Finer plans reach the velocity limit in many small drops of the acceleration, which a loop holding each

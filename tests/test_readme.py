@@ -24,6 +24,9 @@ import sys
 
 import pytest
 
+#: Whole processes and cluster runs: left out of the quick tier (`-m "not slow"`).
+pytestmark = pytest.mark.slow
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 FENCE = re.compile(r"^```(?P<lang>[\w-]*)(?P<info>[^\n]*)\n(?P<body>.*?)^```\s*$", re.MULTILINE | re.DOTALL)

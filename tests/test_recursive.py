@@ -84,6 +84,7 @@ def assert_equal_to_closed_form(d, recursive, closed, what):
 
 # -- 1. small arms: symbolic equality with the Lagrangian closed form ----------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SMALL)
 def test_recursive_dynamics_equal_the_lagrangian_closed_form(name):
     """M (CRBA), C (1/2 dc/dqd), G (Newton-Euler), h and tau equal the Lagrangian M, C, G symbolically.
@@ -101,6 +102,7 @@ def test_recursive_dynamics_equal_the_lagrangian_closed_form(name):
     assert_equal_to_closed_form(d, r.tau, list(d.inverse_dynamics()), "tau")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SMALL)
 def test_recursive_energies_and_kinematics_equal_the_closed_form(name):
     """Kinetic energy from link velocities equals 1/2 qd^T M qd of the Lagrangian M (motor inertia included);

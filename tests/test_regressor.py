@@ -210,6 +210,7 @@ def test_base_count_is_the_rank_of_pinocchios_regressor(name):
 
 
 # -- backends, shapes, inputs, derivation ----------------------------------------------------------------
+@pytest.mark.slow
 def test_backends_agree_and_batches_have_their_shapes():
     compiled = rrr_sym.load("puma560", backend="compiled")
     symbolic = rrr_sym.load("puma560", backend="casadi")
@@ -275,6 +276,7 @@ def test_manifest_base_parameters_are_checked(tmp_path):
         rrr_sym.load(folder)
 
 
+@pytest.mark.slow
 def test_modified_dh_prismatic_arm(tmp_path):
     """Craig's convention, a prismatic joint, twists of pi/3, friction and a payload: derived here."""
     robot = tmp_path / "mdh_rpr.toml"

@@ -239,6 +239,7 @@ def test_no_compiler_falls_back_to_casadi_with_a_warning(tmp_path, monkeypatch):
         rrr_sym.load("rrr", backend="compiled")
 
 
+@pytest.mark.slow
 def test_concurrent_first_use_builds_one_intact_library(tmp_path):
     """Two processes compiling into an empty cache at once both load a working library."""
     script = textwrap.dedent("""
@@ -258,6 +259,7 @@ def test_concurrent_first_use_builds_one_intact_library(tmp_path):
     assert len([name for name in libraries if name.startswith("librrr-")]) == 1
 
 
+@pytest.mark.slow
 def test_modified_prismatic_robot_loads_and_matches_pinocchio(tmp_path):
     from derive.__main__ import main as derive_main
     import test_pinocchio
@@ -285,6 +287,7 @@ def test_runtime_does_not_import_sympy():
     assert out.strip() == "False"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["rrr", "planar2r"])
 def test_specialized_model_agrees_with_parametric(name):
     model = rrr_sym.load(name).with_params(payload=0.2)

@@ -32,6 +32,7 @@ SCHEDULE = dict(Kp=[[400.0, 300.0, 200.0], [900.0, 100.0, 50.0], [100.0, 800.0, 
                 Kd=[[40.0, 30.0, 20.0], [60.0, 20.0, 14.0], [20.0, 56.0, 34.0]], Ki=[1.0, 2.0, 0.5])
 
 
+@pytest.mark.slow
 def test_equal_segments_are_the_constant_loop_bit_for_bit(rrr, move):
     constant = ClosedLoop(rrr, rrr, move, "ctc", T, RATE, limits=True)
     scheduled = ClosedLoop(rrr, rrr, move, "ctc", T, RATE, limits=True, segments=3)
@@ -48,6 +49,7 @@ def test_equal_segments_are_the_constant_loop_bit_for_bit(rrr, move):
     assert GainSchedule.equal_starts(3, constant.K, constant.Ts).tolist() == [0.0, 0.101, 0.201]   # ceil(301 j / 3)
 
 
+@pytest.mark.slow
 def test_scheduled_loop_against_the_python_loop_and_the_law_in_numpy(rrr, move):
     schedule = GainSchedule.equal(**(SCHEDULE | {"Ki": 0.0}), duration=T, control_rate=RATE)
     plant = rrr.with_params(payload=rrr.param("payload") + 0.4)

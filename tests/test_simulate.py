@@ -219,6 +219,7 @@ def test_ctc_error_grows_with_plant_payload(model, ctc_params):
     assert errors[0].max() < 1e-4 < errors[1].max()
 
 
+@pytest.mark.slow
 def test_pd_gravity_tracks_worse_than_ctc(ctc_params, pdg_params):
     """Same Kp, Kd (100, 10; PD + G at Kd = 40 is unstable at 1 kHz on joint 3, whose inertia is 0.01 kg m^2)."""
     gains = Gains.for_joints(3, 100.0, 10.0)
@@ -390,6 +391,7 @@ def setpoint_loops(model):
     return plant, hold, pid, pdg
 
 
+@pytest.mark.slow
 def test_pid_removes_the_steady_state_error_pdg_leaves(model, setpoint_loops):
     plant, _, pid_loop, pdg_loop = setpoint_loops
     Kp, Kd, Ki = 100.0, 10.0, 200.0

@@ -232,6 +232,7 @@ def test_continuous_time_instability_is_said_and_a_higher_rate_is_not_offered(rr
                        duration=4.0) == ()
 
 
+@pytest.mark.slow
 def test_pid_huge_ki_and_kd_blames_each_and_never_the_rate(rrr, default_move):
     findings = check_gains(rrr, rrr, default_move, "pid", Gains.for_joints(3, 100.0, 10.0, 1e6), 1000.0, duration=4.0)
     assert {(f.gain, f.joint) for f in findings} >= {("Ki", 0), ("Ki", 1), ("Ki", 2), ("Kd", 2)}
@@ -246,6 +247,7 @@ def test_pid_huge_ki_and_kd_blames_each_and_never_the_rate(rrr, default_move):
     assert np.all(_growths(G, TS, values, steps=1000000) < 1e-2)          # slowly damped: a long run
 
 
+@pytest.mark.slow
 def test_each_joint_gets_its_own_largest_gain(rrr, default_move):
     """pdg at 200 Hz: Kd of joint 1 may stay near 20 (--kd 20 1.7 1.7 is stable), not the 1.751 of one
     factor for all; the named values together decay by brute force, and each raised 3 % makes the loop grow."""

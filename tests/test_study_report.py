@@ -351,6 +351,7 @@ def test_line_points_and_the_ecdf_height_at_the_tolerance(table):
     assert f"{(failures() == 'diverged').sum()} diverged, 1 invalid" in fig.axes[0].get_title()
 
 
+@pytest.mark.slow
 def test_plot_study_writes_every_figure_under_its_name(table, tmp_path):
     meta = make_meta()
     meta["figures"] += check_figures([{"kind": "line", "metric": "max_error", "x": "payload", "facet": False},

@@ -48,6 +48,7 @@ def grid_result(tmp_path_factory):
     return study, sweep.run(study, workers=2)
 
 
+@pytest.mark.slow
 def test_grid_rows_are_the_product_in_file_order(grid_result):
     study, result = grid_result
     table = result.table
@@ -59,6 +60,7 @@ def test_grid_rows_are_the_product_in_file_order(grid_result):
     assert set(table["status"]) == {"ok"}
 
 
+@pytest.mark.slow
 def test_grid_metrics_agree_with_simulate(grid_result):
     """Each row against `simulate` of the same task with its payload and model error (a folded loop, metrics
     from the rows): the study's loop takes them as inputs and accumulates its metrics step by step."""
@@ -90,6 +92,7 @@ def test_grid_folder_holds_the_table_and_summary(grid_result):
     assert len(list((folder / "chunks").glob("chunk-*.parquet"))) == 3
 
 
+@pytest.mark.slow
 def test_offsets_gains_and_named_parameters_agree_with_simulate(tmp_path, rrr):
     from rrr_sym.simulate import simulate
 
@@ -133,6 +136,7 @@ def test_random_draws_follow_their_distributions():
         assert not np.array_equal(axis.draw(8, i, samples[:10]), values[:10])
 
 
+@pytest.mark.slow
 def test_random_study_uses_common_draws_and_does_not_depend_on_chunks(tmp_path):
     text = """
 samples = 6
@@ -216,6 +220,7 @@ model_error = {values = [-0.1, 0.1]}
     pd.testing.assert_frame_equal(again.table, whole)
 
 
+@pytest.mark.slow
 def test_folder_of_another_study_is_refused(tmp_path):
     sweep.run(study_of(tmp_path, "[axes]\npayload = {values = [0.0, 0.5]}\n"))
     other = study_of(tmp_path, "[axes]\npayload = {values = [0.0, 0.7]}\n")
@@ -306,6 +311,7 @@ def test_command_line(tmp_path, capsys):
     assert "--workers: expected an integer from 1 to 1024, got 0" in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_command_and_a_rerun_finishes_the_study(tmp_path):
     """Ctrl-C (SIGINT) during a study: exit 130, the chunks done stay and are not recomputed by the rerun, whose
     table equals the one of a run that was not interrupted."""
@@ -393,6 +399,7 @@ def test_an_unreachable_scheduler_leaves_nothing_behind(tmp_path, monkeypatch):
         sweep.run(3)
 
 
+@pytest.mark.slow
 def test_worker_processes_give_the_threads_table_and_stop_on_ctrl_c(tmp_path):
     """A local run on spawned worker processes: the same table as on threads; Ctrl-C (here from the progress
     callback) keeps the chunks done, and the rerun on threads finishes the same table."""

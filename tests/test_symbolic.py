@@ -25,6 +25,7 @@ def rrr():
     return derive_dynamics(load_robot(ROBOTS / "rrr.toml"))
 
 
+@pytest.mark.slow
 def test_planar2r_matches_spong_closed_form(planar2r):
     """Spong, Hutchinson & Vidyasagar, Robot Modeling and Control, section 7.4 (two-link planar arm)."""
     model = planar2r

@@ -90,6 +90,7 @@ ops = sympy.count_ops
 # --------------------------------------------------------------------------
 # every coefficient of every closed-form robot
 # --------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("name", CLOSED_FORM)
 def test_every_coefficient_is_equal_and_never_longer_than_fu(name):
     m = model(name)
@@ -104,6 +105,7 @@ def test_every_coefficient_is_equal_and_never_longer_than_fu(name):
     assert not longer
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", CLOSED_FORM)
 def test_numeric_entries_never_longer_than_fu(name):
     """Whole M and G entries with the robot's default parameters, as exact rationals."""
@@ -300,6 +302,7 @@ print(repr([sympy.srepr(shortest(e, (q1, q2, q3), (q1, q2, q2 + q3))) for e in e
 """
 
 
+@pytest.mark.slow
 def test_deterministic_under_hash_seeds_and_reordering():
     outputs = set()
     for seed in ("0", "4242"):
@@ -459,6 +462,7 @@ def test_absolute_angles_by_hand():
         absolute_angles(robot_of("rrr"), q[:2])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["offsets", "offsets_turned"])
 def test_offset_arms(name):
     """Arms whose mass matrix keeps angle offsets (q3 + pi/3) and constants (sin(1/5)**2 + cos(1/5)**2)."""

@@ -280,6 +280,7 @@ def test_casadi_gradient_matches_finite_differences_of_the_simulator(rrr, move, 
 
 
 # -- tuning the rrr arm ---------------------------------------------------------
+@pytest.mark.slow
 def test_tuned_gains_lower_the_cost_within_the_torque_limits(rrr, rrr_problem, mean_optimal):
     result = mean_optimal
     assert result.status in SUCCESS
@@ -401,6 +402,7 @@ def test_torque_floor_of_an_rrr_payload_is_the_jacobian_transpose_of_its_weight(
     assert torque_at_perfect_tracking(rrr, rrr, Quintic(q, q + 0.5, 1.0), "ctc", t, weights) == 0.0
 
 
+@pytest.mark.slow
 def test_worst_case_objective(rrr, move, mean_optimal):
     worst = tune_gains(rrr, move, duration=RUN_T, objective="worst", verbose=False)
     assert worst.status in SUCCESS
@@ -419,6 +421,7 @@ def test_worst_case_objective(rrr, move, mean_optimal):
 
 
 # -- a request that cannot be met ---------------------------------------------------
+@pytest.mark.slow
 def test_torque_limit_below_gravity_fails(tmp_path_factory, move):
     text = (pathlib.Path(__file__).resolve().parents[1] / "derive" / "robots" / "rrr.toml").read_text(encoding="utf-8")
     assert text.count("tau_max = 25.0") == 1 and text.count('name = "rrr"') == 1
@@ -705,6 +708,7 @@ def test_scenario_loop_values_and_derivatives_against_the_simulator(rrr):
 
 
 # -- gain schedules -------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_schedule_of_one_segment_and_strong_smoothing_reproduce_constant_gains(pendulum):
     """K = 1 is the constant tuning; K = 2 with a smoothness weight of 1e4 forces the segments together onto
     the constant optimum (the sampled LQR), at its cost."""
