@@ -49,7 +49,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _files, _inputs, _native
+from . import task as tasks
 from ._inputs import choice, describe
+from .task import TaskError
 from .units import JointUnits, joint_types
 
 __all__ = ["Axis", "Study", "StudyResult", "StudyError", "StudyFailed", "read_study", "run", "read_table",
@@ -95,15 +97,9 @@ _DISTRIBUTIONS = ("uniform", "normal", "log-uniform")
 _SPEC_KEYS = {"values", "from", "to", "num", "scale", "distribution", "low", "high", "mean", "std"}
 
 
-def _task_error():
-    from .cli.task import TaskError
-
-    return TaskError
-
-
-class StudyError(_task_error()):
+class StudyError(TaskError):
     """A study that cannot be run: a one-line message naming the file, the key and what was expected
-    (a `rrr_sym.cli.task.TaskError`, as a bad task file's)."""
+    (a `rrr_sym.task.TaskError`, as a bad task file's)."""
 
 
 class StudyFailed(RuntimeError):
@@ -364,8 +360,6 @@ _AXIS_HELP = ("payload, mass_error, model_error, plant.NAME, model.NAME, offset,
 
 def _target(name: str, where: str, model, angles: str) -> dict:
     """What axis ``name`` sets, its unit and its range, or StudyError naming it."""
-    from .cli import task as tasks
-
     n = model.n
     kinds = list(joint_types(model))
     head, dot, tail = name.partition(".")
@@ -545,8 +539,6 @@ def _read_axis(name: str, spec, where: str, model, angles: str, folder: pathlib.
 
 #: The keys of a study's base task and their defaults: a simulate task's.
 def _base_defaults() -> dict:
-    from .cli import task as tasks
-
     return dict(tasks.SIMULATE)
 
 
@@ -555,8 +547,6 @@ _PATH_KEYS = ("gains", "controller_params", "plan")
 
 def _base_entries(data: dict, path: pathlib.Path) -> dict:
     """The base task's entries, ``name: (value, where)``: the ``task`` file's, then the ``base`` table's."""
-    from .cli import task as tasks
-
     allowed = set(_base_defaults())
     entries = {}
     folder = path.parent
@@ -599,8 +589,6 @@ def _base_entries(data: dict, path: pathlib.Path) -> dict:
 
 def _resolve(entries: dict, overrides: dict) -> tuple:
     """A simulate task from the base entries and a group's ``overrides`` (``name: (value, where)``)."""
-    from .cli import task as tasks
-
     config = dict(entries) | overrides
     try:
         return tasks.resolve(_base_defaults(), config, {}, "python -m rrr_sym.sweep")
@@ -668,7 +656,6 @@ def read_study(path, out=None, chunk_size=None) -> Study:
     Study
     """
     from . import load
-    from .cli import task as tasks
 
     path = pathlib.Path(path)
     if path.is_dir():
@@ -779,7 +766,8 @@ def read_study(path, out=None, chunk_size=None) -> Study:
     metrics = _read_metrics(data.get("metrics"), path)
     study = Study(path=path, robot=base["robot"], n=model.n, axes=tuple(axes), samples=samples, seed=seed, runs=runs,
                   chunk_size=size, metrics=metrics, record_every=record_every, recorded=recorded, tolerance=None,
-                  figures=(), out=pathlib.Path(out_path), groups={k: _files.json_safe(v) for k, v in groups.items()},
+                  figures=(), out=pathlib.Path(out_path),
+                  groups={k: _files.json_safe(dict(v)) for k, v in groups.items()},
                   base_units={"angles": angles, "units": units}, noise=noise, types=joint_types(model))
     study = dataclasses.replace(study, tolerance=_read_tolerance(data.get("tolerance"), path, study))
     study = dataclasses.replace(study, figures=_read_figures(data.get("figure"), path, study))
@@ -797,11 +785,8 @@ def _folder_chunk_size(out: pathlib.Path):
 
 def _check_group(task: dict, where, path: pathlib.Path, axes: list) -> None:
     """A group's task, checked as simulate checks one (memory and steps of one run), and its options' axes."""
-    from .cli import simulate as sim
-    from .cli import task as tasks
-
     try:
-        sim.check_work(task, where)
+        tasks.check_work(task, where)
     except tasks.TaskError as exc:
         raise StudyError(str(exc)) from None
     for axis in axes:
@@ -921,13 +906,12 @@ class _Group:
 
     def __init__(self, study: Study, key: tuple, record_every: int | None):
         from . import load
-        from .cli import simulate as sim
         from .control import Gains
         from .simulate import ClosedLoop, ParameterMap
 
         task = study.groups[key]
         model = load(task["robot"])
-        _, plant, controller_model, trajectory, gains = sim.setup(task)
+        _, plant, controller_model, trajectory, gains = tasks.setup(task)
         self.task, self.trajectory, self.n = task, trajectory, model.n
         self.gains = {"kp": gains.Kp.copy(), "kd": gains.Kd.copy(), "ki": gains.Ki.copy()}
         self.Gains = Gains
@@ -943,7 +927,7 @@ class _Group:
                 base = (model.with_params(payload=model.param("payload")) if any(a.target == "payload" for a in chosen)
                         else plant).params.copy()
             else:
-                base = (sim.controller_params_model(model, task) if any(a.target == "model_error" for a in chosen)
+                base = (tasks.controller_params_model(model, task) if any(a.target == "model_error" for a in chosen)
                         else controller_model).params.copy()
             matrix = np.zeros((len(names), len(chosen)))
             for c, axis in enumerate(chosen):
@@ -957,7 +941,7 @@ class _Group:
                     matrix[k, c] = 1.0
             maps[side] = (ParameterMap(base, matrix, tuple(a.name for a in chosen)), [axes.index(a) for a in chosen])
         self.maps = maps
-        options = sim.law_options(task, None, controller_model, trajectory)
+        options = tasks.law_options(task, None, controller_model, trajectory)
         steps = round(task["duration"] * task["control_rate"])
         self.loop = ClosedLoop(plant, controller_model, trajectory, task["controller"], duration=task["duration"],
                                control_rate=task["control_rate"], dt=task["dt"], limits=task["limits"],
@@ -967,7 +951,7 @@ class _Group:
         self.K = self.loop.K
         ref = trajectory.evaluate(0.0)
         self.q0, self.qd0 = np.asarray(ref[0], dtype=float), np.asarray(ref[1], dtype=float)
-        self.input_units = sim.input_units(task, model)
+        self.input_units = tasks.input_units(task, model)
         self.manifest = model.manifest
         self.output_units = JointUnits(model, angles=study.base_units["units"])
         self.types = joint_types(model)
@@ -1102,8 +1086,6 @@ class _ChunkJob:
 
 def _outside_limits(q0: np.ndarray, group: "_Group"):
     """Why a run's start is outside the robot's joint limits (as ``simulate`` says for a q0), or None."""
-    from .cli import task as tasks
-
     found = tasks.outside_limits(q0, group.manifest)
     if found is None:
         return None
@@ -1420,18 +1402,7 @@ def _finish(study: Study, timing: dict, fmt: str) -> StudyResult:
                        computed=timing["chunks_computed"], timing=timing)
 
 
-def main(argv=None) -> int:
-    """``python -m rrr_sym.sweep STUDY.toml``: see ``--help``.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        The arguments (default ``sys.argv[1:]``); returns the exit code.
-    """
-    from .cli.sweep import main as cli
-
-    return cli(argv)
-
-
 if __name__ == "__main__":
+    from .cli.sweep import main
+
     raise SystemExit(main())

@@ -1,6 +1,7 @@
-"""The command lines ``python -m rrr_sym.simulate`` and ``python -m rrr_sym.tune``.
+"""The command lines: ``python -m rrr_sym.simulate``, ``tune``, ``plan``, ``identify`` and ``sweep``.
 
-`task` holds the one schema both read their task files, gains files and
-flags through; `simulate` and `tune` are thin: check the whole task, run
-the library, write the outputs atomically (`rrr_sym._files.staged_files`).
+Each is thin: argparse, the task (`rrr_sym.task`: one schema for task
+files, gains files and flags), the library call, and the outputs written
+atomically (`_process.staged_outputs`); `_process.run_command` turns how a
+run ends into its exit code.  The library never imports this package.
 """

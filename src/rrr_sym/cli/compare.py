@@ -20,8 +20,8 @@ import warnings
 
 from .. import _files
 from ..units import ANGLES, JointUnits
-from . import task as tasks
-from .task import TaskError
+from ..task import TaskError
+from ._process import run_command, staged_outputs
 
 FORMATS = ("png", "pdf", "svg")
 
@@ -121,7 +121,7 @@ def write_outputs(results, labels, folders, out, fmt, units, stop) -> tuple[list
 
     from .. import plots
 
-    with tasks.staged_outputs(out, "compare", stop) as tmp:
+    with staged_outputs(out, "compare", stop) as tmp:
         written = []
         for key, fig in plots.compare(results, labels, units=units).items():
             name = f"compare_{key}.{fmt}"
@@ -158,4 +158,4 @@ def main(argv=None) -> int:
             print(table)
             print(f"wrote {', '.join(written)} to {args.out}/")
 
-    return tasks.run_command(command)
+    return run_command(command)

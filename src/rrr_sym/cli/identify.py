@@ -11,12 +11,15 @@ import argparse
 import pathlib
 import sys
 
-from . import task as tasks
-from .task import Key, TaskError
+from .._files import OutputFolderError, check_output_folder
+from ..recording import MIN_SAMPLES, check_filter, read_recording
+from ..task import KEYS as TASK_KEYS
+from ..task import Key, TaskError, check_value, flag_of, robot_manifest
+from ._process import run_command, staged_outputs
 
 #: The flags of this command, checked as the task keys of simulate are (type, range, finiteness).
 KEYS = {k.name: k for k in (
-    tasks.KEYS["robot"],
+    TASK_KEYS["robot"],
     Key("payload", "number", 0.5, "point mass at the tool of the simulated plant (default 0.5)", lo=0, hi=1e3,
         unit="kg", metavar="KG"),
     Key("model_error", "number", 0.2, "the nominal model (the controller's and the prior) has every link mass and "
@@ -84,20 +87,18 @@ def build_task(args: argparse.Namespace) -> dict:
     task = {}
     for name, key in KEYS.items():
         value = getattr(args, name)
-        task[name] = key.default if value is None else tasks._check(key, value, key.flag, None, from_flag=True)
+        task[name] = key.default if value is None else check_value(key, value, key.flag, None, from_flag=True)
     if task["data"] is not None and args.model_error is None:
         task["model_error"] = 0.0  # a robot's data: the prior is the robot file's model
     if task["data"] is None:
         if task["validation"] is not None:
             raise TaskError("--validation: needs --data (a simulated run makes its own validation run)")
     else:
-        given = [tasks.flag_of(name) for name in _SIMULATED_ONLY if getattr(args, name) is not None]
+        given = [flag_of(name) for name in _SIMULATED_ONLY if getattr(args, name) is not None]
         if given:
             raise TaskError(f"{given[0]}: the recording of --data sets the plant and the excitation; leave it out")
-    manifest = tasks.robot_manifest(task["robot"], "--robot")
+    manifest = robot_manifest(task["robot"], "--robot")
     task["n"] = int(manifest["n"])
-    from .._files import OutputFolderError, check_output_folder
-
     try:
         check_output_folder(task["out"])
     except OutputFolderError as exc:
@@ -107,13 +108,9 @@ def build_task(args: argparse.Namespace) -> dict:
 
 def _recordings(task: dict):
     """The recordings of --data (and --validation), read and checked before any work."""
-    from ..recording import read_recording
-
     data = read_recording(task["data"], task["n"])
     if task["validation"] is not None:
         return data, read_recording(task["validation"], task["n"])
-    from ..recording import MIN_SAMPLES
-
     if data.t.size - int(round(0.75 * data.t.size)) < MIN_SAMPLES:
         raise TaskError(f"--data: {task['data']}: {data.t.size} samples are too few to hold out its last quarter for "
                         f"validation (at least {MIN_SAMPLES} samples each); give --validation FILE, or a longer "
@@ -123,8 +120,6 @@ def _recordings(task: dict):
 
 def _check_cutoff(task: dict, recordings) -> None:
     """--cutoff against the sample rate and length of the data, or of the runs about to be simulated."""
-    from ..recording import check_filter
-
     if recordings is not None:
         runs = [(1.0 / r.dt, r.t.size, "the recording" if k == 0 else "the validation recording")
                 for k, r in enumerate(recordings)]
@@ -179,7 +174,7 @@ def write_outputs(task: dict, result, stop) -> tuple[pathlib.Path, list]:
     from rrr_sym.identify import write_parameters
 
     out = pathlib.Path(task["out"])
-    with tasks.staged_outputs(out, "identify", stop) as tmp:
+    with staged_outputs(out, "identify", stop) as tmp:
         write_parameters(tmp / "identified.toml", result.model, result.model.params, header(task, result))
         (tmp / "report.md").write_text(result.report(), encoding="utf-8")
         result.plot(tmp / "validation_torque.png")
@@ -230,4 +225,4 @@ def main(argv=None) -> int:
         for warning in result.warnings:
             print(f"warning: {warning}", file=sys.stderr)
 
-    return tasks.run_command(command)
+    return run_command(command)

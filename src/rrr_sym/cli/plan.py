@@ -9,12 +9,17 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+from types import SimpleNamespace
 
 import numpy as np
 
 from .. import _files
-from . import task as tasks
-from .task import KEYS, PLAN_KEYS, TaskError, Where
+from .._files import OutputFolderError, check_output_folder
+from ..task import (DEFAULT_MOVE_TIME, KEYS, PLAN_KEYS, TaskError, Where, check_value, default_move, flag_of,
+                    limits_text, outside_limits, read_task_file, robot_manifest)
+from ..units import JointUnits
+from ._flags import add_flags
+from ._process import Stop, run_command, staged_outputs
 
 FLAGS = ("robot", "q0", "qf", "angles", "via", "start", "target", "shoulder", "elbow", "objective", "intervals",
          "duration", "effort_weights", "time_weight", "torque_margin", "velocity_margin", "control_rate", "path", "grid",
@@ -49,7 +54,7 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--config", "--task", dest="config", type=pathlib.Path, metavar="TASK.toml",
                    help="a task file: keys as the options")
-    tasks.add_flags(p, FLAGS, PLAN_KEYS)
+    add_flags(p, FLAGS, PLAN_KEYS)
     p.add_argument("--quiet", action="store_true", help="no IPOPT log, print nothing but errors")
     return p
 
@@ -61,29 +66,26 @@ def _key(name):
 def build_task(args: argparse.Namespace) -> tuple[dict, Where]:
     """The checked task (defaults, then the task file, then the flags) and where each value came from."""
     flags = {name: getattr(args, name) for name in FLAGS}
-    raw = {name: (value, f"{tasks.flag_of(name)} (default)", False) for name, value in PLAN.items()}
+    raw = {name: (value, f"{flag_of(name)} (default)", False) for name, value in PLAN.items()}
     raw["angles"] = (PLAN["angles"], "--rad not given (default)", False)
     if args.config is not None:
-        for name, (value, where) in tasks.read_task_file(args.config, set(PLAN), COMMAND).items():
+        for name, (value, where) in read_task_file(args.config, set(PLAN), COMMAND).items():
             raw[name] = (value, where, False)
     for name, value in flags.items():
         if value is not None:
             const = name == "angles"
-            raw[name] = (value, "--rad" if const else tasks.flag_of(name), not const)
+            raw[name] = (value, "--rad" if const else flag_of(name), not const)
     where = Where((name, w) for name, (_, w, _) in raw.items())
     task = {}
     value, w, from_flag = raw["robot"]
-    task["robot"] = tasks.check_value(KEYS["robot"], value, w, None, from_flag)
-    manifest = tasks.robot_manifest(task["robot"], w)
+    task["robot"] = check_value(KEYS["robot"], value, w, None, from_flag)
+    manifest = robot_manifest(task["robot"], w)
     n = int(manifest["n"])
     for name in FLAGS:
         if name in ("robot", "q0", "qf", "via"):
             continue
         value, w, from_flag = raw[name]
-        task[name] = None if value is None else tasks.check_value(_key(name), value, w, n, from_flag)
-    from ..units import JointUnits
-    from types import SimpleNamespace
-
+        task[name] = None if value is None else check_value(_key(name), value, w, n, from_flag)
     units = JointUnits(SimpleNamespace(manifest=manifest), angles=task["angles"])
     points = [name for name in ("start", "target") if task[name] is not None]
     if points and task["path"] != "line":
@@ -102,7 +104,7 @@ def build_task(args: argparse.Namespace) -> tuple[dict, Where]:
     default = None
     if len(given) < 2 and not points:
         try:
-            default = tasks.default_move(manifest, task["robot"], task["angles"])
+            default = default_move(manifest, task["robot"], task["angles"])
         except ValueError as exc:
             raise TaskError(f"{where['q0']}: {task['robot']}: {exc}; give --q0 and --qf") from None
     for k, name in enumerate(("q0", "qf")):
@@ -110,23 +112,23 @@ def build_task(args: argparse.Namespace) -> tuple[dict, Where]:
         if points:
             task[name] = None
         elif name in given:
-            task[name] = tasks.check_value(KEYS[name], value, w, n, from_flag)
+            task[name] = check_value(KEYS[name], value, w, n, from_flag)
         else:
             task[name] = default[k]
     # the quintic the plan is set against: the default move's time (3 s on the seed arm)
-    task["quintic_time"] = default[2] if default is not None else tasks.DEFAULT_MOVE_TIME
+    task["quintic_time"] = default[2] if default is not None else DEFAULT_MOVE_TIME
     value, w, from_flag = raw["via"]
-    task["via"] = [] if value is None else tasks.check_value(PLAN_KEYS["via"], value, w, n, from_flag)
+    task["via"] = [] if value is None else check_value(PLAN_KEYS["via"], value, w, n, from_flag)
     for name, poses in (("q0", [task["q0"]]), ("qf", [task["qf"]]), ("via", task["via"])):
         for k, pose in enumerate(poses):
             if pose is None:
                 continue
-            found = tasks.outside_limits(units.to_si("position", pose), manifest)
+            found = outside_limits(units.to_si("position", pose), manifest)
             if found is not None:
                 j = found[0]
                 which = f" (pose {k + 1})" if name == "via" else ""
                 raise TaskError(f"{where[name]}{which}: joint {j + 1} at {pose[j]:g} {units.label('position', j)} is "
-                                f"outside its limits {tasks.limits_text(*found, units)} (q_limits of "
+                                f"outside its limits {limits_text(*found, units)} (q_limits of "
                                 f"{task['robot']})")
     if task["objective"] == "effort" and task["duration"] is None:
         raise TaskError(f"{where['objective']}: the effort objective needs the motion's duration: give --duration S")
@@ -143,7 +145,7 @@ def build_task(args: argparse.Namespace) -> tuple[dict, Where]:
         for name in FREE_ONLY:
             if not where.is_default(name):
                 raise TaskError(f"{where[name]}: only the free motion (without --path) uses "
-                                f"{tasks.flag_of(name)}; the fixed-path timing (--path {task['path']}) does not: "
+                                f"{flag_of(name)}; the fixed-path timing (--path {task['path']}) does not: "
                                 "leave it out")
     else:
         if not where.is_default("grid"):
@@ -171,15 +173,15 @@ def build_task(args: argparse.Namespace) -> tuple[dict, Where]:
     if task["effort_weights"] is not None and task["objective"] != "time" and not np.any(task["effort_weights"]):
         raise TaskError(f"{where['effort_weights']}: expected at least one weight > 0 for the effort, got all zero")
     try:
-        tasks.check_output_folder(task["out"])
-    except tasks.OutputFolderError as exc:
+        check_output_folder(task["out"])
+    except OutputFolderError as exc:
         raise TaskError(f"{where['out']}: {exc}") from None
     task["n"] = n
     return task, where
 
 
 #: The library's argument names in its messages, and the flags that set them.
-_ARGUMENTS = {name: tasks.flag_of(name) for name in ("max_iter", "torque_margin", "velocity_margin",
+_ARGUMENTS = {name: flag_of(name) for name in ("max_iter", "torque_margin", "velocity_margin",
                                                      "effort_weights", "time_weight", "control_rate")}
 
 
@@ -239,7 +241,7 @@ def _run(task: dict, verbose: bool, where: Where | None):
     from rrr_sym.units import JointUnits
 
     if where is None:
-        where = Where((name, tasks.flag_of(name)) for name in task)
+        where = Where((name, flag_of(name)) for name in task)
 
     model = rrr_sym.load(task["robot"])
     units = JointUnits(model, angles=task["angles"])
@@ -311,9 +313,9 @@ def summary(task: dict, where: Where, result) -> dict:
     return out
 
 
-def write_outputs(task: dict, where: Where, result, stop: tasks.Stop) -> tuple[pathlib.Path, list]:
+def write_outputs(task: dict, where: Where, result, stop: Stop) -> tuple[pathlib.Path, list]:
     out = pathlib.Path(task["out"])
-    with tasks.staged_outputs(out, "plan", stop) as tmp:
+    with staged_outputs(out, "plan", stop) as tmp:
         result.save(tmp / "plan.npz")
         written = ["plan.npz"]
         if hasattr(result, "save_figures"):
@@ -358,4 +360,4 @@ def main(argv=None) -> int:
                       f"{np.round(ratios.qd_held, 3).tolist()}")
             print(f"wrote {', '.join(written)} to {out}/")
 
-    return tasks.run_command(command)
+    return run_command(command)

@@ -15,17 +15,17 @@ import sys
 import numpy as np
 
 from .. import _files
-from ..simulate import memory_limit
-from . import task as tasks
-from .task import TaskError
-
-#: More integration steps than this (duration / dt) is refused before the run.
-MAX_STEPS = 1e8
+from ..simulate import simulate
+from ..units import QUANTITIES, JointUnits
+from ..task import (INTEGRAL_CONTROLLERS, LAW_KEYS, SIMULATE, Task, Where, check_work, controller_name, endpoints,
+                    law_options, output_units, resolve, setup, task_as_run)
+from ._flags import add_flags
+from ._process import Stop, run_command, staged_outputs
 
 FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "shoulder", "elbow", "path", "trajectory", "move_time", "plan",
          "duration", "dt", "control_rate", "controller", "kp", "kd", "ki", "gains", "payload", "model_error",
          "controller_params", "noise", "seed", "limits", "backend", "record_every", "units", "out", "format",
-         "animate") + tasks.LAW_KEYS["adaptive"] + tasks.LAW_KEYS["smc"]
+         "animate") + LAW_KEYS["adaptive"] + LAW_KEYS["smc"]
 
 
 def parser() -> argparse.ArgumentParser:
@@ -59,7 +59,7 @@ def parser() -> argparse.ArgumentParser:
         "succeeds.",
     )
     p.add_argument("--config", type=pathlib.Path, metavar="TASK.toml", help="a task file (keys as the options)")
-    tasks.add_flags(p, FLAGS)
+    add_flags(p, FLAGS)
     p.add_argument("--show", action="store_true", help="show the figures")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return p
@@ -69,243 +69,12 @@ def _flags(args: argparse.Namespace) -> dict:
     return {name: getattr(args, name) for name in FLAGS}
 
 
-def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
+def build_task(args: argparse.Namespace) -> tuple[Task, Where]:
     """The checked task (defaults, then the task file, then the flags, then the gains file) and where each
     value came from."""
-    task, where = tasks.resolve(tasks.SIMULATE, args.config, _flags(args), "python -m rrr_sym.simulate")
+    task, where = resolve(SIMULATE, args.config, _flags(args), "python -m rrr_sym.simulate")
     check_work(task, where)
     return task, where
-
-
-def _estimate_memory(n: int, duration: float, control_rate: float, record_every: int = 1,
-                     noise: bool = True, adapted: int = 0) -> int:
-    from rrr_sym.simulate import estimate_memory
-
-    return int(estimate_memory(n, duration, control_rate, record_every=record_every, noise=noise, adapted=adapted))
-
-
-def check_work(task: dict, where: dict, runs: int = 1) -> None:
-    """Refuse a task whose integration steps or memory are beyond the limits, before it starts."""
-    steps = task["duration"] / task["dt"]
-    if steps * runs > MAX_STEPS:
-        per = f" for each of {runs} runs" if runs > 1 else ""
-        raise TaskError(f"{where.blame('duration', 'dt')}: duration / dt = {steps:.3g} integration steps{per}, "
-                        f"more than the limit of {MAX_STEPS:.0e} in all; use a shorter duration or a larger dt")
-    n, duration, rate = task["n"], task["duration"], task["control_rate"]
-    record_every = task.get("record_every", 1)
-    noise = bool(np.any(task.get("noise", 0.0)))  # the loop holds a noise input only when there is noise
-    # the adaptive controller keeps its estimate per row: at most every parameter (14 per joint)
-    adapted = 14 * n if task.get("controller") == "adaptive" else 0
-    need = runs * _estimate_memory(n, duration, rate, record_every, noise, adapted)
-    limit = memory_limit()
-    if need > limit:
-        samples = duration * rate
-        way_out = "use a shorter duration or a lower control rate"
-        if "record_every" in task:
-            k = _smallest_record_every(lambda k: runs * _estimate_memory(n, duration, rate, k, noise, adapted) <= limit,
-                                       samples)
-            if k is not None:
-                way_out = f"keep every K-th sample with --record-every K (K >= {k}), or {way_out}"
-        raise TaskError(f"{where.blame('duration', 'control_rate', 'record_every' if 'record_every' in task else 'duration')}: "
-                        f"the run would take about {need / 2**30:.3g} GiB ({samples:.3g} controller samples), "
-                        f"more than the limit of {limit / 2**30:.3g} GiB; {way_out}")
-
-
-def _smallest_record_every(fits, samples: float):
-    """The smallest K with ``fits(K)``, or None if even keeping one sample in all does not fit."""
-    hi = max(1, int(samples) + 1)
-    if not fits(hi):
-        return None
-    lo = 1  # fits(lo) is False: the caller only asks when the current K does not fit
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        lo, hi = (lo, mid) if fits(mid) else (mid, hi)
-    return hi
-
-
-def input_units(task: dict, model):
-    """The units q0/qf are given in: `rrr_sym.units.JointUnits` of the model, revolute joints in ``angles``."""
-    from rrr_sym.units import JointUnits
-
-    return JointUnits(model, angles=task["angles"])
-
-
-def output_units(task: dict, model):
-    """The units of the outputs: revolute joints in ``units``, or in ``angles`` when it is not given."""
-    from rrr_sym.units import JointUnits
-
-    return JointUnits(model, angles=task.get("units") or task["angles"])
-
-
-def setup(task: dict, where=None):
-    """The models and the trajectory of a checked task.
-
-    ``q0``/``qf`` are converted from the input units (`input_units`) to SI.
-    With ``plan``, the trajectory is the plan file's motion.
-    With ``path = "line"`` the tool point moves on the straight line from
-    ``start`` to ``target``, or between the tool points of q0 and qf.
-
-    Raises `TaskError` naming the key (``where``, from `build_task`) when a
-    tool point ``start``/``target`` has no inverse-kinematics solution.
-    """
-    import rrr_sym
-    from rrr_sym.control import Gains, scaled_inertia
-    from rrr_sym.trajectory import point_to_point, task_space_move
-
-    path = task.get("path", "joint")
-    line = {}
-    if path != "joint":
-        line = {"path": path, "control_rate": task["control_rate"]}
-    from rrr_sym.ik import is_rrr_arm
-
-    model = rrr_sym.load(task["robot"])
-    gains = Gains(task["kp"], task["kd"], task["ki"])
-    closed_form = is_rrr_arm(model)
-    for name in ("shoulder", "elbow"):
-        if where is not None and not where.is_default(name) and not (closed_form and task.get("start") is not None):
-            why = (f"{model.name} has no closed-form inverse kinematics (its branch follows the numeric solution)"
-                   if not closed_form else "the move is given by joint positions (q0, qf), whose branch it is")
-            raise TaskError(f"{where[name]}: the IK branch is chosen only for the RRR arm's tool points "
-                            f"(--start/--target), and {why}; leave out --{name}")
-    if task.get("plan") is not None:  # checked by the task layer: a plan of this robot
-        from rrr_sym.plan import read_plan
-
-        trajectory = read_plan(task["plan"], model).trajectory
-    elif task.get("start") is not None:
-        try:
-            trajectory = task_space_move(model, task["start"], task["target"], task["move_time"],
-                                         profile=task["trajectory"], shoulder=task["shoulder"], elbow=task["elbow"],
-                                         **line)
-        except ValueError as exc:
-            raise _point_error(exc, where) from None
-        _check_solution(model, task, where, trajectory)
-    else:
-        units = input_units(task, model)
-        q0, qf = units.to_si("position", task["q0"]), units.to_si("position", task["qf"])
-        if line:
-            start, target = (model.tool_pose(q)[:3, 3] for q in (q0, qf))
-            branch = _rrr_branch(model, start, q0) if closed_form else {}
-            try:
-                trajectory = task_space_move(model, start, target, task["move_time"], profile=task["trajectory"],
-                                             q_guess=q0, **branch, **line)
-            except ValueError as exc:
-                blame = where.blame("q0", "qf", "path") if where else "--q0 / --qf / --path"
-                text = str(exc).removeprefix("task_space_move: ")
-                raise TaskError(f"{blame}: the straight line between the tool points of q0 and qf cannot be "
-                                f"followed: {text}") from None
-            _warn_other_end(model, qf, trajectory, units, where)
-        else:
-            trajectory = point_to_point(task["trajectory"], q0, qf, task["move_time"])
-    payload = task.get("payload", 0.0)
-    model_error = task.get("model_error", 0.0)
-    plant = model.with_params(payload=model.param("payload") + payload) if payload else model
-    controller_base = controller_params_model(model, task, where)
-    controller_model = scaled_inertia(controller_base, 1.0 + model_error) if model_error else controller_base
-    return model, plant, controller_model, trajectory, gains
-
-
-def controller_params_model(model, task: dict, where=None):
-    """``model`` with the parameters of the task's ``controller_params`` file (``model`` itself without one);
-    `TaskError` naming the flag or key and the file when the file is not a valid parameter set."""
-    from rrr_sym.identify import read_parameters
-
-    path = task.get("controller_params")
-    if path is None:
-        return model
-    try:
-        return model.with_params(**read_parameters(path, model))
-    except ValueError as exc:
-        source = where["controller_params"] if where is not None else "--controller-params"
-        raise TaskError(f"{source}: {exc}") from None
-
-
-def _rrr_branch(model, xyz, q) -> dict:
-    """The closed form's ``shoulder``/``elbow`` whose solution at ``xyz`` is ``q`` (up to whole turns)."""
-    from rrr_sym.ik import _wrap, rrr_ik_all
-
-    for (shoulder, elbow), solution in rrr_ik_all(model, xyz).items():
-        if solution.success and np.allclose(_wrap(solution.q - q), 0.0, atol=1e-6):
-            return {"shoulder": shoulder, "elbow": elbow}
-    return {}
-
-
-def _warn_other_end(model, qf, trajectory, units, where) -> None:
-    """Warn when a line between the tool points of q0 and qf ends at other joint positions than qf."""
-    import warnings
-
-    from rrr_sym.ik import _wrap
-
-    end = endpoints(trajectory)[1]
-    turns = np.array([t == "revolute" for t in units.types])
-    gap = np.where(turns, _wrap(end - qf), end - qf)
-    if np.all(np.abs(gap) <= 1e-6):
-        return
-    shown = ", ".join(f"{v:.6g}" for v in units.show("position", end))
-    source = where["qf"] if where is not None else "--qf"
-    warnings.warn(f"{source}: the straight line reaches the tool point of qf with the joints at ({shown}) "
-                  f"({units.describe()}), not at qf: inverse kinematics along the line keeps the branch of q0 "
-                  "and fixes the tool point only; summary.json records the joints reached", RuntimeWarning,
-                  stacklevel=2)
-
-
-def _check_solution(model, task: dict, where, trajectory) -> None:
-    """Joint positions inverse kinematics chose for ``start``/``target`` must be within the joint limits."""
-    units = input_units(task, model)
-    for name, q in zip(("start", "target"), endpoints(trajectory)):
-        found = tasks.outside_limits(q, model.manifest)
-        if found is not None:
-            j = found[0]
-            shown = units.show("position", q)
-            source = where[name] if where is not None else tasks.flag_of(name)
-            raise TaskError(f"{source}: inverse kinematics reached the point with joint {j + 1} at "
-                            f"{shown[j]:.6g} {units.label('position', j)}, outside its limits "
-                            f"{tasks.limits_text(*found, units)}; give the move as joint positions (--q0, --qf) "
-                            f"or another point")
-
-
-def endpoints(trajectory) -> tuple:
-    """The joint positions (SI) a trajectory starts and ends at: ``trajectory.q0``/``qf``, else evaluated."""
-    q0, qf = getattr(trajectory, "q0", None), getattr(trajectory, "qf", None)
-    if q0 is None or qf is None:
-        q0, qf = trajectory.evaluate(-math.inf)[0], trajectory.evaluate(math.inf)[0]
-    return np.asarray(q0, dtype=float), np.asarray(qf, dtype=float)
-
-
-def task_as_run(task: dict, where, model, trajectory) -> tuple[dict, dict]:
-    """The task and its sources with q0/qf as run: after inverse kinematics, the joint positions it chose
-    (in the input units), said to come from it."""
-    task, where = dict(task), tasks.Where(where)
-    if task.get("start") is None and task.get("path") == "line":
-        # the line fixes the tool point: its joints are those inverse kinematics found along it
-        units = input_units(task, model)
-        q0, qf = endpoints(trajectory)
-        task["q0"], task["qf"] = units.show("position", q0), units.show("position", qf)
-        where["qf"] = f"the end of the straight line from q0 to the tool point of {where['qf']}"
-    if task.get("start") is not None:
-        units = input_units(task, model)
-        q0, qf = endpoints(trajectory)
-        task["q0"], task["qf"] = units.show("position", q0), units.show("position", qf)
-        from rrr_sym.ik import is_rrr_arm
-
-        branch = f"shoulder {task['shoulder']}, elbow {task['elbow']}" if is_rrr_arm(model) else "numeric"
-        where["q0"] = f"inverse kinematics of {where['start']} ({branch})"
-        where["qf"] = f"inverse kinematics of {where['target']} ({branch})"
-    task["units"] = task.get("units") or task["angles"]
-    return task, where
-
-
-def _point_error(exc: ValueError, where) -> ValueError:
-    """`task_space_move`'s message about ``start_xyz``/``target_xyz`` as one about the key that gave the point."""
-    text = str(exc)
-    if where is None:
-        return exc
-    text = text.removeprefix("task_space_move: ")
-    found = {name: text.find(f"{name}_xyz") for name in ("start", "target")}
-    found = {name: at for name, at in found.items() if at >= 0}
-    if not found:
-        return TaskError(f"{where.blame('start', 'target')}: {text}")
-    name = min(found, key=found.get)
-    return TaskError(f"{where[name]}: {text.removeprefix(f'{name}_xyz: ')}")
 
 
 def run(task: dict, where=None):
@@ -316,8 +85,6 @@ def run(task: dict, where=None):
     at once that its gains are beyond the bound; the result records them
     (``info["stability"]``) for the table's note and summary.json.
     """
-    from rrr_sym.simulate import simulate
-
     model, plant, controller_model, trajectory, gains = setup(task, where)
     options = law_options(task, where, controller_model, trajectory)
     result = simulate(model, trajectory, task["controller"], gains.Kp, gains.Kd, gains.Ki,
@@ -326,85 +93,6 @@ def run(task: dict, where=None):
                       noise_std=tuple(task["noise"]), seed=task["seed"], backend=task["backend"],
                       record_every=task["record_every"], **options)
     return model, result, trajectory
-
-
-def _subset(text: str):
-    """``--adapt``'s value: a named subset, or the names it lists (separated by commas)."""
-    from rrr_sym.control import ADAPT_SUBSETS
-
-    if text.strip() in ADAPT_SUBSETS:
-        return text.strip()
-    names = [name.strip() for name in text.split(",")]
-    if "" in names:
-        raise TaskError(f"--adapt: {text!r} has an empty name; expected one of {', '.join(ADAPT_SUBSETS)} or "
-                        "parameter names separated by commas, such as M_3,MX_3")
-    return names
-
-
-def _bounds(text: str, source: str) -> dict:
-    """``--adapt-bounds``' value ``NAME=LO:HI,...`` as ``{name: (lo, hi)}``; `TaskError` naming ``source``."""
-    out = {}
-    for item in (part.strip() for part in text.split(",")):
-        name, sep, pair = item.partition("=")
-        lo, colon, hi = pair.partition(":")
-        try:
-            if not (sep and colon and name.strip()):
-                raise ValueError
-            values = (float(lo), float(hi))
-        except ValueError:
-            raise TaskError(f"{source}: expected NAME=LO:HI separated by commas (M_3=0:2,MX_3=-1:inf), got "
-                            f"{item!r}") from None
-        if name.strip() in out:
-            raise TaskError(f"{source}: {name.strip()} given twice")
-        out[name.strip()] = values
-    return out
-
-
-def law_options(task: dict, where, controller_model, trajectory) -> dict:
-    """The ``adaptation`` or ``sliding_mode`` argument of `simulate` from the task's keys (`tasks.LAW_KEYS`).
-
-    Each is checked against the controller's model before the run (the
-    names of ``adapt``, the bounds, the default boundary layer), and a bad
-    one raises `TaskError` naming its key.
-    """
-    from rrr_sym.control import Adaptation, SlidingMode
-
-    blame = (lambda name: where[name]) if where is not None else tasks.flag_of
-    given = lambda name: task.get(name) is not None  # noqa: E731
-    if task["controller"] == "adaptive":
-        kwargs = {}
-        if given("gamma"):
-            kwargs["gamma"] = task["gamma"]
-        if given("adapt"):
-            kwargs["subset"] = _subset(task["adapt"])
-        if given("adapt_bounds"):
-            kwargs["bounds"] = _bounds(task["adapt_bounds"], blame("adapt_bounds"))
-        try:
-            options = Adaptation(**kwargs)
-            options.resolve(controller_model)
-        except ValueError as exc:
-            text = str(exc).removeprefix("adaptation: ")
-            key = "adapt_bounds" if text.startswith("bounds") else "adapt" if text.startswith("subset") else "gamma"
-            raise TaskError(f"{blame(key)}: {text.partition(': ')[2]}") from None
-        return {"adaptation": options}
-    if task["controller"] == "smc":
-        names = {"boundary_layer": "boundary_layer", "error_bound": "error_bound", "payload_bound": "payload_bound",
-                 "eta": "eta"}
-        options = SlidingMode(**{names[name]: task[name] for name in names if given(name)})
-        Ts = 1.0 / task["control_rate"]
-        try:
-            options.resolve(controller_model, trajectory, task["duration"], Ts, task["kd"])
-        except ValueError as exc:
-            key, _, text = str(exc).removeprefix("sliding_mode: ").partition(": ")
-            if key == "boundary_layer" and not given("boundary_layer"):  # the default layer, from Kd and the rate
-                text = text.replace("give boundary_layer", "give --boundary-layer")
-                raise TaskError(f"{where.blame('kd', 'control_rate') if where is not None else '--kd'}: {text}") \
-                    from None
-            if key not in names:  # a message without a key of its own: keep all of it
-                key, text = "kd", str(exc)
-            raise TaskError(f"{blame(key)}: {text}") from None
-        return {"sliding_mode": options}
-    return {}
 
 
 #: The metrics of summary.json and the table, and their quantities (`rrr_sym.units.QUANTITIES`) or units.
@@ -459,8 +147,6 @@ def summary(task: dict, result, where=None, model=None, trajectory=None) -> dict
     * ``parameters`` (the adaptive controller): per adapted parameter, its
       estimate at the start and at the end, and the plant's value (SI).
     """
-    from rrr_sym.units import QUANTITIES, JointUnits
-
     source = model if model is not None else result
     shown = output_units(task, model) if model is not None else JointUnits(result, angles=task.get("units") or "rad")
     given, si = JointUnits(source, angles=task["angles"]), JointUnits(source, angles="rad")
@@ -493,15 +179,15 @@ def summary(task: dict, result, where=None, model=None, trajectory=None) -> dict
     return out
 
 
-def write_outputs(task: dict, model, result, stop: tasks.Stop, where=None, trajectory=None
+def write_outputs(task: dict, model, result, stop: Stop, where=None, trajectory=None
                   ) -> tuple[pathlib.Path, list[str]]:
     """Write every output into a temporary folder inside ``out``, then move the files into place
-    (`tasks.staged_outputs`: nothing is moved after a signal or an error)."""
+    (`staged_outputs`: nothing is moved after a signal or an error)."""
     from rrr_sym import plots
 
     out = pathlib.Path(task["out"])
     units = output_units(task, model)
-    with tasks.staged_outputs(out, "simulate", stop) as tmp:
+    with staged_outputs(out, "simulate", stop) as tmp:
         written = [p.name for p in plots.save_all(result, model, tmp, task["format"], units=units)]
         result.to_csv(tmp / "results.csv", units=units)
         result.to_npz(tmp / "results.npz")
@@ -529,8 +215,6 @@ def metrics_table(result, units=None, qd_max=None) -> str:
     """The metrics per joint, each cell in its joint's unit (``units``, a `rrr_sym.units.JointUnits`;
     default SI), then the energy, what the cells' words mean, and the stability warnings the run recorded;
     with ``qd_max`` (SI, shape (n,): the model's velocity limits) the peak |qd| against it as well."""
-    from rrr_sym.units import JointUnits
-
     units = units if units is not None else JointUnits(result, angles="rad")
     metrics, named = shown_metrics(result, units, qd_max)
     n = units.n
@@ -611,7 +295,7 @@ def stability_lines(result) -> list[str]:
 def _gains_line(task: dict, where) -> str:
     parts = []
     for name, label in (("kp", "Kp"), ("kd", "Kd"), ("ki", "Ki")):
-        if name == "ki" and task["controller"] not in tasks.INTEGRAL_CONTROLLERS:
+        if name == "ki" and task["controller"] not in INTEGRAL_CONTROLLERS:
             continue
         values = np.round(task[name], 6).tolist()
         shown = f"{values[0]:g}" if len(set(values)) == 1 else "[" + ", ".join(f"{v:g}" for v in values) + "]"
@@ -641,11 +325,11 @@ def main(argv=None) -> int:
         if args.show:
             show(result, model)
         if not args.quiet:
-            print(f"{model.name}: {tasks.controller_name(task['controller'])} over {result.t[-1]:g} s "
+            print(f"{model.name}: {controller_name(task['controller'])} over {result.t[-1]:g} s "
                   f"({int(round(task['duration'] * task['control_rate']))} controller steps at "
                   f"{task['control_rate']:g} Hz)")
             print(_gains_line(task, where))
             print(metrics_table(result, output_units(task, model), qd_max=model.qd_max))
             print(f"wrote {', '.join(written)} to {out}/")
 
-    return tasks.run_command(command)
+    return run_command(command)

@@ -12,6 +12,9 @@ import pathlib
 import sys
 import time
 
+from ..task import TaskError
+from ._process import run_command
+
 COMMAND = "python -m rrr_sym.sweep"
 
 
@@ -49,8 +52,6 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _integer(text, flag: str, lo: int, hi: int):
-    from .task import TaskError
-
     if text is None:
         return None
     try:
@@ -92,8 +93,6 @@ class _Progress:
 
 def main(argv=None) -> int:
     """Run the command line; returns the exit code (0, 1, 2, 130 or 143; see the module docstring)."""
-    from . import task as tasks
-
     def command(stop):
         args = parser().parse_args(argv)
         import matplotlib
@@ -104,14 +103,14 @@ def main(argv=None) -> int:
         workers = _integer(args.workers, "--workers", 1, 1024)
         chunk_size = _integer(args.chunk_size, "--chunk-size", 1, sweep.MAX_VALUES)
         if args.scheduler is not None and workers is not None:
-            raise tasks.TaskError("--workers is for a local run; with --scheduler the cluster's workers run the "
+            raise TaskError("--workers is for a local run; with --scheduler the cluster's workers run the "
                                   "chunks")
         if args.scheduler is not None:
             from rrr_sym import _cluster
 
             _cluster.check_scheduler(args.scheduler)
         if args.out is not None and not args.out.strip():
-            raise tasks.TaskError(f"--out: expected a folder path, got {args.out!r}")
+            raise TaskError(f"--out: expected a folder path, got {args.out!r}")
         study = sweep.read_study(args.study, out=args.out, chunk_size=chunk_size)
         groups = len(study.groups)
         say = (lambda *a: None) if args.quiet else print
@@ -153,7 +152,7 @@ def main(argv=None) -> int:
               f"{result.folder}/" + ("" if csv else f" (no CSV beyond {sweep.MAX_CSV_RUNS} runs: "
                                       "pandas.read_parquet reads the table)"))
 
-    return tasks.run_command(command)
+    return run_command(command)
 
 
 if __name__ == "__main__":  # pragma: no cover

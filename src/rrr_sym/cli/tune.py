@@ -15,9 +15,9 @@ import numpy as np
 from .. import _files
 from ..simulate import memory_limit
 from ..tune import STABILITY_MARGIN
-from . import simulate as sim_cli
-from . import task as tasks
-from .task import TaskError
+from ..task import TUNE, TaskError, flag_of, format_gains, input_units, resolve, scenario_offsets, setup
+from ._flags import add_flags
+from ._process import Stop, run_command, staged_outputs
 
 COST = ("J = Ts sum_k [e^T Q e + ed^T R ed + (tau - tau_ff)^T W (tau - tau_ff)], e = q_d - q, ed = qd_d - qd, "
         "tau_ff the controller's torque with zero gains; mean (or worst) over the scenarios; subject to "
@@ -57,7 +57,7 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--config", type=pathlib.Path, metavar="TASK.toml",
                    help="a task file: keys as the options (see below)")
-    tasks.add_flags(p, FLAGS)
+    add_flags(p, FLAGS)
     p.add_argument("--quiet", action="store_true", help="no IPOPT log, print nothing but errors")
     return p
 
@@ -65,21 +65,21 @@ def parser() -> argparse.ArgumentParser:
 def scenarios_of(task: dict, units):
     """The checked ``scenarios`` of a task as `rrr_sym.tune.Scenario` objects.
 
-    The offsets per joint in SI (`rrr_sym.cli.task.scenario_offsets`): ``offset`` on the revolute joints in
+    The offsets per joint in SI (`rrr_sym.task.scenario_offsets`): ``offset`` on the revolute joints in
     the task's ``angles``, ``offset_m`` on the prismatic joints in m; ``units`` is the robot's `JointUnits`.
     """
     from rrr_sym.tune import Scenario
 
     out = []
     for spec, v in task["scenarios"]:
-        offset = tasks.scenario_offsets(v, units)
+        offset = scenario_offsets(v, units)
         out.append(Scenario(spec, payload=v["payload"], mass_error=v["mass_error"],
                             offset=tuple(offset) if offset.any() else ()))
     return out
 
 
 def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
-    task, where = tasks.resolve(tasks.TUNE, args.config, {name: getattr(args, name) for name in FLAGS},
+    task, where = resolve(TUNE, args.config, {name: getattr(args, name) for name in FLAGS},
                                 "python -m rrr_sym.tune")
     if task["controller"] == "smc":
         raise TaskError(f"{where['controller']}: smc is not tuned (its switching term K sat(s / phi) makes the cost "
@@ -105,28 +105,28 @@ def check_work(task: dict, where) -> None:
     K = task["schedule"]
     samples = int(round(task["duration"] * task["control_rate"])) + 1
     if K > samples:
-        raise tasks.TaskError(f"{where.blame('schedule', 'duration')}: a schedule of {K} segments over "
+        raise TaskError(f"{where.blame('schedule', 'duration')}: a schedule of {K} segments over "
                               f"{samples} controller samples ({task['duration']:g} s at {task['control_rate']:g} Hz) "
                               f"leaves segments without a sample; give at most {samples} segments, or a longer "
                               f"duration")
     if K == 1 and not where.is_default("smoothness"):
-        raise tasks.TaskError(f"{where['smoothness']}: a smoothness weight penalises steps between the segments of "
+        raise TaskError(f"{where['smoothness']}: a smoothness weight penalises steps between the segments of "
                               f"a schedule, and {where['schedule']} gives constant gains (one segment); give "
                               f"--schedule K with K > 1 (task key schedule), or drop the smoothness")
     S = len(task["scenarios"])
     if S > MAX_SCENARIOS:
-        raise tasks.TaskError(f"{where['scenarios']}: {S} scenarios, more than the limit of {MAX_SCENARIOS} "
+        raise TaskError(f"{where['scenarios']}: {S} scenarios, more than the limit of {MAX_SCENARIOS} "
                               f"(the optimisation holds a copy of the closed loop for each); give fewer")
     steps = task["duration"] / task["dt"]
     way_out = "use a shorter duration, fewer scenarios, or a larger dt (task-file keys dt and control_rate)"
     if S * steps > MAX_STEPS:
-        raise tasks.TaskError(f"{where.blame('duration', 'dt', 'scenarios')}: {S} scenario(s) x {steps:.3g} "
+        raise TaskError(f"{where.blame('duration', 'dt', 'scenarios')}: {S} scenario(s) x {steps:.3g} "
                               f"integration steps (duration / dt) = {S * steps:.3g} steps to simulate at every "
                               f"IPOPT iteration, more than the limit of {MAX_STEPS:.0e}; {way_out}")
     need = estimate_memory(task["n"], S, task["duration"], task["control_rate"], task["dt"])
     limit = memory_limit()
     if need > limit:
-        raise tasks.TaskError(f"{where.blame('duration', 'dt', 'scenarios')}: the optimisation would take about "
+        raise TaskError(f"{where.blame('duration', 'dt', 'scenarios')}: the optimisation would take about "
                               f"{need / 2**30:.3g} GiB ({S} scenario(s) x {steps:.3g} integration steps), more "
                               f"than the limit of {limit / 2**30:.3g} GiB; {way_out}")
 
@@ -301,8 +301,8 @@ def summary(task, result) -> dict:
 def run(task: dict, verbose: bool, where=None):
     from rrr_sym.tune import UnstableInitialGains, Weights, tune_gains
 
-    model, _, controller_model, trajectory, initial = sim_cli.setup(task, where)
-    units = sim_cli.input_units(task, model)
+    model, _, controller_model, trajectory, initial = setup(task, where)
+    units = input_units(task, model)
     Q, R, W = task["weights"]
     e_max = None if task["e_max"] is None else units.to_si("position", task["e_max"])
     try:
@@ -316,7 +316,7 @@ def run(task: dict, verbose: bool, where=None):
             smoothness=task["smoothness"],
         )
     except UnstableInitialGains as exc:
-        raise tasks.TaskError(unstable_message(exc, task, where)) from None
+        raise TaskError(unstable_message(exc, task, where)) from None
     return model, result
 
 
@@ -324,7 +324,7 @@ def unstable_message(exc, task, where=None) -> str:
     """The refusal of unstable initial gains, naming where they came from and what to give instead."""
     finding = exc.findings[0]
     name = finding.gain.lower()
-    source = where[name] if where is not None else tasks.flag_of(name)
+    source = where[name] if where is not None else flag_of(name)
     gains = exc.gains
     largest = (f"{finding.gain} below {finding.largest:.4g} for joint {finding.joint + 1}"
                if np.isfinite(finding.largest) else "smaller gains or a higher control rate")
@@ -337,10 +337,10 @@ def _values(values) -> str:
     return "[" + ", ".join(f"{v:.4g}" for v in values) + "]"
 
 
-def write_outputs(task: dict, result, stop: tasks.Stop) -> tuple[pathlib.Path, list[str]]:
+def write_outputs(task: dict, result, stop: Stop) -> tuple[pathlib.Path, list[str]]:
     out = pathlib.Path(task["out"])
-    with tasks.staged_outputs(out, "tune", stop) as tmp:
-        (tmp / "gains.toml").write_text(tasks.format_gains(task["controller"], result.gains), encoding="utf-8")
+    with staged_outputs(out, "tune", stop) as tmp:
+        (tmp / "gains.toml").write_text(format_gains(task["controller"], result.gains), encoding="utf-8")
         (tmp / "tune_summary.json").write_text(_files.to_json(summary(task, result)), encoding="utf-8")
         shown = task.get("units") or task.get("angles", "deg")  # the revolute unit of the input (--rad)
         written = ["gains.toml", "tune_summary.json"] + figures(result, tmp, shown)
@@ -374,4 +374,4 @@ def main(argv=None) -> int:
                       np.round(gains.starts, 4).tolist(), "s; smoothness weight", result.smoothness)
             print(f"wrote {', '.join(written)} to {out}/")
 
-    return tasks.run_command(command)
+    return run_command(command)

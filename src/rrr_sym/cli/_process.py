@@ -1,0 +1,164 @@
+"""The process side of every command: signals, staged outputs, and how a run's end becomes an exit code.
+
+Exit codes: 0 done; 1 the run failed; 2 bad input; 130 interrupted
+(Ctrl-C); 143 terminated (SIGTERM).  A command writes its outputs with
+`staged_outputs`, which moves nothing into place after a signal or an error.
+"""
+from __future__ import annotations
+
+import contextlib
+import pathlib
+import signal
+import sys
+import threading
+import warnings
+
+from .. import _files
+
+class Stop:
+    """How a run was asked to stop: Ctrl-C (``interrupted``) or SIGTERM (``terminated``).
+
+    `run_command`'s signal handlers set the event before they raise, so that
+    the exit code says what happened whatever exception then unwinds the run:
+    a library may catch the KeyboardInterrupt and drop it (CasADi's function
+    calls do), or replace it while cleaning up (matplotlib's animation writer
+    raises IndexError from its ``finish`` when the SystemExit of SIGTERM
+    arrives before the first frame).
+    """
+
+    def __init__(self):
+        self.interrupted = threading.Event()
+        self.terminated = threading.Event()
+
+    def check(self) -> None:
+        """Raise (KeyboardInterrupt, or SystemExit(143)) if a signal arrived, perhaps dropped on the way."""
+        if self.terminated.is_set():
+            raise SystemExit(128 + signal.SIGTERM)
+        if self.interrupted.is_set():
+            raise KeyboardInterrupt
+
+
+def checkpoint(stop: Stop) -> None:
+    """``stop.check()``: the last step before outputs are moved into place."""
+    stop.check()
+
+
+@contextlib.contextmanager
+def _signals_recorded(stop: Stop):
+    """Inside the block, SIGINT sets ``stop.interrupted`` and raises KeyboardInterrupt; SIGTERM sets
+    ``stop.terminated`` and raises SystemExit(143) (so ``finally`` clauses clean up)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def on_sigint(signum, frame):
+        stop.interrupted.set()
+        raise KeyboardInterrupt
+
+    def on_sigterm(signum, frame):
+        stop.terminated.set()
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGINT, on_sigint), signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous[0])
+        signal.signal(signal.SIGTERM, previous[1])
+
+
+def _missing_folders(path: pathlib.Path) -> list[pathlib.Path]:
+    """``path`` and its parents that do not exist yet, deepest first."""
+    missing = []
+    while not path.exists() and path.parent != path:
+        missing.append(path)
+        path = path.parent
+    return missing
+
+
+@contextlib.contextmanager
+def staged_outputs(out, prefix: str, stop: Stop):
+    """`rrr_sym._files.staged_files` for a command: yields the temporary folder inside ``out``.
+
+    Nothing is moved into ``out`` after a signal (``stop.check()`` before the
+    move, and the signals are recorded while writing, in place of
+    ``staged_files``' own SIGTERM handler); on any failure the folders this
+    run created for ``out`` are removed again if they are empty.
+    """
+    out = pathlib.Path(out)
+    created = _missing_folders(out.absolute())
+    try:
+        with _files.staged_files(out, prefix) as tmp:
+            with _signals_recorded(stop):
+                yield tmp
+                stop.check()
+    except BaseException:
+        for folder in created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only if empty: a file someone else wrote there stays
+        raise
+
+
+def _caused_by(exc: BaseException | None, kind, code=None) -> bool:
+    """Whether ``exc`` is, or arose while handling, an exception of ``kind`` (a SystemExit with ``code``)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, kind) and (code is None or getattr(exc, "code", None) == code):
+            return True
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _warning_line(message, category, filename, lineno, line=None) -> str:
+    return f"warning: {message}\n"
+
+
+def run_command(command) -> int:
+    """Run ``command(stop)`` and turn how it ends into an exit code, with a one-line message and no traceback.
+
+    0 done; 1 the run failed (a simulation diverged, the optimisation or the planning failed,
+    no C compiler where one was required, the outputs could not be written);
+    2 bad input (`rrr_sym.task.TaskError`, ValueError, argparse's errors); 130 Ctrl-C
+    (``interrupted``); 143 SIGTERM (``terminated``) — these two whatever
+    exception the signal turned into on its way out; argparse's SystemExit
+    keeps its code. ``stop`` is a `Stop`: the command writes its outputs with
+    `staged_outputs`, which refuses to move them into place after a signal.
+    Warnings are printed as one line ``warning: <message>``.
+    """
+    stop = Stop()
+    sigterm = 128 + signal.SIGTERM
+    previous_format = warnings.formatwarning
+    warnings.formatwarning = _warning_line
+    try:
+        with _signals_recorded(stop):  # before the imports below: they take a second, and Ctrl-C may come then
+            from .. import CompileError
+            from ..plan import PlanningFailed
+            from ..simulate import SimulationDiverged
+            from ..sweep import StudyFailed
+            from ..tune import OptimizationFailed
+
+            command(stop)
+            stop.check()
+    except BaseException as exc:
+        if stop.terminated.is_set() or _caused_by(exc, SystemExit, sigterm):
+            print("terminated", file=sys.stderr)
+            return sigterm
+        if stop.interrupted.is_set() or _caused_by(exc, KeyboardInterrupt):
+            print("interrupted", file=sys.stderr)
+            return 130
+        if isinstance(exc, SystemExit):  # argparse: --help (0) or a usage error (2), already printed
+            return 0 if exc.code is None else exc.code
+        if isinstance(exc, (SimulationDiverged, OptimizationFailed, PlanningFailed, CompileError, StudyFailed)):
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        if isinstance(exc, ValueError):  # TaskError, and the library's own checks of the task's values
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        if isinstance(exc, OSError):  # the output folder became unwritable during the run (it was checked before)
+            print(f"error: cannot write the outputs: {exc}", file=sys.stderr)
+            return 1
+        raise  # a bug: its traceback is what a report needs
+    finally:
+        warnings.formatwarning = previous_format
+    return 0
