@@ -22,7 +22,8 @@ import pytest
 
 import rrr_sym
 from rrr_sym.cli import simulate as simulate_cli
-from rrr_sym.cli import task as tasks
+from rrr_sym import task as tasks
+from rrr_sym.cli._process import run_command, staged_outputs
 from rrr_sym.cli import tune as tune_cli
 from rrr_sym.control import Gains
 
@@ -587,7 +588,7 @@ def test_a_signal_replaced_by_another_exception_still_exits_with_its_code(capsys
             time.sleep(5)  # the handler raises here
         finally:
             [][0]  # cleanup code that fails, replacing the signal's exception
-    assert tasks.run_command(command) == code
+    assert run_command(command) == code
     assert capsys.readouterr().err == line
 
 
@@ -599,14 +600,14 @@ def test_a_failed_write_removes_the_folders_this_run_created(tmp_path, capsys, h
 
     def command(stop):
         for folder in (out, kept):
-            with tasks.staged_outputs(folder, "simulate", stop) as tmp:
+            with staged_outputs(folder, "simulate", stop) as tmp:
                 (tmp / "summary.json").write_text("{}")
                 if how == "error":
                     raise OSError(28, "No space left on device")
                 os.kill(os.getpid(), signal.SIGTERM if how == "sigterm" else signal.SIGINT)
                 time.sleep(5)
 
-    assert tasks.run_command(command) == {"sigterm": 143, "sigint": 130, "error": 1}[how]
+    assert run_command(command) == {"sigterm": 143, "sigint": 130, "error": 1}[how]
     assert capsys.readouterr().err.count("\n") == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["kept"]  # "new" and "new/out" removed, "kept" kept
     assert list(kept.iterdir()) == []
@@ -616,7 +617,7 @@ def test_a_failed_write_removes_the_folders_this_run_created(tmp_path, capsys, h
 def test_warnings_are_one_line():
     """Python's default format adds the file, line and source line; the commands print one line."""
     script = ("import warnings, sys\n"
-              "from rrr_sym.cli import task\n"
+              "from rrr_sym.cli import _process as task\n"
               "before = warnings.formatwarning\n"
               "code = task.run_command(lambda stop: warnings.warn('no C compiler: running CasADi', RuntimeWarning))\n"
               "assert warnings.formatwarning is before\n"

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rrr_sym.cli import simulate as cli
-from rrr_sym.cli import task as tasks
+from rrr_sym import task as tasks
 from rrr_sym.simulate import main
 
 EXPECTED = ["position.png", "velocity.png", "acceleration.png", "torque.png", "error.png", "path3d.png",

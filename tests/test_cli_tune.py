@@ -8,7 +8,7 @@ import pathlib
 import pytest
 
 from rrr_sym.cli import simulate as simulate_cli
-from rrr_sym.cli import task as tasks
+from rrr_sym import task as tasks
 from rrr_sym.tune import main
 
 ROBOT = pathlib.Path(__file__).resolve().parents[1] / "derive" / "robots" / "rrr.toml"
