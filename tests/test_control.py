@@ -8,7 +8,8 @@ import casadi
 import numpy as np
 import pytest
 
-from rrr_sym.control import CONTROLLERS, Gains, control_law, controller_terms, critically_damped, scaled_inertia
+from rrr_sym.control import (CONTROLLER_NAMES, CONTROLLERS, Gains, control_law, controller_terms,
+                             critically_damped, scaled_inertia)
 
 
 def test_gains_convert_and_broadcast():
@@ -137,3 +138,9 @@ def test_one_vocabulary():
 def test_controller_terms_refuses_a_non_bool_fold(rrr):
     with pytest.raises(ValueError, match=r"^controller_terms: fold: expected True or False, got 'controller'$"):
         controller_terms(rrr, fold="controller")
+
+
+def test_one_table_names_the_controllers():
+    assert CONTROLLERS == ("ctc", "pdg", "pid", "adaptive", "smc") == tuple(CONTROLLER_NAMES)
+    assert CONTROLLER_NAMES["pdg"].title == "PD + gravity compensation" and CONTROLLER_NAMES["pdg"].short == "PD + gravity"
+    assert all(name.title and name.short for name in CONTROLLER_NAMES.values())

@@ -328,8 +328,8 @@ def _excitation_recording(plant, seed, path):
 
 
 def test_identify_from_data_and_simulate_with_the_identified_parameters(rrr, tmp_path, capsys):
-    from rrr_sym.identify import main
-    from rrr_sym.simulate import main as simulate
+    from rrr_sym.cli.identify import main
+    from rrr_sym.cli.simulate import main as simulate
 
     plant = rrr.with_params(payload=0.5)
     data = _excitation_recording(plant, 0, tmp_path / "data.csv")
@@ -384,7 +384,7 @@ def test_controller_params_combine_with_model_error(rrr, tmp_path):
     (["--cutoff", "600"], "--cutoff: 600 Hz for the excitation run: expected a value < 500 Hz"),
 ])
 def test_bad_flags_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, argv, expected):
-    from rrr_sym.identify import main
+    from rrr_sym.cli.identify import main
 
     (tmp_path / "empty.csv").write_text("")
     (tmp_path / "twice.csv").write_text("t,q1,q2,q3,q1,tau1,tau2,tau3\n" + "0,1,2,3,4,5,6,7\n" * 3)
@@ -404,7 +404,7 @@ def test_bad_flags_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, argv
 def test_bad_controller_params_exit_2_before_any_run(tmp_path, capsys, command):
     import importlib
 
-    main = importlib.import_module(f"rrr_sym.{command}").main
+    main = importlib.import_module(f"rrr_sym.cli.{command}").main
     (tmp_path / "p.toml").write_text('robot = "rrr"\n[parameters]\nI3xx = -1.0\n')
     assert main(["--controller-params", str(tmp_path / "p.toml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()

@@ -1,4 +1,4 @@
-"""The discrete-time stability check (`rrr_sym.stability`) against brute force, and chattering after the run.
+"""The discrete-time stability check (`rrr_sym.control.stability`) against brute force, and chattering after the run.
 
 The reference for the bounds is a brute-force simulation of the linearised
 loop, written here: the double integrator ``x'' = G u`` discretised with the
@@ -16,9 +16,9 @@ from scipy.linalg import expm
 
 from rrr_sym.control import Gains
 from rrr_sym.simulate import simulate
-from rrr_sym.stability import (StabilityWarning, characteristic_polynomial, check_gains, closed_loop_matrix,
-                               continuous_matrix, loop_gain,
-                               jury_stable, largest_stable_gains, spectral_radius)
+from rrr_sym.control.stability import (StabilityWarning, characteristic_polynomial, check_gains, closed_loop_matrix,
+                                       continuous_matrix, loop_gain,
+                                       jury_stable, largest_stable_gains, spectral_radius)
 from rrr_sym.trajectory import Quintic
 
 TS = 1e-3
@@ -315,3 +315,16 @@ def test_chattering_found_far_beyond_the_bound(rrr, default_move):
     assert not (counts[20:] - counts[:-20] == 20).any(axis=0)[1:].any()   # the old rule misses joints 2 and 3
     assert flips.mean(axis=0).min() > 0.75                                   # mostly alternating, all run long
     assert np.all(np.isfinite(result.chattering_onset)) and np.all(result.chattering_onset < 0.5)
+
+
+def test_the_old_module_path_still_works_and_says_where_the_check_is_now():
+    import rrr_sym.control
+    import rrr_sym.stability
+
+    with pytest.warns(DeprecationWarning, match=r"^rrr_sym.stability is deprecated: use rrr_sym.control.check_gains$"):
+        assert rrr_sym.stability.check_gains is rrr_sym.control.check_gains is check_gains
+    with pytest.warns(DeprecationWarning, match=r"use rrr_sym.control.StabilityWarning$"):
+        from rrr_sym.stability import StabilityWarning as old
+    assert old is StabilityWarning
+    with pytest.raises(AttributeError, match=r"^module 'rrr_sym.stability' has no attribute 'nothing'$"):
+        rrr_sym.stability.nothing

@@ -75,8 +75,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _inputs
-from .control import CONTROLLERS, INTEGRAL_CONTROLLERS, Gains
+from .. import _inputs
+from .gains import Gains
+from .laws import CONTROLLERS, INTEGRAL_CONTROLLERS
 
 __all__ = ["StabilityWarning", "StabilityFinding", "characteristic_polynomial", "jury_stable",
            "largest_stable_gains", "loop_gain", "closed_loop_matrix", "continuous_matrix", "spectral_radius",
@@ -193,6 +194,12 @@ class StabilityFinding:
             tail += f"; a control rate up to {10 * self.control_rate:.6g} Hz does not make it stable either"
         return head + tail
 
+
+def _third_order(a, b, c) -> tuple:
+    """The coefficients of ``z^2``, ``z`` and 1 of the decoupled loop with the integral (that of ``z^3`` is 1)."""
+    return a / 2 + b - 3, 3 - 2 * b + c / 2, b - a / 2 + c / 2 - 1
+
+
 def characteristic_polynomial(a, b, c=0.0) -> np.ndarray:
     """Coefficients of the decoupled sampled loop's characteristic polynomial, highest power first.
 
@@ -211,7 +218,7 @@ def characteristic_polynomial(a, b, c=0.0) -> np.ndarray:
     one = np.ones_like(a)
     if not np.any(c):
         return np.array([one, a / 2 + b - 2, 1 - b + a / 2])
-    return np.array([one, a / 2 + b - 3, 3 - 2 * b + c / 2, b - a / 2 + c / 2 - 1])
+    return np.array([one, *_third_order(a, b, c)])
 
 
 def jury_stable(a, b, c=0.0) -> np.ndarray:
@@ -228,7 +235,7 @@ def jury_stable(a, b, c=0.0) -> np.ndarray:
     """
     a, b, c = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (a, b, c)))
     second = (a > 0) & (b < 2) & (a / 2 < b)
-    a2, a1, a0 = a / 2 + b - 3, 3 - 2 * b + c / 2, b - a / 2 + c / 2 - 1
+    a2, a1, a0 = _third_order(a, b, c)
     third = (c > 0) & (b < 2) & (np.abs(a0) < 1) & (np.abs(a0**2 - 1) > np.abs(a0 * a2 - a1))
     return np.where(c > 0, third, second)
 

@@ -1,0 +1,44 @@
+"""Plant variants the controllers are tried against: the arm with its masses and inertias scaled."""
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _inputs
+
+__all__ = ["scaled_inertia"]
+
+
+def scaled_inertia(model, factor: float):
+    """``model`` with every link's mass and inertia tensor multiplied by ``factor``.
+
+    Centres of mass, motor inertia, friction, payload and gravity are kept.
+    A relative model error ``e`` (as the simulate task's ``model_error``) is
+    ``scaled_inertia(model, 1 + e)``.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The model to scale.
+    factor : float
+        The scale, > 0.
+
+    Returns
+    -------
+    rrr_sym.Model
+
+    Raises
+    ------
+    ValueError
+        ``factor`` is not a finite number > 0, or a scaled value is out of
+        the parameters' range (see `rrr_sym.Model.with_params`).
+    """
+    factor = _inputs.number(factor, "scaled_inertia: factor", lo=0.0, lo_open=True)
+    changes = {}
+    for i in range(1, model.n + 1):
+        for name in [f"m{i}"] + [f"I{i}{ax}" for ax in ("xx", "yy", "zz", "xy", "yz", "xz")]:
+            changes[name] = model.param(name) * factor
+    bad = [name for name, value in changes.items() if not np.isfinite(value)]
+    if bad:
+        raise ValueError(f"scaled_inertia: factor: {factor:g} makes {bad[0]} = {changes[bad[0]]:g}; expected a factor "
+                         "that keeps every mass and inertia finite")
+    return model.with_params(**changes)

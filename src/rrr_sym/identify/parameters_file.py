@@ -1,0 +1,123 @@
+"""The parameter file ``identified.toml``: `write_parameters` writes it, `read_parameters` reads and checks it."""
+from __future__ import annotations
+
+import difflib
+import json
+import pathlib
+
+from .. import _inputs
+from .._files import read_toml, write_text_atomically
+
+__all__ = ["parameters_text", "write_parameters", "read_parameters"]
+
+
+def _written_names(model) -> list:
+    """The parameters `parameters_text` writes: every link's, and the payload (not gear ratios, not gravity)."""
+    return [name for name in model.param_names if not (name.startswith("G") or name.startswith("g_"))]
+
+
+def parameters_text(model, params, header=()) -> str:
+    """The text of ``identified.toml``: comment lines, then a ``[parameters]`` table.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The robot (its parameter names).
+    params : array_like, shape (n_p,)
+        The parameter vector; every link's entries and the payload are
+        written (not the gear ratios and gravity, which identification keeps).
+    header : sequence of str
+        Comment lines (without ``#``).
+
+    Returns
+    -------
+    str
+    """
+    params = _inputs.vector(params, len(model.param_names), "params")
+    values = dict(zip(model.param_names, params.tolist()))
+    lines = [f"# {line}" for line in header]
+    lines += ["# read by rrr_sym.identify.read_parameters and python -m rrr_sym.simulate --controller-params",
+              f"robot = {json.dumps(model.name)}", "[parameters]"]
+    lines += [f"{name} = {float(values[name])!r}" for name in _written_names(model)]
+    return "\n".join(lines) + "\n"
+
+
+def write_parameters(path, model, params, header=()) -> pathlib.Path:
+    """Write `parameters_text` to a file, atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    model, params, header
+        As `parameters_text`.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    text = parameters_text(model, params, header)
+    path = pathlib.Path(path)
+    write_text_atomically(path, text)
+    return path
+
+
+def read_parameters(path, model) -> dict:
+    """The overrides of an ``identified.toml``, checked against ``model``: ``{name: value}``.
+
+    ``rrr_sym.load(...).with_params(**read_parameters(path, model))`` applies them.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    model : rrr_sym.Model
+        The robot the file is for.
+
+    Returns
+    -------
+    dict
+        Parameter name -> float.
+
+    Raises
+    ------
+    ValueError
+        A file that cannot be read, is not TOML, has no ``robot`` key naming
+        ``model``'s robot, no ``[parameters]`` table or anything beside them, an unknown parameter name, a value that
+        is not a finite number, or values the robot cannot have (a negative
+        mass, an inertia that is not positive semidefinite, ...); the message
+        names the file and the key.
+    """
+    path = pathlib.Path(path)
+    data = read_toml(path, "parameter file")
+    if not data:
+        raise ValueError(f"{path}: expected robot = \"{model.name}\" and a [parameters] table of name = value, got "
+                         "an empty file")
+    robot = data.get("robot")
+    if "robot" not in data:
+        raise ValueError(f"{path}: expected a key robot = \"{model.name}\" naming the robot the parameters are for "
+                         "(python -m rrr_sym.identify writes it)")
+    if robot != model.name:
+        raise ValueError(f"{path}: robot: the parameters are for {_inputs.describe(robot)}, not {model.name!r}; "
+                         f"expected a file identified on {model.name}")
+    table = data.get("parameters")
+    if not isinstance(table, dict):
+        raise ValueError(f"{path}: expected a [parameters] table of name = value, got "
+                         + (f"keys {', '.join(sorted(data))}" if data else "an empty file"))
+    extra = sorted(set(data) - {"parameters", "robot"})
+    if extra:
+        raise ValueError(f"{path}: unknown key {extra[0]!r} beside the [parameters] table")
+    if not table:
+        raise ValueError(f"{path}: the [parameters] table is empty; expected name = value lines")
+    out = {}
+    for name, value in table.items():
+        if name not in model.param_names:
+            close = difflib.get_close_matches(name, model.param_names, n=3)
+            hint = f" (did you mean {', '.join(close)}?)" if close else ""
+            raise ValueError(f"{path}: parameters.{name}: unknown parameter of {model.name}{hint}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{path}: parameters.{name}: expected a number, got {_inputs.describe(value)}")
+        out[name] = _inputs.number(value, f"{path}: parameters.{name}")
+    try:
+        model.with_params(**out)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {str(exc).removeprefix('with_params: ')}") from None
+    return out
