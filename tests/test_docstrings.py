@@ -95,7 +95,12 @@ def test_the_walk_finds_the_api():
 
 @pytest.mark.parametrize("label, obj, titles", CALLABLES, ids=[c[0] for c in CALLABLES])
 def test_every_parameter_is_documented(label, obj, titles):
-    want = expected(inspect.signature(obj))
+    try:
+        signature = inspect.signature(obj)
+    except ValueError:  # a class built by a built-in (a Warning subclass): it takes the message, nothing to document
+        assert inspect.isclass(obj) and issubclass(obj, BaseException), label
+        return
+    want = expected(signature)
     if not want:
         return
     parts = sections(obj.__doc__)

@@ -67,9 +67,3 @@ __all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "REGRESSOR_CONTROLLERS", "ADAP
            "StabilityWarning", "StabilityFinding", "characteristic_polynomial", "jury_stable", "largest_stable_gains",
            "loop_gain", "closed_loop_matrix", "continuous_matrix", "spectral_radius", "check_gains",
            "check_sliding_rate", "MAX_SAMPLES"]
-
-# the public names are documented, and shown, as this package's
-for _name in __all__:
-    if getattr(globals()[_name], "__module__", "").startswith(__name__ + "."):
-        globals()[_name].__module__ = __name__
-del _name

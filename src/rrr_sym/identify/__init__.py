@@ -52,9 +52,3 @@ __all__ = ["IdentificationFailed", "Recording", "Samples", "Estimate", "Physical
            "record", "read_recording", "process", "least_squares", "physical_estimate", "pseudo_inertia",
            "parameters_of", "write_parameters", "parameters_text", "read_parameters", "torque_residual",
            "identify_model", "identify_recordings", "MIN_SAMPLES", "MAX_CONDITION", "REGULARIZATION_SCALES"]
-
-# the public names are documented, and shown, as this package's
-for _name in __all__:
-    if getattr(globals()[_name], "__module__", "").startswith(__name__ + "."):
-        globals()[_name].__module__ = __name__
-del _name
