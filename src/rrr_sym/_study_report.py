@@ -41,9 +41,11 @@ import numpy as np
 
 from ._files import json_safe
 from ._inputs import describe
+from ._text import text_table
 
-__all__ = ["FIGURE_KINDS", "AGGREGATES", "METRICS", "JOINT_KINDS", "MAX_FACETS", "check_figures", "default_figures", "check_table",
-           "metric_values", "metric_label", "metric_unit", "summarize", "summary_text"]
+__all__ = ["FIGURE_KINDS", "AGGREGATES", "METRICS", "JOINT_KINDS", "MAX_FACETS", "VALUE_TOLERANCE", "check_figures",
+           "default_figures", "check_table", "metric_values", "metric_label", "metric_unit", "is_numeric", "summarize",
+           "summary_text"]
 
 FIGURE_KINDS = ("heatmap", "line", "histogram", "ecdf")
 
@@ -227,7 +229,8 @@ def _axis_values(axis) -> list:
     return list(axis.get("values") or [])
 
 
-def _is_numeric(values) -> bool:
+def is_numeric(values) -> bool:
+    """True if ``values`` is not empty and holds numbers only (no bools): an axis compared within `VALUE_TOLERANCE`."""
     return bool(values) and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in values)
 
 
@@ -240,7 +243,7 @@ def _match_value(axis, value, where: str):
     values = _axis_values(axis)
     shown = ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in values[:8]) + \
         (f", ... ({len(values)} values)" if len(values) > 8 else "")
-    if _is_numeric(values):
+    if is_numeric(values):
         if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(float(value)):
             raise ValueError(f"{where}: expected one of the values of axis {axis['name']} ({shown}), "
                              f"got {describe(value)}")
@@ -353,7 +356,7 @@ def check_figures(specs, axes, metric_columns, n, *, tolerance=None) -> list:
     by_name = {a["name"]: a for a in axes}
     if specs is None or (isinstance(specs, (list, tuple)) and len(specs) == 0):
         metric = _default_metric(tolerance, columns, n, units)
-        numeric = [a["name"] for a in axes if _discrete(a) and _is_numeric(_axis_values(a))
+        numeric = [a["name"] for a in axes if _discrete(a) and is_numeric(_axis_values(a))
                    and len(_axis_values(a)) > 1]
         specs = []
         if len(numeric) >= 2:
@@ -586,7 +589,7 @@ def summarize(table, meta, worst: int = 5) -> dict:
         for axis in axes:
             if not _discrete(axis):
                 continue
-            numeric = _is_numeric(_axis_values(axis))
+            numeric = is_numeric(_axis_values(axis))
             column = table[axis["name"]].to_numpy().astype(float if numeric else str)
             entries = []
             for v in _axis_values(axis):
@@ -639,8 +642,6 @@ def summary_text(summary, meta) -> str:
     str
         Lines without a final newline; tables aligned, units in the headings.
     """
-    from .plots import text_table
-
     status = summary["status"]
     extra = "".join(f", {k} {v}" for k, v in status.items() if k not in ("ok", "diverged", "invalid"))
     lines = [f"study of {meta.get('robot', 'the robot')}: {summary['runs']} runs — ok {status['ok']}, diverged "

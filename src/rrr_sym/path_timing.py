@@ -575,9 +575,9 @@ class PathTiming:
         -------
         matplotlib.figure.Figure
         """
-        from .plots import _pyplot
+        from .plots.style import pyplot
 
-        plt = _pyplot()
+        plt = pyplot()
         n = self.tau.shape[1]
         fig, axes = plt.subplots(n + 1, 1, figsize=(7.6, 2.0 + 1.7 * n), sharex=True, constrained_layout=True)
         ax = axes[0]

@@ -345,9 +345,9 @@ class PlanResult:
         """
         n = self.q.shape[1]
         units = as_joint_units(units, self.joint_types or ("revolute",) * n, n)
-        from .plots import _pyplot
+        from .plots.style import pyplot
 
-        plt = _pyplot()
+        plt = pyplot()
         scales = units.scale("position")
         t = np.linspace(0.0, self.duration, max(2, int(math.ceil(self.duration * CHECK_RATE)) + 1))
         q, qd, _ = self.trajectory.evaluate(self.trajectory.t0 + t)
@@ -399,9 +399,9 @@ class PlanResult:
         fig = self.plot(units=units)
         path = pathlib.Path(out) / f"plan.{fmt}"
         fig.savefig(path, dpi=110)
-        from .plots import _pyplot
+        from .plots.style import pyplot
 
-        _pyplot().close(fig)
+        pyplot().close(fig)
         return [path.name]
 
 
