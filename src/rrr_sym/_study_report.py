@@ -230,7 +230,13 @@ def _axis_values(axis) -> list:
 
 
 def is_numeric(values) -> bool:
-    """True if ``values`` is not empty and holds numbers only (no bools): an axis compared within `VALUE_TOLERANCE`."""
+    """True if ``values`` is not empty and holds numbers only (no bools): an axis compared within `VALUE_TOLERANCE`.
+
+    Parameters
+    ----------
+    values : sequence
+        An axis' values (or one value in a list).
+    """
     return bool(values) and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in values)
 
 

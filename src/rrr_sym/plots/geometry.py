@@ -53,14 +53,29 @@ def motion_plane(points, tolerance: float = PLANAR_TOLERANCE):
 
 
 def in_plane(points, plane):
-    """The coordinates ``(x, y)`` of ``points`` (shape (..., 3)) in a `motion_plane` ``plane``, each of shape (...)."""
+    """The coordinates ``(x, y)`` of points in a plane of `motion_plane`, each of shape (...).
+
+    Parameters
+    ----------
+    points : array_like, shape (..., 3)
+        Positions (m).
+    plane : tuple
+        ``(origin, u, v, names)`` as `motion_plane` returns it.
+    """
     origin, u, v, _ = plane
     d = np.asarray(points, dtype=float) - origin
     return d @ u, d @ v
 
 
 def equal_scales(ax, points):
-    """Equal x, y, z scales on a 3D axis: limits of one span around the points (shape (..., 3)), and a cubic box."""
+    """Equal x, y, z scales on a 3D axis: limits of one span around the points, and a cubic box.
+
+    Parameters
+    ----------
+    ax : mpl_toolkits.mplot3d.axes3d.Axes3D
+    points : array_like, shape (..., 3)
+        Positions (m) the axis must show.
+    """
     p = np.asarray(points, dtype=float).reshape(-1, 3)
     lo, hi = p.min(axis=0), p.max(axis=0)
     centre, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2 * 1.08, 1e-3)

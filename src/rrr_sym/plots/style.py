@@ -56,7 +56,13 @@ def joint_units(units, result, model=None) -> JointUnits:
 
 
 def controller_title(result) -> str:
-    """``ctc (computed torque)`` for titles, from the result's info."""
+    """``ctc (computed torque)`` for titles, from the result's info.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        Its ``info["controller"]`` (``custom`` without one) is named by `CONTROLLER_NAMES`.
+    """
     name = str((result.info or {}).get("controller", "custom"))
     long = CONTROLLER_NAMES.get(name)
     return f"{name} ({long})" if long and name != "custom" else (long or name)
@@ -87,7 +93,14 @@ def joint_axes(plt, n, title, width=7.6):
 
 
 def legend_beside(ax, **kw):
-    """A legend beside the axis, where it never covers the data (``kw`` goes to ``ax.legend``)."""
+    """A legend beside the axis, where it never covers the data.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    **kw
+        More arguments of ``ax.legend``.
+    """
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", borderaxespad=0.0, **kw)
 
 
@@ -113,7 +126,15 @@ def fit_ylim(ax, *arrays, floor=0.0):
 
 
 def limit_note(tau_max: float, unit: str) -> str:
-    """The legend's note for a limit too far from the data to draw: ``limit ±10 N m, off scale``."""
+    """The legend's note for a limit too far from the data to draw: ``limit ±10 N m, off scale``.
+
+    Parameters
+    ----------
+    tau_max : float
+        The limit in the shown unit.
+    unit : str
+        The shown unit.
+    """
     return f"limit ±{tau_max:.3g} {unit}, off scale"
 
 
