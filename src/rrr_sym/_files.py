@@ -37,11 +37,13 @@ import threading
 
 import numpy as np
 
+from .errors import InputError
+
 __all__ = ["write_text_atomically", "write_bytes_atomically", "read_toml", "staged_files", "staged_folder", "check_output_folder", "to_json",
            "json_safe", "sigterm_as_exit", "Interrupts", "OutputFolderError"]
 
 
-class OutputFolderError(ValueError):
+class OutputFolderError(InputError):
     """An output folder that cannot be written."""
 
 

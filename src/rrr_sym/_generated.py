@@ -15,6 +15,8 @@ import re
 
 import casadi
 
+from .errors import InputError
+
 __all__ = ["ModelFolderError", "find_model", "read_manifest", "bundled_robots", "dynamic_parameter_names"]
 
 REGENERATE = "run `make derive` (or `python -m derive ROBOT.toml --out DIR`) to regenerate it"
@@ -59,7 +61,7 @@ _CHECKOUT = _PACKAGE.parents[1]
 _IN_CHECKOUT = _PACKAGE == _CHECKOUT / "src" / "rrr_sym" and (_CHECKOUT / "generated").is_dir()
 
 
-class ModelFolderError(ValueError):
+class ModelFolderError(InputError):
     """A model folder that is missing, incomplete, edited by hand or stale."""
 
 

@@ -53,6 +53,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from ._files import sigterm_as_exit, write_text_atomically
+from .errors import RunFailed
 
 __all__ = ["CompileError", "compiler", "cache_dir", "build", "Library", "load_library", "CFunction",
            "compile_casadi", "compiled_nlpsol", "fastcall", "warn_once", "warn_fallback"]
@@ -67,7 +68,7 @@ NOTE_AFTER = 2.0
 STACK_WORK = 4096
 
 
-class CompileError(RuntimeError):
+class CompileError(RunFailed):
     """The C compiler is missing or failed, or what it built cannot be loaded."""
 
 

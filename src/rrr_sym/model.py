@@ -28,6 +28,7 @@ import numpy as np
 from . import _fold, _inputs, _native
 from ._generated import FUNCTIONS, find_model, read_manifest
 from .equations import Equations, read_equations
+from .errors import InputError
 
 __all__ = ["Model", "load", "BACKENDS", "SingularMassMatrix", "BaseParameters"]
 
@@ -68,7 +69,7 @@ class BaseParameters:
         return self.K @ _inputs.vector(pi, self.K.shape[1], "BaseParameters.of: pi")
 
 
-class SingularMassMatrix(ValueError):
+class SingularMassMatrix(InputError):
     """``forward_dynamics`` at a state whose mass matrix M is singular or not positive definite.
 
     Attributes

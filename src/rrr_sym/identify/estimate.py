@@ -6,11 +6,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _inputs
+from ..errors import RunFailed
 
 __all__ = ["IdentificationFailed", "Estimate", "least_squares", "check_excited", "MAX_CONDITION"]
 
 
-class IdentificationFailed(RuntimeError):
+class IdentificationFailed(RunFailed):
     """The estimate did not converge, or cannot be written back as the parameters of a robot.
 
     Parameters

@@ -14,6 +14,7 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 from .. import control as _control
+from ..errors import InputError
 
 #: A reference beyond this (rad or m) is divergence by `rrr_sym.simulate.DIVERGENCE_BOUND`'s measure.
 DIVERGENCE_ANGLE = 1.0e3
@@ -28,7 +29,7 @@ DEFAULT_GAINS = _control.DEFAULT_GAINS
 POINT_MAX = 1.0e3
 
 
-class TaskError(ValueError):
+class TaskError(InputError):
     """A task that cannot be run, with a one-line message naming the file and key, or the flag."""
 
 
