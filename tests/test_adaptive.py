@@ -13,8 +13,9 @@ import pytest
 
 from rrr_sym import simulate as sim
 from rrr_sym.cli.simulate import main
+from rrr_sym.simulate.graph import RESULT_ARRAYS
 from rrr_sym.stability import StabilityWarning
-from rrr_sym.control import Adaptation, SlidingMode, scaled_inertia
+from rrr_sym.control import Adaptation, Gains, SlidingMode, scaled_inertia
 from rrr_sym.trajectory import Quintic
 
 Q0, QF = np.radians([0.0, 20.0, -40.0]), np.radians([90.0, 60.0, -30.0])
@@ -152,7 +153,7 @@ def test_compiled_vm_and_python_loops_agree(rrr, move, wrong):
 
 def test_other_controllers_carry_no_estimate(rrr, move):
     loop = sim.ClosedLoop(rrr, rrr, move, "ctc", duration=0.05, noise=False)
-    assert loop.outputs == sim.OUTPUTS and loop.period.size1_in(0) == sim._state_size(3, False)
+    assert loop.outputs == sim.OUTPUTS and loop.period.size1_in(0) == sim.LoopState(3).size
     assert sim.simulate(rrr, move, "pdg", Kp=100, Kd=8, duration=0.05, backend="casadi").pi_hat is None
 
 
@@ -372,7 +373,7 @@ def test_memory_estimate_counts_the_estimate(rrr, move):
     more = sim.estimate_memory(3, 1.0, 1000.0, noise=False, adapted=42)
     loop = sim.ClosedLoop(rrr, rrr, move, "adaptive", duration=1.0, noise=False)
     rows = len(loop.t)
-    held = 8 * (loop.function.sz_w() + rows * ((len(sim._RESULT_ARRAYS) + 1) * 3 + 42))  # work vector, result
+    held = 8 * (loop.function.sz_w() + rows * ((len(RESULT_ARRAYS) + 1) * 3 + 42))  # work vector, result
     assert more >= held > base
     with pytest.raises(ValueError, match=r"^duration: the run of 1001 controller samples would hold about"):
         sim.ClosedLoop(rrr, rrr, move, "adaptive", duration=1.0, noise=False, max_memory=(base + more) / 2)
@@ -411,7 +412,7 @@ def test_the_estimate_converges_on_the_payload_first_moments_over_a_repeated_mov
 
 def test_parameters_as_inputs_give_the_folded_numbers(rrr, move, wrong):
     plant, model = wrong
-    gains = sim.Gains.for_joints(3, 80.0, 4.0)
+    gains = Gains.for_joints(3, 80.0, 4.0)
     for controller, options in (("adaptive", dict(adaptation=Adaptation(subset="inertial", gamma=2.0))),
                                 ("smc", dict(sliding_mode=SlidingMode(payload_bound=0.5)))):
         folded = sim.ClosedLoop(plant, model, move, controller, duration=0.5, noise=False, **options)

@@ -525,7 +525,7 @@ def test_a_run_many_scenario_with_a_singular_plant_is_named(singular):
 
 def test_a_non_finite_state_where_m_is_singular_says_so(singular):
     """Divergence to NaN checks M at the last finite state rather than blaming the step."""
-    from rrr_sym.simulate import _check_divergence
+    from rrr_sym.simulate.checks import check_divergence as _check_divergence
 
     arm, bad = singular
     nan_state = np.array([[np.nan, 0.0]])

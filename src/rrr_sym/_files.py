@@ -2,7 +2,8 @@
 
 * `write_text_atomically` writes one file under a temporary name in its
   folder and renames it into place (cache entries, generated sources);
-  `write_bytes_atomically` does the same for bytes (NPZ files);
+  `write_bytes_atomically` does the same for bytes, and `write_atomically`
+  for a writer of a binary file (NPZ files, written as NumPy streams them);
 * `read_toml` reads a TOML file, its errors naming the file;
 * `staged_files` yields a temporary folder inside an output folder; on
   success every file written into it is moved into the output folder (other
@@ -37,7 +38,7 @@ import threading
 
 import numpy as np
 
-__all__ = ["write_text_atomically", "write_bytes_atomically", "read_toml", "staged_files", "staged_folder", "check_output_folder", "to_json",
+__all__ = ["write_text_atomically", "write_bytes_atomically", "write_atomically", "read_toml", "staged_files", "staged_folder", "check_output_folder", "to_json",
            "json_safe", "sigterm_as_exit", "Interrupts", "OutputFolderError"]
 
 
@@ -58,11 +59,20 @@ def write_text_atomically(path, text: str) -> None:
 
 def write_bytes_atomically(path, data: bytes) -> None:
     """Write ``data`` under a temporary name in the same folder, then rename it into place."""
+    write_atomically(path, lambda fh: fh.write(data))
+
+
+def write_atomically(path, write) -> None:
+    """Call ``write(fh)`` on a binary file under a temporary name in the same folder, then rename it into place.
+
+    The file gets the permissions the user's umask gives; on any error (or
+    KeyboardInterrupt) the temporary file is removed and ``path`` is left as it was.
+    """
     path = pathlib.Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+            write(fh)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:

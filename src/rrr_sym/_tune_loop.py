@@ -39,13 +39,14 @@ values (segment by segment, each the n joints' gains), sample ``k`` of the
 from __future__ import annotations
 
 import hashlib
+from dataclasses import dataclass
 
 import casadi
 import numpy as np
 
 from . import _native
 from .control import scheduled_gains
-from .simulate import _repeat
+from .simulate import LoopState, repeat, rk4_step
 
 #: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints.
 KS_RHO = 50.0
@@ -66,6 +67,98 @@ def segment_starts(samples: int, segments: int) -> np.ndarray:
         ``starts[j] = ceil(j samples / K)``; the last is ``samples``.
     """
     return np.array([-(-j * samples // segments) for j in range(segments + 1)], dtype=int)
+
+
+@dataclass(frozen=True)
+class ScenarioState:
+    """The layout of the scenario loop's state ``a = (s, J, L_tau, L_e[, S])``.
+
+    Parameters
+    ----------
+    loop : rrr_sym.simulate.LoopState
+        The layout of ``s``, the closed loop's state.
+    gains : int
+        The number P of gains the derivatives are taken with respect to (2 n K).
+
+    Notes
+    -----
+    ``J`` is the cost so far, ``L_tau`` and ``L_e`` (n each) the running
+    aggregates; together they are the output ``y`` (`cost`).  With
+    sensitivities, ``S`` (nd x P, column by column) follows: the derivative
+    of the differentiable entries (`differentiable`: q, qd, z and pi_hat of
+    ``s``, then ``y``) with respect to the gains.
+    """
+
+    loop: LoopState
+    gains: int
+
+    @property
+    def n(self) -> int:
+        return self.loop.n
+
+    @property
+    def s(self) -> slice:
+        return slice(0, self.loop.size)
+
+    @property
+    def J(self) -> int:
+        return self.loop.size
+
+    @property
+    def L_tau(self) -> slice:
+        return slice(self.loop.size + 1, self.loop.size + 1 + self.n)
+
+    @property
+    def L_e(self) -> slice:
+        return slice(self.loop.size + 1 + self.n, self.head)
+
+    @property
+    def cost(self) -> slice:
+        """``y = (J, L_tau, L_e)``."""
+        return slice(self.loop.size, self.head)
+
+    @property
+    def head(self) -> int:
+        """Entries before ``S``."""
+        return self.loop.size + 1 + 2 * self.n
+
+    @property
+    def differentiable(self) -> list:
+        """The indices into ``s`` of the entries with derivatives: q, qd, z, pi_hat."""
+        index = np.arange(self.loop.size)
+        return np.concatenate([index[self.loop.q], index[self.loop.qd], index[self.loop.z],
+                               index[self.loop.pi_hat]]).tolist()
+
+    @property
+    def nd(self) -> int:
+        """Rows of ``S``: the differentiable entries of ``s``, then ``y``."""
+        return len(self.differentiable) + 1 + 2 * self.n
+
+    @property
+    def sensitivity(self) -> slice:
+        """``S``, column by column."""
+        return slice(self.head, self.head + self.nd * self.gains)
+
+    @property
+    def rows_q(self) -> slice:
+        """The rows of ``S`` of q."""
+        return slice(0, self.n)
+
+    @property
+    def rows_qd(self) -> slice:
+        """The rows of ``S`` of qd."""
+        return slice(self.n, 2 * self.n)
+
+    @property
+    def rows_cost(self) -> slice:
+        """The rows of ``S`` of ``y``."""
+        return slice(self.nd - 1 - 2 * self.n, self.nd)
+
+
+def _blocks(names, sizes) -> dict:
+    """Each name's slice of a vector made of the named blocks, one under the other."""
+    edges = np.cumsum([0, *sizes]).tolist()
+    return {name: slice(edges[i], edges[i + 1]) for i, name in enumerate(names)}
 
 
 def _logaddexp(a, b, rho=KS_RHO):
@@ -113,50 +206,49 @@ class ScenarioLoop:
         self.loop, self.segments, self.method = loop, int(segments), method
         self.n = loop.n
         self.starts = segment_starts(loop.K + 1, self.segments)
-        self.law_names = [name for name, _ in loop._law_symbols()]
-        self.law_sizes = [size for _, size in loop._law_symbols()]
+        self.law_names = [name for name, _ in loop.law_inputs()]
+        self.law_sizes = [size for _, size in loop.law_inputs()]
         self.n_plant = len(loop.plant.params)
+        self.layout = ScenarioState(loop.state, 2 * loop.n * self.segments)
+        n = loop.n
+        self.input_names = ["q0", "qd0", "Kp", "Kd", "Ki", "p_plant", *self.law_names, "Q", "R", "W", "inv_tau_max",
+                            "inv_e_max"]
+        self.input_sizes = [n, n, n * self.segments, n * self.segments, n, self.n_plant, *self.law_sizes,
+                            n, n, n, n, n]
+        # the inputs after q0, qd0, one under the other: the constants c of a period
+        self.constants = _blocks(self.input_names[2:], self.input_sizes[2:])
+        self.gain_block = slice(self.constants["Kp"].start, self.constants["Kd"].stop)   # the P gains: Kp, Kd
         self.function = self._function()
         self.compile_time = 0.0
         self._compiled = None
 
     # -- the period ----------------------------------------------------------------------------------------
-    def _layout(self):
-        """Sizes: ``ns`` of the loop's state, ``m`` adapted parameters, ``nd`` differentiable entries, ``P`` gains."""
-        loop, n = self.loop, self.n
-        ns = loop.period.size1_in(0)
-        m = 0 if loop.adapted is None else len(loop.adapted["columns"])
-        return ns, m, 3 * n + m + 1 + 2 * n, 2 * n * self.segments
-
     def _law(self, symbolic):
-        """The controller's half of a period and the cost of its sample, on symbols ``(s, c)``.
+        """The controller's half of a period and the cost of its sample, on symbols ``(a, c)`` (``a`` without ``S``).
 
-        Returns the symbols, ``theta`` (the scheduled gains, ``c[:P]``), ``p_plant``, and the expressions
-        ``tau`` (held over the period), ``rest`` (``s_next[2n:]``: z, k, the divergence record, pi_hat) and
-        the cost and aggregates after the sample, ``(J, L_tau, L_e)`` (their previous values are ``a[ns:]``).
+        Returns the symbols, ``theta`` (the scheduled gains: Kp then Kd of ``c``), and the expressions
+        ``tau`` (held over the period), the cost and aggregates after the sample, ``y = (J, L_tau, L_e)``
+        (their previous values are ``a``'s), and the loop's state after the period ``s_next``, of which
+        the controller's half (``tau``, everything after q, qd) is what the caller keeps.
         """
-        loop, n, K = self.loop, self.n, self.segments
-        ns, m, nd, P = self._layout()
-        nc = P + n + self.n_plant + sum(self.law_sizes) + 5 * n
-        a, c = symbolic.sym("a", ns + 1 + 2 * n), symbolic.sym("c", nc)
-        s, J, L_tau, L_e = a[:ns], a[ns], a[ns + 1:ns + 1 + n], a[ns + 1 + n:]
-        theta = c[:P]
-        Kp, Kd = theta[:n * K], theta[n * K:]
-        Ki = c[P:P + n]
-        inner = c[P + n:P + n + self.n_plant + sum(self.law_sizes)]
-        Q, R, W, inv_tau_max, inv_e_max = casadi.vertsplit(c[P + n + self.n_plant + sum(self.law_sizes):], n)
-        k = s[3 * n]
+        loop, n, K, layout, blocks = self.loop, self.n, self.segments, self.layout, self.constants
+        a, c = symbolic.sym("a", layout.head), symbolic.sym("c", self.constants["inv_e_max"].stop)
+        s, J, L_tau, L_e = a[layout.s], a[layout.J], a[layout.L_tau], a[layout.L_e]
+        theta = c[self.gain_block]
+        Kp, Kd, Ki = c[blocks["Kp"]], c[blocks["Kd"]], c[blocks["Ki"]]
+        inner = c[blocks["p_plant"].start:blocks["p_plant"].stop + sum(self.law_sizes)]   # p_plant and the law's
+        Q, R, W, inv_tau_max, inv_e_max = (c[blocks[name]] for name in ("Q", "R", "W", "inv_tau_max", "inv_e_max"))
+        k = loop.state.split(s).k
         Kp_now, Kd_now = (Kp, Kd) if K == 1 else scheduled_gains(Kp, Kd, k, [int(v) for v in self.starts[:-1]], n)
-        # the loop's own period, of which only the controller's half (tau, s_next[2n:]) is kept here
-        out = loop.period(s, casadi.vertcat(Kp_now, Kd_now, Ki, inner))
-        s_next, q, qd, tau, feedforward = out[0], out[1], out[2], out[4], out[7]
+        # the loop's own period, of which only the controller's half (tau, what follows q, qd) is kept here
+        out = dict(zip(loop.period.name_out(), loop.period(s, casadi.vertcat(Kp_now, Kd_now, Ki, inner))))
+        q, qd, tau = out["q"], out["qd"], out["tau"]
         ref = loop.trajectory.casadi(k * loop.Ts)
-        e, ed, u = ref[0] - q, ref[1] - qd, tau - feedforward
+        e, ed, u = ref[0] - q, ref[1] - qd, tau - out["tau_feedforward"]
         J_next = J + loop.Ts * (casadi.dot(Q, e**2) + casadi.dot(R, ed**2) + casadi.dot(W, u**2))
         L_tau_next = _logaddexp(L_tau, (tau * inv_tau_max) ** 2 - 1)
         L_e_next = _logaddexp(L_e, (e * inv_e_max) ** 2 - 1)
-        p_plant = inner[:self.n_plant]
-        return a, c, theta, p_plant, tau, s_next[2 * n:], casadi.vertcat(J_next, L_tau_next, L_e_next), s_next
+        return a, c, theta, tau, casadi.vertcat(J_next, L_tau_next, L_e_next), out["s_next"]
 
     def _step(self, with_sensitivity: bool) -> casadi.Function:
         """One period ``(a, c) -> a_next`` of the extended state (see the module docstring).
@@ -166,20 +258,21 @@ class ScenarioLoop:
         linear in its stages, so the columns advance by the same combinations), each stage one call of
         the forward dynamics and its P directional derivatives: the code holds the dynamics once.
         """
-        loop, n = self.loop, self.n
-        ns, m, nd, P = self._layout()
+        loop, n, layout, state = self.loop, self.n, self.layout, self.loop.state
+        nd, P = layout.nd, layout.gains
         if not with_sensitivity:
             symbolic = casadi.SX if loop.period.is_a("SXFunction") else casadi.MX
-            a, c, _, _, _, _, acc, s_next = self._law(symbolic)
+            a, c, _, _, acc, s_next = self._law(symbolic)
             return casadi.Function("tune_period", [a, c], [casadi.densify(casadi.vertcat(s_next, acc))], ["a", "c"],
                                    ["a_next"])
-        a, c, theta, p_plant, tau, rest, acc, _ = self._law(casadi.SX)
-        s = a[:ns]
-        diff = list(range(3 * n)) + list(range(ns - m, ns))   # q, qd, z, pi_hat: the state that has derivatives
-        d = casadi.vertcat(*[s[i] for i in diff], a[ns:])
+        a, c, theta, tau, acc, s_next = self._law(casadi.SX)
+        rest = s_next[state.rest]
+        s = a[layout.s]
+        d = casadi.vertcat(*[s[i] for i in layout.differentiable], a[layout.cost])
         S = casadi.SX.sym("S", nd, P)
         seeds = casadi.vertcat(S, casadi.DM.eye(P))
-        rest_d = casadi.vertcat(rest[:n], rest[rest.numel() - m:], acc)   # z, pi_hat, J, L after the period
+        after = state.split(s_next)
+        rest_d = casadi.vertcat(after.z, after.pi_hat, acc)   # z, pi_hat, J, L after the period
         law = casadi.Function("tune_law", [a, c, S], [casadi.densify(v) for v in (
             tau, casadi.jtimes(tau, casadi.vertcat(d, theta), seeds), rest, acc, rest_d,
             casadi.jtimes(rest_d, casadi.vertcat(d, theta), seeds))])
@@ -191,69 +284,63 @@ class ScenarioLoop:
         qdd = fd(qs, qds, taus, ps)
         fd_sens = casadi.Function("tune_fd", [qs, qds, taus, ps, Sx], [casadi.densify(v) for v in (
             qdd, casadi.jtimes(qdd, casadi.vertcat(qs, qds, taus), Sx))])
-        A, C = casadi.MX.sym("a", a.numel() + nd * P), casadi.MX.sym("c", c.numel())
-        a_mx, S_mx = A[:a.numel()], casadi.reshape(A[a.numel():], nd, P)
+        A, C = casadi.MX.sym("a", layout.sensitivity.stop), casadi.MX.sym("c", c.numel())
+        a_mx, S_mx = A[:layout.head], casadi.reshape(A[layout.sensitivity], nd, P)
         tau_v, S_tau, rest_v, acc_v, _, S_rest = law(a_mx, C, S_mx)
-        p_v = C[P + n:P + n + self.n_plant]
+        p_v = C[self.constants["p_plant"]]
 
         def augmented(q_, qd_, tau_):   # columns: the value, then its P derivatives
             out = fd_sens(q_[:, 0], qd_[:, 0], tau_[:, 0], p_v, casadi.vertcat(q_[:, 1:], qd_[:, 1:], tau_[:, 1:]))
             return casadi.horzcat(out[0], out[1])
 
-        q_aug = casadi.horzcat(a_mx[:n], S_mx[:n, :])
-        qd_aug = casadi.horzcat(a_mx[n:2 * n], S_mx[n:2 * n, :])
+        q_aug = casadi.horzcat(a_mx[state.q], S_mx[layout.rows_q, :])
+        qd_aug = casadi.horzcat(a_mx[state.qd], S_mx[layout.rows_qd, :])
         tau_aug = casadi.horzcat(tau_v, S_tau)
-        from .simulate import rk4_step
-
         q1, qd1 = rk4_step(augmented, q_aug, qd_aug, tau_aug, loop.Ts)
         S_next = casadi.vertcat(q1[:, 1:], qd1[:, 1:], S_rest)
-        a_next = casadi.vertcat(q1[:, 0], qd1[:, 0], rest_v, acc_v, casadi.vec(S_next))
+        a_next = casadi.vertcat(state.join(casadi.vertcat(q1[:, 0], qd1[:, 0]), rest_v), acc_v, casadi.vec(S_next))
         return casadi.Function("tune_period_sens", [A, C], [a_next], ["a", "c"], ["a_next"])
 
     def _function(self) -> casadi.Function:
-        loop, n, K = self.loop, self.n, self.segments
-        P = 2 * n * K
-        names = ["q0", "qd0", "Kp", "Kd", "Ki", "p_plant", *self.law_names, "Q", "R", "W", "inv_tau_max", "inv_e_max"]
-        sizes = [n, n, n * K, n * K, n, self.n_plant, *self.law_sizes, n, n, n, n, n]
-        args = [casadi.MX.sym(name, size) for name, size in zip(names, sizes)]
+        loop, n, layout = self.loop, self.n, self.layout
+        P, nd, names = layout.gains, layout.nd, self.input_names
+        args = [casadi.MX.sym(name, size) for name, size in zip(names, self.input_sizes)]
         q0, qd0 = args[0], args[1]
         c = casadi.vertcat(*args[2:])
-        m = 0 if loop.adapted is None else len(loop.adapted["columns"])
-        pi_start = casadi.DM(0, 1)
-        if m:
+        pi_start = None
+        if loop.adapted is not None:
             pi_start = loop.controller_model.casadi("dynamic_parameters")(
                 casadi.DM(loop.controller_model.params))[loop.adapted["columns"]]
-        s0 = casadi.vertcat(q0, qd0, casadi.DM.zeros(n), 0, -1, casadi.DM.zeros(2 * n), pi_start)
-        ns = s0.numel()
-        nd = 3 * n + m + 1 + 2 * n
+        s0 = loop.state.start(q0, qd0, None, pi_start)
         periods = loop.K + 1
         head = casadi.vertcat(s0, 0, casadi.DM.ones(2 * n) * _L_START)
         if self.method == "sensitivity":
             step = self._step(True)
-            a = _repeat(step, periods, "tune_periods")(casadi.vertcat(head, casadi.DM.zeros(nd * P)), c)
-            y = a[ns:ns + 1 + 2 * n]
-            S = casadi.reshape(a[ns + 1 + 2 * n:], nd, P)
-            dy = S[nd - 1 - 2 * n:, :]
+            a = repeat(step, periods, "tune_periods")(casadi.vertcat(head, casadi.DM.zeros(nd * P)), c)
+            y = a[layout.cost]
+            S = casadi.reshape(a[layout.sensitivity], nd, P)
+            dy = S[layout.rows_cost, :]
         else:
             step = self._step(False)
-            repeated = _repeat(step, periods, "tune_periods")
+            repeated = repeat(step, periods, "tune_periods")
             theta = casadi.MX.sym("theta", P)
-            c_theta = casadi.vertcat(theta, c[P:])
+            c_theta = casadi.vertcat(theta, c[self.gain_block.stop:])
             nominal = casadi.Function("tune_nominal", [theta, *args], [repeated(head, c_theta)])
-            a = nominal(c[:P], *args)
-            y = a[ns:ns + 1 + 2 * n]
+            a = nominal(c[self.gain_block], *args)
+            y = a[layout.cost]
             if self.method == "values":   # for methods without derivatives (the benchmarks' Nelder-Mead)
                 dy = casadi.DM.zeros(1 + 2 * n, P)
             elif self.method == "forward":
                 fwd = nominal.forward(P)
                 seeds = [casadi.DM.eye(P)] + [casadi.DM.zeros(v.numel(), P) for v in args]
-                dy = fwd(c[:P], *args, a, *seeds)[ns:ns + 1 + 2 * n, :]
+                dy = fwd(c[self.gain_block], *args, a, *seeds)[layout.cost, :]
             else:   # one adjoint sweep per output (2 n + 1 of them), whatever the number of gains
                 rev = nominal.reverse(1 + 2 * n)
                 seeds = casadi.DM.zeros(a.numel(), 1 + 2 * n)
-                seeds[ns:ns + 1 + 2 * n, :] = casadi.DM.eye(1 + 2 * n)
-                dy = rev(c[:P], *args, a, seeds)[0].T
-        return casadi.Function("tune_scenario", args, [casadi.densify(y), casadi.densify(dy), a[3 * n + 1]], names,
+                seeds[layout.cost, :] = casadi.DM.eye(1 + 2 * n)
+                dy = rev(c[self.gain_block], *args, a, seeds)[0].T
+        diverged_step = a[layout.s][loop.state.diverged_step]
+        return casadi.Function("tune_scenario", args, [casadi.densify(y), casadi.densify(dy), diverged_step], names,
                                ["y", "dy", "diverged_step"])
 
     # -- compiled ------------------------------------------------------------------------------------------

@@ -222,7 +222,7 @@ class Model:
                     f"({', '.join(self.param_names[:6])}, ..., payload, g_x, g_y, g_z)"
                 )
             p[self.param_names.index(key)] = _inputs.number(value, f"with_params: {key}")
-        _check_physical(dict(zip(self.param_names, p.tolist())), self.n)
+        check_physical(dict(zip(self.param_names, p.tolist())), self.n)
         return Model(self.folder, self._manifest, p, self._parametric, threads=self.threads)
 
     def equations(self, numeric: bool = False) -> "Equations":
@@ -632,7 +632,7 @@ def _inertia_ok(values: np.ndarray) -> np.ndarray:
     return eig.min(axis=-1) >= -_INERTIA_TOL * scale, eig
 
 
-def _check_physical(p: dict, n: int) -> None:
+def check_physical(p: dict, n: int) -> None:
     """The robot file's rules (derive/description.py) on a parameter vector, by name (the rules whose
     parameters ``p`` holds)."""
     for name, test, expected in _physical_rules(n):
@@ -651,9 +651,9 @@ def _check_physical(p: dict, n: int) -> None:
 
 def physical_rows(P: np.ndarray, names, n: int, columns=None) -> np.ndarray:
     """Whether each row of ``P`` (parameter vectors, shape (N, n_p), in the order of ``names``) keeps the
-    rules `_check_physical` applies, on the parameters of ``columns`` (indices; default all), shape (N,).
+    rules `check_physical` applies, on the parameters of ``columns`` (indices; default all), shape (N,).
 
-    The message of a failing row is `_check_physical`'s on that row.
+    The message of a failing row is `check_physical`'s on that row.
     """
     P = np.atleast_2d(np.asarray(P, dtype=float))
     index = {name: k for k, name in enumerate(names)}

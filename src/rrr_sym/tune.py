@@ -77,7 +77,7 @@ import numpy as np
 from . import _files, _inputs, _native
 from ._tune_loop import KS_RHO as _KS_RHO, ScenarioLoop, aggregate_ks
 from .control import DEFAULT_GAINS, GAIN_MAX, REGRESSOR_CONTROLLERS, Gains, GainSchedule, scaled_inertia
-from .simulate import ClosedLoop, SimulationResult, _periods, _segments
+from .simulate import ClosedLoop, SimulationResult, controller_periods, gain_segments
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain", "TuneResult",
            "tune_gains", "cost_terms", "scenario_cost", "aggregate_terms", "torque_at_perfect_tracking",
@@ -851,7 +851,7 @@ class GainProblem:
             raise ValueError(f"initial: expected gains for {n} joints, got {asked.Kp.shape[0]}")
         for name in ("Kp", "Kd"):
             _inputs.vector(getattr(asked, name), n, f"initial: {name}", hi=GAIN_MAX)
-        Ts, _, K = _periods(duration, control_rate, dt)
+        Ts, _, K = controller_periods(duration, control_rate, dt)
         self.Ts, self.duration = Ts, K * Ts
         if self.segments > K + 1:
             raise ValueError(f"schedule: {self.segments} segments over the {K + 1} controller samples of "
@@ -1452,7 +1452,7 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     if status == "Solved_To_Acceptable_Level":
         notes.append("IPOPT stopped at an acceptable, not an optimal, point")
     # the caps hold each joint alone inside its stable region; the coupled loop is checked as well
-    for j, segment in enumerate(_segments(tuned)):
+    for j, segment in enumerate(gain_segments(tuned)):
         unstable = unstable_initial_gains(prob.controller_model, prob.trajectory, prob.controller, segment,
                                           1.0 / prob.Ts, prob.duration, [sc.plant(prob.model) for sc in prob.scenarios])
         if unstable:

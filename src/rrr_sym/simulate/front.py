@@ -1,0 +1,198 @@
+"""`simulate`: one closed-loop run, its arguments checked and its gains checked for stability first."""
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+
+from .._inputs import choice, describe, integer, vector
+from ..control import CONTROLLERS, REGRESSOR_CONTROLLERS, Gains, GainSchedule, check_integral, check_sliding_gains
+from ..model import Model
+from ..stability import StabilityWarning, check_gains, check_sliding_rate
+from .checks import check_memory, check_models, check_trajectory, law_options
+from .graph import controller_periods, gain_segments
+from .loop import ClosedLoop
+from .reference_loop import python_loop
+
+__all__ = ["simulate", "check_schedule"]
+
+
+def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, duration=None,
+             control_rate=1000.0, dt=None, plant=None, controller_model=None, limits=True,
+             noise_std=(0.0, 0.0), seed=0, q0=None, qd0=None, integrator="rk4", backend="compiled",
+             record_every=1, max_memory=None, adaptation=None, sliding_mode=None, gains=None):
+    """Simulate the closed loop and return a `SimulationResult`.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The nominal arm; it is the plant and the controller's model unless
+        ``plant`` or ``controller_model`` replace them.
+    trajectory : a trajectory of `rrr_sym.trajectory` (``evaluate``, ``casadi``, ``duration``).
+    controller : {"ctc", "pdg", "pid", "adaptive", "smc"} or callable
+        A built-in law (see `rrr_sym.control`), or
+        ``f(t, q, qd, q_d, qd_d, qdd_d) -> tau`` of the user's own (runs the
+        Python loop).
+    Kp, Kd, Ki : float or array of shape (n,), optional
+        Gains (>= 0); None (the default) is 400, 40 and 0.  ``Ki`` is for
+        ``"pid"`` and ``"ctc"`` (``"pdg"`` refuses a nonzero one).
+    duration : float, optional
+        Simulated time (s); default the trajectory's duration plus 1 s.
+    control_rate : float
+        Controller sample rate (Hz); the torque is held between samples.
+    dt : float, optional
+        Integration step, dividing 1/control_rate (default: equal to it).
+    plant, controller_model : rrr_sym.Model, optional
+        Replace the plant (e.g. ``model.with_params(payload=0.5)``) or the
+        controller's model (e.g. ``control.scaled_inertia(model, 1.2)``).
+    limits : bool
+        Saturate at the plant's ``tau_max``.
+    noise_std : (float, float)
+        Standard deviation of the measurement noise on q and on qd (>= 0).
+    seed : int
+        Seed of the noise (>= 0).
+    q0, qd0 : array, optional
+        Initial state (default: the reference at t = 0).
+    integrator : {"rk4", "adaptive"}
+        Fixed-step RK4, or SciPy's DOP853 per period (rtol 1e-10) as a reference.
+    backend : {"compiled", "casadi", "python"}
+        Compiled C closed loop, the same graph in CasADi's virtual machine, or a Python loop.
+    record_every : int
+        Keep every this many samples, and the last (see `SimulationResult`;
+        the metrics are of every step all the same).
+    max_memory : float, optional
+        Refuse (ValueError, before any work) a run whose `estimate_memory`
+        is more bytes than this; default `memory_limit()` (2 GiB or half the
+        machine's memory).
+    adaptation : rrr_sym.control.Adaptation, optional
+        The options of ``"adaptive"`` (default ``Adaptation()``); refused with another controller.
+    sliding_mode : rrr_sym.control.SlidingMode, optional
+        The options of ``"smc"`` (default ``SlidingMode()``); refused with another controller.
+    gains : rrr_sym.control.Gains or rrr_sym.control.GainSchedule, optional
+        The gains, in place of ``Kp, Kd, Ki`` (which must then not be
+        given): a schedule's segments must start on controller
+        samples; not with ``smc`` or a controller of the user's own.
+
+    Returns
+    -------
+    SimulationResult
+        Its ``stability`` lists the messages of the stability check
+        (empty if none, and for a controller of the user's own; for
+        ``adaptive`` and ``smc``, `rrr_sym.stability.check_sliding_rate`'s).
+
+    Warns
+    -----
+    rrr_sym.stability.StabilityWarning
+        One per joint whose sampled loop, linearised along the reference, is
+        unstable at these gains and this rate (`rrr_sym.stability.check_gains`,
+        or for ``adaptive`` and ``smc`` `rrr_sym.stability.check_sliding_rate`,
+        run before the loop for the built-in controllers; `ClosedLoop.run`
+        does not run it, so the tuner's many runs do not pay for it).
+
+    Raises
+    ------
+    ValueError
+        A bad argument (named), or ``"pdg"`` with a nonzero ``Ki``.
+    SingularMassMatrix
+        The plant's M (or, for ``"ctc"``, the controller model's) is singular
+        at the initial state, or at the last finite state of a run that
+        became non-finite.
+    SimulationDiverged
+        The state became non-finite or left `DIVERGENCE_BOUND`.
+    """
+    if not isinstance(model, Model):
+        raise ValueError(f"model: expected a rrr_sym.Model (rrr_sym.load), got {describe(model)}")
+    plant = model if plant is None else plant
+    controller_model = model if controller_model is None else controller_model
+    if not isinstance(plant, Model) or plant.name != model.name or plant.n != model.n:
+        got = f"{plant.name!r} ({plant.n} joints)" if isinstance(plant, Model) else describe(plant)
+        raise ValueError(f"plant: expected a model of {model.name!r} ({model.n} joints), got {got}")
+    check_models(plant, controller_model)
+    n = model.n
+    check_trajectory(trajectory, n)
+    if not callable(controller):
+        controller = choice(controller, CONTROLLERS, "controller")
+    adaptation, sliding_mode = law_options(controller, adaptation, sliding_mode)
+    backend = choice(backend, ("compiled", "casadi", "python"), "backend")
+    integrator = choice(integrator, ("rk4", "adaptive"), "integrator")
+    if duration is None:
+        duration = float(trajectory.t0 + trajectory.duration) + 1.0 if hasattr(trajectory, "t0") \
+            else float(trajectory.duration) + 1.0
+    if gains is None:
+        gains = Gains(*(vector(default if v is None else v, n, name, broadcast=True, lo=0)
+                        for v, default, name in ((Kp, 400.0, "Kp"), (Kd, 40.0, "Kd"), (Ki, 0.0, "Ki"))))
+    elif not isinstance(gains, (Gains, GainSchedule)):
+        raise ValueError(f"gains: expected a rrr_sym.control.Gains or GainSchedule, got {describe(gains)}")
+    elif any(v is not None for v in (Kp, Kd, Ki)):
+        raise ValueError("gains: given together with Kp, Kd or Ki; give the gains one way")
+    elif gains.Kp.shape[-1] != n:
+        raise ValueError(f"gains: expected gains for {n} joints, got {gains.Kp.shape[-1]}")
+    if isinstance(gains, GainSchedule) and (callable(controller) or controller == "smc"):
+        raise ValueError("gains: a GainSchedule is for the built-in ctc, pdg, pid and adaptive controllers, got "
+                         f"{'a controller of your own' if callable(controller) else 'smc'}")
+    check_integral(controller, gains.Ki)
+    if isinstance(gains, Gains):
+        check_sliding_gains(controller, gains)
+    Ts, substeps, K = controller_periods(duration, control_rate, dt)
+    record_every = integer(record_every, "record_every", lo=1)
+    sigma_q, sigma_qd = vector(noise_std, 2, "noise_std", lo=0)
+    seed = integer(seed, "seed", lo=0)
+    q0 = None if q0 is None else vector(q0, n, "q0")
+    qd0 = None if qd0 is None else vector(qd0, n, "qd0")
+    adapted = 0 if adaptation is None else len(adaptation.resolve(controller_model)["columns"])
+    check_memory(n, duration, control_rate, record_every, bool(sigma_q or sigma_qd), max_memory, adapted)
+    noise = None
+    if sigma_q or sigma_qd:
+        rng = np.random.default_rng(seed)
+        noise = rng.standard_normal((K + 1, 2 * n)) * np.repeat([sigma_q, sigma_qd], n)
+    switching = None  # smc's (K, phi), resolved once for the stability check and the Python loop
+    if callable(controller):
+        findings = ()
+    elif controller in REGRESSOR_CONTROLLERS:
+        switching = None if sliding_mode is None else \
+            sliding_mode.resolve(controller_model, trajectory, K * Ts, Ts, gains.Kd)
+        findings = tuple(check_sliding_rate(plant, trajectory, g, 1.0 / Ts, duration=K * Ts, switching=switching)
+                         for g in gain_segments(gains))
+        findings = tuple(dict.fromkeys(f for group in findings for f in group))
+    else:
+        findings = tuple(check_schedule(plant, controller_model, trajectory, controller, gains, 1.0 / Ts, K * Ts))
+    for finding in findings:
+        warnings.warn(StabilityWarning(finding), stacklevel=2)
+    if callable(controller) or backend == "python" or integrator == "adaptive":
+        result = python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits,
+                             noise, q0, qd0, integrator, record_every, adaptation, switching)
+    else:
+        loop = ClosedLoop(plant, controller_model, trajectory, controller, duration, control_rate, dt, limits,
+                          record_every=record_every, noise=noise is not None, max_memory=max_memory,
+                          adaptation=adaptation, sliding_mode=sliding_mode,
+                          segments=gains.segments if isinstance(gains, GainSchedule) else 1)
+        result = loop.run(gains, q0, qd0, noise, compiled=backend == "compiled")
+    return dataclasses.replace(result, stability=findings)
+
+
+def check_schedule(plant, controller_model, trajectory, controller, gains, control_rate, duration) -> list:
+    """The messages of `check_gains` of every segment of the gains along the whole reference, the segment
+    named where there are several.
+
+    Parameters
+    ----------
+    plant, controller_model : rrr_sym.Model
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    controller : str
+        A built-in controller without a sliding variable (ctc, pdg, pid).
+    gains : Gains or GainSchedule
+    control_rate : float
+        Hz.
+    duration : float
+        The run's length (s).
+
+    Returns
+    -------
+    list of str
+    """
+    segments = gain_segments(gains)
+    return [f"segment {j + 1}: {finding.message}" if len(segments) > 1 else finding.message
+            for j, g in enumerate(segments)
+            for finding in check_gains(plant, controller_model, trajectory, controller, g, control_rate,
+                                       duration=duration)]
