@@ -26,8 +26,7 @@ from ..control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, 
     check_integral, check_sliding_gains, control_law, controller_terms, integrate_error, regressor_law, \
     scheduled_gains
 from .batch import BatchRuns
-from .checks import DIVERGENCE_BOUND, check_divergence, check_mass_matrix, check_memory, check_models, \
-    check_trajectory, law_options
+from .checks import DIVERGENCE_BOUND, check_divergence, check_memory, check_models, check_trajectory, law_options
 from .graph import controller_periods, kept_rows, kept_steps, repeat, rk4_step
 from .metrics import CASADI, METRIC_OUTPUTS, accumulated, next_sums, sums_start
 from .parameters import ParameterMap, check_parameters, moved_parameters
@@ -564,59 +563,6 @@ class ClosedLoop(BatchRuns):
             pi_plant = np.array(self.plant.casadi("dynamic_parameters")(values["p_plant"])).ravel()
             law = law | {"pi_plant": pi_plant[self.adapted["columns"]]}
         return self._result(named, gains, backend, law)
-
-    def _start_samples(self, gains) -> np.ndarray:
-        """The sample at which each segment of ``gains`` starts, the gains checked against the loop's segments."""
-        n = self.n
-        if self.segments == 1 and isinstance(gains, GainSchedule) and gains.segments == 1:
-            gains = gains.at(0)
-        if self.segments == 1:
-            if isinstance(gains, GainSchedule):
-                raise ValueError(f"gains: expected a rrr_sym.control.Gains (this loop has constant gains), got a "
-                                 f"GainSchedule of {gains.segments} segments")
-            if not isinstance(gains, Gains):
-                raise ValueError(f"gains: expected a rrr_sym.control.Gains, got {type(gains).__name__}")
-        elif not isinstance(gains, GainSchedule) or gains.segments != self.segments:
-            got = f"a GainSchedule of {gains.segments} segments" if isinstance(gains, GainSchedule) \
-                else type(gains).__name__
-            raise ValueError(f"gains: expected a rrr_sym.control.GainSchedule of {self.segments} segments (the "
-                             f"loop's), got {got}")
-        if gains.Kp.shape[-1] != n:
-            raise ValueError(f"gains: expected gains for {n} joints, got {gains.Kp.shape[-1]}")
-        if self.segments == 1:
-            return np.zeros(1)
-        samples = gains.starts / self.Ts
-        whole = np.round(samples)
-        if np.any(np.abs(samples - whole) > 1e-6 * np.maximum(1.0, whole)) or whole[-1] > self.K:
-            raise ValueError(f"gains: starts: expected segment starts on controller samples (multiples of "
-                             f"{self.Ts:g} s) within the run's {self.K * self.Ts:g} s, got {gains.starts.tolist()}")
-        return whole
-
-    def _check_start(self, p_controller) -> None:
-        """Refuse a controller parameter vector whose adapted entries start outside their bounds."""
-        pi0 = np.array(self.controller_model.casadi("dynamic_parameters")(p_controller)).ravel()
-        for j, k in enumerate(self.adapted["columns"]):
-            if not self.adapted["lo"][j] <= pi0[k] <= self.adapted["hi"][j]:
-                raise ValueError(f"p_controller: {self.adapted['names'][j]} = {pi0[k]:g} is outside its adaptation "
-                                 f"bounds [{self.adapted['lo'][j]:g}, {self.adapted['hi'][j]:g}]")
-
-    def _check_mass_matrices(self, q0, p_plant, p_controller) -> None:
-        """`check_mass_matrix` of the plant (and the controller's model, for ctc) at q0, each state and
-        parameter vector once per loop (runs of one loop mostly repeat them)."""
-        checks = [(self.plant, p_plant, "plant")]
-        if self.controller == "ctc":
-            checks.append((self.controller_model, p_controller, "controller_model"))
-        for model, p, what in checks:
-            key = (what, np.asarray(q0, dtype=float).tobytes(), np.asarray(p, dtype=float).tobytes())
-            if key not in self._checked:
-                check_mass_matrix(model, q0, p, what)
-                self._remember(key)
-
-    def _remember(self, key) -> None:
-        """Mark a check passed (bounded: a long sweep must not grow the set without end)."""
-        if len(self._checked) > 100_000:
-            self._checked.clear()
-        self._checked.add(key)
 
     def _result(self, named: dict, gains, backend: str, law: dict) -> SimulationResult:
         if self._reference is None:

@@ -110,8 +110,9 @@ class Sum:
     update : callable
         ``update(ns, value, step) -> value after the step``, with ``ns`` a
         `Namespace` and ``step`` a dict of ``e`` (q_des - q), ``tau``
-        (applied), ``demand`` (before saturation), ``qd``, ``k`` (the step)
-        and ``tau_max``, each n values (``k`` one).
+        (applied), ``demand`` (before saturation), ``qd``, ``k`` (the step),
+        ``tau_max`` (in the namespace's type), each n values (``k`` one), and
+        ``n``, the number of joints.
     description : str
     """
 

@@ -16,7 +16,7 @@ __all__ = ["SimulationResult", "joint_types"]
 
 
 def _floats(value) -> np.ndarray:
-    return np.asarray(value, dtype=float)
+    return np.array(value, dtype=float)
 
 
 #: How each recorded attribute of `SimulationResult` is stored.
