@@ -235,9 +235,9 @@ class ScenarioLoop:
         a, c = symbolic.sym("a", layout.head), symbolic.sym("c", self.constants["inv_e_max"].stop)
         s, J, L_tau, L_e = a[layout.s], a[layout.J], a[layout.L_tau], a[layout.L_e]
         theta = c[self.gain_block]
-        Kp, Kd, Ki = c[blocks["Kp"]], c[blocks["Kd"]], c[blocks["Ki"]]
+        Kp, Kd, Ki = theta[blocks["Kp"]], theta[blocks["Kd"]], c[blocks["Ki"]]   # the gain block leads c
         inner = c[blocks["p_plant"].start:blocks["p_plant"].stop + sum(self.law_sizes)]   # p_plant and the law's
-        Q, R, W, inv_tau_max, inv_e_max = (c[blocks[name]] for name in ("Q", "R", "W", "inv_tau_max", "inv_e_max"))
+        Q, R, W, inv_tau_max, inv_e_max = casadi.vertsplit(c[blocks["Q"].start:], n)   # the weights and limits
         k = loop.state.split(s).k
         Kp_now, Kd_now = (Kp, Kd) if K == 1 else scheduled_gains(Kp, Kd, k, [int(v) for v in self.starts[:-1]], n)
         # the loop's own period, of which only the controller's half (tau, what follows q, qd) is kept here
@@ -339,7 +339,7 @@ class ScenarioLoop:
                 seeds = casadi.DM.zeros(a.numel(), 1 + 2 * n)
                 seeds[layout.cost, :] = casadi.DM.eye(1 + 2 * n)
                 dy = rev(c[self.gain_block], *args, a, seeds)[0].T
-        diverged_step = a[layout.s][loop.state.diverged_step]
+        diverged_step = a[loop.state.diverged_step]   # s leads a
         return casadi.Function("tune_scenario", args, [casadi.densify(y), casadi.densify(dy), diverged_step], names,
                                ["y", "dy", "diverged_step"])
 

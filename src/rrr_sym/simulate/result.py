@@ -168,10 +168,8 @@ class SimulationResult:
             for name, value in self.recorded_attributes(info, "info").items():
                 if recorded[name] is None:   # an attribute given as well is kept
                     recorded[name] = value
-        for name, value in given.items():
-            object.__setattr__(self, name, value)
-        for name, value in recorded.items():
-            object.__setattr__(self, name, None if value is None else _RECORDED[name](value))
+        given.update({name: None if value is None else _RECORDED[name](value) for name, value in recorded.items()})
+        self.__dict__.update(given)   # a frozen dataclass's fields, set once here
 
     @classmethod
     def recorded_attributes(cls, info: dict, what: str = "info") -> dict:
