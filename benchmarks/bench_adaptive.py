@@ -81,8 +81,8 @@ def main(argv=None) -> int:
     print(f"  final |e|               {np.abs(ada.final_error).tolist()} rad")
     smc = simulate(model, move, "smc", Kp=80, Kd=4, sliding_mode=SlidingMode(error_bound=0.2, payload_bound=0.5),
                    **common)
-    print(f"smc (Kp 80, Kd 4; bound: masses 20 %, payload 0.5 kg): K = {np.round(smc.info['smc_gain'], 3).tolist()} "
-          f"N m, phi = {np.round(smc.info['boundary_layer'], 4).tolist()} rad/s; final |e| = "
+    print(f"smc (Kp 80, Kd 4; bound: masses 20 %, payload 0.5 kg): K = {np.round(smc.smc_gain, 3).tolist()} "
+          f"N m, phi = {np.round(smc.boundary_layer, 4).tolist()} rad/s; final |e| = "
           f"{np.abs(smc.final_error).tolist()} rad, final |s| = {np.abs(smc.sliding_variable[-1]).tolist()}")
 
     # the repeated move: back and forth, held 1 s at each end

@@ -10,7 +10,7 @@ import pytest
 
 from rrr_sym.cli import simulate as cli
 from rrr_sym import task as tasks
-from rrr_sym.simulate import main
+from rrr_sym.cli.simulate import main
 
 EXPECTED = ["position.png", "velocity.png", "acceleration.png", "torque.png", "error.png", "path3d.png",
             "results.csv", "results.npz", "summary.json"]
@@ -302,7 +302,7 @@ def test_the_controller_is_named(tmp_path, capsys):
 # -- warnings: one line on every path -------------------------------------------------------------------------
 @pytest.mark.slow
 @pytest.mark.parametrize("entry", [["-m", "rrr_sym.simulate"],
-                                   ["-c", "import sys; from rrr_sym.simulate import main; sys.exit(main())"]],
+                                   ["-c", "import sys; from rrr_sym.cli.simulate import main; sys.exit(main())"]],
                          ids=["python -m", "console script"])
 def test_warnings_print_as_one_line(tmp_path, entry):
     """No C compiler: the fallback warning from rrr_sym.load is one line, without a source path."""

@@ -12,7 +12,8 @@ import re
 import numpy as np
 import pytest
 
-from rrr_sym.simulate import SimulationResult, main
+from rrr_sym.cli.simulate import main
+from rrr_sym.simulate import SimulationResult
 
 
 @pytest.fixture(scope="module")

@@ -56,11 +56,11 @@ def joint_types(source) -> tuple:
     manifest = getattr(source, "manifest", None)
     if isinstance(manifest, dict):
         types = [j.get("type", "revolute") for j in manifest.get("joints", [])]
-    elif hasattr(source, "q") and hasattr(source, "info"):
+    elif hasattr(source, "q") and hasattr(source, "joint_types"):
         n = np.shape(source.q)[1]
-        types = list((source.info or {}).get("joint_types") or ["revolute"] * n)
+        types = list(source.joint_types or ["revolute"] * n)
         if len(types) != n:
-            raise ValueError(f"joint types: the result has {n} joints but info['joint_types'] lists {len(types)}")
+            raise ValueError(f"joint types: the result has {n} joints but joint_types lists {len(types)}")
     elif isinstance(source, str):
         raise ValueError(f"joint types: expected a model, a result or a sequence of types, got {source!r}")
     else:

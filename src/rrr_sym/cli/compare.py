@@ -78,7 +78,7 @@ def read_run(folder: pathlib.Path):
 
 
 def _robot(result, summary) -> str:
-    return str((summary.get("info") or {}).get("robot") or (result.info or {}).get("robot") or "?")
+    return str((summary.get("info") or {}).get("robot") or result.robot or "?")
 
 
 def load_runs(folders, labels):

@@ -120,7 +120,7 @@ def shown_metrics(result, units, qd_max=None) -> tuple[dict, dict]:
         values["peak_qd"] = np.abs(result.qd).max(axis=0)
         values["qd_max"] = np.asarray(qd_max, dtype=float)
     # chattering needs every controller sample: with record_every > 1 it is not looked for
-    if int(result.info.get("record_every", 1)) <= 1:
+    if int(result.record_every or 1) <= 1:
         values["chattering_onset"] = np.asarray(result.chattering_onset, dtype=float)
     metrics, named = {}, {}
     for key, value in values.items():
@@ -170,9 +170,9 @@ def summary(task: dict, result, where=None, model=None, trajectory=None) -> dict
                     "outputs": [{"type": kind, **{q: shown.label(q, j) for q in QUANTITIES}}
                                 for j, kind in enumerate(shown.types)]}
     out["metrics"] = metrics
-    out["info"] = result.info
+    out["info"] = result.run_info()
     if result.pi_hat is not None:
-        plant = result.info.get("pi_plant")
+        plant = result.pi_plant
         out["parameters"] = {name: {"start": float(result.pi_hat[0, k]), "final": float(result.pi_hat[-1, k]),
                                     **({"plant": float(plant[k])} if plant is not None else {})}
                              for k, name in enumerate(result.pi_hat_names)}
@@ -261,7 +261,7 @@ def metrics_table(result, units=None, qd_max=None) -> str:
 
 def law_lines(result) -> list[str]:
     """The table's note on the adaptive controller's estimate or the sliding mode's gains, or nothing."""
-    info = result.info
+    info = result.run_info()
     shown = lambda values: [float(f"{v:.4g}") for v in np.atleast_1d(values)]  # noqa: E731 (4 digits)
     if result.pi_hat is not None:
         change = np.abs(result.pi_hat[-1] - result.pi_hat[0])
@@ -280,10 +280,10 @@ def law_lines(result) -> list[str]:
 
 
 def stability_lines(result) -> list[str]:
-    """The table's note on the stability check's findings (``info["stability"]``, printed as warnings before
+    """The table's note on the stability check's findings (``result.stability``, printed as warnings before
     the run): one line naming the joints, or nothing."""
     findings = [item.get("message", item) if isinstance(item, dict) else item
-                for item in result.info.get("stability", []) or []]
+                for item in result.stability or ()]
     if not findings:
         return []
     joints = sorted({m.split(":")[0] for m in findings if m.startswith("joint ")})

@@ -26,7 +26,7 @@ def _check_runs(results, labels):
         raise ValueError(f"results: expected a non-empty list of SimulationResult, got {describe(results)}")
     results = list(results)
     for i, r in enumerate(results):
-        if not (hasattr(r, "q") and hasattr(r, "tau") and hasattr(r, "info")):
+        if not (hasattr(r, "q") and hasattr(r, "tau") and hasattr(r, "joint_types")):
             raise ValueError(f"results[{i}]: expected a SimulationResult, got {describe(r)}")
     labels = [f"run {i + 1}" for i in range(len(results))] if labels is None else list(labels)
     if len(labels) != len(results):
@@ -153,9 +153,9 @@ def compare_metrics(results, labels=None, units="deg") -> dict:
                    for key, _, q, per_joint in _METRICS}
     runs = []
     for result, label in zip(results, labels):
-        checked = int((result.info or {}).get("record_every", 1)) <= 1
-        row = {"label": label, "controller": (result.info or {}).get("controller"),
-               "robot": (result.info or {}).get("robot"), "chattering_checked": checked}
+        checked = int(result.record_every or 1) <= 1
+        row = {"label": label, "controller": result.controller,
+               "robot": result.robot, "chattering_checked": checked}
         for key, _, quantity, _ in _METRICS:
             try:
                 value = getattr(result, key)

@@ -94,7 +94,7 @@ def _parameters(result):
     plt = pyplot()
     pi, names = np.asarray(result.pi_hat, dtype=float), list(result.pi_hat_names)
     start = pi[0]
-    target = result.info.get("pi_plant")
+    target = result.pi_plant
     target = None if target is None else np.asarray(target, dtype=float)
     relative = np.abs(start) > 0
     fig, axes = plt.subplots(2, 1, figsize=(7.6, 6.4), sharex=True)

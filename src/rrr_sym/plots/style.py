@@ -61,9 +61,9 @@ def controller_title(result) -> str:
     Parameters
     ----------
     result : SimulationResult
-        Its ``info["controller"]`` (``custom`` without one) is named by `CONTROLLER_NAMES`.
+        Its ``controller`` (``custom`` without one) is named by `CONTROLLER_NAMES`.
     """
-    name = str((result.info or {}).get("controller", "custom"))
+    name = str(getattr(result, "controller", None) or "custom")
     long = CONTROLLER_NAMES.get(name)
     return f"{name} ({long})" if long and name != "custom" else (long or name)
 
