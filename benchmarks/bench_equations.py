@@ -7,7 +7,7 @@ For every robot with the Lagrangian closed form this script groups ``M``
 barycentric parameter, by ``qd`` inside ``C``, by ``g`` inside ``G``) and
 sums ``sympy.count_ops`` over the coefficients in three forms: the canonical
 form of `derive.lagrange.reduce_trig` (what the document printed before),
-``sympy.fu`` applied to each coefficient, and `derive.trig.shortest` (what it
+``sympy.fu`` applied to each coefficient, and `derive.documents.trig.shortest` (what it
 prints now), with the time each took.  Then, from the committed documents of
 ``generated/<robot>/``, the number of printed lines and the operations of the
 seed arm's ``M_11``, ``G`` and ``C`` in the symbolic and the numeric
@@ -35,8 +35,9 @@ sys.path.insert(0, str(ROOT / "tests"))
 import sympy  # noqa: E402
 
 from derive.description import load_robot  # noqa: E402
+from derive.documents.angles import absolute_angles  # noqa: E402
+from derive.documents.trig import shortest  # noqa: E402
 from derive.lagrange import derive_dynamics, reduce_trig  # noqa: E402
-from derive.trig import absolute_angles, shortest  # noqa: E402
 
 
 def coefficients(model):

@@ -28,10 +28,10 @@ from rrr_sym._files import Interrupts, OutputFolderError, check_output_folder, s
 from . import codegen
 from .checks import mass_matrix_warnings
 from .description import DescriptionError, load_robot
+from .documents.numeric import numeric_model
 from .emit_c import emit_c
 from .emit_casadi import build_function, emit_casadi, folded_instructions
 from .emit_latex import emit_latex
-from .numeric import numeric_model
 from .lagrange import derive_dynamics
 from .regressor import base_parameters
 
@@ -39,11 +39,15 @@ DERIVE_DIR = pathlib.Path(__file__).resolve().parent
 
 
 def input_hash(robot_bytes: bytes) -> str:
-    """sha256 over the robot file and every source file of ``derive/`` (names and bytes, sorted)."""
+    """sha256 over the robot file and every source file under ``derive/``.
+
+    The sources are hashed in the order of their paths relative to ``derive/`` (POSIX form, subpackages
+    included), each as that path and its bytes.
+    """
     h = hashlib.sha256()
     h.update(b"robot\0" + robot_bytes + b"\0")
-    for path in sorted(DERIVE_DIR.glob("*.py")):
-        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    for name, path in sorted((path.relative_to(DERIVE_DIR).as_posix(), path) for path in DERIVE_DIR.rglob("*.py")):
+        h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
 
 

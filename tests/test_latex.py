@@ -10,12 +10,14 @@ import subprocess
 import pytest
 import sympy
 
-from derive import emit_latex as emitter
 from derive.description import load_robot
+from derive.documents import context, layout
+from derive.documents import format as number_format
+from derive.documents.angles import absolute_angles
+from derive.documents.numeric import numeric_model
+from derive.documents.trig import shortest
 from derive.emit_latex import emit_latex
 from derive.lagrange import derive_dynamics
-from derive.numeric import numeric_model
-from derive.trig import absolute_angles, shortest
 
 ROBOTS = pathlib.Path(__file__).resolve().parents[1] / "derive" / "robots"
 
@@ -173,13 +175,13 @@ def test_printed_groups_add_up_to_the_model(planar2r):
     n = model.n
     for j in range(n):
         for k in range(j, n):
-            assert same(rebuilt(emitter._groups(model.M[j, k], bary, [], simplify)), model.M[j, k])
-            assert same(rebuilt(emitter._groups(model.C[j, k], bary, list(model.qd), simplify)), model.C[j, k])
-        assert same(rebuilt(emitter._groups(model.G[j], bary, list(model.params.gravity), simplify)), model.G[j])
+            assert same(rebuilt(layout._groups(model.M[j, k], bary, [], simplify)), model.M[j, k])
+            assert same(rebuilt(layout._groups(model.C[j, k], bary, list(model.qd), simplify)), model.C[j, k])
+        assert same(rebuilt(layout._groups(model.G[j], bary, list(model.params.gravity), simplify)), model.G[j])
 
 
 def test_too_large_entries_refer_to_the_c_source(planar2r, numeric, tmp_path, monkeypatch):
-    monkeypatch.setattr(emitter, "MAX_OPS", 10)
+    monkeypatch.setattr(context, "MAX_OPS", 10)
     _, md_path, _, numeric_md = emit_latex(planar2r, numeric, tmp_path, BANNER)
     md = md_path.read_text(encoding="utf-8")
     assert "too many to print" in md and "`planar2r_mass_matrix`" in md and "`planar2r.c`" in md
@@ -190,10 +192,10 @@ def test_too_large_entries_refer_to_the_c_source(planar2r, numeric, tmp_path, mo
 
 
 def test_decimal_rationals():
-    assert emitter._decimal(sympy.Rational(2159, 5000)) == "0.4318"
-    assert emitter._decimal(sympy.Rational(-3, 20)) == "-0.15"
-    assert emitter._decimal(sympy.Rational(7, 1)) == "7"
-    assert emitter._decimal(sympy.Rational(1, 3)) is None
+    assert number_format._decimal(sympy.Rational(2159, 5000)) == "0.4318"
+    assert number_format._decimal(sympy.Rational(-3, 20)) == "-0.15"
+    assert number_format._decimal(sympy.Rational(7, 1)) == "7"
+    assert number_format._decimal(sympy.Rational(1, 3)) is None
 
 
 @pytest.mark.parametrize("robot", sorted(p.name for p in (ROBOTS.parent.parent / "generated").iterdir() if p.is_dir()))

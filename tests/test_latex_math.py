@@ -2,7 +2,7 @@
 
 The reader is the reference the document tests use, so it is held to
 hand-written expectations first; then random expressions built from the
-project's symbols go through the project's printer (`derive.emit_latex`) and
+project's symbols go through the project's printer (`derive.documents`) and
 must come back equal.  The committed documents are read back in
 tests/test_equations_documents.py.
 """
@@ -14,8 +14,11 @@ import types
 import pytest
 import sympy
 
-from derive import emit_latex as printer
 from derive.description import load_robot, parse_robot
+from derive.documents import layout
+from derive.documents.blocks import Equations
+from derive.documents.render_md import render_md
+from derive.documents.render_tex import render_tex
 from derive.lagrange import derive_dynamics, joint_symbols, reduce_trig
 from derive.parameters import parameter_set
 from latex_math import close, equations, names_for, parse, trig_equal
@@ -185,7 +188,7 @@ def test_matrices(rrr, names):
         [[q1, 2], [sympy.sin(q2), 0]])
     assert parse(r"2 \begin{bmatrix} q_{1} \\ q_{2} \end{bmatrix}", names) == sympy.Matrix([2 * q1, 2 * q2])
     # the printer's own matrix form
-    assert parse(printer._Terms(rrr).latex(A), names) == A
+    assert parse(layout.Terms(rrr).latex(A), names) == A
 
 
 # --------------------------------------------------------------------------
@@ -346,14 +349,14 @@ def _same(parsed, expr, q) -> bool:
 
 def _through_a_document(lhs, lines):
     """The rows of the Markdown and the LaTeX document holding one printed equation, read back."""
-    blocks = [printer._Equations([(lhs, lines)])]
-    return equations(printer._render_md(blocks, ["banner"])), equations(printer._render_tex(blocks, ["banner"], "equations"))
+    blocks = [Equations([(lhs, lines)])]
+    return equations(render_md(blocks, ["banner"])), equations(render_tex(blocks, ["banner"], "equations"))
 
 
 def test_printed_expressions_read_back(rrr, names):
-    """``_Terms.latex`` of random expressions, read back, is the expression."""
+    """``Terms.latex`` of random expressions, read back, is the expression."""
     rng = random.Random(11)
-    terms = printer._Terms(rrr)
+    terms = layout.Terms(rrr)
     pool = _pool(rrr)
     for k in range(250):
         expr = _expression(rng, pool, floats=k % 3 == 0)
@@ -362,16 +365,16 @@ def test_printed_expressions_read_back(rrr, names):
 
 
 def test_printed_lines_read_back(rrr, names):
-    """The term-by-term, line-broken form of the documents (`_Terms.sum`, `_break_lines`), read back."""
+    """The term-by-term, line-broken form of the documents (`Terms.sum`, `_break_lines`), read back."""
     rng = random.Random(12)
-    terms = printer._Terms(rrr)
+    terms = layout.Terms(rrr)
     pool = _pool(rrr)
     broken = 0
     for k in range(150):
         expr = _expression(rng, pool, floats=k % 3 == 0)
         for _ in range(rng.randint(0, 4)):  # longer sums, so that lines break
             expr += _expression(rng, pool, floats=k % 3 == 0)
-        lines = printer._break_lines(printer._chunks_of_terms(terms.sum(expr)), printer.LINE_WIDTH - 10)
+        lines = layout._break_lines(layout.chunks_of_terms(terms.sum(expr)), layout.LINE_WIDTH - 10)
         broken += len(lines) > 1
         md, tex = _through_a_document("G_{1}", lines)
         assert md == tex and len(md) == 1 and md[0][0] == "G_{1}"
@@ -380,9 +383,9 @@ def test_printed_lines_read_back(rrr, names):
 
 
 def test_grouped_entries_read_back(rrr, names):
-    """Entries grouped by barycentric parameter (`_grouped_chunks`, `_group_chunks`), reduced or not, read back."""
+    """Entries grouped by barycentric parameter (`grouped_chunks`, `_group_chunks`), reduced or not, read back."""
     rng = random.Random(13)
-    terms = printer._Terms(rrr)
+    terms = layout.Terms(rrr)
     pool = _pool(rrr)
     bary, q, qd, g = pool["bary"], list(rrr.q), list(rrr.qd), list(rrr.params.gravity)
     sin, cos = sympy.sin, sympy.cos
@@ -401,8 +404,8 @@ def test_grouped_entries_read_back(rrr, names):
             expr += sym * coeff
         reduce = inner is qd and k % 2 == 0  # as C qd is printed
         simplify = (lambda c: reduce_trig(c, q)) if reduce else (lambda c: c)
-        chunks = printer._grouped_chunks(terms, expr, bary, inner, simplify)
-        md, tex = _through_a_document("M_{11}", printer._equation("M_{11}", chunks)[1])
+        chunks = layout.grouped_chunks(terms, expr, bary, inner, simplify)
+        md, tex = _through_a_document("M_{11}", layout.equation("M_{11}", chunks)[1])
         assert md == tex
         parsed = parse(md[0][1], names)
         assert trig_equal(parsed, expr, q), md[0][1]

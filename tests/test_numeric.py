@@ -1,4 +1,4 @@
-"""The numeric equations of motion (derive/numeric.py) against independent references.
+"""The numeric equations of motion (derive/documents/numeric.py) against independent references.
 
 * small arms: every entry equals the Lagrangian closed form with the robot
   file's values substituted, symbolically: the difference, with sines and
@@ -26,7 +26,7 @@ import sympy
 
 from derive.description import load_robot, parse_robot
 from derive.lagrange import derive_dynamics
-from derive.numeric import RELATIVE_ZERO, _Evaluator, _Ring, numeric_model
+from derive.documents.numeric import RELATIVE_ZERO, _Evaluator, _Ring, numeric_model
 from references import MODIFIED_RPR, ROBOTS, friction, pinocchio_model, read_robot
 
 SMALL = ["planar2r", "rrr", "scara", "mdh_rpr"]
@@ -319,7 +319,7 @@ def test_entries_do_not_depend_on_the_hash_seed():
     """The same expressions (srepr) under two hash seeds, for an arm with a prismatic joint and doubles."""
     code = ("import hashlib, sys; sys.path.insert(0, 'tests');"
             "from references import MODIFIED_RPR; from derive.description import parse_robot;"
-            "from derive.lagrange import derive_dynamics; from derive.numeric import numeric_model; import sympy;"
+            "from derive.lagrange import derive_dynamics; from derive.documents.numeric import numeric_model; import sympy;"
             "nm = numeric_model(derive_dynamics(parse_robot(MODIFIED_RPR, 'x')));"
             "print(hashlib.sha256(sympy.srepr([nm.M, nm.Cqd, nm.G, nm.friction, nm.tool_position, nm.jacobian,"
             " *nm.transforms]).encode()).hexdigest())")
@@ -361,7 +361,7 @@ def test_an_expression_outside_the_ring_is_named():
 
 def test_a_spent_budget_leaves_the_longest_entries_out_and_the_document_says_so(monkeypatch, tmp_path):
     """With a tiny budget the kinematics are still computed, C is not, and the document names what it left out."""
-    import derive.numeric as numeric
+    import derive.documents.numeric as numeric
     from derive.emit_latex import emit_latex
 
     model, _ = derived("rrr")

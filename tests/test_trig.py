@@ -1,4 +1,4 @@
-"""derive.trig: the shortest form of every printed coefficient, and the chain's absolute angles.
+"""derive.documents.trig and .angles: the shortest form of every printed coefficient, and the chain's absolute angles.
 
 References: a hand derivation of the seed arm's mass matrix (in `hand_mass_matrix`), ``sympy.fu`` applied to
 each coefficient, the canonical form of `derive.lagrange.reduce_trig` (zero exactly when an expression is),
@@ -19,8 +19,9 @@ import sympy
 from sympy import Rational, cos, sin
 
 from derive.description import load_robot, parse_robot
+from derive.documents.angles import absolute_angles
+from derive.documents.trig import fourier, shortest
 from derive.lagrange import derive_dynamics, reduce_trig
-from derive.trig import absolute_angles, fourier, shortest
 from references import MODIFIED_RPR, ROBOTS, angle
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -96,7 +97,7 @@ def test_every_coefficient_is_equal_and_never_longer_than_fu(name):
     angles = absolute_angles(m.robot, m.q)
     longer = []
     for c in coefficients(name):
-        # fu=False: the forms of derive.trig alone are never longer than fu
+        # fu=False: the forms of derive.documents.trig alone are never longer than fu
         s = shortest(c, m.q, angles, fu=False)
         assert equal(s, c, m.q), (c, s)
         if ops(s) > ops(sympy.fu(c)):
@@ -287,7 +288,7 @@ def test_not_a_trigonometric_polynomial():
 DETERMINISM = """
 import sys, sympy
 from sympy import sin, cos
-from derive.trig import shortest
+from derive.documents.trig import shortest
 q1, q2, q3 = sympy.symbols("q1:4", real=True)
 a, b = sympy.symbols("a b")
 exprs = [

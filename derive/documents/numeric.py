@@ -43,8 +43,8 @@ from functools import cmp_to_key
 
 import sympy
 
-from .kinematics import link_transform
-from .recursive import dependencies
+from ..kinematics import link_transform
+from ..recursive import dependencies
 
 __all__ = ["NumericModel", "numeric_model", "term_count", "RELATIVE_ZERO", "C_MAX_JOINTS", "MAX_TERMS", "TOO_LONG"]
 

@@ -6,9 +6,9 @@ polynomials of the joint angles.  `shortest` writes one such coefficient in
 the form with the fewest operations (``sympy.count_ops``) among
 
 * products of sines and cosines of the chain's absolute angles
-  (`absolute_angles`: ``q2 + q3`` for two parallel axes), each angle's squares
-  reduced either way (``sin^2 -> 1 - cos^2`` or ``cos^2 -> 1 - sin^2``),
-  expanded or factored,
+  (`derive.documents.angles.absolute_angles`: ``q2 + q3`` for two parallel
+  axes), each angle's squares reduced either way (``sin^2 -> 1 - cos^2`` or
+  ``cos^2 -> 1 - sin^2``), expanded or factored,
 * the multiple-angle (Fourier) form over the same angles,
 * the canonical form of `derive.lagrange.reduce_trig`,
 * the expression as given, and what ``sympy.fu`` makes of it (for
@@ -40,10 +40,10 @@ from functools import lru_cache
 
 import sympy
 
-from .description import Robot
-from .lagrange import reduce_trig
+from ..lagrange import reduce_trig
+from .angles import constant_phase
 
-__all__ = ["absolute_angles", "fourier", "shortest", "FU_MAX_OPS"]
+__all__ = ["fourier", "shortest", "FU_MAX_OPS"]
 
 #: ``sympy.fu`` is tried on expressions of at most this many operations only: its time grows quickly with the
 #: size (the coefficients of the bundled arms have at most some 40).
@@ -51,121 +51,6 @@ FU_MAX_OPS = 150
 
 _COS, _SIN = 0, 1
 _KIND_NAMES = ("cos", "sin")
-
-
-# --------------------------------------------------------------------------
-# the chain's absolute angles
-# --------------------------------------------------------------------------
-def _rot_x(t) -> sympy.Matrix:
-    c, s = sympy.cos(t), sympy.sin(t)
-    return sympy.Matrix([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def _rot_z(t) -> sympy.Matrix:
-    c, s = sympy.cos(t), sympy.sin(t)
-    return sympy.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-
-
-def _z_rotation(R: sympy.Matrix):
-    """``(beta, flip)`` with ``R = Rz(beta) Rx(pi)**flip``, or None if ``R`` does not keep the z axis."""
-    zz = sympy.nsimplify(sympy.simplify(R[2, 2]))
-    if zz not in (1, -1):
-        return None
-    flip = int(zz == -1)
-    Rz = R * _rot_x(sympy.pi) if flip else R
-    beta = sympy.simplify(sympy.atan2(sympy.simplify(Rz[1, 0]), sympy.simplify(Rz[0, 0])))
-    return beta, flip
-
-
-def _phase(c):
-    """The part of the constant ``c`` that the model's sines and cosines keep: ``c`` less its multiples of pi.
-
-    The closed form is reduced with ``expand_trig`` (`derive.lagrange.reduce_trig`), which turns
-    ``sin(q + pi/3)`` into ``sin(q)/2 + sqrt(3) cos(q)/2``: an offset that is a rational multiple of pi ends up
-    in the numbers, while ``sin(q + 1/10)`` is folded back as it was.
-    """
-    c = sympy.expand(sympy.sympify(c))
-    k = c.coeff(sympy.pi)
-    if k.is_Rational:
-        c = sympy.expand(c - k * sympy.pi)
-    return c
-
-
-def absolute_angles(robot: Robot, q) -> tuple[sympy.Expr | None, ...]:
-    """The absolute angle of each revolute joint about the chain of parallel axes it ends.
-
-    Consecutive revolute joints whose axes are parallel turn their links about
-    one direction; the angle of link i about it is the signed sum of the joint
-    angles (and constant offsets ``theta``) of the chain up to joint i: for the
-    seed arm ``(q1, q2, q2 + q3)``, for an axis that is anti-parallel to the
-    previous one ``q2 - q3``.  A prismatic joint does not turn its link: the
-    chain runs through it when the revolute axes on either side are parallel
-    (its constant rotation ``theta`` is part of the angle).
-
-    Parameters
-    ----------
-    robot : Robot
-        The description (either DH convention).
-    q : sequence of sympy.Symbol, length n
-        The joint variables.
-
-    Returns
-    -------
-    tuple of sympy.Expr or None, length n
-        Entry i is the angle of joint i, or None for a prismatic joint.  The
-        constant part keeps only what the model's expressions contain: the
-        offsets other than rational multiples of pi (`_phase`).
-
-    Notes
-    -----
-    In the standard convention ``A_i = Rz(theta_i + q_i) Tz(d_i) Tx(a_i)
-    Rx(alpha_i)``, so the twist ``alpha_i`` of row i lies between the axes of
-    joints i and i + 1; in the modified convention ``A_i = Rx(alpha_{i-1})
-    Tx(a_{i-1}) Rz(theta_i + q_i) Tz(d_i)`` and row i's twist lies between
-    joints i - 1 and i.  The constant rotation between two revolute joints'
-    ``Rz`` factors is the product of those twists and of the ``Rz(theta)`` of
-    the prismatic joints in between; when it keeps the z axis it is ``Rz(beta)
-    Rx(pi)**f``, and ``Rz(phi) Rx(pi) Rz(psi) = Rz(phi - psi) Rx(pi)`` gives
-    the signs.
-    """
-    links = robot.links
-    q = tuple(q)
-    if len(q) != len(links):
-        raise ValueError(f"absolute_angles: {len(q)} joint variables for a robot of {len(links)} joints")
-    standard = robot.convention == "standard"
-    angles: list[sympy.Expr | None] = []
-    state = None  # (angle, flip) of the last revolute joint's Rz, or None before the first one
-    between = sympy.eye(3)  # the constant rotation since that Rz
-    for i, link in enumerate(links):
-        if not standard:
-            between = between * _rot_x(link.alpha)
-        if link.joint == "revolute":
-            own = link.theta + q[i]
-            z = _z_rotation(between) if state is not None else None
-            if z is None:
-                angle, flip = own, 0
-            else:
-                beta, f = z
-                prev, prev_flip = state
-                flip = (prev_flip + f) % 2
-                angle = prev + (-1) ** prev_flip * beta + (-1) ** flip * own
-            state = (angle, flip)
-            between = sympy.eye(3)
-            angles.append(angle)
-        else:
-            between = between * _rot_z(link.theta)
-            angles.append(None)
-        if standard:
-            between = between * _rot_x(link.alpha)
-    out = []
-    for angle in angles:
-        if angle is None:
-            out.append(None)
-            continue
-        angle = sympy.expand(angle)
-        constant = angle.as_independent(*q, as_Add=True)[0]
-        out.append(sympy.expand(angle - constant + _phase(constant)))
-    return tuple(out)
 
 
 # --------------------------------------------------------------------------
@@ -255,7 +140,7 @@ class _Basis:
                 angle = sign * angle
             angle = sympy.expand(angle)
             constant = angle.as_independent(*self.variables, as_Add=True)[0]
-            own.append(sympy.expand(angle - constant + _phase(constant)))
+            own.append(sympy.expand(angle - constant + constant_phase(constant)))
         return _Basis(self.variables + self.others, own + [None] * len(self.others))
 
     def _linear(self, arg, what):
@@ -604,8 +489,9 @@ def shortest(expr, q, angles=None, fu: bool = True) -> sympy.Expr:
         The joint variables.
     angles : sequence of sympy.Expr or None, length n, optional
         The absolute angle of each joint, None for a joint without one
-        (`absolute_angles`); the product forms are built over these angles
-        and over each joint's own angle.  Default: each ``q_i`` its own angle.
+        (`derive.documents.angles.absolute_angles`); the product forms are
+        built over these angles and over each joint's own angle.  Default:
+        each ``q_i`` its own angle.
     fu : bool, optional
         Also try ``sympy.fu`` (on inputs of at most `FU_MAX_OPS` operations).
         It takes some 10 ms per call even on small inputs, most of the time
