@@ -6,8 +6,8 @@
 ``.md`` (GitHub-flavoured Markdown with ``$$`` math blocks and pipe tables):
 ``equations`` in symbols, every runtime parameter kept, and
 ``equations_numeric`` with the robot file's numbers substituted
-(`derive.documents.numeric.numeric_model`), printed to `DIGITS` significant digits.
-Both hold the same sections:
+(`derive.documents.numeric.numeric_model`), printed to `DIGITS` significant
+digits.  Both hold the same sections:
 
 1. the equation of motion, the Denavit–Hartenberg convention and a linked
    table of contents,
@@ -20,8 +20,8 @@ Both hold the same sections:
    formula), of ``G`` and of the friction ``F``,
 6. the regressor: the order of the dynamic parameters ``pi`` (a table), the
    nonzero entries of ``Y`` (symbolic document, arms with the closed form
-   and up to `REGRESSOR_MAX_JOINTS` joints) and the regrouped base
-   parameters,
+   and up to `derive.documents.sections.REGRESSOR_MAX_JOINTS` joints) and
+   the regrouped base parameters,
 7. the table of the runtime parameters.
 
 Notation (the symbol names of the model on the left):
@@ -47,11 +47,12 @@ exact; others print as fractions.
 In the symbolic document entries are printed grouped by barycentric
 parameter, in the order of ``model.params`` (``C`` by ``qd`` inside, ``G``
 by ``g``), each coefficient in the shortest trigonometric form of
-`derive.documents.trig.shortest`; in the numeric document each entry (each ``qd``
-monomial's coefficient, for ``C``) is in that form.  An entry with more than
-`MAX_OPS` operations (symbolic) or `NUMERIC_MAX_TERMS` terms (numeric) is
-not printed, nor one `derive.documents.numeric` left `TOO_LONG`; a sentence names it
-and refers to the generated C source instead.
+`derive.documents.trig.shortest`; in the numeric document each entry (each
+``qd`` monomial's coefficient, for ``C``) is in that form.  An entry with
+more than `MAX_OPS` operations (symbolic) or
+`derive.documents.context.NUMERIC_MAX_TERMS` terms (numeric) is not
+printed, nor one `derive.documents.numeric` left `TOO_LONG`; a sentence
+names it and refers to the generated C source instead.
 
 The output is a function of the model and the banner only: no dates, no
 paths, no iteration over unordered containers.
