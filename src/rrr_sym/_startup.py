@@ -2,7 +2,7 @@
 
 ``python -m rrr_sym.plan`` imports the package, NumPy, CasADi and SciPy
 before its ``main`` runs and takes over Ctrl-C and SIGTERM
-(`rrr_sym.cli.task.run_command`); a signal in that second would print a
+(`rrr_sym.cli._process.run_command`); a signal in that second would print a
 KeyboardInterrupt traceback from inside an import.  When the process is one
 of the package's commands (``python -m rrr_sym.<module>`` or an ``rrr-*``
 console script), `quiet_while_importing` makes such a signal end it at once
