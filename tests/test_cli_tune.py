@@ -9,7 +9,7 @@ import pytest
 
 from rrr_sym.cli import simulate as simulate_cli
 from rrr_sym.cli import task as tasks
-from rrr_sym.tune import main
+from rrr_sym.cli.tune import main
 
 ROBOT = pathlib.Path(__file__).resolve().parents[1] / "derive" / "robots" / "rrr.toml"
 

@@ -522,11 +522,11 @@ def test_stop_callback_ends_ipopt_as_user_requested_stop():
 
     import casadi
 
-    from rrr_sym.tune import _StopWhenInterrupted
+    from rrr_sym._core.ipopt import StopWhenInterrupted
 
     x = casadi.MX.sym("x", 2)
     event = threading.Event()
-    stop = _StopWhenInterrupted(event, 2, 1)
+    stop = StopWhenInterrupted(event, 2, 1)
     nlp = {"x": x, "f": (1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2, "g": x[0] + x[1]}
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "iteration_callback": stop}
     solver = casadi.nlpsol("rosenbrock", "ipopt", nlp, opts)

@@ -1,0 +1,4 @@
+"""Shared plumbing for the runtime and derive: jobs that several modules do, each done once here.
+
+`rrr_sym._core.ipopt` runs an IPOPT solve that SIGINT and SIGTERM stop at the end of an iteration.
+"""
