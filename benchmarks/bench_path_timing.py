@@ -4,7 +4,7 @@
 
 The seed arm ``rrr`` moves from [0, 20, -40] deg to [90, 60, -30] deg along
 two paths: the straight line in joint space and the tool point's straight
-line in task space (`rrr_sym.path_timing.cartesian_path`), each under the
+line in task space (`rrr_sym.plan.cartesian_path`), each under the
 model's ``tau_max`` with its own ``qd_max`` (3 rad/s) and with torque limits
 alone (``qd_max`` = 100 rad/s).  For every grid size the script prints our
 duration and toppra's (its default ``Collocation``: the torque limits at the
@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 
 import rrr_sym  # noqa: E402
 from references import toppra_timing  # noqa: E402  (tests/references.py)
-from rrr_sym.path_timing import JointPath, cartesian_path, time_optimal_path  # noqa: E402
+from rrr_sym.plan import JointPath, cartesian_path, time_optimal_path  # noqa: E402
 
 Q0, QF = np.radians([0.0, 20.0, -40.0]), np.radians([90.0, 60.0, -30.0])
 

@@ -16,14 +16,21 @@ import rrr_sym.control
 import rrr_sym.excitation
 import rrr_sym.identify
 import rrr_sym.ik
-import rrr_sym.path_timing
 import rrr_sym.recording
 import rrr_sym.trajectory
 import rrr_sym.plan
+import rrr_sym.plan.io
+import rrr_sym.plan.limits
+import rrr_sym.plan.path_timing
+import rrr_sym.plan.paths
+import rrr_sym.plan.result
+import rrr_sym.plan.solve
+import rrr_sym.plan.transcription
 import rrr_sym.units
 
 MODULES = (rrr_sym.trajectory, rrr_sym.ik, rrr_sym.control, rrr_sym.units, rrr_sym.excitation, rrr_sym.recording,
-           rrr_sym.identify, rrr_sym.plan, rrr_sym.path_timing)
+           rrr_sym.identify, rrr_sym.plan, rrr_sym.plan.io, rrr_sym.plan.limits, rrr_sym.plan.path_timing,
+           rrr_sym.plan.paths, rrr_sym.plan.result, rrr_sym.plan.solve, rrr_sym.plan.transcription)
 HEADER = re.compile(r"^(?P<indent> *)(?P<title>[A-Z][A-Za-z ]+)\n(?P=indent)-{3,}\n", re.MULTILINE)
 
 

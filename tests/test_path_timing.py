@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import rrr_sym
-from rrr_sym.path_timing import JointPath, cartesian_path, time_optimal_path
+from rrr_sym.plan import JointPath, cartesian_path, time_optimal_path
 
 from references import toppra_timing
 
@@ -107,7 +107,7 @@ def test_duration_agrees_with_toppra(rrr, line, which, qd_max):
 
 def test_zero_inertia_points_and_coulomb_friction_agree_with_toppra(rrr):
     """A joint-space line on which a joint's inertia term m = (M q_s)_j changes sign, with Coulomb friction."""
-    from rrr_sym.path_timing import _path_dynamics
+    from rrr_sym.plan.path_timing import _path_dynamics
 
     coulomb = np.array([0.6, 1.1, 0.3])
     model = rrr.with_params(Tcp1=0.6, Tcn1=-0.6, Tcp2=1.1, Tcn2=-1.1, Tcp3=0.3, Tcn3=-0.3)

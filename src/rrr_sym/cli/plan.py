@@ -340,7 +340,7 @@ def main(argv=None) -> int:
         stop.check()
         out, written = write_outputs(task, where, result, stop)
         if not args.quiet:
-            from rrr_sym.plan import _TITLES as planning_titles
+            from rrr_sym.plan import OBJECTIVE_TITLES as planning_titles
 
             T = task["quintic_time"]
             what = (f"{planning_titles[task['objective']]} plan, {task['intervals']} intervals" if task["path"] is None
