@@ -79,14 +79,14 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
     SimulationResult
         Its ``stability`` lists the messages of the stability check
         (empty if none, and for a controller of the user's own; for
-        ``adaptive`` and ``smc``, `rrr_sym.stability.check_sliding_rate`'s).
+        ``adaptive`` and ``smc``, `rrr_sym.control.stability.check_sliding_rate`'s).
 
     Warns
     -----
-    rrr_sym.stability.StabilityWarning
+    rrr_sym.control.stability.StabilityWarning
         One per joint whose sampled loop, linearised along the reference, is
-        unstable at these gains and this rate (`rrr_sym.stability.check_gains`,
-        or for ``adaptive`` and ``smc`` `rrr_sym.stability.check_sliding_rate`,
+        unstable at these gains and this rate (`rrr_sym.control.stability.check_gains`,
+        or for ``adaptive`` and ``smc`` `rrr_sym.control.stability.check_sliding_rate`,
         run before the loop for the built-in controllers; `ClosedLoop.run`
         does not run it, so the tuner's many runs do not pay for it).
 
