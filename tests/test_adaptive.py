@@ -14,7 +14,7 @@ import pytest
 from rrr_sym import simulate as sim
 from rrr_sym.cli.simulate import main
 from rrr_sym.simulate.graph import RESULT_ARRAYS
-from rrr_sym.stability import StabilityWarning
+from rrr_sym.control import StabilityWarning
 from rrr_sym.control import Adaptation, Gains, SlidingMode, scaled_inertia
 from rrr_sym.trajectory import Quintic
 
