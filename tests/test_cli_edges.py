@@ -352,7 +352,7 @@ def test_ctrl_c_during_ipopt_stops_it_exit_130_nothing_written(tmp_path):
 
 def test_ctrl_c_during_simulation_exit_130_nothing_written(tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-c", "import sys, rrr_sym.simulate as s; print('ready', flush=True); "
+    proc = subprocess.Popen([sys.executable, "-c", "import sys, rrr_sym.cli.simulate as s; print('ready', flush=True); "
                              "sys.exit(s.main(sys.argv[1:]))", "--backend", "python", "--duration", "60",
                              "--quiet", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env(), cwd=tmp_path)
