@@ -16,6 +16,7 @@ import numpy as np
 
 from .. import _files
 from ..simulate import simulate
+from ..simulate.metrics import METRICS
 from ..units import QUANTITIES, JointUnits
 from ..task import (INTEGRAL_CONTROLLERS, LAW_KEYS, SIMULATE, Task, Where, check_work, controller_name, endpoints,
                     law_options, output_units, resolve, setup, task_as_run)
@@ -96,10 +97,8 @@ def run(task: dict, where=None):
 
 
 #: The metrics of summary.json and the table, and their quantities (`rrr_sym.units.QUANTITIES`) or units.
-METRIC_UNITS = {"rms_error": "position", "max_error": "position", "final_error": "position", "peak_tau": "effort",
-                "tau_max": "effort", "time_over_limit": "s", "settling_tolerance": "position",
-                "settling_time": "s", "chattering_onset": "s", "energy": "J", "peak_qd": "velocity",
-                "qd_max": "velocity"}
+METRIC_UNITS = {m.name: m.quantity for m in METRICS} | {"tau_max": "effort", "settling_tolerance": "position",
+                                                       "peak_qd": "velocity", "qd_max": "velocity"}
 
 
 def shown_metrics(result, units, qd_max=None) -> tuple[dict, dict]:

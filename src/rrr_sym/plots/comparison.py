@@ -11,6 +11,7 @@ import numpy as np
 from .._files import json_safe
 from .._inputs import describe
 from .._text import text_table
+from ..simulate.metrics import METRICS
 from ..units import JointUnits
 from .style import DESIRED, draw_limits, fit_ylim, joint_axes, joint_units, legend_beside, pyplot, torque_axis
 
@@ -119,11 +120,8 @@ def compare(results, labels=None, model=None, units="deg") -> dict:
     return figures
 
 
-#: The rows of `compare_metrics`: (key, label, quantity of the unit or None, per joint).
-_METRICS = (("rms_error", "rms error", "position", True), ("max_error", "max error", "position", True),
-            ("final_error", "final error", "position", True), ("peak_tau", "peak |tau|", "effort", True),
-            ("time_over_limit", "time over limit", "s", True), ("settling_time", "settling time", "s", True),
-            ("chattering_onset", "chattering from", "s", True), ("energy", "energy", "J", False))
+#: The rows of `compare_metrics`: (key, label, quantity of the unit or None, per joint), from the metric registry.
+_METRICS = tuple((m.name, m.label, m.quantity, m.per_joint) for m in METRICS)
 
 
 def compare_metrics(results, labels=None, units="deg") -> dict:

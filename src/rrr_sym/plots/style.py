@@ -13,15 +13,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import control
 from ..units import JointUnits, as_joint_units
 
 __all__ = ["CONTROLLER_NAMES", "LIMIT_REACH", "DESIRED", "DPI", "pyplot", "joint_units", "controller_title",
            "joint_axes", "legend_beside", "fit_ylim", "limit_note", "torque_axis", "draw_limits"]
 
-#: How titles name a controller (``info["controller"]`` of a result).
-CONTROLLER_NAMES = {"ctc": "computed torque", "pdg": "PD + gravity compensation", "pid": "PID",
-                    "adaptive": "adaptive computed torque", "smc": "sliding mode",
-                    "custom": "a controller of the user's own"}
+#: How titles name a controller (a result's ``controller``): `rrr_sym.control.CONTROLLER_NAMES`' titles, and
+#: ``custom`` for a law of the user's own.
+CONTROLLER_NAMES = {name: words.title for name, words in control.CONTROLLER_NAMES.items()} | {
+    "custom": "a controller of the user's own"}
 
 #: A torque limit is drawn when it is at most this many times the joint's peak |torque| (else noted as off scale).
 LIMIT_REACH = 3.0

@@ -115,9 +115,8 @@ def _range_text(lo, hi, lo_open, hi_open) -> str:
 
 
 _CONTROLLERS = tuple(_control.CONTROLLERS)
-#: What each controller is, for output lines and messages.
-CONTROLLER_NAMES = {"ctc": "computed torque", "pdg": "PD + gravity", "pid": "PID",
-                    "adaptive": "adaptive computed torque", "smc": "sliding mode"}
+#: What each controller is, for output lines and messages (`rrr_sym.control.CONTROLLER_NAMES`' short names).
+CONTROLLER_NAMES = {name: words.short for name, words in _control.CONTROLLER_NAMES.items()}
 #: The controllers with an integral term (``ki``, `rrr_sym.control.INTEGRAL_CONTROLLERS`); a nonzero ``ki``
 #: with any other is refused.
 INTEGRAL_CONTROLLERS = tuple(_control.INTEGRAL_CONTROLLERS)
