@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import RunFailed
 from ..trajectory import PiecewisePolynomial
 from ..units import as_joint_units
 from .io import save_plan
@@ -26,7 +27,7 @@ DEFAULT_VELOCITY_MARGIN = 0.05
 CONTROL_RATE = 1000.0
 
 
-class PlanningFailed(RuntimeError):
+class PlanningFailed(RunFailed):
     """A motion that cannot be planned: IPOPT failed, or the limits cannot hold (e.g. gravity alone exceeds a
     torque limit at a pose the motion must reach).
 

@@ -10,6 +10,7 @@ import numpy as np
 
 from .._inputs import describe, number
 from ..control import Adaptation, SlidingMode
+from ..errors import RunFailed
 from ..model import Model, SingularMassMatrix
 from .graph import controller_periods, estimate_memory, memory_limit
 
@@ -20,7 +21,7 @@ __all__ = ["SimulationDiverged", "DIVERGENCE_BOUND", "check_divergence", "regula
 DIVERGENCE_BOUND = 1.0e3
 
 
-class SimulationDiverged(RuntimeError):
+class SimulationDiverged(RunFailed):
     """The state became non-finite or left `DIVERGENCE_BOUND`; ``time``, ``step`` and ``joint`` say where.
 
     Attributes

@@ -13,6 +13,7 @@ import numpy as np
 
 from .. import _inputs
 from ..control import Gains, scaled_inertia
+from ..errors import InputError, RunFailed
 from ..units import JointUnits
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound",
@@ -22,7 +23,7 @@ __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", 
 TUNED_CONTROLLERS = ("ctc", "pdg", "pid", "adaptive")
 
 
-class UnstableInitialGains(ValueError):
+class UnstableInitialGains(InputError):
     """The initial gains make the sampled loop unstable for a plant (`unstable_initial_gains`); nothing was built.
 
     Attributes
@@ -38,7 +39,7 @@ class UnstableInitialGains(ValueError):
                          f"sampled loop unstable: {self.findings[0].message}; start from smaller gains")
 
 
-class OptimizationFailed(RuntimeError):
+class OptimizationFailed(RunFailed):
     """IPOPT did not solve the problem, or its solution violates a constraint when re-simulated."""
 
     def __init__(self, status: str, iterations: int, x, detail: str = "", gains=None, segments: int = 1):
