@@ -15,7 +15,7 @@ from ..model import Model, SingularMassMatrix
 from .graph import controller_periods, estimate_memory, memory_limit
 
 __all__ = ["SimulationDiverged", "DIVERGENCE_BOUND", "check_divergence", "regular", "check_mass_matrix",
-           "law_options", "check_models", "check_trajectory", "check_memory"]
+           "law_options", "check_models", "check_memory"]
 
 #: A joint position beyond this (rad or m), or velocity beyond this (rad/s or m/s), means divergence.
 DIVERGENCE_BOUND = 1.0e3
@@ -125,20 +125,6 @@ def check_models(plant, controller_model) -> None:
     if plant.n != controller_model.n or plant.name != controller_model.name:
         raise ValueError(f"controller_model: expected a model of the plant's robot {plant.name!r} "
                          f"({plant.n} joints), got {controller_model.name!r} ({controller_model.n} joints)")
-
-
-def check_trajectory(trajectory, n: int) -> None:
-    """A trajectory of `rrr_sym.trajectory` (``evaluate``, ``casadi``, ``duration``) for n joints."""
-    missing = [a for a in ("evaluate", "casadi") if not callable(getattr(trajectory, a, None))]
-    missing += [] if hasattr(trajectory, "duration") else ["duration"]
-    if missing:
-        raise ValueError(f"trajectory: expected a trajectory of rrr_sym.trajectory for {n} joints (with evaluate, "
-                         f"casadi and duration), got {describe(trajectory)} (no {', '.join(missing)})")
-    size = getattr(trajectory, "n", None)
-    if size is None:
-        size = np.size(trajectory.evaluate(0.0)[0])
-    if size != n:
-        raise ValueError(f"trajectory: expected a trajectory for the model's {n} joints, got one for {size}")
 
 
 def check_memory(n, duration, control_rate, record_every, noise, max_memory, adapted=0) -> None:

@@ -8,9 +8,10 @@ import numpy as np
 
 from .._inputs import choice, describe, integer, vector
 from ..control import CONTROLLERS, REGRESSOR_CONTROLLERS, Gains, GainSchedule, check_integral, check_sliding_gains
-from ..model import Model
 from ..control.stability import StabilityWarning, check_gains, check_sliding_rate
-from .checks import check_memory, check_models, check_trajectory, law_options
+from ..model import Model
+from ..trajectory import check_trajectory
+from .checks import check_memory, check_models, law_options
 from .graph import controller_periods, gain_segments
 from .loop import ClosedLoop
 from .reference_loop import python_loop

@@ -25,8 +25,9 @@ from .._inputs import choice, describe, integer, states, vector
 from ..control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, Gains, GainSchedule, \
     check_integral, check_sliding_gains, control_law, controller_terms, integrate_error, regressor_law, \
     scheduled_gains
+from ..trajectory import check_trajectory
 from .batch import BatchRuns
-from .checks import DIVERGENCE_BOUND, check_divergence, check_memory, check_models, check_trajectory, law_options
+from .checks import DIVERGENCE_BOUND, check_divergence, check_memory, check_models, law_options
 from .graph import controller_periods, kept_rows, kept_steps, repeat, rk4_step
 from .metrics import CASADI, METRIC_OUTPUTS, accumulated, next_sums, sums_start
 from .parameters import ParameterMap, check_parameters, moved_parameters
