@@ -23,7 +23,8 @@ import casadi
 import numpy as np
 import sympy
 
-from rrr_sym._files import Interrupts, OutputFolderError, check_output_folder, staged_folder
+from rrr_sym._core.signals import recorded
+from rrr_sym._files import OutputFolderError, check_output_folder, staged_folder
 
 from . import codegen
 from .checks import mass_matrix_warnings
@@ -59,7 +60,7 @@ class StageLog:
     """Prints ``<robot>: <stage> (<elapsed> s)`` lines; steps inside a stage at most once per ``interval``.
 
     Called as ``progress(message, step=None)`` (see `derive_dynamics`);
-    ``check()`` runs first (`Interrupts.check`: a signal that arrived since
+    ``check()`` runs first (`rrr_sym._core.signals.Stop.check`: a signal that arrived since
     raises here).  A stage line is always printed, a step line ``mass matrix 7/21`` only when
     ``interval`` seconds have passed since the last line, so that a long
     stage shows it is alive without flooding the log.
@@ -84,7 +85,7 @@ class StageLog:
 def derive_robot(path: pathlib.Path, out_root: pathlib.Path, log=print, check=None) -> pathlib.Path:
     """Derive one robot file into ``out_root/<name>/``; returns that folder.
 
-    ``check`` (optional) is called at every stage (`Interrupts.check`).
+    ``check`` (optional) is called at every stage (`rrr_sym._core.signals.Stop.check`).
 
     Raises
     ------
@@ -252,8 +253,8 @@ def main(argv=None) -> int:
 
     created = not args.out.exists()
     try:
-        with Interrupts() as interrupts:  # SIGTERM raises SystemExit(143) where the derivation is: the staged output goes
-            return _run(args, log, interrupts.check)
+        with recorded() as stop:  # SIGTERM raises SystemExit(143) where the derivation is: the staged output goes
+            return _run(args, log, stop.check)
     except (KeyboardInterrupt, SystemExit) as exc:
         if isinstance(exc, SystemExit) and exc.code != 143:
             raise

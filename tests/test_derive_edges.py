@@ -515,10 +515,10 @@ def test_the_closed_form_is_built_where_it_is_cheap_and_left_out_where_reducing_
 @pytest.mark.parametrize("signum,exception", [(signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, SystemExit)])
 def test_a_signal_a_library_swallowed_is_raised_again_at_the_next_stage(signum, exception):
     """CasADi's SWIG conversions can swallow the KeyboardInterrupt a signal raises; the next stage raises it again."""
-    from rrr_sym._files import Interrupts
+    from rrr_sym._core.signals import recorded
 
     lines = []
-    with Interrupts() as interrupts:
+    with recorded() as interrupts:
         log = StageLog("arm", lines.append, check=interrupts.check)
         log("mass matrix")
         try:
@@ -531,4 +531,4 @@ def test_a_signal_a_library_swallowed_is_raised_again_at_the_next_stage(signum, 
     assert lines == ["arm: mass matrix (0.0 s)"]
     if exception is SystemExit:
         assert caught.value.code == 143
-    assert signal.getsignal(signal.SIGINT) is not interrupts._handler  # restored on leaving
+    assert signal.getsignal(signal.SIGINT) is not interrupts.handle  # restored on leaving

@@ -1,4 +1,5 @@
-"""The one file writer (`rrr_sym._files`): staged outputs, deferred signals, strict JSON, output-folder checks."""
+"""The one file writer (`rrr_sym._files`): staged outputs, the signals held while they move
+(`rrr_sym._core.signals.deferred`), strict JSON, output-folder checks."""
 from __future__ import annotations
 
 import json
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 
 from rrr_sym import _files
+from rrr_sym._core import signals
 
 
 def test_staged_files_move_everything_on_success_and_nothing_on_error(tmp_path):
@@ -30,7 +32,7 @@ def test_signals_are_held_while_files_move_and_delivered_after(tmp_path, request
     request.addfinalizer(lambda: signal.signal(signal.SIGINT, previous))
     reached = []
     with pytest.raises(KeyboardInterrupt):
-        with _files._signals_deferred():
+        with signals.deferred():
             os.kill(os.getpid(), signal.SIGINT)
             for _ in range(1000):  # time for the handler to run, were it not held
                 reached.append(1)

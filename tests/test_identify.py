@@ -184,6 +184,40 @@ def test_excitation_design_improves_the_condition_number_within_every_limit(rrr)
     assert design.condition_number == pytest.approx(np.linalg.cond(W), rel=1e-9)
 
 
+@pytest.fixture
+def ctrl_c_at_iteration_2(monkeypatch):
+    """Ctrl-C arrives while IPOPT's iteration callback runs at its third call (iteration 2), as in a terminal."""
+    import signal
+
+    from rrr_sym._core.ipopt import StopWhenInterrupted
+
+    calls = []
+
+    def eval_pressed(self, arg):
+        calls.append(1)
+        if len(calls) == 3:
+            signal.raise_signal(signal.SIGINT)  # the handler in place runs here
+        return original(self, arg)
+
+    original = StopWhenInterrupted.eval
+    monkeypatch.setattr(StopWhenInterrupted, "eval", eval_pressed)
+    return calls
+
+
+def test_ctrl_c_stops_the_excitation_design_at_the_end_of_the_iteration(rrr, ctrl_c_at_iteration_2):
+    with pytest.raises(KeyboardInterrupt, match="^excitation design interrupted after 2 IPOPT iterations$"):
+        design_excitation(rrr, harmonics=3, period=6.0, samples=60, seed=2, max_iter=40)
+    assert len(ctrl_c_at_iteration_2) == 3  # IPOPT asked no more
+
+
+def test_ctrl_c_stops_the_physical_estimate_at_the_end_of_the_iteration(rrr, states, ctrl_c_at_iteration_2):
+    samples = _samples(rrr.with_params(payload=0.5), states, seed=5)
+    with pytest.raises(KeyboardInterrupt, match="^the physically consistent estimate interrupted after 2 IPOPT "
+                                                "iterations$"):
+        identify.physical_estimate(rrr, samples)
+    assert len(ctrl_c_at_iteration_2) == 3
+
+
 def test_fourier_trajectory_starts_at_rest_and_its_rates_are_its_derivatives():
     rng = np.random.default_rng(4)
     a, b = rng.uniform(-1, 1, (2, 2, 4))

@@ -383,7 +383,7 @@ def test_a_plan_over_a_limit_between_its_points_is_warned_about(rrr):
 
 
 def test_an_interrupt_stops_ipopt_at_its_next_iteration(spinner, monkeypatch):
-    """Ctrl-C's handler (rrr_sym._core.ipopt.sigint_sets, tested with the tuner) sets the event the iteration
+    """Ctrl-C's handler (rrr_sym._core.signals.polled, tested with the tuner) sets the event the iteration
     callback reads: here it is set as the solve starts."""
     import contextlib
 
@@ -394,7 +394,7 @@ def test_an_interrupt_stops_ipopt_at_its_next_iteration(spinner, monkeypatch):
         event.set()
         yield
 
-    monkeypatch.setattr(rrr_sym._core.ipopt, "sigint_sets", pressed)
+    monkeypatch.setattr(rrr_sym._core.ipopt, "polled", pressed)
     with pytest.raises(KeyboardInterrupt, match="planning interrupted after 0 IPOPT iterations"):
         plan_motion(spinner, [0.0], [1.0], intervals=40)
 
@@ -487,7 +487,7 @@ def test_sigterm_during_a_solve_waits_for_the_iteration_then_is_handled_as_befor
     import signal
     import threading
 
-    from rrr_sym._core.ipopt import sigterm_after_the_iteration as _sigterm_after_the_iteration
+    from rrr_sym._core.signals import polled as _sigterm_after_the_iteration
 
     seen = []
     previous = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(signum))

@@ -6,7 +6,7 @@
 
 See `rrr_sym.load` and `rrr_sym.Model`.
 """
-from ._startup import quiet_while_importing
+from ._core.signals import quiet_while_importing
 
 quiet_while_importing()  # a command's process: Ctrl-C during the imports below ends it without a traceback
 from ._native import CompileError  # noqa: E402

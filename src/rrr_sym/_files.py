@@ -13,12 +13,11 @@
   (``python -m derive`` writing ``DIR/<name>/``);
 * `check_output_folder` says before any work starts whether a folder can be
   written (it may not exist yet);
-* `sigterm_as_exit` turns SIGTERM into ``SystemExit(143)`` inside a block,
-  so the ``finally`` clauses that clean up run (the staging helpers use it);
-* `Interrupts` does that for SIGINT (KeyboardInterrupt) and SIGTERM and
-  remembers them, so that a signal a library swallowed is raised again at
-  the next `Interrupts.check`;
 * `to_json` writes valid JSON: NaN and infinity become ``null``.
+
+While the staging helpers write, SIGTERM raises ``SystemExit(143)``, so
+that their cleaning up runs; while they move the files into place, SIGINT
+and SIGTERM wait until the move is done (`rrr_sym._core.signals`).
 
 Folders and files are created with the permissions the user's umask gives,
 like any other file the user creates, not the private mode of a temporary
@@ -32,16 +31,15 @@ import math
 import os
 import pathlib
 import shutil
-import signal
 import tempfile
-import threading
 
 import numpy as np
 
+from ._core.signals import deferred, sigterm_as_exit
 from .errors import InputError
 
 __all__ = ["write_text_atomically", "write_bytes_atomically", "write_atomically", "read_toml", "staged_files", "staged_folder", "check_output_folder", "to_json",
-           "json_safe", "sigterm_as_exit", "Interrupts", "OutputFolderError"]
+           "json_safe", "OutputFolderError"]
 
 
 class OutputFolderError(InputError):
@@ -132,88 +130,6 @@ def check_output_folder(path, what: str = "output folder") -> pathlib.Path:
 
 
 @contextlib.contextmanager
-def signal_handled(signum, handler):
-    """Inside the block, ``handler`` handles the signal ``signum``, and the previous handler is restored after it;
-    yields the previous handler.  Outside the main thread (where Python cannot set one) nothing changes and it
-    yields None."""
-    if threading.current_thread() is not threading.main_thread():
-        yield None
-        return
-    previous = signal.signal(signum, handler)
-    try:
-        yield previous
-    finally:
-        signal.signal(signum, previous)
-
-
-@contextlib.contextmanager
-def sigterm_as_exit():
-    """Turn SIGTERM into SystemExit(143) inside the block, so ``finally`` clauses clean up."""
-    def handler(signum, frame):
-        raise SystemExit(128 + signum)
-
-    with signal_handled(signal.SIGTERM, handler):
-        yield
-
-
-class Interrupts:
-    """SIGINT and SIGTERM raise as usual (KeyboardInterrupt, SystemExit(143)), and are remembered.
-
-    CasADi's SWIG conversions can swallow an exception raised while they
-    run, and a long job would go on to write its output; `check`, called at
-    every step of the job (``python -m derive`` calls it at every progress
-    line), raises the remembered signal's exception again.
-    Outside the main thread it does nothing.
-    """
-
-    def __init__(self):
-        self.signum = None
-        self.previous = {}
-
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            self.previous = {sig: signal.signal(sig, self._handler) for sig in (signal.SIGINT, signal.SIGTERM)}
-        return self
-
-    def __exit__(self, *exc):
-        for sig, handler in self.previous.items():
-            signal.signal(sig, handler)
-        return False
-
-    def _handler(self, signum, frame):
-        self.signum = signum
-        self.check()
-
-    def check(self):
-        if self.signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        if self.signum is not None:
-            raise SystemExit(128 + self.signum)
-
-
-@contextlib.contextmanager
-def _signals_deferred():
-    """Hold SIGINT and SIGTERM until the block ends, then deliver them to the handlers they would have reached.
-
-    Python runs signal handlers in the main thread only, so recording the
-    signal there holds it whichever thread the system delivered it to.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    held = (signal.SIGINT, signal.SIGTERM)
-    arrived = []
-    previous = {sig: signal.signal(sig, lambda signum, frame: arrived.append(signum)) for sig in held}
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        for signum in dict.fromkeys(arrived):
-            signal.raise_signal(signum)
-
-
-@contextlib.contextmanager
 def staged_files(out, prefix: str = "staged"):
     """Yield a temporary folder inside ``out``; on success move its files into ``out``.
 
@@ -227,7 +143,7 @@ def staged_files(out, prefix: str = "staged"):
         try:
             yield tmp
             mode = 0o666 & ~_umask()
-            with _signals_deferred():  # all of the files are moved, or none
+            with deferred():  # all of the files are moved, or none
                 for path in sorted(tmp.iterdir()):
                     if path.is_file():
                         os.chmod(path, mode)
@@ -256,7 +172,7 @@ def staged_folder(target):
                 os.chmod(root, dir_mode)
                 for name in files:
                     os.chmod(os.path.join(root, name), file_mode)
-            with _signals_deferred():  # the old folder or the new one, never neither
+            with deferred():  # the old folder or the new one, never neither
                 if target.exists():
                     shutil.rmtree(old, ignore_errors=True)
                     target.rename(old)

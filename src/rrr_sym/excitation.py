@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 import pathlib
+import threading
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
@@ -41,6 +42,7 @@ import casadi
 import numpy as np
 
 from . import _inputs
+from ._core import ipopt
 from ._files import read_toml, write_text_atomically
 from .trajectory.base import BaseTrajectory, column_like
 from .tune import OptimizationFailed
@@ -396,6 +398,9 @@ def design_excitation(model, harmonics: int = 5, period: float = 10.0, periods: 
         A bad argument (named).
     ExcitationFailed
         IPOPT failed, or the result violates a limit on the fine grid.
+    KeyboardInterrupt
+        Ctrl-C (or SIGTERM, once the solve has returned; `rrr_sym._core.ipopt.solve`): IPOPT stops at the end
+        of its current iteration, ``"excitation design interrupted after <k> IPOPT iterations"``.
 
     Notes
     -----
@@ -460,13 +465,14 @@ def design_excitation(model, harmonics: int = 5, period: float = 10.0, periods: 
                           np.tile(-m * qdd_max, N), np.tile(-m * model.tau_max, N), np.tile(floor, N)])
     ubg = np.concatenate([np.zeros(2 * n), np.tile(centre + m * half, N), np.tile(m * model.qd_max, N),
                           np.tile(m * qdd_max, N), np.tile(m * model.tau_max, N), np.full(n * N, np.inf)])
+    interrupt = threading.Event()
+    stop = ipopt.StopWhenInterrupted(interrupt, x.numel(), g.numel())  # alive as long as the solver
     solver = casadi.nlpsol("excitation", "ipopt", {"x": x, "f": objective, "g": g}, {
         "ipopt.max_iter": max_iter, "ipopt.hessian_approximation": "limited-memory", "ipopt.tol": 1e-6,
         "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5,
-        "ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes"})
+        "ipopt.print_level": 5 if verbose else 0, "print_time": False, "ipopt.sb": "yes", "iteration_callback": stop})
     x0 = np.concatenate([q0s, a0.ravel(order="F"), b0.ravel(order="F")])
-    sol = solver(x0=x0, lbg=lbg, ubg=ubg)
-    stats = solver.stats()
+    sol, stats = ipopt.solve(solver, interrupt, "excitation design", x0=x0, lbg=lbg, ubg=ubg)
     status, iterations = str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0))
     xs = np.array(sol["x"], dtype=float).ravel()
     # a limited-memory Hessian converges slowly near the optimum: the last iterate is kept when the iterations

@@ -13,26 +13,23 @@ Every IPOPT solve of the package runs this way::
     solver = casadi.nlpsol("name", "ipopt", nlp, {..., "iteration_callback": stop})
     solution, stats = solve(solver, interrupt, "planning", x0=x0, lbg=lbg, ubg=ubg)
 
-Inside `solve` the first Ctrl-C sets ``interrupt`` and a second one raises
-KeyboardInterrupt at once; SIGTERM sets it as well, and is handled as it
-would have been (the previous handler, or the default action: the process
-ends) once IPOPT has returned.  An interrupted solve raises
+Inside `solve` (`rrr_sym._core.signals.polled`) the first Ctrl-C sets
+``interrupt`` and a second one raises KeyboardInterrupt at once; SIGTERM
+sets it as well, and is handled as it would have been (the previous
+handler, or the default action: the process ends) once IPOPT has returned.  An interrupted solve raises
 ``KeyboardInterrupt("<what> interrupted after <k> IPOPT iterations")``.
 Outside the main thread, where Python cannot set a handler, the signals are
 left alone (the event can still be set by the caller).
 """
 from __future__ import annotations
 
-import contextlib
-import os
-import signal
 import threading
 
 import casadi
 
-from .._files import signal_handled
+from .signals import polled
 
-__all__ = ["StopWhenInterrupted", "sigint_sets", "sigterm_after_the_iteration", "solve"]
+__all__ = ["StopWhenInterrupted", "solve"]
 
 
 class StopWhenInterrupted(casadi.Callback):
@@ -81,55 +78,6 @@ class StopWhenInterrupted(casadi.Callback):
         return [1 if self.event.is_set() else 0]
 
 
-@contextlib.contextmanager
-def sigint_sets(event: threading.Event):
-    """Inside the block, the first Ctrl-C sets ``event`` (IPOPT then stops at its next iteration) and a
-    second one raises KeyboardInterrupt at once; outside the main thread, nothing changes.
-
-    Parameters
-    ----------
-    event : threading.Event
-        The event IPOPT's `StopWhenInterrupted` reads.
-    """
-    def handler(signum, frame):
-        if event.is_set():
-            raise KeyboardInterrupt
-        event.set()
-
-    with signal_handled(signal.SIGINT, handler):
-        yield
-
-
-@contextlib.contextmanager
-def sigterm_after_the_iteration(event: threading.Event):
-    """Inside the block, SIGTERM sets ``event`` (IPOPT stops at the end of its iteration) and is handled as it
-    would have been (the previous handler, or the default: the process ends) once the block is left.
-
-    A handler that raised inside IPOPT's iteration callback would be caught by CasADi, which prints
-    "Unknown Exception caught in Ipopt" and carries on; outside the main thread nothing changes.
-
-    Parameters
-    ----------
-    event : threading.Event
-        The event IPOPT's `StopWhenInterrupted` reads.
-    """
-    received = []
-
-    def handler(signum, frame):
-        received.append(signum)
-        event.set()
-
-    try:
-        with signal_handled(signal.SIGTERM, handler) as previous:
-            yield
-    finally:
-        if received:
-            if callable(previous):
-                previous(signal.SIGTERM, None)
-            elif previous != signal.SIG_IGN:
-                os.kill(os.getpid(), signal.SIGTERM)  # the default action, now restored
-
-
 def solve(solver, interrupt: threading.Event, what: str, iterations: int = 0, **arguments):
     """Run ``solver(**arguments)`` so that SIGINT and SIGTERM stop IPOPT at the end of its iteration.
 
@@ -138,7 +86,7 @@ def solve(solver, interrupt: threading.Event, what: str, iterations: int = 0, **
     solver : casadi.Function
         An IPOPT ``nlpsol`` whose ``iteration_callback`` is a `StopWhenInterrupted` of ``interrupt``.
     interrupt : threading.Event
-        The callback's event: `sigint_sets` and `sigterm_after_the_iteration` set it during the solve.
+        The callback's event: Ctrl-C and SIGTERM set it during the solve (`rrr_sym._core.signals.polled`).
     what : str
         The job, for the message of the KeyboardInterrupt (``"planning"``).
     iterations : int
@@ -159,7 +107,7 @@ def solve(solver, interrupt: threading.Event, what: str, iterations: int = 0, **
         ``interrupt`` was set (Ctrl-C, SIGTERM handled by a handler that returned, or the caller):
         ``"<what> interrupted after <k> IPOPT iterations"``, ``k`` counting ``iterations`` too.
     """
-    with sigint_sets(interrupt), sigterm_after_the_iteration(interrupt):
+    with polled(interrupt):
         solution = solver(**arguments)
     stats = solver.stats()
     if interrupt.is_set():

@@ -10,61 +10,10 @@ import contextlib
 import pathlib
 import signal
 import sys
-import threading
 import warnings
 
 from .. import _files
-
-class Stop:
-    """How a run was asked to stop: Ctrl-C (``interrupted``) or SIGTERM (``terminated``).
-
-    `run_command`'s signal handlers set the event before they raise, so that
-    the exit code says what happened whatever exception then unwinds the run:
-    a library may catch the KeyboardInterrupt and drop it (CasADi's function
-    calls do), or replace it while cleaning up (matplotlib's animation writer
-    raises IndexError from its ``finish`` when the SystemExit of SIGTERM
-    arrives before the first frame).
-    """
-
-    def __init__(self):
-        self.interrupted = threading.Event()
-        self.terminated = threading.Event()
-
-    def check(self) -> None:
-        """Raise (KeyboardInterrupt, or SystemExit(143)) if a signal arrived, perhaps dropped on the way."""
-        if self.terminated.is_set():
-            raise SystemExit(128 + signal.SIGTERM)
-        if self.interrupted.is_set():
-            raise KeyboardInterrupt
-
-
-def checkpoint(stop: Stop) -> None:
-    """``stop.check()``: the last step before outputs are moved into place."""
-    stop.check()
-
-
-@contextlib.contextmanager
-def _signals_recorded(stop: Stop):
-    """Inside the block, SIGINT sets ``stop.interrupted`` and raises KeyboardInterrupt; SIGTERM sets
-    ``stop.terminated`` and raises SystemExit(143) (so ``finally`` clauses clean up)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def on_sigint(signum, frame):
-        stop.interrupted.set()
-        raise KeyboardInterrupt
-
-    def on_sigterm(signum, frame):
-        stop.terminated.set()
-        raise SystemExit(128 + signum)
-
-    previous = signal.signal(signal.SIGINT, on_sigint), signal.signal(signal.SIGTERM, on_sigterm)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous[0])
-        signal.signal(signal.SIGTERM, previous[1])
+from .._core.signals import Stop, recorded
 
 
 def _missing_folders(path: pathlib.Path) -> list[pathlib.Path]:
@@ -89,7 +38,7 @@ def staged_outputs(out, prefix: str, stop: Stop):
     created = _missing_folders(out.absolute())
     try:
         with _files.staged_files(out, prefix) as tmp:
-            with _signals_recorded(stop):
+            with recorded(stop):
                 yield tmp
                 stop.check()
     except BaseException:
@@ -122,7 +71,8 @@ def run_command(command) -> int:
     2 bad input (`rrr_sym.task.TaskError`, ValueError, argparse's errors); 130 Ctrl-C
     (``interrupted``); 143 SIGTERM (``terminated``) — these two whatever
     exception the signal turned into on its way out; argparse's SystemExit
-    keeps its code. ``stop`` is a `Stop`: the command writes its outputs with
+    keeps its code. ``stop`` is a `rrr_sym._core.signals.Stop` in which SIGINT and SIGTERM are recorded
+    (`rrr_sym._core.signals.recorded`): the command writes its outputs with
     `staged_outputs`, which refuses to move them into place after a signal.
     Warnings are printed as one line ``warning: <message>``.
     """
@@ -131,7 +81,7 @@ def run_command(command) -> int:
     previous_format = warnings.formatwarning
     warnings.formatwarning = _warning_line
     try:
-        with _signals_recorded(stop):  # before the imports below: they take a second, and Ctrl-C may come then
+        with recorded(stop):  # before the imports below: they take a second, and Ctrl-C may come then
             from .. import CompileError
             from ..plan import PlanningFailed
             from ..simulate import SimulationDiverged

@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import casadi
 import numpy as np
 
 from .. import _inputs
+from .._core import ipopt
 from ..model import Model
 from ..recording import Samples
 from .estimate import IdentificationFailed, check_excited, least_squares
@@ -130,6 +132,9 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
         A bad argument, or data that do not determine the base parameters.
     IdentificationFailed
         IPOPT did not converge.
+    KeyboardInterrupt
+        Ctrl-C (or SIGTERM, once the solve has returned; `rrr_sym._core.ipopt.solve`): IPOPT stops at the end
+        of its current iteration, ``"the physically consistent estimate interrupted after <k> IPOPT iterations"``.
 
     Notes
     -----
@@ -195,14 +200,16 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
     pi = casadi.vertcat(*pis)
     fit = casadi.sumsqr(casadi.mtimes(casadi.DM(RK), pi) - casadi.DM(z)) / rows
     reg = casadi.sumsqr((pi - casadi.DM(pi0)) / casadi.DM(scales))
+    interrupt = threading.Event()
+    stop = ipopt.StopWhenInterrupted(interrupt, X.numel(), 0)  # alive as long as the solver
     solver = casadi.nlpsol("physical", "ipopt", {"x": X, "f": fit + rho * reg}, {
         "ipopt.max_iter": _inputs.integer(max_iter, "max_iter", lo=1), "ipopt.print_level": 0,
         "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
         # where the fit wants a pseudo-inertia on the boundary (singular), U U^T converges slowly: stop once the
         # objective stops changing
-        "ipopt.acceptable_tol": 1e-2, "ipopt.acceptable_obj_change_tol": 1e-10, "ipopt.acceptable_iter": 10})
-    sol = solver(x0=x0, lbx=lbx, ubx=ubx)
-    stats = solver.stats()
+        "ipopt.acceptable_tol": 1e-2, "ipopt.acceptable_obj_change_tol": 1e-10, "ipopt.acceptable_iter": 10,
+        "iteration_callback": stop})
+    sol, stats = ipopt.solve(solver, interrupt, "the physically consistent estimate", x0=x0, lbx=lbx, ubx=ubx)
     status, iterations = str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0))
     # IPOPT relaxes bounds by 1e-8: the signs of the friction terms must hold exactly
     xs = np.clip(np.array(sol["x"], dtype=float).ravel(), lbx, ubx)
