@@ -350,6 +350,33 @@ def test_ctrl_c_during_ipopt_stops_it_exit_130_nothing_written(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("signum, code, word", [(signal.SIGINT, 130, "interrupted"),
+                                                (signal.SIGTERM, 143, "terminated")])
+def test_a_signal_during_the_excitation_design_stops_ipopt_nothing_written(tmp_path, signum, code, word):
+    """The design's IPOPT (some 100 iterations, seconds) stops at the end of the iteration under way: one word on
+    stderr (a KeyboardInterrupt raised inside IPOPT would add CasADi's WARNING("KeyboardInterruptException"))."""
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "rrr_sym.identify", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(env(), MPLBACKEND="Agg"), cwd=tmp_path)
+    try:
+        line = proc.stdout.readline()
+        if not line.startswith("designing the excitation"):
+            proc.wait()
+            pytest.fail("the design never started:\n" + line + proc.stdout.read() + proc.stderr.read())
+        time.sleep(1.0)  # building the NLP takes a fraction of a second; then IPOPT iterates
+        proc.send_signal(signum)
+        sent = time.perf_counter()
+        _, err = proc.communicate(timeout=120)
+        elapsed = time.perf_counter() - sent
+    finally:
+        proc.kill()
+    assert proc.returncode == code and err.splitlines() == [word], (proc.returncode, err)
+    assert elapsed < 5.0
+    assert not out.exists()
+
+
 def test_ctrl_c_during_simulation_exit_130_nothing_written(tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-c", "import sys, rrr_sym.cli.simulate as s; print('ready', flush=True); "
