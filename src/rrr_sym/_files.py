@@ -38,8 +38,8 @@ import numpy as np
 from ._core.signals import deferred, sigterm_as_exit
 from .errors import InputError
 
-__all__ = ["write_text_atomically", "write_bytes_atomically", "write_atomically", "read_toml", "staged_files", "staged_folder", "check_output_folder", "to_json",
-           "json_safe", "OutputFolderError"]
+__all__ = ["write_text_atomically", "write_bytes_atomically", "write_atomically", "read_toml", "staged_files",
+           "staged_folder", "check_output_folder", "to_json", "json_safe", "OutputFolderError"]
 
 
 class OutputFolderError(InputError):
