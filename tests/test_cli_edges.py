@@ -367,13 +367,11 @@ def test_a_signal_during_the_excitation_design_stops_ipopt_nothing_written(tmp_p
             pytest.fail("the design never started:\n" + line + proc.stdout.read() + proc.stderr.read())
         time.sleep(1.0)  # building the NLP takes a fraction of a second; then IPOPT iterates
         proc.send_signal(signum)
-        sent = time.perf_counter()
-        _, err = proc.communicate(timeout=120)
-        elapsed = time.perf_counter() - sent
+        _, err = proc.communicate(timeout=120)  # a guard against a hang; that IPOPT stops within the iteration
+        # under way is tests/test_identify.py's (the iteration count in the KeyboardInterrupt)
     finally:
         proc.kill()
     assert proc.returncode == code and err.splitlines() == [word], (proc.returncode, err)
-    assert elapsed < 5.0
     assert not out.exists()
 
 

@@ -518,6 +518,7 @@ def test_a_signal_a_library_swallowed_is_raised_again_at_the_next_stage(signum, 
     from rrr_sym._core.signals import recorded
 
     lines = []
+    before = signal.getsignal(signal.SIGINT)
     with recorded() as interrupts:
         log = StageLog("arm", lines.append, check=interrupts.check)
         log("mass matrix")
@@ -531,4 +532,4 @@ def test_a_signal_a_library_swallowed_is_raised_again_at_the_next_stage(signum, 
     assert lines == ["arm: mass matrix (0.0 s)"]
     if exception is SystemExit:
         assert caught.value.code == 143
-    assert signal.getsignal(signal.SIGINT) is not interrupts.handle  # restored on leaving
+    assert signal.getsignal(signal.SIGINT) is before  # restored on leaving

@@ -19,7 +19,8 @@ from ..task import (DEFAULT_MOVE_TIME, KEYS, PLAN_KEYS, TaskError, Where, check_
                     limits_text, outside_limits, read_task_file, robot_manifest)
 from ..units import JointUnits
 from ._flags import add_flags
-from ._process import Stop, run_command, staged_outputs
+from .._core.signals import Stop
+from ._process import run_command, staged_outputs
 
 FLAGS = ("robot", "q0", "qf", "angles", "via", "start", "target", "shoulder", "elbow", "objective", "intervals",
          "duration", "effort_weights", "time_weight", "torque_margin", "velocity_margin", "control_rate", "path", "grid",

@@ -21,7 +21,8 @@ from ..units import QUANTITIES, JointUnits
 from ..task import (INTEGRAL_CONTROLLERS, LAW_KEYS, SIMULATE, Task, Where, check_work, controller_name, endpoints,
                     law_options, output_units, resolve, setup, task_as_run)
 from ._flags import add_flags
-from ._process import Stop, run_command, staged_outputs
+from .._core.signals import Stop
+from ._process import run_command, staged_outputs
 
 FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "shoulder", "elbow", "path", "trajectory", "move_time", "plan",
          "duration", "dt", "control_rate", "controller", "kp", "kd", "ki", "gains", "payload", "model_error",

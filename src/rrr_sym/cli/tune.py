@@ -17,7 +17,8 @@ from ..simulate import memory_limit
 from ..tune import STABILITY_MARGIN
 from ..task import TUNE, TaskError, flag_of, format_gains, input_units, resolve, scenario_offsets, setup
 from ._flags import add_flags
-from ._process import Stop, run_command, staged_outputs
+from .._core.signals import Stop
+from ._process import run_command, staged_outputs
 
 COST = ("J = Ts sum_k [e^T Q e + ed^T R ed + (tau - tau_ff)^T W (tau - tau_ff)], e = q_d - q, ed = qd_d - qd, "
         "tau_ff the controller's torque with zero gains; mean (or worst) over the scenarios; subject to "
