@@ -87,6 +87,7 @@ def main(argv=None) -> int:
     from rrr_sym import sweep
     from rrr_sym.control import Gains
     from rrr_sym.simulate import ClosedLoop
+    from rrr_sym.sweep.groups import cached_group
 
     side = 30 if args.quick else 100
     print(f"command: python {shlex.join(sys.argv)}")
@@ -157,7 +158,7 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     bare.run_many(gains, p, reduce=lambda r: r.max_error, threads=2)
     per_many = (time.perf_counter() - start) / count
-    group = sweep._group(study, (), False)[0]
+    group = cached_group(study, (), False)[0]
     G = Gains(group.gains["kp"], group.gains["kd"], group.gains["ki"])
     values = np.column_stack([np.linspace(0, 1, count), np.linspace(-0.3, 0.3, count)])
 

@@ -1,4 +1,4 @@
-"""A study's summary, figure specs and figures (`rrr_sym._study_report`, `rrr_sym.plots.plot_study`).
+"""A study's summary, figure specs and figures (`rrr_sym.sweep.report`, `rrr_sym._study_table`, `rrr_sym.plots.plot_study`).
 
 The run table is built here from a closed form on a grid, so that every
 expected number comes from NumPy on the formula, never from the code under
@@ -23,7 +23,8 @@ from matplotlib.collections import QuadMesh  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from rrr_sym import plots  # noqa: E402
-from rrr_sym._study_report import check_figures, summarize, summary_text  # noqa: E402
+from rrr_sym._study_table import check_figures  # noqa: E402
+from rrr_sym.sweep.report import summarize, summary_text  # noqa: E402
 
 PAYLOAD = [0.0, 0.5, 1.0, 2.5]            # uneven: the cells' edges are half way between the values
 MODEL_ERROR = [-0.1, 0.0, 0.2]

@@ -1,6 +1,6 @@
 """The figures of a study's run table: heat maps, lines, histograms and empirical CDFs of a metric over its axes.
 
-`study_figure` draws one checked figure spec (`rrr_sym._study_report.check_figures`);
+`study_figure` draws one checked figure spec (`rrr_sym._study_table.check_figures`);
 `plot_study` writes every figure of a study, each file atomically.  Runs that
 diverged, could not start or never settled are drawn in their own colours
 (`STUDY_FAILURES`), never left out silently.
@@ -16,7 +16,7 @@ import numpy as np
 
 from .._files import check_output_folder, write_bytes_atomically
 from .._inputs import describe
-from .._study_report import VALUE_TOLERANCE, check_figures, check_table, is_numeric, metric_label, metric_values
+from .._study_table import VALUE_TOLERANCE, check_figures, check_table, is_numeric, metric_label, metric_values
 from .style import DPI, fit_ylim, pyplot
 
 __all__ = ["STUDY_FAILURES", "CELL_LABELS", "STUDY_DECADES", "ECDF_POINTS", "MAX_TICKS", "STUDY_BINS", "study_figure",
@@ -501,7 +501,7 @@ def study_figure(table, meta, spec):
     meta : dict
         The study's meta (``axes``, ``metrics``, ``tolerance``, ``samples``).
     spec : dict
-        A figure spec as `rrr_sym._study_report.check_figures` returns it.
+        A figure spec as `rrr_sym._study_table.check_figures` returns it.
 
     Returns
     -------
@@ -542,7 +542,7 @@ def plot_study(table, meta, out, fmt: str = "png") -> list[pathlib.Path]:
         The run table.
     meta : dict
         The study's meta; its ``figures`` (checked specs), else the default
-        figures (`rrr_sym._study_report.check_figures`).
+        figures (`rrr_sym._study_table.check_figures`).
     out : str or os.PathLike
         A folder (created if it does not exist).
     fmt : str

@@ -25,6 +25,7 @@ import contextlib
 import dataclasses
 import logging
 import math
+import multiprocessing
 import numbers
 import os
 import pickle
@@ -36,7 +37,7 @@ import uuid
 
 import numpy as np
 
-from . import _inputs
+from .. import _inputs
 
 __all__ = ["run_chunks", "check_scheduler", "ChunkStats", "ClusterUnavailable", "ChunkFailed", "INSTALL_HINT"]
 
@@ -343,8 +344,6 @@ def _ignore_interrupts() -> None:
 def _run_local(job, chunks: list, workers: int, deliver: _Delivery, processes: bool) -> ChunkStats:
     window = WINDOW_PER_WORKER * workers
     if processes:
-        import multiprocessing
-
         try:
             pickle.dumps(job)
         except Exception as exc:  # noqa: BLE001  (whatever pickling raises: the job cannot travel)

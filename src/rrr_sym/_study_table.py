@@ -1,21 +1,20 @@
-"""The summary of a study's run table, and the check of its figure specs.
+"""What a study's run table holds: its metric columns (names, units, values over the joints) and its figure specs.
 
 A study (`rrr_sym.sweep`) writes one row per run: its axis values, its
 ``status`` (``"ok"``, ``"diverged"``, ``"invalid"``) and its metrics, one
 column per joint (``max_error_2``) and ``energy``.  This module reads such a
-table, never runs anything:
+table, never runs anything, and imports neither the study nor the plotting
+package, which both use it:
 
+* `metric_values` is one metric of every run: a joint's column, or the
+  largest over the joints (``max_error``), or ``energy``; `metric_unit` and
+  `metric_label` say what it is;
 * `check_figures` checks the ``[[figure]]`` tables of a study file against
   the study's axes and kept metrics, and fills their defaults (or draws up
-  the default figures);
-* `metric_values` is one metric of every run: a joint's column, or the
-  largest over the joints (``max_error``), or ``energy``;
-* `summarize` gives the counts by status, every metric's spread over the
-  runs that finished, the worst runs and the share of runs within the
-  study's tolerance (overall and per value of each grid or values axis);
-  `summary_text` prints it for a terminal.
+  the default figures); `rrr_sym.plots.plot_study` draws them;
+* `check_table` checks that a table is a run table of a study's meta.
 
-`rrr_sym.plots.plot_study` draws the figures.
+`rrr_sym.sweep.report` summarizes the table.
 
 Notes
 -----
@@ -27,9 +26,7 @@ aggregate never mixes units: on a robot with revolute and prismatic joints
 ``max_error`` (deg with m) and ``peak_tau`` (N m with N) name no metric, and
 their kinds' do; ``settling_time`` (s) still spans every joint.  Over the
 joints a run's value is the largest of its joints' values; a settling time is NaN where a joint never settled, and so
-is the run's (it never settled as a whole).  A run within tolerance is an
-``ok`` run whose metric is at most the tolerance's value; diverged and
-invalid runs never are, and every share is over all runs.
+is the run's (it never settled as a whole).
 """
 from __future__ import annotations
 
@@ -39,13 +36,13 @@ import re
 
 import numpy as np
 
-from ._files import json_safe
 from ._inputs import describe
-from ._text import text_table
 
-__all__ = ["FIGURE_KINDS", "AGGREGATES", "METRICS", "JOINT_KINDS", "MAX_FACETS", "VALUE_TOLERANCE", "check_figures",
-           "default_figures", "check_table", "metric_values", "metric_label", "metric_unit", "is_numeric", "summarize",
-           "summary_text"]
+__all__ = ["FIGURE_KINDS", "AGGREGATES", "METRICS", "PER_JOINT", "JOINT_KINDS", "MAX_FACETS", "VALUE_TOLERANCE",
+           "column_names", "column_units", "split_metric", "columns_of", "metric_unit_of", "metric_groups",
+           "metric_values", "metric_unit", "metric_label", "axis_values", "is_numeric", "is_discrete", "check_figures",
+           "default_figures", "check_table"]
+
 
 FIGURE_KINDS = ("heatmap", "line", "histogram", "ecdf")
 
@@ -55,6 +52,7 @@ AGGREGATES = ("max", "mean", "min", "median")
 #: The metrics a run table may hold, as (base name, per joint).
 METRICS = (("rms_error", True), ("max_error", True), ("final_error", True), ("peak_tau", True),
            ("time_over_limit", True), ("settling_time", True), ("energy", False))
+
 
 #: A facet axis has at most this many values (one panel or one line each).
 MAX_FACETS = 12
@@ -73,7 +71,8 @@ JOINT_KINDS = ("revolute", "prismatic")
 _KIND_OF_UNIT = {"deg": "revolute", "rad": "revolute", "N m": "revolute", "m": "prismatic", "N": "prismatic"}
 
 _KEYS = ("kind", "metric", "x", "y", "aggregate", "at", "facet", "bins")
-_PER_JOINT = {name: per_joint for name, per_joint in METRICS}
+#: Base metric -> whether it has a column per joint (`METRICS` as a dict).
+PER_JOINT = {name: per_joint for name, per_joint in METRICS}
 _LABELS = {"rms_error": "rms error", "max_error": "max error", "final_error": "final |error|",
            "peak_tau": "peak |tau|", "time_over_limit": "time over limit", "settling_time": "settling time",
            "energy": "energy"}
@@ -82,38 +81,64 @@ _LABELS = {"rms_error": "rms error", "max_error": "max error", "final_error": "f
 # -- metrics --------------------------------------------------------------------------------------------
 
 
-def _columns(metric_columns) -> list:
-    """Column names from a list of names or of meta's metric dicts (``{"column": ...}``)."""
+def column_names(metric_columns) -> list:
+    """Column names from a list of names or of meta's metric dicts (``{"column": ...}``).
+
+    Parameters
+    ----------
+    metric_columns : list of str or list of dict
+    """
     return [m["column"] if isinstance(m, dict) else m for m in metric_columns]
 
 
-def _units(metric_columns) -> dict:
-    """Column -> unit from meta's metric dicts (names without a unit are left out)."""
+def column_units(metric_columns) -> dict:
+    """Column -> unit from meta's metric dicts (names without a unit are left out).
+
+    Parameters
+    ----------
+    metric_columns : list of dict, or None
+        Meta's ``metrics`` (``{"column": ..., "unit": ...}``); names (str) are skipped.
+    """
     return {m["column"]: str(m.get("unit") or "") for m in metric_columns or [] if isinstance(m, dict) and "column" in m}
 
 
-def _split(metric: str):
+def split_metric(metric: str):
     """``(base, which)``: which is None (every joint), a joint (int, 1-based) or a kind (``"revolute"``); None if
-    unknown.  ``("max_error", None)``, ``("max_error", 2)``, ``("max_error", "prismatic")``, ``("energy", None)``."""
-    if metric in _PER_JOINT:
+    unknown.  ``("max_error", None)``, ``("max_error", 2)``, ``("max_error", "prismatic")``, ``("energy", None)``.
+
+    Parameters
+    ----------
+    metric : str
+        A base name, a joint's column or a kind's (see the module's notes).
+    """
+    if metric in PER_JOINT:
         return metric, None
     match = re.fullmatch(r"([a-z_]+?)_([0-9]+|revolute|prismatic)", metric)
-    if match and _PER_JOINT.get(match.group(1)):
+    if match and PER_JOINT.get(match.group(1)):
         which = match.group(2)
         return match.group(1), int(which) if which.isdigit() else which
     return None
 
 
-def _metric_columns(metric: str, columns, units=None) -> list:
+def columns_of(metric: str, columns, units=None) -> list:
     """The columns a metric reads: one joint's, every joint's of a base name, those of a kind, or ``energy``.
 
     A kind's columns are known from their units (``units``: column -> unit); without them a kind reads none.
+
+    Parameters
+    ----------
+    metric : str
+        A metric `split_metric` knows.
+    columns : list of str
+        The table's columns.
+    units : dict, optional
+        Column -> unit (`column_units`).
     """
-    base, which = _split(metric)
-    if isinstance(which, int) or not _PER_JOINT[base]:
+    base, which = split_metric(metric)
+    if isinstance(which, int) or not PER_JOINT[base]:
         return [metric]
-    joints = sorted((c for c in columns if isinstance(c, str) and (_split(c) or (None, None))[0] == base
-                     and isinstance(_split(c)[1], int)), key=lambda c: _split(c)[1])
+    joints = sorted((c for c in columns if isinstance(c, str) and (split_metric(c) or (None, None))[0] == base
+                     and isinstance(split_metric(c)[1], int)), key=lambda c: split_metric(c)[1])
     if which is None:
         return joints
     return [c for c in joints if _KIND_OF_UNIT.get((units or {}).get(c)) == which]
@@ -121,16 +146,16 @@ def _metric_columns(metric: str, columns, units=None) -> list:
 
 def _mixed(metric: str, columns, units) -> str | None:
     """None if the columns of ``metric`` share a unit, else the one-line reason naming the metrics that do not mix."""
-    read = _metric_columns(metric, columns, units)
+    read = columns_of(metric, columns, units)
     found = {}
     for c in read:
-        found.setdefault(units.get(c, ""), []).append(_split(c)[1])
+        found.setdefault(units.get(c, ""), []).append(split_metric(c)[1])
     if len(found) < 2:
         return None
-    base = _split(metric)[0]
+    base = split_metric(metric)[0]
     parts = "; ".join(f"{u or 'no unit'} for joint{'s' if len(j) > 1 else ''} {', '.join(map(str, j))}"
                       for u, j in found.items())
-    kinds = [k for k in JOINT_KINDS if _metric_columns(f"{base}_{k}", columns, units)]
+    kinds = [k for k in JOINT_KINDS if columns_of(f"{base}_{k}", columns, units)]
     single = {u: j for u, j in found.items() if len(j) == 1}
     example = f"{base}_{next(iter(single.values()))[0] if single else read[0].rsplit('_', 1)[1]}"
     options = ", ".join(f"{base}_{k} ({metric_unit_of(f'{base}_{k}', columns, units)})" for k in kinds)
@@ -144,7 +169,7 @@ def metric_unit_of(metric: str, columns, units) -> str:
     reason = _mixed(metric, columns, units)
     if reason:
         raise ValueError(f"metric: {reason}")
-    read = _metric_columns(metric, columns, units)
+    read = columns_of(metric, columns, units)
     return units.get(read[0], "") if read else ""
 
 
@@ -152,10 +177,10 @@ def metric_groups(base: str, metric_columns) -> list:
     """The metrics that cover a base metric's joints without mixing units: ``[base]`` when the joints share one
     (or the units are not known), else one per kind (``max_error_revolute``, ``max_error_prismatic``, in the order
     of their first joint), else one per joint."""
-    columns, units = _columns(metric_columns), _units(metric_columns)
-    if not _PER_JOINT.get(base) or not _mixed(base, columns, units):
+    columns, units = column_names(metric_columns), column_units(metric_columns)
+    if not PER_JOINT.get(base) or not _mixed(base, columns, units):
         return [base]
-    read = _metric_columns(base, columns, units)
+    read = columns_of(base, columns, units)
     kinds = [_KIND_OF_UNIT.get(units.get(c)) for c in read]
     if None in kinds:
         return read
@@ -182,15 +207,15 @@ def metric_values(table, metric: str, meta=None) -> np.ndarray:
     -------
     ndarray, shape (N,)
     """
-    found = _split(metric) if isinstance(metric, str) else None
+    found = split_metric(metric) if isinstance(metric, str) else None
     if found is None:
-        raise ValueError(f"metric: expected one of {', '.join(_PER_JOINT)} or a joint's column such as "
+        raise ValueError(f"metric: expected one of {', '.join(PER_JOINT)} or a joint's column such as "
                          f"max_error_2, got {describe(metric)}")
-    units = _units((meta or {}).get("metrics", []))
-    columns = _metric_columns(metric, list(table.columns), units)
+    units = column_units((meta or {}).get("metrics", []))
+    columns = columns_of(metric, list(table.columns), units)
     missing = [c for c in columns if c not in table.columns]
     if not columns or missing:
-        kept = sorted({_split(c)[0] for c in table.columns if isinstance(c, str) and _split(c)})
+        kept = sorted({split_metric(c)[0] for c in table.columns if isinstance(c, str) and split_metric(c)})
         raise ValueError(f"metric {metric}: the run table has no column {(missing or [metric + '_1'])[0]} "
                          f"(its metrics: {', '.join(kept) or 'none'})")
     reason = _mixed(metric, columns, units)
@@ -205,19 +230,19 @@ def metric_values(table, metric: str, meta=None) -> np.ndarray:
 def metric_unit(metric: str, meta) -> str:
     """The unit of a metric from meta's ``metrics``, "" if meta does not say; ValueError if its columns mix units."""
     metrics = meta.get("metrics", [])
-    return metric_unit_of(metric, _columns(metrics), _units(metrics))
+    return metric_unit_of(metric, column_names(metrics), column_units(metrics))
 
 
 def metric_label(metric: str, meta=None, unit: bool = True) -> str:
     """``max error (deg)``, ``max error, joint 2 (deg)``, ``max error, max over prismatic joints (m)``,
     ``energy (J)``: a metric as a reader sees it."""
-    base, which = _split(metric)
+    base, which = split_metric(metric)
     label = _LABELS[base]
     if isinstance(which, int):
         label += f", joint {which}"
     elif which is not None:
-        read = _metric_columns(metric, _columns((meta or {}).get("metrics", [])), _units((meta or {}).get("metrics", [])))
-        label += f", {which} joint {_split(read[0])[1]}" if len(read) == 1 else f", max over {which} joints"
+        read = columns_of(metric, column_names((meta or {}).get("metrics", [])), column_units((meta or {}).get("metrics", [])))
+        label += f", {which} joint {split_metric(read[0])[1]}" if len(read) == 1 else f", max over {which} joints"
     shown = metric_unit(metric, meta) if unit and meta is not None else ""
     return f"{label} ({shown})" if shown else label
 
@@ -225,7 +250,13 @@ def metric_label(metric: str, meta=None, unit: bool = True) -> str:
 # -- figure specs ---------------------------------------------------------------------------------------
 
 
-def _axis_values(axis) -> list:
+def axis_values(axis) -> list:
+    """The values of a grid or values axis of meta's ``axes`` (a random axis has none: ``[]``).
+
+    Parameters
+    ----------
+    axis : dict
+    """
     return list(axis.get("values") or [])
 
 
@@ -240,13 +271,19 @@ def is_numeric(values) -> bool:
     return bool(values) and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in values)
 
 
-def _discrete(axis) -> bool:
+def is_discrete(axis) -> bool:
+    """True for a grid or values axis of meta's ``axes``, False for a random one.
+
+    Parameters
+    ----------
+    axis : dict
+    """
     return axis.get("kind") in ("grid", "values")
 
 
 def _match_value(axis, value, where: str):
     """The axis value ``value`` stands for (numbers within `VALUE_TOLERANCE`), else ValueError."""
-    values = _axis_values(axis)
+    values = axis_values(axis)
     shown = ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in values[:8]) + \
         (f", ... ({len(values)} values)" if len(values) > 8 else "")
     if is_numeric(values):
@@ -262,19 +299,19 @@ def _match_value(axis, value, where: str):
 
 
 def _resolve_metric(metric, columns, n, where: str, units=None) -> str:
-    found = _split(metric) if isinstance(metric, str) else None
+    found = split_metric(metric) if isinstance(metric, str) else None
     if found is None:
-        raise ValueError(f"{where}: expected one of {', '.join(_PER_JOINT)}, a joint's column such as "
+        raise ValueError(f"{where}: expected one of {', '.join(PER_JOINT)}, a joint's column such as "
                          f"max_error_2 or a kind's such as max_error_revolute, got {describe(metric)}")
     base, which = found
     units = units or {}
     if isinstance(which, int) and not 1 <= which <= n:
         raise ValueError(f"{where}: expected a joint 1..{n} of the study's robot, got {metric} (joint {which})")
-    read = _metric_columns(metric, columns, units)
-    if isinstance(which, str) and not read and _metric_columns(base, columns, units):
+    read = columns_of(metric, columns, units)
+    if isinstance(which, str) and not read and columns_of(base, columns, units):
         raise ValueError(f"{where}: the study's robot has no {which} joint (by its metrics' units), got {metric}")
     if not read or not set(read) <= set(columns):
-        kept = sorted({(_split(c) or (c, None))[0] for c in columns})
+        kept = sorted({(split_metric(c) or (c, None))[0] for c in columns})
         raise ValueError(f"{where}: expected a metric the study keeps ({', '.join(kept) or 'none'}), got {metric}")
     reason = _mixed(metric, columns, units)
     if reason:
@@ -288,14 +325,14 @@ def _default_metric(tolerance, columns, n, units=None) -> str:
         return _resolve_metric(tolerance["metric"], columns, n, "tolerance: metric", units)
     with_units = [{"column": c, "unit": (units or {}).get(c, "")} for c in columns]
     for name in ["max_error"] + [name for name, _ in METRICS]:
-        if _metric_columns(name, columns) and set(_metric_columns(name, columns)) <= set(columns):
+        if columns_of(name, columns) and set(columns_of(name, columns)) <= set(columns):
             return metric_groups(name, with_units)[0]
     raise ValueError("metrics: the study keeps no metric to draw")
 
 
 def _default_facet(axes, shown) -> str | None:
     for axis in axes:
-        if axis.get("kind") == "values" and axis["name"] not in shown and len(_axis_values(axis)) <= DEFAULT_FACETS:
+        if axis.get("kind") == "values" and axis["name"] not in shown and len(axis_values(axis)) <= DEFAULT_FACETS:
             return axis["name"]
     return None
 
@@ -357,13 +394,13 @@ def check_figures(specs, axes, metric_columns, n, *, tolerance=None) -> list:
     shown.  A random axis has no values: a histogram or ECDF shows it, or
     a heat map or line bins it into ``bins`` bins of equal counts.
     """
-    columns, units = _columns(metric_columns), _units(metric_columns)
+    columns, units = column_names(metric_columns), column_units(metric_columns)
     axes = list(axes)
     by_name = {a["name"]: a for a in axes}
     if specs is None or (isinstance(specs, (list, tuple)) and len(specs) == 0):
         metric = _default_metric(tolerance, columns, n, units)
-        numeric = [a["name"] for a in axes if _discrete(a) and is_numeric(_axis_values(a))
-                   and len(_axis_values(a)) > 1]
+        numeric = [a["name"] for a in axes if is_discrete(a) and is_numeric(axis_values(a))
+                   and len(axis_values(a)) > 1]
         specs = []
         if len(numeric) >= 2:
             specs.append({"kind": "heatmap", "metric": metric, "x": numeric[0], "y": numeric[1]})
@@ -389,7 +426,7 @@ def _check_figure(spec, where, by_name, columns, n, units) -> dict:
     if not isinstance(kind, str) or kind not in FIGURE_KINDS:
         raise ValueError(f"{where}: kind: expected one of {', '.join(FIGURE_KINDS)}, got {describe(kind)}")
     if "metric" not in spec:
-        raise ValueError(f"{where}: metric: missing, expected one of {', '.join(_PER_JOINT)} or a joint's column")
+        raise ValueError(f"{where}: metric: missing, expected one of {', '.join(PER_JOINT)} or a joint's column")
     metric = _resolve_metric(spec["metric"], columns, n, f"{where}: metric", units)
     names = ", ".join(by_name) or "none"
 
@@ -445,7 +482,7 @@ def _check_figure(spec, where, by_name, columns, n, units) -> dict:
         if name in shown:
             raise ValueError(f"{where}: at: {name} is shown on the figure's {'x' if name == x else 'y'} axis, "
                              f"expected an axis that is not shown")
-        if not _discrete(by_name[name]):
+        if not is_discrete(by_name[name]):
             raise ValueError(f"{where}: at: {name} is a random axis (no values to fix it at), expected a grid or "
                              f"values axis")
         fixed[name] = _match_value(by_name[name], value, f"{where}: at: {name}")
@@ -458,30 +495,18 @@ def _check_figure(spec, where, by_name, columns, n, units) -> dict:
         elif facet in shown or facet in fixed:
             raise ValueError(f"{where}: facet: {facet} is already {'shown' if facet in shown else 'fixed by at'}, "
                              f"expected another axis")
-        elif not _discrete(by_name[facet]):
+        elif not is_discrete(by_name[facet]):
             raise ValueError(f"{where}: facet: {facet} is a random axis, expected a grid or values axis")
-        elif len(_axis_values(by_name[facet])) > MAX_FACETS:
+        elif len(axis_values(by_name[facet])) > MAX_FACETS:
             raise ValueError(f"{where}: facet: expected an axis of at most {MAX_FACETS} values, got {facet} with "
-                             f"{len(_axis_values(by_name[facet]))}")
+                             f"{len(axis_values(by_name[facet]))}")
     else:
         facet = _default_facet(by_name.values(), set(shown) | set(fixed))
     return {"kind": kind, "metric": metric, "x": x, "y": y, "aggregate": aggregate, "at": fixed, "facet": facet,
             "bins": bins}
 
 
-# -- summary --------------------------------------------------------------------------------------------
-
-
-def _base_metrics(columns) -> list:
-    return [name for name, _ in METRICS if _metric_columns(name, columns)
-            and set(_metric_columns(name, columns)) <= set(columns)]
-
-
-def _value(v):
-    """An axis value as JSON: a float for numbers, the text otherwise."""
-    if isinstance(v, (numbers.Real, np.floating, np.integer)) and not isinstance(v, (bool, np.bool_)):
-        return float(v)
-    return str(v)
+# -- run tables -----------------------------------------------------------------------------------------
 
 
 def check_table(table, meta) -> None:
@@ -494,214 +519,3 @@ def check_table(table, meta) -> None:
     if missing:
         raise ValueError(f"table: expected a column {missing[0]!r} (the status and one column per axis), got "
                          f"columns {', '.join(map(str, list(columns)[:12]))}" + (", ..." if len(columns) > 12 else ""))
-
-
-def summarize(table, meta, worst: int = 5) -> dict:
-    """The summary of a study: counts by status, the metrics' spread, the worst runs, the share within tolerance.
-
-    Parameters
-    ----------
-    table : pandas.DataFrame
-        The run table (``run``, the axes, ``status``, ``diverged_time``,
-        ``diverged_joint``, the metric columns).
-    meta : dict
-        The study's meta (``axes``, ``metrics``, ``tolerance``).
-    worst : int
-        How many of the worst runs to list.
-
-    Returns
-    -------
-    dict
-        JSON-safe: ``runs``; ``status`` (count per status, ``ok``,
-        ``diverged`` and ``invalid`` always present); ``metrics``: per base
-        metric (the largest over the joints; where the joints' units differ,
-        one entry per kind instead: ``max_error_revolute``,
-        ``max_error_prismatic``) its ``unit``, ``count`` (ok runs with a
-        value), ``missing`` (ok runs without: never settled), ``min``,
-        ``median``, ``p95``, ``max`` over the ok runs (None without any);
-        ``worst``: ``metric``, ``unit`` and ``runs`` (diverged runs first,
-        earliest divergence first, then ok runs by the metric, largest
-        first; each with ``run``, ``status``, ``value``, ``axes``,
-        ``diverged_time``, ``diverged_joint``); ``invalid``: ``count`` and
-        ``runs`` (the first ``worst`` invalid runs, which never started, with
-        ``run``, ``reason``, ``axes``); ``tolerance``: None
-        or ``metric``, ``value``, ``unit``, ``within``, ``runs``, ``share``
-        and ``by_axis`` (per grid or values axis, a list per value of
-        ``value``, ``within``, ``runs``, ``share``).
-
-    Notes
-    -----
-    The ranking metric is the tolerance's, else ``max_error`` (of the kind of
-    joint 1 where the kinds' units differ), else the first kept metric.  Ties keep run order.  A share is within / runs, where runs
-    counts every status.
-    """
-    from ._inputs import integer
-
-    worst = integer(worst, "worst", lo=0)
-    check_table(table, meta)
-    columns = list(table.columns)
-    status = np.asarray(table["status"], dtype=object).astype(str)
-    runs_index = np.asarray(table["run"], dtype=np.int64) if "run" in table.columns else np.arange(len(table))
-    ok = status == "ok"
-    counts = {"ok": 0, "diverged": 0, "invalid": 0}
-    for name, count in zip(*np.unique(status, return_counts=True)):
-        counts[str(name)] = int(count)
-    metrics = {}
-    groups = [g for name in _base_metrics(columns) for g in metric_groups(name, meta.get("metrics") or columns)]
-    for name in groups:
-        v = metric_values(table, name, meta)[ok]
-        finite = v[np.isfinite(v)]
-        stats = {"unit": metric_unit(name, meta), "count": int(finite.size), "missing": int(v.size - finite.size)}
-        for key, q in (("min", 0), ("median", 50), ("p95", 95), ("max", 100)):
-            stats[key] = float(np.percentile(finite, q)) if finite.size else None
-        metrics[name] = stats
-    tolerance = meta.get("tolerance") or None
-    rank = (tolerance or {}).get("metric") or next(
-        (g for g in metric_groups("max_error", meta.get("metrics") or columns) if g in metrics),
-        next(iter(metrics)) if metrics else None)
-    axes = [a for a in meta.get("axes", []) if a["name"] in table.columns]
-    out = {"runs": int(len(table)), "status": counts, "metrics": metrics, "worst": None, "invalid": None,
-           "tolerance": None}
-    invalid = np.flatnonzero(status == "invalid")
-    reasons = table["reason"].to_numpy() if "reason" in table.columns else np.full(len(table), None)
-    out["invalid"] = {"count": int(invalid.size), "runs": [
-        {"run": int(runs_index[i]), "reason": None if reasons[i] is None or reasons[i] != reasons[i] else str(reasons[i]),
-         "axes": {a["name"]: _value(table.iloc[int(i)][a["name"]]) for a in axes}} for i in invalid[:worst]]}
-    if rank is not None:
-        value = metric_values(table, rank, meta)
-        diverged_time = np.asarray(table["diverged_time"], dtype=float) if "diverged_time" in table.columns \
-            else np.full(len(table), np.nan)
-        # diverged (earliest first), then ok by the metric (largest first; no value = never settled first); an
-        # invalid run never started, so it is no measure of the controller: listed apart (out["invalid"])
-        group = np.where(status == "diverged", 0, np.where(status == "ok", 1, 2))
-        within_group = np.where(group == 0, np.nan_to_num(diverged_time, nan=np.inf),
-                                np.where(group == 1, -np.nan_to_num(value, nan=np.inf), 0.0))
-        order = np.lexsort((runs_index, within_group, group))
-        order = order[group[order] < 2][:worst]
-        listed = []
-        for i in order:
-            row = table.iloc[int(i)]
-            listed.append({"run": int(runs_index[i]), "status": status[i], "value": value[i],
-                           "axes": {a["name"]: _value(row[a["name"]]) for a in axes},
-                           "diverged_time": row.get("diverged_time", np.nan),
-                           "diverged_joint": row.get("diverged_joint", np.nan)})
-        out["worst"] = {"metric": rank, "unit": metric_unit(rank, meta), "runs": listed}
-    if tolerance:
-        value = metric_values(table, tolerance["metric"], meta)
-        limit = float(tolerance["value"])
-        with np.errstate(invalid="ignore"):
-            inside = ok & np.isfinite(value) & (value <= limit)
-        by_axis = {}
-        for axis in axes:
-            if not _discrete(axis):
-                continue
-            numeric = is_numeric(_axis_values(axis))
-            column = table[axis["name"]].to_numpy().astype(float if numeric else str)
-            entries = []
-            for v in _axis_values(axis):
-                if numeric:
-                    rows = np.abs(column - float(v)) <= VALUE_TOLERANCE * max(abs(float(v)), 1e-300)
-                else:
-                    rows = column == str(v)
-                total = int(rows.sum())
-                entries.append({"value": _value(v), "within": int(inside[rows].sum()), "runs": total,
-                                "share": inside[rows].sum() / total if total else None})
-            by_axis[axis["name"]] = entries
-        out["tolerance"] = {"metric": tolerance["metric"], "value": limit,
-                            "unit": tolerance.get("unit", metric_unit(tolerance["metric"], meta)),
-                            "within": int(inside.sum()), "runs": int(len(table)),
-                            "share": inside.sum() / len(table) if len(table) else None, "by_axis": by_axis}
-    return json_safe(out)
-
-
-def _short(text: str, width: int = 90) -> str:
-    text = " ".join(str(text).split())
-    return text if len(text) <= width else text[:width - 3] + "..."
-
-
-def _number(x, digits: int = 4) -> str:
-    if x is None:
-        return "n/a"
-    return f"{x:.{digits}g}"
-
-
-def _percent(share) -> str:
-    return "n/a" if share is None else f"{100 * share:.1f} %"
-
-
-def _axis_heading(axis) -> str:
-    return f"{axis['name']} ({axis['unit']})" if axis.get("unit") else axis["name"]
-
-
-def summary_text(summary, meta) -> str:
-    """`summarize`'s result as a short report for a terminal: counts, the metrics, the worst runs, the shares.
-
-    Parameters
-    ----------
-    summary : dict
-        What `summarize` returned.
-    meta : dict
-        The study's meta (robot, axes, units).
-
-    Returns
-    -------
-    str
-        Lines without a final newline; tables aligned, units in the headings.
-    """
-    status = summary["status"]
-    extra = "".join(f", {k} {v}" for k, v in status.items() if k not in ("ok", "diverged", "invalid"))
-    lines = [f"study of {meta.get('robot', 'the robot')}: {summary['runs']} runs — ok {status['ok']}, diverged "
-             f"{status['diverged']}, invalid {status['invalid']}{extra}"]
-    if summary["metrics"]:
-        rows = [("metric, over the ok runs", "min", "median", "95 %", "max", "")]
-        for name, s in summary["metrics"].items():
-            note = f"{s['missing']} never settled" if s["missing"] and name == "settling_time" else \
-                (f"{s['missing']} without a value" if s["missing"] else "")
-            unit = metric_unit(name, meta)
-            rows.append((metric_label(name, meta, unit=False) + (", max over joints" if name in _PER_JOINT and
-                                                                   _PER_JOINT[name] else "")
-                         + (f" ({unit})" if unit else ""),
-                         *(_number(s[k]) for k in ("min", "median", "p95", "max")), note))
-        lines += [""] + text_table(rows)
-    worst = summary.get("worst")
-    if worst and worst["runs"]:
-        axes = [a for a in meta.get("axes", []) if any(a["name"] in r["axes"] for r in worst["runs"])]
-        rows = [("run", "status", *(_axis_heading(a) for a in axes), metric_label(worst["metric"], meta))]
-        for r in worst["runs"]:
-            if r["status"] == "diverged":
-                joint = r.get("diverged_joint")
-                cell = "diverged" + (f" at {r['diverged_time']:.3g} s" if r.get("diverged_time") is not None else "") \
-                    + (f", joint {int(joint)}" if joint is not None else "")
-            elif r["status"] == "ok":
-                cell = _number(r["value"]) if r["value"] is not None else "never settled"
-            else:
-                cell = r["status"]
-            rows.append((str(r["run"]), r["status"],
-                         *(_number(r["axes"][a["name"]]) if isinstance(r["axes"][a["name"]], float)
-                           else str(r["axes"][a["name"]]) for a in axes), cell))
-        lines += ["", f"the {len(worst['runs'])} worst runs by {metric_label(worst['metric'], meta, unit=False)}:"]
-        lines += text_table(rows, indent="  ")
-    invalid = summary.get("invalid") or {}
-    if invalid.get("count"):
-        more = invalid["count"] - len(invalid["runs"])
-        lines += ["", f"{invalid['count']} invalid run{'s' if invalid['count'] > 1 else ''} (never started, not "
-                      f"ranked with the worst)" + (":" if invalid["runs"] else "")]
-        lines += [f"  run {r['run']}: {_short(r['reason']) if r.get('reason') else 'invalid'}" for r in invalid["runs"]]
-        if more > 0:
-            lines.append(f"  and {more} more (status and reason in the table)")
-    tol = summary.get("tolerance")
-    if tol:
-        unit = f" {tol['unit']}" if tol.get("unit") else ""
-        lines += ["", f"within tolerance ({metric_label(tol['metric'], meta, unit=False)} <= {tol['value']:g}{unit}): "
-                      f"{tol['within']} of {tol['runs']} runs ({_percent(tol['share'])}; diverged and invalid runs "
-                      f"are not within)"]
-        units = {a["name"]: a.get("unit", "") for a in meta.get("axes", [])}
-        for name, entries in tol["by_axis"].items():
-            if len(entries) > MAX_FACETS:
-                lines.append(f"  per {name}: {len(entries)} values (in the summary file)")
-                continue
-            unit = f" {units.get(name)}" if units.get(name) else ""
-            cells = [f"{_number(e['value']) if isinstance(e['value'], float) else e['value']}{unit}: "
-                     f"{_percent(e['share'])} ({e['within']}/{e['runs']})" for e in entries]
-            lines.append(f"  per {name}: " + ", ".join(cells))
-    return "\n".join(lines)

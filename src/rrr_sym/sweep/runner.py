@@ -1,0 +1,367 @@
+"""Running a study: its chunk jobs, the chunks written as they come, and the finished folder.
+
+`run` computes the chunks not yet in the study's folder (`rrr_sym.sweep.cluster.run_chunks`:
+threads, worker processes or Dask), writes each to ``chunks/`` as soon as it is done, then
+writes the table (Parquet, and CSV up to `MAX_CSV_RUNS` runs), ``summary.json`` and the figures.
+"""
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import shutil
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _files
+from .. import task as tasks
+from .._inputs import choice, describe
+from ..plots import plot_study
+from ..simulate import SimulationDiverged
+from . import cluster, report
+from .errors import StudyError, StudyFailed
+from .groups import Group, cached_group
+from .spec import METRIC_QUANTITY, STRUCTURAL, Study, read_study
+from .store import chunk_done, chunk_path, need_pandas, parquet_bytes, prepare_folder, read_table
+
+__all__ = ["StudyResult", "run", "wants_processes", "PROCESS_STEPS", "MAX_CSV_RUNS"]
+
+#: A local study of more integration steps than this (all its runs together) is worth worker processes (`wants_processes`).
+PROCESS_STEPS = 1e8
+#: The largest table also written as CSV (a row is about 300 bytes of text): Parquet only beyond.
+MAX_CSV_RUNS = 1_000_000
+
+
+@dataclass
+class StudyResult:
+    """A finished study: its table, its summary and where it was written.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per run (see the module's notes), in run order.
+    meta : dict
+        ``study.json``.
+    summary : dict
+        ``summary.json``: counts, the metrics' spread, the worst runs, the share within tolerance.
+    folder : pathlib.Path
+    figures : list of pathlib.Path
+    computed : int
+        Chunks computed in this call (the others were in the folder already).
+    timing : dict
+        ``chunks_computed``, ``runs_computed``, ``wall_s`` (this call), ``workers``, ``seconds_per_chunk`` and
+        ``seconds_per_run`` (on one worker, building the loops not counted: for sizing a cluster),
+        ``build_seconds`` (building and compiling the loops, summed over the workers), ``runs_per_chunk``,
+        ``scheduler``.
+    """
+
+    table: object
+    meta: dict
+    summary: dict
+    folder: pathlib.Path
+    figures: list
+    computed: int
+    timing: dict
+
+    def to_csv(self, path) -> pathlib.Path:
+        """The table as CSV, atomically."""
+        path = pathlib.Path(path)
+        _files.write_text_atomically(path, self.table.to_csv(index=False))
+        return path
+
+
+def _axis_values(study: Study, runs: np.ndarray) -> tuple:
+    """Every axis' value for the runs ``runs`` (indices): numbers, or strings for text axes; and each run's
+    sample (the index of its random draws)."""
+    index = np.unravel_index(runs, study.shape)
+    sample = index[-1]
+    out, g = [], 0
+    for i, axis in enumerate(study.axes):
+        if axis.kind == "random":
+            out.append(axis.draw(study.seed, i, sample))
+        else:
+            out.append(np.asarray(axis.values, dtype=object if isinstance(axis.values[0], str) else float)[index[g]])
+            g += 1
+    return out, sample
+
+
+@dataclass(frozen=True)
+class _ChunkJob:
+    """Chunk ``i`` of a study: its rows, its recorded runs' results and the time it took (picklable)."""
+
+    study: Study
+
+    def __call__(self, i: int) -> dict:
+        import pandas as pd
+
+        study = self.study
+        start = time.perf_counter()
+        runs = np.arange(i * study.chunk_size, min(study.runs, (i + 1) * study.chunk_size))
+        values, sample = _axis_values(study, runs)
+        columns = {"run": runs.astype(np.int64)}
+        for axis, v in zip(study.axes, values):
+            columns[axis.name] = v if v.dtype == object else v.astype(float)
+        metric_columns = study.metric_columns()
+        metrics = np.full((len(runs), len(metric_columns)), np.nan)
+        status = np.empty(len(runs), dtype=object)
+        reason = np.full(len(runs), "", dtype=object)
+        diverged_time = np.full(len(runs), np.nan)
+        diverged_joint = np.full(len(runs), np.nan)
+        structural = [k for k, axis in enumerate(study.axes) if axis.target in STRUCTURAL]
+        recorded = {}
+        building = waiting = 0.0
+        inputs, groups = [], []
+        for row, r in enumerate(runs):
+            key = tuple(_plain(values[k][row]) for k in structural)
+            group, built, waited = cached_group(study, key, int(r) in study.recorded)
+            building += built
+            waiting += waited
+            groups.append(group)
+            inputs.append(_run_inputs(study, group, [v[row] for v in values], int(sample[row])))
+        for row, (group, kwargs) in enumerate(zip(groups, inputs)):  # as simulate refuses such a q0
+            outside = _outside_limits(kwargs["q0"], group)
+            if outside is not None:
+                status[row], reason[row] = "invalid", outside
+        # the runs' starts checked at once per loop (parameters, mass matrices): run() then skips them
+        for group in {id(g): g for g in groups}.values():
+            rows = [k for k, g in enumerate(groups) if g is group]
+            messages = group.loop.check_many(
+                [inputs[k]["q0"] for k in rows],
+                [inputs[k]["u_plant"] for k in rows] if "plant" in group.maps else None,
+                [inputs[k]["u_controller"] for k in rows] if "model" in group.maps else None)
+            for k, message in zip(rows, messages):
+                if message is not None and status[k] != "invalid":
+                    status[k], reason[k] = "invalid", message
+        gains_of = {}
+        for row, r in enumerate(runs):
+            if status[row] == "invalid":
+                continue
+            group, kwargs = groups[row], inputs[row]
+            values_of = (kwargs.pop("Kp"), kwargs.pop("Kd"), kwargs.pop("Ki"))
+            key = (id(group),) + tuple(v.tobytes() for v in values_of)
+            if key not in gains_of:
+                gains_of[key] = group.Gains(*values_of)
+            try:
+                result = group.loop.run(gains_of[key], **kwargs)
+            except SimulationDiverged as exc:
+                status[row], reason[row] = "diverged", str(exc)
+                diverged_time[row], diverged_joint[row] = exc.time, exc.joint + 1
+                continue
+            except ValueError as exc:
+                status[row], reason[row] = "invalid", str(exc)
+                continue
+            status[row] = "ok"
+            metrics[row] = _metrics_of(result, group, metric_columns)
+            if int(r) in study.recorded:
+                recorded[int(r)] = result
+        columns |= {"status": status, "reason": reason, "diverged_time": diverged_time,
+                    "diverged_joint": diverged_joint}
+        for c, spec in enumerate(metric_columns):
+            columns[spec["column"]] = metrics[:, c]
+        table = pd.DataFrame(columns)
+        return {"table": table, "seconds": time.perf_counter() - start - building - waiting,
+                "build_seconds": building, "samples": recorded}
+
+
+def _outside_limits(q0: np.ndarray, group: "Group"):
+    """Why a run's start is outside the robot's joint limits (as ``simulate`` says for a q0), or None."""
+    found = tasks.outside_limits(q0, group.manifest)
+    if found is None:
+        return None
+    j, lo, hi = found
+    units = group.input_units
+    shown = units.show("position", q0)
+    return (f"the start (the reference's plus the offset) has joint {j + 1} at {shown[j]:.6g} "
+            f"{units.label('position', j)}, outside its limits {tasks.limits_text(j, lo, hi, units)}")
+
+
+def _plain(value):
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def _run_inputs(study: Study, group: Group, values: list, sample: int) -> dict:
+    """The inputs of one run's `ClosedLoop.run` from its axis values."""
+    n = group.n
+    gains = {name: group.gains[name].copy() for name in ("kp", "kd", "ki")}
+    q0 = group.q0.copy()
+    std = group.noise_std.copy()
+    offsets = np.zeros(n)
+    for axis, v in zip(study.axes, values):
+        if axis.target in gains:
+            if axis.joint is None:
+                gains[axis.target][:] = v
+            else:
+                gains[axis.target][axis.joint] = v
+        elif axis.target == "offset":
+            joints = [axis.joint] if axis.joint is not None else \
+                [j for j, t in enumerate(group.types) if t == ("revolute" if axis.name == "offset" else "prismatic")]
+            offsets[joints] = v
+        elif axis.target == "noise_q":
+            std[0] = v
+        elif axis.target == "noise_qd":
+            std[1] = v
+    q0 = q0 + group.input_units.to_si("position", offsets)
+    out = {"Kp": gains["kp"], "Kd": gains["kd"], "Ki": gains["ki"], "q0": q0, "qd0": group.qd0}
+    for side, name in (("plant", "u_plant"), ("model", "u_controller")):
+        if side in group.maps:
+            out[name] = np.array([float(values[k]) for k in group.maps[side][1]])
+    if study.noise:
+        if np.any(std > 0):
+            rng = np.random.default_rng([study.seed, 1_000_003, sample])
+            scale = np.concatenate([np.full(n, std[0]), np.full(n, std[1])])
+            out["noise"] = rng.standard_normal((group.K + 1, 2 * n)) * scale
+        else:
+            out["noise"] = np.zeros((group.K + 1, 2 * n))
+    return out
+
+
+def _metrics_of(result, group: Group, columns: list) -> np.ndarray:
+    """One run's metric columns, in the table's units."""
+    units = group.output_units
+    got = {}
+    out = np.empty(len(columns))
+    for c, spec in enumerate(columns):
+        metric = spec["metric"]
+        if metric not in got:
+            value = getattr(result, metric)
+            if metric == "final_error":
+                value = np.abs(value)
+            quantity = METRIC_QUANTITY[metric]
+            got[metric] = units.show(quantity, value) if quantity in ("position", "effort") else value
+        out[c] = got[metric] if spec["joint"] is None else got[metric][spec["joint"] - 1]
+    return out
+
+
+def wants_processes(study: Study, workers=None) -> bool:
+    """Whether a local run of ``study`` on ``workers`` (default: the cores) is long enough for worker processes
+    to pay: more than `PROCESS_STEPS` integration steps in all, and more than one worker."""
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    steps = max(task["duration"] / task["dt"] for task in study.groups.values())
+    return workers > 1 and study.runs * steps >= PROCESS_STEPS
+
+
+def run(study, scheduler=None, workers=None, progress=None, restart: bool = False, fmt: str = "png",
+        processes: bool = False) -> StudyResult:
+    """Run a study (the chunks not yet in its folder), then write its table, summary and figures.
+
+    Parameters
+    ----------
+    study : Study, or a path
+        A `read_study` result, or a study file to read.
+    scheduler : str, optional
+        None: this machine (a thread per worker); ``"local:N"``: a Dask LocalCluster of N processes;
+        ``"tcp://HOST:PORT"``: a running Dask scheduler (see `rrr_sym.sweep.cluster.run_chunks`).
+    workers : int, optional
+        Threads of the local run (default: the machine's cores).
+    progress : callable, optional
+        ``progress(done_runs, total_runs, elapsed_s)`` after every chunk.
+    restart : bool
+        Discard what the folder holds (chunks, samples) and start again, also the results of another study (or
+        of other settings), which are otherwise refused.
+    fmt : {"png", "pdf", "svg"}
+        The figures' format.
+    processes : bool
+        A local run on worker processes instead of threads (default False): they scale better over the
+        cores, the Python around each run holding the GIL, and their start (a second or two) pays for a
+        long study (`wants_processes`; the command decides by it). A script that asks for them needs the
+        ``if __name__ == "__main__":`` guard every program that spawns processes needs.
+
+    Returns
+    -------
+    StudyResult
+    """
+    if isinstance(study, (str, os.PathLike)):
+        study = read_study(study)
+    if not isinstance(study, Study):
+        raise StudyError(f"study: expected a rrr_sym.sweep.Study (read_study) or a study file's path, got "
+                         f"{describe(study)}")
+    if progress is not None and not callable(progress):
+        raise StudyError(f"progress: expected a callable progress(done_runs, total_runs, elapsed_s), got "
+                         f"{describe(progress)}")
+    if scheduler is not None and workers is not None:
+        raise StudyError("workers: for a run on this machine; with a scheduler, the cluster's workers run the chunks")
+    need_pandas()
+    fmt = choice(fmt, ("png", "pdf", "svg"), "fmt")
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 1024:
+        raise StudyError(f"workers: expected an integer from 1 to 1024, got {describe(workers)}")
+    if scheduler is not None:
+        cluster.check_scheduler(scheduler)
+    created = not study.out.exists()
+    prepare_folder(study, restart)
+    pending = [i for i in range(study.chunks) if not chunk_done(study, i)]
+    done_runs = study.runs - sum(min(study.runs, (i + 1) * study.chunk_size) - i * study.chunk_size for i in pending)
+    total = study.runs
+    started = time.perf_counter()
+    seconds, building, computed_runs = [], [], [0]
+
+    def on_result(i, result):
+        nonlocal done_runs
+        for r, sampled in sorted(result["samples"].items()):
+            sampled.to_npz(study.out / "samples" / f"run-{r:06d}.npz")
+        _files.write_bytes_atomically(chunk_path(study.out, i), parquet_bytes(result["table"], {
+            "rrr_sym.digest": study.digest, "rrr_sym.chunk": i}))
+        seconds.append(result["seconds"])
+        building.append(result.get("build_seconds", 0.0))
+        computed_runs[0] += len(result["table"])
+        done_runs += len(result["table"])
+        if progress is not None:
+            progress(done_runs, total, time.perf_counter() - started)
+
+    if progress is not None:
+        progress(done_runs, total, 0.0)
+    stats = None
+    if not isinstance(processes, (bool, np.bool_)):
+        raise StudyError(f"processes: expected True or False, got {describe(processes)}")
+    if pending:
+        try:
+            stats = cluster.run_chunks(_ChunkJob(study), pending, scheduler=scheduler, workers=workers,
+                                        on_result=on_result, key_prefix=f"rrr-sym-{study.digest}",
+                                        processes=bool(processes) and scheduler is None)
+        except cluster.ChunkFailed as exc:  # a fault in a chunk: the chunks written stay for a rerun
+            raise StudyFailed(f"the study stopped: {exc}") from exc
+        except cluster.ClusterUnavailable as exc:
+            if computed_runs[0]:  # the cluster was lost on the way: the chunks written stay for a rerun
+                raise StudyFailed(f"the study stopped: {exc}; the chunks done are in {study.out / 'chunks'}, "
+                                  "rerun to finish") from exc
+            if created:  # nothing ran: leave nothing behind for an address that did not answer
+                shutil.rmtree(study.out, ignore_errors=True)
+            raise
+    wall = time.perf_counter() - started
+    timing = {"chunks_computed": len(pending), "runs_computed": computed_runs[0], "wall_s": wall,
+              "chunks_wall_s": stats.wall_seconds if stats else 0.0,
+              "startup_s": stats.startup_seconds if stats else 0.0,
+              "workers": stats.workers if stats else workers,
+              "seconds_per_chunk": float(np.mean(seconds)) if seconds else None,
+              "seconds_per_run": float(np.sum(seconds) / computed_runs[0]) if computed_runs[0] else None,
+              "build_seconds": float(np.sum(building)), "runs_per_chunk": study.chunk_size,
+              "scheduler": scheduler or ("local processes" if processes else "local threads")}
+    return _finish(study, timing, fmt=fmt)
+
+
+def _finish(study: Study, timing: dict, fmt: str) -> StudyResult:
+    table = read_table(study)
+    meta = study.meta()
+    _files.write_bytes_atomically(study.out / "table.parquet", parquet_bytes(table, {"rrr_sym.digest": study.digest}))
+    if len(table) <= MAX_CSV_RUNS:
+        _files.write_text_atomically(study.out / "table.csv", table.to_csv(index=False))
+    summary = report.summarize(table, meta)
+    summary["timing"] = timing
+    _files.write_text_atomically(study.out / "summary.json", _files.to_json(summary))
+    previous = study.out / "summary.json"
+    try:
+        earlier = json.loads(previous.read_text()).get("figures", []) if previous.is_file() else []
+    except (OSError, ValueError):
+        earlier = []
+    figures = plot_study(table, meta, study.out, fmt=fmt)
+    drawn = {path.name for path in figures}
+    for name in earlier if isinstance(earlier, list) else []:
+        stale = study.out / str(name)
+        if isinstance(name, str) and name not in drawn and stale.parent == study.out and stale.is_file():
+            stale.unlink()  # a figure of other specs or another format: it no longer shows this table
+    summary["figures"] = sorted(drawn)
+    _files.write_text_atomically(study.out / "summary.json", _files.to_json(summary))
+    return StudyResult(table=table, meta=meta, summary=summary, folder=study.out, figures=list(figures),
+                       computed=timing["chunks_computed"], timing=timing)
