@@ -1,4 +1,4 @@
-"""The executors of a study (`rrr_sym.sweep.cluster.run_chunks`): a local thread pool and Dask distributed.
+"""The executors of a study (`rrr_sym._cluster.run_chunks`): a local thread pool and Dask distributed.
 
 Every test checks deliveries against what chunk i must hold, drawn here from
 its own seeded generator, and counts them: each chunk exactly once, whatever
@@ -22,8 +22,8 @@ import time
 import numpy as np
 import pytest
 
-from rrr_sym.sweep import cluster as _cluster
-from rrr_sym.sweep.cluster import ChunkFailed, ClusterUnavailable, check_scheduler, run_chunks
+from rrr_sym import _cluster
+from rrr_sym._cluster import ChunkFailed, ClusterUnavailable, check_scheduler, run_chunks
 
 from cluster_jobs import ToyJob
 
@@ -74,7 +74,7 @@ class Recorder:
 @pytest.fixture(scope="module")
 def cluster():
     distributed = pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
-    from rrr_sym.sweep.cluster import environment_kept
+    from rrr_sym._cluster import environment_kept
 
     # the nannies set OMP_NUM_THREADS=1 and the like in this process: not for the commands later tests start
     with environment_kept(), distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
@@ -370,7 +370,7 @@ def test_without_dask_a_scheduler_names_the_extra_and_the_local_path_works(monke
 
 def test_the_module_imports_without_dask():
     code = ("import sys; sys.modules['distributed'] = None; sys.modules['dask'] = None\n"
-            "import rrr_sym.sweep.cluster as c\n"
+            "import rrr_sym._cluster as c\n"
             "got = []\n"
             "c.run_chunks(lambda i: i * i, range(5), on_result=lambda i, r: got.append((i, r)))\n"
             "print(sorted(got))")

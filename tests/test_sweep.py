@@ -384,7 +384,7 @@ def test_an_unreachable_scheduler_leaves_nothing_behind(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
     import functools
 
-    from rrr_sym.sweep import cluster as _cluster
+    from rrr_sym import _cluster
 
     monkeypatch.setattr(_cluster, "run_chunks", functools.partial(_cluster.run_chunks, timeout=2.0))
     study = study_of(tmp_path, "[axes]\npayload = [0.0, 0.5]\n")

@@ -241,7 +241,8 @@ def metric_label(metric: str, meta=None, unit: bool = True) -> str:
     if isinstance(which, int):
         label += f", joint {which}"
     elif which is not None:
-        read = columns_of(metric, column_names((meta or {}).get("metrics", [])), column_units((meta or {}).get("metrics", [])))
+        metrics = (meta or {}).get("metrics", [])
+        read = columns_of(metric, column_names(metrics), column_units(metrics))
         label += f", {which} joint {split_metric(read[0])[1]}" if len(read) == 1 else f", max over {which} joints"
     shown = metric_unit(metric, meta) if unit and meta is not None else ""
     return f"{label} ({shown})" if shown else label

@@ -106,9 +106,9 @@ def main(argv=None) -> int:
             raise TaskError("--workers is for a local run; with --scheduler the cluster's workers run the "
                                   "chunks")
         if args.scheduler is not None:
-            from rrr_sym.sweep import cluster
+            from rrr_sym import _cluster
 
-            cluster.check_scheduler(args.scheduler)
+            _cluster.check_scheduler(args.scheduler)
         if args.out is not None and not args.out.strip():
             raise TaskError(f"--out: expected a folder path, got {args.out!r}")
         study = sweep.read_study(args.study, out=args.out, chunk_size=chunk_size)

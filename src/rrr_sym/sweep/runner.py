@@ -1,6 +1,6 @@
 """Running a study: its chunk jobs, the chunks written as they come, and the finished folder.
 
-`run` computes the chunks not yet in the study's folder (`rrr_sym.sweep.cluster.run_chunks`:
+`run` computes the chunks not yet in the study's folder (`rrr_sym._cluster.run_chunks`:
 threads, worker processes or Dask), writes each to ``chunks/`` as soon as it is done, then
 writes the table (Parquet, and CSV up to `MAX_CSV_RUNS` runs), ``summary.json`` and the figures.
 """
@@ -15,12 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _files
+from .. import _cluster, _files
 from .. import task as tasks
 from .._inputs import choice, describe
 from ..plots import plot_study
 from ..simulate import SimulationDiverged
-from . import cluster, report
+from . import report
 from .errors import StudyError, StudyFailed
 from .groups import Group, cached_group
 from .spec import METRIC_QUANTITY, STRUCTURAL, Study, read_study
@@ -41,7 +41,7 @@ class StudyResult:
     Attributes
     ----------
     table : pandas.DataFrame
-        One row per run (see the module's notes), in run order.
+        One row per run (see `rrr_sym.sweep`'s notes), in run order.
     meta : dict
         ``study.json``.
     summary : dict
@@ -252,7 +252,7 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
         A `read_study` result, or a study file to read.
     scheduler : str, optional
         None: this machine (a thread per worker); ``"local:N"``: a Dask LocalCluster of N processes;
-        ``"tcp://HOST:PORT"``: a running Dask scheduler (see `rrr_sym.sweep.cluster.run_chunks`).
+        ``"tcp://HOST:PORT"``: a running Dask scheduler (see `rrr_sym._cluster.run_chunks`).
     workers : int, optional
         Threads of the local run (default: the machine's cores).
     progress : callable, optional
@@ -288,7 +288,7 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
     if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 1024:
         raise StudyError(f"workers: expected an integer from 1 to 1024, got {describe(workers)}")
     if scheduler is not None:
-        cluster.check_scheduler(scheduler)
+        _cluster.check_scheduler(scheduler)
     created = not study.out.exists()
     prepare_folder(study, restart)
     pending = [i for i in range(study.chunks) if not chunk_done(study, i)]
@@ -317,12 +317,12 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
         raise StudyError(f"processes: expected True or False, got {describe(processes)}")
     if pending:
         try:
-            stats = cluster.run_chunks(_ChunkJob(study), pending, scheduler=scheduler, workers=workers,
+            stats = _cluster.run_chunks(_ChunkJob(study), pending, scheduler=scheduler, workers=workers,
                                         on_result=on_result, key_prefix=f"rrr-sym-{study.digest}",
                                         processes=bool(processes) and scheduler is None)
-        except cluster.ChunkFailed as exc:  # a fault in a chunk: the chunks written stay for a rerun
+        except _cluster.ChunkFailed as exc:  # a fault in a chunk: the chunks written stay for a rerun
             raise StudyFailed(f"the study stopped: {exc}") from exc
-        except cluster.ClusterUnavailable as exc:
+        except _cluster.ClusterUnavailable as exc:
             if computed_runs[0]:  # the cluster was lost on the way: the chunks written stay for a rerun
                 raise StudyFailed(f"the study stopped: {exc}; the chunks done are in {study.out / 'chunks'}, "
                                   "rerun to finish") from exc

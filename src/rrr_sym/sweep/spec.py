@@ -231,7 +231,7 @@ def read_study(path, out=None, chunk_size=None) -> Study:
     Parameters
     ----------
     path : str or os.PathLike
-        The study file (see the module's notes and the README for its keys).
+        The study file (see `rrr_sym.sweep`'s notes and the README for its keys).
     out : str or os.PathLike, optional
         The output folder, instead of the file's ``out`` (default: the study file's name without its
         suffix, in the working directory).
@@ -346,8 +346,8 @@ def read_study(path, out=None, chunk_size=None) -> Study:
     size = chunk_size if chunk_size is not None else data.get("chunk_size")
     if size is None:  # resuming a folder: its chunks' size, whatever the default would be
         size = _folder_chunk_size(pathlib.Path(out_path))
-    size = _chunk_size(runs) if size is None else checked_number(size, f"{path}: key 'chunk_size'" if chunk_size is None
-                                                          else "chunk_size", lo=1, hi=MAX_VALUES, integer=True)
+    size = _chunk_size(runs) if size is None else checked_number(
+        size, f"{path}: key 'chunk_size'" if chunk_size is None else "chunk_size", lo=1, hi=MAX_VALUES, integer=True)
     metrics = _read_metrics(data.get("metrics"), path)
     study = Study(path=path, robot=base["robot"], n=model.n, axes=tuple(axes), samples=samples, seed=seed, runs=runs,
                   chunk_size=size, metrics=metrics, record_every=record_every, recorded=recorded, tolerance=None,

@@ -37,7 +37,7 @@ import uuid
 
 import numpy as np
 
-from .. import _inputs
+from . import _inputs
 
 __all__ = ["run_chunks", "check_scheduler", "ChunkStats", "ClusterUnavailable", "ChunkFailed", "INSTALL_HINT"]
 
