@@ -133,7 +133,7 @@ def main(argv=None) -> int:
         stop.check()
         if args.quiet:
             return
-        from rrr_sym import _study_report as report
+        from rrr_sym.sweep import report
 
         print(report.summary_text(result.summary, result.meta))
         timing = result.timing
