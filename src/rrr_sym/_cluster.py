@@ -38,6 +38,7 @@ import uuid
 import numpy as np
 
 from . import _inputs
+from .errors import InputError, RunFailed
 
 __all__ = ["run_chunks", "check_scheduler", "ChunkStats", "ClusterUnavailable", "ChunkFailed", "INSTALL_HINT"]
 
@@ -61,11 +62,11 @@ _EXPECTED = ("None (this machine), 'local:N' (a LocalCluster of N worker process
 _HOST_PORT_SCHEMES = ("tcp", "tls", "ws", "wss")
 
 
-class ClusterUnavailable(ValueError):
+class ClusterUnavailable(InputError):
     """The chunks cannot run where they were asked to: Dask missing, a bad scheduler string, no scheduler there."""
 
 
-class ChunkFailed(RuntimeError):
+class ChunkFailed(RunFailed):
     """A chunk's job raised; ``chunk`` is its index and ``__cause__`` the job's exception.
 
     Parameters

@@ -14,6 +14,7 @@ import warnings
 
 from .. import _files
 from .._core.signals import Stop, recorded
+from ..errors import exit_code
 
 
 def _missing_folders(path: pathlib.Path) -> list[pathlib.Path]:
@@ -66,9 +67,10 @@ def _warning_line(message, category, filename, lineno, line=None) -> str:
 def run_command(command) -> int:
     """Run ``command(stop)`` and turn how it ends into an exit code, with a one-line message and no traceback.
 
-    0 done; 1 the run failed (a simulation diverged, the optimisation or the planning failed,
-    no C compiler where one was required, the outputs could not be written);
-    2 bad input (`rrr_sym.task.TaskError`, ValueError, argparse's errors); 130 Ctrl-C
+    0 done; 1 the run failed (a `rrr_sym.errors.RunFailed`: a simulation diverged, an optimisation, the
+    planning, the identification or a study failed, no C compiler where one was required; or the outputs
+    could not be written); 2 bad input (a `rrr_sym.errors.InputError` such as `rrr_sym.task.TaskError`,
+    any other ValueError of the library's argument checks, argparse's errors); 130 Ctrl-C
     (``interrupted``); 143 SIGTERM (``terminated``) — these two whatever
     exception the signal turned into on its way out; argparse's SystemExit
     keeps its code. ``stop`` is a `rrr_sym._core.signals.Stop` in which SIGINT and SIGTERM are recorded
@@ -81,13 +83,7 @@ def run_command(command) -> int:
     previous_format = warnings.formatwarning
     warnings.formatwarning = _warning_line
     try:
-        with recorded(stop):  # before the imports below: they take a second, and Ctrl-C may come then
-            from .. import CompileError
-            from ..plan import PlanningFailed
-            from ..simulate import SimulationDiverged
-            from ..sweep import StudyFailed
-            from ..tune import OptimizationFailed
-
+        with recorded(stop):  # before the command's imports: they take a second, and Ctrl-C may come then
             command(stop)
             stop.check()
     except BaseException as exc:
@@ -99,12 +95,10 @@ def run_command(command) -> int:
             return 130
         if isinstance(exc, SystemExit):  # argparse: --help (0) or a usage error (2), already printed
             return 0 if exc.code is None else exc.code
-        if isinstance(exc, (SimulationDiverged, OptimizationFailed, PlanningFailed, CompileError, StudyFailed)):
+        code = exit_code(exc)  # by the error's branch: RunFailed 1, InputError (or another ValueError) 2
+        if code is not None:
             print(f"error: {exc}", file=sys.stderr)
-            return 1
-        if isinstance(exc, ValueError):  # TaskError, and the library's own checks of the task's values
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
+            return code
         if isinstance(exc, OSError):  # the output folder became unwritable during the run (it was checked before)
             print(f"error: cannot write the outputs: {exc}", file=sys.stderr)
             return 1

@@ -190,15 +190,6 @@ def write_outputs(task: dict, result, stop) -> tuple[pathlib.Path, list]:
 
 def main(argv=None) -> int:
     """Run the command line; returns the exit code (0, 1, 2, 130 or 143; see the module docstring)."""
-    def command(stop):
-        from ..identify import IdentificationFailed
-
-        try:
-            identify(stop)
-        except IdentificationFailed as exc:  # a failed run: exit 1, as run_command does for a failed optimisation
-            print(f"error: {exc}", file=sys.stderr)
-            raise SystemExit(1) from None
-
     def identify(stop):
         args = parser().parse_args(argv)
         import matplotlib
@@ -225,4 +216,4 @@ def main(argv=None) -> int:
         for warning in result.warnings:
             print(f"warning: {warning}", file=sys.stderr)
 
-    return run_command(command)
+    return run_command(identify)  # IdentificationFailed is a RunFailed: exit 1

@@ -1,6 +1,7 @@
 """The two errors of a study: one that cannot be run (bad input), and one stopped by a fault."""
 from __future__ import annotations
 
+from ..errors import RunFailed
 from ..task import TaskError
 
 __all__ = ["StudyError", "StudyFailed"]
@@ -11,5 +12,5 @@ class StudyError(TaskError):
     (a `rrr_sym.task.TaskError`, as a bad task file's)."""
 
 
-class StudyFailed(RuntimeError):
+class StudyFailed(RunFailed):
     """A study stopped by a fault (not by its runs: a diverged run is a row)."""
