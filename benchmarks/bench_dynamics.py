@@ -33,7 +33,7 @@ The Pinocchio model is ``tests/references.py``'s (built from the robot file
 independently of ``derive/``; it includes the motor inertia as armature and has
 no friction).  puma560 has friction, so for puma560 only the timings compare (its
 libraries compute the friction torques too).
-The harnesses are built by ``rrr_sym._native`` like every compiled artefact
+The harnesses are built by ``rrr_sym.model.native`` like every compiled artefact
 of the package: cached in the rrr_sym cache (``~/.cache/rrr_sym``) by the hash
 of their sources, headers, flags, compiler and its version.
 """
@@ -66,7 +66,7 @@ import pinocchio as pin  # noqa: E402
 
 import references  # noqa: E402  (tests/references.py)
 import rrr_sym  # noqa: E402
-from rrr_sym import _native  # noqa: E402
+from rrr_sym.model import native as _native  # noqa: E402
 from rrr_sym._files import write_text_atomically  # noqa: E402
 
 TOL = 1e-9

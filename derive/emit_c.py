@@ -112,7 +112,7 @@ def _body(name: str, low: Lowered, n: int) -> list[str]:
 
 
 def _spd_solver(name: str, n: int) -> list[str]:
-    """LDL^T solve of an n x n SPD system; the operation order matches `rrr_sym._fold.spd_solve`."""
+    """LDL^T solve of an n x n SPD system; the operation order matches `rrr_sym._core.linalg.spd_solve`."""
     N = f"{name.upper()}_NQ"
     return [
         f"/* Solve A x = b for symmetric positive definite A ({N} x {N}, row-major) by LDL^T, without square",

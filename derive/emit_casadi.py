@@ -2,7 +2,7 @@
 
 Inputs and outputs are named (``q, qd, qdd, tau, qr_d, qr_dd, p`` in;
 ``M, C, g, f, h, tau, qdd, T, J, O, Ek, Ep, Y, Y_sl, pi, Y_b`` out).  ``forward_dynamics`` solves ``M qdd = tau - h``
-with the unrolled LDL^T factorisation of `rrr_sym._fold.spd_solve`, in the
+with the unrolled LDL^T factorisation of `rrr_sym._core.linalg.spd_solve`, in the
 operation order the C emitter writes, so the two agree to rounding.
 """
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pathlib
 import casadi
 import sympy
 
-from rrr_sym._fold import spd_solve
+from rrr_sym._core.linalg import spd_solve
 
 from .codegen import Lowered
 

@@ -249,7 +249,7 @@ def _result(**extra):
 
 
 def test_table_says_always_never_and_prints_stability_warnings():
-    from rrr_sym.units import JointUnits
+    from rrr_sym.model.units import JointUnits
 
     result = _result(stability=["joint 2: Kd Ts (M^-1)_22 = 2.03 > 2 at t = 1.47 s", {"message": "as a dict"}])
     table = cli.metrics_table(result, JointUnits(result, angles="deg"))
@@ -262,7 +262,7 @@ def test_table_says_always_never_and_prints_stability_warnings():
 
 
 def test_table_has_the_peak_velocity_against_qd_max_when_given():
-    from rrr_sym.units import JointUnits
+    from rrr_sym.model.units import JointUnits
 
     import dataclasses
 
@@ -277,7 +277,7 @@ def test_table_has_the_peak_velocity_against_qd_max_when_given():
 
 def test_table_has_a_chattering_row_when_the_result_has_onsets():
     from rrr_sym.simulate import SimulationResult
-    from rrr_sym.units import JointUnits
+    from rrr_sym.model.units import JointUnits
 
     class Chattering(SimulationResult):
         @property

@@ -154,7 +154,7 @@ def _resolve(flags):
 
 def test_scenario_offsets_are_degrees_on_revolute_and_metres_on_prismatic_joints():
     from rrr_sym.cli.tune import scenarios_of
-    from rrr_sym.units import JointUnits
+    from rrr_sym.model.units import JointUnits
 
     task, _ = _resolve({"robot": "scara", "scenarios": ["offset=5,offset_m=0.01"]})
     units = JointUnits(("revolute", "revolute", "prismatic", "revolute"))

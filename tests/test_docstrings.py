@@ -26,12 +26,13 @@ import rrr_sym.plan.paths
 import rrr_sym.plan.result
 import rrr_sym.plan.solve
 import rrr_sym.plan.transcription
-import rrr_sym.units
+import rrr_sym.model.units
+import rrr_sym.model.variants
 
-MODULES = (rrr_sym.trajectory, rrr_sym.trajectory.ik, rrr_sym.control, rrr_sym.units, rrr_sym.excitation,
-           rrr_sym.recording, rrr_sym.identify, rrr_sym.plan, rrr_sym.plan.io, rrr_sym.plan.limits,
-           rrr_sym.plan.path_timing, rrr_sym.plan.paths, rrr_sym.plan.result, rrr_sym.plan.solve,
-           rrr_sym.plan.transcription)
+MODULES = (rrr_sym.trajectory, rrr_sym.trajectory.ik, rrr_sym.control, rrr_sym.model.units,
+           rrr_sym.model.variants, rrr_sym.excitation, rrr_sym.recording, rrr_sym.identify, rrr_sym.plan,
+           rrr_sym.plan.io, rrr_sym.plan.limits, rrr_sym.plan.path_timing, rrr_sym.plan.paths, rrr_sym.plan.result,
+           rrr_sym.plan.solve, rrr_sym.plan.transcription)
 HEADER = re.compile(r"^(?P<indent> *)(?P<title>[A-Z][A-Za-z ]+)\n(?P=indent)-{3,}\n", re.MULTILINE)
 
 

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 import rrr_sym
-from rrr_sym._generated import find_model
+from rrr_sym.model.generated import find_model
 
 
 @pytest.fixture(scope="module")

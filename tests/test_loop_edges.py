@@ -246,7 +246,7 @@ def test_no_compiler_runs_in_the_virtual_machine_with_one_warning(model, move, f
     compiled = full.run(GAINS)
     monkeypatch.setenv("CC", "/bin/false")
     monkeypatch.setenv("RRR_SYM_CACHE", str(tmp_path))
-    monkeypatch.setattr(rrr_sym._native, "_warned", set())  # a fresh process, as far as warnings go
+    monkeypatch.setattr(rrr_sym.model.native, "_warned", set())  # a fresh process, as far as warnings go
     loop = ClosedLoop(model.with_params(payload=0.4), model, move, "pid", DURATION, RATE)
     with pytest.warns(RuntimeWarning, match=r"no working C compiler \(compiling rrr-loop failed.*running on "
                                             "CasADi's virtual machine, slower; the same numbers"):
@@ -367,7 +367,7 @@ def test_to_csv_and_to_npz_round_trip(tmp_path, full):
                          ("grad", "units: expected one of deg, rad, got 'grad'")):
         with pytest.raises(ValueError, match=message):
             result.to_csv(tmp_path / "results.csv", units=bad)
-    from rrr_sym.units import JointUnits
+    from rrr_sym.model.units import JointUnits
     with pytest.raises(ValueError, match="units: expected JointUnits for the result's 3 joints, got one for 2"):
         result.to_csv(tmp_path / "results.csv", units=JointUnits(("revolute", "prismatic")))
     npz = result.to_npz(tmp_path / "results.npz")

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import rrr_sym
-from rrr_sym import _native
+from rrr_sym.model import native as _native
 from references import GENERATED
 
 SRC = os.path.dirname(os.path.dirname(rrr_sym.__file__))
@@ -87,7 +87,7 @@ def test_unusable_cache_folders_fall_back_to_a_private_one(tmp_path):
     afile = tmp_path / "a-file"
     afile.write_text("not a folder")
     script = EVALUATE + """
-    import rrr_sym._native as native, sys
+    import rrr_sym.model.native as native, sys
     print(native.cache_dir())
     """
     for cache, why in ((afile, "it is not a folder"), (afile / "sub", "it cannot be created: Not a directory"),
@@ -126,7 +126,7 @@ def test_truncated_cached_libraries_are_rebuilt(tmp_path):
     for path in libraries:
         os.truncate(path, 100)
     result = run(EVALUATE + """
-    import rrr_sym._native as native
+    import rrr_sym.model.native as native
     print(native.fastcall() is not None)
     """, {"RRR_SYM_CACHE": str(cache)})
     lines = result.stdout.splitlines()
@@ -373,7 +373,7 @@ def test_manifest_functions_and_joints_must_be_what_derive_writes(tmp_path, chan
 def test_joint_limits_agree_with_the_robot_file_rules():
     """The runtime cannot import derive, so it keeps its own copy of the ranges: they must be the same."""
     from derive import description
-    from rrr_sym import _generated
+    from rrr_sym.model import generated as _generated
     for key, (lo, hi, lo_open) in _generated.JOINT_LIMITS.items():
         kind = {"a": "length", "d": "length", "alpha": "angle", "theta": "angle"}.get(key, key)
         assert (lo, hi) == description.LIMITS[kind][:2], key

@@ -86,7 +86,7 @@ def test_derived_arm_against_pinocchio(tmp_path, text):
     import tomllib
 
     from derive.__main__ import main as derive_main
-    from rrr_sym import _native
+    from rrr_sym.model import native as _native
     import references
 
     data = tomllib.loads(text)

@@ -430,7 +430,7 @@ def test_a_plan_followed_at_the_control_rate_stays_within_qd_max(rrr, seed_plan,
 
 
 def test_the_plan_figure_shows_each_joint_in_its_unit(seed_plan):
-    from rrr_sym.units import JointUnits
+    from rrr_sym.model.units import JointUnits
 
     fig = seed_plan.plot()
     assert [ax.get_ylabel() for ax in fig.axes[:3]] == ["q (deg)"] * 3

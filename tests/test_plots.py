@@ -23,7 +23,7 @@ import rrr_sym  # noqa: E402
 from rrr_sym import plots  # noqa: E402
 from rrr_sym.simulate import SimulationResult, simulate  # noqa: E402
 from rrr_sym.trajectory import Quintic  # noqa: E402
-from rrr_sym.units import JointUnits  # noqa: E402
+from rrr_sym.model.units import JointUnits  # noqa: E402
 
 #: What each joint type is shown in, with angles in degrees: position, velocity, effort.
 SHOWN = {"revolute": ("deg", "deg/s", "N m"), "prismatic": ("m", "m/s", "N")}

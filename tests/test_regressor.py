@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import rrr_sym
-from rrr_sym._generated import ModelFolderError
+from rrr_sym.model.generated import ModelFolderError
 from references import GENERATED, MODIFIED_RPR, ROOT, angle, pinocchio_model, read_robot
 
 ROBOTS = rrr_sym.bundled_robots()

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import rrr_sym
-from rrr_sym import _native
+from rrr_sym.model import native as _native
 from references import GENERATED, ROOT, friction, pinocchio_model, read_robot
 
 pin = pytest.importorskip("pinocchio", reason="Pinocchio (pip install pin) is the independent reference")
@@ -78,7 +78,7 @@ def test_output_shapes():
 
 
 def test_large_batch_split_over_threads_equals_single_calls():
-    from rrr_sym._native import MIN_PER_THREAD
+    from rrr_sym.model.native import MIN_PER_THREAD
 
     model = rrr_sym.load("rrr", threads=3)
     assert model.threads == 3
@@ -180,7 +180,7 @@ def test_load_errors(tmp_path):
 
 def test_a_folder_named_like_a_bundled_robot_does_not_hide_it(tmp_path, monkeypatch):
     """An output folder ``scara/`` (say, of ``plan --out scara``) in the working folder, without a manifest."""
-    from rrr_sym._generated import bundled_robots, find_model
+    from rrr_sym.model.generated import bundled_robots, find_model
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "scara").mkdir()
@@ -218,7 +218,7 @@ def test_edited_file_says_run_make_derive(tmp_path):
 
 def test_runtime_input_hash_matches_derive():
     from derive.__main__ import input_hash as derive_hash
-    from rrr_sym._generated import input_hash as runtime_hash
+    from rrr_sym.model.generated import input_hash as runtime_hash
 
     data = (ROOT / "derive" / "robots" / "rrr.toml").read_bytes()
     assert runtime_hash(data, ROOT / "derive") == derive_hash(data)
@@ -310,7 +310,7 @@ def test_specialized_model_agrees_with_parametric(name):
 
 def test_stale_model_in_a_checkout_says_run_make_derive(tmp_path, monkeypatch):
     """A checkout whose derive/ changed after generated/ was written refuses the model."""
-    import rrr_sym._generated as folders
+    import rrr_sym.model.generated as folders
 
     shutil.copytree(ROOT / "derive", tmp_path / "derive", ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(GENERATED / "rrr", tmp_path / "generated" / "rrr")

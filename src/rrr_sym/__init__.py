@@ -9,9 +9,7 @@ See `rrr_sym.load` and `rrr_sym.Model`.
 from ._startup import quiet_while_importing
 
 quiet_while_importing()  # a command's process: Ctrl-C during the imports below ends it without a traceback
-from ._native import CompileError  # noqa: E402
-from ._generated import ModelFolderError, bundled_robots  # noqa: E402
-from .model import Model, SingularMassMatrix, load  # noqa: E402
+from .model import CompileError, Model, ModelFolderError, SingularMassMatrix, bundled_robots, load  # noqa: E402
 
 __all__ = ["load", "Model", "CompileError", "ModelFolderError", "SingularMassMatrix", "bundled_robots"]
 __version__ = "0.1.0"

@@ -44,8 +44,8 @@ from dataclasses import dataclass
 import casadi
 import numpy as np
 
-from . import _native
 from .control import scheduled_gains
+from .model import native
 from .simulate import LoopState, repeat, rk4_step
 
 #: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints.
@@ -55,7 +55,7 @@ _L_START = -10.0
 #: The derivative forms of `ScenarioLoop`.
 METHODS = ("sensitivity", "forward", "reverse", "values")
 #: Compiler flags of the loop: -O1 builds it in a third of -O2's time and runs it as fast (measured on the seed arm).
-FLAGS = (*_native.SHARED[1:], "-O1")
+FLAGS = (*native.SHARED[1:], "-O1")
 
 
 def segment_starts(samples: int, segments: int) -> np.ndarray:
@@ -345,18 +345,18 @@ class ScenarioLoop:
 
     # -- compiled ------------------------------------------------------------------------------------------
     def compiled(self, note: str | None = None):
-        """The compiled `function` (a `rrr_sym._native.CFunction`), built once per content and cached.
+        """The compiled `function` (a `rrr_sym.model.native.CFunction`), built once per content and cached.
 
         Raises
         ------
-        rrr_sym._native.CompileError
+        rrr_sym.model.native.CompileError
             Without a working C compiler (callers fall back to `function` in CasADi's virtual machine).
         """
         if self._compiled is None:
             digest = hashlib.sha256(self.function.serialize().encode() + casadi.__version__.encode()).hexdigest()
             export = f"{self.loop.plant.name}_tune_scenario_{digest[:16]}"
-            functions = _native.compile_casadi([(export, self.function)], f"{self.loop.plant.name}-tune",
-                                               note=note, flags=FLAGS, key=digest.encode())
+            functions = native.compile_casadi([(export, self.function)], f"{self.loop.plant.name}-tune",
+                                              note=note, flags=FLAGS, key=digest.encode())
             self._compiled = functions[export]
             self.compile_time = self._compiled.library.compile_time
         return self._compiled

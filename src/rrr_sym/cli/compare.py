@@ -19,7 +19,7 @@ import pathlib
 import warnings
 
 from .. import _files
-from ..units import ANGLES, JointUnits
+from ..model.units import ANGLES, JointUnits
 from ..task import TaskError
 from ._process import run_command, staged_outputs
 

@@ -138,7 +138,7 @@ def run(task: dict, say):
     """The identification of a checked task: an `rrr_sym.identify.IdentificationResult`."""
     import rrr_sym
     from rrr_sym import identify
-    from rrr_sym.control import scaled_inertia
+    from rrr_sym.model import scaled_inertia
 
     recordings = _recordings(task) if task["data"] is not None else None
     _check_cutoff(task, recordings)

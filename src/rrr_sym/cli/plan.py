@@ -17,7 +17,7 @@ from .. import _files
 from .._files import OutputFolderError, check_output_folder
 from ..task import (DEFAULT_MOVE_TIME, KEYS, PLAN_KEYS, TaskError, Where, check_value, default_move, flag_of,
                     limits_text, outside_limits, read_task_file, robot_manifest)
-from ..units import JointUnits
+from ..model.units import JointUnits
 from ._flags import add_flags
 from ._process import Stop, run_command, staged_outputs
 
@@ -238,7 +238,7 @@ def run(task: dict, verbose: bool, where: Where | None = None):
 def _run(task: dict, verbose: bool, where: Where | None):
     import rrr_sym
     from rrr_sym import plan as planning
-    from rrr_sym.units import JointUnits
+    from rrr_sym.model.units import JointUnits
 
     if where is None:
         where = Where((name, flag_of(name)) for name in task)

@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import _files
 from ..simulate import simulate
-from ..units import QUANTITIES, JointUnits
+from ..model.units import QUANTITIES, JointUnits
 from ..task import (INTEGRAL_CONTROLLERS, LAW_KEYS, SIMULATE, Task, Where, check_work, controller_name, endpoints,
                     law_options, output_units, resolve, setup, task_as_run)
 from ._flags import add_flags
@@ -95,7 +95,7 @@ def run(task: dict, where=None):
     return model, result, trajectory
 
 
-#: The metrics of summary.json and the table, and their quantities (`rrr_sym.units.QUANTITIES`) or units.
+#: The metrics of summary.json and the table, and their quantities (`rrr_sym.model.units.QUANTITIES`) or units.
 METRIC_UNITS = {"rms_error": "position", "max_error": "position", "final_error": "position", "peak_tau": "effort",
                 "tau_max": "effort", "time_over_limit": "s", "settling_tolerance": "position",
                 "settling_time": "s", "chattering_onset": "s", "energy": "J", "peak_qd": "velocity",
@@ -103,7 +103,7 @@ METRIC_UNITS = {"rms_error": "position", "max_error": "position", "final_error":
 
 
 def shown_metrics(result, units, qd_max=None) -> tuple[dict, dict]:
-    """The result's metrics in ``units`` (a `rrr_sym.units.JointUnits`), and the unit of each.
+    """The result's metrics in ``units`` (a `rrr_sym.model.units.JointUnits`), and the unit of each.
 
     Returns ``(metrics, metric_units)``: arrays of shape (n,) (``energy`` a
     float), and per metric a list of units per joint or one unit.
@@ -212,7 +212,7 @@ def _cell(value, fmt: str, unit: str = "") -> str:
 
 
 def metrics_table(result, units=None, qd_max=None) -> str:
-    """The metrics per joint, each cell in its joint's unit (``units``, a `rrr_sym.units.JointUnits`;
+    """The metrics per joint, each cell in its joint's unit (``units``, a `rrr_sym.model.units.JointUnits`;
     default SI), then the energy, what the cells' words mean, and the stability warnings the run recorded;
     with ``qd_max`` (SI, shape (n,): the model's velocity limits) the peak |qd| against it as well."""
     units = units if units is not None else JointUnits(result, angles="rad")

@@ -56,7 +56,7 @@ from .options import ADAPT_SUBSETS, Adaptation, SlidingMode, subset_columns
 from .stability import (MAX_SAMPLES, StabilityFinding, StabilityWarning, characteristic_polynomial, check_gains,
                         check_sliding_rate, closed_loop_matrix, continuous_matrix, jury_stable, largest_stable_gains,
                         loop_gain, spectral_radius)
-from .variants import scaled_inertia
+from ..model.variants import scaled_inertia
 
 __all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "REGRESSOR_CONTROLLERS", "ADAPT_SUBSETS", "Adaptation",
            "SlidingMode", "sliding_variables", "regressor_law", "subset_columns", "check_sliding_gains",

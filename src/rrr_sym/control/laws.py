@@ -11,7 +11,7 @@ import casadi
 import numpy as np
 
 from .. import _inputs
-from .._fold import folded_functions
+from ..model.folded import folded_functions
 
 __all__ = ["ControllerName", "CONTROLLER_NAMES", "CONTROLLERS", "REGRESSOR_CONTROLLERS", "INTEGRAL_CONTROLLERS",
            "CONTROL_TERMS", "control_law", "sliding_variables", "saturation", "adapt_parameters", "regressor_law",

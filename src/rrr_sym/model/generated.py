@@ -15,7 +15,7 @@ import re
 
 import casadi
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = ["ModelFolderError", "find_model", "read_manifest", "bundled_robots", "dynamic_parameter_names"]
 
@@ -55,7 +55,8 @@ JOINT_LIMITS = {
 }
 JOINT_TYPES = ("revolute", "prismatic")
 
-_PACKAGE = pathlib.Path(__file__).resolve().parent
+#: The rrr_sym package folder (this module is rrr_sym/model/generated.py).
+_PACKAGE = pathlib.Path(__file__).resolve().parents[1]
 _CHECKOUT = _PACKAGE.parents[1]
 #: Running from a source checkout (src layout), where generated/ sits beside derive/.
 _IN_CHECKOUT = _PACKAGE == _CHECKOUT / "src" / "rrr_sym" and (_CHECKOUT / "generated").is_dir()

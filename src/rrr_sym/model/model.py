@@ -25,10 +25,13 @@ from dataclasses import dataclass
 import casadi
 import numpy as np
 
-from . import _fold, _inputs, _native
-from ._generated import FUNCTIONS, find_model, read_manifest
+from .. import _inputs
+from ..errors import InputError
 from .equations import Equations, read_equations
-from .errors import InputError
+from .folded import folded_functions
+from .generated import FUNCTIONS, find_model, read_manifest
+from .native import CFunction, CompileError, compile_casadi, fastcall, load_library, warn_fallback
+from .rules import INERTIA_TOL, check_physical
 
 __all__ = ["Model", "load", "BACKENDS", "SingularMassMatrix", "BaseParameters"]
 
@@ -39,8 +42,6 @@ _SCALARS = frozenset({"kinetic_energy", "potential_energy"})
 #: Functions whose value is a matrix even when a dimension is 1 (a one-joint robot's M is (1, 1)).
 _MATRICES = frozenset({"mass_matrix", "coriolis_matrix", "tool_pose", "jacobian", "frame_origins", "regressor",
                        "regressor_sl", "regressor_base"})
-#: Relative tolerance of the inertia checks, as in derive/description.py.
-_INERTIA_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -118,12 +119,12 @@ def load(name_or_path="rrr", backend: str = "auto", threads: int = 2) -> "Model"
     if backend in ("auto", "compiled"):
         name = manifest["name"]
         try:
-            library = _native.load_library([folder / f"{name}.c"], name, include_dirs=[folder],
+            library = load_library([folder / f"{name}.c"], name, include_dirs=[folder],
                                            note=f"rrr_sym: compiling {name} for its first use (cached afterwards)...")
-        except _native.CompileError as exc:
+        except CompileError as exc:
             if backend == "compiled":
                 raise
-            _native.warn_fallback(exc, stacklevel=2)
+            warn_fallback(exc, stacklevel=2)
     params = np.array([p["default"] for p in manifest["parameters"]], dtype=float)
     return Model(folder, manifest, params, library, threads=threads)
 
@@ -179,7 +180,7 @@ class Model:
         nb = len(manifest["base_parameters"]["names"])
         self._dims = {name: FUNCTIONS[name][1](self.n, nb) for name in self._functions}
         self._shapes = {name: _shape(name, *dims) for name, dims in self._dims.items()}
-        # a _native.Library of the generated C, or a dict of _native.CFunction by C name (specialize)
+        # a native.Library of the generated C, or a dict of native.CFunction by C name (specialize)
         self._native = native
         self._parametric = native  # the library with p as an input (specialize() folds it)
         self.backend = "compiled" if native is not None else "casadi"
@@ -237,7 +238,7 @@ class Model:
 
         Returns
         -------
-        rrr_sym.equations.Equations
+        rrr_sym.model.Equations
             ``.markdown``, ``.latex``, the paths, and ``_repr_markdown_``.
 
         Raises
@@ -421,7 +422,7 @@ class Model:
 
         The parameters become constants, so every term that a zero parameter
         multiplies disappears: for the seed arm that is most of them, and the
-        functions run about twice as fast (see `_fold` for how ``h`` is chosen).  The code is generated with
+        functions run about twice as fast (see `rrr_sym.model.folded` for how ``h`` is chosen).  The code is generated with
         CasADi, compiled once and cached by its hash; `with_params` on the
         result returns an ordinary (parametric) model.
 
@@ -430,7 +431,7 @@ class Model:
         rrr_sym.CompileError
             If there is no working C compiler.
         """
-        folded = _fold.folded_functions(self)
+        folded = folded_functions(self)
         functions = []
         for fname, spec in self._functions.items():
             inputs = [casadi.SX.sym(a["name"], a["size"]) for a in spec["inputs"]]  # p stays, unused
@@ -439,7 +440,7 @@ class Model:
             # p, the last input, is passed once to a batch, as to the generated C
             functions.append((spec["c_function"], casadi.Function(f"folded_{fname}", inputs, [flat]),
                               (len(inputs) - 1,)))
-        cfunctions = _native.compile_casadi(functions, f"{self.name}-folded")
+        cfunctions = compile_casadi(functions, f"{self.name}-folded")
         model = Model(self.folder, self._manifest, self._params, cfunctions, threads=self.threads)
         model.backend = "compiled (parameters folded)"
         model._parametric = self._parametric
@@ -465,7 +466,7 @@ class Model:
                 return out
         return self._evaluate(fname, args)
 
-    def _cfunction(self, fname: str) -> "_native.CFunction":
+    def _cfunction(self, fname: str) -> CFunction:
         cf = self._cfunctions.get(fname)
         if cf is None:
             spec = self._functions[fname]
@@ -486,7 +487,7 @@ class Model:
         evaluates and reports.  It is what a call costs from Python, so it
         does as little as it can.
         """
-        helper = _native.fastcall()
+        helper = fastcall()
         count = len(FUNCTIONS[fname][0])
         if helper is None or not 1 <= count <= 3:  # the helper takes one to three joint inputs
             return None
@@ -570,7 +571,7 @@ class Model:
         for row in bad.tolist():
             M = self.mass_matrix(q[row])
             eig = np.linalg.eigvalsh((M + M.T) / 2) if np.isfinite(M).all() else np.array([np.nan])
-            if not (eig.min() > _INERTIA_TOL * max(1.0, float(np.abs(eig).max()))):
+            if not (eig.min() > INERTIA_TOL * max(1.0, float(np.abs(eig).max()))):
                 singular.append((row, float(eig.min())))
         if singular:
             row, smallest = singular[0]
@@ -600,72 +601,3 @@ def _shape(fname: str, rows: int, cols: int) -> tuple:
 
 def _count(N) -> str:
     return "one state" if N is None else f"{N} states"
-
-
-def _physical_rules(n: int) -> list:
-    """The robot file's rules (derive/description.py) on single parameters: ``(name, test, expected)``, the
-    test taking a NumPy array (one value or many)."""
-    rules = []
-    for i in range(1, n + 1):
-        rules += [(f"m{i}", lambda x: x >= 0, f"a mass >= 0 (kg) for link {i}"),
-                  (f"Jm{i}", lambda x: x >= 0, f"a motor inertia >= 0 (kg m^2) for joint {i}"),
-                  (f"G{i}", lambda x: x != 0, f"a nonzero gear ratio for joint {i}"),
-                  (f"B{i}", lambda x: x >= 0, f"viscous friction >= 0 for joint {i}"),
-                  (f"Tcp{i}", lambda x: x >= 0, f"Coulomb friction Tc+ >= 0 for joint {i} (the robot file's "
-                   "coulomb[0])"),
-                  (f"Tcn{i}", lambda x: x <= 0, f"Coulomb friction Tc- <= 0 for joint {i} (the robot file's "
-                   "coulomb[1])")]
-    return rules + [("payload", lambda x: x >= 0, "a payload mass >= 0 (kg)")]
-
-
-def _inertia_keys(i: int) -> list:
-    return [f"I{i}{s}" for s in ("xx", "yy", "zz", "xy", "yz", "xz")]
-
-
-def _inertia_ok(values: np.ndarray) -> np.ndarray:
-    """Whether each row's link inertia ``(Ixx, Iyy, Izz, Ixy, Iyz, Ixz)`` is positive semidefinite; and the
-    principal moments (rows of 3)."""
-    ixx, iyy, izz, ixy, iyz, ixz = np.moveaxis(np.atleast_2d(values), -1, 0)
-    tensors = np.stack([np.stack([ixx, ixy, ixz], -1), np.stack([ixy, iyy, iyz], -1),
-                        np.stack([ixz, iyz, izz], -1)], -2)
-    eig = np.linalg.eigvalsh(tensors)
-    scale = np.maximum(1e-300, np.abs(eig).max(axis=-1))
-    return eig.min(axis=-1) >= -_INERTIA_TOL * scale, eig
-
-
-def check_physical(p: dict, n: int) -> None:
-    """The robot file's rules (derive/description.py) on a parameter vector, by name (the rules whose
-    parameters ``p`` holds)."""
-    for name, test, expected in _physical_rules(n):
-        if name in p and not test(np.float64(p[name])):
-            raise ValueError(f"with_params: {name} = {p[name]:g}: expected {expected}")
-    for i in range(1, n + 1):
-        keys = _inertia_keys(i)
-        if all(k in p for k in keys):
-            ok, eig = _inertia_ok(np.array([p[k] for k in keys], dtype=float))
-            if not ok[0]:
-                raise ValueError(
-                    f"with_params: {', '.join(f'{k} = {p[k]:g}' for k in keys)}: expected the inertia of link {i} "
-                    "about its centre of mass to be positive semidefinite, got principal moments "
-                    + ", ".join(f"{e:.6g}" for e in eig[0]))
-
-
-def physical_rows(P: np.ndarray, names, n: int, columns=None) -> np.ndarray:
-    """Whether each row of ``P`` (parameter vectors, shape (N, n_p), in the order of ``names``) keeps the
-    rules `check_physical` applies, on the parameters of ``columns`` (indices; default all), shape (N,).
-
-    The message of a failing row is `check_physical`'s on that row.
-    """
-    P = np.atleast_2d(np.asarray(P, dtype=float))
-    index = {name: k for k, name in enumerate(names)}
-    chosen = set(range(len(names)) if columns is None else columns)
-    ok = np.ones(len(P), dtype=bool)
-    for name, test, _ in _physical_rules(n):
-        k = index.get(name)
-        if k is not None and k in chosen:
-            ok &= test(P[:, k])
-    for i in range(1, n + 1):
-        ks = [index.get(key) for key in _inertia_keys(i)]
-        if None not in ks and all(k in chosen for k in ks):
-            ok &= _inertia_ok(P[:, ks])[0]
-    return ok

@@ -52,8 +52,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ._files import sigterm_as_exit, write_text_atomically
-from .errors import RunFailed
+from .._files import sigterm_as_exit, write_text_atomically
+from ..errors import RunFailed
 
 __all__ = ["CompileError", "compiler", "cache_dir", "build", "Library", "load_library", "CFunction",
            "compile_casadi", "compiled_nlpsol", "fastcall", "warn_once", "warn_fallback"]

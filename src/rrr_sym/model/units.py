@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _inputs
+from .. import _inputs
 
 __all__ = ["JOINT_TYPES", "QUANTITIES", "ANGLES", "JointUnits", "joint_types", "as_joint_units"]
 

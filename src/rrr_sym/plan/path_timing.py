@@ -33,7 +33,7 @@ import numpy as np
 from .. import _inputs
 from ..trajectory import PiecewisePolynomial
 from ..trajectory.piecewise import hermite_coefficients
-from ..units import JointUnits, joint_types
+from ..model.units import JointUnits, joint_types
 from .io import save_plan
 from .result import PlanningFailed
 

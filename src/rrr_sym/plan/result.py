@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..trajectory import PiecewisePolynomial
-from ..units import as_joint_units
+from ..model.units import as_joint_units
 from .io import save_plan
 from .limits import CHECK_RATE, LimitRatios
 
@@ -160,7 +160,7 @@ class PlanResult:
 
         Parameters
         ----------
-        units : rrr_sym.units.JointUnits or {"deg", "rad"}
+        units : rrr_sym.model.units.JointUnits or {"deg", "rad"}
             Unit of the revolute joints' positions and velocities (prismatic
             joints in m, their forces in N).
         """
@@ -214,7 +214,7 @@ class PlanResult:
         out : str or os.PathLike
             An existing folder.
         fmt : {"png", "pdf", "svg"}
-        units : rrr_sym.units.JointUnits or {"deg", "rad"}
+        units : rrr_sym.model.units.JointUnits or {"deg", "rad"}
             As `plot`'s.
         """
         fig = self.plot(units=units)

@@ -18,7 +18,7 @@ from .. import _inputs
 from .._core import ipopt
 from ..model import Model
 from ..trajectory import PiecewisePolynomial, Quintic
-from ..units import as_joint_units, joint_types
+from ..model.units import as_joint_units, joint_types
 from .limits import CHECK_RATE, LimitRatios, held_velocity, limit_ratios
 from .result import CONTROL_RATE, DEFAULT_VELOCITY_MARGIN, OBJECTIVES, PlanningFailed, PlanResult
 from .transcription import split_intervals, transcription

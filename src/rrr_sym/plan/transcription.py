@@ -12,13 +12,13 @@ import threading
 import casadi
 import numpy as np
 
-from .. import _native
+from ..model import native
 
 __all__ = ["Transcription", "transcription", "split_intervals"]
 
 #: The compiler flags of the NLP's library: -O0 compiles the seed arm's in a third of -O1's time, and its
 #: solves take about as long (most of a solve is IPOPT's own linear algebra).
-_FLAGS = (*_native.SHARED, "-O0")
+_FLAGS = (*native.SHARED, "-O0")
 
 
 def split_intervals(intervals: int, legs: int) -> list:
@@ -148,7 +148,7 @@ class Transcription:
         why = (f"rrr_sym.plan: compiling the NLP of {self.robot} with {self.N} intervals in {self.S} "
                f"leg{'s' if self.S > 1 else ''} ({hessian} Hessian): the first plan of this structure (cached "
                "afterwards)...")
-        return _native.compiled_nlpsol("plan", self.nlp, opts, extra=hessian, note=why, flags=_FLAGS)
+        return native.compiled_nlpsol("plan", self.nlp, opts, extra=hessian, note=why, flags=_FLAGS)
 
     def split(self, x):
         """``(Q, QD, A, T)`` of a decision vector: shapes (N + 1, n), (N + 1, n), (N, n) and (S,).

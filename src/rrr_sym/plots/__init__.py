@@ -7,7 +7,7 @@ after, `plot_study` a study's run table (heat maps, lines, histograms and
 empirical CDFs of a metric over the study's axes). The command line selects the Agg backend unless asked to ``--show``
 the figures.
 
-Every figure shows each joint in its own unit (`rrr_sym.units.JointUnits`):
+Every figure shows each joint in its own unit (`rrr_sym.model.units.JointUnits`):
 deg (or rad), deg/s, N m for a revolute joint; m, m/s, N for a prismatic one.
 ``units`` is a `JointUnits`, or ``"deg"``/``"rad"`` with the joint types of
 the model (or of the result's ``info["joint_types"]``).

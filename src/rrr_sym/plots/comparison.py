@@ -11,7 +11,7 @@ import numpy as np
 from .._files import json_safe
 from .._inputs import describe
 from .._text import text_table
-from ..units import JointUnits
+from ..model.units import JointUnits
 from .style import DESIRED, draw_limits, fit_ylim, joint_axes, joint_units, legend_beside, pyplot, torque_axis
 
 __all__ = ["COMPARISONS", "compare", "compare_metrics", "compare_table"]

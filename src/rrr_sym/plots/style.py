@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..units import JointUnits, as_joint_units
+from ..model.units import JointUnits, as_joint_units
 
 __all__ = ["CONTROLLER_NAMES", "LIMIT_REACH", "DESIRED", "DPI", "pyplot", "joint_units", "controller_title",
            "joint_axes", "legend_beside", "fit_ylim", "limit_note", "torque_axis", "draw_limits"]

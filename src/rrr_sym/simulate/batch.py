@@ -14,10 +14,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from .. import _native
 from .._inputs import choice, integer, states, vector
 from ..control import Gains, GainSchedule
-from ..model import physical_rows
+from ..model import native, physical_rows
 from .checks import SimulationDiverged, check_mass_matrix, regular
 from .parameters import check_parameters
 
@@ -186,7 +185,7 @@ class BatchRuns:
         if self._vm_reason is None:
             try:
                 self._compiled()
-            except _native.CompileError:
+            except native.CompileError:
                 pass  # run() warns and falls back
 
         def one(index):

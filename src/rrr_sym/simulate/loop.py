@@ -19,12 +19,12 @@ import hashlib
 import casadi
 import numpy as np
 
-from .. import _native
-from .._fold import folded_functions
 from .._inputs import choice, describe, integer, states, vector
 from ..control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, Gains, GainSchedule, \
     check_integral, check_sliding_gains, control_law, controller_terms, integrate_error, regressor_law, \
     scheduled_gains
+from ..model import native
+from ..model.folded import folded_functions
 from .batch import BatchRuns
 from .checks import DIVERGENCE_BOUND, check_divergence, check_memory, check_models, check_trajectory, law_options
 from .graph import controller_periods, kept_rows, kept_steps, repeat, rk4_step
@@ -459,7 +459,7 @@ class ClosedLoop(BatchRuns):
             f = self.function  # dense already; mapaccum's code is a loop over the periods
             digest = hashlib.sha256(f.serialize().encode()).hexdigest()[:16]
             export = f"{self.plant.name}_closed_loop_{digest}"
-            self._lib_function = _native.compile_casadi([(export, f)], f"{self.plant.name}-loop")[export]
+            self._lib_function = native.compile_casadi([(export, f)], f"{self.plant.name}-loop")[export]
         return self._lib_function
 
     def run(self, gains: Gains, q0=None, qd0=None, noise=None, p_plant=None, p_controller=None,
@@ -536,9 +536,9 @@ class ClosedLoop(BatchRuns):
         if compiled and self._vm_reason is None:
             try:
                 function = self._compiled()
-            except _native.CompileError as exc:
+            except native.CompileError as exc:
                 self._vm_reason = str(exc)
-                _native.warn_fallback(exc, stacklevel=2)
+                native.warn_fallback(exc, stacklevel=2)
         backend = "compiled" if compiled and self._vm_reason is None else "casadi"
         if backend == "compiled":
             if self._sizes is None:

@@ -4,7 +4,7 @@ Two tables:
 
 * `METRICS`, what a `SimulationResult` reports (``rms_error``,
   ``settling_time``, ...): name, label, the quantity of its unit
-  (`rrr_sym.units.QUANTITIES`, or ``"s"``/``"J"``), per joint or not, and
+  (`rrr_sym.model.units.QUANTITIES`, or ``"s"``/``"J"``), per joint or not, and
   whether a study (`rrr_sym.sweep`) can keep it per run.  The CLIs, the
   figures and the studies read their tables from it.
 * `SUMS`, the per-step sums the loops accumulate over every controller step,
@@ -47,7 +47,7 @@ class Metric:
     label : str
         How tables and figures name it.
     quantity : str
-        The quantity of its unit (`rrr_sym.units.QUANTITIES`: ``position``,
+        The quantity of its unit (`rrr_sym.model.units.QUANTITIES`: ``position``,
         ``effort``) or a fixed unit (``s``, ``J``).
     per_joint : bool
         One value per joint (else one value for the run).

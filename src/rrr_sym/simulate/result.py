@@ -384,8 +384,8 @@ class SimulationResult:
         })
 
     # -- export ------------------------------------------------------------------------
-    #: The columns of `to_csv` (one per joint each, after ``t``) and their quantities (`rrr_sym.units.QUANTITIES`),
-    #: and the arrays of `to_npz`.
+    #: The columns of `to_csv` (one per joint each, after ``t``) and their quantities
+    #: (`rrr_sym.model.units.QUANTITIES`), and the arrays of `to_npz`.
     CSV_COLUMNS = {"q": "position", "qd": "velocity", "qdd": "acceleration", "tau": "effort", "tau_demand": "effort",
                    "q_des": "position", "qd_des": "velocity", "qdd_des": "acceleration", "error": "position"}
     NPZ_KEYS = ("t", "q", "qd", "qdd", "tau", "tau_demand", "q_des", "qd_des", "qdd_des", "error")
@@ -401,7 +401,7 @@ class SimulationResult:
         ----------
         path : str or os.PathLike
             The file; its folder must exist.
-        units : rrr_sym.units.JointUnits or {"deg", "rad"}, optional
+        units : rrr_sym.model.units.JointUnits or {"deg", "rad"}, optional
             The units of the columns: a `JointUnits`, or the unit of the
             revolute joints (the result's `joint_types` give the
             types); default SI (rad, rad/s, rad/s², N m for revolute joints;
@@ -416,7 +416,7 @@ class SimulationResult:
         ValueError
             ``units`` neither a `JointUnits` nor "deg"/"rad", or one for another number of joints.
         """
-        from ..units import as_joint_units
+        from ..model.units import as_joint_units
 
         path = pathlib.Path(path)
         n = self.q.shape[1]
@@ -558,7 +558,7 @@ class SimulationResult:
         model : rrr_sym.Model, optional
             Needed by ``path3d`` (tool positions).
         units : JointUnits or {"deg", "rad"}
-            How each joint is shown (`rrr_sym.units.JointUnits`; revolute joints in degrees by default).
+            How each joint is shown (`rrr_sym.model.units.JointUnits`; revolute joints in degrees by default).
 
         Returns
         -------

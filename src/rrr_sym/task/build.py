@@ -16,18 +16,19 @@ import numpy as np
 
 import rrr_sym
 
-from ..control import ADAPT_SUBSETS, Adaptation, Gains, SlidingMode, scaled_inertia
+from ..control import ADAPT_SUBSETS, Adaptation, Gains, SlidingMode
 from ..identify import read_parameters
 from ..trajectory.ik import is_rrr_arm, rrr_ik_all, wrap_angle
 from ..plan import read_plan
 from ..trajectory import point_to_point, task_space_move
-from ..units import JointUnits
+from ..model import scaled_inertia
+from ..model.units import JointUnits
 from .moves import limits_text, outside_limits
 from .schema import Task, TaskError, Where, flag_of
 
 
 def input_units(task: Mapping, model) -> JointUnits:
-    """The units q0/qf are given in: `rrr_sym.units.JointUnits` of the model, revolute joints in ``angles``.
+    """The units q0/qf are given in: `rrr_sym.model.units.JointUnits` of the model, revolute joints in ``angles``.
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """A robot's default move and the joint-limit check of a task's joint positions.
 
-Joint positions (``q0``, ``qf``) are in the units of `rrr_sym.units.JointUnits`:
+Joint positions (``q0``, ``qf``) are in the units of `rrr_sym.model.units.JointUnits`:
 revolute joints in degrees (radians with ``angles = "rad"``), prismatic
 joints in metres.  Without them the move is `default_move`'s.
 """
@@ -11,7 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..units import JointUnits
+from ..model.units import JointUnits
 from .schema import DEFAULT_MOVE_TIME, SEED_MOVE, TaskError
 
 def joint_units(manifest: dict, angles: str, where: str) -> JointUnits:

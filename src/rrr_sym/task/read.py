@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _files, _inputs
-from .._generated import ModelFolderError, find_model, read_manifest
+from ..model.generated import ModelFolderError, find_model, read_manifest
 from ..control import CONTROLLERS, GainSchedule
 from .schema import GAIN_MAX, KEYS, Key, TaskError
 from .values import check_value

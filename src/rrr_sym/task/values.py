@@ -163,7 +163,7 @@ def scenario_offsets(values: dict, units) -> np.ndarray:
     ----------
     values : dict
         `parse_scenario`'s result.
-    units : rrr_sym.units.JointUnits
+    units : rrr_sym.model.units.JointUnits
         The robot's joint units (the revolute unit is the task's ``angles``).
 
     Returns

@@ -27,7 +27,7 @@ import casadi
 import numpy as np
 
 from .. import _inputs
-from ..units import joint_types
+from ..model.units import joint_types
 
 __all__ = ["IKSolution", "rrr_ik", "rrr_ik_all", "numeric_ik", "within_limits", "is_rrr_arm", "SHOULDERS", "ELBOWS",
            "rrr_ik_continuous", "wrap_angle", "euclidean_norm"]

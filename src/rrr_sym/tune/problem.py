@@ -16,10 +16,11 @@ from concurrent.futures import ThreadPoolExecutor
 import casadi
 import numpy as np
 
-from .. import _inputs, _native
+from .. import _inputs
 from .._core.ipopt import StopWhenInterrupted
 from .._tune_loop import KS_RHO as _KS_RHO, ScenarioLoop, aggregate_ks
 from ..control import DEFAULT_GAINS, GAIN_MAX, Gains, GainSchedule
+from ..model import native
 from ..simulate import ClosedLoop, controller_periods
 from .bounds import STABILITY_MARGIN, gains_on_bounds, stability_caps, unstable_initial_gains
 from .callbacks import ScenarioCallback, ScenarioEvaluator
@@ -398,7 +399,7 @@ class GainProblem:
                f"{', schedule' if self.segments > 1 else ''}): {self.model.name}, {self.controller}, "
                f"{self.duration:g} s at {1 / self.Ts:g} Hz{f', {self.segments} segments' if self.segments > 1 else ''}")
         def check_loop():   # the re-simulations' loop, built beside it (a compiler on each core)
-            with contextlib.suppress(_native.CompileError):   # its run() falls back and warns
+            with contextlib.suppress(native.CompileError):   # its run() falls back and warns
                 self.check._compiled()
                 if self.check_schedule is not self.check:
                     self.check_schedule._compiled()
@@ -407,8 +408,8 @@ class GainProblem:
             pool.submit(check_loop)
             try:
                 self.scenario_loop.compiled(note=why + "...")
-            except _native.CompileError as exc:
-                _native.warn_fallback(exc, stacklevel=3)
+            except native.CompileError as exc:
+                native.warn_fallback(exc, stacklevel=3)
                 self._evaluator.function = None
                 return
         self._evaluator.function = self.scenario_loop.compiled()

@@ -12,8 +12,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import _inputs
-from ..control import Gains, scaled_inertia
-from ..units import JointUnits
+from ..control import Gains
+from ..model import scaled_inertia
+from ..model.units import JointUnits
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound",
            "ClippedGain", "TuneResult", "DEFAULT_SCENARIOS", "TUNED_CONTROLLERS"]
@@ -352,7 +353,7 @@ class TuneResult:
         ----------
         angles : {"deg", "rad"}
             The unit of revolute joints' errors (prismatic joints in m; torques in N m or N), as
-            `rrr_sym.units.JointUnits`.
+            `rrr_sym.model.units.JointUnits`.
 
         Returns
         -------
