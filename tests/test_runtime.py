@@ -139,6 +139,21 @@ def test_with_params_payload_equals_pinocchio_point_mass():
     assert model.param("payload") == 0.5 and rrr_sym.load("rrr").param("payload") == 0.0
 
 
+
+def test_added_payload_adds_to_the_tool_point_mass():
+    from rrr_sym.model import added_payload
+
+    base = rrr_sym.load("rrr").with_params(payload=0.25)
+    heavier = added_payload(base, 0.5)
+    assert heavier.param("payload") == 0.75
+    assert np.array_equal(np.delete(heavier.params, heavier.param_names.index("payload")),
+                          np.delete(base.params, base.param_names.index("payload")))
+    assert added_payload(base, 0) is base
+    with pytest.raises(ValueError, match=r"^added_payload: mass: expected a finite number, got nan$"):
+        added_payload(base, float("nan"))
+    with pytest.raises(ValueError, match=r"^with_params: payload = -0.75: expected a payload mass >= 0 \(kg\)$"):
+        added_payload(base, -1.0)
+
 def test_parameter_names_and_defaults():
     model = rrr_sym.load("rrr")
     assert model.param_names[:4] == ("m1", "c1x", "c1y", "c1z")

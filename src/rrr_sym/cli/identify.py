@@ -138,7 +138,7 @@ def run(task: dict, say):
     """The identification of a checked task: an `rrr_sym.identify.IdentificationResult`."""
     import rrr_sym
     from rrr_sym import identify
-    from rrr_sym.model import scaled_inertia
+    from rrr_sym.model import added_payload, scaled_inertia
 
     recordings = _recordings(task) if task["data"] is not None else None
     _check_cutoff(task, recordings)
@@ -150,7 +150,7 @@ def run(task: dict, say):
                                       " (its last quarter held out for validation)")
         return identify.identify_recordings(nominal, *recordings, method=task["method"], cutoff=task["cutoff"],
                                             regularization=task["regularization"], source=source)
-    plant = model.with_params(payload=model.param("payload") + task["payload"]) if task["payload"] else model
+    plant = added_payload(model, task["payload"])
     return identify.identify_model(plant, nominal, method=task["method"], harmonics=task["harmonics"],
                                    period=task["period"], periods=task["periods"], noise_q=task["noise"][0],
                                    noise_tau=task["noise"][1], seed=task["seed"], cutoff=task["cutoff"],

@@ -5,7 +5,7 @@ checking the folders ``python -m derive`` writes), `native` (compiling C
 once, cached by content; `CompileError`), `folded` (the CasADi functions
 with a model's parameter values folded in, for `Model.specialize`), `rules`
 (the robot file's rules on parameter values), `variants` (plant variants:
-`scaled_inertia`), `equations` (`Equations`, the documents derive writes)
+`added_payload`, `scaled_inertia`), `equations` (`Equations`, the documents derive writes)
 and `units` (`units.JointUnits`, the units of joint quantities by joint type).
 """
 from __future__ import annotations
@@ -15,7 +15,8 @@ from .generated import ModelFolderError, bundled_robots
 from .model import BACKENDS, BaseParameters, Model, SingularMassMatrix, load
 from .native import CompileError
 from .rules import check_physical, physical_rows
-from .variants import scaled_inertia
+from .variants import added_payload, scaled_inertia
 
 __all__ = ["Model", "load", "BACKENDS", "SingularMassMatrix", "BaseParameters", "Equations", "CompileError",
-           "ModelFolderError", "bundled_robots", "check_physical", "physical_rows", "scaled_inertia"]
+           "ModelFolderError", "bundled_robots", "check_physical", "physical_rows", "added_payload",
+           "scaled_inertia"]

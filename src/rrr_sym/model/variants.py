@@ -1,11 +1,37 @@
-"""Plant variants the controllers are tried against: the arm with its masses and inertias scaled."""
+"""Plant variants the controllers are tried against: the arm with a payload added, or its masses and inertias scaled."""
 from __future__ import annotations
 
 import numpy as np
 
 from .. import _inputs
 
-__all__ = ["scaled_inertia"]
+__all__ = ["added_payload", "scaled_inertia"]
+
+
+def added_payload(model, mass: float):
+    """``model`` with ``mass`` (kg) added to the point mass at its tool (the ``payload`` parameter).
+
+    A task's or a scenario's ``payload`` is ``added_payload(model, payload)``.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The model to load.
+    mass : float
+        The mass added, kg; 0 gives ``model`` itself.
+
+    Returns
+    -------
+    rrr_sym.Model
+
+    Raises
+    ------
+    ValueError
+        ``mass`` is not a finite number, or the payload it makes is negative
+        (see `rrr_sym.Model.with_params`).
+    """
+    mass = _inputs.number(mass, "added_payload: mass", unit="kg")
+    return model.with_params(payload=model.param("payload") + mass) if mass else model
 
 
 def scaled_inertia(model, factor: float):

@@ -21,7 +21,7 @@ from ..identify import read_parameters
 from ..trajectory.ik import is_rrr_arm, rrr_ik_all, wrap_angle
 from ..plan import read_plan
 from ..trajectory import point_to_point, task_space_move
-from ..model import scaled_inertia
+from ..model import added_payload, scaled_inertia
 from ..model.units import JointUnits
 from .moves import limits_text, outside_limits
 from .schema import Task, TaskError, Where, flag_of
@@ -131,7 +131,7 @@ def setup(task: Mapping, where: Where | None = None) -> tuple:
             trajectory = point_to_point(task["trajectory"], q0, qf, task["move_time"])
     payload = task.get("payload", 0.0)
     model_error = task.get("model_error", 0.0)
-    plant = model.with_params(payload=model.param("payload") + payload) if payload else model
+    plant = added_payload(model, payload)
     controller_base = controller_params_model(model, task, where)
     controller_model = scaled_inertia(controller_base, 1.0 + model_error) if model_error else controller_base
     return model, plant, controller_model, trajectory, gains

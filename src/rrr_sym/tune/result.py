@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import _inputs
 from ..control import Gains
-from ..model import scaled_inertia
+from ..model import added_payload, scaled_inertia
 from ..model.units import JointUnits
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound",
@@ -103,7 +103,7 @@ class Scenario:
 
     def plant(self, model):
         plant = scaled_inertia(model, 1.0 + self.mass_error) if self.mass_error else model
-        return plant.with_params(payload=model.param("payload") + self.payload) if self.payload else plant
+        return added_payload(plant, self.payload)
 
     def q0(self, q_ref0):
         n = len(q_ref0)
