@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import rrr_sym
-from rrr_sym import _native
+from rrr_sym.model import native as _native
 from references import GENERATED, ROOT, friction, pinocchio_model, read_robot
 
 pin = pytest.importorskip("pinocchio", reason="Pinocchio (pip install pin) is the independent reference")
@@ -78,7 +78,7 @@ def test_output_shapes():
 
 
 def test_large_batch_split_over_threads_equals_single_calls():
-    from rrr_sym._native import MIN_PER_THREAD
+    from rrr_sym.model.native import MIN_PER_THREAD
 
     model = rrr_sym.load("rrr", threads=3)
     assert model.threads == 3
@@ -139,6 +139,21 @@ def test_with_params_payload_equals_pinocchio_point_mass():
     assert model.param("payload") == 0.5 and rrr_sym.load("rrr").param("payload") == 0.0
 
 
+
+def test_added_payload_adds_to_the_tool_point_mass():
+    from rrr_sym.model import added_payload
+
+    base = rrr_sym.load("rrr").with_params(payload=0.25)
+    heavier = added_payload(base, 0.5)
+    assert heavier.param("payload") == 0.75
+    assert np.array_equal(np.delete(heavier.params, heavier.param_names.index("payload")),
+                          np.delete(base.params, base.param_names.index("payload")))
+    assert added_payload(base, 0) is base
+    with pytest.raises(ValueError, match=r"^added_payload: mass: expected a finite number, got nan$"):
+        added_payload(base, float("nan"))
+    with pytest.raises(ValueError, match=r"^with_params: payload = -0.75: expected a payload mass >= 0 \(kg\)$"):
+        added_payload(base, -1.0)
+
 def test_parameter_names_and_defaults():
     model = rrr_sym.load("rrr")
     assert model.param_names[:4] == ("m1", "c1x", "c1y", "c1z")
@@ -180,7 +195,7 @@ def test_load_errors(tmp_path):
 
 def test_a_folder_named_like_a_bundled_robot_does_not_hide_it(tmp_path, monkeypatch):
     """An output folder ``scara/`` (say, of ``plan --out scara``) in the working folder, without a manifest."""
-    from rrr_sym._generated import bundled_robots, find_model
+    from rrr_sym.model.generated import bundled_robots, find_model
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "scara").mkdir()
@@ -218,7 +233,7 @@ def test_edited_file_says_run_make_derive(tmp_path):
 
 def test_runtime_input_hash_matches_derive():
     from derive.__main__ import input_hash as derive_hash
-    from rrr_sym._generated import input_hash as runtime_hash
+    from rrr_sym.model.generated import input_hash as runtime_hash
 
     data = (ROOT / "derive" / "robots" / "rrr.toml").read_bytes()
     assert runtime_hash(data, ROOT / "derive") == derive_hash(data)
@@ -310,7 +325,7 @@ def test_specialized_model_agrees_with_parametric(name):
 
 def test_stale_model_in_a_checkout_says_run_make_derive(tmp_path, monkeypatch):
     """A checkout whose derive/ changed after generated/ was written refuses the model."""
-    import rrr_sym._generated as folders
+    import rrr_sym.model.generated as folders
 
     shutil.copytree(ROOT / "derive", tmp_path / "derive", ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(GENERATED / "rrr", tmp_path / "generated" / "rrr")

@@ -2,7 +2,7 @@
 
 `text_table` lays out the metric tables of ``rrr-simulate`` and ``rrr-tune``,
 the comparison of `rrr_sym.plots.compare_table` and a study's summary
-(`rrr_sym._study_report.summary_text`).  It draws nothing, so the plotting and
+(`rrr_sym.sweep.report.summary_text`).  It draws nothing, so the plotting and
 the report modules share it without importing each other.
 """
 from __future__ import annotations

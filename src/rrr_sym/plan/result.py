@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import RunFailed
 from ..trajectory import PiecewisePolynomial
-from ..units import as_joint_units
+from ..model.units import as_joint_units
 from .io import save_plan
 from .limits import CHECK_RATE, LimitRatios
 
@@ -161,7 +161,7 @@ class PlanResult:
 
         Parameters
         ----------
-        units : rrr_sym.units.JointUnits or {"deg", "rad"}
+        units : rrr_sym.model.units.JointUnits or {"deg", "rad"}
             Unit of the revolute joints' positions and velocities (prismatic
             joints in m, their forces in N).
         """
@@ -215,7 +215,7 @@ class PlanResult:
         out : str or os.PathLike
             An existing folder.
         fmt : {"png", "pdf", "svg"}
-        units : rrr_sym.units.JointUnits or {"deg", "rad"}
+        units : rrr_sym.model.units.JointUnits or {"deg", "rad"}
             As `plot`'s.
         """
         fig = self.plot(units=units)

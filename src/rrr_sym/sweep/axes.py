@@ -20,7 +20,7 @@ from .. import _inputs
 from .. import task as tasks
 from .._inputs import describe
 from ..control import CONTROLLERS
-from ..units import joint_types
+from ..model.units import joint_types
 from .errors import StudyError
 
 __all__ = ["Axis", "read_axis", "check_conflicts", "checked_number", "inertial_names", "MAX_VALUES", "DRAW_BLOCK",

@@ -12,11 +12,12 @@ import time
 
 import numpy as np
 
-from .. import _native, load
+from .. import load
 from .. import task as tasks
 from ..control import Gains
+from ..model import native
+from ..model.units import JointUnits, joint_types
 from ..simulate import ClosedLoop, ParameterMap
-from ..units import JointUnits, joint_types
 from .axes import inertial_names
 from .spec import Study
 
@@ -133,7 +134,7 @@ def cached_group(study: Study, key: tuple, recorded: bool) -> tuple:
             group = Group(study, key, study.record_every if recorded else None)
             try:  # compile now, so that the time is the build's, not the first run's
                 group.loop._compiled()
-            except _native.CompileError:
+            except native.CompileError:
                 pass  # the loop runs in CasADi's virtual machine, and its first run says so
             entry["group"] = group
             built = True

@@ -24,7 +24,7 @@ from .. import __version__, _files, load
 from .. import task as tasks
 from .._inputs import describe
 from .._study_table import column_names, column_units, columns_of, check_figures, metric_unit_of, split_metric
-from ..units import JointUnits, joint_types
+from ..model.units import JointUnits, joint_types
 from .axes import MAX_VALUES, checked_number, check_conflicts, read_axis
 from .errors import StudyError
 
@@ -36,7 +36,7 @@ __all__ = ["Study", "read_study", "STUDY_FORMAT", "METRICS", "METRIC_QUANTITY", 
 STUDY_FORMAT = 1
 #: The metrics a study can keep per run (one column per joint, ``energy`` one column).
 METRICS = ("rms_error", "max_error", "final_error", "peak_tau", "time_over_limit", "settling_time", "energy")
-#: The quantity (`rrr_sym.units.QUANTITIES`) of each per-joint metric, or its fixed unit.
+#: The quantity (`rrr_sym.model.units.QUANTITIES`) of each per-joint metric, or its fixed unit.
 METRIC_QUANTITY = {"rms_error": "position", "max_error": "position", "final_error": "position",
                    "peak_tau": "effort", "time_over_limit": "s", "settling_time": "s", "energy": "J"}
 #: The largest study (runs): more is a study to split.

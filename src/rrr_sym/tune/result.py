@@ -12,9 +12,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import _inputs
-from ..control import Gains, scaled_inertia
+from ..control import Gains
 from ..errors import InputError, RunFailed
-from ..units import JointUnits
+from ..model import added_payload, scaled_inertia
+from ..model.units import JointUnits
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound",
            "ClippedGain", "TuneResult", "DEFAULT_SCENARIOS", "TUNED_CONTROLLERS"]
@@ -103,7 +104,7 @@ class Scenario:
 
     def plant(self, model):
         plant = scaled_inertia(model, 1.0 + self.mass_error) if self.mass_error else model
-        return plant.with_params(payload=model.param("payload") + self.payload) if self.payload else plant
+        return added_payload(plant, self.payload)
 
     def q0(self, q_ref0):
         n = len(q_ref0)
@@ -353,7 +354,7 @@ class TuneResult:
         ----------
         angles : {"deg", "rad"}
             The unit of revolute joints' errors (prismatic joints in m; torques in N m or N), as
-            `rrr_sym.units.JointUnits`.
+            `rrr_sym.model.units.JointUnits`.
 
         Returns
         -------
