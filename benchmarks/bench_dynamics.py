@@ -67,7 +67,7 @@ import pinocchio as pin  # noqa: E402
 import references  # noqa: E402  (tests/references.py)
 import rrr_sym  # noqa: E402
 from rrr_sym.model import native as _native  # noqa: E402
-from rrr_sym._files import write_text_atomically  # noqa: E402
+from rrr_sym._core.files import write_text_atomically  # noqa: E402
 
 TOL = 1e-9
 #: robots whose Pinocchio model goes into the C++ harness: every bundled robot file (always all of them, so one

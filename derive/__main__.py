@@ -2,7 +2,7 @@
 
 Every robot file and ``DIR`` are checked before any derivation starts.  Each
 robot is derived and emitted into a temporary folder beside its target, which
-then replaces ``DIR/<name>/`` in one rename (`rrr_sym._files.staged_folder`):
+then replaces ``DIR/<name>/`` in one rename (`rrr_sym._core.files.staged_folder`):
 a failed or interrupted run leaves the previous output as it was, and robots
 of a batch derived before the interruption are complete.
 
@@ -24,7 +24,7 @@ import numpy as np
 import sympy
 
 from rrr_sym._core.signals import recorded
-from rrr_sym._files import OutputFolderError, check_output_folder, staged_folder
+from rrr_sym._core.files import OutputFolderError, check_output_folder, staged_folder
 
 from . import codegen
 from .checks import mass_matrix_warnings

@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 
 import sympy
 
-from rrr_sym import _inputs
+from rrr_sym._core import validate
+from rrr_sym.errors import InputError
 
 __all__ = ["DescriptionError", "Link", "Tool", "Robot", "load_robot", "parse_robot", "parse_angle"]
 
@@ -102,7 +103,7 @@ MIN_GEAR_RATIO = 1e-6
 INERTIA_TOL = 1e-9
 
 
-class DescriptionError(ValueError):
+class DescriptionError(InputError):
     """A robot description file that cannot be used, with a message naming where and why."""
 
 
@@ -358,7 +359,7 @@ class _Parser:
             self.fail(where, f"key '{key}': expected a number between {lo:g} and {hi:g}{' ' + unit if unit else ''}, "
                              f"got {_describe(value)}")
         try:
-            x = _inputs.number(value, f"key '{key}'", lo=lo, hi=hi, lo_open=positive, unit=unit)
+            x = validate.number(value, f"key '{key}'", lo=lo, hi=hi, lo_open=positive, unit=unit)
         except ValueError as exc:
             self.fail(where, str(exc))
         if nonzero and abs(x) < MIN_GEAR_RATIO:

@@ -673,7 +673,7 @@ def test_scenario_loop_values_and_derivatives_against_the_simulator(rrr):
     derivatives in the six gains against central differences of those (a short move with torques near the limits)."""
     from scipy.special import logsumexp
 
-    from rrr_sym._tune_loop import KS_RHO, ScenarioLoop
+    from rrr_sym.tune.scenario_loop import KS_RHO, ScenarioLoop
     from rrr_sym.simulate import ClosedLoop
 
     move = Quintic(Q_START, Q_END, 0.4)

@@ -37,7 +37,7 @@ import uuid
 
 import numpy as np
 
-from . import _inputs
+from ._core import validate
 from .errors import InputError, RunFailed
 
 __all__ = ["run_chunks", "check_scheduler", "ChunkStats", "ClusterUnavailable", "ChunkFailed", "INSTALL_HINT"]
@@ -218,21 +218,21 @@ def run_chunks(job, chunks, *, scheduler=None, workers: int = 2, on_result, prog
     ``rrr_sym`` (the same version) on every worker.
     """
     if not callable(job):
-        raise ValueError(f"job: expected a callable job(i) -> result, got {_inputs.describe(job)}")
+        raise ValueError(f"job: expected a callable job(i) -> result, got {validate.describe(job)}")
     chunks = _chunk_indices(chunks)
     if scheduler is None:
-        workers = _inputs.integer(workers, "workers", lo=1, hi=MAX_THREADS)
+        workers = validate.integer(workers, "workers", lo=1, hi=MAX_THREADS)
     if not callable(on_result):
-        raise ValueError(f"on_result: expected a callable on_result(i, result), got {_inputs.describe(on_result)}")
+        raise ValueError(f"on_result: expected a callable on_result(i, result), got {validate.describe(on_result)}")
     if progress is not None and not callable(progress):
         raise ValueError(f"progress: expected None or a callable progress(done, total, elapsed_s), "
-                         f"got {_inputs.describe(progress)}")
+                         f"got {validate.describe(progress)}")
     if key_prefix is not None and (not isinstance(key_prefix, str) or not key_prefix.strip()):
-        raise ValueError(f"key_prefix: expected None or a non-empty string, got {_inputs.describe(key_prefix)}")
-    timeout = _inputs.number(timeout, "timeout", lo=0, lo_open=True, unit=" s")
+        raise ValueError(f"key_prefix: expected None or a non-empty string, got {validate.describe(key_prefix)}")
+    timeout = validate.number(timeout, "timeout", lo=0, lo_open=True, unit=" s")
     delivery = _Delivery(on_result, progress, len(chunks))
     if not isinstance(processes, (bool, np.bool_)):
-        raise ValueError(f"processes: expected True or False, got {_inputs.describe(processes)}")
+        raise ValueError(f"processes: expected True or False, got {validate.describe(processes)}")
     if scheduler is None:
         return _run_local(job, chunks, workers, delivery, bool(processes))
     if processes:
@@ -282,10 +282,10 @@ def _checked_scheduler(scheduler) -> tuple:
 
 def _chunk_indices(chunks) -> list:
     if isinstance(chunks, (str, bytes)) or not hasattr(chunks, "__iter__"):
-        raise ValueError(f"chunks: expected an iterable of chunk indices (integers >= 0), got {_inputs.describe(chunks)}")
+        raise ValueError(f"chunks: expected an iterable of chunk indices (integers >= 0), got {validate.describe(chunks)}")
     out, seen = [], set()
     for k, c in enumerate(chunks):
-        i = _inputs.integer(c, f"chunks[{k}]", lo=0)
+        i = validate.integer(c, f"chunks[{k}]", lo=0)
         if i in seen:
             raise ValueError(f"chunks: expected distinct chunk indices, chunk {i} appears twice")
         seen.add(i)
@@ -393,7 +393,7 @@ def _run_local(job, chunks: list, workers: int, deliver: _Delivery, processes: b
 def _parse_scheduler(scheduler) -> tuple:
     """``("local", N)`` or ``("address", text)``; ClusterUnavailable for anything else."""
     if not isinstance(scheduler, str):
-        raise ClusterUnavailable(f"scheduler: expected {_EXPECTED}, got {_inputs.describe(scheduler)}")
+        raise ClusterUnavailable(f"scheduler: expected {_EXPECTED}, got {validate.describe(scheduler)}")
     text = scheduler.strip()
     if text.lower().startswith("local"):
         m = re.fullmatch(r"local:(\d{1,4})", text)

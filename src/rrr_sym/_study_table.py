@@ -36,7 +36,7 @@ import re
 
 import numpy as np
 
-from ._inputs import describe
+from ._core.validate import describe
 
 __all__ = ["FIGURE_KINDS", "AGGREGATES", "METRICS", "PER_JOINT", "JOINT_KINDS", "MAX_FACETS", "VALUE_TOLERANCE",
            "column_names", "column_units", "split_metric", "columns_of", "metric_unit_of", "metric_groups",

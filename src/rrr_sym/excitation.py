@@ -41,9 +41,9 @@ from types import SimpleNamespace
 import casadi
 import numpy as np
 
-from . import _inputs
+from ._core import validate
 from ._core import ipopt
-from ._files import read_toml, write_text_atomically
+from ._core.files import read_toml, write_text_atomically
 from .trajectory.base import BaseTrajectory, column_like
 from .tune import OptimizationFailed
 
@@ -127,24 +127,24 @@ class FourierTrajectory(BaseTrajectory):
 
     def __post_init__(self):
         who = "FourierTrajectory"
-        q0 = _inputs.reals(self.q0, f"{who}: q0", "offsets, shape (n,)")
+        q0 = validate.reals(self.q0, f"{who}: q0", "offsets, shape (n,)")
         if q0.ndim != 1 or q0.size < 1:
             raise ValueError(f"{who}: q0: expected offsets of shape (n,), got shape {q0.shape}")
         n = q0.size
-        q0 = _inputs.vector(q0, n, f"{who}: q0")
+        q0 = validate.vector(q0, n, f"{who}: q0")
         coeffs = {}
         for name in ("a", "b"):
-            c = _inputs.reals(getattr(self, name), f"{who}: {name}", f"coefficients of shape ({n}, L)")
+            c = validate.reals(getattr(self, name), f"{who}: {name}", f"coefficients of shape ({n}, L)")
             if c.ndim != 2 or c.shape[0] != n or c.shape[1] < 1:
                 raise ValueError(f"{who}: {name}: expected coefficients of shape ({n}, L) with L >= 1, "
                                  f"got shape {c.shape}")
-            _inputs.states(c.T, n, f"{who}: {name}")  # finite
+            validate.states(c.T, n, f"{who}: {name}")  # finite
             coeffs[name] = np.array(c)
         a, b = coeffs["a"], coeffs["b"]
         if a.shape != b.shape:
             raise ValueError(f"{who}: b: expected the shape of a {a.shape}, got {b.shape}")
-        period = _inputs.number(self.period, f"{who}: period", lo=0, lo_open=True, unit="s")
-        periods = _inputs.integer(self.periods, f"{who}: periods", lo=1)
+        period = validate.number(self.period, f"{who}: period", lo=0, lo_open=True, unit="s")
+        periods = validate.integer(self.periods, f"{who}: periods", lo=1)
         harmonics = np.arange(1, a.shape[1] + 1)
         for i in range(n):
             sa, sb = a[i].sum(), (harmonics * b[i]).sum()
@@ -410,14 +410,14 @@ def design_excitation(model, harmonics: int = 5, period: float = 10.0, periods: 
     limited-memory Hessian.
     """
     n = model.n
-    L = _inputs.integer(harmonics, "harmonics", lo=1, hi=20)
-    period = _inputs.number(period, "period", lo=0, lo_open=True, hi=1000, unit="s")
-    periods = _inputs.integer(periods, "periods", lo=1, hi=100)
-    qdd_max = _inputs.vector(qdd_max, n, "qdd_max", broadcast=True, lo=0, lo_open=True)
-    N = _inputs.integer(samples, "samples", lo=20, hi=5000)
-    seed = _inputs.integer(seed, "seed", lo=0)
-    max_iter = _inputs.integer(max_iter, "max_iter", lo=1, hi=100000)
-    inertia_floor = _inputs.number(inertia_floor, "inertia_floor", lo=0, hi=1, hi_open=True)
+    L = validate.integer(harmonics, "harmonics", lo=1, hi=20)
+    period = validate.number(period, "period", lo=0, lo_open=True, hi=1000, unit="s")
+    periods = validate.integer(periods, "periods", lo=1, hi=100)
+    qdd_max = validate.vector(qdd_max, n, "qdd_max", broadcast=True, lo=0, lo_open=True)
+    N = validate.integer(samples, "samples", lo=20, hi=5000)
+    seed = validate.integer(seed, "seed", lo=0)
+    max_iter = validate.integer(max_iter, "max_iter", lo=1, hi=100000)
+    inertia_floor = validate.number(inertia_floor, "inertia_floor", lo=0, hi=1, hi_open=True)
     if q_limits is None:
         lims = model.q_limits.copy()
         revolute = [j.get("type", "revolute") == "revolute" for j in model.manifest["joints"]]
@@ -425,10 +425,10 @@ def design_excitation(model, harmonics: int = 5, period: float = 10.0, periods: 
             if rev:
                 lims[i] = np.clip(lims[i], -math.pi, math.pi)
     else:
-        lims = _inputs.reals(q_limits, "q_limits", f"shape ({n}, 2)")
+        lims = validate.reals(q_limits, "q_limits", f"shape ({n}, 2)")
         if lims.shape != (n, 2):
             raise ValueError(f"q_limits: expected shape ({n}, 2), got {lims.shape}")
-        _inputs.states(lims.T, n, "q_limits")
+        validate.states(lims.T, n, "q_limits")
         if np.any(lims[:, 0] >= lims[:, 1]):
             j = int(np.argmax(lims[:, 0] >= lims[:, 1]))
             raise ValueError(f"q_limits: joint {j + 1}: expected lower < upper, got {lims[j].tolist()}")

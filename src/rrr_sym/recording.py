@@ -43,8 +43,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _inputs
-from ._files import write_bytes_atomically, write_text_atomically
+from ._core import validate
+from ._core.files import write_bytes_atomically, write_text_atomically
 
 __all__ = ["Recording", "Samples", "record", "read_recording", "process", "MIN_SAMPLES"]
 
@@ -79,14 +79,14 @@ class Recording:
     tau: np.ndarray
 
     def __post_init__(self):
-        t = _inputs.reals(self.t, "Recording: t", "times, shape (N,)")
+        t = validate.reals(self.t, "Recording: t", "times, shape (N,)")
         if t.ndim != 1:
             raise ValueError(f"Recording: t: expected times of shape (N,), got shape {t.shape}")
-        q = _inputs.reals(self.q, "Recording: q", "positions, shape (N, n)")
+        q = validate.reals(self.q, "Recording: q", "positions, shape (N, n)")
         if q.ndim != 2 or q.shape[0] != t.size or q.shape[1] < 1:
             raise ValueError(f"Recording: q: expected shape ({t.size}, n), got {q.shape}")
         n = q.shape[1]
-        tau = _inputs.reals(self.tau, "Recording: tau", f"torques, shape ({t.size}, {n})")
+        tau = validate.reals(self.tau, "Recording: tau", f"torques, shape ({t.size}, {n})")
         if tau.shape != q.shape:
             raise ValueError(f"Recording: tau: expected shape {q.shape} (as q), got {tau.shape}")
         _check_samples(t, q, tau, "Recording")
@@ -157,7 +157,7 @@ class Recording:
         -------
         (Recording, Recording)
         """
-        k = int(round(_inputs.number(share, "share", lo=0, hi=1, lo_open=True, hi_open=True) * self.t.size))
+        k = int(round(validate.number(share, "share", lo=0, hi=1, lo_open=True, hi_open=True) * self.t.size))
         return Recording(self.t[:k], self.q[:k], self.tau[:k]), Recording(self.t[k:], self.q[k:], self.tau[k:])
 
 
@@ -327,9 +327,9 @@ def record(plant, trajectory, controller_model=None, noise_q=1e-4, noise_tau=0.0
     """
     from .simulate import simulate
 
-    noise_q = _inputs.number(noise_q, "noise_q", lo=0, unit="rad")
-    noise_tau = _inputs.number(noise_tau, "noise_tau", lo=0, unit="N m")
-    seed = _inputs.integer(seed, "seed", lo=0)
+    noise_q = validate.number(noise_q, "noise_q", lo=0, unit="rad")
+    noise_tau = validate.number(noise_tau, "noise_tau", lo=0, unit="N m")
+    seed = validate.integer(seed, "seed", lo=0)
     duration = float(trajectory.duration) if duration is None else duration
     result = simulate(plant, trajectory, "ctc", Kp=Kp, Kd=Kd, duration=duration, control_rate=control_rate,
                       controller_model=controller_model)
@@ -374,7 +374,7 @@ def check_filter(fs: float, cutoff, samples: int) -> tuple:
         ``cutoff`` is not a number in (0, fs / 2) Hz, or the samples are too
         few to keep `MIN_SAMPLES` after the ends are dropped.
     """
-    cutoff = _inputs.number(cutoff, "cutoff", lo=0, lo_open=True, hi=fs / 2, hi_open=True, unit="Hz")
+    cutoff = validate.number(cutoff, "cutoff", lo=0, lo_open=True, hi=fs / 2, hi_open=True, unit="Hz")
     drop = int(math.ceil(2 * fs / cutoff))
     if samples - 2 * drop < max(MIN_SAMPLES, 1):
         raise ValueError(f"recording: {samples} samples at {fs:.6g} Hz are too few for a {cutoff:g} Hz filter, which "
@@ -407,12 +407,12 @@ def process(recording: Recording, cutoff: float = 5.0, order: int = 4, decimate:
     from scipy.signal import butter, sosfiltfilt
 
     if not isinstance(recording, Recording):
-        raise ValueError(f"recording: expected a Recording, got {_inputs.describe(recording)}")
+        raise ValueError(f"recording: expected a Recording, got {validate.describe(recording)}")
     fs = 1.0 / recording.dt
     N = recording.t.size
     cutoff, drop = check_filter(fs, cutoff, N)
-    order = _inputs.integer(order, "order", lo=1, hi=8)
-    step = max(1, int(fs / (10 * cutoff))) if decimate is None else _inputs.integer(decimate, "decimate", lo=1)
+    order = validate.integer(order, "order", lo=1, hi=8)
+    step = max(1, int(fs / (10 * cutoff))) if decimate is None else validate.integer(decimate, "decimate", lo=1)
     # second-order sections: the polynomial (b, a) form loses its precision at a cutoff far below the sample
     # rate (at 20 kHz and 0.5 Hz it moves a slow sine by 0.6 rad); padded by the odd extension of as many
     # samples as are dropped, so that the transient is mostly outside

@@ -35,8 +35,8 @@ import tempfile
 
 import numpy as np
 
-from ._core.signals import deferred, sigterm_as_exit
-from .errors import InputError
+from ..errors import InputError
+from .signals import deferred, sigterm_as_exit
 
 __all__ = ["write_text_atomically", "write_bytes_atomically", "write_atomically", "read_toml", "staged_files",
            "staged_folder", "check_output_folder", "to_json", "json_safe", "OutputFolderError"]

@@ -12,7 +12,7 @@ import signal
 import sys
 import warnings
 
-from .. import _files
+from .._core import files
 from .._core.signals import Stop, recorded
 from ..errors import exit_code
 
@@ -28,7 +28,7 @@ def _missing_folders(path: pathlib.Path) -> list[pathlib.Path]:
 
 @contextlib.contextmanager
 def staged_outputs(out, prefix: str, stop: Stop):
-    """`rrr_sym._files.staged_files` for a command: yields the temporary folder inside ``out``.
+    """`rrr_sym._core.files.staged_files` for a command: yields the temporary folder inside ``out``.
 
     Nothing is moved into ``out`` after a signal (``stop.check()`` before the
     move, and the signals are recorded while writing, in place of
@@ -38,7 +38,7 @@ def staged_outputs(out, prefix: str, stop: Stop):
     out = pathlib.Path(out)
     created = _missing_folders(out.absolute())
     try:
-        with _files.staged_files(out, prefix) as tmp:
+        with files.staged_files(out, prefix) as tmp:
             with recorded(stop):
                 yield tmp
                 stop.check()

@@ -18,7 +18,7 @@ import json
 import pathlib
 import warnings
 
-from .. import _files
+from .._core import files
 from ..model.units import ANGLES, JointUnits
 from ..task import TaskError
 from ._process import run_command, staged_outputs
@@ -132,7 +132,7 @@ def write_outputs(results, labels, folders, out, fmt, units, stop) -> tuple[list
         (tmp / "compare.txt").write_text(table + "\n", encoding="utf-8")
         metrics = plots.compare_metrics(results, labels, units)
         metrics["folders"] = [str(f) for f in folders]
-        (tmp / "compare.json").write_text(_files.to_json(metrics), encoding="utf-8")
+        (tmp / "compare.json").write_text(files.to_json(metrics), encoding="utf-8")
         written += ["compare.txt", "compare.json"]
     return written, table
 

@@ -11,7 +11,7 @@ import argparse
 import pathlib
 import sys
 
-from .._files import OutputFolderError, check_output_folder
+from .._core.files import OutputFolderError, check_output_folder
 from ..recording import MIN_SAMPLES, check_filter, read_recording
 from ..task import KEYS as TASK_KEYS
 from ..task import Key, TaskError, check_value, flag_of, robot_manifest

@@ -13,8 +13,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .. import _files
-from .._files import OutputFolderError, check_output_folder
+from .._core import files
+from .._core.files import OutputFolderError, check_output_folder
 from ..task import (DEFAULT_MOVE_TIME, KEYS, PLAN_KEYS, TaskError, Where, check_value, default_move, flag_of,
                     limits_text, outside_limits, read_task_file, robot_manifest)
 from ..model.units import JointUnits
@@ -326,7 +326,7 @@ def write_outputs(task: dict, where: Where, result, stop: Stop) -> tuple[pathlib
             if hasattr(fig, "savefig"):
                 fig.savefig(tmp / f"plan.{task['format']}", dpi=110)
                 written.append(f"plan.{task['format']}")
-        (tmp / "plan_summary.json").write_text(_files.to_json(summary(task, where, result)), encoding="utf-8")
+        (tmp / "plan_summary.json").write_text(files.to_json(summary(task, where, result)), encoding="utf-8")
         written.append("plan_summary.json")
     return out, written
 

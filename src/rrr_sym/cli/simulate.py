@@ -14,7 +14,7 @@ import sys
 
 import numpy as np
 
-from .. import _files
+from .._core import files
 from ..simulate import simulate
 from ..model.units import QUANTITIES, JointUnits
 from ..simulate.metrics import METRICS
@@ -191,7 +191,7 @@ def write_outputs(task: dict, model, result, stop: Stop, where=None, trajectory=
         written = [p.name for p in plots.save_all(result, model, tmp, task["format"], units=units)]
         result.to_csv(tmp / "results.csv", units=units)
         result.to_npz(tmp / "results.npz")
-        (tmp / "summary.json").write_text(_files.to_json(summary(task, result, where, model, trajectory)),
+        (tmp / "summary.json").write_text(files.to_json(summary(task, result, where, model, trajectory)),
                                           encoding="utf-8")
         written += ["results.csv", "results.npz", "summary.json"]
         if task.get("animate"):

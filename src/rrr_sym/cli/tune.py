@@ -12,7 +12,7 @@ import pathlib
 
 import numpy as np
 
-from .. import _files
+from .._core import files
 from ..simulate import memory_limit
 from ..tune import STABILITY_MARGIN
 from ..task import TUNE, TaskError, flag_of, format_gains, input_units, resolve, scenario_offsets, setup
@@ -342,7 +342,7 @@ def write_outputs(task: dict, result, stop: Stop) -> tuple[pathlib.Path, list[st
     out = pathlib.Path(task["out"])
     with staged_outputs(out, "tune", stop) as tmp:
         (tmp / "gains.toml").write_text(format_gains(task["controller"], result.gains), encoding="utf-8")
-        (tmp / "tune_summary.json").write_text(_files.to_json(summary(task, result)), encoding="utf-8")
+        (tmp / "tune_summary.json").write_text(files.to_json(summary(task, result)), encoding="utf-8")
         shown = task.get("units") or task.get("angles", "deg")  # the revolute unit of the input (--rad)
         written = ["gains.toml", "tune_summary.json"] + figures(result, tmp, shown)
     return out, written

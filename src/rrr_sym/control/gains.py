@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 import casadi
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 
 __all__ = ["GAIN_MAX", "DEFAULT_GAINS", "Gains", "GainSchedule", "scheduled_gains", "critically_damped"]
 
@@ -55,7 +55,7 @@ class Gains:
     Ki: np.ndarray = field(default=None)
 
     def __post_init__(self):
-        kp = _inputs.reals(self.Kp, "Gains: Kp", "one gain per joint, shape (n,)")
+        kp = validate.reals(self.Kp, "Gains: Kp", "one gain per joint, shape (n,)")
         if kp.ndim > 1 or kp.size == 0:
             raise ValueError(f"Gains: Kp: expected one gain per joint, shape (n,) with n >= 1, got shape {kp.shape}")
         n = kp.size
@@ -63,7 +63,7 @@ class Gains:
             value = getattr(self, name)
             value = 0.0 if value is None else value
             # a copy, so that freezing it never freezes the caller's array
-            value = np.array(_inputs.vector(value, n, f"Gains: {name}", broadcast=True, lo=0.0))
+            value = np.array(validate.vector(value, n, f"Gains: {name}", broadcast=True, lo=0.0))
             value.setflags(write=False)
             object.__setattr__(self, name, value)
 
@@ -87,8 +87,8 @@ class Gains:
         -------
         Gains
         """
-        n = _inputs.integer(n, "Gains.for_joints: n", lo=1)
-        return cls(*(_inputs.vector(v, n, f"Gains.for_joints: {name}", broadcast=True, lo=0.0)
+        n = validate.integer(n, "Gains.for_joints: n", lo=1)
+        return cls(*(validate.vector(v, n, f"Gains.for_joints: {name}", broadcast=True, lo=0.0)
                      for name, v in (("Kp", Kp), ("Kd", Kd), ("Ki", Ki))))
 
 
@@ -132,27 +132,27 @@ class GainSchedule:
     starts: np.ndarray = field(default=None)
 
     def __post_init__(self):
-        kp = _inputs.reals(self.Kp, "GainSchedule: Kp", "one row of gains per segment, shape (K, n)")
+        kp = validate.reals(self.Kp, "GainSchedule: Kp", "one row of gains per segment, shape (K, n)")
         if kp.ndim != 2 or kp.size == 0:
             raise ValueError(f"GainSchedule: Kp: expected one row of gains per segment, shape (K, n), got shape "
                              f"{kp.shape}")
         K, n = kp.shape
         for name in ("Kp", "Kd"):
-            value = _inputs.reals(getattr(self, name), f"GainSchedule: {name}", "shape (K, n)")
+            value = validate.reals(getattr(self, name), f"GainSchedule: {name}", "shape (K, n)")
             if value.shape != (K, n):
                 raise ValueError(f"GainSchedule: {name}: expected shape ({K}, {n}) (as Kp), got shape {value.shape}")
-            rows = np.array([_inputs.vector(row, n, f"GainSchedule: {name}[{j}]", lo=0.0) for j, row in
+            rows = np.array([validate.vector(row, n, f"GainSchedule: {name}[{j}]", lo=0.0) for j, row in
                              enumerate(value)])
             rows.setflags(write=False)
             object.__setattr__(self, name, rows)
-        ki = np.array(_inputs.vector(0.0 if self.Ki is None else self.Ki, n, "GainSchedule: Ki", broadcast=True,
+        ki = np.array(validate.vector(0.0 if self.Ki is None else self.Ki, n, "GainSchedule: Ki", broadcast=True,
                                      lo=0.0))
         ki.setflags(write=False)
         object.__setattr__(self, "Ki", ki)
         if self.starts is None:
             raise ValueError("GainSchedule: starts: expected the start time of each segment (s), got none "
                              "(GainSchedule.equal makes equal segments)")
-        starts = np.array(_inputs.vector(self.starts, K, "GainSchedule: starts", lo=0.0))
+        starts = np.array(validate.vector(self.starts, K, "GainSchedule: starts", lo=0.0))
         if starts[0] != 0.0 or (np.diff(starts) <= 0).any():
             raise ValueError(f"GainSchedule: starts: expected increasing times from 0, got {starts.tolist()}")
         starts.setflags(write=False)
@@ -205,8 +205,8 @@ class GainSchedule:
         -------
         GainSchedule
         """
-        Ts = 1.0 / _inputs.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
-        periods = round(_inputs.number(duration, "duration", lo=0, lo_open=True, unit="s") / Ts)
+        Ts = 1.0 / validate.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
+        periods = round(validate.number(duration, "duration", lo=0, lo_open=True, unit="s") / Ts)
         K = np.shape(Kp)[0] if np.ndim(Kp) == 2 else 1
         return cls(Kp, Kd, Ki, cls.equal_starts(K, periods, Ts))
 
@@ -276,5 +276,5 @@ def critically_damped(n: int, omega: float) -> Gains:
     Gains
         ``Kp = w^2``, ``Kd = 2 w``, ``Ki = 0`` for every joint.
     """
-    omega = _inputs.number(omega, "critically_damped: omega", lo=0.0, lo_open=True, unit="rad/s")
+    omega = validate.number(omega, "critically_damped: omega", lo=0.0, lo_open=True, unit="rad/s")
     return Gains.for_joints(n, omega**2, 2.0 * omega)

@@ -10,7 +10,7 @@ from typing import NamedTuple
 import casadi
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from ..model.folded import folded_functions
 
 __all__ = ["ControllerName", "CONTROLLER_NAMES", "CONTROLLERS", "REGRESSOR_CONTROLLERS", "INTEGRAL_CONTROLLERS",
@@ -91,7 +91,7 @@ def control_law(controller: str, functions: dict, q, qd, ref, z, gains, pi=None,
         An unknown controller, or ``adaptive``/``smc`` without ``pi``.
     """
     if not isinstance(controller, str) or controller not in CONTROLLERS:
-        raise ValueError(f"control_law: controller: unknown controller {_inputs.describe(controller)}: "
+        raise ValueError(f"control_law: controller: unknown controller {validate.describe(controller)}: "
                          f"expected one of {', '.join(CONTROLLERS)}")
     q_d, qd_d, qdd_d = ref
     Kp, Kd, Ki = gains
@@ -340,7 +340,7 @@ def controller_terms(model, fold: bool = True, p=None) -> dict:
         "regressor_sl": f(q, qd, qr_d, qr_dd)}``.
     """
     if not isinstance(fold, bool):
-        raise ValueError(f"controller_terms: fold: expected True or False, got {_inputs.describe(fold)}")
+        raise ValueError(f"controller_terms: fold: expected True or False, got {validate.describe(fold)}")
     bound = casadi.DM(model.params) if fold or p is None else p
     # the regressor depends on the parameters through gravity only: bound as they are, also when folded
     regressor = {"regressor_sl": lambda *args: model.casadi("regressor_sl")(*args, bound)}

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from .gains import GAIN_MAX
 
 __all__ = ["ADAPT_SUBSETS", "subset_columns", "Adaptation", "SlidingMode"]
@@ -58,7 +58,7 @@ def subset_columns(subset, names) -> list:
         items = None
     if not items or not all(isinstance(x, str) for x in items):
         raise ValueError(f"adaptation: subset: expected one of {', '.join(ADAPT_SUBSETS)} or a list of parameter "
-                         f"names such as M_{n}, MX_{n}, got {_inputs.describe(subset)}")
+                         f"names such as M_{n}, MX_{n}, got {validate.describe(subset)}")
     out = []
     for name in items:
         if name in ADAPT_SUBSETS:
@@ -114,32 +114,32 @@ class Adaptation:
     bounds: object = None
 
     def __post_init__(self):
-        gamma = _inputs.reals(self.gamma, "adaptation: gamma", "a number > 0 or one per adapted entry")
+        gamma = validate.reals(self.gamma, "adaptation: gamma", "a number > 0 or one per adapted entry")
         if gamma.ndim > 1 or gamma.size == 0 or not np.all(np.isfinite(gamma)) or np.any(gamma <= 0) \
                 or np.any(gamma > GAIN_MAX):
             raise ValueError(f"adaptation: gamma: expected finite numbers in (0, {GAIN_MAX:g}] (one, or one per "
-                             f"adapted entry), got {_inputs.describe(self.gamma)}")
+                             f"adapted entry), got {validate.describe(self.gamma)}")
         gamma = np.array(gamma, dtype=float).reshape(-1)  # one for all is kept as shape (1,)
         gamma.setflags(write=False)
         object.__setattr__(self, "gamma", gamma)
         if not (isinstance(self.subset, str) or isinstance(self.subset, (list, tuple))):
             raise ValueError(f"adaptation: subset: expected one of {', '.join(ADAPT_SUBSETS)} or a list of "
-                             f"parameter names, got {_inputs.describe(self.subset)}")
+                             f"parameter names, got {validate.describe(self.subset)}")
         object.__setattr__(self, "subset", self.subset if isinstance(self.subset, str) else tuple(self.subset))
         bounds = {} if self.bounds is None else self.bounds
         if not isinstance(bounds, dict):
-            raise ValueError(f"adaptation: bounds: expected a dict of name: (lo, hi), got {_inputs.describe(bounds)}")
+            raise ValueError(f"adaptation: bounds: expected a dict of name: (lo, hi), got {validate.describe(bounds)}")
         checked = {}
         for name, pair in bounds.items():
             where = f"adaptation: bounds: {name}"
             if not isinstance(name, str):
-                raise ValueError(f"adaptation: bounds: expected parameter names as keys, got {_inputs.describe(name)}")
+                raise ValueError(f"adaptation: bounds: expected parameter names as keys, got {validate.describe(name)}")
             try:
                 lo, hi = (float(x) for x in pair)
                 if any(isinstance(x, (bool, str)) for x in pair):
                     raise TypeError
             except (TypeError, ValueError):
-                raise ValueError(f"{where}: expected two numbers (lo, hi), got {_inputs.describe(pair)}") from None
+                raise ValueError(f"{where}: expected two numbers (lo, hi), got {validate.describe(pair)}") from None
             if np.isnan(lo) or np.isnan(hi) or lo > hi or lo == np.inf or hi == -np.inf:
                 raise ValueError(f"{where}: expected lo <= hi, not NaN (inf for none), got ({lo:g}, {hi:g})")
             checked[name] = (lo, hi)
@@ -237,18 +237,18 @@ class SlidingMode:
     SAMPLES = 2001
 
     def __post_init__(self):
-        object.__setattr__(self, "error_bound", _inputs.number(self.error_bound, "sliding_mode: error_bound", lo=0))
-        object.__setattr__(self, "payload_bound", _inputs.number(self.payload_bound, "sliding_mode: payload_bound",
+        object.__setattr__(self, "error_bound", validate.number(self.error_bound, "sliding_mode: error_bound", lo=0))
+        object.__setattr__(self, "payload_bound", validate.number(self.payload_bound, "sliding_mode: payload_bound",
                                                                  lo=0, unit="kg"))
-        object.__setattr__(self, "eta", _inputs.number(self.eta, "sliding_mode: eta", lo=0))
+        object.__setattr__(self, "eta", validate.number(self.eta, "sliding_mode: eta", lo=0))
         for name, lo_open in (("boundary_layer", True), ("gain", False)):
             value = getattr(self, name)
             if value is not None:
-                value = _inputs.reals(value, f"sliding_mode: {name}", "a number or one per joint")
+                value = validate.reals(value, f"sliding_mode: {name}", "a number or one per joint")
                 if value.ndim > 1 or value.size == 0 or not np.all(np.isfinite(value)) \
                         or np.any(value <= 0 if lo_open else value < 0):
                     raise ValueError(f"sliding_mode: {name}: expected finite numbers {'>' if lo_open else '>='} 0 "
-                                     f"(one, or one per joint), got {_inputs.describe(getattr(self, name))}")
+                                     f"(one, or one per joint), got {validate.describe(getattr(self, name))}")
                 value = np.array(value, dtype=float)
                 value.setflags(write=False)
                 object.__setattr__(self, name, value)

@@ -75,7 +75,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from .gains import Gains
 from .laws import CONTROLLERS, INTEGRAL_CONTROLLERS
 
@@ -561,22 +561,22 @@ def check_gains(plant, controller_model, trajectory, controller: str, gains: Gai
     200 of the samples and the worst one (the largest stable gains and
     the stable control rate).
     """
-    controller = _inputs.choice(controller, CONTROLLERS, "controller")
+    controller = validate.choice(controller, CONTROLLERS, "controller")
     if not isinstance(gains, Gains):
-        raise ValueError(f"gains: expected a rrr_sym.control.Gains, got {_inputs.describe(gains)}")
+        raise ValueError(f"gains: expected a rrr_sym.control.Gains, got {validate.describe(gains)}")
     n = int(getattr(plant, "n", gains.Kp.size))
     if gains.Kp.size != n:
         raise ValueError(f"gains: expected gains for the plant's {n} joints, got gains for {gains.Kp.size}")
-    control_rate = _inputs.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
+    control_rate = validate.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
     Ts = 1.0 / control_rate
     if times is None:
         if duration is None:
             duration = float(getattr(trajectory, "t0", 0.0) + trajectory.duration) + 1.0
-        duration = _inputs.number(duration, "duration", lo=0, lo_open=True, unit="s")
+        duration = validate.number(duration, "duration", lo=0, lo_open=True, unit="s")
         count = min(MAX_SAMPLES, int(round(duration * control_rate)) + 1)
         times = np.linspace(0.0, duration, max(count, 2))
     else:
-        times = _inputs.reals(times, "times", "times (s), shape (N,)").ravel()
+        times = validate.reals(times, "times", "times (s), shape (N,)").ravel()
         if times.size == 0 or not np.isfinite(times).all():
             raise ValueError("times: expected finite times (s), shape (N,) with N >= 1")
     integral = controller in INTEGRAL_CONTROLLERS and bool(np.any(gains.Ki))
@@ -720,7 +720,7 @@ def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, dur
     tuple of str
         One message per joint and bound broken (empty if none).
     """
-    Ts = 1.0 / _inputs.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
+    Ts = 1.0 / validate.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
     if duration is None:
         duration = float(getattr(trajectory, "t0", 0.0) + trajectory.duration) + 1.0
     times = np.linspace(0.0, float(duration), min(MAX_SAMPLES, int(round(duration * control_rate)) + 1))

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from ..errors import RunFailed
 
 __all__ = ["IdentificationFailed", "Estimate", "least_squares", "check_excited", "MAX_CONDITION"]
@@ -131,9 +131,9 @@ def least_squares(Yb, tau, method: str = "wls", names=None) -> Estimate:
     With ``W`` the (weighted) stack of N n rows and ``r`` its residual,
     ``s^2 = |r|^2 / (N n - n_b)`` and the covariance is ``s^2 (W^T W)^-1``.
     """
-    method = _inputs.choice(method, ("ols", "wls"), "method")
-    Yb = _inputs.reals(Yb, "Yb", "base regressors, shape (N, n, n_b)")
-    tau = _inputs.reals(tau, "tau", "torques, shape (N, n)")
+    method = validate.choice(method, ("ols", "wls"), "method")
+    Yb = validate.reals(Yb, "Yb", "base regressors, shape (N, n, n_b)")
+    tau = validate.reals(tau, "tau", "torques, shape (N, n)")
     if Yb.ndim != 3 or tau.shape != Yb.shape[:2]:
         raise ValueError(f"Yb, tau: expected shapes (N, n, n_b) and (N, n), got {Yb.shape} and {tau.shape}")
     N, n, nb = Yb.shape

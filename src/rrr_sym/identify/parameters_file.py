@@ -5,8 +5,8 @@ import difflib
 import json
 import pathlib
 
-from .. import _inputs
-from .._files import read_toml, write_text_atomically
+from .._core import validate
+from .._core.files import read_toml, write_text_atomically
 
 __all__ = ["parameters_text", "write_parameters", "read_parameters"]
 
@@ -33,7 +33,7 @@ def parameters_text(model, params, header=()) -> str:
     -------
     str
     """
-    params = _inputs.vector(params, len(model.param_names), "params")
+    params = validate.vector(params, len(model.param_names), "params")
     values = dict(zip(model.param_names, params.tolist()))
     lines = [f"# {line}" for line in header]
     lines += ["# read by rrr_sym.identify.read_parameters and python -m rrr_sym.simulate --controller-params",
@@ -96,7 +96,7 @@ def read_parameters(path, model) -> dict:
         raise ValueError(f"{path}: expected a key robot = \"{model.name}\" naming the robot the parameters are for "
                          "(python -m rrr_sym.identify writes it)")
     if robot != model.name:
-        raise ValueError(f"{path}: robot: the parameters are for {_inputs.describe(robot)}, not {model.name!r}; "
+        raise ValueError(f"{path}: robot: the parameters are for {validate.describe(robot)}, not {model.name!r}; "
                          f"expected a file identified on {model.name}")
     table = data.get("parameters")
     if not isinstance(table, dict):
@@ -114,8 +114,8 @@ def read_parameters(path, model) -> dict:
             hint = f" (did you mean {', '.join(close)}?)" if close else ""
             raise ValueError(f"{path}: parameters.{name}: unknown parameter of {model.name}{hint}")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{path}: parameters.{name}: expected a number, got {_inputs.describe(value)}")
-        out[name] = _inputs.number(value, f"{path}: parameters.{name}")
+            raise ValueError(f"{path}: parameters.{name}: expected a number, got {validate.describe(value)}")
+        out[name] = validate.number(value, f"{path}: parameters.{name}")
     try:
         model.with_params(**out)
     except ValueError as exc:

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import casadi
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from .._core import ipopt
 from ..model import Model
 from ..recording import Samples
@@ -148,21 +148,21 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
     pi0 the prior's pi and s_j `REGULARIZATION_SCALES`.
     """
     if not isinstance(model, Model):
-        raise ValueError(f"model: expected a rrr_sym.Model, got {_inputs.describe(model)}")
+        raise ValueError(f"model: expected a rrr_sym.Model, got {validate.describe(model)}")
     if not isinstance(samples, Samples):
-        raise ValueError(f"samples: expected a rrr_sym.recording.Samples (process), got {_inputs.describe(samples)}")
+        raise ValueError(f"samples: expected a rrr_sym.recording.Samples (process), got {validate.describe(samples)}")
     prior = model if prior is None else prior
     if not isinstance(prior, Model) or prior.name != model.name:
-        raise ValueError(f"prior: expected a model of {model.name!r}, got {_inputs.describe(prior)}")
+        raise ValueError(f"prior: expected a model of {model.name!r}, got {validate.describe(prior)}")
     n = model.n
-    rho = _inputs.number(regularization, "regularization", lo=0, lo_open=True)
-    min_mass = _inputs.number(min_mass, "min_mass", lo=0, lo_open=True, unit="kg")
+    rho = validate.number(regularization, "regularization", lo=0, lo_open=True)
+    min_mass = validate.number(min_mass, "min_mass", lo=0, lo_open=True, unit="kg")
     base = model.base_parameters
     Yb = model.regressor_base(samples.q, samples.qd, samples.qdd)
     N = Yb.shape[0]
     if sigma is None:
         sigma = least_squares(Yb, samples.tau, "ols").sigma
-    sigma = _inputs.vector(sigma, n, "sigma", lo=0, lo_open=True)
+    sigma = validate.vector(sigma, n, "sigma", lo=0, lo_open=True)
     w = np.tile(1.0 / sigma, N)
     W = Yb.reshape(N * n, -1) * w[:, None]
     check_excited(W, base.names)
@@ -203,7 +203,7 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
     interrupt = threading.Event()
     stop = ipopt.StopWhenInterrupted(interrupt, X.numel(), 0)  # alive as long as the solver
     solver = casadi.nlpsol("physical", "ipopt", {"x": X, "f": fit + rho * reg}, {
-        "ipopt.max_iter": _inputs.integer(max_iter, "max_iter", lo=1), "ipopt.print_level": 0,
+        "ipopt.max_iter": validate.integer(max_iter, "max_iter", lo=1), "ipopt.print_level": 0,
         "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
         # where the fit wants a pseudo-inertia on the boundary (singular), U U^T converges slowly: stop once the
         # objective stops changing
@@ -250,7 +250,7 @@ def parameters_of(model, pi) -> np.ndarray:
         A link mass that is not > 0, unless mass and first moment are both
         0 (a massless link with inertia: its centre of mass is written 0).
     """
-    pi = _inputs.vector(pi, 14 * model.n, "pi")
+    pi = validate.vector(pi, 14 * model.n, "pi")
     p = dict(zip(model.param_names, model.params.tolist()))
     for i in range(model.n):
         link = pi[14 * i:14 * i + 14]

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from ..model import Model
 from ..recording import Recording, Samples, process, record
 from .estimate import IdentificationFailed, least_squares
@@ -79,12 +79,12 @@ def identify_recordings(nominal, recording, validation_recording, method="physic
     IdentificationFailed
         The physical estimate did not converge, or a base estimate is not a robot's parameter set.
     """
-    method = _inputs.choice(method, ("ols", "wls", "physical"), "method")
+    method = validate.choice(method, ("ols", "wls", "physical"), "method")
     if not isinstance(nominal, Model):
-        raise ValueError(f"nominal: expected a rrr_sym.Model (rrr_sym.load), got {_inputs.describe(nominal)}")
+        raise ValueError(f"nominal: expected a rrr_sym.Model (rrr_sym.load), got {validate.describe(nominal)}")
     for name, value in (("recording", recording), ("validation_recording", validation_recording)):
         if not isinstance(value, Recording) or value.n != nominal.n:
-            raise ValueError(f"{name}: expected a Recording of {nominal.n} joints, got {_inputs.describe(value)}")
+            raise ValueError(f"{name}: expected a Recording of {nominal.n} joints, got {validate.describe(value)}")
     samples = process(recording, cutoff)
     validation = process(validation_recording, cutoff)
     Yb = nominal.regressor_base(samples.q, samples.qd, samples.qdd)
@@ -146,16 +146,16 @@ def identify_model(plant, nominal, method="physical", harmonics=5, period=10.0, 
     say = progress or (lambda text: None)
     for name, value in (("plant", plant), ("nominal", nominal)):
         if not isinstance(value, Model):
-            raise ValueError(f"{name}: expected a rrr_sym.Model (rrr_sym.load), got {_inputs.describe(value)}")
+            raise ValueError(f"{name}: expected a rrr_sym.Model (rrr_sym.load), got {validate.describe(value)}")
     if plant.name != nominal.name or plant.n != nominal.n:
         raise ValueError(f"nominal: expected a model of the plant's robot {plant.name!r}, got {nominal.name!r}")
     # every argument checked before the first step, which takes seconds
-    _inputs.choice(method, ("ols", "wls", "physical"), "method")
-    seed = _inputs.integer(seed, "seed", lo=0)
-    _inputs.number(noise_q, "noise_q", lo=0)
-    _inputs.number(noise_tau, "noise_tau", lo=0)
-    _inputs.number(cutoff, "cutoff", lo=0, lo_open=True, hi=control_rate / 2, hi_open=True, unit="Hz")
-    _inputs.number(regularization, "regularization", lo=0, lo_open=True)
+    validate.choice(method, ("ols", "wls", "physical"), "method")
+    seed = validate.integer(seed, "seed", lo=0)
+    validate.number(noise_q, "noise_q", lo=0)
+    validate.number(noise_tau, "noise_tau", lo=0)
+    validate.number(cutoff, "cutoff", lo=0, lo_open=True, hi=control_rate / 2, hi_open=True, unit="Hz")
+    validate.number(regularization, "regularization", lo=0, lo_open=True)
     say(f"designing the excitation ({harmonics} harmonics, period {period:g} s)")
     design = design_excitation(nominal, harmonics=harmonics, period=period, periods=periods, seed=seed)
     say(f"  cond(W) {design.condition_number:.4g} (start {design.start_condition_number:.4g})")

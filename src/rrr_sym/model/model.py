@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import casadi
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from ..errors import InputError
 from .equations import Equations, read_equations
 from .folded import folded_functions
@@ -67,7 +67,7 @@ class BaseParameters:
 
     def of(self, pi) -> np.ndarray:
         """pi_b = K pi, shape (n_b,), for pi of shape (14 n,) (finite numbers)."""
-        return self.K @ _inputs.vector(pi, self.K.shape[1], "BaseParameters.of: pi")
+        return self.K @ validate.vector(pi, self.K.shape[1], "BaseParameters.of: pi")
 
 
 class SingularMassMatrix(InputError):
@@ -111,8 +111,8 @@ def load(name_or_path="rrr", backend: str = "auto", threads: int = 2) -> "Model"
         ``backend="compiled"`` and the C code cannot be compiled.
     """
     if not isinstance(backend, str) or backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {_inputs.describe(backend)}")
-    threads = _inputs.integer(threads, "threads", lo=1)
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {validate.describe(backend)}")
+    threads = validate.integer(threads, "threads", lo=1)
     folder = find_model(name_or_path)
     manifest = read_manifest(folder)
     library = None
@@ -214,7 +214,7 @@ class Model:
             Coulomb friction ``Tcp < 0`` or ``Tcn > 0``, or a link inertia
             (about its centre of mass) that is not positive semidefinite.
         """
-        p = self.params if values is None else _inputs.vector(values, len(self.param_names), "with_params: values")
+        p = self.params if values is None else validate.vector(values, len(self.param_names), "with_params: values")
         for key, value in changes.items():
             if key not in self.param_names:
                 close = difflib.get_close_matches(key, self.param_names, n=3)
@@ -223,7 +223,7 @@ class Model:
                     f"with_params: unknown parameter {key!r}{hint}; expected one of the manifest's names "
                     f"({', '.join(self.param_names[:6])}, ..., payload, g_x, g_y, g_z)"
                 )
-            p[self.param_names.index(key)] = _inputs.number(value, f"with_params: {key}")
+            p[self.param_names.index(key)] = validate.number(value, f"with_params: {key}")
         check_physical(dict(zip(self.param_names, p.tolist())), self.n)
         return Model(self.folder, self._manifest, p, self._parametric, threads=self.threads)
 
@@ -513,7 +513,7 @@ class Model:
             raise TypeError(f"{fname} takes {len(names)} arrays ({', '.join(names)}), got {len(args)}")
         arrays, batch = [], None
         for k, (argname, value) in enumerate(zip(names, args)):
-            a, N = _inputs.states(value, self.n, f"{fname}: {argname}")
+            a, N = validate.states(value, self.n, f"{fname}: {argname}")
             if k == 0:
                 batch = N
             elif N != batch:

@@ -53,7 +53,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from .._core.signals import sigterm_as_exit
-from .._files import write_text_atomically
+from .._core.files import write_text_atomically
 from ..errors import RunFailed
 
 __all__ = ["CompileError", "compiler", "cache_dir", "build", "Library", "load_library", "CFunction",

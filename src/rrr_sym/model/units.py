@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 
 __all__ = ["JOINT_TYPES", "QUANTITIES", "ANGLES", "JointUnits", "joint_types", "as_joint_units"]
 
@@ -94,7 +94,7 @@ class JointUnits:
 
     def __post_init__(self):
         object.__setattr__(self, "types", joint_types(self.types))
-        object.__setattr__(self, "angles", _inputs.choice(self.angles, ANGLES, "angles"))
+        object.__setattr__(self, "angles", validate.choice(self.angles, ANGLES, "angles"))
 
     @property
     def n(self) -> int:
@@ -102,7 +102,7 @@ class JointUnits:
         return len(self.types)
 
     def _index(self, quantity) -> int:
-        return QUANTITIES.index(_inputs.choice(quantity, QUANTITIES, "quantity"))
+        return QUANTITIES.index(validate.choice(quantity, QUANTITIES, "quantity"))
 
     def label(self, quantity: str, joint: int) -> str:
         """The unit of ``quantity`` of one joint: ``deg``, ``rad/s``, ``m``, ``N m``, ``N``.
@@ -207,9 +207,9 @@ def as_joint_units(units, source, n: int) -> JointUnits:
         ``units`` neither a `JointUnits` nor "deg"/"rad", or one for another number of joints.
     """
     if isinstance(units, str):
-        units = JointUnits(source, angles=_inputs.choice(units, ANGLES, "units"))
+        units = JointUnits(source, angles=validate.choice(units, ANGLES, "units"))
     elif not isinstance(units, JointUnits):
-        raise ValueError(f"units: expected a JointUnits or one of {', '.join(ANGLES)}, got {_inputs.describe(units)}")
+        raise ValueError(f"units: expected a JointUnits or one of {', '.join(ANGLES)}, got {validate.describe(units)}")
     if units.n != n:
         raise ValueError(f"units: expected JointUnits for the result's {n} joints, got one for {units.n}")
     return units

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 
 __all__ = ["added_payload", "scaled_inertia"]
 
@@ -30,7 +30,7 @@ def added_payload(model, mass: float):
         ``mass`` is not a finite number, or the payload it makes is negative
         (see `rrr_sym.Model.with_params`).
     """
-    mass = _inputs.number(mass, "added_payload: mass", unit="kg")
+    mass = validate.number(mass, "added_payload: mass", unit="kg")
     return model.with_params(payload=model.param("payload") + mass) if mass else model
 
 
@@ -58,7 +58,7 @@ def scaled_inertia(model, factor: float):
         ``factor`` is not a finite number > 0, or a scaled value is out of
         the parameters' range (see `rrr_sym.Model.with_params`).
     """
-    factor = _inputs.number(factor, "scaled_inertia: factor", lo=0.0, lo_open=True)
+    factor = validate.number(factor, "scaled_inertia: factor", lo=0.0, lo_open=True)
     changes = {}
     for i in range(1, model.n + 1):
         for name in [f"m{i}"] + [f"I{i}{ax}" for ax in ("xx", "yy", "zz", "xy", "yz", "xz")]:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _files
+from .._core import files
 from ..trajectory import PiecewisePolynomial
 
 __all__ = ["Plan", "save_plan", "read_plan", "PLAN_FORMAT"]
@@ -96,8 +96,8 @@ def save_plan(path, trajectory, *, robot: str, objective: str, limits: dict, dur
     np.savez(buffer, format=np.array(PLAN_FORMAT), robot=np.array(str(robot)), objective=np.array(str(objective)),
              times=np.asarray(trajectory.times, dtype=float),
              coefficients=np.asarray(trajectory.coefficients, dtype=float),
-             duration=np.array(float(duration)), limits=np.array(_files.to_json(limits)))
-    _files.write_bytes_atomically(path, buffer.getvalue())
+             duration=np.array(float(duration)), limits=np.array(files.to_json(limits)))
+    files.write_bytes_atomically(path, buffer.getvalue())
     return path
 
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from ..trajectory import PiecewisePolynomial
 from ..trajectory.piecewise import hermite_coefficients
 from ..model.units import JointUnits, joint_types
@@ -387,7 +387,7 @@ def _limits_of(model, value, default, name):
     if value is None:
         return np.array(default, dtype=float)
     # beyond _LIMIT_MAX the motion's time and rates are no longer numbers of a physical size (they overflow)
-    return np.array(_inputs.vector(value, model.n, f"time_optimal_path: {name}", broadcast=True, lo=0.0,
+    return np.array(validate.vector(value, model.n, f"time_optimal_path: {name}", broadcast=True, lo=0.0,
                                    lo_open=True, hi=_LIMIT_MAX))
 
 
@@ -468,13 +468,13 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     """
     started = time.perf_counter()
     who = "time_optimal_path"
-    grid = _inputs.integer(grid, f"{who}: grid", lo=_GRID_LIMITS[0], hi=_GRID_LIMITS[1])
+    grid = validate.integer(grid, f"{who}: grid", lo=_GRID_LIMITS[0], hi=_GRID_LIMITS[1])
     if not isinstance(verbose, (bool, np.bool_)):
-        raise ValueError(f"{who}: verbose: expected True or False, got {_inputs.describe(verbose)}")
+        raise ValueError(f"{who}: verbose: expected True or False, got {validate.describe(verbose)}")
     n = model.n
     if getattr(path, "n", None) != n or not callable(getattr(path, "evaluate", None)):
         raise ValueError(f"{who}: path: expected a path of robot {model.name!r}'s {n} joints with evaluate(s), "
-                         f"got {_inputs.describe(path)}")
+                         f"got {validate.describe(path)}")
     tau_max = _limits_of(model, tau_max, model.tau_max, "tau_max")
     qd_max = _limits_of(model, qd_max, model.qd_max, "qd_max")
     s = _grid(grid)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import casadi
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from ..trajectory import CartesianLine
 from ..trajectory.cartesian import joint_rates
 from ..trajectory.ik import ELBOWS, SHOULDERS, is_rrr_arm, numeric_ik, rrr_ik, rrr_ik_continuous
@@ -25,7 +25,7 @@ __all__ = ["JointPath", "CartesianPath", "cartesian_path"]
 def _path_parameter(s, who: str):
     """``s`` as a float array of shape (N,) in [0, 1] and whether it was a scalar."""
     expected = "a number or a 1-D array of path parameters in [0, 1], shape (N,)"
-    a = _inputs.reals(s, f"{who}: s", expected)
+    a = validate.reals(s, f"{who}: s", expected)
     if a.ndim > 1:
         raise ValueError(f"{who}: s: expected {expected}, got shape {a.shape}")
     flat = a.reshape(-1)
@@ -239,5 +239,5 @@ def cartesian_path(model, start, goal, *, shoulder: str = "front", elbow: str = 
         limits, passes a singular pose or changes branch (as
         `rrr_sym.trajectory.CartesianLine`, which checks it).
     """
-    return CartesianPath(model, start, goal, _inputs.choice(shoulder, SHOULDERS, "cartesian_path: shoulder"),
-                         _inputs.choice(elbow, ELBOWS, "cartesian_path: elbow"), q_guess)
+    return CartesianPath(model, start, goal, validate.choice(shoulder, SHOULDERS, "cartesian_path: shoulder"),
+                         validate.choice(elbow, ELBOWS, "cartesian_path: elbow"), q_guess)

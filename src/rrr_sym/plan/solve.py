@@ -14,7 +14,7 @@ import warnings
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from .._core import ipopt
 from ..model import Model
 from ..trajectory import PiecewisePolynomial, Quintic
@@ -40,7 +40,7 @@ _LEG_TIME = (1e-3, 1e4)
 # ----------------------------------------------------------------------------- checks and warm start
 
 def _pose(value, model, name: str) -> np.ndarray:
-    q = _inputs.vector(value, model.n, name)
+    q = validate.vector(value, model.n, name)
     return q
 
 
@@ -105,7 +105,7 @@ def _warm_start(model, poses, counts, durations):
 
 
 def _positive_weights(value, n, name):
-    return _inputs.vector(value, n, name, broadcast=True, lo=0)
+    return validate.vector(value, n, name, broadcast=True, lo=0)
 
 
 def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: int = 100, duration=None,
@@ -195,50 +195,50 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     """
     start = time.perf_counter()
     if not isinstance(model, Model):
-        raise ValueError(f"model: expected a loaded robot (rrr_sym.load(name)), got {_inputs.describe(model)}")
+        raise ValueError(f"model: expected a loaded robot (rrr_sym.load(name)), got {validate.describe(model)}")
     n = model.n
-    objective = _inputs.choice(objective, OBJECTIVES, "objective")
-    intervals = _inputs.integer(intervals, "intervals", lo=1, hi=2000)
-    max_iter = _inputs.integer(max_iter, "max_iter", lo=1, hi=100000)
-    hessian = _inputs.choice(hessian, ("exact", "limited-memory"), "hessian")
+    objective = validate.choice(objective, OBJECTIVES, "objective")
+    intervals = validate.integer(intervals, "intervals", lo=1, hi=2000)
+    max_iter = validate.integer(max_iter, "max_iter", lo=1, hi=100000)
+    hessian = validate.choice(hessian, ("exact", "limited-memory"), "hessian")
     if not isinstance(verbose, (bool, np.bool_)):
-        raise ValueError(f"verbose: expected True or False, got {_inputs.describe(verbose)}")
-    tau_max = model.tau_max if tau_max is None else _inputs.vector(tau_max, n, "tau_max", broadcast=True, lo=0,
+        raise ValueError(f"verbose: expected True or False, got {validate.describe(verbose)}")
+    tau_max = model.tau_max if tau_max is None else validate.vector(tau_max, n, "tau_max", broadcast=True, lo=0,
                                                                    lo_open=True)
-    qd_max = model.qd_max if qd_max is None else _inputs.vector(qd_max, n, "qd_max", broadcast=True, lo=0,
+    qd_max = model.qd_max if qd_max is None else validate.vector(qd_max, n, "qd_max", broadcast=True, lo=0,
                                                                 lo_open=True)
     if q_limits is None:
         q_limits = model.q_limits
     else:
-        q_limits = _inputs.reals(q_limits, "q_limits", f"an array of shape ({n}, 2), lower and upper per joint")
+        q_limits = validate.reals(q_limits, "q_limits", f"an array of shape ({n}, 2), lower and upper per joint")
         if q_limits.shape != (n, 2):
             raise ValueError(f"q_limits: expected an array of shape ({n}, 2), lower and upper per joint, got shape "
                              f"{q_limits.shape}")
-        _inputs.vector(q_limits.ravel(), 2 * n, "q_limits")
+        validate.vector(q_limits.ravel(), 2 * n, "q_limits")
         bad = np.flatnonzero(q_limits[:, 0] >= q_limits[:, 1])
         if bad.size:
             j = int(bad[0])
             raise ValueError(f"q_limits: joint {j + 1}: expected lower < upper, got [{q_limits[j, 0]:g}, "
                              f"{q_limits[j, 1]:g}]")
     q_limits = np.asarray(q_limits, dtype=float)
-    torque_margin = _inputs.number(torque_margin, "torque_margin", lo=0, hi=0.5)
-    velocity_margin = _inputs.number(velocity_margin, "velocity_margin", lo=0, hi=0.5)
-    smoothing = _inputs.number(smoothing, "smoothing", lo=0, hi=1.0)
-    time_weight = _inputs.number(time_weight, "time_weight", lo=0, lo_open=True, hi=1e9)
-    check_rate = _inputs.number(check_rate, "check_rate", lo=1, hi=1e6, unit="Hz")
-    Ts = 1.0 / _inputs.number(control_rate, "control_rate", lo=1, hi=1e6, unit="Hz")
+    torque_margin = validate.number(torque_margin, "torque_margin", lo=0, hi=0.5)
+    velocity_margin = validate.number(velocity_margin, "velocity_margin", lo=0, hi=0.5)
+    smoothing = validate.number(smoothing, "smoothing", lo=0, hi=1.0)
+    time_weight = validate.number(time_weight, "time_weight", lo=0, lo_open=True, hi=1e9)
+    check_rate = validate.number(check_rate, "check_rate", lo=1, hi=1e6, unit="Hz")
+    Ts = 1.0 / validate.number(control_rate, "control_rate", lo=1, hi=1e6, unit="Hz")
     W = 1.0 / tau_max**2 if effort_weights is None else _positive_weights(effort_weights, n, "effort_weights")
     if objective != "time" and not np.any(W):
         raise ValueError("effort_weights: expected at least one weight > 0 for the effort objective, got all zero")
     if objective == "effort":
         if duration is None:
             raise ValueError("duration: the effort objective needs the motion's duration (s), got none")
-        duration = _inputs.number(duration, "duration", lo=_LEG_TIME[0], hi=_LEG_TIME[1], unit="s")
+        duration = validate.number(duration, "duration", lo=_LEG_TIME[0], hi=_LEG_TIME[1], unit="s")
     elif duration is not None:
         raise ValueError(f"duration: only the effort objective takes a fixed duration; objective {objective!r} "
-                         f"chooses it, got {_inputs.describe(duration)}")
+                         f"chooses it, got {validate.describe(duration)}")
     q0, qf = _pose(q0, model, "q0"), _pose(qf, model, "qf")
-    via = _inputs.reals(via, "via", f"via poses, shape (m, {n})")
+    via = validate.reals(via, "via", f"via poses, shape (m, {n})")
     if via.size == 0:
         via = np.empty((0, n))
     elif via.ndim == 1 and via.size == n:

@@ -31,7 +31,7 @@ study's run table); `style` and `geometry` hold what they share.
 """
 from __future__ import annotations
 
-from .._text import text_table
+from .._core.text import text_table
 from .animation import animate
 from .comparison import COMPARISONS, compare, compare_metrics, compare_table
 from .geometry import PLANAR_TOLERANCE, motion_plane

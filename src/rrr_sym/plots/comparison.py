@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._files import json_safe
-from .._inputs import describe
-from .._text import text_table
+from .._core.files import json_safe
+from .._core.validate import describe
+from .._core.text import text_table
 from ..model.units import JointUnits
 from ..simulate.metrics import METRICS
 from .style import DESIRED, draw_limits, fit_ylim, joint_axes, joint_units, legend_beside, pyplot, torque_axis

@@ -11,7 +11,7 @@ import pathlib
 
 import numpy as np
 
-from .._inputs import describe
+from .._core.validate import describe
 from .geometry import equal_scales, in_plane, motion_plane
 from .style import (DESIRED, DPI, controller_title, draw_limits, fit_ylim, joint_axes, joint_units, legend_beside,
                     pyplot, torque_axis)

@@ -14,8 +14,8 @@ import textwrap
 
 import numpy as np
 
-from .._files import check_output_folder, write_bytes_atomically
-from .._inputs import describe
+from .._core.files import check_output_folder, write_bytes_atomically
+from .._core.validate import describe
 from .._study_table import VALUE_TOLERANCE, check_figures, check_table, is_numeric, metric_label, metric_values
 from .style import DPI, fit_ylim, pyplot
 

@@ -14,7 +14,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from .._inputs import choice, integer, states, vector
+from .._core.validate import choice, integer, states, vector
 from ..control import Gains, GainSchedule
 from ..model import native, physical_rows
 from .checks import SimulationDiverged, check_mass_matrix, regular

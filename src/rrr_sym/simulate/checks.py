@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._inputs import describe, number
+from .._core.validate import describe, number
 from ..control import Adaptation, SlidingMode
 from ..errors import RunFailed
 from ..model import Model, SingularMassMatrix

@@ -6,7 +6,7 @@ import warnings
 
 import numpy as np
 
-from .._inputs import choice, describe, integer, vector
+from .._core.validate import choice, describe, integer, vector
 from ..control import CONTROLLERS, REGRESSOR_CONTROLLERS, Gains, GainSchedule, check_integral, check_sliding_gains
 from ..control.stability import StabilityWarning, check_gains, check_sliding_rate
 from ..model import Model

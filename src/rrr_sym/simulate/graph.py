@@ -15,7 +15,7 @@ import os
 import casadi
 import numpy as np
 
-from .._inputs import integer, number
+from .._core.validate import integer, number
 from ..control import GainSchedule
 from .state import OUTPUTS
 

@@ -19,7 +19,7 @@ import hashlib
 import casadi
 import numpy as np
 
-from .._inputs import choice, describe, integer, states, vector
+from .._core.validate import choice, describe, integer, states, vector
 from ..control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, Gains, GainSchedule, \
     check_integral, check_sliding_gains, control_law, controller_terms, integrate_error, regressor_law, \
     scheduled_gains

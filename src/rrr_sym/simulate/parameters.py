@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import casadi
 import numpy as np
 
-from .._inputs import describe, vector
+from .._core.validate import describe, vector
 from ..model import check_physical
 
 __all__ = ["ParameterMap", "moved_parameters", "check_parameters"]

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._files import json_safe, write_atomically, write_text_atomically
+from .._core.files import json_safe, write_atomically, write_text_atomically
 from .metrics import CHATTER_FLOOR, CHATTER_SHARE, CHATTER_WINDOW, METRICS, SETTLING_TOLERANCE
 
 __all__ = ["SimulationResult", "joint_types"]

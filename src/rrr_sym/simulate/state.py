@@ -1,7 +1,7 @@
 """The closed loop's named layout: the state it carries from one period to the next, and its per-sample outputs.
 
 The compiled loop (`rrr_sym.simulate.ClosedLoop`) and the tuner's scenario
-loop (`rrr_sym._tune_loop`) carry one vector ``s`` from one controller
+loop (`rrr_sym.tune.scenario_loop`) carry one vector ``s`` from one controller
 period to the next; `LoopState` names its parts, so that no caller cuts it
 by offsets.
 """

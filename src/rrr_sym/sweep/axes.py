@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import ndtr, ndtri
 
-from .. import _inputs
+from .._core import validate
 from .. import task as tasks
-from .._inputs import describe
+from .._core.validate import describe
 from ..control import CONTROLLERS
 from ..model.units import joint_types
 from .errors import StudyError
@@ -123,7 +123,7 @@ class Axis:
 
 
 def checked_number(value, where: str, lo=None, hi=None, lo_open=False, hi_open=False, integer=False):
-    """One finite number (bool refused), in range: `rrr_sym._inputs`' checks, as a StudyError naming ``where``.
+    """One finite number (bool refused), in range: `rrr_sym._core.validate`' checks, as a StudyError naming ``where``.
 
     Parameters
     ----------
@@ -144,8 +144,8 @@ def checked_number(value, where: str, lo=None, hi=None, lo_open=False, hi_open=F
     """
     try:
         if integer:
-            return _inputs.integer(value, where, lo=lo, hi=hi)
-        return _inputs.number(value, where, lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open)
+            return validate.integer(value, where, lo=lo, hi=hi)
+        return validate.number(value, where, lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open)
     except ValueError as exc:
         raise StudyError(str(exc)) from None
 

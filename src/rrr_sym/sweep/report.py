@@ -19,11 +19,11 @@ import numbers
 
 import numpy as np
 
-from .._files import json_safe
-from .._inputs import integer
+from .._core.files import json_safe
+from .._core.validate import integer
 from .._study_table import (MAX_FACETS, METRICS, PER_JOINT, VALUE_TOLERANCE, axis_values, check_table, columns_of,
                             is_discrete, is_numeric, metric_groups, metric_label, metric_unit, metric_values)
-from .._text import text_table
+from .._core.text import text_table
 
 __all__ = ["summarize", "summary_text"]
 

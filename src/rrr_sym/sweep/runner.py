@@ -15,9 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _cluster, _files
+from .. import _cluster
+
+from .._core import files
 from .. import task as tasks
-from .._inputs import choice, describe
+from .._core.validate import choice, describe
 from ..plots import plot_study
 from ..simulate import SimulationDiverged
 from . import report
@@ -68,7 +70,7 @@ class StudyResult:
     def to_csv(self, path) -> pathlib.Path:
         """The table as CSV, atomically."""
         path = pathlib.Path(path)
-        _files.write_text_atomically(path, self.table.to_csv(index=False))
+        files.write_text_atomically(path, self.table.to_csv(index=False))
         return path
 
 
@@ -301,7 +303,7 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
         nonlocal done_runs
         for r, sampled in sorted(result["samples"].items()):
             sampled.to_npz(study.out / "samples" / f"run-{r:06d}.npz")
-        _files.write_bytes_atomically(chunk_path(study.out, i), parquet_bytes(result["table"], {
+        files.write_bytes_atomically(chunk_path(study.out, i), parquet_bytes(result["table"], {
             "rrr_sym.digest": study.digest, "rrr_sym.chunk": i}))
         seconds.append(result["seconds"])
         building.append(result.get("build_seconds", 0.0))
@@ -344,12 +346,12 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
 def _finish(study: Study, timing: dict, fmt: str) -> StudyResult:
     table = read_table(study)
     meta = study.meta()
-    _files.write_bytes_atomically(study.out / "table.parquet", parquet_bytes(table, {"rrr_sym.digest": study.digest}))
+    files.write_bytes_atomically(study.out / "table.parquet", parquet_bytes(table, {"rrr_sym.digest": study.digest}))
     if len(table) <= MAX_CSV_RUNS:
-        _files.write_text_atomically(study.out / "table.csv", table.to_csv(index=False))
+        files.write_text_atomically(study.out / "table.csv", table.to_csv(index=False))
     summary = report.summarize(table, meta)
     summary["timing"] = timing
-    _files.write_text_atomically(study.out / "summary.json", _files.to_json(summary))
+    files.write_text_atomically(study.out / "summary.json", files.to_json(summary))
     previous = study.out / "summary.json"
     try:
         earlier = json.loads(previous.read_text()).get("figures", []) if previous.is_file() else []
@@ -362,6 +364,6 @@ def _finish(study: Study, timing: dict, fmt: str) -> StudyResult:
         if isinstance(name, str) and name not in drawn and stale.parent == study.out and stale.is_file():
             stale.unlink()  # a figure of other specs or another format: it no longer shows this table
     summary["figures"] = sorted(drawn)
-    _files.write_text_atomically(study.out / "summary.json", _files.to_json(summary))
+    files.write_text_atomically(study.out / "summary.json", files.to_json(summary))
     return StudyResult(table=table, meta=meta, summary=summary, folder=study.out, figures=list(figures),
                        computed=timing["chunks_computed"], timing=timing)

@@ -20,9 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import __version__, _files, load
+from .. import __version__, load
+
+from .._core import files
 from .. import task as tasks
-from .._inputs import describe
+from .._core.validate import describe
 from .._study_table import column_names, column_units, columns_of, check_figures, metric_unit_of, split_metric
 from ..model.units import JointUnits, joint_types
 from .axes import MAX_VALUES, checked_number, check_conflicts, read_axis
@@ -135,7 +137,7 @@ class Study:
 
     def meta(self) -> dict:
         """``study.json``: what the report functions and a reader of the folder need (see the contract there)."""
-        return _files.json_safe({
+        return files.json_safe({
             "format": STUDY_FORMAT, "digest": self.digest, "study": str(self.path), "robot": self.robot, "n": self.n,
             "runs": self.runs, "chunk_size": self.chunk_size, "chunks": self.chunks, "samples": self.samples,
             "seed": self.seed, "units": self.base_units["units"], "angles": self.base_units["angles"],
@@ -339,8 +341,8 @@ def read_study(path, out=None, chunk_size=None) -> Study:
     if not isinstance(out_value, (str, os.PathLike)) or not str(out_value).strip():
         raise StudyError(f"{blame}: expected a folder path, got {describe(out_value)}")
     try:
-        out_path = _files.check_output_folder(out_value)
-    except _files.OutputFolderError as exc:
+        out_path = files.check_output_folder(out_value)
+    except files.OutputFolderError as exc:
         raise StudyError(f"{blame}: {exc}") from None
     # chunks, metrics, tolerance, figures
     size = chunk_size if chunk_size is not None else data.get("chunk_size")
@@ -352,7 +354,7 @@ def read_study(path, out=None, chunk_size=None) -> Study:
     study = Study(path=path, robot=base["robot"], n=model.n, axes=tuple(axes), samples=samples, seed=seed, runs=runs,
                   chunk_size=size, metrics=metrics, record_every=record_every, recorded=recorded, tolerance=None,
                   figures=(), out=pathlib.Path(out_path),
-                  groups={k: _files.json_safe(dict(v)) for k, v in groups.items()},
+                  groups={k: files.json_safe(dict(v)) for k, v in groups.items()},
                   base_units={"angles": angles, "units": units}, noise=noise, types=joint_types(model))
     study = dataclasses.replace(study, tolerance=_read_tolerance(data.get("tolerance"), path, study))
     study = dataclasses.replace(study, figures=_read_figures(data.get("figure"), path, study))
@@ -475,4 +477,4 @@ def _digest(study: Study, model) -> str:
                "recorded": list(study.recorded), "units": study.base_units, "noise": study.noise,
                "model": model.manifest.get("input_sha256"), "params": model.params.tolist(),
                "version": __version__}
-    return hashlib.sha256(json.dumps(_files.json_safe(decides), sort_keys=True).encode()).hexdigest()[:20]
+    return hashlib.sha256(json.dumps(files.json_safe(decides), sort_keys=True).encode()).hexdigest()[:20]

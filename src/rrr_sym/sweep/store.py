@@ -14,7 +14,7 @@ import shutil
 
 import numpy as np
 
-from .. import _files
+from .._core import files
 from .errors import StudyError, StudyFailed
 from .spec import STUDY_FORMAT, Study
 
@@ -121,7 +121,7 @@ def prepare_folder(study: Study, restart: bool) -> None:
     (folder / "chunks").mkdir(parents=True, exist_ok=True)
     if study.recorded:
         (folder / "samples").mkdir(exist_ok=True)
-    _files.write_text_atomically(marker, _files.to_json(study.meta()))
+    files.write_text_atomically(marker, files.to_json(study.meta()))
 
 
 def _what_differs(old: dict, study: Study) -> str:

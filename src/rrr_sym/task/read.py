@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import _files, _inputs
+from .._core import files, validate
 from ..model.generated import ModelFolderError, find_model, read_manifest
 from ..control import CONTROLLERS, GainSchedule
 from .schema import GAIN_MAX, KEYS, Key, TaskError
@@ -20,7 +20,7 @@ from .values import check_value
 def read_toml(path, what: str) -> dict:
     """A TOML file's table; `TaskError` naming the file if it cannot be read or parsed."""
     try:
-        return _files.read_toml(path, what)
+        return files.read_toml(path, what)
     except ValueError as exc:
         raise TaskError(str(exc)) from None
 
@@ -65,7 +65,7 @@ def read_gains(path, n: int, command: str = "python -m rrr_sym.simulate") -> dic
             raise TaskError(f"{path}: unknown key {extra[0]!r} beside the [gains] table (allowed: gains)")
         table, prefix = data["gains"], "gains."
         if not isinstance(table, dict):
-            raise TaskError(f"{path}: key 'gains': expected a table [gains], got {_inputs.describe(table)}")
+            raise TaskError(f"{path}: key 'gains': expected a table [gains], got {validate.describe(table)}")
     nested = any(isinstance(table.get(k), list) and any(isinstance(v, list) for v in table[k]) for k in ("Kp", "Kd"))
     if nested:
         rows = len(table["Kp"]) if isinstance(table.get("Kp"), list) else "several"
@@ -99,10 +99,10 @@ def format_gains(controller: str, gains) -> str:
     A `rrr_sym.control.GainSchedule` is written with ``Kp`` and ``Kd`` as one
     row per segment and ``starts`` (s), which `read_gains` refuses by name.
     """
-    _inputs.choice(controller, CONTROLLERS, "controller")
+    validate.choice(controller, CONTROLLERS, "controller")
     if isinstance(gains, GainSchedule):
         def row(values):
-            return "[" + ", ".join(repr(float(x)) for x in _inputs.vector(values, gains.n, "gains", lo=0)) + "]"
+            return "[" + ", ".join(repr(float(x)) for x in validate.vector(values, gains.n, "gains", lo=0)) + "]"
 
         lines = [f"# written by python -m rrr_sym.tune: a gain schedule of {gains.segments} segments (row j of Kp "
                  f"and Kd from starts[j] s on);", "# run it with rrr_sym.simulate.simulate(..., gains="
@@ -115,7 +115,7 @@ def format_gains(controller: str, gains) -> str:
     lines = ["# written by python -m rrr_sym.tune; read by python -m rrr_sym.simulate --gains", "[gains]",
              f'controller = "{controller}"']
     for name in ("Kp", "Kd", "Ki"):
-        values = _inputs.vector(getattr(gains, name), np.size(gains.Kp), f"gains: {name}", lo=0)
+        values = validate.vector(getattr(gains, name), np.size(gains.Kp), f"gains: {name}", lo=0)
         lines.append(f"{name} = [" + ", ".join(repr(float(x)) for x in values) + "]")
     return "\n".join(lines) + "\n"
 
@@ -125,7 +125,7 @@ def robot_manifest(robot: str, where: str) -> dict:
     """A robot's manifest (no compiling), its ``n`` checked; `TaskError` naming ``where``."""
     try:
         manifest = read_manifest(find_model(robot))
-        _inputs.integer(manifest.get("n"), "manifest.json: n", lo=1)
+        validate.integer(manifest.get("n"), "manifest.json: n", lo=1)
         return manifest
     except (ModelFolderError, ValueError) as exc:
         raise TaskError(f"{where}: {exc}") from None

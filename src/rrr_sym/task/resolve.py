@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._files import OutputFolderError, check_output_folder
+from .._core.files import OutputFolderError, check_output_folder
 from ..plan import read_plan
 from .moves import default_move, joint_units, limits_text, outside_limits
 from .read import read_gains, read_task_file, robot_manifest

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from .schema import SCENARIO_OFFSET_M_MAX, SCENARIO_OFFSET_MAX, Key, TaskError
 
 def as_written(value, from_flag: bool) -> str:
@@ -27,9 +27,9 @@ def as_written(value, from_flag: bool) -> str:
     """
     if from_flag:
         if isinstance(value, list) and value and isinstance(value[0], list):  # a repeated flag (poses)
-            return _inputs.describe(" / ".join(" ".join(v) for v in value))
-        return _inputs.describe(" ".join(value) if isinstance(value, list) else value)
-    return _inputs.describe(value)
+            return validate.describe(" / ".join(" ".join(v) for v in value))
+        return validate.describe(" ".join(value) if isinstance(value, list) else value)
+    return validate.describe(value)
 
 
 def _contains_bool(value) -> bool:
@@ -77,17 +77,17 @@ def check_value(key: Key, value, where: str, n: int | None, from_flag: bool = Fa
                 raise ValueError("booleans")
         bounds = dict(lo=key.lo, hi=key.hi, lo_open=key.lo_open, hi_open=key.hi_open)
         if key.kind == "number":
-            return _inputs.number(value_in, where, **bounds)
+            return validate.number(value_in, where, **bounds)
         if key.kind == "joints":
-            return _inputs.vector(value_in, n, where, broadcast=True, **bounds)
+            return validate.vector(value_in, n, where, broadcast=True, **bounds)
         if key.kind == "numbers":
-            return _inputs.vector(value_in, key.size, where, **bounds)
+            return validate.vector(value_in, key.size, where, **bounds)
         if key.kind == "integer":
             if isinstance(value_in, float):   # a task file's 4.0, refused as the flag's "4.0" is
                 raise ValueError("a float")
-            return _inputs.integer(value_in, where, lo=key.lo, hi=key.hi)
+            return validate.integer(value_in, where, lo=key.lo, hi=key.hi)
         if key.kind == "choice":
-            return _inputs.choice(value_in, key.options, where)
+            return validate.choice(value_in, key.options, where)
         if key.kind == "bool":
             if not isinstance(value_in, bool):
                 raise ValueError("not a bool")
@@ -102,7 +102,7 @@ def check_value(key: Key, value, where: str, n: int | None, from_flag: bool = Fa
                 poses = [[float(v) for v in pose] for pose in poses]
             elif _contains_bool(poses):
                 raise ValueError("booleans")
-            return [_inputs.vector(pose, n, where, **bounds) for pose in poses]
+            return [validate.vector(pose, n, where, **bounds) for pose in poses]
         if key.kind == "scenarios":
             items = [value_in] if from_flag and isinstance(value_in, str) else value_in
             if not isinstance(items, list) or not items or not all(isinstance(s, str) for s in items):

@@ -23,7 +23,7 @@ from typing import Protocol, runtime_checkable
 import casadi
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 
 __all__ = ["Trajectory", "BaseTrajectory", "check_trajectory", "numeric_times", "symbolic_time", "column_like"]
 
@@ -146,7 +146,7 @@ def check_trajectory(trajectory, n: int) -> None:
     missing += [] if hasattr(trajectory, "duration") else ["duration"]
     if missing:
         raise ValueError(f"trajectory: expected a trajectory of rrr_sym.trajectory for {n} joints (with evaluate, "
-                         f"casadi and duration), got {_inputs.describe(trajectory)} (no {', '.join(missing)})")
+                         f"casadi and duration), got {validate.describe(trajectory)} (no {', '.join(missing)})")
     size = getattr(trajectory, "n", None)
     if size is None:
         size = np.size(trajectory.evaluate(0.0)[0])
@@ -175,7 +175,7 @@ def numeric_times(t):
         ``t`` has more than one dimension, is not real numbers, or holds a NaN.
     """
     expected = "a number or a 1-D array of times, shape (N,)"
-    a = _inputs.reals(t, "t", expected)
+    a = validate.reals(t, "t", expected)
     if a.ndim > 1:
         raise ValueError(f"t: expected {expected}, got shape {a.shape}")
     nan = np.flatnonzero(np.isnan(a))
@@ -207,7 +207,7 @@ def symbolic_time(t):
             raise ValueError(f"t: expected a CasADi scalar (1 x 1), got shape {t.shape[0]} x {t.shape[1]}")
         t = float(t)
     if not isinstance(t, (casadi.SX, casadi.MX)):
-        return casadi.DM(_inputs.number(t, "t", unit="s"))
+        return casadi.DM(validate.number(t, "t", unit="s"))
     if t.shape != (1, 1):
         raise ValueError(f"t: expected a CasADi scalar (1 x 1), got shape {t.shape[0]} x {t.shape[1]}")
     return t

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import casadi
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from .base import BaseTrajectory
 from .ik import ELBOWS, SHOULDERS, euclidean_norm, is_rrr_arm, numeric_ik, rrr_ik, rrr_ik_continuous
 from .limits import LIMIT_SLACK, ceil_significant, check_scale, fixed_shape_rates, joint_limit, readonly
@@ -104,16 +104,16 @@ def task_space_move(
         `point_to_point` and `CartesianLine`.
     """
     who = "task_space_move"
-    path = _inputs.choice(path, PATHS, f"{who}: path")
-    profile = _inputs.choice(profile, PROFILES, f"{who}: profile")
-    shoulder = _inputs.choice(shoulder, SHOULDERS, f"{who}: shoulder")
-    elbow = _inputs.choice(elbow, ELBOWS, f"{who}: elbow")
-    start = _inputs.vector(start_xyz, 3, f"{who}: start_xyz", unit="m")
-    target = _inputs.vector(target_xyz, 3, f"{who}: target_xyz", unit="m")
+    path = validate.choice(path, PATHS, f"{who}: path")
+    profile = validate.choice(profile, PROFILES, f"{who}: profile")
+    shoulder = validate.choice(shoulder, SHOULDERS, f"{who}: shoulder")
+    elbow = validate.choice(elbow, ELBOWS, f"{who}: elbow")
+    start = validate.vector(start_xyz, 3, f"{who}: start_xyz", unit="m")
+    target = validate.vector(target_xyz, 3, f"{who}: target_xyz", unit="m")
     if control_rate is not None:
-        control_rate = _inputs.number(control_rate, f"{who}: control_rate", lo=0.0, lo_open=True, unit="Hz")
+        control_rate = validate.number(control_rate, f"{who}: control_rate", lo=0.0, lo_open=True, unit="Hz")
     if q_guess is not None:
-        q_guess = _inputs.vector(q_guess, model.n, f"{who}: q_guess")
+        q_guess = validate.vector(q_guess, model.n, f"{who}: q_guess")
     if path == "line":
         return _line_move(who, model, start, target, duration, profile, shoulder, elbow, control_rate, t0,
                           q_guess, limits)
@@ -328,11 +328,11 @@ class CartesianLine(BaseTrajectory):
         model = self.model
         n = model.n
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
-        set_("profile", _inputs.choice(self.profile, PROFILES, f"{who}: profile"))
-        set_("shoulder", _inputs.choice(self.shoulder, SHOULDERS, f"{who}: shoulder"))
-        set_("elbow", _inputs.choice(self.elbow, ELBOWS, f"{who}: elbow"))
-        start = readonly(np.array(_inputs.vector(self.start_xyz, 3, f"{who}: start_xyz", unit="m")))
-        target = readonly(np.array(_inputs.vector(self.target_xyz, 3, f"{who}: target_xyz", unit="m")))
+        set_("profile", validate.choice(self.profile, PROFILES, f"{who}: profile"))
+        set_("shoulder", validate.choice(self.shoulder, SHOULDERS, f"{who}: shoulder"))
+        set_("elbow", validate.choice(self.elbow, ELBOWS, f"{who}: elbow"))
+        start = readonly(np.array(validate.vector(self.start_xyz, 3, f"{who}: start_xyz", unit="m")))
+        target = readonly(np.array(validate.vector(self.target_xyz, 3, f"{who}: target_xyz", unit="m")))
         set_("start_xyz", start)
         set_("target_xyz", target)
         with np.errstate(over="ignore"):
@@ -340,13 +340,13 @@ class CartesianLine(BaseTrajectory):
         if not np.all(np.isfinite(D)):
             raise ValueError(f"{who}: target_xyz - start_xyz overflows; expected points of a physical size (m)")
         moves = bool(np.any(D != 0.0))
-        T = _inputs.number(self.duration, f"{who}: duration", lo=None if moves else 0.0, unit="s")
+        T = validate.number(self.duration, f"{who}: duration", lo=None if moves else 0.0, unit="s")
         if moves and T <= 0.0:
             raise ValueError(f"{who}: duration: expected a value > 0 s when start_xyz != target_xyz, got {T:g}")
         set_("duration", T)
         if moves:
             check_scale(who, D, T, *fixed_shape_rates(T, PEAKS[self.profile]))
-        set_("t0", _inputs.number(self.t0, f"{who}: t0", unit="s"))
+        set_("t0", validate.number(self.t0, f"{who}: t0", unit="s"))
         rrr = is_rrr_arm(model)
         set_("method", "closed form" if rrr else "numeric")
         if self.control_rate is None:
@@ -356,14 +356,14 @@ class CartesianLine(BaseTrajectory):
                     "(the line is solved at the controller's samples); expected a rate in Hz, got None")
             rate = _CHECK_RATE
         else:
-            rate = _inputs.number(self.control_rate, f"{who}: control_rate", lo=0.0, lo_open=True, unit="Hz")
+            rate = validate.number(self.control_rate, f"{who}: control_rate", lo=0.0, lo_open=True, unit="Hz")
             set_("control_rate", rate)
         if T * rate > 1e7:
             blame = "control_rate" if self.control_rate is not None else f"duration (checked at {rate:g} Hz)"
             raise ValueError(f"{who}: {blame}: {rate:g} Hz over {T:g} s is {T * rate:.3g} samples; expected "
                              "at most 1e7 (a shorter move or a lower rate)")
         if self.q_guess is not None:
-            set_("q_guess", readonly(np.array(_inputs.vector(self.q_guess, n, f"{who}: q_guess"))))
+            set_("q_guess", readonly(np.array(validate.vector(self.q_guess, n, f"{who}: q_guess"))))
         set_("qd_max", joint_limit(self.qd_max, n, f"{who}: qd_max"))
         set_("qdd_max", joint_limit(self.qdd_max, n, f"{who}: qdd_max"))
 

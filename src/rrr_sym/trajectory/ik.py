@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import casadi
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from ..model.units import joint_types
 
 __all__ = ["IKSolution", "rrr_ik", "rrr_ik_all", "numeric_ik", "within_limits", "is_rrr_arm", "SHOULDERS", "ELBOWS",
@@ -258,15 +258,15 @@ def rrr_ik(model, xyz, shoulder: str = "front", elbow: str = "up") -> IKSolution
         The robot has another structure (the message names the first mismatch;
         use `numeric_ik`), unknown branch names, or ``xyz`` is not 3 finite numbers.
     """
-    shoulder = _inputs.choice(shoulder, SHOULDERS, "rrr_ik: shoulder")
-    elbow = _inputs.choice(elbow, ELBOWS, "rrr_ik: elbow")
+    shoulder = validate.choice(shoulder, SHOULDERS, "rrr_ik: shoulder")
+    elbow = validate.choice(elbow, ELBOWS, "rrr_ik: elbow")
     g, mismatch = _rrr_geometry(model)
     if g is None:
         raise ValueError(
             f"rrr_ik: robot {model.manifest.get('name', '?')!r} does not have the RRR articulated-arm structure: "
             f"{mismatch}; use numeric_ik for this robot"
         )
-    target = _inputs.vector(xyz, 3, "rrr_ik: xyz", unit="m")
+    target = validate.vector(xyz, 3, "rrr_ik: xyz", unit="m")
     x, y, z = target
     rho = math.hypot(x, y)
     side = 1.0 if shoulder == "front" else -1.0
@@ -333,7 +333,7 @@ def within_limits(model, q):
     -------
     bool, or ndarray of bool, shape (N,)
     """
-    a, N = _inputs.states(q, model.n, "within_limits: q")
+    a, N = validate.states(q, model.n, "within_limits: q")
     lo, hi = model.q_limits[:, 0], model.q_limits[:, 1]
     ok = np.all((a >= lo) & (a <= hi), axis=-1)
     return bool(ok) if N is None else ok
@@ -397,15 +397,15 @@ def numeric_ik(model, xyz, q0=None, tol: float = 1e-10, max_iter: int = 200, dam
     ValueError
         Bad arguments only.
     """
-    target = _inputs.vector(xyz, 3, "numeric_ik: xyz", unit="m")
+    target = validate.vector(xyz, 3, "numeric_ik: xyz", unit="m")
     if q0 is None:
         lo, hi = model.q_limits[:, 0], model.q_limits[:, 1]
         q = np.minimum(0.5 * (lo + hi) + 0.1, hi)
     else:
-        q = _inputs.vector(q0, model.n, "numeric_ik: q0")
-    tol = _inputs.number(tol, "numeric_ik: tol", lo=0.0, lo_open=True, unit="m")
-    max_iter = _inputs.integer(max_iter, "numeric_ik: max_iter", lo=1, hi=_MAX_ITER_LIMIT)
-    damping = _inputs.number(damping, "numeric_ik: damping", lo=0.0, unit="m")
+        q = validate.vector(q0, model.n, "numeric_ik: q0")
+    tol = validate.number(tol, "numeric_ik: tol", lo=0.0, lo_open=True, unit="m")
+    max_iter = validate.integer(max_iter, "numeric_ik: max_iter", lo=1, hi=_MAX_ITER_LIMIT)
+    damping = validate.number(damping, "numeric_ik: damping", lo=0.0, unit="m")
     lam2 = damping * damping
     start = q.copy()
     e = target - model.tool_pose(q)[:3, 3]

@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 
 __all__ = ["LIMIT_SLACK", "readonly", "joint_vector", "joint_endpoints", "move_duration", "check_scale",
            "fixed_shape_rates", "joint_limit", "ceil_significant", "shortest_fixed_shape", "check_limits"]
@@ -56,11 +56,11 @@ def joint_vector(value, name: str) -> np.ndarray:
         A scalar, an empty or multi-dimensional array, or values that are not finite real numbers.
     """
     expected = "joint values, shape (n,) with n >= 1"
-    a = _inputs.reals(value, name, expected)
+    a = validate.reals(value, name, expected)
     if np.ndim(value) == 0 or a.ndim != 1 or a.size == 0:
-        found = f"a scalar {_inputs.describe(value)}" if np.ndim(value) == 0 else f"shape {a.shape}"
+        found = f"a scalar {validate.describe(value)}" if np.ndim(value) == 0 else f"shape {a.shape}"
         raise ValueError(f"{name}: expected {expected}, got {found}")
-    return readonly(np.array(_inputs.vector(a, a.shape[0], name)))
+    return readonly(np.array(validate.vector(a, a.shape[0], name)))
 
 
 def joint_endpoints(q0, qf, who: str):
@@ -120,7 +120,7 @@ def move_duration(value, moves: bool, who: str) -> float:
     ValueError
         Not a finite number, or out of range.
     """
-    T = _inputs.number(value, f"{who}: duration", lo=None if moves else 0.0, unit="s")
+    T = validate.number(value, f"{who}: duration", lo=None if moves else 0.0, unit="s")
     if moves and T <= 0.0:
         raise ValueError(f"{who}: duration: expected a value > 0 s when q0 != qf, got {T:g}")
     return T
@@ -203,7 +203,7 @@ def joint_limit(value, n: int, name: str):
     """
     if value is None:
         return None
-    return readonly(np.array(_inputs.vector(value, n, name, broadcast=True, lo=0.0, lo_open=True)))
+    return readonly(np.array(validate.vector(value, n, name, broadcast=True, lo=0.0, lo_open=True)))
 
 
 def ceil_significant(x: float, digits: int = 6) -> float:

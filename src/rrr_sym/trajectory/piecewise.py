@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import casadi
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from .base import BaseTrajectory, column_like
 
 __all__ = ["ViaPoints", "PiecewisePolynomial", "hermite_coefficients"]
@@ -60,11 +60,11 @@ class ViaPoints(BaseTrajectory):
     def __post_init__(self):
         who = "ViaPoints"
         expected = "poses, shape (K, n) with K >= 2"
-        P = _inputs.reals(self.points, f"{who}: points", expected)
+        P = validate.reals(self.points, f"{who}: points", expected)
         if P.ndim != 2 or P.shape[0] < 2 or P.shape[1] < 1:
             raise ValueError(f"{who}: points: expected {expected}, got shape {P.shape}")
-        P = np.array(_inputs.states(P, P.shape[1], f"{who}: points")[0])
-        ts = np.array(_inputs.vector(self.times, P.shape[0], f"{who}: times", unit="s"))
+        P = np.array(validate.states(P, P.shape[1], f"{who}: points")[0])
+        ts = np.array(validate.vector(self.times, P.shape[0], f"{who}: times", unit="s"))
         steps = np.diff(ts)
         if np.any(steps <= 0):
             k = int(np.flatnonzero(steps <= 0)[0]) + 1
@@ -196,14 +196,14 @@ class PiecewisePolynomial(BaseTrajectory):
     def __post_init__(self):
         who = "PiecewisePolynomial"
         expected = "coefficients of shape (N, d + 1, n), N >= 1"
-        C = _inputs.reals(self.coefficients, f"{who}: coefficients", expected)
+        C = validate.reals(self.coefficients, f"{who}: coefficients", expected)
         if C.ndim != 3 or min(C.shape) < 1:
             raise ValueError(f"{who}: coefficients: expected {expected}, got shape {C.shape}")
         bad = np.argwhere(~np.isfinite(C))
         if bad.size:
             raise ValueError(f"{who}: coefficients: expected finite numbers, got {C[tuple(bad[0])]} at index "
                              f"{tuple(int(i) for i in bad[0])}")
-        ts = np.array(_inputs.vector(self.times, C.shape[0] + 1, f"{who}: times", unit="s"))
+        ts = np.array(validate.vector(self.times, C.shape[0] + 1, f"{who}: times", unit="s"))
         steps = np.diff(ts)
         if np.any(steps <= 0):
             k = int(np.flatnonzero(steps <= 0)[0]) + 1
@@ -231,16 +231,16 @@ class PiecewisePolynomial(BaseTrajectory):
             Acceleration at each knot.
         """
         who = "PiecewisePolynomial.hermite"
-        ts = _inputs.reals(times, f"{who}: times", "knot times, shape (N + 1,)")
+        ts = validate.reals(times, f"{who}: times", "knot times, shape (N + 1,)")
         if ts.ndim != 1 or ts.size < 2:
             raise ValueError(f"{who}: times: expected knot times, shape (N + 1,) with N >= 1, got shape {ts.shape}")
         values = []
         for name, v in (("q", q), ("qd", qd)) + ((("qdd", qdd),) if qdd is not None else ()):
-            a = _inputs.reals(v, f"{who}: {name}", f"values at the knots, shape ({ts.size}, n)")
+            a = validate.reals(v, f"{who}: {name}", f"values at the knots, shape ({ts.size}, n)")
             if a.ndim != 2 or a.shape[0] != ts.size or (values and a.shape != values[0].shape):
                 raise ValueError(f"{who}: {name}: expected values at the {ts.size} knots, shape ({ts.size}, n), "
                                  f"got shape {a.shape}")
-            values.append(np.asarray(_inputs.states(a, a.shape[1], f"{who}: {name}")[0], dtype=float))
+            values.append(np.asarray(validate.states(a, a.shape[1], f"{who}: {name}")[0], dtype=float))
         h = np.diff(ts)[:, None]
         if np.any(h <= 0):
             k = int(np.flatnonzero(h.ravel() <= 0)[0]) + 1

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from .base import BaseTrajectory, column_like
 from .limits import (check_limits, check_scale, ceil_significant, fixed_shape_rates, joint_endpoints, joint_limit,
                      move_duration, readonly, shortest_fixed_shape)
@@ -32,7 +32,7 @@ class _Profiled(BaseTrajectory):
         q0, qf, delta = joint_endpoints(self.q0, self.qf, who)
         object.__setattr__(self, "q0", q0)
         object.__setattr__(self, "qf", qf)
-        object.__setattr__(self, "t0", _inputs.number(self.t0, f"{who}: t0", unit="s"))
+        object.__setattr__(self, "t0", validate.number(self.t0, f"{who}: t0", unit="s"))
         object.__setattr__(self, "_delta", delta)
         object.__setattr__(self, "_moves", bool(np.any(delta != 0.0)))
 
@@ -300,7 +300,7 @@ def point_to_point(profile: str, q0, qf, duration=None, *, t0: float = 0.0, **li
     ValueError
         An unknown profile or limit name, exceeded limits, and the errors of the classes.
     """
-    profile = _inputs.choice(profile, PROFILES, "point_to_point: profile")
+    profile = validate.choice(profile, PROFILES, "point_to_point: profile")
     unknown = sorted(set(limits) - {"qd_max", "qdd_max"})
     if unknown:
         raise ValueError(f"point_to_point: unknown keyword {unknown[0]!r}; the limits are qd_max and qdd_max")

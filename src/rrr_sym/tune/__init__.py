@@ -46,7 +46,7 @@ Single shooting: the decision variables are just 2n gains (2 n K with a
 gain schedule of K segments, ``schedule=K``) and the closed loop is stable
 over the gain bounds, so the simulation itself is the constraint-free
 forward map.  What is compiled is one scenario's loop
-(`rrr_sym._tune_loop.ScenarioLoop`): it returns ``J_s`` and the running
+(`rrr_sym.tune.scenario_loop.ScenarioLoop`): it returns ``J_s`` and the running
 Kreisselmeier-Steinhauser aggregates of the torque and error ratios, with
 their exact derivatives in the gains (sensitivities carried alongside the
 RK4 step, or reverse mode for a schedule's many gains), every value that is

@@ -24,7 +24,7 @@ class ScenarioEvaluator:
 
     Parameters
     ----------
-    loop : rrr_sym._tune_loop.ScenarioLoop
+    loop : rrr_sym.tune.scenario_loop.ScenarioLoop
         One scenario's loop.
     runtime_inputs : callable
         ``() -> list``: per scenario, ``[q0, qd0, p_plant, common]``, the loop's inputs but the gains
@@ -86,7 +86,7 @@ class ScenarioEvaluator:
 
 class ScenarioCallback(casadi.Callback):
     """The scenario loops as one CasADi function of the gains: ``z = (Kp, Kd) -> vec(Y)``, Y (1 + 2n) x S
-    with a column ``(J_s, L_tau, L_e)`` per scenario (`rrr_sym._tune_loop`), and its Jacobian from the
+    with a column ``(J_s, L_tau, L_e)`` per scenario (`rrr_sym.tune.scenario_loop`), and its Jacobian from the
     same evaluation."""
 
     def __init__(self, evaluator):

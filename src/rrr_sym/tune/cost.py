@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from ..simulate import SimulationResult
 from .result import TUNED_CONTROLLERS, CostTerms, Weights
 
@@ -112,7 +112,7 @@ def torque_at_perfect_tracking(model, plant, trajectory, controller, t, weights)
     -------
     float
     """
-    _inputs.choice(controller, TUNED_CONTROLLERS, "controller")
+    validate.choice(controller, TUNED_CONTROLLERS, "controller")
     t = np.asarray(t, dtype=float)
     q, qd, qdd = (np.atleast_2d(a) for a in trajectory.evaluate(t))
     need = np.atleast_2d(plant.inverse_dynamics(q, qd, qdd))

@@ -3,7 +3,7 @@
 The decision vector, its bounds and constraints, the objective over the
 scenarios (mean, or worst in epigraph form) and a schedule's smoothness
 penalty are CasADi expressions of a few gains around one compiled scenario
-loop (`rrr_sym._tune_loop.ScenarioLoop`, seen by IPOPT through
+loop (`rrr_sym.tune.scenario_loop.ScenarioLoop`, seen by IPOPT through
 `rrr_sym.tune.callbacks`).
 """
 from __future__ import annotations
@@ -16,9 +16,9 @@ from concurrent.futures import ThreadPoolExecutor
 import casadi
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from .._core.ipopt import StopWhenInterrupted
-from .._tune_loop import KS_RHO as _KS_RHO, ScenarioLoop, aggregate_ks
+from .scenario_loop import KS_RHO as _KS_RHO, ScenarioLoop, aggregate_ks
 from ..control import DEFAULT_GAINS, GAIN_MAX, Gains, GainSchedule
 from ..model import native
 from ..simulate import ClosedLoop, controller_periods
@@ -31,7 +31,7 @@ from .result import DEFAULT_SCENARIOS, TUNED_CONTROLLERS, ClippedGain, GainOnBou
 __all__ = ["GainProblem", "KS_RHO", "SMOOTHNESS", "MAX_SEGMENTS", "MAX_SMOOTHNESS", "SCHEDULE_OBJ_CHANGE",
            "SCHEDULE_ACCEPTABLE_TOL", "INITIAL_GAINS"]
 
-#: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints (the compiled loop's, `rrr_sym._tune_loop`).
+#: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints (the compiled loop's, `rrr_sym.tune.scenario_loop`).
 KS_RHO = _KS_RHO
 
 #: The default weight of a gain schedule's smoothness penalty (see `GainProblem`): a step of the initial
@@ -118,7 +118,7 @@ class GainProblem:
     threads : int
         The scenarios' loops run on this many threads (>= 1, default 2).
     derivatives : {"sensitivity", "forward", "reverse"}, optional
-        How the compiled loop computes its derivatives (`rrr_sym._tune_loop`);
+        How the compiled loop computes its derivatives (`rrr_sym.tune.scenario_loop`);
         default: the fastest measured for the number of gains.
 
     Notes
@@ -127,7 +127,7 @@ class GainProblem:
     values of Kp (or of ``omega``), segment by segment, then the n K of Kd
     (or ``zeta``), each divided by its initial value (``omega``'s; ``zeta``
     is not scaled), and for ``worst`` the epigraph variable.  What is
-    compiled (`rrr_sym._tune_loop.ScenarioLoop`, cached by its content):
+    compiled (`rrr_sym.tune.scenario_loop.ScenarioLoop`, cached by its content):
     the loop of one scenario, returning its ``J_s``, its running
     Kreisselmeier-Steinhauser aggregates of the torque and error ratios and
     their derivatives in the 2 n K gains.  Everything else is an input of
@@ -146,39 +146,39 @@ class GainProblem:
             raise ValueError("controller: smc is not tuned (its switching term K sat(s / phi) makes the cost kinked "
                              "in the gains, and IPOPT does not converge on it); tune ctc, pdg, pid or adaptive, or "
                              "set smc's gains by hand")
-        _inputs.choice(controller, TUNED_CONTROLLERS, "controller")
-        _inputs.choice(objective, ("mean", "worst"), "objective")
-        _inputs.choice(parametrization, ("gains", "natural"), "parametrization")
+        validate.choice(controller, TUNED_CONTROLLERS, "controller")
+        validate.choice(objective, ("mean", "worst"), "objective")
+        validate.choice(parametrization, ("gains", "natural"), "parametrization")
         bounds = {}
         for name, value in (("kp_bounds", kp_bounds), ("kd_bounds", kd_bounds)):
-            lo, hi = _inputs.vector(value, 2, name, lo=0, hi=GAIN_MAX)
+            lo, hi = validate.vector(value, 2, name, lo=0, hi=GAIN_MAX)
             if not lo < hi:
                 raise ValueError(f"{name}: expected 0 <= lower < upper, got [{lo:g}, {hi:g}]")
             bounds[name] = (float(lo), float(hi))
         if zeta_min is not None:
-            zeta_min = _inputs.number(zeta_min, "zeta_min", lo=0, lo_open=True,
+            zeta_min = validate.number(zeta_min, "zeta_min", lo=0, lo_open=True,
                                       hi=5.0 if parametrization == "natural" else None, hi_open=True)
         scenarios = tuple(scenarios) if not isinstance(scenarios, Scenario) else (scenarios,)
         if not scenarios:
             raise ValueError("scenarios: expected at least one Scenario, got none")
         for k, sc in enumerate(scenarios):
             if not isinstance(sc, Scenario):
-                raise ValueError(f"scenarios[{k}]: expected a Scenario, got {_inputs.describe(sc)}")
+                raise ValueError(f"scenarios[{k}]: expected a Scenario, got {validate.describe(sc)}")
         if weights is not None and not isinstance(weights, Weights):
-            raise ValueError(f"weights: expected a Weights (see Weights.for_joints), got {_inputs.describe(weights)}")
+            raise ValueError(f"weights: expected a Weights (see Weights.for_joints), got {validate.describe(weights)}")
         if initial is not None and not isinstance(initial, Gains):
-            raise ValueError(f"initial: expected a Gains, got {_inputs.describe(initial)}")
-        self.segments = _inputs.integer(schedule, "schedule", lo=1, hi=MAX_SEGMENTS)
-        self.smoothness = _inputs.number(smoothness, "smoothness", lo=0, hi=MAX_SMOOTHNESS)
-        self.threads = _inputs.integer(threads, "threads", lo=1, hi=64)
+            raise ValueError(f"initial: expected a Gains, got {validate.describe(initial)}")
+        self.segments = validate.integer(schedule, "schedule", lo=1, hi=MAX_SEGMENTS)
+        self.smoothness = validate.number(smoothness, "smoothness", lo=0, hi=MAX_SMOOTHNESS)
+        self.threads = validate.integer(threads, "threads", lo=1, hi=64)
         if derivatives is not None:
-            _inputs.choice(derivatives, ("sensitivity", "forward", "reverse"), "derivatives")
+            validate.choice(derivatives, ("sensitivity", "forward", "reverse"), "derivatives")
         self.derivatives = derivatives
         self.model, self.trajectory, self.controller = model, trajectory, controller
         if controller_model is not None and (not isinstance(controller_model, type(model))
                                              or controller_model.name != model.name or controller_model.n != model.n):
             raise ValueError(f"controller_model: expected a model of {model.name!r} ({model.n} joints), got "
-                             f"{_inputs.describe(controller_model)}")
+                             f"{validate.describe(controller_model)}")
         #: The controller's model (default ``model``, whose scenarios are the plants).
         self.controller_model = model if controller_model is None else controller_model
         self.scenarios = scenarios
@@ -191,14 +191,14 @@ class GainProblem:
         self.objective, self.parametrization = objective, parametrization
         self.kp_bounds, self.kd_bounds = bounds["kp_bounds"], bounds["kd_bounds"]
         if e_max is not None:
-            e_max = _inputs.vector(e_max, n, "e_max", broadcast=True, lo=0, lo_open=True)
+            e_max = validate.vector(e_max, n, "e_max", broadcast=True, lo=0, lo_open=True)
         self.zeta_min, self.e_max = zeta_min, e_max
-        self.Ki = np.zeros(n) if Ki is None else _inputs.vector(Ki, n, "Ki", broadcast=True, lo=0, hi=GAIN_MAX)
+        self.Ki = np.zeros(n) if Ki is None else validate.vector(Ki, n, "Ki", broadcast=True, lo=0, hi=GAIN_MAX)
         asked = initial or Gains.for_joints(n, *INITIAL_GAINS[controller])
         if asked.Kp.shape != (n,):
             raise ValueError(f"initial: expected gains for {n} joints, got {asked.Kp.shape[0]}")
         for name in ("Kp", "Kd"):
-            _inputs.vector(getattr(asked, name), n, f"initial: {name}", hi=GAIN_MAX)
+            validate.vector(getattr(asked, name), n, f"initial: {name}", hi=GAIN_MAX)
         Ts, _, K = controller_periods(duration, control_rate, dt)
         self.Ts, self.duration = Ts, K * Ts
         if self.segments > K + 1:
@@ -287,7 +287,7 @@ class GainProblem:
         return lo / s, hi / s
 
     def _runtime_inputs(self) -> list:
-        """Per scenario, the inputs of the compiled scenario loop but the gains (`rrr_sym._tune_loop`)."""
+        """Per scenario, the inputs of the compiled scenario loop but the gains (`rrr_sym.tune.scenario_loop`)."""
         q_des0, qd_des0, _ = self.trajectory.evaluate(0.0)
         law = self.loop.law_values(self.initial)
         common = [law[name] for name in self.scenario_loop.law_names]

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from ..control import Gains
 from ..errors import InputError, RunFailed
 from ..model import added_payload, scaled_inertia
@@ -90,16 +90,16 @@ class Scenario:
 
     def __post_init__(self):
         if not isinstance(self.name, str):
-            raise ValueError(f"Scenario: name: expected a string, got {_inputs.describe(self.name)}")
+            raise ValueError(f"Scenario: name: expected a string, got {validate.describe(self.name)}")
         where = f"Scenario {self.name!r}"
-        object.__setattr__(self, "payload", _inputs.number(self.payload, f"{where}: payload", lo=0, unit="kg"))
-        object.__setattr__(self, "mass_error", _inputs.number(self.mass_error, f"{where}: mass_error", lo=-1,
+        object.__setattr__(self, "payload", validate.number(self.payload, f"{where}: payload", lo=0, unit="kg"))
+        object.__setattr__(self, "mass_error", validate.number(self.mass_error, f"{where}: mass_error", lo=-1,
                                                               lo_open=True))
         raw = self.offset
         if not isinstance(raw, (str, bytes)) and np.ndim(raw) == 0:
             raw = [raw]
         size = 1 if isinstance(raw, (str, bytes)) else len(raw)
-        offset = tuple(float(x) for x in _inputs.vector(raw, size, f"{where}: offset")) if size else ()
+        offset = tuple(float(x) for x in validate.vector(raw, size, f"{where}: offset")) if size else ()
         object.__setattr__(self, "offset", offset)
 
     def plant(self, model):
@@ -129,7 +129,7 @@ class Weights:
     def __post_init__(self):
         n = np.size(self.Q)
         for name in ("Q", "R", "W"):
-            object.__setattr__(self, name, _inputs.vector(getattr(self, name), n, f"weights: {name}", lo=0))
+            object.__setattr__(self, name, validate.vector(getattr(self, name), n, f"weights: {name}", lo=0))
         if not (self.Q.any() or self.R.any() or self.W.any()):
             raise ValueError("weights: expected at least one weight > 0 in Q, R or W, got all zero "
                              "(the cost would be zero for every gain)")
@@ -137,8 +137,8 @@ class Weights:
     @classmethod
     def for_joints(cls, n, Q=1.0, R=0.0, W=1e-2):
         """Weights for n joints; a scalar applies to every joint."""
-        n = _inputs.integer(n, "weights: n", lo=1)
-        return cls(*(_inputs.vector(v, n, f"weights: {name}", broadcast=True, lo=0)
+        n = validate.integer(n, "weights: n", lo=1)
+        return cls(*(validate.vector(v, n, f"weights: {name}", broadcast=True, lo=0)
                      for name, v in (("Q", Q), ("R", R), ("W", W))))
 
 

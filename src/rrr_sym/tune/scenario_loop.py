@@ -44,9 +44,9 @@ from dataclasses import dataclass
 import casadi
 import numpy as np
 
-from .control import scheduled_gains
-from .model import native
-from .simulate import LoopState, repeat, rk4_step
+from ..control import scheduled_gains
+from ..model import native
+from ..simulate import LoopState, repeat, rk4_step
 
 #: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints.
 KS_RHO = 50.0

@@ -6,7 +6,7 @@ import warnings
 
 import numpy as np
 
-from .. import _inputs
+from .._core import validate
 from .._core import ipopt
 from ..simulate import gain_segments
 from .bounds import unstable_initial_gains
@@ -51,9 +51,9 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     rrr_sym.simulate.SimulationDiverged
         A scenario diverges at the initial gains.
     """
-    max_iter = _inputs.integer(max_iter, "max_iter", lo=1, hi=2**31 - 1)
+    max_iter = validate.integer(max_iter, "max_iter", lo=1, hi=2**31 - 1)
     if not isinstance(verbose, (bool, np.bool_)):
-        raise ValueError(f"verbose: expected True or False, got {_inputs.describe(verbose)}")
+        raise ValueError(f"verbose: expected True or False, got {validate.describe(verbose)}")
     start = time.perf_counter()
     prob = GainProblem(model, trajectory, **problem)
     constant = None
