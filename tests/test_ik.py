@@ -11,6 +11,7 @@ import pytest
 
 import rrr_sym.trajectory
 import rrr_sym.trajectory.ik
+from rrr_sym.model.limits import LIMIT_SLACK
 from rrr_sym.trajectory.ik import IKSolution, is_rrr_arm, numeric_ik, rrr_ik, rrr_ik_all, within_limits
 
 
@@ -257,7 +258,11 @@ def test_numeric_ik_argument_errors(puma560, kwargs, message):
 
 def test_within_limits(rrr, puma560):
     assert within_limits(rrr, [0.0, 0.0, 0.0])
-    assert not within_limits(rrr, [math.pi, 0.0, 0.0])  # the seed arm's limits are +-3.14159
+    # the seed arm's limits are +-3.14159, the robot file's half turn: pi is on it (within LIMIT_SLACK, as for
+    # every limit check), a pose beyond the slack is not
+    assert within_limits(rrr, [math.pi, 0.0, 0.0])
+    assert not within_limits(rrr, [3.14159 + 2 * LIMIT_SLACK, 0.0, 0.0])
+    assert not within_limits(rrr, [0.0, -3.14159 - 2 * LIMIT_SLACK, 0.0])
     np.testing.assert_array_equal(within_limits(puma560, [np.zeros(6), np.full(6, 3.0)]), [True, False])
     np.testing.assert_array_equal(within_limits(rrr, np.zeros((4, 3))[::2]), [True, True])  # a strided view
     with pytest.raises(ValueError, match=r"within_limits: q: expected shape \(3,\) or \(N, 3\), got shape \(2,\)"):
@@ -278,3 +283,16 @@ def test_absurdly_far_targets_fail_with_their_true_distance(rrr, puma560, target
     for solution in (rrr_ik(rrr, target), numeric_ik(rrr, target), numeric_ik(puma560, target)):
         assert not solution.success and np.isfinite(solution.q).all()
         assert solution.residual == pytest.approx(distance, rel=1e-12)
+
+
+def test_every_joint_limit_check_has_one_slack(rrr):
+    """A pose on a limit (the robot file's 3.14159 for the half turn, +-pi given) is inside for the task's q0,
+    inverse kinematics and the planner alike, and a pose beyond the slack outside for all three."""
+    from rrr_sym.model.limits import first_outside
+    from rrr_sym.task import outside_limits
+
+    on, beyond = [math.pi, 0.0, 0.0], [3.14159 + 2 * LIMIT_SLACK, 0.0, 0.0]
+    assert outside_limits(np.array(on), rrr.manifest) is None and within_limits(rrr, on)
+    assert first_outside(on, rrr.q_limits) is None
+    assert outside_limits(np.array(beyond), rrr.manifest) == (0, -3.14159, 3.14159)
+    assert not within_limits(rrr, beyond) and first_outside(beyond, rrr.q_limits) == (0, -3.14159, 3.14159)

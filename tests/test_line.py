@@ -186,9 +186,10 @@ def test_singular_line_refused(target, rate, what):
 def test_joint_limits_refused():
     model = rrr_sym.load("rrr")
     # on the back shoulder q1 = azimuth + pi: a line crossing the x axis in front turns q1 past -pi,
-    # and the seed arm's limits are +-3.14159
-    with pytest.raises(ValueError, match=r"leaves the joint limits at t = 0\.5\d* s \(tool point \(0\.3, .*it needs "
-                                         r"q\[0\] = -3\.14\d*, outside \[-3\.14159, 3\.14159\]"):
+    # and the seed arm's limits are +-3.14159 (pi itself, at t = 0.5 s, is on the limit: within LIMIT_SLACK);
+    # the next sample is beyond it
+    with pytest.raises(ValueError, match=r"leaves the joint limits at t = 0\.51 s \(tool point \(0\.3, .*it needs "
+                                         r"q\[0\] = -3\.154\d*, outside \[-3\.14159, 3\.14159\]"):
         task_space_move(model, [0.3, 0.1, 0.05], [0.3, -0.1, 0.05], 1.0, shoulder="back", path="line",
                         control_rate=100)
     L = task_space_move(model, [0.3, 0.1, 0.05], [0.3, -0.1, 0.05], 1.0, path="line", control_rate=100)

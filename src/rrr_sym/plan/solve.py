@@ -14,11 +14,11 @@ import warnings
 
 import numpy as np
 
-from .._core import validate
-from .._core import ipopt
+from .._core import ipopt, validate
 from ..model import Model
-from ..trajectory import PiecewisePolynomial, Quintic
+from ..model.limits import first_outside
 from ..model.units import as_joint_units, joint_types
+from ..trajectory import PiecewisePolynomial, Quintic
 from .limits import CHECK_RATE, LimitRatios, held_velocity, limit_ratios
 from .result import CONTROL_RATE, DEFAULT_VELOCITY_MARGIN, OBJECTIVES, PlanningFailed, PlanResult
 from .transcription import split_intervals, transcription
@@ -45,12 +45,11 @@ def _pose(value, model, name: str) -> np.ndarray:
 
 
 def _inside(q, q_limits, name: str) -> None:
-    slack = 1e-9
-    for j in range(len(q)):
-        lo, hi = q_limits[j]
-        if not lo - slack <= q[j] <= hi + slack:
-            raise ValueError(f"{name}: joint {j + 1} at {q[j]:.6g} is outside its limits [{lo:.6g}, {hi:.6g}] "
-                             "(SI: rad or m)")
+    found = first_outside(q, q_limits)
+    if found is not None:
+        j, lo, hi = found
+        raise ValueError(f"{name}: joint {j + 1} at {q[j]:.6g} is outside its limits [{lo:.6g}, {hi:.6g}] "
+                         "(SI: rad or m)")
 
 
 def _holdable(model, poses, names, tau_limit) -> None:

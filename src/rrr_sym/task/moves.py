@@ -11,6 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from ..model.limits import LIMIT_SLACK, first_outside
 from ..model.units import JointUnits
 from .schema import DEFAULT_MOVE_TIME, SEED_MOVE, TaskError
 
@@ -93,10 +94,6 @@ def default_move(manifest: dict, robot: str, angles: str = "deg") -> tuple:
 
 
 
-#: Slack (rad or m) of the joint-limit check of q0/qf: the manifests round pi to 3.14159.
-LIMIT_SLACK = 1e-5
-
-
 def outside_limits(q, manifest: dict):
     """The first joint of ``q`` (SI, shape (n,)) outside its manifest ``q_limits``: ``(j, lo, hi)``, or None.
 
@@ -107,14 +104,11 @@ def outside_limits(q, manifest: dict):
     manifest : dict
         The robot's ``manifest.json``; a joint without ``q_limits`` is not checked.
     """
-    for j, joint in enumerate(manifest.get("joints", [])):
-        limits = joint.get("q_limits")
-        if not isinstance(limits, (list, tuple)) or len(limits) != 2:
-            continue
-        lo, hi = float(limits[0]), float(limits[1])
-        if not lo - LIMIT_SLACK <= q[j] <= hi + LIMIT_SLACK:
-            return j, lo, hi
-    return None
+    joints = manifest.get("joints", [])
+    limits = [joint.get("q_limits") for joint in joints]
+    limits = np.array([lim if isinstance(lim, (list, tuple)) and len(lim) == 2 else (np.nan, np.nan)
+                       for lim in limits], dtype=float).reshape(-1, 2)
+    return first_outside(np.asarray(q, dtype=float)[:len(limits)], limits)
 
 
 def limits_text(j: int, lo: float, hi: float, units) -> str:

@@ -13,9 +13,10 @@ import casadi
 import numpy as np
 
 from .._core import validate
+from ..model.limits import within_limits
 from .base import BaseTrajectory
 from .ik import ELBOWS, SHOULDERS, euclidean_norm, is_rrr_arm, numeric_ik, rrr_ik, rrr_ik_continuous
-from .limits import LIMIT_SLACK, ceil_significant, check_scale, fixed_shape_rates, joint_limit, readonly
+from .limits import RATE_SLACK, ceil_significant, check_scale, fixed_shape_rates, joint_limit, readonly
 from .point_to_point import point_to_point
 from .profiles import CASADI, NUMPY, PEAKS, PROFILES, named_profile
 
@@ -518,7 +519,7 @@ class CartesianLine(BaseTrajectory):
                 f"{times[k + 1]:.6g} s q[{j}] jumps from {Q[k, j]:.6g} to {Q[k + 1, j]:.6g}, more than its "
                 f"velocity accounts for: the line passes near a singular pose {self._where(times[k + 1], X[k + 1])}")
         lo, hi = model.q_limits[:, 0], model.q_limits[:, 1]
-        outside = (Q < lo) | (Q > hi)
+        outside = ~within_limits(Q, model.q_limits)
         if np.any(outside):
             k, j = np.unravel_index(int(np.argmax(outside)), outside.shape)
             raise ValueError(
@@ -530,7 +531,7 @@ class CartesianLine(BaseTrajectory):
                 continue
             ratio = np.abs(values) / limit
             k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-            if ratio[k, j] > 1 + LIMIT_SLACK:
+            if ratio[k, j] > 1 + RATE_SLACK:
                 longer = ceil_significant(self.duration * ratio[k, j] ** (1.0 / power))
                 raise ValueError(
                     f"{who}: q[{j}] exceeds {name}[{j}] = {limit[j]:.6g}: its {quantity} is {values[k, j]:.6g} "

@@ -27,6 +27,7 @@ import casadi
 import numpy as np
 
 from .._core import validate
+from ..model import limits
 from ..model.units import joint_types
 
 __all__ = ["IKSolution", "rrr_ik", "rrr_ik_all", "numeric_ik", "within_limits", "is_rrr_arm", "SHOULDERS", "ELBOWS",
@@ -320,7 +321,7 @@ def rrr_ik_all(model, xyz) -> dict:
 
 # -- any robot --------------------------------------------------------------------------------------
 def within_limits(model, q):
-    """Whether ``q`` lies within ``model.q_limits`` (bounds included).
+    """Whether ``q`` lies within ``model.q_limits`` (bounds included, with `rrr_sym.model.limits.LIMIT_SLACK`).
 
     Parameters
     ----------
@@ -334,8 +335,7 @@ def within_limits(model, q):
     bool, or ndarray of bool, shape (N,)
     """
     a, N = validate.states(q, model.n, "within_limits: q")
-    lo, hi = model.q_limits[:, 0], model.q_limits[:, 1]
-    ok = np.all((a >= lo) & (a <= hi), axis=-1)
+    ok = np.all(limits.within_limits(a, model.q_limits), axis=-1)
     return bool(ok) if N is None else ok
 
 
@@ -349,7 +349,7 @@ def _whole_turns(model, q, start) -> np.ndarray:
         lo, hi = model.q_limits[j]
         turns = np.round((start[j] - q[j]) / (2 * math.pi)) + np.arange(-3, 4)
         candidates = q[j] + 2 * math.pi * turns
-        inside = candidates[(candidates >= lo - 1e-9) & (candidates <= hi + 1e-9)]
+        inside = candidates[(candidates >= lo - limits.LIMIT_SLACK) & (candidates <= hi + limits.LIMIT_SLACK)]
         pool = inside if inside.size else candidates
         q[j] = pool[np.argmin(np.abs(pool - start[j]))]
     return q

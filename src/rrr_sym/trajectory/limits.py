@@ -12,12 +12,12 @@ import numpy as np
 
 from .._core import validate
 
-__all__ = ["LIMIT_SLACK", "readonly", "joint_vector", "joint_endpoints", "move_duration", "check_scale",
+__all__ = ["RATE_SLACK", "readonly", "joint_vector", "joint_endpoints", "move_duration", "check_scale",
            "fixed_shape_rates", "joint_limit", "ceil_significant", "shortest_fixed_shape", "check_limits"]
 
 #: Velocity/acceleration checks allow this relative slack, so that the shortest
 #: feasible duration a message reports is itself accepted.
-LIMIT_SLACK = 1e-9
+RATE_SLACK = 1e-9
 
 
 def readonly(a: np.ndarray) -> np.ndarray:
@@ -275,7 +275,7 @@ def check_limits(who, D, T, peaks, qd_max, qdd_max, hint=""):
     Raises
     ------
     ValueError
-        A peak velocity or acceleration above its limit by more than `LIMIT_SLACK`: the message names the
+        A peak velocity or acceleration above its limit by more than `RATE_SLACK`: the message names the
         joint, says by how much, and gives the shortest feasible duration.
     """
     kv, ka = peaks
@@ -289,7 +289,7 @@ def check_limits(who, D, T, peaks, qd_max, qdd_max, hint=""):
     for limit_name, quantity, peak, limit in checks:
         j = int(np.argmax(peak / limit))
         ratio = peak[j] / limit[j]
-        if ratio > 1 + LIMIT_SLACK and (worst is None or ratio > worst[0]):
+        if ratio > 1 + RATE_SLACK and (worst is None or ratio > worst[0]):
             worst = (ratio, j, limit_name, quantity, peak[j], limit[j])
     if worst is not None:
         _, j, limit_name, quantity, peak, limit = worst
