@@ -21,13 +21,13 @@ import numpy as np
 import pytest
 
 import rrr_sym
+from references import ROOT
 from rrr_sym.cli import simulate as simulate_cli
 from rrr_sym import task as tasks
 from rrr_sym.cli._process import run_command, staged_outputs
 from rrr_sym.cli import tune as tune_cli
 from rrr_sym.control import Gains
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def strict_json(text: str):

@@ -3,15 +3,15 @@ from __future__ import annotations
 
 import json
 import math
-import pathlib
 
 import pytest
 
 from rrr_sym.cli import simulate as simulate_cli
 from rrr_sym import task as tasks
 from rrr_sym.cli.tune import main
+from references import ROBOTS
 
-ROBOT = pathlib.Path(__file__).resolve().parents[1] / "derive" / "robots" / "rrr.toml"
+ROBOT = ROBOTS / "rrr.toml"
 
 
 @pytest.mark.slow

@@ -23,7 +23,7 @@ from derive.checks import mass_matrix_warnings, numeric_mass_matrix, random_conf
 from derive.description import MAX_JOINTS, DescriptionError, load_robot, parse_robot
 from derive.lagrange import derive_dynamics
 from references import ROBOTS, ROOT
-from test_description import BASE, set_link, set_top, to_toml, variant, write
+from references.robot_files import BASE, set_link, set_top, to_toml, variant, write
 
 BIG = 10**400
 LINK = dict(BASE["links"][1])

@@ -6,7 +6,7 @@ import pytest
 
 from derive.description import load_robot, parse_robot
 from derive.lagrange import derive_dynamics
-from references import ROBOTS
+from references import COMPOUND_PENDULUM, ROBOTS
 
 
 def in_runtime_parameters(model, expr):
@@ -57,26 +57,12 @@ def test_planar2r_matches_spong_closed_form(planar2r):
         assert difference == sympy.zeros(2, mine.cols), f"{name}: {difference}"
 
 
-PENDULUM = """
-name = "pendulum"
-convention = "standard"
-gravity = [0.0, -9.81, 0.0]
-[[links]]
-joint = "revolute"
-a = 0.7
-alpha = 0.0
-d = 0.0
-theta = 0.0
-mass = 2.5
-com = [-0.3, 0.0, 0.0]
-inertia = [0.001, 0.04, 0.04, 0.0, 0.0, 0.0]
-"""
 
 
 def test_one_link_pendulum():
     """Compound pendulum with a point payload at its tip (l = 0.7 m from the axis):
     M = Izz + m lc^2 + mp l^2 + Jm G^2, G = (m lc + mp l) g cos q, F = B G^2 qd + |G| Tc."""
-    model = derive_dynamics(parse_robot(PENDULUM, "pendulum.toml"))
+    model = derive_dynamics(parse_robot(COMPOUND_PENDULUM, "pendulum.toml"))
     P = {p.name: p.symbol for p in model.params.parameters}
     q, qd = model.q[0], model.qd[0]
     lc = sympy.Rational(7, 10) + P["c1x"]  # the centre of mass measured from the joint axis

@@ -9,7 +9,7 @@
   sharing, and `codegen.compound_angles` against the addition formulas.
 
 The kinetic energy's generated function is held to ``1/2 qd^T M qd`` in
-tests/test_laws.py for every bundled robot; here the recursive one is held to
+tests/model/test_physical_laws.py for every bundled robot; here the recursive one is held to
 the closed form (motor inertia included) for the small arms.
 """
 from __future__ import annotations
@@ -175,7 +175,7 @@ def test_coriolis_matrix_equals_pinocchio_christoffel_matrix(name):
 
     Both are the Christoffel-consistent C (Echeandia and Wensing 2021), not
     merely a C with the same C qd; Pinocchio's model is built from the robot
-    file without the project's code (tests/references.py).
+    file without the project's code (tests/references/pinocchio_reference.py).
     """
     pin = pytest.importorskip("pinocchio", reason="Pinocchio (pip install pin) is the independent reference")
     data = read_robot(name)

@@ -1,8 +1,8 @@
 """The generated regressors and base parameters against the dynamics, Pinocchio and their own definitions.
 
 References: ``inverse_dynamics`` and ``M, C, G, F`` of the generated model (a separate derivation path,
-held to Pinocchio by test_pinocchio.py), Pinocchio's ``computeJointTorqueRegressor`` on a model built from
-the robot file (tests/references.py), and the numerical rank of Pinocchio's stacked regressor.
+held to Pinocchio by tests/model/test_pinocchio.py), Pinocchio's ``computeJointTorqueRegressor`` on a model built from
+the robot file (tests/references/pinocchio_reference.py), and the numerical rank of Pinocchio's stacked regressor.
 """
 from __future__ import annotations
 

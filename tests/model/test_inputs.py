@@ -13,33 +13,12 @@ import numpy as np
 import pytest
 
 import rrr_sym
-from references import ROOT, pinocchio_model, read_robot
+from references import PENDULUM, ROOT, pinocchio_model, read_robot
 
 pin = pytest.importorskip("pinocchio", reason="Pinocchio (pip install pin) is the independent reference")
 
 BACKENDS = ("compiled", "casadi")
 
-#: A pendulum: one revolute link of length 0.5 m, 2 kg at 0.25 m from the joint, Izz = 0.05 kg m^2 about its
-#: centre of mass, swinging in the vertical x-y plane (gravity -y), motor inertia 0.01 behind a gear of 3.
-PENDULUM = """
-name = "pendulum"
-convention = "standard"
-gravity = [0.0, -9.81, 0.0]
-description = "one-link pendulum for the n = 1 tests"
-
-[[links]]
-joint = "revolute"
-a = 0.5
-alpha = 0.0
-d = 0.0
-theta = 0.0
-mass = 2.0
-com = [-0.25, 0.0, 0.0]
-inertia = [0.01, 0.05, 0.05, 0.0, 0.0, 0.0]
-motor_inertia = 0.01
-gear_ratio = 3.0
-tau_max = 20.0
-"""
 MASS, LC, IZZ, JM, GEAR, G0 = 2.0, 0.25, 0.05, 0.01, 3.0, 9.81
 
 

@@ -19,7 +19,7 @@ import pytest
 
 import rrr_sym
 from rrr_sym import _native
-from references import GENERATED
+from references import GENERATED, PENDULUM
 
 SRC = os.path.dirname(os.path.dirname(rrr_sym.__file__))
 
@@ -263,7 +263,6 @@ def test_fast_path_refuses_a_batch_of_one_and_non_finite_output():
 
 def test_nlp_falls_back_to_casadi_when_it_cannot_be_compiled(tmp_path, monkeypatch):
     """GainProblem.solver: CompileError from the NLP's library gives IPOPT on CasADi's VM, same numbers."""
-    from test_inputs import PENDULUM
     from rrr_sym.trajectory import Quintic
     from rrr_sym.tune import GainProblem, Scenario
 

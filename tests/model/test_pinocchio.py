@@ -8,7 +8,7 @@ import pytest
 
 pin = pytest.importorskip("pinocchio", reason="Pinocchio (pip install pin) is the independent reference")
 
-from references import GENERATED, MODIFIED_RPR, evaluate, friction, load_casadi, pinocchio_model, read_robot
+from references import GENERATED, MODIFIED_RPR, SEVENTHS, evaluate, friction, load_casadi, pinocchio_model, read_robot
 
 TOL = 1e-10
 
@@ -43,39 +43,6 @@ def test_against_pinocchio(name):
         np.testing.assert_allclose(evaluate(f["tool_pose"], q, p), T, rtol=0, atol=TOL)
 
 
-#: Angles whose sine and cosine have no closed form in radicals (pi/7, pi/9): they reach the emitted code as doubles.
-SEVENTHS = """
-name = "sevenths"
-convention = "standard"
-gravity = [0.4, -0.3, -9.7]
-[[links]]
-joint = "revolute"
-a = 0.2
-alpha = "pi/7"
-d = 0.1
-theta = "pi/7"
-mass = 1.3
-com = [0.01, 0.02, 0.03]
-inertia = [0.01, 0.012, 0.013, 0.001, 0.002, 0.0015]
-[[links]]
-joint = "prismatic"
-a = 0.15
-alpha = "2*pi/9"
-d = 0.05
-theta = "-pi/9"
-mass = 0.8
-com = [-0.02, 0.01, 0.05]
-inertia = [0.004, 0.005, 0.003, 0.0002, -0.0001, 0.0003]
-[[links]]
-joint = "revolute"
-a = 0.1
-alpha = 0.4
-d = 0.0
-theta = "pi/7 + 0.2"
-mass = 0.6
-com = [0.03, -0.01, 0.02]
-inertia = [0.002, 0.0025, 0.0015, 0.0001, 0.0, -0.0002]
-"""
 
 
 @pytest.mark.slow

@@ -17,31 +17,9 @@ import numpy as np
 import pytest
 
 import rrr_sym
-from references import derive_robot
+from references import SPINNER, derive_robot
 from rrr_sym.plan import PlanningFailed, plan_motion, read_plan
 
-#: One revolute joint about the vertical (gravity along its axis, so G = 0), no friction: 2 kg at 0.25 m from
-#: the axis, Izz = 0.05 kg m^2 about its centre of mass, motor inertia 0.01 behind a gear of 3.
-SPINNER = """
-name = "spinner"
-convention = "standard"
-gravity = [0.0, 0.0, -9.81]
-description = "one joint about the vertical for the planner's closed forms"
-
-[[links]]
-joint = "revolute"
-a = 0.5
-alpha = 0.0
-d = 0.0
-theta = 0.0
-mass = 2.0
-com = [-0.25, 0.0, 0.0]
-inertia = [0.01, 0.05, 0.05, 0.0, 0.0, 0.0]
-motor_inertia = 0.01
-gear_ratio = 3.0
-tau_max = 20.0
-qd_max = 100.0
-"""
 #: Its inertia about the axis: Izz + m lc^2 + Jm G^2.
 INERTIA = 0.05 + 2.0 * 0.25**2 + 0.01 * 3.0**2
 SEED = (np.radians([0.0, 20.0, -40.0]), np.radians([90.0, 60.0, -30.0]))

@@ -1,8 +1,10 @@
-"""Independent references for the tests.
+"""The robots of the tests: the bundled robot files' folders, and every robot file the tests write themselves.
 
-The Pinocchio model here is built straight from the robot file (read with
-tomllib, not with the project's parser) and the DH conventions as textbooks
-state them; it shares no code with ``derive/``.
+A robot the tests need beyond the bundled ones is a TOML string here, named
+after what it is for, so that a test file takes it from one place (as PyDy's
+``tests/models.py`` does for its test systems); the closed forms a test
+checks it against stay in that test.  `read_robot` reads a robot file with
+tomllib, not with the project's parser.
 """
 from __future__ import annotations
 
@@ -10,9 +12,7 @@ import math
 import pathlib
 import tomllib
 
-import numpy as np
-
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 ROBOTS = ROOT / "derive" / "robots"
 GENERATED = ROOT / "generated"
 
@@ -60,6 +60,122 @@ payload = 0.4
 """
 
 
+#: A pendulum: one revolute link of length 0.5 m, 2 kg at 0.25 m from the joint, Izz = 0.05 kg m^2 about its
+#: centre of mass, swinging in the vertical x-y plane (gravity -y), motor inertia 0.01 behind a gear of 3.
+PENDULUM = """
+name = "pendulum"
+convention = "standard"
+gravity = [0.0, -9.81, 0.0]
+description = "one-link pendulum for the n = 1 tests"
+
+[[links]]
+joint = "revolute"
+a = 0.5
+alpha = 0.0
+d = 0.0
+theta = 0.0
+mass = 2.0
+com = [-0.25, 0.0, 0.0]
+inertia = [0.01, 0.05, 0.05, 0.0, 0.0, 0.0]
+motor_inertia = 0.01
+gear_ratio = 3.0
+tau_max = 20.0
+"""
+
+#: A light pendulum (1 kg at 0.25 m, Izz = 0.02 kg m^2, no motor) in the vertical x-y plane, whose optimal PD
+#: gains the tuning tests know in closed form.
+LIGHT_PENDULUM = """\
+name = "pendulum"
+convention = "standard"
+gravity = [0.0, -9.81, 0.0]
+description = "one revolute link in the vertical x-y plane"
+
+[[links]]
+joint = "revolute"
+a = 0.5
+alpha = 0.0
+d = 0.0
+theta = 0.0
+mass = 1.0
+com = [-0.25, 0.0, 0.0]
+inertia = [0.001, 0.02, 0.02, 0.0, 0.0, 0.0]
+tau_max = 1000.0
+"""
+
+#: A compound pendulum of 0.7 m (2.5 kg at 0.3 m, Izz = 0.04 kg m^2) in the vertical x-y plane, for the
+#: textbook closed form of its symbolic model.
+COMPOUND_PENDULUM = """
+name = "pendulum"
+convention = "standard"
+gravity = [0.0, -9.81, 0.0]
+[[links]]
+joint = "revolute"
+a = 0.7
+alpha = 0.0
+d = 0.0
+theta = 0.0
+mass = 2.5
+com = [-0.3, 0.0, 0.0]
+inertia = [0.001, 0.04, 0.04, 0.0, 0.0, 0.0]
+"""
+
+#: One revolute joint about the vertical (gravity along its axis, so G = 0), no friction: 2 kg at 0.25 m from
+#: the axis, Izz = 0.05 kg m^2 about its centre of mass, motor inertia 0.01 behind a gear of 3.
+SPINNER = """
+name = "spinner"
+convention = "standard"
+gravity = [0.0, 0.0, -9.81]
+description = "one joint about the vertical for the planner's closed forms"
+
+[[links]]
+joint = "revolute"
+a = 0.5
+alpha = 0.0
+d = 0.0
+theta = 0.0
+mass = 2.0
+com = [-0.25, 0.0, 0.0]
+inertia = [0.01, 0.05, 0.05, 0.0, 0.0, 0.0]
+motor_inertia = 0.01
+gear_ratio = 3.0
+tau_max = 20.0
+qd_max = 100.0
+"""
+
+#: Angles whose sine and cosine have no closed form in radicals (pi/7, pi/9): they reach the emitted code as doubles.
+SEVENTHS = """
+name = "sevenths"
+convention = "standard"
+gravity = [0.4, -0.3, -9.7]
+[[links]]
+joint = "revolute"
+a = 0.2
+alpha = "pi/7"
+d = 0.1
+theta = "pi/7"
+mass = 1.3
+com = [0.01, 0.02, 0.03]
+inertia = [0.01, 0.012, 0.013, 0.001, 0.002, 0.0015]
+[[links]]
+joint = "prismatic"
+a = 0.15
+alpha = "2*pi/9"
+d = 0.05
+theta = "-pi/9"
+mass = 0.8
+com = [-0.02, 0.01, 0.05]
+inertia = [0.004, 0.005, 0.003, 0.0002, -0.0001, 0.0003]
+[[links]]
+joint = "revolute"
+a = 0.1
+alpha = 0.4
+d = 0.0
+theta = "pi/7 + 0.2"
+mass = 0.6
+com = [0.03, -0.01, 0.02]
+inertia = [0.002, 0.0025, 0.0015, 0.0001, 0.0, -0.0002]
+"""
+
 def read_robot(name_or_path):
     path = pathlib.Path(name_or_path)
     if not path.suffix:
@@ -71,142 +187,6 @@ def angle(value) -> float:
     if isinstance(value, str):
         return float(eval(value, {"__builtins__": {}}, {"pi": math.pi, "sqrt": math.sqrt}))
     return float(value)
-
-
-def friction(data, qd):
-    """Viscous B G^2 qd plus Coulomb |G| Tc(sign qd), motor-side parameters (the Robotics Toolbox's meaning)."""
-    out = np.zeros(len(data["links"]))
-    for i, link in enumerate(data["links"]):
-        G = link.get("gear_ratio", 1.0)
-        B = link.get("viscous", 0.0)
-        tcp, tcn = link.get("coulomb", [0.0, 0.0])
-        out[i] = B * G * G * qd[i]
-        if qd[i] > 0:
-            out[i] += abs(G) * tcp
-        elif qd[i] < 0:
-            out[i] += abs(G) * tcn
-    return out
-
-
-def pinocchio_model(data, payload=None):
-    """A Pinocchio model of the robot described by ``data`` (a parsed robot file).
-
-    Returns ``(model, tool)`` where ``tool`` is the SE3 placement of the tool
-    frame in the last joint's frame.
-    """
-    import pinocchio as pin
-
-    def rx(t):
-        return pin.SE3(pin.utils.rotate("x", t), np.zeros(3))
-
-    def rz(t):
-        return pin.SE3(pin.utils.rotate("z", t), np.zeros(3))
-
-    def tr(x, y, z):
-        return pin.SE3(np.eye(3), np.array([x, y, z], dtype=float))
-
-    model = pin.Model()
-    model.gravity.linear = np.array(data.get("gravity", [0.0, 0.0, -9.81]), dtype=float)
-    standard = data["convention"] == "standard"
-    parent = 0
-    placement = pin.SE3.Identity()  # of the next joint in its parent joint's frame
-    links = data["links"]
-    armature = []
-    for i, link in enumerate(links):
-        a, alpha, d, theta = float(link["a"]), angle(link["alpha"]), float(link["d"]), angle(link["theta"])
-        revolute = link["joint"] == "revolute"
-        if standard:
-            # joint i moves frame i-1 about/along its z axis; link i's frame is
-            # Rz(theta) Tz(d) Tx(a) Rx(alpha) after the joint
-            joint_placement = placement
-            body = rz(theta) * tr(0, 0, d) * tr(a, 0, 0) * rx(alpha)
-        else:
-            # Craig: Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta) Tz(d), then the joint about/along z
-            joint_placement = placement * rx(alpha) * tr(a, 0, 0) * rz(theta) * tr(0, 0, d)
-            body = pin.SE3.Identity()
-        jmodel = pin.JointModelRZ() if revolute else pin.JointModelPZ()
-        jid = model.addJoint(parent, jmodel, joint_placement, f"joint{i + 1}")
-        ixx, iyy, izz, ixy, iyz, ixz = link["inertia"]
-        I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
-        inertia = pin.Inertia(float(link["mass"]), np.array(link["com"], dtype=float), I)
-        model.appendBodyToJoint(jid, body.act(inertia), pin.SE3.Identity())
-        G = link.get("gear_ratio", 1.0)
-        armature.append(link.get("motor_inertia", 0.0) * G * G)
-        parent = jid
-        placement = body
-    tool_data = data.get("tool", {})
-    roll, pitch, yaw = (angle(v) for v in tool_data.get("rpy", [0, 0, 0]))
-    xyz = [float(v) for v in tool_data.get("xyz", [0, 0, 0])]
-    R = pin.utils.rotate("z", yaw) @ pin.utils.rotate("y", pitch) @ pin.utils.rotate("x", roll)
-    tool = placement * pin.SE3(R, np.array(xyz))
-    mass = tool_data.get("payload", 0.0) if payload is None else payload
-    if mass:
-        model.appendBodyToJoint(parent, pin.Inertia(mass, tool.translation, np.zeros((3, 3))), pin.SE3.Identity())
-    model.armature = np.array(armature)
-    return model, tool
-
-
-def toppra_timing(model, path, grid, *, qd_max=None, scheme="interpolation", coulomb=None):
-    """toppra's time-optimal parametrisation of ``path`` (an object with ``n`` and ``evaluate(s)``).
-
-    toppra sees the very same q(s), q_s(s), q_ss(s) through its own geometric-path interface, the torque
-    limits ``model.tau_max`` through ``JointTorqueConstraint`` with the model's inverse dynamics (toppra
-    writes tau = a sdd + b sd^2 + c + fs sign(q_s): ``model`` must have no viscous friction, and
-    ``coulomb`` (n,) is its symmetric Coulomb friction, which the model passed in must not have either),
-    and the velocity limits through ``JointVelocityConstraint``.  ``scheme``: ``"interpolation"``
-    (the limits at both ends of each interval) or ``"collocation"`` (toppra's default, at its start).
-
-    Returns ``(duration, seconds)``: the length of toppra's ``ParametrizeConstAccel`` trajectory and the
-    wall time of toppra's solve.
-    """
-    import time
-
-    import toppra
-    import toppra.algorithm
-    import toppra.constraint
-
-    class GeometricPath(toppra.interpolator.AbstractGeometricPath):
-        def __call__(self, s, order=0):
-            out = path.evaluate(np.atleast_1d(s))[order]
-            return out[0] if np.ndim(s) == 0 else out
-
-        @property
-        def dof(self):
-            return path.n
-
-        @property
-        def path_interval(self):
-            return np.array([0.0, 1.0])
-
-    kind = toppra.constraint.DiscretizationType
-    qd_max = model.qd_max if qd_max is None else np.broadcast_to(np.asarray(qd_max, dtype=float), (model.n,))
-    started = time.perf_counter()
-    torque = toppra.constraint.JointTorqueConstraint(
-        model.inverse_dynamics, np.c_[-model.tau_max, model.tau_max],
-        np.zeros(model.n) if coulomb is None else np.asarray(coulomb, dtype=float),
-        discretization_scheme=kind.Interpolation if scheme == "interpolation" else kind.Collocation)
-    velocity = toppra.constraint.JointVelocityConstraint(np.c_[-qd_max, qd_max])
-    solver = toppra.algorithm.TOPPRA([velocity, torque], GeometricPath(), gridpoints=np.linspace(0.0, 1.0, grid + 1),
-                                     parametrizer="ParametrizeConstAccel")
-    trajectory = solver.compute_trajectory(0.0, 0.0)
-    seconds = time.perf_counter() - started
-    if trajectory is None:
-        raise RuntimeError("toppra found no parametrisation of the path")
-    return float(trajectory.duration), seconds
-
-
-def load_casadi(name, function):
-    import casadi
-
-    return casadi.Function.load(str(GENERATED / name / "casadi" / f"{function}.casadi"))
-
-
-def evaluate(f, *args):
-    """Call a CasADi function with NumPy arrays; returns a NumPy array (squeezed vectors)."""
-    out = np.array(f(*args))
-    if out.ndim == 2 and 1 in out.shape and f.size2_out(0) == 1:
-        return out.ravel()
-    return out
 
 
 def derive_robot(tmp_path_factory, text: str, name: str):

@@ -372,7 +372,7 @@ def test_to_csv_and_to_npz_round_trip(tmp_path, full):
         result.to_csv(tmp_path / "results.csv", units=JointUnits(("revolute", "prismatic")))
     npz = result.to_npz(tmp_path / "results.npz")
     with np.load(npz) as data:
-        assert set(SimulationResult.NPZ_KEYS) <= set(data.files)  # and what from_npz needs (test_plots.py)
+        assert set(SimulationResult.NPZ_KEYS) <= set(data.files)  # and what from_npz needs (tests/plots/test_plots.py)
         assert np.array_equal(data["tau_demand"], result.tau_demand) and np.array_equal(data["t"], result.t)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results.csv", "results.npz"]   # no temporary left
     with pytest.raises(FileNotFoundError):

@@ -12,7 +12,6 @@ import json
 import logging
 import multiprocessing
 import os
-import pathlib
 import signal
 import subprocess
 import sys
@@ -26,12 +25,13 @@ from rrr_sym import _cluster
 from rrr_sym._cluster import ChunkFailed, ClusterUnavailable, check_scheduler, run_chunks
 
 from cluster_jobs import ToyJob
+from references import ROOT
 
 #: Whole processes and cluster runs: left out of the quick tier (`-m "not slow"`).
 pytestmark = pytest.mark.slow
 
 HINT = 'pip install "rrr_sym[cluster]"'
-HERE = pathlib.Path(__file__).resolve().parent
+HERE = ROOT / "tests"  # where cluster_jobs.py is, for the PYTHONPATH of the scheduler and worker processes
 
 
 def values(i, size=5):

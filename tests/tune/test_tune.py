@@ -26,7 +26,7 @@ import scipy.linalg
 from scipy.optimize import minimize_scalar
 
 import rrr_sym
-from references import derive_robot
+from references import LIGHT_PENDULUM, ROBOTS, derive_robot
 from rrr_sym.control import Gains
 from rrr_sym.trajectory import Quintic
 from rrr_sym.tune import (DEFAULT_SCENARIOS, GainOnBound, GainProblem, OptimizationFailed, Scenario, Weights,
@@ -63,23 +63,6 @@ def mean_optimal(rrr, move):
 
 
 # -- the one-joint pendulum with a known optimum ------------------------------
-PENDULUM = """\
-name = "pendulum"
-convention = "standard"
-gravity = [0.0, -9.81, 0.0]
-description = "one revolute link in the vertical x-y plane"
-
-[[links]]
-joint = "revolute"
-a = 0.5
-alpha = 0.0
-d = 0.0
-theta = 0.0
-mass = 1.0
-com = [-0.25, 0.0, 0.0]
-inertia = [0.001, 0.02, 0.02, 0.0, 0.0, 0.0]
-tau_max = 1000.0
-"""
 
 # Set-point q = 0.3 rad held, the plant starting 0.1 rad off it.
 PEND_Q = 0.3
@@ -93,7 +76,7 @@ PEND_R_W = PEND_W_U * (KD_STAR**2 - 2 * KP_STAR)  # = 25 w, so that Kd* = 15
 
 @pytest.fixture(scope="module")
 def pendulum(tmp_path_factory):
-    return derive_robot(tmp_path_factory, PENDULUM, "pendulum")
+    return derive_robot(tmp_path_factory, LIGHT_PENDULUM, "pendulum")
 
 
 def pendulum_inertia(model):
@@ -423,7 +406,7 @@ def test_worst_case_objective(rrr, move, mean_optimal):
 # -- a request that cannot be met ---------------------------------------------------
 @pytest.mark.slow
 def test_torque_limit_below_gravity_fails(tmp_path_factory, move):
-    text = (pathlib.Path(__file__).resolve().parents[1] / "derive" / "robots" / "rrr.toml").read_text(encoding="utf-8")
+    text = (ROBOTS / "rrr.toml").read_text(encoding="utf-8")
     assert text.count("tau_max = 25.0") == 1 and text.count('name = "rrr"') == 1
     weak = derive_robot(tmp_path_factory, text.replace("tau_max = 25.0", "tau_max = 0.5")
                   .replace('name = "rrr"', 'name = "rrr_weak"'), "rrr_weak")

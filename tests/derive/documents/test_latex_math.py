@@ -1,10 +1,10 @@
-"""The reader of the printed equations (tests/latex_math.py): hand-made cases, the printer's output, the documents.
+"""The reader of the printed equations (tests/references/latex_math.py): hand-made cases, the printer's output, the documents.
 
 The reader is the reference the document tests use, so it is held to
 hand-written expectations first; then random expressions built from the
 project's symbols go through the project's printer (`derive.documents`) and
 must come back equal.  The committed documents are read back in
-tests/test_equations_documents.py.
+tests/derive/documents/test_read_back.py.
 """
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from derive.documents.render_md import render_md
 from derive.documents.render_tex import render_tex
 from derive.lagrange import derive_dynamics, joint_symbols, reduce_trig
 from derive.parameters import parameter_set
-from latex_math import close, equations, names_for, parse, trig_equal
+from references.latex_math import close, equations, names_for, parse, trig_equal
 from references import MODIFIED_RPR, ROBOTS
 
 

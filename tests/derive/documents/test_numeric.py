@@ -6,7 +6,7 @@
   ``reduced``);
 * every arm, the Puma 560 and the Panda too: at 20 seeded random states every
   entry equals Pinocchio's (built from the robot file without the project's
-  code, tests/references.py) to 1e-12 of the matrix's largest entry;
+  code, tests/references/) to 1e-12 of the matrix's largest entry;
 * the seed arm by hand: its mass matrix, gravity torques and tool point as a
   textbook writes them;
 * the canonical form: no leftover of a cancellation, sines of degree <= 1,
@@ -27,7 +27,7 @@ import sympy
 from derive.description import load_robot, parse_robot
 from derive.lagrange import derive_dynamics
 from derive.documents.numeric import RELATIVE_ZERO, _Evaluator, _Ring, numeric_model
-from references import MODIFIED_RPR, ROBOTS, friction, pinocchio_model, read_robot
+from references import MODIFIED_RPR, ROBOTS, ROOT, friction, pinocchio_model, read_robot
 
 SMALL = ["planar2r", "rrr", "scara", "mdh_rpr"]
 ALL = SMALL + ["puma560", "panda"]
@@ -323,11 +323,10 @@ def test_entries_do_not_depend_on_the_hash_seed():
             "nm = numeric_model(derive_dynamics(parse_robot(MODIFIED_RPR, 'x')));"
             "print(hashlib.sha256(sympy.srepr([nm.M, nm.Cqd, nm.G, nm.friction, nm.tool_position, nm.jacobian,"
             " *nm.transforms]).encode()).hexdigest())")
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     digests = set()
     for seed in ("1", "2"):
         env = dict(os.environ, PYTHONHASHSEED=seed)
-        out = subprocess.run([sys.executable, "-c", code], cwd=root, env=env, capture_output=True, text=True,
+        out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
                              check=True)
         digests.add(out.stdout.strip())
     assert len(digests) == 1

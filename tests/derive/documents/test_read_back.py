@@ -3,7 +3,7 @@
 For each bundled robot both documents (``equations.md`` / ``.tex`` in
 symbols, ``equations_numeric.md`` / ``.tex`` with the robot file's numbers)
 are split into their displayed equations and read back with the independent
-reader of tests/latex_math.py, then compared with
+reader of tests/references/latex_math.py, then compared with
 
 * the symbolic model (the Lagrangian closed form of `derive_dynamics`, the
   DH transforms of `derive.kinematics`): symbolically, for the arms that have
@@ -34,7 +34,7 @@ import rrr_sym
 from derive.description import load_robot
 from derive.kinematics import link_transform
 from derive.lagrange import derive_dynamics
-from latex_math import close, equations, names_for, parse, trig_equal
+from references.latex_math import close, equations, names_for, parse, trig_equal
 from references import ROBOTS
 
 GENERATED = ROBOTS.parents[1] / "generated"

@@ -9,7 +9,6 @@ from __future__ import annotations
 import functools
 import math
 import os
-import pathlib
 import subprocess
 import sys
 
@@ -22,9 +21,8 @@ from derive.description import load_robot, parse_robot
 from derive.documents.angles import absolute_angles
 from derive.documents.trig import fourier, shortest
 from derive.lagrange import derive_dynamics, reduce_trig
-from references import MODIFIED_RPR, ROBOTS, angle
+from references import MODIFIED_RPR, ROBOTS, ROOT, angle
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 CLOSED_FORM = ("planar2r", "rrr", "scara", "mdh_rpr")
 q1, q2, q3, q4 = sympy.symbols("q1:5", real=True)
 
