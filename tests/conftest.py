@@ -41,6 +41,12 @@ def planar2r():
 
 
 @pytest.fixture(scope="session")
+def scara():
+    """The SCARA (4 joints, the third prismatic)."""
+    return rrr_sym.load("scara")
+
+
+@pytest.fixture(scope="session")
 def puma560():
     """The Puma 560 (6 revolute joints)."""
     return rrr_sym.load("puma560")

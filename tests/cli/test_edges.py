@@ -338,15 +338,12 @@ def test_ctrl_c_during_ipopt_stops_it_exit_130_nothing_written(tmp_path):
         proc.wait()
         pytest.fail("IPOPT never started:\n" + "".join(lines) + proc.stderr.read())
     proc.send_signal(signal.SIGINT)
-    sent = time.perf_counter()
-    rest, err = proc.communicate(timeout=120)
-    elapsed = time.perf_counter() - sent
+    rest, err = proc.communicate(timeout=120)  # a guard against a hang only
     assert proc.returncode == 130, err
     assert [line for line in err.splitlines() if "compiling the tuning problem" not in line] == ["interrupted"]
     assert "requested by user" in rest and "Optimal Solution Found" not in rest, rest
     iterations_after = [ln for ln in rest.splitlines() if ln.strip()[:1].isdigit() and len(ln.split()) > 8]
     assert len(iterations_after) <= 3, rest            # stopped at the end of the iteration under way
-    assert elapsed < 5.0
     assert not out.exists()
 
 

@@ -15,8 +15,9 @@ from rrr_sym.trajectory import Quintic
 
 
 @pytest.fixture(scope="module")
-def model():
-    return rrr_sym.load("rrr")
+def model(rrr):
+    """The session's seed arm (tests/conftest.py), under the name these tests give it."""
+    return rrr
 
 
 @pytest.fixture(scope="module")

@@ -41,7 +41,7 @@ def test_default_run_writes_every_figure_and_file(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_task_file_reproduces_the_python_api(tmp_path):
+def test_task_file_reproduces_the_python_api(tmp_path, rrr):
     task = tmp_path / "task.toml"
     task.write_text(
         'q0 = [10.0, 30.0, -50.0]\nqf = [-20.0, 45.0, -20.0]\nmove_time = 1.0\nduration = 1.5\n'
@@ -52,16 +52,14 @@ def test_task_file_reproduces_the_python_api(tmp_path):
     assert main(["--config", str(task), "--out", str(out), "--quiet"]) == 0
     saved = np.load(out / "results.npz")
 
-    import rrr_sym
     from rrr_sym.control import scaled_inertia
     from rrr_sym.simulate import simulate
     from rrr_sym.trajectory import Cubic
 
-    model = rrr_sym.load("rrr")
     deg = np.pi / 180
     traj = Cubic(np.array([10.0, 30.0, -50.0]) * deg, np.array([-20.0, 45.0, -20.0]) * deg, 1.0)
-    result = simulate(model, traj, "pdg", Kp=[300, 350, 250], Kd=30, duration=1.5, control_rate=500, dt=1e-3,
-                      plant=model.with_params(payload=0.3), controller_model=scaled_inertia(model, 1.1))
+    result = simulate(rrr, traj, "pdg", Kp=[300, 350, 250], Kd=30, duration=1.5, control_rate=500, dt=1e-3,
+                      plant=rrr.with_params(payload=0.3), controller_model=scaled_inertia(rrr, 1.1))
     np.testing.assert_array_equal(saved["q"], result.q)
     np.testing.assert_array_equal(saved["tau"], result.tau)
 
@@ -218,18 +216,15 @@ def test_the_move_time_respects_qd_max():
 
 
 # -- the task as run ------------------------------------------------------------------------------------------
-def test_summary_records_the_joints_inverse_kinematics_chose(tmp_path):
-    import rrr_sym
-
+def test_summary_records_the_joints_inverse_kinematics_chose(tmp_path, rrr):
     out = tmp_path / "out"
     start, target = [0.3, 0.1, 0.35], [0.2, -0.2, 0.3]
     assert main(["--start", *map(str, start), "--target", *map(str, target), "--move-time", "0.2",
                  "--duration", "0.3", "--out", str(out), "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    model = rrr_sym.load("rrr")
     for key, point in (("q0", start), ("qf", target)):
         q = np.radians(summary["task"][key])  # recorded in the input units (deg)
-        np.testing.assert_allclose(model.tool_pose(q)[:3, 3], point, atol=1e-9)  # forward kinematics, independent
+        np.testing.assert_allclose(rrr.tool_pose(q)[:3, 3], point, atol=1e-9)  # forward kinematics, independent
         np.testing.assert_allclose(summary["trajectory"][key], q, rtol=1e-12)
         assert summary["sources"][key].startswith("inverse kinematics of --")
     assert summary["task"]["q0"] != [0.0, 20.0, -40.0]
@@ -245,7 +240,7 @@ def _result(**extra):
     zero = np.zeros((5, 2))
     return SimulationResult(t=t, q=q, qd=zero, qdd=zero, tau=zero, tau_demand=zero, q_des=q_des, qd_des=zero,
                             qdd_des=zero, tau_max=np.array([10.0, 20.0]),
-                            info={"joint_types": ["revolute", "prismatic"], **extra})
+                            joint_types=["revolute", "prismatic"], **extra)
 
 
 def test_table_says_always_never_and_prints_stability_warnings():
@@ -321,16 +316,13 @@ def test_warnings_print_as_one_line(tmp_path, entry):
 # -- --path line ------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("move", [["--start", "0.3", "0.1", "0.35", "--target", "0.2", "-0.2", "0.3"],
                                   ["--q0", "10", "30", "-60", "--qf", "-20", "40", "-50"]], ids=["points", "joints"])
-def test_path_line_keeps_the_tool_point_on_the_straight_line(tmp_path, move):
-    import rrr_sym
-
+def test_path_line_keeps_the_tool_point_on_the_straight_line(tmp_path, move, rrr):
     out = tmp_path / "out"
     assert main(move + ["--path", "line", "--move-time", "0.3", "--duration", "0.4", "--out", str(out),
                         "--quiet"]) == 0
-    model = rrr_sym.load("rrr")
     with np.load(out / "results.npz") as data:
         q_des = data["q_des"]
-    points = np.array([model.tool_pose(q)[:3, 3] for q in q_des[::10]])
+    points = np.array([rrr.tool_pose(q)[:3, 3] for q in q_des[::10]])
     a, b = points[0], points[-1]
     u = (b - a) / np.linalg.norm(b - a)
     off_line = np.linalg.norm((points - a) - np.outer((points - a) @ u, u), axis=1)

@@ -39,7 +39,7 @@ def lyapunov(result, plant, gamma):
     columns = [plant.dynamic_parameter_names.index(name) for name in result.pi_hat_names]
     error = result.pi_hat - plant.dynamic_parameters()[columns]
     V = 0.5 * np.einsum("ki,kij,kj->k", s, M, s) + 0.5 * np.sum(error**2 / gamma, axis=1)
-    Kd = np.asarray(result.info["Kd"])
+    Kd = np.asarray(result.Kd)
     dissipated = np.concatenate([[0.0], np.cumsum(np.sum(Kd * s[:-1]**2, axis=1)) * result.dt])
     return V, dissipated
 
@@ -179,7 +179,7 @@ def test_sliding_mode_ends_inside_its_boundary_layer(rrr, move):
     duration = 2.0
     r = sim.simulate(rrr, move, "smc", Kp=80, Kd=4, duration=duration, plant=plant, controller_model=model,
                      backend="casadi", sliding_mode=options)
-    K, phi = np.array(r.info["smc_gain"]), np.array(r.info["boundary_layer"])
+    K, phi = np.array(r.smc_gain), np.array(r.boundary_layer)
     # the stated bound holds: the model error's torque along the reference is within K - eta
     t = np.linspace(0.0, duration, 401)
     q, qd, qdd = move.evaluate(t)
@@ -362,7 +362,7 @@ def test_gains_beyond_the_sampled_bounds_are_warned_of(rrr, move):
     with warnings.catch_warnings():
         warnings.simplefilter("error", StabilityWarning)
         r = sim.simulate(rrr, move, "smc", Kp=80, Kd=4, duration=0.2, backend="casadi")
-    assert r.info["stability"] == []
+    assert r.stability == ()
     # a boundary layer far thinner than the default puts K / phi beyond the bound
     with pytest.warns(StabilityWarning, match=r"^joint \d: Kd \+ K / phi = .* widen the boundary layer"):
         sim.simulate(rrr, move, "smc", Kp=80, Kd=4, duration=0.2, backend="casadi",

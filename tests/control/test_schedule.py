@@ -19,11 +19,6 @@ RATE, T = 1000.0, 0.3
 
 
 @pytest.fixture(scope="module")
-def rrr():
-    return rrr_sym.load("rrr")
-
-
-@pytest.fixture(scope="module")
 def move():
     return Quintic(np.deg2rad([0.0, 20.0, -40.0]), np.deg2rad([30.0, 40.0, -30.0]), T)
 
@@ -57,7 +52,7 @@ def test_scheduled_loop_against_the_python_loop_and_the_law_in_numpy(rrr, move):
     python = simulate(rrr, move, "ctc", duration=T, plant=plant, gains=schedule, backend="python")
     np.testing.assert_allclose(compiled.q, python.q, rtol=0, atol=1e-13)
     np.testing.assert_allclose(compiled.tau, python.tau, rtol=0, atol=1e-10)
-    assert compiled.info["gain_starts"] == schedule.starts.tolist() and compiled.info["Kp"] == schedule.Kp.tolist()
+    assert compiled.gain_starts.tolist() == schedule.starts.tolist() and compiled.Kp.tolist() == schedule.Kp.tolist()
     # each sample's torque is computed torque with its own segment's gains: M (qdd_d + Kp e + Kd ed) + h
     starts = np.round(schedule.starts * RATE).astype(int)
     e, ed = compiled.error, compiled.qd_des - compiled.qd

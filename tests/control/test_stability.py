@@ -124,8 +124,8 @@ def test_readme_pdg_example_warns_on_joint_3_and_chatters(rrr, default_move):
         warnings.simplefilter("always")
         result = simulate(rrr, default_move, "pdg", Kp=100.0, Kd=10.0, duration=4.0)
     stability = [w for w in caught if issubclass(w.category, StabilityWarning)]
-    assert len(stability) == 1 and str(stability[0].message) == result.info["stability"][0]
-    message = result.info["stability"][0]
+    assert len(stability) == 1 and str(stability[0].message) == result.stability[0]
+    message = result.stability[0]
     assert message.startswith("joint 3: Kd = 10 at 1000 Hz is beyond the discrete-time stability bound from t = ")
     assert "the largest stable Kd of joint 3 along the move is 8.7" in message
     onset = result.chattering_onset
@@ -146,7 +146,7 @@ def test_stable_choices_give_no_finding_and_no_chattering(rrr, default_move, con
     with warnings.catch_warnings():
         warnings.simplefilter("error", StabilityWarning)
         result = simulate(rrr, default_move, controller, Kp=Kp, Kd=Kd, Ki=Ki, duration=4.0)
-    assert result.info["stability"] == []
+    assert result.stability == ()
     assert np.all(np.isnan(result.chattering_onset))
 
 

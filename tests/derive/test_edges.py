@@ -12,6 +12,7 @@ import pathlib
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -172,14 +173,40 @@ EDGES = [
 ]
 
 
+#: A guard against a hang (an absurd value evaluated before it is checked: 9**9**9 would never finish), not a
+#: measure of speed: a refusal takes milliseconds.
+HANG_GUARD = 120.0
+
+
+def refusal(path) -> str:
+    """The message of the `DescriptionError` that `load_robot` raises for ``path``.
+
+    The file is read in a thread of its own so that a parser that hangs fails the test after `HANG_GUARD`
+    seconds instead of holding the test run.
+    """
+    outcome = []
+
+    def read():
+        try:
+            load_robot(path)
+        except BaseException as exc:  # noqa: BLE001  (the outcome, whatever it is, is judged below)
+            outcome.append(exc)
+        else:
+            outcome.append(None)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    reader.join(HANG_GUARD)
+    assert outcome, f"load_robot({path}) had not returned after {HANG_GUARD:g} s: a bad value must be refused " \
+                    "before it is evaluated"
+    assert isinstance(outcome[0], DescriptionError), f"expected a DescriptionError, got {outcome[0]!r}"
+    return str(outcome[0])
+
+
 @pytest.mark.parametrize("change,fragments", [e[1:] for e in EDGES], ids=[e[0] for e in EDGES])
 def test_absurd_value_is_a_description_error_naming_file_link_and_key(tmp_path, change, fragments):
     path = write(tmp_path, variant(change))
-    start = time.perf_counter()
-    with pytest.raises(DescriptionError) as info:
-        load_robot(path)
-    assert time.perf_counter() - start < 2.0, "a bad value must be refused at once"
-    message = str(info.value)
+    message = refusal(path)
     assert message.startswith(str(path) + ": "), message
     assert "\n" not in message and len(message) < 400, message
     for fragment in fragments:
@@ -506,9 +533,13 @@ def test_the_closed_form_is_built_where_it_is_cheap_and_left_out_where_reducing_
 
     for name in ("planar2r", "rrr", "scara"):  # the bundled small arms keep it
         assert derive_dynamics(load_robot(ROBOTS / f"{name}.toml")).M is not None
-    start = time.perf_counter()
-    model = derive_dynamics(general_arm(4))  # some 1000 terms before reduction: minutes
-    assert model.M is None and model.recursive.M and time.perf_counter() - start < 60
+    stages = []
+    model = derive_dynamics(general_arm(4), progress=lambda message, step=None: stages.append((message, step)))
+    assert model.M is None and model.recursive.M
+    # some 1000 terms before reduction, which would take minutes: no entry of the mass matrix is reduced (its
+    # steps beyond the 4 links' contributions) and no later stage of the closed form is entered
+    assert [step for message, step in stages if message == "mass matrix" and step and step[0] > 4] == []
+    assert not {"Coriolis matrix", "gravity"} & {message for message, _ in stages}, stages
     assert derive_dynamics(general_arm(LAGRANGE_MAX_JOINTS + 1)).M is None
 
 

@@ -490,9 +490,8 @@ def test_a_massless_link_with_inertia_is_written_back(puma560):
         identify.parameters_of(puma, np.r_[0.0, 0.1, np.zeros(14 * 6 - 2)])
 
 
-def test_the_scara_in_motion_is_identified_from_noise_free_data():
+def test_the_scara_in_motion_is_identified_from_noise_free_data(scara):
     """A prismatic, vertical joint: its Coulomb columns regroup with gravity in motion, and the data determine them."""
-    scara = rrr_sym.load("scara")
     plant = scara.with_params(payload=0.3, Tcp3=0.4, Tcn3=-0.3, B2=1e-3)
     rng = np.random.default_rng(11)
     lo, hi = np.maximum(scara.q_limits[:, 0], -np.pi), np.minimum(scara.q_limits[:, 1], np.pi)

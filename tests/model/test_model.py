@@ -62,19 +62,18 @@ def test_backends_agree_and_batches_equal_single_calls(models):
             np.testing.assert_allclose(out, singles, rtol=0, atol=1e-13 * max(1.0, np.abs(singles).max()))
 
 
-def test_output_shapes():
-    model = rrr_sym.load("rrr")
+def test_output_shapes(rrr):
     q = np.full(3, 0.3)
-    assert model.mass_matrix(q).shape == (3, 3)
-    assert model.jacobian(q).shape == (6, 3)
-    assert model.tool_pose(q).shape == (4, 4)
-    assert model.gravity(q).shape == (3,)
-    assert isinstance(model.kinetic_energy(q, q), float)
+    assert rrr.mass_matrix(q).shape == (3, 3)
+    assert rrr.jacobian(q).shape == (6, 3)
+    assert rrr.tool_pose(q).shape == (4, 4)
+    assert rrr.gravity(q).shape == (3,)
+    assert isinstance(rrr.kinetic_energy(q, q), float)
     Q = np.full((5, 3), 0.3)
-    assert model.mass_matrix(Q).shape == (5, 3, 3)
-    assert model.jacobian(Q).shape == (5, 6, 3)
-    assert model.kinetic_energy(Q, Q).shape == (5,)
-    assert model.gravity([0.0, 0.0, 0.0]).tolist() == pytest.approx([0, 4.905, 0.7848], abs=1e-12)
+    assert rrr.mass_matrix(Q).shape == (5, 3, 3)
+    assert rrr.jacobian(Q).shape == (5, 6, 3)
+    assert rrr.kinetic_energy(Q, Q).shape == (5,)
+    assert rrr.gravity([0.0, 0.0, 0.0]).tolist() == pytest.approx([0, 4.905, 0.7848], abs=1e-12)
 
 
 def test_large_batch_split_over_threads_equals_single_calls():
@@ -139,15 +138,14 @@ def test_with_params_payload_equals_pinocchio_point_mass():
     assert model.param("payload") == 0.5 and rrr_sym.load("rrr").param("payload") == 0.0
 
 
-def test_parameter_names_and_defaults():
-    model = rrr_sym.load("rrr")
-    assert model.param_names[:4] == ("m1", "c1x", "c1y", "c1z")
-    assert {"I2xx", "Jm3", "G1", "B2", "Tcp1", "Tcn3", "payload", "g_z"} <= set(model.param_names)
-    assert model.param("g_z") == -9.81 and model.param("m1") == 1.5
-    assert model.tau_max.shape == (3,) and model.q_limits.shape == (3, 2)
-    p = model.params
+def test_parameter_names_and_defaults(rrr):
+    assert rrr.param_names[:4] == ("m1", "c1x", "c1y", "c1z")
+    assert {"I2xx", "Jm3", "G1", "B2", "Tcp1", "Tcn3", "payload", "g_z"} <= set(rrr.param_names)
+    assert rrr.param("g_z") == -9.81 and rrr.param("m1") == 1.5
+    assert rrr.tau_max.shape == (3,) and rrr.q_limits.shape == (3, 2)
+    p = rrr.params
     p[0] = 99.0
-    assert model.param("m1") == 1.5, "params must be a copy"
+    assert rrr.param("m1") == 1.5, "params must be a copy"
 
 
 @pytest.mark.parametrize("call,match", [

@@ -15,11 +15,6 @@ Q0, QF = np.radians([0.0, 20.0, -40.0]), np.radians([90.0, 60.0, -30.0])
 
 
 @pytest.fixture(scope="module")
-def rrr():
-    return rrr_sym.load("rrr")
-
-
-@pytest.fixture(scope="module")
 def line(rrr):
     return cartesian_path(rrr, rrr.tool_pose(Q0)[:3, 3], rrr.tool_pose(QF)[:3, 3])
 
@@ -162,16 +157,15 @@ def test_cartesian_path_derivatives_match_finite_differences(rrr, line):
     np.testing.assert_allclose(line.q0, Q0, atol=1e-12)
 
 
-def test_numeric_cartesian_path_of_a_planar_arm(rrr):
+def test_numeric_cartesian_path_of_a_planar_arm(rrr, planar2r):
     """planar2r has no closed form here: damped least squares along the line, rates from the Jacobian."""
-    model = rrr_sym.load("planar2r")
     q_start, q_end = np.array([0.3, 0.9]), np.array([0.8, 0.5])
-    a, b = model.tool_pose(q_start)[:3, 3], model.tool_pose(q_end)[:3, 3]
-    path = cartesian_path(model, a, b, q_guess=q_start)
+    a, b = planar2r.tool_pose(q_start)[:3, 3], planar2r.tool_pose(q_end)[:3, 3]
+    path = cartesian_path(planar2r, a, b, q_guess=q_start)
     assert path.method == "numeric"
     s, h = np.array([0.25, 0.7]), 1e-5
     q, q_s, q_ss = path.evaluate(s)
-    np.testing.assert_allclose(model.tool_pose(q)[:, :3, 3], a + s[:, None] * (b - a), atol=1e-10)
+    np.testing.assert_allclose(planar2r.tool_pose(q)[:, :3, 3], a + s[:, None] * (b - a), atol=1e-10)
     qp, qm = path.evaluate(s + h)[0], path.evaluate(s - h)[0]
     np.testing.assert_allclose(q_s, (qp - qm) / (2 * h), rtol=1e-6, atol=1e-8)
     np.testing.assert_allclose(q_ss, (qp - 2 * q + qm) / h**2, rtol=1e-3, atol=1e-3)

@@ -19,7 +19,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-import rrr_sym  # noqa: E402
 from rrr_sym import plots  # noqa: E402
 from rrr_sym.simulate import SimulationResult, simulate  # noqa: E402
 from rrr_sym.trajectory import Quintic  # noqa: E402
@@ -35,11 +34,6 @@ MOVES = {
     "scara": ([0.0, 0.5, 0.05, 0.0], [1.0, -0.5, 0.15, 1.5]),
     "puma560": ([0.1, -0.5, 0.35, 0.2, 0.5, 0.1], [0.9, -0.2, 0.8, 0.5, -0.3, 0.8]),
 }
-
-
-@pytest.fixture(scope="module")
-def scara():
-    return rrr_sym.load("scara")
 
 
 @pytest.fixture(scope="module")
@@ -200,7 +194,7 @@ def same_result(a: SimulationResult, b: SimulationResult) -> None:
     for key in SimulationResult.NPZ_KEYS + ("tau_max", "tau_feedforward"):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
     assert a.settling_tolerance == b.settling_tolerance
-    assert a.info == json.loads(json.dumps(b.info))
+    assert a.run_info() == json.loads(json.dumps(b.run_info()))
     assert a.metrics() == b.metrics()
 
 
@@ -220,7 +214,7 @@ def test_from_npz_rebuilds_the_result(tmp_path, runs, rrr):
     bare = SimulationResult(*(getattr(result, k) for k in ("t", "q", "qd", "qdd", "tau", "tau_demand", "q_des",
                                                              "qd_des", "qdd_des", "tau_max")))
     back = SimulationResult.from_npz(bare.to_npz(tmp_path / "c.npz"))
-    assert back.tau_feedforward is None and back.accumulated is None and back.info == {}
+    assert back.tau_feedforward is None and back.accumulated is None and back.run_info() == {}
     assert back.metrics() == bare.metrics()
 
 

@@ -29,8 +29,9 @@ GAINS = Gains.for_joints(3, 400.0, 40.0)
 
 
 @pytest.fixture(scope="module")
-def model():
-    return rrr_sym.load("rrr")
+def model(rrr):
+    """The session's seed arm (tests/conftest.py), under the name these tests give it."""
+    return rrr
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +82,7 @@ def test_fine_step_matches_the_python_loop(model, move):
     kw = dict(Kp=400.0, Kd=40.0, duration=0.05, dt=1e-5, q0=[0.12, 0.28, -0.55], qd0=[0.1, -0.2, 0.3])
     compiled = simulate(model, move, "ctc", **kw)
     python = simulate(model, move, "ctc", **kw, backend="python")
-    assert compiled.info["dt"] == pytest.approx(1e-5) and len(compiled.t) == 51
+    assert compiled.integration_step == pytest.approx(1e-5) and len(compiled.t) == 51
     for key in ("q", "qd", "qdd", "tau", "tau_demand", "tau_feedforward"):
         assert np.abs(getattr(compiled, key) - getattr(python, key)).max() < 1e-12 * (
             1 + np.abs(getattr(python, key)).max()), key
@@ -164,7 +165,7 @@ def test_record_every_keeps_every_kth_row_of_the_full_run(model, move, full, eve
         assert np.abs(getattr(b, key) - getattr(a, key)[kept]).max() <= 1e-12, key
     # the metrics are those of every step, not of the kept rows (test_metrics_of_every_step_* checks them)
     assert np.abs(b.max_error - np.abs(a.error).max(axis=0)).max() <= 1e-12
-    assert b.dt == pytest.approx(8e-3) and b.info["record_every"] == 8
+    assert b.dt == pytest.approx(8e-3) and b.record_every == 8
     # the Python loop keeps the same rows of its own full run (saturated PID is too sensitive to compare the
     # two loops sample by sample: a 1e-16 difference in the dynamics grows to 1e-4 where a joint switches)
     kw = dict(Kp=300.0, Kd=30.0, Ki=100.0, duration=DURATION, q0=q0, noise_std=(1e-3, 1e-3), backend="python")
@@ -254,15 +255,15 @@ def test_no_compiler_runs_in_the_virtual_machine_with_one_warning(model, move, f
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         again = loop.run(GAINS)                   # warned once: not again, and not recompiling
-    assert vm.info["backend"] == "casadi" and compiled.info["backend"] == "compiled"
-    assert full.run(GAINS, compiled=False).info["backend"] == "casadi"
+    assert vm.backend == "casadi" and compiled.backend == "compiled"
+    assert full.run(GAINS, compiled=False).backend == "casadi"
     for key in ("q", "qd", "tau", "tau_demand", "qdd"):
         assert np.abs(getattr(vm, key) - getattr(compiled, key)).max() < 1e-12, key
     assert np.array_equal(again.q, vm.q)
     with warnings.catch_warnings():  # one warning per process and compiler, however many loops fall back
         warnings.simplefilter("error")
         short = simulate(model, move, duration=0.05)
-    assert len(short.t) == 51 and short.info["backend"] == "casadi"
+    assert len(short.t) == 51 and short.backend == "casadi"
 
 
 # -- 5. one vocabulary, inputs checked at the door ----------------------------------------------------
@@ -336,7 +337,7 @@ def _hand_result(types=None):
     tau = np.array([[1.0, np.inf], [2.0, 1.0], [3.0, 0.5]])
     return SimulationResult(t=t, q=q, qd=q * 2, qdd=q * 3, tau=tau, tau_demand=tau, q_des=q + 0.01,
                             qd_des=q * 2, qdd_des=q * 3, tau_max=np.array([5.0, np.inf]),
-                            tau_feedforward=np.zeros((3, 2)), info={"joint_types": types or ["revolute"] * 2})
+                            tau_feedforward=np.zeros((3, 2)), joint_types=types or ["revolute"] * 2)
 
 
 def test_metrics_are_valid_json():
@@ -497,10 +498,9 @@ def test_memory_is_bounded_in_the_library(model):
 
 
 @pytest.fixture(scope="module")
-def singular():
+def singular(planar2r):
     """planar2r with a massless link 2 (no inertia, no motor): M's second row is zero at every q."""
-    arm = rrr_sym.load("planar2r")
-    return arm, arm.with_params(m2=0, I2xx=0, I2yy=0, I2zz=0, Jm2=0, payload=0)
+    return planar2r, planar2r.with_params(m2=0, I2xx=0, I2yy=0, I2zz=0, Jm2=0, payload=0)
 
 
 @pytest.mark.parametrize("backend", ["compiled", "python"])

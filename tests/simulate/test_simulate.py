@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-import rrr_sym
 from rrr_sym.control import Gains, scaled_inertia
 from rrr_sym.simulate import ClosedLoop, SimulationDiverged, SimulationResult, simulate
 from rrr_sym.trajectory import Quintic
@@ -99,8 +98,9 @@ def overshoot(result, joint):
 
 # -- shared models and loops -----------------------------------------------------
 @pytest.fixture(scope="module")
-def model():
-    return rrr_sym.load("rrr")
+def model(rrr):
+    """The session's seed arm (tests/conftest.py), under the name these tests give it."""
+    return rrr
 
 
 @pytest.fixture(scope="module")
@@ -205,7 +205,7 @@ def test_passive_arm_matches_dop853(model, passive):
     assert np.abs(result.q[:1001] - q_ref).max() < 1e-6
     adaptive = simulate(model, hold, "pdg", Kp=0.0, Kd=0.0, duration=1.0, controller_model=model.with_params(g_z=0.0),
                         limits=False, q0=q0, qd0=np.zeros(3), integrator="adaptive", backend="python")
-    assert adaptive.info["integrator"] == "adaptive"
+    assert adaptive.integrator == "adaptive"
     assert np.abs(adaptive.q - result.q[:1001]).max() < 1e-6
     assert np.abs(adaptive.q - q_ref).max() < 1e-8
 
@@ -260,11 +260,28 @@ def slow_controller(model, move):
     return simulate(model, move, "ctc", Kp=400.0, Kd=40.0, duration=RUN_T, control_rate=100.0, dt=1e-3)
 
 
+
+def test_the_deprecated_info_still_answers_and_warns(slow_controller):
+    """``SimulationResult.info`` and ``SimulationResult(info=...)``: `run_info()` by its old keys, with a warning."""
+    res = slow_controller
+    with pytest.warns(DeprecationWarning, match=r"^SimulationResult\.info is deprecated: read the named attributes"):
+        info = res.info
+    assert info == res.run_info()
+    assert info["controller"] == "ctc" and info["Kp"] == res.Kp.tolist() and info["Kd"] == res.Kd.tolist()
+    assert info["control_rate"] == res.control_rate == pytest.approx(100.0)
+    assert info["dt"] == res.integration_step == pytest.approx(1e-3)
+    rows = {key: getattr(res, key) for key in ("t", "q", "qd", "qdd", "tau", "tau_demand", "q_des", "qd_des",
+                                               "qdd_des", "tau_max")}
+    with pytest.warns(DeprecationWarning, match=r"^SimulationResult\(info=\.\.\.\) is deprecated"):
+        again = SimulationResult(**rows, info=info)
+    assert again.run_info() == info and again.integration_step == res.integration_step
+
+
 def test_controller_rate_is_honoured(model, move, slow_controller):
     res = slow_controller
     assert len(res.t) == 221
     assert np.allclose(np.diff(res.t), 0.01, rtol=0, atol=1e-15)
-    assert res.info["control_rate"] == pytest.approx(100.0) and res.info["dt"] == pytest.approx(1e-3)
+    assert res.control_rate == pytest.approx(100.0) and res.integration_step == pytest.approx(1e-3)
     # the Python loop and our own NumPy loop, both holding the torque for 10 ms
     py = simulate(model, move, "ctc", Kp=400.0, Kd=40.0, duration=RUN_T, control_rate=100.0, dt=1e-3, backend="python")
     assert np.abs(py.q - res.q).max() < 1e-12 and np.abs(py.qd - res.qd).max() < 1e-11

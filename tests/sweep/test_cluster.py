@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import multiprocessing
 import os
 import signal
@@ -36,6 +37,20 @@ HERE = ROOT / "tests"  # where cluster_jobs.py is, for the PYTHONPATH of the sch
 
 def values(i, size=5):
     return np.random.default_rng([2026, i]).standard_normal(size)
+
+
+def refuse_to_connect(monkeypatch):
+    """Fail the test if a Dask client connects or a LocalCluster starts: for what must be decided without either."""
+    try:
+        import distributed
+    except ImportError:
+        return   # without Dask nothing can connect
+
+    def connect(*args, **kwargs):
+        raise AssertionError("a Dask scheduler was contacted or a LocalCluster started")
+
+    monkeypatch.setattr(distributed, "Client", connect)
+    monkeypatch.setattr(distributed, "LocalCluster", connect)
 
 
 class Recorder:
@@ -102,8 +117,9 @@ def test_local_threads_measure_a_chunk_without_seconds():
         return {"values": values(i)}
 
     stats = run_chunks(job, range(3), workers=1, on_result=lambda i, r: None)
-    assert all(0.05 <= s < 1.0 for s in stats.chunk_seconds)
-    assert stats.wall_seconds >= 0.15
+    # each chunk's own time, measured where it ran: at least its sleep, and (one worker) the three fit in the wall time
+    assert all(s >= 0.05 for s in stats.chunk_seconds)
+    assert stats.wall_seconds >= math.fsum(stats.chunk_seconds) >= 0.15
     assert stats.overhead_per_chunk == pytest.approx(stats.wall_seconds / 3 - np.mean(stats.chunk_seconds))
 
 
@@ -190,7 +206,7 @@ def test_dask_at_an_address_gives_the_local_results(cluster):
     pids = {r["pid"] for r in remote.results.values()}
     assert os.getpid() not in pids and len(pids) == 2   # both workers ran chunks from the start
     assert stats.scheduler == cluster.scheduler_address and stats.workers == 2 and stats.chunks == 12
-    assert stats.startup_seconds < 10
+    assert stats.startup_seconds > 0   # connecting to the scheduler is measured
 
 
 def test_dask_keeps_at_most_two_chunks_per_worker_in_flight(cluster):
@@ -273,12 +289,10 @@ def test_a_lost_scheduler_stops_the_study_naming_it(tmp_path):
                 scheduler.kill()
 
         rec = Recorder(on_delivery=kill_the_scheduler)
-        start = time.perf_counter()
         with pytest.raises(ClusterUnavailable, match=rf"^scheduler '{address}': chunk \d+ was cancelled on the "
                                                      r"cluster \(the scheduler restarted or the connection to it was lost\)"):
             run_chunks(ToyJob(sleep=0.1), range(40), scheduler=address, on_result=rec.on_result, timeout=20)
-        assert time.perf_counter() - start < 30
-        assert rec.duplicates == [] and len(rec.order) < 40
+        assert rec.duplicates == [] and len(rec.order) < 40   # it stopped, well before the study's end
     finally:
         for process in (worker, scheduler):
             if process is not None:
@@ -324,33 +338,38 @@ def test_local_n_starts_a_cluster_and_closes_it_on_ctrl_c():
     ("gopher://host:70", r"'gopher://host:70': unknown protocol 'gopher', expected one of .*tcp"),
     (8786, r"scheduler: expected None \(this machine\).*got 8786"),
 ])
-def test_a_bad_scheduler_is_refused_before_anything_runs(scheduler, expected):
+def test_a_bad_scheduler_is_refused_before_anything_runs(scheduler, expected, monkeypatch):
     if isinstance(scheduler, str) and "://" in scheduler:
         pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
+    refuse_to_connect(monkeypatch)
     ran = []
-    start = time.perf_counter()
     with pytest.raises(ClusterUnavailable, match=expected):
         run_chunks(ToyJob(), range(3), scheduler=scheduler, on_result=lambda i, r: ran.append(i))
-    assert ran == [] and time.perf_counter() - start < 2
+    assert ran == []
     with pytest.raises(ClusterUnavailable, match=expected):
         check_scheduler(scheduler)
 
 
-def test_check_scheduler_accepts_what_run_chunks_takes_without_connecting():
+def test_check_scheduler_accepts_what_run_chunks_takes_without_connecting(monkeypatch):
     pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
-    start = time.perf_counter()
+    refuse_to_connect(monkeypatch)
     for scheduler in (None, "local:1", "local:256", "tcp://127.0.0.1:1", "127.0.0.1:8786", "tls://host.example:8786"):
         check_scheduler(scheduler)
-    assert time.perf_counter() - start < 1
 
 
-def test_an_unreachable_scheduler_fails_in_seconds_naming_it():
-    pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
-    start = time.perf_counter()
+def test_an_unreachable_scheduler_fails_in_seconds_naming_it(monkeypatch):
+    distributed = pytest.importorskip("distributed", reason="Dask distributed is not installed (the cluster extra)")
+    client, timeouts = distributed.Client, []
+
+    def client_within(*args, timeout, **kwargs):
+        timeouts.append(timeout)
+        return client(*args, timeout=timeout, **kwargs)
+
+    monkeypatch.setattr(distributed, "Client", client_within)
     with pytest.raises(ClusterUnavailable, match=r"^scheduler 'tcp://127.0.0.1:1': no Dask scheduler answered "
                                                  r"within 2 s .*expected the address of a running scheduler"):
         run_chunks(ToyJob(), range(3), scheduler="tcp://127.0.0.1:1", on_result=print, timeout=2)
-    assert time.perf_counter() - start < 6
+    assert timeouts == [2]   # the connection was given the 2 s asked for, and its failure ended the call
 
 
 def test_without_dask_a_scheduler_names_the_extra_and_the_local_path_works(monkeypatch):

@@ -38,7 +38,7 @@ def quintic(t):
 
 @pytest.fixture(scope="module", params=list(LINES))
 def line(request):
-    model = rrr_sym.load(request.param)
+    model = request.getfixturevalue(request.param)  # the session's robot of that name (tests/conftest.py)
     a, b, kw = LINES[request.param]
     return model, task_space_move(model, a, b, T, path="line", control_rate=RATE, t0=T0, **kw)
 
@@ -112,24 +112,22 @@ def test_casadi_equals_evaluate(line, kind):
         assert np.max(np.abs(g - e)) < 1e-12
 
 
-def test_closed_form_follows_one_branch():
-    model = rrr_sym.load("rrr")
+def test_closed_form_follows_one_branch(rrr):
     a, b, _ = LINES["rrr"]
     for shoulder, elbow in (("front", "up"), ("back", "down")):
-        L = task_space_move(model, a, b, T, shoulder=shoulder, elbow=elbow, path="line", control_rate=RATE)
+        L = task_space_move(rrr, a, b, T, shoulder=shoulder, elbow=elbow, path="line", control_rate=RATE)
         assert L.method == "closed form"
-        x = model.tool_pose(L.q)[:, :3, 3]
-        ref = np.array([rrr_ik(model, xk, shoulder, elbow).q for xk in x])
+        x = rrr.tool_pose(L.q)[:, :3, 3]
+        ref = np.array([rrr_ik(rrr, xk, shoulder, elbow).q for xk in x])
         wrapped = np.angle(np.exp(1j * (L.q - ref)))  # equal up to whole turns
         assert np.max(np.abs(wrapped)) < 1e-9
 
 
-def test_ctc_tracks_the_line():
-    model = rrr_sym.load("rrr")
+def test_ctc_tracks_the_line(rrr):
     a, b, _ = LINES["rrr"]
-    L = task_space_move(model, a, b, 1.0, path="line", control_rate=1000.0)
-    result = simulate(model, L, "ctc", duration=1.3)
-    x = model.tool_pose(result.q)[:, :3, 3]
+    L = task_space_move(rrr, a, b, 1.0, path="line", control_rate=1000.0)
+    result = simulate(rrr, L, "ctc", duration=1.3)
+    x = rrr.tool_pose(result.q)[:, :3, 3]
     a, b = np.array(a), np.array(b)
     s = np.clip((x - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
     off_line = np.linalg.norm(x - (a + s[:, None] * (b - a)), axis=1)
@@ -137,24 +135,22 @@ def test_ctc_tracks_the_line():
     assert np.linalg.norm(x[-1] - b) < 1e-4
 
 
-def test_a_still_line():
-    model = rrr_sym.load("rrr")
+def test_a_still_line(rrr):
     a = LINES["rrr"][0]
-    L = task_space_move(model, a, a, 0.0, path="line")
+    L = task_space_move(rrr, a, a, 0.0, path="line")
     q, qd, qdd = L.evaluate([0.0, 1.0])
-    assert np.allclose(model.tool_pose(q)[:, :3, 3], a, atol=1e-12, rtol=0) and not qd.any() and not qdd.any()
+    assert np.allclose(rrr.tool_pose(q)[:, :3, 3], a, atol=1e-12, rtol=0) and not qd.any() and not qdd.any()
 
 
-def test_shortest_line_within_the_limits():
-    model = rrr_sym.load("rrr")
+def test_shortest_line_within_the_limits(rrr):
     a, b, _ = LINES["rrr"]
-    L = task_space_move(model, a, b, path="line", qd_max=0.3, qdd_max=0.4)
+    L = task_space_move(rrr, a, b, path="line", qd_max=0.3, qdd_max=0.4)
     peak_v, peak_a = np.max(np.abs(L.qd)), np.max(np.abs(L.qdd))
     assert peak_v <= 0.3 * (1 + 1e-9) and peak_a <= 0.4 * (1 + 1e-9)
     # one of them binds: a slightly shorter line exceeds it
     assert max(peak_v / 0.3, peak_a / 0.4) > 1 - 1e-4
     with pytest.raises(ValueError, match=r"exceeds qd_max\[0\]|exceeds qdd_max"):
-        task_space_move(model, a, b, L.duration * 0.99, path="line", qd_max=0.3, qdd_max=0.4)
+        task_space_move(rrr, a, b, L.duration * 0.99, path="line", qd_max=0.3, qdd_max=0.4)
 
 
 # -- refusals ----------------------------------------------------------------------------------------
@@ -176,22 +172,20 @@ def test_unreachable_line_names_the_time_and_point():
     ([-0.3, -0.1, 0.3], 7.0, r"changes branch on the way.*near a singular pose"),     # no sample near the axis
     ([0.55, 0.0, 0.21], 1000.0, r"passes through a singular pose .*sigma_min / sigma_max = "),  # stretched out
 ])
-def test_singular_line_refused(target, rate, what):
-    model = rrr_sym.load("rrr")
+def test_singular_line_refused(target, rate, what, rrr):
     start = [0.3, 0.1, 0.3] if target[0] < 0 else LINES["rrr"][0]
     with pytest.raises(ValueError, match=what):
-        task_space_move(model, start, target, 1.0, path="line", control_rate=rate)
+        task_space_move(rrr, start, target, 1.0, path="line", control_rate=rate)
 
 
-def test_joint_limits_refused():
-    model = rrr_sym.load("rrr")
+def test_joint_limits_refused(rrr):
     # on the back shoulder q1 = azimuth + pi: a line crossing the x axis in front turns q1 past -pi,
     # and the seed arm's limits are +-3.14159
     with pytest.raises(ValueError, match=r"leaves the joint limits at t = 0\.5\d* s \(tool point \(0\.3, .*it needs "
                                          r"q\[0\] = -3\.14\d*, outside \[-3\.14159, 3\.14159\]"):
-        task_space_move(model, [0.3, 0.1, 0.05], [0.3, -0.1, 0.05], 1.0, shoulder="back", path="line",
+        task_space_move(rrr, [0.3, 0.1, 0.05], [0.3, -0.1, 0.05], 1.0, shoulder="back", path="line",
                         control_rate=100)
-    L = task_space_move(model, [0.3, 0.1, 0.05], [0.3, -0.1, 0.05], 1.0, path="line", control_rate=100)
+    L = task_space_move(rrr, [0.3, 0.1, 0.05], [0.3, -0.1, 0.05], 1.0, path="line", control_rate=100)
     assert np.all(np.abs(L.q[:, 0]) < 0.4)  # the front shoulder stays well inside
 
 
@@ -206,41 +200,37 @@ def test_joint_limits_refused():
     ({"qd_max": -1.0}, r"qd_max"),
     ({"speed": 1.0}, r"unknown keyword 'speed'"),
 ])
-def test_bad_arguments(kwargs, what):
-    model = rrr_sym.load("rrr")
+def test_bad_arguments(kwargs, what, rrr):
     a, b, _ = LINES["rrr"]
     kwargs = {"path": "line", "duration": 1.0, **kwargs}
     with pytest.raises(ValueError, match=what):
-        task_space_move(model, a, b, **kwargs)
+        task_space_move(rrr, a, b, **kwargs)
 
 
-def test_numeric_ik_needs_the_control_rate():
-    model = rrr_sym.load("scara")
+def test_numeric_ik_needs_the_control_rate(scara):
     a, b, _ = LINES["scara"]
     with pytest.raises(ValueError, match=r"control_rate: required for robot 'scara', whose inverse kinematics is "
                                          r"numeric"):
-        task_space_move(model, a, b, 1.0, path="line")
+        task_space_move(scara, a, b, 1.0, path="line")
 
 
-def test_joint_path_is_unchanged():
-    model = rrr_sym.load("rrr")
+def test_joint_path_is_unchanged(rrr):
     a, b, _ = LINES["rrr"]
-    move = task_space_move(model, a, b, 1.0)
+    move = task_space_move(rrr, a, b, 1.0)
     assert type(move).__name__ == "Quintic"
-    assert np.allclose(model.tool_pose(move.qf)[:3, 3], b, atol=1e-12)
+    assert np.allclose(rrr.tool_pose(move.qf)[:3, 3], b, atol=1e-12)
     assert not isinstance(move, CartesianLine)
 
 
-def test_trapezoidal_line_is_ctraj_time_scaling():
+def test_trapezoidal_line_is_ctraj_time_scaling(rrr):
     """The Robotics Toolbox's ``ctraj`` scales the path by ``lspb(0, 1, t)``: cruise at 1.5x the mean speed,
     blends of a third of the time; written here from that definition."""
-    model = rrr_sym.load("rrr")
     a, b, _ = LINES["rrr"]
-    L = task_space_move(model, a, b, 1.5, "trapezoidal", path="line", control_rate=RATE)
+    L = task_space_move(rrr, a, b, 1.5, "trapezoidal", path="line", control_rate=RATE)
     t = np.linspace(0.0, 1.5, 151)
     V, tb = 1.5 / 1.5, 0.5
     acc = V / tb
     s = np.where(t < tb, 0.5 * acc * t**2, np.where(t > 1.5 - tb, 1 - 0.5 * acc * (1.5 - t) ** 2, V * (t - tb / 2)))
-    x = model.tool_pose(L.evaluate(t)[0])[:, :3, 3]
+    x = rrr.tool_pose(L.evaluate(t)[0])[:, :3, 3]
     a, b = np.array(a), np.array(b)
     assert np.max(np.linalg.norm(x - (a + s[:, None] * (b - a)), axis=1)) < 1e-9

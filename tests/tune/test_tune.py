@@ -25,7 +25,6 @@ import pytest
 import scipy.linalg
 from scipy.optimize import minimize_scalar
 
-import rrr_sym
 from references import LIGHT_PENDULUM, ROBOTS, derive_robot
 from rrr_sym.control import Gains
 from rrr_sym.trajectory import Quintic
@@ -39,11 +38,6 @@ Q_START = np.deg2rad([0.0, 20.0, -40.0])
 Q_END = np.deg2rad([90.0, 60.0, -30.0])
 MOVE_T = 3.0
 RUN_T = 3.0
-
-
-@pytest.fixture(scope="module")
-def rrr():
-    return rrr_sym.load("rrr")
 
 
 @pytest.fixture(scope="module")
@@ -282,8 +276,8 @@ def test_tuned_gains_lower_the_cost_within_the_torque_limits(rrr, rrr_problem, m
         np.testing.assert_array_equal(after.tau_max, rrr.tau_max)    # re-simulated with saturation on
         assert (np.abs(after.tau_demand) <= after.tau_max).all(), sc.name
         np.testing.assert_array_equal(after.tau, after.tau_demand)
-        assert after.info["Kp"] == gains.Kp.tolist()
-        assert before.info["Kp"] == result.initial.Kp.tolist()
+        assert after.Kp.tolist() == gains.Kp.tolist()
+        assert before.Kp.tolist() == result.initial.Kp.tolist()
     # no saturation, so the NLP's own cost at the solution is the re-simulated one
     x = np.concatenate([gains.Kp, gains.Kd]) / rrr_problem._scale()
     np.testing.assert_allclose(rrr_problem.costs_at(x), result.scenario_costs, rtol=1e-9, atol=0)
@@ -358,10 +352,9 @@ def test_gains_on_bounds_tolerance_and_natural_terms():
 
 # -- the torque floor against closed forms ----------------------------------------------------------
 @pytest.mark.parametrize("controller, holding", [("ctc", 0.0), ("pdg", 0.0), ("pid", 1.3)])
-def test_torque_floor_of_a_scara_payload_is_its_weight(controller, holding):
+def test_torque_floor_of_a_scara_payload_is_its_weight(controller, holding, scara):
     """SCARA, posture held: joints 1, 2, 4 turn about vertical axes (no gravity torque); the vertical quill
     (joint 3) carries the payload's weight m g, and with PID (no model) also the 1.3 kg of links 3 and 4."""
-    scara = rrr_sym.load("scara")
     q = np.array([0.3, -0.7, 0.1, 0.5])
     weights = Weights.for_joints(4, W=[0.5, 2.0, 1e-2, 3.0])
     t = np.arange(101) * 1e-3
@@ -709,7 +702,7 @@ def test_schedule_of_one_segment_and_strong_smoothing_reproduce_constant_gains(p
     np.testing.assert_allclose(two.gains.Kp[:, 0], Kp_s, rtol=2e-3)
     np.testing.assert_allclose(two.gains.Kd[:, 0], Kd_s, rtol=2e-3)
     assert two.cost == pytest.approx(constant.cost, rel=1e-5)
-    assert two.after[0].info["gain_starts"] == two.gains.starts.tolist()   # re-simulated with the schedule
+    assert two.after[0].gain_starts.tolist() == two.gains.starts.tolist()   # re-simulated with the schedule
 
 
 def test_schedule_without_smoothing_is_no_worse_and_reverse_derivatives_hold(pendulum):
