@@ -92,8 +92,11 @@ def cluster():
     from rrr_sym._cluster import environment_kept
 
     # the nannies set OMP_NUM_THREADS=1 and the like in this process: not for the commands later tests start
+    # its HTTP server on a free port, as run_chunks' own LocalCluster: a second test run beside this one finds
+    # port 8787 taken
     with environment_kept(), distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                                      dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+                                                      dashboard_address=None, silence_logs=logging.ERROR,
+                                                      scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cluster:
         yield cluster
 
 
@@ -172,22 +175,30 @@ def test_ctrl_c_in_local_mode_delivers_the_chunks_in_flight_and_starts_no_more()
         np.testing.assert_array_equal(rec.results[i]["values"], values(i))
 
 
-def interrupt_after(seconds: float):
-    """SIGINT to this process after ``seconds``, as Ctrl-C sends it (Python raises it in the main thread)."""
-    timer = threading.Timer(seconds, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
-    return timer
+def interrupt_when(event: threading.Event) -> threading.Thread:
+    """SIGINT to this process, as Ctrl-C sends it (Python raises it in the main thread), once ``event`` is set.
+
+    The signal comes from a thread of its own, so it finds the main thread waiting for chunks.
+    """
+    def send():
+        if event.wait(120):   # a guard against a hang, not a measure
+            os.kill(os.getpid(), signal.SIGINT)
+
+    thread = threading.Thread(target=send, daemon=True)
+    thread.start()
+    return thread
 
 
 @pytest.mark.parametrize("where", ["threads", "cluster"])
 def test_a_real_ctrl_c_while_waiting_stops_the_study_and_keeps_what_finished(where, request):
     scheduler = None if where == "threads" else request.getfixturevalue("cluster").scheduler_address
-    rec = Recorder()
+    two_delivered = threading.Event()
+    rec = Recorder(on_delivery=lambda i, result: two_delivered.set() if len(rec.order) >= 2 else None)
     with pytest.raises(KeyboardInterrupt):
-        timer = interrupt_after(0.5)
+        sender = interrupt_when(two_delivered)
         run_chunks(ToyJob(sleep=0.1), range(40), scheduler=scheduler, workers=2, on_result=rec.on_result)
         time.sleep(5)   # not reached if the interrupt came during the run
-    timer.join()
+    sender.join()
     assert rec.duplicates == [] and 2 <= len(rec.order) < 20
     for i in rec.order:
         np.testing.assert_array_equal(rec.results[i]["values"], values(i))
