@@ -14,7 +14,7 @@ import pytest
 
 import rrr_sym
 from rrr_sym import _native
-from references import GENERATED, ROOT, friction, pinocchio_model, read_robot
+from references import GENERATED, MODIFIED_RPR, ROOT, friction, pinocchio_model, read_robot
 
 pin = pytest.importorskip("pinocchio", reason="Pinocchio (pip install pin) is the independent reference")
 
@@ -260,14 +260,13 @@ def test_concurrent_first_use_builds_one_intact_library(tmp_path):
 @pytest.mark.slow
 def test_modified_prismatic_robot_loads_and_matches_pinocchio(tmp_path):
     from derive.__main__ import main as derive_main
-    import test_pinocchio
 
     path = tmp_path / "mdh_rpr.toml"
-    path.write_text(test_pinocchio.MODIFIED_RPR)
+    path.write_text(MODIFIED_RPR)
     assert derive_main([str(path), "--out", str(tmp_path), "--quiet"]) == 0
     model = rrr_sym.load(tmp_path / "mdh_rpr")
     import tomllib
-    data = tomllib.loads(test_pinocchio.MODIFIED_RPR)
+    data = tomllib.loads(MODIFIED_RPR)
     pmodel, tool = pinocchio_model(data)
     pdata = pmodel.createData()
     rng = np.random.default_rng(35)

@@ -409,24 +409,23 @@ def test_plot_labels_units_by_joint_type(model):
 
 
 # -- 7. documented ---------------------------------------------------------------------------------------
-def test_every_parameter_of_simulate_and_plots_is_documented(monkeypatch):
+def test_every_parameter_of_simulate_and_plots_is_documented():
     """The check of ``test_docstrings.py`` (numpydoc Parameters name the signature) on these two modules."""
     import inspect
 
-    import test_docstrings
+    from docstring_check import documented, expected, public_callables, sections
 
     import rrr_sym.plots
     import rrr_sym.simulate
 
-    monkeypatch.setattr(test_docstrings, "MODULES", (rrr_sym.simulate, rrr_sym.plots))
-    found = test_docstrings.public_callables()
+    found = public_callables((rrr_sym.simulate, rrr_sym.plots))
     labels = {label for label, _, _ in found}
     assert {"rrr_sym.simulate.ClosedLoop.symbolic", "rrr_sym.simulate.SimulationResult.to_csv",
             "rrr_sym.plots.figure"} <= labels
     for label, obj, titles in found:
-        want = test_docstrings.expected(inspect.signature(obj))
-        parts = test_docstrings.sections(obj.__doc__)
-        have = set().union(*(test_docstrings.documented(parts.get(t, "")) for t in titles))
+        want = expected(inspect.signature(obj))
+        parts = sections(obj.__doc__)
+        have = set().union(*(documented(parts.get(t, "")) for t in titles))
         assert not want - have, f"{label}: parameters not documented: {', '.join(sorted(want - have))}"
 
 
