@@ -52,7 +52,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from .._core.signals import sigterm_as_exit
+from .._core.signals import deferred, sigterm_as_exit
 from .._core.files import write_text_atomically
 from ..errors import RunFailed
 
@@ -275,21 +275,26 @@ def _run(cmd, note: str | None = None) -> tuple[int, str]:
     whole of it (the driver, cc1, the assembler, the linker) is stopped
     before the temporary output is removed, and none writes it afterwards.
     """
+    process = None
     try:
-        process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                   errors="replace", start_new_session=True)
-    except OSError as exc:
-        raise CompileError(f"cannot run the C compiler {cmd[0]}: {exc.strerror or exc}") from None
-    try:
+        # a signal while Popen returns (the compiler already running) is delivered once `process` is known,
+        # so that the handler's exception below stops the compiler's group too
+        with deferred():
+            try:
+                process = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                           errors="replace", start_new_session=True)
+            except OSError as exc:
+                raise CompileError(f"cannot run the C compiler {cmd[0]}: {exc.strerror or exc}") from None
         try:
             stdout, stderr = process.communicate(timeout=NOTE_AFTER if note else None)
         except subprocess.TimeoutExpired:
             print(note, file=sys.stderr, flush=True)
             stdout, stderr = process.communicate()
     except BaseException:
-        with contextlib.suppress(OSError):
-            os.killpg(process.pid, signal.SIGKILL)
-        process.wait()
+        if process is not None:
+            with contextlib.suppress(OSError):
+                os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
         raise
     return process.returncode, stderr or stdout
 
