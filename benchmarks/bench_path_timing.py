@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 import numpy as np  # noqa: E402
 
 import rrr_sym  # noqa: E402
-from references import toppra_timing  # noqa: E402  (tests/references.py)
+from references import toppra_timing  # noqa: E402  (tests/references/)
 from rrr_sym.plan import JointPath, cartesian_path, time_optimal_path  # noqa: E402
 
 Q0, QF = np.radians([0.0, 20.0, -40.0]), np.radians([90.0, 60.0, -30.0])

@@ -53,7 +53,7 @@ import bench_derive  # noqa: E402
 import bench_dynamics  # noqa: E402  (puts tests/ on sys.path for references)
 from bench_dynamics import heading, table  # noqa: E402
 
-import references  # noqa: E402  (tests/references.py)
+import references  # noqa: E402  (tests/references/)
 
 ROBOT_DIR = ROOT / "derive" / "robots"
 #: the revision before the recursive derivation (issue 10)
