@@ -18,7 +18,9 @@ import json
 import pathlib
 import warnings
 
+from .. import plots
 from .._core import files
+from ..simulate import SimulationResult
 from ..model.units import ANGLES, JointUnits
 from ..task import TaskError
 from ._process import run_command, staged_outputs
@@ -53,8 +55,6 @@ def read_run(folder: pathlib.Path):
 
     Raises `TaskError` naming the folder or file that is missing or unreadable.
     """
-    from ..simulate import SimulationResult
-
     if not folder.is_dir():
         what = "is not a folder" if folder.exists() else "does not exist"
         raise TaskError(f"--compare: {folder} {what} (expected an output folder of python -m rrr_sym.simulate)")
@@ -118,8 +118,6 @@ def load_runs(folders, labels):
 def write_outputs(results, labels, folders, out, fmt, units, stop) -> tuple[list[str], str]:
     """Write the figures and tables into ``out`` (staged: all of them or none); returns the names and the table."""
     import matplotlib.pyplot as plt
-
-    from .. import plots
 
     with staged_outputs(out, "compare", stop) as tmp:
         written = []

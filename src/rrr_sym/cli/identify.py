@@ -11,7 +11,11 @@ import argparse
 import pathlib
 import sys
 
+import rrr_sym
+
 from .._core.files import OutputFolderError, check_output_folder
+from ..identify import identify_model, identify_recordings, write_parameters
+from ..model import added_payload, scaled_inertia
 from ..recording import MIN_SAMPLES, check_filter, read_recording
 from ..task import KEYS as TASK_KEYS
 from ..task import Key, TaskError, check_value, flag_of, robot_manifest
@@ -136,10 +140,6 @@ def _check_cutoff(task: dict, recordings) -> None:
 
 def run(task: dict, say):
     """The identification of a checked task: an `rrr_sym.identify.IdentificationResult`."""
-    import rrr_sym
-    from rrr_sym import identify
-    from rrr_sym.model import added_payload, scaled_inertia
-
     recordings = _recordings(task) if task["data"] is not None else None
     _check_cutoff(task, recordings)
     model = rrr_sym.load(task["robot"])
@@ -148,13 +148,13 @@ def run(task: dict, say):
         say(f"identifying from {task['data']} ({recordings[0].t.size} samples, validation {recordings[1].t.size})")
         source = f"{task['data']}" + (f", validated on {task['validation']}" if task["validation"] else
                                       " (its last quarter held out for validation)")
-        return identify.identify_recordings(nominal, *recordings, method=task["method"], cutoff=task["cutoff"],
-                                            regularization=task["regularization"], source=source)
+        return identify_recordings(nominal, *recordings, method=task["method"], cutoff=task["cutoff"],
+                                   regularization=task["regularization"], source=source)
     plant = added_payload(model, task["payload"])
-    return identify.identify_model(plant, nominal, method=task["method"], harmonics=task["harmonics"],
-                                   period=task["period"], periods=task["periods"], noise_q=task["noise"][0],
-                                   noise_tau=task["noise"][1], seed=task["seed"], cutoff=task["cutoff"],
-                                   regularization=task["regularization"], control_rate=CONTROL_RATE, progress=say)
+    return identify_model(plant, nominal, method=task["method"], harmonics=task["harmonics"],
+                          period=task["period"], periods=task["periods"], noise_q=task["noise"][0],
+                          noise_tau=task["noise"][1], seed=task["seed"], cutoff=task["cutoff"],
+                          regularization=task["regularization"], control_rate=CONTROL_RATE, progress=say)
 
 
 def header(task: dict, result) -> list:
@@ -171,8 +171,6 @@ def header(task: dict, result) -> list:
 
 def write_outputs(task: dict, result, stop) -> tuple[pathlib.Path, list]:
     """Every output into a temporary folder inside --out, moved into place at the end."""
-    from rrr_sym.identify import write_parameters
-
     out = pathlib.Path(task["out"])
     with staged_outputs(out, "identify", stop) as tmp:
         write_parameters(tmp / "identified.toml", result.model, result.model.params, header(task, result))

@@ -9,10 +9,15 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+import re
+import warnings
 from types import SimpleNamespace
 
 import numpy as np
 
+import rrr_sym
+
+from .. import plan as planning
 from .._core import files
 from .._core.files import OutputFolderError, check_output_folder
 from ..task import (DEFAULT_MOVE_TIME, KEYS, PLAN_KEYS, TaskError, Where, check_value, default_move, flag_of,
@@ -188,8 +193,6 @@ _ARGUMENTS = {name: flag_of(name) for name in ("max_iter", "torque_margin", "vel
 
 def in_flags(text: str) -> str:
     """A library message with its argument names (``max_iter``) as the flags that set them (``--max-iter``)."""
-    import re
-
     return re.sub(r"\b(" + "|".join(_ARGUMENTS) + r")\b", lambda m: _ARGUMENTS[m.group(1)], text)
 
 
@@ -216,17 +219,13 @@ def run(task: dict, verbose: bool, where: Where | None = None):
 
     Library messages (errors, warnings) speak of the flags: ``max_iter`` is ``--max-iter``.
     """
-    import warnings
-
-    from rrr_sym.plan import PlanningFailed
-
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             return _run(task, verbose, where)
-    except PlanningFailed as exc:
+    except planning.PlanningFailed as exc:
         reason = in_flags(exc.reason.removeprefix("time_optimal_path: "))
-        raise PlanningFailed(exc.status, reason, exc.iterations) from None
+        raise planning.PlanningFailed(exc.status, reason, exc.iterations) from None
     except TaskError:
         raise
     except ValueError as exc:
@@ -237,10 +236,6 @@ def run(task: dict, verbose: bool, where: Where | None = None):
 
 
 def _run(task: dict, verbose: bool, where: Where | None):
-    import rrr_sym
-    from rrr_sym import plan as planning
-    from rrr_sym.model.units import JointUnits
-
     if where is None:
         where = Where((name, flag_of(name)) for name in task)
 
@@ -343,10 +338,9 @@ def main(argv=None) -> int:
         stop.check()
         out, written = write_outputs(task, where, result, stop)
         if not args.quiet:
-            from rrr_sym.plan import OBJECTIVE_TITLES as planning_titles
-
             T = task["quintic_time"]
-            what = (f"{planning_titles[task['objective']]} plan, {task['intervals']} intervals" if task["path"] is None
+            title = planning.OBJECTIVE_TITLES[task["objective"]]
+            what = (f"{title} plan, {task['intervals']} intervals" if task["path"] is None
                     else f"time-optimal timing of the {task['path']} path, {task['grid']} grid points")
             print(f"{model.name}: {what}: {result.duration:.4g} s against the quintic's {T:g} s "
                   f"({T / result.duration:.3g}x); {result.status}, {result.wall_time:.2f} s")

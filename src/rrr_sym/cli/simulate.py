@@ -14,12 +14,15 @@ import sys
 
 import numpy as np
 
+from .. import plots
 from .._core import files
+from .._core.text import text_table
 from ..simulate import simulate
 from ..model.units import QUANTITIES, JointUnits
 from ..simulate.metrics import METRICS
 from ..task import (INTEGRAL_CONTROLLERS, LAW_KEYS, SIMULATE, Task, Where, check_work, controller_name, endpoints,
                     law_options, output_units, resolve, setup, task_as_run)
+from . import compare
 from ._flags import add_flags
 from .._core.signals import Stop
 from ._process import run_command, staged_outputs
@@ -183,8 +186,6 @@ def write_outputs(task: dict, model, result, stop: Stop, where=None, trajectory=
                   ) -> tuple[pathlib.Path, list[str]]:
     """Write every output into a temporary folder inside ``out``, then move the files into place
     (`staged_outputs`: nothing is moved after a signal or an error)."""
-    from rrr_sym import plots
-
     out = pathlib.Path(task["out"])
     units = output_units(task, model)
     with staged_outputs(out, "simulate", stop) as tmp:
@@ -249,8 +250,6 @@ def metrics_table(result, units=None, qd_max=None) -> str:
         row("chattering from (s)", "chattering_onset", "{:.3f}", nan="none")
     else:
         notes.append("chattering: not checked (it needs every controller sample; record_every > 1)")
-    from rrr_sym.plots import text_table
-
     lines = text_table(rows)
     lines.append(f"energy used: {result.energy:.3f} J")
     lines += notes
@@ -308,8 +307,7 @@ def main(argv=None) -> int:
     """Run the command line; returns the exit code (0, 1, 2, 130 or 143; see the module docstring)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if "--compare" in argv:  # several runs' folders side by side: cli/compare.py
-        from .compare import main as compare
-        return compare(argv)
+        return compare.main(argv)
 
     def command(stop):
         args = parser().parse_args(argv)

@@ -12,6 +12,8 @@ import pathlib
 import sys
 import time
 
+from .. import _cluster, sweep
+from ..sweep import report
 from ..task import TaskError
 from ._process import run_command
 
@@ -98,7 +100,6 @@ def main(argv=None) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-        from rrr_sym import sweep
 
         workers = _integer(args.workers, "--workers", 1, 1024)
         chunk_size = _integer(args.chunk_size, "--chunk-size", 1, sweep.MAX_VALUES)
@@ -106,8 +107,6 @@ def main(argv=None) -> int:
             raise TaskError("--workers is for a local run; with --scheduler the cluster's workers run the "
                                   "chunks")
         if args.scheduler is not None:
-            from rrr_sym import _cluster
-
             _cluster.check_scheduler(args.scheduler)
         if args.out is not None and not args.out.strip():
             raise TaskError(f"--out: expected a folder path, got {args.out!r}")
@@ -133,8 +132,6 @@ def main(argv=None) -> int:
         stop.check()
         if args.quiet:
             return
-        from rrr_sym.sweep import report
-
         print(report.summary_text(result.summary, result.meta))
         timing = result.timing
         if result.computed:

@@ -12,9 +12,12 @@ import pathlib
 
 import numpy as np
 
+from .. import plots
 from .._core import files
+from .._core.text import text_table
+from ..simulate import estimate_memory as result_bytes
 from ..simulate import memory_limit
-from ..tune import STABILITY_MARGIN
+from ..tune import STABILITY_MARGIN, Scenario, UnstableInitialGains, Weights, tune_gains
 from ..task import TUNE, TaskError, flag_of, format_gains, input_units, resolve, scenario_offsets, setup
 from ._flags import add_flags
 from .._core.signals import Stop
@@ -69,8 +72,6 @@ def scenarios_of(task: dict, units):
     The offsets per joint in SI (`rrr_sym.task.scenario_offsets`): ``offset`` on the revolute joints in
     the task's ``angles``, ``offset_m`` on the prismatic joints in m; ``units`` is the robot's `JointUnits`.
     """
-    from rrr_sym.tune import Scenario
-
     out = []
     for spec, v in task["scenarios"]:
         offset = scenario_offsets(v, units)
@@ -93,8 +94,6 @@ def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
 def estimate_memory(n: int, scenarios: int, duration: float, control_rate: float, dt: float) -> int:
     """Bytes a tuning run holds at its peak: the NLP's tape over every integration step of every scenario,
     and the results of the two re-simulations (initial and tuned gains) of each scenario."""
-    from rrr_sym.simulate import estimate_memory as result_bytes
-
     steps = duration / dt
     per_scenario = steps * TAPE_BYTES_PER_STEP * n + 2 * result_bytes(n, duration, control_rate, noise=False)
     return int(scenarios * per_scenario)
@@ -134,8 +133,6 @@ def check_work(task: dict, where) -> None:
 
 def figures(result, out: pathlib.Path, units="deg"):
     """`rrr_sym.plots.tune_figures`: the before/after figures and the cost history; returns the file names."""
-    from rrr_sym import plots
-
     return plots.tune_figures(result, out, units=units)
 
 
@@ -180,8 +177,6 @@ def _ratio(before: float, after: float) -> str:
 
 def report(task, result) -> list:
     """The lines the command prints after IPOPT's log: what improved, by how much, and what the gains cannot do."""
-    from rrr_sym.plots import text_table
-
     S, objective = len(result.scenarios), task["objective"]
     over = f"{objective} over {S} scenario{'s' if S > 1 else ''}"
     change = (result.cost - result.initial_cost) / result.initial_cost * 100
@@ -300,8 +295,6 @@ def summary(task, result) -> dict:
 
 
 def run(task: dict, verbose: bool, where=None):
-    from rrr_sym.tune import UnstableInitialGains, Weights, tune_gains
-
     model, _, controller_model, trajectory, initial = setup(task, where)
     units = input_units(task, model)
     Q, R, W = task["weights"]
