@@ -325,6 +325,7 @@ def record(plant, trajectory, controller_model=None, noise_q=1e-4, noise_tau=0.0
     -------
     Recording
     """
+    # only to record a run: the simulator is +0.5 s on import rrr_sym.recording, which reading one does not need
     from .simulate import simulate
 
     noise_q = validate.number(noise_q, "noise_q", lo=0, unit="rad")

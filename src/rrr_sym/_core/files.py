@@ -32,6 +32,7 @@ import os
 import pathlib
 import shutil
 import tempfile
+import tomllib
 
 import numpy as np
 
@@ -84,8 +85,6 @@ def write_atomically(path, write) -> None:
 def read_toml(path, what: str) -> dict:
     """A TOML file's table; ValueError naming the file (and ``what`` it was meant to be) if it cannot be read
     or parsed."""
-    import tomllib
-
     path = pathlib.Path(path)
     try:
         text = path.read_bytes().decode("utf-8-sig")  # a byte-order mark (some Windows editors write one) is not TOML

@@ -140,7 +140,8 @@ def identify_model(plant, nominal, method="physical", harmonics=5, period=10.0, 
     -------
     IdentificationResult
     """
-    # the excitation design brings in the tuner and the simulator, which reading a parameter file does not need
+    # the excitation design brings in the tuner and the simulator (+0.6 s on import rrr_sym.identify), which
+    # reading a parameter file does not need
     from ..excitation import design_excitation
 
     say = progress or (lambda text: None)

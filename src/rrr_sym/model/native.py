@@ -50,6 +50,7 @@ import time
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 
+import casadi
 import numpy as np
 
 from .._core.signals import sigterm_as_exit
@@ -430,8 +431,6 @@ def compiled_nlpsol(stem: str, nlp: dict, opts: dict, *, extra: str = "", note: 
     compile_time : float
         Seconds spent generating and compiling (0 when cached).
     """
-    import casadi
-
     oracle = casadi.Function(f"{stem}_key", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]]).serialize()
     key = hashlib.sha256((oracle + "\0" + extra + "\0" + casadi.__version__).encode()).hexdigest()
     symbolic = []
@@ -592,8 +591,6 @@ def compile_casadi(functions, stem: str, shared=(), *, flags=SHARED, note: str |
     CompileError
         If there is no working C compiler or compilation fails.
     """
-    import casadi  # here, so that importing the module costs nothing when nothing is compiled
-
     entries = [(item[0], item[1], frozenset(item[2] if len(item) > 2 else shared)) for item in functions]
 
     def code():

@@ -338,6 +338,7 @@ class PathTiming:
         -------
         matplotlib.figure.Figure
         """
+        # figures only: plots brings in the simulator and SciPy (+0.5 s on import rrr_sym.plan)
         from ..plots.style import pyplot
 
         plt = pyplot()

@@ -167,6 +167,7 @@ class PlanResult:
         """
         n = self.q.shape[1]
         units = as_joint_units(units, self.joint_types or ("revolute",) * n, n)
+        # figures only: plots brings in the simulator and SciPy (+0.5 s on import rrr_sym.plan)
         from ..plots.style import pyplot
 
         plt = pyplot()
@@ -221,6 +222,7 @@ class PlanResult:
         fig = self.plot(units=units)
         path = pathlib.Path(out) / f"plan.{fmt}"
         fig.savefig(path, dpi=110)
+        # figures only: plots brings in the simulator and SciPy (+0.5 s on import rrr_sym.plan)
         from ..plots.style import pyplot
 
         pyplot().close(fig)

@@ -5,11 +5,13 @@ import json
 import math
 import pathlib
 import warnings
+import zipfile
 from dataclasses import dataclass
 
 import numpy as np
 
 from .._core.files import json_safe, write_atomically, write_text_atomically
+from ..model.units import as_joint_units
 from .metrics import CHATTER_FLOOR, CHATTER_SHARE, CHATTER_WINDOW, METRICS, SETTLING_TOLERANCE
 
 __all__ = ["SimulationResult", "joint_types"]
@@ -416,8 +418,6 @@ class SimulationResult:
         ValueError
             ``units`` neither a `JointUnits` nor "deg"/"rad", or one for another number of joints.
         """
-        from ..model.units import as_joint_units
-
         path = pathlib.Path(path)
         n = self.q.shape[1]
         units = as_joint_units("rad" if units is None else units, self, n)
@@ -495,8 +495,6 @@ class SimulationResult:
             ``format``, or another format or version), lacks an array, or
             its ``info`` has a key that is not one of `INFO_KEYS`.
         """
-        import zipfile
-
         path = pathlib.Path(path)
         if not path.is_file():
             raise ValueError(f"{path}: no such file (expected a results.npz written by SimulationResult.to_npz)")
@@ -564,7 +562,7 @@ class SimulationResult:
         -------
         matplotlib.figure.Figure, or dict of name to Figure for all.
         """
-        from .. import plots
+        from .. import plots  # plots reads simulate.metrics: at the top the two packages would import each other
 
         if name is not None:
             return plots.figure(name, self, model, units)
