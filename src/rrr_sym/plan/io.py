@@ -57,8 +57,8 @@ def _broken_knot(trajectory) -> str | None:
         return None
     h = np.diff(trajectory.times)[:, None]
     columns = [C[:, j] for j in range(C.shape[1])]
-    ends = PiecewisePolynomial._horner(columns, h)
-    starts = PiecewisePolynomial._horner(columns, 0.0 * h)
+    ends = PiecewisePolynomial.horner(columns, h)
+    starts = PiecewisePolynomial.horner(columns, 0.0 * h)
     for name, end, begin in zip(("q", "qd"), ends[:2], starts[:2]):
         end, begin = np.asarray(end, dtype=float)[:-1], np.asarray(begin, dtype=float)[1:]
         tol = _JOIN_TOL * (1.0 + max(np.abs(end).max(), np.abs(begin).max()))

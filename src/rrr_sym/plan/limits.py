@@ -114,9 +114,9 @@ def limit_ratios(model, trajectory, tau_max, qd_max, q_limits, rate: float = CHE
     # and both ends of every piece with its own rates (a sample at a knot takes the next piece's acceleration)
     C = trajectory.coefficients
     h = np.diff(trajectory.times)[:, None]
-    ends = [np.asarray(a, dtype=float) for a in PiecewisePolynomial._horner([C[:, j] for j in range(C.shape[1])], h)]
-    starts = [np.asarray(a, dtype=float) for a in PiecewisePolynomial._horner([C[:, j] for j in range(C.shape[1])],
-                                                                              0.0 * h)]
+    ends = [np.asarray(a, dtype=float) for a in PiecewisePolynomial.horner([C[:, j] for j in range(C.shape[1])], h)]
+    starts = [np.asarray(a, dtype=float) for a in PiecewisePolynomial.horner([C[:, j] for j in range(C.shape[1])],
+                                                                             0.0 * h)]
     q, qd, qdd = (np.concatenate([a, b, c]) for a, b, c in zip((q, qd, qdd), starts, ends))
     tau = model.inverse_dynamics(q, qd, qdd)
     mid, half = q_limits.mean(axis=1), np.diff(q_limits, axis=1).ravel() / 2

@@ -6,7 +6,7 @@ check once per loop) and serves many runs (`check_many`, `run_many`); it
 relies on the loop's attributes (``n``, ``K``, ``Ts``, ``segments``,
 ``plant``, ``controller_model``, ``controller``, ``trajectory``,
 ``adapted``, ``maps``, ``fold_plant``, ``fold_controller``) and on its
-``run``, ``_compiled``, ``_checked``, ``_moved`` and ``_vm_reason``.
+``run``, ``compiled``, ``_checked``, ``_moved`` and ``_vm_reason``.
 """
 from __future__ import annotations
 
@@ -184,7 +184,7 @@ class BatchRuns:
         self._check_plants_at_once(p_plants)
         if self._vm_reason is None:
             try:
-                self._compiled()
+                self.compiled()
             except native.CompileError:
                 pass  # run() warns and falls back
 

@@ -455,13 +455,30 @@ class ClosedLoop(BatchRuns):
                                  f"{'folded in' if why == 'has' else 'by a ParameterMap (give u_' + name[2:] + ')'}")
         return self.function.call(values)
 
-    def _compiled(self):
+    def compiled(self):
+        """The compiled `function` (a `rrr_sym.model.native.CFunction`), built once per loop and cached by content.
+
+        `run` calls it; call it before the first run to have the compile's
+        time apart from the run's (`compile_time`).
+
+        Raises
+        ------
+        rrr_sym.model.native.CompileError
+            Without a working C compiler (`run` then falls back to `function` in CasADi's virtual machine).
+        """
         if self._lib_function is None:
             f = self.function  # dense already; mapaccum's code is a loop over the periods
             digest = hashlib.sha256(f.serialize().encode()).hexdigest()[:16]
             export = f"{self.plant.name}_closed_loop_{digest}"
             self._lib_function = native.compile_casadi([(export, f)], f"{self.plant.name}-loop")[export]
         return self._lib_function
+
+    @property
+    def compile_time(self) -> float:
+        """Seconds `compiled` spent building the loop's C library in this process (0 if it was cached or has
+        not been compiled)."""
+        library = getattr(self._lib_function, "library", None)
+        return float(getattr(library, "compile_time", 0.0) or 0.0)
 
     def run(self, gains: Gains, q0=None, qd0=None, noise=None, p_plant=None, p_controller=None,
             compiled: bool = True, u_plant=None, u_controller=None) -> SimulationResult:
@@ -536,7 +553,7 @@ class ClosedLoop(BatchRuns):
         self._check_mass_matrices(q0, values["p_plant"], values["p_controller"])
         if compiled and self._vm_reason is None:
             try:
-                function = self._compiled()
+                function = self.compiled()
             except native.CompileError as exc:
                 self._vm_reason = str(exc)
                 native.warn_fallback(exc, stacklevel=2)

@@ -133,7 +133,7 @@ def cached_group(study: Study, key: tuple, recorded: bool) -> tuple:
         if entry["group"] is None:
             group = Group(study, key, study.record_every if recorded else None)
             try:  # compile now, so that the time is the build's, not the first run's
-                group.loop._compiled()
+                group.loop.compiled()
             except native.CompileError:
                 pass  # the loop runs in CasADi's virtual machine, and its first run says so
             entry["group"] = group

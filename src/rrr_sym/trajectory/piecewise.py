@@ -261,8 +261,24 @@ class PiecewisePolynomial(BaseTrajectory):
         return self.coefficients.shape[1] - 1
 
     @staticmethod
-    def _horner(c, u):
-        """q, dq/du, d2q/du2 of ``sum_j c[j] u^j`` (``c`` a sequence of d + 1 terms of either namespace)."""
+    def horner(c, u):
+        """The polynomial ``q(u) = sum_j c[j] u^j`` and its first two derivatives in u, by Horner's rule.
+
+        One piece's evaluation (`coefficients` ``[k]`` along its local time
+        u from the piece's start), in NumPy or CasADi alike: the terms and
+        ``u`` may be arrays (broadcast together) or CasADi expressions.
+
+        Parameters
+        ----------
+        c : sequence of d + 1 terms
+            The coefficients, the constant term first.
+        u : float, array or CasADi expression
+            Where to evaluate.
+
+        Returns
+        -------
+        q, dq/du, d2q/du2 : the polynomial and its derivatives at ``u``, of the terms' kind.
+        """
         d = len(c) - 1
         q, qd, qdd = c[d], d * c[d], d * (d - 1) * c[d]
         for j in range(d - 1, -1, -1):
@@ -282,10 +298,10 @@ class PiecewisePolynomial(BaseTrajectory):
         k = np.clip(np.searchsorted(self.times, ts, side="right") - 1, 0, pieces - 1)
         u = np.clip(ts - self.times[k], 0.0, (self.times[k + 1] - self.times[k]))[:, None]
         c = self.coefficients[k]  # (N, d + 1, n)
-        q, qd, qdd = (np.array(a, dtype=float) for a in self._horner([c[:, j] for j in range(c.shape[1])], u))
+        q, qd, qdd = (np.array(a, dtype=float) for a in self.horner([c[:, j] for j in range(c.shape[1])], u))
         # from times[0] on, the first piece's own rates: a planned motion may start at full acceleration
         before, after = ts < self.times[0], ts >= self.times[-1]
-        last = self._horner(list(self.coefficients[-1]), self.times[-1] - self.times[-2])[0]
+        last = self.horner(list(self.coefficients[-1]), self.times[-1] - self.times[-2])[0]
         q[before], q[after] = self.coefficients[0, 0], last
         qd[before | after] = 0.0
         qdd[before | after] = 0.0
@@ -300,9 +316,9 @@ class PiecewisePolynomial(BaseTrajectory):
             chosen = piece if chosen is None else casadi.if_else(t < float(self.times[k + 1]), piece, chosen)
         u = casadi.fmin(casadi.fmax(t - chosen[0], 0.0), chosen[1])
         c = [chosen[2 + j * n: 2 + (j + 1) * n] for j in range(terms)]
-        q, qd, qdd = self._horner(c, u)
+        q, qd, qdd = self.horner(c, u)
         zero = column_like(t, np.zeros(n))
-        last = self._horner(list(self.coefficients[-1]), self.times[-1] - self.times[-2])[0]
+        last = self.horner(list(self.coefficients[-1]), self.times[-1] - self.times[-2])[0]
         for hold, pose in ((t < float(self.times[0]), self.coefficients[0, 0]), (t >= float(self.times[-1]), last)):
             q = casadi.if_else(hold, column_like(t, pose), q)
             qd = casadi.if_else(hold, zero, qd)

@@ -400,9 +400,9 @@ class GainProblem:
                f"{self.duration:g} s at {1 / self.Ts:g} Hz{f', {self.segments} segments' if self.segments > 1 else ''}")
         def check_loop():   # the re-simulations' loop, built beside it (a compiler on each core)
             with contextlib.suppress(native.CompileError):   # its run() falls back and warns
-                self.check._compiled()
+                self.check.compiled()
                 if self.check_schedule is not self.check:
-                    self.check_schedule._compiled()
+                    self.check_schedule.compiled()
 
         with ThreadPoolExecutor(max_workers=1) as pool:
             pool.submit(check_loop)
@@ -416,8 +416,8 @@ class GainProblem:
         self.compile_time = self.scenario_loop.compile_time
         self.compile_note = f"{why}: {self.compile_time:.1f} s" if self.compile_time > 0 else ""
         # the re-simulations' loops may be rebuilt when the scenario loop is cached (e.g. a deleted library)
-        rebuilt = sum(_library_seconds(loop) for loop in {id(self.check): self.check,
-                                                         id(self.check_schedule): self.check_schedule}.values())
+        rebuilt = sum(loop.compile_time for loop in {id(self.check): self.check,
+                                                    id(self.check_schedule): self.check_schedule}.values())
         if rebuilt > 0:
             self.compile_time += rebuilt
             self.compile_note = "; ".join(n for n in (self.compile_note, f"compiling the re-simulation loop (not "
@@ -536,10 +536,3 @@ class GainProblem:
             results.append(result)
             costs.append(scenario_cost(result, self.weights))
         return results, costs
-
-
-def _library_seconds(loop) -> float:
-    """Seconds a `ClosedLoop`'s compiled library took to build in this process (0 if cached or not built)."""
-    function = getattr(loop, "_lib_function", None)
-    library = getattr(function, "library", None)
-    return float(getattr(library, "compile_time", 0.0) or 0.0)
