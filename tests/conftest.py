@@ -11,6 +11,8 @@ suite runs them all.
 """
 from __future__ import annotations
 
+import pathlib
+
 import pytest
 
 import rrr_sym
@@ -19,13 +21,22 @@ import rrr_sym
 LARGE_ARMS = ("panda", "puma560")
 
 
+#: The files that take minutes, run first: pytest-xdist hands out whole files in the order collected, and one of
+#: these collected last would keep one worker busy long after the other has finished.
+LONGEST_FIRST = ("test_readme.py", "derive/test_generated.py", "derive/documents/test_read_back.py",
+                 "derive/documents/test_numeric.py", "cli/test_simulate.py", "derive/documents/test_trig.py")
+
+
 def pytest_collection_modifyitems(config, items):
-    """Mark ``slow`` every test parametrised over a large arm (its id names the arm)."""
+    """Mark ``slow`` every test parametrised over a large arm (its id names the arm); put `LONGEST_FIRST` first."""
     for item in items:
         callspec = getattr(item, "callspec", None)
         if callspec is not None and any(arm in str(value) for arm in LARGE_ARMS
                                         for value in (*callspec.params.values(), callspec.id)):
             item.add_marker(pytest.mark.slow)
+    here = pathlib.Path(__file__).resolve().parent
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(pathlib.Path(item.fspath).relative_to(here).as_posix(), len(rank)))
 
 
 @pytest.fixture(scope="session")
