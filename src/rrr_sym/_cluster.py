@@ -218,25 +218,25 @@ def run_chunks(job, chunks, *, scheduler=None, workers: int = 2, on_result, prog
     ``rrr_sym`` (the same version) on every worker.
     """
     if not callable(job):
-        raise ValueError(f"job: expected a callable job(i) -> result, got {validate.describe(job)}")
+        raise InputError(f"job: expected a callable job(i) -> result, got {validate.describe(job)}")
     chunks = _chunk_indices(chunks)
     if scheduler is None:
         workers = validate.integer(workers, "workers", lo=1, hi=MAX_THREADS)
     if not callable(on_result):
-        raise ValueError(f"on_result: expected a callable on_result(i, result), got {validate.describe(on_result)}")
+        raise InputError(f"on_result: expected a callable on_result(i, result), got {validate.describe(on_result)}")
     if progress is not None and not callable(progress):
-        raise ValueError(f"progress: expected None or a callable progress(done, total, elapsed_s), "
+        raise InputError(f"progress: expected None or a callable progress(done, total, elapsed_s), "
                          f"got {validate.describe(progress)}")
     if key_prefix is not None and (not isinstance(key_prefix, str) or not key_prefix.strip()):
-        raise ValueError(f"key_prefix: expected None or a non-empty string, got {validate.describe(key_prefix)}")
+        raise InputError(f"key_prefix: expected None or a non-empty string, got {validate.describe(key_prefix)}")
     timeout = validate.number(timeout, "timeout", lo=0, lo_open=True, unit=" s")
     delivery = _Delivery(on_result, progress, len(chunks))
     if not isinstance(processes, (bool, np.bool_)):
-        raise ValueError(f"processes: expected True or False, got {validate.describe(processes)}")
+        raise InputError(f"processes: expected True or False, got {validate.describe(processes)}")
     if scheduler is None:
         return _run_local(job, chunks, workers, delivery, bool(processes))
     if processes:
-        raise ValueError("processes: for a run on this machine (scheduler None); a Dask cluster has its own workers")
+        raise InputError("processes: for a run on this machine (scheduler None); a Dask cluster has its own workers")
     where, distributed = _checked_scheduler(scheduler)
     if not chunks:
         return delivery.stats(0, _describe_where(where), 0.0)
@@ -282,12 +282,12 @@ def _checked_scheduler(scheduler) -> tuple:
 
 def _chunk_indices(chunks) -> list:
     if isinstance(chunks, (str, bytes)) or not hasattr(chunks, "__iter__"):
-        raise ValueError(f"chunks: expected an iterable of chunk indices (integers >= 0), got {validate.describe(chunks)}")
+        raise InputError(f"chunks: expected an iterable of chunk indices (integers >= 0), got {validate.describe(chunks)}")
     out, seen = [], set()
     for k, c in enumerate(chunks):
         i = validate.integer(c, f"chunks[{k}]", lo=0)
         if i in seen:
-            raise ValueError(f"chunks: expected distinct chunk indices, chunk {i} appears twice")
+            raise InputError(f"chunks: expected distinct chunk indices, chunk {i} appears twice")
         seen.add(i)
         out.append(i)
     return out
@@ -348,7 +348,7 @@ def _run_local(job, chunks: list, workers: int, deliver: _Delivery, processes: b
         try:
             pickle.dumps(job)
         except Exception as exc:  # noqa: BLE001  (whatever pickling raises: the job cannot travel)
-            raise ValueError(f"job: cannot be pickled for worker processes ({type(exc).__name__}: {exc})") from None
+            raise InputError(f"job: cannot be pickled for worker processes ({type(exc).__name__}: {exc})") from None
         pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts,
                                                       mp_context=multiprocessing.get_context("spawn"))
     else:
@@ -506,7 +506,7 @@ def _shipped_job(distributed, client, job):
     try:
         size = len(distributed.protocol.pickle.dumps(job))
     except Exception as exc:   # pickle raises many types (PicklingError, TypeError, AttributeError ...)
-        raise ValueError(f"job: cannot be pickled for the Dask workers ({type(exc).__name__}: {exc}); expected an "
+        raise InputError(f"job: cannot be pickled for the Dask workers ({type(exc).__name__}: {exc}); expected an "
                          "instance of a class defined at the top level of an importable module") from None
     if size <= EMBED_JOB_BYTES:
         return job

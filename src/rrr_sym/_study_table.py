@@ -37,6 +37,7 @@ import re
 import numpy as np
 
 from ._core.validate import describe
+from .errors import InputError
 
 __all__ = ["FIGURE_KINDS", "AGGREGATES", "METRICS", "PER_JOINT", "JOINT_KINDS", "MAX_FACETS", "VALUE_TOLERANCE",
            "column_names", "column_units", "split_metric", "columns_of", "metric_unit_of", "metric_groups",
@@ -168,7 +169,7 @@ def metric_unit_of(metric: str, columns, units) -> str:
     """The one unit of a metric's columns ("" if not known); ValueError if they mix units."""
     reason = _mixed(metric, columns, units)
     if reason:
-        raise ValueError(f"metric: {reason}")
+        raise InputError(f"metric: {reason}")
     read = columns_of(metric, columns, units)
     return units.get(read[0], "") if read else ""
 
@@ -209,18 +210,18 @@ def metric_values(table, metric: str, meta=None) -> np.ndarray:
     """
     found = split_metric(metric) if isinstance(metric, str) else None
     if found is None:
-        raise ValueError(f"metric: expected one of {', '.join(PER_JOINT)} or a joint's column such as "
+        raise InputError(f"metric: expected one of {', '.join(PER_JOINT)} or a joint's column such as "
                          f"max_error_2, got {describe(metric)}")
     units = column_units((meta or {}).get("metrics", []))
     columns = columns_of(metric, list(table.columns), units)
     missing = [c for c in columns if c not in table.columns]
     if not columns or missing:
         kept = sorted({split_metric(c)[0] for c in table.columns if isinstance(c, str) and split_metric(c)})
-        raise ValueError(f"metric {metric}: the run table has no column {(missing or [metric + '_1'])[0]} "
+        raise InputError(f"metric {metric}: the run table has no column {(missing or [metric + '_1'])[0]} "
                          f"(its metrics: {', '.join(kept) or 'none'})")
     reason = _mixed(metric, columns, units)
     if reason:
-        raise ValueError(f"metric: {reason}")
+        raise InputError(f"metric: {reason}")
     values = np.column_stack([np.asarray(table[c], dtype=float) for c in columns])
     with np.errstate(invalid="ignore"):
         # np.max propagates NaN: a joint that never settled is a run that never settled
@@ -289,34 +290,34 @@ def _match_value(axis, value, where: str):
         (f", ... ({len(values)} values)" if len(values) > 8 else "")
     if is_numeric(values):
         if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(float(value)):
-            raise ValueError(f"{where}: expected one of the values of axis {axis['name']} ({shown}), "
+            raise InputError(f"{where}: expected one of the values of axis {axis['name']} ({shown}), "
                              f"got {describe(value)}")
         for v in values:
             if abs(float(value) - float(v)) <= VALUE_TOLERANCE * max(abs(float(v)), abs(float(value)), 1e-300):
                 return v
     elif value in values and not isinstance(value, bool):
         return value
-    raise ValueError(f"{where}: expected one of the values of axis {axis['name']} ({shown}), got {describe(value)}")
+    raise InputError(f"{where}: expected one of the values of axis {axis['name']} ({shown}), got {describe(value)}")
 
 
 def _resolve_metric(metric, columns, n, where: str, units=None) -> str:
     found = split_metric(metric) if isinstance(metric, str) else None
     if found is None:
-        raise ValueError(f"{where}: expected one of {', '.join(PER_JOINT)}, a joint's column such as "
+        raise InputError(f"{where}: expected one of {', '.join(PER_JOINT)}, a joint's column such as "
                          f"max_error_2 or a kind's such as max_error_revolute, got {describe(metric)}")
     base, which = found
     units = units or {}
     if isinstance(which, int) and not 1 <= which <= n:
-        raise ValueError(f"{where}: expected a joint 1..{n} of the study's robot, got {metric} (joint {which})")
+        raise InputError(f"{where}: expected a joint 1..{n} of the study's robot, got {metric} (joint {which})")
     read = columns_of(metric, columns, units)
     if isinstance(which, str) and not read and columns_of(base, columns, units):
-        raise ValueError(f"{where}: the study's robot has no {which} joint (by its metrics' units), got {metric}")
+        raise InputError(f"{where}: the study's robot has no {which} joint (by its metrics' units), got {metric}")
     if not read or not set(read) <= set(columns):
         kept = sorted({(split_metric(c) or (c, None))[0] for c in columns})
-        raise ValueError(f"{where}: expected a metric the study keeps ({', '.join(kept) or 'none'}), got {metric}")
+        raise InputError(f"{where}: expected a metric the study keeps ({', '.join(kept) or 'none'}), got {metric}")
     reason = _mixed(metric, columns, units)
     if reason:
-        raise ValueError(f"{where}: {reason}")
+        raise InputError(f"{where}: {reason}")
     return metric
 
 
@@ -328,7 +329,7 @@ def _default_metric(tolerance, columns, n, units=None) -> str:
     for name in ["max_error"] + [name for name, _ in METRICS]:
         if columns_of(name, columns) and set(columns_of(name, columns)) <= set(columns):
             return metric_groups(name, with_units)[0]
-    raise ValueError("metrics: the study keeps no metric to draw")
+    raise InputError("metrics: the study keeps no metric to draw")
 
 
 def _default_facet(axes, shown) -> str | None:
@@ -410,7 +411,7 @@ def check_figures(specs, axes, metric_columns, n, *, tolerance=None) -> list:
         if any(a.get("kind") == "random" for a in axes):
             specs += [{"kind": "histogram", "metric": metric}, {"kind": "ecdf", "metric": metric}]
     if not isinstance(specs, (list, tuple)):
-        raise ValueError(f"figure: expected a list of [[figure]] tables, got {describe(specs)}")
+        raise InputError(f"figure: expected a list of [[figure]] tables, got {describe(specs)}")
     checked = []
     for k, spec in enumerate(specs, start=1):
         checked.append(_check_figure(spec, f"figure {k}", by_name, columns, n, units))
@@ -419,15 +420,15 @@ def check_figures(specs, axes, metric_columns, n, *, tolerance=None) -> list:
 
 def _check_figure(spec, where, by_name, columns, n, units) -> dict:
     if not isinstance(spec, dict):
-        raise ValueError(f"{where}: expected a table of figure keys ({', '.join(_KEYS)}), got {describe(spec)}")
+        raise InputError(f"{where}: expected a table of figure keys ({', '.join(_KEYS)}), got {describe(spec)}")
     unknown = [key for key in spec if key not in _KEYS]
     if unknown:
-        raise ValueError(f"{where}: unknown key {unknown[0]!r}: expected one of {', '.join(_KEYS)}")
+        raise InputError(f"{where}: unknown key {unknown[0]!r}: expected one of {', '.join(_KEYS)}")
     kind = spec.get("kind")
     if not isinstance(kind, str) or kind not in FIGURE_KINDS:
-        raise ValueError(f"{where}: kind: expected one of {', '.join(FIGURE_KINDS)}, got {describe(kind)}")
+        raise InputError(f"{where}: kind: expected one of {', '.join(FIGURE_KINDS)}, got {describe(kind)}")
     if "metric" not in spec:
-        raise ValueError(f"{where}: metric: missing, expected one of {', '.join(PER_JOINT)} or a joint's column")
+        raise InputError(f"{where}: metric: missing, expected one of {', '.join(PER_JOINT)} or a joint's column")
     metric = _resolve_metric(spec["metric"], columns, n, f"{where}: metric", units)
     names = ", ".join(by_name) or "none"
 
@@ -436,55 +437,55 @@ def _check_figure(spec, where, by_name, columns, n, units) -> dict:
         if value is None:
             return None
         if not isinstance(value, str) or value not in by_name:
-            raise ValueError(f"{where}: {key}: expected an axis of the study ({names}), got {describe(value)}")
+            raise InputError(f"{where}: {key}: expected an axis of the study ({names}), got {describe(value)}")
         return value
 
     x, y = axis_key("x"), axis_key("y")
     plotted = kind in ("heatmap", "line")
     if plotted and x is None:
-        raise ValueError(f"{where}: x: missing, a {kind} needs an axis of the study ({names})")
+        raise InputError(f"{where}: x: missing, a {kind} needs an axis of the study ({names})")
     if kind == "heatmap" and y is None:
-        raise ValueError(f"{where}: y: missing, a heatmap needs a second axis of the study ({names})")
+        raise InputError(f"{where}: y: missing, a heatmap needs a second axis of the study ({names})")
     if kind != "heatmap" and y is not None:
-        raise ValueError(f"{where}: y: only a heatmap has a y axis, got y = {y!r} for a {kind}")
+        raise InputError(f"{where}: y: only a heatmap has a y axis, got y = {y!r} for a {kind}")
     if not plotted and x is not None:
-        raise ValueError(f"{where}: x: a {kind} shows the metric on its x axis, got x = {x!r} "
+        raise InputError(f"{where}: x: a {kind} shows the metric on its x axis, got x = {x!r} "
                          f"(use facet to split it by an axis)")
     if x is not None and x == y:
-        raise ValueError(f"{where}: y: expected an axis other than x ({x}), got the same")
+        raise InputError(f"{where}: y: expected an axis other than x ({x}), got the same")
     shown = [a for a in (x, y) if a is not None]
     random_shown = [a for a in shown if by_name[a].get("kind") == "random"]
     bins = spec.get("bins")
     if bins is not None:
         if not random_shown:
-            raise ValueError(f"{where}: bins: only for a random axis as x or y, got bins = {describe(bins)} "
+            raise InputError(f"{where}: bins: only for a random axis as x or y, got bins = {describe(bins)} "
                              f"with {'x = ' + repr(x) if x else 'no axis shown'}")
         if isinstance(bins, bool) or not isinstance(bins, numbers.Integral) or not 2 <= bins <= MAX_BINS:
-            raise ValueError(f"{where}: bins: expected an integer 2..{MAX_BINS}, got {describe(bins)}")
+            raise InputError(f"{where}: bins: expected an integer 2..{MAX_BINS}, got {describe(bins)}")
         bins = int(bins)
     elif random_shown:
-        raise ValueError(f"{where}: {'x' if random_shown[0] == x else 'y'}: {random_shown[0]} is a random axis "
+        raise InputError(f"{where}: {'x' if random_shown[0] == x else 'y'}: {random_shown[0]} is a random axis "
                          f"(no grid values): show it in a histogram or ecdf, or set bins = K to bin it into K "
                          f"bins of equal counts")
     aggregate = spec.get("aggregate")
     if plotted:
         aggregate = "max" if aggregate is None else aggregate
         if not isinstance(aggregate, str) or aggregate not in AGGREGATES:
-            raise ValueError(f"{where}: aggregate: expected one of {', '.join(AGGREGATES)}, got {describe(aggregate)}")
+            raise InputError(f"{where}: aggregate: expected one of {', '.join(AGGREGATES)}, got {describe(aggregate)}")
     elif aggregate is not None:
-        raise ValueError(f"{where}: aggregate: a {kind} shows every run, got aggregate = {describe(aggregate)}")
+        raise InputError(f"{where}: aggregate: a {kind} shows every run, got aggregate = {describe(aggregate)}")
     at = spec.get("at", {})
     if not isinstance(at, dict):
-        raise ValueError(f"{where}: at: expected a table of axis = value, got {describe(at)}")
+        raise InputError(f"{where}: at: expected a table of axis = value, got {describe(at)}")
     fixed = {}
     for name, value in at.items():
         if name not in by_name:
-            raise ValueError(f"{where}: at: expected an axis of the study ({names}), got {name!r}")
+            raise InputError(f"{where}: at: expected an axis of the study ({names}), got {name!r}")
         if name in shown:
-            raise ValueError(f"{where}: at: {name} is shown on the figure's {'x' if name == x else 'y'} axis, "
+            raise InputError(f"{where}: at: {name} is shown on the figure's {'x' if name == x else 'y'} axis, "
                              f"expected an axis that is not shown")
         if not is_discrete(by_name[name]):
-            raise ValueError(f"{where}: at: {name} is a random axis (no values to fix it at), expected a grid or "
+            raise InputError(f"{where}: at: {name} is a random axis (no values to fix it at), expected a grid or "
                              f"values axis")
         fixed[name] = _match_value(by_name[name], value, f"{where}: at: {name}")
     if "facet" in spec:
@@ -492,14 +493,14 @@ def _check_figure(spec, where, by_name, columns, n, units) -> dict:
         if facet is False or facet is None:
             facet = None
         elif not isinstance(facet, str) or facet not in by_name:
-            raise ValueError(f"{where}: facet: expected an axis of the study ({names}) or false, got {describe(facet)}")
+            raise InputError(f"{where}: facet: expected an axis of the study ({names}) or false, got {describe(facet)}")
         elif facet in shown or facet in fixed:
-            raise ValueError(f"{where}: facet: {facet} is already {'shown' if facet in shown else 'fixed by at'}, "
+            raise InputError(f"{where}: facet: {facet} is already {'shown' if facet in shown else 'fixed by at'}, "
                              f"expected another axis")
         elif not is_discrete(by_name[facet]):
-            raise ValueError(f"{where}: facet: {facet} is a random axis, expected a grid or values axis")
+            raise InputError(f"{where}: facet: {facet} is a random axis, expected a grid or values axis")
         elif len(axis_values(by_name[facet])) > MAX_FACETS:
-            raise ValueError(f"{where}: facet: expected an axis of at most {MAX_FACETS} values, got {facet} with "
+            raise InputError(f"{where}: facet: expected an axis of at most {MAX_FACETS} values, got {facet} with "
                              f"{len(axis_values(by_name[facet]))}")
     else:
         facet = _default_facet(by_name.values(), set(shown) | set(fixed))
@@ -515,8 +516,8 @@ def check_table(table, meta) -> None:
     axis of ``meta``."""
     columns = getattr(table, "columns", None)
     if columns is None:
-        raise ValueError(f"table: expected a run table (a pandas DataFrame), got {describe(table)}")
+        raise InputError(f"table: expected a run table (a pandas DataFrame), got {describe(table)}")
     missing = [name for name in ["status"] + [a["name"] for a in meta.get("axes", [])] if name not in columns]
     if missing:
-        raise ValueError(f"table: expected a column {missing[0]!r} (the status and one column per axis), got "
+        raise InputError(f"table: expected a column {missing[0]!r} (the status and one column per axis), got "
                          f"columns {', '.join(map(str, list(columns)[:12]))}" + (", ..." if len(columns) > 12 else ""))

@@ -10,7 +10,9 @@ Every exception class of the package derives from one of two branches:
   compile failed, a cluster lost its workers). The command line exits 1.
 
 Both derive from `RrrSymError`, so ``except rrr_sym.errors.RrrSymError``
-catches everything the package raises on purpose; anything else is a bug.
+catches every refusal and every failed run of the package (every check of
+an argument raises an `InputError`; a call with the wrong number of arrays
+raises a TypeError, as Python's own functions do); anything else is a bug.
 This module imports nothing, so that every layer (``derive`` included) can
 use it.
 """

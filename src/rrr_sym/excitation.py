@@ -44,6 +44,7 @@ import numpy as np
 from ._core import validate
 from ._core import ipopt
 from ._core.files import read_toml, write_text_atomically
+from .errors import InputError
 from .trajectory.base import BaseTrajectory, column_like
 from .tune import OptimizationFailed
 
@@ -129,20 +130,20 @@ class FourierTrajectory(BaseTrajectory):
         who = "FourierTrajectory"
         q0 = validate.reals(self.q0, f"{who}: q0", "offsets, shape (n,)")
         if q0.ndim != 1 or q0.size < 1:
-            raise ValueError(f"{who}: q0: expected offsets of shape (n,), got shape {q0.shape}")
+            raise InputError(f"{who}: q0: expected offsets of shape (n,), got shape {q0.shape}")
         n = q0.size
         q0 = validate.vector(q0, n, f"{who}: q0")
         coeffs = {}
         for name in ("a", "b"):
             c = validate.reals(getattr(self, name), f"{who}: {name}", f"coefficients of shape ({n}, L)")
             if c.ndim != 2 or c.shape[0] != n or c.shape[1] < 1:
-                raise ValueError(f"{who}: {name}: expected coefficients of shape ({n}, L) with L >= 1, "
+                raise InputError(f"{who}: {name}: expected coefficients of shape ({n}, L) with L >= 1, "
                                  f"got shape {c.shape}")
             validate.states(c.T, n, f"{who}: {name}")  # finite
             coeffs[name] = np.array(c)
         a, b = coeffs["a"], coeffs["b"]
         if a.shape != b.shape:
-            raise ValueError(f"{who}: b: expected the shape of a {a.shape}, got {b.shape}")
+            raise InputError(f"{who}: b: expected the shape of a {a.shape}, got {b.shape}")
         period = validate.number(self.period, f"{who}: period", lo=0, lo_open=True, unit="s")
         periods = validate.integer(self.periods, f"{who}: periods", lo=1)
         harmonics = np.arange(1, a.shape[1] + 1)
@@ -150,7 +151,7 @@ class FourierTrajectory(BaseTrajectory):
             sa, sb = a[i].sum(), (harmonics * b[i]).sum()
             scale = max(1.0, np.abs(a[i]).sum(), np.abs(harmonics * b[i]).sum())
             if abs(sa) > _REST_TOL * scale or abs(sb) > _REST_TOL * scale:
-                raise ValueError(f"{who}: joint {i + 1}: expected coefficients that start at rest (sum_l a_l = 0 "
+                raise InputError(f"{who}: joint {i + 1}: expected coefficients that start at rest (sum_l a_l = 0 "
                                  f"and sum_l l b_l = 0), got sum a = {sa:.3g}, sum l b = {sb:.3g}")
         omega = 2.0 * math.pi / period
         start = q0 - (b / (omega * harmonics)).sum(axis=1)
@@ -245,20 +246,20 @@ def read_excitation(path, n: int | None = None) -> FourierTrajectory:
     data = read_toml(path, "excitation file")
     table = data.get("excitation")
     if not isinstance(table, dict) or set(data) != {"excitation"}:
-        raise ValueError(f"{path}: expected one [excitation] table (period, periods, q0, a, b), got keys "
+        raise InputError(f"{path}: expected one [excitation] table (period, periods, q0, a, b), got keys "
                          f"{sorted(data)}")
     keys = ("period", "periods", "q0", "a", "b")
     unknown = sorted(set(table) - set(keys))
     missing = [k for k in keys if k not in table]
     if unknown or missing:
-        raise ValueError(f"{path}: excitation: " + (f"unknown key {unknown[0]!r}" if unknown else
+        raise InputError(f"{path}: excitation: " + (f"unknown key {unknown[0]!r}" if unknown else
                                                     f"key {missing[0]!r} is missing") + f" (keys: {', '.join(keys)})")
     try:
         trajectory = FourierTrajectory(table["q0"], table["a"], table["b"], table["period"], table["periods"])
     except ValueError as exc:
-        raise ValueError(f"{path}: {str(exc).removeprefix('FourierTrajectory: ')}") from None
+        raise InputError(f"{path}: {str(exc).removeprefix('FourierTrajectory: ')}") from None
     if n is not None and trajectory.n != n:
-        raise ValueError(f"{path}: expected an excitation for {n} joints, got one for {trajectory.n}")
+        raise InputError(f"{path}: expected an excitation for {n} joints, got one for {trajectory.n}")
     return trajectory
 
 
@@ -427,11 +428,11 @@ def design_excitation(model, harmonics: int = 5, period: float = 10.0, periods: 
     else:
         lims = validate.reals(q_limits, "q_limits", f"shape ({n}, 2)")
         if lims.shape != (n, 2):
-            raise ValueError(f"q_limits: expected shape ({n}, 2), got {lims.shape}")
+            raise InputError(f"q_limits: expected shape ({n}, 2), got {lims.shape}")
         validate.states(lims.T, n, "q_limits")
         if np.any(lims[:, 0] >= lims[:, 1]):
             j = int(np.argmax(lims[:, 0] >= lims[:, 1]))
-            raise ValueError(f"q_limits: joint {j + 1}: expected lower < upper, got {lims[j].tolist()}")
+            raise InputError(f"q_limits: joint {j + 1}: expected lower < upper, got {lims[j].tolist()}")
     centre, half = lims.mean(axis=1), (lims[:, 1] - lims[:, 0]) / 2
     omega = 2.0 * math.pi / period
     rng = np.random.default_rng(seed)

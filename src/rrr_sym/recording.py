@@ -45,6 +45,7 @@ import numpy as np
 
 from ._core import validate
 from ._core.files import write_bytes_atomically, write_text_atomically
+from .errors import InputError
 
 __all__ = ["Recording", "Samples", "record", "read_recording", "process", "MIN_SAMPLES"]
 
@@ -81,14 +82,14 @@ class Recording:
     def __post_init__(self):
         t = validate.reals(self.t, "Recording: t", "times, shape (N,)")
         if t.ndim != 1:
-            raise ValueError(f"Recording: t: expected times of shape (N,), got shape {t.shape}")
+            raise InputError(f"Recording: t: expected times of shape (N,), got shape {t.shape}")
         q = validate.reals(self.q, "Recording: q", "positions, shape (N, n)")
         if q.ndim != 2 or q.shape[0] != t.size or q.shape[1] < 1:
-            raise ValueError(f"Recording: q: expected shape ({t.size}, n), got {q.shape}")
+            raise InputError(f"Recording: q: expected shape ({t.size}, n), got {q.shape}")
         n = q.shape[1]
         tau = validate.reals(self.tau, "Recording: tau", f"torques, shape ({t.size}, {n})")
         if tau.shape != q.shape:
-            raise ValueError(f"Recording: tau: expected shape {q.shape} (as q), got {tau.shape}")
+            raise InputError(f"Recording: tau: expected shape {q.shape} (as q), got {tau.shape}")
         _check_samples(t, q, tau, "Recording")
         for name, value in (("t", t), ("q", q), ("tau", tau)):
             value = np.array(value)
@@ -168,20 +169,20 @@ def _check_samples(t, q, tau, where: str) -> None:
         if bad.size:
             row = int(bad[0][0])
             col = "" if value.ndim == 1 else f"{name}{int(bad[0][1]) + 1}"
-            raise ValueError(f"{where}: {col or name}: expected finite numbers, got {value[tuple(bad[0])]} at "
+            raise InputError(f"{where}: {col or name}: expected finite numbers, got {value[tuple(bad[0])]} at "
                              f"row {row + 1}")
     if t.size < MIN_SAMPLES:
-        raise ValueError(f"{where}: expected at least {MIN_SAMPLES} samples, got {t.size}")
+        raise InputError(f"{where}: expected at least {MIN_SAMPLES} samples, got {t.size}")
     steps = np.diff(t)
     if np.any(steps <= 0):
         k = int(np.argmax(steps <= 0)) + 1
-        raise ValueError(f"{where}: t: expected strictly increasing times, got t = {t[k]:g} after {t[k - 1]:g} "
+        raise InputError(f"{where}: t: expected strictly increasing times, got t = {t[k]:g} after {t[k - 1]:g} "
                          f"at row {k + 1}")
     mean = (t[-1] - t[0]) / (t.size - 1)
     jitter = np.abs(steps - mean)
     if np.any(jitter > _STEP_JITTER * mean):
         k = int(np.argmax(jitter > _STEP_JITTER * mean)) + 1
-        raise ValueError(f"{where}: t: expected evenly spaced times (step {mean:.6g} s), got a step of "
+        raise InputError(f"{where}: t: expected evenly spaced times (step {mean:.6g} s), got a step of "
                          f"{steps[k - 1]:.6g} s at row {k + 1}")
 
 
@@ -205,20 +206,20 @@ def read_recording(path, n: int | None = None) -> Recording:
     try:
         data = path.read_bytes()
     except OSError as exc:
-        raise ValueError(f"{path}: cannot read the recording ({exc.strerror})") from None
+        raise InputError(f"{path}: cannot read the recording ({exc.strerror})") from None
     if not data.removeprefix(b"\xef\xbb\xbf").strip():  # nothing, or a byte-order mark alone
-        raise ValueError(f"{path}: the recording is empty; expected a CSV header t,q1..qn,tau1..taun and rows, "
+        raise InputError(f"{path}: the recording is empty; expected a CSV header t,q1..qn,tau1..taun and rows, "
                          "or an NPZ with t, q, tau")
     if data[:4] == b"PK\x03\x04":
         t, q, tau = _read_npz(path, data)
     else:
         t, q, tau = _read_csv(path, data)
     if n is not None and q.shape[1] != n:
-        raise ValueError(f"{path}: expected a recording of {n} joints, got {q.shape[1]} (columns q1..q{q.shape[1]})")
+        raise InputError(f"{path}: expected a recording of {n} joints, got {q.shape[1]} (columns q1..q{q.shape[1]})")
     try:  # the recording's own checks (finite, enough rows, even times), named by the file
         return Recording(t, q, tau)
     except ValueError as exc:
-        raise ValueError(f"{path}: {str(exc).removeprefix('Recording: ')}") from None
+        raise InputError(f"{path}: {str(exc).removeprefix('Recording: ')}") from None
 
 
 def _read_npz(path, data):
@@ -226,19 +227,19 @@ def _read_npz(path, data):
         with np.load(io.BytesIO(data), allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
     except Exception as exc:  # a damaged archive raises zipfile's, zlib's or NumPy's own errors
-        raise ValueError(f"{path}: not a readable NPZ file ({exc})") from None
+        raise InputError(f"{path}: not a readable NPZ file ({exc})") from None
     missing = [k for k in ("t", "q", "tau") if k not in arrays]
     if missing:
-        raise ValueError(f"{path}: array {missing[0]!r} is missing; expected arrays t (N,), q (N, n), tau (N, n)")
+        raise InputError(f"{path}: array {missing[0]!r} is missing; expected arrays t (N,), q (N, n), tau (N, n)")
     out = []
     for name, shape in (("t", "(N,)"), ("q", "(N, n)"), ("tau", "(N, n)")):
         a = arrays[name]
         if a.dtype.kind not in "iuf":
-            raise ValueError(f"{path}: {name}: expected numbers of shape {shape}, got dtype {a.dtype}")
+            raise InputError(f"{path}: {name}: expected numbers of shape {shape}, got dtype {a.dtype}")
         out.append(np.asarray(a, dtype=float))
     t, q, tau = out
     if t.ndim != 1 or q.ndim != 2 or q.shape[0] != t.size or tau.shape != q.shape:
-        raise ValueError(f"{path}: expected t (N,), q (N, n), tau (N, n), got shapes {t.shape}, {q.shape}, "
+        raise InputError(f"{path}: expected t (N,), q (N, n), tau (N, n), got shapes {t.shape}, {q.shape}, "
                          f"{tau.shape}")
     return t, q, tau
 
@@ -247,12 +248,12 @@ def _read_csv(path, data):
     try:
         lines = data.decode("utf-8-sig").splitlines()  # a byte-order mark (spreadsheets write one) is not a name
     except UnicodeDecodeError:
-        raise ValueError(f"{path}: not UTF-8 text (expected CSV) nor an NPZ file") from None
+        raise InputError(f"{path}: not UTF-8 text (expected CSV) nor an NPZ file") from None
     lines = [line for line in lines if line.strip()]
     header = [h.strip().split(" [")[0].strip() for h in lines[0].split(",")]
     twice = sorted({h for h in header if h and header.count(h) > 1})
     if twice:
-        raise ValueError(f"{path}: column {twice[0]!r} appears {header.count(twice[0])} times in the header; expected "
+        raise InputError(f"{path}: column {twice[0]!r} appears {header.count(twice[0])} times in the header; expected "
                          "each column once")
     count = 0
     while f"q{count + 1}" in header:
@@ -260,10 +261,10 @@ def _read_csv(path, data):
     missing = [c for c in ["t", "q1", "tau1"] if c not in header]
     missing += [f"tau{j + 1}" for j in range(count) if f"tau{j + 1}" not in header]
     if missing:
-        raise ValueError(f"{path}: column {missing[0]!r} is missing; expected a header t,q1..qn,tau1..taun "
+        raise InputError(f"{path}: column {missing[0]!r} is missing; expected a header t,q1..qn,tau1..taun "
                          f"(got {', '.join(header[:8])}{', ...' if len(header) > 8 else ''})")
     if f"tau{count + 1}" in header:
-        raise ValueError(f"{path}: column tau{count + 1} has no q{count + 1}; expected as many q as tau columns")
+        raise InputError(f"{path}: column tau{count + 1} has no q{count + 1}; expected as many q as tau columns")
     index = [header.index(c) for c in ["t"] + [f"q{j + 1}" for j in range(count)]
              + [f"tau{j + 1}" for j in range(count)]]
     cells = [h.strip() for h in lines[0].split(",")]
@@ -272,20 +273,20 @@ def _read_csv(path, data):
         unit = unit.rstrip("]").strip()
         allowed = _SI_UNITS[name.rstrip("0123456789")]
         if unit and unit not in allowed:
-            raise ValueError(f"{path}: column {cells[k]!r}: expected SI units ({' or '.join(allowed)}), got {unit!r}; "
+            raise InputError(f"{path}: column {cells[k]!r}: expected SI units ({' or '.join(allowed)}), got {unit!r}; "
                              "write the file in SI (simulate --units rad)")
     rows = []
     for k, line in enumerate(lines[1:], start=2):
         cells = line.split(",")
         if len(cells) != len(header):
-            raise ValueError(f"{path}: line {k}: expected {len(header)} values, got {len(cells)}")
+            raise InputError(f"{path}: line {k}: expected {len(header)} values, got {len(cells)}")
         try:
             rows.append([float(cells[i]) for i in index])
         except ValueError:
             bad = next(cells[i] for i in index if not _is_float(cells[i]))
-            raise ValueError(f"{path}: line {k}: expected numbers, got {bad.strip()!r}") from None
+            raise InputError(f"{path}: line {k}: expected numbers, got {bad.strip()!r}") from None
     if not rows:
-        raise ValueError(f"{path}: the recording has a header but no rows")
+        raise InputError(f"{path}: the recording has a header but no rows")
     table = np.array(rows, dtype=float)
     return table[:, 0], table[:, 1:1 + count], table[:, 1 + count:]
 
@@ -378,7 +379,7 @@ def check_filter(fs: float, cutoff, samples: int) -> tuple:
     cutoff = validate.number(cutoff, "cutoff", lo=0, lo_open=True, hi=fs / 2, hi_open=True, unit="Hz")
     drop = int(math.ceil(2 * fs / cutoff))
     if samples - 2 * drop < max(MIN_SAMPLES, 1):
-        raise ValueError(f"recording: {samples} samples at {fs:.6g} Hz are too few for a {cutoff:g} Hz filter, which "
+        raise InputError(f"recording: {samples} samples at {fs:.6g} Hz are too few for a {cutoff:g} Hz filter, which "
                          f"spoils {drop} samples at each end; expected at least {2 * drop + MIN_SAMPLES}")
     return cutoff, drop
 
@@ -408,7 +409,7 @@ def process(recording: Recording, cutoff: float = 5.0, order: int = 4, decimate:
     from scipy.signal import butter, sosfiltfilt
 
     if not isinstance(recording, Recording):
-        raise ValueError(f"recording: expected a Recording, got {validate.describe(recording)}")
+        raise InputError(f"recording: expected a Recording, got {validate.describe(recording)}")
     fs = 1.0 / recording.dt
     N = recording.t.size
     cutoff, drop = check_filter(fs, cutoff, N)

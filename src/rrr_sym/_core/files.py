@@ -89,13 +89,13 @@ def read_toml(path, what: str) -> dict:
     try:
         text = path.read_bytes().decode("utf-8-sig")  # a byte-order mark (some Windows editors write one) is not TOML
     except OSError as exc:
-        raise ValueError(f"{path}: cannot read the {what} ({exc.strerror})") from None
+        raise InputError(f"{path}: cannot read the {what} ({exc.strerror})") from None
     except UnicodeDecodeError:
-        raise ValueError(f"{path}: the {what} is not UTF-8 text") from None
+        raise InputError(f"{path}: the {what} is not UTF-8 text") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+        raise InputError(f"{path}: not valid TOML: {exc}") from None
 
 
 def check_output_folder(path, what: str = "output folder") -> pathlib.Path:

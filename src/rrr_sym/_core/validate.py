@@ -21,6 +21,8 @@ import numbers
 
 import numpy as np
 
+from ..errors import InputError
+
 __all__ = ["reals", "states", "vector", "number", "integer", "choice", "describe"]
 
 
@@ -39,9 +41,9 @@ def reals(value, name: str, expected: str) -> np.ndarray:
     real numbers: strings, complex, booleans, masked or ragged input (``expected`` says what was wanted).
     Finiteness and shape are the caller's to check."""
     if isinstance(value, (str, bytes)):
-        raise ValueError(f"{name}: expected {expected}, got the string {describe(value)}")
+        raise InputError(f"{name}: expected {expected}, got the string {describe(value)}")
     if isinstance(value, np.ma.MaskedArray):  # converting would use the values under the mask
-        raise ValueError(f"{name}: masked arrays are not accepted: fill them first (a.filled(...)), "
+        raise InputError(f"{name}: masked arrays are not accepted: fill them first (a.filled(...)), "
                          f"expected {expected}")
     if isinstance(value, np.ndarray):
         a = value
@@ -49,15 +51,15 @@ def reals(value, name: str, expected: str) -> np.ndarray:
         try:
             a = np.asarray(value)
         except ValueError:  # NumPy >= 1.24 refuses ragged nesting
-            raise ValueError(f"{name}: expected {expected}, got a ragged sequence {describe(value)}") from None
+            raise InputError(f"{name}: expected {expected}, got a ragged sequence {describe(value)}") from None
     if a.dtype == object:
-        raise ValueError(f"{name}: expected {expected}, got {describe(value)} (not all numbers, or ragged)")
+        raise InputError(f"{name}: expected {expected}, got {describe(value)} (not all numbers, or ragged)")
     if a.dtype.kind == "c":
-        raise ValueError(f"{name}: expected real numbers ({expected}), got complex values")
+        raise InputError(f"{name}: expected real numbers ({expected}), got complex values")
     if a.dtype.kind == "b":
-        raise ValueError(f"{name}: expected numbers ({expected}), got booleans")
+        raise InputError(f"{name}: expected numbers ({expected}), got booleans")
     if a.dtype.kind not in "iuf":
-        raise ValueError(f"{name}: expected numbers ({expected}), got {describe(value)}")
+        raise InputError(f"{name}: expected numbers ({expected}), got {describe(value)}")
     return np.asarray(a, dtype=np.float64, order="C")  # ascontiguousarray would make a scalar (1,)
 
 
@@ -70,7 +72,7 @@ def _check_finite(a: np.ndarray, name: str, batch: bool = False) -> None:
             index = tuple(int(i) for i in bad[0])
             where = f"state {index[0]}, joint {index[1]}" if batch and len(index) == 2 else \
                 f"index {index[0] if len(index) == 1 else index}"
-            raise ValueError(f"{name}: expected finite values, got {a[index]} at {where}")
+            raise InputError(f"{name}: expected finite values, got {a[index]} at {where}")
 
 
 def states(value, n: int, name: str):
@@ -98,12 +100,12 @@ def states(value, n: int, name: str):
     elif a.ndim == 2 and a.shape[1] == n:
         N = a.shape[0]
     elif a.ndim == 2 and a.shape == (n, 1):
-        raise ValueError(f"{name}: expected {expected}, got a column of shape {a.shape}; pass a 1-D array "
+        raise InputError(f"{name}: expected {expected}, got a column of shape {a.shape}; pass a 1-D array "
                          f"(e.g. q.ravel()) for one state")
     elif a.ndim == 0:
-        raise ValueError(f"{name}: expected {expected}, got a scalar {describe(value)}")
+        raise InputError(f"{name}: expected {expected}, got a scalar {describe(value)}")
     else:
-        raise ValueError(f"{name}: expected {expected}, got shape {a.shape}")
+        raise InputError(f"{name}: expected {expected}, got shape {a.shape}")
     _check_finite(a, name, batch=N is not None)
     return a, N
 
@@ -122,7 +124,7 @@ def vector(value, size: int, name: str, *, broadcast: bool = False, lo=None, hi=
         a = np.full(size, float(a.reshape(-1)[0]))
     if a.ndim != 1 or a.shape[0] != size:
         found = "a scalar" if a.ndim == 0 else (f"{a.shape[0]} values" if a.ndim == 1 else f"shape {a.shape}")
-        raise ValueError(f"{name}: expected {what}, got {found}")
+        raise InputError(f"{name}: expected {what}, got {found}")
     _check_finite(a, name)
     for k, x in enumerate(a):
         _check_range(float(x), f"{name}[{k}]" if size > 1 else name, lo, hi, lo_open, hi_open, unit)
@@ -132,9 +134,9 @@ def vector(value, size: int, name: str, *, broadcast: bool = False, lo=None, hi=
 def _check_range(x: float, name: str, lo, hi, lo_open: bool, hi_open: bool, unit: str) -> None:
     u = f" {unit}" if unit else ""
     if lo is not None and (x < lo or (lo_open and x == lo)):
-        raise ValueError(f"{name}: expected a value {'>' if lo_open else '>='} {lo:g}{u}, got {x:g}")
+        raise InputError(f"{name}: expected a value {'>' if lo_open else '>='} {lo:g}{u}, got {x:g}")
     if hi is not None and (x > hi or (hi_open and x == hi)):
-        raise ValueError(f"{name}: expected a value {'<' if hi_open else '<='} {hi:g}{u}, got {x:g}")
+        raise InputError(f"{name}: expected a value {'<' if hi_open else '<='} {hi:g}{u}, got {x:g}")
 
 
 def number(value, name: str, *, lo=None, hi=None, lo_open: bool = False, hi_open: bool = False,
@@ -142,18 +144,18 @@ def number(value, name: str, *, lo=None, hi=None, lo_open: bool = False, hi_open
     """A finite real number (int or float, not bool, not a string), optionally in a range."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         if isinstance(value, np.ma.MaskedArray):
-            raise ValueError(f"{name}: masked arrays are not accepted: fill them first (a.filled(...)), "
+            raise InputError(f"{name}: masked arrays are not accepted: fill them first (a.filled(...)), "
                              "expected a number")
         if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
             value = value.item()
         else:
-            raise ValueError(f"{name}: expected a number, got {describe(value)}")
+            raise InputError(f"{name}: expected a number, got {describe(value)}")
     try:
         x = float(value)
     except OverflowError:  # an integer too large for a float
-        raise ValueError(f"{name}: expected a finite number, got an integer of {len(str(value))} digits") from None
+        raise InputError(f"{name}: expected a finite number, got an integer of {len(str(value))} digits") from None
     if not math.isfinite(x):
-        raise ValueError(f"{name}: expected a finite number, got {x}")
+        raise InputError(f"{name}: expected a finite number, got {x}")
     _check_range(x, name, lo, hi, lo_open, hi_open, unit)
     return x
 
@@ -161,22 +163,22 @@ def number(value, name: str, *, lo=None, hi=None, lo_open: bool = False, hi_open
 def integer(value, name: str, *, lo=None, hi=None) -> int:
     """An integer (not bool; a float only if it is whole), optionally in a range."""
     if isinstance(value, bool):
-        raise ValueError(f"{name}: expected an integer, got {value!r}")
+        raise InputError(f"{name}: expected an integer, got {value!r}")
     if isinstance(value, numbers.Integral):
         k = int(value)
     elif isinstance(value, numbers.Real) and math.isfinite(value) and float(value).is_integer():
         k = int(value)
     else:
-        raise ValueError(f"{name}: expected an integer, got {describe(value)}")
+        raise InputError(f"{name}: expected an integer, got {describe(value)}")
     if (lo is not None and k < lo) or (hi is not None and k > hi):
         bounds = " and ".join(b for b in (f">= {lo}" if lo is not None else "",
                                           f"<= {hi}" if hi is not None else "") if b)
-        raise ValueError(f"{name}: expected an integer {bounds}, got {k}")
+        raise InputError(f"{name}: expected an integer {bounds}, got {k}")
     return k
 
 
 def choice(value, options, name: str) -> str:
     """One of ``options`` (strings)."""
     if not isinstance(value, str) or value not in options:
-        raise ValueError(f"{name}: expected one of {', '.join(map(str, options))}, got {describe(value)}")
+        raise InputError(f"{name}: expected one of {', '.join(map(str, options))}, got {describe(value)}")
     return value

@@ -7,6 +7,7 @@ import casadi
 import numpy as np
 
 from .._core import validate
+from ..errors import InputError
 
 __all__ = ["GAIN_MAX", "DEFAULT_GAINS", "Gains", "GainSchedule", "scheduled_gains", "critically_damped"]
 
@@ -57,7 +58,7 @@ class Gains:
     def __post_init__(self):
         kp = validate.reals(self.Kp, "Gains: Kp", "one gain per joint, shape (n,)")
         if kp.ndim > 1 or kp.size == 0:
-            raise ValueError(f"Gains: Kp: expected one gain per joint, shape (n,) with n >= 1, got shape {kp.shape}")
+            raise InputError(f"Gains: Kp: expected one gain per joint, shape (n,) with n >= 1, got shape {kp.shape}")
         n = kp.size
         for name in ("Kp", "Kd", "Ki"):
             value = getattr(self, name)
@@ -134,13 +135,13 @@ class GainSchedule:
     def __post_init__(self):
         kp = validate.reals(self.Kp, "GainSchedule: Kp", "one row of gains per segment, shape (K, n)")
         if kp.ndim != 2 or kp.size == 0:
-            raise ValueError(f"GainSchedule: Kp: expected one row of gains per segment, shape (K, n), got shape "
+            raise InputError(f"GainSchedule: Kp: expected one row of gains per segment, shape (K, n), got shape "
                              f"{kp.shape}")
         K, n = kp.shape
         for name in ("Kp", "Kd"):
             value = validate.reals(getattr(self, name), f"GainSchedule: {name}", "shape (K, n)")
             if value.shape != (K, n):
-                raise ValueError(f"GainSchedule: {name}: expected shape ({K}, {n}) (as Kp), got shape {value.shape}")
+                raise InputError(f"GainSchedule: {name}: expected shape ({K}, {n}) (as Kp), got shape {value.shape}")
             rows = np.array([validate.vector(row, n, f"GainSchedule: {name}[{j}]", lo=0.0) for j, row in
                              enumerate(value)])
             rows.setflags(write=False)
@@ -150,11 +151,11 @@ class GainSchedule:
         ki.setflags(write=False)
         object.__setattr__(self, "Ki", ki)
         if self.starts is None:
-            raise ValueError("GainSchedule: starts: expected the start time of each segment (s), got none "
+            raise InputError("GainSchedule: starts: expected the start time of each segment (s), got none "
                              "(GainSchedule.equal makes equal segments)")
         starts = np.array(validate.vector(self.starts, K, "GainSchedule: starts", lo=0.0))
         if starts[0] != 0.0 or (np.diff(starts) <= 0).any():
-            raise ValueError(f"GainSchedule: starts: expected increasing times from 0, got {starts.tolist()}")
+            raise InputError(f"GainSchedule: starts: expected increasing times from 0, got {starts.tolist()}")
         starts.setflags(write=False)
         object.__setattr__(self, "starts", starts)
 

@@ -11,6 +11,7 @@ import casadi
 import numpy as np
 
 from .._core import validate
+from ..errors import InputError
 from ..model.folded import folded_functions
 
 __all__ = ["ControllerName", "CONTROLLER_NAMES", "CONTROLLERS", "REGRESSOR_CONTROLLERS", "INTEGRAL_CONTROLLERS",
@@ -91,7 +92,7 @@ def control_law(controller: str, functions: dict, q, qd, ref, z, gains, pi=None,
         An unknown controller, or ``adaptive``/``smc`` without ``pi``.
     """
     if not isinstance(controller, str) or controller not in CONTROLLERS:
-        raise ValueError(f"control_law: controller: unknown controller {validate.describe(controller)}: "
+        raise InputError(f"control_law: controller: unknown controller {validate.describe(controller)}: "
                          f"expected one of {', '.join(CONTROLLERS)}")
     q_d, qd_d, qdd_d = ref
     Kp, Kd, Ki = gains
@@ -103,7 +104,7 @@ def control_law(controller: str, functions: dict, q, qd, ref, z, gains, pi=None,
         return Kp * e + Kd * ed + functions["gravity"](q)
     if controller in REGRESSOR_CONTROLLERS:
         if pi is None:
-            raise ValueError(f"control_law: pi: {controller} needs the parameter estimate pi (14 n x 1)")
+            raise InputError(f"control_law: pi: {controller} needs the parameter estimate pi (14 n x 1)")
         s, qr_d, qr_dd = sliding_variables(q, qd, ref, Kp, Kd)
         tau = casadi.mtimes(functions["regressor_sl"](q, qd, qr_d, qr_dd), pi) - Kd * s
         if switching is not None:
@@ -292,7 +293,7 @@ def check_integral(controller, Ki, where: str = "Ki") -> None:
         Ki = np.asarray(Ki, dtype=float)
         if np.any(Ki != 0):
             j = int(np.flatnonzero(Ki)[0])
-            raise ValueError(f"{where}: {controller} has no integral term, so Ki must be 0 (got {Ki[j]:g} for joint "
+            raise InputError(f"{where}: {controller} has no integral term, so Ki must be 0 (got {Ki[j]:g} for joint "
                              f"{j + 1}); for integral action use {' or '.join(INTEGRAL_CONTROLLERS[::-1])}")
 
 
@@ -316,7 +317,7 @@ def check_sliding_gains(controller, gains, where: str = "gains") -> None:
         bad = np.flatnonzero((gains.Kd == 0) & (gains.Kp > 0))
         if bad.size:
             j = int(bad[0])
-            raise ValueError(f"{where}: Kd: {controller} uses Lambda = Kp / Kd, so Kd must be > 0 where Kp > 0 "
+            raise InputError(f"{where}: Kd: {controller} uses Lambda = Kp / Kd, so Kd must be > 0 where Kp > 0 "
                              f"(joint {j + 1}: Kp {gains.Kp[j]:g}, Kd 0)")
 
 
@@ -340,7 +341,7 @@ def controller_terms(model, fold: bool = True, p=None) -> dict:
         "regressor_sl": f(q, qd, qr_d, qr_dd)}``.
     """
     if not isinstance(fold, bool):
-        raise ValueError(f"controller_terms: fold: expected True or False, got {validate.describe(fold)}")
+        raise InputError(f"controller_terms: fold: expected True or False, got {validate.describe(fold)}")
     bound = casadi.DM(model.params) if fold or p is None else p
     # the regressor depends on the parameters through gravity only: bound as they are, also when folded
     regressor = {"regressor_sl": lambda *args: model.casadi("regressor_sl")(*args, bound)}

@@ -7,6 +7,7 @@ import numpy as np
 
 from .._core import validate
 from .gains import GAIN_MAX
+from ..errors import InputError
 
 __all__ = ["ADAPT_SUBSETS", "subset_columns", "Adaptation", "SlidingMode"]
 
@@ -57,19 +58,19 @@ def subset_columns(subset, names) -> list:
     except TypeError:
         items = None
     if not items or not all(isinstance(x, str) for x in items):
-        raise ValueError(f"adaptation: subset: expected one of {', '.join(ADAPT_SUBSETS)} or a list of parameter "
+        raise InputError(f"adaptation: subset: expected one of {', '.join(ADAPT_SUBSETS)} or a list of parameter "
                          f"names such as M_{n}, MX_{n}, got {validate.describe(subset)}")
     out = []
     for name in items:
         if name in ADAPT_SUBSETS:
-            raise ValueError(f"adaptation: subset: {name!r} is a subset of its own: give it alone, not in a list "
+            raise InputError(f"adaptation: subset: {name!r} is a subset of its own: give it alone, not in a list "
                              f"with other names")
         if name not in names:
-            raise ValueError(f"adaptation: subset: unknown parameter {name!r}: expected one of "
+            raise InputError(f"adaptation: subset: unknown parameter {name!r}: expected one of "
                              f"{', '.join(ADAPT_SUBSETS)} or names of the model's dynamic parameters "
                              f"({names[0]} ... {names[-1]})")
         if names.index(name) in out:
-            raise ValueError(f"adaptation: subset: {name!r} given twice")
+            raise InputError(f"adaptation: subset: {name!r} given twice")
         out.append(names.index(name))
     return sorted(out)
 
@@ -117,31 +118,31 @@ class Adaptation:
         gamma = validate.reals(self.gamma, "adaptation: gamma", "a number > 0 or one per adapted entry")
         if gamma.ndim > 1 or gamma.size == 0 or not np.all(np.isfinite(gamma)) or np.any(gamma <= 0) \
                 or np.any(gamma > GAIN_MAX):
-            raise ValueError(f"adaptation: gamma: expected finite numbers in (0, {GAIN_MAX:g}] (one, or one per "
+            raise InputError(f"adaptation: gamma: expected finite numbers in (0, {GAIN_MAX:g}] (one, or one per "
                              f"adapted entry), got {validate.describe(self.gamma)}")
         gamma = np.array(gamma, dtype=float).reshape(-1)  # one for all is kept as shape (1,)
         gamma.setflags(write=False)
         object.__setattr__(self, "gamma", gamma)
         if not (isinstance(self.subset, str) or isinstance(self.subset, (list, tuple))):
-            raise ValueError(f"adaptation: subset: expected one of {', '.join(ADAPT_SUBSETS)} or a list of "
+            raise InputError(f"adaptation: subset: expected one of {', '.join(ADAPT_SUBSETS)} or a list of "
                              f"parameter names, got {validate.describe(self.subset)}")
         object.__setattr__(self, "subset", self.subset if isinstance(self.subset, str) else tuple(self.subset))
         bounds = {} if self.bounds is None else self.bounds
         if not isinstance(bounds, dict):
-            raise ValueError(f"adaptation: bounds: expected a dict of name: (lo, hi), got {validate.describe(bounds)}")
+            raise InputError(f"adaptation: bounds: expected a dict of name: (lo, hi), got {validate.describe(bounds)}")
         checked = {}
         for name, pair in bounds.items():
             where = f"adaptation: bounds: {name}"
             if not isinstance(name, str):
-                raise ValueError(f"adaptation: bounds: expected parameter names as keys, got {validate.describe(name)}")
+                raise InputError(f"adaptation: bounds: expected parameter names as keys, got {validate.describe(name)}")
             try:
                 lo, hi = (float(x) for x in pair)
                 if any(isinstance(x, (bool, str)) for x in pair):
                     raise TypeError
             except (TypeError, ValueError):
-                raise ValueError(f"{where}: expected two numbers (lo, hi), got {validate.describe(pair)}") from None
+                raise InputError(f"{where}: expected two numbers (lo, hi), got {validate.describe(pair)}") from None
             if np.isnan(lo) or np.isnan(hi) or lo > hi or lo == np.inf or hi == -np.inf:
-                raise ValueError(f"{where}: expected lo <= hi, not NaN (inf for none), got ({lo:g}, {hi:g})")
+                raise InputError(f"{where}: expected lo <= hi, not NaN (inf for none), got ({lo:g}, {hi:g})")
             checked[name] = (lo, hi)
         object.__setattr__(self, "bounds", checked)
 
@@ -170,20 +171,20 @@ class Adaptation:
         m = len(columns)
         adapted = [names[k] for k in columns]
         if self.gamma.size not in (1, m):
-            raise ValueError(f"adaptation: gamma: expected one number or {m} (one per adapted entry: "
+            raise InputError(f"adaptation: gamma: expected one number or {m} (one per adapted entry: "
                              f"{', '.join(adapted[:4])}{' ...' if m > 4 else ''}), got {self.gamma.size}")
         gamma = np.broadcast_to(self.gamma.ravel(), (m,)).copy()
         lo = np.array([0.0 if _entry(name)[0] in _NONNEGATIVE else -np.inf for name in adapted])
         hi = np.full(m, np.inf)
         for name, (a, b) in self.bounds.items():
             if name not in adapted:
-                raise ValueError(f"adaptation: bounds: {name!r} is not an adapted entry (the subset: "
+                raise InputError(f"adaptation: bounds: {name!r} is not an adapted entry (the subset: "
                                  f"{', '.join(adapted[:6])}{' ...' if m > 6 else ''})")
             lo[adapted.index(name)], hi[adapted.index(name)] = a, b
         pi0 = np.asarray(model.dynamic_parameters(), dtype=float)
         for j, k in enumerate(columns):
             if not lo[j] <= pi0[k] <= hi[j]:
-                raise ValueError(f"adaptation: bounds: {adapted[j]}: the controller model's value {pi0[k]:g} is "
+                raise InputError(f"adaptation: bounds: {adapted[j]}: the controller model's value {pi0[k]:g} is "
                                  f"outside [{lo[j]:g}, {hi[j]:g}]; widen the bounds or correct the model")
         return {"columns": columns, "names": tuple(adapted), "gamma": gamma, "lo": lo, "hi": hi, "pi0": pi0}
 
@@ -247,7 +248,7 @@ class SlidingMode:
                 value = validate.reals(value, f"sliding_mode: {name}", "a number or one per joint")
                 if value.ndim > 1 or value.size == 0 or not np.all(np.isfinite(value)) \
                         or np.any(value <= 0 if lo_open else value < 0):
-                    raise ValueError(f"sliding_mode: {name}: expected finite numbers {'>' if lo_open else '>='} 0 "
+                    raise InputError(f"sliding_mode: {name}: expected finite numbers {'>' if lo_open else '>='} 0 "
                                      f"(one, or one per joint), got {validate.describe(getattr(self, name))}")
                 value = np.array(value, dtype=float)
                 value.setflags(write=False)
@@ -255,7 +256,7 @@ class SlidingMode:
 
     def _per_joint(self, value, n, name):
         if value.size not in (1, n):
-            raise ValueError(f"sliding_mode: {name}: expected one number or {n} (one per joint), got {value.size}")
+            raise InputError(f"sliding_mode: {name}: expected one number or {n} (one per joint), got {value.size}")
         return np.broadcast_to(value.ravel(), (n,)).copy()
 
     def reference_terms(self, model, trajectory, duration: float) -> tuple:
@@ -317,7 +318,7 @@ class SlidingMode:
         K = bound + self.eta if self.gain is None else self._per_joint(self.gain, n, "gain")
         if not np.all(np.isfinite(K)):
             j = int(np.argmax(~np.isfinite(K)))
-            raise ValueError(f"sliding_mode: error_bound: the bound makes joint {j + 1}'s reaching gain K "
+            raise InputError(f"sliding_mode: error_bound: the bound makes joint {j + 1}'s reaching gain K "
                              f"{K[j]:g}; expected a bound whose K is finite")
         Kd = np.asarray(Kd, dtype=float)
         if self.boundary_layer is not None:
@@ -325,7 +326,7 @@ class SlidingMode:
         room = 1.0 - Kd * Ts * m
         if np.any(room <= 0):
             j = int(np.argmax(room <= 0))
-            raise ValueError(f"sliding_mode: boundary_layer: no default for joint {j + 1}: Kd Ts (M^-1)_jj = "
+            raise InputError(f"sliding_mode: boundary_layer: no default for joint {j + 1}: Kd Ts (M^-1)_jj = "
                              f"{Kd[j] * Ts * m[j]:.3g} >= 1 leaves no room for the switching gain; lower Kd, raise "
                              "the control rate, or give boundary_layer")
         return K, np.maximum(K * Ts * m / room, 1e-12)

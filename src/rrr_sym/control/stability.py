@@ -78,6 +78,7 @@ import numpy as np
 from .._core import validate
 from .gains import Gains
 from .laws import CONTROLLERS, INTEGRAL_CONTROLLERS
+from ..errors import InputError
 
 __all__ = ["StabilityWarning", "StabilityFinding", "characteristic_polynomial", "jury_stable",
            "largest_stable_gains", "loop_gain", "closed_loop_matrix", "continuous_matrix", "spectral_radius",
@@ -563,10 +564,10 @@ def check_gains(plant, controller_model, trajectory, controller: str, gains: Gai
     """
     controller = validate.choice(controller, CONTROLLERS, "controller")
     if not isinstance(gains, Gains):
-        raise ValueError(f"gains: expected a rrr_sym.control.Gains, got {validate.describe(gains)}")
+        raise InputError(f"gains: expected a rrr_sym.control.Gains, got {validate.describe(gains)}")
     n = int(getattr(plant, "n", gains.Kp.size))
     if gains.Kp.size != n:
-        raise ValueError(f"gains: expected gains for the plant's {n} joints, got gains for {gains.Kp.size}")
+        raise InputError(f"gains: expected gains for the plant's {n} joints, got gains for {gains.Kp.size}")
     control_rate = validate.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
     Ts = 1.0 / control_rate
     if times is None:
@@ -578,7 +579,7 @@ def check_gains(plant, controller_model, trajectory, controller: str, gains: Gai
     else:
         times = validate.reals(times, "times", "times (s), shape (N,)").ravel()
         if times.size == 0 or not np.isfinite(times).all():
-            raise ValueError("times: expected finite times (s), shape (N,) with N >= 1")
+            raise InputError("times: expected finite times (s), shape (N,) with N >= 1")
     integral = controller in INTEGRAL_CONTROLLERS and bool(np.any(gains.Ki))
     Ki = gains.Ki if integral else None
     G = loop_gain(plant, controller_model, controller, np.asarray(trajectory.evaluate(times)[0], dtype=float))

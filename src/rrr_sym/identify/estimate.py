@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._core import validate
-from ..errors import RunFailed
+from ..errors import InputError, RunFailed
 
 __all__ = ["IdentificationFailed", "Estimate", "least_squares", "check_excited", "MAX_CONDITION"]
 
@@ -94,14 +94,14 @@ def check_excited(W, names) -> None:
     scale = np.linalg.norm(W, axis=0)
     unused = [name for name, s in zip(names, scale) if not s > 0]
     if unused:
-        raise ValueError(f"the data do not excite {', '.join(unused)} (their regressor columns are zero: a joint "
+        raise InputError(f"the data do not excite {', '.join(unused)} (their regressor columns are zero: a joint "
                          "that never moves, or never in one direction); use data in which every joint moves both "
                          "ways")
     cond = np.linalg.cond(W / scale)
     if not cond < MAX_CONDITION:
         _, _, Vt = np.linalg.svd(W / scale, full_matrices=False)
         worst = [names[k] for k in np.argsort(-np.abs(Vt[-1]))[:3]]
-        raise ValueError(f"the data do not determine the base parameters (condition number {cond:.3g} of the "
+        raise InputError(f"the data do not determine the base parameters (condition number {cond:.3g} of the "
                          f"column-scaled regressor); the combination least determined involves "
                          f"{', '.join(worst)}; use a richer excitation")
 
@@ -135,10 +135,10 @@ def least_squares(Yb, tau, method: str = "wls", names=None) -> Estimate:
     Yb = validate.reals(Yb, "Yb", "base regressors, shape (N, n, n_b)")
     tau = validate.reals(tau, "tau", "torques, shape (N, n)")
     if Yb.ndim != 3 or tau.shape != Yb.shape[:2]:
-        raise ValueError(f"Yb, tau: expected shapes (N, n, n_b) and (N, n), got {Yb.shape} and {tau.shape}")
+        raise InputError(f"Yb, tau: expected shapes (N, n, n_b) and (N, n), got {Yb.shape} and {tau.shape}")
     N, n, nb = Yb.shape
     if N * n <= nb:
-        raise ValueError(f"Yb: {N * n} rows cannot determine {nb} base parameters; expected more samples")
+        raise InputError(f"Yb: {N * n} rows cannot determine {nb} base parameters; expected more samples")
     names = tuple(names) if names is not None else tuple(f"b{k + 1}" for k in range(nb))
     W, y = Yb.reshape(N * n, nb), tau.reshape(N * n)
     check_excited(W, names)
@@ -149,7 +149,7 @@ def least_squares(Yb, tau, method: str = "wls", names=None) -> Estimate:
         for step in range(2):  # the OLS residual mixes the joints' noise: weigh once more by the WLS residual
             if np.any(sigma <= 0):
                 k = int(np.argmax(sigma <= 0))
-                raise ValueError(f"tau: joint {k + 1}'s residual is exactly zero, so WLS has no weight for it; "
+                raise InputError(f"tau: joint {k + 1}'s residual is exactly zero, so WLS has no weight for it; "
                                  "use method 'ols'")
             w = np.tile(1.0 / sigma, N)
             W, y = W0 * w[:, None], y0 * w

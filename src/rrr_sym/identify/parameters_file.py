@@ -7,6 +7,7 @@ import pathlib
 
 from .._core import validate
 from .._core.files import read_toml, write_text_atomically
+from ..errors import InputError
 
 __all__ = ["parameters_text", "write_parameters", "read_parameters"]
 
@@ -89,35 +90,35 @@ def read_parameters(path, model) -> dict:
     path = pathlib.Path(path)
     data = read_toml(path, "parameter file")
     if not data:
-        raise ValueError(f"{path}: expected robot = \"{model.name}\" and a [parameters] table of name = value, got "
+        raise InputError(f"{path}: expected robot = \"{model.name}\" and a [parameters] table of name = value, got "
                          "an empty file")
     robot = data.get("robot")
     if "robot" not in data:
-        raise ValueError(f"{path}: expected a key robot = \"{model.name}\" naming the robot the parameters are for "
+        raise InputError(f"{path}: expected a key robot = \"{model.name}\" naming the robot the parameters are for "
                          "(python -m rrr_sym.identify writes it)")
     if robot != model.name:
-        raise ValueError(f"{path}: robot: the parameters are for {validate.describe(robot)}, not {model.name!r}; "
+        raise InputError(f"{path}: robot: the parameters are for {validate.describe(robot)}, not {model.name!r}; "
                          f"expected a file identified on {model.name}")
     table = data.get("parameters")
     if not isinstance(table, dict):
-        raise ValueError(f"{path}: expected a [parameters] table of name = value, got "
+        raise InputError(f"{path}: expected a [parameters] table of name = value, got "
                          + (f"keys {', '.join(sorted(data))}" if data else "an empty file"))
     extra = sorted(set(data) - {"parameters", "robot"})
     if extra:
-        raise ValueError(f"{path}: unknown key {extra[0]!r} beside the [parameters] table")
+        raise InputError(f"{path}: unknown key {extra[0]!r} beside the [parameters] table")
     if not table:
-        raise ValueError(f"{path}: the [parameters] table is empty; expected name = value lines")
+        raise InputError(f"{path}: the [parameters] table is empty; expected name = value lines")
     out = {}
     for name, value in table.items():
         if name not in model.param_names:
             close = difflib.get_close_matches(name, model.param_names, n=3)
             hint = f" (did you mean {', '.join(close)}?)" if close else ""
-            raise ValueError(f"{path}: parameters.{name}: unknown parameter of {model.name}{hint}")
+            raise InputError(f"{path}: parameters.{name}: unknown parameter of {model.name}{hint}")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{path}: parameters.{name}: expected a number, got {validate.describe(value)}")
+            raise InputError(f"{path}: parameters.{name}: expected a number, got {validate.describe(value)}")
         out[name] = validate.number(value, f"{path}: parameters.{name}")
     try:
         model.with_params(**out)
     except ValueError as exc:
-        raise ValueError(f"{path}: {str(exc).removeprefix('with_params: ')}") from None
+        raise InputError(f"{path}: {str(exc).removeprefix('with_params: ')}") from None
     return out

@@ -10,6 +10,7 @@ import numpy as np
 
 from .._core import validate
 from .._core import ipopt
+from ..errors import InputError
 from ..model import Model
 from ..recording import Samples
 from .estimate import IdentificationFailed, check_excited, least_squares
@@ -148,12 +149,12 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
     pi0 the prior's pi and s_j `REGULARIZATION_SCALES`.
     """
     if not isinstance(model, Model):
-        raise ValueError(f"model: expected a rrr_sym.Model, got {validate.describe(model)}")
+        raise InputError(f"model: expected a rrr_sym.Model, got {validate.describe(model)}")
     if not isinstance(samples, Samples):
-        raise ValueError(f"samples: expected a rrr_sym.recording.Samples (process), got {validate.describe(samples)}")
+        raise InputError(f"samples: expected a rrr_sym.recording.Samples (process), got {validate.describe(samples)}")
     prior = model if prior is None else prior
     if not isinstance(prior, Model) or prior.name != model.name:
-        raise ValueError(f"prior: expected a model of {model.name!r}, got {validate.describe(prior)}")
+        raise InputError(f"prior: expected a model of {model.name!r}, got {validate.describe(prior)}")
     n = model.n
     rho = validate.number(regularization, "regularization", lo=0, lo_open=True)
     min_mass = validate.number(min_mass, "min_mass", lo=0, lo_open=True, unit="kg")
@@ -257,7 +258,7 @@ def parameters_of(model, pi) -> np.ndarray:
         m, h = link[0], link[1:4]
         massless = m == 0 and not np.any(h)  # a body with inertia and no mass (the Puma's first link): c = 0
         if not (m > 0 or massless):
-            raise ValueError(f"pi: link {i + 1} has mass {m:g} and first moment {h.tolist()}; expected a mass > 0, "
+            raise InputError(f"pi: link {i + 1} has mass {m:g} and first moment {h.tolist()}; expected a mass > 0, "
                              "or a mass and first moment both 0")
         J = pseudo_inertia(link)
         L = np.trace(J[:3, :3]) * np.eye(3) - J[:3, :3]

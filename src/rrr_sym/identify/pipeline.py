@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._core import validate
+from ..errors import InputError
 from ..model import Model
 from ..recording import Recording, Samples, process, record
 from .estimate import IdentificationFailed, least_squares
@@ -81,10 +82,10 @@ def identify_recordings(nominal, recording, validation_recording, method="physic
     """
     method = validate.choice(method, ("ols", "wls", "physical"), "method")
     if not isinstance(nominal, Model):
-        raise ValueError(f"nominal: expected a rrr_sym.Model (rrr_sym.load), got {validate.describe(nominal)}")
+        raise InputError(f"nominal: expected a rrr_sym.Model (rrr_sym.load), got {validate.describe(nominal)}")
     for name, value in (("recording", recording), ("validation_recording", validation_recording)):
         if not isinstance(value, Recording) or value.n != nominal.n:
-            raise ValueError(f"{name}: expected a Recording of {nominal.n} joints, got {validate.describe(value)}")
+            raise InputError(f"{name}: expected a Recording of {nominal.n} joints, got {validate.describe(value)}")
     samples = process(recording, cutoff)
     validation = process(validation_recording, cutoff)
     Yb = nominal.regressor_base(samples.q, samples.qd, samples.qdd)
@@ -147,9 +148,9 @@ def identify_model(plant, nominal, method="physical", harmonics=5, period=10.0, 
     say = progress or (lambda text: None)
     for name, value in (("plant", plant), ("nominal", nominal)):
         if not isinstance(value, Model):
-            raise ValueError(f"{name}: expected a rrr_sym.Model (rrr_sym.load), got {validate.describe(value)}")
+            raise InputError(f"{name}: expected a rrr_sym.Model (rrr_sym.load), got {validate.describe(value)}")
     if plant.name != nominal.name or plant.n != nominal.n:
-        raise ValueError(f"nominal: expected a model of the plant's robot {plant.name!r}, got {nominal.name!r}")
+        raise InputError(f"nominal: expected a model of the plant's robot {plant.name!r}, got {nominal.name!r}")
     # every argument checked before the first step, which takes seconds
     validate.choice(method, ("ols", "wls", "physical"), "method")
     seed = validate.integer(seed, "seed", lo=0)

@@ -111,7 +111,7 @@ def load(name_or_path="rrr", backend: str = "auto", threads: int = 2) -> "Model"
         ``backend="compiled"`` and the C code cannot be compiled.
     """
     if not isinstance(backend, str) or backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {validate.describe(backend)}")
+        raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {validate.describe(backend)}")
     threads = validate.integer(threads, "threads", lo=1)
     folder = find_model(name_or_path)
     manifest = read_manifest(folder)
@@ -219,7 +219,7 @@ class Model:
             if key not in self.param_names:
                 close = difflib.get_close_matches(key, self.param_names, n=3)
                 hint = f" (did you mean {', '.join(close)}?)" if close else ""
-                raise ValueError(
+                raise InputError(
                     f"with_params: unknown parameter {key!r}{hint}; expected one of the manifest's names "
                     f"({', '.join(self.param_names[:6])}, ..., payload, g_x, g_y, g_z)"
                 )
@@ -260,7 +260,7 @@ class Model:
             changed = [name for name, a, b in zip(self.param_names, self._params, defaults) if float(a) != float(b)]
             if changed:
                 verb = "differs" if len(changed) == 1 else "differ"
-                raise ValueError(
+                raise InputError(
                     f"equations: the numeric document holds the robot file's values, and this model's "
                     f"{', '.join(changed)} {verb} from them; use equations(numeric=False), or change the robot "
                     f"file and derive it again"
@@ -270,7 +270,7 @@ class Model:
     def param(self, name: str) -> float:
         """The value of one parameter, by name."""
         if name not in self.param_names:
-            raise ValueError(f"unknown parameter {name!r}")
+            raise InputError(f"unknown parameter {name!r}")
         return float(self._params[self.param_names.index(name)])
 
     # -- the dynamics ---------------------------------------------------------
@@ -412,7 +412,7 @@ class Model:
         if changed:
             now = ", ".join(f"{g} = {self.param(g):g}" for g in ("g_x", "g_y", "g_z"))
             file = ", ".join(f"{g} = {float(defaults[g]):g}" for g in ("g_x", "g_y", "g_z"))
-            raise ValueError(
+            raise InputError(
                 f"base parameters: they were found for the robot file's gravity ({file}), and this model has "
                 f"{now}; use regressor (all dynamic parameters), or change the gravity in the robot file and "
                 "derive it again")
@@ -449,7 +449,7 @@ class Model:
     def casadi(self, name: str) -> casadi.Function:
         """The serialized CasADi function ``name`` (inputs as in the manifest, ``p`` last)."""
         if name not in self._functions:
-            raise ValueError(f"unknown function {name!r}; expected one of {', '.join(self._functions)}")
+            raise InputError(f"unknown function {name!r}; expected one of {', '.join(self._functions)}")
         if name not in self._casadi:
             self._casadi[name] = casadi.Function.load(str(self.folder / self._functions[name]["casadi_file"]))
         return self._casadi[name]
@@ -517,7 +517,7 @@ class Model:
             if k == 0:
                 batch = N
             elif N != batch:
-                raise ValueError(
+                raise InputError(
                     f"{fname}: {argname} has {_count(N)} but {names[0]} has {_count(batch)}; "
                     "give all inputs the same batch size"
                 )
@@ -560,7 +560,7 @@ class Model:
                                           + ", ".join(map(str, bad[:10].tolist()))
                                           + (", ..." if len(bad) > 10 else "") + ")")
         sizes = ", ".join(f"|{a}| up to {float(np.abs(x).max()):.3g}" for a, x in zip(names, arrays))
-        raise ValueError(f"{fname}: the result overflowed (it is not finite){where} for finite inputs ({sizes}); "
+        raise InputError(f"{fname}: the result overflowed (it is not finite){where} for finite inputs ({sizes}); "
                          "the inputs are too large for this robot")
 
     def _refuse_forward(self, out, arrays, batch):

@@ -55,7 +55,7 @@ import numpy as np
 
 from .._core.signals import deferred, sigterm_as_exit
 from .._core.files import write_text_atomically
-from ..errors import RunFailed
+from ..errors import InputError, RunFailed
 
 __all__ = ["CompileError", "compiler", "cache_dir", "build", "Library", "load_library", "CFunction",
            "compile_casadi", "compiled_nlpsol", "fastcall", "warn_once", "warn_fallback"]
@@ -531,7 +531,7 @@ class CFunction:
 def _pointer(a, size: int, name: str):
     if isinstance(a, np.ndarray):
         if a.dtype != np.float64 or not a.flags.c_contiguous or a.size != size:
-            raise ValueError(f"{name}: expected a C-contiguous float64 array of {size} values, got "
+            raise InputError(f"{name}: expected a C-contiguous float64 array of {size} values, got "
                              f"{a.dtype} of shape {a.shape}{'' if a.flags.c_contiguous else ' (not contiguous)'}")
         return ctypes.c_void_p(a.ctypes.data)
     return a  # a ctypes pointer the caller vouches for

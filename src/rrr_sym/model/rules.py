@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import InputError
+
 __all__ = ["INERTIA_TOL", "check_physical", "physical_rows"]
 
 #: Relative tolerance of the inertia checks, as in derive/description.py.
@@ -51,13 +53,13 @@ def check_physical(p: dict, n: int) -> None:
     parameters ``p`` holds)."""
     for name, test, expected in _physical_rules(n):
         if name in p and not test(np.float64(p[name])):
-            raise ValueError(f"with_params: {name} = {p[name]:g}: expected {expected}")
+            raise InputError(f"with_params: {name} = {p[name]:g}: expected {expected}")
     for i in range(1, n + 1):
         keys = _inertia_keys(i)
         if all(k in p for k in keys):
             ok, eig = _inertia_ok(np.array([p[k] for k in keys], dtype=float))
             if not ok[0]:
-                raise ValueError(
+                raise InputError(
                     f"with_params: {', '.join(f'{k} = {p[k]:g}' for k in keys)}: expected the inertia of link {i} "
                     "about its centre of mass to be positive semidefinite, got principal moments "
                     + ", ".join(f"{e:.6g}" for e in eig[0]))

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._core import validate
+from ..errors import InputError
 
 __all__ = ["JOINT_TYPES", "QUANTITIES", "ANGLES", "JointUnits", "joint_types", "as_joint_units"]
 
@@ -60,14 +61,14 @@ def joint_types(source) -> tuple:
         n = np.shape(source.q)[1]
         types = list(source.joint_types or ["revolute"] * n)
         if len(types) != n:
-            raise ValueError(f"joint types: the result has {n} joints but joint_types lists {len(types)}")
+            raise InputError(f"joint types: the result has {n} joints but joint_types lists {len(types)}")
     elif isinstance(source, str):
-        raise ValueError(f"joint types: expected a model, a result or a sequence of types, got {source!r}")
+        raise InputError(f"joint types: expected a model, a result or a sequence of types, got {source!r}")
     else:
         types = list(source)
     for t in types:
         if not isinstance(t, str) or t not in JOINT_TYPES:
-            raise ValueError(f"joint type: expected one of {', '.join(JOINT_TYPES)}, got {t!r}")
+            raise InputError(f"joint type: expected one of {', '.join(JOINT_TYPES)}, got {t!r}")
     return tuple(types)
 
 
@@ -209,7 +210,7 @@ def as_joint_units(units, source, n: int) -> JointUnits:
     if isinstance(units, str):
         units = JointUnits(source, angles=validate.choice(units, ANGLES, "units"))
     elif not isinstance(units, JointUnits):
-        raise ValueError(f"units: expected a JointUnits or one of {', '.join(ANGLES)}, got {validate.describe(units)}")
+        raise InputError(f"units: expected a JointUnits or one of {', '.join(ANGLES)}, got {validate.describe(units)}")
     if units.n != n:
-        raise ValueError(f"units: expected JointUnits for the result's {n} joints, got one for {units.n}")
+        raise InputError(f"units: expected JointUnits for the result's {n} joints, got one for {units.n}")
     return units

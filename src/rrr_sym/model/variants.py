@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._core import validate
+from ..errors import InputError
 
 __all__ = ["added_payload", "scaled_inertia"]
 
@@ -65,6 +66,6 @@ def scaled_inertia(model, factor: float):
             changes[name] = model.param(name) * factor
     bad = [name for name, value in changes.items() if not np.isfinite(value)]
     if bad:
-        raise ValueError(f"scaled_inertia: factor: {factor:g} makes {bad[0]} = {changes[bad[0]]:g}; expected a factor "
+        raise InputError(f"scaled_inertia: factor: {factor:g} makes {bad[0]} = {changes[bad[0]]:g}; expected a factor "
                          "that keeps every mass and inertia finite")
     return model.with_params(**changes)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._core import files
+from ..errors import InputError
 from ..trajectory import PiecewisePolynomial
 
 __all__ = ["Plan", "save_plan", "read_plan", "PLAN_FORMAT"]
@@ -119,26 +120,26 @@ def read_plan(path, model=None) -> Plan:
     path = pathlib.Path(path)
     where = f"{path}: plan file"
     if not path.is_file():
-        raise ValueError(f"{where}: no such file" if not path.exists() else f"{where}: not a file")
+        raise InputError(f"{where}: no such file" if not path.exists() else f"{where}: not a file")
     try:
         with np.load(path, allow_pickle=False) as data:
             missing = [k for k in _PLAN_KEYS if k not in data.files]
             if missing:
-                raise ValueError(f"{where}: key {missing[0]!r} is missing (expected a plan written by "
+                raise InputError(f"{where}: key {missing[0]!r} is missing (expected a plan written by "
                                  "python -m rrr_sym.plan)")
             arrays = {k: data[k] for k in _PLAN_KEYS}
     except ValueError as exc:
         if str(exc).startswith(where):
             raise
-        raise ValueError(f"{where}: not a plan file (cannot read it as npz: {exc})") from None
+        raise InputError(f"{where}: not a plan file (cannot read it as npz: {exc})") from None
     except (OSError, zipfile.BadZipFile, EOFError) as exc:
-        raise ValueError(f"{where}: not a plan file (cannot read it as npz: {exc})") from None
+        raise InputError(f"{where}: not a plan file (cannot read it as npz: {exc})") from None
     try:
         version = int(arrays["format"])
     except (TypeError, ValueError):
-        raise ValueError(f"{where}: key 'format': expected an integer, got {arrays['format']!r}") from None
+        raise InputError(f"{where}: key 'format': expected an integer, got {arrays['format']!r}") from None
     if version != PLAN_FORMAT:
-        raise ValueError(f"{where}: format {version}, expected {PLAN_FORMAT} (written by another version of "
+        raise InputError(f"{where}: format {version}, expected {PLAN_FORMAT} (written by another version of "
                          "rrr_sym)")
     robot, objective = str(arrays["robot"]), str(arrays["objective"])
     try:
@@ -146,18 +147,18 @@ def read_plan(path, model=None) -> Plan:
         trajectory = PiecewisePolynomial(arrays["times"], arrays["coefficients"])
         duration = float(arrays["duration"])
     except ValueError as exc:
-        raise ValueError(f"{where}: corrupt: {exc}") from None
+        raise InputError(f"{where}: corrupt: {exc}") from None
     if not math.isclose(duration, trajectory.duration, rel_tol=1e-9, abs_tol=1e-12):
-        raise ValueError(f"{where}: corrupt: its duration {duration:g} s is not its trajectory's "
+        raise InputError(f"{where}: corrupt: its duration {duration:g} s is not its trajectory's "
                          f"{trajectory.duration:g} s")
     broken = _broken_knot(trajectory)
     if broken is not None:
-        raise ValueError(f"{where}: corrupt: {broken}")
+        raise InputError(f"{where}: corrupt: {broken}")
     if model is not None:
         if robot != model.name:
-            raise ValueError(f"{where}: planned for the robot {robot!r}, not {model.name!r}; plan the motion for "
+            raise InputError(f"{where}: planned for the robot {robot!r}, not {model.name!r}; plan the motion for "
                              f"{model.name}")
         if trajectory.n != model.n:
-            raise ValueError(f"{where}: {trajectory.n} joints, but {model.name} has {model.n}")
+            raise InputError(f"{where}: {trajectory.n} joints, but {model.name} has {model.n}")
     return Plan(trajectory=trajectory, robot=robot, objective=objective, limits=limits, duration=duration,
                 version=version, path=path)

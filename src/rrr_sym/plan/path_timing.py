@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._core import validate
+from ..errors import InputError
 from ..trajectory import PiecewisePolynomial
 from ..trajectory.piecewise import hermite_coefficients
 from ..model.units import JointUnits, joint_types
@@ -471,10 +472,10 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     who = "time_optimal_path"
     grid = validate.integer(grid, f"{who}: grid", lo=_GRID_LIMITS[0], hi=_GRID_LIMITS[1])
     if not isinstance(verbose, (bool, np.bool_)):
-        raise ValueError(f"{who}: verbose: expected True or False, got {validate.describe(verbose)}")
+        raise InputError(f"{who}: verbose: expected True or False, got {validate.describe(verbose)}")
     n = model.n
     if getattr(path, "n", None) != n or not callable(getattr(path, "evaluate", None)):
-        raise ValueError(f"{who}: path: expected a path of robot {model.name!r}'s {n} joints with evaluate(s), "
+        raise InputError(f"{who}: path: expected a path of robot {model.name!r}'s {n} joints with evaluate(s), "
                          f"got {validate.describe(path)}")
     tau_max = _limits_of(model, tau_max, model.tau_max, "tau_max")
     qd_max = _limits_of(model, qd_max, model.qd_max, "qd_max")
@@ -484,11 +485,11 @@ def time_optimal_path(model, path, *, grid: int = 200, tau_max=None, qd_max=None
     q_all, q_s_all, q_ss_all = (np.asarray(v, dtype=float) for v in path.evaluate(fine))
     for name, value in (("q", q_all), ("q_s", q_s_all), ("q_ss", q_ss_all)):
         if value.shape != (fine.size, n) or not np.all(np.isfinite(value)):
-            raise ValueError(f"{who}: path: evaluate(s) gave {name} that is not a finite array of shape "
+            raise InputError(f"{who}: path: evaluate(s) gave {name} that is not a finite array of shape "
                              f"({fine.size}, {n})")
     q, q_s, q_ss = q_all[::2], q_s_all[::2], q_ss_all[::2]
     if not np.any(q_s != 0.0):
-        raise ValueError(f"{who}: path: it does not move (q_s = 0 at every point); expected a path between two "
+        raise InputError(f"{who}: path: it does not move (q_s = 0 at every point); expected a path between two "
                          "different poses")
     delta = np.diff(s)
     m_all, c_all, v_all, r_all = _path_dynamics(model, q_all, q_s_all, q_ss_all)

@@ -14,6 +14,7 @@ import casadi
 import numpy as np
 
 from .._core import validate
+from ..errors import InputError
 from ..trajectory import CartesianLine
 from ..trajectory.cartesian import joint_rates
 from ..trajectory.ik import ELBOWS, SHOULDERS, is_rrr_arm, numeric_ik, rrr_ik, rrr_ik_continuous
@@ -27,11 +28,11 @@ def _path_parameter(s, who: str):
     expected = "a number or a 1-D array of path parameters in [0, 1], shape (N,)"
     a = validate.reals(s, f"{who}: s", expected)
     if a.ndim > 1:
-        raise ValueError(f"{who}: s: expected {expected}, got shape {a.shape}")
+        raise InputError(f"{who}: s: expected {expected}, got shape {a.shape}")
     flat = a.reshape(-1)
     bad = np.flatnonzero(~(np.isfinite(flat) & (flat >= 0.0) & (flat <= 1.0)))
     if bad.size:
-        raise ValueError(f"{who}: s: expected {expected}, got {flat[bad[0]]!r} at index {bad[0]}")
+        raise InputError(f"{who}: s: expected {expected}, got {flat[bad[0]]!r} at index {bad[0]}")
     return np.array(flat, dtype=float), np.ndim(s) == 0
 
 
@@ -149,7 +150,7 @@ class CartesianPath(_Path):
             line = CartesianLine(model, self.start, self.goal, 1.0, "cubic", self.shoulder, self.elbow,
                                  control_rate=None if is_rrr_arm(model) else 1000.0, q_guess=self.q_guess)
         except ValueError as exc:
-            raise ValueError(_in_path_terms(str(exc), who)) from None
+            raise InputError(_in_path_terms(str(exc), who)) from None
         set_("shoulder", line.shoulder)
         set_("elbow", line.elbow)
         set_("start", line.start_xyz)

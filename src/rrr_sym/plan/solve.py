@@ -15,6 +15,7 @@ import warnings
 import numpy as np
 
 from .._core import ipopt, validate
+from ..errors import InputError
 from ..model import Model
 from ..model.limits import first_outside
 from ..model.units import as_joint_units, joint_types
@@ -48,7 +49,7 @@ def _inside(q, q_limits, name: str) -> None:
     found = first_outside(q, q_limits)
     if found is not None:
         j, lo, hi = found
-        raise ValueError(f"{name}: joint {j + 1} at {q[j]:.6g} is outside its limits [{lo:.6g}, {hi:.6g}] "
+        raise InputError(f"{name}: joint {j + 1} at {q[j]:.6g} is outside its limits [{lo:.6g}, {hi:.6g}] "
                          "(SI: rad or m)")
 
 
@@ -194,14 +195,14 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     """
     start = time.perf_counter()
     if not isinstance(model, Model):
-        raise ValueError(f"model: expected a loaded robot (rrr_sym.load(name)), got {validate.describe(model)}")
+        raise InputError(f"model: expected a loaded robot (rrr_sym.load(name)), got {validate.describe(model)}")
     n = model.n
     objective = validate.choice(objective, OBJECTIVES, "objective")
     intervals = validate.integer(intervals, "intervals", lo=1, hi=2000)
     max_iter = validate.integer(max_iter, "max_iter", lo=1, hi=100000)
     hessian = validate.choice(hessian, ("exact", "limited-memory"), "hessian")
     if not isinstance(verbose, (bool, np.bool_)):
-        raise ValueError(f"verbose: expected True or False, got {validate.describe(verbose)}")
+        raise InputError(f"verbose: expected True or False, got {validate.describe(verbose)}")
     tau_max = model.tau_max if tau_max is None else validate.vector(tau_max, n, "tau_max", broadcast=True, lo=0,
                                                                    lo_open=True)
     qd_max = model.qd_max if qd_max is None else validate.vector(qd_max, n, "qd_max", broadcast=True, lo=0,
@@ -211,13 +212,13 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     else:
         q_limits = validate.reals(q_limits, "q_limits", f"an array of shape ({n}, 2), lower and upper per joint")
         if q_limits.shape != (n, 2):
-            raise ValueError(f"q_limits: expected an array of shape ({n}, 2), lower and upper per joint, got shape "
+            raise InputError(f"q_limits: expected an array of shape ({n}, 2), lower and upper per joint, got shape "
                              f"{q_limits.shape}")
         validate.vector(q_limits.ravel(), 2 * n, "q_limits")
         bad = np.flatnonzero(q_limits[:, 0] >= q_limits[:, 1])
         if bad.size:
             j = int(bad[0])
-            raise ValueError(f"q_limits: joint {j + 1}: expected lower < upper, got [{q_limits[j, 0]:g}, "
+            raise InputError(f"q_limits: joint {j + 1}: expected lower < upper, got [{q_limits[j, 0]:g}, "
                              f"{q_limits[j, 1]:g}]")
     q_limits = np.asarray(q_limits, dtype=float)
     torque_margin = validate.number(torque_margin, "torque_margin", lo=0, hi=0.5)
@@ -228,13 +229,13 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     Ts = 1.0 / validate.number(control_rate, "control_rate", lo=1, hi=1e6, unit="Hz")
     W = 1.0 / tau_max**2 if effort_weights is None else _positive_weights(effort_weights, n, "effort_weights")
     if objective != "time" and not np.any(W):
-        raise ValueError("effort_weights: expected at least one weight > 0 for the effort objective, got all zero")
+        raise InputError("effort_weights: expected at least one weight > 0 for the effort objective, got all zero")
     if objective == "effort":
         if duration is None:
-            raise ValueError("duration: the effort objective needs the motion's duration (s), got none")
+            raise InputError("duration: the effort objective needs the motion's duration (s), got none")
         duration = validate.number(duration, "duration", lo=_LEG_TIME[0], hi=_LEG_TIME[1], unit="s")
     elif duration is not None:
-        raise ValueError(f"duration: only the effort objective takes a fixed duration; objective {objective!r} "
+        raise InputError(f"duration: only the effort objective takes a fixed duration; objective {objective!r} "
                          f"chooses it, got {validate.describe(duration)}")
     q0, qf = _pose(q0, model, "q0"), _pose(qf, model, "qf")
     via = validate.reals(via, "via", f"via poses, shape (m, {n})")
@@ -243,7 +244,7 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     elif via.ndim == 1 and via.size == n:
         via = via[None, :]
     if via.ndim != 2 or via.shape[1] != n:
-        raise ValueError(f"via: expected via poses of shape (m, {n}), got shape {via.shape}")
+        raise InputError(f"via: expected via poses of shape (m, {n}), got shape {via.shape}")
     via = np.array([_pose(v, model, f"via[{k}]") for k, v in enumerate(via)]).reshape(-1, n)
     poses = [q0, *via, qf]
     names = ["q0", *(f"via[{k}]" for k in range(len(via))), "qf"]
@@ -254,9 +255,9 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
         if np.array_equal(poses[s], poses[s + 1]):
             what = (f"{names[s + 1]} is the same pose as {names[s]}" if legs > 1 else
                     "q0 and qf are the same pose")
-            raise ValueError(f"{names[s + 1]}: the motion does not move ({what}); give poses that differ")
+            raise InputError(f"{names[s + 1]}: the motion does not move ({what}); give poses that differ")
     if intervals < 2 * legs:
-        raise ValueError(f"intervals: expected at least two per leg ({2 * legs} for {legs} leg"
+        raise InputError(f"intervals: expected at least two per leg ({2 * legs} for {legs} leg"
                          f"{'s' if legs > 1 else ''}: a leg from or to rest needs an interval to speed up and one "
                          f"to slow down), got {intervals}")
     tau_limit = (1.0 - torque_margin) * tau_max

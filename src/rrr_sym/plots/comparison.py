@@ -11,6 +11,7 @@ import numpy as np
 from .._core.files import json_safe
 from .._core.validate import describe
 from .._core.text import text_table
+from ..errors import InputError
 from ..model.units import JointUnits
 from ..simulate.metrics import METRICS
 from .style import DESIRED, draw_limits, fit_ylim, joint_axes, joint_units, legend_beside, pyplot, torque_axis
@@ -24,20 +25,20 @@ COMPARISONS = ("error", "torque", "velocity")
 def _check_runs(results, labels):
     """The runs and their labels checked: results of one robot (joint count and types), one label each."""
     if isinstance(results, (str, bytes)) or not hasattr(results, "__len__") or len(results) == 0:
-        raise ValueError(f"results: expected a non-empty list of SimulationResult, got {describe(results)}")
+        raise InputError(f"results: expected a non-empty list of SimulationResult, got {describe(results)}")
     results = list(results)
     for i, r in enumerate(results):
         if not (hasattr(r, "q") and hasattr(r, "tau") and hasattr(r, "joint_types")):
-            raise ValueError(f"results[{i}]: expected a SimulationResult, got {describe(r)}")
+            raise InputError(f"results[{i}]: expected a SimulationResult, got {describe(r)}")
     labels = [f"run {i + 1}" for i in range(len(results))] if labels is None else list(labels)
     if len(labels) != len(results):
-        raise ValueError(f"labels: expected {len(results)} labels (one per result), got {len(labels)}")
+        raise InputError(f"labels: expected {len(results)} labels (one per result), got {len(labels)}")
     labels = [str(label) for label in labels]
     first = JointUnits(results[0]).types
     for i, r in enumerate(results[1:], start=1):
         types = JointUnits(r).types
         if types != first:
-            raise ValueError(f"results[{i}] ({labels[i]}): expected a run of the same robot as {labels[0]} "
+            raise InputError(f"results[{i}] ({labels[i]}): expected a run of the same robot as {labels[0]} "
                              f"({len(first)} joints: {', '.join(first)}), got {len(types)} joints: "
                              f"{', '.join(types)}")
     return results, labels

@@ -15,6 +15,7 @@ from .._core.validate import describe
 from .geometry import equal_scales, in_plane, motion_plane
 from .style import (DESIRED, DPI, controller_title, draw_limits, fit_ylim, joint_axes, joint_units, legend_beside,
                     pyplot, torque_axis)
+from ..errors import InputError
 
 __all__ = ["FIGURES", "ADAPTIVE_FIGURES", "LABELLED_PARAMETERS", "figure", "save_all"]
 
@@ -200,14 +201,14 @@ def figure(name: str, result, model=None, units="deg"):
     """
     if isinstance(name, str) and name in ADAPTIVE_FIGURES:
         if getattr(result, "pi_hat", None) is None:
-            raise ValueError(f"the {name} figure needs a result of the adaptive controller (its pi_hat)")
+            raise InputError(f"the {name} figure needs a result of the adaptive controller (its pi_hat)")
         return _parameters(result)
     if not isinstance(name, str) or name not in FIGURES:
-        raise ValueError(f"unknown figure {name!r}: expected one of {', '.join(FIGURES + ADAPTIVE_FIGURES)}")
+        raise InputError(f"unknown figure {name!r}: expected one of {', '.join(FIGURES + ADAPTIVE_FIGURES)}")
     if name == "path3d" and model is None:
-        raise ValueError("the path3d figure needs the model (for the tool positions)")
+        raise InputError("the path3d figure needs the model (for the tool positions)")
     if model is not None and getattr(model, "n", None) != np.shape(result.q)[1]:
-        raise ValueError(f"model: expected a model of the result's {np.shape(result.q)[1]} joints, "
+        raise InputError(f"model: expected a model of the result's {np.shape(result.q)[1]} joints, "
                          f"got {describe(model)}")
     units = joint_units(units, result, model)
     if name == "position":

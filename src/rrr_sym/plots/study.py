@@ -18,6 +18,7 @@ from .._core.files import check_output_folder, write_bytes_atomically
 from .._core.validate import describe
 from .._study_table import VALUE_TOLERANCE, check_figures, check_table, is_numeric, metric_label, metric_values
 from .style import DPI, fit_ylim, pyplot
+from ..errors import InputError
 
 __all__ = ["STUDY_FAILURES", "CELL_LABELS", "STUDY_DECADES", "ECDF_POINTS", "MAX_TICKS", "STUDY_BINS", "study_figure",
            "plot_study"]
@@ -53,7 +54,7 @@ def _study_axis(meta, name):
     for axis in meta["axes"]:
         if axis["name"] == name:
             return axis
-    raise ValueError(f"figure: axis {name!r} is not an axis of the study")
+    raise InputError(f"figure: axis {name!r} is not an axis of the study")
 
 
 def _axis_label(axis) -> str:
@@ -116,7 +117,7 @@ class _Coordinate:
             nearest = np.where(np.abs(v[below] - x) < np.abs(v[nearest] - x), below, nearest)
             off = np.abs(v[nearest] - x) > VALUE_TOLERANCE * np.maximum(np.abs(v[nearest]), 1e-300)
             if np.any(off):
-                raise ValueError(f"table: column {axis['name']} holds {x[np.argmax(off)]:g}, expected one of the "
+                raise InputError(f"table: column {axis['name']} holds {x[np.argmax(off)]:g}, expected one of the "
                                  f"axis values")
             self.index, self.centres = nearest, v
             self.log = _geometric(v)
@@ -135,7 +136,7 @@ class _Coordinate:
             found = column.astype(str)
             unknown = [t for t in found if t not in position]
             if unknown:
-                raise ValueError(f"table: column {axis['name']} holds {unknown[0]!r}, expected one of "
+                raise InputError(f"table: column {axis['name']} holds {unknown[0]!r}, expected one of "
                                  f"{', '.join(text)}")
             self.index = np.array([position[t] for t in found], dtype=np.int64)
             self.centres = np.arange(len(text), dtype=float)
@@ -563,7 +564,7 @@ def plot_study(table, meta, out, fmt: str = "png") -> list[pathlib.Path]:
 
     formats = FigureCanvasBase.get_supported_filetypes()
     if not isinstance(fmt, str) or fmt not in formats:
-        raise ValueError(f"fmt: expected one of {', '.join(sorted(formats))}, got {describe(fmt)}")
+        raise InputError(f"fmt: expected one of {', '.join(sorted(formats))}, got {describe(fmt)}")
     check_table(table, meta)
     specs = check_figures(meta.get("figures") or None, meta["axes"], meta["metrics"], int(meta["n"]),
                           tolerance=meta.get("tolerance"))

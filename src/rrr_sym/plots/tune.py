@@ -6,6 +6,7 @@ import pathlib
 import numpy as np
 
 from .style import controller_title, draw_limits, fit_ylim, joint_units, pyplot
+from ..errors import InputError
 
 __all__ = ["tune_figures"]
 
@@ -41,7 +42,7 @@ def tune_figures(result, out, units="deg", fmt: str = "png") -> list[str]:
     out = pathlib.Path(out)
     scenarios, before, after = list(result.scenarios), list(result.before), list(result.after)
     if not before or len(before) != len(after) or len(scenarios) != len(before):
-        raise ValueError(f"result: expected a TuneResult with one before and after run per scenario, got "
+        raise InputError(f"result: expected a TuneResult with one before and after run per scenario, got "
                          f"{len(scenarios)} scenarios, {len(before)} before, {len(after)} after")
     units = joint_units(units, before[0])
     n, S = units.n, len(scenarios)

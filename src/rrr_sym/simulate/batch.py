@@ -16,6 +16,7 @@ import numpy as np
 
 from .._core.validate import choice, integer, states, vector
 from ..control import Gains, GainSchedule
+from ..errors import InputError
 from ..model import native, physical_rows
 from .checks import SimulationDiverged, check_mass_matrix, regular
 from .parameters import check_parameters
@@ -33,23 +34,23 @@ class BatchRuns:
             gains = gains.at(0)
         if self.segments == 1:
             if isinstance(gains, GainSchedule):
-                raise ValueError(f"gains: expected a rrr_sym.control.Gains (this loop has constant gains), got a "
+                raise InputError(f"gains: expected a rrr_sym.control.Gains (this loop has constant gains), got a "
                                  f"GainSchedule of {gains.segments} segments")
             if not isinstance(gains, Gains):
-                raise ValueError(f"gains: expected a rrr_sym.control.Gains, got {type(gains).__name__}")
+                raise InputError(f"gains: expected a rrr_sym.control.Gains, got {type(gains).__name__}")
         elif not isinstance(gains, GainSchedule) or gains.segments != self.segments:
             got = f"a GainSchedule of {gains.segments} segments" if isinstance(gains, GainSchedule) \
                 else type(gains).__name__
-            raise ValueError(f"gains: expected a rrr_sym.control.GainSchedule of {self.segments} segments (the "
+            raise InputError(f"gains: expected a rrr_sym.control.GainSchedule of {self.segments} segments (the "
                              f"loop's), got {got}")
         if gains.Kp.shape[-1] != n:
-            raise ValueError(f"gains: expected gains for {n} joints, got {gains.Kp.shape[-1]}")
+            raise InputError(f"gains: expected gains for {n} joints, got {gains.Kp.shape[-1]}")
         if self.segments == 1:
             return np.zeros(1)
         samples = gains.starts / self.Ts
         whole = np.round(samples)
         if np.any(np.abs(samples - whole) > 1e-6 * np.maximum(1.0, whole)) or whole[-1] > self.K:
-            raise ValueError(f"gains: starts: expected segment starts on controller samples (multiples of "
+            raise InputError(f"gains: starts: expected segment starts on controller samples (multiples of "
                              f"{self.Ts:g} s) within the run's {self.K * self.Ts:g} s, got {gains.starts.tolist()}")
         return whole
 
@@ -58,7 +59,7 @@ class BatchRuns:
         pi0 = np.array(self.controller_model.casadi("dynamic_parameters")(p_controller)).ravel()
         for j, k in enumerate(self.adapted["columns"]):
             if not self.adapted["lo"][j] <= pi0[k] <= self.adapted["hi"][j]:
-                raise ValueError(f"p_controller: {self.adapted['names'][j]} = {pi0[k]:g} is outside its adaptation "
+                raise InputError(f"p_controller: {self.adapted['names'][j]} = {pi0[k]:g} is outside its adaptation "
                                  f"bounds [{self.adapted['lo'][j]:g}, {self.adapted['hi'][j]:g}]")
 
     def _check_mass_matrices(self, q0, p_plant, p_controller) -> None:
@@ -108,13 +109,13 @@ class BatchRuns:
             mapped = self.maps.get(name)
             if mapped is None:
                 if u_rows is not None:
-                    raise ValueError(f"u_{name}s was given, but this loop has no ParameterMap for those parameters")
+                    raise InputError(f"u_{name}s was given, but this loop has no ParameterMap for those parameters")
                 values[name] = np.tile(model.params, (N, 1))
                 continue
             u_rows = np.zeros((N, len(mapped.names))) if u_rows is None else \
                 states(u_rows, len(mapped.names), f"u_{name}s")[0]
             if len(u_rows) != N:
-                raise ValueError(f"u_{name}s: expected {N} rows (one per run), got {len(u_rows)}")
+                raise InputError(f"u_{name}s: expected {N} rows (one per run), got {len(u_rows)}")
             P = np.array([mapped(u) for u in u_rows]).reshape(N, len(model.params))  # as run computes each
             ok = physical_rows(P, model.param_names, model.n, self._moved[name])
             for k in range(N):
@@ -173,7 +174,7 @@ class BatchRuns:
             its exception takes its place in the list and the others are kept.
         """
         if self.fold_plant or "plant" in self.maps:
-            raise ValueError("run_many needs a loop built with fold=False or 'controller' (plant parameters as inputs)"
+            raise InputError("run_many needs a loop built with fold=False or 'controller' (plant parameters as inputs)"
                              + ("; this one maps them (plant_map): call run(u_plant=...)" if self.maps.get("plant")
                                 else ""))
         p_plants, _ = states(np.atleast_2d(p_plants) if np.ndim(p_plants) == 1 else p_plants,

@@ -10,7 +10,7 @@ import numpy as np
 
 from .._core.validate import describe, number
 from ..control import Adaptation, SlidingMode
-from ..errors import RunFailed
+from ..errors import InputError, RunFailed
 from ..model import Model, SingularMassMatrix
 from .graph import controller_periods, estimate_memory, memory_limit
 
@@ -109,9 +109,9 @@ def law_options(controller, adaptation, sliding_mode) -> tuple:
         if value is None:
             continue
         if not isinstance(value, cls):
-            raise ValueError(f"{name}: expected a rrr_sym.control.{cls.__name__}, got {describe(value)}")
+            raise InputError(f"{name}: expected a rrr_sym.control.{cls.__name__}, got {describe(value)}")
         if controller != own:
-            raise ValueError(f"{name}: options of the {own} controller, but the controller is "
+            raise InputError(f"{name}: options of the {own} controller, but the controller is "
                              f"{controller if isinstance(controller, str) else 'a callable'}")
     return ((adaptation or Adaptation()) if controller == "adaptive" else None,
             (sliding_mode or SlidingMode()) if controller == "smc" else None)
@@ -121,9 +121,9 @@ def check_models(plant, controller_model) -> None:
     """The plant and the controller's model: `Model`s of one robot."""
     for name, value in (("plant", plant), ("controller_model", controller_model)):
         if not isinstance(value, Model):
-            raise ValueError(f"{name}: expected a rrr_sym.Model (rrr_sym.load), got {describe(value)}")
+            raise InputError(f"{name}: expected a rrr_sym.Model (rrr_sym.load), got {describe(value)}")
     if plant.n != controller_model.n or plant.name != controller_model.name:
-        raise ValueError(f"controller_model: expected a model of the plant's robot {plant.name!r} "
+        raise InputError(f"controller_model: expected a model of the plant's robot {plant.name!r} "
                          f"({plant.n} joints), got {controller_model.name!r} ({controller_model.n} joints)")
 
 
@@ -144,7 +144,7 @@ def check_memory(n, duration, control_rate, record_every, noise, max_memory, ada
             lo, hi = (lo, mid) if fits else (mid, hi)
         ways.append(f"keep fewer samples with record_every >= {hi}")
     ways += ["use a shorter duration or a lower control_rate", "raise max_memory"]
-    raise ValueError(f"duration: the run of {K + 1:.4g} controller samples would hold about {_size(need)} "
+    raise InputError(f"duration: the run of {K + 1:.4g} controller samples would hold about {_size(need)} "
                      f"(estimate_memory), more than max_memory = {_size(limit)}; " + ", or ".join(ways))
 
 

@@ -9,6 +9,7 @@ import numpy as np
 from .._core.validate import choice, describe, integer, vector
 from ..control import CONTROLLERS, REGRESSOR_CONTROLLERS, Gains, GainSchedule, check_integral, check_sliding_gains
 from ..control.stability import StabilityWarning, check_gains, check_sliding_rate
+from ..errors import InputError
 from ..model import Model
 from ..trajectory import check_trajectory
 from .checks import check_memory, check_models, law_options
@@ -103,12 +104,12 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
         The state became non-finite or left `DIVERGENCE_BOUND`.
     """
     if not isinstance(model, Model):
-        raise ValueError(f"model: expected a rrr_sym.Model (rrr_sym.load), got {describe(model)}")
+        raise InputError(f"model: expected a rrr_sym.Model (rrr_sym.load), got {describe(model)}")
     plant = model if plant is None else plant
     controller_model = model if controller_model is None else controller_model
     if not isinstance(plant, Model) or plant.name != model.name or plant.n != model.n:
         got = f"{plant.name!r} ({plant.n} joints)" if isinstance(plant, Model) else describe(plant)
-        raise ValueError(f"plant: expected a model of {model.name!r} ({model.n} joints), got {got}")
+        raise InputError(f"plant: expected a model of {model.name!r} ({model.n} joints), got {got}")
     check_models(plant, controller_model)
     n = model.n
     check_trajectory(trajectory, n)
@@ -124,13 +125,13 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
         gains = Gains(*(vector(default if v is None else v, n, name, broadcast=True, lo=0)
                         for v, default, name in ((Kp, 400.0, "Kp"), (Kd, 40.0, "Kd"), (Ki, 0.0, "Ki"))))
     elif not isinstance(gains, (Gains, GainSchedule)):
-        raise ValueError(f"gains: expected a rrr_sym.control.Gains or GainSchedule, got {describe(gains)}")
+        raise InputError(f"gains: expected a rrr_sym.control.Gains or GainSchedule, got {describe(gains)}")
     elif any(v is not None for v in (Kp, Kd, Ki)):
-        raise ValueError("gains: given together with Kp, Kd or Ki; give the gains one way")
+        raise InputError("gains: given together with Kp, Kd or Ki; give the gains one way")
     elif gains.Kp.shape[-1] != n:
-        raise ValueError(f"gains: expected gains for {n} joints, got {gains.Kp.shape[-1]}")
+        raise InputError(f"gains: expected gains for {n} joints, got {gains.Kp.shape[-1]}")
     if isinstance(gains, GainSchedule) and (callable(controller) or controller == "smc"):
-        raise ValueError("gains: a GainSchedule is for the built-in ctc, pdg, pid and adaptive controllers, got "
+        raise InputError("gains: a GainSchedule is for the built-in ctc, pdg, pid and adaptive controllers, got "
                          f"{'a controller of your own' if callable(controller) else 'smc'}")
     check_integral(controller, gains.Ki)
     if isinstance(gains, Gains):

@@ -18,6 +18,7 @@ import numpy as np
 from .._core.validate import integer, number
 from ..control import GainSchedule
 from .state import OUTPUTS
+from ..errors import InputError
 
 __all__ = ["rk4_step", "repeat", "controller_periods", "gain_segments", "kept_rows", "kept_steps", "estimate_memory", "memory_limit",
            "REPEAT_BASE", "MAX_PERIODS", "RESULT_ARRAYS"]
@@ -78,14 +79,14 @@ def controller_periods(duration, control_rate, dt):
     dt = Ts if dt is None else number(dt, "dt", lo=0, lo_open=True, unit="s")
     substeps = Ts / dt
     if dt > Ts * (1 + 1e-9) or abs(substeps - round(substeps)) > 1e-6 * substeps:
-        raise ValueError(
+        raise InputError(
             f"dt = {dt:g} s must divide the controller period 1/control_rate = {Ts:g} s into whole steps"
         )
     K = round(duration / Ts)
     if K < 1:
-        raise ValueError(f"duration: {duration:g} s is shorter than one controller period ({Ts:g} s)")
+        raise InputError(f"duration: {duration:g} s is shorter than one controller period ({Ts:g} s)")
     if K >= MAX_PERIODS:
-        raise ValueError(f"duration: {duration:g} s at control_rate = {control_rate:g} Hz is {K:.3g} controller "
+        raise InputError(f"duration: {duration:g} s at control_rate = {control_rate:g} Hz is {K:.3g} controller "
                          f"periods, more than the {MAX_PERIODS:.3g} a run can index; shorten it or lower control_rate")
     return Ts, int(round(substeps)), int(K)
 

@@ -23,6 +23,7 @@ from .._core.validate import choice, describe, integer, states, vector
 from ..control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, Gains, GainSchedule, \
     check_integral, check_sliding_gains, control_law, controller_terms, integrate_error, regressor_law, \
     scheduled_gains
+from ..errors import InputError
 from ..model import native
 from ..model.folded import folded_functions
 from ..trajectory import check_trajectory
@@ -125,7 +126,7 @@ class ClosedLoop(BatchRuns):
         controller = choice(controller, CONTROLLERS, "controller")
         self.segments = integer(segments, "segments", lo=1, hi=MAX_SEGMENTS)
         if self.segments > 1 and controller == "smc":
-            raise ValueError("segments: smc takes constant gains (its boundary layer follows Kd); got "
+            raise InputError("segments: smc takes constant gains (its boundary layer follows Kd); got "
                              f"{self.segments} segments")
         check_models(plant, controller_model)
         check_trajectory(trajectory, plant.n)
@@ -137,24 +138,24 @@ class ClosedLoop(BatchRuns):
         self.outputs = OUTPUTS + ((ADAPTIVE_OUTPUT,) if self.adapted is not None else ())
         self.record_every = integer(record_every, "record_every", lo=1)
         if not isinstance(noise, (bool, np.bool_)):
-            raise ValueError(f"noise: expected True or False, got {noise!r}")
+            raise InputError(f"noise: expected True or False, got {noise!r}")
         self.noise = bool(noise)
         check_memory(plant.n, duration, control_rate, self.record_every, self.noise, max_memory,
                       0 if self.adapted is None else len(self.adapted["columns"]))
         self.plant, self.controller_model, self.trajectory = plant, controller_model, trajectory
         if not (fold is True or fold is False or (isinstance(fold, str) and fold == "controller")):
-            raise ValueError(f"fold must be True, False or 'controller', got {fold!r}")
+            raise InputError(f"fold must be True, False or 'controller', got {fold!r}")
         if not isinstance(limits, (bool, np.bool_)):
-            raise ValueError(f"limits: expected True or False, got {limits!r}")
+            raise InputError(f"limits: expected True or False, got {limits!r}")
         self.controller, self.limits = controller, bool(limits)
         self.maps = {}
         for name, mapped, model in (("plant", plant_map, plant), ("controller", controller_map, controller_model)):
             if mapped is None:
                 continue
             if not isinstance(mapped, ParameterMap):
-                raise ValueError(f"{name}_map: expected a rrr_sym.simulate.ParameterMap, got {describe(mapped)}")
+                raise InputError(f"{name}_map: expected a rrr_sym.simulate.ParameterMap, got {describe(mapped)}")
             if len(mapped.base) != len(model.params):
-                raise ValueError(f"{name}_map: expected a map of the {len(model.params)} parameters of "
+                raise InputError(f"{name}_map: expected a map of the {len(model.params)} parameters of "
                                  f"{model.name}, got one of {len(mapped.base)}")
             self.maps[name] = mapped
         self._moved = {name: moved_parameters(model, self.maps[name]) for name, model in
@@ -431,27 +432,27 @@ class ClosedLoop(BatchRuns):
         values = {"q0": q0, "qd0": qd0, "Kp": Kp, "Kd": Kd, "Ki": Ki}
         names = [name for name, _ in self.law_inputs()]
         if sorted(law or {}) != sorted(names):
-            raise ValueError(f"law: this loop takes {', '.join(names) or 'no law inputs'}, got "
+            raise InputError(f"law: this loop takes {', '.join(names) or 'no law inputs'}, got "
                              f"{', '.join(sorted(law or {})) or 'none'}")
         values.update(law or {})
         if (starts is None) != (self.segments == 1):
-            raise ValueError(f"starts: this loop has {self.segments} segment(s): give starts exactly when it has more "
+            raise InputError(f"starts: this loop has {self.segments} segment(s): give starts exactly when it has more "
                              "than one")
         if starts is not None:
             values["starts"] = starts
         if self.noise:
             values["noise"] = casadi.DM.zeros(2 * self.n, self.K + 1) if noise is None else noise
         elif noise is not None:
-            raise ValueError("noise was given, but this loop was built without a noise input (noise=False)")
+            raise InputError("noise was given, but this loop was built without a noise input (noise=False)")
         for name, value in (("p_plant", p_plant), ("p_controller", p_controller), ("u_plant", u_plant),
                             ("u_controller", u_controller)):
             if name in self.function.name_in():
                 if value is None:
-                    raise ValueError(f"{name}: this loop takes it as an input (not folded); pass it")
+                    raise InputError(f"{name}: this loop takes it as an input (not folded); pass it")
                 values[name] = value
             elif value is not None:
                 why = "maps" if f"u_{name[2:]}" in self.function.name_in() else "has"
-                raise ValueError(f"{name} was given, but this loop {why} those parameters "
+                raise InputError(f"{name} was given, but this loop {why} those parameters "
                                  f"{'folded in' if why == 'has' else 'by a ParameterMap (give u_' + name[2:] + ')'}")
         return self.function.call(values)
 
@@ -510,13 +511,13 @@ class ClosedLoop(BatchRuns):
         q0 = vector(ref0[0] if q0 is None else q0, n, "q0")
         qd0 = vector(ref0[1] if qd0 is None else qd0, n, "qd0")
         if noise is not None and not self.noise:
-            raise ValueError("noise was given, but this loop was built without a noise input (noise=False)")
+            raise InputError("noise was given, but this loop was built without a noise input (noise=False)")
         if noise is None:
             w = np.zeros((K + 1, 2 * n)) if self.noise else None
         else:
             w, rows = states(noise, 2 * n, "noise")
             if rows != K + 1:
-                raise ValueError(f"noise: expected shape ({K + 1}, {2 * n}) (a row per controller sample, q then "
+                raise InputError(f"noise: expected shape ({K + 1}, {2 * n}) (a row per controller sample, q then "
                                  f"qd), got shape {w.shape}")
         args = [q0, qd0] + ([w] if self.noise else []) + [gains.Kp.ravel(), gains.Kd.ravel(), gains.Ki]
         values = {}
@@ -525,10 +526,10 @@ class ClosedLoop(BatchRuns):
                                                self.controller_model, u_controller)):
             mapped = self.maps.get(name[2:])
             if mapped is None and u is not None:
-                raise ValueError(f"u_{name[2:]} was given, but this loop has no ParameterMap for those parameters")
+                raise InputError(f"u_{name[2:]} was given, but this loop has no ParameterMap for those parameters")
             if mapped is not None:
                 if value is not None:
-                    raise ValueError(f"{name} was given, but this loop maps those parameters (a ParameterMap): "
+                    raise InputError(f"{name} was given, but this loop maps those parameters (a ParameterMap): "
                                      f"give u_{name[2:]}")
                 u = np.zeros(len(mapped.names)) if u is None else vector(u, len(mapped.names), f"u_{name[2:]}")
                 values[name] = mapped(u)
@@ -539,7 +540,7 @@ class ClosedLoop(BatchRuns):
                 args.append(u)
             elif folded:
                 if value is not None:
-                    raise ValueError(f"{name} was given, but this loop has those parameters folded in; "
+                    raise InputError(f"{name} was given, but this loop has those parameters folded in; "
                                      "build it with fold=False (or fold='controller' for p_plant)")
                 values[name] = model.params
             else:

@@ -7,6 +7,7 @@ import casadi
 import numpy as np
 
 from .._core.validate import describe, vector
+from ..errors import InputError
 from ..model import check_physical
 
 __all__ = ["ParameterMap", "moved_parameters", "check_parameters"]
@@ -47,11 +48,11 @@ class ParameterMap:
         base = np.array(vector(self.base, np.size(self.base), "ParameterMap: base"), dtype=float)
         names = tuple(self.names) if not isinstance(self.names, str) else (self.names,)
         if not all(isinstance(name, str) and name for name in names):
-            raise ValueError(f"ParameterMap: names: expected non-empty strings, got {describe(self.names)}")
+            raise InputError(f"ParameterMap: names: expected non-empty strings, got {describe(self.names)}")
         matrix = np.array(self.matrix, dtype=float).reshape(len(base), -1) if np.size(self.matrix) or not names \
             else np.zeros((len(base), 0))
         if matrix.shape != (len(base), len(names)) or not np.all(np.isfinite(matrix)):
-            raise ValueError(f"ParameterMap: matrix: expected finite numbers of shape ({len(base)}, {len(names)}) "
+            raise InputError(f"ParameterMap: matrix: expected finite numbers of shape ({len(base)}, {len(names)}) "
                              f"(a column per name), got shape {np.shape(self.matrix)}")
         for attribute, value in (("base", base), ("matrix", matrix), ("names", names)):
             object.__setattr__(self, attribute, value)
@@ -95,4 +96,4 @@ def check_parameters(model, p: np.ndarray, what: str, names, u: np.ndarray, move
         check_physical({model.param_names[k]: float(p[k]) for k in moved}, model.n)
     except ValueError as exc:
         shown = ", ".join(f"{name}={value:g}" for name, value in zip(names, u))
-        raise ValueError(f"{what} ({shown}): {str(exc).removeprefix('with_params: ')}") from None
+        raise InputError(f"{what} ({shown}): {str(exc).removeprefix('with_params: ')}") from None

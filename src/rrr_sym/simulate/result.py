@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._core.files import json_safe, write_atomically, write_text_atomically
+from ..errors import InputError
 from ..model.units import as_joint_units
 from .metrics import CHATTER_FLOOR, CHATTER_SHARE, CHATTER_WINDOW, METRICS, SETTLING_TOLERANCE
 
@@ -190,10 +191,10 @@ class SimulationResult:
             ``info`` not a dict, or a key that is not one of `INFO_KEYS`.
         """
         if not isinstance(info, dict):
-            raise ValueError(f"{what}: expected a dict, got {type(info).__name__}")
+            raise InputError(f"{what}: expected a dict, got {type(info).__name__}")
         unknown = sorted(str(key) for key in info if key not in cls.INFO_KEYS)
         if unknown:
-            raise ValueError(f"{what}: unknown key{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} (expected "
+            raise InputError(f"{what}: unknown key{'s' if len(unknown) > 1 else ''} {', '.join(unknown)} (expected "
                              f"some of {', '.join(cls.INFO_KEYS)})")
         return {cls.INFO_KEYS[key]: value for key, value in info.items()}
 
@@ -236,7 +237,7 @@ class SimulationResult:
         if self._every > 1:
             why = ("the metrics accumulated by the loop are for settling_tolerance = "
                    f"{acc['settling_tolerance']:g}" if acc is not None else "the loop's accumulated metrics are missing")
-            raise ValueError(f"record_every = {self.record_every}: the rows kept are not every step and "
+            raise InputError(f"record_every = {self.record_every}: the rows kept are not every step and "
                              f"{why}, so this metric cannot be computed from them; run with record_every = 1")
         return None
 
@@ -253,7 +254,7 @@ class SimulationResult:
         (`rrr_sym.control.sliding_variables`), of the plant's state (not the measured one).
         """
         if self.Kp is None or self.Kd is None:
-            raise ValueError("sliding_variable: the result has no gains recorded (Kp, Kd)")
+            raise InputError("sliding_variable: the result has no gains recorded (Kp, Kd)")
         Kp, Kd = self.Kp, self.Kd
         if Kp.ndim == 2:   # a gain schedule: each sample's segment
             segment = np.searchsorted(self.gain_starts, self.t + 1e-9 * self.dt, side="right") - 1
@@ -349,7 +350,7 @@ class SimulationResult:
             sign changes between samples that were dropped cannot be seen.
         """
         if self._every > 1:
-            raise ValueError(f"record_every = {self.record_every}: chattering_onset needs every controller "
+            raise InputError(f"record_every = {self.record_every}: chattering_onset needs every controller "
                              "sample (sign changes between dropped samples cannot be seen); run with record_every = 1")
         feedforward = 0.0 if self.tau_feedforward is None else self.tau_feedforward
         f = self.tau_demand - feedforward
@@ -497,31 +498,31 @@ class SimulationResult:
         """
         path = pathlib.Path(path)
         if not path.is_file():
-            raise ValueError(f"{path}: no such file (expected a results.npz written by SimulationResult.to_npz)")
+            raise InputError(f"{path}: no such file (expected a results.npz written by SimulationResult.to_npz)")
         try:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {key: data[key] for key in data.files}
         except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-            raise ValueError(f"{path}: not a NumPy .npz file of a simulation result ({exc})") from None
+            raise InputError(f"{path}: not a NumPy .npz file of a simulation result ({exc})") from None
         fmt = arrays.get("format")
         if fmt is None or fmt.shape != () or str(fmt) != cls.NPZ_FORMAT:
-            raise ValueError(f"{path}: not a simulation result written by SimulationResult.to_npz (its 'format' "
+            raise InputError(f"{path}: not a simulation result written by SimulationResult.to_npz (its 'format' "
                              f"is {'missing' if fmt is None else repr(fmt.tolist())}, expected "
                              f"{cls.NPZ_FORMAT!r}); write it again with this version of rrr_sym")
         version = arrays.get("format_version")
         if version is None or version.shape != () or int(version) != cls.NPZ_VERSION:
-            raise ValueError(f"{path}: format version {None if version is None else version.tolist()}, "
+            raise InputError(f"{path}: format version {None if version is None else version.tolist()}, "
                              f"expected {cls.NPZ_VERSION}")
         needed = [k for k in cls.NPZ_KEYS if k != "error"] + ["tau_max", "settling_tolerance", "info"]
         missing = [k for k in needed if k not in arrays]
         if missing:
-            raise ValueError(f"{path}: the result is incomplete: no {', '.join(missing)}")
+            raise InputError(f"{path}: the result is incomplete: no {', '.join(missing)}")
         try:
             info = json.loads(str(arrays["info"]))
         except ValueError as exc:
-            raise ValueError(f"{path}: 'info' is not valid JSON ({exc})") from None
+            raise InputError(f"{path}: 'info' is not valid JSON ({exc})") from None
         if not isinstance(info, dict):
-            raise ValueError(f"{path}: 'info' is not a JSON object")
+            raise InputError(f"{path}: 'info' is not a JSON object")
         recorded = cls.recorded_attributes(info, f"{path}: info")
         accumulated = {key.removeprefix("accumulated_"): value for key, value in arrays.items()
                        if key.startswith("accumulated_")}
@@ -533,13 +534,13 @@ class SimulationResult:
         bad = [k for k, v in fields.items() if k != "t" and (v.ndim != 2 or v.shape != fields["q"].shape)]
         if fields["t"].ndim != 1 or n is None or bad or fields["t"].shape[0] != fields["q"].shape[0] \
                 or arrays["tau_max"].shape != (n,):
-            raise ValueError(f"{path}: the arrays' shapes do not agree (t {fields['t'].shape}, q "
+            raise InputError(f"{path}: the arrays' shapes do not agree (t {fields['t'].shape}, q "
                              f"{fields['q'].shape}, tau_max {arrays['tau_max'].shape}"
                              + (f", {', '.join(f'{k} {fields[k].shape}' for k in bad)})" if bad else ")"))
         pi_hat, pi_names = arrays.get("pi_hat"), arrays.get("pi_hat_names")
         if (pi_hat is None) != (pi_names is None) or (pi_hat is not None and (
                 pi_hat.ndim != 2 or pi_hat.shape[0] != fields["t"].shape[0] or pi_names.shape != (pi_hat.shape[1],))):
-            raise ValueError(f"{path}: pi_hat {None if pi_hat is None else pi_hat.shape} and pi_hat_names "
+            raise InputError(f"{path}: pi_hat {None if pi_hat is None else pi_hat.shape} and pi_hat_names "
                              f"{None if pi_names is None else pi_names.shape} do not agree with t {fields['t'].shape}")
         return cls(**fields, tau_max=arrays["tau_max"], tau_feedforward=arrays.get("tau_feedforward"),
                    settling_tolerance=float(arrays["settling_tolerance"]), accumulated=accumulated or None,

@@ -14,6 +14,7 @@ import casadi
 import numpy as np
 
 from .metrics import SUMS
+from ..errors import InputError
 
 __all__ = ["LoopState", "StateParts", "OUTPUTS", "ADAPTIVE_OUTPUT"]
 
@@ -193,7 +194,7 @@ class LoopState:
         out = []
         for value, size, name in ((sums, self.sums_size, "sums"), (pi_hat, self.adapted, "pi_hat")):
             if (value is None) != (size == 0):
-                raise ValueError(f"{name}: this layout carries {size} values; give "
+                raise InputError(f"{name}: this layout carries {size} values; give "
                                  f"{'them' if size else 'None'}")
             out += [] if size == 0 else [value]
         return out

@@ -11,6 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from ..errors import InputError
 from ..model.limits import LIMIT_SLACK, first_outside
 from ..model.units import JointUnits
 from .schema import DEFAULT_MOVE_TIME, SEED_MOVE, TaskError
@@ -74,12 +75,12 @@ def default_move(manifest: dict, robot: str, angles: str = "deg") -> tuple:
         try:
             a, b = (float(x) for x in joint["q_limits"])
         except (KeyError, TypeError, ValueError):
-            raise ValueError(f"joint {j + 1} has no q_limits [lo, hi] in manifest.json to derive a default move "
+            raise InputError(f"joint {j + 1} has no q_limits [lo, hi] in manifest.json to derive a default move "
                              f"from") from None
         if kind == "revolute":
             a, b = max(a, -math.pi), min(b, math.pi)
         if not (math.isfinite(a) and math.isfinite(b) and a < b):
-            raise ValueError(f"joint {j + 1}: q_limits [{a:g}, {b:g}] in manifest.json: expected finite lo < hi "
+            raise InputError(f"joint {j + 1}: q_limits [{a:g}, {b:g}] in manifest.json: expected finite lo < hi "
                              f"to derive a default move from")
         lo.append(a)
         hi.append(b)

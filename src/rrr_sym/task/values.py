@@ -14,6 +14,7 @@ import numpy as np
 
 from .._core import validate
 from .schema import SCENARIO_OFFSET_M_MAX, SCENARIO_OFFSET_MAX, Key, TaskError
+from ..errors import InputError
 
 def as_written(value, from_flag: bool) -> str:
     """The value as the user wrote it, for messages: the words of a flag, or the TOML value.
@@ -74,7 +75,7 @@ def check_value(key: Key, value, where: str, n: int | None, from_flag: bool = Fa
         else:
             value_in = value
             if key.kind in ("number", "joints", "numbers", "integer") and _contains_bool(value):
-                raise ValueError("booleans")
+                raise InputError("booleans")
         bounds = dict(lo=key.lo, hi=key.hi, lo_open=key.lo_open, hi_open=key.hi_open)
         if key.kind == "number":
             return validate.number(value_in, where, **bounds)
@@ -84,32 +85,32 @@ def check_value(key: Key, value, where: str, n: int | None, from_flag: bool = Fa
             return validate.vector(value_in, key.size, where, **bounds)
         if key.kind == "integer":
             if isinstance(value_in, float):   # a task file's 4.0, refused as the flag's "4.0" is
-                raise ValueError("a float")
+                raise InputError("a float")
             return validate.integer(value_in, where, lo=key.lo, hi=key.hi)
         if key.kind == "choice":
             return validate.choice(value_in, key.options, where)
         if key.kind == "bool":
             if not isinstance(value_in, bool):
-                raise ValueError("not a bool")
+                raise InputError("not a bool")
             return value_in
         if key.kind == "poses":
             poses = value_in
             if not isinstance(poses, list) or not poses:
-                raise ValueError("not a list")
+                raise InputError("not a list")
             if not isinstance(poses[0], list):  # one pose written as a flat list
                 poses = [poses]
             if from_flag:
                 poses = [[float(v) for v in pose] for pose in poses]
             elif _contains_bool(poses):
-                raise ValueError("booleans")
+                raise InputError("booleans")
             return [validate.vector(pose, n, where, **bounds) for pose in poses]
         if key.kind == "scenarios":
             items = [value_in] if from_flag and isinstance(value_in, str) else value_in
             if not isinstance(items, list) or not items or not all(isinstance(s, str) for s in items):
-                raise ValueError("not a list of strings")
+                raise InputError("not a list of strings")
             return list(items)
         if not isinstance(value_in, str) or not value_in:
-            raise ValueError("not a string")
+            raise InputError("not a string")
         return value_in
     except (ValueError, TypeError, OverflowError):
         raise TaskError(f"{where}: expected {key.expected(n)}, got {as_written(value, from_flag)}") from None

@@ -24,6 +24,7 @@ import casadi
 import numpy as np
 
 from .._core import validate
+from ..errors import InputError
 
 __all__ = ["Trajectory", "BaseTrajectory", "check_trajectory", "numeric_times", "symbolic_time", "column_like"]
 
@@ -145,13 +146,13 @@ def check_trajectory(trajectory, n: int) -> None:
     missing = [a for a in ("evaluate", "casadi") if not callable(getattr(trajectory, a, None))]
     missing += [] if hasattr(trajectory, "duration") else ["duration"]
     if missing:
-        raise ValueError(f"trajectory: expected a trajectory of rrr_sym.trajectory for {n} joints (with evaluate, "
+        raise InputError(f"trajectory: expected a trajectory of rrr_sym.trajectory for {n} joints (with evaluate, "
                          f"casadi and duration), got {validate.describe(trajectory)} (no {', '.join(missing)})")
     size = getattr(trajectory, "n", None)
     if size is None:
         size = np.size(trajectory.evaluate(0.0)[0])
     if size != n:
-        raise ValueError(f"trajectory: expected a trajectory for the model's {n} joints, got one for {size}")
+        raise InputError(f"trajectory: expected a trajectory for the model's {n} joints, got one for {size}")
 
 
 def numeric_times(t):
@@ -177,10 +178,10 @@ def numeric_times(t):
     expected = "a number or a 1-D array of times, shape (N,)"
     a = validate.reals(t, "t", expected)
     if a.ndim > 1:
-        raise ValueError(f"t: expected {expected}, got shape {a.shape}")
+        raise InputError(f"t: expected {expected}, got shape {a.shape}")
     nan = np.flatnonzero(np.isnan(a))
     if nan.size:
-        raise ValueError(f"t: expected times that are not NaN, got NaN at index {nan[0]}")
+        raise InputError(f"t: expected times that are not NaN, got NaN at index {nan[0]}")
     return a.reshape(-1), np.ndim(t) == 0
 
 
@@ -204,12 +205,12 @@ def symbolic_time(t):
     """
     if isinstance(t, casadi.DM):
         if t.shape != (1, 1):
-            raise ValueError(f"t: expected a CasADi scalar (1 x 1), got shape {t.shape[0]} x {t.shape[1]}")
+            raise InputError(f"t: expected a CasADi scalar (1 x 1), got shape {t.shape[0]} x {t.shape[1]}")
         t = float(t)
     if not isinstance(t, (casadi.SX, casadi.MX)):
         return casadi.DM(validate.number(t, "t", unit="s"))
     if t.shape != (1, 1):
-        raise ValueError(f"t: expected a CasADi scalar (1 x 1), got shape {t.shape[0]} x {t.shape[1]}")
+        raise InputError(f"t: expected a CasADi scalar (1 x 1), got shape {t.shape[0]} x {t.shape[1]}")
     return t
 
 

@@ -13,6 +13,7 @@ import casadi
 import numpy as np
 
 from .._core import validate
+from ..errors import InputError
 from ..model.limits import within_limits
 from .base import BaseTrajectory
 from .ik import ELBOWS, SHOULDERS, euclidean_norm, is_rrr_arm, numeric_ik, rrr_ik, rrr_ik_continuous
@@ -131,7 +132,7 @@ def _line_move(who, model, start, target, duration, profile, shoulder, elbow, co
     """`task_space_move` with ``path="line"``: a `CartesianLine`, its duration from the limits when omitted."""
     unknown = sorted(set(limits) - {"qd_max", "qdd_max"})
     if unknown:
-        raise ValueError(f"{who}: unknown keyword {unknown[0]!r}; the limits are qd_max and qdd_max")
+        raise InputError(f"{who}: unknown keyword {unknown[0]!r}; the limits are qd_max and qdd_max")
     vmax = joint_limit(limits.get("qd_max"), model.n, f"{who}: qd_max")
     amax = joint_limit(limits.get("qdd_max"), model.n, f"{who}: qdd_max")
 
@@ -142,7 +143,7 @@ def _line_move(who, model, start, target, duration, profile, shoulder, elbow, co
     if duration is not None:
         return line(duration)
     if vmax is None and amax is None:
-        raise ValueError(f"{who}: give a duration, or qd_max and/or qdd_max for the shortest line within them")
+        raise InputError(f"{who}: give a duration, or qd_max and/or qdd_max for the shortest line within them")
     if not np.any(np.asarray(target) != np.asarray(start)):
         return line(0.0)
     # Along a fixed path q(t) = Q(s(t / T)): the rates scale exactly as 1/T and 1/T^2, so one probe
@@ -339,11 +340,11 @@ class CartesianLine(BaseTrajectory):
         with np.errstate(over="ignore"):
             D = target - start
         if not np.all(np.isfinite(D)):
-            raise ValueError(f"{who}: target_xyz - start_xyz overflows; expected points of a physical size (m)")
+            raise InputError(f"{who}: target_xyz - start_xyz overflows; expected points of a physical size (m)")
         moves = bool(np.any(D != 0.0))
         T = validate.number(self.duration, f"{who}: duration", lo=None if moves else 0.0, unit="s")
         if moves and T <= 0.0:
-            raise ValueError(f"{who}: duration: expected a value > 0 s when start_xyz != target_xyz, got {T:g}")
+            raise InputError(f"{who}: duration: expected a value > 0 s when start_xyz != target_xyz, got {T:g}")
         set_("duration", T)
         if moves:
             check_scale(who, D, T, *fixed_shape_rates(T, PEAKS[self.profile]))
@@ -352,7 +353,7 @@ class CartesianLine(BaseTrajectory):
         set_("method", "closed form" if rrr else "numeric")
         if self.control_rate is None:
             if not rrr:
-                raise ValueError(
+                raise InputError(
                     f"{who}: control_rate: required for robot {model.name!r}, whose inverse kinematics is numeric "
                     "(the line is solved at the controller's samples); expected a rate in Hz, got None")
             rate = _CHECK_RATE
@@ -361,7 +362,7 @@ class CartesianLine(BaseTrajectory):
             set_("control_rate", rate)
         if T * rate > 1e7:
             blame = "control_rate" if self.control_rate is not None else f"duration (checked at {rate:g} Hz)"
-            raise ValueError(f"{who}: {blame}: {rate:g} Hz over {T:g} s is {T * rate:.3g} samples; expected "
+            raise InputError(f"{who}: {blame}: {rate:g} Hz over {T:g} s is {T * rate:.3g} samples; expected "
                              "at most 1e7 (a shorter move or a lower rate)")
         if self.q_guess is not None:
             set_("q_guess", readonly(np.array(validate.vector(self.q_guess, n, f"{who}: q_guess"))))
@@ -490,13 +491,13 @@ class CartesianLine(BaseTrajectory):
             else:
                 why = (f"numeric inverse kinematics misses it by {miss:.3g} m (out of reach, or a branch the "
                        "integration cannot follow)")
-            raise ValueError(f"{who}: the line from start_xyz to target_xyz leaves the workspace: "
+            raise InputError(f"{who}: the line from start_xyz to target_xyz leaves the workspace: "
                              f"{self._where(t, x)}: no inverse-kinematics solution: {why}")
         sv = np.linalg.svd(model.jacobian(q)[:3], compute_uv=False)
         r = min(self.n, 3)
         ratio = sv[r - 1] / sv[0] if sv[0] > 0 else 0.0
         if ratio < _SINGULAR_RATIO:
-            raise ValueError(
+            raise InputError(
                 f"{who}: the line from start_xyz to target_xyz passes through a singular pose {self._where(t, x)}: "
                 f"at the joints {_vector_text(q)} where the position Jacobian has sigma_min / sigma_max = {ratio:.3g} "
                 f"(below {_SINGULAR_RATIO:g}): the joint rates would grow without bound; move the line away from "
@@ -514,7 +515,7 @@ class CartesianLine(BaseTrajectory):
         jump = np.abs(np.diff(Q, axis=0) - 0.5 * h * (Qd[1:] + Qd[:-1]))
         if jump.size and np.max(jump) > _JUMP_TOL:
             k, j = np.unravel_index(int(np.argmax(jump > _JUMP_TOL)), jump.shape)
-            raise ValueError(
+            raise InputError(
                 f"{who}: the inverse kinematics changes branch on the way: between t = {times[k]:.6g} and "
                 f"{times[k + 1]:.6g} s q[{j}] jumps from {Q[k, j]:.6g} to {Q[k + 1, j]:.6g}, more than its "
                 f"velocity accounts for: the line passes near a singular pose {self._where(times[k + 1], X[k + 1])}")
@@ -522,7 +523,7 @@ class CartesianLine(BaseTrajectory):
         outside = ~within_limits(Q, model.q_limits)
         if np.any(outside):
             k, j = np.unravel_index(int(np.argmax(outside)), outside.shape)
-            raise ValueError(
+            raise InputError(
                 f"{who}: the line from start_xyz to target_xyz leaves the joint limits {self._where(times[k], X[k])}: "
                 f"it needs q[{j}] = {Q[k, j]:.6g}, outside [{lo[j]:.6g}, {hi[j]:.6g}]")
         for name, quantity, values, limit, power in (("qd_max", "velocity", Qd, self.qd_max, 1),
@@ -533,7 +534,7 @@ class CartesianLine(BaseTrajectory):
             k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
             if ratio[k, j] > 1 + RATE_SLACK:
                 longer = ceil_significant(self.duration * ratio[k, j] ** (1.0 / power))
-                raise ValueError(
+                raise InputError(
                     f"{who}: q[{j}] exceeds {name}[{j}] = {limit[j]:.6g}: its {quantity} is {values[k, j]:.6g} "
                     f"{self._where(times[k], X[k])}, with duration {self.duration:.6g} s; about {longer:.6g} s "
                     "keeps it within the limit (the rates along a line scale as 1/duration and 1/duration^2)")

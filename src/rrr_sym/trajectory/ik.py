@@ -27,6 +27,7 @@ import casadi
 import numpy as np
 
 from .._core import validate
+from ..errors import InputError
 from ..model import limits
 from ..model.units import joint_types
 
@@ -87,7 +88,7 @@ class IKSolution:
             The solve failed; the message gives ``what`` and the reason.
         """
         if not self.success:
-            raise ValueError(f"{what}: no inverse-kinematics solution: {self.reason}")
+            raise InputError(f"{what}: no inverse-kinematics solution: {self.reason}")
         return self.q
 
 
@@ -146,7 +147,7 @@ def _rrr_geometry(model):
             return None, f"joint {i} is {joint.get('type')!r}, expected 'revolute'"
     missing = [k for k in ("a", "alpha", "d", "theta") if k not in joints[0]]
     if missing or "tool" not in m:
-        raise ValueError(
+        raise InputError(
             f"rrr_ik: the manifest of {name!r} has no DH table ({', '.join(missing) or 'tool'} missing); "
             "regenerate the model folder with `make derive`"
         )
@@ -263,7 +264,7 @@ def rrr_ik(model, xyz, shoulder: str = "front", elbow: str = "up") -> IKSolution
     elbow = validate.choice(elbow, ELBOWS, "rrr_ik: elbow")
     g, mismatch = _rrr_geometry(model)
     if g is None:
-        raise ValueError(
+        raise InputError(
             f"rrr_ik: robot {model.manifest.get('name', '?')!r} does not have the RRR articulated-arm structure: "
             f"{mismatch}; use numeric_ik for this robot"
         )
@@ -476,7 +477,7 @@ def rrr_ik_continuous(model, xyz, q_ref, shoulder: str, elbow: str):
     """
     g, mismatch = _rrr_geometry(model)
     if g is None:
-        raise ValueError(f"rrr_ik: robot {model.manifest.get('name', '?')!r} is not an RRR arm: {mismatch}")
+        raise InputError(f"rrr_ik: robot {model.manifest.get('name', '?')!r} is not an RRR arm: {mismatch}")
     side = 1.0 if shoulder == "front" else -1.0
     up_sign = -math.copysign(1.0, g.sigma * g.a2 * g.L * side)
     e = up_sign if elbow == "up" else -up_sign

@@ -11,6 +11,7 @@ import sys
 import numpy as np
 
 from .._core import validate
+from ..errors import InputError
 
 __all__ = ["RATE_SLACK", "readonly", "joint_vector", "joint_endpoints", "move_duration", "check_scale",
            "fixed_shape_rates", "joint_limit", "ceil_significant", "shortest_fixed_shape", "check_limits"]
@@ -59,7 +60,7 @@ def joint_vector(value, name: str) -> np.ndarray:
     a = validate.reals(value, name, expected)
     if np.ndim(value) == 0 or a.ndim != 1 or a.size == 0:
         found = f"a scalar {validate.describe(value)}" if np.ndim(value) == 0 else f"shape {a.shape}"
-        raise ValueError(f"{name}: expected {expected}, got {found}")
+        raise InputError(f"{name}: expected {expected}, got {found}")
     return readonly(np.array(validate.vector(a, a.shape[0], name)))
 
 
@@ -86,7 +87,7 @@ def joint_endpoints(q0, qf, who: str):
     q0 = joint_vector(q0, f"{who}: q0")
     qf = joint_vector(qf, f"{who}: qf")
     if q0.shape != qf.shape:
-        raise ValueError(
+        raise InputError(
             f"{who}: q0 and qf must have the same length (one value per joint), got {q0.shape[0]} and {qf.shape[0]}"
         )
     with np.errstate(over="ignore"):
@@ -94,7 +95,7 @@ def joint_endpoints(q0, qf, who: str):
     bad = np.flatnonzero(~np.isfinite(delta))
     if bad.size:
         j = int(bad[0])
-        raise ValueError(f"{who}: qf - q0 overflows at joint {j} ({q0[j]:g} to {qf[j]:g}); expected joint values "
+        raise InputError(f"{who}: qf - q0 overflows at joint {j} ({q0[j]:g} to {qf[j]:g}); expected joint values "
                          "of a physical size")
     return q0, qf, readonly(delta)
 
@@ -122,7 +123,7 @@ def move_duration(value, moves: bool, who: str) -> float:
     """
     T = validate.number(value, f"{who}: duration", lo=None if moves else 0.0, unit="s")
     if moves and T <= 0.0:
-        raise ValueError(f"{who}: duration: expected a value > 0 s when q0 != qf, got {T:g}")
+        raise InputError(f"{who}: duration: expected a value > 0 s when q0 != qf, got {T:g}")
     return T
 
 
@@ -155,9 +156,9 @@ def check_scale(who: str, D, T: float, v: float, a: float, from_limits: bool = F
         return
     rates = f"a peak velocity of {v * peak:g} and a peak acceleration of {a * peak:g}"
     if from_limits:
-        raise ValueError(f"{who}: qd_max, qdd_max: the shortest move of {peak:g} within them lasts {T:g} s, with "
+        raise InputError(f"{who}: qd_max, qdd_max: the shortest move of {peak:g} within them lasts {T:g} s, with "
                          f"{rates}; expected limits for which all three are finite numbers")
-    raise ValueError(f"{who}: duration: {T:g} s for a move of {peak:g} gives {rates}; expected a duration for "
+    raise InputError(f"{who}: duration: {T:g} s for a move of {peak:g} gives {rates}; expected a duration for "
                      "which both are finite numbers")
 
 
@@ -295,7 +296,7 @@ def check_limits(who, D, T, peaks, qd_max, qdd_max, hint=""):
         _, j, limit_name, quantity, peak, limit = worst
         excess = peak - limit
         shortest = ceil_significant(shortest_fixed_shape(D, peaks, qd_max, qdd_max))
-        raise ValueError(
+        raise InputError(
             f"{who}: q[{j}] exceeds {limit_name}[{j}] = {limit:.6g}: its peak {quantity} {peak:.6g} is "
             f"{excess:.3g} ({100 * excess / limit:.3g}%) above the limit with duration {T:.6g} s; "
             f"the shortest feasible duration for this profile is {shortest:.6g} s{hint}"

@@ -13,6 +13,7 @@ import numpy as np
 
 from .._core import validate
 from .base import BaseTrajectory, column_like
+from ..errors import InputError
 
 __all__ = ["ViaPoints", "PiecewisePolynomial", "hermite_coefficients"]
 
@@ -62,13 +63,13 @@ class ViaPoints(BaseTrajectory):
         expected = "poses, shape (K, n) with K >= 2"
         P = validate.reals(self.points, f"{who}: points", expected)
         if P.ndim != 2 or P.shape[0] < 2 or P.shape[1] < 1:
-            raise ValueError(f"{who}: points: expected {expected}, got shape {P.shape}")
+            raise InputError(f"{who}: points: expected {expected}, got shape {P.shape}")
         P = np.array(validate.states(P, P.shape[1], f"{who}: points")[0])
         ts = np.array(validate.vector(self.times, P.shape[0], f"{who}: times", unit="s"))
         steps = np.diff(ts)
         if np.any(steps <= 0):
             k = int(np.flatnonzero(steps <= 0)[0]) + 1
-            raise ValueError(
+            raise InputError(
                 f"{who}: times must be strictly increasing; "
                 f"times[{k}] = {ts[k]} is not after times[{k - 1}] = {ts[k - 1]}"
             )
@@ -97,7 +98,7 @@ class ViaPoints(BaseTrajectory):
             peak = 60.0 * np.abs(coeffs).max(axis=(1, 2)) / (steps * steps)
         if not np.all(np.isfinite(peak)):
             k = int(np.flatnonzero(~np.isfinite(peak))[0])
-            raise ValueError(
+            raise InputError(
                 f"{who}: times: the segment from times[{k}] = {ts[k]:g} to times[{k + 1}] = {ts[k + 1]:g} s is too "
                 "short for its poses: its acceleration is not a finite number"
             )
@@ -198,16 +199,16 @@ class PiecewisePolynomial(BaseTrajectory):
         expected = "coefficients of shape (N, d + 1, n), N >= 1"
         C = validate.reals(self.coefficients, f"{who}: coefficients", expected)
         if C.ndim != 3 or min(C.shape) < 1:
-            raise ValueError(f"{who}: coefficients: expected {expected}, got shape {C.shape}")
+            raise InputError(f"{who}: coefficients: expected {expected}, got shape {C.shape}")
         bad = np.argwhere(~np.isfinite(C))
         if bad.size:
-            raise ValueError(f"{who}: coefficients: expected finite numbers, got {C[tuple(bad[0])]} at index "
+            raise InputError(f"{who}: coefficients: expected finite numbers, got {C[tuple(bad[0])]} at index "
                              f"{tuple(int(i) for i in bad[0])}")
         ts = np.array(validate.vector(self.times, C.shape[0] + 1, f"{who}: times", unit="s"))
         steps = np.diff(ts)
         if np.any(steps <= 0):
             k = int(np.flatnonzero(steps <= 0)[0]) + 1
-            raise ValueError(f"{who}: times must be strictly increasing; times[{k}] = {ts[k]} is not after "
+            raise InputError(f"{who}: times must be strictly increasing; times[{k}] = {ts[k]} is not after "
                              f"times[{k - 1}] = {ts[k - 1]}")
         C = np.array(C, dtype=float)
         for a in (ts, C):
@@ -233,18 +234,18 @@ class PiecewisePolynomial(BaseTrajectory):
         who = "PiecewisePolynomial.hermite"
         ts = validate.reals(times, f"{who}: times", "knot times, shape (N + 1,)")
         if ts.ndim != 1 or ts.size < 2:
-            raise ValueError(f"{who}: times: expected knot times, shape (N + 1,) with N >= 1, got shape {ts.shape}")
+            raise InputError(f"{who}: times: expected knot times, shape (N + 1,) with N >= 1, got shape {ts.shape}")
         values = []
         for name, v in (("q", q), ("qd", qd)) + ((("qdd", qdd),) if qdd is not None else ()):
             a = validate.reals(v, f"{who}: {name}", f"values at the knots, shape ({ts.size}, n)")
             if a.ndim != 2 or a.shape[0] != ts.size or (values and a.shape != values[0].shape):
-                raise ValueError(f"{who}: {name}: expected values at the {ts.size} knots, shape ({ts.size}, n), "
+                raise InputError(f"{who}: {name}: expected values at the {ts.size} knots, shape ({ts.size}, n), "
                                  f"got shape {a.shape}")
             values.append(np.asarray(validate.states(a, a.shape[1], f"{who}: {name}")[0], dtype=float))
         h = np.diff(ts)[:, None]
         if np.any(h <= 0):
             k = int(np.flatnonzero(h.ravel() <= 0)[0]) + 1
-            raise ValueError(f"{who}: times must be strictly increasing; times[{k}] = {ts[k]} is not after "
+            raise InputError(f"{who}: times must be strictly increasing; times[{k}] = {ts[k]} is not after "
                              f"times[{k - 1}] = {ts[k - 1]}")
         accelerations = (values[2][:-1], values[2][1:]) if qdd is not None else (None, None)
         return cls(ts, hermite_coefficients(h, values[0][:-1], values[0][1:], values[1][:-1], values[1][1:],

@@ -17,6 +17,7 @@ from .limits import (check_limits, check_scale, ceil_significant, fixed_shape_ra
                      move_duration, readonly, shortest_fixed_shape)
 from .profiles import (CASADI, CUBIC_PEAKS, LSPB_PEAKS, NUMPY, PROFILES, QUINTIC_PEAKS, cubic_profile, lspb_profile,
                        quintic_profile)
+from ..errors import InputError
 
 __all__ = ["Quintic", "Cubic", "Trapezoidal", "point_to_point"]
 
@@ -230,7 +231,7 @@ class Trapezoidal(_Profiled):
                 v, tb = 0.0, T / 3.0
         elif vmax is None or amax is None:
             missing = " and ".join(name for name, x in (("qd_max", vmax), ("qdd_max", amax)) if x is None)
-            raise ValueError(
+            raise InputError(
                 f"{who}: give a duration, or both qd_max and qdd_max for the minimum-time move; {missing} missing"
             )
         elif self._moves:
@@ -303,7 +304,7 @@ def point_to_point(profile: str, q0, qf, duration=None, *, t0: float = 0.0, **li
     profile = validate.choice(profile, PROFILES, "point_to_point: profile")
     unknown = sorted(set(limits) - {"qd_max", "qdd_max"})
     if unknown:
-        raise ValueError(f"point_to_point: unknown keyword {unknown[0]!r}; the limits are qd_max and qdd_max")
+        raise InputError(f"point_to_point: unknown keyword {unknown[0]!r}; the limits are qd_max and qdd_max")
     if profile == "trapezoidal":
         return Trapezoidal(q0, qf, duration, limits.get("qd_max"), limits.get("qdd_max"), t0=t0)
     cls, peaks = (Quintic, QUINTIC_PEAKS) if profile == "quintic" else (Cubic, CUBIC_PEAKS)
@@ -313,7 +314,7 @@ def point_to_point(profile: str, q0, qf, duration=None, *, t0: float = 0.0, **li
     amax = joint_limit(limits.get("qdd_max"), len(D), f"{who}: qdd_max")
     if duration is None:
         if vmax is None and amax is None:
-            raise ValueError(f"{who}: give a duration, or qd_max and/or qdd_max for the shortest move within them")
+            raise InputError(f"{who}: give a duration, or qd_max and/or qdd_max for the shortest move within them")
         duration = shortest_fixed_shape(D, peaks, vmax, amax)
         if D.any():
             check_scale(who, D, duration, *fixed_shape_rates(duration, peaks), from_limits=True)

@@ -20,6 +20,7 @@ from .._core import validate
 from .._core.ipopt import StopWhenInterrupted
 from .scenario_loop import KS_RHO as _KS_RHO, ScenarioLoop, aggregate_ks
 from ..control import DEFAULT_GAINS, GAIN_MAX, Gains, GainSchedule
+from ..errors import InputError
 from ..model import native
 from ..simulate import ClosedLoop, controller_periods
 from .bounds import STABILITY_MARGIN, gains_on_bounds, stability_caps, unstable_initial_gains
@@ -143,7 +144,7 @@ class GainProblem:
                  initial=None, adaptation=None, controller_model=None, schedule=1, smoothness=SMOOTHNESS, threads=2,
                  derivatives=None):
         if isinstance(controller, str) and controller == "smc":
-            raise ValueError("controller: smc is not tuned (its switching term K sat(s / phi) makes the cost kinked "
+            raise InputError("controller: smc is not tuned (its switching term K sat(s / phi) makes the cost kinked "
                              "in the gains, and IPOPT does not converge on it); tune ctc, pdg, pid or adaptive, or "
                              "set smc's gains by hand")
         validate.choice(controller, TUNED_CONTROLLERS, "controller")
@@ -153,21 +154,21 @@ class GainProblem:
         for name, value in (("kp_bounds", kp_bounds), ("kd_bounds", kd_bounds)):
             lo, hi = validate.vector(value, 2, name, lo=0, hi=GAIN_MAX)
             if not lo < hi:
-                raise ValueError(f"{name}: expected 0 <= lower < upper, got [{lo:g}, {hi:g}]")
+                raise InputError(f"{name}: expected 0 <= lower < upper, got [{lo:g}, {hi:g}]")
             bounds[name] = (float(lo), float(hi))
         if zeta_min is not None:
             zeta_min = validate.number(zeta_min, "zeta_min", lo=0, lo_open=True,
                                       hi=5.0 if parametrization == "natural" else None, hi_open=True)
         scenarios = tuple(scenarios) if not isinstance(scenarios, Scenario) else (scenarios,)
         if not scenarios:
-            raise ValueError("scenarios: expected at least one Scenario, got none")
+            raise InputError("scenarios: expected at least one Scenario, got none")
         for k, sc in enumerate(scenarios):
             if not isinstance(sc, Scenario):
-                raise ValueError(f"scenarios[{k}]: expected a Scenario, got {validate.describe(sc)}")
+                raise InputError(f"scenarios[{k}]: expected a Scenario, got {validate.describe(sc)}")
         if weights is not None and not isinstance(weights, Weights):
-            raise ValueError(f"weights: expected a Weights (see Weights.for_joints), got {validate.describe(weights)}")
+            raise InputError(f"weights: expected a Weights (see Weights.for_joints), got {validate.describe(weights)}")
         if initial is not None and not isinstance(initial, Gains):
-            raise ValueError(f"initial: expected a Gains, got {validate.describe(initial)}")
+            raise InputError(f"initial: expected a Gains, got {validate.describe(initial)}")
         self.segments = validate.integer(schedule, "schedule", lo=1, hi=MAX_SEGMENTS)
         self.smoothness = validate.number(smoothness, "smoothness", lo=0, hi=MAX_SMOOTHNESS)
         self.threads = validate.integer(threads, "threads", lo=1, hi=64)
@@ -177,7 +178,7 @@ class GainProblem:
         self.model, self.trajectory, self.controller = model, trajectory, controller
         if controller_model is not None and (not isinstance(controller_model, type(model))
                                              or controller_model.name != model.name or controller_model.n != model.n):
-            raise ValueError(f"controller_model: expected a model of {model.name!r} ({model.n} joints), got "
+            raise InputError(f"controller_model: expected a model of {model.name!r} ({model.n} joints), got "
                              f"{validate.describe(controller_model)}")
         #: The controller's model (default ``model``, whose scenarios are the plants).
         self.controller_model = model if controller_model is None else controller_model
@@ -185,7 +186,7 @@ class GainProblem:
         n = self.n = model.n
         self.weights = weights or Weights.for_joints(n)
         if self.weights.Q.shape != (n,):
-            raise ValueError(f"weights: expected weights for {n} joints, got {self.weights.Q.shape[0]}")
+            raise InputError(f"weights: expected weights for {n} joints, got {self.weights.Q.shape[0]}")
         for sc in scenarios:
             sc.q0(np.zeros(n))  # checks the offset's length
         self.objective, self.parametrization = objective, parametrization
@@ -196,13 +197,13 @@ class GainProblem:
         self.Ki = np.zeros(n) if Ki is None else validate.vector(Ki, n, "Ki", broadcast=True, lo=0, hi=GAIN_MAX)
         asked = initial or Gains.for_joints(n, *INITIAL_GAINS[controller])
         if asked.Kp.shape != (n,):
-            raise ValueError(f"initial: expected gains for {n} joints, got {asked.Kp.shape[0]}")
+            raise InputError(f"initial: expected gains for {n} joints, got {asked.Kp.shape[0]}")
         for name in ("Kp", "Kd"):
             validate.vector(getattr(asked, name), n, f"initial: {name}", hi=GAIN_MAX)
         Ts, _, K = controller_periods(duration, control_rate, dt)
         self.Ts, self.duration = Ts, K * Ts
         if self.segments > K + 1:
-            raise ValueError(f"schedule: {self.segments} segments over the {K + 1} controller samples of "
+            raise InputError(f"schedule: {self.segments} segments over the {K + 1} controller samples of "
                              f"{self.duration:g} s at {1 / Ts:g} Hz leave segments without a sample; expected at "
                              f"most {K + 1} segments")
         plants = [sc.plant(model) for sc in scenarios]
@@ -211,7 +212,7 @@ class GainProblem:
                                                                     np.arange(K + 1) * Ts, plants))
         if np.any(self.kd_caps <= self.kd_bounds[0]):
             j = int(np.argmax(self.kd_caps <= self.kd_bounds[0]))
-            raise ValueError(f"kd_bounds: the lower bound {self.kd_bounds[0]:g} is at or above the discrete-time "
+            raise InputError(f"kd_bounds: the lower bound {self.kd_bounds[0]:g} is at or above the discrete-time "
                              f"stability cap {self.kd_caps[j]:.4g} of joint {j + 1}'s Kd at {control_rate:g} Hz; "
                              f"lower it, or raise control_rate")
         # the start: the gains asked for, clipped into the search box, and stable

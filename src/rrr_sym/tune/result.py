@@ -90,7 +90,7 @@ class Scenario:
 
     def __post_init__(self):
         if not isinstance(self.name, str):
-            raise ValueError(f"Scenario: name: expected a string, got {validate.describe(self.name)}")
+            raise InputError(f"Scenario: name: expected a string, got {validate.describe(self.name)}")
         where = f"Scenario {self.name!r}"
         object.__setattr__(self, "payload", validate.number(self.payload, f"{where}: payload", lo=0, unit="kg"))
         object.__setattr__(self, "mass_error", validate.number(self.mass_error, f"{where}: mass_error", lo=-1,
@@ -109,7 +109,7 @@ class Scenario:
     def q0(self, q_ref0):
         n = len(q_ref0)
         if len(self.offset) not in (0, 1, n):
-            raise ValueError(f"Scenario {self.name!r}: offset: expected 1 or {n} values, got {len(self.offset)}")
+            raise InputError(f"Scenario {self.name!r}: offset: expected 1 or {n} values, got {len(self.offset)}")
         offset = np.zeros(n) if not len(self.offset) else np.broadcast_to(self.offset, n)
         return np.asarray(q_ref0, float) + offset
 
@@ -131,7 +131,7 @@ class Weights:
         for name in ("Q", "R", "W"):
             object.__setattr__(self, name, validate.vector(getattr(self, name), n, f"weights: {name}", lo=0))
         if not (self.Q.any() or self.R.any() or self.W.any()):
-            raise ValueError("weights: expected at least one weight > 0 in Q, R or W, got all zero "
+            raise InputError("weights: expected at least one weight > 0 in Q, R or W, got all zero "
                              "(the cost would be zero for every gain)")
 
     @classmethod

@@ -45,6 +45,7 @@ import casadi
 import numpy as np
 
 from ..control import scheduled_gains
+from ..errors import InputError
 from ..model import native
 from ..simulate import LoopState, repeat, rk4_step
 
@@ -194,15 +195,15 @@ class ScenarioLoop:
 
     def __init__(self, loop, segments: int = 1, method=None):
         if loop.limits or loop.noise or loop.record_every != 1 or loop.fold_plant:
-            raise ValueError("ScenarioLoop: expected a loop without limits or noise, every sample kept, the plant "
+            raise InputError("ScenarioLoop: expected a loop without limits or noise, every sample kept, the plant "
                              "not folded")
         P = 2 * loop.n * int(segments)
         if method is None:   # measured on the seed arm: 17 ms a run for 6 gains, 65 ms for reverse whatever the count
             method = "reverse" if P > 2 * (1 + 2 * loop.n) else "sensitivity" if loop.substeps == 1 else "forward"
         if method not in METHODS:
-            raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+            raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
         if method == "sensitivity" and loop.substeps != 1:
-            raise ValueError("method: 'sensitivity' needs one RK4 step per period (dt = 1 / control_rate)")
+            raise InputError("method: 'sensitivity' needs one RK4 step per period (dt = 1 / control_rate)")
         self.loop, self.segments, self.method = loop, int(segments), method
         self.n = loop.n
         self.starts = segment_starts(loop.K + 1, self.segments)

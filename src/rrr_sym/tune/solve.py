@@ -8,6 +8,7 @@ import numpy as np
 
 from .._core import validate
 from .._core import ipopt
+from ..errors import InputError
 from ..simulate import gain_segments
 from .bounds import unstable_initial_gains
 from .cost import aggregate, aggregate_terms, cost_terms
@@ -53,7 +54,7 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     """
     max_iter = validate.integer(max_iter, "max_iter", lo=1, hi=2**31 - 1)
     if not isinstance(verbose, (bool, np.bool_)):
-        raise ValueError(f"verbose: expected True or False, got {validate.describe(verbose)}")
+        raise InputError(f"verbose: expected True or False, got {validate.describe(verbose)}")
     start = time.perf_counter()
     prob = GainProblem(model, trajectory, **problem)
     constant = None
