@@ -30,7 +30,6 @@ import numbers
 import os
 import pickle
 import re
-import signal
 import sys
 import time
 import uuid
@@ -38,6 +37,7 @@ import uuid
 import numpy as np
 
 from ._core import validate
+from ._core.signals import ignore_interrupts
 from .errors import InputError, RunFailed
 
 __all__ = ["run_chunks", "check_scheduler", "ChunkStats", "ClusterUnavailable", "ChunkFailed", "INSTALL_HINT"]
@@ -337,11 +337,6 @@ class _Delivery:
                           scheduler=scheduler, startup_seconds=startup)
 
 
-def _ignore_interrupts() -> None:
-    """A local worker process leaves Ctrl-C to the process that runs the study (it finishes its chunk)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _run_local(job, chunks: list, workers: int, deliver: _Delivery, processes: bool) -> ChunkStats:
     window = WINDOW_PER_WORKER * workers
     if processes:
@@ -349,7 +344,7 @@ def _run_local(job, chunks: list, workers: int, deliver: _Delivery, processes: b
             pickle.dumps(job)
         except Exception as exc:  # noqa: BLE001  (whatever pickling raises: the job cannot travel)
             raise InputError(f"job: cannot be pickled for worker processes ({type(exc).__name__}: {exc})") from None
-        pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=_ignore_interrupts,
+        pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=ignore_interrupts,
                                                       mp_context=multiprocessing.get_context("spawn"))
     else:
         pool = concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="rrr_sym-chunk")

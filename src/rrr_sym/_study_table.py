@@ -38,6 +38,7 @@ import numpy as np
 
 from ._core.validate import describe
 from .errors import InputError
+from .simulate.metrics import STUDY_METRICS
 
 __all__ = ["FIGURE_KINDS", "AGGREGATES", "METRICS", "PER_JOINT", "JOINT_KINDS", "MAX_FACETS", "VALUE_TOLERANCE",
            "column_names", "column_units", "split_metric", "columns_of", "metric_unit_of", "metric_groups",
@@ -50,9 +51,8 @@ FIGURE_KINDS = ("heatmap", "line", "histogram", "ecdf")
 #: How a heat map or line combines the runs of one cell (over the axes not shown).
 AGGREGATES = ("max", "mean", "min", "median")
 
-#: The metrics a run table may hold, as (base name, per joint).
-METRICS = (("rms_error", True), ("max_error", True), ("final_error", True), ("peak_tau", True),
-           ("time_over_limit", True), ("settling_time", True), ("energy", False))
+#: The metrics a run table may hold, as (base name, per joint): the metric registry's.
+METRICS = tuple((m.name, m.per_joint) for m in STUDY_METRICS)
 
 
 #: A facet axis has at most this many values (one panel or one line each).
@@ -74,9 +74,8 @@ _KIND_OF_UNIT = {"deg": "revolute", "rad": "revolute", "N m": "revolute", "m": "
 _KEYS = ("kind", "metric", "x", "y", "aggregate", "at", "facet", "bins")
 #: Base metric -> whether it has a column per joint (`METRICS` as a dict).
 PER_JOINT = {name: per_joint for name, per_joint in METRICS}
-_LABELS = {"rms_error": "rms error", "max_error": "max error", "final_error": "final |error|",
-           "peak_tau": "peak |tau|", "time_over_limit": "time over limit", "settling_time": "settling time",
-           "energy": "energy"}
+#: The registry's labels; a study keeps the final error's magnitude (`rrr_sym.sweep.runner`).
+_LABELS = {m.name: m.label for m in STUDY_METRICS} | {"final_error": "final |error|"}
 
 
 # -- metrics --------------------------------------------------------------------------------------------

@@ -480,3 +480,17 @@ def test_sigterm_during_a_solve_waits_for_the_iteration_then_is_handled_as_befor
         assert seen == [signal.SIGTERM]  # nothing received, nothing passed on
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def test_a_start_on_the_limit_within_its_slack_is_planned_without_a_warning(rrr):
+    """A pose within LIMIT_SLACK beyond a limit is on it for the check of the poses and for the warning alike."""
+    import warnings
+
+    from rrr_sym.model.limits import LIMIT_SLACK
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        plan = plan_motion(rrr, q0=[3.14159 + 0.9 * LIMIT_SLACK, 0.3, -0.5], qf=[1.0, 0.8, -0.2])
+    assert plan.duration > 0
+    with pytest.raises(ValueError, match=r"^q0: joint 1 at 3\.14161 is outside its limits \[-3\.14159, 3\.14159\]"):
+        plan_motion(rrr, q0=[3.14159 + 2 * LIMIT_SLACK, 0.3, -0.5], qf=[1.0, 0.8, -0.2])

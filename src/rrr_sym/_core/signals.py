@@ -12,7 +12,9 @@
   interrupted but polls the event and stops itself (IPOPT's iteration
   callback, `rrr_sym._core.ipopt`);
 * `quiet_while_importing` ends a command's process quietly on a signal
-  that arrives while it is still importing.
+  that arrives while it is still importing;
+* `ignore_interrupts` makes a worker process ignore Ctrl-C, which the
+  process that runs the work handles.
 
 A signal becomes the exit code 130 (Ctrl-C) or 143 (``128 + SIGTERM``).
 Python runs signal handlers in the main thread only, and sets them there
@@ -27,7 +29,8 @@ import signal
 import sys
 import threading
 
-__all__ = ["signal_handled", "Stop", "recorded", "sigterm_as_exit", "deferred", "polled", "quiet_while_importing"]
+__all__ = ["signal_handled", "Stop", "recorded", "sigterm_as_exit", "deferred", "polled", "quiet_while_importing",
+           "ignore_interrupts"]
 
 #: The signals that stop a run: Ctrl-C and SIGTERM.
 STOPPING = (signal.SIGINT, signal.SIGTERM)
@@ -193,3 +196,9 @@ def quiet_while_importing() -> None:
         return
     signal.signal(signal.SIGINT, _exit(130, "interrupted"))
     signal.signal(signal.SIGTERM, _exit(128 + signal.SIGTERM, "terminated"))
+
+
+def ignore_interrupts() -> None:
+    """Ignore Ctrl-C in this process from now on: a worker process (a study's local processes) leaves it to the
+    process that runs the study, which finishes or cancels the chunks."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -17,7 +17,7 @@ from .._core import files
 from .._core.text import text_table
 from ..simulate import estimate_memory as result_bytes
 from ..simulate import memory_limit
-from ..tune import STABILITY_MARGIN, Scenario, UnstableInitialGains, Weights, tune_gains
+from ..tune import STABILITY_MARGIN, TUNED_CONTROLLERS, Scenario, UnstableInitialGains, Weights, tune_gains
 from ..task import TUNE, TaskError, flag_of, format_gains, input_units, resolve, scenario_offsets, setup
 from ._flags import add_flags
 from .._core.signals import Stop
@@ -83,9 +83,10 @@ def scenarios_of(task: dict, units):
 def build_task(args: argparse.Namespace) -> tuple[dict, dict]:
     task, where = resolve(TUNE, args.config, {name: getattr(args, name) for name in FLAGS},
                                 "python -m rrr_sym.tune")
-    if task["controller"] == "smc":
+    if task["controller"] not in TUNED_CONTROLLERS:  # smc: the only built-in controller the tuner leaves alone
+        tuned = ", ".join(TUNED_CONTROLLERS[:-1]) + f" or {TUNED_CONTROLLERS[-1]}"
         raise TaskError(f"{where['controller']}: smc is not tuned (its switching term K sat(s / phi) makes the cost "
-                        "kinked in the gains, and IPOPT does not converge on it); tune ctc, pdg, pid or adaptive, or "
+                        f"kinked in the gains, and IPOPT does not converge on it); tune {tuned}, or "
                         "give smc's --kp/--kd to python -m rrr_sym.simulate")
     check_work(task, where)
     return task, where

@@ -17,7 +17,7 @@ import numpy as np
 from .._core import ipopt, validate
 from ..errors import InputError
 from ..model import Model
-from ..model.limits import first_outside
+from ..model.limits import LIMIT_SLACK, first_outside
 from ..model.units import as_joint_units, joint_types
 from ..trajectory import PiecewisePolynomial, Quintic
 from .limits import CHECK_RATE, LimitRatios, held_velocity, limit_ratios
@@ -353,7 +353,7 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
     tau_a, tau_b, effort = (np.array(v) for v in prob.parts(x, np.concatenate([p[:-4], [0.0, 1.0, 0.0, Ts]])))
     effort = float(effort.item())
     ratios = limit_ratios(model, trajectory, tau_max, qd_max, q_limits, check_rate, control_rate=1.0 / Ts)
-    _warn_over(ratios)
+    _warn_over(ratios, q_limits)
     value = float(sol["f"])
     if objective == "effort":
         value = float(effort)
@@ -376,13 +376,16 @@ def plan_motion(model, q0, qf, *, via=(), objective: str = "time", intervals: in
 _OVER_TOL = 1e-6
 
 
-def _warn_over(ratios: LimitRatios) -> None:
-    """Warn when the motion exceeds a limit between the points the NLP checks."""
-    for name, values, what in (("tau", ratios.tau, "with a larger torque_margin or more intervals"),
-                               ("qd", ratios.qd, "with a larger velocity_margin"),
-                               ("q", ratios.q, "within narrower q_limits or with more intervals")):
-        j = int(np.argmax(values))
-        if values[j] > 1 + _OVER_TOL:
+def _warn_over(ratios: LimitRatios, q_limits) -> None:
+    """Warn when the motion exceeds a limit between the points the NLP checks (a position within
+    `rrr_sym.model.limits.LIMIT_SLACK` of its limit is on it, as the check of the poses says)."""
+    q_tol = np.maximum(_OVER_TOL, LIMIT_SLACK / (np.diff(q_limits, axis=1).ravel() / 2))
+    for name, values, what, tol in (("tau", ratios.tau, "with a larger torque_margin or more intervals", _OVER_TOL),
+                                    ("qd", ratios.qd, "with a larger velocity_margin", _OVER_TOL),
+                                    ("q", ratios.q, "within narrower q_limits or with more intervals", q_tol)):
+        over = values - 1 - tol
+        j = int(np.argmax(over))
+        if over[j] > 0:
             warnings.warn(f"rrr_sym.plan: the plan exceeds the {name} limit of joint {j + 1} by "
                           f"{100 * (values[j] - 1):.3g} % between the points the NLP checks (sampled at "
                           f"{ratios.rate:g} Hz); plan {what}", RuntimeWarning,

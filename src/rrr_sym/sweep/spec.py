@@ -27,6 +27,7 @@ from .. import task as tasks
 from .._core.validate import describe
 from .._study_table import column_names, column_units, columns_of, check_figures, metric_unit_of, split_metric
 from ..model.units import JointUnits, joint_types
+from ..simulate.metrics import STUDY_METRICS
 from .axes import MAX_VALUES, checked_number, check_conflicts, read_axis
 from .errors import StudyError
 
@@ -36,11 +37,10 @@ __all__ = ["Study", "read_study", "STUDY_FORMAT", "METRICS", "METRIC_QUANTITY", 
 
 #: The format of ``study.json`` and of the chunk files; a folder of another format is not resumed.
 STUDY_FORMAT = 1
-#: The metrics a study can keep per run (one column per joint, ``energy`` one column).
-METRICS = ("rms_error", "max_error", "final_error", "peak_tau", "time_over_limit", "settling_time", "energy")
+#: The metrics a study can keep per run (one column per joint, ``energy`` one column): the metric registry's.
+METRICS = tuple(m.name for m in STUDY_METRICS)
 #: The quantity (`rrr_sym.model.units.QUANTITIES`) of each per-joint metric, or its fixed unit.
-METRIC_QUANTITY = {"rms_error": "position", "max_error": "position", "final_error": "position",
-                   "peak_tau": "effort", "time_over_limit": "s", "settling_time": "s", "energy": "J"}
+METRIC_QUANTITY = {m.name: m.quantity for m in STUDY_METRICS}
 #: The largest study (runs): more is a study to split.
 MAX_RUNS = 100_000_000
 #: Runs whose samples a study may keep.
