@@ -23,6 +23,7 @@ import casadi
 import numpy as np
 import sympy
 
+from rrr_sym._core import hashing
 from rrr_sym._core.signals import recorded
 from rrr_sym._core.files import OutputFolderError, check_output_folder, staged_folder
 
@@ -40,16 +41,8 @@ DERIVE_DIR = pathlib.Path(__file__).resolve().parent
 
 
 def input_hash(robot_bytes: bytes) -> str:
-    """sha256 over the robot file and every source file under ``derive/``.
-
-    The sources are hashed in the order of their paths relative to ``derive/`` (POSIX form, subpackages
-    included), each as that path and its bytes.
-    """
-    h = hashlib.sha256()
-    h.update(b"robot\0" + robot_bytes + b"\0")
-    for name, path in sorted((path.relative_to(DERIVE_DIR).as_posix(), path) for path in DERIVE_DIR.rglob("*.py")):
-        h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
-    return h.hexdigest()
+    """sha256 over the robot file and every source file under ``derive/`` (`rrr_sym._core.hashing.input_hash`)."""
+    return hashing.input_hash(robot_bytes, DERIVE_DIR)
 
 
 def _sha256(path: pathlib.Path) -> str:

@@ -4,7 +4,7 @@
 //
 // The robot NAME is built by build_model() from "pin_models.hpp", which
 // benchmarks/bench_dynamics.py generates from the Python Pinocchio model of
-// tests/references.py (joint placements, joint types, inertias, armature and
+// tests/references/pinocchio_reference.py (joint placements, joint types, inertias, armature and
 // gravity, printed with %.17g).  STATES is the same file bench_c reads: K
 // records of [q qd qdd tau] (float64, nv values each).
 //

@@ -365,7 +365,7 @@ def test_a_signal_during_the_excitation_design_stops_ipopt_nothing_written(tmp_p
         time.sleep(1.0)  # building the NLP takes a fraction of a second; then IPOPT iterates
         proc.send_signal(signum)
         _, err = proc.communicate(timeout=120)  # a guard against a hang; that IPOPT stops within the iteration
-        # under way is tests/test_identify.py's (the iteration count in the KeyboardInterrupt)
+        # under way is tests/identify/test_identify.py's (the iteration count in the KeyboardInterrupt)
     finally:
         proc.kill()
     assert proc.returncode == code and err.splitlines() == [word], (proc.returncode, err)

@@ -88,7 +88,7 @@ def run(task: dict, where=None):
     The stability check runs before the simulation, and its warnings are
     printed then (one ``warning:`` line each, on stderr), so a long run says
     at once that its gains are beyond the bound; the result records them
-    (``info["stability"]``) for the table's note and summary.json.
+    (``result.stability``) for the table's note and summary.json.
     """
     model, plant, controller_model, trajectory, gains = setup(task, where)
     options = law_options(task, where, controller_model, trajectory)

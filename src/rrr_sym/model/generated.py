@@ -15,6 +15,7 @@ import re
 
 import casadi
 
+from .._core.hashing import input_hash
 from ..errors import InputError
 
 __all__ = ["ModelFolderError", "find_model", "read_manifest", "bundled_robots", "dynamic_parameter_names"]
@@ -105,20 +106,6 @@ def find_model(name_or_path) -> pathlib.Path:
     raise ModelFolderError(
         f"unknown robot {text!r}: expected a bundled robot ({known}) or a folder written by `python -m derive`"
     )
-
-
-def input_hash(robot_bytes: bytes, derive_dir: pathlib.Path) -> str:
-    """The input hash ``derive`` records: sha256 over the robot file and every ``.py`` file under ``derive/``.
-
-    The sources are hashed in the order of their paths relative to ``derive_dir`` (POSIX form, subpackages
-    included), each as that path and its bytes.  Keep in step with ``derive.__main__.input_hash``; a test
-    checks they agree.
-    """
-    h = hashlib.sha256()
-    h.update(b"robot\0" + robot_bytes + b"\0")
-    for name, path in sorted((path.relative_to(derive_dir).as_posix(), path) for path in derive_dir.rglob("*.py")):
-        h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
-    return h.hexdigest()
 
 
 def read_manifest(folder: pathlib.Path) -> dict:

@@ -42,7 +42,7 @@ def joint_types(source) -> tuple:
     Parameters
     ----------
     source : rrr_sym.Model, SimulationResult or sequence of str
-        A model's manifest, or a result's ``info["joint_types"]`` (a result
+        A model's manifest, or a result's ``joint_types`` (a result
         without them has revolute joints).
 
     Returns

@@ -97,8 +97,8 @@ class CartesianPath(_Path):
     """The tool point on the straight segment from ``start`` to ``goal``, the joints by inverse kinematics.
 
     Build it with `cartesian_path`.  ``x(s) = start + s (goal - start)``; the
-    joints are the closed form of `rrr_sym.ik.rrr_ik` on one branch (an RRR
-    arm), else damped least squares (`rrr_sym.ik.numeric_ik`) from the
+    joints are the closed form of `rrr_sym.trajectory.ik.rrr_ik` on one branch (an RRR
+    arm), else damped least squares (`rrr_sym.trajectory.ik.numeric_ik`) from the
     nearest of a table of poses along the line, so the branch is the one
     `rrr_sym.trajectory.CartesianLine` follows.
 

@@ -1,4 +1,4 @@
-"""Figures of a simulation: what the seed paper plotted (Figs 8-11) and what a control engineer adds.
+"""Every figure of the package: a simulation's (the seed paper's Figs 8-11 and more), comparisons, tuning, studies.
 
 Each function takes a `SimulationResult` and returns a matplotlib Figure;
 `save_all` writes them one per file (`SimulationResult.plot` draws them too),
@@ -10,7 +10,7 @@ the figures.
 Every figure shows each joint in its own unit (`rrr_sym.model.units.JointUnits`):
 deg (or rad), deg/s, N m for a revolute joint; m, m/s, N for a prismatic one.
 ``units`` is a `JointUnits`, or ``"deg"``/``"rad"`` with the joint types of
-the model (or of the result's ``info["joint_types"]``).
+the model (or of the result's ``joint_types``).
 
 How the figures are drawn, so that a reader sees what happened:
 

@@ -54,7 +54,7 @@ def compare(results, labels=None, model=None, units="deg") -> dict:
     labels : sequence of str, optional
         One per run (default ``run 1``, ``run 2``, ...).
     model : rrr_sym.Model, optional
-        Gives the joint types (else the results' ``info["joint_types"]``).
+        Gives the joint types (else the results' ``joint_types``).
     units : JointUnits or {"deg", "rad"}
         How each joint is shown.
 

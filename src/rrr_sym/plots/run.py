@@ -88,7 +88,7 @@ def _parameters(result):
 
     An entry that starts at ``pi0 != 0`` is drawn as ``(pi^ - pi0) / |pi0|``
     (top), one that starts at 0 as ``pi^`` itself (bottom); the plant's
-    values (``info["pi_plant"]``, where the result has them) are dashed in
+    values (``result.pi_plant``, where the result has them) are dashed in
     the same scale.  The `LABELLED_PARAMETERS` estimates that moved most are
     named in the legend; the others are drawn thin and grey.
     """

@@ -25,7 +25,7 @@ a task; the command lines (`rrr_sym.cli`) and the studies
 from .build import (controller_params_model, endpoints, input_units, law_options, output_units, setup,
                     task_as_run)
 from .moves import LIMIT_SLACK, default_move, joint_units, limits_text, outside_limits
-from .read import format_gains, read_gains, read_task_file, read_toml, robot_joints, robot_manifest
+from .read import format_gains, read_gains, read_task_file, read_toml, robot_manifest
 from .resolve import resolve
 from .schema import (CONST_FLAGS, CONTROLLER_NAMES, DEFAULT_GAINS, DEFAULT_MOVE_TIME, DIVERGENCE_ANGLE, GAIN_MAX,
                      INTEGRAL_CONTROLLERS, KEYS, LAW_KEYS, MOVE_KEYS, PLAN_KEYS, POINT_MAX, SCENARIO_OFFSET_M_MAX,
@@ -39,6 +39,6 @@ __all__ = ["Task", "Where", "TaskError", "Key", "KEYS", "PLAN_KEYS", "SIMULATE",
            "DEFAULT_MOVE_TIME", "SEED_MOVE", "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX", "SCENARIO_OFFSET_M_MAX",
            "POINT_MAX", "LIMIT_SLACK", "MAX_STEPS", "flag_of", "controller_name", "check_value", "as_written",
            "parse_scenario", "scenario_offsets", "read_toml", "read_task_file", "read_gains", "format_gains",
-           "robot_manifest", "robot_joints", "default_move", "joint_units", "outside_limits", "limits_text",
+           "robot_manifest", "default_move", "joint_units", "outside_limits", "limits_text",
            "resolve", "check_work", "setup", "controller_params_model", "law_options", "input_units",
            "output_units", "endpoints", "task_as_run"]

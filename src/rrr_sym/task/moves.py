@@ -1,4 +1,4 @@
-"""A robot's default move and the joint-limit check of a task's joint positions.
+"""A robot's default move, and a task's joint positions against the limits its manifest gives (`rrr_sym.model.limits`).
 
 Joint positions (``q0``, ``qf``) are in the units of `rrr_sym.model.units.JointUnits`:
 revolute joints in degrees (radians with ``angles = "rad"``), prismatic

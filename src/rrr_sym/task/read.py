@@ -130,8 +130,3 @@ def robot_manifest(robot: str, where: str) -> dict:
     except (ModelFolderError, ValueError) as exc:
         raise TaskError(f"{where}: {exc}") from None
 
-
-def robot_joints(robot: str, where: str) -> int:
-    """The number of joints of a robot, from its manifest (no compiling); `TaskError` naming ``where``."""
-    return int(robot_manifest(robot, where)["n"])
-

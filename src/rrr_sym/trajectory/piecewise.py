@@ -2,7 +2,7 @@
 
 `PiecewisePolynomial.hermite` and `hermite_coefficients` build the pieces from
 values at the knots, as the planner (`rrr_sym.plan`) and the path timing
-(`rrr_sym.path_timing`) do.
+(`rrr_sym.plan.path_timing`) do.
 """
 from __future__ import annotations
 

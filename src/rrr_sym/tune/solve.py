@@ -48,7 +48,8 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
         If IPOPT does not return ``Solve_Succeeded`` (``Solved_To_Acceptable_Level``
         only warns), or the tuned gains violate a torque limit in re-simulation.
     KeyboardInterrupt
-        Ctrl-C (SIGINT): during IPOPT it stops the optimisation at the end of the current iteration.
+        Ctrl-C (SIGINT) or SIGTERM: during IPOPT it stops the optimisation at the end of the current iteration
+        (`rrr_sym._core.ipopt`).
     rrr_sym.simulate.SimulationDiverged
         A scenario diverges at the initial gains.
     """
