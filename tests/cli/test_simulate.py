@@ -336,7 +336,9 @@ def test_an_inverse_kinematics_solution_outside_the_joint_limits_is_refused(tmp_
     out = tmp_path / "out"
     assert main(["--robot", "puma560", "--start", "0.4", "0.1", "0.3", "--target", "0.4", "-0.1", "0.3",
                  "--duration", "0.2", "--out", str(out)]) == 2
-    err = capsys.readouterr().err
+    # the first use of the robot says it compiles, when that takes long; then the one-line error
+    err = "".join(line for line in capsys.readouterr().err.splitlines(keepends=True)
+                  if not line.startswith("rrr_sym: compiling "))
     assert err.startswith("error: --start: inverse kinematics reached the point with joint 1 at ") and \
         "outside its limits [-160, 160] deg" in err and err.count("\n") == 1, err
     assert not out.exists()

@@ -88,8 +88,9 @@ def test_unreachable_limits_exit_1_with_ipopt_status(tmp_path, capsys):
     assert code == 1
     captured = capsys.readouterr()
     assert captured.out == ""  # --quiet
-    # a first run of this structure says it compiles; then the one-line error
-    lines = [line for line in captured.err.splitlines() if "compiling the tuning problem" not in line]
+    # a first run of this structure (and of the robot) says it compiles, when that takes long; then the one-line error
+    lines = [line for line in captured.err.splitlines()
+             if "compiling the tuning problem" not in line and not line.startswith("rrr_sym: compiling ")]
     err = "\n".join(lines)
     assert len(lines) == 1 and err.startswith("error: gain optimisation failed: IPOPT status ") and "iterations" in err
     assert "Solve_Succeeded" not in err
