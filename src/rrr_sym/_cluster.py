@@ -535,7 +535,11 @@ def _run_dask(distributed, client, job, chunks: list, deliver: _Delivery, prefix
         if future.status == "error":
             error = future.exception()
             raise ChunkFailed(i, error) from error
-        return future.result()
+        try:
+            return future.result()
+        except OSError:  # finished, but its result went with the connection (distributed's CommClosedError too)
+            raise ClusterUnavailable(f"scheduler {where!r}: chunk {i} was lost on the cluster (the scheduler "
+                                     "restarted or the connection to it was lost)") from None
 
     deliver.start()
     try:

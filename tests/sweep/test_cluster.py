@@ -300,7 +300,8 @@ def test_a_lost_scheduler_stops_the_study_naming_it(tmp_path):
                 scheduler.kill()
 
         rec = Recorder(on_delivery=kill_the_scheduler)
-        with pytest.raises(ClusterUnavailable, match=rf"^scheduler '{address}': chunk \d+ was cancelled on the "
+        # a chunk in flight is cancelled, or its result is lost with the connection, depending on when the kill lands
+        with pytest.raises(ClusterUnavailable, match=rf"^scheduler '{address}': chunk \d+ was (cancelled|lost) on the "
                                                      r"cluster \(the scheduler restarted or the connection to it was lost\)"):
             run_chunks(ToyJob(sleep=0.1), range(40), scheduler=address, on_result=rec.on_result, timeout=20)
         assert rec.duplicates == [] and len(rec.order) < 40   # it stopped, well before the study's end
