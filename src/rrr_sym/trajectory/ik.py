@@ -347,10 +347,9 @@ def _whole_turns(model, q, start) -> np.ndarray:
     for j, kind in enumerate(joint_types(model)):
         if kind != "revolute":
             continue
-        lo, hi = model.q_limits[j]
         turns = np.round((start[j] - q[j]) / (2 * math.pi)) + np.arange(-3, 4)
         candidates = q[j] + 2 * math.pi * turns
-        inside = candidates[(candidates >= lo - limits.LIMIT_SLACK) & (candidates <= hi + limits.LIMIT_SLACK)]
+        inside = candidates[limits.within_limits(candidates[:, None], model.q_limits[j:j + 1])[:, 0]]
         pool = inside if inside.size else candidates
         q[j] = pool[np.argmin(np.abs(pool - start[j]))]
     return q
