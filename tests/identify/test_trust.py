@@ -1,0 +1,122 @@
+"""What identification refuses to trust: data beyond the robot's limits, noise that swamps the signal, parameters
+the robot file fixes at zero, and the solver's rounding in identified.toml.
+
+The references are the robot file's own values (its limits, its true parameters) and torques from the model's
+generated inverse dynamics, never the estimator's earlier output.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from references.recordings import excitation_recording as recording
+from rrr_sym import identify
+from rrr_sym.recording import Recording
+
+
+@pytest.fixture(scope="module")
+def plant(rrr):
+    """The seed arm carrying 0.5 kg: no friction, no armature, as its robot file."""
+    return rrr.with_params(payload=0.5)
+
+
+# ----------------------------------------------------------------------------- data beyond the limits
+
+def test_a_recording_in_degrees_is_refused_naming_the_joint_the_time_and_the_limit(rrr, plant):
+    good = recording(plant)
+    deg = Recording(good.t, np.degrees(good.q), good.tau)
+    with pytest.raises(ValueError) as info:
+        identify.identify_recordings(rrr, *deg.split(0.75), method="wls")
+    text = str(info.value)
+    j = int(np.argmax(np.any(np.abs(deg.q) > np.pi * 1.1, axis=0)))  # the first joint beyond, by the file's limits
+    assert f"q{j + 1}" in text and "degrees?" in text and "3.14159" in text and " at t = " in text, text
+    assert "\n" not in text
+
+
+def test_torques_far_beyond_tau_max_are_refused_naming_the_column(rrr, plant):
+    good = recording(plant)
+    milli = Recording(good.t, good.q, 1000.0 * good.tau)  # N m written as mN m
+    with pytest.raises(ValueError, match=r"tau2 = -?[0-9.e+]+ N m at t = .* beyond 1\.5 x tau_max = 37\.5 N m"):
+        identify.identify_recordings(rrr, *milli.split(0.75), method="wls")
+
+
+def test_data_within_the_limits_and_their_margins_are_accepted(rrr, plant):
+    good = recording(plant)
+    q = good.q.copy()
+    q[100, 0] = np.pi + 0.05  # a measurement beyond the limit by less than 5 % of the range
+    result = identify.identify_recordings(rrr, *Recording(good.t, q, good.tau).split(0.75), method="wls")
+    assert result.model.n == 3
+
+
+# ----------------------------------------------------------------------------- noise that swamps the signal
+
+def test_noise_that_swamps_the_signal_is_refused_naming_the_worst_parameters(rrr, plant):
+    noisy = recording(plant, noise_q=0.05, noise_tau=2.0, scale=0.3)
+    with pytest.raises(identify.IdentificationFailed) as info:
+        identify.identify_recordings(rrr, *noisy.split(0.75), method="wls")
+    text = str(info.value)
+    assert "relative standard error" in text and "above 100 %" in text and "\n" not in text
+    worst = text.split(": ", 1)[1]
+    name = worst.split(" = ")[0]
+    assert name in rrr.base_parameters.names and "±" in worst and " %)" in worst
+
+
+def test_noise_that_blurs_the_estimate_is_warned_about_with_the_worst_parameters(rrr, plant):
+    noisy = recording(plant, noise_q=0.05, noise_tau=2.0)
+    result = identify.identify_recordings(rrr, *noisy.split(0.75), method="wls")
+    uncertain = [w for w in result.warnings if "relative standard error" in w]
+    assert len(uncertain) == 1 and "above 10 %" in uncertain[0]
+    # the bound can be raised (or lowered) by the caller
+    with pytest.raises(identify.IdentificationFailed, match="above 5 %"):
+        identify.identify_recordings(rrr, *noisy.split(0.75), method="wls", max_relative_error=5.0)
+
+
+def test_quiet_data_give_no_uncertainty_warning(rrr, plant):
+    result = identify.identify_recordings(rrr, *recording(plant).split(0.75), method="wls")
+    assert not [w for w in result.warnings if "relative standard error" in w]
+    assert np.all(result.estimate.relative_std_errors < 10.0)
+    assert np.all(np.isfinite(result.estimate.relative_std_errors))  # a parameter zero in the arm too
+
+
+# ----------------------------------------------------------------------------- parameters fixed at zero
+
+def test_wls_on_a_frictionless_arm_estimates_no_friction_and_matches_the_true_parameters(rrr, plant):
+    result = identify.identify_recordings(rrr, *recording(plant).split(0.75), method="wls", plant=plant)
+    names = result.estimate.names
+    assert not [name for name in names if name.startswith(("FV_", "FCP_", "FCN_", "IA_"))], names
+    assert set(result.fixed) == {f"{kind}_{j}" for kind in ("IA", "FV", "FCP", "FCN") for j in (1, 2, 3)}
+    for k in ("Jm", "B", "Tcp", "Tcn"):
+        for j in (1, 2, 3):
+            assert result.model.param(f"{k}{j}") == 0.0
+    # the independent reference: the base parameters of the simulated arm's own dynamic parameters
+    base = rrr.base_parameters
+    truth = {name: value for name, value in zip(base.names, base.of(plant.dynamic_parameters()))}
+    for name, value, std in zip(names, result.estimate.values, result.estimate.std_errors):
+        assert abs(value - truth[name]) < max(5 * std, 2e-3 * abs(truth[name])), (name, value, truth[name], std)
+
+
+def test_friction_is_estimated_when_the_caller_frees_it(rrr, plant):
+    with pytest.raises(identify.IdentificationFailed, match="friction"):
+        identify.identify_recordings(rrr, *recording(plant).split(0.75), method="wls", fixed=())
+
+
+def test_only_friction_and_armature_can_be_fixed(rrr, plant):
+    with pytest.raises(ValueError, match="fixed: 'M_1' is not a friction or armature parameter"):
+        identify.identify_recordings(rrr, *recording(plant).split(0.75), method="wls", fixed=("M_1",))
+
+
+def test_the_physical_estimate_holds_the_fixed_parameters_at_zero(rrr, plant):
+    result = identify.identify_recordings(rrr, *recording(plant).split(0.75), method="physical")
+    pi = result.physical.pi.reshape(3, 14)
+    assert np.all(pi[:, 10:] == 0.0)
+
+
+# ----------------------------------------------------------------------------- identified.toml
+
+def test_the_solvers_rounding_is_written_as_zero_and_said_so(rrr):
+    params = rrr.with_params(c1z=-1.43e-322, I1yz=3.7e-322, I2xy=-2e-17, c2y=-1.6e-5, I3xy=1.4e-4).params
+    text = identify.parameters_text(rrr, params, ["a test"])
+    lines = dict(line.split(" = ") for line in text.splitlines() if " = " in line and not line.startswith("#"))
+    assert lines["c1z"] == "0.0" and lines["I1yz"] == "0.0" and lines["I2xy"] == "0.0"
+    assert float(lines["c2y"]) == -1.6e-5 and float(lines["I3xy"]) == 1.4e-4  # small, and not rounding
+    assert "below 1e-12 of the largest of their kind" in text
