@@ -33,6 +33,19 @@ the same units.  `read_recording` refuses, with a one-line message naming
 the file: a missing column or array, a wrong joint count, values that are
 not finite numbers, a time that does not increase, uneven steps, fewer than
 `MIN_SAMPLES` rows.
+
+Against a robot
+---------------
+`check_recording` holds a recording to the robot it is for, before any
+estimate: a joint position beyond the robot file's ``q_limits`` by more than
+`Q_LIMIT_MARGIN` of the joint's range (a joint without limits is not
+checked), or a torque beyond `TAU_MARGIN` times ``tau_max``, is refused
+naming the column, the time and the row, the value and the limit, and
+``degrees?`` when a tenth of the column or more is beyond and the column
+read in degrees would lie within the limits.
+The margins leave room for measurement noise and an end stop's overshoot,
+not for another unit (a column in degrees is 57 times too large, one in
+mN m 1000 times).
 """
 from __future__ import annotations
 
@@ -46,11 +59,19 @@ import numpy as np
 from ._core import validate
 from ._core.files import write_bytes_atomically, write_text_atomically
 from .errors import InputError
+from .model.limits import LIMIT_SLACK, within_limits
 
-__all__ = ["Recording", "Samples", "record", "read_recording", "process", "MIN_SAMPLES"]
+__all__ = ["Recording", "Samples", "record", "read_recording", "process", "check_recording", "MIN_SAMPLES",
+           "Q_LIMIT_MARGIN", "TAU_MARGIN"]
 
 #: Fewer samples than this in a recording is refused.
 MIN_SAMPLES = 50
+
+#: How far beyond its limits a joint position may be measured, as a share of the joint's range (`check_recording`).
+Q_LIMIT_MARGIN = 0.05
+
+#: How far beyond tau_max a torque may be measured, as a factor (`check_recording`).
+TAU_MARGIN = 1.5
 
 #: Relative jitter of the time step a recording may have.
 _STEP_JITTER = 0.01
@@ -220,6 +241,51 @@ def read_recording(path, n: int | None = None) -> Recording:
         return Recording(t, q, tau)
     except ValueError as exc:
         raise InputError(f"{path}: {str(exc).removeprefix('Recording: ')}") from None
+
+
+def check_recording(recording: Recording, model, where: str = "recording") -> None:
+    """Refuse positions beyond the robot's joint limits and torques beyond its tau_max (see the module docstring).
+
+    Parameters
+    ----------
+    recording : Recording
+    model : rrr_sym.Model
+        The robot the recording is for (its ``q_limits``, ``tau_max`` and joint types).
+    where : str
+        What the recording is, to start a message (its file).
+
+    Raises
+    ------
+    ValueError
+        The first sample beyond a limit and its margin, naming the column (``q2``, ``tau1``), the time, the row,
+        the value and the limit.
+    """
+    if recording.n != model.n:
+        raise InputError(f"{where}: expected a recording of {model.n} joints, got {recording.n}")
+    limits = np.asarray(model.q_limits, dtype=float)
+    slack = np.nan_to_num(np.maximum(LIMIT_SLACK, Q_LIMIT_MARGIN * (limits[:, 1] - limits[:, 0])))
+    revolute = np.array([j["type"] == "revolute" for j in model.manifest["joints"]])
+    inside = within_limits(recording.q, limits, slack) | np.isnan(limits).any(axis=1)
+    if not inside.all():
+        k, j = np.argwhere(~inside)[0]
+        value, unit = recording.q[k, j], "rad" if revolute[j] else "m"
+        hint = ""
+        if revolute[j] and (~inside[:, j]).mean() >= 0.1 and within_limits(np.radians(recording.q[:, j]),
+                                                                            limits[j], slack[j]).all():
+            hint = "; the column read in degrees lies within the limits (degrees?): write the recording in rad"
+        raise InputError(f"{where}: q{j + 1} = {value:.6g} {unit} at t = {recording.t[k]:.6g} s (row {k + 1}) is "
+                         f"beyond joint {j + 1}'s limits [{limits[j, 0]:g}, {limits[j, 1]:g}] {unit} by more than "
+                         f"{100 * Q_LIMIT_MARGIN:g} % of the range{hint}; expected positions of this robot "
+                         f"({model.name}) in SI units")
+    bound = TAU_MARGIN * np.asarray(model.tau_max, dtype=float)
+    beyond = np.abs(recording.tau) > bound
+    if beyond.any():
+        k, j = np.argwhere(beyond)[0]
+        unit = "N m" if revolute[j] else "N"
+        raise InputError(f"{where}: tau{j + 1} = {recording.tau[k, j]:.6g} {unit} at t = {recording.t[k]:.6g} s "
+                         f"(row {k + 1}) is beyond {TAU_MARGIN:g} x tau_max = {bound[j]:g} {unit} of joint {j + 1}; "
+                         f"expected the joint-side torques of this robot ({model.name}) in {unit} (not mN m, not "
+                         "the motor side)")
 
 
 def _read_npz(path, data):

@@ -30,7 +30,7 @@ def test_a_recording_in_degrees_exits_2_in_one_line_naming_the_column(plant, tmp
 
 
 def test_a_recording_at_rest_is_refused_with_nothing_before_the_error(rrr, tmp_path, capsys):
-    t = np.arange(3000) * 1e-3
+    t = np.arange(8000) * 1e-3
     q = np.tile([0.1, 0.2, -0.3], (t.size, 1))
     tau = np.tile(rrr.gravity(q[0]), (t.size, 1))  # holding the pose
     path = Recording(t, q, tau).to_csv(tmp_path / "rest.csv")
@@ -48,7 +48,7 @@ def test_noise_that_swamps_the_signal_exits_1_printing_the_worst_parameters(plan
     assert "±" in err and " %)" in err
     assert not (tmp_path / "out").exists()
     # a user who accepts such data says so
-    assert main(["--data", str(path), "--method", "wls", "--max-relative-error", "1e5", "--quiet",
+    assert main(["--data", str(path), "--max-relative-error", "1e5", "--quiet",
                  "--out", str(tmp_path / "out")]) == 0
     err = capsys.readouterr().err
     assert "warning: " in err and "relative standard error" in err and "±" in err
@@ -66,7 +66,7 @@ def test_a_bad_bound_exits_2(tmp_path, capsys, value, expected):
 
 
 def test_wls_on_a_frictionless_arm_succeeds_and_writes_no_friction(rrr, plant, tmp_path, capsys):
-    path = excitation_recording(plant).to_csv(tmp_path / "run.csv")
+    path = excitation_recording(plant, noise_tau=0.005).to_csv(tmp_path / "run.csv")
     out = tmp_path / "out"
     assert main(["--data", str(path), "--method", "wls", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
@@ -83,4 +83,4 @@ def test_wls_on_a_frictionless_arm_succeeds_and_writes_no_friction(rrr, plant, t
     # with --zero-terms estimate the noise gives joint 1 a friction of the wrong sign, and it says so
     assert main(["--data", str(path), "--method", "wls", "--zero-terms", "estimate", "--out",
                  str(tmp_path / "o2")]) == 1
-    assert "friction" in capsys.readouterr().err
+    assert ">= 0" in capsys.readouterr().err

@@ -6,18 +6,25 @@ generated inverse dynamics, never the estimator's earlier output.
 """
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
 from references.recordings import excitation_recording as recording
 from rrr_sym import identify
-from rrr_sym.recording import Recording
+from rrr_sym.recording import Recording, check_recording
 
 
 @pytest.fixture(scope="module")
 def plant(rrr):
     """The seed arm carrying 0.5 kg: no friction, no armature, as its robot file."""
     return rrr.with_params(payload=0.5)
+
+
+#: Torque noise (N m) at which the base estimate, written into the nominal model, keeps the thin links' axial
+#: inertias (0.0012 and 0.000375 kg m^2) positive: at 0.02 N m their standard errors are about that size.
+QUIET = 0.005
 
 
 # ----------------------------------------------------------------------------- data beyond the limits
@@ -42,10 +49,14 @@ def test_torques_far_beyond_tau_max_are_refused_naming_the_column(rrr, plant):
 
 def test_data_within_the_limits_and_their_margins_are_accepted(rrr, plant):
     good = recording(plant)
-    q = good.q.copy()
-    q[100, 0] = np.pi + 0.05  # a measurement beyond the limit by less than 5 % of the range
-    result = identify.identify_recordings(rrr, *Recording(good.t, q, good.tau).split(0.75), method="wls")
-    assert result.model.n == 3
+    q, tau = good.q.copy(), good.tau.copy()
+    q[100, 0] = np.pi + 0.3  # beyond the limit by less than 5 % of the range (0.314 rad)
+    tau[200, 1] = -1.49 * 25.0  # a peak within 1.5 tau_max
+    check_recording(Recording(good.t, q, tau), rrr)
+    q[100, 0] = np.pi + 0.32
+    with pytest.raises(ValueError, match=r"recording: q1 = 3.46159 rad at t = 0.1 s \(row 101\) is beyond joint 1's "
+                                         r"limits \[-3.14159, 3.14159\] rad by more than 5 % of the range; expected"):
+        check_recording(Recording(good.t, q, tau), rrr)
 
 
 # ----------------------------------------------------------------------------- noise that swamps the signal
@@ -56,14 +67,13 @@ def test_noise_that_swamps_the_signal_is_refused_naming_the_worst_parameters(rrr
         identify.identify_recordings(rrr, *noisy.split(0.75), method="wls")
     text = str(info.value)
     assert "relative standard error" in text and "above 100 %" in text and "\n" not in text
-    worst = text.split(": ", 1)[1]
-    name = worst.split(" = ")[0]
-    assert name in rrr.base_parameters.names and "±" in worst and " %)" in worst
+    worst = re.search(r"%\): (\w+) = (\S+) ± (\S+) \((\S+) %\)", text)
+    assert worst and worst[1] in rrr.base_parameters.names and float(worst[4]) > 100, text
 
 
 def test_noise_that_blurs_the_estimate_is_warned_about_with_the_worst_parameters(rrr, plant):
     noisy = recording(plant, noise_q=0.05, noise_tau=2.0)
-    result = identify.identify_recordings(rrr, *noisy.split(0.75), method="wls")
+    result = identify.identify_recordings(rrr, *noisy.split(0.75), method="physical")
     uncertain = [w for w in result.warnings if "relative standard error" in w]
     assert len(uncertain) == 1 and "above 10 %" in uncertain[0]
     # the bound can be raised (or lowered) by the caller
@@ -72,7 +82,7 @@ def test_noise_that_blurs_the_estimate_is_warned_about_with_the_worst_parameters
 
 
 def test_quiet_data_give_no_uncertainty_warning(rrr, plant):
-    result = identify.identify_recordings(rrr, *recording(plant).split(0.75), method="wls")
+    result = identify.identify_recordings(rrr, *recording(plant, noise_tau=QUIET).split(0.75), method="wls")
     assert not [w for w in result.warnings if "relative standard error" in w]
     assert np.all(result.estimate.relative_std_errors < 10.0)
     assert np.all(np.isfinite(result.estimate.relative_std_errors))  # a parameter zero in the arm too
@@ -81,7 +91,8 @@ def test_quiet_data_give_no_uncertainty_warning(rrr, plant):
 # ----------------------------------------------------------------------------- parameters fixed at zero
 
 def test_wls_on_a_frictionless_arm_estimates_no_friction_and_matches_the_true_parameters(rrr, plant):
-    result = identify.identify_recordings(rrr, *recording(plant).split(0.75), method="wls", plant=plant)
+    result = identify.identify_recordings(rrr, *recording(plant, noise_tau=QUIET).split(0.75), method="wls",
+                                          plant=plant)
     names = result.estimate.names
     assert not [name for name in names if name.startswith(("FV_", "FCP_", "FCN_", "IA_"))], names
     assert set(result.fixed) == {f"{kind}_{j}" for kind in ("IA", "FV", "FCP", "FCN") for j in (1, 2, 3)}
@@ -96,8 +107,9 @@ def test_wls_on_a_frictionless_arm_estimates_no_friction_and_matches_the_true_pa
 
 
 def test_friction_is_estimated_when_the_caller_frees_it(rrr, plant):
-    with pytest.raises(identify.IdentificationFailed, match="friction"):
-        identify.identify_recordings(rrr, *recording(plant).split(0.75), method="wls", fixed=())
+    # estimated, the noise gives some of them the wrong sign, which no robot has
+    with pytest.raises(identify.IdentificationFailed, match="(friction|motor inertia) >= 0"):
+        identify.identify_recordings(rrr, *recording(plant, noise_tau=QUIET).split(0.75), method="wls", fixed=())
 
 
 def test_only_friction_and_armature_can_be_fixed(rrr, plant):

@@ -15,8 +15,10 @@ import rrr_sym
 
 from .._core.files import OutputFolderError, check_output_folder
 from ..identify import identify_model, identify_recordings, write_parameters
+from ..identify.estimate import MAX_RELATIVE_ERROR, WARN_RELATIVE_ERROR
+from ..identify.fixed import fixed_at_zero
 from ..model import added_payload, scaled_inertia
-from ..recording import MIN_SAMPLES, check_filter, read_recording
+from ..recording import MIN_SAMPLES, check_filter, check_recording, read_recording
 from ..task import KEYS as TASK_KEYS
 from ..task import Key, TaskError, check_value, flag_of, robot_manifest
 from ._process import run_command, staged_outputs
@@ -43,6 +45,13 @@ KEYS = {k.name: k for k in (
         lo=0, lo_open=True, unit="Hz", metavar="HZ"),
     Key("regularization", "number", 1e-4, "weight of the physical estimate's pull towards the nominal model "
         "(default 1e-4)", lo=0, lo_open=True, hi=1e6, metavar="RHO"),
+    Key("zero_terms", "choice", "fixed", "friction and armature terms the robot file has at 0: fixed at 0 and not "
+        "estimated (default; estimating them fits the noise), or estimate them too (an arm whose robot file leaves "
+        "its friction out)", options=("fixed", "estimate")),
+    Key("max_relative_error", "number", MAX_RELATIVE_ERROR, "refuse (exit 1) an estimate with a base parameter "
+        "whose relative standard error is above PCT %% (of its value, or of a parameter moving the torques by "
+        f"1 %%); above {WARN_RELATIVE_ERROR:g} %% it warns (default {MAX_RELATIVE_ERROR:g})", lo=0, lo_open=True,
+        hi=1e9, unit="%", metavar="PCT"),
     Key("data", "text", None, "identify from this recording (CSV or NPZ: t, q1..qn, tau1..taun, SI) instead of "
         "designing and simulating an excitation run", metavar="FILE"),
     Key("validation", "text", None, "with --data: the validation run's recording (default: the last quarter of "
@@ -110,11 +119,14 @@ def build_task(args: argparse.Namespace) -> dict:
     return task
 
 
-def _recordings(task: dict):
-    """The recordings of --data (and --validation), read and checked before any work."""
+def _recordings(task: dict, model):
+    """The recordings of --data (and --validation), read and checked against the robot before any work."""
     data = read_recording(task["data"], task["n"])
+    check_recording(data, model, task["data"])
     if task["validation"] is not None:
-        return data, read_recording(task["validation"], task["n"])
+        validation = read_recording(task["validation"], task["n"])
+        check_recording(validation, model, task["validation"])
+        return data, validation
     if data.t.size - int(round(0.75 * data.t.size)) < MIN_SAMPLES:
         raise TaskError(f"--data: {task['data']}: {data.t.size} samples are too few to hold out its last quarter for "
                         f"validation (at least {MIN_SAMPLES} samples each); give --validation FILE, or a longer "
@@ -140,21 +152,24 @@ def _check_cutoff(task: dict, recordings) -> None:
 
 def run(task: dict, say):
     """The identification of a checked task: an `rrr_sym.identify.IdentificationResult`."""
-    recordings = _recordings(task) if task["data"] is not None else None
-    _check_cutoff(task, recordings)
     model = rrr_sym.load(task["robot"])
+    recordings = _recordings(task, model) if task["data"] is not None else None
+    _check_cutoff(task, recordings)
     nominal = scaled_inertia(model, 1.0 + task["model_error"]) if task["model_error"] else model
+    fixed = fixed_at_zero(model) if task["zero_terms"] == "fixed" else ()
     if recordings is not None:
-        say(f"identifying from {task['data']} ({recordings[0].t.size} samples, validation {recordings[1].t.size})")
         source = f"{task['data']}" + (f", validated on {task['validation']}" if task["validation"] else
                                       " (its last quarter held out for validation)")
+        # the first line comes once the data are checked: bad data print one line, the error
         return identify_recordings(nominal, *recordings, method=task["method"], cutoff=task["cutoff"],
-                                   regularization=task["regularization"], source=source)
+                                   regularization=task["regularization"], source=source, fixed=fixed,
+                                   max_relative_error=task["max_relative_error"], progress=say)
     plant = added_payload(model, task["payload"])
     return identify_model(plant, nominal, method=task["method"], harmonics=task["harmonics"],
                           period=task["period"], periods=task["periods"], noise_q=task["noise"][0],
                           noise_tau=task["noise"][1], seed=task["seed"], cutoff=task["cutoff"],
-                          regularization=task["regularization"], control_rate=CONTROL_RATE, progress=say)
+                          regularization=task["regularization"], control_rate=CONTROL_RATE, progress=say,
+                          fixed=fixed, max_relative_error=task["max_relative_error"])
 
 
 def header(task: dict, result) -> list:
@@ -163,6 +178,9 @@ def header(task: dict, result) -> list:
              f"data: {result.source}", f"method: {task['method']}; nominal model: the robot file's"
              + (f" with masses and inertias x {1 + task['model_error']:g}" if task["model_error"] else ""),
              "payload = 0: the last link's entries hold the payload it was identified with"]
+    if result.fixed:
+        lines.append("friction and armature the robot file has at 0 are held at 0, not estimated: "
+                     + ", ".join(result.fixed))
     if task["data"] is None:
         lines.insert(2, f"plant: payload {task['payload']:g} kg; excitation: {task['harmonics']} harmonics, "
                      f"period {task['period']:g} s x {task['periods']}")
@@ -208,8 +226,12 @@ def main(argv=None) -> int:
                   + "; ".join(f"{label}: " + ", ".join(f"{v:.3g}" for v in result.residual[key])
                               for key, label in (("nominal", "nominal"), ("identified", "identified"))
                               if key in result.residual) + f" ({', '.join(names)})")
-            print(f"base parameters ({result.estimate.method}): {len(result.estimate.names)}, cond(W) "
-                  f"{result.estimate.condition_number:.4g}; the report has their standard errors")
+            e = result.estimate
+            worst = int(e.relative_std_errors.argmax())
+            print(f"base parameters ({e.method}): {len(e.names)}"
+                  + (f" ({len(result.fixed)} friction and armature terms held at 0)" if result.fixed else "")
+                  + f", cond(W) {e.condition_number:.4g}; largest relative standard error "
+                  f"{e.relative_std_errors[worst]:.2g} % ({e.names[worst]}); the report has them all")
             print(f"wrote {', '.join(written)} to {out}/")
         for warning in result.warnings:
             print(f"warning: {warning}", file=sys.stderr)

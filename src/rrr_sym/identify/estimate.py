@@ -8,7 +8,20 @@ import numpy as np
 from .._core import validate
 from ..errors import InputError, RunFailed
 
-__all__ = ["IdentificationFailed", "Estimate", "least_squares", "check_excited", "MAX_CONDITION"]
+__all__ = ["IdentificationFailed", "Estimate", "least_squares", "check_excited", "MAX_CONDITION", "NEGLIGIBLE_SHARE",
+           "WARN_RELATIVE_ERROR", "MAX_RELATIVE_ERROR"]
+
+#: A base parameter that moves the torques by less than this share of their RMS is negligible: its relative
+#: standard error is taken against that size, not against its own value (a parameter zero in the arm, such as the
+#: first moment off a link's axis, would have an infinite one).
+NEGLIGIBLE_SHARE = 0.01
+
+#: A base parameter whose relative standard error is above this (%) is warned about: the data blur it.
+WARN_RELATIVE_ERROR = 10.0
+
+#: By default, an estimate with a base parameter whose relative standard error is above this (%) is refused: the
+#: noise swamps the signal.
+MAX_RELATIVE_ERROR = 100.0
 
 
 class IdentificationFailed(RunFailed):
@@ -38,7 +51,8 @@ class Estimate:
         The estimate and its standard errors ``sqrt(diag(s^2 (W^T W)^-1))``
         (W the stacked, for WLS weighted, base regressor).
     relative_std_errors : ndarray, shape (n_b,)
-        ``100 std_errors / |values|`` (%; inf where a value is 0).
+        ``100 std_errors / max(|values|, negligible)`` (%), with ``negligible`` per parameter the size at which
+        it moves the (weighted) torques by `NEGLIGIBLE_SHARE` of their RMS: ``0.01 RMS(y) / RMS(W_k)``.
     condition_number : float
         cond(W) (2-norm).
     sigma : ndarray, shape (n,)
@@ -63,6 +77,27 @@ class Estimate:
         for name, v, s, r in zip(self.names, self.values, self.std_errors, self.relative_std_errors):
             lines.append(f"| {name} | {v:.6g} | {s:.3g} | {r:.3g} |")
         return lines
+
+    def above(self, bound: float, count: int = 3) -> str:
+        """The base parameters whose relative standard error is above ``bound`` (%), worst first, in words.
+
+        Parameters
+        ----------
+        bound : float
+            In %.
+        count : int
+            At most this many are named (the text says how many more there are).
+
+        Returns
+        -------
+        str
+            ``"LXY_3 = 0.000974 ± 0.02 (331 %), ..."``; empty when none is above ``bound``.
+        """
+        worst = [k for k in np.argsort(-self.relative_std_errors, kind="stable") if
+                 self.relative_std_errors[k] > bound]
+        text = ", ".join(f"{self.names[k]} = {self.values[k]:.3g} ± {self.std_errors[k]:.2g} "
+                         f"({self.relative_std_errors[k]:.3g} %)" for k in worst[:count])
+        return text + (f" and {len(worst) - count} more" if len(worst) > count else "")
 
 
 def _joint_sigma(r, nb: int) -> np.ndarray:
@@ -160,6 +195,8 @@ def least_squares(Yb, tau, method: str = "wls", names=None) -> Estimate:
     s2 = float(resid @ resid) / (N * n - nb)
     cov = s2 * np.linalg.inv(W.T @ W)
     std = np.sqrt(np.diag(cov))
-    with np.errstate(divide="ignore"):
-        rel = np.where(theta != 0, 100.0 * std / np.abs(theta), np.inf)
+    negligible = NEGLIGIBLE_SHARE * np.sqrt(np.mean(y ** 2)) / np.sqrt(np.mean(W ** 2, axis=0))
+    size = np.maximum(np.abs(theta), negligible)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(size > 0, 100.0 * std / size, np.where(std > 0, np.inf, 0.0))
     return Estimate(method, names, theta, std, rel, float(np.linalg.cond(W)), sigma, N * n)

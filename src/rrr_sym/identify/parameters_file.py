@@ -4,17 +4,32 @@ from __future__ import annotations
 import difflib
 import json
 import pathlib
+import re
 
 from .._core import validate
 from .._core.files import read_toml, write_text_atomically
 from ..errors import InputError
 
-__all__ = ["parameters_text", "write_parameters", "read_parameters"]
+__all__ = ["parameters_text", "write_parameters", "read_parameters", "ROUNDING"]
+
+#: A written value below this share of the largest value of its kind is the solver's rounding: written as 0.
+ROUNDING = 1e-12
 
 
 def _written_names(model) -> list:
     """The parameters `parameters_text` writes: every link's, and the payload (not gear ratios, not gravity)."""
     return [name for name in model.param_names if not (name.startswith("G") or name.startswith("g_"))]
+
+
+def _rounded(values: dict) -> dict:
+    """``values`` with each below `ROUNDING` of the largest of its kind (mass, centre of mass, ...) set to 0."""
+    def kind(name):  # m1 -> m, c2x -> c, I3xy -> I, Jm1 -> Jm, B1 -> B, Tcp1 and Tcn1 -> Tc
+        return re.sub(r"^(Tc)[pn]", r"\1", re.sub(r"\d+[xyz]*$", "", name))
+
+    largest = {}
+    for name, value in values.items():
+        largest[kind(name)] = max(largest.get(kind(name), 0.0), abs(value))
+    return {name: 0.0 if abs(value) <= ROUNDING * largest[kind(name)] else value for name, value in values.items()}
 
 
 def parameters_text(model, params, header=()) -> str:
@@ -26,7 +41,12 @@ def parameters_text(model, params, header=()) -> str:
         The robot (its parameter names).
     params : array_like, shape (n_p,)
         The parameter vector; every link's entries and the payload are
-        written (not the gear ratios and gravity, which identification keeps).
+        written (not the gear ratios and gravity, which identification keeps);
+        a value below `ROUNDING` of the largest of its kind (the masses, the
+        centre-of-mass coordinates, the inertia entries, the motor inertias,
+        the viscous and the Coulomb frictions) is written as 0, as the
+        file's comment says: it is an optimiser's rounding (``-1.4e-322``),
+        zero within any standard error.
     header : sequence of str
         Comment lines (without ``#``).
 
@@ -35,9 +55,12 @@ def parameters_text(model, params, header=()) -> str:
     str
     """
     params = validate.vector(params, len(model.param_names), "params")
-    values = dict(zip(model.param_names, params.tolist()))
+    values = _rounded({name: value for name, value in zip(model.param_names, params.tolist())
+                       if name in _written_names(model)})
     lines = [f"# {line}" for line in header]
-    lines += ["# read by rrr_sym.identify.read_parameters and python -m rrr_sym.simulate --controller-params",
+    lines += [f"# values below {ROUNDING:g} of the largest of their kind (mass, centre of mass, inertia, motor "
+              "inertia, viscous or Coulomb friction) are written as 0: an optimiser's rounding, not a value",
+              "# read by rrr_sym.identify.read_parameters and python -m rrr_sym.simulate --controller-params",
               f"robot = {json.dumps(model.name)}", "[parameters]"]
     lines += [f"{name} = {float(values[name])!r}" for name in _written_names(model)]
     return "\n".join(lines) + "\n"

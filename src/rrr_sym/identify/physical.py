@@ -14,6 +14,7 @@ from ..errors import InputError
 from ..model import Model
 from ..recording import Samples
 from .estimate import IdentificationFailed, check_excited, least_squares
+from .fixed import FIXABLE_KINDS, estimated_base
 
 __all__ = ["REGULARIZATION_SCALES", "PhysicalEstimate", "physical_estimate", "pseudo_inertia", "parameters_of"]
 
@@ -103,7 +104,7 @@ class PhysicalEstimate:
 
 
 def physical_estimate(model, samples: Samples, prior=None, sigma=None, regularization: float = 1e-4,
-                      min_mass: float = 1e-4, max_iter: int = 3000) -> PhysicalEstimate:
+                      min_mass: float = 1e-4, max_iter: int = 3000, fixed=()) -> PhysicalEstimate:
     """The full pi with every link's pseudo-inertia positive semidefinite, by IPOPT.
 
     Parameters
@@ -122,6 +123,10 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
         Every link's mass is at least this (kg), > 0, so that its centre of
         mass is defined.
     max_iter : int
+    fixed : sequence of str
+        Friction and armature dynamic parameters held at 0 (``"FV_1"``;
+        `rrr_sym.identify.fixed.fixed_at_zero` lists those the model has at 0);
+        the base parameters made of them alone are left out of the fit.
 
     Returns
     -------
@@ -143,7 +148,7 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
     (Wensing, Kim and Slotine 2017) is ``U_i U_i^T`` with ``U_i`` upper
     triangular (its diagonal >= 0, ``U_i[3, 3] >= sqrt(min_mass)``), so J_i is
     positive semidefinite by construction; armature, viscous friction and
-    Tcp are bounded >= 0, Tcn <= 0.  IPOPT minimises
+    Tcp are bounded >= 0, Tcn <= 0 (and those in ``fixed`` held at 0).  IPOPT minimises
     ``|W K pi - y|^2 / R + rho sum_j ((pi_j - pi0_j) / s_j)^2`` with W, y the
     weighted (rows / sigma_j) stacked base regressor and torques, R their rows,
     pi0 the prior's pi and s_j `REGULARIZATION_SCALES`.
@@ -159,18 +164,19 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
     rho = validate.number(regularization, "regularization", lo=0, lo_open=True)
     min_mass = validate.number(min_mass, "min_mass", lo=0, lo_open=True, unit="kg")
     base = model.base_parameters
-    Yb = model.regressor_base(samples.q, samples.qd, samples.qdd)
+    keep = estimated_base(model, fixed)
+    Yb = model.regressor_base(samples.q, samples.qd, samples.qdd)[:, :, keep]
     N = Yb.shape[0]
     if sigma is None:
         sigma = least_squares(Yb, samples.tau, "ols").sigma
     sigma = validate.vector(sigma, n, "sigma", lo=0, lo_open=True)
     w = np.tile(1.0 / sigma, N)
     W = Yb.reshape(N * n, -1) * w[:, None]
-    check_excited(W, base.names)
+    check_excited(W, [base.names[k] for k in keep])
     y = samples.tau.reshape(N * n) * w
     # |W K pi - y|^2 = |R K pi - Q^T y|^2 + const (W = Q R): no cancellation of large terms, whatever the rows
     Qw, Rw = np.linalg.qr(W)
-    RK, z, rows = Rw @ base.K, Qw.T @ y, N * n
+    RK, z, rows = Rw @ base.K[keep], Qw.T @ y, N * n
     pi0 = prior.dynamic_parameters()
     scales = np.array([REGULARIZATION_SCALES[name.rsplit("_", 1)[0]] for name in model.dynamic_parameter_names])
 
@@ -192,9 +198,11 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
             ubx.append(np.inf)
             x0.append(max(U0[r, col], lo))
         rest = casadi.SX.sym(f"f{i + 1}", 4)
-        lbx += [0.0, 0.0, 0.0, -np.inf]
-        ubx += [np.inf, np.inf, np.inf, 0.0]
-        x0 += [max(link[10], 0.0), max(link[11], 0.0), max(link[12], 0.0), min(link[13], 0.0)]
+        held = [f"{kind}_{i + 1}" in fixed for kind in FIXABLE_KINDS]
+        lbx += [0.0, 0.0, 0.0, 0.0 if held[3] else -np.inf]
+        ubx += [0.0 if h else up for h, up in zip(held, (np.inf, np.inf, np.inf, 0.0))]
+        x0 += [0.0 if h else v for h, v in zip(held, (max(link[10], 0.0), max(link[11], 0.0), max(link[12], 0.0),
+                                                    min(link[13], 0.0)))]
         x += [u, rest]
         pis += _link_of_cholesky(U) + [rest[k] for k in range(4)]
     X = casadi.vertcat(*x)
@@ -220,7 +228,7 @@ def physical_estimate(model, samples: Samples, prior=None, sigma=None, regulariz
     pi_hat = np.array(casadi.Function("pi", [X], [pi])(xs), dtype=float).ravel()
     Js = np.array([pseudo_inertia(pi_hat[14 * i:14 * i + 14]) for i in range(n)])
     params = parameters_of(model, pi_hat)
-    tau_fit = Yb @ (base.K @ pi_hat)
+    tau_fit = Yb @ (base.K[keep] @ pi_hat)
     rms = np.sqrt(((samples.tau - tau_fit) ** 2).mean(axis=0))
     return PhysicalEstimate(pi_hat, params, Js, np.array([np.linalg.eigvalsh(J).min() for J in Js]), rms, rho,
                             status, iterations)

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..model import Model
 from ..recording import Recording, Samples
-from .estimate import Estimate
+from .estimate import NEGLIGIBLE_SHARE, WARN_RELATIVE_ERROR, Estimate
 from .physical import PhysicalEstimate
 
 __all__ = ["IdentificationResult"]
@@ -38,6 +38,8 @@ class IdentificationResult:
         The plant's base parameters when it is known (a simulated run).
     source : str
         Where the data came from, in words (for the report and identified.toml).
+    fixed : tuple of str
+        The friction and armature dynamic parameters held at 0, not estimated (`rrr_sym.identify.fixed`).
     """
 
     model: Model
@@ -53,17 +55,23 @@ class IdentificationResult:
     design: object = None
     true_base: np.ndarray | None = None
     source: str = "a simulated excitation run"
+    fixed: tuple = ()
 
     @property
     def warnings(self) -> list:
-        """The joints whose validation torques the identified model predicts no better than the nominal model.
+        """What the result should not be trusted for: blurred base parameters, joints the identification did not help.
 
-        Such an identification has not helped there (data that do not excite
+        A line naming the base parameters whose relative standard error is
+        above `rrr_sym.identify.estimate.WARN_RELATIVE_ERROR` (worst first),
+        and one line per joint whose validation torques the identified model
+        predicts no better than the nominal model (data that do not excite
         the joint, friction the filter smears, a model structure that does
-        not fit): one line per joint, empty when every joint improved.
+        not fit); empty when neither.
         """
         nominal, identified = self.residual["nominal"], self.residual["identified"]
-        return [f"joint {j + 1}: the identified model predicts the validation torques no better than the nominal "
+        blurred = self.estimate.above(WARN_RELATIVE_ERROR) if self.estimate is not None else ""
+        return [f"the data blur some base parameters, relative standard error above {WARN_RELATIVE_ERROR:g} %: "
+                f"{blurred}; the report has them all"] * bool(blurred) + [f"joint {j + 1}: the identified model predicts the validation torques no better than the nominal "
                 f"model (residual RMS {identified[j]:.3g} against {nominal[j]:.3g}); check the excitation, the "
                 "filter's cutoff and the friction" for j in range(len(nominal)) if not identified[j] < nominal[j]]
 
@@ -89,7 +97,12 @@ class IdentificationResult:
             table[0] = table[0] + " true |"
             table[1] = table[1] + "---:|"
             table[2:] = [row + f" {v:.6g} |" for row, v in zip(table[2:], self.true_base)]
-        lines += table + [""]
+        lines += table + ["", f"Relative standard error: of the value, or of a parameter that moves the torques by "
+                          f"{100 * NEGLIGIBLE_SHARE:g} % of their RMS when the value is smaller (a parameter zero "
+                          "in the arm has no relative error of its own).", ""]
+        if self.fixed:
+            lines += [f"Held at 0, not estimated (the nominal model has no such friction or armature): "
+                      f"{', '.join(self.fixed)}.", ""]
         if self.physical is not None:
             ph = self.physical
             lines += ["## Physically consistent estimate", "",
