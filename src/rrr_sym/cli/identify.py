@@ -79,6 +79,8 @@ def parser() -> argparse.ArgumentParser:
         "recordings to --out.",
         epilog="With --data FILE the recording is a robot's (or another simulation's) and the design and the "
         "simulated runs are skipped: --payload, --noise, --harmonics, --period, --periods and --seed are refused then. "
+        "A recording with a joint position beyond the robot file's limits by more than 5 % of the range, or a "
+        "torque beyond 1.5 x tau_max, is refused before any work (a column in degrees, in mN m). "
         "identified.toml holds the parameters of every link with payload = 0: the last link absorbs the payload "
         "it was identified with. Exit codes: 0 done, 1 the run failed, 2 bad input, 130 interrupted, "
         "143 terminated; nothing is written unless the run succeeds.")
@@ -228,8 +230,8 @@ def main(argv=None) -> int:
                               if key in result.residual) + f" ({', '.join(names)})")
             e = result.estimate
             worst = int(e.relative_std_errors.argmax())
-            print(f"base parameters ({e.method}): {len(e.names)}"
-                  + (f" ({len(result.fixed)} friction and armature terms held at 0)" if result.fixed else "")
+            print(f"base parameters ({e.method}): {len(e.names)} estimated"
+                  + (", the robot file's zero friction and armature held at 0" if result.fixed else "")
                   + f", cond(W) {e.condition_number:.4g}; largest relative standard error "
                   f"{e.relative_std_errors[worst]:.2g} % ({e.names[worst]}); the report has them all")
             print(f"wrote {', '.join(written)} to {out}/")

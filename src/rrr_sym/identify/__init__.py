@@ -21,9 +21,14 @@ The pipeline (`identify_model`, and ``python -m rrr_sym.identify``):
    low-pass filter (order 4, default cutoff 5 Hz) on q and tau, qd and qdd
    by central differences of the filtered q, the filter's ends dropped.
 4. **Estimation** on the base parameters pi_b (``model.base_parameters``,
-   tau = Y_b pi_b): `least_squares` (OLS, or Gautier's WLS with per-joint
-   weights from the residual), with standard errors and relative standard
-   errors; and `physical_estimate`, a physically consistent full pi (every
+   tau = Y_b pi_b), after `rrr_sym.recording.check_recording` has held the
+   data to the robot's joint limits and tau_max, with the friction and
+   armature the nominal model has at 0 held at 0 (`fixed_at_zero`, the
+   module `rrr_sym.identify.fixed`): `least_squares` (OLS, or Gautier's WLS
+   with per-joint weights from the residual), with standard errors and
+   relative standard errors (refused above ``max_relative_error``, default
+   `MAX_RELATIVE_ERROR` %, warned about above `WARN_RELATIVE_ERROR` %); and
+   `physical_estimate`, a physically consistent full pi (every
    link's pseudo-inertia positive semidefinite) by IPOPT.
 5. **Output**: `write_parameters` (``identified.toml``: a ``[parameters]``
    table of overrides that `read_parameters` checks and
@@ -42,7 +47,9 @@ the payload it was identified with.
 from __future__ import annotations
 
 from ..recording import MIN_SAMPLES, Recording, Samples, process, read_recording, record
-from .estimate import MAX_CONDITION, Estimate, IdentificationFailed, least_squares
+from .estimate import (MAX_CONDITION, MAX_RELATIVE_ERROR, WARN_RELATIVE_ERROR, Estimate, IdentificationFailed,
+                       least_squares)
+from .fixed import fixed_at_zero
 from .parameters_file import parameters_text, read_parameters, write_parameters
 from .physical import REGULARIZATION_SCALES, PhysicalEstimate, parameters_of, physical_estimate, pseudo_inertia
 from .pipeline import identify_model, identify_recordings, torque_residual
@@ -51,4 +58,5 @@ from .result import IdentificationResult
 __all__ = ["IdentificationFailed", "Recording", "Samples", "Estimate", "PhysicalEstimate", "IdentificationResult",
            "record", "read_recording", "process", "least_squares", "physical_estimate", "pseudo_inertia",
            "parameters_of", "write_parameters", "parameters_text", "read_parameters", "torque_residual",
-           "identify_model", "identify_recordings", "MIN_SAMPLES", "MAX_CONDITION", "REGULARIZATION_SCALES"]
+           "identify_model", "identify_recordings", "fixed_at_zero", "MIN_SAMPLES", "MAX_CONDITION",
+           "MAX_RELATIVE_ERROR", "WARN_RELATIVE_ERROR", "REGULARIZATION_SCALES"]

@@ -113,8 +113,9 @@ def identify_recordings(nominal, recording, validation_recording, method="physic
     for name, value in (("recording", recording), ("validation_recording", validation_recording)):
         check_recording(value, nominal, name)
     bound = validate.number(max_relative_error, "max_relative_error", lo=0, lo_open=True, unit="%")
-    fixed = fixed_at_zero(nominal) if fixed is None else tuple(fixed)
+    fixed = fixed_at_zero(nominal) if fixed is None else fixed
     keep = estimated_base(nominal, fixed)
+    fixed = tuple(fixed)
     samples = process(recording, cutoff)
     validation = process(validation_recording, cutoff)
     Yb = nominal.regressor_base(samples.q, samples.qd, samples.qdd)[:, :, keep]

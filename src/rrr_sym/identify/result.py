@@ -70,10 +70,12 @@ class IdentificationResult:
         """
         nominal, identified = self.residual["nominal"], self.residual["identified"]
         blurred = self.estimate.above(WARN_RELATIVE_ERROR) if self.estimate is not None else ""
-        return [f"the data blur some base parameters, relative standard error above {WARN_RELATIVE_ERROR:g} %: "
-                f"{blurred}; the report has them all"] * bool(blurred) + [f"joint {j + 1}: the identified model predicts the validation torques no better than the nominal "
-                f"model (residual RMS {identified[j]:.3g} against {nominal[j]:.3g}); check the excitation, the "
-                "filter's cutoff and the friction" for j in range(len(nominal)) if not identified[j] < nominal[j]]
+        lines = [f"the data blur some base parameters, relative standard error above {WARN_RELATIVE_ERROR:g} %: "
+                 f"{blurred}; the report has them all"] if blurred else []
+        return lines + [f"joint {j + 1}: the identified model predicts the validation torques no better than the "
+                        f"nominal model (residual RMS {identified[j]:.3g} against {nominal[j]:.3g}); check the "
+                        "excitation, the filter's cutoff and the friction"
+                        for j in range(len(nominal)) if not identified[j] < nominal[j]]
 
     def report(self) -> str:
         """The report, Markdown."""
