@@ -37,8 +37,6 @@ from typing import Callable
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-
 FENCED = re.compile(r"^ *```.*?^ *```[ \t]*$", re.MULTILINE | re.DOTALL)
 INDENTED = re.compile(r"^    .*$", re.MULTILINE)
 DATE = re.compile(r"\b\d{4}-\d\d-\d\d\b")
@@ -55,7 +53,7 @@ ALLOWED = (
     (r"15 n \+ 4", "the length of the parameter vector, by definition"),
     (r"more than 1000 terms", "the rule for naming an entry instead of printing it"),
     (r"(?:to|below|segment \() ?1e-\d+", "a tolerance the tests assert"),
-    (r"±1000 m|±100 rad|up to 1e6|1e300", "the robot file's limits"),
+    (r"±1000 m|±100 rad|up to 1e6", "the robot file's limits"),
     (r"±180°", "the clipping of a revolute range, by definition"),
     (r"(?:most|than) 2 GiB|at most 50 scenarios|2e5 integration steps|up to a million runs|more than 10",
      "limits on a run's work"),
@@ -66,13 +64,12 @@ ALLOWED = (
                                                                           "an option"),
     (r"20 % (?:too large|high)|up to 30 %", "a model error, an input"),
     (r"\(noise 1e-4 rad\)|\(noise 0\.02 N m\)", "the recording's noise, an input"),
-    (r"the 25 base parameters", "the seed arm's base parameters, by its derivation (the manifest's list)"),
-    (r"95 % of the estimates|95 % of tau_max|5 % of tau_max|\(less 5 %\)", "a test's bound, a plan's margin"),
+    (r"95 % of the estimates|5 % of tau_max|\(less 5 %\)", "a test's bound, a plan's margin"),
     (r"1/64|16 to 1000", "the chunk size's default and bounds"),
     (r"Within 1°|the 1° tolerance", "the study's tolerance, an input"),
 )
 
-#: Where the README test runs its blocks; a check's output path is relative to it.
+#: The README test's scratch folder (its blocks' outputs, and links to the checkout's derive/ and generated/).
 Folder = pathlib.Path
 
 
@@ -329,6 +326,11 @@ CHECKS = {
                                DIGITS),
     "study_within": Check(("CTC runs within 1 deg (%)", "PD+G runs within 1 deg (%)"), STUDY,
                           "out/robustness/table.csv", _within, DIGITS),
+    # "on the 25 base parameters": the seed arm's, as derive finds them (the manifest's list).
+    "rrr_base_parameters": Check(("base parameters",), (), "generated/rrr/manifest.json",
+                                 lambda folder: [float(len(json.loads((folder / "generated/rrr/manifest.json")
+                                                                      .read_text())["base_parameters"]["names"]))],
+                                 EXACT),
     # "the Panda's 538 kB of C", "2.88 MB of CasADi files": generated/ is byte for byte what derive writes (the
     # freshness test), so their sizes are exact to the digits printed.
     "panda_c_size": Check(("kB",), (), "generated/panda/panda.c",
@@ -381,13 +383,13 @@ class Reading:
     allowed: tuple
 
 
-def _prose(text: str) -> str:
+def prose(text: str) -> str:
     """The README with code blocks and dates blanked (same length and lines), inline code and comments kept."""
     blank = lambda m: re.sub(r"[^\n]", " ", m.group(0))  # noqa: E731
     return DATE.sub(blank, INDENTED.sub(blank, FENCED.sub(blank, text)))
 
 
-def _paragraphs(text: str):
+def paragraphs(text: str):
     """``(start, end)`` character spans of the blank-line-separated paragraphs of `text`."""
     spans, start = [], 0
     for gap in re.finditer(r"\n[ \t]*\n", text):
@@ -405,21 +407,21 @@ def read(text: str) -> Reading:
     paragraph, or those of the paragraph before it when it stands alone (a
     marker after a table).
     """
-    prose = _prose(text)
-    spans = _paragraphs(text)
+    blanked = prose(text)
+    spans = paragraphs(text)
     dated, allowed = set(), []
     for k, (a, b) in enumerate(spans):
         if (DATED.search(text[a:b]) and "`" in text[a:b]) or (text[a:b].lstrip().startswith("|") and k - 1 in dated):
             dated.add(k)
-        flat = prose[a:b].replace("\n", " ")
+        flat = blanked[a:b].replace("\n", " ")
         allowed += [(a + m.start(), a + m.end()) for pattern, _ in ALLOWED for m in re.finditer(pattern, flat)]
     numbers, markers, paragraph = [], [], 0
-    for m in TOKEN.finditer(prose):
+    for m in TOKEN.finditer(blanked):
         while m.start() >= spans[paragraph][1]:
             paragraph += 1
-        line = prose.count("\n", 0, m.start()) + 1
+        line = blanked.count("\n", 0, m.start()) + 1
         if m["num"]:
-            context = prose[max(0, m.start() - 40):m.end() + 20].replace("\n", " ")
+            context = blanked[max(0, m.start() - 40):m.end() + 20].replace("\n", " ")
             numbers.append(Number(m["num"], line, paragraph, m.start(), context.strip()))
         elif m["check"]:
             k = len(CHECKS[m["check"]].labels) if m["check"] in CHECKS else 0

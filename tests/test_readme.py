@@ -13,6 +13,12 @@ freshness test derives every model.
 The scratch folder links the checkout's ``derive`` and ``generated``
 folders, so the README's relative paths work; what the commands write stays
 in the scratch folder.
+
+Then every number the README marks ``<!-- check: NAME -->`` is compared with
+what its command gives (``readme_numbers.CHECKS``: the command, the value
+read from its output in the scratch folder, the tolerance), reusing what the
+blocks wrote; ``test_readme_numbers.py`` holds the quick checks of the
+markers themselves and of the numbers no marker follows.
 """
 from __future__ import annotations
 
@@ -23,6 +29,7 @@ import subprocess
 import sys
 
 import pytest
+import readme_numbers
 
 #: Whole processes and cluster runs: left out of the quick tier (`-m "not slow"`).
 pytestmark = pytest.mark.slow
@@ -125,3 +132,29 @@ def test_readme_block_runs(workspace, monkeypatch, line, lang, body):
             assert want in printed, f"{where}\nexpected the line {want!r}"
         if any(want.startswith("error:") for want in expected):
             assert done.returncode != 0, where
+
+
+def _checked():
+    """``{name: [marker, ...]}`` of the README's check markers, in the README's order."""
+    found = {}
+    for marker in readme_numbers.read(README.read_text(encoding="utf-8")).markers:
+        found.setdefault(marker.name, []).append(marker)
+    return found
+
+
+@pytest.mark.parametrize("name", list(_checked()))
+def test_readme_number(workspace, name):
+    """The README's numbers marked ``<!-- check: name -->`` are what the command gives, within the check's
+    tolerance (after the blocks: their outputs are reused; a command whose output is missing runs here)."""
+    check, folder = readme_numbers.CHECKS[name], workspace["folder"]
+    if not (folder / check.output).exists():
+        for command in check.commands:
+            done = subprocess.run(["bash", "-c", command], cwd=folder, env=workspace["env"], capture_output=True,
+                                  text=True, timeout=TIMEOUT)
+            assert done.returncode == 0, f"{command!r} (exit {done.returncode})\n{(done.stdout + done.stderr)[-3000:]}"
+    actual = check.read(folder)
+    assert len(actual) == len(check.labels), (name, actual)
+    wrong = [f"README.md line {marker.line}: {label} is {number.text} there, {value:.6g} now ({check.tolerance})"
+             for marker in _checked()[name] for label, number, value in zip(check.labels, marker.numbers, actual)
+             if not check.tolerance.agrees(number.text, value)]
+    assert not wrong, "\n".join(wrong)
