@@ -46,6 +46,7 @@ def test_noise_that_swamps_the_signal_exits_1_printing_the_worst_parameters(plan
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1 and "relative standard error" in err
     assert "±" in err and " %)" in err
+    assert "raise --max-relative-error" in err  # the flag, not the library's argument name
     assert not (tmp_path / "out").exists()
     # a user who accepts such data says so
     assert main(["--data", str(path), "--max-relative-error", "1e5", "--quiet",

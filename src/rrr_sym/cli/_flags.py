@@ -2,8 +2,9 @@
 from __future__ import annotations
 
 import argparse
+import re
 
-from ..task import CONST_FLAGS, KEYS
+from ..task import CONST_FLAGS, KEYS, flag_of
 
 
 def add_flags(parser: argparse.ArgumentParser, names, keys=None) -> None:
@@ -29,3 +30,8 @@ def add_flags(parser: argparse.ArgumentParser, names, keys=None) -> None:
         if key.metavar is not None:
             kwargs["metavar"] = key.metavar
         parser.add_argument(key.flag, **kwargs)
+
+
+def in_flags(text: str, names) -> str:
+    """A library message with the argument names among ``names`` (``max_iter``) as their flags (``--max-iter``)."""
+    return re.sub(r"\b(" + "|".join(names) + r")\b", lambda m: flag_of(m.group(1)), text)

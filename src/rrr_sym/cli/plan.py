@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import pathlib
-import re
 import warnings
 from types import SimpleNamespace
 
@@ -23,6 +22,7 @@ from .._core.files import OutputFolderError, check_output_folder
 from ..task import (DEFAULT_MOVE_TIME, KEYS, PLAN_KEYS, TaskError, Where, check_value, default_move, flag_of,
                     limits_text, outside_limits, read_task_file, robot_manifest)
 from ..model.units import JointUnits
+from . import _flags as flags
 from ._flags import add_flags
 from .._core.signals import Stop
 from ._process import run_command, staged_outputs
@@ -186,14 +186,13 @@ def build_task(args: argparse.Namespace) -> tuple[dict, Where]:
     return task, where
 
 
-#: The library's argument names in its messages, and the flags that set them.
-_ARGUMENTS = {name: flag_of(name) for name in ("max_iter", "torque_margin", "velocity_margin",
-                                                     "effort_weights", "time_weight", "control_rate")}
+#: The library's argument names in its messages, which the command line spells as flags.
+_ARGUMENTS = ("max_iter", "torque_margin", "velocity_margin", "effort_weights", "time_weight", "control_rate")
 
 
 def in_flags(text: str) -> str:
     """A library message with its argument names (``max_iter``) as the flags that set them (``--max-iter``)."""
-    return re.sub(r"\b(" + "|".join(_ARGUMENTS) + r")\b", lambda m: _ARGUMENTS[m.group(1)], text)
+    return flags.in_flags(text, _ARGUMENTS)
 
 
 def _path_error(exc: ValueError, task: dict, where: Where) -> TaskError:
