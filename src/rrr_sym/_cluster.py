@@ -137,7 +137,7 @@ class ChunkStats:
 
 
 def run_chunks(job, chunks, *, scheduler=None, workers: int = 2, on_result, progress=None, key_prefix=None,
-               timeout: float = 10.0, processes: bool = False) -> ChunkStats:
+               timeout: float = 10.0, processes: bool = False, on_start=None) -> ChunkStats:
     """Run ``job(i)`` for every ``i`` in ``chunks`` and hand each result to ``on_result``.
 
     Parameters
@@ -169,6 +169,11 @@ def run_chunks(job, chunks, *, scheduler=None, workers: int = 2, on_result, prog
         process handles) instead of threads.  The compiled loop releases the GIL, but the Python around each
         run holds it, so processes scale better over the cores when the chunks are long; each process
         imports the package and builds its loops once.  ``job`` and its results must then pickle.
+    on_start : callable, optional
+        ``on_start(workers)``, called once in the calling thread when the workers are there (the pool made,
+        the LocalCluster started, the scheduler reached), before the first chunk is submitted; ``workers`` is
+        their number of threads.  A caller prints what it is about to run there, so that nothing is printed
+        before a scheduler that does not answer is refused.
 
     Returns
     -------
@@ -233,6 +238,9 @@ def run_chunks(job, chunks, *, scheduler=None, workers: int = 2, on_result, prog
     delivery = _Delivery(on_result, progress, len(chunks))
     if not isinstance(processes, (bool, np.bool_)):
         raise InputError(f"processes: expected True or False, got {validate.describe(processes)}")
+    if on_start is not None and not callable(on_start):
+        raise InputError(f"on_start: expected None or a callable on_start(workers), got {validate.describe(on_start)}")
+    delivery.on_start = on_start
     if scheduler is None:
         return _run_local(job, chunks, workers, delivery, bool(processes))
     if processes:
@@ -312,12 +320,15 @@ class _Delivery:
 
     def __init__(self, on_result, progress, total: int):
         self.on_result, self.progress, self.total = on_result, progress, total
+        self.on_start = None
         self.indices, self.seconds = [], []
         self.delivered = set()
         self.started = time.perf_counter()
         self.last = self.started
 
-    def start(self):
+    def start(self, workers: int):
+        if self.on_start is not None:
+            self.on_start(workers)
         self.started = self.last = time.perf_counter()
 
     def __call__(self, i: int, measured: float, result) -> None:
@@ -357,8 +368,8 @@ def _run_local(job, chunks: list, workers: int, deliver: _Delivery, processes: b
             if len(pending) >= window:
                 break
 
-    deliver.start()
     try:
+        deliver.start(workers)
         fill()
         while pending:
             done, _ = concurrent.futures.wait(pending, return_when=concurrent.futures.FIRST_COMPLETED)
@@ -541,8 +552,8 @@ def _run_dask(distributed, client, job, chunks: list, deliver: _Delivery, prefix
             raise ClusterUnavailable(f"scheduler {where!r}: chunk {i} was lost on the cluster (the scheduler "
                                      "restarted or the connection to it was lost)") from None
 
-    deliver.start()
     try:
+        deliver.start(threads)
         submit(WINDOW_PER_WORKER * threads)
         for future in completed:
             if live.pop(future.key, None) is None:

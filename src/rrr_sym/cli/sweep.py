@@ -48,7 +48,11 @@ def parser() -> argparse.ArgumentParser:
                    "again; without it a folder of another study, or of this one with settings that change its rows, "
                    "is refused")
     p.add_argument("--format", choices=("png", "pdf", "svg"), default="png", help="figure format (default png)")
-    p.add_argument("--dry-run", action="store_true", help="check the study and say what it would run, then stop")
+    p.add_argument("--dry-run", action="store_true", help="check the study and say what it would run and take "
+                   "(time, from a few pilot runs timed on this machine; disk; the memory of the final table) and "
+                   "whether the run would be refused, then stop")
+    p.add_argument("--long", action="store_true", help="run a study estimated at more than a day on its workers "
+                   "(refused without it; more than 30 days is refused: split the study or run it on a cluster)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return p
 
@@ -113,16 +117,24 @@ def main(argv=None) -> int:
         study = sweep.read_study(args.study, out=args.out, chunk_size=chunk_size)
         groups = len(study.groups)
         say = (lambda *a: None) if args.quiet else print
-        say(f"{study.path}: {study.runs} run{'s' if study.runs > 1 else ''} of {study.robot} ({' x '.join(str(s) for s in study.shape)}), "
-            f"{study.chunks} chunk{'s' if study.chunks > 1 else ''} of {min(study.chunk_size, study.runs)} runs, {groups} loop{'s' if groups > 1 else ''} to build; "
-            f"writing to {study.out}/")
+        header = (f"{study.path}: {study.runs} run{'s' if study.runs > 1 else ''} of {study.robot} ({' x '.join(str(s) for s in study.shape)}), "
+                  f"{study.chunks} chunk{'s' if study.chunks > 1 else ''} of {min(study.chunk_size, study.runs)} runs, {groups} loop{'s' if groups > 1 else ''} to build; "
+                  f"writing to {study.out}/")
+        found = sweep.estimate(study, workers=workers, scheduler=args.scheduler, restart=args.restart)
         if args.dry_run:
-            say(sweep.folder_state(study))
+            reason = found.refusal(args.long, "--long")
+            say("\n".join([header, sweep.folder_state(study)] + found.lines()
+                          + ([f"the run would be refused: {reason}"] if reason else [])))
             return
+        found.check(args.long, "--long")
+
+        def started(count):  # every check passed and the workers are there: nothing is printed before a refusal
+            say("\n".join([header] + (found if found.workers else found.on(count)).lines()))
+
         progress = _Progress(args.quiet)
         try:
             result = sweep.run(study, scheduler=args.scheduler, workers=workers, progress=progress,
-                               restart=args.restart, fmt=args.format,
+                               restart=args.restart, fmt=args.format, on_start=started,
                                processes=args.scheduler is None and sweep.wants_processes(study, workers))
         except (KeyboardInterrupt, SystemExit):  # Ctrl-C, SIGTERM
             if not args.quiet:

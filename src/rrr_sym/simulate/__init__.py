@@ -46,8 +46,8 @@ from __future__ import annotations
 
 from .checks import DIVERGENCE_BOUND, SimulationDiverged
 from .front import simulate
-from .graph import MAX_PERIODS, REPEAT_BASE, controller_periods, estimate_memory, gain_segments, memory_limit, \
-    repeat, rk4_step
+from .graph import MAX_PERIODS, REPEAT_BASE, available_memory, controller_periods, estimate_memory, gain_segments, \
+    memory_limit, repeat, rk4_step
 from .loop import MAX_SEGMENTS, ClosedLoop
 from .metrics import CHATTER_FLOOR, CHATTER_SHARE, CHATTER_WINDOW, METRIC_OUTPUTS, METRICS, SETTLING_TOLERANCE, \
     STUDY_METRICS, Metric
@@ -56,7 +56,8 @@ from .result import SimulationResult
 from .state import ADAPTIVE_OUTPUT, OUTPUTS, LoopState
 
 __all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "ParameterMap", "simulate", "estimate_memory",
-           "memory_limit", "DIVERGENCE_BOUND", "OUTPUTS", "ADAPTIVE_OUTPUT", "METRIC_OUTPUTS", "METRICS",
+           "memory_limit", "available_memory", "DIVERGENCE_BOUND", "OUTPUTS", "ADAPTIVE_OUTPUT", "METRIC_OUTPUTS",
+           "METRICS",
            "STUDY_METRICS", "Metric", "SETTLING_TOLERANCE", "CHATTER_WINDOW", "CHATTER_SHARE", "CHATTER_FLOOR",
            "LoopState", "rk4_step", "repeat", "controller_periods", "gain_segments", "REPEAT_BASE", "MAX_SEGMENTS",
            "MAX_PERIODS"]

@@ -231,6 +231,25 @@ def memory_limit() -> int:
     return limit
 
 
+def available_memory():
+    """The memory (bytes) this machine can give without swapping now, or None where it cannot be read.
+
+    Linux's ``MemAvailable`` (``/proc/meminfo``: free memory plus the caches it can drop); elsewhere the free
+    physical pages (``os.sysconf``), which leave the caches out and so say less.
+    """
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
 def gain_segments(gains) -> list:
     """The segments of a `rrr_sym.control.GainSchedule` as `rrr_sym.control.Gains` (a `Gains` is its own one segment).
 

@@ -29,14 +29,22 @@ loses only the chunks in flight: a rerun skips the chunks already written.
 The loops take the varied parameters as inputs (`rrr_sym.simulate.ParameterMap`),
 so one compiled loop serves every value; only the controller, the move time
 and a gains file (which sets the controller) build another loop.
+
+`estimate` says what a study will take (its time from pilot runs timed on
+this machine, its disk and the memory of its final table), and `run`
+refuses, before any work, a study whose files would not fit on the output
+folder's disk or whose final table would not fit in the memory available
+(`rrr_sym.sweep.budget`).
 """
 from __future__ import annotations
 
+from .budget import LONG_STUDY_SECONDS, MAX_STUDY_SECONDS, Estimate
 from .axes import DRAW_BLOCK, MAX_VALUES, OFFSET_MAX_DEG, OFFSET_MAX_M, Axis
 from .errors import StudyError, StudyFailed
-from .runner import MAX_CSV_RUNS, PROCESS_STEPS, StudyResult, run, wants_processes
+from .runner import MAX_CSV_RUNS, PILOT_RUNS, PROCESS_STEPS, StudyResult, estimate, run, wants_processes
 from .spec import MAX_RECORDED, MAX_RUNS, METRICS, STUDY_FORMAT, STUDY_KEYS, Study, read_study
 from .store import folder_state, read_table
 
-__all__ = ["Axis", "Study", "StudyResult", "StudyError", "StudyFailed", "read_study", "run", "read_table",
-           "folder_state", "wants_processes", "METRICS", "MAX_RUNS", "MAX_CSV_RUNS", "PROCESS_STEPS", "STUDY_FORMAT"]
+__all__ = ["Axis", "Study", "StudyResult", "StudyError", "StudyFailed", "Estimate", "read_study", "run", "estimate",
+           "read_table", "folder_state", "wants_processes", "METRICS", "MAX_RUNS", "MAX_CSV_RUNS", "PROCESS_STEPS",
+           "PILOT_RUNS", "STUDY_FORMAT", "LONG_STUDY_SECONDS", "MAX_STUDY_SECONDS"]

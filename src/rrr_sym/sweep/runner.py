@@ -22,18 +22,20 @@ from .. import task as tasks
 from .._core.validate import choice, describe
 from ..plots import plot_study
 from ..simulate import SimulationDiverged
-from . import report
+from . import budget, report
+from .budget import MAX_CSV_RUNS
 from .errors import StudyError, StudyFailed
 from .groups import Group, cached_group
 from .spec import METRIC_QUANTITY, STRUCTURAL, Study, read_study
-from .store import chunk_done, chunk_path, need_pandas, parquet_bytes, prepare_folder, read_table
+from .store import chunk_done, chunk_path, need_pandas, parquet_bytes, prepare_folder, read_table, write_csv, \
+    write_parquet
 
-__all__ = ["StudyResult", "run", "wants_processes", "PROCESS_STEPS", "MAX_CSV_RUNS"]
+__all__ = ["StudyResult", "run", "estimate", "wants_processes", "PROCESS_STEPS", "PILOT_RUNS", "MAX_CSV_RUNS"]
 
 #: A local study of more integration steps than this (all its runs together) is worth worker processes (`wants_processes`).
 PROCESS_STEPS = 1e8
-#: The largest table also written as CSV (a row is about 300 bytes of text): Parquet only beyond.
-MAX_CSV_RUNS = 1_000_000
+#: The runs `estimate` times (the study's first, after an untimed first run that loads the loop), for its time.
+PILOT_RUNS = 8
 
 
 @dataclass
@@ -96,75 +98,79 @@ class _ChunkJob:
     study: Study
 
     def __call__(self, i: int) -> dict:
-        import pandas as pd
-
         study = self.study
-        start = time.perf_counter()
-        runs = np.arange(i * study.chunk_size, min(study.runs, (i + 1) * study.chunk_size))
-        values, sample = _axis_values(study, runs)
-        columns = {"run": runs.astype(np.int64)}
-        for axis, v in zip(study.axes, values):
-            columns[axis.name] = v if v.dtype == object else v.astype(float)
-        metric_columns = study.metric_columns()
-        metrics = np.full((len(runs), len(metric_columns)), np.nan)
-        status = np.empty(len(runs), dtype=object)
-        reason = np.full(len(runs), "", dtype=object)
-        diverged_time = np.full(len(runs), np.nan)
-        diverged_joint = np.full(len(runs), np.nan)
-        structural = [k for k, axis in enumerate(study.axes) if axis.target in STRUCTURAL]
-        recorded = {}
-        building = waiting = 0.0
-        inputs, groups = [], []
-        for row, r in enumerate(runs):
-            key = tuple(_plain(values[k][row]) for k in structural)
-            group, built, waited = cached_group(study, key, int(r) in study.recorded)
-            building += built
-            waiting += waited
-            groups.append(group)
-            inputs.append(_run_inputs(study, group, [v[row] for v in values], int(sample[row])))
-        for row, (group, kwargs) in enumerate(zip(groups, inputs)):  # as simulate refuses such a q0
-            outside = _outside_limits(kwargs["q0"], group)
-            if outside is not None:
-                status[row], reason[row] = "invalid", outside
-        # the runs' starts checked at once per loop (parameters, mass matrices): run() then skips them
-        for group in {id(g): g for g in groups}.values():
-            rows = [k for k, g in enumerate(groups) if g is group]
-            messages = group.loop.check_many(
-                [inputs[k]["q0"] for k in rows],
-                [inputs[k]["u_plant"] for k in rows] if "plant" in group.maps else None,
-                [inputs[k]["u_controller"] for k in rows] if "model" in group.maps else None)
-            for k, message in zip(rows, messages):
-                if message is not None and status[k] != "invalid":
-                    status[k], reason[k] = "invalid", message
-        gains_of = {}
-        for row, r in enumerate(runs):
-            if status[row] == "invalid":
-                continue
-            group, kwargs = groups[row], inputs[row]
-            values_of = (kwargs.pop("Kp"), kwargs.pop("Kd"), kwargs.pop("Ki"))
-            key = (id(group),) + tuple(v.tobytes() for v in values_of)
-            if key not in gains_of:
-                gains_of[key] = group.Gains(*values_of)
-            try:
-                result = group.loop.run(gains_of[key], **kwargs)
-            except SimulationDiverged as exc:
-                status[row], reason[row] = "diverged", str(exc)
-                diverged_time[row], diverged_joint[row] = exc.time, exc.joint + 1
-                continue
-            except ValueError as exc:
-                status[row], reason[row] = "invalid", str(exc)
-                continue
-            status[row] = "ok"
-            metrics[row] = _metrics_of(result, group, metric_columns)
-            if int(r) in study.recorded:
-                recorded[int(r)] = result
-        columns |= {"status": status, "reason": reason, "diverged_time": diverged_time,
-                    "diverged_joint": diverged_joint}
-        for c, spec in enumerate(metric_columns):
-            columns[spec["column"]] = metrics[:, c]
-        table = pd.DataFrame(columns)
-        return {"table": table, "seconds": time.perf_counter() - start - building - waiting,
-                "build_seconds": building, "samples": recorded}
+        return _compute(study, np.arange(i * study.chunk_size, min(study.runs, (i + 1) * study.chunk_size)))
+
+
+def _compute(study: Study, runs: np.ndarray) -> dict:
+    """The rows of the runs ``runs`` (indices), their recorded runs' results and the time they took."""
+    import pandas as pd
+
+    start = time.perf_counter()
+    values, sample = _axis_values(study, runs)
+    columns = {"run": runs.astype(np.int64)}
+    for axis, v in zip(study.axes, values):
+        columns[axis.name] = v if v.dtype == object else v.astype(float)
+    metric_columns = study.metric_columns()
+    metrics = np.full((len(runs), len(metric_columns)), np.nan)
+    status = np.empty(len(runs), dtype=object)
+    reason = np.full(len(runs), "", dtype=object)
+    diverged_time = np.full(len(runs), np.nan)
+    diverged_joint = np.full(len(runs), np.nan)
+    structural = [k for k, axis in enumerate(study.axes) if axis.target in STRUCTURAL]
+    recorded = {}
+    building = waiting = 0.0
+    inputs, groups = [], []
+    for row, r in enumerate(runs):
+        key = tuple(_plain(values[k][row]) for k in structural)
+        group, built, waited = cached_group(study, key, int(r) in study.recorded)
+        building += built
+        waiting += waited
+        groups.append(group)
+        inputs.append(_run_inputs(study, group, [v[row] for v in values], int(sample[row])))
+    for row, (group, kwargs) in enumerate(zip(groups, inputs)):  # as simulate refuses such a q0
+        outside = _outside_limits(kwargs["q0"], group)
+        if outside is not None:
+            status[row], reason[row] = "invalid", outside
+    # the runs' starts checked at once per loop (parameters, mass matrices): run() then skips them
+    for group in {id(g): g for g in groups}.values():
+        rows = [k for k, g in enumerate(groups) if g is group]
+        messages = group.loop.check_many(
+            [inputs[k]["q0"] for k in rows],
+            [inputs[k]["u_plant"] for k in rows] if "plant" in group.maps else None,
+            [inputs[k]["u_controller"] for k in rows] if "model" in group.maps else None)
+        for k, message in zip(rows, messages):
+            if message is not None and status[k] != "invalid":
+                status[k], reason[k] = "invalid", message
+    gains_of = {}
+    for row, r in enumerate(runs):
+        if status[row] == "invalid":
+            continue
+        group, kwargs = groups[row], inputs[row]
+        values_of = (kwargs.pop("Kp"), kwargs.pop("Kd"), kwargs.pop("Ki"))
+        key = (id(group),) + tuple(v.tobytes() for v in values_of)
+        if key not in gains_of:
+            gains_of[key] = group.Gains(*values_of)
+        try:
+            result = group.loop.run(gains_of[key], **kwargs)
+        except SimulationDiverged as exc:
+            status[row], reason[row] = "diverged", str(exc)
+            diverged_time[row], diverged_joint[row] = exc.time, exc.joint + 1
+            continue
+        except ValueError as exc:
+            status[row], reason[row] = "invalid", str(exc)
+            continue
+        status[row] = "ok"
+        metrics[row] = _metrics_of(result, group, metric_columns)
+        if int(r) in study.recorded:
+            recorded[int(r)] = result
+    columns |= {"status": status, "reason": reason, "diverged_time": diverged_time,
+                "diverged_joint": diverged_joint}
+    for c, spec in enumerate(metric_columns):
+        columns[spec["column"]] = metrics[:, c]
+    table = pd.DataFrame(columns)
+    return {"table": table, "seconds": time.perf_counter() - start - building - waiting,
+            "build_seconds": building, "samples": recorded}
 
 
 def _outside_limits(q0: np.ndarray, group: "Group"):
@@ -244,8 +250,71 @@ def wants_processes(study: Study, workers=None) -> bool:
     return workers > 1 and study.runs * steps >= PROCESS_STEPS
 
 
+def _pending_runs(study: Study) -> int:
+    """The runs not yet in the study's folder (every run of a new folder, without looking at 1e5 chunk files)."""
+    if not (study.out / "chunks").is_dir():
+        return study.runs
+    return sum(min(study.runs, (i + 1) * study.chunk_size) - i * study.chunk_size
+               for i in range(study.chunks) if not chunk_done(study, i))
+
+
+def _cores() -> int:
+    return os.cpu_count() or 1
+
+
+def estimate(study: Study, workers=None, scheduler=None, restart: bool = False) -> budget.Estimate:
+    """The time, disk and memory ``study`` will take, its time from its first runs timed on this machine.
+
+    Runs the study's first run (building its loop, which a local run then reuses), then times its first
+    `PILOT_RUNS` runs; writes nothing.
+
+    Parameters
+    ----------
+    study : Study
+    workers : int, optional
+        The local run's workers (default: the machine's cores); at most the cores share the runs.
+    scheduler : str, optional
+        As for `run`: ``"local:N"`` has N workers (at most the cores), an address's are not known before it is
+        reached (`rrr_sym.sweep.budget.Estimate.on` then gives the time).
+    restart : bool
+        The folder's chunks are to be discarded: every run is to compute.
+
+    Returns
+    -------
+    rrr_sym.sweep.budget.Estimate
+        ``check()`` refuses what this machine cannot finish; ``lines()`` says it.
+    """
+    if not isinstance(study, Study):
+        raise StudyError(f"study: expected a rrr_sym.sweep.Study (read_study), got {describe(study)}")
+    pending = study.runs if restart else _pending_runs(study)
+    size = budget.estimate_size(study, pending)
+    if scheduler is None:
+        count = min(_cores(), _cores() if workers is None else workers)
+    else:
+        where = str(scheduler).strip()
+        count = min(_cores(), int(where[6:])) if where.startswith("local:") and where[6:].isdigit() else None
+    pilot = np.arange(min(PILOT_RUNS, study.runs)) if pending else np.arange(0)
+    run_seconds, build = None, 0.0
+    if pilot.size:
+        try:
+            warm = _compute(study, pilot[:1])  # builds the loop; a loop's first run is several times slower
+            measured = _compute(study, pilot)
+        except Exception as exc:  # noqa: BLE001  (the run's own fault, which the study would meet in its first chunk)
+            raise StudyFailed(f"the pilot runs of the study failed: {type(exc).__name__}: {exc}") from exc
+        values, _ = _axis_values(study, pilot)
+        structural = [k for k, axis in enumerate(study.axes) if axis.target in STRUCTURAL]
+        keys = [tuple(_plain(values[k][row]) for k in structural) for row in range(pilot.size)]
+        steps = {key: task["duration"] / task["dt"] for key, task in study.groups.items()}
+        # one run's time, scaled from the pilot's mean steps a run to the study's (its groups run as many runs each)
+        scale = np.mean(list(steps.values())) / np.mean([steps[key] for key in keys])
+        run_seconds = measured["seconds"] / pilot.size * scale
+        build = (warm["build_seconds"] + measured["build_seconds"]) / len(set(keys))
+    return budget.Estimate(size=size, workers=count, pilot_runs=int(pilot.size), run_seconds=run_seconds,
+                           build_seconds=build, loops=len(study.groups))
+
+
 def run(study, scheduler=None, workers=None, progress=None, restart: bool = False, fmt: str = "png",
-        processes: bool = False) -> StudyResult:
+        processes: bool = False, on_start=None) -> StudyResult:
     """Run a study (the chunks not yet in its folder), then write its table, summary and figures.
 
     Parameters
@@ -269,10 +338,21 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
         cores, the Python around each run holding the GIL, and their start (a second or two) pays for a
         long study (`wants_processes`; the command decides by it). A script that asks for them needs the
         ``if __name__ == "__main__":`` guard every program that spawns processes needs.
+    on_start : callable, optional
+        ``on_start(workers)`` once the study can start: every check passed, the folder ready, the workers
+        there (the LocalCluster started, the scheduler reached), before the first chunk; ``workers`` is how
+        many (a cluster's worker threads).
 
     Returns
     -------
     StudyResult
+
+    Raises
+    ------
+    StudyError
+        Bad arguments, a folder of another study, or a study this machine cannot finish: more disk than the
+        output folder has free, or a final table larger than the memory available
+        (`rrr_sym.sweep.budget.Size.refusal`), before any work.
     """
     if isinstance(study, (str, os.PathLike)):
         study = read_study(study)
@@ -291,6 +371,13 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
         raise StudyError(f"workers: expected an integer from 1 to 1024, got {describe(workers)}")
     if scheduler is not None:
         _cluster.check_scheduler(scheduler)
+    if not isinstance(processes, (bool, np.bool_)):
+        raise StudyError(f"processes: expected True or False, got {describe(processes)}")
+    if on_start is not None and not callable(on_start):
+        raise StudyError(f"on_start: expected a callable on_start(workers), got {describe(on_start)}")
+    reason = budget.estimate_size(study, study.runs if restart else _pending_runs(study)).refusal()
+    if reason is not None:
+        raise StudyError(reason)
     created = not study.out.exists()
     prepare_folder(study, restart)
     pending = [i for i in range(study.chunks) if not chunk_done(study, i)]
@@ -312,16 +399,20 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
         if progress is not None:
             progress(done_runs, total, time.perf_counter() - started)
 
-    if progress is not None:
-        progress(done_runs, total, 0.0)
+    def begin(count):
+        if on_start is not None:
+            on_start(count)
+        if progress is not None:
+            progress(done_runs, total, 0.0)
+
     stats = None
-    if not isinstance(processes, (bool, np.bool_)):
-        raise StudyError(f"processes: expected True or False, got {describe(processes)}")
-    if pending:
+    if not pending:
+        begin(workers)
+    else:
         try:
             stats = _cluster.run_chunks(_ChunkJob(study), pending, scheduler=scheduler, workers=workers,
                                         on_result=on_result, key_prefix=f"rrr-sym-{study.digest}",
-                                        processes=bool(processes) and scheduler is None)
+                                        processes=bool(processes) and scheduler is None, on_start=begin)
         except _cluster.ChunkFailed as exc:  # a fault in a chunk: the chunks written stay for a rerun
             raise StudyFailed(f"the study stopped: {exc}") from exc
         except _cluster.ClusterUnavailable as exc:
@@ -346,9 +437,9 @@ def run(study, scheduler=None, workers=None, progress=None, restart: bool = Fals
 def _finish(study: Study, timing: dict, fmt: str) -> StudyResult:
     table = read_table(study)
     meta = study.meta()
-    files.write_bytes_atomically(study.out / "table.parquet", parquet_bytes(table, {"rrr_sym.digest": study.digest}))
+    write_parquet(study, study.out / "table.parquet")
     if len(table) <= MAX_CSV_RUNS:
-        files.write_text_atomically(study.out / "table.csv", table.to_csv(index=False))
+        write_csv(study, study.out / "table.csv")
     summary = report.summarize(table, meta)
     summary["timing"] = timing
     files.write_text_atomically(study.out / "summary.json", files.to_json(summary))

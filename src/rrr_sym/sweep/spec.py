@@ -279,6 +279,7 @@ def read_study(path, out=None, chunk_size=None) -> Study:
             flat[name] = spec
     if len(flat) > 32:
         raise StudyError(f"{path}: key 'axes': at most 32 axes, got {len(flat)}")
+    _check_count(flat, data.get("samples"), path)
     axes = [read_axis(name, spec, f"{path}: axis {name!r}", model, angles, path.parent) for name, spec in flat.items()]
     check_conflicts(axes, path, model)
     for axis in axes:
@@ -316,9 +317,6 @@ def read_study(path, out=None, chunk_size=None) -> Study:
     runs = samples
     for axis in axes:
         runs *= axis.size
-    if runs > MAX_RUNS:
-        raise StudyError(f"{path}: {runs:.3g} runs, more than {MAX_RUNS:.0e}: split the study (fewer values or "
-                         "samples)")
     # the loops: one per value of the structural axes
     structural = [axis for axis in axes if axis.target in STRUCTURAL]
     groups, group_wheres = {}, {}
@@ -359,6 +357,31 @@ def read_study(path, out=None, chunk_size=None) -> Study:
     study = dataclasses.replace(study, tolerance=_read_tolerance(data.get("tolerance"), path, study))
     study = dataclasses.replace(study, figures=_read_figures(data.get("figure"), path, study))
     return dataclasses.replace(study, digest=_digest(study, model))
+
+
+def _size_of(spec) -> int:
+    """The number of values an ``[axes]`` entry gives, read from its ``num`` or its list without building it
+    (1 for a distribution, and for an entry `read_axis` will refuse)."""
+    if isinstance(spec, dict) and "values" in spec:
+        spec = spec["values"]
+    if isinstance(spec, list):
+        return max(1, len(spec))
+    num = spec.get("num") if isinstance(spec, dict) else None
+    return num if isinstance(num, int) and not isinstance(num, bool) and num >= 1 else 1
+
+
+def _check_count(flat: dict, samples, path: pathlib.Path) -> None:
+    """Refuse a study of more than `MAX_RUNS` runs from its axes' sizes alone, before any axis is built."""
+    sizes = {name: _size_of(spec) for name, spec in flat.items()}
+    runs = math.prod(sizes.values())
+    if isinstance(samples, int) and not isinstance(samples, bool) and samples > 1:
+        runs *= samples
+        sizes["samples"] = samples
+    if runs > MAX_RUNS:
+        product = " x ".join(f"{name} ({size} values)" if name != "samples" else f"{size} samples"
+                             for name, size in sizes.items() if size > 1)
+        raise StudyError(f"{path}: {runs:.3g} runs, more than {MAX_RUNS:.0e}: {product}; split the study (fewer "
+                         "values, a coarser grid or fewer samples)")
 
 
 def _folder_chunk_size(out: pathlib.Path):

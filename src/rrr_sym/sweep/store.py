@@ -18,7 +18,11 @@ from .._core import files
 from .errors import StudyError, StudyFailed
 from .spec import STUDY_FORMAT, Study
 
-__all__ = ["need_pandas", "chunk_path", "chunk_done", "parquet_bytes", "prepare_folder", "folder_state", "read_table"]
+__all__ = ["need_pandas", "chunk_path", "chunk_done", "parquet_bytes", "prepare_folder", "folder_state", "read_table",
+           "write_parquet", "write_csv", "ROW_GROUP_RUNS"]
+
+#: The runs of a row group of ``table.parquet`` (its chunks joined up to this many rows).
+ROW_GROUP_RUNS = 65536
 
 
 def need_pandas(what: str = "a study") -> None:
@@ -172,3 +176,55 @@ def read_table(study: Study):
     if not np.array_equal(table["run"].to_numpy(), np.arange(study.runs)):
         raise StudyFailed(f"{study.out}: the chunks do not hold every run once, in order; rerun with --restart")
     return table
+
+
+def write_parquet(study: Study, path: pathlib.Path) -> None:
+    """The study's table as one Parquet file (tagged with its digest), written from its chunk files a row group at
+    a time (atomically): the memory it takes is a row group's, whatever the number of runs.
+
+    Parameters
+    ----------
+    study : Study
+        A study whose chunks are all in its folder (`read_table` checks that).
+    path : pathlib.Path
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    def write(fh):
+        writer, held = None, []
+        try:
+            for i in range(study.chunks):
+                part = pq.read_table(chunk_path(study.out, i))
+                if writer is None:
+                    tags = {k: v for k, v in (part.schema.metadata or {}).items() if k != b"rrr_sym.chunk"}
+                    schema = part.schema.with_metadata(tags)
+                    writer = pq.ParquetWriter(fh, schema)
+                held.append(part.cast(schema))
+                if sum(len(t) for t in held) >= ROW_GROUP_RUNS or i == study.chunks - 1:
+                    writer.write_table(pa.concat_tables(held))
+                    held = []
+        finally:
+            if writer is not None:
+                writer.close()
+
+    files.write_atomically(path, write)
+
+
+def write_csv(study: Study, path: pathlib.Path) -> None:
+    """The study's table as CSV, written from its chunk files a chunk at a time (atomically).
+
+    Parameters
+    ----------
+    study : Study
+        A study whose chunks are all in its folder (`read_table` checks that).
+    path : pathlib.Path
+    """
+    import pyarrow.parquet as pq
+
+    def write(fh):
+        for i in range(study.chunks):
+            part = pq.read_table(chunk_path(study.out, i)).to_pandas()
+            fh.write(part.to_csv(index=False, header=i == 0).encode("utf-8"))
+
+    files.write_atomically(path, write)
