@@ -170,3 +170,21 @@ def test_the_table_files_are_written_chunk_by_chunk(tmp_path, monkeypatch):
     import pyarrow.parquet as pq
 
     assert pq.read_metadata(study.out / "table.parquet").metadata[b"rrr_sym.digest"] == study.digest.encode()
+
+
+def test_a_study_of_too_many_loops_is_refused_before_any_is_resolved(tmp_path, monkeypatch):
+    calls = []
+    resolve = spec._resolve
+
+    def counted(entries, overrides):
+        if overrides:
+            raise AssertionError("a loop's task was resolved")
+        calls.append(1)  # the base task's
+        return resolve(entries, overrides)
+
+    monkeypatch.setattr(spec, "_resolve", counted)
+    text = "[axes]\nmove_time = {from = 1, to = 2, num = 2000}\ncontroller = [\"ctc\", \"pdg\"]\n"
+    with pytest.raises(sweep.StudyError, match=r"4000 loops to build \(move_time \(2000 values\) x controller "
+                                               r"\(2 values\): a compiled loop per controller"):
+        sweep.read_study(write(tmp_path, text), out=tmp_path / "out")
+    assert calls == [1]

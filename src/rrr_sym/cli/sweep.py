@@ -18,6 +18,8 @@ from ..task import TaskError
 from ._process import run_command
 
 COMMAND = "python -m rrr_sym.sweep"
+#: The times (days) beyond which a study needs --long, and is refused.
+_DAY, _MONTH = sweep.LONG_STUDY_SECONDS / 86_400, sweep.MAX_STUDY_SECONDS / 86_400
 
 
 def parser() -> argparse.ArgumentParser:
@@ -31,7 +33,10 @@ def parser() -> argparse.ArgumentParser:
         "file), an [axes] table (payload = {from = 0, to = 1, num = 11}; controller = {values = [\"ctc\", \"pdg\"]}; "
         "\"plant.m2\" = {distribution = \"normal\", mean = 1.2, std = 0.1}), samples = N (random draws), seed, "
         "metrics, tolerance = {metric = \"max_error\", value = V}, [record] (runs = [...], every = K), [[figure]] "
-        "tables and out. See the README. Exit codes: 0 done, 1 the study stopped on a fault, 2 bad input, 130 "
+        "tables and out. See the README. Before it starts, the study's time (from a few pilot runs), disk and final-table "
+        "memory are estimated and printed; one that does not fit on the output folder's disk or in the memory "
+        f"available, or would take more than {_MONTH:g} days, is refused (exit 2), and one of more than {_DAY:g} "
+        "day needs --long. Exit codes: 0 done, 1 the study stopped on a fault, 2 bad input, 130 "
         "interrupted, 143 terminated (the chunks done stay in DIR/chunks; rerun the command to finish).",
     )
     p.add_argument("study", type=pathlib.Path, metavar="STUDY.toml", help="the study file")
@@ -51,8 +56,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--dry-run", action="store_true", help="check the study and say what it would run and take "
                    "(time, from a few pilot runs timed on this machine; disk; the memory of the final table) and "
                    "whether the run would be refused, then stop")
-    p.add_argument("--long", action="store_true", help="run a study estimated at more than a day on its workers "
-                   "(refused without it; more than 30 days is refused: split the study or run it on a cluster)")
+    p.add_argument("--long", action="store_true", help=f"run a study estimated at more than {_DAY:g} day on "
+                   f"its workers (refused without it; more than {_MONTH:g} days is refused: split the study or run "
+                   "it on a cluster)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return p
 

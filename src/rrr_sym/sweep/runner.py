@@ -36,6 +36,8 @@ __all__ = ["StudyResult", "run", "estimate", "wants_processes", "PROCESS_STEPS",
 PROCESS_STEPS = 1e8
 #: The runs `estimate` times (the study's first, after an untimed first run that loads the loop), for its time.
 PILOT_RUNS = 8
+#: A first run longer than this (s) is timed again once only: a long run is measured well by one.
+SLOW_RUN_SECONDS = 0.5
 
 
 @dataclass
@@ -298,6 +300,8 @@ def estimate(study: Study, workers=None, scheduler=None, restart: bool = False) 
     if pilot.size:
         try:
             warm = _compute(study, pilot[:1])  # builds the loop; a loop's first run is several times slower
+            if warm["seconds"] > SLOW_RUN_SECONDS:
+                pilot = pilot[:2]
             measured = _compute(study, pilot)
         except Exception as exc:  # noqa: BLE001  (the run's own fault, which the study would meet in its first chunk)
             raise StudyFailed(f"the pilot runs of the study failed: {type(exc).__name__}: {exc}") from exc

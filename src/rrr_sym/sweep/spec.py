@@ -31,7 +31,7 @@ from ..simulate.metrics import STUDY_METRICS
 from .axes import MAX_VALUES, checked_number, check_conflicts, read_axis
 from .errors import StudyError
 
-__all__ = ["Study", "read_study", "STUDY_FORMAT", "METRICS", "METRIC_QUANTITY", "MAX_RUNS", "MAX_RECORDED",
+__all__ = ["Study", "read_study", "STUDY_FORMAT", "METRICS", "METRIC_QUANTITY", "MAX_RUNS", "MAX_LOOPS", "MAX_RECORDED",
            "STUDY_KEYS", "STRUCTURAL"]
 
 
@@ -43,6 +43,8 @@ METRICS = tuple(m.name for m in STUDY_METRICS)
 METRIC_QUANTITY = {m.name: m.quantity for m in STUDY_METRICS}
 #: The largest study (runs): more is a study to split.
 MAX_RUNS = 100_000_000
+#: The most loops a study builds (one per value of its structural axes together, each compiled).
+MAX_LOOPS = 1000
 #: Runs whose samples a study may keep.
 MAX_RECORDED = 1000
 #: The keys of a study file.
@@ -382,6 +384,11 @@ def _check_count(flat: dict, samples, path: pathlib.Path) -> None:
                              for name, size in sizes.items() if size > 1)
         raise StudyError(f"{path}: {runs:.3g} runs, more than {MAX_RUNS:.0e}: {product}; split the study (fewer "
                          "values, a coarser grid or fewer samples)")
+    loops = math.prod(size for name, size in sizes.items() if name in STRUCTURAL)
+    if loops > MAX_LOOPS:
+        product = " x ".join(f"{name} ({size} values)" for name, size in sizes.items() if name in STRUCTURAL)
+        raise StudyError(f"{path}: {loops} loops to build ({product}: a compiled loop per controller, move time and "
+                         f"gains file), more than {MAX_LOOPS}; give those axes fewer values")
 
 
 def _folder_chunk_size(out: pathlib.Path):
