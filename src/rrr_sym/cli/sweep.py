@@ -18,6 +18,8 @@ from ..task import TaskError
 from ._process import run_command
 
 COMMAND = "python -m rrr_sym.sweep"
+#: The times (days) beyond which a study needs --long, and is refused.
+_DAY, _MONTH = sweep.LONG_STUDY_SECONDS / 86_400, sweep.MAX_STUDY_SECONDS / 86_400
 
 
 def parser() -> argparse.ArgumentParser:
@@ -31,7 +33,10 @@ def parser() -> argparse.ArgumentParser:
         "file), an [axes] table (payload = {from = 0, to = 1, num = 11}; controller = {values = [\"ctc\", \"pdg\"]}; "
         "\"plant.m2\" = {distribution = \"normal\", mean = 1.2, std = 0.1}), samples = N (random draws), seed, "
         "metrics, tolerance = {metric = \"max_error\", value = V}, [record] (runs = [...], every = K), [[figure]] "
-        "tables and out. See the README. Exit codes: 0 done, 1 the study stopped on a fault, 2 bad input, 130 "
+        "tables and out. See the README. Before it starts, the study's time (from a few pilot runs), disk and final-table "
+        "memory are estimated and printed; one that does not fit on the output folder's disk or in the memory "
+        f"available, or would take more than {_MONTH:g} days, is refused (exit 2), and one of more than {_DAY:g} "
+        "day needs --long. Exit codes: 0 done, 1 the study stopped on a fault, 2 bad input, 130 "
         "interrupted, 143 terminated (the chunks done stay in DIR/chunks; rerun the command to finish).",
     )
     p.add_argument("study", type=pathlib.Path, metavar="STUDY.toml", help="the study file")
@@ -48,7 +53,12 @@ def parser() -> argparse.ArgumentParser:
                    "again; without it a folder of another study, or of this one with settings that change its rows, "
                    "is refused")
     p.add_argument("--format", choices=("png", "pdf", "svg"), default="png", help="figure format (default png)")
-    p.add_argument("--dry-run", action="store_true", help="check the study and say what it would run, then stop")
+    p.add_argument("--dry-run", action="store_true", help="check the study and say what it would run and take "
+                   "(time, from a few pilot runs timed on this machine; disk; the memory of the final table) and "
+                   "whether the run would be refused, then stop")
+    p.add_argument("--long", action="store_true", help=f"run a study estimated at more than {_DAY:g} day on "
+                   f"its workers (refused without it; more than {_MONTH:g} days is refused: split the study or run "
+                   "it on a cluster)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return p
 
@@ -113,16 +123,24 @@ def main(argv=None) -> int:
         study = sweep.read_study(args.study, out=args.out, chunk_size=chunk_size)
         groups = len(study.groups)
         say = (lambda *a: None) if args.quiet else print
-        say(f"{study.path}: {study.runs} run{'s' if study.runs > 1 else ''} of {study.robot} ({' x '.join(str(s) for s in study.shape)}), "
-            f"{study.chunks} chunk{'s' if study.chunks > 1 else ''} of {min(study.chunk_size, study.runs)} runs, {groups} loop{'s' if groups > 1 else ''} to build; "
-            f"writing to {study.out}/")
+        header = (f"{study.path}: {study.runs} run{'s' if study.runs > 1 else ''} of {study.robot} ({' x '.join(str(s) for s in study.shape)}), "
+                  f"{study.chunks} chunk{'s' if study.chunks > 1 else ''} of {min(study.chunk_size, study.runs)} runs, {groups} loop{'s' if groups > 1 else ''} to build; "
+                  f"writing to {study.out}/")
+        found = sweep.estimate(study, workers=workers, scheduler=args.scheduler, restart=args.restart)
         if args.dry_run:
-            say(sweep.folder_state(study))
+            reason = found.refusal(args.long, "--long")
+            say("\n".join([header, sweep.folder_state(study)] + found.lines()
+                          + ([f"the run would be refused: {reason}"] if reason else [])))
             return
+        found.check(args.long, "--long")
+
+        def started(count):  # every check passed and the workers are there: nothing is printed before a refusal
+            say("\n".join([header] + (found if found.workers else found.on(count)).lines()))
+
         progress = _Progress(args.quiet)
         try:
             result = sweep.run(study, scheduler=args.scheduler, workers=workers, progress=progress,
-                               restart=args.restart, fmt=args.format,
+                               restart=args.restart, fmt=args.format, on_start=started,
                                processes=args.scheduler is None and sweep.wants_processes(study, workers))
         except (KeyboardInterrupt, SystemExit):  # Ctrl-C, SIGTERM
             if not args.quiet:
