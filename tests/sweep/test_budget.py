@@ -188,3 +188,10 @@ def test_a_study_of_too_many_loops_is_refused_before_any_is_resolved(tmp_path, m
                                                r"\(2 values\): a compiled loop per controller"):
         sweep.read_study(write(tmp_path, text), out=tmp_path / "out")
     assert calls == [1]
+
+
+def test_a_huge_num_is_refused_in_a_short_message(tmp_path):
+    text = RUNS_1E12.replace("num = 1000000}\nmodel", "num = 1e300}\nmodel")
+    with pytest.raises(sweep.StudyError, match=r"num: expected an integer .*got 1e\+300") as error:
+        sweep.read_study(write(tmp_path, text), out=tmp_path / "out")
+    assert len(str(error.value)) < 200, str(error.value)

@@ -173,7 +173,7 @@ def integer(value, name: str, *, lo=None, hi=None) -> int:
     if (lo is not None and k < lo) or (hi is not None and k > hi):
         bounds = " and ".join(b for b in (f">= {lo}" if lo is not None else "",
                                           f"<= {hi}" if hi is not None else "") if b)
-        raise InputError(f"{name}: expected an integer {bounds}, got {k}")
+        raise InputError(f"{name}: expected an integer {bounds}, got {k if abs(k) < 10 ** 15 else f'{k:.3g}'}")
     return k
 
 
