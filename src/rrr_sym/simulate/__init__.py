@@ -38,7 +38,8 @@ The package, one job per module: `result` (`SimulationResult`, its CSV and
 NPZ files), `metrics` (the metric registry, in NumPy and CasADi), `state`
 (`LoopState`, the named layout of the loop's state), `graph` (RK4,
 `repeat`, the periods of a run, memory), `parameters` (`ParameterMap`),
-`checks` (argument checks, `SimulationDiverged`), `loop` and `batch`
+`checks` (argument checks, `SimulationDiverged`), `position_limits` (the
+reference against the joint limits, their warning, the end stops), `loop` and `batch`
 (`ClosedLoop`), `reference_loop` (the Python loop) and `front` (`simulate`).
 """
 
@@ -52,6 +53,7 @@ from .loop import MAX_SEGMENTS, ClosedLoop
 from .metrics import CHATTER_FLOOR, CHATTER_SHARE, CHATTER_WINDOW, METRIC_OUTPUTS, METRICS, SETTLING_TOLERANCE, \
     STUDY_METRICS, Metric
 from .parameters import ParameterMap
+from .position_limits import POSITION_LIMITS, PositionLimitWarning
 from .result import SimulationResult
 from .state import ADAPTIVE_OUTPUT, OUTPUTS, LoopState
 
@@ -59,4 +61,4 @@ __all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "ParameterMap
            "memory_limit", "DIVERGENCE_BOUND", "OUTPUTS", "ADAPTIVE_OUTPUT", "METRIC_OUTPUTS", "METRICS",
            "STUDY_METRICS", "Metric", "SETTLING_TOLERANCE", "CHATTER_WINDOW", "CHATTER_SHARE", "CHATTER_FLOOR",
            "LoopState", "rk4_step", "repeat", "controller_periods", "gain_segments", "REPEAT_BASE", "MAX_SEGMENTS",
-           "MAX_PERIODS"]
+           "MAX_PERIODS", "POSITION_LIMITS", "PositionLimitWarning"]

@@ -15,7 +15,9 @@ from ..trajectory import check_trajectory
 from .checks import check_memory, check_models, law_options
 from .graph import controller_periods, gain_segments
 from .loop import ClosedLoop
+from .position_limits import check_reference, position_limits_mode, warn_beyond
 from .reference_loop import python_loop
+from .result import joint_types
 
 __all__ = ["simulate", "check_schedule"]
 
@@ -23,7 +25,8 @@ __all__ = ["simulate", "check_schedule"]
 def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, duration=None,
              control_rate=1000.0, dt=None, plant=None, controller_model=None, limits=True,
              noise_std=(0.0, 0.0), seed=0, q0=None, qd0=None, integrator="rk4", backend="compiled",
-             record_every=1, max_memory=None, adaptation=None, sliding_mode=None, gains=None):
+             record_every=1, max_memory=None, adaptation=None, sliding_mode=None, gains=None,
+             position_limits="warn"):
     """Simulate the closed loop and return a `SimulationResult`.
 
     Parameters
@@ -75,6 +78,16 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
         The gains, in place of ``Kp, Kd, Ki`` (which must then not be
         given): a schedule's segments must start on controller
         samples; not with ``smc`` or a controller of the user's own.
+    position_limits : {"warn", "stop", "ignore"}
+        The plant's joint position limits (``q_limits``; see
+        `rrr_sym.simulate.position_limits`): ``"warn"`` (default) refuses a
+        reference outside them at a controller sample (ValueError, before
+        any work) and warns after the run for each joint that went beyond
+        them; ``"stop"`` refuses such a reference too, and the plant meets
+        rigid inelastic end stops at its limits (with ``integrator="rk4"``);
+        ``"ignore"`` checks and warns of nothing.  The metrics
+        ``time_beyond_position_limit`` and ``position_overshoot`` are of
+        every run.
 
     Returns
     -------
@@ -85,6 +98,10 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
 
     Warns
     -----
+    rrr_sym.simulate.position_limits.PositionLimitWarning
+        After the run, one per joint that went beyond its position limits
+        (naming the time it first did, the largest overshoot and the time
+        beyond), or with ``"stop"`` met its end stop.
     rrr_sym.control.stability.StabilityWarning
         One per joint whose sampled loop, linearised along the reference, is
         unstable at these gains and this rate (`rrr_sym.control.stability.check_gains`,
@@ -118,6 +135,10 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
     adaptation, sliding_mode = law_options(controller, adaptation, sliding_mode)
     backend = choice(backend, ("compiled", "casadi", "python"), "backend")
     integrator = choice(integrator, ("rk4", "adaptive"), "integrator")
+    position_limits = position_limits_mode(position_limits)
+    if position_limits == "stop" and integrator == "adaptive":
+        raise InputError("position_limits: the end stops act after every RK4 step; with integrator='adaptive' "
+                         "(one DOP853 solve per period) they cannot: use integrator='rk4' (and a small dt)")
     if duration is None:
         duration = float(trajectory.t0 + trajectory.duration) + 1.0 if hasattr(trajectory, "t0") \
             else float(trajectory.duration) + 1.0
@@ -144,6 +165,8 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
     qd0 = None if qd0 is None else vector(qd0, n, "qd0")
     adapted = 0 if adaptation is None else len(adaptation.resolve(controller_model)["columns"])
     check_memory(n, duration, control_rate, record_every, bool(sigma_q or sigma_qd), max_memory, adapted)
+    if position_limits != "ignore":
+        check_reference(trajectory, plant.q_limits, K, Ts, joint_types(plant))
     noise = None
     if sigma_q or sigma_qd:
         rng = np.random.default_rng(seed)
@@ -163,14 +186,17 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
         warnings.warn(StabilityWarning(finding), stacklevel=2)
     if callable(controller) or backend == "python" or integrator == "adaptive":
         result = python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits,
-                             noise, q0, qd0, integrator, record_every, adaptation, switching)
+                             noise, q0, qd0, integrator, record_every, adaptation, switching, position_limits)
     else:
         loop = ClosedLoop(plant, controller_model, trajectory, controller, duration, control_rate, dt, limits,
                           record_every=record_every, noise=noise is not None, max_memory=max_memory,
                           adaptation=adaptation, sliding_mode=sliding_mode,
-                          segments=gains.segments if isinstance(gains, GainSchedule) else 1)
+                          segments=gains.segments if isinstance(gains, GainSchedule) else 1,
+                          position_limits=position_limits)
         result = loop.run(gains, q0, qd0, noise, compiled=backend == "compiled")
-    return dataclasses.replace(result, stability=findings)
+    result = dataclasses.replace(result, stability=findings)
+    warn_beyond(result, position_limits, stacklevel=2)
+    return result
 
 
 def check_schedule(plant, controller_model, trajectory, controller, gains, control_rate, duration) -> list:

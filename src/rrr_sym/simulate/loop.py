@@ -30,8 +30,9 @@ from ..trajectory import check_trajectory
 from .batch import BatchRuns
 from .checks import DIVERGENCE_BOUND, check_divergence, check_memory, check_models, law_options
 from .graph import controller_periods, kept_rows, kept_steps, repeat, rk4_step
-from .metrics import CASADI, METRIC_OUTPUTS, accumulated, next_sums, sums_start
+from .metrics import CASADI, METRIC_OUTPUTS, accumulated, next_sums, position_excess, sums_start
 from .parameters import ParameterMap, check_parameters, moved_parameters
+from .position_limits import check_reference, end_stop, position_limits_mode
 from .result import SimulationResult, joint_types
 from .state import ADAPTIVE_OUTPUT, OUTPUTS, LoopState
 
@@ -91,6 +92,12 @@ class ClosedLoop(BatchRuns):
         That model's parameters as an affine function of a few inputs
         (``u_plant``, ``u_controller`` of `run`), the rest of the map folded
         in; a map takes the place of ``fold`` for its model.
+    position_limits : {"warn", "stop", "ignore"}
+        ``"warn"`` (default) and ``"stop"`` refuse (ValueError, before
+        building) a reference outside the plant's ``q_limits`` at a controller
+        sample; ``"stop"`` gives the plant inelastic end stops at its limits
+        (`rrr_sym.simulate.position_limits`, after every RK4 step).  The
+        loop itself does not warn (`rrr_sym.simulate.simulate` does).
 
     Notes
     -----
@@ -122,8 +129,9 @@ class ClosedLoop(BatchRuns):
 
     def __init__(self, plant, controller_model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0,
                  dt=None, limits=True, fold=True, record_every=1, noise=True, max_memory=None, adaptation=None,
-                 sliding_mode=None, segments=1, plant_map=None, controller_map=None):
+                 sliding_mode=None, segments=1, plant_map=None, controller_map=None, position_limits="warn"):
         controller = choice(controller, CONTROLLERS, "controller")
+        self.position_limits = position_limits_mode(position_limits)
         self.segments = integer(segments, "segments", lo=1, hi=MAX_SEGMENTS)
         if self.segments > 1 and controller == "smc":
             raise InputError("segments: smc takes constant gains (its boundary layer follows Kd); got "
@@ -143,6 +151,9 @@ class ClosedLoop(BatchRuns):
         check_memory(plant.n, duration, control_rate, self.record_every, self.noise, max_memory,
                       0 if self.adapted is None else len(self.adapted["columns"]))
         self.plant, self.controller_model, self.trajectory = plant, controller_model, trajectory
+        if self.position_limits != "ignore":
+            check_reference(trajectory, plant.q_limits, self.K, self.Ts, joint_types(plant))
+        self._end_stop = end_stop(plant) if self.position_limits == "stop" else None
         if not (fold is True or fold is False or (isinstance(fold, str) and fold == "controller")):
             raise InputError(f"fold must be True, False or 'controller', got {fold!r}")
         if not isinstance(limits, (bool, np.bool_)):
@@ -299,12 +310,13 @@ class ClosedLoop(BatchRuns):
         acc_next = None
         if layout.accumulate:
             acc_next = casadi.vertcat(*next_sums(CASADI, layout.split_sums(s), ref[0] - q, tau, demand, qd, k,
-                                                 self.tau_max, n))
+                                                 self.tau_max, n, position_excess(CASADI, q, self.plant.q_limits)))
         rest = layout.pack_rest(z_next, k + 1, bad_step_next, bad_state_next, acc_next, pi_next)
         pi_sample = [] if self.adapted is None else [pi_a]
         h = Ts / self.substeps
         if self.substeps == 1:
-            q1, qd1 = rk4_step(fd, q, qd, tau, h)
+            q1, qd1 = self._stopped(*rk4_step(fd, q, qd, tau, h),
+                                    casadi.DM(self.plant.params) if self.fold_plant else p_values["p_plant"])
         else:
             # one RK4 step as its own function, repeated: the graph does not grow with the sub-steps
             x = casadi.SX.sym("x", 2 * n)
@@ -312,10 +324,11 @@ class ClosedLoop(BatchRuns):
             held = casadi.SX.sym("held", n + plant_inputs)
             if self.fold_plant:
                 fd_step = fd_plant
+                p_held = casadi.DM(self.plant.params)
             else:
                 p_held = self.maps["plant"].expression(held[n:]) if "plant" in self.maps else held[n:]
                 fd_step = lambda q_, qd_, tau_: fd_p(q_, qd_, tau_, p_held)  # noqa: E731
-            x1 = casadi.vertcat(*rk4_step(fd_step, x[:n], x[n:], held[:n], h))
+            x1 = casadi.vertcat(*self._stopped(*rk4_step(fd_step, x[:n], x[n:], held[:n], h), p_held))
             step = casadi.Function("rk4_step", [x, held], [casadi.densify(x1)], ["x", "held"], ["x_next"])
             substeps = repeat(step, self.substeps, "substeps")
             held_value = tau if self.fold_plant else \
@@ -328,6 +341,13 @@ class ClosedLoop(BatchRuns):
         period = casadi.Function("period", ins, [s_next] + samples, in_names, ["s_next", *self.outputs])
         advance = casadi.Function("advance", ins, [s_next], in_names, ["s_next"])
         return period, advance
+
+    def _stopped(self, q, qd, p):
+        """``(q, qd)`` after the plant's end stops (``position_limits="stop"``), else as they are."""
+        if self._end_stop is None:
+            return q, qd
+        q_stop, qd_stop = self._end_stop(q, qd, p)
+        return q_stop, qd_stop
 
     def _mx_period(self, ins, in_names, rest, x, held, substeps, samples, outputs):
         """The period with the RK4 sub-steps as a call to the repeated step (``substeps > 1``)."""
@@ -598,4 +618,4 @@ class ClosedLoop(BatchRuns):
             integration_step=self.Ts / self.substeps,
             gain_starts=gains.starts if isinstance(gains, GainSchedule) else None,
             robot=self.plant.name, record_every=self.record_every, joint_types=joint_types(self.plant),
-            backend=backend, **law)
+            backend=backend, q_limits=self.plant.q_limits.copy(), position_limits=self.position_limits, **law)

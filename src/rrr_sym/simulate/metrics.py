@@ -21,9 +21,11 @@ from typing import Callable
 import casadi
 import numpy as np
 
+from ..model.limits import LIMIT_SLACK
+
 __all__ = ["Metric", "Sum", "METRICS", "STUDY_METRICS", "SUMS", "METRIC_OUTPUTS", "SETTLING_TOLERANCE",
            "CHATTER_WINDOW", "CHATTER_SHARE", "CHATTER_FLOOR", "NUMPY", "CASADI", "Namespace", "metric",
-           "sums_start", "next_sums", "RunningSums", "accumulated"]
+           "sums_start", "next_sums", "position_excess", "RunningSums", "accumulated"]
 
 #: The band of `SimulationResult.settling_time` (rad or m) the loops accumulate against.
 SETTLING_TOLERANCE = 1e-3
@@ -111,8 +113,9 @@ class Sum:
         ``update(ns, value, step) -> value after the step``, with ``ns`` a
         `Namespace` and ``step`` a dict of ``e`` (q_des - q), ``tau``
         (applied), ``demand`` (before saturation), ``qd``, ``k`` (the step),
-        ``tau_max`` (in the namespace's type), each n values (``k`` one), and
-        ``n``, the number of joints.
+        ``tau_max`` (in the namespace's type), ``excess`` (how far q is beyond
+        its position limits, 0 within them and within `LIMIT_SLACK` of them),
+        each n values (``k`` one), and ``n``, the number of joints.
     description : str
     """
 
@@ -133,6 +136,12 @@ SUMS = (
         lambda ns, v, s: ns.where(ns.fabs(s["e"]) <= SETTLING_TOLERANCE, v, ns.column(s["k"], s["n"])),
         "the last step with |e| > SETTLING_TOLERANCE (-1 if none)"),
     Sum("energy_sum", 0.0, lambda ns, v, s: v + ns.fabs(s["tau"] * s["qd"]), "sum of |tau qd|"),
+    Sum("steps_beyond_position", 0.0, lambda ns, v, s: v + (s["excess"] > 0),
+        "steps whose position was beyond its limits"),
+    Sum("peak_excess", 0.0, lambda ns, v, s: ns.fmax(v, s["excess"]), "the largest distance beyond the limits"),
+    Sum("first_beyond_step", -1.0,
+        lambda ns, v, s: ns.where((v < 0) * (s["excess"] > 0), ns.column(s["k"], s["n"]), v),
+        "the first step whose position was beyond its limits (-1 if none)"),
 )
 
 #: The names of `SUMS`, in order: each of n values per joint.
@@ -153,6 +162,10 @@ METRICS = (
            "first time after which |error| stays within settling_tolerance; nan if never"),
     Metric("chattering_onset", "chattering from", "s", True, False, (),
            "where sample-rate chattering of the feedback torque begins; nan where it does not chatter"),
+    Metric("time_beyond_position_limit", "time beyond q limits", "s", True, True, ("steps_beyond_position",),
+           "time the joint's position was beyond its limits (q_limits, by more than LIMIT_SLACK)"),
+    Metric("position_overshoot", "beyond q limits by", "position", True, True, ("peak_excess",),
+           "largest distance of the joint's position beyond its limits; 0 within them"),
     Metric("energy", "energy", "J", False, True, ("energy_sum",),
            "actuator energy, integral of sum_i |tau_i qd_i| dt, by the rectangle rule over every step"),
 )
@@ -190,7 +203,24 @@ def sums_start(n: int) -> np.ndarray:
     return np.repeat([s.start for s in SUMS], n).astype(float)
 
 
-def next_sums(ns: Namespace, values: list, e, tau, demand, qd, k, tau_max, n: int) -> list:
+def position_excess(ns: Namespace, q, q_limits):
+    """How far each joint's position is beyond its limits: ``max(q - hi, lo - q)`` where that is more than
+    `LIMIT_SLACK`, else 0 (a joint without limits, a NaN row, is never beyond).
+
+    Parameters
+    ----------
+    ns : Namespace
+        `NUMPY` or `CASADI`.
+    q : n values
+    q_limits : ndarray, shape (n, 2)
+        Lower and upper limit per joint (SI).
+    """
+    limits = np.asarray(q_limits, dtype=float)
+    excess = ns.fmax(q - ns.constant(limits[:, 1]), ns.constant(limits[:, 0]) - q)
+    return ns.where(excess > LIMIT_SLACK, excess, ns.column(0.0, len(limits)))
+
+
+def next_sums(ns: Namespace, values: list, e, tau, demand, qd, k, tau_max, n: int, excess) -> list:
     """Every sum of `SUMS` after one step: a list in their order.
 
     Parameters
@@ -207,8 +237,11 @@ def next_sums(ns: Namespace, values: list, e, tau, demand, qd, k, tau_max, n: in
         The torque limits.
     n : int
         Number of joints.
+    excess : n values
+        `position_excess` of the step's position.
     """
-    step = {"e": e, "tau": tau, "demand": demand, "qd": qd, "k": k, "tau_max": ns.constant(tau_max), "n": n}
+    step = {"e": e, "tau": tau, "demand": demand, "qd": qd, "k": k, "tau_max": ns.constant(tau_max), "n": n,
+            "excess": excess}
     return [s.update(ns, v, step) for s, v in zip(SUMS, values)]
 
 
@@ -221,23 +254,26 @@ class RunningSums:
         Number of joints.
     tau_max : ndarray, shape (n,)
         The torque limits.
+    q_limits : ndarray, shape (n, 2)
+        The position limits.
     """
 
-    def __init__(self, n, tau_max):
-        self.n, self.tau_max = n, tau_max
+    def __init__(self, n, tau_max, q_limits):
+        self.n, self.tau_max, self.q_limits = n, tau_max, q_limits
         self.values = dict(zip(METRIC_OUTPUTS, sums_start(n).reshape(len(SUMS), n)))
 
-    def add(self, k, e, tau, demand, qd) -> None:
+    def add(self, k, e, tau, demand, qd, q) -> None:
         """Add step ``k``.
 
         Parameters
         ----------
         k : int
             The step.
-        e, tau, demand, qd : ndarray, shape (n,)
-            Its error, applied torque, demanded torque and velocity.
+        e, tau, demand, qd, q : ndarray, shape (n,)
+            Its error, applied torque, demanded torque, velocity and position.
         """
-        after = next_sums(NUMPY, list(self.values.values()), e, tau, demand, qd, k, self.tau_max, self.n)
+        after = next_sums(NUMPY, list(self.values.values()), e, tau, demand, qd, k, self.tau_max, self.n,
+                          position_excess(NUMPY, q, self.q_limits))
         self.values = dict(zip(METRIC_OUTPUTS, after))
 
 

@@ -16,13 +16,15 @@ from ..control import INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, GainSchedule,
 from .checks import check_divergence, check_mass_matrix
 from .graph import gain_segments, kept_rows, kept_steps, rk4_step
 from .metrics import RunningSums, accumulated
+from .position_limits import end_stop
 from .result import SimulationResult, joint_types
 
 __all__ = ["python_loop"]
 
 
 def python_loop(plant, controller_model, trajectory, controller, gains, Ts, substeps, K, limits, noise,
-                q0, qd0, integrator, record_every=1, adaptation=None, switching=None) -> SimulationResult:
+                q0, qd0, integrator, record_every=1, adaptation=None, switching=None,
+                position_limits="warn") -> SimulationResult:
     """The same loop in Python: for controllers of the user's own and for the adaptive-step reference.
 
     Parameters
@@ -49,6 +51,10 @@ def python_loop(plant, controller_model, trajectory, controller, gains, Ts, subs
     adaptation : rrr_sym.control.Adaptation, optional
     switching : (ndarray, ndarray), optional
         ``smc``'s resolved reaching gain and boundary layer.
+    position_limits : {"warn", "stop", "ignore"}
+        Checked by the caller; ``"stop"`` applies the plant's end stops
+        (`rrr_sym.simulate.position_limits.end_stop`) after every RK4 step
+        (with ``integrator="rk4"`` only: the caller refuses the adaptive one).
 
     Returns
     -------
@@ -67,7 +73,8 @@ def python_loop(plant, controller_model, trajectory, controller, gains, Ts, subs
     if isinstance(controller, str) and controller == "ctc":
         check_mass_matrix(controller_model, q, controller_model.params, "controller_model")
     z = np.zeros(n)
-    metrics = RunningSums(n, tau_max)
+    metrics = RunningSums(n, tau_max, plant.q_limits)
+    stop = end_stop(plant) if position_limits == "stop" else None
     last_q = q
     law_info, adapted, pi_a, pi_rows = {}, None, None, None
     segments = gain_segments(gains)
@@ -135,7 +142,7 @@ def python_loop(plant, controller_model, trajectory, controller, gains, Ts, subs
         pi_used = pi_a  # the estimate of this sample (adaptive), before demand_of moves it on
         demand, ff = demand_of(k, qm, qdm, ref)
         tau = np.clip(demand, -tau_max, tau_max)
-        metrics.add(k, ref[0] - q, tau, demand, qd)
+        metrics.add(k, ref[0] - q, tau, demand, qd, q)
         if k == kept[row]:
             out["q"][row], out["qd"][row], out["tau"][row], out["demand"][row] = q, qd, tau, demand
             out["ff"][row], out["qdd"][row] = ff, fd(q, qd, tau)
@@ -149,6 +156,8 @@ def python_loop(plant, controller_model, trajectory, controller, gains, Ts, subs
         if integrator == "rk4":
             for _ in range(substeps):
                 q, qd = rk4_step(fd, q, qd, tau, h)
+                if stop is not None:
+                    q, qd = (np.array(v).ravel() for v in stop(q, qd, plant.params))
         else:
             sol = solve_ivp(lambda _, y: np.concatenate([y[n:], fd(y[:n], y[n:], tau)]), (0.0, Ts),
                             np.concatenate([q, qd]), method="DOP853", rtol=1e-10, atol=1e-12)
@@ -163,4 +172,4 @@ def python_loop(plant, controller_model, trajectory, controller, gains, Ts, subs
         control_rate=1.0 / Ts, integration_step=h,
         gain_starts=gains.starts if isinstance(gains, GainSchedule) else None, robot=plant.name,
         integrator=integrator, record_every=record_every, joint_types=joint_types(plant), backend="python",
-        **law_info)
+        q_limits=plant.q_limits.copy(), position_limits=position_limits, **law_info)

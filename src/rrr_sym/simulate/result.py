@@ -13,7 +13,8 @@ import numpy as np
 from .._core.files import json_safe, write_atomically, write_text_atomically
 from ..errors import InputError
 from ..model.units import as_joint_units
-from .metrics import CHATTER_FLOOR, CHATTER_SHARE, CHATTER_WINDOW, METRICS, SETTLING_TOLERANCE
+from .metrics import CHATTER_FLOOR, CHATTER_SHARE, CHATTER_WINDOW, METRICS, NUMPY, SETTLING_TOLERANCE, \
+    position_excess
 
 __all__ = ["SimulationResult", "joint_types"]
 
@@ -26,7 +27,7 @@ def _floats(value) -> np.ndarray:
 _RECORDED = {"controller": str, "robot": str, "backend": str, "integrator": str, "Kp": _floats, "Kd": _floats,
              "Ki": _floats, "gain_starts": _floats, "control_rate": float, "integration_step": float,
              "record_every": int, "joint_types": tuple, "gamma": _floats, "pi_plant": _floats, "smc_gain": _floats,
-             "boundary_layer": _floats, "stability": tuple}
+             "boundary_layer": _floats, "stability": tuple, "q_limits": _floats, "position_limits": str}
 
 
 @dataclass(frozen=True, init=False)
@@ -103,6 +104,12 @@ class SimulationResult:
     stability : tuple or None
         The messages of the stability check `rrr_sym.simulate.simulate` ran
         before the loop (empty if none).
+    q_limits : ndarray, shape (n, 2), or None
+        The plant's joint position limits (SI), which `time_beyond_position_limit`
+        and `position_overshoot` measure against (None: not recorded, and those are NaN).
+    position_limits : str or None
+        How the run treated them (`rrr_sym.simulate.position_limits.POSITION_LIMITS`:
+        ``"warn"``, ``"stop"``, end stops in the plant, or ``"ignore"``).
 
     Notes
     -----
@@ -143,19 +150,23 @@ class SimulationResult:
     smc_gain: np.ndarray = None
     boundary_layer: np.ndarray = None
     stability: tuple = None
+    q_limits: np.ndarray = None
+    position_limits: str = None
 
     #: The keys of `run_info` (and of the deprecated ``info``), and the attribute each stands for.
     INFO_KEYS = {"controller": "controller", "Kp": "Kp", "Kd": "Kd", "Ki": "Ki", "control_rate": "control_rate",
                  "dt": "integration_step", "gain_starts": "gain_starts", "robot": "robot", "integrator": "integrator",
                  "record_every": "record_every", "joint_types": "joint_types", "backend": "backend",
                  "gamma": "gamma", "pi_plant": "pi_plant", "smc_gain": "smc_gain",
-                 "boundary_layer": "boundary_layer", "stability": "stability"}
+                 "boundary_layer": "boundary_layer", "stability": "stability", "q_limits": "q_limits",
+                 "position_limits": "position_limits"}
 
     def __init__(self, t, q, qd, qdd, tau, tau_demand, q_des, qd_des, qdd_des, tau_max, tau_feedforward=None,
                  settling_tolerance=SETTLING_TOLERANCE, info=None, accumulated=None, pi_hat=None, pi_hat_names=None,
                  *, controller=None, robot=None, backend=None, integrator=None, Kp=None, Kd=None, Ki=None,
                  gain_starts=None, control_rate=None, integration_step=None, record_every=None, joint_types=None,
-                 gamma=None, pi_plant=None, smc_gain=None, boundary_layer=None, stability=None):
+                 gamma=None, pi_plant=None, smc_gain=None, boundary_layer=None, stability=None, q_limits=None,
+                 position_limits=None):
         given = dict(t=t, q=q, qd=qd, qdd=qdd, tau=tau, tau_demand=tau_demand, q_des=q_des, qd_des=qd_des,
                      qdd_des=qdd_des, tau_max=tau_max, tau_feedforward=tau_feedforward,
                      settling_tolerance=settling_tolerance, accumulated=accumulated, pi_hat=pi_hat,
@@ -164,7 +175,7 @@ class SimulationResult:
                         Ki=Ki, gain_starts=gain_starts, control_rate=control_rate,
                         integration_step=integration_step, record_every=record_every, joint_types=joint_types,
                         gamma=gamma, pi_plant=pi_plant, smc_gain=smc_gain, boundary_layer=boundary_layer,
-                        stability=stability)
+                        stability=stability, q_limits=q_limits, position_limits=position_limits)
         if info is not None:
             warnings.warn("SimulationResult(info=...) is deprecated: give what was run as the named attributes "
                           f"({', '.join(recorded)})", DeprecationWarning, stacklevel=2)
@@ -230,6 +241,8 @@ class SimulationResult:
         metrics, so without ``accumulated`` they are refused, not computed.
         """
         acc = self.accumulated
+        if acc is not None and key not in acc:  # a result written before the loops accumulated this sum
+            acc = None
         # the settling step was counted against one tolerance: another one needs the rows
         if acc is not None and (key != "last_unsettled_step"
                                 or float(self.settling_tolerance) == acc["settling_tolerance"]):
@@ -324,6 +337,50 @@ class SimulationResult:
         if total is not None:
             return float(np.sum(total) * self._of_every_step("Ts"))
         return float(np.sum(np.abs(self.tau * self.qd)) * self.dt)
+
+    def _excess(self):
+        """How far each kept sample's position is beyond its limits (`position_excess`), shape (M, n); None
+        without ``q_limits``."""
+        if self.q_limits is None:
+            return None
+        return position_excess(NUMPY, self.q, self.q_limits)
+
+    def _beyond(self, key: str, from_rows):
+        """An accumulated sum of the position limits, else ``from_rows(excess)``; NaN without ``q_limits``."""
+        value = self._of_every_step(key)
+        if value is not None:
+            return np.asarray(value, dtype=float).copy()
+        excess = self._excess()
+        return np.full(self.q.shape[1], np.nan) if excess is None else from_rows(excess)
+
+    @property
+    def time_beyond_position_limit(self) -> np.ndarray:
+        """Time (s) each joint's position was beyond its limits (``q_limits``, by more than
+        `rrr_sym.model.limits.LIMIT_SLACK`), over every controller step: the steps beyond times Ts; NaN
+        without ``q_limits``."""
+        if self.accumulated is not None and "steps_beyond_position" in self.accumulated:
+            return self.accumulated["steps_beyond_position"] * self.accumulated["Ts"]
+        return self._beyond("steps_beyond_position", lambda excess: (excess > 0).sum(axis=0) * self.dt)
+
+    @property
+    def position_overshoot(self) -> np.ndarray:
+        """The largest distance (rad or m) of each joint's position beyond its limits over every controller
+        step; 0 for a joint that stayed within them, NaN without ``q_limits``."""
+        return self._beyond("peak_excess", lambda excess: excess.max(axis=0))
+
+    @property
+    def first_beyond_position_limit(self) -> np.ndarray:
+        """The time (s) of the first controller step at which each joint was beyond its limits; NaN for a
+        joint that never was (and without ``q_limits``)."""
+        if self.accumulated is not None and "first_beyond_step" in self.accumulated:
+            step = np.asarray(self.accumulated["first_beyond_step"], dtype=float)
+            return np.where(step < 0, np.nan, step * self.accumulated["Ts"])
+        excess = self._excess()
+        out = np.full(self.q.shape[1], np.nan)
+        if excess is not None:
+            for j in np.flatnonzero((excess > 0).any(axis=0)):
+                out[j] = self.t[np.argmax(excess[:, j] > 0)]
+        return out
 
     @property
     def chattering_onset(self) -> np.ndarray:
