@@ -29,7 +29,7 @@ from ._process import run_command, staged_outputs
 
 FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "shoulder", "elbow", "path", "trajectory", "move_time", "plan",
          "duration", "dt", "control_rate", "controller", "kp", "kd", "ki", "gains", "payload", "model_error",
-         "controller_params", "noise", "seed", "limits", "backend", "record_every", "units", "out", "format",
+         "controller_params", "noise", "seed", "limits", "position_limits", "backend", "record_every", "units", "out", "format",
          "animate") + LAW_KEYS["adaptive"] + LAW_KEYS["smc"]
 
 
@@ -96,7 +96,7 @@ def run(task: dict, where=None):
                       duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"],
                       plant=plant, controller_model=controller_model, limits=task["limits"],
                       noise_std=tuple(task["noise"]), seed=task["seed"], backend=task["backend"],
-                      record_every=task["record_every"], **options)
+                      record_every=task["record_every"], position_limits=task["position_limits"], **options)
     return model, result, trajectory
 
 
@@ -118,7 +118,9 @@ def shown_metrics(result, units, qd_max=None) -> tuple[dict, dict]:
     values = {"rms_error": result.rms_error, "max_error": result.max_error, "final_error": result.final_error,
               "peak_tau": result.peak_tau, "tau_max": result.tau_max, "time_over_limit": result.time_over_limit,
               "settling_tolerance": np.full(n, float(result.settling_tolerance)),
-              "settling_time": result.settling_time}
+              "settling_time": result.settling_time,
+              "time_beyond_position_limit": result.time_beyond_position_limit,
+              "position_overshoot": result.position_overshoot}
     if qd_max is not None:
         values["peak_qd"] = np.abs(result.qd).max(axis=0)
         values["qd_max"] = np.asarray(qd_max, dtype=float)
@@ -238,6 +240,8 @@ def metrics_table(result, units=None, qd_max=None) -> str:
     if qd_max is not None:
         row("peak |qd|", "peak_qd", "{:.4g}")
         row("qd_max", "qd_max", "{:.4g}", inf="off")
+    row("time beyond q limits (s)", "time_beyond_position_limit", "{:.3f}", nan="n/a")
+    row("beyond q limits by", "position_overshoot", "{:.4g}", nan="n/a")
     row("settling band |e| <=", "settling_tolerance", "{:.3g}")
     settled = metrics["settling_time"]
     cells = ["never" if math.isnan(v) else "always" if v == 0.0 else f"{v:.3f}" for v in settled]

@@ -13,8 +13,8 @@ import numpy as np
 
 from .._core.validate import describe
 from .geometry import equal_scales, in_plane, motion_plane
-from .style import (DESIRED, DPI, controller_title, draw_limits, fit_ylim, joint_axes, joint_units, legend_beside,
-                    pyplot, torque_axis)
+from .style import (DESIRED, DPI, controller_title, draw_bounds, draw_limits, fit_ylim, joint_axes, joint_units,
+                    legend_beside, pyplot, torque_axis)
 from ..errors import InputError
 
 __all__ = ["FIGURES", "ADAPTIVE_FIGURES", "LABELLED_PARAMETERS", "figure", "save_all"]
@@ -29,13 +29,16 @@ ADAPTIVE_FIGURES = ("parameters",)
 LABELLED_PARAMETERS = 8
 
 
-def _desired_vs_actual(result, actual, desired, what, quantity, units, limit=None):
-    """Actual against desired per joint; with ``limit`` (SI, shape (n,)) its ±lines as `draw_limits` draws them."""
+def _desired_vs_actual(result, actual, desired, what, quantity, units, limit=None, bounds=None):
+    """Actual against desired per joint; with ``limit`` (SI, shape (n,)) its ±lines as `draw_limits` draws them,
+    with ``bounds`` (SI, shape (n, 2): the position limits) each bound `draw_bounds` finds within reach."""
     plt = pyplot()
     n = actual.shape[1]
     fig, axes = joint_axes(plt, n, f"{what} — {controller_title(result)}")
     actual, desired = units.show(quantity, actual), units.show(quantity, desired)
     shown_limit = None if limit is None else units.show(quantity, limit)
+    shown_bounds = None if bounds is None else units.show(quantity, np.asarray(bounds, dtype=float).T)
+    labelled = False
     for j, ax in enumerate(axes):
         ax.plot(result.t, desired[:, j], label="desired", **DESIRED)
         ax.plot(result.t, actual[:, j], color=f"C{j}", lw=1.3, zorder=2, label="actual")
@@ -47,8 +50,13 @@ def _desired_vs_actual(result, actual, desired, what, quantity, units, limit=Non
             if draw_limits(ax, float(shown_limit[j]), peak, unit):
                 bound = [[-shown_limit[j], shown_limit[j]]]
             legend_beside(ax)
+        if shown_bounds is not None:
+            bound = [draw_bounds(ax, shown_bounds[:, j], actual[:, j], desired[:, j])]
+            if bound[0]:
+                legend_beside(ax)
+                labelled = labelled or j == 0
         fit_ylim(ax, actual[:, j], desired[:, j], *bound)
-    if shown_limit is None:
+    if shown_limit is None and not labelled:
         legend_beside(axes[0])
     return fig
 
@@ -190,8 +198,8 @@ def figure(name: str, result, model=None, units="deg"):
         One of `FIGURES`, or of `ADAPTIVE_FIGURES` for a result with ``pi_hat``.
     result : SimulationResult
     model : rrr_sym.Model, optional
-        Needed by ``path3d`` (tool positions); gives the joint types of the axis labels, and the velocity
-        figure's ±qd_max lines.
+        Needed by ``path3d`` (tool positions); gives the joint types of the axis labels, the velocity
+        figure's ±qd_max lines, and the position figure's limits where the result does not record them.
     units : JointUnits or {"deg", "rad"}
         How each joint is shown (see the module docstring).
 
@@ -211,8 +219,11 @@ def figure(name: str, result, model=None, units="deg"):
         raise InputError(f"model: expected a model of the result's {np.shape(result.q)[1]} joints, "
                          f"got {describe(model)}")
     units = joint_units(units, result, model)
-    if name == "position":
-        return _desired_vs_actual(result, result.q, result.q_des, "Joint position", "position", units)
+    if name == "position":  # against the position limits the run recorded (else the model's)
+        bounds = getattr(result, "q_limits", None)
+        bounds = bounds if bounds is not None else None if model is None else model.q_limits
+        return _desired_vs_actual(result, result.q, result.q_des, "Joint position", "position", units,
+                                  bounds=bounds)
     if name == "velocity":  # against the model's qd_max
         limit = None if model is None else np.asarray(model.qd_max, dtype=float)
         return _desired_vs_actual(result, result.qd, result.qd_des, "Joint velocity", "velocity", units, limit)

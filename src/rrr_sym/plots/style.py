@@ -17,7 +17,8 @@ from .. import control
 from ..model.units import JointUnits, as_joint_units
 
 __all__ = ["CONTROLLER_NAMES", "LIMIT_REACH", "DESIRED", "DPI", "pyplot", "joint_units", "controller_title",
-           "joint_axes", "legend_beside", "fit_ylim", "limit_note", "torque_axis", "draw_limits"]
+           "joint_axes", "legend_beside", "fit_ylim", "limit_note", "torque_axis", "draw_limits",
+           "BOUND_REACH", "draw_bounds"]
 
 #: How titles name a controller (a result's ``controller``): `rrr_sym.control.CONTROLLER_NAMES`' titles, and
 #: ``custom`` for a law of the user's own.
@@ -199,3 +200,32 @@ def draw_limits(ax, tau_max: float, peak: float, unit: str, label: bool = True) 
     if label:
         ax.plot([], [], ls="none", label=limit_note(tau_max, unit))
     return False
+
+
+#: `draw_bounds` draws a bound within this fraction of the data's span beyond the data (a far one would squash it).
+BOUND_REACH = 0.25
+
+
+def draw_bounds(ax, bounds, *arrays) -> list:
+    """Draw each of a joint's lower and upper bound (a position limit) that lies within `BOUND_REACH` of the
+    data's span beyond the data; returns the bounds drawn (for `fit_ylim`).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    bounds : (float, float)
+        Lower and upper bound in the shown unit; a non-finite one is not drawn.
+    *arrays : array_like
+        The data the axis shows.
+    """
+    values = np.concatenate([np.ravel(a) for a in arrays])
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return []
+    lo, hi = float(values.min()), float(values.max())
+    reach = BOUND_REACH * max(hi - lo, 1e-9 * max(1.0, abs(lo), abs(hi)))
+    drawn = [float(b) for b in bounds if np.isfinite(b) and lo - reach <= b <= hi + reach]
+    for k, bound in enumerate(drawn):
+        ax.axhline(bound, color="r", lw=0.9, ls="--", label="limit" if k == 0 else None)
+    return drawn
+

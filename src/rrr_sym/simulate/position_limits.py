@@ -196,11 +196,10 @@ def warn_beyond(result, mode: str, stacklevel: int = 2) -> None:
         on = (result.q == limits[:, 1]) | (result.q == limits[:, 0])
         for j in np.flatnonzero(on.any(axis=0)):
             rows = np.flatnonzero(on[:, j])
-            where = result.q[rows[0], j]
-            sampled = "" if every == 1 else f" (seen at the kept samples, every {every} controller steps)"
+            sampled = "" if every == 1 else f" (at the kept samples, every {every} controller steps)"
             warnings.warn(PositionLimitWarning(
-                f"joint {j + 1} ({types[j]}) met its end stop at {_shown(float(where), types[j])} at "
-                f"t = {result.t[rows[0]]:.6g} s and was on a stop at {rows.size} of the {len(result.t)} samples"
+                f"joint {j + 1} ({types[j]}) met its end stop at {_shown(float(result.q[rows[0], j]), types[j])} at "
+                f"t = {result.t[rows[0]]:.6g} s and was on a stop for {rows.size * result.dt:.6g} s in all"
                 f"{sampled}"), stacklevel=stacklevel)
         return
     time = result.time_beyond_position_limit

@@ -86,7 +86,8 @@ class Group:
                                control_rate=task["control_rate"], dt=task["dt"], limits=task["limits"],
                                record_every=record_every or max(1, steps), noise=study.noise,
                                plant_map=maps["plant"][0] if "plant" in maps else None,
-                               controller_map=maps["model"][0] if "model" in maps else None, **options)
+                               controller_map=maps["model"][0] if "model" in maps else None,
+                               position_limits=task.get("position_limits", "warn"), **options)
         self.K = self.loop.K
         ref = trajectory.evaluate(0.0)
         self.q0, self.qd0 = np.asarray(ref[0], dtype=float), np.asarray(ref[1], dtype=float)

@@ -182,6 +182,9 @@ KEYS = {k.name: k for k in (
         size=2, lo=0, metavar=("SQ", "SQD")),
     Key("seed", "integer", 0, "seed of the noise", lo=0),
     Key("limits", "bool", True, "saturate the torque at tau_max (task file; --no-limits on the command line)"),
+    Key("position_limits", "choice", "warn", "the joint position limits (q_limits): warn (a reference outside them "
+        "is refused, a joint that goes beyond them is warned of), stop (the same, and the plant meets rigid "
+        "inelastic end stops at its limits) or ignore (neither)", options=("warn", "stop", "ignore")),
     Key("backend", "choice", "compiled", "how the loop runs", options=("compiled", "casadi", "python")),
     Key("record_every", "integer", 1, "keep every K-th controller sample in the result (for long runs)", lo=1,
         metavar="K"),
@@ -272,8 +275,8 @@ _TUNE_ONLY = ("scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min", "e
 #: The keys of the adaptive and sliding-mode controllers' options, by controller: refused with another one.
 LAW_KEYS = {"adaptive": ("gamma", "adapt", "adapt_bounds"),
             "smc": ("boundary_layer", "error_bound", "payload_bound", "eta")}
-SIMULATE_ONLY = ("payload", "model_error", "noise", "seed", "limits", "backend", "record_every", "format",
-                 "animate", "units") + LAW_KEYS["adaptive"] + LAW_KEYS["smc"]
+SIMULATE_ONLY = ("payload", "model_error", "noise", "seed", "limits", "position_limits", "backend", "record_every",
+                 "format", "animate", "units") + LAW_KEYS["adaptive"] + LAW_KEYS["smc"]
 #: The keys of a simulate task, and their defaults.
 SIMULATE = {name: key.default for name, key in KEYS.items() if name not in _TUNE_ONLY}
 #: The keys of a tune task, and their defaults (a simulate-only key in a tune task file is refused).
