@@ -455,6 +455,7 @@ FLAG_OVER_TASK_FILE = {
     "noise": ("[0.1, 0.2]", ["--noise", "0.3", "0.4"], [0.3, 0.4]),
     "seed": ("1", ["--seed", "2"], 2),
     "limits": ("true", ["--no-limits"], False),
+    "position_limits": ('"stop"', ["--position-limits", "ignore"], "ignore"),
     "backend": ('"casadi"', ["--backend", "python"], "python"),
     "record_every": ("2", ["--record-every", "3"], 3),
     "units": ('"deg"', ["--units", "rad"], "rad"),

@@ -505,7 +505,7 @@ def singular(planar2r):
 @pytest.mark.parametrize("backend", ["compiled", "python"])
 def test_a_singular_plant_is_refused_before_the_run(singular, backend):
     arm, bad = singular
-    move = Quintic(np.zeros(2), [10.0, 10.0], 1.0)
+    move = Quintic(np.zeros(2), [1.0, 1.0], 1.0)   # within the limits (+-pi)
     with pytest.raises(rrr_sym.SingularMassMatrix, match=r"plant: the mass matrix M of 'planar2r' is singular or "
                                                          r"not positive definite at the initial state, q = \[0.0, "
                                                          r"0.0\] \(joint 2 with a zero diagonal entry\)"):

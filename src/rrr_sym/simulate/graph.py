@@ -17,6 +17,7 @@ import numpy as np
 
 from .._core.validate import integer, number
 from ..control import GainSchedule
+from .metrics import SUMS
 from .state import OUTPUTS
 from ..errors import InputError
 
@@ -146,7 +147,8 @@ def estimate_memory(n, duration, control_rate, record_every=1, *, noise=True, ad
         the metrics form; the loop writes 7 of the arrays in place; and
         ``pi_hat``'s m) and the loop's work vector (3 x (7n + m) + n); per period, with noise, the noise
         input (2n) and its copies in the work vector (4.5 x 2n: CasADi copies
-        the input of each nested loop).  The coefficients are measured with
+        the input of each nested loop); once, four copies of the loop's state
+        (`LoopState`, with the metrics' sums).  The coefficients are measured with
         ``ClosedLoop.function.sz_w()`` and rounded up.
     """
     n = integer(n, "n", lo=1)
@@ -155,7 +157,8 @@ def estimate_memory(n, duration, control_rate, record_every=1, *, noise=True, ad
     adapted = integer(adapted, "adapted", lo=0)
     per_row = 1 + (len(RESULT_ARRAYS) + 1) * n + (3 * len(OUTPUTS) + 1) * n + 4 * adapted
     per_period = 2 * n + 9 * n if noise else 0
-    return 8 * (M * per_row + (K + 1) * per_period)
+    state = 5 * n + 2 + len(SUMS) * n + adapted
+    return 8 * (M * per_row + (K + 1) * per_period + 4 * state)
 
 
 def repeat(step: casadi.Function, count: int, name: str, base: int = REPEAT_BASE) -> casadi.Function:

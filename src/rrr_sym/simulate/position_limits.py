@@ -62,7 +62,16 @@ REFERENCE_BLOCK = 100_000
 
 
 class PositionLimitWarning(UserWarning):
-    """A joint went beyond its position limits during a run (or, with end stops, met one)."""
+    """A joint went beyond its position limits during a run (or, with end stops, met one).
+
+    Parameters
+    ----------
+    message : str
+        Which joint, when, how far and for how long.
+    """
+
+    def __init__(self, message: str):
+        super().__init__(message)
 
 
 def position_limits_mode(value) -> str:
