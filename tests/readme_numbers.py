@@ -67,6 +67,7 @@ ALLOWED = (
     (r"95 % of the estimates|5 % of tau_max|\(less 5 %\)", "a test's bound, a plan's margin"),
     (r"1/64|16 to 1000", "the chunk size's default and bounds"),
     (r"beyond 1\.5 × `tau_max`", "the bound beyond which identification refuses a torque, a rule"),
+    (r"by more than 1e-5 rad or m", "the slack within which a joint is not beyond its limits, a rule"),
     (r"Within 1°|the 1° tolerance", "the study's tolerance, an input"),
 )
 

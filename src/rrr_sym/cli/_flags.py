@@ -33,5 +33,12 @@ def add_flags(parser: argparse.ArgumentParser, names, keys=None) -> None:
 
 
 def in_flags(text: str, names) -> str:
-    """A library message with the argument names among ``names`` (``max_iter``) as their flags (``--max-iter``)."""
-    return re.sub(r"\b(" + "|".join(names) + r")\b", lambda m: flag_of(m.group(1)), text)
+    """A library message with the argument names among ``names`` as the flags that set them.
+
+    ``max_iter`` becomes ``--max-iter``, and ``position_limits='stop'`` becomes ``--position-limits stop``;
+    a name in quotes (a task file's ``key 'max_iter'``) stays as it is.
+    """
+    if not names:
+        return text
+    pattern = r"(?<!['\"])\b(" + "|".join(map(re.escape, names)) + r")\b(?:=(['\"])([^'\"]*)\2)?"
+    return re.sub(pattern, lambda m: flag_of(m[1]) + (f" {m[3]}" if m[2] else ""), text)

@@ -15,6 +15,8 @@ import warnings
 from .._core import files
 from .._core.signals import Stop, recorded
 from ..errors import exit_code
+from ..task import TaskError
+from ._flags import in_flags
 
 
 def _missing_folders(path: pathlib.Path) -> list[pathlib.Path]:
@@ -60,11 +62,7 @@ def _caused_by(exc: BaseException | None, kind, code=None) -> bool:
     return False
 
 
-def _warning_line(message, category, filename, lineno, line=None) -> str:
-    return f"warning: {message}\n"
-
-
-def run_command(command) -> int:
+def run_command(command, arguments=()) -> int:
     """Run ``command(stop)`` and turn how it ends into an exit code, with a one-line message and no traceback.
 
     0 done; 1 the run failed (a `rrr_sym.errors.RunFailed`: a simulation diverged, an optimisation, the
@@ -76,12 +74,14 @@ def run_command(command) -> int:
     keeps its code. ``stop`` is a `rrr_sym._core.signals.Stop` in which SIGINT and SIGTERM are recorded
     (`rrr_sym._core.signals.recorded`): the command writes its outputs with
     `staged_outputs`, which refuses to move them into place after a signal.
-    Warnings are printed as one line ``warning: <message>``.
+    Warnings are printed as one line ``warning: <message>``. ``arguments`` names the library's arguments
+    whose names the command's messages (errors and warnings) spell as the flags that set them
+    (`rrr_sym.cli._flags.in_flags`).
     """
     stop = Stop()
     sigterm = 128 + signal.SIGTERM
     previous_format = warnings.formatwarning
-    warnings.formatwarning = _warning_line
+    warnings.formatwarning = lambda message, *rest, **kwargs: f"warning: {in_flags(str(message), arguments)}\n"
     try:
         with recorded(stop):  # before the command's imports: they take a second, and Ctrl-C may come then
             command(stop)
@@ -97,7 +97,9 @@ def run_command(command) -> int:
             return 0 if exc.code is None else exc.code
         code = exit_code(exc)  # by the error's branch: RunFailed 1, InputError (or another ValueError) 2
         if code is not None:
-            print(f"error: {exc}", file=sys.stderr)
+            # a TaskError already names the flag or the task file's key
+            text = str(exc) if isinstance(exc, TaskError) else in_flags(str(exc), arguments)
+            print(f"error: {text}", file=sys.stderr)
             return code
         if isinstance(exc, OSError):  # the output folder became unwritable during the run (it was checked before)
             print(f"error: cannot write the outputs: {exc}", file=sys.stderr)

@@ -14,14 +14,13 @@ import sys
 import rrr_sym
 
 from .._core.files import OutputFolderError, check_output_folder
-from ..identify import IdentificationFailed, identify_model, identify_recordings, write_parameters
+from ..identify import identify_model, identify_recordings, write_parameters
 from ..identify.estimate import MAX_RELATIVE_ERROR, WARN_RELATIVE_ERROR
 from ..identify.fixed import fixed_at_zero
 from ..model import added_payload, scaled_inertia
 from ..recording import MIN_SAMPLES, check_filter, check_recording, read_recording
 from ..task import KEYS as TASK_KEYS
 from ..task import Key, TaskError, check_value, flag_of, robot_manifest
-from ._flags import in_flags
 from ._process import run_command, staged_outputs
 
 #: The flags of this command, checked as the task keys of simulate are (type, range, finiteness).
@@ -220,10 +219,7 @@ def main(argv=None) -> int:
             if not args.quiet:
                 print(text, flush=True)
 
-        try:
-            result = run(task, say)
-        except IdentificationFailed as exc:  # the library's argument names, as the flags that set them
-            raise IdentificationFailed(in_flags(str(exc), ("max_relative_error",))) from None
+        result = run(task, say)
         stop.check()
         out, written = write_outputs(task, result, stop)
         if not args.quiet:
@@ -242,4 +238,4 @@ def main(argv=None) -> int:
         for warning in result.warnings:
             print(f"warning: {warning}", file=sys.stderr)
 
-    return run_command(identify)  # IdentificationFailed is a RunFailed: exit 1
+    return run_command(identify, ("max_relative_error",))  # IdentificationFailed is a RunFailed: exit 1

@@ -334,4 +334,4 @@ def main(argv=None) -> int:
             print(metrics_table(result, output_units(task, model), qd_max=model.qd_max))
             print(f"wrote {', '.join(written)} to {out}/")
 
-    return run_command(command)
+    return run_command(command, ("position_limits",))
