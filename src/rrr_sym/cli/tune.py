@@ -17,7 +17,8 @@ from .._core import files
 from .._core.text import text_table
 from ..simulate import estimate_memory as result_bytes
 from ..simulate import memory_limit
-from ..tune import STABILITY_MARGIN, TUNED_CONTROLLERS, Scenario, UnstableInitialGains, Weights, tune_gains
+from ..tune import (STABILITY_MARGIN, TUNED_CONTROLLERS, ReferenceBeyondTorque, Scenario, UnstableInitialGains, Weights,
+                    tune_gains)
 from ..task import TUNE, TaskError, flag_of, format_gains, input_units, resolve, scenario_offsets, setup
 from ._flags import add_flags
 from .._core.signals import Stop
@@ -25,9 +26,10 @@ from ._process import run_command, staged_outputs
 
 COST = ("J = Ts sum_k [e^T Q e + ed^T R ed + (tau - tau_ff)^T W (tau - tau_ff)], e = q_d - q, ed = qd_d - qd, "
         "tau_ff the controller's torque with zero gains; mean (or worst) over the scenarios; subject to "
-        "|tau_i| <= tau_max_i at every sample (aggregated per joint), bounds on Kp, Kd, optional Kd >= 2 zeta_min "
-        "sqrt(Kp), |e_i| <= e_max_i, and Kd and Kp inside half their discrete-time stability bounds "
-        "(Kd Ts (M^-1)_jj < 2, Kp Ts < 2 Kd).")
+        "|tau_i| <= tau_max_i at every sample (aggregated per joint), bounds on Kp, Kd, a damping floor (every "
+        "joint's damping ratio >= --zeta-min, 0.5 by default), optional |e_i| <= e_max_i, and Kd and Kp inside half "
+        "their discrete-time stability bounds (Kd Ts (M^-1)_jj < 2, Kp Ts < 2 Kd). A reference some scenario cannot "
+        "follow within tau_max is refused before any work; a tuned error larger than the initial one is a warning.")
 
 FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "plan", "controller", "kp", "kd", "ki", "gains", "controller_params",
          "duration",
@@ -151,7 +153,8 @@ def bound_message(hit, task) -> str:
     """What a gain on its bound means and which flag (task key) moves the bound, in one sentence."""
     where = "beyond" if hit.side == "upper" else "below"
     segment = f" (segment {hit.segment})" if getattr(hit, "segment", 0) else ""
-    name = {"Kp": "Kp", "Kd": "Kd", "omega": "omega = sqrt(Kp)", "zeta": "the damping ratio Kd / (2 sqrt(Kp))"}
+    name = {"Kp": "Kp", "Kd": "Kd", "omega": "omega = sqrt(Kp)",
+            "zeta": "the damping ratio" if task.get("zeta_min") else "Kd / (2 sqrt(Kp))"}
     if getattr(hit, "reason", "bounds") == "stability":
         m = STABILITY_MARGIN
         rule = f"Kd Ts (M^-1)_jj <= {m:g} x 2" if hit.gain == "Kd" else f"Kp Ts <= {m:g} x 2 Kd"
@@ -164,8 +167,10 @@ def bound_message(hit, task) -> str:
         return f"{head}: the optimum may lie {where}; widen {flag} (task key {flag[2:].replace('-', '_')})"
     if hit.side == "upper":     # the natural parametrization's fixed upper bound on zeta
         return f"{head}, fixed in --parametrization natural: the optimum may be more damped; use --parametrization gains"
-    given = "lower --zeta-min" if task.get("zeta_min") is not None else "give a smaller --zeta-min"
-    return f"{head}: the optimum may be less damped; {given} (task key zeta_min)"
+    if task.get("zeta_min"):
+        return f"{head}: the optimum may be less damped; lower --zeta-min (task key zeta_min; 0: no floor)"
+    return (f"{head}, fixed in --parametrization natural: the optimum may be less damped; use --parametrization "
+            f"gains")
 
 
 def _ratio(before: float, after: float) -> str:
@@ -190,6 +195,10 @@ def report(task, result) -> list:
 
     def arrow(a, b):
         return f"{a:.4g} -> {b:.4g}"
+
+    units = task.get("units") or task.get("angles", "deg")
+    comparison = result.comparison(units)
+    lines += headline(comparison, result)
 
     rows = [["J split into its terms", "error Q e^2", "rate R ed^2", "torque W (tau-tau_ff)^2", "total",
              "torque at perfect tracking"]]
@@ -230,8 +239,6 @@ def report(task, result) -> list:
         lines += [f"  {bound_message(hit, task)}" for hit in result.on_bounds]
     else:
         lines.append("no gain ended on a bound")
-    units = task.get("units") or task.get("angles", "deg")
-    comparison = result.comparison(units)
     n = len(comparison[0]["units"]["error"])
     cells = [["initial -> tuned gains"] + [f"joint {j + 1}" for j in range(n)]]
     for row in comparison:
@@ -241,6 +248,28 @@ def report(task, result) -> list:
             cells.append([f"  {label}"] + [f"{arrow(row[key]['before'][j], row[key]['after'][j])} "
                                             f"{row['units'][unit][j]}" for j in range(n)])
     lines += text_table(cells, indent="  ")
+    return lines
+
+
+def headline(comparison, result) -> list:
+    """The max |error| of every scenario and joint, initial -> tuned with the change, rows marked where it grew;
+    and the damping ratios against their floor."""
+    n = len(comparison[0]["units"]["error"])
+    grew = {(g.scenario, g.joint) for g in result.error_growth if g.metric == "max_error"}
+    cells = [["max |error|, initial -> tuned"] + [f"joint {j + 1}" for j in range(n)]]
+    for row in comparison:
+        before, after, unit = row["max_error"]["before"], row["max_error"]["after"], row["units"]["error"]
+        cells.append([f"  {row['scenario']}"] + [
+            f"{before[j]:.4g} -> {after[j]:.4g} {unit[j]} ({(after[j] / before[j] - 1) * 100:+.0f} %"
+            f"{', grew' if (row['scenario'], j + 1) in grew else ''})" if before[j] > 0 else
+            f"{before[j]:.4g} -> {after[j]:.4g} {unit[j]}" for j in range(n)])
+    lines = text_table(cells)
+    if result.damping is not None:
+        floor = (f"floor {result.zeta_min:g} (--zeta-min)" if result.zeta_min else "no floor (--zeta-min 0)")
+        lines.append("damping ratio per joint (least damped scenario), initial -> tuned: " + ", ".join(
+            f"joint {j + 1} {a:.3g} -> {b:.3g}" for j, (a, b) in enumerate(zip(result.initial_damping,
+                                                                                  result.damping)))
+            + f"; {floor}")
     return lines
 
 
@@ -279,6 +308,9 @@ def summary(task, result) -> dict:
                               for j, cap in result.stability_capped(task["kd_bounds"])],
         "on_bounds": [dict(hit.to_dict(), message=bound_message(hit, task)) for hit in result.on_bounds],
         "comparison": result.comparison(task.get("units") or task.get("angles", "deg")),
+        "error_growth": [g.to_dict() for g in result.error_growth],
+        "damping": {"zeta_min": result.zeta_min, "initial": result.initial_damping.tolist(),
+                    "tuned": result.damping.tolist()},
         "cost_history": result.cost_history,
         "notes": {
             "cost": "J = error + rate + torque (terms); mean or worst over the scenarios, from re-simulation with "
@@ -290,6 +322,10 @@ def summary(task, result) -> dict:
             "initial": "the start of the search: the initial gains clipped into the bounds (initial_clipped)",
             "comparison": "rms_error, max_error, peak_tau per joint in the units listed (before: initial gains, "
                           "after: tuned)",
+            "error_growth": "every scenario, joint and error metric the tuned gains made larger (SI: rad or m)",
+            "damping": "per joint, the damping ratio Kd sqrt(g) / (2 sqrt(Kp)) at the least damped sample of every "
+                       "scenario (g: the joint's entry of M^-1 M^ for ctc, M^-1 for pdg and pid; adaptive: "
+                       "(Lambda + g Kd) / (2 sqrt(g Kp)))",
         },
         "warning": result.warning,
     }
@@ -312,7 +348,24 @@ def run(task: dict, verbose: bool, where=None):
         )
     except UnstableInitialGains as exc:
         raise TaskError(unstable_message(exc, task, where)) from None
+    except ReferenceBeyondTorque as exc:
+        raise TaskError(torque_message(exc, task)) from None
     return model, result
+
+
+def torque_message(exc, task) -> str:
+    """The refusal of a reference beyond tau_max, with what to change on the command line."""
+    scenarios = "--scenarios, task key scenarios"
+    if exc.gravity:
+        return (f"{exc.finding}; tune over lighter scenarios ({scenarios}), or use a robot with a larger tau_max")
+    worst = max(float(u.max()) for _, u in exc.used)
+    if task.get("plan"):
+        slower = (f"a slower plan: python -m rrr_sym.plan with a larger --torque-margin (the fraction of tau_max "
+                  f"it keeps free, 0.05 by default; the heaviest scenario needs up to {worst:.3g} times tau_max) or "
+                  f"--objective effort with a longer --duration")
+    else:
+        slower = "a slower move (a longer --move-time)"
+    return f"{exc.finding}; give {slower}, or fewer or lighter scenarios ({scenarios})"
 
 
 def unstable_message(exc, task, where=None) -> str:

@@ -17,7 +17,7 @@ import numpy as np
 from .._core import ipopt, validate
 from ..errors import InputError
 from ..model import Model
-from ..model.limits import LIMIT_SLACK, first_outside
+from ..model.limits import LIMIT_SLACK, first_beyond, first_outside
 from ..model.units import as_joint_units, joint_types
 from ..trajectory import PiecewisePolynomial, Quintic
 from .limits import CHECK_RATE, LimitRatios, held_velocity, limit_ratios
@@ -58,9 +58,9 @@ def _holdable(model, poses, names, tau_limit) -> None:
     units = as_joint_units("rad", model, model.n)
     for q, name in zip(poses, names):
         G = np.atleast_1d(model.gravity(q))
-        over = np.flatnonzero(np.abs(G) > tau_limit)
-        if over.size:
-            j = int(over[0])
+        found = first_beyond(G, tau_limit)
+        if found is not None:
+            j = found[1]
             unit = units.label("effort", j)
             raise PlanningFailed("infeasible", f"{name}: holding the pose against gravity takes {abs(G[j]):.4g} "
                                  f"{unit} on joint {j + 1}, more than its planned limit {tau_limit[j]:.4g} {unit} "

@@ -220,7 +220,10 @@ KEYS = {k.name: k for k in (
     Key("kd_bounds", "numbers", [1.0, 100.0], "bounds on Kd (default 1 100); the upper one is lowered per joint "
         "to half the discrete-time stability bound 2 / (Ts max (M^-1)_jj) where that is smaller", size=2, lo=0,
         hi=GAIN_MAX, metavar=("LO", "HI")),
-    Key("zeta_min", "number", None, "minimum damping ratio Kd / (2 sqrt(Kp))", lo=0, lo_open=True),
+    Key("zeta_min", "number", 0.5, "the damping floor: every joint's damping ratio zeta = Kd sqrt(g) / (2 sqrt(Kp)) "
+        "of its error dynamics e'' + g Kd e' + g Kp e = 0 at least this, g its entry of M^-1 M^ (ctc: 1 with an "
+        "exact model) or M^-1 (pdg, pid) at its smallest over the move and the scenarios (default 0.5; 0: no "
+        "floor; adaptive needs none, its zeta >= 1)", lo=0, metavar="ZETA"),
     Key("e_max", "joints", None, f"maximum tracking error at every sample, one per joint or one for all: "
         f"{_POSITION} (one for all is refused on a robot with both kinds)", lo=0, lo_open=True, metavar="E"),
     Key("max_iter", "integer", 100, "IPOPT's iteration limit (default 100; with --schedule K > 1, of each of the "

@@ -7,11 +7,17 @@ frequency ``w`` and damping ratio ``z``, ``Kp = w^2``, ``Kd = 2 z w``)::
     J_s = Ts sum_k [ e_k^T Q e_k + ed_k^T R ed_k + (tau_k - tau_ff,k)^T W (tau_k - tau_ff,k) ]
     (plus, with a gain schedule, its smoothness penalty: see `GainProblem`)
     subject to |tau_i(t_k)| <= tau_max_i  at every controller sample of every scenario,
-               Kd_i >= 2 zeta_min sqrt(Kp_i)  (optional),  |e_i(t_k)| <= e_max_i (optional),
+               zeta_i >= zeta_min  (the damping floor, 0.5 by default),  |e_i(t_k)| <= e_max_i (optional),
                bounds on Kp and Kd,
                Kd_i <= 0.5 * 2 / (Ts max_{s,t} G_ii)  and  Kp_i Ts <= 0.5 * 2 Kd_i  (discrete-time stability)
 
-over scenarios ``s`` (plant variants: payloads, mass errors, initial offsets;
+with ``zeta_i = Kd_i sqrt(g_i) / (2 sqrt(Kp_i))`` the damping ratio of joint
+``i``'s error dynamics ``e'' + g Kd e' + g Kp e = 0`` (``g_i`` its entry of
+``M^-1 M^`` for ``ctc``, of ``M^-1`` for ``pdg`` and ``pid``, at its smallest
+along the reference over every scenario's plant; see `rrr_sym.tune.bounds`),
+imposed as ``(2 zeta_min)^2 Kp_i / g_i <= Kd_i^2``, smooth, with its exact
+gradient (``adaptive``'s damping ratio is at least 1 for any gains, and it
+has no floor), over scenarios ``s`` (plant variants: payloads, mass errors, initial offsets;
 the controller's model stays nominal), where ``e = q_d - q``, ``ed = qd_d -
 qd``, ``tau_ff`` is the controller's torque with zero gains (its
 feedforward) and ``Q, R, W`` are diagonal weights.  The torque constraints
@@ -28,8 +34,15 @@ the bound is one joint's, and the coupling between the joints through
 ``G`` makes the loop unstable well inside it (a 10 % margin let IPOPT reach
 a coupled unstable loop when tuning PD + G on the seed arm); ``G`` is taken
 along the reference over every scenario's plant.  The initial gains are
-clipped into the bounds (and the stability cap on Kd) first, and refused
-if their sampled loop is unstable (`rrr_sym.control.stability.check_gains`).
+clipped into the bounds (and the stability cap on Kd) and raised onto the
+damping floor first, and refused if their sampled loop is unstable
+(`rrr_sym.control.stability.check_gains`).  A reference that some
+scenario's plant cannot follow within tau_max (its gravity, or its inverse
+dynamics along the reference, beyond the limit at a controller sample) is
+refused before anything is built (`ReferenceBeyondTorque`).  After the
+re-simulation, every scenario and joint whose max or RMS error the tuned
+gains made larger is in `TuneResult.error_growth` and a warning that names
+the numbers and the weights that made the trade.
 
 The ``adaptive`` controller is tuned the same way, its ``Kp = Kd Lambda``
 and ``Kd`` (the gain on s) being the decision variables, with its
@@ -70,15 +83,17 @@ and `rrr_sym.tune.solve` (`tune_gains`).
 from __future__ import annotations
 
 from ..control import GAIN_MAX
-from .bounds import BOUND_RTOL, STABILITY_MARGIN, gains_on_bounds, stability_caps, unstable_initial_gains
+from .bounds import (BOUND_RTOL, STABILITY_MARGIN, ZETA_MIN, damping_floors, damping_ratios, gains_on_bounds,
+                     stability_caps, unstable_initial_gains)
 from .cost import aggregate, aggregate_terms, cost_terms, scenario_cost, torque_at_perfect_tracking
 from .problem import (INITIAL_GAINS, KS_RHO, MAX_SEGMENTS, MAX_SMOOTHNESS, SCHEDULE_ACCEPTABLE_TOL,
                       SCHEDULE_OBJ_CHANGE, SMOOTHNESS, GainProblem)
-from .result import (DEFAULT_SCENARIOS, TUNED_CONTROLLERS, ClippedGain, CostTerms, GainOnBound,
-                     OptimizationFailed, Scenario, TuneResult, UnstableInitialGains, Weights)
+from .result import (DEFAULT_SCENARIOS, TUNED_CONTROLLERS, ClippedGain, CostTerms, ErrorGrowth, GainOnBound,
+                     OptimizationFailed, ReferenceBeyondTorque, Scenario, TuneResult, UnstableInitialGains, Weights)
 from .solve import tune_gains
 
-__all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain",
+__all__ = ["UnstableInitialGains", "OptimizationFailed", "ReferenceBeyondTorque", "ErrorGrowth", "ZETA_MIN",
+           "damping_floors", "damping_ratios", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain",
            "TuneResult", "tune_gains", "cost_terms", "scenario_cost", "aggregate_terms", "torque_at_perfect_tracking",
            "gains_on_bounds", "stability_caps", "unstable_initial_gains", "DEFAULT_SCENARIOS", "INITIAL_GAINS",
            "BOUND_RTOL", "STABILITY_MARGIN", "GAIN_MAX", "GainProblem", "aggregate", "KS_RHO", "SMOOTHNESS",

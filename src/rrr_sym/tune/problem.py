@@ -22,12 +22,15 @@ from .scenario_loop import KS_RHO as _KS_RHO, ScenarioLoop, aggregate_ks
 from ..control import DEFAULT_GAINS, GAIN_MAX, Gains, GainSchedule
 from ..errors import InputError
 from ..model import native
+from ..model.limits import first_beyond
+from ..model.units import as_joint_units
 from ..simulate import ClosedLoop, controller_periods
-from .bounds import STABILITY_MARGIN, gains_on_bounds, stability_caps, unstable_initial_gains
+from .bounds import (STABILITY_MARGIN, ZETA_MIN, damping_floors, diagonal_loop_gains, gains_on_bounds,
+                     least_loop_gains, stability_caps, unstable_initial_gains)
 from .callbacks import ScenarioCallback, ScenarioEvaluator
 from .cost import aggregate, scenario_cost, torque_at_perfect_tracking
 from .result import DEFAULT_SCENARIOS, TUNED_CONTROLLERS, ClippedGain, GainOnBound, OptimizationFailed, \
-    Scenario, UnstableInitialGains, Weights
+    ReferenceBeyondTorque, Scenario, UnstableInitialGains, Weights
 
 __all__ = ["GainProblem", "KS_RHO", "SMOOTHNESS", "MAX_SEGMENTS", "MAX_SMOOTHNESS", "SCHEDULE_OBJ_CHANGE",
            "SCHEDULE_ACCEPTABLE_TOL", "INITIAL_GAINS"]
@@ -82,7 +85,16 @@ class GainProblem:
         plant) where that is smaller, and ``Kp Ts <= STABILITY_MARGIN 2 Kd``
         is a constraint.
     zeta_min : float, optional
-        Finite, > 0 (< 5 with ``parametrization="natural"``, whose upper bound on the damping ratio is 5).
+        The damping floor: every joint's damping ratio ``zeta = Kd sqrt(g) /
+        (2 sqrt(Kp))`` at least this (`rrr_sym.tune.bounds`: ``g`` the
+        joint's loop gain at its smallest along the reference over the
+        plants; 1 for ``ctc`` with an exact model), a constraint of the NLP
+        (``(2 zeta_min)^2 Kp / g <= Kd^2``, or the lower bound of the natural
+        parametrization's damping variable); default `ZETA_MIN` (0.5); 0 or
+        None: no floor.  Finite, >= 0 (< 5 with ``parametrization="natural"``,
+        whose upper bound on ``Kd / (2 sqrt(Kp))`` is 5).  ``adaptive`` needs
+        none (its damping ratio is at least 1).  Initial gains below it are
+        raised onto it (Kd, or Kp lowered where Kd's cap is in the way).
     e_max : float or array_like of shape (n,), optional
         The largest tracking error per joint, SI (rad, or m for a prismatic
         joint), finite, > 0; one value stands for every joint.
@@ -140,7 +152,7 @@ class GainProblem:
 
     def __init__(self, model, trajectory, controller="ctc", duration=3.0, control_rate=1000.0, dt=None,
                  scenarios=DEFAULT_SCENARIOS, weights=None, objective="mean", kp_bounds=(10.0, 2500.0),
-                 kd_bounds=(1.0, 100.0), zeta_min=None, e_max=None, parametrization="gains", Ki=None,
+                 kd_bounds=(1.0, 100.0), zeta_min=ZETA_MIN, e_max=None, parametrization="gains", Ki=None,
                  initial=None, adaptation=None, controller_model=None, schedule=1, smoothness=SMOOTHNESS, threads=2,
                  derivatives=None):
         if isinstance(controller, str) and controller == "smc":
@@ -156,9 +168,8 @@ class GainProblem:
             if not lo < hi:
                 raise InputError(f"{name}: expected 0 <= lower < upper, got [{lo:g}, {hi:g}]")
             bounds[name] = (float(lo), float(hi))
-        if zeta_min is not None:
-            zeta_min = validate.number(zeta_min, "zeta_min", lo=0, lo_open=True,
-                                      hi=5.0 if parametrization == "natural" else None, hi_open=True)
+        zeta_min = 0.0 if zeta_min is None else validate.number(
+            zeta_min, "zeta_min", lo=0, hi=5.0 if parametrization == "natural" else None, hi_open=True)
         scenarios = tuple(scenarios) if not isinstance(scenarios, Scenario) else (scenarios,)
         if not scenarios:
             raise InputError("scenarios: expected at least one Scenario, got none")
@@ -207,6 +218,7 @@ class GainProblem:
                              f"{self.duration:g} s at {1 / Ts:g} Hz leave segments without a sample; expected at "
                              f"most {K + 1} segments")
         plants = [sc.plant(model) for sc in scenarios]
+        self._check_torque_needed(plants, np.arange(K + 1) * Ts)
         self.kd_caps = np.minimum(self.kd_bounds[1], stability_caps(self.controller_model, trajectory, controller,
                                                                     1.0 / self.Ts,
                                                                     np.arange(K + 1) * Ts, plants))
@@ -215,6 +227,12 @@ class GainProblem:
             raise InputError(f"kd_bounds: the lower bound {self.kd_bounds[0]:g} is at or above the discrete-time "
                              f"stability cap {self.kd_caps[j]:.4g} of joint {j + 1}'s Kd at {control_rate:g} Hz; "
                              f"lower it, or raise control_rate")
+        # the damping floor, per joint on Kd / (2 sqrt(Kp)), at each joint's least loop gain
+        g = diagonal_loop_gains(self.controller_model, trajectory, controller, np.arange(K + 1) * Ts, plants)
+        #: Per joint, the loop gain ``g`` of its damping ratio (`rrr_sym.tune.bounds`) and the floor on Kd / (2 sqrt(Kp)).
+        self.loop_gains, self.zeta_floors = least_loop_gains(g), damping_floors(controller, zeta_min, g)
+        self.loop_diagonal = g
+        self._check_damping_floor(control_rate)
         # the start: the gains asked for, clipped into the search box, and stable
         clipped = []
         Kp = asked.Kp.copy()
@@ -228,6 +246,7 @@ class GainProblem:
                         else "bounds"
                     clipped.append(ClippedGain(name, j + 1, float(values[j]), float(target), reason))
                     values[j] = target
+        clipped += self._onto_damping_floor(Kp, Kd)
         self.clipped = tuple(sorted(clipped, key=lambda c: (c.gain, c.joint)))
         self.asked = asked
         self.initial = Gains(Kp, Kd, asked.Ki)
@@ -260,6 +279,61 @@ class GainProblem:
         self.interrupt = threading.Event()
         self._build()
 
+    def _check_torque_needed(self, plants, t):
+        """Refuse a reference that some scenario's plant cannot follow within tau_max (`ReferenceBeyondTorque`):
+        gravity at its poses, then its inverse dynamics along it, at the controller samples ``t``."""
+        q, qd, qdd = (np.atleast_2d(a) for a in self.trajectory.evaluate(t))
+        tau_max = self.model.tau_max
+        used, first = [], None
+        for sc, plant in zip(self.scenarios, plants):
+            need = np.atleast_2d(plant.inverse_dynamics(q, qd, qdd))
+            used.append((sc.name, np.abs(need).max(axis=0) / tau_max))
+            if first is not None:
+                continue
+            G = np.atleast_2d(plant.gravity(q))
+            for torque, gravity in ((G, True), (need, False)):
+                found = first_beyond(torque, tau_max)
+                if found is not None:
+                    first = (sc.name, found, float(torque[found]), gravity)
+                    break
+        if first is not None:
+            name, (k, j), torque, gravity = first
+            unit = as_joint_units("rad", self.model, self.n).label("effort", j)
+            raise ReferenceBeyondTorque(name, j + 1, float(t[k]), torque, float(tau_max[j]), gravity, used, unit)
+
+    def _check_damping_floor(self, control_rate):
+        """Refuse a damping floor that no gains within the bounds and the stability caps meet."""
+        for j, floor in enumerate(self.zeta_floors):
+            if self.parametrization == "natural" and floor >= 5.0:
+                raise InputError(f"zeta_min: a damping ratio of {self.zeta_min:g} on joint {j + 1} is Kd / (2 sqrt(Kp)) "
+                                 f">= {floor:.4g} there (its loop gain is {self.loop_gains[j]:.4g}), at or above the "
+                                 f"natural parametrization's upper bound 5; use parametrization gains, or lower "
+                                 f"zeta_min")
+            need = 2 * floor * np.sqrt(self.kp_bounds[0])
+            if need > self.kd_caps[j]:
+                cap = ("its discrete-time stability cap" if self.kd_caps[j] < self.kd_bounds[1]
+                       else "its upper bound (kd_bounds)")
+                raise InputError(f"zeta_min: a damping ratio of {self.zeta_min:g} on joint {j + 1} needs Kd >= "
+                                 f"{need:.4g} even at the lowest Kp {self.kp_bounds[0]:g} (kp_bounds), above "
+                                 f"{cap} {self.kd_caps[j]:.4g} at {control_rate:g} Hz; lower zeta_min or "
+                                 f"kp_bounds[0], widen kd_bounds, or raise control_rate")
+
+    def _onto_damping_floor(self, Kp, Kd) -> list:
+        """Raise initial gains (in place) below the damping floor onto it: Kd up to its cap, then Kp down."""
+        moved = []
+        for j, floor in enumerate(self.zeta_floors):
+            need = 2 * floor * np.sqrt(Kp[j])
+            if Kd[j] >= need:
+                continue
+            target = min(need, self.kd_caps[j])
+            moved.append(ClippedGain("Kd", j + 1, float(Kd[j]), float(target), "damping"))
+            Kd[j] = target
+            if need > target:    # Kd's cap is in the way: a lower Kp, at or above its lower bound (checked)
+                lower = max(self.kp_bounds[0], (target / (2 * floor)) ** 2)
+                moved.append(ClippedGain("Kp", j + 1, float(Kp[j]), float(lower), "damping"))
+                Kp[j] = lower
+        return moved
+
     # the decision vector, scaled to be of order one
     def _scale(self):
         g, K = self.initial, self.segments
@@ -283,7 +357,8 @@ class GainProblem:
             lo = np.r_[[self.kp_bounds[0]] * n * K, [self.kd_bounds[0]] * n * K]
             hi = np.r_[[self.kp_bounds[1]] * n * K, np.tile(self.kd_caps, K)]
         else:
-            lo = np.r_[[np.sqrt(self.kp_bounds[0])] * n * K, [self.zeta_min or 0.05] * n * K]
+            lo = np.r_[[np.sqrt(self.kp_bounds[0])] * n * K, np.tile(np.where(self.zeta_floors > 0, self.zeta_floors,
+                                                                               0.05), K)]
             hi = np.r_[[np.sqrt(self.kp_bounds[1])] * n * K, [5.0] * n * K]
         return lo / s, hi / s
 
@@ -329,9 +404,12 @@ class GainProblem:
             g += [(Kp[i] * self.Ts - STABILITY_MARGIN * 2 * Kd[i]) / (self.kp_bounds[1] * self.Ts)
                   for i in range(n * K)]
             names += [f"Kp Ts <= {STABILITY_MARGIN:g} * 2 Kd, {w}" for w in where]
-        if self.zeta_min is not None and self.parametrization == "gains":
-            g += [2 * self.zeta_min * casadi.sqrt(Kp[i]) - Kd[i] for i in range(n * K)]
-            names += [f"damping ratio >= {self.zeta_min:g}, {w}" for w in where]
+        if self.parametrization == "gains":  # the damping floor, squared (smooth at Kp = 0), per initial Kd^2
+            floors = np.tile(self.zeta_floors, K)
+            kd0 = np.tile(np.where(self.initial.Kd > 0, self.initial.Kd, 1.0), K)
+            damped = [i for i in range(n * K) if floors[i] > 0]
+            g += [((2 * floors[i]) ** 2 * Kp[i] - Kd[i] ** 2) / kd0[i] ** 2 for i in damped]
+            names += [f"damping ratio >= {self.zeta_min:g}, {where[i]}" for i in damped]
         if self.objective == "worst":
             names += [f"epigraph, scenario {k + 1}" for k in range(S)]
         if keep_names:
@@ -521,7 +599,8 @@ class GainProblem:
         for s in range(self.segments):
             part = slice(s * self.n, (s + 1) * self.n)
             found = gains_on_bounds(Kp[part], Kd[part], self.kp_bounds, self.kd_bounds, self.parametrization,
-                                    self.zeta_min, kd_caps=self.kd_caps, Ts=self.Ts)
+                                    self.zeta_min if self.zeta_floors.any() else None, kd_caps=self.kd_caps,
+                                    Ts=self.Ts, loop_gains=self.loop_gains)
             hits += [GainOnBound(h.gain, h.joint, h.side, h.value, h.bound, h.reason, segment=s + 1)
                      if self.segments > 1 else h for h in found]
         return tuple(hits)

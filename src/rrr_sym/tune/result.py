@@ -17,11 +17,16 @@ from ..errors import InputError, RunFailed
 from ..model import added_payload, scaled_inertia
 from ..model.units import JointUnits
 
-__all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound",
-           "ClippedGain", "TuneResult", "DEFAULT_SCENARIOS", "TUNED_CONTROLLERS"]
+__all__ = ["UnstableInitialGains", "OptimizationFailed", "ReferenceBeyondTorque", "Scenario", "Weights", "CostTerms",
+           "GainOnBound", "ClippedGain", "ErrorGrowth", "TuneResult", "DEFAULT_SCENARIOS", "TUNED_CONTROLLERS",
+           "GROWTH_RTOL"]
 
 #: The controllers `GainProblem` tunes.
 TUNED_CONTROLLERS = ("ctc", "pdg", "pid", "adaptive")
+
+#: A scenario's error "grew" under the tuned gains when it ends above the initial gains' by more than this
+#: fraction (`ErrorGrowth`): below it is the re-simulation's rounding, not a trade the user should hear of.
+GROWTH_RTOL = 1e-3
 
 
 class UnstableInitialGains(InputError):
@@ -58,6 +63,43 @@ class OptimizationFailed(RunFailed):
             last = f"; last iterate {np.round(self.x, 6).tolist()}"
         super().__init__(f"gain optimisation failed: IPOPT status {status} after {iterations} iterations"
                          f"{extra}{last}")
+
+
+class ReferenceBeyondTorque(InputError):
+    """Following the reference exactly takes more than tau_max in a scenario: no gains keep the torque within the
+    limits and track it, so nothing is tuned.
+
+    Attributes
+    ----------
+    scenario : str
+        The first scenario (in order) whose plant needs too much.
+    joint : int
+        The joint, counted from 1.
+    time : float
+        When, first (s).
+    torque, tau_max : float
+        The torque needed then and the joint's limit (SI: N m, or N on a prismatic joint).
+    gravity : bool
+        Whether gravity alone needs it (the pose cannot be held at rest).
+    used : list of (str, ndarray)
+        Per scenario, the largest |tau| / tau_max per joint along the reference.
+    finding : str
+        The message without what to do (a command line adds its own flags).
+    """
+
+    def __init__(self, scenario, joint, time, torque, tau_max, gravity, used, unit="N m"):
+        self.scenario, self.joint, self.time, self.torque, self.tau_max = scenario, joint, time, torque, tau_max
+        self.gravity, self.used, self.unit = gravity, list(used), unit
+        if gravity:
+            what = (f"holding the pose at t = {time:.4g} s against gravity takes {abs(torque):.4g} {unit} on joint "
+                    f"{joint}, more than its limit {tau_max:.4g} {unit}")
+        else:
+            what = (f"following the reference exactly takes {abs(torque):.4g} {unit} on joint {joint} at t = "
+                    f"{time:.4g} s, {abs(torque) / tau_max:.0%} of its limit {tau_max:.4g} {unit}")
+        use = "; ".join(f"{name}: " + ", ".join(f"{u:.0%}" for u in fraction) for name, fraction in self.used)
+        self.finding = (f"scenario {scenario!r}: {what}, so no gains can track it within the torque limits (to "
+                        f"follow it exactly, each scenario needs at most, of tau_max per joint, {use})")
+        super().__init__(f"{self.finding}; give a slower reference, or fewer or lighter scenarios")
 
 
 def _rounded(values) -> list:
@@ -222,8 +264,10 @@ class ClippedGain:
         Counted from 1.
     given, clipped : float
         The initial value asked for, and the start the optimisation used.
-    reason : {"bounds", "stability"}
-        Into ``kp_bounds``/``kd_bounds``, or under the stability cap on Kd (`stability_caps`).
+    reason : {"bounds", "stability", "damping"}
+        Into ``kp_bounds``/``kd_bounds``, under the stability cap on Kd
+        (`stability_caps`), or onto the damping floor ``zeta_min`` (Kd
+        raised, or Kp lowered where Kd's cap is in the way).
     """
 
     gain: str
@@ -235,13 +279,99 @@ class ClippedGain:
     @property
     def message(self) -> str:
         """``initial Kp 400 of joint 1 clipped to the bound 300``."""
-        what = "the bound" if self.reason == "bounds" else "the discrete-time stability cap"
+        what = {"bounds": "the bound", "stability": "the discrete-time stability cap",
+                "damping": "the damping floor (zeta_min)"}[self.reason]
         return f"initial {self.gain} {self.given:g} of joint {self.joint} clipped to {what} {self.clipped:.4g}"
 
     def to_dict(self) -> dict:
         """The attributes and the message as a dict of plain values."""
         return {"gain": self.gain, "joint": self.joint, "given": self.given, "clipped": self.clipped,
                 "reason": self.reason, "message": self.message}
+
+
+@dataclass(frozen=True)
+class ErrorGrowth:
+    """A scenario and joint whose tracking error the tuned gains made larger than the initial ones did.
+
+    Attributes
+    ----------
+    scenario : str
+    joint : int
+        Counted from 1.
+    metric : {"max_error", "rms_error"}
+    before, after : float
+        The initial and tuned gains' values, SI (rad or m).
+    """
+
+    scenario: str
+    joint: int
+    metric: str
+    before: float
+    after: float
+
+    def message(self, units) -> str:
+        """``payload 0.5 kg, joint 2: max |error| 0.99 -> 1.17 deg (+18 %)`` in ``units`` (a `JointUnits`)."""
+        scale, unit = units.scale("position")[self.joint - 1], units.label("position", self.joint - 1)
+        label = {"max_error": "max |error|", "rms_error": "rms error"}[self.metric]
+        change = f"+{(self.after / self.before - 1):.0%}" if self.before > 0 else "from 0"
+        return (f"{self.scenario}, joint {self.joint}: {label} {self.before * scale:.4g} -> {self.after * scale:.4g} "
+                f"{unit} ({change})")
+
+    def to_dict(self) -> dict:
+        """The attributes as a dict of plain values (SI)."""
+        return {"scenario": self.scenario, "joint": self.joint, "metric": self.metric, "before": self.before,
+                "after": self.after}
+
+
+def error_growth(scenarios, before, after, rtol=GROWTH_RTOL) -> tuple:
+    """Every scenario, joint and error metric (max, rms) the tuned gains made larger (by over ``rtol``).
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+    before, after : sequence of SimulationResult
+        The re-simulations of the initial and tuned gains, one per scenario.
+    rtol : float
+
+    Returns
+    -------
+    tuple of ErrorGrowth
+        Scenario by scenario, joint by joint, max before rms.
+    """
+    found = []
+    for sc, b, a in zip(scenarios, before, after):
+        for j in range(len(b.max_error)):
+            for metric in ("max_error", "rms_error"):
+                old, new = float(getattr(b, metric)[j]), float(getattr(a, metric)[j])
+                if new > old * (1 + rtol) and new > 0:
+                    found.append(ErrorGrowth(sc.name, j + 1, metric, old, new))
+    return tuple(found)
+
+
+def growth_message(growth, units, weights, terms, initial_terms) -> str:
+    """The warning of `tune_gains` when the tuned gains track worse somewhere: where, by how much, and why
+    (what the cost weighs, and how its terms moved).
+
+    Parameters
+    ----------
+    growth : sequence of ErrorGrowth
+        At least one.
+    units : JointUnits
+    weights : Weights
+    terms, initial_terms : CostTerms
+        The aggregated terms of the tuned and the initial gains.
+    """
+    shown = "; ".join(g.message(units) for g in growth)
+
+    def arrow(a, b):
+        return f"{a:.4g} -> {b:.4g}"
+
+    return (f"the tuned gains track worse than the initial ones in {len(growth)} place{'s' if len(growth) > 1 else ''}:"
+            f" {shown}. The trade lowers J = error + rate + torque (weights Q {_rounded(weights.Q)}, R "
+            f"{_rounded(weights.R)}, W {_rounded(weights.W)} per joint): error term "
+            f"{arrow(initial_terms.error, terms.error)}, torque term {arrow(initial_terms.torque, terms.torque)}, "
+            f"J {arrow(initial_terms.total, terms.total)}; to keep an error from growing, bound it (e_max) or weigh "
+            f"the error more (a larger Q, a smaller W)")
 
 
 @dataclass
@@ -304,6 +434,15 @@ class TuneResult:
     smoothness : float
         The schedule's smoothness weight (0 for constant gains); IPOPT's
         objective (`cost_history`) includes its penalty, ``cost`` does not.
+    error_growth : tuple of ErrorGrowth
+        Every scenario and joint whose max or RMS error the tuned gains made
+        larger (`error_growth`); the `warning` says so.
+    zeta_min : float
+        The damping floor (0: none).
+    damping, initial_damping : ndarray, shape (n,)
+        Per joint, the damping ratio of the tuned and the initial gains
+        (`rrr_sym.tune.bounds.damping_ratios`: at the least damped sample of
+        every scenario; for a schedule, of its least damped segment).
     """
 
     gains: Gains
@@ -334,6 +473,10 @@ class TuneResult:
     compile_note: str = ""
     evaluations: int = 0
     smoothness: float = 0.0
+    error_growth: tuple = ()
+    zeta_min: float = 0.0
+    damping: np.ndarray = None
+    initial_damping: np.ndarray = None
 
     def stability_capped(self, kd_bounds) -> list:
         """The joints whose Kd upper bound is the stability cap, not ``kd_bounds[1]``: ``(joint from 1, cap)``.

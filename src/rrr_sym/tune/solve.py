@@ -9,11 +9,12 @@ import numpy as np
 from .._core import validate
 from .._core import ipopt
 from ..errors import InputError
+from ..model.units import JointUnits
 from ..simulate import gain_segments
-from .bounds import unstable_initial_gains
+from .bounds import damping_ratios, unstable_initial_gains
 from .cost import aggregate, aggregate_terms, cost_terms
 from .problem import GainProblem
-from .result import OptimizationFailed, TuneResult
+from .result import OptimizationFailed, TuneResult, error_growth, growth_message
 
 __all__ = ["tune_gains"]
 
@@ -108,13 +109,22 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
             where = f" (segment {j + 1})" if prob.segments > 1 else ""
             notes.append(f"the tuned gains{where} make the coupled sampled loop unstable: {unstable[0].message}")
             break
-    warning = "; ".join(notes)
-    if warning:
-        warnings.warn(f"rrr_sym.tune: {warning}", RuntimeWarning, stacklevel=2)
     history = (constant.cost_history if constant is not None else []) + \
         [float(v) for v in stats.get("iterations", {}).get("obj", [])]
     terms = [cost_terms(r, prob.weights) for r in after]
     initial_terms = [cost_terms(r, prob.weights) for r in before]
+    growth = error_growth(prob.scenarios, before, after)
+    if growth:   # in the units the command lines show by default: degrees on revolute joints, m on prismatic
+        notes.append(growth_message(growth, JointUnits(after[0], "deg"), prob.weights,
+                                    aggregate_terms(terms, prob.objective),
+                                    aggregate_terms(initial_terms, prob.objective)))
+    warning = "; ".join(notes)
+    if warning:
+        warnings.warn(f"rrr_sym.tune: {warning}", RuntimeWarning, stacklevel=2)
+    def least_damping(Kp, Kd):   # a schedule's least damped segment, per joint
+        return np.min([damping_ratios(prob.controller, seg.Kp, seg.Kd, prob.loop_diagonal)
+                       for seg in gain_segments(prob.gains(Kp, Kd))], axis=0)
+
     floors = prob.torque_at_perfect_tracking()
     worst = int(np.argmax(costs))
     return TuneResult(
@@ -134,4 +144,6 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
                                if n),
         evaluations=prob.evaluations + (constant.evaluations if constant is not None else 0),
         smoothness=prob.smoothness if prob.segments > 1 else 0.0,
+        error_growth=growth, zeta_min=prob.zeta_min, damping=least_damping(Kp, Kd),
+        initial_damping=least_damping(prob.initial.Kp, prob.initial.Kd),
     )
