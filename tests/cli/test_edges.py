@@ -92,7 +92,7 @@ SIMULATE_FLAGS = [
 ]
 
 TUNE_FLAGS = [
-    (["--zeta-min", "nan"], "--zeta-min: expected a number > 0, got 'nan'"),
+    (["--zeta-min", "nan"], "--zeta-min: expected a number >= 0, got 'nan'"),
     (["--e-max", "inf"], "--e-max: expected 3 numbers > 0 (or one for all), got 'inf'"),
     (["--weights", "0", "0", "0"], "--weights: expected at least one weight > 0"),
     (["--weights", "1", "abc", "0"], "--weights: expected 3 numbers >= 0, got '1 abc 0'"),
@@ -169,7 +169,7 @@ TUNE_KEYS = [
     ("max_iter = 2.5", "key 'max_iter': expected an integer in [1, 100000], got 2.5"),
     ("kp_bounds = [10]", "key 'kp_bounds': expected 2 numbers in [0, 1e+09], got [10]"),
     ("weights = [0, 0, 0]", "key 'weights': expected at least one weight > 0"),
-    ("zeta_min = nan", "key 'zeta_min': expected a number > 0, got nan"),
+    ("zeta_min = nan", "key 'zeta_min': expected a number >= 0, got nan"),
     ('objective = "median"', "key 'objective': expected one of mean, worst, got 'median'"),
     ("colour = 1", "unknown key 'colour'"),
     # simulate's keys that the tuner would ignore are refused, not dropped

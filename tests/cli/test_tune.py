@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from rrr_sym.cli import simulate as simulate_cli
@@ -41,9 +42,10 @@ def test_default_run_writes_gains_summary_and_figures(tmp_path, capsys):
     floors = [s["torque_at_perfect_tracking"] for s in summary["optimal"]["scenarios"]]
     assert floors[0] == 0.0 and 0 < floors[1] < floors[2]        # payloads 0, 0.25, 0.5 kg
     assert summary["torque_at_perfect_tracking"] == pytest.approx(sum(floors) / 3, rel=1e-12)
-    # Kp = 2500, the upper bound, on joints 1 and 3: named, with what to do
+    # Kp = 2500, the upper bound, on joint 1, and joint 3 on the damping floor: named, with what to do
     hits = {(h["gain"], h["joint"], h["side"]): h for h in summary["on_bounds"]}
-    assert {("Kp", 1, "upper"), ("Kp", 3, "upper")} <= set(hits)
+    assert {("Kp", 1, "upper"), ("zeta", 3, "lower")} <= set(hits)
+    assert "lower --zeta-min (task key zeta_min; 0: no floor)" in hits[("zeta", 3, "lower")]["message"]
     message = ("Kp of joint 1 ended on its upper bound 2500: the optimum may lie beyond; widen --kp-bounds "
                "(task key kp_bounds)")
     assert hits[("Kp", 1, "upper")]["message"] == message and hits[("Kp", 1, "upper")]["bound"] == 2500.0
@@ -74,8 +76,10 @@ def test_default_run_writes_gains_summary_and_figures(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_unreachable_limits_exit_1_with_ipopt_status(tmp_path, capsys):
-    """tau_max on the shoulder far below its gravity torque (about 4.9 N m): no gains can meet it."""
+def test_unreachable_limits_exit_2_naming_the_joint_and_the_torque(tmp_path, capsys):
+    """tau_max on the shoulder far below its gravity torque (about 4.6 N m): no gains can meet it, and the tuner
+    says so before any work, as plan does, naming the joint and the torque (it ended with IPOPT's status)."""
+    import rrr_sym
     from derive.__main__ import main as derive
 
     text = ROBOT.read_text().replace('name = "rrr"', 'name = "rrr_weak"').replace("tau_max = 25.0", "tau_max = 0.5")
@@ -83,17 +87,22 @@ def test_unreachable_limits_exit_1_with_ipopt_status(tmp_path, capsys):
     path.write_text(text)
     assert derive([str(path), "--out", str(tmp_path / "gen"), "--quiet"]) == 0
     out = tmp_path / "out"
-    code = main(["--robot", str(tmp_path / "gen" / "rrr_weak"), "--duration", "1", "--max-iter", "30",
+    code = main(["--robot", str(tmp_path / "gen" / "rrr_weak"), "--q0", "0", "20", "-40", "--qf", "90", "60", "-30",
+                 "--duration", "1", "--max-iter", "30",
                  "--scenarios", "payload=0", "--quiet", "--out", str(out)])
-    assert code == 1
+    assert code == 2
     captured = capsys.readouterr()
     assert captured.out == ""  # --quiet
-    # a first run of this structure (and of the robot) says it compiles, when that takes long; then the one-line error
-    lines = [line for line in captured.err.splitlines()
-             if "compiling the tuning problem" not in line and not line.startswith("rrr_sym: compiling ")]
+    # the robot's first load may say it compiles, when that takes long; then the one-line error
+    lines = [line for line in captured.err.splitlines() if not line.startswith("rrr_sym: compiling ")]
     err = "\n".join(lines)
-    assert len(lines) == 1 and err.startswith("error: gain optimisation failed: IPOPT status ") and "iterations" in err
-    assert "Solve_Succeeded" not in err
+    weak = rrr_sym.load(tmp_path / "gen" / "rrr_weak")
+    G = weak.gravity(np.deg2rad([0.0, 20.0, -40.0]))           # the default move's start
+    assert abs(G[1]) > 5 * weak.tau_max[1] == 2.5
+    assert len(lines) == 1 and err.startswith("error: scenario 'payload=0': holding the pose at t = 0 s against "
+                                              f"gravity takes {abs(G[1]):.4g} N m on joint 2, more than its limit "
+                                              "0.5 N m"), err
+    assert "IPOPT" not in err and "--scenarios" in err
     assert not out.exists()
 
 
@@ -102,7 +111,9 @@ def test_unreachable_limits_exit_1_with_ipopt_status(tmp_path, capsys):
     (["--scenarios", "payload=-1"], "--scenarios: scenario 'payload=-1': payload: expected a number >= 0 (kg)"),
     (["--scenarios", "colour=red"], "keys payload, mass_error, offset"),
     (["--kp-bounds", "100", "10"], "--kp-bounds: expected lower < upper, got 100 >= 10"),
-    (["--zeta-min", "0"], "--zeta-min: expected a number > 0, got '0'"),
+    (["--zeta-min", "-1"], "--zeta-min: expected a number >= 0, got '-1'"),
+    (["--zeta-min", "inf"], "--zeta-min: expected a number >= 0, got 'inf'"),
+    (["--zeta-min", "1e300"], "zeta_min: a damping ratio of 1e+300 on joint 1 needs Kd >= "),
     (["--max-iter", "0"], "--max-iter: expected an integer in [1, 100000], got '0'"),
     (["--robot", "nosuch"], "unknown robot"),
     (["--weights", "1", "0", "-1"], "--weights: expected 3 numbers >= 0, got '1 0 -1'"),
@@ -131,10 +142,12 @@ def test_bad_input_exit_2(tmp_path, capsys, args, message):
                                        "widen --kd-bounds (task key kd_bounds)"),
     (("omega", 1, "upper", 50.0, 50.0), {}, "omega = sqrt(Kp) of joint 1 ended on its upper bound 50: the optimum "
                                             "may lie beyond; widen --kp-bounds (task key kp_bounds)"),
-    (("zeta", 3, "lower", 0.7, 0.7), {"zeta_min": 0.7}, "the damping ratio Kd / (2 sqrt(Kp)) of joint 3 ended on its "
-                                                        "lower bound 0.7: the optimum may be less damped; lower "
-                                                        "--zeta-min (task key zeta_min)"),
-    (("zeta", 1, "lower", 0.05, 0.05), {"zeta_min": None}, "give a smaller --zeta-min (task key zeta_min)"),
+    (("zeta", 3, "lower", 0.7, 0.7), {"zeta_min": 0.7}, "the damping ratio of joint 3 ended on its lower bound 0.7: "
+                                                        "the optimum may be less damped; lower --zeta-min (task key "
+                                                        "zeta_min; 0: no floor)"),
+    (("zeta", 1, "lower", 0.05, 0.05), {"zeta_min": 0.0}, "Kd / (2 sqrt(Kp)) of joint 1 ended on its lower bound "
+                                                          "0.05, fixed in --parametrization natural: the optimum may "
+                                                          "be less damped; use --parametrization gains"),
     (("zeta", 1, "upper", 5.0, 5.0), {}, "ended on its upper bound 5, fixed in --parametrization natural: the "
                                          "optimum may be more damped; use --parametrization gains"),
 ])

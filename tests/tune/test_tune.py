@@ -28,8 +28,8 @@ from scipy.optimize import minimize_scalar
 from references import LIGHT_PENDULUM, ROBOTS, derive_robot
 from rrr_sym.control import Gains
 from rrr_sym.trajectory import Quintic
-from rrr_sym.tune import (DEFAULT_SCENARIOS, GainOnBound, GainProblem, OptimizationFailed, Scenario, Weights,
-                          gains_on_bounds, scenario_cost, torque_at_perfect_tracking, tune_gains)
+from rrr_sym.tune import (DEFAULT_SCENARIOS, GainOnBound, GainProblem, ReferenceBeyondTorque,
+                          Scenario, Weights, gains_on_bounds, scenario_cost, torque_at_perfect_tracking, tune_gains)
 
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -48,12 +48,14 @@ def move():
 @pytest.fixture(scope="module")
 def rrr_problem(rrr, move):
     """The default task's NLP (built, not compiled: its cost function runs in CasADi's virtual machine)."""
-    return GainProblem(rrr, move, duration=RUN_T)
+    return GainProblem(rrr, move, duration=RUN_T, zeta_min=0)   # as `mean_optimal`
 
 
 @pytest.fixture(scope="module")
 def mean_optimal(rrr, move):
-    return tune_gains(rrr, move, duration=RUN_T, verbose=False)
+    """The default task without the damping floor (its unconstrained optimum; tests/tune/test_trust.py tests the
+    default floor)."""
+    return tune_gains(rrr, move, duration=RUN_T, verbose=False, zeta_min=0)
 
 
 # -- the one-joint pendulum with a known optimum ------------------------------
@@ -380,7 +382,7 @@ def test_torque_floor_of_an_rrr_payload_is_the_jacobian_transpose_of_its_weight(
 
 @pytest.mark.slow
 def test_worst_case_objective(rrr, move, mean_optimal):
-    worst = tune_gains(rrr, move, duration=RUN_T, objective="worst", verbose=False)
+    worst = tune_gains(rrr, move, duration=RUN_T, objective="worst", verbose=False, zeta_min=0)   # as mean_optimal
     assert worst.status in SUCCESS
     assert worst.cost == pytest.approx(max(worst.scenario_costs), rel=1e-15)
     assert worst.cost_history[0] == pytest.approx(worst.initial_cost, rel=1e-9)     # the summary's objective
@@ -398,7 +400,7 @@ def test_worst_case_objective(rrr, move, mean_optimal):
 
 # -- a request that cannot be met ---------------------------------------------------
 @pytest.mark.slow
-def test_torque_limit_below_gravity_fails(tmp_path_factory, move):
+def test_torque_limit_below_gravity_is_refused_before_any_work(tmp_path_factory, move):
     text = (ROBOTS / "rrr.toml").read_text(encoding="utf-8")
     assert text.count("tau_max = 25.0") == 1 and text.count('name = "rrr"') == 1
     weak = derive_robot(tmp_path_factory, text.replace("tau_max = 25.0", "tau_max = 0.5")
@@ -408,14 +410,12 @@ def test_torque_limit_below_gravity_fails(tmp_path_factory, move):
     # all along the move (and any torque demand follows it, as exact-model CTC tracks the reference)
     q = move.evaluate(np.linspace(0.0, MOVE_T, 31))[0]
     assert (np.abs(weak.gravity(q)[:, 1]) > 5 * weak.tau_max[1]).all()
-    with pytest.raises(OptimizationFailed) as info:
+    with pytest.raises(ReferenceBeyondTorque) as info:      # before IPOPT, which ended on an infeasible status
         tune_gains(weak, move, duration=1.0, scenarios=(Scenario("nominal"),), verbose=False)
     exc = info.value
-    assert exc.status not in SUCCESS
-    assert f"IPOPT status {exc.status}" in str(exc)
-    assert isinstance(exc.iterations, int) and exc.iterations > 0
-    assert f"after {exc.iterations} iterations" in str(exc)
-    assert exc.x.shape == (6,) and np.isfinite(exc.x).all()
+    assert isinstance(exc, ValueError) and exc.gravity and (exc.scenario, exc.joint, exc.time) == ("nominal", 2, 0.0)
+    assert exc.torque == pytest.approx(weak.gravity(Q_START)[1], rel=1e-12) and exc.tau_max == 0.5
+    assert "against gravity takes" in str(exc) and "on joint 2, more than its limit 0.5 N m" in str(exc)
 
 
 # -- error paths (no compilation: GainProblem checks its arguments first) ---------------
@@ -429,8 +429,7 @@ def test_torque_limit_below_gravity_fails(tmp_path_factory, move):
     (dict(kp_bounds=(1.0, 2.0, 3.0)), r"kp_bounds: expected 2 numbers, got 3 values"),
     (dict(kd_bounds=(50.0, 5.0)), r"kd_bounds: expected 0 <= lower < upper"),
     (dict(kd_bounds=(1.0, float("inf"))), r"kd_bounds: expected finite values, got inf"),
-    (dict(zeta_min=0.0), r"zeta_min: expected a value > 0, got 0"),
-    (dict(zeta_min=-0.5), r"zeta_min: expected a value > 0"),
+    (dict(zeta_min=-0.5), r"zeta_min: expected a value >= 0, got -0.5"),
     (dict(zeta_min=float("nan")), r"zeta_min: expected a finite number, got nan"),
     (dict(zeta_min="0.5"), r"zeta_min: expected a number, got '0.5'"),
     (dict(zeta_min=5.0, parametrization="natural"), r"zeta_min: expected a value < 5, got 5"),
