@@ -25,8 +25,8 @@ __all__ = ["UnstableInitialGains", "OptimizationFailed", "ReferenceBeyondTorque"
 TUNED_CONTROLLERS = ("ctc", "pdg", "pid", "adaptive")
 
 #: A scenario's error "grew" under the tuned gains when it ends above the initial gains' by more than this
-#: fraction (`ErrorGrowth`): below it is the re-simulation's rounding, not a trade the user should hear of.
-GROWTH_RTOL = 1e-3
+#: fraction (`ErrorGrowth`): a change of a few tenths of a percent is not a trade a user needs to hear of.
+GROWTH_RTOL = 1e-2
 
 
 class UnstableInitialGains(InputError):
@@ -313,7 +313,7 @@ class ErrorGrowth:
         """``payload 0.5 kg, joint 2: max |error| 0.99 -> 1.17 deg (+18 %)`` in ``units`` (a `JointUnits`)."""
         scale, unit = units.scale("position")[self.joint - 1], units.label("position", self.joint - 1)
         label = {"max_error": "max |error|", "rms_error": "rms error"}[self.metric]
-        change = f"+{(self.after / self.before - 1):.0%}" if self.before > 0 else "from 0"
+        change = f"+{(self.after / self.before - 1) * 100:.2g} %" if self.before > 0 else "from 0"
         return (f"{self.scenario}, joint {self.joint}: {label} {self.before * scale:.4g} -> {self.after * scale:.4g} "
                 f"{unit} ({change})")
 

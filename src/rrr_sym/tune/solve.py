@@ -121,6 +121,7 @@ def tune_gains(model, trajectory, max_iter=100, verbose=True, **problem) -> Tune
     warning = "; ".join(notes)
     if warning:
         warnings.warn(f"rrr_sym.tune: {warning}", RuntimeWarning, stacklevel=2)
+
     def least_damping(Kp, Kd):   # a schedule's least damped segment, per joint
         return np.min([damping_ratios(prob.controller, seg.Kp, seg.Kd, prob.loop_diagonal)
                        for seg in gain_segments(prob.gains(Kp, Kd))], axis=0)
