@@ -67,6 +67,8 @@ ALLOWED = (
     (r"95 % of the estimates|5 % of tau_max|\(less 5 %\)", "a test's bound, a plan's margin"),
     (r"1/64|16 to 1000", "the chunk size's default and bounds"),
     (r"beyond 1\.5 × `tau_max`", "the bound beyond which identification refuses a torque, a rule"),
+    (r"uses 95 % of tau_max", "the minimum-time plan's torque margin (5 %), an input"),
+    (r"[\d.]+ by default", "a default"),
     (r"by more than 1e-5 rad or m", "the slack within which a joint is not beyond its limits, a rule"),
     (r"Within 1°|the 1° tolerance", "the study's tolerance, an input"),
 )
@@ -156,12 +158,30 @@ def _adaptive_after_move(folder: Folder) -> list:
     return [float(np.abs(data["error"][data["t"] >= 3.0, 2]).max())]
 
 
-def _tune(folder: Folder) -> list:
-    summary = json.loads((folder / "out/tune_summary.json").read_text())
+def _tune(folder: Folder, out: str = "out") -> list:
+    summary = json.loads((folder / out / "tune_summary.json").read_text())
     initial, tuned = summary["initial"], summary["optimal"]
     error = [np.mean([s["terms"]["error"] for s in run["scenarios"]]) for run in (initial, tuned)]
     return [100 * summary["torque_at_perfect_tracking"] / tuned["cost"], 100 * (1 - tuned["cost"] / initial["cost"]),
             error[0] / error[1]]
+
+
+def _tune_joint3(out: str):
+    """Kp of joint 3, and its max error with 0.5 kg (deg), of a tune's summary."""
+    def read(folder: Folder) -> list:
+        summary = json.loads((folder / out / "tune_summary.json").read_text())
+        tuned = summary["optimal"]
+        heaviest = next(s for s in tuned["scenarios"] if s["scenario"] == "payload=0.5")
+        return [tuned["Kp"][2], heaviest["max_error"][2] * DEG]
+    return read
+
+
+def _floor_g(folder: Folder) -> list:
+    """g of joint 3 and the Kd / sqrt(Kp) the floor asks for there, from the tuned gains on the floor (zeta 0.5)."""
+    summary = json.loads((folder / "out/tune_summary.json").read_text())
+    Kp, Kd, zeta = summary["optimal"]["Kp"][2], summary["optimal"]["Kd"][2], summary["damping"]["tuned"][2]
+    g = (2 * zeta * math.sqrt(Kp) / Kd) ** 2  # zeta = Kd sqrt(g) / (2 sqrt(Kp))
+    return [g, 2 * summary["damping"]["zeta_min"] / math.sqrt(g)]
 
 
 def _plan_duration(run: str):
@@ -302,6 +322,26 @@ CHECKS = {
     # follow its stopping point and the BLAS.
     "tune_terms": Check(("torque at perfect tracking / tuned J (%)", "fall of J (%)", "fall of the error term (x)"),
                         ("python -m rrr_sym.tune --out out",), "out/tune_summary.json", _tune, Tolerance("rel", 0.03)),
+    # "(95 %, 56 % and 25x without the damping floor, --zeta-min 0)": the same optimum without the floor.
+    "tune_terms_no_floor": Check(("torque at perfect tracking / tuned J (%)", "fall of J (%)",
+                                  "fall of the error term (x)"),
+                                 ("python -m rrr_sym.tune --zeta-min 0 --quiet --out out/numbers/tune-no-floor",),
+                                 "out/numbers/tune-no-floor/tune_summary.json",
+                                 lambda folder: _tune(folder, "out/numbers/tune-no-floor"), Tolerance("rel", 0.03)),
+    # "g of joint 3 0.066 ... Kd >= 3.9 sqrt(Kp)", "Kp of joint 3 at 664 ... 12.7 deg", "(3.5 deg with --zeta-min 0,
+    # where that joint's zeta is 0.26)": the same IPOPT optima as tune_terms, so within 3 %.
+    "tune_floor_g": Check(("g of joint 3", "Kd / sqrt(Kp) the floor asks"), ("python -m rrr_sym.tune --out out",),
+                          "out/tune_summary.json", _floor_g, Tolerance("rel", 0.03)),
+    "tune_floor_joint3": Check(("Kp of joint 3", "max error of joint 3 with 0.5 kg (deg)"),
+                               ("python -m rrr_sym.tune --out out",), "out/tune_summary.json",
+                               _tune_joint3("out"), Tolerance("rel", 0.03)),
+    "tune_no_floor_joint3": Check(("max error of joint 3 with 0.5 kg (deg)", "damping ratio of joint 3"),
+                                  ("python -m rrr_sym.tune --zeta-min 0 --quiet --out out/numbers/tune-no-floor",),
+                                  "out/numbers/tune-no-floor/tune_summary.json",
+                                  lambda folder: [_tune_joint3("out/numbers/tune-no-floor")(folder)[1],
+                                                  json.loads((folder / "out/numbers/tune-no-floor/tune_summary.json")
+                                                             .read_text())["damping"]["tuned"][2]],
+                                  Tolerance("rel", 0.03)),
     # "the shortest motion takes 0.582 s ... within 97.1 % of tau_max and ... 96.6 % of qd_max": IPOPT's optimum of
     # a minimum-time NLP, to 0.2 % (its stopping tolerance and the BLAS move the last digits), and its closed loop.
     "plan_duration": Check(("duration (s)",), PLAN, "out/plan/plan_summary.json", _plan_duration("out/plan"),
