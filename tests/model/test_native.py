@@ -529,7 +529,7 @@ def test_no_compiler_warns_once_for_model_loop_and_nlp(tmp_path):
     from rrr_sym.trajectory import Quintic
     from rrr_sym.tune import GainProblem
     m = rrr_sym.load("rrr")
-    prob = GainProblem(m, Quintic([0.1, 0.2, 0.3], [0.2, 0.1, 0.4], 0.1), duration=0.1, control_rate=100.0)
+    prob = GainProblem(m, Quintic([0.1, 0.2, 0.3], [0.2, 0.1, 0.4], 1.0), duration=0.1, control_rate=100.0)
     prob.solver(max_iter=0, verbose=False)
     from rrr_sym.simulate import simulate
     simulate(m, Quintic([0.1, 0.2, 0.3], [0.2, 0.1, 0.4], 0.1), duration=0.05)
