@@ -7,8 +7,18 @@ checked before any derivation starts, and every error names the file, the link
 
 The DH geometry (``a``, ``alpha``, ``d``, ``theta``, the tool offset) becomes
 exact SymPy numbers: decimal literals are read as the rational number they
-print as (``0.3`` -> ``3/10``) and angle strings such as ``"pi/2"`` stay exact,
-so ``cos(pi/2)`` is exactly zero in the algebra.  The inertial, motor and
+print as (``0.3`` -> ``3/10``) and angle strings such as ``"pi/2"`` or
+``"90 deg"`` stay exact, so ``cos(pi/2)`` is exactly zero in the algebra.
+
+Angles
+------
+A number is radians.  An angle may be a string with a unit (`parse_angle`:
+``"90 deg"``, ``"1.5708 rad"``, ``"pi/2"`` without one is radians): the twists
+``alpha``, the offsets ``theta``, the tool's ``rpy`` and a revolute joint's
+``q_limits``.  An angle without a unit beyond one turn (``|angle| > 2 pi``,
+``TURN_SLACK`` allowed for a rounded 2 pi) is derived as radians with a
+warning (``alpha = 90`` is likely degrees); a unit says what is meant and
+silences it.  The inertial, motor and
 friction values are floats: they are the defaults of runtime parameters.
 
 Limits
@@ -36,6 +46,7 @@ from dataclasses import dataclass, field
 import sympy
 
 from rrr_sym._core import validate
+from rrr_sym._core.rules import ANGLE_TURN, INERTIA_TOL, LIMITS, MIN_GEAR_RATIO
 from rrr_sym.errors import InputError
 
 __all__ = ["DescriptionError", "Link", "Tool", "Robot", "load_robot", "parse_robot", "parse_angle"]
@@ -77,31 +88,10 @@ MAX_ANGLE_LITERAL = 1e12
 MAX_ANGLE_EXPONENT = 16
 #: Largest magnitude of an intermediate value of an angle expression.
 MAX_ANGLE_INTERMEDIATE = 1e12
-
-#: ``key: (lowest, highest, unit)`` for every number of a robot file (magnitudes
-#: beyond these are typing errors, and would overflow the generated code).
-LIMITS = {
-    "gravity": (-1e3, 1e3, "m/s^2"),
-    "length": (-1e3, 1e3, "m"),
-    "angle": (-100.0, 100.0, "rad"),
-    "mass": (0.0, 1e6, "kg"),
-    "com": (-1e3, 1e3, "m"),
-    "inertia": (-1e6, 1e6, "kg m^2"),
-    "motor_inertia": (0.0, 1e6, ""),
-    "gear_ratio": (-1e6, 1e6, ""),
-    "viscous": (0.0, 1e6, ""),
-    "coulomb": (-1e6, 1e6, ""),
-    "q_limits": (-1e3, 1e3, ""),
-    "qd_max": (0.0, 1e6, ""),
-    "tau_max": (0.0, 1e9, ""),
-    "payload": (0.0, 1e6, "kg"),
-}
-#: Smallest magnitude of a gear ratio.
-MIN_GEAR_RATIO = 1e-6
-
-#: Relative tolerance used for the symmetry and positive-semidefiniteness checks.
-INERTIA_TOL = 1e-9
-
+#: The units an angle string may end with, and each one's factor to radians (exact).
+ANGLE_UNITS = {"deg": sympy.pi / 180, "rad": sympy.Integer(1)}
+#: How far beyond one turn (rad) an angle without a unit may go unwarned: a rounded 2 pi (6.2832) is one turn.
+TURN_SLACK = 1e-3
 
 class DescriptionError(InputError):
     """A robot description file that cannot be used, with a message naming where and why."""
@@ -208,14 +198,16 @@ def parse_robot(text: str, source: str = "<robot>") -> Robot:
 
 
 def parse_angle(text: str) -> sympy.Expr:
-    """Parse an exact angle expression such as ``"pi/2"`` or ``"-3*pi/4"``.
+    """Parse an exact angle such as ``"pi/2"``, ``"-3*pi/4"``, ``"90 deg"`` or ``"1.5 rad"``, in radians.
 
-    Only numbers, ``pi``, ``+ - * / **``, parentheses and ``sqrt(...)`` are
-    accepted; nothing is evaluated by Python.  The size of the expression is
-    bounded before anything is evaluated, and every intermediate value must be
-    a finite real number of moderate size (see the module docstring), so that
-    ``"9**9**9"`` or ``"1e308*10"`` are refused at once instead of hanging or
-    overflowing.
+    An expression of numbers, ``pi``, ``+ - * / **``, parentheses and
+    ``sqrt(...)``, optionally followed by a unit of `ANGLE_UNITS` (``deg`` or
+    ``rad``; without one it is radians).  Degrees are converted exactly
+    (``"90 deg"`` is ``pi/2``, so ``cos`` of it is exactly zero).  Nothing is
+    evaluated by Python.  The size of the expression is bounded before
+    anything is evaluated, and every intermediate value must be a finite real
+    number of moderate size (see the module docstring), so that ``"9**9**9"``
+    or ``"1e308*10"`` are refused at once instead of hanging or overflowing.
 
     Raises
     ------
@@ -224,22 +216,30 @@ def parse_angle(text: str) -> sympy.Expr:
     """
     if not isinstance(text, str):
         raise ValueError(f"expected a string, got {_describe(text)}")
-    source = text.strip()
+    source, unit = _split_unit(text.strip())
     if not source:
-        raise ValueError("got an empty string")
+        raise ValueError("got an empty string" if unit is None else f"got the unit {unit!r} without a value")
     if len(source) > MAX_ANGLE_SOURCE:
         raise ValueError(f"got an expression of {len(source)} characters (at most {MAX_ANGLE_SOURCE})")
     shown = _short(source)
     try:
         tree = ast.parse(source, mode="eval")
     except (SyntaxError, ValueError, MemoryError, RecursionError):
-        raise ValueError(f"cannot parse {shown}") from None
+        raise ValueError(f"cannot parse {shown} (expected an expression such as pi/2, optionally followed by "
+                         f"{' or '.join(ANGLE_UNITS)})") from None
     nodes = sum(1 for _ in ast.walk(tree.body))
     if nodes > MAX_ANGLE_NODES:
         raise ValueError(f"cannot parse {shown}: {nodes} syntax nodes (at most {MAX_ANGLE_NODES})")
     if _depth(tree.body) > MAX_ANGLE_DEPTH:
         raise ValueError(f"cannot parse {shown}: nested more than {MAX_ANGLE_DEPTH} levels deep")
-    return _angle_node(tree.body, shown)
+    value = _angle_node(tree.body, shown)
+    return value if unit is None else _checked(value * ANGLE_UNITS[unit], shown)
+
+
+def _split_unit(text: str) -> tuple[str, str | None]:
+    """``("90", "deg")`` for ``"90 deg"``; ``(text, None)`` for an angle string without a unit."""
+    match = re.fullmatch(r"(.*?)\s*(" + "|".join(ANGLE_UNITS) + r")", text, flags=re.DOTALL)
+    return (match.group(1), match.group(2)) if match else (text, None)
 
 
 def _depth(node) -> int:
@@ -367,31 +367,76 @@ class _Parser:
                              f"got {x:g}")
         return x
 
-    def vector(self, value, length: int, where: str, key: str, *, kind=None) -> tuple[float, ...]:
+    def check_list(self, value, length: int, where: str, key: str) -> None:
         if not isinstance(value, list):
             self.fail(where, f"key '{key}': expected a list of {length} numbers, got {_describe(value)}")
         if len(value) != length:
             self.fail(where, f"key '{key}': expected a list of {length} numbers, got {len(value)} elements")
+
+    def vector(self, value, length: int, where: str, key: str, *, kind=None) -> tuple[float, ...]:
+        self.check_list(value, length, where, key)
         return tuple(self.number(v, where, f"{key}[{k}]", kind=kind or key) for k, v in enumerate(value))
 
     def exact(self, value, where: str, key: str, *, angle: bool) -> sympy.Expr:
-        kind = "angle" if angle else "length"
-        if isinstance(value, str) and angle:
+        if angle:
+            return self.angle(value, where, key)
+        if not _is_number(value):
+            self.fail(where, f"key '{key}': expected a number, got {_describe(value)}")
+        self.number(value, where, key, kind="length")
+        return exact_number(value)
+
+    def angle(self, value, where: str, key: str, *, kind: str = "angle") -> sympy.Expr:
+        """An angle in radians, exact: a number (radians) or a string `parse_angle` reads (a unit optional).
+
+        A value without a unit beyond one turn is warned about (`check_turn`): it is likely in degrees.
+        """
+        lo, hi, unit = LIMITS[kind]
+        unit = unit or "rad"
+        if isinstance(value, str):
             try:
                 expr = parse_angle(value)
             except ValueError as exc:
-                self.fail(where, f"key '{key}': expected a number or an angle expression like \"pi/2\", {exc}")
-            lo, hi, unit = LIMITS[kind]
+                self.fail(where, f"key '{key}': expected a number or an angle expression such as \"pi/2\" or "
+                                 f"\"90 deg\", {exc}")
             x = float(expr)
             if not lo <= x <= hi:
                 self.fail(where, f"key '{key}': expected an angle between {lo:g} and {hi:g} {unit}, got "
-                                 f"{_short(value.strip())} = {x:g}")
+                                 f"{_short(value.strip())} = {x:g} {unit}")
+            if _split_unit(value.strip())[1] is None:
+                self.check_turn(x, where, key, value.strip())
             return expr
         if not _is_number(value):
-            what = "a number or an angle expression string like \"pi/2\"" if angle else "a number"
-            self.fail(where, f"key '{key}': expected {what}, got {_describe(value)}")
-        self.number(value, where, key, kind=kind)
+            self.fail(where, f"key '{key}': expected a number (radians) or an angle string such as \"pi/2\" or "
+                             f"\"90 deg\", got {_describe(value)}")
+        if not isinstance(value, bool) and abs(value) < 10**15 and math.isfinite(value) and not lo <= value <= hi:
+            hint = (f"; a number is radians: write \"{value!r} deg\" if it is in degrees"
+                    if lo <= math.radians(value) <= hi else "")
+            self.fail(where, f"key '{key}': expected an angle between {lo:g} and {hi:g} {unit}, got {value!r}{hint}")
+        self.check_turn(self.number(value, where, key, kind=kind), where, key, repr(value))
         return exact_number(value)
+
+    def check_turn(self, x: float, where: str, key: str, shown: str) -> None:
+        """Warn about an angle given without a unit that is beyond one turn: a robot file is in radians, and
+        ``alpha = 90`` is far more likely 90 degrees than 90 radians."""
+        if abs(x) > ANGLE_TURN + TURN_SLACK:
+            self.warnings.append(
+                f"{self.source}: {where}key '{key}': {shown} has no unit and is beyond one turn (2 pi rad), so it is "
+                f"read as {x:g} rad = {math.degrees(x):g} deg; write \"{shown} deg\" if it is in degrees, or "
+                f"\"{shown} rad\" to keep radians (and this warning away)")
+
+    def joint_limits(self, value, where: str, revolute: bool) -> tuple[float, float]:
+        """``q_limits``: two numbers, metres for a prismatic joint; radians or angle strings for a revolute one."""
+        if not revolute:
+            return self.vector(value, 2, where, "q_limits")
+        self.check_list(value, 2, where, "q_limits")
+        limits = []
+        for k, v in enumerate(value):
+            if isinstance(v, str):
+                limits.append(float(self.angle(v, where, f"q_limits[{k}]", kind="q_limits")))
+            else:
+                limits.append(self.number(v, where, f"q_limits[{k}]", kind="q_limits"))
+                self.check_turn(limits[-1], where, f"q_limits[{k}]", repr(v))
+        return tuple(limits)
 
     # -- the tables -----------------------------------------------------------
     def robot(self, data: dict) -> Robot:
@@ -453,7 +498,7 @@ class _Parser:
         coulomb = self.vector(_as_list(opt["coulomb"]), 2, where, "coulomb")
         if coulomb[0] < 0 or coulomb[1] > 0:
             self.fail(where, f"key 'coulomb': expected [Tc+ >= 0, Tc- <= 0], got {list(coulomb)}")
-        q_limits = self.vector(_as_list(opt["q_limits"]), 2, where, "q_limits")
+        q_limits = self.joint_limits(_as_list(opt["q_limits"]), where, revolute=joint == "revolute")
         if not q_limits[0] < q_limits[1]:
             self.fail(where, f"key 'q_limits': expected [lower, upper] with lower < upper, got {list(q_limits)}")
         qd_max = self.number(opt["qd_max"], where, "qd_max", positive=True)

@@ -87,7 +87,7 @@ def test_gains_file(tmp_path):
     (["--dt", "0"], "--dt: expected a number > 0 (s), got '0'"),
     (["--dt", "0.0007"], "divides the controller period 1/control_rate = 0.001 s into whole steps"),
     (["--duration", "-1"], "--duration: expected a number > 0 (s), got '-1'"),
-    (["--payload", "-1"], "--payload: expected a number >= 0 (kg), got '-1'"),
+    (["--payload", "-1"], "--payload: expected a number in [0, 1e+06] (kg), got '-1'"),
     (["--start", "0.3", "0.1", "0.3"], "give both --start and --target"),
 ])
 def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, args, message):
@@ -373,3 +373,45 @@ def test_stability_warning_prints_once_before_the_run(tmp_path):
     assert main(args + ["--quiet"]) == 0
     assert captured.out == "" and captured.err.count("warning: joint 3: Kd = 10") == 1
 
+
+
+@pytest.mark.parametrize("table,message", [
+    ("m3 = 1e300", "[parameters] m3 = 1e+300: expected a mass >= 0 and <= 1e+06 kg for link 3"),
+    ("I2zz = 5e6", "[parameters] I2zz = 5000000: expected an inertia entry >= -1e+06 and <= 1e+06 kg m^2 for link 2"),
+    ("B1 = 1e7", "[parameters] B1 = 10000000: expected viscous friction >= 0 and <= 1e+06 for joint 1"),
+    ("payload = 1e300", "[parameters] payload = 1e+300: expected a payload mass >= 0 and <= 1e+06 kg"),
+    ("c1x = -2e3", "[parameters] c1x = -2000: expected a centre of mass coordinate >= -1000 and <= 1000 m"),
+    ("m3 = nan", "parameters.m3: expected a finite number, got nan"),
+    ("m3 = inf", "parameters.m3: expected a finite number, got inf"),
+    ("m3 = \"1\"", "parameters.m3: expected a number, got '1'"),
+])
+def test_controller_params_beyond_the_robot_file_ranges_exit_2(tmp_path, capsys, table, message):
+    """A parameters file is held to the robot file's rules: one line naming the flag, the file, the parameter,
+    the value and the range, before any run."""
+    path = tmp_path / "p.toml"
+    path.write_text(f'robot = "rrr"\n[parameters]\n{table}\n')
+    out = tmp_path / "out"
+    assert main(["--controller-params", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: --controller-params: {path}: ") and message in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_controller_params_missing_file_exit_2(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["--controller-params", str(tmp_path / "absent.toml"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "absent.toml" in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--payload", "1e300"], "--payload: expected a number in [0, 1e+06] (kg), got '1e300'"),
+    (["--model-error", "1e300"], "m1 = 1.5e+300: expected a mass >= 0 and <= 1e+06 kg for link 1"),
+])
+def test_task_keys_that_set_parameters_keep_the_robot_file_ranges(tmp_path, capsys, args, message):
+    out = tmp_path / "out"
+    assert main(args + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message in err and err.count("\n") == 1, err
+    assert not out.exists()

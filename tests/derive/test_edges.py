@@ -106,7 +106,7 @@ EDGES = [
     ("alpha-imaginary", set_link(1, "alpha", "sqrt(-1)"), ["link 1", "key 'alpha'", "not a real number"]),
     ("alpha-zero-power", set_link(1, "alpha", "0**-1"), ["link 1", "key 'alpha'", "division by zero"]),
     ("alpha-too-large", set_link(1, "alpha", "40*pi"), ["link 1", "key 'alpha'", "between -100 and 100 rad"]),
-    ("alpha-number-huge", set_link(1, "alpha", 1e5), ["link 1", "key 'alpha'", "<= 100 rad"]),
+    ("alpha-number-huge", set_link(1, "alpha", 1e5), ["link 1", "key 'alpha'", "between -100 and 100 rad"]),
     ("alpha-nan", set_link(1, "alpha", float("nan")), ["link 1", "key 'alpha'", "finite"]),
     ("alpha-inf", set_link(1, "alpha", float("inf")), ["link 1", "key 'alpha'", "finite"]),
     ("alpha-bool", set_link(1, "alpha", True), ["link 1", "key 'alpha'", "the boolean true"]),

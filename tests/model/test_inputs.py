@@ -183,9 +183,9 @@ def test_one_joint_robot_backends_agree(pendulum):
 
 
 @pytest.mark.parametrize("changes,match", [
-    (dict(m2=-1), r"with_params: m2 = -1: expected a mass >= 0 \(kg\) for link 2"),
+    (dict(m2=-1), r"with_params: m2 = -1: expected a mass >= 0 and <= 1e\+06 kg for link 2"),
     (dict(payload=-5), r"with_params: payload = -5: expected a payload mass >= 0"),
-    (dict(G1=0), r"with_params: G1 = 0: expected a nonzero gear ratio for joint 1"),
+    (dict(G1=0), r"with_params: G1 = 0: expected a gear ratio of magnitude >= 1e-06 .* \(a nonzero ratio\)"),
     (dict(Jm3=-0.1), r"with_params: Jm3 = -0.1: expected a motor inertia >= 0"),
     (dict(B2=-1), r"with_params: B2 = -1: expected viscous friction >= 0"),
     (dict(Tcp1=-0.5), r"with_params: Tcp1 = -0.5: expected Coulomb friction Tc\+ >= 0"),
@@ -243,3 +243,54 @@ def test_threads_must_be_an_integer_of_at_least_one():
         with pytest.raises(ValueError, match=match):
             rrr_sym.load("rrr", backend="casadi", threads=value)
     assert rrr_sym.load("rrr", backend="casadi", threads=4).with_params(m1=1.0).threads == 4
+
+
+@pytest.mark.parametrize("changes,match", [
+    (dict(m3=1e300), r"^with_params: m3 = 1e\+300: expected a mass >= 0 and <= 1e\+06 kg for link 3$"),
+    (dict(payload=2e6), r"^with_params: payload = 2e\+06: expected a payload mass >= 0 and <= 1e\+06 kg$"),
+    (dict(c2x=5e3), r"^with_params: c2x = 5000: expected a centre of mass coordinate >= -1000 and <= 1000 m for "
+                    r"link 2$"),
+    (dict(I1xx=1e7, I1yy=1e7, I1zz=1e7), r"^with_params: I1xx = 1e\+07: expected an inertia entry >= -1e\+06 and "
+                                         r"<= 1e\+06 kg m\^2 for link 1$"),
+    (dict(Jm2=1e9), r"^with_params: Jm2 = 1e\+09: expected a motor inertia >= 0 and <= 1e\+06 for joint 2$"),
+    (dict(G1=1e-9), r"^with_params: G1 = 1e-09: expected a gear ratio of magnitude >= 1e-06 and <= 1e\+06 for "
+                    r"joint 1 \(a nonzero ratio\)$"),
+    (dict(G3=-2e6), r"^with_params: G3 = -2e\+06: expected a gear ratio of magnitude >= 1e-06"),
+    (dict(B1=1e300), r"^with_params: B1 = 1e\+300: expected viscous friction >= 0 and <= 1e\+06 for joint 1$"),
+    (dict(Tcp2=2e6), r"^with_params: Tcp2 = 2e\+06: expected Coulomb friction Tc\+ .*<= 1e\+06 for joint 2$"),
+    (dict(Tcn2=-2e6), r"^with_params: Tcn2 = -2e\+06: expected Coulomb friction Tc- .*<= 0 and >= -1e\+06"),
+    (dict(g_z=-1e4), r"^with_params: g_z = -10000: expected a gravity component >= -1000 and <= 1000 m/s\^2$"),
+])
+def test_with_params_holds_values_to_the_robot_file_ranges(changes, match):
+    """A value a robot file refuses (derive/description.py's LIMITS) is refused by with_params too."""
+    with pytest.raises(ValueError, match=match):
+        rrr_sym.load("rrr", backend="casadi").with_params(**changes)
+    m = rrr_sym.load("rrr", backend="casadi")
+    p = m.params
+    for name, value in changes.items():
+        p[m.param_names.index(name)] = value
+    with pytest.raises(ValueError, match=match):  # a whole vector, as identification passes one
+        m.with_params(p)
+
+
+def test_with_params_allows_the_ends_of_the_ranges():
+    m = rrr_sym.load("rrr", backend="casadi")
+    ok = m.with_params(m3=1e6, payload=1e6, G1=-1e6, G2=1e-6, c1x=-1e3, g_x=1e3, B1=1e6, Tcn1=-1e6)
+    assert ok.param("m3") == 1e6 and ok.param("G2") == 1e-6
+
+
+def test_every_bundled_parameter_has_the_robot_file_rule():
+    """Each name in every bundled manifest maps to a robot-file key (derive names them), and the robot file's
+    table is the one the runtime checks: a renamed parameter fails here, not silently unchecked."""
+    from derive import description
+    from rrr_sym._core import rules
+
+    assert description.LIMITS is rules.LIMITS and description.MIN_GEAR_RATIO == rules.MIN_GEAR_RATIO
+    for name in rrr_sym.bundled_robots():
+        m = rrr_sym.load(name, backend="casadi")
+        for pname, default in zip(m.param_names, m.params):
+            rule = rules.parameter_rule(pname)
+            assert rule is not None, (name, pname)
+            assert rule.allows(default), (name, pname, default)
+            unit = next(p["unit"] for p in m.manifest["parameters"] if p["name"] == pname)
+            assert rule.unit in ("", unit), (name, pname, rule.unit, unit)

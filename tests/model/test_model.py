@@ -150,7 +150,7 @@ def test_added_payload_adds_to_the_tool_point_mass():
     assert added_payload(base, 0) is base
     with pytest.raises(ValueError, match=r"^added_payload: mass: expected a finite number, got nan$"):
         added_payload(base, float("nan"))
-    with pytest.raises(ValueError, match=r"^with_params: payload = -0.75: expected a payload mass >= 0 \(kg\)$"):
+    with pytest.raises(ValueError, match=r"^with_params: payload = -0.75: expected a payload mass >= 0 and <= 1e\+06 kg$"):
         added_payload(base, -1.0)
 
 

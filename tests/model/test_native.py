@@ -370,7 +370,7 @@ def test_manifest_functions_and_joints_must_be_what_derive_writes(tmp_path, chan
 
 
 def test_joint_limits_agree_with_the_robot_file_rules():
-    """The runtime cannot import derive, so it keeps its own copy of the ranges: they must be the same."""
+    """The runtime reads the joints' ranges from the table derive checks robot files against (rrr_sym._core.rules)."""
     from derive import description
     from rrr_sym.model import generated as _generated
     for key, (lo, hi, lo_open) in _generated.JOINT_LIMITS.items():

@@ -438,3 +438,25 @@ def test_a_study_file_with_a_byte_order_mark_reads(tmp_path):
     path = tmp_path / "bom.toml"
     path.write_bytes("\ufeff[axes]\npayload = [0.0, 0.5]\n[base]\nmove_time = 0.3\nduration = 0.4\n".encode("utf-8"))
     assert sweep.read_study(path, out=tmp_path / "out").runs == 2
+
+
+@pytest.mark.parametrize("axes, expected", [
+    ("plant.m3 = {values = [0.5, 1e300]}", "axis 'plant.m3': m3 = 1e+300: expected a mass >= 0 and <= 1e+06 kg for link 3"),
+    ("\"model.I2zz\" = {from = 0.01, to = 2e6, num = 3}", "axis 'model.I2zz': I2zz = 1000000.005: expected an inertia entry "
+     ">= -1e+06 and <= 1e+06 kg m^2 for link 2"),
+    ("plant.G1 = {values = [1e-9]}", "G1 = 1e-09: expected a gear ratio of magnitude >= 1e-06"),
+    ("plant.g_z = {values = [-9.81, -1e4]}", "g_z = -10000: expected a gravity component >= -1000 and <= 1000"),
+    ("payload = {values = [0.0, 1e300]}", "axis 'payload': values[1]: expected a value <= 1e+06, got 1e+300"),
+    ("mass_error = {values = [0.0, 1e300]}", "axis 'mass_error': m1 = 1.5e+300: expected a mass >= 0 and <= 1e+06 kg"),
+    ("model_error = {values = [1e7]}", "axis 'model_error': m1 = 15000001.5: expected a mass >= 0 and <= 1e+06 kg"),
+])
+def test_an_axis_beyond_the_robot_file_ranges_is_refused(tmp_path, axes, expected):
+    """A study axis that sets parameters keeps the robot file's rules: refused before any run, naming the axis,
+    the parameter, the value and the range."""
+    path = tmp_path / "study.toml"
+    path.write_text("[axes]\n" + axes + "\n" + BASE)
+    with pytest.raises(sweep.StudyError) as error:
+        sweep.read_study(path, out=tmp_path / "out")
+    message = str(error.value)
+    assert message.startswith(f"{path}: ") and expected in message and "\n" not in message, message
+    assert not (tmp_path / "out").exists()

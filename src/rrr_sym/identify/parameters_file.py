@@ -8,6 +8,7 @@ import pathlib
 from .._core import validate
 from .._core.files import read_toml, write_text_atomically
 from ..errors import InputError
+from ..model import check_physical
 
 __all__ = ["parameters_text", "write_parameters", "read_parameters"]
 
@@ -83,9 +84,10 @@ def read_parameters(path, model) -> dict:
     ValueError
         A file that cannot be read, is not TOML, has no ``robot`` key naming
         ``model``'s robot, no ``[parameters]`` table or anything beside them, an unknown parameter name, a value that
-        is not a finite number, or values the robot cannot have (a negative
-        mass, an inertia that is not positive semidefinite, ...); the message
-        names the file and the key.
+        is not a finite number, or values a robot file could not hold
+        (`rrr_sym.model.check_physical`: a mass beyond 0 to 1e6 kg, an
+        inertia that is not positive semidefinite, ...); the message names
+        the file, the key, the value and the range.
     """
     path = pathlib.Path(path)
     data = read_toml(path, "parameter file")
@@ -117,6 +119,7 @@ def read_parameters(path, model) -> dict:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InputError(f"{path}: parameters.{name}: expected a number, got {validate.describe(value)}")
         out[name] = validate.number(value, f"{path}: parameters.{name}")
+    check_physical(out, model.n, where=f"{path}: [parameters] ")
     try:
         model.with_params(**out)
     except ValueError as exc:

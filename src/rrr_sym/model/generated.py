@@ -16,6 +16,7 @@ import re
 import casadi
 
 from .._core.hashing import input_hash
+from .._core.rules import LIMITS
 from ..errors import InputError
 
 __all__ = ["ModelFolderError", "find_model", "read_manifest", "bundled_robots", "dynamic_parameter_names"]
@@ -47,13 +48,11 @@ FUNCTIONS = {
 #: Dynamic parameters per joint, in this order (``M_1, MX_1, ..., FCN_1, M_2, ...``).
 DYNAMIC_PARAMETERS = ("M", "MX", "MY", "MZ", "LXX", "LYY", "LZZ", "LXY", "LYZ", "LXZ", "IA", "FV", "FCP", "FCN")
 PER_JOINT = len(DYNAMIC_PARAMETERS)
-#: Ranges of the joints' entries, as derive/description.py's LIMITS has them (a test keeps them in step):
-#: (lowest, highest, lowest excluded).
-JOINT_LIMITS = {
-    "a": (-1e3, 1e3, False), "d": (-1e3, 1e3, False),
-    "alpha": (-100.0, 100.0, False), "theta": (-100.0, 100.0, False),
-    "q_limits": (-1e3, 1e3, False), "qd_max": (0.0, 1e6, True), "tau_max": (0.0, 1e9, True),
-}
+#: Ranges of the joints' entries: the robot file's (`rrr_sym._core.rules.LIMITS`, which derive/description.py
+#: checks), as (lowest, highest, lowest excluded).
+JOINT_LIMITS = {key: (*LIMITS[kind][:2], key in ("qd_max", "tau_max")) for key, kind in (
+    ("a", "length"), ("d", "length"), ("alpha", "angle"), ("theta", "angle"),
+    ("q_limits", "q_limits"), ("qd_max", "qd_max"), ("tau_max", "tau_max"))}
 JOINT_TYPES = ("revolute", "prismatic")
 
 #: The rrr_sym package folder (this module is rrr_sym/model/generated.py).

@@ -21,6 +21,7 @@ from .. import task as tasks
 from .._core.validate import describe
 from ..control import CONTROLLERS
 from ..model.units import joint_types
+from ..task.schema import PAYLOAD_MAX
 from .errors import StudyError
 
 __all__ = ["Axis", "read_axis", "check_conflicts", "checked_number", "inertial_names", "MAX_VALUES", "DRAW_BLOCK",
@@ -160,7 +161,7 @@ def _target(name: str, where: str, model, angles: str) -> dict:
     kinds = list(joint_types(model))
     head, dot, tail = name.partition(".")
     if name in ("payload",):
-        return {"target": "payload", "unit": "kg", "lo": 0.0}
+        return {"target": "payload", "unit": "kg", "lo": 0.0, "hi": PAYLOAD_MAX}
     if name in ("mass_error", "model_error"):
         return {"target": name, "unit": "", "lo": -1.0, "lo_open": True}
     if head in ("plant", "model") and dot:

@@ -26,6 +26,7 @@ from .._core import files
 from .. import task as tasks
 from .._core.validate import describe
 from .._study_table import column_names, column_units, columns_of, check_figures, metric_unit_of, split_metric
+from ..model import added_payload, scaled_inertia
 from ..model.units import JointUnits, joint_types
 from ..simulate.metrics import STUDY_METRICS
 from .axes import MAX_VALUES, checked_number, check_conflicts, read_axis
@@ -227,6 +228,20 @@ def _chunk_size(runs: int) -> int:
     return int(min(1000, max(16, math.ceil(runs / 64))))
 
 
+#: The axes that change the model's parameters, whose values `rrr_sym.Model.with_params` holds to the robot file's
+#: rules.
+_PARAMETER_TARGETS = ("plant", "model", "payload", "mass_error", "model_error")
+
+
+def _axis_model(model, axis, value):
+    """The model one value of a parameter axis makes of ``model`` (a ValueError for one the robot cannot have)."""
+    if axis.target in ("plant", "model"):
+        return model.with_params(**{axis.parameter: value})
+    if axis.target == "payload":
+        return added_payload(model, value)
+    return scaled_inertia(model, 1.0 + value)
+
+
 def read_study(path, out=None, chunk_size=None) -> Study:
     """Read and check a study file (TOML); a `StudyError` naming the file and key before any work starts.
 
@@ -282,19 +297,19 @@ def read_study(path, out=None, chunk_size=None) -> Study:
     axes = [read_axis(name, spec, f"{path}: axis {name!r}", model, angles, path.parent) for name, spec in flat.items()]
     check_conflicts(axes, path, model)
     for axis in axes:
-        if axis.target in ("plant", "model") and axis.kind != "random":
+        if axis.target in _PARAMETER_TARGETS and axis.kind != "random":
             for v in axis.values:  # a value the robot cannot have is refused now, not run by run
                 try:
-                    model.with_params(**{axis.parameter: v})
+                    _axis_model(model, axis, v)
                 except ValueError as exc:
                     raise StudyError(f"{path}: axis {axis.name!r}: {str(exc).removeprefix('with_params: ')}") \
                         from None
-        elif axis.target in ("plant", "model"):  # a distribution none of whose values the robot can have
+        elif axis.target in _PARAMETER_TARGETS:  # a distribution none of whose values the robot can have
             ends = [end for end in axis.bounds() if math.isfinite(end)]
             refused = []
             for end in ends:
                 try:
-                    model.with_params(**{axis.parameter: end})
+                    _axis_model(model, axis, end)
                 except ValueError as exc:
                     refused.append(str(exc).removeprefix("with_params: "))
             if len(ends) == 2 and len(refused) == 2 and axis.distribution != "normal":

@@ -14,7 +14,11 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 from .. import control as _control
+from .._core.rules import LIMITS
 from ..errors import InputError
+
+#: The largest payload a robot file may hold (kg): a task's payload adds to it, and the sum keeps the rule.
+PAYLOAD_MAX = LIMITS["payload"][1]
 
 #: A reference beyond this (rad or m) is divergence by `rrr_sym.simulate.DIVERGENCE_BOUND`'s measure.
 DIVERGENCE_ANGLE = 1.0e3
@@ -170,11 +174,13 @@ KEYS = {k.name: k for k in (
     Key("gains", "text", None, "gains from python -m rrr_sym.tune (a [gains] table with Kp, Kd, optionally Ki, "
         "and the controller they were tuned for); --kp/--kd/--ki win over the file, the file wins over the task "
         "file's kp/kd/ki; another controller than the file's is refused", metavar="GAINS.toml"),
-    Key("payload", "number", 0.0, "point mass at the tool, on the plant only", lo=0, unit="kg", metavar="KG"),
+    Key("payload", "number", 0.0, "point mass at the tool, on the plant only (added to the robot file's "
+        "payload; at most a robot file's 1e6 kg)", lo=0, hi=PAYLOAD_MAX, unit="kg", metavar="KG"),
     Key("model_error", "number", 0.0, "the controller's model has every link mass and inertia tensor multiplied "
         "by (1 + E); centres of mass, motor and friction parameters unchanged", lo=-1, lo_open=True, metavar="E"),
     Key("controller_params", "text", None, "the controller's model takes these parameters (an identified.toml "
-        "from python -m rrr_sym.identify: a [parameters] table of name = value overrides of the robot file); "
+        "from python -m rrr_sym.identify: a [parameters] table of name = value overrides of the robot file, each "
+        "held to the robot file's range, such as a mass from 0 to 1e6 kg); "
         "simulate's --model-error then scales the masses and inertias of that model; the plant keeps the robot "
         "file's (and --payload)", metavar="FILE"),
     Key("noise", "numbers", [0.0, 0.0], "standard deviation of the measurement noise on q and qd, SI (rad and rad/s; m and "

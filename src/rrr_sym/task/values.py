@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .._core import validate
-from .schema import SCENARIO_OFFSET_M_MAX, SCENARIO_OFFSET_MAX, Key, TaskError
+from .schema import PAYLOAD_MAX, SCENARIO_OFFSET_M_MAX, SCENARIO_OFFSET_MAX, Key, TaskError
 from ..errors import InputError
 
 def as_written(value, from_flag: bool) -> str:
@@ -133,7 +133,7 @@ def parse_scenario(spec: str, where: str, angles: str = "deg") -> dict:
         The unit of ``offset``.
     """
     limit = SCENARIO_OFFSET_MAX if angles == "deg" else math.radians(SCENARIO_OFFSET_MAX)
-    keys = {"payload": Key("payload", "number", lo=0, unit="kg"),
+    keys = {"payload": Key("payload", "number", lo=0, hi=PAYLOAD_MAX, unit="kg"),
             "mass_error": Key("mass_error", "number", lo=-1, lo_open=True),
             "offset": Key("offset", "number", lo=-limit, hi=limit, unit=angles),
             "offset_m": Key("offset_m", "number", lo=-SCENARIO_OFFSET_M_MAX, hi=SCENARIO_OFFSET_M_MAX, unit="m")}
