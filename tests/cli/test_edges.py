@@ -75,7 +75,7 @@ SIMULATE_FLAGS = [
     (["--seed", "1.5"], "--seed: expected an integer >= 0, got '1.5'"),
     (["--seed", "-1"], "--seed: expected an integer >= 0, got '-1'"),
     (["--record-every", "0"], "--record-every: expected an integer >= 1, got '0'"),
-    (["--payload", "nan"], "--payload: expected a number >= 0 (kg), got 'nan'"),
+    (["--payload", "nan"], "--payload: expected a number in [0, 1e+06] (kg), got 'nan'"),
     (["--model-error", "-1"], "--model-error: expected a number > -1, got '-1'"),
     (["--start", "0.3", "0.1", "nan", "--target", "0.3", "0.2", "0.4"], "--start: expected 3 numbers in [-1000, 1000]"),
     (["--target", "0.3", "0.2", "0.4"], "--target: give both --start and --target"),
@@ -102,7 +102,7 @@ TUNE_FLAGS = [
     (["--kd-bounds", "5", "5"], "--kd-bounds: expected lower < upper, got 5 >= 5"),
     (["--scenarios", "offset=60000"], "--scenarios: scenario 'offset=60000': offset: expected a number in "
                                       "[-180, 180] (deg), got '60000'"),
-    (["--scenarios", "payload=abc"], "--scenarios: scenario 'payload=abc': payload: expected a number >= 0 (kg), "
+    (["--scenarios", "payload=abc"], "--scenarios: scenario 'payload=abc': payload: expected a number in [0, 1e+06] (kg), "
                                      "got 'abc'"),
     (["--scenarios", "mass_error=nan"], "scenario 'mass_error=nan': mass_error: expected a number > -1"),
     (["--scenarios", "payload=1,payload=2"], "scenario 'payload=1,payload=2': payload given twice"),

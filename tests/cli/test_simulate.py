@@ -407,7 +407,8 @@ def test_controller_params_missing_file_exit_2(tmp_path, capsys):
 
 @pytest.mark.parametrize("args,message", [
     (["--payload", "1e300"], "--payload: expected a number in [0, 1e+06] (kg), got '1e300'"),
-    (["--model-error", "1e300"], "m1 = 1.5e+300: expected a mass >= 0 and <= 1e+06 kg for link 1"),
+    (["--model-error", "1e300"], "--model-error: m1 = 1.5e+300: expected a mass >= 0 and <= 1e+06 kg for link 1"),
+    (["--model-error", "2e6"], "--model-error: m1 = 3000001.5: expected a mass >= 0 and <= 1e+06 kg for link 1"),
 ])
 def test_task_keys_that_set_parameters_keep_the_robot_file_ranges(tmp_path, capsys, args, message):
     out = tmp_path / "out"

@@ -99,8 +99,10 @@ def test_unreachable_limits_exit_1_with_ipopt_status(tmp_path, capsys):
 
 @pytest.mark.parametrize("args,message", [
     (["--scenarios", "payload"], "expected key=value"),
-    (["--scenarios", "payload=-1"], "--scenarios: scenario 'payload=-1': payload: expected a number >= 0 (kg)"),
+    (["--scenarios", "payload=-1"], "--scenarios: scenario 'payload=-1': payload: expected a number in [0, 1e+06] (kg)"),
     (["--scenarios", "colour=red"], "keys payload, mass_error, offset"),
+    (["--scenarios", "mass_error=1e300"], "Scenario 'mass_error=1e300': m1 = 1.5e+300: expected a mass >= 0 and "
+                                          "<= 1e+06 kg for link 1"),
     (["--kp-bounds", "100", "10"], "--kp-bounds: expected lower < upper, got 100 >= 10"),
     (["--zeta-min", "0"], "--zeta-min: expected a number > 0, got '0'"),
     (["--max-iter", "0"], "--max-iter: expected an integer in [1, 100000], got '0'"),

@@ -247,18 +247,18 @@ def test_threads_must_be_an_integer_of_at_least_one():
 
 @pytest.mark.parametrize("changes,match", [
     (dict(m3=1e300), r"^with_params: m3 = 1e\+300: expected a mass >= 0 and <= 1e\+06 kg for link 3$"),
-    (dict(payload=2e6), r"^with_params: payload = 2e\+06: expected a payload mass >= 0 and <= 1e\+06 kg$"),
+    (dict(payload=2e6), r"^with_params: payload = 2000000: expected a payload mass >= 0 and <= 1e\+06 kg$"),
     (dict(c2x=5e3), r"^with_params: c2x = 5000: expected a centre of mass coordinate >= -1000 and <= 1000 m for "
                     r"link 2$"),
-    (dict(I1xx=1e7, I1yy=1e7, I1zz=1e7), r"^with_params: I1xx = 1e\+07: expected an inertia entry >= -1e\+06 and "
+    (dict(I1xx=1e7, I1yy=1e7, I1zz=1e7), r"^with_params: I1xx = 10000000: expected an inertia entry >= -1e\+06 and "
                                          r"<= 1e\+06 kg m\^2 for link 1$"),
-    (dict(Jm2=1e9), r"^with_params: Jm2 = 1e\+09: expected a motor inertia >= 0 and <= 1e\+06 for joint 2$"),
+    (dict(Jm2=1e9), r"^with_params: Jm2 = 1000000000: expected a motor inertia >= 0 and <= 1e\+06 for joint 2$"),
     (dict(G1=1e-9), r"^with_params: G1 = 1e-09: expected a gear ratio of magnitude >= 1e-06 and <= 1e\+06 for "
                     r"joint 1 \(a nonzero ratio\)$"),
-    (dict(G3=-2e6), r"^with_params: G3 = -2e\+06: expected a gear ratio of magnitude >= 1e-06"),
+    (dict(G3=-2e6), r"^with_params: G3 = -2000000: expected a gear ratio of magnitude >= 1e-06"),
     (dict(B1=1e300), r"^with_params: B1 = 1e\+300: expected viscous friction >= 0 and <= 1e\+06 for joint 1$"),
-    (dict(Tcp2=2e6), r"^with_params: Tcp2 = 2e\+06: expected Coulomb friction Tc\+ .*<= 1e\+06 for joint 2$"),
-    (dict(Tcn2=-2e6), r"^with_params: Tcn2 = -2e\+06: expected Coulomb friction Tc- .*<= 0 and >= -1e\+06"),
+    (dict(Tcp2=2e6), r"^with_params: Tcp2 = 2000000: expected Coulomb friction Tc\+ .*<= 1e\+06 for joint 2$"),
+    (dict(Tcn2=-2e6), r"^with_params: Tcn2 = -2000000: expected Coulomb friction Tc- .*<= 0 and >= -1e\+06"),
     (dict(g_z=-1e4), r"^with_params: g_z = -10000: expected a gravity component >= -1000 and <= 1000 m/s\^2$"),
 ])
 def test_with_params_holds_values_to_the_robot_file_ranges(changes, match):

@@ -87,7 +87,8 @@ def setup(task: Mapping, where: Where | None = None) -> tuple:
     TaskError
         A tool point ``start``/``target`` without an inverse-kinematics
         solution within the joint limits, an IK branch given where none is
-        chosen, or a bad ``controller_params`` file.
+        chosen, a bad ``controller_params`` file, or a ``payload`` or
+        ``model_error`` that makes parameters the robot file's rules refuse.
     """
     path = task.get("path", "joint")
     line = {}
@@ -131,10 +132,21 @@ def setup(task: Mapping, where: Where | None = None) -> tuple:
             trajectory = point_to_point(task["trajectory"], q0, qf, task["move_time"])
     payload = task.get("payload", 0.0)
     model_error = task.get("model_error", 0.0)
-    plant = added_payload(model, payload)
+    plant = _keyed_model(lambda: added_payload(model, payload), "payload", where)
     controller_base = controller_params_model(model, task, where)
-    controller_model = scaled_inertia(controller_base, 1.0 + model_error) if model_error else controller_base
+    controller_model = _keyed_model(lambda: scaled_inertia(controller_base, 1.0 + model_error), "model_error",
+                                    where) if model_error else controller_base
     return model, plant, controller_model, trajectory, gains
+
+
+def _keyed_model(make, key: str, where: Where | None):
+    """``make()``, the model a task key's value makes; parameters the robot cannot have (the robot file's rules,
+    `rrr_sym.Model.with_params`) are a TaskError naming the key (without ``where``, its flag)."""
+    try:
+        return make()
+    except ValueError as exc:
+        source = where[key] if where is not None else flag_of(key)
+        raise TaskError(f"{source}: {str(exc).removeprefix('with_params: ')}") from None
 
 
 def controller_params_model(model, task: Mapping, where: Where | None = None):

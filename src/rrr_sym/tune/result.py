@@ -103,8 +103,11 @@ class Scenario:
         object.__setattr__(self, "offset", offset)
 
     def plant(self, model):
-        plant = scaled_inertia(model, 1.0 + self.mass_error) if self.mass_error else model
-        return added_payload(plant, self.payload)
+        try:
+            plant = scaled_inertia(model, 1.0 + self.mass_error) if self.mass_error else model
+            return added_payload(plant, self.payload)
+        except ValueError as exc:  # parameters beyond the robot file's rules (rrr_sym.Model.with_params)
+            raise InputError(f"Scenario {self.name!r}: {str(exc).removeprefix('with_params: ')}") from None
 
     def q0(self, q_ref0):
         n = len(q_ref0)
