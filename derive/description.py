@@ -9,6 +9,8 @@ The DH geometry (``a``, ``alpha``, ``d``, ``theta``, the tool offset) becomes
 exact SymPy numbers: decimal literals are read as the rational number they
 print as (``0.3`` -> ``3/10``) and angle strings such as ``"pi/2"`` or
 ``"90 deg"`` stay exact, so ``cos(pi/2)`` is exactly zero in the algebra.
+The inertial, motor and friction values are floats: they are the defaults of
+runtime parameters.
 
 Angles
 ------
@@ -18,14 +20,15 @@ A number is radians.  An angle may be a string with a unit (`parse_angle`:
 ``q_limits``.  An angle without a unit beyond one turn (``|angle| > 2 pi``,
 ``TURN_SLACK`` allowed for a rounded 2 pi) is derived as radians with a
 warning (``alpha = 90`` is likely degrees); a unit says what is meant and
-silences it.  The inertial, motor and
-friction values are floats: they are the defaults of runtime parameters.
+silences it.  The warnings go to `Robot.warnings`, which ``python -m derive``
+prints (``warning: ...``) and keeps in the manifest.
 
 Limits
 ------
 Every number must be finite and of a magnitude a real arm can have
-(`LIMITS`: lengths up to 1 km, angles up to 100 rad, masses, inertias,
-friction and speeds up to 1e6 in SI units, torques up to 1e9, gravity up to
+(`LIMITS`, from `rrr_sym._core.rules`, the table the runtime holds its
+parameter vectors to as well: lengths up to 1 km, angles up to 100 rad,
+masses, inertias, friction and speeds up to 1e6 in SI units, torques up to 1e9, gravity up to
 1000 m/s^2, gear ratios between 1e-6 and 1e6 in magnitude), so that no value
 overflows a double in the generated code.  A robot has at most `MAX_JOINTS`
 joints (the generated code grows with n^2; a 7-joint arm derives in
