@@ -332,5 +332,5 @@ def test_stale_model_in_a_checkout_says_run_make_derive(tmp_path, monkeypatch):
     assert rrr_sym.load(tmp_path / "generated" / "rrr", backend="casadi").n == 3  # fresh: loads
     with open(tmp_path / "derive" / "lagrange.py", "a") as fh:
         fh.write("# a change\n")
-    with pytest.raises(rrr_sym.ModelFolderError, match=r"stale, derive/robots/rrr.toml or derive/ changed.*make derive"):
+    with pytest.raises(rrr_sym.ModelFolderError, match=r"stale, derive/robots/rrr.toml, derive/ or rrr_sym/_core/ changed.*make derive"):
         rrr_sym.load(tmp_path / "generated" / "rrr")

@@ -157,7 +157,8 @@ def read_manifest(folder: pathlib.Path) -> dict:
     robot_file = _CHECKOUT / "derive" / "robots" / str(manifest.get("robot_file", ""))
     if _IN_CHECKOUT and folder.parent == _CHECKOUT / "generated" and robot_file.is_file():
         if input_hash(robot_file.read_bytes(), _CHECKOUT / "derive") != manifest.get("input_sha256"):
-            fail(f"stale, derive/robots/{robot_file.name} or derive/ changed since it was generated")
+            fail(f"stale, derive/robots/{robot_file.name}, derive/ or rrr_sym/_core/ changed since it was "
+                 "generated")
     return manifest
 
 
