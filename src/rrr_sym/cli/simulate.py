@@ -17,6 +17,7 @@ import numpy as np
 from .. import plots
 from .._core import files
 from .._core.text import text_table
+from ..control import Gains
 from ..simulate import simulate
 from ..model.units import QUANTITIES, JointUnits
 from ..simulate.metrics import METRICS
@@ -91,7 +92,7 @@ def run(task: dict, where=None):
     (``result.stability``) for the table's note and summary.json.
     """
     model, plant, controller_model, trajectory, gains = setup(task, where)
-    options = law_options(task, where, controller_model, trajectory)
+    options = law_options(task, where, controller_model, trajectory, gains)
     result = simulate(model, trajectory, task["controller"], gains.Kp, gains.Kd, gains.Ki,
                       duration=task["duration"], control_rate=task["control_rate"], dt=task["dt"],
                       plant=plant, controller_model=controller_model, limits=task["limits"],
@@ -318,7 +319,7 @@ def main(argv=None) -> int:
         task, where = build_task(args)
         model, result, trajectory = run(task, where)
         stop.check()
-        task, where = task_as_run(task, where, model, trajectory)
+        task, where = task_as_run(task, where, model, trajectory, Gains(result.Kp, result.Kd, result.Ki))
         out, written = write_outputs(task, model, result, stop, where, trajectory)
         if args.show:
             show(result, model)

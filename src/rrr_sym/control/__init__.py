@@ -48,7 +48,8 @@ runs the Python loop).
 """
 from __future__ import annotations
 
-from .gains import DEFAULT_GAINS, GAIN_MAX, Gains, GainSchedule, critically_damped, scheduled_gains
+from .gains import (DEFAULT_BANDWIDTH, GAIN_MAX, Gains, GainSchedule, critically_damped, default_gains, effective_inertia,
+                    scheduled_gains)
 from .laws import (CONTROL_TERMS, CONTROLLER_NAMES, CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS,
                    ControllerName, adapt_parameters, check_integral, check_sliding_gains, control_law,
                    controller_terms, integrate_error, regressor_law, saturation, sliding_variables)
@@ -60,7 +61,8 @@ from ..model.variants import scaled_inertia
 
 __all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "REGRESSOR_CONTROLLERS", "ADAPT_SUBSETS", "Adaptation",
            "SlidingMode", "sliding_variables", "regressor_law", "subset_columns", "check_sliding_gains",
-           "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_GAINS", "Gains", "GainSchedule", "scheduled_gains",
+           "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_BANDWIDTH", "default_gains",
+           "effective_inertia", "Gains", "GainSchedule", "scheduled_gains",
            "control_law", "controller_terms", "check_integral", "integrate_error", "scaled_inertia",
            "critically_damped", "ControllerName", "CONTROLLER_NAMES", "CONTROL_TERMS",
            # the sampled-loop stability check (`rrr_sym.control.stability`)

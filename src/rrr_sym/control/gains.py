@@ -8,20 +8,23 @@ import numpy as np
 
 from .._core import validate
 from ..errors import InputError
+from .laws import CONTROLLERS
 
-__all__ = ["GAIN_MAX", "DEFAULT_GAINS", "Gains", "GainSchedule", "scheduled_gains", "critically_damped"]
+__all__ = ["GAIN_MAX", "DEFAULT_BANDWIDTH", "Gains", "GainSchedule", "scheduled_gains", "critically_damped",
+           "effective_inertia", "default_gains"]
 
 #: Largest gain (and gain bound) a task or a tuning may use: far beyond any gain a sampled loop can use, and
 #: finite in every product the tuner's cost forms (a gain of 1e308 overflows it).
 GAIN_MAX = 1.0e9
 
-#: The default gains (Kp, Kd) by controller, for the command lines and the tuner's start: 400/40 is stable at
-#: 1 kHz for computed torque (a double integrator), but not for PD + gravity or PID on the seed arm
-#: (Kd Ts (M^-1)_33 reaches 8.8 > 2); 100/8 is.  ``adaptive`` and ``smc``: Kd = 4 N m s/rad acts on s
-#: directly (Kd Ts (M^-1)_33 = 0.88 at 1 kHz), and Lambda = Kp / Kd = 20 rad/s, the rate of the error on s = 0
-#: (computed torque's 400/40 has the same natural frequency).
-DEFAULT_GAINS = {"ctc": (400.0, 40.0), "pdg": (100.0, 8.0), "pid": (100.0, 8.0), "adaptive": (80.0, 4.0),
-                 "smc": (80.0, 4.0)}
+#: The natural frequency (rad/s) of the default gains' error dynamics (`default_gains`): a joint's error follows
+#: ``e'' + 2 w e' + w^2 e = 0``.  Computed torque, adaptive computed torque and sliding mode cancel the arm's
+#: dynamics with the model and use 20 rad/s; PD + gravity and PID have no feedforward of the acceleration, so
+#: their tracking error is about ``qdd_d / w^2``, and they use 40 rad/s.
+DEFAULT_BANDWIDTH = {"ctc": 20.0, "pdg": 40.0, "pid": 40.0, "adaptive": 20.0, "smc": 20.0}
+
+#: The reference samples `default_gains` looks at the mass matrix at, at most.
+DEFAULT_GAIN_SAMPLES = 401
 
 
 @dataclass(frozen=True)
@@ -279,3 +282,99 @@ def critically_damped(n: int, omega: float) -> Gains:
     """
     omega = validate.number(omega, "critically_damped: omega", lo=0.0, lo_open=True, unit="rad/s")
     return Gains.for_joints(n, omega**2, 2.0 * omega)
+
+
+def effective_inertia(model, trajectory, duration=None) -> np.ndarray:
+    """Each joint's smallest effective inertia along the reference: ``m_j = 1 / max_t (M^-1)_jj``.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The arm (the controller's model, for gains).
+    trajectory : a trajectory of `rrr_sym.trajectory`
+        The reference; its positions are sampled at `DEFAULT_GAIN_SAMPLES`
+        evenly spaced times over ``[0, duration]``.
+    duration : float, optional
+        The run (s); default the trajectory's end plus 1 s.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        kg m^2 for a revolute joint, kg for a prismatic one.
+
+    Raises
+    ------
+    ValueError
+        The mass matrix is not positive definite somewhere along the reference.
+    """
+    if duration is None:
+        duration = float(getattr(trajectory, "t0", 0.0) + trajectory.duration) + 1.0
+    t = np.linspace(0.0, float(duration), DEFAULT_GAIN_SAMPLES)
+    q = np.atleast_2d(np.asarray(trajectory.evaluate(t)[0], dtype=float))
+    M = np.asarray(model.mass_matrix(q), dtype=float)
+    with np.errstate(all="ignore"):
+        g = np.diagonal(np.linalg.pinv(M), axis1=1, axis2=2).max(axis=0)
+    if not (np.isfinite(g).all() and (g > 0).all()):
+        raise InputError(f"default gains: the mass matrix of {model.name} is not positive definite along the "
+                         "reference, so no gains follow from it; give Kp and Kd")
+    return 1.0 / g
+
+
+def default_gains(controller: str, model, trajectory, duration=None, bandwidth=None) -> Gains:
+    """The default gains of a built-in controller for this arm and reference: the error dynamics
+    ``e'' + 2 w e' + w^2 e = 0`` on every joint, ``w = DEFAULT_BANDWIDTH[controller]``.
+
+    Parameters
+    ----------
+    controller : {"ctc", "pdg", "pid", "adaptive", "smc"}
+    model : rrr_sym.Model
+        The controller's model of the arm.
+    trajectory : a trajectory of `rrr_sym.trajectory`
+        The reference.
+    duration : float, optional
+        The run (s); default the trajectory's end plus 1 s.
+    bandwidth : float, optional
+        ``w`` (rad/s, > 0) in place of `DEFAULT_BANDWIDTH`'s.
+
+    Returns
+    -------
+    Gains
+        ``Ki = 0`` but for ``pid``.
+
+    Notes
+    -----
+    With ``m_j`` the joint's smallest effective inertia along the reference
+    (`effective_inertia`, of the controller's model):
+
+    * ``ctc``: ``Kp = w^2``, ``Kd = 2 w`` on every joint (the model turns the
+      arm into a double integrator, so the gains do not depend on it);
+    * ``pdg``: ``Kp_j = w^2 m_j``, ``Kd_j = 2 w m_j``: the joint's loop
+      ``m_j e'' = -Kd e' - Kp e`` where its inertia is smallest, more damped
+      and slower where it is larger;
+    * ``pid``: the poles of ``pdg`` and a slower one at ``-w / 5`` for the
+      integral, which takes out the gravity it does not compensate:
+      ``(s + w/5)(s + w)^2`` gives ``Kp_j = 1.4 w^2 m_j``,
+      ``Kd_j = 2.2 w m_j``, ``Ki_j = 0.2 w^3 m_j`` (the continuous loop
+      needs ``Ki < Kp Kd (M^-1)_jj``, which holds while the joint's inertia
+      is within 15 times its smallest);
+    * ``adaptive``, ``smc``: ``Lambda = w`` and ``Kd_j = w m_j``, so
+      ``Kp_j = Lambda Kd_j = w^2 m_j``: with an exact model the error follows
+      ``(d/dt + Kd_j / m_j)(d/dt + Lambda) e = 0``, the same double pole at
+      ``-w``.
+
+    Every gain scales with its joint's inertia, so a light wrist gets the
+    same error dynamics as a heavy shoulder.  The sampled loop's
+    ``Kd Ts (M^-1)_jj`` is then at most ``2 w Ts`` (0.08 at 1 kHz for 40
+    rad/s), far below its bound 2.
+    """
+    controller = validate.choice(controller, CONTROLLERS, "controller")
+    w = DEFAULT_BANDWIDTH[controller] if bandwidth is None else \
+        validate.number(bandwidth, "bandwidth", lo=0.0, lo_open=True, unit="rad/s")
+    if controller == "ctc":
+        return Gains.for_joints(model.n, w**2, 2.0 * w)
+    m = effective_inertia(model, trajectory, duration)
+    if controller == "pdg":
+        return Gains(w**2 * m, 2.0 * w * m)
+    if controller == "pid":
+        return Gains(1.4 * w**2 * m, 2.2 * w * m, 0.2 * w**3 * m)
+    return Gains(w**2 * m, w * m)

@@ -45,7 +45,7 @@ NPZ files), `metrics` (the metric registry, in NumPy and CasADi), `state`
 from __future__ import annotations
 
 from .checks import DIVERGENCE_BOUND, SimulationDiverged
-from .front import simulate
+from .front import gains_text, simulate, stability_findings, stable_default_gains
 from .graph import MAX_PERIODS, REPEAT_BASE, controller_periods, estimate_memory, gain_segments, memory_limit, \
     repeat, rk4_step
 from .loop import MAX_SEGMENTS, ClosedLoop
@@ -58,5 +58,5 @@ from .state import ADAPTIVE_OUTPUT, OUTPUTS, LoopState
 __all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "ParameterMap", "simulate", "estimate_memory",
            "memory_limit", "DIVERGENCE_BOUND", "OUTPUTS", "ADAPTIVE_OUTPUT", "METRIC_OUTPUTS", "METRICS",
            "STUDY_METRICS", "Metric", "SETTLING_TOLERANCE", "CHATTER_WINDOW", "CHATTER_SHARE", "CHATTER_FLOOR",
-           "LoopState", "rk4_step", "repeat", "controller_periods", "gain_segments", "REPEAT_BASE", "MAX_SEGMENTS",
+           "LoopState", "stability_findings", "stable_default_gains", "gains_text", "rk4_step", "repeat", "controller_periods", "gain_segments", "REPEAT_BASE", "MAX_SEGMENTS",
            "MAX_PERIODS"]

@@ -7,7 +7,8 @@ import warnings
 import numpy as np
 
 from .._core.validate import choice, describe, integer, vector
-from ..control import CONTROLLERS, REGRESSOR_CONTROLLERS, Gains, GainSchedule, check_integral, check_sliding_gains
+from ..control import (CONTROLLERS, DEFAULT_BANDWIDTH, REGRESSOR_CONTROLLERS, Gains, GainSchedule, check_integral,
+                       check_sliding_gains, default_gains)
 from ..control.stability import StabilityWarning, check_gains, check_sliding_rate
 from ..errors import InputError
 from ..model import Model
@@ -17,7 +18,7 @@ from .graph import controller_periods, gain_segments
 from .loop import ClosedLoop
 from .reference_loop import python_loop
 
-__all__ = ["simulate", "check_schedule"]
+__all__ = ["simulate", "check_schedule", "stability_findings", "stable_default_gains", "gains_text"]
 
 
 def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, duration=None,
@@ -37,7 +38,11 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
         ``f(t, q, qd, q_d, qd_d, qdd_d) -> tau`` of the user's own (runs the
         Python loop).
     Kp, Kd, Ki : float or array of shape (n,), optional
-        Gains (>= 0); None (the default) is 400, 40 and 0.  ``Ki`` is for
+        Gains (>= 0).  Kp or Kd (or pid's Ki) None, the default: the robot's defaults of
+        the built-in controller, `rrr_sym.control.default_gains` of the
+        controller's model along the reference (400 and 40 for a controller
+        of the user's own); a run whose sampled loop is unstable with them is
+        refused, with stable gains to give.  Ki None is otherwise 0; it is for
         ``"pid"`` and ``"ctc"`` (``"pdg"`` refuses a nonzero one).
     duration : float, optional
         Simulated time (s); default the trajectory's duration plus 1 s.
@@ -95,7 +100,9 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
     Raises
     ------
     ValueError
-        A bad argument (named), or ``"pdg"`` with a nonzero ``Ki``.
+        A bad argument (named), ``"pdg"`` with a nonzero ``Ki``, or default
+        gains (Kp or Kd not given) whose sampled loop is unstable: the
+        message gives gains that are stable (`stable_default_gains`).
     SingularMassMatrix
         The plant's M (or, for ``"ctc"``, the controller model's) is singular
         at the initial state, or at the last finite state of a run that
@@ -121,9 +128,12 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
     if duration is None:
         duration = float(trajectory.t0 + trajectory.duration) + 1.0 if hasattr(trajectory, "t0") \
             else float(trajectory.duration) + 1.0
+    defaulted = gains is None and (Kp is None or Kd is None or (Ki is None and controller == "pid"))
     if gains is None:
+        base = Gains.for_joints(n, 400.0, 40.0) if callable(controller) or not defaulted else \
+            default_gains(controller, controller_model, trajectory, duration)
         gains = Gains(*(vector(default if v is None else v, n, name, broadcast=True, lo=0)
-                        for v, default, name in ((Kp, 400.0, "Kp"), (Kd, 40.0, "Kd"), (Ki, 0.0, "Ki"))))
+                        for v, default, name in ((Kp, base.Kp, "Kp"), (Kd, base.Kd, "Kd"), (Ki, base.Ki, "Ki"))))
     elif not isinstance(gains, (Gains, GainSchedule)):
         raise InputError(f"gains: expected a rrr_sym.control.Gains or GainSchedule, got {describe(gains)}")
     elif any(v is not None for v in (Kp, Kd, Ki)):
@@ -151,14 +161,17 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
     switching = None  # smc's (K, phi), resolved once for the stability check and the Python loop
     if callable(controller):
         findings = ()
-    elif controller in REGRESSOR_CONTROLLERS:
-        switching = None if sliding_mode is None else \
-            sliding_mode.resolve(controller_model, trajectory, K * Ts, Ts, gains.Kd)
-        findings = tuple(check_sliding_rate(plant, trajectory, g, 1.0 / Ts, duration=K * Ts, switching=switching)
-                         for g in gain_segments(gains))
-        findings = tuple(dict.fromkeys(f for group in findings for f in group))
     else:
-        findings = tuple(check_schedule(plant, controller_model, trajectory, controller, gains, 1.0 / Ts, K * Ts))
+        findings, switching = stability_findings(plant, controller_model, trajectory, controller, gains, Ts, K * Ts,
+                                                 sliding_mode)
+    if defaulted and findings and not callable(controller):
+        stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, K * Ts, sliding_mode)
+        raise InputError(f"{'Kd' if Kp is not None else 'Kp' if Kd is not None else 'Kp, Kd'}: the default gains of "
+                         f"{controller} for {model.name} ({gains_text(gains, '=')}) make the sampled loop unstable "
+                         f"here: {findings[0]}; "
+                         + (f"give {gains_text(stable, '=')} (the defaults' design at a lower bandwidth, stable "
+                            "along this reference), or gains of your own" if stable is not None else
+                            "no lower bandwidth of the defaults' design is stable: give gains of your own"))
     for finding in findings:
         warnings.warn(StabilityWarning(finding), stacklevel=2)
     if callable(controller) or backend == "python" or integrator == "adaptive":
@@ -198,3 +211,92 @@ def check_schedule(plant, controller_model, trajectory, controller, gains, contr
             for j, g in enumerate(segments)
             for finding in check_gains(plant, controller_model, trajectory, controller, g, control_rate,
                                        duration=duration)]
+
+
+def stability_findings(plant, controller_model, trajectory, controller: str, gains, Ts: float, duration: float,
+                       sliding_mode=None) -> tuple:
+    """The stability check of a built-in controller's gains before a run, and smc's switching terms.
+
+    Parameters
+    ----------
+    plant, controller_model : rrr_sym.Model
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    controller : str
+        A built-in controller.
+    gains : Gains or GainSchedule
+    Ts, duration : float
+        The controller period and the run's length (s).
+    sliding_mode : rrr_sym.control.SlidingMode, optional
+        The options of ``smc``.
+
+    Returns
+    -------
+    findings : tuple of str
+        `check_schedule`'s messages, or for ``adaptive`` and ``smc``
+        `rrr_sym.control.stability.check_sliding_rate`'s; empty when stable.
+    switching : tuple ``(K, phi)`` or None
+        ``smc``'s reaching gain and boundary layer.
+    """
+    if controller not in REGRESSOR_CONTROLLERS:
+        return tuple(check_schedule(plant, controller_model, trajectory, controller, gains, 1.0 / Ts, duration)), None
+    switching = None if sliding_mode is None else \
+        sliding_mode.resolve(controller_model, trajectory, duration, Ts, gains.Kd)
+    findings = tuple(check_sliding_rate(plant, trajectory, g, 1.0 / Ts, duration=duration, switching=switching)
+                     for g in gain_segments(gains))
+    return tuple(dict.fromkeys(f for group in findings for f in group)), switching
+
+
+def stable_default_gains(plant, controller_model, trajectory, controller: str, Ts: float, duration: float,
+                         sliding_mode=None):
+    """The default gains' design (`rrr_sym.control.default_gains`) at a bandwidth low enough to be stable.
+
+    The bandwidth is lowered from `rrr_sym.control.DEFAULT_BANDWIDTH` by
+    20 % steps to the first whose sampled loop passes `stability_findings`
+    along the reference, then one step more (a margin).
+
+    Parameters
+    ----------
+    plant, controller_model : rrr_sym.Model
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    controller : str
+        A built-in controller.
+    Ts, duration : float
+        The controller period and the run's length (s).
+    sliding_mode : rrr_sym.control.SlidingMode, optional
+        The options of ``smc``.
+
+    Returns
+    -------
+    Gains or None
+        None when no bandwidth down to 1e-4 of the default is stable.
+    """
+    w = DEFAULT_BANDWIDTH[controller]
+    for _ in range(42):
+        w *= 0.8
+        gains = default_gains(controller, controller_model, trajectory, duration, bandwidth=w)
+        try:
+            findings, _ = stability_findings(plant, controller_model, trajectory, controller, gains, Ts, duration,
+                                             sliding_mode)
+        except InputError:  # smc: no room for the boundary layer at this Kd
+            continue
+        if not findings:
+            return default_gains(controller, controller_model, trajectory, duration, bandwidth=0.8 * w)
+    return None
+
+
+def gains_text(gains, sep: str = " ") -> str:
+    """``Kp=[1.5, 2.25], Kd=[0.3, 0.45]`` (``sep`` "="), or ``--kp 1.5 2.25 --kd 0.3 0.45`` (``sep`` " "): 4
+    digits, and Ki where it is not all zero.
+
+    Parameters
+    ----------
+    gains : Gains
+    sep : {"=", " "}
+        The library's arguments, or the command lines' flags.
+    """
+    def values(v):
+        return [float(f"{x:.4g}") for x in v]
+    names = (("kp", "Kp"), ("kd", "Kd")) + ((("ki", "Ki"),) if np.any(gains.Ki) else ())
+    if sep == "=":
+        return ", ".join(f"{label}={values(getattr(gains, label))}" for _, label in names)
+    return " ".join(f"--{name} " + " ".join(f"{x:g}" for x in values(getattr(gains, label))) for name, label in names)

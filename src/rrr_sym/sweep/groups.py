@@ -80,7 +80,7 @@ class Group:
                     matrix[k, c] = 1.0
             maps[side] = (ParameterMap(base, matrix, tuple(a.name for a in chosen)), [axes.index(a) for a in chosen])
         self.maps = maps
-        options = tasks.law_options(task, None, controller_model, trajectory)
+        options = tasks.law_options(task, None, controller_model, trajectory, gains)
         steps = round(task["duration"] * task["control_rate"])
         self.loop = ClosedLoop(plant, controller_model, trajectory, task["controller"], duration=task["duration"],
                                control_rate=task["control_rate"], dt=task["dt"], limits=task["limits"],

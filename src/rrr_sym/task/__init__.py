@@ -27,7 +27,7 @@ from .build import (controller_params_model, endpoints, input_units, law_options
 from .moves import LIMIT_SLACK, default_move, joint_units, limits_text, outside_limits
 from .read import format_gains, read_gains, read_task_file, read_toml, robot_manifest
 from .resolve import resolve
-from .schema import (CONST_FLAGS, CONTROLLER_NAMES, DEFAULT_GAINS, DEFAULT_MOVE_TIME, DIVERGENCE_ANGLE, GAIN_MAX,
+from .schema import (CONST_FLAGS, CONTROLLER_NAMES, DEFAULT_MOVE_TIME, DIVERGENCE_ANGLE, GAIN_MAX,
                      INTEGRAL_CONTROLLERS, KEYS, LAW_KEYS, MOVE_KEYS, PLAN_KEYS, POINT_MAX, SCENARIO_OFFSET_M_MAX,
                      SCENARIO_OFFSET_MAX, SEED_MOVE, SIMULATE, SIMULATE_ONLY, TUNE, Key, Task, TaskError, Where,
                      controller_name, flag_of)
@@ -35,7 +35,7 @@ from .values import as_written, check_value, parse_scenario, scenario_offsets
 from .work import MAX_STEPS, check_work
 
 __all__ = ["Task", "Where", "TaskError", "Key", "KEYS", "PLAN_KEYS", "SIMULATE", "TUNE", "SIMULATE_ONLY", "LAW_KEYS",
-           "MOVE_KEYS", "CONST_FLAGS", "CONTROLLER_NAMES", "INTEGRAL_CONTROLLERS", "DEFAULT_GAINS", "GAIN_MAX",
+           "MOVE_KEYS", "CONST_FLAGS", "CONTROLLER_NAMES", "INTEGRAL_CONTROLLERS", "GAIN_MAX",
            "DEFAULT_MOVE_TIME", "SEED_MOVE", "DIVERGENCE_ANGLE", "SCENARIO_OFFSET_MAX", "SCENARIO_OFFSET_M_MAX",
            "POINT_MAX", "LIMIT_SLACK", "MAX_STEPS", "flag_of", "controller_name", "check_value", "as_written",
            "parse_scenario", "scenario_offsets", "read_toml", "read_task_file", "read_gains", "format_gains",

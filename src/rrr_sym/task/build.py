@@ -16,7 +16,8 @@ import numpy as np
 
 import rrr_sym
 
-from ..control import ADAPT_SUBSETS, Adaptation, Gains, SlidingMode
+from ..control import ADAPT_SUBSETS, Adaptation, Gains, SlidingMode, default_gains
+from ..simulate import gains_text, stability_findings, stable_default_gains
 from ..identify import read_parameters
 from ..trajectory.ik import is_rrr_arm, rrr_ik_all, wrap_angle
 from ..plan import read_plan
@@ -24,7 +25,7 @@ from ..trajectory import point_to_point, task_space_move
 from ..model import added_payload, scaled_inertia
 from ..model.units import JointUnits
 from .moves import limits_text, outside_limits
-from .schema import Task, TaskError, Where, flag_of
+from .schema import Task, TaskError, Where, controller_name, flag_of
 
 
 def input_units(task: Mapping, model) -> JointUnits:
@@ -94,7 +95,6 @@ def setup(task: Mapping, where: Where | None = None) -> tuple:
     if path != "joint":
         line = {"path": path, "control_rate": task["control_rate"]}
     model = rrr_sym.load(task["robot"])
-    gains = Gains(task["kp"], task["kd"], task["ki"])
     closed_form = is_rrr_arm(model)
     for name in ("shoulder", "elbow"):
         if where is not None and not where.is_default(name) and not (closed_form and task.get("start") is not None):
@@ -134,7 +134,70 @@ def setup(task: Mapping, where: Where | None = None) -> tuple:
     plant = added_payload(model, payload)
     controller_base = controller_params_model(model, task, where)
     controller_model = scaled_inertia(controller_base, 1.0 + model_error) if model_error else controller_base
+    gains = task_gains(task, where, plant, controller_model, trajectory)
     return model, plant, controller_model, trajectory, gains
+
+
+def task_gains(task: Mapping, where: Where | None, plant, controller_model, trajectory) -> Gains:
+    """The task's gains: ``kp``, ``kd``, ``ki``, with those no layer gave (None) from the robot.
+
+    The defaults are `rrr_sym.control.default_gains` of the controller's
+    model along the reference.  When their sampled loop is unstable on the
+    plant (`rrr_sym.simulate.stability_findings`: a low control rate, a
+    plant far from the model), the task is refused with the flags of gains
+    that are stable (`rrr_sym.simulate.stable_default_gains`): gains the
+    user did not choose never run unstable.  Gains the user gave are checked
+    by the run, which warns.
+
+    Parameters
+    ----------
+    task : Task or Mapping
+        A checked task.
+    where : Where or None
+        Where its values came from (None: messages name the flags).
+    plant, controller_model : rrr_sym.Model
+        `setup`'s.
+    trajectory : object
+        The reference.
+
+    Raises
+    ------
+    TaskError
+        Default gains whose sampled loop is unstable, with stable ones to give.
+    """
+    names = (("kp", "Kp"), ("kd", "Kd"), ("ki", "Ki"))
+    missing = [name for name, _ in names if task.get(name) is None]
+    if not missing:
+        return Gains(task["kp"], task["kd"], task["ki"])
+    controller, Ts = task["controller"], 1.0 / task["control_rate"]
+    duration = round(task["duration"] / Ts) * Ts
+    base = default_gains(controller, controller_model, trajectory, duration)
+    gains = Gains(*(getattr(base, label) if task.get(name) is None else task[name] for name, label in names))
+    blame = where.blame(*missing) if where is not None else " / ".join(flag_of(name) for name in missing)
+    sliding_mode = _sliding_mode(task) if controller == "smc" else None
+    try:
+        findings, _ = stability_findings(plant, controller_model, trajectory, controller, gains, Ts, duration,
+                                         sliding_mode)
+    except ValueError as exc:  # smc's default boundary layer has no room at these gains
+        findings = (str(exc).removeprefix("sliding_mode: "),)
+    if not findings:
+        return gains
+    stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, duration, sliding_mode)
+    shown = gains_text(gains).replace("--kp", "Kp").replace("--kd", "Kd").replace("--ki", "Ki")
+    advice = (f"give {gains_text(stable)} (the defaults' design at a lower bandwidth, stable along this move), or "
+              "gains of your own" if stable is not None else
+              "no lower bandwidth of the defaults' design is stable: give --kp and --kd of your own")
+    raise TaskError(f"{blame}: the default gains of {controller_name(controller)} for {controller_model.name} "
+                    f"({shown}) make the sampled loop unstable: {findings[0]}; {advice}")
+
+
+#: The task keys of `rrr_sym.control.SlidingMode`'s options (the same names).
+_SLIDING_KEYS = ("boundary_layer", "error_bound", "payload_bound", "eta")
+
+
+def _sliding_mode(task: Mapping) -> SlidingMode:
+    """The ``smc`` options the task gives (the others at their defaults)."""
+    return SlidingMode(**{name: task[name] for name in _SLIDING_KEYS if task.get(name) is not None})
 
 
 def controller_params_model(model, task: Mapping, where: Where | None = None):
@@ -216,9 +279,10 @@ def endpoints(trajectory) -> tuple:
     return np.asarray(q0, dtype=float), np.asarray(qf, dtype=float)
 
 
-def task_as_run(task: Mapping, where: Where, model, trajectory) -> tuple[Task, Where]:
+def task_as_run(task: Mapping, where: Where, model, trajectory, gains=None) -> tuple[Task, Where]:
     """The task and its sources with q0/qf as run: after inverse kinematics, the joint positions it chose
-    (in the input units), said to come from it; ``units`` set (the output unit of the revolute joints).
+    (in the input units), said to come from it; ``units`` set (the output unit of the revolute joints); the
+    default gains (None in the task) as run, from ``gains``.
 
     Parameters
     ----------
@@ -230,8 +294,13 @@ def task_as_run(task: Mapping, where: Where, model, trajectory) -> tuple[Task, W
         Its robot.
     trajectory : object
         The reference `setup` built.
+    gains : rrr_sym.control.Gains, optional
+        The gains `setup` built.
     """
     task, where = dict(task), Where(where)
+    for name, label in (("kp", "Kp"), ("kd", "Kd"), ("ki", "Ki")):
+        if task.get(name) is None and gains is not None:
+            task[name] = np.asarray(getattr(gains, label), dtype=float)
     if task.get("start") is None and task.get("path") == "line":
         # the line fixes the tool point: its joints are those inverse kinematics found along it
         units = input_units(task, model)
@@ -293,7 +362,7 @@ def _bounds(text: str, source: str) -> dict:
     return out
 
 
-def law_options(task: Mapping, where: Where | None, controller_model, trajectory) -> dict:
+def law_options(task: Mapping, where: Where | None, controller_model, trajectory, gains=None) -> dict:
     """The ``adaptation`` or ``sliding_mode`` argument of `rrr_sym.simulate.simulate` from the task's keys
     (`rrr_sym.task.LAW_KEYS`); empty for the other controllers.
 
@@ -311,6 +380,8 @@ def law_options(task: Mapping, where: Where | None, controller_model, trajectory
         The controller's model (`setup`'s).
     trajectory : object
         The reference (`setup`'s), for the sliding mode's default boundary layer.
+    gains : rrr_sym.control.Gains, optional
+        `setup`'s gains (default the task's ``kd``), for that layer.
     """
     blame = (lambda name: where[name]) if where is not None else flag_of
     given = lambda name: task.get(name) is not None  # noqa: E731
@@ -331,19 +402,18 @@ def law_options(task: Mapping, where: Where | None, controller_model, trajectory
             raise TaskError(f"{blame(key)}: {text.partition(': ')[2]}") from None
         return {"adaptation": options}
     if task["controller"] == "smc":
-        names = {"boundary_layer": "boundary_layer", "error_bound": "error_bound", "payload_bound": "payload_bound",
-                 "eta": "eta"}
-        options = SlidingMode(**{names[name]: task[name] for name in names if given(name)})
+        options = _sliding_mode(task)
         Ts = 1.0 / task["control_rate"]
         try:
-            options.resolve(controller_model, trajectory, task["duration"], Ts, task["kd"])
+            options.resolve(controller_model, trajectory, task["duration"], Ts,
+                            task["kd"] if gains is None else gains.Kd)
         except ValueError as exc:
             key, _, text = str(exc).removeprefix("sliding_mode: ").partition(": ")
             if key == "boundary_layer" and not given("boundary_layer"):  # the default layer, from Kd and the rate
                 text = text.replace("give boundary_layer", "give --boundary-layer")
                 raise TaskError(f"{where.blame('kd', 'control_rate') if where is not None else '--kd'}: {text}") \
                     from None
-            if key not in names:  # a message without a key of its own: keep all of it
+            if key not in _SLIDING_KEYS:  # a message without a key of its own: keep all of it
                 key, text = "kd", str(exc)
             raise TaskError(f"{blame(key)}: {text}") from None
         return {"sliding_mode": options}

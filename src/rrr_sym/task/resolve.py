@@ -22,7 +22,7 @@ from .._core.files import OutputFolderError, check_output_folder
 from ..plan import read_plan
 from .moves import default_move, joint_units, limits_text, outside_limits
 from .read import read_gains, read_task_file, robot_manifest
-from .schema import (CONST_FLAGS, DEFAULT_GAINS, DEFAULT_MOVE_TIME, DIVERGENCE_ANGLE, INTEGRAL_CONTROLLERS, KEYS,
+from .schema import (CONST_FLAGS, DEFAULT_MOVE_TIME, DIVERGENCE_ANGLE, INTEGRAL_CONTROLLERS, KEYS,
                      LAW_KEYS, MOVE_KEYS, Task, TaskError, Where, controller_name, flag_of)
 from .values import as_written, check_value, parse_scenario
 
@@ -79,7 +79,7 @@ def resolve(defaults: dict, config, flags: dict, command: str = "") -> tuple[Tas
     _check_joint_limits(task, where, manifest, units)
     if task.get("gains") is not None:
         _apply_gains(task, where, n, command or "python -m rrr_sym.simulate")
-    _default_gains(task, where, n)
+    _default_gains(task, where)
     _check_controller_uses(task, where)
     if task.get("e_max") is not None:
         _check_e_max(raw["e_max"], where, units, task["robot"])
@@ -184,13 +184,14 @@ def _apply_gains(task: dict, where: Where, n: int, command: str = "python -m rrr
 
 
 
-def _default_gains(task: dict, where: Where, n: int) -> None:
-    """Kp and Kd that no layer gave: `DEFAULT_GAINS` of the task's controller."""
+def _default_gains(task: dict, where: Where) -> None:
+    """Kp and Kd (and pid's Ki) that no layer gave are None: `setup` takes them from the robot
+    (`rrr_sym.control.default_gains`)."""
     if "controller" not in task:
         return
-    for name, value in zip(("kp", "kd"), DEFAULT_GAINS[task["controller"]]):
+    for name in ("kp", "kd") + (("ki",) if task["controller"] == "pid" else ()):
         if where.is_default(name):
-            task[name] = np.full(n, value)
+            task[name] = None
 
 
 

@@ -22,9 +22,8 @@ DIVERGENCE_ANGLE = 1.0e3
 SCENARIO_OFFSET_MAX = 180.0
 #: Largest initial offset (m) of a prismatic joint in a tuning scenario.
 SCENARIO_OFFSET_M_MAX = 1.0
-#: Largest gain and default gains by controller: the control module's (`rrr_sym.control`).
+#: Largest gain: the control module's (`rrr_sym.control`).
 GAIN_MAX = _control.GAIN_MAX
-DEFAULT_GAINS = _control.DEFAULT_GAINS
 #: Largest tool point coordinate (m) accepted for --start/--target (IK decides what is reachable).
 POINT_MAX = 1.0e3
 
@@ -159,11 +158,12 @@ KEYS = {k.name: k for k in (
     Key("control_rate", "number", 1000.0, "controller sample rate (Hz), zero-order hold", lo=0, lo_open=True,
         unit="Hz", metavar="HZ"),
     Key("controller", "choice", "ctc", "the control law", options=_CONTROLLERS),
-    Key("kp", "joints", [400.0], "proportional gains: one, or one per joint; default 400 for ctc, 100 for pdg "
-        "and pid, 80 for adaptive and smc (stable at 1 kHz on the seed arm; for adaptive and smc, Kp = Kd Lambda)",
-        lo=0, hi=GAIN_MAX),
-    Key("kd", "joints", [40.0], "derivative gains: one, or one per joint; default 40 for ctc, 8 for pdg and pid, 4 "
-        "for adaptive and smc (PD at 1 kHz needs Kd Ts (M^-1)_jj < 2; adaptive and smc: the gain K_D on s)", lo=0,
+    Key("kp", "joints", [400.0], "proportional gains: one, or one per joint; default from the robot: the error "
+        "dynamics e'' + 2w e' + w^2 e = 0, w = 20 rad/s (pdg, pid: 40): 400 for ctc, w^2 m_j for the others "
+        "(m_j the joint's smallest inertia along the move; adaptive and smc: Kp = Kd Lambda, Lambda = w); "
+        "defaults whose sampled loop is unstable are refused, with stable gains to give", lo=0, hi=GAIN_MAX),
+    Key("kd", "joints", [40.0], "derivative gains: one, or one per joint; default from the robot: 40 for ctc, "
+        "2w m_j for pdg and pid, w m_j for adaptive and smc (their gain K_D on s); see --kp", lo=0,
         hi=GAIN_MAX),
     Key("ki", "joints", [0.0], "integral gains (pid and ctc; pdg has none): one, or one per joint", lo=0,
         hi=GAIN_MAX),
