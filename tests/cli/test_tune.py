@@ -187,16 +187,21 @@ def test_e_max_per_joint_in_the_input_units():
     assert task["e_max"].tolist() == [2, 2, 2]
 
 
-@pytest.mark.parametrize("controller, kp, kd", [("ctc", 400, 40), ("pdg", 100, 8), ("pid", 100, 8)])
-def test_default_gains_by_controller_and_flags_win(controller, kp, kd):
-    from rrr_sym.tune import INITIAL_GAINS
+@pytest.mark.parametrize("controller", ["ctc", "pdg", "pid", "adaptive"])
+def test_default_gains_by_controller_and_flags_win(controller):
+    from rrr_sym.control import default_gains
 
     for defaults in (tasks.SIMULATE, tasks.TUNE):
         task, _ = tasks.resolve(defaults, None, {"controller": controller}, "x")
-        assert task["kp"].tolist() == [kp] * 3 and task["kd"].tolist() == [kd] * 3
+        assert task["kp"] is None and task["kd"] is None       # no layer gave them: setup takes the robot's
+        _, _, controller_model, trajectory, gains = tasks.setup(task)
+        # the command lines' defaults are the library's (the tuner's start when none is given)
+        expected = default_gains(controller, controller_model, trajectory, task["duration"])
+        assert gains.Kp.tolist() == pytest.approx(expected.Kp.tolist()) and \
+            gains.Kd.tolist() == pytest.approx(expected.Kd.tolist())
     task, _ = tasks.resolve(tasks.SIMULATE, None, {"controller": controller, "kd": ["5"]}, "x")
-    assert task["kd"].tolist() == [5] * 3 and task["kp"].tolist() == [kp] * 3
-    assert INITIAL_GAINS == tasks.DEFAULT_GAINS        # the library's and the command line's defaults agree
+    assert task["kd"].tolist() == [5] * 3 and task["kp"] is None
+    assert tasks.setup(task)[4].Kd.tolist() == [5] * 3
 
 
 def test_unstable_initial_gains_exit_2_naming_the_flag(tmp_path, capsys):

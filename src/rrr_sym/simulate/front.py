@@ -252,7 +252,9 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
 
     The bandwidth is lowered from `rrr_sym.control.DEFAULT_BANDWIDTH` by
     20 % steps to the first whose sampled loop passes `stability_findings`
-    along the reference, then one step more (a margin).
+    along the reference, and halved (a margin, as the tuner's
+    `rrr_sym.tune.STABILITY_MARGIN`: a loop just inside the bound is stable
+    but rings).
 
     Parameters
     ----------
@@ -280,7 +282,7 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
         except InputError:  # smc: no room for the boundary layer at this Kd
             continue
         if not findings:
-            return default_gains(controller, controller_model, trajectory, duration, bandwidth=0.8 * w)
+            return default_gains(controller, controller_model, trajectory, duration, bandwidth=0.5 * w)
     return None
 
 

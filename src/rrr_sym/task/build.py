@@ -175,6 +175,8 @@ def task_gains(task: Mapping, where: Where | None, plant, controller_model, traj
     gains = Gains(*(getattr(base, label) if task.get(name) is None else task[name] for name, label in names))
     blame = where.blame(*missing) if where is not None else " / ".join(flag_of(name) for name in missing)
     sliding_mode = _sliding_mode(task) if controller == "smc" else None
+    if "kd" not in missing:  # the sliding mode's layer refuses the user's Kd in its own words
+        law_options(task, where, controller_model, trajectory, gains)
     try:
         findings, _ = stability_findings(plant, controller_model, trajectory, controller, gains, Ts, duration,
                                          sliding_mode)

@@ -219,10 +219,12 @@ def _check_controller_uses(task: dict, where: Where) -> None:
                                 f"controller is {controller_name(controller)} ({where['controller']}); leave it "
                                 f"out or use {owner}")
     if controller in LAW_KEYS and task.get("kd") is not None:
-        bad = np.flatnonzero((task["kd"] == 0) & (task["kp"] > 0))
+        kp = task["kp"] if task.get("kp") is not None else np.ones_like(task["kd"])  # the robot's defaults are > 0
+        bad = np.flatnonzero((task["kd"] == 0) & (kp > 0))
         if bad.size:
+            shown = f"kp {kp[bad[0]]:g}" if task.get("kp") is not None else "kp from the robot > 0"
             raise TaskError(f"{where['kd']}: {controller_name(controller)} uses Lambda = kp / kd, so kd must be > 0 "
-                            f"where kp > 0 (joint {bad[0] + 1}: kp {task['kp'][bad[0]]:g}, kd 0)")
+                            f"where kp > 0 (joint {bad[0] + 1}: {shown}, kd 0)")
     if task.get("ki") is None:
         return
     if controller not in INTEGRAL_CONTROLLERS and np.any(task["ki"] != 0):

@@ -72,7 +72,7 @@ from __future__ import annotations
 from ..control import GAIN_MAX
 from .bounds import BOUND_RTOL, STABILITY_MARGIN, gains_on_bounds, stability_caps, unstable_initial_gains
 from .cost import aggregate, aggregate_terms, cost_terms, scenario_cost, torque_at_perfect_tracking
-from .problem import (INITIAL_GAINS, KS_RHO, MAX_SEGMENTS, MAX_SMOOTHNESS, SCHEDULE_ACCEPTABLE_TOL,
+from .problem import (KS_RHO, MAX_SEGMENTS, MAX_SMOOTHNESS, SCHEDULE_ACCEPTABLE_TOL,
                       SCHEDULE_OBJ_CHANGE, SMOOTHNESS, GainProblem)
 from .result import (DEFAULT_SCENARIOS, TUNED_CONTROLLERS, ClippedGain, CostTerms, GainOnBound,
                      OptimizationFailed, Scenario, TuneResult, UnstableInitialGains, Weights)
@@ -80,6 +80,6 @@ from .solve import tune_gains
 
 __all__ = ["UnstableInitialGains", "OptimizationFailed", "Scenario", "Weights", "CostTerms", "GainOnBound", "ClippedGain",
            "TuneResult", "tune_gains", "cost_terms", "scenario_cost", "aggregate_terms", "torque_at_perfect_tracking",
-           "gains_on_bounds", "stability_caps", "unstable_initial_gains", "DEFAULT_SCENARIOS", "INITIAL_GAINS",
+           "gains_on_bounds", "stability_caps", "unstable_initial_gains", "DEFAULT_SCENARIOS",
            "BOUND_RTOL", "STABILITY_MARGIN", "GAIN_MAX", "GainProblem", "aggregate", "KS_RHO", "SMOOTHNESS",
            "MAX_SEGMENTS", "MAX_SMOOTHNESS", "SCHEDULE_OBJ_CHANGE", "SCHEDULE_ACCEPTABLE_TOL", "TUNED_CONTROLLERS"]

@@ -19,7 +19,7 @@ import numpy as np
 from .._core import validate
 from .._core.ipopt import StopWhenInterrupted
 from .scenario_loop import KS_RHO as _KS_RHO, ScenarioLoop, aggregate_ks
-from ..control import DEFAULT_GAINS, GAIN_MAX, Gains, GainSchedule
+from ..control import GAIN_MAX, Gains, GainSchedule, default_gains
 from ..errors import InputError
 from ..model import native
 from ..simulate import ClosedLoop, controller_periods
@@ -30,7 +30,7 @@ from .result import DEFAULT_SCENARIOS, TUNED_CONTROLLERS, ClippedGain, GainOnBou
     Scenario, UnstableInitialGains, Weights
 
 __all__ = ["GainProblem", "KS_RHO", "SMOOTHNESS", "MAX_SEGMENTS", "MAX_SMOOTHNESS", "SCHEDULE_OBJ_CHANGE",
-           "SCHEDULE_ACCEPTABLE_TOL", "INITIAL_GAINS"]
+           "SCHEDULE_ACCEPTABLE_TOL"]
 
 #: Aggregation sharpness of the Kreisselmeier-Steinhauser constraints (the compiled loop's, `rrr_sym.tune.scenario_loop`).
 KS_RHO = _KS_RHO
@@ -53,10 +53,6 @@ SCHEDULE_OBJ_CHANGE = 1e-5
 #: A schedule's IPOPT takes a point as acceptable at this scaled NLP error (``acceptable_tol``; constant
 #: gains: 1e-5), together with `SCHEDULE_OBJ_CHANGE`.
 SCHEDULE_ACCEPTABLE_TOL = 1e-3
-
-#: The default initial gains (Kp, Kd) by controller: `rrr_sym.control.DEFAULT_GAINS` (gains above
-#: `rrr_sym.control.GAIN_MAX` are refused).
-INITIAL_GAINS = DEFAULT_GAINS
 
 
 class GainProblem:
@@ -92,7 +88,8 @@ class GainProblem:
     adaptation : rrr_sym.control.Adaptation, optional
         The ``adaptive`` controller's options, held while its gains are tuned (default ``Adaptation()``).
     initial : Gains, optional
-        The starting point (default `INITIAL_GAINS` of the controller);
+        The starting point (default `rrr_sym.control.default_gains` of the
+        controller, the controller's model and the reference);
         clipped into the bounds and the stability cap (``clipped`` lists what
         moved); refused (ValueError) if its sampled loop is unstable for a
         scenario's plant (`unstable_initial_gains`).
@@ -195,7 +192,7 @@ class GainProblem:
             e_max = validate.vector(e_max, n, "e_max", broadcast=True, lo=0, lo_open=True)
         self.zeta_min, self.e_max = zeta_min, e_max
         self.Ki = np.zeros(n) if Ki is None else validate.vector(Ki, n, "Ki", broadcast=True, lo=0, hi=GAIN_MAX)
-        asked = initial or Gains.for_joints(n, *INITIAL_GAINS[controller])
+        asked = initial or default_gains(controller, self.controller_model, trajectory, duration)
         if asked.Kp.shape != (n,):
             raise InputError(f"initial: expected gains for {n} joints, got {asked.Kp.shape[0]}")
         for name in ("Kp", "Kd"):

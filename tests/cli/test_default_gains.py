@@ -1,0 +1,100 @@
+"""Default gains come from the robot: they run and track on every bundled arm, or are refused with gains that do."""
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+from rrr_sym.cli.simulate import main
+from rrr_sym.control import CONTROLLERS, StabilityWarning
+from rrr_sym.simulate import SimulationResult
+
+#: A stability warning fails the test (a default that runs must be stable); `pytest.warns` still sees one.
+pytestmark = pytest.mark.filterwarnings("error::rrr_sym.control.StabilityWarning")
+
+#: The robot's default move (3 s), held for 0.5 s.
+SHORT = ["--duration", "3.5", "--quiet"]
+
+#: The largest final error (rad or m) of a run that tracks: the move's end is held for 0.5 s.
+TRACKS = 1e-2
+
+
+def final_gap(out) -> np.ndarray:
+    """|q at the end of the run - the reference's final point|, per joint (SI), from the written files."""
+    q = SimulationResult.from_npz(out / "results.npz").q[-1]
+    qf = np.asarray(json.loads((out / "summary.json").read_text())["trajectory"]["qf"], dtype=float)
+    return np.abs(q - qf)
+
+
+def suggested_flags(message: str) -> list:
+    """The ``--kp ... --kd ... [--ki ...]`` a refusal gives, as argv."""
+    found = re.search(r"give ((?:--k[pdi](?: [0-9][0-9.e+-]*)+ ?)+)", message)
+    assert found, message
+    return found.group(1).split()
+
+
+def runs_stably(out) -> bool:
+    """The written run never chattered (summary.json: chattering_onset null on every joint)."""
+    metrics = json.loads((out / "summary.json").read_text())["metrics"]
+    return metrics["chattering_checked"] and all(v is None for v in metrics["chattering_onset"])
+
+
+def run(argv, tmp_path, capsys, name):
+    out = tmp_path / name
+    code = main(argv + ["--out", str(out)])
+    return code, out, capsys.readouterr()
+
+
+def test_scara_adaptive_defaults_track(tmp_path, capsys):
+    # issue 24: the seed arm's 80/4 ran on the scara's light wrist, ended 9.24 rad off and exited 0
+    code, out, printed = run(["--robot", "scara", "--controller", "adaptive"] + SHORT, tmp_path, capsys, "a")
+    assert code == 0 and runs_stably(out)
+    assert final_gap(out).max() < TRACKS
+
+
+def test_unstable_defaults_are_refused_with_gains_that_run(tmp_path, capsys):
+    # at 25 Hz the default design of PD + gravity (40 rad/s) is beyond the sampled loop's bound
+    argv = ["--robot", "scara", "--controller", "pdg", "--control-rate", "25"] + SHORT
+    code, out, printed = run(argv, tmp_path, capsys, "refused")
+    assert code == 2 and not out.exists() and printed.out == ""
+    lines = printed.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --kp (default) / --kd (default): the default gains of "
+                                                   "pdg (PD + gravity) for scara"), lines
+    assert "unstable" in lines[0]
+    flags = suggested_flags(lines[0])
+    code, out, printed = run(argv + flags, tmp_path, capsys, "suggested")
+    # stable at 25 Hz means slow: no chattering, no warning, the error of the end shrinking over the hold
+    assert code == 0 and runs_stably(out)
+    longer = argv[:argv.index("--duration") + 1] + ["6"] + argv[argv.index("--duration") + 2:]
+    code, held, _ = run(longer + flags, tmp_path, capsys, "held")
+    assert code == 0 and runs_stably(held) and final_gap(held).max() < 0.5 * final_gap(out).max()
+
+
+def test_unstable_gains_the_user_chose_still_run_with_a_warning(tmp_path, capsys):
+    with pytest.warns(StabilityWarning, match="^joint 4: Kd = 8 at 1000 Hz is beyond"):
+        code, _, _ = run(["--robot", "scara", "--controller", "pdg", "--kp", "100", "--kd", "8"] + SHORT,
+                         tmp_path, capsys, "chosen")
+    assert code == 0
+
+
+def test_a_default_gain_beside_a_chosen_one_is_checked_too(tmp_path, capsys):
+    # the user's Kp, the robot's Kd: unstable at 25 Hz, refused naming the default
+    code, _, printed = run(["--robot", "scara", "--controller", "pdg", "--control-rate", "25", "--kp", "10"] + SHORT,
+                           tmp_path, capsys, "mixed")
+    assert code == 2 and printed.err.startswith("error: --kd (default): the default gains of pdg (PD + gravity)")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("robot", ["rrr", "planar2r", "scara", "puma560", "panda"])
+def test_every_robot_and_controller_runs_and_tracks_with_its_defaults(tmp_path, capsys, robot, controller):
+    code, out, printed = run(["--robot", robot, "--controller", controller] + SHORT, tmp_path, capsys, "run")
+    if code == 2:  # refused: the gains it gives run stably
+        code, out, printed = run(["--robot", robot, "--controller", controller] + SHORT
+                                 + suggested_flags(printed.err), tmp_path, capsys, "suggested")
+        assert code == 0 and runs_stably(out), printed.err
+        return
+    assert code == 0 and runs_stably(out), printed.err
+    assert final_gap(out).max() < TRACKS
