@@ -173,11 +173,65 @@ def test_plan_file_round_trip_and_refusals(rrr, planar2r, seed_plan, tmp_path):
     with pytest.raises(ValueError, match="bad.npz: plan file: not a plan file"):
         read_plan(tmp_path / "bad.npz")
     (tmp_path / "empty.npz").write_bytes(b"")
-    with pytest.raises(ValueError, match="empty.npz: plan file: not a plan file"):
+    with pytest.raises(ValueError, match="empty.npz: plan file: the file is empty"):
         read_plan(tmp_path / "empty.npz")
     np.savez(tmp_path / "other.npz", times=[0.0, 1.0])
     with pytest.raises(ValueError, match="other.npz: plan file: key 'format' is missing"):
         read_plan(tmp_path / "other.npz")
+
+
+def _plan_arrays() -> dict:
+    """The arrays of a plan file of the rrr arm: one cubic piece at rest, 1 s."""
+    from rrr_sym.plan import PLAN_FORMAT
+
+    C = np.zeros((1, 4, 3))
+    C[0, 0] = [0.1, 0.2, 0.3]
+    return dict(format=np.array(PLAN_FORMAT), robot=np.array("rrr"), objective=np.array("time"),
+                times=np.array([0.0, 1.0]), coefficients=C, duration=np.array(1.0), limits=np.array("{}"))
+
+
+@pytest.mark.parametrize("name, content, message", [
+    ("plan.csv", b"t,q1,q2\n0,1,2\n", r"^\S*plan.csv: plan file: plan.csv is not a plan file written by rrr_sym.plan "
+                                    r"\(an .npz archive\): it starts with 't,q1,q2\\n0,1,2\\n'$"),
+    ("task.toml", b"robot = 'rrr'\n", r"task.toml is not a plan file written by rrr_sym.plan \(an .npz archive\): "
+                                      r"it starts with \"robot = 'rrr'\\n\"$"),
+    ("array.npy", None, r"array.npy is not a plan file written by rrr_sym.plan \(an .npz archive\): a single NumPy "
+                        r"array \(.npy\)$"),
+    ("pickled.npz", None, r"pickled.npz: plan file: key 'format' holds Python objects, which a plan written by "
+                          r"python -m rrr_sym.plan never does; it is not read$"),
+    ("nan.npz", dict(times=np.array([0.0, np.nan])), r"nan.npz: plan file: corrupt: PiecewisePolynomial: times: "
+                                                     r"expected finite values, got nan at index 1$"),
+    ("nanq.npz", dict(coefficients=np.full((1, 4, 3), np.nan)), r"corrupt: PiecewisePolynomial: coefficients: "
+                                                                r"expected finite numbers, got nan"),
+    ("inf.npz", dict(duration=np.array(np.inf)), r"corrupt: its duration inf s is not its trajectory's 1 s$"),
+    ("limits.npz", dict(limits=np.array('{"tau_max": [NaN, 1.0, 1.0]}')),
+     r"limits.npz: plan file: corrupt: limits: NaN is not a limit \(expected finite numbers\)$"),
+    ("zip.npz", b"PK\x03\x04 not really", r"zip.npz: plan file: not a plan file written by rrr_sym.plan \(an .npz "
+                                         r"archive\): "),
+])
+def test_a_file_that_is_not_a_plan_is_named_for_what_it_is(tmp_path, name, content, message):
+    # NumPy's own message advises loading the file with allow_pickle: never passed on, never done
+    path = tmp_path / name
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    elif name.endswith(".npy"):
+        np.save(path, np.zeros(3))
+    elif name == "pickled.npz":
+        np.savez(path, **(_plan_arrays() | {"format": np.array([{"format": 1}], dtype=object)}))
+    else:
+        with open(path, "wb") as f:  # np.savez(path) would append .npz to a name without it
+            np.savez(f, **(_plan_arrays() | content))
+    with pytest.raises(ValueError, match=message) as info:
+        read_plan(path)
+    assert "pickle" not in str(info.value) or "never does" in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_a_plan_file_of_plain_arrays_is_read(tmp_path):
+    path = tmp_path / "plan.npz"
+    np.savez(path, **_plan_arrays())
+    plan = read_plan(path)
+    assert plan.duration == 1.0 and plan.trajectory.evaluate(0.5)[0].tolist() == [0.1, 0.2, 0.3]
 
 
 # -- the command lines ----------------------------------------------------------------------------------------

@@ -102,6 +102,38 @@ def save_plan(path, trajectory, *, robot: str, objective: str, limits: dict, dur
     return path
 
 
+#: The first bytes of a zip archive (an .npz is one), and of a single NumPy array (.npy).
+_ZIP_MAGIC, _NPY_MAGIC = b"PK\x03\x04", b"\x93NUMPY"
+
+
+def _check_archive(path: pathlib.Path, where: str) -> None:
+    """Refuse a file that is not a zip archive, saying what it starts with (read before NumPy sees it)."""
+    with open(path, "rb") as f:
+        head = f.read(32)
+    if not head:
+        raise InputError(f"{where}: the file is empty (expected a plan written by python -m rrr_sym.plan, an .npz "
+                         "archive)")
+    if head.startswith(_ZIP_MAGIC):
+        return
+    if head.startswith(_NPY_MAGIC):
+        what = "a single NumPy array (.npy)"
+    else:
+        text = head[:24].decode("utf-8", errors="replace")
+        what = f"it starts with {text!r}"
+    raise InputError(f"{where}: {path.name} is not a plan file written by rrr_sym.plan (an .npz archive): {what}")
+
+
+def _without_pickle_advice(exc: Exception) -> str:
+    """The reader's message, without NumPy's advice to load the file unsafely (``allow_pickle``)."""
+    text = str(exc)
+    return "it holds pickled Python objects, which are not read" if "pickle" in text else text or type(exc).__name__
+
+
+def _no_constant(name: str):
+    """`json.loads`' hook for NaN and Infinity, which a plan's limits never hold."""
+    raise ValueError(f"limits: {name} is not a limit (expected finite numbers)")
+
+
 def read_plan(path, model=None) -> Plan:
     """Read a plan file `save_plan` wrote.
 
@@ -120,20 +152,27 @@ def read_plan(path, model=None) -> Plan:
     path = pathlib.Path(path)
     where = f"{path}: plan file"
     if not path.is_file():
-        raise InputError(f"{where}: no such file" if not path.exists() else f"{where}: not a file")
+        raise InputError(f"{where}: no such file" if not path.exists() else f"{where}: not a file (a directory?)"
+                         if path.is_dir() else f"{where}: not a file")
+    _check_archive(path, where)
     try:
         with np.load(path, allow_pickle=False) as data:
             missing = [k for k in _PLAN_KEYS if k not in data.files]
             if missing:
                 raise InputError(f"{where}: key {missing[0]!r} is missing (expected a plan written by "
                                  "python -m rrr_sym.plan)")
-            arrays = {k: data[k] for k in _PLAN_KEYS}
-    except ValueError as exc:
-        if str(exc).startswith(where):
-            raise
-        raise InputError(f"{where}: not a plan file (cannot read it as npz: {exc})") from None
-    except (OSError, zipfile.BadZipFile, EOFError) as exc:
-        raise InputError(f"{where}: not a plan file (cannot read it as npz: {exc})") from None
+            arrays = {}
+            for k in _PLAN_KEYS:
+                try:
+                    arrays[k] = data[k]
+                except ValueError:  # an object array: NumPy's advice to unpickle it is not for a plan file
+                    raise InputError(f"{where}: key {k!r} holds Python objects, which a plan written by "
+                                     "python -m rrr_sym.plan never does; it is not read") from None
+    except InputError:
+        raise
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise InputError(f"{where}: not a plan file written by rrr_sym.plan (an .npz archive): "
+                         f"{_without_pickle_advice(exc)}") from None
     try:
         version = int(arrays["format"])
     except (TypeError, ValueError):
@@ -143,7 +182,9 @@ def read_plan(path, model=None) -> Plan:
                          "rrr_sym)")
     robot, objective = str(arrays["robot"]), str(arrays["objective"])
     try:
-        limits = json.loads(str(arrays["limits"]))
+        limits = json.loads(str(arrays["limits"]), parse_constant=_no_constant)
+        if not isinstance(limits, dict):
+            raise ValueError(f"limits: expected a table of the limits planned for, got {type(limits).__name__}")
         trajectory = PiecewisePolynomial(arrays["times"], arrays["coefficients"])
         duration = float(arrays["duration"])
     except ValueError as exc:
