@@ -279,7 +279,7 @@ def test_plan_cli_writes_the_plan_and_simulate_follows_it(spinner, tmp_path, cap
     (tmp_path / "bad.npz").write_text("not a plan")
     code, _, err = _cli(simulate_main, ["--robot", robot, "--plan", str(tmp_path / "bad.npz"), "--out",
                                         str(tmp_path / "x")], capsys)
-    assert code == 2 and "bad.npz: plan file: not a plan file" in err
+    assert code == 2 and "bad.npz: plan file: bad.npz is not a plan file written by rrr_sym.plan" in err
     assert not (tmp_path / "x").exists()
 
 

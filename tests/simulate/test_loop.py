@@ -513,7 +513,10 @@ def test_a_singular_plant_is_refused_before_the_run(singular, backend):
     # computed torque multiplies by the controller's M: a singular one is refused too (PD + gravity does not use it)
     with pytest.raises(rrr_sym.SingularMassMatrix, match="controller_model: the mass matrix M"):
         simulate(arm, move, "ctc", controller_model=bad, duration=0.05, backend=backend)
-    simulate(arm, move, "pdg", controller_model=bad, duration=0.05, backend=backend)
+    simulate(arm, move, "pdg", Kp=100.0, Kd=8.0, controller_model=bad, duration=0.05, backend=backend)
+    # its default gains come from the controller's M, which gives none
+    with pytest.raises(ValueError, match="the mass matrix of planar2r is not positive definite along the reference"):
+        simulate(arm, move, "pdg", controller_model=bad, duration=0.05, backend=backend)
 
 
 def test_a_run_many_scenario_with_a_singular_plant_is_named(singular):

@@ -564,7 +564,7 @@ def test_stability_caps_against_the_inverse_mass_matrix(rrr, move):
 
 
 def test_initial_gains_outside_the_bounds_are_clipped_and_unstable_ones_refused(rrr, move):
-    from rrr_sym.control import Gains
+    from rrr_sym.control import Gains, default_gains
     from rrr_sym.tune import GainProblem, UnstableInitialGains
 
     prob = GainProblem(rrr, move, controller="ctc", duration=0.05, scenarios=(Scenario("a"),),
@@ -577,7 +577,14 @@ def test_initial_gains_outside_the_bounds_are_clipped_and_unstable_ones_refused(
         GainProblem(rrr, move, controller="pdg", duration=0.05, scenarios=(Scenario("a"),),
                     initial=Gains.for_joints(3, 400.0, 40.0))
     prob = GainProblem(rrr, move, controller="pdg", duration=0.05, scenarios=(Scenario("a"),))
-    # the pdg default, Kd of joint 3 clipped to its stability cap
+    # the robot's pdg default, clipped into the bounds only (it is stable: no stability cap)
+    expected = default_gains("pdg", rrr, move, 0.05)
+    assert prob.initial.Kp.tolist() == pytest.approx(np.clip(expected.Kp, *prob.kp_bounds).tolist())
+    assert prob.initial.Kd.tolist() == pytest.approx(np.clip(expected.Kd, *prob.kd_bounds).tolist())
+    assert not any("stability cap" in c.message for c in prob.clipped)
+    prob = GainProblem(rrr, move, controller="pdg", duration=0.05, scenarios=(Scenario("a"),),
+                       initial=Gains.for_joints(3, 100.0, 8.0))
+    # Kd of joint 3 clipped to its stability cap
     assert prob.initial.Kp.tolist() == [100.0] * 3 and prob.initial.Kd.tolist()[:2] == [8.0] * 2
     assert prob.initial.Kd[2] == prob.kd_caps[2] and "clipped to the discrete-time stability cap" in prob.clipped[-1].message
     assert prob.kd_caps[2] < 10 < prob.kd_caps[0] <= 100.0   # joint 3 capped well below joint 1, within kd_bounds
