@@ -169,9 +169,9 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
         raise InputError(f"{'Kd' if Kp is not None else 'Kp' if Kd is not None else 'Kp, Kd'}: the default gains of "
                          f"{controller} for {model.name} ({gains_text(gains, '=')}) make the sampled loop unstable "
                          f"here: {findings[0]}; "
-                         + (f"give {gains_text(stable, '=')} (the defaults' design at a lower bandwidth, stable "
+                         + (f"give {gains_text(stable, '=')} (the defaults' design, slowed down until stable "
                             "along this reference), or gains of your own" if stable is not None else
-                            "no lower bandwidth of the defaults' design is stable: give gains of your own"))
+                            "no slower version of the defaults' design is stable: give gains of your own"))
     for finding in findings:
         warnings.warn(StabilityWarning(finding), stacklevel=2)
     if callable(controller) or backend == "python" or integrator == "adaptive":
@@ -254,7 +254,9 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
     20 % steps to the first whose sampled loop passes `stability_findings`
     along the reference, and halved (a margin, as the tuner's
     `rrr_sym.tune.STABILITY_MARGIN`: a loop just inside the bound is stable
-    but rings).
+    but rings).  When no bandwidth is (the integral of ``pid`` breaks the
+    continuous-time bound ``Ki < Kp Kd g``, which the bandwidth does not
+    move), the default Kp and Kd with Ki lowered the same way.
 
     Parameters
     ----------
@@ -272,17 +274,23 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
     Gains or None
         None when no bandwidth down to 1e-4 of the default is stable.
     """
+    def stable(gains) -> bool:
+        try:
+            return not stability_findings(plant, controller_model, trajectory, controller, gains, Ts, duration,
+                                          sliding_mode)[0]
+        except InputError:  # smc: no room for the boundary layer at this Kd
+            return False
+
     w = DEFAULT_BANDWIDTH[controller]
     for _ in range(42):
         w *= 0.8
-        gains = default_gains(controller, controller_model, trajectory, duration, bandwidth=w)
-        try:
-            findings, _ = stability_findings(plant, controller_model, trajectory, controller, gains, Ts, duration,
-                                             sliding_mode)
-        except InputError:  # smc: no room for the boundary layer at this Kd
-            continue
-        if not findings:
+        if stable(default_gains(controller, controller_model, trajectory, duration, bandwidth=w)):
             return default_gains(controller, controller_model, trajectory, duration, bandwidth=0.5 * w)
+    # the integral alone (Ki < Kp Kd g in continuous time, whatever the bandwidth): lower Ki at the default's Kp, Kd
+    base = default_gains(controller, controller_model, trajectory, duration)
+    for k in range(1, 43) if np.any(base.Ki) else ():
+        if stable(Gains(base.Kp, base.Kd, base.Ki * 0.8**k)):
+            return Gains(base.Kp, base.Kd, base.Ki * 0.5 * 0.8**k)
     return None
 
 

@@ -186,9 +186,9 @@ def task_gains(task: Mapping, where: Where | None, plant, controller_model, traj
         return gains
     stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, duration, sliding_mode)
     shown = gains_text(gains).replace("--kp", "Kp").replace("--kd", "Kd").replace("--ki", "Ki")
-    advice = (f"give {gains_text(stable)} (the defaults' design at a lower bandwidth, stable along this move), or "
+    advice = (f"give {gains_text(stable)} (the defaults' design, slowed down until stable along this move), or "
               "gains of your own" if stable is not None else
-              "no lower bandwidth of the defaults' design is stable: give --kp and --kd of your own")
+              "no slower version of the defaults' design is stable: give --kp and --kd of your own")
     raise TaskError(f"{blame}: the default gains of {controller_name(controller)} for {controller_model.name} "
                     f"({shown}) make the sampled loop unstable: {findings[0]}; {advice}")
 
