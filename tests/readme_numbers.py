@@ -69,6 +69,9 @@ ALLOWED = (
     (r"beyond 1\.5 × `tau_max`", "the bound beyond which identification refuses a torque, a rule"),
     (r"uses 95 % of tau_max", "the minimum-time plan's torque margin (5 %), an input"),
     (r"[\d.]+ by default", "a default"),
+    (r"\(masses and payload 0 to 1e6 kg, inertia entries [^)]*m/s²\)", "the robot file's rules, by definition"),
+    (r"Kp_j = 1\.4 ω² m_j, Kd_j = 2\.2 ω m_j, Ki_j = 0\.2 ω³ m_j",
+     "the default gains' design (poles -w, -w, -w/5), by definition"),
     (r"by more than 1e-5 rad or m", "the slack within which a joint is not beyond its limits, a rule"),
     (r"Within 1°|the 1° tolerance", "the study's tolerance, an input"),
 )
