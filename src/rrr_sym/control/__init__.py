@@ -15,7 +15,8 @@ the same arithmetic.  With ``e = q_d - q`` and ``ed = qd_d - qd``:
 * ``pid``: ``tau = Kp e + Kd ed + Ki z``;
 * ``adaptive``: adaptive computed torque (Slotine and Li 1987),
   ``tau = Y_sl(q, qd, qr_d, qr_dd) pi^ - Kd s``, with the adaptation law
-  ``pi^' = -Gamma Y_sl^T s`` on the adapted entries of ``pi^`` (see `Adaptation`);
+  ``pi^' = -Gamma Y_sl^T s`` on the adapted entries of ``pi^`` (see `Adaptation`;
+  the default Gamma from the arm, the move and Kd, `default_gamma`);
 * ``smc``: sliding-mode control with a boundary layer,
   ``tau = Y_sl(q, qd, qr_d, qr_dd) pi^ - Kd s - K sat(s / phi)``, ``pi^`` the
   controller model's parameters, held (see `SlidingMode`).
@@ -48,24 +49,27 @@ runs the Python loop).
 """
 from __future__ import annotations
 
-from .gains import (DEFAULT_BANDWIDTH, GAIN_MAX, Gains, GainSchedule, critically_damped, default_gains, effective_inertia,
-                    scheduled_gains)
+from .gains import (ADAPTATION_RATE, ADAPTATION_SAMPLED, DEFAULT_BANDWIDTH, GAIN_MAX, Gains, GainSchedule,
+                    adaptation_rate, critically_damped, default_gains, default_gamma, effective_inertia,
+                    reference_regressor, scheduled_gains)
 from .laws import (CONTROL_TERMS, CONTROLLER_NAMES, CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS,
                    ControllerName, adapt_parameters, check_integral, check_sliding_gains, control_law,
                    controller_terms, integrate_error, regressor_law, saturation, sliding_variables)
 from .options import ADAPT_SUBSETS, Adaptation, SlidingMode, subset_columns
-from .stability import (MAX_SAMPLES, StabilityFinding, StabilityWarning, characteristic_polynomial, check_gains,
-                        check_sliding_rate, closed_loop_matrix, continuous_matrix, jury_stable, largest_stable_gains,
-                        loop_gain, spectral_radius)
+from .stability import (MAX_SAMPLES, StabilityFinding, StabilityWarning, characteristic_polynomial,
+                        check_adaptation_rate, check_gains, check_sliding_rate, closed_loop_matrix,
+                        continuous_matrix, jury_stable, largest_stable_gains, largest_stable_gamma, loop_gain,
+                        spectral_radius)
 from ..model.variants import scaled_inertia
 
 __all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "REGRESSOR_CONTROLLERS", "ADAPT_SUBSETS", "Adaptation",
            "SlidingMode", "sliding_variables", "regressor_law", "subset_columns", "check_sliding_gains",
-           "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_BANDWIDTH", "default_gains",
+           "adapt_parameters", "saturation", "GAIN_MAX", "DEFAULT_BANDWIDTH", "default_gains", "default_gamma",
+           "ADAPTATION_RATE", "ADAPTATION_SAMPLED", "reference_regressor", "adaptation_rate",
            "effective_inertia", "Gains", "GainSchedule", "scheduled_gains",
            "control_law", "controller_terms", "check_integral", "integrate_error", "scaled_inertia",
            "critically_damped", "ControllerName", "CONTROLLER_NAMES", "CONTROL_TERMS",
            # the sampled-loop stability check (`rrr_sym.control.stability`)
            "StabilityWarning", "StabilityFinding", "characteristic_polynomial", "jury_stable", "largest_stable_gains",
            "loop_gain", "closed_loop_matrix", "continuous_matrix", "spectral_radius", "check_gains",
-           "check_sliding_rate", "MAX_SAMPLES"]
+           "check_sliding_rate", "check_adaptation_rate", "largest_stable_gamma", "MAX_SAMPLES"]

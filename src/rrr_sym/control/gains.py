@@ -11,7 +11,8 @@ from ..errors import InputError
 from .laws import CONTROLLERS
 
 __all__ = ["GAIN_MAX", "DEFAULT_BANDWIDTH", "Gains", "GainSchedule", "scheduled_gains", "critically_damped",
-           "effective_inertia", "default_gains"]
+           "effective_inertia", "default_gains", "ADAPTATION_RATE", "ADAPTATION_SAMPLED", "reference_regressor",
+           "adaptation_rate", "default_gamma"]
 
 #: Largest gain (and gain bound) a task or a tuning may use: far beyond any gain a sampled loop can use, and
 #: finite in every product the tuner's cost forms (a gain of 1e308 overflows it).
@@ -25,6 +26,15 @@ DEFAULT_BANDWIDTH = {"ctc": 20.0, "pdg": 40.0, "pid": 40.0, "adaptive": 20.0, "s
 
 #: The reference samples `default_gains` looks at the mass matrix at, at most.
 DEFAULT_GAIN_SAMPLES = 401
+
+#: The default adaptation's fastest rate (`default_gamma`), as a multiple of the gains' bandwidth w: the coupled
+#: mode of the sliding variable and the estimate, ``lambda^2 + w lambda + a w = 0``, has the damping
+#: ``zeta = sqrt(w / a) / 2``, 0.1 at ``a = 25 w``.
+ADAPTATION_RATE = 25.0
+
+#: The default adaptation's fastest rate times the controller period, at most (`default_gamma`): half the bound 1
+#: of the sampled update (`rrr_sym.control.stability.check_adaptation_rate`).
+ADAPTATION_SAMPLED = 0.5
 
 
 @dataclass(frozen=True)
@@ -378,3 +388,126 @@ def default_gains(controller: str, model, trajectory, duration=None, bandwidth=N
     if controller == "pid":
         return Gains(1.4 * w**2 * m, 2.2 * w * m, 0.2 * w**3 * m)
     return Gains(w**2 * m, w * m)
+
+
+def reference_regressor(model, trajectory, columns, duration=None, samples: int = DEFAULT_GAIN_SAMPLES) -> np.ndarray:
+    """The adapted columns of the Slotine-Li regressor along the reference: ``Y_sl(q_d, qd_d, qd_d, qdd_d)[:, columns]``.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The controller's model.
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    columns : sequence of int
+        The m adapted entries of pi (`rrr_sym.control.Adaptation.resolve`'s ``columns``).
+    duration : float, optional
+        The run (s); default the trajectory's end plus 1 s.
+    samples : int
+        Evenly spaced times over ``[0, duration]``.
+
+    Returns
+    -------
+    ndarray, shape (samples, n, m)
+    """
+    if duration is None:
+        duration = float(getattr(trajectory, "t0", 0.0) + trajectory.duration) + 1.0
+    t = np.linspace(0.0, float(duration), max(int(samples), 2))
+    q, qd, qdd = (np.atleast_2d(np.asarray(v, dtype=float)) for v in trajectory.evaluate(t))
+    return np.asarray(model.regressor_sl(q, qd, qd, qdd), dtype=float)[:, :, list(columns)]
+
+
+def adaptation_rate(Y, Kd, gamma=1.0) -> np.ndarray:
+    """The adaptation's fastest rate (1/s) at each sample: ``lambda_max(Gamma Y^T Kd^-1 Y)``.
+
+    Parameters
+    ----------
+    Y : ndarray, shape (N, n, m)
+        `reference_regressor`.
+    Kd : array_like, shape (n,) or (K, n)
+        The derivative gains (> 0); of a schedule, each joint's smallest.
+    gamma : float or array_like, shape (m,)
+        The diagonal of Gamma.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Computed as ``lambda_max(Kd^-1/2 Y Gamma Y^T Kd^-1/2)`` (n x n, the
+        same nonzero eigenvalues); 0 where the move excites no adapted entry.
+    """
+    Kd = np.min(np.atleast_2d(np.asarray(Kd, dtype=float)), axis=0)
+    scale = 1.0 / np.sqrt(Kd)
+    gamma = np.broadcast_to(np.asarray(gamma, dtype=float).ravel(), (Y.shape[-1],))
+    with np.errstate(over="ignore", invalid="ignore"):
+        inner = np.einsum("tij,j,tkj->tik", Y, gamma, Y) * scale[None, :, None] * scale[None, None, :]
+        return np.maximum(np.linalg.eigvalsh(inner)[:, -1], 0.0)
+
+
+def default_gamma(model, trajectory, Kd, columns, control_rate, duration=None, bandwidth=None, regressor=None) \
+        -> float:
+    """The default adaptation gain of ``adaptive``: one Gamma for every adapted entry, from the arm, the move and Kd.
+
+    Parameters
+    ----------
+    model : rrr_sym.Model
+        The controller's model.
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    Kd : array_like, shape (n,) or (K, n)
+        The derivative gains in use (> 0).
+    columns : sequence of int
+        The adapted entries of pi.
+    control_rate : float
+        Hz.
+    duration : float, optional
+        The run (s); default the trajectory's end plus 1 s.
+    bandwidth : float, optional
+        ``w`` (rad/s) in place of ``DEFAULT_BANDWIDTH["adaptive"]``.
+    regressor : ndarray, optional
+        `reference_regressor`'s, if already computed.
+
+    Returns
+    -------
+    float
+        ``Gamma = a / max_t lambda_max(Y^T Kd^-1 Y)`` with
+        ``a = min(ADAPTATION_RATE w, ADAPTATION_SAMPLED / Ts)``; 1 when the
+        move excites no adapted entry (the estimate does not move along it).
+
+    Notes
+    -----
+    With ``pi~ = pi^ - pi`` the estimate's error, the sliding variable
+    follows ``M s' + (C + Kd) s = Y pi~`` and the estimate
+    ``pi~' = -Gamma Y^T s``.  Where ``s`` settles fast, ``s ~ Kd^-1 Y pi~``
+    and ``pi~' ~ -Gamma Y^T Kd^-1 Y pi~``: the adaptation's rates are the
+    eigenvalues of ``Gamma Y^T Kd^-1 Y``, its fastest ``a`` where the move
+    is fastest.  The default makes ``a`` along the move:
+
+    * at most ``ADAPTATION_RATE w`` (25 w, 500 /s at the default 20 rad/s):
+      one joint's ``s`` and the torque error ``r = Y pi~`` form the loop
+      ``lambda^2 + b lambda + a b = 0``, ``b = Kd / M ~ w``, damped at
+      ``zeta = sqrt(b / a) / 2``, 0.1 there;
+    * at most ``ADAPTATION_SAMPLED / Ts`` (half the sampled bound): held
+      over a period, ``s_{k+1} = s_k + Ts M^-1 (r_k - Kd s_k)``,
+      ``r_{k+1} = r_k - Ts Y Gamma Y^T s_k``, whose roots for one joint
+      are inside the unit circle only while ``Ts a < 1``.
+
+    One Gamma for all, not one per entry: the move's fastest direction
+    bounds the rates, and every other direction adapts more slowly.  A
+    Gamma per entry scaled to its own column of ``Y`` gives the entries the
+    move hardly excites a large gain, and off the reference (the measured
+    state) they drift.
+    """
+    w = DEFAULT_BANDWIDTH["adaptive"] if bandwidth is None else \
+        validate.number(bandwidth, "bandwidth", lo=0.0, lo_open=True, unit="rad/s")
+    control_rate = validate.number(control_rate, "control_rate", lo=0.0, lo_open=True, unit="Hz")
+    Kd = np.min(np.atleast_2d(np.asarray(Kd, dtype=float)), axis=0)
+    if not np.all(Kd > 0):
+        j = int(np.argmin(Kd > 0))
+        raise InputError(f"default gamma: Kd of joint {j + 1} is {Kd[j]:g}: the default adaptation gain needs Kd > 0 "
+                         "on every joint (the adaptation's rate is Gamma Y^T Kd^-1 Y); give gamma")
+    Y = reference_regressor(model, trajectory, columns, duration) if regressor is None else regressor
+    fastest = float(adaptation_rate(Y, Kd).max(initial=0.0))
+    if not np.isfinite(fastest):
+        raise InputError(f"default gamma: the regressor of {model.name} along the reference is not finite, so no "
+                         "adaptation gain follows from it; give gamma")
+    if fastest <= 0.0:
+        return 1.0
+    return float(min(min(ADAPTATION_RATE * w, ADAPTATION_SAMPLED * control_rate) / fastest, GAIN_MAX))

@@ -1,12 +1,12 @@
 """The options of the ``adaptive`` and ``smc`` controllers: `Adaptation` and `SlidingMode`."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .._core import validate
-from .gains import GAIN_MAX
+from .gains import GAIN_MAX, default_gamma
 from ..errors import InputError
 
 __all__ = ["ADAPT_SUBSETS", "subset_columns", "Adaptation", "SlidingMode"]
@@ -81,12 +81,14 @@ class Adaptation:
 
     Parameters
     ----------
-    gamma : float or array_like, shape (m,)
+    gamma : float or array_like, shape (m,), optional
         The diagonal of the adaptation gain ``Gamma`` (> 0, finite), one
         for every adapted entry or one per entry in the subset's order
         (kept as an array of shape (1,) or (m,)): an entry ``pi_j`` moves
         at ``-Gamma_j (Y_sl^T s)_j`` per second, so ``Gamma_j`` is in the
-        unit of ``pi_j`` squared per joule.
+        unit of ``pi_j`` squared per joule.  None (the default): from the
+        robot, the move and Kd (`rrr_sym.control.default_gamma`, resolved
+        by `for_gains`).
     subset : str or sequence of str
         The adapted entries of ``pi`` (`rrr_sym.Model.dynamic_parameter_names`):
         ``"all"`` (default), ``"inertial"`` (every link's 10 inertial
@@ -110,19 +112,20 @@ class Adaptation:
     adapted); a start outside the bounds is refused.
     """
 
-    gamma: object = 1.0
+    gamma: object = None
     subset: object = "all"
     bounds: object = None
 
     def __post_init__(self):
-        gamma = validate.reals(self.gamma, "adaptation: gamma", "a number > 0 or one per adapted entry")
-        if gamma.ndim > 1 or gamma.size == 0 or not np.all(np.isfinite(gamma)) or np.any(gamma <= 0) \
-                or np.any(gamma > GAIN_MAX):
-            raise InputError(f"adaptation: gamma: expected finite numbers in (0, {GAIN_MAX:g}] (one, or one per "
-                             f"adapted entry), got {validate.describe(self.gamma)}")
-        gamma = np.array(gamma, dtype=float).reshape(-1)  # one for all is kept as shape (1,)
-        gamma.setflags(write=False)
-        object.__setattr__(self, "gamma", gamma)
+        if self.gamma is not None:
+            gamma = validate.reals(self.gamma, "adaptation: gamma", "a number > 0 or one per adapted entry")
+            if gamma.ndim > 1 or gamma.size == 0 or not np.all(np.isfinite(gamma)) or np.any(gamma <= 0) \
+                    or np.any(gamma > GAIN_MAX):
+                raise InputError(f"adaptation: gamma: expected finite numbers in (0, {GAIN_MAX:g}] (one, or one per "
+                                 f"adapted entry), got {validate.describe(self.gamma)}")
+            gamma = np.array(gamma, dtype=float).reshape(-1)  # one for all is kept as shape (1,)
+            gamma.setflags(write=False)
+            object.__setattr__(self, "gamma", gamma)
         if not (isinstance(self.subset, str) or isinstance(self.subset, (list, tuple))):
             raise InputError(f"adaptation: subset: expected one of {', '.join(ADAPT_SUBSETS)} or a list of "
                              f"parameter names, got {validate.describe(self.subset)}")
@@ -158,7 +161,8 @@ class Adaptation:
         -------
         dict
             ``columns`` (m indices into pi), ``names`` (m), ``gamma``, ``lo``,
-            ``hi`` (m each), ``pi0`` (14 n: the controller model's pi).
+            ``hi`` (m each), ``pi0`` (14 n: the controller model's pi);
+            ``gamma`` None while it is the default (`for_gains` gives it).
 
         Raises
         ------
@@ -170,10 +174,10 @@ class Adaptation:
         columns = subset_columns(self.subset, names)
         m = len(columns)
         adapted = [names[k] for k in columns]
-        if self.gamma.size not in (1, m):
+        if self.gamma is not None and self.gamma.size not in (1, m):
             raise InputError(f"adaptation: gamma: expected one number or {m} (one per adapted entry: "
                              f"{', '.join(adapted[:4])}{' ...' if m > 4 else ''}), got {self.gamma.size}")
-        gamma = np.broadcast_to(self.gamma.ravel(), (m,)).copy()
+        gamma = None if self.gamma is None else np.broadcast_to(self.gamma.ravel(), (m,)).copy()
         lo = np.array([0.0 if _entry(name)[0] in _NONNEGATIVE else -np.inf for name in adapted])
         hi = np.full(m, np.inf)
         for name, (a, b) in self.bounds.items():
@@ -187,6 +191,34 @@ class Adaptation:
                 raise InputError(f"adaptation: bounds: {adapted[j]}: the controller model's value {pi0[k]:g} is "
                                  f"outside [{lo[j]:g}, {hi[j]:g}]; widen the bounds or correct the model")
         return {"columns": columns, "names": tuple(adapted), "gamma": gamma, "lo": lo, "hi": hi, "pi0": pi0}
+
+    def for_gains(self, model, trajectory, Kd, control_rate, duration=None, regressor=None) -> "Adaptation":
+        """These options with the default gamma resolved for these gains (itself when gamma is given).
+
+        Parameters
+        ----------
+        model : rrr_sym.Model
+            The controller's model.
+        trajectory : a trajectory of `rrr_sym.trajectory`
+        Kd : array_like, shape (n,) or (K, n)
+            The derivative gains of the run (of a schedule, each joint's smallest is used).
+        control_rate : float
+            Hz.
+        duration : float, optional
+            The run (s); default the trajectory's end plus 1 s.
+        regressor : ndarray, optional
+            `rrr_sym.control.reference_regressor` of the adapted columns, if already computed.
+
+        Returns
+        -------
+        Adaptation
+            With ``gamma`` one number, `rrr_sym.control.default_gamma`.
+        """
+        if self.gamma is not None:
+            return self
+        columns = subset_columns(self.subset, model.dynamic_parameter_names)
+        return replace(self, gamma=default_gamma(model, trajectory, Kd, columns, control_rate, duration,
+                                                 regressor=regressor))
 
 
 @dataclass(frozen=True)

@@ -76,14 +76,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._core import validate
-from .gains import Gains
+from .gains import Gains, adaptation_rate, reference_regressor
 from .laws import CONTROLLERS, INTEGRAL_CONTROLLERS
 from ..errors import InputError
 
 __all__ = ["StabilityWarning", "StabilityFinding", "characteristic_polynomial", "jury_stable",
            "largest_stable_gains", "loop_gain", "closed_loop_matrix", "continuous_matrix", "spectral_radius",
-           "check_gains", "check_sliding_rate",
-           "MAX_SAMPLES"]
+           "check_gains", "check_sliding_rate", "check_adaptation_rate", "largest_stable_gamma",
+           "ADAPTATION_FINDING", "MAX_SAMPLES"]
+
+#: How `check_adaptation_rate`'s message begins, so that a caller tells it from the gains' findings.
+ADAPTATION_FINDING = "the adaptation: "
 
 #: `check_gains` looks at the reference at most at this many evenly spaced times by default.
 MAX_SAMPLES = 4001
@@ -699,9 +702,9 @@ def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, dur
     error follows ``e' = -Lambda e`` on ``s = 0``.  Held over ``Ts``, the
     first is stable while ``Ts eig(M^-1 Kd_eff) < 2`` (``M`` the plant's, at
     the reference), the second while ``Lambda Ts < 2``, with ``Lambda = Kp /
-    Kd``.  A first-order check of the loop without the adaptation (the
-    adaptation moves slowly next to them), which `check_gains` does not
-    cover for these laws.
+    Kd``.  A first-order check of the loop without the adaptation
+    (`check_adaptation_rate` checks the loop with it), which `check_gains`
+    does not cover for these laws.
 
     Parameters
     ----------
@@ -722,9 +725,7 @@ def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, dur
         One message per joint and bound broken (empty if none).
     """
     Ts = 1.0 / validate.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
-    if duration is None:
-        duration = float(getattr(trajectory, "t0", 0.0) + trajectory.duration) + 1.0
-    times = np.linspace(0.0, float(duration), min(MAX_SAMPLES, int(round(duration * control_rate)) + 1))
+    times = _reference_times(trajectory, control_rate, duration)
     Kd = gains.Kd + (0.0 if switching is None else switching[0] / switching[1])
     inverse = np.linalg.inv(plant.mass_matrix(np.atleast_2d(trajectory.evaluate(times)[0])))
     scaled = Ts * inverse * Kd[None, None, :]                       # Ts M^-1 Kd_eff, Kd_eff on the columns
@@ -745,3 +746,137 @@ def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, dur
                    f"{lam[j] * Ts:.3g}, not below 2, so the error on s = 0 is not stable sampled; lower Kp or raise "
                    "Kd")
     return tuple(out)
+
+
+def _reference_times(trajectory, control_rate: float, duration) -> np.ndarray:
+    """The reference times `check_sliding_rate` and `check_adaptation_rate` look at."""
+    if duration is None:
+        duration = float(getattr(trajectory, "t0", 0.0) + trajectory.duration) + 1.0
+    return np.linspace(0.0, float(duration), max(2, min(MAX_SAMPLES, int(round(duration * control_rate)) + 1)))
+
+
+def _adaptation_radius(inverse, Y, Kd, gamma, Ts) -> np.ndarray:
+    """Per sample, the spectral radius of the sampled loop of s and the torque error ``r = Y pi~``."""
+    n = Kd.shape[0]
+    eye = np.broadcast_to(np.eye(n), inverse.shape)
+    spring = np.einsum("tij,j,tkj->tik", Y, gamma, Y)                 # Y Gamma Y^T
+    top = np.concatenate([eye - Ts * inverse * Kd[None, None, :], Ts * inverse], axis=2)
+    bottom = np.concatenate([-Ts * spring, eye], axis=2)
+    with np.errstate(over="ignore", invalid="ignore"):
+        loop = np.concatenate([top, bottom], axis=1)
+        finite = np.isfinite(loop).all(axis=(1, 2))
+        out = np.full(len(loop), np.inf)
+        out[finite] = np.abs(np.linalg.eigvals(loop[finite])).max(axis=1)
+    return out
+
+
+def _adaptation_loop(plant, controller_model, trajectory, gains: Gains, columns, gamma, control_rate, duration):
+    """``(times, Ts, M^-1, Y, Kd, gamma, s_stable)`` of `check_adaptation_rate` along the reference."""
+    Ts = 1.0 / validate.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
+    times = _reference_times(trajectory, control_rate, duration)
+    Y = reference_regressor(controller_model, trajectory, columns, times[-1], len(times))
+    inverse = np.linalg.inv(plant.mass_matrix(np.atleast_2d(trajectory.evaluate(times)[0])))
+    Kd = np.asarray(gains.Kd, dtype=float)
+    gamma = np.broadcast_to(np.asarray(gamma, dtype=float).ravel(), (Y.shape[-1],))
+    alone = np.abs(np.linalg.eigvals(np.eye(Kd.shape[0]) - Ts * inverse * Kd[None, None, :])).max(axis=1)
+    return times, Ts, inverse, Y, Kd, gamma, alone <= 1.0 + _MARGINAL
+
+
+def largest_stable_gamma(plant, controller_model, trajectory, gains: Gains, columns, gamma, control_rate: float,
+                         duration=None) -> float:
+    """The largest factor ``f <= 1`` for which ``f Gamma`` keeps the sampled loop of s and the estimate stable.
+
+    Parameters
+    ----------
+    plant, controller_model, trajectory, gains, columns, gamma, control_rate, duration
+        As `check_adaptation_rate`.
+
+    Returns
+    -------
+    float
+        1 when ``Gamma`` itself is stable (at every sample where the loop on
+        s alone is); found by bisection to 1e-4 relative on 200 of the
+        samples and the worst; nan when no factor down to 1e-12 is.
+    """
+    times, Ts, inverse, Y, Kd, gamma, usable = _adaptation_loop(plant, controller_model, trajectory, gains, columns,
+                                                                gamma, control_rate, duration)
+    if not usable.any():
+        return math.nan
+    inverse, Y = inverse[usable], Y[usable]
+    rho = _adaptation_radius(inverse, Y, Kd, gamma, Ts)
+    if rho.max() <= 1.0 + _MARGINAL:
+        return 1.0
+    pick = np.unique(np.append(np.linspace(0, len(rho) - 1, min(len(rho), 200)).astype(int), np.argmax(rho)))
+    inverse, Y = inverse[pick], Y[pick]
+
+    def stable(f):
+        return _adaptation_radius(inverse, Y, Kd, f * gamma, Ts).max() <= 1.0 + _MARGINAL
+
+    if not stable(1e-12):
+        return math.nan
+    low, high = 1e-12, 1.0
+    while high / low > 1.0 + _BISECTION_TOLERANCE:
+        mid = math.sqrt(low * high)
+        low, high = (mid, high) if stable(mid) else (low, mid)
+    return float(low)
+
+
+def check_adaptation_rate(plant, controller_model, trajectory, gains: Gains, columns, gamma, control_rate: float,
+                          duration=None) -> tuple:
+    """The sampled-loop bound of the ``adaptive`` law's estimate that ``Gamma`` breaks along the reference, as a message.
+
+    With ``pi~`` the estimate's error and ``r = Y pi~`` the torque error it
+    makes (``Y = Y_sl(q_d, qd_d, qd_d, qdd_d)[:, columns]`` of the
+    controller's model), the law held over a period ``Ts`` gives::
+
+        s_{k+1} = s_k + Ts M^-1 (r_k - Kd s_k),    r_{k+1} = r_k - Ts Y Gamma Y^T s_k
+
+    (``M`` the plant's), stable while the spectral radius of that 2n-square
+    matrix is below 1.  For one joint the roots stay inside the unit circle
+    while ``Ts a < 1``, ``a = Gamma Y^T Kd^-1 Y`` the adaptation's rate
+    (`rrr_sym.control.adaptation_rate`), and the loop on s alone is stable
+    (`check_sliding_rate`).  Samples where the loop on s alone is unstable
+    are `check_sliding_rate`'s to report, and are left out here.
+
+    Parameters
+    ----------
+    plant, controller_model : rrr_sym.Model
+        The arm simulated and the controller's model of it.
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    gains : rrr_sym.control.Gains
+    columns : sequence of int
+        The adapted entries of pi.
+    gamma : array_like, shape (m,) or (1,)
+        The diagonal of Gamma.
+    control_rate : float
+        The controller rate (Hz).
+    duration : float, optional
+        The simulated time (s); default the trajectory's end plus 1 s.
+
+    Returns
+    -------
+    tuple of str
+        One message (empty if stable): when it becomes unstable, the largest
+        ``Ts lambda_max(Gamma Y^T Kd^-1 Y)`` and spectral radius, and the
+        largest stable Gamma (`largest_stable_gamma`).
+    """
+    times, Ts, inverse, Y, Kd, gamma, usable = _adaptation_loop(plant, controller_model, trajectory, gains, columns,
+                                                                gamma, control_rate, duration)
+    rho = np.where(usable, _adaptation_radius(inverse, Y, Kd, gamma, Ts), 0.0)
+    bad = rho > 1.0 + _MARGINAL
+    if not bad.any():
+        return ()
+    rate = Ts * adaptation_rate(Y[usable], Kd, gamma).max()
+    f = largest_stable_gamma(plant, controller_model, trajectory, gains, columns, gamma, control_rate, duration)
+    one = bool(np.all(gamma == gamma[0]))
+    given = f"Gamma = {gamma[0]:.4g}" if one else f"Gamma (per entry, {gamma.min():.4g} to {gamma.max():.4g})"
+    if not math.isfinite(f):
+        largest = "no smaller Gamma is stable"
+    elif one:
+        largest = f"the largest stable Gamma along the move is {f * gamma[0]:.4g}"
+    else:
+        largest = f"the largest stable Gamma along the move is {f:.4g} times the given"
+    return (f"{ADAPTATION_FINDING}{given} at {control_rate:.4g} Hz is beyond the sampled loop's bound on s and the "
+            f"estimate from t = {times[int(np.argmax(bad))]:.3g} s (Ts lambda_max(Gamma Y^T Kd^-1 Y) up to "
+            f"{rate:.3g}, stable below about 1; spectral radius {rho.max():.5g} > 1); {largest}; lower gamma or "
+            "raise the control rate",)

@@ -9,7 +9,8 @@ import numpy as np
 from .._core.validate import choice, describe, integer, vector
 from ..control import (CONTROLLERS, DEFAULT_BANDWIDTH, REGRESSOR_CONTROLLERS, Gains, GainSchedule, check_integral,
                        check_sliding_gains, default_gains)
-from ..control.stability import StabilityWarning, check_gains, check_sliding_rate
+from ..control.stability import (ADAPTATION_FINDING, StabilityWarning, check_adaptation_rate, check_gains,
+                                 check_sliding_rate, largest_stable_gamma)
 from ..errors import InputError
 from ..model import Model
 from ..trajectory import check_trajectory
@@ -20,7 +21,8 @@ from .position_limits import check_reference, position_limits_mode, warn_beyond
 from .reference_loop import python_loop
 from .result import joint_types
 
-__all__ = ["simulate", "check_schedule", "stability_findings", "stable_default_gains", "gains_text"]
+__all__ = ["simulate", "check_schedule", "stability_findings", "stable_default_gains", "stable_default_gamma",
+           "gains_text"]
 
 
 def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, duration=None,
@@ -76,7 +78,10 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
         is more bytes than this; default `memory_limit()` (2 GiB or half the
         machine's memory).
     adaptation : rrr_sym.control.Adaptation, optional
-        The options of ``"adaptive"`` (default ``Adaptation()``); refused with another controller.
+        The options of ``"adaptive"`` (default ``Adaptation()``); refused with another controller.  Its
+        gamma None (the default) is `rrr_sym.control.default_gamma` of the
+        gains; a run whose sampled adaptation is unstable with it is
+        refused, with a gamma to give (`stable_default_gamma`).
     sliding_mode : rrr_sym.control.SlidingMode, optional
         The options of ``"smc"`` (default ``SlidingMode()``); refused with another controller.
     gains : rrr_sym.control.Gains or rrr_sym.control.GainSchedule, optional
@@ -99,7 +104,8 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
     SimulationResult
         Its ``stability`` lists the messages of the stability check
         (empty if none, and for a controller of the user's own; for
-        ``adaptive`` and ``smc``, `rrr_sym.control.stability.check_sliding_rate`'s).
+        ``adaptive`` and ``smc``, `rrr_sym.control.stability.check_sliding_rate`'s
+        and for ``adaptive`` `rrr_sym.control.stability.check_adaptation_rate`'s).
 
     Warns
     -----
@@ -182,19 +188,30 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
         rng = np.random.default_rng(seed)
         noise = rng.standard_normal((K + 1, 2 * n)) * np.repeat([sigma_q, sigma_qd], n)
     switching = None  # smc's (K, phi), resolved once for the stability check and the Python loop
+    chosen = adaptation  # gamma None: the default, from these gains
+    if adaptation is not None:
+        adaptation = adaptation.for_gains(controller_model, trajectory, gains.Kd, control_rate, K * Ts)
     if callable(controller):
         findings = ()
     else:
         findings, switching = stability_findings(plant, controller_model, trajectory, controller, gains, Ts, K * Ts,
-                                                 sliding_mode)
-    if defaulted and findings and not callable(controller):
-        stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, K * Ts, sliding_mode)
+                                                 sliding_mode, adaptation)
+    adapting = [f for f in findings if f.startswith(ADAPTATION_FINDING)]
+    if defaulted and len(findings) > len(adapting) and not callable(controller):
+        stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, K * Ts, sliding_mode,
+                                      chosen)
         raise InputError(f"{'Kd' if Kp is not None else 'Kp' if Kd is not None else 'Kp, Kd'}: the default gains of "
                          f"{controller} for {model.name} ({gains_text(gains, '=')}) make the sampled loop unstable "
-                         f"here: {findings[0]}; "
+                         f"here: {[f for f in findings if f not in adapting][0]}; "
                          + (f"give {gains_text(stable, '=')} (the defaults' design, slowed down until stable "
                             "along this reference), or gains of your own" if stable is not None else
                             "no slower version of the defaults' design is stable: give gains of your own"))
+    if chosen is not None and chosen.gamma is None and adapting:
+        stable = stable_default_gamma(plant, controller_model, trajectory, gains, adaptation, Ts, K * Ts)
+        raise InputError(f"adaptation: gamma: the default Gamma of adaptive for {model.name} "
+                         f"({adaptation.gamma[0]:.4g}) makes the sampled loop unstable here: {adapting[0]}; "
+                         + (f"give Adaptation(gamma={stable:.4g}) (half the largest stable), or a gamma of your own"
+                            if stable is not None else "no smaller Gamma is stable: give other gains"))
     for finding in findings:
         warnings.warn(StabilityWarning(finding), stacklevel=2)
     if callable(controller) or backend == "python" or integrator == "adaptive":
@@ -240,7 +257,7 @@ def check_schedule(plant, controller_model, trajectory, controller, gains, contr
 
 
 def stability_findings(plant, controller_model, trajectory, controller: str, gains, Ts: float, duration: float,
-                       sliding_mode=None) -> tuple:
+                       sliding_mode=None, adaptation=None) -> tuple:
     """The stability check of a built-in controller's gains before a run, and smc's switching terms.
 
     Parameters
@@ -254,12 +271,17 @@ def stability_findings(plant, controller_model, trajectory, controller: str, gai
         The controller period and the run's length (s).
     sliding_mode : rrr_sym.control.SlidingMode, optional
         The options of ``smc``.
+    adaptation : rrr_sym.control.Adaptation, optional
+        The options of ``adaptive`` (its default gamma resolved for ``gains``).
 
     Returns
     -------
     findings : tuple of str
         `check_schedule`'s messages, or for ``adaptive`` and ``smc``
-        `rrr_sym.control.stability.check_sliding_rate`'s; empty when stable.
+        `rrr_sym.control.stability.check_sliding_rate`'s, and for
+        ``adaptive`` with ``adaptation``
+        `rrr_sym.control.stability.check_adaptation_rate`'s (starting with
+        `rrr_sym.control.stability.ADAPTATION_FINDING`); empty when stable.
     switching : tuple ``(K, phi)`` or None
         ``smc``'s reaching gain and boundary layer.
     """
@@ -267,16 +289,47 @@ def stability_findings(plant, controller_model, trajectory, controller: str, gai
         return tuple(check_schedule(plant, controller_model, trajectory, controller, gains, 1.0 / Ts, duration)), None
     switching = None if sliding_mode is None else \
         sliding_mode.resolve(controller_model, trajectory, duration, Ts, gains.Kd)
-    findings = tuple(check_sliding_rate(plant, trajectory, g, 1.0 / Ts, duration=duration, switching=switching)
-                     for g in gain_segments(gains))
+    findings = [check_sliding_rate(plant, trajectory, g, 1.0 / Ts, duration=duration, switching=switching)
+                for g in gain_segments(gains)]
+    if adaptation is not None and controller == "adaptive":
+        adaptation = adaptation.for_gains(controller_model, trajectory, gains.Kd, 1.0 / Ts, duration)
+        columns = adaptation.resolve(controller_model)["columns"]
+        findings += [check_adaptation_rate(plant, controller_model, trajectory, g, columns, adaptation.gamma,
+                                           1.0 / Ts, duration) for g in gain_segments(gains)]
     return tuple(dict.fromkeys(f for group in findings for f in group)), switching
 
 
+def stable_default_gamma(plant, controller_model, trajectory, gains, adaptation, Ts: float, duration: float):
+    """Half the largest stable Gamma (`rrr_sym.control.stability.largest_stable_gamma`) for these gains.
+
+    Parameters
+    ----------
+    plant, controller_model : rrr_sym.Model
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    gains : Gains or GainSchedule
+    adaptation : rrr_sym.control.Adaptation
+        With its gamma resolved (`rrr_sym.control.Adaptation.for_gains`), one number.
+    Ts, duration : float
+        The controller period and the run's length (s).
+
+    Returns
+    -------
+    float or None
+        None when no Gamma down to 1e-12 of it is stable (the loop on s alone is not).
+    """
+    columns = adaptation.resolve(controller_model)["columns"]
+    f = min(largest_stable_gamma(plant, controller_model, trajectory, g, columns, adaptation.gamma, 1.0 / Ts,
+                                 duration) for g in gain_segments(gains))
+    return None if not np.isfinite(f) else 0.5 * f * float(adaptation.gamma[0])
+
+
 def stable_default_gains(plant, controller_model, trajectory, controller: str, Ts: float, duration: float,
-                         sliding_mode=None):
+                         sliding_mode=None, adaptation=None):
     """The default gains' design (`rrr_sym.control.default_gains`) at a bandwidth low enough to be stable.
 
-    The bandwidth is lowered from `rrr_sym.control.DEFAULT_BANDWIDTH` by
+    A gamma the user gave is not the defaults' to answer for: the check
+    leaves the adaptation out then (its finding warns).  The bandwidth is
+    lowered from `rrr_sym.control.DEFAULT_BANDWIDTH` by
     20 % steps to the first whose sampled loop passes `stability_findings`
     along the reference, and halved (a margin, as the tuner's
     `rrr_sym.tune.STABILITY_MARGIN`: a loop just inside the bound is stable
@@ -294,16 +347,21 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
         The controller period and the run's length (s).
     sliding_mode : rrr_sym.control.SlidingMode, optional
         The options of ``smc``.
+    adaptation : rrr_sym.control.Adaptation, optional
+        The options of ``adaptive``; a default gamma follows each trial's gains.
 
     Returns
     -------
     Gains or None
         None when no bandwidth down to 1e-4 of the default is stable.
     """
+    if adaptation is not None and adaptation.gamma is not None:
+        adaptation = None
+
     def stable(gains) -> bool:
         try:
             return not stability_findings(plant, controller_model, trajectory, controller, gains, Ts, duration,
-                                          sliding_mode)[0]
+                                          sliding_mode, adaptation)[0]
         except InputError:  # smc: no room for the boundary layer at this Kd
             return False
 

@@ -22,7 +22,7 @@ import numpy as np
 from .._core.validate import choice, describe, integer, states, vector
 from ..control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, Gains, GainSchedule, \
     check_integral, check_sliding_gains, control_law, controller_terms, integrate_error, regressor_law, \
-    scheduled_gains
+    default_gamma, reference_regressor, scheduled_gains
 from ..errors import InputError
 from ..model import native
 from ..model.folded import folded_functions
@@ -80,7 +80,8 @@ class ClosedLoop(BatchRuns):
         is more bytes than this; default `memory_limit()`.
     adaptation : rrr_sym.control.Adaptation, optional
         The ``adaptive`` controller's options (default ``Adaptation()``);
-        refused with another controller.
+        refused with another controller.  A default gamma (None) is
+        `rrr_sym.control.default_gamma` of each run's gains (`law_values`).
     sliding_mode : rrr_sym.control.SlidingMode, optional
         The ``smc`` controller's options (default ``SlidingMode()``);
         refused with another controller.
@@ -141,6 +142,7 @@ class ClosedLoop(BatchRuns):
         self.Ts, self.substeps, self.K = controller_periods(duration, control_rate, dt)
         self.adaptation, self.sliding_mode = law_options(controller, adaptation, sliding_mode)
         self.adapted = self.adaptation.resolve(controller_model) if self.adaptation is not None else None
+        self._adapted_regressor = None  # the reference's regressor of a default gamma, computed at its first use
         self._smc_terms = None if self.sliding_mode is None else \
             self.sliding_mode.reference_terms(controller_model, trajectory, self.K * self.Ts)
         self.outputs = OUTPUTS + ((ADAPTIVE_OUTPUT,) if self.adapted is not None else ())
@@ -238,8 +240,15 @@ class ClosedLoop(BatchRuns):
         -------
         dict of name to ndarray (empty for ctc, pdg, pid)
         """
-        if self.adapted is not None:
+        if self.adapted is not None and self.adapted["gamma"] is not None:
             return {"gamma": self.adapted["gamma"]}
+        if self.adapted is not None:  # the default, from these gains (`rrr_sym.control.default_gamma`)
+            if self._adapted_regressor is None:
+                self._adapted_regressor = reference_regressor(self.controller_model, self.trajectory,
+                                                              self.adapted["columns"], self.K * self.Ts)
+            gamma = default_gamma(self.controller_model, self.trajectory, gains.Kd, self.adapted["columns"],
+                                  1.0 / self.Ts, self.K * self.Ts, regressor=self._adapted_regressor)
+            return {"gamma": np.full(len(self.adapted["columns"]), gamma)}
         if self.sliding_mode is not None:
             K, phi = self.sliding_mode.resolve(self.controller_model, self.trajectory, self.K * self.Ts, self.Ts,
                                                gains.Kd, terms=self._smc_terms)
