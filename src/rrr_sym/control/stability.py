@@ -755,31 +755,38 @@ def _reference_times(trajectory, control_rate: float, duration) -> np.ndarray:
     return np.linspace(0.0, float(duration), max(2, min(MAX_SAMPLES, int(round(duration * control_rate)) + 1)))
 
 
-def _adaptation_radius(inverse, Y, Kd, gamma, Ts) -> np.ndarray:
-    """Per sample, the spectral radius of the sampled loop of s and the torque error ``r = Y pi~``."""
-    n = Kd.shape[0]
-    eye = np.broadcast_to(np.eye(n), inverse.shape)
-    spring = np.einsum("tij,j,tkj->tik", Y, gamma, Y)                 # Y Gamma Y^T
-    top = np.concatenate([eye - Ts * inverse * Kd[None, None, :], Ts * inverse], axis=2)
-    bottom = np.concatenate([-Ts * spring, eye], axis=2)
+def _adaptation_radius(loop: dict, gamma) -> np.ndarray:
+    """Per sample, the spectral radius of the sampled loop of ``(x, v, r)`` (`check_adaptation_rate`)."""
+    inverse, G, Y, Kd, lam, Ts = (loop[key] for key in ("inverse", "G", "Y", "Kd", "lam", "Ts"))
+    eye, zero = np.broadcast_to(np.eye(Kd.shape[0]), inverse.shape), np.zeros(inverse.shape)
+    spring = np.einsum("tij,j,tkj->tik", Y, np.broadcast_to(gamma, (Y.shape[-1],)), Y)   # Y Gamma Y^T
+    damper = inverse * Kd[None, None, :]                                                  # M^-1 Kd
+    ux, uv = -damper * lam[None, None, :], -G * lam[None, None, :] - damper               # u = ux x + uv v + M^-1 r
+    rows = [np.concatenate([eye + Ts**2 / 2 * ux, Ts * eye + Ts**2 / 2 * uv, Ts**2 / 2 * inverse], axis=2),
+            np.concatenate([Ts * ux, eye + Ts * uv, Ts * inverse], axis=2),
+            np.concatenate([-Ts * spring * lam[None, None, :], -Ts * spring, eye + zero], axis=2)]
     with np.errstate(over="ignore", invalid="ignore"):
-        loop = np.concatenate([top, bottom], axis=1)
-        finite = np.isfinite(loop).all(axis=(1, 2))
-        out = np.full(len(loop), np.inf)
-        out[finite] = np.abs(np.linalg.eigvals(loop[finite])).max(axis=1)
+        matrix = np.concatenate(rows, axis=1)
+        finite = np.isfinite(matrix).all(axis=(1, 2))
+        out = np.full(len(matrix), np.inf)
+        out[finite] = np.abs(np.linalg.eigvals(matrix[finite])).max(axis=1)
     return out
 
 
-def _adaptation_loop(plant, controller_model, trajectory, gains: Gains, columns, gamma, control_rate, duration):
-    """``(times, Ts, M^-1, Y, Kd, gamma, s_stable)`` of `check_adaptation_rate` along the reference."""
+def _adaptation_loop(plant, controller_model, trajectory, gains: Gains, columns, control_rate, duration) -> dict:
+    """The terms of `check_adaptation_rate`'s loop along the reference, and where the loop without adaptation
+    is stable (``usable``)."""
     Ts = 1.0 / validate.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
     times = _reference_times(trajectory, control_rate, duration)
-    Y = reference_regressor(controller_model, trajectory, columns, times[-1], len(times))
-    inverse = np.linalg.inv(plant.mass_matrix(np.atleast_2d(trajectory.evaluate(times)[0])))
-    Kd = np.asarray(gains.Kd, dtype=float)
-    gamma = np.broadcast_to(np.asarray(gamma, dtype=float).ravel(), (Y.shape[-1],))
-    alone = np.abs(np.linalg.eigvals(np.eye(Kd.shape[0]) - Ts * inverse * Kd[None, None, :])).max(axis=1)
-    return times, Ts, inverse, Y, Kd, gamma, alone <= 1.0 + _MARGINAL
+    q = np.atleast_2d(np.asarray(trajectory.evaluate(times)[0], dtype=float))
+    loop = {"times": times, "Ts": Ts, "Kd": np.asarray(gains.Kd, dtype=float),
+            "lam": np.divide(gains.Kp, gains.Kd, out=np.zeros(gains.Kp.shape), where=gains.Kd > 0),
+            "inverse": loop_gain(plant, controller_model, "pdg", q), "G": loop_gain(plant, controller_model, "ctc", q),
+            "Y": reference_regressor(controller_model, trajectory, columns, times[-1], len(times))}
+    finite = np.isfinite(loop["inverse"]).all(axis=(1, 2)) & np.isfinite(loop["G"]).all(axis=(1, 2))
+    loop.update({key: loop[key][finite] for key in ("times", "inverse", "G", "Y")})
+    loop["usable"] = _adaptation_radius(loop, 0.0) <= 1.0 + _MARGINAL
+    return loop
 
 
 def largest_stable_gamma(plant, controller_model, trajectory, gains: Gains, columns, gamma, control_rate: float,
@@ -798,19 +805,20 @@ def largest_stable_gamma(plant, controller_model, trajectory, gains: Gains, colu
         s alone is); found by bisection to 1e-4 relative on 200 of the
         samples and the worst; nan when no factor down to 1e-12 is.
     """
-    times, Ts, inverse, Y, Kd, gamma, usable = _adaptation_loop(plant, controller_model, trajectory, gains, columns,
-                                                                gamma, control_rate, duration)
+    loop = _adaptation_loop(plant, controller_model, trajectory, gains, columns, control_rate, duration)
+    gamma = np.asarray(gamma, dtype=float).ravel()
+    usable = loop.pop("usable")
     if not usable.any():
         return math.nan
-    inverse, Y = inverse[usable], Y[usable]
-    rho = _adaptation_radius(inverse, Y, Kd, gamma, Ts)
+    loop.update({key: loop[key][usable] for key in ("times", "inverse", "G", "Y")})
+    rho = _adaptation_radius(loop, gamma)
     if rho.max() <= 1.0 + _MARGINAL:
         return 1.0
     pick = np.unique(np.append(np.linspace(0, len(rho) - 1, min(len(rho), 200)).astype(int), np.argmax(rho)))
-    inverse, Y = inverse[pick], Y[pick]
+    loop.update({key: loop[key][pick] for key in ("times", "inverse", "G", "Y")})
 
     def stable(f):
-        return _adaptation_radius(inverse, Y, Kd, f * gamma, Ts).max() <= 1.0 + _MARGINAL
+        return _adaptation_radius(loop, f * gamma).max() <= 1.0 + _MARGINAL
 
     if not stable(1e-12):
         return math.nan
@@ -825,18 +833,21 @@ def check_adaptation_rate(plant, controller_model, trajectory, gains: Gains, col
                           duration=None) -> tuple:
     """The sampled-loop bound of the ``adaptive`` law's estimate that ``Gamma`` breaks along the reference, as a message.
 
-    With ``pi~`` the estimate's error and ``r = Y pi~`` the torque error it
-    makes (``Y = Y_sl(q_d, qd_d, qd_d, qdd_d)[:, columns]`` of the
-    controller's model), the law held over a period ``Ts`` gives::
+    With ``x = q - q_d`` the error, ``v = x'``, ``s = v + Lambda x``,
+    ``pi~`` the estimate's error and ``r = Y pi~`` the torque error it makes
+    (``Y = Y_sl(q_d, qd_d, qd_d, qdd_d)[:, columns]`` of the controller's
+    model), the law held over a period ``Ts`` (the module Notes' ZOH double
+    integrator) gives::
 
-        s_{k+1} = s_k + Ts M^-1 (r_k - Kd s_k),    r_{k+1} = r_k - Ts Y Gamma Y^T s_k
+        x'' = u_k = -G Lambda v_k - M^-1 Kd s_k + M^-1 r_k,    r_{k+1} = r_k - Ts Y Gamma Y^T s_k
 
-    (``M`` the plant's), stable while the spectral radius of that 2n-square
-    matrix is below 1.  For one joint the roots stay inside the unit circle
-    while ``Ts a < 1``, ``a = Gamma Y^T Kd^-1 Y`` the adaptation's rate
-    (`rrr_sym.control.adaptation_rate`), and the loop on s alone is stable
-    (`check_sliding_rate`).  Samples where the loop on s alone is unstable
-    are `check_sliding_rate`'s to report, and are left out here.
+    (``M`` the plant's, ``G = M^-1 M^``), a 3n-square loop, stable while its
+    spectral radius is below 1.  For one joint with an exact model and the
+    error settled (``s ~ r / Kd``), the estimate moves at the rate
+    ``a = Gamma Y^T Kd^-1 Y`` (`rrr_sym.control.adaptation_rate`) and the
+    roots stay inside the unit circle while ``Ts a < 1``.  Samples where the
+    loop is unstable without the adaptation (``Gamma = 0``) are the gains'
+    to answer for, and are left out here.
 
     Parameters
     ----------
@@ -860,13 +871,14 @@ def check_adaptation_rate(plant, controller_model, trajectory, gains: Gains, col
         ``Ts lambda_max(Gamma Y^T Kd^-1 Y)`` and spectral radius, and the
         largest stable Gamma (`largest_stable_gamma`).
     """
-    times, Ts, inverse, Y, Kd, gamma, usable = _adaptation_loop(plant, controller_model, trajectory, gains, columns,
-                                                                gamma, control_rate, duration)
-    rho = np.where(usable, _adaptation_radius(inverse, Y, Kd, gamma, Ts), 0.0)
+    loop = _adaptation_loop(plant, controller_model, trajectory, gains, columns, control_rate, duration)
+    gamma = np.broadcast_to(np.asarray(gamma, dtype=float).ravel(), (loop["Y"].shape[-1],))
+    rho = np.where(loop["usable"], _adaptation_radius(loop, gamma), 0.0)
     bad = rho > 1.0 + _MARGINAL
     if not bad.any():
         return ()
-    rate = Ts * adaptation_rate(Y[usable], Kd, gamma).max()
+    times = loop["times"]
+    rate = loop["Ts"] * adaptation_rate(loop["Y"][loop["usable"]], loop["Kd"], gamma).max()
     f = largest_stable_gamma(plant, controller_model, trajectory, gains, columns, gamma, control_rate, duration)
     one = bool(np.all(gamma == gamma[0]))
     given = f"Gamma = {gamma[0]:.4g}" if one else f"Gamma (per entry, {gamma.min():.4g} to {gamma.max():.4g})"

@@ -46,7 +46,7 @@ reference against the joint limits, their warning, the end stops), `loop` and `b
 from __future__ import annotations
 
 from .checks import DIVERGENCE_BOUND, SimulationDiverged
-from .front import gains_text, simulate, stability_findings, stable_default_gains
+from .front import gains_text, simulate, stability_findings, stable_default_gains, stable_default_gamma
 from .graph import MAX_PERIODS, REPEAT_BASE, available_memory, controller_periods, estimate_memory, gain_segments, \
     memory_limit, repeat, rk4_step
 from .loop import MAX_SEGMENTS, ClosedLoop
@@ -61,6 +61,7 @@ __all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "ParameterMap
            "memory_limit", "available_memory", "DIVERGENCE_BOUND", "OUTPUTS", "ADAPTIVE_OUTPUT", "METRIC_OUTPUTS",
            "METRICS",
            "STUDY_METRICS", "Metric", "SETTLING_TOLERANCE", "CHATTER_WINDOW", "CHATTER_SHARE", "CHATTER_FLOOR",
-           "LoopState", "stability_findings", "stable_default_gains", "gains_text", "rk4_step", "repeat",
+           "LoopState", "stability_findings", "stable_default_gains", "stable_default_gamma", "gains_text",
+           "rk4_step", "repeat",
            "controller_periods", "gain_segments", "REPEAT_BASE", "MAX_SEGMENTS", "MAX_PERIODS", "POSITION_LIMITS",
            "PositionLimitWarning"]

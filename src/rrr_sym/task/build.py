@@ -17,7 +17,8 @@ import numpy as np
 import rrr_sym
 
 from ..control import ADAPT_SUBSETS, Adaptation, Gains, SlidingMode, default_gains
-from ..simulate import gains_text, stability_findings, stable_default_gains
+from ..control.stability import ADAPTATION_FINDING
+from ..simulate import gains_text, stability_findings, stable_default_gains, stable_default_gamma
 from ..identify import read_parameters
 from ..trajectory.ik import is_rrr_arm, rrr_ik_all, wrap_angle
 from ..plan import read_plan
@@ -158,8 +159,11 @@ def task_gains(task: Mapping, where: Where | None, plant, controller_model, traj
     plant (`rrr_sym.simulate.stability_findings`: a low control rate, a
     plant far from the model), the task is refused with the flags of gains
     that are stable (`rrr_sym.simulate.stable_default_gains`): gains the
-    user did not choose never run unstable.  Gains the user gave are checked
-    by the run, which warns.
+    user did not choose never run unstable.  The same for the ``adaptive``
+    law's default ``gamma`` (`rrr_sym.control.default_gamma` of the gains):
+    refused, when its sampled adaptation is unstable, with ``--gamma`` to
+    give (`rrr_sym.simulate.stable_default_gamma`).  Gains and a gamma the
+    user gave are checked by the run, which warns.
 
     Parameters
     ----------
@@ -175,34 +179,49 @@ def task_gains(task: Mapping, where: Where | None, plant, controller_model, traj
     Raises
     ------
     TaskError
-        Default gains whose sampled loop is unstable, with stable ones to give.
+        Default gains (or a default gamma) whose sampled loop is unstable, with stable ones to give.
     """
     names = (("kp", "Kp"), ("kd", "Kd"), ("ki", "Ki"))
     missing = [name for name, _ in names if task.get(name) is None]
-    if not missing:
-        return Gains(task["kp"], task["kd"], task["ki"])
     controller, Ts = task["controller"], 1.0 / task["control_rate"]
+    adaptation = law_options(task, where, controller_model, trajectory)["adaptation"] \
+        if controller == "adaptive" else None
+    gamma_default = adaptation is not None and adaptation.gamma is None
+    if not missing and not gamma_default:
+        return Gains(task["kp"], task["kd"], task["ki"])
     duration = round(task["duration"] / Ts) * Ts
-    base = default_gains(controller, controller_model, trajectory, duration)
+    base = default_gains(controller, controller_model, trajectory, duration) if missing else None
     gains = Gains(*(getattr(base, label) if task.get(name) is None else task[name] for name, label in names))
-    blame = where.blame(*missing) if where is not None else " / ".join(flag_of(name) for name in missing)
     sliding_mode = _sliding_mode(task) if controller == "smc" else None
     if "kd" not in missing:  # the sliding mode's layer refuses the user's Kd in its own words
         law_options(task, where, controller_model, trajectory, gains)
     try:
         findings, _ = stability_findings(plant, controller_model, trajectory, controller, gains, Ts, duration,
-                                         sliding_mode)
+                                         sliding_mode, adaptation)
     except ValueError as exc:  # smc's default boundary layer has no room at these gains
         findings = (str(exc).removeprefix("sliding_mode: "),)
-    if not findings:
-        return gains
-    stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, duration, sliding_mode)
-    shown = gains_text(gains).replace("--kp", "Kp").replace("--kd", "Kd").replace("--ki", "Ki")
-    advice = (f"give {gains_text(stable)} (the defaults' design, slowed down until stable along this move), or "
-              "gains of your own" if stable is not None else
-              "no slower version of the defaults' design is stable: give --kp and --kd of your own")
-    raise TaskError(f"{blame}: the default gains of {controller_name(controller)} for {controller_model.name} "
-                    f"({shown}) make the sampled loop unstable: {findings[0]}; {advice}")
+    adapting = [f for f in findings if f.startswith(ADAPTATION_FINDING)]
+    if missing and len(findings) > len(adapting):
+        blame = where.blame(*missing) if where is not None else " / ".join(flag_of(name) for name in missing)
+        stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, duration, sliding_mode,
+                                      adaptation)
+        shown = gains_text(gains).replace("--kp", "Kp").replace("--kd", "Kd").replace("--ki", "Ki")
+        advice = (f"give {gains_text(stable)} (the defaults' design, slowed down until stable along this move), or "
+                  "gains of your own" if stable is not None else
+                  "no slower version of the defaults' design is stable: give --kp and --kd of your own")
+        raise TaskError(f"{blame}: the default gains of {controller_name(controller)} for {controller_model.name} "
+                        f"({shown}) make the sampled loop unstable: "
+                        f"{[f for f in findings if f not in adapting][0]}; {advice}")
+    if gamma_default and adapting:
+        resolved = adaptation.for_gains(controller_model, trajectory, gains.Kd, task["control_rate"], duration)
+        stable = stable_default_gamma(plant, controller_model, trajectory, gains, resolved, Ts, duration)
+        if stable is not None:  # else the loop on s alone is unstable at the user's gains: the run warns
+            blame = where.blame("gamma") if where is not None else flag_of("gamma")
+            raise TaskError(f"{blame}: the default Gamma of {controller_name(controller)} for "
+                            f"{controller_model.name} ({resolved.gamma[0]:.4g}, from Kd and the move) makes the "
+                            f"sampled loop unstable: {adapting[0]}; give --gamma {stable:.4g} (half the largest "
+                            "stable), or a gamma of your own")
+    return gains
 
 
 #: The task keys of `rrr_sym.control.SlidingMode`'s options (the same names).

@@ -201,7 +201,9 @@ KEYS = {k.name: k for k in (
     Key("format", "choice", "png", "figure format", options=("png", "pdf", "svg")),
     Key("animate", "bool", False, "also write arm.gif"),
     # the options of the adaptive and sliding-mode controllers (LAW_KEYS)
-    Key("gamma", "number", None, "adaptive: the adaptation gain Gamma, one for every adapted parameter (default 1)",
+    Key("gamma", "number", None, "adaptive: the adaptation gain Gamma, one for every adapted parameter; default from the robot, "
+        "the move and Kd: the adaptation's fastest rate along the move, Gamma lambda_max(Y^T Kd^-1 Y), at "
+        "min(25 w, 0.5 control_rate) with w = 20 rad/s",
         lo=0, lo_open=True, hi=GAIN_MAX),
     Key("adapt", "text", None, "adaptive: the adapted parameters: all (default), inertial (every link's mass, first "
         "moment and inertia), last_link (those of the last link, where a payload goes), or names separated by "
