@@ -159,7 +159,7 @@ def test_other_controllers_carry_no_estimate(rrr, move):
 
 def test_result_round_trips_its_estimate(rrr, move, tmp_path):
     r = sim.simulate(rrr, move, "adaptive", Kp=80, Kd=4, duration=0.1, backend="casadi",
-                     adaptation=Adaptation(subset=["M_2", "M_3"]))
+                     adaptation=Adaptation(gamma=1.0, subset=["M_2", "M_3"]))
     back = sim.SimulationResult.from_npz(r.to_npz(tmp_path / "r.npz"))
     np.testing.assert_array_equal(back.pi_hat, r.pi_hat)
     assert back.pi_hat_names == ("M_2", "M_3")

@@ -43,10 +43,7 @@ def test_the_library_refuses_unstable_defaults_with_gains_that_run(scara, scara_
     assert np.isnan(result.chattering_onset).all()
 
 
-@pytest.mark.parametrize("controller", ["pdg", "pid", "smc",
-                                        pytest.param("adaptive", marks=pytest.mark.xfail(strict=True, reason=(
-                                            "open: the default Gamma = 1 is not from the robot; on this 1 s move "
-                                            "Ts Gamma lambda_max(Y^T Kd^-1 Y) = 33 and the wrist ends 6 rad off")))])
+@pytest.mark.parametrize("controller", ["pdg", "pid", "smc", "adaptive"])
 def test_the_library_defaults_of_every_controller_track_on_the_scara(scara, scara_move, controller):
     with warnings.catch_warnings():
         warnings.simplefilter("error", StabilityWarning)

@@ -19,7 +19,7 @@ import numpy as np
 from .._core import validate
 from .._core.ipopt import StopWhenInterrupted
 from .scenario_loop import KS_RHO as _KS_RHO, ScenarioLoop, aggregate_ks
-from ..control import GAIN_MAX, Gains, GainSchedule, default_gains
+from ..control import GAIN_MAX, Adaptation, Gains, GainSchedule, default_gains
 from ..errors import InputError
 from ..model import native
 from ..model.limits import first_beyond
@@ -98,7 +98,8 @@ class GainProblem:
     Ki : float or array of shape (n,), optional
         Integral gains of ``pid``, held fixed (default zero).
     adaptation : rrr_sym.control.Adaptation, optional
-        The ``adaptive`` controller's options, held while its gains are tuned (default ``Adaptation()``).
+        The ``adaptive`` controller's options, held while its gains are tuned (default ``Adaptation()``;
+        a default gamma is `rrr_sym.control.default_gamma` of the start's gains).
     initial : Gains, optional
         The starting point (default `rrr_sym.control.default_gains` of the
         controller, the controller's model and the reference);
@@ -257,6 +258,9 @@ class GainProblem:
                                                            self.duration, plants)
             if self.initial_findings:
                 raise UnstableInitialGains(gains, self.initial_findings)
+        if controller == "adaptive":  # a default gamma from the start's gains, held while the gains move
+            adaptation = (adaptation or Adaptation()).for_gains(self.controller_model, trajectory, self.initial.Kd,
+                                                                control_rate, self.duration)
         # the NLP's loop: no saturation (the torque limits are its constraints) and no noise input
         self.loop = ClosedLoop(model, self.controller_model, trajectory, controller, duration, control_rate, dt,
                                limits=False, fold="controller", noise=False, adaptation=adaptation)
