@@ -72,7 +72,7 @@ def main(argv=None) -> int:
     print(f"ctc (Kp 400, Kd 40), nominal model: final |e| = {np.round(np.abs(ctc.final_error), 6).tolist()} rad "
           f"({time.perf_counter() - t0:.2f} s)")
     t0 = time.perf_counter()
-    ada = simulate(model, move, "adaptive", Kp=80, Kd=4, **common)
+    ada = simulate(model, move, "adaptive", Kp=80, Kd=4, adaptation=Adaptation(gamma=1.0), **common)
     after = ada.t >= end
     print(f"adaptive (Kp 80, Kd 4, Gamma 1, all entries), from the nominal model ({time.perf_counter() - t0:.2f} s):")
     print(f"  max |e| during the move {np.abs(ada.error[~after]).max(axis=0).tolist()} rad")

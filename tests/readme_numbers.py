@@ -307,17 +307,17 @@ CHECKS = {
     "ctc_integral_final_error": Check(("joint 3 (rad)",), ("python -m rrr_sym.simulate --ki 1000 --payload 0.5 "
                                                            "--duration 5 --out out/ctc-i",),
                                       "out/ctc-i/summary.json", _simulated("out/ctc-i", "final_error", (3,)), BELOW),
-    # "adaptive computed torque 3e-6 rad" (0.5 kg, exact masses): deterministic.
+    # "adaptive computed torque 4e-6 rad" (0.5 kg, exact masses): deterministic.
     "adaptive_final_error": Check(("joint 3 (rad)",), ("python -m rrr_sym.simulate --controller adaptive "
                                                        "--payload 0.5 --out out/numbers/adaptive",),
                                   "out/numbers/adaptive/summary.json",
                                   _simulated("out/numbers/adaptive", "final_error", (3,)), DIGITS),
-    # "... 0.28 rad and 7e-7 rad" with the masses 20 % high too: deterministic.
+    # "... 0.28 rad and 7e-6 rad" with the masses 20 % high too: deterministic.
     "adaptive_model_error_final_error": Check(
         ("joint 3 (rad)",), ("python -m rrr_sym.simulate --controller adaptive --payload 0.5 --model-error 0.2 "
                              "--out out/adaptive",), "out/adaptive/summary.json",
         _simulated("out/adaptive", "final_error", (3,)), DIGITS),
-    # "the adaptive error stays below 3e-5 rad from the end of the move on" (t >= 3 s): a bound.
+    # "the adaptive error stays below 2e-4 rad from the end of the move on" (t >= 3 s): a bound.
     "adaptive_after_move": Check(("max |e3| from 3 s (rad)",), ("python -m rrr_sym.simulate --controller adaptive "
                                                                 "--payload 0.5 --model-error 0.2 --out out/adaptive",),
                                  "out/adaptive/results.npz", _adaptive_after_move, BELOW),

@@ -757,11 +757,11 @@ def _reference_times(trajectory, control_rate: float, duration) -> np.ndarray:
 
 def _adaptation_radius(loop: dict, gamma) -> np.ndarray:
     """Per sample, the spectral radius of the sampled loop of ``(x, v, r)`` (`check_adaptation_rate`)."""
-    inverse, G, Y, Kd, lam, Ts = (loop[key] for key in ("inverse", "G", "Y", "Kd", "lam", "Ts"))
+    inverse, Y, Kd, lam, Ts = (loop[key] for key in ("inverse", "Y", "Kd", "lam", "Ts"))
     eye, zero = np.broadcast_to(np.eye(Kd.shape[0]), inverse.shape), np.zeros(inverse.shape)
     spring = np.einsum("tij,j,tkj->tik", Y, np.broadcast_to(gamma, (Y.shape[-1],)), Y)   # Y Gamma Y^T
     damper = inverse * Kd[None, None, :]                                                  # M^-1 Kd
-    ux, uv = -damper * lam[None, None, :], -G * lam[None, None, :] - damper               # u = ux x + uv v + M^-1 r
+    ux, uv = -damper * lam[None, None, :], -eye * lam[None, None, :] - damper             # u = ux x + uv v + M^-1 r
     rows = [np.concatenate([eye + Ts**2 / 2 * ux, Ts * eye + Ts**2 / 2 * uv, Ts**2 / 2 * inverse], axis=2),
             np.concatenate([Ts * ux, eye + Ts * uv, Ts * inverse], axis=2),
             np.concatenate([-Ts * spring * lam[None, None, :], -Ts * spring, eye + zero], axis=2)]
@@ -781,10 +781,10 @@ def _adaptation_loop(plant, controller_model, trajectory, gains: Gains, columns,
     q = np.atleast_2d(np.asarray(trajectory.evaluate(times)[0], dtype=float))
     loop = {"times": times, "Ts": Ts, "Kd": np.asarray(gains.Kd, dtype=float),
             "lam": np.divide(gains.Kp, gains.Kd, out=np.zeros(gains.Kp.shape), where=gains.Kd > 0),
-            "inverse": loop_gain(plant, controller_model, "pdg", q), "G": loop_gain(plant, controller_model, "ctc", q),
+            "inverse": loop_gain(plant, controller_model, "pdg", q),
             "Y": reference_regressor(controller_model, trajectory, columns, times[-1], len(times))}
-    finite = np.isfinite(loop["inverse"]).all(axis=(1, 2)) & np.isfinite(loop["G"]).all(axis=(1, 2))
-    loop.update({key: loop[key][finite] for key in ("times", "inverse", "G", "Y")})
+    finite = np.isfinite(loop["inverse"]).all(axis=(1, 2))
+    loop.update({key: loop[key][finite] for key in ("times", "inverse", "Y")})
     loop["usable"] = _adaptation_radius(loop, 0.0) <= 1.0 + _MARGINAL
     return loop
 
@@ -810,12 +810,12 @@ def largest_stable_gamma(plant, controller_model, trajectory, gains: Gains, colu
     usable = loop.pop("usable")
     if not usable.any():
         return math.nan
-    loop.update({key: loop[key][usable] for key in ("times", "inverse", "G", "Y")})
+    loop.update({key: loop[key][usable] for key in ("times", "inverse", "Y")})
     rho = _adaptation_radius(loop, gamma)
     if rho.max() <= 1.0 + _MARGINAL:
         return 1.0
     pick = np.unique(np.append(np.linspace(0, len(rho) - 1, min(len(rho), 200)).astype(int), np.argmax(rho)))
-    loop.update({key: loop[key][pick] for key in ("times", "inverse", "G", "Y")})
+    loop.update({key: loop[key][pick] for key in ("times", "inverse", "Y")})
 
     def stable(f):
         return _adaptation_radius(loop, f * gamma).max() <= 1.0 + _MARGINAL
@@ -839,9 +839,10 @@ def check_adaptation_rate(plant, controller_model, trajectory, gains: Gains, col
     model), the law held over a period ``Ts`` (the module Notes' ZOH double
     integrator) gives::
 
-        x'' = u_k = -G Lambda v_k - M^-1 Kd s_k + M^-1 r_k,    r_{k+1} = r_k - Ts Y Gamma Y^T s_k
+        x'' = u_k = -Lambda v_k - M^-1 Kd s_k + M^-1 r_k,    r_{k+1} = r_k - Ts Y Gamma Y^T s_k
 
-    (``M`` the plant's, ``G = M^-1 M^``), a 3n-square loop, stable while its
+    (``M`` the plant's; every model error is in ``r``, as in Slotine and
+    Li's ``M s' + (C + Kd) s = Y pi~``), a 3n-square loop, stable while its
     spectral radius is below 1.  For one joint with an exact model and the
     error settled (``s ~ r / Kd``), the estimate moves at the rate
     ``a = Gamma Y^T Kd^-1 Y`` (`rrr_sym.control.adaptation_rate`) and the
