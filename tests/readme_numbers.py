@@ -72,6 +72,8 @@ ALLOWED = (
     (r"\(masses and payload 0 to 1e6 kg, inertia entries [^)]*m/s²\)", "the robot file's rules, by definition"),
     (r"Kp_j = 1\.4 ω² m_j, Kd_j = 2\.2 ω m_j, Ki_j = 0\.2 ω³ m_j",
      "the default gains' design (poles -w, -w, -w/5), by definition"),
+    (r"min\(25 ω, 0\.5 / Ts\)|; 25 ω keeps|damped at ζ ≈ 0\.1",
+     "the default adaptation gain's design (its fastest rate, the damping it gives), by definition"),
     (r"by more than 1e-5 rad or m", "the slack within which a joint is not beyond its limits, a rule"),
     (r"Within 1°|the 1° tolerance", "the study's tolerance, an input"),
 )
