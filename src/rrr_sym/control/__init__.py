@@ -56,10 +56,10 @@ from .laws import (CONTROL_TERMS, CONTROLLER_NAMES, CONTROLLERS, INTEGRAL_CONTRO
                    ControllerName, adapt_parameters, check_integral, check_sliding_gains, control_law,
                    controller_terms, integrate_error, regressor_law, saturation, sliding_variables)
 from .options import ADAPT_SUBSETS, Adaptation, SlidingMode, subset_columns
-from .stability import (MAX_SAMPLES, StabilityFinding, StabilityWarning, characteristic_polynomial,
-                        check_adaptation_rate, check_gains, check_sliding_rate, closed_loop_matrix,
-                        continuous_matrix, jury_stable, largest_stable_gains, largest_stable_gamma, loop_gain,
-                        spectral_radius)
+from .stability import (MAX_SAMPLES, StabilityFinding, StabilityWarning, characteristic_polynomial, check_gains,
+                        check_sliding_rate, closed_loop_matrix, continuous_matrix, jury_stable, largest_stable_gains,
+                        loop_gain, spectral_radius)
+from .adaptation_stability import check_adaptation_rate, largest_stable_gamma
 from ..model.variants import scaled_inertia
 
 __all__ = ["CONTROLLERS", "INTEGRAL_CONTROLLERS", "REGRESSOR_CONTROLLERS", "ADAPT_SUBSETS", "Adaptation",

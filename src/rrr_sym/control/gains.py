@@ -33,7 +33,7 @@ DEFAULT_GAIN_SAMPLES = 401
 ADAPTATION_RATE = 25.0
 
 #: The default adaptation's fastest rate times the controller period, at most (`default_gamma`): half the bound 1
-#: of the sampled update (`rrr_sym.control.stability.check_adaptation_rate`).
+#: of the sampled update (`rrr_sym.control.adaptation_stability.check_adaptation_rate`).
 ADAPTATION_SAMPLED = 0.5
 
 

@@ -76,17 +76,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._core import validate
-from .gains import Gains, adaptation_rate, reference_regressor
+from .gains import Gains
 from .laws import CONTROLLERS, INTEGRAL_CONTROLLERS
 from ..errors import InputError
 
 __all__ = ["StabilityWarning", "StabilityFinding", "characteristic_polynomial", "jury_stable",
            "largest_stable_gains", "loop_gain", "closed_loop_matrix", "continuous_matrix", "spectral_radius",
-           "check_gains", "check_sliding_rate", "check_adaptation_rate", "largest_stable_gamma",
-           "ADAPTATION_FINDING", "MAX_SAMPLES"]
-
-#: How `check_adaptation_rate`'s message begins, so that a caller tells it from the gains' findings.
-ADAPTATION_FINDING = "the adaptation: "
+           "check_gains", "check_sliding_rate", "reference_times", "MAX_SAMPLES"]
 
 #: `check_gains` looks at the reference at most at this many evenly spaced times by default.
 MAX_SAMPLES = 4001
@@ -694,6 +690,27 @@ def _condition(name: str, j: int, continuous: bool, g, G, Ts, gains: Gains, inte
             margin
 
 
+def reference_times(trajectory, control_rate: float, duration=None) -> np.ndarray:
+    """The reference times `check_sliding_rate` looks at (and `rrr_sym.control.adaptation_stability`'s check).
+
+    Parameters
+    ----------
+    trajectory : a trajectory of `rrr_sym.trajectory`
+    control_rate : float
+        Hz.
+    duration : float, optional
+        The simulated time (s); default the trajectory's end plus 1 s.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Evenly spaced over ``[0, duration]`` at the control rate, at most `MAX_SAMPLES`.
+    """
+    if duration is None:
+        duration = float(getattr(trajectory, "t0", 0.0) + trajectory.duration) + 1.0
+    return np.linspace(0.0, float(duration), max(2, min(MAX_SAMPLES, int(round(duration * control_rate)) + 1)))
+
+
 def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, duration=None, switching=None) -> tuple:
     """The sampled-loop bounds of ``adaptive`` and ``smc`` that the gains break along the reference, as messages.
 
@@ -703,7 +720,8 @@ def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, dur
     first is stable while ``Ts eig(M^-1 Kd_eff) < 2`` (``M`` the plant's, at
     the reference), the second while ``Lambda Ts < 2``, with ``Lambda = Kp /
     Kd``.  A first-order check of the loop without the adaptation
-    (`check_adaptation_rate` checks the loop with it), which `check_gains`
+    (`rrr_sym.control.adaptation_stability.check_adaptation_rate` checks
+    the loop with it), which `check_gains`
     does not cover for these laws.
 
     Parameters
@@ -725,7 +743,7 @@ def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, dur
         One message per joint and bound broken (empty if none).
     """
     Ts = 1.0 / validate.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
-    times = _reference_times(trajectory, control_rate, duration)
+    times = reference_times(trajectory, control_rate, duration)
     Kd = gains.Kd + (0.0 if switching is None else switching[0] / switching[1])
     inverse = np.linalg.inv(plant.mass_matrix(np.atleast_2d(trajectory.evaluate(times)[0])))
     scaled = Ts * inverse * Kd[None, None, :]                       # Ts M^-1 Kd_eff, Kd_eff on the columns
@@ -746,150 +764,3 @@ def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, dur
                    f"{lam[j] * Ts:.3g}, not below 2, so the error on s = 0 is not stable sampled; lower Kp or raise "
                    "Kd")
     return tuple(out)
-
-
-def _reference_times(trajectory, control_rate: float, duration) -> np.ndarray:
-    """The reference times `check_sliding_rate` and `check_adaptation_rate` look at."""
-    if duration is None:
-        duration = float(getattr(trajectory, "t0", 0.0) + trajectory.duration) + 1.0
-    return np.linspace(0.0, float(duration), max(2, min(MAX_SAMPLES, int(round(duration * control_rate)) + 1)))
-
-
-def _adaptation_radius(loop: dict, gamma) -> np.ndarray:
-    """Per sample, the spectral radius of the sampled loop of ``(x, v, r)`` (`check_adaptation_rate`)."""
-    inverse, Y, Kd, lam, Ts = (loop[key] for key in ("inverse", "Y", "Kd", "lam", "Ts"))
-    eye, zero = np.broadcast_to(np.eye(Kd.shape[0]), inverse.shape), np.zeros(inverse.shape)
-    spring = np.einsum("tij,j,tkj->tik", Y, np.broadcast_to(gamma, (Y.shape[-1],)), Y)   # Y Gamma Y^T
-    damper = inverse * Kd[None, None, :]                                                  # M^-1 Kd
-    ux, uv = -damper * lam[None, None, :], -eye * lam[None, None, :] - damper             # u = ux x + uv v + M^-1 r
-    rows = [np.concatenate([eye + Ts**2 / 2 * ux, Ts * eye + Ts**2 / 2 * uv, Ts**2 / 2 * inverse], axis=2),
-            np.concatenate([Ts * ux, eye + Ts * uv, Ts * inverse], axis=2),
-            np.concatenate([-Ts * spring * lam[None, None, :], -Ts * spring, eye + zero], axis=2)]
-    with np.errstate(over="ignore", invalid="ignore"):
-        matrix = np.concatenate(rows, axis=1)
-        finite = np.isfinite(matrix).all(axis=(1, 2))
-        out = np.full(len(matrix), np.inf)
-        out[finite] = np.abs(np.linalg.eigvals(matrix[finite])).max(axis=1)
-    return out
-
-
-def _adaptation_loop(plant, controller_model, trajectory, gains: Gains, columns, control_rate, duration) -> dict:
-    """The terms of `check_adaptation_rate`'s loop along the reference, and where the loop without adaptation
-    is stable (``usable``)."""
-    Ts = 1.0 / validate.number(control_rate, "control_rate", lo=0, lo_open=True, unit="Hz")
-    times = _reference_times(trajectory, control_rate, duration)
-    q = np.atleast_2d(np.asarray(trajectory.evaluate(times)[0], dtype=float))
-    loop = {"times": times, "Ts": Ts, "Kd": np.asarray(gains.Kd, dtype=float),
-            "lam": np.divide(gains.Kp, gains.Kd, out=np.zeros(gains.Kp.shape), where=gains.Kd > 0),
-            "inverse": loop_gain(plant, controller_model, "pdg", q),
-            "Y": reference_regressor(controller_model, trajectory, columns, times[-1], len(times))}
-    finite = np.isfinite(loop["inverse"]).all(axis=(1, 2))
-    loop.update({key: loop[key][finite] for key in ("times", "inverse", "Y")})
-    loop["usable"] = _adaptation_radius(loop, 0.0) <= 1.0 + _MARGINAL
-    return loop
-
-
-def largest_stable_gamma(plant, controller_model, trajectory, gains: Gains, columns, gamma, control_rate: float,
-                         duration=None) -> float:
-    """The largest factor ``f <= 1`` for which ``f Gamma`` keeps the sampled loop of s and the estimate stable.
-
-    Parameters
-    ----------
-    plant, controller_model, trajectory, gains, columns, gamma, control_rate, duration
-        As `check_adaptation_rate`.
-
-    Returns
-    -------
-    float
-        1 when ``Gamma`` itself is stable (at every sample where the loop on
-        s alone is); found by bisection to 1e-4 relative on 200 of the
-        samples and the worst; nan when no factor down to 1e-12 is.
-    """
-    loop = _adaptation_loop(plant, controller_model, trajectory, gains, columns, control_rate, duration)
-    gamma = np.asarray(gamma, dtype=float).ravel()
-    usable = loop.pop("usable")
-    if not usable.any():
-        return math.nan
-    loop.update({key: loop[key][usable] for key in ("times", "inverse", "Y")})
-    rho = _adaptation_radius(loop, gamma)
-    if rho.max() <= 1.0 + _MARGINAL:
-        return 1.0
-    pick = np.unique(np.append(np.linspace(0, len(rho) - 1, min(len(rho), 200)).astype(int), np.argmax(rho)))
-    loop.update({key: loop[key][pick] for key in ("times", "inverse", "Y")})
-
-    def stable(f):
-        return _adaptation_radius(loop, f * gamma).max() <= 1.0 + _MARGINAL
-
-    if not stable(1e-12):
-        return math.nan
-    low, high = 1e-12, 1.0
-    while high / low > 1.0 + _BISECTION_TOLERANCE:
-        mid = math.sqrt(low * high)
-        low, high = (mid, high) if stable(mid) else (low, mid)
-    return float(low)
-
-
-def check_adaptation_rate(plant, controller_model, trajectory, gains: Gains, columns, gamma, control_rate: float,
-                          duration=None) -> tuple:
-    """The sampled-loop bound of the ``adaptive`` law's estimate that ``Gamma`` breaks along the reference, as a message.
-
-    With ``x = q - q_d`` the error, ``v = x'``, ``s = v + Lambda x``,
-    ``pi~`` the estimate's error and ``r = Y pi~`` the torque error it makes
-    (``Y = Y_sl(q_d, qd_d, qd_d, qdd_d)[:, columns]`` of the controller's
-    model), the law held over a period ``Ts`` (the module Notes' ZOH double
-    integrator) gives::
-
-        x'' = u_k = -Lambda v_k - M^-1 Kd s_k + M^-1 r_k,    r_{k+1} = r_k - Ts Y Gamma Y^T s_k
-
-    (``M`` the plant's; every model error is in ``r``, as in Slotine and
-    Li's ``M s' + (C + Kd) s = Y pi~``), a 3n-square loop, stable while its
-    spectral radius is below 1.  For one joint with an exact model and the
-    error settled (``s ~ r / Kd``), the estimate moves at the rate
-    ``a = Gamma Y^T Kd^-1 Y`` (`rrr_sym.control.adaptation_rate`) and the
-    roots stay inside the unit circle while ``Ts a < 1``.  Samples where the
-    loop is unstable without the adaptation (``Gamma = 0``) are the gains'
-    to answer for, and are left out here.
-
-    Parameters
-    ----------
-    plant, controller_model : rrr_sym.Model
-        The arm simulated and the controller's model of it.
-    trajectory : a trajectory of `rrr_sym.trajectory`
-    gains : rrr_sym.control.Gains
-    columns : sequence of int
-        The adapted entries of pi.
-    gamma : array_like, shape (m,) or (1,)
-        The diagonal of Gamma.
-    control_rate : float
-        The controller rate (Hz).
-    duration : float, optional
-        The simulated time (s); default the trajectory's end plus 1 s.
-
-    Returns
-    -------
-    tuple of str
-        One message (empty if stable): when it becomes unstable, the largest
-        ``Ts lambda_max(Gamma Y^T Kd^-1 Y)`` and spectral radius, and the
-        largest stable Gamma (`largest_stable_gamma`).
-    """
-    loop = _adaptation_loop(plant, controller_model, trajectory, gains, columns, control_rate, duration)
-    gamma = np.broadcast_to(np.asarray(gamma, dtype=float).ravel(), (loop["Y"].shape[-1],))
-    rho = np.where(loop["usable"], _adaptation_radius(loop, gamma), 0.0)
-    bad = rho > 1.0 + _MARGINAL
-    if not bad.any():
-        return ()
-    times = loop["times"]
-    rate = loop["Ts"] * adaptation_rate(loop["Y"][loop["usable"]], loop["Kd"], gamma).max()
-    f = largest_stable_gamma(plant, controller_model, trajectory, gains, columns, gamma, control_rate, duration)
-    one = bool(np.all(gamma == gamma[0]))
-    given = f"Gamma = {gamma[0]:.4g}" if one else f"Gamma (per entry, {gamma.min():.4g} to {gamma.max():.4g})"
-    if not math.isfinite(f):
-        largest = "no smaller Gamma is stable"
-    elif one:
-        largest = f"the largest stable Gamma along the move is {f * gamma[0]:.4g}"
-    else:
-        largest = f"the largest stable Gamma along the move is {f:.4g} times the given"
-    return (f"{ADAPTATION_FINDING}{given} at {control_rate:.4g} Hz is beyond the sampled loop's bound on s and the "
-            f"estimate from t = {times[int(np.argmax(bad))]:.3g} s (Ts lambda_max(Gamma Y^T Kd^-1 Y) up to "
-            f"{rate:.3g}, stable below about 1; spectral radius {rho.max():.5g} > 1); {largest}; lower gamma or "
-            "raise the control rate",)

@@ -9,8 +9,8 @@ import numpy as np
 from .._core.validate import choice, describe, integer, vector
 from ..control import (CONTROLLERS, DEFAULT_BANDWIDTH, REGRESSOR_CONTROLLERS, Gains, GainSchedule, check_integral,
                        check_sliding_gains, default_gains)
-from ..control.stability import (ADAPTATION_FINDING, StabilityWarning, check_adaptation_rate, check_gains,
-                                 check_sliding_rate, largest_stable_gamma)
+from ..control.adaptation_stability import ADAPTATION_FINDING, check_adaptation_rate, largest_stable_gamma
+from ..control.stability import StabilityWarning, check_gains, check_sliding_rate
 from ..errors import InputError
 from ..model import Model
 from ..trajectory import check_trajectory
@@ -105,7 +105,7 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
         Its ``stability`` lists the messages of the stability check
         (empty if none, and for a controller of the user's own; for
         ``adaptive`` and ``smc``, `rrr_sym.control.stability.check_sliding_rate`'s
-        and for ``adaptive`` `rrr_sym.control.stability.check_adaptation_rate`'s).
+        and for ``adaptive`` `rrr_sym.control.adaptation_stability.check_adaptation_rate`'s).
 
     Warns
     -----
@@ -280,8 +280,8 @@ def stability_findings(plant, controller_model, trajectory, controller: str, gai
         `check_schedule`'s messages, or for ``adaptive`` and ``smc``
         `rrr_sym.control.stability.check_sliding_rate`'s, and for
         ``adaptive`` with ``adaptation``
-        `rrr_sym.control.stability.check_adaptation_rate`'s (starting with
-        `rrr_sym.control.stability.ADAPTATION_FINDING`); empty when stable.
+        `rrr_sym.control.adaptation_stability.check_adaptation_rate`'s (starting with
+        `rrr_sym.control.adaptation_stability.ADAPTATION_FINDING`); empty when stable.
     switching : tuple ``(K, phi)`` or None
         ``smc``'s reaching gain and boundary layer.
     """
@@ -300,7 +300,7 @@ def stability_findings(plant, controller_model, trajectory, controller: str, gai
 
 
 def stable_default_gamma(plant, controller_model, trajectory, gains, adaptation, Ts: float, duration: float):
-    """Half the largest stable Gamma (`rrr_sym.control.stability.largest_stable_gamma`) for these gains.
+    """Half the largest stable Gamma (`rrr_sym.control.adaptation_stability.largest_stable_gamma`) for these gains.
 
     Parameters
     ----------

@@ -17,7 +17,7 @@ import numpy as np
 import rrr_sym
 
 from ..control import ADAPT_SUBSETS, Adaptation, Gains, SlidingMode, default_gains
-from ..control.stability import ADAPTATION_FINDING
+from ..control.adaptation_stability import ADAPTATION_FINDING
 from ..simulate import gains_text, stability_findings, stable_default_gains, stable_default_gamma
 from ..identify import read_parameters
 from ..trajectory.ik import is_rrr_arm, rrr_ik_all, wrap_angle
