@@ -627,3 +627,24 @@ def test_check_many_finds_the_runs_run_would_refuse(rrr):
     loop.run(gains, q0=q0[3], u_plant=u[3])
     with pytest.raises(ValueError, match="expected 4 rows"):
         loop.check_many(q0, u_plants=u[:2])
+
+
+@pytest.mark.parametrize("name, value, expected", [
+    ("m3", 1e300, "p_plant: m3 = 1e[+]300: expected a mass >= 0 and <= 1e[+]06 kg for link 3"),
+    ("B1", -0.5, "p_plant: B1 = -0.5: expected viscous friction >= 0"),        # friction that feeds energy in
+    ("Tcn2", 0.3, "p_plant: Tcn2 = 0.3: expected Coulomb friction Tc- <= 0"),
+    ("m3", -1e-3, "p_controller: m3 = -0.001: expected a mass >= 0"),         # M stays regular: it would run
+])
+def test_run_holds_a_whole_parameter_vector_to_the_robot_files_rules(rrr, name, value, expected):
+    """A vector given whole (``p_plant``, ``p_controller`` of a loop built with ``fold=False``) is a parameter
+    vector entering the loop as much as a mapped one or ``with_params``': the same rules, before the run."""
+    traj = Quintic([0.1, 0.3, -0.6], [0.9, 0.7, -0.2], 0.1)
+    loop = ClosedLoop(rrr, rrr, traj, "ctc", duration=0.1, fold=False)
+    p = rrr.params.copy()
+    p[rrr.param_names.index(name)] = value
+    which = expected.split(":")[0]
+    with pytest.raises(ValueError, match=expected):
+        loop.run(GAINS, **{which: p})
+    if which == "p_plant":  # run_many's scenarios are whole vectors too
+        with pytest.raises(ValueError, match=expected):
+            loop.run_many(GAINS, [rrr.params, p])

@@ -24,7 +24,7 @@ from ..control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, 
     check_integral, check_sliding_gains, control_law, controller_terms, integrate_error, regressor_law, \
     scheduled_gains
 from ..errors import InputError
-from ..model import native
+from ..model import check_physical, native
 from ..model.folded import folded_functions
 from ..trajectory import check_trajectory
 from .batch import BatchRuns
@@ -514,7 +514,9 @@ class ClosedLoop(BatchRuns):
             Measurement noise added to (q, qd) at each sample (every sample,
             kept or not).
         p_plant, p_controller : array-like, optional
-            Parameter vectors, for the ones the loop takes as inputs (see ``fold``).
+            Parameter vectors, for the ones the loop takes as inputs (see ``fold``);
+            held to the robot file's rules (`rrr_sym.model.check_physical`, as
+            ``with_params``), ValueError naming the entry otherwise.
         compiled : bool
             Run the compiled C (default) or CasADi's virtual machine.  Where
             the loop cannot be compiled (no working C compiler), it runs in
@@ -565,6 +567,10 @@ class ClosedLoop(BatchRuns):
                 values[name] = model.params
             else:
                 values[name] = model.params if value is None else vector(value, len(model.params), name)
+                key = (name, values[name].tobytes())
+                if value is not None and key not in self._checked:   # the robot file's rules, as with_params'
+                    check_physical(dict(zip(model.param_names, values[name].tolist())), model.n, f"{name}: ")
+                    self._remember(key)
                 args.append(values[name])
         law = self.law_values(gains)
         args += [law[name] for name, _ in self.law_inputs()]
