@@ -231,3 +231,29 @@ def test_closed_loop_runs_its_end_stops_without_simulate(scara, issue_move):
     loop = ClosedLoop(scara.with_params(payload=2.0), scara, issue_move, "ctc", duration=4.0, position_limits="stop")
     result = loop.run(Gains(np.full(4, 400.0), np.full(4, 40.0), np.zeros(4)))
     assert result.q[:, 2].max() == 0.2 and result.position_limits == "stop"
+
+
+@pytest.mark.parametrize("backend", ["compiled", "python"])
+def test_a_brief_contact_with_a_stop_is_counted_at_every_step_whatever_is_kept(scara, backend):
+    """Joint 3 thrown up at 1 m/s against gravity meets its lower stop (0 m) for one controller step, falls
+    back and comes to rest on its upper stop (0.2 m): the time on the stops is counted at every controller
+    step, as the time beyond the limits is, so a run that keeps every 50th sample still reports (and warns
+    of) the first contact, which none of its kept samples shows."""
+    q0, qd0 = np.array([0.2, -0.4, 0.05, 0.3]), np.array([1.0, -1.5, -1.0, 2.0])
+    hold = Quintic(q0, q0, duration=0.0)
+    zero = dict(controller="pid", Kp=0.0, Kd=0.0, Ki=0.0, duration=0.5, q0=q0, qd0=qd0, position_limits="stop",
+                backend=backend)
+    every, warned_every = _run(scara, hold, **zero)
+    on = (every.q == scara.q_limits[:, 0]) | (every.q == scara.q_limits[:, 1])   # the stop puts q exactly on it
+    first = int(np.argmax(on[:, 2]))
+    assert every.q[first, 2] == 0.0 and not on[first + 1, 2] and on[-1, 2]   # a brief contact, then rest
+    sparse, warned_sparse = _run(scara, hold, record_every=50, **zero)
+    assert not ((sparse.q == scara.q_limits[:, 0]) | (sparse.q == scara.q_limits[:, 1]))[:, 2][:first // 50 + 2].any()
+    for result in (every, sparse):
+        np.testing.assert_allclose(result.time_on_end_stop, on.sum(axis=0) * 1e-3, rtol=0, atol=1e-12)
+        assert result.metrics()["time_on_end_stop"][2] == pytest.approx(on[:, 2].sum() * 1e-3)
+    assert warned_every[0].startswith(f"joint 3 (prismatic) met its end stop at 0 m at t = {every.t[first]:.6g} s")
+    assert len(warned_sparse) == 1 and f"at t = {every.t[first]:.6g} s" in warned_sparse[0]
+    assert f"on a stop for {on[:, 2].sum() * 1e-3:.6g} s in all" in warned_sparse[0]
+    free, _ = _run(scara, hold, **{**zero, "position_limits": "warn"})
+    np.testing.assert_array_equal(free.time_on_end_stop, 0.0)   # no stops, no time on them

@@ -121,7 +121,7 @@ def shown_metrics(result, units, qd_max=None) -> tuple[dict, dict]:
               "settling_tolerance": np.full(n, float(result.settling_tolerance)),
               "settling_time": result.settling_time,
               "time_beyond_position_limit": result.time_beyond_position_limit,
-              "position_overshoot": result.position_overshoot}
+              "position_overshoot": result.position_overshoot, "time_on_end_stop": result.time_on_end_stop}
     if qd_max is not None:
         values["peak_qd"] = np.abs(result.qd).max(axis=0)
         values["qd_max"] = np.asarray(qd_max, dtype=float)
@@ -243,6 +243,8 @@ def metrics_table(result, units=None, qd_max=None) -> str:
         row("qd_max", "qd_max", "{:.4g}", inf="off")
     row("time beyond q limits (s)", "time_beyond_position_limit", "{:.3f}", nan="n/a")
     row("beyond q limits by", "position_overshoot", "{:.4g}", nan="n/a")
+    if result.position_limits == "stop":
+        row("time on end stops (s)", "time_on_end_stop", "{:.3f}", nan="n/a")
     row("settling band |e| <=", "settling_tolerance", "{:.3g}")
     settled = metrics["settling_time"]
     cells = ["never" if math.isnan(v) else "always" if v == 0.0 else f"{v:.3f}" for v in settled]

@@ -194,7 +194,7 @@ def compare_table(results, labels=None, units="deg") -> str:
     rows = [("", *table["labels"]), ("controller", *(str(r["controller"]) for r in table["runs"]))]
     formats = {"rms_error": "{:.3e}", "max_error": "{:.3e}", "final_error": "{:+.3e}", "peak_tau": "{:.4g}",
                "time_over_limit": "{:.3f}", "settling_time": "{:.3f}", "chattering_onset": "{:.3f}",
-               "time_beyond_position_limit": "{:.3f}", "position_overshoot": "{:.4g}", "energy": "{:.4g}"}
+               "time_beyond_position_limit": "{:.3f}", "position_overshoot": "{:.4g}", "time_on_end_stop": "{:.3f}", "energy": "{:.4g}"}
     for key, label, _, per_joint in _METRICS:
         for j in range(n if per_joint else 1):
             unit = table["units"][key][j] if per_joint else table["units"][key]

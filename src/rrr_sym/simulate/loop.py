@@ -30,7 +30,7 @@ from ..trajectory import check_trajectory
 from .batch import BatchRuns
 from .checks import DIVERGENCE_BOUND, check_divergence, check_memory, check_models, law_options
 from .graph import controller_periods, kept_rows, kept_steps, repeat, rk4_step
-from .metrics import CASADI, METRIC_OUTPUTS, accumulated, next_sums, position_excess, sums_start
+from .metrics import CASADI, METRIC_OUTPUTS, accumulated, next_sums, position_excess, position_on_stop, sums_start
 from .parameters import ParameterMap, check_parameters, moved_parameters
 from .position_limits import check_reference, end_stop, position_limits_mode
 from .result import SimulationResult, joint_types
@@ -310,7 +310,9 @@ class ClosedLoop(BatchRuns):
         acc_next = None
         if layout.accumulate:
             acc_next = casadi.vertcat(*next_sums(CASADI, layout.split_sums(s), ref[0] - q, tau, demand, qd, k,
-                                                 self.tau_max, n, position_excess(CASADI, q, self.plant.q_limits)))
+                                                 self.tau_max, n, position_excess(CASADI, q, self.plant.q_limits),
+                                                 position_on_stop(CASADI, q, self.plant.q_limits,
+                                                                  self.position_limits == "stop")))
         rest = layout.pack_rest(z_next, k + 1, bad_step_next, bad_state_next, acc_next, pi_next)
         pi_sample = [] if self.adapted is None else [pi_a]
         h = Ts / self.substeps

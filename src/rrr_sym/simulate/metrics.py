@@ -25,7 +25,7 @@ from ..model.limits import LIMIT_SLACK
 
 __all__ = ["Metric", "Sum", "METRICS", "STUDY_METRICS", "SUMS", "METRIC_OUTPUTS", "SETTLING_TOLERANCE",
            "CHATTER_WINDOW", "CHATTER_SHARE", "CHATTER_FLOOR", "NUMPY", "CASADI", "Namespace", "metric",
-           "sums_start", "next_sums", "position_excess", "RunningSums", "accumulated"]
+           "sums_start", "next_sums", "position_excess", "position_on_stop", "RunningSums", "accumulated"]
 
 #: The band of `SimulationResult.settling_time` (rad or m) the loops accumulate against.
 SETTLING_TOLERANCE = 1e-3
@@ -115,6 +115,7 @@ class Sum:
         (applied), ``demand`` (before saturation), ``qd``, ``k`` (the step),
         ``tau_max`` (in the namespace's type), ``excess`` (how far q is beyond
         its position limits, 0 within them and within `LIMIT_SLACK` of them),
+        ``on_stop`` (1 where the joint rests on an end stop, `position_on_stop`),
         each n values (``k`` one), and ``n``, the number of joints.
     description : str
     """
@@ -142,6 +143,10 @@ SUMS = (
     Sum("first_beyond_step", -1.0,
         lambda ns, v, s: ns.where((v < 0) * (s["excess"] > 0), ns.column(s["k"], s["n"]), v),
         "the first step whose position was beyond its limits (-1 if none)"),
+    Sum("steps_on_stop", 0.0, lambda ns, v, s: v + (s["on_stop"] > 0), "steps the joint rested on an end stop"),
+    Sum("first_on_stop_step", -1.0,
+        lambda ns, v, s: ns.where((v < 0) * (s["on_stop"] > 0), ns.column(s["k"], s["n"]), v),
+        "the first step the joint rested on an end stop (-1 if none)"),
 )
 
 #: The names of `SUMS`, in order: each of n values per joint.
@@ -166,6 +171,8 @@ METRICS = (
            "time the joint's position was beyond its limits (q_limits, by more than LIMIT_SLACK)"),
     Metric("position_overshoot", "beyond q limits by", "position", True, True, ("peak_excess",),
            "largest distance of the joint's position beyond its limits; 0 within them"),
+    Metric("time_on_end_stop", "time on end stops", "s", True, True, ("steps_on_stop",),
+           "time the joint rested on an end stop at its limits (position_limits='stop'; 0 without stops)"),
     Metric("energy", "energy", "J", False, True, ("energy_sum",),
            "actuator energy, integral of sum_i |tau_i qd_i| dt, by the rectangle rule over every step"),
 )
@@ -220,7 +227,27 @@ def position_excess(ns: Namespace, q, q_limits):
     return ns.where(excess > LIMIT_SLACK, excess, ns.column(0.0, len(limits)))
 
 
-def next_sums(ns: Namespace, values: list, e, tau, demand, qd, k, tau_max, n: int, excess) -> list:
+def position_on_stop(ns: Namespace, q, q_limits, stops: bool):
+    """1 where a joint rests on an end stop, else 0: its position exactly on a limit, which is where a stop
+    puts it (`rrr_sym.simulate.position_limits.end_stop`); 0 throughout for a plant without stops.
+
+    Parameters
+    ----------
+    ns : Namespace
+        `NUMPY` or `CASADI`.
+    q : n values
+    q_limits : ndarray, shape (n, 2)
+        Lower and upper limit per joint (SI).
+    stops : bool
+        Whether the plant has end stops (``position_limits="stop"``).
+    """
+    limits = np.asarray(q_limits, dtype=float)
+    if not stops:
+        return ns.column(0.0, len(limits))
+    return (q == ns.constant(limits[:, 0])) + (q == ns.constant(limits[:, 1]))
+
+
+def next_sums(ns: Namespace, values: list, e, tau, demand, qd, k, tau_max, n: int, excess, on_stop) -> list:
     """Every sum of `SUMS` after one step: a list in their order.
 
     Parameters
@@ -239,9 +266,11 @@ def next_sums(ns: Namespace, values: list, e, tau, demand, qd, k, tau_max, n: in
         Number of joints.
     excess : n values
         `position_excess` of the step's position.
+    on_stop : n values
+        `position_on_stop` of the step's position.
     """
     step = {"e": e, "tau": tau, "demand": demand, "qd": qd, "k": k, "tau_max": ns.constant(tau_max), "n": n,
-            "excess": excess}
+            "excess": excess, "on_stop": on_stop}
     return [s.update(ns, v, step) for s, v in zip(SUMS, values)]
 
 
@@ -256,10 +285,12 @@ class RunningSums:
         The torque limits.
     q_limits : ndarray, shape (n, 2)
         The position limits.
+    stops : bool
+        Whether the plant has end stops at them (`position_on_stop`).
     """
 
-    def __init__(self, n, tau_max, q_limits):
-        self.n, self.tau_max, self.q_limits = n, tau_max, q_limits
+    def __init__(self, n, tau_max, q_limits, stops=False):
+        self.n, self.tau_max, self.q_limits, self.stops = n, tau_max, q_limits, bool(stops)
         self.values = dict(zip(METRIC_OUTPUTS, sums_start(n).reshape(len(SUMS), n)))
 
     def add(self, k, e, tau, demand, qd, q) -> None:
@@ -273,7 +304,8 @@ class RunningSums:
             Its error, applied torque, demanded torque, velocity and position.
         """
         after = next_sums(NUMPY, list(self.values.values()), e, tau, demand, qd, k, self.tau_max, self.n,
-                          position_excess(NUMPY, q, self.q_limits))
+                          position_excess(NUMPY, q, self.q_limits),
+                          position_on_stop(NUMPY, q, self.q_limits, self.stops))
         self.values = dict(zip(METRIC_OUTPUTS, after))
 
 

@@ -18,7 +18,9 @@ The ``position_limits`` argument of `rrr_sym.simulate.simulate` and
 In every mode the metrics ``time_beyond_position_limit`` and
 ``position_overshoot`` (`rrr_sym.simulate.metrics`) measure how long and how
 far each joint went beyond its limits (by more than
-`rrr_sym.model.limits.LIMIT_SLACK`).
+`rrr_sym.model.limits.LIMIT_SLACK`), and ``time_on_end_stop`` how long it
+rested on a stop (0 without stops); each is counted at every controller
+step, kept or not, and the warnings come from them.
 
 The end stop (``"stop"``), applied after every RK4 step of the plant:
 
@@ -200,16 +202,15 @@ def warn_beyond(result, mode: str, stacklevel: int = 2) -> None:
         return
     limits = np.asarray(result.q_limits, dtype=float)
     types = result.joint_types or ("revolute",) * limits.shape[0]
-    every = int(result.record_every or 1)
-    if mode == "stop":  # the stop puts a joint exactly on its limit
-        on = (result.q == limits[:, 1]) | (result.q == limits[:, 0])
-        for j in np.flatnonzero(on.any(axis=0)):
-            rows = np.flatnonzero(on[:, j])
-            sampled = "" if every == 1 else f" (at the kept samples, every {every} controller steps)"
+    if mode == "stop":  # counted at every controller step (time_on_end_stop), kept or not
+        time, first = result.time_on_end_stop, result.first_on_end_stop
+        for j in np.flatnonzero(time > 0):
+            row = np.flatnonzero(np.isclose(result.t, first[j], rtol=0, atol=1e-9 * max(1.0, first[j])))
+            where = f"its end stop at {_shown(float(result.q[row[0], j]), types[j])}" if row.size and \
+                result.q[row[0], j] in limits[j] else f"an end stop (its limits {_range(*limits[j], types[j])})"
             warnings.warn(PositionLimitWarning(
-                f"joint {j + 1} ({types[j]}) met its end stop at {_shown(float(result.q[rows[0], j]), types[j])} at "
-                f"t = {result.t[rows[0]]:.6g} s and was on a stop for {rows.size * result.dt:.6g} s in all"
-                f"{sampled}"), stacklevel=stacklevel)
+                f"joint {j + 1} ({types[j]}) met {where} at t = {first[j]:.6g} s and was on a stop for "
+                f"{time[j]:.6g} s in all (time_on_end_stop)"), stacklevel=stacklevel)
         return
     time = result.time_beyond_position_limit
     overshoot = result.position_overshoot

@@ -73,7 +73,7 @@ def python_loop(plant, controller_model, trajectory, controller, gains, Ts, subs
     if isinstance(controller, str) and controller == "ctc":
         check_mass_matrix(controller_model, q, controller_model.params, "controller_model")
     z = np.zeros(n)
-    metrics = RunningSums(n, tau_max, plant.q_limits)
+    metrics = RunningSums(n, tau_max, plant.q_limits, stops=position_limits == "stop")
     stop = end_stop(plant) if position_limits == "stop" else None
     last_q = q
     law_info, adapted, pi_a, pi_rows = {}, None, None, None

@@ -14,7 +14,7 @@ from .._core.files import json_safe, write_atomically, write_text_atomically
 from ..errors import InputError
 from ..model.units import as_joint_units
 from .metrics import CHATTER_FLOOR, CHATTER_SHARE, CHATTER_WINDOW, METRICS, NUMPY, SETTLING_TOLERANCE, \
-    position_excess
+    position_excess, position_on_stop
 
 __all__ = ["SimulationResult", "joint_types"]
 
@@ -380,6 +380,38 @@ class SimulationResult:
         if excess is not None:
             for j in np.flatnonzero((excess > 0).any(axis=0)):
                 out[j] = self.t[np.argmax(excess[:, j] > 0)]
+        return out
+
+    def _on_stop(self):
+        """Whether each kept sample rests on an end stop (`position_on_stop`), shape (M, n); None without
+        ``q_limits``."""
+        if self.q_limits is None:
+            return None
+        on = position_on_stop(NUMPY, self.q, self.q_limits, self.position_limits == "stop")
+        return np.broadcast_to(np.asarray(on) > 0, self.q.shape)
+
+    @property
+    def time_on_end_stop(self) -> np.ndarray:
+        """Time (s) each joint rested on an end stop at its limits (``position_limits="stop"``), over every
+        controller step: the steps on a stop times Ts; 0 without stops, NaN without ``q_limits``."""
+        count = self._of_every_step("steps_on_stop")
+        if count is not None:
+            return count * self._of_every_step("Ts")
+        on = self._on_stop()
+        return np.full(self.q.shape[1], np.nan) if on is None else on.sum(axis=0) * self.dt
+
+    @property
+    def first_on_end_stop(self) -> np.ndarray:
+        """The time (s) of the first controller step at which each joint rested on an end stop; NaN for a
+        joint that never did (and without ``q_limits``)."""
+        step = self._of_every_step("first_on_stop_step")
+        if step is not None:
+            return np.where(step < 0, np.nan, step * self._of_every_step("Ts"))
+        on = self._on_stop()
+        out = np.full(self.q.shape[1], np.nan)
+        if on is not None:
+            for j in np.flatnonzero(on.any(axis=0)):
+                out[j] = self.t[np.argmax(on[:, j])]
         return out
 
     @property
