@@ -24,13 +24,13 @@ from ..control import CONTROLLERS, INTEGRAL_CONTROLLERS, REGRESSOR_CONTROLLERS, 
     check_integral, check_sliding_gains, control_law, controller_terms, integrate_error, regressor_law, \
     default_gamma, reference_regressor, scheduled_gains
 from ..errors import InputError
-from ..model import native
+from ..model import check_physical, native
 from ..model.folded import folded_functions
 from ..trajectory import check_trajectory
 from .batch import BatchRuns
 from .checks import DIVERGENCE_BOUND, check_divergence, check_memory, check_models, law_options
 from .graph import controller_periods, kept_rows, kept_steps, repeat, rk4_step
-from .metrics import CASADI, METRIC_OUTPUTS, accumulated, next_sums, position_excess, sums_start
+from .metrics import CASADI, METRIC_OUTPUTS, accumulated, next_sums, position_excess, position_on_stop, sums_start
 from .parameters import ParameterMap, check_parameters, moved_parameters
 from .position_limits import check_reference, end_stop, position_limits_mode
 from .result import SimulationResult, joint_types
@@ -319,7 +319,9 @@ class ClosedLoop(BatchRuns):
         acc_next = None
         if layout.accumulate:
             acc_next = casadi.vertcat(*next_sums(CASADI, layout.split_sums(s), ref[0] - q, tau, demand, qd, k,
-                                                 self.tau_max, n, position_excess(CASADI, q, self.plant.q_limits)))
+                                                 self.tau_max, n, position_excess(CASADI, q, self.plant.q_limits),
+                                                 position_on_stop(CASADI, q, self.plant.q_limits,
+                                                                  self.position_limits == "stop")))
         rest = layout.pack_rest(z_next, k + 1, bad_step_next, bad_state_next, acc_next, pi_next)
         pi_sample = [] if self.adapted is None else [pi_a]
         h = Ts / self.substeps
@@ -523,7 +525,9 @@ class ClosedLoop(BatchRuns):
             Measurement noise added to (q, qd) at each sample (every sample,
             kept or not).
         p_plant, p_controller : array-like, optional
-            Parameter vectors, for the ones the loop takes as inputs (see ``fold``).
+            Parameter vectors, for the ones the loop takes as inputs (see ``fold``);
+            held to the robot file's rules (`rrr_sym.model.check_physical`, as
+            ``with_params``), ValueError naming the entry otherwise.
         compiled : bool
             Run the compiled C (default) or CasADi's virtual machine.  Where
             the loop cannot be compiled (no working C compiler), it runs in
@@ -574,6 +578,10 @@ class ClosedLoop(BatchRuns):
                 values[name] = model.params
             else:
                 values[name] = model.params if value is None else vector(value, len(model.params), name)
+                key = (name, values[name].tobytes())
+                if value is not None and key not in self._checked:   # the robot file's rules, as with_params'
+                    check_physical(dict(zip(model.param_names, values[name].tolist())), model.n, f"{name}: ")
+                    self._remember(key)
                 args.append(values[name])
         law = self.law_values(gains)
         args += [law[name] for name, _ in self.law_inputs()]
