@@ -81,10 +81,25 @@ def test_unstable_gains_the_user_chose_still_run_with_a_warning(tmp_path, capsys
 
 
 def test_a_default_gain_beside_a_chosen_one_is_checked_too(tmp_path, capsys):
-    # the user's Kp, the robot's Kd: unstable at 25 Hz, refused naming the default
-    code, _, printed = run(["--robot", "scara", "--controller", "pdg", "--control-rate", "25", "--kp", "10"] + SHORT,
-                           tmp_path, capsys, "mixed")
+    # the user's Kp (stable with a slower Kd), the robot's Kd: unstable at 25 Hz, refused naming the default and
+    # giving only the Kd, which runs stably beside the user's Kp
+    kp = ["--kp", "15.77", "1.705", "55.83", "0.01283"]
+    argv = ["--robot", "scara", "--controller", "pdg", "--control-rate", "25"] + kp + SHORT
+    code, _, printed = run(argv, tmp_path, capsys, "mixed")
     assert code == 2 and printed.err.startswith("error: --kd (default): the default gains of pdg (PD + gravity)")
+    given = suggested_flags(printed.err)
+    assert given[0] == "--kd" and "--kp" not in given, printed.err
+    code, out, printed = run(argv + given, tmp_path, capsys, "suggested")
+    assert code == 0 and runs_stably(out) and "warning" not in printed.err, printed.err
+
+
+def test_a_chosen_gain_that_no_default_beside_it_makes_stable_warns(tmp_path, capsys):
+    # Ki = 2000 breaks Ki < Kp Kd g in continuous time (the payload makes g small): no slower default Kp, Kd
+    # beside it is stable, so the user's Ki is what makes the loop unstable, and the run warns as for chosen gains
+    with pytest.warns(StabilityWarning, match="^joint 3: Ki = 2000 at 1000 Hz makes the loop unstable"):
+        code, _, printed = run(["--payload", "3", "--ki", "2000", "--duration", "2", "--quiet"], tmp_path, capsys,
+                               "integral")
+    assert code == 0, printed.err
 
 
 @pytest.mark.slow

@@ -197,13 +197,22 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
         findings, switching = stability_findings(plant, controller_model, trajectory, controller, gains, Ts, K * Ts,
                                                  sliding_mode, adaptation)
     adapting = [f for f in findings if f.startswith(ADAPTATION_FINDING)]
+    given = (("Kp", Kp), ("Kd", Kd), ("Ki", Ki))
+    held = {label: getattr(gains, label) for label, v in given if v is not None} if defaulted else {}
+    missing = {label for label, v in given if v is None}
+    stable = None
     if defaulted and len(findings) > len(adapting) and not callable(controller):
         stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, K * Ts, sliding_mode,
-                                      chosen)
+                                      chosen, held)
+    # refused when the defaults make it unstable; when no defaults are stable with the gains the user gave, those
+    # are what does, and the run warns as for gains the user chose
+    if defaulted and len(findings) > len(adapting) and not callable(controller) \
+            and (stable is not None or not held):
         raise InputError(f"{'Kd' if Kp is not None else 'Kp' if Kd is not None else 'Kp, Kd'}: the default gains of "
                          f"{controller} for {model.name} ({gains_text(gains, '=')}) make the sampled loop unstable "
                          f"here: {[f for f in findings if f not in adapting][0]}; "
-                         + (f"give {gains_text(stable, '=')} (the defaults' design, slowed down until stable "
+                         + (f"give {gains_text(stable, '=', missing)} (the defaults' design, slowed down until "
+                            "stable "
                             "along this reference), or gains of your own" if stable is not None else
                             "no slower version of the defaults' design is stable: give gains of your own"))
     if chosen is not None and chosen.gamma is None and adapting:
@@ -324,7 +333,7 @@ def stable_default_gamma(plant, controller_model, trajectory, gains, adaptation,
 
 
 def stable_default_gains(plant, controller_model, trajectory, controller: str, Ts: float, duration: float,
-                         sliding_mode=None, adaptation=None):
+                         sliding_mode=None, adaptation=None, held=None):
     """The default gains' design (`rrr_sym.control.default_gains`) at a bandwidth low enough to be stable.
 
     A gamma the user gave is not the defaults' to answer for: the check
@@ -349,6 +358,9 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
         The options of ``smc``.
     adaptation : rrr_sym.control.Adaptation, optional
         The options of ``adaptive``; a default gamma follows each trial's gains.
+    held : dict, optional
+        The gains the user gave (``{"Ki": array}``): every trial keeps them, so the gains returned are stable
+        with them; None when no trial is (then the user's gains are what makes the loop unstable).
 
     Returns
     -------
@@ -358,10 +370,15 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
     if adaptation is not None and adaptation.gamma is not None:
         adaptation = None
 
+    held = {label: value for label, value in (held or {}).items() if value is not None}
+
+    def keep(gains) -> Gains:
+        return Gains(*(held.get(label, getattr(gains, label)) for label in ("Kp", "Kd", "Ki")))
+
     def stable(gains) -> bool:
         try:
-            return not stability_findings(plant, controller_model, trajectory, controller, gains, Ts, duration,
-                                          sliding_mode, adaptation)[0]
+            return not stability_findings(plant, controller_model, trajectory, controller, keep(gains), Ts,
+                                          duration, sliding_mode, adaptation)[0]
         except InputError:  # smc: no room for the boundary layer at this Kd
             return False
 
@@ -369,16 +386,17 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
     for _ in range(42):
         w *= 0.8
         if stable(default_gains(controller, controller_model, trajectory, duration, bandwidth=w)):
-            return default_gains(controller, controller_model, trajectory, duration, bandwidth=0.5 * w)
+            slower = keep(default_gains(controller, controller_model, trajectory, duration, bandwidth=0.5 * w))
+            return slower if stable(slower) else None
     # the integral alone (Ki < Kp Kd g in continuous time, whatever the bandwidth): lower Ki at the default's Kp, Kd
     base = default_gains(controller, controller_model, trajectory, duration)
-    for k in range(1, 43) if np.any(base.Ki) else ():
+    for k in range(1, 43) if np.any(base.Ki) and "Ki" not in held else ():
         if stable(Gains(base.Kp, base.Kd, base.Ki * 0.8**k)):
-            return Gains(base.Kp, base.Kd, base.Ki * 0.5 * 0.8**k)
+            return keep(Gains(base.Kp, base.Kd, base.Ki * 0.5 * 0.8**k))
     return None
 
 
-def gains_text(gains, sep: str = " ") -> str:
+def gains_text(gains, sep: str = " ", only=None) -> str:
     """``Kp=[1.5, 2.25], Kd=[0.3, 0.45]`` (``sep`` "="), or ``--kp 1.5 2.25 --kd 0.3 0.45`` (``sep`` " "): 4
     digits, and Ki where it is not all zero.
 
@@ -387,10 +405,13 @@ def gains_text(gains, sep: str = " ") -> str:
     gains : Gains
     sep : {"=", " "}
         The library's arguments, or the command lines' flags.
+    only : collection of str, optional
+        The gains to show (``{"Kp", "Kd"}``: those the user did not give); all by default.
     """
     def values(v):
         return [float(f"{x:.4g}") for x in v]
     names = (("kp", "Kp"), ("kd", "Kd")) + ((("ki", "Ki"),) if np.any(gains.Ki) else ())
+    names = tuple((name, label) for name, label in names if only is None or label in only)
     if sep == "=":
         return ", ".join(f"{label}={values(getattr(gains, label))}" for _, label in names)
     return " ".join(f"--{name} " + " ".join(f"{x:g}" for x in values(getattr(gains, label))) for name, label in names)

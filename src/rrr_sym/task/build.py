@@ -201,13 +201,17 @@ def task_gains(task: Mapping, where: Where | None, plant, controller_model, traj
     except ValueError as exc:  # smc's default boundary layer has no room at these gains
         findings = (str(exc).removeprefix("sliding_mode: "),)
     adapting = [f for f in findings if f.startswith(ADAPTATION_FINDING)]
-    if missing and len(findings) > len(adapting):
+    held = {label: getattr(gains, label) for name, label in names if name not in missing}
+    stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, duration, sliding_mode,
+                                  adaptation, held) if missing and len(findings) > len(adapting) else None
+    # refused when the defaults make the loop unstable; when no defaults are stable beside the gains the user
+    # gave, those are what makes it so, and the run warns as for gains the user chose
+    if missing and len(findings) > len(adapting) and (stable is not None or not held):
         blame = where.blame(*missing) if where is not None else " / ".join(flag_of(name) for name in missing)
-        stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, duration, sliding_mode,
-                                      adaptation)
         shown = gains_text(gains).replace("--kp", "Kp").replace("--kd", "Kd").replace("--ki", "Ki")
-        advice = (f"give {gains_text(stable)} (the defaults' design, slowed down until stable along this move), or "
-                  "gains of your own" if stable is not None else
+        advice = (f"give {gains_text(stable, only={label for name, label in names if name in missing})} (the "
+                  "defaults' design, slowed down until stable along this move), or gains of your own"
+                  if stable is not None else
                   "no slower version of the defaults' design is stable: give --kp and --kd of your own")
         raise TaskError(f"{blame}: the default gains of {controller_name(controller)} for {controller_model.name} "
                         f"({shown}) make the sampled loop unstable: "
