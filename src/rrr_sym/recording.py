@@ -41,8 +41,9 @@ estimate: a joint position beyond the robot file's ``q_limits`` by more than
 `Q_LIMIT_MARGIN` of the joint's range (a joint without limits is not
 checked), or a torque beyond `TAU_MARGIN` times ``tau_max``, is refused
 naming the column, the time and the row, the value and the limit, and
-``degrees?`` when a tenth of the column or more is beyond and the column
-read in degrees would lie within the limits.
+``degrees?`` (a revolute joint) or ``millimetres?`` (a prismatic one) when a
+tenth of the column or more is beyond and the column read in that unit would
+lie within the limits.
 The margins leave room for measurement noise and an end stop's overshoot,
 not for another unit (a column in degrees is 57 times too large, one in
 mN m 1000 times).
@@ -270,9 +271,9 @@ def check_recording(recording: Recording, model, where: str = "recording") -> No
         k, j = np.argwhere(~inside)[0]
         value, unit = recording.q[k, j], "rad" if revolute[j] else "m"
         hint = ""
-        if revolute[j] and (~inside[:, j]).mean() >= 0.1 and within_limits(np.radians(recording.q[:, j]),
-                                                                            limits[j], slack[j]).all():
-            hint = "; the column read in degrees lies within the limits (degrees?): write the recording in rad"
+        read_as, other = (np.radians, "degrees") if revolute[j] else (lambda mm: mm / 1000.0, "millimetres")
+        if (~inside[:, j]).mean() >= 0.1 and within_limits(read_as(recording.q[:, j]), limits[j], slack[j]).all():
+            hint = f"; the column read in {other} lies within the limits ({other}?): write the recording in {unit}"
         raise InputError(f"{where}: q{j + 1} = {value:.6g} {unit} at t = {recording.t[k]:.6g} s (row {k + 1}) is "
                          f"beyond joint {j + 1}'s limits [{limits[j, 0]:g}, {limits[j, 1]:g}] {unit} by more than "
                          f"{100 * Q_LIMIT_MARGIN:g} % of the range{hint}; expected positions of this robot "
@@ -284,7 +285,7 @@ def check_recording(recording: Recording, model, where: str = "recording") -> No
         unit = "N m" if revolute[j] else "N"
         raise InputError(f"{where}: tau{j + 1} = {recording.tau[k, j]:.6g} {unit} at t = {recording.t[k]:.6g} s "
                          f"(row {k + 1}) is beyond {TAU_MARGIN:g} x tau_max = {bound[j]:g} {unit} of joint {j + 1}; "
-                         f"expected the joint-side torques of this robot ({model.name}) in {unit} (not mN m, not "
+                         f"expected the joint-side torques of this robot ({model.name}) in {unit} (not m{unit}, not "
                          "the motor side)")
 
 

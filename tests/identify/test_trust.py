@@ -40,11 +40,34 @@ def test_a_recording_in_degrees_is_refused_naming_the_joint_the_time_and_the_lim
     assert "\n" not in text
 
 
+def test_a_prismatic_joint_in_millimetres_is_refused_with_the_hint(scara):
+    """The scara's quill (joint 3, limits [0, 0.2] m) logged in mm: 1000 times too long, and within the limits
+    read as millimetres; the hint names that unit, never degrees (a prismatic joint has none)."""
+    t = np.arange(0.0, 1.0, 1e-3)
+    q = np.column_stack([0.3 * np.sin(t), 0.2 * np.cos(t), 0.1 + 0.05 * np.sin(3 * t), 0.1 * t])
+    mm = q.copy()
+    mm[:, 2] *= 1000.0
+    with pytest.raises(ValueError) as info:
+        check_recording(Recording(t, mm, np.zeros_like(q)), scara)
+    text = str(info.value)
+    assert "q3 = 100 m" in text and "millimetres?" in text and "degrees?" not in text, text
+    check_recording(Recording(t, q, np.zeros_like(q)), scara)  # the same motion in m is the robot's
+
+
 def test_torques_far_beyond_tau_max_are_refused_naming_the_column(rrr, plant):
     good = recording(plant)
     milli = Recording(good.t, good.q, 1000.0 * good.tau)  # N m written as mN m
     with pytest.raises(ValueError, match=r"tau2 = -?[0-9.e+]+ N m at t = .* beyond 1\.5 x tau_max = 37\.5 N m"):
         identify.identify_recordings(rrr, *milli.split(0.75), method="wls")
+
+
+def test_a_force_in_millinewtons_is_refused_naming_its_unit(scara):
+    t = np.arange(0.0, 1.0, 1e-3)
+    q = np.column_stack([0.3 * np.sin(t), 0.2 * np.cos(t), 0.1 + 0.05 * np.sin(3 * t), 0.1 * t])
+    tau = np.zeros_like(q)
+    tau[:, 2] = 1000.0 * 9.81 * 2.0  # the quill's weight of about 2 kg, in mN
+    with pytest.raises(ValueError, match=r"tau3 = 19620 N at .* in N \(not mN, not the motor side\)"):
+        check_recording(Recording(t, q, tau), scara)
 
 
 def test_data_within_the_limits_and_their_margins_are_accepted(rrr, plant):
