@@ -85,3 +85,19 @@ def test_wls_on_a_frictionless_arm_succeeds_and_writes_no_friction(rrr, plant, t
     assert main(["--data", str(path), "--method", "wls", "--zero-terms", "estimate", "--out",
                  str(tmp_path / "o2")]) == 1
     assert ">= 0" in capsys.readouterr().err
+
+
+def test_the_summary_names_the_force_unit_of_a_prismatic_joint(scara, tmp_path, capsys):
+    """The scara's quill (joint 3) is prismatic: its residual is a force in N, not a torque in N m."""
+    from rrr_sym.excitation import FourierTrajectory
+
+    move = FourierTrajectory(q0=[0.0, 0.0, 0.1, 0.0], a=[[0.5, -0.5], [0.6, -0.6], [0.03, -0.03], [0.6, -0.6]],
+                             b=[[0.4, -0.2], [-0.4, 0.2], [0.02, -0.01], [0.6, -0.3]], period=10.0)
+    t = np.arange(0.0, 10.0, 1e-3)
+    q, qd, qdd = move.evaluate(t)
+    rng = np.random.default_rng(0)
+    tau = scara.inverse_dynamics(q, qd, qdd) + 0.005 * rng.standard_normal(q.shape)
+    path = Recording(t, q, tau).to_csv(tmp_path / "scara.csv")
+    assert main(["--robot", "scara", "--data", str(path), "--method", "wls", "--out", str(tmp_path / "out")]) == 0
+    line = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("torque residual RMS"))
+    assert "(N m; N on joint 3)" in line, line

@@ -18,6 +18,7 @@ from ..identify import identify_model, identify_recordings, write_parameters
 from ..identify.estimate import MAX_RELATIVE_ERROR, WARN_RELATIVE_ERROR
 from ..identify.fixed import fixed_at_zero
 from ..model import added_payload, scaled_inertia
+from ..model.units import JointUnits
 from ..recording import MIN_SAMPLES, check_filter, check_recording, read_recording
 from ..task import KEYS as TASK_KEYS
 from ..task import Key, TaskError, check_value, flag_of, robot_manifest
@@ -206,6 +207,16 @@ def write_outputs(task: dict, result, stop) -> tuple[pathlib.Path, list]:
     return out, written
 
 
+def effort_units(model) -> str:
+    """The unit of the joints' torques for a summary line: ``N m``, ``N``, or ``N m; N on joint 3`` for a robot with
+    both kinds of joint."""
+    labels = JointUnits(model).labels("effort")
+    forces = [f"{j + 1}" for j, label in enumerate(labels) if label == "N"]
+    if not forces or len(forces) == len(labels):
+        return labels[0]
+    return f"N m; N on joint{'s' if len(forces) > 1 else ''} {', '.join(forces)}"
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit code (0, 1, 2, 130 or 143; see the module docstring)."""
     def identify(stop):
@@ -224,7 +235,7 @@ def main(argv=None) -> int:
         out, written = write_outputs(task, result, stop)
         if not args.quiet:
             names = [f"joint {j + 1}" for j in range(result.model.n)]
-            print("torque residual RMS on the validation run (N m): "
+            print(f"torque residual RMS on the validation run ({effort_units(result.model)}): "
                   + "; ".join(f"{label}: " + ", ".join(f"{v:.3g}" for v in result.residual[key])
                               for key, label in (("nominal", "nominal"), ("identified", "identified"))
                               if key in result.residual) + f" ({', '.join(names)})")
