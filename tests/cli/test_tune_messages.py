@@ -41,6 +41,8 @@ def test_headline_shows_the_max_error_of_every_scenario_and_joint(tmp_path, caps
             shown = [float(c[column]) for c in cells]
             assert shown == pytest.approx(expected, rel=5e-4), (spec, key, shown, expected)
     assert any(line.startswith("damping ratio per joint") and "floor 0.5 (--zeta-min)" in line for line in printed)
+    # joint 3's initial Kd 40 is below the floor: the note names the flag, not the library's argument
+    assert any(line.startswith("initial Kd 40 of joint 3 clipped to the damping floor (--zeta-min)") for line in printed)
 
 
 def test_a_plan_the_scenarios_cannot_follow_is_refused_naming_its_torque_use(tmp_path, capsys):

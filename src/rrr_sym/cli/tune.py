@@ -20,7 +20,7 @@ from ..simulate import memory_limit
 from ..tune import (STABILITY_MARGIN, TUNED_CONTROLLERS, ReferenceBeyondTorque, Scenario, UnstableInitialGains, Weights,
                     tune_gains)
 from ..task import TUNE, TaskError, flag_of, format_gains, input_units, resolve, scenario_offsets, setup
-from ._flags import add_flags
+from ._flags import add_flags, in_flags
 from .._core.signals import Stop
 from ._process import run_command, staged_outputs
 
@@ -35,6 +35,9 @@ FLAGS = ("robot", "q0", "qf", "angles", "start", "target", "plan", "controller",
          "duration",
          "scenarios", "objective", "kp_bounds", "kd_bounds", "zeta_min", "e_max", "weights", "parametrization",
          "schedule", "smoothness", "max_iter", "out")
+
+#: The library's arguments that the messages (errors, warnings, notes) spell as this command's flags.
+ARGUMENTS = ("zeta_min", "kp_bounds", "kd_bounds", "e_max", "max_iter", "parametrization")
 
 #: More scenarios than this is refused: the NLP holds one copy of the closed loop per scenario.
 MAX_SCENARIOS = 50
@@ -230,7 +233,7 @@ def report(task, result) -> list:
                          "of --weights Q R W, task key weights)")
     else:
         lines.append(f"torque at perfect tracking 0: the plant is the controller's model in every scenario; {said}.")
-    lines += [f"{c.message} (the search started there)" for c in result.clipped]
+    lines += [f"{in_flags(c.message, ARGUMENTS)} (the search started there)" for c in result.clipped]
     lines += [f"Kd of joint {j} capped at {cap:.4g} by the discrete-time stability bound at "
               f"{result.control_rate:.4g} Hz ({STABILITY_MARGIN:g} x 2 / (Ts max (M^-1)_jj))"
               for j, cap in result.stability_capped(task["kd_bounds"])]
@@ -422,4 +425,4 @@ def main(argv=None) -> int:
                       np.round(gains.starts, 4).tolist(), "s; smoothness weight", result.smoothness)
             print(f"wrote {', '.join(written)} to {out}/")
 
-    return run_command(command)
+    return run_command(command, ARGUMENTS)
