@@ -22,8 +22,9 @@ Every number the README's prose states about a result is one of three kinds
 ``unaccounted(text)`` lists every number of the prose that is none of these.
 A number counts when it has a decimal point, an exponent, or at least two
 significant digits (``3 joints``, ``Kp = 400``, ``5 harmonics`` are taken as
-definitions). The prose is the README without its fenced and indented code
-blocks, inline code spans and HTML comments: the transcripts' output lines
+definitions), its unit apart or attached (``22 s``, ``22s``). The prose is the
+README without its fenced and indented code blocks (four spaces after a blank
+line, outside a list), inline code spans and HTML comments: the transcripts' output lines
 are compared with what the commands print by the README test itself.
 """
 from __future__ import annotations
@@ -38,11 +39,11 @@ from typing import Callable
 import numpy as np
 
 FENCED = re.compile(r"^ *```.*?^ *```[ \t]*$", re.MULTILINE | re.DOTALL)
-INDENTED = re.compile(r"^    .*$", re.MULTILINE)
+LIST_ITEM = re.compile(r" {0,3}(?:[-*+]|\d+[.)])(?: |$)")
 DATE = re.compile(r"\b\d{4}-\d\d-\d\d\b")
 DATED = re.compile(r"measured on \d{4}-\d\d-\d\d")
 TOKEN = re.compile(r"<!--\s*check:\s*(?P<check>[\w-]+)\s*-->|<!--.*?-->|`[^`\n]*`"
-                   r"|(?<![\w.])(?P<num>[-−+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?)(?![\w]|\.\d)", re.DOTALL)
+                   r"|(?<![\w.])(?P<num>[-−+]?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)(?![\d_]|\.\d)", re.DOTALL)
 
 #: Numbers of the prose that are not measurements: (pattern, why). A number inside a match is allowed.
 ALLOWED = (
@@ -51,6 +52,7 @@ ALLOWED = (
     (r"at most 12 joints|A 12-joint arm|of up to 4 joints|beyond 4 joints|most 150 terms|some 1000",
      "limits of derive and of the closed form"),
     (r"15 n \+ 4", "the length of the parameter vector, by definition"),
+    (r"\(n×14n\)|\(14n\)", "the length of the dynamic parameter vector (14 per joint), by definition"),
     (r"more than 1000 terms", "the rule for naming an entry instead of printing it"),
     (r"(?:to|below|segment \() ?1e-\d+", "a tolerance the tests assert"),
     (r"±1000 m|±100 rad|up to 1e6", "the robot file's limits"),
@@ -95,7 +97,8 @@ class Tolerance:
 
     def agrees(self, stated: str, actual: float) -> bool:
         """Whether `actual` is what the README's `stated` says, within this tolerance."""
-        value = float(stated.replace("−", "-"))
+        stated = stated.replace("−", "-").lower()  # 8.9E-5 as 8.9e-5
+        value = float(stated)
         if self.kind == "exact":
             return actual == value
         if self.kind == "below":
@@ -424,7 +427,7 @@ class Number:
     @property
     def counts(self) -> bool:
         """Whether the scanner asks it to be checked, dated or allowed (see the module's docstring)."""
-        digits = self.text.lstrip("-−+")
+        digits = self.text.lstrip("-−+").lower()
         return "." in digits or "e" in digits or len(digits.rstrip("0")) >= 2
 
 
@@ -447,10 +450,31 @@ class Reading:
     allowed: tuple
 
 
+def _blank_indented_code(text: str) -> str:
+    """``text`` with its indented code blocks blanked (Markdown's rule): lines of four spaces or more that follow a
+    blank line or another such line, outside a list. A line so indented in a list (a nested item, a continuation)
+    or right after a paragraph's line is prose."""
+    lines = text.split("\n")
+    code, context_is_list, previous = False, False, ""
+    for k, line in enumerate(lines):
+        if not line.strip():
+            previous = line
+            continue
+        if line.startswith("    ") and not context_is_list and (code or not previous.strip()):
+            code = True
+            lines[k] = " " * len(line)
+        else:
+            code = False
+            if not line.startswith("    "):  # a line that sets the context: a list item or its continuation
+                context_is_list = bool(LIST_ITEM.match(line)) or (line.startswith(" ") and context_is_list)
+        previous = line
+    return "\n".join(lines)
+
+
 def prose(text: str) -> str:
     """The README with code blocks and dates blanked (same length and lines), inline code and comments kept."""
     blank = lambda m: re.sub(r"[^\n]", " ", m.group(0))  # noqa: E731
-    return DATE.sub(blank, INDENTED.sub(blank, FENCED.sub(blank, text)))
+    return DATE.sub(blank, _blank_indented_code(FENCED.sub(blank, text)))
 
 
 def paragraphs(text: str):

@@ -86,3 +86,27 @@ def test_every_allowed_pattern_is_used(pattern, why):
     """An allow-list entry that matches nothing is stale: the README changed, and so should the list."""
     flat = re.sub(r"\s+", " ", readme_numbers.prose(README.read_text(encoding="utf-8")))
     assert re.search(pattern, flat), f"ALLOWED {pattern!r} ({why}) matches nothing in README.md"
+
+
+@pytest.mark.parametrize("text, number", [
+    ("It takes 22.4s a run.\n", "22.4"),                     # a unit written against the number
+    ("The C is 538kB.\n", "538"),
+    ("It is 25x faster.\n", "25"),
+    ("It ends 8.9E-5 rad off.\n", "8.9E-5"),                 # an exponent in capitals
+    ("- an item\n    - a nested item: 22.4 s\n", "22.4"),    # four spaces in a list: prose, not code
+    ("1. a step\n\n    that takes 22.4 s\n", "22.4"),          # a list item's second paragraph
+    ("A paragraph\n    continued: 22.4 s\n", "22.4"),         # a paragraph's lazy line, not a code block
+    ("It runs 1 185 runs.\n", "185"),                        # a thousands separator leaves its last group
+    ("It ends at −0.35 rad.\n", "−0.35"),
+    ("| a | b |\n| --- | --- |\n| x | 22.4 s |\n", "22.4"),
+])
+def test_the_scanner_finds_a_number_however_it_is_written(text, number):
+    assert [n.text for n in unaccounted(text)] == [number]
+
+
+def test_an_indented_code_block_is_not_prose():
+    assert unaccounted("A paragraph.\n\n    python -m rrr_sym.tune --duration 22.5\n\nThe end.\n") == []
+
+
+def test_an_exponent_in_capitals_agrees_as_written():
+    assert DIGITS.agrees("8.9E-5", 8.93e-5) and not DIGITS.agrees("8.9E-5", 8.0e-5)
