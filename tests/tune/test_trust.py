@@ -151,3 +151,16 @@ def test_gravity_beyond_tau_max_is_refused_naming_the_joint_and_the_torque(rrr, 
     assert exc.gravity and exc.joint == j + 1 and exc.time == 0.0
     assert f"holding the pose at t = 0 s against gravity takes {abs(G[j]):.4g} N m on joint {j + 1}, more than " \
            f"its limit {heavy.tau_max[j]:.4g} N m" in str(exc)
+
+
+def test_a_scenario_that_starts_beyond_a_joint_limit_is_refused_before_any_work(scara):
+    """The scara's quill has limits [0, 0.2] m: a scenario 0.5 m off the reference's start at 0.1 m starts it at
+    0.6 m, where the arm cannot be; its tuned gains would be for a plant that cannot exist."""
+    lo, hi = scara.q_limits[2]
+    start = np.array([0.0, 0.0, 0.1, 0.0])
+    move = Quintic(start, [0.5, -0.5, 0.15, 0.5], 2.0)
+    assert not lo <= start[2] + 0.5 <= hi and lo <= start[2] + 0.05 <= hi
+    with pytest.raises(ValueError, match=r"scenarios: Scenario 'quill off' starts joint 3 at 0\.6 m, outside its "
+                                         r"limits \[0, 0\.2\] m \(the reference's start 0\.1 m plus the offset 0\.5 m\)"):
+        GainProblem(scara, move, duration=2.0, scenarios=(Scenario("quill off", offset=(0, 0, 0.5, 0)),))
+    GainProblem(scara, move, duration=2.0, scenarios=(Scenario("quill off", offset=(0, 0, 0.05, 0)),))

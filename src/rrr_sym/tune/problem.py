@@ -22,7 +22,7 @@ from .scenario_loop import KS_RHO as _KS_RHO, ScenarioLoop, aggregate_ks
 from ..control import GAIN_MAX, Gains, GainSchedule, default_gains
 from ..errors import InputError
 from ..model import native
-from ..model.limits import first_beyond
+from ..model.limits import first_beyond, first_outside
 from ..model.units import as_joint_units
 from ..simulate import ClosedLoop, controller_periods
 from .bounds import (STABILITY_MARGIN, ZETA_MIN, damping_floors, diagonal_loop_gains, gains_on_bounds,
@@ -195,8 +195,7 @@ class GainProblem:
         self.weights = weights or Weights.for_joints(n)
         if self.weights.Q.shape != (n,):
             raise InputError(f"weights: expected weights for {n} joints, got {self.weights.Q.shape[0]}")
-        for sc in scenarios:
-            sc.q0(np.zeros(n))  # checks the offset's length
+        self._check_starts(trajectory)
         self.objective, self.parametrization = objective, parametrization
         self.kp_bounds, self.kd_bounds = bounds["kp_bounds"], bounds["kd_bounds"]
         if e_max is not None:
@@ -358,6 +357,21 @@ class GainProblem:
                                                                                0.05), K)]
             hi = np.r_[[np.sqrt(self.kp_bounds[1])] * n * K, [5.0] * n * K]
         return lo / s, hi / s
+
+    def _check_starts(self, trajectory) -> None:
+        """Refuse a scenario whose start (the reference's plus its offset) is outside a joint's position limits."""
+        q_ref0 = np.asarray(trajectory.evaluate(0.0)[0], dtype=float)
+        units = as_joint_units("rad", self.model, self.n)
+        for sc in self.scenarios:
+            start = sc.q0(q_ref0)  # checks the offset's length
+            found = first_outside(start, self.model.q_limits)
+            if found is None:
+                continue
+            j, lo, hi = found
+            unit = units.label("position", j)
+            raise InputError(f"scenarios: Scenario {sc.name!r} starts joint {j + 1} at {start[j]:.4g} {unit}, outside "
+                             f"its limits [{lo:.4g}, {hi:.4g}] {unit} (the reference's start {q_ref0[j]:.4g} {unit} "
+                             f"plus the offset {start[j] - q_ref0[j]:.4g} {unit}); give a smaller offset")
 
     def _runtime_inputs(self) -> list:
         """Per scenario, the inputs of the compiled scenario loop but the gains (`rrr_sym.tune.scenario_loop`)."""
