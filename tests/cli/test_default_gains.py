@@ -118,3 +118,24 @@ def test_every_robot_and_controller_runs_and_tracks_with_its_defaults(tmp_path, 
         return
     assert code == 0 and runs_stably(out), printed.err
     assert final_gap(out).max() < TRACKS
+
+
+def test_adaptive_defaults_whose_error_and_rate_loop_is_unstable_sampled_are_refused(tmp_path, capsys):
+    # at 25 Hz on the scara's 1 s move each bound holds alone (Ts eig(M^-1 Kd) < 2, Lambda Ts < 2), but the loop of
+    # the error and its rate, both held over Ts, is not: refused, and the gains given run without chattering
+    argv = ["--robot", "scara", "--controller", "adaptive", "--move-time", "1", "--control-rate", "25",
+            "--duration", "2", "--quiet"]
+    code, _, printed = run(argv, tmp_path, capsys, "refused")
+    assert code == 2 and "the sampled loop of the error and its rate" in printed.err, printed.err
+    code, out, printed = run(argv + suggested_flags(printed.err), tmp_path, capsys, "suggested")
+    assert code == 0 and runs_stably(out), printed.err
+
+
+def test_chosen_adaptive_gains_beyond_the_sampled_error_and_rate_loop_warn_and_do_not_track(tmp_path, capsys):
+    # the defaults' gains, given by the user: the run warns, and it does not track (the warning is not spurious)
+    flags = ["--kp", "125.9", "13.3", "520", "0.1194", "--kd", "6.294", "0.6649", "26", "0.005971"]
+    argv = ["--robot", "scara", "--controller", "adaptive", "--move-time", "1", "--control-rate", "25",
+            "--duration", "2", "--quiet"] + flags
+    with pytest.warns(StabilityWarning, match="the sampled loop of the error and its rate"):
+        code, out, printed = run(argv, tmp_path, capsys, "chosen")
+    assert code != 0 or not runs_stably(out) or final_gap(out).max() > TRACKS, printed.err

@@ -719,7 +719,10 @@ def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, dur
     error follows ``e' = -Lambda e`` on ``s = 0``.  Held over ``Ts``, the
     first is stable while ``Ts eig(M^-1 Kd_eff) < 2`` (``M`` the plant's, at
     the reference), the second while ``Lambda Ts < 2``, with ``Lambda = Kp /
-    Kd``.  A first-order check of the loop without the adaptation
+    Kd``; when both hold, the loop of the error and its rate, both held over
+    ``Ts`` (``e'' = -(Lambda + M^-1 Kd) e' - M^-1 Kd Lambda e``), must be
+    stable too (spectral radius below 1 at every sample: the two bounds
+    alone miss their coupling at low rates).  A check of the loop without the adaptation
     (`rrr_sym.control.adaptation_stability.check_adaptation_rate` checks
     the loop with it), which `check_gains`
     does not cover for these laws.
@@ -763,4 +766,29 @@ def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, dur
         out.append(f"joint {j + 1}: Lambda = Kp / Kd = {lam[j]:.4g} 1/s at {control_rate:.4g} Hz: Lambda Ts = "
                    f"{lam[j] * Ts:.3g}, not below 2, so the error on s = 0 is not stable sampled; lower Kp or raise "
                    "Kd")
+    if not out:  # each bound holds alone: the loop of the error and its rate, both held over Ts, may still not
+        rho = _sliding_radius(inverse * Kd[None, None, :], lam, Ts)
+        if np.any(rho >= 1.0):
+            k = int(np.argmax(rho >= 1.0))
+            out.append(f"the sampled loop of the error and its rate (e'' = -(Lambda + M^-1 Kd) e' - M^-1 Kd Lambda "
+                       f"e, held over Ts) is unstable at {control_rate:.4g} Hz from t = {times[k]:.3g} s (spectral "
+                       f"radius up to {rho.max():.5g} > 1), though Ts eig(M^-1 Kd) < 2 and Lambda Ts < 2 each hold; "
+                       "lower Kp and Kd together, or raise the control rate")
     return tuple(out)
+
+
+def _sliding_radius(GKd, lam, Ts) -> np.ndarray:
+    """Per sample, the spectral radius of the sampled loop of ``(e, e')`` under a sliding-variable law.
+
+    The law's acceleration, held over ``Ts``, is ``-(Lambda + G Kd) e' - G Kd Lambda e`` (``q''_r = q''_d -
+    Lambda e'`` and ``-Kd s``, ``s = e' + Lambda e``, through ``G = M^-1``); with ZOH the state moves by
+    ``[[I, Ts I], [0, I]] - [[Ts^2/2 I], [Ts I]] [G Kd Lambda, Lambda + G Kd]``.
+    """
+    n = GKd.shape[-1]
+    eye, zero = np.eye(n), np.zeros((n, n))
+    Phi = np.block([[eye, Ts * eye], [zero, eye]])
+    feedback = np.concatenate([GKd * lam[None, None, :], np.diag(lam)[None] + GKd], axis=-1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        A = Phi[None] - np.concatenate([Ts**2 / 2 * feedback, Ts * feedback], axis=-2)
+        values, _ = _eig(A)
+    return np.abs(values).max(axis=1)
