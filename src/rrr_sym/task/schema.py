@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from .. import control as _control
 from .._core.rules import LIMITS
 from ..errors import InputError
+from ..model.generated import bundled_robots
 
 #: The largest payload a robot file may hold (kg): a task's payload adds to it, and the sum keeps the rule.
 PAYLOAD_MAX = LIMITS["payload"][1]
@@ -133,7 +134,8 @@ _POSITION = "deg for revolute joints (rad with --rad), m for prismatic joints"
 
 #: Every key of a task file, in the order they are checked (``angles`` before ``q0``/``qf``, which it scales).
 KEYS = {k.name: k for k in (
-    Key("robot", "text", "rrr", "a bundled robot (rrr, planar2r, puma560, scara) or a folder written by python -m derive"),
+    Key("robot", "text", "rrr", f"a bundled robot ({', '.join(bundled_robots())}) or a folder written by python -m "
+        "derive"),
     Key("angles", "choice", "deg", "unit of the revolute joints' q0/qf: deg or rad (task file; --rad on the "
         "command line); prismatic joints are always in m", options=("deg", "rad")),
     Key("q0", "joints", None, f"start joint positions: {_POSITION}; default: the seed arm rrr, the paper's "
