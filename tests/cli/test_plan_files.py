@@ -25,8 +25,8 @@ def _write(tmp_path, kind):
 
 @pytest.mark.parametrize("command", [simulate, tune])
 @pytest.mark.parametrize("kind, said", [
-    ("csv", "plan.csv is not a plan file written by rrr_sym.plan (an .npz archive): it starts with 't,q1,q2,q3\\n"),
-    ("toml", "plan.toml is not a plan file written by rrr_sym.plan (an .npz archive): it starts with 'robot = "),
+    ("csv", "plan.csv: not a plan file written by rrr_sym.plan (an .npz archive): it starts with 't,q1,q2,q3\\n"),
+    ("toml", "plan.toml: not a plan file written by rrr_sym.plan (an .npz archive): it starts with 'robot = "),
     ("empty", "plan file: the file is empty (expected a plan written by python -m rrr_sym.plan, an .npz archive)"),
     ("dir", "plan file: not a file (a directory?)"),
     ("keys", "plan file: key 'format' is missing (expected a plan written by python -m rrr_sym.plan)"),

@@ -191,11 +191,11 @@ def _plan_arrays() -> dict:
 
 
 @pytest.mark.parametrize("name, content, message", [
-    ("plan.csv", b"t,q1,q2\n0,1,2\n", r"^\S*plan.csv: plan file: plan.csv is not a plan file written by rrr_sym.plan "
+    ("plan.csv", b"t,q1,q2\n0,1,2\n", r"^\S*plan.csv: not a plan file written by rrr_sym.plan "
                                     r"\(an .npz archive\): it starts with 't,q1,q2\\n0,1,2\\n'$"),
-    ("task.toml", b"robot = 'rrr'\n", r"task.toml is not a plan file written by rrr_sym.plan \(an .npz archive\): "
+    ("task.toml", b"robot = 'rrr'\n", r"task.toml: not a plan file written by rrr_sym.plan \(an .npz archive\): "
                                       r"it starts with \"robot = 'rrr'\\n\"$"),
-    ("array.npy", None, r"array.npy is not a plan file written by rrr_sym.plan \(an .npz archive\): a single NumPy "
+    ("array.npy", None, r"array.npy: not a plan file written by rrr_sym.plan \(an .npz archive\): a single NumPy "
                         r"array \(.npy\)$"),
     ("pickled.npz", None, r"pickled.npz: plan file: key 'format' holds Python objects, which a plan written by "
                           r"python -m rrr_sym.plan never does; it is not read$"),
@@ -279,7 +279,7 @@ def test_plan_cli_writes_the_plan_and_simulate_follows_it(spinner, tmp_path, cap
     (tmp_path / "bad.npz").write_text("not a plan")
     code, _, err = _cli(simulate_main, ["--robot", robot, "--plan", str(tmp_path / "bad.npz"), "--out",
                                         str(tmp_path / "x")], capsys)
-    assert code == 2 and "bad.npz: plan file: bad.npz is not a plan file written by rrr_sym.plan" in err
+    assert code == 2 and "bad.npz: not a plan file written by rrr_sym.plan" in err
     assert not (tmp_path / "x").exists()
 
 

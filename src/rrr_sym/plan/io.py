@@ -120,7 +120,7 @@ def _check_archive(path: pathlib.Path, where: str) -> None:
     else:
         text = head[:24].decode("utf-8", errors="replace")
         what = f"it starts with {text!r}"
-    raise InputError(f"{where}: {path.name} is not a plan file written by rrr_sym.plan (an .npz archive): {what}")
+    raise InputError(f"{path}: not a plan file written by rrr_sym.plan (an .npz archive): {what}")
 
 
 def _without_pickle_advice(exc: Exception) -> str:
