@@ -5,6 +5,8 @@ The recordings are the seed arm's fixed excitation with torques from its inverse
 """
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -101,3 +103,7 @@ def test_the_summary_names_the_force_unit_of_a_prismatic_joint(scara, tmp_path, 
     assert main(["--robot", "scara", "--data", str(path), "--method", "wls", "--out", str(tmp_path / "out")]) == 0
     line = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("torque residual RMS"))
     assert "(N m; N on joint 3)" in line, line
+    report = (tmp_path / "out" / "report.md").read_text()
+    sigma = next(line for line in report.splitlines() if "Per-joint torque residual sigma" in line)
+    # each value with its unit: joint 3's in N, the others' in N m
+    assert re.search(r"sigma: \S+ N m, \S+ N m, \S+ N, \S+ N m\.$", sigma), sigma

@@ -211,6 +211,8 @@ def identify_model(plant, nominal, method="physical", harmonics=5, period=10.0, 
     say("recording the excitation run and the validation run")
     rec = record(plant, design.trajectory, nominal, noise_q, noise_tau, seed, Kp, Kd, control_rate)
     val = record(plant, other.trajectory, nominal, noise_q, noise_tau, seed + 1, Kp, Kd, control_rate)
+    prismatic = any(joint["type"] == "prismatic" for joint in nominal.manifest["joints"])
+    position, effort = ("rad or m", "N m or N") if prismatic else ("rad", "N m")
     return identify_recordings(nominal, rec, val, method, cutoff, regularization, plant, design,
-                               f"a simulated excitation run (noise {noise_q:g} rad on q, {noise_tau:g} N m on tau, "
-                               f"seed {seed})", fixed, max_relative_error, say)
+                               f"a simulated excitation run (noise {noise_q:g} {position} on q, {noise_tau:g} "
+                               f"{effort} on tau, seed {seed})", fixed, max_relative_error, say)

@@ -77,6 +77,13 @@ class IdentificationResult:
                         "excitation, the filter's cutoff and the friction"
                         for j in range(len(nominal)) if not identified[j] < nominal[j]]
 
+    def _efforts(self, values) -> str:
+        """``0.1, 0.2 N m``, or with a prismatic joint each value's unit: ``0.1 N m, 0.02 N``."""
+        prismatic = [joint["type"] == "prismatic" for joint in self.model.manifest["joints"]]
+        if not any(prismatic):
+            return ", ".join(f"{v:.3g}" for v in values) + " N m"
+        return ", ".join(f"{v:.3g} {'N' if p else 'N m'}" for v, p in zip(values, prismatic))
+
     def report(self) -> str:
         """The report, Markdown."""
         n = self.model.n
@@ -93,7 +100,7 @@ class IdentificationResult:
         lines += [f"## Base parameters ({e.method.upper()})", "",
                   f"Condition number of the {'weighted ' if e.method == 'wls' else ''}stacked base regressor: "
                   f"{e.condition_number:.4g} ({e.rows} rows). Per-joint torque residual sigma: "
-                  + ", ".join(f"{s:.3g}" for s in e.sigma) + " N m.", ""]
+                  + self._efforts(e.sigma) + ".", ""]
         table = e.table()
         if self.true_base is not None:
             table[0] = table[0] + " true |"
@@ -111,7 +118,7 @@ class IdentificationResult:
                       f"IPOPT {ph.status} in {ph.iterations} iterations; regularisation rho = {ph.regularization:g} "
                       "towards the nominal model; smallest eigenvalue of each pseudo-inertia: "
                       + ", ".join(f"{v:.3g}" for v in ph.min_eigenvalues) + " kg m^2; fit residual RMS: "
-                      + ", ".join(f"{v:.3g}" for v in ph.residual_rms) + " N m.", ""]
+                      + self._efforts(ph.residual_rms) + ".", ""]
         lines += ["## Validation (a separate run)", "", "| model | " + " | ".join(f"joint {j + 1}" for j in range(n))
                   + " |", "|---|" + "---:|" * n]
         for key, label in (("nominal", "nominal model"), ("base", f"base parameters ({e.method.upper()})"),
