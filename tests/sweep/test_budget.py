@@ -79,10 +79,10 @@ def test_dry_run_of_1e8_runs_estimates_time_disk_and_memory_without_building_the
     assert "pilot runs on this machine" in out and "on 2 workers" in out
     study = sweep.read_study(path, out=tmp_path / "o")
     size = budget.estimate_size(study, study.runs)
-    # the table's columns: run, the 2 axes, status, reason, diverged_time, diverged_joint, 8 metrics x 3 joints
+    # the table's columns: run, the 2 axes, status, reason, diverged_time, diverged_joint, 9 metrics x 3 joints
     # (rms, max and final error, peak torque, time over the torque limit, settling time, time beyond the position
-    # limits, position overshoot) + energy
-    assert len(study.metric_columns()) == 25 and size.columns == 2 + 2 + 2 + 1 + 25
+    # limits, position overshoot, time on an end stop) + energy
+    assert len(study.metric_columns()) == 28 and size.columns == 2 + 2 + 2 + 1 + 28
     assert f"memory: about {size.memory_bytes / 2**30:.3g} GiB" in out
     assert f"disk: about {size.disk_bytes / 2**30:.3g} GiB" in out
     assert "available: 8 GiB" in out and "free" in out

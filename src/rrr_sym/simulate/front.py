@@ -333,7 +333,7 @@ def stable_default_gamma(plant, controller_model, trajectory, gains, adaptation,
 
 
 def stable_default_gains(plant, controller_model, trajectory, controller: str, Ts: float, duration: float,
-                         sliding_mode=None, adaptation=None, held=None):
+                         sliding_mode=None, adaptation=None, held=None, design_model=None):
     """The default gains' design (`rrr_sym.control.default_gains`) at a bandwidth low enough to be stable.
 
     A gamma the user gave is not the defaults' to answer for: the check
@@ -361,6 +361,9 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
     held : dict, optional
         The gains the user gave (``{"Ki": array}``): every trial keeps them, so the gains returned are stable
         with them; None when no trial is (then the user's gains are what makes the loop unstable).
+    design_model : rrr_sym.Model, optional
+        The model the defaults are designed from (default ``controller_model``; the task layer's is the
+        controller's model before ``model_error``).
 
     Returns
     -------
@@ -371,6 +374,7 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
         adaptation = None
 
     held = {label: value for label, value in (held or {}).items() if value is not None}
+    design_model = controller_model if design_model is None else design_model
 
     def keep(gains) -> Gains:
         return Gains(*(held.get(label, getattr(gains, label)) for label in ("Kp", "Kd", "Ki")))
@@ -385,11 +389,11 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
     w = DEFAULT_BANDWIDTH[controller]
     for _ in range(42):
         w *= 0.8
-        if stable(default_gains(controller, controller_model, trajectory, duration, bandwidth=w)):
-            slower = keep(default_gains(controller, controller_model, trajectory, duration, bandwidth=0.5 * w))
+        if stable(default_gains(controller, design_model, trajectory, duration, bandwidth=w)):
+            slower = keep(default_gains(controller, design_model, trajectory, duration, bandwidth=0.5 * w))
             return slower if stable(slower) else None
     # the integral alone (Ki < Kp Kd g in continuous time, whatever the bandwidth): lower Ki at the default's Kp, Kd
-    base = default_gains(controller, controller_model, trajectory, duration)
+    base = default_gains(controller, design_model, trajectory, duration)
     for k in range(1, 43) if np.any(base.Ki) and "Ki" not in held else ():
         if stable(Gains(base.Kp, base.Kd, base.Ki * 0.8**k)):
             return keep(Gains(base.Kp, base.Kd, base.Ki * 0.5 * 0.8**k))

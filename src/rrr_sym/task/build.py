@@ -137,7 +137,7 @@ def setup(task: Mapping, where: Where | None = None) -> tuple:
     controller_base = controller_params_model(model, task, where)
     controller_model = _keyed_model(lambda: scaled_inertia(controller_base, 1.0 + model_error), "model_error",
                                     where) if model_error else controller_base
-    gains = task_gains(task, where, plant, controller_model, trajectory)
+    gains = task_gains(task, where, plant, controller_model, trajectory, design_model=controller_base)
     return model, plant, controller_model, trajectory, gains
 
 
@@ -151,11 +151,14 @@ def _keyed_model(make, key: str, where: Where | None):
         raise TaskError(f"{source}: {str(exc).removeprefix('with_params: ')}") from None
 
 
-def task_gains(task: Mapping, where: Where | None, plant, controller_model, trajectory) -> Gains:
+def task_gains(task: Mapping, where: Where | None, plant, controller_model, trajectory,
+               design_model=None) -> Gains:
     """The task's gains: ``kp``, ``kd``, ``ki``, with those no layer gave (None) from the robot.
 
-    The defaults are `rrr_sym.control.default_gains` of the controller's
-    model along the reference.  When their sampled loop is unstable on the
+    The defaults are `rrr_sym.control.default_gains` of ``design_model``
+    (`setup` gives the controller's model before ``model_error``, which a
+    run or a study varies against fixed gains, as it varies the payload)
+    along the reference.  When their sampled loop is unstable on the
     plant (`rrr_sym.simulate.stability_findings`: a low control rate, a
     plant far from the model), the task is refused with the flags of gains
     that are stable (`rrr_sym.simulate.stable_default_gains`): gains the
@@ -173,6 +176,8 @@ def task_gains(task: Mapping, where: Where | None, plant, controller_model, traj
         Where its values came from (None: messages name the flags).
     plant, controller_model : rrr_sym.Model
         `setup`'s.
+    design_model : rrr_sym.Model, optional
+        The model the defaults are designed from (default ``controller_model``).
     trajectory : object
         The reference.
 
@@ -190,7 +195,8 @@ def task_gains(task: Mapping, where: Where | None, plant, controller_model, traj
     if not missing and not gamma_default:
         return Gains(task["kp"], task["kd"], task["ki"])
     duration = round(task["duration"] / Ts) * Ts
-    base = default_gains(controller, controller_model, trajectory, duration) if missing else None
+    design_model = controller_model if design_model is None else design_model
+    base = default_gains(controller, design_model, trajectory, duration) if missing else None
     gains = Gains(*(getattr(base, label) if task.get(name) is None else task[name] for name, label in names))
     sliding_mode = _sliding_mode(task) if controller == "smc" else None
     if "kd" not in missing:  # the sliding mode's layer refuses the user's Kd in its own words
@@ -203,7 +209,7 @@ def task_gains(task: Mapping, where: Where | None, plant, controller_model, traj
     adapting = [f for f in findings if f.startswith(ADAPTATION_FINDING)]
     held = {label: getattr(gains, label) for name, label in names if name not in missing}
     stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, duration, sliding_mode,
-                                  adaptation, held) if missing and len(findings) > len(adapting) else None
+                                  adaptation, held, design_model) if missing and len(findings) > len(adapting) else None
     # refused when the defaults make the loop unstable; when no defaults are stable beside the gains the user
     # gave, those are what makes it so, and the run warns as for gains the user chose
     if missing and len(findings) > len(adapting) and (stable is not None or not held):
