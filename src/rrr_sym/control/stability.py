@@ -522,7 +522,7 @@ def _stable_rate(G, gains: Gains, integral: bool, control_rate: float) -> float:
 
 
 def check_gains(plant, controller_model, trajectory, controller: str, gains: Gains, control_rate: float,
-                duration=None, times=None) -> tuple:
+                duration=None, times=None, explain: bool = True) -> tuple:
     """The gains that make the sampled loop unstable along the reference, one `StabilityFinding` each.
 
     Parameters
@@ -541,6 +541,9 @@ def check_gains(plant, controller_model, trajectory, controller: str, gains: Gai
     times : array_like, shape (N,), optional
         The reference times to look at; default evenly spaced over
         ``[0, duration]`` at the controller rate, at most `MAX_SAMPLES`.
+    explain : bool
+        Whether the findings carry the largest stable gains and the stable control rate (the searches that
+        cost most); False for a verdict alone (their ``largest`` and ``stable_rate`` are NaN).
 
     Returns
     -------
@@ -586,6 +589,11 @@ def check_gains(plant, controller_model, trajectory, controller: str, gains: Gai
     times, G = times[usable], G[usable]
     if not len(times):
         return ()
+    with np.errstate(over="ignore", invalid="ignore"):  # the eigenvalues alone first: most loops checked are stable
+        A = closed_loop_matrix(G, Ts, gains.Kp, gains.Kd, Ki)
+        finite = np.isfinite(A).all(axis=(1, 2))
+        if finite.all() and np.abs(np.linalg.eigvals(A)).max() <= 1.0 + _MARGINAL:
+            return ()
     rho, joint, negative = spectral_radius(G, Ts, gains.Kp, gains.Kd, Ki)
     bad = rho > 1.0 + _MARGINAL
     if not bad.any():
@@ -632,9 +640,9 @@ def check_gains(plant, controller_model, trajectory, controller: str, gains: Gai
     # the searches look at 200 of the samples and the worst one (M changes little between them)
     pick = np.unique(np.append(np.linspace(0, len(times) - 1, min(len(times), 200)).astype(int), np.argmax(rho)))
     keys = sorted(found, key=lambda key: (key[1], {"Kd": 0, "Kp": 1, "Ki": 2}[key[0]]))
-    largest = _suggest(G[pick], Ts, gains, integral, keys)
+    largest = _suggest(G[pick], Ts, gains, integral, keys) if explain else dict.fromkeys(keys, math.nan)
     continuous = bool(cont.any())
-    rate = math.nan if continuous else _stable_rate(G[pick], gains, integral, control_rate)
+    rate = math.nan if continuous or not explain else _stable_rate(G[pick], gains, integral, control_rate)
     term = "(M^-1)" if controller != "ctc" else "(M^-1 M^)"
     findings = []
     for name, j in keys:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 
 import numpy as np
@@ -238,7 +239,8 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
     return result
 
 
-def check_schedule(plant, controller_model, trajectory, controller, gains, control_rate, duration) -> list:
+def check_schedule(plant, controller_model, trajectory, controller, gains, control_rate, duration,
+                   explain: bool = True) -> list:
     """The messages of `check_gains` of every segment of the gains along the whole reference, the segment
     named where there are several.
 
@@ -253,6 +255,8 @@ def check_schedule(plant, controller_model, trajectory, controller, gains, contr
         Hz.
     duration : float
         The run's length (s).
+    explain : bool
+        As `rrr_sym.control.stability.check_gains`: False for a verdict alone.
 
     Returns
     -------
@@ -262,11 +266,11 @@ def check_schedule(plant, controller_model, trajectory, controller, gains, contr
     return [f"segment {j + 1}: {finding.message}" if len(segments) > 1 else finding.message
             for j, g in enumerate(segments)
             for finding in check_gains(plant, controller_model, trajectory, controller, g, control_rate,
-                                       duration=duration)]
+                                       duration=duration, explain=explain)]
 
 
 def stability_findings(plant, controller_model, trajectory, controller: str, gains, Ts: float, duration: float,
-                       sliding_mode=None, adaptation=None) -> tuple:
+                       sliding_mode=None, adaptation=None, explain: bool = True) -> tuple:
     """The stability check of a built-in controller's gains before a run, and smc's switching terms.
 
     Parameters
@@ -282,6 +286,9 @@ def stability_findings(plant, controller_model, trajectory, controller: str, gai
         The options of ``smc``.
     adaptation : rrr_sym.control.Adaptation, optional
         The options of ``adaptive`` (its default gamma resolved for ``gains``).
+    explain : bool
+        False for a verdict alone: the findings of ctc, pdg and pid leave out the largest stable gains and
+        the stable control rate (`rrr_sym.control.stability.check_gains`), the searches that cost most.
 
     Returns
     -------
@@ -295,7 +302,8 @@ def stability_findings(plant, controller_model, trajectory, controller: str, gai
         ``smc``'s reaching gain and boundary layer.
     """
     if controller not in REGRESSOR_CONTROLLERS:
-        return tuple(check_schedule(plant, controller_model, trajectory, controller, gains, 1.0 / Ts, duration)), None
+        return tuple(check_schedule(plant, controller_model, trajectory, controller, gains, 1.0 / Ts, duration,
+                                    explain)), None
     switching = None if sliding_mode is None else \
         sliding_mode.resolve(controller_model, trajectory, duration, Ts, gains.Kd)
     findings = [check_sliding_rate(plant, trajectory, g, 1.0 / Ts, duration=duration, switching=switching)
@@ -338,9 +346,9 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
 
     A gamma the user gave is not the defaults' to answer for: the check
     leaves the adaptation out then (its finding warns).  The bandwidth is
-    lowered from `rrr_sym.control.DEFAULT_BANDWIDTH` by
-    20 % steps to the first whose sampled loop passes `stability_findings`
-    along the reference, and halved (a margin, as the tuner's
+    lowered from `rrr_sym.control.DEFAULT_BANDWIDTH` to the largest (halved
+    down to 1e-4 of it, then bisected within 5 %) whose sampled loop passes
+    `stability_findings` along the reference, and halved (a margin, as the tuner's
     `rrr_sym.tune.STABILITY_MARGIN`: a loop just inside the bound is stable
     but rings).  When no bandwidth is (the integral of ``pid`` breaks the
     continuous-time bound ``Ki < Kp Kd g``, which the bandwidth does not
@@ -382,21 +390,47 @@ def stable_default_gains(plant, controller_model, trajectory, controller: str, T
     def stable(gains) -> bool:
         try:
             return not stability_findings(plant, controller_model, trajectory, controller, keep(gains), Ts,
-                                          duration, sliding_mode, adaptation)[0]
+                                          duration, sliding_mode, adaptation, explain=False)[0]
         except InputError:  # smc: no room for the boundary layer at this Kd
             return False
 
-    w = DEFAULT_BANDWIDTH[controller]
-    for _ in range(42):
-        w *= 0.8
-        if stable(default_gains(controller, design_model, trajectory, duration, bandwidth=w)):
-            slower = keep(default_gains(controller, design_model, trajectory, duration, bandwidth=0.5 * w))
-            return slower if stable(slower) else None
+    def design(w):
+        return default_gains(controller, design_model, trajectory, duration, bandwidth=w)
+
+    w = _largest_stable(lambda w: stable(design(w)), DEFAULT_BANDWIDTH[controller])
+    if w is not None:
+        slower = keep(design(0.5 * w))
+        return slower if stable(slower) else None
     # the integral alone (Ki < Kp Kd g in continuous time, whatever the bandwidth): lower Ki at the default's Kp, Kd
-    base = default_gains(controller, design_model, trajectory, duration)
-    for k in range(1, 43) if np.any(base.Ki) and "Ki" not in held else ():
-        if stable(Gains(base.Kp, base.Kd, base.Ki * 0.8**k)):
-            return keep(Gains(base.Kp, base.Kd, base.Ki * 0.5 * 0.8**k))
+    base = design(None)
+    if np.any(base.Ki) and "Ki" not in held:
+        share = _largest_stable(lambda s: stable(Gains(base.Kp, base.Kd, base.Ki * s)), 1.0)
+        if share is not None:
+            return keep(Gains(base.Kp, base.Kd, base.Ki * 0.5 * share))
+    return None
+
+
+#: How far `stable_default_gains` lowers a bandwidth or an integral gain (a factor of the default's), and how
+#: closely it finds the largest stable one (a relative step).
+_SEARCH_FLOOR, _SEARCH_STEP = 1e-4, 0.05
+
+
+def _largest_stable(stable, top: float):
+    """The largest ``x`` below ``top`` (which is not stable) with ``stable(x)``: halved until stable, down to
+    ``_SEARCH_FLOOR top``, then bisected in ``log x`` within `_SEARCH_STEP`; None when none is stable.
+
+    Stability need not be monotone in ``x`` (beside gains the user holds, a low bandwidth breaks ``Kp Ts < 2 Kd``),
+    so the search walks down from ``top`` to the first stable ``x`` and refines that edge.
+    """
+    high = top
+    while high > _SEARCH_FLOOR * top:
+        low = 0.5 * high
+        if stable(low):
+            while high / low > 1.0 + _SEARCH_STEP:
+                mid = math.sqrt(low * high)
+                low, high = (mid, high) if stable(mid) else (low, mid)
+            return low
+        high = low
     return None
 
 
