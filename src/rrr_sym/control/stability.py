@@ -786,12 +786,9 @@ def check_sliding_rate(plant, trajectory, gains: Gains, control_rate: float, dur
 
 
 def _sliding_radius(GKd, lam, Ts) -> np.ndarray:
-    """Per sample, the spectral radius of the sampled loop of ``(e, e')`` under a sliding-variable law.
-
-    The law's acceleration, held over ``Ts``, is ``-(Lambda + G Kd) e' - G Kd Lambda e`` (``q''_r = q''_d -
-    Lambda e'`` and ``-Kd s``, ``s = e' + Lambda e``, through ``G = M^-1``); with ZOH the state moves by
-    ``[[I, Ts I], [0, I]] - [[Ts^2/2 I], [Ts I]] [G Kd Lambda, Lambda + G Kd]``.
-    """
+    """Per sample, the spectral radius of the sampled loop of ``(e, e')`` under a sliding-variable law: its
+    acceleration ``-(Lambda + G Kd) e' - G Kd Lambda e`` (``G = M^-1``) held over ``Ts``, so the state moves by
+    ``[[I, Ts I], [0, I]] - [[Ts^2/2 I], [Ts I]] [G Kd Lambda, Lambda + G Kd]``."""
     n = GKd.shape[-1]
     eye, zero = np.eye(n), np.zeros((n, n))
     Phi = np.block([[eye, Ts * eye], [zero, eye]])
