@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import pathlib
-import warnings
 from types import SimpleNamespace
 
 import numpy as np
@@ -216,12 +215,11 @@ def _pose_text(pose, units) -> str:
 def run(task: dict, verbose: bool, where: Where | None = None):
     """Plan (or time the path of) a checked task; returns ``(model, result)``.
 
-    Library messages (errors, warnings) speak of the flags: ``max_iter`` is ``--max-iter``.
+    Library errors speak of the flags: ``max_iter`` is ``--max-iter`` (`main` prints the library's warnings so
+    too, through `rrr_sym.cli._process.run_command`).
     """
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            return _run(task, verbose, where)
+        return _run(task, verbose, where)
     except planning.PlanningFailed as exc:
         reason = in_flags(exc.reason.removeprefix("time_optimal_path: "))
         raise planning.PlanningFailed(exc.status, reason, exc.iterations) from None
@@ -229,9 +227,6 @@ def run(task: dict, verbose: bool, where: Where | None = None):
         raise
     except ValueError as exc:
         raise TaskError(in_flags(str(exc))) from None
-    finally:
-        for w in caught:
-            warnings.warn_explicit(in_flags(str(w.message)), w.category, w.filename, w.lineno)
 
 
 def _run(task: dict, verbose: bool, where: Where | None):
@@ -354,4 +349,4 @@ def main(argv=None) -> int:
                       f"{np.round(ratios.qd_held, 3).tolist()}")
             print(f"wrote {', '.join(written)} to {out}/")
 
-    return run_command(command)
+    return run_command(command, _ARGUMENTS)
