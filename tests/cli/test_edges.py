@@ -677,3 +677,18 @@ def test_ctrl_c_while_a_command_imports_exits_130_without_a_traceback(tmp_path, 
     assert proc.returncode in (130, -signal.SIGINT) and err.endswith("interrupted\n"), (proc.returncode, err)
     assert "Traceback" not in err and err.count("\n") <= 2, err
     assert not out.exists()
+
+
+def test_the_library_arguments_in_warnings_and_errors_read_as_flags():
+    """`run_command(command, arguments)`: a library message naming one of ``arguments`` prints its flag (a
+    subprocess, where warnings are printed rather than recorded by pytest)."""
+    script = ("import warnings\n"
+              "from rrr_sym.cli._process import run_command\n"
+              "def command(stop):\n"
+              "    warnings.warn('plan with a larger torque_margin; position_limits=\\'stop\\' stops it')\n"
+              "    raise ValueError(\"max_iter: 0 is too few; key 'max_iter' stays\")\n"
+              "raise SystemExit(run_command(command, ('torque_margin', 'position_limits', 'max_iter')))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr == ("warning: plan with a larger --torque-margin; --position-limits stop stops it\n"
+                           "error: --max-iter: 0 is too few; key 'max_iter' stays\n"), done.stderr
