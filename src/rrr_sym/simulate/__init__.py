@@ -46,7 +46,8 @@ reference against the joint limits, their warning, the end stops), `loop` and `b
 from __future__ import annotations
 
 from .checks import DIVERGENCE_BOUND, SimulationDiverged
-from .front import gains_text, simulate, stability_findings, stable_default_gains, stable_default_gamma
+from .front import gains_text, refused_defaults, simulate, stability_findings, stable_default_gains, \
+    stable_default_gamma
 from .graph import MAX_PERIODS, REPEAT_BASE, available_memory, controller_periods, estimate_memory, gain_segments, \
     memory_limit, repeat, rk4_step
 from .loop import MAX_SEGMENTS, ClosedLoop
@@ -59,9 +60,7 @@ from .state import ADAPTIVE_OUTPUT, OUTPUTS, LoopState
 
 __all__ = ["SimulationDiverged", "SimulationResult", "ClosedLoop", "ParameterMap", "simulate", "estimate_memory",
            "memory_limit", "available_memory", "DIVERGENCE_BOUND", "OUTPUTS", "ADAPTIVE_OUTPUT", "METRIC_OUTPUTS",
-           "METRICS",
-           "STUDY_METRICS", "Metric", "SETTLING_TOLERANCE", "CHATTER_WINDOW", "CHATTER_SHARE", "CHATTER_FLOOR",
-           "LoopState", "stability_findings", "stable_default_gains", "stable_default_gamma", "gains_text",
-           "rk4_step", "repeat",
-           "controller_periods", "gain_segments", "REPEAT_BASE", "MAX_SEGMENTS", "MAX_PERIODS", "POSITION_LIMITS",
-           "PositionLimitWarning"]
+           "METRICS", "STUDY_METRICS", "Metric", "SETTLING_TOLERANCE", "CHATTER_WINDOW", "CHATTER_SHARE",
+           "CHATTER_FLOOR", "LoopState", "stability_findings", "stable_default_gains", "refused_defaults",
+           "stable_default_gamma", "gains_text", "rk4_step", "repeat", "controller_periods", "gain_segments",
+           "REPEAT_BASE", "MAX_SEGMENTS", "MAX_PERIODS", "POSITION_LIMITS", "PositionLimitWarning"]

@@ -201,14 +201,9 @@ def simulate(model, trajectory, controller="ctc", Kp=None, Kd=None, Ki=None, dur
     given = (("Kp", Kp), ("Kd", Kd), ("Ki", Ki))
     held = {label: getattr(gains, label) for label, v in given if v is not None} if defaulted else {}
     missing = {label for label, v in given if v is None}
-    stable = None
-    if defaulted and len(findings) > len(adapting) and not callable(controller):
-        stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, K * Ts, sliding_mode,
-                                      chosen, held)
-    # refused when the defaults make it unstable; when no defaults are stable with the gains the user gave, those
-    # are what does, and the run warns as for gains the user chose
-    if defaulted and len(findings) > len(adapting) and not callable(controller) \
-            and (stable is not None or not held):
+    refuse, stable = refused_defaults(plant, controller_model, trajectory, controller, findings, held, Ts, K * Ts,
+                                      sliding_mode, chosen) if defaulted and not callable(controller) else (False, None)
+    if refuse:
         raise InputError(f"{'Kd' if Kp is not None else 'Kp' if Kd is not None else 'Kp, Kd'}: the default gains of "
                          f"{controller} for {model.name} ({gains_text(gains, '=')}) make the sampled loop unstable "
                          f"here: {[f for f in findings if f not in adapting][0]}; "
@@ -338,6 +333,35 @@ def stable_default_gamma(plant, controller_model, trajectory, gains, adaptation,
     f = min(largest_stable_gamma(plant, controller_model, trajectory, g, columns, adaptation.gamma, 1.0 / Ts,
                                  duration) for g in gain_segments(gains))
     return None if not np.isfinite(f) else 0.5 * f * float(adaptation.gamma[0])
+
+
+def refused_defaults(plant, controller_model, trajectory, controller: str, findings, held: dict, Ts: float,
+                     duration: float, sliding_mode=None, adaptation=None, design_model=None) -> tuple:
+    """Whether default gains with these `stability_findings` are refused, and the stable gains to give instead.
+
+    Refused when the defaults make the loop unstable (a finding that is not the adaptation's).  When no
+    defaults beside the gains the user holds are stable, those are what makes it so: not refused, and the run
+    warns as for gains the user chose.
+
+    Parameters
+    ----------
+    findings : sequence of str
+        `stability_findings` of the gains (the defaults with ``held``).
+    held : dict
+        The gains the user gave (`stable_default_gains`).
+    plant, controller_model, trajectory, controller, Ts, duration, sliding_mode, adaptation, design_model
+        As `stable_default_gains`.
+
+    Returns
+    -------
+    tuple ``(refused, stable)``
+        ``stable``: `stable_default_gains`, or None (also when no finding is the gains').
+    """
+    if all(f.startswith(ADAPTATION_FINDING) for f in findings):
+        return False, None
+    stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, duration, sliding_mode,
+                                  adaptation, held, design_model)
+    return stable is not None or not held, stable
 
 
 def stable_default_gains(plant, controller_model, trajectory, controller: str, Ts: float, duration: float,

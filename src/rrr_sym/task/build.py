@@ -18,7 +18,7 @@ import rrr_sym
 
 from ..control import ADAPT_SUBSETS, Adaptation, Gains, SlidingMode, default_gains
 from ..control.adaptation_stability import ADAPTATION_FINDING
-from ..simulate import gains_text, stability_findings, stable_default_gains, stable_default_gamma
+from ..simulate import gains_text, refused_defaults, stability_findings, stable_default_gamma
 from ..identify import read_parameters
 from ..trajectory.ik import is_rrr_arm, rrr_ik_all, wrap_angle
 from ..plan import read_plan
@@ -161,7 +161,7 @@ def task_gains(task: Mapping, where: Where | None, plant, controller_model, traj
     along the reference.  When their sampled loop is unstable on the
     plant (`rrr_sym.simulate.stability_findings`: a low control rate, a
     plant far from the model), the task is refused with the flags of gains
-    that are stable (`rrr_sym.simulate.stable_default_gains`): gains the
+    that are stable (`rrr_sym.simulate.refused_defaults`): gains the
     user did not choose never run unstable.  The same for the ``adaptive``
     law's default ``gamma`` (`rrr_sym.control.default_gamma` of the gains):
     refused, when its sampled adaptation is unstable, with ``--gamma`` to
@@ -208,11 +208,9 @@ def task_gains(task: Mapping, where: Where | None, plant, controller_model, traj
         findings = (str(exc).removeprefix("sliding_mode: "),)
     adapting = [f for f in findings if f.startswith(ADAPTATION_FINDING)]
     held = {label: getattr(gains, label) for name, label in names if name not in missing}
-    stable = stable_default_gains(plant, controller_model, trajectory, controller, Ts, duration, sliding_mode,
-                                  adaptation, held, design_model) if missing and len(findings) > len(adapting) else None
-    # refused when the defaults make the loop unstable; when no defaults are stable beside the gains the user
-    # gave, those are what makes it so, and the run warns as for gains the user chose
-    if missing and len(findings) > len(adapting) and (stable is not None or not held):
+    refuse, stable = refused_defaults(plant, controller_model, trajectory, controller, findings, held, Ts, duration,
+                                      sliding_mode, adaptation, design_model) if missing else (False, None)
+    if refuse:
         blame = where.blame(*missing) if where is not None else " / ".join(flag_of(name) for name in missing)
         shown = gains_text(gains).replace("--kp", "Kp").replace("--kd", "Kd").replace("--ki", "Ki")
         advice = (f"give {gains_text(stable, only={label for name, label in names if name in missing})} (the "
